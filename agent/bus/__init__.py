@@ -1,0 +1,1 @@
+"""The zenoh adapter: key expressions, messages, the node."""

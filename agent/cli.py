@@ -1,0 +1,82 @@
+"""The `showme` command: one thin subcommand per module, each calling a plain function."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from collections.abc import Sequence
+
+from agent import __version__
+
+# One explicit table: subcommand name -> module exposing `add_arguments(parser)`,
+# `run(args) -> int` and a one-line `HELP`. Modules are imported lazily so that
+# `showme qsr` does not pay for spaCy, Vosk or pybullet.
+COMMANDS: dict[str, str] = {
+    "qsr": "agent.commands.qsr",
+    "learn": "agent.commands.learn",
+    "recognize": "agent.commands.recognize",
+    "lesson": "agent.commands.lesson",
+    "perform": "agent.commands.perform",
+    "render": "agent.commands.render",
+    "sim": "agent.commands.sim",
+    "tracker": "agent.commands.tracker",
+    "run": "agent.commands.run",
+    "chat": "agent.commands.chat",
+    "transcribe": "agent.commands.transcribe",
+    "talk": "agent.commands.talk",
+    "listen": "agent.commands.listen",
+    "models": "agent.commands.models",
+}
+
+
+class UsageError(Exception):
+    """Bad input to a subcommand: printed as one stderr line, exit status 2."""
+
+
+def _available() -> dict[str, object]:
+    found = {}
+    for name, module_name in COMMANDS.items():
+        try:
+            found[name] = importlib.import_module(module_name)
+        except ModuleNotFoundError as err:
+            if err.name != module_name:
+                raise
+    return found
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="showme", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"showme {__version__}")
+    parser.add_argument("--debug", action="store_true", help="log debug messages to stderr")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, module in _available().items():
+        p = sub.add_parser(name, help=getattr(module, "HELP", None), description=getattr(module, "HELP", None))
+        module.add_arguments(p)
+        p.set_defaults(_run=module.run, _prog=f"showme {name}")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.debug else logging.INFO,
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+        stream=sys.stderr,
+    )
+    if not getattr(args, "_run", None):
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(args._run(args) or 0)
+    except UsageError as err:
+        print(f"{args._prog}: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

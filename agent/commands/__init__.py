@@ -1,0 +1,1 @@
+"""Subcommands of `showme`, one module each (see agent/cli.py COMMANDS)."""

@@ -1,0 +1,1 @@
+"""Generation: questions, confirmations, explanations, text-to-speech."""

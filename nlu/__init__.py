@@ -1,0 +1,1 @@
+"""Understanding: audio, speech recognition, parsing, answers, the lexicon."""

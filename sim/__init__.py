@@ -1,0 +1,1 @@
+"""The world: pybullet table-top scene, executor, tracker, capture, rendering."""
