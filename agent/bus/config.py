@@ -1,0 +1,99 @@
+"""Zenoh configuration that keeps traffic on this machine unless told otherwise (DESIGN.md section 5)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import socket
+from collections.abc import Sequence
+from pathlib import Path
+
+import zenoh
+
+_LOGGER = logging.getLogger(__name__)
+
+MODES = ("peer", "router", "client")
+"""Zenoh session modes we accept."""
+
+DEFAULT_KEY_ROOT = "showme"
+"""Key root unless --key-root says otherwise (agent.bus.keys.Keys)."""
+
+
+class ConfigError(ValueError):
+    """A zenoh option that cannot be used, with the reason."""
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that was free a moment ago (tests: one per test)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+def _check_endpoints(what: str, endpoints: Sequence[str]) -> list[str]:
+    out = []
+    for ep in endpoints:
+        if not isinstance(ep, str) or "/" not in ep:
+            raise ConfigError(f"{what} endpoint must look like tcp/127.0.0.1:7447, got {ep!r}")
+        out.append(ep)
+    return out
+
+
+def loopback_config(
+    listen: Sequence[str] = (),
+    connect: Sequence[str] = (),
+    mode: str = "peer",
+    config_file: str | Path | None = None,
+) -> zenoh.Config:
+    """A zenoh.Config with multicast and gossip scouting off and explicit endpoints.
+
+    With neither `listen` nor `connect`, the session listens on tcp/127.0.0.1 with a
+    free port (never 0.0.0.0). A JSON5 `config_file` is read first; our safety
+    overrides (scouting off) and the given endpoints are applied over it, so a host
+    file can tune transports but cannot turn discovery on behind our back.
+    """
+    if mode not in MODES:
+        raise ConfigError(f"zenoh mode must be one of {', '.join(MODES)}, got {mode!r}")
+    listen = _check_endpoints("listen", listen)
+    connect = _check_endpoints("connect", connect)
+    if config_file is not None:
+        try:
+            conf = zenoh.Config.from_file(str(config_file))
+        except Exception as err:  # zenoh raises ZError for a missing or malformed file
+            raise ConfigError(f"{config_file}: not a usable zenoh config file: {err}") from err
+    else:
+        conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps(mode))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("scouting/gossip/enabled", "false")
+    if not listen and not connect and config_file is None:
+        listen = [f"tcp/127.0.0.1:{free_port()}"]
+    if listen:
+        conf.insert_json5("listen/endpoints", json.dumps(listen))
+    elif config_file is None:
+        # zenoh's own default listens on every interface; a pure client needs none.
+        conf.insert_json5("listen/endpoints", "[]")
+    if connect:
+        conf.insert_json5("connect/endpoints", json.dumps(connect))
+    return conf
+
+
+def add_zenoh_options(parser: argparse.ArgumentParser) -> None:
+    """Add --connect, --listen, --config, --key-root and --mode (after zenoh's examples/common/common.py)."""
+    group = parser.add_argument_group("zenoh")
+    group.add_argument("--connect", metavar="ENDPOINT", action="append", default=[],
+                       help="endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)")
+    group.add_argument("--listen", metavar="ENDPOINT", action="append", default=[],
+                       help="endpoint to listen on (repeatable; default tcp/127.0.0.1 with a free port)")
+    group.add_argument("--config", metavar="FILE", default=None,
+                       help="a zenoh JSON5 config file (scouting stays off)")
+    group.add_argument("--key-root", default=DEFAULT_KEY_ROOT,
+                       help=f"key expression prefix (default {DEFAULT_KEY_ROOT!r})")
+    group.add_argument("--mode", choices=MODES, default="peer", help="zenoh session mode (default peer)")
+
+
+def config_from_args(args: argparse.Namespace) -> zenoh.Config:
+    """The zenoh.Config that add_zenoh_options' values describe."""
+    return loopback_config(listen=args.listen or (), connect=args.connect or (),
+                           mode=args.mode, config_file=args.config)

@@ -1,0 +1,741 @@
+"""Messages on the bus (DESIGN.md section 5, docs/api.md): the envelope and one frozen dataclass per payload type.
+
+After Wyoming: one class per message type, one way in (`decode`), one way out (`encode`).
+These two are the only JSON code that touches the bus. Decoding is strict: our peers ship
+together, so an unknown field, a wrong type or a missing field is a bug to report, with a
+code (`MessageError.code`) the caller can act on:
+
+| code | meaning |
+|---|---|
+| too_large | more bytes than the limit for this key (1 MiB; demo/ keys 8 MiB) |
+| bad_json | not UTF-8 JSON, or NaN/Infinity |
+| bad_envelope | not an object with exactly the envelope fields of the right types |
+| bad_schema | a schema number this version does not read |
+| unknown_type | a type not in PAYLOAD_TYPES (the message lists the known ones) |
+| wrong_type | a known type, but not one this key takes |
+| bad_payload | a payload field missing, unknown, or of the wrong type (the message names it) |
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+import types
+import typing
+import uuid
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any, ClassVar, Union
+
+SCHEMA = 1
+"""Envelope and payload schema number; a change of shape is a new number."""
+
+MAX_BYTES = 1 << 20
+"""Default size limit of one message: 1 MiB."""
+
+DEMO_MAX_BYTES = 8 << 20
+"""Size limit of a whole demonstration (key demo/<sid>): 8 MiB, about 2 minutes of 30 Hz poses for 10 blocks."""
+
+ENVELOPE_FIELDS = ("type", "schema", "id", "ts_ms", "session_id", "turn", "reply_to", "source", "data")
+"""The envelope's fields, all required, in this order on the wire."""
+
+ERROR_CODES = ("too_large", "bad_json", "bad_envelope", "bad_schema", "unknown_type", "wrong_type", "bad_payload")
+"""Codes raised by decode; peers add their own (docs/api.md, 'Error codes')."""
+
+
+class MessageError(ValueError):
+    """A message that cannot be decoded or encoded, or a request a peer refuses, with a code."""
+
+    def __init__(self, code: str, message: str, context: Mapping[str, Any] | None = None) -> None:
+        super().__init__(f"{code}: {message}")
+        self.code = code
+        """One of ERROR_CODES, or a peer's own code (docs/api.md)."""
+        self.message = message
+        """What was expected and what came."""
+        self.context = dict(context or {})
+        """JSON-able details (field, key, limit...)."""
+
+
+# --- closed vocabularies ------------------------------------------------------------------
+
+class Act(str, Enum):
+    """What an agent turn does (DESIGN.md section 5)."""
+
+    ASK_DEMO = "ask_demo"
+    ASK_CONFIRM = "ask_confirm"
+    INFORM = "inform"
+    PERFORM_START = "perform_start"
+    PERFORM_DONE = "perform_done"
+    EXPLAIN = "explain"
+    ERROR = "error"
+
+
+class Expects(str, Enum):
+    """What the agent waits for after a turn."""
+
+    UTTERANCE = "utterance"
+    YES_NO = "yes_no"
+    DEMONSTRATION = "demonstration"
+    NONE = "none"
+
+
+class Modality(str, Enum):
+    """How a user turn came in."""
+
+    TEXT = "text"
+    SPEECH = "speech"
+
+
+class AudioKind(str, Enum):
+    """Place of an audio sample in its stream."""
+
+    START = "start"
+    CHUNK = "chunk"
+    STOP = "stop"
+
+
+# --- payloads -----------------------------------------------------------------------------
+
+@dataclass(frozen=True, slots=True)
+class DialogueStartRequest:
+    """Ask the agent for a session (queryable dialogue/start)."""
+
+    TYPE: ClassVar[str] = "dialogue.start"
+    session_id: str | None = None
+    """Resume or name this session ([a-z0-9_-]+); None: the agent makes one."""
+
+
+@dataclass(frozen=True, slots=True)
+class DialogueStarted:
+    """The agent's answer to dialogue.start."""
+
+    TYPE: ClassVar[str] = "dialogue.started"
+    session_id: str
+    """The session's id, to use in dialogue/input/<sid> and friends."""
+
+
+@dataclass(frozen=True, slots=True)
+class DialogueInput:
+    """A user turn for a session (key dialogue/input/<sid>)."""
+
+    TYPE: ClassVar[str] = "dialogue.input"
+    text: str
+    """What the user said or typed."""
+    modality: Modality = Modality.TEXT
+    """text or speech."""
+    confidence: float | None = None
+    """Recogniser confidence in [0, 1] for speech; None for typed text."""
+
+
+@dataclass(frozen=True, slots=True)
+class DialogueTurn:
+    """An agent turn (key dialogue/turn/<sid>)."""
+
+    TYPE: ClassVar[str] = "dialogue.turn"
+    text: str
+    """What the agent says."""
+    act: Act
+    """The dialogue act."""
+    expects: Expects = Expects.NONE
+    """What the agent waits for next."""
+    question: dict[str, Any] | None = None
+    """For ask_confirm: the pattern asked about (template, feature, roles, binding, op, value, confidence)."""
+
+
+@dataclass(frozen=True, slots=True)
+class DialogueState:
+    """The session's state after a transition (key dialogue/state/<sid>)."""
+
+    TYPE: ClassVar[str] = "dialogue.state"
+    state: str
+    """State name (agent.dialogue.State values)."""
+    previous: str | None = None
+    """The state before the transition; None for the first."""
+
+
+@dataclass(frozen=True, slots=True)
+class DialogueEnd:
+    """End a session (queryable dialogue/end)."""
+
+    TYPE: ClassVar[str] = "dialogue.end"
+    session_id: str
+    """The session to end."""
+
+
+@dataclass(frozen=True, slots=True)
+class DialogueEnded:
+    """The agent's answer to dialogue.end."""
+
+    TYPE: ClassVar[str] = "dialogue.ended"
+    session_id: str
+    """The session that ended."""
+    n_turns: int = 0
+    """How many turns it had."""
+
+
+@dataclass(frozen=True, slots=True)
+class AudioChunk:
+    """Meta data of one audio sample (the attachment of audio/<id> and tts/audio/<sid>; the payload is PCM)."""
+
+    TYPE: ClassVar[str] = "audio.chunk"
+    kind: AudioKind
+    """start (no samples), chunk, or stop (no samples)."""
+    seq: int
+    """Sequence number in the stream, from 0."""
+    sample_offset: int
+    """Index of the first sample of this chunk in the stream."""
+    session_id: str | None = None
+    """The dialogue session the audio belongs to, if any."""
+    rate: int = 16000
+    """Samples per second; the payload is s16le mono."""
+
+
+@dataclass(frozen=True, slots=True)
+class Word:
+    """One recognised word."""
+
+    word: str
+    """The word."""
+    conf: float
+    """Recogniser confidence in [0, 1]."""
+    start: float
+    """Start time in seconds from the start of the utterance."""
+    end: float
+    """End time in seconds."""
+
+
+@dataclass(frozen=True, slots=True)
+class AsrTranscript:
+    """A partial or final transcript (asr/partial/<sid>, asr/transcript/<sid>, reply of asr/transcribe)."""
+
+    TYPE: ClassVar[str] = "asr.transcript"
+    text: str
+    """The words, space-separated."""
+    words: tuple[Word, ...] = ()
+    """Per-word confidences and times (empty for partials)."""
+    is_final: bool = True
+    """False for a partial result."""
+
+
+@dataclass(frozen=True, slots=True)
+class ObjectPose:
+    """One object in a pose frame."""
+
+    id: str
+    """Object id ([a-z0-9_-]+)."""
+    colour: str
+    """Palette name or '#rrggbb' (sim.scene.PALETTE)."""
+    size: float
+    """Cube edge in metres."""
+    position: tuple[float, float, float]
+    """x, y, z of the centre in metres, table frame (x east, y north, z up; table top z = 0)."""
+    orientation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+    """Quaternion qx, qy, qz, qw."""
+    yaw: float = 0.0
+    """Rotation about z in radians, counter-clockwise seen from above."""
+
+
+@dataclass(frozen=True, slots=True)
+class ScenePoses:
+    """One frame of the scene (key scene/poses; frames of demo and sim results)."""
+
+    TYPE: ClassVar[str] = "scene.poses"
+    t: float
+    """Seconds on the publisher's clock (sim: simulated time since reset; tracker: since start)."""
+    objects: tuple[ObjectPose, ...] = ()
+    """The objects seen in this frame."""
+
+
+@dataclass(frozen=True, slots=True)
+class DemoMessage:
+    """A whole recorded demonstration for a session that awaits one (key demo/<sid>; limit DEMO_MAX_BYTES)."""
+
+    TYPE: ClassVar[str] = "demo"
+    frames: tuple[ScenePoses, ...]
+    """Pose frames in time order."""
+    binding: dict[str, str] = field(default_factory=dict)
+    """Request roles to object ids, e.g. {"theme": "red", "landmark": "green"}."""
+
+
+@dataclass(frozen=True, slots=True)
+class SimReset:
+    """Set up a scene (queryable sim/reset)."""
+
+    TYPE: ClassVar[str] = "sim.reset"
+    scene: dict[str, Any]
+    """A scene document (docs/scene.md: schema, table, block_size, objects)."""
+
+
+@dataclass(frozen=True, slots=True)
+class SimState:
+    """The simulator's current scene (reply of sim/reset and sim/state)."""
+
+    TYPE: ClassVar[str] = "sim.state"
+    scene: dict[str, Any]
+    """The scene document as it is now (positions after any execution)."""
+    poses: ScenePoses
+    """The current frame, with 3-D poses."""
+
+
+class StepOp(str, Enum):
+    """Primitive steps of the planner (DESIGN.md section 4)."""
+
+    MOVE = "move"
+    ROTATE = "rotate"
+
+
+@dataclass(frozen=True, slots=True)
+class Step:
+    """One primitive step: slide obj to (x, y), or turn obj in place to the yaw `angle`."""
+
+    op: StepOp
+    """move or rotate."""
+    obj: str
+    """Object id."""
+    x: float | None = None
+    """Target x in metres (move only)."""
+    y: float | None = None
+    """Target y in metres (move only)."""
+    angle: float | None = None
+    """Target yaw in radians, absolute, counter-clockwise seen from above (rotate only)."""
+
+    def __post_init__(self) -> None:
+        if self.op == StepOp.MOVE and (self.x is None or self.y is None or self.angle is not None):
+            raise ValueError("a move step has x and y and no angle")
+        if self.op == StepOp.ROTATE and (self.angle is None or self.x is not None or self.y is not None):
+            raise ValueError("a rotate step has an angle and no x, y")
+
+    def to_op(self) -> dict[str, Any]:
+        """The executor's form: {"op": "move", "obj", "x", "y"} or {"op": "rotate", "obj", "angle"}."""
+        if self.op == StepOp.MOVE:
+            return {"op": "move", "obj": self.obj, "x": self.x, "y": self.y}
+        return {"op": "rotate", "obj": self.obj, "angle": self.angle}
+
+
+@dataclass(frozen=True, slots=True)
+class SimExecute:
+    """Execute steps in order (queryable sim/execute)."""
+
+    TYPE: ClassVar[str] = "sim.execute"
+    steps: tuple[Step, ...]
+    """The steps."""
+    progress: bool = True
+    """Send a sim.progress reply after each step."""
+
+
+@dataclass(frozen=True, slots=True)
+class SimProgress:
+    """A step starts (a reply of sim/execute before the final sim.result)."""
+
+    TYPE: ClassVar[str] = "sim.progress"
+    step: int
+    """Index of the step that just started, from 0."""
+    n_steps: int
+    """Number of steps requested."""
+    status: str = "started"
+    """started (the only value in schema 1; per-step outcomes come in sim.result)."""
+    frame: ScenePoses | None = None
+    """The scene as the step starts."""
+
+
+@dataclass(frozen=True, slots=True)
+class StepResult:
+    """How one step went (sim.executor.StepResult on the wire)."""
+
+    index: int
+    """Position of the step in the request, from 0."""
+    step: Step
+    """The step as requested."""
+    status: str
+    """ok, collision, unreachable (not executed), error, or skipped (after a failure)."""
+    collided_with: str | None = None
+    """For collision: the block in the way."""
+    pushed: tuple[str, ...] = ()
+    """Other blocks that physics moved during the step."""
+    message: str = ""
+    """Details for a person, for any status but ok."""
+    final: tuple[float, float, float] | None = None
+    """The mover's x, y (metres) and yaw (radians) after the step, if it was executed."""
+
+
+@dataclass(frozen=True, slots=True)
+class SimResult:
+    """The final reply of sim/execute."""
+
+    TYPE: ClassVar[str] = "sim.result"
+    status: str
+    """ok when every step was ok, else the first failing step's status."""
+    steps: tuple[StepResult, ...] = ()
+    """Per-step results, in order."""
+    trajectory: tuple[ScenePoses, ...] = ()
+    """The executed motion, 30 Hz frames."""
+
+
+@dataclass(frozen=True, slots=True)
+class ConceptSummary:
+    """One learned concept in a listing."""
+
+    name: str
+    """The concept's name, e.g. 'slide around clockwise'."""
+    key: str
+    """Its slug for the key concepts/<key> (agent.bus.keys.slug)."""
+    roles: tuple[str, ...] = ()
+    """Argument roles."""
+    parent: str | None = None
+    """The concept it refines, if any."""
+
+
+@dataclass(frozen=True, slots=True)
+class ConceptList:
+    """Learned concepts (reply of queryable concepts)."""
+
+    TYPE: ClassVar[str] = "concept.list"
+    concepts: tuple[ConceptSummary, ...] = ()
+    """One summary per concept."""
+
+
+@dataclass(frozen=True, slots=True)
+class ConceptDoc:
+    """One learned concept in full (reply of queryable concepts/<key>)."""
+
+    TYPE: ClassVar[str] = "concept.doc"
+    concept: dict[str, Any]
+    """The concept document (agent.core.concepts.Concept.to_json, with its own schema)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Info:
+    """What a peer is and can do (queryable <role>/<instance>/info)."""
+
+    TYPE: ClassVar[str] = "info"
+    version: str
+    """showme version."""
+    role: str = ""
+    """The peer's role (agent.bus.keys.ROLES)."""
+    capabilities: tuple[str, ...] = ()
+    """Key names (agent.bus.keys.TEMPLATES) it serves or publishes."""
+    models: dict[str, str] = field(default_factory=dict)
+    """Models in use, name -> identifier (e.g. {"asr": "vosk-model-small-en-us-0.15"})."""
+
+
+@dataclass(frozen=True, slots=True)
+class Error:
+    """An error: the body of every reply_err and of error/<role>/<sid> publications."""
+
+    TYPE: ClassVar[str] = "error"
+    code: str
+    """A code from docs/api.md ('Error codes')."""
+    message: str
+    """What was expected and what came, for a person."""
+    context: dict[str, Any] = field(default_factory=dict)
+    """JSON details: key, field, limit, step..."""
+
+
+PAYLOAD_TYPES: Mapping[str, type] = {cls.TYPE: cls for cls in (
+    DialogueStartRequest, DialogueStarted, DialogueInput, DialogueTurn, DialogueState,
+    DialogueEnd, DialogueEnded, AudioChunk, AsrTranscript, ScenePoses, DemoMessage,
+    SimReset, SimState, SimExecute, SimProgress, SimResult, ConceptList, ConceptDoc, Info, Error,
+)}
+"""Every payload type by its wire name: the whole table."""
+
+if len(PAYLOAD_TYPES) != 20:  # a duplicate TYPE would silently shadow a class
+    raise RuntimeError("duplicate TYPE in PAYLOAD_TYPES")
+
+MAX_BYTES_BY_TYPE: Mapping[str, int] = {DemoMessage.TYPE: DEMO_MAX_BYTES, SimResult.TYPE: DEMO_MAX_BYTES}
+"""Types allowed past MAX_BYTES (a whole demo; a long trajectory)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Envelope:
+    """A decoded message: the header fields and the payload as its dataclass."""
+
+    type: str
+    """The payload's wire type (a PAYLOAD_TYPES key)."""
+    data: Any
+    """The payload dataclass instance."""
+    id: str
+    """Message id (hex), unique per message."""
+    ts_ms: int
+    """Sender's wall clock, milliseconds since the epoch."""
+    session_id: str | None = None
+    """Dialogue session, if the message belongs to one."""
+    turn: int | None = None
+    """Turn number in the session (stale replies carry an old one)."""
+    reply_to: str | None = None
+    """Id of the message this one answers."""
+    source: str | None = None
+    """Sender, '<role>/<instance>'."""
+    schema: int = SCHEMA
+    """Schema number."""
+
+
+def encoding_of(type_name: str) -> str:
+    """The zenoh encoding string of a payload type: 'application/json;showme.<type>/1'."""
+    return f"application/json;showme.{type_name}/{SCHEMA}"
+
+
+# --- to JSON ------------------------------------------------------------------------------
+
+def _to_json(value: Any) -> Any:
+    if isinstance(value, Enum):
+        return value.value
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _to_json(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, (list, tuple)):
+        return [_to_json(v) for v in value]
+    if isinstance(value, Mapping):
+        return {str(k): _to_json(v) for k, v in value.items()}
+    if hasattr(value, "item") and hasattr(value, "dtype"):  # numpy scalar
+        return value.item()
+    if hasattr(value, "tolist") and hasattr(value, "dtype"):  # numpy array
+        return value.tolist()
+    return value
+
+
+def to_json(msg: Any) -> dict[str, Any]:
+    """The payload `data` object of a payload dataclass."""
+    if type(msg) not in PAYLOAD_TYPES.values():
+        raise MessageError("unknown_type", f"{type(msg).__name__} is not a payload type; known: {', '.join(PAYLOAD_TYPES)}")
+    return _to_json(msg)
+
+
+def encode(
+    msg: Any,
+    *,
+    session_id: str | None = None,
+    turn: int | None = None,
+    reply_to: str | None = None,
+    source: str | None = None,
+    msg_id: str | None = None,
+    ts_ms: int | None = None,
+    max_bytes: int | None = None,
+) -> bytes:
+    """The wire bytes of a payload dataclass in its envelope (UTF-8 JSON).
+
+    Raises MessageError bad_payload for values JSON cannot hold (NaN, infinity, sets),
+    too_large past the type's limit (MAX_BYTES_BY_TYPE, else MAX_BYTES).
+    """
+    data = to_json(msg)
+    doc = {
+        "type": msg.TYPE, "schema": SCHEMA, "id": msg_id or uuid.uuid4().hex,
+        "ts_ms": int(time.time() * 1000) if ts_ms is None else int(ts_ms),
+        "session_id": session_id, "turn": turn, "reply_to": reply_to, "source": source, "data": data,
+    }
+    try:
+        out = json.dumps(doc, ensure_ascii=False, allow_nan=False, separators=(",", ":")).encode("utf-8")
+    except (TypeError, ValueError) as err:
+        raise MessageError("bad_payload", f"{msg.TYPE}: cannot be written as JSON: {err}") from None
+    limit = max_bytes if max_bytes is not None else MAX_BYTES_BY_TYPE.get(msg.TYPE, MAX_BYTES)
+    if len(out) > limit:
+        raise MessageError("too_large", f"{msg.TYPE} message of {len(out)} bytes exceeds the limit of {limit} bytes",
+                           {"size": len(out), "limit": limit})
+    return out
+
+
+def error_body(code: str, message: str, context: Mapping[str, Any] | None = None, *, reply_to: str | None = None,
+               source: str | None = None, session_id: str | None = None) -> bytes:
+    """Encoded Error message, for reply_err and error/ publications."""
+    return encode(Error(code=code, message=message, context=dict(context or {})),
+                  reply_to=reply_to, source=source, session_id=session_id)
+
+
+# --- from JSON ----------------------------------------------------------------------------
+
+def _describe(value: Any) -> str:
+    text = json.dumps(value) if isinstance(value, (str, int, float, bool, type(None))) else type(value).__name__
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _bad(path: str, expected: str, value: Any) -> MessageError:
+    return MessageError("bad_payload", f"{path}: expected {expected}, got {_describe(value)}", {"field": path})
+
+
+_HINTS: dict[type, dict[str, Any]] = {}
+
+
+def _hints(cls: type) -> dict[str, Any]:
+    if cls not in _HINTS:
+        _HINTS[cls] = typing.get_type_hints(cls)
+    return _HINTS[cls]
+
+
+def _from_json(tp: Any, value: Any, path: str) -> Any:
+    origin = typing.get_origin(tp)
+    if tp is Any:
+        return value
+    if origin in (Union, types.UnionType):
+        args = typing.get_args(tp)
+        if value is None:
+            if type(None) in args:
+                return None
+            raise _bad(path, "a value", None)
+        inner = [a for a in args if a is not type(None)]
+        if len(inner) == 1:
+            return _from_json(inner[0], value, path)
+        for a in inner:
+            try:
+                return _from_json(a, value, path)
+            except MessageError:
+                continue
+        raise _bad(path, " or ".join(getattr(a, "__name__", str(a)) for a in inner), value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise _bad(path, "a string", value)
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise _bad(path, "true or false", value)
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise _bad(path, "an integer", value)
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise _bad(path, "a number", value)
+        try:
+            return float(value)
+        except OverflowError:
+            raise _bad(path, "a finite number", value) from None
+    if isinstance(tp, type) and issubclass(tp, Enum):
+        try:
+            return tp(value)
+        except ValueError:
+            raise _bad(path, "one of " + ", ".join(m.value for m in tp), value) from None
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, list):
+            raise _bad(path, "a list", value)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_from_json(args[0], v, f"{path}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise _bad(path, f"a list of {len(args)} items", value)
+        return tuple(_from_json(a, v, f"{path}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+    if origin is dict:
+        key_tp, val_tp = typing.get_args(tp)
+        if not isinstance(value, dict):
+            raise _bad(path, "an object", value)
+        return {k: _from_json(val_tp, v, f"{path}.{k}") for k, v in value.items()}
+    if dataclasses.is_dataclass(tp):
+        return _dataclass_from_json(tp, value, path)
+    raise TypeError(f"messages: no decoder for {tp!r} at {path}")  # our bug, not the sender's
+
+
+def _dataclass_from_json(cls: type, value: Any, path: str) -> Any:
+    if not isinstance(value, dict):
+        raise _bad(path or cls.__name__, "an object", value)
+    hints = _hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    prefix = f"{path}." if path else ""
+    unknown = sorted(set(value) - set(fields))
+    if unknown:
+        raise MessageError("bad_payload", f"{prefix}{unknown[0]}: unknown field of {cls.__name__}; "
+                           f"fields: {', '.join(fields)}", {"field": f"{prefix}{unknown[0]}"})
+    kwargs = {}
+    for name, f in fields.items():
+        if name not in value:
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                raise MessageError("bad_payload", f"{prefix}{name}: missing field of {cls.__name__}",
+                                   {"field": f"{prefix}{name}"})
+            continue
+        kwargs[name] = _from_json(hints[name], value[name], f"{prefix}{name}")
+    try:
+        return cls(**kwargs)
+    except (TypeError, ValueError) as err:
+        raise MessageError("bad_payload", f"{path or cls.__name__}: {err}", {"field": path}) from None
+
+
+def from_json(cls: type, data: Any) -> Any:
+    """A payload dataclass from its `data` object (strict; MessageError bad_payload)."""
+    return _dataclass_from_json(cls, data, "")
+
+
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not JSON")
+
+
+def _finite_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):
+        raise ValueError(f"number {text[:20]} is out of range")
+    return value
+
+
+def decode(data: bytes | bytearray | memoryview, max_bytes: int | None = MAX_BYTES,
+           expect: tuple[type, ...] | type | None = None) -> Envelope:
+    """The Envelope of wire bytes; MessageError with one of ERROR_CODES when they are not a valid message.
+
+    `max_bytes`: the limit for this key (default 1 MiB; DEMO_MAX_BYTES for demo/ keys);
+    None: the limit of the message's own type (MAX_BYTES_BY_TYPE, else MAX_BYTES), for
+    replies whose type the caller does not know in advance. `expect`: the payload class(es) this key takes;
+    another known type is wrong_type.
+    """
+    raw = bytes(data)
+    by_type = max_bytes is None
+    if by_type:
+        max_bytes = max(MAX_BYTES, *MAX_BYTES_BY_TYPE.values())
+    if len(raw) > max_bytes:
+        raise MessageError("too_large", f"message of {len(raw)} bytes exceeds the limit of {max_bytes} bytes",
+                           {"size": len(raw), "limit": max_bytes})
+    try:
+        doc = json.loads(raw.decode("utf-8"), parse_constant=_no_constant, parse_float=_finite_float)
+    except UnicodeDecodeError as err:
+        raise MessageError("bad_json", f"not UTF-8 text: {err.reason} at byte {err.start}") from None
+    except (ValueError, RecursionError) as err:
+        raise MessageError("bad_json", f"not JSON: {err}") from None
+    if not isinstance(doc, dict):
+        raise MessageError("bad_envelope", f"a message is a JSON object with {', '.join(ENVELOPE_FIELDS)}; got {type(doc).__name__}")
+    missing = [k for k in ENVELOPE_FIELDS if k not in doc]
+    unknown = sorted(set(doc) - set(ENVELOPE_FIELDS))
+    if missing or unknown:
+        parts = ([f"missing {', '.join(missing)}"] if missing else []) + ([f"unknown {', '.join(unknown)}"] if unknown else [])
+        raise MessageError("bad_envelope", f"envelope fields: {'; '.join(parts)}", {"missing": missing, "unknown": unknown})
+    schema = doc["schema"]
+    if isinstance(schema, bool) or not isinstance(schema, int):
+        raise MessageError("bad_envelope", f"schema: expected an integer, got {_describe(schema)}", {"field": "schema"})
+    if schema != SCHEMA:
+        raise MessageError("bad_schema", f"schema {schema} is not supported; this version reads schema {SCHEMA}",
+                           {"schema": schema, "supported": [SCHEMA]})
+    checks = (("type", str, False), ("id", str, False), ("ts_ms", int, False), ("session_id", str, True),
+              ("turn", int, True), ("reply_to", str, True), ("source", str, True))
+    for name, tp, nullable in checks:
+        v = doc[name]
+        if v is None and nullable:
+            continue
+        if isinstance(v, bool) or not isinstance(v, tp):
+            raise MessageError("bad_envelope", f"{name}: expected {'an integer' if tp is int else 'a string'}"
+                               f"{' or null' if nullable else ''}, got {_describe(v)}", {"field": name})
+    type_name = doc["type"]
+    cls = PAYLOAD_TYPES.get(type_name)
+    if cls is None:
+        raise MessageError("unknown_type", f"unknown message type {type_name!r}; known: {', '.join(PAYLOAD_TYPES)}",
+                           {"type": type_name, "known": list(PAYLOAD_TYPES)})
+    if by_type and len(raw) > MAX_BYTES_BY_TYPE.get(type_name, MAX_BYTES):
+        limit = MAX_BYTES_BY_TYPE.get(type_name, MAX_BYTES)
+        raise MessageError("too_large", f"{type_name} message of {len(raw)} bytes exceeds the limit of {limit} bytes",
+                           {"size": len(raw), "limit": limit})
+    if expect is not None:
+        allowed = expect if isinstance(expect, tuple) else (expect,)
+        if cls not in allowed:
+            raise MessageError("wrong_type", f"expected {' or '.join(c.TYPE for c in allowed)}, got {type_name}",
+                               {"type": type_name, "expected": [c.TYPE for c in allowed]})
+    payload = _dataclass_from_json(cls, doc["data"], "")
+    return Envelope(type=type_name, data=payload, id=doc["id"], ts_ms=doc["ts_ms"], session_id=doc["session_id"],
+                    turn=doc["turn"], reply_to=doc["reply_to"], source=doc["source"], schema=schema)
+
+
+def decode_error(data: bytes | bytearray | memoryview) -> Error:
+    """The Error inside a reply_err body; a body that is not one becomes Error('bad_reply', ...)."""
+    try:
+        env = decode(data, expect=Error)
+    except MessageError as err:
+        return Error(code="bad_reply", message=f"error reply is not an error message ({err})")
+    return env.data
+
+
+def is_finite_number(value: Any) -> bool:
+    """True for a JSON number that is finite (helper for peers' own checks)."""
+    return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)

@@ -1,0 +1,63 @@
+"""`showme recognize`: which learned concepts is a demonstration an instance of?"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import IO
+
+from agent.cli import UsageError
+from agent.core.concepts import Concept, DemoError, PatternError
+from agent.core.learner import recognize
+from agent.demo_files import load_demos
+
+HELP = "score demonstrations against learned concepts (how many confirmed patterns hold)"
+
+
+def add_arguments(p) -> None:
+    p.add_argument("demos", nargs="+", metavar="DEMO", help="demonstration specs, as for showme learn")
+    p.add_argument("--concept", action="append", required=True, metavar="CONCEPT.json",
+                   help="a concept file written by showme learn --out (repeatable)")
+    p.add_argument("--theme", help="object id of the theme")
+    p.add_argument("--landmark", help="object id of the landmark")
+    p.add_argument("--block-size", type=float, default=None)
+
+
+def load_concept(path: str) -> Concept:
+    try:
+        return Concept.from_json(json.loads(Path(path).read_text()))
+    except FileNotFoundError:
+        raise UsageError(f"{path}: no such file") from None
+    except json.JSONDecodeError as err:
+        raise UsageError(f"{path}:{err.lineno}: not JSON: {err.msg}") from None
+    except PatternError as err:
+        raise UsageError(f"{path}: {err}") from None
+
+
+def recognize_files(demo_specs: Sequence[str], concept_paths: Sequence[str], theme=None, landmark=None,
+                    block_size=None, out: IO[str] = sys.stdout) -> int:
+    concepts = [load_concept(p) for p in concept_paths]
+    binding = {k: v for k, v in (("theme", theme), ("landmark", landmark)) if v}
+    for spec in demo_specs:
+        try:
+            demos = load_demos(spec, binding=binding or None, block_size=block_size)
+        except DemoError as err:
+            raise UsageError(str(err)) from None
+        for demo in demos:
+            results = []
+            for c in concepts:
+                try:
+                    results.append(recognize(c, demo))
+                except DemoError as err:
+                    raise UsageError(f"{demo.source}: {err}") from None
+            results.sort(key=lambda r: -r.score)
+            out.write(json.dumps({"demo": demo.source,
+                                  "instance_of": [r.concept for r in results if r.is_instance],
+                                  "scores": [r.to_json() for r in results]}) + "\n")
+    return 0
+
+
+def run(args) -> int:
+    return recognize_files(args.demos, args.concept, args.theme, args.landmark, args.block_size)

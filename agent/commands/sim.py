@@ -1,0 +1,41 @@
+"""`showme sim`: run the pybullet simulator as a zenoh peer (sim/reset, sim/state, sim/execute, scene/poses)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+HELP = "run the simulator peer (pybullet) on zenoh"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from agent.bus.config import add_zenoh_options
+
+    parser.add_argument("--gui", action="store_true", help="open the pybullet GUI window (needs a display)")
+    parser.add_argument("--scene", metavar="FILE", help="scene JSON to start with (docs/scene.md; default: red and green blocks)")
+    parser.add_argument("--instance", help="instance id in alive/sim/<instance> (default: <host>-<pid>)")
+    add_zenoh_options(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    from agent.bus.config import ConfigError, config_from_args
+    from agent.bus.keys import BadId, Keys, check_id
+    from agent.cli import UsageError
+    from sim.peer import DEFAULT_SCENE, run_sim
+    from sim.scene import SceneError, load_scene
+
+    try:
+        keys = Keys(args.key_root)
+        if args.instance is not None:
+            check_id(args.instance, "--instance")
+        config = config_from_args(args)
+    except (BadId, ConfigError) as err:
+        raise UsageError(str(err)) from None
+    scene = DEFAULT_SCENE
+    if args.scene:
+        try:
+            scene = load_scene(args.scene).to_json()
+        except SceneError as err:
+            raise UsageError(str(err)) from None
+    return run_sim(config, keys, gui=args.gui, scene=scene, instance=args.instance,
+                   ready=lambda peer: print(json.dumps({"ready": peer.node.source, "keys": keys.prefix}), flush=True))

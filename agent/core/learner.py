@@ -1,0 +1,156 @@
+"""From demonstrations to a question queue, from answers to a concept, and back again:
+recognising which learned concepts a new demonstration is an instance of."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from agent.core.concepts import DYNAMIC_ROLES, Concept, Demonstration, DemoError, Pattern
+from agent.core.patterns import DemoSeries, Mined, demo_series, holds, learn_params, mine
+from agent.core.preprocess import Preprocess
+from agent.core.scoring import DEFAULT_THRESHOLD, QuestionQueue, covers
+
+RECOGNITION_FRACTION = 0.8
+"""An always/step pattern holds on a demo when it holds on this fraction of its frames."""
+
+
+@dataclass
+class Lesson:
+    """One learning episode: the demos, what was mined from them, and the queue."""
+
+    demos: list[Demonstration]
+    roles: tuple[str, ...]
+    dynamic: bool
+    params: dict[str, dict[str, Any]]
+    pp: Preprocess
+    series: list[DemoSeries]
+    mined: list[Mined]
+    queue: QuestionQueue
+    known: tuple[Pattern, ...] = ()
+    """Patterns already confirmed for a parent concept: true here, never asked again."""
+
+
+def start_lesson(
+    demos: Sequence[Demonstration],
+    roles: Sequence[str],
+    dynamic: bool = False,
+    params: Mapping[str, Mapping[str, Any]] | None = None,
+    pp: Preprocess | None = None,
+    threshold: float = DEFAULT_THRESHOLD,
+    known: Iterable[Pattern] = (),
+    known_false: Iterable[Pattern] = (),
+) -> Lesson:
+    """Preprocess, mine and queue: everything up to the first question."""
+    if not demos:
+        raise DemoError("a lesson needs at least one demonstration")
+    pp = pp or Preprocess()
+    merged = learn_params(params)
+    roles = tuple(roles)
+    series = [demo_series(d, roles, dynamic=dynamic, params=merged, pp=pp) for d in demos]
+    mined = mine(series)
+    known = tuple(known)
+    queue = QuestionQueue.build(mined, threshold=threshold, known=known, known_false=known_false)
+    return Lesson(list(demos), roles, dynamic, merged, pp, series, mined, queue, known)
+
+
+def extent(series: Sequence[DemoSeries]) -> dict[str, Any]:
+    """How much each qualitative series changed, averaged over the demos: the amount
+    of change a performance must reproduce (a path that never leaves the start is no
+    performance of the action), plus the mover's path length in block sizes."""
+    changes: dict[str, list[int]] = {}
+    for ds in series:
+        for (feature, roles), s in ds.series.items():
+            d = s[s >= 0]
+            changes.setdefault(f"{feature}({','.join(roles)})", []).append(int(np.count_nonzero(np.diff(d))))
+    path = []
+    for ds in series:
+        steps = np.linalg.norm(np.diff(ds.demo.pos, axis=0), axis=2).sum(axis=0) / ds.demo.block_size
+        path.append(float(steps.max()) if steps.size else 0.0)
+    return {
+        "changes": {k: float(np.mean(v)) for k, v in sorted(changes.items())},
+        "path_blocks": float(np.mean(path)) if path else 0.0,
+        "n_demos": len(series),
+    }
+
+
+def finish(lesson: Lesson, name: str, parent: str | None = None,
+           provenance: Mapping[str, Any] | None = None) -> Concept:
+    """The concept the lesson taught: confirmed and rejected patterns, parameters,
+    demos (with provenance), and the extent of change the demos showed."""
+    q = lesson.queue
+    return Concept(
+        name=name,
+        roles=lesson.roles if not lesson.dynamic else lesson.roles + DYNAMIC_ROLES,
+        confirmed=tuple(m.pattern for m in q.confirmed) + tuple(lesson.known),
+        rejected=tuple(m.pattern for m in q.rejected),
+        params={"features": lesson.params, "preprocess": lesson.pp.to_json(), "dynamic": lesson.dynamic},
+        demos=tuple(d.to_json() for d in lesson.demos),
+        extent=extent(lesson.series),
+        parent=parent,
+        provenance=dict(provenance or {}),
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class Recognition:
+    """How well a demonstration fits a concept."""
+
+    concept: str
+    score: float
+    """Fraction of the concept's confirmed patterns that hold on the demo."""
+    held: tuple[tuple[Pattern, float], ...]
+    """Each confirmed pattern with the fraction of frames (or 0/1) on which it held."""
+    violated_rejections: int = 0
+
+    @property
+    def is_instance(self) -> bool:
+        return self.score >= 1.0
+
+    def to_json(self) -> dict[str, Any]:
+        return {"concept": self.concept, "score": round(self.score, 4), "is_instance": self.is_instance,
+                "patterns": [{**p.to_json(), "fraction": round(f, 4)} for p, f in self.held]}
+
+
+def concept_roles(concept: Concept) -> tuple[tuple[str, ...], bool]:
+    static = tuple(r for r in concept.roles if r not in DYNAMIC_ROLES)
+    return static, any(r in DYNAMIC_ROLES for r in concept.roles)
+
+
+def recognize(concept: Concept, demo: Demonstration, min_fraction: float = RECOGNITION_FRACTION) -> Recognition:
+    """Which of the concept's confirmed patterns hold on `demo`, under the concept's own
+    noise handling; the score is the fraction that hold."""
+    roles, dynamic = concept_roles(concept)
+    params = concept.params or {}
+    pp = Preprocess.from_json(params.get("preprocess"))
+    ds = demo_series(demo, roles, dynamic=dynamic, params=params.get("features"), pp=pp)
+    held = []
+    n_ok = 0
+    for p in concept.confirmed:
+        s = ds.series.get((p.feature, tuple(p.roles)))
+        frac, obs = holds(p, s) if s is not None else (0.0, 0)
+        frac = 0.0 if obs == 0 or np.isnan(frac) else frac
+        ok = frac >= min_fraction if p.template in ("always", "step") else frac == 1.0
+        n_ok += ok
+        held.append((p, frac))
+    score = n_ok / len(concept.confirmed) if concept.confirmed else 0.0
+    return Recognition(concept.name, score, tuple(held))
+
+
+def truthful_answer(p: Pattern, demos: Sequence[DemoSeries], min_fraction: float = RECOGNITION_FRACTION) -> bool:
+    """What a truthful teacher says about p: yes when it holds on at least
+    `min_fraction` of the given demonstrations of the intended action."""
+    ok = 0
+    for ds in demos:
+        s = ds.series.get((p.feature, tuple(p.roles)))
+        frac, obs = holds(p, s) if s is not None else (0.0, 0)
+        good = obs > 0 and not np.isnan(frac) and (frac >= min_fraction if p.template in ("always", "step") else frac == 1.0)
+        ok += good
+    return bool(demos) and ok / len(demos) >= min_fraction
+
+
+def refines(patterns: Sequence[Pattern], parent_confirmed: Sequence[Pattern]) -> bool:
+    return all(covers(patterns, p) for p in parent_confirmed)

@@ -1,0 +1,236 @@
+"""Noise handling for real demonstrations: outlier removal, smoothing, key frames, debouncing.
+
+Real demonstrations are 30 fps tracker streams with jitter, tracking gaps filled by
+interpolation, and jumps when tracking resumes (../shared/data/real_demos/README.md).
+The paper's own interface produces a few key frames instead (section 4). Both go
+through the same steps; every threshold is in block sizes and every window in
+seconds, so a key-frame demo (one frame a second) passes through unchanged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from typing import Any, Mapping
+
+import numpy as np
+
+from agent.core.concepts import Demonstration, DemoError
+from agent.core.features import UNDEFINED
+
+
+@dataclass(frozen=True, slots=True)
+class Preprocess:
+    """Parameters of the noise handling, lengths in block sizes and windows in seconds."""
+
+    median_s: float = 0.5
+    """Width of the running median that removes tracking jumps (seconds)."""
+    jump: float = 0.5
+    """A block that leaps this far (blocks) in one frame and comes back (nearer than
+    half the leap) within `jump_back_s` is a tracking glitch: the frames in between
+    are repaired. A leap that stays is real motion seen late, and is kept."""
+    jump_back_s: float = 1.0
+    """The longest glitch that is repaired (seconds)."""
+    min_separation: float = 0.8
+    """Blocks are solid: frames where two centres are closer than this (blocks) are
+    tracking errors (one marker read at the other's place) and are dropped."""
+    max_gap: float = 4.0
+    """Straight-line stretches longer than this (blocks) are tracking gaps that were
+    filled in upstream by interpolation across what the hand really did (through the
+    landmark, across the circle): their inside frames are dropped as unobserved."""
+    smooth_s: float = 0.2
+    """Width of the running mean that removes jitter after the median (seconds)."""
+    key_step: float = 0.5
+    """A new key frame when some object has moved this far since the last one (blocks)."""
+    min_run: int = 2
+    """A qualitative value must hold for this many key frames, or it is noise."""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not np.isfinite(value) or value < 0:
+                raise ValueError(f"The {f.name!r} parameter of preprocessing must be >= 0. Got {value!r}.")
+        if self.key_step <= 0:
+            raise ValueError(f"The 'key_step' parameter of preprocessing must be > 0. Got {self.key_step!r}.")
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_json(cls, doc: Mapping[str, Any] | None) -> "Preprocess":
+        doc = dict(doc or {})
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(doc) - known)
+        if unknown:
+            raise ValueError(f"unknown preprocessing parameters {unknown}; known: {sorted(known)}")
+        return cls(**doc)
+
+
+def _window(t: np.ndarray, seconds: float) -> int:
+    """An odd number of frames spanning about `seconds` at the demo's frame rate."""
+    if t.shape[0] < 3 or seconds <= 0:
+        return 1
+    dt = float(np.median(np.diff(t)))
+    if dt <= 0:
+        return 1
+    n = int(round(seconds / dt))
+    n = max(1, min(n, t.shape[0]))
+    return n if n % 2 == 1 else n - 1
+
+
+def _running(values: np.ndarray, width: int, how: str) -> np.ndarray:
+    """Running median or mean along axis 0 with edge padding, shape preserved."""
+    if width <= 1:
+        return values.copy()
+    half = width // 2
+    padded = np.concatenate([np.repeat(values[:1], half, axis=0), values, np.repeat(values[-1:], half, axis=0)])
+    windows = np.lib.stride_tricks.sliding_window_view(padded, width, axis=0)
+    return np.median(windows, axis=-1) if how == "median" else windows.mean(axis=-1)
+
+
+def smooth_positions(demo: Demonstration, pp: Preprocess) -> np.ndarray:
+    """Positions with tracking jumps and jitter removed, shape (n_frames, n_objects, 2)."""
+    pos = _running(demo.pos, _window(demo.t, pp.median_s), "median")
+    return _running(pos, _window(demo.t, pp.smooth_s), "mean")
+
+
+def key_frames(pos: np.ndarray, step: float) -> np.ndarray:
+    """Indices of key frames: the first, each frame where some object has moved at
+    least `step` (position units) since the previous key frame, and the last.
+
+    Still stretches (before the person starts, after they stop) collapse to one frame.
+    """
+    n = pos.shape[0]
+    if n == 0:
+        return np.zeros(0, dtype=int)
+    keep = [0]
+    ref = pos[0]
+    for i in range(1, n):
+        if np.max(np.linalg.norm(pos[i] - ref, axis=1)) >= step:
+            keep.append(i)
+            ref = pos[i]
+    if keep[-1] != n - 1:
+        # the end state matters (final patterns): the last frame is always a key frame,
+        # replacing the previous one if that lies too close to it
+        if len(keep) > 1 and np.max(np.linalg.norm(pos[n - 1] - pos[keep[-1]], axis=1)) < step / 2:
+            keep[-1] = n - 1
+        else:
+            keep.append(n - 1)
+    return np.asarray(keep, dtype=int)
+
+
+def interpolated(pos: np.ndarray, max_gap: float) -> np.ndarray:
+    """Frames inside straight-line stretches longer than `max_gap` (position units):
+    an object moving at exactly constant velocity, which tracking gaps filled by
+    interpolation produce and a hand does not. Shape (n_frames,), True = unobserved."""
+    n = pos.shape[0]
+    out = np.zeros(n, dtype=bool)
+    if n < 3 or max_gap <= 0:
+        return out
+    acc = np.linalg.norm(pos[2:] - 2 * pos[1:-1] + pos[:-2], axis=2)  # (n-2, n_objects)
+    vel = np.linalg.norm(pos[2:] - pos[1:-1], axis=2)
+    scale = np.maximum(vel, 1e-9)
+    linear = ((acc < 1e-3 * scale + 1e-7) & (vel > 1e-6)).any(axis=1)  # frame i+1 is on a line
+    run_start = None
+    for i in range(linear.shape[0] + 1):
+        on = i < linear.shape[0] and linear[i]
+        if on and run_start is None:
+            run_start = i
+        elif not on and run_start is not None:
+            first, last = run_start + 1, i  # frames first..last lie inside the line
+            end = min(last + 1, n - 1)
+            if np.max(np.linalg.norm(pos[end] - pos[first - 1], axis=1)) > max_gap:
+                out[first:last + 1] = True
+            run_start = None
+    return out
+
+
+def repair_jumps(pos: np.ndarray, t: np.ndarray, jump: float, back_s: float) -> np.ndarray:
+    """Positions with out-and-back tracking glitches replaced by the line between the
+    last good frame and the first good one after it. Shape preserved."""
+    out = np.array(pos, copy=True)
+    n = out.shape[0]
+    for obj in range(out.shape[1]):
+        i = 1
+        while i < n:
+            if np.linalg.norm(out[i, obj] - out[i - 1, obj]) > jump:
+                base = out[i - 1, obj].copy()
+                excursion = np.linalg.norm(out[i, obj] - base)
+                k = i + 1
+                while k < n and t[k] - t[i - 1] <= back_s and np.linalg.norm(out[k, obj] - base) > excursion / 2:
+                    k += 1
+                if k < n and t[k] - t[i - 1] <= back_s:
+                    s = (np.arange(i, k) - (i - 1)) / (k - (i - 1))
+                    out[i:k, obj] = (1 - s)[:, None] * base + s[:, None] * out[k, obj]
+                    i = k
+                    continue
+            i += 1
+    return out
+
+
+def overlapping(pos: np.ndarray, min_separation: float) -> np.ndarray:
+    """Frames where two objects are closer than `min_separation`, shape (n_frames,)."""
+    n_obj = pos.shape[1]
+    if n_obj < 2 or min_separation <= 0:
+        return np.zeros(pos.shape[0], dtype=bool)
+    d = np.linalg.norm(pos[:, :, None, :] - pos[:, None, :, :], axis=-1)
+    d[:, np.arange(n_obj), np.arange(n_obj)] = np.inf
+    return d.min(axis=(1, 2)) < min_separation
+
+
+def preprocess_with_gaps(demo: Demonstration, pp: Preprocess | None = None) -> tuple[Demonstration, np.ndarray]:
+    """The demo reduced to smoothed key frames, and for each key frame whether an
+    unobserved gap lies between it and the previous one, shape (n_key,)."""
+    pp = pp or Preprocess()
+    if demo.n_frames < 2:
+        raise DemoError(f"a demonstration needs at least 2 frames, got {demo.n_frames}")
+    hidden = interpolated(demo.pos, pp.max_gap * demo.block_size) | overlapping(demo.pos, pp.min_separation * demo.block_size)
+    observed = np.flatnonzero(~hidden)
+    repaired = repair_jumps(demo.pos[observed], demo.t[observed], pp.jump * demo.block_size, pp.jump_back_s)
+    seen = demo.with_frames(observed)
+    seen = seen.with_frames(np.arange(seen.n_frames), pos=repaired)
+    pos = smooth_positions(seen, pp)
+    keep = key_frames(pos, pp.key_step * demo.block_size)
+    if keep.shape[0] < 2:
+        raise DemoError(
+            f"nothing moved: no object moved {pp.key_step} block sizes "
+            f"({pp.key_step * demo.block_size:.3f} m) during the demonstration"
+        )
+    # a gap lies before key frame k when observed frames were skipped since key frame k-1
+    skipped = np.diff(observed) > 1
+    before = np.concatenate([[False], np.cumsum(skipped)])
+    gaps = np.concatenate([[False], np.diff(before[keep]) > 0])
+    return seen.with_frames(keep, pos=pos), gaps
+
+
+def preprocess(demo: Demonstration, pp: Preprocess | None = None) -> Demonstration:
+    """The demo reduced to smoothed key frames, ready for feature computation."""
+    return preprocess_with_gaps(demo, pp)[0]
+
+
+def debounce(codes: np.ndarray, min_run: int, keep_ends: bool = True) -> np.ndarray:
+    """Replace runs of a value shorter than `min_run` frames by a neighbouring value.
+
+    `codes` has shape (n_frames,); UNDEFINED entries are left alone and do not end runs
+    of defined values. With `keep_ends` (state features: distance, direction) the first
+    and the last run are kept whatever their length: they are the initial and the final
+    state, where the blocks stand still and are seen best. Motion features (which need
+    a previous frame) are debounced at the ends too: a bump at the start is not a state.
+    """
+    out = np.array(codes, copy=True)
+    if min_run <= 1:
+        return out
+    defined = np.flatnonzero(out != UNDEFINED)
+    if defined.shape[0] == 0:
+        return out
+    seq = out[defined]
+    change = np.flatnonzero(np.diff(seq) != 0) + 1
+    starts = np.concatenate([[0], change])
+    ends = np.concatenate([change, [seq.shape[0]]])
+    result = seq.copy()
+    runs = list(zip(starts, ends))
+    for k, (s, e) in enumerate(runs):
+        if e - s >= min_run or len(runs) == 1 or (keep_ends and k in (0, len(runs) - 1)):
+            continue
+        result[s:e] = result[s - 1] if s > 0 else seq[e]
+    out[defined] = result
+    return out

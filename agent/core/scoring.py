@@ -1,0 +1,209 @@
+"""Implication between patterns, the question queue and its pruning (DESIGN.md section 3).
+
+Precedence is computed, not listed: p1 implies p2 when every qualitative sequence on
+which p1 holds also satisfies p2. Sequences are enumerated exhaustively over the
+feature's alphabet (lengths 2 to 4, or 2 to 3 for large alphabets), which is enough
+for the five templates: each looks at the first, the last, all, or consecutive values.
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from agent.core import features as F
+from agent.core.concepts import VALUE_TEMPLATES, Concept, Pattern
+from agent.core.implication import corpus_implies
+from agent.core.patterns import Mined, compare, domain_of, learn_params
+
+DEFAULT_THRESHOLD = 0.6
+"""Patterns with q above this are asked about (the paper's confidence threshold t)."""
+
+
+@functools.lru_cache(maxsize=None)
+def _universe(n_values: int) -> tuple[np.ndarray, np.ndarray]:
+    """All sequences of length 2..L over n_values codes, padded: (codes, lengths)."""
+    max_len = 4 if n_values <= 5 else 3
+    seqs, lens = [], []
+    for length in range(2, max_len + 1):
+        for combo in itertools.product(range(n_values), repeat=length):
+            seqs.append(list(combo) + [combo[-1]] * (max_len - length))
+            lens.append(length)
+    return np.asarray(seqs, dtype=int), np.asarray(lens, dtype=int)
+
+
+@functools.lru_cache(maxsize=100_000)
+def truth_table(p: Pattern) -> np.ndarray:
+    """Whether p holds on each sequence of the universe of its feature, shape (n_seqs,)."""
+    feature = F.FEATURES[p.feature]
+    seqs, lens = _universe(len(feature.alphabet))
+    first = seqs[:, 0]
+    last = seqs[np.arange(seqs.shape[0]), lens - 1]
+    if p.template in VALUE_TEMPLATES:
+        dom = np.zeros(len(feature.alphabet), dtype=bool)
+        dom[list(domain_of(feature, p.op, p.value))] = True
+        if p.template == "initial":
+            return dom[first]
+        if p.template == "final":
+            return dom[last]
+        return dom[seqs].all(axis=1)  # padding repeats the last value, so it is neutral
+    if p.template == "start_end":
+        return compare(p.op, first, last)
+    pairs = compare(p.op, seqs[:, :-1], seqs[:, 1:])
+    valid = np.arange(seqs.shape[1] - 1)[None, :] < (lens - 1)[:, None]
+    return np.where(valid, pairs, True).all(axis=1)
+
+
+@functools.lru_cache(maxsize=200_000)
+def implies(p1: Pattern, p2: Pattern) -> bool:
+    """Whether p1 implies p2: exactly over sequences for one feature and binding,
+    on the generated corpus of agent.core.implication across features and bindings."""
+    if p1 == p2:
+        return True
+    if p1.feature == p2.feature and tuple(p1.roles) == tuple(p2.roles):
+        t1, t2 = truth_table(p1), truth_table(p2)
+        return bool(np.all(~t1 | t2))
+    return corpus_implies(p1, p2, learn_params())
+
+
+def equivalent(p1: Pattern, p2: Pattern) -> bool:
+    return implies(p1, p2) and implies(p2, p1)
+
+
+def is_tautology(p: Pattern) -> bool:
+    """A pattern that admits every sequence says nothing and is never asked."""
+    return bool(truth_table(p).all())
+
+
+def strictly_precedes(p1: Pattern, p2: Pattern) -> bool:
+    """p1 comes before p2: p1 implies p2 and not the other way round."""
+    return implies(p1, p2) and not implies(p2, p1)
+
+
+DURATIVE = ("always", "step")
+"""Templates judged on every frame: asked before the punctual ones (initial, final,
+start_end), which rest on one or two frames per demonstration. No punctual pattern
+implies a durative one, so this tiering never contradicts precedence."""
+
+
+def _rank(m: Mined) -> tuple:
+    return (m.pattern.template not in DURATIVE, -round(m.q, 9), -m.observations, m.pattern.key)
+
+
+def order(items: Sequence[Mined]) -> list[Mined]:
+    """Queue order: durative patterns first, then by q (then evidence, then key),
+    except that a pattern is never asked after one it implies (the more specific
+    question comes first)."""
+    ranked = sorted(items, key=_rank)
+    out: list[Mined] = []
+    left = list(ranked)
+    while left:
+        for i, m in enumerate(left):
+            if not any(strictly_precedes(o.pattern, m.pattern) for o in left if o is not m):
+                out.append(left.pop(i))
+                break
+        else:  # unreachable for a strict partial order; keep the rank order anyway
+            out.append(left.pop(0))
+    return out
+
+
+def canonical_key(p: Pattern, roles: Sequence[str]) -> tuple:
+    """Which of several equivalent patterns to keep: roles in request order, the
+    earlier feature type of the registry, the simpler template."""
+    order_of = {r: i for i, r in enumerate(roles)}
+    names = F.FEATURES.names()
+    from agent.core.concepts import TEMPLATES
+    return ([order_of.get(r, len(order_of)) for r in p.roles], names.index(p.feature),
+            TEMPLATES.index(p.template), p.key)
+
+
+def distinct(items: Sequence[Mined], roles: Sequence[str]) -> list[Mined]:
+    """One pattern per equivalence class (patterns implying each other are one)."""
+    kept: list[Mined] = []
+    for m in sorted(items, key=lambda m: canonical_key(m.pattern, roles)):
+        if not any(equivalent(k.pattern, m.pattern) for k in kept):
+            kept.append(m)
+    return kept
+
+
+@dataclass
+class QuestionQueue:
+    """The patterns still to ask about, and what the teacher has said so far.
+
+    After yes to p, everything p implies is dropped (now trivially true); after no to
+    p, everything that implies p is dropped (now known false); "don't know" drops p.
+    """
+
+    open: list[Mined]
+    """Patterns still to ask, in asking order."""
+    confirmed: list[Mined] = field(default_factory=list)
+    rejected: list[Mined] = field(default_factory=list)
+    skipped: list[Mined] = field(default_factory=list)
+    implied: list[Mined] = field(default_factory=list)
+    """Patterns dropped because a confirmed pattern implies them (true, never asked)."""
+
+    @classmethod
+    def build(
+        cls,
+        mined: Iterable[Mined],
+        threshold: float = DEFAULT_THRESHOLD,
+        known: Iterable[Pattern] = (),
+        known_false: Iterable[Pattern] = (),
+    ) -> "QuestionQueue":
+        """The queue of patterns with q above `threshold`, minus tautologies and what
+        `known` patterns (a parent concept's) imply or `known_false` ones refute."""
+        known = list(known)
+        known_false = list(known_false)
+        mined = list(mined)
+        roles = list(dict.fromkeys(r for m in mined for r in m.pattern.roles))
+        keep = [
+            m for m in mined
+            if m.q > threshold
+            and not is_tautology(m.pattern)
+            and not any(implies(k, m.pattern) for k in known)
+            and not any(implies(m.pattern, k) for k in known_false)
+        ]
+        return cls(open=order(distinct(keep, roles)))
+
+    def peek(self) -> Mined | None:
+        return self.open[0] if self.open else None
+
+    def answer(self, pattern: Pattern, verdict: bool | None) -> None:
+        """Record yes (True), no (False) or don't know (None) about `pattern`."""
+        item = next((m for m in self.open if m.pattern == pattern), None)
+        if item is None:
+            raise KeyError(f"pattern {pattern.key!r} is not open")
+        self.open.remove(item)
+        if verdict is None:
+            self.skipped.append(item)
+            return
+        if verdict:
+            self.confirmed.append(item)
+            dropped = [m for m in self.open if implies(pattern, m.pattern)]
+            self.implied.extend(dropped)
+        else:
+            self.rejected.append(item)
+            dropped = [m for m in self.open if implies(m.pattern, pattern)]
+        self.open = [m for m in self.open if m not in dropped]
+
+    def stop(self) -> None:
+        """The teacher said enough: nothing more is asked."""
+        self.skipped.extend(self.open)
+        self.open = []
+
+
+def covers(patterns: Sequence[Pattern], p: Pattern) -> bool:
+    """Whether some pattern of `patterns` implies p."""
+    return any(implies(k, p) for k in patterns)
+
+
+def concept_implies(a: Concept, b: Concept) -> bool:
+    """Concept a implies concept b when a's confirmed patterns imply each of b's
+    (so a is a sub-concept of b: 'around clockwise' under 'around')."""
+    if not b.confirmed or set(a.roles) != set(b.roles):
+        return False
+    return all(covers(a.confirmed, p) for p in b.confirmed)

@@ -1,0 +1,93 @@
+"""Reading the real demonstrations of ../shared/data/real_demos (Kinect-tracked blocks)."""
+
+from __future__ import annotations
+
+import csv
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from agent.core.concepts import Demonstration, DemoError
+
+REAL_BLOCK_SIZE = 0.15
+"""The real blocks are squares of 0.15 m (the data's README)."""
+
+COLUMNS = ("action", "session", "demo", "frame", "t", "mover", "landmark",
+           "mover_x", "mover_y", "mover_rot", "landmark_x", "landmark_y", "landmark_rot")
+
+FPS = 30.0
+
+
+def default_path() -> Path:
+    """The development set, looked up beside the checkout (../shared/data/real_demos)."""
+    here = Path(__file__).resolve().parent.parent
+    for base in (here.parent / "shared", here / "shared", Path("/work/shared")):
+        p = base / "data" / "real_demos" / "slide_demos_dev.csv"
+        if p.exists():
+            return p
+    raise FileNotFoundError("slide_demos_dev.csv not found beside the checkout (../shared/data/real_demos/)")
+
+
+def object_id(name: str) -> str:
+    """A bus-safe id for a block name: 'Stella Artois' -> 'stella_artois'."""
+    return re.sub(r"[^a-z0-9_-]+", "_", name.strip().lower()).strip("_") or "block"
+
+
+@dataclass(frozen=True, slots=True)
+class RealDemo:
+    """One recorded demonstration with its action label."""
+
+    action: str
+    session: str
+    index: str
+    demo: Demonstration
+
+    @property
+    def selector(self) -> str:
+        return f"{self.action}:{self.session}:{self.index}"
+
+
+def is_real_format(path: str | Path) -> bool:
+    with open(path, newline="") as f:
+        header = next(csv.reader(f), [])
+    return tuple(h.strip() for h in header[: len(COLUMNS)]) == COLUMNS
+
+
+def load(path: str | Path | None = None) -> list[RealDemo]:
+    """Every demonstration in the file, theme = the mover, landmark = the other block."""
+    path = Path(path) if path else default_path()
+    groups: dict[tuple[str, str, str], list[tuple[int, dict[str, str]]]] = {}
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        missing = [c for c in COLUMNS if c not in (reader.fieldnames or ())]
+        if missing:
+            raise DemoError(f"{path}: missing columns {', '.join(missing)}")
+        for line, row in enumerate(reader, start=2):
+            groups.setdefault((row["action"], row["session"], row["demo"]), []).append((line, row))
+    out = []
+    for (action, session, index), rows in groups.items():
+        try:
+            t = np.array([float(r["t"]) for _, r in rows]) / FPS
+            pos = np.array([[[float(r["mover_x"]), float(r["mover_y"])],
+                             [float(r["landmark_x"]), float(r["landmark_y"])]] for _, r in rows])
+            yaw = np.array([[float(r["mover_rot"]), float(r["landmark_rot"])] for _, r in rows])
+        except ValueError as err:
+            raise DemoError(f"{path}:{rows[0][0]}: non-numeric value in {action}:{session}:{index}: {err}") from None
+        mover, landmark = object_id(rows[0][1]["mover"]), object_id(rows[0][1]["landmark"])
+        demo = Demonstration(t=t, pos=pos, objects=(mover, landmark), yaw=yaw,
+                             binding={"theme": mover, "landmark": landmark},
+                             block_size=REAL_BLOCK_SIZE, source=f"{path.name}#{action}:{session}:{index}")
+        out.append(RealDemo(action, session, index, demo))
+    return out
+
+
+def select(demos: list[RealDemo], selector: str) -> list[RealDemo]:
+    """Demos matching 'Action', 'Action:Session' or 'Action:Session:index'."""
+    parts = selector.split(":")
+    found = [d for d in demos if [d.action, d.session, d.index][: len(parts)] == parts]
+    if not found:
+        known = sorted({d.action for d in demos})
+        raise DemoError(f"no demonstration matches {selector!r}; actions: {', '.join(known)}")
+    return found

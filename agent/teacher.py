@@ -1,0 +1,61 @@
+"""A truthful teacher program for `showme learn --teacher`: it says yes to a pattern
+when the pattern holds on at least 80% of the other demonstrations of the action.
+
+    showme learn REAL.csv#SlideAround:Session1:0 --teacher \
+        "python -m agent.teacher REAL.csv#SlideAround --exclude SlideAround:Session1:0"
+
+It reads one JSON line per question ({"pattern": {...}, "text": ...}) on stdin and
+writes one line back: yes or no.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+
+from agent.core.concepts import Pattern
+from agent.core.learner import RECOGNITION_FRACTION, truthful_answer
+from agent.core.patterns import DemoSeries, demo_series
+from agent.demo_files import load_demos
+
+
+class TruthfulTeacher:
+    """Answers from evidence: the demos a person would have in mind for the action."""
+
+    def __init__(self, series: Sequence[DemoSeries], min_fraction: float = RECOGNITION_FRACTION):
+        self.series = list(series)
+        self.min_fraction = min_fraction
+
+    @classmethod
+    def from_demos(cls, demos, roles, dynamic=False, params=None, pp=None, min_fraction=RECOGNITION_FRACTION):
+        return cls([demo_series(d, roles, dynamic=dynamic, params=params, pp=pp) for d in demos], min_fraction)
+
+    def __call__(self, pattern: Pattern) -> bool:
+        return truthful_answer(pattern, self.series, self.min_fraction)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m agent.teacher", description=__doc__.split("\n\n")[0])
+    ap.add_argument("demos", nargs="+", help="demonstration specs, as for showme learn")
+    ap.add_argument("--exclude", action="append", default=[], help="selector of a demo to leave out (the one taught)")
+    args = ap.parse_args(argv)
+    demos = [d for spec in args.demos for d in load_demos(spec)]
+    demos = [d for d in demos if not any(d.source.endswith("#" + x) for x in args.exclude)]
+    roles = tuple(r for r in ("theme", "landmark") if all(r in d.binding for d in demos))
+    teacher = TruthfulTeacher.from_demos(demos, roles)
+    for line in sys.stdin:
+        if not line.strip():
+            continue
+        try:
+            pattern = Pattern.from_json(json.loads(line)["pattern"])
+            print("yes" if teacher(pattern) else "no", flush=True)
+        except (ValueError, KeyError, TypeError) as err:
+            print(f"teacher: bad question line: {err}", file=sys.stderr)
+            print("unknown", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,126 @@
+"""Trajectory CSV files: one row per frame and object, columns frame,object,x,y (z optional)."""
+
+from __future__ import annotations
+
+import csv
+import logging
+import math
+import os
+from collections.abc import Sequence
+
+import numpy as np
+
+_LOGGER = logging.getLogger(__name__)
+
+REQUIRED_COLUMNS = ("frame", "object", "x", "y")
+OPTIONAL_COLUMNS = ("z",)
+
+
+class TrajectoryError(ValueError):
+    """A trajectory file that cannot be read; the message starts with 'path:line:'."""
+
+
+def _number(text: str, column: str, where: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise TrajectoryError(f"{where}: {column} is not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise TrajectoryError(f"{where}: {column} must be finite, got {text!r}")
+    return value
+
+
+def read_trajectory_csv(path: str | os.PathLike) -> tuple[np.ndarray, tuple[str, ...], np.ndarray]:
+    """Read a trajectory CSV.
+
+    Returns (frames, objects, pos): frame numbers ascending, shape (n_frames,) int; object ids
+    in order of first appearance; positions in the file's units, shape (n_frames, n_objects, 2).
+    A z column is accepted and not used (features work on the table plane). Every object
+    must appear exactly once in every frame. Raises TrajectoryError naming file and line.
+    """
+    name = os.fspath(path)
+    try:
+        handle = open(name, newline="", encoding="utf-8")
+    except OSError as err:
+        raise TrajectoryError(f"{name}: cannot open: {err.strerror}") from None
+    with handle:
+        reader = csv.reader(handle)
+        try:
+            header = next(reader, None)
+            if header is None or not any(h.strip() for h in header):
+                raise TrajectoryError(f"{name}:1: empty file; expected a header {','.join(REQUIRED_COLUMNS)}")
+            header = [h.strip() for h in header]
+            missing = [c for c in REQUIRED_COLUMNS if c not in header]
+            if missing:
+                raise TrajectoryError(
+                    f"{name}:1: missing column {', '.join(missing)}; the header must name "
+                    f"{','.join(REQUIRED_COLUMNS)} (z optional), got {','.join(header)}"
+                )
+            unknown = [c for c in header if c not in REQUIRED_COLUMNS + OPTIONAL_COLUMNS]
+            if unknown or len(set(header)) != len(header):
+                what = f"unknown column {', '.join(unknown)}" if unknown else "a column is named twice"
+                raise TrajectoryError(f"{name}:1: {what}; columns are {','.join(REQUIRED_COLUMNS + OPTIONAL_COLUMNS)}")
+            col = {c: header.index(c) for c in header}
+            rows: dict[int, dict[str, tuple[float, float]]] = {}
+            first_line: dict[int, int] = {}
+            objects: dict[str, None] = {}
+            for row in reader:
+                line = reader.line_num
+                where = f"{name}:{line}"
+                if not row or not any(cell.strip() for cell in row):
+                    continue
+                if len(row) != len(header):
+                    raise TrajectoryError(f"{where}: {len(row)} fields, expected {len(header)} ({','.join(header)})")
+                frame_text = row[col["frame"]].strip()
+                try:
+                    frame = int(frame_text)
+                except ValueError:
+                    raise TrajectoryError(f"{where}: frame is not an integer: {frame_text!r}") from None
+                obj = row[col["object"]].strip()
+                if not obj:
+                    raise TrajectoryError(f"{where}: empty object id")
+                x = _number(row[col["x"]].strip(), "x", where)
+                y = _number(row[col["y"]].strip(), "y", where)
+                if "z" in col:
+                    _number(row[col["z"]].strip(), "z", where)
+                in_frame = rows.setdefault(frame, {})
+                first_line.setdefault(frame, line)
+                if obj in in_frame:
+                    raise TrajectoryError(f"{where}: object {obj!r} appears twice in frame {frame}")
+                in_frame[obj] = (x, y)
+                objects.setdefault(obj, None)
+        except csv.Error as err:
+            raise TrajectoryError(f"{name}:{reader.line_num}: {err}") from None
+        except UnicodeDecodeError:
+            raise TrajectoryError(f"{name}:{reader.line_num + 1}: not UTF-8 text") from None
+    if not rows:
+        raise TrajectoryError(f"{name}:2: no data rows after the header")
+    frames = np.array(sorted(rows), dtype=np.int64)
+    ids = tuple(objects)
+    pos = np.empty((len(frames), len(ids), 2), dtype=float)
+    for t, frame in enumerate(frames.tolist()):
+        in_frame = rows[frame]
+        for o, obj in enumerate(ids):
+            if obj not in in_frame:
+                raise TrajectoryError(f"{name}:{first_line[frame]}: object {obj!r} missing in frame {frame}")
+            pos[t, o] = in_frame[obj]
+    _LOGGER.debug("read %s: %d frames, objects %s", name, len(frames), ", ".join(ids))
+    return frames, ids, pos
+
+
+def write_trajectory_csv(
+    path: str | os.PathLike, frames: Sequence[int] | np.ndarray, objects: Sequence[str], pos: np.ndarray
+) -> None:
+    """Write what read_trajectory_csv reads back exactly (floats as their shortest round-trip repr)."""
+    frames = np.asarray(frames)
+    pos = np.asarray(pos, dtype=float)
+    if pos.ndim != 3 or pos.shape[2] != 2 or pos.shape[:2] != (len(frames), len(objects)):
+        raise TrajectoryError(
+            f"pos must have shape (n_frames={len(frames)}, n_objects={len(objects)}, 2), got {pos.shape}"
+        )
+    with open(os.fspath(path), "w", newline="", encoding="utf-8") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(REQUIRED_COLUMNS)
+        for t, frame in enumerate(frames.tolist()):
+            for o, obj in enumerate(objects):
+                writer.writerow((int(frame), obj, repr(float(pos[t, o, 0])), repr(float(pos[t, o, 1]))))

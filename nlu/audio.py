@@ -1,0 +1,200 @@
+"""Decoding and resampling audio to what the recognizer takes: 16 kHz mono s16le PCM.
+
+Reads anything libsndfile reads (WAV, FLAC, OGG/Vorbis, ...) at any common rate
+(8 to 48 kHz and up), mono or multi-channel, 8/16/24/32-bit int or float; mixes down
+to mono; resamples with soxr (high quality) to 16 kHz. Vosk aborts the process on
+audio below the model's rate, so everything is resampled to ``TARGET_RATE`` first.
+Files that are not audio, truncated, empty or absurd raise ``AudioError`` naming the
+file and what is wrong.
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+_LOGGER = logging.getLogger(__name__)
+
+TARGET_RATE = 16000
+"""Sample rate of every PCM stream on the bus and into Vosk (Hz)."""
+
+MIN_RATE = 4000
+"""Lowest accepted source sample rate (Hz); below this a file is taken as broken."""
+
+MAX_RATE = 384000
+"""Highest accepted source sample rate (Hz)."""
+
+MAX_CHANNELS = 16
+"""Most channels accepted in a source file."""
+
+MAX_DURATION_S = 600.0
+"""Longest accepted audio (seconds): an utterance, not a recording session."""
+
+
+class AudioError(ValueError):
+    """Audio that cannot be used, with the file name and what is wrong."""
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Audio:
+    """Decoded mono audio."""
+
+    samples: np.ndarray
+    """Float32 samples in [-1, 1], shape (n_samples,), read-only."""
+    sample_rate: int
+    """Rate of ``samples`` in Hz."""
+    source_rate: int
+    """Sample rate of the file as read (Hz), before any resampling."""
+    source_channels: int
+    """Number of channels in the file as read (mixed down to mono here)."""
+    source_format: str
+    """libsndfile's container/subtype, e.g. 'WAV/PCM_24', or 'raw s16le'."""
+    name: str
+    """Where it came from (file name, or a label for bytes), for messages."""
+
+    @property
+    def duration_s(self) -> float:
+        """Length in seconds."""
+        return self.samples.shape[0] / self.sample_rate
+
+
+def _name_of(source: str | os.PathLike[str] | bytes, name: str | None) -> str:
+    if name:
+        return name
+    if isinstance(source, (bytes, bytearray, memoryview)):
+        return "<audio bytes>"
+    return str(source)
+
+
+def decode(
+    source: str | os.PathLike[str] | bytes,
+    *,
+    name: str | None = None,
+    max_duration_s: float = MAX_DURATION_S,
+) -> Audio:
+    """Decode a file (path) or a file's bytes to float mono at its own rate.
+
+    Raises AudioError for a missing, empty, non-audio, truncated, sample-free or absurd
+    (rate, channels, duration, non-finite samples) input.
+    """
+    import soundfile as sf
+
+    label = _name_of(source, name)
+    if isinstance(source, (bytes, bytearray, memoryview)):
+        data = bytes(source)
+        if not data:
+            raise AudioError(f"{label}: empty (0 bytes), not an audio file")
+        stream: object = io.BytesIO(data)
+    else:
+        path = Path(source)
+        if not path.exists():
+            raise AudioError(f"{label}: no such file")
+        if path.is_dir():
+            raise AudioError(f"{label}: is a directory, not an audio file")
+        if path.stat().st_size == 0:
+            raise AudioError(f"{label}: empty (0 bytes), not an audio file")
+        stream = str(path)
+    try:
+        with sf.SoundFile(stream) as f:
+            rate, channels, frames = f.samplerate, f.channels, f.frames
+            fmt = f"{f.format}/{f.subtype}"
+            if not MIN_RATE <= rate <= MAX_RATE:
+                raise AudioError(
+                    f"{label}: sample rate {rate} Hz is absurd (accepted {MIN_RATE}..{MAX_RATE} Hz)"
+                )
+            if not 1 <= channels <= MAX_CHANNELS:
+                raise AudioError(f"{label}: {channels} channels (accepted 1..{MAX_CHANNELS})")
+            if frames > max_duration_s * rate:
+                raise AudioError(
+                    f"{label}: {frames / rate:.1f} s long, more than the {max_duration_s:.0f} s accepted"
+                )
+            data2d = f.read(dtype="float32", always_2d=True)
+    except AudioError:
+        raise
+    except (sf.LibsndfileError, RuntimeError, TypeError, ValueError) as err:
+        raise AudioError(f"{label}: not a readable audio file (or truncated): {err}") from err
+    if data2d.shape[0] == 0:
+        raise AudioError(f"{label}: contains 0 samples ({fmt}, {rate} Hz)")
+    if not np.all(np.isfinite(data2d)):
+        raise AudioError(f"{label}: contains non-finite samples (NaN or infinity)")
+    mono = data2d.mean(axis=1, dtype=np.float32) if channels > 1 else data2d[:, 0]
+    # Float files may exceed full scale; clip rather than wrap when converting to s16.
+    mono = np.clip(mono, -1.0, 1.0).astype(np.float32, copy=False)
+    mono.setflags(write=False)
+    return Audio(
+        samples=mono,
+        sample_rate=rate,
+        source_rate=rate,
+        source_channels=channels,
+        source_format=fmt,
+        name=label,
+    )
+
+
+def resample(samples: np.ndarray, from_rate: int, to_rate: int = TARGET_RATE) -> np.ndarray:
+    """Float mono samples at ``from_rate`` -> float32 at ``to_rate`` (soxr, high quality)."""
+    x = np.asarray(samples, dtype=np.float32)
+    if from_rate == to_rate:
+        return x
+    import soxr
+
+    return soxr.resample(x, from_rate, to_rate, quality="HQ").astype(np.float32, copy=False)
+
+
+def to_s16le(samples: np.ndarray) -> bytes:
+    """Float samples in [-1, 1] -> signed 16-bit little-endian PCM bytes (clipped)."""
+    x = np.clip(np.asarray(samples, dtype=np.float32), -1.0, 1.0)
+    return (np.round(x * 32767.0)).astype("<i2").tobytes()
+
+
+def from_s16le(pcm: bytes, *, name: str = "<pcm>") -> np.ndarray:
+    """s16le PCM bytes -> float32 samples in [-1, 1]; AudioError on an odd byte count."""
+    if len(pcm) % 2:
+        raise AudioError(f"{name}: s16le PCM must have an even number of bytes, got {len(pcm)}")
+    return np.frombuffer(pcm, dtype="<i2").astype(np.float32) / 32768.0
+
+
+def to_target(audio: Audio, rate: int = TARGET_RATE) -> Audio:
+    """The same audio resampled to ``rate`` (16 kHz by default)."""
+    if audio.sample_rate == rate:
+        return audio
+    out = resample(audio.samples, audio.sample_rate, rate)
+    out.setflags(write=False)
+    return Audio(
+        samples=out,
+        sample_rate=rate,
+        source_rate=audio.source_rate,
+        source_channels=audio.source_channels,
+        source_format=audio.source_format,
+        name=audio.name,
+    )
+
+
+def load_pcm16k(
+    source: str | os.PathLike[str] | bytes,
+    *,
+    name: str | None = None,
+    max_duration_s: float = MAX_DURATION_S,
+) -> bytes:
+    """Any readable audio file (path or bytes) -> 16 kHz mono s16le PCM for the recognizer."""
+    audio = to_target(decode(source, name=name, max_duration_s=max_duration_s))
+    _LOGGER.debug(
+        "%s: %s, %d Hz, %d ch -> %d samples at %d Hz",
+        audio.name, audio.source_format, audio.source_rate, audio.source_channels,
+        audio.samples.shape[0], audio.sample_rate,
+    )
+    return to_s16le(audio.samples)
+
+
+def write_wav(path: str | os.PathLike[str], pcm_s16: bytes, sample_rate: int = TARGET_RATE) -> Path:
+    """Write mono s16le PCM as a 16-bit WAV file."""
+    import soundfile as sf
+
+    samples = np.frombuffer(pcm_s16, dtype="<i2")
+    sf.write(str(path), samples, sample_rate, subtype="PCM_16")
+    return Path(path)

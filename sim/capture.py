@@ -1,0 +1,237 @@
+"""Demonstration capture: frames of scene/poses between start and stop, or a whole demo from demo/<sid>.
+
+The pure part (`Capture`, `frames_to_demonstration`) orders and checks frames and turns them
+into agent.core.concepts.Demonstration; `Recorder` and `wait_demo` are the zenoh adapters.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from agent.bus.keys import Keys
+from agent.bus.messages import DEMO_MAX_BYTES, DemoMessage, MessageError, ScenePoses, decode, encode, encoding_of
+from agent.core.concepts import Demonstration, DemoError
+
+_LOGGER = logging.getLogger(__name__)
+
+MAX_SECONDS = 120.0
+"""Longest demonstration kept; later frames are dropped."""
+MAX_FRAMES = 5000
+"""Most frames kept (about 2 3/4 minutes at 30 Hz)."""
+MIN_FRAMES = 3
+"""Fewer frames than this is too short to learn from."""
+MIN_MOTION_BLOCKS = 0.5
+"""Some object must move more than this many block sizes, or nothing was shown."""
+
+
+class Capture:
+    """Accumulates frames in time order: duplicates and out-of-order frames are dropped, length is capped."""
+
+    def __init__(self, *, max_seconds: float = MAX_SECONDS, max_frames: int = MAX_FRAMES) -> None:
+        self.max_seconds = max_seconds
+        self.max_frames = max_frames
+        self._frames: list[ScenePoses] = []
+        self.n_duplicate = 0
+        """Frames dropped because their t equalled the last kept frame's."""
+        self.n_out_of_order = 0
+        """Frames dropped because their t was before the last kept frame's."""
+        self.n_over_cap = 0
+        """Frames dropped past max_seconds or max_frames."""
+
+    def add(self, frame: ScenePoses) -> bool:
+        """Keep `frame` if it is new, in order and within the caps; returns whether it was kept."""
+        if not math.isfinite(frame.t):
+            self.n_out_of_order += 1
+            return False
+        if self._frames:
+            last = self._frames[-1].t
+            if frame.t == last:
+                self.n_duplicate += 1
+                return False
+            if frame.t < last:
+                self.n_out_of_order += 1
+                return False
+            if len(self._frames) >= self.max_frames or frame.t - self._frames[0].t > self.max_seconds:
+                self.n_over_cap += 1
+                return False
+        self._frames.append(frame)
+        return True
+
+    def extend(self, frames: Iterable[ScenePoses]) -> int:
+        """Add each frame; returns how many were kept."""
+        return sum(self.add(f) for f in frames)
+
+    @property
+    def frames(self) -> tuple[ScenePoses, ...]:
+        return tuple(self._frames)
+
+    @property
+    def is_full(self) -> bool:
+        return bool(self._frames) and (len(self._frames) >= self.max_frames
+                                       or self._frames[-1].t - self._frames[0].t >= self.max_seconds)
+
+    def summary(self) -> str:
+        return (f"{len(self._frames)} frames kept, {self.n_duplicate} duplicate, "
+                f"{self.n_out_of_order} out of order, {self.n_over_cap} past the cap")
+
+
+def frames_to_demonstration(frames: Sequence[ScenePoses], binding: Mapping[str, str], *,
+                            block_size: float | None = None, source: str = "capture") -> Demonstration:
+    """A Demonstration of `frames` (ordered first through Capture) with the request's binding.
+
+    Objects: the bound ones plus every other object present in all frames (others are left
+    out). Raises DemoError when the demo is too short (< MIN_FRAMES frames), a bound object
+    is missing from a frame, or nothing moved (no object moved more than MIN_MOTION_BLOCKS
+    block sizes from where it started). block_size defaults to the bound objects' smallest size.
+    """
+    cap = Capture(max_seconds=math.inf, max_frames=10**9)
+    cap.extend(frames)
+    kept = cap.frames
+    if len(kept) < MIN_FRAMES:
+        raise DemoError(f"the demonstration is too short: {len(kept)} usable frame(s), at least {MIN_FRAMES} needed"
+                        f" ({cap.summary()})")
+    if not binding:
+        raise DemoError("the demonstration has no binding: say which object plays which role (theme, landmark)")
+    per_frame = [{o.id: o for o in f.objects} for f in kept]
+    bound = list(dict.fromkeys(binding.values()))
+    for obj in bound:
+        for i, objs in enumerate(per_frame):
+            if obj not in objs:
+                seen = sorted({o for objs2 in per_frame for o in objs2})
+                raise DemoError(f"object {obj!r} (bound to {', '.join(r for r, o in binding.items() if o == obj)}) "
+                                f"is missing from frame {i} of {len(kept)}; the frames show {', '.join(seen) or 'no objects'}")
+    common = set.intersection(*(set(objs) for objs in per_frame))
+    others = sorted(common - set(bound))
+    objects = tuple(bound + others)
+    pos = np.array([[[objs[o].position[0], objs[o].position[1]] for o in objects] for objs in per_frame], dtype=float)
+    yaw = np.array([[objs[o].yaw for o in objects] for objs in per_frame], dtype=float)
+    if block_size is None:
+        block_size = min(per_frame[0][o].size for o in bound)
+    if not (block_size > 0 and math.isfinite(block_size)):
+        raise DemoError(f"block size must be a positive number of metres, got {block_size}")
+    moved = np.linalg.norm(pos - pos[0], axis=2).max(axis=0)
+    if not np.any(moved > MIN_MOTION_BLOCKS * block_size):
+        most = int(np.argmax(moved))
+        raise DemoError(f"nothing moved: the most any object moved was {moved[most] * 100:.1f} cm ({objects[most]!r}), "
+                        f"less than half a block ({MIN_MOTION_BLOCKS * block_size * 100:.1f} cm)")
+    t = np.array([f.t for f in kept], dtype=float)
+    return Demonstration(t=t - t[0], pos=pos, objects=objects, binding=dict(binding), yaw=yaw,
+                         block_size=float(block_size), source=source)
+
+
+def demo_from_message(msg: DemoMessage, *, source: str = "demo") -> Demonstration:
+    """The Demonstration of a `demo` message (checked as frames_to_demonstration does)."""
+    return frames_to_demonstration(msg.frames, msg.binding, source=source)
+
+
+# --- zenoh adapters ---------------------------------------------------------------------------
+
+class Recorder:
+    """Records scene/poses between start() and stop(); the caller decides when."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys | None = None, *, max_seconds: float = MAX_SECONDS,
+                 max_frames: int = MAX_FRAMES) -> None:
+        self.session = session
+        self.keys = keys or Keys()
+        self.max_seconds = max_seconds
+        self.max_frames = max_frames
+        self._lock = threading.Lock()
+        self._raw: list[bytes] | None = None
+        self._subscriber: Any = None
+        self.n_ignored = 0
+        """Publications that arrived past the raw cap while recording."""
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        with self._lock:
+            if self._raw is None:
+                return
+            if len(self._raw) >= 2 * self.max_frames:  # duplicates may come in; Capture caps exactly
+                self.n_ignored += 1
+                return
+            self._raw.append(sample.payload.to_bytes())
+
+    def __enter__(self) -> "Recorder":
+        self._subscriber = self.session.declare_subscriber(self.keys.scene_poses(), self._on_sample)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._subscriber is not None:
+            try:
+                self._subscriber.undeclare()
+            except zenoh.ZError:
+                pass
+            self._subscriber = None
+
+    @property
+    def is_recording(self) -> bool:
+        return self._raw is not None
+
+    @property
+    def n_frames(self) -> int:
+        """Publications received since start()."""
+        with self._lock:
+            return 0 if self._raw is None else len(self._raw)
+
+    def start(self) -> None:
+        """Begin a new recording (an earlier one in progress is discarded)."""
+        with self._lock:
+            self._raw = []
+            self.n_ignored = 0
+
+    def stop_frames(self) -> Capture:
+        """End the recording; the frames in order (bad publications are logged and skipped)."""
+        with self._lock:
+            raw, self._raw = self._raw, None
+        if raw is None:
+            raise DemoError("stop() without start(): no recording in progress")
+        cap = Capture(max_seconds=self.max_seconds, max_frames=self.max_frames)
+        for payload in raw:
+            try:
+                cap.add(decode(payload, expect=ScenePoses).data)
+            except MessageError as err:
+                _LOGGER.warning("skipping a bad scene/poses frame: %s", err)
+        _LOGGER.info("recording stopped: %s", cap.summary())
+        return cap
+
+    def stop(self, binding: Mapping[str, str], *, block_size: float | None = None,
+             source: str = "capture") -> Demonstration:
+        """End the recording and return it as a checked Demonstration (DemoError if unusable)."""
+        return frames_to_demonstration(self.stop_frames().frames, binding, block_size=block_size, source=source)
+
+
+def publish_demo(session: zenoh.Session, keys: Keys, sid: str, frames: Sequence[ScenePoses],
+                 binding: Mapping[str, str], *, source: str | None = None) -> None:
+    """Publish a whole demonstration on demo/<sid> (a client's side)."""
+    msg = DemoMessage(frames=tuple(frames), binding=dict(binding))
+    session.put(keys.demo(sid), encode(msg, session_id=sid, source=source), encoding=encoding_of(DemoMessage.TYPE))
+
+
+def wait_demo(session: zenoh.Session, keys: Keys, sid: str, timeout_s: float = 60.0) -> Demonstration:
+    """Wait for one demo on demo/<sid> and return it checked; TimeoutError, MessageError or DemoError."""
+    got: list[bytes] = []
+    ready = threading.Event()
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        if not got:
+            got.append(sample.payload.to_bytes())
+            ready.set()
+
+    subscriber = session.declare_subscriber(keys.demo(sid), on_sample)
+    try:
+        if not ready.wait(timeout_s):
+            raise TimeoutError(f"no demonstration on {keys.demo(sid)} within {timeout_s:g} s")
+    finally:
+        subscriber.undeclare()
+    msg: DemoMessage = decode(got[0], max_bytes=DEMO_MAX_BYTES, expect=DemoMessage).data
+    return demo_from_message(msg, source=f"demo/{sid}")
+
+
+__all__ = ["Capture", "MAX_FRAMES", "MAX_SECONDS", "Recorder", "demo_from_message", "frames_to_demonstration",
+           "publish_demo", "wait_demo"]

@@ -1,0 +1,219 @@
+"""The simulator peer: sim/reset, sim/state, sim/execute and scene/poses on zenoh (docs/api.md).
+
+Every pybullet call happens on the peer's one worker thread (agent.bus.node.Server), which
+opens the World, serves the queries in arrival order, publishes poses and closes the World.
+"""
+
+from __future__ import annotations
+
+import logging
+import signal
+import threading
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import zenoh
+
+from agent.bus.keys import Keys, default_instance
+from agent.bus.messages import (
+    MessageError,
+    ScenePoses,
+    SimExecute,
+    SimProgress,
+    SimReset,
+    SimResult,
+    SimState,
+    Step,
+    StepOp,
+    StepResult,
+    encode,
+    encoding_of,
+    from_json,
+)
+from agent.bus.node import Node, Request
+from sim.executor import Execution, StepError, execute
+from sim.scene import SceneError, scene_from_json
+from sim.world import SimError, World, poses_frame
+
+_LOGGER = logging.getLogger(__name__)
+
+MAX_STEPS = 500
+"""Most steps one sim/execute may ask for."""
+
+IDLE_POSES_S = 1.0
+"""While nothing moves, the current frame is published this often (late subscribers see the scene)."""
+
+DEFAULT_SCENE: Mapping[str, Any] = {
+    "schema": 1, "table": {"size": [1.2, 0.9]}, "block_size": 0.05,
+    "objects": [{"id": "red", "colour": "red", "position": [-0.15, 0.0]},
+                {"id": "green", "colour": "green", "position": [0.1, 0.0]}],
+}
+"""The scene the peer starts with unless given one: a red and a green block."""
+
+SIM_ERROR_CODES = ("bad_scene", "no_scene", "too_many_steps", "sim_error")
+"""Error codes of the sim peer beyond the decoding ones (docs/api.md)."""
+
+
+def frame_message(frame: Mapping[str, Any]) -> ScenePoses:
+    """A sim.world.poses_frame dict as the ScenePoses message."""
+    try:
+        return from_json(ScenePoses, dict(frame))
+    except MessageError as err:  # our own frame: a bug, not the caller's
+        raise SimError(f"poses_frame is not a scene.poses frame: {err}") from err
+
+
+def _wire_step(step_json: Any) -> Step:
+    if step_json.get("op") == "move":
+        return Step(op=StepOp.MOVE, obj=step_json["obj"], x=step_json["x"], y=step_json["y"])
+    return Step(op=StepOp.ROTATE, obj=step_json["obj"], angle=step_json["angle"])
+
+
+def result_message(execution: Execution, frames: list[ScenePoses], requested: tuple[Step, ...]) -> SimResult:
+    """The sim.result of an Execution; `frames` are its 30 Hz samples as published."""
+    steps = []
+    for res, asked in zip(execution.steps, requested):
+        steps.append(StepResult(index=res.index, step=asked, status=res.status.value, collided_with=res.collided_with,
+                                pushed=tuple(res.pushed), message=res.message,
+                                final=None if res.final is None else tuple(float(v) for v in res.final)))
+    failed = next((r.status for r in steps if r.status != "ok"), "ok")
+    return SimResult(status=failed, steps=tuple(steps), trajectory=tuple(frames))
+
+
+class SimPeer:
+    """The simulator on the bus: give it an unopened World; it opens, serves and closes it on its thread."""
+
+    def __init__(self, session: zenoh.Session, world: World, keys: Keys | None = None, *, instance: str | None = None,
+                 scene: Mapping[str, Any] | None = DEFAULT_SCENE, idle_poses_s: float | None = IDLE_POSES_S) -> None:
+        self.session = session
+        self.world = world
+        self.keys = keys or Keys()
+        self.instance = instance or default_instance()
+        self.initial_scene = scene
+        self._has_scene = False
+        self._publisher: Any = None
+        self.node = Node(session, self.keys, "sim", self.instance,
+                         capabilities=("sim_reset", "sim_state", "sim_execute", "scene_poses"),
+                         models={"physics": "pybullet"}, idle_s=idle_poses_s, on_idle=self._publish_now,
+                         on_start=self._open, on_stop=self._close)
+        self.n_frames_published = 0
+        """Pose frames published so far."""
+
+    # --- lifetime (worker thread) ------------------------------------------------------------
+
+    def _open(self) -> None:
+        self.world.__enter__()
+        if self.initial_scene is not None:
+            self.world.reset(scene_from_json(self.initial_scene))
+            self._has_scene = True
+
+    def _close(self) -> None:
+        self.world.__exit__(None, None, None)
+
+    def __enter__(self) -> "SimPeer":
+        self._publisher = self.session.declare_publisher(self.keys.scene_poses(), encoding=encoding_of(ScenePoses.TYPE))
+        self.node.__enter__()
+        server = self.node.server
+        server.add(self.keys.sim_reset(), self.handle_reset)
+        server.add(self.keys.sim_state(), self.handle_state)
+        server.add(self.keys.sim_execute(), self.handle_execute)
+        self.node.declare_alive()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.node.__exit__(*exc)
+        if self._publisher is not None:
+            try:
+                self._publisher.undeclare()
+            except zenoh.ZError:
+                pass
+            self._publisher = None
+
+    # --- publishing ----------------------------------------------------------------------------
+
+    def _publish(self, frame: ScenePoses) -> None:
+        if self._publisher is not None:
+            self._publisher.put(encode(frame, source=self.node.source))
+            self.n_frames_published += 1
+
+    def _publish_now(self) -> None:
+        if self._has_scene:
+            self._publish(frame_message(poses_frame(self.world)))
+
+    def _state(self) -> SimState:
+        return SimState(scene=self.world.state().to_json(), poses=frame_message(poses_frame(self.world)))
+
+    # --- handlers (worker thread) -------------------------------------------------------------
+
+    def handle_reset(self, request: Request) -> SimState:
+        msg: SimReset = request.message(SimReset).data
+        try:
+            scene = scene_from_json(msg.scene)
+        except SceneError as err:
+            raise MessageError("bad_scene", str(err)) from None
+        self._run("reset", lambda: self.world.reset(scene))
+        self._has_scene = True
+        state = self._state()
+        self._publish(state.poses)
+        return state
+
+    def handle_state(self, request: Request) -> SimState:
+        if request.payload:
+            raise MessageError("bad_payload", "sim/state takes no payload", {"size": len(request.payload)})
+        self._need_scene()
+        return self._state()
+
+    def handle_execute(self, request: Request) -> SimResult:
+        msg: SimExecute = request.message(SimExecute).data
+        if len(msg.steps) > MAX_STEPS:
+            raise MessageError("too_many_steps", f"{len(msg.steps)} steps asked, at most {MAX_STEPS} per request",
+                               {"n_steps": len(msg.steps), "limit": MAX_STEPS})
+        self._need_scene()
+        frames: list[ScenePoses] = []
+        last_step = [-1]
+
+        def on_progress(step_index: int, n_steps: int, frame: dict) -> None:
+            poses = frame_message(frame)
+            frames.append(poses)
+            self._publish(poses)
+            if msg.progress and step_index != last_step[0] and n_steps:
+                last_step[0] = step_index
+                request.reply_now(SimProgress(step=step_index, n_steps=n_steps, status="started", frame=poses))
+
+        execution = self._run("execute", lambda: execute(self.world, [s.to_op() for s in msg.steps],
+                                                         on_progress=on_progress))
+        return result_message(execution, frames, msg.steps)
+
+    def _need_scene(self) -> None:
+        if not self._has_scene:
+            raise MessageError("no_scene", "no scene yet: send sim/reset with a scene first")
+
+    def _run(self, what: str, fn: Callable[[], Any]) -> Any:
+        try:
+            return fn()
+        except (StepError, SceneError) as err:
+            raise MessageError("bad_scene" if isinstance(err, SceneError) else "bad_payload", str(err)) from None
+        except SimError as err:
+            _LOGGER.exception("pybullet failed during %s", what)
+            raise MessageError("sim_error", f"{what}: {err}") from None
+
+
+def run_sim(config: zenoh.Config, keys: Keys, *, gui: bool = False, scene: Mapping[str, Any] | None = DEFAULT_SCENE,
+            instance: str | None = None, ready: Callable[[SimPeer], None] | None = None,
+            stop: threading.Event | None = None) -> int:
+    """Run the sim peer until `stop` is set or KeyboardInterrupt; `ready(peer)` once it serves."""
+    stop = stop or threading.Event()
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, lambda *_: stop.set())  # close the World and the session cleanly
+    with zenoh.open(config) as session, SimPeer(session, World(gui=gui), keys, scene=scene, instance=instance) as peer:
+        _LOGGER.info("sim peer %s serving under %s", peer.node.source, keys.prefix)
+        if ready is not None:
+            ready(peer)
+        try:
+            while not stop.wait(0.5):
+                pass
+        except KeyboardInterrupt:
+            pass
+    return 0
+
+
+__all__ = ["DEFAULT_SCENE", "MAX_STEPS", "SimPeer", "frame_message", "result_message", "run_sim"]

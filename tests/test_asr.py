@@ -1,0 +1,195 @@
+"""nlu.asr: Vosk in a supervised child process, grammars, streaming, crashes."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from nlu.asr import (
+    YES_NO_GRAMMAR, AsrCrashed, AsrError, GrammarError, Recognizer, Transcript, normalize_grammar,
+)
+from nlu.audio import load_pcm16k
+from nlu.models import ModelError
+
+
+def _wait_until(cond, timeout_s=10.0, what="condition"):
+    deadline = time.monotonic() + timeout_s
+    while not cond():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.01)
+
+
+@pytest.mark.parametrize("key", ["request", "request@noisy", "request@8k", "request@44k_stereo"])
+def test_asr_request_key_words_recognized(vosk_recognizer, speech_wavs, key):
+    t = vosk_recognizer.transcribe(load_pcm16k(speech_wavs[key]))
+    words = t.text.split()
+    for w in ("move", "red", "block", "green"):
+        assert w in words, t.text
+    assert len(t.words) == len(words)
+    assert all(0.0 <= w.conf <= 1.0 and w.start <= w.end for w in t.words)
+    assert 0.0 < t.confidence <= 1.0
+
+
+@pytest.mark.parametrize("key, expected", [("yes", "yes"), ("no", "no"), ("yes@espeak", "yes")])
+@pytest.mark.parametrize("grammar", [None, YES_NO_GRAMMAR], ids=["open", "yes_no"])
+def test_asr_yes_no_recognized(vosk_recognizer, speech_wavs, key, expected, grammar):
+    t = vosk_recognizer.transcribe(load_pcm16k(speech_wavs[key]), grammar=grammar)
+    assert t.text == expected
+
+
+def test_asr_grammar_restricts_output(vosk_recognizer, speech_wavs):
+    t = vosk_recognizer.transcribe(load_pcm16k(speech_wavs["request"]), grammar=["yes", "no", "[unk]"])
+    assert set(t.text.split()) <= {"yes", "no", "[unk]"}
+
+
+@pytest.mark.parametrize("grammar", [["yes", "no", "blorptastic"], ["move the zzqx block"]])
+def test_asr_out_of_vocabulary_grammar_rejected_before_recognition(vosk_recognizer, grammar):
+    pid = vosk_recognizer.child_pid
+    with pytest.raises(GrammarError) as info:
+        vosk_recognizer.start(grammar)
+    bad = [w for p in grammar for w in p.split() if w in ("blorptastic", "zzqx")]
+    assert info.value.missing == tuple(bad)
+    assert "not in the Vosk model's vocabulary" in str(info.value) and repr(bad[0]) in str(info.value)
+    # No utterance was opened, and the child is untouched.
+    with pytest.raises(AsrError, match="without start"):
+        vosk_recognizer.finish()
+    assert vosk_recognizer.child_pid == pid
+
+
+@pytest.mark.parametrize("grammar, message", [
+    ([], "grammar is empty"), ("yes,no", "single string"), (["yes", "  "], "empty phrase"),
+    (["yes!"], "characters outside"),
+])
+def test_asr_malformed_grammar_rejected(grammar, message):
+    with pytest.raises(GrammarError, match=message):
+        normalize_grammar(grammar)
+
+
+def test_asr_streaming_gives_partials_and_final(vosk_recognizer, speech_wavs):
+    pcm = load_pcm16k(speech_wavs["request"])
+    vosk_recognizer.start(None)
+    partials = [vosk_recognizer.feed(pcm[i:i + 3200]) for i in range(0, len(pcm), 3200)]
+    t = vosk_recognizer.finish()
+    assert any(p and "red" in p for p in partials)
+    assert isinstance(t, Transcript) and "green" in t.text.split()
+
+
+def test_asr_grammar_fixed_during_utterance(vosk_recognizer, speech_wavs):
+    vosk_recognizer.start(YES_NO_GRAMMAR)
+    with pytest.raises(AsrError, match="already open"):
+        vosk_recognizer.start(None)
+    with pytest.raises(AsrError, match="finish"):
+        vosk_recognizer.transcribe(b"\x00\x00" * 160)
+    vosk_recognizer.feed(load_pcm16k(speech_wavs["yes"]))
+    assert vosk_recognizer.finish().text == "yes"
+
+
+def test_asr_odd_pcm_rejected(vosk_recognizer):
+    with pytest.raises(AsrError, match="even number of bytes"):
+        vosk_recognizer.transcribe(b"\x00\x00\x00")
+
+
+def test_asr_killed_child_idle_is_restarted_on_next_call(vosk_recognizer, speech_wavs):
+    pid = vosk_recognizer.child_pid
+    starts = vosk_recognizer.n_starts
+    os.kill(pid, signal.SIGKILL)
+    _wait_until(lambda: not vosk_recognizer.is_alive(), what="the child to die")
+    t = vosk_recognizer.transcribe(load_pcm16k(speech_wavs["yes"]), grammar=YES_NO_GRAMMAR)
+    assert t.text == "yes"
+    assert vosk_recognizer.child_pid != pid and vosk_recognizer.n_starts == starts + 1
+
+
+def test_asr_killed_child_mid_utterance_raises_crashed_then_recovers(vosk_recognizer, speech_wavs):
+    pcm = load_pcm16k(speech_wavs["request"])
+    vosk_recognizer.start(None)
+    vosk_recognizer.feed(pcm[:16000])
+    pid = vosk_recognizer.child_pid
+    os.kill(pid, signal.SIGKILL)
+    with pytest.raises(AsrCrashed, match="signal 9"):
+        vosk_recognizer.feed(pcm[16000:32000])
+    t = vosk_recognizer.transcribe(pcm)
+    assert "green" in t.text.split()
+    assert vosk_recognizer.child_pid != pid
+
+
+def test_asr_missing_model_dir_raises_model_error_with_instructions(tmp_path):
+    with pytest.raises(ModelError) as info:
+        Recognizer(tmp_path / "no-such-model")
+    assert "showme models fetch" in str(info.value) and "setup.sh" in str(info.value)
+
+
+def test_asr_broken_model_dir_raises_model_error(tmp_path):
+    (tmp_path / "am").mkdir()
+    (tmp_path / "am" / "final.mdl").write_bytes(b"junk")
+    (tmp_path / "conf").mkdir()
+    (tmp_path / "conf" / "model.conf").write_text("")
+    (tmp_path / "graph").mkdir()
+    with pytest.raises(ModelError, match="cannot load Vosk model"):
+        with Recognizer(tmp_path):
+            pass
+
+
+def test_asr_env_var_selects_model(monkeypatch, tmp_path, vosk_model_dir):
+    from nlu.models import find_vosk_model
+
+    monkeypatch.setenv("SHOWME_VOSK_MODEL", str(tmp_path / "missing"))
+    with pytest.raises(ModelError, match="SHOWME_VOSK_MODEL"):
+        find_vosk_model()
+    monkeypatch.setenv("SHOWME_VOSK_MODEL", str(vosk_model_dir))
+    assert find_vosk_model() == vosk_model_dir
+
+
+def test_asr_fetch_returns_existing_model_dir(vosk_model_dir):
+    from nlu.models import fetch_vosk_model
+
+    assert fetch_vosk_model(vosk_model_dir) == vosk_model_dir
+
+
+def test_asr_transcribe_command_prints_json(speech_wavs, vosk_model_dir, capsys):
+    import io
+    import json
+
+    from agent.commands.transcribe import parse_grammar, transcribe
+
+    out = io.StringIO()
+    transcribe([str(speech_wavs["yes"]), str(speech_wavs["no"])], as_json=True,
+               vosk_model=str(vosk_model_dir), grammar=parse_grammar("yes,no,[unk]"), out=out)
+    rows = [json.loads(line) for line in out.getvalue().splitlines()]
+    assert [r["text"] for r in rows] == ["yes", "no"]
+    assert all(0 <= w["conf"] <= 1 for r in rows for w in r["words"])
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--grammar", "yes,blorptastic"], "blorptastic"),
+    (["--vosk-model", "/nonexistent/model"], "showme models fetch"),
+])
+def test_asr_transcribe_command_bad_input_is_usage_error(speech_wavs, args, message):
+    from agent.cli import UsageError
+    from agent.commands.transcribe import parse_grammar, transcribe
+
+    opts = dict(zip(args[::2], args[1::2]))
+    with pytest.raises(UsageError, match=message):
+        transcribe([str(speech_wavs["yes"])], vosk_model=opts.get("--vosk-model"),
+                   grammar=parse_grammar(opts.get("--grammar")))
+
+
+def test_asr_transcribe_command_bad_file_is_usage_error(tmp_path):
+    from agent.cli import UsageError
+    from agent.commands.transcribe import transcribe
+
+    bad = tmp_path / "x.wav"
+    bad.write_text("hello")
+    with pytest.raises(UsageError, match="x.wav"):
+        transcribe([str(bad)])
+
+
+def test_asr_models_module_path_subprocess(vosk_model_dir):
+    done = subprocess.run([sys.executable, "-m", "nlu.models", "path"], capture_output=True, text=True,
+                          env={**os.environ, "SHOWME_VOSK_MODEL": str(vosk_model_dir)})
+    assert done.returncode == 0 and done.stdout.strip() == str(vosk_model_dir)

@@ -1,0 +1,75 @@
+"""Key expressions of API v1 (agent/bus/keys.py)."""
+
+from __future__ import annotations
+
+import pytest
+
+from agent.bus.keys import ANY, ROLES, TEMPLATES, BadId, Keys, check_id, slug
+
+
+@pytest.mark.parametrize("root", ["showme", "acme/robots/showme"])
+def test_keys_every_key_under_root_and_parses_back(root):
+    keys = Keys(root)
+    built = {
+        "alive": keys.alive("sim", "box-1"), "info": keys.info("agent", "a1"),
+        "dialogue_start": keys.dialogue_start(), "dialogue_input": keys.dialogue_input("s1"),
+        "dialogue_turn": keys.dialogue_turn("s1"), "dialogue_state": keys.dialogue_state("s1"),
+        "dialogue_end": keys.dialogue_end(), "audio": keys.audio("mic_0"),
+        "asr_transcribe": keys.asr_transcribe(), "asr_partial": keys.asr_partial("s1"),
+        "asr_transcript": keys.asr_transcript("s1"), "tts_audio": keys.tts_audio("s1"),
+        "scene_poses": keys.scene_poses(), "demo": keys.demo("s1"), "sim_reset": keys.sim_reset(),
+        "sim_state": keys.sim_state(), "sim_execute": keys.sim_execute(), "concepts": keys.concepts(),
+        "concept": keys.concept("slide_around"), "error": keys.error("tracker", "none"),
+    }
+    assert set(built) == set(TEMPLATES), "every template has a builder and a case here"
+    for name, key in built.items():
+        assert key.startswith(f"{root}/v1/")
+        assert keys.parse(key)[0] == name
+    assert keys.parse(keys.alive("sim", "box-1")) == ("alive", {"role": "sim", "instance": "box-1"})
+    assert built["scene_poses"] == f"{root}/v1/scene/poses"
+
+
+@pytest.mark.parametrize("bad", ["Red", "a b", "a/b", "*", "**", "", "x$", "é", None, 3])
+def test_keys_bad_ids_are_refused_with_the_pattern(bad):
+    with pytest.raises(BadId, match=r"\[a-z0-9_-\]\+"):
+        Keys().dialogue_input(bad)
+    with pytest.raises(KeyError):  # KeyError-ish, and a ValueError too
+        check_id(bad)
+
+
+@pytest.mark.parametrize("root", ["", "a//b", "/showme", "showme/", "sh*w", "a b", "x/$y"])
+def test_keys_bad_roots_are_refused(root):
+    with pytest.raises(BadId, match="key root"):
+        Keys(root)
+
+
+def test_keys_unknown_role_lists_the_roles():
+    with pytest.raises(BadId, match=", ".join(ROLES)):
+        Keys().alive("robot", "x")
+
+
+def test_keys_any_gives_a_wildcard_chunk_and_text_star_does_not():
+    keys = Keys()
+    assert keys.dialogue_input(ANY) == "showme/v1/dialogue/input/*"
+    assert keys.alive(ANY, ANY) == "showme/v1/alive/*/*"
+    with pytest.raises(BadId):
+        keys.dialogue_input("*")
+
+
+@pytest.mark.parametrize("key", ["other/v1/scene/poses", "showme/v1/scene/nothing", "showme/v1/alive/robot/x",
+                                 "showme/v2/scene/poses", "showme/v1/dialogue/input/A"])
+def test_keys_parse_refuses_foreign_keys(key):
+    with pytest.raises(BadId):
+        Keys().parse(key)
+
+
+@pytest.mark.parametrize("text,expected", [("Slide around clockwise", "slide_around_clockwise"),
+                                           ("lean A against B!", "lean_a_against_b"), ("row-2", "row-2")])
+def test_keys_slug_makes_ids(text, expected):
+    assert slug(text) == expected
+    assert check_id(slug(text)) == expected
+
+
+def test_keys_slug_of_nothing_fails():
+    with pytest.raises(BadId, match="no letters"):
+        slug(" !? ")

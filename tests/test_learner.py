@@ -1,0 +1,151 @@
+"""The learning core end to end: the paper's scenario, real demonstrations, recognition."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agent import realdata
+from agent.core import synthetic
+from agent.core.concepts import Concept, Pattern
+from agent.core.learner import finish, recognize, start_lesson
+from agent.core.preprocess import Preprocess, debounce, interpolated, key_frames, repair_jumps
+from agent.teacher import TruthfulTeacher
+from nlg.questions import names_for, question
+
+TL = ("theme", "landmark")
+PAPER_FOUR = [
+    Pattern("always", "mos", ("landmark",), "=", "s"),
+    Pattern("always", "mos", ("theme",), "=", "m"),
+    Pattern("step", "qdc", TL, "="),
+    Pattern("step", "qtc_c3", TL, "="),
+]
+
+
+def _asked(lesson, teacher, n):
+    out = []
+    q = lesson.queue
+    while q.peek() is not None and len(out) < n:
+        m = q.peek()
+        out.append(m.pattern)
+        q.answer(m.pattern, teacher(m.pattern))
+    return out
+
+
+@pytest.fixture(scope="module")
+def real():
+    return realdata.load()
+
+
+def test_learner_paper_scenario_asks_the_papers_four_questions():
+    # One clockwise demonstration, as a person would slide it (the radius drifts a little).
+    demo = synthetic.around(clockwise=True, wobble=0.25, noise=0.0005, rng=np.random.default_rng(3))
+    lesson = start_lesson([demo], TL)
+    asked = _asked(lesson, lambda p: True, 4)
+    assert asked == PAPER_FOUR
+    names = names_for(demo.binding)
+    assert [question(p, names) for p in asked] == [
+        "Is the green block always stationary?",
+        "Is the red block always moving?",
+        "Is the red block always about the same distance from the green block?",
+        "Does the red block always move in the same direction relative to the green block?",
+    ]
+
+
+def test_learner_clockwise_and_counterclockwise_keep_only_same_direction():
+    cw = synthetic.around(clockwise=True, wobble=0.08)
+    ccw = synthetic.around(clockwise=False, wobble=0.08)
+    both = {m.pattern: m.probability for m in start_lesson([cw, ccw], TL).mined}
+    one = {m.pattern: m.probability for m in start_lesson([cw], TL).mined}
+    always_cw = Pattern("always", "qtc_c3", TL, "=", "-")
+    same = Pattern("step", "qtc_c3", TL, "=")
+    assert one[always_cw] == pytest.approx(1.0) and both[always_cw] == pytest.approx(0.5)
+    assert both[same] == pytest.approx(1.0)
+
+
+def test_learner_real_around_demos_ask_the_four_first(real):
+    # The four come first on most real demonstrations; on the Session2 recordings the
+    # tracker lost the mover (it is reported inside the landmark, and interpolated across
+    # the circle), so a few noise-free patterns (the landmark never turns) outrank
+    # "about the same distance" there. All four are still in every queue.
+    exact = 0
+    for r in realdata.select(real, "SlideAround"):
+        lesson = start_lesson([r.demo], TL)
+        assert set(PAPER_FOUR) <= {m.pattern for m in lesson.queue.open}, r.selector
+        asked = _asked(lesson, lambda p: True, 4)
+        exact += set(asked) == set(PAPER_FOUR)
+    assert exact >= 5, exact
+
+
+@pytest.mark.parametrize("action,growing", [("SlideToward", False), ("SlideAway", True)])
+def test_learner_real_toward_and_away_ask_about_the_distance_changing(real, action, growing):
+    shrink = {Pattern("step", "qdc", TL, ">="), Pattern("start_end", "qdc", TL, ">")}
+    grow = {Pattern("step", "qdc", TL, "<="), Pattern("start_end", "qdc", TL, "<")}
+    for r in realdata.select(real, action):
+        others = [o.demo for o in realdata.select(real, action) if o is not r]
+        teacher = TruthfulTeacher.from_demos(others, TL)
+        lesson = start_lesson([r.demo], TL)
+        asked = _asked(lesson, teacher, 12)
+        confirmed = {m.pattern for m in lesson.queue.confirmed}
+        assert confirmed & (grow if growing else shrink), (r.selector, [p.key for p in asked])
+        assert not confirmed & (shrink if growing else grow), r.selector
+
+
+@pytest.mark.parametrize("action", ["SlideAround", "SlideToward", "SlideAway", "SlideNext", "SlidePast"])
+def test_learner_real_demos_never_ask_about_a_moving_landmark_or_jitter_turns(real, action):
+    for r in realdata.select(real, action):
+        lesson = start_lesson([r.demo], TL)
+        for m in lesson.queue.open:
+            p = m.pattern
+            assert not (p.feature == "mos" and p.roles == ("landmark",) and p.value == "m"), r.selector
+            assert not (p.template in ("always", "initial", "final") and p.feature in ("turn", "qtc_c3")
+                        and p.value in ("-", "+") and action != "SlideAround"), (r.selector, p.key)
+
+
+def test_learner_concept_round_trips_through_json():
+    demo = synthetic.around(wobble=0.08)
+    lesson = start_lesson([demo], TL)
+    for p in PAPER_FOUR:
+        lesson.queue.answer(p, True)
+    concept = finish(lesson, "around")
+    again = Concept.from_json(concept.to_json())
+    assert again.confirmed == concept.confirmed and again.name == "around"
+    assert recognize(again, demo).score == 1.0
+
+
+def test_learner_recognition_confusion_matrix_prefers_the_own_action(real):
+    actions = sorted({r.action for r in real})
+    hits = {}
+    for action in actions:
+        first, *rest = realdata.select(real, action)
+        teacher = TruthfulTeacher.from_demos([o.demo for o in rest], TL)
+        lesson = start_lesson([first.demo], TL)
+        _asked(lesson, teacher, 50)
+        concept = finish(lesson, action)
+        for other in actions:
+            demos = [o for o in realdata.select(real, other) if o is not first]
+            hits[(action, other)] = np.mean([recognize(concept, o.demo).is_instance for o in demos])
+    for action in actions:
+        own = hits[(action, action)]
+        assert own >= 0.5, (action, own)
+        assert own > np.mean([hits[(action, o)] for o in actions if o != action]), hits
+
+
+def test_learner_preprocess_removes_glitches_and_keeps_key_frames():
+    t = np.arange(60) / 30.0
+    pos = np.zeros((60, 1, 2))
+    pos[:, 0, 0] = np.linspace(0, 0.3, 60)
+    glitch = pos.copy()
+    glitch[20:24, 0, 1] = 0.2  # leaps 4 blocks away and back
+    fixed = repair_jumps(glitch, t, 0.5 * 0.05, 1.0)
+    assert np.max(np.abs(fixed[:, 0, 1])) < 1e-9
+    stays = pos.copy()
+    stays[20:, 0, 1] = 0.2  # a leap that stays is real motion seen late
+    assert np.array_equal(repair_jumps(stays, t, 0.5 * 0.05, 1.0), stays)
+    assert key_frames(pos, 0.025).shape[0] == 13
+    # a straight line of exactly constant speed over 6 blocks is an interpolated gap
+    assert interpolated(pos, 4 * 0.05)[5:55].all()
+    assert debounce(np.array([0, 0, 1, 0, 0, 2, 2, 2]), 2).tolist() == [0, 0, 0, 0, 0, 2, 2, 2]
+    assert debounce(np.array([1, 0, 0, 2, 2, 1]), 2).tolist() == [1, 0, 0, 2, 2, 1]  # ends are states
+    with pytest.raises(ValueError, match="key_step"):
+        Preprocess(key_step=0)
