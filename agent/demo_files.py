@@ -41,9 +41,12 @@ def load_demos(spec: str, binding: dict[str, str] | None = None, block_size: flo
         return [r.demo for r in found]
     if selector:
         raise DemoError(f"{path}: a selector (#...) only applies to the real-demos format")
-    from agent.trajectory_io import read_trajectory_csv
+    from agent.trajectory_io import TrajectoryError, read_trajectory_csv
 
-    frames, objects, pos = read_trajectory_csv(path)
+    try:
+        frames, objects, pos = read_trajectory_csv(path)
+    except TrajectoryError as err:
+        raise DemoError(str(err)) from None
     t = (np.asarray(frames, dtype=float) - float(frames[0])) / fps
     demo = Demonstration(t=t, pos=pos, objects=tuple(objects), binding={},
                          block_size=block_size or 0.05, source=str(path))

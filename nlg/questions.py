@@ -67,12 +67,15 @@ def _value_state(feature: str, op: str, value: str, x: str, y: str) -> tuple[str
         word = {"m": "moving", "s": "stationary"}[value]
         return "is", ("not " if neg else "") + word
     if feature == "qdc":
-        words = {"=": "", "!=": "not ", "<": "closer than ", "<=": "at most ", ">": "farther than ", ">=": "at least "}
-        rel = DISTANCES.get(value, value.replace("_", " ") + " from")
-        if op in ("<", ">"):
-            rel = rel.replace(" to", "").replace(" from", "").replace("right next", "right next to")
-            return "is", f"{words[op]}{rel} from {y}".replace("closer than right next to from", "touching")
-        return "is", f"{words[op]}{rel} {y}"
+        labels = list(DISTANCES)
+        v = labels.index(value) if value in labels else 0
+        admitted = {"=": [v], "!=": [i for i in range(len(labels)) if i != v], "<": list(range(v)),
+                    "<=": list(range(v + 1)), ">": list(range(v + 1, len(labels))),
+                    ">=": list(range(v, len(labels)))}[op]
+        words = [DISTANCES[labels[i]] for i in admitted]
+        if op == "!=":
+            return "is", f"not {DISTANCES[labels[v]]} {y}"
+        return "is", (" or ".join(words) if len(words) < 3 else ", ".join(words[:-1]) + " or " + words[-1]) + f" {y}"
     if feature == "cardir":
         if value == "eq":
             return "is", f"{'not ' if neg else ''}at the same place as {y}"
@@ -183,10 +186,16 @@ def statement(p: Pattern, names: Mapping[str, str], negative: bool = False) -> s
     c = clause(p, names)
     adverb = "always " if c.adverb and p.template in ("always", "step") else ""
     when = _when(p)
+    if c.aux == "is" and c.predicate.startswith("never "):
+        return f"{c.subject} is {'sometimes ' + c.predicate[6:] if negative else c.predicate}{when}"
     if c.aux == "is":
         if negative:
             return f"{c.subject} is not {adverb}{c.predicate}{when}"
         return f"{c.subject} is {adverb}{c.predicate}{when}"
+    if c.predicate.startswith("never "):
+        if negative:
+            return f"{c.subject} sometimes {_third_person(c.predicate[6:])}{when}"
+        return f"{c.subject} never {_third_person(c.predicate[6:])}{when}"
     if negative:
         return f"{c.subject} does not {adverb}{c.predicate}{when}"
     return f"{c.subject} {adverb}{_third_person(c.predicate)}{when}"

@@ -147,9 +147,12 @@ class Recorder:
         self._subscriber: Any = None
         self.n_ignored = 0
         """Publications that arrived past the raw cap while recording."""
+        self.n_seen = 0
+        """Publications seen since __enter__, recording or not."""
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         with self._lock:
+            self.n_seen += 1
             if self._raw is None:
                 return
             if len(self._raw) >= 2 * self.max_frames:  # duplicates may come in; Capture caps exactly

@@ -1,0 +1,106 @@
+"""Demonstration capture (sim/capture.py): the pure checks, and recording off the bus."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agent.bus import messages as m
+from agent.bus.keys import Keys
+from agent.bus.node import wait_until
+from agent.core.concepts import DemoError
+from sim.capture import Capture, Recorder, frames_to_demonstration, publish_demo, wait_demo
+
+BINDING = {"theme": "red", "landmark": "green"}
+
+
+def _frame(t, red_xy, green_xy=(0.1, 0.0), extra=None):
+    objs = [m.ObjectPose(id="red", colour="red", size=0.05, position=(*red_xy, 0.025), yaw=0.1),
+            m.ObjectPose(id="green", colour="green", size=0.05, position=(*green_xy, 0.025))]
+    if extra:
+        objs.append(m.ObjectPose(id=extra, colour="blue", size=0.05, position=(0.3, 0.3, 0.025)))
+    return m.ScenePoses(t=t, objects=tuple(objs))
+
+
+def _slide(n=10, dist=0.2):
+    return [_frame(i / 30, (-0.2, dist * i / (n - 1))) for i in range(n)]
+
+
+def test_capture_drops_duplicate_and_out_of_order_frames():
+    frames = _slide(5)
+    cap = Capture()
+    kept = cap.extend([frames[0], frames[1], frames[1], frames[3], frames[2], frames[4]])
+    assert kept == 4
+    assert [f.t for f in cap.frames] == [frames[i].t for i in (0, 1, 3, 4)]
+    assert (cap.n_duplicate, cap.n_out_of_order) == (1, 1)
+
+
+@pytest.mark.parametrize("kwargs,n_kept", [({"max_frames": 4}, 4), ({"max_seconds": 0.1}, 4)])
+def test_capture_caps_the_length(kwargs, n_kept):
+    cap = Capture(**kwargs)
+    cap.extend(_slide(10))
+    assert len(cap.frames) == n_kept and cap.n_over_cap == 10 - n_kept and cap.is_full
+
+
+def test_capture_frames_become_a_demonstration():
+    demo = frames_to_demonstration(_slide(10) + [_slide(10)[3]], BINDING)
+    assert demo.objects == ("red", "green") and demo.binding == BINDING
+    assert demo.n_frames == 10 and demo.t[0] == 0.0
+    assert np.allclose(demo.pos[-1, 0], [-0.2, 0.2]) and np.allclose(demo.yaw[:, 0], 0.1)
+    assert demo.block_size == 0.05
+
+
+def test_capture_keeps_unbound_objects_present_throughout():
+    frames = [_frame(i / 30, (-0.2, 0.02 * i), extra="blue") for i in range(5)]
+    assert frames_to_demonstration(frames, BINDING).objects == ("red", "green", "blue")
+    frames[2] = _frame(frames[2].t, (-0.2, 0.04))  # blue missing once: left out
+    assert frames_to_demonstration(frames, BINDING).objects == ("red", "green")
+
+
+@pytest.mark.parametrize("frames,binding,match", [
+    (_slide(2), BINDING, "too short"),
+    ([_frame(i / 30, (-0.2, 0.001 * i)) for i in range(10)], BINDING, "nothing moved"),
+    (_slide(10), {"theme": "red", "landmark": "yellow"}, "'yellow' .*missing from frame 0"),
+    (_slide(10), {}, "no binding"),
+])
+def test_capture_unusable_demos_say_what_is_wrong(frames, binding, match):
+    with pytest.raises(DemoError, match=match):
+        frames_to_demonstration(frames, binding)
+
+
+def test_capture_recorder_between_start_and_stop(zenoh_pair):
+    server, client = zenoh_pair
+    keys = Keys()
+    pub = server.declare_publisher(keys.scene_poses())
+    with Recorder(client, keys) as rec:
+        wait_until(lambda: pub.matching_status.matching, what="the recorder's subscriber")
+        pub.put(m.encode(_frame(5.0, (0.4, 0.4))))  # before start: not recorded
+        wait_until(lambda: rec.n_seen == 1, what="the first publication")
+        rec.start()
+        for f in _slide(12):
+            pub.put(m.encode(f))
+        pub.put(b"not a frame")
+        wait_until(lambda: rec.n_frames == 13, what="13 publications")
+        demo = rec.stop(BINDING)
+    pub.undeclare()
+    assert demo.n_frames == 12 and np.allclose(demo.pos[0, 0], [-0.2, 0.0])
+    with pytest.raises(DemoError, match="without start"):
+        rec.stop(BINDING)
+
+
+def test_capture_whole_demo_from_the_demo_key(zenoh_pair):
+    import threading
+
+    server, client = zenoh_pair
+    keys = Keys()
+    out = {}
+    thread = threading.Thread(target=lambda: out.setdefault("demo", wait_demo(client, keys, "s1", timeout_s=10)))
+    thread.start()
+    pub = server.declare_publisher(keys.demo("s1"))
+    wait_until(lambda: pub.matching_status.matching, what="the demo subscriber")
+    pub.undeclare()
+    frames = [_frame(i / 30, (-0.2, 0.3 * i / 3000)) for i in range(4500)]  # larger than 1 MiB
+    assert len(m.encode(m.DemoMessage(frames=tuple(frames), binding=BINDING))) > m.MAX_BYTES
+    publish_demo(server, keys, "s1", frames, BINDING)
+    thread.join(15)
+    assert out["demo"].n_frames == 4500 and out["demo"].source == "demo/s1"

@@ -1,0 +1,78 @@
+"""The learning commands end to end: learn, recognize, lesson, and the installed script."""
+
+from __future__ import annotations
+
+import io
+import json
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from agent import realdata
+from agent.cli import UsageError, main
+from agent.commands.learn import learn
+from agent.commands.lesson import lesson
+from agent.commands.recognize import recognize_files
+from agent.core.concepts import Concept
+
+REAL = str(realdata.default_path())
+SHOWME = str(Path(sys.executable).parent / "showme")
+
+
+def test_commands_learn_prints_the_ranked_queue_as_json():
+    out = io.StringIO()
+    assert learn([f"{REAL}#SlideAround:Session1:0"], None, None, out=out) == 0
+    rows = [json.loads(line) for line in out.getvalue().splitlines()]
+    assert rows[0]["question"] == "Is the shell block always stationary?"
+    assert {"template", "feature", "roles", "op", "value", "q", "question"} <= set(rows[0])
+    assert all(r["q"] > 0.6 for r in rows)
+
+
+def test_commands_learn_with_a_teacher_program_writes_a_concept(tmp_path):
+    out_path = tmp_path / "around.json"
+    teacher = (f"{shlex.quote(sys.executable)} -m agent.teacher {shlex.quote(REAL + '#SlideAround')} "
+               "--exclude SlideAround:Session1:0")
+    assert main(["learn", f"{REAL}#SlideAround:Session1:0", "--teacher", teacher, "--out", str(out_path)]) == 0
+    concept = Concept.from_json(json.loads(out_path.read_text()))
+    keys = {p.key for p in concept.confirmed}
+    assert "always mos(landmark) = s" in keys and "always mos(theme) = m" in keys
+    assert concept.rejected and concept.demos and concept.name == "around"
+    out = io.StringIO()
+    recognize_files([f"{REAL}#SlideAround:Session1:1", f"{REAL}#SlideToward:Session1:1"], [str(out_path)], out=out)
+    rows = [json.loads(line) for line in out.getvalue().splitlines()]
+    assert rows[0]["instance_of"] == ["around"] and rows[1]["instance_of"] == []
+
+
+def test_commands_learn_bad_input_names_the_problem(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("frame,object,x\n0,a,1\n")
+    with pytest.raises(UsageError, match="bad.csv"):
+        learn([str(bad)], "a", None)
+    with pytest.raises(UsageError, match="no demonstration matches"):
+        learn([f"{REAL}#SlideZigzag"], None, None)
+    with pytest.raises(UsageError, match="--theme"):
+        good = tmp_path / "good.csv"
+        good.write_text("frame,object,x,y\n0,a,0,0\n0,b,1,1\n1,a,0.2,0\n1,b,1,1\n")
+        learn([str(good)], None, None)
+
+
+def test_commands_lesson_writes_transcript_concept_and_picture(tmp_path):
+    out = io.StringIO()
+    assert lesson("SlideAround:Session1:0", None, str(tmp_path), out=out) == 0
+    text = (tmp_path / "transcript.txt").read_text()
+    assert 'Robot: Can you show me what "around" means?' in text
+    assert "Robot: Is the shell block always stationary?" in text
+    assert (tmp_path / "demonstration.png").stat().st_size > 10_000
+    assert Concept.from_json(json.loads((tmp_path / "concept.json").read_text())).confirmed
+
+
+def test_commands_installed_script_runs_the_readme_lesson(tmp_path):
+    proc = subprocess.run([SHOWME, "lesson", "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "Recognised as" in proc.stdout and (tmp_path / "concept.json").exists()
+    bad = subprocess.run([SHOWME, "learn", str(tmp_path / "missing.csv"), "--theme", "a"],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "missing.csv" in bad.stderr
