@@ -60,19 +60,31 @@ def start_lesson(
 def extent(series: Sequence[DemoSeries]) -> dict[str, Any]:
     """How much each qualitative series changed, averaged over the demos: the amount
     of change a performance must reproduce (a path that never leaves the start is no
-    performance of the action), plus the mover's path length in block sizes."""
+    performance of the action), the mover's path length in block sizes, and that path
+    over the mover's initial distance to the nearest other block (scale-free)."""
     changes: dict[str, list[int]] = {}
     for ds in series:
         for (feature, roles), s in ds.series.items():
             d = s[s >= 0]
             changes.setdefault(f"{feature}({','.join(roles)})", []).append(int(np.count_nonzero(np.diff(d))))
-    path = []
+    path, ratio, start = [], [], []
     for ds in series:
-        steps = np.linalg.norm(np.diff(ds.demo.pos, axis=0), axis=2).sum(axis=0) / ds.demo.block_size
-        path.append(float(steps.max()) if steps.size else 0.0)
+        pos = ds.demo.pos
+        steps = np.linalg.norm(np.diff(pos, axis=0), axis=2).sum(axis=0) / ds.demo.block_size
+        if not steps.size:
+            continue
+        mover = int(np.argmax(steps))
+        path.append(float(steps[mover]))
+        others = [i for i in range(pos.shape[1]) if i != mover]
+        if others:
+            d0 = min(float(np.linalg.norm(pos[0, mover] - pos[0, i])) for i in others) / ds.demo.block_size
+            ratio.append(float(steps[mover]) / max(d0, 1.0))
+            start.append(round(d0, 3))
     return {
         "changes": {k: float(np.mean(v)) for k, v in sorted(changes.items())},
         "path_blocks": float(np.mean(path)) if path else 0.0,
+        "path_ratio": float(np.mean(ratio)) if ratio else 0.0,
+        "start_blocks": start,
         "n_demos": len(series),
     }
 

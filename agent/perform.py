@@ -1,0 +1,77 @@
+"""Performing a learned concept in the simulated world: plan, execute, check again."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from agent.core.concepts import Concept, DemoError
+from agent.core.learner import Recognition, recognize
+from agent.core.planner import Plan, Planner, PlanError, World2D
+from sim.executor import Execution, execute
+from sim.scene import Scene
+from sim.world import World
+
+
+@dataclass(frozen=True, slots=True)
+class PerformResult:
+    """What happened when the agent performed a concept."""
+
+    ok: bool
+    """The plan was complete, every step executed, and the executed trajectory is an
+    instance of the concept (every confirmed pattern holds on it)."""
+    message: str
+    """What went right or wrong, in a sentence for the user."""
+    plan: Plan | None
+    execution: Execution | None
+    recognition: Recognition | None
+    planning_s: float
+    """Seconds spent planning."""
+
+    def to_json(self) -> dict[str, Any]:
+        return {"ok": self.ok, "message": self.message, "planning_s": round(self.planning_s, 4),
+                "steps": list(self.plan.steps) if self.plan else [],
+                "recognition": self.recognition.to_json() if self.recognition else None,
+                "execution": self.execution.to_json() if self.execution else None}
+
+
+def world2d(scene: Scene) -> World2D:
+    return World2D(objects=scene.ids, pos=np.array([b.position for b in scene.objects], dtype=float),
+                   block_size=scene.block_size, table=tuple(scene.table.size))
+
+
+def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: World,
+            rng: np.random.Generator | None = None, planner: Planner | None = None) -> PerformResult:
+    """Plan the concept in `scene`, execute the plan in `world`, and check the executed
+    trajectory against the concept under the learner's noise handling."""
+    rng = rng or np.random.default_rng(0)
+    t0 = time.perf_counter()
+    try:
+        planner = planner or Planner(concept)
+        plan = planner.plan(world2d(scene), binding, rng)
+    except PlanError as err:
+        return PerformResult(False, f"I cannot do that: {err}.", None, None, None, time.perf_counter() - t0)
+    planning_s = time.perf_counter() - t0
+    if not plan.steps:
+        return PerformResult(False, f"I could not find a way to do it: {plan.reason}.", plan, None, None, planning_s)
+    world.reset(scene)
+    execution = execute(world, list(plan.steps))
+    if not execution.is_ok:
+        bad = next(r for r in execution.steps if not r.is_ok)
+        return PerformResult(False, f"I had to stop: step {bad.index + 1} ended with {bad.status.value}"
+                             + (f" ({bad.detail})" if getattr(bad, "detail", None) else "") + ".",
+                             plan, execution, None, planning_s)
+    try:
+        rec = recognize(concept, execution.to_demonstration(dict(binding)))
+    except DemoError as err:
+        return PerformResult(False, f"What I did cannot be checked: {err}.", plan, execution, None, planning_s)
+    failed = [p.key for p, f in rec.held if not (f >= 0.8 if p.template in ("always", "step") else f == 1.0)]
+    if rec.is_instance and plan.ok:
+        return PerformResult(True, "Done.", plan, execution, rec, planning_s)
+    why = "; ".join(failed) if failed else plan.reason
+    return PerformResult(False, f"I did it, but it does not quite match what you showed me: {why}.",
+                         plan, execution, rec, planning_s)
