@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from agent.core.concepts import Concept, DemoError
-from agent.core.learner import Recognition, recognize
+from agent.core.learner import Recognition, fraction_ok, recognize
 from agent.core.planner import Plan, Planner, PlanError, World2D
 from sim.executor import Execution, execute
 from sim.scene import Scene
@@ -69,7 +69,7 @@ def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: W
         rec = recognize(concept, execution.to_demonstration(dict(binding)))
     except DemoError as err:
         return PerformResult(False, f"What I did cannot be checked: {err}.", plan, execution, None, planning_s)
-    failed = [p.key for p, f in rec.held if not (f >= 0.8 if p.template in ("always", "step") else f == 1.0)]
+    failed = [p.key for p, f in rec.held if not fraction_ok(p, f)]
     if rec.is_instance and plan.ok:
         return PerformResult(True, "Done.", plan, execution, rec, planning_s)
     why = "; ".join(failed) if failed else plan.reason

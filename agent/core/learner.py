@@ -18,6 +18,14 @@ RECOGNITION_FRACTION = 0.8
 """An always/step pattern holds on a demo when it holds on this fraction of its frames."""
 
 
+def fraction_ok(p: Pattern, fraction: float, min_fraction: float = RECOGNITION_FRACTION) -> bool:
+    """Whether p counts as holding on a demo where it held on `fraction` of it:
+    durative patterns on at least `min_fraction` of the frames, punctual ones exactly."""
+    if fraction is None or np.isnan(fraction):
+        return False
+    return fraction >= min_fraction if p.template in ("always", "step") else fraction == 1.0
+
+
 @dataclass
 class Lesson:
     """One learning episode: the demos, what was mined from them, and the queue."""
@@ -145,8 +153,7 @@ def recognize(concept: Concept, demo: Demonstration, min_fraction: float = RECOG
         s = ds.series.get((p.feature, tuple(p.roles)))
         frac, obs = holds(p, s) if s is not None else (0.0, 0)
         frac = 0.0 if obs == 0 or np.isnan(frac) else frac
-        ok = frac >= min_fraction if p.template in ("always", "step") else frac == 1.0
-        n_ok += ok
+        n_ok += fraction_ok(p, frac, min_fraction)
         held.append((p, frac))
     score = n_ok / len(concept.confirmed) if concept.confirmed else 0.0
     return Recognition(concept.name, score, tuple(held))
@@ -159,8 +166,7 @@ def truthful_answer(p: Pattern, demos: Sequence[DemoSeries], min_fraction: float
     for ds in demos:
         s = ds.series.get((p.feature, tuple(p.roles)))
         frac, obs = holds(p, s) if s is not None else (0.0, 0)
-        good = obs > 0 and not np.isnan(frac) and (frac >= min_fraction if p.template in ("always", "step") else frac == 1.0)
-        ok += good
+        ok += obs > 0 and fraction_ok(p, frac, min_fraction)
     return bool(demos) and ok / len(demos) >= min_fraction
 
 
