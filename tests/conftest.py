@@ -127,3 +127,78 @@ def store(tmp_path):
 
     with ConceptStore(tmp_path / "concepts.db") as s:
         yield s
+
+
+# --- the dialogue agent (agent/session.py, agent/node.py, agent/app.py) -------------------
+
+
+@pytest.fixture
+def chat_scene():
+    """The scene conversations start in (agent.app.CHAT_SCENE): red, green and blue blocks."""
+    from agent.app import CHAT_SCENE
+    from sim.scene import scene_from_json
+
+    return scene_from_json(CHAT_SCENE)
+
+
+@pytest.fixture
+def make_session(parser, store, chat_scene):
+    """A factory of agent.session.Session on the shared parser and this test's store:
+    make_session(sid="a", performer=None, scene=None)."""
+    from agent.session import Session
+
+    def make(sid="a", performer=None, scene=None):
+        return Session(sid, parse=parser.parse, store=store, scene=scene or chat_scene, performer=performer)
+
+    return make
+
+
+@pytest.fixture
+def performer(world):
+    """agent.perform.perform bound to the test's pybullet world (agent.app.WorldPerformer)."""
+    import numpy as np
+
+    from agent import perform
+    from agent.app import WorldPerformer
+
+    p = WorldPerformer(perform.perform, np.random.default_rng(0))
+    p._world = world  # the fixture's world, opened on this thread
+    yield p
+
+
+@pytest.fixture
+def agent_node(zenoh_pair, parser, store, chat_scene):
+    """(node, client_session): an agent.node.AgentNode serving on the pair's server session
+    (no performer, fast), and the client session to talk to it."""
+    from agent.bus.keys import Keys
+    from agent.node import AgentNode
+
+    server, client = zenoh_pair
+    with AgentNode(server, Keys(), store=store, parse=parser.parse, scene_factory=lambda: chat_scene,
+                   instance="test") as node:
+        yield node, client
+
+
+@pytest.fixture
+def service_factory(tmp_path):
+    """Start `showme run` as a child process: start(port, store, *extra) -> Popen; every child is
+    killed after the test."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    procs = []
+
+    def start(port, store, *extra):
+        cmd = [str(Path(sys.executable).with_name("showme")), "run", "--listen", f"tcp/127.0.0.1:{port}", "--store", str(store),
+               "--instance", "svc", *extra]
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=open(tmp_path / f"service-{len(procs)}.log", "w"),
+                                text=True)
+        procs.append(proc)
+        return proc
+
+    yield start
+    for proc in procs:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait(timeout=10)

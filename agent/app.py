@@ -1,0 +1,129 @@
+"""Composition root of the service: one zenoh session, the concept store, the parser, the
+agent node, and (by default) the simulator peer in-process. `open_agent` builds and wires
+them and closes them in reverse order."""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from agent.bus.keys import Keys
+from agent.node import DEFAULT_TIMEOUT_S, AgentNode
+from agent.store import ConceptStore
+from sim.scene import Scene, scene_from_json
+
+_LOGGER = logging.getLogger(__name__)
+
+DEFAULT_STORE = "~/.local/share/showme/concepts.db"
+"""Where concepts are kept unless --store says otherwise (SHOWME_STORE overrides it too)."""
+
+CHAT_SCENE: Mapping[str, Any] = {
+    "schema": 1, "table": {"size": [1.2, 0.9]}, "block_size": 0.05,
+    "objects": [{"id": "red", "colour": "red", "position": [0.0, -0.1]},
+                {"id": "green", "colour": "green", "position": [0.0, 0.0]},
+                {"id": "blue", "colour": "blue", "position": [0.3, 0.2]}],
+}
+"""The scene a conversation starts in: the paper's red and green blocks (red two blocks south
+of green, so typed moves around green keep the distance) and a blue one to talk about."""
+
+
+def default_store_path() -> Path:
+    return Path(os.environ.get("SHOWME_STORE") or DEFAULT_STORE).expanduser()
+
+
+@dataclass
+class AgentApp:
+    """The running pieces, for callers that need them (tests, chat)."""
+
+    session: zenoh.Session
+    """The process's one zenoh session."""
+    keys: Keys
+    """Key expressions in use."""
+    store: ConceptStore
+    """The concept store shared by every conversation."""
+    agent: AgentNode
+    """The dialogue service."""
+    sim: Any = None
+    """The in-process simulator peer (sim.peer.SimPeer), or None."""
+    can_perform: bool = False
+    """Whether a performer (agent.perform) is wired in."""
+
+
+class WorldPerformer:
+    """agent.perform.perform bound to a pybullet world of its own.
+
+    A World is confined to the thread that opened it, so the world is opened on first use,
+    on the agent's worker thread, and `close` must run there too (AgentNode's on_stop)."""
+
+    def __init__(self, perform_fn: Any, rng: np.random.Generator) -> None:
+        self.perform_fn = perform_fn
+        self.rng = rng
+        self._world: Any = None
+
+    def __call__(self, concept: Any, scene: Any, binding: Any) -> Any:
+        if self._world is None:
+            from sim.world import World
+
+            self._world = World().__enter__()
+        return self.perform_fn(concept, scene, binding, self._world, self.rng)
+
+    def close(self) -> None:
+        if self._world is not None:
+            world, self._world = self._world, None
+            world.__exit__(None, None, None)
+
+
+def make_performer(rng: np.random.Generator) -> WorldPerformer | None:
+    """The performer, or None while agent.perform does not exist (the agent then says
+    honestly that it cannot perform)."""
+    try:
+        from agent import perform as perform_mod
+    except ModuleNotFoundError as err:
+        if err.name != "agent.perform":
+            raise
+        _LOGGER.warning("agent.perform is not available: the agent will learn but not perform")
+        return None
+    return WorldPerformer(perform_mod.perform, rng)
+
+
+@contextlib.contextmanager
+def open_agent(config: zenoh.Config, keys: Keys | None = None, *, store_path: str | os.PathLike[str] | None = None,
+               with_sim: bool = True, perform: bool = True, timeout_s: float = DEFAULT_TIMEOUT_S,
+               scene: Mapping[str, Any] | None = None, instance: str | None = None,
+               seed: int = 0) -> Iterator[AgentApp]:
+    """The whole service on one zenoh session, until the with block ends."""
+    from nlu.parse import Parser
+
+    keys = keys or Keys()
+    scene_doc = dict(scene or CHAT_SCENE)
+    base_scene: Scene = scene_from_json(scene_doc)
+    path = Path(store_path).expanduser() if store_path is not None else default_store_path()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(seed)
+    with contextlib.ExitStack() as stack:
+        store = stack.enter_context(ConceptStore(path))
+        parser = stack.enter_context(Parser())
+        performer = make_performer(rng) if perform else None
+        session = stack.enter_context(zenoh.open(config))
+        sim = None
+        if with_sim:
+            from sim.peer import SimPeer
+            from sim.world import World
+
+            # the peer opens its World on its own worker thread
+            sim = stack.enter_context(SimPeer(session, World(), keys, scene=scene_doc, instance=instance))
+        agent = stack.enter_context(AgentNode(session, keys, store=store, parse=parser.parse,
+                                              scene_factory=lambda: base_scene, performer=performer,
+                                              instance=instance, timeout_s=timeout_s,
+                                              models={"nlu": parser.model},
+                                              on_stop=performer.close if performer is not None else None))
+        yield AgentApp(session=session, keys=keys, store=store, agent=agent, sim=sim,
+                       can_perform=performer is not None)

@@ -1,0 +1,221 @@
+"""`showme chat`: a typed conversation with the agent (embedded in this process, or a running `showme run`).
+
+Teach by typed moves, the paper's step-by-step interface: "move the red block to the north
+of the green block", "now to its east", ..., "done"; or send a recording with `/demo FILE`
+(trajectory CSV, real-demos CSV#selector, or Demonstration JSON: agent.demo_files).
+`/quit` ends. Agent turns go to stdout as 'agent: ...'; logs to stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Iterable
+from typing import IO, Any
+
+import zenoh
+
+from agent.bus.keys import ANY, Keys
+from agent.bus.messages import (
+    DemoMessage,
+    DialogueEnd,
+    DialogueInput,
+    DialogueStartRequest,
+    DialogueTurn,
+    Expects,
+    ObjectPose,
+    ScenePoses,
+)
+from agent.bus.node import Inbox, RemoteError, alive_peers, publish, request, wait_until
+from agent.core.concepts import Demonstration
+
+HELP = "a typed conversation with the agent: teach by typed moves or /demo FILE, then ask it to act"
+
+DEFAULT_TURN_TIMEOUT_S = 60.0
+"""How long the client waits for the agent to finish a reply."""
+
+
+def demo_message(demo: Demonstration) -> DemoMessage:
+    """A Demonstration as the `demo` message of demo/<sid> (frames of poses plus binding)."""
+    from sim.scene import PALETTE
+
+    frames = []
+    for i, t in enumerate(demo.t):
+        objs = []
+        for j, obj in enumerate(demo.objects):
+            x, y = (float(v) for v in demo.pos[i, j])
+            yaw = 0.0 if demo.yaw is None else float(demo.yaw[i, j])
+            objs.append(ObjectPose(id=obj, colour=obj if obj in PALETTE else "grey", size=demo.block_size,
+                                   position=(x, y, demo.block_size / 2), yaw=yaw))
+        frames.append(ScenePoses(t=float(t), objects=tuple(objs)))
+    return DemoMessage(frames=tuple(frames), binding=dict(demo.binding))
+
+
+class DialogueClient:
+    """One dialogue session with an agent, from the client's side (what `showme chat` and tests use)."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys | None = None, *, session_id: str | None = None,
+                 timeout_s: float = DEFAULT_TURN_TIMEOUT_S) -> None:
+        self.session = session
+        self.keys = keys or Keys()
+        self.requested_id = session_id
+        self.timeout_s = timeout_s
+        self.sid: str | None = None
+        self.turns: Inbox | None = None
+        self.states: Inbox | None = None
+        self.errors: Inbox | None = None
+        self.transcript: list[tuple[str, str]] = []
+        """(speaker, text) of the whole conversation: speaker 'user' or 'agent'."""
+
+    def __enter__(self) -> "DialogueClient":
+        wait_until(lambda: any(r == "agent" for r, _ in alive_peers(self.session, self.keys, timeout_s=1.0)),
+                   self.timeout_s, "an agent on the bus")
+        # Subscribe before the session exists so that its first state is not missed.
+        self.turns = Inbox(self.session, self.keys.dialogue_turn(ANY)).__enter__()
+        self.states = Inbox(self.session, self.keys.dialogue_state(ANY)).__enter__()
+        self.errors = Inbox(self.session, self.keys.error("agent", ANY)).__enter__()
+        (env,) = request(self.session, self.keys.dialogue_start(), DialogueStartRequest(session_id=self.requested_id),
+                         timeout_s=self.timeout_s)
+        self.sid = env.data.session_id
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.sid is not None:
+            try:
+                request(self.session, self.keys.dialogue_end(), DialogueEnd(session_id=self.sid), timeout_s=5.0,
+                        match_timeout_s=1.0)
+            except (RemoteError, TimeoutError, zenoh.ZError):
+                pass
+        for inbox in (self.turns, self.states, self.errors):
+            if inbox is not None:
+                inbox.__exit__()
+
+    def _mine(self, item: Any) -> bool:
+        return item.key.rsplit("/", 1)[-1] == self.sid
+
+    def collect(self) -> list[DialogueTurn]:
+        """Agent turns up to the one that waits for the user (expects something)."""
+        out: list[DialogueTurn] = []
+        while True:
+            item = self.turns.wait_for(self._mine, self.timeout_s, f"the agent's turn in session {self.sid}")
+            turn = item.message(DialogueTurn).data
+            out.append(turn)
+            if turn.text:
+                self.transcript.append(("agent", turn.text))
+            if turn.expects != Expects.NONE:
+                return out
+
+    def say(self, text: str) -> list[DialogueTurn]:
+        """Send one utterance; the agent's turns in reply."""
+        self.transcript.append(("user", text))
+        publish(self.session, self.keys.dialogue_input(self.sid), DialogueInput(text=text), session_id=self.sid)
+        return self.collect()
+
+    def show(self, demo: Demonstration) -> list[DialogueTurn]:
+        """Send a whole recorded demonstration on demo/<sid>; the agent's turns in reply."""
+        self.transcript.append(("user", f"[demonstrates: {demo.n_frames} frames, {demo.source or 'recording'}]"))
+        publish(self.session, self.keys.demo(self.sid), demo_message(demo), session_id=self.sid)
+        return self.collect()
+
+    def state_names(self) -> list[str]:
+        """States published for this session so far (drains the inbox)."""
+        return [i.message().data.state for i in self.states.drain() if self._mine(i)]
+
+
+def converse(client: DialogueClient, lines: Iterable[str], out: IO[str], *, echo: bool = True) -> int:
+    """Feed `lines` to the agent, printing its turns; 0 at the end of input or /quit."""
+    from agent.demo_files import load_demos
+    from agent.core.concepts import DemoError
+
+    for raw in lines:
+        line = raw.strip()
+        if not line or line.startswith("#"):
+            continue
+        if echo:
+            print(f"you: {line}", file=out, flush=True)
+        if line in ("/quit", "/exit"):
+            break
+        if line.startswith("/demo"):
+            spec = line[len("/demo"):].strip()
+            if not spec:
+                print("chat: /demo needs a file: /demo FILE", file=out, flush=True)
+                continue
+            try:
+                demos = load_demos(spec)
+            except (DemoError, OSError, ValueError) as err:
+                print(f"chat: {spec}: {err}", file=out, flush=True)
+                continue
+            turns = client.show(demos[0])
+        else:
+            turns = client.say(line)
+        for turn in turns:
+            if turn.text:
+                print(f"agent: {turn.text}", file=out, flush=True)
+    return 0
+
+
+def chat(lines: Iterable[str], out: IO[str] = sys.stdout, *, config: zenoh.Config | None = None,
+         keys: Keys | None = None, embedded: bool = True, store_path: str | None = None,
+         with_sim: bool = False, echo: bool = True, timeout_s: float = DEFAULT_TURN_TIMEOUT_S) -> int:
+    """A conversation: against the embedded stack (agent in this process) or, with embedded=False,
+    against a service reached through `config`."""
+    from agent.bus.config import loopback_config
+
+    keys = keys or Keys()
+    config = config or loopback_config()
+    if embedded:
+        from agent.app import open_agent
+
+        with open_agent(config, keys, store_path=store_path, with_sim=with_sim) as app, \
+                DialogueClient(app.session, keys, timeout_s=timeout_s) as client:
+            return converse(client, lines, out, echo=echo)
+    with zenoh.open(config) as session, DialogueClient(session, keys, timeout_s=timeout_s) as client:
+        return converse(client, lines, out, echo=echo)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from agent.bus.config import add_zenoh_options
+
+    parser.add_argument("--remote", action="store_true",
+                        help="talk to a running `showme run` (reached with --connect) instead of an embedded agent")
+    parser.add_argument("--store", metavar="FILE", default=None, help="concept store of the embedded agent")
+    parser.add_argument("--sim", action="store_true", help="also run the simulator peer in the embedded stack")
+    parser.add_argument("--script", metavar="FILE", help="read the user's lines from FILE instead of stdin")
+    add_zenoh_options(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    from agent.bus.config import ConfigError, config_from_args
+    from agent.bus.keys import BadId
+    from agent.cli import UsageError
+
+    try:
+        keys = Keys(args.key_root)
+        config = config_from_args(args)
+    except (BadId, ConfigError) as err:
+        raise UsageError(str(err)) from None
+    if args.remote and not args.connect:
+        raise UsageError("--remote needs --connect ENDPOINT (where `showme run` listens)")
+    if args.script:
+        try:
+            with open(args.script, encoding="utf-8") as f:
+                lines = f.read().splitlines()
+        except OSError as err:
+            raise UsageError(f"{args.script}: {err.strerror}") from None
+        echo = True
+    else:
+        lines = _stdin_lines()
+        echo = not sys.stdin.isatty()
+    return chat(lines, sys.stdout, config=config, keys=keys, embedded=not args.remote, store_path=args.store,
+                with_sim=args.sim, echo=echo)
+
+
+def _stdin_lines() -> Iterable[str]:
+    interactive = sys.stdin.isatty()
+    while True:
+        if interactive:
+            print("you> ", end="", flush=True)
+        line = sys.stdin.readline()
+        if not line:
+            return
+        yield line

@@ -1,0 +1,80 @@
+"""`showme run`: the long-running dialogue service (agent + in-process sim peer by default) on zenoh."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import signal
+import threading
+from collections.abc import Callable
+from typing import Any
+
+HELP = "run the dialogue agent service on zenoh (with the simulator peer in-process unless --no-sim)"
+
+_LOGGER = logging.getLogger(__name__)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from agent.bus.config import add_zenoh_options
+
+    parser.add_argument("--store", metavar="FILE", default=None,
+                        help="concept store (SQLite; default $SHOWME_STORE or ~/.local/share/showme/concepts.db)")
+    parser.add_argument("--no-sim", action="store_true", help="do not start the simulator peer in this process")
+    parser.add_argument("--no-perform", action="store_true", help="learn but do not perform (no pybullet world)")
+    parser.add_argument("--timeout", type=float, default=300.0, metavar="SECONDS",
+                        help="a session waiting this long for the user goes back to idle (default %(default)s)")
+    parser.add_argument("--scene", metavar="FILE", help="scene JSON conversations start in (docs/scene.md)")
+    parser.add_argument("--instance", help="instance id in alive/agent/<instance> (default: <host>-<pid>)")
+    add_zenoh_options(parser)
+
+
+def serve(config: Any, keys: Any, *, store_path: str | None, with_sim: bool = True, perform: bool = True,
+          timeout_s: float = 300.0, scene: Any = None, instance: str | None = None,
+          ready: Callable[[Any], None] | None = None, stop: threading.Event | None = None) -> int:
+    """Run the service until `stop` is set, SIGTERM or KeyboardInterrupt; `ready(app)` once it serves."""
+    from agent.app import open_agent
+
+    stop = stop or threading.Event()
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    with open_agent(config, keys, store_path=store_path, with_sim=with_sim, perform=perform, timeout_s=timeout_s,
+                    scene=scene, instance=instance) as app:
+        if ready is not None:
+            ready(app)
+        try:
+            while not stop.wait(0.5):
+                pass
+        except KeyboardInterrupt:
+            pass
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    from agent.bus.config import ConfigError, config_from_args
+    from agent.bus.keys import BadId, Keys, check_id
+    from agent.cli import UsageError
+    from sim.scene import SceneError, load_scene
+
+    try:
+        keys = Keys(args.key_root)
+        if args.instance is not None:
+            check_id(args.instance, "--instance")
+        config = config_from_args(args)
+    except (BadId, ConfigError) as err:
+        raise UsageError(str(err)) from None
+    if args.timeout <= 0:
+        raise UsageError(f"--timeout must be > 0 seconds, got {args.timeout}")
+    scene = None
+    if args.scene:
+        try:
+            scene = load_scene(args.scene).to_json()
+        except SceneError as err:
+            raise UsageError(str(err)) from None
+
+    def ready(app: Any) -> None:
+        print(json.dumps({"ready": app.agent.node.source, "keys": keys.prefix, "store": str(app.store.path),
+                          "can_perform": app.can_perform}), flush=True)
+
+    return serve(config, keys, store_path=args.store, with_sim=not args.no_sim, perform=not args.no_perform,
+                 timeout_s=args.timeout, scene=scene, instance=args.instance, ready=ready)

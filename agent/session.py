@@ -1,0 +1,632 @@
+"""One conversation: user inputs in, agent acts out (DESIGN.md section 3, the paper's section 4).
+
+Pure of transport: no zenoh, no threads, no clocks. The outside things a session needs come
+in as arguments: `parse(text, expects)` (nlu.parse.Parser.parse), a concept `store`
+(agent.store.ConceptStore or anything with get/put/names/forget/update_hierarchy), a
+`performer(concept, scene, binding) -> result with .ok and .message` (agent.perform.perform
+bound to a world; None: the agent says it cannot perform yet), the scene, and `rng`.
+
+Every input returns a `Reply`: the acts to publish on dialogue/turn/<sid>, in order, and the
+transitions of the state machine (agent.dialogue) to publish on dialogue/state/<sid>. The
+last act of every reply expects something (utterance, yes_no, demonstration); acts before
+it expect none. Inputs the current state does not take become a polite reply, never an
+exception.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from agent.bus.messages import Act, Expects
+from agent.core.concepts import Concept, Demonstration, DemoError
+from agent.core.learner import Lesson, finish, start_lesson
+from agent.core.patterns import Mined
+from agent.core.scoring import concept_implies
+from agent.dialogue import Event, InvalidTransition, State, next_state
+from nlg import replies
+from nlg.questions import names_for, noun_phrase, question
+from nlu import lexicon as lx
+from nlu.answers import Answer
+from nlu.parse import Command, Move, Request, Unknown
+from nlu.refer import Ambiguous, Missing, RefExpr, Resolved, SceneObject, resolve
+from sim.scene import PALETTE, Scene, SceneError, random_scene
+
+_LOGGER = logging.getLogger(__name__)
+
+STEP_BLOCKS = 2.0
+"""A typed move 'to the north of the green block' puts the block this many block sizes from the landmark."""
+
+NEXT_TO_BLOCKS = 1.2
+"""... and 'next to the green block' this many (adjacent in qdc's default bounds)."""
+
+
+class Performer(Protocol):
+    """Performs a learned concept in a scene: agent.perform.perform bound to a world and an rng."""
+
+    def __call__(self, concept: Concept, scene: Scene, binding: Mapping[str, str]) -> Any: ...
+
+
+@dataclass(frozen=True, slots=True)
+class AgentAct:
+    """One agent turn (published as messages.DialogueTurn)."""
+
+    text: str
+    """What the agent says."""
+    act: Act
+    """The dialogue act."""
+    expects: Expects = Expects.NONE
+    """What the agent waits for after it."""
+    question: dict[str, Any] | None = None
+    """For ask_confirm: the pattern asked about (template, feature, roles, op, value, binding, confidence)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Transition:
+    """One step of the state machine (published as messages.DialogueState)."""
+
+    previous: State
+    """The state before."""
+    state: State
+    """The state after."""
+    event: Event
+    """What caused it."""
+
+
+@dataclass(frozen=True, slots=True)
+class Reply:
+    """What one input produced."""
+
+    acts: tuple[AgentAct, ...] = ()
+    """Agent turns, in order."""
+    transitions: tuple[Transition, ...] = ()
+    """State changes, in order."""
+
+    @property
+    def texts(self) -> list[str]:
+        return [a.text for a in self.acts]
+
+
+@dataclass
+class _Pending:
+    """The request being worked on: what to learn or do, and with which objects."""
+
+    concept: str
+    roles: tuple[str, ...]
+    binding: dict[str, str]
+    verb: str | None
+    path: str | None
+    manner: str | None
+    parent: str | None = None
+
+
+@dataclass
+class _Out:
+    acts: list[AgentAct] = field(default_factory=list)
+    transitions: list[Transition] = field(default_factory=list)
+
+    def say(self, text: str, act: Act, expects: Expects = Expects.NONE, question: dict | None = None) -> None:
+        self.acts.append(AgentAct(text, act, expects, question))
+
+    def reply(self) -> Reply:
+        return Reply(tuple(self.acts), tuple(self.transitions))
+
+
+def scene_objects(scene: Scene) -> tuple[SceneObject, ...]:
+    """The scene as reference resolution sees it."""
+    return tuple(SceneObject(id=b.id, colour=b.colour, x=b.position[0], y=b.position[1]) for b in scene.objects)
+
+
+def rearranged(scene: Scene, rng: np.random.Generator) -> Scene:
+    """The same blocks at new random places (a new situation to perform in); the scene itself
+    when its blocks are not one per palette colour (random_scene names blocks by colour)."""
+    ids = scene.ids
+    if not ids or any(b.id != b.colour or b.colour not in PALETTE for b in scene.objects):
+        return scene
+    try:
+        new = random_scene(rng, len(ids), table_size=scene.table.size, block_size=scene.block_size,
+                           min_gap=2 * scene.block_size, margin=3 * scene.block_size, colours=list(ids))
+    except SceneError:
+        return scene
+    by_id = {b.id: b for b in new.objects}  # keep the scene's order: "the red one or the blue one"
+    return new.with_objects(by_id[i] for i in ids)
+
+
+_CARDIR_VEC = {d: (math.sin(math.radians(a)), math.cos(math.radians(a)))
+               for d, a in zip(("n", "ne", "e", "se", "s", "sw", "w", "nw"), range(0, 360, 45))}
+
+
+class Session:
+    """One conversation's state; `handle_text`, `handle_demo` and `timeout` return Replies."""
+
+    def __init__(self, sid: str, *, parse: Callable[..., Any], store: Any, scene: Scene,
+                 performer: Performer | None = None, rng: np.random.Generator | None = None) -> None:
+        self.sid = sid
+        self.parse = parse
+        self.store = store
+        self.scene = scene
+        self.performer = performer
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.state = State.IDLE
+        self.turn = 0
+        """Inputs handled so far; a timer carrying an older turn is stale."""
+        self.n_acts = 0
+        self.pending: _Pending | None = None
+        self.lesson: Lesson | None = None
+        self.current: Mined | None = None
+        self.answers: list[dict[str, Any]] = []
+        self.frames: list[dict[str, np.ndarray]] = []
+        self.last_mover: str | None = None
+        self.last_landmark: str | None = None
+        self.last_mentioned: str | None = None
+        self.last_done: _Pending | None = None
+
+    # --- the machine ------------------------------------------------------------------------
+
+    def _go(self, out: _Out, event: Event) -> None:
+        state = next_state(self.state, event)
+        out.transitions.append(Transition(self.state, state, event))
+        self.state = state
+
+    @property
+    def expects(self) -> Expects:
+        """What the agent waits for in its current state."""
+        return {State.AWAIT_DEMO: Expects.DEMONSTRATION, State.RECORDING: Expects.DEMONSTRATION,
+                State.VERIFYING: Expects.YES_NO}.get(self.state, Expects.UTTERANCE)
+
+    def _finish_reply(self, out: _Out) -> Reply:
+        reply = out.reply()
+        self.n_acts += len(reply.acts)
+        return reply
+
+    # --- inputs -----------------------------------------------------------------------------
+
+    def handle_text(self, text: str) -> Reply:
+        """One user utterance."""
+        self.turn += 1
+        out = _Out()
+        text = str(text).strip()
+        if not text:
+            out.say(replies.not_understood(), Act.INFORM, self.expects)
+            return self._finish_reply(out)
+        parsed = self.parse(text, expects=self.expects.value)
+        try:
+            self._dispatch(parsed, out)
+        except InvalidTransition as err:  # a bug in dispatch: still a polite reply
+            _LOGGER.warning("session %s: %s", self.sid, err)
+            out.say(replies.not_now(self.state.value, self._prompt_text()), Act.ERROR, self.expects)
+        return self._finish_reply(out)
+
+    def handle_demo(self, demo: Demonstration) -> Reply:
+        """A whole recorded demonstration (demo/<sid>, /demo FILE)."""
+        self.turn += 1
+        out = _Out()
+        if self.state not in (State.AWAIT_DEMO, State.RECORDING) or self.pending is None:
+            out.say("I am not waiting for a demonstration right now. Ask me to do something first.",
+                    Act.ERROR, self.expects)
+            return self._finish_reply(out)
+        binding = self._demo_binding(demo)
+        if binding is None:
+            self._unusable(out, f"it does not show {', '.join(noun_phrase(o) for o in self.pending.binding.values())}")
+            return self._finish_reply(out)
+        if self.state is State.AWAIT_DEMO:
+            self._go(out, Event.DEMO_STARTED)
+        self.frames = []
+        demo = Demonstration(t=demo.t, pos=demo.pos, objects=demo.objects, binding=binding, yaw=demo.yaw,
+                             block_size=demo.block_size, source=demo.source)
+        self._start_verifying(out, demo)
+        return self._finish_reply(out)
+
+    def handle_bad_demo(self, reason: str) -> Reply:
+        """A recording arrived that cannot be read as a demonstration (the reason says why)."""
+        self.turn += 1
+        out = _Out()
+        if self.state not in (State.AWAIT_DEMO, State.RECORDING) or self.pending is None:
+            out.say(f"I am not waiting for a demonstration right now, and that one cannot be used: {reason}",
+                    Act.ERROR, self.expects)
+        else:
+            self._unusable(out, reason)
+        return self._finish_reply(out)
+
+    def timeout(self, turn: int) -> Reply:
+        """The wait for the user's turn after `turn` ran out; stale (an older turn) or idle: nothing."""
+        out = _Out()
+        if turn != self.turn or self.state is State.IDLE:
+            return out.reply()
+        self._reset()
+        self._go(out, Event.TIMEOUT)
+        out.say(replies.timed_out(), Act.INFORM, Expects.UTTERANCE)
+        return self._finish_reply(out)
+
+    # --- dispatch ---------------------------------------------------------------------------
+
+    def _dispatch(self, parsed: Any, out: _Out) -> None:
+        if isinstance(parsed, Command):
+            if self._global_command(parsed, out):
+                return
+        handler = {State.IDLE: self._idle, State.AWAIT_DEMO: self._await_demo, State.RECORDING: self._recording,
+                   State.VERIFYING: self._verifying}.get(self.state)
+        if handler is None:  # performing is synchronous: no input arrives there
+            out.say(replies.not_now(self.state.value, "I am busy."), Act.ERROR, Expects.UTTERANCE)
+            return
+        handler(parsed, out)
+
+    def _global_command(self, cmd: Command, out: _Out) -> bool:
+        """Commands that work in every state; True when handled."""
+        if cmd.kind == "cancel":
+            if self.state is State.IDLE:
+                out.say("There is nothing to cancel.", Act.INFORM, Expects.UTTERANCE)
+            else:
+                self._reset()
+                self._go(out, Event.CANCEL)
+                out.say(replies.cancelled(), Act.INFORM, Expects.UTTERANCE)
+            return True
+        if cmd.kind == "list":
+            names = self.store.names()
+            parents = {n: (c.parent if (c := self.store.get(n)) else None) for n in names}
+            out.say(replies.know(names, parents), Act.EXPLAIN, Expects.NONE)
+            self._reprompt(out)
+            return True
+        if cmd.kind == "explain":
+            name = cmd.concept or cmd.arg or ""
+            concept = self.store.get(name) if name else None
+            if concept is None:
+                out.say(replies.not_known(name or "that"), Act.EXPLAIN, Expects.NONE)
+            else:
+                out.say(replies.explain(concept), Act.EXPLAIN, Expects.NONE)
+            self._reprompt(out)
+            return True
+        if cmd.kind == "forget":
+            name = cmd.concept or cmd.arg or ""
+            if name and self.store.forget(name):
+                self.store.update_hierarchy(concept_implies)
+                out.say(replies.forgotten(name), Act.INFORM, Expects.NONE)
+            else:
+                out.say(replies.not_known(name or "that"), Act.INFORM, Expects.NONE)
+            self._reprompt(out)
+            return True
+        if cmd.kind == "help":
+            out.say(replies.not_understood(), Act.INFORM, Expects.NONE)
+            self._reprompt(out)
+            return True
+        return False
+
+    def _prompt_text(self) -> str:
+        if self.state is State.VERIFYING and self.current is not None and self.pending is not None:
+            return question(self.current.pattern, names_for(self.pending.binding))
+        if self.state in (State.AWAIT_DEMO, State.RECORDING) and self.pending is not None:
+            return replies.ask_demo(self.pending.concept)
+        return "What would you like me to do?"
+
+    def _reprompt(self, out: _Out) -> None:
+        """After an aside (explain, list...), say again what the agent waits for; in idle, nothing more."""
+        if self.state is State.VERIFYING and self.current is not None:
+            self._ask(out)
+        elif self.state in (State.AWAIT_DEMO, State.RECORDING):
+            out.say(self._prompt_text(), Act.ASK_DEMO, Expects.DEMONSTRATION)
+        else:
+            last = out.acts.pop()
+            out.say(last.text, last.act, Expects.UTTERANCE, last.question)
+
+    # --- idle -------------------------------------------------------------------------------
+
+    def _idle(self, parsed: Any, out: _Out) -> None:
+        if isinstance(parsed, Request):
+            self._request(parsed, out)
+        elif isinstance(parsed, Command) and parsed.kind == "again":
+            if self.last_done is None:
+                out.say(replies.nothing_to_repeat(), Act.INFORM, Expects.UTTERANCE)
+                return
+            concept = self.store.get(self.last_done.concept)
+            if concept is None:
+                out.say(replies.not_known(self.last_done.concept), Act.INFORM, Expects.UTTERANCE)
+                return
+            self.pending = self.last_done
+            self._go(out, Event.AGAIN)
+            self._perform(out, concept)
+        elif isinstance(parsed, Command) and parsed.kind in ("enough", "done"):
+            out.say("OK.", Act.INFORM, Expects.UTTERANCE)
+        elif isinstance(parsed, Unknown) and parsed.unknown_words:
+            out.say(replies.unknown_words(parsed.unknown_words), Act.INFORM, Expects.UTTERANCE)
+        else:
+            out.say(replies.not_understood(), Act.INFORM, Expects.UTTERANCE)
+
+    def _resolve(self, ref: RefExpr, out: _Out, exclude: Sequence[str] = (), last: str | None = None) -> str | None:
+        res = resolve(ref, scene_objects(self.scene), last_mentioned=last or self.last_mentioned,
+                      mentioned=[x for x in (self.last_mover, self.last_landmark) if x], exclude=exclude)
+        if isinstance(res, Resolved):
+            return res.id
+        if isinstance(res, (Ambiguous, Missing)):
+            out.say(res.question, Act.INFORM, self.expects)
+        else:  # a set where one object is meant
+            out.say(f"Which one of {ref.text} do you mean?", Act.INFORM, self.expects)
+        return None
+
+    def _request(self, req: Request, out: _Out) -> None:
+        pred = req.predicate
+        if pred.unknown_words:
+            out.say(replies.unknown_words(pred.unknown_words), Act.INFORM, Expects.UTTERANCE)
+            return
+        if pred.goal is not None or pred.theme is None:
+            out.say("I can only learn actions on one block and another for now, like "
+                    "'move the red block around the green block'.", Act.INFORM, Expects.UTTERANCE)
+            return
+        # The landmark first when it is named outright: "move the block around the green block"
+        # then asks only about the blocks that can be the theme.
+        landmark = None
+        if pred.landmark is not None and pred.landmark.pronoun is None:
+            landmark = self._resolve(pred.landmark, out)
+            if landmark is None:
+                return
+        theme = self._resolve(pred.theme, out, exclude=[landmark] if landmark else ())
+        if theme is None:
+            return
+        binding = {"theme": theme}
+        if pred.landmark is not None:
+            if landmark is None:
+                landmark = self._resolve(pred.landmark, out, exclude=[theme], last=theme)
+                if landmark is None:
+                    return
+            binding["landmark"] = landmark
+        self.last_mentioned = binding.get("landmark", theme)
+        verb = lx.VERB_BY_LEMMA.get(pred.verb)
+        verb_word = pred.verb if verb is None or verb.concept is not None else None
+        name = pred.concept_name
+        self.pending = _Pending(concept=name, roles=pred.roles, binding=binding, verb=verb_word,
+                                path=pred.path, manner=pred.manner)
+        concept = self.store.get(name)
+        if concept is not None:
+            self._go(out, Event.KNOWN_CONCEPT)
+            self._perform(out, concept)
+            return
+        self.pending.parent = self._parent_of(name)
+        self._reset_demo()
+        self._go(out, Event.UNKNOWN_CONCEPT)
+        out.say(replies.ask_demo(name), Act.ASK_DEMO, Expects.DEMONSTRATION)
+
+    def _parent_of(self, name: str) -> str | None:
+        """The stored concept this one refines: the longest name whose words are a proper subset."""
+        words = set(name.split())
+        cands = [n for n in self.store.names() if n != name and set(n.split()) < words]
+        return max(cands, key=lambda n: len(n.split())) if cands else None
+
+    # --- demonstrations ---------------------------------------------------------------------
+
+    def _reset_demo(self) -> None:
+        self.frames = []
+        self.last_mover = None
+        self.last_landmark = None
+
+    def _await_demo(self, parsed: Any, out: _Out) -> None:
+        if isinstance(parsed, Move) and not parsed.is_done:
+            self.frames = [{b.id: np.array(b.position, dtype=float) for b in self.scene.objects}]
+            if self._typed_move(parsed, out):
+                self._go(out, Event.DEMO_STARTED)
+                out.acts[-1:] = [AgentAct(replies.demo_step_ok(len(self.frames) - 1), Act.INFORM, Expects.DEMONSTRATION)]
+            else:
+                self.frames = []
+            return
+        if isinstance(parsed, Move) and parsed.is_done:
+            self._go(out, Event.DEMO_UNUSABLE)
+            out.say(replies.demo_unusable("you have not moved anything yet"), Act.ASK_DEMO, Expects.DEMONSTRATION)
+            return
+        if isinstance(parsed, Answer) and parsed.kind == "yes":
+            out.say("Go ahead: tell me each move, like 'move the red block to the north of the green block', "
+                    "then say 'done'.", Act.ASK_DEMO, Expects.DEMONSTRATION)
+            return
+        out.say(f"I am waiting for a demonstration. {self._prompt_text()} (Say 'cancel' to stop.)",
+                Act.ASK_DEMO, Expects.DEMONSTRATION)
+
+    def _recording(self, parsed: Any, out: _Out) -> None:
+        if isinstance(parsed, Command) and parsed.kind == "again":
+            self._reset_demo()
+            self._go(out, Event.AGAIN)
+            out.say(replies.demo_restart(self.pending.concept if self.pending else "it"), Act.ASK_DEMO,
+                    Expects.DEMONSTRATION)
+            return
+        if isinstance(parsed, Command) and parsed.kind == "done" or isinstance(parsed, Move) and parsed.is_done:
+            try:
+                demo = self._typed_demo()
+            except DemoError as err:
+                self._unusable(out, str(err))
+                return
+            self._start_verifying(out, demo)
+            return
+        if isinstance(parsed, Move):
+            if self._typed_move(parsed, out):
+                out.acts[-1:] = [AgentAct(replies.demo_step_ok(len(self.frames) - 1), Act.INFORM, Expects.DEMONSTRATION)]
+            return
+        out.say("Tell me the next move, or say 'done' when you have finished.", Act.INFORM, Expects.DEMONSTRATION)
+
+    def _typed_move(self, move: Move, out: _Out) -> bool:
+        """Add one key frame for a typed move; False (with a question said) when it cannot be placed."""
+        pending = self.pending
+        current = {k: v.copy() for k, v in self.frames[-1].items()}
+        if move.theme is not None:
+            mover = self._resolve(move.theme, out, last=self.last_mover)
+        else:
+            mover = self.last_mover or (pending.binding.get("theme") if pending else None)
+        if mover is None:
+            if move.theme is None:
+                out.say("Which block do you move?", Act.INFORM, Expects.DEMONSTRATION)
+            return False
+        size = self.scene.block_size
+        if move.landmark is not None:
+            landmark = self._resolve(move.landmark, out, exclude=[mover],
+                                     last=self.last_landmark or (pending.binding.get("landmark") if pending else None))
+            if landmark is None:
+                return False
+            cardir = move.cardir
+            if cardir is not None:
+                vec = np.array(_CARDIR_VEC[cardir]) * STEP_BLOCKS * size
+            elif move.relation in ("next_to", "near", "to", "toward"):
+                away = current[mover] - current[landmark]
+                dist = float(np.linalg.norm(away))
+                unit = away / dist if dist > 1e-9 else np.array([1.0, 0.0])
+                vec = unit * (NEXT_TO_BLOCKS if move.relation == "next_to" else STEP_BLOCKS) * size
+            else:
+                out.say(f"I can't place a block {replies.words(move.relation or 'there')} another in a typed "
+                        "demonstration; say a side, like 'to the north of the green block'.",
+                        Act.INFORM, Expects.DEMONSTRATION)
+                return False
+            current[mover] = current[landmark] + vec
+            self.last_landmark = landmark
+        elif move.direction is not None:
+            vec = np.array(_CARDIR_VEC[move.direction]) * (move.distance or STEP_BLOCKS) * size
+            current[mover] = current[mover] + vec
+        else:
+            out.say("Where does it go? Say, for example, 'to the east of the green block'.",
+                    Act.INFORM, Expects.DEMONSTRATION)
+            return False
+        self.last_mover = mover
+        self.last_mentioned = mover
+        self.frames.append(current)
+        out.say("", Act.INFORM, Expects.DEMONSTRATION)  # replaced by the caller's acknowledgement
+        return True
+
+    def _typed_demo(self) -> Demonstration:
+        """The key-frame demonstration of the typed moves (the paper's step-by-step interface)."""
+        if self.pending is None or len(self.frames) < 2:
+            raise DemoError("it has no moves")
+        bound = list(dict.fromkeys(self.pending.binding.values()))
+        objects = tuple(bound + [o for o in self.scene.ids if o not in bound])
+        pos = np.array([[f[o] for o in objects] for f in self.frames], dtype=float)
+        return Demonstration(t=np.arange(len(self.frames), dtype=float), pos=pos, objects=objects,
+                             binding=dict(self.pending.binding), block_size=self.scene.block_size,
+                             source=f"typed:{self.sid}")
+
+    def _demo_binding(self, demo: Demonstration) -> dict[str, str] | None:
+        """The roles of the request on a recording: the request's objects when the recording has
+        them, else the recording's own binding of the same roles."""
+        want = self.pending.binding if self.pending else {}
+        if want and all(o in demo.objects for o in want.values()):
+            return dict(want)
+        own = dict(demo.binding)
+        if all(r in own and own[r] in demo.objects for r in want):
+            return {r: own[r] for r in want}
+        return None
+
+    def _unusable(self, out: _Out, reason: str) -> None:
+        self._reset_demo()
+        self._go(out, Event.DEMO_UNUSABLE)
+        out.say(replies.demo_unusable(reason), Act.ASK_DEMO, Expects.DEMONSTRATION)
+
+    # --- verifying --------------------------------------------------------------------------
+
+    def _start_verifying(self, out: _Out, demo: Demonstration) -> None:
+        pending = self.pending
+        parent = self.store.get(pending.parent) if pending.parent else None
+        roles = tuple(r for r in pending.roles)
+        try:
+            lesson = start_lesson([demo], roles, known=parent.confirmed if parent else ())
+        except DemoError as err:
+            self._unusable(out, str(err))
+            return
+        self.lesson = lesson
+        self.answers = []
+        self._go(out, Event.DEMO_DONE)
+        self._next_question(out, Event.ANSWERED, first=True)
+
+    def _ask(self, out: _Out) -> None:
+        m = self.current
+        q = {**m.pattern.to_json(), "binding": dict(self.pending.binding), "confidence": round(float(m.q), 4)}
+        out.say(question(m.pattern, names_for(self.pending.binding)), Act.ASK_CONFIRM, Expects.YES_NO, q)
+
+    def _next_question(self, out: _Out, event: Event, first: bool = False) -> None:
+        self.current = self.lesson.queue.peek()
+        if self.current is None:
+            self._learn(out, Event.QUEUE_EMPTY)
+            return
+        if not first:
+            self._go(out, event)
+        self._ask(out)
+
+    def _verifying(self, parsed: Any, out: _Out) -> None:
+        if isinstance(parsed, Command) and parsed.kind == "enough":
+            n = len(self.lesson.queue.confirmed)
+            self.lesson.queue.stop()
+            out.say(replies.stop_asking(n), Act.INFORM, Expects.NONE)
+            self._learn(out, Event.ENOUGH)
+            return
+        if isinstance(parsed, Command) and parsed.kind == "again":
+            self._ask(out)
+            return
+        if isinstance(parsed, Answer) and parsed.kind in ("yes", "no", "unknown"):
+            verdict = {"yes": True, "no": False, "unknown": None}[parsed.kind]
+            self.lesson.queue.answer(self.current.pattern, verdict)
+            self.answers.append({"pattern": self.current.pattern.key, "answer": parsed.kind,
+                                 "correction": parsed.correction})
+            if parsed.correction:
+                out.say(replies.noted_correction(parsed.correction), Act.INFORM, Expects.NONE)
+            self._next_question(out, Event.ANSWERED)
+            return
+        out.say(replies.please_answer_yes_no(self._prompt_text()), Act.ASK_CONFIRM, Expects.YES_NO,
+                {**self.current.pattern.to_json(), "binding": dict(self.pending.binding),
+                 "confidence": round(float(self.current.q), 4)})
+
+    def _learn(self, out: _Out, event: Event) -> None:
+        """Store the concept (durably, before replying), then perform it."""
+        pending = self.pending
+        concept = finish(self.lesson, pending.concept, parent=pending.parent,
+                         provenance={"session": self.sid, "answers": list(self.answers),
+                                     "demo_sources": [d.source for d in self.lesson.demos]})
+        try:
+            self.store.put(concept)
+            self.store.update_hierarchy(concept_implies)
+        except Exception as err:  # the store is outside: report, do not crash the conversation
+            _LOGGER.exception("session %s: storing %s failed", self.sid, concept.name)
+            self._go(out, event)
+            out.say(replies.store_failed(concept.name, str(err)), Act.ERROR, Expects.NONE)
+            self._go(out, Event.PERFORM_DONE)
+            out.acts[-1] = AgentAct(out.acts[-1].text, Act.ERROR, Expects.UTTERANCE)
+            self._reset()
+            return
+        stored = self.store.get(concept.name) or concept
+        self.lesson = None
+        self.current = None
+        self._go(out, event)
+        self._perform(out, stored)
+
+    # --- performing -------------------------------------------------------------------------
+
+    def _action(self, pending: _Pending) -> str:
+        names = names_for(pending.binding)
+        return replies.action_phrase(pending.verb, names.get("theme"), pending.path,
+                                     names.get("landmark") if "landmark" in pending.binding else None,
+                                     pending.manner)
+
+    def _perform(self, out: _Out, concept: Concept) -> None:
+        """In state performing: perform_start, perform, perform_done; back to idle."""
+        pending = self.pending
+        action = self._action(pending)
+        if self.performer is None:
+            out.say(replies.cannot_perform_yet(concept.name), Act.INFORM, Expects.NONE)
+            ok, message = False, ""
+        else:
+            out.say(replies.confirm_perform(action), Act.PERFORM_START, Expects.NONE)
+            scene = rearranged(self.scene, self.rng)
+            try:
+                result = self.performer(concept, scene, dict(pending.binding))
+                ok, message = bool(result.ok), str(getattr(result, "message", "") or "")
+            except Exception as err:  # the performer is an outside thing (pybullet): report it
+                _LOGGER.exception("session %s: performing %s failed", self.sid, concept.name)
+                ok, message = False, f"{type(err).__name__}: {err}"
+            self.scene = scene
+            out.say(replies.performed(action, ok, message), Act.PERFORM_DONE, Expects.NONE)
+        self.last_done = pending
+        self._go(out, Event.PERFORM_DONE)
+        last = out.acts[-1]
+        out.acts[-1] = AgentAct(last.text, last.act, Expects.UTTERANCE, last.question)
+        self.pending = None
+
+    def _reset(self) -> None:
+        self.pending = None
+        self.lesson = None
+        self.current = None
+        self.answers = []
+        self._reset_demo()

@@ -1,0 +1,194 @@
+"""The agent's replies other than questions: confirmations, failure reports, explanations, listings.
+
+Pure functions from values to English text (questions about patterns live in nlg.questions).
+Wording follows the paper's dialogue (section 4): "Can you show me what around means?",
+"OK. Let me slide the red block around the green block."
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+from agent.core.concepts import Concept
+from nlg.questions import statement
+
+MOTION_VERB = "slide"
+"""The verb of a confirmation when the request's verb only says 'move' (move, push, put...)."""
+
+EXPLAIN_NAMES = {"theme": "X", "landmark": "Y", "set": "the blocks",
+                 "last_moved": "the block moved last", "next_moved": "the next block moved"}
+"""How an explanation names the roles of a concept: 'To slide X around Y: Y is always stationary...'."""
+
+
+def words(name: str) -> str:
+    """A concept or path id as words: 'away_from clockwise' -> 'away from clockwise'."""
+    return name.replace("_", " ")
+
+
+def _join(items: Sequence[str], word: str = "and") -> str:
+    items = list(items)
+    if not items:
+        return ""
+    if len(items) == 1:
+        return items[0]
+    return f"{', '.join(items[:-1])} {word} {items[-1]}"
+
+
+def _cap(text: str) -> str:
+    return text[:1].upper() + text[1:]
+
+
+def ask_demo(concept: str) -> str:
+    """Ask for a demonstration of an unknown action (the paper's 'Can you show me what around means?')."""
+    return f"Can you show me what {words(concept)} means?"
+
+
+def action_phrase(verb: str | None, theme: str | None, path: str | None, landmark: str | None,
+                  manner: str | None = None) -> str:
+    """'slide the red block around the green block clockwise' (verb None: the motion verb)."""
+    parts = [verb or MOTION_VERB]
+    if theme:
+        parts.append(theme)
+    if path:
+        parts.append(words(path))
+    if landmark:
+        parts.append(landmark)
+    if manner:
+        parts.append(words(manner))
+    return " ".join(parts)
+
+
+def confirm_perform(action: str) -> str:
+    """The perform_start confirmation: 'OK. Let me slide the red block around the green block.'"""
+    return f"OK. Let me {action}."
+
+
+def performed(action: str, ok: bool, message: str = "") -> str:
+    """The perform_done report."""
+    if ok:
+        extra = "" if not message or message.lower().startswith("done") else f" {message}"
+        return f"Done: I {past(action)}.{extra}"
+    return f"I could not {action}." + (f" {message}" if message else "")
+
+
+def past(action: str) -> str:
+    """'slide the red block...' -> 'slid the red block...' (the verbs the agent performs)."""
+    head, _, rest = action.partition(" ")
+    irregular = {"slide": "slid", "put": "put", "set": "set", "spin": "spun", "lean": "leaned", "take": "took",
+                 "bring": "brought", "build": "built", "make": "made"}
+    if head in irregular:
+        done = irregular[head]
+    elif head.endswith("e"):
+        done = head + "d"
+    elif head.endswith("y"):
+        done = head[:-1] + "ied"
+    else:
+        done = head + "ed"
+    return f"{done} {rest}".strip()
+
+
+def cannot_perform_yet(concept: str) -> str:
+    """The honest answer when no performer is wired into this service."""
+    return f"I know what {words(concept)} means now, but I cannot perform actions yet."
+
+
+def learned(concept: str, n_confirmed: int) -> str:
+    """Said when a concept is stored."""
+    return f"I have learned {words(concept)} ({n_confirmed} pattern{'s' if n_confirmed != 1 else ''} confirmed)."
+
+
+def demo_unusable(reason: str) -> str:
+    """The reply to a demonstration that cannot be used, with the reason."""
+    reason = reason.rstrip(".")
+    return f"I cannot use that demonstration: {reason}. Can you show me again?"
+
+
+def demo_step_ok(n_moves: int) -> str:
+    """Acknowledge one typed move of a step-by-step demonstration."""
+    return f"OK ({n_moves} move{'s' if n_moves != 1 else ''} so far). What next? Say 'done' when you have finished."
+
+
+def demo_restart(concept: str) -> str:
+    """'Show it again' during a demonstration: start over."""
+    return f"Let's start over. Show me what {words(concept)} means, one move at a time."
+
+
+def explain(concept: Concept, names: Mapping[str, str] | None = None) -> str:
+    """'What does around mean?': the confirmed patterns of a concept in plain English."""
+    names = {**EXPLAIN_NAMES, **(names or {})}
+    head_action = action_phrase(None, names.get("theme") if "theme" in concept.roles else None,
+                                concept.name, names.get("landmark") if "landmark" in concept.roles else None)
+    if not concept.confirmed:
+        return f"I know the word {words(concept.name)}, but nobody confirmed anything about it yet."
+    facts = [statement(p, names) for p in concept.confirmed]
+    text = f"To {head_action}: {'; '.join(facts)}."
+    if concept.parent:
+        text += f" It is a kind of {words(concept.parent)}."
+    return _cap(text)
+
+
+def not_known(concept: str) -> str:
+    """The reply to explain/forget of a concept that is not in the store."""
+    return f"I don't know what {words(concept)} means."
+
+
+def forgotten(concept: str) -> str:
+    return f"OK. I have forgotten what {words(concept)} means."
+
+
+def know(names: Sequence[str], parents: Mapping[str, str | None] | None = None) -> str:
+    """'What do you know?': the learned concepts, their hierarchy in brackets."""
+    if not names:
+        return "I don't know any actions yet. Ask me to do something and show me how."
+    parents = parents or {}
+    items = []
+    for name in names:
+        parent = parents.get(name)
+        items.append(f"{words(name)} (a kind of {words(parent)})" if parent else words(name))
+    return f"I know {_join(items)}."
+
+
+def unknown_words(found: Sequence[str]) -> str:
+    """A clear question about words the lexicon does not have."""
+    quoted = _join([f'"{w}"' for w in found])
+    return (f"I don't know the word{'s' if len(found) > 1 else ''} {quoted}. "
+            f"Can you say it another way, for example 'move the red block around the green block'?")
+
+
+def not_understood() -> str:
+    return ("Sorry, I did not understand that. You can ask me to move a block, for example "
+            "'move the red block around the green block', or ask 'what do you know?'.")
+
+
+def cancelled() -> str:
+    return "OK, never mind."
+
+
+def timed_out() -> str:
+    return "I stopped waiting. Ask me again when you are ready."
+
+
+def nothing_to_repeat() -> str:
+    return "There is nothing to show again yet. Ask me to do something first."
+
+
+def not_now(state: str, expected: str) -> str:
+    """A polite refusal of an input the current state does not take (an InvalidTransition)."""
+    return f"I can't do that right now: {expected}"
+
+
+def stop_asking(n_confirmed: int) -> str:
+    """'That's enough questions'."""
+    return f"OK, no more questions. I will go by the {n_confirmed} thing{'s' if n_confirmed != 1 else ''} you confirmed."
+
+
+def noted_correction(correction: str) -> str:
+    return f"I see, \"{correction}\". I will keep that in mind."
+
+
+def please_answer_yes_no(question_text: str) -> str:
+    return f"Please answer yes or no (or 'I don't know'). {question_text}"
+
+
+def store_failed(concept: str, reason: str) -> str:
+    return f"I could not save what {words(concept)} means: {reason}"

@@ -1,0 +1,59 @@
+"""`showme chat` (agent/commands/chat.py): a typed conversation against the embedded stack."""
+
+import io
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from agent.bus.config import loopback_config
+from agent.commands.chat import chat
+from agent.core import synthetic
+
+SHOWME = str(Path(sys.executable).with_name("showme"))
+"""The installed console script (a test runs it once by subprocess, STYLE.md section 9)."""
+
+TYPED = ["Can you move the red block around the green block?",
+         "move the red block to the east of the green block", "now to its north", "now to its west",
+         "now to its south", "done", "yes", "yes", "that's enough questions",
+         "What does around mean?", "What do you know?", "move the block around the green block", "forget around"]
+
+
+def agent_lines(text):
+    return [line[len("agent: "):] for line in text.splitlines() if line.startswith("agent: ")]
+
+
+def test_chat_typed_demonstration_end_to_end(tmp_path):
+    out = io.StringIO()
+    assert chat(TYPED, out, config=loopback_config(), store_path=tmp_path / "c.db") == 0
+    said = agent_lines(out.getvalue())
+    assert said[0] == "Can you show me what around means?"
+    assert said[1:5] == [f"OK ({n} move{'s' if n > 1 else ''} so far). What next? Say 'done' when you have finished."
+                         for n in range(1, 5)]
+    assert said[5] == "Is the green block always stationary?"
+    assert said[6] == "Is the red block always moving?"
+    assert "OK. Let me slide the red block around the green block." in said
+    assert any(s.startswith("To slide X around Y: Y is always stationary; X is always moving") for s in said)
+    assert "I know around." in said
+    assert "Which block do you mean, the red one or the blue one?" in said
+    assert said[-1] == "OK. I have forgotten what around means."
+
+
+def test_chat_installed_script_with_demo_file(tmp_path):
+    demo = tmp_path / "around.json"
+    demo.write_text(json.dumps(synthetic.around(clockwise=True, wobble=0.25).to_json()))
+    script = tmp_path / "script.txt"
+    script.write_text(f"Can you move the red block around the green block?\n/demo {demo}\n/demo missing.json\ncancel\n")
+    out = subprocess.run([SHOWME, "chat", "--store", str(tmp_path / "c.db"),
+                          "--script", str(script)], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert agent_lines(out.stdout) == ["Can you show me what around means?", "Is the green block always stationary?",
+                                       "OK, never mind."]
+    assert "chat: missing.json: missing.json: no such file" in out.stdout
+
+
+def test_chat_usage_error_remote_without_connect(tmp_path):
+    out = subprocess.run([SHOWME, "chat", "--remote"], capture_output=True, text=True,
+                         timeout=60, stdin=subprocess.DEVNULL)
+    assert out.returncode == 2
+    assert out.stderr.strip() == "showme chat: --remote needs --connect ENDPOINT (where `showme run` listens)"

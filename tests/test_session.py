@@ -1,0 +1,234 @@
+"""One conversation, inputs in and acts out (agent/session.py), on the real parser and store."""
+
+import numpy as np
+import pytest
+
+from agent.core import synthetic
+from agent.core.concepts import Demonstration
+from agent.dialogue import State
+
+PAPER_QUESTIONS = [
+    "Is the green block always stationary?",
+    "Is the red block always moving?",
+    "Is the red block always about the same distance from the green block?",
+    "Does the red block always move in the same direction relative to the green block?",
+]
+TYPED_AROUND = ["move the red block to the east of the green block", "now to its north", "now to its west",
+                "now to its south", "done"]
+
+
+def step(session, item):
+    return session.handle_demo(item) if isinstance(item, Demonstration) else session.handle_text(item)
+
+
+def play(session, script):
+    """Run (input, [(act, expects), ...] or None) rows; each reply's acts must match the row."""
+    replies = []
+    for item, expected in script:
+        reply = step(session, item)
+        got = [(a.act.value, a.expects.value) for a in reply.acts]
+        if expected is not None:
+            assert got == expected, f"after {item!r}: {got} ({reply.texts})"
+        replies.append(reply)
+    return replies
+
+
+def answer_all(session, word="yes"):
+    texts = []
+    while session.state is State.VERIFYING:
+        texts += step(session, word).texts
+    return texts
+
+
+ASK = [("ask_confirm", "yes_no")]
+
+
+def test_session_paper_dialogue_asks_the_four_questions(make_session):
+    s = make_session()
+    r1, r2 = play(s, [
+        ("Can you move the red block around the green block?", [("ask_demo", "demonstration")]),
+        (synthetic.around(clockwise=True, wobble=0.25), ASK),
+    ])
+    assert r1.texts == ["Can you show me what around means?"]
+    asked = [r2.acts[0].text]
+    for _ in range(3):
+        asked.append(s.handle_text("yes").acts[-1].text)
+    assert asked == PAPER_QUESTIONS
+    q = r2.acts[0].question
+    assert q["template"] == "always" and q["feature"] == "mos" and q["binding"] == {"theme": "red", "landmark": "green"}
+    assert 0 < q["confidence"] <= 1
+
+
+def test_session_learns_stores_and_performs(make_session, store, performer):
+    s = make_session(performer=performer)
+    play(s, [("Can you move the red block around the green block?", None),
+             (synthetic.around(clockwise=True, wobble=0.25), ASK)])
+    texts = answer_all(s)
+    assert "around" in store.names()
+    assert "OK. Let me slide the red block around the green block." in texts
+    assert s.state is State.IDLE
+    # a known concept goes straight to performing
+    (r,) = play(s, [("slide the red block around the green block", [("perform_start", "none"), ("perform_done", "utterance")])])
+    assert [(t.previous.value, t.state.value) for t in r.transitions] == [("idle", "performing"), ("performing", "idle")]
+    assert r.texts[0] == "OK. Let me slide the red block around the green block."
+
+
+def test_session_typed_demonstration(make_session, store):
+    s = make_session()
+    play(s, [("Can you move the red block around the green block?", [("ask_demo", "demonstration")])]
+         + [(t, [("inform", "demonstration")]) for t in TYPED_AROUND[:-1]] + [(TYPED_AROUND[-1], ASK)])
+    assert s.state is State.VERIFYING
+    first = s.lesson.demos[0]
+    assert first.n_frames == 5 and first.source == "typed:a"
+    # green (the landmark) did not move; red went to east, north, west, south of it, 2 blocks away
+    red, green = first.index("red"), first.index("green")
+    assert np.allclose(first.pos[:, green], [0.0, 0.0])
+    assert np.allclose(first.pos[1:, red], [[0.1, 0.0], [0.0, 0.1], [-0.1, 0.0], [0.0, -0.1]])
+    texts = answer_all(s)
+    assert texts[-1] == "I know what around means now, but I cannot perform actions yet."
+    assert "around" in store.names()
+
+
+@pytest.mark.parametrize("word", ["that's enough questions"])
+def test_session_enough_questions_stores_what_was_confirmed(make_session, store, word):
+    s = make_session()
+    play(s, [("Can you move the red block around the green block?", None),
+             (synthetic.around(clockwise=True, wobble=0.25), ASK), ("yes", ASK), ("no", ASK)])
+    (r,) = play(s, [(word, [("inform", "none"), ("inform", "utterance")])])
+    concept = store.get("around")
+    assert [p.key for p in concept.confirmed] == ["always mos(landmark) = s"]
+    assert [p.key for p in concept.rejected] == ["always mos(theme) = m"]
+    assert concept.provenance["answers"][1]["answer"] == "no"
+    assert s.state is State.IDLE
+
+
+def test_session_refinement_asks_only_what_is_new(make_session, store):
+    s = make_session()
+    play(s, [("Can you move the red block around the green block?", None),
+             (synthetic.around(clockwise=True, wobble=0.25), ASK), ("yes", ASK), ("yes", ASK), ("yes", ASK),
+             ("yes", ASK), ("that's enough questions", None)])
+    parent = store.get("around")
+    assert len(parent.confirmed) == 4
+    r = s.handle_text("move the red block around the green block clockwise")
+    assert r.texts == ["Can you show me what around clockwise means?"]
+    r = s.handle_demo(synthetic.around(clockwise=True, wobble=0.25))
+    asked = [r.acts[-1].text] + answer_all(s)[:-1]
+    assert asked and not set(asked) & set(PAPER_QUESTIONS)
+    child = store.get("around clockwise")
+    assert child.parent == "around"
+    assert {p.key for p in parent.confirmed} <= {p.key for p in child.confirmed}
+
+
+@pytest.mark.parametrize("text,expected", [
+    ("What does around mean?", "I don't know what around means."),
+    ("What do you know?", "I don't know any actions yet. Ask me to do something and show me how."),
+    ("forget around", "I don't know what around means."),
+    ("cancel", "There is nothing to cancel."),
+    ("show it again", "There is nothing to show again yet. Ask me to do something first."),
+    ("zigzag the red block", "I don't know the word \"zigzag\". Can you say it another way, for example "
+                             "'move the red block around the green block'?"),
+    ("move the block around the green block", "Which block do you mean, the red one or the blue one?"),
+    ("move the purple block around the green block", "I don't see a purple block. I see a red, a green and a blue block."),
+])
+def test_session_idle_replies(make_session, text, expected):
+    s = make_session()
+    r = s.handle_text(text)
+    assert r.texts == [expected]
+    assert r.acts[-1].expects.value == "utterance" and s.state is State.IDLE and not r.transitions
+
+
+def test_session_explain_list_forget_after_learning(make_session, store):
+    s = make_session()
+    play(s, [("Can you move the red block around the green block?", None),
+             (synthetic.around(clockwise=True, wobble=0.25), ASK)])
+    answer_all(s)
+    (explain,) = s.handle_text("What does around mean?").texts
+    assert explain.startswith("To slide X around Y: Y is always stationary; X is always moving;")
+    assert s.handle_text("What do you know?").texts == ["I know around."]
+    assert s.handle_text("forget around").texts == ["OK. I have forgotten what around means."]
+    assert "around" not in store.names()
+
+
+def drive_to(s, state):
+    """Put session s into `state` by real inputs."""
+    if state is State.IDLE:
+        return
+    s.handle_text("Can you move the red block around the green block?")
+    if state is State.AWAIT_DEMO:
+        return
+    s.handle_text(TYPED_AROUND[0])
+    if state is State.RECORDING:
+        return
+    for t in TYPED_AROUND[1:]:
+        s.handle_text(t)
+
+
+@pytest.mark.parametrize("state", [State.AWAIT_DEMO, State.RECORDING, State.VERIFYING])
+def test_session_cancel_from_everywhere(make_session, store, state):
+    s = make_session()
+    drive_to(s, state)
+    assert s.state is state
+    r = s.handle_text("cancel")
+    assert r.texts == ["OK, never mind."] and s.state is State.IDLE
+    assert [(t.previous, t.state) for t in r.transitions] == [(state, State.IDLE)]
+    assert store.names() == []
+    # and the conversation goes on
+    assert s.handle_text("Can you move the red block around the green block?").texts == ["Can you show me what around means?"]
+
+
+@pytest.mark.parametrize("state", [State.AWAIT_DEMO, State.RECORDING, State.VERIFYING])
+def test_session_timeout_goes_idle_and_stale_timers_are_dropped(make_session, state):
+    s = make_session()
+    drive_to(s, state)
+    assert s.timeout(s.turn - 1).acts == ()  # stale: an older turn
+    assert s.state is state
+    r = s.timeout(s.turn)
+    assert r.acts[0].act.value == "inform" and s.state is State.IDLE
+    assert s.timeout(s.turn).acts == ()  # idle: nothing to time out
+
+
+def test_session_unusable_demonstration_asks_again(make_session):
+    s = make_session()
+    s.handle_text("Can you move the red block around the green block?")
+    still = Demonstration(t=np.arange(5.0), pos=np.zeros((5, 2, 2)), objects=("red", "green"),
+                          binding={"theme": "red", "landmark": "green"})
+    r = s.handle_demo(still)
+    assert r.acts[-1].act.value == "ask_demo" and r.texts[0].startswith("I cannot use that demonstration:")
+    assert s.state is State.AWAIT_DEMO
+    r = s.handle_text("done")
+    assert r.texts == ["I cannot use that demonstration: you have not moved anything yet. Can you show me again?"]
+    # a good one is taken afterwards
+    assert s.handle_demo(synthetic.around(wobble=0.25)).texts == [PAPER_QUESTIONS[0]]
+
+
+def test_session_show_it_again_restarts_a_typed_demo(make_session):
+    s = make_session()
+    drive_to(s, State.RECORDING)
+    r = s.handle_text("show it again")
+    assert s.state is State.AWAIT_DEMO and r.acts[-1].act.value == "ask_demo"
+    assert s.frames == []
+
+
+def test_session_inputs_out_of_place_get_polite_replies(make_session):
+    s = make_session()
+    r = s.handle_demo(synthetic.around())
+    assert r.acts[0].act.value == "error" and "not waiting for a demonstration" in r.texts[0]
+    drive_to(s, State.VERIFYING)
+    r = s.handle_text("move the red block around the green block")
+    assert r.texts[0].startswith("Please answer yes or no") and s.state is State.VERIFYING
+    r = s.handle_text("What do you know?")
+    assert [a.act.value for a in r.acts] == ["explain", "ask_confirm"]
+
+
+def test_session_many_sessions_are_isolated(make_session, store):
+    a, b = make_session("a"), make_session("b")
+    a.handle_text("Can you move the red block around the green block?")
+    b.handle_text("move the red block toward the green block")
+    assert a.pending.concept == "around" and b.pending.concept == "toward"
+    a.handle_demo(synthetic.around(wobble=0.25))
+    assert b.state is State.AWAIT_DEMO and a.state is State.VERIFYING
+    b.handle_text("cancel")
+    assert a.state is State.VERIFYING
+    answer_all(a)
+    # one store shared: b sees what a taught
+    assert b.handle_text("What do you know?").texts == ["I know around."]
