@@ -55,6 +55,8 @@ class AgentApp:
     """The in-process simulator peer (sim.peer.SimPeer), or None."""
     can_perform: bool = False
     """Whether a performer (agent.perform) is wired in."""
+    voice: Any = None
+    """The speech adapter (agent.voice.VoiceNode: asr and tts peers), or None."""
 
 
 class WorldPerformer:
@@ -98,8 +100,12 @@ def make_performer(rng: np.random.Generator) -> WorldPerformer | None:
 def open_agent(config: zenoh.Config, keys: Keys | None = None, *, store_path: str | os.PathLike[str] | None = None,
                with_sim: bool = True, perform: bool = True, timeout_s: float = DEFAULT_TIMEOUT_S,
                scene: Mapping[str, Any] | None = None, instance: str | None = None,
-               seed: int = 0) -> Iterator[AgentApp]:
-    """The whole service on one zenoh session, until the with block ends."""
+               seed: int = 0, voice: bool = False, vosk_model: str | os.PathLike[str] | None = None,
+               speak: bool = True) -> Iterator[AgentApp]:
+    """The whole service on one zenoh session, until the with block ends.
+
+    `voice`: also the speech adapter (agent.voice: Vosk in its child process on `vosk_model`,
+    and, with `speak`, the tts peer speaking every turn)."""
     from nlu.parse import Parser
 
     keys = keys or Keys()
@@ -125,5 +131,15 @@ def open_agent(config: zenoh.Config, keys: Keys | None = None, *, store_path: st
                                               instance=instance, timeout_s=timeout_s,
                                               models={"nlu": parser.model},
                                               on_stop=performer.close if performer is not None else None))
+        voice_node = None
+        if voice:
+            from agent.voice import VoiceNode
+            from nlg.tts import Speaker
+            from nlu.asr import Recognizer
+
+            recognizer = stack.enter_context(Recognizer(vosk_model))
+            speaker = stack.enter_context(Speaker()) if speak else None
+            voice_node = stack.enter_context(VoiceNode(session, keys, recognizer=recognizer, speaker=speaker,
+                                                       instance=agent.instance))
         yield AgentApp(session=session, keys=keys, store=store, agent=agent, sim=sim,
-                       can_perform=performer is not None)
+                       can_perform=performer is not None, voice=voice_node)

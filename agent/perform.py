@@ -12,6 +12,7 @@ import numpy as np
 from agent.core.concepts import Concept, DemoError
 from agent.core.learner import Recognition, fraction_ok, recognize
 from agent.core.planner import Plan, Planner, PlanError, World2D
+from agent.core.sequence import SequencePlanner, is_dynamic
 from sim.executor import Execution, execute
 from sim.scene import Scene
 from sim.world import World
@@ -41,7 +42,8 @@ class PerformResult:
 
 def world2d(scene: Scene) -> World2D:
     return World2D(objects=scene.ids, pos=np.array([b.position for b in scene.objects], dtype=float),
-                   block_size=scene.block_size, table=tuple(scene.table.size))
+                   block_size=scene.block_size, table=tuple(scene.table.size),
+                   yaw=np.array([b.yaw for b in scene.objects], dtype=float))
 
 
 def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: World,
@@ -51,8 +53,15 @@ def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: W
     rng = rng or np.random.default_rng(0)
     t0 = time.perf_counter()
     try:
-        planner = planner or Planner(concept)
-        plan = planner.plan(world2d(scene), binding, rng)
+        if planner is None and is_dynamic(concept):
+            # the paper's dynamic binding: one move per block (agent/core/sequence.py)
+            plan = SequencePlanner(concept).plan(world2d(scene), rng)
+            if not plan.ok:
+                return PerformResult(False, f"I could not find a way to do it: {plan.reason}.", plan, None, None,
+                                     time.perf_counter() - t0)
+        else:
+            planner = planner or Planner(concept)
+            plan = planner.plan(world2d(scene), binding, rng)
     except PlanError as err:
         return PerformResult(False, f"I cannot do that: {err}.", None, None, None, time.perf_counter() - t0)
     planning_s = time.perf_counter() - t0

@@ -1,5 +1,6 @@
 """A truthful teacher program for `showme learn --teacher`: it says yes to a pattern
-when the pattern holds on at least 80% of the other demonstrations of the action.
+when the pattern holds on at least 80% of the other demonstrations of the action
+(recordings that tracking mostly did not see are no witnesses and are left out).
 
     showme learn REAL.csv#SlideAround:Session1:0 --teacher \
         "python -m agent.teacher REAL.csv#SlideAround --exclude SlideAround:Session1:0"
@@ -18,22 +19,34 @@ from collections.abc import Sequence
 from agent.core.concepts import Pattern
 from agent.core.learner import RECOGNITION_FRACTION, truthful_answer
 from agent.core.patterns import DemoSeries, demo_series
+from agent.core.preprocess import unobserved_fraction
 from agent.demo_files import load_demos
+
+TEACHER_FRACTION = 0.8
+"""Yes when the pattern holds on at least this fraction of the witnesses."""
+
+MAX_UNOBSERVED = 0.4
+"""A recording whose frames were mostly never observed (interpolated upstream, or one
+marker read at the other block's place) is not used as a witness."""
 
 
 class TruthfulTeacher:
     """Answers from evidence: the demos a person would have in mind for the action."""
 
-    def __init__(self, series: Sequence[DemoSeries], min_fraction: float = RECOGNITION_FRACTION):
+    def __init__(self, series: Sequence[DemoSeries], min_fraction: float = RECOGNITION_FRACTION,
+                 min_demos: float = TEACHER_FRACTION):
         self.series = list(series)
         self.min_fraction = min_fraction
+        self.min_demos = min_demos
 
     @classmethod
-    def from_demos(cls, demos, roles, dynamic=False, params=None, pp=None, min_fraction=RECOGNITION_FRACTION):
-        return cls([demo_series(d, roles, dynamic=dynamic, params=params, pp=pp) for d in demos], min_fraction)
+    def from_demos(cls, demos, roles, dynamic=False, params=None, pp=None, min_fraction=RECOGNITION_FRACTION,
+                   max_unobserved: float = MAX_UNOBSERVED):
+        witnesses = [d for d in demos if unobserved_fraction(d, pp) < max_unobserved] or list(demos)
+        return cls([demo_series(d, roles, dynamic=dynamic, params=params, pp=pp) for d in witnesses], min_fraction)
 
     def __call__(self, pattern: Pattern) -> bool:
-        return truthful_answer(pattern, self.series, self.min_fraction)
+        return truthful_answer(pattern, self.series, self.min_fraction, self.min_demos)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

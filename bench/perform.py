@@ -133,7 +133,7 @@ def main() -> int:
                     ok = check(traj, ids.index(a), ids.index(b), scene.block_size) and \
                         landmark_still(traj, ids.index(a), ids.index(b), scene.block_size)
                     wins += bool(ok)
-                if args.verbose and not ok:
+                if args.verbose and not (ok and result.ok):
                     print("   ", k, result.message[:160])
             n = args.scenes
             print(f"{action:<12} {wins / n:8.2f} {plans / n:8.2f} {verified / n:8.2f} "

@@ -26,10 +26,12 @@ from agent.teacher import TruthfulTeacher  # noqa: E402
 TL = ("theme", "landmark")
 
 
-def confusion(index: int) -> tuple[list[str], np.ndarray]:
+def confusion(index: int) -> tuple[list[str], np.ndarray, np.ndarray]:
     demos = realdata.load()
     actions = sorted({d.action for d in demos})
     m = np.zeros((len(actions), len(actions)))
+    concepts = []
+    shown_all = []
     for i, action in enumerate(actions):
         mine = realdata.select(demos, action)
         shown = mine[index % len(mine)]
@@ -38,10 +40,21 @@ def confusion(index: int) -> tuple[list[str], np.ndarray]:
         while (q := lesson.queue.peek()) is not None:
             lesson.queue.answer(q.pattern, teacher(q.pattern))
         concept = finish(lesson, action)
+        concepts.append(concept)
+        shown_all.append(shown)
         for j, other in enumerate(actions):
             rest = [d for d in realdata.select(demos, other) if d is not shown]
             m[i, j] = np.mean([recognize(concept, d.demo).is_instance for d in rest])
-    return actions, m
+    # classification: each other demo goes to the concept that fits it best (the larger
+    # score; on a tie the concept with more confirmed patterns holding, the more specific)
+    c = np.zeros((len(actions), len(actions)))
+    for j, other in enumerate(actions):
+        rest = [d for d in realdata.select(demos, other) if d not in shown_all]
+        for d in rest:
+            recs = [recognize(k, d.demo) for k in concepts]
+            best = max(range(len(recs)), key=lambda i: (recs[i].score, recs[i].score * len(concepts[i].confirmed)))
+            c[best, j] += 1 / len(rest)
+    return actions, m, c
 
 
 def mining_time(rng: np.random.Generator) -> float:
@@ -61,7 +74,7 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--demo-index", type=int, default=0, help="which demonstration of each action is taught")
     args = ap.parse_args()
-    actions, m = confusion(args.demo_index)
+    actions, m, c = confusion(args.demo_index)
     short = [a.replace("Slide", "") for a in actions]
     print("recognised as instance (rows: concept taught from one demo; cols: other demos of each action)")
     print(f"{'':>8} " + " ".join(f"{s:>7}" for s in short))
@@ -70,6 +83,11 @@ def main() -> int:
     diag = np.diag(m).mean()
     off = (m.sum() - np.trace(m)) / (m.size - len(m))
     print(f"mean own-action recognition {diag:.2f}, mean other-action recognition {off:.2f}")
+    print("\nclassified as the best-fitting concept (rows: concept, cols: true action of the demo)")
+    print(f"{'':>8} " + " ".join(f"{s:>7}" for s in short))
+    for s, row in zip(short, c):
+        print(f"{s:>8} " + " ".join(f"{v:7.2f}" for v in row))
+    print(f"accuracy {np.trace(c) / len(actions):.2f}")
     print(f"mining 10 demos x 300 frames x 4 objects: {mining_time(np.random.default_rng(0)):.3f} s")
     return 0
 

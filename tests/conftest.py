@@ -59,6 +59,38 @@ def speech_wavs(tmp_path_factory):
     return out
 
 
+@pytest.fixture(scope="session")
+def utterance_wav(tmp_path_factory):
+    """make(text, voice="piper", speed=1.0, noise=None) -> Path of a synthesized utterance (cached for the
+    session); `noise` mixes in pink noise at that volume with sox -R, so the same call gives the same audio."""
+    import re
+
+    import soundfile as sf
+    import speechgen
+
+    d = tmp_path_factory.mktemp("utterances")
+    made = {}
+
+    def make(text, voice="piper", speed=1.0, noise=None):
+        key = (text, voice, speed, noise)
+        if key not in made:
+            v = speechgen.Voice(voice, speed)
+            stem = f"{re.sub('[^a-z0-9]+', '_', text.lower())[:40]}-{v.label}-n{noise or 0}"
+            clean = speechgen.utterance(text, d / f"{stem}.clean.wav", v)
+            if noise:
+                info = sf.info(str(clean))
+                hiss = d / f"{stem}.noise.wav"
+                speechgen.sox("-R", "-n", "-r", str(info.samplerate), "-c", "1", "-b", "16", str(hiss), "synth",
+                              f"{info.frames / info.samplerate:.3f}", "pinknoise", "vol", str(noise))
+                speechgen.sox("-m", str(clean), str(hiss), str(d / f"{stem}.wav"))
+                made[key] = d / f"{stem}.wav"
+            else:
+                made[key] = clean
+        return made[key]
+
+    return make
+
+
 # --- zenoh (agent/bus, sim/peer.py) ----------------------------------------------------
 
 

@@ -14,8 +14,9 @@ from agent.core.patterns import DemoSeries, Mined, demo_series, holds, learn_par
 from agent.core.preprocess import Preprocess
 from agent.core.scoring import DEFAULT_THRESHOLD, QuestionQueue, covers
 
-RECOGNITION_FRACTION = 0.8
-"""An always/step pattern holds on a demo when it holds on this fraction of its frames."""
+RECOGNITION_FRACTION = 0.9
+"""An always/step pattern holds on a demo when it holds on this fraction of its frames
+(the rest is what noise handling could not remove)."""
 
 
 def fraction_ok(p: Pattern, fraction: float, min_fraction: float = RECOGNITION_FRACTION) -> bool:
@@ -24,6 +25,10 @@ def fraction_ok(p: Pattern, fraction: float, min_fraction: float = RECOGNITION_F
     if fraction is None or np.isnan(fraction):
         return False
     return fraction >= min_fraction if p.template in ("always", "step") else fraction == 1.0
+
+
+INSTANCE_SCORE = 0.8
+"""A demo is an instance of a concept when this fraction of its confirmed patterns hold."""
 
 
 @dataclass
@@ -66,16 +71,20 @@ def start_lesson(
 
 
 def extent(series: Sequence[DemoSeries]) -> dict[str, Any]:
-    """How much each qualitative series changed, averaged over the demos: the amount
+    """How much each qualitative series changed (number of changes, and for ordered
+    alphabets the net change from first to last value), averaged over the demos: the amount
     of change a performance must reproduce (a path that never leaves the start is no
     performance of the action), the mover's path length in block sizes, and that path
     over the mover's initial distance to the nearest other block (scale-free)."""
     changes: dict[str, list[int]] = {}
+    net: dict[str, list[int]] = {}
     for ds in series:
         for (feature, roles), s in ds.series.items():
-            d = s[s >= 0]
-            changes.setdefault(f"{feature}({','.join(roles)})", []).append(int(np.count_nonzero(np.diff(d))))
-    path, ratio, start = [], [], []
+            d = s[s >= 0].astype(int)
+            key = f"{feature}({','.join(roles)})"
+            changes.setdefault(key, []).append(int(np.count_nonzero(np.diff(d))))
+            net.setdefault(key, []).append(int(d[-1] - d[0]) if d.size else 0)
+    path, ratio, start, dratio, sweep = [], [], [], [], []
     for ds in series:
         pos = ds.demo.pos
         steps = np.linalg.norm(np.diff(pos, axis=0), axis=2).sum(axis=0) / ds.demo.block_size
@@ -88,11 +97,20 @@ def extent(series: Sequence[DemoSeries]) -> dict[str, Any]:
             d0 = min(float(np.linalg.norm(pos[0, mover] - pos[0, i])) for i in others) / ds.demo.block_size
             ratio.append(float(steps[mover]) / max(d0, 1.0))
             start.append(round(d0, 3))
+            near = min(others, key=lambda i: float(np.linalg.norm(pos[0, mover] - pos[0, i])))
+            d_end = float(np.linalg.norm(pos[-1, mover] - pos[-1, near])) / ds.demo.block_size
+            dratio.append(d_end / max(d0, 1e-9))
+            rel = pos[:, mover] - pos[:, near]
+            bearing = np.unwrap(np.arctan2(rel[:, 1], rel[:, 0]))
+            sweep.append(float(abs(bearing[-1] - bearing[0])))
     return {
         "changes": {k: float(np.mean(v)) for k, v in sorted(changes.items())},
+        "net": {k: float(np.mean(v)) for k, v in sorted(net.items())},
         "path_blocks": float(np.mean(path)) if path else 0.0,
         "path_ratio": float(np.mean(ratio)) if ratio else 0.0,
         "start_blocks": start,
+        "distance_ratio": float(np.exp(np.mean(np.log(np.maximum(dratio, 1e-6))))) if dratio else 1.0,
+        "sweep": float(np.mean(sweep)) if sweep else 0.0,
         "n_demos": len(series),
     }
 
@@ -128,7 +146,7 @@ class Recognition:
 
     @property
     def is_instance(self) -> bool:
-        return self.score >= 1.0
+        return self.score >= INSTANCE_SCORE - 1e-9
 
     def to_json(self) -> dict[str, Any]:
         return {"concept": self.concept, "score": round(self.score, 4), "is_instance": self.is_instance,
@@ -159,15 +177,17 @@ def recognize(concept: Concept, demo: Demonstration, min_fraction: float = RECOG
     return Recognition(concept.name, score, tuple(held))
 
 
-def truthful_answer(p: Pattern, demos: Sequence[DemoSeries], min_fraction: float = RECOGNITION_FRACTION) -> bool:
-    """What a truthful teacher says about p: yes when it holds on at least
-    `min_fraction` of the given demonstrations of the intended action."""
+def truthful_answer(p: Pattern, demos: Sequence[DemoSeries], min_fraction: float = RECOGNITION_FRACTION,
+                    min_demos: float = 0.8) -> bool:
+    """What a truthful teacher says about p: yes when it holds (on `min_fraction` of
+    the frames, for durative patterns) on at least `min_demos` of the given
+    demonstrations of the intended action."""
     ok = 0
     for ds in demos:
         s = ds.series.get((p.feature, tuple(p.roles)))
         frac, obs = holds(p, s) if s is not None else (0.0, 0)
         ok += obs > 0 and fraction_ok(p, frac, min_fraction)
-    return bool(demos) and ok / len(demos) >= min_fraction
+    return bool(demos) and ok / len(demos) >= min_demos
 
 
 def refines(patterns: Sequence[Pattern], parent_confirmed: Sequence[Pattern]) -> bool:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import heapq
 import math
+import operator
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -42,6 +43,8 @@ class World2D:
     """Edge of a block in metres."""
     table: tuple[float, float] = (1.2, 0.9)
     """Table width (x) and depth (y) in metres, centred on the origin."""
+    yaw: np.ndarray | None = None
+    """Radians about the vertical axis, shape (n_objects,), or None for all zero."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -49,14 +52,16 @@ class Plan:
     """A sequence of Move steps and the key frames they pass through."""
 
     steps: tuple[Mapping[str, Any], ...]
-    """Steps {"op": "move", "obj", "x", "y"} in execution order."""
+    """Steps {"op": "move", "obj", "x", "y"} and {"op": "rotate", "obj", "angle"} in order."""
     frames: np.ndarray
     """Planned key frames, shape (n_frames, n_objects, 2), the first is the start."""
     ok: bool
-    """Whether every punctual pattern holds and the extent was reached."""
+    """Whether every confirmed pattern holds on the plan and it went far enough."""
     reason: str
     """Why the search stopped."""
     expansions: int = 0
+    yaws: np.ndarray | None = None
+    """Planned yaw per key frame, shape (n_frames, n_objects)."""
 
 
 @dataclass(order=True)
@@ -64,6 +69,7 @@ class _Node:
     priority: float
     seq: int
     frames: list = field(compare=False)
+    yaws: list = field(compare=False)
     first: dict = field(compare=False)
     last: dict = field(compare=False)
     viol: np.ndarray = field(compare=False)
@@ -72,6 +78,8 @@ class _Node:
     heading: float = field(compare=False)
     turning: float = field(compare=False)
     unusual: float = field(compare=False, default=0.0)
+    rotations: int = field(compare=False, default=0)
+    changes: dict = field(compare=False, default_factory=dict)
 
 
 def _keys(patterns: Sequence[Pattern]) -> list[tuple[str, tuple[str, ...]]]:
@@ -94,7 +102,7 @@ class Planner:
     """Plans performances of one concept; parameters as given (scikit-learn style)."""
 
     def __init__(self, concept: Concept, beam: int | None = 16, n_headings: int = 16, max_steps: int = 120,
-                 max_expansions: int = 4000, clearance: float = 1.08, min_fraction: float = RECOGNITION_FRACTION):
+                 max_expansions: int = 4000, clearance: float = 1.08, min_fraction: float = 1.0):
         self.concept = concept
         self.beam = beam
         self.n_headings = n_headings
@@ -102,6 +110,9 @@ class Planner:
         self.max_expansions = max_expansions
         self.clearance = clearance
         self.min_fraction = min_fraction
+        self.min_progress = 0.75
+        self.step_scales = (1.0, 0.6)
+        """Step lengths in key-frame distances: the shorter one lands in narrow goals."""
         params = concept.params or {}
         self.params_ = learn_params(params.get("features"))
         self.pp_ = Preprocess.from_json(params.get("preprocess"))
@@ -109,9 +120,37 @@ class Planner:
         self.punctual_ = [p for p in concept.confirmed if p.template not in ("always", "step")]
         if any(r in DYNAMIC_ROLES for p in concept.confirmed for r in p.roles):
             raise PlanError("this planner performs two-object concepts; dynamic bindings are planned by plan_sequence")
-        self.keys_ = _keys(concept.confirmed)
         self.ratio_ = float((concept.extent or {}).get("path_ratio") or 0.0)
+        self.distance_ratio_ = float((concept.extent or {}).get("distance_ratio") or 1.0)
+        self.sweep_ = float((concept.extent or {}).get("sweep") or 0.0)
+        self.changes_ = self._change_targets()
+        self.keys_ = sorted(set(_keys(concept.confirmed)) | set(self.changes_))
         self.usual_ = self._usual_values()
+        self._prepare_checks()
+
+    def _change_targets(self) -> dict:
+        """How often each qualitative relation between the roles changed in the
+        demonstrations (at least once): a performance must change it as often, so
+        that it goes as far round, as close or as far past as the teacher did."""
+        roles = [r for r in self.concept.roles if r not in DYNAMIC_ROLES]
+        out = {}
+        nets = (self.concept.extent or {}).get("net") or {}
+        for key, n in ((self.concept.extent or {}).get("changes") or {}).items():
+            name, _, args = key.partition("(")
+            args = tuple(a for a in args.rstrip(")").split(",") if a)
+            feature = F.FEATURES[name] if name in F.FEATURES else None
+            if feature is None or feature.undefined_first or feature.arity != 2 or not set(args) <= set(roles):
+                continue
+            if args != tuple(r for r in roles if r in args):  # one order of each pair
+                continue
+            if feature.ordered:
+                # an ordered relation (distance) must move as far, and the same way
+                net = float(nets.get(key, 0.0))
+                if abs(net) >= 0.5:
+                    out[(name, args)] = ("net", net)
+            elif n >= 1:
+                out[(name, args)] = ("changes", float(n))
+        return out
 
     def _usual_values(self) -> dict:
         """Where a confirmed `step f =` pattern leaves the value free, the value the
@@ -140,60 +179,121 @@ class Planner:
 
     # -- evaluation ------------------------------------------------------------
 
-    def _codes(self, windows: np.ndarray, block: float) -> dict[str, np.ndarray]:
-        """Features of candidate windows (n_cand, 3, n_objects, 2): values at index 2."""
+    def _codes(self, windows: np.ndarray, block: float, yaw: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Features of candidate windows (n_cand, 3, n_objects, 2) with yaw (n_cand, 3,
+        n_objects): the values at index 2 are the candidates'."""
         n_cand, w, n_obj, _ = windows.shape
-        flat = F.Track(pos=windows.reshape(n_cand * w, n_obj, 2))
+        flat = F.Track(pos=windows.reshape(n_cand * w, n_obj, 2),
+                       yaw=None if yaw is None else yaw.reshape(n_cand * w, n_obj))
         names = sorted({k[0] for k in self.keys_})
         codes = F.compute_all(flat, {n: self.params_.get(n, {}) for n in names}, block_size=block, names=names)
         return {n: c.reshape((n_cand, w) + c.shape[1:]) for n, c in codes.items()}
 
-    def _score_new(self, node: _Node, cand: np.ndarray, block: float, index):
-        """For each candidate frame: new first/last values, violations, observations."""
-        prev = np.asarray(node.frames[-2] if len(node.frames) > 1 else node.frames[-1])
-        last = np.asarray(node.frames[-1])
+    def _score_new(self, node: _Node, cand: np.ndarray, cand_yaw: np.ndarray, block: float, index):
+        """For each candidate frame: new first/last values, violations, observations,
+        departures from the usual values, and progress of the changes."""
+        k = 2 if len(node.frames) > 1 else 1
+        prev, last = np.asarray(node.frames[-k]), np.asarray(node.frames[-1])
+        pyaw, lyaw = np.asarray(node.yaws[-k]), np.asarray(node.yaws[-1])
         windows = np.stack([np.broadcast_to(prev, cand.shape), np.broadcast_to(last, cand.shape), cand], axis=1)
-        codes = self._codes(windows, block)
+        yaws = np.stack([np.broadcast_to(pyaw, cand_yaw.shape), np.broadcast_to(lyaw, cand_yaw.shape), cand_yaw], axis=1)
+        codes = self._codes(windows, block, yaws)
+        values = {key: [int(x) for x in self._column(codes, key, index)] for key in self.keys_}
         out = []
         for c in range(cand.shape[0]):
             first, lastv = dict(node.first), dict(node.last)
-            viol, n_obs = node.viol.copy(), node.n_obs.copy()
-            per_c = {n: v[c] for n, v in codes.items()}
-            for key in self.keys_:
-                v = int(_value(per_c, key, index, 2))
+            viol, n_obs = list(node.viol), list(node.n_obs)
+            for key, vs in values.items():
+                v = vs[c]
                 if v == F.UNDEFINED:
                     continue
-                for i, p in enumerate(self.durative_):
-                    if (p.feature, tuple(p.roles)) != key:
-                        continue
-                    if p.template == "always":
+                for i, check in self.checks_.get(key, ()):
+                    if check[0] == "always":
                         n_obs[i] += 1
-                        viol[i] += not _holds_value(p, v)
+                        viol[i] += v not in check[1]
                     elif key in lastv:
                         n_obs[i] += 1
-                        viol[i] += not bool(compare(p.op, np.array([lastv[key]]), np.array([v]))[0])
+                        viol[i] += not check[1](lastv[key], v)
                 first.setdefault(key, v)
                 lastv[key] = v
-            unusual = sum(lastv.get(k) != v for k, v in self.usual_.items() if k in lastv)
-            out.append((first, lastv, viol, n_obs, unusual))
+            unusual = sum(lastv.get(key) != v for key, v in self.usual_.items() if key in lastv)
+            changes = dict(node.changes)
+            for key in self.changes_:
+                if key in node.last and key in lastv and lastv[key] != node.last[key]:
+                    # going back to the value just left undoes the change: flickering
+                    # across a boundary is no progress
+                    n, before = changes.get(key, (0, None))
+                    changes[key] = (n - 1, None) if lastv[key] == before else (n + 1, node.last[key])
+            out.append((first, lastv, viol, n_obs, unusual, changes))
         return out
 
-    def _punctual_ok(self, first, last) -> bool:
+    @staticmethod
+    def _column(codes, key, index) -> np.ndarray:
+        name, roles = key
+        c = codes[name][:, 2]
+        if F.FEATURES[name].arity == 1:
+            return c[:, index[roles[0]]]
+        return c[:, index[roles[0]], index[roles[1]]]
+
+    def _prepare_checks(self) -> None:
+        """Scalar checks per pattern, computed once: domains for value patterns and
+        comparison functions for relational ones."""
+        ops = {"=": operator.eq, "!=": operator.ne, "<": operator.lt, "<=": operator.le,
+               ">": operator.gt, ">=": operator.ge}
+        self.checks_ = {}
+        for i, p in enumerate(self.durative_):
+            key = (p.feature, tuple(p.roles))
+            check = ("always", domain_of(F.FEATURES[p.feature], p.op, p.value)) if p.template == "always" \
+                else ("step", ops[p.op])
+            self.checks_.setdefault(key, []).append((i, check))
+        self.punctual_checks_ = []
         for p in self.punctual_:
             key = (p.feature, tuple(p.roles))
+            if p.template == "start_end":
+                self.punctual_checks_.append((key, "start_end", ops[p.op]))
+            else:
+                self.punctual_checks_.append((key, p.template, domain_of(F.FEATURES[p.feature], p.op, p.value)))
+
+    def _punctual_failures(self, first, last) -> int:
+        """How many punctual patterns do not hold (yet) on a plan with these values."""
+        bad = 0
+        for key, template, check in self.punctual_checks_:
             if key not in first:
-                return False
-            if p.template == "initial" and not _holds_value(p, first[key]):
-                return False
-            if p.template == "final" and not _holds_value(p, last[key]):
-                return False
-            if p.template == "start_end" and not bool(compare(p.op, np.array([first[key]]), np.array([last[key]]))[0]):
-                return False
-        return True
+                bad += 1
+            elif template == "initial":
+                bad += first[key] not in check
+            elif template == "final":
+                bad += last[key] not in check
+            else:
+                bad += not check(first[key], last[key])
+        return bad
+
+    def _final_gap(self, frame: np.ndarray, index, block: float) -> float:
+        """How far (in blocks) the last frame is from satisfying the unsatisfied `final`
+        distance patterns: the distance to the admitted qdc interval. It guides the
+        search into narrow goals (right next to a block) that a yes/no test cannot."""
+        gap = 0.0
+        for p in self.punctual_:
+            if p.template != "final" or p.feature != "qdc":
+                continue
+            bounds = F.resolve_params(F.FEATURES["qdc"], self.params_.get("qdc"), 1.0)["bounds"]
+            edges = [0.0, *bounds, float("inf")]
+            dom = sorted(domain_of(F.FEATURES["qdc"], p.op, p.value))
+            lo, hi = edges[dom[0]], edges[dom[-1] + 1]
+            a, b = (index[r] for r in p.roles)
+            d = float(np.linalg.norm(frame[a] - frame[b])) / block
+            gap += max(0.0, lo - d, d - hi)
+        return gap
+
+    def _punctual_ok(self, first, last) -> bool:
+        return self._punctual_failures(first, last) == 0
 
     def _durative_ok(self, viol, n_obs, final: bool) -> bool:
-        allowed = (1 - self.min_fraction) * np.maximum(n_obs, 1)
-        return bool(np.all(viol <= (allowed if final else allowed + 1)))
+        # DESIGN.md section 4: every new frame keeps the confirmed durative patterns; the
+        # tolerance of recognition is for noisy observation, a plan is exact (min_fraction 1)
+        slack = 0.0
+        tol = 1 - self.min_fraction
+        return all(v <= tol * max(n, 1) + slack for v, n in zip(viol, n_obs))
 
     # -- search ----------------------------------------------------------------
 
@@ -216,22 +316,29 @@ class Planner:
         mover = movers[0]
         others = [i for i in range(len(world.objects)) if i != mover]
         start = np.asarray(world.pos, dtype=float)
+        start_yaw = np.zeros(len(world.objects)) if world.yaw is None else np.asarray(world.yaw, dtype=float)
+        turns = (0.0, 0.3, -0.3) if any(k[0] == "turn" for k in self.keys_) else (0.0,)
         d0 = min(np.linalg.norm(start[mover] - start[i]) for i in others) / block if others else 1.0
         target = max(self.ratio_ * max(d0, 1.0), 2.0) * block
+        d0_m = d0 * block
+        near = min(others, key=lambda i: np.linalg.norm(start[mover] - start[i])) if others else mover
         step = self.pp_.key_step * block * 1.1
-        half_w, half_d = world.table[0] / 2 - 0.6 * block, world.table[1] / 2 - 0.6 * block
+        half_w, half_d = world.table[0] / 2 - 0.75 * block, world.table[1] / 2 - 0.75 * block
         headings = np.linspace(-math.pi, math.pi, self.n_headings, endpoint=False)
         n_d = len(self.durative_)
-        root = _Node(0.0, 0, [start], {}, {}, np.zeros(n_d), np.zeros(n_d), 0.0, float("nan"), 0.0)
+        root = _Node(0.0, 0, [start], [start_yaw], {}, {}, [0] * n_d, [0] * n_d, 0.0, float("nan"), 0.0)
         # the first frame gives the initial values of state features
-        init = self._codes(np.stack([start, start, start])[None], block)
+        init = self._codes(np.stack([start, start, start])[None], block, np.stack([start_yaw] * 3)[None])
         for key in self.keys_:
+            if F.FEATURES[key[0]].undefined_first:
+                continue  # motion needs a previous frame: the start has none
             v = int(_value({n: c[0] for n, c in init.items()}, key, index, 2))
             if v != F.UNDEFINED:
                 root.first[key] = v
                 root.last[key] = v
         frontier = [root]
         best: _Node | None = None
+        best_valid: tuple[float, _Node] | None = None
         seq = 1
         expansions = 0
         while frontier and expansions < self.max_expansions:
@@ -241,37 +348,57 @@ class Planner:
                 if len(node.frames) > self.max_steps:
                     continue
                 jitter = rng.uniform(-0.5, 0.5) * (2 * math.pi / self.n_headings)
-                hs = headings + jitter
-                cur = node.frames[-1]
+                base = np.tile(headings + jitter, len(self.step_scales))
+                scale = np.repeat(np.asarray(self.step_scales), headings.shape[0])
+                hs = np.tile(base, len(turns))
+                scale = np.tile(scale, len(turns))
+                dyaw = np.repeat(np.asarray(turns), base.shape[0])
+                cur, cur_yaw = node.frames[-1], node.yaws[-1]
                 cands = np.repeat(cur[None], hs.shape[0], axis=0).copy()
-                cands[:, mover] = cur[mover] + step * np.stack([np.cos(hs), np.sin(hs)], axis=1)
+                cands[:, mover] = cur[mover] + (step * scale)[:, None] * np.stack([np.cos(hs), np.sin(hs)], axis=1)
+                cand_yaw = np.repeat(cur_yaw[None], hs.shape[0], axis=0).copy()
+                cand_yaw[:, mover] += dyaw
                 ok = (np.abs(cands[:, mover, 0]) <= half_w) & (np.abs(cands[:, mover, 1]) <= half_d)
                 for i in others:
                     for s in (0.25, 0.5, 0.75, 1.0):
                         # blocks slide without turning: square footprints are apart when
                         # their centres are a block apart along x or along y
                         mid = cur[mover] + s * (cands[:, mover] - cur[mover])
-                        ok &= np.abs(mid - cur[i]).max(axis=1) >= self.clearance * block
+                        # turned squares reach out to half a diagonal: keep them a
+                        # diagonal apart, unless both are axis-aligned
+                        square = np.isclose(np.remainder(cand_yaw[:, mover], math.pi / 2), 0, atol=1e-6) | \
+                            np.isclose(np.remainder(cand_yaw[:, mover], math.pi / 2), math.pi / 2, atol=1e-6)
+                        square &= np.isclose(np.remainder(cur_yaw[i], math.pi / 2), 0, atol=1e-6)
+                        need = np.where(square, self.clearance, math.sqrt(2) * self.clearance) * block
+                        gap = np.where(square, np.abs(mid - cur[i]).max(axis=1), np.linalg.norm(mid - cur[i], axis=1))
+                        ok &= gap >= need
                 if not ok.any():
                     continue
-                cands, hs = cands[ok], hs[ok]
-                for cand, h, (first, last, viol, n_obs, unusual) in zip(cands, hs, self._score_new(node, cands, block, index)):
+                cands, hs, cand_yaw = cands[ok], hs[ok], cand_yaw[ok]
+                scored = self._score_new(node, cands, cand_yaw, block, index)
+                dyaw, scale = dyaw[ok], scale[ok]
+                for cand, cy, h, dy, sc, (first, last, viol, n_obs, unusual, changes) in zip(
+                        cands, cand_yaw, hs, dyaw, scale, scored):
                     if not self._durative_ok(viol, n_obs, final=False):
                         continue
                     turn = 0.0 if math.isnan(node.heading) else abs(math.remainder(h - node.heading, 2 * math.pi))
-                    child = _Node(0.0, seq, node.frames + [cand], first, last, viol, n_obs,
-                                  node.path + step, h, node.turning + turn, node.unusual + unusual)
+                    child = _Node(0.0, seq, node.frames + [cand], node.yaws + [cy], first, last, viol, n_obs,
+                                  node.path + step * sc, h, node.turning + turn, node.unusual + unusual,
+                                  node.rotations + (dy != 0), changes)
                     seq += 1
-                    progress = min(child.path / target, 1.0)
-                    done = (progress >= 1.0 and self._punctual_ok(first, last)
-                            and self._durative_ok(viol, n_obs, final=True))
-                    if done:
+                    progress = self._progress(child, target, first, last, changes, d0_m, mover, near)
+                    valid = self._punctual_ok(first, last) and self._durative_ok(viol, n_obs, final=True)
+                    if valid and progress >= 1.0:
                         return self._result(child, world, mover, True, "complete", expansions)
-                    pending = sum(not self._punctual_ok_one(p, first, last) for p in self.punctual_)
-                    child.priority = -(progress - 0.25 * pending / max(len(self.punctual_), 1)
+                    if valid and (best_valid is None or progress > best_valid[0]):
+                        best_valid = (progress, child)
+                    pending = self._punctual_failures(first, last)
+                    gap = self._final_gap(cand, index, block) if pending and progress >= 1.0 else 0.0
+                    child.priority = -(progress - 0.25 * pending / max(len(self.punctual_), 1) - 0.2 * gap
                                        - 0.1 * child.turning / max(len(child.frames), 1)
-                                       - 2.0 * float(viol.sum()) / max(float(n_obs.sum()), 1.0)
-                                       - 0.3 * child.unusual / max(len(child.frames), 1))
+                                       - 2.0 * sum(viol) / max(sum(n_obs), 1)
+                                       - 0.3 * child.unusual / max(len(child.frames), 1)
+                                       - 0.3 * child.rotations / max(len(child.frames), 1))
                     if best is None or child.priority < best.priority:
                         best = child
                     if self.beam:
@@ -281,20 +408,50 @@ class Planner:
             if self.beam:
                 nxt.sort()
                 frontier = nxt[: self.beam]
+        self.debug_ = {"best_valid": None if best_valid is None else best_valid[0], "expansions": expansions, "best": best}
+        if best_valid is not None and best_valid[0] >= self.min_progress:
+            # the confirmed patterns hold; the demonstrations went further, but nothing
+            # that keeps the patterns could (another block, the table edge, a bound)
+            return self._result(best_valid[1], world, mover, True,
+                                f"complete, {best_valid[0]:.0%} as long as the demonstrations", expansions)
         if best is None:
             return Plan((), start[None], False, "no step keeps the confirmed patterns from the start", expansions)
         return self._result(best, world, mover, False, "no complete plan within the search budget", expansions)
 
-    def _punctual_ok_one(self, p: Pattern, first, last) -> bool:
-        saved = self.punctual_
-        try:
-            self.punctual_ = [p]
-            return self._punctual_ok(first, last)
-        finally:
-            self.punctual_ = saved
+    def _progress(self, node, target, first, last, changes, d0_m, mover, near) -> float:
+        """How far the plan has come, in [0, 1]: as many changes of the qualitative
+        relations as the demonstrations showed, as far round the other block and as much
+        closer or farther (relative to the start) as they went; the path length only
+        when none of these says anything."""
+        terms = [self._change_progress(k, how, n, first, last, changes) for k, (how, n) in self.changes_.items()]
+        ratio = self.distance_ratio_
+        if self.sweep_ > 0.5 and mover != near:
+            # as far round the other block as the demonstrations went
+            bearings = [math.atan2(*(f[mover] - f[near])[::-1]) for f in node.frames]
+            turned = float(np.sum(np.remainder(np.diff(bearings) + math.pi, 2 * math.pi) - math.pi))
+            terms.append(abs(turned) / self.sweep_)
+        if abs(math.log(max(ratio, 1e-6))) > math.log(1.3) and mover != near:
+            d = float(np.linalg.norm(node.frames[-1][mover] - node.frames[-1][near]))
+            goal = d0_m * ratio
+            terms.append(max(0.0, (d0_m - d) / (d0_m - goal)) if goal != d0_m else 1.0)
+        if not terms:
+            terms.append(node.path / target)
+        return min(terms + [1.0])
+
+    @staticmethod
+    def _change_progress(key, how, n, first, last, changes) -> float:
+        if how == "net":
+            if key not in first or key not in last:
+                return 0.0
+            return max(0.0, (last[key] - first[key]) / n)
+        return changes.get(key, (0, None))[0] / n
 
     def _result(self, node: _Node, world: World2D, mover: int, ok: bool, reason: str, expansions: int) -> Plan:
-        frames = np.asarray(node.frames)
-        steps = tuple({"op": "move", "obj": world.objects[mover], "x": float(f[mover, 0]), "y": float(f[mover, 1])}
-                      for f in frames[1:])
-        return Plan(steps, frames, ok, reason, expansions)
+        frames, yaws = np.asarray(node.frames), np.asarray(node.yaws)
+        obj = world.objects[mover]
+        steps: list[dict[str, Any]] = []
+        for k in range(1, frames.shape[0]):
+            steps.append({"op": "move", "obj": obj, "x": float(frames[k, mover, 0]), "y": float(frames[k, mover, 1])})
+            if yaws[k, mover] != yaws[k - 1, mover]:
+                steps.append({"op": "rotate", "obj": obj, "angle": float(math.remainder(yaws[k, mover], 2 * math.pi))})
+        return Plan(tuple(steps), frames, ok, reason, expansions, yaws)

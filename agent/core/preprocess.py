@@ -177,6 +177,14 @@ def overlapping(pos: np.ndarray, min_separation: float) -> np.ndarray:
     return d.min(axis=(1, 2)) < min_separation
 
 
+def unobserved_fraction(demo: Demonstration, pp: Preprocess | None = None) -> float:
+    """The fraction of the demo's frames that tracking never saw (interpolated gaps,
+    overlapping blocks): a recording mostly filled in upstream is a poor witness."""
+    pp = pp or Preprocess()
+    hidden = interpolated(demo.pos, pp.max_gap * demo.block_size) | overlapping(demo.pos, pp.min_separation * demo.block_size)
+    return float(hidden.mean()) if hidden.size else 0.0
+
+
 def preprocess_with_gaps(demo: Demonstration, pp: Preprocess | None = None) -> tuple[Demonstration, np.ndarray]:
     """The demo reduced to smoothed key frames, and for each key frame whether an
     unobserved gap lies between it and the previous one, shape (n_key,)."""

@@ -45,21 +45,73 @@ def straight(theme: str = "red", landmark: str = "green", start=(0.3, 0.0), end=
                          source="synthetic:straight")
 
 
+def _ease(n: int) -> np.ndarray:
+    """Fractions of a hand's move, shape (n - 1,): it speeds up and slows down (smoothstep).
+
+    A hand does not move at constant velocity; a tracker gap filled in by interpolation
+    does, and noise handling drops such stretches (preprocess.interpolated)."""
+    s = np.linspace(0.0, 1.0, n)[1:]
+    return s * s * (3.0 - 2.0 * s)
+
+
+def _scattered(rng: np.random.Generator, n: int, x_range, y_range, min_gap: float) -> np.ndarray:
+    """n points drawn uniformly in the box, centres at least `min_gap` apart, shape (n, 2)."""
+    for _ in range(1000):
+        pts = np.stack([rng.uniform(*x_range, n), rng.uniform(*y_range, n)], axis=1)
+        d = np.linalg.norm(pts[:, None] - pts[None], axis=2) + np.eye(n) * 1e9
+        if d.min() >= min_gap:
+            return pts
+    raise ValueError(f"cannot scatter {n} blocks {min_gap} m apart in x {x_range}, y {y_range}")
+
+
+def _one_by_one(start: np.ndarray, goal: np.ndarray, order, frames_per_move: int) -> np.ndarray:
+    """Frames of blocks moved one at a time, in `order`, from start to goal, shape
+    (1 + len(order) * (frames_per_move - 1), n_objects, 2)."""
+    frames = [start.copy()]
+    cur = start.copy()
+    for i in order:
+        a, b = cur[i].copy(), goal[i]
+        for s in _ease(frames_per_move):
+            cur[i] = (1 - s) * a + s * b
+            frames.append(cur.copy())
+    return np.asarray(frames)
+
+
 def row(ids=("red", "green", "blue", "yellow"), spacing: float = 0.075, block_size: float = 0.05,
         frames_per_move: int = 20, fps: float = 30.0, origin=(-0.1, 0.0), axis=(1.0, 0.0),
         rng: np.random.Generator | None = None) -> Demonstration:
-    """Blocks scattered on the table are moved one by one into an evenly spaced row."""
+    """Blocks scattered on the table are moved one by one into an evenly spaced row.
+
+    The blocks start at least two blocks apart, in a band north of the row (y 0.12 to
+    0.3 m, sorted west to east so that no block slides across another), and each move
+    speeds up and slows down like a hand's.
+    """
     rng = rng or np.random.default_rng(0)
     n = len(ids)
-    start = np.stack([rng.uniform(-0.3, 0.3, n), rng.uniform(0.12, 0.3, n)], axis=1)
+    start = _scattered(rng, n, (-0.3, 0.3), (0.12, 0.3), 2.0 * block_size)
+    start = start[np.argsort(start[:, 0] * float(np.sign(axis[0]) or 1.0))]
     goal = np.asarray(origin) + np.arange(n)[:, None] * spacing * np.asarray(axis)
-    frames = [start.copy()]
-    cur = start.copy()
-    for i in range(n):
-        a, b = cur[i].copy(), goal[i]
-        for s in np.linspace(0, 1, frames_per_move)[1:]:
-            cur[i] = (1 - s) * a + s * b
-            frames.append(cur.copy())
-    pos = np.asarray(frames)
+    pos = _one_by_one(start, goal, range(n), frames_per_move)
     return Demonstration(t=np.arange(pos.shape[0]) / fps, pos=pos, objects=tuple(ids), binding={},
                          block_size=block_size, source="synthetic:row")
+
+
+def stack(ids=("red", "green", "blue", "yellow"), block_size: float = 0.05, frames_per_move: int = 20,
+          fps: float = 30.0, base=(0.0, -0.1), rng: np.random.Generator | None = None) -> Demonstration:
+    """Blocks moved one by one onto the same place: each next block ends where the last one is.
+
+    The learner sees the table plane only (x, y; z is dropped by every tracker adapter
+    and by Execution.to_demonstration), so a stack is represented by its footprint:
+    at the end of each move the moved block's centre coincides with the last moved
+    block's centre (qdc = adjacent, cardir = eq). Noise handling drops frames where two
+    centres are closer than 0.8 block (solid blocks cannot overlap on a table), so a
+    2-D stack demo only keeps what happens before the blocks meet; see docs/learning.md
+    for what this model of a stack can and cannot learn.
+    """
+    rng = rng or np.random.default_rng(0)
+    n = len(ids)
+    start = _scattered(rng, n, (-0.3, 0.3), (0.12, 0.3), 2.0 * block_size)
+    goal = np.repeat(np.asarray(base, dtype=float)[None], n, axis=0)
+    pos = _one_by_one(start, goal, range(n), frames_per_move)
+    return Demonstration(t=np.arange(pos.shape[0]) / fps, pos=pos, objects=tuple(ids), binding={},
+                         block_size=block_size, source="synthetic:stack")

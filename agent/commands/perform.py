@@ -1,0 +1,133 @@
+"""`showme perform`: perform a learned concept in a scene, offline in pybullet DIRECT."""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from agent.cli import UsageError
+from agent.commands.recognize import load_concept
+from agent.core.concepts import DYNAMIC_ROLES
+from agent.core.learner import fraction_ok
+from agent.core.sequence import is_dynamic
+from sim.scene import SceneError, load_scene
+
+HELP = "perform a learned concept in a scene (pybullet DIRECT): write the executed trajectory, print the result"
+
+
+def add_arguments(p) -> None:
+    p.add_argument("--concept", required=True, metavar="CONCEPT.json", help="a concept file written by showme learn --out")
+    p.add_argument("--scene", required=True, metavar="SCENE.json", help="a scene document (docs/scene.md)")
+    p.add_argument("--bind", default="", metavar="ROLE=ID,...",
+                   help="object ids for the concept's roles, e.g. theme=red,landmark=green (optional for "
+                        "multi-object concepts learned with --dynamic)")
+    p.add_argument("--out", required=True, metavar="TRAJ.csv", help="the executed trajectory (frame,object,x,y at 30 fps)")
+    p.add_argument("--png", metavar="PIC.png", help="also draw the executed trajectory")
+    p.add_argument("--gif", metavar="ANIM.gif", help="also write an animation replayed in pybullet")
+    p.add_argument("--seed", type=int, default=0, help="seed of the planner's random tie-breaking (default 0)")
+
+
+def parse_bind(text: str) -> dict[str, str]:
+    """'theme=red,landmark=green' -> {'theme': 'red', 'landmark': 'green'}."""
+    out: dict[str, str] = {}
+    for part in (p.strip() for p in text.split(",")):
+        if not part:
+            continue
+        role, sep, obj = part.partition("=")
+        role, obj = role.strip(), obj.strip()
+        if not sep or not role or not obj:
+            raise UsageError(f"--bind: {part!r} is not ROLE=ID (e.g. theme=red,landmark=green)")
+        if role in out:
+            raise UsageError(f"--bind: role {role!r} is bound twice")
+        out[role] = obj
+    return out
+
+
+def _failed(result) -> list[str]:
+    """Keys of the confirmed patterns that did not hold on the execution, else the plan's reason."""
+    if result.recognition is not None:
+        return [p.key for p, f in result.recognition.held if not fraction_ok(p, f)]
+    return []
+
+
+def perform_files(concept_path: str, scene_path: str, bind: Mapping[str, str], out_csv: str,
+                  png: str | None = None, gif: str | None = None, seed: int = 0,
+                  stdout: IO[str] = sys.stdout) -> int:
+    """Plan, execute and check; write the trajectory (and pictures); print the result JSON.
+
+    Returns 0 when the concept was performed and the execution is an instance of it,
+    1 when it was executed but the execution does not match; bad input, and a scene in
+    which no plan could be found (the result JSON is printed first), raise UsageError
+    (exit 2)."""
+    concept = load_concept(concept_path)
+    try:
+        scene = load_scene(scene_path)
+    except SceneError as err:
+        raise UsageError(str(err)) from None
+    bind = dict(bind)
+    dynamic = is_dynamic(concept)
+    static = [r for r in concept.roles if r not in DYNAMIC_ROLES]
+    known = set(static)
+    for role, obj in bind.items():
+        if role not in known:
+            raise UsageError(f"--bind: the concept {concept.name!r} has no role {role!r}; "
+                             f"its roles are {', '.join(static) or '(none: it binds the moved blocks dynamically)'}")
+        if obj not in scene.ids:
+            raise UsageError(f"--bind: {role}={obj}: {scene_path} has no object {obj!r}; it has {', '.join(scene.ids)}")
+    missing = [r for r in static if r not in bind]
+    if missing and not dynamic:
+        raise UsageError(f"--bind: say which object plays the role {missing[0]!r} (e.g. --bind {missing[0]}=ID)")
+    for path in (out_csv, png, gif):
+        if path and not Path(path).resolve().parent.is_dir():
+            raise UsageError(f"{path}: the directory does not exist")
+
+    from agent.perform import perform
+    from agent.trajectory_io import write_trajectory_csv
+    from sim.world import World
+
+    with World() as world:
+        result = perform(concept, scene, bind, world, np.random.default_rng(seed))
+        doc: dict[str, Any] = {
+            "ok": result.ok,
+            "message": result.message,
+            "concept": concept.name,
+            "planning_s": round(result.planning_s, 4),
+            "n_steps": len(result.plan.steps) if result.plan else 0,
+            "steps": list(result.plan.steps) if result.plan else [],
+            "plan_reason": result.plan.reason if result.plan else None,
+            "failed": _failed(result),
+            "score": round(result.recognition.score, 4) if result.recognition else None,
+            "trajectory": None,
+        }
+        order = getattr(result.plan, "order", None)
+        if order:
+            doc["order"] = list(order)
+        ex = result.execution
+        if ex is not None:
+            write_trajectory_csv(out_csv, np.arange(ex.n_frames), ex.objects, ex.pos)
+            doc["trajectory"] = {"path": str(out_csv), "n_frames": ex.n_frames,
+                                 "duration_s": round(float(ex.t[-1] - ex.t[0]), 3) if ex.n_frames else 0.0}
+            if png:
+                from sim.render import render_png
+
+                render_png(png, ex, title=f"{concept.name} ({'done' if result.ok else 'not done'})")
+                doc["png"] = str(png)
+            if gif:
+                from sim.render import render_gif
+
+                render_gif(gif, world, trajectory=ex)
+                doc["gif"] = str(gif)
+    stdout.write(json.dumps(doc) + "\n")
+    if result.execution is None:
+        # nothing was executed: the concept cannot be performed in this scene
+        raise UsageError(f"{scene_path}: {result.message}")
+    return 0 if result.ok else 1
+
+
+def run(args) -> int:
+    return perform_files(args.concept, args.scene, parse_bind(args.bind), args.out, args.png, args.gif, args.seed)
