@@ -57,6 +57,8 @@ class AgentApp:
     """Whether a performer (agent.perform) is wired in."""
     voice: Any = None
     """The speech adapter (agent.voice.VoiceNode: asr and tts peers), or None."""
+    performer: Any = None
+    """The WorldPerformer the agent performs with (its `last` result), or None."""
 
 
 class WorldPerformer:
@@ -69,13 +71,16 @@ class WorldPerformer:
         self.perform_fn = perform_fn
         self.rng = rng
         self._world: Any = None
+        self.last: Any = None
+        """The latest PerformResult (what the agent just did: plan, execution, check)."""
 
     def __call__(self, concept: Any, scene: Any, binding: Any) -> Any:
         if self._world is None:
             from sim.world import World
 
             self._world = World().__enter__()
-        return self.perform_fn(concept, scene, binding, self._world, self.rng)
+        self.last = self.perform_fn(concept, scene, binding, self._world, self.rng)
+        return self.last
 
     def close(self) -> None:
         if self._world is not None:
@@ -142,4 +147,4 @@ def open_agent(config: zenoh.Config, keys: Keys | None = None, *, store_path: st
             voice_node = stack.enter_context(VoiceNode(session, keys, recognizer=recognizer, speaker=speaker,
                                                        instance=agent.instance))
         yield AgentApp(session=session, keys=keys, store=store, agent=agent, sim=sim,
-                       can_perform=performer is not None, voice=voice_node)
+                       can_perform=performer is not None, voice=voice_node, performer=performer)

@@ -52,6 +52,8 @@ def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: W
     trajectory against the concept under the learner's noise handling."""
     rng = rng or np.random.default_rng(0)
     t0 = time.perf_counter()
+    setup: dict[str, Any] | None = None
+    original = scene
     try:
         if planner is None and is_dynamic(concept):
             # the paper's dynamic binding: one move per block (agent/core/sequence.py)
@@ -62,11 +64,28 @@ def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: W
         else:
             planner = planner or Planner(concept)
             plan = planner.plan(world2d(scene), binding, rng)
+            if not plan.ok:
+                # the blocks may stand where the action cannot begin (too far apart for
+                # "around" as it was shown): first put the mover where the demonstrations began
+                for x, y in planner.starts(world2d(scene), binding)[:4]:
+                    moved = scene.with_objects(b.moved(x, y) if b.id == binding["theme"] else b for b in scene.objects)
+                    again = planner.plan(world2d(moved), binding, rng)
+                    if again.ok:
+                        setup, scene, plan = {"op": "move", "obj": binding["theme"], "x": x, "y": y}, moved, again
+                        break
     except PlanError as err:
         return PerformResult(False, f"I cannot do that: {err}.", None, None, None, time.perf_counter() - t0)
     planning_s = time.perf_counter() - t0
     if not plan.steps:
         return PerformResult(False, f"I could not find a way to do it: {plan.reason}.", plan, None, None, planning_s)
+    if setup is not None:
+        # the setup is its own execution: the action is checked from where it begins
+        world.reset(original)
+        first = execute(world, [setup])
+        if not first.is_ok:
+            return PerformResult(False, "I could not get the blocks ready: " + first.steps[0].status.value + ".",
+                                 plan, first, None, planning_s)
+        scene = world.state()
     world.reset(scene)
     execution = execute(world, list(plan.steps))
     if not execution.is_ok:
@@ -80,6 +99,9 @@ def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: W
         return PerformResult(False, f"What I did cannot be checked: {err}.", plan, execution, None, planning_s)
     failed = [p.key for p, f in rec.held if not fraction_ok(p, f)]
     if rec.is_instance and plan.ok:
+        if setup:
+            return PerformResult(True, f"First I moved the {setup['obj']} block to where it could begin.",
+                                 plan, execution, rec, planning_s)
         return PerformResult(True, "Done.", plan, execution, rec, planning_s)
     why = "; ".join(failed) if failed else plan.reason
     return PerformResult(False, f"I did it, but it does not quite match what you showed me: {why}.",

@@ -14,7 +14,6 @@ import pytest
 from agent import realdata
 from agent.cli import UsageError, main
 from agent.commands.learn import learn
-from agent.commands.lesson import lesson
 from agent.commands.recognize import recognize_files
 from agent.core.concepts import Concept
 
@@ -59,20 +58,12 @@ def test_commands_learn_bad_input_names_the_problem(tmp_path):
         learn([str(good)], None, None)
 
 
-def test_commands_lesson_writes_transcript_concept_and_picture(tmp_path):
-    out = io.StringIO()
-    assert lesson("SlideAround:Session1:0", None, str(tmp_path), out=out) == 0
-    text = (tmp_path / "transcript.txt").read_text()
-    assert 'Robot: Can you show me what "around" means?' in text
-    assert "Robot: Is the shell block always stationary?" in text
-    assert (tmp_path / "demonstration.png").stat().st_size > 10_000
-    assert Concept.from_json(json.loads((tmp_path / "concept.json").read_text())).confirmed
-
-
 def test_commands_installed_script_runs_the_readme_lesson(tmp_path):
-    proc = subprocess.run([SHOWME, "lesson", "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    assert "Recognised as" in proc.stdout and (tmp_path / "concept.json").exists()
+    proc = subprocess.run([SHOWME, "lesson", "--out", str(tmp_path), "--speed", "8", "--text"], capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "Robot: Is the green block always stationary?" in proc.stdout
+    assert (tmp_path / "concept.json").exists() and (tmp_path / "performance.png").exists()
     bad = subprocess.run([SHOWME, "learn", str(tmp_path / "missing.csv"), "--theme", "a"],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "missing.csv" in bad.stderr

@@ -1,26 +1,37 @@
-"""`showme lesson`: the paper's learning scenario with no person present.
+"""`showme lesson`: the paper's learning scenario end to end, with no person present.
 
-A scripted teacher shows one real demonstration of an action (../shared/data/real_demos),
-the learner mines its patterns and asks its questions, the teacher answers truthfully
-(from the other recordings of the same action), and the learned concept is written out
-with the transcript and a picture of the demonstration.
+The embedded stack (agent, concept store, simulator peer, and the voice adapter: Vosk
+and piper) runs on a zenoh peer session on loopback. A scripted user, as a second zenoh
+peer, speaks (piper-synthesized audio streamed on audio/<stream_id>, or typed text with
+--text) "Can you move the red block around the green block?"; when the agent asks for
+a demonstration, a real recording
+(../shared/data/real_demos) is replayed through the tracker peer on scene/poses and
+captured; the user answers each question truthfully (from the other recordings of the
+same action, agent.teacher); the agent performs the action in a new scene. The
+transcript, the learned concept and pictures of the demonstration and of the
+performance are written out.
 """
 
 from __future__ import annotations
 
 import json
 import sys
+import tempfile
+import threading
 from pathlib import Path
 from typing import IO
 
-from agent import realdata
-from agent.cli import UsageError
-from agent.core.concepts import DemoError
-from agent.core.learner import finish, recognize, start_lesson
-from agent.teacher import TruthfulTeacher
-from nlg.questions import names_for, question, statement
+import zenoh
 
-HELP = "run the paper's learning scenario end to end with a scripted teacher; write transcript, concept, picture"
+from agent import realdata
+from agent.bus.config import free_port, loopback_config
+from agent.bus.keys import Keys
+from agent.bus.messages import Act, Expects
+from agent.cli import UsageError
+from agent.core.concepts import DemoError, Pattern
+from agent.teacher import TruthfulTeacher
+
+HELP = "run the paper's scenario end to end over zenoh with a scripted user; write transcript, concept, pictures"
 
 ACTION_WORDS = {"SlideAround": "around", "SlideToward": "toward", "SlideAway": "away from",
                 "SlideNext": "next to", "SlidePast": "past"}
@@ -28,65 +39,144 @@ ACTION_WORDS = {"SlideAround": "around", "SlideToward": "toward", "SlideAway": "
 
 def add_arguments(p) -> None:
     p.add_argument("--demo", default="SlideAround:Session1:0",
-                   help="the demonstration shown, Action:Session:index (default %(default)s)")
+                   help="the recording shown, Action:Session:index (default %(default)s)")
     p.add_argument("--data", default=None, help="the real-demos CSV (default ../shared/data/real_demos/slide_demos_dev.csv)")
-    p.add_argument("--out", default="out/lesson", help="folder for transcript, concept and picture (default %(default)s)")
+    p.add_argument("--out", default="out/lesson", help="folder for transcript, concept and pictures (default %(default)s)")
+    p.add_argument("--speed", type=float, default=4.0, help="replay speed of the recording (default %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the new scene the agent performs in")
+    p.add_argument("--text", action="store_true", help="type the user's turns instead of speaking them")
+    p.add_argument("--vosk-model", default=None, help="a Vosk model directory (default: the one setup fetched)")
 
 
-def lesson(selector: str, data: str | None, out_dir: str, out: IO[str] = sys.stdout) -> int:
+def _replay(session: zenoh.Session, keys: Keys, data: str, selector: str, speed: float):
+    """Replay one recording through the tracker peer and capture it from scene/poses."""
+    from sim.capture import Recorder, frames_to_demonstration
+    from sim.tracker import ReplaySource, Tracker, real_demo_frames
+
+    frames, binding = real_demo_frames(data, selector, {"theme": "red", "landmark": "green"})
+    with Recorder(session, keys) as recorder, Tracker(session, ReplaySource(frames), keys, speed=speed) as tracker:
+        recorder.start()
+        done = threading.Event()
+        worker = threading.Thread(target=lambda: (tracker.run(), done.set()), daemon=True)
+        worker.start()
+        worker.join(timeout=120)
+        from agent.bus.node import wait_until
+
+        # the recorder sees every frame the tracker sent before it is stopped
+        wait_until(lambda: recorder.n_frames >= tracker.n_published, 10, "the recording to arrive")
+        capture = recorder.stop_frames()
+    return frames_to_demonstration(capture.frames, binding, source=f"tracker replay of {selector}")
+
+
+class _SpokenUser:
+    """The scripted user's voice: piper speaks each turn, streamed to the agent's ears."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys, out_dir: Path):
+        self.session, self.keys, self.out_dir = session, keys, out_dir
+
+    def __enter__(self) -> "_SpokenUser":
+        from agent.commands.talk import SpokenDialogue
+        from nlg.tts import Speaker
+
+        self.speaker = Speaker().__enter__()
+        self.dialogue = SpokenDialogue(self.session, self.keys, timeout_s=120, out_dir=self.out_dir).__enter__()
+        self.client = self.dialogue.client
+        self.heard: list[str] = []
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.dialogue.__exit__(*exc)
+        self.speaker.__exit__(*exc)
+
+    @property
+    def transcript(self):
+        return self.client.transcript
+
+    def say(self, text: str):
+        from agent.commands.talk import TurnLog
+        from agent.voice import publish_audio
+
+        pcm, _ = self.speaker.synthesize(text, rate=16000)
+        log = TurnLog(text)
+        self.client.transcript.append(("user", text))
+        publish_audio(self.session, self.keys.audio("lesson"), pcm, self.client.sid, source="lesson/user")
+        turns = self.client.collect()
+        log.heard = [item.message().data for item in self.dialogue._heard.drain()]
+        self.heard.extend(h.text for h in log.heard if getattr(h, "is_final", True))
+        self.dialogue._replies(turns, log)
+        # the agent's ears may ask back ("Did you say ...?"): the user says yes, it was
+        while turns and turns[-1].text.startswith("Did you say"):
+            return self.say("Yes.")
+        return turns
+
+    def show(self, demo):
+        return self.client.show(demo)
+
+
+def lesson(selector: str, data: str | None, out_dir: str, speed: float = 4.0, seed: int = 0,
+           out: IO[str] = sys.stdout, voice: bool = True, vosk_model: str | None = None) -> int:
+    from agent.app import open_agent
+    from agent.commands.chat import DialogueClient
+
     try:
-        demos = realdata.load(data)
-        (shown,) = realdata.select(demos, selector) if selector.count(":") == 2 else (None,)
-    except (DemoError, FileNotFoundError, ValueError) as err:
+        data_path = Path(data) if data else realdata.default_path()
+        demos = realdata.load(data_path)
+        shown = realdata.select(demos, selector)
+    except (DemoError, FileNotFoundError) as err:
         raise UsageError(str(err)) from None
-    if shown is None:
-        raise UsageError(f"--demo must name one demonstration as Action:Session:index, got {selector!r}")
+    if len(shown) != 1:
+        raise UsageError(f"--demo must name one recording as Action:Session:index, got {selector!r}")
+    shown = shown[0]
     word = ACTION_WORDS.get(shown.action, shown.action.lower())
-    others = [d.demo for d in demos if d.action == shown.action and d is not shown]
-    roles = ("theme", "landmark")
-    teacher = TruthfulTeacher.from_demos(others, roles)
-    names = names_for(shown.demo.binding)
-    theme, landmark = names["theme"], names["landmark"]
-    lines = [f"Human: Can you move {theme} {word} {landmark}?",
-             f"Robot: Can you show me what \"{word}\" means?",
-             f"Human: Yes. [demonstrates {shown.selector}: {shown.demo.n_frames} frames, "
-             f"{shown.demo.t[-1]:.1f} s]"]
-    lesson_ = start_lesson([shown.demo], roles)
-    q = lesson_.queue
-    while (m := q.peek()) is not None:
-        verdict = teacher(m.pattern)
-        lines.append(f"Robot: {question(m.pattern, names)}")
-        lines.append(f"Human: {'Yes' if verdict else 'No'}.")
-        q.answer(m.pattern, verdict)
-    concept = finish(lesson_, word, provenance={"demo": shown.demo.source, "teacher": "truthful: other demos of "
-                                                + shown.action})
-    lines.append(f"Robot: OK. I have learned what \"{word}\" means: "
-                 + "; ".join(statement(p, names) for p in concept.confirmed) + ".")
-    hits = {}
-    for d in demos:
-        if d is shown:
-            continue
-        hits.setdefault(d.action, []).append(recognize(concept, d.demo).is_instance)
+    teacher = TruthfulTeacher.from_demos([d.demo for d in demos if d.action == shown.action and d is not shown],
+                                         ("theme", "landmark"))
     folder = Path(out_dir)
     folder.mkdir(parents=True, exist_ok=True)
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    keys = Keys()
+    speech = folder / "speech"
+    if voice:
+        speech.mkdir(exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp, \
+            open_agent(loopback_config(listen=[endpoint]), keys, store_path=Path(tmp) / "concepts.db",
+                       seed=seed, voice=voice, vosk_model=vosk_model) as app, \
+            zenoh.open(loopback_config(connect=[endpoint])) as user_session, \
+            (_SpokenUser(user_session, keys, speech) if voice else DialogueClient(user_session, keys, timeout_s=120)) as user:
+        turns = user.say(f"Can you move the red block {word} the green block?")
+        if turns[-1].expects == Expects.DEMONSTRATION:
+            demo = _replay(user_session, keys, str(data_path), shown.selector, speed)
+            turns = user.show(demo)
+        while turns and turns[-1].expects == Expects.YES_NO and turns[-1].question:
+            verdict = teacher(Pattern.from_json(turns[-1].question))
+            turns = user.say("Yes." if verdict else "No.")
+        performed = any(t.act == Act.PERFORM_DONE for t in turns)
+        concept = app.store.get(word)
+        result = app.performer.last if app.performer is not None else None
+        lines = [f"{'Human' if who == 'user' else 'Robot'}: {text}" for who, text in user.transcript]
+        if voice:
+            lines.append("")
+            lines.append("What the agent heard (Vosk): " + " | ".join(user.heard))
     (folder / "transcript.txt").write_text("\n".join(lines) + "\n")
-    (folder / "concept.json").write_text(json.dumps(concept.to_json(), indent=1) + "\n")
-    summary = {a: round(sum(v) / len(v), 2) for a, v in sorted(hits.items())}
-    picture = folder / "demonstration.png"
+    written = [folder / "transcript.txt"]
+    if concept is not None:
+        (folder / "concept.json").write_text(json.dumps(concept.to_json(), indent=1) + "\n")
+        written.append(folder / "concept.json")
     try:
         from sim.render import render_png
 
-        render_png(picture, shown.demo, title=f"{shown.selector}: a demonstration of \"{word}\"")
-    except Exception as err:  # a picture is a courtesy: the lesson stands without it
+        render_png(folder / "demonstration.png", shown.demo, title=f"{shown.selector}: the demonstration of \"{word}\"")
+        written.append(folder / "demonstration.png")
+        if result is not None and result.execution is not None:
+            render_png(folder / "performance.png", result.execution,
+                       title=f"the robot performs \"{word}\" in a new scene ({'checked' if result.ok else 'not matched'})")
+            written.append(folder / "performance.png")
+    except Exception as err:  # pictures are a courtesy: the lesson stands without them
         print(f"showme lesson: no picture: {err}", file=sys.stderr)
-        picture = None
-    out.write("\n".join(lines) + "\n")
-    out.write(f"\nRecognised as \"{word}\" (fraction of the other recordings of each action): "
-              + ", ".join(f"{a} {v}" for a, v in summary.items()) + "\n")
-    out.write(f"Wrote {folder / 'transcript.txt'}, {folder / 'concept.json'}"
-              + (f", {picture}" if picture else "") + "\n")
-    return 0
+    out.write("\n".join(lines) + "\n\n")
+    out.write("Wrote " + ", ".join(str(p) for p in written) + "\n")
+    return 0 if performed and concept is not None else 1
 
 
 def run(args) -> int:
-    return lesson(args.demo, args.data, args.out)
+    return lesson(args.demo, args.data, args.out, speed=args.speed, seed=args.seed, voice=not args.text,
+                  vosk_model=args.vosk_model)

@@ -446,6 +446,31 @@ class Planner:
             return max(0.0, (last[key] - first[key]) / n)
         return changes.get(key, (0, None))[0] / n
 
+    def starts(self, world: World2D, binding: Mapping[str, str], n: int = 12) -> list[tuple[float, float]]:
+        """Places to put the mover first, when it cannot start where it is: as far from
+        the other block as in the demonstrations, nearest bearings first, on the table,
+        reachable in a straight line without touching another block."""
+        block = world.block_size
+        d_blocks = (self.concept.extent or {}).get("start_blocks") or []
+        if not d_blocks or "theme" not in binding or "landmark" not in binding:
+            return []
+        mover, near = world.objects.index(binding["theme"]), world.objects.index(binding["landmark"])
+        pos = np.asarray(world.pos, dtype=float)
+        d = float(np.median(d_blocks)) * block
+        here = math.atan2(*(pos[mover] - pos[near])[::-1])
+        half = np.asarray(world.table) / 2 - 0.75 * block
+        offsets = sorted((k * 2 * math.pi / n for k in range(n)), key=lambda a: abs(math.remainder(a, 2 * math.pi)))
+        out = []
+        for off in offsets:
+            target = pos[near] + d * np.array([math.cos(here + off), math.sin(here + off)])
+            if np.any(np.abs(target) > half):
+                continue
+            path = pos[mover] + np.linspace(0, 1, 12)[:, None] * (target - pos[mover])
+            others = [i for i in range(len(world.objects)) if i != mover]
+            if all(np.abs(path - pos[i]).max(axis=1).min() >= self.clearance * block for i in others):
+                out.append((float(target[0]), float(target[1])))
+        return out
+
     def _result(self, node: _Node, world: World2D, mover: int, ok: bool, reason: str, expansions: int) -> Plan:
         frames, yaws = np.asarray(node.frames), np.asarray(node.yaws)
         obj = world.objects[mover]

@@ -1,0 +1,34 @@
+"""The README's main job: the paper's scenario over zenoh with a scripted user."""
+
+from __future__ import annotations
+
+import io
+import json
+
+from agent.commands.lesson import lesson
+from agent.core.concepts import Concept
+
+
+import pytest
+
+
+@pytest.mark.parametrize("voice", [True, False])
+def test_lesson_runs_the_papers_scenario_end_to_end(tmp_path, voice):
+    out = io.StringIO()
+    code = lesson("SlideAround:Session1:0", None, str(tmp_path), speed=8.0, seed=0, out=out, voice=voice)
+    text = (tmp_path / "transcript.txt").read_text()
+    assert "Human: Can you move the red block around the green block?" in text
+    assert 'Robot: Can you show me what "around" means?' in text or "Can you show me what around means?" in text
+    lines = text.splitlines()
+    questions = [line for line in lines if line.startswith("Robot: ") and line.endswith("?")][1:]
+    assert questions[:2] == ["Robot: Is the green block always stationary?", "Robot: Is the red block always moving?"]
+    assert "Robot: OK. Let me slide the red block around the green block." in text
+    concept = Concept.from_json(json.loads((tmp_path / "concept.json").read_text()))
+    assert {p.key for p in concept.confirmed} >= {"always mos(landmark) = s", "always mos(theme) = m",
+                                                   "step qtc_c3(theme,landmark) ="}
+    assert code == 0, text
+    assert "Done: I slid the red block around the green block." in text
+    assert (tmp_path / "performance.png").stat().st_size > 10_000
+    if voice:  # the user spoke: Vosk heard the request, and the agent's replies were spoken
+        assert "What the agent heard (Vosk): " in text and "around the green block" in text.splitlines()[-1]
+        assert len(list((tmp_path / "speech").glob("agent-*.wav"))) >= 5

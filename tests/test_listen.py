@@ -1,0 +1,185 @@
+"""nlu.listen: the streaming front end (VAD -> Vosk with the dialogue's grammar) and the confirmation gate."""
+
+import numpy as np
+import pytest
+
+from agent.bus.messages import Modality
+from nlu.asr import Transcript, Word
+from nlu.audio import load_pcm16k
+from nlu.grammar import Grammars
+from nlu.listen import (
+    NOT_CAUGHT, SAY_AGAIN, ConfidencePolicy, ConfirmGate, Heard, Listener, Partial, assess, is_key_word,
+)
+
+CHUNK = 3200  # 100 ms of 16 kHz s16, as on the bus
+
+
+def stream(listener, pcm, chunk=CHUNK):
+    events = []
+    for i in range(0, len(pcm), chunk):
+        events += listener.push(pcm[i:i + chunk])
+    return events + listener.flush()
+
+
+def heard_of(events):
+    return [e for e in events if isinstance(e, Heard)]
+
+
+def silence(seconds):
+    return bytes(2 * int(16000 * seconds))
+
+
+def content(text):
+    """The words but 'the' (Vosk drops or adds a short 'the' depending on chunking)."""
+    return [w for w in text.split() if w != "the"]
+
+
+def transcript(*pairs):
+    words = tuple(Word(w, c, i * 0.3, i * 0.3 + 0.25) for i, (w, c) in enumerate(pairs))
+    conf = sum(c for _, c in pairs) / len(pairs) if pairs else 0.0
+    return Transcript(text=" ".join(w for w, _ in pairs), words=words, confidence=conf)
+
+
+@pytest.fixture
+def listener(vosk_recognizer):
+    return Listener(vosk_recognizer, Grammars(vosk_recognizer.missing_words))
+
+
+@pytest.mark.parametrize("expects, key, text, plan", [
+    ("utterance", "request", "move the red block around the green block", "domain"),
+    ("yes_no", "yes", "yes", "yes_no"),
+    ("yes_no", "no", "no", "yes_no"),
+])
+def test_listen_streams_an_utterance_with_the_grammar_of_expects(listener, speech_wavs, expects, key, text, plan):
+    listener.expect(expects)
+    events = stream(listener, load_pcm16k(speech_wavs[key]))
+    (h,) = heard_of(events)
+    assert (content(h.text), h.plan, h.fell_back) == (content(text), plan, False)
+    assert 0 < h.start_sample < h.end_sample
+    d = h.to_input()
+    assert d.modality is Modality.SPEECH and d.text == h.text and 0 < d.confidence <= 1
+    if key == "request":
+        assert any(isinstance(e, Partial) and e.text for e in events)
+
+
+def test_listen_two_utterances_in_one_stream(listener, speech_wavs):
+    pcm = silence(0.5) + load_pcm16k(speech_wavs["yes"]) + silence(1.0) + load_pcm16k(speech_wavs["no"]) + silence(1.0)
+    listener.expect("yes_no")
+    hs = heard_of(stream(listener, pcm))
+    assert [h.text for h in hs] == ["yes", "no"]
+    assert hs[0].end_sample <= hs[1].start_sample
+
+
+@pytest.mark.parametrize("chunk", [640, 3200, 16000])
+def test_listen_chunk_size_does_not_change_the_result(listener, speech_wavs, chunk):
+    listener.expect("utterance")
+    (h,) = heard_of(stream(listener, load_pcm16k(speech_wavs["request"]), chunk))
+    assert content(h.text) == ["move", "red", "block", "around", "green", "block"]
+
+
+def test_listen_grammar_fixed_when_the_utterance_starts(listener, speech_wavs):
+    pcm = load_pcm16k(speech_wavs["yes"])
+    listener.expect("yes_no")
+    events = []
+    half = len(pcm) // 2 - (len(pcm) // 2) % 2
+    events += listener.push(pcm[:half])
+    listener.expect("utterance")  # mid-utterance: applies to the next one
+    events += listener.push(pcm[half:]) + listener.flush()
+    (h,) = heard_of(events)
+    assert h.plan == "yes_no" and listener.plan().name == "domain"
+
+
+def test_listen_new_word_falls_back_to_the_open_model(listener, speech_wavs):
+    listener.expect("yes_no")  # a request while a yes/no is expected: "[unk]", then the open model
+    (h,) = heard_of(stream(listener, load_pcm16k(speech_wavs["request"])))
+    assert h.fell_back and {"red", "green", "around"} <= set(h.text.split())
+
+
+def test_listen_silence_hears_nothing(listener):
+    assert stream(listener, silence(2.0)) == []
+
+
+def test_listen_odd_chunk_is_an_error(listener):
+    from nlu.asr import AsrError
+
+    with pytest.raises(AsrError, match="even number of bytes"):
+        listener.push(b"\x00\x01\x02")
+
+
+# --- the confirmation policy ------------------------------------------------------------------
+
+@pytest.mark.parametrize("pairs, confident, reason", [
+    ([("move", 0.9), ("the", 0.4), ("red", 0.95), ("block", 0.9)], True, "ok"),
+    ([("move", 0.45), ("the", 0.5), ("red", 0.9), ("block", 0.9)], True, "ok"),       # verbs are not key words
+    ([("move", 0.9), ("the", 0.9), ("red", 0.45), ("block", 0.9)], False, "low_word"),  # a colour is
+    ([("around", 0.3), ("the", 0.95), ("green", 0.95), ("block", 0.95)], False, "low_word"),
+    ([("zigzag", 0.4), ("the", 0.9), ("red", 0.9), ("block", 0.9)], False, "low_word"),  # a new word
+    ([("yes", 0.55)], False, "low_mean"),
+    ([("move", 0.5), ("red", 0.6), ("block", 0.55)], False, "low_mean"),
+    ([("[unk]", 0.9)], False, "empty"),
+    ([], False, "empty"),
+])
+def test_listen_policy_on_crafted_transcripts(pairs, confident, reason):
+    verdict = assess(transcript(*pairs))
+    assert (verdict.is_confident, verdict.reason) == (confident, reason)
+
+
+def test_listen_policy_thresholds_are_checked():
+    with pytest.raises(ValueError, match="min_mean must be in"):
+        ConfidencePolicy(min_mean=1.5)
+
+
+@pytest.mark.parametrize("word, key", [("red", True), ("clockwise", True), ("yes", True), ("the", False),
+                                        ("move", False), ("block", False), ("zigzag", True)])
+def test_listen_key_words(word, key):
+    assert is_key_word(word) is key
+
+
+def test_listen_gate_forwards_a_confident_utterance():
+    gate = ConfirmGate()
+    r = gate.hear(Heard(transcript(("yes", 0.98))))
+    assert r.forward.text == "yes" and r.forward.confidence == 0.98 and r.say is None and gate.expects is None
+
+
+def test_listen_gate_asks_then_yes_forwards():
+    gate = ConfirmGate()
+    doubtful = Heard(transcript(("move", 0.9), ("the", 0.9), ("red", 0.3), ("block", 0.9)))
+    r = gate.hear(doubtful)
+    assert r.forward is None and r.say == "Did you say: move the red block?" and r.expects == "yes_no"
+    assert gate.expects == "yes_no"
+    r = gate.hear(Heard(transcript(("yes", 1.0))))
+    assert r.forward.text == "move the red block" and r.forward.confidence == 1.0 and gate.expects is None
+
+
+def test_listen_gate_asks_then_no_asks_again():
+    gate = ConfirmGate()
+    gate.hear(Heard(transcript(("yeah", 0.4))))
+    r = gate.hear(Heard(transcript(("no", 1.0))))
+    assert r.forward is None and r.say == SAY_AGAIN and gate.expects is None
+
+
+def test_listen_gate_something_else_is_a_new_utterance():
+    gate = ConfirmGate()
+    gate.hear(Heard(transcript(("around", 0.2))))
+    r = gate.hear(Heard(transcript(("move", 0.9), ("the", 0.9), ("blue", 0.95), ("block", 0.9))))
+    assert r.forward.text == "move the blue block"
+
+
+def test_listen_gate_nothing_heard():
+    assert ConfirmGate().hear(Heard(Transcript(text=""))).say == NOT_CAUGHT
+
+
+@pytest.mark.parametrize("text, noise, expects, outcome", [
+    ("yes", 0.6, "yes_no", "ask"),  # heard right, but unsure: asks
+    ("no", 0.8, "yes_no", "forward"),  # heard right and sure
+    ("move the red block around the green block", 0.8, "utterance", "ask"),  # misheard ("red one"): asks
+])
+def test_listen_heavy_noise_asks_instead_of_acting(listener, utterance_wav, text, noise, expects, outcome):
+    listener.expect(expects)
+    (h,) = heard_of(stream(listener, load_pcm16k(utterance_wav(text, noise=noise))))
+    r = ConfirmGate().hear(h)
+    if outcome == "ask":
+        assert r.forward is None and r.say == f"Did you say: {h.text}?" and r.expects == "yes_no"
+    else:
+        assert r.forward is not None and r.forward.text == text
+    assert r.forward is None or r.forward.text == text  # never a wrong input to the dialogue

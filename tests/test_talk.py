@@ -1,0 +1,102 @@
+"""The paper's dialogue by voice (Vosk -> grammar -> confirmation gate -> session -> pybullet), and `showme talk`."""
+
+import io
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from agent.commands.talk import talk
+from agent.core import synthetic
+from agent.dialogue import State
+from nlu.audio import decode, load_pcm16k
+from nlu.grammar import Grammars
+from nlu.listen import ConfirmGate, Heard, Listener
+
+SHOWME = str(Path(sys.executable).with_name("showme"))
+REQUEST = "can you move the red block around the green block"
+PAPER_QUESTIONS = [
+    "Is the green block always stationary?",
+    "Is the red block always moving?",
+    "Is the red block always about the same distance from the green block?",
+    "Does the red block always move in the same direction relative to the green block?",
+]
+
+
+def spoken(listener, gate, session, pcm):
+    """One spoken turn through the front end: the agent's texts in reply (its own question or the session's)."""
+    listener.expect(gate.expects or session.expects.value)
+    events = [e for i in range(0, len(pcm), 3200) for e in listener.push(pcm[i:i + 3200])] + listener.flush()
+    texts = []
+    for heard in (e for e in events if isinstance(e, Heard)):
+        result = gate.hear(heard)
+        if result.forward is not None:
+            texts += session.handle_text(result.forward.text).texts
+        else:
+            texts.append(result.say)
+    return texts
+
+
+@pytest.mark.parametrize("request_voice, answer_voice, noise", [
+    (("piper", 1.0), ("piper", 1.0), None),
+    (("piper", 1.25), ("piper", 1.25), 0.05),
+    (("espeak:en-us", 1.0), ("espeak:en-us", 1.3), None),
+    (("espeak:en-us", 1.0), ("espeak:en-us", 1.3), 0.05),
+], ids=["piper-clean", "piper-fast-noisy", "espeak-clean", "espeak-fast-noisy"])
+def test_talk_paper_dialogue_by_voice(vosk_recognizer, utterance_wav, make_session, performer, store,
+                                      request_voice, answer_voice, noise):
+    listener = Listener(vosk_recognizer, Grammars(vosk_recognizer.missing_words))
+    gate, session = ConfirmGate(), make_session(performer=performer)
+    wav = lambda text, voice: load_pcm16k(utterance_wav(text, *voice, noise=noise))  # noqa: E731
+    said = spoken(listener, gate, session, wav(REQUEST, request_voice))
+    if said[0].startswith("Did you say"):  # a doubtful request is confirmed, never acted on
+        said = spoken(listener, gate, session, wav("yes", answer_voice))
+    assert said == ["Can you show me what around means?"]
+    asked = session.handle_demo(synthetic.around(clockwise=True, wobble=0.25)).texts
+    for _ in range(3):
+        asked += spoken(listener, gate, session, wav("yes", answer_voice))
+    assert asked == PAPER_QUESTIONS
+    said = spoken(listener, gate, session, wav("that's enough questions", answer_voice))
+    assert "OK. Let me slide the red block around the green block." in said
+    assert said[-1].startswith("Done") and session.state is State.IDLE  # performed in pybullet, checked
+    assert "around" in store.names()
+
+
+def test_talk_command_end_to_end(tmp_path, utterance_wav):
+    demo = tmp_path / "around.json"
+    demo.write_text(json.dumps(synthetic.around(clockwise=True, wobble=0.25).to_json()))
+    bad = tmp_path / "bad.wav"
+    bad.write_text("not audio")
+    turns = [utterance_wav(REQUEST), demo, bad, utterance_wav("yes"), utterance_wav("no"),
+             utterance_wav("that's enough questions")]
+    out = io.StringIO()
+    rc = talk([str(t) for t in turns], out, out_dir=tmp_path / "out", store_path=tmp_path / "c.db")
+    lines = out.getvalue().splitlines()
+    assert rc == 1  # one turn could not be used
+    assert lines[0].startswith(f"you: {REQUEST} (confidence ")
+    assert lines[1] == "agent: Can you show me what around means?  [agent-01.wav]"
+    assert lines[2] == f"you: [demonstrates: {demo}]"
+    assert lines[3] == f"agent: {PAPER_QUESTIONS[0]}  [agent-02.wav]"
+    assert lines[4].startswith(f"talk: {bad}: not a readable audio file")
+    assert lines[5].startswith("you: yes (confidence") and lines[6] == f"agent: {PAPER_QUESTIONS[1]}  [agent-03.wav]"
+    assert lines[7].startswith("you: no (confidence")
+    assert any(line.startswith("agent: OK. Let me slide the red block around the green block.") for line in lines)
+    wavs = sorted((tmp_path / "out").glob("agent-*.wav"))
+    assert len(wavs) == sum(line.startswith("agent: ") for line in lines)
+    assert all(decode(w).duration_s > 0.3 for w in wavs)
+    assert (tmp_path / "out" / "transcript.txt").read_text().splitlines() == lines
+
+
+def test_talk_installed_script_usage_error(tmp_path):
+    done = subprocess.run([SHOWME, "talk", "--timeout", "0", "x.wav"], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert done.stderr.strip() == "showme talk: --timeout must be > 0 seconds, got 0.0"
+
+
+def test_talk_listen_without_capture_device_exits_2(tmp_path):
+    done = subprocess.run([SHOWME, "listen", "--device", "nosuchdevice", "--seconds", "1"], capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.startswith("showme listen: no audio capture device")

@@ -1,0 +1,66 @@
+"""agent/voice.py: the speech adapter on real zenoh (loopback), real Vosk, real piper."""
+
+import pytest
+
+from agent.bus.messages import AsrTranscript
+from agent.bus.node import RemoteError, request, wait_until
+from agent.commands.talk import SpokenDialogue, TurnLog
+from agent.voice import VoiceNode
+from nlg.tts import Speaker
+from nlu.audio import decode, load_pcm16k
+
+
+def test_voice_stream_gets_transcript_turn_and_speech(agent_node, vosk_recognizer, speech_wavs, tmp_path):
+    node, client = agent_node
+    with Speaker() as speaker, VoiceNode(node.session, node.keys, recognizer=vosk_recognizer, speaker=speaker,
+                                         instance="test", learn_from_agent=False) as voice, \
+            SpokenDialogue(client, node.keys, out_dir=tmp_path, timeout_s=30) as talk:
+        log = TurnLog("request")
+        talk.say_pcm(load_pcm16k(speech_wavs["request"]), log)
+        (heard,) = log.heard
+        assert {"move", "red", "block", "around", "green"} <= set(heard.text.split()) and heard.words
+        assert log.agent == ["Can you show me what around means?"]
+        (wav,) = log.wavs
+        spoken = decode(wav)
+        assert spoken.sample_rate == 16000 and spoken.duration_s > 1.0
+        # the session got a speech input with its confidence
+        assert node.sessions[talk.sid].turn == 1 and voice.heard[-1][0] == talk.sid
+        wait_until(lambda: voice.n_spoken == 1, what="one turn spoken")
+
+
+def test_voice_doubtful_utterance_is_confirmed_first(agent_node, vosk_recognizer, utterance_wav):
+    node, client = agent_node
+    noisy = load_pcm16k(utterance_wav("move the red block around the green block", noise=0.8))
+    clean_yes = load_pcm16k(utterance_wav("yes"))
+    with VoiceNode(node.session, node.keys, recognizer=vosk_recognizer, instance="test",
+                   learn_from_agent=False), SpokenDialogue(client, node.keys, timeout_s=30, speak=False) as talk:
+        log = TurnLog("noisy")
+        talk.say_pcm(noisy, log)
+        (asked,) = log.agent
+        assert asked.startswith("Did you say: ")
+        assert node.sessions[talk.sid].turn == 0  # nothing reached the dialogue
+        log = TurnLog("yes")
+        talk.say_pcm(clean_yes, log)
+        assert node.sessions[talk.sid].turn == 1 and log.agent  # the confirmed words went on
+
+
+def test_voice_transcribe_queryable(agent_node, vosk_recognizer, speech_wavs):
+    node, client = agent_node
+    with VoiceNode(node.session, node.keys, recognizer=vosk_recognizer, instance="test", learn_from_agent=False):
+        (env,) = request(client, node.keys.asr_transcribe(), payload=speech_wavs["yes"].read_bytes(), timeout_s=30)
+        assert isinstance(env.data, AsrTranscript) and env.data.text == "yes" and env.data.is_final
+        with pytest.raises(RemoteError) as info:
+            request(client, node.keys.asr_transcribe(), payload=b"RIFF not a wav", timeout_s=30)
+        assert info.value.code == "bad_audio" and "not a readable audio file" in info.value.message
+
+
+def test_voice_audio_without_attachment_is_reported(agent_node, vosk_recognizer):
+    from agent.bus.keys import ANY
+    from agent.bus.node import Inbox
+
+    node, client = agent_node
+    with VoiceNode(node.session, node.keys, recognizer=vosk_recognizer, instance="test", learn_from_agent=False), \
+            Inbox(client, node.keys.error("asr", ANY)) as errors:
+        client.put(node.keys.audio("mic_0"), bytes(3200))
+        item = errors.wait_for(lambda i: True, 10, "an asr error")
+        assert item.message().data.code == "bad_envelope"
