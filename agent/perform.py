@@ -46,13 +46,48 @@ def world2d(scene: Scene) -> World2D:
                    yaw=np.array([b.yaw for b in scene.objects], dtype=float))
 
 
+def _moved(scene: Scene, obj: str, x: float, y: float) -> Scene:
+    return scene.with_objects(b.moved(x, y) if b.id == obj else b for b in scene.objects)
+
+
+def _prepare(planner: Planner, scene: Scene, binding: Mapping[str, str], rng: np.random.Generator,
+             plan: Plan) -> tuple[Plan, Scene, list[dict[str, Any]]]:
+    """When the action cannot be done from where the blocks stand: first put the mover
+    where the demonstrations began, or slide the other blocks out of the way (or both).
+    Returns the plan, the scene it starts from, and the setup moves (none if no luck)."""
+    def starts_from(sc: Scene, before: list[dict[str, Any]]):
+        for x, y in planner.starts(world2d(sc), binding)[:4]:
+            moved = _moved(sc, binding["theme"], x, y)
+            again = planner.plan(world2d(moved), binding, rng)
+            if again.ok:
+                return again, moved, before + [{"op": "move", "obj": binding["theme"], "x": x, "y": y}]
+        return None
+
+    found = starts_from(scene, [])
+    if found:
+        return found
+    clearing = planner.clearing(world2d(scene), binding)
+    if clearing:
+        cleared = scene
+        for obj, x, y in clearing:
+            cleared = _moved(cleared, obj, x, y)
+        steps = [{"op": "move", "obj": obj, "x": x, "y": y} for obj, x, y in clearing]
+        again = planner.plan(world2d(cleared), binding, rng)
+        if again.ok:
+            return again, cleared, steps
+        found = starts_from(cleared, steps)
+        if found:
+            return found
+    return plan, scene, []
+
+
 def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: World,
             rng: np.random.Generator | None = None, planner: Planner | None = None) -> PerformResult:
     """Plan the concept in `scene`, execute the plan in `world`, and check the executed
     trajectory against the concept under the learner's noise handling."""
     rng = rng or np.random.default_rng(0)
     t0 = time.perf_counter()
-    setup: dict[str, Any] | None = None
+    setup: list[dict[str, Any]] = []
     original = scene
     try:
         if planner is None and is_dynamic(concept):
@@ -65,26 +100,20 @@ def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: W
             planner = planner or Planner(concept)
             plan = planner.plan(world2d(scene), binding, rng)
             if not plan.ok:
-                # the blocks may stand where the action cannot begin (too far apart for
-                # "around" as it was shown): first put the mover where the demonstrations began
-                for x, y in planner.starts(world2d(scene), binding)[:4]:
-                    moved = scene.with_objects(b.moved(x, y) if b.id == binding["theme"] else b for b in scene.objects)
-                    again = planner.plan(world2d(moved), binding, rng)
-                    if again.ok:
-                        setup, scene, plan = {"op": "move", "obj": binding["theme"], "x": x, "y": y}, moved, again
-                        break
+                plan, scene, setup = _prepare(planner, scene, binding, rng, plan)
     except PlanError as err:
         return PerformResult(False, f"I cannot do that: {err}.", None, None, None, time.perf_counter() - t0)
     planning_s = time.perf_counter() - t0
     if not plan.steps:
         return PerformResult(False, f"I could not find a way to do it: {plan.reason}.", plan, None, None, planning_s)
-    if setup is not None:
+    if setup:
         # the setup is its own execution: the action is checked from where it begins
         world.reset(original)
-        first = execute(world, [setup])
+        first = execute(world, setup)
         if not first.is_ok:
-            return PerformResult(False, "I could not get the blocks ready: " + first.steps[0].status.value + ".",
-                                 plan, first, None, planning_s)
+            bad = next(r for r in first.steps if not r.is_ok)
+            return PerformResult(False, f"I could not get the blocks ready: moving the {setup[bad.index]['obj']} block ended "
+                                 f"with {bad.status.value}.", plan, first, None, planning_s)
         scene = world.state()
     world.reset(scene)
     execution = execute(world, list(plan.steps))
@@ -100,8 +129,9 @@ def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: W
     failed = [p.key for p, f in rec.held if not fraction_ok(p, f)]
     if rec.is_instance and plan.ok:
         if setup:
-            return PerformResult(True, f"First I moved the {setup['obj']} block to where it could begin.",
-                                 plan, execution, rec, planning_s)
+            moved = sorted({step["obj"] for step in setup}, key=[step["obj"] for step in setup].index)
+            return PerformResult(True, "First I moved the " + " and the ".join(moved) + " block"
+                                 + ("s" if len(moved) > 1 else "") + " to make room.", plan, execution, rec, planning_s)
         return PerformResult(True, "Done.", plan, execution, rec, planning_s)
     why = "; ".join(failed) if failed else plan.reason
     return PerformResult(False, f"I did it, but it does not quite match what you showed me: {why}.",

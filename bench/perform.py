@@ -109,11 +109,13 @@ def main() -> int:
     ap.add_argument("--demo-index", type=int, default=0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--verbose", action="store_true", help="say why each failure failed")
+    ap.add_argument("--actions", default=",".join(CHECKS), help="comma-separated actions (default: all five)")
     args = ap.parse_args()
     demos = realdata.load()
     print(f"{'action':<12} {'success':>8} {'plans ok':>8} {'verified':>8} {'plan s med':>10} {'plan s max':>10}")
     with World() as world:
-        for action, check in CHECKS.items():
+        for action in args.actions.split(","):
+            check = CHECKS[action]
             concept = learn(demos, action, args.demo_index)
             rng = np.random.default_rng(args.seed)
             wins = plans = verified = 0

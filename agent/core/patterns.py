@@ -41,6 +41,8 @@ LEARN_PARAMS: Mapping[str, Mapping[str, Any]] = {
     "qtc_c3": {"q": 0.25},
     "qtc_c4": {"q": 0.25},
     "move_dir": {"q": 0.25},
+    # a turn of under 0.1 rad (6 degrees) between key frames is the tracker's jitter
+    "turn": {"threshold": 0.1},
 }
 """Feature parameters the learner uses on key frames (block sizes), over the defaults."""
 

@@ -369,6 +369,8 @@ class Planner:
                         square = np.isclose(np.remainder(cand_yaw[:, mover], math.pi / 2), 0, atol=1e-6) | \
                             np.isclose(np.remainder(cand_yaw[:, mover], math.pi / 2), math.pi / 2, atol=1e-6)
                         square &= np.isclose(np.remainder(cur_yaw[i], math.pi / 2), 0, atol=1e-6)
+                        # a block turning back to square passes through turned angles
+                        square &= bool(np.isclose(np.remainder(cur_yaw[mover] + 1e-7, math.pi / 2), 0, atol=1e-5))
                         need = np.where(square, self.clearance, math.sqrt(2) * self.clearance) * block
                         gap = np.where(square, np.abs(mid - cur[i]).max(axis=1), np.linalg.norm(mid - cur[i], axis=1))
                         ok &= gap >= need
@@ -470,6 +472,43 @@ class Planner:
             if all(np.abs(path - pos[i]).max(axis=1).min() >= self.clearance * block for i in others):
                 out.append((float(target[0]), float(target[1])))
         return out
+
+    def clearing(self, world: World2D, binding: Mapping[str, str]) -> list[tuple[str, float, float]]:
+        """Moves that take the blocks no role binds out of the action's way: each one
+        near the landmark (within the reach of the demonstrations) to the nearest free
+        place beyond that reach, by a straight slide that touches nothing. The patterns
+        say nothing about these blocks, so moving them first changes nothing learned."""
+        block = world.block_size
+        if "landmark" not in binding:
+            return []
+        near = world.objects.index(binding["landmark"])
+        bound = {world.objects.index(o) for o in binding.values() if o in world.objects}
+        pos = np.asarray(world.pos, dtype=float).copy()
+        ext = self.concept.extent or {}
+        reach_blocks = max(ext.get("start_blocks") or [3.0]) * max(1.0, float(ext.get("distance_ratio") or 1.0))
+        reach = (reach_blocks * 1.3 + 1.5) * block
+        half = np.asarray(world.table) / 2 - 0.75 * block
+        moves = []
+        for i in range(len(world.objects)):
+            if i in bound or np.linalg.norm(pos[i] - pos[near]) >= reach:
+                continue
+            away = pos[i] - pos[near]
+            base = math.atan2(away[1], away[0]) if np.linalg.norm(away) > 0 else 0.0
+            for off in sorted((k * math.pi / 8 for k in range(16)), key=lambda a: abs(math.remainder(a, 2 * math.pi))):
+                for r in (reach + block, reach + 3 * block):
+                    target = pos[near] + r * np.array([math.cos(base + off), math.sin(base + off)])
+                    if np.any(np.abs(target) > half):
+                        continue
+                    path = pos[i] + np.linspace(0, 1, 16)[:, None] * (target - pos[i])
+                    if all(np.abs(path - pos[j]).max(axis=1).min() >= self.clearance * block
+                           for j in range(len(world.objects)) if j != i):
+                        moves.append((world.objects[i], float(target[0]), float(target[1])))
+                        pos[i] = target
+                        break
+                else:
+                    continue
+                break
+        return moves
 
     def _result(self, node: _Node, world: World2D, mover: int, ok: bool, reason: str, expansions: int) -> Plan:
         frames, yaws = np.asarray(node.frames), np.asarray(node.yaws)

@@ -87,6 +87,20 @@ def _running(values: np.ndarray, width: int, how: str) -> np.ndarray:
     return np.median(windows, axis=-1) if how == "median" else windows.mean(axis=-1)
 
 
+def smooth_yaw(demo: Demonstration, pp: Preprocess, symmetry: int = 4) -> np.ndarray | None:
+    """Yaw with jitter removed like the positions, shape (n_frames, n_objects), or None.
+
+    A square looks the same every quarter turn, so yaw is unwrapped with period
+    2*pi/symmetry before the running median and mean (a reading jumping from 89 to 1
+    degree is a 2 degree turn, not 88)."""
+    if demo.yaw is None:
+        return None
+    k = float(symmetry)
+    unwrapped = np.unwrap(demo.yaw * k, axis=0) / k
+    yaw = _running(unwrapped, _window(demo.t, pp.median_s), "median")
+    return _running(yaw, _window(demo.t, pp.smooth_s), "mean")
+
+
 def smooth_positions(demo: Demonstration, pp: Preprocess) -> np.ndarray:
     """Positions with tracking jumps and jitter removed, shape (n_frames, n_objects, 2)."""
     pos = _running(demo.pos, _window(demo.t, pp.median_s), "median")
@@ -207,7 +221,7 @@ def preprocess_with_gaps(demo: Demonstration, pp: Preprocess | None = None) -> t
     skipped = np.diff(observed) > 1
     before = np.concatenate([[False], np.cumsum(skipped)])
     gaps = np.concatenate([[False], np.diff(before[keep]) > 0])
-    return seen.with_frames(keep, pos=pos), gaps
+    return seen.with_frames(keep, pos=pos, yaw=smooth_yaw(seen, pp)), gaps
 
 
 def preprocess(demo: Demonstration, pp: Preprocess | None = None) -> Demonstration:
