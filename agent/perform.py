@@ -56,7 +56,7 @@ def _prepare(planner: Planner, scene: Scene, binding: Mapping[str, str], rng: np
     where the demonstrations began, or slide the other blocks out of the way (or both).
     Returns the plan, the scene it starts from, and the setup moves (none if no luck)."""
     def starts_from(sc: Scene, before: list[dict[str, Any]]):
-        for x, y in planner.starts(world2d(sc), binding)[:4]:
+        for x, y in planner.starts(world2d(sc), binding)[:6]:
             moved = _moved(sc, binding["theme"], x, y)
             again = planner.plan(world2d(moved), binding, rng)
             if again.ok:
@@ -129,9 +129,14 @@ def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: W
     failed = [p.key for p, f in rec.held if not fraction_ok(p, f)]
     if rec.is_instance and plan.ok:
         if setup:
-            moved = sorted({step["obj"] for step in setup}, key=[step["obj"] for step in setup].index)
-            return PerformResult(True, "First I moved the " + " and the ".join(moved) + " block"
-                                 + ("s" if len(moved) > 1 else "") + " to make room.", plan, execution, rec, planning_s)
+            words = []
+            others = [st["obj"] for st in setup if st["obj"] != binding.get("theme")]
+            if others:
+                words.append("I moved the " + " and the ".join(others) + " block" + ("s" if len(others) > 1 else "")
+                             + " out of the way")
+            if any(st["obj"] == binding.get("theme") for st in setup):
+                words.append(f"I put the {binding['theme']} block where it could begin")
+            return PerformResult(True, "First " + ", then ".join(words) + ".", plan, execution, rec, planning_s)
         return PerformResult(True, "Done.", plan, execution, rec, planning_s)
     why = "; ".join(failed) if failed else plan.reason
     return PerformResult(False, f"I did it, but it does not quite match what you showed me: {why}.",

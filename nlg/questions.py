@@ -96,6 +96,9 @@ def _value_state(feature: str, op: str, value: str, x: str, y: str) -> tuple[str
     if feature == "turn":
         word = {"-": "turn clockwise", "0": "keep its orientation", "+": "turn counterclockwise"}[value]
         return "does", ("not " if neg else "") + word
+    if feature == "align":
+        word = {"face": f"lined up with a side of {y}", "corner": f"off a corner of {y}"}[value]
+        return "is", ("not " if neg else "") + word
     return "is", f"{'not ' if neg else ''}{feature} {op} {value} with respect to {y}"
 
 
@@ -123,6 +126,8 @@ _STEP = {
     ("move_dir", "="): ("does", "move in one direction"),
     ("move_dir", "!="): ("does", "change its direction of motion at every step"),
     ("turn", "="): ("does", "keep turning the same way"),
+    ("align", "="): ("does", "stay lined up with a side of {y} or off a corner of it, without switching"),
+    ("align", "!="): ("does", "switch between a side and a corner of {y} at every step"),
     ("turn", "!="): ("does", "change the way it turns at every step"),
 }
 
@@ -144,6 +149,8 @@ _START_END = {
     ("move_dir", "="): ("does", "move in the same direction at the end as at the start"),
     ("move_dir", "!="): ("does", "move in a different direction at the end than at the start"),
     ("turn", "="): ("does", "turn the same way at the end as at the start"),
+    ("align", "="): ("does", "end up lined up with {y} as it started"),
+    ("align", "!="): ("does", "end up lined up with {y} differently than it started"),
     ("turn", "!="): ("does", "turn differently at the end than at the start"),
 }
 

@@ -89,6 +89,27 @@ def _naive_turn(track: Track, params) -> list:
     return out
 
 
+def _naive_align(track: Track, params) -> list:
+    n_frames, n = track.pos.shape[:2]
+    period = 2 * math.pi / params["symmetry"]
+    out = []
+    for t in range(n_frames):
+        rows = []
+        for i in range(n):
+            row = []
+            for j in range(n):
+                dx, dy = (float(v) for v in track.pos[t, i] - track.pos[t, j])
+                if i == j:
+                    row.append(None)
+                    continue
+                yaw = 0.0 if track.yaw is None else float(track.yaw[t, j])
+                off = (math.atan2(dy, dx) - yaw) % period
+                row.append("face" if min(off, period - off) <= math.radians(params["face_deg"]) else "corner")
+            rows.append(row)
+        out.append(rows)
+    return out
+
+
 def _naive_qdc(track: Track, params) -> list:
     bounds = list(params["bounds"])
     # QSRLib's argd wants a value for every label; the last label's is never used.
@@ -122,6 +143,7 @@ NAIVE = {
     "move_dir": lambda track, p: [[("s" if s is None and t else s) for s in row]  # as for cardir
                                   for t, row in enumerate(ref.move_dir_frames(track.pos, p["q"]))],
     "turn": _naive_turn,
+    "align": _naive_align,
 }
 
 
@@ -355,8 +377,9 @@ def test_features_bias_defaults():
     assert F.QDC.bias == (1.0, 0.5, pytest.approx(1 / 3), 0.25)
     assert F.MOS.bias == (1.0, 1.0)
     for feature in FEATURES:
-        if not feature.ordered and feature.name != "mos":
+        if not feature.ordered and feature.name not in ("mos", "align"):
             assert feature.bias == pytest.approx((1 / len(feature.alphabet),) * len(feature.alphabet))
+    assert F.ALIGN.bias == (1.0, 0.5)  # face to face is salient, as qdc's adjacent (documented)
     assert [f.name for f in FEATURES if f.ordered] == ["qdc"]
 
 
@@ -367,10 +390,11 @@ def test_features_bias_defaults():
 def test_features_unknown_name_lists_known_ones():
     with pytest.raises(UnknownName) as err:
         FEATURES["cardri"]
-    assert str(err.value).startswith("no feature type 'cardri'; known: cardir, mos, move_dir, qdc, qtc_c1")
+    assert str(err.value).startswith("no feature type 'cardri'; known: align, cardir, mos, move_dir, qdc, qtc_c1")
     assert isinstance(err.value, KeyError)
     assert "cardir" in FEATURES and "cardri" not in FEATURES
-    assert FEATURES.names() == ("mos", "cardir", "qdc", "qtc_c1", "qtc_c2", "qtc_c3", "qtc_c4", "move_dir", "turn")
+    assert FEATURES.names() == ("mos", "cardir", "qdc", "qtc_c1", "qtc_c2", "qtc_c3", "qtc_c4", "move_dir", "turn",
+                                "align")
 
 
 def test_features_registry_rejects_duplicate_names():
@@ -438,3 +462,13 @@ def test_features_core_imports_no_adapter_library():
             "print(sorted({'zenoh', 'pybullet', 'vosk', 'spacy'} & set(sys.modules)))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("theta_deg, yaw_deg, expected", [
+    (0, 0, "face"), (14, 0, "face"), (16, 0, "corner"), (45, 0, "corner"), (90, 0, "face"),
+    (45, 45, "face"), (30, 20, "face"), (-100, 0, "face"), (60, 0, "corner"),
+])
+def test_features_align_hand_checked(theta_deg, yaw_deg, expected):
+    a = (math.cos(math.radians(theta_deg)), math.sin(math.radians(theta_deg)))
+    track = Track(np.array([[a, (0.0, 0.0)]]), np.array([[0.0, math.radians(yaw_deg)]]))
+    assert F.FEATURES["align"].alphabet[F.compute("align", track)[0, 0, 1]] == expected

@@ -24,6 +24,7 @@ NAMES = names_for({"theme": "red", "landmark": "green"})
     (Pattern("always", "qtc_c3", TL, "=", "-"), "Does the red block always move clockwise around the green block?"),
     (Pattern("always", "cardir", TL, "!=", "n"), "Is the red block never north of the green block?"),
     (Pattern("step", "move_dir", ("theme",), "="), "Does the red block always move in one direction?"),
+    (Pattern("final", "align", TL, "=", "face"), "Is the red block lined up with a side of the green block at the end?"),
 ])
 def test_questions_paper_wording_and_slots(pattern, text):
     assert question(pattern, NAMES) == text
@@ -41,7 +42,7 @@ def test_questions_statements_for_explanations(pattern, text):
 
 def test_questions_every_candidate_pattern_has_an_english_question():
     bindings = [(f, r) for f, r in [("mos", ("theme",)), ("move_dir", ("theme",)), ("turn", ("theme",))]]
-    bindings += [(f, TL) for f in ("cardir", "qdc", "qtc_c1", "qtc_c2", "qtc_c3", "qtc_c4")]
+    bindings += [(f, TL) for f in ("cardir", "qdc", "qtc_c1", "qtc_c2", "qtc_c3", "qtc_c4", "align")]
     for p in candidates(bindings):
         q = question(p, NAMES)
         assert q.endswith("?") and q[0].isupper() and "{" not in q and "  " not in q, (p.key, q)

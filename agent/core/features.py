@@ -389,6 +389,19 @@ def _turn(track: Track, params: Mapping[str, object]) -> np.ndarray:
     return codes
 
 
+def _align(track: Track, params: Mapping[str, object]) -> np.ndarray:
+    n_frames, n = track.pos.shape[:2]
+    yaw = np.zeros((n_frames, n)) if track.yaw is None else track.yaw
+    period = 2 * math.pi / int(params["symmetry"])
+    face = math.radians(float(params["face_deg"]))
+    d = track.pos[:, :, None, :] - track.pos[:, None, :, :]  # [t, i, j] = pos_i - pos_j
+    bearing = np.arctan2(d[..., 1], d[..., 0]) - yaw[:, None, :]  # in j's own frame
+    off = np.mod(bearing, period)
+    off = np.minimum(off, period - off)
+    codes = np.where(off <= face, 0, 1).astype(np.int8)  # coincident centres: bearing 0, a face
+    return _undefined_diagonal(codes)
+
+
 # ---------------------------------------------------------------------------------------
 # Parameter checks: (feature, name, value in block sizes) -> normalised value
 
@@ -433,6 +446,7 @@ _PARAM_CHECKS: Mapping[str, Callable[[FeatureType, str, object], object]] = {
     "threshold": _positive,
     "bounds": _bounds,
     "symmetry": _symmetry,
+    "face_deg": _positive,
 }
 """One check per parameter name used by any feature type."""
 
@@ -491,8 +505,18 @@ TURN = FeatureType(
 )
 """Rotation about the vertical axis since the previous frame: clockwise (-), none (0), counter-clockwise (+)."""
 
+ALIGN = FeatureType(
+    name="align", alphabet=("face", "corner"), ordered=False, arity=2,
+    defaults={"face_deg": 15.0, "symmetry": 4}, length_params=(), bias=(1.0, 0.5),
+    compute=_align, undefined_first=False,
+)
+"""Whether object i lies off a face of object j (bearing within face_deg of one of j's own
+axes, j's yaw taken mod the square's quarter turn) or off a corner. Not in QSRLib: an
+intrinsic relation of the blocks' own frames. Bias: blocks set face to face are the
+configuration a person notices (as qdc's 'adjacent'); off a corner is the generic case."""
+
 FEATURES: Registry[FeatureType] = Registry(
-    "feature type", (MOS, CARDIR, QDC, QTC_C1, QTC_C2, QTC_C3, QTC_C4, MOVE_DIR, TURN)
+    "feature type", (MOS, CARDIR, QDC, QTC_C1, QTC_C2, QTC_C3, QTC_C4, MOVE_DIR, TURN, ALIGN)
 )
 """Every feature type, the one table."""
 

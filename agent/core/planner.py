@@ -135,6 +135,9 @@ class Planner:
         roles = [r for r in self.concept.roles if r not in DYNAMIC_ROLES]
         out = {}
         nets = (self.concept.extent or {}).get("net") or {}
+        # where the teacher confirmed that a relation keeps its value, it is no measure of progress
+        fixed = {(p.feature, tuple(p.roles)) for p in self.concept.confirmed
+                 if (p.template == "step" and p.op == "=") or (p.template == "always" and p.op == "=")}
         for key, n in ((self.concept.extent or {}).get("changes") or {}).items():
             name, _, args = key.partition("(")
             args = tuple(a for a in args.rstrip(")").split(",") if a)
@@ -142,6 +145,8 @@ class Planner:
             if feature is None or feature.undefined_first or feature.arity != 2 or not set(args) <= set(roles):
                 continue
             if args != tuple(r for r in roles if r in args):  # one order of each pair
+                continue
+            if (name, args) in fixed:
                 continue
             if feature.ordered:
                 # an ordered relation (distance) must move as far, and the same way
@@ -219,11 +224,21 @@ class Planner:
             unusual = sum(lastv.get(key) != v for key, v in self.usual_.items() if key in lastv)
             changes = dict(node.changes)
             for key in self.changes_:
-                if key in node.last and key in lastv and lastv[key] != node.last[key]:
-                    # going back to the value just left undoes the change: flickering
-                    # across a boundary is no progress
-                    n, before = changes.get(key, (0, None))
-                    changes[key] = (n - 1, None) if lastv[key] == before else (n + 1, node.last[key])
+                if key not in lastv:
+                    continue
+                # a change counts once the new value has lasted min_run key frames, as the
+                # learner's debounce counts them: flickering across a boundary is no progress
+                n, held, pending, run = changes.get(key, (0, node.first.get(key, lastv[key]), None, 0))
+                v = lastv[key]
+                if v == held:
+                    pending, run = None, 0
+                elif v == pending:
+                    run += 1
+                else:
+                    pending, run = v, 1
+                if pending is not None and run >= self.pp_.min_run:
+                    n, held, pending, run = n + 1, pending, None, 0
+                changes[key] = (n, held, pending, run)
             out.append((first, lastv, viol, n_obs, unusual, changes))
         return out
 
@@ -446,7 +461,7 @@ class Planner:
             if key not in first or key not in last:
                 return 0.0
             return max(0.0, (last[key] - first[key]) / n)
-        return changes.get(key, (0, None))[0] / n
+        return changes.get(key, (0,))[0] / n
 
     def starts(self, world: World2D, binding: Mapping[str, str], n: int = 12) -> list[tuple[float, float]]:
         """Places to put the mover first, when it cannot start where it is: as far from

@@ -91,11 +91,15 @@ implies a durative one, so this tiering never contradicts precedence."""
 
 
 def _rank(m: Mined) -> tuple:
-    return (m.pattern.template not in DURATIVE, -round(m.q, 9), -m.observations, m.pattern.key)
+    # ties go to the feature types listed first in the registry (the paper's own: mos,
+    # cardir, qdc, QTC) before the ones added since (move_dir, turn, align)
+    return (m.pattern.template not in DURATIVE, -round(m.q, 9), F.FEATURES.names().index(m.pattern.feature),
+            -m.observations, m.pattern.key)
 
 
 def order(items: Sequence[Mined]) -> list[Mined]:
-    """Queue order: durative patterns first, then by q (then evidence, then key),
+    """Queue order: durative patterns first, then by q (then the registry order of
+    feature types, then evidence, then key),
     except that a pattern is never asked after one it implies (the more specific
     question comes first)."""
     ranked = sorted(items, key=_rank)
