@@ -80,6 +80,8 @@ class _Node:
     unusual: float = field(compare=False, default=0.0)
     rotations: int = field(compare=False, default=0)
     changes: dict = field(compare=False, default_factory=dict)
+    turned: float = field(compare=False, default=0.0)
+    """Radians the mover has gone round the nearest block so far (signed)."""
 
 
 def _keys(patterns: Sequence[Pattern]) -> list[tuple[str, tuple[str, ...]]]:
@@ -92,6 +94,20 @@ def _value(codes: Mapping[str, np.ndarray], key, index: Mapping[str, int], frame
     if F.FEATURES[name].arity == 1:
         return c[frame, index[roles[0]]]
     return c[frame, index[roles[0]], index[roles[1]]]
+
+
+def _bearing_step(a: np.ndarray, b: np.ndarray, mover: int, near: int) -> float:
+    """Signed change of the mover's bearing around `near` from frame a to frame b."""
+    if mover == near:
+        return 0.0
+    ra, rb = a[mover] - a[near], b[mover] - b[near]
+    return math.remainder(math.atan2(rb[1], rb[0]) - math.atan2(ra[1], ra[0]), 2 * math.pi)
+
+
+def _is_square(yaw: float) -> bool:
+    """Whether a block's yaw is a whole number of quarter turns (its sides along the axes)."""
+    r = math.remainder(float(yaw), math.pi / 2)
+    return abs(r) < 1e-6
 
 
 def _holds_value(p: Pattern, v: int) -> bool:
@@ -194,18 +210,45 @@ class Planner:
         codes = F.compute_all(flat, {n: self.params_.get(n, {}) for n in names}, block_size=block, names=names)
         return {n: c.reshape((n_cand, w) + c.shape[1:]) for n, c in codes.items()}
 
-    def _score_new(self, node: _Node, cand: np.ndarray, cand_yaw: np.ndarray, block: float, index):
-        """For each candidate frame: new first/last values, violations, observations,
-        departures from the usual values, and progress of the changes."""
+    @staticmethod
+    def _windows(node: _Node, cand: np.ndarray, cand_yaw: np.ndarray | None = None):
+        """The three-frame windows (previous, last, candidate) of positions and yaws."""
         k = 2 if len(node.frames) > 1 else 1
         prev, last = np.asarray(node.frames[-k]), np.asarray(node.frames[-1])
-        pyaw, lyaw = np.asarray(node.yaws[-k]), np.asarray(node.yaws[-1])
         windows = np.stack([np.broadcast_to(prev, cand.shape), np.broadcast_to(last, cand.shape), cand], axis=1)
-        yaws = np.stack([np.broadcast_to(pyaw, cand_yaw.shape), np.broadcast_to(lyaw, cand_yaw.shape), cand_yaw], axis=1)
-        codes = self._codes(windows, block, yaws)
-        values = {key: [int(x) for x in self._column(codes, key, index)] for key in self.keys_}
+        if cand_yaw is None:
+            return windows, None
+        pyaw, lyaw = np.asarray(node.yaws[-k]), np.asarray(node.yaws[-1])
+        yaws = np.stack([np.broadcast_to(pyaw, cand_yaw.shape), np.broadcast_to(lyaw, cand_yaw.shape), cand_yaw],
+                        axis=1)
+        return windows, yaws
+
+    def _score_new(self, node: _Node, cand: np.ndarray, cand_yaw: np.ndarray, block: float, index,
+                   codes: Mapping[str, np.ndarray] | None = None):
+        """For each candidate frame: new first/last values, violations, observations,
+        departures from the usual values, and progress of the changes (None when it
+        breaks a confirmed durative pattern in an exact plan)."""
+        if codes is None:
+            windows, yaws = self._windows(node, cand, cand_yaw)
+            codes = self._codes(windows, block, yaws)
+        columns = {key: self._column(codes, key, index).astype(int) for key in self.keys_}
+        keep = np.ones(cand.shape[0], dtype=bool)
+        if self.min_fraction >= 1.0:
+            # exact plans: a candidate breaking a durative pattern is out, decided for all at once
+            for key, checks in self.checks_.items():
+                vs = columns[key]
+                defined = vs != F.UNDEFINED
+                for _, check in checks:
+                    if check[0] == "always":
+                        keep &= ~defined | np.isin(vs, list(check[1]))
+                    elif key in node.last:
+                        keep &= ~defined | check[1](node.last[key], vs)
+        values = {key: vs.tolist() for key, vs in columns.items()}
         out = []
         for c in range(cand.shape[0]):
+            if not keep[c]:
+                out.append(None)
+                continue
             first, lastv = dict(node.first), dict(node.last)
             viol, n_obs = list(node.viol), list(node.n_obs)
             for key, vs in values.items():
@@ -358,50 +401,52 @@ class Planner:
         expansions = 0
         while frontier and expansions < self.max_expansions:
             nxt: list[_Node] = []
+            level = []  # (node, cur, cands, cand_yaw, hs, scale, dyaw) of every node expanded now
             for node in (frontier if self.beam else [heapq.heappop(frontier)]):
                 expansions += 1
                 if len(node.frames) > self.max_steps:
                     continue
                 jitter = rng.uniform(-0.5, 0.5) * (2 * math.pi / self.n_headings)
-                base = np.tile(headings + jitter, len(self.step_scales))
-                scale = np.repeat(np.asarray(self.step_scales), headings.shape[0])
-                hs = np.tile(base, len(turns))
-                scale = np.tile(scale, len(turns))
-                dyaw = np.repeat(np.asarray(turns), base.shape[0])
+                hs, scale, dyaw = self._moves(headings + jitter, turns)
                 cur, cur_yaw = node.frames[-1], node.yaws[-1]
                 cands = np.repeat(cur[None], hs.shape[0], axis=0).copy()
                 cands[:, mover] = cur[mover] + (step * scale)[:, None] * np.stack([np.cos(hs), np.sin(hs)], axis=1)
                 cand_yaw = np.repeat(cur_yaw[None], hs.shape[0], axis=0).copy()
                 cand_yaw[:, mover] += dyaw
                 ok = (np.abs(cands[:, mover, 0]) <= half_w) & (np.abs(cands[:, mover, 1]) <= half_d)
+                # blocks slide: square footprints are apart when their centres are a block
+                # apart along x or y; a turned (or turning) square reaches out to half a
+                # diagonal, so then the centres keep a diagonal apart
+                mover_square = (dyaw == 0) & _is_square(cur_yaw[mover])
                 for i in others:
+                    square = mover_square & _is_square(cur_yaw[i])
+                    need = np.where(square, self.clearance, math.sqrt(2) * self.clearance) * block
                     for s in (0.25, 0.5, 0.75, 1.0):
-                        # blocks slide without turning: square footprints are apart when
-                        # their centres are a block apart along x or along y
-                        mid = cur[mover] + s * (cands[:, mover] - cur[mover])
-                        # turned squares reach out to half a diagonal: keep them a
-                        # diagonal apart, unless both are axis-aligned
-                        square = np.isclose(np.remainder(cand_yaw[:, mover], math.pi / 2), 0, atol=1e-6) | \
-                            np.isclose(np.remainder(cand_yaw[:, mover], math.pi / 2), math.pi / 2, atol=1e-6)
-                        square &= np.isclose(np.remainder(cur_yaw[i], math.pi / 2), 0, atol=1e-6)
-                        # a block turning back to square passes through turned angles
-                        square &= bool(np.isclose(np.remainder(cur_yaw[mover] + 1e-7, math.pi / 2), 0, atol=1e-5))
-                        need = np.where(square, self.clearance, math.sqrt(2) * self.clearance) * block
-                        gap = np.where(square, np.abs(mid - cur[i]).max(axis=1), np.linalg.norm(mid - cur[i], axis=1))
+                        d = cur[mover] + s * (cands[:, mover] - cur[mover]) - cur[i]
+                        gap = np.where(square, np.abs(d).max(axis=1), np.sqrt((d * d).sum(axis=1)))
                         ok &= gap >= need
-                if not ok.any():
-                    continue
-                cands, hs, cand_yaw = cands[ok], hs[ok], cand_yaw[ok]
-                scored = self._score_new(node, cands, cand_yaw, block, index)
-                dyaw, scale = dyaw[ok], scale[ok]
-                for cand, cy, h, dy, sc, (first, last, viol, n_obs, unusual, changes) in zip(
-                        cands, cand_yaw, hs, dyaw, scale, scored):
+                if ok.any():
+                    level.append((node, cur, cands[ok], cand_yaw[ok], hs[ok], scale[ok], dyaw[ok]))
+            # one feature computation for the whole level: windows of every candidate
+            all_codes = self._codes(np.concatenate([self._windows(n, c)[0] for n, _, c, *_ in level]), block,
+                                    np.concatenate([self._windows(n, c, y)[1] for n, _, c, y, *_ in level])) \
+                if level else {}
+            offset = 0
+            for node, cur, cands, cand_yaw, hs, scale, dyaw in level:
+                part = {k: v[offset: offset + cands.shape[0]] for k, v in all_codes.items()}
+                offset += cands.shape[0]
+                scored = self._score_new(node, cands, cand_yaw, block, index, codes=part)
+                for cand, cy, h, dy, sc, scores in zip(cands, cand_yaw, hs, dyaw, scale, scored):
+                    if scores is None:
+                        continue
+                    first, last, viol, n_obs, unusual, changes = scores
                     if not self._durative_ok(viol, n_obs, final=False):
                         continue
                     turn = 0.0 if math.isnan(node.heading) else abs(math.remainder(h - node.heading, 2 * math.pi))
                     child = _Node(0.0, seq, node.frames + [cand], node.yaws + [cy], first, last, viol, n_obs,
                                   node.path + step * sc, h, node.turning + turn, node.unusual + unusual,
-                                  node.rotations + (dy != 0), changes)
+                                  node.rotations + (dy != 0), changes,
+                                  node.turned + _bearing_step(cur, cand, mover, near))
                     seq += 1
                     progress = self._progress(child, target, first, last, changes, d0_m, mover, near)
                     valid = self._punctual_ok(first, last) and self._durative_ok(viol, n_obs, final=True)
@@ -425,7 +470,6 @@ class Planner:
             if self.beam:
                 nxt.sort()
                 frontier = nxt[: self.beam]
-        self.debug_ = {"best_valid": None if best_valid is None else best_valid[0], "expansions": expansions, "best": best}
         if best_valid is not None and best_valid[0] >= self.min_progress:
             # the confirmed patterns hold; the demonstrations went further, but nothing
             # that keeps the patterns could (another block, the table edge, a bound)
@@ -444,9 +488,7 @@ class Planner:
         ratio = self.distance_ratio_
         if self.sweep_ > 0.5 and mover != near:
             # as far round the other block as the demonstrations went
-            bearings = [math.atan2(*(f[mover] - f[near])[::-1]) for f in node.frames]
-            turned = float(np.sum(np.remainder(np.diff(bearings) + math.pi, 2 * math.pi) - math.pi))
-            terms.append(abs(turned) / self.sweep_)
+            terms.append(abs(node.turned) / self.sweep_)
         if abs(math.log(max(ratio, 1e-6))) > math.log(1.3) and mover != near:
             d = float(np.linalg.norm(node.frames[-1][mover] - node.frames[-1][near]))
             goal = d0_m * ratio
@@ -462,6 +504,20 @@ class Planner:
                 return 0.0
             return max(0.0, (last[key] - first[key]) / n)
         return changes.get(key, (0,))[0] / n
+
+    def _moves(self, headings: np.ndarray, turns: Sequence[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Candidate steps: every heading at each step length without turning, and, when
+        a pattern is about turning, every other heading at full length with each turn."""
+        hs = [np.tile(headings, len(self.step_scales))]
+        scale = [np.repeat(np.asarray(self.step_scales), headings.shape[0])]
+        dyaw = [np.zeros(headings.shape[0] * len(self.step_scales))]
+        for t in turns:
+            if t == 0.0:
+                continue
+            hs.append(headings[::2])
+            scale.append(np.ones(headings[::2].shape[0]))
+            dyaw.append(np.full(headings[::2].shape[0], t))
+        return np.concatenate(hs), np.concatenate(scale), np.concatenate(dyaw)
 
     def starts(self, world: World2D, binding: Mapping[str, str], n: int = 12) -> list[tuple[float, float]]:
         """Places to put the mover first, when it cannot start where it is: as far from
