@@ -16,6 +16,7 @@ import numpy as np
 import zenoh
 
 from agent.bus.keys import Keys
+from agent.bus.node import RemoteError
 from agent.node import DEFAULT_TIMEOUT_S, AgentNode
 from agent.store import ConceptStore
 from sim.scene import Scene, scene_from_json
@@ -88,6 +89,37 @@ class WorldPerformer:
             world.__exit__(None, None, None)
 
 
+class BusPerformer:
+    """agent.perform.perform executed by the sim peer on the bus (sim/remote.py), so the
+    performance happens in the simulator every client sees; a local World when no sim
+    peer answers."""
+
+    def __init__(self, perform_fn: Any, rng: np.random.Generator, session: zenoh.Session, keys: Keys) -> None:
+        self.perform_fn = perform_fn
+        self.rng = rng
+        self.session = session
+        self.keys = keys
+        self.local = WorldPerformer(perform_fn, rng)
+        self.last: Any = None
+        """The latest PerformResult (what the agent just did: plan, execution, check)."""
+
+    def __call__(self, concept: Any, scene: Any, binding: Any) -> Any:
+        from sim.remote import RemoteWorld
+
+        try:
+            world = RemoteWorld(self.session, self.keys)
+            world.reset(scene)
+        except (TimeoutError, RemoteError) as err:
+            _LOGGER.warning("no simulator on the bus (%s): performing in a local world", err)
+            self.last = self.local(concept, scene, binding)
+            return self.last
+        self.last = self.perform_fn(concept, scene, binding, world, self.rng)
+        return self.last
+
+    def close(self) -> None:
+        self.local.close()
+
+
 def make_performer(rng: np.random.Generator) -> WorldPerformer | None:
     """The performer, or None while agent.perform does not exist (the agent then says
     honestly that it cannot perform)."""
@@ -124,6 +156,8 @@ def open_agent(config: zenoh.Config, keys: Keys | None = None, *, store_path: st
         parser = stack.enter_context(Parser())
         performer = make_performer(rng) if perform else None
         session = stack.enter_context(zenoh.open(config))
+        if performer is not None and with_sim:
+            performer = BusPerformer(performer.perform_fn, rng, session, keys)
         sim = None
         if with_sim:
             from sim.peer import SimPeer

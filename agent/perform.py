@@ -46,6 +46,13 @@ def world2d(scene: Scene) -> World2D:
                    yaw=np.array([b.yaw for b in scene.objects], dtype=float))
 
 
+def _execute(world: Any, steps: list[dict[str, Any]]) -> Execution:
+    """Execute in a local World (sim.executor) or through a sim peer (sim.remote.RemoteWorld)."""
+    if hasattr(world, "execute"):
+        return world.execute(steps)
+    return execute(world, steps)
+
+
 def _moved(scene: Scene, obj: str, x: float, y: float) -> Scene:
     return scene.with_objects(b.moved(x, y) if b.id == obj else b for b in scene.objects)
 
@@ -109,14 +116,14 @@ def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: W
     if setup:
         # the setup is its own execution: the action is checked from where it begins
         world.reset(original)
-        first = execute(world, setup)
+        first = _execute(world, setup)
         if not first.is_ok:
             bad = next(r for r in first.steps if not r.is_ok)
             return PerformResult(False, f"I could not get the blocks ready: moving the {setup[bad.index]['obj']} block ended "
                                  f"with {bad.status.value}.", plan, first, None, planning_s)
         scene = world.state()
     world.reset(scene)
-    execution = execute(world, list(plan.steps))
+    execution = _execute(world, list(plan.steps))
     if not execution.is_ok:
         bad = next(r for r in execution.steps if not r.is_ok)
         return PerformResult(False, f"I had to stop: step {bad.index + 1} ended with {bad.status.value}"

@@ -456,7 +456,12 @@ class Planner:
                         best_valid = (progress, child)
                     pending = self._punctual_failures(first, last)
                     gap = self._final_gap(cand, index, block) if pending and progress >= 1.0 else 0.0
+                    # end about as far from the other block, relative to the start, as the
+                    # demonstrations did (a pass ends as far as it began; a slide toward, nearer)
+                    d_now = float(np.linalg.norm(cand[mover] - cand[near])) if mover != near else d0_m
+                    off_ratio = abs(math.log(max(d_now, 1e-9) / max(d0_m * self.distance_ratio_, 1e-9)))
                     child.priority = -(progress - 0.25 * pending / max(len(self.punctual_), 1) - 0.2 * gap
+                                       - 0.1 * off_ratio
                                        - 0.1 * child.turning / max(len(child.frames), 1)
                                        - 2.0 * sum(viol) / max(sum(n_obs), 1)
                                        - 0.3 * child.unusual / max(len(child.frames), 1)
@@ -503,7 +508,10 @@ class Planner:
             if key not in first or key not in last:
                 return 0.0
             return max(0.0, (last[key] - first[key]) / n)
-        return changes.get(key, (0,))[0] / n
+        # a change still pending would stand if the plan ended here: the learner keeps a
+        # final run of a state feature whatever its length
+        count, _, pending, _ = changes.get(key, (0, None, None, 0))
+        return (count + (pending is not None)) / n
 
     def _moves(self, headings: np.ndarray, turns: Sequence[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Candidate steps: every heading at each step length without turning, and, when
