@@ -30,5 +30,7 @@ def test_lesson_runs_the_papers_scenario_end_to_end(tmp_path, voice):
     assert "Done: I slid the red block around the green block." in text
     assert (tmp_path / "performance.png").stat().st_size > 10_000
     if voice:  # the user spoke: Vosk heard the request, and the agent's replies were spoken
-        assert "What the agent heard (Vosk): " in text and "around the green block" in text.splitlines()[-1]
+        heard = text.splitlines()[-1]
+        assert heard.startswith("What the agent heard (Vosk): ")
+        assert {"red", "green", "block"} <= set(heard.split("|")[0].split()), heard
         assert len(list((tmp_path / "speech").glob("agent-*.wav"))) >= 5

@@ -78,7 +78,8 @@ class _SpokenUser:
         from agent.commands.talk import SpokenDialogue
         from nlg.tts import Speaker
 
-        self.speaker = Speaker().__enter__()
+        # no sampling noise in the voice: the same lesson sounds the same every time
+        self.speaker = Speaker(noise_scale=0.0, noise_w_scale=0.0).__enter__()
         self.dialogue = SpokenDialogue(self.session, self.keys, timeout_s=120, out_dir=self.out_dir).__enter__()
         self.client = self.dialogue.client
         self.heard: list[str] = []
