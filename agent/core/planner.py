@@ -461,7 +461,7 @@ class Planner:
                     d_now = float(np.linalg.norm(cand[mover] - cand[near])) if mover != near else d0_m
                     off_ratio = abs(math.log(max(d_now, 1e-9) / max(d0_m * self.distance_ratio_, 1e-9)))
                     child.priority = -(progress - 0.25 * pending / max(len(self.punctual_), 1) - 0.2 * gap
-                                       - 0.1 * off_ratio
+                                       - 0.1 * off_ratio - 0.5 * self._overshoot(child)
                                        - 0.1 * child.turning / max(len(child.frames), 1)
                                        - 2.0 * sum(viol) / max(sum(n_obs), 1)
                                        - 0.3 * child.unusual / max(len(child.frames), 1)
@@ -501,6 +501,13 @@ class Planner:
         if not terms:
             terms.append(node.path / target)
         return min(terms + [1.0])
+
+    def _overshoot(self, node: _Node) -> float:
+        """How much farther round the other block the plan has gone than the
+        demonstrations did (in their sweeps, beyond a fifth more); 0 when not past."""
+        if self.sweep_ <= 0.5:
+            return 0.0
+        return max(0.0, abs(node.turned) / self.sweep_ - 1.2)
 
     @staticmethod
     def _change_progress(key, how, n, first, last, changes) -> float:
