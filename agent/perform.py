@@ -108,6 +108,19 @@ def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: W
             plan = planner.plan(world2d(scene), binding, rng)
             if not plan.ok:
                 plan, scene, setup = _prepare(planner, scene, binding, rng, plan)
+            elif planner.overshoot(plan, world2d(scene), binding) > 0:
+                # it only got round by a detour: with the other blocks out of the way it may
+                # go as the teacher did; keep whichever plan strays less
+                clearing = planner.clearing(world2d(scene), binding)
+                if clearing:
+                    cleared = scene
+                    for obj, x, y in clearing:
+                        cleared = _moved(cleared, obj, x, y)
+                    better = planner.plan(world2d(cleared), binding, rng)
+                    if better.ok and planner.overshoot(better, world2d(cleared), binding) < \
+                            planner.overshoot(plan, world2d(scene), binding):
+                        plan, scene = better, cleared
+                        setup = [{"op": "move", "obj": obj, "x": x, "y": y} for obj, x, y in clearing]
     except PlanError as err:
         return PerformResult(False, f"I cannot do that: {err}.", None, None, None, time.perf_counter() - t0)
     planning_s = time.perf_counter() - t0

@@ -376,10 +376,14 @@ class Planner:
         start = np.asarray(world.pos, dtype=float)
         start_yaw = np.zeros(len(world.objects)) if world.yaw is None else np.asarray(world.yaw, dtype=float)
         turns = (0.0, 0.3, -0.3) if any(k[0] == "turn" for k in self.keys_) else (0.0,)
-        d0 = min(np.linalg.norm(start[mover] - start[i]) for i in others) / block if others else 1.0
+        # the block the extent is measured against: the other bound block (the landmark),
+        # as in the demonstrations; never an obstacle that happens to be nearer
+        bound_others = [index[r] for r in self.concept.roles if r in index and index[r] != mover]
+        near = bound_others[0] if bound_others else (
+            min(others, key=lambda i: np.linalg.norm(start[mover] - start[i])) if others else mover)
+        d0 = float(np.linalg.norm(start[mover] - start[near])) / block if near != mover else 1.0
         target = max(self.ratio_ * max(d0, 1.0), 2.0) * block
         d0_m = d0 * block
-        near = min(others, key=lambda i: np.linalg.norm(start[mover] - start[i])) if others else mover
         step = self.pp_.key_step * block * 1.1
         half_w, half_d = world.table[0] / 2 - 0.75 * block, world.table[1] / 2 - 0.75 * block
         headings = np.linspace(-math.pi, math.pi, self.n_headings, endpoint=False)
@@ -501,6 +505,15 @@ class Planner:
         if not terms:
             terms.append(node.path / target)
         return min(terms + [1.0])
+
+    def overshoot(self, plan: Plan, world: World2D, binding: Mapping[str, str]) -> float:
+        """How much farther round the landmark a plan goes than the demonstrations did
+        (0 when it does not): a plan that had to detour round another block."""
+        if self.sweep_ <= 0.5 or "theme" not in binding or "landmark" not in binding or plan.frames.shape[0] < 2:
+            return 0.0
+        mover, near = world.objects.index(binding["theme"]), world.objects.index(binding["landmark"])
+        turned = sum(_bearing_step(a, b, mover, near) for a, b in zip(plan.frames[:-1], plan.frames[1:]))
+        return max(0.0, abs(turned) / self.sweep_ - 1.2)
 
     def _overshoot(self, node: _Node) -> float:
         """How much farther round the other block the plan has gone than the
