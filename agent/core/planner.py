@@ -598,8 +598,9 @@ class Planner:
                     target = pos[near] + r * np.array([math.cos(base + off), math.sin(base + off)])
                     if np.any(np.abs(target) > half):
                         continue
-                    path = pos[i] + np.linspace(0, 1, 16)[:, None] * (target - pos[i])
-                    if all(np.abs(path - pos[j]).max(axis=1).min() >= self.clearance * block
+                    path = pos[i] + np.linspace(0, 1, 32)[:, None] * (target - pos[i])
+                    # a wider berth than the planner's own steps: these slides are long
+                    if all(np.abs(path - pos[j]).max(axis=1).min() >= 1.25 * self.clearance * block
                            for j in range(len(world.objects)) if j != i):
                         moves.append((world.objects[i], float(target[0]), float(target[1])))
                         pos[i] = target
