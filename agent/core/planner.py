@@ -117,7 +117,7 @@ def _holds_value(p: Pattern, v: int) -> bool:
 class Planner:
     """Plans performances of one concept; parameters as given (scikit-learn style)."""
 
-    def __init__(self, concept: Concept, beam: int | None = 16, n_headings: int = 16, max_steps: int = 120,
+    def __init__(self, concept: Concept, beam: int | None = 24, n_headings: int = 16, max_steps: int = 120,
                  max_expansions: int = 4000, clearance: float = 1.08, min_fraction: float = 1.0):
         self.concept = concept
         self.beam = beam
