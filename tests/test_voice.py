@@ -64,3 +64,28 @@ def test_voice_audio_without_attachment_is_reported(agent_node, vosk_recognizer)
         client.put(node.keys.audio("mic_0"), bytes(3200))
         item = errors.wait_for(lambda i: True, 10, "an asr error")
         assert item.message().data.code == "bad_envelope"
+
+
+def test_voice_running_service_hears_a_zenoh_audio_stream(service_factory, speech_wavs, tmp_path):
+    """`showme run --voice` as its own process: a client streams a WAV on audio/<stream_id>
+    and the agent answers the spoken request."""
+    import json as _json
+
+    import zenoh
+
+    from agent.bus.config import free_port, loopback_config
+    from agent.bus.keys import Keys
+    from agent.commands.chat import DialogueClient
+    from agent.voice import publish_audio
+    from nlu.audio import load_pcm16k
+
+    port = free_port()
+    proc = service_factory(port, tmp_path / "c.db", "--voice", "--no-perform", "--no-sim")
+    ready = _json.loads(proc.stdout.readline())
+    assert ready["voice"] is True
+    keys = Keys()
+    with zenoh.open(loopback_config(connect=[f"tcp/127.0.0.1:{port}"])) as session, \
+            DialogueClient(session, keys, timeout_s=60) as client:
+        publish_audio(session, keys.audio("mic1"), load_pcm16k(speech_wavs["request"]), client.sid, source="test")
+        turns = client.collect()
+    assert any(t.text == "Can you show me what around means?" for t in turns), [t.text for t in turns]

@@ -26,12 +26,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a session waiting this long for the user goes back to idle (default %(default)s)")
     parser.add_argument("--scene", metavar="FILE", help="scene JSON conversations start in (docs/scene.md)")
     parser.add_argument("--instance", help="instance id in alive/agent/<instance> (default: <host>-<pid>)")
+    parser.add_argument("--voice", action="store_true",
+                        help="also hear audio/<stream_id> (Vosk) and speak every turn on tts/audio/<sid> (piper)")
+    parser.add_argument("--vosk-model", metavar="DIR", default=None, help="a Vosk model directory (with --voice)")
     add_zenoh_options(parser)
 
 
 def serve(config: Any, keys: Any, *, store_path: str | None, with_sim: bool = True, perform: bool = True,
           timeout_s: float = 300.0, scene: Any = None, instance: str | None = None,
-          ready: Callable[[Any], None] | None = None, stop: threading.Event | None = None) -> int:
+          ready: Callable[[Any], None] | None = None, stop: threading.Event | None = None,
+          voice: bool = False, vosk_model: str | None = None) -> int:
     """Run the service until `stop` is set, SIGTERM or KeyboardInterrupt; `ready(app)` once it serves."""
     from agent.app import open_agent
 
@@ -39,7 +43,7 @@ def serve(config: Any, keys: Any, *, store_path: str | None, with_sim: bool = Tr
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, lambda *_: stop.set())
     with open_agent(config, keys, store_path=store_path, with_sim=with_sim, perform=perform, timeout_s=timeout_s,
-                    scene=scene, instance=instance) as app:
+                    scene=scene, instance=instance, voice=voice, vosk_model=vosk_model) as app:
         if ready is not None:
             ready(app)
         try:
@@ -74,7 +78,8 @@ def run(args: argparse.Namespace) -> int:
 
     def ready(app: Any) -> None:
         print(json.dumps({"ready": app.agent.node.source, "keys": keys.prefix, "store": str(app.store.path),
-                          "can_perform": app.can_perform}), flush=True)
+                          "can_perform": app.can_perform, "voice": app.voice is not None}), flush=True)
 
     return serve(config, keys, store_path=args.store, with_sim=not args.no_sim, perform=not args.no_perform,
-                 timeout_s=args.timeout, scene=scene, instance=args.instance, ready=ready)
+                 timeout_s=args.timeout, scene=scene, instance=args.instance, ready=ready,
+                 voice=args.voice, vosk_model=args.vosk_model)
