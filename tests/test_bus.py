@@ -183,6 +183,8 @@ def test_bus_session_stays_open_after_server_close(zenoh_pair):
     server.close()  # idempotent
     assert not server_session.is_closed()
     with Caller(client, KEY, match_timeout_s=0.2) as caller:
+        # the undeclaration reaches the client a moment later: wait for it, with a deadline
+        wait_until(lambda: not caller._querier.matching_status.matching, 10, "the queryable to be gone")
         with pytest.raises(TimeoutError):
             caller.call(m.DialogueInput(text="hi"))
     assert isinstance(zenoh.Config(), zenoh.Config)
