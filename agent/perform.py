@@ -57,6 +57,15 @@ def _moved(scene: Scene, obj: str, x: float, y: float) -> Scene:
     return scene.with_objects(b.moved(x, y) if b.id == obj else b for b in scene.objects)
 
 
+def _cleared(planner: Planner, scene: Scene, binding: Mapping[str, str]) -> tuple[Scene, list[dict[str, Any]]]:
+    """The scene with the unbound blocks slid out of the action's way, and those slides
+    (the scene itself and no steps when nothing is in the way)."""
+    clearing = planner.clearing(world2d(scene), binding)
+    for obj, x, y in clearing:
+        scene = _moved(scene, obj, x, y)
+    return scene, [{"op": "move", "obj": obj, "x": x, "y": y} for obj, x, y in clearing]
+
+
 def _prepare(planner: Planner, scene: Scene, binding: Mapping[str, str], rng: np.random.Generator,
              plan: Plan) -> tuple[Plan, Scene, list[dict[str, Any]]]:
     """When the action cannot be done from where the blocks stand: first put the mover
@@ -73,12 +82,8 @@ def _prepare(planner: Planner, scene: Scene, binding: Mapping[str, str], rng: np
     found = starts_from(scene, [])
     if found:
         return found
-    clearing = planner.clearing(world2d(scene), binding)
-    if clearing:
-        cleared = scene
-        for obj, x, y in clearing:
-            cleared = _moved(cleared, obj, x, y)
-        steps = [{"op": "move", "obj": obj, "x": x, "y": y} for obj, x, y in clearing]
+    cleared, steps = _cleared(planner, scene, binding)
+    if steps:
         again = planner.plan(world2d(cleared), binding, rng)
         if again.ok:
             return again, cleared, steps
@@ -111,16 +116,12 @@ def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: W
             elif planner.overshoot(plan, world2d(scene), binding) > 0:
                 # it only got round by a detour: with the other blocks out of the way it may
                 # go as the teacher did; keep whichever plan strays less
-                clearing = planner.clearing(world2d(scene), binding)
-                if clearing:
-                    cleared = scene
-                    for obj, x, y in clearing:
-                        cleared = _moved(cleared, obj, x, y)
+                cleared, steps = _cleared(planner, scene, binding)
+                if steps:
                     better = planner.plan(world2d(cleared), binding, rng)
                     if better.ok and planner.overshoot(better, world2d(cleared), binding) < \
                             planner.overshoot(plan, world2d(scene), binding):
-                        plan, scene = better, cleared
-                        setup = [{"op": "move", "obj": obj, "x": x, "y": y} for obj, x, y in clearing]
+                        plan, scene, setup = better, cleared, steps
     except PlanError as err:
         return PerformResult(False, f"I cannot do that: {err}.", None, None, None, time.perf_counter() - t0)
     planning_s = time.perf_counter() - t0

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from agent.core.concepts import DYNAMIC_ROLES, Pattern
+from agent.core.concepts import Pattern
 
 COLOURS = frozenset("red green blue yellow orange purple black white pink brown grey gray cyan magenta".split())
 
@@ -206,7 +206,3 @@ def statement(p: Pattern, names: Mapping[str, str], negative: bool = False) -> s
     if negative:
         return f"{c.subject} does not {adverb}{c.predicate}{when}"
     return f"{c.subject} {adverb}{_third_person(c.predicate)}{when}"
-
-
-def dynamic_names() -> dict[str, str]:
-    return {role: ROLE_NAMES[role] for role in DYNAMIC_ROLES}

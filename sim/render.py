@@ -7,7 +7,6 @@ ER_TINY_RENDERER, which works in DIRECT mode.
 from __future__ import annotations
 
 import logging
-import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass

@@ -1,6 +1,5 @@
 """nlu.listen: the streaming front end (VAD -> Vosk with the dialogue's grammar) and the confirmation gate."""
 
-import numpy as np
 import pytest
 
 from agent.bus.messages import Modality

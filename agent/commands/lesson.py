@@ -106,7 +106,7 @@ class _SpokenUser:
         self.heard.extend(h.text for h in log.heard if getattr(h, "is_final", True))
         self.dialogue._replies(turns, log)
         # the agent's ears may ask back ("Did you say ...?"): the user says yes, it was
-        while turns and turns[-1].text.startswith("Did you say"):
+        if turns and turns[-1].text.startswith("Did you say"):
             return self.say("Yes.")
         return turns
 

@@ -4,7 +4,7 @@ recognising which learned concepts a new demonstration is an instance of."""
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -12,7 +12,7 @@ import numpy as np
 from agent.core.concepts import DYNAMIC_ROLES, Concept, Demonstration, DemoError, Pattern
 from agent.core.patterns import DemoSeries, Mined, demo_series, holds, learn_params, mine
 from agent.core.preprocess import Preprocess
-from agent.core.scoring import DEFAULT_THRESHOLD, QuestionQueue, covers
+from agent.core.scoring import DEFAULT_THRESHOLD, QuestionQueue
 
 RECOGNITION_FRACTION = 0.9
 """An always/step pattern holds on a demo when it holds on this fraction of its frames
@@ -188,7 +188,3 @@ def truthful_answer(p: Pattern, demos: Sequence[DemoSeries], min_fraction: float
         frac, obs = holds(p, s) if s is not None else (0.0, 0)
         ok += obs > 0 and fraction_ok(p, frac, min_fraction)
     return bool(demos) and ok / len(demos) >= min_demos
-
-
-def refines(patterns: Sequence[Pattern], parent_confirmed: Sequence[Pattern]) -> bool:
-    return all(covers(patterns, p) for p in parent_confirmed)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -304,15 +304,3 @@ def mine(
             continue
         out.append(Mined(p, prob, confidence(p, prob), obs))
     return out
-
-
-def pattern_holds(p: Pattern, demos: Sequence[DemoSeries], min_fraction: float) -> bool:
-    """Whether p holds on every demo, `always`/`step` on at least `min_fraction` of frames."""
-    for ds in demos:
-        s = ds.series.get((p.feature, tuple(p.roles)))
-        if s is None:
-            return False
-        frac, obs = holds(p, s)
-        if obs == 0 or not (frac >= min_fraction if p.template in ("always", "step") else frac == 1.0):
-            return False
-    return True

@@ -21,9 +21,8 @@ from typing import Any
 import numpy as np
 
 from agent.core import features as F
-from agent.core.concepts import DYNAMIC_ROLES, VALUE_TEMPLATES, Concept, Pattern
-from agent.core.learner import RECOGNITION_FRACTION
-from agent.core.patterns import compare, domain_of, learn_params
+from agent.core.concepts import DYNAMIC_ROLES, Concept, Pattern
+from agent.core.patterns import domain_of, learn_params
 from agent.core.preprocess import Preprocess
 
 
@@ -88,14 +87,6 @@ def _keys(patterns: Sequence[Pattern]) -> list[tuple[str, tuple[str, ...]]]:
     return sorted({(p.feature, tuple(p.roles)) for p in patterns})
 
 
-def _value(codes: Mapping[str, np.ndarray], key, index: Mapping[str, int], frame: int):
-    name, roles = key
-    c = codes[name]
-    if F.FEATURES[name].arity == 1:
-        return c[frame, index[roles[0]]]
-    return c[frame, index[roles[0]], index[roles[1]]]
-
-
 def _bearing_step(a: np.ndarray, b: np.ndarray, mover: int, near: int) -> float:
     """Signed change of the mover's bearing around `near` from frame a to frame b."""
     if mover == near:
@@ -109,9 +100,6 @@ def _is_square(yaw: float) -> bool:
     r = math.remainder(float(yaw), math.pi / 2)
     return abs(r) < 1e-6
 
-
-def _holds_value(p: Pattern, v: int) -> bool:
-    return v in domain_of(F.FEATURES[p.feature], p.op, p.value)
 
 
 class Planner:
@@ -394,7 +382,7 @@ class Planner:
         for key in self.keys_:
             if F.FEATURES[key[0]].undefined_first:
                 continue  # motion needs a previous frame: the start has none
-            v = int(_value({n: c[0] for n, c in init.items()}, key, index, 2))
+            v = int(self._column(init, key, index)[0])
             if v != F.UNDEFINED:
                 root.first[key] = v
                 root.last[key] = v
