@@ -45,7 +45,7 @@ from agent.bus.messages import (
     decode,
     encode,
 )
-from agent.bus.node import Node, Request, RemoteError, request
+from agent.bus.node import Node, Request, RemoteError, request, wait_until
 from nlu.asr import Transcript
 from nlu.grammar import Grammars
 from nlu.listen import ConfidencePolicy, ConfirmGate, Heard, Listener, Partial, decode as decode_utterance
@@ -78,18 +78,29 @@ def audio_attachment(kind: AudioKind, seq: int, offset: int, sid: str | None, *,
 
 
 def publish_audio(session: zenoh.Session, key: str, pcm: bytes, sid: str | None, *, chunk_samples: int = CHUNK_SAMPLES,
-                  reply_to: str | None = None, source: str | None = None) -> int:
-    """Put PCM on `key` as start, chunks, stop (the audio protocol); returns the number of samples."""
-    seq = 0
-    session.put(key, b"", attachment=audio_attachment(AudioKind.START, seq, 0, sid, reply_to=reply_to, source=source))
-    step = 2 * chunk_samples
-    for i in range(0, len(pcm), step):
+                  reply_to: str | None = None, source: str | None = None, match_timeout_s: float = 10.0) -> int:
+    """Put PCM on `key` as start, chunks, stop (the audio protocol); returns the number of samples.
+
+    Waits (up to `match_timeout_s`, else TimeoutError) until a subscriber matches: a put
+    before the listener's declaration has reached this session is lost, and a stream
+    without its start would never be heard. With match_timeout_s <= 0 it does not wait
+    (the agent's own speech goes out whether or not anyone listens)."""
+    publisher = session.declare_publisher(key)
+    try:
+        if match_timeout_s > 0:
+            wait_until(lambda: publisher.matching_status.matching, match_timeout_s, f"a listener on {key}")
+        seq = 0
+        publisher.put(b"", attachment=audio_attachment(AudioKind.START, seq, 0, sid, reply_to=reply_to, source=source))
+        step = 2 * chunk_samples
+        for i in range(0, len(pcm), step):
+            seq += 1
+            publisher.put(pcm[i:i + step], attachment=audio_attachment(AudioKind.CHUNK, seq, i // 2, sid,
+                                                                       reply_to=reply_to, source=source))
         seq += 1
-        session.put(key, pcm[i:i + step],
-                    attachment=audio_attachment(AudioKind.CHUNK, seq, i // 2, sid, reply_to=reply_to, source=source))
-    seq += 1
-    session.put(key, b"", attachment=audio_attachment(AudioKind.STOP, seq, len(pcm) // 2, sid, reply_to=reply_to,
-                                                      source=source))
+        publisher.put(b"", attachment=audio_attachment(AudioKind.STOP, seq, len(pcm) // 2, sid, reply_to=reply_to,
+                                                       source=source))
+    finally:
+        publisher.undeclare()
     return len(pcm) // 2
 
 
@@ -353,7 +364,8 @@ class VoiceNode:
             _LOGGER.exception("while speaking %r", text)
             self.tts.publish_error(sid, "tts_failed", f"{type(err).__name__}: {err}", {"text": text[:200]})
             return
-        publish_audio(self.session, self.keys.tts_audio(sid), pcm, sid, reply_to=env.id, source=self.tts.source)
+        publish_audio(self.session, self.keys.tts_audio(sid), pcm, sid, reply_to=env.id, source=self.tts.source,
+                      match_timeout_s=0)
         self.n_spoken += 1
 
 
