@@ -24,6 +24,7 @@ speaking meanwhile is decoded whole at its end).
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -46,7 +47,7 @@ from agent.bus.messages import (
     encode,
 )
 from agent.bus.node import Node, Request, RemoteError, request, wait_until
-from nlu.asr import Transcript
+from nlu.asr import SAMPLE_RATE, Transcript
 from nlu.grammar import Grammars
 from nlu.listen import ConfidencePolicy, ConfirmGate, Heard, Listener, Partial, decode as decode_utterance
 
@@ -78,8 +79,12 @@ def audio_attachment(kind: AudioKind, seq: int, offset: int, sid: str | None, *,
 
 
 def publish_audio(session: zenoh.Session, key: str, pcm: bytes, sid: str | None, *, chunk_samples: int = CHUNK_SAMPLES,
-                  reply_to: str | None = None, source: str | None = None, match_timeout_s: float = 10.0) -> int:
+                  reply_to: str | None = None, source: str | None = None, match_timeout_s: float = 10.0,
+                  realtime: bool = False) -> int:
     """Put PCM on `key` as start, chunks, stop (the audio protocol); returns the number of samples.
+
+    `realtime`: pace the chunks at the audio's own rate, as a microphone delivers them (the
+    stop goes out when the last chunk's audio has ended); otherwise as fast as possible.
 
     Waits (up to `match_timeout_s`, else TimeoutError) until a subscriber matches: a put
     before the listener's declaration has reached this session is lost, and a stream
@@ -92,10 +97,15 @@ def publish_audio(session: zenoh.Session, key: str, pcm: bytes, sid: str | None,
         seq = 0
         publisher.put(b"", attachment=audio_attachment(AudioKind.START, seq, 0, sid, reply_to=reply_to, source=source))
         step = 2 * chunk_samples
+        t0 = time.monotonic()
         for i in range(0, len(pcm), step):
+            if realtime:
+                time.sleep(max(0.0, t0 + i / 2 / SAMPLE_RATE - time.monotonic()))
             seq += 1
             publisher.put(pcm[i:i + step], attachment=audio_attachment(AudioKind.CHUNK, seq, i // 2, sid,
                                                                        reply_to=reply_to, source=source))
+        if realtime:
+            time.sleep(max(0.0, t0 + len(pcm) / 2 / SAMPLE_RATE - time.monotonic()))
         seq += 1
         publisher.put(b"", attachment=audio_attachment(AudioKind.STOP, seq, len(pcm) // 2, sid, reply_to=reply_to,
                                                        source=source))

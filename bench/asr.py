@@ -2,12 +2,22 @@
 
 Synthesizes requests ("move the red block around the green block", ...) and answers
 ("yes", "nope", "I don't know", ...) with several voices, speeds and with/without pink
-noise, then decodes each one as the dialogue would: streamed in 100 ms chunks, requests
-with the open model, answers with the yes/no grammar. Prints word error rates (requests
-and answers apart, per voice too), the real-time factor, the time from the end of the
-audio to the transcript (finish() after the last chunk), and peak RSS of the parent and
-the Vosk child. Requests are also decoded with a domain word grammar built from the
-request vocabulary, to show what that would buy.
+noise (in a child process, so piper's memory is not the agent's), then:
+
+1. decodes each one as the agent does (``nlu.grammar.Grammars``: requests with the domain
+   grammar, answers with the yes/no grammar, the open model when the result holds
+   ``[unk]``), streamed in 100 ms chunks; requests with the open model alone too, for
+   reference. Prints word error rates (per voice too), the real-time factor and the time
+   from the end of the audio to the transcript.
+2. holds spoken dialogues with the embedded agent over zenoh on loopback
+   (``agent.app.open_agent(voice=True)``: Vosk child, piper speaking every turn): per voice
+   and noise level, the request, a demonstration, and the answers; the time from the end of
+   each utterance's audio stream to the agent's reply turn.
+3. prints the peak memory of the agent's process (parent: spaCy, zenoh, piper) and of its
+   Vosk child.
+
+Four of the ten requests are worded unlike the grammar's generated sentences (fillers, "it",
+a manner, "to the left of"), so the grammar is not only tested on its own sentences.
 
     .venv/bin/python bench/asr.py [--out DIR] [--quick]
 """
@@ -16,8 +26,10 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import logging
 import resource
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -26,11 +38,6 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
-import speechgen  # noqa: E402  (tests/speechgen.py, the test-only synthesizer)
-
-from nlu.asr import UNK, YES_NO_GRAMMAR, Recognizer  # noqa: E402
-from nlu.audio import load_pcm16k  # noqa: E402
-
 REQUESTS = [
     "move the red block around the green block",
     "slide the blue block toward the yellow block",
@@ -38,15 +45,25 @@ REQUESTS = [
     "move the yellow block next to the blue block",
     "slide the red block around the blue one",
     "push the blue block toward the green block",
+    "could you slide the red one around the blue block clockwise",
+    "put the green block to the left of the yellow block",
+    "please move it past the red block",
+    "push the orange cube away from the purple one",
 ]
 ANSWERS = ["yes", "no", "yeah", "nope", "i don't know", "that's enough questions"]
-VOICES = [
-    speechgen.Voice("piper", 0.85), speechgen.Voice("piper", 1.0), speechgen.Voice("piper", 1.25),
-    speechgen.Voice("espeak:en-us", 1.0), speechgen.Voice("espeak:en-us", 1.3),
-    speechgen.Voice("espeak:en-gb", 1.0), speechgen.Voice("espeak:en-us+f3", 1.0),
-]
+VOICE_SPECS = [("piper", 0.85), ("piper", 1.0), ("piper", 1.25), ("espeak:en-us", 1.0), ("espeak:en-us", 1.3),
+               ("espeak:en-gb", 1.0), ("espeak:en-us+f3", 1.0)]
 NOISE_LEVELS = [None, 0.05]
 CHUNK = 3200  # 100 ms of 16 kHz s16, as on the bus
+TARGETS = {"wer": 0.05, "rtf": 0.2, "reply_s": 0.3, "memory_mib": 1024}
+
+
+def p90(values) -> float:
+    """The 90th percentile (linear interpolation) of a non-empty sequence."""
+    v = sorted(values)
+    k = 0.9 * (len(v) - 1)
+    lo = int(k)
+    return v[lo] + (v[min(lo + 1, len(v) - 1)] - v[lo]) * (k - lo)
 
 
 def word_errors(ref: str, hyp: str) -> tuple[int, int]:
@@ -67,7 +84,8 @@ def wer(rows) -> float:
     return errs / n if n else 0.0
 
 
-def child_peak_rss_kib(pid: int | None) -> int:
+def vm_hwm_kib(pid: int | None) -> int:
+    """Peak resident memory of a live process (VmHWM), KiB; 0 when unknown."""
     if pid is None:
         return 0
     try:
@@ -79,100 +97,182 @@ def child_peak_rss_kib(pid: int | None) -> int:
     return 0
 
 
-def stream(rec: Recognizer, pcm: bytes, grammar) -> tuple[str, float, float]:
-    """Decode as the dialogue would; returns (text, processing s, end-of-audio-to-transcript s)."""
+def items_for(voices, noises, out: Path):
+    """(kind, index, text, voice label, engine, noise, path) of every utterance."""
+    items = []
+    for (name, speed), noise in itertools.product(voices, noises):
+        label = f"{name.replace(':', '-').replace('+', '_')}@{speed:g}"
+        for kind, texts in (("request", REQUESTS), ("answer", ANSWERS)):
+            for ti, text in enumerate(texts):
+                path = out / f"{kind}{ti}-{label}-n{noise or 0}.wav"
+                items.append((kind, ti, text, label, name.split(":")[0], noise, path, (name, speed)))
+    return items
+
+
+def synthesize(items) -> None:
+    """Make the missing WAVs (run in a child process: piper's memory stays out of the agent's)."""
+    import speechgen
+
+    for kind, ti, text, label, engine, noise, path, (name, speed) in items:
+        if not path.exists():
+            speechgen.utterance(text, path, speechgen.Voice(name, speed), noise=noise)
+
+
+def stream(rec, pcm: bytes, plan) -> tuple[str, float, float, bool]:
+    """Decode as nlu.listen does: streamed with the plan's grammar, the open model on [unk].
+    (text, processing s, end-of-audio-to-transcript s, fell back)."""
+    from nlu.grammar import has_unk, repair
+
     t0 = time.perf_counter()
-    rec.start(grammar)
+    rec.start(plan.grammar)
     for i in range(0, len(pcm), CHUNK):
         rec.feed(pcm[i:i + CHUNK])
     t1 = time.perf_counter()
-    text = rec.finish().text
+    text = repair(rec.finish(), plan).text
+    fell_back = False
+    if plan.fallback_open and has_unk(text):
+        text, fell_back = rec.transcribe(pcm, None).text, True
     t2 = time.perf_counter()
-    return text, t2 - t0, t2 - t1
+    return text, t2 - t0, t2 - t1, fell_back
+
+
+def recognition(items) -> tuple[list[dict], int]:
+    from nlu.asr import Recognizer
+    from nlu.audio import load_pcm16k
+    from nlu.grammar import OPEN, Grammars
+
+    rows = []
+    with Recognizer() as rec:
+        grammars = Grammars(rec.missing_words)
+        t0 = time.perf_counter()
+        plans = {"request": grammars.for_expects("utterance"), "answer": grammars.for_expects("yes_no")}
+        print(f"model {rec.model_dir} loaded in {rec.load_s:.2f} s; grammars built in "
+              f"{time.perf_counter() - t0:.2f} s (domain: {len(plans['request'].grammar)} phrases)")
+        for kind, ti, text, label, engine, noise, path, _ in items:
+            pcm = load_pcm16k(path)
+            hyp, proc_s, latency_s, fell_back = stream(rec, pcm, plans[kind])
+            row = dict(kind=kind, text=text, voice=label, engine=engine, noise=bool(noise), hyp=hyp,
+                       err=word_errors(text, hyp), audio_s=len(pcm) / 2 / 16000, proc_s=proc_s,
+                       latency_s=latency_s, fallback=fell_back, heldout=kind == "request" and ti >= 6)
+            if kind == "request":
+                open_hyp, open_s, _, _ = stream(rec, pcm, OPEN)
+                row.update(open_err=word_errors(text, open_hyp), open_s=open_s)
+            rows.append(row)
+        return rows, vm_hwm_kib(rec.child_pid)
+
+
+def dialogues(items) -> tuple[list[tuple[str, float]], int, int]:
+    """Spoken lessons with the embedded agent; (kind, reply s) per utterance, parent and Vosk child peak KiB."""
+    import zenoh
+
+    from agent.app import open_agent
+    from agent.bus.config import free_port, loopback_config
+    from agent.commands.talk import SpokenDialogue, TurnLog
+    from agent.core import synthetic
+    from nlu.audio import load_pcm16k
+
+    by_voice: dict[tuple, dict] = {}
+    for kind, ti, text, label, engine, noise, path, _ in items:
+        by_voice.setdefault((label, noise), {})[(kind, ti)] = path
+    replies: list[tuple[str, float]] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        ep = f"tcp/127.0.0.1:{free_port()}"
+        with open_agent(loopback_config(listen=[ep]), store_path=Path(tmp) / "concepts.db", with_sim=False,
+                        perform=False, instance="bench", voice=True) as app, \
+                zenoh.open(loopback_config(connect=[ep])) as session:
+            for n, ((label, noise), paths) in enumerate(by_voice.items()):
+                with SpokenDialogue(session, app.keys, timeout_s=60, speak=False, stream_id=f"bench{n}") as talk:
+                    log = TurnLog("request")
+                    talk.say_pcm(load_pcm16k(paths[("request", 0)]), log, realtime=True)
+                    replies.append(("request", log.reply_s))
+                    if not any("show me" in t.lower() for t in log.agent):
+                        print(f"  {label} noise={noise or 0}: request not understood: {log.agent}")
+                        continue
+                    talk.show(synthetic.around("red", "green", clockwise=True, wobble=0.25), TurnLog("demo"))
+                    for key in (("answer", 0), ("answer", 2), ("answer", 0), ("answer", 5)):
+                        log = TurnLog("answer")
+                        talk.say_pcm(load_pcm16k(paths[key]), log, realtime=True)
+                        replies.append(("answer", log.reply_s))
+                    talk.client.say("forget around")  # the next voice teaches it anew
+            child = app.voice.recognizer.child_pid if getattr(app, "voice", None) is not None else None
+            child_kib = vm_hwm_kib(child)
+    return replies, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, child_kib
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, help="keep the synthesized WAVs here (default: a temp dir)")
     ap.add_argument("--quick", action="store_true", help="2 voices, no noise: a smoke run")
+    ap.add_argument("--synthesize-only", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    voices = VOICES[:2] if args.quick else VOICES
+    voices = VOICE_SPECS[:2] if args.quick else VOICE_SPECS
     noises = [None] if args.quick else NOISE_LEVELS
     out = args.out or Path(tempfile.mkdtemp(prefix="showme-bench-asr-"))
     out.mkdir(parents=True, exist_ok=True)
-
+    items = items_for(voices, noises, out)
+    if args.synthesize_only:
+        synthesize(items)
+        return 0
+    logging.basicConfig(level=logging.WARNING)
     t0 = time.perf_counter()
-    items = []
-    for (vi, voice), noise in itertools.product(enumerate(voices), noises):
-        for kind, texts in (("request", REQUESTS), ("answer", ANSWERS)):
-            for ti, text in enumerate(texts):
-                path = out / f"{kind}{ti}-{voice.label}-n{noise or 0}.wav"
-                if not path.exists():
-                    speechgen.utterance(text, path, voice, noise=noise)
-                items.append((kind, text, voice, noise, path))
-    print(f"synthesized {len(items)} utterances in {time.perf_counter() - t0:.1f} s into {out}")
+    subprocess.run([sys.executable, __file__, "--out", str(out), "--synthesize-only"]
+                   + (["--quick"] if args.quick else []), check=True)
+    print(f"{len(items)} utterances synthesized in {time.perf_counter() - t0:.1f} s into {out}")
 
-    domain_grammar = sorted({w for t in REQUESTS for w in t.split()}) + [UNK]
-    rows = []
-    with Recognizer() as rec:
-        print(f"model {rec.model_dir} loaded in {rec.load_s:.2f} s (child pid {rec.child_pid})")
-        for kind, text, voice, noise, path in items:
-            pcm = load_pcm16k(path)
-            audio_s = len(pcm) / 2 / 16000
-            grammar = YES_NO_GRAMMAR if kind == "answer" else None
-            hyp, proc_s, latency_s = stream(rec, pcm, grammar)
-            row = dict(kind=kind, text=text, voice=voice.label, engine=voice.name.split(":")[0],
-                       noise=bool(noise), hyp=hyp, err=word_errors(text, hyp), audio_s=audio_s,
-                       proc_s=proc_s, latency_s=latency_s)
-            if kind == "request":
-                t1 = time.perf_counter()
-                dom = rec.transcribe(pcm, domain_grammar).text
-                row["dom_err"] = word_errors(text, dom)
-                row["dom_proc_s"] = time.perf_counter() - t1
-                # Two-pass policy: the domain grammar first; the open model only when it heard [unk].
-                row["fallback"] = UNK in dom.split()
-                row["hyb_err"] = row["err"] if row["fallback"] else row["dom_err"]
-                row["hyb_proc_s"] = row["dom_proc_s"] + (proc_s if row["fallback"] else 0.0)
-            rows.append(row)
-        child_kib = child_peak_rss_kib(rec.child_pid)
-    self_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    children_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-
+    rows, child_kib = recognition(items)
     req = [r for r in rows if r["kind"] == "request"]
     ans = [r for r in rows if r["kind"] == "answer"]
     print(f"\n{len(rows)} utterances ({len(req)} requests, {len(ans)} answers), "
           f"{len(voices)} voices x {len(noises)} noise levels, {sum(r['audio_s'] for r in rows):.0f} s of audio")
-    print("\nWER                       all    piper  espeak  clean  noisy")
-    for name, sub, key in (("requests, open model", req, "err"), ("requests, domain grammar", req, "dom_err"),
-                           ("requests, domain+fallback", req, "hyb_err"),
-                           ("answers, yes/no grammar", ans, "err")):
+    print("\nWER                              all    piper  espeak  clean  noisy")
+    lines = (("requests, as the agent decodes", req, "err"),
+             ("  of them worded unlike the grammar", [r for r in req if r["heldout"]], "err"),
+             ("requests, open model alone", req, "open_err"),
+             ("answers, as the agent decodes", ans, "err"))
+    for name, sub, key in lines:
         cells = [wer([r[key] for r in sub])]
         cells += [wer([r[key] for r in sub if r["engine"] == e]) for e in ("piper", "espeak")]
         cells += [wer([r[key] for r in sub if r["noise"] == n]) for n in (False, True)]
-        print(f"{name:25} " + "  ".join(f"{100 * c:5.1f}%" for c in cells))
-    print("\nper voice (requests open / requests domain / answers):")
+        print(f"{name:34} " + "  ".join(f"{100 * c:5.1f}%" for c in cells))
+    print("\nper voice (requests as decoded / open model alone / answers):")
     for v in dict.fromkeys(r["voice"] for r in rows):
         rr = [r for r in req if r["voice"] == v]
         aa = [r for r in ans if r["voice"] == v]
-        print(f"  {v:22} {100 * wer([r['err'] for r in rr]):5.1f}%  {100 * wer([r['dom_err'] for r in rr]):5.1f}%"
+        print(f"  {v:22} {100 * wer([r['err'] for r in rr]):5.1f}%  {100 * wer([r['open_err'] for r in rr]):5.1f}%"
               f"  {100 * wer([r['err'] for r in aa]):5.1f}%")
-    rtf_stream = sum(r["proc_s"] for r in rows) / sum(r["audio_s"] for r in rows)
-    rtf_req = sum(r["proc_s"] for r in req) / sum(r["audio_s"] for r in req)
-    rtf_ans = sum(r["proc_s"] for r in ans) / sum(r["audio_s"] for r in ans)
-    rtf_dom = sum(r["dom_proc_s"] for r in req) / sum(r["audio_s"] for r in req)
-    rtf_hyb = sum(r["hyb_proc_s"] for r in req) / sum(r["audio_s"] for r in req)
-    n_fb = sum(r["fallback"] for r in req)
+
+    def rtf(sub, key="proc_s"):
+        return sum(r[key] for r in sub) / sum(r["audio_s"] for r in sub)
+
+    n_fb = sum(r["fallback"] for r in rows)
     lat = sorted(r["latency_s"] for r in rows)
-    print(f"\nreal-time factor (streamed, 100 ms chunks): all {rtf_stream:.3f}, requests {rtf_req:.3f}, "
-          f"answers {rtf_ans:.3f}; requests with domain grammar (whole) {rtf_dom:.3f}, "
-          f"domain+fallback {rtf_hyb:.3f} ({n_fb}/{len(req)} fell back to the open model)")
+    print(f"\nreal-time factor as the agent decodes (streamed, 100 ms chunks): all {rtf(rows):.3f}, "
+          f"requests {rtf(req):.3f}, answers {rtf(ans):.3f} ({n_fb}/{len(rows)} fell back to the open model); "
+          f"requests with the open model alone {rtf(req, 'open_s'):.3f}")
     print(f"end of audio -> transcript: median {1000 * statistics.median(lat):.0f} ms, "
-          f"p90 {1000 * lat[int(0.9 * (len(lat) - 1))]:.0f} ms, max {1000 * lat[-1]:.0f} ms")
-    print(f"peak RSS: parent {self_kib / 1024:.0f} MiB, Vosk child {child_kib / 1024:.0f} MiB, "
-          f"largest waited child {children_kib / 1024:.0f} MiB; parent + Vosk child {(self_kib + child_kib) / 1024:.0f} MiB")
+          f"p90 {1000 * p90(lat):.0f} ms, max {1000 * lat[-1]:.0f} ms")
+
+    replies, parent_kib, agent_child_kib = dialogues(items)
+    print(f"\nspoken dialogues with the embedded agent over zenoh: {len(replies)} utterances")
+    for kind in ("request", "answer", None):
+        v = sorted(s for k, s in replies if kind in (None, k))
+        if v:
+            print(f"  end of speech -> agent's reply, {kind or 'all'}: median {1000 * statistics.median(v):.0f} ms, "
+                  f"p90 {1000 * p90(v):.0f} ms, max {1000 * v[-1]:.0f} ms")
+    child_kib = max(child_kib, agent_child_kib)
+    print(f"peak RSS: agent process {parent_kib / 1024:.0f} MiB (spaCy, zenoh, piper), Vosk child "
+          f"{child_kib / 1024:.0f} MiB; together {(parent_kib + child_kib) / 1024:.0f} MiB")
+
+    median_reply = statistics.median(s for _, s in replies) if replies else float("inf")
+    checks = [("request WER", wer([r["err"] for r in req]), TARGETS["wer"]),
+              ("answer WER", wer([r["err"] for r in ans]), TARGETS["wer"]),
+              ("real-time factor", rtf(rows), TARGETS["rtf"]),
+              ("median reply s", median_reply, TARGETS["reply_s"]),
+              ("memory MiB", (parent_kib + child_kib) / 1024, TARGETS["memory_mib"])]
+    print("\ntargets: " + "; ".join(f"{n} {v:.3g} < {t:g} {'met' if v < t else 'NOT met'}" for n, v, t in checks))
     bad = [r for r in rows if r["err"][0]]
-    print(f"\n{len(bad)} utterances with errors (open/yes-no mode), first 15:")
-    for r in bad[:15]:
+    print(f"\n{len(bad)} utterances with errors as the agent decodes:")
+    for r in bad[:25]:
         print(f"  {r['voice']:22} noise={int(r['noise'])} {r['text']!r} -> {r['hyp']!r}")
     return 0
 

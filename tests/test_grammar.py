@@ -4,7 +4,8 @@ import pytest
 
 from nlu.asr import UNK
 from nlu.audio import load_pcm16k
-from nlu.grammar import Grammars, GrammarPolicyError, concept_words, has_unk
+from nlu import lexicon
+from nlu.grammar import Grammars, GrammarPolicyError, concept_words, has_unk, joined_spellings, request_sentences, spoken_spelling
 from nlu.lexicon import all_words
 from nlu.listen import decode
 
@@ -24,12 +25,37 @@ def test_grammar_yes_no_while_verifying(grammars):
 @pytest.mark.parametrize("expects", ["utterance", "demonstration", "none"])
 def test_grammar_domain_while_a_request_may_come(grammars, expects):
     plan = grammars.for_expects(expects)
-    assert plan.name == "domain" and plan.fallback_open
-    words = set(plan.grammar)
-    assert UNK in words and {"move", "red", "block", "around", "clockwise", "done"} <= words
-    # every lexicon word is in, except those the model lacks, which are left out
-    assert words | set(grammars.dropped) == set(all_words()) | {UNK}
-    assert all(" " not in w for w in plan.grammar)
+    assert plan.name == "domain" and plan.fallback_open and plan.grammar[-1] == UNK
+    phrases = set(plan.grammar)
+    singles = {p for p in phrases if " " not in p}
+    assert {"move", "red", "block", "around", "clockwise", "done"} <= singles
+    # every lexicon word is in alone (any sequence stays possible), except those the model lacks
+    assert singles | set(grammars.dropped) == set(all_words()) | {UNK}
+    # the lexicon's phrases and the generated request sentences give the domain's word orders
+    assert {"away from", "to the left of", "that is enough questions"} <= phrases
+    joined = joined_spellings(all_words())
+    assert {spoken_spelling(s, joined) for s in request_sentences()} - phrases <= {
+        spoken_spelling(s, joined) for s in request_sentences() if set(s.split()) & set(grammars.dropped)}
+    # words the lexicon also writes apart only in their one-word spelling
+    assert "clockwise" in phrases and not any(" clock wise" in p or "north east" in p for p in phrases)
+
+
+def test_grammar_request_sentences_cover_the_lexicon():
+    sentences = request_sentences()
+    assert len(sentences) == len(set(sentences)) and sentences == request_sentences()  # deterministic
+    text = " \n ".join(f" {s} " for s in sentences)
+    for table in (lexicon.PATHS, lexicon.COLOURS, lexicon.MANNERS, lexicon.SHAPES):
+        for entry in table:
+            for phrase in entry.phrases:
+                assert f" {phrase.replace('-', ' ')} " in text, phrase
+    for verb in lexicon.VERBS:
+        for form in verb.forms:
+            assert any(s.startswith(form + " ") for s in sentences), form
+    # a learned word is used as a path
+    assert "move the red block zigzag the green block" not in sentences
+    assert any(" zigzag the " in s for s in request_sentences(["zigzag"]))
+    # and "[unk]" where a new word may come
+    assert any(s.startswith("[unk] the ") for s in sentences) and any(" block [unk] the " in s for s in sentences)
 
 
 def test_grammar_words_missing_from_the_model_are_left_out(vosk_recognizer, grammars):
@@ -45,6 +71,7 @@ def test_grammar_rebuilt_when_a_word_is_learned(grammars):
     assert grammars.learn(["slide zigzag", "around"])
     after = grammars.domain()
     assert "zigzag" in after.grammar and after is not before
+    assert any(" zigzag the " in p for p in after.grammar)  # and in the request sentences
     assert not grammars.learn(["around", "zigzag"])  # nothing new: no rebuild
     assert grammars.domain() is after
 
@@ -71,3 +98,24 @@ def test_grammar_unk_falls_back_to_the_open_model(vosk_recognizer, grammars, spe
     heard = decode(vosk_recognizer, load_pcm16k(speech_wavs["request"]), grammars.yes_no())
     assert heard.fell_back
     assert {"red", "green", "around"} <= set(heard.text.split())
+
+
+@pytest.mark.parametrize("text, voice", [
+    ("could you slide the red one around the blue block clockwise", "espeak:en-us"),
+    ("push the orange cube away from the purple one", "espeak:en-gb"),
+    ("please move it past the red block", "piper"),
+])
+def test_grammar_domain_decodes_requests_worded_unlike_its_sentences(vosk_recognizer, grammars, utterance_wav,
+                                                                     text, voice):
+
+    assert text not in request_sentences()
+    heard = decode(vosk_recognizer, load_pcm16k(utterance_wav(text, voice=voice)), grammars.domain())
+    assert heard.text == text and not heard.fell_back
+
+
+def test_grammar_domain_falls_back_on_a_new_word(vosk_recognizer, grammars, utterance_wav):
+    # "wiggle" is in the model's vocabulary but not in the lexicon: [unk], then the open model
+    assert not lexicon.is_known_word("wiggle")
+    heard = decode(vosk_recognizer, load_pcm16k(utterance_wav("wiggle the red block next to the green block")),
+                   grammars.domain())
+    assert heard.fell_back and heard.text == "wiggle the red block next to the green block"

@@ -95,11 +95,13 @@ class SpokenDialogue:
     def sid(self) -> str:
         return self.client.sid
 
-    def say_pcm(self, pcm: bytes, log: TurnLog) -> None:
-        """Stream 16 kHz s16le PCM as one audio stream; the agent's reply into `log`."""
+    def say_pcm(self, pcm: bytes, log: TurnLog, *, realtime: bool = False) -> None:
+        """Stream 16 kHz s16le PCM as one audio stream (paced like a microphone with
+        `realtime`); the agent's reply into `log`, `log.reply_s` timed from the stream's end."""
         from agent.voice import publish_audio
 
-        publish_audio(self.session, self.keys.audio(self.stream_id), pcm, self.sid, source="chat/talk")
+        publish_audio(self.session, self.keys.audio(self.stream_id), pcm, self.sid, source="chat/talk",
+                      realtime=realtime)
         t0 = time.perf_counter()
         turns = self.client.collect()
         log.reply_s = time.perf_counter() - t0
