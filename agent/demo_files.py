@@ -55,5 +55,4 @@ def load_demos(spec: str, binding: dict[str, str] | None = None, block_size: flo
 
 def _rebind(demo: Demonstration, binding: dict[str, str]) -> Demonstration:
     merged = {**demo.binding, **binding}
-    return Demonstration(t=demo.t, pos=demo.pos, objects=demo.objects, binding=merged, yaw=demo.yaw,
-                         block_size=demo.block_size, source=demo.source)
+    return demo.with_binding(merged)

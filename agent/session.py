@@ -217,8 +217,7 @@ class Session:
         if self.state is State.AWAIT_DEMO:
             self._go(out, Event.DEMO_STARTED)
         self.frames = []
-        demo = Demonstration(t=demo.t, pos=demo.pos, objects=demo.objects, binding=binding, yaw=demo.yaw,
-                             block_size=demo.block_size, source=demo.source)
+        demo = demo.with_binding(binding)
         self._start_verifying(out, demo)
         return self._finish_reply(out)
 

@@ -1,9 +1,12 @@
-"""Executing Move/Rotate steps in the pybullet world by sliding blocks under physics (docs/scene.md).
+"""Executing Move/Rotate/Place steps in the pybullet world under physics (docs/scene.md).
 
-A step drives one block along a straight segment (or turns it in place) through a fixed
-constraint whose target advances in small increments (about 0.25 m/s, 240 Hz physics). Before
-each increment the block's next footprint is checked against every other block; a step that
-would run into one stops short and reports `collision` with it. Poses are sampled at 30 Hz.
+A Move or Rotate drives one block along a straight segment (or turns it in place) through a
+fixed constraint whose target advances in small increments (about 0.25 m/s, 240 Hz physics).
+Before each increment the block's next footprint is checked against every other block; a step
+that would run into one stops short and reports `collision` with it. A Place picks a block up,
+carries it above every other block and sets it down on the table or on another block, with a
+hand's ease-in/ease-out; then it lets go and physics decides whether it stays (a block that
+slides off, tips or knocks another reports `fell`). Poses (with heights) are sampled at 30 Hz.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from sim.world import SimError, World, poses_frame
 
 _LOGGER = logging.getLogger(__name__)
 
-__all__ = ["Execution", "Move", "Rotate", "StepError", "StepResult", "StepStatus", "execute",
+__all__ = ["Execution", "Move", "Place", "Rotate", "StepError", "StepResult", "StepStatus", "execute",
            "parse_step", "poses_frame"]
 
 SPEED_M_S = 0.25
@@ -47,6 +50,13 @@ SETTLE_S = 0.5
 """Longest time spent letting a block come to rest at the end of a step."""
 GOAL_TOLERANCE_M = 0.005
 """A step whose block ends farther than this from its target is reported as an error."""
+LIFT_CLEARANCE = 1.0
+"""A Place carries its block with its bottom this many block sizes above every other block's top."""
+PLACE_SETTLE_S = 1.0
+"""Time a placed block is watched after it is let go (it stays, or it falls)."""
+PLACE_TOLERANCE = 0.25
+"""A placed block that ends farther than this (block sizes) from where it was put, along the
+table or in height, has fallen (or was knocked off)."""
 
 ProgressCallback = Callable[[int, int, dict], None]
 """on_progress(step_index, n_steps, frame): frame is a poses_frame dict, called at SAMPLE_HZ."""
@@ -64,6 +74,7 @@ class StepStatus(str, Enum):
     UNREACHABLE = "unreachable"
     ERROR = "error"
     SKIPPED = "skipped"
+    FELL = "fell"
 
 
 @dataclass(frozen=True, slots=True)
@@ -94,14 +105,35 @@ class Rotate:
         return {"op": "rotate", "obj": self.obj, "angle": self.angle}
 
 
-Step = Move | Rotate
+@dataclass(frozen=True, slots=True)
+class Place:
+    """Pick block `obj` up, carry it above the others and put it down with its centre over
+    (x, y): on the block `on` (resting on its top face) or, with on=None, on the table; its
+    yaw is kept. Physics decides whether it stays there."""
 
-_STEP_FIELDS = {"move": ("obj", "x", "y"), "rotate": ("obj", "angle")}
+    obj: str
+    """Block id."""
+    x: float
+    """Target x of the centre, metres in the table frame."""
+    y: float
+    """Target y of the centre, metres in the table frame."""
+    on: str | None = None
+    """The block to put it on, or None for the table."""
+
+    def to_json(self) -> dict[str, Any]:
+        return {"op": "place", "obj": self.obj, "x": self.x, "y": self.y, "on": self.on}
+
+
+Step = Move | Rotate | Place
+
+_STEP_FIELDS = {"move": ("obj", "x", "y"), "rotate": ("obj", "angle"), "place": ("obj", "x", "y")}
+_OPTIONAL_FIELDS = {"place": ("on",)}
 
 
 def parse_step(doc: Any) -> Step:
-    """A Move or Rotate from its JSON form {"op": "move", "obj", "x", "y"} / {"op": "rotate", "obj", "angle"}."""
-    if isinstance(doc, (Move, Rotate)):
+    """A Move, Rotate or Place from its JSON form {"op": "move", "obj", "x", "y"} /
+    {"op": "rotate", "obj", "angle"} / {"op": "place", "obj", "x", "y", "on": ID or null}."""
+    if isinstance(doc, (Move, Rotate, Place)):
         return doc
     if not isinstance(doc, Mapping):
         raise StepError(f"a step is an object like {{\"op\": \"move\", \"obj\": \"red\", \"x\": 0.1, \"y\": 0.0}}, got {doc!r}")
@@ -109,9 +141,10 @@ def parse_step(doc: Any) -> Step:
     if op not in _STEP_FIELDS:
         raise StepError(f"unknown op {op!r}; known: {', '.join(_STEP_FIELDS)}")
     fields = _STEP_FIELDS[op]
-    unknown = sorted(set(doc) - {"op", *fields})
+    optional = _OPTIONAL_FIELDS.get(op, ())
+    unknown = sorted(set(doc) - {"op", *fields, *optional})
     if unknown:
-        raise StepError(f"{op}: unknown key(s) {', '.join(map(repr, unknown))}; allowed: op, {', '.join(fields)}")
+        raise StepError(f"{op}: unknown key(s) {', '.join(map(repr, unknown))}; allowed: op, {', '.join(fields + optional)}")
     for name in fields:
         if name not in doc:
             raise StepError(f"{op}: lacks field {name!r}")
@@ -123,11 +156,18 @@ def parse_step(doc: Any) -> Step:
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise StepError(f"{op}: {name} must be a finite number, got {value!r}")
         values[name] = float(value)
+    if op == "place":
+        on = doc.get("on")
+        if on is not None and not isinstance(on, str):
+            raise StepError(f"place: on must be a block id string or null, got {on!r}")
+        if on == doc["obj"]:
+            raise StepError(f"place: a block cannot be put on itself ({on!r})")
+        return Place(doc["obj"], on=on, **values)
     return Move(doc["obj"], **values) if op == "move" else Rotate(doc["obj"], **values)
 
 
 def _step_json(step: Any) -> Any:
-    return step.to_json() if isinstance(step, (Move, Rotate)) else step
+    return step.to_json() if isinstance(step, (Move, Rotate, Place)) else step
 
 
 @dataclass(frozen=True, slots=True)
@@ -181,15 +221,21 @@ class Execution:
     """Table extent in metres along x and y."""
     block_size: float
     """The scene's block size in metres."""
+    z: np.ndarray | None = None
+    """Height of each block's centre above the table top, metres, shape (n_frames, n_objects)."""
 
     def __post_init__(self) -> None:
-        for name in ("t", "pos", "yaw"):
+        for name in ("t", "pos", "yaw", "z"):
+            if getattr(self, name) is None:
+                continue
             arr = np.array(getattr(self, name), dtype=float, copy=True)
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
         n = len(self.objects)
-        if self.pos.shape != (self.t.shape[0], n, 2) or self.yaw.shape != (self.t.shape[0], n):
-            raise SimError(f"trajectory shapes disagree: t {self.t.shape}, pos {self.pos.shape}, yaw {self.yaw.shape}, {n} objects")
+        if self.pos.shape != (self.t.shape[0], n, 2) or self.yaw.shape != (self.t.shape[0], n) or \
+                (self.z is not None and self.z.shape != (self.t.shape[0], n)):
+            raise SimError(f"trajectory shapes disagree: t {self.t.shape}, pos {self.pos.shape}, yaw {self.yaw.shape}, "
+                           f"z {None if self.z is None else self.z.shape}, {n} objects")
 
     @property
     def is_ok(self) -> bool:
@@ -201,16 +247,17 @@ class Execution:
         return int(self.t.shape[0])
 
     def to_demonstration(self, binding: Mapping[str, str] | None = None, *, source: str = "sim") -> Demonstration:
-        """The trajectory as a Demonstration with the given role binding."""
+        """The trajectory as a Demonstration with the given role binding (and heights, when sampled)."""
         return Demonstration(t=self.t, pos=self.pos, objects=self.objects, binding=dict(binding or {}),
-                             yaw=self.yaw, block_size=self.block_size, source=source)
+                             yaw=self.yaw, block_size=self.block_size, source=source, z=self.z)
 
     def to_json(self) -> dict[str, Any]:
         return {"ok": self.is_ok, "steps": [r.to_json() for r in self.steps],
                 "objects": list(self.objects), "colours": list(self.colours), "sizes": list(self.sizes),
                 "table_size": list(self.table_size), "block_size": self.block_size,
                 "t": [round(float(v), 6) for v in self.t], "pos": np.round(self.pos, 6).tolist(),
-                "yaw": np.round(self.yaw, 6).tolist()}
+                "yaw": np.round(self.yaw, 6).tolist(),
+                "z": None if self.z is None else np.round(self.z, 6).tolist()}
 
 
 def _wrap(angle: float) -> float:
@@ -233,6 +280,7 @@ class _Recorder:
         self.t: list[float] = []
         self.pos: list[list[tuple[float, float]]] = []
         self.yaw: list[list[float]] = []
+        self.z: list[list[float]] = []
         self.sample()
 
     def sample(self) -> None:
@@ -240,6 +288,7 @@ class _Recorder:
         self.t.append((self.world.n_steps - self.start) * self.world.time_step_s)
         self.pos.append([poses[o].xy for o in self.objects])
         self.yaw.append([poses[o].yaw for o in self.objects])
+        self.z.append([poses[o].position[2] for o in self.objects])
         if self.on_progress is not None:
             self.on_progress(self.step_index, self.n_steps, poses_frame(self.world))
 
@@ -279,12 +328,16 @@ def execute(
             continue
         try:
             step = parse_step(raw)
-            if step.obj not in scene.ids:
-                raise StepError(f"no block {step.obj!r}; the scene has {', '.join(scene.ids) or 'no blocks'}")
+            for obj in (step.obj, getattr(step, "on", None)):
+                if obj is not None and obj not in scene.ids:
+                    raise StepError(f"no block {obj!r}; the scene has {', '.join(scene.ids) or 'no blocks'}")
         except StepError as err:
             result = StepResult(index, _step_json(raw), StepStatus.ERROR, message=str(err))
         else:
-            result = _execute_one(world, rec, index, step, speed_m_s, angular_speed_rad_s)
+            if isinstance(step, Place):
+                result = _place(world, rec, index, step, speed_m_s)
+            else:
+                result = _execute_one(world, rec, index, step, speed_m_s, angular_speed_rad_s)
         _LOGGER.debug("step %d %s: %s %s", index, _step_json(raw), result.status.value, result.message)
         results.append(result)
         failed = failed or not result.is_ok
@@ -292,6 +345,7 @@ def execute(
         steps=tuple(results),
         t=np.asarray(rec.t), pos=np.asarray(rec.pos, dtype=float).reshape(len(rec.t), len(rec.objects), 2),
         yaw=np.asarray(rec.yaw, dtype=float).reshape(len(rec.t), len(rec.objects)),
+        z=np.asarray(rec.z, dtype=float).reshape(len(rec.t), len(rec.objects)),
         objects=rec.objects, colours=tuple(o.colour for o in scene.objects),
         sizes=tuple(o.size for o in scene.objects), table_size=scene.table.size, block_size=scene.block_size,
     )
@@ -389,3 +443,91 @@ def _pushed(world: World, others: Mapping[str, Block]) -> tuple[str, ...]:
         if math.dist(pose.xy, start.position) > PUSHED_M or abs(_wrap(pose.yaw - start.yaw)) > PUSHED_RAD:
             out.append(obj_id)
     return tuple(out)
+
+
+def _smooth(n: int) -> np.ndarray:
+    """Fractions 1/n .. 1 of a hand's move (smoothstep: it speeds up and slows down)."""
+    s = np.arange(1, n + 1) / n
+    return s * s * (3.0 - 2.0 * s)
+
+
+def _resting_on(world: World, obj: str, others: Sequence[str], size: float) -> list[str]:
+    """The blocks that rest on `obj`: centre over its top face, about one block higher."""
+    p = world.pose(obj).position
+    out = []
+    for o in others:
+        q = world.pose(o).position
+        if max(abs(q[0] - p[0]), abs(q[1] - p[1])) < size / 2 and 0.5 * size < q[2] - p[2] < 1.5 * size:
+            out.append(o)
+    return out
+
+
+def _place(world: World, rec: _Recorder, index: int, step: Place, speed: float) -> StepResult:
+    """Lift, carry, lower and let go; then watch whether the block (and the others) stay."""
+    state = world.state()
+    mover = state.get(step.obj)
+    size = mover.size
+    start = world.pose(step.obj)
+    x0, y0, z0 = start.position
+    yaw0 = start.yaw
+    others = [b.id for b in state.objects if b.id != step.obj]
+    final0 = (x0, y0, yaw0)
+    on_top = _resting_on(world, step.obj, others, size)
+    if on_top:
+        return StepResult(index, step.to_json(), StepStatus.ERROR, final=final0,
+                          message=f"{step.obj!r} cannot be picked up: {on_top[0]!r} is on it")
+    goal = mover.moved(step.x, step.y, yaw0)
+    out = off_table_by(goal, state.table)
+    if out > 1e-6:
+        hx, hy = state.table.half
+        return StepResult(index, step.to_json(), StepStatus.UNREACHABLE, final=final0,
+                          message=f"the target ({step.x:.3f}, {step.y:.3f}) puts {step.obj!r} {out * 1000:.0f} mm off the table "
+                                  f"(x in ±{hx:.3f}, y in ±{hy:.3f} m)")
+    if step.on is not None:
+        support = world.pose(step.on).position
+        busy = _resting_on(world, step.on, [o for o in others if o != step.on], state.get(step.on).size)
+        if busy:
+            return StepResult(index, step.to_json(), StepStatus.ERROR, final=final0,
+                              message=f"{step.obj!r} cannot be put on {step.on!r}: {busy[0]!r} is on it")
+        z1 = support[2] + (state.get(step.on).size + size) / 2
+    else:
+        z1 = size / 2
+    tops = [world.pose(o).position[2] + state.get(o).size / 2 for o in others]
+    carry = max([z0, z1 - size / 2] + tops) + (LIFT_CLEARANCE + 0.5) * size
+    before = {o: world.pose(o).position for o in others}
+    constraint = world.grab(step.obj)
+    try:
+        a = np.array([x0, y0, z0])
+        for b in (np.array([x0, y0, carry]), np.array([step.x, step.y, carry]), np.array([step.x, step.y, z1])):
+            n_inc = max(2, math.ceil(2.0 * float(np.linalg.norm(b - a)) / (speed * world.time_step_s)))
+            for f in _smooth(n_inc):
+                p = a + (b - a) * f
+                world.drive(constraint, float(p[0]), float(p[1]), float(p[2]), yaw0, MAX_FORCE_N)
+                rec.step()
+            a = b
+        for _ in range(round(SETTLE_S / world.time_step_s)):
+            pose = world.pose(step.obj)
+            lin, _ = world.velocity(step.obj)
+            if math.dist(pose.position, (step.x, step.y, z1)) < REACHED_M and math.hypot(*lin) < 0.002:
+                break
+            rec.step()
+    finally:
+        world.release(constraint)
+    for _ in range(round(PLACE_SETTLE_S / world.time_step_s)):
+        rec.step()
+    pose = world.pose(step.obj)
+    final = (pose.position[0], pose.position[1], pose.yaw)
+    moved = tuple(o for o in others if math.dist(world.pose(o).position, before[o]) > PUSHED_M)
+    off_xy = math.dist(pose.xy, (step.x, step.y))
+    off_z = abs(pose.position[2] - z1)
+    if off_xy > PLACE_TOLERANCE * size or off_z > PLACE_TOLERANCE * size or \
+            any(math.dist(world.pose(o).position, before[o]) > PLACE_TOLERANCE * state.get(o).size for o in moved):
+        where = f"on {step.on!r}" if step.on else "on the table"
+        knocked = f"; {', '.join(map(repr, moved))} moved" if moved else ""
+        return StepResult(index, step.to_json(), StepStatus.FELL, pushed=moved, final=final,
+                          collided_with=moved[0] if moved else None,
+                          message=f"{step.obj!r} did not stay where it was put {where}: it ended at "
+                                  f"({pose.position[0]:.3f}, {pose.position[1]:.3f}, {pose.position[2]:.3f}), "
+                                  f"{off_xy * 1000:.0f} mm along the table and {off_z * 1000:.0f} mm in height "
+                                  f"from ({step.x:.3f}, {step.y:.3f}, {z1:.3f}){knocked}")
+    return StepResult(index, step.to_json(), StepStatus.OK, pushed=moved, final=final)

@@ -60,12 +60,22 @@ def _cardir_boundaries() -> Track:
     return Track(pos)
 
 
+def _stacked() -> Track:
+    """Blocks lifted onto each other and off again: heights on and near the `on` bounds."""
+    rng = np.random.default_rng(5)
+    n_frames, n = 40, 4
+    pos = rng.choice([0.0, 0.3, 0.49, 0.5, 0.51, 1.0], size=(n_frames, n, 2)) * rng.choice([-1, 1], size=(n_frames, n, 2))
+    z = 0.5 + rng.choice([0.0, 0.5, 0.99, 1.0, 1.5, 1.51, 2.0, 3.0], size=(n_frames, n))
+    return Track(pos, None, z)
+
+
 TRAJECTORIES = {
     "random_small_steps": (_random_walk(0, 60, 4, 0.04), 1.0),
     "random_big_steps": (_random_walk(1, 40, 3, 1.5), 1.0),
     "random_metres": (_random_walk(2, 50, 3, 0.002), 0.05),
     "grid_ties": (_grid_ties(), 1.0),
     "cardir_boundaries": (_cardir_boundaries(), 1.0),
+    "stacked": (_stacked(), 1.0),
 }
 
 
@@ -132,6 +142,31 @@ def _naive_cardir(track: Track, params) -> list:
             for rows in frames]
 
 
+def _naive_on(track: Track, params) -> list:
+    n_frames, n = track.pos.shape[:2]
+    out = []
+    for t in range(n_frames):
+        rows = []
+        for i in range(n):
+            row = []
+            for j in range(n):
+                if i == j:
+                    row.append(None)
+                    continue
+                dx, dy = (float(v) for v in track.pos[t, i] - track.pos[t, j])
+                dz = 0.0 if track.z is None else float(track.z[t, i] - track.z[t, j])
+                over = abs(dx) < params["reach"] and abs(dy) < params["reach"]
+                if over and abs(dz - params["height"]) <= params["height_tol"]:
+                    row.append("on")
+                elif over and abs(dz + params["height"]) <= params["height_tol"]:
+                    row.append("under")
+                else:
+                    row.append("off")
+            rows.append(row)
+        out.append(rows)
+    return out
+
+
 NAIVE = {
     "mos": lambda track, p: ref.mos_frames(track.pos, p["q"]),
     "cardir": _naive_cardir,
@@ -144,6 +179,7 @@ NAIVE = {
                                   for t, row in enumerate(ref.move_dir_frames(track.pos, p["q"]))],
     "turn": _naive_turn,
     "align": _naive_align,
+    "on": _naive_on,
 }
 
 
@@ -377,9 +413,10 @@ def test_features_bias_defaults():
     assert F.QDC.bias == (1.0, 0.5, pytest.approx(1 / 3), 0.25)
     assert F.MOS.bias == (1.0, 1.0)
     for feature in FEATURES:
-        if not feature.ordered and feature.name not in ("mos", "align"):
+        if not feature.ordered and feature.name not in ("mos", "align", "on"):
             assert feature.bias == pytest.approx((1 / len(feature.alphabet),) * len(feature.alphabet))
     assert F.ALIGN.bias == (1.0, 0.5)  # face to face is salient, as qdc's adjacent (documented)
+    assert F.ON.bias == (1.0, 1.0, 0.5)  # one block on another is salient, as adjacent (documented)
     assert [f.name for f in FEATURES if f.ordered] == ["qdc"]
 
 
@@ -390,11 +427,11 @@ def test_features_bias_defaults():
 def test_features_unknown_name_lists_known_ones():
     with pytest.raises(UnknownName) as err:
         FEATURES["cardri"]
-    assert str(err.value).startswith("no feature type 'cardri'; known: align, cardir, mos, move_dir, qdc, qtc_c1")
+    assert str(err.value).startswith("no feature type 'cardri'; known: align, cardir, mos, move_dir, on, qdc, qtc_c1")
     assert isinstance(err.value, KeyError)
     assert "cardir" in FEATURES and "cardri" not in FEATURES
     assert FEATURES.names() == ("mos", "cardir", "qdc", "qtc_c1", "qtc_c2", "qtc_c3", "qtc_c4", "move_dir", "turn",
-                                "align")
+                                "align", "on")
 
 
 def test_features_registry_rejects_duplicate_names():
@@ -472,3 +509,20 @@ def test_features_align_hand_checked(theta_deg, yaw_deg, expected):
     a = (math.cos(math.radians(theta_deg)), math.sin(math.radians(theta_deg)))
     track = Track(np.array([[a, (0.0, 0.0)]]), np.array([[0.0, math.radians(yaw_deg)]]))
     assert F.FEATURES["align"].alphabet[F.compute("align", track)[0, 0, 1]] == expected
+
+
+@pytest.mark.parametrize("dx, dz, expected", [
+    (0.0, 1.0, "on"), (0.45, 1.0, "on"), (0.55, 1.0, "off"), (0.0, 1.5, "on"), (0.0, 1.6, "off"),
+    (0.0, 0.4, "off"), (0.0, -1.0, "under"), (0.2, -1.2, "under"), (0.0, 0.0, "off"), (1.0, 0.0, "off"),
+])
+def test_features_on_hand_checked(dx, dz, expected):
+    track = Track(np.array([[(dx, 0.1), (0.0, 0.1)]]), None, np.array([[0.5 + dz, 0.5]]))
+    assert F.ON.alphabet[F.compute("on", track)[0, 0, 1]] == expected
+
+
+def test_features_on_without_heights_is_off_and_scales_with_block_size():
+    track = Track(np.array([[(0.0, 0.0), (0.0, 0.0)]]))
+    assert F.compute("on", track)[0, 0, 1] == F.ON.code("off")
+    metres = Track(np.array([[(0.01, 0.0), (0.0, 0.0)]]), None, np.array([[0.075, 0.025]]))
+    assert F.compute("on", metres, block_size=0.05)[0, 0, 1] == F.ON.code("on")
+    assert F.compute("on", metres, block_size=0.05)[0, 1, 0] == F.ON.code("under")

@@ -59,6 +59,10 @@ class Demonstration:
     """Edge of one block in metres: every threshold of the learner is in block sizes."""
     source: str = ""
     """Provenance: file and selector, or 'synthetic', or the session that recorded it."""
+    z: np.ndarray | None = None
+    """Height of each block's centre above the table top in metres, shape (n_frames, n_objects),
+    or None: no heights were observed, every block rests on the table (z = block_size / 2).
+    Features that need heights (`on`) are mined only from demonstrations that have them."""
 
     def __post_init__(self) -> None:
         t = _readonly(self.t)
@@ -89,6 +93,20 @@ class Demonstration:
             if yaw.shape != pos.shape[:2]:
                 raise DemoError(f"yaw must have shape {pos.shape[:2]}, got {yaw.shape}")
             object.__setattr__(self, "yaw", yaw)
+        if self.z is not None:
+            z = _readonly(self.z)
+            if z.shape != pos.shape[:2]:
+                raise DemoError(f"z must have shape {pos.shape[:2]}, got {z.shape}")
+            if not np.all(np.isfinite(z)):
+                raise DemoError("heights must be finite numbers")
+            object.__setattr__(self, "z", z)
+
+    @property
+    def heights(self) -> np.ndarray:
+        """z, or every block resting on the table (block_size / 2) when no heights were observed."""
+        if self.z is not None:
+            return self.z
+        return np.full(self.pos.shape[:2], self.block_size / 2)
 
     @property
     def n_frames(self) -> int:
@@ -104,8 +122,9 @@ class Demonstration:
         except ValueError:
             raise DemoError(f"no object {obj!r} in the demo; it has {', '.join(self.objects)}") from None
 
-    def with_frames(self, keep: np.ndarray, pos: np.ndarray | None = None, yaw: np.ndarray | None = None) -> "Demonstration":
-        """A copy restricted to the frames `keep` (indices), optionally with new positions."""
+    def with_frames(self, keep: np.ndarray, pos: np.ndarray | None = None, yaw: np.ndarray | None = None,
+                    z: np.ndarray | None = None) -> "Demonstration":
+        """A copy restricted to the frames `keep` (indices), optionally with new positions (and heights)."""
         keep = np.asarray(keep, dtype=int)
         return Demonstration(
             t=self.t[keep],
@@ -115,10 +134,17 @@ class Demonstration:
             yaw=None if (self.yaw is None and yaw is None) else (self.yaw if yaw is None else yaw)[keep],
             block_size=self.block_size,
             source=self.source,
+            z=None if (self.z is None and z is None) else (self.z if z is None else z)[keep],
         )
 
+    def with_binding(self, binding: Mapping[str, str]) -> "Demonstration":
+        """A copy with another role binding (every other field kept, heights included)."""
+        return Demonstration(t=self.t, pos=self.pos, objects=self.objects, binding=binding, yaw=self.yaw,
+                             block_size=self.block_size, source=self.source, z=self.z)
+
     def to_json(self) -> dict[str, Any]:
-        return {
+        """The JSON document; "z" is present only when heights were observed (older readers ignore it)."""
+        doc = {
             "objects": list(self.objects),
             "binding": dict(self.binding),
             "block_size": self.block_size,
@@ -127,6 +153,9 @@ class Demonstration:
             "pos": np.round(self.pos, 6).tolist(),
             "yaw": None if self.yaw is None else np.round(self.yaw, 6).tolist(),
         }
+        if self.z is not None:
+            doc["z"] = np.round(self.z, 6).tolist()
+        return doc
 
     @classmethod
     def from_json(cls, doc: Mapping[str, Any]) -> "Demonstration":
@@ -139,6 +168,7 @@ class Demonstration:
                 yaw=None if doc.get("yaw") is None else np.asarray(doc["yaw"], dtype=float),
                 block_size=float(doc.get("block_size", 0.05)),
                 source=str(doc.get("source", "")),
+                z=None if doc.get("z") is None else np.asarray(doc["z"], dtype=float),
             )
         except (KeyError, TypeError, ValueError) as err:
             if isinstance(err, DemoError):

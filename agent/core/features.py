@@ -83,6 +83,9 @@ class Track:
     """Positions on the table plane (x east, y north) in any length unit, shape (n_frames, n_objects, 2)."""
     yaw: np.ndarray | None = None
     """Rotation about the vertical axis in radians (counter-clockwise, y up), shape (n_frames, n_objects), or None."""
+    z: np.ndarray | None = None
+    """Height of each centre (same unit as pos), shape (n_frames, n_objects), or None: every
+    object at the same height (resting on the table). Only `on` reads it."""
 
     def __post_init__(self) -> None:
         pos = _readonly(self.pos, "pos")
@@ -98,6 +101,13 @@ class Track:
             if not np.all(np.isfinite(yaw)):
                 raise FeatureError("yaw must hold finite numbers")
             object.__setattr__(self, "yaw", yaw)
+        if self.z is not None:
+            z = _readonly(self.z, "z")
+            if z.shape != pos.shape[:2]:
+                raise FeatureError(f"z must have shape {pos.shape[:2]}, got {z.shape}")
+            if not np.all(np.isfinite(z)):
+                raise FeatureError("z must hold finite numbers")
+            object.__setattr__(self, "z", z)
 
     @property
     def n_frames(self) -> int:
@@ -133,6 +143,10 @@ class FeatureType:
     """(track, resolved params in position units) -> int8 codes, vectorised over frames and pairs."""
     undefined_first: bool
     """True when a value needs the previous frame, so the first frame is UNDEFINED."""
+    needs_z: bool = False
+    """True when the relation is about heights: without observed heights (Track.z None) every
+    object stands on the table and the value cannot vary, so the learner does not mine it
+    (patterns.demo_series), and a planner that keeps it must lift blocks (sequence.py)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "alphabet", tuple(self.alphabet))
@@ -402,6 +416,21 @@ def _align(track: Track, params: Mapping[str, object]) -> np.ndarray:
     return _undefined_diagonal(codes)
 
 
+def _on(track: Track, params: Mapping[str, object]) -> np.ndarray:
+    """[t, i, j]: 'on' when i rests on j (i's centre within `reach` of j's along x and along y,
+    and `height` +- `height_tol` above it), 'under' when j rests on i, else 'off'."""
+    n_frames, n = track.pos.shape[:2]
+    z = np.zeros((n_frames, n)) if track.z is None else track.z
+    reach, height, tol = float(params["reach"]), float(params["height"]), float(params["height_tol"])
+    d = track.pos[:, :, None, :] - track.pos[:, None, :, :]  # [t, i, j] = pos_i - pos_j
+    over = np.maximum(np.abs(d[..., 0]), np.abs(d[..., 1])) < reach
+    dz = z[:, :, None] - z[:, None, :]  # height of i above j
+    codes = np.full((n_frames, n, n), 2, dtype=np.int8)
+    codes[over & (np.abs(dz - height) <= tol)] = 0
+    codes[over & (np.abs(dz + height) <= tol)] = 1
+    return _undefined_diagonal(codes)
+
+
 # ---------------------------------------------------------------------------------------
 # Parameter checks: (feature, name, value in block sizes) -> normalised value
 
@@ -447,6 +476,9 @@ _PARAM_CHECKS: Mapping[str, Callable[[FeatureType, str, object], object]] = {
     "bounds": _bounds,
     "symmetry": _symmetry,
     "face_deg": _positive,
+    "reach": _positive,
+    "height": _positive,
+    "height_tol": _positive,
 }
 """One check per parameter name used by any feature type."""
 
@@ -515,8 +547,20 @@ axes, j's yaw taken mod the square's quarter turn) or off a corner. Not in QSRLi
 intrinsic relation of the blocks' own frames. Bias: blocks set face to face are the
 configuration a person notices (as qdc's 'adjacent'); off a corner is the generic case."""
 
+ON = FeatureType(
+    name="on", alphabet=("on", "under", "off"), ordered=False, arity=2,
+    defaults={"reach": 0.5, "height": 1.0, "height_tol": 0.5}, length_params=("reach", "height", "height_tol"),
+    bias=(1.0, 1.0, 0.5), compute=_on, undefined_first=False, needs_z=True,
+)
+"""Whether block i rests on block j ('on'), j on i ('under'), or neither ('off'): i's centre
+over j's top face (within half a block along x and along y, yaw ignored) and about one block
+above j's centre (0.5 to 1.5 blocks: a block let go up to a key step above its support is
+caught on the way down). Not in QSRLib: a 3-D relation, from heights (Track.z). Bias: a block
+standing on another is the configuration a person notices (as qdc's 'adjacent'); off is
+the generic case."""
+
 FEATURES: Registry[FeatureType] = Registry(
-    "feature type", (MOS, CARDIR, QDC, QTC_C1, QTC_C2, QTC_C3, QTC_C4, MOVE_DIR, TURN, ALIGN)
+    "feature type", (MOS, CARDIR, QDC, QTC_C1, QTC_C2, QTC_C3, QTC_C4, MOVE_DIR, TURN, ALIGN, ON)
 )
 """Every feature type, the one table."""
 

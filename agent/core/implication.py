@@ -22,6 +22,10 @@ from agent.core.concepts import VALUE_TEMPLATES, Pattern
 
 N_SEQUENCES = 6000
 MAX_FRAMES = 5
+N_STACKED = 3000
+"""Further situations with heights (one block lifted onto, next to or off the other), used
+only when a pattern is about heights (FeatureType.needs_z): the plane-only implications
+are decided on the first N_SEQUENCES alone, as before heights existed."""
 
 
 def _json_key(params: Mapping[str, Mapping[str, Any]]) -> tuple:
@@ -62,15 +66,32 @@ def _corpus(params_key: tuple, seed: int = 7) -> tuple[dict[str, np.ndarray], np
     n_frames = MAX_FRAMES
     pos = _corpus_positions(rng, N_SEQUENCES, n_frames, thresholds or (0.25,))
     yaw = np.cumsum(rng.choice([0.0, 0.0, 0.03, 0.1, -0.1], (N_SEQUENCES, n_frames, 2)), axis=1)
-    flat = F.Track(pos=pos.reshape(-1, 2, 2), yaw=yaw.reshape(-1, 2))
+    lengths = rng.integers(2, n_frames + 1, N_SEQUENCES)
+    # situations with heights, from their own generator (the plane-only corpus stays as it was)
+    zrng = np.random.default_rng(seed + 1)
+    zpos = _corpus_positions(zrng, N_STACKED, n_frames, thresholds or (0.25,))
+    z = np.zeros((N_STACKED, n_frames, 2))
+    upper = zrng.integers(0, 2, N_STACKED)  # the block that gets lifted
+    rows = np.arange(N_STACKED)
+    for f in range(n_frames):
+        over = zrng.random(N_STACKED) < 0.6
+        lift = zrng.choice([0.0, 0.4, 0.6, 1.0, 1.0, 1.4, 1.6, 2.5], N_STACKED)
+        z[rows, f, upper] = np.where(zrng.random(N_STACKED) < 0.8, lift, 0.0)
+        off = zrng.uniform(-0.7, 0.7, (N_STACKED, 2))
+        zpos[rows, f, upper] = np.where(over[:, None], zpos[rows, f, 1 - upper] + off, zpos[rows, f, upper])
+    pos = np.concatenate([pos, zpos])
+    yaw = np.concatenate([yaw, np.zeros((N_STACKED, n_frames, 2))])
+    heights = np.concatenate([np.zeros((N_SEQUENCES, n_frames, 2)), z])
+    lengths = np.concatenate([lengths, zrng.integers(2, n_frames + 1, N_STACKED)])
+    n_seq = N_SEQUENCES + N_STACKED
+    flat = F.Track(pos=pos.reshape(-1, 2, 2), yaw=yaw.reshape(-1, 2), z=heights.reshape(-1, 2))
     codes = F.compute_all(flat, params, block_size=1.0)
     out = {}
     for name, c in codes.items():
-        c = c.reshape((N_SEQUENCES, n_frames) + c.shape[1:]).copy()
+        c = c.reshape((n_seq, n_frames) + c.shape[1:]).copy()
         if F.FEATURES[name].undefined_first:
             c[:, 0] = F.UNDEFINED  # the flattening joined unrelated sequences
         out[name] = c
-    lengths = rng.integers(2, n_frames + 1, N_SEQUENCES)
     return out, lengths
 
 
@@ -131,8 +152,10 @@ def corpus_implies(p1: Pattern, p2: Pattern, params: Mapping[str, Mapping[str, A
     if len(roles) == 1:
         roles = roles + ("_other",)
     key = _json_key(params)
-    t1 = _cached_truth(p1, roles, key)
+    heights = F.FEATURES[p1.feature].needs_z or F.FEATURES[p2.feature].needs_z
+    n = None if heights else N_SEQUENCES
+    t1 = _cached_truth(p1, roles, key)[:n]
     if not t1.any():
         return False
-    t2 = _cached_truth(p2, roles, key)
+    t2 = _cached_truth(p2, roles, key)[:n]
     return bool(np.all(~t1 | t2))

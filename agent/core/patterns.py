@@ -26,7 +26,7 @@ from agent.core.concepts import (
     PatternError,
     binding_objects,
 )
-from agent.core.preprocess import Preprocess, debounce, preprocess_with_gaps
+from agent.core.preprocess import Preprocess, debounce, points, preprocess_with_gaps
 
 UNDEFINED = F.UNDEFINED
 
@@ -111,8 +111,9 @@ def movement_segments(demo: Demonstration, q: float) -> list[tuple[int, int, int
 
     The mover of a frame transition is the object that moved most, if it moved more
     than `q` (position units); consecutive transitions with one mover form a segment.
+    With heights, motion is in space: lifting a block and setting it down are part of its move.
     """
-    steps = np.linalg.norm(np.diff(demo.pos, axis=0), axis=2)  # (n_frames-1, n_objects)
+    steps = np.linalg.norm(np.diff(points(demo), axis=0), axis=2)  # (n_frames-1, n_objects)
     segs: list[tuple[int, int, int]] = []
     for i in range(steps.shape[0]):
         k = int(np.argmax(steps[i]))
@@ -140,8 +141,10 @@ def demo_series(
     else:
         kd, gaps = preprocess_with_gaps(demo, pp)
     params = learn_params(params)
-    track = F.Track(pos=kd.pos, yaw=kd.yaw)
-    codes = F.compute_all(track, params, block_size=kd.block_size)
+    track = F.Track(pos=kd.pos, yaw=kd.yaw, z=kd.z)
+    # a feature about heights cannot vary in a demo without them: it is not mined there
+    mined = [f for f in F.FEATURES if kd.z is not None or not f.needs_z]
+    codes = F.compute_all(track, params, block_size=kd.block_size, names=[f.name for f in mined])
     for name, c in codes.items():
         if F.FEATURES[name].undefined_first and gaps.any():
             c = c.copy()
@@ -149,7 +152,7 @@ def demo_series(
             codes[name] = c
     idx = binding_objects(kd, roles)
     out: dict[tuple[str, tuple[str, ...]], np.ndarray] = {}
-    for feature in F.FEATURES:
+    for feature in mined:
         c = codes[feature.name]
         if feature.arity == 1:
             for role, i in zip(roles, idx):
@@ -160,7 +163,7 @@ def demo_series(
     if dynamic:
         mos_q = F.resolve_params(F.FEATURES["mos"], params.get("mos"), kd.block_size)["q"]
         segs = movement_segments(kd, mos_q)
-        for feature in F.FEATURES:
+        for feature in mined:
             if feature.arity != 2:
                 continue
             c = codes[feature.name]

@@ -102,9 +102,19 @@ def smooth_yaw(demo: Demonstration, pp: Preprocess, symmetry: int = 4) -> np.nda
 
 
 def smooth_positions(demo: Demonstration, pp: Preprocess) -> np.ndarray:
-    """Positions with tracking jumps and jitter removed, shape (n_frames, n_objects, 2)."""
-    pos = _running(demo.pos, _window(demo.t, pp.median_s), "median")
+    """Positions with tracking jumps and jitter removed, shape (n_frames, n_objects, 2), or
+    (n_frames, n_objects, 3) with the heights last when the demo has them."""
+    pos = _running(points(demo), _window(demo.t, pp.median_s), "median")
     return _running(pos, _window(demo.t, pp.smooth_s), "mean")
+
+
+def points(demo: Demonstration) -> np.ndarray:
+    """Centres as the noise handling sees them: x, y, and z when heights were observed,
+    shape (n_frames, n_objects, 2 or 3). A block resting on another is a block above it,
+    not one overlapping it; a lift is motion."""
+    if demo.z is None:
+        return demo.pos
+    return np.concatenate([demo.pos, demo.z[:, :, None]], axis=2)
 
 
 def key_frames(pos: np.ndarray, step: float) -> np.ndarray:
@@ -182,7 +192,10 @@ def repair_jumps(pos: np.ndarray, t: np.ndarray, jump: float, back_s: float) -> 
 
 
 def overlapping(pos: np.ndarray, min_separation: float) -> np.ndarray:
-    """Frames where two objects are closer than `min_separation`, shape (n_frames,)."""
+    """Frames where two objects are closer than `min_separation`, shape (n_frames,).
+
+    With heights (pos of shape (..., 3)) the distance is in space: a block on top of
+    another (one block above it) does not overlap it."""
     n_obj = pos.shape[1]
     if n_obj < 2 or min_separation <= 0:
         return np.zeros(pos.shape[0], dtype=bool)
@@ -195,7 +208,8 @@ def unobserved_fraction(demo: Demonstration, pp: Preprocess | None = None) -> fl
     """The fraction of the demo's frames that tracking never saw (interpolated gaps,
     overlapping blocks): a recording mostly filled in upstream is a poor witness."""
     pp = pp or Preprocess()
-    hidden = interpolated(demo.pos, pp.max_gap * demo.block_size) | overlapping(demo.pos, pp.min_separation * demo.block_size)
+    pts = points(demo)
+    hidden = interpolated(pts, pp.max_gap * demo.block_size) | overlapping(pts, pp.min_separation * demo.block_size)
     return float(hidden.mean()) if hidden.size else 0.0
 
 
@@ -205,13 +219,17 @@ def preprocess_with_gaps(demo: Demonstration, pp: Preprocess | None = None) -> t
     pp = pp or Preprocess()
     if demo.n_frames < 2:
         raise DemoError(f"a demonstration needs at least 2 frames, got {demo.n_frames}")
-    hidden = interpolated(demo.pos, pp.max_gap * demo.block_size) | overlapping(demo.pos, pp.min_separation * demo.block_size)
+    pts = points(demo)
+    hidden = interpolated(pts, pp.max_gap * demo.block_size) | overlapping(pts, pp.min_separation * demo.block_size)
     observed = np.flatnonzero(~hidden)
-    repaired = repair_jumps(demo.pos[observed], demo.t[observed], pp.jump * demo.block_size, pp.jump_back_s)
+    repaired = repair_jumps(pts[observed], demo.t[observed], pp.jump * demo.block_size, pp.jump_back_s)
     seen = demo.with_frames(observed)
-    seen = seen.with_frames(np.arange(seen.n_frames), pos=repaired)
-    pos = smooth_positions(seen, pp)
-    keep = key_frames(pos, pp.key_step * demo.block_size)
+    seen = seen.with_frames(np.arange(seen.n_frames), pos=repaired[:, :, :2],
+                            z=None if demo.z is None else repaired[:, :, 2])
+    smoothed = smooth_positions(seen, pp)
+    keep = key_frames(smoothed, pp.key_step * demo.block_size)
+    pos = smoothed[:, :, :2]
+    z = None if demo.z is None else smoothed[:, :, 2]
     if keep.shape[0] < 2:
         raise DemoError(
             f"nothing moved: no object moved {pp.key_step} block sizes "
@@ -221,7 +239,7 @@ def preprocess_with_gaps(demo: Demonstration, pp: Preprocess | None = None) -> t
     skipped = np.diff(observed) > 1
     before = np.concatenate([[False], np.cumsum(skipped)])
     gaps = np.concatenate([[False], np.diff(before[keep]) > 0])
-    return seen.with_frames(keep, pos=pos, yaw=smooth_yaw(seen, pp)), gaps
+    return seen.with_frames(keep, pos=pos, yaw=smooth_yaw(seen, pp), z=z), gaps
 
 
 def preprocess(demo: Demonstration, pp: Preprocess | None = None) -> Demonstration:

@@ -96,22 +96,39 @@ def row(ids=("red", "green", "blue", "yellow"), spacing: float = 0.075, block_si
                          block_size=block_size, source="synthetic:row")
 
 
-def stack(ids=("red", "green", "blue", "yellow"), block_size: float = 0.05, frames_per_move: int = 20,
-          fps: float = 30.0, base=(0.0, -0.1), rng: np.random.Generator | None = None) -> Demonstration:
-    """Blocks moved one by one onto the same place: each next block ends where the last one is.
+def stack(ids=("red", "green", "blue", "yellow"), block_size: float = 0.05, frames_per_move: int = 45,
+          fps: float = 30.0, base=(0.0, -0.1), clearance: float = 1.0, slack: float = 0.08,
+          rng: np.random.Generator | None = None) -> Demonstration:
+    """Blocks scattered on the table are picked up one by one and each is put on the last one.
 
-    The learner sees the table plane only (x, y; z is dropped by every tracker adapter
-    and by Execution.to_demonstration), so a stack is represented by its footprint:
-    at the end of each move the moved block's centre coincides with the last moved
-    block's centre (qdc = adjacent, cardir = eq). Noise handling drops frames where two
-    centres are closer than 0.8 block (solid blocks cannot overlap on a table), so a
-    2-D stack demo only keeps what happens before the blocks meet; see docs/learning.md
-    for what this model of a stack can and cannot learn.
+    Each move is three hand-like (eased) phases: lift straight up until the block's bottom is
+    `clearance` blocks above the top of every other block, carry it across at that height,
+    and lower it onto the last placed block (the first one onto the table at `base`). A hand
+    does not place exactly: each block lands up to `slack` blocks off the centre of the one
+    below, along x and along y. Heights are the centres' (z = block_size / 2 on the table).
     """
     rng = rng or np.random.default_rng(0)
     n = len(ids)
     start = _scattered(rng, n, (-0.3, 0.3), (0.12, 0.3), 2.0 * block_size)
-    goal = np.repeat(np.asarray(base, dtype=float)[None], n, axis=0)
-    pos = _one_by_one(start, goal, range(n), frames_per_move)
-    return Demonstration(t=np.arange(pos.shape[0]) / fps, pos=pos, objects=tuple(ids), binding={},
-                         block_size=block_size, source="synthetic:stack")
+    cur = np.concatenate([start, np.full((n, 1), block_size / 2)], axis=1)
+    frames = [cur.copy()]
+    top = np.asarray(base, dtype=float)
+    level = 0.0  # height of the top face the next block lands on
+    phase = max(2, frames_per_move // 3 + 1)
+    for k in range(n):
+        goal_xy = top + (rng.uniform(-slack, slack, 2) * block_size if k else 0.0)
+        others = np.delete(cur, k, axis=0)
+        carry = max(float(others[:, 2].max()) + block_size / 2, level) + (clearance + 0.5) * block_size
+        a = cur[k].copy()
+        legs = [np.array([a[0], a[1], carry]), np.array([goal_xy[0], goal_xy[1], carry]),
+                np.array([goal_xy[0], goal_xy[1], level + block_size / 2])]
+        for b in legs:
+            for s in _ease(phase):
+                cur[k] = (1 - s) * a + s * b
+                frames.append(cur.copy())
+            a = b
+        top = goal_xy
+        level += block_size
+    pts = np.asarray(frames)
+    return Demonstration(t=np.arange(pts.shape[0]) / fps, pos=pts[:, :, :2], objects=tuple(ids), binding={},
+                         block_size=block_size, source="synthetic:stack", z=pts[:, :, 2])
