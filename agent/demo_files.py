@@ -41,15 +41,15 @@ def load_demos(spec: str, binding: dict[str, str] | None = None, block_size: flo
         return [r.demo for r in found]
     if selector:
         raise DemoError(f"{path}: a selector (#...) only applies to the real-demos format")
-    from agent.trajectory_io import TrajectoryError, read_trajectory_csv
+    from agent.trajectory_io import TrajectoryError, read_trajectory_csv_z
 
     try:
-        frames, objects, pos = read_trajectory_csv(path)
+        frames, objects, pos, z = read_trajectory_csv_z(path)
     except TrajectoryError as err:
         raise DemoError(str(err)) from None
     t = (np.asarray(frames, dtype=float) - float(frames[0])) / fps
     demo = Demonstration(t=t, pos=pos, objects=tuple(objects), binding={},
-                         block_size=block_size or 0.05, source=str(path))
+                         block_size=block_size or 0.05, source=str(path), z=z)
     return [_rebind(demo, binding or {})]
 
 

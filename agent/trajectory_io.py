@@ -35,9 +35,16 @@ def read_trajectory_csv(path: str | os.PathLike) -> tuple[np.ndarray, tuple[str,
 
     Returns (frames, objects, pos): frame numbers ascending, shape (n_frames,) int; object ids
     in order of first appearance; positions in the file's units, shape (n_frames, n_objects, 2).
-    A z column is accepted and not used (features work on the table plane). Every object
+    A z column is checked and left out here (read_trajectory_csv_z returns it). Every object
     must appear exactly once in every frame. Raises TrajectoryError naming file and line.
     """
+    frames, ids, pos, _ = read_trajectory_csv_z(path)
+    return frames, ids, pos
+
+
+def read_trajectory_csv_z(path: str | os.PathLike) -> tuple[np.ndarray, tuple[str, ...], np.ndarray, np.ndarray | None]:
+    """As read_trajectory_csv, and the z column (heights of the centres, shape (n_frames,
+    n_objects)), or None when the file has none (the old frame,object,x,y format)."""
     name = os.fspath(path)
     try:
         handle = open(name, newline="", encoding="utf-8")
@@ -61,7 +68,7 @@ def read_trajectory_csv(path: str | os.PathLike) -> tuple[np.ndarray, tuple[str,
                 what = f"unknown column {', '.join(unknown)}" if unknown else "a column is named twice"
                 raise TrajectoryError(f"{name}:1: {what}; columns are {','.join(REQUIRED_COLUMNS + OPTIONAL_COLUMNS)}")
             col = {c: header.index(c) for c in header}
-            rows: dict[int, dict[str, tuple[float, float]]] = {}
+            rows: dict[int, dict[str, tuple[float, ...]]] = {}
             first_line: dict[int, int] = {}
             objects: dict[str, None] = {}
             for row in reader:
@@ -81,13 +88,12 @@ def read_trajectory_csv(path: str | os.PathLike) -> tuple[np.ndarray, tuple[str,
                     raise TrajectoryError(f"{where}: empty object id")
                 x = _number(row[col["x"]].strip(), "x", where)
                 y = _number(row[col["y"]].strip(), "y", where)
-                if "z" in col:
-                    _number(row[col["z"]].strip(), "z", where)
+                z = _number(row[col["z"]].strip(), "z", where) if "z" in col else 0.0
                 in_frame = rows.setdefault(frame, {})
                 first_line.setdefault(frame, line)
                 if obj in in_frame:
                     raise TrajectoryError(f"{where}: object {obj!r} appears twice in frame {frame}")
-                in_frame[obj] = (x, y)
+                in_frame[obj] = (x, y, z)
                 objects.setdefault(obj, None)
         except csv.Error as err:
             raise TrajectoryError(f"{name}:{reader.line_num}: {err}") from None
@@ -97,7 +103,7 @@ def read_trajectory_csv(path: str | os.PathLike) -> tuple[np.ndarray, tuple[str,
         raise TrajectoryError(f"{name}:2: no data rows after the header")
     frames = np.array(sorted(rows), dtype=np.int64)
     ids = tuple(objects)
-    pos = np.empty((len(frames), len(ids), 2), dtype=float)
+    pos = np.empty((len(frames), len(ids), 3), dtype=float)
     for t, frame in enumerate(frames.tolist()):
         in_frame = rows[frame]
         for o, obj in enumerate(ids):
@@ -105,22 +111,29 @@ def read_trajectory_csv(path: str | os.PathLike) -> tuple[np.ndarray, tuple[str,
                 raise TrajectoryError(f"{name}:{first_line[frame]}: object {obj!r} missing in frame {frame}")
             pos[t, o] = in_frame[obj]
     _LOGGER.debug("read %s: %d frames, objects %s", name, len(frames), ", ".join(ids))
-    return frames, ids, pos
+    return frames, ids, pos[:, :, :2].copy(), (pos[:, :, 2].copy() if "z" in col else None)
 
 
 def write_trajectory_csv(
-    path: str | os.PathLike, frames: Sequence[int] | np.ndarray, objects: Sequence[str], pos: np.ndarray
+    path: str | os.PathLike, frames: Sequence[int] | np.ndarray, objects: Sequence[str], pos: np.ndarray,
+    z: np.ndarray | None = None,
 ) -> None:
-    """Write what read_trajectory_csv reads back exactly (floats as their shortest round-trip repr)."""
+    """Write what read_trajectory_csv(_z) reads back exactly (floats as their shortest round-trip
+    repr); with heights `z` (shape (n_frames, n_objects)) the file has a fifth column, z."""
     frames = np.asarray(frames)
     pos = np.asarray(pos, dtype=float)
     if pos.ndim != 3 or pos.shape[2] != 2 or pos.shape[:2] != (len(frames), len(objects)):
         raise TrajectoryError(
             f"pos must have shape (n_frames={len(frames)}, n_objects={len(objects)}, 2), got {pos.shape}"
         )
+    if z is not None:
+        z = np.asarray(z, dtype=float)
+        if z.shape != pos.shape[:2]:
+            raise TrajectoryError(f"z must have shape {pos.shape[:2]}, got {z.shape}")
     with open(os.fspath(path), "w", newline="", encoding="utf-8") as handle:
         writer = csv.writer(handle)
-        writer.writerow(REQUIRED_COLUMNS)
+        writer.writerow(REQUIRED_COLUMNS + (OPTIONAL_COLUMNS if z is not None else ()))
         for t, frame in enumerate(frames.tolist()):
             for o, obj in enumerate(objects):
-                writer.writerow((int(frame), obj, repr(float(pos[t, o, 0])), repr(float(pos[t, o, 1]))))
+                row = (int(frame), obj, repr(float(pos[t, o, 0])), repr(float(pos[t, o, 1])))
+                writer.writerow(row + ((repr(float(z[t, o])),) if z is not None else ()))

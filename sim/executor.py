@@ -50,8 +50,12 @@ SETTLE_S = 0.5
 """Longest time spent letting a block come to rest at the end of a step."""
 GOAL_TOLERANCE_M = 0.005
 """A step whose block ends farther than this from its target is reported as an error."""
-LIFT_CLEARANCE = 1.0
+LIFT_CLEARANCE = 1.5
 """A Place carries its block with its bottom this many block sizes above every other block's top."""
+VERTICAL_SPEED_FACTOR = 0.5
+"""A Place lifts and lowers at this fraction of the speed it carries with: the block comes
+down onto its support from straight above, and an observer sees it come down (the last
+key frames of the move are vertical, not the end of the carry blurred into the descent)."""
 PLACE_SETTLE_S = 1.0
 """Time a placed block is watched after it is let go (it stays, or it falls)."""
 PLACE_TOLERANCE = 0.25
@@ -498,8 +502,10 @@ def _place(world: World, rec: _Recorder, index: int, step: Place, speed: float) 
     constraint = world.grab(step.obj)
     try:
         a = np.array([x0, y0, z0])
-        for b in (np.array([x0, y0, carry]), np.array([step.x, step.y, carry]), np.array([step.x, step.y, z1])):
-            n_inc = max(2, math.ceil(2.0 * float(np.linalg.norm(b - a)) / (speed * world.time_step_s)))
+        for b, v in ((np.array([x0, y0, carry]), VERTICAL_SPEED_FACTOR), (np.array([step.x, step.y, carry]), 1.0),
+                     (np.array([step.x, step.y, z1]), VERTICAL_SPEED_FACTOR)):
+            # smoothstep: on average half the peak speed
+            n_inc = max(2, math.ceil(2.0 * float(np.linalg.norm(b - a)) / (v * speed * world.time_step_s)))
             for f in _smooth(n_inc):
                 p = a + (b - a) * f
                 world.drive(constraint, float(p[0]), float(p[1]), float(p[2]), yaw0, MAX_FORCE_N)

@@ -24,7 +24,6 @@ from agent.bus.messages import (
     SimResult,
     SimState,
     Step,
-    StepOp,
     StepResult,
     encode,
     encoding_of,
@@ -63,9 +62,7 @@ def frame_message(frame: Mapping[str, Any]) -> ScenePoses:
 
 
 def _wire_step(step_json: Any) -> Step:
-    if step_json.get("op") == "move":
-        return Step(op=StepOp.MOVE, obj=step_json["obj"], x=step_json["x"], y=step_json["y"])
-    return Step(op=StepOp.ROTATE, obj=step_json["obj"], angle=step_json["angle"])
+    return Step.from_op(step_json)
 
 
 def result_message(execution: Execution, frames: list[ScenePoses], requested: tuple[Step, ...]) -> SimResult:

@@ -16,7 +16,7 @@ import numpy as np
 import zenoh
 
 from agent.bus.keys import Keys
-from agent.bus.messages import SimExecute, SimReset, SimResult, SimState, Step, StepOp
+from agent.bus.messages import SimExecute, SimReset, SimResult, SimState, Step
 from agent.bus.node import request
 from sim.executor import Execution, StepResult, StepStatus
 from sim.scene import Scene, scene_from_json
@@ -28,9 +28,7 @@ EXECUTE_TIMEOUT_S = 120.0
 
 
 def _step(doc: dict[str, Any]) -> Step:
-    if doc.get("op") == "move":
-        return Step(op=StepOp.MOVE, obj=doc["obj"], x=float(doc["x"]), y=float(doc["y"]))
-    return Step(op=StepOp.ROTATE, obj=doc["obj"], angle=float(doc["angle"]))
+    return Step.from_op(doc)
 
 
 class RemoteWorld:
@@ -74,11 +72,12 @@ def execution_of(result: SimResult, steps: Sequence[dict[str, Any]], scene: Scen
     t = t - t[0]
     pos = np.array([[[o.position[0], o.position[1]] for o in f.objects] for f in frames], dtype=float)
     yaw = np.array([[o.yaw for o in f.objects] for f in frames], dtype=float)
+    z = np.array([[o.position[2] for o in f.objects] for f in frames], dtype=float)
     results = tuple(StepResult(index=r.index, step=dict(steps[r.index]) if r.index < len(steps) else {},
                                status=StepStatus(r.status), collided_with=r.collided_with, pushed=tuple(r.pushed),
                                message=r.message, final=r.final) for r in result.steps)
     block = scene.block_size if scene is not None else float(frames[0].objects[0].size)
     table = tuple(scene.table.size) if scene is not None else (1.2, 0.9)
-    return Execution(steps=results, t=t, pos=pos, yaw=yaw, objects=objects,
+    return Execution(steps=results, t=t, pos=pos, yaw=yaw, z=z, objects=objects,
                      colours=tuple(o.colour for o in frames[0].objects), sizes=tuple(float(o.size) for o in frames[0].objects),
                      table_size=table, block_size=block)

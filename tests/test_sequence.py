@@ -158,20 +158,6 @@ def test_sequence_planner_says_when_the_table_has_no_room():
     assert "no" in plan.reason
 
 
-def test_sequence_stack_in_two_dimensions_is_not_learnable_and_says_why():
-    # z is not seen: a stack is each next block ending where the last one is. Noise
-    # handling drops every frame in which two centres are closer than 0.8 block (solid
-    # blocks cannot overlap on a table), which is every frame after the second block
-    # arrives: at most one pair is left, so no step pattern over the dynamic binding
-    # can be mined (docs/learning.md, "Stacks").
-    demo = synthetic.stack()
-    assert np.allclose(demo.pos[-1], demo.pos[-1][0])  # all blocks end at the same x, y
-    lesson = start_lesson([demo], roles=(), dynamic=True)
-    assert lesson.series[0].series[("qdc", DYNAMIC_ROLES)].size <= 1
-    assert not any(m.pattern.template == "step" and tuple(m.pattern.roles) == DYNAMIC_ROLES
-                   for m in lesson.queue.open)
-
-
 @pytest.mark.parametrize("seed", [11, 12, 13])
 def test_sequence_performs_a_row_in_pybullet_in_a_new_scene(world, seed):
     concept = _row_concept()

@@ -285,34 +285,52 @@ class StepOp(str, Enum):
 
     MOVE = "move"
     ROTATE = "rotate"
+    PLACE = "place"
 
 
 @dataclass(frozen=True, slots=True)
 class Step:
-    """One primitive step: slide obj to (x, y), or turn obj in place to the yaw `angle`."""
+    """One primitive step: slide obj to (x, y), turn obj in place to the yaw `angle`, or pick
+    obj up and put it down at (x, y) on the block `on` (or on the table when `on` is None)."""
 
     op: StepOp
-    """move or rotate."""
+    """move, rotate or place."""
     obj: str
     """Object id."""
     x: float | None = None
-    """Target x in metres (move only)."""
+    """Target x in metres (move and place)."""
     y: float | None = None
-    """Target y in metres (move only)."""
+    """Target y in metres (move and place)."""
     angle: float | None = None
     """Target yaw in radians, absolute, counter-clockwise seen from above (rotate only)."""
+    on: str | None = None
+    """The block to put obj on (place only; None: on the table)."""
 
     def __post_init__(self) -> None:
-        if self.op == StepOp.MOVE and (self.x is None or self.y is None or self.angle is not None):
-            raise ValueError("a move step has x and y and no angle")
+        if self.op in (StepOp.MOVE, StepOp.PLACE) and (self.x is None or self.y is None or self.angle is not None):
+            raise ValueError(f"a {self.op.value} step has x and y and no angle")
         if self.op == StepOp.ROTATE and (self.angle is None or self.x is not None or self.y is not None):
             raise ValueError("a rotate step has an angle and no x, y")
+        if self.op != StepOp.PLACE and self.on is not None:
+            raise ValueError("only a place step puts a block on another")
 
     def to_op(self) -> dict[str, Any]:
-        """The executor's form: {"op": "move", "obj", "x", "y"} or {"op": "rotate", "obj", "angle"}."""
+        """The executor's form: {"op": "move", "obj", "x", "y"}, {"op": "rotate", "obj", "angle"}
+        or {"op": "place", "obj", "x", "y", "on"}."""
         if self.op == StepOp.MOVE:
             return {"op": "move", "obj": self.obj, "x": self.x, "y": self.y}
+        if self.op == StepOp.PLACE:
+            return {"op": "place", "obj": self.obj, "x": self.x, "y": self.y, "on": self.on}
         return {"op": "rotate", "obj": self.obj, "angle": self.angle}
+
+    @classmethod
+    def from_op(cls, doc: Mapping[str, Any]) -> "Step":
+        """The wire form of an executor step document (the inverse of to_op)."""
+        if doc["op"] == "move":
+            return cls(op=StepOp.MOVE, obj=doc["obj"], x=float(doc["x"]), y=float(doc["y"]))
+        if doc["op"] == "place":
+            return cls(op=StepOp.PLACE, obj=doc["obj"], x=float(doc["x"]), y=float(doc["y"]), on=doc.get("on"))
+        return cls(op=StepOp.ROTATE, obj=doc["obj"], angle=float(doc["angle"]))
 
 
 @dataclass(frozen=True, slots=True)
@@ -350,7 +368,8 @@ class StepResult:
     step: Step
     """The step as requested."""
     status: str
-    """ok, collision, unreachable (not executed), error, or skipped (after a failure)."""
+    """ok, collision, unreachable (not executed), error, skipped (after a failure), or fell
+    (a placed block did not stay where it was put, or knocked another)."""
     collided_with: str | None = None
     """For collision: the block in the way."""
     pushed: tuple[str, ...] = ()

@@ -109,7 +109,7 @@ def perform_files(concept_path: str, scene_path: str, bind: Mapping[str, str], o
             doc["order"] = list(order)
         ex = result.execution
         if ex is not None:
-            write_trajectory_csv(out_csv, np.arange(ex.n_frames), ex.objects, ex.pos)
+            write_trajectory_csv(out_csv, np.arange(ex.n_frames), ex.objects, ex.pos, ex.z)
             doc["trajectory"] = {"path": str(out_csv), "n_frames": ex.n_frames,
                                  "duration_s": round(float(ex.t[-1] - ex.t[0]), 3) if ex.n_frames else 0.0}
             if png:

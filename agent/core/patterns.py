@@ -126,6 +126,14 @@ def movement_segments(demo: Demonstration, q: float) -> list[tuple[int, int, int
     return segs
 
 
+def lifted(demo: Demonstration, rise: float = 0.5) -> bool:
+    """Whether some block went up or down by more than `rise` block sizes during the demo
+    (only then do relations about heights say anything)."""
+    if demo.z is None or demo.n_frames == 0:
+        return False
+    return bool(np.max(np.ptp(demo.z, axis=0)) > rise * demo.block_size)
+
+
 def demo_series(
     demo: Demonstration,
     roles: Sequence[str],
@@ -142,8 +150,9 @@ def demo_series(
         kd, gaps = preprocess_with_gaps(demo, pp)
     params = learn_params(params)
     track = F.Track(pos=kd.pos, yaw=kd.yaw, z=kd.z)
-    # a feature about heights cannot vary in a demo without them: it is not mined there
-    mined = [f for f in F.FEATURES if kd.z is not None or not f.needs_z]
+    # a feature about heights cannot vary in a demo without them, or in one where no block
+    # ever left the table (a slide recorded in 3-D): it is not mined there
+    mined = [f for f in F.FEATURES if not f.needs_z or lifted(kd)]
     codes = F.compute_all(track, params, block_size=kd.block_size, names=[f.name for f in mined])
     for name, c in codes.items():
         if F.FEATURES[name].undefined_first and gaps.any():

@@ -153,18 +153,21 @@ def interpolated(pos: np.ndarray, max_gap: float) -> np.ndarray:
     acc = np.linalg.norm(pos[2:] - 2 * pos[1:-1] + pos[:-2], axis=2)  # (n-2, n_objects)
     vel = np.linalg.norm(pos[2:] - pos[1:-1], axis=2)
     scale = np.maximum(vel, 1e-9)
-    linear = ((acc < 1e-3 * scale + 1e-7) & (vel > 1e-6)).any(axis=1)  # frame i+1 is on a line
-    run_start = None
-    for i in range(linear.shape[0] + 1):
-        on = i < linear.shape[0] and linear[i]
-        if on and run_start is None:
-            run_start = i
-        elif not on and run_start is not None:
-            first, last = run_start + 1, i  # frames first..last lie inside the line
-            end = min(last + 1, n - 1)
-            if np.max(np.linalg.norm(pos[end] - pos[first - 1], axis=1)) > max_gap:
-                out[first:last + 1] = True
-            run_start = None
+    linear = (acc < 1e-3 * scale + 1e-7) & (vel > 1e-6)  # [i, o]: frame i+1 of object o is on a line
+    # per object: a block creeping at a constant micro-velocity (physics settling a stack)
+    # must not make another block's real move look like an interpolated gap
+    for o in range(pos.shape[1]):
+        run_start = None
+        for i in range(linear.shape[0] + 1):
+            on = i < linear.shape[0] and linear[i, o]
+            if on and run_start is None:
+                run_start = i
+            elif not on and run_start is not None:
+                first, last = run_start + 1, i  # frames first..last lie inside the line
+                end = min(last + 1, n - 1)
+                if np.linalg.norm(pos[end, o] - pos[first - 1, o]) > max_gap:
+                    out[first:last + 1] = True
+                run_start = None
     return out
 
 

@@ -58,11 +58,17 @@ class SequencePlan:
     """Why the search stopped, or which pattern failed."""
     expansions: int = 0
     """Partial sequences expanded."""
+    heights: np.ndarray | None = None
+    """Height of each centre after each move, metres, shape (n_moves + 1, n_objects), when the
+    plan lifts blocks (a confirmed pattern is about heights), else None."""
 
     def to_json(self) -> dict[str, Any]:
-        return {"ok": self.ok, "reason": self.reason, "order": list(self.order),
-                "targets": np.round(self.targets, 6).tolist(), "values": {k: list(v) for k, v in self.values.items()},
-                "steps": list(self.steps), "expansions": self.expansions}
+        doc = {"ok": self.ok, "reason": self.reason, "order": list(self.order),
+               "targets": np.round(self.targets, 6).tolist(), "values": {k: list(v) for k, v in self.values.items()},
+               "steps": list(self.steps), "expansions": self.expansions}
+        if self.heights is not None:
+            doc["heights"] = np.round(self.heights[-1], 6).tolist()
+        return doc
 
 
 @dataclass
@@ -75,6 +81,8 @@ class _Node:
     """(feature, roles) -> list of codes, one per pair so far."""
     offsets: list = field(default_factory=list)
     """Offset next - last of each pair, in block sizes."""
+    z: np.ndarray | None = None
+    """Height of each centre, metres, shape (n_objects,)."""
 
 
 def is_dynamic(concept: Concept) -> bool:
@@ -105,8 +113,13 @@ class SequencePlanner:
     """Plans performances of one multi-object concept; parameters as given (scikit-learn style)."""
 
     def __init__(self, concept: Concept, beam: int = 8, n_angles: int = 24, max_leg: float = 3.0,
-                 clearance: float = 0.15, branch: int = 6):
+                 clearance: float = 0.15, branch: int = 6, top_offset: float = 0.15,
+                 precision: float = 0.04):
         self.concept = concept
+        self.top_offset = top_offset
+        self.precision = precision
+        """How far the executor may miss a target, in block sizes (sim/executor.py: 2 mm of 5 cm)."""
+        """How far off the centre of the block below a placed block may be put, in block sizes."""
         self.beam = beam
         """Partial sequences kept after each move."""
         self.n_angles = n_angles
@@ -128,6 +141,12 @@ class SequencePlanner:
             raise PlanError(f"a multi-object plan cannot also keep {static[0].key}: "
                             "it binds request roles, not the moved blocks")
         self.keys_ = sorted({(p.feature, tuple(p.roles)) for p in self.dynamic_})
+        self.lifts_ = any(F.FEATURES[p.feature].needs_z for p in self.dynamic_)
+        """A confirmed pattern is about heights: blocks may be picked up and put on others."""
+        ang8 = np.linspace(-math.pi, math.pi, 8, endpoint=False)
+        self.top_offsets_ = self.top_offset * np.stack([np.cos(ang8), np.sin(ang8)], axis=1)
+        """Places a little off the centre of the last block's top face (block sizes), where
+        patterns about direction (cardir between nearly coincident centres) can be kept."""
         self.prototype_, self.n_moves_ = self._demo_offsets()
 
     def _demo_offsets(self) -> tuple[np.ndarray | None, int]:
@@ -200,28 +219,51 @@ class SequencePlanner:
     # -- pattern values --------------------------------------------------------
 
     def _pair_codes(self, last: np.ndarray, ends: np.ndarray, approach: np.ndarray, block: float) -> dict:
-        """Codes of f(last, next) for next arriving at each of `ends` (n, 2) along the unit
-        vectors `approach` (n, 2), with last still at `last`: shape (n, 2) per key, at the
-        target and half a key step short of it (the learner's key frame may fall there)."""
-        n = ends.shape[0]
+        """Codes of f(last, next) for next arriving at each of `ends` (n, 2), or (n, 3) with
+        heights, along the unit vectors `approach` (same shape), with last still at `last`:
+        shape (n, 2) per key, at the target and half a key step short of it (the learner's
+        key frame may fall there)."""
+        n, dim = ends.shape
         h = self.pp_.key_step * block
-        w = np.zeros((n, 4, 2, 2))
-        w[:, :, 0] = last
+        # the target itself, half a key step short of it, and the target missed by the
+        # executor's precision along x and along y: a value that flips there is not planned
+        shifts = np.zeros((5, dim))
+        shifts[1:, :2] = self.precision * block * np.array([[1, 0], [-1, 0], [0, 1], [0, -1]])
+        w = np.zeros((n, 5, 4, 2, dim))
+        w[:, :, :, 0] = last
         for k in range(4):
-            w[:, k, 1] = ends - (3 - k) * h * approach
-        w[:, 2, 1] = ends - 0.5 * h * approach
+            w[:, :, k, 1] = (ends - (3 - k) * h * approach)[:, None]
+        w[:, :, 2, 1] = (ends - 0.5 * h * approach)[:, None]
+        w[:, :, 3, 1] += shifts[None]
         names = sorted({k[0] for k in self.keys_})
-        codes = F.compute_all(F.Track(pos=w.reshape(n * 4, 2, 2)), {m: self.params_.get(m, {}) for m in names},
-                              block_size=block, names=names)
-        return {key: codes[key[0]].reshape(n, 4, 2, 2)[:, 2:, 0, 1].astype(int) for key in self.keys_}
+        flat = w.reshape(n * 5 * 4, 2, dim)
+        track = F.Track(pos=flat[..., :2], z=flat[..., 2] if dim == 3 else None)
+        codes = F.compute_all(track, {m: self.params_.get(m, {}) for m in names}, block_size=block, names=names)
+        out = {}
+        for key in self.keys_:
+            c = codes[key[0]].reshape(n, 5, 4, 2, 2)[..., 0, 1].astype(int)
+            # column 0: at the target; 1: half a key step short; 2-5: the target missed
+            out[key] = np.concatenate([c[:, 0, 3:4], c[:, 0, 2:3], c[:, 1:, 3]], axis=1)
+        return out
 
-    def _admits(self, p: Pattern, prev: list, v: int) -> bool:
+    @staticmethod
+    def _resting_on(i: int, pos: np.ndarray, z: np.ndarray, block: float) -> list[int]:
+        """The blocks whose centre is over block i's top face, about one block higher."""
+        d = np.max(np.abs(pos - pos[i][None]), axis=1)
+        up = z - z[i]
+        return [j for j in range(pos.shape[0]) if j != i and d[j] < 0.5 * block and 0.5 * block < up[j] < 1.5 * block]
+
+    def _admits(self, p: Pattern, prev: list, v: int, last: bool = False) -> bool:
+        """Whether the pair value v may come after the values `prev`; on the last move
+        (`last`) the final and start_end patterns must hold too."""
         if v == F.UNDEFINED:
             return False
-        if p.template == "always" or (p.template == "initial" and not prev):
+        if p.template == "always" or (p.template == "initial" and not prev) or (p.template == "final" and last):
             return v in domain_of(F.FEATURES[p.feature], p.op, p.value)
         if p.template == "step" and prev:
             return bool(compare(p.op, np.array([prev[-1]]), np.array([v]))[0])
+        if p.template == "start_end" and last:
+            return bool(compare(p.op, np.array([prev[0] if prev else v]), np.array([v]))[0])
         return True
 
     def failed_at_end(self, values: Mapping[tuple, list]) -> list[Pattern]:
@@ -272,13 +314,15 @@ class SequencePlanner:
                 continue
             pos = node.pos.copy()
             pos[c] = t
-            children.append(_Node(cost, pos, [c], [(c, self._legs(node.pos[c], path, block))], {k: [] for k in self.keys_}, []))
+            children.append(_Node(cost, pos, [c], [(c, self._legs(node.pos[c], path, block), None)],
+                                  {k: [] for k in self.keys_}, [], node.z))
             if len(children) >= self.beam:
                 break
         return children
 
     def _children(self, node: _Node, world: World2D, todo: list[int], yaw: np.ndarray) -> list[_Node]:
         block = world.block_size
+        last_move = len(todo) == 1
         last = node.moved[-1]
         prefer = np.asarray(node.offsets[-1]) if node.offsets else self.prototype_
         radii = np.array([1.3, 1.5, 1.8, 2.2, 2.7, 3.5, 4.5, 6.0])
@@ -288,42 +332,80 @@ class SequencePlanner:
             jit = np.array([[0, 0], [0.1, 0], [-0.1, 0], [0, 0.1], [0, -0.1]])
             ring = np.concatenate([prefer[None] + jit, ring])
         scored = []
+        z = node.z
+        # with heights, a block can also go on top of the last one (when nothing is on it yet)
+        top = self.lifts_ and not self._resting_on(last, node.pos, z, block)
         for c in todo:
             targets = node.pos[last][None] + block * ring
             keep = self._on_table(targets, world) & self._free(targets, c, node.pos, yaw, block)
-            if not keep.any():
-                continue
             targets, offs = targets[keep], ring[keep]
-            approach = targets - node.pos[c][None]
-            dist = np.linalg.norm(approach, axis=1)
-            keep = dist >= 0.75 * block  # a move the learner sees as one
-            targets, offs, approach, dist = targets[keep], offs[keep], approach[keep], dist[keep]
+            heights = np.full(targets.shape[0], block / 2)
+            placed = np.zeros(targets.shape[0], dtype=bool)
+            if top and not self._resting_on(c, node.pos, z, block):
+                # over the centre of its top face, or a little off it (as a hand puts it down)
+                above = np.concatenate([np.zeros((1, 2)), self.top_offsets_]
+                                       + ([prefer[None]] if prefer is not None and np.max(np.abs(prefer)) < 0.5 else []))
+                targets = np.concatenate([targets, node.pos[last][None] + block * above])
+                offs = np.concatenate([offs, above])
+                heights = np.concatenate([heights, np.full(above.shape[0], z[last] + block)])
+                placed = np.concatenate([placed, np.ones(above.shape[0], dtype=bool)])
             if not targets.shape[0]:
                 continue
-            approach = approach / dist[:, None]
-            codes = self._pair_codes(node.pos[last], targets, approach, block)
+            if self.lifts_:
+                # a block put down on another arrives from above; a slide along the table
+                ends = np.concatenate([targets, heights[:, None]], axis=1)
+                approach = np.where(placed[:, None], np.array([0.0, 0.0, -1.0]),
+                                    ends - np.append(node.pos[c], z[c])[None])
+                dist = np.linalg.norm(ends[:, :2] - node.pos[c][None], axis=1)
+            else:
+                ends = targets
+                approach = targets - node.pos[c][None]
+                dist = np.linalg.norm(approach, axis=1)
+            keep = dist >= 0.75 * block  # a move the learner sees as one
+            targets, offs, approach, dist, ends = targets[keep], offs[keep], approach[keep], dist[keep], ends[keep]
+            heights, placed = heights[keep], placed[keep]
+            if not targets.shape[0]:
+                continue
+            approach = approach / np.linalg.norm(approach, axis=1)[:, None]
+            last_at = np.append(node.pos[last], z[last]) if self.lifts_ else node.pos[last]
+            codes = self._pair_codes(last_at, ends, approach, block)
             ok = np.ones(targets.shape[0], dtype=bool)
+            for key in self.keys_:
+                # a value that the executor's imprecision would flip is not planned on, even
+                # where no pattern binds it yet (a later start_end or step compares with it)
+                ck = codes[key]
+                ok &= np.all(ck[:, 2:] == ck[:, :1], axis=1)
             for p in self.dynamic_:
                 key = (p.feature, tuple(p.roles))
                 prev = node.values[key]
-                for col in (0, 1):
-                    ok &= np.array([self._admits(p, prev, int(v)) for v in codes[key][:, col]])
+                for col in range(codes[key].shape[1]):
+                    ok &= np.array([self._admits(p, prev, int(v), last_move) for v in codes[key][:, col]])
             for i in np.flatnonzero(ok):
                 dev = float(np.linalg.norm(offs[i] - prefer)) if prefer is not None else 0.0
                 scored.append((node.cost + dev + 0.02 * dist[i] / block, c, targets[i], offs[i],
-                               {k: int(v[i, 1]) for k, v in codes.items()}))
+                               {k: int(v[i, 0]) for k, v in codes.items()}, float(heights[i]), bool(placed[i])))
         scored.sort(key=lambda x: x[0])
         children = []
-        for cost, c, t, off, vals in scored:
-            path = self._path(c, t, node.pos, yaw, world)
-            if path is None:
-                continue
+        for cost, c, t, off, vals, height, put in scored:
+            if put:
+                # picked up and carried above every block: no path along the table to check
+                path, legs, onto = [t], [t], last
+            else:
+                path = self._path(c, t, node.pos, yaw, world)
+                if path is None:
+                    continue
+                legs, onto = self._legs(node.pos[c], path, block), None
             pos = node.pos.copy()
             pos[c] = t
+            heights_after = None
+            if z is not None:
+                heights_after = z.copy()
+                heights_after[c] = height
             # a detour costs a little: a straight slide is the plainer way to get there
             children.append(_Node(cost + 0.3 * (len(path) - 1), pos, node.moved + [c],
-                                  node.legs + [(c, self._legs(node.pos[c], path, block))],
-                                  {k: node.values[k] + [vals[k]] for k in self.keys_}, node.offsets + [off]))
+                                  node.legs + [(c, legs, onto)],
+                                  {k: node.values[k] + [vals[k]] for k in self.keys_}, node.offsets + [off],
+                                  heights_after))
             if len(children) >= self.branch:
                 break
         return children
@@ -338,9 +420,11 @@ class SequencePlanner:
         if len(chosen) < 2:
             raise PlanError(f"a multi-object action needs at least 2 blocks, the scene has {len(chosen)}")
         pos0 = np.asarray(world.pos, dtype=float)
+        self._block = world.block_size
         yaw = np.zeros(len(ids)) if world.yaw is None else np.asarray(world.yaw, dtype=float)
         idx = [ids.index(o) for o in chosen]
-        frontier = [_Node(0.0, pos0)]
+        # the scene's blocks stand on the table (sim/scene.py): centres half a block up
+        frontier = [_Node(0.0, pos0, z=np.full(len(ids), world.block_size / 2))]
         expansions = 0
         for depth in range(len(idx)):
             nxt = []
@@ -371,14 +455,21 @@ class SequencePlanner:
         if node is None:
             return SequencePlan((), (), np.zeros((0, 2)), pos0[None], {}, ok, reason, expansions)
         steps, frames, cur = [], [pos0], pos0.copy()
-        for c, legs in node.legs:
+        heights = [np.full(len(ids), self._block / 2)]
+        for c, legs, onto in node.legs:
             for w in legs:
-                steps.append({"op": "move", "obj": ids[c], "x": float(w[0]), "y": float(w[1])})
+                if onto is None:
+                    steps.append({"op": "move", "obj": ids[c], "x": float(w[0]), "y": float(w[1])})
+                else:
+                    steps.append({"op": "place", "obj": ids[c], "x": float(w[0]), "y": float(w[1]), "on": ids[onto]})
             cur = cur.copy()
             cur[c] = legs[-1]
             frames.append(cur)
+            h = heights[-1].copy()
+            h[c] = heights[-1][onto] + self._block if onto is not None else self._block / 2
+            heights.append(h)
         values = {f"{k[0]}({','.join(k[1])})": tuple(F.FEATURES[k[0]].alphabet[v] for v in vs)
                   for k, vs in node.values.items()}
         return SequencePlan(tuple(steps), tuple(ids[c] for c in node.moved),
                             np.array([node.pos[c] for c in node.moved]), np.asarray(frames), values,
-                            ok, reason, expansions)
+                            ok, reason, expansions, np.asarray(heights) if self.lifts_ else None)
