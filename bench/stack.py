@@ -11,7 +11,8 @@ the blocks were moved, the first stands on the table and each next one's centre 
     .venv/bin/python bench/stack.py [--scenes 20] [--sizes 3,4,5] [--seed 200]
 
 Prints, per size: plans found, executions without a fall or collision, executed trajectories
-recognised as the concept, checker passes, and planning time (median and max).
+recognised as the concept, checker passes, planning time (median and max), and the largest
+lean (how far, in block sizes, any block of a tower ended from the centre of its bottom block).
 """
 
 from __future__ import annotations
@@ -66,11 +67,11 @@ def main(argv=None) -> int:
     concept = learn_stack()
     print("confirmed:", ", ".join(p.key for p in concept.confirmed))
     print(f"{'blocks':>6} {'planned':>8} {'executed':>9} {'recognised':>11} {'checker':>8} "
-          f"{'plan s (median)':>16} {'plan s (max)':>13}")
+          f"{'plan s (median)':>16} {'plan s (max)':>13} {'lean (max)':>11}")
     with World() as world:
         for n in (int(v) for v in args.sizes.split(",")):
             planned = executed = recognised = checked = 0
-            times = []
+            times, leans = [], []
             for k in range(args.scenes):
                 seed = args.seed + 1000 * n + k
                 scene = random_scene(np.random.default_rng(seed), n)
@@ -86,6 +87,9 @@ def main(argv=None) -> int:
                     ok, why = check_stack(ex.pos[-1], ex.z[-1], [ex.objects.index(o) for o in result.plan.order],
                                           scene.block_size)
                     checked += ok
+                    order = [ex.objects.index(o) for o in result.plan.order]
+                    leans.append(float(np.max(np.linalg.norm(ex.pos[-1, order] - ex.pos[-1, order[0]], axis=1)))
+                                 / scene.block_size)
                     if ok and not result.ok:
                         why = result.message
                     elif ok:
@@ -93,7 +97,8 @@ def main(argv=None) -> int:
                 if args.verbose and why:
                     print(f"  {n} blocks, seed {seed}: {why} ({time.perf_counter() - t0:.1f} s)")
             print(f"{n:>6} {planned:>5}/{args.scenes} {executed:>6}/{args.scenes} {recognised:>8}/{args.scenes} "
-                  f"{checked:>5}/{args.scenes} {np.median(times):>16.2f} {max(times):>13.2f}")
+                  f"{checked:>5}/{args.scenes} {np.median(times):>16.2f} {max(times):>13.2f} "
+                  f"{max(leans) if leans else float('nan'):>11.2f}")
     return 0
 
 

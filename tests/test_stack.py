@@ -228,3 +228,27 @@ def test_stack_performs_in_pybullet_in_random_scenes(world, seed, n):
     ok, why = is_stack(ex.pos[-1], ex.z[-1], [ex.objects.index(o) for o in result.plan.order], scene.block_size)
     assert ok, why
     assert recognize(concept, ex.to_demonstration()).is_instance
+
+
+def test_stack_performs_through_the_sim_peer_on_zenoh(zenoh_pair):
+    from agent.bus.keys import Keys
+    from sim.peer import SimPeer
+    from sim.remote import RemoteWorld
+    from sim.world import World
+
+    server, client = zenoh_pair
+    keys = Keys()
+    concept = stack_concept()
+    scene = random_scene(np.random.default_rng(31), 3)
+    with SimPeer(server, World(), keys, instance="test", idle_poses_s=None):
+        remote = RemoteWorld(client, keys)
+        result = perform(concept, scene, {}, remote, np.random.default_rng(31))
+        assert result.ok, result.message
+        ex = result.execution
+        assert [s.step["op"] for s in ex.steps][1:] == ["place", "place"]
+        ok, why = is_stack(ex.pos[-1], ex.z[-1], [ex.objects.index(o) for o in result.plan.order], scene.block_size)
+        assert ok, why
+        # a fall comes back over the wire as its own status
+        remote.reset(_three())
+        fall = remote.execute([{"op": "place", "obj": "red", "x": 0.035, "y": 0.0, "on": "green"}])
+        assert fall.steps[0].status is StepStatus.FELL, fall.steps[0].message

@@ -247,6 +247,15 @@ class SequencePlanner:
         return out
 
     @staticmethod
+    def _lean(target: np.ndarray, height: float, pos: np.ndarray, z: np.ndarray, block: float) -> float:
+        """How far (block sizes) a block put at `target` would stand off the mean centre of the
+        blocks beneath it (those lower down whose footprint it overlaps)."""
+        below = (z < height - 0.5 * block) & (np.max(np.abs(pos - target[None]), axis=1) < block)
+        if not below.any():
+            return 0.0
+        return float(np.linalg.norm(target - pos[below].mean(axis=0))) / block
+
+    @staticmethod
     def _resting_on(i: int, pos: np.ndarray, z: np.ndarray, block: float) -> list[int]:
         """The blocks whose centre is over block i's top face, about one block higher."""
         d = np.max(np.abs(pos - pos[i][None]), axis=1)
@@ -382,6 +391,10 @@ class SequencePlanner:
                     ok &= np.array([self._admits(p, prev, int(v), last_move) for v in codes[key][:, col]])
             for i in np.flatnonzero(ok):
                 dev = float(np.linalg.norm(offs[i] - prefer)) if prefer is not None else 0.0
+                if placed[i]:
+                    # physics, not the patterns: a block put on others is best over the middle
+                    # of the blocks below it, so that offsets alternate and the tower stays upright
+                    dev += self._lean(targets[i], heights[i], node.pos, z, block)
                 scored.append((node.cost + dev + 0.02 * dist[i] / block, c, targets[i], offs[i],
                                {k: int(v[i, 0]) for k, v in codes.items()}, float(heights[i]), bool(placed[i])))
         scored.sort(key=lambda x: x[0])
