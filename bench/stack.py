@@ -27,7 +27,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from agent.core import synthetic  # noqa: E402
-from agent.core.learner import finish, recognize, start_lesson  # noqa: E402
+from agent.core.learner import finish, start_lesson  # noqa: E402
 from agent.perform import perform  # noqa: E402
 from agent.teacher import TruthfulTeacher  # noqa: E402
 from sim.scene import random_scene  # noqa: E402
