@@ -1,9 +1,13 @@
-"""`showme listen`: talk to the agent through the microphone (sounddevice / PortAudio), against the embedded stack.
+"""`showme listen`: talk to the agent through a microphone (sounddevice / PortAudio), against the embedded stack.
 
-The capture stream (16 kHz mono s16, 100 ms blocks) is published on ``audio/mic`` with the audio
-protocol, exactly as a remote microphone client would; the speech adapter (agent/voice.py)
-does the rest. Agent turns are printed and, when an output device exists, played. Without a
-capture device it says so and exits with status 2.
+The capture device is opened at its own rate (PortAudio's default sample rate for it, e.g.
+44.1 or 48 kHz) with up to two channels, as s16; each block is mixed down to mono and
+resampled with soxr (streaming, HQ) to 16 kHz, then published in 100 ms chunks on ``audio/mic``
+with the audio protocol, exactly as a remote microphone client would; the speech adapter
+(agent/voice.py) does the rest. What was heard (``you: ...``) and the agent's turns
+(``agent: ...``) are printed. It stops at Ctrl-C, after ``--seconds``, after the agent's
+``--turns``-th turn, or when the capture stream ends. Without a capture device, or with a
+``--device`` that is not one, it says so (listing the input devices) and exits with status 2.
 """
 
 from __future__ import annotations
@@ -12,79 +16,244 @@ import argparse
 import queue
 import sys
 import time
-from typing import IO
+from typing import IO, Any
+
+import numpy as np
 
 HELP = "talk to the agent through the microphone (needs a capture device)"
 
+RATE = 16000
+"""Rate of the audio on the bus (and of the recognizer)."""
+
 BLOCK = 1600
-"""Samples per captured block (100 ms at 16 kHz)."""
+"""Samples per published chunk (100 ms at 16 kHz)."""
+
+MAX_CHANNELS = 2
+"""Channels opened at most (mixed down to mono): a stereo-only device is opened as stereo."""
 
 
 class NoDeviceError(RuntimeError):
-    """No PortAudio capture device."""
+    """No PortAudio capture device (or not the one asked for)."""
+
+
+def input_devices() -> list[dict]:
+    """PortAudio's devices that have input channels (sounddevice.query_devices entries)."""
+    import sounddevice as sd
+
+    return [dict(d) for d in sd.query_devices() if d.get("max_input_channels", 0) > 0]
+
+
+def describe_devices(devices: list[dict] | None = None) -> str:
+    """One line a device: index, name, input channels, default rate; '*' marks the default input."""
+    import sounddevice as sd
+
+    devices = input_devices() if devices is None else devices
+    try:
+        default_in = sd.default.device[0]
+    except (TypeError, IndexError):
+        default_in = -1
+    if default_in is None or default_in < 0:
+        try:
+            default_in = sd.query_devices(kind="input")["index"]
+        except (sd.PortAudioError, ValueError):
+            default_in = -1
+    lines = []
+    for d in devices:
+        mark = "*" if d["index"] == default_in else " "
+        lines.append(f"{mark} {d['index']:2d}  {d['name']}  ({d['max_input_channels']} in, "
+                     f"{d['default_samplerate']:g} Hz)")
+    return "\n".join(lines)
+
+
+def parse_device(text: str | None) -> str | int | None:
+    """`--device` as given: an index (digits) or a name (a substring of the device's name)."""
+    if text is None:
+        return None
+    return int(text) if text.strip().isdigit() else text
 
 
 def input_device(device: str | int | None = None) -> dict:
-    """The capture device's info (sounddevice.query_devices); NoDeviceError when there is none."""
+    """The capture device's info (sounddevice.query_devices); NoDeviceError, with the input
+    devices there are, when there is none or `device` is not one."""
     import sounddevice as sd
 
     try:
         info = sd.query_devices(device, kind="input") if device is None else sd.query_devices(device)
     except (sd.PortAudioError, ValueError) as err:
-        raise NoDeviceError(f"no audio capture device ({err}); use `showme talk FILE.wav ...` instead") from None
+        info, reason = None, str(err)
+    else:
+        reason = "it has no input channels"
     if not info or info.get("max_input_channels", 0) < 1:
-        raise NoDeviceError(f"device {device!r} has no input channels; use `showme talk FILE.wav ...` instead")
-    return info
+        what = "no audio capture device" if device is None else f"no audio capture device {device!r}"
+        available = input_devices()
+        listed = ("; input devices: " + ", ".join(f"{d['index']} {d['name']!r}" for d in available)
+                  if available else "; PortAudio lists no input device")
+        raise NoDeviceError(f"{what} ({reason}){listed}; use `showme talk FILE.wav ...` instead") from None
+    return dict(info)
+
+
+def capture_format(info: dict) -> tuple[int, int]:
+    """(rate, channels) to open the device with: its default rate, up to MAX_CHANNELS channels."""
+    rate = int(round(info.get("default_samplerate") or RATE))
+    return rate, max(1, min(MAX_CHANNELS, int(info["max_input_channels"])))
+
+
+class Downmixer:
+    """Interleaved s16 blocks at the device's rate and channels -> 16 kHz mono s16le (streaming soxr, HQ)."""
+
+    def __init__(self, rate: int, channels: int, out_rate: int = RATE) -> None:
+        import soxr
+
+        self.rate, self.channels, self.out_rate = rate, channels, out_rate
+        self._soxr = None if rate == out_rate else soxr.ResampleStream(rate, out_rate, 1, dtype="float32",
+                                                                        quality="HQ")
+        self._tail = b""
+
+    def feed(self, raw: bytes, *, last: bool = False) -> bytes:
+        """16 kHz mono s16le for the next block (possibly empty; `last` flushes the resampler)."""
+        from nlu.audio import to_s16le
+
+        raw = self._tail + raw
+        frame = 2 * self.channels
+        usable = len(raw) - len(raw) % frame
+        raw, self._tail = raw[:usable], raw[usable:]
+        x = np.frombuffer(raw, dtype="<i2").astype(np.float32) / 32768.0
+        mono = x.reshape(-1, self.channels).mean(axis=1) if self.channels > 1 else x
+        if self._soxr is not None:
+            mono = self._soxr.resample_chunk(np.ascontiguousarray(mono, dtype=np.float32), last=last)
+        return to_s16le(mono)
+
+
+class _MicStream:
+    """The audio protocol on `key`: start, 100 ms chunks, stop."""
+
+    def __init__(self, session: Any, key: str, sid: str, match_timeout_s: float = 10.0) -> None:
+        from agent.bus.node import wait_until
+        from agent.voice import audio_attachment
+
+        self._attachment = audio_attachment
+        self.sid = sid
+        self.publisher = session.declare_publisher(key)
+        # a start put before the adapter's subscription reached this session would be lost
+        wait_until(lambda: self.publisher.matching_status.matching, match_timeout_s, f"a listener on {key}")
+        self.seq = self.offset = 0
+        self.buf = b""
+        self._put(b"", "START")
+
+    def _put(self, pcm: bytes, kind: str) -> None:
+        from agent.bus.messages import AudioKind
+
+        self.publisher.put(pcm, attachment=self._attachment(AudioKind[kind], self.seq, self.offset, self.sid,
+                                                            source="listen"))
+
+    def push(self, pcm: bytes) -> None:
+        self.buf += pcm
+        step = 2 * BLOCK
+        while len(self.buf) >= step:
+            chunk, self.buf = self.buf[:step], self.buf[step:]
+            self.seq += 1
+            self._put(chunk, "CHUNK")
+            self.offset += len(chunk) // 2
+
+    def close(self) -> None:
+        if self.buf:
+            self.seq += 1
+            self._put(self.buf, "CHUNK")
+            self.offset += len(self.buf) // 2
+            self.buf = b""
+        self.seq += 1
+        self._put(b"", "STOP")
+        self.publisher.undeclare()
 
 
 def listen(out: IO[str] = sys.stdout, *, device: str | int | None = None, seconds: float | None = None,
-           store_path: str | None = None, vosk_model: str | None = None) -> int:
-    """Capture and converse until `seconds` have passed (None: until Ctrl-C)."""
+           turns: int | None = None, store_path: str | None = None, vosk_model: str | None = None,
+           err: IO[str] = sys.stderr) -> int:
+    """Capture and converse until Ctrl-C, `seconds` (wall clock), the agent's `turns`-th turn, or
+    the end of the capture stream. 0, or 1 when the capture stream failed."""
     import sounddevice as sd
 
     from agent.app import open_agent
     from agent.bus.config import loopback_config
     from agent.bus.keys import ANY, Keys
-    from agent.bus.messages import AudioKind, DialogueTurn
+    from agent.bus.messages import AsrTranscript, DialogueTurn
     from agent.bus.node import Inbox
     from agent.commands.chat import DialogueClient
-    from agent.voice import audio_attachment
 
     info = input_device(device)
+    rate, channels = capture_format(info)
     keys = Keys()
     blocks: queue.Queue[bytes] = queue.Queue()
+    problems: list[str] = []
+
+    def on_block(data: Any, frames: int, time_info: Any, status: Any) -> None:
+        if status:
+            problems.append(str(status))
+        blocks.put(bytes(data))
+
+    said = 0
+    status = 0
     with open_agent(loopback_config(), keys, store_path=store_path, with_sim=False, voice=True,
                     vosk_model=vosk_model, speak=False) as app, \
-            DialogueClient(app.session, keys) as client, Inbox(app.session, keys.dialogue_turn(ANY)) as turns:
-        key, sid = keys.audio("mic"), client.sid
-        seq, offset = 0, 0
-        app.session.put(key, b"", attachment=audio_attachment(AudioKind.START, seq, 0, sid))
-        print(f"listening on {info['name']} (Ctrl-C to stop)", file=sys.stderr, flush=True)
+            DialogueClient(app.session, keys) as client, \
+            Inbox(app.session, keys.dialogue_turn(ANY)) as agent_turns, \
+            Inbox(app.session, keys.asr_transcript(client.sid)) as heard:
+        mic = _MicStream(app.session, keys.audio("mic"), client.sid)
+        down = Downmixer(rate, channels)
+
+        def show() -> None:
+            nonlocal said
+            for item in heard.drain():
+                t = item.message(AsrTranscript).data
+                conf = sum(w.conf for w in t.words) / len(t.words) if t.words else 0.0
+                print(f"you: {t.text or '[nothing recognized]'} (confidence {conf:.2f})", file=out, flush=True)
+            for item in agent_turns.drain():
+                if item.key.endswith("/" + client.sid):
+                    print(f"agent: {item.message(DialogueTurn).data.text}", file=out, flush=True)
+                    said += 1
+
+        stream = sd.RawInputStream(samplerate=rate, channels=channels, dtype="int16", blocksize=rate // 10,
+                                   device=info["index"], callback=on_block)
+        print(f"listening on {info['name']} ({rate} Hz, {channels} channel{'s' if channels > 1 else ''}, "
+              f"resampled to {RATE} Hz mono; Ctrl-C to stop)", file=err, flush=True)
         deadline = None if seconds is None else time.monotonic() + seconds
-        with sd.RawInputStream(samplerate=16000, channels=1, dtype="int16", blocksize=BLOCK,
-                               device=device, callback=lambda data, *_: blocks.put(bytes(data))):
-            try:
+        try:
+            with stream:
                 while deadline is None or time.monotonic() < deadline:
                     try:
-                        pcm = blocks.get(timeout=0.1)
+                        mic.push(down.feed(blocks.get(timeout=0.1)))
                     except queue.Empty:
-                        pcm = b""
-                    if pcm:
-                        seq += 1
-                        app.session.put(key, pcm, attachment=audio_attachment(AudioKind.CHUNK, seq, offset, sid))
-                        offset += len(pcm) // 2
-                    for item in turns.drain():
-                        if item.key.endswith("/" + sid):
-                            print(f"agent: {item.message(DialogueTurn).data.text}", file=out, flush=True)
-            except KeyboardInterrupt:
-                pass
-        app.session.put(key, b"", attachment=audio_attachment(AudioKind.STOP, seq + 1, offset, sid))
-    return 0
+                        if not stream.active:
+                            print("showme listen: the capture stream ended", file=err, flush=True)
+                            status = 1
+                            break
+                    show()
+                    if turns is not None and said >= turns:
+                        break
+        except KeyboardInterrupt:
+            pass
+        except sd.PortAudioError as exc:
+            print(f"showme listen: capture failed on {info['name']}: {exc}", file=err, flush=True)
+            status = 1
+        while not blocks.empty():
+            mic.push(down.feed(blocks.get_nowait()))
+        mic.push(down.feed(b"", last=True))
+        mic.close()
+        show()
+    if problems:
+        print(f"showme listen: {len(problems)} capture block(s) flagged by PortAudio ({problems[0]})", file=err,
+              flush=True)
+    return status
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--device", help="PortAudio input device name or index (default: the default input)")
+    parser.add_argument("--device", metavar="NAME|INDEX",
+                        help="PortAudio input device: its index or (part of) its name, as --list-devices shows "
+                             "(default: the default input)")
+    parser.add_argument("--list-devices", action="store_true", help="list the input devices and exit")
     parser.add_argument("--seconds", type=float, help="stop after this many seconds (default: at Ctrl-C)")
+    parser.add_argument("--turns", type=int, metavar="N",
+                        help="stop after the agent's N-th turn (its confirmation questions count)")
     parser.add_argument("--store", metavar="FILE", default=None, help="concept store of the embedded agent")
     parser.add_argument("--vosk-model", metavar="DIR", help="Vosk model directory")
 
@@ -92,9 +261,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from agent.cli import UsageError
 
-    device = int(args.device) if args.device is not None and args.device.isdigit() else args.device
+    if args.seconds is not None and args.seconds <= 0:
+        raise UsageError(f"--seconds must be > 0, got {args.seconds:g}")
+    if args.turns is not None and args.turns < 1:
+        raise UsageError(f"--turns must be >= 1, got {args.turns}")
+    if args.list_devices:
+        listed = describe_devices()
+        print(listed or "no input devices", flush=True)
+        return 0 if listed else 2
+    device = parse_device(args.device)
     try:
         input_device(device)
     except NoDeviceError as err:
         raise UsageError(str(err)) from None
-    return listen(sys.stdout, device=device, seconds=args.seconds, store_path=args.store, vosk_model=args.vosk_model)
+    return listen(sys.stdout, device=device, seconds=args.seconds, turns=args.turns, store_path=args.store,
+                  vosk_model=args.vosk_model)
