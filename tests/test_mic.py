@@ -47,10 +47,11 @@ def alsa_env(tmp_path, fifo, captured):
 
 
 class Feeder(threading.Thread):
-    """Writes s16le audio into the FIFO in real time: `speech` once `start` is set, then silence until stopped.
+    """Writes s16le audio into the FIFO in real time: `speech` once `go` is set, then silence until
+    stopped, or, with `eof_after_s`, that much silence and then the end of input (the FIFO closed).
 
     The FIFO is opened read-write and non-blocking: PortAudio opens the device (and so the FIFO)
-    several times while probing, which never blocks nor breaks the pipe, and a write into a full
+    several times while probing, which neither blocks nor breaks the pipe, and a write into a full
     pipe that nobody reads any more does not hang the test."""
 
     def __init__(self, fifo: Path) -> None:
@@ -59,14 +60,17 @@ class Feeder(threading.Thread):
         self.go, self.stop = threading.Event(), threading.Event()
         self.rate = self.channels = 0
         self.speech = b""
+        self.eof_after_s: float | None = None
         self.written = 0
+        self.lock = threading.Lock()
 
     def run(self) -> None:
         self.go.wait()
         step = 2 * self.channels * (self.rate // 10)
+        end = None if self.eof_after_s is None else len(self.speech) + 2 * self.channels * int(self.rate * self.eof_after_s)
         t0 = time.monotonic()
         i = 0
-        while not self.stop.is_set():
+        while not self.stop.is_set() and (end is None or self.written < end):
             chunk = self.speech[i * step:(i + 1) * step]
             chunk += bytes(step - len(chunk))
             view = memoryview(chunk)
@@ -78,11 +82,19 @@ class Feeder(threading.Thread):
             self.written += step
             i += 1
             time.sleep(max(0.0, t0 + i * 0.1 - time.monotonic()))
+        if end is not None:
+            self._close_fd()  # no writer left: the plugin's read() gets end of file
+
+    def _close_fd(self) -> None:
+        with self.lock:
+            if self.fd >= 0:
+                os.close(self.fd)
+                self.fd = -1
 
     def close(self) -> None:
         self.stop.set()
         self.join(5)
-        os.close(self.fd)
+        self._close_fd()
 
 
 def device_pcm(wav: Path, rate: int, channels: int) -> bytes:
@@ -124,35 +136,55 @@ def test_mic_lists_the_file_device_and_refuses_a_wrong_one(mic):
     assert done.returncode == 2 and done.stderr.startswith("showme listen: no audio capture device 999")
 
 
-def test_mic_listen_hears_a_request_through_the_alsa_file_device(mic, utterance_wav, tmp_path):
-    env, feeder, captured = mic
-    wav = utterance_wav(REQUEST)
-    proc = subprocess.Popen([SHOWME, "listen", "--device", DEVICE, "--turns", "1", "--seconds", "90",
-                             "--store", str(tmp_path / "c.db")],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-    err_lines = []
+def run_listen(feeder, wav, env, *args, timeout=120):
+    """`showme listen --device showme_mic ARGS` fed `wav` once it has opened the device: (rc, stdout, stderr, s)."""
+    proc = subprocess.Popen([SHOWME, "listen", "--device", DEVICE, *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+    err_lines, t0 = [], time.monotonic()
     try:
-        for line in proc.stderr:  # the device is opened: feed it at the format listen opened it with
+        for line in proc.stderr:  # the device is open: feed it in the format listen opened it with
             err_lines.append(line)
             m = re.match(rf"listening on {DEVICE} \((\d+) Hz, (\d) channels?, resampled to 16000 Hz mono", line)
             if m:
                 feeder.rate, feeder.channels = int(m[1]), int(m[2])
                 feeder.speech = device_pcm(wav, feeder.rate, feeder.channels)
+                t0 = time.monotonic()
                 feeder.go.set()
                 break
-        out, err = proc.communicate(timeout=120)
+        out, err = proc.communicate(timeout=timeout)
     finally:
         proc.kill()
-    err = "".join(err_lines) + err
+    return proc.returncode, out, "".join(err_lines) + err, time.monotonic() - t0
+
+
+def test_mic_listen_hears_a_request_through_the_alsa_file_device(mic, utterance_wav, tmp_path):
+    env, feeder, captured = mic
+    rc, out, err, _ = run_listen(feeder, utterance_wav(REQUEST), env, "--turns", "1", "--seconds", "90",
+                                 "--store", str(tmp_path / "c.db"))
     assert feeder.go.is_set(), err
     assert (feeder.rate, feeder.channels) == (44100, 2), err  # the device's rate (PortAudio's default), stereo
-    assert proc.returncode == 0, err
+    assert rc == 0, err
     lines = out.splitlines()
     assert lines[0].startswith(f"you: {REQUEST} (confidence "), out
     assert lines[1] == "agent: Can you show me what around means?", out
     # what the device delivered (the file plugin writes it out as read) is what was fed, 44.1 kHz stereo
     got = captured.read_bytes()
     assert len(got) >= len(feeder.speech) and got[:len(feeder.speech)] == feeder.speech
+
+
+def test_mic_listen_ends_at_the_end_of_input(mic, utterance_wav, tmp_path):
+    """The FIFO closed 0.3 s after the speech: the plugin gives PortAudio its last buffer again and again,
+    faster than real time; listen takes that as the end of input, still hears the words, and exits 0."""
+    env, feeder, _ = mic
+    feeder.eof_after_s = 0.3  # less than the end-of-utterance silence: the stop ends the utterance
+    rc, out, err, elapsed = run_listen(feeder, utterance_wav(REQUEST), env, "--seconds", "90",
+                                       "--store", str(tmp_path / "c.db"))
+    assert rc == 0, err
+    assert re.search(rf"showme listen: end of input: {DEVICE} gave [\d.]+ s of audio in [\d.]+ s", err), err
+    lines = out.splitlines()
+    assert lines[0].startswith(f"you: {REQUEST} (confidence "), out
+    assert lines[1:] == ["agent: Can you show me what around means?"], out
+    assert elapsed < len(feeder.speech) / 4 / 44100 + 0.3 + 10  # not the 90 s of --seconds
 
 
 def test_mic_downmixer_resamples_device_audio_to_16k_mono(speech_wavs, vosk_recognizer, tmp_path):
@@ -167,3 +199,33 @@ def test_mic_downmixer_resamples_device_audio_to_16k_mono(speech_wavs, vosk_reco
     assert abs(len(out) // 2 - expected) <= 16  # every sample, at 16 kHz (within 1 ms)
     t = vosk_recognizer.transcribe(out)
     assert [w for w in t.text.split() if w != "the"] == ["move", "red", "block", "around", "green", "block"]
+
+
+def test_mic_without_devices_lists_none():
+    done = subprocess.run([SHOWME, "listen", "--list-devices"], capture_output=True, text=True, timeout=60)
+    assert (done.returncode, done.stdout, done.stderr) == (2, "", "showme listen: PortAudio lists no input device\n")
+
+
+@pytest.mark.parametrize("info, fmt", [
+    ({"default_samplerate": 44100.0, "max_input_channels": 128}, (44100, 2)),  # the ALSA file PCM
+    ({"default_samplerate": 48000.0, "max_input_channels": 2}, (48000, 2)),
+    ({"default_samplerate": 16000.0, "max_input_channels": 1}, (16000, 1)),
+    ({"default_samplerate": 22050.0, "max_input_channels": 4}, (22050, 2)),
+])
+def test_mic_capture_format_is_the_devices(info, fmt):
+    from agent.commands.listen import capture_format
+
+    assert capture_format(info) == fmt
+
+
+@pytest.mark.parametrize("text, device", [(None, None), ("3", 3), ("showme_mic", "showme_mic"), ("USB Mic 2", "USB Mic 2")])
+def test_mic_device_is_an_index_or_a_name(text, device):
+    from agent.commands.listen import parse_device
+
+    assert parse_device(text) == device
+
+
+def test_mic_clock_check():
+    from agent.commands.listen import too_fast
+
+    assert too_fast(0.0) == 1.0 and 3600 < too_fast(3600.0) < 3600 * 1.01 + 1  # start-up slack, 0.5% drift

@@ -32,6 +32,20 @@ MAX_CHANNELS = 2
 """Channels opened at most (mixed down to mono): a stereo-only device is opened as stereo."""
 
 
+CLOCK_SLACK_S = 1.0
+"""Audio a device may give ahead of the wall clock (start-up buffering, clock drift) before listen
+decides it has no clock and its input has ended (an ALSA file PCM at the end of its infile gives
+PortAudio its last buffer again, as fast as it is read)."""
+
+LINGER_S = 3.0
+"""After the end of input: how long listen waits, quiet, for the last transcript and replies."""
+
+
+def too_fast(wall_s: float) -> float:
+    """The most audio (s) a clocked device can have given after `wall_s` seconds of capture."""
+    return wall_s * 1.005 + CLOCK_SLACK_S
+
+
 class NoDeviceError(RuntimeError):
     """No PortAudio capture device (or not the one asked for)."""
 
@@ -186,9 +200,15 @@ def listen(out: IO[str] = sys.stdout, *, device: str | int | None = None, second
     blocks: queue.Queue[bytes] = queue.Queue()
     problems: list[str] = []
 
+    clock = {"t0": time.monotonic(), "frames": 0}  # t0: when the stream was started
+
     def on_block(data: Any, frames: int, time_info: Any, status: Any) -> None:
         if status:
             problems.append(str(status))
+        clock["frames"] += frames
+        if clock["frames"] / rate > too_fast(time.monotonic() - clock["t0"]):
+            blocks.put(None)  # no microphone gives more audio than time has passed: the input has ended
+            raise sd.CallbackStop
         blocks.put(bytes(data))
 
     said = 0
@@ -201,32 +221,48 @@ def listen(out: IO[str] = sys.stdout, *, device: str | int | None = None, second
         mic = _MicStream(app.session, keys.audio("mic"), client.sid)
         down = Downmixer(rate, channels)
 
-        def show() -> None:
+        def show() -> int:
+            """Print what was heard and the agent's turns; how many lines."""
             nonlocal said
+            lines = 0
             for item in heard.drain():
                 t = item.message(AsrTranscript).data
                 conf = sum(w.conf for w in t.words) / len(t.words) if t.words else 0.0
                 print(f"you: {t.text or '[nothing recognized]'} (confidence {conf:.2f})", file=out, flush=True)
+                lines += 1
             for item in agent_turns.drain():
                 if item.key.endswith("/" + client.sid):
                     print(f"agent: {item.message(DialogueTurn).data.text}", file=out, flush=True)
                     said += 1
+                    lines += 1
+            return lines
 
         stream = sd.RawInputStream(samplerate=rate, channels=channels, dtype="int16", blocksize=rate // 10,
                                    device=info["index"], callback=on_block)
         print(f"listening on {info['name']} ({rate} Hz, {channels} channel{'s' if channels > 1 else ''}, "
               f"resampled to {RATE} Hz mono; Ctrl-C to stop)", file=err, flush=True)
         deadline = None if seconds is None else time.monotonic() + seconds
+        ended = False
         try:
+            clock["t0"] = time.monotonic()
             with stream:
                 while deadline is None or time.monotonic() < deadline:
                     try:
-                        mic.push(down.feed(blocks.get(timeout=0.1)))
+                        block = blocks.get(timeout=0.1)
                     except queue.Empty:
                         if not stream.active:
-                            print("showme listen: the capture stream ended", file=err, flush=True)
+                            print("showme listen: the capture stream stopped", file=err, flush=True)
                             status = 1
                             break
+                    else:
+                        if block is None:
+                            ended = True
+                            audio_s, wall_s = clock["frames"] / rate, time.monotonic() - clock["t0"]
+                            print(f"showme listen: end of input: {info['name']} gave {audio_s:.1f} s of audio in "
+                                  f"{wall_s:.1f} s (a device without a clock, such as an ALSA file PCM past the "
+                                  "end of its input)", file=err, flush=True)
+                            break
+                        mic.push(down.feed(block))
                     show()
                     if turns is not None and said >= turns:
                         break
@@ -235,18 +271,37 @@ def listen(out: IO[str] = sys.stdout, *, device: str | int | None = None, second
         except sd.PortAudioError as exc:
             print(f"showme listen: capture failed on {info['name']}: {exc}", file=err, flush=True)
             status = 1
-        while not blocks.empty():
-            mic.push(down.feed(blocks.get_nowait()))
+        while True:
+            try:
+                block = blocks.get_nowait()
+            except queue.Empty:
+                break
+            if block is not None:
+                mic.push(down.feed(block))
         mic.push(down.feed(b"", last=True))
         mic.close()
         show()
+        if ended:  # the last words may still be in recognition: their transcript and the agent's reply
+            quiet_until = time.monotonic() + LINGER_S
+            while time.monotonic() < quiet_until and (turns is None or said < turns):
+                time.sleep(0.05)
+                if show():
+                    quiet_until = time.monotonic() + LINGER_S
     if problems:
         print(f"showme listen: {len(problems)} capture block(s) flagged by PortAudio ({problems[0]})", file=err,
               flush=True)
     return status
 
 
+EPILOG = ("The device is opened at its own default rate (as --list-devices shows) with up to 2 channels; "
+          "the audio is mixed down and resampled (soxr) to 16 kHz mono. listen stops at Ctrl-C, after "
+          "--seconds, after the agent's --turns-th turn, or at the end of input: a device that gives more "
+          "audio than time has passed (an ALSA file PCM whose infile has ended) is taken to have ended, and "
+          f"what was said until then is still answered ({LINGER_S:g} s of quiet). See docs/speech.md.")
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.epilog = EPILOG
     parser.add_argument("--device", metavar="NAME|INDEX",
                         help="PortAudio input device: its index or (part of) its name, as --list-devices shows "
                              "(default: the default input)")
@@ -267,8 +322,10 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--turns must be >= 1, got {args.turns}")
     if args.list_devices:
         listed = describe_devices()
-        print(listed or "no input devices", flush=True)
-        return 0 if listed else 2
+        if not listed:
+            raise UsageError("PortAudio lists no input device")
+        print(listed, flush=True)
+        return 0
     device = parse_device(args.device)
     try:
         input_device(device)
