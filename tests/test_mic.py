@@ -122,7 +122,10 @@ def test_mic_lists_the_file_device_and_refuses_a_wrong_one(mic):
     env, _, _ = mic
     done = subprocess.run([SHOWME, "listen", "--list-devices"], capture_output=True, text=True, env=env, timeout=60)
     assert done.returncode == 0, done.stderr
-    (line,) = [ln for ln in done.stdout.splitlines() if DEVICE in ln]
+    found = [ln for ln in done.stdout.splitlines() if DEVICE in ln]
+    assert len(found) == 1, (f"PortAudio does not list the ALSA file device {DEVICE} (is alsa-lib's alsa.conf "
+                             f"loading $XDG_CONFIG_HOME/alsa/asoundrc?): {done.stdout}{done.stderr}")
+    (line,) = found
     m = re.search(rf"^[ *]\s+(\d+)  {DEVICE}  \(\d+ in, 44100 Hz\)$", line)
     assert m, line
     index = m[1]

@@ -239,13 +239,13 @@ def listen(out: IO[str] = sys.stdout, *, device: str | int | None = None, second
 
         stream = sd.RawInputStream(samplerate=rate, channels=channels, dtype="int16", blocksize=rate // 10,
                                    device=info["index"], callback=on_block)
-        print(f"listening on {info['name']} ({rate} Hz, {channels} channel{'s' if channels > 1 else ''}, "
-              f"resampled to {RATE} Hz mono; Ctrl-C to stop)", file=err, flush=True)
         deadline = None if seconds is None else time.monotonic() + seconds
         ended = False
         try:
             clock["t0"] = time.monotonic()
             with stream:
+                print(f"listening on {info['name']} ({rate} Hz, {channels} channel{'s' if channels > 1 else ''}, "
+                      f"resampled to {RATE} Hz mono; Ctrl-C to stop)", file=err, flush=True)
                 while deadline is None or time.monotonic() < deadline:
                     try:
                         block = blocks.get(timeout=0.1)
