@@ -237,11 +237,11 @@ def listen(out: IO[str] = sys.stdout, *, device: str | int | None = None, second
                     lines += 1
             return lines
 
-        stream = sd.RawInputStream(samplerate=rate, channels=channels, dtype="int16", blocksize=rate // 10,
-                                   device=info["index"], callback=on_block)
         deadline = None if seconds is None else time.monotonic() + seconds
         ended = False
         try:
+            stream = sd.RawInputStream(samplerate=rate, channels=channels, dtype="int16", blocksize=rate // 10,
+                                       device=info["index"], callback=on_block)
             clock["t0"] = time.monotonic()
             with stream:
                 print(f"listening on {info['name']} ({rate} Hz, {channels} channel{'s' if channels > 1 else ''}, "
