@@ -6,7 +6,8 @@ resampled with soxr (streaming, HQ) to 16 kHz, then published in 100 ms chunks o
 with the audio protocol, exactly as a remote microphone client would; the speech adapter
 (agent/voice.py) does the rest. What was heard (``you: ...``) and the agent's turns
 (``agent: ...``) are printed. It stops at Ctrl-C, after ``--seconds``, after the agent's
-``--turns``-th turn, or when the capture stream ends. Without a capture device, or with a
+``--turns``-th turn, or at the end of input (a device giving audio faster than time passes has no
+clock: an ALSA file PCM past the end of its infile; docs/speech.md). Without a capture device, or with a
 ``--device`` that is not one, it says so (listing the input devices) and exits with status 2.
 """
 
@@ -30,7 +31,6 @@ BLOCK = 1600
 
 MAX_CHANNELS = 2
 """Channels opened at most (mixed down to mono): a stereo-only device is opened as stereo."""
-
 
 CLOCK_SLACK_S = 1.0
 """Audio a device may give ahead of the wall clock (start-up buffering, clock drift) before listen
