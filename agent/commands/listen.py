@@ -41,6 +41,10 @@ LINGER_S = 3.0
 """After the end of input: how long listen waits, quiet, for the last transcript and replies."""
 
 
+TRANSCRIPT_WAIT_S = 0.5
+"""How long an agent's turn waits to be printed for the transcript it answers, when that is not in yet."""
+
+
 def too_fast(wall_s: float) -> float:
     """The most audio (s) a clocked device can have given after `wall_s` seconds of capture."""
     return wall_s * 1.005 + CLOCK_SLACK_S
@@ -221,21 +225,27 @@ def listen(out: IO[str] = sys.stdout, *, device: str | int | None = None, second
         mic = _MicStream(app.session, keys.audio("mic"), client.sid)
         down = Downmixer(rate, channels)
 
+        fresh = False  # something heard has been printed since the agent's last turn
+
         def show() -> int:
             """Print what was heard and the agent's turns; how many lines."""
-            nonlocal said
-            lines = 0
-            for item in heard.drain():
+            nonlocal said, fresh
+            mine = [item for item in agent_turns.drain() if item.key.endswith("/" + client.sid)]
+            got = heard.drain()
+            if mine and not got and not fresh:
+                # a reply follows its transcript, but on another key: it can be delivered first
+                first = heard.get(TRANSCRIPT_WAIT_S)
+                got = [first, *heard.drain()] if first is not None else []
+            for item in got:
                 t = item.message(AsrTranscript).data
                 conf = sum(w.conf for w in t.words) / len(t.words) if t.words else 0.0
                 print(f"you: {t.text or '[nothing recognized]'} (confidence {conf:.2f})", file=out, flush=True)
-                lines += 1
-            for item in agent_turns.drain():
-                if item.key.endswith("/" + client.sid):
-                    print(f"agent: {item.message(DialogueTurn).data.text}", file=out, flush=True)
-                    said += 1
-                    lines += 1
-            return lines
+                fresh = True
+            for item in mine:
+                print(f"agent: {item.message(DialogueTurn).data.text}", file=out, flush=True)
+                said += 1
+                fresh = False
+            return len(got) + len(mine)
 
         deadline = None if seconds is None else time.monotonic() + seconds
         ended = False

@@ -31,6 +31,9 @@ HELP = "a spoken conversation from WAV turns (and demo files), against the embed
 DEFAULT_TURN_TIMEOUT_S = 60.0
 """How long to wait for the agent's reply to one turn."""
 
+TRANSCRIPT_WAIT_S = 1.0
+"""How long a turn waits for its transcript when the agent's reply was delivered before it."""
+
 DEMO_SUFFIXES = (".json", ".csv")
 """A turn with one of these suffixes (or a '#selector') is a demonstration, not audio."""
 
@@ -103,7 +106,11 @@ class SpokenDialogue:
         t0 = time.perf_counter()
         turns = self.client.collect()
         log.reply_s = time.perf_counter() - t0
-        log.heard = [item.message(AsrTranscript).data for item in self._heard.drain()]
+        items = self._heard.drain()
+        if not items:  # the transcript precedes the reply, but on another key: it can be delivered after it
+            first = self._heard.get(TRANSCRIPT_WAIT_S)
+            items = [first, *self._heard.drain()] if first is not None else []
+        log.heard = [item.message(AsrTranscript).data for item in items]
         self._replies(turns, log)
 
     def show(self, demo: Any, log: TurnLog) -> None:
