@@ -91,6 +91,23 @@ def utterance_wav(tmp_path_factory):
     return make
 
 
+@pytest.fixture
+def alsa_mic(tmp_path):
+    """(env, feeder, captured): a virtual microphone for a child process (tests/alsamic.py): `env` has the
+    ALSA config of the file device `alsamic.DEVICE`, whose input is a FIFO that `feeder` (started, not yet
+    going) writes in real time; `captured` is where the plugin writes what the child read."""
+    import os
+
+    import alsamic
+
+    fifo, captured = tmp_path / "mic.fifo", tmp_path / "captured.raw"
+    os.mkfifo(fifo)
+    feeder = alsamic.Feeder(fifo)
+    feeder.start()
+    yield alsamic.alsa_env(tmp_path, fifo, captured), feeder, captured
+    feeder.close()
+
+
 # --- zenoh (agent/bus, sim/peer.py) ----------------------------------------------------
 
 

@@ -11,115 +11,20 @@ a microphone in a quiet room. The device is opened at the rate and channels Port
 for it (44.1 kHz, stereo), and listen resamples with soxr to the bus's 16 kHz mono.
 """
 
-import os
 import re
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import pytest
 
+from alsamic import DEVICE, device_pcm
 
 SHOWME = str(Path(sys.executable).with_name("showme"))
 REQUEST = "can you move the red block around the green block"
-DEVICE = "showme_mic"
-
-ASOUNDRC = """\
-pcm.{name} {{
-    type file
-    slave.pcm "null"
-    infile "{fifo}"
-    file "{captured}"
-    format "raw"
-}}
-"""
-
-
-def alsa_env(tmp_path, fifo, captured):
-    """The environment of a child whose ALSA config adds the file device (XDG_CONFIG_HOME/alsa/asoundrc,
-    which alsa.conf loads after ~/.asoundrc; HOME and the models stay as they are)."""
-    conf = tmp_path / "xdg" / "alsa"
-    conf.mkdir(parents=True)
-    (conf / "asoundrc").write_text(ASOUNDRC.format(name=DEVICE, fifo=fifo, captured=captured))
-    return {**os.environ, "XDG_CONFIG_HOME": str(tmp_path / "xdg")}
-
-
-class Feeder(threading.Thread):
-    """Writes s16le audio into the FIFO in real time: `speech` once `go` is set, then silence until
-    stopped, or, with `eof_after_s`, that much silence and then the end of input (the FIFO closed).
-
-    The FIFO is opened read-write and non-blocking: PortAudio opens the device (and so the FIFO)
-    several times while probing, which neither blocks nor breaks the pipe, and a write into a full
-    pipe that nobody reads any more does not hang the test."""
-
-    def __init__(self, fifo: Path) -> None:
-        super().__init__(daemon=True)
-        self.fd = os.open(fifo, os.O_RDWR | os.O_NONBLOCK)
-        self.go, self.stop = threading.Event(), threading.Event()
-        self.rate = self.channels = 0
-        self.speech = b""
-        self.eof_after_s: float | None = None
-        self.written = 0
-        self.lock = threading.Lock()
-
-    def run(self) -> None:
-        self.go.wait()
-        step = 2 * self.channels * (self.rate // 10)
-        end = None if self.eof_after_s is None else len(self.speech) + 2 * self.channels * int(self.rate * self.eof_after_s)
-        t0 = time.monotonic()
-        i = 0
-        while not self.stop.is_set() and (end is None or self.written < end):
-            chunk = self.speech[i * step:(i + 1) * step]
-            chunk += bytes(step - len(chunk))
-            view = memoryview(chunk)
-            while view and not self.stop.is_set():
-                try:
-                    view = view[os.write(self.fd, view):]
-                except BlockingIOError:
-                    time.sleep(0.01)
-            self.written += step
-            i += 1
-            time.sleep(max(0.0, t0 + i * 0.1 - time.monotonic()))
-        if end is not None:
-            self._close_fd()  # no writer left: the plugin's read() gets end of file
-
-    def _close_fd(self) -> None:
-        with self.lock:
-            if self.fd >= 0:
-                os.close(self.fd)
-                self.fd = -1
-
-    def close(self) -> None:
-        self.stop.set()
-        self.join(5)
-        self._close_fd()
-
-
-def device_pcm(wav: Path, rate: int, channels: int) -> bytes:
-    """The utterance as the device's raw s16le (sox: its rate and channels), 0.5 s of silence before."""
-    import speechgen
-
-    out = wav.with_name(f"{wav.stem}.{rate}x{channels}.raw")
-    speechgen.sox(str(wav), "-r", str(rate), "-c", str(channels), "-b", "16", "-e", "signed-integer", "-t", "raw",
-                  str(out), "pad", "0.5", "0")
-    return out.read_bytes()
-
-
-@pytest.fixture
-def mic(tmp_path):
-    """(env, feeder, captured path): the ALSA file device fed from a FIFO, for a child process."""
-    fifo, captured = tmp_path / "mic.fifo", tmp_path / "captured.raw"
-    os.mkfifo(fifo)
-    feeder = Feeder(fifo)
-    feeder.start()
-    yield alsa_env(tmp_path, fifo, captured), feeder, captured
-    feeder.close()
-
-
-def test_mic_lists_the_file_device_and_refuses_a_wrong_one(mic):
-    env, _, _ = mic
+def test_mic_lists_the_file_device_and_refuses_a_wrong_one(alsa_mic):
+    env, _, _ = alsa_mic
     done = subprocess.run([SHOWME, "listen", "--list-devices"], capture_output=True, text=True, env=env, timeout=60)
     assert done.returncode == 0, done.stderr
     found = [ln for ln in done.stdout.splitlines() if DEVICE in ln]
@@ -160,8 +65,8 @@ def run_listen(feeder, wav, env, *args, timeout=120):
     return proc.returncode, out, "".join(err_lines) + err, time.monotonic() - t0
 
 
-def test_mic_listen_hears_a_request_through_the_alsa_file_device(mic, utterance_wav, tmp_path):
-    env, feeder, captured = mic
+def test_mic_listen_hears_a_request_through_the_alsa_file_device(alsa_mic, utterance_wav, tmp_path):
+    env, feeder, captured = alsa_mic
     rc, out, err, _ = run_listen(feeder, utterance_wav(REQUEST), env, "--turns", "1", "--seconds", "90",
                                  "--store", str(tmp_path / "c.db"))
     assert feeder.go.is_set(), err
@@ -175,10 +80,10 @@ def test_mic_listen_hears_a_request_through_the_alsa_file_device(mic, utterance_
     assert len(got) >= len(feeder.speech) and got[:len(feeder.speech)] == feeder.speech
 
 
-def test_mic_listen_ends_at_the_end_of_input(mic, utterance_wav, tmp_path):
+def test_mic_listen_ends_at_the_end_of_input(alsa_mic, utterance_wav, tmp_path):
     """The FIFO closed 0.3 s after the speech: the plugin gives PortAudio its last buffer again and again,
     faster than real time; listen takes that as the end of input, still hears the words, and exits 0."""
-    env, feeder, _ = mic
+    env, feeder, _ = alsa_mic
     feeder.eof_after_s = 0.3  # less than the end-of-utterance silence: the stop ends the utterance
     rc, out, err, elapsed = run_listen(feeder, utterance_wav(REQUEST), env, "--seconds", "90",
                                        "--store", str(tmp_path / "c.db"))
