@@ -99,6 +99,9 @@ def _value_state(feature: str, op: str, value: str, x: str, y: str) -> tuple[str
     if feature == "align":
         word = {"face": f"lined up with a side of {y}", "corner": f"off a corner of {y}"}[value]
         return "is", ("not " if neg else "") + word
+    if feature == "on":
+        word = {"on": f"on top of {y}", "under": f"under {y}", "off": f"apart from {y}, neither on it nor under it"}[value]
+        return "is", ("not " if neg else "") + word
     return "is", f"{'not ' if neg else ''}{feature} {op} {value} with respect to {y}"
 
 
@@ -129,6 +132,8 @@ _STEP = {
     ("align", "="): ("does", "stay lined up with a side of {y} or off a corner of it, without switching"),
     ("align", "!="): ("does", "switch between a side and a corner of {y} at every step"),
     ("turn", "!="): ("does", "change the way it turns at every step"),
+    ("on", "="): ("does", "stay on top of {y}, under it or apart from it as it was, without switching"),
+    ("on", "!="): ("does", "switch between being on top of {y}, under it and apart from it at every step"),
 }
 
 _START_END = {
@@ -144,6 +149,10 @@ _START_END = {
     ("cardir", "!="): ("does", "end up on a different side of {y} than it started"),
     ("qtc_c1", "="): ("does", "move toward or away from {y} at the end as it did at the start"),
     ("qtc_c1", "!="): ("does", "change between approaching and leaving {y} from start to end"),
+    ("qtc_c2", "="): ("does", "see {y} move toward or away from it at the end as it did at the start"),
+    ("qtc_c2", "!="): ("does", "see {y} change between approaching and leaving it from start to end"),
+    ("qtc_c4", "="): ("does", "see {y} go around it the same way at the end as at the start"),
+    ("qtc_c4", "!="): ("does", "see {y} go around it the other way at the end than at the start"),
     ("qtc_c3", "="): ("does", "go around {y} the same way at the end as at the start"),
     ("qtc_c3", "!="): ("does", "go around {y} the other way at the end than at the start"),
     ("move_dir", "="): ("does", "move in the same direction at the end as at the start"),
@@ -152,6 +161,8 @@ _START_END = {
     ("align", "="): ("does", "end up lined up with {y} as it started"),
     ("align", "!="): ("does", "end up lined up with {y} differently than it started"),
     ("turn", "!="): ("does", "turn differently at the end than at the start"),
+    ("on", "="): ("does", "end up on top of {y}, under it or apart from it just as it started"),
+    ("on", "!="): ("does", "end up on top of {y}, under it or apart from it differently than it started"),
 }
 
 

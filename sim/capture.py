@@ -30,6 +30,10 @@ MIN_FRAMES = 3
 MIN_MOTION_BLOCKS = 0.5
 """Some object must move more than this many block sizes, or nothing was shown."""
 
+LIFTED_BLOCKS = 0.25
+"""A block whose centre is this many block sizes above or below resting height was off the
+table (lifted, or on another block): the demonstration keeps its heights."""
+
 
 class Capture:
     """Accumulates frames in time order: duplicates and out-of-order frames are dropped, length is capped."""
@@ -87,7 +91,9 @@ def frames_to_demonstration(frames: Sequence[ScenePoses], binding: Mapping[str, 
     """A Demonstration of `frames` (ordered first through Capture) with the request's binding.
 
     Objects: the bound ones plus every other object present in all frames (others are left
-    out). Raises DemoError when the demo is too short (< MIN_FRAMES frames), a bound object
+    out). Heights (Demonstration.z, the centres' z) are kept when some block was off the table
+    by more than LIFTED_BLOCKS block sizes (picked up, or put on another); otherwise every block
+    rested on the table and the demonstration is a plane one (z None). Raises DemoError when the demo is too short (< MIN_FRAMES frames), a bound object
     is missing from a frame, or nothing moved (no object moved more than MIN_MOTION_BLOCKS
     block sizes from where it started). block_size defaults to the bound objects' smallest size.
     """
@@ -116,14 +122,17 @@ def frames_to_demonstration(frames: Sequence[ScenePoses], binding: Mapping[str, 
         block_size = min(per_frame[0][o].size for o in bound)
     if not (block_size > 0 and math.isfinite(block_size)):
         raise DemoError(f"block size must be a positive number of metres, got {block_size}")
-    moved = np.linalg.norm(pos - pos[0], axis=2).max(axis=0)
+    z = np.array([[objs[o].position[2] for o in objects] for objs in per_frame], dtype=float)
+    lifted = bool(np.any(np.abs(z - block_size / 2) > LIFTED_BLOCKS * block_size))
+    xyz = np.concatenate([pos, z[..., None]], axis=2) if lifted else pos
+    moved = np.linalg.norm(xyz - xyz[0], axis=2).max(axis=0)
     if not np.any(moved > MIN_MOTION_BLOCKS * block_size):
         most = int(np.argmax(moved))
         raise DemoError(f"nothing moved: the most any object moved was {moved[most] * 100:.1f} cm ({objects[most]!r}), "
                         f"less than half a block ({MIN_MOTION_BLOCKS * block_size * 100:.1f} cm)")
     t = np.array([f.t for f in kept], dtype=float)
     return Demonstration(t=t - t[0], pos=pos, objects=objects, binding=dict(binding), yaw=yaw,
-                         block_size=float(block_size), source=source)
+                         block_size=float(block_size), source=source, z=z if lifted else None)
 
 
 def demo_from_message(msg: DemoMessage, *, source: str = "demo") -> Demonstration:

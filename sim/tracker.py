@@ -74,7 +74,8 @@ def _colour_for(obj_id: str, index: int, colours: Mapping[str, str] | None) -> s
 
 def demonstration_frames(demo: Demonstration, *, colours: Mapping[str, str] | None = None,
                          size: float | None = None) -> list[ScenePoses]:
-    """The frames of a Demonstration as ScenePoses (z = size / 2, yaw 0 when the demo has none)."""
+    """The frames of a Demonstration as ScenePoses (z from the demo's heights, size / 2 when it has
+    none; yaw 0 when it has none)."""
     size = demo.block_size if size is None else size
     out = []
     for i in range(demo.n_frames):
@@ -82,8 +83,9 @@ def demonstration_frames(demo: Demonstration, *, colours: Mapping[str, str] | No
         for j, obj in enumerate(demo.objects):
             yaw = 0.0 if demo.yaw is None else float(demo.yaw[i, j])
             x, y = (float(v) for v in demo.pos[i, j])
+            z = size / 2 if demo.z is None else float(demo.z[i, j])
             objects.append(ObjectPose(id=obj, colour=_colour_for(obj, j, colours), size=size,
-                                      position=(x, y, size / 2), orientation=yaw_quaternion(yaw), yaw=yaw))
+                                      position=(x, y, z), orientation=yaw_quaternion(yaw), yaw=yaw))
         out.append(ScenePoses(t=float(demo.t[i]), objects=tuple(objects)))
     return out
 

@@ -50,6 +50,24 @@ def test_capture_frames_become_a_demonstration():
     assert demo.block_size == 0.05
 
 
+def test_capture_keeps_heights_only_when_a_block_left_the_table():
+    assert frames_to_demonstration(_slide(10), BINDING).z is None  # everything rested on the table
+    # red is picked up, carried over green and put on it: the heights are kept, and lifting is motion
+    path = [(-0.1, 0.0, 0.025), (-0.1, 0.0, 0.09), (0.0, 0.0, 0.13), (0.1, 0.0, 0.13), (0.1, 0.0, 0.075)]
+    frames = []
+    for i, xyz in enumerate(path):
+        red = m.ObjectPose(id="red", colour="red", size=0.05, position=xyz)
+        green = m.ObjectPose(id="green", colour="green", size=0.05, position=(0.1, 0.0, 0.025))
+        frames.append(m.ScenePoses(t=i / 30, objects=(red, green)))
+    demo = frames_to_demonstration(frames, BINDING)
+    assert demo.z is not None and np.allclose(demo.z[:, 0], [p[2] for p in path]) and np.allclose(demo.z[:, 1], 0.025)
+    lift_only = [m.ScenePoses(t=i / 30, objects=(m.ObjectPose(id="red", colour="red", size=0.05, position=(0.0, 0.0, z)),
+                                                  m.ObjectPose(id="green", colour="green", size=0.05,
+                                                               position=(0.1, 0.0, 0.025))))
+                 for i, z in enumerate([0.025, 0.04, 0.06, 0.08, 0.06])]
+    assert frames_to_demonstration(lift_only, BINDING).z is not None  # moved only up and down: still shown
+
+
 def test_capture_keeps_unbound_objects_present_throughout():
     frames = [_frame(i / 30, (-0.2, 0.02 * i), extra="blue") for i in range(5)]
     assert frames_to_demonstration(frames, BINDING).objects == ("red", "green", "blue")

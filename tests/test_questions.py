@@ -35,6 +35,8 @@ def test_questions_paper_wording_and_slots(pattern, text):
     (Pattern("step", "qdc", TL, ">="), "the red block never gets farther from the green block"),
     (Pattern("step", "qtc_c3", TL, "="), "the red block always moves in the same direction relative to the green block"),
     (Pattern("start_end", "cardir", TL, "="), "the red block ends up on the same side of the green block as it started"),
+    (Pattern("always", "on", ("last_moved", "next_moved"), "=", "under"),
+     "the block moved last is always under the next block moved"),
 ])
 def test_questions_statements_for_explanations(pattern, text):
     assert statement(pattern, NAMES) == text
@@ -42,10 +44,11 @@ def test_questions_statements_for_explanations(pattern, text):
 
 def test_questions_every_candidate_pattern_has_an_english_question():
     bindings = [(f, r) for f, r in [("mos", ("theme",)), ("move_dir", ("theme",)), ("turn", ("theme",))]]
-    bindings += [(f, TL) for f in ("cardir", "qdc", "qtc_c1", "qtc_c2", "qtc_c3", "qtc_c4", "align")]
+    bindings += [(f, TL) for f in ("cardir", "qdc", "qtc_c1", "qtc_c2", "qtc_c3", "qtc_c4", "align", "on")]
     for p in candidates(bindings):
         q = question(p, NAMES)
         assert q.endswith("?") and q[0].isupper() and "{" not in q and "  " not in q, (p.key, q)
+        assert "with respect to" not in q and "compare its" not in q, (p.key, q)  # no generic fallback
         assert "the red block" in q or "the green block" in q, (p.key, q)
 
 

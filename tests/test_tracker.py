@@ -110,3 +110,15 @@ def test_tracker_from_sim_republishes_noisy_ground_truth(zenoh_pair):
     red = [o for o in first.data.objects if o.id == "red"][0]
     assert first.source == "tracker/t"
     assert 0 < abs(red.position[0] - (-0.15)) < 0.02
+
+
+def test_tracker_frames_of_a_demonstration_with_heights_come_back_through_capture():
+    from agent.core import synthetic
+    from sim.tracker import demonstration_frames
+
+    demo = synthetic.stack(("red", "green", "blue"))
+    frames = demonstration_frames(demo)
+    assert max(o.position[2] for o in frames[-1].objects) > 2 * demo.block_size  # a tower of three
+    back = frames_to_demonstration(frames, {"theme": "red"})
+    order = [back.objects.index(o) for o in demo.objects]
+    assert back.z is not None and np.allclose(back.z[:, order], demo.z) and np.allclose(back.pos[:, order], demo.pos)
