@@ -6,8 +6,10 @@ set -euo pipefail
 cd "$(dirname "$0")"
 
 # Debian packages: espeak-ng (fallback voice), sox (audio tools), libsndfile1
-# (soundfile), libportaudio2 (sounddevice, the microphone path).
-deb_packages=(espeak-ng sox libsndfile1 libportaudio2)
+# (soundfile), libportaudio2 (sounddevice, the microphone path); xvfb, xdotool and
+# Mesa's software OpenGL (libgl1-mesa-dri, libglx-mesa0) for `showme sim --gui` under a
+# virtual X server and the test that drags a block with the mouse (tests/test_gui.py).
+deb_packages=(espeak-ng sox libsndfile1 libportaudio2 xvfb xdotool libgl1-mesa-dri libglx-mesa0)
 missing=()
 for pkg in "${deb_packages[@]}"; do
     dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || missing+=("$pkg")

@@ -2,13 +2,18 @@
 
 Every pybullet call happens on the peer's one worker thread (agent.bus.node.Server), which
 opens the World, serves the queries in arrival order, publishes poses and closes the World.
+With a GUI World the worker also steps physics in real time between queries (its idle task)
+and lets a person drag blocks with the mouse (sim.drag): the drag is published on
+scene/poses like any pose stream.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import signal
 import threading
+import time
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -31,9 +36,10 @@ from agent.bus.messages import (
     from_json,
 )
 from agent.bus.node import Node, Request
+from sim.drag import MouseDrag
 from sim.executor import Execution, StepError, execute
 from sim.scene import SceneError, scene_from_json
-from sim.world import SimError, World, poses_frame
+from sim.world import GuiCamera, SimError, World, poses_frame
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -42,6 +48,16 @@ MAX_STEPS = 500
 
 IDLE_POSES_S = 1.0
 """While nothing moves, the current frame is published this often (late subscribers see the scene)."""
+
+POSES_HZ = 30.0
+"""GUI mode: while anything moves, a frame is published at this rate."""
+TICK_S = 0.005
+"""GUI mode: the first tick comes this long after a query; ticks then come at poses_hz."""
+MAX_CATCH_UP_S = 0.1
+"""GUI mode: at most this much simulated time per tick; a slower machine runs slower than real time."""
+MOVED_M = 1e-4
+"""GUI mode: a block that moved more than this (or turned more than MOVED_RAD) since the last frame moves."""
+MOVED_RAD = 1e-3
 
 DEFAULT_SCENE: Mapping[str, Any] = {
     "schema": 1, "table": {"size": [1.2, 0.9]}, "block_size": 0.05,
@@ -83,7 +99,8 @@ class SimPeer:
     """The simulator on the bus: give it an unopened World; it opens, serves and closes it on its thread."""
 
     def __init__(self, session: zenoh.Session, world: World, keys: Keys | None = None, *, instance: str | None = None,
-                 scene: Mapping[str, Any] | None = DEFAULT_SCENE, idle_poses_s: float | None = IDLE_POSES_S) -> None:
+                 scene: Mapping[str, Any] | None = DEFAULT_SCENE, idle_poses_s: float | None = IDLE_POSES_S,
+                 poses_hz: float = POSES_HZ, clock: Callable[[], float] = time.monotonic) -> None:
         self.session = session
         self.world = world
         self.keys = keys or Keys()
@@ -91,12 +108,31 @@ class SimPeer:
         self.initial_scene = scene
         self._has_scene = False
         self._publisher: Any = None
+        self.idle_poses_s = idle_poses_s
+        self.poses_hz = poses_hz
+        self.clock = clock
+        self.gui_camera: GuiCamera | None = None
+        """GUI mode: the window's camera as set up on opening (top-down over the table)."""
+        self.drag: MouseDrag | None = None
+        """GUI mode: the mouse drag (None in DIRECT mode)."""
+        self._last_tick: float | None = None
+        self._owed_s = 0.0
+        self._next_frame = -math.inf
+        self._last_published: dict[str, tuple[float, float, float, float]] = {}
+        self._last_published_at = -math.inf
+        self._at_rest = False
+        if world.gui:
+            idle_s, on_idle = TICK_S, self._tick
+        else:
+            idle_s, on_idle = idle_poses_s, self._publish_now
         self.node = Node(session, self.keys, "sim", self.instance,
                          capabilities=("sim_reset", "sim_state", "sim_execute", "scene_poses"),
-                         models={"physics": "pybullet"}, idle_s=idle_poses_s, on_idle=self._publish_now,
+                         models={"physics": "pybullet"}, idle_s=idle_s, on_idle=on_idle,
                          on_start=self._open, on_stop=self._close)
         self.n_frames_published = 0
         """Pose frames published so far."""
+        self.n_steps_real_time = 0
+        """GUI mode: physics steps taken between queries."""
 
     # --- lifetime (worker thread) ------------------------------------------------------------
 
@@ -105,8 +141,13 @@ class SimPeer:
         if self.initial_scene is not None:
             self.world.reset(scene_from_json(self.initial_scene))
             self._has_scene = True
+        if self.world.gui:
+            self.gui_camera = self.world.setup_gui()
+            self.drag = MouseDrag(self.world)
 
     def _close(self) -> None:
+        if self.drag is not None:
+            self.drag.cancel()
         self.world.__exit__(None, None, None)
 
     def __enter__(self) -> "SimPeer":
@@ -134,10 +175,62 @@ class SimPeer:
         if self._publisher is not None:
             self._publisher.put(encode(frame, source=self.node.source))
             self.n_frames_published += 1
+            self._last_published = {o.id: (*o.position[:3], o.yaw) for o in frame.objects}
+            self._last_published_at = self.clock()
 
     def _publish_now(self) -> None:
         if self._has_scene:
             self._publish(frame_message(poses_frame(self.world)))
+
+    def _moved_since_published(self, frame: ScenePoses) -> bool:
+        last = self._last_published
+        for o in frame.objects:
+            before = last.get(o.id)
+            if before is None or math.dist(o.position[:3], before[:3]) > MOVED_M or \
+                    abs(math.remainder(o.yaw - before[3], math.tau)) > MOVED_RAD:
+                return True
+        return len(frame.objects) != len(last)
+
+    def _tick(self) -> float:
+        """GUI mode, between queries: the mouse, physics caught up with the clock, and a frame when
+        anything moved (else at the idle rate); returns the seconds until the next tick (poses_hz).
+
+        Few pybullet calls: in GUI mode each one waits for the window's thread, which draws a
+        frame between commands (about 1 ms each on an idle machine with Mesa llvmpipe, 10-15 ms
+        on a loaded one).
+        """
+        now = self.clock()
+        period = 1.0 / self.poses_hz
+        elapsed = 0.0 if self._last_tick is None else now - self._last_tick
+        self._last_tick = now
+        if not self._has_scene:
+            return period
+        assert self.drag is not None
+        self.drag.handle(self.world.mouse_events())
+        dt = self.world.time_step_s
+        self._owed_s = min(self._owed_s + elapsed, MAX_CATCH_UP_S)
+        n = int(self._owed_s / dt + 1e-9)
+        if n:
+            self.drag.step(n * dt)
+            self.world.advance(n)
+            self._owed_s -= n * dt
+            self.n_steps_real_time += n
+        idle_due = self.idle_poses_s is not None and now - self._last_published_at >= self.idle_poses_s
+        if idle_due or not self._at_rest or self.drag.held is not None:
+            # At rest with nothing held, nothing but a query can move a block: no poses to read.
+            frame = frame_message(poses_frame(self.world))
+            moved = self._moved_since_published(frame)
+            if idle_due or moved:
+                self._publish(frame)
+            self._at_rest = not moved and self.drag.held is None
+        self._next_frame = max(self._next_frame + period, now)
+        return max(self._next_frame - self.clock(), 0.0)
+
+    def _let_go(self) -> None:
+        # A query that moves blocks ends any drag first (its constraint would fight the step).
+        self._at_rest = False
+        if self.drag is not None:
+            self.drag.cancel()
 
     def _state(self) -> SimState:
         return SimState(scene=self.world.state().to_json(), poses=frame_message(poses_frame(self.world)))
@@ -150,6 +243,7 @@ class SimPeer:
             scene = scene_from_json(msg.scene)
         except SceneError as err:
             raise MessageError("bad_scene", str(err)) from None
+        self._let_go()
         self._run("reset", lambda: self.world.reset(scene))
         self._has_scene = True
         state = self._state()
@@ -168,6 +262,7 @@ class SimPeer:
             raise MessageError("too_many_steps", f"{len(msg.steps)} steps asked, at most {MAX_STEPS} per request",
                                {"n_steps": len(msg.steps), "limit": MAX_STEPS})
         self._need_scene()
+        self._let_go()
         frames: list[ScenePoses] = []
         last_step = [-1]
 

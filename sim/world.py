@@ -12,6 +12,7 @@ import math
 import os
 import sys
 import threading
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -38,6 +39,10 @@ FLOOR_Z = -0.75
 _PARK_X = 50.0
 """Unused blocks wait on the floor from this x on, far from the table and the camera."""
 _TABLE_RGBA = (0.78, 0.64, 0.46, 1.0)
+_MOUSE_MOVE_EVENT, _MOUSE_BUTTON_EVENT = 1, 2
+"""getMouseEvents' eventType values (pybullet exports no names for them)."""
+GUI_CAMERA_WAIT_S = 10.0
+"""Longest wait for the GUI window to take a new camera."""
 
 
 class SimError(RuntimeError):
@@ -70,6 +75,18 @@ def _quiet_stdout() -> Iterator[None]:
                 os.dup2(saved, fd)
     finally:
         os.close(saved)
+
+
+def c_stdout_to_stderr() -> None:
+    """Send C-level writes to stdout (fd 1) to stderr for good, keeping sys.stdout on the real stdout.
+
+    pybullet's GUI thread prints ("ven = Mesa/X.org") whenever it likes, not only while
+    connecting; a process whose stdout carries data (`showme sim --gui`) calls this first.
+    """
+    sys.stdout.flush()
+    data = os.dup(1)
+    os.dup2(2, 1)
+    sys.stdout = os.fdopen(data, "w", buffering=1, encoding=sys.stdout.encoding or "utf-8")
 
 
 def _libc_fflush() -> None:
@@ -111,6 +128,60 @@ class Contact:
     """Newtons."""
 
 
+@dataclass(frozen=True, slots=True)
+class GuiCamera:
+    """The GUI window's camera (getDebugVisualizerCamera, named): pixels <-> world rays."""
+
+    width: int
+    """Window width in pixels."""
+    height: int
+    """Window height in pixels."""
+    view: np.ndarray
+    """4x4 view matrix (world -> eye), acting on column vectors."""
+    proj: np.ndarray
+    """4x4 OpenGL projection matrix (eye -> clip), acting on column vectors."""
+
+    @classmethod
+    def from_json(cls, doc: dict) -> "GuiCamera":
+        """From to_json()'s dict (the matrices as 16 numbers each, pybullet's column-major order)."""
+        return cls(int(doc["width"]), int(doc["height"]), np.array(doc["view"], dtype=float).reshape(4, 4).T,
+                   np.array(doc["proj"], dtype=float).reshape(4, 4).T)
+
+    def to_json(self) -> dict:
+        return {"width": self.width, "height": self.height, "view": [float(v) for v in self.view.T.ravel()],
+                "proj": [float(v) for v in self.proj.T.ravel()]}
+
+    def pixel(self, point: tuple[float, float, float]) -> tuple[float, float]:
+        """Window pixel (x right, y down, from the top-left corner) where a world point is drawn."""
+        clip = self.proj @ self.view @ np.array([*point, 1.0])
+        ndc = clip[:3] / clip[3]
+        return (float((ndc[0] + 1.0) / 2.0 * self.width), float((1.0 - ndc[1]) / 2.0 * self.height))
+
+    def ray(self, px: float, py: float) -> tuple[np.ndarray, np.ndarray]:
+        """(near, far): world points on the near and far planes under window pixel (px, py)."""
+        inv = np.linalg.inv(self.proj @ self.view)
+        nx, ny = 2.0 * px / self.width - 1.0, 1.0 - 2.0 * py / self.height
+        ends = []
+        for nz in (-1.0, 1.0):
+            w = inv @ np.array([nx, ny, nz, 1.0])
+            ends.append(w[:3] / w[3])
+        return ends[0], ends[1]
+
+
+@dataclass(frozen=True, slots=True)
+class MouseEvent:
+    """One GUI mouse event (getMouseEvents, named)."""
+
+    x: float
+    """Window pixel, from the left."""
+    y: float
+    """Window pixel, from the top."""
+    button: int | None = None
+    """None for a move; 0 left, 1 middle, 2 right for a button event."""
+    down: bool = False
+    """A button event: pressed (True) or released (False)."""
+
+
 def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
     """Quaternion (qx, qy, qz, qw) of a rotation by yaw radians about z."""
     return (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
@@ -146,6 +217,7 @@ class World:
         self._table = -1
         self.n_steps = 0
         """Physics steps since the last reset."""
+        self._substeps = 1
 
     # --- lifetime ---------------------------------------------------------------------------
 
@@ -357,9 +429,28 @@ class World:
     def step(self, n: int = 1) -> None:
         """Advance physics by n steps of time_step_s."""
         with self._calls("step the simulation"):
+            self._use_substeps(1)
             for _ in range(n):
                 self.client.stepSimulation()
                 self.n_steps += 1
+
+    def advance(self, n: int) -> None:
+        """Advance physics by n steps of time_step_s in one pybullet call (its sub-steps).
+
+        The same physics as step(n), for a GUI World: there every pybullet call waits for the
+        window's thread, so one call instead of n keeps up with real time.
+        """
+        if n < 1:
+            return
+        with self._calls("step the simulation"):
+            self._use_substeps(n)
+            self.client.stepSimulation()
+            self.n_steps += n
+
+    def _use_substeps(self, n: int) -> None:
+        if n != self._substeps:
+            self.client.setPhysicsEngineParameter(fixedTimeStep=n * self.time_step_s, numSubSteps=n)
+            self._substeps = n
 
     # --- driving a block (for sim.executor) ------------------------------------------------
 
@@ -402,6 +493,79 @@ class World:
         # getCameraImage tuple: width, height, rgba pixels, depth, segmentation
         rgba = np.reshape(np.asarray(img[2], dtype=np.uint8), (img[1], img[0], 4))
         return np.ascontiguousarray(rgba[:, :, :3])
+
+
+    # --- the GUI window (gui=True only) -----------------------------------------------------
+
+    def setup_gui(self, *, distance: float | None = None, yaw_deg: float = 0.0, pitch_deg: float = -89.99) -> GuiCamera:
+        """Hide the side panels and the shadows, turn pybullet's own mouse picking off (sim.drag drags
+        blocks instead) and look straight down at the table (x to the right, y up the screen); returns the camera."""
+        if not self.gui:
+            raise SimError("setup_gui needs World(gui=True)")
+        table = self.scene.table if self._scene is not None else Table()
+        if distance is None:
+            # The GUI camera's vertical field of view is 90 degrees: the table's depth (and its
+            # width at the window's 4:3) fits at a distance of its half side, plus a margin.
+            distance = 1.15 * max(table.half[1], table.half[0] * 3 / 4)
+        c = self.client
+        with self._calls("set up the GUI"):
+            c.configureDebugVisualizer(pybullet.COV_ENABLE_GUI, 0)
+            c.configureDebugVisualizer(pybullet.COV_ENABLE_MOUSE_PICKING, 0)
+            c.configureDebugVisualizer(pybullet.COV_ENABLE_SHADOWS, 0)  # software OpenGL draws far faster
+            c.resetDebugVisualizerCamera(cameraDistance=distance, cameraYaw=yaw_deg, cameraPitch=pitch_deg,
+                                         cameraTargetPosition=[0, 0, 0])
+            # The GUI thread takes the new camera on its next frame; until then the old one is read back.
+            deadline = time.monotonic() + GUI_CAMERA_WAIT_S
+            while True:
+                # getDebugVisualizerCamera tuple: ..., 8 yaw, 9 pitch, 10 distance, 11 target
+                cam = c.getDebugVisualizerCamera()
+                if (math.isclose(cam[10], distance, abs_tol=1e-4) and math.isclose(cam[8], yaw_deg, abs_tol=1e-2)
+                        and math.isclose(cam[9], pitch_deg, abs_tol=1e-2)):
+                    break
+                if time.monotonic() > deadline:
+                    raise SimError(f"the GUI camera did not move within {GUI_CAMERA_WAIT_S:g} s: it reads yaw {cam[8]}, "
+                                   f"pitch {cam[9]}, distance {cam[10]}")
+                time.sleep(0.02)
+        return self.gui_camera()
+
+    def gui_camera(self) -> GuiCamera:
+        """The GUI window's camera now (the user may have turned it: ctrl + drag, wheel)."""
+        with self._calls("read the GUI camera"):
+            cam = self.client.getDebugVisualizerCamera()
+        # getDebugVisualizerCamera tuple: width, height, view (16, column-major), projection (16), ...
+        return GuiCamera(int(cam[0]), int(cam[1]), np.array(cam[2], dtype=float).reshape(4, 4).T,
+                         np.array(cam[3], dtype=float).reshape(4, 4).T)
+
+    def mouse_events(self) -> tuple[MouseEvent, ...]:
+        """The GUI mouse events since the last call, oldest first (none in DIRECT mode)."""
+        if not self.gui:
+            return ()
+        with self._calls("read mouse events"):
+            events = self.client.getMouseEvents()
+        # getMouseEvents tuple: eventType (1 move, 2 button), x, y, buttonIndex, buttonState (bit 1 down, 4 released)
+        out = []
+        for kind, x, y, button, state in events:
+            if kind == _MOUSE_MOVE_EVENT:
+                out.append(MouseEvent(float(x), float(y)))
+            elif kind == _MOUSE_BUTTON_EVENT:
+                out.append(MouseEvent(float(x), float(y), int(button), bool(state & pybullet.KEY_IS_DOWN)))
+        return tuple(out)
+
+    def block_hit(self, start: np.ndarray, end: np.ndarray) -> tuple[str, tuple[float, float, float]] | None:
+        """(block id, world point) of the first block the segment start -> end hits, None if it hits no block."""
+        with self._calls("cast a ray"):
+            (hit,) = self.client.rayTest(list(map(float, start)), list(map(float, end)))
+        # rayTest tuple: objectUniqueId, linkIndex, hitFraction, hitPosition, hitNormal
+        names = {body.uid: name for name, body in self._bodies.items() if name in self.objects}
+        if hit[0] not in names:
+            return None
+        return names[hit[0]], tuple(float(v) for v in hit[3])
+
+    def stop(self, obj_id: str) -> None:
+        """Zero a block's linear and angular velocity."""
+        uid = self.body_id(obj_id)
+        with self._calls("stop a block", obj_id):
+            self.client.resetBaseVelocity(uid, [0, 0, 0], [0, 0, 0])
 
 
 def poses_frame(world: World) -> dict:

@@ -234,3 +234,91 @@ def service_factory(tmp_path):
         if proc.poll() is None:
             proc.kill()
         proc.wait(timeout=10)
+
+
+# --- the pybullet GUI under a virtual X server (sim --gui, sim/drag.py) --------------------
+
+
+@pytest.fixture
+def xvfb_display(tmp_path):
+    """DISPLAY (":<n>") of a fresh Xvfb on a display number it picks itself (-displayfd), killed
+    after the test. Fails when Xvfb cannot start; skips only when Xvfb or xdotool are not
+    installed outside CI (./setup.sh installs both, and CI must run this test)."""
+    import os
+    import shutil
+    import subprocess
+    import time
+
+    missing = [tool for tool in ("Xvfb", "xdotool") if shutil.which(tool) is None]
+    if missing:
+        message = f"{' and '.join(missing)} not installed: run ./setup.sh (apt-get install xvfb xdotool)"
+        if os.environ.get("CI"):
+            pytest.fail(message)
+        pytest.skip(message)
+    log = open(tmp_path / "xvfb.log", "w")
+    read_fd, write_fd = os.pipe()
+    proc = subprocess.Popen(["Xvfb", "-displayfd", str(write_fd), "-screen", "0", "1280x1024x24", "-nolisten", "tcp",
+                             "-noreset"], stdout=log, stderr=subprocess.STDOUT, pass_fds=(write_fd,))
+    os.close(write_fd)
+    number = b""
+    deadline = time.monotonic() + 20
+    with os.fdopen(read_fd, "rb", buffering=0) as pipe:
+        os.set_blocking(pipe.fileno(), False)
+        while not number.endswith(b"\n") and time.monotonic() < deadline and proc.poll() is None:
+            try:
+                number += pipe.read(16) or b""
+            except BlockingIOError:
+                pass
+            time.sleep(0.02)
+    if not number.strip().isdigit():
+        proc.kill()
+        proc.wait(timeout=10)
+        log.close()
+        pytest.fail(f"Xvfb did not start (exit {proc.returncode}): {(tmp_path / 'xvfb.log').read_text()[-2000:]}")
+    yield f":{number.decode().strip()}"
+    proc.terminate()
+    try:
+        proc.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(timeout=10)
+    log.close()
+
+
+@pytest.fixture
+def gui_sim(xvfb_display, zenoh_endpoint, tmp_path):
+    """`showme sim --gui` in a child process on the Xvfb display, listening on zenoh_endpoint:
+    yields (ready line as a dict, its process, env with DISPLAY); SIGTERM after the test."""
+    import json
+    import os
+    import selectors
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    env = dict(os.environ, DISPLAY=xvfb_display, LIBGL_ALWAYS_SOFTWARE="1", PYTHONUNBUFFERED="1")
+    stderr_path = tmp_path / "sim-gui.log"
+    proc = subprocess.Popen([sys.executable, "-m", "agent.cli", "sim", "--gui", "--listen", zenoh_endpoint,
+                             "--instance", "gui"], stdout=subprocess.PIPE, stderr=open(stderr_path, "w"),
+                            text=True, env=env)
+    sel = selectors.DefaultSelector()
+    sel.register(proc.stdout, selectors.EVENT_READ)
+    line = ""
+    deadline = time.monotonic() + 60
+    while not line and proc.poll() is None and time.monotonic() < deadline:
+        if sel.select(timeout=0.5):
+            line = proc.stdout.readline()
+    sel.close()
+    if not line:
+        proc.kill()
+        proc.wait(timeout=10)
+        pytest.fail(f"`showme sim --gui` did not get ready (exit {proc.returncode}): {stderr_path.read_text()[-3000:]}")
+    yield json.loads(line), proc, env
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=10)

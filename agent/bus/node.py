@@ -126,17 +126,21 @@ class _Entry:
 
 _STOP = object()
 
+MIN_IDLE_S = 0.001
+"""Shortest idle wait an on_idle task may ask for."""
+
 
 class Server:
     """Queryables served on one worker thread, queries handled in arrival order.
 
     `on_idle` runs on the worker every `idle_s` seconds without a query (timers that
-    must share the worker's thread, e.g. pybullet calls). `call(fn)` runs fn there too;
+    must share the worker's thread, e.g. pybullet calls); when it returns a number, the next
+    idle wait is that many seconds instead (at least MIN_IDLE_S; a query resets it to idle_s). `call(fn)` runs fn there too;
     `on_start` runs there first (its exception is raised by __enter__), `on_stop` last.
     """
 
     def __init__(self, session: zenoh.Session, *, source: str | None = None,
-                 idle_s: float | None = None, on_idle: Callable[[], None] | None = None, name: str = "server",
+                 idle_s: float | None = None, on_idle: Callable[[], float | None] | None = None, name: str = "server",
                  on_start: Callable[[], None] | None = None, on_stop: Callable[[], None] | None = None) -> None:
         self.session = session
         self.on_start = on_start
@@ -228,12 +232,15 @@ class Server:
                     _LOGGER.exception("%s: stop hook failed", self.name)
 
     def _loop(self) -> None:
+        wait_s = self.idle_s
         while True:
             try:
-                item = self._work.get(timeout=self.idle_s) if self.idle_s else self._work.get()
+                item = self._work.get(timeout=wait_s) if wait_s else self._work.get()
             except queue.Empty:
-                self._idle()
+                asked = self._idle()
+                wait_s = self.idle_s if asked is None else max(float(asked), MIN_IDLE_S)
                 continue
+            wait_s = self.idle_s
             if item is _STOP:
                 return
             kind, obj, entry = item
@@ -245,13 +252,15 @@ class Server:
                 continue
             self._serve_one(obj, entry)
 
-    def _idle(self) -> None:
+    def _idle(self) -> float | None:
         if self.on_idle is None:
-            return
+            return None
         try:
-            self.on_idle()
+            asked = self.on_idle()
         except Exception:
             _LOGGER.exception("%s: idle task failed", self.name)
+            return None
+        return asked if isinstance(asked, (int, float)) else None
 
     def _serve_one(self, query: zenoh.Query, entry: _Entry) -> None:
         with query:  # always finalised, or the caller waits until its timeout
@@ -502,7 +511,7 @@ class Node:
 
     def __init__(self, session: zenoh.Session, keys: Keys, role: str, instance: str, *,
                  capabilities: Iterable[str] = (), models: Mapping[str, str] | None = None,
-                 idle_s: float | None = None, on_idle: Callable[[], None] | None = None,
+                 idle_s: float | None = None, on_idle: Callable[[], float | None] | None = None,
                  on_start: Callable[[], None] | None = None, on_stop: Callable[[], None] | None = None) -> None:
         self.session = session
         self.keys = keys

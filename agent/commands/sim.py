@@ -11,7 +11,9 @@ HELP = "run the simulator peer (pybullet) on zenoh"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from agent.bus.config import add_zenoh_options
 
-    parser.add_argument("--gui", action="store_true", help="open the pybullet GUI window (needs a display)")
+    parser.add_argument("--gui", action="store_true",
+                        help="open the pybullet GUI window (needs a display): physics runs in real time and a "
+                             "block dragged with the left mouse button is published on scene/poses")
     parser.add_argument("--scene", metavar="FILE", help="scene JSON to start with (docs/scene.md; default: red and green blocks)")
     parser.add_argument("--instance", help="instance id in alive/sim/<instance> (default: <host>-<pid>)")
     add_zenoh_options(parser)
@@ -37,5 +39,15 @@ def run(args: argparse.Namespace) -> int:
             scene = load_scene(args.scene).to_json()
         except SceneError as err:
             raise UsageError(str(err)) from None
-    return run_sim(config, keys, gui=args.gui, scene=scene, instance=args.instance,
-                   ready=lambda peer: print(json.dumps({"ready": peer.node.source, "keys": keys.prefix}), flush=True))
+    if args.gui:
+        from sim.world import c_stdout_to_stderr
+
+        c_stdout_to_stderr()  # the GUI's chatter must not mix with the ready line
+
+    def ready(peer) -> None:
+        line = {"ready": peer.node.source, "keys": keys.prefix}
+        if peer.gui_camera is not None:  # where the table is in the window (sim.world.GuiCamera.from_json)
+            line["gui_camera"] = peer.gui_camera.to_json()
+        print(json.dumps(line), flush=True)
+
+    return run_sim(config, keys, gui=args.gui, scene=scene, instance=args.instance, ready=ready)

@@ -1,0 +1,161 @@
+"""Dragging a block with the mouse in the GUI window: a person's demonstration, seen as poses.
+
+pybullet's own mouse picking pulls the picked point with a weak point-to-point constraint
+held at a fixed distance from the eye: the block tilts, rises off the table as the mouse
+moves away from the centre of the view, and a quick flick throws it. `MouseDrag` turns that
+off (World.setup_gui) and drags the block itself, the way sim.executor moves one: a grab
+constraint that keeps the block flat on the table at its yaw and height, driven with a
+limited force towards the point under the mouse on the horizontal plane through the point
+first pressed, at most `speed_m_s` fast, never past the table's edge. On release the
+block is brought to the last point, stopped and let go. Every call happens on the thread that
+owns the World (the sim peer's worker).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+from sim.world import GuiCamera, MouseEvent, SimError, World
+
+_LOGGER = logging.getLogger(__name__)
+
+SPEED_M_S = 0.5
+"""Fastest a dragged block follows the mouse."""
+MAX_FORCE_N = 20.0
+"""Force limit of the constraint that drags a block (sim.executor's)."""
+SETTLE_S = 0.5
+"""Longest time a released block is still held while it reaches the last point."""
+REACHED_M = 0.002
+"""A released block this close to the last point is let go at once."""
+LEFT = 0
+"""MouseEvent.button of the left button."""
+
+
+@dataclass
+class _Held:
+    obj: str
+    constraint: int
+    plane_z: float
+    """Height of the horizontal plane the mouse ray is cut with (the point first pressed)."""
+    offset: tuple[float, float]
+    """Block centre minus the point pressed, in x and y."""
+    z: float
+    yaw: float
+    goal: tuple[float, float]
+    """Where the mouse wants the block centre (clamped to the table)."""
+    commanded: tuple[float, float]
+    """The constraint's target now: moves towards goal at most speed_m_s."""
+    released_s: float | None = None
+    """Seconds held since the button went up, None while it is down."""
+
+
+class MouseDrag:
+    """Feed it the GUI's mouse events (`handle`) and advance it with every physics step (`step`)."""
+
+    def __init__(self, world: World, *, speed_m_s: float = SPEED_M_S, max_force_n: float = MAX_FORCE_N) -> None:
+        self.world = world
+        self.speed_m_s = speed_m_s
+        self.max_force_n = max_force_n
+        self._held: _Held | None = None
+        self._camera: GuiCamera | None = None
+        self.n_drags = 0
+        """Blocks picked up so far."""
+
+    @property
+    def held(self) -> str | None:
+        """The id of the block being dragged (or settling after release), None when none is."""
+        return None if self._held is None else self._held.obj
+
+    def handle(self, events: tuple[MouseEvent, ...]) -> None:
+        """Press on a block: pick it up; move: a new goal; release: put it down at the last goal."""
+        for ev in events:
+            if ev.button is None:
+                if self._held is not None and self._held.released_s is None:
+                    self._aim(ev.x, ev.y)
+            elif ev.button == LEFT and ev.down:
+                self.cancel()
+                self._pick(ev.x, ev.y)
+            elif ev.button == LEFT and self._held is not None and self._held.released_s is None:
+                self._aim(ev.x, ev.y)
+                self._held.released_s = 0.0
+
+    def step(self, dt: float) -> None:
+        """Before physics advances by dt seconds: move the constraint's target towards the goal."""
+        held = self._held
+        if held is None:
+            return
+        (cx, cy), (gx, gy) = held.commanded, held.goal
+        dist = math.hypot(gx - cx, gy - cy)
+        reach = self.speed_m_s * dt
+        if dist > reach:
+            cx, cy = cx + (gx - cx) * reach / dist, cy + (gy - cy) * reach / dist
+        else:
+            cx, cy = gx, gy
+        held.commanded = (cx, cy)
+        if held.released_s is not None:
+            held.released_s += dt
+            pose = self.world.pose(held.obj)
+            if (held.commanded == held.goal and math.dist(pose.xy, held.goal) < REACHED_M) or held.released_s > SETTLE_S:
+                self._let_go()
+                return
+        self.world.drive(held.constraint, cx, cy, held.z, held.yaw, self.max_force_n)
+
+    def cancel(self) -> None:
+        """Let go of the block at once (before a reset or an execution)."""
+        if self._held is not None:
+            self._let_go()
+
+    # --- internals ---------------------------------------------------------------------------
+
+    def _pick(self, px: float, py: float) -> None:
+        camera = self._camera = self.world.gui_camera()  # kept while the button is down
+        near, far = camera.ray(px, py)
+        hit = self.world.block_hit(near, far)
+        if hit is None:
+            return
+        obj, point = hit
+        pose = self.world.pose(obj)
+        constraint = self.world.grab(obj)
+        here = (pose.position[0], pose.position[1])
+        self._held = _Held(obj=obj, constraint=constraint, plane_z=point[2],
+                           offset=(here[0] - point[0], here[1] - point[1]), z=pose.position[2], yaw=pose.yaw,
+                           goal=here, commanded=here)
+        self.n_drags += 1
+        _LOGGER.info("mouse picked %r at (%.3f, %.3f)", obj, *here)
+
+    def _aim(self, px: float, py: float) -> None:
+        held = self._held
+        assert held is not None
+        assert self._camera is not None
+        near, far = self._camera.ray(px, py)
+        dz = far[2] - near[2]
+        if abs(dz) < 1e-9:
+            return  # the ray runs along the plane: keep the last goal
+        f = (held.plane_z - near[2]) / dz
+        if f <= 0:
+            return  # the plane is behind the eye
+        x, y = near[0] + f * (far[0] - near[0]) + held.offset[0], near[1] + f * (far[1] - near[1]) + held.offset[1]
+        held.goal = self._on_table(held.obj, x, y, held.yaw)
+
+    def _on_table(self, obj: str, x: float, y: float, yaw: float) -> tuple[float, float]:
+        scene = self.world.scene
+        hx, hy = scene.table.half
+        reach = scene.get(obj).size / 2 * (abs(math.cos(yaw)) + abs(math.sin(yaw)))
+        return (min(max(x, -hx + reach), hx - reach), min(max(y, -hy + reach), hy - reach))
+
+    def _let_go(self) -> None:
+        held, self._held = self._held, None
+        assert held is not None
+        try:
+            self.world.release(held.constraint)
+            self.world.stop(held.obj)
+        except SimError:
+            _LOGGER.warning("could not let go of %r", held.obj, exc_info=True)
+            return
+        pose = self.world.pose(held.obj)
+        _LOGGER.info("mouse put %r down at (%.3f, %.3f)", held.obj, *pose.xy)
+
+
+__all__ = ["MAX_FORCE_N", "MouseDrag", "SPEED_M_S"]
