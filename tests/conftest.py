@@ -286,9 +286,9 @@ def xvfb_display(tmp_path):
 
 
 @pytest.fixture
-def gui_sim(xvfb_display, zenoh_endpoint, tmp_path):
-    """`showme sim --gui` in a child process on the Xvfb display, listening on zenoh_endpoint:
-    yields (ready line as a dict, its process, env with DISPLAY); SIGTERM after the test."""
+def gui_sim(xvfb_display, tmp_path):
+    """`showme sim --gui` in a child process on the Xvfb display, listening on a free loopback
+    port: yields (ready line as a dict, its zenoh endpoint, env with DISPLAY); SIGTERM after the test."""
     import json
     import os
     import selectors
@@ -297,9 +297,12 @@ def gui_sim(xvfb_display, zenoh_endpoint, tmp_path):
     import sys
     import time
 
+    from agent.bus.config import free_port
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     env = dict(os.environ, DISPLAY=xvfb_display, LIBGL_ALWAYS_SOFTWARE="1", PYTHONUNBUFFERED="1")
     stderr_path = tmp_path / "sim-gui.log"
-    proc = subprocess.Popen([sys.executable, "-m", "agent.cli", "sim", "--gui", "--listen", zenoh_endpoint,
+    proc = subprocess.Popen([sys.executable, "-m", "agent.cli", "sim", "--gui", "--listen", endpoint,
                              "--instance", "gui"], stdout=subprocess.PIPE, stderr=open(stderr_path, "w"),
                             text=True, env=env)
     sel = selectors.DefaultSelector()
@@ -314,7 +317,7 @@ def gui_sim(xvfb_display, zenoh_endpoint, tmp_path):
         proc.kill()
         proc.wait(timeout=10)
         pytest.fail(f"`showme sim --gui` did not get ready (exit {proc.returncode}): {stderr_path.read_text()[-3000:]}")
-    yield json.loads(line), proc, env
+    yield json.loads(line), endpoint, env
     if proc.poll() is None:
         proc.send_signal(signal.SIGTERM)
         try:
@@ -322,3 +325,6 @@ def gui_sim(xvfb_display, zenoh_endpoint, tmp_path):
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait(timeout=10)
+            pytest.fail(f"`showme sim --gui` did not stop on SIGTERM: {stderr_path.read_text()[-3000:]}")
+    if proc.returncode != 0:
+        pytest.fail(f"`showme sim --gui` exited with {proc.returncode}: {stderr_path.read_text()[-3000:]}")

@@ -188,3 +188,23 @@ def test_bus_session_stays_open_after_server_close(zenoh_pair):
         with pytest.raises(TimeoutError):
             caller.call(m.DialogueInput(text="hi"))
     assert isinstance(zenoh.Config(), zenoh.Config)
+
+
+def test_bus_server_idle_task_may_ask_for_its_next_wait(zenoh_pair):
+    """on_idle returning seconds sets the next idle wait (the GUI sim's 30 Hz tick); None keeps idle_s."""
+    import time
+
+    from agent.bus.node import Server
+
+    server, _ = zenoh_pair
+    calls = []
+
+    def tick():
+        calls.append(time.monotonic())
+        return 0.01 if len(calls) < 20 else None
+
+    with Server(server, idle_s=0.05, on_idle=tick, name="ticker"):
+        wait_until(lambda: len(calls) >= 20, timeout_s=5, what="20 ticks 10 ms apart")
+        time.sleep(0.3)
+        assert len(calls) <= 30  # back to idle_s (0.05 s) after None: a handful more, not one every 10 ms
+    assert calls[19] - calls[1] < 1.0

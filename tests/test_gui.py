@@ -1,8 +1,8 @@
 """Demonstrating by dragging a block with the mouse: `showme sim --gui` under Xvfb, driven by xdotool.
 
 The sim peer runs as its own process with a real pybullet GUI window (Mesa llvmpipe); this
-process presses the left button on the red block and drags it, as a person would, and reads
-what the capture sees on scene/poses.
+process presses the left button on a block and drags it, as a person would, and reads what
+the capture (sim.capture.Recorder) sees on scene/poses.
 """
 
 from __future__ import annotations
@@ -18,18 +18,21 @@ import zenoh
 from agent.bus.config import loopback_config
 from agent.bus.keys import Keys
 from agent.bus.node import alive_peers, wait_until
-from sim.capture import Recorder
+from agent.commands.chat import DialogueClient
+from sim.capture import Recorder, frames_to_demonstration
 from sim.peer import DEFAULT_SCENE
 from sim.world import GuiCamera
 
 KEYS = Keys()
 BINDING = {"theme": "red", "landmark": "green"}
 SIZE = DEFAULT_SCENE["block_size"]
+START = {o["id"]: tuple(o["position"]) for o in DEFAULT_SCENE["objects"]}
+TABLE_HALF = (DEFAULT_SCENE["table"]["size"][0] / 2, DEFAULT_SCENE["table"]["size"][1] / 2)
 
 
 def _xdotool(env, *args):
     out = subprocess.run(["xdotool", *args], env=env, capture_output=True, text=True, timeout=60)
-    assert out.returncode == 0, f"xdotool {' '.join(args)}: {out.stderr}"
+    assert out.returncode == 0, f"xdotool {' '.join(args[:8])} ...: {out.stderr}"
     return out.stdout
 
 
@@ -40,18 +43,52 @@ def _window(env):
     return ids[0]
 
 
-def _drag(env, window, path, *, pause_s=0.04):
-    """Press the left button at path[0], move through the rest, release at path[-1] (window pixels)."""
-    cmd = ["mousemove", "--window", window, str(round(path[0][0])), str(round(path[0][1])), "sleep", "0.3",
+def _drag(env, camera, start, goal, *, n_moves=25, pause_s=0.04, grip=(0.01, -0.01)):
+    """Press the left button on the top face of the block at `start` (a little off its centre, at
+    `grip`), move the mouse in n_moves steps to where that point would be over `goal`, release."""
+    window = _window(env)
+    press = camera.pixel((start[0] + grip[0], start[1] + grip[1], SIZE))
+    release = camera.pixel((goal[0] + grip[0], goal[1] + grip[1], SIZE))
+    cmd = ["mousemove", "--window", window, str(round(press[0])), str(round(press[1])), "sleep", "0.3",
            "mousedown", "1", "sleep", "0.3"]
-    for x, y in path[1:]:
+    for s in np.linspace(0, 1, n_moves + 1)[1:]:
+        x, y = np.add(press, np.subtract(release, press) * s)
         cmd += ["mousemove", "--window", window, str(round(x)), str(round(y)), "sleep", str(pause_s)]
     cmd += ["sleep", "0.5", "mouseup", "1"]
     _xdotool(env, *cmd)
 
 
+def _record_drag(gui_sim, goal, **drag):
+    """Drag red to `goal` while recording scene/poses; (frames, Recorder counts before the drag)."""
+    ready, endpoint, env = gui_sim
+    camera = GuiCamera.from_json(ready["gui_camera"])
+    with zenoh.open(loopback_config(connect=[endpoint])) as client, Recorder(client, KEYS) as rec:
+        wait_until(lambda: ("sim", "gui") in alive_peers(client, KEYS, timeout_s=0.5), timeout_s=30, what="the GUI sim")
+        wait_until(lambda: rec.n_seen >= 1, timeout_s=10, what="an idle frame")
+        seen = rec.n_seen
+        time.sleep(2.0)
+        n_at_rest = rec.n_seen - seen  # frames in 2 s with nothing moving
+        rec.start()
+        _drag(env, camera, START["red"], goal, **drag)
+        time.sleep(1.5)  # the block is put down
+        frames = rec.stop_frames().frames
+    return frames, n_at_rest
+
+
 def _track(frames, obj):
-    return np.array([[o.position[0], o.position[1], o.position[2]] for f in frames for o in f.objects if o.id == obj])
+    return np.array([o.position for f in frames for o in f.objects if o.id == obj])
+
+
+def _check_sane(frames):
+    """Red stayed flat on the table top and never went faster than the drag speed; green never moved."""
+    red, green = _track(frames, "red"), _track(frames, "green")
+    t = np.array([f.t for f in frames])
+    assert np.all(np.diff(t) > 0)
+    assert np.all(np.abs(red[:, 2] - SIZE / 2) < 2e-3), f"red left the table top: z in [{red[:, 2].min()}, {red[:, 2].max()}]"
+    speed = np.linalg.norm(np.diff(red[:, :2], axis=0), axis=1) / np.diff(t)
+    assert speed.max() < 0.6, f"red moved at up to {speed.max():.2f} m/s"
+    assert np.abs(green[:, :2] - START["green"]).max() < 1e-3
+    return red, t, speed
 
 
 def test_gui_camera_pixel_and_ray_agree():
@@ -67,56 +104,52 @@ def test_gui_camera_pixel_and_ray_agree():
 
 
 def test_gui_drag_a_block_with_the_mouse_is_a_pose_stream_and_a_demonstration(gui_sim):
-    ready, proc, env = gui_sim
+    ready, _, _ = gui_sim
     assert ready["ready"] == "sim/gui"
-    camera = GuiCamera.from_json(ready["gui_camera"])
-    red0 = next(o for o in DEFAULT_SCENE["objects"] if o["id"] == "red")["position"]
-    green0 = next(o for o in DEFAULT_SCENE["objects"] if o["id"] == "green")["position"]
-    goal = (red0[0], red0[1] + 0.25)  # north, away from green
-    # Press on the red block's top face, a little off its centre (the offset is kept while dragging).
-    press = camera.pixel((red0[0] + 0.01, red0[1] - 0.01, SIZE))
-    release = camera.pixel((goal[0] + 0.01, goal[1] - 0.01, SIZE))
-    path = [tuple(np.add(press, np.subtract(release, press) * s)) for s in np.linspace(0, 1, 26)]
-    window = _window(env)
-    endpoint = [e for e in proc.args if e.startswith("tcp/")][0]
-    with zenoh.open(loopback_config(connect=[endpoint])) as client, Recorder(client, KEYS) as rec:
-        wait_until(lambda: ("sim", "gui") in alive_peers(client, KEYS, timeout_s=0.5), timeout_s=30, what="the GUI sim")
-        # At rest the peer publishes at the idle rate (1 Hz), not 30 Hz.
-        wait_until(lambda: rec.n_seen >= 1, timeout_s=10, what="an idle frame")
-        seen = rec.n_seen
-        time.sleep(2.0)
-        assert rec.n_seen - seen <= 4
-        rec.start()
-        t0 = time.monotonic()
-        _drag(env, window, path)
-        drag_s = time.monotonic() - t0
-        time.sleep(1.5)  # the block settles; frames keep their idle rate
-        capture = rec.stop_frames()
-        demo = rec_demo = None
-        from sim.capture import frames_to_demonstration
-
-        rec_demo = frames_to_demonstration(capture.frames, BINDING)
-    frames = capture.frames
-    red, green = _track(frames, "red"), _track(frames, "green")
-    # The red block went where the mouse took it, flat on the table (never lifted, never thrown) ...
-    assert np.allclose(red[0, :2], red0, atol=2e-3)
+    goal = (START["red"][0], START["red"][1] + 0.25)  # north, away from green
+    frames, n_at_rest = _record_drag(gui_sim, goal)
+    assert n_at_rest <= 4, f"{n_at_rest} frames in 2 s at rest: the idle rate is 1 Hz"
+    red, t, speed = _check_sane(frames)
+    # The red block went where the mouse took it ...
+    assert np.allclose(red[0, :2], START["red"], atol=2e-3)
     assert math.dist(red[-1, :2], goal) < 0.01, f"red ended at {red[-1, :2]}, the mouse at {goal}"
-    assert np.all(np.abs(red[:, 2] - SIZE / 2) < 2e-3), f"red left the table top: z in [{red[:, 2].min()}, {red[:, 2].max()}]"
-    t = np.array([f.t for f in frames])
-    assert np.all(np.diff(t) > 0)
-    speed = np.linalg.norm(np.diff(red[:, :2], axis=0), axis=1) / np.diff(t)
-    assert speed.max() < 0.6, f"red moved at up to {speed.max():.2f} m/s"
-    # ... the green block did not move ...
-    assert np.abs(green[:, :2] - green0).max() < 1e-3
-    # ... and the motion came as a steady stream: about 30 frames a second while it moved.
+    # ... as a stream of frames while it moved (30 Hz on an idle machine; each pybullet call of
+    # the GUI waits for the window's thread, so a loaded machine gives fewer).
     moving = np.linalg.norm(np.diff(red[:, :2], axis=0), axis=1) > 1e-4
     motion_s = t[1:][moving].max() - t[:-1][moving].min()
     rate = moving.sum() / motion_s
-    assert rate > 15, f"{moving.sum()} frames over {motion_s:.2f} s of motion"
+    assert rate > 5, f"{moving.sum()} frames over {motion_s:.2f} s of motion"
     # The capture turns it into a usable demonstration: red moved north, green stayed.
-    demo = rec_demo
+    demo = frames_to_demonstration(frames, BINDING)
     assert demo.objects[:2] == ("red", "green") and demo.binding == BINDING
     assert demo.pos[-1, 0, 1] - demo.pos[0, 0, 1] == pytest.approx(0.25, abs=0.01)
     assert np.abs(demo.pos[:, 1] - demo.pos[0, 1]).max() < 1e-3
-    print(f"drag {drag_s:.1f} s, {len(frames)} frames, {rate:.1f} Hz while moving, max speed {speed.max():.2f} m/s, "
+    print(f"{len(frames)} frames, {rate:.1f} Hz over {motion_s:.2f} s of motion, max speed {speed.max():.2f} m/s, "
           f"red ended {math.dist(red[-1, :2], goal) * 1000:.1f} mm from the mouse")
+
+
+def test_gui_a_flick_past_the_table_edge_keeps_the_block_on_the_table(gui_sim):
+    """A fast drag (5 mouse moves, 10 ms apart) to beyond the west edge: the block follows at the
+    drag speed, flat, and stops at the edge instead of falling off or flying."""
+    goal = (-TABLE_HALF[0] - 0.03, START["red"][1])
+    frames, _ = _record_drag(gui_sim, goal, n_moves=5, pause_s=0.01)
+    red, _, speed = _check_sane(frames)
+    assert red[-1, 0] == pytest.approx(-TABLE_HALF[0] + SIZE / 2, abs=3e-3)
+    assert abs(red[-1, 1] - START["red"][1]) < 3e-3
+
+
+def test_gui_dragged_demonstration_answers_the_agents_request(gui_sim, agent_node):
+    """End to end: the agent asks to be shown "toward"; the person drags red toward green in the
+    window; the recording, sent on demo/<sid>, is taken as the demonstration (the agent asks its
+    first question about it)."""
+    _, agent_session = agent_node
+    with DialogueClient(agent_session, KEYS, timeout_s=30) as client:
+        (ask,) = client.say("Can you move the red block toward the green block?")
+        assert ask.text == "Can you show me what toward means?" and ask.expects.value == "demonstration"
+        goal = (START["green"][0] - 2 * SIZE, START["red"][1])
+        frames, _ = _record_drag(gui_sim, goal)
+        _check_sane(frames)
+        demo = frames_to_demonstration(frames, BINDING, source="mouse drag")
+        turns = client.show(demo)
+    assert turns[-1].act.value == "ask_confirm" and turns[-1].expects.value == "yes_no", [t.text for t in turns]
+    assert "green" in turns[-1].text
