@@ -7,7 +7,7 @@ off (World.setup_gui) and drags the block itself, the way sim.executor moves one
 constraint that keeps the block flat on the table at its yaw and height, driven with a
 limited force towards the point under the mouse on the horizontal plane through the point
 first pressed, at most `speed_m_s` fast, never past the table's edge. On release the
-block is brought to the last point, stopped and let go. Every call happens on the thread that
+block is still brought to the last point (at that speed), stopped and let go. Every call happens on the thread that
 owns the World (the sim peer's worker).
 """
 
@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from sim.world import GuiCamera, MouseEvent, SimError, World
@@ -48,14 +49,17 @@ class _Held:
     commanded: tuple[float, float]
     """The constraint's target now: moves towards goal at most speed_m_s."""
     released_s: float | None = None
-    """Seconds held since the button went up, None while it is down."""
+    """Seconds held since the button went up and the target reached the last point, None while the button is down."""
 
 
 class MouseDrag:
     """Feed it the GUI's mouse events (`handle`) and advance it with every physics step (`step`)."""
 
-    def __init__(self, world: World, *, speed_m_s: float = SPEED_M_S, max_force_n: float = MAX_FORCE_N) -> None:
+    def __init__(self, world: World, *, speed_m_s: float = SPEED_M_S, max_force_n: float = MAX_FORCE_N,
+                 camera: Callable[[], GuiCamera] | None = None) -> None:
         self.world = world
+        self.camera = camera or world.gui_camera
+        """Where the window's camera is read at each press (tests give one without a window)."""
         self.speed_m_s = speed_m_s
         self.max_force_n = max_force_n
         self._held: _Held | None = None
@@ -94,10 +98,10 @@ class MouseDrag:
         else:
             cx, cy = gx, gy
         held.commanded = (cx, cy)
-        if held.released_s is not None:
+        if held.released_s is not None and held.commanded == held.goal:
+            # Released, and the target has caught up with the last point: a little time to get there.
             held.released_s += dt
-            pose = self.world.pose(held.obj)
-            if (held.commanded == held.goal and math.dist(pose.xy, held.goal) < REACHED_M) or held.released_s > SETTLE_S:
+            if math.dist(self.world.pose(held.obj).xy, held.goal) < REACHED_M or held.released_s > SETTLE_S:
                 self._let_go()
                 return
         self.world.drive(held.constraint, cx, cy, held.z, held.yaw, self.max_force_n)
@@ -110,7 +114,7 @@ class MouseDrag:
     # --- internals ---------------------------------------------------------------------------
 
     def _pick(self, px: float, py: float) -> None:
-        camera = self._camera = self.world.gui_camera()  # kept while the button is down
+        camera = self._camera = self.camera()  # kept while the button is down
         near, far = camera.ray(px, py)
         hit = self.world.block_hit(near, far)
         if hit is None:

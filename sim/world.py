@@ -437,8 +437,9 @@ class World:
     def advance(self, n: int) -> None:
         """Advance physics by n steps of time_step_s in one pybullet call (its sub-steps).
 
-        The same physics as step(n), for a GUI World: there every pybullet call waits for the
-        window's thread, so one call instead of n keeps up with real time.
+        The same integration steps of time_step_s as step(n) (equal to within pybullet's contact
+        warm-starting), for a GUI World: there every pybullet call waits for the window's thread,
+        so one call instead of n keeps up with real time.
         """
         if n < 1:
             return
