@@ -153,3 +153,11 @@ def test_gui_dragged_demonstration_answers_the_agents_request(gui_sim, agent_nod
         turns = client.show(demo)
     assert turns[-1].act.value == "ask_confirm" and turns[-1].expects.value == "yes_no", [t.text for t in turns]
     assert "green" in turns[-1].text
+
+
+def test_gui_without_a_display_is_a_usage_error(monkeypatch, capsys):
+    from agent.cli import main
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    assert main(["sim", "--gui", "--listen", "tcp/127.0.0.1:1"]) == 2
+    assert "DISPLAY is not set" in capsys.readouterr().err

@@ -40,7 +40,14 @@ def run(args: argparse.Namespace) -> int:
         except SceneError as err:
             raise UsageError(str(err)) from None
     if args.gui:
+        import os
+
         from sim.world import c_stdout_to_stderr
+
+        if not os.environ.get("DISPLAY"):
+            # pybullet would print "cannot connect to X server" and end the process with status 1.
+            raise UsageError("--gui needs an X display and DISPLAY is not set "
+                             "(on a machine without a screen: xvfb-run -s '-screen 0 1280x1024x24' showme sim --gui)")
 
         c_stdout_to_stderr()  # the GUI's chatter must not mix with the ready line
 
