@@ -196,7 +196,7 @@ class SimPeer:
         anything moved (else at the idle rate); returns the seconds until the next tick (poses_hz).
 
         Few pybullet calls: in GUI mode each one waits for the window's thread, which draws a
-        frame between commands (about 1 ms each on an idle machine with Mesa llvmpipe, 10-15 ms
+        frame between commands (about 1 ms each on an idle machine with Mesa llvmpipe, 10-20 ms
         on a loaded one).
         """
         now = self.clock()
