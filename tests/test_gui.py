@@ -161,3 +161,31 @@ def test_gui_without_a_display_is_a_usage_error(monkeypatch, capsys):
     monkeypatch.delenv("DISPLAY", raising=False)
     assert main(["sim", "--gui", "--listen", "tcp/127.0.0.1:1"]) == 2
     assert "DISPLAY is not set" in capsys.readouterr().err
+
+
+def test_gui_chat_records_a_drag_between_record_and_stop(gui_sim, tmp_path):
+    """The person's path: `showme chat --connect <the GUI sim>` asks what "toward" means; /record,
+    the drag in the window, /stop; the recording is the demonstration the agent asks about."""
+    import io
+
+    from agent.commands.chat import chat
+
+    ready, endpoint, env = gui_sim
+    camera = GuiCamera.from_json(ready["gui_camera"])
+    goal = (START["green"][0] - 2 * SIZE, START["red"][1])
+
+    def lines():
+        yield "Can you move the red block toward the green block?"
+        yield "/record"
+        _drag(env, camera, START["red"], goal)
+        time.sleep(1.0)
+        yield "/stop"
+
+    out = io.StringIO()
+    assert chat(lines(), out, config=loopback_config(connect=[endpoint]), store_path=tmp_path / "c.db",
+                timeout_s=60) == 0
+    text = out.getvalue().splitlines()
+    said = [line[len("agent: "):] for line in text if line.startswith("agent: ")]
+    assert said[0] == "Can you show me what toward means?"
+    assert any(line.startswith("chat: recorded ") for line in text), text
+    assert said[-1].endswith("?") and "green" in said[-1], text

@@ -2,13 +2,15 @@
 
 Teach by typed moves, the paper's step-by-step interface: "move the red block to the north
 of the green block", "now to its east", ..., "done"; or send a recording with `/demo FILE`
-(trajectory CSV, real-demos CSV#selector, or Demonstration JSON: agent.demo_files).
-`/quit` ends. Agent turns go to stdout as 'agent: ...'; logs to stderr.
+(trajectory CSV, real-demos CSV#selector, or Demonstration JSON: agent.demo_files); or
+`/record`, move a block (drag it in `showme sim --gui`, reached with --connect), `/stop`:
+what scene/poses showed in between is sent as the demonstration. `/quit` ends. Agent turns go to stdout as 'agent: ...'; logs to stderr.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Iterable
 from typing import IO, Any
@@ -29,7 +31,7 @@ from agent.bus.messages import (
 from agent.bus.node import Inbox, RemoteError, alive_peers, publish, request, wait_until
 from agent.core.concepts import Demonstration
 
-HELP = "a typed conversation with the agent: teach by typed moves or /demo FILE, then ask it to act"
+HELP = "a typed conversation with the agent: teach by typed moves, /demo FILE or /record ... /stop, then ask it to act"
 
 DEFAULT_TURN_TIMEOUT_S = 60.0
 """How long the client waits for the agent to finish a reply."""
@@ -122,36 +124,86 @@ class DialogueClient:
         return [i.message().data.state for i in self.states.drain() if self._mine(i)]
 
 
+def recorded_binding(frames: list[ScenePoses]) -> dict[str, str]:
+    """A binding for a recording of scene/poses: the object that moved farthest from where it
+    started is the theme, the object nearest to where the theme ended the landmark (the agent
+    keeps its request's own binding when the recording shows those objects)."""
+    if not frames:
+        return {}
+    first = {o.id: o.position for o in frames[0].objects}
+    last = {o.id: o.position for o in frames[-1].objects}
+    common = [o for o in first if o in last]
+    if not common:
+        return {}
+    theme = max(common, key=lambda o: math.dist(first[o][:2], last[o][:2]))
+    others = [o for o in common if o != theme]
+    binding = {"theme": theme}
+    if others:
+        binding["landmark"] = min(others, key=lambda o: math.dist(last[o][:2], last[theme][:2]))
+    return binding
+
+
 def converse(client: DialogueClient, lines: Iterable[str], out: IO[str], *, echo: bool = True) -> int:
     """Feed `lines` to the agent, printing its turns; 0 at the end of input or /quit."""
-    from agent.demo_files import load_demos
-    from agent.core.concepts import DemoError
+    from sim.capture import Recorder
 
-    for raw in lines:
-        line = raw.strip()
-        if not line or line.startswith("#"):
-            continue
-        if echo:
-            print(f"you: {line}", file=out, flush=True)
-        if line in ("/quit", "/exit"):
-            break
-        if line.startswith("/demo"):
-            spec = line[len("/demo"):].strip()
-            if not spec:
-                print("chat: /demo needs a file: /demo FILE", file=out, flush=True)
+    with Recorder(client.session, client.keys) as recorder:
+        for raw in lines:
+            line = raw.strip()
+            if not line or line.startswith("#"):
                 continue
-            try:
-                demos = load_demos(spec)
-            except (DemoError, OSError, ValueError) as err:
-                print(f"chat: {spec}: {err}", file=out, flush=True)
+            if echo:
+                print(f"you: {line}", file=out, flush=True)
+            if line in ("/quit", "/exit"):
+                break
+            if line.startswith("/demo"):
+                turns = _demo_file(client, line[len("/demo"):].strip(), out)
+            elif line == "/record":
+                recorder.start()
+                print("chat: recording scene/poses: move a block (drag it in the `showme sim --gui` window), "
+                      "then /stop", file=out, flush=True)
                 continue
-            turns = client.show(demos[0])
-        else:
-            turns = client.say(line)
-        for turn in turns:
-            if turn.text:
-                print(f"agent: {turn.text}", file=out, flush=True)
+            elif line == "/stop":
+                turns = _recording(client, recorder, out)
+            else:
+                turns = client.say(line)
+            for turn in turns:
+                if turn.text:
+                    print(f"agent: {turn.text}", file=out, flush=True)
     return 0
+
+
+def _demo_file(client: DialogueClient, spec: str, out: IO[str]) -> list[DialogueTurn]:
+    from agent.core.concepts import DemoError
+    from agent.demo_files import load_demos
+
+    if not spec:
+        print("chat: /demo needs a file: /demo FILE", file=out, flush=True)
+        return []
+    try:
+        demos = load_demos(spec)
+    except (DemoError, OSError, ValueError) as err:
+        print(f"chat: {spec}: {err}", file=out, flush=True)
+        return []
+    return client.show(demos[0])
+
+
+def _recording(client: DialogueClient, recorder: Any, out: IO[str]) -> list[DialogueTurn]:
+    """/stop: the frames of scene/poses since /record, sent as the demonstration."""
+    from agent.core.concepts import DemoError
+    from sim.capture import frames_to_demonstration
+
+    if not recorder.is_recording:
+        print("chat: not recording: /record first", file=out, flush=True)
+        return []
+    frames = list(recorder.stop_frames().frames)
+    try:
+        demo = frames_to_demonstration(frames, recorded_binding(frames), source="scene/poses recording")
+    except DemoError as err:
+        print(f"chat: the recording cannot be used ({len(frames)} frames): {err}", file=out, flush=True)
+        return []
+    print(f"chat: recorded {demo.n_frames} frames over {demo.t[-1]:.1f} s", file=out, flush=True)
+    return client.show(demo)
 
 
 def chat(lines: Iterable[str], out: IO[str] = sys.stdout, *, config: zenoh.Config | None = None,
