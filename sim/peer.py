@@ -244,8 +244,11 @@ class SimPeer:
         except SceneError as err:
             raise MessageError("bad_scene", str(err)) from None
         self._let_go()
+        table_before = self.world.scene.table if self._has_scene else None
         self._run("reset", lambda: self.world.reset(scene))
         self._has_scene = True
+        if self.world.gui and scene.table != table_before:
+            self.gui_camera = self._run("frame the new table", self.world.setup_gui)
         state = self._state()
         self._publish(state.poses)
         return state

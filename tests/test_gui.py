@@ -189,3 +189,18 @@ def test_gui_chat_records_a_drag_between_record_and_stop(gui_sim, tmp_path):
     assert said[0] == "Can you show me what toward means?"
     assert any(line.startswith("chat: recorded ") for line in text), text
     assert said[-1].endswith("?") and "green" in said[-1], text
+
+
+def test_gui_recorded_binding_guesses_theme_and_landmark():
+    from agent.bus import messages as m
+    from agent.commands.chat import recorded_binding
+
+    def frame(t, red, green, blue=(0.3, 0.3)):
+        return m.ScenePoses(t=t, objects=tuple(m.ObjectPose(id=i, colour=i, size=SIZE, position=(*xy, SIZE / 2))
+                                               for i, xy in (("red", red), ("green", green), ("blue", blue))))
+
+    frames = [frame(0.0, (-0.15, 0.0), (0.1, 0.0)), frame(1.0, (0.0, 0.0), (0.1, 0.0))]
+    assert recorded_binding(frames) == {"theme": "red", "landmark": "green"}
+    frames = [frame(0.0, (-0.15, 0.0), (0.1, 0.0)), frame(1.0, (-0.15, 0.0), (0.25, 0.3))]
+    assert recorded_binding(frames) == {"theme": "green", "landmark": "blue"}
+    assert recorded_binding([]) == {}
