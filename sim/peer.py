@@ -195,9 +195,8 @@ class SimPeer:
         """GUI mode, between queries: the mouse, physics caught up with the clock, and a frame when
         anything moved (else at the idle rate); returns the seconds until the next tick (poses_hz).
 
-        Few pybullet calls: in GUI mode each one waits for the window's thread, which draws a
-        frame between commands (about 1 ms each on an idle machine with Mesa llvmpipe, 10-20 ms
-        on a loaded one).
+        Few pybullet calls, back to back: in GUI mode each one waits for the window's thread, and
+        one that comes after a pause waits for a frame to be drawn (docs/scene.md, "Speed").
         """
         now = self.clock()
         period = 1.0 / self.poses_hz
@@ -223,7 +222,9 @@ class SimPeer:
             if idle_due or moved:
                 self._publish(frame)
             self._at_rest = not moved and self.drag.held is None
-        self._next_frame = max(self._next_frame + period, now)
+        self._next_frame += period
+        if self._next_frame <= now:  # late: skip the missed slots rather than tick twice in a row
+            self._next_frame = now + period
         return max(self._next_frame - self.clock(), 0.0)
 
     def _let_go(self) -> None:

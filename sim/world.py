@@ -225,6 +225,11 @@ class World:
         if self._client is not None:
             raise SimError("this World is already open")
         mode = pybullet.GUI if self.gui else pybullet.DIRECT
+        if self.gui:
+            # Mesa's software OpenGL (llvmpipe, e.g. under Xvfb) draws on one thread instead of one
+            # per core: on 2 busy cores every pybullet call of the GUI then waits about half as long.
+            # Hardware OpenGL ignores it; a value already set is kept.
+            os.environ.setdefault("LP_NUM_THREADS", "1")
         try:
             with _quiet_stdout():
                 self._client = bullet_client.BulletClient(connection_mode=mode)

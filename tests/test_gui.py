@@ -107,7 +107,9 @@ def test_gui_drag_a_block_with_the_mouse_is_a_pose_stream_and_a_demonstration(gu
     ready, _, _ = gui_sim
     assert ready["ready"] == "sim/gui"
     goal = (START["red"][0], START["red"][1] + 0.25)  # north, away from green
-    frames, n_at_rest = _record_drag(gui_sim, goal)
+    # 50 mouse moves 10 ms apart (xdotool adds its own time): the mouse moves more often than the
+    # peer ticks, so the block moves in every tick and every tick should give a frame.
+    frames, n_at_rest = _record_drag(gui_sim, goal, n_moves=50, pause_s=0.01)
     assert n_at_rest <= 4, f"{n_at_rest} frames in 2 s at rest: the idle rate is 1 Hz"
     red, t, speed = _check_sane(frames)
     # The red block went where the mouse took it ...
@@ -116,15 +118,15 @@ def test_gui_drag_a_block_with_the_mouse_is_a_pose_stream_and_a_demonstration(gu
     # ... as a stream of frames while it moved (30 Hz on an idle machine; each pybullet call of
     # the GUI waits for the window's thread, so a loaded machine gives fewer).
     moving = np.linalg.norm(np.diff(red[:, :2], axis=0), axis=1) > 1e-4
-    motion_s = t[1:][moving].max() - t[:-1][moving].min()
-    rate = moving.sum() / motion_s
-    assert rate > 5, f"{moving.sum()} frames over {motion_s:.2f} s of motion"
+    gaps = np.diff(t)[moving]  # simulated seconds between a frame and the one before, while red moved
+    rate = 1.0 / np.median(gaps)
+    assert moving.sum() >= 5 and rate > 5, f"{moving.sum()} frames while moving, {rate:.1f} a second"
     # The capture turns it into a usable demonstration: red moved north, green stayed.
     demo = frames_to_demonstration(frames, BINDING)
     assert demo.objects[:2] == ("red", "green") and demo.binding == BINDING
     assert demo.pos[-1, 0, 1] - demo.pos[0, 0, 1] == pytest.approx(0.25, abs=0.01)
     assert np.abs(demo.pos[:, 1] - demo.pos[0, 1]).max() < 1e-3
-    print(f"{len(frames)} frames, {rate:.1f} Hz over {motion_s:.2f} s of motion, max speed {speed.max():.2f} m/s, "
+    print(f"{len(frames)} frames, {moving.sum()} while moving, {rate:.1f} Hz (median gap), max speed {speed.max():.2f} m/s, "
           f"red ended {math.dist(red[-1, :2], goal) * 1000:.1f} mm from the mouse")
 
 
