@@ -535,7 +535,7 @@ class World:
         return self.gui_camera()
 
     def gui_camera(self) -> GuiCamera:
-        """The GUI window's camera now (the user may have turned it: ctrl + drag, wheel)."""
+        """The GUI window's camera now (the user may have turned or zoomed it)."""
         with self._calls("read the GUI camera"):
             cam = self.client.getDebugVisualizerCamera()
         # getDebugVisualizerCamera tuple: width, height, view (16, column-major), projection (16), ...

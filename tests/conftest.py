@@ -302,9 +302,10 @@ def gui_sim(xvfb_display, tmp_path):
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     env = dict(os.environ, DISPLAY=xvfb_display, LIBGL_ALWAYS_SOFTWARE="1", PYTHONUNBUFFERED="1")
     stderr_path = tmp_path / "sim-gui.log"
+    stderr = open(stderr_path, "w")
     proc = subprocess.Popen([sys.executable, "-m", "agent.cli", "sim", "--gui", "--listen", endpoint,
-                             "--instance", "gui"], stdout=subprocess.PIPE, stderr=open(stderr_path, "w"),
-                            text=True, env=env)
+                             "--instance", "gui"], stdout=subprocess.PIPE, stderr=stderr, text=True, env=env)
+    stderr.close()  # the child has its own copy
     sel = selectors.DefaultSelector()
     sel.register(proc.stdout, selectors.EVENT_READ)
     line = ""
@@ -326,5 +327,6 @@ def gui_sim(xvfb_display, tmp_path):
             proc.kill()
             proc.wait(timeout=10)
             pytest.fail(f"`showme sim --gui` did not stop on SIGTERM: {stderr_path.read_text()[-3000:]}")
+    proc.stdout.close()
     if proc.returncode != 0:
         pytest.fail(f"`showme sim --gui` exited with {proc.returncode}: {stderr_path.read_text()[-3000:]}")
