@@ -16,6 +16,9 @@ from pathlib import Path
 DEVICE = "showme_mic"
 """The PCM's name, as PortAudio lists it."""
 
+SPEAKER = "showme_speaker"
+"""A playback PCM (the `file` plugin, slave `null`) that writes what is played to a raw file."""
+
 ASOUNDRC = """\
 pcm.{name} {{
     type file
@@ -24,15 +27,24 @@ pcm.{name} {{
     file "{captured}"
     format "raw"
 }}
+pcm.{speaker} {{
+    type file
+    slave.pcm "null"
+    file "{played}"
+    format "raw"
+}}
 """
 
 
-def alsa_env(tmp_path: Path, fifo: Path, captured: Path, name: str = DEVICE) -> dict[str, str]:
-    """The environment of a child whose ALSA config adds the file device (XDG_CONFIG_HOME/alsa/asoundrc,
-    which alsa.conf loads after ~/.asoundrc; HOME and the models stay as they are)."""
+def alsa_env(tmp_path: Path, fifo: Path, captured: Path, name: str = DEVICE, played: Path | None = None) -> dict[str, str]:
+    """The environment of a child whose ALSA config adds the file devices (XDG_CONFIG_HOME/alsa/asoundrc,
+    which alsa.conf loads after ~/.asoundrc; HOME and the models stay as they are): the microphone
+    `name` and the speaker SPEAKER, which writes what is played to `played` (raw, as opened)."""
     conf = tmp_path / "xdg" / "alsa"
     conf.mkdir(parents=True)
-    (conf / "asoundrc").write_text(ASOUNDRC.format(name=name, fifo=fifo, captured=captured))
+    played = played or tmp_path / "played.raw"
+    (conf / "asoundrc").write_text(ASOUNDRC.format(name=name, fifo=fifo, captured=captured, speaker=SPEAKER,
+                                                   played=played))
     return {**os.environ, "XDG_CONFIG_HOME": str(tmp_path / "xdg")}
 
 

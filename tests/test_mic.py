@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from alsamic import DEVICE, device_pcm
+from alsamic import DEVICE, SPEAKER, device_pcm
 
 SHOWME = str(Path(sys.executable).with_name("showme"))
 REQUEST = "can you move the red block around the green block"
@@ -65,10 +65,10 @@ def run_listen(feeder, wav, env, *args, timeout=120):
     return proc.returncode, out, "".join(err_lines) + err, time.monotonic() - t0
 
 
-def test_mic_listen_hears_a_request_through_the_alsa_file_device(alsa_mic, utterance_wav, tmp_path):
+def test_mic_listen_hears_a_request_through_the_alsa_file_device(alsa_mic, utterance_wav, tmp_path, vosk_recognizer):
     env, feeder, captured = alsa_mic
     rc, out, err, _ = run_listen(feeder, utterance_wav(REQUEST), env, "--turns", "1", "--seconds", "90",
-                                 "--store", str(tmp_path / "c.db"))
+                                 "--store", str(tmp_path / "c.db"), "--output-device", SPEAKER)
     assert feeder.go.is_set(), err
     assert (feeder.rate, feeder.channels) == (44100, 2), err  # the device's rate (PortAudio's default), stereo
     assert rc == 0, err
@@ -78,6 +78,13 @@ def test_mic_listen_hears_a_request_through_the_alsa_file_device(alsa_mic, utter
     # what the device delivered (the file plugin writes it out as read) is what was fed, 44.1 kHz stereo
     got = captured.read_bytes()
     assert len(got) >= len(feeder.speech) and got[:len(feeder.speech)] == feeder.speech
+    # and the reply was spoken on the speaker device (44.1 kHz mono s16 as played): Vosk hears it
+    from nlg.playback import resample
+
+    played = (tmp_path / "played.raw").read_bytes()
+    assert len(played) > 44100 * 2, err  # more than a second of speech
+    heard = vosk_recognizer.transcribe(resample(played, 44100, 16000).tobytes()).text
+    assert {"show", "around", "means"} <= set(heard.split()), heard
 
 
 def test_mic_listen_ends_at_the_end_of_input(alsa_mic, utterance_wav, tmp_path):
@@ -86,7 +93,7 @@ def test_mic_listen_ends_at_the_end_of_input(alsa_mic, utterance_wav, tmp_path):
     env, feeder, _ = alsa_mic
     feeder.eof_after_s = 0.3  # less than the end-of-utterance silence: the stop ends the utterance
     rc, out, err, elapsed = run_listen(feeder, utterance_wav(REQUEST), env, "--seconds", "90",
-                                       "--store", str(tmp_path / "c.db"))
+                                       "--store", str(tmp_path / "c.db"), "--no-speak")
     assert rc == 0, err
     assert re.search(rf"showme listen: end of input: {DEVICE} gave [\d.]+ s of audio in [\d.]+ s", err), err
     lines = out.splitlines()

@@ -42,13 +42,14 @@ def demo_message(demo: Demonstration) -> DemoMessage:
     from sim.scene import PALETTE
 
     frames = []
+    heights = demo.heights
     for i, t in enumerate(demo.t):
         objs = []
         for j, obj in enumerate(demo.objects):
             x, y = (float(v) for v in demo.pos[i, j])
             yaw = 0.0 if demo.yaw is None else float(demo.yaw[i, j])
             objs.append(ObjectPose(id=obj, colour=obj if obj in PALETTE else "grey", size=demo.block_size,
-                                   position=(x, y, demo.block_size / 2), yaw=yaw))
+                                   position=(x, y, float(heights[i, j])), yaw=yaw))
         frames.append(ScenePoses(t=float(t), objects=tuple(objs)))
     return DemoMessage(frames=tuple(frames), binding=dict(demo.binding))
 
@@ -143,8 +144,10 @@ def recorded_binding(frames: list[ScenePoses]) -> dict[str, str]:
     return binding
 
 
-def converse(client: DialogueClient, lines: Iterable[str], out: IO[str], *, echo: bool = True) -> int:
-    """Feed `lines` to the agent, printing its turns; 0 at the end of input or /quit."""
+def converse(client: DialogueClient, lines: Iterable[str], out: IO[str], *, echo: bool = True,
+             player: Any = None) -> int:
+    """Feed `lines` to the agent, printing its turns (and speaking them with `player`, an
+    nlg.playback.Player); 0 at the end of input or /quit."""
     from sim.capture import Recorder
 
     with Recorder(client.session, client.keys) as recorder:
@@ -170,6 +173,10 @@ def converse(client: DialogueClient, lines: Iterable[str], out: IO[str], *, echo
             for turn in turns:
                 if turn.text:
                     print(f"agent: {turn.text}", file=out, flush=True)
+                    if player is not None:
+                        player.say(turn.text)
+            if player is not None:
+                player.wait()  # the reply is heard before the next line is read
     return 0
 
 
@@ -208,9 +215,10 @@ def _recording(client: DialogueClient, recorder: Any, out: IO[str]) -> list[Dial
 
 def chat(lines: Iterable[str], out: IO[str] = sys.stdout, *, config: zenoh.Config | None = None,
          keys: Keys | None = None, embedded: bool = True, store_path: str | None = None,
-         with_sim: bool = False, echo: bool = True, timeout_s: float = DEFAULT_TURN_TIMEOUT_S) -> int:
+         with_sim: bool = False, echo: bool = True, timeout_s: float = DEFAULT_TURN_TIMEOUT_S,
+         player: Any = None) -> int:
     """A conversation: against the embedded stack (agent in this process) or, with embedded=False,
-    against a service reached through `config`."""
+    against a service reached through `config`; `player` (an nlg.playback.Player) speaks the replies."""
     from agent.bus.config import loopback_config
 
     keys = keys or Keys()
@@ -220,9 +228,9 @@ def chat(lines: Iterable[str], out: IO[str] = sys.stdout, *, config: zenoh.Confi
 
         with open_agent(config, keys, store_path=store_path, with_sim=with_sim) as app, \
                 DialogueClient(app.session, keys, timeout_s=timeout_s) as client:
-            return converse(client, lines, out, echo=echo)
+            return converse(client, lines, out, echo=echo, player=player)
     with zenoh.open(config) as session, DialogueClient(session, keys, timeout_s=timeout_s) as client:
-        return converse(client, lines, out, echo=echo)
+        return converse(client, lines, out, echo=echo, player=player)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -233,6 +241,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--store", metavar="FILE", default=None, help="concept store of the embedded agent")
     parser.add_argument("--sim", action="store_true", help="also run the simulator peer in the embedded stack")
     parser.add_argument("--script", metavar="FILE", help="read the user's lines from FILE instead of stdin")
+    parser.add_argument("--voice", action="store_true",
+                        help="speak the agent's replies (piper, espeak-ng as the fallback) on the speakers")
+    parser.add_argument("--output-device", metavar="NAME|INDEX",
+                        help="PortAudio output device for --voice: its index or (part of) its name (default: the default output)")
+    parser.add_argument("--wav-dir", metavar="DIR",
+                        help="with --voice, also write each spoken reply as DIR/reply-NN.wav; with no output "
+                             "device, only that")
     add_zenoh_options(parser)
 
 
@@ -258,8 +273,32 @@ def run(args: argparse.Namespace) -> int:
     else:
         lines = _stdin_lines()
         echo = not sys.stdin.isatty()
-    return chat(lines, sys.stdout, config=config, keys=keys, embedded=not args.remote, store_path=args.store,
-                with_sim=args.sim, echo=echo)
+    if not args.voice:
+        if args.output_device or args.wav_dir:
+            raise UsageError("--output-device and --wav-dir go with --voice")
+        return chat(lines, sys.stdout, config=config, keys=keys, embedded=not args.remote, store_path=args.store,
+                    with_sim=args.sim, echo=echo)
+    from agent.commands.listen import parse_device
+    from nlg.playback import NoOutputDevice, Player
+
+    device = parse_device(args.output_device)
+    play = True
+    try:
+        from nlg.playback import output_device
+
+        output_device(device)
+    except NoOutputDevice as err:
+        if args.output_device or not args.wav_dir:
+            raise UsageError(f"{err}; --wav-dir DIR writes the spoken replies as WAV files instead") from None
+        play = False
+        print(f"showme chat: {err}: the replies go to {args.wav_dir} only", file=sys.stderr, flush=True)
+
+    def said_so(message: str) -> None:
+        print(f"showme chat: speech output stopped ({message}); the chat goes on in text", file=sys.stderr, flush=True)
+
+    with Player(device, wav_dir=args.wav_dir, play=play, on_error=said_so) as player:
+        return chat(lines, sys.stdout, config=config, keys=keys, embedded=not args.remote, store_path=args.store,
+                    with_sim=args.sim, echo=echo, player=player)
 
 
 def _stdin_lines() -> Iterable[str]:

@@ -186,9 +186,12 @@ class _MicStream:
 
 def listen(out: IO[str] = sys.stdout, *, device: str | int | None = None, seconds: float | None = None,
            turns: int | None = None, store_path: str | None = None, vosk_model: str | None = None,
-           err: IO[str] = sys.stderr) -> int:
+           err: IO[str] = sys.stderr, player: Any = None) -> int:
     """Capture and converse until Ctrl-C, `seconds` (wall clock), the agent's `turns`-th turn, or
-    the end of the capture stream. 0, or 1 when the capture stream failed."""
+    the end of the capture stream. 0, or 1 when the capture stream failed.
+
+    `player` (an nlg.playback.Player) speaks the agent's turns; while it speaks the captured
+    audio is replaced by silence (half duplex: the agent does not hear itself)."""
     import sounddevice as sd
 
     from agent.app import open_agent
@@ -213,7 +216,7 @@ def listen(out: IO[str] = sys.stdout, *, device: str | int | None = None, second
         if clock["frames"] / rate > too_fast(time.monotonic() - clock["t0"]):
             blocks.put(None)  # no microphone gives more audio than time has passed: the input has ended
             raise sd.CallbackStop
-        blocks.put(bytes(data))
+        blocks.put(bytes(len(data)) if player is not None and player.speaking.is_set() else bytes(data))
 
     said = 0
     status = 0
@@ -242,7 +245,10 @@ def listen(out: IO[str] = sys.stdout, *, device: str | int | None = None, second
                 print(f"you: {t.text or '[nothing recognized]'} (confidence {conf:.2f})", file=out, flush=True)
                 fresh = True
             for item in mine:
-                print(f"agent: {item.message(DialogueTurn).data.text}", file=out, flush=True)
+                text = item.message(DialogueTurn).data.text
+                print(f"agent: {text}", file=out, flush=True)
+                if player is not None and text:
+                    player.say(text)
                 said += 1
                 fresh = False
             return len(got) + len(mine)
@@ -297,6 +303,8 @@ def listen(out: IO[str] = sys.stdout, *, device: str | int | None = None, second
                 time.sleep(0.05)
                 if show():
                     quiet_until = time.monotonic() + LINGER_S
+        if player is not None:
+            player.wait(60.0)  # the last reply is heard out
     if problems:
         print(f"showme listen: {len(problems)} capture block(s) flagged by PortAudio ({problems[0]})", file=err,
               flush=True)
@@ -321,6 +329,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="stop after the agent's N-th turn (its confirmation questions count)")
     parser.add_argument("--store", metavar="FILE", default=None, help="concept store of the embedded agent")
     parser.add_argument("--vosk-model", metavar="DIR", help="Vosk model directory")
+    parser.add_argument("--output-device", metavar="NAME|INDEX",
+                        help="PortAudio output device for the agent's spoken replies (default: the default output)")
+    parser.add_argument("--no-speak", action="store_true", help="print the agent's replies only, do not speak them")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -341,5 +352,24 @@ def run(args: argparse.Namespace) -> int:
         input_device(device)
     except NoDeviceError as err:
         raise UsageError(str(err)) from None
-    return listen(sys.stdout, device=device, seconds=args.seconds, turns=args.turns, store_path=args.store,
-                  vosk_model=args.vosk_model)
+    if args.no_speak:
+        return listen(sys.stdout, device=device, seconds=args.seconds, turns=args.turns, store_path=args.store,
+                      vosk_model=args.vosk_model)
+    from nlg.playback import NoOutputDevice, Player, output_device
+
+    out_device = parse_device(args.output_device)
+    try:
+        output_device(out_device)
+    except NoOutputDevice as err:
+        if args.output_device:
+            raise UsageError(str(err)) from None
+        print(f"showme listen: {err}: the replies are printed only", file=sys.stderr, flush=True)
+        return listen(sys.stdout, device=device, seconds=args.seconds, turns=args.turns, store_path=args.store,
+                      vosk_model=args.vosk_model)
+
+    def said_so(message: str) -> None:
+        print(f"showme listen: speech output stopped ({message}); replies are printed only", file=sys.stderr, flush=True)
+
+    with Player(out_device, on_error=said_so) as player:
+        return listen(sys.stdout, device=device, seconds=args.seconds, turns=args.turns, store_path=args.store,
+                      vosk_model=args.vosk_model, player=player)
