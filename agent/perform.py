@@ -96,7 +96,11 @@ def _prepare(planner: Planner, scene: Scene, binding: Mapping[str, str], rng: np
 def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: World,
             rng: np.random.Generator | None = None, planner: Planner | None = None) -> PerformResult:
     """Plan the concept in `scene`, execute the plan in `world`, and check the executed
-    trajectory against the concept under the learner's noise handling."""
+    trajectory against the concept under the learner's noise handling.
+
+    `binding` maps the concept's roles to blocks of the scene; for a multi-object concept
+    (the dynamic binding, is_dynamic) its values are the blocks to move, each once
+    ({}: every block of the scene)."""
     rng = rng or np.random.default_rng(0)
     t0 = time.perf_counter()
     setup: list[dict[str, Any]] = []
@@ -104,7 +108,9 @@ def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: W
     try:
         if planner is None and is_dynamic(concept):
             # the paper's dynamic binding: one move per block (agent/core/sequence.py)
-            plan = SequencePlanner(concept).plan(world2d(scene), rng)
+            # the blocks to move are the binding's (a set request's members), or every block
+            members = tuple(dict.fromkeys(binding.values())) or None
+            plan = SequencePlanner(concept).plan(world2d(scene), rng, objects=members)
             if not plan.ok:
                 return PerformResult(False, f"I could not find a way to do it: {plan.reason}.", plan, None, None,
                                      time.perf_counter() - t0)

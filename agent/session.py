@@ -24,7 +24,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from agent.bus.messages import Act, Expects
-from agent.core.concepts import Concept, Demonstration, DemoError
+from agent.core.concepts import Concept, Demonstration, DemoError, set_binding, set_members
 from agent.core.learner import Lesson, finish, start_lesson
 from agent.core.patterns import Mined
 from agent.core.scoring import concept_implies
@@ -34,7 +34,7 @@ from nlg.questions import names_for, noun_phrase, question
 from nlu import lexicon as lx
 from nlu.answers import Answer
 from nlu.parse import Command, Move, Request, Unknown
-from nlu.refer import Ambiguous, Missing, RefExpr, Resolved, SceneObject, resolve
+from nlu.refer import Ambiguous, Missing, RefExpr, Resolved, ResolvedSet, SceneObject, resolve
 from sim.scene import PALETTE, Scene, SceneError, random_scene
 
 _LOGGER = logging.getLogger(__name__)
@@ -103,6 +103,11 @@ class _Pending:
     path: str | None
     manner: str | None
     parent: str | None = None
+    dynamic: bool = False
+    """A multi-object goal ('stack the blocks'): learned with the paper's dynamic binding
+    (last_moved, next_moved); `binding` then names the set's members (set_binding)."""
+    shape: str | None = None
+    """The goal's shape ('row', 'stack'), for the confirmation wording."""
 
 
 @dataclass
@@ -212,7 +217,11 @@ class Session:
             return self._finish_reply(out)
         binding = self._demo_binding(demo)
         if binding is None:
-            self._unusable(out, f"it does not show {', '.join(noun_phrase(o) for o in self.pending.binding.values())}")
+            if self.pending.dynamic:
+                self._unusable(out, f"it shows {demo.n_objects} block{'s' if demo.n_objects != 1 else ''}; "
+                               "a set needs at least two")
+            else:
+                self._unusable(out, f"it does not show {', '.join(noun_phrase(o) for o in self.pending.binding.values())}")
             return self._finish_reply(out)
         if self.state is State.AWAIT_DEMO:
             self._go(out, Event.DEMO_STARTED)
@@ -351,9 +360,12 @@ class Session:
         if pred.unknown_words:
             out.say(replies.unknown_words(pred.unknown_words), Act.INFORM, Expects.UTTERANCE)
             return
-        if pred.goal is not None or pred.theme is None:
-            out.say("I can only learn actions on one block and another for now, like "
-                    "'move the red block around the green block'.", Act.INFORM, Expects.UTTERANCE)
+        if pred.goal is not None and pred.theme is None and pred.landmark is None:
+            self._goal_request(pred, out)
+            return
+        if pred.theme is None:
+            out.say("I can learn actions on one block and another, like 'move the red block around the green "
+                    "block', and on a set of blocks, like 'build a row of blocks'.", Act.INFORM, Expects.UTTERANCE)
             return
         # The landmark first when it is named outright: "move the block around the green block"
         # then asks only about the blocks that can be the theme.
@@ -378,6 +390,40 @@ class Session:
         name = pred.concept_name
         self.pending = _Pending(concept=name, roles=pred.roles, binding=binding, verb=verb_word,
                                 path=pred.path, manner=pred.manner)
+        concept = self.store.get(name)
+        if concept is not None:
+            self._go(out, Event.KNOWN_CONCEPT)
+            self._perform(out, concept)
+            return
+        self.pending.parent = self._parent_of(name)
+        self._reset_demo()
+        self._go(out, Event.UNKNOWN_CONCEPT)
+        out.say(replies.ask_demo(name), Act.ASK_DEMO, Expects.DEMONSTRATION)
+
+    def _goal_request(self, pred: Any, out: _Out) -> None:
+        """A multi-object goal ('stack the blocks', 'build a row of the red and blue blocks'):
+        the set's blocks are the binding; the concept, named by the goal, is learned with the
+        dynamic binding and performed one block at a time."""
+        goal = pred.goal
+        members = goal.members if goal.members is not None else RefExpr(text="blocks", noun="block", plural=True)
+        res = resolve(members, scene_objects(self.scene))
+        if isinstance(res, (Ambiguous, Missing)):
+            out.say(res.question, Act.INFORM, Expects.UTTERANCE)
+            return
+        ids = res.ids if isinstance(res, ResolvedSet) else (res.id,)
+        count = goal.count or (res.count if isinstance(res, ResolvedSet) else None)
+        if count is not None and count > len(ids):
+            out.say(f"I see only {len(ids)} {'block' if len(ids) == 1 else 'blocks'} for that.", Act.INFORM,
+                    Expects.UTTERANCE)
+            return
+        ids = tuple(ids[:count]) if count is not None else tuple(ids)
+        if len(ids) < 2:
+            out.say(f"I need at least two blocks to make a {replies.words(goal.shape)}; I see only "
+                    f"{noun_phrase(ids[0]) if ids else 'none'}.", Act.INFORM, Expects.UTTERANCE)
+            return
+        name = pred.concept_name
+        self.pending = _Pending(concept=name, roles=(), binding=set_binding(ids), verb=pred.verb, path=None,
+                                manner=pred.manner, dynamic=True, shape=goal.shape)
         concept = self.store.get(name)
         if concept is not None:
             self._go(out, Event.KNOWN_CONCEPT)
@@ -503,6 +549,12 @@ class Session:
         """The roles of the request on a recording: the request's objects when the recording has
         them, else the recording's own binding of the same roles."""
         want = self.pending.binding if self.pending else {}
+        if self.pending is not None and self.pending.dynamic:
+            # the dynamic binding is over whichever blocks the demonstration moves, so it may
+            # show other blocks than the request's (or more of them); its own binding is kept
+            if demo.n_objects < 2:
+                return None
+            return {r: o for r, o in demo.binding.items() if o in demo.objects}
         if want and all(o in demo.objects for o in want.values()):
             return dict(want)
         own = dict(demo.binding)
@@ -522,7 +574,7 @@ class Session:
         parent = self.store.get(pending.parent) if pending.parent else None
         roles = tuple(r for r in pending.roles)
         try:
-            lesson = start_lesson([demo], roles, known=parent.confirmed if parent else ())
+            lesson = start_lesson([demo], roles, dynamic=pending.dynamic, known=parent.confirmed if parent else ())
         except DemoError as err:
             self._unusable(out, str(err))
             return
@@ -594,6 +646,9 @@ class Session:
     # --- performing -------------------------------------------------------------------------
 
     def _action(self, pending: _Pending) -> str:
+        if pending.dynamic:
+            return replies.goal_phrase(pending.verb, pending.shape or pending.concept,
+                                       [noun_phrase(o) for o in set_members(pending.binding)])
         names = names_for(pending.binding)
         return replies.action_phrase(pending.verb, names.get("theme"), pending.path,
                                      names.get("landmark") if "landmark" in pending.binding else None,

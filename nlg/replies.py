@@ -9,8 +9,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-from agent.core.concepts import Concept
+from agent.core.concepts import DYNAMIC_ROLES, Concept
 from nlg.questions import statement
+from nlu import lexicon as lx
 
 MOTION_VERB = "slide"
 """The verb of a confirmation when the request's verb only says 'move' (move, push, put...)."""
@@ -56,6 +57,26 @@ def action_phrase(verb: str | None, theme: str | None, path: str | None, landmar
     if manner:
         parts.append(words(manner))
     return " ".join(parts)
+
+
+def set_phrase(names: Sequence[str]) -> str:
+    """A set of blocks: ['the red block', 'the green block'] -> 'the red and green blocks'
+    (noun phrases of another form are joined as they are)."""
+    names = list(names)
+    heads = [n[len("the "):-len(" block")] for n in names if n.startswith("the ") and n.endswith(" block")]
+    if len(names) > 1 and len(heads) == len(names):
+        return f"the {_join(heads)} blocks"
+    return _join(names)
+
+
+def goal_phrase(verb: str | None, shape: str, members: Sequence[str]) -> str:
+    """A multi-object action: 'stack the red, green and blue blocks' (a verb that says the
+    shape: stack, line up), else 'build the red, green and blue blocks into a row'."""
+    entry = lx.VERB_BY_LEMMA.get(verb) if verb else None
+    blocks = set_phrase(members)
+    if entry is not None and entry.goal == shape:
+        return f"{entry.forms[0]} {blocks}"
+    return f"{verb or 'arrange'} {blocks} into a {words(shape)}"
 
 
 def confirm_perform(action: str) -> str:
@@ -116,8 +137,11 @@ def demo_restart(concept: str) -> str:
 def explain(concept: Concept, names: Mapping[str, str] | None = None) -> str:
     """'What does around mean?': the confirmed patterns of a concept in plain English."""
     names = {**EXPLAIN_NAMES, **(names or {})}
-    head_action = action_phrase(None, names.get("theme") if "theme" in concept.roles else None,
-                                concept.name, names.get("landmark") if "landmark" in concept.roles else None)
+    if any(r in DYNAMIC_ROLES for r in concept.roles):  # a multi-object goal, named by its shape
+        head_action = f"make a {words(concept.name)}"
+    else:
+        head_action = action_phrase(None, names.get("theme") if "theme" in concept.roles else None,
+                                    concept.name, names.get("landmark") if "landmark" in concept.roles else None)
     if not concept.confirmed:
         return f"I know the word {words(concept.name)}, but nobody confirmed anything about it yet."
     facts = [statement(p, names) for p in concept.confirmed]

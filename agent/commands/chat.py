@@ -27,7 +27,7 @@ from agent.bus.messages import (
     ScenePoses,
 )
 from agent.bus.node import Inbox, RemoteError, alive_peers, publish, request, wait_until
-from agent.core.concepts import Demonstration
+from agent.core.concepts import Demonstration, set_binding
 
 HELP = "a typed conversation with the agent: teach by typed moves or /demo FILE, then ask it to act"
 
@@ -36,9 +36,14 @@ DEFAULT_TURN_TIMEOUT_S = 60.0
 
 
 def demo_message(demo: Demonstration) -> DemoMessage:
-    """A Demonstration as the `demo` message of demo/<sid> (frames of poses plus binding)."""
+    """A Demonstration as the `demo` message of demo/<sid> (frames of poses plus binding).
+
+    Heights go with the poses (a stack stays a stack); a demonstration without a role
+    binding (a multi-object one: synthetic.row, a trajectory file) names every block as a
+    member of the set (concepts.set_binding), since a `demo` message needs a binding."""
     from sim.scene import PALETTE
 
+    heights = demo.heights
     frames = []
     for i, t in enumerate(demo.t):
         objs = []
@@ -46,9 +51,9 @@ def demo_message(demo: Demonstration) -> DemoMessage:
             x, y = (float(v) for v in demo.pos[i, j])
             yaw = 0.0 if demo.yaw is None else float(demo.yaw[i, j])
             objs.append(ObjectPose(id=obj, colour=obj if obj in PALETTE else "grey", size=demo.block_size,
-                                   position=(x, y, demo.block_size / 2), yaw=yaw))
+                                   position=(x, y, float(heights[i, j])), yaw=yaw))
         frames.append(ScenePoses(t=float(t), objects=tuple(objs)))
-    return DemoMessage(frames=tuple(frames), binding=dict(demo.binding))
+    return DemoMessage(frames=tuple(frames), binding=dict(demo.binding) or set_binding(demo.objects))
 
 
 class DialogueClient:

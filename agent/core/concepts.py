@@ -27,6 +27,22 @@ CONCEPT_SCHEMA = 1
 """Version of the concept JSON document (docs/concepts.md)."""
 
 
+SET_ROLE = "set"
+"""The role of a multi-object request's blocks (nlu.parse.Predicate.roles); member k is bound as 'set<k>'."""
+
+
+def set_binding(ids: Sequence[str]) -> dict[str, str]:
+    """The binding of a set of blocks: {'set1': first, 'set2': second, ...} (a binding maps
+    a role to one object, so each member has a role of its own)."""
+    return {f"{SET_ROLE}{k}": obj for k, obj in enumerate(dict.fromkeys(ids), start=1)}
+
+
+def set_members(binding: Mapping[str, str]) -> tuple[str, ...]:
+    """The members of a set binding, in order."""
+    keys = [r for r in binding if r.startswith(SET_ROLE) and r[len(SET_ROLE):].isdigit()]
+    return tuple(binding[r] for r in sorted(keys, key=lambda r: int(r[len(SET_ROLE):])))
+
+
 class DemoError(ValueError):
     """A demonstration that cannot be used, with the reason."""
 
