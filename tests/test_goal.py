@@ -144,6 +144,12 @@ def test_goal_enough_questions_performs_a_row_of_the_named_blocks(make_session, 
     assert sorted(performer.last.plan.order) == ["blue", "green", "red"]
     ok, why = final_row(performer.last)
     assert ok, why
+    # two blocks make one pair: "the same distance and direction at every step" has nothing to
+    # compare and holds, as the planner judged it
+    r = s.handle_text("line up the red and blue blocks")
+    assert r.texts == ["OK. Let me line up the red and blue blocks.", "Done: I lined up the red and blue blocks."]
+    assert performer.last.ok, performer.last.message
+    assert sorted(performer.last.plan.order) == ["blue", "red"]
 
 
 def test_goal_typed_moves_teach_a_set(make_session, store):

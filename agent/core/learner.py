@@ -10,7 +10,8 @@ from typing import Any
 import numpy as np
 
 from agent.core.concepts import DYNAMIC_ROLES, Concept, Demonstration, DemoError, Pattern
-from agent.core.patterns import DemoSeries, Mined, demo_series, holds, learn_params, mine
+from agent.core.features import UNDEFINED
+from agent.core.patterns import DemoSeries, Mined, compare, demo_series, holds, learn_params, mine
 from agent.core.preprocess import Preprocess
 from agent.core.scoring import DEFAULT_THRESHOLD, QuestionQueue
 
@@ -170,11 +171,27 @@ def recognize(concept: Concept, demo: Demonstration, min_fraction: float = RECOG
     for p in concept.confirmed:
         s = ds.series.get((p.feature, tuple(p.roles)))
         frac, obs = holds(p, s) if s is not None else (0.0, 0)
+        if obs == 0 and s is not None:
+            frac, obs = _one_pair(p, s)
         frac = 0.0 if obs == 0 or np.isnan(frac) else frac
         n_ok += fraction_ok(p, frac, min_fraction)
         held.append((p, frac))
     score = n_ok / len(concept.confirmed) if concept.confirmed else 0.0
     return Recognition(concept.name, score, tuple(held))
+
+
+def _one_pair(p: Pattern, s: np.ndarray) -> tuple[float, int]:
+    """A pattern over the dynamic binding on a performance with one pair (two blocks moved):
+    a step has nothing to compare and holds, a start_end compares the pair with itself, as
+    the SequencePlanner judges them (_admits, failed_at_end); anything else, no observation."""
+    d = s[s != UNDEFINED]
+    if tuple(p.roles) != DYNAMIC_ROLES or d.shape[0] != 1:
+        return float("nan"), 0
+    if p.template == "step":
+        return 1.0, 1
+    if p.template == "start_end":
+        return float(compare(p.op, d[:1].astype(int), d[:1].astype(int))[0]), 1
+    return float("nan"), 0
 
 
 def truthful_answer(p: Pattern, demos: Sequence[DemoSeries], min_fraction: float = RECOGNITION_FRACTION,
