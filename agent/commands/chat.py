@@ -45,7 +45,6 @@ def demo_message(demo: Demonstration) -> DemoMessage:
     member of the set (concepts.set_binding), since a `demo` message needs a binding."""
     from sim.scene import PALETTE
 
-    heights = demo.heights
     frames = []
     heights = demo.heights
     for i, t in enumerate(demo.t):
