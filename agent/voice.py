@@ -46,7 +46,7 @@ from agent.bus.messages import (
     decode,
     encode,
 )
-from agent.bus.node import Node, Request, RemoteError, request, wait_until
+from agent.bus.node import RELIABLE, Node, Request, RemoteError, request, wait_until
 from nlu.asr import SAMPLE_RATE, Transcript
 from nlu.grammar import Grammars
 from nlu.listen import ConfidencePolicy, ConfirmGate, Heard, Listener, Partial, decode as decode_utterance
@@ -90,7 +90,7 @@ def publish_audio(session: zenoh.Session, key: str, pcm: bytes, sid: str | None,
     before the listener's declaration has reached this session is lost, and a stream
     without its start would never be heard. With match_timeout_s <= 0 it does not wait
     (the agent's own speech goes out whether or not anyone listens)."""
-    publisher = session.declare_publisher(key)
+    publisher = session.declare_publisher(key, congestion_control=RELIABLE)
     try:
         if match_timeout_s > 0:
             wait_until(lambda: publisher.matching_status.matching, match_timeout_s, f"a listener on {key}")

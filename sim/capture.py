@@ -17,6 +17,7 @@ import zenoh
 
 from agent.bus.keys import Keys
 from agent.bus.messages import DEMO_MAX_BYTES, DemoMessage, MessageError, ScenePoses, decode, encode, encoding_of
+from agent.bus.node import RELIABLE
 from agent.core.concepts import Demonstration, DemoError
 
 _LOGGER = logging.getLogger(__name__)
@@ -222,7 +223,8 @@ def publish_demo(session: zenoh.Session, keys: Keys, sid: str, frames: Sequence[
                  binding: Mapping[str, str], *, source: str | None = None) -> None:
     """Publish a whole demonstration on demo/<sid> (a client's side)."""
     msg = DemoMessage(frames=tuple(frames), binding=dict(binding))
-    session.put(keys.demo(sid), encode(msg, session_id=sid, source=source), encoding=encoding_of(DemoMessage.TYPE))
+    session.put(keys.demo(sid), encode(msg, session_id=sid, source=source), encoding=encoding_of(DemoMessage.TYPE),
+                congestion_control=RELIABLE)
 
 
 def wait_demo(session: zenoh.Session, keys: Keys, sid: str, timeout_s: float = 60.0) -> Demonstration:

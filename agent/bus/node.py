@@ -320,9 +320,17 @@ def serve_queryable(session: zenoh.Session, key: str, handle: Handler, *, source
 
 # --- publishing --------------------------------------------------------------------------------
 
+RELIABLE = zenoh.CongestionControl.BLOCK
+"""Congestion control of every message whose loss breaks a protocol (dialogue turns and inputs,
+transcripts, errors, demonstrations, audio streams' start/chunk/stop): zenoh's default, DROP,
+drops a put when the transmission queue is full, which a loaded machine reaches with a burst of
+audio chunks. Pose frames (scene/poses) keep DROP: a stream where the next frame replaces a lost one."""
+
+
 def publish(session: zenoh.Session, key: str, msg: Any, *, attachment: bytes | None = None, **envelope: Any) -> None:
-    """Put one message on `key` with its encoding; envelope fields as in messages.encode."""
-    session.put(key, encode(msg, **envelope), encoding=encoding_of(msg.TYPE), attachment=attachment)
+    """Put one message on `key` with its encoding (never dropped: RELIABLE); envelope fields as in messages.encode."""
+    session.put(key, encode(msg, **envelope), encoding=encoding_of(msg.TYPE), attachment=attachment,
+                congestion_control=RELIABLE)
 
 
 def publish_error(session: zenoh.Session, keys: Keys, role: str, sid: str | None, code: str, message: str,
@@ -331,7 +339,7 @@ def publish_error(session: zenoh.Session, keys: Keys, role: str, sid: str | None
     _LOGGER.warning("error/%s/%s: %s: %s", role, sid or NO_SESSION, code, message)
     session.put(keys.error(role, sid or NO_SESSION),
                 error_body(code, message, context, session_id=sid, source=source),
-                encoding=encoding_of(Error.TYPE))
+                encoding=encoding_of(Error.TYPE), congestion_control=RELIABLE)
 
 
 def declare_alive(session: zenoh.Session, keys: Keys, role: str, instance: str) -> zenoh.LivelinessToken:

@@ -151,7 +151,9 @@ class _MicStream:
 
         self._attachment = audio_attachment
         self.sid = sid
-        self.publisher = session.declare_publisher(key)
+        from agent.bus.node import RELIABLE
+
+        self.publisher = session.declare_publisher(key, congestion_control=RELIABLE)
         # a start put before the adapter's subscription reached this session would be lost
         wait_until(lambda: self.publisher.matching_status.matching, match_timeout_s, f"a listener on {key}")
         self.seq = self.offset = 0
