@@ -15,6 +15,10 @@ noise (in a child process, so piper's memory is not the agent's), then:
    each utterance's audio stream to the agent's reply turn.
 3. prints the peak memory of the agent's process (parent: spaCy, zenoh, piper) and of its
    Vosk child.
+4. per voice and noise level, the paper's whole lesson by voice to a performance: the spoken
+   request, the real recording SlideAround:Session1:0, every question answered truthfully
+   with that voice's "yes"/"no" (agent.teacher), the performance in pybullet judged by
+   bench/perform.py's independent "around" checker.
 
 Four of the ten requests are worded unlike the grammar's generated sentences (fillers, "it",
 a manner, "to the left of"), so the grammar is not only tested on its own sentences.
@@ -199,6 +203,73 @@ def dialogues(items) -> tuple[list[tuple[str, float]], int, int]:
     return replies, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, child_kib
 
 
+def lessons_performed(items) -> list[dict]:
+    """The paper's whole lesson by voice, per voice and noise level: the spoken request, the real
+    recording SlideAround:Session1:0 as the demonstration, every question answered truthfully
+    with that voice's "yes" or "no" WAV (agent.teacher, from the other recordings), then the
+    agent performs in pybullet; bench/perform.py's independent checker judges the performance."""
+    import importlib.util
+
+    import zenoh
+
+    from agent import realdata
+    from agent.app import open_agent
+    from agent.bus.config import free_port, loopback_config
+    from agent.bus.messages import Act, Expects
+    from agent.commands.talk import SpokenDialogue, TurnLog
+    from agent.core.concepts import Pattern
+    from agent.teacher import TruthfulTeacher
+    from nlu.audio import load_pcm16k
+
+    spec = importlib.util.spec_from_file_location("bench_perform", ROOT / "bench" / "perform.py")
+    checks = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(checks)
+    demos = realdata.load()
+    (shown,) = realdata.select(demos, "SlideAround:Session1:0")
+    teacher = TruthfulTeacher.from_demos([d.demo for d in demos if d.action == shown.action and d is not shown],
+                                         ("theme", "landmark"))
+    by_voice: dict[tuple, dict] = {}
+    for kind, ti, text, label, engine, noise, path, _ in items:
+        by_voice.setdefault((label, noise), {})[(kind, ti)] = path
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        ep = f"tcp/127.0.0.1:{free_port()}"
+        with open_agent(loopback_config(listen=[ep]), store_path=Path(tmp) / "concepts.db", with_sim=False,
+                        perform=True, instance="bench", voice=True, speak=False) as app, \
+                zenoh.open(loopback_config(connect=[ep])) as session:
+            for n, ((label, noise), paths) in enumerate(by_voice.items()):
+                row = dict(voice=label, noise=bool(noise), answers=0, performed=False, checked=False, why="")
+                with SpokenDialogue(session, app.keys, timeout_s=120, speak=False, stream_id=f"lesson{n}") as talk:
+                    log = TurnLog("request")
+                    talk.say_pcm(load_pcm16k(paths[("request", 0)]), log)
+                    turns = []
+                    if log.agent and "show me" in log.agent[-1].lower():
+                        log = TurnLog("demo")
+                        talk.show(shown.demo, log)
+                        turns = log.turns
+                    if not turns:
+                        row["why"] = f"request heard as {[h.text for h in log.heard]}: {log.agent}"
+                    while turns and turns[-1].expects == Expects.YES_NO and turns[-1].question:
+                        yes = teacher(Pattern.from_json(turns[-1].question))
+                        log = TurnLog("answer")
+                        talk.say_pcm(load_pcm16k(paths[("answer", 0 if yes else 1)]), log)
+                        row["answers"] += 1
+                        turns = log.turns
+                    result = app.performer.last
+                    row["performed"] = any(t.act == Act.PERFORM_DONE for t in turns or [])
+                    if result is not None and result.execution is not None:
+                        ex = result.execution
+                        a, b = ex.objects.index("red"), ex.objects.index("green")
+                        row["checked"] = bool(checks.check_around(ex.pos, a, b, ex.block_size)
+                                              and checks.landmark_still(ex.pos, a, b, ex.block_size))
+                    elif not row["why"]:
+                        row["why"] = f"no performance: {[t.text for t in turns or []][-1:]}"
+                    talk.client.say("forget around")
+                    app.performer.last = None
+                rows.append(row)
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, help="keep the synthesized WAVs here (default: a temp dir)")
@@ -262,6 +333,15 @@ def main(argv=None) -> int:
     child_kib = max(child_kib, agent_child_kib)
     print(f"peak RSS: agent process {parent_kib / 1024:.0f} MiB (spaCy, zenoh, piper), Vosk child "
           f"{child_kib / 1024:.0f} MiB; together {(parent_kib + child_kib) / 1024:.0f} MiB")
+
+    lessons = lessons_performed(items)
+    n_ok = sum(r["checked"] for r in lessons)
+    print(f"\nwhole lessons by voice (request, real demo SlideAround:Session1:0, every question answered "
+          f"truthfully by voice, performed in pybullet, judged by bench/perform.py's around checker): "
+          f"{n_ok}/{len(lessons)} accepted")
+    for r in lessons:
+        print(f"  {r['voice']:22} noise={int(r['noise'])} answers {r['answers']:2}  performed {int(r['performed'])}  "
+              f"checker {'ok' if r['checked'] else 'FAILED'}  {r['why']}")
 
     median_reply = statistics.median(s for _, s in replies) if replies else float("inf")
     checks = [("request WER", wer([r["err"] for r in req]), TARGETS["wer"]),

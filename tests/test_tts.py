@@ -24,13 +24,16 @@ def test_tts_synthesize_gives_speech(speakers, engine):
     assert rms(pcm) > 0.02
 
 
-# piper samples its durations (noise_w), so two calls differ by a few frames; espeak-ng is exact.
-@pytest.mark.parametrize("engine, tolerance_s", [("piper", 0.1), ("espeak", 0.01)])
-def test_tts_resamples_to_16k_for_the_bus(speakers, engine, tolerance_s):
-    native, native_rate = speakers[engine].synthesize("Okay.")
-    pcm, rate = speakers[engine].synthesize("Okay.", rate=16000)
+# piper samples its durations (noise_w) unless both noises are 0: the same text then gives the same
+# audio, so the resampled duration can be compared exactly (to a sample of the resampler); espeak-ng is exact.
+@pytest.mark.parametrize("engine", ["piper", "espeak"])
+def test_tts_resamples_to_16k_for_the_bus(engine):
+    opts = {"noise_scale": 0.0, "noise_w_scale": 0.0} if engine == "piper" else {}
+    with Speaker(Engine(engine), **opts) as speaker:
+        native, native_rate = speaker.synthesize("Okay.")
+        pcm, rate = speaker.synthesize("Okay.", rate=16000)
     assert rate == 16000
-    assert abs(duration_s(pcm, rate) - duration_s(native, native_rate)) < tolerance_s
+    assert abs(duration_s(pcm, rate) - duration_s(native, native_rate)) < 0.002
 
 
 def test_tts_to_wav_is_understood_by_asr(speakers, vosk_recognizer, tmp_path):

@@ -54,6 +54,8 @@ class TurnLog:
     """What the recognizer heard (empty for a demo or a bad turn)."""
     agent: list[str] = field(default_factory=list)
     """The agent's turns' texts (the adapter's own confirmation questions included)."""
+    turns: list[Any] = field(default_factory=list)
+    """The agent's turns themselves (agent.bus.messages.DialogueTurn)."""
     wavs: list[Path] = field(default_factory=list)
     """The spoken replies written."""
     error: str | None = None
@@ -120,6 +122,8 @@ class SpokenDialogue:
         self._replies(self.client.show(demo), log)
 
     def _replies(self, turns: Iterable[Any], log: TurnLog) -> None:
+        turns = list(turns)
+        log.turns.extend(turns)
         texts = [t.text for t in turns if t.text]
         log.agent.extend(texts)
         if self.speak and self.out_dir is not None:
