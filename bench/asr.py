@@ -219,6 +219,7 @@ def lessons_performed(items) -> list[dict]:
     from agent.commands.talk import SpokenDialogue, TurnLog
     from agent.core.concepts import Pattern
     from agent.teacher import TruthfulTeacher
+    from nlu.answers import interpret_answer
     from nlu.audio import load_pcm16k
 
     spec = importlib.util.spec_from_file_location("bench_perform", ROOT / "bench" / "perform.py")
@@ -249,10 +250,18 @@ def lessons_performed(items) -> list[dict]:
                         turns = log.turns
                     if not turns:
                         row["why"] = f"request heard as {[h.text for h in log.heard]}: {log.agent}"
-                    while turns and turns[-1].expects == Expects.YES_NO and turns[-1].question:
-                        yes = teacher(Pattern.from_json(turns[-1].question))
+                    meant = None  # what the last answer said, for the adapter's "Did you say ...?"
+                    while turns and turns[-1].expects == Expects.YES_NO:
+                        if turns[-1].question:
+                            meant = "yes" if teacher(Pattern.from_json(turns[-1].question)) else "no"
+                            wav = paths[("answer", 0 if meant == "yes" else 1)]
+                        elif meant is not None:  # "Did you say: nope?": yes when it means what was said
+                            heard = turns[-1].text.split(":", 1)[-1].strip(" ?")
+                            wav = paths[("answer", 0 if interpret_answer(heard).kind == meant else 1)]
+                        else:
+                            break
                         log = TurnLog("answer")
-                        talk.say_pcm(load_pcm16k(paths[("answer", 0 if yes else 1)]), log)
+                        talk.say_pcm(load_pcm16k(wav), log)
                         row["answers"] += 1
                         turns = log.turns
                     result = app.performer.last

@@ -568,6 +568,10 @@ class _Reader:
         else:
             other = det is not None and det.value == "a" and self.word(j - 1) == "another"
         colours, j = self._colours(j)
+        if colours and det is None and count is None and not other and self.item(j, "DET") is not None:
+            # a colour word before a determiner modifies nothing ("blue the red block": a stray
+            # word, often a misheard verb): the referring expression starts at the determiner
+            return self.ref(j, relative)
         noun = self.item(j, "NOUN")
         if noun is not None and (colours or count is not None or noun.value == "block" or det is not None or other):
             plural_noun = self.word(noun.end - 1) in lx.PLURAL_NOUNS
@@ -602,6 +606,8 @@ class _Reader:
             k = j
             while self.word(k) in (",", "and", "or", "the", "&"):
                 k += 1
+            if self.doc[j:k].text.split() == ["the"]:
+                break  # "blue the red block": no coordination without "and", "or" or a comma
             if self.item(k, "COLOUR") is not None:
                 j = k  # "red, green and blue", "red green and blue"
             else:

@@ -13,6 +13,8 @@ from nlu.parse import RULES, Command, Move, ParseError, Parser, Request, Unknown
 # text, verb, theme colours, landmark colours, path, manner, concept name
 REQUESTS = [
     ("move the red block around the green block", "move", ("red",), ("green",), "around", None, "around"),
+    # a colour before a determiner modifies nothing (speech recognition heard "move" as "blue")
+    ("blue the red block around the green block", "move", ("red",), ("green",), "around", None, "around"),
     ("can you slide the red block around the green one clockwise?", "slide", ("red",), ("green",), "around", "clockwise", "around clockwise"),
     ("push the blue cube toward the yellow block", "push", ("blue",), ("yellow",), "toward", None, "toward"),
     ("move the red block away from the green block", "move", ("red",), ("green",), "away_from", None, "away_from"),
@@ -310,3 +312,10 @@ def test_lexicon_normalise(text, expected):
 def test_lexicon_duplicate_fails(entries):
     with pytest.raises(lexicon.LexiconError):
         lexicon._check_unique("test", entries)
+
+
+def test_parse_colours_coordinate_only_with_and_or_a_comma(parser):
+    (theme,) = [parser.parse("move the red and the blue blocks next to the green block").predicate.theme]
+    assert theme.colours == ("red", "blue") and theme.plural
+    theme = parser.parse("move red the blue block past the green block").predicate.theme
+    assert theme.colours == ("blue",) and not theme.plural
