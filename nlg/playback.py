@@ -23,6 +23,9 @@ from typing import Any
 
 import numpy as np
 
+from nlu.audio import devices, find_device, from_s16le, to_s16le, write_wav
+from nlu.audio import resample as resample_float
+
 _LOGGER = logging.getLogger(__name__)
 
 
@@ -32,51 +35,28 @@ class NoOutputDevice(RuntimeError):
 
 def output_devices() -> list[dict]:
     """PortAudio's output devices (sounddevice.query_devices entries with output channels)."""
-    import sounddevice as sd
-
-    try:
-        return [dict(d) for d in sd.query_devices() if d["max_output_channels"] > 0]
-    except sd.PortAudioError:
-        return []
+    return devices("output")
 
 
 def output_device(device: str | int | None = None) -> dict:
-    """The output device's info: by index, by (part of) its name, or the default; NoOutputDevice when none."""
-    import sounddevice as sd
-
-    devices = output_devices()
-    names = ", ".join(f"{d['index']}: {d['name']}" for d in devices) or "none"
-    if not devices:
+    """The output device's info: by index, by (part of) its name, or the default; NoOutputDevice,
+    naming the output devices there are, when there is none or `device` is not one."""
+    info, reason = find_device(device, "output")
+    if info is not None:
+        return info
+    available = output_devices()
+    if not available:
         raise NoOutputDevice("no audio output device: PortAudio lists none")
     if device is None:
-        try:
-            return dict(sd.query_devices(kind="output"))
-        except (sd.PortAudioError, ValueError):
-            return devices[0]
-    if isinstance(device, int):
-        for d in devices:
-            if d["index"] == device:
-                return d
-        raise NoOutputDevice(f"no output device with index {device}; output devices: {names}")
-    hits = [d for d in devices if device.lower() in d["name"].lower()]
-    exact = [d for d in hits if d["name"].lower() == device.lower()]
-    if exact or len(hits) == 1:
-        return (exact or hits)[0]
-    if not hits:
-        raise NoOutputDevice(f"no output device named {device!r}; output devices: {names}")
-    raise NoOutputDevice(f"{device!r} names {len(hits)} output devices ({', '.join(d['name'] for d in hits)}): "
-                         "give its index or its whole name")
+        return available[0]  # no default output, but there are outputs: the first one
+    what = f"no output device with index {device}" if isinstance(device, int) else f"no output device named {device!r}"
+    listed = ", ".join(f"{d['index']}: {d['name']}" for d in available)
+    raise NoOutputDevice(f"{what} ({reason}); output devices: {listed}")
 
 
 def resample(pcm: bytes, rate: int, to_rate: int) -> np.ndarray:
-    """s16le mono PCM at `rate` as int16 samples at `to_rate` (soxr, high quality)."""
-    samples = np.frombuffer(pcm, dtype=np.int16)
-    if rate == to_rate or samples.size == 0:
-        return samples.copy()
-    import soxr
-
-    out = soxr.resample(samples.astype(np.float32) / 32768.0, rate, to_rate, quality="HQ")
-    return np.clip(np.round(out * 32768.0), -32768, 32767).astype(np.int16)
+    """s16le mono PCM at `rate` as int16 samples at `to_rate` (nlu.audio's soxr resampling)."""
+    return np.frombuffer(to_s16le(resample_float(from_s16le(pcm), rate, to_rate)), dtype="<i2")
 
 
 class Player:
@@ -99,8 +79,8 @@ class Player:
         """Set while a reply is being synthesized or played."""
         self.error: str | None = None
         """Why sound stopped (the first failure), or None."""
-        self.n_played = 0
         self.wavs: list[Path] = []
+        """The WAV files written (with wav_dir)."""
         self._queue: queue.Queue[tuple[str | None, bytes | None, int]] = queue.Queue()
         self._idle = threading.Event()
         self._idle.set()
@@ -157,13 +137,10 @@ class Player:
                 if text is not None:
                     pcm, rate = self._speaker().synthesize(text)
                 if self.wav_dir is not None:
-                    from nlu.audio import write_wav
-
                     path = self.wav_dir / f"reply-{len(self.wavs) + 1:02d}.wav"
                     self.wavs.append(write_wav(path, resample(pcm, rate, 16000).tobytes()))
                 if self.play and self.error is None:
                     self._play(pcm, rate)
-                self.n_played += 1
             except Exception as exc:  # a broken device or voice: said once, the dialogue goes on
                 self._fail(f"{type(exc).__name__}: {exc}")
             finally:

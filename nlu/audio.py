@@ -159,6 +159,30 @@ def from_s16le(pcm: bytes, *, name: str = "<pcm>") -> np.ndarray:
     return np.frombuffer(pcm, dtype="<i2").astype(np.float32) / 32768.0
 
 
+def devices(kind: str) -> list[dict]:
+    """PortAudio's devices with `kind` ('input' or 'output') channels (sounddevice.query_devices entries)."""
+    import sounddevice as sd
+
+    try:
+        return [dict(d) for d in sd.query_devices() if d.get(f"max_{kind}_channels", 0) > 0]
+    except sd.PortAudioError:
+        return []
+
+
+def find_device(device: str | int | None, kind: str) -> tuple[dict | None, str]:
+    """The PortAudio device `device` (None: the default `kind` device; an index; or a name, which
+    PortAudio matches as a substring) with `kind` channels: (its info, "") or (None, why not)."""
+    import sounddevice as sd
+
+    try:
+        info = sd.query_devices(device, kind=kind) if device is None else sd.query_devices(device)
+    except (sd.PortAudioError, ValueError) as err:
+        return None, str(err)
+    if not info or info.get(f"max_{kind}_channels", 0) < 1:
+        return None, f"it has no {kind} channels"
+    return dict(info), ""
+
+
 def to_target(audio: Audio, rate: int = TARGET_RATE) -> Audio:
     """The same audio resampled to ``rate`` (16 kHz by default)."""
     if audio.sample_rate == rate:

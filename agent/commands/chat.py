@@ -10,6 +10,7 @@ what scene/poses showed in between is sent as the demonstration. `/quit` ends. A
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import sys
 from collections.abc import Iterable
@@ -277,32 +278,32 @@ def run(args: argparse.Namespace) -> int:
     else:
         lines = _stdin_lines()
         echo = not sys.stdin.isatty()
+    player = contextlib.nullcontext(None)
     if not args.voice:
         if args.output_device or args.wav_dir:
             raise UsageError("--output-device and --wav-dir go with --voice")
+    else:
+        from agent.commands.listen import parse_device
+        from nlg.playback import NoOutputDevice, Player, output_device
+
+        device = parse_device(args.output_device)
+        play = True
+        try:
+            output_device(device)
+        except NoOutputDevice as err:
+            if args.output_device or not args.wav_dir:
+                raise UsageError(f"{err}; --wav-dir DIR writes the spoken replies as WAV files instead") from None
+            play = False
+            print(f"showme chat: {err}: the replies go to {args.wav_dir} only", file=sys.stderr, flush=True)
+
+        def said_so(message: str) -> None:
+            print(f"showme chat: speech output stopped ({message}); the chat goes on in text", file=sys.stderr,
+                  flush=True)
+
+        player = Player(device, wav_dir=args.wav_dir, play=play, on_error=said_so)
+    with player as speaker:
         return chat(lines, sys.stdout, config=config, keys=keys, embedded=not args.remote, store_path=args.store,
-                    with_sim=args.sim, echo=echo)
-    from agent.commands.listen import parse_device
-    from nlg.playback import NoOutputDevice, Player
-
-    device = parse_device(args.output_device)
-    play = True
-    try:
-        from nlg.playback import output_device
-
-        output_device(device)
-    except NoOutputDevice as err:
-        if args.output_device or not args.wav_dir:
-            raise UsageError(f"{err}; --wav-dir DIR writes the spoken replies as WAV files instead") from None
-        play = False
-        print(f"showme chat: {err}: the replies go to {args.wav_dir} only", file=sys.stderr, flush=True)
-
-    def said_so(message: str) -> None:
-        print(f"showme chat: speech output stopped ({message}); the chat goes on in text", file=sys.stderr, flush=True)
-
-    with Player(device, wav_dir=args.wav_dir, play=play, on_error=said_so) as player:
-        return chat(lines, sys.stdout, config=config, keys=keys, embedded=not args.remote, store_path=args.store,
-                    with_sim=args.sim, echo=echo, player=player)
+                    with_sim=args.sim, echo=echo, player=speaker)
 
 
 def _stdin_lines() -> Iterable[str]:

@@ -14,12 +14,15 @@ clock: an ALSA file PCM past the end of its infile; docs/speech.md). Without a c
 from __future__ import annotations
 
 import argparse
+import contextlib
 import queue
 import sys
 import time
 from typing import IO, Any
 
 import numpy as np
+
+from nlu.audio import devices, find_device
 
 HELP = "talk to the agent through the microphone (needs a capture device)"
 
@@ -56,9 +59,7 @@ class NoDeviceError(RuntimeError):
 
 def input_devices() -> list[dict]:
     """PortAudio's devices that have input channels (sounddevice.query_devices entries)."""
-    import sounddevice as sd
-
-    return [dict(d) for d in sd.query_devices() if d.get("max_input_channels", 0) > 0]
+    return devices("input")
 
 
 def describe_devices(devices: list[dict] | None = None) -> str:
@@ -93,21 +94,14 @@ def parse_device(text: str | None) -> str | int | None:
 def input_device(device: str | int | None = None) -> dict:
     """The capture device's info (sounddevice.query_devices); NoDeviceError, with the input
     devices there are, when there is none or `device` is not one."""
-    import sounddevice as sd
-
-    try:
-        info = sd.query_devices(device, kind="input") if device is None else sd.query_devices(device)
-    except (sd.PortAudioError, ValueError) as err:
-        info, reason = None, str(err)
-    else:
-        reason = "it has no input channels"
-    if not info or info.get("max_input_channels", 0) < 1:
+    info, reason = find_device(device, "input")
+    if info is None:
         what = "no audio capture device" if device is None else f"no audio capture device {device!r}"
         available = input_devices()
         listed = ("; input devices: " + ", ".join(f"{d['index']} {d['name']!r}" for d in available)
                   if available else "; PortAudio lists no input device")
-        raise NoDeviceError(f"{what} ({reason}){listed}; use `showme talk FILE.wav ...` instead") from None
-    return dict(info)
+        raise NoDeviceError(f"{what} ({reason}){listed}; use `showme talk FILE.wav ...` instead")
+    return info
 
 
 def capture_format(info: dict) -> tuple[int, int]:
@@ -354,24 +348,23 @@ def run(args: argparse.Namespace) -> int:
         input_device(device)
     except NoDeviceError as err:
         raise UsageError(str(err)) from None
-    if args.no_speak:
-        return listen(sys.stdout, device=device, seconds=args.seconds, turns=args.turns, store_path=args.store,
-                      vosk_model=args.vosk_model)
-    from nlg.playback import NoOutputDevice, Player, output_device
+    player = contextlib.nullcontext(None)
+    if not args.no_speak:
+        from nlg.playback import NoOutputDevice, Player, output_device
 
-    out_device = parse_device(args.output_device)
-    try:
-        output_device(out_device)
-    except NoOutputDevice as err:
-        if args.output_device:
-            raise UsageError(str(err)) from None
-        print(f"showme listen: {err}: the replies are printed only", file=sys.stderr, flush=True)
-        return listen(sys.stdout, device=device, seconds=args.seconds, turns=args.turns, store_path=args.store,
-                      vosk_model=args.vosk_model)
+        out_device = parse_device(args.output_device)
+        try:
+            output_device(out_device)
+        except NoOutputDevice as err:
+            if args.output_device:
+                raise UsageError(str(err)) from None
+            print(f"showme listen: {err}: the replies are printed only", file=sys.stderr, flush=True)
+        else:
+            def said_so(message: str) -> None:
+                print(f"showme listen: speech output stopped ({message}); replies are printed only", file=sys.stderr,
+                      flush=True)
 
-    def said_so(message: str) -> None:
-        print(f"showme listen: speech output stopped ({message}); replies are printed only", file=sys.stderr, flush=True)
-
-    with Player(out_device, on_error=said_so) as player:
+            player = Player(out_device, on_error=said_so)
+    with player as speaker:
         return listen(sys.stdout, device=device, seconds=args.seconds, turns=args.turns, store_path=args.store,
-                      vosk_model=args.vosk_model, player=player)
+                      vosk_model=args.vosk_model, player=speaker)
