@@ -388,17 +388,8 @@ class Session:
         verb = lx.VERB_BY_LEMMA.get(pred.verb)
         verb_word = pred.verb if verb is None or verb.concept is not None else None
         name = pred.concept_name
-        self.pending = _Pending(concept=name, roles=pred.roles, binding=binding, verb=verb_word,
-                                path=pred.path, manner=pred.manner)
-        concept = self.store.get(name)
-        if concept is not None:
-            self._go(out, Event.KNOWN_CONCEPT)
-            self._perform(out, concept)
-            return
-        self.pending.parent = self._parent_of(name)
-        self._reset_demo()
-        self._go(out, Event.UNKNOWN_CONCEPT)
-        out.say(replies.ask_demo(name), Act.ASK_DEMO, Expects.DEMONSTRATION)
+        self._perform_or_ask(_Pending(concept=name, roles=pred.roles, binding=binding, verb=verb_word,
+                                      path=pred.path, manner=pred.manner), out)
 
     def _goal_request(self, pred: Any, out: _Out) -> None:
         """A multi-object goal ('stack the blocks', 'build a row of the red and blue blocks'):
@@ -422,8 +413,13 @@ class Session:
                     f"{noun_phrase(ids[0]) if ids else 'none'}.", Act.INFORM, Expects.UTTERANCE)
             return
         name = pred.concept_name
-        self.pending = _Pending(concept=name, roles=(), binding=set_binding(ids), verb=pred.verb, path=None,
-                                manner=pred.manner, dynamic=True, shape=goal.shape)
+        self._perform_or_ask(_Pending(concept=name, roles=(), binding=set_binding(ids), verb=pred.verb, path=None,
+                                      manner=pred.manner, dynamic=True, shape=goal.shape), out)
+
+    def _perform_or_ask(self, pending: _Pending, out: _Out) -> None:
+        """The request is pending: a known concept is performed, an unknown one asks for a demonstration."""
+        self.pending = pending
+        name = pending.concept
         concept = self.store.get(name)
         if concept is not None:
             self._go(out, Event.KNOWN_CONCEPT)
