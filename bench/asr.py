@@ -122,6 +122,14 @@ def synthesize(items) -> None:
             speechgen.utterance(text, path, speechgen.Voice(name, speed), noise=noise)
 
 
+def wavs_by_voice(items) -> dict[tuple, dict]:
+    """(voice label, noise) -> {(kind, index): WAV path}: one speaker's utterances, for a dialogue."""
+    by_voice: dict[tuple, dict] = {}
+    for kind, ti, text, label, engine, noise, path, _ in items:
+        by_voice.setdefault((label, noise), {})[(kind, ti)] = path
+    return by_voice
+
+
 def stream(rec, pcm: bytes, plan) -> tuple[str, float, float, bool]:
     """Decode as nlu.listen does: streamed with the plan's grammar, the open model on [unk].
     (text, processing s, end-of-audio-to-transcript s, fell back)."""
@@ -175,9 +183,7 @@ def dialogues(items) -> tuple[list[tuple[str, float]], int, int]:
     from agent.core import synthetic
     from nlu.audio import load_pcm16k
 
-    by_voice: dict[tuple, dict] = {}
-    for kind, ti, text, label, engine, noise, path, _ in items:
-        by_voice.setdefault((label, noise), {})[(kind, ti)] = path
+    by_voice = wavs_by_voice(items)
     replies: list[tuple[str, float]] = []
     with tempfile.TemporaryDirectory() as tmp:
         ep = f"tcp/127.0.0.1:{free_port()}"
@@ -229,9 +235,7 @@ def lessons_performed(items) -> list[dict]:
     (shown,) = realdata.select(demos, "SlideAround:Session1:0")
     teacher = TruthfulTeacher.from_demos([d.demo for d in demos if d.action == shown.action and d is not shown],
                                          ("theme", "landmark"))
-    by_voice: dict[tuple, dict] = {}
-    for kind, ti, text, label, engine, noise, path, _ in items:
-        by_voice.setdefault((label, noise), {})[(kind, ti)] = path
+    by_voice = wavs_by_voice(items)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         ep = f"tcp/127.0.0.1:{free_port()}"

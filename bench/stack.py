@@ -24,37 +24,14 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+ROOT = Path(__file__).resolve().parent.parent
+sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
-from agent.core import synthetic  # noqa: E402
-from agent.core.learner import finish, start_lesson  # noqa: E402
+from test_stack import is_stack, stack_concept  # noqa: E402  (the tests' learning and independent checker)
+
 from agent.perform import perform  # noqa: E402
-from agent.teacher import TruthfulTeacher  # noqa: E402
 from sim.scene import random_scene  # noqa: E402
 from sim.world import World  # noqa: E402
-
-
-def learn_stack(seed: int = 0):
-    witnesses = [synthetic.stack(ids=("a", "b", "c", "d", "e")[:n], rng=np.random.default_rng(100 + seed * 10 + s))
-                 for s, n in enumerate((3, 4, 5, 3, 4, 5))]
-    teacher = TruthfulTeacher.from_demos(witnesses, roles=(), dynamic=True)
-    lesson = start_lesson([synthetic.stack(rng=np.random.default_rng(seed))], roles=(), dynamic=True)
-    while (m := lesson.queue.peek()) is not None:
-        lesson.queue.answer(m.pattern, teacher(m.pattern))
-    return finish(lesson, "stack")
-
-
-def check_stack(pos, z, order, block, tol=0.25):
-    p, h = pos[order] / block, z[order] / block
-    if abs(h[0] - 0.5) > 0.1:
-        return False, f"bottom block {h[0]:.2f} blocks up"
-    for k in range(1, len(order)):
-        off = float(np.linalg.norm(p[k] - p[k - 1]))
-        if off > tol:
-            return False, f"block {k} {off:.2f} blocks off the one below"
-        if abs(h[k] - h[k - 1] - 1.0) > 0.1:
-            return False, f"block {k} {h[k] - h[k - 1]:.2f} blocks above the one below"
-    return True, "stack"
 
 
 def main(argv=None) -> int:
@@ -64,7 +41,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=200)
     ap.add_argument("--verbose", action="store_true", help="say why each failure failed")
     args = ap.parse_args(argv)
-    concept = learn_stack()
+    concept = stack_concept()
     print("confirmed:", ", ".join(p.key for p in concept.confirmed))
     print(f"{'blocks':>6} {'planned':>8} {'executed':>9} {'recognised':>11} {'checker':>8} "
           f"{'plan s (median)':>16} {'plan s (max)':>13} {'lean (max)':>11}")
@@ -84,10 +61,9 @@ def main(argv=None) -> int:
                 if ex is not None and ex.is_ok:
                     executed += 1
                     recognised += bool(result.recognition and result.recognition.is_instance)
-                    ok, why = check_stack(ex.pos[-1], ex.z[-1], [ex.objects.index(o) for o in result.plan.order],
-                                          scene.block_size)
-                    checked += ok
                     order = [ex.objects.index(o) for o in result.plan.order]
+                    ok, why = is_stack(ex.pos[-1], ex.z[-1], order, scene.block_size)
+                    checked += ok
                     leans.append(float(np.max(np.linalg.norm(ex.pos[-1, order] - ex.pos[-1, order[0]], axis=1)))
                                  / scene.block_size)
                     if ok and not result.ok:
