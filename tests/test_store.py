@@ -302,3 +302,15 @@ def test_store_survives_sigkill(tmp_path, n_acked):
         names = set(s.names())
         assert {f"c{i:06d}" for i in acked} <= names
         assert all(s.get(f"c{i:06d}").demos for i in acked[-3:])
+
+
+def test_preferred_patterns_round_trip_through_json_and_voxml():
+    from agent.store import concept_from_voxml, concept_to_voxml
+    pref = Pattern("step", "move_dir", ("theme",), "=")
+    c = Concept(name="c", roles=("theme", "landmark"), confirmed=(Pattern("always", "mos", ("landmark",), "=", "s"),),
+                preferred=(pref,))
+    assert Concept.from_json(c.to_json()).preferred == (pref,)
+    assert concept_from_voxml(concept_to_voxml(c)).preferred == (pref,)
+    old = c.to_json()
+    del old["preferred"]
+    assert Concept.from_json(old).preferred == ()

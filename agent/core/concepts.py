@@ -253,6 +253,10 @@ class Concept:
     """Patterns the teacher said yes to (and what they imply is not repeated here)."""
     rejected: tuple[Pattern, ...] = ()
     """Patterns the teacher said no to."""
+    preferred: tuple[Pattern, ...] = ()
+    """Patterns that held on the demonstrations but were never asked (their answer would not
+    have changed what the agent does, or the teacher stopped first): the planner keeps them
+    where it can, as soft preferences, never as hard constraints; recognition ignores them."""
     params: Mapping[str, Any] = field(default_factory=dict)
     """Feature parameters and preprocessing, in block sizes (agent.core.preprocess)."""
     demos: tuple[Mapping[str, Any], ...] = ()
@@ -271,6 +275,7 @@ class Concept:
             "roles": list(self.roles),
             "confirmed": [p.to_json() for p in self.confirmed],
             "rejected": [p.to_json() for p in self.rejected],
+            "preferred": [p.to_json() for p in self.preferred],
             "params": dict(self.params),
             "extent": dict(self.extent),
             "parent": self.parent,
@@ -291,6 +296,7 @@ class Concept:
                 roles=tuple(doc["roles"]),
                 confirmed=tuple(Pattern.from_json(p) for p in doc.get("confirmed", ())),
                 rejected=tuple(Pattern.from_json(p) for p in doc.get("rejected", ())),
+                preferred=tuple(Pattern.from_json(p) for p in doc.get("preferred") or ()),
                 params=dict(doc.get("params") or {}),
                 demos=tuple(doc.get("demos") or ()),
                 extent=dict(doc.get("extent") or {}),
