@@ -20,6 +20,9 @@ def test_keys_every_key_under_root_and_parses_back(root):
         "scene_poses": keys.scene_poses(), "demo": keys.demo("s1"), "sim_reset": keys.sim_reset(),
         "sim_state": keys.sim_state(), "sim_execute": keys.sim_execute(), "concepts": keys.concepts(),
         "concept": keys.concept("slide_around"), "error": keys.error("tracker", "none"),
+        "dialogue_start_as": keys.dialogue_start_as("alice"), "dialogue_end_as": keys.dialogue_end_as("alice"),
+        "dialogue_progress": keys.dialogue_progress("alice-1"), "replica_session": keys.replica_session("s1"),
+        "replica_concept": keys.replica_concept("around"), "replica_sync": keys.replica_sync(),
     }
     assert set(built) == set(TEMPLATES), "every template has a builder and a case here"
     for name, key in built.items():
@@ -73,3 +76,12 @@ def test_keys_slug_makes_ids(text, expected):
 def test_keys_slug_of_nothing_fails():
     with pytest.raises(BadId, match="no letters"):
         slug(" !? ")
+
+
+def test_keys_owner_has_no_dash_and_owns_its_prefixed_sessions():
+    from agent.bus.keys import owner_of
+
+    assert Keys().parse(Keys().dialogue_start_as("alice")) == ("dialogue_start_as", {"owner": "alice"})
+    with pytest.raises(BadId, match="no '-'"):
+        Keys().dialogue_start_as("al-ice")
+    assert owner_of("alice-3f2a") == "alice" and owner_of("3f2a") is None and owner_of("alice-") is None

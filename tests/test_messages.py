@@ -47,6 +47,8 @@ EXAMPLES = {
     "concept.doc": m.ConceptDoc(concept={"schema": 1, "name": "slide around", "roles": ["theme", "landmark"]}),
     "info": m.Info(version="0.1.0", role="sim", capabilities=("sim_reset",), models={"physics": "pybullet"}),
     "error": m.Error(code="bad_scene", message="objects overlap", context={"key": "showme/v1/sim/reset"}),
+    "replica.session": m.ReplicaSession(session_id="alice-1", owner="agent/a1", seq=3, snapshot={"state": "idle"}),
+    "replica.concept": m.ReplicaConcept(name="around", updated_ms=1765739522000, concept=None),
 }
 
 
@@ -169,7 +171,22 @@ def test_messages_demo_limit_is_larger_than_default():
 @pytest.mark.parametrize("value", [float("nan"), float("inf")])
 def test_messages_encode_refuses_non_json_numbers(value):
     with pytest.raises(m.MessageError) as info:
-        m.encode(m.DialogueInput(text="hi", confidence=value))
+        m.encode(m.ScenePoses(t=value))
+    assert info.value.code == "bad_payload"
+
+
+@pytest.mark.parametrize("data", [
+    {"type": "dialogue.input", "data": {"text": "hi", "confidence": 5}},
+    {"type": "dialogue.input", "data": {"text": "hi", "confidence": -0.1}},
+    {"type": "audio.chunk", "data": {"kind": "chunk", "seq": -1, "sample_offset": 0}},
+    {"type": "audio.chunk", "data": {"kind": "chunk", "seq": 0, "sample_offset": 0, "rate": 0}},
+    {"type": "asr.transcript", "data": {"text": "yes", "words": [{"word": "yes", "conf": 1.5, "start": 0, "end": 1}]}},
+])
+def test_messages_documented_ranges_are_checked(data):
+    doc = {"schema": 1, "id": "x", "ts_ms": 1, "session_id": None, "turn": None, "reply_to": None, "source": None,
+           **data}
+    with pytest.raises(m.MessageError, match="must be") as info:
+        m.decode(json.dumps(doc).encode())
     assert info.value.code == "bad_payload"
 
 

@@ -22,6 +22,10 @@ ROOT_CHUNK = re.compile(r"[A-Za-z0-9_.-]+")
 VERSION = "v1"
 """API version chunk after the root."""
 
+OWNER_PATTERN = re.compile(r"[a-z0-9_]+")
+"""What a session owner (a client's user name) looks like: an id without '-', so that the
+owner's sessions `<owner>-<rest>` are exactly the keys a zenoh ACL matches with `<owner>-$*`."""
+
 ROLES = ("agent", "asr", "tts", "sim", "tracker", "chat")
 """Roles that declare liveliness and info (DESIGN.md section 5)."""
 
@@ -52,6 +56,9 @@ TEMPLATES: Mapping[str, tuple[str, str]] = {
     "dialogue_turn": ("dialogue/turn/{sid}", "pub"),
     "dialogue_state": ("dialogue/state/{sid}", "pub"),
     "dialogue_end": ("dialogue/end", "queryable"),
+    "dialogue_start_as": ("dialogue/start/{owner}", "queryable"),
+    "dialogue_end_as": ("dialogue/end/{owner}", "queryable"),
+    "dialogue_progress": ("dialogue/progress/{sid}", "pub"),
     "audio": ("audio/{stream_id}", "pub"),
     "asr_transcribe": ("asr/transcribe", "queryable"),
     "asr_partial": ("asr/partial/{sid}", "pub"),
@@ -65,6 +72,9 @@ TEMPLATES: Mapping[str, tuple[str, str]] = {
     "concepts": ("concepts", "queryable"),
     "concept": ("concepts/{name}", "queryable"),
     "error": ("error/{role}/{sid}", "pub"),
+    "replica_session": ("replica/session/{sid}", "pub"),
+    "replica_concept": ("replica/concept/{name}", "pub"),
+    "replica_sync": ("replica/sync", "queryable"),
 }
 """Every key of API v1 below `<root>/v1/`: name -> (template, kind). docs/api.md lists the same table."""
 
@@ -74,6 +84,19 @@ def check_id(value: object, what: str = "id") -> str:
     if not isinstance(value, str) or not ID_PATTERN.fullmatch(value):
         raise BadId(f"{what} must match [a-z0-9_-]+, got {value!r}")
     return value
+
+
+def check_owner(value: object, what: str = "owner") -> str:
+    """`value` if it can name a session owner ([a-z0-9_]+, no '-'), else BadId."""
+    if not isinstance(value, str) or not OWNER_PATTERN.fullmatch(value):
+        raise BadId(f"{what} must match [a-z0-9_]+ (no '-'), got {value!r}")
+    return value
+
+
+def owner_of(sid: str) -> str | None:
+    """The owner of a session id '<owner>-<rest>', or None for an id without an owner part."""
+    head, sep, rest = sid.partition("-")
+    return head if sep and rest and OWNER_PATTERN.fullmatch(head) else None
 
 
 def check_root(root: object) -> str:
@@ -117,6 +140,8 @@ class Keys:
         for field, value in ids.items():
             if value is ANY:
                 chunks[field] = "*"
+            elif field == "owner":
+                chunks[field] = check_owner(value, field)
             elif field == "role":
                 if value not in ROLES:
                     raise BadId(f"role must be one of {', '.join(ROLES)}, got {value!r}")
@@ -149,6 +174,30 @@ class Keys:
 
     def dialogue_end(self) -> str:
         return self._key("dialogue_end")
+
+    def dialogue_start_as(self, owner: str | _Any) -> str:
+        """dialogue/start for sessions owned by `owner` (ids '<owner>-...'; the secure profile's ACL
+        lets a user query only its own)."""
+        return self._key("dialogue_start_as", owner=owner)
+
+    def dialogue_end_as(self, owner: str | _Any) -> str:
+        return self._key("dialogue_end_as", owner=owner)
+
+    def dialogue_progress(self, sid: str | _Any) -> str:
+        """Progress of a performance (sim.progress frames) while it runs."""
+        return self._key("dialogue_progress", sid=sid)
+
+    def replica_session(self, sid: str | _Any) -> str:
+        """Agents' copies of a session (agent to agent)."""
+        return self._key("replica_session", sid=sid)
+
+    def replica_concept(self, name: str | _Any) -> str:
+        """Agents' copies of a concept (agent to agent); `name` is its slug."""
+        return self._key("replica_concept", name=name)
+
+    def replica_sync(self) -> str:
+        """An agent's whole replica (sessions and concepts), asked by an agent that starts."""
+        return self._key("replica_sync")
 
     def audio(self, stream_id: str | _Any) -> str:
         return self._key("audio", stream_id=stream_id)
@@ -206,6 +255,8 @@ class Keys:
                 if part.startswith("{"):
                     field = part[1:-1]
                     if field == "role" and chunk not in ROLES:
+                        break
+                    if field == "owner" and not OWNER_PATTERN.fullmatch(chunk):
                         break
                     if not ID_PATTERN.fullmatch(chunk):
                         break

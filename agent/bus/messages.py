@@ -59,6 +59,15 @@ class MessageError(ValueError):
         """JSON-able details (field, key, limit...)."""
 
 
+def _in_range(name: str, value: float | None, low: float, high: float | None = None) -> None:
+    """The documented range of a field (ValueError, which decoding reports as bad_payload)."""
+    if value is None:
+        return
+    if value < low or (high is not None and value > high):
+        raise ValueError(f"{name} must be {'in [%g, %g]' % (low, high) if high is not None else '>= %g' % low}, "
+                         f"got {value!r}")
+
+
 # --- closed vocabularies ------------------------------------------------------------------
 
 class Act(str, Enum):
@@ -115,6 +124,10 @@ class DialogueStarted:
     TYPE: ClassVar[str] = "dialogue.started"
     session_id: str
     """The session's id, to use in dialogue/input/<sid> and friends."""
+    agent: str | None = None
+    """The one agent that owns the session, '<role>/<instance>' (several agents may share a bus)."""
+    resumed: bool = False
+    """True when the session existed already (a client coming back, or after an agent restart)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -128,6 +141,9 @@ class DialogueInput:
     """text or speech."""
     confidence: float | None = None
     """Recogniser confidence in [0, 1] for speech; None for typed text."""
+
+    def __post_init__(self) -> None:
+        _in_range("confidence", self.confidence, 0.0, 1.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -192,6 +208,11 @@ class AudioChunk:
     rate: int = 16000
     """Samples per second; the payload is s16le mono."""
 
+    def __post_init__(self) -> None:
+        _in_range("seq", self.seq, 0)
+        _in_range("sample_offset", self.sample_offset, 0)
+        _in_range("rate", self.rate, 1)
+
 
 @dataclass(frozen=True, slots=True)
 class Word:
@@ -205,6 +226,9 @@ class Word:
     """Start time in seconds from the start of the utterance."""
     end: float
     """End time in seconds."""
+
+    def __post_init__(self) -> None:
+        _in_range("conf", self.conf, 0.0, 1.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -453,17 +477,47 @@ class Error:
     """JSON details: key, field, limit, step..."""
 
 
+@dataclass(frozen=True, slots=True)
+class ReplicaSession:
+    """An agent's copy of a dialogue session, for the other agents (replica/session/<sid>, replica/sync)."""
+
+    TYPE: ClassVar[str] = "replica.session"
+    session_id: str
+    """The session."""
+    owner: str
+    """'agent/<instance>' that serves it now."""
+    seq: int
+    """Inputs handled so far (the newer copy has the larger seq)."""
+    snapshot: dict[str, Any] | None = None
+    """agent.session.Session.snapshot(), or None once the session ended."""
+
+
+@dataclass(frozen=True, slots=True)
+class ReplicaConcept:
+    """An agent's copy of a learned concept, for the other agents (replica/concept/<key>, replica/sync)."""
+
+    TYPE: ClassVar[str] = "replica.concept"
+    name: str
+    """The concept's name."""
+    updated_ms: int
+    """When it was learned or forgotten (the later change wins)."""
+    concept: dict[str, Any] | None = None
+    """The concept document, or None once it was forgotten."""
+
+
 PAYLOAD_TYPES: Mapping[str, type] = {cls.TYPE: cls for cls in (
     DialogueStartRequest, DialogueStarted, DialogueInput, DialogueTurn, DialogueState,
     DialogueEnd, DialogueEnded, AudioChunk, AsrTranscript, ScenePoses, DemoMessage,
     SimReset, SimState, SimExecute, SimProgress, SimResult, ConceptList, ConceptDoc, Info, Error,
+    ReplicaSession, ReplicaConcept,
 )}
 """Every payload type by its wire name: the whole table."""
 
-if len(PAYLOAD_TYPES) != 20:  # a duplicate TYPE would silently shadow a class
+if len(PAYLOAD_TYPES) != 22:  # a duplicate TYPE would silently shadow a class
     raise RuntimeError("duplicate TYPE in PAYLOAD_TYPES")
 
-MAX_BYTES_BY_TYPE: Mapping[str, int] = {DemoMessage.TYPE: DEMO_MAX_BYTES, SimResult.TYPE: DEMO_MAX_BYTES}
+MAX_BYTES_BY_TYPE: Mapping[str, int] = {DemoMessage.TYPE: DEMO_MAX_BYTES, SimResult.TYPE: DEMO_MAX_BYTES,
+                                         ReplicaSession.TYPE: DEMO_MAX_BYTES, ReplicaConcept.TYPE: DEMO_MAX_BYTES}
 """Types allowed past MAX_BYTES (a whole demo; a long trajectory)."""
 
 
