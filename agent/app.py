@@ -7,7 +7,8 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -65,17 +66,25 @@ class AgentApp:
 class WorldPerformer:
     """agent.perform.perform bound to a pybullet world of its own.
 
-    A World is confined to the thread that opened it, so the world is opened on first use,
-    on the agent's worker thread, and `close` must run there too (AgentNode's on_stop)."""
+    A World is confined to the thread that opened it. With `own_thread` (the service: sessions
+    perform from the threads of their lanes) the world lives on a thread of its own and every
+    performance runs there; without it, the world is opened on first use on the caller's thread,
+    and `close` must run there too."""
 
-    def __init__(self, perform_fn: Any, rng: np.random.Generator) -> None:
+    def __init__(self, perform_fn: Any, rng: np.random.Generator, *, own_thread: bool = False) -> None:
         self.perform_fn = perform_fn
         self.rng = rng
         self._world: Any = None
+        self._thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="world") if own_thread else None
         self.last: Any = None
         """The latest PerformResult (what the agent just did: plan, execution, check)."""
 
     def __call__(self, concept: Any, scene: Any, binding: Any) -> Any:
+        if self._thread is not None:
+            return self._thread.submit(self._perform, concept, scene, binding).result()
+        return self._perform(concept, scene, binding)
+
+    def _perform(self, concept: Any, scene: Any, binding: Any) -> Any:
         if self._world is None:
             from sim.world import World
 
@@ -83,10 +92,17 @@ class WorldPerformer:
         self.last = self.perform_fn(concept, scene, binding, self._world, self.rng)
         return self.last
 
-    def close(self) -> None:
+    def _close_world(self) -> None:
         if self._world is not None:
             world, self._world = self._world, None
             world.__exit__(None, None, None)
+
+    def close(self) -> None:
+        if self._thread is not None:
+            self._thread.submit(self._close_world).result()
+            self._thread.shutdown()
+        else:
+            self._close_world()
 
 
 class BusPerformer:
@@ -99,15 +115,18 @@ class BusPerformer:
         self.rng = rng
         self.session = session
         self.keys = keys
-        self.local = WorldPerformer(perform_fn, rng)
+        self.local = WorldPerformer(perform_fn, rng, own_thread=True)
         self.last: Any = None
         """The latest PerformResult (what the agent just did: plan, execution, check)."""
 
-    def __call__(self, concept: Any, scene: Any, binding: Any) -> Any:
+    reports_progress = True
+    """__call__ takes on_progress (sim.progress of each step, as the sim peer starts it)."""
+
+    def __call__(self, concept: Any, scene: Any, binding: Any, on_progress: Any = None) -> Any:
         from sim.remote import RemoteWorld
 
         try:
-            world = RemoteWorld(self.session, self.keys)
+            world = RemoteWorld(self.session, self.keys, on_progress=on_progress)
             world.reset(scene)
         except (TimeoutError, RemoteError) as err:
             _LOGGER.warning("no simulator on the bus (%s): performing in a local world", err)
@@ -130,7 +149,7 @@ def make_performer(rng: np.random.Generator) -> WorldPerformer | None:
             raise
         _LOGGER.warning("agent.perform is not available: the agent will learn but not perform")
         return None
-    return WorldPerformer(perform_mod.perform, rng)
+    return WorldPerformer(perform_mod.perform, rng, own_thread=True)
 
 
 @contextlib.contextmanager
@@ -138,7 +157,7 @@ def open_agent(config: zenoh.Config, keys: Keys | None = None, *, store_path: st
                with_sim: bool = True, perform: bool = True, timeout_s: float = DEFAULT_TIMEOUT_S,
                scene: Mapping[str, Any] | None = None, instance: str | None = None,
                seed: int = 0, voice: bool = False, vosk_model: str | os.PathLike[str] | None = None,
-               speak: bool = True) -> Iterator[AgentApp]:
+               speak: bool = True, may_teach: Callable[[str | None], bool] | None = None) -> Iterator[AgentApp]:
     """The whole service on one zenoh session, until the with block ends.
 
     `voice`: also the speech adapter (agent.voice: Vosk in its child process on `vosk_model`,
@@ -152,7 +171,7 @@ def open_agent(config: zenoh.Config, keys: Keys | None = None, *, store_path: st
     path.parent.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
     with contextlib.ExitStack() as stack:
-        store = stack.enter_context(ConceptStore(path))
+        store = stack.enter_context(ConceptStore(path, exclusive=True))
         parser = stack.enter_context(Parser())
         performer = make_performer(rng) if perform else None
         session = stack.enter_context(zenoh.open(config))
@@ -168,7 +187,7 @@ def open_agent(config: zenoh.Config, keys: Keys | None = None, *, store_path: st
         agent = stack.enter_context(AgentNode(session, keys, store=store, parse=parser.parse,
                                               scene_factory=lambda: base_scene, performer=performer,
                                               instance=instance, timeout_s=timeout_s,
-                                              models={"nlu": parser.model},
+                                              models={"nlu": parser.model}, may_teach=may_teach,
                                               on_stop=performer.close if performer is not None else None))
         voice_node = None
         if voice:

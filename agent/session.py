@@ -170,6 +170,11 @@ class Session:
         self.last_landmark: str | None = None
         self.last_mentioned: str | None = None
         self.last_done: _Pending | None = None
+        self.emit: Callable[[Reply], None] | None = None
+        """Set by the transport: what is said before a long step (performing) is handed to it at
+        once instead of with the rest of the reply."""
+        self.may_teach = True
+        """Whether this conversation may add or forget concepts (the secure profile's roles)."""
 
     # --- the machine ------------------------------------------------------------------------
 
@@ -188,6 +193,13 @@ class Session:
         reply = out.reply()
         self.n_acts += len(reply.acts)
         return reply
+
+    def _flush(self, out: _Out) -> None:
+        """Hand the acts and transitions so far to `emit` now (the announcement before a performance)."""
+        if self.emit is not None and (out.acts or out.transitions):
+            self.emit(self._finish_reply(out))
+            out.acts.clear()
+            out.transitions.clear()
 
     # --- inputs -----------------------------------------------------------------------------
 
@@ -291,7 +303,9 @@ class Session:
             return True
         if cmd.kind == "forget":
             name = cmd.concept or cmd.arg or ""
-            if name and self.store.forget(name):
+            if not self.may_teach:
+                out.say(replies.not_allowed_to_forget(), Act.INFORM, Expects.NONE)
+            elif name and self.store.forget(name):
                 self.store.update_hierarchy(concept_implies)
                 out.say(replies.forgotten(name), Act.INFORM, Expects.NONE)
             else:
@@ -424,6 +438,10 @@ class Session:
         if concept is not None:
             self._go(out, Event.KNOWN_CONCEPT)
             self._perform(out, concept)
+            return
+        if not self.may_teach:
+            self.pending = None
+            out.say(replies.not_allowed_to_teach(name), Act.INFORM, Expects.UTTERANCE)
             return
         self.pending.parent = self._parent_of(name)
         self._reset_demo()
@@ -659,6 +677,7 @@ class Session:
             ok, message = False, ""
         else:
             out.say(replies.confirm_perform(action), Act.PERFORM_START, Expects.NONE)
+            self._flush(out)
             scene = rearranged(self.scene, self.rng)
             try:
                 result = self.performer(concept, scene, dict(pending.binding))
@@ -680,3 +699,82 @@ class Session:
         self.current = None
         self.answers = []
         self._reset_demo()
+
+    # --- durability -------------------------------------------------------------------------
+
+    def snapshot(self) -> dict[str, Any]:
+        """The conversation as a JSON document (SESSION_SCHEMA): `restore` on another Session, in
+        another process, continues it with the same pending question. The lesson is kept as its
+        demonstrations and answers and rebuilt by mining them again."""
+        lesson = self.lesson
+        return {
+            "schema": SESSION_SCHEMA, "sid": self.sid, "state": self.state.value, "turn": self.turn,
+            "n_acts": self.n_acts, "pending": _pending_json(self.pending), "last_done": _pending_json(self.last_done),
+            "lesson": None if lesson is None else {
+                "demos": [d.to_json() for d in lesson.demos], "roles": list(lesson.roles), "dynamic": lesson.dynamic,
+                "known": [p.to_json() for p in lesson.known]},
+            "current": None if self.current is None else self.current.pattern.key,
+            "answers": list(self.answers),
+            "frames": [{k: [float(x) for x in v] for k, v in f.items()} for f in self.frames],
+            "last_mover": self.last_mover, "last_landmark": self.last_landmark, "last_mentioned": self.last_mentioned,
+            "scene": self.scene.to_json(), "rng": self.rng.bit_generator.state, "may_teach": self.may_teach,
+        }
+
+    def restore(self, doc: Mapping[str, Any]) -> None:
+        """Continue the conversation of a `snapshot` document (ValueError when it is not one)."""
+        from agent.core.concepts import Pattern
+        from sim.scene import scene_from_json
+
+        if doc.get("schema") != SESSION_SCHEMA:
+            raise ValueError(f"session snapshot schema {doc.get('schema')!r}; this version reads {SESSION_SCHEMA}")
+        self.state = State(doc["state"])
+        self.turn, self.n_acts = int(doc["turn"]), int(doc["n_acts"])
+        self.pending, self.last_done = _pending_of(doc["pending"]), _pending_of(doc["last_done"])
+        self.answers = [dict(a) for a in doc["answers"]]
+        self.frames = [{k: np.array(v, dtype=float) for k, v in f.items()} for f in doc["frames"]]
+        self.last_mover, self.last_landmark = doc["last_mover"], doc["last_landmark"]
+        self.last_mentioned = doc["last_mentioned"]
+        self.scene = scene_from_json(doc["scene"])
+        self.rng.bit_generator.state = doc["rng"]
+        self.may_teach = bool(doc.get("may_teach", True))
+        self.lesson, self.current = None, None
+        if doc["lesson"] is not None:
+            ld = doc["lesson"]
+            self.lesson = start_lesson([Demonstration.from_json(d) for d in ld["demos"]], tuple(ld["roles"]),
+                                       dynamic=bool(ld["dynamic"]), known=[Pattern.from_json(p) for p in ld["known"]])
+            by_key = {m.pattern.key: m.pattern for m in self.lesson.mined}
+            for a in self.answers:
+                if a["pattern"] in by_key:
+                    self.lesson.queue.answer(by_key[a["pattern"]], {"yes": True, "no": False}.get(a["answer"]))
+            self.current = self.lesson.queue.peek()
+            if doc["current"] is not None and (self.current is None or self.current.pattern.key != doc["current"]):
+                raise ValueError(f"the lesson rebuilt from the snapshot asks {self.current and self.current.pattern.key!r}, "
+                                 f"not {doc['current']!r}")
+
+    def prompt(self) -> AgentAct:
+        """What the agent waits for now, as an act (said again when a conversation is resumed)."""
+        if self.state is State.VERIFYING and self.current is not None and self.pending is not None:
+            out = _Out()
+            self._ask(out)
+            return out.acts[-1]
+        act = Act.ASK_DEMO if self.state in (State.AWAIT_DEMO, State.RECORDING) else Act.INFORM
+        return AgentAct(self._prompt_text(), act, self.expects)
+
+
+SESSION_SCHEMA = 1
+"""Version of Session.snapshot documents."""
+
+
+def _pending_json(p: _Pending | None) -> dict[str, Any] | None:
+    if p is None:
+        return None
+    return {"concept": p.concept, "roles": list(p.roles), "binding": dict(p.binding), "verb": p.verb, "path": p.path,
+            "manner": p.manner, "parent": p.parent, "dynamic": p.dynamic, "shape": p.shape}
+
+
+def _pending_of(doc: Mapping[str, Any] | None) -> _Pending | None:
+    if doc is None:
+        return None
+    return _Pending(concept=doc["concept"], roles=tuple(doc["roles"]), binding=dict(doc["binding"]), verb=doc["verb"],
+                    path=doc["path"], manner=doc["manner"], parent=doc["parent"], dynamic=bool(doc["dynamic"]),
+                    shape=doc["shape"])

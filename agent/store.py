@@ -7,12 +7,21 @@ the demonstrations inside), its parent name (mirrored from the document for quer
 created/updated times in milliseconds. A `meta` table holds the store's schema version; a
 store written by a newer showme is refused with a clear error, never rewritten.
 
+Beside the concepts, the store keeps the agent's dialogue sessions (Session.snapshot documents,
+written after every turn on a second connection with synchronous=NORMAL: they survive a crash
+of the process, a power cut may lose the last turns) and the names of forgotten concepts with
+the time they were forgotten, so that agents replicating concepts to each other agree on which
+change came last. An agent opens its store `exclusive`: a lock file next to it
+(`<store>.lock`, fcntl.flock, released by the kernel when the process dies, even by SIGKILL)
+keeps a second agent from writing the same store.
+
 The format is described in docs/concepts.md.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import fcntl
 import json
 import logging
 import os
@@ -46,7 +55,7 @@ BODY_SECTIONS: Mapping[str, tuple[str, ...]] = {
 
 class StoreError(Exception):
     """A store that cannot be used, with a code: not_a_store, schema_too_new, bad_document,
-    unknown_concept, cycle, bad_voxml, closed."""
+    unknown_concept, cycle, bad_voxml, closed, locked."""
 
     def __init__(self, code: str, message: str) -> None:
         super().__init__(message)
@@ -69,6 +78,18 @@ CREATE TABLE IF NOT EXISTS concepts (
 CREATE INDEX IF NOT EXISTS concepts_parent ON concepts(parent);
 """
 
+_SERVICE_TABLES = """
+CREATE TABLE IF NOT EXISTS forgotten (name TEXT PRIMARY KEY, deleted_ms INTEGER NOT NULL);
+CREATE TABLE IF NOT EXISTS sessions (
+    sid TEXT PRIMARY KEY,
+    owner TEXT NOT NULL,
+    seq INTEGER NOT NULL,
+    doc TEXT,
+    updated_ms INTEGER NOT NULL
+);
+"""
+"""Tables added after schema 1 was published; older showme versions ignore them."""
+
 
 class ConceptStore:
     """The concept store (one SQLite file); a context manager, safe to share between threads.
@@ -77,11 +98,17 @@ class ConceptStore:
     anyway, and one connection keeps every put in one well-defined order.
     """
 
-    def __init__(self, path: str | os.PathLike[str], clock: Callable[[], float] = time.time) -> None:
+    def __init__(self, path: str | os.PathLike[str], clock: Callable[[], float] = time.time, *,
+                 exclusive: bool = False) -> None:
         self.path = os.fspath(path)
         self._clock = clock
         self._lock = threading.RLock()
         self._conn: sqlite3.Connection | None = None
+        self.exclusive = exclusive
+        """Hold the store's lock file while open: one writing agent per store."""
+        self._lockfile: Any = None
+        self._sessions_lock = threading.Lock()
+        self._sessions_conn: sqlite3.Connection | None = None
 
     # lifecycle ---------------------------------------------------------------
 
@@ -92,28 +119,67 @@ class ConceptStore:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
+    def _take_lock(self) -> None:
+        lockfile = open(self.path + ".lock", "a+")
+        try:
+            fcntl.flock(lockfile.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            lockfile.seek(0)
+            holder = lockfile.read().strip() or "another process"
+            lockfile.close()
+            raise StoreError("locked", f"{self.path} is in use by another showme agent ({holder}); "
+                             f"two agents must not write one store: give each its own --store "
+                             f"(agents on one bus share their concepts over zenoh)") from None
+        lockfile.seek(0)
+        lockfile.truncate()
+        lockfile.write(f"pid {os.getpid()}\n")
+        lockfile.flush()
+        self._lockfile = lockfile
+
     def open(self) -> None:
         with self._lock:
             if self._conn is not None:
                 return
-            conn = sqlite3.connect(self.path, isolation_level=None, check_same_thread=False, timeout=30.0)
+            if self.exclusive:
+                self._take_lock()
             try:
-                conn.execute("PRAGMA journal_mode=WAL")
-                conn.execute("PRAGMA synchronous=FULL")
-                self._init_schema(conn)
-            except sqlite3.DatabaseError as err:
-                conn.close()
-                raise StoreError("not_a_store", f"{self.path} is not a showme concept store (not an SQLite database: {err})") from None
-            except StoreError:
-                conn.close()
+                self._open()
+            except BaseException:
+                self._release_lock()
                 raise
-            self._conn = conn
+
+    def _release_lock(self) -> None:
+        if self._lockfile is not None:
+            self._lockfile.close()  # closing the file releases the flock
+            self._lockfile = None
+
+    def _open(self) -> None:
+        conn = sqlite3.connect(self.path, isolation_level=None, check_same_thread=False, timeout=30.0)
+        try:
+            conn.execute("PRAGMA journal_mode=WAL")
+            conn.execute("PRAGMA synchronous=FULL")
+            self._init_schema(conn)
+        except sqlite3.DatabaseError as err:
+            conn.close()
+            raise StoreError("not_a_store", f"{self.path} is not a showme concept store (not an SQLite database: {err})") from None
+        except StoreError:
+            conn.close()
+            raise
+        self._conn = conn
+        sessions = sqlite3.connect(self.path, isolation_level=None, check_same_thread=False, timeout=30.0)
+        sessions.execute("PRAGMA synchronous=NORMAL")
+        self._sessions_conn = sessions
 
     def close(self) -> None:
         with self._lock:
             if self._conn is not None:
                 self._conn.close()
                 self._conn = None
+            with self._sessions_lock:
+                if self._sessions_conn is not None:
+                    self._sessions_conn.close()
+                    self._sessions_conn = None
+            self._release_lock()
 
     def _init_schema(self, conn: sqlite3.Connection) -> None:
         tables = {row[0] for row in conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
@@ -141,6 +207,7 @@ class ConceptStore:
         if version > STORE_SCHEMA:
             raise StoreError("schema_too_new", f"{self.path} was written by a newer showme (store schema {version}); "
                              f"this version reads store schema {STORE_SCHEMA}. Upgrade showme to open it.")
+        conn.executescript(_SERVICE_TABLES)
 
     def _db(self) -> sqlite3.Connection:
         if self._conn is None:
@@ -199,11 +266,13 @@ class ConceptStore:
 
     # writing -----------------------------------------------------------------
 
-    def put(self, concept: Concept) -> None:
-        """Insert or replace a concept, atomically and durably (returns after the commit)."""
+    def put(self, concept: Concept, updated_ms: int | None = None) -> None:
+        """Insert or replace a concept, atomically and durably (returns after the commit);
+        `updated_ms` (default now) is when it was learned, for replicas that arrive later."""
         doc = json.dumps(concept.to_json(), sort_keys=True, allow_nan=False)
-        now = int(self._clock() * 1000)
+        now = int(self._clock() * 1000) if updated_ms is None else int(updated_ms)
         with self._transaction() as db:
+            db.execute("DELETE FROM forgotten WHERE name=?", (concept.name,))
             db.execute(
                 "INSERT INTO concepts(name, doc, parent, created_ms, updated_ms) VALUES (?, ?, ?, ?, ?) "
                 "ON CONFLICT(name) DO UPDATE SET doc=excluded.doc, parent=excluded.parent, updated_ms=excluded.updated_ms",
@@ -221,7 +290,79 @@ class ConceptStore:
                 child = dataclasses.replace(self._decode(child_name, child_doc), parent=grandparent)
                 self._write(db, child)
             db.execute("DELETE FROM concepts WHERE name=?", (name,))
+            db.execute("INSERT OR REPLACE INTO forgotten(name, deleted_ms) VALUES (?, ?)",
+                       (name, int(self._clock() * 1000)))
             return True
+
+    def changed_ms(self, name: str) -> int | None:
+        """When `name` was last learned or forgotten (ms), or None if this store never had it."""
+        with self._lock:
+            db = self._db()
+            row = db.execute("SELECT updated_ms FROM concepts WHERE name=?", (name,)).fetchone()
+            gone = db.execute("SELECT deleted_ms FROM forgotten WHERE name=?", (name,)).fetchone()
+        times = [int(r[0]) for r in (row, gone) if r is not None]
+        return max(times) if times else None
+
+    def merge(self, name: str, concept: Concept | None, updated_ms: int) -> bool:
+        """Apply another agent's change to `name` (a concept learned, or None: forgotten at
+        `updated_ms`) when it is newer than what this store has; whether it was applied."""
+        with self._lock:
+            known = self.changed_ms(name)
+            if known is not None and known >= updated_ms:
+                return False
+            if concept is not None:
+                self.put(concept, updated_ms=updated_ms)
+            else:
+                with self._transaction() as db:
+                    db.execute("DELETE FROM concepts WHERE name=?", (name,))
+                    db.execute("INSERT OR REPLACE INTO forgotten(name, deleted_ms) VALUES (?, ?)", (name, int(updated_ms)))
+            return True
+
+    def forgotten(self) -> dict[str, int]:
+        """Forgotten concept names and when they were forgotten (ms)."""
+        with self._lock:
+            return {r[0]: int(r[1]) for r in self._db().execute("SELECT name, deleted_ms FROM forgotten")}
+
+    # sessions ----------------------------------------------------------------
+
+    def _sessions_db(self) -> sqlite3.Connection:
+        if self._sessions_conn is None:
+            raise StoreError("closed", "the concept store is closed: use it inside `with ConceptStore(path) as store:`")
+        return self._sessions_conn
+
+    def put_session(self, sid: str, owner: str, seq: int, doc: Mapping[str, Any] | None) -> bool:
+        """Keep a session's snapshot (None: the session ended) unless a newer one (a larger seq) is
+        kept already; whether it was written."""
+        text = None if doc is None else json.dumps(doc, sort_keys=True, allow_nan=False)
+        with self._sessions_lock:
+            db = self._sessions_db()
+            db.execute("BEGIN IMMEDIATE")
+            try:
+                row = db.execute("SELECT seq, doc FROM sessions WHERE sid=?", (sid,)).fetchone()
+                if row is not None and (int(row[0]) > seq or (int(row[0]) == seq and (row[1] is None or doc is not None))):
+                    db.execute("COMMIT")
+                    return False
+                db.execute("INSERT OR REPLACE INTO sessions(sid, owner, seq, doc, updated_ms) VALUES (?, ?, ?, ?, ?)",
+                           (sid, owner, int(seq), text, int(self._clock() * 1000)))
+                db.execute("COMMIT")
+                return True
+            except BaseException:
+                db.execute("ROLLBACK")
+                raise
+
+    def session(self, sid: str) -> tuple[str, int, dict[str, Any] | None] | None:
+        """(owner, seq, snapshot or None once ended) of a kept session, or None."""
+        with self._sessions_lock:
+            row = self._sessions_db().execute("SELECT owner, seq, doc FROM sessions WHERE sid=?", (sid,)).fetchone()
+        if row is None:
+            return None
+        return row[0], int(row[1]), None if row[2] is None else json.loads(row[2])
+
+    def sessions(self) -> dict[str, tuple[str, int, dict[str, Any] | None]]:
+        """Every kept session: sid -> (owner, seq, snapshot or None once ended)."""
+        with self._sessions_lock:
+            rows = self._sessions_db().execute("SELECT sid, owner, seq, doc FROM sessions").fetchall()
+        return {r[0]: (r[1], int(r[2]), None if r[3] is None else json.loads(r[3])) for r in rows}
 
     def _write(self, db: sqlite3.Connection, concept: Concept) -> None:
         db.execute("UPDATE concepts SET doc=?, parent=?, updated_ms=? WHERE name=?",

@@ -216,3 +216,31 @@ def please_answer_yes_no(question_text: str) -> str:
 
 def store_failed(concept: str, reason: str) -> str:
     return f"I could not save what {words(concept)} means: {reason}"
+
+
+# --- the service's limits and roles (agent/node.py, the secure profile) ---------------------
+
+def not_allowed_to_teach(concept: str) -> str:
+    """A request for an unknown action from someone who may not teach new ones."""
+    return f"I don't know how to {words(concept)} yet, and only a teacher can show me new actions."
+
+
+def not_allowed_to_forget() -> str:
+    """'Forget X' from someone who may not change what the agent knows."""
+    return "Sorry, only a teacher can make me forget what I have learned."
+
+
+def too_long(limit: int) -> str:
+    """An utterance past the service's length limit."""
+    return f"That was too long for me. Please say it in fewer words (at most {limit} characters)."
+
+
+def demo_too_big(what: str) -> str:
+    """A demonstration past one of the service's limits ('it has 20000 frames; at most 5000')."""
+    return demo_unusable(what)
+
+
+def busy() -> str:
+    """Inputs arrive faster than the agent can take them."""
+    return "Sorry, I cannot keep up. Please wait for my answer before saying more."
+

@@ -9,15 +9,15 @@ thus performs in the same simulator that trackers, renderers and clients see.
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 import zenoh
 
 from agent.bus.keys import Keys
-from agent.bus.messages import SimExecute, SimReset, SimResult, SimState, Step
-from agent.bus.node import request
+from agent.bus.messages import SimExecute, SimProgress, SimReset, SimResult, SimState, Step
+from agent.bus.node import Caller, request
 from sim.executor import Execution, StepResult, StepStatus
 from sim.scene import Scene, scene_from_json
 
@@ -34,10 +34,13 @@ def _step(doc: dict[str, Any]) -> Step:
 class RemoteWorld:
     """A sim peer on the bus, used like sim.world.World by agent.perform."""
 
-    def __init__(self, session: zenoh.Session, keys: Keys | None = None, *, timeout_s: float = EXECUTE_TIMEOUT_S):
+    def __init__(self, session: zenoh.Session, keys: Keys | None = None, *, timeout_s: float = EXECUTE_TIMEOUT_S,
+                 on_progress: Callable[[SimProgress], None] | None = None):
         self.session = session
         self.keys = keys or Keys()
         self.timeout_s = timeout_s
+        self.on_progress = on_progress
+        """Called with each sim.progress reply as it arrives (a step starts), when given."""
         self.scene: Scene | None = None
 
     def reset(self, scene: Scene) -> None:
@@ -53,10 +56,14 @@ class RemoteWorld:
 
     def execute(self, steps: Sequence[dict[str, Any]]) -> Execution:
         """Execute the steps in the sim peer; the Execution rebuilt from its sim.result."""
-        replies = request(self.session, self.keys.sim_execute(), SimExecute(steps=tuple(_step(s) for s in steps),
-                                                                               progress=False),
-                          timeout_s=self.timeout_s)
-        result = next((env.data for env in replies if isinstance(env.data, SimResult)), None)
+        msg = SimExecute(steps=tuple(_step(s) for s in steps), progress=self.on_progress is not None)
+        result = None
+        with Caller(self.session, self.keys.sim_execute(), timeout_s=self.timeout_s) as caller:
+            for env in caller.stream(msg):
+                if isinstance(env.data, SimProgress) and self.on_progress is not None:
+                    self.on_progress(env.data)
+                elif isinstance(env.data, SimResult):
+                    result = env.data
         if result is None:
             raise RuntimeError("sim/execute sent no sim.result")
         return execution_of(result, steps, self.scene)

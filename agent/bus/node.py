@@ -158,10 +158,14 @@ class Server:
         self.n_handled = 0
         """Queries answered so far (replies or error replies)."""
 
-    def add(self, key: str, handle: Handler, *, max_bytes: int = MAX_BYTES) -> None:
-        """Serve `key` with `handle`; may be called before or after __enter__."""
+    def add(self, key: str, handle: Handler, *, max_bytes: int = MAX_BYTES, complete: bool = True) -> None:
+        """Serve `key` with `handle`; may be called before or after __enter__.
+
+        `complete=False` when several peers serve the key and decide among themselves which one
+        answers (dialogue/start with several agents): zenoh then sends a query to all of them
+        instead of the nearest one; a handler that returns [] sends no reply."""
         entry = _Entry(key=key, handle=handle, max_bytes=max_bytes)
-        entry.queryable = self.session.declare_queryable(key, complete=True)
+        entry.queryable = self.session.declare_queryable(key, complete=complete)
         entry.thread = threading.Thread(target=self._forward, args=(entry,), name=f"{self.name}:{key}", daemon=True)
         self._entries.append(entry)
         entry.thread.start()
