@@ -592,7 +592,8 @@ class AgentNode:
                                             session_id=getattr(msg, "session_id", None)),
                                 encoding=encoding_of(msg.TYPE))
             except (MessageError, BadId) as err:
-                self._reply_err(query, getattr(err, "code", "bad_payload"), getattr(err, "message", str(err)), key)
+                self._reply_err(query, getattr(err, "code", "bad_payload"), getattr(err, "message", str(err)), key,
+                                getattr(err, "context", None))
             except Exception as err:  # our bug: answer and keep serving
                 _LOGGER.exception("while handling %s", key)
                 self._reply_err(query, "internal", f"{type(err).__name__}: {err}", key)
@@ -684,9 +685,10 @@ class AgentNode:
                 _LOGGER.exception("while handling %s", key)
                 self._reply_err(query, "internal", f"{type(err).__name__}: {err}", key)
 
-    def _reply_err(self, query: zenoh.Query, code: str, message: str, key: str) -> None:
+    def _reply_err(self, query: zenoh.Query, code: str, message: str, key: str,
+                   context: dict[str, Any] | None = None) -> None:
         try:
-            query.reply_err(error_body(code, message, {"key": key}, source=self.node.source),
+            query.reply_err(error_body(code, message, {**(context or {}), "key": key}, source=self.node.source),
                             encoding=encoding_of("error"))
         except zenoh.ZError as err:
             _LOGGER.warning("could not send an error reply: %s", err)

@@ -6,6 +6,7 @@ import argparse
 import json
 import logging
 import signal
+import sys
 import threading
 from collections.abc import Callable
 from typing import Any
@@ -58,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
     from agent.bus.config import ConfigError, config_from_args
     from agent.bus.keys import BadId, Keys, check_id
     from agent.cli import UsageError
+    from agent.store import StoreError
     from sim.scene import SceneError, load_scene
 
     try:
@@ -80,6 +82,10 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps({"ready": app.agent.node.source, "keys": keys.prefix, "store": str(app.store.path),
                           "can_perform": app.can_perform, "voice": app.voice is not None}), flush=True)
 
-    return serve(config, keys, store_path=args.store, with_sim=not args.no_sim, perform=not args.no_perform,
-                 timeout_s=args.timeout, scene=scene, instance=args.instance, ready=ready,
-                 voice=args.voice, vosk_model=args.vosk_model)
+    try:
+        return serve(config, keys, store_path=args.store, with_sim=not args.no_sim, perform=not args.no_perform,
+                     timeout_s=args.timeout, scene=scene, instance=args.instance, ready=ready,
+                     voice=args.voice, vosk_model=args.vosk_model)
+    except StoreError as err:  # e.g. another agent writes this store
+        print(f"showme run: {err.message}", file=sys.stderr)
+        return 1

@@ -1,0 +1,259 @@
+"""The dialogue service shared by many clients (issue 11), over real zenoh on loopback: limits with
+a code for programs and plain words for people, sessions in parallel while one performs, two
+agents on one bus owning each session once and sharing what they learn, one writer per store."""
+
+import json
+import threading
+import time
+
+import pytest
+import zenoh
+
+from agent.bus.config import free_port, loopback_config
+from agent.bus.keys import ANY, Keys
+from agent.bus.messages import DialogueInput, DialogueStartRequest, DialogueTurn, Error, SimProgress, encode
+from agent.bus.node import Inbox, RemoteError, publish, request, wait_until
+from agent.commands.chat import DialogueClient, demo_message
+from agent.core import synthetic
+from agent.node import MAX_DEMO_FRAMES, MAX_UTTERANCE_CHARS, AgentNode
+from agent.store import ConceptStore, StoreError
+
+KEYS = Keys()
+CODES = ("bad_json", "bad_payload", "too_large", "too_long", "too_many_frames", "session_mismatch", "bad_envelope")
+
+
+def _error(errors, timeout_s=10):
+    item = errors.get(timeout_s)
+    assert item is not None, "no error on error/agent/<sid>"
+    return item.message(Error).data
+
+
+def _plain(text):
+    assert not any(code in text for code in CODES), text
+    assert "_" not in text and ":" not in text.replace("demonstration: ", ""), text
+
+
+def test_limits_give_a_code_to_programs_and_plain_words_to_people(agent_node):
+    node, session = agent_node
+    with DialogueClient(session, KEYS, timeout_s=20) as client, \
+            Inbox(session, KEYS.error("agent", ANY)) as errors:
+        (turn,) = client.say("move the red block " + "very " * (MAX_UTTERANCE_CHARS // 5))
+        err = _error(errors)
+        assert err.code == "too_long" and err.context["limit"] == MAX_UTTERANCE_CHARS
+        assert turn.act.value == "error" and "too long" in turn.text and turn.expects.value == "utterance"
+        _plain(turn.text)
+
+        # a documented range: confidence is in [0, 1]
+        doc = json.loads(encode(DialogueInput(text="hello", confidence=0.5), session_id=client.sid))
+        doc["data"]["confidence"] = 5
+        session.put(KEYS.dialogue_input(client.sid), json.dumps(doc), congestion_control=zenoh.CongestionControl.BLOCK)
+        err = _error(errors)
+        assert err.code == "bad_payload" and "confidence" in err.message
+
+        # the envelope's session must be the key's
+        publish(session, KEYS.dialogue_input(client.sid), DialogueInput(text="what do you know?"), session_id="other")
+        err = _error(errors)
+        assert err.code == "session_mismatch" and node.sessions[client.sid].turn == 0  # nothing was handled
+
+        assert client.say("Can you move the red block around the green block?")[0].act.value == "ask_demo"
+        # a demonstration that is not JSON: the code on the error key, plain words in the turn
+        session.put(KEYS.demo(client.sid), b"\xff\xfe not json", congestion_control=zenoh.CongestionControl.BLOCK)
+        (turn,) = client.collect()
+        assert _error(errors).code == "bad_json"
+        assert turn.text.startswith("I cannot use that demonstration: I could not read it") and turn.act.value == "ask_demo"
+        _plain(turn.text)
+        # too many frames
+        (turn,) = client.show(synthetic.around(n_frames=MAX_DEMO_FRAMES + 1))
+        err = _error(errors)
+        assert err.code == "too_many_frames" and str(MAX_DEMO_FRAMES) in err.message
+        assert "too long for me" in turn.text and turn.expects.value == "demonstration"
+        _plain(turn.text)
+        # and the lesson goes on
+        assert client.show(synthetic.around(wobble=0.25))[-1].text == "Is the green block always stationary?"
+
+
+def test_sessions_per_client_and_in_all_are_limited(zenoh_pair, parser, store, chat_scene):
+    server, session = zenoh_pair
+    with AgentNode(server, KEYS, store=store, parse=parser.parse, scene_factory=lambda: chat_scene, instance="lim",
+                   max_sessions=3, max_sessions_per_client=2):
+        wait_until(lambda: request(session, KEYS.info("agent", "lim"), timeout_s=5), 10, "the agent")
+        ask = DialogueStartRequest()
+        for _ in range(2):
+            request(session, KEYS.dialogue_start_as("alice"), ask, timeout_s=10)
+        with pytest.raises(RemoteError) as err:
+            request(session, KEYS.dialogue_start_as("alice"), ask, timeout_s=10)
+        assert err.value.code == "too_many_sessions" and err.value.context == {"limit": 2, "client": "alice",
+                                                                               "key": err.value.context["key"]}
+        (env,) = request(session, KEYS.dialogue_start_as("bob"), ask, timeout_s=10)
+        assert env.data.session_id.startswith("bob-") and env.data.agent == "agent/lim"
+        with pytest.raises(RemoteError) as err:
+            request(session, KEYS.dialogue_start_as("carol"), ask, timeout_s=10)
+        assert err.value.code == "too_many_sessions" and err.value.context["limit"] == 3
+        # an owner cannot name another owner's session
+        with pytest.raises(RemoteError) as err:
+            request(session, KEYS.dialogue_start_as("bob"), DialogueStartRequest(session_id="alice-x"), timeout_s=10)
+        assert err.value.code == "not_owner"
+
+
+def test_one_performs_while_the_others_chat(tmp_path):
+    """Twenty sessions on the whole service (sim peer, performer, store): while one session
+    performs, every other session's text turns are answered; the announcement comes before the
+    performance, progress while it runs (timings are bench/service.py's business)."""
+    from agent.app import open_agent
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    with open_agent(loopback_config(listen=[endpoint]), KEYS, store_path=tmp_path / "c.db") as app, \
+            zenoh.open(loopback_config(connect=[endpoint])) as session:
+        assert app.can_perform
+        with DialogueClient(session, KEYS, timeout_s=120) as teacher, \
+                Inbox(session, KEYS.dialogue_progress(ANY)) as progress:
+            teacher.say("Can you move the red block around the green block?")
+            teacher.show(synthetic.around(clockwise=True, wobble=0.25))
+            for _ in range(4):  # the paper's four questions
+                teacher.say("yes")
+            turns = teacher.say("that's enough questions")
+            assert [t.act.value for t in turns[-2:]] == ["perform_start", "perform_done"]
+            assert turns[-1].text.startswith("Done"), turns[-1].text
+            chatters = [DialogueClient(session, KEYS, timeout_s=60).__enter__() for _ in range(19)]
+            try:
+                times: dict[str, list[tuple[float, float]]] = {c.sid: [] for c in chatters}
+                performing = threading.Event()
+                done = threading.Event()
+                errors = []
+
+                def chat(client):
+                    try:
+                        performing.wait(60)
+                        while not done.is_set():
+                            t0 = time.monotonic()
+                            (turn,) = client.say("what do you know?")
+                            times[client.sid].append((t0, time.monotonic()))
+                            assert "around" in turn.text, turn.text
+                    except BaseException as err:  # reported below
+                        errors.append(repr(err))
+
+                threads = [threading.Thread(target=chat, args=(c,), daemon=True) for c in chatters]
+                for t in threads:
+                    t.start()
+                progress.drain()
+                publish(session, KEYS.dialogue_input(teacher.sid), DialogueInput(text="do it again"),
+                        session_id=teacher.sid)
+                start = teacher.turns.wait_for(teacher._mine, 60, "perform_start")
+                t_start = start.t_mono
+                performing.set()
+                assert start.message(DialogueTurn).data.act.value == "perform_start"
+                end = teacher.turns.wait_for(teacher._mine, 120, "perform_done")
+                t_end = end.t_mono
+                assert end.message(DialogueTurn).data.act.value == "perform_done"
+                done.set()
+                for t in threads:
+                    t.join(60)
+                assert not errors, errors[:3]
+                steps = [p for p in progress.drain() if p.key.endswith(teacher.sid)]
+                assert steps, "no progress while performing"
+                assert all(t_start <= p.t_mono <= t_end for p in steps)
+                assert all(isinstance(p.message(SimProgress).data, SimProgress) for p in steps)
+                assert t_end - t_start > 0.5, "the announcement came only with the result"
+                during = {sid: [r for s, r in ts if s >= t_start and r <= t_end] for sid, ts in times.items()}
+                assert all(during.values()), {s: len(v) for s, v in during.items()}
+                assert sum(map(len, during.values())) >= 2 * len(chatters)
+            finally:
+                for c in chatters:
+                    c.__exit__(None, None, None)
+
+
+def _two_agents(endpoint, tmp_path, parser, chat_scene):
+    """Two agents (own stores) behind a zenoh router, as its clients: with gossip scouting off a router
+    does not forward between two peers (it expects peers to meet directly), but it does for clients."""
+    router = zenoh.open(loopback_config(listen=[endpoint], mode="router"))
+    a_session = zenoh.open(loopback_config(connect=[endpoint], mode="client"))
+    b_session = zenoh.open(loopback_config(connect=[endpoint], mode="client"))
+    stores = [ConceptStore(tmp_path / f"{n}.db", exclusive=True).__enter__() for n in "ab"]
+    agents = [AgentNode(s, KEYS, store=st, parse=parser.parse, scene_factory=lambda: chat_scene, instance=n)
+              for s, st, n in zip((a_session, b_session), stores, "ab")]
+    for agent in agents:
+        agent.__enter__()
+    return (a_session, b_session, router), stores, agents
+
+
+def test_two_agents_on_one_bus_own_each_session_once_and_share_concepts(zenoh_endpoint, tmp_path, parser, chat_scene):
+    sessions, stores, agents = _two_agents(zenoh_endpoint, tmp_path, parser, chat_scene)
+    try:
+        with zenoh.open(loopback_config(connect=[zenoh_endpoint], mode="client")) as client:
+            wait_until(lambda: sum(1 for a in agents if len(a.membership.live) == 2) == 2, 10, "both agents see both")
+            owners = []
+            for _ in range(16):
+                replies = request(client, KEYS.dialogue_start(), DialogueStartRequest(), timeout_s=10)
+                assert len(replies) == 1, [r.data for r in replies]  # exactly one agent answers
+                owners.append(replies[0].data.agent)
+            assert set(owners) == {"agent/a", "agent/b"}, owners
+            # a lesson held by agent b's session; each input answered once
+            with Inbox(client, KEYS.dialogue_turn(ANY)) as turns:
+                c = DialogueClient(client, KEYS, timeout_s=20).__enter__()
+                owner = next(a for a in agents if c.sid in a.sessions)
+                other = next(a for a in agents if a is not owner)
+                c.say("Can you move the red block around the green block?")
+                c.show(synthetic.around(clockwise=True, wobble=0.25))
+                assert c.say("yes")[-1].text == "Is the red block always moving?"
+                time.sleep(0.5)
+                mine = [t for t in turns.drain() if t.key.endswith(c.sid)]
+                assert {t.message(DialogueTurn).source for t in mine} == {owner.node.source}
+                # the other agent has the session's copy; its owner leaves: the session continues there
+                wait_until(lambda: (kept := other.store.session(c.sid)) and kept[1] == 3, 10, "the replica")
+                owner.__exit__(None, None, None)
+                agents.remove(owner)
+                wait_until(lambda: len(other.membership.live) == 1, 10, "the owner's token to go")
+                resumed = c.collect()  # the new owner says where we were
+                assert resumed[-1].text == "Is the red block always moving?"
+                assert c.say("yes")[-1].text == "Is the red block always about the same distance from the green block?"
+                end = c.say("that's enough questions")
+                assert any("around" in t.text for t in end)
+                assert "around" in other.store.names()
+                c.__exit__(None, None, None)
+    finally:
+        for agent in agents:
+            agent.__exit__(None, None, None)
+        for store in stores:
+            store.close()
+        for s in sessions:  # the router last
+            s.close()
+
+
+def test_concepts_learned_through_one_agent_reach_the_other(zenoh_endpoint, tmp_path, parser, chat_scene):
+    sessions, stores, agents = _two_agents(zenoh_endpoint, tmp_path, parser, chat_scene)
+    try:
+        wait_until(lambda: all(len(a.membership.live) == 2 for a in agents), 10, "both agents see both")
+        a, b = agents
+        concept_session = a.sessions_store
+        from agent.core.concepts import Concept
+
+        concept_session.put(Concept(name="around", roles=("theme", "landmark")))
+        wait_until(lambda: "around" in b.store.names(), 10, "the concept on agent b")
+        b.sessions_store.forget("around")
+        wait_until(lambda: "around" not in a.store.names(), 10, "the forgetting on agent a")
+        # a third agent that starts later gets what the others know
+        with ConceptStore(tmp_path / "c.db", exclusive=True) as st, \
+                zenoh.open(loopback_config(connect=[zenoh_endpoint], mode="client")) as s:
+            a.sessions_store.put(Concept(name="toward", roles=("theme", "landmark")))
+            wait_until(lambda: "toward" in b.store.names(), 10, "toward on agent b")
+            with AgentNode(s, KEYS, store=st, parse=parser.parse, scene_factory=lambda: chat_scene, instance="c"):
+                assert st.names() == ["toward"] and "around" in st.forgotten()
+    finally:
+        for agent in agents:
+            agent.__exit__(None, None, None)
+        for store in stores:
+            store.close()
+        for s in sessions:  # the router last
+            s.close()
+
+
+def test_a_store_has_one_writer(tmp_path):
+    path = tmp_path / "c.db"
+    with ConceptStore(path, exclusive=True):
+        with pytest.raises(StoreError) as err:
+            ConceptStore(path, exclusive=True).open()
+        assert err.value.code == "locked" and f"pid {__import__('os').getpid()}" in err.value.message
+        with ConceptStore(path) as reader:  # a reader (showme learn, tests) does not take the lock
+            assert reader.names() == []
+    with ConceptStore(path, exclusive=True) as again:  # released on close
+        assert again.names() == []
