@@ -23,6 +23,8 @@ COMMANDS: dict[str, str] = {
     "sim": "agent.commands.sim",
     "tracker": "agent.commands.tracker",
     "run": "agent.commands.run",
+    "router": "agent.commands.router",
+    "secure": "agent.commands.secure",
     "chat": "agent.commands.chat",
     "transcribe": "agent.commands.transcribe",
     "talk": "agent.commands.talk",

@@ -30,13 +30,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--voice", action="store_true",
                         help="also hear audio/<stream_id> (Vosk) and speak every turn on tts/audio/<sid> (piper)")
     parser.add_argument("--vosk-model", metavar="DIR", default=None, help="a Vosk model directory (with --voice)")
+    parser.add_argument("--secure", metavar="DIR",
+                        help="serve a secure profile (showme secure DIR): TLS, logins and its zenoh ACL; the agent is "
+                             "the router unless --connect names one")
     add_zenoh_options(parser)
 
 
 def serve(config: Any, keys: Any, *, store_path: str | None, with_sim: bool = True, perform: bool = True,
           timeout_s: float = 300.0, scene: Any = None, instance: str | None = None,
           ready: Callable[[Any], None] | None = None, stop: threading.Event | None = None,
-          voice: bool = False, vosk_model: str | None = None) -> int:
+          voice: bool = False, vosk_model: str | None = None, may_teach: Any = None) -> int:
     """Run the service until `stop` is set, SIGTERM or KeyboardInterrupt; `ready(app)` once it serves."""
     from agent.app import open_agent
 
@@ -44,7 +47,7 @@ def serve(config: Any, keys: Any, *, store_path: str | None, with_sim: bool = Tr
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, lambda *_: stop.set())
     with open_agent(config, keys, store_path=store_path, with_sim=with_sim, perform=perform, timeout_s=timeout_s,
-                    scene=scene, instance=instance, voice=voice, vosk_model=vosk_model) as app:
+                    scene=scene, instance=instance, voice=voice, vosk_model=vosk_model, may_teach=may_teach) as app:
         if ready is not None:
             ready(app)
         try:
@@ -62,12 +65,24 @@ def run(args: argparse.Namespace) -> int:
     from agent.store import StoreError
     from sim.scene import SceneError, load_scene
 
+    from agent.bus.secure import ProfileError, read_profile
+    from agent.bus.secure import config as secure_config
+    from agent.bus.secure import may_teach as profile_may_teach
+
+    may_teach = None
     try:
         keys = Keys(args.key_root)
         if args.instance is not None:
             check_id(args.instance, "--instance")
-        config = config_from_args(args)
-    except (BadId, ConfigError) as err:
+        if args.secure:
+            profile = read_profile(args.secure)
+            keys = Keys(profile["root"])
+            may_teach = profile_may_teach(profile)
+            config = (secure_config(args.secure, "agent", connect=args.connect) if args.connect
+                      else secure_config(args.secure, "router"))
+        else:
+            config = config_from_args(args)
+    except (BadId, ConfigError, ProfileError) as err:
         raise UsageError(str(err)) from None
     if args.timeout <= 0:
         raise UsageError(f"--timeout must be > 0 seconds, got {args.timeout}")
@@ -85,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         return serve(config, keys, store_path=args.store, with_sim=not args.no_sim, perform=not args.no_perform,
                      timeout_s=args.timeout, scene=scene, instance=args.instance, ready=ready,
-                     voice=args.voice, vosk_model=args.vosk_model)
+                     voice=args.voice, vosk_model=args.vosk_model, may_teach=may_teach)
     except StoreError as err:  # e.g. another agent writes this store
         print(f"showme run: {err.message}", file=sys.stderr)
         return 1

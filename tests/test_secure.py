@@ -1,0 +1,120 @@
+"""The secure profile (agent/bus/secure.py): `showme run --secure DIR` in one process, and strangers,
+each a real zenoh client in a process of its own. Without a login a client is refused; with another
+user's login it can neither read nor write a session it did not open, nor forget a concept, nor reset
+the simulator, nor speak for the agent: a witness process logged in as the agent sees that zenoh
+(the ACL on the listening end) never let those messages through, while the stranger's own session works."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from agent.bus.config import free_port
+from agent.bus.keys import Keys
+from agent.bus.messages import DialogueInput, DialogueStartRequest, DialogueTurn
+from agent.bus.node import Inbox, publish, request
+from agent.bus.secure import acl, config, make_profile
+from agent.core.concepts import Concept
+from agent.store import ConceptStore
+
+SHOWME = str(Path(sys.executable).with_name("showme"))
+ZCLIENT = str(Path(__file__).with_name("zclient.py"))
+K = Keys()
+
+
+def _zclient(profile, *args, timeout=90):
+    out = subprocess.run([sys.executable, ZCLIENT, str(profile), *args], capture_output=True, text=True, timeout=timeout)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return json.loads(out.stdout.splitlines()[-1])
+
+
+@pytest.fixture(scope="module")
+def secure_agent(tmp_path_factory):
+    """(profile dir, store path): a profile with alice (teacher) and bob (user), a store that knows
+    'around', and `showme run --secure` serving it (the agent is the router)."""
+    d = tmp_path_factory.mktemp("secure")
+    profile = d / "profile"
+    make_profile(profile, {"alice": "teacher", "bob": "user"}, endpoint=f"tls/127.0.0.1:{free_port()}")
+    store = d / "c.db"
+    with ConceptStore(store) as s:
+        s.put(Concept(name="around", roles=("theme", "landmark")))
+    log = open(d / "agent.log", "w")
+    proc = subprocess.Popen([SHOWME, "run", "--secure", str(profile), "--store", str(store), "--instance", "sec",
+                             "--no-perform"], stdout=subprocess.PIPE, stderr=log, text=True)
+    line = proc.stdout.readline()
+    assert line, (d / "agent.log").read_text()[-3000:]
+    assert json.loads(line)["ready"] == "agent/sec"
+    yield profile, store
+    proc.terminate()
+    proc.wait(timeout=30)
+    log.close()
+
+
+def test_acl_is_default_deny_and_scopes_users_to_their_sessions():
+    doc = acl("showme", {"alice": "teacher", "bob": "user"})
+    assert doc["enabled"] and doc["default_permission"] == "deny"
+    rules = {r["id"]: r for r in doc["rules"]}
+    assert "showme/v1/dialogue/input/bob-$*" in rules["bob-put"]["key_exprs"]
+    assert "showme/v1/demo/alice-$*" in rules["alice-put"]["key_exprs"]
+    assert not any("demo" in k for k in rules["bob-put"]["key_exprs"])  # only teachers send demonstrations
+    assert not any("sim/reset" in k or "replica" in k for r in doc["rules"] if r["id"].startswith(("alice", "bob"))
+                   for k in r["key_exprs"] if r["flows"] == ["ingress"])
+
+
+@pytest.mark.parametrize("who", ["none", "wrong", "tcp"])
+def test_a_client_without_a_login_is_refused(secure_agent, who):
+    profile, _ = secure_agent
+    got = _zclient(profile, "open", who)
+    assert got["opened"] is False and "Unable to connect" in got["error"]
+
+
+def test_a_user_with_its_login_connects(secure_agent):
+    assert _zclient(secure_agent[0], "open", "bob") == {"opened": True, "error": ""}
+
+
+def test_another_users_login_reaches_nothing_of_alices(secure_agent):
+    profile, _store = secure_agent
+    witness = subprocess.Popen([sys.executable, ZCLIENT, str(profile), "witness"], stdin=subprocess.PIPE,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert witness.stdout.readline().strip() == "ready"
+        with zenoh.open(config(profile, "client-alice")) as s, \
+                Inbox(s, f"{K.prefix}/dialogue/turn/alice-$*") as turns:
+            (env,) = request(s, K.dialogue_start_as("alice"), DialogueStartRequest(), timeout_s=10)
+            sid = env.data.session_id
+            assert sid.startswith("alice-") and env.data.agent == "agent/sec"
+            publish(s, K.dialogue_input(sid), DialogueInput(text="Can you move the red block toward the green block?"),
+                    session_id=sid)
+            ask = turns.get(20).message(DialogueTurn).data
+            assert ask.text == "Can you show me what toward means?"
+            got = _zclient(profile, "stranger", "bob", sid)
+            # bob's own session works, but he may not make the agent forget
+            assert got["own_session"].startswith("bob-")
+            assert got["forget_reply"] == "Sorry, only a teacher can make me forget what I have learned."
+            assert got["concepts"] == ["around"]
+            # nothing of alice's session reached him; his attempts got no answer
+            assert got["victim_turns"] == 0 and not any(sid in k for k in got["heard"]), got["heard"]
+            assert got["start_victim"] == "error not_owner", got  # bob's key, alice's id: the agent refuses
+            assert got["start_as_victim"] == 0 and got["end_victim"] == 0, got  # alice's keys: zenoh drops the query
+            assert got["sim_reset"] == 0, got  # the sim peer would have answered had the query reached it
+            # alice's session is untouched: still waiting for her demonstration
+            publish(s, K.dialogue_input(sid), DialogueInput(text="how do I show you?"), session_id=sid)
+            assert turns.get(20).message(DialogueTurn).data.expects.value == "demonstration"
+        witness.stdin.close()
+        seen = json.loads(witness.stdout.read().splitlines()[-1])
+    finally:
+        if witness.poll() is None:
+            witness.kill()
+        witness.wait(timeout=10)
+    keys = [k for k, _src in seen]
+    bob = got["own_session"]
+    assert f"{K.prefix}/dialogue/input/{bob}" in keys  # control: what bob may send arrives
+    inputs_to_alice = [src for k, src in seen if k == f"{K.prefix}/dialogue/input/{sid}"]
+    assert inputs_to_alice and all(src is None or not src.startswith("chat/bob") for src in inputs_to_alice)
+    assert len(inputs_to_alice) == 2, inputs_to_alice  # alice's two, never bob's "cancel"
+    assert not any(k.endswith(f"/demo/{sid}") or k.endswith(f"/demo/{bob}") for k in keys), "demos of bob got through"
+    assert not any("/replica/concept/" in k for k in keys), "bob's forged replica got through"
+    assert not any(k.startswith(f"{K.prefix}/error/agent/") and src != "agent/sec" for k, src in seen)
