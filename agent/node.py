@@ -87,7 +87,8 @@ MAX_SESSIONS = 1000
 """Sessions open at once on one agent; dialogue/start beyond this is refused (too_many_sessions)."""
 
 MAX_SESSIONS_PER_CLIENT = 50
-"""Sessions one client (an owner, or the envelope's source) may have open at once (too_many_sessions)."""
+"""Sessions one client (the owner in dialogue/start/<owner>, else the request's `source`) may have open at
+once (too_many_sessions); requests that name neither count only against MAX_SESSIONS."""
 
 MAX_UTTERANCE_CHARS = 2000
 """Longest dialogue.input text (characters) the agent reads; longer is too_long."""
@@ -256,7 +257,7 @@ class AgentNode:
         """Whether a session of this owner (None: no owner) may add or forget concepts."""
         self.sessions: dict[str, Session] = {}
         """Sessions this agent serves now, by id (guarded by _lock)."""
-        self.clients: dict[str, str] = {}
+        self.clients: dict[str, str | None] = {}
         """The client (owner or envelope source) of each session in `sessions`."""
         self.owners: dict[str, str] = {}
         """The agent instance that owns each session known on the bus (ours and the replicas')."""
@@ -486,6 +487,9 @@ class AgentNode:
                               session_id=sid, turn=turn)
 
     def _publish_prompt(self, sid: str, session: Session) -> None:
+        """Say again what the session waits for (a resumed or taken-over session); nothing when idle."""
+        if session.state.value == "idle":
+            return
         act = session.prompt()
         self.node.publish(self.keys.dialogue_state(sid), DialogueState(state=session.state.value), session_id=sid,
                           turn=session.turn)
@@ -545,7 +549,7 @@ class AgentNode:
             session = self._make_session(sid)
         with self._lock:
             self.sessions[sid] = session
-            self.clients.setdefault(sid, kept[2].get("client") or owner_of(sid) or "anonymous")
+            self.clients.setdefault(sid, kept[2].get("client") or owner_of(sid))
             self.owners[sid] = self.instance
             self._last_input[sid] = self.clock()
             self._touched[sid] = self.clock()
@@ -601,7 +605,7 @@ class AgentNode:
     def _handle_start(self, request: Request, owner: str | None) -> DialogueStarted | list[Any]:
         env = request.message(DialogueStartRequest) if request.payload else None
         sid = env.data.session_id if env is not None else None
-        client = owner or (env.source if env is not None and env.source else None) or "anonymous"
+        client = owner or (env.source if env is not None and env.source else None)
         if sid is not None:
             try:
                 check_id(sid, "session_id")
@@ -627,7 +631,7 @@ class AgentNode:
             if len(self.sessions) >= self.max_sessions:
                 raise MessageError("too_many_sessions", f"the agent holds {len(self.sessions)} sessions already; "
                                    f"end one with dialogue/end", {"limit": self.max_sessions})
-            if len(mine) >= self.max_sessions_per_client:
+            if client is not None and len(mine) >= self.max_sessions_per_client:
                 raise MessageError("too_many_sessions", f"client {client!r} has {len(mine)} sessions open already; "
                                    f"end one with dialogue/end", {"limit": self.max_sessions_per_client,
                                                                   "client": client})

@@ -44,3 +44,55 @@ def test_restore_refuses_another_schema(make_session):
     doc = make_session("x").snapshot()
     with pytest.raises(ValueError, match="schema"):
         make_session("x").restore({**doc, "schema": 99})
+
+
+def test_kill_9_mid_lesson_then_restart_continues_with_the_same_question(tmp_path, service_factory):
+    """`showme run` killed with SIGKILL while a question is pending; restarted on the same store, the
+    client (the same session id) gets the same question again, and what was confirmed is kept."""
+    import signal
+
+    import zenoh
+
+    from agent.bus.config import free_port, loopback_config
+    from agent.bus.keys import Keys
+    from agent.bus.messages import ConceptList
+    from agent.bus.node import request, wait_until
+    from agent.commands.chat import DialogueClient
+
+    keys = Keys()
+    port, store = free_port(), tmp_path / "c.db"
+    proc = service_factory(port, store, "--no-sim", "--no-perform")
+    assert proc.stdout.readline(), (tmp_path / "service-0.log").read_text()[-3000:]
+    with zenoh.open(loopback_config(connect=[f"tcp/127.0.0.1:{port}"])) as s:
+        with DialogueClient(s, keys, timeout_s=30) as c:
+            c.say("Can you move the red block toward the green block?")
+            c.show(synthetic.around(clockwise=True, wobble=0.25))
+            c.say("yes")
+            c.say("that's enough questions")  # 'toward' learned with one confirmed pattern
+            c.say("Can you move the red block around the green block?")
+            c.show(synthetic.around(clockwise=True, wobble=0.25))
+            pending = c.say("yes")[-1]
+            assert pending.text == "Is the red block always moving?"
+            sid = c.sid
+            c.sid = None  # the session must outlive this client object (no dialogue/end)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+        again = service_factory(port, store, "--no-sim", "--no-perform")
+        assert again.stdout.readline(), (tmp_path / "service-1.log").read_text()[-3000:]
+        wait_until(lambda: list(s.info.peers_zid()), 30, "the client to reconnect")
+        with DialogueClient(s, keys, session_id=sid, timeout_s=30) as c:
+            assert c.sid == sid
+            resumed = c.collect()[-1]  # the agent says where we were
+            assert resumed.text == pending.text and resumed.question == pending.question
+            assert c.say("yes")[-1].text == "Is the red block always about the same distance from the green block?"
+        (env,) = request(s, keys.concepts(), timeout_s=10)
+        assert isinstance(env.data, ConceptList) and [x.name for x in env.data.concepts] == ["toward"]
+        toward = _stored(store, "toward")
+        assert len(toward.confirmed) >= 1
+
+
+def _stored(path, name):
+    from agent.store import ConceptStore
+
+    with ConceptStore(path) as st:
+        return st.get(name)

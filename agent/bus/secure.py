@@ -10,7 +10,7 @@ zenoh access-control list, generated as zenoh config files.
 | `passwords.txt` | zenoh's user/password dictionary, `user:password` a line (mode 0600) |
 | `router.json5` | the listening end: `showme run --secure DIR` (the agent is the router) or `showme router --config` |
 | `agent.json5` | an agent joining a separate router (`showme run --secure DIR --connect ...`) |
-| `sim.json5` | a simulator peer in its own process (`showme sim --config`) |
+| `sim.json5` | a simulator peer in its own process (`showme sim --mode client --config DIR/sim.json5`) |
 | `client-<user>.json5` | each user's client config (its password inside: give it to that user only) |
 | `profile.json` | users and roles, read by the agent (who may teach) |
 

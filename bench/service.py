@@ -1,0 +1,209 @@
+"""How the dialogue service holds up under many clients at once (issue 11).
+
+Starts `showme run` (agent, simulator peer, performer, a fresh store) in its own process and talks
+to it over zenoh on loopback from this process, one thread per dialogue session:
+
+1. text turns of 20 sessions (a request for an unknown action, "cancel", "what do you know?", over
+   and over, a turn every second or so each, as people type), with nothing else going on;
+2. the same while one more session performs a learned action again and again (planning and
+   physics in the agent while the others chat);
+3. throughput: turns per second with 20 and with 100 sessions talking back to back (each session
+   sends its next turn as soon as the agent has answered the last).
+
+Prints p50, p95 and max of the text turns (ms) for 1 and 2, their ratio, and the throughputs; the
+machine's load average goes with the figures (timings on a shared machine are noisy: compare the
+ratios of one run).
+
+    .venv/bin/python bench/service.py [--seconds 20] [--sessions 20] [--many 100]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import zenoh
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from agent.bus.config import free_port, loopback_config  # noqa: E402
+from agent.bus.keys import Keys  # noqa: E402
+from agent.bus.messages import (  # noqa: E402
+    DialogueInput,
+    DialogueStartRequest,
+    DialogueTurn,
+    Expects,
+)
+from agent.bus.node import Inbox, alive_peers, publish, request, wait_until  # noqa: E402
+from agent.commands.chat import demo_message  # noqa: E402
+from agent.core import synthetic  # noqa: E402
+
+KEYS = Keys()
+CHAT = ("Can you move the red block toward the blue block?", "cancel", "what do you know?")
+"""One round of a chatting session: an unknown action (asks for a demonstration), cancel, a question."""
+
+
+class Client:
+    """One dialogue session that hears only its own turns (a bench client does not pay for the others')."""
+
+    def __init__(self, session: zenoh.Session, timeout_s: float = 120.0) -> None:
+        self.session = session
+        self.timeout_s = timeout_s
+        (env,) = request(session, KEYS.dialogue_start(), DialogueStartRequest(), timeout_s=30)
+        self.sid = env.data.session_id
+        self.turns = Inbox(session, KEYS.dialogue_turn(self.sid)).__enter__()
+        time.sleep(0.05)
+
+    def collect(self) -> list[DialogueTurn]:
+        out = []
+        while True:
+            item = self.turns.get(self.timeout_s)
+            if item is None:
+                raise TimeoutError(f"no turn in session {self.sid} within {self.timeout_s} s")
+            turn = item.message(DialogueTurn).data
+            out.append(turn)
+            if turn.expects != Expects.NONE:
+                return out
+
+    def say(self, text: str) -> list[DialogueTurn]:
+        publish(self.session, KEYS.dialogue_input(self.sid), DialogueInput(text=text), session_id=self.sid)
+        return self.collect()
+
+    def show(self, demo) -> list[DialogueTurn]:
+        publish(self.session, KEYS.demo(self.sid), demo_message(demo), session_id=self.sid)
+        return self.collect()
+
+    def close(self) -> None:
+        self.turns.__exit__()
+
+
+def chat_for(client: Client, stop: threading.Event, latencies: list[float], pause_s: float, seed: int) -> None:
+    """Say CHAT over and over: back to back (pause_s 0), or like a person, a turn every pause_s on average."""
+    rng = np.random.default_rng(seed)
+    i = 0
+    if pause_s:
+        time.sleep(rng.uniform(0, pause_s))
+    while not stop.is_set():
+        t0 = time.perf_counter()
+        client.say(CHAT[i % len(CHAT)])
+        latencies.append(time.perf_counter() - t0)
+        i += 1
+        if pause_s:
+            stop.wait(rng.uniform(0.5, 1.5) * pause_s)
+
+
+def run_chat(clients: list[Client], seconds: float, pause_s: float = 0.0) -> tuple[list[float], float]:
+    """Every client chats for `seconds`; (latencies of every turn, turns per second)."""
+    stop = threading.Event()
+    lats: list[list[float]] = [[] for _ in clients]
+    threads = [threading.Thread(target=chat_for, args=(c, stop, lat, pause_s, i), daemon=True)
+               for i, (c, lat) in enumerate(zip(clients, lats))]
+    t0 = time.perf_counter()
+    for t in threads:
+        t.start()
+    time.sleep(seconds)
+    stop.set()
+    for t in threads:
+        t.join(180)
+    wall = time.perf_counter() - t0
+    flat = [x for lat in lats for x in lat]
+    return flat, len(flat) / wall
+
+
+def figures(lat: list[float]) -> dict[str, float]:
+    ms = np.array(lat) * 1000
+    return {"n": int(ms.size), "p50_ms": round(float(np.percentile(ms, 50)), 1),
+            "p95_ms": round(float(np.percentile(ms, 95)), 1), "max_ms": round(float(ms.max()), 1)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=20.0, help="length of each measured phase")
+    ap.add_argument("--sessions", type=int, default=20, help="chatting sessions in phases 1 and 2")
+    ap.add_argument("--many", type=int, default=100, help="sessions for the second throughput figure")
+    ap.add_argument("--pause", type=float, default=1.0,
+                    help="mean seconds between a chatting session's turns in phases 1 and 2 (a person's pace)")
+    args = ap.parse_args(argv)
+    port = free_port()
+    with tempfile.TemporaryDirectory() as tmp:
+        log = open(Path(tmp) / "agent.log", "w")
+        showme = str(Path(sys.executable).with_name("showme"))
+        agent = subprocess.Popen([showme, "run", "--listen", f"tcp/127.0.0.1:{port}", "--store",
+                                  str(Path(tmp) / "c.db"), "--instance", "bench"], stdout=subprocess.PIPE,
+                                 stderr=log, text=True)
+        try:
+            if not agent.stdout.readline():
+                print(Path(tmp, "agent.log").read_text()[-3000:], file=sys.stderr)
+                return 1
+            with zenoh.open(loopback_config(connect=[f"tcp/127.0.0.1:{port}"])) as session:
+                wait_until(lambda: any(r == "agent" for r, _ in alive_peers(session, KEYS)), 30, "the agent")
+                return _bench(session, args)
+        finally:
+            agent.terminate()
+            agent.wait(timeout=60)
+            log.close()
+
+
+def _bench(session: zenoh.Session, args: argparse.Namespace) -> int:
+    teacher = Client(session)
+    teacher.say("Can you move the red block around the green block?")
+    teacher.show(synthetic.around(clockwise=True, wobble=0.25))
+    for _ in range(4):
+        teacher.say("yes")
+    t0 = time.perf_counter()
+    done = teacher.say("that's enough questions")
+    perform_s = time.perf_counter() - t0
+    print(f"taught 'around'; the first performance: {done[-1].text!r} in {perform_s:.1f} s", flush=True)
+
+    clients = [Client(session) for _ in range(args.sessions)]
+    quiet, _ = run_chat(clients, args.seconds, args.pause)
+
+    stop = threading.Event()
+    performances: list[float] = []
+
+    def perform_again() -> None:
+        while not stop.is_set():
+            t = time.perf_counter()
+            turns = teacher.say("do it again")
+            if turns[-1].act.value == "perform_done":
+                performances.append(time.perf_counter() - t)
+
+    performer = threading.Thread(target=perform_again, daemon=True)
+    performer.start()
+    time.sleep(0.5)
+    busy, _ = run_chat(clients, args.seconds, args.pause)
+    stop.set()
+    performer.join(180)
+
+    _lat, quiet_rate = run_chat(clients, args.seconds)
+    many = clients + [Client(session) for _ in range(max(0, args.many - len(clients)))]
+    _lat_many, many_rate = run_chat(many, args.seconds)
+    for c in many + [teacher]:
+        c.close()
+
+    q, b = figures(quiet), figures(busy)
+    load = os.getloadavg()
+    print(f"load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f} on {os.cpu_count()} cores")
+    print(f"{'text turns, ms':34} {'n':>6} {'p50':>8} {'p95':>8} {'max':>8}")
+    print(f"{f'{args.sessions} sessions, a turn every ~{args.pause:g} s':34} {q['n']:6d} {q['p50_ms']:8.1f} {q['p95_ms']:8.1f} {q['max_ms']:8.1f}")
+    print(f"{'... while one session performs':34} {b['n']:6d} {b['p50_ms']:8.1f} {b['p95_ms']:8.1f} {b['max_ms']:8.1f}")
+    print(f"performances meanwhile: {len(performances)} (median {np.median(performances) if performances else 0:.1f} s)")
+    print(f"p95 ratio performing/quiet: {b['p95_ms'] / q['p95_ms']:.2f}")
+    print(f"throughput, back to back: {quiet_rate:.0f} turns/s with {args.sessions} sessions, "
+          f"{many_rate:.0f} turns/s with {len(many)}")
+    print(json.dumps({"quiet": q, "performing": b, "n_performances": len(performances),
+                      "throughput": {str(args.sessions): round(quiet_rate, 1), str(len(many)): round(many_rate, 1)},
+                      "load": [round(x, 1) for x in load]}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
