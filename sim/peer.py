@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import logging
 import math
-import signal
 import threading
 import time
 from collections.abc import Callable, Mapping
@@ -34,7 +33,7 @@ from agent.bus.messages import (
     encoding_of,
     from_json,
 )
-from agent.bus.node import Node, Request
+from agent.bus.node import Node, Request, stop_on_sigterm, wait_for_stop
 from sim.drag import MouseDrag
 from sim.executor import Execution, StepError, execute
 from sim.scene import SceneError, scene_from_json
@@ -297,18 +296,12 @@ def run_sim(config: zenoh.Config, keys: Keys, *, gui: bool = False, scene: Mappi
             instance: str | None = None, ready: Callable[[SimPeer], None] | None = None,
             stop: threading.Event | None = None) -> int:
     """Run the sim peer until `stop` is set or KeyboardInterrupt; `ready(peer)` once it serves."""
-    stop = stop or threading.Event()
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, lambda *_: stop.set())  # close the World and the session cleanly
+    stop = stop_on_sigterm(stop)  # close the World and the session cleanly
     with zenoh.open(config) as session, SimPeer(session, World(gui=gui), keys, scene=scene, instance=instance) as peer:
         _LOGGER.info("sim peer %s serving under %s", peer.node.source, keys.prefix)
         if ready is not None:
             ready(peer)
-        try:
-            while not stop.wait(0.5):
-                pass
-        except KeyboardInterrupt:
-            pass
+        wait_for_stop(stop)
     return 0
 
 

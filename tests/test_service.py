@@ -2,6 +2,7 @@
 a code for programs and plain words for people, sessions in parallel while one performs, two
 agents on one bus owning each session once and sharing what they learn, one writer per store."""
 
+import contextlib
 import json
 import threading
 import time
@@ -162,6 +163,7 @@ def test_one_performs_while_the_others_chat(tmp_path):
                     c.__exit__(None, None, None)
 
 
+@contextlib.contextmanager
 def _two_agents(endpoint, tmp_path, parser, chat_scene):
     """Two agents (own stores) behind a zenoh router, as its clients: with gossip scouting off a router
     does not forward between two peers (it expects peers to meet directly), but it does for clients."""
@@ -173,12 +175,19 @@ def _two_agents(endpoint, tmp_path, parser, chat_scene):
               for s, st, n in zip((a_session, b_session), stores, "ab")]
     for agent in agents:
         agent.__enter__()
-    return (a_session, b_session, router), stores, agents
+    try:
+        yield agents
+    finally:
+        for agent in agents:
+            agent.__exit__(None, None, None)
+        for store in stores:
+            store.close()
+        for s in (a_session, b_session, router):  # the router last
+            s.close()
 
 
 def test_two_agents_on_one_bus_own_each_session_once_and_share_concepts(zenoh_endpoint, tmp_path, parser, chat_scene):
-    sessions, stores, agents = _two_agents(zenoh_endpoint, tmp_path, parser, chat_scene)
-    try:
+    with _two_agents(zenoh_endpoint, tmp_path, parser, chat_scene) as agents:
         with zenoh.open(loopback_config(connect=[zenoh_endpoint], mode="client")) as client:
             wait_until(lambda: sum(1 for a in agents if len(a.membership.live) == 2) == 2, 10, "both agents see both")
             owners = []
@@ -200,8 +209,7 @@ def test_two_agents_on_one_bus_own_each_session_once_and_share_concepts(zenoh_en
                 assert {t.message(DialogueTurn).source for t in mine} == {owner.node.source}
                 # the other agent has the session's copy; its owner leaves: the session continues there
                 wait_until(lambda: (kept := other.store.session(c.sid)) and kept[1] == 3, 10, "the replica")
-                owner.__exit__(None, None, None)
-                agents.remove(owner)
+                owner.__exit__(None, None, None)  # (exiting it again at the end does nothing)
                 wait_until(lambda: len(other.membership.live) == 1, 10, "the owner's token to go")
                 resumed = c.collect()  # the new owner says where we were
                 assert resumed[-1].text == "Is the red block always moving?"
@@ -210,18 +218,10 @@ def test_two_agents_on_one_bus_own_each_session_once_and_share_concepts(zenoh_en
                 assert any("around" in t.text for t in end)
                 assert "around" in other.store.names()
                 c.__exit__(None, None, None)
-    finally:
-        for agent in agents:
-            agent.__exit__(None, None, None)
-        for store in stores:
-            store.close()
-        for s in sessions:  # the router last
-            s.close()
 
 
 def test_concepts_learned_through_one_agent_reach_the_other(zenoh_endpoint, tmp_path, parser, chat_scene):
-    sessions, stores, agents = _two_agents(zenoh_endpoint, tmp_path, parser, chat_scene)
-    try:
+    with _two_agents(zenoh_endpoint, tmp_path, parser, chat_scene) as agents:
         wait_until(lambda: all(len(a.membership.live) == 2 for a in agents), 10, "both agents see both")
         a, b = agents
         concept_session = a.sessions_store
@@ -238,13 +238,6 @@ def test_concepts_learned_through_one_agent_reach_the_other(zenoh_endpoint, tmp_
             wait_until(lambda: "toward" in b.store.names(), 10, "toward on agent b")
             with AgentNode(s, KEYS, store=st, parse=parser.parse, scene_factory=lambda: chat_scene, instance="c"):
                 assert st.names() == ["toward"] and "around" in st.forgotten()
-    finally:
-        for agent in agents:
-            agent.__exit__(None, None, None)
-        for store in stores:
-            store.close()
-        for s in sessions:  # the router last
-            s.close()
 
 
 def test_a_store_has_one_writer(tmp_path):

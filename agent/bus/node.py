@@ -53,6 +53,25 @@ class RemoteError(Exception):
         """The peer's details."""
 
 
+def stop_on_sigterm(stop: threading.Event | None = None) -> threading.Event:
+    """An Event that SIGTERM sets (handler installed when called on the main thread): a service's stop."""
+    import signal
+
+    stop = stop or threading.Event()
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    return stop
+
+
+def wait_for_stop(stop: threading.Event) -> None:
+    """Block until `stop` is set or Ctrl-C: the main loop of a `showme` service."""
+    try:
+        while not stop.wait(0.5):
+            pass
+    except KeyboardInterrupt:
+        pass
+
+
 def wait_until(pred: Callable[[], Any], timeout_s: float = 5.0, what: str = "a condition", poll_s: float = 0.005) -> Any:
     """Poll `pred` until it returns something truthy (returned); TimeoutError naming `what` past the deadline."""
     deadline = time.monotonic() + timeout_s

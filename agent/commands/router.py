@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
-import threading
 
 HELP = "run a zenoh router for several agents and their clients (--secure DIR: the profile's TLS, logins and ACL)"
 
@@ -22,6 +20,7 @@ def run(args: argparse.Namespace) -> int:
     import zenoh
 
     from agent.bus.config import ConfigError, loopback_config
+    from agent.bus.node import stop_on_sigterm, wait_for_stop
     from agent.bus.secure import ProfileError, config
     from agent.cli import UsageError
 
@@ -35,14 +34,8 @@ def run(args: argparse.Namespace) -> int:
                                    config_file=args.config)
     except (ProfileError, ConfigError) as err:
         raise UsageError(str(err)) from None
-    stop = threading.Event()
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    stop = stop_on_sigterm()
     with zenoh.open(conf) as session:
         print(json.dumps({"ready": "router", "zid": str(session.info.zid())}), flush=True)
-        try:
-            while not stop.wait(0.5):
-                pass
-        except KeyboardInterrupt:
-            pass
+        wait_for_stop(stop)
     return 0

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import signal
 import sys
 import threading
 from collections.abc import Callable
@@ -43,18 +42,14 @@ def serve(config: Any, keys: Any, *, store_path: str | None, with_sim: bool = Tr
     """Run the service until `stop` is set, SIGTERM or KeyboardInterrupt; `ready(app)` once it serves."""
     from agent.app import open_agent
 
-    stop = stop or threading.Event()
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    from agent.bus.node import stop_on_sigterm, wait_for_stop
+
+    stop = stop_on_sigterm(stop)
     with open_agent(config, keys, store_path=store_path, with_sim=with_sim, perform=perform, timeout_s=timeout_s,
                     scene=scene, instance=instance, voice=voice, vosk_model=vosk_model, may_teach=may_teach) as app:
         if ready is not None:
             ready(app)
-        try:
-            while not stop.wait(0.5):
-                pass
-        except KeyboardInterrupt:
-            pass
+        wait_for_stop(stop)
     return 0
 
 
