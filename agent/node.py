@@ -828,7 +828,10 @@ def demo_of(payload: bytes, sid: str | None = None) -> Demonstration:
             raise err from None
         if not isinstance(doc, dict) or not {"t", "pos", "objects"} <= set(doc):
             raise
-        return Demonstration.from_json(doc)
+        try:
+            return Demonstration.from_json(doc)
+        except DemoError as bad:  # a document that does not parse: its details are for programs
+            raise MessageError("bad_payload", str(bad)) from None
     if sid is not None and env.session_id is not None and env.session_id != sid:
         raise MessageError("session_mismatch", f"the envelope's session_id {env.session_id!r} is not the key's "
                            f"session {sid!r}", {"session_id": env.session_id})

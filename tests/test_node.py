@@ -23,7 +23,7 @@ from agent.bus.messages import (
     encode,
 )
 from agent.bus.node import Inbox, RemoteError, publish, request, wait_until
-from agent.commands.chat import DialogueClient
+from agent.commands.chat import DialogueClient, demo_message
 from agent.core import synthetic
 
 SHOWME = str(Path(sys.executable).with_name("showme"))
@@ -120,6 +120,7 @@ def test_node_fuzz_errors_and_keeps_serving(agent_node):
             session.put(KEYS.dialogue_input(sid), payload, congestion_control=block)
         session.put(KEYS.demo(sid), b"{not json", congestion_control=block)
         session.put(KEYS.demo(sid), json.dumps({"t": [0, 1], "pos": "nope", "objects": ["red"]}), congestion_control=block)
+        publish(session, KEYS.demo(sid), demo_message(synthetic.around(n_frames=2)))  # readable, too short: bad_demo
         publish(session, KEYS.dialogue_input("nosuchsession"), DialogueInput(text="hello"))
         want = {"bad_json", "bad_envelope", "bad_payload", "bad_schema", "wrong_type", "too_large", "bad_demo"}
         codes = set()
