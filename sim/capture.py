@@ -87,14 +87,42 @@ class Capture:
                 f"{self.n_out_of_order} out of order, {self.n_over_cap} past the cap")
 
 
+def fill_unobserved(t: np.ndarray, observed: np.ndarray, pos: np.ndarray, yaw: np.ndarray,
+                    z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Poses with the frames a camera did not see (observed False: the tracker held the last pose
+    it saw) replaced by the straight line, at constant speed, between the observed frames on each
+    side; before the first and after the last observed frame the pose is held.
+
+    This is what the noise handling expects of a tracking gap (agent.core.preprocess: a long
+    straight stretch is dropped as unobserved, motion across it is unknown), instead of a block
+    that stands still while a hand covers it and then leaps. Yaw is interpolated the short way
+    round. Shapes: t (n_frames,), observed and yaw and z (n_frames, n_objects), pos
+    (n_frames, n_objects, 2); new arrays are returned, the inputs are not changed.
+    """
+    pos, yaw, z = np.array(pos, dtype=float), np.array(yaw, dtype=float), np.array(z, dtype=float)
+    for o in range(observed.shape[1]):
+        seen = observed[:, o]
+        if seen.all() or not seen.any():
+            continue
+        ts = t[seen]
+        for k in range(pos.shape[2]):
+            pos[:, o, k] = np.interp(t, ts, pos[seen, o, k])
+        z[:, o] = np.interp(t, ts, z[seen, o])
+        turned = np.interp(t, ts, np.unwrap(yaw[seen, o]))
+        yaw[:, o] = np.angle(np.exp(1j * turned))
+    return pos, yaw, z
+
+
 def frames_to_demonstration(frames: Sequence[ScenePoses], binding: Mapping[str, str], *,
                             block_size: float | None = None, source: str = "capture") -> Demonstration:
     """A Demonstration of `frames` (ordered first through Capture) with the request's binding.
 
     Objects: the bound ones plus every other object present in all frames (others are left
-    out). Heights (Demonstration.z, the centres' z) are kept when some block was off the table
-    by more than LIFTED_BLOCKS block sizes (picked up, or put on another); otherwise every block
-    rested on the table and the demonstration is a plane one (z None). Raises DemoError when the demo is too short (< MIN_FRAMES frames), a bound object
+    out). Poses a camera tracker did not observe are filled in (fill_unobserved). Heights
+    (Demonstration.z, the centres' z) are kept when some block was off the table by more than
+    LIFTED_BLOCKS block sizes (picked up, or put on another); otherwise every block rested on
+    the table and the demonstration is a plane one (z None). Raises DemoError when the demo is
+    too short (< MIN_FRAMES frames), a bound object
     is missing from a frame, or nothing moved (no object moved more than MIN_MOTION_BLOCKS
     block sizes from where it started). block_size defaults to the bound objects' smallest size.
     """
@@ -119,11 +147,14 @@ def frames_to_demonstration(frames: Sequence[ScenePoses], binding: Mapping[str, 
     objects = tuple(bound + others)
     pos = np.array([[[objs[o].position[0], objs[o].position[1]] for o in objects] for objs in per_frame], dtype=float)
     yaw = np.array([[objs[o].yaw for o in objects] for objs in per_frame], dtype=float)
+    z = np.array([[objs[o].position[2] for o in objects] for objs in per_frame], dtype=float)
+    observed = np.array([[objs[o].observed for o in objects] for objs in per_frame], dtype=bool)
+    t = np.array([f.t for f in kept], dtype=float)
+    pos, yaw, z = fill_unobserved(t, observed, pos, yaw, z)
     if block_size is None:
         block_size = min(per_frame[0][o].size for o in bound)
     if not (block_size > 0 and math.isfinite(block_size)):
         raise DemoError(f"block size must be a positive number of metres, got {block_size}")
-    z = np.array([[objs[o].position[2] for o in objects] for objs in per_frame], dtype=float)
     lifted = bool(np.any(np.abs(z - block_size / 2) > LIFTED_BLOCKS * block_size))
     xyz = np.concatenate([pos, z[..., None]], axis=2) if lifted else pos
     moved = np.linalg.norm(xyz - xyz[0], axis=2).max(axis=0)
@@ -131,7 +162,6 @@ def frames_to_demonstration(frames: Sequence[ScenePoses], binding: Mapping[str, 
         most = int(np.argmax(moved))
         raise DemoError(f"nothing moved: the most any object moved was {moved[most] * 100:.1f} cm ({objects[most]!r}), "
                         f"less than half a block ({MIN_MOTION_BLOCKS * block_size * 100:.1f} cm)")
-    t = np.array([f.t for f in kept], dtype=float)
     return Demonstration(t=t - t[0], pos=pos, objects=objects, binding=dict(binding), yaw=yaw,
                          block_size=float(block_size), source=source, z=z if lifted else None)
 
@@ -247,5 +277,5 @@ def wait_demo(session: zenoh.Session, keys: Keys, sid: str, timeout_s: float = 6
     return demo_from_message(msg, source=f"demo/{sid}")
 
 
-__all__ = ["Capture", "MAX_FRAMES", "MAX_SECONDS", "Recorder", "demo_from_message", "frames_to_demonstration",
+__all__ = ["Capture", "MAX_FRAMES", "MAX_SECONDS", "Recorder", "demo_from_message", "fill_unobserved", "frames_to_demonstration",
            "publish_demo", "wait_demo"]

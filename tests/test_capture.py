@@ -75,6 +75,33 @@ def test_capture_keeps_unbound_objects_present_throughout():
     assert frames_to_demonstration(frames, BINDING).objects == ("red", "green")
 
 
+def test_capture_fills_in_what_a_camera_did_not_see_as_a_straight_line():
+    """A hand covered red's marker for frames 3..6: the tracker held the pose it last saw
+    (observed false); the demonstration has red moving at constant speed across the gap, as the
+    noise handling expects of a tracking gap, not standing still and then leaping."""
+    import math
+
+    frames = []
+    for i in range(10):
+        seen = not 3 <= i <= 6
+        x = -0.2 + 0.02 * (i if seen else 2)  # held at frame 2's pose while hidden
+        yaw = math.pi - 0.05 + 0.01 * (i if seen else 2)  # crosses +-pi between frames 4 and 5
+        red = m.ObjectPose(id="red", colour="red", size=0.05, position=(x, 0.0, 0.025),
+                           yaw=math.atan2(math.sin(yaw), math.cos(yaw)), observed=seen)
+        green = m.ObjectPose(id="green", colour="green", size=0.05, position=(0.1, 0.0, 0.025))
+        frames.append(m.ScenePoses(t=i / 30, objects=(red, green)))
+    demo = frames_to_demonstration(frames, BINDING)
+    assert np.allclose(demo.pos[:, 0, 0], -0.2 + 0.02 * np.arange(10))
+    turned = np.unwrap(demo.yaw[:, 0])
+    assert np.allclose(np.diff(turned), 0.01)  # the short way round, through +-pi
+    assert np.allclose(demo.pos[:, 1], [0.1, 0.0])
+    # hidden at the end: the last pose seen is held
+    frames[-1] = m.ScenePoses(t=frames[-1].t, objects=(
+        m.ObjectPose(id="red", colour="red", size=0.05, position=(0.5, 0.0, 0.025), observed=False), frames[-1].objects[1]))
+    held = frames_to_demonstration(frames, BINDING).pos[:, 0, 0]
+    assert held[-1] == held[-2] == pytest.approx(-0.2 + 0.02 * 8)
+
+
 @pytest.mark.parametrize("frames,binding,match", [
     (_slide(2), BINDING, "too short"),
     ([_frame(i / 30, (-0.2, 0.001 * i)) for i in range(10)], BINDING, "nothing moved"),

@@ -236,6 +236,9 @@ class ObjectPose:
     """Quaternion qx, qy, qz, qw."""
     yaw: float = 0.0
     """Rotation about z in radians, counter-clockwise seen from above."""
+    observed: bool = True
+    """False: a camera tracker did not see the object in this frame (a hand over its marker) and
+    repeats the last pose it saw; capture fills such stretches in (sim.capture)."""
 
 
 @dataclass(frozen=True, slots=True)
