@@ -312,7 +312,6 @@ class AgentNode:
         self._subscribers.append(self.session.declare_subscriber(self.keys.replica_session(ANY), self._on_replica))
         self._subscribers.append(self.session.declare_subscriber(self.keys.replica_concept(ANY), self._on_replica))
         self.node.declare_alive()
-        self._resume_all()
         _LOGGER.info("agent %s serving under %s", self.node.source, self.keys.prefix)
         return self
 
@@ -400,16 +399,6 @@ class AgentNode:
             self._save(sid, session)
             self._publish_prompt(sid, session)
 
-    def _resume_all(self) -> None:
-        """After a restart: sessions this agent serves that were waiting for the user hear their prompt again."""
-        now_ms = time.time() * 1000
-        for sid, (owner, _seq, doc) in self.store.sessions().items():
-            if doc is None or doc.get("state") == "idle" or not self._serves(sid):
-                continue
-            if now_ms - float(doc.get("saved_ms", 0)) > self.timeout_s * 1000:
-                continue
-            self._lane(sid).submit(lambda sid=sid: self._take_over(sid))
-
     # --- replicas -----------------------------------------------------------------------------
 
     def _concept_changed(self, name: str) -> None:
@@ -486,16 +475,22 @@ class AgentNode:
                               DialogueTurn(text=act.text, act=act.act, expects=act.expects, question=act.question),
                               session_id=sid, turn=turn)
 
-    def _publish_prompt(self, sid: str, session: Session) -> None:
-        """Say again what the session waits for (a resumed or taken-over session); nothing when idle."""
+    @staticmethod
+    def _prompt_turn(session: Session) -> DialogueTurn | None:
+        """What the session waits for, as a turn; None when idle (nothing to continue)."""
         if session.state.value == "idle":
-            return
+            return None
         act = session.prompt()
+        return DialogueTurn(text=act.text, act=act.act, expects=act.expects, question=act.question)
+
+    def _publish_prompt(self, sid: str, session: Session) -> None:
+        """Say again what a taken-over session waits for (its client may be waiting for a turn)."""
+        turn = self._prompt_turn(session)
+        if turn is None:
+            return
         self.node.publish(self.keys.dialogue_state(sid), DialogueState(state=session.state.value), session_id=sid,
                           turn=session.turn)
-        self.node.publish(self.keys.dialogue_turn(sid), DialogueTurn(text=act.text, act=act.act, expects=act.expects,
-                                                                     question=act.question),
-                          session_id=sid, turn=session.turn)
+        self.node.publish(self.keys.dialogue_turn(sid), turn, session_id=sid, turn=session.turn)
 
     def _error_turn(self, sid: str, text: str, expects: Expects) -> None:
         self.node.publish(self.keys.dialogue_turn(sid), DialogueTurn(text=text, act=Act.ERROR, expects=expects),
@@ -619,8 +614,8 @@ class AgentNode:
             session = self._session(sid)
             if session is not None:
                 self._touch(sid)
-                self._lane(sid).submit(lambda: self._publish_prompt(sid, session))
-                return DialogueStarted(session_id=sid, agent=self.node.source, resumed=True)
+                return DialogueStarted(session_id=sid, agent=self.node.source, resumed=True,
+                                       prompt=self._prompt_turn(session))
         else:
             live = self.membership.live if self.membership is not None else frozenset({self.instance})
             if first_agent(env.id if env is not None else "", live) != self.instance:

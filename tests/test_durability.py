@@ -55,7 +55,7 @@ def test_kill_9_mid_lesson_then_restart_continues_with_the_same_question(tmp_pat
 
     from agent.bus.config import free_port, loopback_config
     from agent.bus.keys import Keys
-    from agent.bus.messages import ConceptList
+    from agent.bus.messages import ConceptList, DialogueStartRequest
     from agent.bus.node import request, wait_until
     from agent.commands.chat import DialogueClient
 
@@ -80,10 +80,12 @@ def test_kill_9_mid_lesson_then_restart_continues_with_the_same_question(tmp_pat
         again = service_factory(port, store, "--no-sim", "--no-perform")
         assert again.stdout.readline(), (tmp_path / "service-1.log").read_text()[-3000:]
         wait_until(lambda: list(s.info.peers_zid()), 30, "the client to reconnect")
+        (env,) = request(s, keys.dialogue_start(), DialogueStartRequest(session_id=sid), timeout_s=30)
+        assert env.data.resumed and env.data.agent == "agent/svc"
+        resumed = env.data.prompt  # where we were: the same pending question
+        assert resumed.text == pending.text and resumed.question == pending.question
         with DialogueClient(s, keys, session_id=sid, timeout_s=30) as c:
             assert c.sid == sid
-            resumed = c.collect()[-1]  # the agent says where we were
-            assert resumed.text == pending.text and resumed.question == pending.question
             assert c.say("yes")[-1].text == "Is the red block always about the same distance from the green block?"
         (env,) = request(s, keys.concepts(), timeout_s=10)
         assert isinstance(env.data, ConceptList) and [x.name for x in env.data.concepts] == ["toward"]

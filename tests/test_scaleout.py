@@ -82,7 +82,6 @@ def test_three_agents_behind_a_router(tmp_path):
             assert resumed.text == pending.text and resumed.question == pending.question
             new_owner = _owner(s, k.sid)
             assert new_owner in ("agent/a0", "agent/a1")
-            k.collect()  # the prompt again, after the resumed start
             nxt = k.say("yes")[-1]
             assert nxt.act.value == "ask_confirm" and nxt.text != pending.text
             for c in clients.values():

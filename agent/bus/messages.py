@@ -128,6 +128,8 @@ class DialogueStarted:
     """The one agent that owns the session, '<role>/<instance>' (several agents may share a bus)."""
     resumed: bool = False
     """True when the session existed already (a client coming back, or after an agent restart)."""
+    prompt: "DialogueTurn | None" = None
+    """For a resumed session: what the agent waits for now (its last question, said again), or None when idle."""
 
 
 @dataclass(frozen=True, slots=True)
