@@ -99,7 +99,7 @@ MAX_DEMO_FRAMES = 5000
 MAX_DEMO_OBJECTS = 20
 """Most objects in one demonstration; too_many_objects."""
 
-MAX_PENDING_INPUTS = 32
+MAX_PENDING_INPUTS = 64
 """Inputs of one session waiting to be handled; more are refused with busy until it catches up."""
 
 WORKERS = 32
@@ -346,7 +346,7 @@ class AgentNode:
         if not self._serves(sid):
             return  # another agent owns it
         lane = self._lane(sid)
-        if not lane.submit(lambda: handle(sid, key, payload), limit=MAX_PENDING_INPUTS):
+        if not lane.submit(lambda: handle(sid, key, payload), limit=MAX_PENDING_INPUTS):  # (at most 64 x 8 MiB)
             self.node.server.call(lambda: self._refuse(sid, "busy", f"{MAX_PENDING_INPUTS} inputs of session {sid} "
                                                        "wait already; wait for the agent's turns", key,
                                                        replies.busy(), Expects.UTTERANCE))
