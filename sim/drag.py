@@ -9,6 +9,9 @@ limited force towards the point under the mouse on the horizontal plane through 
 first pressed, at most `speed_m_s` fast, never past the table's edge. On release the
 block is still brought to the last point (at that speed), stopped and let go. Every call happens on the thread that
 owns the World (the sim peer's worker).
+
+The same drag is driven in table coordinates (`press`, `aim`, `release`) by a pointer that
+is not the window's mouse: the sim peer's `sim/drag` key, which the browser page uses.
 """
 
 from __future__ import annotations
@@ -17,6 +20,8 @@ import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+
+import numpy as np
 
 from sim.world import GuiCamera, MouseEvent, SimError, World
 
@@ -111,15 +116,42 @@ class MouseDrag:
         if self._held is not None:
             self._let_go()
 
+    # --- a pointer in table coordinates (sim/drag) -------------------------------------------
+
+    def press(self, x: float, y: float) -> str | None:
+        """Press at the table point (x, y) (metres): pick up the block under it, seen from above;
+        returns its id, or None when no block is there (a block held before is let go)."""
+        self.cancel()
+        top = 2.0 * max((b.size for b in self.world.scene.objects), default=0.1) + 1.0
+        hit = self.world.block_hit(np.array([x, y, top]), np.array([x, y, -0.01]))
+        if hit is None:
+            return None
+        self._grab(*hit)
+        return self._held.obj if self._held is not None else None
+
+    def aim(self, x: float, y: float) -> None:
+        """The pointer is at the table point (x, y): the held block's new goal (clamped to the table)."""
+        held = self._held
+        if held is not None and held.released_s is None:
+            held.goal = self._on_table(held.obj, x + held.offset[0], y + held.offset[1], held.yaw)
+
+    def release(self, x: float | None = None, y: float | None = None) -> None:
+        """The pointer went up (at (x, y) when given): the block is put down at the last goal."""
+        if x is not None and y is not None:
+            self.aim(x, y)
+        if self._held is not None and self._held.released_s is None:
+            self._held.released_s = 0.0
+
     # --- internals ---------------------------------------------------------------------------
 
     def _pick(self, px: float, py: float) -> None:
         camera = self._camera = self.camera()  # kept while the button is down
         near, far = camera.ray(px, py)
         hit = self.world.block_hit(near, far)
-        if hit is None:
-            return
-        obj, point = hit
+        if hit is not None:
+            self._grab(*hit)
+
+    def _grab(self, obj: str, point: tuple[float, float, float]) -> None:
         pose = self.world.pose(obj)
         constraint = self.world.grab(obj)
         here = (pose.position[0], pose.position[1])
@@ -127,7 +159,7 @@ class MouseDrag:
                            offset=(here[0] - point[0], here[1] - point[1]), z=pose.position[2], yaw=pose.yaw,
                            goal=here, commanded=here)
         self.n_drags += 1
-        _LOGGER.info("mouse picked %r at (%.3f, %.3f)", obj, *here)
+        _LOGGER.info("picked %r at (%.3f, %.3f)", obj, *here)
 
     def _aim(self, px: float, py: float) -> None:
         held = self._held
@@ -159,7 +191,7 @@ class MouseDrag:
             _LOGGER.warning("could not let go of %r", held.obj, exc_info=True)
             return
         pose = self.world.pose(held.obj)
-        _LOGGER.info("mouse put %r down at (%.3f, %.3f)", held.obj, *pose.xy)
+        _LOGGER.info("put %r down at (%.3f, %.3f)", held.obj, *pose.xy)
 
 
 __all__ = ["MAX_FORCE_N", "MouseDrag", "SPEED_M_S"]

@@ -4,7 +4,9 @@ Every pybullet call happens on the peer's one worker thread (agent.bus.node.Serv
 opens the World, serves the queries in arrival order, publishes poses and closes the World.
 With a GUI World the worker also steps physics in real time between queries (its idle task)
 and lets a person drag blocks with the mouse (sim.drag): the drag is published on
-scene/poses like any pose stream.
+scene/poses like any pose stream. `sim/drag` drags a block with a pointer in table
+coordinates (the browser page's): in either mode physics then runs in real time from the
+press until the block rests again.
 """
 
 from __future__ import annotations
@@ -21,8 +23,10 @@ import zenoh
 
 from agent.bus.keys import Keys, default_instance
 from agent.bus.messages import (
+    DragKind,
     MessageError,
     ScenePoses,
+    SimDrag,
     SimExecute,
     SimProgress,
     SimReset,
@@ -54,6 +58,10 @@ TICK_S = 0.005
 """GUI mode: the first tick comes this long after a query; ticks then come at poses_hz."""
 MAX_CATCH_UP_S = 0.1
 """GUI mode: at most this much simulated time per tick; a slower machine runs slower than real time."""
+IDLE_WAIT_S = 0.5
+"""DIRECT mode without idle frames: how long the worker waits between looks at the pointer."""
+MIN_WAIT_S = 0.002
+"""Shortest wait the idle task asks for."""
 MOVED_M = 1e-4
 """GUI mode: a block that moved more than this (or turned more than MOVED_RAD) since the last frame moves."""
 MOVED_RAD = 1e-3
@@ -111,20 +119,18 @@ class SimPeer:
         self.gui_camera: GuiCamera | None = None
         """GUI mode: the window's camera as set up on opening (top-down over the table)."""
         self.drag: MouseDrag | None = None
-        """GUI mode: the mouse drag (None in DIRECT mode)."""
+        """The drag: the GUI's mouse, and sim/drag's pointer (set when the World opens)."""
+        self._pointer = False
+        """DIRECT mode: physics runs in real time from a sim/drag press until the block rests."""
         self._last_tick: float | None = None
         self._owed_s = 0.0
         self._next_frame = -math.inf
         self._last_published: dict[str, tuple[float, float, float, float]] = {}
         self._last_published_at = -math.inf
         self._at_rest = False
-        if world.gui:
-            idle_s, on_idle = TICK_S, self._tick
-        else:
-            idle_s, on_idle = idle_poses_s, self._publish_now
         self.node = Node(session, self.keys, "sim", self.instance,
-                         capabilities=("sim_reset", "sim_state", "sim_execute", "scene_poses"),
-                         models={"physics": "pybullet"}, idle_s=idle_s, on_idle=on_idle,
+                         capabilities=("sim_reset", "sim_state", "sim_execute", "sim_drag", "scene_poses"),
+                         models={"physics": "pybullet"}, idle_s=TICK_S, on_idle=self._tick,
                          on_start=self._open, on_stop=self._close)
         self.n_frames_published = 0
         """Pose frames published so far."""
@@ -140,7 +146,7 @@ class SimPeer:
             self._has_scene = True
         if self.world.gui:
             self.gui_camera = self.world.setup_gui()
-            self.drag = MouseDrag(self.world)
+        self.drag = MouseDrag(self.world)
 
     def _close(self) -> None:
         if self.drag is not None:
@@ -154,6 +160,7 @@ class SimPeer:
         server.add(self.keys.sim_reset(), self.handle_reset)
         server.add(self.keys.sim_state(), self.handle_state)
         server.add(self.keys.sim_execute(), self.handle_execute)
+        server.add(self.keys.sim_drag(), self.handle_drag)
         self.node.declare_alive()
         return self
 
@@ -189,20 +196,30 @@ class SimPeer:
         return len(frame.objects) != len(last)
 
     def _tick(self) -> float:
-        """GUI mode, between queries: the mouse, physics caught up with the clock, and a frame when
-        anything moved (else at the idle rate); returns the seconds until the next tick (poses_hz).
+        """Between queries: in GUI mode (and in DIRECT mode while a sim/drag pointer moves a block)
+        the mouse, physics caught up with the clock, and a frame when anything moved (else at the
+        idle rate); returns the seconds until the next tick (poses_hz). DIRECT mode otherwise only
+        publishes the frame at the idle rate.
 
         Few pybullet calls, back to back: in GUI mode each one waits for the window's thread, and
         one that comes after a pause waits for a frame to be drawn (docs/scene.md, "Speed").
         """
         now = self.clock()
         period = 1.0 / self.poses_hz
+        if not self.world.gui and not self._pointer:
+            self._last_tick = None
+            if self.idle_poses_s is None or not self._has_scene:
+                return IDLE_WAIT_S if self.idle_poses_s is None else self.idle_poses_s
+            if now - self._last_published_at >= self.idle_poses_s:
+                self._publish_now()
+            return max(self._last_published_at + self.idle_poses_s - self.clock(), MIN_WAIT_S)
         elapsed = 0.0 if self._last_tick is None else now - self._last_tick
         self._last_tick = now
         if not self._has_scene:
             return period
         assert self.drag is not None
-        self.drag.handle(self.world.mouse_events())
+        if self.world.gui:
+            self.drag.handle(self.world.mouse_events())
         dt = self.world.time_step_s
         self._owed_s = min(self._owed_s + elapsed, MAX_CATCH_UP_S)
         n = int(self._owed_s / dt + 1e-9)
@@ -219,6 +236,8 @@ class SimPeer:
             if idle_due or moved:
                 self._publish(frame)
             self._at_rest = not moved and self.drag.held is None
+            if self._at_rest:
+                self._pointer = False
         self._next_frame += period
         if self._next_frame <= now:  # late: skip the missed slots rather than tick twice in a row
             self._next_frame = now + period
@@ -227,6 +246,7 @@ class SimPeer:
     def _let_go(self) -> None:
         # A query that moves blocks ends any drag first (its constraint would fight the step).
         self._at_rest = False
+        self._pointer = False
         if self.drag is not None:
             self.drag.cancel()
 
@@ -278,6 +298,27 @@ class SimPeer:
         execution = self._run("execute", lambda: execute(self.world, [s.to_op() for s in msg.steps],
                                                          on_progress=on_progress))
         return result_message(execution, frames, msg.steps)
+
+    def handle_drag(self, request: Request) -> SimDrag:
+        """A pointer on the table: press picks up the block under (x, y), move leads it, release
+        puts it down; the reply names the block held afterwards (null when none)."""
+        msg: SimDrag = request.message(SimDrag).data
+        self._need_scene()
+        assert self.drag is not None
+        if msg.kind is DragKind.PRESS:
+            if self._run("pick up a block", lambda: self.drag.press(msg.x, msg.y)) is not None:
+                if not self._pointer:
+                    self._last_tick = None  # real time starts now, not at the last idle frame
+                    self._next_frame = -math.inf
+                self._pointer = True
+                self._at_rest = False
+        elif msg.kind is DragKind.MOVE:
+            self.drag.aim(msg.x, msg.y)
+        else:
+            self.drag.release(msg.x, msg.y)
+        if self._pointer and self._last_tick is not None and self.clock() - self._last_tick >= 1.0 / self.poses_hz:
+            self._tick()  # moves that come faster than the idle wait would otherwise starve physics
+        return SimDrag(kind=msg.kind, x=msg.x, y=msg.y, obj=self.drag.held)
 
     def _need_scene(self) -> None:
         if not self._has_scene:

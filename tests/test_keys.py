@@ -18,7 +18,8 @@ def test_keys_every_key_under_root_and_parses_back(root):
         "asr_transcribe": keys.asr_transcribe(), "asr_partial": keys.asr_partial("s1"),
         "asr_transcript": keys.asr_transcript("s1"), "tts_audio": keys.tts_audio("s1"),
         "scene_poses": keys.scene_poses(), "demo": keys.demo("s1"), "sim_reset": keys.sim_reset(),
-        "sim_state": keys.sim_state(), "sim_execute": keys.sim_execute(), "concepts": keys.concepts(),
+        "sim_state": keys.sim_state(), "sim_execute": keys.sim_execute(), "sim_drag": keys.sim_drag(),
+        "concepts": keys.concepts(),
         "concept": keys.concept("slide_around"), "error": keys.error("tracker", "none"),
     }
     assert set(built) == set(TEMPLATES), "every template has a builder and a case here"

@@ -42,6 +42,7 @@ EXAMPLES = {
         m.StepResult(index=0, step=MOVE, status="ok", final=(0.1, 0.2, 0.0)),
         m.StepResult(index=1, step=ROTATE, status="collision", collided_with="green", pushed=("green",),
                      message="'green' is in the way")), trajectory=(FRAME,)),
+    "sim.drag": m.SimDrag(kind=m.DragKind.PRESS, x=-0.15, y=0.0, obj="red"),
     "concept.list": m.ConceptList(concepts=(m.ConceptSummary(name="slide around", key="slide_around",
                                                              roles=("theme", "landmark")),)),
     "concept.doc": m.ConceptDoc(concept={"schema": 1, "name": "slide around", "roles": ["theme", "landmark"]}),

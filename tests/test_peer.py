@@ -165,3 +165,33 @@ def test_peer_in_a_separate_process(zenoh_endpoint):
         out, err = proc.communicate(timeout=30)
     assert proc.returncode == 0, err
     assert json.loads(out.splitlines()[0])["ready"] == "sim/child"
+
+
+def test_peer_drag_moves_a_block_in_real_time_and_publishes_its_poses(zenoh_pair):
+    """sim/drag in DIRECT mode: press on red, lead it round green with moves, release; the 30 Hz
+    frames on scene/poses show red going round, green still, and red at rest at the last point."""
+    import time
+
+    server, client = zenoh_pair
+    with SimPeer(server, World(), KEYS, instance="drag", scene=SCENE) as peer, \
+            Inbox(client, KEYS.scene_poses()) as poses, \
+            Caller(client, KEYS.sim_drag(), timeout_s=10) as caller:
+        (miss,) = caller.call(m.SimDrag(kind=m.DragKind.PRESS, x=0.4, y=0.3))
+        assert miss.data.obj is None  # no block there
+        (hit,) = caller.call(m.SimDrag(kind=m.DragKind.PRESS, x=-0.19, y=0.01))
+        assert hit.data.obj == "red"
+        poses.drain()
+        angles = np.linspace(np.pi, np.pi / 2, 20)  # a quarter turn, clockwise from west to north
+        for a in angles:
+            caller.call(m.SimDrag(kind=m.DragKind.MOVE, x=0.1 + 0.3 * np.cos(a) + 0.01, y=0.3 * np.sin(a) + 0.01))
+            time.sleep(0.04)
+        (up,) = caller.call(m.SimDrag(kind=m.DragKind.RELEASE, x=0.11, y=0.31))
+        assert up.data.obj in ("red", None)
+        wait_until(lambda: not peer._pointer, 10, "the dragged block to rest")
+        frames = [r.message(m.ScenePoses).data for r in poses.drain()]
+    red = np.array([[o.position[:2] for o in f.objects if o.id == "red"][0] for f in frames])
+    green = np.array([[o.position[:2] for o in f.objects if o.id == "green"][0] for f in frames])
+    assert len(frames) > 20 and np.all(np.diff([f.t for f in frames]) > 0)
+    assert np.allclose(red[-1], (0.1, 0.3), atol=5e-3)  # the press point's offset is kept
+    assert np.allclose(np.linalg.norm(red[len(red) // 3:] - (0.1, 0.0), axis=1), 0.3, atol=0.03)
+    assert np.allclose(green, (0.1, 0.0), atol=1e-3)

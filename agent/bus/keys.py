@@ -62,6 +62,7 @@ TEMPLATES: Mapping[str, tuple[str, str]] = {
     "sim_reset": ("sim/reset", "queryable"),
     "sim_state": ("sim/state", "queryable"),
     "sim_execute": ("sim/execute", "queryable"),
+    "sim_drag": ("sim/drag", "queryable"),
     "concepts": ("concepts", "queryable"),
     "concept": ("concepts/{name}", "queryable"),
     "error": ("error/{role}/{sid}", "pub"),
@@ -179,6 +180,9 @@ class Keys:
 
     def sim_execute(self) -> str:
         return self._key("sim_execute")
+
+    def sim_drag(self) -> str:
+        return self._key("sim_drag")
 
     def concepts(self) -> str:
         return self._key("concepts")

@@ -280,6 +280,30 @@ class SimState:
     """The current frame, with 3-D poses."""
 
 
+class DragKind(str, Enum):
+    """What a pointer on the table did (sim/drag)."""
+
+    PRESS = "press"
+    MOVE = "move"
+    RELEASE = "release"
+
+
+@dataclass(frozen=True, slots=True)
+class SimDrag:
+    """A pointer dragging a block on the table, in table coordinates (queryable sim/drag; the reply
+    is the same type with `obj` = the block held after it, null when none)."""
+
+    TYPE: ClassVar[str] = "sim.drag"
+    kind: DragKind
+    """press (pick up the block under the point), move (the held block follows), release (put it down)."""
+    x: float
+    """Metres east of the table centre."""
+    y: float
+    """Metres north of the table centre."""
+    obj: str | None = None
+    """In the reply: the block being dragged (or still settling after release), null when none."""
+
+
 class StepOp(str, Enum):
     """Primitive steps of the planner (DESIGN.md section 4)."""
 
@@ -456,11 +480,11 @@ class Error:
 PAYLOAD_TYPES: Mapping[str, type] = {cls.TYPE: cls for cls in (
     DialogueStartRequest, DialogueStarted, DialogueInput, DialogueTurn, DialogueState,
     DialogueEnd, DialogueEnded, AudioChunk, AsrTranscript, ScenePoses, DemoMessage,
-    SimReset, SimState, SimExecute, SimProgress, SimResult, ConceptList, ConceptDoc, Info, Error,
+    SimReset, SimState, SimExecute, SimProgress, SimResult, SimDrag, ConceptList, ConceptDoc, Info, Error,
 )}
 """Every payload type by its wire name: the whole table."""
 
-if len(PAYLOAD_TYPES) != 20:  # a duplicate TYPE would silently shadow a class
+if len(PAYLOAD_TYPES) != 21:  # a duplicate TYPE would silently shadow a class
     raise RuntimeError("duplicate TYPE in PAYLOAD_TYPES")
 
 MAX_BYTES_BY_TYPE: Mapping[str, int] = {DemoMessage.TYPE: DEMO_MAX_BYTES, SimResult.TYPE: DEMO_MAX_BYTES}
