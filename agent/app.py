@@ -60,6 +60,8 @@ class AgentApp:
     """The speech adapter (agent.voice.VoiceNode: asr and tts peers), or None."""
     performer: Any = None
     """The WorldPerformer the agent performs with (its `last` result), or None."""
+    web: Any = None
+    """The browser page's server (agent.web.server.WebServer) when `showme run --web` serves it, or None."""
 
 
 class WorldPerformer:

@@ -105,6 +105,14 @@ def _value_state(feature: str, op: str, value: str, x: str, y: str) -> tuple[str
     return "is", f"{'not ' if neg else ''}{feature} {op} {value} with respect to {y}"
 
 
+def value_phrase(feature: str, value: str, x: str, y: str) -> str:
+    """What `feature` of x (with respect to y) having `value` says at one moment, as a short
+    predicate: 'stationary', 'close to the green block', 'moves clockwise around the green block'
+    (the browser page's timeline labels)."""
+    aux, predicate = _value_state(feature, "=", value, x, y)
+    return predicate if aux == "is" else _third_person(predicate)
+
+
 # -- feature phrases: relations between frames --------------------------------
 
 _STEP = {

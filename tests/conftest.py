@@ -347,3 +347,89 @@ def gui_sim(xvfb_display, tmp_path):
     proc.stdout.close()
     if proc.returncode != 0:
         pytest.fail(f"`showme sim --gui` exited with {proc.returncode}: {stderr_path.read_text()[-3000:]}")
+
+
+# --- the browser page (agent/web): Debian's Chromium driven by Playwright ----------------------
+
+CHROMIUM = "/usr/bin/chromium"
+"""Debian's chromium (setup.sh installs it); Playwright's own browser download cannot be had here."""
+
+
+@pytest.fixture(scope="session")
+def playwright_driver():
+    """Playwright's sync API, started once for the session."""
+    import os
+
+    if not os.path.exists(CHROMIUM):
+        pytest.fail(f"{CHROMIUM} is missing: run ./setup.sh (it installs Debian's chromium)")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as driver:
+        yield driver
+
+
+@pytest.fixture
+def chromium(playwright_driver, tmp_path):
+    """launch(*extra_args) -> a headless Chromium context with a fresh profile under tmp_path; every
+    one is closed after the test. Background networking, component updates, sync and QUIC off: the
+    browser talks to nothing but the page's server on loopback."""
+    contexts = []
+
+    def launch(*extra_args, viewport=(1400, 1000)):
+        profile = tmp_path / f"chromium-{len(contexts)}"
+        args = ["--disable-background-networking", "--disable-component-update", "--disable-sync",
+                "--no-first-run", "--disable-quic", "--autoplay-policy=no-user-gesture-required", *extra_args]
+        import os
+
+        if os.geteuid() == 0:
+            args.insert(0, "--no-sandbox")  # Chromium refuses to run its sandbox as root
+        context = playwright_driver.chromium.launch_persistent_context(
+            str(profile), executable_path=CHROMIUM, headless=True, args=args,
+            viewport={"width": viewport[0], "height": viewport[1]})
+        contexts.append(context)
+        return context
+
+    yield launch
+    for context in contexts:
+        context.close()
+
+
+@pytest.fixture
+def web_factory(tmp_path):
+    """start(*args) -> (Popen, ready dict) of `showme web --port 0 ...` (its own concept store under
+    tmp_path unless --remote); every child is stopped after the test."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    procs = []
+
+    def start(*args, timeout_s=120.0):
+        cmd = [str(Path(sys.executable).with_name("showme")), "web", "--port", "0", *args]
+        if "--remote" not in args:
+            cmd += ["--store", str(tmp_path / f"web-{len(procs)}.db")]
+        log = open(tmp_path / f"web-{len(procs)}.log", "w")
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=log, text=True)
+        procs.append(proc)
+        import selectors
+
+        sel = selectors.DefaultSelector()
+        sel.register(proc.stdout, selectors.EVENT_READ)
+        if not sel.select(timeout_s):
+            raise TimeoutError(f"`showme web` printed no ready line in {timeout_s:g} s; see {log.name}")
+        line = proc.stdout.readline()
+        if not line:
+            raise RuntimeError(f"`showme web` ended ({proc.wait()}) before it was ready: "
+                               f"{Path(log.name).read_text()[-2000:]}")
+        return proc, json.loads(line)
+
+    yield start
+    for proc in procs:
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=10)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import signal
@@ -29,21 +30,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--voice", action="store_true",
                         help="also hear audio/<stream_id> (Vosk) and speak every turn on tts/audio/<sid> (piper)")
     parser.add_argument("--vosk-model", metavar="DIR", default=None, help="a Vosk model directory (with --voice)")
+    parser.add_argument("--web", action="store_true",
+                        help="also serve the browser page on http://127.0.0.1:7480/ (docs/web.md; --web-host, --web-port)")
+    from agent.commands.web import add_web_options
+
+    add_web_options(parser, prefix="web-")
     add_zenoh_options(parser)
 
 
 def serve(config: Any, keys: Any, *, store_path: str | None, with_sim: bool = True, perform: bool = True,
           timeout_s: float = 300.0, scene: Any = None, instance: str | None = None,
           ready: Callable[[Any], None] | None = None, stop: threading.Event | None = None,
-          voice: bool = False, vosk_model: str | None = None) -> int:
-    """Run the service until `stop` is set, SIGTERM or KeyboardInterrupt; `ready(app)` once it serves."""
+          voice: bool = False, vosk_model: str | None = None, web: dict[str, Any] | None = None) -> int:
+    """Run the service until `stop` is set, SIGTERM or KeyboardInterrupt; `ready(app)` once it serves.
+
+    `web`: also serve the browser page (agent.web.server.WebServer's host and port) as app.web."""
     from agent.app import open_agent
 
     stop = stop or threading.Event()
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, lambda *_: stop.set())
     with open_agent(config, keys, store_path=store_path, with_sim=with_sim, perform=perform, timeout_s=timeout_s,
-                    scene=scene, instance=instance, voice=voice, vosk_model=vosk_model) as app:
+                    scene=scene, instance=instance, voice=voice, vosk_model=vosk_model) as app, \
+            contextlib.ExitStack() as page:
+        if web is not None:
+            from agent.web.server import WebServer, bus_on
+
+            app.web = page.enter_context(WebServer(bus_on(app.session, keys), **web))
         if ready is not None:
             ready(app)
         try:
@@ -76,10 +89,25 @@ def run(args: argparse.Namespace) -> int:
         except SceneError as err:
             raise UsageError(str(err)) from None
 
+    web = None
+    if args.web:
+        from agent.web.server import NotLoopback, check_host
+
+        try:
+            web = {"host": check_host(args.web_host, authenticated=False), "port": args.web_port}
+        except NotLoopback as err:
+            raise UsageError(str(err)) from None
+
     def ready(app: Any) -> None:
         print(json.dumps({"ready": app.agent.node.source, "keys": keys.prefix, "store": str(app.store.path),
-                          "can_perform": app.can_perform, "voice": app.voice is not None}), flush=True)
+                          "can_perform": app.can_perform, "voice": app.voice is not None,
+                          **({"web": app.web.url} if app.web is not None else {})}), flush=True)
 
-    return serve(config, keys, store_path=args.store, with_sim=not args.no_sim, perform=not args.no_perform,
-                 timeout_s=args.timeout, scene=scene, instance=args.instance, ready=ready,
-                 voice=args.voice, vosk_model=args.vosk_model)
+    try:
+        return serve(config, keys, store_path=args.store, with_sim=not args.no_sim, perform=not args.no_perform,
+                     timeout_s=args.timeout, scene=scene, instance=args.instance, ready=ready,
+                     voice=args.voice, vosk_model=args.vosk_model, web=web)
+    except OSError as err:
+        if web is None:
+            raise
+        raise UsageError(str(err.strerror or err)) from None

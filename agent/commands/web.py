@@ -1,0 +1,121 @@
+"""`showme web`: the browser page (docs/web.md): the table, the conversation, drag to demonstrate,
+push-to-talk, what it knows.
+
+By default the whole stack runs in this process (agent, concept store, simulator, and with the
+voice the Vosk recogniser and piper), and the page is served on http://127.0.0.1:7480/. With
+--remote the page bridges to a running `showme run` reached with --connect (`showme run --web`
+serves the page from the service itself).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import signal
+import sys
+import threading
+from collections.abc import Callable
+from typing import Any
+
+HELP = "the browser page: see the table, talk or type, drag a block to demonstrate (http://127.0.0.1:7480/)"
+
+
+def add_web_options(parser: argparse.ArgumentParser, *, prefix: str = "") -> None:
+    """--host/--port (or --web-host/--web-port for `showme run --web`)."""
+    from agent.web.server import DEFAULT_HOST, DEFAULT_PORT
+
+    group = parser.add_argument_group("web page")
+    group.add_argument(f"--{prefix}host", default=DEFAULT_HOST, metavar="ADDRESS",
+                       help="where the page listens (default %(default)s: this machine only; another address needs "
+                            "the secure profile's authentication, --secure)")
+    group.add_argument(f"--{prefix}port", type=int, default=DEFAULT_PORT, metavar="PORT",
+                       help="the page's TCP port (default %(default)s; 0 picks a free one)")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from agent.bus.config import add_zenoh_options
+
+    add_web_options(parser)
+    parser.add_argument("--remote", action="store_true",
+                        help="bridge to a running `showme run` (reached with --connect) instead of starting the agent here")
+    parser.add_argument("--store", metavar="FILE", default=None, help="concept store of the agent started here")
+    parser.add_argument("--no-voice", action="store_true",
+                        help="without speech: no recogniser for the talk button, no spoken replies")
+    parser.add_argument("--vosk-model", metavar="DIR", default=None, help="a Vosk model directory")
+    parser.add_argument("--secure", metavar="DIR", default=None,
+                        help="the secure profile (TLS and authentication): needed to listen beyond loopback")
+    add_zenoh_options(parser)
+
+
+def ready_line(url: str, **extra: Any) -> str:
+    return json.dumps({"ready": "web", "url": url, **extra})
+
+
+def serve_web(session_factory: Callable[[], contextlib.AbstractContextManager[Any]], keys: Any, *, host: str,
+              port: int, ready: Callable[[str], None] | None = None, stop: threading.Event | None = None) -> int:
+    """Serve the page on the zenoh session that `session_factory()` opens (an object with a
+    `session` attribute, or a zenoh session) until `stop` is set, SIGTERM or KeyboardInterrupt."""
+    from agent.web.server import WebServer, bus_on
+
+    stop = stop or threading.Event()
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    with session_factory() as opened:
+        session = getattr(opened, "session", opened)
+        with WebServer(bus_on(session, keys), host=host, port=port) as web:
+            if ready is not None:
+                ready(web.url)
+            try:
+                while not stop.wait(0.5):
+                    pass
+            except KeyboardInterrupt:
+                pass
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    from agent.bus.config import ConfigError, config_from_args
+    from agent.bus.keys import BadId, Keys
+    from agent.cli import UsageError
+    from agent.web.server import NotLoopback, check_host
+
+    try:
+        keys = Keys(args.key_root)
+        config = config_from_args(args)
+    except (BadId, ConfigError) as err:
+        raise UsageError(str(err)) from None
+    if args.remote and not args.connect:
+        raise UsageError("--remote needs --connect ENDPOINT (where `showme run` listens)")
+    if args.remote and (args.store or args.vosk_model):
+        raise UsageError("--store and --vosk-model are for the agent started here, not with --remote")
+    if not 0 <= args.port <= 65535:
+        raise UsageError(f"--port must be 0..65535, got {args.port}")
+    try:
+        check_host(args.host, authenticated=False)
+    except NotLoopback as err:
+        if args.secure is None:
+            raise UsageError(str(err)) from None
+        raise UsageError(f"{err}. The secure profile is not available to the page yet: --secure cannot be used, "
+                         "so the page stays on loopback") from None
+
+    if args.remote:
+        import zenoh
+
+        def opened() -> Any:
+            return zenoh.open(config)
+    else:
+        from agent.app import open_agent
+
+        def opened() -> Any:
+            return open_agent(config, keys, store_path=args.store, with_sim=True, voice=not args.no_voice,
+                              vosk_model=args.vosk_model)
+
+    def ready(url: str) -> None:
+        print(ready_line(url, remote=bool(args.remote), voice=not args.no_voice), flush=True)
+        print(f"showme web: open {url} in a browser (Ctrl-C stops)", file=sys.stderr, flush=True)
+
+    try:
+        return serve_web(opened, keys, host=args.host, port=args.port, ready=ready)
+    except OSError as err:
+        raise UsageError(str(err.strerror or err)) from None

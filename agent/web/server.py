@@ -1,0 +1,642 @@
+"""The browser page's server: Starlette (HTTP and WebSockets) under uvicorn, bridging each tab to
+one dialogue session on the zenoh API (docs/web.md).
+
+One `Tab` per WebSocket: it opens a dialogue session for the tab, forwards what the person types,
+says (push-to-talk audio) and drags, records the drag from scene/poses as the demonstration, and
+sends the page the agent's turns, states, transcripts and spoken replies, the live table, the last
+performance and what the agent knows. Zenoh callbacks reach the event loop only through
+`loop.call_soon_threadsafe`; blocking bus calls run in worker threads (`asyncio.to_thread`), so the
+loop never waits on zenoh.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import io
+import json
+import logging
+import math
+import socket
+import threading
+import wave
+from collections import deque
+from collections.abc import Callable, Mapping
+from importlib import resources
+from typing import Any
+
+from starlette.applications import Starlette
+from starlette.requests import Request
+from starlette.responses import FileResponse, JSONResponse, Response
+from starlette.routing import Mount, Route, WebSocketRoute
+from starlette.staticfiles import StaticFiles
+from starlette.websockets import WebSocket, WebSocketDisconnect
+
+from agent.bus.messages import Act, DragKind, Expects, MessageError, ScenePoses
+from agent.bus.node import RemoteError
+from agent.web.bus import BusUnavailable, SessionEvent, WebBus, encode_for_browser
+
+_LOGGER = logging.getLogger(__name__)
+
+DEFAULT_HOST = "127.0.0.1"
+"""Where the page is served unless told otherwise: this machine only."""
+DEFAULT_PORT = 7480
+"""The page's default port (zenoh's 7447 and this one are easy to tell apart)."""
+
+LOOPBACK_HOSTS = frozenset({"127.0.0.1", "localhost", "::1"})
+"""Hosts that keep the page on this machine."""
+
+POSE_HISTORY = 6000
+"""Pose frames the server keeps (a little over three minutes at 30 Hz): the last performance is
+cut from them."""
+MAX_TEXT = 2000
+"""Longest line the page may send as one utterance."""
+MAX_AUDIO_S = 30.0
+"""Longest push-to-talk utterance; later samples are dropped."""
+SEND_QUEUE = 256
+"""Messages waiting for a slow tab; past this, live pose frames are skipped (never turns)."""
+
+ROLE_NAMES = {"agent": "The agent", "sim": "The simulator", "asr": "Speech recognition", "tts": "Spoken replies"}
+
+
+class NotLoopback(ValueError):
+    """The page was asked to listen beyond this machine without authentication."""
+
+
+def check_host(host: str, *, authenticated: bool) -> str:
+    """`host` if the page may listen there: loopback always, another address only with the secure
+    profile's authentication (NotLoopback otherwise, saying what is missing)."""
+    if host in LOOPBACK_HOSTS or host.startswith("127."):
+        return host
+    if not authenticated:
+        raise NotLoopback(
+            f"the page would listen on {host}, beyond this machine, where anyone who reaches it could talk to the "
+            "agent and move the blocks; it listens only on loopback (127.0.0.1) unless the secure profile's "
+            "authentication is on (--secure)")
+    return host
+
+
+def wav_bytes(pcm: bytes, rate: int = 16000) -> bytes:
+    """s16le mono PCM as a WAV file (what the page plays)."""
+    out = io.BytesIO()
+    with wave.open(out, "wb") as w:
+        w.setnchannels(1)
+        w.setsampwidth(2)
+        w.setframerate(rate)
+        w.writeframes(pcm)
+    return out.getvalue()
+
+
+def css_colour(colour: str) -> str:
+    """A block's colour as '#rrggbb', as the simulator draws it (sim.scene's palette); grey when unknown."""
+    from sim.scene import SceneError, colour_rgb
+
+    try:
+        rgb = colour_rgb(colour)
+    except SceneError:
+        return "#888888"
+    return "#" + "".join(f"{round(255 * v):02x}" for v in rgb)
+
+
+def frame_json(frame: ScenePoses) -> dict[str, Any]:
+    """A pose frame as the page draws it: metres and radians, colours as CSS."""
+    return {"t": frame.t, "objects": [{"id": o.id, "colour": o.colour, "rgb": css_colour(o.colour), "size": o.size,
+                                       "x": o.position[0], "y": o.position[1], "z": o.position[2], "yaw": o.yaw}
+                                      for o in frame.objects]}
+
+
+def last_performance(history: list[tuple[float, ScenePoses]], since: float) -> list[ScenePoses]:
+    """The frames of the last performance in `history` ((arrival time, frame), oldest first), up
+    to now: from the sim/reset that set up its scene (where the frame time starts again) or from
+    `since` (the arrival of perform_start) when no reset came after that; frames whose time does not
+    advance are left out."""
+    start = 0
+    for i in range(len(history) - 1, 0, -1):
+        if history[i][1].t < history[i - 1][1].t:
+            start = i
+            break
+    if start == 0 or history[start][0] < since - 60.0:
+        start = next((i for i, (at, _) in enumerate(history) if at >= since), len(history))
+    out: list[ScenePoses] = []
+    for _, frame in history[start:]:
+        if not out or frame.t > out[-1].t:
+            out.append(frame)
+    return out
+
+
+class Hub:
+    """Every open tab and the bus they share; lives on the event loop's thread."""
+
+    def __init__(self, bus_factory: Callable[..., contextlib.AbstractContextManager[WebBus]]) -> None:
+        self.bus_factory = bus_factory
+        self.bus: WebBus | None = None
+        self.loop: asyncio.AbstractEventLoop | None = None
+        self.tabs: set[Tab] = set()
+        self.roles: dict[str, int] = {}
+        self.history: deque[tuple[float, ScenePoses]] = deque(maxlen=POSE_HISTORY)
+        self.table: list[float] | None = None
+        self._stack = contextlib.ExitStack()
+
+    # --- lifetime (Starlette's lifespan) -------------------------------------------------------
+
+    @contextlib.asynccontextmanager
+    async def lifespan(self, app: Starlette) -> Any:
+        self.loop = asyncio.get_running_loop()
+        self.bus = await asyncio.to_thread(
+            lambda: self._stack.enter_context(self.bus_factory(on_poses=self._poses_from_zenoh,
+                                                               on_presence=self._presence_from_zenoh)))
+        self.roles = self.bus.roles()
+        try:
+            yield
+        finally:
+            for tab in list(self.tabs):
+                await tab.close()
+            await asyncio.to_thread(self._stack.close)
+
+    # --- from zenoh's threads: only hand over to the loop -----------------------------------
+
+    def _poses_from_zenoh(self, frame: ScenePoses) -> None:
+        if self.loop is not None:
+            self.loop.call_soon_threadsafe(self._poses, frame)
+
+    def _presence_from_zenoh(self, roles: Mapping[str, int]) -> None:
+        if self.loop is not None:
+            self.loop.call_soon_threadsafe(self._presence, dict(roles))
+
+    # --- on the loop -------------------------------------------------------------------------------
+
+    def _poses(self, frame: ScenePoses) -> None:
+        self.history.append((self.loop.time(), frame))
+        ids = sorted(o.id for o in frame.objects)
+        if self.history and len(self.history) > 1 and sorted(o.id for o in self.history[-2][1].objects) != ids:
+            self.table = None  # a new scene: ask its table again
+        if self.table is None and self.roles.get("sim"):
+            self.table = []  # asked once
+            asyncio.ensure_future(self._ask_table())
+        for tab in self.tabs:
+            tab.frame(frame)
+
+    async def _ask_table(self) -> None:
+        try:
+            state = await asyncio.to_thread(self.bus.sim_state)
+            self.table = [float(v) for v in state.scene["table"]["size"]]
+        except (BusUnavailable, RemoteError, MessageError, KeyError, TypeError) as err:
+            _LOGGER.info("web: no table size from the simulator: %s", err)
+            self.table = None
+            return
+        for tab in self.tabs:
+            tab.send({"type": "table", "size": self.table})
+
+    def _presence(self, roles: dict[str, int]) -> None:
+        came = {r for r in roles if not self.roles.get(r)}
+        self.roles = roles
+        if "sim" in came:
+            self.table = None
+        for tab in self.tabs:
+            tab.presence(came)
+
+    def status(self) -> dict[str, Any]:
+        """Which peers the page needs are alive, and what to tell the person about the missing ones."""
+        alive = {r: bool(self.roles.get(r)) for r in ROLE_NAMES}
+        notes = []
+        if not alive["agent"]:
+            notes.append("The agent is not running, so nobody will answer. Start it with `showme run` "
+                         "(or `showme web` on its own, which starts it in the same process).")
+        if not alive["sim"]:
+            notes.append("The simulator is not running: the table cannot be shown, and blocks cannot be dragged. "
+                         "Start it with `showme sim`, or `showme run` without --no-sim.")
+        if alive["agent"] and not alive["asr"]:
+            notes.append("Speech recognition is off, so the talk button is disabled: start the agent with --voice.")
+        return {"type": "status", **alive, "notes": notes}
+
+
+class Tab:
+    """One browser tab: one WebSocket and one dialogue session."""
+
+    def __init__(self, hub: Hub, ws: WebSocket) -> None:
+        self.hub = hub
+        self.ws = ws
+        self.sid: str | None = None
+        self.feed: Any = None
+        self.out: asyncio.Queue[Any] = asyncio.Queue()
+        self.recording: list[ScenePoses] | None = None
+        self.demo: Any = None
+        """The last demonstration this tab sent (agent.core.concepts.Demonstration)."""
+        self.questions: list[tuple[str, dict]] = []
+        """(text, question) of each question asked since that demonstration."""
+        self.performing_since: float | None = None
+        self.performance: list[dict] = []
+        """The last performance's frames, as the page draws them."""
+        self.audio: Any = None
+        self.audio_samples = 0
+        self._starting = False
+        self._closed = False
+        self._pose_pending: dict | None = None
+        self._drag_task: asyncio.Task | None = None
+        self._drag_next: tuple[DragKind, float, float] | None = None
+
+    # --- sending ---------------------------------------------------------------------------------
+
+    def send(self, msg: dict[str, Any] | bytes) -> None:
+        if not self._closed:
+            self.out.put_nowait(msg)
+
+    def frame(self, frame: ScenePoses) -> None:
+        if self.recording is not None:
+            self.recording.append(frame)
+        first = self._pose_pending is None
+        self._pose_pending = frame_json(frame)
+        if first:  # one live frame waits at a time: a slow tab sees the newest, not a backlog
+            self.send({"type": "poses"})
+
+    def presence(self, came: set[str]) -> None:
+        self.send(self.hub.status())
+        if "agent" in came and self.sid is None:
+            asyncio.ensure_future(self.start())
+        if self.hub.table:
+            self.send({"type": "table", "size": self.hub.table})
+
+    async def sender(self) -> None:
+        while True:
+            msg = await self.out.get()
+            if msg is None:
+                return
+            if isinstance(msg, bytes):
+                await self.ws.send_bytes(msg)
+            elif msg.get("type") == "poses":
+                pose, self._pose_pending = self._pose_pending, None
+                if pose is not None:
+                    await self.ws.send_text(json.dumps({"type": "poses", "frame": pose}))
+            else:
+                await self.ws.send_text(json.dumps(msg))
+
+    # --- the session ---------------------------------------------------------------------------
+
+    async def start(self) -> None:
+        if self.sid is not None or self._starting or self._closed:
+            return
+        self._starting = True
+        try:
+            sid = await asyncio.to_thread(self.hub.bus.start_session)
+        except (BusUnavailable, RemoteError, MessageError) as err:
+            self.send({"type": "notice", "text": _plain(err, "The agent did not open a conversation")})
+            return
+        finally:
+            self._starting = False
+        loop = self.hub.loop
+        self.sid = sid
+        self.feed = await asyncio.to_thread(
+            self.hub.bus.feed, sid, lambda ev: loop.call_soon_threadsafe(self._event, ev))
+        self.send({"type": "session", "session_id": sid})
+        _LOGGER.info("web: tab opened session %s", sid)
+
+    def _event(self, ev: SessionEvent) -> None:
+        if self._closed:
+            return
+        if ev.kind == "turn":
+            turn = ev.data
+            if turn.act == Act.ASK_CONFIRM and turn.question is not None:
+                self.questions.append((turn.text, dict(turn.question)))
+            if turn.act == Act.PERFORM_START:
+                self.performing_since = self.hub.loop.time()
+            if turn.act == Act.PERFORM_DONE:
+                self._performed()
+            self.send({"type": "turn", **encode_for_browser(turn), "from": (ev.source or "").split("/")[0]})
+        elif ev.kind == "state":
+            self.send({"type": "state", **encode_for_browser(ev.data)})
+        elif ev.kind == "input":
+            if ev.source != self.hub.bus.source:  # this tab's own lines are shown as they are sent
+                self.send({"type": "input", "text": ev.data.text, "modality": ev.data.modality.value})
+        elif ev.kind in ("partial", "transcript"):
+            self.send({"type": ev.kind, "text": ev.data.text})
+        elif ev.kind == "speech":
+            self.send(wav_bytes(ev.data))
+        elif ev.kind == "error":
+            if ev.data.code == "unknown_session":
+                self.send({"type": "notice", "text": "The agent no longer knows this conversation (it may have "
+                                                     "restarted): starting a new one."})
+                asyncio.ensure_future(self._restart())
+            else:
+                _LOGGER.info("web: session %s: error %s: %s", self.sid, ev.data.code, ev.data.message)
+
+    def _performed(self) -> None:
+        since = self.performing_since if self.performing_since is not None else self.hub.loop.time() - 60.0
+        self.performing_since = None
+        frames = last_performance(list(self.hub.history), since)
+        self.performance = [frame_json(f) for f in frames]
+        if self.performance:
+            self.send({"type": "performance", "frames": self.performance, "fresh": True})
+
+    async def _restart(self) -> None:
+        await self._end()
+        await self.start()
+
+    async def _end(self) -> None:
+        sid, feed = self.sid, self.feed
+        self.sid = self.feed = None
+        if feed is not None:
+            await asyncio.to_thread(feed.close)
+        if sid is not None and self.hub.roles.get("agent"):
+            await asyncio.to_thread(self.hub.bus.end_session, sid)
+
+    async def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        self.out.put_nowait(None)
+        if self.audio is not None:
+            await asyncio.to_thread(self.audio.close)
+            self.audio = None
+        await self._end()
+
+    # --- from the page -----------------------------------------------------------------------
+
+    async def handle_text(self, raw: str) -> None:
+        try:
+            msg = json.loads(raw)
+            op = msg["op"]
+        except (ValueError, KeyError, TypeError):
+            self.send({"type": "notice", "text": "The page sent something the server does not understand."})
+            return
+        handler = getattr(self, f"_op_{op}", None) if isinstance(op, str) and op.isidentifier() else None
+        if handler is None:
+            self.send({"type": "notice", "text": f"The page asked for {str(op)[:40]!r}, which the server does not do."})
+            return
+        try:
+            await handler(msg)
+        except BusUnavailable as err:
+            self.send({"type": "notice", "text": f"{err}."})
+        except (RemoteError, MessageError, ValueError, TypeError, KeyError) as err:
+            _LOGGER.info("web: %s from the page failed: %s", op, err)
+            self.send({"type": "notice", "text": _plain(err, "That did not work")})
+
+    def _need_session(self) -> str:
+        if self.sid is None:
+            raise BusUnavailable("The agent is not running, so there is nobody to talk to yet")
+        return self.sid
+
+    async def _op_say(self, msg: Mapping[str, Any]) -> None:
+        text = str(msg.get("text", "")).strip()
+        if not text:
+            return
+        if len(text) > MAX_TEXT:
+            raise ValueError(f"That is too long to say at once ({len(text)} characters; at most {MAX_TEXT}).")
+        sid = self._need_session()
+        self.send({"type": "input", "text": text, "modality": "text"})
+        await asyncio.to_thread(self.hub.bus.say, sid, text)
+
+    async def _op_record(self, msg: Mapping[str, Any]) -> None:
+        if msg.get("on"):
+            self.recording = []
+            self.send({"type": "recording", "on": True})
+            return
+        frames, self.recording = self.recording, None
+        self.send({"type": "recording", "on": False})
+        if frames is None:
+            return
+        sid = self._need_session()
+        demo = await asyncio.to_thread(_demonstration, frames)
+        if isinstance(demo, str):
+            self.send({"type": "notice", "text": demo})
+            return
+        from agent.commands.chat import demo_message
+
+        self.demo, self.questions = demo, []
+        await asyncio.to_thread(self.hub.bus.show, sid, demo_message(demo))
+        self.send({"type": "demonstrated", "n_frames": int(demo.n_frames), "seconds": round(float(demo.t[-1]), 2)})
+
+    async def _op_drag(self, msg: Mapping[str, Any]) -> None:
+        kind = DragKind(msg["kind"])
+        x, y = float(msg["x"]), float(msg["y"])
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ValueError("The pointer was not on the table.")
+        if not self.hub.roles.get("sim"):
+            raise BusUnavailable("The simulator is not running, so the blocks cannot be moved")
+        # Moves coalesce: while one query is on its way only the newest move waits behind it.
+        self._drag_next = (kind, x, y) if kind is DragKind.MOVE or self._drag_next is None else self._drag_next
+        if kind is not DragKind.MOVE:
+            await self._drag_flush()
+            await self._drag_send(kind, x, y)
+        elif self._drag_task is None or self._drag_task.done():
+            self._drag_task = asyncio.ensure_future(self._drag_flush())
+
+    async def _drag_flush(self) -> None:
+        while self._drag_next is not None and self._drag_next[0] is DragKind.MOVE:
+            kind, x, y = self._drag_next
+            self._drag_next = None
+            await self._drag_send(kind, x, y)
+        self._drag_next = None
+
+    async def _drag_send(self, kind: DragKind, x: float, y: float) -> None:
+        held = await asyncio.to_thread(self.hub.bus.drag, kind, x, y)
+        if kind is not DragKind.MOVE:
+            self.send({"type": "held", "obj": held if kind is DragKind.PRESS else None})
+
+    async def _op_mic(self, msg: Mapping[str, Any]) -> None:
+        if msg.get("on"):
+            sid = self._need_session()
+            if not self.hub.roles.get("asr"):
+                raise BusUnavailable("Speech recognition is not running (start the agent with --voice)")
+            if self.audio is not None:
+                await asyncio.to_thread(self.audio.close)
+            self.audio = await asyncio.to_thread(self.hub.bus.audio, sid)
+            self.audio_samples = 0
+            return
+        audio, self.audio = self.audio, None
+        if audio is not None:
+            await asyncio.to_thread(audio.close)
+
+    async def handle_audio(self, pcm: bytes) -> None:
+        if self.audio is None or len(pcm) % 2:
+            return
+        if self.audio_samples + len(pcm) // 2 > MAX_AUDIO_S * 16000:
+            return
+        self.audio_samples += len(pcm) // 2
+        await asyncio.to_thread(self.audio.write, pcm)
+
+    async def _op_knows(self, msg: Mapping[str, Any]) -> None:
+        docs = await asyncio.to_thread(self.hub.bus.concepts)
+        concepts = await asyncio.to_thread(_explained, docs)
+        plot = None
+        if self.demo is not None and self.questions:
+            plot = await asyncio.to_thread(_timeline, self.demo, list(self.questions))
+        self.send({"type": "knows", "concepts": concepts, "timeline": plot})
+
+    async def _op_replay(self, msg: Mapping[str, Any]) -> None:
+        if not self.performance:
+            self.send({"type": "notice", "text": "Nothing has been performed in this conversation yet."})
+            return
+        self.send({"type": "performance", "frames": self.performance, "fresh": False})
+
+
+def _plain(err: Exception, lead: str) -> str:
+    """A failure as a sentence for the page: the peer's own explanation, without its code."""
+    message = getattr(err, "message", None) or str(err)
+    return f"{lead}: {message}" if message else f"{lead}."
+
+
+def _demonstration(frames: list[ScenePoses]) -> Any:
+    """The recording as a Demonstration, or a sentence saying why it cannot be one."""
+    from agent.commands.chat import recorded_binding
+    from agent.core.concepts import DemoError
+    from sim.capture import frames_to_demonstration
+
+    if not frames:
+        return "Nothing was recorded: is the simulator running?"
+    try:
+        return frames_to_demonstration(frames, recorded_binding(frames), source="browser drag")
+    except DemoError as err:
+        return f"That demonstration cannot be used: {err}. Press “Show me” and drag a block again."
+
+
+def _explained(docs: list[dict]) -> list[dict[str, Any]]:
+    from agent.core.concepts import Concept, PatternError
+    from nlg.replies import explain
+
+    out = []
+    for doc in docs:
+        try:
+            concept = Concept.from_json(doc)
+        except (PatternError, KeyError, TypeError, ValueError) as err:
+            _LOGGER.warning("web: concept %r unreadable: %s", doc.get("name"), err)
+            continue
+        out.append({"name": concept.name, "parent": concept.parent, "explanation": explain(concept)})
+    return out
+
+
+def _timeline(demo: Any, questions: list[tuple[str, dict]]) -> dict[str, Any] | None:
+    from agent.core.concepts import DemoError
+    from agent.web.timeline import timeline
+
+    try:
+        return timeline(demo, questions)
+    except DemoError as err:
+        _LOGGER.info("web: no timeline: %s", err)
+        return None
+
+
+# --- the app ---------------------------------------------------------------------------------------
+
+def static_dir() -> str:
+    """The page's files, shipped in the package (agent/web/static)."""
+    return str(resources.files("agent.web") / "static")
+
+
+def create_app(bus_factory: Callable[..., contextlib.AbstractContextManager[WebBus]],
+               *, authenticate: Callable[[Request | WebSocket], bool] | None = None) -> Starlette:
+    """The Starlette app: the page at /, its files at /static, one WebSocket per tab at /ws.
+
+    `bus_factory(on_poses=..., on_presence=...)` opens the WebBus; `authenticate(request)` (the
+    secure profile's check) must accept every request when given."""
+    hub = Hub(bus_factory)
+    root = static_dir()
+
+    def allowed(conn: Request | WebSocket) -> bool:
+        return authenticate is None or authenticate(conn)
+
+    async def index(request: Request) -> Response:
+        if not allowed(request):
+            return Response("Authentication required", status_code=401,
+                            headers={"WWW-Authenticate": 'Basic realm="showme"'})
+        return FileResponse(f"{root}/index.html", headers={"Cache-Control": "no-store"})
+
+    async def status(request: Request) -> Response:
+        if not allowed(request):
+            return Response(status_code=401, headers={"WWW-Authenticate": 'Basic realm="showme"'})
+        return JSONResponse({**hub.status(), "tabs": len(hub.tabs)})
+
+    async def ws_endpoint(ws: WebSocket) -> None:
+        if not allowed(ws):
+            await ws.close(code=4401)
+            return
+        await ws.accept()
+        tab = Tab(hub, ws)
+        hub.tabs.add(tab)
+        sender = asyncio.ensure_future(tab.sender())
+        tab.send(hub.status())
+        if hub.table:
+            tab.send({"type": "table", "size": hub.table})
+        if hub.history:
+            tab.frame(hub.history[-1][1])
+        if hub.roles.get("agent"):
+            asyncio.ensure_future(tab.start())
+        try:
+            while True:
+                msg = await ws.receive()
+                if msg["type"] == "websocket.disconnect":
+                    break
+                if msg.get("text") is not None:
+                    await tab.handle_text(msg["text"])
+                elif msg.get("bytes") is not None:
+                    await tab.handle_audio(msg["bytes"])
+        except WebSocketDisconnect:
+            pass
+        finally:
+            hub.tabs.discard(tab)
+            await tab.close()
+            sender.cancel()
+
+    app = Starlette(routes=[Route("/", index), Route("/status", status), WebSocketRoute("/ws", ws_endpoint),
+                            Mount("/static", app=StaticFiles(directory=root), name="static")],
+                    lifespan=hub.lifespan)
+    app.state.hub = hub
+    return app
+
+
+class WebServer:
+    """uvicorn serving `create_app(...)` on its own thread until the with block ends.
+
+    `port` 0 picks a free one; `url` says where the page is."""
+
+    def __init__(self, bus_factory: Callable[..., contextlib.AbstractContextManager[WebBus]], *,
+                 host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, authenticate: Any = None,
+                 ssl_certfile: str | None = None, ssl_keyfile: str | None = None) -> None:
+        import uvicorn
+
+        check_host(host, authenticated=authenticate is not None)
+        self.app = create_app(bus_factory, authenticate=authenticate)
+        self.host = host
+        family = socket.AF_INET6 if ":" in host else socket.AF_INET
+        self._socket = socket.socket(family, socket.SOCK_STREAM)
+        self._socket.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            self._socket.bind((host, port))
+        except OSError as err:
+            self._socket.close()
+            raise OSError(err.errno, f"cannot serve the page on {host}:{port}: {err.strerror}"
+                                     f"{' (another program uses that port; try --port 0)' if port else ''}") from None
+        self.port = int(self._socket.getsockname()[1])
+        scheme = "https" if ssl_certfile else "http"
+        shown = f"[{host}]" if ":" in host else host
+        self.url = f"{scheme}://{shown}:{self.port}/"
+        config = uvicorn.Config(self.app, log_level="warning", ws="websockets-sansio", lifespan="on",
+                                ssl_certfile=ssl_certfile, ssl_keyfile=ssl_keyfile, ws_max_size=1 << 20)
+        self._server = uvicorn.Server(config)
+        self._thread: threading.Thread | None = None
+
+    def __enter__(self) -> "WebServer":
+        self._thread = threading.Thread(target=self._server.run, kwargs={"sockets": [self._socket]},
+                                        name="web", daemon=True)
+        self._thread.start()
+        while not self._server.started:
+            if not self._thread.is_alive():
+                raise RuntimeError("the web server did not start (see the log above)")
+            self._thread.join(0.02)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._server.should_exit = True
+        if self._thread is not None:
+            self._thread.join(timeout=10)
+        self._socket.close()
+
+
+def bus_on(session: Any, keys: Any) -> Callable[..., WebBus]:
+    """A bus factory on a zenoh session someone else owns (`showme run --web`, `showme web`)."""
+    def factory(**callbacks: Any) -> WebBus:
+        return WebBus(session, keys, **callbacks)
+    return factory
+
+
+__all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "Hub", "NotLoopback", "Tab", "WebServer", "check_host", "create_app",
+           "bus_on", "last_performance", "wav_bytes"]

@@ -1,0 +1,583 @@
+// showme's page: one WebSocket to the server (agent/web/server.py), one dialogue session per tab.
+// Messages in and out are JSON ({"op": ...} to the server, {"type": ...} from it); binary frames
+// are push-to-talk audio going out (s16le, 16 kHz) and the agent's spoken replies coming in (WAV).
+
+const $ = (id) => document.getElementById(id);
+const canvas = $("table");
+const ctx2d = canvas.getContext("2d");
+
+const STATE_WORDS = {
+  idle: "Waiting for you",
+  await_demo: "Waiting for your demonstration",
+  recording: "Watching your demonstration",
+  verifying: "A question for you",
+  performing: "Performing",
+};
+
+// Everything the page knows; tests read it as window.showme.
+const app = {
+  ws: null, connected: false, sessionId: null,
+  status: { agent: false, sim: false, asr: false, tts: false, notes: [] },
+  table: [1.2, 0.9],
+  frame: null,            // the live pose frame
+  shown: null,            // the frame drawn (live, or a performance being played)
+  state: "idle",
+  expects: "none",
+  recording: false,
+  trail: {},              // object id -> [[x, y], ...] while recording or playing
+  held: null,             // block id being dragged
+  pointer: null,          // {id, x, y} while the pointer is down on a block
+  performance: [],        // the last performance's frames
+  playing: null,          // "performing" | "replaying" | null
+  turns: [],              // [{who, text, act, expects}]
+  played: 0,              // spoken replies played
+  speechQueue: [],
+  talking: false,
+  notices: [],
+  knows: null,
+};
+window.showme = app;
+
+// --- the connection --------------------------------------------------------------------------
+
+let retryMs = 500;
+function connect() {
+  const proto = location.protocol === "https:" ? "wss:" : "ws:";
+  const ws = new WebSocket(`${proto}//${location.host}/ws`);
+  ws.binaryType = "arraybuffer";
+  app.ws = ws;
+  ws.onopen = () => { app.connected = true; retryMs = 500; render(); };
+  ws.onclose = () => {
+    app.connected = false; app.sessionId = null;
+    app.status = { agent: false, sim: false, asr: false, tts: false,
+      notes: ["The page lost its connection to the showme server. Trying again…"] };
+    render();
+    setTimeout(connect, retryMs);
+    retryMs = Math.min(retryMs * 2, 8000);
+  };
+  ws.onmessage = (e) => {
+    if (typeof e.data === "string") receive(JSON.parse(e.data));
+    else speak(e.data);
+  };
+}
+
+function send(msg) {
+  if (app.ws && app.ws.readyState === WebSocket.OPEN) app.ws.send(JSON.stringify(msg));
+}
+
+function receive(msg) {
+  switch (msg.type) {
+    case "status": app.status = msg; renderPeers(); renderNotes(); break;
+    case "session":
+      if (app.sessionId && app.sessionId !== msg.session_id) addEvent("A new conversation started.");
+      app.sessionId = msg.session_id; break;
+    case "table": app.table = msg.size; break;
+    case "poses":
+      app.frame = msg.frame;
+      if (!app.playing) { app.shown = msg.frame; if (app.recording) extendTrail(msg.frame); }
+      break;
+    case "turn": onTurn(msg); break;
+    case "state": app.state = msg.state; break;
+    case "input": addTurn("user", msg.text, { spoken: msg.modality === "speech" }); hideHeard(); break;
+    case "partial": showHeard(msg.text, false); break;
+    case "transcript": showHeard(msg.text, true); break;
+    case "recording": app.recording = msg.on; if (msg.on) app.trail = {}; break;
+    case "demonstrated":
+      addEvent(`You showed ${msg.seconds.toFixed(1)} s of motion (${msg.n_frames} frames).`); break;
+    case "held": app.held = msg.obj; break;
+    case "performance":
+      app.performance = msg.frames;
+      play(msg.fresh ? "performing" : "replaying");
+      break;
+    case "knows": app.knows = msg; renderKnows(); break;
+    case "notice": notice(msg.text); break;
+  }
+  render();
+}
+
+function onTurn(turn) {
+  if (turn.text) {
+    addTurn("agent", turn.text, { question: turn.expects === "yes_no", done: turn.act === "perform_done" });
+  }
+  app.expects = turn.expects;
+  if (turn.act === "perform_done" || turn.act === "ask_confirm" || turn.act === "explain") askKnows();
+}
+
+// --- the conversation ------------------------------------------------------------------------
+
+function addTurn(who, text, opts = {}) {
+  app.turns.push({ who, text, ...opts });
+  const li = document.createElement("li");
+  li.className = who + (opts.question ? " question" : "") + (opts.done ? " done" : "") + (opts.spoken ? " spoken" : "");
+  const name = document.createElement("span");
+  name.className = "who";
+  name.textContent = who === "agent" ? "showme" : "you";
+  li.append(name, document.createTextNode(text));
+  $("log").append(li);
+  li.scrollIntoView({ block: "nearest" });
+}
+
+function addEvent(text) {
+  const li = document.createElement("li");
+  li.className = "event";
+  li.textContent = text;
+  $("log").append(li);
+  li.scrollIntoView({ block: "nearest" });
+}
+
+function notice(text) {
+  app.notices.push(text);
+  addEvent(text);
+}
+
+function showHeard(text, final) {
+  const el = $("heard");
+  el.hidden = !text;
+  el.textContent = text ? (final ? `Heard: “${text}”` : `Hearing: ${text}…`) : "";
+}
+function hideHeard() { $("heard").hidden = true; }
+
+function say(text) {
+  text = text.trim();
+  if (!text) return;
+  send({ op: "say", text });
+}
+
+$("say").addEventListener("submit", (e) => {
+  e.preventDefault();
+  say($("text").value);
+  $("text").value = "";
+});
+for (const b of document.querySelectorAll("#answers button")) {
+  b.addEventListener("click", () => say(b.dataset.say));
+}
+
+// --- spoken replies -------------------------------------------------------------------------------
+
+function speak(buffer) {
+  if (!$("speak").checked) return;
+  app.speechQueue.push(new Blob([buffer], { type: "audio/wav" }));
+  if (app.speechQueue.length === 1) playNext();
+}
+
+function playNext() {
+  const blob = app.speechQueue[0];
+  if (!blob) return;
+  const url = URL.createObjectURL(blob);
+  const audio = new Audio(url);
+  const next = () => { URL.revokeObjectURL(url); app.speechQueue.shift(); playNext(); };
+  audio.onended = () => { app.played += 1; next(); };
+  audio.onerror = next;
+  audio.play().catch(next);
+}
+
+// --- push-to-talk ---------------------------------------------------------------------------------
+
+let mic = null;
+async function startTalk() {
+  if (app.talking || !app.status.asr || !app.sessionId) return;
+  app.talking = true;
+  render();
+  try {
+    const stream = await navigator.mediaDevices.getUserMedia({
+      audio: { channelCount: 1, echoCancellation: true, noiseSuppression: false, autoGainControl: false } });
+    const audioCtx = new AudioContext({ sampleRate: 16000 });
+    await audioCtx.audioWorklet.addModule("/static/mic-worklet.js");
+    const source = audioCtx.createMediaStreamSource(stream);
+    const node = new AudioWorkletNode(audioCtx, "pcm16-chunker");
+    send({ op: "mic", on: true });
+    node.port.onmessage = (e) => {
+      if (e.data === "flushed") return mic && mic.flushed && mic.flushed();
+      if (app.ws && app.ws.readyState === WebSocket.OPEN) app.ws.send(e.data);
+    };
+    source.connect(node);
+    node.connect(audioCtx.destination);  // pulled by the graph; the node outputs silence
+    mic = { stream, audioCtx, node, flushed: null };
+    if (!app.talking) await stopTalk();  // let go while the microphone was opening
+  } catch (err) {
+    app.talking = false;
+    notice(`The microphone could not be opened: ${err.message || err}.`);
+  }
+  render();
+}
+
+async function stopTalk() {
+  app.talking = false;
+  render();
+  const m = mic;
+  if (!m) return;
+  mic = null;
+  await new Promise((resolve) => { m.flushed = resolve; m.node.port.postMessage("flush"); setTimeout(resolve, 500); });
+  send({ op: "mic", on: false });
+  m.stream.getTracks().forEach((t) => t.stop());
+  await m.audioCtx.close();
+}
+
+const talk = $("talk");
+talk.addEventListener("pointerdown", (e) => { e.preventDefault(); talk.setPointerCapture(e.pointerId); startTalk(); });
+talk.addEventListener("pointerup", () => stopTalk());
+talk.addEventListener("pointercancel", () => stopTalk());
+document.addEventListener("keydown", (e) => {
+  if (e.code === "Space" && !e.repeat && document.activeElement !== $("text")) { e.preventDefault(); startTalk(); }
+});
+document.addEventListener("keyup", (e) => {
+  if (e.code === "Space" && document.activeElement !== $("text")) { e.preventDefault(); stopTalk(); }
+});
+
+// --- demonstrating --------------------------------------------------------------------------------
+
+$("demo").addEventListener("click", () => {
+  send({ op: "record", on: !app.recording });
+});
+$("replay").addEventListener("click", () => send({ op: "replay" }));
+
+function extendTrail(frame) {
+  for (const o of frame.objects) {
+    const t = app.trail[o.id] || (app.trail[o.id] = []);
+    const last = t[t.length - 1];
+    if (!last || Math.hypot(o.x - last[0], o.y - last[1]) > 0.002) t.push([o.x, o.y]);
+  }
+}
+
+// --- the table: drawing -----------------------------------------------------------------------------
+
+function view() {
+  const dpr = window.devicePixelRatio || 1;
+  const w = canvas.clientWidth || 720;
+  const h = Math.round(w * 0.75);
+  if (canvas.width !== Math.round(w * dpr) || canvas.height !== Math.round(h * dpr)) {
+    canvas.width = Math.round(w * dpr);
+    canvas.height = Math.round(h * dpr);
+  }
+  const [tw, th] = app.table;
+  const margin = 26 * dpr;
+  const scale = Math.min((canvas.width - 2 * margin) / tw, (canvas.height - 2 * margin) / th);
+  return { dpr, scale, cx: canvas.width / 2, cy: canvas.height / 2, tw, th };
+}
+
+function toCanvas(v, x, y) { return [v.cx + x * v.scale, v.cy - y * v.scale]; }
+function toTable(v, px, py) { return [(px - v.cx) / v.scale, (v.cy - py) / v.scale]; }
+
+function shade(hex, f) {
+  const n = parseInt(hex.slice(1), 16);
+  const c = [(n >> 16) & 255, (n >> 8) & 255, n & 255].map((x) => Math.round(f < 0 ? x * (1 + f) : x + (255 - x) * f));
+  return `rgb(${c.join(",")})`;
+}
+
+function draw() {
+  const v = view();
+  const g = ctx2d;
+  g.setTransform(1, 0, 0, 1, 0, 0);
+  g.clearRect(0, 0, canvas.width, canvas.height);
+  // the table top
+  const [x0, y0] = toCanvas(v, -v.tw / 2, v.th / 2);
+  const W = v.tw * v.scale, H = v.th * v.scale;
+  g.save();
+  g.shadowColor = "rgba(60, 40, 10, 0.25)"; g.shadowBlur = 14 * v.dpr; g.shadowOffsetY = 4 * v.dpr;
+  g.fillStyle = "#dcc39c";
+  roundRect(g, x0, y0, W, H, 10 * v.dpr); g.fill();
+  g.restore();
+  g.save();
+  roundRect(g, x0, y0, W, H, 10 * v.dpr); g.clip();
+  const grad = g.createLinearGradient(x0, y0, x0 + W, y0 + H);
+  grad.addColorStop(0, "#e3cba6"); grad.addColorStop(1, "#d4b68a");
+  g.fillStyle = grad; g.fillRect(x0, y0, W, H);
+  // a 10 cm grid
+  g.strokeStyle = "rgba(120, 90, 50, 0.14)"; g.lineWidth = 1 * v.dpr;
+  for (let x = -Math.floor(v.tw / 2 / 0.1) * 0.1; x <= v.tw / 2 + 1e-9; x += 0.1) {
+    const [px] = toCanvas(v, x, 0); g.beginPath(); g.moveTo(px, y0); g.lineTo(px, y0 + H); g.stroke();
+  }
+  for (let y = -Math.floor(v.th / 2 / 0.1) * 0.1; y <= v.th / 2 + 1e-9; y += 0.1) {
+    const [, py] = toCanvas(v, 0, y); g.beginPath(); g.moveTo(x0, py); g.lineTo(x0 + W, py); g.stroke();
+  }
+  g.restore();
+  g.strokeStyle = "#b8915f"; g.lineWidth = 2 * v.dpr;
+  roundRect(g, x0, y0, W, H, 10 * v.dpr); g.stroke();
+  // north
+  g.fillStyle = "rgba(80, 60, 30, 0.55)"; g.font = `${12 * v.dpr}px system-ui, sans-serif`;
+  g.textAlign = "center"; g.fillText("N ↑", x0 + W - 22 * v.dpr, y0 + 18 * v.dpr);
+
+  const frame = app.shown;
+  if (!frame) return;
+  // trails: what moved while recording or in the performance being played
+  for (const [id, pts] of Object.entries(app.trail)) {
+    if (pts.length < 2) continue;
+    const o = frame.objects.find((b) => b.id === id);
+    g.strokeStyle = o ? o.rgb : "#555"; g.globalAlpha = 0.55; g.lineWidth = 3 * v.dpr;
+    g.setLineDash(app.playing ? [8 * v.dpr, 6 * v.dpr] : []);
+    g.beginPath();
+    pts.forEach(([x, y], i) => { const [px, py] = toCanvas(v, x, y); if (i) g.lineTo(px, py); else g.moveTo(px, py); });
+    g.stroke(); g.setLineDash([]); g.globalAlpha = 1;
+  }
+  for (const o of [...frame.objects].sort((a, b) => a.z - b.z)) {
+    const [px, py] = toCanvas(v, o.x, o.y);
+    const s = o.size * v.scale;
+    g.save();
+    g.translate(px, py); g.rotate(-o.yaw);
+    g.shadowColor = "rgba(40, 25, 5, 0.35)"; g.shadowBlur = 6 * v.dpr; g.shadowOffsetX = 2 * v.dpr; g.shadowOffsetY = 3 * v.dpr;
+    const face = g.createLinearGradient(-s / 2, -s / 2, s / 2, s / 2);
+    face.addColorStop(0, shade(o.rgb, 0.18)); face.addColorStop(1, shade(o.rgb, -0.12));
+    g.fillStyle = face;
+    roundRect(g, -s / 2, -s / 2, s, s, 3 * v.dpr); g.fill();
+    g.shadowColor = "transparent";
+    g.strokeStyle = shade(o.rgb, -0.35); g.lineWidth = 1.5 * v.dpr; g.stroke();
+    // a notch on the block's east face shows how it is turned
+    g.fillStyle = "rgba(255, 255, 255, 0.55)";
+    g.fillRect(s / 2 - 0.2 * s, -0.08 * s, 0.14 * s, 0.16 * s);
+    if (o.id === app.held || (app.pointer && app.pointer.id === o.id)) {
+      g.strokeStyle = "#ffffff"; g.lineWidth = 3 * v.dpr;
+      roundRect(g, -s / 2 - 4 * v.dpr, -s / 2 - 4 * v.dpr, s + 8 * v.dpr, s + 8 * v.dpr, 5 * v.dpr); g.stroke();
+    }
+    g.restore();
+  }
+}
+
+function roundRect(g, x, y, w, h, r) {
+  g.beginPath();
+  g.moveTo(x + r, y); g.arcTo(x + w, y, x + w, y + h, r); g.arcTo(x + w, y + h, x, y + h, r);
+  g.arcTo(x, y + h, x, y, r); g.arcTo(x, y, x + w, y, r); g.closePath();
+}
+
+// --- the table: dragging a block ----------------------------------------------------------------
+
+function blockAt(x, y) {
+  if (!app.shown) return null;
+  for (const o of [...app.shown.objects].sort((a, b) => b.z - a.z)) {
+    const dx = x - o.x, dy = y - o.y;
+    const c = Math.cos(-o.yaw), s = Math.sin(-o.yaw);
+    const lx = dx * c - dy * s, ly = dx * s + dy * c;
+    const half = o.size / 2 + 0.008;  // a little slack for fingers
+    if (Math.abs(lx) <= half && Math.abs(ly) <= half) return o;
+  }
+  return null;
+}
+
+function pointerTable(e) {
+  const rect = canvas.getBoundingClientRect();
+  const v = view();
+  const px = (e.clientX - rect.left) * (canvas.width / rect.width);
+  const py = (e.clientY - rect.top) * (canvas.height / rect.height);
+  return toTable(v, px, py);
+}
+
+let moveQueued = null;
+canvas.addEventListener("pointerdown", (e) => {
+  if (app.playing || app.state === "performing" || !app.status.sim) return;
+  const [x, y] = pointerTable(e);
+  const o = blockAt(x, y);
+  if (!o) return;
+  e.preventDefault();
+  canvas.setPointerCapture(e.pointerId);
+  canvas.classList.add("grabbing");
+  app.pointer = { id: o.id, x, y };
+  // press at the block's centre side of the point: the server's ray finds the block under it
+  send({ op: "drag", kind: "press", x, y });
+  render();
+});
+canvas.addEventListener("pointermove", (e) => {
+  if (!app.pointer) {
+    const [x, y] = pointerTable(e);
+    canvas.style.cursor = blockAt(x, y) ? "grab" : "default";
+    return;
+  }
+  const [x, y] = pointerTable(e);
+  app.pointer.x = x; app.pointer.y = y;
+  if (!moveQueued) {
+    moveQueued = requestAnimationFrame(() => {
+      moveQueued = null;
+      if (app.pointer) send({ op: "drag", kind: "move", x: app.pointer.x, y: app.pointer.y });
+    });
+  }
+});
+function release(e) {
+  if (!app.pointer) return;
+  const [x, y] = pointerTable(e);
+  app.pointer = null;
+  canvas.classList.remove("grabbing");
+  send({ op: "drag", kind: "release", x, y });
+  render();
+}
+canvas.addEventListener("pointerup", release);
+canvas.addEventListener("pointercancel", release);
+
+// --- playing a performance ---------------------------------------------------------------------------
+
+function play(how) {
+  const frames = app.performance;
+  if (!frames || !frames.length) return;
+  app.playing = how;
+  app.trail = {};
+  const t0 = frames[0].t;
+  const start = performance.now();
+  let i = 0;
+  const step = () => {
+    const now = (performance.now() - start) / 1000;
+    while (i < frames.length - 1 && frames[i + 1].t - t0 <= now) i++;
+    app.shown = frames[i];
+    extendTrail(frames[i]);
+    render();
+    if (i < frames.length - 1) requestAnimationFrame(step);
+    else setTimeout(() => { app.playing = null; app.shown = app.frame || app.shown; render(); }, 1200);
+  };
+  requestAnimationFrame(step);
+}
+
+// --- what it knows --------------------------------------------------------------------------------------
+
+function askKnows() { send({ op: "knows" }); }
+$("knows").addEventListener("click", askKnows);
+
+const SEG_COLOURS = ["#4e79a7", "#f28e2b", "#59a14f", "#e15759", "#76b7b2", "#edc948", "#b07aa1", "#ff9da7", "#9c755f"];
+
+function renderKnows() {
+  const list = $("concepts");
+  list.replaceChildren();
+  const concepts = (app.knows && app.knows.concepts) || [];
+  if (!concepts.length) {
+    const li = document.createElement("li"); li.className = "empty"; li.textContent = "Nothing learned yet.";
+    list.append(li);
+  }
+  for (const c of concepts) {
+    const li = document.createElement("li");
+    const name = document.createElement("span"); name.className = "name"; name.textContent = c.name;
+    li.append(name);
+    if (c.parent) {
+      const p = document.createElement("span"); p.className = "parent"; p.textContent = `a kind of ${c.parent}`;
+      li.append(p);
+    }
+    const ex = document.createElement("div"); ex.className = "explanation"; ex.textContent = c.explanation;
+    li.append(ex);
+    list.append(li);
+  }
+  renderTimeline(app.knows && app.knows.timeline);
+}
+
+function svg(tag, attrs, text) {
+  const el = document.createElementNS("http://www.w3.org/2000/svg", tag);
+  for (const [k, v] of Object.entries(attrs)) el.setAttribute(k, v);
+  if (text !== undefined) el.textContent = text;
+  return el;
+}
+
+function renderTimeline(tl) {
+  const box = $("timeline");
+  box.replaceChildren();
+  $("timeline-title").hidden = !tl;
+  if (!tl) return;
+  if (!tl.rows.length) {
+    const p = document.createElement("p"); p.className = "empty";
+    p.textContent = "None of its questions so far were about something that changes over time.";
+    box.append(p);
+    return;
+  }
+  const W = 1200, left = 8, right = 16, band = 24, rowH = 58, top = 8;
+  const H = top + tl.rows.length * rowH + 30;
+  const dur = Math.max(tl.duration, 0.1);
+  const X = (t) => left + (t / dur) * (W - left - right);
+  const root = svg("svg", { viewBox: `0 0 ${W} ${H}`, role: "img", "aria-label": "Timeline of the features its questions were about" });
+  const defs = svg("defs", {});
+  const pat = svg("pattern", { id: "unseen", width: 8, height: 8, patternUnits: "userSpaceOnUse", patternTransform: "rotate(45)" });
+  pat.append(svg("rect", { width: 8, height: 8, fill: "#f1f1f1" }), svg("line", { x1: 0, y1: 0, x2: 0, y2: 8, stroke: "#cfcfcf", "stroke-width": 3 }));
+  defs.append(pat); root.append(defs);
+  tl.rows.forEach((row, r) => {
+    const y = top + r * rowH;
+    const extra = row.questions.length > 1 ? `  (and ${row.questions.length - 1} more about the same)` : "";
+    root.append(svg("text", { x: left, y: y + 14, class: "row-title" }, row.title + extra));
+    for (const seg of row.segments) {
+      const x0 = X(seg.t0), x1 = Math.max(X(seg.t1), x0 + 2);
+      const colour = seg.code < 0 ? "url(#unseen)" : SEG_COLOURS[seg.code % SEG_COLOURS.length];
+      const rect = svg("rect", { x: x0, y: y + 22, width: x1 - x0, height: band, rx: 4,
+        fill: colour, "fill-opacity": seg.code < 0 ? 1 : 0.32, stroke: seg.code < 0 ? "#d0d0d0" : colour });
+      rect.append(svg("title", {}, `${seg.label} (${seg.t0.toFixed(1)}–${seg.t1.toFixed(1)} s)`));
+      root.append(rect);
+      if (x1 - x0 > seg.label.length * 6.4 + 10) {
+        root.append(svg("text", { x: x0 + 6, y: y + 22 + band / 2 + 4, class: "seg-label" }, seg.label));
+      }
+    }
+  });
+  const axisY = top + tl.rows.length * rowH + 4;
+  root.append(svg("line", { x1: left, y1: axisY, x2: W - right, y2: axisY, stroke: "#b9b9b9" }));
+  const stepS = dur > 20 ? 5 : dur > 8 ? 2 : dur > 3 ? 1 : 0.5;
+  for (let t = 0; t <= dur + 1e-9; t += stepS) {
+    root.append(svg("line", { x1: X(t), y1: axisY, x2: X(t), y2: axisY + 5, stroke: "#b9b9b9" }));
+    root.append(svg("text", { x: X(t), y: axisY + 18, class: "axis", "text-anchor": t === 0 ? "start" : "middle" },
+      `${+t.toFixed(1)} s`));
+  }
+  box.append(root);
+  if (tl.skipped && tl.skipped.length) {
+    const p = document.createElement("p"); p.className = "empty";
+    p.textContent = `Not drawn (about one move after another): ${tl.skipped.join(" ")}`;
+    box.append(p);
+  }
+}
+
+// --- the page around it --------------------------------------------------------------------------------
+
+function renderPeers() {
+  for (const el of document.querySelectorAll(".peer")) {
+    const up = !!app.status[el.dataset.role];
+    el.classList.toggle("up", up);
+    el.classList.toggle("down", !up && (el.dataset.role === "agent" || el.dataset.role === "sim"));
+  }
+}
+
+function renderNotes() {
+  const box = $("notes");
+  box.replaceChildren();
+  for (const text of app.status.notes || []) {
+    const div = document.createElement("div");
+    div.className = "note" + (/agent is not|lost its connection/.test(text) ? " bad" : "");
+    // `code` spans for commands
+    text.split(/(`[^`]+`)/).forEach((part) => {
+      if (part.startsWith("`")) { const c = document.createElement("code"); c.textContent = part.slice(1, -1); div.append(c); }
+      else div.append(document.createTextNode(part));
+    });
+    box.append(div);
+  }
+}
+
+function mode() {
+  if (app.recording) return ["demonstrating", "Demonstrating: drag a block, then press Done"];
+  if (app.playing === "performing" || app.state === "performing") return ["performing", "Performing"];
+  if (app.playing === "replaying") return ["replaying", "Replaying the last performance"];
+  if (app.expects === "yes_no") return ["asking", "A question for you"];
+  return ["waiting", STATE_WORDS[app.state] || "Waiting for you"];
+}
+
+let drawQueued = false;
+function render() {
+  const [cls, words] = mode();
+  const m = $("mode");
+  m.className = `mode mode-${cls}`;
+  m.textContent = words;
+  app.mode = cls;
+  const demo = $("demo");
+  demo.classList.toggle("recording", app.recording);
+  demo.classList.toggle("invite", app.expects === "demonstration" && !app.recording);
+  demo.querySelector(".label").textContent = app.recording ? "Done" : "Show me";
+  demo.disabled = !app.sessionId || !app.status.sim;
+  canvas.classList.toggle("recording", app.recording);
+  $("demo-info").textContent = app.recording
+    ? "Recording: drag the block as you mean it, then press Done."
+    : app.expects === "demonstration" ? "Press “Show me”, drag the block, then press Done."
+    : "Drag a block with the mouse or a finger to move it.";
+  $("replay").disabled = !app.performance.length || !!app.playing;
+  $("answers").hidden = app.expects !== "yes_no";
+  const tk = $("talk");
+  tk.disabled = !app.status.asr || !app.sessionId;
+  tk.classList.toggle("on", app.talking);
+  tk.querySelector(".label").textContent = app.talking ? "Listening… let go to send" : "Hold to talk";
+  tk.title = app.status.asr ? "Hold to talk (or hold the space bar)" : "Speech recognition is not running";
+  const hint = $("board-hint");
+  const hintText = !app.connected ? "Connecting to the showme server…"
+    : !app.status.sim ? "The simulator is not running, so there is no table to show."
+    : !app.shown ? "Waiting for the table…" : "";
+  hint.hidden = !hintText;
+  hint.textContent = hintText;
+  if (!drawQueued) { drawQueued = true; requestAnimationFrame(() => { drawQueued = false; draw(); }); }
+}
+
+window.addEventListener("resize", render);
+renderPeers();
+render();
+connect();

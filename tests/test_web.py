@@ -1,0 +1,211 @@
+"""The browser page (agent/web): its pure parts, and the paper's lesson taught through the page in a
+real headless Chromium (Debian's, driven by Playwright) against `showme web` in another process:
+typed and clicked, then spoken through Chromium's fake microphone."""
+
+from __future__ import annotations
+
+import math
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agent.bus.messages import ObjectPose, ScenePoses
+
+REQUEST = "move the red block around the green block"
+
+
+def _frame(t: float, red_xy=(0.0, -0.1)) -> ScenePoses:
+    return ScenePoses(t=t, objects=(ObjectPose(id="red", colour="red", size=0.05, position=(*red_xy, 0.025)),
+                                    ObjectPose(id="green", colour="green", size=0.05, position=(0.0, 0.0, 0.025))))
+
+
+# --- pure parts ------------------------------------------------------------------------------------
+
+
+def test_web_timeline_rows_are_the_questions_over_the_demonstration():
+    from agent.core.learner import start_lesson
+    from agent.core.synthetic import around
+    from agent.web.timeline import UNKNOWN, timeline
+    from nlg.questions import names_for, question
+
+    demo = around()
+    lesson = start_lesson([demo], ("theme", "landmark"))
+    asked = []
+    while (m := lesson.queue.peek()) is not None and len(asked) < 5:
+        asked.append((question(m.pattern, names_for(demo.binding)), {**m.pattern.to_json(), "binding": demo.binding}))
+        lesson.queue.answer(m.pattern, True)
+    plot = timeline(demo, asked)
+    assert plot["duration"] == pytest.approx(demo.t[-1])
+    titles = [row["title"] for row in plot["rows"]]
+    assert titles[0] == "Is the green block always stationary?" and "Is the red block always moving?" in titles
+    by_title = {row["title"]: row for row in plot["rows"]}
+    assert {s["label"] for s in by_title["Is the green block always stationary?"]["segments"]} <= {"stationary", UNKNOWN}
+    for row in plot["rows"]:
+        segs = row["segments"]
+        assert segs[0]["t0"] == 0.0 and segs[-1]["t1"] == pytest.approx(demo.t[-1], abs=0.05)
+        assert all(a["t1"] == b["t0"] for a, b in zip(segs, segs[1:]))
+        for s in segs:  # plain English: no feature names or codes
+            assert not re.search(r"qtc|qdc|mos|cardir|_", s["label"]), s["label"]
+    clockwise = [r for r in plot["rows"] if "same direction relative to" in r["title"]]
+    assert clockwise and clockwise[0]["segments"][-1]["label"] == "moves clockwise around the green block"
+
+
+def test_web_last_performance_starts_at_the_reset_that_set_up_its_scene():
+    from agent.web.server import last_performance
+
+    history = [(float(i), _frame(10.0 + 0.5 * i)) for i in range(6)]           # a drag before
+    history += [(6.0, _frame(0.0)), (6.1, _frame(0.0))]                         # sim/reset, an idle repeat
+    history += [(6.2 + 0.01 * i, _frame(i / 30, (0.1, -0.1))) for i in range(1, 31)]  # the execution
+    frames = last_performance(history, since=7.0)  # perform_start announced after the motion
+    assert frames[0].t == 0.0 and len(frames) == 31
+    assert all(b.t > a.t for a, b in zip(frames, frames[1:]))
+    assert last_performance(history[:6], since=3.0)[0].t == 11.5  # no reset: from perform_start on
+
+
+@pytest.mark.parametrize("host", ["0.0.0.0", "192.0.2.7", "::"])
+def test_web_listens_beyond_loopback_only_with_authentication(host):
+    from agent.web.server import NotLoopback, check_host
+
+    assert check_host("127.0.0.1", authenticated=False) == "127.0.0.1"
+    with pytest.raises(NotLoopback, match="loopback"):
+        check_host(host, authenticated=False)
+    assert check_host(host, authenticated=True) == host
+    done = subprocess.run([str(Path(sys.executable).with_name("showme")), "web", "--host", host, "--no-voice"],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert done.stderr.startswith("showme web: ") and "loopback" in done.stderr and done.stdout == ""
+
+
+def test_web_page_ships_with_the_package_and_loads_nothing_from_elsewhere():
+    from importlib import resources
+
+    static = resources.files("agent.web") / "static"
+    names = {p.name for p in static.iterdir()}
+    assert {"index.html", "app.js", "style.css", "mic-worklet.js"} <= names
+    for name in names:
+        text = (static / name).read_text(encoding="utf-8")
+        assert not re.search(r"""(src|href)=["']?(https?:)?//""", text), name
+        assert "import " not in text or name != "app.js" or not re.search(r"import .* from ['\"]http", text)
+        assert not re.search(r"https?://(?!www\.w3\.org/2000/svg)", text), name
+
+
+# --- in a real browser ---------------------------------------------------------------------------
+
+
+def _swept_angle(frames, theme="red", landmark="green") -> tuple[float, np.ndarray]:
+    """Total signed angle (radians, counter-clockwise positive) theme went round landmark, and the distances."""
+    rel = np.array([[o["x"], o["y"]] for f in frames for o in f["objects"] if o["id"] == theme]) - \
+        np.array([[o["x"], o["y"]] for f in frames for o in f["objects"] if o["id"] == landmark])
+    angles = np.unwrap(np.arctan2(rel[:, 1], rel[:, 0]))
+    return float(angles[-1] - angles[0]), np.linalg.norm(rel, axis=1)
+
+
+def _truthful(text: str, n_answered: int) -> str:
+    """The teacher who showed a clockwise circle: yes to what it showed, 'that's enough' after four."""
+    return "that's enough" if n_answered >= 4 else "yes"
+
+
+def test_web_teach_around_by_typing_dragging_and_the_answer_buttons(web_factory, chromium, tmp_path):
+    """The paper's lesson in the page: type the request, drag red round green, answer with the
+    buttons, watch the performance on the table; screenshots of each state."""
+    import webpage
+
+    _, ready = web_factory("--no-voice")
+    context = chromium()
+    user = webpage.PageUser(context.new_page(), shots=tmp_path)
+    user.open(ready["url"])
+    assert user.state("status.agent") and user.state("status.sim") and not user.state("status.asr")
+    assert user.page.locator("#notes").inner_text().count("Speech recognition is off") == 1
+
+    user.type(REQUEST)
+    user.wait("s.expects === 'demonstration'")
+    assert user.last_agent_text() == "Can you show me what around means?"
+    assert user.state("mode") == "waiting"
+    user.screenshot("waiting")
+
+    user.page.click("#demo")
+    user.wait("s.recording")
+    user.drag_around("red", "green", halfway="demonstrating")
+    time.sleep(0.6)  # the block comes to rest
+    demo_trail = user.state("trail.red")
+    user.page.click("#demo")
+    user.wait("s.expects === 'yes_no'")
+    swept, dist = _swept_angle([{"objects": [{"id": "red", "x": x, "y": y}, {"id": "green", "x": 0.0, "y": 0.0}]}
+                                for x, y in demo_trail])
+    assert swept < -1.8 * math.pi and np.ptp(dist) < 0.03  # the page saw red go round clockwise
+    assert user.state("mode") == "asking"
+    user.screenshot("question")
+
+    asked = user.answer_questions(_truthful)
+    assert asked[:2] == ["Is the green block always stationary?", "Is the red block always moving?"]
+    assert any("same distance" in q for q in asked) and any("same direction" in q for q in asked)
+    assert user.last_agent_text().startswith("Done")
+    user.wait("s.playing === 'performing'", 10_000)
+    time.sleep(1.5)
+    user.screenshot("performing")
+    performance = user.state("performance")
+    swept, dist = _swept_angle(performance)
+    assert abs(swept) > 1.5 * math.pi, f"the performance went {math.degrees(swept):.0f} degrees round green"
+    user.wait("s.playing === null", 60_000)
+
+    user.wait("s.knows && s.knows.concepts.length === 1 && s.knows.timeline")
+    knows = user.state("knows")
+    assert knows["concepts"][0]["name"] == "around" and "stationary" in knows["concepts"][0]["explanation"]
+    assert [r["title"] for r in knows["timeline"]["rows"]][:2] == asked[:2]
+    assert user.page.locator("#timeline svg rect").count() >= 5
+    user.page.click("#replay")
+    user.wait("s.playing === 'replaying'", 10_000)
+    assert not user.errors
+
+
+def test_web_tabs_have_a_session_each_and_say_what_is_not_running(web_factory, chromium, zenoh_endpoint, tmp_path):
+    """A page bridged to a bus with only a simulator says the agent is not running; two tabs get a
+    session each once an agent comes, and one tab's conversation stays out of the other."""
+    import webpage
+
+    sim = subprocess.Popen([str(Path(sys.executable).with_name("showme")), "sim", "--listen", zenoh_endpoint],
+                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    agent = None
+    try:
+        assert sim.stdout.readline()  # ready
+        from agent.bus.config import free_port
+
+        web_endpoint = f"tcp/127.0.0.1:{free_port()}"  # peers do not route for each other: a full mesh
+        _, ready = web_factory("--remote", "--connect", zenoh_endpoint, "--listen", web_endpoint)
+        context = chromium()
+        one, two = (webpage.PageUser(context.new_page()) for _ in range(2))
+        for tab in (one, two):
+            tab.page.goto(ready["url"])
+            tab.wait("s.connected && s.shown", 30_000)
+            assert not tab.state("status.agent") and tab.state("status.sim")
+        assert "The agent is not running" in one.page.locator("#notes").inner_text()
+        assert one.page.locator("#talk").is_disabled()
+        agent = subprocess.Popen([str(Path(sys.executable).with_name("showme")), "run", "--no-sim", "--store",
+                                  str(tmp_path / "agent.db"), "--connect", zenoh_endpoint, "--connect", web_endpoint],
+                                 stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        for tab in (one, two):
+            tab.wait("s.status.agent && s.sessionId", 60_000)
+        assert one.state("sessionId") != two.state("sessionId")
+        assert "The agent is not running" not in one.page.locator("#notes").inner_text()
+        one.type(REQUEST)
+        one.wait("s.expects === 'demonstration'")
+        two.type("what do you know?")
+        two.wait("s.turns.filter(t => t.who === 'agent').length === 1")
+        assert [t["text"] for t in two.state("turns")][0] == "what do you know?"
+        assert REQUEST not in [t["text"] for t in two.state("turns")]
+        assert "around" not in " ".join(t["text"] for t in two.state("turns"))
+        sim.terminate()
+        sim.wait(timeout=20)
+        one.wait("!s.status.sim", 30_000)
+        assert "The simulator is not running" in one.page.locator("#notes").inner_text()
+        assert one.page.locator("#demo").is_disabled()
+    finally:
+        for proc in (sim, agent):
+            if proc is not None and proc.poll() is None:
+                proc.terminate()
+                proc.wait(timeout=20)

@@ -1,0 +1,132 @@
+"""Test helper (not shipped): a person at showme's browser page, through Playwright.
+
+Reads the page's own state (`window.showme`, agent/web/static/app.js) to know when the agent has
+answered, and acts only as a person does: typing, clicking the buttons, dragging a block with the
+mouse, holding the talk button while Chromium's fake microphone plays a WAV file.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+TURN_TIMEOUT_MS = 90_000
+"""How long the page may wait for the agent (a performance under load takes a while)."""
+
+SCREENSHOTS_ENV = "SHOWME_UPDATE_SCREENSHOTS"
+"""Set to 1 to copy the screenshots of the browser tests to docs/web/ (the README shows them)."""
+
+DOCS_WEB = Path(__file__).resolve().parent.parent / "docs" / "web"
+
+
+class PageUser:
+    """A person at the page in one tab."""
+
+    def __init__(self, page: Any, shots: Path | None = None) -> None:
+        self.page = page
+        self.shots = shots
+        self.errors: list[str] = []
+        page.on("pageerror", lambda err: self.errors.append(str(err)))
+
+    def state(self, expr: str) -> Any:
+        return self.page.evaluate(f"window.showme.{expr}")
+
+    def wait(self, condition: str, timeout_ms: int = TURN_TIMEOUT_MS) -> None:
+        """Wait until the JavaScript `condition` (over `s` = window.showme) holds."""
+        self.page.wait_for_function(f"(() => {{ const s = window.showme; return {condition}; }})()",
+                                    timeout=timeout_ms)
+
+    def open(self, url: str) -> None:
+        self.page.goto(url)
+        self.wait("s.connected && s.sessionId && s.shown", 30_000)
+
+    def n_agent_turns(self) -> int:
+        return self.state("turns.filter(t => t.who === 'agent').length")
+
+    def last_agent_text(self) -> str:
+        return self.state("turns.filter(t => t.who === 'agent').slice(-1)[0].text")
+
+    def type(self, text: str) -> None:
+        self.page.fill("#text", text)
+        self.page.press("#text", "Enter")
+
+    def screenshot(self, name: str) -> Path | None:
+        """The whole page as `name`.png in the test's folder (and in docs/web/ when asked)."""
+        if self.shots is None:
+            return None
+        path = self.shots / f"{name}.png"
+        self.page.screenshot(path=str(path), full_page=True)
+        if os.environ.get(SCREENSHOTS_ENV) == "1":
+            DOCS_WEB.mkdir(parents=True, exist_ok=True)
+            shutil.copy(path, DOCS_WEB / path.name)
+        return path
+
+    # --- the table --------------------------------------------------------------------------
+
+    def block(self, obj: str) -> dict:
+        return self.state(f"shown.objects.find(o => o.id === {obj!r})")
+
+    def page_point(self, x: float, y: float) -> tuple[float, float]:
+        """Where the table point (x, y) (metres) is on the page, by the drawing's own mapping."""
+        return tuple(self.page.evaluate(f"""(() => {{
+            const c = document.getElementById('table'); const r = c.getBoundingClientRect();
+            const [tw, th] = window.showme.table; const m = 26 * (window.devicePixelRatio || 1);
+            const s = Math.min((c.width - 2 * m) / tw, (c.height - 2 * m) / th);
+            return [r.left + (c.width / 2 + {x} * s) * r.width / c.width,
+                    r.top + (c.height / 2 - {y} * s) * r.height / c.height]; }})()"""))
+
+    def drag_around(self, theme: str, landmark: str, *, turns: float = 1.0, clockwise: bool = True,
+                    seconds: float = 4.0, steps: int = 80, halfway: str | None = None) -> None:
+        """Press on `theme`, lead it round `landmark` at its present distance, let go (a screenshot
+        named `halfway` half-way round)."""
+        a, b = self.block(theme), self.block(landmark)
+        r = math.hypot(a["x"] - b["x"], a["y"] - b["y"])
+        a0 = math.atan2(a["y"] - b["y"], a["x"] - b["x"])
+        sign = -1.0 if clockwise else 1.0
+        mouse = self.page.mouse
+        mouse.move(*self.page_point(a["x"], a["y"]))
+        mouse.down()
+        t0 = time.monotonic()
+        for i in range(1, steps + 1):
+            angle = a0 + sign * 2 * math.pi * turns * i / steps
+            mouse.move(*self.page_point(b["x"] + r * math.cos(angle), b["y"] + r * math.sin(angle)))
+            time.sleep(max(0.0, t0 + seconds * i / steps - time.monotonic()))
+            if halfway and i == steps // 2:
+                self.screenshot(halfway)
+        mouse.up()
+
+    # --- answering ----------------------------------------------------------------------------
+
+    def answer_questions(self, answer: Any, *, max_questions: int = 12) -> list[str]:
+        """While a question is open: `answer(question_text, n_answered)` -> the button's text
+        (yes, no, I don't know, that's enough), clicked; the questions asked, in order."""
+        asked: list[str] = []
+        while self.state("expects") == "yes_no" and len(asked) < max_questions:
+            text = self.last_agent_text()
+            asked.append(text)
+            n = self.n_agent_turns()
+            choice = answer(text, len(asked) - 1)
+            self.page.click(f'#answers button[data-say="{choice}"]')
+            self.wait(f"s.turns.filter(t => t.who === 'agent').length > {n} && "
+                      f"(s.expects !== 'yes_no' || s.turns.slice(-1)[0].who === 'agent')")
+            self.wait("s.expects !== 'none' || s.playing || s.state === 'idle'")
+        return asked
+
+    # --- talking ------------------------------------------------------------------------------
+
+    def talk(self, wav: Path, mic_file: Path, *, tail_s: float = 0.6) -> None:
+        """Hold the talk button while the fake microphone plays `wav` (copied to `mic_file`, the
+        file Chromium was started with: it reads it afresh each time the microphone opens)."""
+        import soundfile as sf
+
+        shutil.copy(wav, mic_file)
+        info = sf.info(str(wav))
+        box = self.page.locator("#talk").bounding_box()
+        self.page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+        self.page.mouse.down()
+        time.sleep(info.frames / info.samplerate + tail_s)
+        self.page.mouse.up()
