@@ -8,8 +8,10 @@ cd "$(dirname "$0")"
 # Debian packages: espeak-ng (fallback voice), sox (audio tools), libsndfile1
 # (soundfile), libportaudio2 (sounddevice, the microphone path); xvfb, xdotool and
 # Mesa's software OpenGL (libgl1-mesa-dri, libglx-mesa0) for `showme sim --gui` under a
-# virtual X server and the test that drags a block with the mouse (tests/test_gui.py).
-deb_packages=(espeak-ng sox libsndfile1 libportaudio2 xvfb xdotool libgl1-mesa-dri libglx-mesa0)
+# virtual X server and the test that drags a block with the mouse (tests/test_gui.py); chromium
+# for the browser page's tests (tests/test_web.py drives it headless with Playwright, which the
+# dev extra installs; Playwright's own browser download is not used).
+deb_packages=(espeak-ng sox libsndfile1 libportaudio2 xvfb xdotool libgl1-mesa-dri libglx-mesa0 chromium)
 missing=()
 for pkg in "${deb_packages[@]}"; do
     dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || missing+=("$pkg")

@@ -209,3 +209,82 @@ def test_web_tabs_have_a_session_each_and_say_what_is_not_running(web_factory, c
             if proc is not None and proc.poll() is None:
                 proc.terminate()
                 proc.wait(timeout=20)
+
+
+def test_web_teach_around_by_voice_through_the_fake_microphone(web_factory, chromium, utterance_wav, tmp_path):
+    """The same lesson spoken: the request and every answer through Chromium's fake microphone
+    (piper WAVs), the partial and final transcripts on the page, the agent's replies played."""
+    import webpage
+
+    _, ready = web_factory()
+    mic = tmp_path / "mic.wav"
+    webpage.silence(mic)
+    context = chromium("--use-fake-ui-for-media-stream", "--use-fake-device-for-media-stream",
+                       f"--use-file-for-fake-audio-capture={mic}%noloop")
+    user = webpage.PageUser(context.new_page(), shots=tmp_path)
+    user.open(ready["url"])
+    user.wait("s.status.asr && s.status.tts", 60_000)
+    assert user.page.locator("#talk").is_enabled()
+
+    def spoken(text: str) -> None:
+        n = user.n_agent_turns()
+        user.talk(utterance_wav(text), mic)
+        user.wait(f"s.turns.filter(t => t.who === 'agent').length > {n}")
+
+    spoken(REQUEST)
+    while user.last_agent_text().startswith("Did you say"):
+        spoken("yes")
+    user.wait("s.expects === 'demonstration'")
+    heard = user.state("heard")
+    assert any(not h["final"] for h in heard) and heard[-1]["final"]
+    assert [t for t in user.state("turns") if t["who"] == "user"][0]["spoken"]
+    assert user.last_agent_text() == "Can you show me what around means?"
+
+    user.page.click("#demo")
+    user.wait("s.recording")
+    user.drag_around("red", "green")
+    time.sleep(0.6)
+    user.page.click("#demo")
+    user.wait("s.expects === 'yes_no'")
+    n_answered = 0
+    asked = []
+    while user.state("expects") == "yes_no" and len(asked) < 12:
+        question = user.last_agent_text()
+        asked.append(question)
+        if question.startswith("Did you say"):
+            spoken("yes")
+            continue
+        spoken(_truthful(question, n_answered))
+        n_answered += 1
+        user.wait("s.expects !== 'none'")
+    assert "Is the green block always stationary?" in asked
+    assert user.last_agent_text().startswith("Done")
+    user.wait("s.playing === 'performing'", 10_000)
+    swept, _ = _swept_angle(user.state("performance"))
+    assert abs(swept) > 1.5 * math.pi
+    user.wait("s.played >= 3", 60_000)  # the agent's spoken replies came and were played
+    assert not user.errors
+
+
+def test_web_run_serves_the_page_from_the_service(service_factory, tmp_path):
+    """`showme run --web`: the ready line names the page; its /status says the agent and the
+    simulator are alive; the page and its files come from the package."""
+    import json
+    import urllib.request
+
+    from agent.bus.config import free_port
+
+    proc = service_factory(free_port(), tmp_path / "concepts.db", "--web", "--web-port", "0", "--no-perform")
+    ready = json.loads(proc.stdout.readline())
+    url = ready["web"]
+    assert url.startswith("http://127.0.0.1:")
+    deadline = time.monotonic() + 30
+    while True:
+        status = json.loads(urllib.request.urlopen(url + "status", timeout=10).read())
+        if status["agent"] and status["sim"] or time.monotonic() > deadline:
+            break
+        time.sleep(0.2)
+    assert status["agent"] and status["sim"] and status["tabs"] == 0
+    page = urllib.request.urlopen(url, timeout=10).read().decode()
+    assert "<canvas id=\"table\"" in page and "/static/app.js" in page
+    assert b"registerProcessor" in urllib.request.urlopen(url + "static/mic-worklet.js", timeout=10).read()

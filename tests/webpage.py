@@ -130,3 +130,12 @@ class PageUser:
         self.page.mouse.down()
         time.sleep(info.frames / info.samplerate + tail_s)
         self.page.mouse.up()
+
+
+def silence(path: Path, seconds: float = 0.5) -> Path:
+    """A WAV of silence: what the fake microphone plays before anything is said."""
+    import numpy as np
+    import soundfile as sf
+
+    sf.write(str(path), np.zeros(int(16000 * seconds), dtype=np.int16), 16000, subtype="PCM_16")
+    return path

@@ -140,7 +140,8 @@ class AudioOut:
     def __init__(self, session: zenoh.Session, keys: Keys, sid: str, source: str) -> None:
         self.sid = sid
         self.source = source
-        self.stream_id = f"web-{sid}-{uuid.uuid4().hex[:8]}"
+        # '<sid>-...': a secure profile's ACL lets a user send audio only under its own sessions' ids
+        self.stream_id = f"{sid}-mic-{uuid.uuid4().hex[:8]}"
         self._publisher = session.declare_publisher(keys.audio(self.stream_id), congestion_control=RELIABLE)
         self._seq = 0
         self._offset = 0

@@ -30,6 +30,7 @@ const app = {
   performance: [],        // the last performance's frames
   playing: null,          // "performing" | "replaying" | null
   turns: [],              // [{who, text, act, expects}]
+  heard: [],              // [{text, final}]: what speech recognition made of the talk button
   played: 0,              // spoken replies played
   speechQueue: [],
   talking: false,
@@ -79,8 +80,8 @@ function receive(msg) {
     case "turn": onTurn(msg); break;
     case "state": app.state = msg.state; break;
     case "input": addTurn("user", msg.text, { spoken: msg.modality === "speech" }); hideHeard(); break;
-    case "partial": showHeard(msg.text, false); break;
-    case "transcript": showHeard(msg.text, true); break;
+    case "partial": app.heard.push({ text: msg.text, final: false }); showHeard(msg.text, false); break;
+    case "transcript": app.heard.push({ text: msg.text, final: true }); showHeard(msg.text, true); break;
     case "recording": app.recording = msg.on; if (msg.on) app.trail = {}; break;
     case "demonstrated":
       addEvent(`You showed ${msg.seconds.toFixed(1)} s of motion (${msg.n_frames} frames).`); break;
