@@ -29,6 +29,7 @@ from agent.core.learner import Lesson, finish, start_lesson
 from agent.core.patterns import Mined
 from agent.core.scoring import concept_implies
 from agent.dialogue import Event, InvalidTransition, State, next_state
+from agent.typed import Slide, Square, Typist, TypedMoveError, beside
 from nlg import replies
 from nlg.questions import names_for, noun_phrase, question
 from nlu import lexicon as lx
@@ -42,8 +43,14 @@ _LOGGER = logging.getLogger(__name__)
 STEP_BLOCKS = 2.0
 """A typed move 'to the north of the green block' puts the block this many block sizes from the landmark."""
 
-NEXT_TO_BLOCKS = 1.2
-"""... and 'next to the green block' this many (adjacent in qdc's default bounds)."""
+
+
+def _along(here: np.ndarray, there: np.ndarray, distance: float) -> np.ndarray:
+    """The point `distance` from `there` on the way to `here` (where 'near the green block' puts a block)."""
+    away = here - there
+    norm = float(np.linalg.norm(away))
+    unit = away / norm if norm > 1e-9 else np.array([0.0, -1.0])
+    return there + unit * distance
 
 
 class Performer(Protocol):
@@ -165,7 +172,8 @@ class Session:
         self.lesson: Lesson | None = None
         self.current: Mined | None = None
         self.answers: list[dict[str, Any]] = []
-        self.frames: list[dict[str, np.ndarray]] = []
+        self.typist: Typist | None = None
+        """The typed moves of the demonstration under way (agent.typed), or None."""
         self.last_mover: str | None = None
         self.last_landmark: str | None = None
         self.last_mentioned: str | None = None
@@ -225,7 +233,7 @@ class Session:
             return self._finish_reply(out)
         if self.state is State.AWAIT_DEMO:
             self._go(out, Event.DEMO_STARTED)
-        self.frames = []
+        self.typist = None
         demo = demo.with_binding(binding)
         self._start_verifying(out, demo)
         return self._finish_reply(out)
@@ -439,29 +447,28 @@ class Session:
     # --- demonstrations ---------------------------------------------------------------------
 
     def _reset_demo(self) -> None:
-        self.frames = []
+        self.typist = None
         self.last_mover = None
         self.last_landmark = None
 
     def _await_demo(self, parsed: Any, out: _Out) -> None:
         if isinstance(parsed, Move) and not parsed.is_done:
-            self.frames = [{b.id: np.array(b.position, dtype=float) for b in self.scene.objects}]
             if self._typed_move(parsed, out):
                 self._go(out, Event.DEMO_STARTED)
-                out.acts[-1:] = [AgentAct(replies.demo_step_ok(len(self.frames) - 1), Act.INFORM, Expects.DEMONSTRATION)]
             else:
-                self.frames = []
+                self.typist = None
             return
         if isinstance(parsed, Move) and parsed.is_done:
             self._go(out, Event.DEMO_UNUSABLE)
             out.say(replies.demo_unusable("you have not moved anything yet"), Act.ASK_DEMO, Expects.DEMONSTRATION)
             return
         if isinstance(parsed, Answer) and parsed.kind == "yes":
-            out.say("Go ahead: tell me each move, like 'move the red block to the north of the green block', "
-                    "then say 'done'.", Act.ASK_DEMO, Expects.DEMONSTRATION)
+            out.say(replies.how_to_type_moves(self._example_names()), Act.ASK_DEMO, Expects.DEMONSTRATION)
             return
-        out.say(f"I am waiting for a demonstration. {self._prompt_text()} (Say 'cancel' to stop.)",
-                Act.ASK_DEMO, Expects.DEMONSTRATION)
+        if self._not_a_move(parsed, out):
+            return
+        out.say(f"I am waiting for a demonstration. {self._prompt_text()} (Say 'help' to hear how, or 'cancel' "
+                "to stop.)", Act.ASK_DEMO, Expects.DEMONSTRATION)
 
     def _recording(self, parsed: Any, out: _Out) -> None:
         if isinstance(parsed, Command) and parsed.kind == "again":
@@ -479,67 +486,146 @@ class Session:
             self._start_verifying(out, demo)
             return
         if isinstance(parsed, Move):
-            if self._typed_move(parsed, out):
-                out.acts[-1:] = [AgentAct(replies.demo_step_ok(len(self.frames) - 1), Act.INFORM, Expects.DEMONSTRATION)]
+            self._typed_move(parsed, out)
+            return
+        if self._not_a_move(parsed, out):
             return
         out.say("Tell me the next move, or say 'done' when you have finished.", Act.INFORM, Expects.DEMONSTRATION)
 
-    def _typed_move(self, move: Move, out: _Out) -> bool:
-        """Add one key frame for a typed move; False (with a question said) when it cannot be placed."""
+    def _example_names(self) -> dict[str, str]:
         pending = self.pending
-        current = {k: v.copy() for k, v in self.frames[-1].items()}
+        return names_for(pending.binding if pending is not None else {})
+
+    def _not_a_move(self, parsed: Any, out: _Out) -> bool:
+        """A request or an unreadable line while a demonstration is awaited: say why it is no
+        move and what would be (True), or leave it to the caller (False)."""
+        pending = self.pending
+        if isinstance(parsed, Request) and parsed.predicate.unknown_words:
+            out.say(replies.unknown_words_in_move(parsed.predicate.unknown_words, self._example_names()),
+                    Act.INFORM, Expects.DEMONSTRATION)
+            return True
+        if isinstance(parsed, Request):
+            path = parsed.predicate.path
+            concept = pending.concept if pending is not None else None
+            out.say(replies.move_not_readable_path(path, concept, self._example_names()), Act.INFORM,
+                    Expects.DEMONSTRATION)
+            return True
+        if isinstance(parsed, Unknown) and parsed.unknown_words:
+            out.say(replies.unknown_words_in_move(parsed.unknown_words, self._example_names()), Act.INFORM,
+                    Expects.DEMONSTRATION)
+            return True
+        if isinstance(parsed, Unknown) and parsed.reason == "no action verb":
+            out.say(replies.move_not_readable(None, self._example_names()), Act.INFORM, Expects.DEMONSTRATION)
+            return True
+        return False
+
+    def _typed_move(self, move: Move, out: _Out) -> bool:
+        """The moves of one typed line (move and move.more), each checked and added as a slide
+        (agent.typed); all or none: False, with the reason said, when one cannot be made."""
+        if self.typist is None:
+            self.typist = Typist([Square(b.id, b.position[0], b.position[1], b.yaw, b.size) for b in self.scene.objects],
+                                 self.scene.table.size, self.scene.block_size)
+        typist = self.typist
+        before = (len(typist.slides), dict(typist.positions), self.last_mover, self.last_landmark, self.last_mentioned)
+        said: list[str] = []
+        for step in (move, *move.more):
+            words = self._one_move(step, out)
+            if words is None:
+                n, positions, self.last_mover, self.last_landmark, self.last_mentioned = before
+                del typist.slides[n:], typist.paths[n:]
+                typist.positions = positions
+                return False
+            said.append(words)
+        out.say(replies.demo_step_ok(len(typist.slides), said), Act.INFORM, Expects.DEMONSTRATION)
+        return True
+
+    def _one_move(self, move: Move, out: _Out) -> str | None:
+        """Add one typed move; what it did in words, or None (with the reason said)."""
+        pending = self.pending
+        typist = self.typist
+        names = self._example_names()
+        if move.problem:
+            out.say(replies.move_not_readable(move.problem, names), Act.INFORM, Expects.DEMONSTRATION)
+            return None
+        theme = pending.binding.get("theme") if pending else None
+        # 'it' on the first move is the block the request moves, not the last block named
+        # (the request named the landmark last: "push the blue one toward the green one")
         if move.theme is not None:
-            mover = self._resolve(move.theme, out, last=self.last_mover)
+            mover = self._resolve(move.theme, out, last=self.last_mover or theme)
         else:
-            mover = self.last_mover or (pending.binding.get("theme") if pending else None)
+            mover = self.last_mover or theme
         if mover is None:
             if move.theme is None:
                 out.say("Which block do you move?", Act.INFORM, Expects.DEMONSTRATION)
-            return False
+            return None
         size = self.scene.block_size
+        here = typist.positions[mover]
+        landmark = None
         if move.landmark is not None:
-            landmark = self._resolve(move.landmark, out, exclude=[mover],
-                                     last=self.last_landmark or (pending.binding.get("landmark") if pending else None))
+            default = self.last_landmark or (pending.binding.get("landmark") if pending else None)
+            landmark = self._resolve(move.landmark, out, exclude=[mover], last=default if default != mover else None)
             if landmark is None:
-                return False
-            cardir = move.cardir
+                return None
+        relation = move.relation
+        steps = move.distance
+        if relation is not None and landmark is None:
+            out.say(replies.move_not_readable(f"I don't know which block '{replies.words(relation)}' is about",
+                                              names), Act.INFORM, Expects.DEMONSTRATION)
+            return None
+        if relation is not None:
+            there = typist.positions[landmark]
+            cardir = lx.RELATION_CARDIR.get(relation)
             if cardir is not None:
-                vec = np.array(_CARDIR_VEC[cardir]) * STEP_BLOCKS * size
-            elif move.relation in ("next_to", "near", "to", "toward"):
-                away = current[mover] - current[landmark]
-                dist = float(np.linalg.norm(away))
-                unit = away / dist if dist > 1e-9 else np.array([1.0, 0.0])
-                vec = unit * (NEXT_TO_BLOCKS if move.relation == "next_to" else STEP_BLOCKS) * size
+                away = steps if steps is not None else STEP_BLOCKS
+                target = there + np.array(_CARDIR_VEC[cardir]) * away * size
+            elif relation in ("next_to", "against", "to"):
+                target = beside(typist.squares[mover], here, typist.squares[landmark], there)
+            elif relation == "near":
+                target = _along(here, there, (steps or STEP_BLOCKS) * size)
             else:
-                out.say(f"I can't place a block {replies.words(move.relation or 'there')} another in a typed "
-                        "demonstration; say a side, like 'to the north of the green block'.",
-                        Act.INFORM, Expects.DEMONSTRATION)
-                return False
-            current[mover] = current[landmark] + vec
-            self.last_landmark = landmark
+                out.say(replies.move_not_readable(replies.cannot_place(relation), names), Act.INFORM,
+                        Expects.DEMONSTRATION)
+                return None
         elif move.direction is not None:
-            vec = np.array(_CARDIR_VEC[move.direction]) * (move.distance or STEP_BLOCKS) * size
-            current[mover] = current[mover] + vec
+            away = steps if steps is not None else STEP_BLOCKS
+            target = here + np.array(_CARDIR_VEC[move.direction]) * away * size
         else:
-            out.say("Where does it go? Say, for example, 'to the east of the green block'.",
-                    Act.INFORM, Expects.DEMONSTRATION)
-            return False
+            out.say(replies.move_not_readable("it does not say where the block goes", names), Act.INFORM,
+                    Expects.DEMONSTRATION)
+            return None
+        around = None
+        if move.via == "around" or move.turn is not None:
+            if move.via_landmark is not None:
+                around = self._resolve(move.via_landmark, out, exclude=[mover],
+                                       last=landmark or (pending.binding.get("landmark") if pending else None))
+                if around is None:
+                    return None
+            else:
+                around = landmark or (pending.binding.get("landmark") if pending else None)
+            if around is None or around == mover:
+                out.say(replies.move_not_readable("it does not say which block it goes round", names),
+                        Act.INFORM, Expects.DEMONSTRATION)
+                return None
+        turn = {"clockwise": -1, "counterclockwise": 1}.get(move.turn or "", 0)
+        try:
+            typist.add(Slide(mover, (float(target[0]), float(target[1])), around, turn))
+        except TypedMoveError as err:
+            out.say(replies.move_impossible(str(err)), Act.INFORM, Expects.DEMONSTRATION)
+            return None
         self.last_mover = mover
         self.last_mentioned = mover
-        self.frames.append(current)
-        out.say("", Act.INFORM, Expects.DEMONSTRATION)  # replaced by the caller's acknowledgement
-        return True
+        if landmark is not None:
+            self.last_landmark = landmark
+        return replies.move_words(noun_phrase(mover), relation, noun_phrase(landmark) if landmark else None,
+                                  move.direction, steps if steps is not None else
+                                  (None if relation not in lx.RELATION_CARDIR and relation is not None else STEP_BLOCKS),
+                                  noun_phrase(around) if around else None, move.turn)
 
     def _typed_demo(self) -> Demonstration:
-        """The key-frame demonstration of the typed moves (the paper's step-by-step interface)."""
-        if self.pending is None or len(self.frames) < 2:
+        """The typed moves as the tracker would have recorded them (agent.typed)."""
+        if self.pending is None or self.typist is None or not self.typist.slides:
             raise DemoError("it has no moves")
-        bound = list(dict.fromkeys(self.pending.binding.values()))
-        objects = tuple(bound + [o for o in self.scene.ids if o not in bound])
-        pos = np.array([[f[o] for o in objects] for f in self.frames], dtype=float)
-        return Demonstration(t=np.arange(len(self.frames), dtype=float), pos=pos, objects=objects,
-                             binding=dict(self.pending.binding), block_size=self.scene.block_size,
-                             source=f"typed:{self.sid}")
+        return self.typist.demonstration(self.pending.binding, source=f"typed:{self.sid}")
 
     def _demo_binding(self, demo: Demonstration) -> dict[str, str] | None:
         """The roles of the request on a recording: the request's objects when the recording has

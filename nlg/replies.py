@@ -124,9 +124,93 @@ def demo_unusable(reason: str) -> str:
     return f"I cannot use that demonstration: {reason}. Can you show me again?"
 
 
-def demo_step_ok(n_moves: int) -> str:
-    """Acknowledge one typed move of a step-by-step demonstration."""
-    return f"OK ({n_moves} move{'s' if n_moves != 1 else ''} so far). What next? Say 'done' when you have finished."
+def demo_step_ok(n_moves: int, said: Sequence[str] = ()) -> str:
+    """Acknowledge the typed moves of one line, saying what each did (so a default distance
+    is heard, never silent): 'OK, the red block slides 2 blocks west (1 move so far). ...'."""
+    head = "OK, " + ", then ".join(said) if said else "OK"
+    return (f"{head} ({n_moves} move{'s' if n_moves != 1 else ''} so far). What next? "
+            "Say 'done' when you have finished.")
+
+
+def move_words(mover: str, relation: str | None, landmark: str | None, direction: str | None,
+               blocks: float | None, around: str | None = None, turn: str | None = None) -> str:
+    """One typed move in words: 'the red block slides round the green block clockwise to the
+    north of the green block', 'the red block slides 2 blocks west'."""
+    text = f"{mover} slides"
+    if around:
+        text += f" round {around}"
+        if turn:
+            text += f" {words(turn)}"
+    elif turn:
+        text += f" {words(turn)}"
+    if relation is not None:
+        where = lx.RELATION_WORDS.get(relation, words(relation))
+        if relation in lx.RELATION_CARDIR and blocks is not None:
+            return f"{text} {where} {landmark}, {_blocks(blocks)} from it"
+        return f"{text} {where} {landmark}"
+    if direction is not None:
+        return f"{text} {_blocks(blocks or 0)} {lx.DIRECTION_WORDS[direction]}"
+    return text
+
+
+def _blocks(n: float) -> str:
+    n = int(n) if float(n).is_integer() else n
+    return f"{n} block{'s' if n != 1 else ''}"
+
+
+def how_to_type_moves(names: Mapping[str, str]) -> str:
+    """The answer to 'yes' when asked for a demonstration: how to type one."""
+    theme, landmark = names.get("theme", "the block"), names.get("landmark", "the other block")
+    return (f"Go ahead: tell me each move, like 'move {theme} to the north of {landmark}' or 'now 2 blocks "
+            "to the left', then say 'done'.")
+
+
+def _move_examples(names: Mapping[str, str]) -> str:
+    theme, landmark = names.get("theme", "the block"), names.get("landmark", "the other block")
+    if landmark == ROLE_OTHER:
+        return f"'move {theme} 2 blocks to the left'"
+    return f"'move {theme} to the north of {landmark}' or 'now 2 blocks to the left'"
+
+
+ROLE_OTHER = "the other block"
+
+
+def move_not_readable(problem: str | None, names: Mapping[str, str]) -> str:
+    """A typed move the agent cannot read: why, and what a move looks like (never a guess)."""
+    why = f": {problem.rstrip('.')}" if problem else ""
+    return f"I can't make that move{why}. Tell me where the block goes, for example {_move_examples(names)}."
+
+
+def move_not_readable_path(path: str | None, concept: str | None, names: Mapping[str, str]) -> str:
+    """A request ('move it around the green block') where a typed move was expected."""
+    if path is not None and concept is not None and path in concept.split():
+        return (f"That is what I am asking you to show me: I don't know yet what {words(concept)} means. "
+                f"Show me one move at a time, saying where the block goes, for example {_move_examples(names)}; "
+                "then say 'done'.")
+    if path is not None:
+        return (f"I can't follow \"{lx.RELATION_WORDS.get(path, words(path))}\" in a typed move: it says how the "
+                f"block moves, not where it ends up. Tell me the place it goes to, for example {_move_examples(names)}.")
+    return move_not_readable(None, names)
+
+
+def unknown_words_in_move(found: Sequence[str], names: Mapping[str, str]) -> str:
+    quoted = _join([f'"{w}"' for w in found])
+    return (f"I don't know the word{'s' if len(found) > 1 else ''} {quoted}, so I can't make that move. "
+            f"Tell me where the block goes, for example {_move_examples(names)}.")
+
+
+def cannot_place(relation: str) -> str:
+    """Why a typed move cannot put a block in this relation."""
+    if relation in ("on", "over"):
+        return ("typed moves slide blocks on the table, so I can't put one on top of another; show me with "
+                "a recording instead (say 'help')")
+    if relation == "between":
+        return "I can't tell how far between; say one side, like 'to the north of the green block'"
+    return f"I can't tell where '{words(relation)}' puts it; say a side, like 'to the north of the green block'"
+
+
+def move_impossible(reason: str) -> str:
+    return f"I can't make that move: {reason.rstrip('.')}."
 
 
 def demo_restart(concept: str) -> str:

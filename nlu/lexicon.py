@@ -141,6 +141,22 @@ DIRECTIONS: tuple[Entry, ...] = (
 )
 """Bare directions of a relative move ('move it left'), as cardir values (DESIGN.md)."""
 
+DIRECTION_WORDS: Mapping[str, str] = {
+    "n": "north", "s": "south", "e": "east", "w": "west",
+    "ne": "northeast", "nw": "northwest", "se": "southeast", "sw": "southwest",
+}
+"""A direction as the agent says it back."""
+
+RELATION_WORDS: Mapping[str, str] = {
+    "north_of": "to the north of", "south_of": "to the south of", "east_of": "to the east of",
+    "west_of": "to the west of", "northeast_of": "to the northeast of", "northwest_of": "to the northwest of",
+    "southeast_of": "to the southeast of", "southwest_of": "to the southwest of", "left_of": "to the left of",
+    "right_of": "to the right of", "behind": "behind", "in_front_of": "in front of", "next_to": "next to",
+    "near": "near", "against": "against", "to": "to", "on": "on", "off": "off", "toward": "toward",
+    "away_from": "away from", "past": "past", "around": "around",
+}
+"""A relation (path id) as the agent says it back: 'to the west of'."""
+
 CARDINAL_WORDS: Mapping[str, str] = {
     "north": "north_of", "south": "south_of", "east": "east_of", "west": "west_of",
     "northeast": "northeast_of", "northwest": "northwest_of", "southeast": "southeast_of",

@@ -20,7 +20,7 @@ from __future__ import annotations
 import logging
 import re
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from nlu import lexicon as lx
@@ -170,13 +170,27 @@ class Move:
     direction: str | None = None
     """For a relative move ('move it left'), the cardir value of the motion: 'w'."""
     distance: int | None = None
-    """For a relative move, in block sizes when said ('two blocks to the left'), else None."""
+    """For a relative move, in block sizes when said ('two blocks to the left', 'now 2 blocks
+    up', '4 more blocks to the left'), else None."""
     is_done: bool = False
     """The demonstration is over ('done')."""
     verb: str | None = None
     """The verb used, if any."""
     text: str = ""
     """The text it was read from."""
+    via: str | None = None
+    """'around' when the words say the block goes round ('round to its north', 'around the
+    green block to its west'), else None: a straight slide."""
+    via_landmark: RefExpr | None = None
+    """The block it goes round when named ('around the green block to its west'), else None
+    (the landmark of the move)."""
+    turn: str | None = None
+    """'clockwise' or 'counterclockwise' when said ('clockwise to its west'), else None."""
+    more: tuple["Move", ...] = ()
+    """Further moves said in the same breath ('to its north and then to its west')."""
+    problem: str | None = None
+    """Why the move cannot be read as said (two directions that contradict each other,
+    a path word with no place to go), or None."""
 
     @property
     def cardir(self) -> str | None:
@@ -323,8 +337,12 @@ class Parser:
             answer = interpret_answer(text)
             if answer.kind != "none":
                 return answer
-        parts = self._reader(text).read()
         demo = expects == "demonstration"
+        if demo:
+            moves = self._moves(text)
+            if moves is not None:
+                return moves
+        parts = self._reader(text).read()
         if parts.verb is not None or parts.verb_unknown is not None:
             if parts.is_step(demo):
                 return parts.move(text)
@@ -341,6 +359,20 @@ class Parser:
         if parts.theme is not None or parts.paths:
             return Unknown("no action verb", parts.unknown, text=text)
         return Unknown("not understood", parts.unknown, text=text)
+
+    def _moves(self, text: str) -> Move | None:
+        """Several steps said in one breath ('to its north and then to its west'): the first
+        with the others in `more`; None unless every piece reads as a step."""
+        pieces = [p for p in _THEN.split(text) if p and p.strip(" ,.;!")]
+        if len(pieces) < 2:
+            return None
+        moves = []
+        for piece in pieces:
+            parts = self._reader(piece).read()
+            if not parts.is_step(True):
+                return None
+            moves.append(parts.move(piece))
+        return replace(moves[0], more=tuple(moves[1:]), text=text)
 
     def reference(self, text: str) -> RefExpr | None:
         """Read `text` as a bare referring expression ('the red one', in reply to 'which block?')."""
@@ -401,6 +433,13 @@ class Parser:
         return None
 
 
+_THEN = re.compile(r"\s*(?:[,;]\s*)?\b(?:and then|and now|and after that|after that|then)\b\s*|\s*;\s*",
+                   re.IGNORECASE)
+"""Where one typed step ends and the next begins."""
+
+_STEP_MANNERS = frozenset({"clockwise", "counterclockwise", "slowly", "quickly", "straight"})
+"""Manners a demonstration step may have: how it gets to its place, not what it means."""
+
 _COMPASS = frozenset(p for p in lx.RELATION_CARDIR if p not in ("left_of", "right_of", "behind", "in_front_of"))
 """Compass relations ('to the north of'): a demonstration step even when none is awaited."""
 
@@ -453,6 +492,7 @@ class _Parts:
     direction: str | None = None
     distance: int | None = None
     unknown: tuple[str, ...] = ()
+    problem: str | None = None
 
     def _main_path(self) -> tuple[str | None, RefExpr | None]:
         for path, landmark in self.paths:
@@ -460,12 +500,35 @@ class _Parts:
                 return path, landmark
         return None, None
 
+    def _destination(self) -> tuple[str | None, RefExpr | None]:
+        """The place a step goes to: the last path that names a place, not a motion."""
+        for path, landmark in reversed(self.paths):
+            if path != "from" and path not in lx.DYNAMIC_PATHS:
+                return path, landmark
+        return None, None
+
+    def _via(self) -> tuple[str, RefExpr | None] | None:
+        """'around' (and the block named with it) when the words say the step goes round."""
+        for path, landmark in self.paths:
+            if path == "around":
+                return path, landmark
+        return None
+
     def is_step(self, demo: bool) -> bool:
-        """Whether this reads as one step of a demonstration (a place to go, no dynamic path)."""
+        """Whether this reads as one step of a demonstration (a place to go, no dynamic path).
+
+        While a demonstration is awaited, a step may say how it gets there: round the
+        landmark ('round to its north'), clockwise or counter-clockwise, slowly or quickly."""
         verb = lx.VERB_BY_LEMMA.get(self.verb) if self.verb else None
         if self.verb_unknown is not None or (verb is not None and (verb.concept or verb.goal)):
             return False
-        if self.shape is not None or self.manners:
+        if self.shape is not None:
+            return False
+        dynamic = [p for p, _ in self.paths if p in lx.DYNAMIC_PATHS]
+        if demo and (self._destination()[0] is not None or self.direction is not None) \
+                and set(dynamic) <= {"around"} and set(self.manners) <= _STEP_MANNERS:
+            return True
+        if self.manners:
             return False
         path, _ = self._main_path()
         if path is not None:
@@ -477,10 +540,19 @@ class _Parts:
         return self.direction is not None
 
     def move(self, text: str) -> Move:
-        path, landmark = self._main_path()
+        path, landmark = self._destination()
+        via = self._via()
+        turn = next((m for m in self.manners if m in ("clockwise", "counterclockwise")), None)
+        problem = self.problem
+        if problem is None and len({m for m in self.manners if m in ("clockwise", "counterclockwise")}) > 1:
+            problem = "it cannot go both clockwise and counter-clockwise"
+        if problem is None and path is not None and self.direction is not None:
+            problem = f"it says both {lx.RELATION_WORDS.get(path, path)} and {lx.DIRECTION_WORDS[self.direction]}"
         return Move(theme=self.theme, relation=path, landmark=landmark,
                     direction=None if path is not None else self.direction,
-                    distance=None if path is not None else self.distance, verb=self.verb, text=text)
+                    distance=self.distance, verb=self.verb, text=text,
+                    via=via[0] if via else None, via_landmark=via[1] if via else None, turn=turn,
+                    problem=problem)
 
     def predicate(self, text: str) -> Predicate:
         verb_lemma = self.verb or self.verb_unknown or "move"
@@ -690,6 +762,10 @@ class _Reader:
                 parts.shape = shape.value
                 i = self._read_members(shape.end, parts)
                 continue
+            distance = self._distance_at(i)
+            if distance is not None:
+                parts.distance, i = distance
+                continue
             if parts.theme is None and not parts.paths:
                 found = self.ref(i, relative=self._has_path_after(i + 1))
                 if found is not None:
@@ -704,8 +780,11 @@ class _Reader:
                         i = found[1]
                         continue
             if direction is not None:
-                parts.direction = direction.value
+                self._add_direction(parts, direction.value)
                 i = direction.end
+                after = self._distance_after(i)
+                if after is not None:  # "up 3", "to the left by two blocks"
+                    parts.distance, i = after
                 continue
             filler = self.item(i, "FILLER")
             if filler is not None:
@@ -716,6 +795,66 @@ class _Reader:
             i += 1
         parts.unknown = tuple(unknown)
         return parts
+
+    _MORE = ("more", "further", "farther", "extra", "other")
+    _UNITS = ("space", "spaces", "step", "steps", "square", "squares", "length", "lengths", "block", "blocks")
+
+    def _count(self, j: int) -> tuple[int, int] | None:
+        """'2 blocks', '4 more blocks', 'a block', 'one more', '3': (count, the token after)."""
+        number = self.item(j, "NUMBER")
+        if number is not None:
+            count, j = int(number.value), number.end
+        elif self.word(j) in ("a", "an", "another") and (self.word(j + 1) in self._UNITS or self.word(j + 1) in self._MORE):
+            count, j = 1, j + 1
+        else:
+            return None
+        if self.word(j) in self._MORE:
+            j += 1
+        noun = self.item(j, "NOUN", "block")
+        if noun is not None and noun.end == j + 1:
+            j = noun.end
+        elif self.word(j) in self._UNITS:
+            j += 1
+        return count, j
+
+    def _distance_at(self, i: int) -> tuple[int, int] | None:
+        """A count of blocks before a direction or a side ('now 2 blocks up', '3 blocks to the
+        left of the green one'): (count, the token after the count)."""
+        found = self._count(i)
+        if found is None:
+            return None
+        count, j = found
+        k = self.skip(j)
+        if self.item(k, "DIR") is not None:
+            return count, j
+        path = self.item(k, "PATH")
+        if path is not None and path.value in lx.RELATION_CARDIR:
+            return count, j
+        return None
+
+    def _distance_after(self, j: int) -> tuple[int, int] | None:
+        """A count after a direction: 'up 3', 'left two blocks', 'to the left by 2 blocks'."""
+        k = self.skip(j)
+        if self.word(k) == "by":
+            k += 1
+        found = self._count(k)
+        if found is None or self.item(found[1], "PATH") is not None:
+            return None
+        return found
+
+    @staticmethod
+    def _add_direction(parts: _Parts, value: str) -> None:
+        """A second direction makes a diagonal ('up and to the left') or a contradiction."""
+        old = parts.direction
+        if old is None or old == value:
+            parts.direction = value
+            return
+        ns = {"n", "s"}
+        ew = {"e", "w"}
+        if {old, value} & ns and {old, value} & ew and len({old, value} & ns) == 1 and len({old, value} & ew) == 1:
+            parts.direction = next(iter({old, value} & ns)) + next(iter({old, value} & ew))
+            return
+        parts.problem = f"it cannot go both {lx.DIRECTION_WORDS[old]} and {lx.DIRECTION_WORDS[value]}"
 
     def _read_path(self, path: _Item, parts: _Parts) -> int:
         j = path.end

@@ -28,8 +28,10 @@ def test_chat_typed_demonstration_end_to_end(tmp_path):
     assert chat(TYPED, out, config=loopback_config(), store_path=tmp_path / "c.db") == 0
     said = agent_lines(out.getvalue())
     assert said[0] == "Can you show me what around means?"
-    assert said[1:5] == [f"OK ({n} move{'s' if n > 1 else ''} so far). What next? Say 'done' when you have finished."
-                         for n in range(1, 5)]
+    sides = ["east", "north", "west", "south"]
+    assert said[1:5] == [f"OK, the red block slides to the {side} of the green block, 2 blocks from it ({n} "
+                         f"move{'s' if n > 1 else ''} so far). What next? Say 'done' when you have finished."
+                         for n, side in enumerate(sides, start=1)]
     assert said[5] == "Is the green block always stationary?"
     assert said[6] == "Is the red block always moving?"
     assert "OK. Let me slide the red block around the green block." in said

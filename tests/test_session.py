@@ -79,11 +79,14 @@ def test_session_typed_demonstration(make_session, store):
          + [(t, [("inform", "demonstration")]) for t in TYPED_AROUND[:-1]] + [(TYPED_AROUND[-1], ASK)])
     assert s.state is State.VERIFYING
     first = s.lesson.demos[0]
-    assert first.n_frames == 5 and first.source == "typed:a"
-    # green (the landmark) did not move; red went to east, north, west, south of it, 2 blocks away
+    assert first.source == "typed:a" and np.allclose(np.diff(first.t), 1 / 30)  # the tracker's sampling
+    # green (the landmark) did not move (but for the tracker's jitter); red went to the east,
+    # north, west and south of it, 2 blocks away, and ended there
     red, green = first.index("red"), first.index("green")
-    assert np.allclose(first.pos[:, green], [0.0, 0.0])
-    assert np.allclose(first.pos[1:, red], [[0.1, 0.0], [0.0, 0.1], [-0.1, 0.0], [0.0, -0.1]])
+    assert np.allclose(first.pos[:, green], [0.0, 0.0], atol=0.003)
+    for target in [[0.1, 0.0], [0.0, 0.1], [-0.1, 0.0], [0.0, -0.1]]:
+        assert np.linalg.norm(first.pos[:, red] - target, axis=1).min() < 0.003
+    assert np.allclose(first.pos[-1, red], [0.0, -0.1], atol=0.003)
     texts = answer_all(s)
     assert texts[-1] == "I know what around means now, but I cannot perform actions yet."
     assert "around" in store.names()
@@ -206,7 +209,7 @@ def test_session_show_it_again_restarts_a_typed_demo(make_session):
     drive_to(s, State.RECORDING)
     r = s.handle_text("show it again")
     assert s.state is State.AWAIT_DEMO and r.acts[-1].act.value == "ask_demo"
-    assert s.frames == []
+    assert s.typist is None
 
 
 def test_session_inputs_out_of_place_get_polite_replies(make_session):

@@ -91,14 +91,19 @@ def extent(series: Sequence[DemoSeries]) -> dict[str, Any]:
         steps = np.linalg.norm(np.diff(pos, axis=0), axis=2).sum(axis=0) / ds.demo.block_size
         if not steps.size:
             continue
-        mover = int(np.argmax(steps))
+        objects, binding = ds.demo.objects, ds.demo.binding
+        bound = binding.get("theme") in objects and binding.get("landmark") in objects
+        # the request's roles when it has them: a recording may show other blocks too, and
+        # the block nearest to the mover at the start need not be the landmark
+        mover = objects.index(binding["theme"]) if bound else int(np.argmax(steps))
         path.append(float(steps[mover]))
         others = [i for i in range(pos.shape[1]) if i != mover]
         if others:
-            d0 = min(float(np.linalg.norm(pos[0, mover] - pos[0, i])) for i in others) / ds.demo.block_size
+            near = objects.index(binding["landmark"]) if bound else \
+                min(others, key=lambda i: float(np.linalg.norm(pos[0, mover] - pos[0, i])))
+            d0 = float(np.linalg.norm(pos[0, mover] - pos[0, near])) / ds.demo.block_size
             ratio.append(float(steps[mover]) / max(d0, 1.0))
             start.append(round(d0, 3))
-            near = min(others, key=lambda i: float(np.linalg.norm(pos[0, mover] - pos[0, i])))
             d_end = float(np.linalg.norm(pos[-1, mover] - pos[-1, near])) / ds.demo.block_size
             dratio.append(d_end / max(d0, 1e-9))
             rel = pos[:, mover] - pos[:, near]

@@ -1,0 +1,354 @@
+"""Typed demonstrations made as a person makes them: each typed move is a slide of one block
+along a natural path, at a hand's pace, sampled as the tracker samples (docs/dialogue.md).
+
+"move the red block to the east of the green block", "now to its north", ... are places,
+not motions. A person who is told to put a block there slides it in a straight line,
+speeding up and slowing down like a hand; around a block that stands in the way (the
+landmark itself, when the block goes to its far side) the hand keeps a little distance and
+goes round it; and when the words say so ("round to its north", "clockwise to its west")
+it goes round the landmark. The result is a 30 fps trajectory with the tracker's jitter,
+so that the learner's noise handling, key frames and features see what a recording of the
+same moves would show (agent/core/preprocess.py), and nothing the person did not show:
+no orientation (typed moves do not turn blocks), no heights.
+
+Pure: numpy only. `TypedMoveError` says in English why a move cannot be made.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from agent.core.concepts import Demonstration
+
+FPS = 30.0
+"""The tracker's frame rate (sim/tracker.py, the real demonstrations: about 30 fps)."""
+
+SPEED_BLOCKS_S = 2.5
+"""A hand's mean speed along the path, in block sizes per second. The real recordings
+(../shared/data/real_demos, blocks of 0.15 m) go 2 to 4 block sizes a second."""
+
+MIN_MOVE_S = 0.6
+"""The shortest slide (seconds): a hand takes this long even for a nudge."""
+
+REST_S = 0.2
+"""The still moments before the first move and after the last one (seconds)."""
+
+JITTER_BLOCKS = 0.01
+"""Standard deviation of the tracker's jitter on each coordinate, in block sizes."""
+
+CLEARANCE_BLOCKS = 1.5
+"""How far (centre to centre, block sizes) a hand keeps the block from one it goes round:
+more than the diagonal of a square (1.41), so that blocks at any rotation never touch."""
+
+GAP = 1e-4
+"""Metres of overlap tolerated between two squares (touching is allowed)."""
+
+
+class TypedMoveError(ValueError):
+    """A typed move that cannot be made; the message says why, in words for the person."""
+
+
+@dataclass(frozen=True, slots=True)
+class Slide:
+    """One typed move: `mover` slides to `target` (x, y in metres)."""
+
+    mover: str
+    target: tuple[float, float]
+    around: str | None = None
+    """The block the words say it goes round ('round to its north'), or None: a straight slide."""
+    turn: int = 0
+    """+1 counter-clockwise, -1 clockwise (the words said so), 0: the natural way."""
+
+    def to_json(self) -> dict:
+        return {"mover": self.mover, "target": [float(self.target[0]), float(self.target[1])],
+                "around": self.around, "turn": self.turn}
+
+    @classmethod
+    def from_json(cls, doc: Mapping) -> "Slide":
+        return cls(str(doc["mover"]), (float(doc["target"][0]), float(doc["target"][1])), doc.get("around"),
+                   int(doc.get("turn", 0)))
+
+
+@dataclass(frozen=True, slots=True)
+class Square:
+    """A block as the path finder sees it (from sim.scene.Block: centre, yaw, edge)."""
+
+    id: str
+    x: float
+    y: float
+    yaw: float
+    size: float
+
+
+def _corners(x: float, y: float, yaw: float, size: float) -> np.ndarray:
+    h = size / 2
+    c, s = math.cos(yaw), math.sin(yaw)
+    local = np.array([[-h, -h], [h, -h], [h, h], [-h, h]])
+    return local @ np.array([[c, -s], [s, c]]).T + np.array([x, y])
+
+
+def overlap(a: Square, ax: float, ay: float, b: Square) -> float:
+    """Penetration depth (metres, > 0: they overlap) of square `a` moved to (ax, ay) and `b`."""
+    ca, cb = _corners(ax, ay, a.yaw, a.size), _corners(b.x, b.y, b.yaw, b.size)
+    best = math.inf
+    for yaw in (a.yaw, b.yaw):
+        for axis in (np.array([math.cos(yaw), math.sin(yaw)]), np.array([-math.sin(yaw), math.cos(yaw)])):
+            pa, pb = ca @ axis, cb @ axis
+            best = min(best, min(pa.max() - pb.min(), pb.max() - pa.min()))
+    return float(best)
+
+
+def _angle(v: np.ndarray) -> float:
+    return math.atan2(float(v[1]), float(v[0]))
+
+
+def _arc(centre: np.ndarray, a0: float, a1: float, r0: float, r1: float, step: float) -> np.ndarray:
+    """Points from angle a0 to a1 (already unwrapped: a1 - a0 has the sign of the turn) round
+    `centre`, the radius going from r0 to r1; about `step` metres apart."""
+    length = abs(a1 - a0) * max(r0, r1)
+    n = max(2, int(math.ceil(length / step)) + 1)
+    u = np.linspace(0.0, 1.0, n)
+    a = a0 + (a1 - a0) * u
+    r = r0 + (r1 - r0) * u
+    return centre + r[:, None] * np.stack([np.cos(a), np.sin(a)], axis=1)
+
+
+def _line(p: np.ndarray, q: np.ndarray, step: float) -> np.ndarray:
+    n = max(2, int(math.ceil(float(np.linalg.norm(q - p)) / step)) + 1)
+    u = np.linspace(0.0, 1.0, n)[:, None]
+    return (1 - u) * p + u * q
+
+
+def _sweep(a0: float, a1: float, turn: int) -> float:
+    """The signed angle from a0 to a1 going the way `turn` says (0: the shorter way)."""
+    d = (a1 - a0 + math.pi) % (2 * math.pi) - math.pi
+    if turn > 0 and d < 0:
+        d += 2 * math.pi
+    elif turn < 0 and d > 0:
+        d -= 2 * math.pi
+    return d
+
+
+def detour(start: np.ndarray, end: np.ndarray, centre: np.ndarray, radius: float, turn: int,
+           step: float) -> np.ndarray:
+    """The path a hand takes from start to end round a block at `centre`, keeping `radius`:
+    straight to where it meets the circle (tangent), along it, and straight on (tangent) to
+    the end; an end inside the circle is reached straight from the circle (radially).
+    `turn` +1 goes counter-clockwise round the centre, -1 clockwise."""
+    pieces = []
+    ds, de = float(np.linalg.norm(start - centre)), float(np.linalg.norm(end - centre))
+    a_s, a_e = _angle(start - centre), _angle(end - centre)
+    r = radius
+    off_s = math.acos(min(1.0, r / ds)) if ds > r else 0.0
+    off_e = math.acos(min(1.0, r / de)) if de > r else 0.0
+    p0 = a_s + turn * off_s  # where the path meets the circle
+    p1 = a_e - turn * off_e  # where it leaves it
+    sweep = _sweep(p0, p1, turn)
+    if ds > r:
+        pieces.append(_line(start, centre + r * np.array([math.cos(p0), math.sin(p0)]), step))
+    else:
+        pieces.append(_line(start, centre + r * np.array([math.cos(a_s), math.sin(a_s)]), step))
+    pieces.append(_arc(centre, p0, p0 + sweep, r, r, step))
+    pieces.append(_line(centre + r * np.array([math.cos(p1), math.sin(p1)]), end, step))
+    return _join(pieces)
+
+
+def _join(pieces: Sequence[np.ndarray]) -> np.ndarray:
+    out = [pieces[0]]
+    for p in pieces[1:]:
+        out.append(p[1:] if np.allclose(p[0], out[-1][-1]) else p)
+    return np.concatenate(out)
+
+
+@dataclass
+class Table:
+    """The table's half extents (metres), for 'it would go off the table'."""
+
+    half_x: float
+    half_y: float
+
+
+def _name(obj: str) -> str:
+    return f"the {obj.replace('_', ' ')} block"
+
+
+class Typist:
+    """The blocks of a scene and the slides typed so far; `add` checks and records one move,
+    `demonstration` makes the 30 fps recording of all of them."""
+
+    def __init__(self, squares: Sequence[Square], table: tuple[float, float], block_size: float) -> None:
+        self.squares = {s.id: s for s in squares}
+        self.start = {s.id: np.array([s.x, s.y], dtype=float) for s in squares}
+        self.table = Table(table[0] / 2, table[1] / 2)
+        self.block = float(block_size)
+        self.slides: list[Slide] = []
+        self.paths: list[np.ndarray] = []
+        self.positions = {k: v.copy() for k, v in self.start.items()}
+
+    # --- one move ----------------------------------------------------------------------
+
+    def _square_at(self, obj: str) -> Square:
+        s = self.squares[obj]
+        p = self.positions[obj]
+        return Square(obj, float(p[0]), float(p[1]), s.yaw, s.size)
+
+    def _blocked_by(self, mover: str, path: np.ndarray) -> str | None:
+        """The first block the path runs into, or None."""
+        me = self.squares[mover]
+        for point in path:
+            for other in self.squares:
+                if other == mover:
+                    continue
+                if overlap(me, float(point[0]), float(point[1]), self._square_at(other)) > GAP:
+                    return other
+        return None
+
+    def _off_table(self, mover: str, path: np.ndarray) -> bool:
+        reach = self.squares[mover].size * math.sqrt(0.5)
+        return bool(np.any(np.abs(path[:, 0]) > self.table.half_x - reach * 0.5)
+                    or np.any(np.abs(path[:, 1]) > self.table.half_y - reach * 0.5))
+
+    def _turned_so_far(self, mover: str, centre: np.ndarray) -> int:
+        """Which way the mover has gone round `centre` in the moves so far (+1, -1, or 0)."""
+        total = 0.0
+        for slide, path in zip(self.slides, self.paths):
+            if slide.mover != mover:
+                continue
+            ang = np.unwrap(np.arctan2(path[:, 1] - centre[1], path[:, 0] - centre[0]))
+            total += float(ang[-1] - ang[0])
+        return 0 if abs(total) < math.radians(20) else (1 if total > 0 else -1)
+
+    def path(self, slide: Slide) -> np.ndarray:
+        """The path of one slide from where the blocks stand now; TypedMoveError when the
+        block cannot get there."""
+        mover = slide.mover
+        if mover not in self.squares:
+            raise TypedMoveError(f"I don't see {_name(mover)}")
+        start = self.positions[mover].copy()
+        end = np.asarray(slide.target, dtype=float)
+        step = self.block / 10
+        if float(np.linalg.norm(end - start)) < 0.05 * self.block:
+            raise TypedMoveError(f"{_name(mover)} is there already")
+        for other in self.squares:
+            if other != mover and overlap(self.squares[mover], float(end[0]), float(end[1]),
+                                          self._square_at(other)) > GAP:
+                raise TypedMoveError(f"there is no room for {_name(mover)} there: {_name(other)} is in the way")
+        if self._off_table(mover, end[None]):
+            raise TypedMoveError(f"that would put {_name(mover)} off the table")
+        if slide.around is not None:
+            centre = self.positions[slide.around]
+            a0, a1 = _angle(start - centre), _angle(end - centre)
+            turn = slide.turn or self._turned_so_far(mover, centre)
+            sweep = _sweep(a0, a1, turn)
+            if abs(sweep) < 1e-6:
+                sweep = 2 * math.pi * (turn or 1)
+            path = _arc(centre, a0, a0 + sweep, float(np.linalg.norm(start - centre)),
+                        float(np.linalg.norm(end - centre)), step)
+        else:
+            path = _line(start, end, step)
+        tried: set[str] = set()
+        while (hit := self._blocked_by(mover, path)) is not None:
+            if hit in tried or slide.around is not None:
+                raise TypedMoveError(f"{_name(hit)} is in the way of {_name(mover)}; say a place it can "
+                                     "reach, or move the other block first")
+            tried.add(hit)
+            centre = self.positions[hit]
+            turn = slide.turn or self._turned_so_far(mover, centre)
+            if turn == 0:  # the shorter way: keep the block on the side the line passes it
+                d = end - start
+                v = centre - start
+                cross = float(d[0] * v[1] - d[1] * v[0])
+                turn = 1 if cross >= -1e-12 else -1
+            path = detour(start, end, centre, CLEARANCE_BLOCKS * self.block, turn, step)
+        if self._off_table(mover, path):
+            raise TypedMoveError(f"{_name(mover)} would have to leave the table to get there")
+        return path
+
+    def add(self, slide: Slide) -> np.ndarray:
+        """Check and record one move; its path. The blocks stand where it leaves them."""
+        path = self.path(slide)
+        self.slides.append(slide)
+        self.paths.append(path)
+        self.positions[slide.mover] = path[-1].copy()
+        return path
+
+    def undo(self) -> None:
+        """Forget every move (start the demonstration over)."""
+        self.slides.clear()
+        self.paths.clear()
+        self.positions = {k: v.copy() for k, v in self.start.items()}
+
+    # --- the recording -----------------------------------------------------------------
+
+    def demonstration(self, binding: Mapping[str, str], source: str, seed: int = 0) -> Demonstration:
+        """The typed moves as a tracker would have recorded them: each slide eased in and
+        out (smoothstep along the path) at SPEED_BLOCKS_S, 30 frames a second, still
+        moments before and after, and the tracker's jitter (seeded, so a demonstration is
+        the same every time). The bound blocks come first."""
+        bound = list(dict.fromkeys(binding.values()))
+        objects = tuple(bound + [o for o in self.squares if o not in bound])
+        index = {o: i for i, o in enumerate(objects)}
+        cur = np.array([self.start[o] for o in objects], dtype=float)
+        frames = [cur.copy() for _ in range(max(1, int(round(REST_S * FPS))))]
+        for slide, path in zip(self.slides, self.paths):
+            seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+            arclen = np.concatenate([[0.0], np.cumsum(seg)])
+            total = float(arclen[-1])
+            seconds = max(MIN_MOVE_S, total / self.block / SPEED_BLOCKS_S)
+            n = max(2, int(round(seconds * FPS)))
+            u = np.linspace(0.0, 1.0, n + 1)[1:]
+            s = u * u * (3.0 - 2.0 * u) * total
+            xy = np.stack([np.interp(s, arclen, path[:, 0]), np.interp(s, arclen, path[:, 1])], axis=1)
+            k = index[slide.mover]
+            for p in xy:
+                cur[k] = p
+                frames.append(cur.copy())
+        frames += [cur.copy() for _ in range(max(1, int(round(REST_S * FPS))))]
+        pos = np.asarray(frames)
+        rng = np.random.default_rng(seed)
+        pos = pos + rng.normal(0.0, JITTER_BLOCKS * self.block, pos.shape)
+        return Demonstration(t=np.arange(pos.shape[0]) / FPS, pos=pos, objects=objects, binding=dict(binding),
+                             block_size=self.block, source=source)
+
+
+NEXT_TO_GAP_BLOCKS = 0.1
+"""The gap a hand leaves between two blocks it puts next to each other (block sizes)."""
+
+ADJACENT_BLOCKS = 1.18
+"""Centres of blocks put next to each other are at most this far apart (block sizes), when
+they can be: inside qdc's 'adjacent' (1.2 blocks, agent/core/features.py) with a margin for
+the tracker's jitter."""
+
+
+def beside(mover: Square, here: np.ndarray, landmark: Square, there: np.ndarray) -> np.ndarray:
+    """Where a hand puts `mover` (now at `here`) next to `landmark` (at `there`): against the
+    landmark's face that looks toward the mover (in the landmark's own frame, so a turned
+    block is met face to face), centred on it, NEXT_TO_GAP_BLOCKS apart."""
+    d = np.asarray(here, dtype=float) - np.asarray(there, dtype=float)
+    ux = np.array([math.cos(landmark.yaw), math.sin(landmark.yaw)])
+    uy = np.array([-math.sin(landmark.yaw), math.cos(landmark.yaw)])
+    lx, ly = float(d @ ux), float(d @ uy)
+    if abs(lx) >= abs(ly):
+        normal = ux * (1.0 if lx >= 0 else -1.0)
+    else:
+        normal = uy * (1.0 if ly >= 0 else -1.0)
+    probe = Square(landmark.id, float(there[0]), float(there[1]), landmark.yaw, landmark.size)
+    lo, hi = 0.0, (mover.size + landmark.size) * 1.5
+    for _ in range(40):  # the nearest centre distance along the normal where they just touch
+        mid = (lo + hi) / 2
+        p = there + normal * mid
+        if overlap(mover, float(p[0]), float(p[1]), probe) > 0:
+            lo = mid
+        else:
+            hi = mid
+    # a tenth of a block apart, less when that would leave them farther than 'right next to'
+    # (qdc's adjacent, 1.2 blocks) would be, as a straight block beside a turned one is
+    gap = NEXT_TO_GAP_BLOCKS * landmark.size
+    near = ADJACENT_BLOCKS * (mover.size + landmark.size) / 2
+    if hi + gap > near:
+        gap = max(0.02 * landmark.size, near - hi)
+    return np.asarray(there, dtype=float) + normal * (hi + gap)

@@ -1,0 +1,224 @@
+"""Typed demonstrations (agent/typed.py, typed moves in agent/session.py): each typed move is a
+slide along a natural path at a hand's pace, sampled like the tracker, and typed words mean
+what the person says."""
+
+import math
+
+import numpy as np
+import pytest
+
+from agent.core.learner import start_lesson
+from agent.core.patterns import demo_series, holds
+from agent.core.concepts import Pattern
+from agent.core.preprocess import unobserved_fraction
+from agent.dialogue import State
+from agent.typed import (
+    CLEARANCE_BLOCKS,
+    FPS,
+    SPEED_BLOCKS_S,
+    Slide,
+    Square,
+    Typist,
+    TypedMoveError,
+    beside,
+    overlap,
+)
+from sim.scene import scene_from_json
+
+B = 0.05
+TL = ("theme", "landmark")
+
+
+def typist(*blocks, table=(1.2, 0.9)):
+    return Typist([Square(i, x, y, yaw, B) for i, x, y, yaw in blocks], table, B)
+
+
+def clean(t, slides, binding=None):
+    """The demonstration of the slides without the tracker's jitter, and the typist."""
+    for s in slides:
+        t.add(s)
+    import agent.typed as typed
+
+    jitter, typed.JITTER_BLOCKS = typed.JITTER_BLOCKS, 0.0
+    try:
+        return t.demonstration(binding or {"theme": slides[0].mover}, source="test")
+    finally:
+        typed.JITTER_BLOCKS = jitter
+
+
+def test_straight_slide_at_a_hands_pace():
+    t = typist(("red", 0.0, -0.1, 0.0), ("green", 0.3, 0.3, 0.0))
+    demo = clean(t, [Slide("red", (0.2, -0.1))])
+    red = demo.pos[:, demo.index("red")]
+    assert np.allclose(np.diff(demo.t), 1 / FPS)
+    assert np.allclose(red[:, 1], -0.1)  # a straight line
+    speed = np.linalg.norm(np.diff(red, axis=0), axis=1) * FPS / B  # block sizes per second
+    assert speed[:3].max() < 0.5 and speed[-3:].max() < 0.5  # it starts and ends at rest
+    assert 1.3 * SPEED_BLOCKS_S < speed.max() < 1.7 * SPEED_BLOCKS_S  # smoothstep: peak 1.5x the mean
+    moving = demo.t[1:][speed > 0.01]
+    assert moving[-1] - moving[0] == pytest.approx(4 / SPEED_BLOCKS_S, abs=0.1)  # 4 blocks at the mean speed
+    # a hand speeds up and slows down: the noise handling does not take it for an interpolated gap
+    assert unobserved_fraction(demo) == 0.0
+
+
+def test_a_block_in_the_way_is_gone_round_the_shorter_way_and_never_touched():
+    t = typist(("red", -0.2, 0.01, 0.0), ("green", 0.0, 0.0, 0.4), ("blue", 0.3, 0.3, 0.0))
+    demo = clean(t, [Slide("red", (0.2, 0.0))])
+    red, green = demo.pos[:, demo.index("red")], demo.pos[0, demo.index("green")]
+    me, other = Square("red", 0, 0, 0.0, B), Square("green", *green, 0.4, B)
+    assert all(overlap(me, *p, other) <= 1e-4 for p in red)
+    assert np.linalg.norm(red - green, axis=1).min() == pytest.approx(CLEARANCE_BLOCKS * B, rel=0.05)
+    assert red[:, 1].max() > 0.05  # green was a little south of the line: round its north side
+
+
+def test_to_the_far_side_goes_round_the_same_way_as_before():
+    # east of green, then west of it (through green: round it), then east again
+    t = typist(("red", 0.0, -0.1, 0.0), ("green", 0.0, 0.0, 0.0))
+    demo = clean(t, [Slide("red", (0.1, 0.0)), Slide("red", (-0.1, 0.0)), Slide("red", (0.1, 0.0))])
+    rel = demo.pos[:, 0] - demo.pos[:, 1]
+    angle = np.unwrap(np.arctan2(rel[:, 1], rel[:, 0]))
+    steps = np.diff(angle)
+    assert np.all(steps >= -1e-3)  # always counter-clockwise, the way it began
+    assert angle[-1] - angle[0] > 2 * math.pi  # once round and more
+    me, green = Square("red", 0, 0, 0.0, B), Square("green", 0.0, 0.0, 0.0, B)
+    assert all(overlap(me, *p, green) <= 1e-4 for p in rel)  # never into the green block
+    far_side = rel[np.abs(rel[:, 0]) < 0.01]  # passing north and south of it
+    assert np.linalg.norm(far_side, axis=1).min() >= CLEARANCE_BLOCKS * B * 0.99
+
+
+def test_round_to_its_north_follows_the_circle():
+    t = typist(("red", 0.1, 0.0, 0.0), ("green", 0.0, 0.0, 0.0))
+    demo = clean(t, [Slide("red", (0.0, 0.1), around="green"), Slide("red", (0.0, -0.1), around="green", turn=-1)])
+    rel = demo.pos[:, 0] - demo.pos[:, 1]
+    assert np.allclose(np.linalg.norm(rel, axis=1), 0.1, atol=1e-4)  # a circle, 2 blocks out
+    angle = np.unwrap(np.arctan2(rel[:, 1], rel[:, 0]))
+    assert angle.max() == pytest.approx(math.pi / 2, abs=0.01)  # north, then clockwise back to the south
+    assert angle[-1] == pytest.approx(-math.pi / 2, abs=0.01)
+
+
+@pytest.mark.parametrize("slide, reason", [
+    (Slide("red", (0.3, 0.0)), "no room for the red block there: the green block is in the way"),
+    (Slide("red", (0.7, 0.0)), "off the table"),
+    (Slide("red", (-0.2, 0.0)), "is there already"),
+])
+def test_moves_that_cannot_be_made_say_why(slide, reason):
+    t = typist(("red", -0.2, 0.0, 0.0), ("green", 0.3, 0.01, 0.0))
+    with pytest.raises(TypedMoveError, match=reason):
+        t.add(slide)
+    assert t.slides == []
+
+
+@pytest.mark.parametrize("yaw, adjacent", [(0.0, True), (0.3, True), (math.pi / 4, False)])
+def test_next_to_is_face_to_face(yaw, adjacent):
+    lm = Square("green", 0.0, 0.0, yaw, B)
+    mover = Square("red", 0.0, 0.0, 0.0, B)
+    p = beside(mover, np.array([0.3, 0.1]), lm, np.array([0.0, 0.0]))
+    normal = p / np.linalg.norm(p)
+    assert overlap(mover, *p, lm) < 0  # apart, not touching ...
+    assert overlap(mover, *(p - normal * 0.11 * B), lm) > 0  # ... by at most a tenth of a block
+    # straight out from a face of the landmark, in its own frame
+    local = np.array([[math.cos(yaw), math.sin(yaw)], [-math.sin(yaw), math.cos(yaw)]]) @ p
+    assert min(abs(local[0]), abs(local[1])) < 1e-9 and local[0] > 0
+    # adjacent in qdc's bounds (1.2 blocks) unless a straight block cannot come that close to a turned one
+    assert (np.linalg.norm(p) <= 1.2 * B) == adjacent
+
+
+# --- typed moves in the session ---------------------------------------------------------------
+
+def pattern(key):
+    """'step qtc_c3(theme,landmark) =' -> the Pattern."""
+    template, rest = key.split(" ", 1)
+    feature, rest = rest.split("(", 1)
+    roles, rest = rest.split(")", 1)
+    op, *value = rest.split()
+    return Pattern(template, feature, tuple(roles.split(",")), op, value[0] if value else None)
+
+
+def say(s, *lines):
+    return [s.handle_text(line) for line in lines]
+
+
+def test_it_on_the_first_move_is_the_block_the_request_moves(make_session):
+    s = make_session()
+    _, r = say(s, "push the blue one toward the green one", "move it 2 blocks to the left")
+    assert r.texts == ["OK, the blue block slides 2 blocks west (1 move so far). What next? Say 'done' when you "
+                       "have finished."]
+    assert np.allclose(s.typist.positions["blue"], [0.2, 0.2]) and np.allclose(s.typist.positions["green"], [0, 0])
+
+
+@pytest.mark.parametrize("line, blocks, direction", [
+    ("now 2 blocks up", 2, (0, 1)), ("then 4 blocks to the left", 4, (-1, 0)),
+    ("move it 4 more blocks to the left", 4, (-1, 0)), ("nudge it one block right", 1, (1, 0)),
+    ("move it down 3", 3, (0, -1)), ("slide it a block to the right", 1, (1, 0)),
+])
+def test_a_count_is_kept(make_session, line, blocks, direction):
+    s = make_session()
+    say(s, "push the blue block toward the green block", "move it 2 blocks down")
+    before = s.typist.positions["blue"].copy()
+    (r,) = say(s, line)
+    assert s.state is State.RECORDING and len(s.typist.slides) == 2, r.texts
+    assert np.allclose(s.typist.positions["blue"] - before, np.array(direction) * blocks * B)
+    assert f"{blocks} block{'s' if blocks > 1 else ''}" in r.texts[0]
+
+
+def test_a_default_distance_is_said(make_session):
+    s = make_session()
+    _, r = say(s, "push the blue block toward the green block", "move it left")
+    assert r.texts[0].startswith("OK, the blue block slides 2 blocks west")
+
+
+def test_several_moves_in_one_line_all_or_none(make_session):
+    s = make_session()
+    _, r = say(s, "move the red block around the green block",
+               "move it to the east of the green block and then to its north, then to its west")
+    assert len(s.typist.slides) == 3 and "(3 moves so far)" in r.texts[0]
+    (r,) = say(s, "now to its south and then 30 blocks to the left")
+    assert len(s.typist.slides) == 3 and r.texts[0].startswith("I can't make that move: ")  # nothing added
+    assert np.allclose(s.typist.positions["red"], [-0.1, 0.0])
+
+
+@pytest.mark.parametrize("line, reason", [
+    ("move it around the green block", "That is what I am asking you to show me"),
+    ("push it toward the blue block", "I can't follow \"toward\" in a typed move"),
+    ("put it on the blue block", "typed moves slide blocks on the table"),
+    ("move it left and right", "it cannot go both west and east"),
+    ("wiggle it a bit", "I don't know the word \"wiggle\""),
+    ("move it 12 blocks up", "off the table"),
+])
+def test_a_move_that_cannot_be_read_is_refused_with_a_reason(make_session, line, reason):
+    s = make_session(scene=scene_from_json({
+        "schema": 1, "table": {"size": [1.2, 0.9]}, "block_size": B,
+        "objects": [{"id": "red", "colour": "red", "position": [0.0, 0.2]},
+                    {"id": "green", "colour": "green", "position": [0.0, 0.0]},
+                    {"id": "blue", "colour": "blue", "position": [0.0, 0.32]}]}))
+    say(s, "move the red block around the green block", "move it to the east of the green block")
+    (r,) = say(s, line)
+    assert reason in r.texts[0] and r.acts[-1].expects.value == "demonstration"
+    assert len(s.typist.slides) == 1 and s.state is State.RECORDING
+
+
+def test_round_to_its_north_in_words(make_session):
+    s = make_session()
+    _, r = say(s, "move the red block around the green block", "push it round to the east of the green block")
+    assert r.texts[0].startswith("OK, the red block slides round the green block to the east of the green block")
+    assert s.typist.slides[0].around == "green"
+    (r,) = say(s, "now clockwise to its north")
+    assert s.typist.slides[1].turn == -1 and s.typist.slides[1].around == "green"
+
+
+def test_what_is_mined_is_what_was_shown(make_session):
+    """A typed 'around' (east, north, west, south of the green block): the green block stays
+    put, the red block keeps moving, keeps about the same distance and goes round one way;
+    nothing about orientation (typed moves turn nothing)."""
+    s = make_session()
+    say(s, "move the red block around the green block", "move the red block to the east of the green block",
+        "now to its north", "now to its west", "now to its south")
+    demo = s._typed_demo()
+    assert demo.yaw is None
+    series = demo_series(demo, TL)
+    for key, fraction in [("always mos(landmark) = s", 1.0), ("always mos(theme) = m", 1.0),
+                          ("step qtc_c3(theme,landmark) =", 1.0), ("always qdc(theme,landmark) = close", 1.0),
+                          ("always qtc_c3(theme,landmark) = +", 1.0)]:
+        p = pattern(key)
+        assert holds(p, series.series[(p.feature, p.roles)])[0] == pytest.approx(fraction), key
+    assert not any(m.pattern.feature == "turn" for m in start_lesson([demo], TL).mined)
