@@ -26,6 +26,7 @@ COMMANDS: dict[str, str] = {
     "router": "agent.commands.router",
     "secure": "agent.commands.secure",
     "chat": "agent.commands.chat",
+    "web": "agent.commands.web",
     "transcribe": "agent.commands.transcribe",
     "talk": "agent.commands.talk",
     "listen": "agent.commands.listen",
