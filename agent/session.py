@@ -801,7 +801,7 @@ class Session:
                 "known": [p.to_json() for p in lesson.known]},
             "current": None if self.current is None else self.current.pattern.key,
             "answers": list(self.answers),
-            "frames": [{k: [float(x) for x in v] for k, v in f.items()} for f in self.frames],
+            "typed": None if self.typist is None else [sl.to_json() for sl in self.typist.slides],
             "last_mover": self.last_mover, "last_landmark": self.last_landmark, "last_mentioned": self.last_mentioned,
             "scene": self.scene.to_json(), "rng": self.rng.bit_generator.state, "may_teach": self.may_teach,
         }
@@ -817,7 +817,13 @@ class Session:
         self.turn, self.n_acts = int(doc["turn"]), int(doc["n_acts"])
         self.pending, self.last_done = _pending_of(doc["pending"]), _pending_of(doc["last_done"])
         self.answers = [dict(a) for a in doc["answers"]]
-        self.frames = [{k: np.array(v, dtype=float) for k, v in f.items()} for f in doc["frames"]]
+        self.scene = scene_from_json(doc["scene"])
+        self.typist = None
+        if doc["typed"] is not None:  # the typed moves again, on the table they started from (agent.typed)
+            self.typist = Typist([Square(b.id, b.position[0], b.position[1], b.yaw, b.size) for b in self.scene.objects],
+                                 self.scene.table.size, self.scene.block_size)
+            for sl in doc["typed"]:
+                self.typist.add(Slide.from_json(sl))
         self.last_mover, self.last_landmark = doc["last_mover"], doc["last_landmark"]
         self.last_mentioned = doc["last_mentioned"]
         self.scene = scene_from_json(doc["scene"])

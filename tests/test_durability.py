@@ -33,7 +33,7 @@ def test_snapshot_keeps_typed_moves_and_the_table(make_session):
     a.handle_text("move the red block to the east of the green block")
     b = make_session("t")
     b.restore(json.loads(json.dumps(a.snapshot())))
-    assert b.state.value == "recording" and len(b.frames) == 2
+    assert b.state.value == "recording" and len(b.typist.slides) == 1
     ra, rb = (s.handle_text("now to its north") for s in (a, b))
     assert ra.texts == rb.texts
 
