@@ -81,6 +81,20 @@ def test_web_listens_beyond_loopback_only_with_authentication(host):
     assert done.stderr.startswith("showme web: ") and "loopback" in done.stderr and done.stdout == ""
 
 
+def test_web_says_at_once_when_its_port_is_taken():
+    import socket
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        done = subprocess.run([str(Path(sys.executable).with_name("showme")), "web", "--port", str(port), "--no-voice"],
+                              capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and done.stdout == ""
+    assert f"cannot serve the page on 127.0.0.1:{port}" in done.stderr and "--port 0" in done.stderr
+    assert "serving under" not in done.stderr  # said before the agent started
+
+
 def test_web_page_ships_with_the_package_and_loads_nothing_from_elsewhere():
     from importlib import resources
 

@@ -56,21 +56,28 @@ def serve_web(session_factory: Callable[[], contextlib.AbstractContextManager[An
               port: int, ready: Callable[[str], None] | None = None, stop: threading.Event | None = None) -> int:
     """Serve the page on the zenoh session that `session_factory()` opens (an object with a
     `session` attribute, or a zenoh session) until `stop` is set, SIGTERM or KeyboardInterrupt."""
-    from agent.web.server import WebServer, bus_on
+    from agent.web.bus import WebBus
+    from agent.web.server import WebServer
 
     stop = stop or threading.Event()
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    with session_factory() as opened:
-        session = getattr(opened, "session", opened)
-        with WebServer(bus_on(session, keys), host=host, port=port) as web:
-            if ready is not None:
-                ready(web.url)
-            try:
-                while not stop.wait(0.5):
+    opened_session: list[Any] = []
+    # The port is taken before the agent starts: a busy port is said at once, not after loading models.
+    web = WebServer(lambda **callbacks: WebBus(opened_session[0], keys, **callbacks), host=host, port=port)
+    try:
+        with session_factory() as opened:
+            opened_session.append(getattr(opened, "session", opened))
+            with web:
+                if ready is not None:
+                    ready(web.url)
+                try:
+                    while not stop.wait(0.5):
+                        pass
+                except KeyboardInterrupt:
                     pass
-            except KeyboardInterrupt:
-                pass
+    finally:
+        web.close()
     return 0
 
 
@@ -115,7 +122,11 @@ def run(args: argparse.Namespace) -> int:
         print(ready_line(url, remote=bool(args.remote), voice=not args.no_voice), flush=True)
         print(f"showme web: open {url} in a browser (Ctrl-C stops)", file=sys.stderr, flush=True)
 
+    from nlu.models import ModelError
+
     try:
         return serve_web(opened, keys, host=args.host, port=args.port, ready=ready)
     except OSError as err:
         raise UsageError(str(err.strerror or err)) from None
+    except ModelError as err:
+        raise UsageError(f"{err}; or start the page without speech: --no-voice") from None

@@ -628,6 +628,10 @@ class WebServer:
         self._server.should_exit = True
         if self._thread is not None:
             self._thread.join(timeout=10)
+        self.close()
+
+    def close(self) -> None:
+        """Give the port back (also when the server never started)."""
         self._socket.close()
 
 
