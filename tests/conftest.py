@@ -375,7 +375,7 @@ def chromium(playwright_driver, tmp_path):
     browser talks to nothing but the page's server on loopback."""
     contexts = []
 
-    def launch(*extra_args, viewport=(1400, 1000)):
+    def launch(*extra_args, viewport=(1400, 1000), has_touch=False):
         profile = tmp_path / f"chromium-{len(contexts)}"
         args = ["--disable-background-networking", "--disable-component-update", "--disable-sync",
                 "--no-first-run", "--disable-quic", "--autoplay-policy=no-user-gesture-required", *extra_args]
@@ -385,7 +385,7 @@ def chromium(playwright_driver, tmp_path):
             args.insert(0, "--no-sandbox")  # Chromium refuses to run its sandbox as root
         context = playwright_driver.chromium.launch_persistent_context(
             str(profile), executable_path=CHROMIUM, headless=True, args=args,
-            viewport={"width": viewport[0], "height": viewport[1]})
+            viewport={"width": viewport[0], "height": viewport[1]}, has_touch=has_touch)
         contexts.append(context)
         return context
 

@@ -191,7 +191,7 @@ def test_web_tabs_have_a_session_each_and_say_what_is_not_running(web_factory, c
 
         web_endpoint = f"tcp/127.0.0.1:{free_port()}"  # peers do not route for each other: a full mesh
         _, ready = web_factory("--remote", "--connect", zenoh_endpoint, "--listen", web_endpoint)
-        context = chromium()
+        context = chromium(has_touch=True)
         one, two = (webpage.PageUser(context.new_page()) for _ in range(2))
         for tab in (one, two):
             tab.page.goto(ready["url"])
@@ -213,6 +213,12 @@ def test_web_tabs_have_a_session_each_and_say_what_is_not_running(web_factory, c
         assert [t["text"] for t in two.state("turns")][0] == "what do you know?"
         assert REQUEST not in [t["text"] for t in two.state("turns")]
         assert "around" not in " ".join(t["text"] for t in two.state("turns"))
+        red = two.block("red")
+        goal = (red["x"] - 0.15, red["y"] - 0.1)
+        two.touch_drag((red["x"], red["y"]), goal)  # a finger moves a block; both tabs see the one table
+        for tab in (one, two):
+            tab.wait(f"Math.hypot(s.shown.objects.find(o => o.id === 'red').x - {goal[0]}, "
+                     f"s.shown.objects.find(o => o.id === 'red').y - {goal[1]}) < 0.01", 20_000)
         sim.terminate()
         sim.wait(timeout=20)
         one.wait("!s.status.sim", 30_000)

@@ -99,6 +99,20 @@ class PageUser:
                 self.screenshot(halfway)
         mouse.up()
 
+    def touch_drag(self, start: tuple[float, float], end: tuple[float, float], *, seconds: float = 1.0,
+                   steps: int = 20) -> None:
+        """A finger from the table point `start` to `end` (real touch input through the DevTools
+        protocol: the page sees touch pointer events, as on a tablet)."""
+        cdp = self.page.context.new_cdp_session(self.page)
+        points = [self.page_point(start[0] + (end[0] - start[0]) * i / steps, start[1] + (end[1] - start[1]) * i / steps)
+                  for i in range(steps + 1)]
+        cdp.send("Input.dispatchTouchEvent", {"type": "touchStart", "touchPoints": [{"x": points[0][0], "y": points[0][1]}]})
+        for px, py in points[1:]:
+            time.sleep(seconds / steps)
+            cdp.send("Input.dispatchTouchEvent", {"type": "touchMove", "touchPoints": [{"x": px, "y": py}]})
+        cdp.send("Input.dispatchTouchEvent", {"type": "touchEnd", "touchPoints": []})
+        cdp.detach()
+
     # --- answering ----------------------------------------------------------------------------
 
     def answer_questions(self, answer: Any, *, max_questions: int = 12) -> list[str]:

@@ -234,6 +234,8 @@ class Tab:
         self._pose_pending: dict | None = None
         self._drag_task: asyncio.Task | None = None
         self._drag_next: tuple[DragKind, float, float] | None = None
+        self._pointer_at: tuple[float, float] | None = None
+        """Where this tab's pointer holds a block, None when it holds none."""
 
     # --- sending ---------------------------------------------------------------------------------
 
@@ -347,6 +349,9 @@ class Tab:
         if self.audio is not None:
             await asyncio.to_thread(self.audio.close)
             self.audio = None
+        if self._pointer_at is not None:  # the tab went away holding a block: put it down
+            with contextlib.suppress(BusUnavailable, RemoteError, MessageError):
+                await asyncio.to_thread(self.hub.bus.drag, DragKind.RELEASE, *self._pointer_at)
         await self._end()
 
     # --- from the page -----------------------------------------------------------------------
@@ -412,23 +417,31 @@ class Tab:
             raise ValueError("The pointer was not on the table.")
         if not self.hub.roles.get("sim"):
             raise BusUnavailable("The simulator is not running, so the blocks cannot be moved")
-        # Moves coalesce: while one query is on its way only the newest move waits behind it.
-        self._drag_next = (kind, x, y) if kind is DragKind.MOVE or self._drag_next is None else self._drag_next
-        if kind is not DragKind.MOVE:
-            await self._drag_flush()
-            await self._drag_send(kind, x, y)
-        elif self._drag_task is None or self._drag_task.done():
-            self._drag_task = asyncio.ensure_future(self._drag_flush())
+        if kind is DragKind.MOVE:
+            # Moves coalesce: while one is on its way to the simulator only the newest waits behind it.
+            self._drag_next = (kind, x, y)
+            if self._drag_task is None or self._drag_task.done():
+                self._drag_task = asyncio.ensure_future(self._drag_moves())
+            return
+        if self._drag_task is not None:
+            await self._drag_task  # the moves before a press or release go first
+        self._drag_next = None
+        await self._drag_send(kind, x, y)
 
-    async def _drag_flush(self) -> None:
-        while self._drag_next is not None and self._drag_next[0] is DragKind.MOVE:
+    async def _drag_moves(self) -> None:
+        while self._drag_next is not None:
             kind, x, y = self._drag_next
             self._drag_next = None
-            await self._drag_send(kind, x, y)
-        self._drag_next = None
+            try:
+                await self._drag_send(kind, x, y)
+            except (BusUnavailable, RemoteError) as err:
+                self.send({"type": "notice", "text": _plain(err, "The block could not be moved")})
+                self._drag_next = None
+                return
 
     async def _drag_send(self, kind: DragKind, x: float, y: float) -> None:
         held = await asyncio.to_thread(self.hub.bus.drag, kind, x, y)
+        self._pointer_at = (x, y) if kind is not DragKind.RELEASE and held is not None else None
         if kind is not DragKind.MOVE:
             self.send({"type": "held", "obj": held if kind is DragKind.PRESS else None})
 
