@@ -81,6 +81,46 @@ def test_web_listens_beyond_loopback_only_with_authentication(host):
     assert done.stderr.startswith("showme web: ") and "loopback" in done.stderr and done.stdout == ""
 
 
+def test_web_basic_auth_admits_only_a_known_user_with_its_password(zenoh_pair):
+    """The page's check for the secure profile: no credentials, an unknown user or a wrong password
+    get 401 (on the page, its status and its WebSocket); the right ones get the page."""
+    import base64
+    import urllib.error
+    import urllib.request
+
+    from agent.bus.keys import Keys
+    from agent.web.bus import WebBus
+    from agent.web.server import WebServer, basic_auth
+
+    _, client = zenoh_pair
+    opened = []
+
+    def factory(*, user="", **callbacks):
+        opened.append(user)
+        return WebBus(client, Keys(), **callbacks)
+
+    def get(url, user=None, password=None):
+        req = urllib.request.Request(url)
+        if user is not None:
+            req.add_header("Authorization", "Basic " + base64.b64encode(f"{user}:{password}".encode()).decode())
+        try:
+            with urllib.request.urlopen(req, timeout=10) as resp:
+                return resp.status, resp.read()
+        except urllib.error.HTTPError as err:
+            return err.code, err.read()
+
+    with WebServer(factory, port=0, authenticate=basic_auth({"alice": "s3cret:x", "bob": "other"})) as web:
+        assert get(web.url)[0] == 401
+        assert get(web.url, "alice", "wrong")[0] == 401
+        assert get(web.url, "mallory", "s3cret:x")[0] == 401
+        assert get(web.url + "status", "bob", "s3cret:x")[0] == 401
+        code, body = get(web.url, "alice", "s3cret:x")
+        assert code == 200 and b'<canvas id="table"' in body
+        code, body = get(web.url + "status", "alice", "s3cret:x")
+        assert code == 200 and b'"agent":false' in body
+    assert opened == ["alice"]  # a bus only for the user who logged in
+
+
 def test_web_says_at_once_when_its_port_is_taken():
     import socket
 

@@ -64,7 +64,8 @@ def serve_web(session_factory: Callable[[], contextlib.AbstractContextManager[An
         signal.signal(signal.SIGTERM, lambda *_: stop.set())
     opened_session: list[Any] = []
     # The port is taken before the agent starts: a busy port is said at once, not after loading models.
-    web = WebServer(lambda **callbacks: WebBus(opened_session[0], keys, **callbacks), host=host, port=port)
+    web = WebServer(lambda *, user="", **callbacks: WebBus(opened_session[0], keys, **callbacks), host=host,
+                    port=port)
     try:
         with session_factory() as opened:
             opened_session.append(getattr(opened, "session", opened))

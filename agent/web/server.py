@@ -76,6 +76,32 @@ def check_host(host: str, *, authenticated: bool) -> str:
     return host
 
 
+def basic_auth(passwords: Mapping[str, str]) -> Callable[[Any], str | None]:
+    """An `authenticate` for create_app: HTTP Basic credentials checked against `passwords`
+    (user -> password, e.g. the secure profile's users); the user name, or None to refuse.
+    Compared in constant time; only over TLS is the password not readable on the way."""
+    import base64
+    import hmac
+
+    known = {u.encode("utf-8"): p.encode("utf-8") for u, p in passwords.items()}
+
+    def authenticate(conn: Any) -> str | None:
+        header = conn.headers.get("authorization", "")
+        scheme, _, value = header.partition(" ")
+        if scheme.lower() != "basic":
+            return None
+        try:
+            user, sep, password = base64.b64decode(value.strip(), validate=True).partition(b":")
+        except ValueError:
+            return None
+        expected = known.get(user)
+        if not sep or expected is None or not hmac.compare_digest(password, expected):
+            return None
+        return user.decode("utf-8")
+
+    return authenticate
+
+
 def wav_bytes(pcm: bytes, rate: int = 16000) -> bytes:
     """s16le mono PCM as a WAV file (what the page plays)."""
     out = io.BytesIO()
@@ -125,10 +151,14 @@ def last_performance(history: list[tuple[float, ScenePoses]], since: float) -> l
 
 
 class Hub:
-    """Every open tab and the bus they share; lives on the event loop's thread."""
+    """One identity the server speaks to the bus as (anonymous on loopback; each user of the secure
+    profile its own): its WebBus, the tabs that use it and what its bus shows. Lives on the event
+    loop's thread."""
 
-    def __init__(self, bus_factory: Callable[..., contextlib.AbstractContextManager[WebBus]]) -> None:
+    def __init__(self, bus_factory: Callable[..., contextlib.AbstractContextManager[WebBus]], user: str = "") -> None:
         self.bus_factory = bus_factory
+        self.user = user
+        """The user name ('' for the anonymous loopback page)."""
         self.bus: WebBus | None = None
         self.loop: asyncio.AbstractEventLoop | None = None
         self.tabs: set[Tab] = set()
@@ -137,21 +167,20 @@ class Hub:
         self.table: list[float] | None = None
         self._stack = contextlib.ExitStack()
 
-    # --- lifetime (Starlette's lifespan) -------------------------------------------------------
+    # --- lifetime -----------------------------------------------------------------------------
 
-    @contextlib.asynccontextmanager
-    async def lifespan(self, app: Starlette) -> Any:
+    async def open(self) -> "Hub":
         self.loop = asyncio.get_running_loop()
         self.bus = await asyncio.to_thread(
-            lambda: self._stack.enter_context(self.bus_factory(on_poses=self._poses_from_zenoh,
+            lambda: self._stack.enter_context(self.bus_factory(user=self.user, on_poses=self._poses_from_zenoh,
                                                                on_presence=self._presence_from_zenoh)))
         self.roles = self.bus.roles()
-        try:
-            yield
-        finally:
-            for tab in list(self.tabs):
-                await tab.close()
-            await asyncio.to_thread(self._stack.close)
+        return self
+
+    async def close(self) -> None:
+        for tab in list(self.tabs):
+            await tab.close()
+        await asyncio.to_thread(self._stack.close)
 
     # --- from zenoh's threads: only hand over to the loop -----------------------------------
 
@@ -535,33 +564,60 @@ def static_dir() -> str:
     return str(resources.files("agent.web") / "static")
 
 
+Authenticate = Callable[[Request | WebSocket], "str | None"]
+"""The secure profile's check of a request: the user name it authenticates, None to refuse it."""
+
+
 def create_app(bus_factory: Callable[..., contextlib.AbstractContextManager[WebBus]],
-               *, authenticate: Callable[[Request | WebSocket], bool] | None = None) -> Starlette:
+               *, authenticate: Authenticate | None = None) -> Starlette:
     """The Starlette app: the page at /, its files at /static, one WebSocket per tab at /ws.
 
-    `bus_factory(on_poses=..., on_presence=...)` opens the WebBus; `authenticate(request)` (the
-    secure profile's check) must accept every request when given."""
-    hub = Hub(bus_factory)
+    `bus_factory(user=..., on_poses=..., on_presence=...)` opens a WebBus speaking as `user` ('' on
+    loopback). With `authenticate` every request must name a user it accepts (HTTP Basic), and each
+    user's tabs share that user's bus; without, every tab shares one anonymous bus."""
+    hubs: dict[str, Hub] = {}
+    opening = asyncio.Lock()
     root = static_dir()
 
-    def allowed(conn: Request | WebSocket) -> bool:
-        return authenticate is None or authenticate(conn)
+    def user_of(conn: Request | WebSocket) -> str | None:
+        return "" if authenticate is None else authenticate(conn)
+
+    async def hub_for(user: str) -> Hub:
+        async with opening:
+            if user not in hubs:
+                hubs[user] = await Hub(bus_factory, user).open()
+            return hubs[user]
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: Starlette) -> Any:
+        if authenticate is None:
+            await hub_for("")
+        try:
+            yield
+        finally:
+            for hub in list(hubs.values()):
+                await hub.close()
+
+    refused = {"status_code": 401, "headers": {"WWW-Authenticate": 'Basic realm="showme", charset="UTF-8"'}}
 
     async def index(request: Request) -> Response:
-        if not allowed(request):
-            return Response("Authentication required", status_code=401,
-                            headers={"WWW-Authenticate": 'Basic realm="showme"'})
+        if user_of(request) is None:
+            return Response("Log in with your showme user name and password.", **refused)
         return FileResponse(f"{root}/index.html", headers={"Cache-Control": "no-store"})
 
     async def status(request: Request) -> Response:
-        if not allowed(request):
-            return Response(status_code=401, headers={"WWW-Authenticate": 'Basic realm="showme"'})
+        user = user_of(request)
+        if user is None:
+            return Response(**refused)
+        hub = await hub_for(user)
         return JSONResponse({**hub.status(), "tabs": len(hub.tabs)})
 
     async def ws_endpoint(ws: WebSocket) -> None:
-        if not allowed(ws):
+        user = user_of(ws)
+        if user is None:
             await ws.close(code=4401)
             return
+        hub = await hub_for(user)
         await ws.accept()
         tab = Tab(hub, ws)
         hub.tabs.add(tab)
@@ -591,8 +647,8 @@ def create_app(bus_factory: Callable[..., contextlib.AbstractContextManager[WebB
 
     app = Starlette(routes=[Route("/", index), Route("/status", status), WebSocketRoute("/ws", ws_endpoint),
                             Mount("/static", app=StaticFiles(directory=root), name="static")],
-                    lifespan=hub.lifespan)
-    app.state.hub = hub
+                    lifespan=lifespan)
+    app.state.hubs = hubs
     return app
 
 
@@ -602,7 +658,7 @@ class WebServer:
     `port` 0 picks a free one; `url` says where the page is."""
 
     def __init__(self, bus_factory: Callable[..., contextlib.AbstractContextManager[WebBus]], *,
-                 host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, authenticate: Any = None,
+                 host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, authenticate: Authenticate | None = None,
                  ssl_certfile: str | None = None, ssl_keyfile: str | None = None) -> None:
         import uvicorn
 
@@ -649,11 +705,12 @@ class WebServer:
 
 
 def bus_on(session: Any, keys: Any) -> Callable[..., WebBus]:
-    """A bus factory on a zenoh session someone else owns (`showme run --web`, `showme web`)."""
-    def factory(**callbacks: Any) -> WebBus:
+    """A bus factory on a zenoh session someone else owns (`showme run --web`, `showme web`): the
+    anonymous loopback page's."""
+    def factory(*, user: str = "", **callbacks: Any) -> WebBus:
         return WebBus(session, keys, **callbacks)
     return factory
 
 
 __all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "Hub", "NotLoopback", "Tab", "WebServer", "check_host", "create_app",
-           "bus_on", "last_performance", "wav_bytes"]
+           "basic_auth", "bus_on", "last_performance", "wav_bytes"]
