@@ -341,14 +341,20 @@ function roundRect(g, x, y, w, h, r) {
 
 // --- the table: dragging a block ----------------------------------------------------------------
 
-function blockAt(x, y) {
+// The block under the table point (x, y), within `slack` metres of its edge, and the point on its
+// top face nearest to (x, y) (what the simulator's ray from above must hit).
+function blockAt(x, y, slack = 0.008) {
   if (!app.shown) return null;
   for (const o of [...app.shown.objects].sort((a, b) => b.z - a.z)) {
     const dx = x - o.x, dy = y - o.y;
     const c = Math.cos(-o.yaw), s = Math.sin(-o.yaw);
     const lx = dx * c - dy * s, ly = dx * s + dy * c;
-    const half = o.size / 2 + 0.008;  // a little slack for fingers
-    if (Math.abs(lx) <= half && Math.abs(ly) <= half) return o;
+    const half = o.size / 2;
+    if (Math.abs(lx) <= half + slack && Math.abs(ly) <= half + slack) {
+      const cx = Math.max(-0.8 * half, Math.min(0.8 * half, lx)), cy = Math.max(-0.8 * half, Math.min(0.8 * half, ly));
+      const cb = Math.cos(o.yaw), sb = Math.sin(o.yaw);
+      return { block: o, at: [o.x + cx * cb - cy * sb, o.y + cx * sb + cy * cb] };
+    }
   }
   return null;
 }
@@ -365,14 +371,13 @@ let moveQueued = null;
 canvas.addEventListener("pointerdown", (e) => {
   if (app.playing || app.state === "performing" || !app.status.sim) return;
   const [x, y] = pointerTable(e);
-  const o = blockAt(x, y);
-  if (!o) return;
+  const hit = blockAt(x, y, e.pointerType === "touch" ? 0.03 : 0.008);  // fingers are wider than blocks
+  if (!hit) return;
   e.preventDefault();
   canvas.setPointerCapture(e.pointerId);
   canvas.classList.add("grabbing");
-  app.pointer = { id: o.id, x, y };
-  // press at the block's centre side of the point: the server's ray finds the block under it
-  send({ op: "drag", kind: "press", x, y });
+  app.pointer = { id: hit.block.id, x, y };
+  send({ op: "drag", kind: "press", x: hit.at[0], y: hit.at[1] });
   render();
 });
 canvas.addEventListener("pointermove", (e) => {
