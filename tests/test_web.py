@@ -69,7 +69,7 @@ def test_web_last_performance_starts_at_the_reset_that_set_up_its_scene():
 
 @pytest.mark.parametrize("host", ["0.0.0.0", "192.0.2.7", "::"])
 def test_web_listens_beyond_loopback_only_with_authentication(host):
-    from agent.web.server import NotLoopback, check_host
+    from agent.web.address import NotLoopback, check_host
 
     assert check_host("127.0.0.1", authenticated=False) == "127.0.0.1"
     with pytest.raises(NotLoopback, match="loopback"):
@@ -119,6 +119,17 @@ def test_web_basic_auth_admits_only_a_known_user_with_its_password(zenoh_pair):
         code, body = get(web.url + "status", "alice", "s3cret:x")
         assert code == 200 and b'"agent":false' in body
     assert opened == ["alice"]  # a bus only for the user who logged in
+
+
+def test_web_commands_parse_without_the_web_framework():
+    """Regression: every `showme` command broke in an environment set up before the web page's
+    dependencies (the options imported Starlette); the options and --help load without it."""
+    code = ("import sys; sys.modules.update(starlette=None, uvicorn=None, websockets=None); "
+            "from agent.cli import build_parser; p = build_parser(); "
+            "a = p.parse_args(['web', '--port', '0']); b = p.parse_args(['run', '--web']); print(a.port, b.web_port)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["0", "7480"]
 
 
 def test_web_says_at_once_when_its_port_is_taken():

@@ -91,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
 
     web = None
     if args.web:
-        from agent.web.server import NotLoopback, check_host
+        from agent.web.address import NotLoopback, check_host
 
         try:
             web = {"host": check_host(args.web_host, authenticated=False), "port": args.web_port}

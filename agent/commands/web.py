@@ -23,7 +23,7 @@ HELP = "the browser page: see the table, talk or type, drag a block to demonstra
 
 def add_web_options(parser: argparse.ArgumentParser, *, prefix: str = "") -> None:
     """--host/--port (or --web-host/--web-port for `showme run --web`)."""
-    from agent.web.server import DEFAULT_HOST, DEFAULT_PORT
+    from agent.web.address import DEFAULT_HOST, DEFAULT_PORT
 
     group = parser.add_argument_group("web page")
     group.add_argument(f"--{prefix}host", default=DEFAULT_HOST, metavar="ADDRESS",
@@ -86,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     from agent.bus.config import ConfigError, config_from_args
     from agent.bus.keys import BadId, Keys
     from agent.cli import UsageError
-    from agent.web.server import NotLoopback, check_host
+    from agent.web.address import NotLoopback, check_host
 
     try:
         keys = Keys(args.key_root)

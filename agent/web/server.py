@@ -34,17 +34,10 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from agent.bus.messages import Act, DragKind, Expects, MessageError, ScenePoses
 from agent.bus.node import RemoteError
+from agent.web.address import DEFAULT_HOST, DEFAULT_PORT, NotLoopback, check_host
 from agent.web.bus import BusUnavailable, SessionEvent, WebBus, encode_for_browser
 
 _LOGGER = logging.getLogger(__name__)
-
-DEFAULT_HOST = "127.0.0.1"
-"""Where the page is served unless told otherwise: this machine only."""
-DEFAULT_PORT = 7480
-"""The page's default port (zenoh's 7447 and this one are easy to tell apart)."""
-
-LOOPBACK_HOSTS = frozenset({"127.0.0.1", "localhost", "::1"})
-"""Hosts that keep the page on this machine."""
 
 POSE_HISTORY = 6000
 """Pose frames the server keeps (a little over three minutes at 30 Hz): the last performance is
@@ -57,23 +50,6 @@ SEND_QUEUE = 256
 """Messages waiting for a slow tab; past this, live pose frames are skipped (never turns)."""
 
 ROLE_NAMES = {"agent": "The agent", "sim": "The simulator", "asr": "Speech recognition", "tts": "Spoken replies"}
-
-
-class NotLoopback(ValueError):
-    """The page was asked to listen beyond this machine without authentication."""
-
-
-def check_host(host: str, *, authenticated: bool) -> str:
-    """`host` if the page may listen there: loopback always, another address only with the secure
-    profile's authentication (NotLoopback otherwise, saying what is missing)."""
-    if host in LOOPBACK_HOSTS or host.startswith("127."):
-        return host
-    if not authenticated:
-        raise NotLoopback(
-            f"the page would listen on {host}, beyond this machine, where anyone who reaches it could talk to the "
-            "agent and move the blocks; it listens only on loopback (127.0.0.1) unless the secure profile's "
-            "authentication is on (--secure)")
-    return host
 
 
 def basic_auth(passwords: Mapping[str, str]) -> Callable[[Any], str | None]:
