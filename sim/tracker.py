@@ -6,8 +6,9 @@ A `PoseSource` yields ScenePoses frames; `Tracker` paces recorded ones by their 
 - `SimSource`: the simulator's ground truth (its scene/poses), with optional Gaussian noise.
 - `ReplaySource`: a recording: CSV `frame,object,x,y[,z]`, the real demonstrations of
   data/real_demos (one selected by action:session:demo), or our JSON demo.
-- A real tracker (fiducial markers, a depth camera...) is a PoseSource subclass whose
-  `frames()` yields live frames with `is_live = True`; see `PoseSource`.
+- `sim.camera.ArucoSource`: a camera, video file or folder of images with ArUco markers on
+  the blocks (docs/tracker.md); other real trackers (a depth camera...) are PoseSource
+  subclasses too, whose `frames()` yields live frames with `is_live = True`.
 
 The parsing and noise functions are pure and take `rng` as an argument.
 """
@@ -49,6 +50,9 @@ FPS = 30.0
 
 DEFAULT_COLOURS = ("red", "green", "blue", "yellow", "orange", "purple", "cyan", "magenta")
 """Colours given to recorded objects whose id is not a colour name, in order of appearance."""
+
+SUBSCRIBER_WAIT_S = 5.0
+"""A recording or video starts when a scene/poses subscriber is there, or after this long."""
 
 REAL_BLOCK_SIZE = 0.15
 """Edge of the real blocks of data/real_demos, metres."""
@@ -399,20 +403,28 @@ class Tracker:
 def run_tracker(config: zenoh.Config, keys: Keys, *, replay: str | None = None, select: str | None = None,
                 ids: Mapping[str, str] | None = None, speed: float = 1.0, sigma_m: float = 0.0, seed: int = 0,
                 loop: bool = False, from_sim: bool = False, sim_keys: Keys | None = None,
-                instance: str | None = None, stop: threading.Event | None = None) -> int:
-    """`showme tracker`: publish a recording or the simulator's noisy ground truth; returns frames published."""
+                instance: str | None = None, stop: threading.Event | None = None,
+                source: PoseSource | None = None) -> int:
+    """`showme tracker`: publish a recording, the simulator's noisy ground truth or `source` (a
+    camera's, sim.camera.ArucoSource; closed at the end); returns frames published."""
     rng = np.random.default_rng(seed)
     stop = stop or threading.Event()
     with zenoh.open(config) as session:
         binding: dict[str, str] = {}
-        if from_sim:
-            source: PoseSource = SimSource(session, sim_keys or keys, sigma_m=sigma_m, rng=rng, stop=stop)
-        else:
+        if source is None and from_sim:
+            source = SimSource(session, sim_keys or keys, sigma_m=sigma_m, rng=rng, stop=stop)
+        elif source is None:
             frames, binding = load_recording(replay or "", select=select, ids=ids)
             source = ReplaySource(frames, sigma_m=sigma_m, rng=rng, loop=loop)
         try:
             with Tracker(session, source, keys, speed=speed, instance=instance, binding=binding) as tracker:
                 _LOGGER.info("tracker %s publishing on %s", tracker.node.source, keys.scene_poses())
+                if not source.is_live:
+                    # a recording or video played to nobody is lost: give subscribers a moment to connect
+                    deadline = time.monotonic() + SUBSCRIBER_WAIT_S
+                    while not tracker._publisher.matching_status.matching and time.monotonic() < deadline:
+                        if stop.wait(0.05):
+                            break
                 try:
                     return tracker.run(stop)
                 except KeyboardInterrupt:

@@ -347,3 +347,39 @@ def gui_sim(xvfb_display, tmp_path):
     proc.stdout.close()
     if proc.returncode != 0:
         pytest.fail(f"`showme sim --gui` exited with {proc.returncode}: {stderr_path.read_text()[-3000:]}")
+
+
+# --- the camera tracker (sim/camera.py, sim/detection.py, sim/calibration.py) -----------
+
+
+@pytest.fixture(scope="session")
+def tracker_footage(tmp_path_factory):
+    """Synthetic webcam footage rendered once per session (sim.film): four marked blocks, table
+    markers at the corners of a 0.8 x 0.5 m rectangle, red pushed clockwise round green by a hand
+    that covers it for half a second, a printed copy of red's marker lying far away twice, the light
+    dimming, motion blur, noise and MPEG-4 loss. A namespace with the video, its ground truth
+    (one ScenePoses per frame), the script, the blocks (and their file), the table layout and
+    the camera."""
+    import types
+
+    import numpy as np
+
+    from sim.film import Effects, FilmCamera, around_script, film
+    from sim.markers import BlockMarkers, TableMarkers
+
+    folder = tmp_path_factory.mktemp("footage")
+    blocks = BlockMarkers.of(["red", "green", "blue", "yellow"])
+    table = TableMarkers.rectangle(0.8, 0.5)
+    camera = FilmCamera()
+    still = {"blue": (0.25, 0.18, 0.3), "yellow": (-0.3, 0.2, -0.5)}
+    # 20 fps with the shutter open 35% of a frame: the blur of a 1/57 s exposure
+    # red goes round at 2.4 block sizes, clear of the distance labels' bounds (1.2 and 3 blocks)
+    script = around_script(mover="red", landmark="green", still=still, radius=0.12, fps=20.0,
+                           cover=(0.45, 0.55), loose=((0.25, 0.3), (0.52, 0.535)))
+    video = folder / "around.mp4"
+    truth = film(blocks, script, video, camera=camera, table=table, rng=np.random.default_rng(1),
+                 effects=Effects(exposure=0.35))
+    blocks_path = folder / "blocks.json"
+    blocks.save(blocks_path)
+    return types.SimpleNamespace(video=video, truth=truth, script=script, blocks=blocks, blocks_path=blocks_path,
+                                 table=table, camera=camera, folder=folder)
