@@ -23,7 +23,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from sim.markers import TableMarkers
+from sim.markers import TableMarkers, read_json
 
 CALIBRATION_SCHEMA = 1
 """Version of the calibration and intrinsics documents."""
@@ -58,16 +58,6 @@ def _size(value: Any, where: str) -> tuple[int, int]:
             or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in value)):
         raise CalibrationError(f"{where} must be [width, height] in pixels, got {value!r}")
     return int(value[0]), int(value[1])
-
-
-def _read(path: str | Path) -> Any:
-    path = Path(path)
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except OSError as err:
-        raise CalibrationError(f"{path}: cannot read: {err.strerror}") from None
-    except (ValueError, UnicodeDecodeError) as err:
-        raise CalibrationError(f"{path}: not JSON: {err}") from None
 
 
 # --- intrinsics -----------------------------------------------------------------------------------
@@ -131,7 +121,7 @@ class Intrinsics:
 
     @classmethod
     def load(cls, path: str | Path) -> "Intrinsics":
-        return cls.from_json(_read(path), f"{Path(path).name}: ")
+        return cls.from_json(read_json(path, CalibrationError), f"{Path(path).name}: ")
 
     def save(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(self.to_json(), indent=2) + "\n", encoding="utf-8")
@@ -183,7 +173,8 @@ class CalibrationQuality:
     """The largest such distance."""
     held_out_mm: float | None
     """The largest mean corner error of a marker left out of the fit and predicted by the others
-    (None with fewer than 3 markers): what to expect between the markers."""
+    (None with fewer than 3 markers): an upper bound, since it extrapolates to a corner of the
+    area where the tracker interpolates between the markers."""
     reprojection_px: float
     """RMS distance in pixels between the corners seen and the camera model's projection of their spots."""
     n_markers: int
@@ -200,7 +191,8 @@ class CalibrationQuality:
                    float(doc["reprojection_px"]), int(doc["n_markers"]))
 
     def summary(self) -> str:
-        held = "" if self.held_out_mm is None else f"; a marker left out is predicted within {self.held_out_mm:.1f} mm"
+        held = ("" if self.held_out_mm is None else
+                f"; a marker left out and found from the others is off by at most {self.held_out_mm:.1f} mm")
         return (f"reprojection error on the table: median {self.median_mm:.1f} mm, max {self.max_mm:.1f} mm over "
                 f"{4 * self.n_markers} corners of {self.n_markers} markers{held} ({self.reprojection_px:.2f} px)")
 
@@ -298,7 +290,7 @@ class TableCalibration:
 
     @classmethod
     def load(cls, path: str | Path) -> "TableCalibration":
-        return cls.from_json(_read(path), f"{Path(path).name}: ")
+        return cls.from_json(read_json(path, CalibrationError), f"{Path(path).name}: ")
 
     def save(self, path: str | Path) -> None:
         try:

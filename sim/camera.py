@@ -26,9 +26,9 @@ import cv2
 import numpy as np
 
 from agent.bus.messages import ScenePoses
-from sim.calibration import CalibrationError, TableCalibration
+from sim.calibration import CalibrationError, Intrinsics, TableCalibration, calibrate
 from sim.detection import Detection, MarkerDetector, MarkerTracker, TrackParams
-from sim.markers import BlockMarkers
+from sim.markers import BlockMarkers, TableMarkers
 from sim.tracker import PoseSource, TrackerError
 
 _LOGGER = logging.getLogger(__name__)
@@ -288,6 +288,28 @@ def open_reader(*, camera: str | int | None = None, video: str | os.PathLike[str
     if video is not None:
         return VideoReader(video, fps=fps)
     return ImageFolderReader(images, fps=fps)
+
+
+def calibrate_from(reader: FrameReader, layout: TableMarkers, *, n_frames: int = 10,
+                   intrinsics: Intrinsics | None = None) -> tuple[TableCalibration, Frame, list[Detection]]:
+    """The table calibration from the reader's first n_frames frames (sim.calibration.calibrate),
+    with the first frame and what was found in it (for a picture to check by eye)."""
+    if n_frames < 1:
+        raise CameraError(f"calibrating needs at least 1 frame, got {n_frames}")
+    detector = MarkerDetector(layout.dictionary)
+    observations: list[dict[int, np.ndarray]] = []
+    first: tuple[Frame, list[Detection]] | None = None
+    for frame in reader:
+        detections = detector.detect(frame.image)
+        if first is None:
+            first = (frame, detections)
+        observations.append({d.marker: d.corners for d in detections})
+        if len(observations) >= n_frames:
+            break
+    if first is None:
+        raise CameraError("no frames to calibrate from")
+    size = (first[0].image.shape[1], first[0].image.shape[0])
+    return calibrate(observations, layout, size, intrinsics), first[0], first[1]
 
 
 # --- the pose source --------------------------------------------------------------------------

@@ -519,3 +519,52 @@ def film(blocks: BlockMarkers, script: Script, path: str | Path, *, camera: Film
                 yield f.render(shot)
         write_video(path, images(), script.fps)
     return truth
+
+
+# --- comparing a tracker with the truth -------------------------------------------------------------
+
+@dataclass(frozen=True, slots=True, eq=False)
+class TrackingErrors:
+    """A tracked stream against the ground truth, frame by frame (same t)."""
+
+    position: np.ndarray
+    """Distance from the truth of every observed pose, block sizes, shape (n_observed,)."""
+    yaw_deg: np.ndarray
+    """Yaw error of every observed pose, degrees, shape (n_observed,)."""
+    observed: dict[str, float]
+    """Per block, the fraction of frames in which it was published as observed."""
+    n_frames: int
+
+    @property
+    def worst(self) -> float:
+        """The largest error of an observed pose, block sizes (a false jump shows here)."""
+        return float(self.position.max()) if self.position.size else 0.0
+
+    def summary(self) -> dict[str, float]:
+        p, y = self.position, self.yaw_deg
+        return {"position_median_blocks": float(np.median(p)), "position_p95_blocks": float(np.percentile(p, 95)),
+                "position_max_blocks": self.worst, "yaw_median_deg": float(np.median(y)),
+                "yaw_p95_deg": float(np.percentile(y, 95)),
+                **{f"observed_{k}": v for k, v in self.observed.items()}}
+
+
+def tracking_errors(tracked: Sequence[ScenePoses], truth: Sequence[ScenePoses]) -> TrackingErrors:
+    """Errors of the observed poses of `tracked` against `truth` (positions in block sizes of
+    each block); ValueError when the frames do not line up."""
+    if len(tracked) != len(truth):
+        raise ValueError(f"{len(tracked)} tracked frames for {len(truth)} true ones")
+    pos, yaw = [], []
+    seen: dict[str, int] = {o.id: 0 for o in truth[0].objects} if truth else {}
+    for got, want in zip(tracked, truth):
+        if not math.isclose(got.t, want.t, abs_tol=1e-6):
+            raise ValueError(f"a tracked frame at t={got.t} against a true one at t={want.t}")
+        true = {o.id: o for o in want.objects}
+        for o in got.objects:
+            if not o.observed or o.id not in true:
+                continue
+            t = true[o.id]
+            pos.append(math.dist(o.position[:2], t.position[:2]) / t.size)
+            yaw.append(abs(math.degrees(math.atan2(math.sin(o.yaw - t.yaw), math.cos(o.yaw - t.yaw)))))
+            seen[o.id] = seen.get(o.id, 0) + 1
+    n = len(truth)
+    return TrackingErrors(np.array(pos), np.array(yaw), {k: v / max(1, n) for k, v in seen.items()}, n)

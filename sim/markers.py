@@ -87,14 +87,36 @@ def _unknown(doc: Mapping[str, Any], known: set[str], where: str) -> None:
         raise MarkerError(f"{where}{extra[0]}: unknown field; fields: {', '.join(sorted(known))}")
 
 
-def _read_json(path: str | Path) -> Any:
+def read_json(path: str | Path, error: type[ValueError] = MarkerError) -> Any:
+    """The JSON document of a file; `error` (the caller's error type) saying why not."""
     path = Path(path)
     try:
         return json.loads(path.read_text(encoding="utf-8"))
     except OSError as err:
-        raise MarkerError(f"{path}: cannot read: {err.strerror}") from None
+        raise error(f"{path}: cannot read: {err.strerror}") from None
     except (ValueError, UnicodeDecodeError) as err:
-        raise MarkerError(f"{path}: not JSON: {err}") from None
+        raise error(f"{path}: not JSON: {err}") from None
+
+
+def _entries(doc: Mapping[str, Any], key: str, fields: set[str], required: Sequence[str],
+             where: str) -> list[tuple[str, dict[str, Any]]]:
+    """The objects of the list doc[key], each with its place ('blocks[2].'), checked for
+    unknown and missing fields."""
+    shape = "{" + ", ".join(required) + "}"
+    raw = doc.get(key)
+    if not isinstance(raw, list):
+        raise MarkerError(f"{where}{key} must be a list of {shape}, got {raw!r}")
+    out = []
+    for i, entry in enumerate(raw):
+        at = f"{where}{key}[{i}]."
+        if not isinstance(entry, dict):
+            raise MarkerError(f"{at[:-1]} must be an object {shape}, got {entry!r}")
+        _unknown(entry, fields, at)
+        for name in required:
+            if name not in entry:
+                raise MarkerError(f"{at}{name} is missing")
+        out.append((at, entry))
+    return out
 
 
 # --- the blocks ---------------------------------------------------------------------------------
@@ -181,18 +203,8 @@ class BlockMarkers:
             raise MarkerError(f"{where}schema {doc.get('schema')!r} is not supported (this version reads {MARKERS_SCHEMA})")
         size = _number(doc, "block_size", where, 0.05)
         marker_size = _number(doc, "marker_size", where, round(size * DEFAULT_MARKER_FRACTION, 4))
-        raw = doc.get("blocks")
-        if not isinstance(raw, list):
-            raise MarkerError(f"{where}blocks must be a list of {{marker, id, colour}}, got {raw!r}")
         blocks = []
-        for i, b in enumerate(raw):
-            at = f"{where}blocks[{i}]."
-            if not isinstance(b, dict):
-                raise MarkerError(f"{at[:-1]} must be an object {{marker, id, colour}}, got {b!r}")
-            _unknown(b, {"marker", "id", "colour", "size", "marker_size"}, at)
-            for key in ("marker", "id"):
-                if key not in b:
-                    raise MarkerError(f"{at}{key} is missing")
+        for at, b in _entries(doc, "blocks", {"marker", "id", "colour", "size", "marker_size"}, ("marker", "id"), where):
             obj = b["id"]
             colour = b.get("colour", obj if obj in PALETTE else None)
             if colour is None:
@@ -208,7 +220,7 @@ class BlockMarkers:
 
     @classmethod
     def load(cls, path: str | Path) -> "BlockMarkers":
-        return cls.from_json(_read_json(path), f"{Path(path).name}: ")
+        return cls.from_json(read_json(path), f"{Path(path).name}: ")
 
     def save(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(self.to_json(), indent=2) + "\n", encoding="utf-8")
@@ -286,17 +298,8 @@ class TableMarkers:
             raise MarkerError(f"{where}a table layout is a JSON object with 'markers', got {type(doc).__name__}")
         _unknown(doc, {"schema", "dictionary", "marker_size", "markers"}, where)
         size = _number(doc, "marker_size", where, TABLE_MARKER_SIZE)
-        raw = doc.get("markers")
-        if not isinstance(raw, list):
-            raise MarkerError(f"{where}markers must be a list of {{marker, x, y}}, got {raw!r}")
         markers = []
-        for i, m in enumerate(raw):
-            at = f"{where}markers[{i}]."
-            if not isinstance(m, dict):
-                raise MarkerError(f"{at[:-1]} must be an object {{marker, x, y}}, got {m!r}")
-            _unknown(m, {"marker", "x", "y", "size", "yaw"}, at)
-            if "marker" not in m:
-                raise MarkerError(f"{at}marker is missing")
+        for at, m in _entries(doc, "markers", {"marker", "x", "y", "size", "yaw"}, ("marker", "x", "y"), where):
             markers.append(TableMarker(marker=m["marker"], x=_number(m, "x", at), y=_number(m, "y", at),
                                        size=_number(m, "size", at, size), yaw=_number(m, "yaw", at, 0.0)))
         return cls(dictionary=str(doc.get("dictionary", DEFAULT_DICTIONARY)), markers=tuple(markers))
@@ -308,7 +311,7 @@ class TableMarkers:
 
     @classmethod
     def load(cls, path: str | Path) -> "TableMarkers":
-        return cls.from_json(_read_json(path), f"{Path(path).name}: ")
+        return cls.from_json(read_json(path), f"{Path(path).name}: ")
 
 
 # --- images of markers ----------------------------------------------------------------------------

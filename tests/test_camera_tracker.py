@@ -36,10 +36,10 @@ from sim.calibration import (
     calibrate,
     chessboard_intrinsics,
 )
-from sim.camera import ArucoSource, CameraError, CameraReader, ImageFolderReader, VideoReader, annotate
+from sim.camera import ArucoSource, CameraError, CameraReader, ImageFolderReader, VideoReader, annotate, calibrate_from
 from sim.capture import frames_to_demonstration
 from sim.detection import Detection, MarkerDetector, MarkerTracker, TrackParams
-from sim.film import FilmCamera
+from sim.film import FilmCamera, tracking_errors
 from sim.markers import BlockMarkers, MarkerError, TableMarkers, marker_sheet, save_sheet, sheet_items
 from sim.tracker import ReplaySource, Tracker
 
@@ -49,11 +49,8 @@ REQUEST = "Can you move the red block around the green block?"
 
 
 def _calibration(footage, n_frames=5) -> TableCalibration:
-    detector = MarkerDetector(footage.table.dictionary)
     with VideoReader(footage.video) as reader:
-        frames = [f for f, _ in zip(reader, range(n_frames))]
-    observations = [{d.marker: d.corners for d in detector.detect(f.image)} for f in frames]
-    return calibrate(observations, footage.table, (footage.camera.width, footage.camera.height))
+        return calibrate_from(reader, footage.table, n_frames=n_frames)[0]
 
 
 @pytest.fixture
@@ -67,10 +64,6 @@ def _tracked(footage, calibration, **params) -> tuple[list[m.ScenePoses], ArucoS
         return list(source.frames()), source
     finally:
         source.close()
-
-
-def _angle(a: float, b: float) -> float:
-    return abs(math.degrees(math.atan2(math.sin(a - b), math.cos(a - b))))
 
 
 # --- calibration ----------------------------------------------------------------------------------
@@ -132,32 +125,24 @@ def test_camera_tracker_follows_the_blocks_within_the_targets(footage):
     """Position error median < 0.05 block and p95 < 0.15 block, yaw median < 3 degrees, on the
     frames where the block was observed; hidden frames hold the last pose seen; no jump."""
     tracked, source = _tracked(footage, _calibration(footage))
-    assert len(tracked) == len(footage.truth)
-    pos_err, yaw_err, n_obs = [], [], {b.id: 0 for b in footage.blocks.blocks}
+    errors = tracking_errors(tracked, footage.truth)
     covered = footage.script.hidden["red"]
     last_seen: dict[str, tuple[float, float]] = {}
-    for i, (got, want) in enumerate(zip(tracked, footage.truth)):
-        assert got.t == pytest.approx(want.t)
-        truth = {o.id: o for o in want.objects}
+    for i, got in enumerate(tracked):
         for o in got.objects:
-            t = truth[o.id]
-            err = math.dist(o.position[:2], t.position[:2]) / SIZE
             if o.observed:
-                pos_err.append(err)
-                yaw_err.append(_angle(o.yaw, t.yaw))
-                n_obs[o.id] += 1
                 last_seen[o.id] = o.position[:2]
-                assert err < 0.5, (i, o)  # never a pose elsewhere
             else:
                 assert o.position[:2] == last_seen[o.id], (i, o)  # held where it was last seen
             if o.id == "red" and covered[i]:
                 assert not o.observed, i  # a hand over the marker: not observed
-    pos_err, yaw_err = np.array(pos_err), np.array(yaw_err)
-    assert np.median(pos_err) < 0.05 and np.percentile(pos_err, 95) < 0.15, (np.median(pos_err), np.percentile(pos_err, 95))
-    assert np.median(yaw_err) < 3.0, np.median(yaw_err)
-    n = len(tracked)
-    assert n_obs["blue"] > 0.9 * n and n_obs["yellow"] > 0.9 * n and n_obs["green"] > 0.8 * n, n_obs
-    assert n_obs["red"] > 0.7 * n, n_obs  # moving, blurred, covered for 0.65 s
+    summary = errors.summary()
+    assert summary["position_median_blocks"] < 0.05 and summary["position_p95_blocks"] < 0.15, summary
+    assert summary["yaw_median_deg"] < 3.0, summary
+    assert errors.worst < 0.5, summary  # never an observed pose elsewhere
+    seen = errors.observed
+    assert seen["blue"] > 0.9 and seen["yellow"] > 0.9 and seen["green"] > 0.8, seen
+    assert seen["red"] > 0.7, seen  # moving, blurred, covered for half a second
     assert source.tracker.n_unconfirmed > 0  # the printed copy of red's marker was seen, and not believed
     assert max(source.latency_s) < 1.0 and source.busy_s
 

@@ -14,11 +14,12 @@ HELP = ("publish scene/poses from a camera with marked blocks (--camera, --video
         "(--replay) or the simulator (--from-sim); `showme tracker blocks|markers|calibrate|intrinsics` set the camera up")
 
 
-def _add_images(parser: argparse.ArgumentParser, *, required: bool) -> None:
-    src = parser.add_mutually_exclusive_group(required=required)
-    src.add_argument("--camera", metavar="INDEX|DEVICE", help="a V4L2 camera: 0 for /dev/video0, or a device path")
-    src.add_argument("--video", metavar="FILE", help="a video file (anything FFmpeg reads)")
-    src.add_argument("--images", metavar="DIR", help="a folder of images, in name order")
+def _add_images(parser: argparse.ArgumentParser, group: argparse._MutuallyExclusiveGroup) -> None:
+    """--camera, --video, --images (in `group`) and what goes with them."""
+    group.add_argument("--camera", metavar="INDEX|DEVICE", help="a V4L2 camera: 0 for /dev/video0, or a device path")
+    group.add_argument("--video", metavar="FILE", help="a video file (anything FFmpeg reads), paced at its frame "
+                                                      "rate (--speed)")
+    group.add_argument("--images", metavar="DIR", help="a folder of images, in name order, at --fps")
     parser.add_argument("--fps", type=float, help="frames a second of --images (default 30), or asked of the camera")
     parser.add_argument("--width", type=int, help="image width to ask of the camera")
     parser.add_argument("--height", type=int, help="image height to ask of the camera")
@@ -39,14 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     src = parser.add_mutually_exclusive_group()
     src.add_argument("--replay", metavar="FILE", help="a recording: CSV frame,object,x,y[,z], the real-demo CSV, or a JSON demo")
     src.add_argument("--from-sim", action="store_true", help="republish the simulator's poses (with --noise)")
-    src.add_argument("--camera", metavar="INDEX|DEVICE", help="track a V4L2 camera: 0 for /dev/video0, or a device path")
-    src.add_argument("--video", metavar="FILE", help="track a video file, paced at its frame rate (--speed)")
-    src.add_argument("--images", metavar="DIR", help="track a folder of images in name order, at --fps")
+    _add_images(parser, src)
     parser.add_argument("--calibration", metavar="FILE", help="the table calibration (`showme tracker calibrate`)")
     parser.add_argument("--blocks", metavar="FILE", help="marker id -> block (`showme tracker blocks`)")
-    parser.add_argument("--fps", type=float, help="frames a second of --images (default 30), or asked of the camera")
-    parser.add_argument("--width", type=int, help="image width to ask of the camera")
-    parser.add_argument("--height", type=int, help="image height to ask of the camera")
     parser.add_argument("--picture", metavar="FILE.png", help="rewrite this picture about once a second with the last "
                                                               "frame and what was found in it")
     parser.add_argument("--select", metavar="ACTION:SESSION:DEMO", help="one demonstration of the real-demo CSV, e.g. SlideAround:Session1:0")
@@ -80,7 +76,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                                          "how good it is in mm and save it",
                        description="Calibrate the camera to the table: the table markers must lie at the spots "
                                    "--rectangle or --layout says, all in the picture.")
-    _add_images(p, required=True)
+    _add_images(p, p.add_mutually_exclusive_group(required=True))
     _add_layout(p)
     p.add_argument("--intrinsics", metavar="FILE", help="the camera's intrinsics (`showme tracker intrinsics`); "
                                                         "default: estimated from the table markers")
@@ -250,39 +246,23 @@ def _markers(args: argparse.Namespace) -> int:
 
 
 def _calibrate(args: argparse.Namespace) -> int:
-    from agent.cli import UsageError
-    from sim.calibration import Intrinsics, calibrate
-    from sim.camera import annotate, open_reader, write_picture
-    from sim.detection import MarkerDetector
+    from sim.calibration import Intrinsics
+    from sim.camera import annotate, calibrate_from, open_reader, write_picture
 
     layout = _layout(args, required=True)
-    if args.frames < 1:
-        raise UsageError(f"--frames must be >= 1, got {args.frames}")
     intrinsics = Intrinsics.load(args.intrinsics) if args.intrinsics else None
-    detector = MarkerDetector(layout.dictionary)
-    observations, first = [], None
     with open_reader(camera=args.camera, video=args.video, images=args.images, fps=args.fps, width=args.width,
                      height=args.height) as reader:
-        for frame in reader:
-            detections = detector.detect(frame.image)
-            if first is None:
-                first = (frame.image, detections)
-            observations.append({d.marker: d.corners for d in detections})
-            if len(observations) >= args.frames:
-                break
-    if first is None:
-        raise UsageError("no frames to calibrate from")
-    size = (first[0].shape[1], first[0].shape[0])
-    calibration = calibrate(observations, layout, size, intrinsics)
+        calibration, frame, detections = calibrate_from(reader, layout, n_frames=args.frames, intrinsics=intrinsics)
     calibration.save(args.out)
     if args.picture:
-        write_picture(args.picture, annotate(first[0], first[1], None, calibration))
+        write_picture(args.picture, annotate(frame.image, detections, None, calibration))
     q = calibration.quality
     c = calibration.camera_position
     print(f"{q.summary()}\n"
           f"camera at x {c[0]:+.3f} m, y {c[1]:+.3f} m, {c[2]:.3f} m above the table, {calibration.tilt_deg:.0f} degrees "
           f"from straight down; field of view {calibration.intrinsics.fov_deg:.0f} degrees "
-          f"({calibration.intrinsics.source}); {len(observations)} frames\n"
+          f"({calibration.intrinsics.source})\n"
           f"saved {args.out}")
     print(json.dumps({"calibration": str(args.out), **q.to_json()}))
     return 0
