@@ -55,7 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--instance", help="instance id in alive/tracker/<instance>")
     add_zenoh_options(parser)
 
-    sub = parser.add_subparsers(dest="tool", metavar="TOOL")
+    sub = parser.add_subparsers(dest="tool", metavar="[TOOL]")
     p = sub.add_parser("blocks", help="write a blocks file: marker 0 on the first block named, 1 on the next...",
                        description="Write a blocks file (docs/tracker.md): marker 0 on the first block, 1 on the next...")
     p.add_argument("names", nargs="+", metavar="BLOCK", help="a colour name (red), or id:colour (cup:blue)")
