@@ -50,9 +50,10 @@ class MarkerDetector:
             params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
         # Motion blur smears a small marker's cells into each other and rounds its corners: read
         # each cell from its middle only, take the dictionary's whole error correction and allow a
-        # rounder outline and a greyer border. On footage of a block pushed round another (sim.film)
-        # this reads the moving marker in 93% of frames instead of 60%, with no wrong id; what
-        # remains wrong is caught by the tracker's size, shape and distance checks.
+        # rounder outline and a greyer border. On footage of a block pushed round another (sim.film,
+        # 20 fps, a 1/40 s shutter, no hand) this read the moving marker in 93% of frames instead of
+        # 60%, with no wrong id; what remains wrong is caught by the tracker's size, shape and
+        # distance checks.
         params.perspectiveRemoveIgnoredMarginPerCell = 0.3
         params.errorCorrectionRate = 1.0
         params.polygonalApproxAccuracyRate = 0.08
