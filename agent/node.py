@@ -557,8 +557,11 @@ class AgentNode:
             doc["client"] = self.clients.get(sid)
         doc["saved_ms"] = int(time.time() * 1000)
         self.store.put_session(sid, self.node.source, session.turn, doc)
-        self.node.publish(self.keys.replica_session(sid),
-                          ReplicaSession(session_id=sid, owner=self.node.source, seq=session.turn, snapshot=doc))
+        try:
+            self.node.publish(self.keys.replica_session(sid),
+                              ReplicaSession(session_id=sid, owner=self.node.source, seq=session.turn, snapshot=doc))
+        except MessageError as err:  # past 8 MiB (a huge demonstration): kept here, not copied to the others
+            _LOGGER.warning("session %s is not copied to the other agents: %s", sid, err)
 
     def _end(self, sid: str, session: Session) -> None:
         with self._lock:

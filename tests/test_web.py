@@ -69,7 +69,7 @@ def test_web_last_performance_starts_at_the_reset_that_set_up_its_scene():
 
 @pytest.mark.parametrize("host", ["0.0.0.0", "192.0.2.7", "::"])
 def test_web_listens_beyond_loopback_only_with_authentication(host):
-    from agent.web.server import NotLoopback, check_host
+    from agent.web.address import NotLoopback, check_host
 
     assert check_host("127.0.0.1", authenticated=False) == "127.0.0.1"
     with pytest.raises(NotLoopback, match="loopback"):
@@ -79,6 +79,71 @@ def test_web_listens_beyond_loopback_only_with_authentication(host):
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 2
     assert done.stderr.startswith("showme web: ") and "loopback" in done.stderr and done.stdout == ""
+
+
+def test_web_basic_auth_admits_only_a_known_user_with_its_password(zenoh_pair):
+    """The page's check for the secure profile: no credentials, an unknown user or a wrong password
+    get 401 (on the page, its status and its WebSocket); the right ones get the page."""
+    import base64
+    import urllib.error
+    import urllib.request
+
+    from agent.bus.keys import Keys
+    from agent.web.bus import WebBus
+    from agent.web.server import WebServer, basic_auth
+
+    _, client = zenoh_pair
+    opened = []
+
+    def factory(*, user="", **callbacks):
+        opened.append(user)
+        return WebBus(client, Keys(), **callbacks)
+
+    def get(url, user=None, password=None):
+        req = urllib.request.Request(url)
+        if user is not None:
+            req.add_header("Authorization", "Basic " + base64.b64encode(f"{user}:{password}".encode()).decode())
+        try:
+            with urllib.request.urlopen(req, timeout=10) as resp:
+                return resp.status, resp.read()
+        except urllib.error.HTTPError as err:
+            return err.code, err.read()
+
+    with WebServer(factory, port=0, authenticate=basic_auth({"alice": "s3cret:x", "bob": "other"})) as web:
+        assert get(web.url)[0] == 401
+        assert get(web.url, "alice", "wrong")[0] == 401
+        assert get(web.url, "mallory", "s3cret:x")[0] == 401
+        assert get(web.url + "status", "bob", "s3cret:x")[0] == 401
+        code, body = get(web.url, "alice", "s3cret:x")
+        assert code == 200 and b'<canvas id="table"' in body
+        code, body = get(web.url + "status", "alice", "s3cret:x")
+        assert code == 200 and b'"agent":false' in body
+    assert opened == ["alice"]  # a bus only for the user who logged in
+
+
+def test_web_commands_parse_without_the_web_framework():
+    """Regression: every `showme` command broke in an environment set up before the web page's
+    dependencies (the options imported Starlette); the options and --help load without it."""
+    code = ("import sys; sys.modules.update(starlette=None, uvicorn=None, websockets=None); "
+            "from agent.cli import build_parser; p = build_parser(); "
+            "a = p.parse_args(['web', '--port', '0']); b = p.parse_args(['run', '--web']); print(a.port, b.web_port)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["0", "7480"]
+
+
+def test_web_says_at_once_when_its_port_is_taken():
+    import socket
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        done = subprocess.run([str(Path(sys.executable).with_name("showme")), "web", "--port", str(port), "--no-voice"],
+                              capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and done.stdout == ""
+    assert f"cannot serve the page on 127.0.0.1:{port}" in done.stderr and "--port 0" in done.stderr
+    assert "serving under" not in done.stderr  # said before the agent started
 
 
 def test_web_page_ships_with_the_package_and_loads_nothing_from_elsewhere():
@@ -177,7 +242,7 @@ def test_web_tabs_have_a_session_each_and_say_what_is_not_running(web_factory, c
 
         web_endpoint = f"tcp/127.0.0.1:{free_port()}"  # peers do not route for each other: a full mesh
         _, ready = web_factory("--remote", "--connect", zenoh_endpoint, "--listen", web_endpoint)
-        context = chromium()
+        context = chromium(has_touch=True)
         one, two = (webpage.PageUser(context.new_page()) for _ in range(2))
         for tab in (one, two):
             tab.page.goto(ready["url"])
@@ -199,6 +264,12 @@ def test_web_tabs_have_a_session_each_and_say_what_is_not_running(web_factory, c
         assert [t["text"] for t in two.state("turns")][0] == "what do you know?"
         assert REQUEST not in [t["text"] for t in two.state("turns")]
         assert "around" not in " ".join(t["text"] for t in two.state("turns"))
+        red = two.block("red")
+        goal = (red["x"] - 0.15, red["y"] - 0.1)
+        two.touch_drag((red["x"], red["y"]), goal)  # a finger moves a block; both tabs see the one table
+        for tab in (one, two):
+            tab.wait(f"Math.hypot(s.shown.objects.find(o => o.id === 'red').x - {goal[0]}, "
+                     f"s.shown.objects.find(o => o.id === 'red').y - {goal[1]}) < 0.01", 20_000)
         sim.terminate()
         sim.wait(timeout=20)
         one.wait("!s.status.sim", 30_000)
