@@ -98,10 +98,8 @@ def test_camera_tracker_calibration_errors_say_what_to_do(footage, tmp_path):
         _calibration(footage).check_size((1280, 720))
 
 
-def test_camera_tracker_chessboard_intrinsics_find_the_focal_length():
-    """Pictures of a 9x6 chessboard at five angles through a known camera (drawn by OpenCV's
-    own warp): the focal length comes back within 1%."""
-    k = np.array([[700.0, 0, 320], [0, 700.0, 240], [0, 0, 1]])
+def _chessboard_pictures(k: np.ndarray) -> list[np.ndarray]:
+    """A 9x6 (inner corners) chessboard of 25 mm squares seen at five angles through camera K."""
     square = 60  # pixels of the flat board image
     board = np.kron((np.indices((7, 10)).sum(axis=0) % 2) * 255, np.ones((square, square))).astype(np.uint8)
     board = cv2.copyMakeBorder(board, square, square, square, square, cv2.BORDER_CONSTANT, value=255)
@@ -112,10 +110,32 @@ def test_camera_tracker_chessboard_intrinsics_find_the_focal_length():
         t = np.array([-0.15, -0.11, 0.55])
         h = k @ np.column_stack([r[:, 0], r[:, 1], t]) @ np.diag([metres, metres, 1.0])
         images.append(cv2.warpPerspective(board, h, (640, 480), borderValue=128))
+    return images
+
+
+def test_camera_tracker_chessboard_intrinsics_find_the_focal_length(tmp_path, capsys):
+    """Pictures of a chessboard through a known camera (drawn by OpenCV's own warp): the focal
+    length comes back within 1%, in-process and through `showme tracker intrinsics`."""
+    from agent.cli import main
+
+    k = np.array([[700.0, 0, 320], [0, 700.0, 240], [0, 0, 1]])
+    images = _chessboard_pictures(k)
     found = chessboard_intrinsics(images, (9, 6), 0.025)
     assert found.camera_matrix[0, 0] == pytest.approx(700, rel=0.01) and found.rms_px < 0.5
     with pytest.raises(CalibrationError, match="found in 0 of 1"):
         chessboard_intrinsics([np.full((480, 640), 128, np.uint8)], (9, 6), 0.025)
+    folder = tmp_path / "board"
+    folder.mkdir()
+    for i, image in enumerate(images):
+        cv2.imwrite(str(folder / f"{i}.png"), image)
+    assert main(["tracker", "intrinsics", "--images", str(folder), "--chessboard", "9x6", "--square", "0.025",
+                 "--out", str(tmp_path / "camera.json")]) == 0
+    printed = capsys.readouterr().out
+    fov = float(printed.split("horizontal field of view ")[1].split(" degrees")[0])
+    assert fov == pytest.approx(math.degrees(2 * math.atan(320 / 700)), abs=0.5), printed
+    assert Intrinsics.load(tmp_path / "camera.json").camera_matrix[0, 0] == pytest.approx(700, rel=0.01)
+    assert main(["tracker", "intrinsics", "--images", str(folder), "--chessboard", "9", "--out", "x.json"]) == 2
+    assert "--chessboard takes AxB, e.g. 9x6" in capsys.readouterr().err
 
 
 # --- tracking the footage -------------------------------------------------------------------------
@@ -373,6 +393,38 @@ def test_camera_tracker_blocks_file_errors_name_the_field(tmp_path, doc, match):
     path.write_text(json.dumps(doc))
     with pytest.raises(MarkerError, match=match):
         BlockMarkers.load(path)
+
+
+def test_camera_tracker_calibrates_with_a_layout_file_and_given_intrinsics(footage, tmp_path, capsys):
+    """A layout file instead of --rectangle, and the camera's own intrinsics instead of the
+    estimate: the same table."""
+    from agent.cli import main
+
+    (tmp_path / "layout.json").write_text(json.dumps(footage.table.to_json()))
+    assert TableMarkers.load(tmp_path / "layout.json") == footage.table
+    k = footage.camera.camera_matrix
+    Intrinsics((640, 480), k, np.zeros(5), "chessboard").save(tmp_path / "camera.json")
+    assert main(["tracker", "calibrate", "--video", str(footage.video), "--layout", str(tmp_path / "layout.json"),
+                 "--intrinsics", str(tmp_path / "camera.json"), "--frames", "3", "--out", str(tmp_path / "t.json")]) == 0
+    assert "(chessboard)" in capsys.readouterr().out
+    cal = TableCalibration.load(tmp_path / "t.json")
+    assert np.allclose(cal.intrinsics.camera_matrix, k) and np.linalg.norm(cal.camera_position - footage.camera.position) < 0.01
+    (tmp_path / "bad.json").write_text('{"markers": [{"marker": 46, "x": 0.1}]}')
+    assert main(["tracker", "calibrate", "--video", str(footage.video), "--layout", str(tmp_path / "bad.json"),
+                 "--out", str(tmp_path / "t2.json")]) == 2
+    assert r"bad.json: markers[0].y is missing" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("make,match", [
+    (lambda d: VideoReader(d / "none.mp4"), "none.mp4: no such video file"),
+    (lambda d: VideoReader(d / "empty.mp4"), "not a video OpenCV can read"),
+    (lambda d: ImageFolderReader(d / "none"), "no such folder"),
+    (lambda d: ImageFolderReader(d), "no images"),
+])
+def test_camera_tracker_readers_say_what_is_wrong(tmp_path, make, match):
+    (tmp_path / "empty.mp4").write_bytes(b"not a video")
+    with pytest.raises(CameraError, match=match):
+        make(tmp_path)
 
 
 def test_camera_tracker_blocks_file_round_trip_and_table_corners(tmp_path):
