@@ -249,17 +249,15 @@ def test_camera_tracker_a_lesson_from_the_video_asks_what_the_ground_truth_asks(
         yield REQUEST
         with zenoh.open(loopback_config(connect=[endpoint])) as tracker_session:
             source = ArucoSource(VideoReader(footage.video), footage.blocks, calibration)
-            tracker = Tracker(tracker_session, source, KEYS, speed=4.0, instance="camera")
-            done = threading.Event()
-            with tracker:
-                wait_until(lambda: tracker._publisher.matching_status.matching, 20, "the chat's recorder")
-                thread = threading.Thread(target=lambda: (tracker.run(), done.set()), daemon=True)
-                thread.start()
-                wait_until(lambda: tracker.n_published >= skip, 20, "the first frames")
-                yield "/record"
-                thread.join(timeout=60)
-            source.close()
-            assert done.is_set()
+            try:
+                with Tracker(tracker_session, source, KEYS, speed=4.0, instance="camera") as tracker:
+                    wait_until(lambda: tracker._publisher.matching_status.matching, 20, "the chat's recorder")
+                    assert tracker.run(max_frames=skip) == skip  # the tracker runs before /record...
+                    yield "/record"
+                    tracker.run()  # ... and goes on from the next frame of the video
+                    assert tracker.n_published == len(footage.truth)
+            finally:
+                source.close()
         yield "/stop"
         # answer as for the ground truth, all but the last question (its answer would start performing)
         answered = 0
