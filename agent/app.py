@@ -182,3 +182,16 @@ def open_agent(config: zenoh.Config, keys: Keys | None = None, *, store_path: st
                                                        instance=agent.instance))
         yield AgentApp(session=session, keys=keys, store=store, agent=agent, sim=sim,
                        can_perform=performer is not None, voice=voice_node, performer=performer)
+
+
+@contextlib.contextmanager
+def embedded(*, timeout_s: float | None = None, **service: Any) -> Iterator[Any]:
+    """An agent.client.Client of the whole service run in this process (`open_agent`'s keywords:
+    config, keys, store_path, with_sim, perform, scene, voice...); `client.app` is the AgentApp."""
+    from agent.bus.config import loopback_config
+    from agent.client import DEFAULT_TIMEOUT_S, Client
+
+    with open_agent(service.pop("config", None) or loopback_config(), **service) as app:
+        client = Client(app.session, app.keys, timeout_s=DEFAULT_TIMEOUT_S if timeout_s is None else timeout_s)
+        client.app = app
+        yield client

@@ -24,6 +24,7 @@ COMMANDS: dict[str, str] = {
     "tracker": "agent.commands.tracker",
     "run": "agent.commands.run",
     "chat": "agent.commands.chat",
+    "status": "agent.commands.status",
     "transcribe": "agent.commands.transcribe",
     "talk": "agent.commands.talk",
     "listen": "agent.commands.listen",

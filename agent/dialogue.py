@@ -1,4 +1,4 @@
-"""The dialogue state machine (DESIGN.md section 3, STYLE.md section 6): states, events and one declared table.
+"""The dialogue state machine (DESIGN.md section 3, STYLE.md section 6): acts, expectations, states, events and one declared table.
 
 Pure: no I/O, no clocks. `next_state(state, event)` looks the pair up in TRANSITIONS; a pair
 that is not there raises InvalidTransition naming the state and the events allowed there,
@@ -15,6 +15,27 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from enum import Enum
+
+
+class Act(str, Enum):
+    """What an agent turn does (DESIGN.md section 5); on the bus as dialogue.turn's `act`."""
+
+    ASK_DEMO = "ask_demo"
+    ASK_CONFIRM = "ask_confirm"
+    INFORM = "inform"
+    PERFORM_START = "perform_start"
+    PERFORM_DONE = "perform_done"
+    EXPLAIN = "explain"
+    ERROR = "error"
+
+
+class Expects(str, Enum):
+    """What the agent waits for after a turn; on the bus as dialogue.turn's `expects`."""
+
+    UTTERANCE = "utterance"
+    YES_NO = "yes_no"
+    DEMONSTRATION = "demonstration"
+    NONE = "none"
 
 
 class State(str, Enum):

@@ -46,6 +46,7 @@ from agent.bus.messages import (
 )
 from agent.bus.node import Node, Request
 from agent.core.concepts import Demonstration, DemoError
+from agent.records import record_key, record_message
 from agent.session import Performer, Reply, Session
 from sim.scene import Scene
 
@@ -139,6 +140,9 @@ class AgentNode:
             self.node.publish(self.keys.dialogue_state(sid), DialogueState(state=tr.state.value, previous=tr.previous.value),
                               session_id=sid, turn=turn)
         for act in reply.acts:
+            if act.record is not None:  # what the agent understood or did goes out just before its turn
+                self.node.publish(record_key(self.keys, sid, act.record), record_message(act.record),
+                                  session_id=sid, turn=turn)
             self.node.publish(self.keys.dialogue_turn(sid),
                               DialogueTurn(text=act.text, act=act.act, expects=act.expects, question=act.question),
                               session_id=sid, turn=turn)
@@ -265,6 +269,7 @@ class AgentNode:
         except Exception as err:  # our bug: log once, tell the client, keep serving
             _LOGGER.exception("while handling %s", key)
             self.node.publish_error(sid, "internal", f"{type(err).__name__}: {err}", {"key": key})
+            self._error_turn(sid, "Sorry, something went wrong on my side. Please show me again.", Expects.DEMONSTRATION)
 
     def _session(self, sid: str) -> Session:
         session = self.sessions.get(sid)
@@ -284,19 +289,20 @@ class AgentNode:
 
 def demo_of(payload: bytes) -> Demonstration:
     """The demonstration of a demo/<sid> payload: a `demo` envelope (frames and binding, docs/api.md),
-    or a bare Demonstration document (agent.core.concepts.Demonstration.to_json); DemoError otherwise."""
+    or a bare Demonstration document (agent.core.concepts.Demonstration.to_json).
+
+    MessageError with its own code (bad_json, bad_envelope, wrong_type, bad_payload...) when the
+    payload is not a message at all; DemoError (the agent's bad_demo) when it is one but cannot be
+    used as a demonstration (too short, a bound block missing, nothing moved)."""
     from sim.capture import demo_from_message
 
     try:
         env = decode(payload, max_bytes=DEMO_MAX_BYTES, expect=(DemoMessage,))
     except MessageError as err:
-        if err.code not in ("bad_envelope",):
-            raise DemoError(f"{err.code}: {err.message}") from None
-        try:
-            doc = json.loads(payload)
-        except ValueError:
-            raise DemoError(f"{err.code}: {err.message}") from None
-        if not isinstance(doc, dict) or not {"t", "pos", "objects"} <= set(doc):
-            raise DemoError(f"{err.code}: {err.message}") from None
+        if err.code != "bad_envelope":
+            raise
+        doc = json.loads(payload)  # bad_envelope: it was a JSON object
+        if not {"t", "pos", "objects"} <= set(doc):
+            raise
         return Demonstration.from_json(doc)
     return demo_from_message(env.data)

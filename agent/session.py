@@ -15,6 +15,7 @@ exception.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections.abc import Callable, Mapping, Sequence
@@ -23,12 +24,12 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from agent.bus.messages import Act, Expects
 from agent.core.concepts import Concept, Demonstration, DemoError, set_binding, set_members
 from agent.core.learner import Lesson, finish, start_lesson
 from agent.core.patterns import Mined
+from agent.core.preprocess import preprocess
 from agent.core.scoring import concept_implies
-from agent.dialogue import Event, InvalidTransition, State, next_state
+from agent.dialogue import Act, Event, Expects, InvalidTransition, State, next_state
 from nlg import replies
 from nlg.questions import names_for, noun_phrase, question
 from nlu import lexicon as lx
@@ -52,6 +53,35 @@ class Performer(Protocol):
     def __call__(self, concept: Concept, scene: Scene, binding: Mapping[str, str]) -> Any: ...
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class Understood:
+    """A demonstration as the agent understood it (published on dialogue/understood/<sid>)."""
+
+    concept: str
+    """The concept it is learning."""
+    demo: Demonstration
+    """The demonstration received, with the request's roles bound."""
+    keyframes: Demonstration
+    """What mining saw: agent.core.preprocess's smoothed key frames."""
+
+
+@dataclass(frozen=True, slots=True)
+class Performed:
+    """What a performance did (published on dialogue/performance/<sid>)."""
+
+    concept: str
+    """The concept performed."""
+    binding: Mapping[str, str]
+    """Its roles to block ids."""
+    result: Any
+    """The performer's result (agent.perform.PerformResult: ok, message, plan, execution), or None
+    when the performer failed before it could say."""
+    ok: bool
+    """Whether it went well."""
+    message: str
+    """What went right or wrong."""
+
+
 @dataclass(frozen=True, slots=True)
 class AgentAct:
     """One agent turn (published as messages.DialogueTurn)."""
@@ -64,6 +94,8 @@ class AgentAct:
     """What the agent waits for after it."""
     question: dict[str, Any] | None = None
     """For ask_confirm: the pattern asked about (template, feature, roles, op, value, binding, confidence)."""
+    record: Understood | Performed | None = None
+    """What the agent understood or did, for clients to draw and check: published just before this turn."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -115,8 +147,12 @@ class _Out:
     acts: list[AgentAct] = field(default_factory=list)
     transitions: list[Transition] = field(default_factory=list)
 
+    record: Understood | Performed | None = None
+    """Goes out with the next act said."""
+
     def say(self, text: str, act: Act, expects: Expects = Expects.NONE, question: dict | None = None) -> None:
-        self.acts.append(AgentAct(text, act, expects, question))
+        self.acts.append(AgentAct(text, act, expects, question, self.record))
+        self.record = None
 
     def reply(self) -> Reply:
         return Reply(tuple(self.acts), tuple(self.transitions))
@@ -576,6 +612,7 @@ class Session:
             return
         self.lesson = lesson
         self.answers = []
+        out.record = Understood(pending.concept, demo, preprocess(demo, lesson.pp))
         self._go(out, Event.DEMO_DONE)
         self._next_question(out, Event.ANSWERED, first=True)
 
@@ -660,6 +697,7 @@ class Session:
         else:
             out.say(replies.confirm_perform(action), Act.PERFORM_START, Expects.NONE)
             scene = rearranged(self.scene, self.rng)
+            result = None
             try:
                 result = self.performer(concept, scene, dict(pending.binding))
                 ok, message = bool(result.ok), str(getattr(result, "message", "") or "")
@@ -667,11 +705,11 @@ class Session:
                 _LOGGER.exception("session %s: performing %s failed", self.sid, concept.name)
                 ok, message = False, f"{type(err).__name__}: {err}"
             self.scene = scene
+            out.record = Performed(concept.name, dict(pending.binding), result, ok, message)
             out.say(replies.performed(action, ok, message), Act.PERFORM_DONE, Expects.NONE)
         self.last_done = pending
         self._go(out, Event.PERFORM_DONE)
-        last = out.acts[-1]
-        out.acts[-1] = AgentAct(last.text, last.act, Expects.UTTERANCE, last.question)
+        out.acts[-1] = dataclasses.replace(out.acts[-1], expects=Expects.UTTERANCE)
         self.pending = None
 
     def _reset(self) -> None:

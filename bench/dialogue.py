@@ -1,7 +1,7 @@
 """Dialogue latency: from a user's typed turn to the agent's reply, over real zenoh on loopback.
 
 The embedded stack (agent.app.open_agent on one zenoh session, listening on loopback) and a
-client session connected to it (agent.commands.chat.DialogueClient). Each lesson is the
+client session connected to it (agent.client). Each lesson is the
 paper's: request -> demonstration -> "yes" to four questions -> "that's enough questions".
 Lessons teach around, toward, away from, next to and past (one synthetic 'around' recording
 each, the relation does not matter for timing) with different block pairs; every five lessons
@@ -29,15 +29,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from agent.app import open_agent  # noqa: E402
 from agent.bus.config import free_port, loopback_config  # noqa: E402
-from agent.commands.chat import DialogueClient  # noqa: E402
+from agent.client import Client, Conversation  # noqa: E402
 from agent.core import synthetic  # noqa: E402
+from sim.capture import demo_message  # noqa: E402
 
 ACTIONS = ("around", "toward", "away from", "next to", "past")
 PAIRS = (("red", "green"), ("blue", "green"), ("red", "blue"), ("green", "blue"), ("blue", "red"))
 TARGET_MEDIAN_S = 0.050
 
 
-def lesson(client: DialogueClient, action: str, theme: str, landmark: str, times: dict[str, list[float]]) -> float:
+def lesson(client: Conversation, action: str, theme: str, landmark: str, times: dict[str, list[float]]) -> float:
     """One whole lesson; appends each turn's latency (s) under its type; the lesson's duration."""
     def timed(kind: str, fn, arg):
         t0 = time.perf_counter()
@@ -49,7 +50,7 @@ def lesson(client: DialogueClient, action: str, theme: str, landmark: str, times
     (ask,) = timed("request", client.say, f"move the {theme} block {action} the {landmark} block")
     if ask.act.value != "ask_demo":
         raise RuntimeError(f"expected ask_demo, got {ask.act.value}: {ask.text}")
-    turns = timed("demo", client.show, synthetic.around(theme, landmark, clockwise=True, wobble=0.25))
+    turns = timed("demo", client.show, demo_message(synthetic.around(theme, landmark, clockwise=True, wobble=0.25)))
     for _ in range(4):
         if turns[-1].act.value != "ask_confirm":
             raise RuntimeError(f"expected a question, got {turns[-1].act.value}: {turns[-1].text}")
@@ -70,7 +71,7 @@ def run(n_lessons: int, perform: bool) -> tuple[dict[str, list[float]], list[flo
             with open_agent(loopback_config(listen=[ep]), store_path=Path(tmp) / "concepts.db", with_sim=False,
                             perform=perform, instance="bench"), \
                     zenoh.open(loopback_config(connect=[ep])) as session, \
-                    DialogueClient(session, timeout_s=60) as client:
+                    Client(session, timeout_s=60).conversation() as client:
                 for i in range(min(len(ACTIONS), n_lessons - done)):
                     theme, landmark = PAIRS[(done + i) % len(PAIRS)]
                     lessons.append(lesson(client, ACTIONS[i], theme, landmark, times))

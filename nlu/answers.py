@@ -13,7 +13,7 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from nlu.lexicon import expand
+from nlu.text import expand
 
 KINDS = ("yes", "no", "unknown", "none")
 """Answer kinds; 'none' means the text is not an answer to a yes/no question."""

@@ -169,6 +169,13 @@ def devices(kind: str) -> list[dict]:
         return []
 
 
+def parse_device(text: str | None) -> str | int | None:
+    """A `--device` option as given: an index (digits) or a name (a substring of the device's name)."""
+    if text is None:
+        return None
+    return int(text) if text.strip().isdigit() else text
+
+
 def find_device(device: str | int | None, kind: str) -> tuple[dict | None, str]:
     """The PortAudio device `device` (None: the default `kind` device; an index; or a name, which
     PortAudio matches as a substring) with `kind` channels: (its info, "") or (None, why not)."""

@@ -15,6 +15,8 @@ import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
+from nlu.answers import ANSWER_PHRASES
+
 
 class LexiconError(ValueError):
     """A lexicon table that is not well formed (a duplicate id or phrase)."""
@@ -246,47 +248,9 @@ COMMANDS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("help", ("help", "help me", "what can i say", "how does this work", "what should i say", "i need help")),
 )
 """Dialogue commands: kind -> templates on normalised text (lower case, contractions
-expanded, punctuation removed, see `normalise`); '{arg}' captures the rest."""
+expanded, punctuation removed, see nlu.text.normalise); '{arg}' captures the rest."""
 
 COMMAND_KINDS = tuple(kind for kind, _ in COMMANDS)
-
-CONTRACTIONS: Mapping[str, str] = {
-    "n't": " not", "won't": "will not", "can't": "can not", "cannot": "can not", "shan't": "shall not",
-    "ain't": "is not", "i'm": "i am", "'re": " are", "'ve": " have", "'ll": " will", "'d": " would",
-    "let's": "let us", "that's": "that is", "it's": "it is", "what's": "what is", "there's": "there is",
-    "here's": "here is", "he's": "he is", "she's": "she is", "who's": "who is", "how's": "how is",
-    "dunno": "do not know", "gonna": "going to", "wanna": "want to", "kinda": "kind of",
-}
-"""Contractions expanded by `normalise` (the apostrophe forms of ASR and typed text)."""
-
-_WORD = re.compile(r"[a-z0-9]+(?:['\u2019][a-z]+)?|[a-z]+-[a-z]+")
-
-
-def normalise(text: str) -> str:
-    """Lower case, curly quotes straightened, contractions expanded, punctuation dropped.
-
-    "That's enough questions!" -> "that is enough questions"; "I don't know" -> "i do not know".
-    """
-    words = []
-    for raw in _WORD.findall(text.lower().replace("\u2019", "'")):
-        words.append(expand(raw))
-    return " ".join(" ".join(words).split())
-
-
-def expand(word: str) -> str:
-    """One lower-case word with its contraction expanded ("don't" -> "do not")."""
-    if word in CONTRACTIONS:
-        return CONTRACTIONS[word]
-    if word.endswith("n't"):
-        stem = word[:-3]
-        return {"ca": "can", "wo": "will", "sha": "shall"}.get(stem, stem) + " not"
-    for suffix in ("'re", "'ve", "'ll", "'d", "'m"):
-        if word.endswith(suffix):
-            return word[: -len(suffix)] + {"'m": " am"}.get(suffix, CONTRACTIONS.get(suffix, ""))
-    if word.endswith("'s"):
-        return word[:-2]
-    return word
-
 
 def _check_unique(kind: str, entries: Iterable[Entry]) -> dict[str, str]:
     """phrase -> id, failing on a duplicate id or a phrase listed under two ids."""
@@ -334,8 +298,6 @@ def all_phrases() -> tuple[str, ...]:
     phrases.update(FILLERS)
     for _, templates in COMMANDS:
         phrases.update(" ".join(t.replace("{arg}", " ").split()) for t in templates)
-    from nlu.answers import ANSWER_PHRASES  # the answer tables live with their reader
-
     for kind_phrases in ANSWER_PHRASES.values():
         phrases.update(kind_phrases)
     return tuple(sorted(p for p in phrases if p.strip()))

@@ -26,6 +26,7 @@ from typing import Any
 from nlu import lexicon as lx
 from nlu.answers import Answer, interpret_answer
 from nlu.refer import RefExpr
+from nlu.text import normalise
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -380,7 +381,7 @@ class Parser:
         return pred.concept_name
 
     def _command(self, text: str) -> Command | None:
-        norm = lx.normalise(text)
+        norm = normalise(text)
         norm = _strip_politeness(norm)
         for kind, templates in _COMMAND_PATTERNS:
             for template, regex in templates:

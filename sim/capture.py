@@ -16,9 +16,19 @@ import numpy as np
 import zenoh
 
 from agent.bus.keys import Keys
-from agent.bus.messages import DEMO_MAX_BYTES, DemoMessage, MessageError, ScenePoses, decode, encode, encoding_of
+from agent.bus.messages import (
+    DEMO_MAX_BYTES,
+    DemoMessage,
+    MessageError,
+    ObjectPose,
+    ScenePoses,
+    decode,
+    encode,
+    encoding_of,
+)
 from agent.bus.node import RELIABLE
-from agent.core.concepts import Demonstration, DemoError
+from agent.core.concepts import Demonstration, DemoError, set_binding
+from sim.scene import PALETTE
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -139,6 +149,33 @@ def frames_to_demonstration(frames: Sequence[ScenePoses], binding: Mapping[str, 
 def demo_from_message(msg: DemoMessage, *, source: str = "demo") -> Demonstration:
     """The Demonstration of a `demo` message (checked as frames_to_demonstration does)."""
     return frames_to_demonstration(msg.frames, msg.binding, source=source)
+
+
+def pose_frames(t: np.ndarray, pos: np.ndarray, objects: Sequence[str], *, heights: np.ndarray,
+                yaw: np.ndarray | None = None, colours: Sequence[str] | None = None,
+                sizes: Sequence[float] | float = 0.05) -> tuple[ScenePoses, ...]:
+    """scene.poses frames of a trajectory: `t` (n_frames,), `pos` (n_frames, n_objects, 2) and
+    `heights` (same, the centres' z) in metres, `yaw` radians; a block whose colour is not given
+    is coloured by its id when that is a palette name, else grey (the inverse of frames_to_demonstration)."""
+    sizes = [float(sizes)] * len(objects) if isinstance(sizes, (int, float)) else [float(v) for v in sizes]
+    colours = list(colours) if colours is not None else [o if o in PALETTE else "grey" for o in objects]
+    frames = []
+    for i, ti in enumerate(np.asarray(t, dtype=float).tolist()):
+        objs = tuple(ObjectPose(id=obj, colour=colours[j], size=sizes[j],
+                                position=(float(pos[i, j, 0]), float(pos[i, j, 1]), float(heights[i, j])),
+                                yaw=0.0 if yaw is None else float(yaw[i, j])) for j, obj in enumerate(objects))
+        frames.append(ScenePoses(t=ti, objects=objs))
+    return tuple(frames)
+
+
+def demo_message(demo: Demonstration) -> DemoMessage:
+    """A Demonstration as the `demo` message of demo/<sid> (frames of poses plus binding).
+
+    Heights go with the poses (a stack stays a stack); a demonstration without a role
+    binding (a multi-object one: synthetic.row, a trajectory file) names every block as a
+    member of the set (concepts.set_binding), since a `demo` message needs a binding."""
+    frames = pose_frames(demo.t, demo.pos, demo.objects, heights=demo.heights, yaw=demo.yaw, sizes=demo.block_size)
+    return DemoMessage(frames=frames, binding=dict(demo.binding) or set_binding(demo.objects))
 
 
 # --- zenoh adapters ---------------------------------------------------------------------------

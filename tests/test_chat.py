@@ -52,8 +52,11 @@ def test_chat_installed_script_with_demo_file(tmp_path):
     assert "chat: missing.json: missing.json: no such file" in out.stdout
 
 
-def test_chat_usage_error_remote_without_connect(tmp_path):
-    out = subprocess.run([SHOWME, "chat", "--remote"], capture_output=True, text=True,
+def test_chat_remote_says_when_no_agent_listens(tmp_path):
+    from agent.bus.config import free_port
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    out = subprocess.run([SHOWME, "chat", "--remote", "--connect", endpoint], capture_output=True, text=True,
                          timeout=60, stdin=subprocess.DEVNULL)
     assert out.returncode == 2
-    assert out.stderr.strip() == "showme chat: --remote needs --connect ENDPOINT (where `showme run` listens)"
+    assert out.stderr.strip().startswith(f"showme chat: cannot reach {endpoint} (is `showme run` running there?)")

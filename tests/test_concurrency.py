@@ -6,7 +6,8 @@ import re
 import threading
 
 from agent.bus.keys import Keys
-from agent.commands.chat import DialogueClient
+from agent.client import Client
+from sim.capture import demo_message
 from agent.core import synthetic
 
 KEYS = Keys()
@@ -26,7 +27,7 @@ def lesson(client, action, theme, landmark, barrier, out):
     (ask,) = client.say(f"move the {theme} block {action} the {landmark} block")
     out["ask"] = ask
     barrier.wait(60)  # every session has asked for its demonstration before any is shown
-    turns = client.show(synthetic.around(theme, landmark, clockwise=True, wobble=0.25))
+    turns = client.show(demo_message(synthetic.around(theme, landmark, clockwise=True, wobble=0.25)))
     questions = []
     while turns[-1].act.value == "ask_confirm" and len(questions) < 4:
         questions.append(turns[-1].text)
@@ -48,7 +49,7 @@ def test_concurrency_twenty_sessions_without_cross_talk(agent_node):
     clients = []
     try:
         for _ in plans:
-            clients.append(DialogueClient(session, KEYS, timeout_s=30).__enter__())
+            clients.append(Client(session, KEYS, timeout_s=30).conversation().__enter__())
         assert len({c.sid for c in clients}) == 20
 
         def work(i):

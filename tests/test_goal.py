@@ -208,15 +208,16 @@ def test_goal_wording():
 def test_goal_stack_over_zenoh_performed_by_the_sim_peer(zenoh_endpoint, tmp_path):
     from agent.app import BusPerformer, open_agent
     from agent.bus.config import loopback_config
-    from agent.commands.chat import DialogueClient
+    from agent.client import Client
+    from sim.capture import demo_message
 
     with open_agent(loopback_config(listen=[zenoh_endpoint]), store_path=tmp_path / "c.db", with_sim=True,
-                    instance="goal") as app, DialogueClient(app.session, app.keys, timeout_s=60) as client:
+                    instance="goal") as app, Client(app.session, app.keys, timeout_s=60).conversation() as client:
         assert isinstance(app.performer, BusPerformer)
         (ask,) = client.say("stack the blocks")
         assert ask.text == "Can you show me what stack means?" and ask.expects.value == "demonstration"
         teacher = teacher_for("stack")
-        turns = client.show(synthetic.stack(rng=np.random.default_rng(1)))  # heights go over the wire
+        turns = client.show(demo_message(synthetic.stack(rng=np.random.default_rng(1))))  # heights go over the wire
         asked = []
         while turns[-1].act.value == "ask_confirm":
             asked.append(turns[-1])

@@ -18,7 +18,8 @@ import zenoh
 from agent.bus.config import loopback_config
 from agent.bus.keys import Keys
 from agent.bus.node import alive_peers, wait_until
-from agent.commands.chat import DialogueClient
+from agent.client import Client
+from sim.capture import demo_message
 from sim.capture import Recorder, frames_to_demonstration
 from sim.peer import DEFAULT_SCENE
 from sim.world import GuiCamera
@@ -145,14 +146,14 @@ def test_gui_dragged_demonstration_answers_the_agents_request(gui_sim, agent_nod
     window; the recording, sent on demo/<sid>, is taken as the demonstration (the agent asks its
     first question about it)."""
     _, agent_session = agent_node
-    with DialogueClient(agent_session, KEYS, timeout_s=30) as client:
+    with Client(agent_session, KEYS, timeout_s=30).conversation() as client:
         (ask,) = client.say("Can you move the red block toward the green block?")
         assert ask.text == "Can you show me what toward means?" and ask.expects.value == "demonstration"
         goal = (START["green"][0] - 2 * SIZE, START["red"][1])
         frames, _ = _record_drag(gui_sim, goal)
         _check_sane(frames)
         demo = frames_to_demonstration(frames, BINDING, source="mouse drag")
-        turns = client.show(demo)
+        turns = client.show(demo_message(demo))
     assert turns[-1].act.value == "ask_confirm" and turns[-1].expects.value == "yes_no", [t.text for t in turns]
     assert "green" in turns[-1].text
 

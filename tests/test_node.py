@@ -23,7 +23,8 @@ from agent.bus.messages import (
     encode,
 )
 from agent.bus.node import Inbox, RemoteError, publish, request, wait_until
-from agent.commands.chat import DialogueClient
+from agent.client import Client
+from sim.capture import demo_message
 from agent.core import synthetic
 
 SHOWME = str(Path(sys.executable).with_name("showme"))
@@ -47,7 +48,7 @@ def paper_dialogue(client, publish_bare=False):
         client.session.put(KEYS.demo(client.sid), json.dumps(demo.to_json()))
         turns = client.collect()
     else:
-        turns = client.show(demo)
+        turns = client.show(demo_message(demo))
     asked = [turns[-1]]
     for _ in range(3):
         asked.append(client.say("yes")[-1])
@@ -57,7 +58,7 @@ def paper_dialogue(client, publish_bare=False):
 
 def test_node_paper_dialogue_over_zenoh(agent_node, store):
     node, session = agent_node
-    with DialogueClient(session, KEYS, timeout_s=20) as client:
+    with Client(session, KEYS, timeout_s=20).conversation() as client:
         asked = paper_dialogue(client, publish_bare=True)
         assert [t.text for t in asked] == PAPER_QUESTIONS
         assert asked[0].question["feature"] == "mos" and asked[0].question["binding"]["landmark"] == "green"
@@ -76,7 +77,7 @@ def test_node_paper_dialogue_over_zenoh(agent_node, store):
 
 def test_node_publishes_states(agent_node):
     node, session = agent_node
-    with DialogueClient(session, KEYS, timeout_s=20) as client:
+    with Client(session, KEYS, timeout_s=20).conversation() as client:
         client.say("Can you move the red block around the green block?")
         client.say("move the red block to the east of the green block")
         client.say("cancel")
@@ -88,11 +89,11 @@ def test_node_publishes_states(agent_node):
 
 def test_node_many_sessions_isolated(agent_node):
     node, session = agent_node
-    with DialogueClient(session, KEYS, timeout_s=20) as a, DialogueClient(session, KEYS, timeout_s=20) as b:
+    with Client(session, KEYS, timeout_s=20).conversation() as a, Client(session, KEYS, timeout_s=20).conversation() as b:
         assert a.sid != b.sid
         assert a.say("Can you move the red block around the green block?")[0].text == "Can you show me what around means?"
         assert b.say("move the red block toward the green block")[0].text == "Can you show me what toward means?"
-        assert a.show(synthetic.around(wobble=0.25))[-1].text == PAPER_QUESTIONS[0]
+        assert a.show(demo_message(synthetic.around(wobble=0.25)))[-1].text == PAPER_QUESTIONS[0]
         assert b.say("cancel")[-1].text == "OK, never mind."
         assert a.say("yes")[-1].text == PAPER_QUESTIONS[1]
         assert node.sessions[a.sid].state.value == "verifying" and node.sessions[b.sid].state.value == "idle"
@@ -101,7 +102,7 @@ def test_node_many_sessions_isolated(agent_node):
 def test_node_fuzz_errors_and_keeps_serving(agent_node):
     node, session = agent_node
     rng = random.Random(4)
-    with DialogueClient(session, KEYS, timeout_s=20) as client, \
+    with Client(session, KEYS, timeout_s=20).conversation() as client, \
             Inbox(session, KEYS.error("agent", client.sid)) as errors:
         sid = client.sid
         junk = [b"", b"{", b"null", b"[1,2]", b'{"type": "dialogue.input"}', b"\xff\xfe\x00",
@@ -134,8 +135,8 @@ def test_node_fuzz_errors_and_keeps_serving(agent_node):
             assert err.value.code in ("bad_json", "bad_envelope", "bad_payload")
         # still answering, and the session is unharmed (the bad demos got 'not waiting' turns first)
         publish(session, KEYS.dialogue_input(sid), DialogueInput(text="Can you move the red block around the green block?"))
-        item = client.turns.wait_for(lambda i: i.message(DialogueTurn).data.act.value == "ask_demo", 20, "ask_demo")
-        assert item.message(DialogueTurn).data.text == "Can you show me what around means?"
+        ask = next(e.data for e in client.events(20) if e.kind == "turn" and e.data.act.value == "ask_demo")
+        assert ask.text == "Can you show me what around means?"
 
 
 def run_client(port, script_lines, tmp_path):
@@ -172,15 +173,15 @@ def test_node_kill_mid_lesson_keeps_confirmed_concepts(service_factory, tmp_path
     proc = service_factory(port, db, "--no-sim", "--no-perform")
     json.loads(proc.stdout.readline())
     with zenoh.open(loopback_config(connect=[f"tcp/127.0.0.1:{port}"])) as session:
-        with DialogueClient(session, KEYS, timeout_s=20) as client:
+        with Client(session, KEYS, timeout_s=20).conversation() as client:
             paper_dialogue(client)
             assert client.say("that's enough questions")[-1].expects.value == "utterance"
             client.say("move the red block around the green block clockwise")
-            assert client.show(synthetic.around(wobble=0.25))[-1].act.value == "ask_confirm"
+            assert client.show(demo_message(synthetic.around(wobble=0.25)))[-1].act.value == "ask_confirm"
             client.say("yes")  # mid-lesson
             os.kill(proc.pid, signal.SIGKILL)
             proc.wait(timeout=10)
-            client.sid = None  # the service is gone: no dialogue/end
+            client.close()  # the service is gone: no dialogue/end
     port2 = free_port()
     proc2 = service_factory(port2, db, "--no-sim", "--no-perform")
     json.loads(proc2.stdout.readline())

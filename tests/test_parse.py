@@ -301,8 +301,10 @@ def test_lexicon_all_words_has_vocabulary(word):
     ("I’m done", "i am done"),
     ("can't", "can not"),
 ])
-def test_lexicon_normalise(text, expected):
-    assert lexicon.normalise(text) == expected
+def test_text_normalise(text, expected):
+    from nlu.text import normalise
+
+    assert normalise(text) == expected
 
 
 @pytest.mark.parametrize("entries", [

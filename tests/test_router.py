@@ -11,7 +11,8 @@ import zenoh
 
 from agent.bus.config import free_port, loopback_config
 from agent.bus.keys import Keys
-from agent.commands.chat import DialogueClient
+from agent.client import Client
+from sim.capture import demo_message
 from agent.core import synthetic
 
 SHOWME = str(Path(sys.executable).with_name("showme"))
@@ -48,12 +49,12 @@ def test_router_three_processes_hold_paper_lesson(tmp_path):
         assert line, (tmp_path / "agent.log").read_text()[-2000:]
         assert json.loads(line)["ready"] == "agent/routed"
         with zenoh.open(loopback_config(connect=[endpoint], mode="client")) as session, \
-                DialogueClient(session, Keys(), timeout_s=20) as client:
+                Client(session, Keys(), timeout_s=20).conversation() as client:
             # the client's only link is the router
             assert not list(session.info.peers_zid()) and len(list(session.info.routers_zid())) == 1
             (ask,) = client.say("Can you move the red block around the green block?")
             assert ask.text == "Can you show me what around means?"
-            asked = [client.show(synthetic.around(clockwise=True, wobble=0.25))[-1]]
+            asked = [client.show(demo_message(synthetic.around(clockwise=True, wobble=0.25)))[-1]]
             for _ in range(3):
                 asked.append(client.say("yes")[-1])
             assert [t.text for t in asked] == PAPER_QUESTIONS

@@ -75,7 +75,7 @@ def test_voice_running_service_hears_a_zenoh_audio_stream(service_factory, speec
 
     from agent.bus.config import free_port, loopback_config
     from agent.bus.keys import Keys
-    from agent.commands.chat import DialogueClient
+    from agent.client import Client
     from agent.voice import publish_audio
     from nlu.audio import load_pcm16k
 
@@ -85,7 +85,7 @@ def test_voice_running_service_hears_a_zenoh_audio_stream(service_factory, speec
     assert ready["voice"] is True
     keys = Keys()
     with zenoh.open(loopback_config(connect=[f"tcp/127.0.0.1:{port}"])) as session, \
-            DialogueClient(session, keys, timeout_s=60) as client:
+            Client(session, keys, timeout_s=60).conversation() as client:
         publish_audio(session, keys.audio("mic1"), load_pcm16k(speech_wavs["request"]), client.sid, source="test")
         turns = client.collect()
     assert any(t.text == "Can you show me what around means?" for t in turns), [t.text for t in turns]

@@ -19,9 +19,20 @@ MODES = ("peer", "router", "client")
 DEFAULT_KEY_ROOT = "showme"
 """Key root unless --key-root says otherwise (agent.bus.keys.Keys)."""
 
+SERVICE_ENDPOINT = "tcp/127.0.0.1:7447"
+"""Where `showme run` listens unless told otherwise, and where clients look for it (zenoh's conventional port)."""
+
 
 class ConfigError(ValueError):
     """A zenoh option that cannot be used, with the reason."""
+
+
+def endpoints(conf: zenoh.Config, which: str = "listen") -> list[str]:
+    """The `listen` or `connect` endpoints of a zenoh.Config (a per-mode map is read for the config's mode)."""
+    found = json.loads(conf.get_json(f"{which}/endpoints")) or []
+    if isinstance(found, dict):  # {"router": [...], "peer": [...], "client": [...]}
+        found = found.get(json.loads(conf.get_json("mode")) or "peer", [])
+    return list(found)
 
 
 def free_port() -> int:
@@ -79,21 +90,29 @@ def loopback_config(
     return conf
 
 
-def add_zenoh_options(parser: argparse.ArgumentParser) -> None:
-    """Add --connect, --listen, --config, --key-root and --mode (after zenoh's examples/common/common.py)."""
+def add_zenoh_options(parser: argparse.ArgumentParser, *, default_listen: str | None = None) -> None:
+    """Add --connect, --listen, --config, --key-root and --mode (after zenoh's examples/common/common.py).
+
+    `default_listen`: where the command listens when given no endpoint and no config file (the
+    service: SERVICE_ENDPOINT); otherwise tcp/127.0.0.1 on a free port."""
     group = parser.add_argument_group("zenoh")
     group.add_argument("--connect", metavar="ENDPOINT", action="append", default=[],
-                       help="endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)")
+                       help=f"endpoint to connect to, e.g. {SERVICE_ENDPOINT} (repeatable)")
     group.add_argument("--listen", metavar="ENDPOINT", action="append", default=[],
-                       help="endpoint to listen on (repeatable; default tcp/127.0.0.1 with a free port)")
+                       help=f"endpoint to listen on (repeatable; default {default_listen or 'tcp/127.0.0.1 with a free port'}"
+                            f"{' unless --connect or --config is given' if default_listen else ''})")
     group.add_argument("--config", metavar="FILE", default=None,
                        help="a zenoh JSON5 config file (scouting stays off)")
     group.add_argument("--key-root", default=DEFAULT_KEY_ROOT,
                        help=f"key expression prefix (default {DEFAULT_KEY_ROOT!r})")
     group.add_argument("--mode", choices=MODES, default="peer", help="zenoh session mode (default peer)")
+    parser.set_defaults(default_listen=default_listen)
 
 
 def config_from_args(args: argparse.Namespace) -> zenoh.Config:
     """The zenoh.Config that add_zenoh_options' values describe."""
-    return loopback_config(listen=args.listen or (), connect=args.connect or (),
-                           mode=args.mode, config_file=args.config)
+    listen = args.listen or ()
+    default = getattr(args, "default_listen", None)
+    if not listen and not args.connect and args.config is None and default:
+        listen = (default,)
+    return loopback_config(listen=listen, connect=args.connect or (), mode=args.mode, config_file=args.config)

@@ -52,6 +52,8 @@ TEMPLATES: Mapping[str, tuple[str, str]] = {
     "dialogue_turn": ("dialogue/turn/{sid}", "pub"),
     "dialogue_state": ("dialogue/state/{sid}", "pub"),
     "dialogue_end": ("dialogue/end", "queryable"),
+    "dialogue_understood": ("dialogue/understood/{sid}", "pub"),
+    "dialogue_performance": ("dialogue/performance/{sid}", "pub"),
     "audio": ("audio/{stream_id}", "pub"),
     "asr_transcribe": ("asr/transcribe", "queryable"),
     "asr_partial": ("asr/partial/{sid}", "pub"),
@@ -150,6 +152,14 @@ class Keys:
     def dialogue_end(self) -> str:
         return self._key("dialogue_end")
 
+    def dialogue_understood(self, sid: str | _Any) -> str:
+        """The demonstration as the agent understood it (demo.understood)."""
+        return self._key("dialogue_understood", sid=sid)
+
+    def dialogue_performance(self, sid: str | _Any) -> str:
+        """What the agent did when it performed (performance)."""
+        return self._key("dialogue_performance", sid=sid)
+
     def audio(self, stream_id: str | _Any) -> str:
         return self._key("audio", stream_id=stream_id)
 
@@ -189,6 +199,11 @@ class Keys:
 
     def error(self, role: str | _Any, sid: str | _Any) -> str:
         return self._key("error", role=role, sid=sid)
+
+    def session_all(self, sid: str) -> str:
+        """Everything published for one session ('<root>/v1/*/*/<sid>': its turns, states, errors,
+        transcripts, records), for one subscriber that keeps their order."""
+        return f"{self.prefix}/*/*/{check_id(sid, 'sid')}"
 
     def parse(self, key: str) -> tuple[str, dict[str, str]]:
         """(name in TEMPLATES, ids) of a concrete key under this root; BadId if it is none of ours."""

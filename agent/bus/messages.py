@@ -30,6 +30,8 @@ from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any, ClassVar, Union
 
+from agent.dialogue import Act, Expects  # the dialogue layer's vocabularies, carried by dialogue.turn
+
 SCHEMA = 1
 """Envelope and payload schema number; a change of shape is a new number."""
 
@@ -59,28 +61,7 @@ class MessageError(ValueError):
         """JSON-able details (field, key, limit...)."""
 
 
-# --- closed vocabularies ------------------------------------------------------------------
-
-class Act(str, Enum):
-    """What an agent turn does (DESIGN.md section 5)."""
-
-    ASK_DEMO = "ask_demo"
-    ASK_CONFIRM = "ask_confirm"
-    INFORM = "inform"
-    PERFORM_START = "perform_start"
-    PERFORM_DONE = "perform_done"
-    EXPLAIN = "explain"
-    ERROR = "error"
-
-
-class Expects(str, Enum):
-    """What the agent waits for after a turn."""
-
-    UTTERANCE = "utterance"
-    YES_NO = "yes_no"
-    DEMONSTRATION = "demonstration"
-    NONE = "none"
-
+# --- closed vocabularies (Act and Expects: agent.dialogue's) --------------------------------
 
 class Modality(str, Enum):
     """How a user turn came in."""
@@ -394,6 +375,42 @@ class SimResult:
 
 
 @dataclass(frozen=True, slots=True)
+class UnderstoodDemo:
+    """A demonstration as the agent understood it (key dialogue/understood/<sid>; limit DEMO_MAX_BYTES):
+    published before the first turn that follows a usable demonstration."""
+
+    TYPE: ClassVar[str] = "demo.understood"
+    concept: str
+    """The concept it is learning from the demonstration."""
+    binding: dict[str, str]
+    """The request's roles to the demonstration's blocks, as the agent bound them."""
+    frames: tuple[ScenePoses, ...]
+    """The key frames it mined: smoothed, unobserved stretches dropped, one every half block of motion."""
+    n_frames: int
+    """How many frames the demonstration it received had."""
+
+
+@dataclass(frozen=True, slots=True)
+class Performance:
+    """What the agent did when it performed a concept (key dialogue/performance/<sid>; limit
+    DEMO_MAX_BYTES): published before the perform_done turn."""
+
+    TYPE: ClassVar[str] = "performance"
+    concept: str
+    """The concept performed."""
+    binding: dict[str, str]
+    """Its roles to the blocks it moved."""
+    ok: bool
+    """Planned, executed, and the executed trajectory checked as an instance of the concept."""
+    message: str
+    """What went right or wrong, for a person."""
+    steps: tuple[StepResult, ...] = ()
+    """The steps executed, with their outcomes (sim.result's steps)."""
+    trajectory: tuple[ScenePoses, ...] = ()
+    """The executed motion, 30 Hz frames from the scene's start (empty when nothing was executed)."""
+
+
+@dataclass(frozen=True, slots=True)
 class ConceptSummary:
     """One learned concept in a listing."""
 
@@ -456,14 +473,15 @@ class Error:
 PAYLOAD_TYPES: Mapping[str, type] = {cls.TYPE: cls for cls in (
     DialogueStartRequest, DialogueStarted, DialogueInput, DialogueTurn, DialogueState,
     DialogueEnd, DialogueEnded, AudioChunk, AsrTranscript, ScenePoses, DemoMessage,
-    SimReset, SimState, SimExecute, SimProgress, SimResult, ConceptList, ConceptDoc, Info, Error,
+    SimReset, SimState, SimExecute, SimProgress, SimResult, UnderstoodDemo, Performance, ConceptList, ConceptDoc,
+    Info, Error,
 )}
 """Every payload type by its wire name: the whole table."""
 
-if len(PAYLOAD_TYPES) != 20:  # a duplicate TYPE would silently shadow a class
+if len(PAYLOAD_TYPES) != 22:  # a duplicate TYPE would silently shadow a class
     raise RuntimeError("duplicate TYPE in PAYLOAD_TYPES")
 
-MAX_BYTES_BY_TYPE: Mapping[str, int] = {DemoMessage.TYPE: DEMO_MAX_BYTES, SimResult.TYPE: DEMO_MAX_BYTES}
+MAX_BYTES_BY_TYPE: Mapping[str, int] = {t.TYPE: DEMO_MAX_BYTES for t in (DemoMessage, SimResult, UnderstoodDemo, Performance)}
 """Types allowed past MAX_BYTES (a whole demo; a long trajectory)."""
 
 

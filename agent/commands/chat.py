@@ -18,116 +18,14 @@ from typing import IO, Any
 
 import zenoh
 
-from agent.bus.keys import ANY, Keys
-from agent.bus.messages import (
-    DemoMessage,
-    DialogueEnd,
-    DialogueInput,
-    DialogueStartRequest,
-    DialogueTurn,
-    Expects,
-    ObjectPose,
-    ScenePoses,
-)
-from agent.bus.node import Inbox, RemoteError, alive_peers, publish, request, wait_until
-from agent.core.concepts import Demonstration, set_binding
+from agent.bus.keys import Keys
+from agent.bus.messages import DialogueTurn, ScenePoses
+from agent.client import DEFAULT_ENDPOINT, AgentError, Client, Conversation, NoAgentError, client_config
 
 HELP = "a typed conversation with the agent: teach by typed moves, /demo FILE or /record ... /stop, then ask it to act"
 
 DEFAULT_TURN_TIMEOUT_S = 60.0
 """How long the client waits for the agent to finish a reply."""
-
-
-def demo_message(demo: Demonstration) -> DemoMessage:
-    """A Demonstration as the `demo` message of demo/<sid> (frames of poses plus binding).
-
-    Heights go with the poses (a stack stays a stack); a demonstration without a role
-    binding (a multi-object one: synthetic.row, a trajectory file) names every block as a
-    member of the set (concepts.set_binding), since a `demo` message needs a binding."""
-    from sim.scene import PALETTE
-
-    frames = []
-    heights = demo.heights
-    for i, t in enumerate(demo.t):
-        objs = []
-        for j, obj in enumerate(demo.objects):
-            x, y = (float(v) for v in demo.pos[i, j])
-            yaw = 0.0 if demo.yaw is None else float(demo.yaw[i, j])
-            objs.append(ObjectPose(id=obj, colour=obj if obj in PALETTE else "grey", size=demo.block_size,
-                                   position=(x, y, float(heights[i, j])), yaw=yaw))
-        frames.append(ScenePoses(t=float(t), objects=tuple(objs)))
-    return DemoMessage(frames=tuple(frames), binding=dict(demo.binding) or set_binding(demo.objects))
-
-
-class DialogueClient:
-    """One dialogue session with an agent, from the client's side (what `showme chat` and tests use)."""
-
-    def __init__(self, session: zenoh.Session, keys: Keys | None = None, *, session_id: str | None = None,
-                 timeout_s: float = DEFAULT_TURN_TIMEOUT_S) -> None:
-        self.session = session
-        self.keys = keys or Keys()
-        self.requested_id = session_id
-        self.timeout_s = timeout_s
-        self.sid: str | None = None
-        self.turns: Inbox | None = None
-        self.states: Inbox | None = None
-        self.errors: Inbox | None = None
-        self.transcript: list[tuple[str, str]] = []
-        """(speaker, text) of the whole conversation: speaker 'user' or 'agent'."""
-
-    def __enter__(self) -> "DialogueClient":
-        wait_until(lambda: any(r == "agent" for r, _ in alive_peers(self.session, self.keys, timeout_s=1.0)),
-                   self.timeout_s, "an agent on the bus")
-        # Subscribe before the session exists so that its first state is not missed.
-        self.turns = Inbox(self.session, self.keys.dialogue_turn(ANY)).__enter__()
-        self.states = Inbox(self.session, self.keys.dialogue_state(ANY)).__enter__()
-        self.errors = Inbox(self.session, self.keys.error("agent", ANY)).__enter__()
-        (env,) = request(self.session, self.keys.dialogue_start(), DialogueStartRequest(session_id=self.requested_id),
-                         timeout_s=self.timeout_s)
-        self.sid = env.data.session_id
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        if self.sid is not None:
-            try:
-                request(self.session, self.keys.dialogue_end(), DialogueEnd(session_id=self.sid), timeout_s=5.0,
-                        match_timeout_s=1.0)
-            except (RemoteError, TimeoutError, zenoh.ZError):
-                pass
-        for inbox in (self.turns, self.states, self.errors):
-            if inbox is not None:
-                inbox.__exit__()
-
-    def _mine(self, item: Any) -> bool:
-        return item.key.rsplit("/", 1)[-1] == self.sid
-
-    def collect(self) -> list[DialogueTurn]:
-        """Agent turns up to the one that waits for the user (expects something)."""
-        out: list[DialogueTurn] = []
-        while True:
-            item = self.turns.wait_for(self._mine, self.timeout_s, f"the agent's turn in session {self.sid}")
-            turn = item.message(DialogueTurn).data
-            out.append(turn)
-            if turn.text:
-                self.transcript.append(("agent", turn.text))
-            if turn.expects != Expects.NONE:
-                return out
-
-    def say(self, text: str) -> list[DialogueTurn]:
-        """Send one utterance; the agent's turns in reply."""
-        self.transcript.append(("user", text))
-        publish(self.session, self.keys.dialogue_input(self.sid), DialogueInput(text=text), session_id=self.sid)
-        return self.collect()
-
-    def show(self, demo: Demonstration) -> list[DialogueTurn]:
-        """Send a whole recorded demonstration on demo/<sid>; the agent's turns in reply."""
-        self.transcript.append(("user", f"[demonstrates: {demo.n_frames} frames, {demo.source or 'recording'}]"))
-        publish(self.session, self.keys.demo(self.sid), demo_message(demo), session_id=self.sid)
-        return self.collect()
-
-    def state_names(self) -> list[str]:
-        """States published for this session so far (drains the inbox)."""
-        return [i.message().data.state for i in self.states.drain() if self._mine(i)]
 
 
 def recorded_binding(frames: list[ScenePoses]) -> dict[str, str]:
@@ -149,10 +47,12 @@ def recorded_binding(frames: list[ScenePoses]) -> dict[str, str]:
     return binding
 
 
-def converse(client: DialogueClient, lines: Iterable[str], out: IO[str], *, echo: bool = True,
+def converse(client: Conversation, lines: Iterable[str], out: IO[str], *, echo: bool = True,
              player: Any = None) -> int:
     """Feed `lines` to the agent, printing its turns (and speaking them with `player`, an
-    nlg.playback.Player); 0 at the end of input or /quit."""
+    nlg.playback.Player); 0 at the end of input or /quit. An input the agent could not serve
+    (agent.client.AgentError: it restarted and lost the session, it timed out) is reported
+    and the conversation goes on."""
     from sim.capture import Recorder
 
     with Recorder(client.session, client.keys) as recorder:
@@ -174,7 +74,7 @@ def converse(client: DialogueClient, lines: Iterable[str], out: IO[str], *, echo
             elif line == "/stop":
                 turns = _recording(client, recorder, out)
             else:
-                turns = client.say(line)
+                turns = _said(client.say, line, out)
             for turn in turns:
                 if turn.text:
                     print(f"agent: {turn.text}", file=out, flush=True)
@@ -185,9 +85,19 @@ def converse(client: DialogueClient, lines: Iterable[str], out: IO[str], *, echo
     return 0
 
 
-def _demo_file(client: DialogueClient, spec: str, out: IO[str]) -> list[DialogueTurn]:
+def _said(send: Any, what: Any, out: IO[str]) -> list[DialogueTurn]:
+    """The turns of send(what), or none after saying why the agent could not answer."""
+    try:
+        return list(send(what))
+    except AgentError as err:
+        print(f"chat: no reply from the agent: {err}", file=out, flush=True)
+        return []
+
+
+def _demo_file(client: Conversation, spec: str, out: IO[str]) -> list[DialogueTurn]:
     from agent.core.concepts import DemoError
     from agent.demo_files import load_demos
+    from sim.capture import demo_message
 
     if not spec:
         print("chat: /demo needs a file: /demo FILE", file=out, flush=True)
@@ -197,13 +107,13 @@ def _demo_file(client: DialogueClient, spec: str, out: IO[str]) -> list[Dialogue
     except (DemoError, OSError, ValueError) as err:
         print(f"chat: {spec}: {err}", file=out, flush=True)
         return []
-    return client.show(demos[0])
+    return _said(client.show, demo_message(demos[0]), out)
 
 
-def _recording(client: DialogueClient, recorder: Any, out: IO[str]) -> list[DialogueTurn]:
+def _recording(client: Conversation, recorder: Any, out: IO[str]) -> list[DialogueTurn]:
     """/stop: the frames of scene/poses since /record, sent as the demonstration."""
     from agent.core.concepts import DemoError
-    from sim.capture import frames_to_demonstration
+    from sim.capture import demo_message, frames_to_demonstration
 
     if not recorder.is_recording:
         print("chat: not recording: /record first", file=out, flush=True)
@@ -215,7 +125,7 @@ def _recording(client: DialogueClient, recorder: Any, out: IO[str]) -> list[Dial
         print(f"chat: the recording cannot be used ({len(frames)} frames): {err}", file=out, flush=True)
         return []
     print(f"chat: recorded {demo.n_frames} frames over {demo.t[-1]:.1f} s", file=out, flush=True)
-    return client.show(demo)
+    return _said(client.show, demo_message(demo), out)
 
 
 def chat(lines: Iterable[str], out: IO[str] = sys.stdout, *, config: zenoh.Config | None = None,
@@ -223,26 +133,29 @@ def chat(lines: Iterable[str], out: IO[str] = sys.stdout, *, config: zenoh.Confi
          with_sim: bool = False, echo: bool = True, timeout_s: float = DEFAULT_TURN_TIMEOUT_S,
          player: Any = None) -> int:
     """A conversation: against the embedded stack (agent in this process) or, with embedded=False,
-    against a service reached through `config`; `player` (an nlg.playback.Player) speaks the replies."""
+    against a service reached through `config` (default: tcp/127.0.0.1:7447); `player` (an
+    nlg.playback.Player) speaks the replies. Both go through the client library (agent.client)."""
     from agent.bus.config import loopback_config
 
     keys = keys or Keys()
-    config = config or loopback_config()
     if embedded:
-        from agent.app import open_agent
+        from agent.app import embedded as embedded_client
 
-        with open_agent(config, keys, store_path=store_path, with_sim=with_sim) as app, \
-                DialogueClient(app.session, keys, timeout_s=timeout_s) as client:
-            return converse(client, lines, out, echo=echo, player=player)
-    with zenoh.open(config) as session, DialogueClient(session, keys, timeout_s=timeout_s) as client:
-        return converse(client, lines, out, echo=echo, player=player)
+        opened = embedded_client(config=config or loopback_config(), keys=keys, store_path=store_path,
+                                 with_sim=with_sim, timeout_s=timeout_s)
+    else:
+        opened = Client.connect(config=config or client_config(DEFAULT_ENDPOINT), key_root=keys.root,
+                                timeout_s=timeout_s)
+    with opened as client, client.conversation() as conversation:
+        return converse(conversation, lines, out, echo=echo, player=player)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from agent.bus.config import add_zenoh_options
 
     parser.add_argument("--remote", action="store_true",
-                        help="talk to a running `showme run` (reached with --connect) instead of an embedded agent")
+                        help=f"talk to a running `showme run` (at --connect, default {DEFAULT_ENDPOINT}) "
+                             "instead of an embedded agent")
     parser.add_argument("--store", metavar="FILE", default=None, help="concept store of the embedded agent")
     parser.add_argument("--sim", action="store_true", help="also run the simulator peer in the embedded stack")
     parser.add_argument("--script", metavar="FILE", help="read the user's lines from FILE instead of stdin")
@@ -263,11 +176,12 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         keys = Keys(args.key_root)
-        config = config_from_args(args)
+        if args.remote and not args.config:  # a zenoh client of the service: fails at once when nothing listens
+            config = client_config(args.connect or [DEFAULT_ENDPOINT])
+        else:
+            config = config_from_args(args)
     except (BadId, ConfigError) as err:
         raise UsageError(str(err)) from None
-    if args.remote and not args.connect:
-        raise UsageError("--remote needs --connect ENDPOINT (where `showme run` listens)")
     if args.script:
         try:
             with open(args.script, encoding="utf-8") as f:
@@ -283,8 +197,9 @@ def run(args: argparse.Namespace) -> int:
         if args.output_device or args.wav_dir:
             raise UsageError("--output-device and --wav-dir go with --voice")
     else:
-        from agent.commands.listen import parse_device
         from nlg.playback import NoOutputDevice, Player, output_device
+
+        from nlu.audio import parse_device
 
         device = parse_device(args.output_device)
         play = True
@@ -302,8 +217,11 @@ def run(args: argparse.Namespace) -> int:
 
         player = Player(device, wav_dir=args.wav_dir, play=play, on_error=said_so)
     with player as speaker:
-        return chat(lines, sys.stdout, config=config, keys=keys, embedded=not args.remote, store_path=args.store,
-                    with_sim=args.sim, echo=echo, player=speaker)
+        try:
+            return chat(lines, sys.stdout, config=config, keys=keys, embedded=not args.remote, store_path=args.store,
+                        with_sim=args.sim, echo=echo, player=speaker)
+        except NoAgentError as err:
+            raise UsageError(err.error.message) from None
 
 
 def _stdin_lines() -> Iterable[str]:

@@ -117,7 +117,8 @@ class _SpokenUser:
 def lesson(selector: str, data: str | None, out_dir: str, speed: float = 4.0, seed: int = 0,
            out: IO[str] = sys.stdout, voice: bool = True, vosk_model: str | None = None) -> int:
     from agent.app import open_agent
-    from agent.commands.chat import DialogueClient
+    from agent.client import Client
+    from sim.capture import demo_message
 
     try:
         data_path = Path(data) if data else realdata.default_path()
@@ -142,11 +143,11 @@ def lesson(selector: str, data: str | None, out_dir: str, speed: float = 4.0, se
             open_agent(loopback_config(listen=[endpoint]), keys, store_path=Path(tmp) / "concepts.db",
                        seed=seed, voice=voice, vosk_model=vosk_model) as app, \
             zenoh.open(loopback_config(connect=[endpoint])) as user_session, \
-            (_SpokenUser(user_session, keys, speech) if voice else DialogueClient(user_session, keys, timeout_s=120)) as user:
+            (_SpokenUser(user_session, keys, speech) if voice else Client(user_session, keys, timeout_s=120).conversation()) as user:
         turns = user.say(f"Can you move the red block {word} the green block?")
         if turns[-1].expects == Expects.DEMONSTRATION:
             demo = _replay(user_session, keys, str(data_path), shown.selector, speed)
-            turns = user.show(demo)
+            turns = user.show(demo_message(demo))
         while turns and turns[-1].expects == Expects.YES_NO and turns[-1].question:
             verdict = teacher(Pattern.from_json(turns[-1].question))
             turns = user.say("Yes." if verdict else "No.")

@@ -22,7 +22,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from nlu.audio import devices, find_device
+from nlu.audio import devices, find_device, parse_device
 
 HELP = "talk to the agent through the microphone (needs a capture device)"
 
@@ -82,13 +82,6 @@ def describe_devices(devices: list[dict] | None = None) -> str:
         lines.append(f"{mark} {d['index']:2d}  {d['name']}  ({d['max_input_channels']} in, "
                      f"{d['default_samplerate']:g} Hz)")
     return "\n".join(lines)
-
-
-def parse_device(text: str | None) -> str | int | None:
-    """`--device` as given: an index (digits) or a name (a substring of the device's name)."""
-    if text is None:
-        return None
-    return int(text) if text.strip().isdigit() else text
 
 
 def input_device(device: str | int | None = None) -> dict:
@@ -195,7 +188,7 @@ def listen(out: IO[str] = sys.stdout, *, device: str | int | None = None, second
     from agent.bus.keys import ANY, Keys
     from agent.bus.messages import AsrTranscript, DialogueTurn
     from agent.bus.node import Inbox
-    from agent.commands.chat import DialogueClient
+    from agent.client import Client
 
     info = input_device(device)
     rate, channels = capture_format(info)
@@ -218,7 +211,7 @@ def listen(out: IO[str] = sys.stdout, *, device: str | int | None = None, second
     status = 0
     with open_agent(loopback_config(), keys, store_path=store_path, with_sim=False, voice=True,
                     vosk_model=vosk_model, speak=False) as app, \
-            DialogueClient(app.session, keys) as client, \
+            Client(app.session, keys).conversation() as client, \
             Inbox(app.session, keys.dialogue_turn(ANY)) as agent_turns, \
             Inbox(app.session, keys.asr_transcript(client.sid)) as heard:
         mic = _MicStream(app.session, keys.audio("mic"), client.sid)

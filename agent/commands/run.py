@@ -16,7 +16,7 @@ _LOGGER = logging.getLogger(__name__)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from agent.bus.config import add_zenoh_options
+    from agent.bus.config import SERVICE_ENDPOINT, add_zenoh_options
 
     parser.add_argument("--store", metavar="FILE", default=None,
                         help="concept store (SQLite; default $SHOWME_STORE or ~/.local/share/showme/concepts.db)")
@@ -29,7 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--voice", action="store_true",
                         help="also hear audio/<stream_id> (Vosk) and speak every turn on tts/audio/<sid> (piper)")
     parser.add_argument("--vosk-model", metavar="DIR", default=None, help="a Vosk model directory (with --voice)")
-    add_zenoh_options(parser)
+    add_zenoh_options(parser, default_listen=SERVICE_ENDPOINT)
 
 
 def serve(config: Any, keys: Any, *, store_path: str | None, with_sim: bool = True, perform: bool = True,
@@ -55,7 +55,9 @@ def serve(config: Any, keys: Any, *, store_path: str | None, with_sim: bool = Tr
 
 
 def run(args: argparse.Namespace) -> int:
-    from agent.bus.config import ConfigError, config_from_args
+    import zenoh
+
+    from agent.bus.config import ConfigError, config_from_args, endpoints
     from agent.bus.keys import BadId, Keys, check_id
     from agent.cli import UsageError
     from sim.scene import SceneError, load_scene
@@ -77,9 +79,17 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(str(err)) from None
 
     def ready(app: Any) -> None:
-        print(json.dumps({"ready": app.agent.node.source, "keys": keys.prefix, "store": str(app.store.path),
+        print(json.dumps({"ready": app.agent.node.source, "endpoints": endpoints(config, "listen"),
+                          "connect": endpoints(config, "connect"), "keys": keys.prefix, "store": str(app.store.path),
                           "can_perform": app.can_perform, "voice": app.voice is not None}), flush=True)
 
-    return serve(config, keys, store_path=args.store, with_sim=not args.no_sim, perform=not args.no_perform,
-                 timeout_s=args.timeout, scene=scene, instance=args.instance, ready=ready,
-                 voice=args.voice, vosk_model=args.vosk_model)
+    try:
+        return serve(config, keys, store_path=args.store, with_sim=not args.no_sim, perform=not args.no_perform,
+                     timeout_s=args.timeout, scene=scene, instance=args.instance, ready=ready,
+                     voice=args.voice, vosk_model=args.vosk_model)
+    except zenoh.ZError as err:
+        if "Address already in use" not in str(err):
+            raise
+        taken = ", ".join(endpoints(config, "listen"))
+        raise UsageError(f"cannot listen on {taken}: the port is taken (another `showme run`?); give another "
+                         "with --listen tcp/127.0.0.1:PORT, or --connect to join the bus there") from None

@@ -82,9 +82,9 @@ class SpokenDialogue:
         self._n_wavs = 0
 
     def __enter__(self) -> "SpokenDialogue":
-        from agent.commands.chat import DialogueClient
+        from agent.client import Client
 
-        self.client = DialogueClient(self.session, self.keys, timeout_s=self.timeout_s).__enter__()
+        self.client = Client(self.session, self.keys, timeout_s=self.timeout_s).conversation()
         self._heard = Inbox(self.session, self.keys.asr_transcript(self.client.sid)).__enter__()
         self._tts = Inbox(self.session, self.keys.tts_audio(self.client.sid)).__enter__()
         return self
@@ -119,7 +119,9 @@ class SpokenDialogue:
 
     def show(self, demo: Any, log: TurnLog) -> None:
         """Send a demonstration; the agent's reply into `log`."""
-        self._replies(self.client.show(demo), log)
+        from sim.capture import demo_message
+
+        self._replies(self.client.show(demo_message(demo)), log)
 
     def _replies(self, turns: Iterable[Any], log: TurnLog) -> None:
         turns = list(turns)

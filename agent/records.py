@@ -1,0 +1,45 @@
+"""What the agent understood and did, as bus messages for clients to draw and check (docs/api.md):
+a session's `Understood` (dialogue/understood/<sid>) and `Performed` (dialogue/performance/<sid>)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from agent.bus.keys import Keys
+from agent.bus.messages import Performance, Step, StepResult, UnderstoodDemo
+from agent.session import Performed, Understood
+from sim.capture import pose_frames
+
+
+def record_message(record: Understood | Performed) -> UnderstoodDemo | Performance:
+    """The message of a session's record."""
+    if isinstance(record, Understood):
+        kd = record.keyframes
+        return UnderstoodDemo(concept=record.concept, binding=dict(kd.binding), n_frames=record.demo.n_frames,
+                              frames=pose_frames(kd.t, kd.pos, kd.objects, heights=kd.heights, yaw=kd.yaw,
+                                                 sizes=kd.block_size))
+    execution = getattr(record.result, "execution", None)
+    steps: tuple[StepResult, ...] = ()
+    trajectory: tuple[Any, ...] = ()
+    if execution is not None:
+        steps = tuple(StepResult(index=r.index, step=Step.from_op(_step_doc(r.step)), status=r.status.value,
+                                 collided_with=r.collided_with, pushed=tuple(r.pushed), message=r.message,
+                                 final=None if r.final is None else tuple(float(v) for v in r.final))
+                      for r in execution.steps)
+        heights = execution.z if execution.z is not None else np.broadcast_to(
+            np.asarray(execution.sizes, dtype=float) / 2, execution.pos.shape[:2])
+        trajectory = pose_frames(execution.t, execution.pos, execution.objects, heights=heights,
+                                 yaw=execution.yaw, colours=execution.colours, sizes=execution.sizes)
+    return Performance(concept=record.concept, binding=dict(record.binding), ok=record.ok, message=record.message,
+                       steps=steps, trajectory=trajectory)
+
+
+def record_key(keys: Keys, sid: str, record: Understood | Performed) -> str:
+    """Where a record is published."""
+    return keys.dialogue_understood(sid) if isinstance(record, Understood) else keys.dialogue_performance(sid)
+
+
+def _step_doc(step: Any) -> dict[str, Any]:
+    return dict(step) if isinstance(step, dict) else step.to_json()

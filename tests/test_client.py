@@ -1,0 +1,118 @@
+"""The client library (agent/client.py): a client process against `showme run`, both flavours, the errors."""
+
+import asyncio
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from agent.bus.config import free_port, loopback_config
+from agent.bus.keys import Keys
+from agent.bus.messages import DemoMessage, to_json
+from agent.client import AgentError, AsyncClient, Client, NoAgentError, Reply, client_config
+from agent.core import synthetic
+from sim.capture import demo_message
+
+HERE = Path(__file__).resolve().parent
+KEYS = Keys()
+
+PAPER_QUESTIONS = [
+    "Is the green block always stationary?",
+    "Is the red block always moving?",
+    "Is the red block always about the same distance from the green block?",
+    "Does the red block always move in the same direction relative to the green block?",
+]
+
+
+def test_client_imports_only_zenoh_and_the_wire_contract():
+    code = ("import sys, agent.client; print(sorted(m for m in sys.modules if m.split('.')[0] in "
+            "('agent', 'sim', 'nlu', 'nlg', 'numpy', 'spacy', 'pybullet', 'vosk')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == str(["agent", "agent.bus", "agent.bus.config", "agent.bus.keys", "agent.bus.messages",
+                                      "agent.client",
+                                      "agent.dialogue"])
+
+
+@pytest.mark.slow
+def test_client_process_holds_the_paper_dialogue_with_showme_run(service_factory, tmp_path):
+    port = free_port()
+    proc = service_factory(port, tmp_path / "c.db")
+    ready = json.loads(proc.stdout.readline())
+    assert f"tcp/127.0.0.1:{port}" in ready["endpoints"]
+    demo = tmp_path / "around.json"
+    demo.write_text(json.dumps(to_json(demo_message(synthetic.around(clockwise=True, wobble=0.25)))))
+    done = subprocess.run([sys.executable, str(HERE / "client_paper.py"), f"tcp/127.0.0.1:{port}", str(demo)],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    out = json.loads(done.stdout)
+    assert out["heavy_modules"] == []  # the client process loaded none of the agent
+    assert out["ask"] == "Can you show me what around means?"
+    assert [q["text"] for q in out["questions"][:4]] == PAPER_QUESTIONS
+    first = out["questions"][0]["question"]
+    assert (first["template"], first["feature"], first["binding"]["landmark"]) == ("always", "mos", "green")
+    assert [t["act"] for t in out["turns"]][-3:] == ["inform", "perform_start", "perform_done"]
+    assert out["turns"][-1]["expects"] == "utterance"
+    perf = out["performance"]
+    assert perf["concept"] == "around" and perf["binding"] == {"theme": "red", "landmark": "green"}
+    assert perf["ok"] is True and perf["n_steps"] > 0 and perf["n_frames"] > 30
+    assert {"red", "green"} <= set(perf["objects"])
+    seen = out["understood"]
+    assert seen["concept"] == "around" and seen["binding"] == {"theme": "red", "landmark": "green"}
+    assert 2 <= seen["n_key"] < seen["n_frames"]
+    assert out["states"][:4] == ["idle", "await_demo", "recording", "verifying"] and out["states"][-1] == "idle"
+    assert out["concepts"] == ["around"] and out["agent"] == "agent/svc"
+
+
+def test_client_async_flavour_and_errors(agent_node):
+    node, session = agent_node
+
+    async def lesson():
+        async with await AsyncClient.of(session, KEYS, timeout_s=20).conversation() as chat:
+            ask = await chat.say("Can you move the red block around the green block?")
+            assert isinstance(ask, Reply) and ask.text == "Can you show me what around means?"
+            assert ask.expects.value == "demonstration"
+            first = await chat.show(to_json(demo_message(synthetic.around(wobble=0.25))))
+            assert first[-1].text == PAPER_QUESTIONS[0] and first.question["feature"] == "mos"
+            assert chat.understood is not None and chat.understood.concept == "around"
+            # bytes that are no message: an error with its own code on error/agent/<sid>, and no turn
+            session.put(KEYS.demo(chat.sid), b"{not json")
+            with pytest.raises(AgentError) as err:
+                await chat.reply()
+            assert err.value.code == "bad_json" and err.value.key == KEYS.error("agent", chat.sid)
+            return chat.sid, (await chat.say("yes"))[-1].text
+
+    sid, second = asyncio.run(lesson())
+    assert second == PAPER_QUESTIONS[1]
+    assert sid not in node.sessions  # the async with ended it
+
+
+def test_client_unusable_demo_is_an_error_and_a_turn(agent_node):
+    node, session = agent_node
+    with Client(session, KEYS, timeout_s=20).conversation() as chat:
+        chat.say("Can you move the red block around the green block?")
+        still = synthetic.around(wobble=0.25)
+        frames = demo_message(still).frames[:2]  # too short
+        reply = chat.show(DemoMessage(frames=frames, binding={"theme": "red", "landmark": "green"}))
+        assert [e.code for e in reply.errors] == ["bad_demo"]
+        assert reply.expects.value == "demonstration" and "bad_demo" not in reply.text
+        with pytest.raises(TypeError, match="sim.capture.demo_message"):
+            chat.show(still)  # a Demonstration needs converting first
+
+
+def test_client_says_when_there_is_no_agent(zenoh_endpoint):
+    with pytest.raises(NoAgentError, match="cannot reach"):
+        Client.connect(zenoh_endpoint)
+    with zenoh.open(loopback_config(listen=[zenoh_endpoint])), Client.connect(zenoh_endpoint, timeout_s=0.5) as client:
+        assert client.peers() == []
+        with pytest.raises(NoAgentError, match="no agent alive under showme/v1"):
+            client.conversation()
+
+
+def test_client_config_keeps_scouting_off():
+    conf = client_config(["tcp/127.0.0.1:1", "tcp/127.0.0.1:2"])
+    assert json.loads(conf.get_json("connect/endpoints")) == ["tcp/127.0.0.1:1", "tcp/127.0.0.1:2"]
+    assert json.loads(conf.get_json("scouting/multicast/enabled")) is False
+    assert json.loads(conf.get_json("listen/endpoints")) == []
