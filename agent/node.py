@@ -39,10 +39,12 @@ from agent.bus.messages import (
     DialogueTurn,
     Expects,
     MessageError,
+    Question,
     decode,
     encode,
     encoding_of,
     error_body,
+    from_json,
 )
 from agent.bus.node import Node, Request
 from agent.core.concepts import Demonstration, DemoError
@@ -144,7 +146,8 @@ class AgentNode:
                 self.node.publish(record_key(self.keys, sid, act.record), record_message(act.record),
                                   session_id=sid, turn=turn)
             self.node.publish(self.keys.dialogue_turn(sid),
-                              DialogueTurn(text=act.text, act=act.act, expects=act.expects, question=act.question),
+                              DialogueTurn(text=act.text, act=act.act, expects=act.expects,
+                                           question=None if act.question is None else from_json(Question, act.question)),
                               session_id=sid, turn=turn)
 
     def _error_turn(self, sid: str, text: str, expects: Expects) -> None:

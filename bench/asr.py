@@ -29,6 +29,7 @@ a manner, "to the left of"), so the grammar is not only tested on its own senten
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import logging
 import resource
@@ -257,7 +258,7 @@ def lessons_performed(items) -> list[dict]:
                     meant = None  # what the last answer said, for the adapter's "Did you say ...?"
                     while turns and turns[-1].expects == Expects.YES_NO:
                         if turns[-1].question:
-                            meant = "yes" if teacher(Pattern.from_json(turns[-1].question)) else "no"
+                            meant = "yes" if teacher(Pattern.from_json(dataclasses.asdict(turns[-1].question))) else "no"
                             wav = paths[("answer", 0 if meant == "yes" else 1)]
                         elif meant is not None:  # "Did you say: nope?": yes when it means what was said
                             heard = turns[-1].text.split(":", 1)[-1].strip(" ?")

@@ -6,6 +6,7 @@ block around the green block, shown the demonstration, answers "yes" to the pape
 and says "that's enough questions"; then what it understood and what it did are read from the performance and understood keys.
 """
 
+import dataclasses
 import json
 import sys
 
@@ -22,7 +23,7 @@ def main(endpoint: str, demo_path: str) -> dict:
         reply = chat.show(demo)
         questions = []
         while reply.expects.value == "yes_no" and len(questions) < 4:  # the paper's four, then enough
-            questions.append({"text": reply[-1].text, "question": reply.question})
+            questions.append({"text": reply[-1].text, "question": dataclasses.asdict(reply.question)})
             reply = chat.say("yes")
         if reply.expects.value == "yes_no":
             reply = chat.say("that's enough questions")

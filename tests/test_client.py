@@ -75,7 +75,7 @@ def test_client_async_flavour_and_errors(agent_node):
             assert isinstance(ask, Reply) and ask.text == "Can you show me what around means?"
             assert ask.expects.value == "demonstration"
             first = await chat.show(to_json(demo_message(synthetic.around(wobble=0.25))))
-            assert first[-1].text == PAPER_QUESTIONS[0] and first.question["feature"] == "mos"
+            assert first[-1].text == PAPER_QUESTIONS[0] and first.question.feature == "mos"
             assert chat.understood is not None and chat.understood.concept == "around"
             # bytes that are no message: an error with its own code on error/agent/<sid>, and no turn
             session.put(KEYS.demo(chat.sid), b"{not json")
@@ -116,3 +116,18 @@ def test_client_config_keeps_scouting_off():
     assert json.loads(conf.get_json("connect/endpoints")) == ["tcp/127.0.0.1:1", "tcp/127.0.0.1:2"]
     assert json.loads(conf.get_json("scouting/multicast/enabled")) is False
     assert json.loads(conf.get_json("listen/endpoints")) == []
+
+
+def test_client_readme_example_runs(tmp_path):
+    readme = (HERE.parent / "README.md").read_text(encoding="utf-8")
+    section = readme.split("## Embedding it in a program", 1)[1]
+    code = section.split("```python\n", 1)[1].split("```", 1)[0]
+    assert len(code.strip().splitlines()) <= 11  # ten lines and a blank one
+    done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    lines = done.stdout.splitlines()
+    assert lines[0] == "Can you show me what around means?"
+    assert lines[1] == "Is the green block always stationary? -> yes"
+    assert lines[-1].startswith("Done: I slid the red block around the green block.") and lines[-1].endswith(" frames")
+    assert int(lines[-1].split()[-2]) > 30
+    assert (tmp_path / "concepts.db").exists()

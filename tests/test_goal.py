@@ -2,6 +2,7 @@
 blocks", "line up the blocks" ask for a demonstration, learn it with the paper's dynamic binding,
 ask about it in English and perform it in pybullet; real spaCy, real pybullet (DIRECT), real zenoh."""
 
+import dataclasses
 import re
 
 import numpy as np
@@ -222,8 +223,8 @@ def test_goal_stack_over_zenoh_performed_by_the_sim_peer(zenoh_endpoint, tmp_pat
         while turns[-1].act.value == "ask_confirm":
             asked.append(turns[-1])
             assert not _raw(turns[-1].text), turns[-1].text
-            turns = client.say("yes" if teacher(Pattern.from_json(turns[-1].question)) else "no")
-        assert any(t.question["feature"] == "on" for t in asked)
+            turns = client.say("yes" if teacher(Pattern.from_json(dataclasses.asdict(turns[-1].question))) else "no")
+        assert any(t.question.feature == "on" for t in asked)
         assert [t.text for t in turns[-2:]] == ["OK. Let me stack the red, green and blue blocks.",
                                                 "Done: I stacked the red, green and blue blocks."]
         result = app.performer.last

@@ -61,7 +61,7 @@ def test_node_paper_dialogue_over_zenoh(agent_node, store):
     with Client(session, KEYS, timeout_s=20).conversation() as client:
         asked = paper_dialogue(client, publish_bare=True)
         assert [t.text for t in asked] == PAPER_QUESTIONS
-        assert asked[0].question["feature"] == "mos" and asked[0].question["binding"]["landmark"] == "green"
+        assert asked[0].question.feature == "mos" and asked[0].question.binding["landmark"] == "green"
         wait_until(lambda: client.state_names() and True, 5, "states")
         while client.say("yes")[-1].act.value == "ask_confirm":
             pass

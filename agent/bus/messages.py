@@ -61,6 +61,16 @@ class MessageError(ValueError):
         """JSON-able details (field, key, limit...)."""
 
 
+def check_ranges(msg: Any) -> None:
+    """The documented ranges of a message's numbers (its class's RANGES: field -> (low, high or None));
+    ValueError, which decoding reports as bad_payload. The JSON Schema (agent.bus.schema) has the same."""
+    for name, (low, high) in type(msg).RANGES.items():
+        value = getattr(msg, name)
+        if value is not None and (value < low or (high is not None and value > high)):
+            raise ValueError(f"{name} must be {f'in [{low:g}, {high:g}]' if high is not None else f'>= {low:g}'}, "
+                             f"got {value!r}")
+
+
 # --- closed vocabularies (Act and Expects: agent.dialogue's) --------------------------------
 
 class Modality(str, Enum):
@@ -112,6 +122,34 @@ class DialogueInput:
 
 
 @dataclass(frozen=True, slots=True)
+class Question:
+    """The pattern a yes/no question asks about (DESIGN.md section 2; docs/api.md, "The question object")."""
+
+    template: str
+    """initial (the first frame), final (the last), always (every frame), step (every frame and the
+    next: value-free, "stays the same"), start_end (the first frame and the last)."""
+    feature: str
+    """The feature type (docs/features.md): mos, cardir, qdc, qtc_c1, qtc_c2, qtc_c3, qtc_c4, move_dir,
+    turn, align, on."""
+    roles: tuple[str, ...]
+    """The roles it is about, one for mos/move_dir/turn, else a pair (first seen from the second): theme,
+    landmark, or for a multi-object action last_moved and next_moved."""
+    op: str
+    """= != < <= > >= (the ordering ones only on ordered features: qdc)."""
+    value: str | None
+    """The value compared with (a letter of the feature's alphabet), or null for step and start_end."""
+    binding: dict[str, str]
+    """The request's roles to block ids."""
+    confidence: float
+    """q(p), the paper's confidence that the pattern holds, in [0, 1]."""
+
+    RANGES: ClassVar[Mapping[str, tuple[float, float | None]]] = {"confidence": (0.0, 1.0)}
+
+    def __post_init__(self) -> None:
+        check_ranges(self)
+
+
+@dataclass(frozen=True, slots=True)
 class DialogueTurn:
     """An agent turn (key dialogue/turn/<sid>)."""
 
@@ -122,8 +160,8 @@ class DialogueTurn:
     """The dialogue act."""
     expects: Expects = Expects.NONE
     """What the agent waits for next."""
-    question: dict[str, Any] | None = None
-    """For ask_confirm: the pattern asked about (template, feature, roles, binding, op, value, confidence)."""
+    question: Question | None = None
+    """For ask_confirm: the pattern asked about."""
 
 
 @dataclass(frozen=True, slots=True)

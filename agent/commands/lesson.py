@@ -14,6 +14,7 @@ performance are written out.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 import tempfile
@@ -149,7 +150,7 @@ def lesson(selector: str, data: str | None, out_dir: str, speed: float = 4.0, se
             demo = _replay(user_session, keys, str(data_path), shown.selector, speed)
             turns = user.show(demo_message(demo))
         while turns and turns[-1].expects == Expects.YES_NO and turns[-1].question:
-            verdict = teacher(Pattern.from_json(turns[-1].question))
+            verdict = teacher(Pattern.from_json(dataclasses.asdict(turns[-1].question)))
             turns = user.say("Yes." if verdict else "No.")
         performed = any(t.act == Act.PERFORM_DONE for t in turns)
         concept = app.store.get(word)
