@@ -11,8 +11,8 @@ from collections.abc import Sequence
 from agent import __version__
 
 # One explicit table: subcommand name -> module exposing `add_arguments(parser)`,
-# `run(args) -> int` and a one-line `HELP`. Modules are imported lazily so that
-# `showme qsr` does not pay for spaCy, Vosk or pybullet.
+# `run(args) -> int` and a one-line `HELP`. Only the module of the subcommand run is
+# imported, so that `showme qsr` does not pay for zenoh, spaCy, Vosk or pybullet.
 COMMANDS: dict[str, str] = {
     "qsr": "agent.commands.qsr",
     "learn": "agent.commands.learn",
@@ -36,9 +36,11 @@ class UsageError(Exception):
     """Bad input to a subcommand: printed as one stderr line, exit status 2."""
 
 
-def _available() -> dict[str, object]:
+def _available(only: str | None = None) -> dict[str, object]:
     found = {}
     for name, module_name in COMMANDS.items():
+        if only is not None and name != only:
+            continue
         try:
             found[name] = importlib.import_module(module_name)
         except ModuleNotFoundError as err:
@@ -47,12 +49,20 @@ def _available() -> dict[str, object]:
     return found
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _named_command(argv: Sequence[str] | None) -> str | None:
+    """The subcommand `argv` names (its first word that is not an option), when it is one of COMMANDS."""
+    words = [a for a in (sys.argv[1:] if argv is None else argv) if not a.startswith("-")]
+    return words[0] if words and words[0] in COMMANDS else None
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The parser; with `argv` naming a subcommand, only that one's module is imported (a command
+    starts in the time its own imports take: `showme qsr` does not load zenoh, spaCy or pybullet)."""
     parser = argparse.ArgumentParser(prog="showme", description=__doc__)
     parser.add_argument("--version", action="version", version=f"showme {__version__}")
     parser.add_argument("--debug", action="store_true", help="log debug messages to stderr")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name, module in _available().items():
+    for name, module in _available(_named_command(argv) if argv is not None else None).items():
         p = sub.add_parser(name, help=getattr(module, "HELP", None), description=getattr(module, "HELP", None))
         module.add_arguments(p)
         p.set_defaults(_run=module.run, _prog=f"showme {name}")
@@ -60,7 +70,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     logging.basicConfig(
         level=logging.DEBUG if args.debug else logging.INFO,

@@ -137,3 +137,54 @@ def write_trajectory_csv(
             for o, obj in enumerate(objects):
                 row = (int(frame), obj, repr(float(pos[t, o, 0])), repr(float(pos[t, o, 1])))
                 writer.writerow(row + ((repr(float(z[t, o])),) if z is not None else ()))
+
+
+def read_trajectory_csv_fast(path: str | os.PathLike) -> tuple[np.ndarray, tuple[str, ...], np.ndarray, np.ndarray | None] | None:
+    """What read_trajectory_csv_z returns, parsed by pyarrow's CSV reader (tens of times faster on big
+    files), for a well-formed file; None for anything it does not read exactly as the careful reader
+    would (odd spacing or quoting, a bad number, a missing or repeated object...): call that one then,
+    and it names the file and line of the problem."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    from pyarrow import csv as pa_csv
+
+    name = os.fspath(path)
+    try:
+        with open(name, "rb") as handle:
+            header = handle.readline().decode("utf-8").rstrip("\r\n").split(",")
+    except (OSError, UnicodeDecodeError):
+        return None
+    columns = REQUIRED_COLUMNS + OPTIONAL_COLUMNS
+    if len(set(header)) != len(header) or not set(REQUIRED_COLUMNS) <= set(header) <= set(columns):
+        return None
+    types = {"frame": pa.int64(), "object": pa.string(), **{c: pa.float64() for c in ("x", "y", "z")}}
+    try:
+        table = pa_csv.read_csv(name, convert_options=pa_csv.ConvertOptions(
+            column_types={c: types[c] for c in header}, strings_can_be_null=False, quoted_strings_can_be_null=False))
+    except (pa.ArrowInvalid, pa.ArrowTypeError, OSError):
+        return None
+    if table.num_rows == 0 or any(table.column(c).null_count for c in header):
+        return None
+    objects = table.column("object").combine_chunks()
+    if not pc.all(pc.equal(pc.utf8_trim_whitespace(objects), objects)).as_py() or not pc.all(pc.greater(pc.utf8_length(objects), 0)).as_py():
+        return None
+    encoded = pc.dictionary_encode(objects)
+    obj = encoded.indices.to_numpy().astype(np.int64)
+    ids = tuple(encoded.dictionary.to_pylist())  # in order of first appearance
+    frame_col = table.column("frame").to_numpy()
+    frames, t = np.unique(frame_col, return_inverse=True)
+    n_frames, n_objects = len(frames), len(ids)
+    cell = t * n_objects + obj
+    if table.num_rows != n_frames * n_objects or np.bincount(cell, minlength=n_frames * n_objects).max() != 1:
+        return None  # an object missing from a frame, or twice in one
+    values = {c: table.column(c).to_numpy() for c in header if c in ("x", "y", "z")}
+    if not all(np.isfinite(v).all() for v in values.values()):
+        return None
+    pos = np.empty((n_frames * n_objects, 2))
+    pos[cell, 0], pos[cell, 1] = values["x"], values["y"]
+    z = None
+    if "z" in values:
+        z = np.empty(n_frames * n_objects)
+        z[cell] = values["z"]
+        z = z.reshape(n_frames, n_objects)
+    return frames.astype(np.int64), ids, pos.reshape(n_frames, n_objects, 2), z

@@ -75,9 +75,12 @@ def argd_relations_and_values(qsr_relations_and_values):
     return ret_relations, ret_values
 
 
-def argd_compute_qsr(x1, y1, x2, y2, all_possible_relations, all_possible_values):
-    """_compute_qsr, the branch without z (z is NaN for 2D points)."""
-    d = np.sqrt(np.square(x1 - x2) + np.square(y1 - y2))
+def argd_compute_qsr(x1, y1, x2, y2, all_possible_relations, all_possible_values, z1=math.nan, z2=math.nan):
+    """_compute_qsr: in 2D when either z is NaN (2D points), else in 3D."""
+    if np.isnan(z1) or np.isnan(z2):
+        d = np.sqrt(np.square(x1 - x2) + np.square(y1 - y2))
+    else:
+        d = np.sqrt(np.square(x1 - x2) + np.square(y1 - y2) + np.square(z1 - z2))
     for thres, relation in zip(all_possible_values, all_possible_relations):
         if d <= thres:
             return relation
@@ -226,11 +229,13 @@ def cardir_frames(pos):
     return out
 
 
-def argd_frames(pos, qsr_relations_and_values):
+def argd_frames(pos, qsr_relations_and_values, z=None):
     relations, values = argd_relations_and_values(qsr_relations_and_values)
     n_frames, n = pos.shape[:2]
+    h = np.full((n_frames, n), np.nan) if z is None else z
     return [[[None if i == j else argd_compute_qsr(float(pos[t, i, 0]), float(pos[t, i, 1]),
-                                                   float(pos[t, j, 0]), float(pos[t, j, 1]), relations, values)
+                                                   float(pos[t, j, 0]), float(pos[t, j, 1]), relations, values,
+                                                   float(h[t, i]), float(h[t, j]))
               for j in range(n)] for i in range(n)] for t in range(n_frames)]
 
 

@@ -20,6 +20,7 @@ def test_keys_every_key_under_root_and_parses_back(root):
         "scene_poses": keys.scene_poses(), "demo": keys.demo("s1"), "sim_reset": keys.sim_reset(),
         "sim_state": keys.sim_state(), "sim_execute": keys.sim_execute(), "concepts": keys.concepts(),
         "concept": keys.concept("slide_around"), "error": keys.error("tracker", "none"),
+        "dialogue_understood": keys.dialogue_understood("s1"), "dialogue_performance": keys.dialogue_performance("s1"),
     }
     assert set(built) == set(TEMPLATES), "every template has a builder and a case here"
     for name, key in built.items():
@@ -27,6 +28,7 @@ def test_keys_every_key_under_root_and_parses_back(root):
         assert keys.parse(key)[0] == name
     assert keys.parse(keys.alive("sim", "box-1")) == ("alive", {"role": "sim", "instance": "box-1"})
     assert built["scene_poses"] == f"{root}/v1/scene/poses"
+    assert keys.session_all("s1") == f"{root}/v1/*/*/s1"  # turn, state, error, transcripts, records of s1
 
 
 @pytest.mark.parametrize("bad", ["Red", "a b", "a/b", "*", "**", "", "x$", "é", None, 3])

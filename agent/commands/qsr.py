@@ -1,27 +1,40 @@
-"""`showme qsr TRAJ.csv`: QSR features per frame and ordered pair of a trajectory, as JSON lines."""
+"""`showme qsr TRAJ.csv`: QSR features per frame and ordered pair of a trajectory, as JSON lines or CSV.
+
+Values are QSRLib's (docs/features.md, docs/qsrlib.md): cardir, qdc (QSRLib's argd, on 3-D positions
+when the file has a z column), QTC_C and mos, with QSRLib's quantisation factor 0 allowed. The whole
+trajectory is computed at once and written through a table of the distinct records (a record's text
+depends only on its pair and a handful of small codes), so the output keeps up with the computation.
+"""
 
 from __future__ import annotations
 
 import argparse
+import csv
 import dataclasses
+import io
 import json
 import logging
 import math
 import sys
 from collections.abc import Mapping, Sequence
-from typing import TextIO
+from typing import IO, Any
 
 import numpy as np
 
 from agent.cli import UsageError
 from agent.core import features as F
-from agent.trajectory_io import TrajectoryError, read_trajectory_csv
+from agent.qsrlib import argd_codes
+from agent.trajectory_io import TrajectoryError, read_trajectory_csv_fast, read_trajectory_csv_z
 
 _LOGGER = logging.getLogger(__name__)
 
-HELP = "print cardir, qdc, QTC_C and mos per frame and ordered pair of a trajectory CSV (frame,object,x,y)"
+HELP = "print cardir, qdc, QTC_C and mos per frame and ordered pair of a trajectory CSV (frame,object,x,y[,z])"
 
-_QTC = ("qtc_c1", "qtc_c2", "qtc_c3", "qtc_c4")
+FORMATS = ("jsonl", "csv")
+"""Output formats: one JSON object a line (the default), or CSV with a header and one column per QTC component."""
+
+BLOCK_FRAMES = 20000
+"""Frames written at a time (bounds the memory of the text being made)."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -29,16 +42,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--qdc", metavar="LABEL=BOUND,...",
                         help="qdc labels and upper bounds in the CSV's units, QSRLib argd style "
                              "(default adjacent/close/far/very_far at 1.2, 3, 6 block sizes)")
-    parser.add_argument("--mos-q", type=float, metavar="Q", help="mos threshold, CSV units (default 0.05 block)")
-    parser.add_argument("--qtc-q", type=float, metavar="Q", help="QTC quantisation, CSV units (default 0.02 block)")
+    parser.add_argument("--mos-q", type=float, metavar="Q",
+                        help="mos threshold, CSV units, >= 0 (QSRLib's default is 0; ours 0.05 block)")
+    parser.add_argument("--qtc-q", type=float, metavar="Q",
+                        help="QTC quantisation, CSV units, >= 0 (QSRLib's default is 0; ours 0.02 block)")
     parser.add_argument("--pairs", metavar="A:B,...", help="ordered pairs to report (default all)")
     parser.add_argument("--block-size", type=float, default=0.05,
                         help="edge of one block in CSV units (default 0.05, metres); defaults scale with it")
+    parser.add_argument("--format", choices=FORMATS, default="jsonl",
+                        help="jsonl: one JSON object a line (default); csv: a header and one row a frame and pair")
 
 
 def run(args: argparse.Namespace) -> int:
     return qsr(args.traj, qdc=args.qdc, mos_q=args.mos_q, qtc_q=args.qtc_q, pairs=args.pairs,
-               block_size=args.block_size, out=sys.stdout)
+               block_size=args.block_size, out=sys.stdout, fmt=args.format)
 
 
 def parse_qdc(text: str) -> dict[str, float]:
@@ -69,25 +86,27 @@ def parse_pairs(text: str) -> list[tuple[str, str]]:
     return out
 
 
-def _positive(value: float | None, option: str) -> None:
-    if value is not None and not (math.isfinite(value) and value > 0):
-        raise UsageError(f"{option} must be > 0, got {value}")
+def _quantisation(value: float | None, option: str) -> None:
+    if value is not None and not (math.isfinite(value) and value >= 0):
+        raise UsageError(f"{option} must be >= 0, got {value}")
 
 
-def _qdc_feature(qdc: Mapping[str, float] | None, block_size: float) -> tuple[F.FeatureType, dict]:
+def _qdc_labels(qdc: Mapping[str, float] | None, block_size: float) -> tuple[tuple[str, ...], list[float]]:
+    """qdc's labels and their thresholds in CSV units, sorted: QSRLib argd, the first label whose bound
+    is >= the distance wins, and past the last bound the last label (so its bound is never used)."""
     if qdc is None:
-        return F.QDC, F.resolve_params(F.QDC, None, block_size)
+        bounds = F.resolve_params(F.QDC, None, block_size)["bounds"]
+        return F.QDC.alphabet, [*bounds, math.inf]
     if not qdc:
         raise UsageError("--qdc: give at least one LABEL=BOUND")
-    # QSRLib argd: labels sorted by bound, the first whose bound >= d wins, and past the
-    # last bound comes the last label, so the last label's bound is never used.
     ordered = sorted(qdc.items(), key=lambda kv: kv[1])
-    labels = tuple(label for label, _ in ordered)
-    feature = dataclasses.replace(F.QDC, alphabet=labels, bias=tuple(1 / (r + 1) for r in range(len(labels))))
-    try:
-        return feature, F.resolve_params(feature, {"bounds": [b for _, b in ordered[:-1]]}, 1.0)
+    try:  # the learner's check of bounds: finite, >= 0, strictly increasing
+        feature = dataclasses.replace(F.QDC, alphabet=tuple(k for k, _ in ordered),
+                                      bias=tuple(1 / (r + 1) for r in range(len(ordered))))
+        F.resolve_params(feature, {"bounds": [b for _, b in ordered[:-1]]}, 1.0)
     except F.FeatureError as err:
         raise UsageError(f"--qdc: {err}") from None
+    return tuple(k for k, _ in ordered), [b for _, b in ordered]
 
 
 def qsr(
@@ -97,21 +116,26 @@ def qsr(
     qtc_q: float | None = None,
     pairs: str | Sequence[tuple[str, str]] | None = None,
     block_size: float = 0.05,
-    out: TextIO | None = None,
+    out: IO[str] | None = None,
+    fmt: str = "jsonl",
 ) -> int:
-    """Write one JSON line per frame and ordered pair (a, b) to `out`:
-    {"frame", "a", "b", "cardir", "qdc", "qtc_c": "C1,C2,C3,C4", "mos_a", "mos_b"},
-    null where undefined (mos and QTC on the first frame). Thresholds are in the CSV's units."""
+    """Write one record per frame and ordered pair (a, b) to `out`: JSON lines
+    {"frame", "a", "b", "cardir", "qdc", "qtc_c": "C1,C2,C3,C4", "mos_a", "mos_b"} (null where
+    undefined: mos and QTC on the first frame), or CSV frame,a,b,cardir,qdc,qtc_c1..qtc_c4,mos_a,mos_b
+    (empty where undefined). Thresholds are in the CSV's units; 0 is allowed for mos and QTC, as in
+    QSRLib, and then any floating-point jitter counts as motion."""
     out = sys.stdout if out is None else out
+    if fmt not in FORMATS:
+        raise UsageError(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
     if not (math.isfinite(block_size) and block_size > 0):
         raise UsageError(f"--block-size must be > 0, got {block_size}")
-    _positive(mos_q, "--mos-q")
-    _positive(qtc_q, "--qtc-q")
+    _quantisation(mos_q, "--mos-q")
+    _quantisation(qtc_q, "--qtc-q")
     qdc = parse_qdc(qdc) if isinstance(qdc, str) else qdc
     pairs = parse_pairs(pairs) if isinstance(pairs, str) else pairs
-    qdc_type, qdc_params = _qdc_feature(qdc, block_size)
+    labels, thresholds = _qdc_labels(qdc, block_size)
     try:
-        frames, objects, pos = read_trajectory_csv(path)
+        frames, objects, pos, z = read_trajectory_csv_fast(path) or read_trajectory_csv_z(path)
     except TrajectoryError as err:
         raise UsageError(str(err)) from None
     if pairs is None:
@@ -127,30 +151,83 @@ def qsr(
     track = F.Track(pos)
     mos_q = F.resolve_params(F.MOS, None, block_size)["q"] if mos_q is None else mos_q
     qtc_q = F.resolve_params(F.QTC_C1, None, block_size)["q"] if qtc_q is None else qtc_q
-    # All thresholds are in CSV units by now: compute with block_size 1.
-    cardir = F.compute("cardir", track)
-    qdc_codes = F.compute(qdc_type, track, qdc_params)
-    mos = F.compute("mos", track, {"q": mos_q})
-    qtc = F.compute_all(track, {name: {"q": qtc_q} for name in _QTC}, names=_QTC)
-    qtc_codes = np.stack([qtc[name] for name in _QTC], axis=-1)
-
-    def label(alphabet: tuple[str, ...], code: int) -> str | None:
-        return None if code == F.UNDEFINED else alphabet[code]
-
-    qtc_alphabet = F.QTC_C1.alphabet
-    for t, frame in enumerate(frames.tolist()):
-        for a, b in pairs:
-            i, j = index[a], index[b]
-            c = qtc_codes[t, i, j]
-            record = {
-                "frame": frame,
-                "a": a,
-                "b": b,
-                "cardir": label(F.CARDIR.alphabet, cardir[t, i, j]),
-                "qdc": label(qdc_type.alphabet, qdc_codes[t, i, j]),
-                "qtc_c": None if c[0] == F.UNDEFINED else ",".join(qtc_alphabet[v] for v in c),
-                "mos_a": label(F.MOS.alphabet, mos[t, i]),
-                "mos_b": label(F.MOS.alphabet, mos[t, j]),
-            }
-            out.write(json.dumps(record) + "\n")
+    ii = np.array([index[a] for a, _ in pairs], dtype=np.intp)
+    jj = np.array([index[b] for _, b in pairs], dtype=np.intp)
+    # Every code as 0..k with 0 = undefined, per frame and pair: shape (n_frames, n_pairs).
+    cardir = F.FEATURES["cardir"].compute(track, {})[:, ii, jj].astype(np.int64) + 1
+    qdc_codes = argd_codes(pos, z, thresholds)[:, ii, jj].astype(np.int64) + 1
+    mos = F.MOS.compute(track, {"q": float(mos_q)}).astype(np.int64) + 1
+    qtc = F.qtc_c(track, float(qtc_q))[:, ii, jj].astype(np.int64)
+    qtc_code = np.where(qtc[..., 0] == F.UNDEFINED, 0, 1 + ((qtc[..., 0] * 3 + qtc[..., 1]) * 3 + qtc[..., 2]) * 3 + qtc[..., 3])
+    n_pairs = len(pairs)
+    radix = (n_pairs, len(F.CARDIR.alphabet) + 1, len(labels) + 1, 82, 3, 3)
+    code = np.broadcast_to(np.arange(n_pairs), cardir.shape).astype(np.int64)
+    for part, base in zip((cardir, qdc_codes, qtc_code, mos[:, ii], mos[:, jj]), radix[1:]):
+        code = code * base + part
+    writer = _Writer(fmt, pairs, labels, radix)
+    target = getattr(out, "buffer", None)
+    if target is not None:
+        out.flush()
+    if fmt == "csv":
+        _put(out, target, ("frame,a,b,cardir,qdc,qtc_c1,qtc_c2,qtc_c3,qtc_c4,mos_a,mos_b\n").encode())
+    for start in range(0, len(frames), BLOCK_FRAMES):
+        stop = min(start + BLOCK_FRAMES, len(frames))
+        _put(out, target, writer.text(frames[start:stop], code[start:stop]))
+    if target is not None:
+        target.flush()
     return 0
+
+
+def _put(out: IO[str], target: Any, data: bytes) -> None:
+    if target is not None:
+        target.write(data)
+    else:
+        out.write(data.decode("utf-8"))
+
+
+class _Writer:
+    """The text of records from their codes: each distinct record tail is formatted once (json or csv)."""
+
+    def __init__(self, fmt: str, pairs: Sequence[tuple[str, str]], labels: Sequence[str], radix: Sequence[int]) -> None:
+        self.fmt = fmt
+        self.pairs = pairs
+        self.labels = labels
+        self.radix = radix
+        self.tails: dict[int, str] = {}
+
+    def _tail(self, code: int) -> str:
+        parts = []
+        for base in reversed(self.radix[1:]):
+            code, part = divmod(code, base)
+            parts.append(part)
+        mos_b, mos_a, qtc, qdc, cardir = (p - 1 for p in parts)
+        a, b = self.pairs[code]
+        qtc_symbols = None if qtc < 0 else [F.QTC_C1.alphabet[(qtc // 3 ** (3 - k)) % 3] for k in range(4)]
+        mos = lambda c: None if c < 0 else F.MOS.alphabet[c]  # noqa: E731
+        values = {"a": a, "b": b, "cardir": None if cardir < 0 else F.CARDIR.alphabet[cardir],
+                  "qdc": None if qdc < 0 else self.labels[qdc]}
+        if self.fmt == "jsonl":
+            values.update({"qtc_c": None if qtc_symbols is None else ",".join(qtc_symbols),
+                           "mos_a": mos(mos_a), "mos_b": mos(mos_b)})
+            return ", " + json.dumps(values)[1:] + "\n"
+        row = [*values.values(), *(qtc_symbols or [None] * 4), mos(mos_a), mos(mos_b)]
+        buf = io.StringIO()
+        csv.writer(buf, lineterminator="\n").writerow(["" if v is None else v for v in row])
+        return "," + buf.getvalue()
+
+    def text(self, frames: np.ndarray, code: np.ndarray) -> bytes:
+        """The records of frames (n,) with codes (n, n_pairs), frame by frame, pair by pair."""
+        import pyarrow as pa
+        import pyarrow.compute as pc
+
+        flat = code.reshape(-1)
+        distinct, inverse = np.unique(flat, return_inverse=True)
+        for c in distinct.tolist():
+            if c not in self.tails:
+                self.tails[c] = self._tail(c)
+        tails = pa.array([self.tails[c] for c in distinct.tolist()], type=pa.large_string()).take(pa.array(inverse))
+        frame_text = pc.cast(pa.array(np.repeat(frames, code.shape[1])), pa.large_string())
+        head = pa.scalar('{"frame": ' if self.fmt == "jsonl" else "", pa.large_string())
+        lines = pc.binary_join_element_wise(head, frame_text, tails, pa.scalar("", pa.large_string()))
+        offsets = np.frombuffer(lines.buffers()[1], dtype=np.int64)[lines.offset:lines.offset + len(lines) + 1]
+        return lines.buffers()[2].to_pybytes()[offsets[0]:offsets[-1]]

@@ -626,6 +626,15 @@ def compute(
     return feature.compute(_check_track(track), resolved)
 
 
+def qtc_c(track: Track, q: float) -> np.ndarray:
+    """QTC_C's four components at once, codes 0 1 2 for - 0 + (qtc_c1..qtc_c4 on the last axis, shape
+    (n_frames, n_objects, n_objects, 4)), for a quantisation `q` >= 0 in position units. QSRLib's own
+    default is 0, which resolve_params refuses for the learner: floating-point noise then gives signs."""
+    if not _is_number(q) or not (math.isfinite(float(q)) and float(q) >= 0):
+        raise FeatureError(f"The quantisation of QTC_C must be a number >= 0. Got {q!r}.")
+    return _qtc_all(_check_track(track), {"q": float(q)})
+
+
 def compute_all(
     track: Track,
     params: Mapping[str, Mapping[str, object]] | None = None,
