@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,14 +21,26 @@ COLUMNS = ("action", "session", "demo", "frame", "t", "mover", "landmark",
 FPS = 30.0
 
 
+DEMOS_ENV = "SHOWME_REAL_DEMOS"
+"""An environment variable naming the real demonstrations' folder (or the CSV itself) elsewhere."""
+
+
 def default_path() -> Path:
-    """The development set, looked up beside the checkout (../shared/data/real_demos)."""
+    """The development set: $SHOWME_REAL_DEMOS, else beside the checkout (../shared/data/real_demos)."""
+    given = os.environ.get(DEMOS_ENV)
+    if given:
+        p = Path(given).expanduser()
+        p = p / "slide_demos_dev.csv" if p.is_dir() else p
+        if p.exists():
+            return p
+        raise FileNotFoundError(f"${DEMOS_ENV} names {given}, which has no slide_demos_dev.csv")
     here = Path(__file__).resolve().parent.parent
-    for base in (here.parent / "shared", here / "shared", Path("/work/shared")):
+    for base in (here.parent / "shared", here / "shared"):
         p = base / "data" / "real_demos" / "slide_demos_dev.csv"
         if p.exists():
             return p
-    raise FileNotFoundError("slide_demos_dev.csv not found beside the checkout (../shared/data/real_demos/)")
+    raise FileNotFoundError("slide_demos_dev.csv not found beside the checkout (../shared/data/real_demos/); "
+                            f"set ${DEMOS_ENV} to its folder")
 
 
 def object_id(name: str) -> str:

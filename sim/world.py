@@ -18,9 +18,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet
 import pybullet_data
-from pybullet_utils import bullet_client
 
 from sim.scene import Block, Scene, Table, check_scene, colour_rgb
 
@@ -56,14 +54,14 @@ class SimError(RuntimeError):
 
 
 @contextmanager
-def _quiet_stdout() -> Iterator[None]:
-    """Keep pybullet's C-level chatter ("argv[0]=" on connect) off stdout, which carries our data."""
+def _quiet(stream) -> Iterator[None]:
+    """Keep C-level writes to `stream`'s file descriptor from showing while the block runs."""
     try:
-        fd = sys.stdout.fileno()
+        fd = stream.fileno()
     except (AttributeError, OSError, ValueError):
         yield
         return
-    sys.stdout.flush()
+    stream.flush()
     saved = os.dup(fd)
     try:
         with open(os.devnull, "wb") as devnull:
@@ -71,10 +69,17 @@ def _quiet_stdout() -> Iterator[None]:
             try:
                 yield
             finally:
-                _libc_fflush()
-                os.dup2(saved, fd)
+                try:
+                    _libc_fflush()
+                finally:
+                    os.dup2(saved, fd)
     finally:
         os.close(saved)
+
+
+def _quiet_stdout():
+    """Keep pybullet's C-level chatter ("argv[0]=" on connect) off stdout, which carries our data."""
+    return _quiet(sys.stdout)
 
 
 def c_stdout_to_stderr() -> None:
@@ -94,6 +99,11 @@ def _libc_fflush() -> None:
         ctypes.CDLL(None).fflush(None)
     except (OSError, AttributeError):
         pass
+
+
+with _quiet(sys.stderr):  # pybullet prints its build time on stderr when it is first imported
+    import pybullet  # noqa: E402
+    from pybullet_utils import bullet_client  # noqa: E402
 
 
 @dataclass(frozen=True, slots=True)

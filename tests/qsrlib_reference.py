@@ -9,6 +9,7 @@ repository strands-project/strands_qsr_lib (QSRLib, Gatsoulis et al. 2016), file
 - qsr_lib/src/qsrlib_qsrs/qsr_moving_or_stationary.py        @ 2fc277049c7e429e378ab1b0a0d8d4c2d108bfa6
 - qsr_lib/src/qsrlib_qsrs/qsr_qtc_simplified_abstractclass.py @ 8f11bb6e7443736194c4c68c2b1db2c91bd52eec
 - qsr_lib/src/qsrlib_qsrs/qsr_qtc_c_simplified.py            @ 10b8e975c445d0a393c3fe6b8333aae806b602ea
+  (and from the abstract class, _collapse_similar_states and _validate_qtc_sequence, for agent.qsrlib)
 
 The function bodies keep QSRLib's arithmetic statement for statement (the changes are
 Python 3 syntax, methods turned into functions, Object_State replaced by plain numbers).
@@ -202,6 +203,51 @@ def create_qtc_representation(pos_k, pos_l, quantisation_factor=0):
     )
 
     return np.array([k[0], l[0], k[1], l[1]])
+
+
+def collapse_similar_states(qtc, qtc_type="c"):
+    """_collapse_similar_states (QTC states as rows of -1/0/1; 'b' keeps the first two columns)."""
+    if len(qtc.shape) == 1:
+        return qtc  # Only one state in chain.
+
+    if qtc_type == "b":
+        qtc = qtc[:, 0:2].copy()
+
+    qtc = qtc[np.concatenate(([True], np.any(qtc[1:] != qtc[:-1], axis=1)))]
+    return qtc
+
+
+def validate_qtc_sequence(qtc, qtc_type="c"):
+    """_validate_qtc_sequence: illegal transitions get the intermediate states inserted."""
+    if len(qtc.shape) == 1:
+        return np.array(qtc)  # Only one state in chain.
+
+    if qtc_type == "b":
+        qtc = qtc[:, 0:2]
+
+    legal_qtc = np.array([qtc[0, :]])
+
+    for i in range(1, qtc.shape[0]):
+        insert = np.array(qtc[i, :].copy())
+        # self transition = 0, transition form - to + and vice versa = 2
+        # transitions from - to 0 or + to 0 and vice versa = 1
+        insert[np.abs(qtc[i - 1, :] - insert) > 1] = 0
+
+        # find invalid transitions according to CND
+        for j1 in range(0, len(qtc[i, :]) - 1):
+            for j2 in range(j1 + 1, len(insert)):
+                if np.sum(np.abs(qtc[i - 1, [j1, j2]])) == 1 \
+                        and np.sum(np.abs(insert[[j1, j2]])) == 1:
+                    if np.nanmax(np.abs(qtc[i - 1, [j1, j2]] - insert[[j1, j2]])) > 0 \
+                            and np.sum(qtc[i - 1, [j1, j2]] - insert[[j1, j2]]) != 1:
+                        insert[[j1, j2]] = 0
+
+        if not np.array_equal(insert[np.logical_not(np.isnan(insert))], qtc[i, np.logical_not(np.isnan(insert))]):
+            legal_qtc = np.append(legal_qtc, [insert], axis=0)
+
+        legal_qtc = np.append(legal_qtc, [qtc[i, :]], axis=0)
+
+    return legal_qtc
 
 
 def create_qtc_string(qtc):

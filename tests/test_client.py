@@ -64,6 +64,36 @@ def test_client_process_holds_the_paper_dialogue_with_showme_run(service_factory
     assert 2 <= seen["n_key"] < seen["n_frames"]
     assert out["states"][:4] == ["idle", "await_demo", "recording", "verifying"] and out["states"][-1] == "idle"
     assert out["concepts"] == ["around"] and out["agent"] == "agent/svc"
+    status = subprocess.run([str(Path(sys.executable).with_name("showme")), "status", "--connect",
+                             f"tcp/127.0.0.1:{port}", "--json"], capture_output=True, text=True, timeout=60)
+    assert status.returncode == 0, status.stderr
+    alive = {(r["role"], r["instance"]): r for r in map(json.loads, status.stdout.splitlines())}
+    assert alive[("agent", "svc")]["version"] and "dialogue_start" in alive[("agent", "svc")]["capabilities"]
+    assert alive[("sim", "svc")]["what"] == "simulator"
+
+
+def test_client_showme_run_listens_on_7447_by_default_and_says_when_it_is_taken(tmp_path):
+    import argparse
+    import socket
+
+    from agent.bus.config import config_from_args, endpoints
+    from agent.commands import run
+
+    parser = argparse.ArgumentParser()
+    run.add_arguments(parser)
+    assert endpoints(config_from_args(parser.parse_args([]))) == ["tcp/127.0.0.1:7447"]
+    assert endpoints(config_from_args(parser.parse_args(["--connect", "tcp/127.0.0.1:1"]))) == []
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        done = subprocess.run([str(Path(sys.executable).with_name("showme")), "run", "--listen", f"tcp/127.0.0.1:{port}",
+                               "--store", str(tmp_path / "c.db"), "--no-sim", "--no-perform"],
+                              capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and done.stdout == ""
+    assert done.stderr.strip().splitlines()[-1] == (
+        f"showme run: cannot listen on tcp/127.0.0.1:{port}: the port is taken (another `showme run`?); "
+        "give another with --listen tcp/127.0.0.1:PORT, or --connect to join the bus there")
 
 
 def test_client_async_flavour_and_errors(agent_node):
