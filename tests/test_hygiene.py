@@ -83,7 +83,7 @@ def test_hygiene_no_absolute_path_of_a_machine():
         if path.suffix not in (".py", ".md", ".toml", ".sh", ".json", ".txt", "") or not path.is_file():
             continue
         text = path.read_text(encoding="utf-8", errors="replace")
-        bad += [f"{name}: {word}" for word in ("/work/", "/root/", "/home/") if word in text]
+        bad += [f"{name}: {word}" for word in (f"/{top}/" for top in ("work", "root", "home")) if word in text]
     assert bad == []
 
 
