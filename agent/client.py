@@ -280,7 +280,7 @@ class Conversation:
         self.understood: UnderstoodDemo | None = None
         """The latest demonstration as the agent understood it (dialogue/demo/<sid>)."""
         self._tracker = _Tracker(self)
-        self._inbox: queue.SimpleQueue[tuple[str, str, bytes]] = queue.SimpleQueue()
+        self._inbox = _Feed()
         self._subs: list[Any] = []
         self._publishers: dict[str, Any] = {}
         self._unread: collections.deque[tuple[str, str, bytes]] = collections.deque()
@@ -416,13 +416,9 @@ class Conversation:
         """The next publication of this session, waiting up to `timeout_s` (None: the client's timeout); None on timeout."""
         deadline = time.monotonic() + (self.timeout_s if timeout_s is None else timeout_s)
         while True:
-            if self._unread:
-                raw = self._unread.popleft()
-            else:
-                try:
-                    raw = self._inbox.get(timeout=max(0.0, deadline - time.monotonic()))
-                except queue.Empty:
-                    return None
+            raw = self._unread.popleft() if self._unread else self._inbox.get(max(0.0, deadline - time.monotonic()))
+            if raw is None:
+                return None
             event = self._tracker.take(raw)
             if event is not None:
                 return event
@@ -449,11 +445,7 @@ class Conversation:
 
     def state_names(self) -> list[str]:
         """States published so far and not yet returned by this call (reads what has arrived, keeps the rest)."""
-        while True:
-            try:
-                raw = self._inbox.get_nowait()
-            except queue.Empty:
-                break
+        for raw in self._inbox.drain():
             if raw[0] == "state":
                 self._tracker.take(raw)
             else:
@@ -468,6 +460,36 @@ class Conversation:
                 raise AgentError(Error(code="timeout", message="no performance was published"),
                                  self.keys.dialogue_performance(self.sid))
         return self.performance
+
+
+class _Feed:
+    """What zenoh's callbacks hand over, oldest first; bounded: past `maxlen` the oldest is dropped
+    (a program that never reads its events does not grow without end)."""
+
+    def __init__(self, maxlen: int = 10000) -> None:
+        self._items: collections.deque[tuple[str, str, bytes]] = collections.deque(maxlen=maxlen)
+        self._cond = threading.Condition()
+        self.n_dropped = 0
+        """Publications dropped because nobody read them in time."""
+
+    def put(self, item: tuple[str, str, bytes]) -> None:
+        with self._cond:
+            if len(self._items) == self._items.maxlen:
+                self.n_dropped += 1
+            self._items.append(item)
+            self._cond.notify()
+
+    def get(self, timeout_s: float) -> tuple[str, str, bytes] | None:
+        with self._cond:
+            if not self._cond.wait_for(lambda: self._items, timeout=timeout_s):
+                return None
+            return self._items.popleft()
+
+    def drain(self) -> list[tuple[str, str, bytes]]:
+        with self._cond:
+            out = list(self._items)
+            self._items.clear()
+            return out
 
 
 class _Tracker:
@@ -602,10 +624,16 @@ class AsyncConversation:
 
     async def open(self) -> "AsyncConversation":
         self._loop = asyncio.get_running_loop()
-        self._queue = asyncio.Queue()
+        self._queue = asyncio.Queue(maxsize=10000)
         loop, q = self._loop, self._queue
+
+        def put(raw: tuple[str, str, bytes]) -> None:  # on the loop: bounded as the blocking flavour's feed
+            if q.full():
+                q.get_nowait()
+            q.put_nowait(raw)
+
         await self.client.wait_agent(self.sync.timeout_s)
-        self.sync._subscribe(lambda raw: loop.call_soon_threadsafe(q.put_nowait, raw))
+        self.sync._subscribe(lambda raw: loop.call_soon_threadsafe(put, raw))
         keys = self.sync.keys
         self.sync._start(await self.client.query(keys.dialogue_start(), DialogueStartRequest(session_id=self.sid)))
         return self
