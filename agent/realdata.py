@@ -1,4 +1,4 @@
-"""Reading the real demonstrations of ../shared/data/real_demos (Kinect-tracked blocks)."""
+"""Reading the real demonstrations of data/real_demos (Kinect-tracked blocks; ../shared/data/real_demos shipped with the repository)."""
 
 from __future__ import annotations
 
@@ -22,25 +22,25 @@ FPS = 30.0
 
 
 DEMOS_ENV = "SHOWME_REAL_DEMOS"
-"""An environment variable naming the real demonstrations' folder (or the CSV itself) elsewhere."""
+"""An environment variable naming another folder of the real demonstrations (or the CSV itself)."""
+
+SHIPPED = Path(__file__).resolve().parent.parent / "data" / "real_demos" / "slide_demos_dev.csv"
+"""The development set as the repository ships it (a copy of ../shared/data/real_demos, MIT, with its LICENSE)."""
 
 
 def default_path() -> Path:
-    """The development set: $SHOWME_REAL_DEMOS, else beside the checkout (../shared/data/real_demos)."""
+    """The development set: $SHOWME_REAL_DEMOS when set, else the repository's data/real_demos."""
     given = os.environ.get(DEMOS_ENV)
-    if given:
-        p = Path(given).expanduser()
-        p = p / "slide_demos_dev.csv" if p.is_dir() else p
-        if p.exists():
-            return p
+    if not given:
+        if SHIPPED.exists():
+            return SHIPPED
+        raise FileNotFoundError(f"{SHIPPED.relative_to(SHIPPED.parents[2])} is missing from the checkout; "
+                                f"set ${DEMOS_ENV} to the folder of slide_demos_dev.csv")
+    p = Path(given).expanduser()
+    p = p / "slide_demos_dev.csv" if p.is_dir() else p
+    if not p.exists():
         raise FileNotFoundError(f"${DEMOS_ENV} names {given}, which has no slide_demos_dev.csv")
-    here = Path(__file__).resolve().parent.parent
-    for base in (here.parent / "shared", here / "shared"):
-        p = base / "data" / "real_demos" / "slide_demos_dev.csv"
-        if p.exists():
-            return p
-    raise FileNotFoundError("slide_demos_dev.csv not found beside the checkout (../shared/data/real_demos/); "
-                            f"set ${DEMOS_ENV} to its folder")
+    return p
 
 
 def object_id(name: str) -> str:

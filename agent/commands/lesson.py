@@ -41,7 +41,7 @@ ACTION_WORDS = {"SlideAround": "around", "SlideToward": "toward", "SlideAway": "
 def add_arguments(p) -> None:
     p.add_argument("--demo", default="SlideAround:Session1:0",
                    help="the recording shown, Action:Session:index (default %(default)s)")
-    p.add_argument("--data", default=None, help="the real-demos CSV (default ../shared/data/real_demos/slide_demos_dev.csv)")
+    p.add_argument("--data", default=None, help="the real-demos CSV (default data/real_demos/slide_demos_dev.csv)")
     p.add_argument("--out", default="out/lesson", help="folder for transcript, concept and pictures (default %(default)s)")
     p.add_argument("--speed", type=float, default=4.0, help="replay speed of the recording (default %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="seed of the new scene the agent performs in")
