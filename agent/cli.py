@@ -25,6 +25,7 @@ COMMANDS: dict[str, str] = {
     "run": "agent.commands.run",
     "chat": "agent.commands.chat",
     "status": "agent.commands.status",
+    "web": "agent.commands.web",
     "transcribe": "agent.commands.transcribe",
     "talk": "agent.commands.talk",
     "listen": "agent.commands.listen",
