@@ -35,17 +35,10 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from agent.bus.messages import Act, DragKind, Expects, MessageError, ScenePoses
 from agent.bus.node import RemoteError
+from agent.web.address import DEFAULT_HOST, DEFAULT_PORT, NotLoopback, check_host
 from agent.web.bus import BusUnavailable, SessionEvent, WebBus, encode_for_browser
 
 _LOGGER = logging.getLogger(__name__)
-
-DEFAULT_HOST = "127.0.0.1"
-"""Where the page is served unless told otherwise: this machine only."""
-DEFAULT_PORT = 7480
-"""The page's default port (zenoh's 7447 and this one are easy to tell apart)."""
-
-LOOPBACK_HOSTS = frozenset({"127.0.0.1", "localhost", "::1"})
-"""Hosts that keep the page on this machine."""
 
 POSE_HISTORY = 6000
 """Pose frames the server keeps (a little over three minutes at 30 Hz): the last performance is
@@ -60,21 +53,30 @@ SEND_QUEUE = 256
 ROLE_NAMES = {"agent": "The agent", "sim": "The simulator", "asr": "Speech recognition", "tts": "Spoken replies"}
 
 
-class NotLoopback(ValueError):
-    """The page was asked to listen beyond this machine without authentication."""
+def basic_auth(passwords: Mapping[str, str]) -> Callable[[Any], str | None]:
+    """An `authenticate` for create_app: HTTP Basic credentials checked against `passwords`
+    (user -> password, e.g. the secure profile's users); the user name, or None to refuse.
+    Compared in constant time; only over TLS is the password not readable on the way."""
+    import base64
+    import hmac
 
+    known = {u.encode("utf-8"): p.encode("utf-8") for u, p in passwords.items()}
 
-def check_host(host: str, *, authenticated: bool) -> str:
-    """`host` if the page may listen there: loopback always, another address only with the secure
-    profile's authentication (NotLoopback otherwise, saying what is missing)."""
-    if host in LOOPBACK_HOSTS or host.startswith("127."):
-        return host
-    if not authenticated:
-        raise NotLoopback(
-            f"the page would listen on {host}, beyond this machine, where anyone who reaches it could talk to the "
-            "agent and move the blocks; it listens only on loopback (127.0.0.1) unless the secure profile's "
-            "authentication is on (--secure)")
-    return host
+    def authenticate(conn: Any) -> str | None:
+        header = conn.headers.get("authorization", "")
+        scheme, _, value = header.partition(" ")
+        if scheme.lower() != "basic":
+            return None
+        try:
+            user, sep, password = base64.b64decode(value.strip(), validate=True).partition(b":")
+        except ValueError:
+            return None
+        expected = known.get(user)
+        if not sep or expected is None or not hmac.compare_digest(password, expected):
+            return None
+        return user.decode("utf-8")
+
+    return authenticate
 
 
 def wav_bytes(pcm: bytes, rate: int = 16000) -> bytes:
@@ -126,10 +128,14 @@ def last_performance(history: list[tuple[float, ScenePoses]], since: float) -> l
 
 
 class Hub:
-    """Every open tab and the bus they share; lives on the event loop's thread."""
+    """One identity the server speaks to the bus as (anonymous on loopback; each user of the secure
+    profile its own): its WebBus, the tabs that use it and what its bus shows. Lives on the event
+    loop's thread."""
 
-    def __init__(self, bus_factory: Callable[..., contextlib.AbstractContextManager[WebBus]]) -> None:
+    def __init__(self, bus_factory: Callable[..., contextlib.AbstractContextManager[WebBus]], user: str = "") -> None:
         self.bus_factory = bus_factory
+        self.user = user
+        """The user name ('' for the anonymous loopback page)."""
         self.bus: WebBus | None = None
         self.loop: asyncio.AbstractEventLoop | None = None
         self.tabs: set[Tab] = set()
@@ -138,21 +144,20 @@ class Hub:
         self.table: list[float] | None = None
         self._stack = contextlib.ExitStack()
 
-    # --- lifetime (Starlette's lifespan) -------------------------------------------------------
+    # --- lifetime -----------------------------------------------------------------------------
 
-    @contextlib.asynccontextmanager
-    async def lifespan(self, app: Starlette) -> Any:
+    async def open(self) -> "Hub":
         self.loop = asyncio.get_running_loop()
         self.bus = await asyncio.to_thread(
-            lambda: self._stack.enter_context(self.bus_factory(on_poses=self._poses_from_zenoh,
+            lambda: self._stack.enter_context(self.bus_factory(user=self.user, on_poses=self._poses_from_zenoh,
                                                                on_presence=self._presence_from_zenoh)))
         self.roles = self.bus.roles()
-        try:
-            yield
-        finally:
-            for tab in list(self.tabs):
-                await tab.close()
-            await asyncio.to_thread(self._stack.close)
+        return self
+
+    async def close(self) -> None:
+        for tab in list(self.tabs):
+            await tab.close()
+        await asyncio.to_thread(self._stack.close)
 
     # --- from zenoh's threads: only hand over to the loop -----------------------------------
 
@@ -235,6 +240,8 @@ class Tab:
         self._pose_pending: dict | None = None
         self._drag_task: asyncio.Task | None = None
         self._drag_next: tuple[DragKind, float, float] | None = None
+        self._pointer_at: tuple[float, float] | None = None
+        """Where this tab's pointer holds a block, None when it holds none."""
 
     # --- sending ---------------------------------------------------------------------------------
 
@@ -348,6 +355,9 @@ class Tab:
         if self.audio is not None:
             await asyncio.to_thread(self.audio.close)
             self.audio = None
+        if self._pointer_at is not None:  # the tab went away holding a block: put it down
+            with contextlib.suppress(BusUnavailable, RemoteError, MessageError):
+                await asyncio.to_thread(self.hub.bus.drag, DragKind.RELEASE, *self._pointer_at)
         await self._end()
 
     # --- from the page -----------------------------------------------------------------------
@@ -413,23 +423,31 @@ class Tab:
             raise ValueError("The pointer was not on the table.")
         if not self.hub.roles.get("sim"):
             raise BusUnavailable("The simulator is not running, so the blocks cannot be moved")
-        # Moves coalesce: while one query is on its way only the newest move waits behind it.
-        self._drag_next = (kind, x, y) if kind is DragKind.MOVE or self._drag_next is None else self._drag_next
-        if kind is not DragKind.MOVE:
-            await self._drag_flush()
-            await self._drag_send(kind, x, y)
-        elif self._drag_task is None or self._drag_task.done():
-            self._drag_task = asyncio.ensure_future(self._drag_flush())
+        if kind is DragKind.MOVE:
+            # Moves coalesce: while one is on its way to the simulator only the newest waits behind it.
+            self._drag_next = (kind, x, y)
+            if self._drag_task is None or self._drag_task.done():
+                self._drag_task = asyncio.ensure_future(self._drag_moves())
+            return
+        if self._drag_task is not None:
+            await self._drag_task  # the moves before a press or release go first
+        self._drag_next = None
+        await self._drag_send(kind, x, y)
 
-    async def _drag_flush(self) -> None:
-        while self._drag_next is not None and self._drag_next[0] is DragKind.MOVE:
+    async def _drag_moves(self) -> None:
+        while self._drag_next is not None:
             kind, x, y = self._drag_next
             self._drag_next = None
-            await self._drag_send(kind, x, y)
-        self._drag_next = None
+            try:
+                await self._drag_send(kind, x, y)
+            except (BusUnavailable, RemoteError) as err:
+                self.send({"type": "notice", "text": _plain(err, "The block could not be moved")})
+                self._drag_next = None
+                return
 
     async def _drag_send(self, kind: DragKind, x: float, y: float) -> None:
         held = await asyncio.to_thread(self.hub.bus.drag, kind, x, y)
+        self._pointer_at = (x, y) if kind is not DragKind.RELEASE and held is not None else None
         if kind is not DragKind.MOVE:
             self.send({"type": "held", "obj": held if kind is DragKind.PRESS else None})
 
@@ -523,33 +541,60 @@ def static_dir() -> str:
     return str(resources.files("agent.web") / "static")
 
 
+Authenticate = Callable[[Request | WebSocket], "str | None"]
+"""The secure profile's check of a request: the user name it authenticates, None to refuse it."""
+
+
 def create_app(bus_factory: Callable[..., contextlib.AbstractContextManager[WebBus]],
-               *, authenticate: Callable[[Request | WebSocket], bool] | None = None) -> Starlette:
+               *, authenticate: Authenticate | None = None) -> Starlette:
     """The Starlette app: the page at /, its files at /static, one WebSocket per tab at /ws.
 
-    `bus_factory(on_poses=..., on_presence=...)` opens the WebBus; `authenticate(request)` (the
-    secure profile's check) must accept every request when given."""
-    hub = Hub(bus_factory)
+    `bus_factory(user=..., on_poses=..., on_presence=...)` opens a WebBus speaking as `user` ('' on
+    loopback). With `authenticate` every request must name a user it accepts (HTTP Basic), and each
+    user's tabs share that user's bus; without, every tab shares one anonymous bus."""
+    hubs: dict[str, Hub] = {}
+    opening = asyncio.Lock()
     root = static_dir()
 
-    def allowed(conn: Request | WebSocket) -> bool:
-        return authenticate is None or authenticate(conn)
+    def user_of(conn: Request | WebSocket) -> str | None:
+        return "" if authenticate is None else authenticate(conn)
+
+    async def hub_for(user: str) -> Hub:
+        async with opening:
+            if user not in hubs:
+                hubs[user] = await Hub(bus_factory, user).open()
+            return hubs[user]
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: Starlette) -> Any:
+        if authenticate is None:
+            await hub_for("")
+        try:
+            yield
+        finally:
+            for hub in list(hubs.values()):
+                await hub.close()
+
+    refused = {"status_code": 401, "headers": {"WWW-Authenticate": 'Basic realm="showme", charset="UTF-8"'}}
 
     async def index(request: Request) -> Response:
-        if not allowed(request):
-            return Response("Authentication required", status_code=401,
-                            headers={"WWW-Authenticate": 'Basic realm="showme"'})
+        if user_of(request) is None:
+            return Response("Log in with your showme user name and password.", **refused)
         return FileResponse(f"{root}/index.html", headers={"Cache-Control": "no-store"})
 
     async def status(request: Request) -> Response:
-        if not allowed(request):
-            return Response(status_code=401, headers={"WWW-Authenticate": 'Basic realm="showme"'})
+        user = user_of(request)
+        if user is None:
+            return Response(**refused)
+        hub = await hub_for(user)
         return JSONResponse({**hub.status(), "tabs": len(hub.tabs)})
 
     async def ws_endpoint(ws: WebSocket) -> None:
-        if not allowed(ws):
+        user = user_of(ws)
+        if user is None:
             await ws.close(code=4401)
             return
+        hub = await hub_for(user)
         await ws.accept()
         tab = Tab(hub, ws)
         hub.tabs.add(tab)
@@ -579,8 +624,8 @@ def create_app(bus_factory: Callable[..., contextlib.AbstractContextManager[WebB
 
     app = Starlette(routes=[Route("/", index), Route("/status", status), WebSocketRoute("/ws", ws_endpoint),
                             Mount("/static", app=StaticFiles(directory=root), name="static")],
-                    lifespan=hub.lifespan)
-    app.state.hub = hub
+                    lifespan=lifespan)
+    app.state.hubs = hubs
     return app
 
 
@@ -590,7 +635,7 @@ class WebServer:
     `port` 0 picks a free one; `url` says where the page is."""
 
     def __init__(self, bus_factory: Callable[..., contextlib.AbstractContextManager[WebBus]], *,
-                 host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, authenticate: Any = None,
+                 host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, authenticate: Authenticate | None = None,
                  ssl_certfile: str | None = None, ssl_keyfile: str | None = None) -> None:
         import uvicorn
 
@@ -629,15 +674,20 @@ class WebServer:
         self._server.should_exit = True
         if self._thread is not None:
             self._thread.join(timeout=10)
+        self.close()
+
+    def close(self) -> None:
+        """Give the port back (also when the server never started)."""
         self._socket.close()
 
 
 def bus_on(session: Any, keys: Any) -> Callable[..., WebBus]:
-    """A bus factory on a zenoh session someone else owns (`showme run --web`, `showme web`)."""
-    def factory(**callbacks: Any) -> WebBus:
+    """A bus factory on a zenoh session someone else owns (`showme run --web`, `showme web`): the
+    anonymous loopback page's."""
+    def factory(*, user: str = "", **callbacks: Any) -> WebBus:
         return WebBus(session, keys, **callbacks)
     return factory
 
 
 __all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "Hub", "NotLoopback", "Tab", "WebServer", "check_host", "create_app",
-           "bus_on", "last_performance", "wav_bytes"]
+           "basic_auth", "bus_on", "last_performance", "wav_bytes"]
