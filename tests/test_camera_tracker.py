@@ -11,6 +11,7 @@ missing device.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import math
@@ -187,9 +188,10 @@ def test_camera_tracker_a_lesson_from_the_video_asks_what_the_ground_truth_asks(
     questions. The same lesson from the ground truth (replayed on scene/poses by the tracker peer
     and recorded the same way) asks the same questions, under whatever question policy the agent
     has; the truthful answers come from the ground truth."""
-    from agent.commands.chat import DialogueClient, chat, recorded_binding
+    from agent.client import Client
+    from agent.commands.chat import chat, recorded_binding
     from agent.teacher import TruthfulTeacher
-    from sim.capture import Recorder
+    from sim.capture import Recorder, demo_message
 
     calibration = _calibration(footage)
     skip = 10  # /record comes once the tracker is running: the first half second of the video
@@ -198,7 +200,7 @@ def test_camera_tracker_a_lesson_from_the_video_asks_what_the_ground_truth_asks(
     truth_demo = frames_to_demonstration(footage.truth, {"theme": "red", "landmark": "green"})
     teacher = TruthfulTeacher.from_demos([truth_demo], ("theme", "landmark"))
     answers: dict[str, str] = {}
-    with DialogueClient(session, KEYS, timeout_s=60) as client, Recorder(session, KEYS) as recorder:
+    with Client(session, KEYS, timeout_s=60).conversation() as client, Recorder(session, KEYS) as recorder:
         (ask,) = client.say(REQUEST)
         assert ask.expects.value == "demonstration"
         recorder.start()
@@ -206,13 +208,13 @@ def test_camera_tracker_a_lesson_from_the_video_asks_what_the_ground_truth_asks(
             tracker.run()
         wait_until(lambda: recorder.n_frames >= tracker.n_published, 10, "the ground truth's frames")
         frames = list(recorder.stop_frames().frames)
-        turns = client.show(frames_to_demonstration(frames, recorded_binding(frames)))
+        turns = client.show(demo_message(frames_to_demonstration(frames, recorded_binding(frames))))
         truth_said = [t.text for t in turns if t.text]
         n_questions = 0
         while turns[-1].act.value == "ask_confirm":
             n_questions += 1
             text = turns[-1].text
-            answers[text] = "yes" if teacher(Pattern.from_json(turns[-1].question)) else "no"
+            answers[text] = "yes" if teacher(Pattern.from_json(dataclasses.asdict(turns[-1].question))) else "no"
             turns = client.say(answers[text])
             if turns[-1].act.value == "ask_confirm":
                 truth_said += [t.text for t in turns if t.text]
