@@ -2,6 +2,7 @@
 blocks", "line up the blocks" ask for a demonstration, learn it with the paper's dynamic binding,
 ask about it in English and perform it in pybullet; real spaCy, real pybullet (DIRECT), real zenoh."""
 
+import dataclasses
 import re
 
 import numpy as np
@@ -208,21 +209,22 @@ def test_goal_wording():
 def test_goal_stack_over_zenoh_performed_by_the_sim_peer(zenoh_endpoint, tmp_path):
     from agent.app import BusPerformer, open_agent
     from agent.bus.config import loopback_config
-    from agent.commands.chat import DialogueClient
+    from agent.client import Client
+    from sim.capture import demo_message
 
     with open_agent(loopback_config(listen=[zenoh_endpoint]), store_path=tmp_path / "c.db", with_sim=True,
-                    instance="goal") as app, DialogueClient(app.session, app.keys, timeout_s=60) as client:
+                    instance="goal") as app, Client(app.session, app.keys, timeout_s=60).conversation() as client:
         assert isinstance(app.performer, BusPerformer)
         (ask,) = client.say("stack the blocks")
         assert ask.text == "Can you show me what stack means?" and ask.expects.value == "demonstration"
         teacher = teacher_for("stack")
-        turns = client.show(synthetic.stack(rng=np.random.default_rng(1)))  # heights go over the wire
+        turns = client.show(demo_message(synthetic.stack(rng=np.random.default_rng(1))))  # heights go over the wire
         asked = []
         while turns[-1].act.value == "ask_confirm":
             asked.append(turns[-1])
             assert not _raw(turns[-1].text), turns[-1].text
-            turns = client.say("yes" if teacher(Pattern.from_json(turns[-1].question)) else "no")
-        assert any(t.question["feature"] == "on" for t in asked)
+            turns = client.say("yes" if teacher(Pattern.from_json(dataclasses.asdict(turns[-1].question))) else "no")
+        assert any(t.question.feature == "on" for t in asked)
         assert [t.text for t in turns[-2:]] == ["OK. Let me stack the red, green and blue blocks.",
                                                 "Done: I stacked the red, green and blue blocks."]
         result = app.performer.last
