@@ -60,6 +60,7 @@ from agent.bus.messages import (
     DialogueTurn,
     Expects,
     MessageError,
+    Question,
     ReplicaConcept,
     ReplicaSession,
     SimProgress,
@@ -67,10 +68,12 @@ from agent.bus.messages import (
     encode,
     encoding_of,
     error_body,
+    from_json,
 )
-from agent.bus.node import RELIABLE, Node, Request
+from agent.bus.node import Node, Request
 from agent.core.concepts import Concept, Demonstration, DemoError
 from agent.core.scoring import concept_implies
+from agent.records import record_key, record_message
 from agent.session import Performer, Reply, Session
 from nlg import replies
 from sim.scene import Scene
@@ -112,16 +115,6 @@ AGENT_ERROR_CODES = ("unknown_session", "too_many_sessions", "not_found", "bad_d
                      "too_many_objects", "session_mismatch", "not_owner", "busy", "internal")
 """Codes of the agent beyond the decoding ones (docs/api.md)."""
 
-_PLAIN_REASONS = {
-    "too_large": "it is too big for me to read",
-    "bad_json": "I could not read it (it is not a readable recording)",
-    "bad_envelope": "it is not a message I understand",
-    "bad_schema": "it was written for another version of me",
-    "unknown_type": "it is not a demonstration",
-    "wrong_type": "it is not a demonstration",
-    "bad_payload": "some of its data is missing or malformed",
-}
-"""What a person hears when a demonstration cannot be decoded; the code goes to error/agent/<sid>."""
 
 
 def rank(instance: str, sid: str) -> int:
@@ -471,8 +464,12 @@ class AgentNode:
             self.node.publish(self.keys.dialogue_state(sid), DialogueState(state=tr.state.value, previous=tr.previous.value),
                               session_id=sid, turn=turn)
         for act in reply.acts:
+            if act.record is not None:  # what the agent understood or did goes out just before its turn
+                self.node.publish(record_key(self.keys, sid, act.record), record_message(act.record),
+                                  session_id=sid, turn=turn)
             self.node.publish(self.keys.dialogue_turn(sid),
-                              DialogueTurn(text=act.text, act=act.act, expects=act.expects, question=act.question),
+                              DialogueTurn(text=act.text, act=act.act, expects=act.expects,
+                                           question=None if act.question is None else from_json(Question, act.question)),
                               session_id=sid, turn=turn)
 
     @staticmethod
@@ -481,7 +478,8 @@ class AgentNode:
         if session.state.value == "idle":
             return None
         act = session.prompt()
-        return DialogueTurn(text=act.text, act=act.act, expects=act.expects, question=act.question)
+        return DialogueTurn(text=act.text, act=act.act, expects=act.expects,
+                            question=None if act.question is None else from_json(Question, act.question))
 
     def _publish_prompt(self, sid: str, session: Session) -> None:
         """Say again what a taken-over session waits for (its client may be waiting for a turn)."""
@@ -742,11 +740,9 @@ class AgentNode:
             try:
                 demo = demo_of(payload, sid)
                 problem = demo_limits(demo)
-            except MessageError as err:  # not a demonstration: the code for programs, plain words for people
-                if err.code == "session_mismatch":
-                    raise
+            except MessageError as err:  # not a message at all: its code for programs, no turn (as for inputs)
                 self.node.publish_error(sid, err.code, err.message, {"key": key, **err.context})
-                reply = session.handle_bad_demo(_PLAIN_REASONS.get(err.code, "I could not read it"))
+                return
             except DemoError as err:
                 self.node.publish_error(sid, "bad_demo", str(err), {"key": key})
                 reply = session.handle_bad_demo(str(err))

@@ -43,7 +43,7 @@ from agent.bus.messages import (  # noqa: E402
     Expects,
 )
 from agent.bus.node import Inbox, alive_peers, publish, request, wait_until  # noqa: E402
-from agent.commands.chat import demo_message  # noqa: E402
+from sim.capture import demo_message  # noqa: E402
 from agent.core import synthetic  # noqa: E402
 
 KEYS = Keys()

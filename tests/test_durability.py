@@ -57,7 +57,7 @@ def test_kill_9_mid_lesson_then_restart_continues_with_the_same_question(tmp_pat
     from agent.bus.keys import Keys
     from agent.bus.messages import ConceptList, DialogueStartRequest
     from agent.bus.node import request, wait_until
-    from agent.commands.chat import DialogueClient
+    from turns_client import DialogueClient
 
     keys = Keys()
     port, store = free_port(), tmp_path / "c.db"

@@ -24,6 +24,7 @@ def test_keys_every_key_under_root_and_parses_back(root):
         "dialogue_start_as": keys.dialogue_start_as("alice"), "dialogue_end_as": keys.dialogue_end_as("alice"),
         "dialogue_progress": keys.dialogue_progress("alice-1"), "replica_session": keys.replica_session("s1"),
         "replica_concept": keys.replica_concept("around"), "replica_sync": keys.replica_sync(),
+        "dialogue_understood": keys.dialogue_understood("s1"), "dialogue_performance": keys.dialogue_performance("s1"),
     }
     assert set(built) == set(TEMPLATES), "every template has a builder and a case here"
     for name, key in built.items():
@@ -31,6 +32,7 @@ def test_keys_every_key_under_root_and_parses_back(root):
         assert keys.parse(key)[0] == name
     assert keys.parse(keys.alive("sim", "box-1")) == ("alive", {"role": "sim", "instance": "box-1"})
     assert built["scene_poses"] == f"{root}/v1/scene/poses"
+    assert keys.session_all("s1") == f"{root}/v1/*/*/s1"  # turn, state, error, transcripts, records of s1
 
 
 @pytest.mark.parametrize("bad", ["Red", "a b", "a/b", "*", "**", "", "x$", "é", None, 3])

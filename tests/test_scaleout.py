@@ -15,7 +15,7 @@ from agent.bus.config import free_port, loopback_config
 from agent.bus.keys import Keys
 from agent.bus.messages import DialogueStartRequest
 from agent.bus.node import alive_peers, request, wait_until
-from agent.commands.chat import DialogueClient
+from turns_client import DialogueClient
 from agent.core import synthetic
 
 SHOWME = str(Path(sys.executable).with_name("showme"))

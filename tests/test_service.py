@@ -14,7 +14,8 @@ from agent.bus.config import free_port, loopback_config
 from agent.bus.keys import ANY, Keys
 from agent.bus.messages import DialogueInput, DialogueStartRequest, DialogueTurn, Error, SimProgress, encode
 from agent.bus.node import Inbox, RemoteError, publish, request, wait_until
-from agent.commands.chat import DialogueClient, demo_message
+from sim.capture import demo_message
+from turns_client import DialogueClient
 from agent.core import synthetic
 from agent.node import MAX_DEMO_FRAMES, MAX_UTTERANCE_CHARS, AgentNode
 from agent.store import ConceptStore, StoreError
@@ -30,8 +31,10 @@ def _error(errors, timeout_s=10):
 
 
 def _plain(text):
+    import re
+
     assert not any(code in text for code in CODES), text
-    assert "_" not in text and ":" not in text.replace("demonstration: ", ""), text
+    assert not re.search(r"[a-z]+_[a-z]+", text), text  # no identifiers
 
 
 def test_limits_give_a_code_to_programs_and_plain_words_to_people(agent_node):
@@ -57,11 +60,13 @@ def test_limits_give_a_code_to_programs_and_plain_words_to_people(agent_node):
         assert err.code == "session_mismatch" and node.sessions[client.sid].turn == 0  # nothing was handled
 
         assert client.say("Can you move the red block around the green block?")[0].act.value == "ask_demo"
-        # a demonstration that is not JSON: the code on the error key, plain words in the turn
+        # bytes that are no message: the code on the error key, and no turn (nothing with a code is said)
         session.put(KEYS.demo(client.sid), b"\xff\xfe not json", congestion_control=zenoh.CongestionControl.BLOCK)
-        (turn,) = client.collect()
         assert _error(errors).code == "bad_json"
-        assert turn.text.startswith("I cannot use that demonstration: I could not read it") and turn.act.value == "ask_demo"
+        # a readable demonstration that cannot be used: bad_demo, and the reason in plain words
+        (turn,) = client.show(synthetic.around(n_frames=2))
+        assert _error(errors).code == "bad_demo" and turn.act.value == "ask_demo"
+        assert turn.text.startswith("I cannot use that demonstration:")
         _plain(turn.text)
         # too many frames
         (turn,) = client.show(synthetic.around(n_frames=MAX_DEMO_FRAMES + 1))

@@ -59,6 +59,8 @@ TEMPLATES: Mapping[str, tuple[str, str]] = {
     "dialogue_start_as": ("dialogue/start/{owner}", "queryable"),
     "dialogue_end_as": ("dialogue/end/{owner}", "queryable"),
     "dialogue_progress": ("dialogue/progress/{sid}", "pub"),
+    "dialogue_understood": ("dialogue/understood/{sid}", "pub"),
+    "dialogue_performance": ("dialogue/performance/{sid}", "pub"),
     "audio": ("audio/{stream_id}", "pub"),
     "asr_transcribe": ("asr/transcribe", "queryable"),
     "asr_partial": ("asr/partial/{sid}", "pub"),
@@ -200,6 +202,14 @@ class Keys:
         """An agent's whole replica (sessions and concepts), asked by an agent that starts."""
         return self._key("replica_sync")
 
+    def dialogue_understood(self, sid: str | _Any) -> str:
+        """The demonstration as the agent understood it (demo.understood)."""
+        return self._key("dialogue_understood", sid=sid)
+
+    def dialogue_performance(self, sid: str | _Any) -> str:
+        """What the agent did when it performed (performance)."""
+        return self._key("dialogue_performance", sid=sid)
+
     def audio(self, stream_id: str | _Any) -> str:
         return self._key("audio", stream_id=stream_id)
 
@@ -242,6 +252,11 @@ class Keys:
 
     def error(self, role: str | _Any, sid: str | _Any) -> str:
         return self._key("error", role=role, sid=sid)
+
+    def session_all(self, sid: str) -> str:
+        """Everything published for one session ('<root>/v1/*/*/<sid>': its turns, states, errors,
+        transcripts, records), for one subscriber that keeps their order."""
+        return f"{self.prefix}/*/*/{check_id(sid, 'sid')}"
 
     def parse(self, key: str) -> tuple[str, dict[str, str]]:
         """(name in TEMPLATES, ids) of a concrete key under this root; BadId if it is none of ours."""
