@@ -13,10 +13,11 @@ the same methods: `Client`/`Conversation` (blocking) and `AsyncClient`/`AsyncCon
 
 The rule a reply follows (docs/api.md, "When a reply is complete"): after each input the
 agent publishes turns on dialogue/turn/<sid>; the reply is complete with the first turn whose
-`expects` is not `none`. An input the agent could not read or serve at all (a decoding code,
-`unknown_session`) gets an error on error/<role>/<sid> and no turn: `reply` raises AgentError.
-Other errors come with turns (an `error` act, or a polite request for another demonstration):
-they are kept in `Reply.errors`, and the reply goes on to its expecting turn.
+`expects` is not `none`. Errors about an input come with turns that say it in plain words (an
+`error` act, or a request for another demonstration): they are kept in `Reply.errors`, and the
+reply goes on to its expecting turn. Only when there is no session to speak in (`unknown_session`,
+`session_mismatch`), or the speech recogniser could not use an audio stream (error/asr/<sid>),
+no turn comes: `reply` raises AgentError.
 """
 
 from __future__ import annotations
@@ -38,7 +39,6 @@ import zenoh
 from agent.bus.config import SERVICE_ENDPOINT, endpoints, loopback_config
 from agent.bus.keys import ANY, Keys, check_id
 from agent.bus.messages import (
-    ERROR_CODES,
     AsrTranscript,
     AudioChunk,
     AudioKind,
@@ -76,8 +76,10 @@ DEFAULT_TIMEOUT_S = 60.0
 SOURCE = "chat/client"
 """The envelope `source` of what a client sends: third-party clients use the role `chat`."""
 
-NO_TURN_CODES = frozenset(ERROR_CODES) | {"unknown_session", "session_mismatch", "not_owner", "too_many_sessions"}
-"""Error codes after which no turn follows: the input was not read or not served at all."""
+NO_TURN_CODES = frozenset({"unknown_session", "session_mismatch"})
+"""Codes of the agent's errors after which no turn follows: there is no session of that id to speak in.
+Every other error of the agent comes with turns; an error of the speech recogniser (error/asr/<sid>)
+never does (it had nothing to hand on)."""
 
 RATE = 16000
 """Samples per second of audio on the bus (s16le mono)."""
@@ -534,7 +536,7 @@ class _ReplyBuilder:
             self.done = event.data.expects != Expects.NONE
         elif event.kind == "error":
             self.errors.append(event.data)
-            if event.data.code in NO_TURN_CODES:
+            if event.data.code in NO_TURN_CODES or event.key.split("/")[-2] == "asr":
                 raise AgentError(event.data, event.key)
         elif event.kind == "transcript":
             self.heard.append(event.data)

@@ -245,6 +245,8 @@ class AgentNode:
             self._publish(sid, reply, session.turn)
         except MessageError as err:
             self.node.publish_error(sid, err.code, err.message, {"key": key, **err.context})
+            if sid in self.sessions:  # the code for programs, plain words for the person (docs/api.md)
+                self._error_turn(sid, "Sorry, I could not read that message.", self.sessions[sid].expects)
         except Exception as err:  # our bug: log once, tell the client, keep serving
             _LOGGER.exception("while handling %s", key)
             self.node.publish_error(sid, "internal", f"{type(err).__name__}: {err}", {"key": key})
@@ -261,6 +263,9 @@ class AgentNode:
             self._last_input[sid] = self.clock()
             try:
                 demo = demo_of(payload)
+            except MessageError as err:  # not a demonstration: the code for programs, plain words for the person
+                self.node.publish_error(sid, err.code, err.message, {"key": key, **err.context})
+                reply = session.handle_bad_demo("it is not a demonstration I can read")
             except DemoError as err:
                 self.node.publish_error(sid, "bad_demo", str(err), {"key": key})
                 reply = session.handle_bad_demo(str(err))

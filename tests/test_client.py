@@ -107,11 +107,11 @@ def test_client_async_flavour_and_errors(agent_node):
             first = await chat.show(to_json(demo_message(synthetic.around(wobble=0.25))))
             assert first[-1].text == PAPER_QUESTIONS[0] and first.question.feature == "mos"
             assert chat.understood is not None and chat.understood.concept == "around"
-            # bytes that are no message: an error with its own code on error/agent/<sid>, and no turn
-            session.put(KEYS.demo(chat.sid), b"{not json")
-            with pytest.raises(AgentError) as err:
-                await chat.reply()
-            assert err.value.code == "bad_json" and err.value.key == KEYS.error("agent", chat.sid)
+            # bytes that are no message: the code on error/agent/<sid>, plain words in the turn
+            session.put(KEYS.dialogue_input(chat.sid), b"{not json")
+            bad = await chat.reply()
+            assert [e.code for e in bad.errors] == ["bad_json"] and bad.expects.value == "yes_no"
+            assert bad.text == "Sorry, I could not read that message." and "json" not in bad.text.lower()
             return chat.sid, (await chat.say("yes"))[-1].text
 
     sid, second = asyncio.run(lesson())
@@ -130,6 +130,15 @@ def test_client_unusable_demo_is_an_error_and_a_turn(agent_node):
         assert reply.expects.value == "demonstration" and "bad_demo" not in reply.text
         with pytest.raises(TypeError, match="sim.capture.demo_message"):
             chat.show(still)  # a Demonstration needs converting first
+        session.put(KEYS.demo(chat.sid), b"{not json")
+        reply = chat.reply()
+        assert [e.code for e in reply.errors] == ["bad_json"]  # its own code, not bad_demo
+        assert reply.expects.value == "demonstration" and "json" not in reply.text.lower()
+    with Client(session, KEYS, timeout_s=20).conversation() as other:
+        node.sessions.pop(other.sid)  # the agent lost the session (a restart without durability)
+        with pytest.raises(AgentError) as err:
+            other.say("hello")
+        assert err.value.code == "unknown_session" and err.value.key == KEYS.error("agent", other.sid)
 
 
 def test_client_says_when_there_is_no_agent(zenoh_endpoint):
@@ -161,3 +170,19 @@ def test_client_readme_example_runs(tmp_path):
     assert lines[-1].startswith("Done: I slid the red block around the green block.") and lines[-1].endswith(" frames")
     assert int(lines[-1].split()[-2]) > 30
     assert (tmp_path / "concepts.db").exists()
+
+
+def test_client_docs_name_every_error_code_a_peer_sends():
+    import re
+
+    root = HERE.parent
+    said = set()
+    for path in [*root.glob("agent/**/*.py"), *root.glob("sim/**/*.py"), *root.glob("nlu/**/*.py")]:
+        text = path.read_text(encoding="utf-8")
+        said |= set(re.findall(r'MessageError\(\s*"([a-z_]+)"', text))
+        said |= set(re.findall(r'(?:publish_error|_refuse|_reply_err)\(\s*[a-z_.]+,\s*"([a-z_]+)"', text))
+        said |= set(re.findall(r'(?:\berror_body\(|\bError\(code=)\s*"([a-z_]+)"', text))
+    docs = (root / "docs" / "api.md").read_text(encoding="utf-8")
+    table = set(re.findall(r"^\| `([a-z_]+)` \| (?:decode|sim|agent|asr|tts|any|caller side|client library|decode, peers)",
+                           docs, re.M))
+    assert said and said <= table, sorted(said - table)
