@@ -165,14 +165,18 @@ def read_trajectory_csv_fast(path: str | os.PathLike) -> tuple[np.ndarray, tuple
         return None
     if table.num_rows == 0 or any(table.column(c).null_count for c in header):
         return None
-    objects = table.column("object").combine_chunks()
-    if not pc.all(pc.equal(pc.utf8_trim_whitespace(objects), objects)).as_py() or not pc.all(pc.greater(pc.utf8_length(objects), 0)).as_py():
-        return None
-    encoded = pc.dictionary_encode(objects)
-    obj = encoded.indices.to_numpy().astype(np.int64)
+    encoded = pc.dictionary_encode(table.column("object").combine_chunks())
     ids = tuple(encoded.dictionary.to_pylist())  # in order of first appearance
+    if any(not i or i != i.strip() for i in ids):  # the careful reader strips cells and refuses empty ids
+        return None
+    obj = encoded.indices.to_numpy().astype(np.int64)
     frame_col = table.column("frame").to_numpy()
-    frames, t = np.unique(frame_col, return_inverse=True)
+    step = np.diff(frame_col)
+    if step.size == 0 or step.min() >= 0:  # frames in order, as files usually are: no sort needed
+        new = np.concatenate(([True], step != 0))
+        frames, t = frame_col[new], np.cumsum(new) - 1
+    else:
+        frames, t = np.unique(frame_col, return_inverse=True)
     n_frames, n_objects = len(frames), len(ids)
     cell = t * n_objects + obj
     if table.num_rows != n_frames * n_objects or np.bincount(cell, minlength=n_frames * n_objects).max() != 1:

@@ -159,12 +159,8 @@ def qsr(
     mos = F.MOS.compute(track, {"q": float(mos_q)}).astype(np.int64) + 1
     qtc = F.qtc_c(track, float(qtc_q))[:, ii, jj].astype(np.int64)
     qtc_code = np.where(qtc[..., 0] == F.UNDEFINED, 0, 1 + ((qtc[..., 0] * 3 + qtc[..., 1]) * 3 + qtc[..., 2]) * 3 + qtc[..., 3])
-    n_pairs = len(pairs)
-    radix = (n_pairs, len(F.CARDIR.alphabet) + 1, len(labels) + 1, 82, 3, 3)
-    code = np.broadcast_to(np.arange(n_pairs), cardir.shape).astype(np.int64)
-    for part, base in zip((cardir, qdc_codes, qtc_code, mos[:, ii], mos[:, jj]), radix[1:]):
-        code = code * base + part
-    writer = _Writer(fmt, pairs, labels, radix)
+    codes = (np.broadcast_to(np.arange(len(pairs)), cardir.shape), cardir, qdc_codes, qtc_code, mos[:, ii], mos[:, jj])
+    writer = _Writer(fmt, pairs, labels)
     target = getattr(out, "buffer", None)
     if target is not None:
         out.flush()
@@ -172,7 +168,7 @@ def qsr(
         _put(out, target, ("frame,a,b,cardir,qdc,qtc_c1,qtc_c2,qtc_c3,qtc_c4,mos_a,mos_b\n").encode())
     for start in range(0, len(frames), BLOCK_FRAMES):
         stop = min(start + BLOCK_FRAMES, len(frames))
-        _put(out, target, writer.text(frames[start:stop], code[start:stop]))
+        _put(out, target, writer.text(frames[start:stop], [c[start:stop] for c in codes]))
     if target is not None:
         target.flush()
     return 0
@@ -186,48 +182,48 @@ def _put(out: IO[str], target: Any, data: bytes) -> None:
 
 
 class _Writer:
-    """The text of records from their codes: each distinct record tail is formatted once (json or csv)."""
+    """The text of records from their codes, column by column: each column's few possible texts are
+    made once (a pair's names, "cardir": "e"...), and pyarrow's kernels take and join them."""
 
-    def __init__(self, fmt: str, pairs: Sequence[tuple[str, str]], labels: Sequence[str], radix: Sequence[int]) -> None:
+    def __init__(self, fmt: str, pairs: Sequence[tuple[str, str]], labels: Sequence[str]) -> None:
+        import pyarrow as pa
+
         self.fmt = fmt
-        self.pairs = pairs
-        self.labels = labels
-        self.radix = radix
-        self.tails: dict[int, str] = {}
+        mos = [None, *F.MOS.alphabet]
+        qtc = [None] + [[F.QTC_C1.alphabet[(k // 3 ** (3 - i)) % 3] for i in range(4)] for k in range(81)]
+        columns = ([(a, b) for a, b in pairs], [None, *F.CARDIR.alphabet], [None, *labels], qtc, mos, mos)
+        if fmt == "jsonl":  # exactly what json.dumps writes for the record
+            texts = [[f", {json.dumps({'a': a, 'b': b})[1:-1]}" for a, b in columns[0]],
+                     [f', "cardir": {json.dumps(v)}' for v in columns[1]],
+                     [f', "qdc": {json.dumps(v)}' for v in columns[2]],
+                     [f', "qtc_c": {json.dumps(None if v is None else ",".join(v))}' for v in columns[3]],
+                     [f', "mos_a": {json.dumps(v)}' for v in columns[4]],
+                     [f', "mos_b": {json.dumps(v)}}}\n' for v in columns[5]]]
+            self.head = '{"frame": '
+        else:
+            texts = [["," + _csv_row([a, b]) for a, b in columns[0]],
+                     ["," + (v or "") for v in columns[1]], ["," + _csv_row([v or ""]) for v in columns[2]],
+                     ["," + ",".join(v or [""] * 4) for v in columns[3]],
+                     ["," + (v or "") for v in columns[4]], ["," + (v or "") + "\n" for v in columns[5]]]
+            self.head = ""
+        self.columns = [pa.array(t, type=pa.large_string()) for t in texts]
 
-    def _tail(self, code: int) -> str:
-        parts = []
-        for base in reversed(self.radix[1:]):
-            code, part = divmod(code, base)
-            parts.append(part)
-        mos_b, mos_a, qtc, qdc, cardir = (p - 1 for p in parts)
-        a, b = self.pairs[code]
-        qtc_symbols = None if qtc < 0 else [F.QTC_C1.alphabet[(qtc // 3 ** (3 - k)) % 3] for k in range(4)]
-        mos = lambda c: None if c < 0 else F.MOS.alphabet[c]  # noqa: E731
-        values = {"a": a, "b": b, "cardir": None if cardir < 0 else F.CARDIR.alphabet[cardir],
-                  "qdc": None if qdc < 0 else self.labels[qdc]}
-        if self.fmt == "jsonl":
-            values.update({"qtc_c": None if qtc_symbols is None else ",".join(qtc_symbols),
-                           "mos_a": mos(mos_a), "mos_b": mos(mos_b)})
-            return ", " + json.dumps(values)[1:] + "\n"
-        row = [*values.values(), *(qtc_symbols or [None] * 4), mos(mos_a), mos(mos_b)]
-        buf = io.StringIO()
-        csv.writer(buf, lineterminator="\n").writerow(["" if v is None else v for v in row])
-        return "," + buf.getvalue()
-
-    def text(self, frames: np.ndarray, code: np.ndarray) -> bytes:
-        """The records of frames (n,) with codes (n, n_pairs), frame by frame, pair by pair."""
+    def text(self, frames: np.ndarray, codes: Sequence[np.ndarray]) -> bytes:
+        """The records of frames (n,) with each column's codes (n, n_pairs), frame by frame, pair by pair."""
         import pyarrow as pa
         import pyarrow.compute as pc
 
-        flat = code.reshape(-1)
-        distinct, inverse = np.unique(flat, return_inverse=True)
-        for c in distinct.tolist():
-            if c not in self.tails:
-                self.tails[c] = self._tail(c)
-        tails = pa.array([self.tails[c] for c in distinct.tolist()], type=pa.large_string()).take(pa.array(inverse))
-        frame_text = pc.cast(pa.array(np.repeat(frames, code.shape[1])), pa.large_string())
-        head = pa.scalar('{"frame": ' if self.fmt == "jsonl" else "", pa.large_string())
-        lines = pc.binary_join_element_wise(head, frame_text, tails, pa.scalar("", pa.large_string()))
+        n_pairs = codes[0].shape[1]
+        parts = [column.take(pa.array(np.ascontiguousarray(c).reshape(-1))) for column, c in zip(self.columns, codes)]
+        frame_text = pc.cast(pa.array(np.repeat(frames, n_pairs)), pa.large_string())
+        lines = pc.binary_join_element_wise(pa.scalar(self.head, pa.large_string()), frame_text, *parts,
+                                            pa.scalar("", pa.large_string()))
         offsets = np.frombuffer(lines.buffers()[1], dtype=np.int64)[lines.offset:lines.offset + len(lines) + 1]
         return lines.buffers()[2].to_pybytes()[offsets[0]:offsets[-1]]
+
+
+def _csv_row(values: Sequence[str]) -> str:
+    """Values as one CSV row without its line end (quoted where a value needs it)."""
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="").writerow(values)
+    return buf.getvalue()
