@@ -2,8 +2,8 @@
 
 Values are QSRLib's (docs/features.md, docs/qsrlib.md): cardir, qdc (QSRLib's argd, on 3-D positions
 when the file has a z column), QTC_C and mos, with QSRLib's quantisation factor 0 allowed. The whole
-trajectory is computed at once and written through a table of the distinct records (a record's text
-depends only on its pair and a handful of small codes), so the output keeps up with the computation.
+trajectory is computed at once and written column by column (each column's few texts made once, then
+taken and joined by pyarrow's kernels), so the output keeps up with the computation.
 """
 
 from __future__ import annotations
