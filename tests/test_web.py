@@ -209,7 +209,9 @@ def test_web_teach_around_by_typing_dragging_and_the_answer_buttons(web_factory,
     asked = user.answer_questions(_truthful)
     assert asked[:2] == ["Is the green block always stationary?", "Is the red block always moving?"]
     assert any("same distance" in q for q in asked) and any("same direction" in q for q in asked)
-    assert user.last_agent_text().startswith("Done")
+    # the reply is complete with its expecting turn (docs/api.md); the state reaches idle before the
+    # "Done" turn arrives, and the performance's own record comes just before it
+    user.wait("s.turns.filter(t => t.who === 'agent').slice(-1)[0].text.startsWith('Done')", 30_000)
     user.wait("s.playing === 'performing'", 10_000)
     time.sleep(1.5)
     user.screenshot("performing")
@@ -329,7 +331,9 @@ def test_web_teach_around_by_voice_through_the_fake_microphone(web_factory, chro
         n_answered += 1
         user.wait("s.expects !== 'none'")
     assert "Is the green block always stationary?" in asked
-    assert user.last_agent_text().startswith("Done")
+    # the reply is complete with its expecting turn (docs/api.md); the state reaches idle before the
+    # "Done" turn arrives, and the performance's own record comes just before it
+    user.wait("s.turns.filter(t => t.who === 'agent').slice(-1)[0].text.startsWith('Done')", 30_000)
     user.wait("s.playing === 'performing'", 10_000)
     swept, _ = _swept_angle(user.state("performance"))
     assert abs(swept) > 1.5 * math.pi
