@@ -259,6 +259,11 @@ def test_web_tabs_have_a_session_each_and_say_what_is_not_running(web_factory, c
         assert "The agent is not running" not in one.page.locator("#notes").inner_text()
         one.type(REQUEST)
         one.wait("s.expects === 'demonstration'")
+        sid = one.state("sessionId")
+        one.page.reload()  # a reload takes up the tab's conversation again
+        one.wait("s.connected && s.sessionId && s.expects === 'demonstration'", 30_000)
+        assert one.state("sessionId") == sid
+        assert [t["text"] for t in one.state("turns")] == [REQUEST, "Can you show me what around means?"]
         two.type("what do you know?")
         two.wait("s.turns.filter(t => t.who === 'agent').length === 1")
         assert [t["text"] for t in two.state("turns")][0] == "what do you know?"

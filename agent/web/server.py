@@ -46,6 +46,10 @@ MAX_TEXT = 2000
 """Longest line the page may send as one utterance."""
 MAX_AUDIO_S = 30.0
 """Longest push-to-talk utterance; later samples are dropped."""
+RESUME_S = 60.0
+"""A tab whose connection dropped (a reload, a network hiccup) keeps its conversation this long."""
+LOGGED = frozenset({"session", "turn", "state", "input", "notice", "demonstrated"})
+"""Messages a tab replays to its page when it comes back: the conversation as the person saw it."""
 SEND_QUEUE = 256
 """Messages waiting for a slow tab; past this, live pose frames are skipped (never turns)."""
 
@@ -141,7 +145,30 @@ class Hub:
         self.roles: dict[str, int] = {}
         self.history: deque[tuple[float, ScenePoses]] = deque(maxlen=POSE_HISTORY)
         self.table: list[float] | None = None
+        self.detached: dict[str, tuple[Tab, asyncio.TimerHandle]] = {}
+        """Tabs whose page went away, by resume token, each with the timer that ends it."""
         self._stack = contextlib.ExitStack()
+
+    def detach(self, tab: "Tab") -> None:
+        """The tab's page went away: keep its conversation for RESUME_S seconds."""
+        self.tabs.discard(tab)
+        tab.detach()
+        timer = self.loop.call_later(RESUME_S, lambda: asyncio.ensure_future(self._expire(tab.token)))
+        self.detached[tab.token] = (tab, timer)
+
+    def resume(self, token: str | None) -> "Tab | None":
+        """The detached tab with `token`, taken back; None when there is none (or it expired)."""
+        found = self.detached.pop(token or "", None)
+        if found is None:
+            return None
+        tab, timer = found
+        timer.cancel()
+        return tab
+
+    async def _expire(self, token: str) -> None:
+        found = self.detached.pop(token, None)
+        if found is not None:
+            await found[0].close()
 
     # --- lifetime -----------------------------------------------------------------------------
 
@@ -154,6 +181,10 @@ class Hub:
         return self
 
     async def close(self) -> None:
+        for tab, timer in list(self.detached.values()):
+            timer.cancel()
+            await tab.close()
+        self.detached.clear()
         for tab in list(self.tabs):
             await tab.close()
         await asyncio.to_thread(self._stack.close)
@@ -219,8 +250,15 @@ class Tab:
     """One browser tab: one WebSocket and one dialogue session."""
 
     def __init__(self, hub: Hub, ws: WebSocket) -> None:
+        import uuid
+
         self.hub = hub
-        self.ws = ws
+        self.ws: WebSocket | None = ws
+        """The page's connection; None while the page is away (see Hub.detach)."""
+        self.token = uuid.uuid4().hex
+        """The page gives it back when it reconnects (a reload) to take up this conversation again."""
+        self.log: list[dict[str, Any]] = []
+        """What the page was told of the conversation (LOGGED types), replayed when it comes back."""
         self.sid: str | None = None
         self.feed: Any = None
         self.out: asyncio.Queue[Any] = asyncio.Queue()
@@ -245,8 +283,28 @@ class Tab:
     # --- sending ---------------------------------------------------------------------------------
 
     def send(self, msg: dict[str, Any] | bytes) -> None:
-        if not self._closed:
+        if self._closed:
+            return
+        if isinstance(msg, dict) and msg.get("type") in LOGGED:
+            self.log.append(msg)
+        if self.ws is not None:
             self.out.put_nowait(msg)
+
+    def detach(self) -> None:
+        """The page went away: nothing more is sent until `attach`; a recording in progress is dropped."""
+        self.ws = None
+        self.recording = None
+        self.out.put_nowait(None)  # ends the sender
+        self.out = asyncio.Queue()
+        self._pose_pending = None
+
+    def attach(self, ws: WebSocket) -> None:
+        """The page came back: tell it the conversation so far, then carry on."""
+        self.ws = ws
+        for msg in self.log:
+            self.out.put_nowait(msg)
+        if self.performance:
+            self.out.put_nowait({"type": "performance", "frames": self.performance, "fresh": False, "quiet": True})
 
     def frame(self, frame: ScenePoses) -> None:
         if self.recording is not None:
@@ -264,18 +322,19 @@ class Tab:
             self.send({"type": "table", "size": self.hub.table})
 
     async def sender(self) -> None:
+        out, ws = self.out, self.ws
         while True:
-            msg = await self.out.get()
-            if msg is None:
+            msg = await out.get()
+            if msg is None or ws is None:
                 return
             if isinstance(msg, bytes):
-                await self.ws.send_bytes(msg)
+                await ws.send_bytes(msg)
             elif msg.get("type") == "poses":
                 pose, self._pose_pending = self._pose_pending, None
                 if pose is not None:
-                    await self.ws.send_text(json.dumps({"type": "poses", "frame": pose}))
+                    await ws.send_text(json.dumps({"type": "poses", "frame": pose}))
             else:
-                await self.ws.send_text(json.dumps(msg))
+                await ws.send_text(json.dumps(msg))
 
     # --- the session ---------------------------------------------------------------------------
 
@@ -294,7 +353,7 @@ class Tab:
         self.sid = sid
         self.feed = await asyncio.to_thread(
             self.hub.bus.feed, sid, lambda ev: loop.call_soon_threadsafe(self._event, ev))
-        self.send({"type": "session", "session_id": sid})
+        self.send({"type": "session", "session_id": sid, "token": self.token})
         _LOGGER.info("web: tab opened session %s", sid)
 
     def _event(self, ev: SessionEvent) -> None:
@@ -595,7 +654,11 @@ def create_app(bus_factory: Callable[..., contextlib.AbstractContextManager[WebB
             return
         hub = await hub_for(user)
         await ws.accept()
-        tab = Tab(hub, ws)
+        tab = hub.resume(ws.query_params.get("resume"))
+        if tab is not None:
+            tab.attach(ws)
+        else:
+            tab = Tab(hub, ws)
         hub.tabs.add(tab)
         sender = asyncio.ensure_future(tab.sender())
         tab.send(hub.status())
@@ -603,7 +666,7 @@ def create_app(bus_factory: Callable[..., contextlib.AbstractContextManager[WebB
             tab.send({"type": "table", "size": hub.table})
         if hub.history:
             tab.frame(hub.history[-1][1])
-        if hub.roles.get("agent"):
+        if hub.roles.get("agent") and tab.sid is None:
             asyncio.ensure_future(tab.start())
         try:
             while True:
@@ -617,9 +680,12 @@ def create_app(bus_factory: Callable[..., contextlib.AbstractContextManager[WebB
         except WebSocketDisconnect:
             pass
         finally:
-            hub.tabs.discard(tab)
-            await tab.close()
             sender.cancel()
+            if tab.sid is not None and not tab._closed:
+                hub.detach(tab)  # a reload comes back within RESUME_S
+            else:
+                hub.tabs.discard(tab)
+                await tab.close()
 
     app = Starlette(routes=[Route("/", index), Route("/status", status), WebSocketRoute("/ws", ws_endpoint),
                             Mount("/static", app=StaticFiles(directory=root), name="static")],

@@ -44,10 +44,18 @@ window.showme = app;
 let retryMs = 500;
 function connect() {
   const proto = location.protocol === "https:" ? "wss:" : "ws:";
-  const ws = new WebSocket(`${proto}//${location.host}/ws`);
+  // a reload (or a dropped connection) takes up this tab's conversation again
+  const token = sessionStorage.getItem("showme-resume");
+  const ws = new WebSocket(`${proto}//${location.host}/ws${token ? `?resume=${encodeURIComponent(token)}` : ""}`);
   ws.binaryType = "arraybuffer";
   app.ws = ws;
-  ws.onopen = () => { app.connected = true; retryMs = 500; render(); };
+  ws.onopen = () => {
+    app.connected = true; retryMs = 500;
+    // the server replays the conversation when it takes this tab's up again; a new one starts empty
+    app.turns = []; app.expects = "none"; app.state = "idle";
+    for (const li of [...$("log").children].slice(1)) li.remove();
+    render();
+  };
   ws.onclose = () => {
     app.connected = false; app.sessionId = null;
     app.status = { agent: false, sim: false, asr: false, tts: false,
@@ -71,7 +79,9 @@ function receive(msg) {
     case "status": app.status = msg; renderPeers(); renderNotes(); break;
     case "session":
       if (app.sessionId && app.sessionId !== msg.session_id) addEvent("A new conversation started.");
-      app.sessionId = msg.session_id; break;
+      app.sessionId = msg.session_id;
+      if (msg.token) sessionStorage.setItem("showme-resume", msg.token);
+      break;
     case "table": app.table = msg.size; break;
     case "poses":
       app.frame = msg.frame;
@@ -88,7 +98,7 @@ function receive(msg) {
     case "held": app.held = msg.obj; break;
     case "performance":
       app.performance = msg.frames;
-      play(msg.fresh ? "performing" : "replaying");
+      if (!msg.quiet) play(msg.fresh ? "performing" : "replaying");
       break;
     case "knows": app.knows = msg; renderKnows(); break;
     case "notice": notice(msg.text); break;
