@@ -1,9 +1,18 @@
 """Questions and statements from patterns by slot filling (paper section 3.3).
 
 A pattern becomes a clause (auxiliary, subject, predicate) from its feature, operator,
-value and roles; the template adds the time adverbial ("always", "at the start",
-"at the end") and the mood (a yes/no question, or a statement for explanations).
-The paper's scenario reads as in the paper: "Is the green block always stationary?"
+value and roles; the template adds the time adverbial ("always", "at the start", "at the
+end", "the whole time") and the mood (a yes/no question, or a statement for
+explanations). The paper's scenario reads as in the paper: "Is the green block always
+stationary?"
+
+Every wording says something a person can see in the demonstration: distances in blocks
+("within 3 blocks of"), which way a block goes round another, whether it stays put. No
+feature names, no "at every step" (a key frame is the learner's, not the person's), no
+negated questions ("Is it not ...?" cannot be answered with a plain yes or no): a negated
+value is said as the values it admits ("moving away from or keeping its distance from").
+Each wording is tested against its feature on clear positive and negative examples
+(tests/test_questions.py, docs/questions.md).
 """
 
 from __future__ import annotations
@@ -19,6 +28,10 @@ DIRECTIONS = {"n": "north", "ne": "northeast", "e": "east", "se": "southeast", "
               "sw": "southwest", "w": "west", "nw": "northwest"}
 
 DISTANCES = {"adjacent": "right next to", "close": "close to", "far": "far from", "very_far": "very far from"}
+
+QDC_BOUNDS = (1.2, 3.0, 6.0)
+"""qdc's default bounds in block sizes (agent/core/features.py): how the distance words are
+said in blocks, so that a person can judge them by looking."""
 
 ROLE_NAMES = {"last_moved": "the block moved last", "next_moved": "the next block moved",
               "theme": "the moving block", "landmark": "the other block"}
@@ -49,120 +62,215 @@ class Clause:
     predicate: str
     """'stationary', 'move toward the green block', 'never north of the green block'."""
     adverb: bool = True
-    """Whether 'always' fits (step/always templates), false when the predicate says 'never'."""
+    """Whether 'always' fits (step/always templates), false when the predicate says 'never'
+    or carries its own time words ('the whole time')."""
 
 
 def _third_person(vp: str) -> str:
     verb, _, rest = vp.partition(" ")
-    verb = verb + ("es" if verb.endswith(("sh", "ch", "s", "x")) else "s")
+    if verb == "have":
+        verb = "has"
+    elif verb == "do":
+        verb = "does"
+    else:
+        verb = verb + ("es" if verb.endswith(("sh", "ch", "s", "x")) else "s")
     return f"{verb} {rest}".strip()
 
 
-# -- feature phrases: value states -------------------------------------------
+def _join(items: list[str], word: str = "or") -> str:
+    if len(items) <= 1:
+        return "".join(items)
+    return ", ".join(items[:-1]) + f" {word} " + items[-1]
 
-def _value_state(feature: str, op: str, value: str, x: str, y: str) -> tuple[str, str]:
-    """(aux, predicate) saying that feature(x, y) op value holds at a moment."""
-    neg = op == "!="
+
+def _blocks(n: float) -> str:
+    text = f"{n:g}"
+    return f"{text} block" if text == "1" else f"{text} blocks"
+
+
+# -- value states: what holds at a moment ------------------------------------------------
+
+_QTC_DIST = {"-": "moving toward {o}", "0": "keeping its distance from {o}", "+": "moving away from {o}"}
+_QTC_SIDE = {"-": "going clockwise round {o}", "0": "going neither way round {o}",
+             "+": "going counterclockwise round {o}"}
+_TURN = {"-": "turning clockwise", "0": "keeping its orientation", "+": "turning counterclockwise"}
+_ALIGN = {"face": "straight out from a side of {o}", "corner": "off a corner of {o}"}
+_ON = {"on": "on top of {o}", "under": "under {o}", "off": "off {o}, neither on it nor under it"}
+"""(the words after a comma are dropped when two values are said together)"""
+
+
+def _qdc_words(admitted: list[int], y: str) -> str:
+    """A set of distance classes in words a person can check by looking ('within 3 blocks of
+    the green block', 'either right next to the green block or more than 3 blocks from it')."""
+    b = QDC_BOUNDS
+    n = len(DISTANCES)
+    runs: list[list[int]] = []
+    for i in admitted:
+        if runs and runs[-1][-1] == i - 1:
+            runs[-1].append(i)
+        else:
+            runs.append([i])
+
+    def run_words(run: list[int], obj: str) -> str:
+        lo, hi = run[0], run[-1]
+        if lo == hi == 0:
+            return f"right next to {obj}"
+        if lo == 0:
+            return f"within {_blocks(b[hi])} of {obj}"
+        if hi == n - 1:
+            return f"more than {_blocks(b[lo - 1])} from {obj}"
+        return f"{b[lo - 1]:g} to {_blocks(b[hi])} from {obj}"
+
+    if len(runs) == 1:
+        return run_words(runs[0], y)
+    return "either " + " or ".join(run_words(r, y if k == 0 else "it") for k, r in enumerate(runs))
+
+
+def _side_words(feature: str, op: str, value: str, o: str) -> str | None:
+    """qtc_c3/qtc_c4 with '!=': 'going counterclockwise round B, or not round it at all'."""
+    if op != "!=":
+        return None
+    if value == "0":
+        return f"going round {o}, one way or the other"
+    other = "counterclockwise" if value == "-" else "clockwise"
+    return f"going {other} round {o}, or not round it at all"
+
+
+def _value_state(feature: str, op: str, value: str, x: str, y: str) -> tuple[str, str, str, str | None]:
+    """(subject, aux, predicate, never) saying that feature(x, y) op value holds at a moment.
+
+    `predicate` names the values the pattern admits; `never` (or None) is the value it
+    excludes, for 'never ...' under 'always' when that reads better than the admitted list."""
+    from agent.core.features import FEATURES  # the alphabets (a light import: numpy only)
+    alphabet = list(FEATURES[feature].alphabet)
+    v = alphabet.index(value) if value in alphabet else 0
+    admitted = {"=": [v], "!=": [i for i in range(len(alphabet)) if i != v], "<": list(range(v)),
+                "<=": list(range(v + 1)), ">": list(range(v + 1, len(alphabet))),
+                ">=": list(range(v, len(alphabet)))}[op]
+    values = [alphabet[i] for i in admitted]
+    subject, other = x, y
+    if feature in ("qtc_c2", "qtc_c4"):  # the second block's motion seen from the first
+        subject, other = y, x
     if feature == "mos":
-        word = {"m": "moving", "s": "stationary"}[value]
-        return "is", ("not " if neg else "") + word
+        words = {"m": "moving", "s": "stationary"}
+        return subject, "is", _join([words[w] for w in values]), words[value] if op == "!=" else None
     if feature == "qdc":
-        labels = list(DISTANCES)
-        v = labels.index(value) if value in labels else 0
-        admitted = {"=": [v], "!=": [i for i in range(len(labels)) if i != v], "<": list(range(v)),
-                    "<=": list(range(v + 1)), ">": list(range(v + 1, len(labels))),
-                    ">=": list(range(v, len(labels)))}[op]
-        words = [DISTANCES[labels[i]] for i in admitted]
+        excluded = None
         if op == "!=":
-            return "is", f"not {DISTANCES[labels[v]]} {y}"
-        return "is", (" or ".join(words) if len(words) < 3 else ", ".join(words[:-1]) + " or " + words[-1]) + f" {y}"
+            excluded = _qdc_words([v], other)
+        return subject, "is", _qdc_words(admitted, other), excluded
     if feature == "cardir":
-        if value == "eq":
-            return "is", f"{'not ' if neg else ''}at the same place as {y}"
-        return "is", f"{'not ' if neg else ''}{DIRECTIONS[value]} of {y}"
-    if feature in ("qtc_c1", "qtc_c2"):
-        k, l = (x, y) if feature == "qtc_c1" else (y, x)
-        word = {"-": f"move toward {l}", "0": f"keep its distance from {l}", "+": f"move away from {l}"}[value]
-        return "does", ("not " if neg else "") + word + ("" if k == x else f" (that is, {k})")
-    if feature in ("qtc_c3", "qtc_c4"):
-        k, l = (x, y) if feature == "qtc_c3" else (y, x)
-        word = {"-": f"move clockwise around {l}", "0": f"move straight, neither way around {l}",
-                "+": f"move counterclockwise around {l}"}[value]
-        return "does", ("not " if neg else "") + word + ("" if k == x else f" (that is, {k})")
+        def side(w: str) -> str:
+            return f"at the same place as {other}" if w == "eq" else f"{DIRECTIONS[w]} of {other}"
+        if op == "!=":
+            return subject, "is", f"anywhere but {side(value)}", side(value)
+        return subject, "is", _join([side(w) for w in values]), None
     if feature == "move_dir":
-        if value == "none":
-            return "is", ("moving" if neg else "stationary")
-        return "does", ("not " if neg else "") + f"move {DIRECTIONS[value]}"
-    if feature == "turn":
-        word = {"-": "turn clockwise", "0": "keep its orientation", "+": "turn counterclockwise"}[value]
-        return "does", ("not " if neg else "") + word
-    if feature == "align":
-        word = {"face": f"lined up with a side of {y}", "corner": f"off a corner of {y}"}[value]
-        return "is", ("not " if neg else "") + word
-    if feature == "on":
-        word = {"on": f"on top of {y}", "under": f"under {y}", "off": f"apart from {y}, neither on it nor under it"}[value]
-        return "is", ("not " if neg else "") + word
-    return "is", f"{'not ' if neg else ''}{feature} {op} {value} with respect to {y}"
+        def going(w: str) -> str:
+            return "stationary" if w == "none" else f"moving {DIRECTIONS[w]}"
+        if op == "!=":
+            if value == "none":
+                return subject, "is", "moving", "stationary"
+            return subject, "is", f"stationary or moving any way but {DIRECTIONS[value]}", going(value)
+        return subject, "is", going(value), None
+    table = {"qtc_c1": _QTC_DIST, "qtc_c2": _QTC_DIST, "qtc_c3": _QTC_SIDE, "qtc_c4": _QTC_SIDE,
+             "turn": _TURN, "align": _ALIGN, "on": _ON}.get(feature)
+    if table is None:
+        return subject, "is", f"in the state {value} of {feature}", None
+    if feature in ("qtc_c3", "qtc_c4") and op == "!=":
+        return subject, "is", _side_words(feature, op, value, other), table[value].format(o=other)
+    words = [table[w].format(o=other) for w in values]
+    if len(words) == 2:  # 'moving toward or keeping its distance from the green block'
+        words = _share_object(words, other)
+    # 'never keeping its orientation', 'never off the green block' read worse than what is admitted
+    never = table[value].format(o=other) if op == "!=" and feature not in ("turn", "on") else None
+    return subject, "is", _join(words), never
 
 
-# -- feature phrases: relations between frames --------------------------------
+def _share_object(words: list[str], obj: str) -> list[str]:
+    """['moving toward B', 'moving away from B'] -> ['moving toward', 'moving away from B']."""
+    words = [w.split(",")[0] for w in words]  # 'off B, neither on it nor under it' -> 'off B'
+    if obj and all(w.endswith(" " + obj) for w in words):
+        return [w[: -len(obj) - 1] for w in words[:-1]] + [words[-1]]
+    return words
 
-_STEP = {
-    ("mos", "="): ("does", "keep moving or keep still, without switching"),
-    ("mos", "!="): ("does", "switch between moving and stopping at every step"),
-    ("qdc", "="): ("is", "about the same distance from {y}"),
-    ("qdc", "!="): ("does", "change its distance from {y} at every step"),
-    ("qdc", ">="): ("does", "never get farther from {y}"),
-    ("qdc", "<="): ("does", "never get closer to {y}"),
-    ("qdc", ">"): ("does", "get closer to {y} at every step"),
-    ("qdc", "<"): ("does", "get farther from {y} at every step"),
-    ("cardir", "="): ("does", "stay on the same side of {y}"),
-    ("cardir", "!="): ("does", "change sides of {y} at every step"),
-    ("qtc_c1", "="): ("does", "keep moving toward or away from {y} in the same way"),
-    ("qtc_c1", "!="): ("does", "switch between approaching and leaving {y} at every step"),
-    ("qtc_c2", "="): ("does", "see {y} keep moving toward or away from it in the same way"),
-    ("qtc_c2", "!="): ("does", "see {y} switch between approaching and leaving it at every step"),
-    ("qtc_c3", "="): ("does", "move in the same direction relative to {y}"),
-    ("qtc_c3", "!="): ("does", "switch its direction around {y} at every step"),
-    ("qtc_c4", "="): ("does", "see {y} move in the same direction around it"),
-    ("qtc_c4", "!="): ("does", "see {y} switch its direction around it at every step"),
-    ("move_dir", "="): ("does", "move in one direction"),
-    ("move_dir", "!="): ("does", "change its direction of motion at every step"),
-    ("turn", "="): ("does", "keep turning the same way"),
-    ("align", "="): ("does", "stay lined up with a side of {y} or off a corner of it, without switching"),
-    ("align", "!="): ("does", "switch between a side and a corner of {y} at every step"),
-    ("turn", "!="): ("does", "change the way it turns at every step"),
-    ("on", "="): ("does", "stay on top of {y}, under it or apart from it as it was, without switching"),
-    ("on", "!="): ("does", "switch between being on top of {y}, under it and apart from it at every step"),
+
+# -- relations between moments: the whole time, from start to end -----------------------
+
+# (subject role 'x' or 'y', aux, predicate, takes 'always'); {x} and {y} are the two blocks.
+_STEP: Mapping[tuple[str, str], tuple[str, str, str, bool]] = {
+    ("mos", "="): ("x", "is", "either moving the whole time or stationary the whole time", False),
+    ("mos", "!="): ("x", "does", "keep starting and stopping, again and again", False),
+    ("qdc", "="): ("x", "is", "about the same distance from {y}", True),
+    ("qdc", "!="): ("x", "does", "keep changing its distance from {y}, all the time", False),
+    ("qdc", ">="): ("x", "does", "never get farther from {y}", False),
+    ("qdc", "<="): ("x", "does", "never get closer to {y}", False),
+    ("qdc", ">"): ("x", "does", "keep getting closer to {y} all the time, without a pause", False),
+    ("qdc", "<"): ("x", "does", "keep getting farther from {y} all the time, without a pause", False),
+    ("cardir", "="): ("x", "does", "stay on the same side of {y} the whole time", False),
+    ("cardir", "!="): ("x", "does", "keep changing sides of {y}, all the time", False),
+    ("qtc_c1", "="): ("x", "does", "keep doing one thing the whole time: moving toward {y}, keeping its "
+                      "distance from it, or moving away from it", False),
+    ("qtc_c1", "!="): ("x", "does", "keep switching between moving toward {y}, keeping its distance and "
+                       "moving away from it", False),
+    ("qtc_c2", "="): ("y", "does", "keep doing one thing the whole time: moving toward {x}, keeping its "
+                      "distance from it, or moving away from it", False),
+    ("qtc_c2", "!="): ("y", "does", "keep switching between moving toward {x}, keeping its distance and "
+                       "moving away from it", False),
+    ("qtc_c3", "="): ("x", "does", "move in the same direction relative to {y}", True),
+    ("qtc_c3", "!="): ("x", "does", "keep switching between going clockwise and counterclockwise round {y}",
+                       False),
+    ("qtc_c4", "="): ("y", "does", "move in the same direction relative to {x}", True),
+    ("qtc_c4", "!="): ("y", "does", "keep switching between going clockwise and counterclockwise round {x}",
+                       False),
+    ("move_dir", "="): ("x", "does", "move in one direction", True),
+    ("move_dir", "!="): ("x", "does", "keep changing its direction, all the time", False),
+    ("turn", "="): ("x", "does", "keep to one way of turning the whole time: turning clockwise, turning "
+                    "counterclockwise, or not turning at all", False),
+    ("turn", "!="): ("x", "does", "keep switching between turning one way, turning the other way and not "
+                     "turning", False),
+    ("align", "="): ("x", "is", "either straight out from a side of {y} the whole time or off a corner of "
+                     "it the whole time", False),
+    ("align", "!="): ("x", "does", "keep switching between being straight out from a side of {y} and off a "
+                      "corner of it", False),
+    ("on", "="): ("x", "does", "stay as it was the whole time: on top of {y}, under it, or off it", False),
+    ("on", "!="): ("x", "does", "keep switching between being on top of {y}, under it and off it", False),
 }
 
-_START_END = {
-    ("mos", "="): ("does", "end up moving or still just as it started"),
-    ("mos", "!="): ("does", "end up moving if it started still, or still if it started moving"),
-    ("qdc", "="): ("does", "end up about as far from {y} as it started"),
-    ("qdc", "!="): ("does", "end up at a different distance from {y} than it started"),
-    ("qdc", ">"): ("does", "end up closer to {y} than it started"),
-    ("qdc", "<"): ("does", "end up farther from {y} than it started"),
-    ("qdc", ">="): ("does", "end up no farther from {y} than it started"),
-    ("qdc", "<="): ("does", "end up no closer to {y} than it started"),
-    ("cardir", "="): ("does", "end up on the same side of {y} as it started"),
-    ("cardir", "!="): ("does", "end up on a different side of {y} than it started"),
-    ("qtc_c1", "="): ("does", "move toward or away from {y} at the end as it did at the start"),
-    ("qtc_c1", "!="): ("does", "change between approaching and leaving {y} from start to end"),
-    ("qtc_c2", "="): ("does", "see {y} move toward or away from it at the end as it did at the start"),
-    ("qtc_c2", "!="): ("does", "see {y} change between approaching and leaving it from start to end"),
-    ("qtc_c4", "="): ("does", "see {y} go around it the same way at the end as at the start"),
-    ("qtc_c4", "!="): ("does", "see {y} go around it the other way at the end than at the start"),
-    ("qtc_c3", "="): ("does", "go around {y} the same way at the end as at the start"),
-    ("qtc_c3", "!="): ("does", "go around {y} the other way at the end than at the start"),
-    ("move_dir", "="): ("does", "move in the same direction at the end as at the start"),
-    ("move_dir", "!="): ("does", "move in a different direction at the end than at the start"),
-    ("turn", "="): ("does", "turn the same way at the end as at the start"),
-    ("align", "="): ("does", "end up lined up with {y} as it started"),
-    ("align", "!="): ("does", "end up lined up with {y} differently than it started"),
-    ("turn", "!="): ("does", "turn differently at the end than at the start"),
-    ("on", "="): ("does", "end up on top of {y}, under it or apart from it just as it started"),
-    ("on", "!="): ("does", "end up on top of {y}, under it or apart from it differently than it started"),
+_START_END: Mapping[tuple[str, str], tuple[str, str, str]] = {
+    ("mos", "="): ("x", "is", "doing the same at the end as at the start: moving at both, or stationary at both"),
+    ("mos", "!="): ("x", "is", "doing something different at the end than at the start: moving at one and "
+                    "stationary at the other"),
+    ("qdc", "="): ("x", "does", "end up about as far from {y} as it started"),
+    ("qdc", "!="): ("x", "does", "end up at a different distance from {y} than it started"),
+    ("qdc", ">"): ("x", "does", "end up closer to {y} than it started"),
+    ("qdc", "<"): ("x", "does", "end up farther from {y} than it started"),
+    ("qdc", ">="): ("x", "does", "end up no farther from {y} than it started"),
+    ("qdc", "<="): ("x", "does", "end up no closer to {y} than it started"),
+    ("cardir", "="): ("x", "does", "end up on the same side of {y} as it started"),
+    ("cardir", "!="): ("x", "does", "end up on a different side of {y} than it started"),
+    ("qtc_c1", "="): ("x", "is", "doing the same at the end as at the start: moving toward {y} at both, "
+                      "keeping its distance at both, or moving away from it at both"),
+    ("qtc_c1", "!="): ("x", "is", "doing something different at the end than at the start, among moving "
+                       "toward {y}, keeping its distance and moving away from it"),
+    ("qtc_c2", "="): ("y", "is", "doing the same at the end as at the start: moving toward {x} at both, "
+                      "keeping its distance at both, or moving away from it at both"),
+    ("qtc_c2", "!="): ("y", "is", "doing something different at the end than at the start, among moving "
+                       "toward {x}, keeping its distance and moving away from it"),
+    ("qtc_c3", "="): ("x", "does", "go round {y} the same way at the end as at the start (or neither way at both)"),
+    ("qtc_c3", "!="): ("x", "does", "go round {y} a different way at the end than at the start"),
+    ("qtc_c4", "="): ("y", "does", "go round {x} the same way at the end as at the start (or neither way at both)"),
+    ("qtc_c4", "!="): ("y", "does", "go round {x} a different way at the end than at the start"),
+    ("move_dir", "="): ("x", "does", "move in the same direction at the end as at the start"),
+    ("move_dir", "!="): ("x", "does", "move in a different direction at the end than at the start"),
+    ("turn", "="): ("x", "does", "turn the same way at the end as at the start"),
+    ("turn", "!="): ("x", "does", "turn differently at the end than at the start"),
+    ("align", "="): ("x", "is", "placed the same way beside {y} at the end as at the start: straight out "
+                     "from a side at both, or off a corner at both"),
+    ("align", "!="): ("x", "is", "placed differently beside {y} at the end than at the start: straight out "
+                      "from a side at one, and off a corner at the other"),
+    ("on", "="): ("x", "does", "end up on top of {y}, under it or off it just as it started"),
+    ("on", "!="): ("x", "does", "end up on top of {y}, under it or off it differently than it started"),
 }
 
 
@@ -171,16 +279,15 @@ def clause(p: Pattern, names: Mapping[str, str]) -> Clause:
     x = names.get(p.roles[0], p.roles[0])
     y = names.get(p.roles[1], p.roles[1]) if len(p.roles) > 1 else ""
     if p.template in ("initial", "final", "always"):
-        aux, pred = _value_state(p.feature, p.op, p.value, x, y)
-        if p.template == "always" and pred.startswith("not "):
-            return Clause(aux, x, "never " + pred[4:] if aux == "is" else "never " + pred[4:], adverb=False)
-        return Clause(aux, x, pred)
-    table = _STEP if p.template == "step" else _START_END
-    aux, pred = table.get((p.feature, p.op), ("does", f"compare its {p.feature} with {{y}} by {p.op}"))
-    pred = pred.format(y=y)
-    if p.feature in ("qtc_c2", "qtc_c4") and p.template == "step":
-        return Clause(aux, x, pred)
-    return Clause(aux, x, pred, adverb=p.template == "step")
+        subject, aux, pred, never = _value_state(p.feature, p.op, p.value, x, y)
+        if p.template == "always" and never is not None:
+            return Clause(aux, subject, "never " + never, adverb=False)
+        return Clause(aux, subject, pred)
+    if p.template == "step":
+        who, aux, pred, adverb = _STEP.get((p.feature, p.op), ("x", "does", f"keep its {p.feature} {p.op}", False))
+        return Clause(aux, x if who == "x" else y, pred.format(x=x, y=y), adverb=adverb)
+    who, aux, pred = _START_END.get((p.feature, p.op), ("x", "does", f"end with its {p.feature} {p.op}"))
+    return Clause(aux, x if who == "x" else y, pred.format(x=x, y=y), adverb=False)
 
 
 def _when(p: Pattern) -> str:
@@ -192,10 +299,8 @@ def question(p: Pattern, names: Mapping[str, str]) -> str:
     c = clause(p, names)
     adverb = " always" if c.adverb and p.template in ("always", "step") else ""
     pred = c.predicate
-    if c.aux == "is" and pred.startswith("never "):
-        return f"Is {c.subject} {pred}{_when(p)}?"
-    if c.aux == "does" and pred.startswith("never "):
-        return f"Does {c.subject} {pred}{_when(p)}?"
+    if pred.startswith("never "):
+        return f"{c.aux.capitalize()} {c.subject} {pred}{_when(p)}?"
     return f"{c.aux.capitalize()} {c.subject}{adverb} {pred}{_when(p)}?"
 
 
