@@ -31,6 +31,7 @@ from agent.core.scoring import concept_implies
 from agent.dialogue import Event, InvalidTransition, State, next_state
 from agent.typed import Slide, Square, Typist, TypedMoveError, beside
 from nlg import replies
+from nlg.explain import Seen, motion_words, scene_words, summary, where
 from nlg.questions import names_for, noun_phrase, question
 from nlu import lexicon as lx
 from nlu.answers import Answer
@@ -178,6 +179,14 @@ class Session:
         self.last_landmark: str | None = None
         self.last_mentioned: str | None = None
         self.last_done: _Pending | None = None
+        self.last_demo: Demonstration | None = None
+        """The demonstration of the latest lesson (for pictures: showme chat draws it)."""
+        self.n_demos = 0
+        """Demonstrations taken so far (a new one has a new number)."""
+        self.last_result: Any = None
+        """What the performer returned for the latest performance (plan, execution, check), or None."""
+        self.n_performed = 0
+        """Performances so far."""
 
     # --- the machine ------------------------------------------------------------------------
 
@@ -307,10 +316,61 @@ class Session:
             self._reprompt(out)
             return True
         if cmd.kind == "help":
-            out.say(replies.not_understood(), Act.INFORM, Expects.NONE)
+            pending = self.pending
+            out.say(replies.help_text(self.state.value, self._example_names(),
+                                      pending.concept if pending is not None else None), Act.INFORM, Expects.NONE)
+            self._reprompt(out)
+            return True
+        if cmd.kind == "greet":
+            out.say(replies.greeting(self.state is State.IDLE), Act.INFORM, Expects.NONE)
+            self._reprompt(out)
+            return True
+        if cmd.kind == "scene":
+            out.say(self._scene_words(cmd.ref), Act.INFORM, Expects.NONE)
+            self._reprompt(out)
+            return True
+        if cmd.kind == "recap":
+            out.say(self._recap(), Act.EXPLAIN, Expects.NONE)
             self._reprompt(out)
             return True
         return False
+
+    def _seen(self) -> list[Seen]:
+        """The blocks as they stand now: where the typed moves so far put them, during a typed demonstration."""
+        at = self.typist.positions if self.typist is not None and self.typist.slides else {}
+        return [Seen(b.id, b.colour, *(at.get(b.id, b.position))) for b in self.scene.objects]
+
+    def _scene_words(self, ref: RefExpr | None) -> str:
+        """'what blocks are there?', 'where is the red block?'."""
+        seen = self._seen()
+        table, size = tuple(self.scene.table.size), self.scene.block_size
+        if ref is None:
+            return scene_words(seen, table, size)
+        res = resolve(ref, [SceneObject(o.id, o.colour, o.x, o.y) for o in seen], last_mentioned=self.last_mentioned)
+        if isinstance(res, (Ambiguous, Missing)):
+            return res.question
+        ids = res.ids if isinstance(res, ResolvedSet) else (res.id,)
+        return " ".join(where(next(o for o in seen if o.id == i), seen, table, size) for i in ids)
+
+    def _recap(self) -> str:
+        """'what did you do?': the last performance in words, and whether it matched."""
+        done, result = self.last_done, self.last_result
+        if done is None or result is None:
+            return replies.nothing_done_yet()
+        action = self._action(done)
+        execution = getattr(result, "execution", None)
+        motion = None
+        theme, landmark = done.binding.get("theme"), done.binding.get("landmark")
+        if execution is not None and theme is not None:
+            try:
+                traj = execution.to_demonstration(dict(done.binding))
+                path = traj.pos[:, traj.index(theme)]
+                other = traj.pos[:, traj.index(landmark)] if landmark in traj.objects else None
+                motion = motion_words(theme, landmark if other is not None else None, path, other, traj.block_size)
+            except (DemoError, ValueError) as err:
+                _LOGGER.warning("session %s: cannot describe the performance: %s", self.sid, err)
+        return replies.recap(action, bool(getattr(result, "ok", False)), str(getattr(result, "message", "") or ""),
+                             motion, done.concept, acted=execution is not None)
 
     def _prompt_text(self) -> str:
         if self.state is State.VERIFYING and self.current is not None and self.pending is not None:
@@ -662,6 +722,8 @@ class Session:
             return
         self.lesson = lesson
         self.answers = []
+        self.last_demo = demo
+        self.n_demos += 1
         self._go(out, Event.DEMO_DONE)
         self._next_question(out, Event.ANSWERED, first=True)
 
@@ -723,7 +785,18 @@ class Session:
         self.lesson = None
         self.current = None
         self._go(out, event)
+        out.say(self._summary(stored), Act.INFORM, Expects.NONE)
         self._perform(out, stored)
+
+    def _summary(self, concept: Concept) -> str:
+        """'Now I know: to slide X around Y, Y stays put, and X ...' (the lesson in one sentence)."""
+        pending = self.pending
+        if pending.dynamic:
+            return summary(f"make a {replies.words(pending.shape or pending.concept)}", concept.confirmed,
+                           replies.EXPLAIN_NAMES)
+        action = replies.action_phrase(pending.verb, "X", pending.path, "Y" if "landmark" in pending.binding else None,
+                                       pending.manner)
+        return summary(action, concept.confirmed, sweep=(concept.extent or {}).get("sweep"))
 
     # --- performing -------------------------------------------------------------------------
 
@@ -746,6 +819,7 @@ class Session:
         else:
             out.say(replies.confirm_perform(action), Act.PERFORM_START, Expects.NONE)
             scene = rearranged(self.scene, self.rng)
+            result = None
             try:
                 result = self.performer(concept, scene, dict(pending.binding))
                 ok, message = bool(result.ok), str(getattr(result, "message", "") or "")
@@ -753,6 +827,8 @@ class Session:
                 _LOGGER.exception("session %s: performing %s failed", self.sid, concept.name)
                 ok, message = False, f"{type(err).__name__}: {err}"
             self.scene = scene
+            self.last_result = result
+            self.n_performed += 1
             out.say(replies.performed(action, ok, message), Act.PERFORM_DONE, Expects.NONE)
         self.last_done = pending
         self._go(out, Event.PERFORM_DONE)

@@ -265,7 +265,7 @@ def unknown_words(found: Sequence[str]) -> str:
 
 def not_understood() -> str:
     return ("Sorry, I did not understand that. You can ask me to move a block, for example "
-            "'move the red block around the green block', or ask 'what do you know?'.")
+            "'move the red block around the green block', ask 'what do you know?', or say 'help'.")
 
 
 def cancelled() -> str:
@@ -300,3 +300,81 @@ def please_answer_yes_no(question_text: str) -> str:
 
 def store_failed(concept: str, reason: str) -> str:
     return f"I could not save what {words(concept)} means: {reason}"
+
+
+# --- orientation: greetings, help, what the agent did ------------------------------------------
+
+def greeting(idle: bool = True) -> str:
+    """The answer to 'hello'."""
+    if not idle:
+        return "Hello!"
+    return ("Hello! I learn new ways to move blocks by watching you. Ask me to do something, like 'move the red "
+            "block around the green block'; if I don't know how yet, I'll ask you to show me. Say 'help' to hear "
+            "how, or 'what blocks are there?' to hear what I see.")
+
+
+def _three_ways(names: Mapping[str, str]) -> str:
+    theme, landmark = names.get("theme", "the red block"), names.get("landmark", "the green block")
+    if theme == ROLE_THEME:
+        theme = "the red block"
+    if landmark == ROLE_OTHER:
+        landmark = "the green block"
+    return ("You can show me in three ways. 1) Type the moves one at a time: for example "
+            f"'move {theme} to the east of {landmark}', then 'now to its north', then 'now 2 blocks to the left', "
+            "and say 'done' at the end; I slide the block the way a hand would. 2) Send a recording of a "
+            "demonstration: in showme chat, '/demo FILE' with a trajectory file (frame,object,x,y). "
+            "3) Record yourself moving a block: in showme chat, '/record', drag the block in the simulator "
+            "window (showme sim --gui), then '/stop'.")
+
+
+ROLE_THEME = "the moving block"
+
+
+def help_text(state: str, names: Mapping[str, str], concept: str | None = None) -> str:
+    """'help', '/help', 'how do I show you?': what the person can do now, with examples."""
+    if state in ("await_demo", "recording"):
+        return f"{_three_ways(names)} Say 'cancel' to stop."
+    if state == "verifying":
+        return ("I am asking about the demonstration you gave me, to learn what matters in it. Answer yes or no "
+                "(or 'I don't know'), as you meant it; say 'that's enough' when you want me to stop asking and "
+                "try it myself.")
+    return ("Ask me to move a block, like 'move the red block around the green block' or 'push the blue block "
+            "toward the green one'. If I don't know how yet, I'll ask you to show me, then ask a few yes or no "
+            f"questions and try it myself in a new arrangement of the blocks. {_three_ways(names)} You can also "
+            "ask 'what blocks are there?', 'where is the red block?', 'what do you know?', 'what does around "
+            "mean?' or 'what did you do?', and say 'cancel' at any time.")
+
+
+def intro() -> str:
+    """What `showme chat` prints on start: what the person can do, in one short paragraph."""
+    return ("Talk to me in plain English. Ask me to move a block, like 'move the red block around the green "
+            "block'. If I don't know how, show me: type the moves one at a time ('move the red block to the east "
+            "of the green block', 'now to its north', ... 'done'), send a recording with /demo FILE, or /record "
+            "a drag in the simulator window and /stop. I'll ask a few yes or no questions and then do it myself. "
+            "Say 'help' at any time, or /quit to leave.")
+
+
+def nothing_done_yet() -> str:
+    return "I haven't done anything yet. Ask me to move a block, like 'move the red block around the green block'."
+
+
+def recap(action: str, ok: bool, message: str, motion: str | None, concept: str = "it",
+          acted: bool = True) -> str:
+    """'what did you do?': the last performance in words, and how the check went (`acted`
+    False: nothing was moved, the message says why)."""
+    if not acted:
+        why = message.rstrip(".") or "I found no way to do it"
+        return (f"I tried to {action}, but {why[0].lower()}{why[1:]}. Say 'do it again' to let me try in another "
+                f"arrangement of the blocks, or 'forget {words(concept)}' and show me again.")
+    text = f"I {past(action)}"
+    if motion:
+        text += f": {motion}"
+    text += "."
+    if message and not message.lower().startswith("done"):
+        text += f" {message.rstrip('.')}."
+    if ok:
+        return text + " I checked it against what you showed me, and it matches."
+    if not message:
+        text += " It did not match what you showed me."
+    return text + (f" Say 'do it again' to let me try in another arrangement of the blocks, or 'forget "
+                   f"{words(concept)}' and show me again.")

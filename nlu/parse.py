@@ -35,7 +35,7 @@ EXPECTS = ("utterance", "yes_no", "demonstration", "none")
 """The dialogue's expectation, as in dialogue/turn's `expects` (DESIGN.md section 5)."""
 
 COMMAND_KINDS = lx.COMMAND_KINDS
-"""cancel, again, enough, forget, explain, list, done, help."""
+"""cancel, again, enough, forget, explain, list, done, help, greet, scene, recap."""
 
 
 class ParseError(ValueError):
@@ -155,6 +155,8 @@ class Command:
     """The concept name the argument reads as ('slide around clockwise' -> 'around clockwise'), or None."""
     text: str = ""
     """The text it was read from."""
+    ref: RefExpr | None = None
+    """For 'where is the red block?' (kind 'scene'), the block asked about, else None."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -420,6 +422,11 @@ class Parser:
                 if match is None:
                     continue
                 arg = match.groupdict().get("arg")
+                if arg is not None and kind == "scene":
+                    ref = self.reference(arg.strip())
+                    if ref is None:
+                        continue  # "where is the place you put it": not a block
+                    return Command(kind, arg.strip(), text=text, ref=ref)
                 if arg is not None:
                     arg = arg.strip()
                     if arg in ("it", "that", "this", "them"):

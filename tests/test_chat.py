@@ -25,8 +25,12 @@ def agent_lines(text):
 
 def test_chat_typed_demonstration_end_to_end(tmp_path):
     out = io.StringIO()
-    assert chat(TYPED, out, config=loopback_config(), store_path=tmp_path / "c.db") == 0
+    assert chat(TYPED, out, config=loopback_config(), store_path=tmp_path / "c.db", pictures=tmp_path / "pics") == 0
     said = agent_lines(out.getvalue())
+    # each demonstration and each performance is drawn, and the chat names the file
+    pictures = [line.split(": ", 2)[2] for line in out.getvalue().splitlines() if line.startswith("chat: picture of")]
+    assert [Path(p).name for p in pictures] == ["01-demonstration.png", "02-performance.png"]
+    assert all(Path(p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pictures)
     assert said[0] == "Can you show me what around means?"
     sides = ["east", "north", "west", "south"]
     assert said[1:5] == [f"OK, the red block slides to the {side} of the green block, 2 blocks from it ({n} "
@@ -59,3 +63,25 @@ def test_chat_usage_error_remote_without_connect(tmp_path):
                          timeout=60, stdin=subprocess.DEVNULL)
     assert out.returncode == 2
     assert out.stderr.strip() == "showme chat: --remote needs --connect ENDPOINT (where `showme run` listens)"
+
+
+def test_chat_sim_says_what_to_do_and_the_scene_and_shows_pictures_where_it_can(tmp_path):
+    """`showme chat --sim` starts with one paragraph of what the person can do and the scene in
+    words; `--show` opens each picture, or, with no display (none here), prints where it is."""
+    import os
+
+    script = tmp_path / "script.txt"
+    script.write_text("hello\nmove the red block around the green block\nmove it to the east of the green block\n"
+                      "now to its north\nnow to its west\nnow to its south\ndone\ncancel\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    out = subprocess.run([SHOWME, "chat", "--sim", "--show", "--pictures", str(tmp_path / "pics"),
+                          "--store", str(tmp_path / "c.db"), "--script", str(script)],
+                         capture_output=True, text=True, timeout=120, env=env)
+    assert out.returncode == 0, out.stderr[-2000:]
+    first, scene = out.stdout.splitlines()[:2]
+    assert first.startswith("Talk to me in plain English.") and "/demo FILE" in first and "/record" in first
+    assert scene.startswith("I see three blocks: a red, a green and a blue one.")
+    picture = tmp_path / "pics" / "01-demonstration.png"
+    assert f"chat: picture of the demonstration: {picture}" in out.stdout
+    assert f"chat: no display here: the picture is {picture.resolve()}" in out.stdout
+    assert picture.exists()

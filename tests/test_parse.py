@@ -225,8 +225,50 @@ COMMANDS = [
     ("done", "done", None, None),
     ("I'm done", "done", None, None),
     ("help", "help", None, None),
+    ("/help", "help", None, None),
+    ("how do I show you?", "help", None, None),
     ("ok, stop asking questions", "enough", None, None),
+    ("hello", "greet", None, None),
+    ("Hi there!", "greet", None, None),
+    ("what blocks are there?", "scene", None, None),
+    ("What do you see?", "scene", None, None),
+    ("what did you do?", "recap", None, None),
 ]
+
+
+@pytest.mark.parametrize("text, colours", [("where is the red block?", ("red",)), ("where is it", ()),
+                                           ("where are the blue and green blocks", ("blue", "green"))])
+def test_parse_where_is_names_the_block(parser, text, colours):
+    utt = parser.parse(text, expects="demonstration")
+    assert isinstance(utt, Command) and utt.kind == "scene" and utt.ref is not None and utt.ref.colours == colours
+
+
+# the moves of a typed demonstration, as newcomers type them (issue 13)
+@pytest.mark.parametrize("text, direction, distance, relation, via, turn, n_more", [
+    ("now 2 blocks up", "n", 2, None, None, None, 0),
+    ("then 4 blocks to the left", "w", 4, None, None, None, 0),
+    ("move it 4 more blocks to the left", "w", 4, None, None, None, 0),
+    ("move it up 3", "n", 3, None, None, None, 0),
+    ("move it a block to the left", "w", 1, None, None, None, 0),
+    ("move it left by 2 blocks", "w", 2, None, None, None, 0),
+    ("move it up and to the left", "nw", None, None, None, None, 0),
+    ("move it 3 blocks to the left of the green block", None, 3, "left_of", None, None, 0),
+    ("move it round to its north", None, None, "north_of", "around", None, 0),
+    ("now around to the west of the green block", None, None, "west_of", "around", None, 0),
+    ("move it clockwise to its west", None, None, "west_of", None, "clockwise", 0),
+    ("then to its north, then to its west", None, None, "north_of", None, None, 1),
+    ("move the red block to the left of the green block and then up", None, None, "left_of", None, None, 1),
+])
+def test_parse_typed_moves_as_newcomers_type_them(parser, text, direction, distance, relation, via, turn, n_more):
+    utt = parser.parse(text, expects="demonstration")
+    assert isinstance(utt, Move) and utt.problem is None, utt
+    assert (utt.direction, utt.distance, utt.relation, utt.via, utt.turn, len(utt.more)) == \
+        (direction, distance, relation, via, turn, n_more)
+
+
+def test_parse_a_move_that_contradicts_itself_says_so(parser):
+    utt = parser.parse("move it left and right", expects="demonstration")
+    assert isinstance(utt, Move) and utt.problem == "it cannot go both west and east"
 
 
 @pytest.mark.parametrize("text, kind, arg, concept", COMMANDS)
@@ -244,7 +286,7 @@ def test_parse_delegates_answers(parser, text, kind, correction):
     assert isinstance(utt, Answer) and (utt.kind, utt.correction) == (kind, correction)
 
 
-@pytest.mark.parametrize("text, reason", [("", "empty"), ("hello there", "not understood"), ("the red one", "no action verb")])
+@pytest.mark.parametrize("text, reason", [("", "empty"), ("good grief", "not understood"), ("the red one", "no action verb")])
 def test_parse_unknown(parser, text, reason):
     utt = parser.parse(text)
     assert isinstance(utt, Unknown) and utt.reason == reason

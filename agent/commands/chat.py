@@ -14,6 +14,7 @@ import contextlib
 import math
 import sys
 from collections.abc import Iterable
+from pathlib import Path
 from typing import IO, Any
 
 import zenoh
@@ -149,10 +150,86 @@ def recorded_binding(frames: list[ScenePoses]) -> dict[str, str]:
     return binding
 
 
+class Pictures:
+    """Draws each demonstration and each performance of the conversation (sim/render.py) into
+    `folder`, names the file in the chat, and with `show` opens it (or, where there is no
+    display, says where it is). The typed demonstrations and the performances are the embedded
+    agent's (`session_of` gives its Session); a recording the chat sends itself is drawn too."""
+
+    def __init__(self, folder: str | Path, out: IO[str], *, show: bool = False,
+                 session_of: Any = None) -> None:
+        self.folder = Path(folder)
+        self.out = out
+        self.show = show
+        self.session_of = session_of
+        self.n = 0
+        self._demos = 0
+        self._performed = 0
+        self.written: list[Path] = []
+
+    def _draw(self, what: Any, kind: str, title: str) -> Path | None:
+        from sim.render import render_png
+
+        self.n += 1
+        self.folder.mkdir(parents=True, exist_ok=True)
+        path = self.folder / f"{self.n:02d}-{kind}.png"
+        try:
+            render_png(path, what, title=title)
+        except Exception as err:  # a picture is a courtesy: the conversation goes on without it
+            print(f"chat: no picture of the {kind}: {err}", file=self.out, flush=True)
+            return None
+        self.written.append(path)
+        print(f"chat: picture of the {kind}: {path}", file=self.out, flush=True)
+        if self.show:
+            open_picture(path, self.out)
+        return path
+
+    def after(self, client: "DialogueClient") -> None:
+        """After a reply: draw what is new in the agent's session (a demonstration taken, a performance)."""
+        session = self.session_of(client.sid) if self.session_of is not None else None
+        if session is None:
+            return
+        if session.n_demos > self._demos and session.last_demo is not None:
+            self._demos = session.n_demos
+            pending = session.pending
+            word = pending.concept.replace("_", " ") if pending is not None else "it"
+            self._draw(session.last_demo, "demonstration", f"your demonstration of \"{word}\"")
+        if session.n_performed > self._performed:
+            self._performed = session.n_performed
+            result = session.last_result
+            execution = getattr(result, "execution", None)
+            if execution is not None:
+                done = session.last_done
+                word = done.concept.replace("_", " ") if done is not None else "it"
+                verdict = "checked" if getattr(result, "ok", False) else "not matched"
+                self._draw(execution, "performance", f"the robot performs \"{word}\" in a new scene ({verdict})")
+
+    def sent(self, demo: Demonstration) -> None:
+        """A recording the chat sent (/demo, /record), when no embedded session draws it."""
+        if self.session_of is None:
+            self._draw(demo, "demonstration", f"the demonstration sent ({demo.source or 'recording'})")
+
+
+def open_picture(path: Path, out: IO[str]) -> bool:
+    """Open a picture in the desktop's viewer (xdg-open); where there is no display, say where it is."""
+    import os
+    import shutil
+    import subprocess
+
+    opener = shutil.which("xdg-open")
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) or opener is None:
+        why = "no display here" if opener is not None or not os.environ.get("DISPLAY") else "no xdg-open here"
+        print(f"chat: {why}: the picture is {path.resolve()}", file=out, flush=True)
+        return False
+    subprocess.Popen([opener, str(path)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                     start_new_session=True)
+    return True
+
+
 def converse(client: DialogueClient, lines: Iterable[str], out: IO[str], *, echo: bool = True,
-             player: Any = None) -> int:
+             player: Any = None, pictures: Pictures | None = None) -> int:
     """Feed `lines` to the agent, printing its turns (and speaking them with `player`, an
-    nlg.playback.Player); 0 at the end of input or /quit."""
+    nlg.playback.Player; drawing them with `pictures`); 0 at the end of input or /quit."""
     from sim.capture import Recorder
 
     with Recorder(client.session, client.keys) as recorder:
@@ -165,14 +242,14 @@ def converse(client: DialogueClient, lines: Iterable[str], out: IO[str], *, echo
             if line in ("/quit", "/exit"):
                 break
             if line.startswith("/demo"):
-                turns = _demo_file(client, line[len("/demo"):].strip(), out)
+                turns = _demo_file(client, line[len("/demo"):].strip(), out, pictures)
             elif line == "/record":
                 recorder.start()
                 print("chat: recording scene/poses: move a block (drag it in the `showme sim --gui` window), "
                       "then /stop", file=out, flush=True)
                 continue
             elif line == "/stop":
-                turns = _recording(client, recorder, out)
+                turns = _recording(client, recorder, out, pictures)
             else:
                 turns = client.say(line)
             for turn in turns:
@@ -180,12 +257,15 @@ def converse(client: DialogueClient, lines: Iterable[str], out: IO[str], *, echo
                     print(f"agent: {turn.text}", file=out, flush=True)
                     if player is not None:
                         player.say(turn.text)
+            if pictures is not None:
+                pictures.after(client)
             if player is not None:
                 player.wait()  # the reply is heard before the next line is read
     return 0
 
 
-def _demo_file(client: DialogueClient, spec: str, out: IO[str]) -> list[DialogueTurn]:
+def _demo_file(client: DialogueClient, spec: str, out: IO[str], pictures: "Pictures | None" = None
+               ) -> list[DialogueTurn]:
     from agent.core.concepts import DemoError
     from agent.demo_files import load_demos
 
@@ -197,10 +277,13 @@ def _demo_file(client: DialogueClient, spec: str, out: IO[str]) -> list[Dialogue
     except (DemoError, OSError, ValueError) as err:
         print(f"chat: {spec}: {err}", file=out, flush=True)
         return []
+    if pictures is not None:
+        pictures.sent(demos[0])
     return client.show(demos[0])
 
 
-def _recording(client: DialogueClient, recorder: Any, out: IO[str]) -> list[DialogueTurn]:
+def _recording(client: DialogueClient, recorder: Any, out: IO[str], pictures: "Pictures | None" = None
+               ) -> list[DialogueTurn]:
     """/stop: the frames of scene/poses since /record, sent as the demonstration."""
     from agent.core.concepts import DemoError
     from sim.capture import frames_to_demonstration
@@ -215,15 +298,19 @@ def _recording(client: DialogueClient, recorder: Any, out: IO[str]) -> list[Dial
         print(f"chat: the recording cannot be used ({len(frames)} frames): {err}", file=out, flush=True)
         return []
     print(f"chat: recorded {demo.n_frames} frames over {demo.t[-1]:.1f} s", file=out, flush=True)
+    if pictures is not None:
+        pictures.sent(demo)
     return client.show(demo)
 
 
 def chat(lines: Iterable[str], out: IO[str] = sys.stdout, *, config: zenoh.Config | None = None,
          keys: Keys | None = None, embedded: bool = True, store_path: str | None = None,
          with_sim: bool = False, echo: bool = True, timeout_s: float = DEFAULT_TURN_TIMEOUT_S,
-         player: Any = None) -> int:
+         player: Any = None, pictures: str | Path | None = None, show: bool = False, intro: bool = False) -> int:
     """A conversation: against the embedded stack (agent in this process) or, with embedded=False,
-    against a service reached through `config`; `player` (an nlg.playback.Player) speaks the replies."""
+    against a service reached through `config`; `player` (an nlg.playback.Player) speaks the replies;
+    `pictures` is the folder the demonstrations and performances are drawn into (None: none drawn),
+    `show` opens each; `intro` first prints what the person can do and the scene in words."""
     from agent.bus.config import loopback_config
 
     keys = keys or Keys()
@@ -233,9 +320,26 @@ def chat(lines: Iterable[str], out: IO[str] = sys.stdout, *, config: zenoh.Confi
 
         with open_agent(config, keys, store_path=store_path, with_sim=with_sim) as app, \
                 DialogueClient(app.session, keys, timeout_s=timeout_s) as client:
-            return converse(client, lines, out, echo=echo, player=player)
+            drawer = None if pictures is None else Pictures(pictures, out, show=show,
+                                                             session_of=app.agent.sessions.get)
+            if intro:
+                _intro(out, app.agent.sessions.get(client.sid))
+            return converse(client, lines, out, echo=echo, player=player, pictures=drawer)
     with zenoh.open(config) as session, DialogueClient(session, keys, timeout_s=timeout_s) as client:
-        return converse(client, lines, out, echo=echo, player=player)
+        drawer = None if pictures is None else Pictures(pictures, out, show=show)
+        if intro:
+            _intro(out, None)
+        return converse(client, lines, out, echo=echo, player=player, pictures=drawer)
+
+
+def _intro(out: IO[str], session: Any) -> None:
+    """What the person can do (one short paragraph) and, when the agent is here, the scene in words."""
+    from nlg.replies import intro
+
+    print(intro(), file=out, flush=True)
+    if session is not None:
+        print(session._scene_words(None), file=out, flush=True)
+    print("", file=out, flush=True)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -246,6 +350,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--store", metavar="FILE", default=None, help="concept store of the embedded agent")
     parser.add_argument("--sim", action="store_true", help="also run the simulator peer in the embedded stack")
     parser.add_argument("--script", metavar="FILE", help="read the user's lines from FILE instead of stdin")
+    parser.add_argument("--pictures", metavar="DIR", default="out/chat",
+                        help="draw each demonstration and performance into DIR (default out/chat)")
+    parser.add_argument("--no-pictures", action="store_true", help="draw no pictures")
+    parser.add_argument("--show", action="store_true",
+                        help="open each picture in the desktop's viewer (where there is no display, print its path)")
     parser.add_argument("--voice", action="store_true",
                         help="speak the agent's replies (piper, espeak-ng as the fallback) on the speakers")
     parser.add_argument("--output-device", metavar="NAME|INDEX",
@@ -303,7 +412,9 @@ def run(args: argparse.Namespace) -> int:
         player = Player(device, wav_dir=args.wav_dir, play=play, on_error=said_so)
     with player as speaker:
         return chat(lines, sys.stdout, config=config, keys=keys, embedded=not args.remote, store_path=args.store,
-                    with_sim=args.sim, echo=echo, player=speaker)
+                    with_sim=args.sim, echo=echo, player=speaker,
+                    pictures=None if args.no_pictures else args.pictures, show=args.show,
+                    intro=args.sim or sys.stdin.isatty())
 
 
 def _stdin_lines() -> Iterable[str]:

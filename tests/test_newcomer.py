@@ -1,0 +1,231 @@
+"""A newcomer's first conversation (issue 13): greetings, help, the scene in words, what the
+agent did, the lesson's summary; and whole lessons typed the way newcomers type, answered by
+a truthful teacher, ending with a concept the agent performs and checks in a new scene."""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agent import realdata
+from agent.core.concepts import Pattern
+from agent.dialogue import State
+from agent.teacher import TruthfulTeacher
+from nlg.explain import Seen, motion_words, scene_words, summary
+
+TL = ("theme", "landmark")
+INTERNAL = re.compile(r"qtc|qdc|cardir|\bmos\b|move_dir|\(theme|landmark\)|[=<>]|\bstep\b")
+
+
+def say(s, *lines):
+    return [text for line in lines for text in s.handle_text(line).texts]
+
+
+# --- orientation ------------------------------------------------------------------------------
+
+def test_hello_is_a_greeting_with_what_to_do(make_session):
+    s = make_session()
+    (text,) = say(s, "hello")
+    assert text.startswith("Hello!") and "move the red block around the green block" in text and "help" in text
+    assert s.state is State.IDLE
+
+
+@pytest.mark.parametrize("line", ["help", "/help", "how do I show you?", "what do i do"])
+def test_help_explains_the_three_ways_to_demonstrate_with_an_example(make_session, line):
+    s = make_session()
+    say(s, "push the red block toward the blue one")
+    texts = say(s, line)
+    assert "three ways" in texts[0] and "1) Type the moves" in texts[0] and "'/demo FILE'" in texts[0] \
+        and "'/record'" in texts[0] and "'/stop'" in texts[0]
+    assert "'move the red block to the east of the blue block'" in texts[0]  # an example with the request's blocks
+    assert texts[-1] == "Can you show me what toward means?" and s.state is State.AWAIT_DEMO
+
+
+def test_help_while_answering_says_how_to_answer(make_session):
+    from agent.core import synthetic
+
+    s = make_session()
+    s.handle_text("move the red block around the green block")
+    first = s.handle_demo(synthetic.around(wobble=0.25)).texts[-1]
+    texts = say(s, "help")
+    assert "Answer yes or no" in texts[0] and "that's enough" in texts[0] and texts[-1] == first
+
+
+def test_the_scene_in_words(make_session):
+    s = make_session()
+    (text,) = say(s, "what blocks are there?")
+    assert text.startswith("I see three blocks: a red, a green and a blue one.")
+    assert "The red block is in the middle of the table, 2 blocks south of the green block." in text
+    assert "The blue block is at the back on the right, 7 blocks northeast of the green block." in text
+    (text,) = say(s, "where is the blue block?")
+    assert text == "The blue block is at the back on the right, 7 blocks northeast of the green block."
+    (text,) = say(s, "where is the purple block?")
+    assert text == "I don't see a purple block. I see a red, a green and a blue block."
+
+
+def test_the_scene_during_typed_moves_is_where_the_moves_put_the_blocks(make_session):
+    s = make_session()
+    say(s, "push the red block toward the blue one", "move it 2 blocks to the left", "move it next to the blue block")
+    texts = say(s, "where is the red block?")
+    assert texts[0] == "The red block is at the back on the right, right next to the blue block, on its west side."
+    assert s.state is State.RECORDING
+
+
+def test_scene_words_counts_colours_and_says_what_is_next_to_what():
+    blocks = [Seen("red", "red", 0.0, 0.0), Seen("red_2", "red", 0.055, 0.0), Seen("blue", "blue", -0.5, -0.4)]
+    text = scene_words(blocks, (1.2, 0.9), 0.05)
+    assert text.startswith("I see two red blocks and one blue block.")
+    assert "right next to the red 2 block, on its west side" in text
+    assert "The blue block is at the front on the left" in text
+
+
+def test_motion_words_say_what_a_block_did():
+    a = np.linspace(-np.pi / 2, np.pi, 60)  # three quarters of the way round, counterclockwise
+    path = 0.1 * np.stack([np.cos(a), np.sin(a)], axis=1)
+    text = motion_words("red", "green", path, np.zeros_like(path), 0.05)
+    assert text == ("the red block started 2 blocks south of the green block, went counterclockwise round it, "
+                    "about three quarters of the way, and ended 2 blocks west of it; the green block stayed put")
+
+
+def test_the_lesson_ends_with_what_was_learned_in_one_sentence():
+    paper = [Pattern("always", "mos", ("landmark",), "=", "s"), Pattern("always", "mos", ("theme",), "=", "m"),
+             Pattern("step", "qdc", TL, "="), Pattern("step", "qtc_c3", TL, "=")]
+    assert summary("slide X around Y", paper, sweep=2 * np.pi) == (
+        "Now I know: to slide X around Y, Y stays put and X keeps moving, stays about the same distance from Y "
+        "and goes round Y the same way all along.")
+    # without going round (a straight approach), the same pattern is said as it is asked
+    assert summary("slide X toward Y", paper[:1] + paper[3:], sweep=0.1) == (
+        "Now I know: to slide X toward Y, Y stays put and X always moves in the same direction relative to Y.")
+
+
+def test_what_did_you_do_describes_the_last_performance(make_session, performer, teachers):
+    s = make_session(performer=performer)
+    (text,) = say(s, "what did you do?")
+    assert text.startswith("I haven't done anything yet.")
+    *_, reply = lesson(s, TRANSCRIPTS["around, the docs"], teachers)
+    summary_line = next(t for t in reply.texts if t.startswith("Now I know:"))
+    assert summary_line.startswith("Now I know: to slide X around Y, Y stays put and X keeps moving")
+    (text,) = say(s, "what did you do?")
+    assert not INTERNAL.search(text), text
+    if s.last_result.execution is None:  # the planner found no way: nothing was done, and it says so
+        assert text.startswith("I tried to slide the red block around the green block, but ")
+        return
+    assert text.startswith("I slid the red block around the green block: the red block started ")
+    assert "went counterclockwise round it" in text and "the green block stayed put" in text
+    assert text.endswith("it matches.") == bool(s.last_result.ok)
+
+
+# --- whole lessons, typed as newcomers type ---------------------------------------------------
+
+ISSUE = {
+    # issue 13's first transcript: the questions and asides of a newcomer, then two moves
+    "toward, the issue": ["hello", "what blocks are there?", "push the red block toward the blue one",
+                          "how do I show you?", "/help", "move the red block to the west of the blue block",
+                          "move the red block next to the blue block", "done"],
+    # docs/dialogue.md's example
+    "around, the docs": ["Can you move the red block around the green block?",
+                         "move the red block to the east of the green block", "now to its north", "now to its west",
+                         "now to its south", "done"],
+    # the casual lessons' defects: 'it' on the first move, counts without a verb
+    "toward, it and counts": ["push the blue one toward the green one", "move it 2 blocks to the left",
+                              "now 2 blocks down", "done"],
+    "away, more blocks": ["nudge the blue block away from the green block", "move it 2 blocks up",
+                          "then 4 blocks to the right", "done"],
+}
+NEWCOMERS = {
+    "away, shove": ["shove the red block away from the green block", "push it 4 blocks down", "done"],
+    "past, slide": ["slide the red block past the green block", "move it 2 blocks to the right", "now 6 blocks up",
+                    "done"],
+    "next to, put": ["put the red block next to the blue block", "move it next to the blue block", "done"],
+    "toward, nudge": ["nudge the blue block towards the green one", "slide it 4 blocks left and then 3 blocks down",
+                      "done"],
+    "around, round": ["move the red block round the green block", "push it round to the east of the green block",
+                      "now round to its north", "then round to its west", "and round to its south", "done"],
+}
+ACTIONS = {"around": "SlideAround", "toward": "SlideToward", "away_from": "SlideAway", "next_to": "SlideNext",
+           "past": "SlidePast"}
+MAX_QUESTIONS = 6
+
+
+def _checks():
+    """bench/perform.py's independent checkers, written from the actions' definitions."""
+    path = Path(__file__).resolve().parent.parent / "bench" / "perform.py"
+    spec = importlib.util.spec_from_file_location("bench_perform", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.CHECKS
+
+
+@pytest.fixture(scope="module")
+def teachers():
+    demos = realdata.load()
+    cache = {}
+
+    def teacher(action):
+        if action not in cache:
+            cache[action] = TruthfulTeacher.from_demos([d.demo for d in realdata.select(demos, action)], TL)
+        return cache[action]
+
+    return teacher
+
+
+def lesson(s, lines, teacher_for):
+    """Type the lines, then answer every question truthfully; (questions asked, the action)."""
+    reply = None
+    for line in lines:
+        reply = s.handle_text(line)
+        assert not any(t.startswith(("I can't make that move", "Sorry", "I don't know the word")) for t in reply.texts), \
+            (line, reply.texts)
+    assert s.state is State.VERIFYING, reply.texts
+    action = ACTIONS[s.pending.concept]
+    teacher = teacher_for(action)
+    asked = 0
+    while s.state is State.VERIFYING:
+        q = reply.acts[-1].question
+        asked += 1
+        reply = s.handle_text("yes" if teacher(Pattern.from_json(q)) else "no")
+    return asked, action, reply
+
+
+TRANSCRIPTS = {**ISSUE, **NEWCOMERS}
+
+
+PLANNER_SHORT = {
+    "next to, put": "issue 9 (planner): from the chat scene's diagonal start the typed move goes 45 degrees round "
+                    "the blue block (its southwest to its west side), and the planner asks a performance to sweep "
+                    "round the landmark as far as the demonstration did (learner.extent 'sweep'), which the "
+                    "confirmed 'stays on the same side' and 'moves in one direction' forbid: no complete plan "
+                    "(with a recording's sweep of 0.17 rad the same concept performs in 4 of 4 scenes)",
+}
+"""Lessons whose concept the planner cannot perform yet, and why (reported; the mark goes when it can)."""
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=PLANNER_SHORT[n], strict=False))
+                                  if n in PLANNER_SHORT else n for n in TRANSCRIPTS])
+def test_a_typed_lesson_ends_with_a_concept_performed_and_checked_in_a_new_scene(name, make_session, performer,
+                                                                                 teachers):
+    s = make_session(performer=performer)
+    start = {b.id: b.position for b in s.scene.objects}
+    asked, action, reply = lesson(s, TRANSCRIPTS[name], teachers)
+    result = s.last_result
+    assert result is not None and result.execution is not None, reply.texts
+    assert {b.id: b.position for b in s.scene.objects} != start  # a new scene
+    traj = result.execution.to_demonstration(dict(s.last_done.binding))
+    a, b = traj.index(s.last_done.binding["theme"]), traj.index(s.last_done.binding["landmark"])
+    independent = bool(_checks()[action](traj.pos, a, b, traj.block_size))
+    said = " ".join(reply.texts)
+    assert not INTERNAL.search(said), said
+    assert result.ok and independent, f"{name}: {asked} questions; {said}"
+
+
+@pytest.mark.xfail(reason="the question policy of issue 9 (the lead's) has not landed: lessons ask 17-24 questions",
+                   strict=False)
+@pytest.mark.parametrize("name", list(TRANSCRIPTS))
+def test_a_typed_lesson_asks_at_most_six_questions(name, make_session, teachers):
+    s = make_session()
+    asked, _, _ = lesson(s, TRANSCRIPTS[name], teachers)
+    assert asked <= MAX_QUESTIONS
