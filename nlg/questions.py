@@ -187,6 +187,21 @@ def _value_state(feature: str, op: str, value: str, x: str, y: str) -> tuple[str
     return subject, "is", _join(words), never
 
 
+_PRESENT = {"moving": "moves", "going": "goes", "keeping": "keeps", "turning": "turns"}
+
+
+def value_phrase(feature: str, value: str, x: str, y: str) -> str:
+    """What `feature` of x (with respect to y) having `value` says at one moment, as a short
+    predicate: 'stationary', 'within 3 blocks of the green block', 'goes clockwise round the
+    green block'; the other block's motion names it ('the green block moves toward the red
+    block'). The browser page's timeline labels."""
+    subject, _, predicate, _ = _value_state(feature, "=", value, x, y)
+    head, _, rest = predicate.partition(" ")
+    if head in _PRESENT:
+        predicate = f"{_PRESENT[head]} {rest}".strip()
+    return predicate if subject == x else f"{subject} {predicate}"
+
+
 def _share_object(words: list[str], obj: str) -> list[str]:
     """['moving toward B', 'moving away from B'] -> ['moving toward', 'moving away from B']."""
     words = [w.split(",")[0] for w in words]  # 'off B, neither on it nor under it' -> 'off B'
