@@ -25,7 +25,9 @@ def agent_lines(text):
 
 def test_chat_typed_demonstration_end_to_end(tmp_path):
     out = io.StringIO()
-    assert chat(TYPED, out, config=loopback_config(), store_path=tmp_path / "c.db", pictures=tmp_path / "pics") == 0
+    # performing plans in pybullet, which a loaded machine slows: the turn may take longer than a person's
+    assert chat(TYPED, out, config=loopback_config(), store_path=tmp_path / "c.db", pictures=tmp_path / "pics",
+                timeout_s=240) == 0
     said = agent_lines(out.getvalue())
     # each demonstration and each performance is drawn, and the chat names the file
     pictures = [line.split(": ", 2)[2] for line in out.getvalue().splitlines() if line.startswith("chat: picture of")]

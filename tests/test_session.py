@@ -97,7 +97,8 @@ def test_session_enough_questions_stores_what_was_confirmed(make_session, store,
     s = make_session()
     play(s, [("Can you move the red block around the green block?", None),
              (synthetic.around(clockwise=True, wobble=0.25), ASK), ("yes", ASK), ("no", ASK)])
-    (r,) = play(s, [(word, [("inform", "none"), ("inform", "utterance")])])
+    (r,) = play(s, [(word, [("inform", "none"), ("inform", "none"), ("inform", "utterance")])])
+    assert r.texts[1] == "Now I know: to slide X around Y, Y stays put."  # the lesson in one sentence
     concept = store.get("around")
     assert [p.key for p in concept.confirmed] == ["always mos(landmark) = s"]
     assert [p.key for p in concept.rejected] == ["always mos(theme) = m"]
