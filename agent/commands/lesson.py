@@ -14,6 +14,7 @@ performance are written out.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 import tempfile
@@ -40,7 +41,7 @@ ACTION_WORDS = {"SlideAround": "around", "SlideToward": "toward", "SlideAway": "
 def add_arguments(p) -> None:
     p.add_argument("--demo", default="SlideAround:Session1:0",
                    help="the recording shown, Action:Session:index (default %(default)s)")
-    p.add_argument("--data", default=None, help="the real-demos CSV (default ../shared/data/real_demos/slide_demos_dev.csv)")
+    p.add_argument("--data", default=None, help="the real-demos CSV (default data/real_demos/slide_demos_dev.csv)")
     p.add_argument("--out", default="out/lesson", help="folder for transcript, concept and pictures (default %(default)s)")
     p.add_argument("--speed", type=float, default=4.0, help="replay speed of the recording (default %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="seed of the new scene the agent performs in")
@@ -117,7 +118,8 @@ class _SpokenUser:
 def lesson(selector: str, data: str | None, out_dir: str, speed: float = 4.0, seed: int = 0,
            out: IO[str] = sys.stdout, voice: bool = True, vosk_model: str | None = None) -> int:
     from agent.app import open_agent
-    from agent.commands.chat import DialogueClient
+    from agent.client import Client
+    from sim.capture import demo_message
 
     try:
         data_path = Path(data) if data else realdata.default_path()
@@ -142,13 +144,13 @@ def lesson(selector: str, data: str | None, out_dir: str, speed: float = 4.0, se
             open_agent(loopback_config(listen=[endpoint]), keys, store_path=Path(tmp) / "concepts.db",
                        seed=seed, voice=voice, vosk_model=vosk_model) as app, \
             zenoh.open(loopback_config(connect=[endpoint])) as user_session, \
-            (_SpokenUser(user_session, keys, speech) if voice else DialogueClient(user_session, keys, timeout_s=120)) as user:
+            (_SpokenUser(user_session, keys, speech) if voice else Client(user_session, keys, timeout_s=120).conversation()) as user:
         turns = user.say(f"Can you move the red block {word} the green block?")
         if turns[-1].expects == Expects.DEMONSTRATION:
             demo = _replay(user_session, keys, str(data_path), shown.selector, speed)
-            turns = user.show(demo)
+            turns = user.show(demo_message(demo))
         while turns and turns[-1].expects == Expects.YES_NO and turns[-1].question:
-            verdict = teacher(Pattern.from_json(turns[-1].question))
+            verdict = teacher(Pattern.from_json(dataclasses.asdict(turns[-1].question)))
             turns = user.say("Yes." if verdict else "No.")
         performed = any(t.act == Act.PERFORM_DONE for t in turns)
         concept = app.store.get(word)
