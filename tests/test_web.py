@@ -52,7 +52,7 @@ def test_web_timeline_rows_are_the_questions_over_the_demonstration():
         for s in segs:  # plain English: no feature names or codes
             assert not re.search(r"qtc|qdc|mos|cardir|_", s["label"]), s["label"]
     clockwise = [r for r in plot["rows"] if "same direction relative to" in r["title"]]
-    assert clockwise and clockwise[0]["segments"][-1]["label"] == "moves clockwise around the green block"
+    assert clockwise and clockwise[0]["segments"][-1]["label"] == "goes clockwise round the green block"
 
 
 def test_web_last_performance_starts_at_the_reset_that_set_up_its_scene():
@@ -261,6 +261,11 @@ def test_web_tabs_have_a_session_each_and_say_what_is_not_running(web_factory, c
         assert "The agent is not running" not in one.page.locator("#notes").inner_text()
         one.type(REQUEST)
         one.wait("s.expects === 'demonstration'")
+        sid = one.state("sessionId")
+        one.page.reload()  # a reload takes up the tab's conversation again
+        one.wait("s.connected && s.sessionId && s.expects === 'demonstration'", 30_000)
+        assert one.state("sessionId") == sid
+        assert [t["text"] for t in one.state("turns")] == [REQUEST, "Can you show me what around means?"]
         two.type("what do you know?")
         two.wait("s.turns.filter(t => t.who === 'agent').length === 1")
         assert [t["text"] for t in two.state("turns")][0] == "what do you know?"
