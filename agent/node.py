@@ -71,6 +71,7 @@ from agent.bus.messages import (
     from_json,
 )
 from agent.bus.node import Node, Request
+from agent.client import NO_TURN_CODES
 from agent.core.concepts import Concept, Demonstration, DemoError
 from agent.core.scoring import concept_implies
 from agent.records import record_key, record_message
@@ -726,6 +727,8 @@ class AgentNode:
             self._publish(sid, reply, session.turn)
         except MessageError as err:
             self.node.publish_error(sid, err.code, err.message, {"key": key, **err.context})
+            if sid in self.sessions and err.code not in NO_TURN_CODES:  # the code for programs, plain words
+                self._error_turn(sid, "Sorry, I could not read that message.", self.sessions[sid].expects)
         except Exception as err:  # our bug: log once, tell the client, keep serving
             _LOGGER.exception("while handling %s", key)
             self.node.publish_error(sid, "internal", f"{type(err).__name__}: {err}", {"key": key})
@@ -740,9 +743,12 @@ class AgentNode:
             try:
                 demo = demo_of(payload, sid)
                 problem = demo_limits(demo)
-            except MessageError as err:  # not a message at all: its code for programs, no turn (as for inputs)
+            except MessageError as err:  # not a demonstration: the code for programs, plain words for the person
                 self.node.publish_error(sid, err.code, err.message, {"key": key, **err.context})
-                return
+                if err.code in NO_TURN_CODES:  # not this session's message at all (docs/api.md)
+                    return
+                problem = None
+                reply = session.handle_bad_demo("it is not a demonstration I can read")
             except DemoError as err:
                 self.node.publish_error(sid, "bad_demo", str(err), {"key": key})
                 reply = session.handle_bad_demo(str(err))
