@@ -135,7 +135,8 @@ def test_client_unusable_demo_is_an_error_and_a_turn(agent_node):
         assert [e.code for e in reply.errors] == ["bad_json"]  # its own code, not bad_demo
         assert reply.expects.value == "demonstration" and "json" not in reply.text.lower()
     with Client(session, KEYS, timeout_s=20).conversation() as other:
-        node.sessions.pop(other.sid)  # the agent lost the session (a restart without durability)
+        node.sessions.pop(other.sid)  # the agent lost the session: gone from memory and ended in its store
+        node.store.put_session(other.sid, node.node.source, 1 << 30, None)
         with pytest.raises(AgentError) as err:
             other.say("hello")
         assert err.value.code == "unknown_session" and err.value.key == KEYS.error("agent", other.sid)
