@@ -102,7 +102,10 @@ def test_another_users_login_reaches_nothing_of_alices(secure_agent):
             assert got["sim_reset"] == 0, got  # the sim peer would have answered had the query reached it
             # alice's session is untouched: still waiting for her demonstration
             publish(s, K.dialogue_input(sid), DialogueInput(text="how do I show you?"), session_id=sid)
-            assert turns.get(20).message(DialogueTurn).data.expects.value == "demonstration"
+            said = [turns.get(20).message(DialogueTurn).data]
+            while said[-1].expects.value == "none":  # the help, then what the agent waits for
+                said.append(turns.get(20).message(DialogueTurn).data)
+            assert said[-1].expects.value == "demonstration", said
         witness.stdin.close()
         seen = json.loads(witness.stdout.read().splitlines()[-1])
     finally:
