@@ -366,11 +366,12 @@ def recap(action: str, ok: bool, message: str, motion: str | None, concept: str 
         why = message.rstrip(".") or "I found no way to do it"
         return (f"I tried to {action}, but {why[0].lower()}{why[1:]}. Say 'do it again' to let me try in another "
                 f"arrangement of the blocks, or 'forget {words(concept)}' and show me again.")
-    text = f"I {past(action)}"
+    first = message.rstrip(".") + ". " if message.startswith("First ") else ""  # the setup, in the order done
+    text = f"{first}{'Then ' if first else ''}I {past(action)}"
     if motion:
         text += f": {motion}"
     text += "."
-    if message and not message.lower().startswith("done"):
+    if message and not first and not message.lower().startswith("done"):
         text += f" {message.rstrip('.')}."
     if ok:
         return text + " I checked it against what you showed me, and it matches."

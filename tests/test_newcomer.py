@@ -114,7 +114,9 @@ def test_what_did_you_do_describes_the_last_performance(make_session, performer,
     if s.last_result.execution is None:  # the planner found no way: nothing was done, and it says so
         assert text.startswith("I tried to slide the red block around the green block, but ")
         return
-    assert text.startswith("I slid the red block around the green block: the red block started ")
+    assert text.startswith(("I slid the red block around the green block: the red block started ",
+                            "First I put the red block where it could begin. Then I slid the red block around "
+                            "the green block: the red block started "))
     assert "went counterclockwise round it" in text and "the green block stayed put" in text
     assert text.endswith("it matches.") == bool(s.last_result.ok)
 
