@@ -8,7 +8,9 @@ also learned from real recordings (bench/perform.py's `learn`, demo indices 0 an
 concept then performs in the same N scenes: two blocks at any rotation (with --yaw), the mover
 1.5 to 7 blocks from the landmark in any direction, 0 to 2 other blocks in the way; success is
 bench/perform.py's independent checker (and the landmark staying put), 'verified' the agent's
-own check.
+own check; 'demo ok' says whether the typed demonstration itself passes that checker (a lesson
+that shows less than the checker asks, such as a push away to 1.2 times the distance, cannot
+teach more than it shows).
 
     .venv/bin/python bench/newcomer.py [--scenes 10] [--yaw] [--held-out-only]
 """
@@ -66,21 +68,22 @@ def _bench_perform():
 
 
 def typed_concept(parser, lines, teacher_for, tmp):
-    """The concept a session learns from typed lines with truthful answers; (concept, questions, binding)."""
+    """The concept a session learns from typed lines with truthful answers; (concept, questions,
+    binding, why not, the typed demonstration)."""
     with ConceptStore(Path(tmp) / f"{abs(hash(tuple(lines)))}.db") as store:
         s = Session("bench", parse=parser.parse, store=store, scene=scene_from_json(CHAT_SCENE))
         reply = None
         for line in lines:
             reply = s.handle_text(line)
         if s.state is not State.VERIFYING:
-            return None, 0, None, reply.texts[-1]
+            return None, 0, None, reply.texts[-1], None
         name, binding = s.pending.concept, dict(s.pending.binding)
         teacher = teacher_for(ACTIONS[name])
         asked = 0
         while s.state is State.VERIFYING:
             asked += 1
             reply = s.handle_text("yes" if teacher(Pattern.from_json(reply.acts[-1].question)) else "no")
-        return store.get(name), asked, binding, ""
+        return store.get(name), asked, binding, "", s.last_demo
 
 
 def scenes(rng, n, yaw):
@@ -136,16 +139,18 @@ def main() -> int:
         lessons = [("tests", n, lines) for n, lines in TRANSCRIPTS.items()] + lessons
     recorded: dict[str, list] = {}
     t0 = time.perf_counter()
-    print(f"{'set':<9} {'lesson':<26} {'questions':>9} {'typed ok':>8} {'verified':>8} {'recorded ok':>11} "
-          f"{'plan s med':>10}")
+    print(f"{'set':<9} {'lesson':<26} {'demo ok':>7} {'questions':>9} {'typed ok':>8} {'verified':>8} "
+          f"{'recorded ok':>11} {'plan s med':>10}")
     totals = {"held out": [0, 0, 0, 0], "tests": [0, 0, 0, 0]}
     with World() as world, Parser() as parser, tempfile.TemporaryDirectory() as tmp:
         for k, (group, name, lines) in enumerate(lessons):
-            concept, asked, binding, why = typed_concept(parser, lines, teacher_for, tmp)
+            concept, asked, binding, why, demo = typed_concept(parser, lines, teacher_for, tmp)
             if concept is None:
                 print(f"{group:<9} {name:<26} the lesson did not reach the questions: {why}")
                 continue
             action = ACTIONS[concept.name]
+            a, b = demo.index(binding["theme"]), demo.index(binding["landmark"])
+            shown = bool(bp.CHECKS[action](demo.pos, a, b, demo.block_size))  # the typed demo, by the same checker
             scene_list = scenes(np.random.default_rng(args.seed + k), args.scenes, args.yaw)
             wins, verified, times = judge(concept, scene_list, world, bp, action, np.random.default_rng(0))
             if action not in recorded:
@@ -157,7 +162,7 @@ def main() -> int:
             tot[1] += sum(rec)
             tot[2] += n
             tot[3] += len(rec) * n
-            print(f"{group:<9} {name:<26} {asked:>9} {wins / n:8.2f} {verified / n:8.2f} "
+            print(f"{group:<9} {name:<26} {'yes' if shown else 'no':>7} {asked:>9} {wins / n:8.2f} {verified / n:8.2f} "
                   f"{sum(rec) / (len(rec) * n):11.2f} {np.median(times):10.2f}")
             sys.stdout.flush()
     for group, (w, r, n, m) in totals.items():
