@@ -445,6 +445,9 @@ _THEN = re.compile(r"\s*(?:[,;]\s*)?\b(?:and then|and now|and after that|after t
                    re.IGNORECASE)
 """Where one typed step ends and the next begins."""
 
+_A_BIT = frozenset({"a bit", "a little", "a little bit", "slightly"})
+"""Fillers that make a typed move a small one (one block) when it says no count."""
+
 _STEP_MANNERS = frozenset({"clockwise", "counterclockwise", "slowly", "quickly", "straight"})
 """Manners a demonstration step may have: how it gets to its place, not what it means."""
 
@@ -501,6 +504,8 @@ class _Parts:
     distance: int | None = None
     unknown: tuple[str, ...] = ()
     problem: str | None = None
+    a_bit: bool = False
+    """'a bit', 'a little', 'slightly': a small move (one block) when no count is said."""
 
     def _main_path(self) -> tuple[str | None, RefExpr | None]:
         for path, landmark in self.paths:
@@ -558,7 +563,8 @@ class _Parts:
             problem = f"it says both {lx.RELATION_WORDS.get(path, path)} and {lx.DIRECTION_WORDS[self.direction]}"
         return Move(theme=self.theme, relation=path, landmark=landmark,
                     direction=None if path is not None else self.direction,
-                    distance=self.distance, verb=self.verb, text=text,
+                    distance=self.distance if self.distance is not None or not self.a_bit else 1,
+                    verb=self.verb, text=text,
                     via=via[0] if via else None, via_landmark=via[1] if via else None, turn=turn,
                     problem=problem)
 
@@ -802,6 +808,8 @@ class _Reader:
                 unknown.append(self.doc[i].lower_)
             i += 1
         parts.unknown = tuple(unknown)
+        parts.a_bit = any(it.label == "FILLER" and self._text(it.start, it.end).lower() in _A_BIT
+                          for row in self.chart.values() for it in row)
         return parts
 
     _MORE = ("more", "further", "farther", "extra", "other")

@@ -251,6 +251,8 @@ def test_parse_where_is_names_the_block(parser, text, colours):
     ("move it up 3", "n", 3, None, None, None, 0),
     ("move it a block to the left", "w", 1, None, None, None, 0),
     ("move it left by 2 blocks", "w", 2, None, None, None, 0),
+    ("a bit to the left", "w", 1, None, None, None, 0),
+    ("nudge it a little bit up", "n", 1, None, None, None, 0),
     ("move it up and to the left", "nw", None, None, None, None, 0),
     ("move it 3 blocks to the left of the green block", None, 3, "left_of", None, None, 0),
     ("move it round to its north", None, None, "north_of", "around", None, 0),
