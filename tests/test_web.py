@@ -209,7 +209,9 @@ def test_web_teach_around_by_typing_dragging_and_the_answer_buttons(web_factory,
     asked = user.answer_questions(_truthful)
     assert asked[:2] == ["Is the green block always stationary?", "Is the red block always moving?"]
     assert any("same distance" in q for q in asked) and any("same direction" in q for q in asked)
-    assert user.last_agent_text().startswith("Done")
+    # the reply is complete with its expecting turn (docs/api.md); the state reaches idle before the
+    # "Done" turn arrives, and the performance's own record comes just before it
+    user.wait("s.turns.filter(t => t.who === 'agent').slice(-1)[0].text.startsWith('Done')", 30_000)
     user.wait("s.playing === 'performing'", 10_000)
     time.sleep(1.5)
     user.screenshot("performing")
@@ -259,6 +261,11 @@ def test_web_tabs_have_a_session_each_and_say_what_is_not_running(web_factory, c
         assert "The agent is not running" not in one.page.locator("#notes").inner_text()
         one.type(REQUEST)
         one.wait("s.expects === 'demonstration'")
+        sid = one.state("sessionId")
+        one.page.reload()  # a reload takes up the tab's conversation again
+        one.wait("s.connected && s.sessionId && s.expects === 'demonstration'", 30_000)
+        assert one.state("sessionId") == sid
+        assert [t["text"] for t in one.state("turns")] == [REQUEST, "Can you show me what around means?"]
         two.type("what do you know?")
         two.wait("s.turns.filter(t => t.who === 'agent').length === 1")
         assert [t["text"] for t in two.state("turns")][0] == "what do you know?"
@@ -329,7 +336,9 @@ def test_web_teach_around_by_voice_through_the_fake_microphone(web_factory, chro
         n_answered += 1
         user.wait("s.expects !== 'none'")
     assert "Is the green block always stationary?" in asked
-    assert user.last_agent_text().startswith("Done")
+    # the reply is complete with its expecting turn (docs/api.md); the state reaches idle before the
+    # "Done" turn arrives, and the performance's own record comes just before it
+    user.wait("s.turns.filter(t => t.who === 'agent').slice(-1)[0].text.startsWith('Done')", 30_000)
     user.wait("s.playing === 'performing'", 10_000)
     swept, _ = _swept_angle(user.state("performance"))
     assert abs(swept) > 1.5 * math.pi
