@@ -53,6 +53,9 @@ def test_limits_give_a_code_to_programs_and_plain_words_to_people(agent_node):
         session.put(KEYS.dialogue_input(client.sid), json.dumps(doc), congestion_control=zenoh.CongestionControl.BLOCK)
         err = _error(errors)
         assert err.code == "bad_payload" and "confidence" in err.message
+        (turn,) = client.collect()  # a session's input that cannot be read: plain words too (docs/api.md)
+        assert turn.act.value == "error" and turn.expects.value == "utterance"
+        _plain(turn.text)
 
         # the envelope's session must be the key's
         publish(session, KEYS.dialogue_input(client.sid), DialogueInput(text="what do you know?"), session_id="other")
@@ -60,9 +63,12 @@ def test_limits_give_a_code_to_programs_and_plain_words_to_people(agent_node):
         assert err.code == "session_mismatch" and node.sessions[client.sid].turn == 0  # nothing was handled
 
         assert client.say("Can you move the red block around the green block?")[0].act.value == "ask_demo"
-        # bytes that are no message: the code on the error key, and no turn (nothing with a code is said)
+        # bytes that are no message: the code on the error key, and plain words for the person
         session.put(KEYS.demo(client.sid), b"\xff\xfe not json", congestion_control=zenoh.CongestionControl.BLOCK)
         assert _error(errors).code == "bad_json"
+        (turn,) = client.collect()
+        assert turn.expects.value == "demonstration" and "json" not in turn.text.lower()
+        _plain(turn.text)
         # a readable demonstration that cannot be used: bad_demo, and the reason in plain words
         (turn,) = client.show(synthetic.around(n_frames=2))
         assert _error(errors).code == "bad_demo" and turn.act.value == "ask_demo"
