@@ -15,7 +15,7 @@ def load_demos(spec: str, binding: dict[str, str] | None = None, block_size: flo
                fps: float = 30.0) -> list[Demonstration]:
     """Demonstrations named by `spec`:
 
-    - `FILE.csv` with columns frame,object,x,y[,z] (one demonstration; `binding` names the roles),
+    - `FILE.csv` with columns frame,object,x,y[,z][,yaw] (one demonstration; `binding` names the roles),
     - `slide_demos_dev.csv#SlideAround:Session1:0` (the real-demos format, a selector
       of action[:session[:index]]; theme = mover, landmark = the other block),
     - `FILE.json`, a Demonstration document (agent.core.concepts.Demonstration.to_json).
@@ -41,15 +41,15 @@ def load_demos(spec: str, binding: dict[str, str] | None = None, block_size: flo
         return [r.demo for r in found]
     if selector:
         raise DemoError(f"{path}: a selector (#...) only applies to the real-demos format")
-    from agent.trajectory_io import TrajectoryError, read_trajectory_csv_z
+    from agent.trajectory_io import TrajectoryError, read_trajectory_csv_all
 
     try:
-        frames, objects, pos, z = read_trajectory_csv_z(path)
+        frames, objects, pos, z, yaw = read_trajectory_csv_all(path)
     except TrajectoryError as err:
         raise DemoError(str(err)) from None
     t = (np.asarray(frames, dtype=float) - float(frames[0])) / fps
     demo = Demonstration(t=t, pos=pos, objects=tuple(objects), binding={},
-                         block_size=block_size or 0.05, source=str(path), z=z)
+                         block_size=block_size or 0.05, source=str(path), z=z, yaw=yaw)
     return [_rebind(demo, binding or {})]
 
 

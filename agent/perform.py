@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from agent.core.concepts import Concept, DemoError
-from agent.core.learner import Recognition, fraction_ok, recognize
+from agent.core.learner import Recognition, recognize
 from agent.core.planner import Plan, Planner, PlanError, World2D
 from agent.core.sequence import SequencePlanner, is_dynamic
 from sim.executor import Execution, execute
@@ -153,7 +153,7 @@ def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: W
         rec = recognize(concept, execution.to_demonstration(dict(binding)))
     except DemoError as err:
         return PerformResult(False, f"What I did cannot be checked: {err}.", plan, execution, None, planning_s)
-    failed = [p.key for p, f in rec.held if not fraction_ok(p, f)]
+    failed = [p.key for p in rec.failed]
     if rec.is_instance and plan.ok:
         if setup:
             words = []

@@ -30,10 +30,11 @@ from agent.core.patterns import Mined
 from agent.core.scoring import concept_implies
 from agent.dialogue import Event, InvalidTransition, State, next_state
 from nlg import replies
-from nlg.questions import names_for, noun_phrase, question
+from nlg.questions import group_question, names_for, noun_phrase, question, statement, which_part
 from nlu import lexicon as lx
 from nlu.answers import Answer
 from nlu.parse import Command, Move, Request, Unknown
+from nlu.parts import parse_parts
 from nlu.refer import Ambiguous, Missing, RefExpr, Resolved, ResolvedSet, SceneObject, resolve
 from sim.scene import PALETTE, Scene, SceneError, random_scene
 
@@ -164,6 +165,14 @@ class Session:
         self.pending: _Pending | None = None
         self.lesson: Lesson | None = None
         self.current: Mined | None = None
+        self.group: list[Mined] = []
+        """The parts of the grouped question asked now ([] when one pattern is asked)."""
+        self.which = False
+        """The agent asked which part of the grouped question is wrong and waits for the answer."""
+        self.more_of: str | None = None
+        """The concept a further demonstration is for ("here is another one")."""
+        self.text = ""
+        """The utterance being handled (the parts of a grouped question are named in it)."""
         self.answers: list[dict[str, Any]] = []
         self.frames: list[dict[str, np.ndarray]] = []
         self.last_mover: str | None = None
@@ -181,6 +190,8 @@ class Session:
     @property
     def expects(self) -> Expects:
         """What the agent waits for in its current state."""
+        if self.state is State.VERIFYING and self.which:
+            return Expects.UTTERANCE  # "which part is wrong?": the parts by number or in words
         return {State.AWAIT_DEMO: Expects.DEMONSTRATION, State.RECORDING: Expects.DEMONSTRATION,
                 State.VERIFYING: Expects.YES_NO}.get(self.state, Expects.UTTERANCE)
 
@@ -199,6 +210,7 @@ class Session:
         if not text:
             out.say(replies.not_understood(), Act.INFORM, self.expects)
             return self._finish_reply(out)
+        self.text = text
         parsed = self.parse(text, expects=self.expects.value)
         try:
             self._dispatch(parsed, out)
@@ -306,7 +318,7 @@ class Session:
 
     def _prompt_text(self) -> str:
         if self.state is State.VERIFYING and self.current is not None and self.pending is not None:
-            return question(self.current.pattern, names_for(self.pending.binding))
+            return self._question()[0]
         if self.state in (State.AWAIT_DEMO, State.RECORDING) and self.pending is not None:
             return replies.ask_demo(self.pending.concept)
         return "What would you like me to do?"
@@ -337,12 +349,31 @@ class Session:
             self.pending = self.last_done
             self._go(out, Event.AGAIN)
             self._perform(out, concept)
+        elif isinstance(parsed, Command) and parsed.kind == "another":
+            self._another(out)
         elif isinstance(parsed, Command) and parsed.kind in ("enough", "done"):
             out.say("OK.", Act.INFORM, Expects.UTTERANCE)
         elif isinstance(parsed, Unknown) and parsed.unknown_words:
             out.say(replies.unknown_words(parsed.unknown_words), Act.INFORM, Expects.UTTERANCE)
         else:
             out.say(replies.not_understood(), Act.INFORM, Expects.UTTERANCE)
+
+    def _another(self, out: _Out) -> None:
+        """"Here is another one": a further demonstration of the concept just learned or done;
+        the patterns that do not hold in both are dropped and only what is left is asked."""
+        done = self.last_done
+        concept = self.store.get(done.concept) if done is not None else None
+        if concept is None or not concept.demos:
+            out.say("Another demonstration of what? Ask me to do something first, and I will ask you to show me.",
+                    Act.INFORM, Expects.UTTERANCE)
+            return
+        self.pending = _Pending(concept=done.concept, roles=done.roles, binding=dict(done.binding), verb=done.verb,
+                                path=done.path, manner=done.manner, parent=concept.parent, dynamic=done.dynamic,
+                                shape=done.shape)
+        self.more_of = concept.name
+        self._reset_demo()
+        self._go(out, Event.UNKNOWN_CONCEPT)
+        out.say(f"Go ahead: show me {replies.words(concept.name)} once more.", Act.ASK_DEMO, Expects.DEMONSTRATION)
 
     def _resolve(self, ref: RefExpr, out: _Out, exclude: Sequence[str] = (), last: str | None = None) -> str | None:
         res = resolve(ref, scene_objects(self.scene), last_mentioned=last or self.last_mentioned,
@@ -569,8 +600,15 @@ class Session:
         pending = self.pending
         parent = self.store.get(pending.parent) if pending.parent else None
         roles = tuple(r for r in pending.roles)
+        demos, known, known_false = [demo], list(parent.confirmed if parent else ()), []
+        earlier = self.store.get(self.more_of) if self.more_of else None
+        if earlier is not None:
+            # a further demonstration: what was confirmed stays, what was rejected stays out
+            demos = [Demonstration.from_json(d) for d in earlier.demos] + [demo]
+            known = list(dict.fromkeys(known + list(earlier.confirmed)))
+            known_false = list(earlier.rejected)
         try:
-            lesson = start_lesson([demo], roles, dynamic=pending.dynamic, known=parent.confirmed if parent else ())
+            lesson = start_lesson(demos, roles, dynamic=pending.dynamic, known=known, known_false=known_false)
         except DemoError as err:
             self._unusable(out, str(err))
             return
@@ -579,19 +617,57 @@ class Session:
         self._go(out, Event.DEMO_DONE)
         self._next_question(out, Event.ANSWERED, first=True)
 
-    def _ask(self, out: _Out) -> None:
+    def _question(self) -> tuple[str, dict[str, Any]]:
+        """What to say for the current question, and its `question` object (docs/api.md)."""
+        names = names_for(self.pending.binding)
+        base = {"binding": dict(self.pending.binding)}
+        if self.group:
+            patterns = [m.pattern for m in self.group]
+            parts = {"patterns": [p.to_json() for p in patterns], "parts": [statement(p, names) for p in patterns]}
+            if self.which:
+                return which_part(patterns, names), {**patterns[0].to_json(), **base, **parts, "kind": "which",
+                                                     "confidence": round(float(self.group[0].q), 4)}
+            return (group_question(patterns, names, self.pending.concept),
+                    {**patterns[0].to_json(), **base, **parts, "kind": "group",
+                     "confidence": round(float(min(m.q for m in self.group)), 4)})
         m = self.current
-        q = {**m.pattern.to_json(), "binding": dict(self.pending.binding), "confidence": round(float(m.q), 4)}
-        out.say(question(m.pattern, names_for(self.pending.binding)), Act.ASK_CONFIRM, Expects.YES_NO, q)
+        return question(m.pattern, names), {**m.pattern.to_json(), **base, "kind": "pattern",
+                                            "confidence": round(float(m.q), 4)}
+
+    def _ask(self, out: _Out) -> None:
+        text, q = self._question()
+        out.say(text, Act.ASK_CONFIRM, self.expects, q)
 
     def _next_question(self, out: _Out, event: Event, first: bool = False) -> None:
-        self.current = self.lesson.queue.peek()
+        queue = self.lesson.queue
+        self.group, self.which = queue.group(), False
+        self.current = self.group[0] if self.group else queue.peek()
         if self.current is None:
             self._learn(out, Event.QUEUE_EMPTY)
             return
         if not first:
             self._go(out, event)
         self._ask(out)
+
+    def _answer_group(self, out: _Out, verdict: bool | None, wrong: set[int] | None) -> None:
+        patterns = [m.pattern for m in self.group]
+        names = names_for(self.pending.binding)
+        if verdict is False and wrong is not None and not wrong:
+            verdict = True  # "none of them is wrong"
+        if verdict:
+            self.lesson.queue.answer_group(patterns, True)
+        elif wrong is not None:
+            bad = [patterns[k] for k in sorted(wrong)]
+            self.lesson.queue.answer_group(patterns, False, wrong=bad)
+            out.say("I see: " + "; ".join(statement(p, names, negative=True) for p in bad) + ".", Act.INFORM,
+                    Expects.NONE)
+        else:
+            self.lesson.queue.answer_group(patterns, verdict)
+            out.say("Then let me ask about each part.", Act.INFORM, Expects.NONE)
+        self.answers.append({"patterns": [p.key for p in patterns],
+                             "answer": "yes" if verdict else ("unknown" if verdict is None and wrong is None else "no"),
+                             "wrong": [patterns[k].key for k in sorted(wrong or ())]})
+        self._next_question(out, Event.ANSWERED)
 
     def _verifying(self, parsed: Any, out: _Out) -> None:
         if isinstance(parsed, Command) and parsed.kind == "enough":
@@ -603,6 +679,33 @@ class Session:
         if isinstance(parsed, Command) and parsed.kind == "again":
             self._ask(out)
             return
+        if self.group:
+            names = names_for(self.pending.binding)
+            texts = [statement(m.pattern, names) for m in self.group]
+            kind = parsed.kind if isinstance(parsed, Answer) else None
+            if self.which:
+                wrong = parse_parts(self.text, texts)
+                if wrong is not None or kind == "yes":
+                    self._answer_group(out, kind == "yes" if wrong is None else False, wrong)
+                else:  # "I don't know", or words the agent cannot place: it asks part by part
+                    self._answer_group(out, False, None)
+                return
+            if kind == "yes":
+                self._answer_group(out, True, None)
+            elif kind == "no":
+                # "no, the distance changes" names the wrong part; a plain "no" is asked about
+                wrong = parse_parts(self.text, texts)
+                if wrong:
+                    self._answer_group(out, False, wrong)
+                else:
+                    self.which = True
+                    self._ask(out)
+            elif kind == "unknown":
+                self._answer_group(out, None, None)
+            else:
+                out.say(replies.please_answer_yes_no(self._prompt_text()), Act.ASK_CONFIRM, Expects.YES_NO,
+                        self._question()[1])
+            return
         if isinstance(parsed, Answer) and parsed.kind in ("yes", "no", "unknown"):
             verdict = {"yes": True, "no": False, "unknown": None}[parsed.kind]
             self.lesson.queue.answer(self.current.pattern, verdict)
@@ -613,8 +716,7 @@ class Session:
             self._next_question(out, Event.ANSWERED)
             return
         out.say(replies.please_answer_yes_no(self._prompt_text()), Act.ASK_CONFIRM, Expects.YES_NO,
-                {**self.current.pattern.to_json(), "binding": dict(self.pending.binding),
-                 "confidence": round(float(self.current.q), 4)})
+                self._question()[1])
 
     def _learn(self, out: _Out, event: Event) -> None:
         """Store the concept (durably, before replying), then perform it."""
@@ -636,6 +738,7 @@ class Session:
         stored = self.store.get(concept.name) or concept
         self.lesson = None
         self.current = None
+        self.group, self.which, self.more_of = [], False, None
         self._go(out, event)
         self._perform(out, stored)
 
@@ -678,5 +781,6 @@ class Session:
         self.pending = None
         self.lesson = None
         self.current = None
+        self.group, self.which, self.more_of = [], False, None
         self.answers = []
         self._reset_demo()

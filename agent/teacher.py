@@ -6,7 +6,8 @@ when the pattern holds on at least 80% of the other demonstrations of the action
         "python -m agent.teacher REAL.csv#SlideAround --exclude SlideAround:Session1:0"
 
 It reads one JSON line per question ({"pattern": {...}, "text": ...}) on stdin and
-writes one line back: yes or no.
+writes one line back: yes or no. A grouped question ({"patterns": [...], ...}) gets yes when
+every part holds, else "no" and the numbers of the parts that do not (counted from 1).
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ from agent.core.learner import RECOGNITION_FRACTION, truthful_answer
 from agent.core.patterns import DemoSeries, demo_series
 from agent.core.preprocess import unobserved_fraction
 from agent.demo_files import load_demos
+
+ORDINALS = ("first", "second", "third", "fourth", "fifth", "sixth")
 
 TEACHER_FRACTION = 0.8
 """Yes when the pattern holds on at least this fraction of the witnesses."""
@@ -48,6 +51,27 @@ class TruthfulTeacher:
     def __call__(self, pattern: Pattern) -> bool:
         return truthful_answer(pattern, self.series, self.min_fraction, self.min_demos)
 
+    def reply(self, question: dict) -> str:
+        """What a truthful person says to one of the agent's questions (the `question` object
+        of a dialogue turn, docs/api.md): "Yes." or "No." to a pattern or a grouped question,
+        and the wrong parts by their order ("The second and the fourth.") when asked which."""
+        patterns = [Pattern.from_json(p) for p in question.get("patterns") or [question]]
+        wrong = [k for k, p in enumerate(patterns) if not self(p)]
+        if question.get("kind") == "which":
+            if not wrong:
+                return "None of them."
+            return "The " + " and the ".join(ORDINALS[k] for k in wrong) + "."
+        return "No." if wrong else "Yes."
+
+    def all(self, patterns):
+        """A question about one or several patterns ("So around means: A, B and C. Is that
+        right?"): yes when every part is true, else the parts that are wrong (the answer to
+        "which part is wrong?"; for a single pattern, no)."""
+        wrong = [p for p in patterns if not self(p)]
+        if not wrong:
+            return True
+        return wrong if len(patterns) > 1 else False
+
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agent.teacher", description=__doc__.split("\n\n")[0])
@@ -62,7 +86,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not line.strip():
             continue
         try:
-            pattern = Pattern.from_json(json.loads(line)["pattern"])
+            doc = json.loads(line)
+            if doc.get("patterns"):
+                wrong = [k for k, p in enumerate(doc["patterns"], start=1) if not teacher(Pattern.from_json(p))]
+                print("no " + " ".join(map(str, wrong)) if wrong else "yes", flush=True)
+                continue
+            pattern = Pattern.from_json(doc["pattern"])
             print("yes" if teacher(pattern) else "no", flush=True)
         except (ValueError, KeyError, TypeError) as err:
             print(f"teacher: bad question line: {err}", file=sys.stderr)

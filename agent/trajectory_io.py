@@ -1,4 +1,4 @@
-"""Trajectory CSV files: one row per frame and object, columns frame,object,x,y (z optional)."""
+"""Trajectory CSV files: one row per frame and object, columns frame,object,x,y (z and yaw optional)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,10 @@ import numpy as np
 _LOGGER = logging.getLogger(__name__)
 
 REQUIRED_COLUMNS = ("frame", "object", "x", "y")
-OPTIONAL_COLUMNS = ("z",)
+OPTIONAL_COLUMNS = ("z", "yaw")
+"""z: height of the block's centre above the table top; yaw: rotation about the vertical axis
+in radians (counter-clockwise, x east, y north). Without yaw a demonstration shows no
+orientations, and the learner asks nothing about turning or lining up."""
 
 
 class TrajectoryError(ValueError):
@@ -45,6 +48,15 @@ def read_trajectory_csv(path: str | os.PathLike) -> tuple[np.ndarray, tuple[str,
 def read_trajectory_csv_z(path: str | os.PathLike) -> tuple[np.ndarray, tuple[str, ...], np.ndarray, np.ndarray | None]:
     """As read_trajectory_csv, and the z column (heights of the centres, shape (n_frames,
     n_objects)), or None when the file has none (the old frame,object,x,y format)."""
+    frames, ids, pos, z, _ = read_trajectory_csv_all(path)
+    return frames, ids, pos, z
+
+
+def read_trajectory_csv_all(
+    path: str | os.PathLike,
+) -> tuple[np.ndarray, tuple[str, ...], np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """As read_trajectory_csv_z, and the yaw column (radians, shape (n_frames, n_objects)), or
+    None when the file has none."""
     name = os.fspath(path)
     try:
         handle = open(name, newline="", encoding="utf-8")
@@ -66,7 +78,8 @@ def read_trajectory_csv_z(path: str | os.PathLike) -> tuple[np.ndarray, tuple[st
             unknown = [c for c in header if c not in REQUIRED_COLUMNS + OPTIONAL_COLUMNS]
             if unknown or len(set(header)) != len(header):
                 what = f"unknown column {', '.join(unknown)}" if unknown else "a column is named twice"
-                raise TrajectoryError(f"{name}:1: {what}; columns are {','.join(REQUIRED_COLUMNS + OPTIONAL_COLUMNS)}")
+                raise TrajectoryError(f"{name}:1: {what}; columns are {','.join(REQUIRED_COLUMNS + OPTIONAL_COLUMNS)} "
+                                      "(z and yaw optional)")
             col = {c: header.index(c) for c in header}
             rows: dict[int, dict[str, tuple[float, ...]]] = {}
             first_line: dict[int, int] = {}
@@ -89,11 +102,12 @@ def read_trajectory_csv_z(path: str | os.PathLike) -> tuple[np.ndarray, tuple[st
                 x = _number(row[col["x"]].strip(), "x", where)
                 y = _number(row[col["y"]].strip(), "y", where)
                 z = _number(row[col["z"]].strip(), "z", where) if "z" in col else 0.0
+                yaw = _number(row[col["yaw"]].strip(), "yaw", where) if "yaw" in col else 0.0
                 in_frame = rows.setdefault(frame, {})
                 first_line.setdefault(frame, line)
                 if obj in in_frame:
                     raise TrajectoryError(f"{where}: object {obj!r} appears twice in frame {frame}")
-                in_frame[obj] = (x, y, z)
+                in_frame[obj] = (x, y, z, yaw)
                 objects.setdefault(obj, None)
         except csv.Error as err:
             raise TrajectoryError(f"{name}:{reader.line_num}: {err}") from None
@@ -103,7 +117,7 @@ def read_trajectory_csv_z(path: str | os.PathLike) -> tuple[np.ndarray, tuple[st
         raise TrajectoryError(f"{name}:2: no data rows after the header")
     frames = np.array(sorted(rows), dtype=np.int64)
     ids = tuple(objects)
-    pos = np.empty((len(frames), len(ids), 3), dtype=float)
+    pos = np.empty((len(frames), len(ids), 4), dtype=float)
     for t, frame in enumerate(frames.tolist()):
         in_frame = rows[frame]
         for o, obj in enumerate(ids):
@@ -111,29 +125,31 @@ def read_trajectory_csv_z(path: str | os.PathLike) -> tuple[np.ndarray, tuple[st
                 raise TrajectoryError(f"{name}:{first_line[frame]}: object {obj!r} missing in frame {frame}")
             pos[t, o] = in_frame[obj]
     _LOGGER.debug("read %s: %d frames, objects %s", name, len(frames), ", ".join(ids))
-    return frames, ids, pos[:, :, :2].copy(), (pos[:, :, 2].copy() if "z" in col else None)
+    return (frames, ids, pos[:, :, :2].copy(), (pos[:, :, 2].copy() if "z" in col else None),
+            (pos[:, :, 3].copy() if "yaw" in col else None))
 
 
 def write_trajectory_csv(
     path: str | os.PathLike, frames: Sequence[int] | np.ndarray, objects: Sequence[str], pos: np.ndarray,
-    z: np.ndarray | None = None,
+    z: np.ndarray | None = None, yaw: np.ndarray | None = None,
 ) -> None:
-    """Write what read_trajectory_csv(_z) reads back exactly (floats as their shortest round-trip
-    repr); with heights `z` (shape (n_frames, n_objects)) the file has a fifth column, z."""
+    """Write what read_trajectory_csv_all reads back exactly (floats as their shortest round-trip
+    repr); with heights `z` and orientations `yaw` (each shape (n_frames, n_objects)) the file
+    has a z and a yaw column."""
     frames = np.asarray(frames)
     pos = np.asarray(pos, dtype=float)
     if pos.ndim != 3 or pos.shape[2] != 2 or pos.shape[:2] != (len(frames), len(objects)):
         raise TrajectoryError(
             f"pos must have shape (n_frames={len(frames)}, n_objects={len(objects)}, 2), got {pos.shape}"
         )
-    if z is not None:
-        z = np.asarray(z, dtype=float)
-        if z.shape != pos.shape[:2]:
-            raise TrajectoryError(f"z must have shape {pos.shape[:2]}, got {z.shape}")
+    extra = {name: np.asarray(v, dtype=float) for name, v in (("z", z), ("yaw", yaw)) if v is not None}
+    for name, v in extra.items():
+        if v.shape != pos.shape[:2]:
+            raise TrajectoryError(f"{name} must have shape {pos.shape[:2]}, got {v.shape}")
     with open(os.fspath(path), "w", newline="", encoding="utf-8") as handle:
         writer = csv.writer(handle)
-        writer.writerow(REQUIRED_COLUMNS + (OPTIONAL_COLUMNS if z is not None else ()))
+        writer.writerow(REQUIRED_COLUMNS + tuple(extra))
         for t, frame in enumerate(frames.tolist()):
             for o, obj in enumerate(objects):
                 row = (int(frame), obj, repr(float(pos[t, o, 0])), repr(float(pos[t, o, 1])))
-                writer.writerow(row + ((repr(float(z[t, o])),) if z is not None else ()))
+                writer.writerow(row + tuple(repr(float(v[t, o])) for v in extra.values()))

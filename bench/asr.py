@@ -223,7 +223,6 @@ def lessons_performed(items) -> list[dict]:
     from agent.bus.config import free_port, loopback_config
     from agent.bus.messages import Act, Expects
     from agent.commands.talk import SpokenDialogue, TurnLog
-    from agent.core.concepts import Pattern
     from agent.teacher import TruthfulTeacher
     from nlu.answers import interpret_answer
     from nlu.audio import load_pcm16k
@@ -255,9 +254,12 @@ def lessons_performed(items) -> list[dict]:
                     if not turns:
                         row["why"] = f"request heard as {[h.text for h in log.heard]}: {log.agent}"
                     meant = None  # what the last answer said, for the adapter's "Did you say ...?"
-                    while turns and turns[-1].expects == Expects.YES_NO:
-                        if turns[-1].question:
-                            meant = "yes" if teacher(Pattern.from_json(turns[-1].question)) else "no"
+                    while turns and (turns[-1].expects == Expects.YES_NO or turns[-1].act == Act.ASK_CONFIRM):
+                        if turns[-1].question and turns[-1].question.get("kind") == "which":
+                            # "which part is wrong?": "I don't know", and the agent asks part by part
+                            meant, wav = None, paths[("answer", ANSWERS.index("i don't know"))]
+                        elif turns[-1].question:
+                            meant = "yes" if teacher.reply(turns[-1].question) == "Yes." else "no"
                             wav = paths[("answer", 0 if meant == "yes" else 1)]
                         elif meant is not None:  # "Did you say: nope?": yes when it means what was said
                             heard = turns[-1].text.split(":", 1)[-1].strip(" ?")

@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from agent import realdata  # noqa: E402
 from agent.core.concepts import Demonstration  # noqa: E402
-from agent.core.learner import finish, recognize, start_lesson  # noqa: E402
+from agent.core.learner import finish, recognize, start_lesson, teach  # noqa: E402
 from agent.teacher import TruthfulTeacher  # noqa: E402
 
 TL = ("theme", "landmark")
@@ -37,8 +37,7 @@ def confusion(index: int) -> tuple[list[str], np.ndarray, np.ndarray]:
         shown = mine[index % len(mine)]
         teacher = TruthfulTeacher.from_demos([d.demo for d in mine if d is not shown], TL)
         lesson = start_lesson([shown.demo], TL)
-        while (q := lesson.queue.peek()) is not None:
-            lesson.queue.answer(q.pattern, teacher(q.pattern))
+        teach(lesson, teacher.all)
         concept = finish(lesson, action)
         concepts.append(concept)
         shown_all.append(shown)
@@ -52,7 +51,7 @@ def confusion(index: int) -> tuple[list[str], np.ndarray, np.ndarray]:
         rest = [d for d in realdata.select(demos, other) if d not in shown_all]
         for d in rest:
             recs = [recognize(k, d.demo) for k in concepts]
-            best = max(range(len(recs)), key=lambda i: (recs[i].score, recs[i].score * len(concepts[i].confirmed)))
+            best = max(range(len(recs)), key=lambda i: (recs[i].is_instance, recs[i].score, recs[i].agreement))
             c[best, j] += 1 / len(rest)
     return actions, m, c
 

@@ -217,3 +217,39 @@ def statement(p: Pattern, names: Mapping[str, str], negative: bool = False) -> s
     if negative:
         return f"{c.subject} does not {adverb}{c.predicate}{when}"
     return f"{c.subject} {adverb}{_third_person(c.predicate)}{when}"
+
+
+# -- several patterns at once --------------------------------------------------
+
+def _join(items: list[str]) -> str:
+    if len(items) <= 1:
+        return "".join(items)
+    return ", ".join(items[:-1]) + " and " + items[-1]
+
+
+def summary(patterns: list[Pattern], names: Mapping[str, str]) -> str:
+    """The patterns as one sentence, each subject named once: 'the green block is always
+    stationary, and the red block is always moving and is always about the same distance
+    from the green block'."""
+    groups: list[tuple[str, list[str]]] = []
+    for p in patterns:
+        subject = clause(p, names).subject
+        text = statement(p, names)
+        rest = text[len(subject) + 1:] if text.startswith(subject + " ") else text
+        if groups and groups[-1][0] == subject:
+            groups[-1][1].append(rest)
+        else:
+            groups.append((subject, [rest]))
+    return ", and ".join(f"{subject} {_join(preds)}" for subject, preds in groups)
+
+
+def group_question(patterns: list[Pattern], names: Mapping[str, str], concept: str | None = None) -> str:
+    """One question confirming several patterns: 'So around means: ... Is that right?'"""
+    head = f"So {concept.replace('_', ' ')} means: " if concept else "So: "
+    return head + summary(patterns, names) + ". Is that right?"
+
+
+def which_part(patterns: list[Pattern], names: Mapping[str, str]) -> str:
+    """The follow-up of a grouped question answered no: the parts, numbered."""
+    parts = "; ".join(f"{k}: {statement(p, names)}" for k, p in enumerate(patterns, start=1))
+    return f"Which part is wrong? {parts}. Say the numbers of the wrong parts, or 'I don't know'."

@@ -243,6 +243,10 @@ COMMANDS: tuple[tuple[str, tuple[str, ...]], ...] = (
               "show me what you know")),
     ("done", ("done", "i am done", "we are done", "that is it", "finished", "i am finished", "all done",
               "there you go", "that is all", "ok done", "i have finished", "that is the end", "there")),
+    ("another", ("here is another one", "here is another", "another one", "here is one more",
+                 "let me show you again", "let me show you another one", "i will show you again",
+                 "i will show you another one", "another demonstration", "here is another demonstration",
+                 "watch this one too", "i have another one", "let me show you once more")),
     ("help", ("help", "help me", "what can i say", "how does this work", "what should i say", "i need help")),
 )
 """Dialogue commands: kind -> templates on normalised text (lower case, contractions

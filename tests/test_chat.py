@@ -9,6 +9,7 @@ from pathlib import Path
 from agent.bus.config import loopback_config
 from agent.commands.chat import chat
 from agent.core import synthetic
+from paper import paper_group
 
 SHOWME = str(Path(sys.executable).with_name("showme"))
 """The installed console script (a test runs it once by subprocess, STYLE.md section 9)."""
@@ -30,8 +31,8 @@ def test_chat_typed_demonstration_end_to_end(tmp_path):
     assert said[0] == "Can you show me what around means?"
     assert said[1:5] == [f"OK ({n} move{'s' if n > 1 else ''} so far). What next? Say 'done' when you have finished."
                          for n in range(1, 5)]
-    assert said[5] == "Is the green block always stationary?"
-    assert said[6] == "Is the red block always moving?"
+    assert said[5].startswith("So around means: the green block is always stationary, and the red block is always "
+                              "moving")
     assert "OK. Let me slide the red block around the green block." in said
     assert any(s.startswith("To slide X around Y: Y is always stationary; X is always moving") for s in said)
     assert "I know around." in said
@@ -47,8 +48,7 @@ def test_chat_installed_script_with_demo_file(tmp_path):
     out = subprocess.run([SHOWME, "chat", "--store", str(tmp_path / "c.db"),
                           "--script", str(script)], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr[-2000:]
-    assert agent_lines(out.stdout) == ["Can you show me what around means?", "Is the green block always stationary?",
-                                       "OK, never mind."]
+    assert agent_lines(out.stdout) == ["Can you show me what around means?", paper_group(), "OK, never mind."]
     assert "chat: missing.json: missing.json: no such file" in out.stdout
 
 

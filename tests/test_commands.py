@@ -37,8 +37,15 @@ def test_commands_learn_with_a_teacher_program_writes_a_concept(tmp_path):
     assert main(["learn", f"{REAL}#SlideAround:Session1:0", "--teacher", teacher, "--out", str(out_path)]) == 0
     concept = Concept.from_json(json.loads(out_path.read_text()))
     keys = {p.key for p in concept.confirmed}
-    assert "always mos(landmark) = s" in keys and "always mos(theme) = m" in keys
-    assert concept.rejected and concept.demos and concept.name == "around"
+    # one question confirms several patterns at once; the teacher names the wrong parts (what
+    # the other recordings do not share: the distance going in and out as it goes round)
+    assert "always mos(landmark) = s" in keys and "step qtc_c3(theme,landmark) =" in keys
+    assert "step qtc_c1(theme,landmark) =" in {p.key for p in concept.rejected}
+    assert concept.demos and concept.name == "around" and concept.preferred
+    transcript = concept.provenance["transcript"]
+    assert transcript[0]["question"].startswith("So around means: the shell block is always stationary")
+    assert transcript[0]["wrong"] == ["step qtc_c1(theme,landmark) ="]
+    assert len(transcript) <= 4
     out = io.StringIO()
     recognize_files([f"{REAL}#SlideAround:Session1:1", f"{REAL}#SlideToward:Session1:1"], [str(out_path)], out=out)
     rows = [json.loads(line) for line in out.getvalue().splitlines()]

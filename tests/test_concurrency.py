@@ -8,17 +8,11 @@ import threading
 from agent.bus.keys import Keys
 from agent.commands.chat import DialogueClient
 from agent.core import synthetic
+from paper import paper_group
 
 KEYS = Keys()
 ACTIONS = ("around", "toward", "away from", "next to", "past")
 PAIRS = (("red", "green"), ("blue", "green"), ("red", "blue"), ("green", "blue"))
-QUESTIONS = [
-    "Is the L block always stationary?",
-    "Is the T block always moving?",
-    "Is the T block always about the same distance from the L block?",
-    "Does the T block always move in the same direction relative to the L block?",
-]
-"""The paper's first four questions, T the theme's colour and L the landmark's."""
 COLOURS = re.compile(r"\b(red|green|blue)\b")
 
 
@@ -67,8 +61,8 @@ def test_concurrency_twenty_sessions_without_cross_talk(agent_node):
         assert not errors, errors
         for (action, theme, landmark), res, client in zip(plans, results, clients):
             assert res["ask"].text == f"Can you show me what {action} means?"
-            want = [q.replace("T", theme).replace("L", landmark) for q in QUESTIONS]
-            assert res["questions"][:4] == want, (client.sid, action, theme, landmark)
+            # the paper's four questions, asked at once
+            assert res["questions"][0] == paper_group(theme, landmark, action), (client.sid, action, theme, landmark)
             assert res["end"].expects.value == "utterance" and action in res["end"].text
             for speaker, text in client.transcript:
                 assert set(COLOURS.findall(text)) <= {theme, landmark}, (client.sid, speaker, text)

@@ -45,13 +45,18 @@ def teach(session, first, teacher, enough_after=None):
     reply, asked = first, []
     while session.state is State.VERIFYING:
         act = reply.acts[-1]
-        assert act.act.value == "ask_confirm" and act.expects.value == "yes_no", reply.texts
+        assert act.act.value == "ask_confirm", reply.texts
         asked.append(act)
         if enough_after is not None and len(asked) > enough_after:
             reply = session.handle_text("that's enough questions")
             break
-        reply = session.handle_text("yes" if teacher(Pattern.from_json(act.question)) else "no")
+        reply = session.handle_text(teacher.reply(act.question))
     return asked, reply
+
+
+def patterns_of(act):
+    """The patterns a question asked about: the parts of a grouped question, or its one pattern."""
+    return [Pattern.from_json(p) for p in act.question.get("patterns") or [act.question]]
 
 
 def check_english(asked):
@@ -84,7 +89,7 @@ def test_goal_build_a_row_asks_learns_and_performs_a_row(make_session, store, pe
     asked, last = teach(s, s.handle_demo(synthetic.row()), teacher_for("row"))
     assert len(asked) >= 2
     check_english(asked)
-    keys = {Pattern.from_json(a.question).key for a in asked}
+    keys = {p.key for a in asked for p in patterns_of(a)}
     assert {"step qdc(last_moved,next_moved) =", "step cardir(last_moved,next_moved) ="} <= keys
     assert last.texts[-2:] == ["OK. Let me build the red, green and blue blocks into a row.",
                                "Done: I built the red, green and blue blocks into a row."]
@@ -110,8 +115,10 @@ def test_goal_stack_the_blocks_asks_learns_and_performs_a_stack(make_session, st
     assert s.handle_text("stack the blocks").texts == ["Can you show me what stack means?"]
     asked, last = teach(s, s.handle_demo(synthetic.stack()), teacher_for("stack"))
     check_english(asked)
-    on = [a for a in asked if a.question["feature"] == "on"]
-    assert [a.text for a in on] == ["Is the block moved last always under the next block moved?"]
+    on = [(a, k) for a in asked for k, p in enumerate(patterns_of(a)) if p.feature == "on"]
+    assert on and all(a.question.get("parts", [a.text])[k] in ("the block moved last is always under the next block "
+                                                               "moved", "Is the block moved last always under the next "
+                                                               "block moved?") for a, k in on)
     assert last.texts[-2:] == ["OK. Let me stack the red, green and blue blocks.", "Done: I stacked the red, green and blue blocks."]
     assert Pattern("always", "on", DYNAMIC_ROLES, "=", "under") in store.get("stack").confirmed
     result = performer.last
@@ -221,8 +228,8 @@ def test_goal_stack_over_zenoh_performed_by_the_sim_peer(zenoh_endpoint, tmp_pat
         while turns[-1].act.value == "ask_confirm":
             asked.append(turns[-1])
             assert not _raw(turns[-1].text), turns[-1].text
-            turns = client.say("yes" if teacher(Pattern.from_json(turns[-1].question)) else "no")
-        assert any(t.question["feature"] == "on" for t in asked)
+            turns = client.say(teacher.reply(turns[-1].question))
+        assert any(p["feature"] == "on" for t in asked for p in t.question.get("patterns") or [t.question])
         assert [t.text for t in turns[-2:]] == ["OK. Let me stack the red, green and blue blocks.",
                                                 "Done: I stacked the red, green and blue blocks."]
         result = app.performer.last

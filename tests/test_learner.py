@@ -8,10 +8,12 @@ import pytest
 from agent import realdata
 from agent.core import synthetic
 from agent.core.concepts import Concept, Pattern
-from agent.core.learner import finish, recognize, start_lesson
+from agent.core.contrast import contrasts
+from agent.core.learner import contrast_signatures, finish, recognize, start_lesson, teach
+from agent.core.patterns import learn_params
 from agent.core.preprocess import Preprocess, debounce, interpolated, key_frames, repair_jumps
 from agent.teacher import TruthfulTeacher
-from nlg.questions import names_for, question
+from nlg.questions import group_question, names_for, question
 
 TL = ("theme", "landmark")
 PAPER_FOUR = [
@@ -37,19 +39,97 @@ def real():
     return realdata.load()
 
 
-def test_learner_paper_scenario_asks_the_papers_four_questions():
-    # One clockwise demonstration, as a person would slide it (the radius drifts a little).
+def test_learner_paper_scenario_asks_the_papers_four_questions_first():
+    # One clockwise demonstration, as a person would slide it (the radius drifts a little):
+    # the first question is the paper's four at once, each worded as in the paper.
     demo = synthetic.around(clockwise=True, wobble=0.25, noise=0.0005, rng=np.random.default_rng(3))
     lesson = start_lesson([demo], TL)
-    asked = _asked(lesson, lambda p: True, 4)
-    assert asked == PAPER_FOUR
+    first = [m.pattern for m in lesson.queue.group()]
+    assert first == PAPER_FOUR
     names = names_for(demo.binding)
-    assert [question(p, names) for p in asked] == [
+    assert [question(p, names) for p in first] == [
         "Is the green block always stationary?",
         "Is the red block always moving?",
         "Is the red block always about the same distance from the green block?",
         "Does the red block always move in the same direction relative to the green block?",
     ]
+    assert group_question(first, names, "around") == (
+        "So around means: the green block is always stationary, and the red block is always moving, is always "
+        "about the same distance from the green block and always moves in the same direction relative to the "
+        "green block. Is that right?")
+
+
+def test_learner_asks_only_what_changes_what_the_agent_does():
+    demo = synthetic.around(clockwise=True, wobble=0.25, noise=0.0005, rng=np.random.default_rng(3))
+    lesson = start_lesson([demo], TL)
+    q = lesson.queue
+    landmark_still, theme_moving = PAPER_FOUR[:2]
+    # once the green block is known to stay put, "is the red block always moving?" tells no
+    # alternative apart any more: it is moot, never asked on its own
+    assert q.decides(theme_moving)
+    q.answer(landmark_still, True)
+    assert not q.decides(theme_moving)
+    asked = []
+    while (m := q.peek()) is not None:
+        asked.append(m.pattern)
+        q.answer(m.pattern, True)
+    assert theme_moving not in asked and any(m.pattern == theme_moving for m in q.moot)
+    # what was never asked but held stays as the planner's soft preference
+    concept = finish(lesson, "around")
+    assert theme_moving in concept.preferred and not set(concept.preferred) & set(concept.confirmed)
+    # a pattern that held on no frame of the demonstration is never asked
+    assert all(q.shown[m.pattern] for m in q.confirmed)
+
+
+def test_learner_contrasts_are_alternatives_the_demonstration_did_not_show():
+    demo = synthetic.around(clockwise=True, wobble=0.1)
+    kd = start_lesson([demo], TL).series[0].demo
+    made = {c.name: c.demo for c in contrasts(kd)}
+    assert {"backwards", "mirrored", "stopped halfway", "still blocks moved", "took turns"} <= set(made)
+    theme, landmark = kd.index("red"), kd.index("green")
+    # the still block moves in "still blocks moved", and the mover is still in "took turns" for a while
+    assert np.ptp(made["still blocks moved"].pos[:, landmark], axis=0).max() > kd.block_size
+    steps = np.linalg.norm(np.diff(made["took turns"].pos[:, theme], axis=0), axis=1)
+    assert (steps < 0.25 * kd.block_size).sum() >= 3
+    # backwards goes round the other way: clockwise becomes counterclockwise
+    cw = Pattern("always", "qtc_c3", TL, "=", "-")
+    sig, shown = contrast_signatures([cw], start_lesson([demo], TL).series, TL, False, learn_params(), Preprocess())
+    names = [c.name for c in contrasts(kd)]
+    assert shown[cw] and sig[cw][names.index("backwards")] and sig[cw][names.index("mirrored")]
+    assert not sig[cw][names.index("turned a quarter")]  # turning the table keeps the way round
+
+
+def test_learner_no_orientation_questions_without_orientations():
+    demo = synthetic.around(clockwise=True, wobble=0.25)
+    assert demo.yaw is None
+    lesson = start_lesson([demo], TL)
+    assert not any(m.pattern.feature in ("align", "turn") for m in lesson.mined)
+
+
+def test_learner_real_around_demos_open_with_what_the_recordings_share(real):
+    # On most real recordings of "around" the first question holds the landmark still and the
+    # same way round; the truthful teacher confirms them (or names the distance as wrong).
+    opened = 0
+    for r in realdata.select(real, "SlideAround"):
+        first = {m.pattern for m in start_lesson([r.demo], TL).queue.group()}
+        opened += {PAPER_FOUR[0], PAPER_FOUR[3]} <= first
+    assert opened >= 5, opened
+
+
+def test_learner_teach_counts_a_grouped_question_and_its_follow_up():
+    demo = synthetic.around(clockwise=True, wobble=0.25, noise=0.0005, rng=np.random.default_rng(3))
+    lesson = start_lesson([demo], TL)
+    wrong = {PAPER_FOUR[2]}
+
+    def teacher(patterns):
+        bad = [p for p in patterns if p in wrong]
+        return True if not bad else (bad if len(patterns) > 1 else False)
+
+    log = teach(lesson, teacher)
+    assert log[0] == (tuple(PAPER_FOUR), [PAPER_FOUR[2]])
+    assert lesson.queue.n_asked == len(log) + 1  # "which part is wrong?" is a question too
+    assert PAPER_FOUR[2] in {m.pattern for m in lesson.queue.rejected}
+    assert {PAPER_FOUR[0], PAPER_FOUR[1], PAPER_FOUR[3]} <= {m.pattern for m in lesson.queue.confirmed}
 
 
 def test_learner_clockwise_and_counterclockwise_keep_only_same_direction():
@@ -61,22 +141,6 @@ def test_learner_clockwise_and_counterclockwise_keep_only_same_direction():
     same = Pattern("step", "qtc_c3", TL, "=")
     assert one[always_cw] == pytest.approx(1.0) and both[always_cw] == pytest.approx(0.5)
     assert both[same] == pytest.approx(1.0)
-
-
-def test_learner_real_around_demos_ask_the_four_first(real):
-    # The four come first on most real demonstrations; on the Session2 recordings the
-    # tracker lost the mover (it is reported inside the landmark, and interpolated across
-    # the circle), so a few noise-free patterns (the landmark never turns) outrank
-    # "about the same distance" there; on Session2:0 the distance really changes on
-    # half of the key frames that remain after the tracking faults are removed. On two
-    # Session1 demos "the landmark never turns" (q=1) comes before "about the same distance".
-    exact = in_queue = 0
-    for r in realdata.select(real, "SlideAround"):
-        lesson = start_lesson([r.demo], TL)
-        in_queue += set(PAPER_FOUR) <= {m.pattern for m in lesson.queue.open}
-        asked = _asked(lesson, lambda p: True, 4)
-        exact += set(asked) == set(PAPER_FOUR)
-    assert in_queue >= 7 and exact >= 3, (in_queue, exact)
 
 
 @pytest.mark.parametrize("action,growing", [("SlideToward", False), ("SlideAway", True)])

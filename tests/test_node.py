@@ -25,21 +25,16 @@ from agent.bus.messages import (
 from agent.bus.node import Inbox, RemoteError, publish, request, wait_until
 from agent.commands.chat import DialogueClient
 from agent.core import synthetic
+from paper import paper_group, paper_parts
 
 SHOWME = str(Path(sys.executable).with_name("showme"))
 """The installed console script (a test runs it once by subprocess, STYLE.md section 9)."""
 
-PAPER_QUESTIONS = [
-    "Is the green block always stationary?",
-    "Is the red block always moving?",
-    "Is the red block always about the same distance from the green block?",
-    "Does the red block always move in the same direction relative to the green block?",
-]
 KEYS = Keys()
 
 
 def paper_dialogue(client, publish_bare=False):
-    """The paper's scenario up to the fourth question; the four questions asked."""
+    """The paper's scenario up to its four questions, asked at once; the turn that asks them."""
     (ask,) = client.say("Can you move the red block around the green block?")
     assert ask.text == "Can you show me what around means?" and ask.expects.value == "demonstration"
     demo = synthetic.around(clockwise=True, wobble=0.25)
@@ -48,10 +43,8 @@ def paper_dialogue(client, publish_bare=False):
         turns = client.collect()
     else:
         turns = client.show(demo)
-    asked = [turns[-1]]
-    for _ in range(3):
-        asked.append(client.say("yes")[-1])
-    assert all(t.act.value == "ask_confirm" and t.expects.value == "yes_no" for t in asked)
+    asked = turns[-1]
+    assert asked.act.value == "ask_confirm" and asked.expects.value == "yes_no"
     return asked
 
 
@@ -59,8 +52,8 @@ def test_node_paper_dialogue_over_zenoh(agent_node, store):
     node, session = agent_node
     with DialogueClient(session, KEYS, timeout_s=20) as client:
         asked = paper_dialogue(client, publish_bare=True)
-        assert [t.text for t in asked] == PAPER_QUESTIONS
-        assert asked[0].question["feature"] == "mos" and asked[0].question["binding"]["landmark"] == "green"
+        assert asked.text == paper_group() and asked.question["parts"] == paper_parts()
+        assert asked.question["feature"] == "mos" and asked.question["binding"]["landmark"] == "green"
         wait_until(lambda: client.state_names() and True, 5, "states")
         while client.say("yes")[-1].act.value == "ask_confirm":
             pass
@@ -92,9 +85,9 @@ def test_node_many_sessions_isolated(agent_node):
         assert a.sid != b.sid
         assert a.say("Can you move the red block around the green block?")[0].text == "Can you show me what around means?"
         assert b.say("move the red block toward the green block")[0].text == "Can you show me what toward means?"
-        assert a.show(synthetic.around(wobble=0.25))[-1].text == PAPER_QUESTIONS[0]
+        assert a.show(synthetic.around(wobble=0.25))[-1].text == paper_group()
         assert b.say("cancel")[-1].text == "OK, never mind."
-        assert a.say("yes")[-1].text == PAPER_QUESTIONS[1]
+        assert a.say("no")[-1].text.startswith("Which part is wrong? 1: the green block is always stationary;")
         assert node.sessions[a.sid].state.value == "verifying" and node.sessions[b.sid].state.value == "idle"
 
 
@@ -157,9 +150,10 @@ def test_node_external_client_holds_paper_dialogue_with_service(service_factory,
     demo = tmp_path / "around.json"
     demo.write_text(json.dumps(synthetic.around(clockwise=True, wobble=0.25).to_json()))
     said = run_client(port, ["Can you move the red block around the green block?", f"/demo {demo}",
-                             "yes", "yes", "yes", "that's enough questions"], tmp_path)
+                             "no", "the third", "that's enough questions"], tmp_path)
     assert said[0] == "Can you show me what around means?"
-    assert said[1:5] == PAPER_QUESTIONS
+    assert said[1] == paper_group() and said[2].startswith("Which part is wrong?")
+    assert said[3] == "I see: the red block is not always about the same distance from the green block."
     assert "OK. Let me slide the red block around the green block." in said
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=30) == 0
@@ -174,6 +168,7 @@ def test_node_kill_mid_lesson_keeps_confirmed_concepts(service_factory, tmp_path
     with zenoh.open(loopback_config(connect=[f"tcp/127.0.0.1:{port}"])) as session:
         with DialogueClient(session, KEYS, timeout_s=20) as client:
             paper_dialogue(client)
+            client.say("yes")  # the paper's four at once
             assert client.say("that's enough questions")[-1].expects.value == "utterance"
             client.say("move the red block around the green block clockwise")
             assert client.show(synthetic.around(wobble=0.25))[-1].act.value == "ask_confirm"
@@ -189,4 +184,4 @@ def test_node_kill_mid_lesson_keeps_confirmed_concepts(service_factory, tmp_path
         (env,) = request(session, KEYS.concepts(), timeout_s=10)
         assert [c.name for c in env.data.concepts] == ["around"]
         (doc,) = request(session, KEYS.concept("around"), timeout_s=10)
-        assert len(doc.data.concept["confirmed"]) == 3  # the three yeses before "enough"
+        assert len(doc.data.concept["confirmed"]) == 4  # the four confirmed at once before "enough"

@@ -13,14 +13,9 @@ from agent.bus.config import free_port, loopback_config
 from agent.bus.keys import Keys
 from agent.commands.chat import DialogueClient
 from agent.core import synthetic
+from paper import paper_group
 
 SHOWME = str(Path(sys.executable).with_name("showme"))
-PAPER_QUESTIONS = [
-    "Is the green block always stationary?",
-    "Is the red block always moving?",
-    "Is the red block always about the same distance from the green block?",
-    "Does the red block always move in the same direction relative to the green block?",
-]
 ROUTER = """
 import sys, zenoh
 from agent.bus.config import loopback_config
@@ -53,11 +48,9 @@ def test_router_three_processes_hold_paper_lesson(tmp_path):
             assert not list(session.info.peers_zid()) and len(list(session.info.routers_zid())) == 1
             (ask,) = client.say("Can you move the red block around the green block?")
             assert ask.text == "Can you show me what around means?"
-            asked = [client.show(synthetic.around(clockwise=True, wobble=0.25))[-1]]
-            for _ in range(3):
-                asked.append(client.say("yes")[-1])
-            assert [t.text for t in asked] == PAPER_QUESTIONS
-            assert all(t.act.value == "ask_confirm" for t in asked)
+            asked = client.show(synthetic.around(clockwise=True, wobble=0.25))[-1]
+            assert asked.text == paper_group() and asked.act.value == "ask_confirm"
+            assert client.say("yes")[-1].act.value == "ask_confirm"
             end = client.say("that's enough questions")
             assert end[-1].expects.value == "utterance"
             assert any("around" in t.text for t in end)

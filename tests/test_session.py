@@ -13,6 +13,13 @@ PAPER_QUESTIONS = [
     "Is the red block always about the same distance from the green block?",
     "Does the red block always move in the same direction relative to the green block?",
 ]
+PAPER_PARTS = ["the green block is always stationary", "the red block is always moving",
+               "the red block is always about the same distance from the green block",
+               "the red block always moves in the same direction relative to the green block"]
+PAPER_GROUP = ("So around means: the green block is always stationary, and the red block is always moving, is always "
+               "about the same distance from the green block and always moves in the same direction relative to the "
+               "green block. Is that right?")
+"""The paper's four questions, asked at once (one question confirming several patterns)."""
 TYPED_AROUND = ["move the red block to the east of the green block", "now to its north", "now to its west",
                 "now to its south", "done"]
 
@@ -50,13 +57,51 @@ def test_session_paper_dialogue_asks_the_four_questions(make_session):
         (synthetic.around(clockwise=True, wobble=0.25), ASK),
     ])
     assert r1.texts == ["Can you show me what around means?"]
-    asked = [r2.acts[0].text]
-    for _ in range(3):
-        asked.append(s.handle_text("yes").acts[-1].text)
-    assert asked == PAPER_QUESTIONS
+    assert r2.texts == [PAPER_GROUP]
     q = r2.acts[0].question
+    assert q["kind"] == "group" and q["parts"] == PAPER_PARTS and len(q["patterns"]) == 4
     assert q["template"] == "always" and q["feature"] == "mos" and q["binding"] == {"theme": "red", "landmark": "green"}
     assert 0 < q["confidence"] <= 1
+    # "no" asks which part is wrong; the answer names it, the rest is confirmed
+    (which,) = play(s, [("no", [("ask_confirm", "utterance")])])
+    assert which.texts[0].startswith("Which part is wrong? 1: the green block is always stationary; 2:")
+    assert which.acts[0].question["kind"] == "which"
+    r = s.handle_text("the third")
+    assert r.texts[0] == "I see: the red block is not always about the same distance from the green block."
+    queue = s.lesson.queue
+    assert [m.pattern.key for m in queue.rejected] == ["step qdc(theme,landmark) ="]
+    assert {"always mos(landmark) = s", "always mos(theme) = m", "step qtc_c3(theme,landmark) ="} <= \
+        {m.pattern.key for m in queue.confirmed}
+    assert s.answers[0]["wrong"] == ["step qdc(theme,landmark) ="]
+
+
+def test_session_grouped_no_naming_the_part_and_dont_know(make_session):
+    s = make_session()
+    play(s, [("Can you move the red block around the green block?", None),
+             (synthetic.around(clockwise=True, wobble=0.25), ASK)])
+    r = s.handle_text("no, it does not stay the same distance")
+    assert r.texts[0] == "I see: the red block is not always about the same distance from the green block."
+    t = make_session("b")
+    play(t, [("Can you move the red block around the green block?", None),
+             (synthetic.around(clockwise=True, wobble=0.25), ASK), ("no", [("ask_confirm", "utterance")])])
+    # not knowing which part: the agent asks about each part that still decides something
+    r = t.handle_text("I don't know")
+    assert r.texts[0] == "Then let me ask about each part." and r.texts[1] == "Is the green block always stationary?"
+
+
+def test_session_another_demonstration_keeps_only_what_both_show(make_session, store):
+    s = make_session()
+    play(s, [("Can you move the red block around the green block?", None),
+             (synthetic.around(clockwise=True, wobble=0.25), ASK)])
+    answer_all(s)
+    first = store.get("around")
+    r = s.handle_text("here is another one")
+    assert r.texts == ["Go ahead: show me around once more."] and s.state is State.AWAIT_DEMO
+    r = s.handle_demo(synthetic.around(clockwise=True, wobble=0.1, radius=0.14, start_angle=0.5))
+    answer_all(s)
+    again = store.get("around")
+    assert len(again.demos) == 2 and set(first.confirmed) <= set(again.confirmed)
+    assert s.state is State.IDLE
 
 
 def test_session_learns_stores_and_performs(make_session, store, performer):
@@ -93,27 +138,28 @@ def test_session_typed_demonstration(make_session, store):
 def test_session_enough_questions_stores_what_was_confirmed(make_session, store, word):
     s = make_session()
     play(s, [("Can you move the red block around the green block?", None),
-             (synthetic.around(clockwise=True, wobble=0.25), ASK), ("yes", ASK), ("no", ASK)])
+             (synthetic.around(clockwise=True, wobble=0.25), ASK), ("no", [("ask_confirm", "utterance")]),
+             ("the second", None)])
     (r,) = play(s, [(word, [("inform", "none"), ("inform", "utterance")])])
     concept = store.get("around")
-    assert [p.key for p in concept.confirmed] == ["always mos(landmark) = s"]
+    assert [p.key for p in concept.confirmed] == ["always mos(landmark) = s", "step qdc(theme,landmark) =",
+                                                  "step qtc_c3(theme,landmark) ="]
     assert [p.key for p in concept.rejected] == ["always mos(theme) = m"]
-    assert concept.provenance["answers"][1]["answer"] == "no"
+    assert concept.provenance["answers"][0]["answer"] == "no"
     assert s.state is State.IDLE
 
 
 def test_session_refinement_asks_only_what_is_new(make_session, store):
     s = make_session()
     play(s, [("Can you move the red block around the green block?", None),
-             (synthetic.around(clockwise=True, wobble=0.25), ASK), ("yes", ASK), ("yes", ASK), ("yes", ASK),
-             ("yes", ASK), ("that's enough questions", None)])
+             (synthetic.around(clockwise=True, wobble=0.25), ASK), ("yes", ASK), ("that's enough questions", None)])
     parent = store.get("around")
     assert len(parent.confirmed) == 4
     r = s.handle_text("move the red block around the green block clockwise")
     assert r.texts == ["Can you show me what around clockwise means?"]
     r = s.handle_demo(synthetic.around(clockwise=True, wobble=0.25))
     asked = [r.acts[-1].text] + answer_all(s)[:-1]
-    assert asked and not set(asked) & set(PAPER_QUESTIONS)
+    assert asked and PAPER_GROUP not in asked and not set(asked) & set(PAPER_QUESTIONS)
     child = store.get("around clockwise")
     assert child.parent == "around"
     assert {p.key for p in parent.confirmed} <= {p.key for p in child.confirmed}
@@ -198,7 +244,7 @@ def test_session_unusable_demonstration_asks_again(make_session):
     r = s.handle_text("done")
     assert r.texts == ["I cannot use that demonstration: you have not moved anything yet. Can you show me again?"]
     # a good one is taken afterwards
-    assert s.handle_demo(synthetic.around(wobble=0.25)).texts == [PAPER_QUESTIONS[0]]
+    assert s.handle_demo(synthetic.around(wobble=0.25)).texts == [PAPER_GROUP]
 
 
 def test_session_show_it_again_restarts_a_typed_demo(make_session):

@@ -252,3 +252,24 @@ def test_stack_performs_through_the_sim_peer_on_zenoh(zenoh_pair):
         remote.reset(_three())
         fall = remote.execute([{"op": "place", "obj": "red", "x": 0.035, "y": 0.0, "on": "green"}])
         assert fall.steps[0].status is StepStatus.FELL, fall.steps[0].message
+
+
+def test_stack_trajectory_csv_carries_yaw_and_a_demo_without_it_asks_nothing_about_orientation(tmp_path):
+    from agent.demo_files import load_demos
+    from agent.trajectory_io import read_trajectory_csv_all
+
+    demo = synthetic.around(clockwise=True, wobble=0.1)
+    yaw = np.linspace(0, 1, demo.n_frames)[:, None] * np.array([[1.0, 0.0]])
+    path = tmp_path / "turning.csv"
+    write_trajectory_csv(path, np.arange(demo.n_frames), demo.objects, demo.pos, yaw=yaw)
+    frames, ids, pos, z, back = read_trajectory_csv_all(path)
+    assert z is None and np.array_equal(back, yaw) and np.array_equal(pos, demo.pos)
+    (loaded,) = load_demos(str(path), binding={"theme": "red", "landmark": "green"})
+    assert loaded.yaw is not None
+    with_yaw = {m.pattern.feature for m in start_lesson([loaded], ("theme", "landmark")).mined}
+    assert {"turn", "align"} <= with_yaw
+    plain = tmp_path / "plain.csv"
+    write_trajectory_csv(plain, np.arange(demo.n_frames), demo.objects, demo.pos)
+    (no_yaw,) = load_demos(str(plain), binding={"theme": "red", "landmark": "green"})
+    assert no_yaw.yaw is None
+    assert not {"turn", "align"} & {m.pattern.feature for m in start_lesson([no_yaw], ("theme", "landmark")).mined}

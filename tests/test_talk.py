@@ -14,15 +14,10 @@ from agent.dialogue import State
 from nlu.audio import decode, load_pcm16k
 from nlu.grammar import Grammars
 from nlu.listen import ConfirmGate, Heard, Listener
+from paper import paper_group
 
 SHOWME = str(Path(sys.executable).with_name("showme"))
 REQUEST = "can you move the red block around the green block"
-PAPER_QUESTIONS = [
-    "Is the green block always stationary?",
-    "Is the red block always moving?",
-    "Is the red block always about the same distance from the green block?",
-    "Does the red block always move in the same direction relative to the green block?",
-]
 
 
 def spoken(listener, gate, session, pcm):
@@ -55,9 +50,13 @@ def test_talk_paper_dialogue_by_voice(vosk_recognizer, utterance_wav, make_sessi
         said = spoken(listener, gate, session, wav("yes", answer_voice))
     assert said == ["Can you show me what around means?"]
     asked = session.handle_demo(synthetic.around(clockwise=True, wobble=0.25)).texts
-    for _ in range(3):
-        asked += spoken(listener, gate, session, wav("yes", answer_voice))
-    assert asked == PAPER_QUESTIONS
+    assert asked == [paper_group()]  # the paper's four questions at once
+    said = spoken(listener, gate, session, wav("yes", answer_voice))
+    if said[0].startswith("Did you say"):
+        said = spoken(listener, gate, session, wav("yes", answer_voice))
+    assert session.state is State.VERIFYING and said[-1] != paper_group()
+    assert {m.pattern.key for m in session.lesson.queue.confirmed} >= {"always mos(landmark) = s",
+                                                                        "step qtc_c3(theme,landmark) ="}
     said = spoken(listener, gate, session, wav("that's enough questions", answer_voice))
     assert "OK. Let me slide the red block around the green block." in said
     assert said[-1].startswith("Done") and session.state is State.IDLE  # performed in pybullet, checked
@@ -78,10 +77,11 @@ def test_talk_command_end_to_end(tmp_path, utterance_wav):
     assert lines[0].startswith(f"you: {REQUEST} (confidence ")
     assert lines[1] == "agent: Can you show me what around means?  [agent-01.wav]"
     assert lines[2] == f"you: [demonstrates: {demo}]"
-    assert lines[3] == f"agent: {PAPER_QUESTIONS[0]}  [agent-02.wav]"
+    assert lines[3] == f"agent: {paper_group()}  [agent-02.wav]"
     assert lines[4].startswith(f"talk: {bad}: not a readable audio file")
-    assert lines[5].startswith("you: yes (confidence") and lines[6] == f"agent: {PAPER_QUESTIONS[1]}  [agent-03.wav]"
-    assert lines[7].startswith("you: no (confidence")
+    assert lines[5].startswith("you: yes (confidence") and lines[6].startswith("agent: So around means:")
+    assert lines[6].endswith("Is that right?  [agent-03.wav]") and paper_group() not in lines[6]
+    assert lines[7].startswith("you: no (confidence") and lines[8].startswith("agent: Which part is wrong?")
     assert any(line.startswith("agent: OK. Let me slide the red block around the green block.") for line in lines)
     wavs = sorted((tmp_path / "out").glob("agent-*.wav"))
     assert len(wavs) == sum(line.startswith("agent: ") for line in lines)

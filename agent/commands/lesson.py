@@ -28,7 +28,7 @@ from agent.bus.config import free_port, loopback_config
 from agent.bus.keys import Keys
 from agent.bus.messages import Act, Expects
 from agent.cli import UsageError
-from agent.core.concepts import DemoError, Pattern
+from agent.core.concepts import DemoError
 from agent.teacher import TruthfulTeacher
 
 HELP = "run the paper's scenario end to end over zenoh with a scripted user; write transcript, concept, pictures"
@@ -147,9 +147,8 @@ def lesson(selector: str, data: str | None, out_dir: str, speed: float = 4.0, se
         if turns[-1].expects == Expects.DEMONSTRATION:
             demo = _replay(user_session, keys, str(data_path), shown.selector, speed)
             turns = user.show(demo)
-        while turns and turns[-1].expects == Expects.YES_NO and turns[-1].question:
-            verdict = teacher(Pattern.from_json(turns[-1].question))
-            turns = user.say("Yes." if verdict else "No.")
+        while turns and turns[-1].act == Act.ASK_CONFIRM and turns[-1].question:
+            turns = user.say(teacher.reply(turns[-1].question))
         performed = any(t.act == Act.PERFORM_DONE for t in turns)
         concept = app.store.get(word)
         result = app.performer.last if app.performer is not None else None

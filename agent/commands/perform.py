@@ -13,7 +13,6 @@ import numpy as np
 from agent.cli import UsageError
 from agent.commands.recognize import load_concept
 from agent.core.concepts import DYNAMIC_ROLES
-from agent.core.learner import fraction_ok
 from agent.core.sequence import is_dynamic
 from sim.scene import SceneError, load_scene
 
@@ -51,7 +50,7 @@ def parse_bind(text: str) -> dict[str, str]:
 def _failed(result) -> list[str]:
     """Keys of the confirmed patterns that did not hold on the execution, else the plan's reason."""
     if result.recognition is not None:
-        return [p.key for p, f in result.recognition.held if not fraction_ok(p, f)]
+        return [p.key for p in result.recognition.failed]
     return []
 
 

@@ -147,6 +147,16 @@ class FeatureType:
     """True when the relation is about heights: without observed heights (Track.z None) every
     object stands on the table and the value cannot vary, so the learner does not mine it
     (patterns.demo_series), and a planner that keeps it must lift blocks (sequence.py)."""
+    glance: bool = True
+    """True when a person judges the relation at a glance (where a block is, how it moves);
+    False when it takes a close look at the blocks' sides and corners (how a block is turned
+    or lined up). The learner asks about glance relations first (scoring.QuestionQueue):
+    on the real demonstrations a truthful teacher confirmed 31% of the orientation patterns
+    that held on a demonstration and decided something, against 84% of the others."""
+    needs_yaw: bool = False
+    """True when the relation is about the blocks' orientations: a demonstration without them
+    (Track.yaw None: typed moves, a trajectory CSV without a yaw column) cannot show it, so the
+    learner does not mine it and asks nothing about it (patterns.demo_series)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "alphabet", tuple(self.alphabet))
@@ -533,14 +543,14 @@ MOVE_DIR = FeatureType(
 TURN = FeatureType(
     name="turn", alphabet=("-", "0", "+"), ordered=False, arity=1,
     defaults={"threshold": 0.05, "symmetry": 4}, length_params=(), bias=(1 / 3,) * 3,
-    compute=_turn, undefined_first=True,
+    compute=_turn, undefined_first=True, needs_yaw=True, glance=False,
 )
 """Rotation about the vertical axis since the previous frame: clockwise (-), none (0), counter-clockwise (+)."""
 
 ALIGN = FeatureType(
     name="align", alphabet=("face", "corner"), ordered=False, arity=2,
     defaults={"face_deg": 15.0, "symmetry": 4}, length_params=(), bias=(1.0, 0.5),
-    compute=_align, undefined_first=False,
+    compute=_align, undefined_first=False, needs_yaw=True, glance=False,
 )
 """Whether object i lies off a face of object j (bearing within face_deg of one of j's own
 axes, j's yaw taken mod the square's quarter turn) or off a corner. Not in QSRLib: an

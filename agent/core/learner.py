@@ -3,17 +3,18 @@ recognising which learned concepts a new demonstration is an instance of."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from agent.core.concepts import DYNAMIC_ROLES, Concept, Demonstration, DemoError, Pattern
+from agent.core.contrast import contrasts
 from agent.core.features import UNDEFINED
 from agent.core.patterns import DemoSeries, Mined, compare, demo_series, holds, learn_params, mine
 from agent.core.preprocess import Preprocess
-from agent.core.scoring import DEFAULT_THRESHOLD, QuestionQueue
+from agent.core.scoring import DEFAULT_THRESHOLD, QuestionQueue, implies
 
 RECOGNITION_FRACTION = 0.9
 """An always/step pattern holds on a demo when it holds on this fraction of its frames
@@ -28,8 +29,23 @@ def fraction_ok(p: Pattern, fraction: float, min_fraction: float = RECOGNITION_F
     return fraction >= min_fraction if p.template in ("always", "step") else fraction == 1.0
 
 
-INSTANCE_SCORE = 0.8
-"""A demo is an instance of a concept when this fraction of its confirmed patterns hold."""
+CONTRAST_MARGIN = 0.1
+"""A pattern tells a contrast (agent.core.contrast) from the demonstration when recognition
+rejects the contrast and the pattern holds on a fraction of it at least this much smaller than
+on the demonstration: broken by the alternative, not by the demonstration's own noise."""
+
+RECOGNITION_TOLERANCE = 0.7
+"""Recognition: a confirmed durative pattern holds on a demonstration judged against the concept
+when it holds on this fraction of its key frames (people are not as exact as a plan)."""
+
+PREFERRED_AGREEMENT = 0.5
+"""Recognition: of the patterns the demonstration showed but nobody was asked about
+(Concept.preferred), at least this fraction must hold too: a demonstration that keeps what
+was confirmed and breaks most of what was shown is not the same action.
+
+Both values were chosen with bench/teach.py on the Session1 recordings of the real
+development set (their lessons judging each other), with Session2 kept out; the bench prints
+the acceptance rates on all 40 and on Session2 alone."""
 
 
 @dataclass
@@ -57,8 +73,14 @@ def start_lesson(
     threshold: float = DEFAULT_THRESHOLD,
     known: Iterable[Pattern] = (),
     known_false: Iterable[Pattern] = (),
+    decisive: bool = True,
 ) -> Lesson:
-    """Preprocess, mine and queue: everything up to the first question."""
+    """Preprocess, mine and queue: everything up to the first question.
+
+    With `decisive` (the default) a pattern is asked only when its answer changes what the
+    agent does: it held on every demonstration and fails on a contrast that no answer has
+    settled (agent.core.contrast, scoring.QuestionQueue); without, every pattern above the
+    threshold is asked (the paper's queue as it stands)."""
     if not demos:
         raise DemoError("a lesson needs at least one demonstration")
     pp = pp or Preprocess()
@@ -67,8 +89,75 @@ def start_lesson(
     series = [demo_series(d, roles, dynamic=dynamic, params=merged, pp=pp) for d in demos]
     mined = mine(series)
     known = tuple(known)
-    queue = QuestionQueue.build(mined, threshold=threshold, known=known, known_false=known_false)
+    signatures = shown = None
+    if decisive:
+        signatures, shown = contrast_signatures([m.pattern for m in mined if m.q > threshold] + list(known),
+                                                series, roles, dynamic, merged, pp)
+    queue = QuestionQueue.build(mined, threshold=threshold, known=known, known_false=known_false,
+                                signatures=signatures, shown=shown)
     return Lesson(list(demos), roles, dynamic, merged, pp, series, mined, queue, known)
+
+
+def _fraction(p: Pattern, s: np.ndarray | None) -> float:
+    """The fraction of a series on which p holds (nan: nothing observed)."""
+    if s is None:
+        return float("nan")
+    frac, obs = holds(p, s)
+    return float("nan") if obs == 0 else float(frac)
+
+
+def contrast_signatures(patterns: Sequence[Pattern], series: Sequence[DemoSeries], roles: Sequence[str],
+                        dynamic: bool, params: Mapping[str, Mapping[str, Any]], pp: Preprocess,
+                        ) -> tuple[dict[Pattern, np.ndarray], dict[Pattern, bool]]:
+    """For each pattern: on which contrasts of the demonstrations recognition would reject it
+    while it accepts the demonstration itself (the fraction below RECOGNITION_FRACTION, and at
+    least CONTRAST_MARGIN below the demonstration's: broken by the alternative, not by noise),
+    and whether it held on every demonstration."""
+    alt = [(k, demo_series(c.demo, roles, dynamic=dynamic, params=params, pp=pp, is_preprocessed=True))
+           for k, ds in enumerate(series) for c in contrasts(ds.demo, pp)]
+    signatures, shown = {}, {}
+    for p in dict.fromkeys(patterns):
+        key = (p.feature, tuple(p.roles))
+        own = [_fraction(p, ds.series.get(key)) for ds in series]
+        shown[p] = all(fraction_ok(p, f) for f in own)
+        signatures[p] = np.array([not fraction_ok(p, f := _fraction(p, a.series.get(key))) and not np.isnan(f)
+                                  and f <= own[k] - CONTRAST_MARGIN for k, a in alt], dtype=bool)
+    return signatures, shown
+
+
+Teacher = Callable[[Sequence[Pattern]], Any]
+"""Answers a question about one or several patterns at once: True (yes, all of them), False
+(no), None (don't know), "stop" (enough questions), or, for several, the parts that are wrong
+(a collection of patterns: the answer to "which part is wrong?")."""
+
+
+def teach(lesson: Lesson, teacher: Teacher, group: bool = True, limit: int | None = None) -> list[tuple]:
+    """Run a lesson's questions against a teacher until the queue is empty, the teacher says
+    stop, or `limit` questions were asked; grouped questions when `group` (QuestionQueue.group).
+    Returns what was asked: (patterns, answer) per question, in order."""
+    q = lesson.queue
+    log: list[tuple] = []
+    while limit is None or q.n_asked < limit:
+        parts = q.group() if group else []
+        patterns = tuple(m.pattern for m in parts)
+        if not patterns:
+            head = q.peek()
+            if head is None:
+                break
+            patterns = (head.pattern,)
+        verdict = teacher(patterns)
+        log.append((patterns, verdict))
+        if isinstance(verdict, str) and verdict == "stop":
+            q.stop()
+            break
+        if len(patterns) > 1:
+            if isinstance(verdict, (list, tuple, set, frozenset)):
+                q.answer_group(patterns, False, wrong=verdict)
+            else:
+                q.answer_group(patterns, verdict)
+        else:
+            q.answer(patterns[0], verdict if not isinstance(verdict, (list, tuple, set, frozenset)) else False)
+    return log
 
 
 def extent(series: Sequence[DemoSeries]) -> dict[str, Any]:
@@ -126,6 +215,8 @@ def finish(lesson: Lesson, name: str, parent: str | None = None,
         roles=lesson.roles if not lesson.dynamic else lesson.roles + DYNAMIC_ROLES,
         confirmed=tuple(m.pattern for m in q.confirmed) + tuple(lesson.known),
         rejected=tuple(m.pattern for m in q.rejected),
+        preferred=tuple(m.pattern for m in q.unasked
+                        if not any(implies(c.pattern, m.pattern) for c in q.confirmed)),
         params={"features": lesson.params, "preprocess": lesson.pp.to_json(), "dynamic": lesson.dynamic},
         demos=tuple(d.to_json() for d in lesson.demos),
         extent=extent(lesson.series),
@@ -143,14 +234,19 @@ class Recognition:
     """Fraction of the concept's confirmed patterns that hold on the demo."""
     held: tuple[tuple[Pattern, float], ...]
     """Each confirmed pattern with the fraction of frames (or 0/1) on which it held."""
-    violated_rejections: int = 0
+    failed: tuple[Pattern, ...] = ()
+    """The confirmed patterns that did not hold."""
+    agreement: float = 1.0
+    """Fraction of the concept's preferred patterns (shown, never asked) that hold (1: none)."""
+    min_agreement: float = PREFERRED_AGREEMENT
 
     @property
     def is_instance(self) -> bool:
-        return self.score >= INSTANCE_SCORE - 1e-9
+        return bool(self.held) and not self.failed and self.agreement >= self.min_agreement - 1e-9
 
     def to_json(self) -> dict[str, Any]:
         return {"concept": self.concept, "score": round(self.score, 4), "is_instance": self.is_instance,
+                "failed": [p.key for p in self.failed], "agreement": round(self.agreement, 4),
                 "patterns": [{**p.to_json(), "fraction": round(f, 4)} for p, f in self.held]}
 
 
@@ -159,25 +255,29 @@ def concept_roles(concept: Concept) -> tuple[tuple[str, ...], bool]:
     return static, any(r in DYNAMIC_ROLES for r in concept.roles)
 
 
-def recognize(concept: Concept, demo: Demonstration, min_fraction: float = RECOGNITION_FRACTION) -> Recognition:
-    """Which of the concept's confirmed patterns hold on `demo`, under the concept's own
-    noise handling; the score is the fraction that hold."""
+def _held_fraction(p: Pattern, ds: DemoSeries) -> float:
+    s = ds.series.get((p.feature, tuple(p.roles)))
+    frac, obs = holds(p, s) if s is not None else (0.0, 0)
+    if obs == 0 and s is not None:
+        frac, obs = _one_pair(p, s)
+    return 0.0 if obs == 0 or np.isnan(frac) else float(frac)
+
+
+def recognize(concept: Concept, demo: Demonstration, min_fraction: float = RECOGNITION_TOLERANCE,
+              min_agreement: float = PREFERRED_AGREEMENT) -> Recognition:
+    """Whether `demo` is an instance of the concept, under the concept's own noise handling:
+    every confirmed pattern holds (durative ones on `min_fraction` of the key frames), and so
+    do at least `min_agreement` of the patterns the teaching demonstrations showed but nobody
+    was asked about."""
     roles, dynamic = concept_roles(concept)
     params = concept.params or {}
     pp = Preprocess.from_json(params.get("preprocess"))
     ds = demo_series(demo, roles, dynamic=dynamic, params=params.get("features"), pp=pp)
-    held = []
-    n_ok = 0
-    for p in concept.confirmed:
-        s = ds.series.get((p.feature, tuple(p.roles)))
-        frac, obs = holds(p, s) if s is not None else (0.0, 0)
-        if obs == 0 and s is not None:
-            frac, obs = _one_pair(p, s)
-        frac = 0.0 if obs == 0 or np.isnan(frac) else frac
-        n_ok += fraction_ok(p, frac, min_fraction)
-        held.append((p, frac))
-    score = n_ok / len(concept.confirmed) if concept.confirmed else 0.0
-    return Recognition(concept.name, score, tuple(held))
+    held = tuple((p, _held_fraction(p, ds)) for p in concept.confirmed)
+    failed = tuple(p for p, f in held if not fraction_ok(p, f, min_fraction))
+    pref = [fraction_ok(p, _held_fraction(p, ds), min_fraction) for p in concept.preferred]
+    score = (len(held) - len(failed)) / len(held) if held else 0.0
+    return Recognition(concept.name, score, held, failed, float(np.mean(pref)) if pref else 1.0, min_agreement)
 
 
 def _one_pair(p: Pattern, s: np.ndarray) -> tuple[float, int]:

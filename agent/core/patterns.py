@@ -151,8 +151,9 @@ def demo_series(
     params = learn_params(params)
     track = F.Track(pos=kd.pos, yaw=kd.yaw, z=kd.z)
     # a feature about heights cannot vary in a demo without them, or in one where no block
-    # ever left the table (a slide recorded in 3-D): it is not mined there
-    mined = [f for f in F.FEATURES if not f.needs_z or lifted(kd)]
+    # ever left the table (a slide recorded in 3-D); one about orientations cannot be seen in
+    # a demo without them: neither is mined there
+    mined = [f for f in F.FEATURES if (not f.needs_z or lifted(kd)) and (not f.needs_yaw or kd.yaw is not None)]
     codes = F.compute_all(track, params, block_size=kd.block_size, names=[f.name for f in mined])
     for name, c in codes.items():
         if F.FEATURES[name].undefined_first and gaps.any():

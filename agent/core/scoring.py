@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import functools
 import itertools
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -21,7 +21,9 @@ from agent.core.implication import corpus_implies
 from agent.core.patterns import Mined, compare, domain_of, learn_params
 
 DEFAULT_THRESHOLD = 0.6
-"""Patterns with q above this are asked about (the paper's confidence threshold t)."""
+"""Patterns with q above this are candidates (the paper's confidence threshold t): a pattern
+"gets enqueued at all" only then. Which candidates are asked is decided by the contrasts
+(QuestionQueue); 0.4 lets "it ends close to the green block" (q = 0.5) be one."""
 
 
 @functools.lru_cache(maxsize=None)
@@ -134,21 +136,48 @@ def distinct(items: Sequence[Mined], roles: Sequence[str]) -> list[Mined]:
     return kept
 
 
+GROUP_MAX = 4
+"""At most this many patterns in one grouped question: a person can judge that many at once."""
+
+
 @dataclass
 class QuestionQueue:
     """The patterns still to ask about, and what the teacher has said so far.
 
     After yes to p, everything p implies is dropped (now trivially true); after no to
     p, everything that implies p is dropped (now known false); "don't know" drops p.
+
+    With `signatures` (agent.core.contrast), a pattern is asked only when its answer changes
+    what the agent does: it held on the demonstrations (`shown`) and fails on some contrast
+    (an alternative trajectory that was not shown) which no confirmed pattern rules out yet.
+    A yes rules those contrasts out; a no rules nothing out (another pattern may still tell
+    them apart); a pattern that fails only on contrasts already ruled out is moot (dropped,
+    never asked). The patterns that decide something are asked in the queue's order, what a
+    person judges at a glance (FeatureType.glance) before what needs a close look.
     """
 
     open: list[Mined]
-    """Patterns still to ask, in asking order."""
+    """Patterns still to ask, in the paper's order (durative first, by q, specific first)."""
     confirmed: list[Mined] = field(default_factory=list)
     rejected: list[Mined] = field(default_factory=list)
     skipped: list[Mined] = field(default_factory=list)
     implied: list[Mined] = field(default_factory=list)
     """Patterns dropped because a confirmed pattern implies them (true, never asked)."""
+    moot: list[Mined] = field(default_factory=list)
+    """Patterns dropped because their answer would change nothing the agent does."""
+    signatures: Mapping[Pattern, np.ndarray] | None = None
+    """Per pattern, on which contrasts it fails (bool array); None: every pattern decides and
+    the queue is asked in its order (the paper's queue)."""
+    shown: Mapping[Pattern, bool] | None = None
+    """Per pattern, whether it held on every demonstration (as recognition judges it)."""
+    ruled_out: np.ndarray | None = None
+    """Contrasts that a confirmed pattern rules out (bool array)."""
+    followup: list[Pattern] = field(default_factory=list)
+    """Parts of a grouped question the teacher said was wrong somewhere, without saying
+    where: asked one by one next."""
+    n_asked: int = 0
+    """Questions put to the teacher so far (a grouped question, and its follow-up "which
+    part is wrong?", count once each)."""
 
     @classmethod
     def build(
@@ -157,6 +186,8 @@ class QuestionQueue:
         threshold: float = DEFAULT_THRESHOLD,
         known: Iterable[Pattern] = (),
         known_false: Iterable[Pattern] = (),
+        signatures: Mapping[Pattern, np.ndarray] | None = None,
+        shown: Mapping[Pattern, bool] | None = None,
     ) -> "QuestionQueue":
         """The queue of patterns with q above `threshold`, minus tautologies and what
         `known` patterns (a parent concept's) imply or `known_false` ones refute."""
@@ -171,22 +202,106 @@ class QuestionQueue:
             and not any(implies(k, m.pattern) for k in known)
             and not any(implies(m.pattern, k) for k in known_false)
         ]
-        return cls(open=order(distinct(keep, roles)))
+        queue = cls(open=order(distinct(keep, roles)), signatures=signatures, shown=shown)
+        if signatures is not None:
+            n = len(next(iter(signatures.values()))) if signatures else 0
+            queue.ruled_out = np.zeros(n, dtype=bool)
+            for k in known:  # what a parent concept says rules out what it tells apart
+                if k in signatures:
+                    queue.ruled_out |= signatures[k]
+        return queue
+
+    def still_open(self, p: Pattern) -> np.ndarray | None:
+        """The contrasts p would rule out that no confirmed pattern rules out yet (None: no contrasts)."""
+        if self.signatures is None:
+            return None
+        sig = self.signatures.get(p)
+        if sig is None or not (self.shown or {}).get(p, False):
+            return np.zeros_like(self.ruled_out)
+        return sig & ~self.ruled_out
+
+    def decides(self, p: Pattern) -> bool:
+        """Whether the answer about p would change what the agent does (see the class)."""
+        left = self.still_open(p)
+        return True if left is None else bool(left.any())
+
+    def _ranked(self) -> list[Mined]:
+        """The open patterns that decide something, best question first; the others become moot."""
+        if self.signatures is None:
+            return list(self.open)
+        deciding = [m for m in self.open if self.decides(m.pattern)]
+        self.moot.extend(m for m in self.open if m not in deciding)
+        self.open = deciding
+        # the queue's order (durative first, by q, specific first) with what needs a close look last
+        return sorted(deciding, key=lambda m: not F.FEATURES[m.pattern.feature].glance)
 
     def peek(self) -> Mined | None:
-        return self.open[0] if self.open else None
+        """The next question: a part of a grouped question the teacher said was wrong
+        somewhere first, then the best of the patterns that decide something."""
+        while self.followup:
+            p = self.followup[0]
+            item = next((m for m in self.open if m.pattern == p), None)
+            if item is not None and self.decides(p):
+                return item
+            self.followup.pop(0)
+        ranked = self._ranked()
+        return ranked[0] if ranked else None
 
-    def answer(self, pattern: Pattern, verdict: bool | None) -> None:
+    def group(self, max_parts: int = GROUP_MAX) -> list[Mined]:
+        """Patterns to confirm with one question ("So around means: A, B and C. Is that
+        right?"): the next question and the following ones that each decide something on their
+        own, none implying another, all judged at a glance or all needing a close look, in the
+        paper's order. Fewer than two: [] (ask one at a time)."""
+        if self.followup:
+            return []
+        parts: list[Mined] = []
+        for m in self._ranked():
+            if len(parts) >= max_parts:
+                break
+            if parts and F.FEATURES[m.pattern.feature].glance != F.FEATURES[parts[0].pattern.feature].glance:
+                break  # what needs a close look is not judged in one breath with what does not
+            if any(implies(o.pattern, m.pattern) or implies(m.pattern, o.pattern) for o in parts):
+                continue
+            parts.append(m)
+        return sorted(parts, key=_rank) if len(parts) >= 2 else []
+
+    def answer_group(self, patterns: Sequence[Pattern], verdict: bool | None,
+                     wrong: Iterable[Pattern] | None = None) -> None:
+        """Record the answer to a grouped question: yes confirms every part; no with the
+        wrong parts named (the follow-up "which part is wrong?") rejects those and confirms
+        the rest; no (or don't know) without them leaves the parts to be asked one by one."""
+        self.n_asked += 1
+        here = [p for p in patterns if any(m.pattern == p for m in self.open)]
+        if verdict:
+            for p in here:
+                if any(m.pattern == p for m in self.open):
+                    self.answer(p, True, asked=False)
+            return
+        if wrong is None:
+            self.followup = here
+            return
+        self.n_asked += 1  # "which part is wrong?" is a question of its own
+        wrong = set(wrong)
+        for p in here:
+            if any(m.pattern == p for m in self.open):
+                self.answer(p, p not in wrong, asked=False)
+
+    def answer(self, pattern: Pattern, verdict: bool | None, asked: bool = True) -> None:
         """Record yes (True), no (False) or don't know (None) about `pattern`."""
         item = next((m for m in self.open if m.pattern == pattern), None)
         if item is None:
             raise KeyError(f"pattern {pattern.key!r} is not open")
+        self.n_asked += asked
+        if pattern in self.followup:
+            self.followup.remove(pattern)
         self.open.remove(item)
         if verdict is None:
             self.skipped.append(item)
             return
         if verdict:
             self.confirmed.append(item)
+            if self.signatures is not None and pattern in self.signatures:
+                self.ruled_out |= self.signatures[pattern]
             dropped = [m for m in self.open if implies(pattern, m.pattern)]
             self.implied.extend(dropped)
         else:
@@ -198,6 +313,18 @@ class QuestionQueue:
         """The teacher said enough: nothing more is asked."""
         self.skipped.extend(self.open)
         self.open = []
+        self.followup = []
+
+    @property
+    def unasked(self) -> list[Mined]:
+        """Patterns that held on the demonstrations but were never put to the teacher (moot,
+        or left when the teacher stopped): soft preferences for the planner and the evidence
+        recognition weighs beside the confirmed patterns."""
+        told = {m.pattern for m in self.confirmed + self.rejected + self.implied}
+        out = [m for m in self.moot + self.skipped + self.open if m.pattern not in told]
+        if self.shown is not None:
+            out = [m for m in out if self.shown.get(m.pattern, False)]
+        return out
 
 
 def covers(patterns: Sequence[Pattern], p: Pattern) -> bool:

@@ -1,0 +1,178 @@
+"""Teaching from one demonstration (and from two): questions per lesson and recognition.
+
+For each of the 40 real development demonstrations: a lesson from it alone, answered by the
+shipped truthful teacher (agent.teacher: yes when the pattern holds on at least 80% of the
+other recordings of the action), then the concept judges every other demonstration. Printed:
+
+- questions per lesson (median, max) per action, and the paper's scenario (one synthetic
+  clockwise demonstration) with its first question;
+- the acceptance matrix of recognition (rows: the true action of a demonstration, columns:
+  the action of the concept learned from another demonstration) with its diagonal and
+  off-diagonal rates;
+- the same for concepts taught from two demonstrations of the action ("here is another
+  one"): every pair of consecutive demonstrations of a session;
+- the held-out part: Session2's recordings were never looked at while the question policy
+  and the recogniser were tuned; their lessons and their acceptance matrix among themselves
+  are printed apart.
+
+    .venv/bin/python bench/teach.py [--no-group] [--all-patterns]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from agent import realdata  # noqa: E402
+from agent.core import synthetic  # noqa: E402
+from agent.core.learner import (PREFERRED_AGREEMENT, RECOGNITION_TOLERANCE, _held_fraction,  # noqa: E402
+                                fraction_ok, finish, start_lesson, teach)
+from agent.core.patterns import demo_series  # noqa: E402
+from agent.teacher import TruthfulTeacher  # noqa: E402
+
+TL = ("theme", "landmark")
+HELD_OUT = "Session2"
+"""Recordings of this session were kept out of all tuning."""
+
+
+def lesson(shown, others, group: bool, decisive: bool):
+    teacher = TruthfulTeacher.from_demos([d.demo for d in others], TL)
+    les = start_lesson([d.demo for d in shown], TL, decisive=decisive)
+    log = teach(les, teacher.all, group=group)
+    return finish(les, shown[0].action), len(log)
+
+
+class Judge:
+    """Recognition of every demonstration by every concept, with the fractions computed once
+    so that the recogniser's two numbers (agent.core.learner.RECOGNITION_TOLERANCE and
+    PREFERRED_AGREEMENT) can be swept."""
+
+    def __init__(self, demos):
+        self.series = {d.selector: demo_series(d.demo, TL) for d in demos}
+        self.cache = {}
+
+    def fractions(self, concept, d):
+        key = (id(concept), d.selector)
+        if key not in self.cache:
+            ds = self.series[d.selector]
+            self.cache[key] = ([(p, _held_fraction(p, ds)) for p in concept.confirmed],
+                               [(p, _held_fraction(p, ds)) for p in concept.preferred])
+        return self.cache[key]
+
+    def accepts(self, concept, d, tolerance=RECOGNITION_TOLERANCE, agreement=PREFERRED_AGREEMENT, slack=0,
+                punctual_only=True):
+        conf, pref = self.fractions(concept, d)
+        bad = [p for p, f in conf if not fraction_ok(p, f, tolerance)]
+        if not conf or len(bad) > slack or (punctual_only and any(p.template in ("always", "step") for p in bad)):
+            return False
+        return not pref or np.mean([fraction_ok(p, f, tolerance) for p, f in pref]) >= agreement - 1e-9
+
+    def matrix(self, concepts, demos, actions, **kw):
+        """Rows: true action of the judged demo; columns: action of the concept; cells: the
+        fraction of (concept, demo) pairs accepted, a concept never judging its own demos."""
+        hit, n = np.zeros((len(actions),) * 2), np.zeros((len(actions),) * 2)
+        for taught_from, concept in concepts:
+            col = actions.index(concept.name)
+            for d in demos:
+                if d.selector in taught_from:
+                    continue
+                row = actions.index(d.action)
+                hit[row, col] += self.accepts(concept, d, **kw)
+                n[row, col] += 1
+        return np.divide(hit, n, out=np.full_like(hit, np.nan), where=n > 0)
+
+
+def rates(m):
+    return float(np.nanmean(np.diag(m))), float(np.nanmean(m[~np.eye(len(m), dtype=bool)]))
+
+
+def report(title, counts, matrix, actions):
+    short = [a.replace("Slide", "") for a in actions]
+    print(f"\n== {title}")
+    allq = [c for v in counts.values() for c in v]
+    print("questions per lesson: " + ", ".join(f"{a.replace('Slide', '')} {np.median(v):g} (max {max(v)})"
+                                               for a, v in counts.items())
+          + f"; all {np.median(allq):g} (max {max(allq)}, mean {np.mean(allq):.1f})")
+    print("acceptance (rows: true action; columns: concept)")
+    print(f"{'':>8} " + " ".join(f"{s:>7}" for s in short))
+    for s, row in zip(short, matrix):
+        print(f"{s:>8} " + " ".join(f"{v:7.2f}" for v in row))
+    own, other = rates(matrix)
+    print(f"accepts its own action {own:.2f}, other actions {other:.2f}")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--no-group", action="store_true", help="never ask grouped questions")
+    ap.add_argument("--all-patterns", action="store_true",
+                    help="ask every pattern above the threshold (the queue before decisiveness)")
+    ap.add_argument("--calibrate", action="store_true",
+                    help="sweep the recogniser's tolerance and agreement on the tuning part (Session1) and print the grid")
+    args = ap.parse_args()
+    group, decisive = not args.no_group, not args.all_patterns
+    t0 = time.perf_counter()
+    demos = realdata.load()
+    actions = sorted({d.action for d in demos})
+    by = defaultdict(list)
+    for d in demos:
+        by[d.action].append(d)
+
+    paper = start_lesson([synthetic.around(clockwise=True, wobble=0.25, noise=0.0005,
+                                           rng=np.random.default_rng(3))], TL, decisive=decisive)
+    first = paper.queue.group() if group else []
+    first = [m.pattern.key for m in first] or [paper.queue.peek().pattern.key]
+    print("paper scenario, first question about: " + "; ".join(first))
+
+    one, counts, held_counts, held = [], defaultdict(list), defaultdict(list), []
+    for action in actions:
+        for shown in by[action]:
+            concept, n = lesson([shown], [d for d in by[action] if d is not shown], group, decisive)
+            one.append(({shown.selector}, concept))
+            counts[action].append(n)
+            if shown.session == HELD_OUT:
+                held.append(({shown.selector}, concept))
+                held_counts[action].append(n)
+    judge = Judge(demos)
+    if args.calibrate:
+        tune = [d for d in demos if d.session != HELD_OUT]
+        tuned = [(t, c) for t, c in one if not (t & {d.selector for d in demos if d.session == HELD_OUT})]
+        print("\ncalibration on the tuning part (its lessons judging its demos): tolerance, agreement -> own, other")
+        for slack, po in ((0, True), (1, True), (1, False)):
+            print(f" {slack} failing confirmed pattern(s) allowed" + (" (punctual only)" if po and slack else ""))
+            for tol in (0.6, 0.7, 0.8, 0.9):
+                row = []
+                for agr in (0.0, 0.5, 0.6, 0.7, 0.8):
+                    own, other = rates(judge.matrix(tuned, tune, actions, tolerance=tol, agreement=agr, slack=slack,
+                                                    punctual_only=po))
+                    row.append(f"{agr:.1f}: {own:.2f}/{other:.2f}")
+                print(f"  {tol:.1f}  " + "  ".join(row))
+    report("one demonstration per concept, all 40", counts, judge.matrix(one, demos, actions), actions)
+
+    two, counts2 = [], defaultdict(list)
+    for action in actions:
+        mine = by[action]
+        for a, b in zip(mine, mine[1:]):
+            if a.session != b.session:
+                continue
+            concept, n = lesson([a, b], [d for d in mine if d not in (a, b)], group, decisive)
+            two.append(({a.selector, b.selector}, concept))
+            counts2[action].append(n)
+    report("two demonstrations per concept (consecutive pairs of a session)", counts2,
+           judge.matrix(two, demos, actions), actions)
+
+    held_demos = [d for d in demos if d.session == HELD_OUT]
+    report(f"held out ({HELD_OUT}: lessons from its demos, judged on its demos)", held_counts,
+           judge.matrix(held, held_demos, actions), actions)
+    print(f"\n{time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

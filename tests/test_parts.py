@@ -1,0 +1,25 @@
+"""Which parts of a grouped question a person says are wrong (nlu/parts.py)."""
+
+import pytest
+
+from nlu.parts import parse_parts
+
+PARTS = ["the green block is always stationary", "the red block is always moving",
+         "the red block is always about the same distance from the green block",
+         "the red block always moves in the same direction relative to the green block"]
+
+
+@pytest.mark.parametrize("text,wrong", [
+    ("the second", {1}), ("2", {1}), ("2 and 3", {1, 2}), ("number two and four", {1, 3}), ("three", {2}),
+    ("the first two", {0, 1}), ("the last two", {2, 3}), ("the last one", {3}), ("the third and the last", {2, 3}),
+    ("all of them", {0, 1, 2, 3}), ("none", set()), ("none of them", set()),
+    ("the for", {3}), ("to", {1}),
+    ("the distance changes", {2}), ("no it does not keep the same distance", {2}),
+])
+def test_parts_named_by_number_order_or_words(text, wrong):
+    assert parse_parts(text, PARTS) == wrong
+
+
+@pytest.mark.parametrize("text", ["I do not know", "the red block", "hmm", ""])
+def test_parts_not_named_is_none(text):
+    assert parse_parts(text, PARTS) is None
