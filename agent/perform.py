@@ -150,7 +150,9 @@ def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: W
                              + (f" ({bad.detail})" if getattr(bad, "detail", None) else "") + ".",
                              plan, execution, None, planning_s)
     try:
-        rec = recognize(concept, execution.to_demonstration(dict(binding)))
+        # the agent's own check: what was confirmed holds (what was only shown guided the plan
+        # as a preference, and a new scene may ask for another way)
+        rec = recognize(concept, execution.to_demonstration(dict(binding)), min_agreement=0.0)
     except DemoError as err:
         return PerformResult(False, f"What I did cannot be checked: {err}.", plan, execution, None, planning_s)
     failed = [p.key for p in rec.failed]

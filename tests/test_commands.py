@@ -69,7 +69,7 @@ def test_commands_installed_script_runs_the_readme_lesson(tmp_path):
     proc = subprocess.run([SHOWME, "lesson", "--out", str(tmp_path), "--speed", "8", "--text"], capture_output=True,
                           text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "Robot: Is the green block always stationary?" in proc.stdout
+    assert "Robot: So around means: the green block is always stationary" in proc.stdout
     assert (tmp_path / "concept.json").exists() and (tmp_path / "performance.png").exists()
     bad = subprocess.run([SHOWME, "learn", str(tmp_path / "missing.csv"), "--theme", "a"],
                          capture_output=True, text=True, timeout=120)

@@ -136,10 +136,10 @@ def test_goal_enough_questions_performs_a_row_of_the_named_blocks(make_session, 
     assert s.handle_text("line up the red, green and blue blocks").texts == ["Can you show me what row means?"]
     assert set_members(s.pending.binding) == ("red", "green", "blue")
     asked, last = teach(s, s.handle_demo(synthetic.row(rng=np.random.default_rng(3))), teacher_for("row"),
-                        enough_after=2)
-    assert last.texts[0] == "OK, no more questions. I will go by the 2 things you confirmed."
+                        enough_after=1)
+    n = len(store.get("row").confirmed)  # the first (grouped) question confirmed several at once
+    assert n >= 2 and last.texts[0] == f"OK, no more questions. I will go by the {n} things you confirmed."
     assert last.texts[-1] == "Done: I lined up the red, green and blue blocks."
-    assert len(store.get("row").confirmed) == 2
     ok, why = final_row(performer.last)
     assert ok, why
     # in a scene of four, "the red, green and blue blocks" are the ones that move

@@ -171,8 +171,7 @@ def test_node_kill_mid_lesson_keeps_confirmed_concepts(service_factory, tmp_path
             client.say("yes")  # the paper's four at once
             assert client.say("that's enough questions")[-1].expects.value == "utterance"
             client.say("move the red block around the green block clockwise")
-            assert client.show(synthetic.around(wobble=0.25))[-1].act.value == "ask_confirm"
-            client.say("yes")  # mid-lesson
+            assert client.show(synthetic.around(wobble=0.25))[-1].act.value == "ask_confirm"  # mid-lesson
             os.kill(proc.pid, signal.SIGKILL)
             proc.wait(timeout=10)
             client.sid = None  # the service is gone: no dialogue/end

@@ -33,13 +33,14 @@ def _learn_file(tmp_path: Path, demo, confirm, name: str, **kw) -> Path:
     demo_path.write_text(json.dumps(demo.to_json()))
     said_yes: set = set()
 
-    def teacher(m, text):
+    def teacher(ms, text, parts):
         if confirm <= said_yes:
             return "stop"
-        if m.pattern in confirm:
-            said_yes.add(m.pattern)
-            return True
-        return False
+        said_yes.update(m.pattern for m in ms if m.pattern in confirm)
+        wrong = {k for k, m in enumerate(ms) if m.pattern not in confirm}
+        if len(ms) == 1:
+            return not wrong
+        return wrong or True
 
     out = tmp_path / f"{name}.json"
     assert learn([str(demo_path)], None, None, teacher=teacher, out_path=str(out), name=name,

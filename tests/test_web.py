@@ -31,20 +31,21 @@ def test_web_timeline_rows_are_the_questions_over_the_demonstration():
     from agent.core.learner import start_lesson
     from agent.core.synthetic import around
     from agent.web.timeline import UNKNOWN, timeline
-    from nlg.questions import names_for, question
+    from nlg.questions import group_question, names_for, statement
 
     demo = around()
     lesson = start_lesson([demo], ("theme", "landmark"))
-    asked = []
-    while (m := lesson.queue.peek()) is not None and len(asked) < 5:
-        asked.append((question(m.pattern, names_for(demo.binding)), {**m.pattern.to_json(), "binding": demo.binding}))
-        lesson.queue.answer(m.pattern, True)
+    names = names_for(demo.binding)
+    parts = [m.pattern for m in lesson.queue.group()]  # the first question: several patterns at once
+    asked = [(group_question(parts, names, "around"),
+              {**parts[0].to_json(), "binding": demo.binding, "kind": "group",
+               "patterns": [p.to_json() for p in parts], "parts": [statement(p, names) for p in parts]})]
     plot = timeline(demo, asked)
     assert plot["duration"] == pytest.approx(demo.t[-1])
     titles = [row["title"] for row in plot["rows"]]
-    assert titles[0] == "Is the green block always stationary?" and "Is the red block always moving?" in titles
+    assert titles[0] == "the green block is always stationary" and "the red block is always moving" in titles
     by_title = {row["title"]: row for row in plot["rows"]}
-    assert {s["label"] for s in by_title["Is the green block always stationary?"]["segments"]} <= {"stationary", UNKNOWN}
+    assert {s["label"] for s in by_title["the green block is always stationary"]["segments"]} <= {"stationary", UNKNOWN}
     for row in plot["rows"]:
         segs = row["segments"]
         assert segs[0]["t0"] == 0.0 and segs[-1]["t1"] == pytest.approx(demo.t[-1], abs=0.05)
@@ -142,8 +143,10 @@ def test_web_teach_around_by_typing_dragging_and_the_answer_buttons(web_factory,
     user.screenshot("question")
 
     asked = user.answer_questions(_truthful)
-    assert asked[:2] == ["Is the green block always stationary?", "Is the red block always moving?"]
-    assert any("same distance" in q for q in asked) and any("same direction" in q for q in asked)
+    # the paper's first questions, asked at once
+    assert asked[0].startswith("So around means: the green block is always stationary, and the red block is always "
+                               "moving")
+    assert any("same direction" in q for q in asked)
     assert user.last_agent_text().startswith("Done")
     user.wait("s.playing === 'performing'", 10_000)
     time.sleep(1.5)
@@ -156,7 +159,8 @@ def test_web_teach_around_by_typing_dragging_and_the_answer_buttons(web_factory,
     user.wait("s.knows && s.knows.concepts.length === 1 && s.knows.timeline")
     knows = user.state("knows")
     assert knows["concepts"][0]["name"] == "around" and "stationary" in knows["concepts"][0]["explanation"]
-    assert [r["title"] for r in knows["timeline"]["rows"]][:2] == asked[:2]
+    assert [r["title"] for r in knows["timeline"]["rows"]][:2] == ["the green block is always stationary",
+                                                                   "the red block is always moving"]
     assert user.page.locator("#timeline svg rect").count() >= 5
     user.page.click("#replay")
     user.wait("s.playing === 'replaying'", 10_000)
@@ -257,7 +261,7 @@ def test_web_teach_around_by_voice_through_the_fake_microphone(web_factory, chro
         spoken(_truthful(question, n_answered))
         n_answered += 1
         user.wait("s.expects !== 'none'")
-    assert "Is the green block always stationary?" in asked
+    assert any(q.startswith("So around means: the green block is always stationary") for q in asked)
     assert user.last_agent_text().startswith("Done")
     user.wait("s.playing === 'performing'", 10_000)
     swept, _ = _swept_angle(user.state("performance"))

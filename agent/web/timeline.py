@@ -48,6 +48,10 @@ def timeline(demo: Demonstration, questions: Sequence[tuple[str, Mapping[str, An
     rows: dict[tuple[str, tuple[str, ...], tuple[tuple[str, str], ...]], dict[str, Any]] = {}
     skipped: list[str] = []
     cache: dict[tuple[tuple[str, str], ...], Any] = {}
+    # a grouped question ("So around means: A, B and C. Is that right?") is about each of its parts
+    questions = [(part, {**p, "binding": q.get("binding")}) for text, q in questions
+                 for part, p in (zip(q.get("parts") or [], q.get("patterns") or []) if q.get("patterns")
+                                 else [(text, q)])]
     for text, q in questions:
         feature, roles = q.get("feature"), tuple(q.get("roles") or ())
         binding = {str(k): str(v) for k, v in (q.get("binding") or {}).items()}
