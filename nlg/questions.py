@@ -54,7 +54,7 @@ class Clause:
 
 def _third_person(vp: str) -> str:
     verb, _, rest = vp.partition(" ")
-    verb = verb + ("es" if verb.endswith(("sh", "ch", "s", "x")) else "s")
+    verb = {"have": "has"}.get(verb) or verb + ("es" if verb.endswith(("sh", "ch", "s", "x", "o")) else "s")
     return f"{verb} {rest}".strip()
 
 

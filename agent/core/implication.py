@@ -65,7 +65,12 @@ def _corpus(params_key: tuple, seed: int = 7) -> tuple[dict[str, np.ndarray], np
                                if "q" in F.FEATURES[n].defaults}))
     n_frames = MAX_FRAMES
     pos = _corpus_positions(rng, N_SEQUENCES, n_frames, thresholds or (0.25,))
-    yaw = np.cumsum(rng.choice([0.0, 0.0, 0.03, 0.1, -0.1], (N_SEQUENCES, n_frames, 2)), axis=1)
+    turns = rng.choice([0.0, 0.0, 0.03, 0.1, -0.1], (N_SEQUENCES, n_frames, 2))
+    # a block that stays put stays as it was, turned neither way: a person who turns a block
+    # has moved it (so "the green block is always stationary" covers how it is turned)
+    step = np.concatenate([np.zeros((N_SEQUENCES, 1, 2)), np.linalg.norm(np.diff(pos, axis=1), axis=3)], axis=1)
+    turns[step <= min(thresholds or (0.25,))] = 0.0
+    yaw = np.cumsum(turns, axis=1)
     lengths = rng.integers(2, n_frames + 1, N_SEQUENCES)
     # situations with heights, from their own generator (the plane-only corpus stays as it was)
     zrng = np.random.default_rng(seed + 1)

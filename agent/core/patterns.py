@@ -126,6 +126,17 @@ def movement_segments(demo: Demonstration, q: float) -> list[tuple[int, int, int
     return segs
 
 
+def _turned(demo: Demonstration, params: Mapping[str, Mapping[str, Any]]) -> np.ndarray:
+    """Which objects turned while they were shown (more than twice the turn feature's threshold
+    from their first orientation, a square's quarter-turn symmetry allowed for), shape (n_objects,)."""
+    if demo.yaw is None or demo.n_frames == 0:
+        return np.zeros(demo.n_objects, dtype=bool)
+    turn = F.resolve_params(F.FEATURES["turn"], params.get("turn"), demo.block_size)
+    period = 2 * np.pi / int(turn["symmetry"])
+    off = np.mod(demo.yaw - demo.yaw[:1] + period / 2, period) - period / 2
+    return np.abs(off).max(axis=0) > 2 * float(turn["threshold"])
+
+
 def lifted(demo: Demonstration, rise: float = 0.5) -> bool:
     """Whether some block went up or down by more than `rise` block sizes during the demo
     (only then do relations about heights say anything)."""
@@ -161,6 +172,7 @@ def demo_series(
             c[gaps] = UNDEFINED  # motion across an unobserved gap is unknown
             codes[name] = c
     idx = binding_objects(kd, roles)
+    turned = _turned(kd, params)
     out: dict[tuple[str, tuple[str, ...]], np.ndarray] = {}
     for feature in mined:
         c = codes[feature.name]
@@ -169,6 +181,10 @@ def demo_series(
                 out[(feature.name, (role,))] = debounce(c[:, i], pp.min_run, not feature.undefined_first)
         else:
             for (ra, ia), (rb, ib) in itertools.permutations(zip(roles, idx), 2):
+                if feature.needs_yaw and turned[ib]:
+                    # read off the sides of a block that turned while it was shown, lining up
+                    # changes with the turning itself: the relation says nothing on its own
+                    continue
                 out[(feature.name, (ra, rb))] = debounce(c[:, ia, ib], pp.min_run, not feature.undefined_first)
     if dynamic:
         mos_q = F.resolve_params(F.FEATURES["mos"], params.get("mos"), kd.block_size)["q"]
