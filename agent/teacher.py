@@ -13,6 +13,7 @@ every part holds, else "no" and the numbers of the parts that do not (counted fr
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from collections.abc import Sequence
@@ -55,6 +56,8 @@ class TruthfulTeacher:
         """What a truthful person says to one of the agent's questions (the `question` object
         of a dialogue turn, docs/api.md): "Yes." or "No." to a pattern or a grouped question,
         and the wrong parts by their order ("The second and the fourth.") when asked which."""
+        if dataclasses.is_dataclass(question):  # agent.bus.messages.Question, as a client decodes it
+            question = dataclasses.asdict(question)
         patterns = [Pattern.from_json(p) for p in question.get("patterns") or [question]]
         wrong = [k for k, p in enumerate(patterns) if not self(p)]
         if question.get("kind") == "which":

@@ -29,6 +29,7 @@ a manner, "to the left of"), so the grammar is not only tested on its own senten
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import logging
 import resource
@@ -255,7 +256,7 @@ def lessons_performed(items) -> list[dict]:
                         row["why"] = f"request heard as {[h.text for h in log.heard]}: {log.agent}"
                     meant = None  # what the last answer said, for the adapter's "Did you say ...?"
                     while turns and (turns[-1].expects == Expects.YES_NO or turns[-1].act == Act.ASK_CONFIRM):
-                        if turns[-1].question and turns[-1].question.get("kind") == "which":
+                        if turns[-1].question and turns[-1].question.kind == "which":
                             # "which part is wrong?": "I don't know", and the agent asks part by part
                             meant, wav = None, paths[("answer", ANSWERS.index("i don't know"))]
                         elif turns[-1].question:

@@ -17,7 +17,7 @@ _LOGGER = logging.getLogger(__name__)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from agent.bus.config import add_zenoh_options
+    from agent.bus.config import SERVICE_ENDPOINT, add_zenoh_options
 
     parser.add_argument("--store", metavar="FILE", default=None,
                         help="concept store (SQLite; default $SHOWME_STORE or ~/.local/share/showme/concepts.db)")
@@ -35,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from agent.commands.web import add_web_options
 
     add_web_options(parser, prefix="web-")
-    add_zenoh_options(parser)
+    add_zenoh_options(parser, default_listen=SERVICE_ENDPOINT)
 
 
 def serve(config: Any, keys: Any, *, store_path: str | None, with_sim: bool = True, perform: bool = True,
@@ -68,7 +68,9 @@ def serve(config: Any, keys: Any, *, store_path: str | None, with_sim: bool = Tr
 
 
 def run(args: argparse.Namespace) -> int:
-    from agent.bus.config import ConfigError, config_from_args
+    import zenoh
+
+    from agent.bus.config import ConfigError, config_from_args, endpoints
     from agent.bus.keys import BadId, Keys, check_id
     from agent.cli import UsageError
     from sim.scene import SceneError, load_scene
@@ -99,7 +101,8 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(str(err)) from None
 
     def ready(app: Any) -> None:
-        print(json.dumps({"ready": app.agent.node.source, "keys": keys.prefix, "store": str(app.store.path),
+        print(json.dumps({"ready": app.agent.node.source, "endpoints": endpoints(config, "listen"),
+                          "connect": endpoints(config, "connect"), "keys": keys.prefix, "store": str(app.store.path),
                           "can_perform": app.can_perform, "voice": app.voice is not None,
                           **({"web": app.web.url} if app.web is not None else {})}), flush=True)
 
@@ -107,6 +110,12 @@ def run(args: argparse.Namespace) -> int:
         return serve(config, keys, store_path=args.store, with_sim=not args.no_sim, perform=not args.no_perform,
                      timeout_s=args.timeout, scene=scene, instance=args.instance, ready=ready,
                      voice=args.voice, vosk_model=args.vosk_model, web=web)
+    except zenoh.ZError as err:
+        if "Address already in use" not in str(err):
+            raise
+        taken = ", ".join(endpoints(config, "listen"))
+        raise UsageError(f"cannot listen on {taken}: the port is taken (another `showme run`?); give another "
+                         "with --listen tcp/127.0.0.1:PORT, or --connect to join the bus there") from None
     except OSError as err:
         if web is None:
             raise

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import io
 import json
 import logging
@@ -303,7 +304,7 @@ class Tab:
         if ev.kind == "turn":
             turn = ev.data
             if turn.act == Act.ASK_CONFIRM and turn.question is not None:
-                self.questions.append((turn.text, dict(turn.question)))
+                self.questions.append((turn.text, dataclasses.asdict(turn.question)))
             if turn.act == Act.PERFORM_START:
                 self.performing_since = self.hub.loop.time()
             if turn.act == Act.PERFORM_DONE:
@@ -409,7 +410,7 @@ class Tab:
         if isinstance(demo, str):
             self.send({"type": "notice", "text": demo})
             return
-        from agent.commands.chat import demo_message
+        from sim.capture import demo_message
 
         self.demo, self.questions = demo, []
         await asyncio.to_thread(self.hub.bus.show, sid, demo_message(demo))
