@@ -153,7 +153,7 @@ def test_client_readme_example_runs(tmp_path):
     assert done.returncode == 0, done.stderr[-3000:]
     lines = done.stdout.splitlines()
     assert lines[0] == "Can you show me what around means?"
-    assert lines[1] == "Is the green block always stationary? -> yes"
+    assert lines[1].startswith("So around means: the green block is always stationary") and lines[1].endswith("-> yes")
     assert lines[-1].startswith("Done: I slid the red block around the green block.") and lines[-1].endswith(" frames")
     assert int(lines[-1].split()[-2]) > 30
     assert (tmp_path / "concepts.db").exists()
