@@ -143,7 +143,8 @@ def test_session_enough_questions_stores_what_was_confirmed(make_session, store,
     play(s, [("Can you move the red block around the green block?", None),
              (synthetic.around(clockwise=True, wobble=0.25), ASK), ("no", [("ask_confirm", "utterance")]),
              ("the second", None)])
-    (r,) = play(s, [(word, [("inform", "none"), ("inform", "utterance")])])
+    (r,) = play(s, [(word, [("inform", "none"), ("inform", "none"), ("inform", "utterance")])])
+    assert r.texts[1].startswith("Now I know: to slide X around Y, Y stays put")  # the lesson in one sentence
     concept = store.get("around")
     assert [p.key for p in concept.confirmed] == ["always mos(landmark) = s", "step qdc(theme,landmark) =",
                                                   "step qtc_c3(theme,landmark) ="]
