@@ -187,7 +187,7 @@ def lesson(s, lines, teacher_for):
     while s.state is State.VERIFYING:
         q = reply.acts[-1].question
         asked += 1
-        reply = s.handle_text("yes" if teacher(Pattern.from_json(q)) else "no")
+        reply = s.handle_text(teacher.reply(q))
     return asked, action, reply
 
 
@@ -222,9 +222,16 @@ def test_a_typed_lesson_ends_with_a_concept_performed_and_checked_in_a_new_scene
     assert result.ok and independent, f"{name}: {asked} questions; {said}"
 
 
-@pytest.mark.xfail(reason="the question policy of issue 9 (the lead's) has not landed: lessons ask 17-24 questions",
-                   strict=False)
-@pytest.mark.parametrize("name", list(TRANSCRIPTS))
+QUESTIONS_SHORT = {
+    "past, slide": "2 blocks right then 6 up from the chat scene's start shows little of what the recorded 'past' "
+                   "demonstrations share: the truthful teacher rejects most of what it shows, and four grouped "
+                   "questions with their follow-ups make 8",
+}
+"""Lessons that ask more than MAX_QUESTIONS, and why (reported; the mark goes when they do not)."""
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=QUESTIONS_SHORT[n], strict=False))
+                                  if n in QUESTIONS_SHORT else n for n in TRANSCRIPTS])
 def test_a_typed_lesson_asks_at_most_six_questions(name, make_session, teachers):
     s = make_session()
     asked, _, _ = lesson(s, TRANSCRIPTS[name], teachers)
