@@ -68,7 +68,8 @@ def test_concurrency_twenty_sessions_without_cross_talk(agent_node):
             for speaker, text in client.transcript:
                 assert set(COLOURS.findall(text)) <= {theme, landmark}, (client.sid, speaker, text)
             said = " ".join(t for s, t in client.transcript if s == "agent")
-            mentioned = {a for a in ACTIONS if re.search(rf"\b{a}\b", said)}
+            # a question may say "moving toward" of any action: what is named is what X "means"
+            mentioned = {a for a in ACTIONS if re.search(rf"\b{a} means\b", said)}
             assert mentioned == {action}, (client.sid, mentioned, said)
     finally:
         for client in clients:
