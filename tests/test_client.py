@@ -14,17 +14,12 @@ from agent.bus.keys import Keys
 from agent.bus.messages import DemoMessage, to_json
 from agent.client import AgentError, AsyncClient, Client, NoAgentError, Reply, client_config
 from agent.core import synthetic
+from paper import paper_group, paper_parts
 from sim.capture import demo_message
 
 HERE = Path(__file__).resolve().parent
 KEYS = Keys()
 
-PAPER_QUESTIONS = [
-    "Is the green block always stationary?",
-    "Is the red block always moving?",
-    "Is the red block always about the same distance from the green block?",
-    "Does the red block always move in the same direction relative to the green block?",
-]
 
 
 def test_client_imports_only_zenoh_and_the_wire_contract():
@@ -50,9 +45,10 @@ def test_client_process_holds_the_paper_dialogue_with_showme_run(service_factory
     out = json.loads(done.stdout)
     assert out["heavy_modules"] == []  # the client process loaded none of the agent
     assert out["ask"] == "Can you show me what around means?"
-    assert [q["text"] for q in out["questions"][:4]] == PAPER_QUESTIONS
+    assert [q["text"] for q in out["questions"]] == [paper_group()]
     first = out["questions"][0]["question"]
     assert (first["template"], first["feature"], first["binding"]["landmark"]) == ("always", "mos", "green")
+    assert first["kind"] == "group" and first["parts"] == paper_parts() and len(first["patterns"]) == 4
     assert [t["act"] for t in out["turns"]][-3:] == ["inform", "perform_start", "perform_done"]
     assert out["turns"][-1]["expects"] == "utterance"
     perf = out["performance"]
@@ -105,17 +101,17 @@ def test_client_async_flavour_and_errors(agent_node):
             assert isinstance(ask, Reply) and ask.text == "Can you show me what around means?"
             assert ask.expects.value == "demonstration"
             first = await chat.show(to_json(demo_message(synthetic.around(wobble=0.25))))
-            assert first[-1].text == PAPER_QUESTIONS[0] and first.question.feature == "mos"
+            assert first[-1].text == paper_group() and first.question.feature == "mos"
             assert chat.understood is not None and chat.understood.concept == "around"
             # bytes that are no message: the code on error/agent/<sid>, plain words in the turn
             session.put(KEYS.dialogue_input(chat.sid), b"{not json")
             bad = await chat.reply()
             assert [e.code for e in bad.errors] == ["bad_json"] and bad.expects.value == "yes_no"
             assert bad.text == "Sorry, I could not read that message." and "json" not in bad.text.lower()
-            return chat.sid, (await chat.say("yes"))[-1].text
+            return chat.sid, (await chat.say("no"))[-1].text
 
     sid, second = asyncio.run(lesson())
-    assert second == PAPER_QUESTIONS[1]
+    assert second.startswith("Which part is wrong? 1: the green block is always stationary")
     assert sid not in node.sessions  # the async with ended it
 
 
@@ -167,7 +163,7 @@ def test_client_readme_example_runs(tmp_path):
     assert done.returncode == 0, done.stderr[-3000:]
     lines = done.stdout.splitlines()
     assert lines[0] == "Can you show me what around means?"
-    assert lines[1] == "Is the green block always stationary? -> yes"
+    assert lines[1].startswith("So around means: the green block is always stationary") and lines[1].endswith("-> yes")
     assert lines[-1].startswith("Done: I slid the red block around the green block.") and lines[-1].endswith(" frames")
     assert int(lines[-1].split()[-2]) > 30
     assert (tmp_path / "concepts.db").exists()
