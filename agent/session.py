@@ -1015,8 +1015,9 @@ class Session:
             "n_acts": self.n_acts, "pending": _pending_json(self.pending), "last_done": _pending_json(self.last_done),
             "lesson": None if lesson is None else {
                 "demos": [d.to_json() for d in lesson.demos], "roles": list(lesson.roles), "dynamic": lesson.dynamic,
-                "known": [p.to_json() for p in lesson.known]},
+                "known": [p.to_json() for p in lesson.known], "known_false": self._known_false()},
             "current": None if self.current is None else self.current.pattern.key,
+            "group": [m.pattern.key for m in self.group], "which": self.which, "more_of": self.more_of,
             "answers": list(self.answers),
             "typed": None if self.typist is None else [sl.to_json() for sl in self.typist.slides],
             "last_mover": self.last_mover, "last_landmark": self.last_landmark, "last_mentioned": self.last_mentioned,
@@ -1044,23 +1045,39 @@ class Session:
                 self.typist.add(Slide.from_json(sl))
         self.last_mover, self.last_landmark = doc["last_mover"], doc["last_landmark"]
         self.last_mentioned = doc["last_mentioned"]
-        self.scene = scene_from_json(doc["scene"])
         self.rng.bit_generator.state = doc["rng"]
         self.may_teach = bool(doc.get("may_teach", True))
         self.n_demos, self.n_performed = int(doc.get("n_demos", 0)), int(doc.get("n_performed", 0))
-        self.lesson, self.current = None, None
+        self.lesson, self.current, self.group, self.which = None, None, [], False
+        self.more_of = doc.get("more_of")
         if doc["lesson"] is not None:
             ld = doc["lesson"]
             self.lesson = start_lesson([Demonstration.from_json(d) for d in ld["demos"]], tuple(ld["roles"]),
-                                       dynamic=bool(ld["dynamic"]), known=[Pattern.from_json(p) for p in ld["known"]])
+                                       dynamic=bool(ld["dynamic"]), known=[Pattern.from_json(p) for p in ld["known"]],
+                                       known_false=[Pattern.from_json(p) for p in ld.get("known_false", ())])
+            queue = self.lesson.queue
             by_key = {m.pattern.key: m.pattern for m in self.lesson.mined}
-            for a in self.answers:
-                if a["pattern"] in by_key:
-                    self.lesson.queue.answer(by_key[a["pattern"]], {"yes": True, "no": False}.get(a["answer"]))
-            self.current = self.lesson.queue.peek()
-            if doc["current"] is not None and (self.current is None or self.current.pattern.key != doc["current"]):
-                raise ValueError(f"the lesson rebuilt from the snapshot asks {self.current and self.current.pattern.key!r}, "
-                                 f"not {doc['current']!r}")
+            verdicts = {"yes": True, "no": False}
+            for a in self.answers:  # the answers again, in order, as they were given
+                if "patterns" in a:  # a grouped question (and, with `wrong`, which part was wrong)
+                    parts = [by_key[k] for k in a["patterns"]]
+                    wrong = [by_key[k] for k in a.get("wrong", ())]
+                    queue.answer_group(parts, verdicts.get(a["answer"]), wrong=wrong or None)
+                elif a["pattern"] in by_key:
+                    queue.answer(by_key[a["pattern"]], verdicts.get(a["answer"]))
+            self.group = queue.group()
+            self.current = self.group[0] if self.group else queue.peek()
+            self.which = bool(doc.get("which")) and bool(self.group)
+            rebuilt = (None if self.current is None else self.current.pattern.key, [m.pattern.key for m in self.group])
+            if doc["current"] is not None and rebuilt != (doc["current"], list(doc.get("group", ()))):
+                raise ValueError(f"the lesson rebuilt from the snapshot asks {rebuilt!r}, not "
+                                 f"{(doc['current'], doc.get('group'))!r}")
+
+    def _known_false(self) -> list[dict[str, Any]]:
+        """What the lesson under way was told is false before it began (the rejected patterns of the
+        concept a further demonstration is for), as pattern documents."""
+        earlier = self.store.get(self.more_of) if self.more_of else None
+        return [] if earlier is None else [p.to_json() for p in earlier.rejected]
 
     def prompt(self) -> AgentAct:
         """What the agent waits for now, as an act (said again when a conversation is resumed)."""

@@ -27,6 +27,41 @@ def test_snapshot_restore_continues_with_the_same_pending_question(make_session)
         assert rb.texts == ra.texts
 
 
+def _restored(make_session, a):
+    b = make_session(a.sid)
+    b.restore(json.loads(json.dumps(a.snapshot())))
+    return b
+
+
+def test_snapshot_restore_mid_grouped_question_which_part_and_another_demo(make_session):
+    """A grouped question, its 'which part is wrong?' and a second demonstration ('here is another
+    one') continue after a restore exactly as they would have: a fresh copy every turn."""
+    a = make_session("g")
+    a.handle_text("Can you move the red block around the green block?")
+    asked = a.handle_demo(synthetic.around(clockwise=True, wobble=0.25)).acts[-1]
+    assert asked.question["kind"] == "group" and len(asked.question["parts"]) >= 2
+    script = iter(["no", "2", "no", "yes", "no", "yes", "no", "yes", "no", "yes"])
+    while a.state.value == "verifying":
+        b = _restored(make_session, a)
+        assert b.expects is a.expects and b.which == a.which
+        assert (b.prompt().text, b.prompt().question) == (a.prompt().text, a.prompt().question)
+        said = next(script)
+        ra, rb = a.handle_text(said), b.handle_text(said)
+        assert rb.texts == ra.texts and rb.acts[-1].question == ra.acts[-1].question
+    assert a.store.get("around") is not None
+    a.handle_text("here is another one")
+    assert a.state.value == "await_demo" and a.more_of == "around"
+    b = _restored(make_session, a)
+    assert b.more_of == "around" and b.prompt().text == a.prompt().text
+    demo = synthetic.around(clockwise=True, wobble=0.1)
+    ra, rb = a.handle_demo(demo), b.handle_demo(demo)
+    assert rb.texts == ra.texts and rb.acts[-1].question == ra.acts[-1].question
+    while a.state.value == "verifying":
+        b = _restored(make_session, a)
+        ra, rb = a.handle_text("yes"), b.handle_text("yes")
+        assert rb.texts == ra.texts
+
+
 def test_snapshot_keeps_typed_moves_and_the_table(make_session):
     a = make_session("t")
     a.handle_text("Can you move the red block around the green block?")
