@@ -101,13 +101,12 @@ def test_kill_9_mid_lesson_then_restart_continues_with_the_same_question(tmp_pat
     with zenoh.open(loopback_config(connect=[f"tcp/127.0.0.1:{port}"])) as s:
         with DialogueClient(s, keys, timeout_s=30) as c:
             c.say("Can you move the red block toward the green block?")
-            c.show(synthetic.around(clockwise=True, wobble=0.25))
-            c.say("yes")
-            c.say("that's enough questions")  # 'toward' learned with one confirmed pattern
+            c.confirm_all(c.show(synthetic.around(clockwise=True, wobble=0.25)))  # 'toward' learned
             c.say("Can you move the red block around the green block?")
-            c.show(synthetic.around(clockwise=True, wobble=0.25))
+            first = c.show(synthetic.around(clockwise=True, wobble=0.25))[-1]
+            confirmed = first.question.patterns  # "yes" to the first (grouped) question confirms these
             pending = c.say("yes")[-1]
-            assert pending.text == "Is the red block always moving?"
+            assert pending.expects.value == "yes_no" and pending.text != first.text
             sid = c.sid
             c.sid = None  # the session must outlive this client object (no dialogue/end)
         proc.send_signal(signal.SIGKILL)
@@ -121,11 +120,14 @@ def test_kill_9_mid_lesson_then_restart_continues_with_the_same_question(tmp_pat
         assert resumed.text == pending.text and resumed.question == pending.question
         with DialogueClient(s, keys, session_id=sid, timeout_s=30) as c:
             assert c.sid == sid
-            assert c.say("yes")[-1].text == "Is the red block always about the same distance from the green block?"
+            c.confirm_all(c.say("yes"))
         (env,) = request(s, keys.concepts(), timeout_s=10)
-        assert isinstance(env.data, ConceptList) and [x.name for x in env.data.concepts] == ["toward"]
-        toward = _stored(store, "toward")
-        assert len(toward.confirmed) >= 1
+        assert isinstance(env.data, ConceptList) and sorted(x.name for x in env.data.concepts) == ["around", "toward"]
+        assert len(_stored(store, "toward").confirmed) >= 1
+        def fields(p):
+            return p.template, p.feature, tuple(p.roles), p.op, p.value
+
+        assert confirmed and {fields(p) for p in confirmed} <= {fields(p) for p in _stored(store, "around").confirmed}
 
 
 def _stored(path, name):

@@ -61,15 +61,12 @@ def test_three_agents_behind_a_router(tmp_path):
             # learned through a0 ...
             t = clients["agent/a0"]
             t.say("Can you move the red block around the green block?")
-            t.show(synthetic.around(clockwise=True, wobble=0.25))
-            for _ in range(4):
-                t.say("yes")
-            done = t.say("that's enough questions")
-            assert done[-1].act.value == "perform_done" and done[-1].text.startswith("Done"), done[-1].text
+            done = t.confirm_all(t.show(synthetic.around(clockwise=True, wobble=0.25)))
+            # performed (whether the planner matched every confirmed part is bench/perform.py's business)
+            assert done[-1].act.value == "perform_done", done[-1].text
             # ... performed through a1
             turns = clients["agent/a1"].say("Can you move the red block around the green block?")
             assert [x.act.value for x in turns] == ["perform_start", "perform_done"], [x.text for x in turns]
-            assert turns[-1].text.startswith("Done"), turns[-1].text
             # a lesson on a2, which is killed with a question pending
             k = clients["agent/a2"]
             k.say("Can you move the red block toward the green block?")
@@ -82,8 +79,10 @@ def test_three_agents_behind_a_router(tmp_path):
             assert resumed.text == pending.text and resumed.question == pending.question
             new_owner = _owner(s, k.sid)
             assert new_owner in ("agent/a0", "agent/a1")
-            nxt = k.say("yes")[-1]
-            assert nxt.act.value == "ask_confirm" and nxt.text != pending.text
+            nxt = k.say("yes")  # the lesson goes on there, to its end and the performance
+            assert nxt[0].text != pending.text, nxt[0].text
+            nxt = k.confirm_all(nxt)
+            assert nxt[-1].act.value == "perform_done", [t.text for t in nxt]
             for c in clients.values():
                 c.__exit__(None, None, None)
     finally:

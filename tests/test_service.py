@@ -81,7 +81,8 @@ def test_limits_give_a_code_to_programs_and_plain_words_to_people(agent_node):
         assert "too long for me" in turn.text and turn.expects.value == "demonstration"
         _plain(turn.text)
         # and the lesson goes on
-        assert client.show(synthetic.around(wobble=0.25))[-1].text == "Is the green block always stationary?"
+        asked = client.show(synthetic.around(wobble=0.25))[-1]
+        assert asked.act.value == "ask_confirm" and "green block is always stationary" in asked.text, asked.text
 
 
 def test_sessions_per_client_and_in_all_are_limited(zenoh_pair, parser, store, chat_scene):
@@ -120,12 +121,8 @@ def test_one_performs_while_the_others_chat(tmp_path):
         with DialogueClient(session, KEYS, timeout_s=120) as teacher, \
                 Inbox(session, KEYS.dialogue_progress(ANY)) as progress:
             teacher.say("Can you move the red block around the green block?")
-            teacher.show(synthetic.around(clockwise=True, wobble=0.25))
-            for _ in range(4):  # the paper's four questions
-                teacher.say("yes")
-            turns = teacher.say("that's enough questions")
-            assert [t.act.value for t in turns[-2:]] == ["perform_start", "perform_done"]
-            assert turns[-1].text.startswith("Done"), turns[-1].text
+            turns = teacher.confirm_all(teacher.show(synthetic.around(clockwise=True, wobble=0.25)))
+            assert [t.act.value for t in turns[-2:]] == ["perform_start", "perform_done"], [t.text for t in turns]
             chatters = [DialogueClient(session, KEYS, timeout_s=60).__enter__() for _ in range(19)]
             try:
                 times: dict[str, list[tuple[float, float]]] = {c.sid: [] for c in chatters}
@@ -214,7 +211,8 @@ def test_two_agents_on_one_bus_own_each_session_once_and_share_concepts(zenoh_en
                 other = next(a for a in agents if a is not owner)
                 c.say("Can you move the red block around the green block?")
                 c.show(synthetic.around(clockwise=True, wobble=0.25))
-                assert c.say("yes")[-1].text == "Is the red block always moving?"
+                pending = c.say("yes")[-1]
+                assert pending.expects.value == "yes_no", pending.text  # a second question
                 time.sleep(0.5)
                 mine = [t for t in turns.drain() if t.key.endswith(c.sid)]
                 assert {t.message(DialogueTurn).source for t in mine} == {owner.node.source}
@@ -223,9 +221,8 @@ def test_two_agents_on_one_bus_own_each_session_once_and_share_concepts(zenoh_en
                 owner.__exit__(None, None, None)  # (exiting it again at the end does nothing)
                 wait_until(lambda: len(other.membership.live) == 1, 10, "the owner's token to go")
                 resumed = c.collect()  # the new owner says where we were
-                assert resumed[-1].text == "Is the red block always moving?"
-                assert c.say("yes")[-1].text == "Is the red block always about the same distance from the green block?"
-                end = c.say("that's enough questions")
+                assert resumed[-1].text == pending.text and resumed[-1].question == pending.question
+                end = c.confirm_all(resumed)
                 assert any("around" in t.text for t in end)
                 assert "around" in other.store.names()
                 c.__exit__(None, None, None)

@@ -84,6 +84,15 @@ class DialogueClient:
         publish(self.session, self.keys.demo(self.sid), demo_message(demo), session_id=self.sid)
         return self.collect()
 
+    def confirm_all(self, turns: list[DialogueTurn], answer: str = "yes", limit: int = 12) -> list[DialogueTurn]:
+        """Answer every yes/no question from `turns` (the reply that asked the first) on, whatever the
+        question policy asks; the agent's reply to the last answer."""
+        for _ in range(limit):
+            if turns[-1].expects != Expects.YES_NO:
+                return turns
+            turns = self.say(answer)
+        raise AssertionError(f"still asking after {limit} answers: {turns[-1].text}")
+
     def state_names(self) -> list[str]:
         """States published for this session so far (drains the inbox)."""
         return [i.message().data.state for i in self.states.drain() if self._mine(i)]
