@@ -32,9 +32,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from agent import realdata  # noqa: E402
 from agent.core import synthetic  # noqa: E402
-from agent.core.learner import (PREFERRED_AGREEMENT, RECOGNITION_TOLERANCE, _held_fraction,  # noqa: E402
-                                fraction_ok, finish, start_lesson, teach)
-from agent.core.patterns import demo_series  # noqa: E402
+from agent.core.learner import (PREFERRED_AGREEMENT, RECOGNITION_MARGIN, RECOGNITION_TOLERANCE,  # noqa: E402
+                                fraction_ok, finish, held_fractions, start_lesson, teach)
+from agent.core.patterns import demo_series, scaled_params  # noqa: E402
 from agent.teacher import TruthfulTeacher  # noqa: E402
 
 TL = ("theme", "landmark")
@@ -55,20 +55,25 @@ class Judge:
     PREFERRED_AGREEMENT) can be swept."""
 
     def __init__(self, demos):
-        self.series = {d.selector: demo_series(d.demo, TL) for d in demos}
+        self.demos = {d.selector: d.demo for d in demos}
+        self.series_cache = {}
         self.cache = {}
 
-    def fractions(self, concept, d):
-        key = (id(concept), d.selector)
+    def series(self, selector, factor):
+        key = (selector, round(factor, 6))
+        if key not in self.series_cache:
+            self.series_cache[key] = demo_series(self.demos[selector], TL, params=scaled_params(None, factor))
+        return self.series_cache[key]
+
+    def fractions(self, concept, d, margin=RECOGNITION_MARGIN):
+        key = (id(concept), d.selector, margin)
         if key not in self.cache:
-            ds = self.series[d.selector]
-            self.cache[key] = ([(p, _held_fraction(p, ds)) for p in concept.confirmed],
-                               [(p, _held_fraction(p, ds)) for p in concept.preferred])
+            self.cache[key] = held_fractions(concept, d.demo, margin, series=lambda f: self.series(d.selector, f))
         return self.cache[key]
 
     def accepts(self, concept, d, tolerance=RECOGNITION_TOLERANCE, agreement=PREFERRED_AGREEMENT, slack=0,
-                punctual_only=True):
-        conf, pref = self.fractions(concept, d)
+                punctual_only=True, margin=RECOGNITION_MARGIN):
+        conf, pref = self.fractions(concept, d, margin)
         bad = [p for p, f in conf if not fraction_ok(p, f, tolerance)]
         if not conf or len(bad) > slack or (punctual_only and any(p.template in ("always", "step") for p in bad)):
             return False
@@ -144,15 +149,17 @@ def main() -> int:
         tune = [d for d in demos if d.session != HELD_OUT]
         tuned = [(t, c) for t, c in one if not (t & {d.selector for d in demos if d.session == HELD_OUT})]
         print("\ncalibration on the tuning part (its lessons judging its demos): tolerance, agreement -> own, other")
-        for slack, po in ((0, True), (1, True), (1, False)):
-            print(f" {slack} failing confirmed pattern(s) allowed" + (" (punctual only)" if po and slack else ""))
-            for tol in (0.6, 0.7, 0.8, 0.9):
-                row = []
-                for agr in (0.0, 0.5, 0.6, 0.7, 0.8):
-                    own, other = rates(judge.matrix(tuned, tune, actions, tolerance=tol, agreement=agr, slack=slack,
-                                                    punctual_only=po))
-                    row.append(f"{agr:.1f}: {own:.2f}/{other:.2f}")
-                print(f"  {tol:.1f}  " + "  ".join(row))
+        for margin in (0.0, 0.05, 0.1):
+            for slack, po in ((0, True), (1, True)):
+                print(f" length thresholds {margin:g} either way, {slack} failing confirmed pattern(s) allowed"
+                      + (" (punctual only)" if slack else ""))
+                for tol in (0.6, 0.7, 0.8):
+                    row = []
+                    for agr in (0.4, 0.5, 0.6, 0.7):
+                        own, other = rates(judge.matrix(tuned, tune, actions, tolerance=tol, agreement=agr, slack=slack,
+                                                        punctual_only=po, margin=margin))
+                        row.append(f"{agr:.1f}: {own:.2f}/{other:.2f}")
+                    print(f"  {tol:.1f}  " + "  ".join(row))
     report("one demonstration per concept, all 40", counts, judge.matrix(one, demos, actions), actions)
 
     two, counts2 = [], defaultdict(list)

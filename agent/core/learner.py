@@ -12,7 +12,7 @@ import numpy as np
 from agent.core.concepts import DYNAMIC_ROLES, Concept, Demonstration, DemoError, Pattern
 from agent.core.contrast import contrasts
 from agent.core.features import UNDEFINED
-from agent.core.patterns import DemoSeries, Mined, compare, demo_series, holds, learn_params, mine
+from agent.core.patterns import DemoSeries, Mined, compare, demo_series, holds, learn_params, mine, scaled_params
 from agent.core.preprocess import Preprocess
 from agent.core.scoring import DEFAULT_THRESHOLD, QuestionQueue, implies
 
@@ -38,7 +38,14 @@ RECOGNITION_TOLERANCE = 0.7
 """Recognition: a confirmed durative pattern holds on a demonstration judged against the concept
 when it holds on this fraction of its key frames (people are not as exact as a plan)."""
 
-PREFERRED_AGREEMENT = 0.5
+RECOGNITION_MARGIN = 0.05
+"""Recognition: a confirmed pattern holds when it holds with every length threshold of the
+features (distance bands, motion quanta) this fraction larger or smaller: a person who starts
+2.9 blocks away and comes back to 3.1 came back "about the same distance", though the bands'
+bound is 3. Calibrated on the tuning recordings (bench/teach.py --calibrate).
+"""
+
+PREFERRED_AGREEMENT = 0.6
 """Recognition: of the patterns the demonstration showed but nobody was asked about
 (Concept.preferred), at least this fraction must hold too: a demonstration that keeps what
 was confirmed and breaks most of what was shown is not the same action.
@@ -268,21 +275,36 @@ def _held_fraction(p: Pattern, ds: DemoSeries) -> float:
     return 0.0 if obs == 0 or np.isnan(frac) else float(frac)
 
 
+def held_fractions(concept: Concept, demo: Demonstration, margin: float = RECOGNITION_MARGIN,
+                   series: Callable[[float], DemoSeries] | None = None
+                   ) -> tuple[tuple[tuple[Pattern, float], ...], tuple[tuple[Pattern, float], ...]]:
+    """On how much of `demo` each confirmed pattern holds (the best of the features' length
+    thresholds as they are and `margin` larger or smaller), and each preferred one (as they are).
+    `series(factor)` may give the demo's series with the thresholds scaled by factor, computed once."""
+    if series is None:
+        roles, dynamic = concept_roles(concept)
+        params = concept.params or {}
+        pp = Preprocess.from_json(params.get("preprocess"))
+
+        def series(factor: float) -> DemoSeries:
+            return demo_series(demo, roles, dynamic=dynamic, params=scaled_params(params.get("features"), factor), pp=pp)
+    ds = series(1.0)
+    near = [series(1.0 + m) for m in ((-margin, margin) if margin > 0 and concept.confirmed else ())]
+    held = tuple((p, max(_held_fraction(p, d) for d in (ds, *near))) for p in concept.confirmed)
+    return held, tuple((p, _held_fraction(p, ds)) for p in concept.preferred)
+
+
 def recognize(concept: Concept, demo: Demonstration, min_fraction: float = RECOGNITION_TOLERANCE,
-              min_agreement: float = PREFERRED_AGREEMENT) -> Recognition:
+              min_agreement: float = PREFERRED_AGREEMENT, margin: float = RECOGNITION_MARGIN) -> Recognition:
     """Whether `demo` is an instance of the concept, under the concept's own noise handling:
-    every confirmed pattern holds (durative ones on `min_fraction` of the key frames), and so
-    do at least `min_agreement` of the patterns the teaching demonstrations showed but nobody
-    was asked about."""
-    roles, dynamic = concept_roles(concept)
-    params = concept.params or {}
-    pp = Preprocess.from_json(params.get("preprocess"))
-    ds = demo_series(demo, roles, dynamic=dynamic, params=params.get("features"), pp=pp)
-    held = tuple((p, _held_fraction(p, ds)) for p in concept.confirmed)
+    every confirmed pattern holds (durative ones on `min_fraction` of the key frames, with the
+    features' length thresholds `margin` either way), and so do at least `min_agreement` of the
+    patterns the teaching demonstrations showed but nobody was asked about."""
+    held, pref = held_fractions(concept, demo, margin)
     failed = tuple(p for p, f in held if not fraction_ok(p, f, min_fraction))
-    pref = [fraction_ok(p, _held_fraction(p, ds), min_fraction) for p in concept.preferred]
+    pref_ok = [fraction_ok(p, f, min_fraction) for p, f in pref]
     score = (len(held) - len(failed)) / len(held) if held else 0.0
-    return Recognition(concept.name, score, held, failed, float(np.mean(pref)) if pref else 1.0, min_agreement)
+    return Recognition(concept.name, score, held, failed, float(np.mean(pref_ok)) if pref_ok else 1.0, min_agreement)
 
 
 def _one_pair(p: Pattern, s: np.ndarray) -> tuple[float, int]:

@@ -56,6 +56,18 @@ def learn_params(overrides: Mapping[str, Mapping[str, Any]] | None = None) -> di
     return out
 
 
+def scaled_params(overrides: Mapping[str, Mapping[str, Any]] | None, factor: float) -> dict[str, dict[str, Any]]:
+    """learn_params(overrides) with every length parameter of every feature (distance bounds,
+    motion quanta; FeatureType.length_params) multiplied by `factor`."""
+    out = learn_params(overrides)
+    for feature in F.FEATURES:
+        for name in feature.length_params:
+            value = out.get(feature.name, {}).get(name, feature.defaults[name])
+            value = tuple(v * factor for v in value) if isinstance(value, (tuple, list)) else value * factor
+            out.setdefault(feature.name, {})[name] = value
+    return out
+
+
 # -- operators on codes -------------------------------------------------------
 
 def compare(op: str, a: np.ndarray, b: np.ndarray) -> np.ndarray:
