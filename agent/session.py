@@ -24,7 +24,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from agent.core.concepts import Concept, Demonstration, DemoError, set_binding, set_members
+from agent.core.concepts import DYNAMIC_ROLES, Concept, Demonstration, DemoError, set_binding, set_members
 from agent.core.learner import Lesson, finish, start_lesson
 from agent.core.patterns import Mined
 from agent.core.preprocess import preprocess
@@ -557,6 +557,15 @@ class Session:
         name = pending.concept
         concept = self.store.get(name)
         if concept is not None:
+            missing = [r for r in concept.roles if r not in pending.binding and r not in DYNAMIC_ROLES]
+            if missing and "theme" in pending.binding:
+                # 'move the red block around': around which block? (not the planner's "role" words)
+                theme = pending.binding["theme"]
+                others = [o.id for o in scene_objects(self.scene) if o.id != theme]
+                self.pending = None
+                out.say(replies.which_other_block(name, noun_phrase(theme), noun_phrase(others[0]) if others else None),
+                        Act.INFORM, Expects.UTTERANCE)
+                return
             self._go(out, Event.KNOWN_CONCEPT)
             self._perform(out, concept)
             return

@@ -84,6 +84,13 @@ def confirm_perform(action: str) -> str:
     return f"OK. Let me {action}."
 
 
+def which_other_block(concept: str, theme: str, example: str | None) -> str:
+    """A known action asked for without the block it is done relative to ('move the red block around')."""
+    a = words(concept)
+    ask = f"Which block should I move {theme} {a}?"
+    return ask + (f" Say, for example, 'move {theme} {a} {example}'." if example else "")
+
+
 def performed(action: str, ok: bool, message: str = "") -> str:
     """The perform_done report."""
     if ok:

@@ -116,6 +116,11 @@ def test_session_learns_stores_and_performs(make_session, store, performer):
     (r,) = play(s, [("slide the red block around the green block", [("perform_start", "none"), ("perform_done", "utterance")])])
     assert [(t.previous.value, t.state.value) for t in r.transitions] == [("idle", "performing"), ("performing", "idle")]
     assert r.texts[0] == "OK. Let me slide the red block around the green block."
+    # a known action without the block it goes round: asked in plain words, nothing performed
+    (r,) = play(s, [("move the red block around", [("inform", "utterance")])])
+    assert r.texts == ["Which block should I move the red block around? Say, for example, "
+                       "'move the red block around the green block'."]
+    assert s.state is State.IDLE and "role" not in r.texts[0]
 
 
 def test_session_typed_demonstration(make_session, store):
