@@ -157,7 +157,7 @@ _SHORT: Mapping[tuple[str, str, str, str | None], str] = {
     ("step", "qdc", "=", None): "stays about the same distance from {y}",
     ("step", "qdc", ">=", None): "never gets farther from {y}",
     ("step", "qdc", "<=", None): "never gets closer to {y}",
-    ("step", "qtc_c1", "=", None): "keeps doing one thing relative to {y} (coming closer, or moving away)",
+    ("step", "qtc_c1", "=", None): "keeps doing one thing relative to {y} (coming closer, keeping its distance or moving away)",
     ("start_end", "qdc", ">", None): "ends closer to {y} than it started",
     ("start_end", "qdc", "<", None): "ends farther from {y} than it started",
     ("start_end", "qdc", "=", None): "ends about as far from {y} as it started",
