@@ -50,6 +50,10 @@ def test_commands_learn_with_a_teacher_program_writes_a_concept(tmp_path):
     recognize_files([f"{REAL}#SlideAround:Session1:1", f"{REAL}#SlideToward:Session1:1"], [str(out_path)], out=out)
     rows = [json.loads(line) for line in out.getvalue().splitlines()]
     assert rows[0]["instance_of"] == ["around"] and rows[1]["instance_of"] == []
+    # what did not hold, in plain words
+    (toward,) = rows[1]["scores"]
+    assert toward["why_not"] and all(w.startswith("the ") and "(" not in w for w in toward["why_not"])
+    assert len(toward["why_not"]) >= len(toward["failed"]) and rows[0]["scores"][0]["why_not"] == []
 
 
 def test_commands_learn_bad_input_names_the_problem(tmp_path):

@@ -12,8 +12,9 @@ from agent.cli import UsageError
 from agent.core.concepts import Concept, DemoError, PatternError
 from agent.core.learner import recognize
 from agent.demo_files import load_demos
+from nlg.questions import names_for, statement
 
-HELP = "score demonstrations against learned concepts (how many confirmed patterns hold)"
+HELP = "score demonstrations against learned concepts (how many confirmed patterns hold, and in words what did not)"
 
 
 def add_arguments(p) -> None:
@@ -53,9 +54,14 @@ def recognize_files(demo_specs: Sequence[str], concept_paths: Sequence[str], the
                 except DemoError as err:
                     raise UsageError(f"{demo.source}: {err}") from None
             results.sort(key=lambda r: -r.score)
+            names = names_for(demo.binding)
+            # what did not hold, in the words the questions used ("the red block is not always moving")
+            scores = [{**r.to_json(), "why_not": [statement(p, names, negative=True) for p in r.failed]
+                       + ([f"it keeps only {r.agreement:.0%} of what the teaching showed but nobody was asked about"]
+                          if r.agreement < r.min_agreement - 1e-9 else [])} for r in results]
             out.write(json.dumps({"demo": demo.source,
                                   "instance_of": [r.concept for r in results if r.is_instance],
-                                  "scores": [r.to_json() for r in results]}) + "\n")
+                                  "scores": scores}) + "\n")
     return 0
 
 
