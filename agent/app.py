@@ -141,6 +141,25 @@ class BusPerformer:
         self.local.close()
 
 
+def process_performer(seed: int, session: zenoh.Session | None, keys: Keys) -> Any:
+    """agent.perform_worker.ProcessPerformer: planning and checking in a child process; with a
+    `session`, executed by the sim peer on the bus (a world of the child's own when none answers)."""
+    from agent.perform_worker import ProcessPerformer
+
+    def world_for(scene: Scene, on_progress: Any) -> Any:
+        from sim.remote import RemoteWorld
+
+        try:
+            world = RemoteWorld(session, keys, on_progress=on_progress)
+            world.reset(scene)
+            return world
+        except (TimeoutError, RemoteError) as err:
+            _LOGGER.warning("no simulator on the bus (%s): performing in a local world", err)
+            return None
+
+    return ProcessPerformer(seed, world_for if session is not None else None)
+
+
 def make_performer(rng: np.random.Generator) -> WorldPerformer | None:
     """The performer, or None while agent.perform does not exist (the agent then says
     honestly that it cannot perform)."""
@@ -159,8 +178,12 @@ def open_agent(config: zenoh.Config, keys: Keys | None = None, *, store_path: st
                with_sim: bool = True, perform: bool = True, timeout_s: float = DEFAULT_TIMEOUT_S,
                scene: Mapping[str, Any] | None = None, instance: str | None = None,
                seed: int = 0, voice: bool = False, vosk_model: str | os.PathLike[str] | None = None,
-               speak: bool = True, may_teach: Callable[[str | None], bool] | None = None) -> Iterator[AgentApp]:
+               speak: bool = True, may_teach: Callable[[str | None], bool] | None = None,
+               perform_process: bool = False) -> Iterator[AgentApp]:
     """The whole service on one zenoh session, until the with block ends.
+
+    `perform_process`: plan and check performances in a child process (agent.perform_worker), so
+    that a performance does not hold up other sessions' text turns (`showme run` does).
 
     `voice`: also the speech adapter (agent.voice: Vosk in its child process on `vosk_model`,
     and, with `speak`, the tts peer speaking every turn)."""
@@ -177,7 +200,9 @@ def open_agent(config: zenoh.Config, keys: Keys | None = None, *, store_path: st
         parser = stack.enter_context(Parser())
         performer = make_performer(rng) if perform else None
         session = stack.enter_context(zenoh.open(config))
-        if performer is not None and with_sim:
+        if performer is not None and perform_process:
+            performer = process_performer(seed, session if with_sim else None, keys).start()
+        elif performer is not None and with_sim:
             performer = BusPerformer(performer.perform_fn, rng, session, keys)
         sim = None
         if with_sim:

@@ -12,9 +12,11 @@ to it over zenoh on loopback from this process, one thread per dialogue session:
 
 Prints p50, p95 and max of the text turns (ms) for 1 and 2, their ratio, and the throughputs; the
 machine's load average goes with the figures (timings on a shared machine are noisy: compare the
-ratios of one run).
+ratios of one run). `showme run` plans performances in a child process (agent.perform_worker);
+with --compare, phases 1 and 2 are run again, in the same invocation, against a `showme run
+--perform-in-process` (the planner on the agent's own threads), for the ratio between the two.
 
-    .venv/bin/python bench/service.py [--seconds 20] [--sessions 20] [--many 100]
+    .venv/bin/python bench/service.py [--seconds 20] [--sessions 20] [--many 100] [--compare]
 """
 
 from __future__ import annotations
@@ -131,28 +133,47 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--many", type=int, default=100, help="sessions for the second throughput figure")
     ap.add_argument("--pause", type=float, default=1.0,
                     help="mean seconds between a chatting session's turns in phases 1 and 2 (a person's pace)")
+    ap.add_argument("--compare", action="store_true",
+                    help="also phases 1 and 2 against `showme run --perform-in-process`")
     args = ap.parse_args(argv)
+    results = {}
+    for label, extra in [("child process", []), ("in process", ["--perform-in-process"])][:2 if args.compare else 1]:
+        print(f"--- showme run {' '.join(extra)} (performances planned {label})", flush=True)
+        got = _with_agent(extra, lambda session: _bench(session, args, full=not results))
+        if got is None:
+            return 1
+        results[label] = got
+    if args.compare:
+        a, b = results["child process"], results["in process"]
+        print(f"p95 of text turns while one performs: {a['performing']['p95_ms']:.1f} ms (child process) vs "
+              f"{b['performing']['p95_ms']:.1f} ms (in process), ratio {a['performing']['p95_ms'] / b['performing']['p95_ms']:.2f}")
+        print(json.dumps({"compare": results}))
+    return 0
+
+
+def _with_agent(extra: list[str], body) -> dict | None:
+    """body(session) against a `showme run` of its own (a fresh store), in its own process."""
     port = free_port()
     with tempfile.TemporaryDirectory() as tmp:
         log = open(Path(tmp) / "agent.log", "w")
         showme = str(Path(sys.executable).with_name("showme"))
         agent = subprocess.Popen([showme, "run", "--listen", f"tcp/127.0.0.1:{port}", "--store",
-                                  str(Path(tmp) / "c.db"), "--instance", "bench"], stdout=subprocess.PIPE,
+                                  str(Path(tmp) / "c.db"), "--instance", "bench", *extra], stdout=subprocess.PIPE,
                                  stderr=log, text=True)
         try:
             if not agent.stdout.readline():
                 print(Path(tmp, "agent.log").read_text()[-3000:], file=sys.stderr)
-                return 1
+                return None
             with zenoh.open(loopback_config(connect=[f"tcp/127.0.0.1:{port}"])) as session:
                 wait_until(lambda: any(r == "agent" for r, _ in alive_peers(session, KEYS)), 30, "the agent")
-                return _bench(session, args)
+                return body(session)
         finally:
             agent.terminate()
             agent.wait(timeout=60)
             log.close()
 
 
-def _bench(session: zenoh.Session, args: argparse.Namespace) -> int:
+def _bench(session: zenoh.Session, args: argparse.Namespace, full: bool = True) -> dict:
     teacher = Client(session)
     teacher.say("Can you move the red block around the green block?")
     teacher.show(synthetic.around(clockwise=True, wobble=0.25))
@@ -183,14 +204,21 @@ def _bench(session: zenoh.Session, args: argparse.Namespace) -> int:
     stop.set()
     performer.join(180)
 
+    q, b = figures(quiet), figures(busy)
+    load = os.getloadavg()
+    if not full:
+        for c in clients + [teacher]:
+            c.close()
+        print(f"load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f} on {os.cpu_count()} cores")
+        print(f"text turns, ms: quiet p50 {q['p50_ms']:.1f} p95 {q['p95_ms']:.1f}; while one performs p50 "
+              f"{b['p50_ms']:.1f} p95 {b['p95_ms']:.1f} max {b['max_ms']:.1f} ({len(performances)} performances)")
+        return {"quiet": q, "performing": b, "n_performances": len(performances), "load": [round(x, 1) for x in load]}
     _lat, quiet_rate = run_chat(clients, args.seconds)
     many = clients + [Client(session) for _ in range(max(0, args.many - len(clients)))]
     _lat_many, many_rate = run_chat(many, args.seconds)
     for c in many + [teacher]:
         c.close()
 
-    q, b = figures(quiet), figures(busy)
-    load = os.getloadavg()
     print(f"load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f} on {os.cpu_count()} cores")
     print(f"{'text turns, ms':34} {'n':>6} {'p50':>8} {'p95':>8} {'max':>8}")
     print(f"{f'{args.sessions} sessions, a turn every ~{args.pause:g} s':34} {q['n']:6d} {q['p50_ms']:8.1f} {q['p95_ms']:8.1f} {q['max_ms']:8.1f}")
@@ -199,10 +227,11 @@ def _bench(session: zenoh.Session, args: argparse.Namespace) -> int:
     print(f"p95 ratio performing/quiet: {b['p95_ms'] / q['p95_ms']:.2f}")
     print(f"throughput, back to back: {quiet_rate:.0f} turns/s with {args.sessions} sessions, "
           f"{many_rate:.0f} turns/s with {len(many)}")
-    print(json.dumps({"quiet": q, "performing": b, "n_performances": len(performances),
-                      "throughput": {str(args.sessions): round(quiet_rate, 1), str(len(many)): round(many_rate, 1)},
-                      "load": [round(x, 1) for x in load]}))
-    return 0
+    out = {"quiet": q, "performing": b, "n_performances": len(performances),
+           "throughput": {str(args.sessions): round(quiet_rate, 1), str(len(many)): round(many_rate, 1)},
+           "load": [round(x, 1) for x in load]}
+    print(json.dumps(out))
+    return out
 
 
 if __name__ == "__main__":

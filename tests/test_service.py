@@ -4,6 +4,8 @@ agents on one bus owning each session once and sharing what they learn, one writ
 
 import contextlib
 import json
+import os
+import signal
 import threading
 import time
 
@@ -111,13 +113,16 @@ def test_sessions_per_client_and_in_all_are_limited(zenoh_pair, parser, store, c
 def test_one_performs_while_the_others_chat(tmp_path):
     """Twenty sessions on the whole service (sim peer, performer, store): while one session
     performs, every other session's text turns are answered; the announcement comes before the
-    performance, progress while it runs (timings are bench/service.py's business)."""
+    performance, progress while it runs (timings are bench/service.py's business). As in `showme
+    run`, the performance is planned in a child process and executed by the sim peer; a child
+    that dies is replaced at the next performance."""
     from agent.app import open_agent
 
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    with open_agent(loopback_config(listen=[endpoint]), KEYS, store_path=tmp_path / "c.db") as app, \
+    with open_agent(loopback_config(listen=[endpoint]), KEYS, store_path=tmp_path / "c.db",
+                    perform_process=True) as app, \
             zenoh.open(loopback_config(connect=[endpoint])) as session:
-        assert app.can_perform
+        assert app.can_perform and app.performer.pid not in (None, os.getpid())
         with DialogueClient(session, KEYS, timeout_s=120) as teacher, \
                 Inbox(session, KEYS.dialogue_progress(ANY)) as progress:
             teacher.say("Can you move the red block around the green block?")
@@ -166,6 +171,11 @@ def test_one_performs_while_the_others_chat(tmp_path):
                 during = {sid: [r for s, r in ts if s >= t_start and r <= t_end] for sid, ts in times.items()}
                 assert all(during.values()), {s: len(v) for s, v in during.items()}
                 assert sum(map(len, during.values())) >= 2 * len(chatters)
+                assert app.performer.last.ok and app.performer.n_started == 1
+                os.kill(app.performer.pid, signal.SIGKILL)
+                turns = teacher.say("do it again")
+                assert turns[-1].text.startswith("Done"), turns[-1].text
+                assert app.performer.n_started == 2
             finally:
                 for c in chatters:
                     c.__exit__(None, None, None)

@@ -23,6 +23,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="concept store (SQLite; default $SHOWME_STORE or ~/.local/share/showme/concepts.db)")
     parser.add_argument("--no-sim", action="store_true", help="do not start the simulator peer in this process")
     parser.add_argument("--no-perform", action="store_true", help="learn but do not perform (no pybullet world)")
+    parser.add_argument("--perform-in-process", action="store_true",
+                        help="plan performances in the agent's process (by default a child process plans them, so "
+                             "that a performance does not slow other sessions' turns)")
     parser.add_argument("--timeout", type=float, default=300.0, metavar="SECONDS",
                         help="a session waiting this long for the user goes back to idle (default %(default)s)")
     parser.add_argument("--scene", metavar="FILE", help="scene JSON conversations start in (docs/scene.md)")
@@ -45,18 +48,20 @@ def serve(config: Any, keys: Any, *, store_path: str | None, with_sim: bool = Tr
           timeout_s: float = 300.0, scene: Any = None, instance: str | None = None,
           ready: Callable[[Any], None] | None = None, stop: threading.Event | None = None,
           voice: bool = False, vosk_model: str | None = None, web: dict[str, Any] | None = None,
-          may_teach: Any = None) -> int:
+          may_teach: Any = None, perform_process: bool = True) -> int:
     """Run the service until `stop` is set, SIGTERM or KeyboardInterrupt; `ready(app)` once it serves.
 
     `web`: also serve the browser page (agent.web.server.WebServer's host and port) as app.web.
-    `may_teach(owner)`: whether sessions of that owner may teach and forget (the secure profile's roles)."""
+    `may_teach(owner)`: whether sessions of that owner may teach and forget (the secure profile's roles).
+    `perform_process`: plan performances in a child process (agent.perform_worker), off the text turns' way."""
     from agent.app import open_agent
 
     from agent.bus.node import stop_on_sigterm, wait_for_stop
 
     stop = stop_on_sigterm(stop)
     with open_agent(config, keys, store_path=store_path, with_sim=with_sim, perform=perform, timeout_s=timeout_s,
-                    scene=scene, instance=instance, voice=voice, vosk_model=vosk_model, may_teach=may_teach) as app, \
+                    scene=scene, instance=instance, voice=voice, vosk_model=vosk_model, may_teach=may_teach,
+                    perform_process=perform_process) as app, \
             contextlib.ExitStack() as page:
         if web is not None:
             from agent.web.server import WebServer, bus_on
@@ -123,7 +128,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         return serve(config, keys, store_path=args.store, with_sim=not args.no_sim, perform=not args.no_perform,
                      timeout_s=args.timeout, scene=scene, instance=args.instance, ready=ready,
-                     voice=args.voice, vosk_model=args.vosk_model, web=web, may_teach=may_teach)
+                     voice=args.voice, vosk_model=args.vosk_model, web=web, may_teach=may_teach,
+                     perform_process=not args.perform_in_process)
     except StoreError as err:  # e.g. another agent writes this store
         print(f"showme run: {err.message}", file=sys.stderr)
         return 1

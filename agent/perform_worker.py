@@ -1,0 +1,207 @@
+"""Performances in a process of their own (issue 11: one session's planning never slows another's
+text turns).
+
+Planning and checking a performance (agent.perform.perform) is seconds of Python and numpy that
+holds the interpreter lock: run in the agent's process, it makes every other session's text
+turns wait for the lock. `ProcessPerformer` runs it in a child process
+(`python -m agent.perform_worker`, pickled messages on a socket pair). The child never touches the bus: the world's three calls (reset, state, execute) come
+back over the pipe and run here, on the sim peer the clients see (sim.remote.RemoteWorld, with
+its progress) -- or, when no sim peer answers, the child performs in a pybullet world of its
+own. A child that dies is started again for the next performance; the one it was doing fails
+with a RuntimeError (the session tells the person it could not do it)."""
+
+from __future__ import annotations
+
+import logging
+import os
+import pickle
+import socket
+import subprocess
+import sys
+import threading
+from collections.abc import Callable
+from multiprocessing.connection import Connection
+from pathlib import Path
+from typing import Any
+
+_LOGGER = logging.getLogger(__name__)
+
+PERFORM_TIMEOUT_S = 600.0
+"""A performance that has not finished after this long is given up (the child is restarted)."""
+
+
+def _sendable(err: BaseException) -> BaseException:
+    """The exception itself when it pickles, else a RuntimeError that says what it was."""
+    try:
+        pickle.loads(pickle.dumps(err))
+        return err
+    except Exception:
+        return RuntimeError(f"{type(err).__name__}: {err}")
+
+
+class _WorldOverPipe:
+    """The parent's world, used like sim.world.World / RemoteWorld by agent.perform in the child."""
+
+    def __init__(self, conn: Any) -> None:
+        self._conn = conn
+
+    def _call(self, name: str, *args: Any) -> Any:
+        self._conn.send(("call", name, args))
+        kind, value = self._conn.recv()
+        if kind == "err":
+            raise value
+        return value
+
+    def reset(self, scene: Any) -> None:
+        self._call("reset", scene)
+
+    def state(self) -> Any:
+        return self._call("state")
+
+    def execute(self, steps: Any) -> Any:
+        return self._call("execute", list(steps))
+
+
+def _serve(conn: Any, seed: int) -> None:
+    """The child: perform what the parent sends until it says stop or goes away."""
+    import numpy as np
+
+    from agent import perform as perform_mod
+
+    rng = np.random.default_rng(seed)
+    own_world = None
+    try:
+        while True:
+            try:
+                msg = conn.recv()
+            except (EOFError, OSError):
+                return  # the parent is gone (even by kill -9): so is this process
+            if msg[0] != "perform":
+                return
+            _, concept, scene, binding, over_pipe = msg
+            try:
+                if over_pipe:
+                    world: Any = _WorldOverPipe(conn)
+                else:
+                    if own_world is None:
+                        from sim.world import World
+
+                        own_world = World().__enter__()
+                    world = own_world
+                conn.send(("done", perform_mod.perform(concept, scene, binding, world, rng)))
+            except (EOFError, OSError):
+                return
+            except Exception as err:
+                conn.send(("failed", _sendable(err)))
+    finally:
+        if own_world is not None:
+            own_world.__exit__(None, None, None)
+
+
+class ProcessPerformer:
+    """A Performer (agent.session) that plans and checks in a child process.
+
+    `world_for(scene, on_progress)` gives the world to execute in here (a RemoteWorld reset to
+    the scene, say), or None to let the child use a pybullet world of its own. Performances take turns."""
+
+    reports_progress = True
+    """__call__ takes on_progress (passed to world_for)."""
+
+    def __init__(self, seed: int, world_for: Callable[[Any, Any], Any] | None = None,
+                 timeout_s: float = PERFORM_TIMEOUT_S) -> None:
+        self.seed = seed
+        self.world_for = world_for
+        self.timeout_s = timeout_s
+        self.last: Any = None
+        """The latest PerformResult (what the agent just did: plan, execution, check)."""
+        self.n_started = 0
+        """Child processes started so far (1 unless one died)."""
+        self._lock = threading.Lock()
+        self._proc: Any = None
+        self._conn: Any = None
+
+    @property
+    def pid(self) -> int | None:
+        """The child's process id (None before the first performance or `start`)."""
+        return None if self._proc is None else self._proc.pid
+
+    def start(self) -> "ProcessPerformer":
+        """Start the child now (else at the first performance)."""
+        with self._lock:
+            self._ensure()
+        return self
+
+    def _ensure(self) -> None:
+        if self._proc is not None and self._proc.poll() is None:
+            return
+        self._drop()
+        mine, theirs = socket.socketpair()
+        root = str(Path(__file__).resolve().parents[1])  # this checkout's packages, wherever it is
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p)}
+        self._proc = subprocess.Popen([sys.executable, "-m", "agent.perform_worker", str(theirs.fileno()),
+                                       str(self.seed + self.n_started)], pass_fds=(theirs.fileno(),), env=env,
+                                      stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL)  # stdout: the service's
+        theirs.close()
+        self._conn = Connection(mine.detach())
+        self.n_started += 1
+
+    def _drop(self) -> None:
+        if self._conn is not None:
+            self._conn.close()
+        if self._proc is not None:
+            if self._proc.poll() is None:
+                self._proc.kill()
+            self._proc.wait(10)
+        self._proc = self._conn = None
+
+    def __call__(self, concept: Any, scene: Any, binding: Any, on_progress: Any = None) -> Any:
+        world = self.world_for(scene, on_progress) if self.world_for is not None else None
+        with self._lock:
+            self._ensure()
+            conn = self._conn
+            try:
+                conn.send(("perform", concept, scene, dict(binding), world is not None))
+                while True:
+                    if not conn.poll(self.timeout_s):
+                        raise TimeoutError(f"no performance within {self.timeout_s:g} s")
+                    msg = conn.recv()
+                    if msg[0] == "call":
+                        try:
+                            reply: tuple[str, Any] = ("ok", getattr(world, msg[1])(*msg[2]))
+                        except Exception as err:
+                            reply = ("err", _sendable(err))
+                        conn.send(reply)
+                    elif msg[0] == "done":
+                        self.last = msg[1]
+                        return self.last
+                    else:
+                        raise msg[1]
+            except (EOFError, OSError, TimeoutError) as err:
+                _LOGGER.error("the performing process failed (%s): starting another", err)
+                self._drop()
+                raise RuntimeError("the performing process stopped") from err
+
+    def close(self) -> None:
+        with self._lock:
+            if self._conn is not None:
+                try:
+                    self._conn.send(("stop",))
+                except OSError:
+                    pass
+                try:
+                    self._proc.wait(10)
+                except subprocess.TimeoutExpired:
+                    pass
+            self._drop()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m agent.perform_worker FD SEED`: the child's side, on the socket FD."""
+    args = sys.argv[1:] if argv is None else argv
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s perform-worker %(name)s: %(message)s")
+    _serve(Connection(int(args[0])), int(args[1]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
