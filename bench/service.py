@@ -177,10 +177,11 @@ def _bench(session: zenoh.Session, args: argparse.Namespace, full: bool = True) 
     teacher = Client(session)
     teacher.say("Can you move the red block around the green block?")
     teacher.show(synthetic.around(clockwise=True, wobble=0.25))
-    for _ in range(4):
-        teacher.say("yes")
-    t0 = time.perf_counter()
-    done = teacher.say("that's enough questions")
+    while True:  # "yes" to whatever it asks; the last answer's reply is the first performance
+        t0 = time.perf_counter()
+        done = teacher.say("yes")
+        if done[-1].expects != Expects.YES_NO:
+            break
     perform_s = time.perf_counter() - t0
     print(f"taught 'around'; the first performance: {done[-1].text!r} in {perform_s:.1f} s", flush=True)
 

@@ -171,11 +171,11 @@ def test_one_performs_while_the_others_chat(tmp_path):
                 during = {sid: [r for s, r in ts if s >= t_start and r <= t_end] for sid, ts in times.items()}
                 assert all(during.values()), {s: len(v) for s, v in during.items()}
                 assert sum(map(len, during.values())) >= 2 * len(chatters)
-                assert app.performer.last.ok and app.performer.n_started == 1
+                assert app.performer.last.execution is not None and app.performer.n_started == 1  # by the sim peer
                 os.kill(app.performer.pid, signal.SIGKILL)
                 turns = teacher.say("do it again")
-                assert turns[-1].text.startswith("Done"), turns[-1].text
-                assert app.performer.n_started == 2
+                assert turns[-1].act.value == "perform_done" and app.performer.n_started == 2
+                assert app.performer.last.execution is not None and "stopped" not in turns[-1].text, turns[-1].text
             finally:
                 for c in chatters:
                     c.__exit__(None, None, None)
