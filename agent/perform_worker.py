@@ -26,6 +26,10 @@ from typing import Any
 
 _LOGGER = logging.getLogger(__name__)
 
+NICE = 10
+"""How much the child yields the processor to the agent's process (os.nice): a text turn is
+someone waiting; a performance takes seconds anyway."""
+
 PERFORM_TIMEOUT_S = 600.0
 """A performance that has not finished after this long is given up (the child is restarted)."""
 
@@ -198,6 +202,10 @@ class ProcessPerformer:
 def main(argv: list[str] | None = None) -> int:
     """`python -m agent.perform_worker FD SEED`: the child's side, on the socket FD."""
     args = sys.argv[1:] if argv is None else argv
+    try:
+        os.nice(NICE)
+    except OSError as err:  # not allowed here: the same priority as the agent
+        _LOGGER.warning("cannot lower the performing process's priority: %s", err)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s perform-worker %(name)s: %(message)s")
     _serve(Connection(int(args[0])), int(args[1]))
     return 0
