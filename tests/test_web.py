@@ -171,9 +171,38 @@ def _swept_angle(frames, theme="red", landmark="green") -> tuple[float, np.ndarr
     return float(angles[-1] - angles[0]), np.linalg.norm(rel, axis=1)
 
 
-def _truthful(text: str, n_answered: int) -> str:
+def _truthful(text: str, n_answered: int, question: dict | None = None) -> str:
     """The teacher who showed a clockwise circle: yes to what it showed, 'that's enough' after four."""
     return "that's enough" if n_answered >= 4 else "yes"
+
+
+class _MovingDoesNotMatter:
+    """The teacher who showed a clockwise circle but does not mean "the red block keeps moving" (it
+    may stop on the way): no to the grouped question that says so, and in the "which part is
+    wrong?" panel clicks that part (after changing its mind once about another); yes to the rest."""
+
+    def __init__(self) -> None:
+        self.picked: list[int] | None = None
+
+    def __call__(self, text: str, n_answered: int, question: dict | None) -> str | list[int]:
+        moving = [k for k, part in enumerate((question or {}).get("parts") or [], start=1)
+                  if "red block is always moving" in part]
+        if question and question["kind"] == "which" and moving:
+            self.picked = moving
+            other = next(k for k in range(1, len(question["parts"]) + 1) if k not in moving)
+            return [other, *moving, other]  # clicked, then clicked again: not wrong after all
+        if question and question["kind"] == "group" and moving and self.picked is None:
+            return "no"
+        return _truthful(text, n_answered)
+
+
+def _wait_done(user) -> None:
+    """Until the performance's "Done" turn; what was said so far when it does not come."""
+    try:
+        user.wait("s.turns.filter(t => t.who === 'agent').slice(-1)[0].text.startsWith('Done')")
+    except Exception as err:
+        said = [f"{t['who']}: {t['text']}" for t in user.state("turns")]
+        raise AssertionError(f"no 'Done' ({type(err).__name__}); the conversation:\n" + "\n".join(said)) from None
 
 
 def test_web_teach_around_by_typing_dragging_and_the_answer_buttons(web_factory, chromium, tmp_path):
@@ -201,18 +230,29 @@ def test_web_teach_around_by_typing_dragging_and_the_answer_buttons(web_factory,
     demo_trail = user.state("trail.red")
     user.page.click("#demo")
     user.wait("s.expects === 'yes_no'")
+    assert user.page.locator("#answers").is_visible()
     swept, dist = _swept_angle([{"objects": [{"id": "red", "x": x, "y": y}, {"id": "green", "x": 0.0, "y": 0.0}]}
                                 for x, y in demo_trail])
     assert swept < -1.8 * math.pi and np.ptp(dist) < 0.03  # the page saw red go round clockwise
     assert user.state("mode") == "asking"
     user.screenshot("question")
 
-    asked = user.answer_questions(_truthful)
-    # the paper's first questions, asked at once
+    # the paper's first questions, asked at once, shown as a list of parts
+    first = user.state("question")
+    assert first["kind"] == "group" and len(first["parts"]) >= 2
+    assert user.page.locator("#log > li.question").last.locator("ul.parts > li").all_inner_texts() == first["parts"]
+    assert user.page.locator("#which").is_hidden()
+    teacher = _MovingDoesNotMatter()
+    asked = user.answer_questions(teacher, which_shot="which")
     assert asked[0].startswith("So around means: the green block is always stationary, and the red block ")
+    assert asked[1].startswith("Which part is wrong?") and teacher.picked
+    said = [t["text"] for t in user.state("turns")]
+    wrong = said.index(asked[1]) + 1
+    assert said[wrong] == " and ".join(map(str, teacher.picked))  # what the clicks sent
+    assert said[wrong + 1].startswith("I see: the red block is not always moving"), said[wrong + 1]
     # the reply is complete with its expecting turn (docs/api.md); the state reaches idle before the
     # "Done" turn arrives, and the performance's own record comes just before it
-    user.wait("s.turns.filter(t => t.who === 'agent').slice(-1)[0].text.startsWith('Done')", 30_000)
+    _wait_done(user)
     user.wait("s.playing === 'performing'", 10_000)
     time.sleep(1.5)
     user.screenshot("performing")
@@ -340,7 +380,7 @@ def test_web_teach_around_by_voice_through_the_fake_microphone(web_factory, chro
     assert any(q.startswith("So around means: the green block is always stationary") for q in asked)
     # the reply is complete with its expecting turn (docs/api.md); the state reaches idle before the
     # "Done" turn arrives, and the performance's own record comes just before it
-    user.wait("s.turns.filter(t => t.who === 'agent').slice(-1)[0].text.startsWith('Done')", 30_000)
+    _wait_done(user)
     user.wait("s.playing === 'performing'", 10_000)
     swept, _ = _swept_angle(user.state("performance"))
     assert abs(swept) > 1.5 * math.pi

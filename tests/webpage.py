@@ -115,20 +115,42 @@ class PageUser:
 
     # --- answering ----------------------------------------------------------------------------
 
-    def answer_questions(self, answer: Any, *, max_questions: int = 12) -> list[str]:
-        """While a question is open: `answer(question_text, n_answered)` -> the button's text
-        (yes, no, I don't know, that's enough), clicked; the questions asked, in order."""
+    def question_open(self) -> bool:
+        """A yes/no question, or the "which part is wrong?" follow-up of a grouped one, waits."""
+        return self.page.evaluate("(() => { const s = window.showme; return s.expects === 'yes_no' || "
+                                  "(s.expects !== 'none' && !!s.question && s.question.kind === 'which'); })()")
+
+    def answer_questions(self, answer: Any, *, max_questions: int = 12, which_shot: str | None = None) -> list[str]:
+        """While a question is open: `answer(question_text, n_answered, question)` -> the button's text
+        (yes, no, I don't know, that's enough), clicked; for a "which part is wrong?" question a list
+        of the wrong parts' numbers (1-based), each clicked in the panel, then Send. The questions
+        asked, in order (a screenshot named `which_shot` of the first panel with its parts clicked)."""
         asked: list[str] = []
-        while self.state("expects") == "yes_no" and len(asked) < max_questions:
+        while self.question_open() and len(asked) < max_questions:
             text = self.last_agent_text()
+            question = self.state("question")
             asked.append(text)
             n = self.n_agent_turns()
-            choice = answer(text, len(asked) - 1)
-            self.page.click(f'#answers button[data-say="{choice}"]')
+            choice = answer(text, len(asked) - 1, question)
+            if isinstance(choice, str):
+                self.page.click(f'#answers:not([hidden]) button[data-say="{choice}"], '
+                                f'#which:not([hidden]) button[data-say="{choice}"]')
+            else:
+                self.pick_parts(choice, shot=which_shot)
+                which_shot = None
             self.wait(f"s.turns.filter(t => t.who === 'agent').length > {n} && "
-                      f"(s.expects !== 'yes_no' || s.turns.slice(-1)[0].who === 'agent')")
+                      f"(s.expects === 'none' || s.turns.slice(-1)[0].who === 'agent')")
             self.wait("s.expects !== 'none' || s.playing || s.state === 'idle'")
         return asked
+
+    def pick_parts(self, numbers: list[int], shot: str | None = None) -> None:
+        """Click the parts `numbers` (1-based, a part clicked twice is clicked off again) in the
+        "which part is wrong?" panel, then Send (a screenshot named `shot` just before)."""
+        for k in numbers:
+            self.page.click(f'#which-parts button[data-part="{k}"]')
+        if shot:
+            self.screenshot(shot)
+        self.page.click("#which-send")
 
     # --- talking ------------------------------------------------------------------------------
 

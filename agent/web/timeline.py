@@ -62,7 +62,8 @@ def timeline(demo: Demonstration, questions: Sequence[tuple[str, Mapping[str, An
         bound = tuple(sorted(binding.items()))
         key = (feature, roles, bound)
         if key in rows:
-            rows[key]["questions"].append(text)
+            if text not in rows[key]["questions"]:  # "which part is wrong?" says the group's parts again
+                rows[key]["questions"].append(text)
             continue
         if bound not in cache:
             if any(obj not in demo.objects for obj in binding.values()):

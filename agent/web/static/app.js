@@ -30,6 +30,8 @@ const app = {
   performance: [],        // the last performance's frames
   playing: null,          // "performing" | "replaying" | null
   turns: [],              // [{who, text, act, expects}]
+  question: null,         // the open question's object (docs/api.md): kind pattern | group | which, parts
+  picked: [],             // of a "which" question: the 0-based parts clicked as wrong
   heard: [],              // [{text, final}]: what speech recognition made of the talk button
   played: 0,              // spoken replies played
   speechQueue: [],
@@ -52,7 +54,7 @@ function connect() {
   ws.onopen = () => {
     app.connected = true; retryMs = 500;
     // the server replays the conversation when it takes this tab's up again; a new one starts empty
-    app.turns = []; app.expects = "none"; app.state = "idle";
+    app.turns = []; app.expects = "none"; app.state = "idle"; app.question = null; app.picked = []; whichLi = null;
     for (const li of [...$("log").children].slice(1)) li.remove();
     render();
   };
@@ -107,26 +109,90 @@ function receive(msg) {
 }
 
 function onTurn(turn) {
+  const q = turn.question || null;
   if (turn.text) {
-    addTurn("agent", turn.text, { question: turn.expects === "yes_no", done: turn.act === "perform_done" });
+    addTurn("agent", turn.text, { question: turn.expects === "yes_no" || (q && q.kind === "which"),
+      done: turn.act === "perform_done", parts: q && q.parts && q.parts.length ? q : null });
   }
   app.expects = turn.expects;
+  if (q !== app.question) { app.question = q; app.picked = []; renderWhich(); }
   if (turn.act === "perform_done" || turn.act === "ask_confirm" || turn.act === "explain") askKnows();
 }
 
 // --- the conversation ------------------------------------------------------------------------
 
 function addTurn(who, text, opts = {}) {
-  app.turns.push({ who, text, ...opts });
+  app.turns.push({ who, text, ...opts, parts: opts.parts ? opts.parts.parts : undefined });
   const li = document.createElement("li");
   li.className = who + (opts.question ? " question" : "") + (opts.done ? " done" : "") + (opts.spoken ? " spoken" : "");
   const name = document.createElement("span");
   name.className = "who";
   name.textContent = who === "agent" ? "showme" : "you";
-  li.append(name, document.createTextNode(text));
+  li.append(name);
+  if (opts.parts) {
+    li.append(...questionParts(text, opts.parts));
+    if (opts.parts.kind === "which") { if (whichLi) whichLi.classList.remove("open"); whichLi = li; }
+  }
+  else li.append(document.createTextNode(text));
   $("log").append(li);
   li.scrollIntoView({ block: "nearest" });
 }
+
+// A grouped question ("So around means: A, and B. Is that right?") or its follow-up ("Which part is
+// wrong? 1: A; 2: B. Say the numbers ...") shown as its lead, the parts as a list, and its last sentence.
+function questionParts(text, q) {
+  const which = q.kind === "which";
+  const lead = which ? text.slice(0, text.indexOf("?") + 1) : text.slice(0, text.indexOf(": ") + 1);
+  const end = text.slice(text.lastIndexOf(". ") + 2);
+  const shaped = lead && end && end !== text && (which ? text.startsWith("Which") : end.endsWith("?"));
+  const list = document.createElement(which ? "ol" : "ul");
+  list.className = "parts";
+  for (const part of q.parts) {
+    const item = document.createElement("li");
+    item.textContent = part;
+    list.append(item);
+  }
+  if (!shaped) return [document.createTextNode(text), list];  // another wording: all of it, then the parts
+  const tail = document.createElement("span");
+  tail.className = "parts-end";
+  tail.textContent = end;
+  return [document.createTextNode(lead), list, tail];
+}
+
+// "2", "1 and 3", "1, 2 and 4": what the "which" panel sends for the parts clicked (nlu/parts.py reads it)
+function numbersInWords(picked) {
+  const n = [...picked].sort((a, b) => a - b).map((k) => String(k + 1));
+  return n.length < 2 ? n.join("") : `${n.slice(0, -1).join(", ")} and ${n[n.length - 1]}`;
+}
+
+function renderWhich() {
+  const box = $("which-parts");
+  box.replaceChildren();
+  const q = app.question;
+  if (!q || q.kind !== "which") return;
+  q.parts.forEach((part, k) => {
+    const b = document.createElement("button");
+    b.type = "button";
+    b.className = "btn part";
+    b.dataset.part = String(k + 1);
+    b.setAttribute("aria-pressed", "false");
+    const num = document.createElement("span");
+    num.className = "num";
+    num.textContent = String(k + 1);
+    b.append(num, document.createTextNode(part));
+    b.addEventListener("click", () => {
+      app.picked = app.picked.includes(k) ? app.picked.filter((j) => j !== k) : [...app.picked, k];
+      render();
+    });
+    box.append(b);
+  });
+}
+
+$("which-send").addEventListener("click", () => {
+  if (app.picked.length) say(numbersInWords(app.picked));
+});
+
+let whichLi = null;  // the bubble of the last "which part is wrong?": its list folds while the panel shows the parts
 
 function addEvent(text) {
   const li = document.createElement("li");
@@ -159,7 +225,7 @@ $("say").addEventListener("submit", (e) => {
   say($("text").value);
   $("text").value = "";
 });
-for (const b of document.querySelectorAll("#answers button")) {
+for (const b of document.querySelectorAll("#answers button, #which button[data-say]")) {
   b.addEventListener("click", () => say(b.dataset.say));
 }
 
@@ -552,11 +618,13 @@ function renderNotes() {
   }
 }
 
+function whichOpen() { return !!(app.question && app.question.kind === "which" && app.expects !== "none"); }
+
 function mode() {
   if (app.recording) return ["demonstrating", "Demonstrating: drag a block, then press Done"];
   if (app.playing === "performing" || app.state === "performing") return ["performing", "Performing"];
   if (app.playing === "replaying") return ["replaying", "Replaying the last performance"];
-  if (app.expects === "yes_no") return ["asking", "A question for you"];
+  if (app.expects === "yes_no" || whichOpen()) return ["asking", "A question for you"];
   return ["waiting", STATE_WORDS[app.state] || "Waiting for you"];
 }
 
@@ -579,6 +647,23 @@ function render() {
     : "Drag a block with the mouse or a finger to move it.";
   $("replay").disabled = !app.performance.length || !!app.playing;
   $("answers").hidden = app.expects !== "yes_no";
+  const panel = !whichOpen();
+  if (whichLi) whichLi.classList.toggle("open", !panel);
+  if ($("which").hidden !== panel) {
+    $("which").hidden = panel;
+    const log = $("log");
+    log.scrollTop = log.scrollHeight;  // the panel took (or gave back) room: the last turn stays in view
+  }
+  for (const b of $("which-parts").children) {
+    const on = app.picked.includes(Number(b.dataset.part) - 1);
+    b.classList.toggle("on", on);
+    b.setAttribute("aria-pressed", String(on));
+  }
+  const send = $("which-send");
+  send.disabled = !app.picked.length;
+  send.textContent = app.picked.length
+    ? `Send: ${app.picked.length === 1 ? "part" : "parts"} ${numbersInWords(app.picked)} ${app.picked.length === 1 ? "is" : "are"} wrong`
+    : "Send (click the wrong parts first)";
   const tk = $("talk");
   tk.disabled = !app.status.asr || !app.sessionId;
   tk.classList.toggle("on", app.talking);
