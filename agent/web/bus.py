@@ -1,14 +1,21 @@
 """The web bridge's one door to zenoh: sessions, inputs, demonstrations, audio, the table, presence.
 
-Everything the page needs from the zenoh API (docs/api.md) goes through `WebBus`, so that
-switching to the client library (agent/client.py, issue 14) is one class. Zenoh callbacks only
-hand decoded values to the listener a caller registered (they must not block: zenoh-python
-docs/concepts.rst); the blocking calls (queries, waits) are plain methods that the web server runs
-in worker threads.
+Everything the page needs from the zenoh API (docs/api.md) goes through `WebBus`. The dialogue goes
+through the client library (agent/client.py, the one door for integrators): each tab's session is an
+`agent.client.AsyncConversation` (its turns, states, errors and transcripts in the agent's order,
+what it sends waits for the agent's subscriber), the concepts and the simulator's state are the
+client's queries. What the client library does not do stays here: the inputs others publish for the
+session (the speech recogniser's), the agent's spoken replies, the push-to-talk stream (sent as it
+is spoken, not as one buffer), the table's live poses, `sim/drag` and who is alive (pushed as it
+changes, not asked). Zenoh callbacks only hand decoded values to the listener a caller registered
+(they must not block: zenoh-python docs/concepts.rst); the blocking calls (queries, waits) are plain
+methods that the web server runs in worker threads.
 """
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import logging
 import threading
 import uuid
@@ -20,27 +27,19 @@ import zenoh
 
 from agent.bus.keys import Keys
 from agent.bus.messages import (
-    AsrTranscript,
     AudioKind,
-    ConceptDoc,
-    ConceptList,
     DemoMessage,
-    DialogueEnd,
     DialogueInput,
-    DialogueStartRequest,
-    DialogueState,
-    DialogueTurn,
     DragKind,
-    Error,
     MessageError,
-    Modality,
     ScenePoses,
     SimDrag,
     SimState,
     decode,
     encode,
 )
-from agent.bus.node import RELIABLE, Caller, RemoteError, publish
+from agent.bus.node import RELIABLE, Caller, RemoteError
+from agent.client import AgentError, AsyncClient, AsyncConversation, Client, NoAgentError
 from agent.voice import audio_attachment, parse_audio_attachment
 
 _LOGGER = logging.getLogger(__name__)
@@ -75,8 +74,9 @@ class _Speech:
 
 
 class SessionFeed:
-    """The subscriptions of one dialogue session (its keys only: a secure profile's ACL lets a user
-    read the sessions it opened, not every session)."""
+    """What the page shows of one dialogue session beyond the client library's events: the inputs
+    published for it (the speech recogniser's, another client's) and the agent's spoken replies
+    (its keys only: a secure profile's ACL lets a user read the sessions it opened, not every session)."""
 
     def __init__(self, session: zenoh.Session, keys: Keys, sid: str, on_event: Callable[[SessionEvent], None]) -> None:
         self.sid = sid
@@ -84,13 +84,7 @@ class SessionFeed:
         self._speech: dict[str, _Speech] = {}
         self._lock = threading.Lock()
         decoders: list[tuple[str, Callable[[zenoh.Sample], None]]] = [
-            (keys.dialogue_turn(sid), self._typed("turn", DialogueTurn)),
-            (keys.dialogue_state(sid), self._typed("state", DialogueState)),
             (keys.dialogue_input(sid), self._typed("input", DialogueInput)),
-            (keys.asr_partial(sid), self._typed("partial", AsrTranscript)),
-            (keys.asr_transcript(sid), self._typed("transcript", AsrTranscript)),
-            (keys.error("agent", sid), self._typed("error", Error)),
-            (keys.error("asr", sid), self._typed("error", Error)),
             (keys.tts_audio(sid), self._on_speech),
         ]
         self._subscribers = [session.declare_subscriber(key, handler) for key, handler in decoders]
@@ -132,6 +126,78 @@ class SessionFeed:
             except zenoh.ZError:
                 pass
         self._subscribers.clear()
+
+
+EVENT_KINDS = frozenset({"turn", "state", "error", "partial", "transcript"})
+"""The client library's events the page shows (agent.client.Event.kind)."""
+
+
+@contextlib.contextmanager
+def _agent_errors(what: str) -> Any:
+    """The client library's errors as the bridge's: nobody answering is BusUnavailable (`what` is
+    not running); an error reply is RemoteError, with the peer's own explanation."""
+    try:
+        yield
+    except NoAgentError:
+        raise BusUnavailable(f"{what} is not running") from None
+    except AgentError as err:
+        if err.code in ("timeout", "no_agent"):
+            raise BusUnavailable(f"{what} is not running") from None
+        raise RemoteError(err.error, err.key) from None
+
+
+class WebConversation:
+    """One tab's dialogue session: an `agent.client.AsyncConversation` whose events are handed to
+    `on_event` as they come (a task on the event loop), and a SessionFeed for the rest. Open, use
+    and close it on the event loop."""
+
+    def __init__(self, bus: "WebBus", on_event: Callable[[SessionEvent], None]) -> None:
+        self.bus = bus
+        self.on_event = on_event
+        self.conv: AsyncConversation | None = None
+        self.feed: SessionFeed | None = None
+        self._pump: asyncio.Task | None = None
+
+    @property
+    def sid(self) -> str:
+        return self.conv.sid
+
+    async def open(self) -> "WebConversation":
+        with _agent_errors("The agent"):
+            self.conv = await AsyncConversation(AsyncClient(self.bus.client)).open()
+        self.feed = await asyncio.to_thread(SessionFeed, self.bus.session, self.bus.keys, self.conv.sid,
+                                            self.on_event)
+        self._pump = asyncio.ensure_future(self._events())
+        return self
+
+    async def _events(self) -> None:
+        while True:
+            event = await self.conv.next_event(3600.0)
+            if event is not None and event.kind in EVENT_KINDS:
+                self.on_event(SessionEvent(event.kind, event.data, event.envelope.source))
+
+    async def say(self, text: str) -> None:
+        with _agent_errors("The agent"):
+            await self.conv.send(text)
+
+    async def show(self, demo: DemoMessage) -> None:
+        """A whole demonstration."""
+        with _agent_errors("The agent"):
+            await self.conv.send_demo(demo)
+
+    async def close(self, *, end: bool = True) -> None:
+        """Stop listening; with `end`, end the session at the agent too (dialogue/end)."""
+        if self._pump is not None:
+            self._pump.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._pump
+            self._pump = None
+        if self.feed is not None:
+            await asyncio.to_thread(self.feed.close)
+            self.feed = None
+        if self.conv is not None:
+            conv, self.conv = self.conv, None
+            await (conv.end() if end else conv.close())
 
 
 class AudioOut:
@@ -190,6 +256,8 @@ class WebBus:
         self.keys = keys or Keys()
         self.instance = instance or f"web-{default_instance()}"
         self.source = f"{ROLE}/{self.instance}"
+        self.client = Client(session, self.keys, timeout_s=QUERY_TIMEOUT_S, source=self.source)
+        """The client library on the same zenoh session: the dialogue, the concepts, the queries."""
         self.on_poses = on_poses
         self.on_presence = on_presence
         self._alive: set[tuple[str, str]] = set()
@@ -259,36 +327,10 @@ class WebBus:
 
     # --- dialogue --------------------------------------------------------------------------------
 
-    def _request(self, key: str, msg: Any = None, *, what: str, **kwargs: Any) -> list[Any]:
-        try:
-            with Caller(self.session, key, timeout_s=QUERY_TIMEOUT_S, match_timeout_s=2.0,
-                        source=self.source) as caller:
-                return caller.call(msg, **kwargs)
-        except TimeoutError:
-            raise BusUnavailable(f"{what} is not running") from None
-
-    def start_session(self) -> str:
-        """A new dialogue session with the agent; its id."""
-        (env,) = self._request(self.keys.dialogue_start(), DialogueStartRequest(session_id=None), what="The agent")
-        return env.data.session_id
-
-    def end_session(self, sid: str) -> None:
-        try:
-            self._request(self.keys.dialogue_end(), DialogueEnd(session_id=sid), what="The agent", session_id=sid)
-        except (BusUnavailable, RemoteError, zenoh.ZError) as err:
-            _LOGGER.info("web: could not end session %s: %s", sid, err)
-
-    def feed(self, sid: str, on_event: Callable[[SessionEvent], None]) -> SessionFeed:
-        """Subscribe to session `sid`'s turns, states, inputs, transcripts, speech and errors."""
-        return SessionFeed(self.session, self.keys, sid, on_event)
-
-    def say(self, sid: str, text: str) -> None:
-        publish(self.session, self.keys.dialogue_input(sid), DialogueInput(text=text, modality=Modality.TEXT),
-                session_id=sid, source=self.source)
-
-    def show(self, sid: str, demo: DemoMessage) -> None:
-        """A whole demonstration for session `sid`."""
-        publish(self.session, self.keys.demo(sid), demo, session_id=sid, source=self.source)
+    def conversation(self, on_event: Callable[[SessionEvent], None]) -> WebConversation:
+        """A new dialogue session (not yet open: `await conv.open()` on the event loop); its events
+        go to `on_event`, from the loop's thread or zenoh's."""
+        return WebConversation(self, on_event)
 
     def audio(self, sid: str) -> AudioOut:
         """A new push-to-talk stream for session `sid`."""
@@ -296,23 +338,24 @@ class WebBus:
 
     def concepts(self) -> list[dict[str, Any]]:
         """Every learned concept's document (docs/concepts.md)."""
-        (env,) = self._request(self.keys.concepts(), what="The agent")
-        listing: ConceptList = env.data
+        with _agent_errors("The agent"):
+            listing = self.client.concepts()
         out = []
-        for summary in listing.concepts:
+        for summary in listing:
             try:
-                (doc,) = self._request(self.keys.concept(summary.key), what="The agent")
+                with _agent_errors("The agent"):
+                    out.append(self.client.concept(summary.key))
             except RemoteError as err:  # forgotten meanwhile
                 _LOGGER.info("web: concept %s: %s", summary.key, err)
-                continue
-            if isinstance(doc.data, ConceptDoc):
-                out.append(doc.data.concept)
         return out
 
     # --- the table ---------------------------------------------------------------------------
 
     def sim_state(self) -> SimState:
-        (env,) = self._request(self.keys.sim_state(), what="The simulator")
+        with _agent_errors("The simulator"):
+            (env,) = self.client.query(self.keys.sim_state())
+        if not isinstance(env.data, SimState):
+            raise MessageError(f"sim/state answered {env.type}, not sim.state")
         return env.data
 
     def drag(self, kind: DragKind, x: float, y: float) -> str | None:
@@ -334,4 +377,5 @@ def encode_for_browser(msg: Any) -> dict[str, Any]:
     return json.loads(encode(msg))["data"]
 
 
-__all__ = ["AudioOut", "BusUnavailable", "SessionEvent", "SessionFeed", "WebBus", "encode_for_browser"]
+__all__ = ["AudioOut", "BusUnavailable", "SessionEvent", "SessionFeed", "WebBus", "WebConversation",
+           "encode_for_browser"]

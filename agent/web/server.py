@@ -261,7 +261,8 @@ class Tab:
         self.log: list[dict[str, Any]] = []
         """What the page was told of the conversation (LOGGED types), replayed when it comes back."""
         self.sid: str | None = None
-        self.feed: Any = None
+        self.conv: Any = None
+        """The tab's dialogue session (agent.web.bus.WebConversation), once the agent opened it."""
         self.out: asyncio.Queue[Any] = asyncio.Queue()
         self.recording: list[ScenePoses] | None = None
         self.demo: Any = None
@@ -343,17 +344,19 @@ class Tab:
         if self.sid is not None or self._starting or self._closed:
             return
         self._starting = True
+        loop = self.hub.loop
         try:
-            sid = await asyncio.to_thread(self.hub.bus.start_session)
+            conv = await self.hub.bus.conversation(lambda ev: loop.call_soon_threadsafe(self._event, ev)).open()
         except (BusUnavailable, RemoteError, MessageError) as err:
             self.send({"type": "notice", "text": _plain(err, "The agent did not open a conversation")})
             return
         finally:
             self._starting = False
-        loop = self.hub.loop
-        self.sid = sid
-        self.feed = await asyncio.to_thread(
-            self.hub.bus.feed, sid, lambda ev: loop.call_soon_threadsafe(self._event, ev))
+        if self._closed:  # the tab went away while the agent opened it
+            await conv.close()
+            return
+        self.conv, self.sid = conv, conv.sid
+        sid = conv.sid
         self.send({"type": "session", "session_id": sid, "token": self.token})
         _LOGGER.info("web: tab opened session %s", sid)
 
@@ -399,12 +402,10 @@ class Tab:
         await self.start()
 
     async def _end(self) -> None:
-        sid, feed = self.sid, self.feed
-        self.sid = self.feed = None
-        if feed is not None:
-            await asyncio.to_thread(feed.close)
-        if sid is not None and self.hub.roles.get("agent"):
-            await asyncio.to_thread(self.hub.bus.end_session, sid)
+        conv = self.conv
+        self.sid = self.conv = None
+        if conv is not None:
+            await conv.close(end=bool(self.hub.roles.get("agent")))
 
     async def close(self) -> None:
         if self._closed:
@@ -441,7 +442,7 @@ class Tab:
             self.send({"type": "notice", "text": _plain(err, "That did not work")})
 
     def _need_session(self) -> str:
-        if self.sid is None:
+        if self.sid is None or self.conv is None:
             raise BusUnavailable("The agent is not running, so there is nobody to talk to yet")
         return self.sid
 
@@ -451,9 +452,9 @@ class Tab:
             return
         if len(text) > MAX_TEXT:
             raise ValueError(f"That is too long to say at once ({len(text)} characters; at most {MAX_TEXT}).")
-        sid = self._need_session()
+        self._need_session()
         self.send({"type": "input", "text": text, "modality": "text"})
-        await asyncio.to_thread(self.hub.bus.say, sid, text)
+        await self.conv.say(text)
 
     async def _op_record(self, msg: Mapping[str, Any]) -> None:
         if msg.get("on"):
@@ -464,7 +465,7 @@ class Tab:
         self.send({"type": "recording", "on": False})
         if frames is None:
             return
-        sid = self._need_session()
+        self._need_session()
         demo = await asyncio.to_thread(_demonstration, frames)
         if isinstance(demo, str):
             self.send({"type": "notice", "text": demo})
@@ -472,7 +473,7 @@ class Tab:
         from sim.capture import demo_message
 
         self.demo, self.questions = demo, []
-        await asyncio.to_thread(self.hub.bus.show, sid, demo_message(demo))
+        await self.conv.show(demo_message(demo))
         self.send({"type": "demonstrated", "n_frames": int(demo.n_frames), "seconds": round(float(demo.t[-1]), 2)})
 
     async def _op_drag(self, msg: Mapping[str, Any]) -> None:
