@@ -36,6 +36,19 @@ CHAT_SCENE: Mapping[str, Any] = {
 of green, so typed moves around green keep the distance) and a blue one to talk about."""
 
 
+def locked(fn: Any) -> Any:
+    """`fn` behind a lock: one caller at a time (spaCy's pipeline is not meant for concurrent calls)."""
+    import threading
+
+    lock = threading.Lock()
+
+    def call(*args: Any, **kwargs: Any) -> Any:
+        with lock:
+            return fn(*args, **kwargs)
+
+    return call
+
+
 def default_store_path() -> Path:
     return Path(os.environ.get("SHOWME_STORE") or DEFAULT_STORE).expanduser()
 
@@ -154,6 +167,7 @@ def open_agent(config: zenoh.Config, keys: Keys | None = None, *, store_path: st
     with contextlib.ExitStack() as stack:
         store = stack.enter_context(ConceptStore(path))
         parser = stack.enter_context(Parser())
+        parse = locked(parser.parse)  # the agent's and the voice adapter's threads share one spaCy pipeline
         performer = make_performer(rng) if perform else None
         session = stack.enter_context(zenoh.open(config))
         if performer is not None and with_sim:
@@ -165,20 +179,21 @@ def open_agent(config: zenoh.Config, keys: Keys | None = None, *, store_path: st
 
             # the peer opens its World on its own worker thread
             sim = stack.enter_context(SimPeer(session, World(), keys, scene=scene_doc, instance=instance))
-        agent = stack.enter_context(AgentNode(session, keys, store=store, parse=parser.parse,
+        agent = stack.enter_context(AgentNode(session, keys, store=store, parse=parse,
                                               scene_factory=lambda: base_scene, performer=performer,
                                               instance=instance, timeout_s=timeout_s,
                                               models={"nlu": parser.model},
                                               on_stop=performer.close if performer is not None else None))
         voice_node = None
         if voice:
-            from agent.voice import VoiceNode
+            from agent.voice import VoiceNode, agent_context
             from nlg.tts import Speaker
             from nlu.asr import Recognizer
 
             recognizer = stack.enter_context(Recognizer(vosk_model))
             speaker = stack.enter_context(Speaker()) if speak else None
             voice_node = stack.enter_context(VoiceNode(session, keys, recognizer=recognizer, speaker=speaker,
-                                                       instance=agent.instance))
+                                                       instance=agent.instance, parse=parse,
+                                                       context=agent_context(agent, base_scene)))
         yield AgentApp(session=session, keys=keys, store=store, agent=agent, sim=sim,
                        can_perform=performer is not None, voice=voice_node, performer=performer)

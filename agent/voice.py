@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -49,7 +49,8 @@ from agent.bus.messages import (
 from agent.bus.node import RELIABLE, Node, Request, RemoteError, request, wait_until
 from nlu.asr import SAMPLE_RATE, Transcript
 from nlu.grammar import Grammars
-from nlu.listen import ConfidencePolicy, ConfirmGate, Heard, Listener, Partial, decode as decode_utterance
+from nlu.listen import ConfidencePolicy, ConfirmGate, Heard, Listener, Partial, SpeechDecoder
+from nlu.meaning import Context, MeaningChooser
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -61,6 +62,60 @@ MAX_WAV_BYTES = 16 << 20
 
 RATE = 16000
 """Sample rate on the bus."""
+
+TALK_SCENE = {
+    "schema": 1, "table": {"size": [1.2, 0.9]}, "block_size": 0.05,
+    "objects": [{"id": "red", "colour": "red", "position": [0.0, -0.1]},
+                {"id": "green", "colour": "green", "position": [0.0, 0.0]},
+                {"id": "blue", "colour": "blue", "position": [0.3, 0.2]},
+                {"id": "yellow", "colour": "yellow", "position": [-0.3, 0.2]},
+                {"id": "orange", "colour": "orange", "position": [0.32, -0.25]},
+                {"id": "purple", "colour": "purple", "position": [-0.32, -0.25]}],
+}
+"""The scene of a spoken conversation (`showme talk`, `showme listen`): the paper's red block two
+blocks south of the green one, and the other colours a request is likely to name, each once,
+far enough apart that a block moved around or next to another has room."""
+
+
+def scene_line(scene: Mapping[str, Any] | None = None) -> str:
+    """What is on the table, in words: "On the table: a red, a green and an orange block."."""
+    colours = [str(o.get("colour", o.get("id", "?"))) for o in (scene or TALK_SCENE).get("objects", ())]
+    if not colours:
+        return "The table is empty."
+    counts: dict[str, int] = {}
+    for c in colours:
+        counts[c] = counts.get(c, 0) + 1
+    parts = [(f"{'an' if c[0] in 'aeiou' else 'a'} {c}" if n == 1 else f"{n} {c}") for c, n in counts.items()]
+    listed = parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
+    return f"On the table: {listed} block{'s' if len(colours) > 1 and any(n > 1 for n in counts.values()) else ''}."
+
+
+def scene_context(expects: str, scene: Mapping[str, Any] | None = None, words: tuple[str, ...] = ()):
+    """The nlu.meaning.Context of a scene document (default TALK_SCENE) for what the dialogue expects."""
+    from nlu.meaning import Context
+
+    colours = tuple(str(o.get("colour", "")) for o in (scene or TALK_SCENE).get("objects", ()))
+    return Context(expects=str(getattr(expects, "value", expects)), colours=tuple(c for c in colours if c),
+                   words=tuple(words), n_blocks=len(colours))
+
+
+def agent_context(agent: Any, scene: Any) -> Callable[[str | None, str], Context]:
+    """(sid, expects) -> Context from an in-process AgentNode: the colours of the session's scene
+    (`scene`, a sim.scene.Scene, before the session has one) and the words of the concept it is
+    learning. Read from the voice adapter's thread; the values are replaced, never mutated, by the
+    agent, so a read sees one state or the next."""
+    from nlu.grammar import concept_words
+
+    def context(sid: str | None, expects: str) -> Context:
+        session = agent.sessions.get(sid) if sid is not None else None
+        sc = getattr(session, "scene", None) or scene
+        colours = tuple(b.colour for b in sc.objects)
+        pending = getattr(session, "pending", None)
+        words = concept_words([pending.concept]) if pending is not None else ()
+        return Context(expects=str(getattr(expects, "value", expects)), colours=colours, words=words,
+                       n_blocks=len(colours))
+
+    return context
 
 
 def bus_transcript(heard: Heard, *, is_final: bool = True) -> AsrTranscript:
@@ -141,7 +196,8 @@ class VoiceNode:
 
     def __init__(self, session: zenoh.Session, keys: Keys, *, recognizer: Any, speaker: Any = None,
                  instance: str | None = None, policy: ConfidencePolicy = ConfidencePolicy(),
-                 learn_from_agent: bool = True) -> None:
+                 learn_from_agent: bool = True, parse: Any = None,
+                 context: Callable[[str | None, str], Context] | None = None) -> None:
         self.session = session
         self.keys = keys
         self.recognizer = recognizer
@@ -155,6 +211,13 @@ class VoiceNode:
         """Ask the agent's concepts queryable for new words after it performs."""
         self.grammars = Grammars(recognizer.missing_words)
         """Grammar plans, rebuilt when a concept with a new word is learned."""
+        self.parse = parse
+        """parse(text, expects) for reading the hypotheses (nlu.parse); None: a Parser of its own."""
+        self.context = context
+        """(sid, expects) -> the dialogue's Context (scene colours, words); None: TALK_SCENE and learned words."""
+        self.chooser: MeaningChooser | None = None
+        """Chooses among the n-best by meaning (set up on entering)."""
+        self._own_parser: Any = None
         self.asr = Node(session, keys, "asr", self.instance,
                         capabilities=("audio", "asr_transcribe", "asr_partial", "asr_transcript"),
                         models={"asr": str(getattr(recognizer, "model_dir", ""))})
@@ -174,6 +237,12 @@ class VoiceNode:
     # --- lifetime --------------------------------------------------------------------------------
 
     def __enter__(self) -> "VoiceNode":
+        if self.parse is None:
+            from nlu.parse import Parser
+
+            self._own_parser = Parser().__enter__()
+            self.parse = self._own_parser.parse
+        self.chooser = MeaningChooser(self.parse)
         self.asr.__enter__()
         self.asr.server.add(self.keys.asr_transcribe(), self._handle_transcribe, max_bytes=MAX_WAV_BYTES)
         self.grammars.domain()  # vocabulary check up front, not on the first utterance
@@ -197,6 +266,9 @@ class VoiceNode:
         if self.tts is not None:
             self.tts.__exit__(*exc)
         self.asr.__exit__(*exc)
+        if self._own_parser is not None:
+            self._own_parser.__exit__(*exc)
+            self._own_parser = None
 
     # --- zenoh callbacks: copy out and enqueue, nothing else ----------------------------------
 
@@ -287,7 +359,8 @@ class VoiceNode:
         if meta.kind is AudioKind.START or stream is None:
             if stream is not None:  # a new start: the old utterance ends here
                 self._events(stream, stream.listener.flush())
-            listener = Listener(self.recognizer, self.grammars)
+            listener = Listener(self.recognizer, self.grammars, chooser=self.chooser,
+                                context=lambda expects, sid=sid: self._context(sid, expects))
             listener.expect(self._expects_of(sid))
             stream = self.streams[stream_id] = _Stream(stream_id, sid, listener, next_seq=meta.seq + 1)
             if meta.kind is AudioKind.START:
@@ -336,6 +409,17 @@ class VoiceNode:
             if stream.sid == sid:
                 stream.listener.expect(self._expects_of(sid))
 
+    def _context(self, sid: str | None, expects: str) -> Context:
+        """What the dialogue and its scene say about the next utterance (for the choice by meaning)."""
+        if self.context is not None:
+            try:
+                ctx = self.context(sid, expects)
+                return Context(expects=ctx.expects, colours=ctx.colours,
+                               words=tuple(dict.fromkeys(ctx.words + self.grammars.learned)), n_blocks=ctx.n_blocks)
+            except Exception:  # the agent's state is read from another thread: never let it stop the hearing
+                _LOGGER.exception("voice: reading the dialogue's context failed")
+        return scene_context(expects, words=self.grammars.learned)
+
     def _handle_transcribe(self, req: Request) -> AsrTranscript:
         from nlu.audio import AudioError, load_pcm16k
 
@@ -353,7 +437,9 @@ class VoiceNode:
             pcm = load_pcm16k(req.payload, name="the query's audio")
         except AudioError as err:
             raise MessageError("bad_audio", str(err)) from None
-        heard = decode_utterance(self.recognizer, pcm, plan) if plan else decode_utterance(self.recognizer, pcm)
+        if plan is None:  # the open model, Vosk's best string
+            return bus_transcript(SpeechDecoder(self.recognizer).decode(pcm))
+        heard = SpeechDecoder(self.recognizer, self.chooser).decode(pcm, plan, self._context(None, expects))
         return bus_transcript(heard)
 
     # --- tts -----------------------------------------------------------------------------------

@@ -4,7 +4,9 @@
 The answer phrase must open the reply (after fillers such as "um", "well"); the longest
 phrase wins, so "not sure" is unknown although "sure" is yes, and "I don't think so" is no
 although "I think so" is yes. What follows a yes or no is a correction unless it only
-restates the answer ("no it doesn't", "yes it does", "definitely").
+restates the answer ("no it doesn't", "yes it does", "definitely", "no, that's wrong":
+a remainder that is itself only an answer is a restatement, not a correction). "skip" and
+"pass" are "don't know": the question is left open.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ ANSWER_PHRASES: Mapping[str, tuple[str, ...]] = {
         "affirmative", "certainly", "it does", "it is", "they do", "they are", "it does yes", "ok", "okay",
         "always", "you got it", "you are right", "that is it exactly", "probably", "i would say so",
         "precisely", "totally", "yes it does", "yes indeed", "yes that is right", "right on",
+        "i guess", "i suppose so", "i suppose", "yeah sure", "sure does", "it sure does", "yes sir",
     ),
     "no": (
         "no", "nope", "nah", "no way", "not really", "not at all", "not always", "not quite", "not exactly",
@@ -42,6 +45,8 @@ ANSWER_PHRASES: Mapping[str, tuple[str, ...]] = {
         "hard to say", "i can not tell", "i can not say", "i could not say", "i do not remember",
         "it depends", "possibly", "i am unsure", "unsure", "not certain", "i am not certain", "beats me",
         "good question", "i do not really know", "i really do not know", "no idea at all", "i forget",
+        "skip", "skip it", "skip this one", "skip that", "skip that one", "skip this question", "skip this", "pass",
+        "next question", "kind of", "sort of", "mostly", "i can not say for sure", "not sure really",
     ),
 }
 """Answer phrases on normalised text (contractions expanded: "don't" -> "do not")."""
@@ -171,4 +176,7 @@ def _correction(text: str, offset: int, rest_words: list[str], restates: bool = 
     tail = tail.strip(" ,.;:!?-\u2014")
     if not tail or ECHO.match(" ".join(_words(tail)[0])):
         return None
+    again = interpret_answer(tail)
+    if again.kind in ("yes", "no", "unknown") and again.correction is None:
+        return None  # only the answer again, in other words: "no, that's wrong", "yes, of course"
     return tail

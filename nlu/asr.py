@@ -105,6 +105,27 @@ class Word:
 
 
 @dataclass(frozen=True, slots=True)
+class Alternative:
+    """One hypothesis of Vosk's n-best list (``SetMaxAlternatives``)."""
+
+    text: str
+    """The words joined by spaces ("" for nothing)."""
+    score: float
+    """Vosk's total log-likelihood of the hypothesis (larger is likelier; only differences matter)."""
+    posterior: float
+    """Its share of the n-best list: softmax(NBEST_SCALE * score) over the list."""
+    words: tuple[Word, ...] = ()
+    """Its words; each word's ``conf`` is its n-best posterior (the summed posterior of the
+    hypotheses that have the same word at about the same time)."""
+
+
+NBEST_SCALE = 1.0
+"""Scale of Vosk's n-best log-likelihoods in the posterior softmax. Vosk's scores are the
+lattice's (already acoustically scaled) costs, so 1.0 reads them as natural log-probabilities;
+bench/asr.py --fit checks the scale on its tuning part (docs/speech.md)."""
+
+
+@dataclass(frozen=True, slots=True)
 class Transcript:
     """What was said in one utterance."""
 
@@ -116,10 +137,12 @@ class Transcript:
     """Mean word confidence in [0, 1]; 0 when no word was recognized."""
     grammar: tuple[str, ...] | None = field(default=None, compare=False)
     """The grammar the utterance was decoded with (None: the open model)."""
+    alternatives: tuple[Alternative, ...] = field(default=(), compare=False)
+    """The n-best hypotheses, best first, when asked for (``alternatives=N``); else ()."""
 
     def to_json(self) -> dict:
         """A plain JSON-able dict (the shape of asr/transcript on the bus)."""
-        return {
+        doc = {
             "text": self.text,
             "confidence": round(self.confidence, 4),
             "words": [
@@ -127,6 +150,18 @@ class Transcript:
                 for w in self.words
             ],
         }
+        if self.alternatives:
+            doc["alternatives"] = [{"text": a.text, "score": round(a.score, 3), "posterior": round(a.posterior, 4)}
+                                   for a in self.alternatives]
+        return doc
+
+
+def _segment_text(result: dict) -> str:
+    """The text of one Vosk result, plain or n-best (its best hypothesis)."""
+    if "alternatives" in result:
+        alts = result.get("alternatives") or []
+        return str(alts[0].get("text", "")).strip() if alts else ""
+    return str(result.get("text", "")).strip()
 
 
 def normalize_grammar(grammar: Sequence[str] | None) -> tuple[str, ...] | None:
@@ -168,20 +203,79 @@ def grammar_words(grammar: Sequence[str]) -> tuple[str, ...]:
     return tuple(seen)
 
 
-def transcript_from_vosk(results: Sequence[dict], grammar: tuple[str, ...] | None = None) -> Transcript:
-    """Vosk result dicts of one utterance (segments then the final one) -> a Transcript."""
+def _words_of(result: Sequence[dict] | None) -> list[Word]:
+    return [Word(word=str(w["word"]), conf=float(w.get("conf", 0.0)), start=float(w.get("start", 0.0)),
+                 end=float(w.get("end", 0.0))) for w in (result or ())]
+
+
+def nbest_posteriors(scores: Sequence[float], scale: float = NBEST_SCALE) -> list[float]:
+    """softmax(scale * score) over an n-best list."""
+    if not scores:
+        return []
+    top = max(scores)
+    exps = [pow(2.718281828459045, scale * (s - top)) for s in scores]
+    total = sum(exps)
+    return [e / total for e in exps]
+
+
+def _same_word(a: Word, b: Word) -> bool:
+    """The same word at about the same time (overlapping for at least half the shorter one)."""
+    if a.word != b.word:
+        return False
+    overlap = min(a.end, b.end) - max(a.start, b.start)
+    return overlap >= 0.5 * max(0.01, min(a.end - a.start, b.end - b.start))
+
+
+def with_nbest(hyps: Sequence[tuple[float, list[Word]]], scale: float = NBEST_SCALE,
+               max_n: int | None = None) -> tuple[Alternative, ...]:
+    """Alternatives from (score, words) hypotheses: posteriors, and word confidences from the n-best."""
+    hyps = sorted(hyps, key=lambda h: -h[0])[:max_n]
+    post = nbest_posteriors([h[0] for h in hyps], scale)
+    out = []
+    for (score, words), p in zip(hyps, post):
+        confs = []
+        for w in words:
+            c = sum(pj for (_, wj), pj in zip(hyps, post) if any(_same_word(w, x) for x in wj))
+            confs.append(Word(word=w.word, conf=min(1.0, c), start=w.start, end=w.end))
+        out.append(Alternative(text=" ".join(w.word for w in words), score=score, posterior=p, words=tuple(confs)))
+    return tuple(out)
+
+
+def transcript_from_vosk(results: Sequence[dict], grammar: tuple[str, ...] | None = None,
+                         scale: float = NBEST_SCALE) -> Transcript:
+    """Vosk result dicts of one utterance (segments then the final one) -> a Transcript.
+
+    With n-best results (``SetMaxAlternatives``) the segments' hypotheses are combined (best
+    products, as many as the largest list), and the best one gives ``words`` and ``text``.
+    """
+    if any("alternatives" in r for r in results):
+        combos: list[tuple[float, list[Word]]] = [(0.0, [])]
+        width = 1
+        for res in results:
+            alts = res.get("alternatives")
+            if alts is None:  # a plain segment among n-best ones: a single hypothesis
+                alts = [{"confidence": 0.0, "result": res.get("result", [])}]
+            alts = [a for a in alts if a.get("result") or a.get("text")] or alts[:1]
+            if not alts or all(not a.get("result") for a in alts):
+                continue  # a segment of silence
+            width = max(width, len(alts))
+            combos = sorted(((s + float(a.get("confidence", 0.0)), ws + _words_of(a.get("result")))
+                             for s, ws in combos for a in alts), key=lambda h: -h[0])[:width]
+        combos = [c for c in combos if c[1]]
+        if not combos:
+            return Transcript(text="", grammar=grammar)
+        alts_ = with_nbest(combos, scale)
+        best = alts_[0]
+        conf = sum(w.conf for w in best.words) / len(best.words)
+        return Transcript(text=best.text, words=best.words, confidence=conf, grammar=grammar, alternatives=alts_)
     words: list[Word] = []
     for res in results:
-        for w in res.get("result", ()) or ():
-            words.append(
-                Word(word=str(w["word"]), conf=float(w.get("conf", 0.0)),
-                     start=float(w.get("start", 0.0)), end=float(w.get("end", 0.0)))
-            )
+        words += _words_of(res.get("result"))
     if words:
         text = " ".join(w.word for w in words)
     else:
         # Without SetWords output (or for an [unk]-only result) fall back to the text.
-        text = " ".join(t for t in (str(r.get("text", "")).strip() for r in results) if t)
+        text = " ".join(t for t in (_segment_text(r) for r in results) if t)
     conf = sum(w.conf for w in words) / len(words) if words else 0.0
     return Transcript(text=text, words=tuple(words), confidence=conf, grammar=grammar)
 
@@ -215,9 +309,11 @@ def _child_main(model_dir: str) -> int:
     rec = None
     segments: list[dict] = []
 
-    def new_recognizer(grammar):
+    def new_recognizer(grammar, alternatives=0):
         r = vosk.KaldiRecognizer(model, SAMPLE_RATE, json.dumps(grammar)) if grammar else \
             vosk.KaldiRecognizer(model, SAMPLE_RATE)
+        if alternatives:
+            r.SetMaxAlternatives(int(alternatives))
         r.SetWords(True)
         return r
 
@@ -235,7 +331,7 @@ def _child_main(model_dir: str) -> int:
                 send({"ok": True, "missing": missing})
             elif op == "start":
                 segments = []
-                rec = new_recognizer(req.get("grammar"))
+                rec = new_recognizer(req.get("grammar"), req.get("alternatives", 0))
                 send({"ok": True})
             elif op == "feed":
                 if rec is None:
@@ -244,7 +340,7 @@ def _child_main(model_dir: str) -> int:
                 n_before = len(segments)
                 accept(rec, base64.b64decode(req["audio"]))
                 partial = json.loads(rec.PartialResult()).get("partial", "")
-                done = " ".join(s.get("text", "") for s in segments if s.get("text"))
+                done = " ".join(_segment_text(s) for s in segments if _segment_text(s))
                 send({"ok": True, "partial": " ".join(x for x in (done, partial) if x),
                       "endpoint": len(segments) > n_before})
             elif op == "finish":
@@ -256,7 +352,7 @@ def _child_main(model_dir: str) -> int:
                 send({"ok": True, "results": results})
             elif op == "transcribe":
                 segments = []
-                r = new_recognizer(req.get("grammar"))
+                r = new_recognizer(req.get("grammar"), req.get("alternatives", 0))
                 accept(r, base64.b64decode(req["audio"]))
                 results = segments + [json.loads(r.FinalResult())]
                 segments = []
@@ -282,6 +378,8 @@ class _Stream:
 
     grammar: tuple[str, ...] | None
     """Its grammar, fixed from start() to finish() (None: the open model)."""
+    alternatives: int = 0
+    """How many n-best hypotheses it was asked for (0: one, with Vosk's word confidences)."""
 
 
 class Recognizer:
@@ -503,11 +601,14 @@ class Recognizer:
             raise AsrError("bad_audio", f"s16le PCM must have an even number of bytes, got {len(pcm)}")
         return bytes(pcm)
 
-    def transcribe(self, pcm_s16_16k: bytes, grammar: Sequence[str] | None = None) -> Transcript:
+    def transcribe(self, pcm_s16_16k: bytes, grammar: Sequence[str] | None = None,
+                   alternatives: int = 0) -> Transcript:
         """One whole utterance of 16 kHz mono s16le PCM -> Transcript.
 
         ``grammar``: None for the open model, else phrases (checked first: GrammarError).
-        Raises AsrCrashed when the child dies on this utterance (the next call restarts it).
+        ``alternatives``: N > 0 asks Vosk for its N best hypotheses (``Transcript.alternatives``;
+        word confidences are then n-best posteriors). Raises AsrCrashed when the child dies on
+        this utterance (the next call restarts it).
         """
         pcm = self._check_pcm(pcm_s16_16k)
         with self._lock:
@@ -517,20 +618,21 @@ class Recognizer:
             self._ensure_child()
             reply = self._request(
                 {"op": "transcribe", "grammar": list(phrases) if phrases else None,
-                 "audio": base64.b64encode(pcm).decode("ascii")},
+                 "alternatives": int(alternatives), "audio": base64.b64encode(pcm).decode("ascii")},
                 "transcribing",
             )
             return transcript_from_vosk(reply["results"], phrases)
 
-    def start(self, grammar: Sequence[str] | None = None) -> None:
-        """Open a streaming utterance with a grammar fixed until ``finish``."""
+    def start(self, grammar: Sequence[str] | None = None, alternatives: int = 0) -> None:
+        """Open a streaming utterance with a grammar (and n-best size) fixed until ``finish``."""
         with self._lock:
             if self._stream is not None:
                 raise AsrError("busy", "a streaming utterance is already open: finish() it first")
             phrases = self.check_grammar(grammar)
             self._ensure_child()
-            self._request({"op": "start", "grammar": list(phrases) if phrases else None}, "starting an utterance")
-            self._stream = _Stream(phrases)
+            self._request({"op": "start", "grammar": list(phrases) if phrases else None,
+                           "alternatives": int(alternatives)}, "starting an utterance")
+            self._stream = _Stream(phrases, int(alternatives))
 
     def feed(self, chunk: bytes) -> str | None:
         """Feed PCM of the open utterance; returns the partial text so far, or None if empty."""

@@ -71,6 +71,35 @@ def _name_of(source: str | os.PathLike[str] | bytes, name: str | None) -> str:
     return str(source)
 
 
+_UNKNOWN_SIZES = (0, 0xFFFFFFFF)
+"""Chunk sizes a streaming writer leaves when it cannot seek back (the length is 'to the end')."""
+
+
+def check_riff(head: bytes, total: int, label: str) -> None:
+    """AudioError when a RIFF/WAVE file's data chunk is cut short: its header declares more
+    bytes of samples than the file holds (a download or copy that stopped early). `head` is
+    the start of the file (at least its header chunks), `total` the file's size in bytes.
+    Files written as a stream (size fields 0 or 0xFFFFFFFF) and other formats pass."""
+    import struct
+
+    if len(head) < 12 or head[:4] != b"RIFF" or head[8:12] != b"WAVE":
+        return
+    pos = 12
+    while pos + 8 <= len(head):
+        cid, size = head[pos:pos + 4], struct.unpack("<I", head[pos + 4:pos + 8])[0]
+        if cid == b"data":
+            if size in _UNKNOWN_SIZES:
+                return
+            have = total - (pos + 8)
+            if have < size:
+                raise AudioError(
+                    f"{label}: WAV data chunk is cut short: its header declares {size} bytes of samples, "
+                    f"the file holds {max(0, have)} (truncated file)")
+            return
+        pos += 8 + size + (size & 1)
+    # no data chunk within the head: libsndfile says what is wrong
+
+
 def decode(
     source: str | os.PathLike[str] | bytes,
     *,
@@ -89,6 +118,7 @@ def decode(
         data = bytes(source)
         if not data:
             raise AudioError(f"{label}: empty (0 bytes), not an audio file")
+        check_riff(data[:1 << 16], len(data), label)
         stream: object = io.BytesIO(data)
     else:
         path = Path(source)
@@ -96,8 +126,11 @@ def decode(
             raise AudioError(f"{label}: no such file")
         if path.is_dir():
             raise AudioError(f"{label}: is a directory, not an audio file")
-        if path.stat().st_size == 0:
+        size = path.stat().st_size
+        if size == 0:
             raise AudioError(f"{label}: empty (0 bytes), not an audio file")
+        with open(path, "rb") as fh:
+            check_riff(fh.read(1 << 16), size, label)
         stream = str(path)
     try:
         with sf.SoundFile(stream) as f:

@@ -139,15 +139,156 @@ def request_sentences(paths: Iterable[str] = (), unknown: int = UNKNOWN_SENTENCE
         out.append(f"{filler} {move(next(lemmas), next(paths_cycle))}")
     for direction in (p for e in lexicon.DIRECTIONS for p in e.phrases):
         out.append(f"{next(lemmas)} the {next(pairs)[0]} block {direction}")
+    numbers = [n for n in lexicon.NUMBERS if " " not in n and n != "both"]
+    counts = _cycle(numbers)
+    goal_verbs = [v for v in lexicon.VERBS if v.goal is not None]
     for shape in (p for e in lexicon.SHAPES for p in e.phrases):
         out.append(f"build a {shape} of blocks")
         out.append(f"make a {shape}")
+        if shape.endswith("s"):
+            continue
+        for n in numbers:  # a count is a goal's key word: every count with every shape
+            out.append(f"{'make' if len(out) % 2 else 'build'} a {shape} of {n} blocks")
+        out.append(f"make a {shape} with the {next(pairs)[0]} and {next(pairs)[1]} blocks")
+    for verb in goal_verbs:
+        for form in verb.forms[:1]:
+            for n in numbers:
+                out.append(f"{form} {n} blocks")
+            out.append(f"{form} the {next(counts)} blocks")
+            a, b = next(pairs)
+            out.append(f"{form} the {a} and {b} blocks")
+            out.append(f"{form} the {a} {b} and {next(pairs)[0]} blocks")
     for _ in range(unknown):  # a word the agent does not know yet, where a new one comes
         a, b = next(pairs)
         verb, path = next(lemmas), next(paths_cycle)
         out += [f"{verb} the {a} block {UNK} the {b} block", f"{UNK} the {a} block {path} the {b} block",
                 f"{verb} the {a} block {UNK}", f"{verb} the {a} block {UNK} {path} the {b} block"]
     return tuple(dict.fromkeys(" ".join(s.replace("-", " ").split()) for s in out))  # as a recogniser spells them
+
+
+SIDES = ("north", "south", "east", "west", "left", "right", "northeast", "northwest", "southeast", "southwest")
+"""Words that name a side ("to its east", "to the left of it")."""
+
+
+def move_sentences() -> tuple[str, ...]:
+    """Sentences of a typed demonstration's steps, from the lexicon's tables.
+
+    "now to its east", "then to its north", "move it to the west of the green block",
+    "move it two blocks to the left", "now three blocks up", "put it next to the blue one",
+    "move the red block to the north of the green block", and the end: "done", "that's it".
+    """
+    colour_list = [p for e in lexicon.COLOURS for p in e.phrases]
+    colours = _cycle(colour_list)
+    numbers = [n for n in lexicon.NUMBERS if " " not in n and n != "both"]
+    counts = _cycle(numbers)
+    lemmas = _cycle(["move", "put", "slide", "push", "bring", "take"])
+    relations = [p for e in lexicon.PATHS if e.id in lexicon.RELATION_CARDIR or e.id in ("next_to", "near", "on")
+                 for p in e.phrases]
+    directions = [p for e in lexicon.DIRECTIONS for p in e.phrases]
+    out: list[str] = []
+    for side in SIDES:
+        for opener in ("now", "then", "and now", "and then", "now move it", "next"):
+            out.append(f"{opener} to its {side}")
+        out += [f"move it to the {side} of the {c} block" for c in colour_list]
+        out.append(f"now move it to the {side} of the {next(colours)} one")
+    for rel in relations:
+        out.append(f"{next(lemmas)} it {rel} the {next(colours)} block")
+        out.append(f"then {next(lemmas)} it {rel} the {next(colours)} one")
+        out.append(f"{next(lemmas)} the {next(colours)} block {rel} the {next(colours)} block")
+    for direction in directions:
+        out.append(f"{next(lemmas)} it {next(counts)} blocks {direction}")
+        out += [f"now {n} blocks {direction}" for n in numbers[:6]]  # a count is a step's key word
+        out.append(f"then {next(counts)} blocks {direction}")
+        out.append(f"{next(lemmas)} it {direction}")
+        out.append(f"now {direction}")
+    for n in numbers:
+        out.append(f"move it {n} blocks to the left")
+        out.append(f"now {n} more blocks to the right")
+    for kind, templates in lexicon.COMMANDS:
+        if kind == "done":
+            out += [contracted(t) for t in templates]
+    return tuple(dict.fromkeys(" ".join(x.replace("-", " ").split()) for x in out))
+
+
+_CONTRACT = (("i do not", "i don't"), ("do not", "don't"), ("does not", "doesn't"), ("is not", "isn't"),
+             ("are not", "aren't"), ("can not", "can't"), ("that is", "that's"), ("i am", "i'm"),
+             ("it is not", "it's not"), ("would not", "wouldn't"), ("let us", "let's"), ("what is", "what's"),
+             ("i would", "i'd"), ("there is", "there's"), ("you are", "you're"))
+
+
+def contracted(phrase: str) -> str:
+    """A phrase as people say it: 'i do not know' -> "i don't know", 'that is right' -> "that's right".
+    A pronoun-verb pair that ends the phrase stays apart ("yes it is", not "yes it's")."""
+    out = f" {phrase} "
+    for long, short in _CONTRACT:
+        out = out.replace(f" {long} ", f" {short} ")
+    return " ".join(out.split())
+
+
+def control_sentences(args: Iterable[str] = ()) -> tuple[str, ...]:
+    """The dialogue's commands as said (nlu.lexicon.COMMANDS): "stop", "show me again",
+    "what do you know", and each template with an argument ("forget {arg}", "what does {arg}
+    mean") with every path, manner and shape phrase and each of `args` (learned concept names)."""
+    fillers = [p for e in lexicon.PATHS if e.id in lexicon.DYNAMIC_PATHS or e.id in ("next_to",)
+               for p in e.phrases[:2]]
+    fillers += [p for e in lexicon.MANNERS for p in e.phrases[:1]] + [p for e in lexicon.SHAPES for p in e.phrases[:1]]
+    fillers += [a for a in args if all(_WORD.fullmatch(w) for w in a.split())]
+    fill = _cycle(fillers)
+    out: list[str] = []
+    for _, templates in lexicon.COMMANDS:
+        for t in templates:
+            if "{arg}" in t:
+                if t.startswith(("forget {arg}", "what does {arg} mean")):
+                    out += [contracted(t.replace("{arg}", a)) for a in fillers]
+                else:
+                    out.append(contracted(t.replace("{arg}", next(fill))))
+            else:
+                out.append(contracted(t))
+                out.append(t)
+    return tuple(dict.fromkeys(" ".join(x.split()) for x in out))
+
+
+CORRECTIONS: tuple[str, ...] = (
+    "it goes the other way", "it moves the other way", "it goes the other way round", "the other way",
+    "it moves closer", "it gets closer", "it moves away", "it goes away", "it stays still", "it stays where it is",
+    "it does not move", "it moves", "it should go around", "it goes around it", "it touches it", "it stops next to it",
+    "it goes past it", "it is the other block", "the other one",
+)
+"""What follows a 'no' (or 'yes, but') when a teacher corrects: the common shapes, then every
+manner and direction ("no, it goes clockwise", "no, it moves to the left") in answer_sentences."""
+
+
+def answer_sentences() -> tuple[str, ...]:
+    """What a person says to a yes/no question: every answer phrase of nlu.answers (as said:
+    "i don't know", "that's right"), restatements ("yes it does", "no it doesn't", "no that's
+    wrong"), corrections ("no it goes the other way", "no it moves closer", "yes but slowly"),
+    and the asides ("skip", "that's enough", "show me again")."""
+    from nlu.answers import ANSWER_PHRASES
+
+    out: list[str] = []
+    for kind, phrases in ANSWER_PHRASES.items():
+        for phrase in phrases:
+            out += [phrase, contracted(phrase)]
+    yes = ("yes", "yeah", "yep")
+    no = ("no", "nope")
+    echoes = ("it does", "it is", "they do", "always", "of course", "that's right", "definitely", "i think so")
+    negs = ("it doesn't", "it isn't", "it does not", "they don't", "not always", "that's wrong", "that's not right",
+            "not really", "not at all", "never", "i don't think so")
+    for y in yes:
+        out += [f"{y} {e}" for e in echoes]
+    for n in no:
+        out += [f"{n} {e}" for e in negs]
+    manners = [p for e in lexicon.MANNERS for p in e.phrases[:1]]
+    directions = [p for e in lexicon.DIRECTIONS for p in e.phrases[:1]]
+    fixes = list(CORRECTIONS) + [f"it goes {m}" for m in manners] + [f"it moves {d}" for d in directions]
+    for i, fix in enumerate(fixes):
+        out.append(f"{no[i % 2]} {contracted(fix)}")
+        out.append(f"{no[i % 2]} {fix}")
+    out += [f"{y} but {m}" for y in yes[:2] for m in manners]
+    for kind, templates in lexicon.COMMANDS:
+        if kind in ("enough", "again", "cancel", "skip", "help", "list"):
+            out += [contracted(t) for t in templates if "{arg}" not in t]
+    return tuple(dict.fromkeys(" ".join(x.split()) for x in out if all(_WORD.fullmatch(w) for w in x.split())))
 
 
 def joined_spellings(words: Iterable[str]) -> dict[tuple[str, ...], str]:
@@ -232,6 +373,7 @@ class Grammars:
         self.dropped: tuple[str, ...] = ()
         """Words left out of the grammars because the model's vocabulary lacks them."""
         self._domain: Plan | None = None
+        self._demo: Plan | None = None
         self._yes_no: Plan | None = None
 
     def _checked(self, phrases: Sequence[str]) -> tuple[str, ...]:
@@ -243,22 +385,41 @@ class Grammars:
                          len(missing), ", ".join(sorted(missing)))
         return tuple(p for p in phrases if p == UNK or not (set(p.split()) & missing))
 
+    def _words_and_phrases(self) -> tuple[tuple[str, ...], dict]:
+        words = domain_words(self.learned)
+        return words + all_phrases(), joined_spellings(words)
+
+    def _plan(self, sentences: Sequence[str], name: str) -> Plan:
+        base, joined = self._words_and_phrases()
+        phrases = tuple(dict.fromkeys(
+            spoken_spelling(p, joined) for p in tuple(base) + tuple(sentences)
+            if all(w == UNK or _WORD.fullmatch(w) for w in p.replace("-", " ").split())))
+        return Plan(grammar=self._checked(phrases) + (UNK,), fallback_open=True, name=name)
+
     def domain(self) -> Plan:
         """The domain grammar (lexicon words + learned words, lexicon phrases, request
-        sentences with the learned words as paths, "[unk]"), open-model fallback."""
+        sentences with the learned words as paths and goals with counts, the commands, a
+        few demonstration steps, "[unk]"), open-model fallback on "[unk]"."""
         if self._domain is None:
-            words = domain_words(self.learned)
-            joined = joined_spellings(words)
-            phrases = tuple(dict.fromkeys(
-                spoken_spelling(p, joined) for p in words + all_phrases() + request_sentences(self.learned)
-                if all(w == UNK or _WORD.fullmatch(w) for w in p.replace("-", " ").split())))
-            self._domain = Plan(grammar=self._checked(phrases) + (UNK,), fallback_open=True, name="domain")
+            moves = move_sentences()
+            self._domain = self._plan(request_sentences(self.learned) + control_sentences(self.learned)
+                                      + moves[::4], "domain")
         return self._domain
 
+    def demonstration(self) -> Plan:
+        """While a demonstration is awaited: the demonstration steps first ("now to its east",
+        "now two blocks up", "done"), the commands, and the request sentences."""
+        if self._demo is None:
+            self._demo = self._plan(move_sentences() + control_sentences(self.learned)
+                                    + request_sentences(self.learned), "demonstration")
+        return self._demo
+
     def yes_no(self) -> Plan:
-        """The yes/no grammar (answers and asides), open-model fallback on "[unk]"."""
+        """The yes/no grammar (answers as said, restatements, corrections, asides), open-model fallback on "[unk]"."""
         if self._yes_no is None:
-            self._yes_no = Plan(grammar=self._checked(yes_no_phrases()), fallback_open=True, name="yes_no")
+            phrases = tuple(dict.fromkeys(p for p in yes_no_phrases() if p != UNK)) + answer_sentences()
+            self._yes_no = Plan(grammar=self._checked(tuple(dict.fromkeys(phrases))) + (UNK,), fallback_open=True,
+                                name="yes_no")
         return self._yes_no
 
     def for_expects(self, expects: str) -> Plan:
@@ -266,6 +427,8 @@ class Grammars:
         value = getattr(expects, "value", expects)
         if value == "yes_no":
             return self.yes_no()
+        if value == "demonstration":
+            return self.demonstration()
         if value in EXPECTS:
             return self.domain()
         raise GrammarPolicyError(f"expects must be one of {', '.join(EXPECTS)}, got {expects!r}")
@@ -276,6 +439,6 @@ class Grammars:
         if not new:
             return False
         self.learned = tuple(sorted(set(self.learned) | set(new)))
-        self._domain = None
+        self._domain = self._demo = None
         _LOGGER.info("grammar: learned word(s) %s", ", ".join(new))
         return True

@@ -26,10 +26,13 @@ import logging
 from dataclasses import dataclass, field
 from typing import Any
 
+from collections.abc import Callable
+
 from agent.bus.messages import DialogueInput, Modality
-from nlu.asr import UNK, AsrError, Transcript, Word
+from nlu.asr import UNK, Alternative, AsrError, Transcript, Word, with_nbest
 from nlu.grammar import OPEN, Grammars, Plan, has_unk, repair
 from nlu import lexicon as lx
+from nlu.meaning import CONFIRM_BELOW, NBEST, Choice, Context, MeaningChooser
 from nlu.vad import SAMPLE_RATE, Endpointer, VadConfig, VadEventKind
 
 _LOGGER = logging.getLogger(__name__)
@@ -70,9 +73,12 @@ class ConfidencePolicy:
     """Mean word confidence below this asks for confirmation."""
     min_content: float = 0.5
     """A key word (is_key_word) below this asks for confirmation."""
+    min_meaning: float = CONFIRM_BELOW
+    """For an utterance decoded for meaning (nlu.meaning): a calibrated p_correct below this asks
+    for confirmation (the word thresholds above then do not apply)."""
 
     def __post_init__(self) -> None:
-        for name in ("min_mean", "min_content"):
+        for name in ("min_mean", "min_content", "min_meaning"):
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
                 raise ValueError(f"ConfidencePolicy.{name} must be in [0, 1], got {value!r}")
@@ -85,7 +91,7 @@ class Assessment:
     is_confident: bool
     """Whether the text may go to the dialogue as it is."""
     reason: str
-    """'ok', 'empty', 'low_mean' or 'low_word'."""
+    """'ok', 'empty', 'low_mean', 'low_word' or 'low_meaning'."""
     low_words: tuple[str, ...] = ()
     """Key words below min_content."""
 
@@ -96,8 +102,15 @@ def spoken_text(words: tuple[Word, ...] | list[Word], text: str = "") -> str:
     return " ".join(p for p in parts if p != UNK)
 
 
-def assess(transcript: Transcript, policy: ConfidencePolicy = ConfidencePolicy()) -> Assessment:
-    """Apply the policy to a transcript (its words' Vosk confidences)."""
+def assess(transcript: Transcript, policy: ConfidencePolicy = ConfidencePolicy(),
+           choice: Choice | None = None) -> Assessment:
+    """Apply the policy to a transcript: the calibrated meaning confidence of its `choice` when
+    it was decoded for meaning, else its words' Vosk confidences."""
+    if choice is not None:
+        if not choice.text:
+            return Assessment(False, "empty")
+        ok = choice.p_correct >= policy.min_meaning
+        return Assessment(ok, "ok" if ok else "low_meaning")
     words = [w for w in transcript.words if w.word != UNK]
     if not words:
         if spoken_text((), transcript.text):  # text without word details: trust the mean
@@ -118,30 +131,43 @@ class Heard:
     """One utterance as recognized."""
 
     transcript: Transcript
-    """The final transcript (after any open-model fallback)."""
+    """The final transcript (after any open-model fallback; for a choice, the chosen words)."""
     plan: str = "open"
-    """The grammar plan it was first decoded with (yes_no, domain, open)."""
+    """The grammar plan it was first decoded with (yes_no, domain, demonstration, open)."""
     fell_back: bool = False
-    """Whether "[unk]" made it decode the audio again with the open model."""
+    """Whether "[unk]" made it decode (part of) the audio again with the open model."""
     start_sample: int = 0
     """Where the utterance starts in its stream (16 kHz samples)."""
     end_sample: int = 0
     """Where the detector heard it end (16 kHz samples)."""
+    choice: Choice | None = None
+    """The hypothesis chosen for its meaning (nlu.meaning), when decoded for meaning."""
 
     @property
     def text(self) -> str:
         """The words said, without "[unk]"."""
+        if self.choice is not None:
+            return self.choice.text
         return spoken_text(self.transcript.words, self.transcript.text)
 
     @property
     def confidence(self) -> float:
-        """Mean word confidence of the transcript."""
-        return self.transcript.confidence
+        """The calibrated meaning confidence of a choice, else the mean word confidence."""
+        return self.choice.p_correct if self.choice is not None else self.transcript.confidence
 
     def to_input(self, confidence: float | None = None) -> DialogueInput:
         """The dialogue input of this utterance (modality speech)."""
         conf = self.confidence if confidence is None else confidence
         return DialogueInput(text=self.text, modality=Modality.SPEECH, confidence=round(float(conf), 4))
+
+    def again(self, hypothesis) -> "Heard":
+        """This utterance with another of its hypotheses chosen (a second guess after "no")."""
+        from dataclasses import replace
+
+        if self.choice is None:
+            return self
+        hyps = (hypothesis,) + tuple(h for h in self.choice.hypotheses if h is not hypothesis)
+        return replace(self, choice=replace(self.choice, best=hypothesis, hypotheses=hyps))
 
 
 @dataclass(frozen=True, slots=True)
@@ -177,12 +203,19 @@ SAY_AGAIN = "Sorry. Please say it again."
 
 @dataclass
 class ConfirmGate:
-    """Confirmation before a doubtful transcript reaches the dialogue (one per conversation)."""
+    """Confirmation before a doubtful transcript reaches the dialogue (one per conversation).
+
+    After "Did you say: X?" a yes forwards X; a no offers the next most likely other meaning
+    of the same utterance once ("Did you say: Y?"), when the decoder had one worth asking
+    about (``second_guess``), else asks to say it again; anything else is a new utterance."""
 
     policy: ConfidencePolicy = field(default_factory=ConfidencePolicy)
     """Thresholds."""
     pending: Heard | None = None
     """The utterance awaiting the user's yes or no."""
+    second_guess: float = 0.1
+    """Least share (of the hypotheses' softmax) another meaning needs to be offered after a no."""
+    _guesses: list = field(default_factory=list)
 
     @property
     def expects(self) -> str | None:
@@ -200,26 +233,196 @@ class ConfirmGate:
                 # The user confirmed the words: they are as certain as typed text now.
                 return GateResult(forward=pending.to_input(confidence=1.0))
             if answer.kind == "no":
+                if self._guesses:
+                    self.pending = pending.again(self._guesses.pop(0))
+                    self._guesses = []
+                    return GateResult(say=did_you_say(self.pending.text), expects="yes_no")
                 return GateResult(say=SAY_AGAIN)
             # neither: the user said something else, heard as a new utterance
-        verdict = assess(heard.transcript, self.policy)
+            self._guesses = []
+        verdict = assess(heard.transcript, self.policy, heard.choice)
         if verdict.reason == "empty":
             return GateResult(say=NOT_CAUGHT, assessment=verdict)
         if not verdict.is_confident:
             self.pending = heard
+            self._guesses = self._worth_asking(heard)
             return GateResult(say=did_you_say(heard.text), expects="yes_no", assessment=verdict)
         return GateResult(forward=heard.to_input(), assessment=verdict)
+
+    def _worth_asking(self, heard: Heard) -> list:
+        import math
+
+        if heard.choice is None:
+            return []
+        hyps = heard.choice.hypotheses
+        top = max(h.total for h in hyps)
+        norm = sum(math.exp(h.total - top) for h in hyps)
+        return [h for h in heard.choice.others() if math.exp(h.total - top) / norm >= self.second_guess
+                and " ".join(w for w in h.text.split() if w != UNK)][:1]
 
 
 # --- the streaming front end --------------------------------------------------------------------
 
-def decode(recognizer: Any, pcm: bytes, plan: Plan = OPEN) -> Heard:
-    """One whole utterance (16 kHz s16le) with a plan: the grammar, then the open model on "[unk]"."""
-    t = repair(recognizer.transcribe(pcm, plan.grammar), plan)
-    fell_back = False
-    if plan.fallback_open and has_unk(t.text):
-        t, fell_back = recognizer.transcribe(pcm, None), True
-    return Heard(transcript=t, plan=plan.name, fell_back=fell_back, end_sample=len(pcm) // 2)
+FALLBACK_MARGIN_S = 0.15
+"""Audio decoded on each side of an "[unk]" span by the open model."""
+
+WHOLE_FALLBACK = 0.7
+"""When "[unk]" spans cover more than this share of the utterance, the open model decodes all of it."""
+
+SECOND_PASS_BELOW = 0.9
+"""A first choice less sure than this (p_correct) is decoded a second time from the audio slowed
+and lowered by WARP, and the choice made over both n-best lists."""
+
+WARP = 1.12
+"""Resampling factor of the second pass: the same audio played 12% slower and lower (longer
+vocal tract, slower speech), as if another speaker said it. Measured on the tuning part
+(bench/asr.py): it hears fast and high-pitched voices better, and where the two passes agree
+the meaning is more often right."""
+
+
+def warp(pcm: bytes, factor: float = WARP) -> bytes:
+    """16 kHz s16le PCM resampled by `factor` and read again at 16 kHz (slower and lower when > 1)."""
+    from nlu.audio import from_s16le, resample, to_s16le
+
+    return to_s16le(resample(from_s16le(pcm), SAMPLE_RATE, int(round(SAMPLE_RATE * factor))))
+
+
+class SpeechDecoder:
+    """How the agent decodes one utterance: the plan's grammar with Vosk's n-best, "[unk]"
+    spans decoded again by the open model (only those stretches of audio, so the fallback
+    costs little), then the hypothesis that makes sense in the dialogue's context
+    (nlu.meaning.MeaningChooser). Without a chooser: Vosk's single best string with its word
+    confidences, and the whole utterance decoded again on "[unk]" (the older behaviour)."""
+
+    def __init__(self, recognizer: Any, chooser: MeaningChooser | None = None, *, alternatives: int = NBEST,
+                 second_pass: float = SECOND_PASS_BELOW) -> None:
+        self.recognizer = recognizer
+        self.chooser = chooser
+        self.second_pass = second_pass
+        """p_correct below which a second, warped pass is decoded (0: never)."""
+        self.n_second = 0
+        """Utterances decoded a second time."""
+        self.alternatives = alternatives if chooser is not None else 0
+        """n-best size asked of Vosk (0 without a chooser)."""
+        self.n_fallbacks = 0
+        """Open-model decodes (of a stretch or of a whole utterance)."""
+        self.fallback_s = 0.0
+        """Seconds of audio the open model decoded, in all."""
+
+    def start(self, plan: Plan) -> None:
+        self.recognizer.start(plan.grammar, alternatives=self.alternatives) if self.alternatives else \
+            self.recognizer.start(plan.grammar)
+
+    def transcribe(self, pcm: bytes, plan: Plan) -> Transcript:
+        if self.alternatives:
+            return self.recognizer.transcribe(pcm, plan.grammar, alternatives=self.alternatives)
+        return self.recognizer.transcribe(pcm, plan.grammar)
+
+    def decode(self, pcm: bytes, plan: Plan = OPEN, context: Context | None = None) -> Heard:
+        """One whole utterance (16 kHz s16le)."""
+        return self.complete(self.transcribe(pcm, plan), pcm, plan, context)
+
+    def complete(self, t: Transcript, pcm: bytes, plan: Plan, context: Context | None = None) -> Heard:
+        """The transcript of an utterance (decoded or streamed with `plan`) -> what was heard."""
+        if self.chooser is None or not t.alternatives:
+            t = repair(t, plan)
+            fell_back = False
+            if plan.fallback_open and has_unk(t.text):
+                t, fell_back = self.recognizer.transcribe(pcm, None), True
+                self._count(len(pcm) / 2 / SAMPLE_RATE)
+            return Heard(transcript=t, plan=plan.name, fell_back=fell_back, end_sample=len(pcm) // 2)
+        alts, fell_back = self._fill_unk(t.alternatives, pcm) if plan.fallback_open else (t.alternatives, False)
+        ctx = context or Context(expects=_expects_of_plan(plan))
+        choice = self.chooser.choose(Transcript(text=alts[0].text, words=alts[0].words, alternatives=alts), ctx)
+        if choice is not None and choice.p_correct < self.second_pass and plan.grammar is not None:
+            slow = warp(pcm)
+            t2 = self.recognizer.transcribe(slow, plan.grammar, alternatives=self.alternatives)
+            self.n_second += 1
+            if t2.alternatives:
+                alts2, fb2 = self._fill_unk(t2.alternatives, slow) if plan.fallback_open else (t2.alternatives, False)
+                fell_back = fell_back or fb2
+                merged = merge_passes(alts, alts2, 1.0 / WARP)
+                again = self.chooser.hypotheses(merged, ctx)
+                if again:
+                    choice = self.chooser.summarise(again, second_pass=True)
+        if choice is None:
+            return Heard(transcript=Transcript(text="", grammar=t.grammar), plan=plan.name, fell_back=fell_back,
+                         end_sample=len(pcm) // 2)
+        words = choice.best.alternative.words if choice.best.alternative is not None else ()
+        chosen = Transcript(text=choice.best.text, words=words,
+                            confidence=sum(w.conf for w in words) / len(words) if words else 0.0,
+                            grammar=t.grammar, alternatives=alts)
+        return Heard(transcript=chosen, plan=plan.name, fell_back=fell_back, end_sample=len(pcm) // 2, choice=choice)
+
+    def _count(self, seconds: float) -> None:
+        self.n_fallbacks += 1
+        self.fallback_s += seconds
+
+    def _fill_unk(self, alts: tuple[Alternative, ...], pcm: bytes) -> tuple[tuple[Alternative, ...], bool]:
+        """The alternatives with each "[unk]" replaced by what the open model hears in its stretch."""
+        dur = len(pcm) / 2 / SAMPLE_RATE
+        spans = sorted((max(0.0, w.start - FALLBACK_MARGIN_S), min(dur, w.end + FALLBACK_MARGIN_S))
+                       for i, a in enumerate(alts) if i == 0 or a.posterior >= 0.05
+                       for w in a.words if w.word == UNK)
+        if not spans:
+            return alts, False
+        merged: list[list[float]] = []
+        for a, b in spans:
+            if merged and a <= merged[-1][1]:
+                merged[-1][1] = max(merged[-1][1], b)
+            else:
+                merged.append([a, b])
+        if sum(b - a for a, b in merged) > WHOLE_FALLBACK * dur:
+            whole = self.recognizer.transcribe(pcm, None)
+            self._count(dur)
+            extra = Alternative(text=whole.text, score=alts[0].score, posterior=0.0, words=whole.words)
+            return (extra,) + tuple(a for a in alts if UNK not in a.text.split()) if whole.text else alts, True
+        heard_words: list[Word] = []
+        for a, b in merged[:3]:
+            i0, i1 = int(a * SAMPLE_RATE) * 2, int(b * SAMPLE_RATE) * 2
+            seg = self.recognizer.transcribe(pcm[i0:i1], None)
+            self._count(b - a)
+            heard_words += [Word(w.word, w.conf, w.start + a, w.end + a) for w in seg.words]
+        out = []
+        for alt in alts:
+            words: list[Word] = []
+            for w in alt.words:
+                if w.word != UNK:
+                    words.append(w)
+                    continue
+                words += [x for x in heard_words if w.start - 0.05 <= (x.start + x.end) / 2 <= w.end + 0.05]
+            out.append((alt.score, words))
+        return with_nbest(out), True
+
+
+def merge_passes(first: tuple[Alternative, ...], second: tuple[Alternative, ...], time_scale: float):
+    """Candidates (text, score, alternative) over two n-best lists of one utterance: each text's
+    score is the log of its summed posteriors in the two lists (a text both passes found gains up
+    to log 2); words and times from the first pass where it has the text, else the second's, its
+    times scaled back to the original audio."""
+    import math
+
+    share: dict[str, float] = {}
+    alt_of: dict[str, Alternative] = {}
+    for alts, scale in ((first, 1.0), (second, time_scale)):
+        for a in alts:
+            share[a.text] = share.get(a.text, 0.0) + a.posterior
+            if a.text not in alt_of:
+                words = a.words if scale == 1.0 else tuple(
+                    Word(w.word, w.conf, w.start * scale, w.end * scale) for w in a.words)
+                alt_of[a.text] = Alternative(a.text, a.score, a.posterior, words)
+    return [(text, math.log(max(p, 1e-9)), alt_of[text]) for text, p in share.items()]
+
+
+def _expects_of_plan(plan: Plan) -> str:
+    return {"yes_no": "yes_no", "demonstration": "demonstration"}.get(plan.name, "utterance")
+
+
+def decode(recognizer: Any, pcm: bytes, plan: Plan = OPEN, *, chooser: MeaningChooser | None = None,
+           context: Context | None = None) -> Heard:
+    """One whole utterance (16 kHz s16le) with a plan: the grammar, then the open model on "[unk]"
+    (for meaning, with a chooser: see SpeechDecoder)."""
+    return SpeechDecoder(recognizer, chooser).decode(pcm, plan, context)
 
 
 class Listener:
@@ -231,9 +434,14 @@ class Listener:
     """
 
     def __init__(self, recognizer: Any, grammars: Grammars | None = None, *, vad: VadConfig = VadConfig(),
-                 preroll_ms: int = 300, max_utterance_s: float = 30.0) -> None:
+                 preroll_ms: int = 300, max_utterance_s: float = 30.0, chooser: MeaningChooser | None = None,
+                 context: Callable[[str], Context] | None = None) -> None:
         self.recognizer = recognizer
         """The nlu.asr.Recognizer (or anything with transcribe/start/feed/finish)."""
+        self.decoder = SpeechDecoder(recognizer, chooser)
+        """Grammar, n-best, "[unk]" fallback and the choice by meaning."""
+        self.context = context
+        """expects -> the dialogue's Context (scene colours, known words) for the choice; None: expects only."""
         self.grammars = grammars
         """Grammar plans by `expects`; None: always the open model."""
         self.vad = Endpointer(vad)
@@ -254,6 +462,7 @@ class Listener:
         self._streaming = False
         self._n_heard = 0
         self._unheard = bytearray()
+        self._utt_context: Context | None = None
 
     @property
     def in_utterance(self) -> bool:
@@ -306,8 +515,8 @@ class Listener:
         if self._n_heard == 0 and self._unheard:
             pcm, self._unheard = bytes(self._unheard), bytearray()
             self._n_heard += 1
-            heard = decode(self.recognizer, pcm, self.plan())
-            return [heard] if heard.transcript.text else []
+            heard = self.decoder.decode(pcm, self.plan(), self._context())
+            return [heard] if heard.text else []
         return []
 
     def cancel(self) -> None:
@@ -320,8 +529,9 @@ class Listener:
         start = max(sample - self.preroll, self._ring_start)
         audio = bytes(self._ring[2 * (start - self._ring_start):])
         self._utt, self._utt_start, self._plan = bytearray(), start, self.plan()
+        self._utt_context = self._context()
         try:
-            self.recognizer.start(self._plan.grammar)
+            self.decoder.start(self._plan)
             self._streaming = True
         except AsrError as err:
             if err.code != "busy":
@@ -338,13 +548,13 @@ class Listener:
         self._utt, self._streaming = None, False
         self._n_heard += 1
         self._unheard = bytearray()
+        context, self._utt_context = self._utt_context, None
         if not streaming:
-            heard = decode(self.recognizer, pcm, plan)
+            heard = self.decoder.decode(pcm, plan, context)
         else:
-            t = repair(self.recognizer.finish(), plan)
-            fell_back = False
-            if plan.fallback_open and has_unk(t.text):
-                t, fell_back = self.recognizer.transcribe(pcm, None), True
-            heard = Heard(transcript=t, plan=plan.name, fell_back=fell_back)
+            heard = self.decoder.complete(self.recognizer.finish(), pcm, plan, context)
         return Heard(transcript=heard.transcript, plan=heard.plan, fell_back=heard.fell_back,
-                     start_sample=start, end_sample=sample)
+                     start_sample=start, end_sample=sample, choice=heard.choice)
+
+    def _context(self) -> Context | None:
+        return self.context(self.expects) if self.context is not None else Context(expects=self.expects)

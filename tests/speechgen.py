@@ -1,21 +1,66 @@
-"""Test helper (not shipped): synthesize a user's utterance as a WAV file.
+"""Test audio (not shipped): a user's utterances spoken by many synthetic voices in many rooms.
 
-Voices: piper's joe (``"piper"``, speed via length_scale) and espeak-ng voices
-(``"espeak:en-us"``, ``"espeak:en-gb"``, ``"espeak:en-us+f3"`` ...). Optional pink noise
-is mixed in with sox, and sox converts to other formats (8 kHz, 44.1 kHz stereo,
-24-bit, float) so the decoder sees what a user's files look like.
+Two uses:
+
+- **One utterance** (the tests): ``utterance(text, path, Voice("espeak:en-gb-scotland+f3", 1.2))``,
+  with optional pink noise; ``convert`` makes other formats (8 kHz, 44.1 kHz stereo, 24-bit,
+  float) so the decoder sees what a user's files look like.
+- **The wide corpus** (bench/asr.py and the slow lesson test): ``python tests/speechgen.py
+  --out DIR [--part tuning|heldout|all] [--quick]`` writes WAVs and ``manifest.jsonl`` (one
+  line per utterance: file, text, kind, expects, part, family, voice, condition).
+
+  * **Voices.** Every English espeak-ng voice installed (``espeak-ng --voices=en``, the
+    ``gmw/`` ones: en-gb, en-us, en-gb-scotland, en-gb-x-rp, en-gb-x-gbclan, en-gb-x-gbcwmd,
+    en-029, en-us-nyc; the ``mb/`` MBROLA voices need the mbrola program, which Debian
+    does not ship) with every variant (``espeak-ng --voices=variant``: m1..m8, f1..f5, klatt,
+    croak, whisper, ...) at several speeds (words per minute) and pitches; piper's joe at
+    several length, noise and noise-w scales. A *family* is the espeak-ng voice (the accent)
+    or "piper"; the variant, speed and pitch change within it.
+  * **Conditions.** clean; pink, brown, white and babble noise at 10-20 dB SNR (SNR over the
+    speech's active samples); telephone band (300-3400 Hz, 8 kHz, mu-law); 8 kHz; two
+    reverberant rooms (sox reverb); quiet (-36 dB); clipped (+15 dB into full scale);
+    compressed (sox compand); long silences (3 s of a low noise floor around the speech).
+  * **Texts.** Requests (verbs, paths, manners, fillers, goals with counts, pronouns, new
+    words), answers (the forms people use, restatements, corrections, asides such as
+    "that's enough") and demonstration moves ("now to its east", "now two blocks up").
+  * **Parts.** ``tuning`` may be used to fit anything (bench/asr.py --fit); ``heldout`` never
+    is. The two share no request or move text, no espeak-ng variant, no speed/pitch pair and no
+    piper setting; held-out speeds and pitches reach further out (130-230 wpm, pitch 20-85)
+    and some request and move templates occur only there.
+
+Everything is deterministic (seeded) except piper's own sampling noise at noise_scale > 0.
 """
 
 from __future__ import annotations
 
+import argparse
+import hashlib
+import itertools
+import json
+import random
+import re
 import shutil
 import subprocess
-from dataclasses import dataclass
+import sys
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from nlg.tts import Engine, Speaker, espeak_to_wav
+import numpy as np
 
-_SPEAKERS: dict[float, Speaker] = {}
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from nlg.tts import Engine, Speaker, espeak_to_wav  # noqa: E402
+
+_SPEAKERS: dict[tuple, Speaker] = {}
+
+SCENE_COLOURS = ("red", "green", "blue", "yellow", "orange", "purple")
+"""The colours of the blocks on the table the utterances talk about (agent.voice.TALK_SCENE)."""
+
+ABSENT_COLOURS = ("pink", "white", "black", "brown")
+"""Colours a few held-out requests name although no such block is there."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -23,22 +68,44 @@ class Voice:
     """A synthetic speaker."""
 
     name: str
-    """"piper", or "espeak:<espeak-ng voice>"."""
+    """"piper", or "espeak:<voice>[+<variant>]" ("espeak:en-gb-scotland+f3")."""
     speed: float = 1.0
-    """Relative speed: 1 normal, > 1 faster (piper length_scale = 1/speed; espeak wpm * speed)."""
+    """Relative speed: 1 normal, > 1 faster (piper length_scale = 1/speed; espeak 160 wpm * speed)."""
+    pitch: int | None = None
+    """espeak-ng pitch 0..99 (None: the voice's, 50)."""
+    noise_scale: float | None = None
+    """piper's generator noise (None: 0, deterministic)."""
+    noise_w: float | None = None
+    """piper's phoneme-width noise (None: 0, deterministic)."""
+
+    @property
+    def engine(self) -> str:
+        return "piper" if self.name == "piper" else "espeak"
+
+    @property
+    def family(self) -> str:
+        """The accent: "piper", or the espeak-ng voice without its variant ("en-gb-scotland")."""
+        if self.engine == "piper":
+            return "piper"
+        return self.name.split(":", 1)[1].split("+", 1)[0]
 
     @property
     def label(self) -> str:
         """A short id for file names and reports."""
-        return f"{self.name.replace(':', '-').replace('+', '_')}@{self.speed:g}"
+        base = f"{self.name.replace(':', '-').replace('+', '_')}@{self.speed:g}"
+        if self.pitch is not None:
+            base += f"p{self.pitch}"
+        if self.noise_scale is not None or self.noise_w is not None:
+            base += f"n{self.noise_scale or 0:g}w{self.noise_w or 0:g}"
+        return base
 
 
-def _piper(speed: float) -> Speaker:
-    key = round(1.0 / speed, 3)
+def _piper(voice: Voice) -> Speaker:
+    key = (round(1.0 / voice.speed, 3), voice.noise_scale or 0.0, voice.noise_w or 0.0)
     if key not in _SPEAKERS:
-        # No sampling noise: the same text gives the same audio, so tests are repeatable.
-        _SPEAKERS[key] = Speaker(Engine.PIPER, length_scale=key, noise_scale=0.0,
-                                 noise_w_scale=0.0).__enter__()
+        # noise 0 (the default here): the same text gives the same audio, so tests are repeatable.
+        _SPEAKERS[key] = Speaker(Engine.PIPER, length_scale=key[0], noise_scale=key[1],
+                                 noise_w_scale=key[2]).__enter__()
     return _SPEAKERS[key]
 
 
@@ -56,9 +123,10 @@ def speak(text: str, path: Path, voice: Voice = Voice("piper")) -> Path:
     """Synthesize ``text`` into a mono 16-bit WAV at ``path`` (the voice's own rate)."""
     path = Path(path)
     if voice.name == "piper":
-        return _piper(voice.speed).to_wav(text, path)
+        return _piper(voice).to_wav(text, path)
     if voice.name.startswith("espeak:"):
-        return espeak_to_wav(text, path, voice=voice.name.split(":", 1)[1], speed=int(160 * voice.speed))
+        return espeak_to_wav(text, path, voice=voice.name.split(":", 1)[1], speed=int(160 * voice.speed),
+                             pitch=voice.pitch)
     raise ValueError(f"unknown voice {voice.name!r}: use 'piper' or 'espeak:<voice>'")
 
 
@@ -112,3 +180,458 @@ def utterance(text: str, dst: Path, voice: Voice = Voice("piper"), *, noise: flo
         add_noise(padded, dst, vol=noise)
         padded.unlink()
     return dst
+
+
+# ------------------------------------------------------------------------------------------
+# Voices of the wide corpus.
+
+
+def espeak_english_voices() -> tuple[str, ...]:
+    """The English espeak-ng voices installed that espeak-ng speaks itself (not MBROLA's)."""
+    out = subprocess.run(["espeak-ng", "--voices=en"], capture_output=True, text=True, check=True).stdout
+    names = []
+    for line in out.splitlines()[1:]:
+        cols = line.split()
+        if len(cols) >= 5 and cols[1].startswith("en") and not cols[4].startswith("mb/"):
+            names.append(cols[1])
+    return tuple(sorted(dict.fromkeys(names)))
+
+
+def espeak_variants() -> tuple[str, ...]:
+    """Every espeak-ng voice variant installed (the names after '+')."""
+    out = subprocess.run(["espeak-ng", "--voices=variant"], capture_output=True, text=True, check=True).stdout
+    names = []
+    for line in out.splitlines()[1:]:
+        cols = line.split()
+        if len(cols) >= 5 and cols[4].startswith("!v/"):
+            names.append(cols[4][3:])
+    return tuple(sorted(dict.fromkeys(names)))
+
+
+def _stable(text: str) -> int:
+    return int(hashlib.sha1(text.encode()).hexdigest()[:8], 16)
+
+
+def in_heldout(name: str) -> bool:
+    """Whether a variant (or any name) belongs to the held-out part: 3 in 5, by a stable hash."""
+    return _stable(name) % 5 < 3
+
+
+TUNING_SPEEDS = (0.95, 1.1, 1.25)
+"""espeak-ng speed factors of the tuning part (x 160 wpm)."""
+HELDOUT_SPEEDS = (0.8, 1.0, 1.15, 1.3, 1.45)
+TUNING_PITCHES = (40, 55, 65)
+HELDOUT_PITCHES = (20, 35, 50, 70, 85)
+TUNING_PIPER = ((1.0, 0.0, 0.0), (0.9, 0.667, 0.8), (1.1, 0.667, 0.8))
+"""(speed, noise_scale, noise_w) of piper in the tuning part."""
+HELDOUT_PIPER = ((0.8, 0.5, 0.5), (0.95, 0.9, 1.0), (1.2, 0.3, 0.6), (1.35, 0.667, 0.8), (1.05, 1.0, 1.2))
+
+
+def voices(part: str, family: str) -> list[Voice]:
+    """The voice settings of one family in one part, in a fixed order to cycle through."""
+    held = part == "heldout"
+    if family == "piper":
+        return [Voice("piper", s, noise_scale=n, noise_w=w) for s, n, w in (HELDOUT_PIPER if held else TUNING_PIPER)]
+    variants = [v for v in espeak_variants() if in_heldout(v) == held]
+    speeds, pitches = (HELDOUT_SPEEDS, HELDOUT_PITCHES) if held else (TUNING_SPEEDS, TUNING_PITCHES)
+    pairs = list(itertools.product(speeds, pitches))
+    rng = random.Random(f"{part}:{family}")
+    rng.shuffle(variants)
+    rng.shuffle(pairs)
+    return [Voice(f"espeak:{family}+{var}", pairs[i % len(pairs)][0], pitch=pairs[i % len(pairs)][1])
+            for i, var in enumerate(variants)]
+
+
+def families() -> tuple[str, ...]:
+    """piper and every English espeak-ng voice."""
+    return ("piper",) + espeak_english_voices()
+
+
+# ------------------------------------------------------------------------------------------
+# Rooms, noise and channels.
+
+
+CONDITIONS = ("clean", "pink20", "pink10", "brown15", "white20", "babble15", "phone", "8k", "room", "hall",
+              "quiet", "clipped", "compressed", "silences", "hall+pink15")
+"""Every condition; each utterance gets one, cycling."""
+
+
+def _read(path: Path) -> tuple[np.ndarray, int]:
+    import soundfile as sf
+
+    x, rate = sf.read(str(path), dtype="float32", always_2d=False)
+    return (x if x.ndim == 1 else x.mean(axis=1)).astype(np.float32), rate
+
+
+def _write(path: Path, x: np.ndarray, rate: int, subtype: str = "PCM_16") -> Path:
+    import soundfile as sf
+
+    sf.write(str(path), np.clip(x, -1.0, 1.0), rate, subtype=subtype)
+    return Path(path)
+
+
+def coloured_noise(n: int, kind: str, rng: np.random.Generator) -> np.ndarray:
+    """n samples of white, pink (1/f power) or brown (1/f^2) noise, unit RMS."""
+    white = rng.standard_normal(n)
+    if kind != "white":
+        spec = np.fft.rfft(white)
+        f = np.arange(spec.size, dtype=float)
+        f[0] = 1.0
+        spec /= np.sqrt(f) if kind == "pink" else f
+        white = np.fft.irfft(spec, n)
+    return (white / (np.sqrt(np.mean(white ** 2)) + 1e-12)).astype(np.float32)
+
+
+def speech_rms(x: np.ndarray, rate: int) -> float:
+    """RMS over the active part of speech (20 ms frames within 30 dB of the loudest)."""
+    frame = max(1, rate // 50)
+    n = x.size // frame
+    if n == 0:
+        return float(np.sqrt(np.mean(x ** 2)) + 1e-12)
+    power = (x[: n * frame].reshape(n, frame) ** 2).mean(axis=1)
+    active = power[power > power.max() * 1e-3]
+    return float(np.sqrt(active.mean()) + 1e-12)
+
+
+def _babble(n: int, rate: int, rng: np.random.Generator, tmp: Path) -> np.ndarray:
+    """Four espeak-ng talkers at once saying unrelated sentences (a room of people), unit RMS."""
+    lines = ("the meeting starts after lunch on tuesday", "could you pass me the salt please",
+             "i think the train was late again this morning", "we should paint the kitchen a lighter colour",
+             "have you seen the new film at the cinema", "my sister moved to a flat near the river")
+    voices_ = ("en-us+m3", "en-gb+f2", "en-us+f4", "en-gb-x-rp+m5")
+    out = np.zeros(n, np.float32)
+    for i, v in enumerate(voices_):
+        wav = tmp.with_suffix(f".babble{i}.wav")
+        espeak_to_wav(". ".join(rng.permutation(lines)), wav, voice=v, speed=170)
+        b, r = _read(wav)
+        wav.unlink()
+        if r != rate:
+            from nlu.audio import resample
+
+            b = resample(b, r, rate)
+        b = np.tile(b, int(np.ceil(n / max(1, b.size))) + 1)
+        start = int(rng.integers(0, max(1, b.size - n)))
+        out += b[start:start + n] / (np.sqrt(np.mean(b ** 2)) + 1e-12)
+    return out / (np.sqrt(np.mean(out ** 2)) + 1e-12)
+
+
+def apply_condition(src: Path, dst: Path, condition: str, seed: int) -> Path:
+    """Write `src` (mono speech) to `dst` as heard in `condition` (see CONDITIONS)."""
+    rng = np.random.default_rng(seed)
+    x, rate = _read(src)
+    pad = np.zeros(int(0.3 * rate), np.float32)
+    if condition == "silences":
+        pad = np.zeros(int(3.0 * rate), np.float32)
+    x = np.concatenate([pad, x, pad])
+    for part in condition.split("+"):
+        m = re.fullmatch(r"(pink|brown|white|babble)(\d+)", part)
+        if m:
+            kind, snr = m.group(1), float(m.group(2))
+            level = speech_rms(x, rate) / 10 ** (snr / 20)
+            noise = _babble(x.size, rate, rng, dst) if kind == "babble" else coloured_noise(x.size, kind, rng)
+            x = x + level * noise
+        elif part in ("room", "hall"):
+            tmp_in, tmp_out = dst.with_suffix(".rin.wav"), dst.with_suffix(".rout.wav")
+            _write(tmp_in, np.concatenate([x, np.zeros(int(0.8 * rate), np.float32)]), rate)
+            args = ("40", "50", "40", "100", "5") if part == "room" else ("85", "30", "100", "100", "20", "0")
+            sox(str(tmp_in), str(tmp_out), "reverb", *args, "channels", "1")
+            x, _ = _read(tmp_out)
+            tmp_in.unlink()
+            tmp_out.unlink()
+        elif part in ("phone", "8k"):
+            tmp_in = dst.with_suffix(".cin.wav")
+            _write(tmp_in, x, rate)
+            if part == "phone":
+                sox(str(tmp_in), "-r", "8000", "-e", "u-law", str(dst), "sinc", "300-3400")
+            else:
+                sox(str(tmp_in), "-r", "8000", "-b", "16", str(dst))
+            tmp_in.unlink()
+            return Path(dst)
+        elif part == "quiet":
+            x = x * 10 ** (-36 / 20) / (np.abs(x).max() + 1e-12) * 0.9
+            x = x + 10 ** (-75 / 20) * rng.standard_normal(x.size).astype(np.float32)  # a microphone's hiss
+        elif part == "clipped":
+            x = np.clip(x / (np.abs(x).max() + 1e-12) * 10 ** (15 / 20), -1.0, 1.0)
+        elif part == "compressed":
+            tmp_in = dst.with_suffix(".cin.wav")
+            _write(tmp_in, x, rate)
+            sox(str(tmp_in), str(dst), "compand", "0.01,0.15", "6:-70,-60,-40,-8,-20,-6,0,-3", "-3", "-90", "0.05")
+            tmp_in.unlink()
+            return Path(dst)
+        elif part == "silences":
+            x = x + 10 ** (-60 / 20) * coloured_noise(x.size, "pink", rng)
+        elif part != "clean":
+            raise ValueError(f"unknown condition {condition!r}; one of {', '.join(CONDITIONS)}")
+    peak = np.abs(x).max()
+    if condition not in ("quiet", "clipped") and peak > 0.99:
+        x = x * 0.99 / peak  # noise added to loud speech must not clip unless asked for
+    return _write(dst, x, rate)
+
+
+# ------------------------------------------------------------------------------------------
+# What people say.
+
+
+@dataclass(frozen=True, slots=True)
+class Text:
+    """One sentence of the corpus."""
+
+    kind: str
+    """'request', 'answer' or 'move' (what the bench reports on)."""
+    text: str
+    """What is said."""
+    expects: str
+    """What the dialogue expects when it is said: utterance, yes_no or demonstration."""
+
+
+VERBS = ("move", "slide", "push", "put", "shove", "nudge", "drag", "bring", "take", "pull")
+PATHS = ("around", "toward", "towards", "away from", "next to", "past", "behind", "in front of",
+         "to the left of", "to the right of", "closer to", "around", "past", "next to")
+MANNERS = ("clockwise", "counterclockwise", "slowly", "quickly", "anticlockwise")
+FILLERS = ("can you", "please", "could you", "now", "i want you to", "would you", "okay")
+NUMBER_WORDS = ("two", "three", "four", "five")
+NEW_VERBS = ("wiggle", "circle", "bump", "roll")
+SIDES = ("east", "west", "north", "south", "left", "right")
+DIRS = ("up", "down", "to the left", "to the right", "north", "south", "east", "west")
+REL = ("next to", "behind", "in front of", "to the left of", "to the right of", "to the north of",
+       "to the south of", "to the east of", "to the west of")
+
+
+def _request_templates(rng: random.Random, colours: Sequence[str], heldout: bool) -> list:
+    def c2():
+        a, b = rng.sample(list(colours), 2)
+        return a, b
+
+    def t_basic():
+        a, b = c2()
+        return f"{rng.choice(VERBS)} the {a} block {rng.choice(PATHS)} the {b} block"
+
+    def t_one():
+        a, b = c2()
+        return f"{rng.choice(VERBS)} the {a} block {rng.choice(PATHS)} the {b} one"
+
+    def t_filler():
+        a, b = c2()
+        return f"{rng.choice(FILLERS)} {rng.choice(VERBS)} the {a} block {rng.choice(PATHS)} the {b} block"
+
+    def t_manner():
+        a, b = c2()
+        return f"{rng.choice(VERBS)} the {a} block around the {b} block {rng.choice(MANNERS)}"
+
+    def t_cube():
+        a, b = c2()
+        return f"{rng.choice(VERBS)} the {a} cube {rng.choice(PATHS)} the {b} cube"
+
+    def t_goal():
+        verb, shape = rng.choice((("make", "stack"), ("build", "row"), ("make", "row"), ("build", "tower"),
+                                  ("make", "line")))
+        return f"{verb} a {shape} of {rng.choice(NUMBER_WORDS)} blocks"
+
+    def t_stack_n():
+        return f"{rng.choice(('stack', 'line up'))} {rng.choice(NUMBER_WORDS)} blocks"
+
+    def t_it():
+        return f"{rng.choice(VERBS)} it {rng.choice(PATHS)} the {rng.choice(colours)} block"
+
+    def t_new():
+        a, b = c2()
+        return f"{rng.choice(NEW_VERBS)} the {a} block {rng.choice(('next to', 'around', 'past'))} the {b} block"
+
+    # held-out only shapes
+    def t_polite():
+        a, b = c2()
+        return (f"{rng.choice(('could you please', 'can you please', 'would you please'))} {rng.choice(VERBS)} "
+                f"the {a} one {rng.choice(PATHS)} the {b} block {rng.choice(MANNERS)}")
+
+    def t_set():
+        cs = rng.sample(list(colours), 3)
+        return rng.choice((f"stack the {cs[0]} {cs[1]} and {cs[2]} blocks", f"line up the {cs[0]} and {cs[1]} blocks"))
+
+    def t_for_me():
+        a, b = c2()
+        return f"{rng.choice(VERBS)} the {a} block {rng.choice(PATHS)} the {b} block for me"
+
+    base = [t_basic, t_basic, t_one, t_filler, t_manner, t_cube, t_goal, t_goal, t_stack_n, t_it, t_new]
+    return base + [t_polite, t_set, t_for_me] if heldout else base
+
+
+def _move_templates(rng: random.Random, colours: Sequence[str], heldout: bool) -> list:
+    def m_its():
+        return f"{rng.choice(('now', 'then', 'and now'))} to its {rng.choice(SIDES)}"
+
+    def m_rel():
+        return f"move it {rng.choice(REL)} the {rng.choice(colours)} block"
+
+    def m_full():
+        a, b = rng.sample(list(colours), 2)
+        return f"{rng.choice(('move', 'put', 'slide'))} the {a} block {rng.choice(REL)} the {b} block"
+
+    def m_steps():
+        return f"move it {rng.choice(NUMBER_WORDS)} blocks {rng.choice(DIRS)}"
+
+    def m_now_steps():
+        return f"now {rng.choice(NUMBER_WORDS)} blocks {rng.choice(DIRS)}"
+
+    def m_done():
+        return rng.choice(("done", "i'm done", "that's it", "finished"))
+
+    # held-out only
+    def m_then_put():
+        return f"then put it {rng.choice(REL)} the {rng.choice(colours)} one"
+
+    def m_side_of():
+        return f"now move it to the {rng.choice(SIDES)} of the {rng.choice(colours)} block"
+
+    base = [m_its, m_its, m_rel, m_full, m_steps, m_now_steps, m_done]
+    return base + [m_then_put, m_side_of] if heldout else base
+
+
+ANSWERS_COMMON = ("yes", "no", "yeah", "nope", "i don't know", "that's enough questions", "yes it does", "no it doesn't",
+                  "not really", "sure")
+ANSWERS_TUNING = ("yep", "correct", "that's right", "i think so", "of course", "no it isn't", "never", "not always",
+                  "i'm not sure", "maybe", "no it moves closer", "no it goes the other way", "yes it is", "no that's wrong",
+                  "skip", "it depends", "show me again", "stop", "that's enough", "sometimes", "absolutely",
+                  "i don't think so", "no it stays where it is", "yes always")
+ANSWERS_HELDOUT = ("yes it is", "yeah it does", "no it does not", "definitely", "right", "that's correct", "i guess so",
+                   "nah", "no not at all", "no that's not right", "not at all", "sometimes", "it depends", "skip",
+                   "skip this one", "no idea", "i'm not sure", "no it goes the other way", "no it moves away",
+                   "no it should go around", "no it moves the other way round", "that's enough", "no more questions",
+                   "show me again", "what do you know", "stop", "no that's wrong", "yes of course", "i think so",
+                   "not sure", "probably", "no it goes clockwise", "yes but slowly", "hmm no", "well yes")
+
+
+HELDOUT_POOL = (300, 200)
+"""How many request and move texts the held-out part draws from (its texts are the first ones)."""
+
+
+def corpus(part: str, *, n_requests: int, n_moves: int, seed: int = 0) -> list[Text]:
+    """The sentences of one part. Requests and moves of the two parts never share a text: the
+    held-out part takes its own sentences first, the tuning part leaves out every one of them."""
+    held_pool = _generate("heldout", random.Random(f"corpus:heldout:{seed}"), HELDOUT_POOL[0], HELDOUT_POOL[1])
+    if part == "heldout":
+        pool = held_pool
+    else:
+        taken = {t.text for t in held_pool}
+        pool = [t for t in _generate("tuning", random.Random(f"corpus:tuning:{seed}"), 4 * n_requests, 4 * n_moves)
+                if t.text not in taken]
+    requests = [t for t in pool if t.kind == "request"][:n_requests]
+    moves = [t for t in pool if t.kind == "move"][:n_moves]
+    held = part == "heldout"
+    answers = [Text("answer", a, "yes_no") for a in ANSWERS_COMMON + (ANSWERS_HELDOUT if held else ANSWERS_TUNING)]
+    return requests + answers + moves
+
+
+def _generate(part: str, rng: random.Random, n_requests: int, n_moves: int) -> list[Text]:
+    held = part == "heldout"
+    seen: dict[str, Text] = {}
+    req_t = _request_templates(rng, SCENE_COLOURS, held)
+    absent_t = _request_templates(rng, SCENE_COLOURS[:3] + ABSENT_COLOURS, held)[:2]
+    mov_t = _move_templates(rng, SCENE_COLOURS, held)
+    tries = 0
+    while sum(t.kind == "request" for t in seen.values()) < n_requests and tries < 50 * n_requests:
+        tries += 1
+        make = rng.choice(absent_t) if held and rng.random() < 0.06 else rng.choice(req_t)
+        text = make()
+        seen.setdefault(text, Text("request", text, "utterance"))
+    tries = 0
+    while sum(t.kind == "move" for t in seen.values()) < n_moves and tries < 50 * n_moves:
+        tries += 1
+        text = rng.choice(mov_t)()
+        seen.setdefault(text, Text("move", text, "demonstration"))
+    return list(seen.values())
+
+
+# ------------------------------------------------------------------------------------------
+# The manifest.
+
+
+@dataclass(frozen=True, slots=True)
+class Item:
+    """One utterance of the wide corpus."""
+
+    file: str
+    """WAV file name, relative to the manifest's folder."""
+    text: str
+    kind: str
+    expects: str
+    part: str
+    family: str
+    voice: str
+    """Voice.label."""
+    condition: str
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+def plan(parts: Iterable[str] = ("tuning", "heldout"), *, quick: bool = False,
+         family_names: Sequence[str] | None = None) -> list[tuple[Item, Voice]]:
+    """Every utterance to make: each text of a part by each family, voice settings and conditions cycling."""
+    fams = tuple(family_names) if family_names else families()
+    items: list[tuple[Item, Voice]] = []
+    for part in parts:
+        n_req, n_mov = (60, 40) if part == "heldout" else (40, 25)
+        texts = corpus(part, n_requests=n_req, n_moves=n_mov)
+        if quick:
+            texts = ([t for t in texts if t.kind == "request"][:12] + [t for t in texts if t.kind == "answer"][:8]
+                     + [t for t in texts if t.kind == "move"][:6])
+        conds = list(CONDITIONS)
+        for fi, fam in enumerate(fams):
+            vs = voices(part, fam)
+            rng = random.Random(f"assign:{part}:{fam}")
+            order = list(range(len(texts)))
+            rng.shuffle(order)
+            for k, ti in enumerate(order):
+                t = texts[ti]
+                v = vs[k % len(vs)]
+                cond = conds[(k + 3 * fi) % len(conds)]
+                slug = re.sub(r"[^a-z0-9]+", "_", t.text)[:40].strip("_")
+                name = f"{part}/{fam}/{t.kind}-{ti:03d}-{slug}-{cond.replace('+', '_')}.wav"
+                items.append((Item(name, t.text, t.kind, t.expects, part, fam, v.label, cond), v))
+    return items
+
+
+def make(out: Path, items: Sequence[tuple[Item, Voice]], *, log: bool = True) -> Path:
+    """Write the missing WAVs and the manifest (out/manifest.jsonl); returns the manifest's path."""
+    out = Path(out)
+    for n, (item, voice) in enumerate(items):
+        dst = out / item.file
+        if dst.exists():
+            continue
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        raw = dst.with_suffix(".speech.wav")
+        speak(item.text, raw, voice)
+        apply_condition(raw, dst, item.condition, seed=_stable(item.file))
+        raw.unlink()
+        if log and n % 100 == 0:
+            print(f"speechgen: {n}/{len(items)} {item.file}", file=sys.stderr, flush=True)
+    manifest = out / "manifest.jsonl"
+    manifest.write_text("".join(json.dumps(i.to_json()) + "\n" for i, _ in items), encoding="utf-8")
+    return manifest
+
+
+def read_manifest(path: Path) -> list[Item]:
+    """The items of a manifest written by `make`."""
+    return [Item(**json.loads(line)) for line in Path(path).read_text(encoding="utf-8").splitlines() if line.strip()]
+
+
+def iter_parts(arg: str) -> Iterator[str]:
+    yield from (("tuning", "heldout") if arg == "all" else (arg,))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description="write the wide test-speech corpus (WAVs + manifest.jsonl)")
+    ap.add_argument("--out", type=Path, required=True, help="folder for the WAVs and manifest.jsonl")
+    ap.add_argument("--part", choices=("tuning", "heldout", "all"), default="all")
+    ap.add_argument("--quick", action="store_true", help="a few texts per family: a smoke run")
+    ap.add_argument("--families", help="comma-separated families (default: piper and every English espeak-ng voice)")
+    args = ap.parse_args(argv)
+    fams = args.families.split(",") if args.families else None
+    items = plan(iter_parts(args.part), quick=args.quick, family_names=fams)
+    manifest = make(args.out, items)
+    print(f"{len(items)} utterances; manifest {manifest}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

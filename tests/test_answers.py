@@ -68,6 +68,26 @@ CASES = [
     ("no, it doesn't stay still, it moves", "no", "it moves"),
     ("that's not right, it goes counterclockwise", "no", "it goes counterclockwise"),
     ("yes, but it moves slowly", "yes", "it moves slowly"),
+    ("no it goes the other way", "no", "it goes the other way"),  # as a recogniser writes it
+    ("no it moves closer", "no", "it moves closer"),
+    # restatements are not corrections
+    ("no, that's wrong", "no", None),
+    ("no that's wrong", "no", None),
+    ("no, that's not right", "no", None),
+    ("nope, wrong", "no", None),
+    ("no, not at all", "no", None),
+    ("no, I don't think so", "no", None),
+    ("yes, of course", "yes", None),
+    ("yeah, that's right", "yes", None),
+    ("yes it is", "yes", None),
+    ("no it isn't", "no", None),
+    # the rest of what people say
+    ("skip", "unknown", None),
+    ("skip this one", "unknown", None),
+    ("pass", "unknown", None),
+    ("it depends", "unknown", None),
+    ("I guess so", "yes", None),
+    ("nah", "no", None),
     # not answers
     ("move the red block", "none", None),
     ("it is red", "none", None),

@@ -5,7 +5,10 @@ import pytest
 from nlu.asr import UNK
 from nlu.audio import load_pcm16k
 from nlu import lexicon
-from nlu.grammar import Grammars, GrammarPolicyError, concept_words, has_unk, joined_spellings, request_sentences, spoken_spelling
+from nlu.grammar import (
+    Grammars, GrammarPolicyError, answer_sentences, concept_words, contracted, control_sentences, has_unk,
+    joined_spellings, move_sentences, request_sentences, spoken_spelling,
+)
 from nlu.lexicon import all_words
 from nlu.listen import decode
 
@@ -22,10 +25,11 @@ def test_grammar_yes_no_while_verifying(grammars):
     assert plan.grammar[-1] == UNK
 
 
-@pytest.mark.parametrize("expects", ["utterance", "demonstration", "none"])
-def test_grammar_domain_while_a_request_may_come(grammars, expects):
+@pytest.mark.parametrize("expects, name", [("utterance", "domain"), ("demonstration", "demonstration"),
+                                           ("none", "domain")])
+def test_grammar_domain_while_a_request_may_come(grammars, expects, name):
     plan = grammars.for_expects(expects)
-    assert plan.name == "domain" and plan.fallback_open and plan.grammar[-1] == UNK
+    assert plan.name == name and plan.fallback_open and plan.grammar[-1] == UNK
     phrases = set(plan.grammar)
     singles = {p for p in phrases if " " not in p}
     assert {"move", "red", "block", "around", "clockwise", "done"} <= singles
@@ -56,6 +60,45 @@ def test_grammar_request_sentences_cover_the_lexicon():
     assert any(" zigzag the " in s for s in request_sentences(["zigzag"]))
     # and "[unk]" where a new word may come
     assert any(s.startswith("[unk] the ") for s in sentences) and any(" block [unk] the " in s for s in sentences)
+
+
+def test_grammar_goals_have_counts():
+    sentences = set(request_sentences())
+    for n in ("two", "three", "four", "five", "six", "seven", "eight", "nine", "ten"):
+        for shape in ("stack", "row", "tower", "line"):
+            assert any(f"a {shape} of {n} blocks" in s for s in sentences), (shape, n)
+        assert f"stack {n} blocks" in sentences and f"line up {n} blocks" in sentences
+    assert any(s.startswith("stack the ") and " and " in s for s in sentences)
+
+
+def test_grammar_answers_as_people_say_them():
+    said = set(answer_sentences())
+    for phrase in ("yes", "yeah", "sure", "nope", "not really", "i think so", "sometimes", "it depends", "skip",
+                   "i don't know", "i'm not sure", "that's right", "yes it does", "no it doesn't", "no that's wrong",
+                   "no it goes the other way", "no it moves closer", "yes but slowly", "that's enough",
+                   "that's enough questions", "show me again", "stop"):
+        assert phrase in said, phrase
+    assert contracted("i do not know") == "i don't know" and contracted("yes it is") == "yes it is"
+
+
+def test_grammar_controls_and_moves():
+    controls = set(control_sentences(["wiggle"]))
+    for phrase in ("stop", "show me again", "what do you know", "forget around", "forget wiggle",
+                   "what does around mean", "that's enough", "help"):
+        assert phrase in controls, phrase
+    moves = set(move_sentences())
+    for phrase in ("now to its east", "then to its north", "move it to the west of the green block",
+                   "now two blocks up", "move it three blocks to the left", "done"):
+        assert phrase in moves, phrase
+
+
+def test_grammar_plans_hold_their_sentences(grammars):
+    joined = joined_spellings(all_words())
+    domain, demo, yes_no = (set(grammars.for_expects(e).grammar) for e in ("utterance", "demonstration", "yes_no"))
+    assert {"make a stack of four blocks", "forget around", "what do you know", "show me again"} <= domain
+    assert {"now to its east", "now two blocks up", "done", "forget around"} <= demo
+    assert {"no that's wrong", "no it goes the other way", "skip", "that's enough"} <= yes_no
+    assert spoken_spelling("now north east", joined) == "now northeast" and "now northeast" in demo
 
 
 def test_grammar_words_missing_from_the_model_are_left_out(vosk_recognizer, grammars):

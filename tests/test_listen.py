@@ -182,3 +182,71 @@ def test_listen_heavy_noise_asks_instead_of_acting(listener, utterance_wav, text
     else:
         assert r.forward is not None and r.forward.text == text
     assert r.forward is None or r.forward.text == text  # never a wrong input to the dialogue
+
+
+# --- decoding for meaning ---------------------------------------------------------------------
+
+
+@pytest.fixture
+def meaning_listener(vosk_recognizer, parser):
+    from agent.voice import scene_context
+    from nlu.meaning import MeaningChooser
+
+    return Listener(vosk_recognizer, Grammars(vosk_recognizer.missing_words), chooser=MeaningChooser(parser.parse),
+                    context=scene_context)
+
+
+@pytest.mark.parametrize("text, expects, voice", [
+    ("make a stack of four blocks", "utterance", "piper"),
+    ("move the red block around the green block", "utterance", "espeak:en-gb"),
+    ("no it goes the other way", "yes_no", "piper"),
+    ("yes it does", "yes_no", "espeak:en-us+f3"),
+    ("now two blocks up", "demonstration", "piper"),
+])
+def test_listen_decodes_for_meaning(meaning_listener, parser, utterance_wav, text, expects, voice):
+    from nlu.meaning import meaning
+
+    meaning_listener.expect(expects)
+    (h,) = heard_of(stream(meaning_listener, load_pcm16k(utterance_wav(text, voice=voice))))
+    assert h.choice is not None and h.choice.best.text == h.text
+    assert meaning(parser.parse(h.text, expects)) == meaning(parser.parse(text, expects)), h.text
+    assert len(h.transcript.alternatives) >= 1 and 0 < h.confidence <= 1
+    assert h.to_input().confidence == round(h.choice.p_correct, 4)
+
+
+def test_listen_new_word_is_decoded_again_only_where_it_was_said(meaning_listener, utterance_wav):
+    # "[unk]" for "wiggle": the open model hears that stretch only, not the whole utterance again
+    pcm = load_pcm16k(utterance_wav("wiggle the red block next to the green block"))
+    meaning_listener.expect("utterance")
+    (h,) = heard_of(stream(meaning_listener, pcm))
+    assert h.fell_back and h.text == "wiggle the red block next to the green block"
+    decoder = meaning_listener.decoder
+    assert decoder.n_fallbacks >= 1 and decoder.fallback_s < 0.5 * len(pcm) / 32000
+
+
+def _choice_heard(parser, *hyps, expects="utterance"):
+    from nlu.asr import with_nbest
+    from nlu.meaning import Context, MeaningChooser
+
+    made = [(score, [Word(w, 1.0, 0.3 * i, 0.3 * i + 0.25) for i, w in enumerate(t.split())]) for t, score in hyps]
+    alts = with_nbest(made)
+    t = Transcript(text=alts[0].text, words=alts[0].words, alternatives=alts)
+    return Heard(t, choice=MeaningChooser(parser.parse).choose(t, Context(expects)))
+
+
+def test_listen_gate_on_meaning_confidence(parser):
+    gate = ConfirmGate()
+    clear = _choice_heard(parser, ("move the red block around the green block", 300.0),
+                          ("move the red block around the green one", 299.0))
+    r = gate.hear(clear)
+    assert r.forward is not None and r.assessment.reason == "ok"
+    doubtful = _choice_heard(parser, ("move the red block around the green block", 300.0),
+                             ("move the red block past the green block", 299.9))
+    r = gate.hear(doubtful)
+    assert r.forward is None and r.assessment.reason == "low_meaning"
+    assert r.say == "Did you say: move the red block around the green block?"
+    # no: the other meaning is offered once, then a yes forwards it
+    r = gate.hear(Heard(transcript(("no", 1.0))))
+    assert r.say == "Did you say: move the red block past the green block?" and r.expects == "yes_no"
+    r = gate.hear(Heard(transcript(("yes", 1.0))))
+    assert r.forward.text == "move the red block past the green block" and r.forward.confidence == 1.0

@@ -75,6 +75,7 @@ def test_talk_command_end_to_end(tmp_path, utterance_wav):
     rc = talk([str(t) for t in turns], out, out_dir=tmp_path / "out", store_path=tmp_path / "c.db")
     lines = out.getvalue().splitlines()
     assert rc == 1  # one turn could not be used
+    assert lines.pop(0) == "talk: On the table: a red, a green, a blue, a yellow, an orange and a purple block."
     assert lines[0].startswith(f"you: {REQUEST} (confidence ")
     assert lines[1] == "agent: Can you show me what around means?  [agent-01.wav]"
     assert lines[2] == f"you: [demonstrates: {demo}]"
@@ -87,6 +88,18 @@ def test_talk_command_end_to_end(tmp_path, utterance_wav):
     assert len(wavs) == sum(line.startswith("agent: ") for line in lines)
     assert all(decode(w).duration_s > 0.3 for w in wavs)
     assert (tmp_path / "out" / "transcript.txt").read_text().splitlines() == lines
+
+
+def test_talk_a_block_that_is_not_there_leaves_the_dialogue_usable(tmp_path, utterance_wav):
+    turns = [utterance_wav("move the white block around the green block"), utterance_wav(REQUEST)]
+    out = io.StringIO()
+    rc = talk([str(t) for t in turns], out, out_dir=None, store_path=tmp_path / "c.db", speak=False, perform=False)
+    lines = out.getvalue().splitlines()
+    assert rc == 0 and lines[0].startswith("talk: On the table: a red, a green, a blue")
+    said = [line for line in lines if line.startswith("agent: ")]
+    assert said[0].startswith("agent: I don't see a white block. I see a red, a green, a blue, a yellow, an orange "
+                              "and a purple block"), lines
+    assert said[-1] == "agent: Can you show me what around means?", lines
 
 
 def test_talk_installed_script_usage_error(tmp_path):

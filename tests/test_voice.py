@@ -10,10 +10,10 @@ from nlg.tts import Speaker
 from nlu.audio import decode, load_pcm16k
 
 
-def test_voice_stream_gets_transcript_turn_and_speech(agent_node, vosk_recognizer, speech_wavs, tmp_path):
+def test_voice_stream_gets_transcript_turn_and_speech(agent_node, vosk_recognizer, speech_wavs, tmp_path, parser):
     node, client = agent_node
     with Speaker() as speaker, VoiceNode(node.session, node.keys, recognizer=vosk_recognizer, speaker=speaker,
-                                         instance="test", learn_from_agent=False) as voice, \
+                                         instance="test", learn_from_agent=False, parse=parser.parse) as voice, \
             SpokenDialogue(client, node.keys, out_dir=tmp_path, timeout_s=30) as talk:
         log = TurnLog("request")
         talk.say_pcm(load_pcm16k(speech_wavs["request"]), log)
@@ -28,12 +28,12 @@ def test_voice_stream_gets_transcript_turn_and_speech(agent_node, vosk_recognize
         wait_until(lambda: voice.n_spoken == 1, what="one turn spoken")
 
 
-def test_voice_doubtful_utterance_is_confirmed_first(agent_node, vosk_recognizer, utterance_wav):
+def test_voice_doubtful_utterance_is_confirmed_first(agent_node, vosk_recognizer, utterance_wav, parser):
     node, client = agent_node
     noisy = load_pcm16k(utterance_wav("move the red block around the green block", noise=0.8))
     clean_yes = load_pcm16k(utterance_wav("yes"))
-    with VoiceNode(node.session, node.keys, recognizer=vosk_recognizer, instance="test",
-                   learn_from_agent=False), SpokenDialogue(client, node.keys, timeout_s=30, speak=False) as talk:
+    with VoiceNode(node.session, node.keys, recognizer=vosk_recognizer, instance="test", learn_from_agent=False,
+                   parse=parser.parse), SpokenDialogue(client, node.keys, timeout_s=30, speak=False) as talk:
         log = TurnLog("noisy")
         talk.say_pcm(noisy, log)
         (asked,) = log.agent
@@ -44,22 +44,30 @@ def test_voice_doubtful_utterance_is_confirmed_first(agent_node, vosk_recognizer
         assert node.sessions[talk.sid].turn == 1 and log.agent  # the confirmed words went on
 
 
-def test_voice_transcribe_queryable(agent_node, vosk_recognizer, speech_wavs):
+def test_voice_transcribe_queryable(agent_node, vosk_recognizer, speech_wavs, utterance_wav, parser):
     node, client = agent_node
-    with VoiceNode(node.session, node.keys, recognizer=vosk_recognizer, instance="test", learn_from_agent=False):
+    with VoiceNode(node.session, node.keys, recognizer=vosk_recognizer, instance="test", learn_from_agent=False,
+                   parse=parser.parse):
         (env,) = request(client, node.keys.asr_transcribe(), payload=speech_wavs["yes"].read_bytes(), timeout_s=30)
         assert isinstance(env.data, AsrTranscript) and env.data.text == "yes" and env.data.is_final
+        # with what the dialogue expects, decoded for meaning as a stream would be
+        from agent.bus.messages import decode as decode_message
+
+        wav = utterance_wav("make a stack of three blocks").read_bytes()
+        (reply,) = list(client.get(f"{node.keys.asr_transcribe()}?expects=utterance", payload=wav, timeout=30))
+        assert decode_message(reply.ok.payload.to_bytes()).data.text == "make a stack of three blocks"
         with pytest.raises(RemoteError) as info:
             request(client, node.keys.asr_transcribe(), payload=b"RIFF not a wav", timeout_s=30)
         assert info.value.code == "bad_audio" and "not a readable audio file" in info.value.message
 
 
-def test_voice_audio_without_attachment_is_reported(agent_node, vosk_recognizer):
+def test_voice_audio_without_attachment_is_reported(agent_node, vosk_recognizer, parser):
     from agent.bus.keys import ANY
     from agent.bus.node import Inbox
 
     node, client = agent_node
-    with VoiceNode(node.session, node.keys, recognizer=vosk_recognizer, instance="test", learn_from_agent=False), \
+    with VoiceNode(node.session, node.keys, recognizer=vosk_recognizer, instance="test", learn_from_agent=False,
+                   parse=parser.parse), \
             Inbox(client, node.keys.error("asr", ANY)) as errors:
         client.put(node.keys.audio("mic_0"), bytes(3200))
         item = errors.wait_for(lambda i: True, 10, "an asr error")

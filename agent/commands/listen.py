@@ -216,13 +216,16 @@ def listen(out: IO[str] = sys.stdout, *, device: str | int | None = None, second
 
     said = 0
     status = 0
+    from agent.voice import TALK_SCENE, scene_line
+
     with open_agent(loopback_config(), keys, store_path=store_path, with_sim=False, voice=True,
-                    vosk_model=vosk_model, speak=False) as app, \
+                    vosk_model=vosk_model, speak=False, scene=TALK_SCENE) as app, \
             DialogueClient(app.session, keys) as client, \
             Inbox(app.session, keys.dialogue_turn(ANY)) as agent_turns, \
             Inbox(app.session, keys.asr_transcript(client.sid)) as heard:
         mic = _MicStream(app.session, keys.audio("mic"), client.sid)
         down = Downmixer(rate, channels)
+        print(f"listen: {scene_line(TALK_SCENE)}", file=out, flush=True)
 
         fresh = False  # something heard has been printed since the agent's last turn
 

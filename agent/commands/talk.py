@@ -200,6 +200,7 @@ def talk(turns: Sequence[str], out: IO[str] = sys.stdout, *, out_dir: str | Path
     """Hold the conversation; 0 when every turn could be used, 1 when some could not."""
     from agent.app import open_agent
     from agent.bus.config import loopback_config
+    from agent.voice import TALK_SCENE, scene_line
 
     keys = keys or Keys()
     config = config or loopback_config()
@@ -207,8 +208,9 @@ def talk(turns: Sequence[str], out: IO[str] = sys.stdout, *, out_dir: str | Path
     if folder is not None:
         folder.mkdir(parents=True, exist_ok=True)
     with open_agent(config, keys, store_path=store_path, with_sim=with_sim, perform=perform, voice=True,
-                    vosk_model=vosk_model, speak=speak) as app, \
+                    vosk_model=vosk_model, speak=speak, scene=TALK_SCENE) as app, \
             SpokenDialogue(app.session, keys, timeout_s=timeout_s, out_dir=folder, speak=speak) as dialogue:
+        print(f"talk: {scene_line(TALK_SCENE)}", file=out, flush=True)
         for spec in turns:
             print_turn(dialogue.turn(spec), out)
         if folder is not None:

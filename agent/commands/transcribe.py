@@ -1,4 +1,21 @@
-"""`showme transcribe FILE...`: print what was said in audio files (Vosk)."""
+"""`showme transcribe FILE... [--as request|answer|move|auto] [--json]`: what was said, decoded as the agent decodes.
+
+``--as`` says what the dialogue expects when the file is heard: ``request`` (the domain
+grammar), ``answer`` (the yes/no grammar, while the agent asks a question), ``move`` (the
+demonstration grammar, while it waits for a typed demonstration) or ``auto`` (the default: the
+way the agent hears the first utterance of a new session, a request). The decoding is the
+voice adapter's (nlu.listen.SpeechDecoder): Vosk's n-best with the grammar, "[unk]" stretches
+decoded again by the open model, the hypothesis chosen for its meaning in the scene of
+`showme talk` (agent.voice.TALK_SCENE). It prints the transcript (after the file name when
+there are several); with ``--json`` one object a line: the text, what the parser understood
+(``meaning``), the calibrated confidence, whether the agent would ask "Did you say ...?"
+(``confirm``), the alternatives and the words. ``--grammar PHRASES`` decodes with those
+phrases only and Vosk's single best string instead (no meaning).
+
+A file that cannot be read (not audio, a WAV whose data chunk is cut short, ...) is one
+``showme transcribe: FILE: reason`` line on stderr and the other files are still transcribed;
+the exit status is then 1. A bad model or grammar is a usage error (status 2).
+"""
 
 from __future__ import annotations
 
@@ -7,18 +24,26 @@ import sys
 from collections.abc import Sequence
 from typing import TextIO
 
-HELP = "transcribe audio files (WAV/FLAC/OGG, any rate) with the Vosk model"
+HELP = "transcribe audio files as the agent hears them (WAV/FLAC/OGG, any rate): text, meaning, confidence"
+
+AS_EXPECTS = {"request": "utterance", "answer": "yes_no", "move": "demonstration", "auto": "utterance"}
+"""--as -> what the dialogue expects (auto: a new session expects a request)."""
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("files", nargs="+", metavar="FILE", help="audio files to transcribe")
-    parser.add_argument("--json", action="store_true", help="one JSON object a line, with word confidences and times")
+    parser.add_argument("--as", dest="as_", choices=tuple(AS_EXPECTS), default="auto",
+                        help="what the agent expects when it hears the file (default %(default)s: as at the start "
+                             "of a session, a request)")
+    parser.add_argument("--json", action="store_true",
+                        help="one JSON object a line: text, meaning, confidence, confirm, alternatives, words")
     parser.add_argument("--vosk-model", metavar="DIR", help="Vosk model directory (default: $SHOWME_VOSK_MODEL or the fetched model)")
-    parser.add_argument("--grammar", metavar="PHRASES", help='comma-separated phrases to restrict recognition to, e.g. "yes,no,[unk]"')
+    parser.add_argument("--grammar", metavar="PHRASES",
+                        help='decode with these comma-separated phrases only, e.g. "yes,no,[unk]" (no meaning)')
 
 
 def parse_grammar(text: str | None) -> list[str] | None:
-    """'yes, no ,[unk]' -> ['yes', 'no', '[unk]']; None or blank -> None (open model)."""
+    """'yes, no ,[unk]' -> ['yes', 'no', '[unk]']; None or blank -> None."""
     if text is None:
         return None
     phrases = [p.strip() for p in text.split(",") if p.strip()]
@@ -28,38 +53,93 @@ def parse_grammar(text: str | None) -> list[str] | None:
 def transcribe(
     files: Sequence[str],
     *,
+    as_: str = "auto",
     as_json: bool = False,
     vosk_model: str | None = None,
     grammar: Sequence[str] | None = None,
     out: TextIO = sys.stdout,
+    err: TextIO = sys.stderr,
 ) -> int:
-    """Transcribe each file with one recognizer; UsageError for a bad file, grammar or model."""
+    """Transcribe each file with one recognizer; 0 when all could be read, 1 when some could not.
+    UsageError for a bad grammar or model."""
     from agent.cli import UsageError
     from nlu.asr import AsrError, Recognizer
     from nlu.audio import AudioError, load_pcm16k
     from nlu.models import ModelError
 
-    try:
-        pcms = [(f, load_pcm16k(f)) for f in files]
-    except AudioError as err:
-        raise UsageError(str(err)) from err
+    if as_ not in AS_EXPECTS:
+        raise UsageError(f"--as must be one of {', '.join(AS_EXPECTS)}, got {as_!r}")
+    expects = AS_EXPECTS[as_]
+    failed = 0
     try:
         with Recognizer(vosk_model) as rec:
-            phrases = rec.check_grammar(grammar)
-            for name, pcm in pcms:
-                t = rec.transcribe(pcm, phrases)
-                if as_json:
-                    out.write(json.dumps({"file": name, **t.to_json()}) + "\n")
-                elif len(pcms) > 1:
-                    out.write(f"{name}: {t.text}\n")
-                else:
-                    out.write(t.text + "\n")
-    except ModelError as err:
-        raise UsageError(str(err)) from err
-    except AsrError as err:
-        raise UsageError(f"{err.code}: {err.message}") from err
-    return 0
+            phrases = rec.check_grammar(grammar) if grammar is not None else None
+            decoder = plan = parser = None
+            if phrases is None:
+                from nlu.grammar import Grammars
+                from nlu.listen import SpeechDecoder
+                from nlu.meaning import MeaningChooser
+                from nlu.parse import Parser
+
+                parser = Parser().__enter__()
+                decoder = SpeechDecoder(rec, MeaningChooser(parser.parse))
+                plan = Grammars(rec.missing_words).for_expects(expects)
+            try:
+                for name in files:
+                    try:
+                        pcm = load_pcm16k(name)
+                    except AudioError as error:
+                        failed += 1
+                        print(f"showme transcribe: {error}", file=err, flush=True)
+                        continue
+                    if decoder is None:
+                        t = rec.transcribe(pcm, phrases)
+                        doc = {"file": name, **t.to_json()}
+                        text = t.text
+                    else:
+                        doc = _as_agent(decoder, plan, pcm, expects, parser)
+                        text = doc["text"]
+                        doc = {"file": name, "as": as_, **doc}
+                    if as_json:
+                        out.write(json.dumps(doc) + "\n")
+                    elif len(files) > 1:
+                        out.write(f"{name}: {text}\n")
+                    else:
+                        out.write(text + "\n")
+                    out.flush()
+            finally:
+                if parser is not None:
+                    parser.__exit__(None, None, None)
+    except ModelError as error:
+        raise UsageError(str(error)) from error
+    except AsrError as error:
+        raise UsageError(f"{error.code}: {error.message}") from error
+    return 1 if failed else 0
+
+
+def _as_agent(decoder, plan, pcm: bytes, expects: str, parser) -> dict:
+    """What the voice adapter makes of one utterance, as a JSON-able dict."""
+    from agent.voice import scene_context
+    from nlu.listen import ConfidencePolicy, assess
+    from nlu.meaning import describe
+
+    heard = decoder.decode(pcm, plan, scene_context(expects))
+    choice = heard.choice
+    doc = {"text": heard.text, "confidence": round(heard.confidence, 4), "plan": heard.plan,
+           "fell_back": heard.fell_back}
+    if choice is None:
+        doc.update(meaning=None, confirm=False, alternatives=[], words=[])
+        return doc
+    doc["meaning"] = describe(choice.best.parsed)
+    doc["confirm"] = not assess(heard.transcript, ConfidencePolicy(), choice).is_confident
+    doc["meaning_posterior"] = round(choice.meaning_posterior, 4)
+    doc["alternatives"] = [{"text": " ".join(w for w in h.text.split()), "log_prob": round(h.log_prob, 3),
+                            "score": round(h.total, 3), "meaning": describe(h.parsed)["kind"]}
+                           for h in choice.hypotheses[:10]]
+    doc["words"] = heard.transcript.to_json()["words"]
+    return doc
 
 
 def run(args) -> int:
-    return transcribe(args.files, as_json=args.json, vosk_model=args.vosk_model, grammar=parse_grammar(args.grammar))
+    return transcribe(args.files, as_=args.as_, as_json=args.json, vosk_model=args.vosk_model,
+                      grammar=parse_grammar(args.grammar))

@@ -1,0 +1,363 @@
+"""Decoding for meaning: of Vosk's n-best hypotheses, the one that makes sense here, and how sure that is.
+
+The recognizer gives up to ``NBEST`` hypotheses with their log-likelihoods (nlu.asr). Each is
+parsed (nlu.parse, injected as ``parse(text, expects)``) and scored by what it means in the
+dialogue's ``Context``:
+
+    total = NBEST_SCALE * (score - best score) + sum of WEIGHTS[f] * feature f
+
+with features that follow from the parse, the dialogue state and the scene, never from a
+particular sentence: the parse is not what the state expects (a request while a yes/no is
+awaited), nothing could be read, a colour no block on the table has, the same block as
+theme and landmark, a count larger than the blocks on the table, a path without the block it
+relates to, words neither the lexicon nor the dialogue knows, "[unk]" left undecoded. The
+hypothesis with the highest total wins; the hypotheses' softmax shares, summed per meaning,
+give the chosen meaning's posterior. ``p_correct`` maps that (and a few more signals) through
+a logistic calibration to the probability that the meaning is what was said; the
+confirmation gate (nlu.listen) asks "Did you say ...?" below ``CONFIRM_BELOW``.
+
+WEIGHTS, CALIBRATION and CONFIRM_BELOW were fitted by ``bench/asr.py --fit`` on the tuning
+part of tests/speechgen.py's corpus only (docs/speech.md gives the figures on the held-out
+part). ``meaning(parsed)`` is the canonical meaning two parses are compared by: the bench's
+"meaning accuracy" is ``meaning(parse(heard)) == meaning(parse(reference))``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from nlu import lexicon as lx
+from nlu.asr import NBEST_SCALE, UNK, Alternative, Transcript
+
+NBEST = 10
+"""Hypotheses asked of Vosk per utterance."""
+
+EXPECTED_KINDS: Mapping[str, tuple[str, ...]] = {
+    "utterance": ("Request", "Command"),
+    "none": ("Request", "Command"),
+    "demonstration": ("Move", "Command"),
+    "yes_no": ("Answer", "Command"),
+}
+"""The parse kinds that fit what the dialogue expects."""
+
+FEATURES = ("off_kind", "not_understood", "absent_colour", "same_block", "too_many", "no_landmark",
+            "unknown_words", "idle_words", "unk", "words")
+"""The meaning features (see the module docstring); 'words' is the hypothesis' length in words."""
+
+WEIGHTS: Mapping[str, float] = {
+    "off_kind": -2.0, "not_understood": -4.0, "absent_colour": -3.0, "same_block": -3.0, "too_many": -2.0,
+    "no_landmark": -2.0, "unknown_words": -1.5, "idle_words": -0.5, "unk": -1.0, "words": 0.0,
+}
+"""Weight of each feature in a hypothesis' total (log-probability units); fitted by bench/asr.py --fit."""
+
+CALIBRATION: Mapping[str, float] = {
+    "bias": 0.0, "log_meaning_posterior": 3.0, "best_alt_share": 1.0, "penalty": 0.3, "unknown_words": -1.0,
+    "short": 0.0,
+}
+"""Logistic regression from a choice's signals to P(meaning correct); fitted by bench/asr.py --fit."""
+
+CONFIRM_BELOW = 0.5
+"""A choice whose p_correct is below this is confirmed ("Did you say ...?") before it is acted on."""
+
+
+@dataclass(frozen=True, slots=True)
+class Context:
+    """What the dialogue and the scene say about what may be said next."""
+
+    expects: str = "utterance"
+    """What the agent's last turn expects: utterance, yes_no, demonstration or none."""
+    colours: tuple[str, ...] = ()
+    """Colours of the blocks on the table (canonical ids); () when not known: no scene prior."""
+    words: tuple[str, ...] = ()
+    """Words the dialogue knows beyond the lexicon: learned concept names, the word being taught."""
+    n_blocks: int | None = None
+    """How many blocks are on the table, when known."""
+
+
+# --- meaning -------------------------------------------------------------------------------------
+
+
+def _ref(ref: Any) -> tuple | None:
+    if ref is None:
+        return None
+    noun = None if ref.colours else ref.noun
+    det = None if ref.colours else ref.determiner
+    return (tuple(ref.colours), ref.pronoun, noun if noun == "one" else None, det in ("that", "this"),
+            bool(ref.plural), ref.count, ref.relation, _ref(ref.relatum))
+
+
+def meaning(parsed: Any) -> tuple:
+    """The canonical meaning of a parse (nlu.parse's Request, Command, Answer, Move, Unknown):
+    what the agent would do with it. Motion verbs that do not change the concept, articles and
+    "one" vs "block" after a colour do not count; colours, paths, manners, counts, the answer
+    and whether it carries a correction do."""
+    kind = type(parsed).__name__
+    if kind == "Request":
+        p = parsed.predicate
+        goal = None if p.goal is None else (p.goal.shape, p.goal.count, _ref(p.goal.members))
+        verb = lx.VERB_BY_LEMMA.get(p.verb)
+        own_verb = p.verb if verb is None or verb.concept is not None or verb.goal is not None else None
+        return ("request", own_verb, p.concept_name, _ref(p.theme), _ref(p.landmark), p.path, p.manner, goal,
+                tuple(p.unknown_words))
+    if kind == "Answer":
+        return ("answer", parsed.kind, parsed.correction is not None)
+    if kind == "Command":
+        return ("command", parsed.kind, parsed.concept or parsed.arg)
+    if kind == "Move":
+        return ("move", _ref(parsed.theme), parsed.relation, _ref(parsed.landmark), parsed.direction,
+                parsed.distance, parsed.is_done)
+    return ("unknown",)
+
+
+def describe(parsed: Any) -> dict[str, Any]:
+    """The meaning as JSON (for `showme transcribe --json` and logs)."""
+    kind = type(parsed).__name__
+    if kind == "Request":
+        return {"kind": "request", **parsed.predicate.to_voxml()}
+    if kind == "Answer":
+        doc: dict[str, Any] = {"kind": "answer", "answer": parsed.kind}
+        if parsed.correction:
+            doc["correction"] = parsed.correction
+        return doc
+    if kind == "Command":
+        doc = {"kind": "command", "command": parsed.kind}
+        if parsed.arg:
+            doc["arg"] = parsed.arg
+        if parsed.concept:
+            doc["concept"] = parsed.concept
+        return doc
+    if kind == "Move":
+        doc = {"kind": "move"}
+        if parsed.is_done:
+            doc["done"] = True
+        for name in ("relation", "direction", "distance"):
+            if getattr(parsed, name) is not None:
+                doc[name] = getattr(parsed, name)
+        for name in ("theme", "landmark"):
+            if getattr(parsed, name) is not None:
+                doc[name] = getattr(parsed, name).to_json()
+        return doc
+    return {"kind": "unknown", "reason": getattr(parsed, "reason", ""),
+            **({"unknown_words": list(parsed.unknown_words)} if getattr(parsed, "unknown_words", ()) else {})}
+
+
+# --- features -------------------------------------------------------------------------------------
+
+
+def _colours_named(parsed: Any) -> list[str]:
+    refs: list[Any] = []
+    kind = type(parsed).__name__
+    if kind == "Request":
+        p = parsed.predicate
+        refs = [p.theme, p.landmark] + ([p.goal.members] if p.goal is not None else [])
+    elif kind == "Move":
+        refs = [parsed.theme, parsed.landmark]
+    out = []
+    while refs:
+        r = refs.pop()
+        if r is None:
+            continue
+        out += list(r.colours)
+        refs.append(r.relatum)
+    return out
+
+
+_RULE_PHRASES: dict[str, list[tuple[str, ...]]] | None = None
+
+
+def _rule_phrases() -> dict[str, list[tuple[str, ...]]]:
+    """The parser's rule phrases (nlu.parse.RULES) by their first word, longest first."""
+    global _RULE_PHRASES
+    if _RULE_PHRASES is None:
+        from nlu.parse import RULES
+
+        table: dict[str, set[tuple[str, ...]]] = {}
+        for rule in RULES:
+            words = tuple(lx.normalise(rule.phrase).split())
+            if words:
+                table.setdefault(words[0], set()).add(words)
+        _RULE_PHRASES = {k: sorted(v, key=len, reverse=True) for k, v in table.items()}
+    return _RULE_PHRASES
+
+
+def idle_words(text: str) -> int:
+    """Words of a request or move that no phrase of the parser's rules covers: they take no part
+    in its meaning ("for" in "a stack of for blocks"; "four" there is a count)."""
+    words = lx.normalise(" ".join(w for w in text.split() if w != UNK)).split()
+    table = _rule_phrases()
+    covered = [False] * len(words)
+    for i, w in enumerate(words):
+        for phrase in table.get(w, ()):
+            if tuple(words[i:i + len(phrase)]) == phrase:
+                covered[i:i + len(phrase)] = [True] * len(phrase)
+                break
+    return sum(not c for c, w in zip(covered, words) if w.isalpha())
+
+
+def features(parsed: Any, text: str, context: Context) -> dict[str, float]:
+    """The meaning features of one hypothesis (FEATURES)."""
+    kind = type(parsed).__name__
+    words = [w for w in text.split()]
+    f = dict.fromkeys(FEATURES, 0.0)
+    f["words"] = float(len(words))
+    f["unk"] = float(sum(w == UNK for w in words))
+    known = set(context.words)
+    f["unknown_words"] = float(sum(1 for w in words if w != UNK and not lx.is_known_word(w) and w not in known))
+    if kind == "Unknown":
+        f["not_understood"] = 1.0
+    elif kind not in EXPECTED_KINDS.get(context.expects, ()):
+        f["off_kind"] = 1.0
+    if context.colours:
+        f["absent_colour"] = float(sum(c not in context.colours for c in _colours_named(parsed)))
+    if kind in ("Request", "Move"):
+        f["idle_words"] = float(idle_words(text))
+    if kind == "Request":
+        p = parsed.predicate
+        if p.theme is not None and p.landmark is not None and p.theme.colour and p.theme.colour == p.landmark.colour:
+            f["same_block"] = 1.0
+        if p.path is not None and p.landmark is None and p.goal is None:
+            f["no_landmark"] = 1.0
+        n = context.n_blocks if context.n_blocks is not None else (len(context.colours) or None)
+        if p.goal is not None and p.goal.count is not None and n is not None and p.goal.count > n:
+            f["too_many"] = 1.0
+    elif kind == "Move":
+        if parsed.theme is not None and parsed.landmark is not None and parsed.theme.colour \
+                and parsed.theme.colour == parsed.landmark.colour:
+            f["same_block"] = 1.0
+    return f
+
+
+# --- the choice --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class Hypothesis:
+    """One n-best hypothesis, read for meaning."""
+
+    text: str
+    """Its words ("[unk]" included when it was not decoded further)."""
+    log_prob: float
+    """NBEST_SCALE * (its score - the best score): the recognizer's view, 0 for the best."""
+    parsed: Any
+    """The parse (nlu.parse)."""
+    meaning: tuple
+    """meaning(parsed)."""
+    features: Mapping[str, float]
+    """features(parsed, text, context)."""
+    total: float
+    """log_prob + the weighted features."""
+    alternative: Alternative | None = None
+    """The recognizer's hypothesis it came from."""
+
+
+@dataclass(frozen=True, slots=True)
+class Choice:
+    """The hypothesis that makes most sense, and how sure the agent may be of its meaning."""
+
+    best: Hypothesis
+    """The chosen hypothesis."""
+    hypotheses: tuple[Hypothesis, ...]
+    """Every hypothesis, best total first."""
+    meaning_posterior: float
+    """Share of the hypotheses (softmax of their totals) that mean what `best` means."""
+    p_correct: float
+    """Calibrated probability that `best.meaning` is what was said."""
+    signals: Mapping[str, float] = field(default_factory=dict)
+    """The inputs of the calibration."""
+
+    @property
+    def text(self) -> str:
+        return " ".join(w for w in self.best.text.split() if w != UNK)
+
+    def others(self) -> list[Hypothesis]:
+        """The best hypothesis of each other meaning, most likely first (for a second guess)."""
+        seen = {self.best.meaning}
+        out = []
+        for h in self.hypotheses:
+            if h.meaning not in seen and h.meaning != ("unknown",):
+                seen.add(h.meaning)
+                out.append(h)
+        return out
+
+
+def _softmax(values: Sequence[float]) -> list[float]:
+    top = max(values)
+    e = [math.exp(v - top) for v in values]
+    s = sum(e)
+    return [x / s for x in e]
+
+
+def calibrate(signals: Mapping[str, float], calibration: Mapping[str, float] = CALIBRATION) -> float:
+    """P(correct) from a choice's signals (logistic)."""
+    z = calibration.get("bias", 0.0) + sum(calibration.get(k, 0.0) * v for k, v in signals.items())
+    return 1.0 / (1.0 + math.exp(-max(-30.0, min(30.0, z))))
+
+
+class MeaningChooser:
+    """Reads each hypothesis with `parse` and chooses by meaning in context (see the module docstring)."""
+
+    def __init__(self, parse: Callable[[str, str | None], Any], *, weights: Mapping[str, float] = WEIGHTS,
+                 calibration: Mapping[str, float] = CALIBRATION, scale: float = NBEST_SCALE) -> None:
+        self.parse = parse
+        """parse(text, expects) -> nlu.parse utterance."""
+        self.weights = dict(weights)
+        self.calibration = dict(calibration)
+        self.scale = scale
+
+    def hypotheses(self, candidates: Iterable[tuple[str, float, Alternative | None]], context: Context) -> list[Hypothesis]:
+        """(text, log-likelihood, alternative) candidates -> scored hypotheses, best total first."""
+        cands = [(t, s, a) for t, s, a in candidates if t.strip()]
+        if not cands:
+            return []
+        top = max(s for _, s, _ in cands)
+        parsed_of: dict[str, Any] = {}
+        out = []
+        seen: set[str] = set()
+        for text, score, alt in cands:
+            if text in seen:
+                continue
+            seen.add(text)
+            spoken = " ".join(w for w in text.split() if w != UNK)
+            if spoken not in parsed_of:
+                parsed_of[spoken] = self.parse(spoken, context.expects) if spoken else None
+            parsed = parsed_of[spoken]
+            if parsed is None:
+                continue
+            f = features(parsed, text, context)
+            lp = self.scale * (score - top)
+            total = lp + sum(self.weights.get(k, 0.0) * v for k, v in f.items())
+            out.append(Hypothesis(text, lp, parsed, meaning(parsed), f, total, alt))
+        out.sort(key=lambda h: -h.total)
+        return out
+
+    def choose(self, transcript: Transcript, context: Context,
+               extra: Iterable[tuple[str, float, Alternative | None]] = ()) -> Choice | None:
+        """The choice among a transcript's alternatives (or its one text), or None when nothing was said."""
+        if transcript.alternatives:
+            cands = [(a.text, a.score, a) for a in transcript.alternatives]
+        else:
+            cands = [(transcript.text, 0.0, None)]
+        hyps = self.hypotheses(list(cands) + list(extra), context)
+        if not hyps:
+            return None
+        return self.summarise(hyps)
+
+    def summarise(self, hyps: list[Hypothesis], second_pass: bool = False) -> Choice:
+        share = _softmax([h.total for h in hyps])
+        best = hyps[0]
+        post = sum(p for h, p in zip(hyps, share) if h.meaning == best.meaning)
+        alt_share = best.alternative.posterior if best.alternative is not None else 1.0
+        penalty = sum(self.weights.get(k, 0.0) * v for k, v in best.features.items())
+        signals = {
+            "log_meaning_posterior": math.log(max(post, 1e-6)),
+            "best_alt_share": alt_share,
+            "penalty": penalty,
+            "unknown_words": best.features.get("unknown_words", 0.0) + best.features.get("unk", 0.0),
+            "short": 1.0 if best.features.get("words", 0.0) <= 1 else 0.0,
+            "second_pass": 1.0 if second_pass else 0.0,
+        }
+        return Choice(best=best, hypotheses=tuple(hyps), meaning_posterior=post,
+                      p_correct=calibrate(signals, self.calibration), signals=signals)

@@ -1,0 +1,107 @@
+"""nlu.meaning: choosing among n-best hypotheses by what they mean in the dialogue and the scene (real parser)."""
+
+import math
+
+import pytest
+
+from nlu.asr import Alternative, Transcript, Word, with_nbest
+from nlu.meaning import CONFIRM_BELOW, Context, MeaningChooser, calibrate, describe, features, meaning
+
+SCENE = ("red", "green", "blue", "yellow", "orange", "purple")
+
+
+def nbest(*hyps):
+    """A transcript whose n-best list is (text, score) pairs; words 0.3 s apart."""
+    made = [(score, [Word(w, 1.0, 0.3 * i, 0.3 * i + 0.25) for i, w in enumerate(text.split())])
+            for text, score in hyps]
+    alts = with_nbest(made)
+    return Transcript(text=alts[0].text, words=alts[0].words, alternatives=alts)
+
+
+@pytest.fixture(scope="module")
+def chooser(parser):
+    return MeaningChooser(parser.parse)
+
+
+@pytest.mark.parametrize("a, b, same", [
+    ("move the red block around the green block", "slide the red one around the green block", True),
+    ("move the red block around the green block", "move the red block around the blue block", False),
+    ("make a stack of four blocks", "build a stack of four blocks", True),
+    ("make a stack of four blocks", "make a stack of for blocks", False),
+    ("yes", "yeah", True), ("yes it does", "yes", True), ("no, that's wrong", "no", True),
+    ("no", "no it goes the other way", False),
+])
+def test_meaning_equal_when_the_agent_would_do_the_same(parser, a, b, same):
+    expects = "yes_no" if a.split()[0] in ("yes", "no") else "utterance"
+    assert (meaning(parser.parse(a, expects)) == meaning(parser.parse(b, expects))) is same
+
+
+def test_meaning_count_decides_between_homophones(chooser):
+    # Vosk ties "four" and "for" exactly; only "four" means a count
+    t = nbest(("make a stack of for blocks", 100.0), ("make a stack of four blocks", 100.0))
+    choice = chooser.choose(t, Context("utterance", SCENE))
+    assert choice.text == "make a stack of four blocks"
+    assert describe(choice.best.parsed)["goal"] == {"shape": "stack", "count": 4,
+                                                    "members": {"text": "four blocks", "noun": "block", "count": 4,
+                                                                "plural": True}}
+
+
+def test_meaning_colours_on_the_table_win(chooser):
+    t = nbest(("move the pink block around the green block", 101.0), ("move the red block around the green block", 100.0))
+    assert chooser.choose(t, Context("utterance", SCENE)).text == "move the red block around the green block"
+    # without a scene there is nothing to prefer it by: the recognizer's best stays
+    assert chooser.choose(t, Context("utterance")).text == "move the pink block around the green block"
+
+
+def test_meaning_what_the_state_expects_wins(chooser):
+    t = nbest(("know", 86.75), ("no", 86.74))
+    choice = chooser.choose(t, Context("yes_no"))
+    assert choice.text == "no" and choice.meaning_posterior > 0.9
+    assert chooser.choose(nbest(("now to its east", 50.0), ("now to its yeast", 50.3)),
+                          Context("demonstration", SCENE)).text == "now to its east"
+
+
+def test_meaning_same_block_twice_is_unlikely(chooser):
+    t = nbest(("move the green block around the green block", 100.5), ("move the red block around the green block", 100.0))
+    assert chooser.choose(t, Context("utterance", SCENE)).text == "move the red block around the green block"
+
+
+def test_meaning_features_follow_from_the_parse(parser):
+    ctx = Context("utterance", SCENE)
+    f = features(parser.parse("make a row of nine blocks", "utterance"), "make a row of nine blocks", ctx)
+    assert f["too_many"] == 1 and f["off_kind"] == 0
+    f = features(parser.parse("yes", "utterance"), "yes", ctx)
+    assert f["off_kind"] == 1
+    f = features(parser.parse("blorp", "utterance"), "blorp", ctx)
+    assert f["not_understood"] == 1 and f["unknown_words"] == 1
+    # a word the dialogue knows (a concept being taught) is not unknown
+    assert features(parser.parse("wiggle the red block", "utterance"), "wiggle the red block",
+                    Context("utterance", SCENE, words=("wiggle",)))["unknown_words"] == 0
+
+
+def test_meaning_confidence_is_lower_when_the_meanings_disagree(chooser):
+    sure = chooser.choose(nbest(("yes", 90.0), ("yes yes", 80.0)), Context("yes_no"))
+    unsure = chooser.choose(nbest(("yes", 90.0), ("no", 89.9)), Context("yes_no"))
+    assert unsure.meaning_posterior < 0.6 < sure.meaning_posterior
+    assert unsure.p_correct < sure.p_correct
+    assert sure.p_correct >= CONFIRM_BELOW > unsure.p_correct
+    assert [h.text for h in unsure.others()] == ["no"]
+
+
+def test_meaning_calibration_is_monotonic_in_the_posterior():
+    ps = [calibrate({"log_meaning_posterior": math.log(p), "best_alt_share": p}) for p in (0.1, 0.4, 0.7, 0.99)]
+    assert ps == sorted(ps) and all(0 < p < 1 for p in ps)
+
+
+def test_meaning_nothing_said(chooser):
+    assert chooser.choose(Transcript(text=""), Context("utterance")) is None
+    assert chooser.choose(nbest(("[unk]", 10.0)), Context("utterance")) is None
+
+
+def test_meaning_nbest_posteriors_and_word_confidences():
+    alts = with_nbest([(10.0, [Word("yes", 1, 0.0, 0.3)]), (10.0, [Word("yes", 1, 0.0, 0.3), Word("it", 1, 0.3, 0.5)]),
+                       (8.0, [Word("no", 1, 0.0, 0.3)])])
+    assert isinstance(alts[0], Alternative)
+    assert abs(sum(a.posterior for a in alts) - 1) < 1e-9
+    assert alts[0].words[0].word == "yes" and alts[0].words[0].conf == pytest.approx(2 / (2 + math.exp(-2)))
+    assert alts[-1].text == "no" and alts[-1].words[0].conf < 0.1
