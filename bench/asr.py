@@ -31,6 +31,7 @@ import collections
 import json
 import logging
 import math
+import os
 import resource
 import statistics
 import subprocess
@@ -106,7 +107,7 @@ def make_corpus(out: Path, quick: bool) -> list:
     return items
 
 
-def decode_all(items, out: Path, parse) -> tuple[list[dict], int]:
+def decode_all(items, out: Path, parse, second_pass: float | None = None) -> tuple[list[dict], int]:
     """Every item streamed through a Listener as the voice adapter does; one row per item."""
     from agent.voice import scene_context
     from nlu.asr import Recognizer
@@ -127,6 +128,8 @@ def decode_all(items, out: Path, parse) -> tuple[list[dict], int]:
         for n, it in enumerate(items):
             pcm = load_pcm16k(out / it.file)
             listener = Listener(rec, grammars, chooser=chooser, context=scene_context)
+            if second_pass is not None:
+                listener.decoder.second_pass = second_pass
             listener.expect(it.expects)
             t1 = time.perf_counter()
             events = []
@@ -149,6 +152,9 @@ def decode_all(items, out: Path, parse) -> tuple[list[dict], int]:
                 fell_back=any(h.fell_back for h in heard), p=(choice.p_correct if choice else 0.0),
                 ref_meaning=ref_m,
                 second=bool(choice and choice.signals.get("second_pass")),
+                hyps1=[(h.text, h.log_prob, dict(h.features), h.meaning,
+                        h.alternative.posterior if h.alternative is not None else 1.0, h.parsed)
+                       for h in heard[0].first.hypotheses] if len(heard) == 1 and heard[0].first else None,
                 hyps=[(h.text, h.log_prob, dict(h.features), h.meaning,
                        h.alternative.posterior if h.alternative is not None else 1.0, h.parsed)
                       for h in choice.hypotheses] if choice else []))
@@ -223,135 +229,117 @@ def _choose(hyps, weights):
     return max(hyps, key=lambda h: h[1] + sum(weights.get(k, 0.0) * v for k, v in h[2].items()))
 
 
-def _accuracy(rows, weights) -> float:
-    return sum(bool(r["hyps"]) and _choose(r["hyps"], weights)[3] == r["ref_meaning"] for r in rows) / len(rows)
+def _accuracy(lists, weights) -> float:
+    return sum(_choose(hyps, weights)[3] == ref for hyps, ref in lists) / len(lists)
+
+
+def _choice_of(hyps, weights, second: bool):
+    from nlu.meaning import Hypothesis, MeaningChooser
+
+    chooser = MeaningChooser(lambda t, e: None, weights=weights)
+    hs = [Hypothesis(t, lp, None, m, f, lp + sum(weights.get(k, 0.0) * v for k, v in f.items()))
+          for t, lp, f, m, _, _ in hyps]
+    hs.sort(key=lambda h: -h.total)
+    share = {t: s for t, _, _, _, s, _ in hyps}
+    ch = chooser.summarise(hs, second_pass=second)
+    return ch, dict(ch.signals, best_alt_share=share.get(ch.best.text, 1.0))
 
 
 def fit(rows) -> None:
-    """Fit WEIGHTS (coordinate search for meaning accuracy), then CALIBRATION (logistic regression)
-    and CONFIRM_BELOW on the tuning part; print them for nlu/meaning.py."""
+    """Fit, on the tuning part only, WEIGHTS (coordinate search for meaning accuracy over the
+    first-pass and the two-pass n-best lists), CALIBRATION (logistic regression of 'the chosen
+    meaning is right' on the choice's signals), SECOND_PASS_BELOW and CONFIRM_BELOW; print them
+    for nlu/meaning.py and nlu/listen.py. Decode the tuning part with --second-pass 1 first, so
+    that every utterance has both lists."""
     import numpy as np
 
-    from nlu.meaning import FEATURES, WEIGHTS, MeaningChooser, Hypothesis, calibrate
-
     from agent.voice import scene_context
-    from nlu.meaning import features
+    from nlu.meaning import FEATURES, WEIGHTS, calibrate, features
 
     tune = [r for r in rows if r["part"] == "tuning" and r["n_heard"] == 1 and r["hyps"]]
     for r in tune:  # the features as nlu.meaning computes them now (they may have changed since decoding)
         ctx = scene_context(r["item"].expects if hasattr(r["item"], "expects") else r["item"]["expects"])
-        r["hyps"] = [(t, lp, features(parsed, t, ctx), m, share, parsed) for t, lp, _, m, share, parsed in r["hyps"]]
+        for key in ("hyps", "hyps1"):
+            if r.get(key):
+                r[key] = [(t, lp, features(parsed, t, ctx), m, share, parsed) for t, lp, _, m, share, parsed in r[key]]
+    lists = [(r["hyps"], r["ref_meaning"]) for r in tune] + [(r["hyps1"], r["ref_meaning"]) for r in tune if r.get("hyps1")]
     weights = dict(WEIGHTS)
-    best = _accuracy(tune, weights)
-    print(f"\nfitting on {len(tune)} tuning utterances; start: meaning accuracy {100 * best:.1f}%")
+    best = _accuracy(lists, weights)
+    print(f"\nfitting on {len(tune)} tuning utterances ({len(lists)} n-best lists); start: {100 * best:.1f}%")
     grid = (0.0, -0.25, -0.5, -1.0, -1.5, -2.0, -3.0, -4.0, -6.0, -8.0)
     for _ in range(3):
         for f in FEATURES:
             for v in (grid if f != "words" else (-0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3)):
                 trial = {**weights, f: v}
-                acc = _accuracy(tune, trial)
+                acc = _accuracy(lists, trial)
                 if acc > best + 1e-9:
                     best, weights = acc, trial
-    print(f"weights: {json.dumps({k: round(v, 3) for k, v in weights.items()})} -> {100 * best:.1f}%")
-    chooser = MeaningChooser(lambda t, e: None, weights=weights)
-    xs, ys = [], []
+    print(f"WEIGHTS = {json.dumps({k: round(v, 3) for k, v in weights.items()})}  -> {100 * best:.1f}%")
+    xs, ys, names = [], [], None
     for r in tune:
-        hyps = [Hypothesis(t, lp, None, m, f, lp + sum(weights.get(k, 0.0) * v for k, v in f.items()))
-                for t, lp, f, m, _, _ in r["hyps"]]
-        hyps.sort(key=lambda h: -h.total)
-        alt_share = {t: s for t, _, _, _, s, _ in r["hyps"]}
-        ch = chooser.summarise(hyps, second_pass=r["second"])
-        sig = dict(ch.signals, best_alt_share=alt_share.get(ch.best.text, 1.0))
-        xs.append([sig[k] for k in sorted(sig)])
-        ys.append(1.0 if ch.best.meaning == r["ref_meaning"] else 0.0)
-    names = sorted(sig)
-    x = np.array(xs)
-    y = np.array(ys)
-    w = np.zeros(x.shape[1])
-    b = 0.0
-    for _ in range(4000):  # plain gradient descent on the log loss, a little L2
-        z = x @ w + b
-        p = 1 / (1 + np.exp(-z))
+        for key, second in (("hyps", bool(r["hyps1"])), ("hyps1", False)):
+            if not r.get(key):
+                continue
+            ch, sig = _choice_of(r[key], weights, second)
+            names = sorted(sig)
+            xs.append([sig[k] for k in names])
+            ys.append(1.0 if ch.best.meaning == r["ref_meaning"] else 0.0)
+    x, y = np.array(xs), np.array(ys)
+    w, b = np.zeros(x.shape[1]), 0.0
+    for _ in range(5000):  # gradient descent on the log loss, a little L2
+        p = 1 / (1 + np.exp(-(x @ w + b)))
         g = p - y
         w -= 0.05 * (x.T @ g / len(y) + 1e-3 * w)
         b -= 0.05 * g.mean()
     cal = {"bias": round(float(b), 3), **{n: round(float(v), 3) for n, v in zip(names, w)}}
-    ps = np.array([calibrate(dict(zip(names, row)), cal) for row in xs])
-    right = ps[y == 1]
-    ans = np.array([r["kind"] == "answer" for r in tune])
-    # the highest threshold that confirms at most 6% of right answers and of right meanings overall
+    print(f"CALIBRATION = {json.dumps(cal)}")
+
+    def final(t):
+        """(right, p_correct, answer?) per tuning utterance when the second pass runs below t."""
+        out = []
+        for r in tune:
+            first = r["hyps1"] or r["hyps"]
+            ch, sig = _choice_of(first, weights, False)
+            if r["hyps1"] and calibrate(sig, cal) < t:
+                ch, sig = _choice_of(r["hyps"], weights, True)
+            out.append((ch.best.meaning == r["ref_meaning"], calibrate(sig, cal), r["kind"] == "answer"))
+        return out
+
+    print("second pass below p | meaning accuracy | share of utterances decoded twice")
+    for t in (0.0, 0.3, 0.5, 0.6, 0.7, 0.8, 0.9, 1.01):
+        res = final(t)
+        twice = sum(1 for r in tune if r["hyps1"] and calibrate(_choice_of(r["hyps1"], weights, False)[1], cal) < t)
+        print(f"  {t:4.2f} | {100 * sum(o for o, _, _ in res) / len(res):5.1f}% | {100 * twice / len(tune):5.1f}%")
+    res = final(0.7)
+    right = np.array([p for ok, p, _ in res if ok])
+    right_ans = np.array([p for ok, p, a in res if ok and a])
+    wrong = np.array([p for ok, p, _ in res if not ok])
     thr = 0.5
     for t in np.arange(0.95, 0.05, -0.01):
-        fa = (right < t).mean() if right.size else 0
-        fa_ans = (ps[(y == 1) & ans] < t).mean() if ((y == 1) & ans).any() else 0
-        if fa <= 0.06 and fa_ans <= 0.06:
+        if (right < t).mean() <= 0.06 and (right_ans < t).mean() <= 0.06:
             thr = float(round(t, 2))
             break
-    wrong = ps[y == 0]
-    print(f"calibration: {json.dumps(cal)}")
-    print(f"CONFIRM_BELOW = {thr}: on tuning, false alarms {100 * (right < thr).mean():.1f}%, wrong meanings "
-          f"caught {100 * (wrong < thr).mean() if wrong.size else float('nan'):.0f}% of {wrong.size}")
+    print(f"CONFIRM_BELOW = {thr} (second pass below 0.7): on tuning, right meanings confirmed "
+          f"{100 * (right < thr).mean():.1f}% (answers {100 * (right_ans < thr).mean():.1f}%), wrong meanings caught "
+          f"{100 * (wrong < thr).mean() if wrong.size else float('nan'):.0f}% of {wrong.size}")
 
 
 # --- 3: whole lessons by voice ------------------------------------------------------------------------
-
-
-LESSON_REQUEST = "move the red block around the green block"
-YES_FORMS = ("yes", "yeah", "yes it does", "yep", "sure", "correct")
-NO_FORMS = ("no", "nope", "no it doesn't", "not really", "no it isn't", "never")
-LESSON_NOISE = ("pink15", "babble15", "brown15", "white20", "hall+pink15", "pink10")
-
-
-def lesson_voices(n: int):
-    """n held-out voices in noise: one per family first, then more variants."""
-    import speechgen
-
-    fams = speechgen.families()
-    out = []
-    k = 0
-    while len(out) < n:
-        fam = fams[k % len(fams)]
-        vs = speechgen.voices("heldout", fam)
-        out.append((vs[(k // len(fams)) % len(vs)], LESSON_NOISE[k % len(LESSON_NOISE)]))
-        k += 1
-    return out
-
-
-def lesson_wavs(out: Path, voice, condition: str) -> dict:
-    import speechgen
-
-    d = out / "lessons" / f"{voice.label}-{condition.replace('+', '_')}"
-    d.mkdir(parents=True, exist_ok=True)
-    texts = {"request": LESSON_REQUEST, **{f"yes{i}": t for i, t in enumerate(YES_FORMS)},
-             **{f"no{i}": t for i, t in enumerate(NO_FORMS)}}
-    wavs = {}
-    for key, text in texts.items():
-        dst = d / f"{key}.wav"
-        if not dst.exists():
-            raw = dst.with_suffix(".speech.wav")
-            speechgen.speak(text, raw, voice)
-            speechgen.apply_condition(raw, dst, condition, seed=speechgen._stable(str(dst.name) + voice.label))
-            raw.unlink()
-        wavs[key] = dst
-    return wavs
 
 
 def lessons(out: Path, n: int) -> tuple[list[dict], list[float], int, int]:
     """The whole lessons; (rows, reply seconds of every spoken turn, agent KiB, Vosk child KiB)."""
     import importlib.util
 
+    import speechgen
     import zenoh
 
     from agent import realdata
     from agent.app import open_agent
     from agent.bus.config import free_port, loopback_config
-    from agent.bus.messages import Act, Expects
-    from agent.commands.talk import SpokenDialogue, TurnLog
-    from agent.core.concepts import Pattern
+    from agent.commands.talk import SpokenDialogue
     from agent.teacher import TruthfulTeacher
     from agent.voice import TALK_SCENE
-    from nlu.answers import interpret_answer
-    from nlu.audio import load_pcm16k
 
     spec = importlib.util.spec_from_file_location("bench_perform", ROOT / "bench" / "perform.py")
     checks = importlib.util.module_from_spec(spec)
@@ -360,8 +348,13 @@ def lessons(out: Path, n: int) -> tuple[list[dict], list[float], int, int]:
     (shown,) = realdata.select(demos, "SlideAround:Session1:0")
     teacher = TruthfulTeacher.from_demos([d.demo for d in demos if d.action == shown.action and d is not shown],
                                          ("theme", "landmark"))
-    voices = lesson_voices(n)
-    wavs = {(v.label, c): lesson_wavs(out, v, c) for v, c in voices}
+
+    def around(ex) -> bool:
+        a, b = ex.objects.index("red"), ex.objects.index("green")
+        return bool(checks.check_around(ex.pos, a, b, ex.block_size) and checks.landmark_still(ex.pos, a, b, ex.block_size))
+
+    voices = speechgen.lesson_voices(n)
+    wavs = {(v.label, c): speechgen.lesson_wavs(out / "lessons", v, c) for v, c in voices}
     rows, replies = [], []
     with tempfile.TemporaryDirectory() as tmp:
         ep = f"tcp/127.0.0.1:{free_port()}"
@@ -369,62 +362,12 @@ def lessons(out: Path, n: int) -> tuple[list[dict], list[float], int, int]:
                         perform=True, instance="bench", voice=True, speak=False, scene=TALK_SCENE) as app, \
                 zenoh.open(loopback_config(connect=[ep])) as session:
             for k, (voice, cond) in enumerate(voices):
-                paths = wavs[(voice.label, cond)]
-                row = dict(voice=voice.label, family=voice.family, condition=cond, answers=0, confirms=0,
-                           performed=False, checked=False, why="")
                 with SpokenDialogue(session, app.keys, timeout_s=120, speak=False, stream_id=f"lesson{k}") as talk:
-                    log = TurnLog("request")
-                    talk.say_pcm(load_pcm16k(paths["request"]), log, realtime=False)
-                    replies.append(log.reply_s)
-                    turns = log.turns
-                    while turns and turns[-1].expects == Expects.YES_NO and "did you say" in turns[-1].text.lower():
-                        heard = turns[-1].text.split(":", 1)[-1].strip(" ?")
-                        ok = heard.split() == LESSON_REQUEST.split()
-                        log = TurnLog("confirm")
-                        talk.say_pcm(load_pcm16k(paths["yes0" if ok else "no0"]), log)
-                        row["confirms"] += 1
-                        turns = log.turns
-                    if turns and "show me" in turns[-1].text.lower():
-                        log = TurnLog("demo")
-                        talk.show(shown.demo, log)
-                        turns = log.turns
-                    else:
-                        row["why"] = f"request: {[t.text for t in turns][-1:]}"
-                        turns = []
-                    meant = None
-                    n_yes = n_no = 0
-                    while turns and turns[-1].expects == Expects.YES_NO:
-                        if turns[-1].question:
-                            meant = "yes" if teacher(Pattern.from_json(turns[-1].question)) else "no"
-                            if meant == "yes":
-                                key, n_yes = f"yes{n_yes % len(YES_FORMS)}", n_yes + 1
-                            else:
-                                key, n_no = f"no{n_no % len(NO_FORMS)}", n_no + 1
-                            row["answers"] += 1
-                        elif meant is not None:  # "Did you say: nope?": yes when it means what was meant
-                            heard = turns[-1].text.split(":", 1)[-1].strip(" ?")
-                            key = "yes0" if interpret_answer(heard).kind == meant else "no0"
-                            row["confirms"] += 1
-                        else:
-                            break
-                        log = TurnLog("answer")
-                        talk.say_pcm(load_pcm16k(paths[key]), log)
-                        replies.append(log.reply_s)
-                        turns = log.turns
-                        if row["answers"] + row["confirms"] > 60:
-                            row["why"] = "more than 60 turns"
-                            break
-                    result = app.performer.last
-                    row["performed"] = any(t.act == Act.PERFORM_DONE for t in turns or [])
-                    if result is not None and result.execution is not None:
-                        ex = result.execution
-                        a, b = ex.objects.index("red"), ex.objects.index("green")
-                        row["checked"] = bool(checks.check_around(ex.pos, a, b, ex.block_size)
-                                              and checks.landmark_still(ex.pos, a, b, ex.block_size))
-                    elif not row["why"]:
-                        row["why"] = f"no performance: {[t.text for t in turns or []][-1:]}"
+                    row = speechgen.spoken_lesson(talk, app.performer, wavs[(voice.label, cond)], shown.demo, teacher,
+                                                  around)
                     talk.client.say("forget around")
-                    app.performer.last = None
+                row.update(voice=voice.label, family=voice.family, condition=cond)
+                replies += row.pop("reply_s")
                 rows.append(row)
             child = app.voice.recognizer.child_pid if app.voice is not None else None
             child_kib = vm_hwm_kib(child)
@@ -443,6 +386,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-lessons", action="store_true")
     ap.add_argument("--dump", type=Path, help="pickle every decoded row (with its hypotheses) here, for analysis")
     ap.add_argument("--from-dump", type=Path, help="report (and --fit) on the rows of an earlier --dump, decoding nothing")
+    ap.add_argument("--part", choices=("tuning", "heldout", "all"), default="all", help="decode only this part")
+    ap.add_argument("--second-pass", type=float, help="override nlu.listen.SECOND_PASS_BELOW (1: always, for --fit)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
     out = args.out or Path(tempfile.mkdtemp(prefix="showme-bench-asr-"))
@@ -453,12 +398,12 @@ def main(argv=None) -> int:
         rows = pickle.loads(args.from_dump.read_bytes())
         child_kib = 0
     else:
-        items = make_corpus(out, args.quick)
+        items = [i for i in make_corpus(out, args.quick) if args.part in ("all", i.part)]
 
         from nlu.parse import Parser
 
         with Parser() as parser:
-            rows, child_kib = decode_all(items, out, parser.parse)
+            rows, child_kib = decode_all(items, out, parser.parse, args.second_pass)
     if args.dump and not args.from_dump:
         import pickle
 
@@ -466,6 +411,8 @@ def main(argv=None) -> int:
             pickle.dump([{k: (v.to_json() if k == "item" else v) for k, v in r.items()} for r in rows], f)
     audio = sum(r["audio_s"] for r in rows)
     rtf = sum(r["proc_s"] for r in rows) / audio
+    print(f"load average after decoding (1, 5, 15 min): {', '.join(f'{x:.1f}' for x in os.getloadavg())} "
+          f"on {os.cpu_count()} cores")
     print(f"\nreal-time factor as the agent decodes (streamed, n-best, open-model fallbacks, parsing): {rtf:.3f} "
           f"over {audio:.0f} s; requests {sum(r['proc_s'] for r in rows if r['kind'] == 'request') / max(1e-9, sum(r['audio_s'] for r in rows if r['kind'] == 'request')):.3f}; "
           f"{sum(r['fell_back'] for r in rows)} utterances used the open model")
@@ -486,6 +433,7 @@ def main(argv=None) -> int:
               f"{n_ok}/{len(lrows)} accepted")
         for r in lrows:
             print(f"  {r['voice']:40} {r['condition']:12} answers {r['answers']:2} confirmations {r['confirms']:2} "
+                  f"requests said again {r['repeats']} "
                   f"performed {int(r['performed'])} checker {'ok' if r['checked'] else 'FAILED'} {r['why']}")
         if replies:
             print(f"end of a spoken turn's audio -> the agent's reply: median {1000 * statistics.median(replies):.0f} ms, "

@@ -118,7 +118,7 @@ def decode(
         data = bytes(source)
         if not data:
             raise AudioError(f"{label}: empty (0 bytes), not an audio file")
-        check_riff(data[:1 << 16], len(data), label)
+        head, total = data[:1 << 16], len(data)
         stream: object = io.BytesIO(data)
     else:
         path = Path(source)
@@ -130,7 +130,7 @@ def decode(
         if size == 0:
             raise AudioError(f"{label}: empty (0 bytes), not an audio file")
         with open(path, "rb") as fh:
-            check_riff(fh.read(1 << 16), size, label)
+            head, total = fh.read(1 << 16), size
         stream = str(path)
     try:
         with sf.SoundFile(stream) as f:
@@ -146,6 +146,7 @@ def decode(
                 raise AudioError(
                     f"{label}: {frames / rate:.1f} s long, more than the {max_duration_s:.0f} s accepted"
                 )
+            check_riff(head, total, label)
             data2d = f.read(dtype="float32", always_2d=True)
     except AudioError:
         raise

@@ -142,6 +142,8 @@ class Heard:
     """Where the detector heard it end (16 kHz samples)."""
     choice: Choice | None = None
     """The hypothesis chosen for its meaning (nlu.meaning), when decoded for meaning."""
+    first: Choice | None = None
+    """The first pass's choice, when a second (warped) pass was decoded too."""
 
     @property
     def text(self) -> str:
@@ -273,11 +275,12 @@ SECOND_PASS_BELOW = 0.9
 """A first choice less sure than this (p_correct) is decoded a second time from the audio slowed
 and lowered by WARP, and the choice made over both n-best lists."""
 
-WARP = 1.12
-"""Resampling factor of the second pass: the same audio played 12% slower and lower (longer
-vocal tract, slower speech), as if another speaker said it. Measured on the tuning part
-(bench/asr.py): it hears fast and high-pitched voices better, and where the two passes agree
-the meaning is more often right."""
+WARP = 1.25
+"""Resampling factor of the second pass: the same audio played 25% slower and lower (a longer
+vocal tract, slower speech), as if another speaker said it. Measured on the tuning requests of
+the test audio (108 utterances, 9 voice families): the first pass alone chose the right meaning
+for 60, with a second pass at 1.12 for 60, at 0.92 for 58, at 1.25 for 66, with both 1.12 and
+1.25 for 66 (30 alternatives instead of 10: 58)."""
 
 
 def warp(pcm: bytes, factor: float = WARP) -> bytes:
@@ -333,15 +336,13 @@ class SpeechDecoder:
             return Heard(transcript=t, plan=plan.name, fell_back=fell_back, end_sample=len(pcm) // 2)
         alts, fell_back = self._fill_unk(t.alternatives, pcm) if plan.fallback_open else (t.alternatives, False)
         ctx = context or Context(expects=_expects_of_plan(plan))
-        choice = self.chooser.choose(Transcript(text=alts[0].text, words=alts[0].words, alternatives=alts), ctx)
+        choice = first = self.chooser.choose(Transcript(text=alts[0].text, words=alts[0].words, alternatives=alts), ctx)
         if choice is not None and choice.p_correct < self.second_pass and plan.grammar is not None:
             slow = warp(pcm)
             t2 = self.recognizer.transcribe(slow, plan.grammar, alternatives=self.alternatives)
             self.n_second += 1
-            if t2.alternatives:
-                alts2, fb2 = self._fill_unk(t2.alternatives, slow) if plan.fallback_open else (t2.alternatives, False)
-                fell_back = fell_back or fb2
-                merged = merge_passes(alts, alts2, 1.0 / WARP)
+            if t2.alternatives:  # its "[unk]"s stay (the first pass decoded those stretches already)
+                merged = merge_passes(alts, t2.alternatives, 1.0 / WARP)
                 again = self.chooser.hypotheses(merged, ctx)
                 if again:
                     choice = self.chooser.summarise(again, second_pass=True)
@@ -352,7 +353,8 @@ class SpeechDecoder:
         chosen = Transcript(text=choice.best.text, words=words,
                             confidence=sum(w.conf for w in words) / len(words) if words else 0.0,
                             grammar=t.grammar, alternatives=alts)
-        return Heard(transcript=chosen, plan=plan.name, fell_back=fell_back, end_sample=len(pcm) // 2, choice=choice)
+        return Heard(transcript=chosen, plan=plan.name, fell_back=fell_back, end_sample=len(pcm) // 2, choice=choice,
+                     first=first if first is not choice else None)
 
     def _count(self, seconds: float) -> None:
         self.n_fallbacks += 1
@@ -554,7 +556,7 @@ class Listener:
         else:
             heard = self.decoder.complete(self.recognizer.finish(), pcm, plan, context)
         return Heard(transcript=heard.transcript, plan=heard.plan, fell_back=heard.fell_back,
-                     start_sample=start, end_sample=sample, choice=heard.choice)
+                     start_sample=start, end_sample=sample, choice=heard.choice, first=heard.first)
 
     def _context(self) -> Context | None:
         return self.context(self.expects) if self.context is not None else Context(expects=self.expects)

@@ -44,12 +44,13 @@ EXPECTED_KINDS: Mapping[str, tuple[str, ...]] = {
 """The parse kinds that fit what the dialogue expects."""
 
 FEATURES = ("off_kind", "not_understood", "absent_colour", "same_block", "too_many", "no_landmark",
-            "unknown_words", "idle_words", "unk", "words")
+            "unknown_words", "idle_words", "unexplained", "unk", "words")
 """The meaning features (see the module docstring); 'words' is the hypothesis' length in words."""
 
 WEIGHTS: Mapping[str, float] = {
     "off_kind": -2.0, "not_understood": -4.0, "absent_colour": -3.0, "same_block": -3.0, "too_many": -2.0,
-    "no_landmark": -2.0, "unknown_words": -1.5, "idle_words": -0.5, "unk": -1.0, "words": 0.0,
+    "no_landmark": -2.0, "unknown_words": -1.5, "idle_words": -0.5, "unexplained": -0.5, "unk": -1.0,
+    "words": 0.0,
 }
 """Weight of each feature in a hypothesis' total (log-probability units); fitted by bench/asr.py --fit."""
 
@@ -197,6 +198,54 @@ def idle_words(text: str) -> int:
     return sum(not c for c, w in zip(covered, words) if w.isalpha())
 
 
+_FREE: frozenset[str] | None = None
+
+
+def _free_words() -> frozenset[str]:
+    """Words a request or a move may have outside its referring expressions: verb forms, paths,
+    manners, directions, shapes, numbers and fillers (not colours, nouns, determiners, pronouns)."""
+    global _FREE
+    if _FREE is None:
+        words: set[str] = set()
+        for verb in lx.VERBS:
+            for form in verb.forms:
+                words.update(form.split())
+        for table in (lx.PATHS, lx.MANNERS, lx.DIRECTIONS, lx.SHAPES):
+            for entry in table:
+                for phrase in entry.phrases:
+                    words.update(lx.normalise(phrase).split())
+        for phrase in tuple(lx.NUMBERS) + tuple(lx.FILLERS):
+            words.update(lx.normalise(phrase).split())
+        _FREE = frozenset(words)
+    return _FREE
+
+
+def unexplained(parsed: Any, text: str) -> int:
+    """Words of a request or move that its meaning does not account for: colours, nouns and
+    the like beyond those of the blocks it names ("block one" after "the purple block"; the
+    second "yellow" of "the red block yellow the yellow block")."""
+    from collections import Counter
+
+    refs: list[Any] = []
+    kind = type(parsed).__name__
+    if kind == "Request":
+        p = parsed.predicate
+        refs = [p.theme, p.landmark] + ([p.goal.members] if p.goal is not None else [])
+    elif kind == "Move":
+        refs = [parsed.theme, parsed.landmark]
+    explained: Counter = Counter()
+    if kind == "Move" and parsed.distance is not None:
+        explained.update(("block", "blocks"))  # "three blocks to the left": a distance, not a block
+    while refs:
+        r = refs.pop()
+        if r is not None:
+            explained.update(lx.normalise(r.text).split())
+            refs.append(r.relatum)
+    free = _free_words()
+    said = Counter(w for w in lx.normalise(" ".join(w for w in text.split() if w != UNK)).split() if w not in free)
+    return sum(max(0, n - explained[w]) for w, n in said.items())
+
+
 def features(parsed: Any, text: str, context: Context) -> dict[str, float]:
     """The meaning features of one hypothesis (FEATURES)."""
     kind = type(parsed).__name__
@@ -214,6 +263,7 @@ def features(parsed: Any, text: str, context: Context) -> dict[str, float]:
         f["absent_colour"] = float(sum(c not in context.colours for c in _colours_named(parsed)))
     if kind in ("Request", "Move"):
         f["idle_words"] = float(idle_words(text))
+        f["unexplained"] = float(unexplained(parsed, text))
     if kind == "Request":
         p = parsed.predicate
         if p.theme is not None and p.landmark is not None and p.theme.colour and p.theme.colour == p.landmark.colour:

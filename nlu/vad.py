@@ -37,8 +37,10 @@ class VadConfig:
     """Speech needed before an utterance is taken to have started (ms)."""
     margin_db: float = 9.0
     """How far above the noise floor a speech frame must be (dB)."""
-    abs_floor_dbfs: float = -50.0
-    """A frame quieter than this is never speech (dB relative to full scale)."""
+    abs_floor_dbfs: float = -66.0
+    """A frame quieter than this is never speech (dB relative to full scale). Low enough for a
+    quiet microphone (speech peaking at -36 dBFS has syllables near -60 dBFS); the margin over
+    the tracked noise floor is what tells speech from a quiet room."""
     floor_rise_db_per_s: float = 3.0
     """How fast the noise-floor estimate may rise while no frame is quieter (dB/s)."""
 

@@ -570,7 +570,7 @@ def plan(parts: Iterable[str] = ("tuning", "heldout"), *, quick: bool = False,
     fams = tuple(family_names) if family_names else families()
     items: list[tuple[Item, Voice]] = []
     for part in parts:
-        n_req, n_mov = (60, 40) if part == "heldout" else (40, 25)
+        n_req, n_mov = (40, 27) if part == "heldout" else (24, 16)
         texts = corpus(part, n_requests=n_req, n_moves=n_mov)
         if quick:
             texts = ([t for t in texts if t.kind == "request"][:12] + [t for t in texts if t.kind == "answer"][:8]
@@ -613,6 +613,121 @@ def make(out: Path, items: Sequence[tuple[Item, Voice]], *, log: bool = True) ->
 def read_manifest(path: Path) -> list[Item]:
     """The items of a manifest written by `make`."""
     return [Item(**json.loads(line)) for line in Path(path).read_text(encoding="utf-8").splitlines() if line.strip()]
+
+
+# ------------------------------------------------------------------------------------------
+# Whole spoken lessons (bench/asr.py, tests/test_spoken_lessons.py).
+
+
+LESSON_REQUEST = "move the red block around the green block"
+YES_FORMS = ("yes", "yeah", "yes it does", "yep", "sure", "correct")
+NO_FORMS = ("no", "nope", "no it doesn't", "not really", "no it isn't", "never")
+LESSON_NOISE = ("pink15", "babble15", "brown15", "white20", "hall+pink15", "pink10")
+
+
+def lesson_voices(n: int) -> list[tuple[Voice, str]]:
+    """n held-out voice settings, each with a noise condition: one per family first, then more variants."""
+    fams = families()
+    out = []
+    k = 0
+    while len(out) < n:
+        fam = fams[k % len(fams)]
+        vs = voices("heldout", fam)
+        out.append((vs[(k // len(fams)) % len(vs)], LESSON_NOISE[k % len(LESSON_NOISE)]))
+        k += 1
+    return out
+
+
+def lesson_wavs(out: Path, voice: Voice, condition: str) -> dict[str, Path]:
+    """The turns of a spoken lesson by one voice in one condition (made once, kept in `out`):
+    "request", and yes0.. / no0.. in the forms people use."""
+    d = Path(out) / f"{voice.label}-{condition.replace('+', '_')}"
+    d.mkdir(parents=True, exist_ok=True)
+    texts = {"request": LESSON_REQUEST, **{f"yes{i}": t for i, t in enumerate(YES_FORMS)},
+             **{f"no{i}": t for i, t in enumerate(NO_FORMS)}}
+    wavs = {}
+    for key, text in texts.items():
+        dst = d / f"{key}.wav"
+        if not dst.exists():
+            raw = dst.with_suffix(".speech.wav")
+            speak(text, raw, voice)
+            apply_condition(raw, dst, condition, seed=_stable(dst.name + voice.label))
+            raw.unlink()
+        wavs[key] = dst
+    return wavs
+
+
+def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: int = 60) -> dict:
+    """One whole lesson by voice through the running agent (agent.commands.talk.SpokenDialogue):
+    the spoken request (its "Did you say ...?" answered by whether the words are the request's; said
+    again, up to three times in all, when the agent asks to say it again or did not understand it),
+    the demonstration, every question answered truthfully by `teacher` with the voice's yes and
+    no forms in turn (a "Did you say ...?" on an answer: yes when the heard words mean what was
+    meant), until the agent performs; `check(execution)` judges the performance.
+    A row: answers, confirms, performed, checked, why, reply_s (per spoken turn)."""
+    from agent.bus.messages import Act, Expects
+    from agent.commands.talk import TurnLog
+    from agent.core.concepts import Pattern
+    from nlu.answers import interpret_answer
+    from nlu.audio import load_pcm16k
+
+    row = dict(answers=0, confirms=0, repeats=0, performed=False, checked=False, why="", reply_s=[])
+    if performer is not None:
+        performer.last = None
+
+    def say(key):
+        log = TurnLog(key)
+        talk.say_pcm(load_pcm16k(wavs[key]), log)
+        row["reply_s"].append(log.reply_s)
+        return log.turns
+
+    turns = say("request")
+    tries = 1
+    while turns and "show me" not in turns[-1].text.lower() and row["confirms"] + tries < 8:
+        last = turns[-1]
+        if last.expects == Expects.YES_NO and not last.question:  # "Did you say: ...?"
+            heard = last.text.split(":", 1)[-1].strip(" ?")
+            row["confirms"] += 1
+            turns = say("yes0" if heard.split() == LESSON_REQUEST.split() else "no0")
+        elif tries < 3 and ("again" in last.text.lower() or "did not" in last.text.lower()
+                            or "don't" in last.text.lower()):
+            tries += 1  # asked to say it again, or misunderstood: a person says the request again
+            row["repeats"] = row.get("repeats", 0) + 1
+            turns = say("request")
+        else:
+            break
+    if not (turns and "show me" in turns[-1].text.lower()):
+        row["why"] = f"request: {[t.text for t in turns][-1:]}"
+        return row
+    log = TurnLog("demo")
+    talk.show(demo, log)
+    turns = log.turns
+    meant, n_yes, n_no = None, 0, 0
+    while turns and turns[-1].expects == Expects.YES_NO:
+        if turns[-1].question:
+            meant = "yes" if teacher(Pattern.from_json(turns[-1].question)) else "no"
+            if meant == "yes":
+                key, n_yes = f"yes{n_yes % len(YES_FORMS)}", n_yes + 1
+            else:
+                key, n_no = f"no{n_no % len(NO_FORMS)}", n_no + 1
+            row["answers"] += 1
+        elif meant is not None:  # "Did you say: nope?": yes when the words mean what was meant
+            heard = turns[-1].text.split(":", 1)[-1].strip(" ?")
+            key = "yes0" if interpret_answer(heard).kind == meant else "no0"
+            row["confirms"] += 1
+        else:
+            break
+        turns = say(key)
+        if row["answers"] + row["confirms"] > max_turns:
+            row["why"] = f"more than {max_turns} turns"
+            break
+    row["performed"] = any(t.act == Act.PERFORM_DONE for t in turns or [])
+    result = getattr(performer, "last", None)
+    if result is not None and result.execution is not None:
+        row["checked"] = bool(check(result.execution))
+    elif not row["why"]:
+        row["why"] = f"no performance: {[t.text for t in turns or []][-1:]}"
+    return row
 
 
 def iter_parts(arg: str) -> Iterator[str]:

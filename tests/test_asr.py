@@ -179,14 +179,63 @@ def test_asr_transcribe_command_bad_input_is_usage_error(speech_wavs, args, mess
                    grammar=parse_grammar(opts.get("--grammar")))
 
 
-def test_asr_transcribe_command_bad_file_is_usage_error(tmp_path):
-    from agent.cli import UsageError
+def test_asr_transcribe_command_reports_a_bad_file_and_goes_on(tmp_path, speech_wavs):
+    import io
+
     from agent.commands.transcribe import transcribe
 
     bad = tmp_path / "x.wav"
     bad.write_text("hello")
-    with pytest.raises(UsageError, match="x.wav"):
-        transcribe([str(bad)])
+    cut = tmp_path / "cut.wav"
+    whole = speech_wavs["no"].read_bytes()
+    cut.write_bytes(whole[: len(whole) // 2])  # the header still declares every sample
+    out, err = io.StringIO(), io.StringIO()
+    rc = transcribe([str(bad), str(speech_wavs["yes"]), str(cut)], as_="answer", out=out, err=err)
+    assert rc == 1
+    assert out.getvalue() == f"{speech_wavs['yes']}: yes\n"
+    errors = err.getvalue().splitlines()
+    assert errors[0].startswith(f"showme transcribe: {bad}: not a readable audio file")
+    assert errors[1].startswith(f"showme transcribe: {cut}: WAV data chunk is cut short")
+
+
+def test_asr_transcribe_command_decodes_as_the_agent(utterance_wav):
+    import io
+    import json
+
+    from agent.commands.transcribe import transcribe
+
+    out = io.StringIO()
+    files = [str(utterance_wav("make a stack of four blocks")), str(utterance_wav("no it goes the other way")),
+             str(utterance_wav("now to its east"))]
+    for name, as_ in zip(files, ("auto", "answer", "move")):
+        assert transcribe([name], as_=as_, as_json=True, out=out) == 0
+    request, answer, move = (json.loads(line) for line in out.getvalue().splitlines())
+    assert request["as"] == "auto" and request["text"] == "make a stack of four blocks"
+    assert request["meaning"]["kind"] == "request" and request["meaning"]["goal"]["count"] == 4
+    assert answer["meaning"] == {"kind": "answer", "answer": "no", "correction": "it goes the other way"}
+    assert move["meaning"]["kind"] == "move" and move["meaning"]["relation"] == "east_of"
+    for doc in (request, answer, move):
+        assert 0 < doc["confidence"] <= 1 and isinstance(doc["confirm"], bool) and doc["alternatives"]
+        assert doc["alternatives"][0]["text"] == doc["text"] and doc["words"]
+
+
+def test_asr_alternatives_from_vosk(vosk_recognizer, speech_wavs):
+    from nlu.grammar import Grammars
+
+    plan = Grammars(vosk_recognizer.missing_words).domain()
+    t = vosk_recognizer.transcribe(load_pcm16k(speech_wavs["request"]), plan.grammar, alternatives=5)
+    assert 1 <= len(t.alternatives) <= 5 and t.text == t.alternatives[0].text
+    assert abs(sum(a.posterior for a in t.alternatives) - 1) < 1e-6
+    assert [a.score for a in t.alternatives] == sorted((a.score for a in t.alternatives), reverse=True)
+    assert all(0 <= w.conf <= 1 for a in t.alternatives for w in a.words)
+    assert t.to_json()["alternatives"][0]["text"] == t.text
+    # streamed, the same
+    pcm = load_pcm16k(speech_wavs["request"])
+    vosk_recognizer.start(plan.grammar, alternatives=5)
+    for i in range(0, len(pcm), 3200):
+        vosk_recognizer.feed(pcm[i:i + 3200])
+    streamed = vosk_recognizer.finish()
+    assert streamed.alternatives and streamed.text.split()[-2:] == ["green", "block"]
 
 
 def test_asr_models_module_path_subprocess(vosk_model_dir):

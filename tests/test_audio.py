@@ -72,7 +72,11 @@ def _bad_files(tmp_path, speech_wavs):
     header = bytearray(speech_wavs["yes"].read_bytes()[:44])
     struct.pack_into("<I", header, 24, 1)  # sample rate 1 Hz
     absurd.write_bytes(bytes(header) + b"\x00\x01" * 100)
+    cut = tmp_path / "cut.wav"
+    whole = speech_wavs["request"].read_bytes()
+    cut.write_bytes(whole[: len(whole) * 2 // 3])  # a copy that stopped early: the header declares every sample
     return {
+        "data_cut_short": (cut, "WAV data chunk is cut short"),
         "text": (text, "not a readable audio file"),
         "truncated": (truncated, "not a readable audio file"),
         "empty": (empty, "empty (0 bytes)"),
@@ -82,13 +86,27 @@ def _bad_files(tmp_path, speech_wavs):
     }
 
 
-@pytest.mark.parametrize("kind", ["text", "truncated", "empty", "no_samples", "absurd_rate", "missing"])
+@pytest.mark.parametrize("kind", ["text", "truncated", "empty", "no_samples", "absurd_rate", "missing",
+                                  "data_cut_short"])
 def test_audio_bad_file_raises_audio_error_naming_file(tmp_path, speech_wavs, kind):
     path, expected = _bad_files(tmp_path, speech_wavs)[kind]
     with pytest.raises(AudioError) as info:
         load_pcm16k(path)
     assert str(path) in str(info.value)
     assert expected in str(info.value)
+
+
+def test_audio_streamed_wav_with_unknown_length_is_read(tmp_path, speech_wavs):
+    """A WAV written to a pipe leaves its sizes at 0xFFFFFFFF ('to the end'): that is not truncation."""
+    data = bytearray(speech_wavs["yes"].read_bytes())
+    pos = data.index(b"data")
+    struct.pack_into("<I", data, pos + 4, 0xFFFFFFFF)
+    struct.pack_into("<I", data, 4, 0xFFFFFFFF)
+    path = tmp_path / "streamed.wav"
+    path.write_bytes(bytes(data))
+    assert load_pcm16k(path) == load_pcm16k(speech_wavs["yes"])
+    with pytest.raises(AudioError, match="cut short"):
+        load_pcm16k(bytes(speech_wavs["yes"].read_bytes()[:-100]), name="the query's audio")
 
 
 def test_audio_too_long_is_rejected(tmp_path):

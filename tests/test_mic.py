@@ -73,6 +73,7 @@ def test_mic_listen_hears_a_request_through_the_alsa_file_device(alsa_mic, utter
     assert (feeder.rate, feeder.channels) == (44100, 2), err  # the device's rate (PortAudio's default), stereo
     assert rc == 0, err
     lines = out.splitlines()
+    assert lines.pop(0).startswith("listen: On the table: a red, a green, a blue"), out  # which blocks there are
     assert lines[0].startswith(f"you: {REQUEST} (confidence "), out
     assert lines[1] == "agent: Can you show me what around means?", out
     # what the device delivered (the file plugin writes it out as read) is what was fed, 44.1 kHz stereo
@@ -96,7 +97,7 @@ def test_mic_listen_ends_at_the_end_of_input(alsa_mic, utterance_wav, tmp_path):
                                        "--store", str(tmp_path / "c.db"), "--no-speak")
     assert rc == 0, err
     assert re.search(rf"showme listen: end of input: {DEVICE} gave [\d.]+ s of audio in [\d.]+ s", err), err
-    lines = out.splitlines()
+    lines = out.splitlines()[1:]  # after the scene line
     assert lines[0].startswith(f"you: {REQUEST} (confidence "), out
     assert lines[1:] == ["agent: Can you show me what around means?"], out
     assert elapsed < len(feeder.speech) / 4 / 44100 + 0.3 + 10  # not the 90 s of --seconds

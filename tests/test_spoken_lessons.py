@@ -1,0 +1,65 @@
+"""Whole spoken lessons by eight held-out voices in noise, through the running agent: request, demonstration,
+truthful spoken answers, then a performance in pybullet that an independent check accepts (issue 10).
+
+The audio is made once per test session (tests/speechgen.py, held-out voice settings the decoder was
+not tuned on: one per espeak-ng accent and piper, each in its own noise) and kept in a temp dir.
+"""
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+import speechgen
+
+N_VOICES = 8
+
+
+def goes_around(ex) -> bool:
+    """Independent of the learner: the red block sweeps at least 200 degrees one way round the green
+    block, which stays where it was."""
+    a, b = ex.objects.index("red"), ex.objects.index("green")
+    rel = ex.pos[:, a] - ex.pos[:, b]
+    ang = np.unwrap(np.arctan2(rel[:, 1], rel[:, 0]))
+    steps = np.diff(ang)
+    one_way = np.all(steps <= 0.02) or np.all(steps >= -0.02)
+    still = np.linalg.norm(ex.pos[-1, b] - ex.pos[0, b]) < 0.5 * ex.block_size
+    return bool(abs(ang[-1] - ang[0]) >= 1.1 * np.pi and one_way and still)
+
+
+@pytest.fixture(scope="module")
+def lesson_audio(tmp_path_factory):
+    d = tmp_path_factory.mktemp("lessons")
+    return [(v, c, speechgen.lesson_wavs(d, v, c)) for v, c in speechgen.lesson_voices(N_VOICES)]
+
+
+@pytest.mark.slow
+def test_spoken_lessons_by_eight_voices_in_noise_end_performed_and_checked(lesson_audio):
+    import zenoh
+
+    from agent.app import open_agent
+    from agent.bus.config import free_port, loopback_config
+    from agent.commands.talk import SpokenDialogue
+    from agent.core import synthetic
+    from agent.teacher import TruthfulTeacher
+    from agent.voice import TALK_SCENE
+
+    assert len({v.family for v, _, _ in lesson_audio}) == N_VOICES  # eight accents (families), not eight speeds
+    rng = np.random.default_rng(7)
+    witnesses = [synthetic.around(clockwise=True, wobble=0.25, radius=r, rng=rng) for r in (0.08, 0.1, 0.12)]
+    teacher = TruthfulTeacher.from_demos(witnesses, ("theme", "landmark"))
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        ep = f"tcp/127.0.0.1:{free_port()}"
+        with open_agent(loopback_config(listen=[ep]), store_path=Path(tmp) / "c.db", with_sim=False, perform=True,
+                        instance="lessons", voice=True, speak=False, scene=TALK_SCENE) as app, \
+                zenoh.open(loopback_config(connect=[ep])) as session:
+            for k, (voice, cond, wavs) in enumerate(lesson_audio):
+                with SpokenDialogue(session, app.keys, timeout_s=120, speak=False, stream_id=f"l{k}") as talk:
+                    row = speechgen.spoken_lesson(talk, app.performer, wavs,
+                                                  synthetic.around(clockwise=True, wobble=0.25), teacher, goes_around)
+                    talk.client.say("forget around")
+                rows.append((voice.label, cond, row))
+    failed = [(v, c, r["why"] or "check failed") for v, c, r in rows if not (r["performed"] and r["checked"])]
+    assert not failed, failed
+    assert all(r["answers"] >= 1 for _, _, r in rows)
