@@ -148,22 +148,26 @@ def describe(parsed: Any) -> dict[str, Any]:
 # --- features -------------------------------------------------------------------------------------
 
 
-def _colours_named(parsed: Any) -> list[str]:
-    refs: list[Any] = []
+def _refs(parsed: Any) -> list[Any]:
+    """Every referring expression of a request or move, restrictions' relata included."""
     kind = type(parsed).__name__
+    todo: list[Any] = []
     if kind == "Request":
         p = parsed.predicate
-        refs = [p.theme, p.landmark] + ([p.goal.members] if p.goal is not None else [])
+        todo = [p.theme, p.landmark] + ([p.goal.members] if p.goal is not None else [])
     elif kind == "Move":
-        refs = [parsed.theme, parsed.landmark]
+        todo = [parsed.theme, parsed.landmark]
     out = []
-    while refs:
-        r = refs.pop()
-        if r is None:
-            continue
-        out += list(r.colours)
-        refs.append(r.relatum)
+    while todo:
+        r = todo.pop()
+        if r is not None:
+            out.append(r)
+            todo.append(r.relatum)
     return out
+
+
+def _colours_named(parsed: Any) -> list[str]:
+    return [c for r in _refs(parsed) for c in r.colours]
 
 
 _RULE_PHRASES: dict[str, list[tuple[str, ...]]] | None = None
@@ -226,21 +230,11 @@ def unexplained(parsed: Any, text: str) -> int:
     second "yellow" of "the red block yellow the yellow block")."""
     from collections import Counter
 
-    refs: list[Any] = []
-    kind = type(parsed).__name__
-    if kind == "Request":
-        p = parsed.predicate
-        refs = [p.theme, p.landmark] + ([p.goal.members] if p.goal is not None else [])
-    elif kind == "Move":
-        refs = [parsed.theme, parsed.landmark]
     explained: Counter = Counter()
-    if kind == "Move" and parsed.distance is not None:
+    if type(parsed).__name__ == "Move" and parsed.distance is not None:
         explained.update(("block", "blocks"))  # "three blocks to the left": a distance, not a block
-    while refs:
-        r = refs.pop()
-        if r is not None:
-            explained.update(lx.normalise(r.text).split())
-            refs.append(r.relatum)
+    for r in _refs(parsed):
+        explained.update(lx.normalise(r.text).split())
     free = _free_words()
     said = Counter(w for w in lx.normalise(" ".join(w for w in text.split() if w != UNK)).split() if w not in free)
     return sum(max(0, n - explained[w]) for w, n in said.items())
