@@ -123,7 +123,8 @@ def bus_transcript(heard: Heard, *, is_final: bool = True) -> AsrTranscript:
     t = heard.transcript
     return AsrTranscript(text=heard.text, is_final=is_final,
                          words=tuple(Word(word=w.word, conf=round(w.conf, 4), start=round(w.start, 3),
-                                          end=round(w.end, 3)) for w in t.words))
+                                          end=round(w.end, 3)) for w in t.words),
+                         confidence=round(heard.confidence, 4) if heard.choice is not None else None)
 
 
 def audio_attachment(kind: AudioKind, seq: int, offset: int, sid: str | None, *, reply_to: str | None = None,

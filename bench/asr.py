@@ -137,6 +137,15 @@ def decode_all(items, out: Path, parse, second_pass: float | None = None) -> tup
                 events += listener.push(pcm[i:i + CHUNK])
             events += listener.flush()
             proc = time.perf_counter() - t1
+            plain_s = None
+            if n % 5 == 0:  # the same audio as plain Vosk decodes it (one best string, no fallback), timed in this run
+                plan = grammars.for_expects(it.expects)
+                t2 = time.perf_counter()
+                rec.start(plan.grammar)
+                for i in range(0, len(pcm), CHUNK):
+                    rec.feed(pcm[i:i + CHUNK])
+                rec.finish()
+                plain_s = time.perf_counter() - t2
             heard = [e for e in events if isinstance(e, Heard)]
             hyp = " ".join(h.text for h in heard)
             ref_m = meaning(parse(it.text, it.expects))
@@ -148,7 +157,7 @@ def decode_all(items, out: Path, parse, second_pass: float | None = None) -> tup
             rows.append(dict(
                 item=it, kind=it.kind, part=it.part, family=it.family, condition=it.condition, text=it.text, hyp=hyp,
                 err=word_errors(it.text, hyp), ok=got_m == ref_m, top_ok=top_m == ref_m,
-                audio_s=len(pcm) / 2 / 16000, proc_s=proc, n_heard=len(heard),
+                audio_s=len(pcm) / 2 / 16000, proc_s=proc, plain_s=plain_s, n_heard=len(heard),
                 fell_back=any(h.fell_back for h in heard), p=(choice.p_correct if choice else 0.0),
                 ref_meaning=ref_m,
                 second=bool(choice and choice.signals.get("second_pass")),
@@ -413,6 +422,12 @@ def main(argv=None) -> int:
     rtf = sum(r["proc_s"] for r in rows) / audio
     print(f"load average after decoding (1, 5, 15 min): {', '.join(f'{x:.1f}' for x in os.getloadavg())} "
           f"on {os.cpu_count()} cores")
+    paired = [r for r in rows if r.get("plain_s") is not None]
+    if paired:
+        a = sum(r["audio_s"] for r in paired)
+        ours, plain = sum(r["proc_s"] for r in paired) / a, sum(r["plain_s"] for r in paired) / a
+        print(f"on {len(paired)} utterances decoded both ways in this run: as the agent decodes {ours:.3f}, plain Vosk "
+              f"with the same grammar (one best string, no fallback, no parsing) {plain:.3f}: ratio {ours / plain:.2f}")
     print(f"\nreal-time factor as the agent decodes (streamed, n-best, open-model fallbacks, parsing): {rtf:.3f} "
           f"over {audio:.0f} s; requests {sum(r['proc_s'] for r in rows if r['kind'] == 'request') / max(1e-9, sum(r['audio_s'] for r in rows if r['kind'] == 'request')):.3f}; "
           f"{sum(r['fell_back'] for r in rows)} utterances used the open model")

@@ -271,9 +271,11 @@ FALLBACK_MARGIN_S = 0.15
 WHOLE_FALLBACK = 0.7
 """When "[unk]" spans cover more than this share of the utterance, the open model decodes all of it."""
 
-SECOND_PASS_BELOW = 0.9
+SECOND_PASS_BELOW = 0.7
 """A first choice less sure than this (p_correct) is decoded a second time from the audio slowed
-and lowered by WARP, and the choice made over both n-best lists."""
+and lowered by WARP, and the choice made over both n-best lists. On the tuning part: meaning
+accuracy 69.4% with one pass, 73.9% with a second pass below 0.7 (28% of the utterances decoded
+twice), 75.4% with two passes always."""
 
 WARP = 1.25
 """Resampling factor of the second pass: the same audio played 25% slower and lower (a longer
@@ -436,7 +438,7 @@ class Listener:
     """
 
     def __init__(self, recognizer: Any, grammars: Grammars | None = None, *, vad: VadConfig = VadConfig(),
-                 preroll_ms: int = 300, max_utterance_s: float = 30.0, chooser: MeaningChooser | None = None,
+                 preroll_ms: int = 500, max_utterance_s: float = 30.0, chooser: MeaningChooser | None = None,
                  context: Callable[[str], Context] | None = None) -> None:
         self.recognizer = recognizer
         """The nlu.asr.Recognizer (or anything with transcribe/start/feed/finish)."""

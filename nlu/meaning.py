@@ -48,20 +48,25 @@ FEATURES = ("off_kind", "not_understood", "absent_colour", "same_block", "too_ma
 """The meaning features (see the module docstring); 'words' is the hypothesis' length in words."""
 
 WEIGHTS: Mapping[str, float] = {
-    "off_kind": -2.0, "not_understood": -4.0, "absent_colour": -3.0, "same_block": -3.0, "too_many": -2.0,
-    "no_landmark": -2.0, "unknown_words": -1.5, "idle_words": -0.5, "unexplained": -0.5, "unk": -1.0,
-    "words": 0.0,
+    "off_kind": -3.0, "not_understood": -4.0, "absent_colour": -3.0, "same_block": -3.0, "too_many": -2.0,
+    "no_landmark": -2.0, "unknown_words": -1.5, "idle_words": -1.0, "unexplained": -2.0, "unk": -1.0,
+    "words": 0.3,
 }
-"""Weight of each feature in a hypothesis' total (log-probability units); fitted by bench/asr.py --fit."""
+"""Weight of each feature in a hypothesis' total (log-probability units). Fitted by
+`bench/asr.py --part tuning --second-pass 1.01 --fit` on the tuning part (641 utterances, 1250
+n-best lists): the right meaning chosen for 71.8% of the lists with the starting weights, 73.4%
+with these."""
 
 CALIBRATION: Mapping[str, float] = {
-    "bias": 0.0, "log_meaning_posterior": 3.0, "best_alt_share": 1.0, "penalty": 0.3, "unknown_words": -1.0,
-    "short": 0.0,
+    "bias": -1.393, "best_alt_share": 2.382, "log_meaning_posterior": 2.787, "penalty": 1.009,
+    "second_pass": 0.351, "short": 1.782, "unknown_words": 0.891,
 }
-"""Logistic regression from a choice's signals to P(meaning correct); fitted by bench/asr.py --fit."""
+"""Logistic regression from a choice's signals to P(meaning correct), fitted with WEIGHTS."""
 
-CONFIRM_BELOW = 0.5
-"""A choice whose p_correct is below this is confirmed ("Did you say ...?") before it is acted on."""
+CONFIRM_BELOW = 0.62
+"""A choice whose p_correct is below this is confirmed ("Did you say ...?") before it is acted on:
+the highest threshold at which, on the tuning part, at most 6% of the right meanings (and of the
+right answers) would be confirmed; there it caught 63% of the 167 wrong meanings."""
 
 
 @dataclass(frozen=True, slots=True)

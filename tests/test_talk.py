@@ -72,7 +72,8 @@ def test_talk_command_end_to_end(tmp_path, utterance_wav):
     turns = [utterance_wav(REQUEST), demo, bad, utterance_wav("yes"), utterance_wav("no"),
              utterance_wav("that's enough questions")]
     out = io.StringIO()
-    rc = talk([str(t) for t in turns], out, out_dir=tmp_path / "out", store_path=tmp_path / "c.db")
+    # the performance plans on a concept with one confirmed pattern: 20-30 s on the shared machine under load
+    rc = talk([str(t) for t in turns], out, out_dir=tmp_path / "out", store_path=tmp_path / "c.db", timeout_s=240)
     lines = out.getvalue().splitlines()
     assert rc == 1  # one turn could not be used
     assert lines.pop(0) == "talk: On the table: a red, a green, a blue, a yellow, an orange and a purple block."

@@ -69,8 +69,11 @@ def test_voice_audio_without_attachment_is_reported(agent_node, vosk_recognizer,
     with VoiceNode(node.session, node.keys, recognizer=vosk_recognizer, instance="test", learn_from_agent=False,
                    parse=parser.parse), \
             Inbox(client, node.keys.error("asr", ANY)) as errors:
-        client.put(node.keys.audio("mic_0"), bytes(3200))
+        publisher = client.declare_publisher(node.keys.audio("mic_0"))
+        wait_until(lambda: publisher.matching_status.matching, 10, "the adapter's audio subscription")
+        publisher.put(bytes(3200))  # a put before the subscription has reached this session would be lost
         item = errors.wait_for(lambda i: True, 10, "an asr error")
+        publisher.undeclare()
         assert item.message().data.code == "bad_envelope"
 
 

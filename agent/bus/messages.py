@@ -218,6 +218,9 @@ class AsrTranscript:
     """Per-word confidences and times (empty for partials)."""
     is_final: bool = True
     """False for a partial result."""
+    confidence: float | None = None
+    """For speech decoded for meaning: the calibrated probability in [0, 1] that the meaning is what
+    was said (docs/speech.md); None otherwise (the words' conf are Vosk's)."""
 
 
 @dataclass(frozen=True, slots=True)

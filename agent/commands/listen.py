@@ -240,7 +240,8 @@ def listen(out: IO[str] = sys.stdout, *, device: str | int | None = None, second
                 got = [first, *heard.drain()] if first is not None else []
             for item in got:
                 t = item.message(AsrTranscript).data
-                conf = sum(w.conf for w in t.words) / len(t.words) if t.words else 0.0
+                conf = t.confidence if t.confidence is not None else \
+                    (sum(w.conf for w in t.words) / len(t.words) if t.words else 0.0)
                 print(f"you: {t.text or '[nothing recognized]'} (confidence {conf:.2f})", file=out, flush=True)
                 fresh = True
             for item in mine:

@@ -186,7 +186,8 @@ def print_turn(log: TurnLog, out: IO[str]) -> None:
     if is_demo_spec(log.spec):
         print(f"you: [demonstrates: {log.spec}]", file=out, flush=True)
     for t in log.heard:
-        conf = sum(w.conf for w in t.words) / len(t.words) if t.words else 0.0
+        conf = t.confidence if t.confidence is not None else \
+            (sum(w.conf for w in t.words) / len(t.words) if t.words else 0.0)
         print(f"you: {t.text or '[nothing recognized]'} (confidence {conf:.2f})", file=out, flush=True)
     for i, text in enumerate(log.agent):
         wav = f"  [{log.wavs[i].name}]" if i < len(log.wavs) else ""
