@@ -249,6 +249,38 @@ def load_pcm16k(
     return to_s16le(audio.samples)
 
 
+QUIET_PEAK = 0.1
+"""Speech peaking below this (-20 dBFS) is quiet: `boost_quiet` raises it."""
+
+BOOST_TO = 0.3
+"""The peak quiet speech is raised to (about -10 dBFS, room left for louder syllables later)."""
+
+MAX_BOOST = 40.0
+"""The most quiet speech is amplified (32 dB)."""
+
+
+def quiet_gain(pcm_s16: bytes) -> float:
+    """The gain for s16le speech whose loudest sample is in `pcm_s16`: 1 for speech at a normal
+    level, up to MAX_BOOST for quiet speech (a microphone far away or turned down). The small
+    Vosk model hears speech peaking at -36 dBFS much worse than the same speech at -6 dBFS
+    (bench/asr.py's "quiet" condition, measured on its tuning part: 20 of 45 utterances
+    understood as they are, 35 of 45 raised)."""
+    if len(pcm_s16) < 2:
+        return 1.0
+    peak = float(np.abs(np.frombuffer(pcm_s16[: len(pcm_s16) // 2 * 2], dtype="<i2").astype(np.int32)).max()) / 32768.0
+    if peak <= 0.0 or peak >= QUIET_PEAK:
+        return 1.0
+    return min(MAX_BOOST, BOOST_TO / peak)
+
+
+def apply_gain(pcm_s16: bytes, gain: float) -> bytes:
+    """s16le PCM amplified by `gain` (clipped at full scale); the same bytes for gain 1."""
+    if gain == 1.0 or not pcm_s16:
+        return pcm_s16
+    x = np.frombuffer(pcm_s16, dtype="<i2").astype(np.float32) * gain
+    return np.clip(np.round(x), -32768, 32767).astype("<i2").tobytes()
+
+
 def write_wav(path: str | os.PathLike[str], pcm_s16: bytes, sample_rate: int = TARGET_RATE) -> Path:
     """Write mono s16le PCM as a 16-bit WAV file."""
     import soundfile as sf

@@ -324,7 +324,11 @@ class SpeechDecoder:
         return self.recognizer.transcribe(pcm, plan.grammar)
 
     def decode(self, pcm: bytes, plan: Plan = OPEN, context: Context | None = None) -> Heard:
-        """One whole utterance (16 kHz s16le)."""
+        """One whole utterance (16 kHz s16le); quiet speech is raised first (nlu.audio.quiet_gain)."""
+        from nlu.audio import apply_gain, quiet_gain
+
+        if self.chooser is not None:
+            pcm = apply_gain(pcm, quiet_gain(pcm))
         return self.complete(self.transcribe(pcm, plan), pcm, plan, context)
 
     def complete(self, t: Transcript, pcm: bytes, plan: Plan, context: Context | None = None) -> Heard:
@@ -553,6 +557,11 @@ class Listener:
         self._n_heard += 1
         self._unheard = bytearray()
         context, self._utt_context = self._utt_context, None
+        from nlu.audio import quiet_gain
+
+        if streaming and self.decoder.chooser is not None and quiet_gain(pcm) > 1.0:
+            self.recognizer.finish()  # quiet speech: decoded again, raised, once its loudest sample is known
+            streaming = False
         if not streaming:
             heard = self.decoder.decode(pcm, plan, context)
         else:

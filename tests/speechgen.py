@@ -620,6 +620,8 @@ def read_manifest(path: Path) -> list[Item]:
 
 
 LESSON_REQUEST = "move the red block around the green block"
+LESSON_REQUESTS_AGAIN = ("can you move the red block around the green block", "move the red one around the green one")
+"""How the person says the request again when asked to (the same words again would be the same audio)."""
 YES_FORMS = ("yes", "yeah", "yes it does", "yep", "sure", "correct")
 NO_FORMS = ("no", "nope", "no it doesn't", "not really", "no it isn't", "never")
 LESSON_NOISE = ("pink15", "babble15", "brown15", "white20", "hall+pink15", "pink10")
@@ -643,7 +645,8 @@ def lesson_wavs(out: Path, voice: Voice, condition: str) -> dict[str, Path]:
     "request", and yes0.. / no0.. in the forms people use."""
     d = Path(out) / f"{voice.label}-{condition.replace('+', '_')}"
     d.mkdir(parents=True, exist_ok=True)
-    texts = {"request": LESSON_REQUEST, **{f"yes{i}": t for i, t in enumerate(YES_FORMS)},
+    texts = {"request": LESSON_REQUEST, **{f"request{i + 2}": t for i, t in enumerate(LESSON_REQUESTS_AGAIN)},
+             **{f"yes{i}": t for i, t in enumerate(YES_FORMS)},
              **{f"no{i}": t for i, t in enumerate(NO_FORMS)}}
     wavs = {}
     for key, text in texts.items():
@@ -660,7 +663,8 @@ def lesson_wavs(out: Path, voice: Voice, condition: str) -> dict[str, Path]:
 def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: int = 60) -> dict:
     """One whole lesson by voice through the running agent (agent.commands.talk.SpokenDialogue):
     the spoken request (its "Did you say ...?" answered by whether the words are the request's; said
-    again, up to three times in all, when the agent asks to say it again or did not understand it),
+    again in other words, up to three times in all, when the agent asks to say it again or did not
+    understand it),
     the demonstration, every question answered truthfully by `teacher` with the voice's yes and
     no forms in turn (a "Did you say ...?" on an answer: yes when the heard words mean what was
     meant), until the agent performs; `check(execution)` judges the performance.
@@ -688,12 +692,13 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
         if last.expects == Expects.YES_NO and not last.question:  # "Did you say: ...?"
             heard = last.text.split(":", 1)[-1].strip(" ?")
             row["confirms"] += 1
-            turns = say("yes0" if heard.split() == LESSON_REQUEST.split() else "no0")
+            turns = say("yes0" if heard.split() in [t.split() for t in (LESSON_REQUEST,) + LESSON_REQUESTS_AGAIN]
+                        else "no0")
         elif tries < 3 and ("again" in last.text.lower() or "did not" in last.text.lower()
                             or "don't" in last.text.lower()):
-            tries += 1  # asked to say it again, or misunderstood: a person says the request again
-            row["repeats"] = row.get("repeats", 0) + 1
-            turns = say("request")
+            tries += 1  # asked to say it again, or misunderstood: a person says the request again, in other words
+            row["repeats"] += 1
+            turns = say(f"request{tries}")
         else:
             break
     if not (turns and "show me" in turns[-1].text.lower()):

@@ -55,7 +55,7 @@ def test_listen_streams_an_utterance_with_the_grammar_of_expects(listener, speec
     events = stream(listener, load_pcm16k(speech_wavs[key]))
     (h,) = heard_of(events)
     assert (content(h.text), h.plan, h.fell_back) == (content(text), plan, False)
-    assert 0 < h.start_sample < h.end_sample
+    assert 0 <= h.start_sample < h.end_sample  # the 0.5 s preroll reaches back before the 0.3 s of silence
     d = h.to_input()
     assert d.modality is Modality.SPEECH and d.text == h.text and 0 < d.confidence <= 1
     if key == "request":
