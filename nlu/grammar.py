@@ -227,17 +227,21 @@ def contracted(phrase: str) -> str:
 
 def control_sentences(args: Iterable[str] = ()) -> tuple[str, ...]:
     """The dialogue's commands as said (nlu.lexicon.COMMANDS): "stop", "show me again",
-    "what do you know", and each template with an argument ("forget {arg}", "what does {arg}
-    mean") with every path, manner and shape phrase and each of `args` (learned concept names)."""
+    "what do you know", "what blocks are there", and each template with an argument ("forget
+    {arg}", "what does {arg} mean") with every path, manner and shape phrase and each of `args`
+    (learned concept names); "where is {arg}" with blocks."""
     fillers = [p for e in lexicon.PATHS if e.id in lexicon.DYNAMIC_PATHS or e.id in ("next_to",)
                for p in e.phrases[:2]]
     fillers += [p for e in lexicon.MANNERS for p in e.phrases[:1]] + [p for e in lexicon.SHAPES for p in e.phrases[:1]]
     fillers += [a for a in args if all(_WORD.fullmatch(w) for w in a.split())]
     fill = _cycle(fillers)
+    blocks = _cycle([f"the {c} block" for e in lexicon.COLOURS for c in e.phrases[:1]])
     out: list[str] = []
-    for _, templates in lexicon.COMMANDS:
+    for kind, templates in lexicon.COMMANDS:
         for t in templates:
-            if "{arg}" in t:
+            if "{arg}" in t and kind == "scene":  # "where is {arg}": a block
+                out += [contracted(t.replace("{arg}", next(blocks))) for _ in range(3)]
+            elif "{arg}" in t:
                 if t.startswith(("forget {arg}", "what does {arg} mean")):
                     out += [contracted(t.replace("{arg}", a)) for a in fillers]
                 else:

@@ -15,6 +15,8 @@ import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
+from nlu.answers import ANSWER_PHRASES
+
 
 class LexiconError(ValueError):
     """A lexicon table that is not well formed (a duplicate id or phrase)."""
@@ -259,50 +261,28 @@ COMMANDS: tuple[tuple[str, tuple[str, ...]], ...] = (
               "show me what you know")),
     ("done", ("done", "i am done", "we are done", "that is it", "finished", "i am finished", "all done",
               "there you go", "that is all", "ok done", "i have finished", "that is the end", "there")),
-    ("help", ("help", "help me", "what can i say", "how does this work", "what should i say", "i need help")),
+    ("help", ("help", "help me", "what can i say", "how does this work", "what should i say", "i need help",
+              "how do i show you", "how do i show it", "how do i show you that", "how can i show you",
+              "how do i teach you", "how can i teach you", "how do i demonstrate", "how do i demonstrate it",
+              "how do i do that", "how do i do this", "what do i do", "what do i do now", "what now",
+              "what can i do", "what do i type", "what should i type", "how does it work", "instructions",
+              "show me the commands", "commands", "i do not know what to do", "i am lost", "how do i start")),
+    ("greet", ("hello", "hi", "hey", "hi there", "hello there", "hey there", "good morning", "good afternoon",
+               "good evening", "greetings", "howdy", "hiya", "hello robot", "hi robot", "nice to meet you")),
+    ("scene", ("what blocks are there", "what blocks do you see", "which blocks are there", "what do you see",
+               "what can you see", "what is on the table", "what is there", "describe the scene",
+               "describe the table", "where are the blocks", "what blocks are on the table", "which blocks do you see",
+               "what blocks do you have", "what objects are there", "list the blocks", "show me the scene",
+               "what does the table look like", "look at the table", "where is {arg}", "where are {arg}",
+               "where is {arg} now", "can you see {arg}", "do you see {arg}")),
+    ("recap", ("what did you do", "what did you just do", "what have you done", "what did you do there",
+               "how did you do it", "how did you do that", "how did it go", "what happened", "describe what you did",
+               "tell me what you did", "what did you just do there", "did it work", "what did you show me")),
 )
 """Dialogue commands: kind -> templates on normalised text (lower case, contractions
-expanded, punctuation removed, see `normalise`); '{arg}' captures the rest."""
+expanded, punctuation removed, see nlu.text.normalise); '{arg}' captures the rest."""
 
 COMMAND_KINDS = tuple(kind for kind, _ in COMMANDS)
-
-CONTRACTIONS: Mapping[str, str] = {
-    "n't": " not", "won't": "will not", "can't": "can not", "cannot": "can not", "shan't": "shall not",
-    "ain't": "is not", "i'm": "i am", "'re": " are", "'ve": " have", "'ll": " will", "'d": " would",
-    "let's": "let us", "that's": "that is", "it's": "it is", "what's": "what is", "there's": "there is",
-    "here's": "here is", "he's": "he is", "she's": "she is", "who's": "who is", "how's": "how is",
-    "dunno": "do not know", "gonna": "going to", "wanna": "want to", "kinda": "kind of",
-}
-"""Contractions expanded by `normalise` (the apostrophe forms of ASR and typed text)."""
-
-_WORD = re.compile(r"[a-z0-9]+(?:['\u2019][a-z]+)?|[a-z]+-[a-z]+")
-
-
-def normalise(text: str) -> str:
-    """Lower case, curly quotes straightened, contractions expanded, punctuation dropped.
-
-    "That's enough questions!" -> "that is enough questions"; "I don't know" -> "i do not know".
-    """
-    words = []
-    for raw in _WORD.findall(text.lower().replace("\u2019", "'")):
-        words.append(expand(raw))
-    return " ".join(" ".join(words).split())
-
-
-def expand(word: str) -> str:
-    """One lower-case word with its contraction expanded ("don't" -> "do not")."""
-    if word in CONTRACTIONS:
-        return CONTRACTIONS[word]
-    if word.endswith("n't"):
-        stem = word[:-3]
-        return {"ca": "can", "wo": "will", "sha": "shall"}.get(stem, stem) + " not"
-    for suffix in ("'re", "'ve", "'ll", "'d", "'m"):
-        if word.endswith(suffix):
-            return word[: -len(suffix)] + {"'m": " am"}.get(suffix, CONTRACTIONS.get(suffix, ""))
-    if word.endswith("'s"):
-        return word[:-2]
-    return word
-
 
 def _check_unique(kind: str, entries: Iterable[Entry]) -> dict[str, str]:
     """phrase -> id, failing on a duplicate id or a phrase listed under two ids."""
@@ -350,8 +330,6 @@ def all_phrases() -> tuple[str, ...]:
     phrases.update(FILLERS)
     for _, templates in COMMANDS:
         phrases.update(" ".join(t.replace("{arg}", " ").split()) for t in templates)
-    from nlu.answers import ANSWER_PHRASES  # the answer tables live with their reader
-
     for kind_phrases in ANSWER_PHRASES.values():
         phrases.update(kind_phrases)
     return tuple(sorted(p for p in phrases if p.strip()))

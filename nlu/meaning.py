@@ -31,6 +31,7 @@ from typing import Any
 
 from nlu import lexicon as lx
 from nlu.asr import NBEST_SCALE, UNK, Alternative, Transcript
+from nlu.text import normalise
 
 NBEST = 10
 """Hypotheses asked of Vosk per utterance."""
@@ -186,7 +187,7 @@ def _rule_phrases() -> dict[str, list[tuple[str, ...]]]:
 
         table: dict[str, set[tuple[str, ...]]] = {}
         for rule in RULES:
-            words = tuple(lx.normalise(rule.phrase).split())
+            words = tuple(normalise(rule.phrase).split())
             if words:
                 table.setdefault(words[0], set()).add(words)
         _RULE_PHRASES = {k: sorted(v, key=len, reverse=True) for k, v in table.items()}
@@ -196,7 +197,7 @@ def _rule_phrases() -> dict[str, list[tuple[str, ...]]]:
 def idle_words(text: str) -> int:
     """Words of a request or move that no phrase of the parser's rules covers: they take no part
     in its meaning ("for" in "a stack of for blocks"; "four" there is a count)."""
-    words = lx.normalise(" ".join(w for w in text.split() if w != UNK)).split()
+    words = normalise(" ".join(w for w in text.split() if w != UNK)).split()
     table = _rule_phrases()
     covered = [False] * len(words)
     for i, w in enumerate(words):
@@ -222,9 +223,9 @@ def _free_words() -> frozenset[str]:
         for table in (lx.PATHS, lx.MANNERS, lx.DIRECTIONS, lx.SHAPES):
             for entry in table:
                 for phrase in entry.phrases:
-                    words.update(lx.normalise(phrase).split())
+                    words.update(normalise(phrase).split())
         for phrase in tuple(lx.NUMBERS) + tuple(lx.FILLERS):
-            words.update(lx.normalise(phrase).split())
+            words.update(normalise(phrase).split())
         _FREE = frozenset(words)
     return _FREE
 
@@ -239,9 +240,9 @@ def unexplained(parsed: Any, text: str) -> int:
     if type(parsed).__name__ == "Move" and parsed.distance is not None:
         explained.update(("block", "blocks"))  # "three blocks to the left": a distance, not a block
     for r in _refs(parsed):
-        explained.update(lx.normalise(r.text).split())
+        explained.update(normalise(r.text).split())
     free = _free_words()
-    said = Counter(w for w in lx.normalise(" ".join(w for w in text.split() if w != UNK)).split() if w not in free)
+    said = Counter(w for w in normalise(" ".join(w for w in text.split() if w != UNK)).split() if w not in free)
     return sum(max(0, n - explained[w]) for w, n in said.items())
 
 

@@ -34,6 +34,7 @@ Everything is deterministic (seeded) except piper's own sampling noise at noise_
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import itertools
 import json
@@ -710,7 +711,9 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
     meant, n_yes, n_no = None, 0, 0
     while turns and turns[-1].expects == Expects.YES_NO:
         if turns[-1].question:
-            meant = "yes" if teacher(Pattern.from_json(turns[-1].question)) else "no"
+            question = turns[-1].question
+            doc = dataclasses.asdict(question) if dataclasses.is_dataclass(question) else question
+            meant = "yes" if teacher(Pattern.from_json(doc)) else "no"
             if meant == "yes":
                 key, n_yes = f"yes{n_yes % len(YES_FORMS)}", n_yes + 1
             else:
