@@ -10,13 +10,15 @@ with features that follow from the parse, the dialogue state and the scene, neve
 particular sentence: the parse is not what the state expects (a request while a yes/no is
 awaited), nothing could be read, a colour no block on the table has, the same block as
 theme and landmark, a count larger than the blocks on the table, a path without the block it
-relates to, words neither the lexicon nor the dialogue knows, "[unk]" left undecoded. The
+relates to, words neither the lexicon nor the dialogue knows, words no rule of the parser
+covers, colours and nouns the meaning does not account for, "[unk]" left undecoded. The
 hypothesis with the highest total wins; the hypotheses' softmax shares, summed per meaning,
 give the chosen meaning's posterior. ``p_correct`` maps that (and a few more signals) through
 a logistic calibration to the probability that the meaning is what was said; the
 confirmation gate (nlu.listen) asks "Did you say ...?" below ``CONFIRM_BELOW``.
 
-WEIGHTS, CALIBRATION and CONFIRM_BELOW were fitted by ``bench/asr.py --fit`` on the tuning
+WEIGHTS, CALIBRATION and CONFIRM_BELOW (and nlu.listen's SECOND_PASS_BELOW) were fitted by
+``bench/asr.py --part tuning --second-pass 1.01 --fit`` on the tuning
 part of tests/speechgen.py's corpus only (docs/speech.md gives the figures on the held-out
 part). ``meaning(parsed)`` is the canonical meaning two parses are compared by: the bench's
 "meaning accuracy" is ``meaning(parse(heard)) == meaning(parse(reference))``.
