@@ -3,7 +3,7 @@ dialogue. Run: python tests/client_paper.py ENDPOINT DEMO.json; prints one JSON 
 
 DEMO.json is the `data` object of a `demo` message (docs/api.md). The agent is asked to move the red
 block around the green block, shown the demonstration, answers "yes" to the paper's four questions
-and says "that's enough questions"; then what it understood and what it did are read from the performance and understood keys.
+(asked at once) and says "that's enough questions"; then what it understood and what it did are read from the performance and understood keys.
 """
 
 import dataclasses
@@ -22,7 +22,7 @@ def main(endpoint: str, demo_path: str) -> dict:
         out["ask"] = reply.text
         reply = chat.show(demo)
         questions = []
-        while reply.expects.value == "yes_no" and len(questions) < 4:  # the paper's four, then enough
+        while reply.expects.value == "yes_no" and len(questions) < 1:  # the paper's four at once, then enough
             questions.append({"text": reply[-1].text, "question": dataclasses.asdict(reply.question)})
             reply = chat.say("yes")
         if reply.expects.value == "yes_no":
