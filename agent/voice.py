@@ -118,6 +118,11 @@ def agent_context(agent: Any, scene: Any) -> Callable[[str | None, str], Context
     return context
 
 
+def _bus_expects(expects: str) -> Expects:
+    """What a turn expects on the bus (the grammar's 'which' is an utterance there)."""
+    return Expects.UTTERANCE if expects == "which" else Expects(expects)
+
+
 def bus_transcript(heard: Heard, *, is_final: bool = True) -> AsrTranscript:
     """The asr.transcript message of an utterance."""
     t = heard.transcript
@@ -187,7 +192,9 @@ class _Conversation:
     """What the adapter knows of one dialogue session."""
 
     expects: str = "utterance"
-    """What the agent's last turn expects."""
+    """What the agent's last turn expects ('which' after "Which part is wrong?": nlu.grammar)."""
+    parts: tuple[str, ...] = ()
+    """The parts the agent listed with its last "Which part is wrong?" (else ())."""
     gate: ConfirmGate = field(default_factory=ConfirmGate)
     """Its confirmation gate."""
 
@@ -292,6 +299,12 @@ class VoiceNode:
             conv = self.conversations[sid] = _Conversation(gate=ConfirmGate(self.policy))
         return conv
 
+    def _listen_for(self, sid: str) -> None:
+        """Every stream of the session decodes its next utterance for what the dialogue expects now."""
+        for stream in self.streams.values():
+            if stream.sid == sid:
+                stream.listener.expect(self._expects_of(sid), self._conversation(sid).parts)
+
     def _expects_of(self, sid: str | None) -> str:
         if sid is None:
             return "utterance"
@@ -311,10 +324,12 @@ class VoiceNode:
         turn = env.data
         conv = self._conversation(sid)
         if turn.expects is not Expects.NONE:
-            conv.expects = turn.expects.value
-            for stream in self.streams.values():
-                if stream.sid == sid:
-                    stream.listener.expect(self._expects_of(sid))
+            q = turn.question
+            if q is not None and getattr(q, "kind", "") == "which" and getattr(q, "parts", ()):
+                conv.expects, conv.parts = "which", tuple(q.parts)  # the parts by number or in words
+            else:
+                conv.expects, conv.parts = turn.expects.value, ()
+            self._listen_for(sid)
         if self.learn_from_agent and turn.act is Act.PERFORM_DONE:
             self._learn_words()
 
@@ -362,7 +377,7 @@ class VoiceNode:
                 self._events(stream, stream.listener.flush())
             listener = Listener(self.recognizer, self.grammars, chooser=self.chooser,
                                 context=lambda expects, sid=sid: self._context(sid, expects))
-            listener.expect(self._expects_of(sid))
+            listener.expect(self._expects_of(sid), self._conversation(sid).parts if sid is not None else ())
             stream = self.streams[stream_id] = _Stream(stream_id, sid, listener, next_seq=meta.seq + 1)
             if meta.kind is AudioKind.START:
                 return
@@ -405,10 +420,8 @@ class VoiceNode:
             asking = result.expects == "yes_no"
             self.asr.publish(self.keys.dialogue_turn(sid),
                              DialogueTurn(text=result.say, act=Act.ASK_CONFIRM if asking else Act.INFORM,
-                                          expects=Expects(result.expects or conv.expects)), session_id=sid)
-        for stream in self.streams.values():
-            if stream.sid == sid:
-                stream.listener.expect(self._expects_of(sid))
+                                          expects=_bus_expects(result.expects or conv.expects)), session_id=sid)
+        self._listen_for(sid)
 
     def _context(self, sid: str | None, expects: str) -> Context:
         """What the dialogue and its scene say about the next utterance (for the choice by meaning)."""
@@ -416,7 +429,8 @@ class VoiceNode:
             try:
                 ctx = self.context(sid, expects)
                 return Context(expects=ctx.expects, colours=ctx.colours,
-                               words=tuple(dict.fromkeys(ctx.words + self.grammars.learned)), n_blocks=ctx.n_blocks)
+                               words=tuple(dict.fromkeys(ctx.words + self.grammars.learned)), n_blocks=ctx.n_blocks,
+                               parts=ctx.parts)
             except Exception:  # the agent's state is read from another thread: never let it stop the hearing
                 _LOGGER.exception("voice: reading the dialogue's context failed")
         return scene_context(expects, words=self.grammars.learned)

@@ -22,12 +22,19 @@
    independent around checker; the reply time after each spoken turn and the peak memory.
 
     .venv/bin/python bench/asr.py [--out DIR] [--quick] [--fit] [--lessons 10] [--no-lessons]
+                                  [--part tuning|heldout|all] [--kinds request,answer,move,which]
+
+The kind ``which`` is the answers to "Which part is wrong? 1: ..., 2: ..." (the follow-up of a
+grouped question answered no; the parts are lists the agent says for real demonstrations), heard
+with the grammar of the parts; issue 10 sets no target for it, its figures are printed with the
+others.
 """
 
 from __future__ import annotations
 
 import argparse
 import collections
+import dataclasses
 import json
 import logging
 import math
@@ -46,7 +53,8 @@ sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 CHUNK = 3200  # 100 ms of 16 kHz s16, as on the bus
 TARGETS = {"request_meaning": 0.95, "answer_meaning": 0.95, "move_meaning": 0.90, "request_wer": 0.08,
            "answer_false_alarm": 0.10, "rtf": 0.2}
-KINDS = ("request", "answer", "move")
+KINDS = ("request", "answer", "move", "which")
+"""'which': answers to "Which part is wrong? 1: ..., 2: ..." (no target in issue 10; reported)."""
 
 
 def p90(values) -> float:
@@ -114,7 +122,7 @@ def decode_all(items, out: Path, parse, second_pass: float | None = None) -> tup
     from nlu.audio import load_pcm16k
     from nlu.grammar import Grammars
     from nlu.listen import Heard, Listener
-    from nlu.meaning import MeaningChooser, meaning
+    from nlu.meaning import Context, MeaningChooser, meaning, read_as
 
     chooser = MeaningChooser(parse)
     rows = []
@@ -130,7 +138,7 @@ def decode_all(items, out: Path, parse, second_pass: float | None = None) -> tup
             listener = Listener(rec, grammars, chooser=chooser, context=scene_context)
             if second_pass is not None:
                 listener.decoder.second_pass = second_pass
-            listener.expect(it.expects)
+            listener.expect(it.expects, it.parts)
             t1 = time.perf_counter()
             events = []
             for i in range(0, len(pcm), CHUNK):
@@ -139,27 +147,36 @@ def decode_all(items, out: Path, parse, second_pass: float | None = None) -> tup
             proc = time.perf_counter() - t1
             plain_s = None
             if n % 5 == 0:  # the same audio as plain Vosk decodes it (one best string, no fallback), timed in this run
-                plan = grammars.for_expects(it.expects)
+                plan = grammars.for_expects(it.expects, it.parts)
                 t2 = time.perf_counter()
                 rec.start(plan.grammar)
                 for i in range(0, len(pcm), CHUNK):
                     rec.feed(pcm[i:i + CHUNK])
                 rec.finish()
                 plain_s = time.perf_counter() - t2
+            before_ok = None
+            if it.kind == "which":  # as it was heard before the grammar of the parts: as a request
+                before = Listener(rec, grammars, chooser=chooser, context=scene_context)
+                before.expect("utterance")
+                evs = [e for i in range(0, len(pcm), CHUNK) for e in before.push(pcm[i:i + CHUNK])] + before.flush()
+                said = " ".join(e.text for e in evs if isinstance(e, Heard))
+                before_ok = meaning(read_as(parse, said, ctx0 := Context(expects="which", parts=it.parts))) == \
+                    meaning(read_as(parse, it.text, ctx0))
             heard = [e for e in events if isinstance(e, Heard)]
             hyp = " ".join(h.text for h in heard)
-            ref_m = meaning(parse(it.text, it.expects))
-            got_m = meaning(parse(hyp, it.expects)) if hyp else ("nothing",)
+            ctx = Context(expects=it.expects, parts=it.parts)
+            ref_m = meaning(read_as(parse, it.text, ctx))
+            got_m = meaning(read_as(parse, hyp, ctx)) if hyp else ("nothing",)
             top = " ".join(" ".join(w for w in (h.transcript.alternatives[0].text if h.transcript.alternatives
                                                  else h.transcript.text).split() if w != "[unk]") for h in heard)
-            top_m = meaning(parse(top, it.expects)) if top else ("nothing",)
+            top_m = meaning(read_as(parse, top, ctx)) if top else ("nothing",)
             choice = heard[0].choice if len(heard) == 1 else None
             rows.append(dict(
                 item=it, kind=it.kind, part=it.part, family=it.family, condition=it.condition, text=it.text, hyp=hyp,
                 err=word_errors(it.text, hyp), ok=got_m == ref_m, top_ok=top_m == ref_m,
                 audio_s=len(pcm) / 2 / 16000, proc_s=proc, plain_s=plain_s, n_heard=len(heard),
                 fell_back=any(h.fell_back for h in heard), p=(choice.p_correct if choice else 0.0),
-                ref_meaning=ref_m,
+                ref_meaning=ref_m, before_ok=before_ok,
                 second=bool(choice and choice.signals.get("second_pass")),
                 hyps1=[(h.text, h.log_prob, dict(h.features), h.meaning,
                         h.alternative.posterior if h.alternative is not None else 1.0, h.parsed)
@@ -211,6 +228,10 @@ def report(rows, part: str) -> dict:
     top = {k: rate([r for r in sub if r["kind"] == k], "top_ok") for k in KINDS}
     print("meaning accuracy of Vosk's best hypothesis alone (no choice by meaning): "
           + ", ".join(f"{k} {100 * v:.1f}%" for k, v in top.items()))
+    which = [r for r in sub if r["kind"] == "which" and r.get("before_ok") is not None]
+    if which:
+        print(f"which-part answers heard as before the grammar of the parts (the request grammar, then parse_parts): "
+              f"{100 * rate(which, 'before_ok'):.1f}% understood, now {100 * rate(which, 'ok'):.1f}% (n={len(which)})")
     fa, miss = confirms(sub, CONFIRM_BELOW)
     ans = [r for r in sub if r["kind"] == "answer"]
     fa_ans, _ = confirms(ans, CONFIRM_BELOW)
@@ -221,9 +242,9 @@ def report(rows, part: str) -> dict:
     figures["missed"] = miss
     per_fam = {fam: {k: rate([r for r in sub if r["family"] == fam and r["kind"] == k], "ok") for k in KINDS}
                for fam in fams}
-    hardest = min(fams, key=lambda f: sum(per_fam[f].values()))
+    hardest = min(fams, key=lambda f: sum(v for v in per_fam[f].values() if v == v))
     short = [(f, k, v) for f in fams if f != hardest for k, v in per_fam[f].items()
-             if v < TARGETS[f"{k}_meaning"]]
+             if f"{k}_meaning" in TARGETS and v < TARGETS[f"{k}_meaning"]]
     print(f"hardest family: {hardest}; families other than it below a meaning target: "
           + (", ".join(f"{f} {k} {100 * v:.1f}%" for f, k, v in short) or "none"))
     print(f"confirmation on right answers: {100 * fa_ans:.1f}% (target <= 10%); utterances split in two by "
@@ -267,7 +288,8 @@ def fit(rows) -> None:
 
     tune = [r for r in rows if r["part"] == "tuning" and r["n_heard"] == 1 and r["hyps"]]
     for r in tune:  # the features as nlu.meaning computes them now (they may have changed since decoding)
-        ctx = scene_context(r["item"].expects if hasattr(r["item"], "expects") else r["item"]["expects"])
+        item = r["item"] if isinstance(r["item"], dict) else r["item"].to_json()
+        ctx = dataclasses.replace(scene_context(item["expects"]), parts=tuple(item.get("parts", ())))
         for key in ("hyps", "hyps1"):
             if r.get(key):
                 r[key] = [(t, lp, features(parsed, t, ctx), m, share, parsed) for t, lp, _, m, share, parsed in r[key]]
@@ -372,8 +394,9 @@ def lessons(out: Path, n: int) -> tuple[list[dict], list[float], int, int]:
                 zenoh.open(loopback_config(connect=[ep])) as session:
             for k, (voice, cond) in enumerate(voices):
                 with SpokenDialogue(session, app.keys, timeout_s=120, speak=False, stream_id=f"lesson{k}") as talk:
-                    row = speechgen.spoken_lesson(talk, app.performer, wavs[(voice.label, cond)], shown.demo, teacher,
-                                                  around)
+                    row = speechgen.spoken_lesson(
+                        talk, app.performer, wavs[(voice.label, cond)], shown.demo, teacher, around,
+                        say=lambda text, v=voice, c=cond: speechgen.lesson_wav(out / "lessons", v, c, text))
                     talk.client.say("forget around")
                 row.update(voice=voice.label, family=voice.family, condition=cond)
                 replies += row.pop("reply_s")
@@ -396,6 +419,7 @@ def main(argv=None) -> int:
     ap.add_argument("--dump", type=Path, help="pickle every decoded row (with its hypotheses) here, for analysis")
     ap.add_argument("--from-dump", type=Path, help="report (and --fit) on the rows of an earlier --dump, decoding nothing")
     ap.add_argument("--part", choices=("tuning", "heldout", "all"), default="all", help="decode only this part")
+    ap.add_argument("--kinds", default=",".join(KINDS), help="decode only these kinds (default %(default)s)")
     ap.add_argument("--second-pass", type=float, help="override nlu.listen.SECOND_PASS_BELOW (1: always, for --fit)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
@@ -407,7 +431,8 @@ def main(argv=None) -> int:
         rows = pickle.loads(args.from_dump.read_bytes())
         child_kib = 0
     else:
-        items = [i for i in make_corpus(out, args.quick) if args.part in ("all", i.part)]
+        kinds = set(args.kinds.split(","))
+        items = [i for i in make_corpus(out, args.quick) if args.part in ("all", i.part) and i.kind in kinds]
 
         from nlu.parse import Parser
 
@@ -447,7 +472,8 @@ def main(argv=None) -> int:
               f"truthful spoken answers, performed in pybullet, judged by bench/perform.py's around checker): "
               f"{n_ok}/{len(lrows)} accepted")
         for r in lrows:
-            print(f"  {r['voice']:40} {r['condition']:12} answers {r['answers']:2} confirmations {r['confirms']:2} "
+            print(f"  {r['voice']:40} {r['condition']:12} answers {r['answers']:2} (which part {r['which']}) "
+                  f"confirmations {r['confirms']:2} "
                   f"requests said again {r['repeats']} "
                   f"performed {int(r['performed'])} checker {'ok' if r['checked'] else 'FAILED'} {r['why']}")
         if replies:

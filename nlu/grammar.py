@@ -4,6 +4,9 @@ Policy (measured with bench/asr.py, docs/speech.md):
 
 - ``yes_no`` (the agent verifies a pattern, or asks "Did you say ...?"): ``YES_NO_GRAMMAR``
   plus the command words people say there ("that's enough", "cancel", "show it again").
+- ``which`` (the agent asked "Which part is wrong? 1: ..., 2: ..."): ``which_sentences``: the
+  parts by number and by order up to as many as were listed, "all of them", "none", "i don't
+  know", the words that name one part only, the yes/no answers and the asides.
 - ``utterance``, ``demonstration``, ``none`` (a request or a typed move may come): a *domain
   grammar*: every single word of ``nlu.lexicon.all_words()`` plus the words of learned
   concept names, every phrase of the lexicon (``all_phrases``: "away from", "that is
@@ -37,8 +40,10 @@ from nlu.lexicon import all_phrases, all_words
 
 _LOGGER = logging.getLogger(__name__)
 
-EXPECTS = ("utterance", "yes_no", "demonstration", "none")
-"""What a dialogue turn may expect (agent.bus.messages.Expects values)."""
+EXPECTS = ("utterance", "yes_no", "demonstration", "none", "which")
+"""What a dialogue turn may expect (agent.bus.messages.Expects values), and ``which``: the
+agent asked which part of a grouped question is wrong (a turn whose question has kind
+'which'; on the bus it expects an utterance)."""
 
 YES_NO_EXTRA: tuple[str, ...] = (
     "no more questions", "cancel", "never mind", "show it again", "again", "repeat that",
@@ -295,6 +300,45 @@ def answer_sentences() -> tuple[str, ...]:
     return tuple(dict.fromkeys(" ".join(x.split()) for x in out if all(_WORD.fullmatch(w) for w in x.split())))
 
 
+ORDINALS = ("first", "second", "third", "fourth", "fifth", "sixth", "seventh", "eighth")
+CARDINALS = ("one", "two", "three", "four", "five", "six", "seven", "eight")
+
+
+def which_sentences(parts: Sequence[str]) -> tuple[str, ...]:
+    """What a person says to "Which part is wrong? 1: ..., 2: ..., 3: ...": the parts by number
+    and by order, for as many parts as were listed ("the second", "two and three", "number
+    three", "the first one", "the first and the third", "the last one", "the first two"),
+    "all of them", "none", "i don't know", a yes or no, the words that name one part only
+    ("the distance one", "the one about the direction"), and the asides while verifying."""
+    from nlu.parts import naming_words
+
+    n = max(1, min(len(parts), len(ORDINALS)))
+    ords, nums = ORDINALS[:n], CARDINALS[:n]
+    out: list[str] = []
+    for o, c in zip(ords, nums):
+        out += [o, f"the {o}", f"the {o} one", f"the {o} part", f"{c}", f"number {c}", f"part {c}",
+                f"it's the {o} one"]
+    for i in range(n):
+        for j in range(i + 1, n):
+            out += [f"{nums[i]} and {nums[j]}", f"the {ords[i]} and the {ords[j]}", f"the {ords[i]} and {ords[j]}",
+                    f"{ords[i]} and {ords[j]}", f"numbers {nums[i]} and {nums[j]}", f"the {ords[i]} and the {ords[j]} one"]
+    if n >= 3:
+        out += [f"{nums[0]} {nums[1]} and {nums[2]}", f"the {ords[0]} {ords[1]} and {ords[2]}"]
+        out += [f"{a} and {b}" for a, b in zip(nums[1:], nums[2:])]
+    out += ["the last", "the last one", "the last two", "the first two", "the last part"]
+    out += ["all of them", "everything", "both", "each of them", "none", "none of them",
+            "nothing", "no part", "it is all right", "they are all right", "all correct",
+            "i don't know", "i'm not sure", "not sure", "no idea", "i don't know which"]
+    stems = naming_words(parts)
+    for w in dict.fromkeys(w for part in parts for w in _WORD.findall(part.lower()) if w.rstrip("s") in stems):
+        out += [w, f"the {w}", f"the {w} one", f"the one about the {w}", f"the {w} part"]
+    # the yes/no answers, but not "wrong" or "right": no answer to "which part is wrong?" ("wrong", with
+    # "the second is wrong" and the like among the phrases, takes over "none" said by some voices)
+    out += [p for p in yes_no_phrases()[:-1] if p not in ("wrong", "right", "correct")]
+    out += ["that's enough questions", "that's enough", "show me again", "stop"]
+    return tuple(dict.fromkeys(" ".join(x.split()) for x in out if all(_WORD.fullmatch(w) for w in x.split())))
+
+
 def joined_spellings(words: Iterable[str]) -> dict[tuple[str, ...], str]:
     """Word pairs and triples of the vocabulary that are one of its words written apart
     ('clock wise' -> 'clockwise', 'north east' -> 'northeast', 'on to' -> 'onto')."""
@@ -379,6 +423,7 @@ class Grammars:
         self._domain: Plan | None = None
         self._demo: Plan | None = None
         self._yes_no: Plan | None = None
+        self._which: dict[tuple[str, ...], Plan] = {}
 
     def _checked(self, phrases: Sequence[str]) -> tuple[str, ...]:
         words = sorted({w for p in phrases for w in p.split() if w != UNK})
@@ -426,9 +471,24 @@ class Grammars:
                                 name="yes_no")
         return self._yes_no
 
-    def for_expects(self, expects: str) -> Plan:
-        """The plan for what the dialogue's last turn expects (utterance, yes_no, demonstration, none)."""
+    def which(self, parts: Sequence[str]) -> Plan:
+        """After "Which part is wrong?" with these parts: which_sentences, open-model fallback
+        on "[unk]". Cached per list of parts (a lesson asks about a few lists)."""
+        key = tuple(parts)
+        plan = self._which.get(key)
+        if plan is None:
+            if len(self._which) > 16:
+                self._which.clear()
+            plan = self._which[key] = Plan(grammar=self._checked(which_sentences(key)) + (UNK,), fallback_open=True,
+                                           name="which")
+        return plan
+
+    def for_expects(self, expects: str, parts: Sequence[str] = ()) -> Plan:
+        """The plan for what the dialogue's last turn expects (utterance, yes_no, demonstration,
+        none, or which: then `parts` are the parts the question listed)."""
         value = getattr(expects, "value", expects)
+        if value == "which":
+            return self.which(parts)
         if value == "yes_no":
             return self.yes_no()
         if value == "demonstration":

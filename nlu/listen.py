@@ -26,7 +26,7 @@ import logging
 from dataclasses import dataclass, field
 from typing import Any
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 from agent.bus.messages import DialogueInput, Modality
 from nlu.asr import UNK, Alternative, AsrError, Transcript, Word, with_nbest
@@ -423,7 +423,7 @@ def merge_passes(first: tuple[Alternative, ...], second: tuple[Alternative, ...]
 
 
 def _expects_of_plan(plan: Plan) -> str:
-    return {"yes_no": "yes_no", "demonstration": "demonstration"}.get(plan.name, "utterance")
+    return {"yes_no": "yes_no", "demonstration": "demonstration", "which": "which"}.get(plan.name, "utterance")
 
 
 def decode(recognizer: Any, pcm: bytes, plan: Plan = OPEN, *, chooser: MeaningChooser | None = None,
@@ -460,6 +460,8 @@ class Listener:
         """An utterance is cut here (16 kHz samples)."""
         self.expects = "utterance"
         """What the dialogue expects; chooses the next utterance's grammar."""
+        self.parts: tuple[str, ...] = ()
+        """With expects 'which': the parts the agent listed ("Which part is wrong? 1: ...")."""
         self.n_samples = 0
         """Samples pushed so far."""
         self._ring = bytearray()
@@ -477,13 +479,15 @@ class Listener:
         """Whether an utterance is open."""
         return self._utt is not None
 
-    def expect(self, expects: str) -> None:
-        """Set what the dialogue expects (takes effect at the next utterance)."""
+    def expect(self, expects: str, parts: Sequence[str] = ()) -> None:
+        """Set what the dialogue expects (takes effect at the next utterance); with 'which', the
+        parts of the question ("Which part is wrong? 1: ...")."""
         self.expects = str(getattr(expects, "value", expects))
+        self.parts = tuple(parts) if self.expects == "which" else ()
 
     def plan(self) -> Plan:
         """The plan the next utterance gets."""
-        return self.grammars.for_expects(self.expects) if self.grammars is not None else OPEN
+        return self.grammars.for_expects(self.expects, self.parts) if self.grammars is not None else OPEN
 
     def push(self, chunk: bytes) -> list[Heard | Partial]:
         """Feed s16le PCM; the events it completes, in order."""
@@ -570,4 +574,9 @@ class Listener:
                      start_sample=start, end_sample=sample, choice=heard.choice, first=heard.first)
 
     def _context(self) -> Context | None:
-        return self.context(self.expects) if self.context is not None else Context(expects=self.expects)
+        ctx = self.context(self.expects) if self.context is not None else Context(expects=self.expects)
+        if ctx is not None and self.parts and not ctx.parts:
+            from dataclasses import replace
+
+            ctx = replace(ctx, parts=self.parts)
+        return ctx

@@ -1,8 +1,9 @@
 """Decoding for meaning: of Vosk's n-best hypotheses, the one that makes sense here, and how sure that is.
 
 The recognizer gives up to ``NBEST`` hypotheses with their log-likelihoods (nlu.asr). Each is
-parsed (nlu.parse, injected as ``parse(text, expects)``) and scored by what it means in the
-dialogue's ``Context``:
+parsed (nlu.parse, injected as ``parse(text, expects)``; after "Which part is wrong?", expects
+``which``, read as the session reads it: ``read_as``, a command or a ``PartsAnswer`` of
+nlu.parts.parse_parts) and scored by what it means in the dialogue's ``Context``:
 
     total = NBEST_SCALE * (score - best score) + sum of WEIGHTS[f] * feature f
 
@@ -43,6 +44,7 @@ EXPECTED_KINDS: Mapping[str, tuple[str, ...]] = {
     "none": ("Request", "Command"),
     "demonstration": ("Move", "Command"),
     "yes_no": ("Answer", "Command"),
+    "which": ("PartsAnswer", "Command"),
 }
 """The parse kinds that fit what the dialogue expects."""
 
@@ -84,6 +86,38 @@ class Context:
     """Words the dialogue knows beyond the lexicon: learned concept names, the word being taught."""
     n_blocks: int | None = None
     """How many blocks are on the table, when known."""
+    parts: tuple[str, ...] = ()
+    """With expects 'which': the parts of the grouped question, in plain English, in order."""
+
+
+@dataclass(frozen=True, slots=True)
+class PartsAnswer:
+    """An answer to "Which part is wrong?" as the session reads it (nlu.parts.parse_parts on the
+    text, and a yes, no or don't-know when it names no part)."""
+
+    wrong: frozenset[int] | None
+    """The 0-based parts named wrong (empty: none is), None when it names no part."""
+    answer: str
+    """nlu.answers' kind of the text: yes, no, unknown or none."""
+    text: str = ""
+
+
+def read_parts(text: str, parts: Sequence[str]) -> PartsAnswer:
+    """A which-part answer's meaning as the session acts on it (agent.session._verifying)."""
+    from nlu.answers import interpret_answer
+    from nlu.parts import parse_parts
+
+    wrong = parse_parts(text, list(parts))
+    return PartsAnswer(None if wrong is None else frozenset(wrong), interpret_answer(text).kind, text)
+
+
+def read_as(parse: Callable[[str, str | None], Any], text: str, context: Context) -> Any:
+    """The parse of `text` when the dialogue expects what `context` says: nlu.parse's, and after
+    "Which part is wrong?" a PartsAnswer unless it is a command ("that's enough questions")."""
+    if context.expects != "which":
+        return parse(text, context.expects)
+    parsed = parse(text, "utterance")
+    return parsed if type(parsed).__name__ == "Command" else read_parts(text, context.parts)
 
 
 # --- meaning -------------------------------------------------------------------------------------
@@ -115,6 +149,10 @@ def meaning(parsed: Any) -> tuple:
         return ("answer", parsed.kind, parsed.correction is not None)
     if kind == "Command":
         return ("command", parsed.kind, parsed.concept or parsed.arg)
+    if kind == "PartsAnswer":
+        if parsed.wrong is not None:
+            return ("parts", tuple(sorted(parsed.wrong)))
+        return ("answer", parsed.answer, False) if parsed.answer in ("yes", "no", "unknown") else ("unknown",)
     if kind == "Move":
         return ("move", _ref(parsed.theme), parsed.relation, _ref(parsed.landmark), parsed.direction,
                 parsed.distance, parsed.is_done)
@@ -138,6 +176,11 @@ def describe(parsed: Any) -> dict[str, Any]:
         if parsed.concept:
             doc["concept"] = parsed.concept
         return doc
+    if kind == "PartsAnswer":
+        if parsed.wrong is not None:
+            return {"kind": "parts", "wrong": [k + 1 for k in sorted(parsed.wrong)]}
+        return {"kind": "answer", "answer": parsed.answer} if parsed.answer in ("yes", "no", "unknown") else \
+            {"kind": "unknown", "reason": "names no part"}
     if kind == "Move":
         doc = {"kind": "move"}
         if parsed.is_done:
@@ -248,6 +291,28 @@ def unexplained(parsed: Any, text: str) -> int:
     return sum(max(0, n - explained[w]) for w, n in said.items())
 
 
+_WHICH: dict[tuple[str, ...], tuple[frozenset[str], frozenset[str]]] = {}
+
+
+def _which(parts: Sequence[str]) -> tuple[frozenset[str], frozenset[str]]:
+    """(the phrases, the words) of the "which part is wrong?" grammar for these parts
+    (nlu.grammar.which_sentences), the parts' own words included."""
+    key = tuple(parts)
+    if key not in _WHICH:
+        from nlu.grammar import which_sentences
+
+        if len(_WHICH) > 16:
+            _WHICH.clear()
+        phrases = frozenset(which_sentences(key))
+        _WHICH[key] = phrases, frozenset(w for p in phrases for w in p.split()) | frozenset(
+            w for part in key for w in normalise(part).split())
+    return _WHICH[key]
+
+
+def _which_words(parts: Sequence[str]) -> frozenset[str]:
+    return _which(parts)[1]
+
+
 def features(parsed: Any, text: str, context: Context) -> dict[str, float]:
     """The meaning features of one hypothesis (FEATURES)."""
     kind = type(parsed).__name__
@@ -255,14 +320,16 @@ def features(parsed: Any, text: str, context: Context) -> dict[str, float]:
     f = dict.fromkeys(FEATURES, 0.0)
     f["words"] = float(len(words))
     f["unk"] = float(sum(w == UNK for w in words))
-    known = set(context.words)
+    known = set(context.words) | (_which_words(context.parts) if context.expects == "which" else set())
     f["unknown_words"] = float(sum(1 for w in words if w != UNK and not lx.is_known_word(w) and w not in known))
-    if kind == "Unknown":
+    if kind == "Unknown" or (kind == "PartsAnswer" and meaning(parsed) == ("unknown",)):
         f["not_understood"] = 1.0
     elif kind not in EXPECTED_KINDS.get(context.expects, ()):
         f["off_kind"] = 1.0
     if context.colours:
         f["absent_colour"] = float(sum(c not in context.colours for c in _colours_named(parsed)))
+    if kind == "PartsAnswer":  # a word sequence that is none of the grammar's phrases ("the all of them")
+        f["idle_words"] = 0.0 if " ".join(w for w in words if w != UNK) in _which(context.parts)[0] else 1.0
     if kind in ("Request", "Move"):
         f["idle_words"] = float(idle_words(text))
         f["unexplained"] = float(unexplained(parsed, text))
@@ -359,6 +426,9 @@ class MeaningChooser:
         self.calibration = dict(calibration)
         self.scale = scale
 
+    def _parse(self, text: str, context: Context) -> Any:
+        return read_as(self.parse, text, context)
+
     def hypotheses(self, candidates: Iterable[tuple[str, float, Alternative | None]], context: Context) -> list[Hypothesis]:
         """(text, log-likelihood, alternative) candidates -> scored hypotheses, best total first."""
         cands = [(t, s, a) for t, s, a in candidates if t.strip()]
@@ -374,7 +444,7 @@ class MeaningChooser:
             seen.add(text)
             spoken = " ".join(w for w in text.split() if w != UNK)
             if spoken not in parsed_of:
-                parsed_of[spoken] = self.parse(spoken, context.expects) if spoken else None
+                parsed_of[spoken] = self._parse(spoken, context) if spoken else None
             parsed = parsed_of[spoken]
             if parsed is None:
                 continue

@@ -22,6 +22,11 @@ ones wrong right block blocks always at end start does do i think so about same 
 """.split())
 
 
+_NUMBER_BEFORE = frozenset(("part", "number", "numbers", "and", "or", "just", "only", "is", "then", "maybe"))
+"""Words after which "one" is the number ("one and three", "part one", "three and one"); after
+others ("the first one", "that one", "the distance one") it is a pronoun."""
+
+
 def _words(text: str) -> list[str]:
     return re.findall(r"[a-z0-9']+", text.lower())
 
@@ -50,8 +55,8 @@ def parse_parts(text: str, parts: Sequence[str]) -> set[int] | None:
             found.add(n - 1)
         elif w.isdigit() and 1 <= int(w) <= n:
             found.add(int(w) - 1)
-        elif w == "one" and not (len(words) == 1 or (k and words[k - 1] in ("part", "number"))):
-            pass  # "the last one", "that one": a pronoun, not the number
+        elif w == "one" and k and words[k - 1] not in _NUMBER_BEFORE:
+            pass  # "the last one", "that one", "the distance one": a pronoun, not the number
         elif w in _NUMBERS and _NUMBERS[w] <= n:
             found.add(_NUMBERS[w] - 1)
         k += 1
@@ -60,14 +65,17 @@ def parse_parts(text: str, parts: Sequence[str]) -> set[int] | None:
     if any(re.search(rf"\b{re.escape(w)}\b", norm) for w in _ALL):
         return set(range(n))
     # words that name one part only ("the distance", "it doesn't keep moving")
+    where = naming_words(parts)
+    hits = {where[w.rstrip("s")] for w in words if w.rstrip("s") in where}
+    return hits or None
+
+
+def naming_words(parts: Sequence[str]) -> dict[str, int]:
+    """The words (a final s dropped) that name one part only, each with that part's 0-based
+    index: what an answer may say instead of a number ("the distance one")."""
     where: dict[str, set[int]] = {}
     for k, part in enumerate(parts):
         for w in _words(part):
             if w not in _SKIP and len(w) > 2:
                 where.setdefault(w.rstrip("s"), set()).add(k)
-    hits = set()
-    for w in words:
-        ks = where.get(w.rstrip("s"), set())
-        if len(ks) == 1:
-            hits |= ks
-    return hits or None
+    return {w: next(iter(ks)) for w, ks in where.items() if len(ks) == 1}

@@ -34,7 +34,6 @@ Everything is deterministic (seeded) except piper's own sampling noise at noise_
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import hashlib
 import itertools
 import json
@@ -382,7 +381,9 @@ class Text:
     text: str
     """What is said."""
     expects: str
-    """What the dialogue expects when it is said: utterance, yes_no or demonstration."""
+    """What the dialogue expects when it is said: utterance, yes_no, demonstration or which."""
+    parts: tuple[str, ...] = ()
+    """Of a 'which' answer: the parts of the question it answers ("Which part is wrong? 1: ...")."""
 
 
 VERBS = ("move", "slide", "push", "put", "shove", "nudge", "drag", "bring", "take", "pull")
@@ -501,6 +502,45 @@ ANSWERS_HELDOUT = ("yes it is", "yeah it does", "no it does not", "definitely", 
                    "not sure", "probably", "no it goes clockwise", "yes but slowly", "hmm no", "well yes")
 
 
+WHICH_PARTS = (
+    ("the green block is always stationary", "the red block is always moving",
+     "the red block is always about the same distance from the green block",
+     "the red block always moves in the same direction relative to the green block"),
+    ("the green block is always stationary", "the red block is always about the same distance from the green block",
+     "the red block always moves in the same direction relative to the green block",
+     "the red block is always within 3 blocks of the green block"),
+    ("the green block is always stationary", "the red block is always moving",
+     "the red block stays on the same side of the green block the whole time",
+     "the red block never gets closer to the green block"),
+    ("the red block always moves in one direction", "the green block is stationary at the end",
+     "the red block ends up on a different side of the green block than it started"),
+)
+"""Lists of parts as the agent says them after a grouped question answered no (its statements for
+real demonstrations of around, away and past, the first the paper's four)."""
+WHICH_COMMON = ("the second", "the first", "all of them", "none", "i don't know", "three")
+WHICH_TUNING = ("two and three", "the first one", "number three", "the third one", "one", "the first and the second",
+                "none of them", "the last one", "the second and the fourth", "the distance one", "number four",
+                "the fourth", "everything", "no idea", "the third is wrong")
+WHICH_HELDOUT = ("the second one", "number two", "one and three", "the first and the third", "two", "the last one",
+                 "the third", "none of them", "the one about the direction", "the fourth one", "three and four",
+                 "the stationary one", "part two", "the second and the third", "all of them are wrong")
+"""What a person says to "Which part is wrong? 1: ..., 2: ...": by number, order or words."""
+
+
+def which_texts(part: str) -> list[Text]:
+    """The which-part answers of one part, each with a list of parts it names something in."""
+    from nlu.meaning import meaning, read_parts
+
+    out = []
+    for k, text in enumerate(WHICH_COMMON + (WHICH_HELDOUT if part == "heldout" else WHICH_TUNING)):
+        for j in range(len(WHICH_PARTS)):
+            parts = WHICH_PARTS[(k + j) % len(WHICH_PARTS)]
+            if meaning(read_parts(text, parts)) != ("unknown",) or text in ("i don't know", "no idea"):
+                out.append(Text("which", text, "which", parts))
+                break
+    return out
+
+
 HELDOUT_POOL = (300, 200)
 """How many request and move texts the held-out part draws from (its texts are the first ones)."""
 
@@ -560,9 +600,14 @@ class Item:
     voice: str
     """Voice.label."""
     condition: str
+    parts: tuple[str, ...] = ()
+    """Of a 'which' answer: the parts of the question (Text.parts)."""
 
     def to_json(self) -> dict:
-        return asdict(self)
+        doc = asdict(self)
+        if not self.parts:
+            del doc["parts"]
+        return doc
 
 
 def plan(parts: Iterable[str] = ("tuning", "heldout"), *, quick: bool = False,
@@ -582,13 +627,16 @@ def plan(parts: Iterable[str] = ("tuning", "heldout"), *, quick: bool = False,
             rng = random.Random(f"assign:{part}:{fam}")
             order = list(range(len(texts)))
             rng.shuffle(order)
-            for k, ti in enumerate(order):
-                t = texts[ti]
+            which = which_texts(part)[:4 if quick else None]  # assigned apart: the other texts keep their voices
+            rng_which = random.Random(f"assign-which:{part}:{fam}")
+            which_order = list(range(len(which)))
+            rng_which.shuffle(which_order)
+            for k, (ti, t) in enumerate([(ti, texts[ti]) for ti in order] + [(wi, which[wi]) for wi in which_order]):
                 v = vs[k % len(vs)]
                 cond = conds[(k + 3 * fi) % len(conds)]
                 slug = re.sub(r"[^a-z0-9]+", "_", t.text)[:40].strip("_")
                 name = f"{part}/{fam}/{t.kind}-{ti:03d}-{slug}-{cond.replace('+', '_')}.wav"
-                items.append((Item(name, t.text, t.kind, t.expects, part, fam, v.label, cond), v))
+                items.append((Item(name, t.text, t.kind, t.expects, part, fam, v.label, cond, tuple(t.parts)), v))
     return items
 
 
@@ -613,7 +661,8 @@ def make(out: Path, items: Sequence[tuple[Item, Voice]], *, log: bool = True) ->
 
 def read_manifest(path: Path) -> list[Item]:
     """The items of a manifest written by `make`."""
-    return [Item(**json.loads(line)) for line in Path(path).read_text(encoding="utf-8").splitlines() if line.strip()]
+    docs = [json.loads(line) for line in Path(path).read_text(encoding="utf-8").splitlines() if line.strip()]
+    return [Item(**{**doc, "parts": tuple(doc.get("parts", ()))}) for doc in docs]
 
 
 # ------------------------------------------------------------------------------------------
@@ -643,63 +692,72 @@ def lesson_voices(n: int) -> list[tuple[Voice, str]]:
 
 def lesson_wavs(out: Path, voice: Voice, condition: str) -> dict[str, Path]:
     """The turns of a spoken lesson by one voice in one condition (made once, kept in `out`):
-    "request", and yes0.. / no0.. in the forms people use."""
-    d = Path(out) / f"{voice.label}-{condition.replace('+', '_')}"
-    d.mkdir(parents=True, exist_ok=True)
+    "request", yes0.. / no0.. in the forms people use, and "unknown" (i don't know)."""
     texts = {"request": LESSON_REQUEST, **{f"request{i + 2}": t for i, t in enumerate(LESSON_REQUESTS_AGAIN)},
              **{f"yes{i}": t for i, t in enumerate(YES_FORMS)},
-             **{f"no{i}": t for i, t in enumerate(NO_FORMS)}}
-    wavs = {}
-    for key, text in texts.items():
-        dst = d / f"{key}.wav"
-        if not dst.exists():
-            raw = dst.with_suffix(".speech.wav")
-            speak(text, raw, voice)
-            apply_condition(raw, dst, condition, seed=_stable(dst.name + voice.label))
-            raw.unlink()
-        wavs[key] = dst
-    return wavs
+             **{f"no{i}": t for i, t in enumerate(NO_FORMS)}, "unknown": "i don't know"}
+    return {key: lesson_wav(out, voice, condition, text, key) for key, text in texts.items()}
 
 
-def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: int = 60) -> dict:
+def lesson_wav(out: Path, voice: Voice, condition: str, text: str, key: str | None = None) -> Path:
+    """One turn of a spoken lesson by `voice` in `condition` (made once, kept in `out`)."""
+    d = Path(out) / f"{voice.label}-{condition.replace('+', '_')}"
+    d.mkdir(parents=True, exist_ok=True)
+    dst = d / f"{key or re.sub('[^a-z0-9]+', '_', text.lower()).strip('_')}.wav"
+    if not dst.exists():
+        raw = dst.with_suffix(".speech.wav")
+        speak(text, raw, voice)
+        apply_condition(raw, dst, condition, seed=_stable(dst.name + voice.label))
+        raw.unlink()
+    return dst
+
+
+def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: int = 60, say=None) -> dict:
     """One whole lesson by voice through the running agent (agent.commands.talk.SpokenDialogue):
     the spoken request (its "Did you say ...?" answered by whether the words are the request's; said
     again in other words, up to three times in all, when the agent asks to say it again or did not
     understand it),
-    the demonstration, every question answered truthfully by `teacher` with the voice's yes and
-    no forms in turn (a "Did you say ...?" on an answer: yes when the heard words mean what was
-    meant), until the agent performs; `check(execution)` judges the performance.
-    A row: answers, confirms, performed, checked, why, reply_s (per spoken turn)."""
+    the demonstration, every question answered truthfully by `teacher` (agent.teacher.reply) with
+    the voice's yes and no forms in turn, "Which part is wrong?" with the wrong parts by their
+    order ("the second and the fourth", spoken by the same voice: `say(text)` -> its WAV), a "Did
+    you say ...?" on an answer: yes when the heard words mean what was meant, until the agent
+    performs; `check(execution)` judges the performance.
+    A row: answers, which (of them which-part answers), confirms, performed, checked, why, reply_s
+    (per spoken turn)."""
     from agent.bus.messages import Act, Expects
     from agent.commands.talk import TurnLog
-    from agent.core.concepts import Pattern
     from nlu.answers import interpret_answer
     from nlu.audio import load_pcm16k
+    from nlu.meaning import meaning, read_parts
 
-    row = dict(answers=0, confirms=0, repeats=0, performed=False, checked=False, why="", reply_s=[])
+    row = dict(answers=0, which=0, confirms=0, repeats=0, performed=False, checked=False, why="", reply_s=[])
     if performer is not None:
         performer.last = None
 
-    def say(key):
-        log = TurnLog(key)
-        talk.say_pcm(load_pcm16k(wavs[key]), log)
+    def say_wav(path):
+        log = TurnLog(str(path))
+        talk.say_pcm(load_pcm16k(path), log)
         row["reply_s"].append(log.reply_s)
         return log.turns
 
-    turns = say("request")
+    def kind_of(question) -> str:
+        return getattr(question, "kind", None) or (question.get("kind", "pattern") if isinstance(question, dict)
+                                                   else "pattern")
+
+    turns = say_wav(wavs["request"])
     tries = 1
     while turns and "show me" not in turns[-1].text.lower() and row["confirms"] + tries < 8:
         last = turns[-1]
         if last.expects == Expects.YES_NO and not last.question:  # "Did you say: ...?"
             heard = last.text.split(":", 1)[-1].strip(" ?")
             row["confirms"] += 1
-            turns = say("yes0" if heard.split() in [t.split() for t in (LESSON_REQUEST,) + LESSON_REQUESTS_AGAIN]
-                        else "no0")
+            turns = say_wav(wavs["yes0" if heard.split() in [t.split() for t in (LESSON_REQUEST,) + LESSON_REQUESTS_AGAIN]
+                                 else "no0"])
         elif tries < 3 and ("again" in last.text.lower() or "did not" in last.text.lower()
                             or "don't" in last.text.lower()):
             tries += 1  # asked to say it again, or misunderstood: a person says the request again, in other words
             row["repeats"] += 1
-            turns = say(f"request{tries}")
+            turns = say_wav(wavs[f"request{tries}"])
         else:
             break
     if not (turns and "show me" in turns[-1].text.lower()):
@@ -708,24 +766,37 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
     log = TurnLog("demo")
     talk.show(demo, log)
     turns = log.turns
-    meant, n_yes, n_no = None, 0, 0
-    while turns and turns[-1].expects == Expects.YES_NO:
-        if turns[-1].question:
-            question = turns[-1].question
-            doc = dataclasses.asdict(question) if dataclasses.is_dataclass(question) else question
-            meant = "yes" if teacher(Pattern.from_json(doc)) else "no"
-            if meant == "yes":
-                key, n_yes = f"yes{n_yes % len(YES_FORMS)}", n_yes + 1
+    meant, parts, n_yes, n_no = None, (), 0, 0
+    while turns and (turns[-1].expects == Expects.YES_NO
+                     or (turns[-1].question is not None and kind_of(turns[-1].question) == "which")):
+        question = turns[-1].question
+        if question is not None and kind_of(question) == "which" and say is not None:
+            parts = tuple(question.parts if not isinstance(question, dict) else question["parts"])
+            meant = ("parts", teacher.reply(question).lower().strip(" ."))  # "the second and the fourth"
+            path = say(meant[1])
+            row["answers"] += 1
+            row["which"] += 1
+        elif question is not None and kind_of(question) == "which":
+            meant, path = ("answer", "unknown"), wavs["unknown"]  # "I don't know": the agent asks part by part
+            row["answers"] += 1
+        elif question is not None:
+            if teacher.reply(question) == "Yes.":
+                meant, key, n_yes = ("answer", "yes"), f"yes{n_yes % len(YES_FORMS)}", n_yes + 1
             else:
-                key, n_no = f"no{n_no % len(NO_FORMS)}", n_no + 1
+                meant, key, n_no = ("answer", "no"), f"no{n_no % len(NO_FORMS)}", n_no + 1
+            path = wavs[key]
             row["answers"] += 1
         elif meant is not None:  # "Did you say: nope?": yes when the words mean what was meant
             heard = turns[-1].text.split(":", 1)[-1].strip(" ?")
-            key = "yes0" if interpret_answer(heard).kind == meant else "no0"
+            if meant[0] == "parts":
+                same = meaning(read_parts(heard, parts)) == meaning(read_parts(meant[1], parts))
+            else:
+                same = interpret_answer(heard).kind == meant[1]
+            path = wavs["yes0" if same else "no0"]
             row["confirms"] += 1
         else:
             break
-        turns = say(key)
+        turns = say_wav(path)
         if row["answers"] + row["confirms"] > max_turns:
             row["why"] = f"more than {max_turns} turns"
             break

@@ -14,6 +14,8 @@ PARTS = ["the green block is always stationary", "the red block is always moving
     ("the first two", {0, 1}), ("the last two", {2, 3}), ("the last one", {3}), ("the third and the last", {2, 3}),
     ("all of them", {0, 1, 2, 3}), ("none", set()), ("none of them", set()),
     ("the for", {3}), ("to", {1}),
+    ("one", {0}), ("one and three", {0, 2}), ("three and one", {0, 2}), ("part one", {0}), ("the first one", {0}),
+    ("the distance one", {2}), ("the one about the direction", {3}),
     ("the distance changes", {2}), ("no it does not keep the same distance", {2}),
 ])
 def test_parts_named_by_number_order_or_words(text, wrong):

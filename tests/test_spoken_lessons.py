@@ -31,7 +31,7 @@ def goes_around(ex) -> bool:
 @pytest.fixture(scope="module")
 def lesson_audio(tmp_path_factory):
     d = tmp_path_factory.mktemp("lessons")
-    return [(v, c, speechgen.lesson_wavs(d, v, c)) for v, c in speechgen.lesson_voices(N_VOICES)]
+    return d, [(v, c, speechgen.lesson_wavs(d, v, c)) for v, c in speechgen.lesson_voices(N_VOICES)]
 
 
 @pytest.mark.slow
@@ -45,6 +45,7 @@ def test_spoken_lessons_by_eight_voices_in_noise_end_performed_and_checked(lesso
     from agent.teacher import TruthfulTeacher
     from agent.voice import TALK_SCENE
 
+    d, lesson_audio = lesson_audio
     assert len({v.family for v, _, _ in lesson_audio}) == N_VOICES  # eight accents (families), not eight speeds
     rng = np.random.default_rng(7)
     witnesses = [synthetic.around(clockwise=True, wobble=0.25, radius=r, rng=rng) for r in (0.08, 0.1, 0.12)]
@@ -57,8 +58,9 @@ def test_spoken_lessons_by_eight_voices_in_noise_end_performed_and_checked(lesso
                 zenoh.open(loopback_config(connect=[ep])) as session:
             for k, (voice, cond, wavs) in enumerate(lesson_audio):
                 with SpokenDialogue(session, app.keys, timeout_s=120, speak=False, stream_id=f"l{k}") as talk:
-                    row = speechgen.spoken_lesson(talk, app.performer, wavs,
-                                                  synthetic.around(clockwise=True, wobble=0.25), teacher, goes_around)
+                    row = speechgen.spoken_lesson(
+                        talk, app.performer, wavs, synthetic.around(clockwise=True, wobble=0.25), teacher, goes_around,
+                        say=lambda text, v=voice, c=cond: speechgen.lesson_wav(d, v, c, text))
                     talk.client.say("forget around")
                 rows.append((voice.label, cond, row))
     failed = [(v, c, r["why"] or "check failed") for v, c, r in rows if not (r["performed"] and r["checked"])]

@@ -69,7 +69,7 @@ def test_talk_command_end_to_end(tmp_path, utterance_wav):
     bad = tmp_path / "bad.wav"
     bad.write_text("not audio")
     turns = [utterance_wav(REQUEST), demo, bad, utterance_wav("yes"), utterance_wav("no"),
-             utterance_wav("that's enough questions")]
+             utterance_wav("the second", "espeak:en-gb"), utterance_wav("that's enough questions")]
     out = io.StringIO()
     # the performance plans on a concept with one confirmed pattern: 20-30 s on the shared machine under load
     rc = talk([str(t) for t in turns], out, out_dir=tmp_path / "out", store_path=tmp_path / "c.db", timeout_s=240)
@@ -84,6 +84,10 @@ def test_talk_command_end_to_end(tmp_path, utterance_wav):
     assert lines[5].startswith("you: yes (confidence") and lines[6].startswith("agent: So around means:")
     assert lines[6].endswith("Is that right?  [agent-03.wav]") and paper_group() not in lines[6]
     assert lines[7].startswith("you: no (confidence") and lines[8].startswith("agent: Which part is wrong?")
+    # heard with the grammar of the parts (nlu.grammar.which_sentences), not as a request
+    second = lines[8].split("2: ", 1)[1].split(";", 1)[0].split(". Say", 1)[0]
+    assert lines[9].startswith("you: the second (confidence") and lines[10].startswith("agent: I see: ")
+    assert " ".join(second.split()[-5:]) in lines[10] and " not " in lines[10]  # the second part, negated
     assert any(line.startswith("agent: OK. Let me slide the red block around the green block.") for line in lines)
     wavs = sorted((tmp_path / "out").glob("agent-*.wav"))
     assert len(wavs) == sum(line.startswith("agent: ") for line in lines)
