@@ -6,7 +6,7 @@ import argparse
 import contextlib
 import json
 import logging
-import signal
+import sys
 import threading
 from collections.abc import Callable
 from typing import Any
@@ -30,6 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--voice", action="store_true",
                         help="also hear audio/<stream_id> (Vosk) and speak every turn on tts/audio/<sid> (piper)")
     parser.add_argument("--vosk-model", metavar="DIR", default=None, help="a Vosk model directory (with --voice)")
+    parser.add_argument("--secure", metavar="DIR",
+                        help="serve a secure profile (showme secure DIR): TLS, logins and its zenoh ACL; the agent is "
+                             "the router unless --connect names one")
     parser.add_argument("--web", action="store_true",
                         help="also serve the browser page on http://127.0.0.1:7480/ (docs/web.md; --web-host, --web-port)")
     from agent.commands.web import add_web_options
@@ -41,17 +44,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def serve(config: Any, keys: Any, *, store_path: str | None, with_sim: bool = True, perform: bool = True,
           timeout_s: float = 300.0, scene: Any = None, instance: str | None = None,
           ready: Callable[[Any], None] | None = None, stop: threading.Event | None = None,
-          voice: bool = False, vosk_model: str | None = None, web: dict[str, Any] | None = None) -> int:
+          voice: bool = False, vosk_model: str | None = None, web: dict[str, Any] | None = None,
+          may_teach: Any = None) -> int:
     """Run the service until `stop` is set, SIGTERM or KeyboardInterrupt; `ready(app)` once it serves.
 
-    `web`: also serve the browser page (agent.web.server.WebServer's host and port) as app.web."""
+    `web`: also serve the browser page (agent.web.server.WebServer's host and port) as app.web.
+    `may_teach(owner)`: whether sessions of that owner may teach and forget (the secure profile's roles)."""
     from agent.app import open_agent
 
-    stop = stop or threading.Event()
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    from agent.bus.node import stop_on_sigterm, wait_for_stop
+
+    stop = stop_on_sigterm(stop)
     with open_agent(config, keys, store_path=store_path, with_sim=with_sim, perform=perform, timeout_s=timeout_s,
-                    scene=scene, instance=instance, voice=voice, vosk_model=vosk_model) as app, \
+                    scene=scene, instance=instance, voice=voice, vosk_model=vosk_model, may_teach=may_teach) as app, \
             contextlib.ExitStack() as page:
         if web is not None:
             from agent.web.server import WebServer, bus_on
@@ -59,11 +64,7 @@ def serve(config: Any, keys: Any, *, store_path: str | None, with_sim: bool = Tr
             app.web = page.enter_context(WebServer(bus_on(app.session, keys), **web))
         if ready is not None:
             ready(app)
-        try:
-            while not stop.wait(0.5):
-                pass
-        except KeyboardInterrupt:
-            pass
+        wait_for_stop(stop)
     return 0
 
 
@@ -73,14 +74,27 @@ def run(args: argparse.Namespace) -> int:
     from agent.bus.config import ConfigError, config_from_args, endpoints
     from agent.bus.keys import BadId, Keys, check_id
     from agent.cli import UsageError
+    from agent.store import StoreError
     from sim.scene import SceneError, load_scene
 
+    from agent.bus.secure import ProfileError, read_profile
+    from agent.bus.secure import config as secure_config
+    from agent.bus.secure import may_teach as profile_may_teach
+
+    may_teach = None
     try:
         keys = Keys(args.key_root)
         if args.instance is not None:
             check_id(args.instance, "--instance")
-        config = config_from_args(args)
-    except (BadId, ConfigError) as err:
+        if args.secure:
+            profile = read_profile(args.secure)
+            keys = Keys(profile["root"])
+            may_teach = profile_may_teach(profile)
+            config = (secure_config(args.secure, "agent", connect=args.connect) if args.connect
+                      else secure_config(args.secure, "router"))
+        else:
+            config = config_from_args(args)
+    except (BadId, ConfigError, ProfileError) as err:
         raise UsageError(str(err)) from None
     if args.timeout <= 0:
         raise UsageError(f"--timeout must be > 0 seconds, got {args.timeout}")
@@ -109,7 +123,10 @@ def run(args: argparse.Namespace) -> int:
     try:
         return serve(config, keys, store_path=args.store, with_sim=not args.no_sim, perform=not args.no_perform,
                      timeout_s=args.timeout, scene=scene, instance=args.instance, ready=ready,
-                     voice=args.voice, vosk_model=args.vosk_model, web=web)
+                     voice=args.voice, vosk_model=args.vosk_model, web=web, may_teach=may_teach)
+    except StoreError as err:  # e.g. another agent writes this store
+        print(f"showme run: {err.message}", file=sys.stderr)
+        return 1
     except zenoh.ZError as err:
         if "Address already in use" not in str(err):
             raise
