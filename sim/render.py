@@ -30,6 +30,10 @@ _LOGGER = logging.getLogger(__name__)
 
 STATIC_M = 0.002
 """A block whose path is shorter than this is drawn as static."""
+STATIC_BLOCKS = 0.2
+"""A block that never strays farther than this many block sizes from where it started is
+drawn as static too: a tracker's jitter on a block that stayed put adds up to centimetres of
+"path" over a few seconds, which a picture must not show as a move."""
 
 _FALLBACK_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f")
 _VALUE_COLOURS = ("#8dd3c7", "#fdb462", "#bebada", "#fb8072", "#80b1d3", "#b3de69", "#fccde5",
@@ -100,6 +104,15 @@ def _scale_bar(ax, xlim: tuple[float, float], ylim: tuple[float, float]) -> None
     ax.text(x0 + length / 2, y0 + 0.015 * (ylim[1] - ylim[0]), label, ha="center", va="bottom", fontsize=8, zorder=6)
 
 
+def has_moved(path: np.ndarray, size: float) -> bool:
+    """Whether a block's path (frames x 2) is drawn as a move: long enough, and straying from
+    where it started by more than a tracker's jitter."""
+    if path.shape[0] < 2:
+        return False
+    length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+    return length >= STATIC_M and float(np.max(np.linalg.norm(path - path[0], axis=1))) >= STATIC_BLOCKS * size
+
+
 def _draw_table_view(ax, track: _Track, title: str | None) -> None:
     pos = track.pos
     if track.table_size is not None:
@@ -130,7 +143,8 @@ def _draw_table_view(ax, track: _Track, title: str | None) -> None:
         length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))) if path.shape[0] > 1 else 0.0
         size = track.sizes[j]
         start, end = path[0], path[-1]
-        if length >= STATIC_M:
+        moved = has_moved(path, size)
+        if moved:
             _square(ax, start[0], start[1], track.yaw[0, j], size, facecolor=(*rgb, 0.25), edgecolor=edge,
                     lw=1.2, ls="--", zorder=2)
             line, = ax.plot(path[:, 0], path[:, 1], color=rgb, lw=2.2, zorder=3,
@@ -142,8 +156,8 @@ def _draw_table_view(ax, track: _Track, title: str | None) -> None:
         _square(ax, end[0], end[1], track.yaw[-1, j], size, facecolor=rgb, edgecolor=edge, lw=1.5, zorder=4)
         ax.text(end[0], end[1] + 0.75 * size, obj, ha="center", va="bottom", fontsize=8, zorder=7,
                     path_effects=[path_effects.withStroke(linewidth=2.5, foreground="white")])
-        handles.append(Line2D([], [], color=rgb, lw=6 if length < STATIC_M else 2.5, marker="s" if length < STATIC_M else None,
-                              markersize=8, markeredgecolor=edge, ls="-" if length >= STATIC_M else "none", label=label))
+        handles.append(Line2D([], [], color=rgb, lw=2.5 if moved else 6, marker=None if moved else "s",
+                              markersize=8, markeredgecolor=edge, ls="-" if moved else "none", label=label))
     handles.append(Patch(facecolor="white", edgecolor="black", ls="--", label="start"))
     handles.append(Patch(facecolor="grey", edgecolor="black", label="end"))
     ax.set_xlim(*xlim)

@@ -12,7 +12,7 @@ from agent.cli import UsageError
 from agent.commands.render import render
 from agent.core.concepts import Demonstration
 from sim.executor import Move, Rotate, execute
-from sim.render import render_gif, render_png
+from sim.render import has_moved, render_gif, render_png
 from sim.scene import Block, Scene
 
 
@@ -54,6 +54,18 @@ def test_render_png_of_demonstration_without_table(tmp_path):
     demo = Demonstration(t=np.arange(3) / 30, pos=np.array([[[0, 0]], [[0.1, 0]], [[0.2, 0.1]]]), objects=("a",))
     out = render_png(tmp_path / "demo.png", demo)
     assert out.stat().st_size > 5000
+
+
+def test_a_block_that_stayed_put_under_tracking_jitter_is_drawn_as_static():
+    """A typed demonstration samples every block the way the tracker does: 4 s of 1 mm jitter
+    on a block that stayed put add up to centimetres of path, which must not be drawn as a move."""
+    rng = np.random.default_rng(0)
+    still = rng.normal(0.0, 0.001, (120, 2))
+    assert float(np.sum(np.linalg.norm(np.diff(still, axis=0), axis=1))) > 0.1
+    assert not has_moved(still, 0.05)
+    slid = np.linspace([0.0, 0.0], [0.03, 0.0], 120) + still  # a slide of 0.6 block
+    assert has_moved(slid, 0.05)
+    assert not has_moved(np.zeros((1, 2)), 0.05)
 
 
 def test_render_gif_replays_execution(tmp_path, world, execution):
