@@ -33,7 +33,7 @@ from agent.dialogue import Act, Event, Expects, InvalidTransition, State, next_s
 from agent.typed import Slide, Square, Typist, TypedMoveError, beside
 from nlg import replies
 from nlg.explain import Seen, motion_words, scene_words, summary, where
-from nlg.questions import names_for, noun_phrase, question
+from nlg.questions import gloss, names_for, noun_phrase, question, statement
 from nlu import lexicon as lx
 from nlu.answers import Answer
 from nlu.parse import Command, Move, Request, Unknown
@@ -369,6 +369,10 @@ class Session:
             out.say(self._recap(), Act.EXPLAIN, Expects.NONE)
             self._reprompt(out)
             return True
+        if cmd.kind == "clarify":
+            out.say(self._clarify(), Act.EXPLAIN, Expects.NONE)
+            self._reprompt(out)
+            return True
         return False
 
     def _seen(self) -> list[Seen]:
@@ -407,6 +411,16 @@ class Session:
                 _LOGGER.warning("session %s: cannot describe the performance: %s", self.sid, err)
         return replies.recap(action, bool(getattr(result, "ok", False)), str(getattr(result, "message", "") or ""),
                              motion, done.concept, acted=execution is not None)
+
+    def _clarify(self) -> str:
+        """'what do you mean?': the question under way in plain words, part by part, and how to answer it."""
+        if self.state is not State.VERIFYING or self.current is None or self.pending is None:
+            action = self._action(self.pending) if self.pending is not None else None
+            return replies.clarify_nothing(self.state.value, action)
+        names = names_for(self.pending.binding)
+        patterns = [self.current.pattern]
+        parts = [(statement(p, names), gloss(p, names)) for p in patterns]
+        return replies.clarify("pattern", self.pending.concept, self._action(self.pending), parts)
 
     def _prompt_text(self) -> str:
         if self.state is State.VERIFYING and self.current is not None and self.pending is not None:

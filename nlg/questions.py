@@ -289,6 +289,39 @@ _START_END: Mapping[tuple[str, str], tuple[str, str, str]] = {
 }
 
 
+_GLOSS: Mapping[tuple[str, str, str], str] = {
+    ("step", "mos", "="): "{x} never stops and starts again: it keeps going from start to end, or it stays put",
+    ("step", "qdc", "="): "{x} stays in one band of distance from {y} all along: right next to it (up to 1.2 blocks), "
+                          "1.2 to 3 blocks, 3 to 6 blocks, or more than 6 blocks away",
+    ("step", "qdc", ">="): "{x} may come closer to {y} or keep its distance, but it never goes farther away",
+    ("step", "qdc", "<="): "{x} may go farther from {y} or keep its distance, but it never comes closer",
+    ("step", "cardir", "="): "if {x} starts north of {y}, it is still north of it at the end, and the same for "
+                             "every other compass side; it never passes round to another side",
+    ("step", "qtc_c1", "="): "{x} never switches between coming closer to {y} and going farther from it",
+    ("step", "qtc_c2", "="): "{y} never switches between coming closer to {x} and going farther from it",
+    ("step", "qtc_c3", "="): "seen from {y}, {x} sweeps one way only: always clockwise, always counterclockwise, or "
+                             "straight at or away from it; it never turns back the other way",
+    ("step", "qtc_c4", "="): "seen from {x}, {y} sweeps one way only; it never turns back the other way",
+    ("step", "move_dir", "="): "{x} heads the same compass direction all the way, as along a straight line, "
+                               "without turning",
+    ("step", "align", "="): "{x} stays straight out from one side of {y}, or stays off one of its corners, "
+                            "from start to end",
+    ("step", "turn", "="): "{x} does not turn one way and then the other",
+}
+"""What the wordings that need a moment's thought mean, said another way (the answer to
+'what do you mean?'); the other wordings say what to look at already."""
+
+
+def gloss(p: Pattern, names: Mapping[str, str]) -> str | None:
+    """The pattern said another way, with what to look for, or None when its wording says it plainly."""
+    text = _GLOSS.get((p.template, p.feature, p.op))
+    if text is None:
+        return None
+    x = names.get(p.roles[0], p.roles[0])
+    y = names.get(p.roles[1], p.roles[1]) if len(p.roles) > 1 else ""
+    return text.format(x=x, y=y)
+
+
 def clause(p: Pattern, names: Mapping[str, str]) -> Clause:
     """The clause a pattern asserts, with roles filled in from `names`."""
     x = names.get(p.roles[0], p.roles[0])

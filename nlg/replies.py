@@ -345,6 +345,41 @@ def help_text(state: str, names: Mapping[str, str], concept: str | None = None) 
             "mean?' or 'what did you do?', and say 'cancel' at any time.")
 
 
+def _part(statement_: str, gloss_: str | None) -> str:
+    return f"{statement_} (that is, {gloss_})" if gloss_ else statement_
+
+
+def clarify(kind: str, concept: str, action: str, parts: Sequence[tuple[str, str | None]]) -> str:
+    """'what do you mean?' while the agent asks about a demonstration: what the question asks,
+    each of its parts in plain words (`parts`: (statement, another way to say it or None)), and
+    how to answer. `kind` is the question's: 'pattern' (one thing), 'group' (several at once)
+    or 'which' (which of them is wrong)."""
+    concept = words(concept)
+    if kind == "pattern" or len(parts) == 1:
+        text, other = parts[0]
+        return (f"I mean: whenever I {action}, should it be so that {text}?" + (f" That is, {other}." if other else "")
+                + f" I saw it in what you showed me, but I don't know yet whether it matters for {concept} or just "
+                "happened that time. Say yes or no, or 'I don't know' if you can't tell.")
+    listed = "; ".join(f"{k}) {_part(t, g)}" for k, (t, g) in enumerate(parts, start=1))
+    if kind == "which":
+        return (f"You said that not all of what I said about {concept} is right. These are the parts: {listed}. "
+                "Tell me which are wrong by their numbers, like '2' or '1 and 3', or in your own words, like 'it "
+                "does not stay put'. Say 'I don't know' and I will ask about each part on its own.")
+    return (f"I think {concept} means {len(parts)} things together: {listed}. I saw each of them in what you "
+            f"showed me, but I don't know yet whether they matter or just happened that time. Say yes if every "
+            f"one of them should be so whenever I {action}. If any is wrong, say no and I will ask you which. Say "
+            "'I don't know' and I will ask about each part on its own.")
+
+
+def clarify_nothing(state: str, action: str | None = None) -> str:
+    """'what do you mean?' when no question is under way."""
+    if state in ("await_demo", "recording"):
+        how = f"how to {action}" if action else "this action"
+        return (f"I mean: I don't know {how} yet, so I'd like you to show me once; then I'll ask a few questions "
+                "and try it myself. Say 'help' to hear the three ways to show me.")
+    return "I haven't asked you anything. Ask me to move a block, like 'move the red block around the green block'."
+
+
 def intro() -> str:
     """What `showme chat` prints on start: what the person can do, in one short paragraph."""
     return ("Talk to me in plain English. Ask me to move a block, like 'move the red block around the green "

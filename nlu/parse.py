@@ -36,7 +36,7 @@ EXPECTS = ("utterance", "yes_no", "demonstration", "none")
 """The dialogue's expectation, as in dialogue/turn's `expects` (DESIGN.md section 5)."""
 
 COMMAND_KINDS = lx.COMMAND_KINDS
-"""cancel, again, enough, forget, explain, list, done, help, greet, scene, recap."""
+"""cancel, again, enough, forget, explain, list, done, help, greet, scene, recap, clarify."""
 
 
 class ParseError(ValueError):
@@ -433,6 +433,8 @@ class Parser:
                     if arg in ("it", "that", "this", "them"):
                         if kind == "forget":
                             return Command("cancel", text=text)
+                        if kind == "explain":  # "what does that mean?": what the agent just said
+                            return Command("clarify", text=text)
                         arg_concept = None
                     else:
                         arg_concept = self.concept_of(arg)

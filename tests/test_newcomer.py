@@ -55,6 +55,20 @@ def test_help_while_answering_says_how_to_answer(make_session):
     assert "Answer yes or no" in texts[0] and "that's enough" in texts[0] and texts[-1] == first
 
 
+def test_what_do_you_mean_says_the_question_another_way(make_session):
+    s = make_session()
+    say(s, "push the red block toward the blue one")
+    texts = say(s, "what do you mean?")
+    assert texts[0].startswith("I mean: I don't know how to slide the red block toward the blue block yet")
+    assert texts[-1] == "Can you show me what toward means?"
+    *_, question = say(s, "move it to the west of the blue block", "move it next to the blue block", "done")
+    for line in ("what do you mean?", "huh?", "what does that mean?"):
+        texts = say(s, line)
+        assert texts[0].startswith("I mean: whenever I slide the red block toward the blue block, should it be so "
+                                   "that ") and "Say yes or no" in texts[0], texts
+        assert not INTERNAL.search(texts[0]) and texts[-1] == question and s.state is State.VERIFYING
+
+
 def test_the_scene_in_words(make_session):
     s = make_session()
     (text,) = say(s, "what blocks are there?")

@@ -233,6 +233,10 @@ COMMANDS = [
     ("what blocks are there?", "scene", None, None),
     ("What do you see?", "scene", None, None),
     ("what did you do?", "recap", None, None),
+    ("what do you mean?", "clarify", None, None),
+    ("what does that mean", "clarify", None, None),
+    ("huh?", "clarify", None, None),
+    ("I don't understand the question", "clarify", None, None),
 ]
 
 
