@@ -223,6 +223,8 @@ class Session:
         """What the performer returned for the latest performance (plan, execution, check), or None."""
         self.n_performed = 0
         """Performances so far."""
+        self.n_looked = 0
+        """How many times the person asked what the agent sees (a chat draws the scene each time)."""
 
     # --- the machine ------------------------------------------------------------------------
 
@@ -363,6 +365,7 @@ class Session:
             return True
         if cmd.kind == "scene":
             out.say(self._scene_words(cmd.ref), Act.INFORM, Expects.NONE)
+            self.n_looked += 1
             self._reprompt(out)
             return True
         if cmd.kind == "recap":
@@ -379,6 +382,11 @@ class Session:
         """The blocks as they stand now: where the typed moves so far put them, during a typed demonstration."""
         at = self.typist.positions if self.typist is not None and self.typist.slides else {}
         return [Seen(b.id, b.colour, *(at.get(b.id, b.position))) for b in self.scene.objects]
+
+    def scene_now(self) -> Scene:
+        """The scene with the blocks where they stand now (during typed moves, where the moves put them)."""
+        at = {o.id: (o.x, o.y) for o in self._seen()}
+        return self.scene.with_objects([dataclasses.replace(b, position=at[b.id]) for b in self.scene.objects])
 
     def _scene_words(self, ref: RefExpr | None) -> str:
         """'what blocks are there?', 'where is the red block?'."""
@@ -426,6 +434,8 @@ class Session:
         if self.state is State.VERIFYING and self.current is not None and self.pending is not None:
             return question(self.current.pattern, names_for(self.pending.binding))
         if self.state in (State.AWAIT_DEMO, State.RECORDING) and self.pending is not None:
+            if self.typist is not None and self.typist.slides:  # in the middle of typed moves: go on
+                return replies.next_move(len(self.typist.slides))
             return replies.ask_demo(self.pending.concept)
         return "What would you like me to do?"
 

@@ -124,6 +124,12 @@ def demo_unusable(reason: str) -> str:
     return f"I cannot use that demonstration: {reason}. Can you show me again?"
 
 
+def next_move(n_moves: int) -> str:
+    """What the agent waits for in the middle of typed moves."""
+    return (f"Go on with the next move ({n_moves} move{'s' if n_moves != 1 else ''} so far), or say 'done' when "
+            "you have finished.")
+
+
 def demo_step_ok(n_moves: int, said: Sequence[str] = ()) -> str:
     """Acknowledge the typed moves of one line, saying what each did (so a default distance
     is heard, never silent): 'OK, the red block slides 2 blocks west (1 move so far). ...'."""

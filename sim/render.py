@@ -71,11 +71,17 @@ def _track(source: Any, table_size: tuple[float, float] | None) -> _Track:
         return _Track(source.t, source.pos, yaw, source.objects,
                       tuple(guess_colour(o, i) for i, o in enumerate(source.objects)),
                       (source.block_size,) * n_objects, table_size)
+    if isinstance(source, Scene):  # the blocks as they stand: one frame
+        blocks = source.objects
+        return _Track(np.zeros(1), np.array([[b.position for b in blocks]], dtype=float).reshape(1, len(blocks), 2),
+                      np.array([[b.yaw for b in blocks]], dtype=float).reshape(1, len(blocks)),
+                      tuple(b.id for b in blocks), tuple(b.colour for b in blocks), tuple(b.size for b in blocks),
+                      table_size or tuple(source.table.size))
     needed = ("t", "pos", "yaw", "objects", "colours", "sizes", "table_size")
     if all(hasattr(source, name) for name in needed):  # sim.executor.Execution
         return _Track(np.asarray(source.t), np.asarray(source.pos), np.asarray(source.yaw), tuple(source.objects),
                       tuple(source.colours), tuple(source.sizes), table_size or tuple(source.table_size))
-    raise RenderError(f"cannot draw a {type(source).__name__}: give a Demonstration or an Execution")
+    raise RenderError(f"cannot draw a {type(source).__name__}: give a Demonstration, an Execution or a Scene")
 
 
 def _rgb(colour: str) -> tuple[float, float, float]:
@@ -152,14 +158,15 @@ def _draw_table_view(ax, track: _Track, title: str | None) -> None:
             _arrows(ax, path, rgb, edge)
             label = f"{obj} (path {length * 100:.0f} cm)"
         else:
-            label = f"{obj} (static)"
+            label = obj if path.shape[0] == 1 else f"{obj} (static)"  # one frame: a scene as it stands
         _square(ax, end[0], end[1], track.yaw[-1, j], size, facecolor=rgb, edgecolor=edge, lw=1.5, zorder=4)
         ax.text(end[0], end[1] + 0.75 * size, obj, ha="center", va="bottom", fontsize=8, zorder=7,
                     path_effects=[path_effects.withStroke(linewidth=2.5, foreground="white")])
         handles.append(Line2D([], [], color=rgb, lw=2.5 if moved else 6, marker=None if moved else "s",
                               markersize=8, markeredgecolor=edge, ls="-" if moved else "none", label=label))
-    handles.append(Patch(facecolor="white", edgecolor="black", ls="--", label="start"))
-    handles.append(Patch(facecolor="grey", edgecolor="black", label="end"))
+    if pos.shape[0] > 1:  # a scene as it stands has no start and end
+        handles.append(Patch(facecolor="white", edgecolor="black", ls="--", label="start"))
+        handles.append(Patch(facecolor="grey", edgecolor="black", label="end"))
     ax.set_xlim(*xlim)
     ax.set_ylim(*ylim)
     ax.set_aspect("equal", adjustable="box")
@@ -168,7 +175,7 @@ def _draw_table_view(ax, track: _Track, title: str | None) -> None:
     ax.grid(True, color="#dddddd", lw=0.6, zorder=-1)
     ax.set_axisbelow(True)
     _scale_bar(ax, xlim, ylim)
-    if track.t.size:
+    if track.t.size > 1:
         ax.text(0.99, 0.01, f"{track.t.shape[0]} frames, {float(track.t[-1] - track.t[0]):.2f} s",
                 transform=ax.transAxes, ha="right", va="bottom", fontsize=7, color="#555555")
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)

@@ -77,7 +77,7 @@ def test_chat_sim_says_what_to_do_and_the_scene_and_shows_pictures_where_it_can(
 
     script = tmp_path / "script.txt"
     script.write_text("hello\nmove the red block around the green block\nmove it to the east of the green block\n"
-                      "now to its north\nnow to its west\nnow to its south\ndone\ncancel\n")
+                      "now to its north\nnow to its west\nnow to its south\ndone\ncancel\nwhere is the red block?\n")
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     out = subprocess.run([SHOWME, "chat", "--sim", "--show", "--pictures", str(tmp_path / "pics"),
                           "--store", str(tmp_path / "c.db"), "--script", str(script)],
@@ -86,7 +86,11 @@ def test_chat_sim_says_what_to_do_and_the_scene_and_shows_pictures_where_it_can(
     first, scene = out.stdout.splitlines()[:2]
     assert first.startswith("Talk to me in plain English.") and "/demo FILE" in first and "/record" in first
     assert scene.startswith("I see three blocks: a red, a green and a blue one.")
-    picture = tmp_path / "pics" / "01-demonstration.png"
+    table = tmp_path / "pics" / "01-scene.png"  # the scene, drawn with its words
+    assert out.stdout.splitlines()[2] == f"chat: picture of the scene: {table}"
+    picture = tmp_path / "pics" / "02-demonstration.png"
     assert f"chat: picture of the demonstration: {picture}" in out.stdout
     assert f"chat: no display here: the picture is {picture.resolve()}" in out.stdout
-    assert picture.exists()
+    assert picture.exists() and table.exists()
+    # "where is the red block?" draws the table too
+    assert f"chat: picture of the scene: {tmp_path / 'pics' / '03-scene.png'}" in out.stdout

@@ -86,6 +86,7 @@ def test_the_scene_during_typed_moves_is_where_the_moves_put_the_blocks(make_ses
     say(s, "push the red block toward the blue one", "move it 2 blocks to the left", "move it next to the blue block")
     texts = say(s, "where is the red block?")
     assert texts[0] == "The red block is at the back on the right, right next to the blue block, on its west side."
+    assert texts[-1] == "Go on with the next move (2 moves so far), or say 'done' when you have finished."
     assert s.state is State.RECORDING
 
 

@@ -64,16 +64,17 @@ class Pictures:
         self.n = 0
         self._demos = 0
         self._performed = 0
+        self._looked = 0
         self.written: list[Path] = []
 
-    def _draw(self, what: Any, kind: str, title: str) -> Path | None:
+    def _draw(self, what: Any, kind: str, title: str, table_size: tuple[float, float] | None = None) -> Path | None:
         from sim.render import render_png
 
         self.n += 1
         self.folder.mkdir(parents=True, exist_ok=True)
         path = self.folder / f"{self.n:02d}-{kind}.png"
         try:
-            render_png(path, what, title=title)
+            render_png(path, what, title=title, table_size=table_size)
         except Exception as err:  # a picture is a courtesy: the conversation goes on without it
             print(f"chat: no picture of the {kind}: {err}", file=self.out, flush=True)
             return None
@@ -88,11 +89,16 @@ class Pictures:
         session = self.session_of(client.sid) if self.session_of is not None else None
         if session is None:
             return
+        if session.n_looked > self._looked:
+            self._looked = session.n_looked
+            self.scene(session)
         if session.n_demos > self._demos and session.last_demo is not None:
             self._demos = session.n_demos
             pending = session.pending
             word = pending.concept.replace("_", " ") if pending is not None else "it"
-            self._draw(session.last_demo, "demonstration", f"your demonstration of \"{word}\"")
+            typed = session.last_demo.source.startswith("typed")  # drawn on the table it was typed on
+            self._draw(session.last_demo, "demonstration", f"your demonstration of \"{word}\"",
+                       tuple(session.scene.table.size) if typed else None)
         if session.n_performed > self._performed:
             self._performed = session.n_performed
             result = session.last_result
@@ -102,6 +108,10 @@ class Pictures:
                 word = done.concept.replace("_", " ") if done is not None else "it"
                 verdict = "checked" if getattr(result, "ok", False) else "not matched"
                 self._draw(execution, "performance", f"the robot performs \"{word}\" in a new scene ({verdict})")
+
+    def scene(self, session: Any) -> Path | None:
+        """The table as the agent sees it now (at the start, and on 'what blocks are there?')."""
+        return self._draw(session.scene_now(), "scene", "the table as I see it (north, the back, is up)")
 
     def sent(self, demo: Demonstration) -> None:
         """A recording the chat sent (/demo, /record), when no embedded session draws it."""
@@ -240,17 +250,20 @@ def chat(lines: Iterable[str], out: IO[str] = sys.stdout, *, config: zenoh.Confi
         drawer = None if pictures is None else Pictures(pictures, out, show=show,
                                                          session_of=sessions.get if sessions is not None else None)
         if intro:
-            _intro(out, sessions.get(conversation.sid) if sessions is not None else None)
+            _intro(out, sessions.get(conversation.sid) if sessions is not None else None, drawer)
         return converse(conversation, lines, out, echo=echo, player=player, pictures=drawer)
 
 
-def _intro(out: IO[str], session: Any) -> None:
-    """What the person can do (one short paragraph) and, when the agent is here, the scene in words."""
+def _intro(out: IO[str], session: Any, pictures: Pictures | None = None) -> None:
+    """What the person can do (one short paragraph) and, when the agent is here, the scene in
+    words (and, with `pictures`, drawn)."""
     from nlg.replies import intro
 
     print(intro(), file=out, flush=True)
     if session is not None:
         print(session._scene_words(None), file=out, flush=True)
+        if pictures is not None:
+            pictures.scene(session)
     print("", file=out, flush=True)
 
 
