@@ -336,14 +336,21 @@ def _three_ways(names: Mapping[str, str]) -> str:
 ROLE_THEME = "the moving block"
 
 
-def help_text(state: str, names: Mapping[str, str], concept: str | None = None) -> str:
-    """'help', '/help', 'how do I show you?': what the person can do now, with examples."""
+def help_text(state: str, names: Mapping[str, str], concept: str | None = None, asking: str = "pattern") -> str:
+    """'help', '/help', 'how do I show you?': what the person can do now, with examples
+    (`asking`, while verifying: the question's kind, 'pattern', 'group' or 'which')."""
     if state in ("await_demo", "recording"):
         return f"{_three_ways(names)} Say 'cancel' to stop."
     if state == "verifying":
-        return ("I am asking about the demonstration you gave me, to learn what matters in it. Answer yes or no "
-                "(or 'I don't know'), as you meant it; say 'that's enough' when you want me to stop asking and "
-                "try it myself.")
+        how = {"group": "When I say several things at once, answer yes if all of them are right, or no, and I "
+                        "will ask which part is wrong (you can also say it straight away, like 'no, the distance "
+                        "changes').",
+               "which": "Now tell me which parts are wrong, by their numbers ('2', '1 and 3', 'the last one') or in "
+                        "your words; 'none' if they are all right after all, 'I don't know' to go through them one "
+                        "at a time."}.get(asking, "Answer yes or no (or 'I don't know'), as you meant it.")
+        return ("I am asking about the demonstration you gave me, to learn what matters in it. "
+                f"{how} Say 'what do you mean?' to hear the question another way, and 'that's enough' when you "
+                "want me to stop asking and try it myself.")
     return ("Ask me to move a block, like 'move the red block around the green block' or 'push the blue block "
             "toward the green one'. If I don't know how yet, I'll ask you to show me, then ask a few yes or no "
             f"questions and try it myself in a new arrangement of the blocks. {_three_ways(names)} You can also "

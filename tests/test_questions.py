@@ -37,6 +37,11 @@ DOCS = Path(__file__).resolve().parent.parent / "docs" / "questions.md"
     # the other block's motion is said with that block as the subject
     (Pattern("initial", "qtc_c2", TL, "=", "-"), "Is the green block moving toward the red block at the start?"),
     (Pattern("step", "mos", ("theme",), "="), "Is the red block either moving the whole time or stationary the whole time?"),
+    # a value other than one is the values it admits, one or the other (never "and": a block cannot do both)
+    (Pattern("initial", "qtc_c1", TL, "!=", "-"),
+     "Is the red block keeping its distance from or moving away from the green block at the start?"),
+    (Pattern("always", "turn", ("theme",), "!=", "0"), "Is the red block always turning clockwise or turning "
+     "counterclockwise?"),
     (Pattern("step", "align", ("landmark", "theme"), "="),
      "Is the green block either straight out from a side of the red block the whole time or off a corner of it "
      "the whole time?"),
@@ -133,6 +138,12 @@ def test_questions_the_docs_show_every_form_as_asked():
         if form.never is None:
             picture = DOCS.parent / "questions" / f"{form.yes}--{form.no}.png"
             assert picture.exists() and f"questions/{picture.name}" in text, picture
+    # the grouped question and its follow-up, as asked now
+    from nlg.questions import group_question, which_part
+
+    paper = [Pattern("always", "mos", ("landmark",), "=", "s"), Pattern("always", "mos", ("theme",), "=", "m"),
+             Pattern("step", "qdc", TL, "="), Pattern("step", "qtc_c3", TL, "=")]
+    assert f"> {group_question(paper, NAMES, 'around')}" in text and f"> {which_part(paper, NAMES)}" in text
 
 
 def test_questions_noun_phrases_for_colours_and_names():

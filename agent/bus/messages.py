@@ -122,8 +122,21 @@ class DialogueInput:
 
 
 @dataclass(frozen=True, slots=True)
+class PatternRef:
+    """A pattern (DESIGN.md section 2): one part of a grouped question."""
+
+    template: str
+    feature: str
+    roles: tuple[str, ...]
+    op: str
+    value: str | None = None
+
+
+@dataclass(frozen=True, slots=True)
 class Question:
-    """The pattern a yes/no question asks about (DESIGN.md section 2; docs/api.md, "The question object")."""
+    """The pattern a yes/no question asks about (DESIGN.md section 2; docs/api.md, "The question object").
+    A grouped question asks about several at once: its fields are the first part's, and `patterns`
+    and `parts` list every part."""
 
     template: str
     """initial (the first frame), final (the last), always (every frame), step (every frame and the
@@ -141,12 +154,23 @@ class Question:
     binding: dict[str, str]
     """The request's roles to block ids."""
     confidence: float
-    """q(p), the paper's confidence that the pattern holds, in [0, 1]."""
+    """q(p), the paper's confidence that the pattern holds, in [0, 1] (of a grouped question: the least of its parts')."""
+    kind: str = "pattern"
+    """pattern: a yes/no question about the one pattern above. group: "So around means: A, B and C. Is
+    that right?", yes confirms every part, no is followed by a question of kind which. which: "Which part
+    is wrong?", answered by the parts' numbers or order ("the second", "2 and 4", "the last two") or in
+    words that name one part; "I don't know" has the agent ask the parts one by one."""
+    patterns: tuple[PatternRef, ...] = ()
+    """Of a group or which question: every part, in order."""
+    parts: tuple[str, ...] = ()
+    """Of a group or which question: every part in plain English, in order (as the question says them)."""
 
     RANGES: ClassVar[Mapping[str, tuple[float, float | None]]] = {"confidence": (0.0, 1.0)}
 
     def __post_init__(self) -> None:
         check_ranges(self)
+        if self.kind not in ("pattern", "group", "which"):
+            raise ValueError(f"kind must be pattern, group or which, got {self.kind!r}")
 
 
 @dataclass(frozen=True, slots=True)
