@@ -286,8 +286,8 @@ _START_END: Mapping[tuple[str, str], tuple[str, str, str]] = {
 
 _GLOSS: Mapping[tuple[str, str, str], str] = {
     ("step", "mos", "="): "{x} never stops and starts again: it keeps going from start to end, or it stays put",
-    ("step", "qdc", "="): "{x} stays in one band of distance from {y} all along: right next to it (up to 1.2 blocks), "
-                          "1.2 to 3 blocks, 3 to 6 blocks, or more than 6 blocks away",
+    ("step", "qdc", "="): "{x} stays in one band of distance from {y} all along: up to 1.2 blocks, 1.2 to 3 blocks, "
+                          "3 to 6 blocks, or more than 6 blocks away",
     ("step", "qdc", ">="): "{x} may come closer to {y} or keep its distance, but it never goes farther away",
     ("step", "qdc", "<="): "{x} may go farther from {y} or keep its distance, but it never comes closer",
     ("step", "cardir", "="): "if {x} starts north of {y}, it is still north of it at the end, and the same for "
