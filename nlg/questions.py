@@ -372,12 +372,10 @@ def statement(p: Pattern, names: Mapping[str, str], negative: bool = False) -> s
 def summary(patterns: list[Pattern], names: Mapping[str, str]) -> str:
     """The patterns as one sentence, each subject named once: 'the green block is always
     stationary, and the red block is always moving and is always about the same distance
-    from the green block'; when a part lists alternatives of its own ('moving toward it,
-    keeping its distance, or moving away'), the parts are said one by one, between semicolons."""
-    texts = [statement(p, names) for p in patterns]
-    if len(texts) > 1 and any("," in t or ":" in t for t in texts):
-        # a part that lists alternatives itself cannot share commas with the others: one part each
-        return "; ".join(texts[:-1]) + "; and " + texts[-1]
+    from the green block'. A part that lists alternatives of its own ('keeps doing one thing
+    the whole time: moving toward it, keeping its distance, or moving away') comes last among
+    its subject's, so that its commas end the list instead of running into the next part; a
+    subject after such a list follows a semicolon."""
     groups: list[tuple[str, list[str]]] = []
     for p in patterns:
         subject = clause(p, names).subject
@@ -387,7 +385,18 @@ def summary(patterns: list[Pattern], names: Mapping[str, str]) -> str:
             groups[-1][1].append(rest)
         else:
             groups.append((subject, [rest]))
-    return ", and ".join(f"{subject} {_join(preds, 'and')}" for subject, preds in groups)
+    out = ""
+    for k, (subject, preds) in enumerate(groups):
+        preds = sorted(preds, key=_lists)  # stable: the plain parts first, in their order
+        if k:
+            out += "; and " if _lists(groups[k - 1][1]) else ", and "
+        out += f"{subject} {_join(preds, 'and')}"
+    return out
+
+
+def _lists(text: str | list[str]) -> bool:
+    """Whether a part (or any of several) has commas or a colon of its own."""
+    return any(_lists(t) for t in text) if isinstance(text, list) else ("," in text or ":" in text)
 
 
 def group_question(patterns: list[Pattern], names: Mapping[str, str], concept: str | None = None) -> str:

@@ -149,3 +149,19 @@ def test_questions_the_docs_show_every_form_as_asked():
 def test_questions_noun_phrases_for_colours_and_names():
     assert noun_phrase("red") == "the red block"
     assert noun_phrase("stella_artois") == "the stella artois block"
+
+
+def test_a_grouped_question_ends_a_part_that_lists_alternatives_of_its_own():
+    """'keeps doing one thing: toward, keeping its distance, or away' comes last among its
+    subject's parts: its commas must not run into the next part."""
+    from nlg.questions import group_question
+
+    parts = [Pattern("always", "mos", ("landmark",), "=", "s"), Pattern("always", "mos", ("theme",), "=", "m"),
+             Pattern("step", "qtc_c1", TL, "="), Pattern("step", "move_dir", ("theme",), "=")]
+    assert group_question(parts, NAMES, "toward") == (
+        "So toward means: the green block is always stationary, and the red block is always moving, always moves "
+        "in one direction and keeps doing one thing the whole time: moving toward the green block, keeping its "
+        "distance from it, or moving away from it. Is that right?")
+    assert group_question(parts[2:3] + parts[:1], NAMES).startswith(
+        "So: the red block keeps doing one thing the whole time: moving toward the green block, keeping its "
+        "distance from it, or moving away from it; and the green block is always stationary.")
