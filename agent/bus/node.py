@@ -53,6 +53,25 @@ class RemoteError(Exception):
         """The peer's details."""
 
 
+def stop_on_sigterm(stop: threading.Event | None = None) -> threading.Event:
+    """An Event that SIGTERM sets (handler installed when called on the main thread): a service's stop."""
+    import signal
+
+    stop = stop or threading.Event()
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    return stop
+
+
+def wait_for_stop(stop: threading.Event) -> None:
+    """Block until `stop` is set or Ctrl-C: the main loop of a `showme` service."""
+    try:
+        while not stop.wait(0.5):
+            pass
+    except KeyboardInterrupt:
+        pass
+
+
 def wait_until(pred: Callable[[], Any], timeout_s: float = 5.0, what: str = "a condition", poll_s: float = 0.005) -> Any:
     """Poll `pred` until it returns something truthy (returned); TimeoutError naming `what` past the deadline."""
     deadline = time.monotonic() + timeout_s
@@ -158,10 +177,14 @@ class Server:
         self.n_handled = 0
         """Queries answered so far (replies or error replies)."""
 
-    def add(self, key: str, handle: Handler, *, max_bytes: int = MAX_BYTES) -> None:
-        """Serve `key` with `handle`; may be called before or after __enter__."""
+    def add(self, key: str, handle: Handler, *, max_bytes: int = MAX_BYTES, complete: bool = True) -> None:
+        """Serve `key` with `handle`; may be called before or after __enter__.
+
+        `complete=False` when several peers serve the key and decide among themselves which one
+        answers (dialogue/start with several agents): zenoh then sends a query to all of them
+        instead of the nearest one; a handler that returns [] sends no reply."""
         entry = _Entry(key=key, handle=handle, max_bytes=max_bytes)
-        entry.queryable = self.session.declare_queryable(key, complete=True)
+        entry.queryable = self.session.declare_queryable(key, complete=complete)
         entry.thread = threading.Thread(target=self._forward, args=(entry,), name=f"{self.name}:{key}", daemon=True)
         self._entries.append(entry)
         entry.thread.start()
