@@ -33,7 +33,7 @@ from agent.dialogue import Act, Event, Expects, InvalidTransition, State, next_s
 from agent.typed import Slide, Square, Typist, TypedMoveError, beside
 from nlg import replies
 from nlg.explain import Seen, motion_words, scene_words, summary, where
-from nlg.questions import group_question, names_for, noun_phrase, question, statement, which_part
+from nlg.questions import gloss, group_question, names_for, noun_phrase, question, statement, which_part
 from nlu import lexicon as lx
 from nlu.answers import Answer
 from nlu.parse import Command, Move, Request, Unknown
@@ -237,6 +237,8 @@ class Session:
         """What the performer returned for the latest performance (plan, execution, check), or None."""
         self.n_performed = 0
         """Performances so far."""
+        self.n_looked = 0
+        """How many times the person asked what the agent sees (a chat draws the scene each time)."""
 
     # --- the machine ------------------------------------------------------------------------
 
@@ -379,8 +381,10 @@ class Session:
             return True
         if cmd.kind == "help":
             pending = self.pending
+            asking = ("which" if self.which else "group") if self.group else "pattern"
             out.say(replies.help_text(self.state.value, self._example_names(),
-                                      pending.concept if pending is not None else None), Act.INFORM, Expects.NONE)
+                                      pending.concept if pending is not None else None, asking),
+                    Act.INFORM, Expects.NONE)
             self._reprompt(out)
             return True
         if cmd.kind == "greet":
@@ -389,10 +393,15 @@ class Session:
             return True
         if cmd.kind == "scene":
             out.say(self._scene_words(cmd.ref), Act.INFORM, Expects.NONE)
+            self.n_looked += 1
             self._reprompt(out)
             return True
         if cmd.kind == "recap":
             out.say(self._recap(), Act.EXPLAIN, Expects.NONE)
+            self._reprompt(out)
+            return True
+        if cmd.kind == "clarify":
+            out.say(self._clarify(), Act.EXPLAIN, Expects.NONE)
             self._reprompt(out)
             return True
         return False
@@ -401,6 +410,11 @@ class Session:
         """The blocks as they stand now: where the typed moves so far put them, during a typed demonstration."""
         at = self.typist.positions if self.typist is not None and self.typist.slides else {}
         return [Seen(b.id, b.colour, *(at.get(b.id, b.position))) for b in self.scene.objects]
+
+    def scene_now(self) -> Scene:
+        """The scene with the blocks where they stand now (during typed moves, where the moves put them)."""
+        at = {o.id: (o.x, o.y) for o in self._seen()}
+        return self.scene.with_objects([dataclasses.replace(b, position=at[b.id]) for b in self.scene.objects])
 
     def _scene_words(self, ref: RefExpr | None) -> str:
         """'what blocks are there?', 'where is the red block?'."""
@@ -434,10 +448,23 @@ class Session:
         return replies.recap(action, bool(getattr(result, "ok", False)), str(getattr(result, "message", "") or ""),
                              motion, done.concept, acted=execution is not None)
 
+    def _clarify(self) -> str:
+        """'what do you mean?': the question under way in plain words, part by part, and how to answer it."""
+        if self.state is not State.VERIFYING or self.current is None or self.pending is None:
+            action = self._action(self.pending) if self.pending is not None else None
+            return replies.clarify_nothing(self.state.value, action)
+        names = names_for(self.pending.binding)
+        patterns = [m.pattern for m in self.group] if self.group else [self.current.pattern]
+        kind = ("which" if self.which else "group") if self.group else "pattern"
+        parts = [(statement(p, names), gloss(p, names)) for p in patterns]
+        return replies.clarify(kind, self.pending.concept, self._action(self.pending), parts)
+
     def _prompt_text(self) -> str:
         if self.state is State.VERIFYING and self.current is not None and self.pending is not None:
             return self._question()[0]
         if self.state in (State.AWAIT_DEMO, State.RECORDING) and self.pending is not None:
+            if self.typist is not None and self.typist.slides:  # in the middle of typed moves: go on
+                return replies.next_move(len(self.typist.slides))
             return replies.ask_demo(self.pending.concept)
         return "What would you like me to do?"
 

@@ -51,8 +51,54 @@ def test_help_while_answering_says_how_to_answer(make_session):
     s = make_session()
     s.handle_text("move the red block around the green block")
     first = s.handle_demo(synthetic.around(wobble=0.25)).texts[-1]
+    assert first.startswith("So around means: ") and first.endswith(" Is that right?")  # several parts at once
     texts = say(s, "help")
-    assert "Answer yes or no" in texts[0] and "that's enough" in texts[0] and texts[-1] == first
+    assert "answer yes if all of them are right, or no" in texts[0] and "that's enough" in texts[0] \
+        and "'what do you mean?'" in texts[0] and texts[-1] == first
+    which = say(s, "no")[-1]
+    assert which.startswith("Which part is wrong? 1: ")
+    texts = say(s, "help")
+    assert "tell me which parts are wrong, by their numbers" in texts[0] and texts[-1] == which
+
+
+def test_what_do_you_mean_on_a_grouped_question_says_each_part_in_plain_words(make_session):
+    from agent.core import synthetic
+
+    s = make_session()
+    s.handle_text("move the red block around the green block")
+    reply = s.handle_demo(synthetic.around(wobble=0.25))
+    q = reply.acts[-1].question
+    assert q["kind"] == "group"
+    text, again = say(s, "what do you mean?")
+    n = len(q["parts"])
+    assert text.startswith(f"I think around means {n} things together: 1) {q['parts'][0]}")
+    assert all(f"{k}) {part}" in text for k, part in enumerate(q["parts"], start=1))
+    # a wording that needs a moment's thought is said another way too
+    assert "(that is, seen from the green block, the red block sweeps one way only" in text
+    assert "whenever I slide the red block around the green block" in text and "say no and I will ask you which" in text
+    assert not INTERNAL.search(text) and again == reply.texts[-1]
+    say(s, "no")
+    text, again = say(s, "huh?")
+    assert text.startswith("You said that not all of what I said about around is right. These are the parts: 1) ")
+    assert "by their numbers, like '2' or '1 and 3'" in text and again.startswith("Which part is wrong?")
+    say(s, "the second")
+    assert s.state is State.VERIFYING or s.state is State.IDLE
+
+
+def test_what_do_you_mean_says_the_question_another_way(make_session):
+    s = make_session()
+    say(s, "push the red block toward the blue one")
+    texts = say(s, "what do you mean?")
+    assert texts[0].startswith("I mean: I don't know how to slide the red block toward the blue block yet")
+    assert texts[-1] == "Can you show me what toward means?"
+    say(s, "move it to the west of the blue block", "move it next to the blue block", "done")
+    *_, question = say(s, "no", "I don't know")  # not knowing which part: asked one at a time
+    assert s.current is not None and not s.group
+    for line in ("what do you mean?", "huh?", "what does that mean?"):
+        texts = say(s, line)
+        assert texts[0].startswith("I mean: whenever I slide the red block toward the blue block, should it be so "
+                                   "that ") and "Say yes or no" in texts[0], texts
+        assert not INTERNAL.search(texts[0]) and texts[-1] == question and s.state is State.VERIFYING
 
 
 def test_the_scene_in_words(make_session):
@@ -72,6 +118,7 @@ def test_the_scene_during_typed_moves_is_where_the_moves_put_the_blocks(make_ses
     say(s, "push the red block toward the blue one", "move it 2 blocks to the left", "move it next to the blue block")
     texts = say(s, "where is the red block?")
     assert texts[0] == "The red block is at the back on the right, right next to the blue block, on its west side."
+    assert texts[-1] == "Go on with the next move (2 moves so far), or say 'done' when you have finished."
     assert s.state is State.RECORDING
 
 
@@ -196,18 +243,9 @@ def lesson(s, lines, teacher_for):
 TRANSCRIPTS = {**ISSUE, **NEWCOMERS}
 
 
-PLANNER_SHORT = {
-    "next to, put": "issue 9 (planner): from the chat scene's diagonal start the typed move goes 45 degrees round "
-                    "the blue block (its southwest to its west side), and the planner asks a performance to sweep "
-                    "round the landmark as far as the demonstration did (learner.extent 'sweep'), which the "
-                    "confirmed 'stays on the same side' and 'moves in one direction' forbid: no complete plan "
-                    "(with a recording's sweep of 0.17 rad the same concept performs in 4 of 4 scenes)",
-}
-"""Lessons whose concept the planner cannot perform yet, and why (reported; the mark goes when it can)."""
 
 
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=PLANNER_SHORT[n], strict=False))
-                                  if n in PLANNER_SHORT else n for n in TRANSCRIPTS])
+@pytest.mark.parametrize("name", list(TRANSCRIPTS))
 def test_a_typed_lesson_ends_with_a_concept_performed_and_checked_in_a_new_scene(name, make_session, performer,
                                                                                  teachers):
     s = make_session(performer=performer)

@@ -37,6 +37,11 @@ DOCS = Path(__file__).resolve().parent.parent / "docs" / "questions.md"
     # the other block's motion is said with that block as the subject
     (Pattern("initial", "qtc_c2", TL, "=", "-"), "Is the green block moving toward the red block at the start?"),
     (Pattern("step", "mos", ("theme",), "="), "Is the red block either moving the whole time or stationary the whole time?"),
+    # a value other than one is the values it admits, one or the other (never "and": a block cannot do both)
+    (Pattern("initial", "qtc_c1", TL, "!=", "-"),
+     "Is the red block keeping its distance from or moving away from the green block at the start?"),
+    (Pattern("always", "turn", ("theme",), "!=", "0"), "Is the red block always turning clockwise or turning "
+     "counterclockwise?"),
     (Pattern("step", "align", ("landmark", "theme"), "="),
      "Is the green block either straight out from a side of the red block the whole time or off a corner of it "
      "the whole time?"),
@@ -133,8 +138,30 @@ def test_questions_the_docs_show_every_form_as_asked():
         if form.never is None:
             picture = DOCS.parent / "questions" / f"{form.yes}--{form.no}.png"
             assert picture.exists() and f"questions/{picture.name}" in text, picture
+    # the grouped question and its follow-up, as asked now
+    from nlg.questions import group_question, which_part
+
+    paper = [Pattern("always", "mos", ("landmark",), "=", "s"), Pattern("always", "mos", ("theme",), "=", "m"),
+             Pattern("step", "qdc", TL, "="), Pattern("step", "qtc_c3", TL, "=")]
+    assert f"> {group_question(paper, NAMES, 'around')}" in text and f"> {which_part(paper, NAMES)}" in text
 
 
 def test_questions_noun_phrases_for_colours_and_names():
     assert noun_phrase("red") == "the red block"
     assert noun_phrase("stella_artois") == "the stella artois block"
+
+
+def test_a_grouped_question_ends_a_part_that_lists_alternatives_of_its_own():
+    """'keeps doing one thing: toward, keeping its distance, or away' comes last among its
+    subject's parts: its commas must not run into the next part."""
+    from nlg.questions import group_question
+
+    parts = [Pattern("always", "mos", ("landmark",), "=", "s"), Pattern("always", "mos", ("theme",), "=", "m"),
+             Pattern("step", "qtc_c1", TL, "="), Pattern("step", "move_dir", ("theme",), "=")]
+    assert group_question(parts, NAMES, "toward") == (
+        "So toward means: the green block is always stationary, and the red block is always moving, always moves "
+        "in one direction and keeps doing one thing the whole time: moving toward the green block, keeping its "
+        "distance from it, or moving away from it. Is that right?")
+    assert group_question(parts[2:3] + parts[:1], NAMES).startswith(
+        "So: the red block keeps doing one thing the whole time: moving toward the green block, keeping its "
+        "distance from it, or moving away from it; and the green block is always stationary.")
