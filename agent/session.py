@@ -33,7 +33,7 @@ from agent.dialogue import Act, Event, Expects, InvalidTransition, State, next_s
 from agent.typed import Slide, Square, Typist, TypedMoveError, beside
 from nlg import replies
 from nlg.explain import Seen, motion_words, scene_words, summary, where
-from nlg.questions import group_question, names_for, noun_phrase, question, statement, which_part
+from nlg.questions import gloss, group_question, names_for, noun_phrase, question, statement, which_part
 from nlu import lexicon as lx
 from nlu.answers import Answer
 from nlu.parse import Command, Move, Request, Unknown
@@ -224,6 +224,11 @@ class Session:
         self.last_landmark: str | None = None
         self.last_mentioned: str | None = None
         self.last_done: _Pending | None = None
+        self.emit: Callable[[Reply], None] | None = None
+        """Set by the transport: what is said before a long step (performing) is handed to it at
+        once instead of with the rest of the reply."""
+        self.may_teach = True
+        """Whether this conversation may add or forget concepts (the secure profile's roles)."""
         self.last_demo: Demonstration | None = None
         """The demonstration of the latest lesson (for pictures: showme chat draws it)."""
         self.n_demos = 0
@@ -232,6 +237,8 @@ class Session:
         """What the performer returned for the latest performance (plan, execution, check), or None."""
         self.n_performed = 0
         """Performances so far."""
+        self.n_looked = 0
+        """How many times the person asked what the agent sees (a chat draws the scene each time)."""
 
     # --- the machine ------------------------------------------------------------------------
 
@@ -252,6 +259,13 @@ class Session:
         reply = out.reply()
         self.n_acts += len(reply.acts)
         return reply
+
+    def _flush(self, out: _Out) -> None:
+        """Hand the acts and transitions so far to `emit` now (the announcement before a performance)."""
+        if self.emit is not None and (out.acts or out.transitions):
+            self.emit(self._finish_reply(out))
+            out.acts.clear()
+            out.transitions.clear()
 
     # --- inputs -----------------------------------------------------------------------------
 
@@ -356,7 +370,9 @@ class Session:
             return True
         if cmd.kind == "forget":
             name = cmd.concept or cmd.arg or ""
-            if name and self.store.forget(name):
+            if not self.may_teach:
+                out.say(replies.not_allowed_to_forget(), Act.INFORM, Expects.NONE)
+            elif name and self.store.forget(name):
                 self.store.update_hierarchy(concept_implies)
                 out.say(replies.forgotten(name), Act.INFORM, Expects.NONE)
             else:
@@ -365,8 +381,10 @@ class Session:
             return True
         if cmd.kind == "help":
             pending = self.pending
+            asking = ("which" if self.which else "group") if self.group else "pattern"
             out.say(replies.help_text(self.state.value, self._example_names(),
-                                      pending.concept if pending is not None else None), Act.INFORM, Expects.NONE)
+                                      pending.concept if pending is not None else None, asking),
+                    Act.INFORM, Expects.NONE)
             self._reprompt(out)
             return True
         if cmd.kind == "greet":
@@ -375,10 +393,15 @@ class Session:
             return True
         if cmd.kind == "scene":
             out.say(self._scene_words(cmd.ref), Act.INFORM, Expects.NONE)
+            self.n_looked += 1
             self._reprompt(out)
             return True
         if cmd.kind == "recap":
             out.say(self._recap(), Act.EXPLAIN, Expects.NONE)
+            self._reprompt(out)
+            return True
+        if cmd.kind == "clarify":
+            out.say(self._clarify(), Act.EXPLAIN, Expects.NONE)
             self._reprompt(out)
             return True
         return False
@@ -387,6 +410,11 @@ class Session:
         """The blocks as they stand now: where the typed moves so far put them, during a typed demonstration."""
         at = self.typist.positions if self.typist is not None and self.typist.slides else {}
         return [Seen(b.id, b.colour, *(at.get(b.id, b.position))) for b in self.scene.objects]
+
+    def scene_now(self) -> Scene:
+        """The scene with the blocks where they stand now (during typed moves, where the moves put them)."""
+        at = {o.id: (o.x, o.y) for o in self._seen()}
+        return self.scene.with_objects([dataclasses.replace(b, position=at[b.id]) for b in self.scene.objects])
 
     def _scene_words(self, ref: RefExpr | None) -> str:
         """'what blocks are there?', 'where is the red block?'."""
@@ -420,10 +448,23 @@ class Session:
         return replies.recap(action, bool(getattr(result, "ok", False)), str(getattr(result, "message", "") or ""),
                              motion, done.concept, acted=execution is not None)
 
+    def _clarify(self) -> str:
+        """'what do you mean?': the question under way in plain words, part by part, and how to answer it."""
+        if self.state is not State.VERIFYING or self.current is None or self.pending is None:
+            action = self._action(self.pending) if self.pending is not None else None
+            return replies.clarify_nothing(self.state.value, action)
+        names = names_for(self.pending.binding)
+        patterns = [m.pattern for m in self.group] if self.group else [self.current.pattern]
+        kind = ("which" if self.which else "group") if self.group else "pattern"
+        parts = [(statement(p, names), gloss(p, names)) for p in patterns]
+        return replies.clarify(kind, self.pending.concept, self._action(self.pending), parts)
+
     def _prompt_text(self) -> str:
         if self.state is State.VERIFYING and self.current is not None and self.pending is not None:
             return self._question()[0]
         if self.state in (State.AWAIT_DEMO, State.RECORDING) and self.pending is not None:
+            if self.typist is not None and self.typist.slides:  # in the middle of typed moves: go on
+                return replies.next_move(len(self.typist.slides))
             return replies.ask_demo(self.pending.concept)
         return "What would you like me to do?"
 
@@ -568,6 +609,10 @@ class Session:
                 return
             self._go(out, Event.KNOWN_CONCEPT)
             self._perform(out, concept)
+            return
+        if not self.may_teach:
+            self.pending = None
+            out.say(replies.not_allowed_to_teach(name), Act.INFORM, Expects.UTTERANCE)
             return
         self.pending.parent = self._parent_of(name)
         self._reset_demo()
@@ -967,6 +1012,7 @@ class Session:
             ok, message = False, ""
         else:
             out.say(replies.confirm_perform(action), Act.PERFORM_START, Expects.NONE)
+            self._flush(out)
             scene = rearranged(self.scene, self.rng)
             result = None
             try:
@@ -992,3 +1038,107 @@ class Session:
         self.group, self.which, self.more_of = [], False, None
         self.answers = []
         self._reset_demo()
+
+    # --- durability -------------------------------------------------------------------------
+
+    def snapshot(self) -> dict[str, Any]:
+        """The conversation as a JSON document (SESSION_SCHEMA): `restore` on another Session, in
+        another process, continues it with the same pending question. The lesson is kept as its
+        demonstrations and answers and rebuilt by mining them again."""
+        lesson = self.lesson
+        return {
+            "schema": SESSION_SCHEMA, "sid": self.sid, "state": self.state.value, "turn": self.turn,
+            "n_acts": self.n_acts, "pending": _pending_json(self.pending), "last_done": _pending_json(self.last_done),
+            "lesson": None if lesson is None else {
+                "demos": [d.to_json() for d in lesson.demos], "roles": list(lesson.roles), "dynamic": lesson.dynamic,
+                "known": [p.to_json() for p in lesson.known], "known_false": self._known_false()},
+            "current": None if self.current is None else self.current.pattern.key,
+            "group": [m.pattern.key for m in self.group], "which": self.which, "more_of": self.more_of,
+            "answers": list(self.answers),
+            "typed": None if self.typist is None else [sl.to_json() for sl in self.typist.slides],
+            "last_mover": self.last_mover, "last_landmark": self.last_landmark, "last_mentioned": self.last_mentioned,
+            "scene": self.scene.to_json(), "rng": self.rng.bit_generator.state, "may_teach": self.may_teach,
+            "n_demos": self.n_demos, "n_performed": self.n_performed,
+        }
+
+    def restore(self, doc: Mapping[str, Any]) -> None:
+        """Continue the conversation of a `snapshot` document (ValueError when it is not one)."""
+        from agent.core.concepts import Pattern
+        from sim.scene import scene_from_json
+
+        if doc.get("schema") != SESSION_SCHEMA:
+            raise ValueError(f"session snapshot schema {doc.get('schema')!r}; this version reads {SESSION_SCHEMA}")
+        self.state = State(doc["state"])
+        self.turn, self.n_acts = int(doc["turn"]), int(doc["n_acts"])
+        self.pending, self.last_done = _pending_of(doc["pending"]), _pending_of(doc["last_done"])
+        self.answers = [dict(a) for a in doc["answers"]]
+        self.scene = scene_from_json(doc["scene"])
+        self.typist = None
+        if doc["typed"] is not None:  # the typed moves again, on the table they started from (agent.typed)
+            self.typist = Typist([Square(b.id, b.position[0], b.position[1], b.yaw, b.size) for b in self.scene.objects],
+                                 self.scene.table.size, self.scene.block_size)
+            for sl in doc["typed"]:
+                self.typist.add(Slide.from_json(sl))
+        self.last_mover, self.last_landmark = doc["last_mover"], doc["last_landmark"]
+        self.last_mentioned = doc["last_mentioned"]
+        self.rng.bit_generator.state = doc["rng"]
+        self.may_teach = bool(doc.get("may_teach", True))
+        self.n_demos, self.n_performed = int(doc.get("n_demos", 0)), int(doc.get("n_performed", 0))
+        self.lesson, self.current, self.group, self.which = None, None, [], False
+        self.more_of = doc.get("more_of")
+        if doc["lesson"] is not None:
+            ld = doc["lesson"]
+            self.lesson = start_lesson([Demonstration.from_json(d) for d in ld["demos"]], tuple(ld["roles"]),
+                                       dynamic=bool(ld["dynamic"]), known=[Pattern.from_json(p) for p in ld["known"]],
+                                       known_false=[Pattern.from_json(p) for p in ld.get("known_false", ())])
+            queue = self.lesson.queue
+            by_key = {m.pattern.key: m.pattern for m in self.lesson.mined}
+            verdicts = {"yes": True, "no": False}
+            for a in self.answers:  # the answers again, in order, as they were given
+                if "patterns" in a:  # a grouped question (and, with `wrong`, which part was wrong)
+                    parts = [by_key[k] for k in a["patterns"]]
+                    wrong = [by_key[k] for k in a.get("wrong", ())]
+                    queue.answer_group(parts, verdicts.get(a["answer"]), wrong=wrong or None)
+                elif a["pattern"] in by_key:
+                    queue.answer(by_key[a["pattern"]], verdicts.get(a["answer"]))
+            self.group = queue.group()
+            self.current = self.group[0] if self.group else queue.peek()
+            self.which = bool(doc.get("which")) and bool(self.group)
+            rebuilt = (None if self.current is None else self.current.pattern.key, [m.pattern.key for m in self.group])
+            if doc["current"] is not None and rebuilt != (doc["current"], list(doc.get("group", ()))):
+                raise ValueError(f"the lesson rebuilt from the snapshot asks {rebuilt!r}, not "
+                                 f"{(doc['current'], doc.get('group'))!r}")
+
+    def _known_false(self) -> list[dict[str, Any]]:
+        """What the lesson under way was told is false before it began (the rejected patterns of the
+        concept a further demonstration is for), as pattern documents."""
+        earlier = self.store.get(self.more_of) if self.more_of else None
+        return [] if earlier is None else [p.to_json() for p in earlier.rejected]
+
+    def prompt(self) -> AgentAct:
+        """What the agent waits for now, as an act (said again when a conversation is resumed)."""
+        if self.state is State.VERIFYING and self.current is not None and self.pending is not None:
+            out = _Out()
+            self._ask(out)
+            return out.acts[-1]
+        act = Act.ASK_DEMO if self.state in (State.AWAIT_DEMO, State.RECORDING) else Act.INFORM
+        return AgentAct(self._prompt_text(), act, self.expects)
+
+
+SESSION_SCHEMA = 1
+"""Version of Session.snapshot documents."""
+
+
+def _pending_json(p: _Pending | None) -> dict[str, Any] | None:
+    if p is None:
+        return None
+    return {"concept": p.concept, "roles": list(p.roles), "binding": dict(p.binding), "verb": p.verb, "path": p.path,
+            "manner": p.manner, "parent": p.parent, "dynamic": p.dynamic, "shape": p.shape}
+
+
+def _pending_of(doc: Mapping[str, Any] | None) -> _Pending | None:
+    if doc is None:
+        return None
+    return _Pending(concept=doc["concept"], roles=tuple(doc["roles"]), binding=dict(doc["binding"]), verb=doc["verb"],
+                    path=doc["path"], manner=doc["manner"], parent=doc["parent"], dynamic=bool(doc["dynamic"]),
+                    shape=doc["shape"])
