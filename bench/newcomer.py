@@ -33,7 +33,6 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from agent import realdata  # noqa: E402
 from agent.app import CHAT_SCENE  # noqa: E402
-from agent.core.concepts import Pattern  # noqa: E402
 from agent.dialogue import State  # noqa: E402
 from agent.perform import perform  # noqa: E402
 from agent.session import Session  # noqa: E402
@@ -82,7 +81,7 @@ def typed_concept(parser, lines, teacher_for, tmp):
         asked = 0
         while s.state is State.VERIFYING:
             asked += 1
-            reply = s.handle_text("yes" if teacher(Pattern.from_json(reply.acts[-1].question)) else "no")
+            reply = s.handle_text(teacher.reply(reply.acts[-1].question))
         return store.get(name), asked, binding, "", s.last_demo
 
 

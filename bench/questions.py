@@ -21,8 +21,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from agent.core.concepts import Pattern  # noqa: E402
 from nlg import question_examples as qe  # noqa: E402
-from nlg.questions import question  # noqa: E402
+from nlg.questions import group_question, question, which_part  # noqa: E402
 
 PANEL_PX = (560, 400)
 """One example's picture (pixels); a form's picture puts the yes and the no example side by side."""
@@ -51,6 +52,42 @@ def _picture(yes: str, no: str, folder: Path, demos: dict) -> Path:
         both = both.quantize(colors=64)
         both.save(out, optimize=True)
     return out
+
+
+GROUP_EXAMPLE = (Pattern("always", "mos", ("landmark",), "=", "s"), Pattern("always", "mos", ("theme",), "=", "m"),
+                 Pattern("step", "qdc", ("theme", "landmark"), "="), Pattern("step", "qtc_c3", ("theme", "landmark"), "="))
+"""The paper's four patterns of 'around', as the agent confirms them in one question."""
+
+
+def _grouped(names: dict, demos: dict, pictures: Path, yes: str = "round_ccw", no: str = "toward_next") -> list:
+    """The grouped question and its follow-up, as the agent asks them, with an example where
+    every part is true and one where some are not ([..., None] when the examples say otherwise)."""
+    truth = {d: [qe.truth(p, demos[d]) for p in GROUP_EXAMPLE] for d in (yes, no)}
+    holds = {d: [qe.is_yes(p, v) for p, v in zip(GROUP_EXAMPLE, truth[d])] for d in (yes, no)}
+    if not all(holds[yes]) or all(holds[no]):
+        print(f"the grouped example: {yes} holds {holds[yes]}, {no} holds {holds[no]}", file=sys.stderr)
+        return [None]
+    pic = _picture(yes, no, pictures, demos)
+    wrong = [str(k) for k, ok in enumerate(holds[no], start=1) if not ok]
+    parts = ", ".join(f"{k}: {v:.0%}" for k, v in enumerate(truth[no], start=1))
+    return [
+        "## Several at once",
+        "",
+        "When several things each decide something and none follows from another, the agent",
+        "confirms them in one question; a no is followed by the numbered parts (the answer names",
+        "the wrong ones: '2', 'the first two', 'the distance', or 'I don't know' to be asked about",
+        "each on its own). Each part is said as in the forms below. For 'around':",
+        "",
+        f"> {group_question(list(GROUP_EXAMPLE), names, 'around')}",
+        "",
+        f"> {which_part(list(GROUP_EXAMPLE), names)}",
+        "",
+        f"Yes: {qe.SCENARIOS[yes].caption} (every part true) No: {qe.SCENARIOS[no].caption} (the parts "
+        f"{parts}: part{'s' if len(wrong) > 1 else ''} {' and '.join(wrong)} wrong)",
+        "",
+        f"![yes: {yes.replace('_', ' ')}; no: {no.replace('_', ' ')}](questions/{pic.name})",
+        "",
+    ]
 
 
 def main() -> int:
@@ -87,6 +124,9 @@ def main() -> int:
         "Heights do not show from above: the captions say when a block is lifted.",
         "",
     ]
+    lines += _grouped(names, demos, pictures)
+    if lines[-1] is None:
+        return 1
     asked = [f for f in forms if f.never is None]
     never = [f for f in forms if f.never is not None]
     checked = 0

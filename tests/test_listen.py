@@ -6,6 +6,7 @@ from agent.bus.messages import Modality
 from nlu.asr import Transcript, Word
 from nlu.audio import load_pcm16k
 from nlu.grammar import Grammars
+from nlu.lexicon import VERB_FORMS
 from nlu.listen import (
     NOT_CAUGHT, SAY_AGAIN, ConfidencePolicy, ConfirmGate, Heard, Listener, Partial, assess, is_key_word,
 )
@@ -54,7 +55,7 @@ def test_listen_streams_an_utterance_with_the_grammar_of_expects(listener, speec
     events = stream(listener, load_pcm16k(speech_wavs[key]))
     (h,) = heard_of(events)
     assert (content(h.text), h.plan, h.fell_back) == (content(text), plan, False)
-    assert 0 < h.start_sample < h.end_sample
+    assert 0 <= h.start_sample < h.end_sample  # the 0.5 s preroll reaches back before the 0.3 s of silence
     d = h.to_input()
     assert d.modality is Modality.SPEECH and d.text == h.text and 0 < d.confidence <= 1
     if key == "request":
@@ -168,17 +169,97 @@ def test_listen_gate_nothing_heard():
     assert ConfirmGate().hear(Heard(Transcript(text=""))).say == NOT_CAUGHT
 
 
-@pytest.mark.parametrize("text, noise, expects, outcome", [
-    ("yes", 0.6, "yes_no", "ask"),  # heard right, but unsure: asks
-    ("no", 0.8, "yes_no", "forward"),  # heard right and sure
-    ("move the red block around the green block", 0.8, "utterance", "ask"),  # misheard ("red one"): asks
+@pytest.mark.parametrize("text, noise, expects", [
+    ("yes", 0.6, "yes_no"),
+    ("no", 0.8, "yes_no"),
+    ("move the red block around the green block", 0.8, "utterance"),
+    ("move the red block around the green block", 1.2, "utterance"),
 ])
-def test_listen_heavy_noise_asks_instead_of_acting(listener, utterance_wav, text, noise, expects, outcome):
-    listener.expect(expects)
-    (h,) = heard_of(stream(listener, load_pcm16k(utterance_wav(text, noise=noise))))
-    r = ConfirmGate().hear(h)
-    if outcome == "ask":
-        assert r.forward is None and r.say == f"Did you say: {h.text}?" and r.expects == "yes_no"
-    else:
-        assert r.forward is not None and r.forward.text == text
-    assert r.forward is None or r.forward.text == text  # never a wrong input to the dialogue
+def test_listen_heavy_noise_asks_instead_of_acting_wrongly(meaning_listener, parser, utterance_wav, text, noise,
+                                                            expects):
+    """In loud pink noise an utterance is either understood (its meaning, not only its words) or
+    confirmed first; a wrong meaning never reaches the dialogue unasked."""
+    from nlu.meaning import meaning
+
+    meaning_listener.expect(expects)
+    heard = heard_of(stream(meaning_listener, load_pcm16k(utterance_wav(text, noise=noise))))
+    gate = ConfirmGate()
+    for h in heard:
+        r = gate.hear(h)
+        if r.forward is None:
+            assert r.say in (f"Did you say: {h.text}?", NOT_CAUGHT) and r.expects in ("yes_no", None)
+            break
+        assert meaning(parser.parse(r.forward.text, expects)) == meaning(parser.parse(text, expects)), r.forward
+
+
+# --- decoding for meaning ---------------------------------------------------------------------
+
+
+@pytest.fixture
+def meaning_listener(vosk_recognizer, parser):
+    from agent.voice import scene_context
+    from nlu.meaning import MeaningChooser
+
+    return Listener(vosk_recognizer, Grammars(vosk_recognizer.missing_words), chooser=MeaningChooser(parser.parse),
+                    context=scene_context)
+
+
+@pytest.mark.parametrize("text, expects, voice", [
+    ("make a stack of four blocks", "utterance", "piper"),
+    ("move the red block around the green block", "utterance", "espeak:en-gb"),
+    ("no it goes the other way", "yes_no", "piper"),
+    ("yes it does", "yes_no", "espeak:en-us+f3"),
+    ("now two blocks up", "demonstration", "piper"),
+])
+def test_listen_decodes_for_meaning(meaning_listener, parser, utterance_wav, text, expects, voice):
+    from nlu.meaning import meaning
+
+    meaning_listener.expect(expects)
+    (h,) = heard_of(stream(meaning_listener, load_pcm16k(utterance_wav(text, voice=voice))))
+    assert h.choice is not None and h.choice.best.text == h.text
+    assert meaning(parser.parse(h.text, expects)) == meaning(parser.parse(text, expects)), h.text
+    assert len(h.transcript.alternatives) >= 1 and 0 < h.confidence <= 1
+    assert h.to_input().confidence == round(h.choice.p_correct, 4)
+
+
+def test_listen_new_word_is_decoded_again_only_where_it_was_said(meaning_listener, utterance_wav):
+    # "[unk]" for "wiggle": the open model hears that stretch only, not the whole utterance again
+    pcm = load_pcm16k(utterance_wav("wiggle the red block next to the green block"))
+    meaning_listener.expect("utterance")
+    (h,) = heard_of(stream(meaning_listener, pcm))
+    # the open model hears the stretch without the sentence around it: "wiggle" in a whole decode,
+    # "we will" in one run here; the rest stays the grammar's
+    tail = " the red block next to the green block"
+    assert h.fell_back and h.text.endswith(tail), h.text
+    head = h.text[: -len(tail)]
+    assert head and head not in VERB_FORMS  # not a lexicon verb: what the open model heard there
+    decoder = meaning_listener.decoder
+    assert decoder.n_fallbacks >= 1 and decoder.fallback_s < 0.5 * len(pcm) / 32000
+
+
+def _choice_heard(parser, *hyps, expects="utterance"):
+    from nlu.asr import with_nbest
+    from nlu.meaning import Context, MeaningChooser
+
+    made = [(score, [Word(w, 1.0, 0.3 * i, 0.3 * i + 0.25) for i, w in enumerate(t.split())]) for t, score in hyps]
+    alts = with_nbest(made)
+    t = Transcript(text=alts[0].text, words=alts[0].words, alternatives=alts)
+    return Heard(t, choice=MeaningChooser(parser.parse).choose(t, Context(expects)))
+
+
+def test_listen_gate_on_meaning_confidence(parser):
+    gate = ConfirmGate()
+    clear = _choice_heard(parser, ("move the red block around the green block", 300.0),
+                          ("move the red block around the green one", 299.0))
+    r = gate.hear(clear)
+    assert r.forward is not None and r.assessment.reason == "ok"
+    doubtful = _choice_heard(parser, ("move the red block around the green block", 300.0),
+                             ("move the red block past the green block", 299.9))
+    r = gate.hear(doubtful)
+    assert r.forward is None and r.assessment.reason == "low_meaning"
+    assert r.say == "Did you say: move the red block around the green block?"
+    # no: the other meaning is offered once, then a yes forwards it
+    r = gate.hear(Heard(transcript(("no", 1.0))))
+    assert r.say == "Did you say: move the red block past the green block?" and r.expects == "yes_no"
+    r = gate.hear(Heard(transcript(("yes", 1.0))))
+    assert r.forward.text == "move the red block past the green block" and r.forward.confidence == 1.0
