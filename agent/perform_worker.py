@@ -129,6 +129,11 @@ class ProcessPerformer:
         """The child's process id (None before the first performance or `start`)."""
         return None if self._proc is None else self._proc.pid
 
+    @property
+    def alive(self) -> bool:
+        """Whether the child runs now."""
+        return self._proc is not None and self._proc.poll() is None
+
     def start(self) -> "ProcessPerformer":
         """Start the child now (else at the first performance)."""
         with self._lock:

@@ -173,6 +173,7 @@ def test_one_performs_while_the_others_chat(tmp_path):
                 assert sum(map(len, during.values())) >= 2 * len(chatters)
                 assert app.performer.last.execution is not None and app.performer.n_started == 1  # by the sim peer
                 os.kill(app.performer.pid, signal.SIGKILL)
+                wait_until(lambda: not app.performer.alive, 10, "the performing child to die")
                 turns = teacher.say("do it again")
                 assert turns[-1].act.value == "perform_done" and app.performer.n_started == 2
                 assert app.performer.last.execution is not None and "stopped" not in turns[-1].text, turns[-1].text
