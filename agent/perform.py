@@ -1,21 +1,34 @@
-"""Performing a learned concept in the simulated world: plan, execute, check again."""
+"""Performing a learned concept in the simulated world: plan, check the plan, execute, check again.
+
+The agent acts only on a plan that passes the concept's own check (the recogniser, on the
+plan as the executor will slide it); when no such plan is found within the time budget it
+says so, in plain English, before moving anything. When the action cannot begin where the
+blocks stand, it first puts the mover where it could begin (and slides unbound blocks out
+of the way), and says so; those setup moves are executed and reported apart from the action.
+"""
 
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from agent.core.concepts import Concept, DemoError
+from agent.core.concepts import Concept, Demonstration, DemoError, Pattern
 from agent.core.learner import Recognition, fraction_ok, recognize
-from agent.core.planner import Plan, Planner, PlanError, World2D
+from agent.core.planner import Plan, Planner, PlanError, World2D, plan_points
 from agent.core.sequence import SequencePlanner, is_dynamic
-from sim.executor import Execution, execute
+from nlg.questions import names_for, statement
+from sim.executor import ANGULAR_SPEED_RAD_S, SAMPLE_HZ, SPEED_M_S, Execution, execute
 from sim.scene import Scene
 from sim.world import World
+
+TIME_BUDGET_S = 2.5
+"""Longest the agent looks for a plan (all starts together) before it says it found none."""
+
+WHAT_NEXT = "You could show me again, or ask me to try in another scene."
 
 
 @dataclass(frozen=True, slots=True)
@@ -23,20 +36,31 @@ class PerformResult:
     """What happened when the agent performed a concept."""
 
     ok: bool
-    """The plan was complete, every step executed, and the executed trajectory is an
-    instance of the concept (every confirmed pattern holds on it)."""
+    """The plan was complete and passed the concept's check, every step executed, and the
+    executed action is an instance of the concept."""
     message: str
-    """What went right or wrong, in a sentence for the user."""
+    """What went right or wrong, in plain English for the person."""
     plan: Plan | None
     execution: Execution | None
+    """The action itself as executed (after any setup moves), or None when nothing was done."""
     recognition: Recognition | None
     planning_s: float
-    """Seconds spent planning."""
+    """Seconds spent planning (all starts tried, and the checks of the plans)."""
+    failed: tuple[Pattern, ...] = ()
+    """For programs: the confirmed patterns that did not hold (on the best plan found when
+    none passed, else on the execution)."""
+    setup: Execution | None = None
+    """The setup moves as executed before the action (None when there were none)."""
+    setup_steps: tuple[Mapping[str, Any], ...] = ()
+    """The setup moves: other blocks out of the way, then the mover to where it begins."""
 
     def to_json(self) -> dict[str, Any]:
         return {"ok": self.ok, "message": self.message, "planning_s": round(self.planning_s, 4),
                 "steps": list(self.plan.steps) if self.plan else [],
+                "setup_steps": list(self.setup_steps),
+                "failed": [{**p.to_json(), "key": p.key} for p in self.failed],
                 "recognition": self.recognition.to_json() if self.recognition else None,
+                "setup": self.setup.to_json() if self.setup else None,
                 "execution": self.execution.to_json() if self.execution else None}
 
 
@@ -53,49 +77,92 @@ def _execute(world: Any, steps: list[dict[str, Any]]) -> Execution:
     return execute(world, steps)
 
 
-def _moved(scene: Scene, obj: str, x: float, y: float) -> Scene:
-    return scene.with_objects(b.moved(x, y) if b.id == obj else b for b in scene.objects)
+def _moved(scene: Scene, obj: str, x: float, y: float, yaw: float | None = None) -> Scene:
+    return scene.with_objects(b.moved(x, y, yaw) if b.id == obj else b for b in scene.objects)
 
 
-def _cleared(planner: Planner, scene: Scene, binding: Mapping[str, str]) -> tuple[Scene, list[dict[str, Any]]]:
-    """The scene with the unbound blocks slid out of the action's way, and those slides
-    (the scene itself and no steps when nothing is in the way)."""
+def _block_name(obj: str) -> str:
+    return names_for({"x": obj})["x"]
+
+
+def _english(patterns, binding: Mapping[str, str], limit: int = 2) -> str:
+    """'the red block is right next to the green block at the end and ...' for the first few."""
+    names = names_for(binding)
+    said = [statement(p, names) for p in list(dict.fromkeys(patterns))[:limit]]
+    return " and ".join(said)
+
+
+def plan_check(concept: Concept, plan: Plan, scene: Scene, binding: Mapping[str, str]) -> Recognition:
+    """The concept's own check on a plan: recognise it as the executor will slide it (30 Hz, the
+    executor's speeds), under the concept's noise handling."""
+    t, pos, yaw = plan_points(plan, SPEED_M_S, SAMPLE_HZ, ANGULAR_SPEED_RAD_S)
+    demo = Demonstration(t=t, pos=pos, objects=scene.ids, binding=dict(binding), yaw=yaw,
+                         block_size=scene.block_size, source="plan")
+    return recognize(concept, demo)
+
+
+def _failed(rec: Recognition) -> tuple[Pattern, ...]:
+    return tuple(p for p, f in rec.held if not fraction_ok(p, f))
+
+
+def _setup_words(setup: list[dict[str, Any]], binding: Mapping[str, str]) -> str:
+    words = []
+    others = list(dict.fromkeys(st["obj"] for st in setup if st["obj"] != binding.get("theme")))
+    if others:
+        names = [_block_name(o) for o in others]
+        listed = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+        words.append(f"I moved {listed} out of the way")
+    if any(st["obj"] == binding.get("theme") for st in setup):
+        words.append(f"I put {_block_name(binding['theme'])} where it could begin")
+    return "First " + ", then ".join(words) + "." if words else ""
+
+
+def _candidates(planner: Planner, scene: Scene, binding: Mapping[str, str]) -> Iterator[tuple[Scene, list]]:
+    """Where the action may begin, in the order worth trying: the scene as it is; then, taking
+    turns, the mover put where the demonstrations began (as the patterns allow) with the other
+    blocks where they are, and with the unbound blocks near the landmark slid out of the
+    action's reach first. Each is (scene to plan in, setup moves that lead there)."""
+    theme = binding.get("theme")
+    yield scene, []
     clearing = planner.clearing(world2d(scene), binding)
+    cleared, clear_steps = scene, []
     for obj, x, y in clearing:
-        scene = _moved(scene, obj, x, y)
-    return scene, [{"op": "move", "obj": obj, "x": x, "y": y} for obj, x, y in clearing]
+        cleared = _moved(cleared, obj, x, y)
+        clear_steps.append({"op": "move", "obj": obj, "x": x, "y": y})
+    if clearing:
+        yield cleared, clear_steps
+    if theme is None:
+        return
+    plain = planner.starts(world2d(scene), binding)[:4]
+    tidy = planner.starts(world2d(cleared), binding)[:4] if clearing else []
+    for k in range(max(len(plain), len(tidy))):
+        for sc, before, starts in ((scene, [], plain), (cleared, clear_steps, tidy)):
+            if k < len(starts):
+                x, y, yaw = starts[k]
+                steps = before + [{"op": "move", "obj": theme, "x": x, "y": y}]
+                if abs(yaw - sc.get(theme).yaw) > 1e-9:
+                    steps.append({"op": "rotate", "obj": theme, "angle": yaw})
+                yield _moved(sc, theme, x, y, yaw), steps
 
 
-def _prepare(planner: Planner, scene: Scene, binding: Mapping[str, str], rng: np.random.Generator,
-             plan: Plan) -> tuple[Plan, Scene, list[dict[str, Any]]]:
-    """When the action cannot be done from where the blocks stand: first put the mover
-    where the demonstrations began, or slide the other blocks out of the way (or both).
-    Returns the plan, the scene it starts from, and the setup moves (none if no luck)."""
-    def starts_from(sc: Scene, before: list[dict[str, Any]]):
-        for x, y in planner.starts(world2d(sc), binding)[:6]:
-            moved = _moved(sc, binding["theme"], x, y)
-            again = planner.plan(world2d(moved), binding, rng)
-            if again.ok:
-                return again, moved, before + [{"op": "move", "obj": binding["theme"], "x": x, "y": y}]
-        return None
-
-    found = starts_from(scene, [])
-    if found:
-        return found
-    cleared, steps = _cleared(planner, scene, binding)
-    if steps:
-        again = planner.plan(world2d(cleared), binding, rng)
-        if again.ok:
-            return again, cleared, steps
-        found = starts_from(cleared, steps)
-        if found:
-            return found
-    return plan, scene, []
+def _no_plan_message(best: Plan | None, binding: Mapping[str, str], timed_out: bool, budget: float) -> str:
+    if best is None or (not best.failed and best.reason == "start"):
+        why = "I found no place to begin it the way you showed me"
+    elif best.failed:
+        why = f"I found no way to do it here so that {_english(best.failed, binding)}"
+    elif best.reason == "blocked":
+        why = "the other blocks or the table's edge leave no room to do it the way you showed me"
+    else:
+        why = "I found no way to do it here that goes as far as you showed me"
+    lead = f"I looked for {budget:g} seconds and did not move anything: " if timed_out \
+        else "I did not move anything: "
+    return f"{lead}{why}. {WHAT_NEXT}"
 
 
 def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: World,
-            rng: np.random.Generator | None = None, planner: Planner | None = None) -> PerformResult:
-    """Plan the concept in `scene`, execute the plan in `world`, and check the executed
+            rng: np.random.Generator | None = None, planner: Planner | None = None,
+            time_budget_s: float = TIME_BUDGET_S) -> PerformResult:
+    """Plan the concept in `scene`, check the plan, execute it in `world`, and check the executed
     trajectory against the concept under the learner's noise handling.
 
     `binding` maps the concept's roles to blocks of the scene; for a multi-object concept
@@ -112,59 +179,103 @@ def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: W
             members = tuple(dict.fromkeys(binding.values())) or None
             plan = SequencePlanner(concept).plan(world2d(scene), rng, objects=members)
             if not plan.ok:
-                return PerformResult(False, f"I could not find a way to do it: {plan.reason}.", plan, None, None,
-                                     time.perf_counter() - t0)
+                failed = tuple(getattr(plan, "failed", ()) or ())
+                why = (f"I found no order and places for the blocks so that {_english(failed, {})}" if failed
+                       else "I found no order and places for the blocks that do what you showed me")
+                return PerformResult(False, f"I did not move anything: {why}. {WHAT_NEXT}", plan, None, None,
+                                     time.perf_counter() - t0, failed)
         else:
             planner = planner or Planner(concept)
-            plan = planner.plan(world2d(scene), binding, rng)
-            if not plan.ok:
-                plan, scene, setup = _prepare(planner, scene, binding, rng, plan)
-            elif planner.overshoot(plan, world2d(scene), binding) > 0:
-                # it only got round by a detour: with the other blocks out of the way it may
-                # go as the teacher did; keep whichever plan strays less
-                cleared, steps = _cleared(planner, scene, binding)
-                if steps:
-                    better = planner.plan(world2d(cleared), binding, rng)
-                    if better.ok and planner.overshoot(better, world2d(cleared), binding) < \
-                            planner.overshoot(plan, world2d(scene), binding):
-                        plan, scene, setup = better, cleared, steps
+            plan, scene, setup, best = _search(planner, concept, scene, binding, rng, t0 + time_budget_s)
+            if plan is None:
+                timed_out = time.perf_counter() - t0 >= time_budget_s * 0.98
+                return PerformResult(False, _no_plan_message(best, binding, timed_out, time_budget_s), best, None,
+                                     None, time.perf_counter() - t0, best.failed if best else ())
     except PlanError as err:
         return PerformResult(False, f"I cannot do that: {err}.", None, None, None, time.perf_counter() - t0)
     planning_s = time.perf_counter() - t0
     if not plan.steps:
-        return PerformResult(False, f"I could not find a way to do it: {plan.reason}.", plan, None, None, planning_s)
+        return PerformResult(False, f"I did not move anything: there was nothing to do. {WHAT_NEXT}", plan, None, None,
+                             planning_s)
+    first = None
     if setup:
         # the setup is its own execution: the action is checked from where it begins
         world.reset(original)
         first = _execute(world, setup)
         if not first.is_ok:
             bad = next(r for r in first.steps if not r.is_ok)
-            return PerformResult(False, f"I could not get the blocks ready: moving the {setup[bad.index]['obj']} block ended "
-                                 f"with {bad.status.value}.", plan, first, None, planning_s)
+            what = _block_name(setup[bad.index]["obj"])
+            hit = f": {_block_name(bad.collided_with)} was in the way" if getattr(bad, "collided_with", None) else ""
+            return PerformResult(False, f"I could not get the blocks ready: I had to stop moving {what}{hit}. "
+                                 f"{WHAT_NEXT}", plan, None, None, planning_s, setup=first, setup_steps=tuple(setup))
         scene = world.state()
     world.reset(scene)
     execution = _execute(world, list(plan.steps))
     if not execution.is_ok:
         bad = next(r for r in execution.steps if not r.is_ok)
-        return PerformResult(False, f"I had to stop: step {bad.index + 1} ended with {bad.status.value}"
-                             + (f" ({bad.detail})" if getattr(bad, "detail", None) else "") + ".",
-                             plan, execution, None, planning_s)
+        hit = f": {_block_name(bad.collided_with)} was in the way" if getattr(bad, "collided_with", None) else ""
+        return PerformResult(False, f"I had to stop part way{hit}. {WHAT_NEXT}", plan, execution, None, planning_s,
+                             setup=first, setup_steps=tuple(setup))
     try:
         rec = recognize(concept, execution.to_demonstration(dict(binding)))
     except DemoError as err:
-        return PerformResult(False, f"What I did cannot be checked: {err}.", plan, execution, None, planning_s)
-    failed = [p.key for p, f in rec.held if not fraction_ok(p, f)]
+        return PerformResult(False, f"What I did cannot be checked: {err}.", plan, execution, None, planning_s,
+                             setup=first, setup_steps=tuple(setup))
+    failed = _failed(rec)
     if rec.is_instance and plan.ok:
-        if setup:
-            words = []
-            others = [st["obj"] for st in setup if st["obj"] != binding.get("theme")]
-            if others:
-                words.append("I moved the " + " and the ".join(others) + " block" + ("s" if len(others) > 1 else "")
-                             + " out of the way")
-            if any(st["obj"] == binding.get("theme") for st in setup):
-                words.append(f"I put the {binding['theme']} block where it could begin")
-            return PerformResult(True, "First " + ", then ".join(words) + ".", plan, execution, rec, planning_s)
-        return PerformResult(True, "Done.", plan, execution, rec, planning_s)
-    why = "; ".join(failed) if failed else plan.reason
-    return PerformResult(False, f"I did it, but it does not quite match what you showed me: {why}.",
-                         plan, execution, rec, planning_s)
+        words = _setup_words(setup, binding)
+        return PerformResult(True, words or "Done.", plan, execution, rec, planning_s, failed, first, tuple(setup))
+    why = _english(failed, binding) if failed else "it went as far as you showed me"
+    return PerformResult(False, f"I did it, but it does not quite match what you showed me: I expected that {why}. "
+                         f"{WHAT_NEXT}", plan, execution, rec, planning_s, failed, first, tuple(setup))
+
+
+def _search(planner: Planner, concept: Concept, scene: Scene, binding: Mapping[str, str],
+            rng: np.random.Generator, deadline: float):
+    """The first plan, over the candidate starts, that is complete and passes the concept's own
+    check, within the deadline: (plan, scene it starts from, setup moves, best failed plan)."""
+    best: Plan | None = None
+    tried = 0
+    for sc, steps in _candidates(planner, scene, binding):
+        now = time.perf_counter()
+        if now >= deadline:
+            break
+        w = world2d(sc)
+        if planner.start_ok(w, binding):
+            if best is None:
+                best = planner.plan(w, binding, rng, deadline=now)  # reason "start", with the patterns
+            continue
+        # the scene as it is gets the larger share; every later start an equal part of the rest
+        share = (deadline - now) * (0.5 if tried == 0 else 0.4)
+        tried += 1
+        plan = planner.plan(w, binding, rng, deadline=now + max(share, 0.05))
+        if plan.ok:
+            rec = plan_check(concept, plan, sc, binding)
+            if rec.is_instance:
+                if planner.overshoot(plan, w, binding) > 0 and not steps:
+                    # it only got round by a detour: with the other blocks out of the way it may go as the
+                    # teacher did; keep whichever plan strays less
+                    better = _detour_free(planner, concept, sc, binding, rng, deadline, plan)
+                    if better is not None:
+                        return better + (best,)
+                return plan, sc, steps, best
+            plan = Plan(plan.steps, plan.frames, False, "check", plan.expansions, plan.yaws, _failed(rec),
+                        plan.progress, plan.soft_cost)
+        if best is None or best.reason == "start" or plan.progress > best.progress:
+            best = plan
+    return None, scene, [], best
+
+
+def _detour_free(planner, concept, scene, binding, rng, deadline, plan):
+    clearing = planner.clearing(world2d(scene), binding)
+    if not clearing or time.perf_counter() >= deadline:
+        return None
+    cleared = scene
+    for obj, x, y in clearing:
+        cleared = _moved(cleared, obj, x, y)
+    w = world2d(cleared)
+    better = planner.plan(w, binding, rng, deadline=deadline)
+    if better.ok and planner.overshoot(better, w, binding) < planner.overshoot(plan, world2d(scene), binding) \
+            and plan_check(concept, better, cleared, binding).is_instance:
+        return better, cleared, [{"op": "move", "obj": obj, "x": x, "y": y} for obj, x, y in clearing]
+    return None

@@ -1,18 +1,40 @@
-"""Performing the five real actions in new scenes, judged by independent checkers.
+"""Performing the five real actions in new scenes of any setup, judged by independent checkers.
 
-For each action (around, toward, away from, next to, past): learn from one real
-demonstration, answer as a truthful teacher (yes when the pattern holds on at least 80%
-of the other recordings of the action), then perform in N random scenes (two blocks plus
-0 to 2 other blocks in the way) in pybullet, and judge the executed trajectory with the
-checkers below, written from the definitions of the actions, not from the patterns.
+For each action (around, toward, away from, next to, past) and each of several real
+development demonstrations: learn the concept from that one demonstration with the truthful
+teacher (agent.teacher.TruthfulTeacher, the other recordings of the action as its evidence;
+the normal lesson loop, asking until the queue is empty), then perform it in new scenes
+drawn from the whole range a person may set up (sim.scene.task_scene: every block at a
+random yaw, the mover from touching the landmark to the far side of the table, 0-3 other
+blocks anywhere, also in the way), in pybullet, and judge the executed action with the
+checkers below. They are written from the definitions of the actions (what a person who
+watches would call "around", "toward", ...), not from the learned patterns; on the real
+recordings they accept their own action and reject the others (printed first).
 
-    .venv/bin/python bench/perform.py [--scenes 30] [--demo-index 0]
+Part of the data is kept out of all tuning: the demos of index 6 and 7 of each action
+(Session2:1 and Session2:2) and the scene seeds from HELD_OUT_SEED on. The two parts are
+reported separately.
+
+A run counts as a success when the agent says it is done and the checker accepts what it
+did. "false done" counts the runs where it said done and the checker disagrees; "acted,
+failed" those where it executed the action and then said it did not match; "refused" those
+where it said before acting that it could not.
+
+    .venv/bin/python bench/perform.py [--scenes 6] [--part both|tuning|held-out]
+        [--actions SlideAround,...] [--ask N] [--verbose]
+
+`--ask N` simulates a short lesson on a learner that still confirms everything: only the
+first N confirmed patterns (in the order they were asked) stay confirmed, the others become
+soft preferences (Concept.preferred).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -23,123 +45,224 @@ from agent import realdata  # noqa: E402
 from agent.core.learner import finish, start_lesson  # noqa: E402
 from agent.perform import perform  # noqa: E402
 from agent.teacher import TruthfulTeacher  # noqa: E402
-from sim.scene import add_obstacles, random_scene  # noqa: E402
+from sim.scene import Block, separation, task_scene  # noqa: E402
 from sim.world import World  # noqa: E402
 
 TL = ("theme", "landmark")
+TUNING_DEMOS = tuple(range(6))
+HELD_OUT_DEMOS = (6, 7)
+HELD_OUT_SEED = 100_000
+"""Scene seeds from here on are never used while tuning the planner."""
 
 
 def _dist(traj, a, b):
     return np.linalg.norm(traj[:, a] - traj[:, b], axis=1)
 
 
+def _bearing(traj, a, b):
+    rel = traj[:, a] - traj[:, b]
+    return np.unwrap(np.arctan2(rel[:, 1], rel[:, 0]))
+
+
 def landmark_still(traj, a, b, block):
-    return np.linalg.norm(traj[-1, b] - traj[0, b]) < 0.5 * block
+    """The landmark ends where it began (within a quarter block) and never strays a half block."""
+    off = np.linalg.norm(traj[:, b] - traj[0, b], axis=1)
+    return bool(off[-1] < 0.25 * block and off.max() < 0.5 * block)
 
 
-def check_around(traj, a, b, block):
-    rel = traj[:, a] - traj[:, b]
-    ang = np.unwrap(np.arctan2(rel[:, 1], rel[:, 0]))
-    steps = np.diff(ang)
-    sweep = abs(ang[-1] - ang[0])
-    one_way = np.all(steps <= 0.02) or np.all(steps >= -0.02)
-    return sweep >= 1.1 * np.pi and one_way
+def check_around(traj, a, b, block, yaw=None):
+    """Around: the theme goes round the landmark, more than half-way round, one way: what
+    its bearing goes back in all (people's recordings wobble by up to a sixth) is under a
+    fifth of how far it goes round."""
+    ang = _bearing(traj, a, b)
+    sweep = ang[-1] - ang[0]
+    steps = np.diff(ang) * np.sign(sweep)
+    back = -float(steps[steps < 0].sum())
+    return bool(abs(sweep) >= 1.1 * np.pi and back <= 0.2 * abs(sweep))
 
 
-def check_toward(traj, a, b, block):
+def _monotone(d, sign, block):
+    """The distance never goes against `sign` (-1 nearer, +1 farther) by more than a quarter block."""
+    best = np.minimum.accumulate(d) if sign < 0 else np.maximum.accumulate(d)
+    return bool(np.all(sign * (best - d) <= 0.25 * block + 1e-9))
+
+
+def check_toward(traj, a, b, block, yaw=None):
+    """Toward: the theme heads for the landmark, never getting farther, and ends clearly
+    nearer (by two blocks, or a third of the distance when it started closer than six)."""
     d = _dist(traj, a, b)
-    return np.all(np.diff(np.maximum.accumulate(d[::-1])[::-1]) <= 0.1 * block + 1e-9) and \
-        np.all(d[1:] <= np.minimum.accumulate(d)[:-1] + 0.1 * block) and d[-1] <= 2 / 3 * d[0]
+    ang = _bearing(traj, a, b)
+    return bool(_monotone(d, -1, block) and d[0] - d[-1] >= min(2 * block, d[0] / 3)
+                and abs(ang[-1] - ang[0]) <= np.pi / 4)
 
 
-def check_away(traj, a, b, block):
+def check_away(traj, a, b, block, yaw=None):
+    """Away: the theme leaves the landmark, never getting nearer, and ends at least two
+    blocks farther than it began."""
     d = _dist(traj, a, b)
-    return np.all(d[1:] >= np.maximum.accumulate(d)[:-1] - 0.1 * block) and d[-1] >= 1.5 * d[0]
+    ang = _bearing(traj, a, b)
+    return bool(_monotone(d, +1, block) and d[-1] - d[0] >= 2 * block and abs(ang[-1] - ang[0]) <= np.pi / 4)
 
 
-def check_next(traj, a, b, block):
+def _gap(traj, yaw, k, a, b, block):
+    """Gap between the two footprints (separating axes) at sample k, metres."""
+    ya = 0.0 if yaw is None else float(yaw[k, a])
+    yb = 0.0 if yaw is None else float(yaw[k, b])
+    return separation(Block("a", "red", block, tuple(traj[k, a]), ya), Block("b", "red", block, tuple(traj[k, b]), yb))
+
+
+def check_next(traj, a, b, block, yaw=None):
+    """Next to: the theme ends beside the landmark, its footprint within 0.3 block of the
+    landmark's and facing one of its sides (not off a corner), having not been there at the start."""
+    yb = 0.0 if yaw is None else float(yaw[-1, b])
+    c, s = np.cos(-yb), np.sin(-yb)
     rel = traj[-1, a] - traj[-1, b]
-    d = np.linalg.norm(rel)
-    ang = np.degrees(np.arctan2(abs(rel[1]), abs(rel[0])))
-    aligned = min(ang, 90 - ang) <= 20
-    return d <= 1.3 * block and aligned
+    local = np.array([c * rel[0] - s * rel[1], s * rel[0] + c * rel[1]])
+    facing = np.abs(local).min() <= 0.75 * block
+    return bool(_gap(traj, yaw, -1, a, b, block) <= 0.3 * block and facing
+                and _gap(traj, yaw, 0, a, b, block) > 0.5 * block)
 
 
-def check_past(traj, a, b, block):
-    rel = traj[:, a] - traj[:, b]
-    ang = np.unwrap(np.arctan2(rel[:, 1], rel[:, 0]))
+def check_past(traj, a, b, block, yaw=None):
+    """Past: the theme goes by the landmark and beyond it: the landmark lies alongside its
+    way from start to end (between a fifth and four fifths of it), no farther to the side
+    than the way is long, and the theme does not go round it."""
     s, e, l = traj[0, a], traj[-1, a], traj[0, b]
-    se, sl, el = np.linalg.norm(e - s), np.linalg.norm(l - s), np.linalg.norm(l - e)
-    return se >= max(sl, el) and abs(ang[-1] - ang[0]) < np.pi
+    v = e - s
+    length = float(np.linalg.norm(v))
+    if length < block:
+        return False
+    along = float(np.dot(l - s, v)) / length ** 2
+    side = abs(float(v[0] * (l - s)[1] - v[1] * (l - s)[0])) / length
+    ang = _bearing(traj, a, b)
+    return bool(0.2 <= along <= 0.8 and side <= length and abs(ang[-1] - ang[0]) < np.pi)
 
 
 CHECKS = {"SlideAround": check_around, "SlideToward": check_toward, "SlideAway": check_away,
           "SlideNext": check_next, "SlidePast": check_past}
 
 
-def scene_like(rng, start_blocks):
-    """Two blocks at a random place and orientation on the table, the theme starting at a
-    distance from the landmark like one of the demonstrations' (in block sizes, +-25%)."""
-    for _ in range(1000):
-        scene = random_scene(rng, 2)
-        a, b = scene.objects
-        d = float(rng.choice(start_blocks)) * rng.uniform(0.75, 1.25) * scene.block_size
-        h = rng.uniform(-np.pi, np.pi)
-        x, y = b.position[0] + d * np.cos(h), b.position[1] + d * np.sin(h)
-        half = np.asarray(scene.table.size) / 2 - 2 * scene.block_size
-        if abs(x) < half[0] and abs(y) < half[1] and d >= 1.5 * scene.block_size:
-            return scene.with_objects([a.moved(x, y), b])
-    raise RuntimeError("no scene fits the table")
+def checker_matrix(demos) -> dict[str, dict[str, float]]:
+    """Fraction of the real recordings of each action (rows) that each checker accepts (a
+    running median of half a second first: the tracker's jitter is no motion)."""
+    def median(x, n=15):
+        padded = np.concatenate([np.repeat(x[:1], n // 2, axis=0), x, np.repeat(x[-1:], n // 2, axis=0)])
+        return np.median(np.lib.stride_tricks.sliding_window_view(padded, n, axis=0), axis=-1)
+
+    out: dict[str, dict[str, float]] = {}
+    for d in demos:
+        pos = median(d.demo.pos)
+        yaw = None if d.demo.yaw is None else median(np.unwrap(d.demo.yaw, axis=0))
+        row = out.setdefault(d.action, {})
+        for name, check in CHECKS.items():
+            row.setdefault(name, []).append(check(pos, 0, 1, d.demo.block_size, yaw))
+    return {a: {n: float(np.mean(v)) for n, v in row.items()} for a, row in out.items()}
 
 
-def learn(demos, action, index):
+def learn(demos, action, index, ask=None):
+    """The concept a truthful teacher's lesson gives from demo `index` of `action`, and the demo."""
     mine = realdata.select(demos, action)
     shown = mine[index % len(mine)]
     teacher = TruthfulTeacher.from_demos([d.demo for d in mine if d is not shown], TL)
     lesson = start_lesson([shown.demo], TL)
     while (q := lesson.queue.peek()) is not None:
         lesson.queue.answer(q.pattern, teacher(q.pattern))
-    return finish(lesson, action)
+    concept = finish(lesson, action)
+    if ask is not None and len(concept.confirmed) > ask:
+        concept = replace(concept, confirmed=concept.confirmed[:ask],
+                          preferred=tuple(concept.preferred) + concept.confirmed[ask:])
+    return concept, shown
+
+
+def judge(result, check, a, b, block):
+    """Whether the executed action is what the checker calls the action, without knocking anything."""
+    ex = result.execution
+    if ex is None:
+        return False
+    ids = ex.objects
+    ia, ib = ids.index(a), ids.index(b)
+    clean = ex.is_ok and not any(r.pushed for r in ex.steps)
+    return bool(clean and check(ex.pos, ia, ib, block, ex.yaw) and landmark_still(ex.pos, ia, ib, block))
+
+
+def _load() -> str:
+    return "load {:.1f}/{:.1f}/{:.1f}".format(*os.getloadavg())
+
+
+def run_part(world, demos, action, demo_indices, seed0, n_scenes, ask, verbose):
+    check = CHECKS[action]
+    rows = []
+    for index in demo_indices:
+        concept, shown = learn(demos, action, index, ask)
+        for k in range(n_scenes):
+            seed = seed0 + 1000 * index + k
+            rng = np.random.default_rng(seed)
+            scene, a, b = task_scene(rng)
+            d0 = float(np.linalg.norm(np.subtract(scene.get(a).position, scene.get(b).position))) / scene.block_size
+            t0 = time.perf_counter()
+            result = perform(concept, scene, {"theme": a, "landmark": b}, world, rng)
+            wall = time.perf_counter() - t0
+            good = judge(result, check, a, b, scene.block_size)
+            acted = result.execution is not None
+            rows.append(dict(ok=bool(result.ok), good=good, acted=acted, planning_s=result.planning_s, wall_s=wall,
+                             setup=bool(getattr(result, "setup", None)), d0=d0, n=len(scene.objects) - 2))
+            if verbose and not (good and result.ok):
+                print(f"    {action} demo {shown.selector} seed {seed} d0 {d0:.1f} others {len(scene.objects) - 2}: "
+                      f"said {'done' if result.ok else 'not done'}, checker {'yes' if good else 'no'}; "
+                      f"{result.message[:200]}", flush=True)
+    return rows
+
+
+def summary(rows) -> str:
+    n = len(rows)
+    times = np.array([r["planning_s"] for r in rows])
+    good = sum(r["good"] and r["ok"] for r in rows)
+    false_done = sum(r["ok"] and not r["good"] for r in rows)
+    acted_failed = sum(r["acted"] and not r["ok"] for r in rows)
+    refused = sum(not r["acted"] and not r["ok"] for r in rows)
+    return (f"{n:4d} {good / n:8.2f} {sum(r['good'] for r in rows) / n:8.2f} {false_done:6d} {acted_failed:6d} "
+            f"{refused:6d} {np.median(times):7.2f} {np.percentile(times, 95):7.2f} {times.max():7.2f}")
+
+
+HEADER = (f"{'action':<12} {'part':<9} {'runs':>4} {'success':>8} {'checker':>8} {'false':>6} {'acted':>6} "
+          f"{'refus':>6} {'plan s':>7} {'p95 s':>7} {'max s':>7}\n"
+          f"{'':<12} {'':<9} {'':>4} {'':>8} {'':>8} {'done':>6} {'failed':>6} {'ed':>6} {'median':>7}")
 
 
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--scenes", type=int, default=30)
-    ap.add_argument("--demo-index", type=int, default=0)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--verbose", action="store_true", help="say why each failure failed")
+    ap.add_argument("--scenes", type=int, default=6, help="scenes per demonstration (default 6)")
+    ap.add_argument("--part", choices=("both", "tuning", "held-out"), default="both")
     ap.add_argument("--actions", default=",".join(CHECKS), help="comma-separated actions (default: all five)")
+    ap.add_argument("--demos", default=None, help="comma-separated demo indices (default: the part's)")
+    ap.add_argument("--ask", type=int, default=None,
+                    help="keep only the first N confirmed patterns confirmed, the rest as soft preferences")
+    ap.add_argument("--verbose", action="store_true", help="say why each failure failed")
+    ap.add_argument("--no-checker-matrix", action="store_true")
     args = ap.parse_args()
     demos = realdata.load()
-    print(f"{'action':<12} {'success':>8} {'plans ok':>8} {'verified':>8} {'plan s med':>10} {'plan s max':>10}")
+    print(f"bench/perform.py, {_load()} at start, {os.cpu_count()} cores")
+    if not args.no_checker_matrix:
+        print("checkers on the real recordings (rows: action recorded; columns: checker):")
+        m = checker_matrix(demos)
+        print(f"{'':<12}" + "".join(f"{n[5:]:>8}" for n in CHECKS))
+        for a, row in m.items():
+            print(f"{a:<12}" + "".join(f"{row[n]:8.2f}" for n in CHECKS))
+    parts = {"tuning": (TUNING_DEMOS, 0), "held-out": (HELD_OUT_DEMOS, HELD_OUT_SEED)}
+    chosen = list(parts) if args.part == "both" else [args.part]
+    print(HEADER, flush=True)
+    totals: dict[str, list] = {}
     with World() as world:
         for action in args.actions.split(","):
-            check = CHECKS[action]
-            concept = learn(demos, action, args.demo_index)
-            rng = np.random.default_rng(args.seed)
-            wins = plans = verified = 0
-            times = []
-            d_demo = concept.extent.get("start_blocks") or [3.0]
-            for k in range(args.scenes):
-                scene = scene_like(rng, d_demo)
-                a, b = scene.ids
-                scene = add_obstacles(scene, rng, a, b, int(rng.integers(0, 3)))
-                result = perform(concept, scene, {"theme": a, "landmark": b}, world, rng)
-                times.append(result.planning_s)
-                plans += bool(result.plan and result.plan.ok)
-                verified += result.ok
-                if result.execution is not None:
-                    ids = result.execution.objects
-                    traj = result.execution.pos
-                    ok = check(traj, ids.index(a), ids.index(b), scene.block_size) and \
-                        landmark_still(traj, ids.index(a), ids.index(b), scene.block_size)
-                    wins += bool(ok)
-                if args.verbose and not (ok and result.ok):
-                    print("   ", k, result.message[:160])
-            n = args.scenes
-            print(f"{action:<12} {wins / n:8.2f} {plans / n:8.2f} {verified / n:8.2f} "
-                  f"{np.median(times):10.3f} {np.max(times):10.3f}")
-            sys.stdout.flush()
+            for part in chosen:
+                indices, seed0 = parts[part]
+                if args.demos is not None:
+                    indices = tuple(int(i) for i in args.demos.split(","))
+                rows = run_part(world, demos, action, indices, seed0, args.scenes, args.ask, args.verbose)
+                totals.setdefault(part, []).extend(rows)
+                print(f"{action:<12} {part:<9} {summary(rows)}   {_load()}", flush=True)
+        for part, rows in totals.items():
+            print(f"{'all':<12} {part:<9} {summary(rows)}   {_load()}", flush=True)
     return 0
 
 

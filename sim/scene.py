@@ -407,3 +407,82 @@ def add_obstacles(
         else:
             raise SceneError(f"could not place obstacle {colour!r} between {a!r} and {b!r} after {max_tries} tries")
     return check_scene(scene.with_objects(placed))
+
+
+def task_scene(
+    rng: np.random.Generator,
+    *,
+    n_others: int | None = None,
+    table_size: tuple[float, float] = (1.2, 0.9),
+    block_size: float = 0.05,
+    margin: float | None = None,
+    max_tries: int = 2000,
+) -> tuple[Scene, str, str]:
+    """A scene for a two-block action, drawn from the whole range a person may set up.
+
+    Returns (scene, theme id, landmark id). Every block has a random yaw (a square's
+    orientation is a quarter turn, so [-pi/4, pi/4) is every orientation). The landmark
+    stands anywhere on the table; the theme at a centre distance drawn uniformly from
+    touching (one block) to the farthest the table allows from the landmark, at a random
+    bearing; `n_others` other blocks (default: 0 to 3 at random), each either in the way
+    (on or beside the segment between the two, or right beside the landmark) or anywhere
+    on the table, a tenth of a block from every other block at least.
+    """
+    table = Table(size=table_size)
+    margin = block_size / 2 if margin is None else margin
+    hx, hy = table.half
+    k = int(rng.integers(0, 4)) if n_others is None else int(n_others)
+    colours = [list(PALETTE)[i] for i in rng.permutation(len(PALETTE))]
+    if k + 2 > len(colours):
+        raise SceneError(f"n_others must be at most {len(colours) - 2}, got {k}")
+
+    def yaw() -> float:
+        return float(rng.uniform(-math.pi / 4, math.pi / 4))
+
+    def fits(block: Block, placed: Sequence[Block], gap: float) -> bool:
+        return _fits(block, placed, table, gap, margin)
+
+    landmark = None
+    for _ in range(max_tries):
+        cand = Block(colours[1], colours[1], block_size, (float(rng.uniform(-hx, hx)), float(rng.uniform(-hy, hy))), yaw())
+        if fits(cand, [], 0.0):
+            landmark = cand
+            break
+    if landmark is None:
+        raise SceneError(f"a block of {block_size} m does not fit the table {table_size}")
+    lx, ly = landmark.position
+    far = max(math.hypot(cx - lx, cy - ly) for cx in (-hx, hx) for cy in (-hy, hy)) - margin - block_size
+    theme = None
+    for _ in range(max_tries):
+        d = float(rng.uniform(block_size, max(far, block_size)))
+        for _ in range(50):
+            h = float(rng.uniform(-math.pi, math.pi))
+            cand = Block(colours[0], colours[0], block_size, (lx + d * math.cos(h), ly + d * math.sin(h)), yaw())
+            if fits(cand, [landmark], block_size / 50):
+                theme = cand
+                break
+        if theme is not None:
+            break
+    if theme is None:
+        raise SceneError("could not place the theme block beside the landmark")
+    placed = [theme, landmark]
+    pa, pb = np.array(theme.position), np.array(landmark.position)
+    direction = pb - pa
+    normal = np.array([-direction[1], direction[0]]) / max(float(np.linalg.norm(direction)), 1e-9)
+    for colour in colours[2: 2 + k]:
+        for _ in range(max_tries):
+            where = rng.uniform()
+            if where < 0.35:  # in the way, between the two
+                centre = pa + rng.uniform(0.1, 0.9) * direction + rng.uniform(-1.5, 1.5) * block_size * normal
+            elif where < 0.6:  # right beside the landmark
+                h = rng.uniform(-math.pi, math.pi)
+                centre = pb + rng.uniform(1.0, 2.5) * block_size * np.array([math.cos(h), math.sin(h)])
+            else:  # anywhere
+                centre = np.array([rng.uniform(-hx, hx), rng.uniform(-hy, hy)])
+            cand = Block(colour, colour, block_size, (float(centre[0]), float(centre[1])), yaw())
+            if fits(cand, placed, block_size / 10):
+                placed.append(cand)
+                break
+        else:
+            raise SceneError(f"could not place block {colour!r} after {max_tries} tries")
+    return check_scene(Scene(table=table, block_size=block_size, objects=tuple(placed))), theme.id, landmark.id

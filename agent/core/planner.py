@@ -1,19 +1,33 @@
-"""Performing a learned concept by search (paper section 3.4, DESIGN.md section 4).
+"""Performing a learned two-block concept by search (paper section 3.4, DESIGN.md section 4).
 
-Beam search (or best-first with `beam=None`) over steps Move(obj, x, y): a step moves
-one bound block about one key-frame distance (half a block) in one of a set of
-headings. Every new frame is scored against the concept's confirmed patterns with the
-learner's own features and thresholds: durative patterns (always, step) may fail on
-at most the fraction of frames that recognition tolerates; punctual ones (initial,
-final, start_end) and the extent of change the demonstrations showed decide when the
-plan is complete. Nothing here knows a concept's name: it reads patterns only.
+A beam search over slides of the moving block, vectorised over the whole beam. From each
+kept state the mover may slide in one of `n_headings` directions by one key-frame distance
+(half a block, as the learner's key frames are), a shorter step that lands in narrow goals,
+or a straight run of several key steps (so that a far start is crossed in a few levels);
+every key frame of a run is scored, so a long slide is judged exactly as the learner would
+judge its key frames. It may also turn while it slides: squared up with the block it acts
+on (as a person sets blocks side by side), or by the turns the demonstrations showed when a
+pattern is about turning.
+
+Every new key frame is scored against the concept with the learner's own features and
+thresholds. The confirmed patterns are hard constraints: a durative one (always, step) that
+breaks prunes the candidate; the punctual ones (initial, final, start_end) and the extent of
+change the demonstrations showed decide when the plan is complete. The preferred patterns
+(held on the demonstrations, never asked) are soft: breaking them costs, never prunes.
+Blocks are squares at their own yaw: a slide is kept only if the separating-axis gap to every
+other block stays open over the whole slide (computed exactly, agent.core.footprint).
+
+Before searching, the start is checked: a start from which the confirmed patterns cannot
+hold (a distance the concept says is never reached, a relation that must stay the same and
+is not the one it must end in) is not searched from; `starts` proposes places (and yaws)
+to begin from that do satisfy them. Nothing here knows a concept's or a feature's name: it
+reads patterns, their feature types and the demonstrations' extent only.
 """
 
 from __future__ import annotations
 
-import heapq
 import math
-import operator
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -22,8 +36,12 @@ import numpy as np
 
 from agent.core import features as F
 from agent.core.concepts import DYNAMIC_ROLES, Concept, Pattern
-from agent.core.patterns import domain_of, learn_params
+from agent.core.footprint import slide_gap, square_gap, squared_with, turn_gap
+from agent.core.patterns import compare, domain_of, learn_params
 from agent.core.preprocess import Preprocess
+
+NONE = -9
+"""No value seen yet (features use F.UNDEFINED = -1 for a value that does not exist)."""
 
 
 class PlanError(ValueError):
@@ -45,104 +63,292 @@ class World2D:
     yaw: np.ndarray | None = None
     """Radians about the vertical axis, shape (n_objects,), or None for all zero."""
 
+    @property
+    def yaws(self) -> np.ndarray:
+        return np.zeros(len(self.objects)) if self.yaw is None else np.asarray(self.yaw, dtype=float)
+
+    def moved(self, obj: str, x: float, y: float, yaw: float | None = None) -> "World2D":
+        """The same world with one block put elsewhere (and turned)."""
+        i = self.objects.index(obj)
+        pos = np.array(self.pos, dtype=float)
+        pos[i] = (x, y)
+        yaws = self.yaws.copy()
+        if yaw is not None:
+            yaws[i] = yaw
+        return World2D(self.objects, pos, self.block_size, self.table, yaws)
+
 
 @dataclass(frozen=True, slots=True)
 class Plan:
-    """A sequence of Move steps and the key frames they pass through."""
+    """A sequence of Move (and Rotate) steps and the key frames they pass through."""
 
     steps: tuple[Mapping[str, Any], ...]
     """Steps {"op": "move", "obj", "x", "y"} and {"op": "rotate", "obj", "angle"} in order."""
     frames: np.ndarray
-    """Planned key frames, shape (n_frames, n_objects, 2), the first is the start."""
+    """Planned frames after each step, shape (n_frames, n_objects, 2), the first is the start."""
     ok: bool
     """Whether every confirmed pattern holds on the plan and it went far enough."""
     reason: str
-    """Why the search stopped."""
+    """Why the search stopped: "complete", "start" (the confirmed patterns cannot hold from
+    this start), "blocked" (no slide keeps them), "time" or "steps" (the search ran out)."""
     expansions: int = 0
+    """Candidate key frames scored."""
     yaws: np.ndarray | None = None
-    """Planned yaw per key frame, shape (n_frames, n_objects)."""
+    """Planned yaw per frame, shape (n_frames, n_objects)."""
+    failed: tuple[Pattern, ...] = ()
+    """The confirmed patterns the best plan found breaks or does not reach (none when ok)."""
+    progress: float = 0.0
+    """How much of the demonstrations' extent the plan covers, in [0, 1]."""
+    soft_cost: float = 0.0
+    """How much the plan departs from the preferred patterns (0: keeps them all)."""
+    short: bool = False
+    """Whether the best plan keeps the patterns but does not go as far as the demonstrations."""
 
 
-@dataclass(order=True)
-class _Node:
-    priority: float
-    seq: int
-    frames: list = field(compare=False)
-    yaws: list = field(compare=False)
-    first: dict = field(compare=False)
-    last: dict = field(compare=False)
-    viol: np.ndarray = field(compare=False)
-    n_obs: np.ndarray = field(compare=False)
-    path: float = field(compare=False)
-    heading: float = field(compare=False)
-    turning: float = field(compare=False)
-    unusual: float = field(compare=False, default=0.0)
-    rotations: int = field(compare=False, default=0)
-    changes: dict = field(compare=False, default_factory=dict)
-    turned: float = field(compare=False, default=0.0)
-    """Radians the mover has gone round the nearest block so far (signed)."""
+# -- reachability over one feature's alphabet --------------------------------------------------
+
+_OPS = ("=", "!=", "<", "<=", ">", ">=")
 
 
-def _keys(patterns: Sequence[Pattern]) -> list[tuple[str, tuple[str, ...]]]:
-    return sorted({(p.feature, tuple(p.roles)) for p in patterns})
+def _op(op: str, a, b):
+    return compare(op, np.asarray(a), np.asarray(b))
 
 
-def _bearing_step(a: np.ndarray, b: np.ndarray, mover: int, near: int) -> float:
-    """Signed change of the mover's bearing around `near` from frame a to frame b."""
-    if mover == near:
-        return 0.0
-    ra, rb = a[mover] - a[near], b[mover] - b[near]
-    return math.remainder(math.atan2(rb[1], rb[0]) - math.atan2(ra[1], ra[0]), 2 * math.pi)
+def _key(p: Pattern) -> tuple[str, tuple[str, ...]]:
+    return (p.feature, tuple(p.roles))
 
 
-def _is_square(yaw: float) -> bool:
-    """Whether a block's yaw is a whole number of quarter turns (its sides along the axes)."""
-    r = math.remainder(float(yaw), math.pi / 2)
-    return abs(r) < 1e-6
+class _Checks:
+    """The patterns of one kind (hard or soft) as vectorised checks over key indices."""
 
+    def __init__(self, patterns: Sequence[Pattern], index: Mapping[tuple, int]):
+        self.patterns = tuple(patterns)
+        self.durative: list[tuple[int, str, Any]] = []
+        self.punctual: list[tuple[int, str, Any]] = []
+        self.dur_patterns: list[Pattern] = []
+        self.punct_patterns: list[Pattern] = []
+        for p in patterns:
+            feature = F.FEATURES[p.feature]
+            k = index[_key(p)]
+            if p.template in ("always", "initial", "final"):
+                mask = np.zeros(len(feature.alphabet), dtype=bool)
+                mask[list(domain_of(feature, p.op, p.value))] = True
+                entry = (k, p.template, mask)
+            else:
+                entry = (k, p.template, p.op)
+            if p.template in ("always", "step"):
+                self.durative.append(entry)
+                self.dur_patterns.append(p)
+            else:
+                self.punctual.append(entry)
+                self.punct_patterns.append(p)
+
+    def update(self, values, first, last, viol, obs):
+        """Count observations and violations of the durative patterns for new key-frame values
+        (before first/last take them in)."""
+        for i, (k, kind, x) in enumerate(self.durative):
+            v = values[:, k]
+            d = v >= 0
+            if kind == "always":
+                ok = x[np.clip(v, 0, None)]
+                obs[:, i] += d
+                viol[:, i] += d & ~ok
+            else:
+                has = d & (last[:, k] >= 0)
+                ok = _op(x, last[:, k], v)
+                obs[:, i] += has
+                viol[:, i] += has & ~ok
+
+    def punctual_fail(self, first, last) -> np.ndarray:
+        """Per row and punctual pattern, whether it does not hold (yet): shape (n, n_punctual)."""
+        out = np.zeros((first.shape[0], len(self.punctual)), dtype=bool)
+        for i, (k, kind, x) in enumerate(self.punctual):
+            f, l_ = first[:, k], last[:, k]
+            if kind == "initial":
+                out[:, i] = ~((f >= 0) & x[np.clip(f, 0, None)])
+            elif kind == "final":
+                out[:, i] = ~((l_ >= 0) & x[np.clip(l_, 0, None)])
+            else:
+                out[:, i] = ~((f >= 0) & (l_ >= 0) & _op(x, f, l_))
+        return out
+
+
+def reachable(feature: F.FeatureType, start: int, patterns: Sequence[Pattern]) -> set[int]:
+    """The values a series of `feature` starting at `start` can end in while keeping the
+    given patterns on it (always: every value in the domain; step: every change allowed by
+    the operator): empty when the start itself breaks them."""
+    n = len(feature.alphabet)
+    allowed = np.ones(n, dtype=bool)
+    steps = []
+    for p in patterns:
+        if p.template == "always":
+            mask = np.zeros(n, dtype=bool)
+            mask[list(domain_of(feature, p.op, p.value))] = True
+            allowed &= mask
+        elif p.template == "step":
+            steps.append(p.op)
+    if not allowed[start]:
+        return set()
+    seen, todo = {start}, [start]
+    while todo:
+        v = todo.pop()
+        for w in range(n):
+            if w not in seen and allowed[w] and all(bool(_op(op, v, w)) for op in steps):
+                seen.add(w)
+                todo.append(w)
+    return seen
+
+
+def start_breaks(feature: F.FeatureType, start: int, patterns: Sequence[Pattern]) -> list[Pattern]:
+    """The patterns (on one feature and binding) that cannot hold on a plan whose series
+    starts at `start`: the start breaks an always or initial pattern, or no value it can
+    reach satisfies a final or start_end one."""
+    ends = reachable(feature, start, patterns)
+    bad = [p for p in patterns if p.template in ("always", "step")] if not ends else []
+    for p in patterns:
+        if p.template in ("initial", "final"):
+            dom = domain_of(feature, p.op, p.value)
+            if (p.template == "initial" and start not in dom) or (p.template == "final" and not ends & dom):
+                bad.append(p)
+        elif p.template == "start_end" and not any(bool(_op(p.op, start, e)) for e in ends):
+            bad.append(p)
+    finals = [p for p in patterns if p.template == "final"]
+    if ends and finals and not bad:
+        # the final patterns together, with start_end ones, on one end value
+        doms = set(ends)
+        for p in finals:
+            doms &= domain_of(feature, p.op, p.value)
+        doms = {e for e in doms if all(bool(_op(p.op, start, e)) for p in patterns if p.template == "start_end")}
+        if not doms:
+            bad.extend(finals)
+    return bad
+
+
+# -- the planner -----------------------------------------------------------------------------------
+
+@dataclass
+class _Beam:
+    """Search states, one row each (numpy arrays of equal first length)."""
+
+    pos: np.ndarray        # (n, 2) mover position
+    yaw: np.ndarray        # (n,) mover yaw
+    prev_pos: np.ndarray   # (n, 2) the key frame before
+    prev_yaw: np.ndarray   # (n,)
+    first: np.ndarray      # (n, K) first defined value per key, NONE if none yet
+    last: np.ndarray       # (n, K)
+    hviol: np.ndarray      # (n, Dh)
+    hobs: np.ndarray
+    sviol: np.ndarray      # (n, Ds)
+    sobs: np.ndarray
+    cnt: np.ndarray        # (n, C) lasting changes so far
+    held: np.ndarray
+    pending: np.ndarray
+    run: np.ndarray
+    path: np.ndarray       # (n,) metres slid
+    heading: np.ndarray    # (n,) heading of the last slide (nan at the start)
+    turning: np.ndarray    # (n,) radians of heading change so far
+    rotations: np.ndarray  # (n,) turns made
+    turned: np.ndarray     # (n,) signed radians round the landmark
+    unusual: np.ndarray    # (n,) key frames off the usual value of a kept relation
+    depth: np.ndarray      # (n,) key frames so far
+    hid: np.ndarray        # (n,) history id of the last committed step
+
+    def take(self, idx) -> "_Beam":
+        return _Beam(**{k: v[idx] for k, v in self.__dict__.items()})
+
+    @staticmethod
+    def concat(parts: Sequence["_Beam"]) -> "_Beam":
+        return _Beam(**{k: np.concatenate([getattr(p, k) for p in parts]) for k in parts[0].__dict__})
+
+    def __len__(self) -> int:
+        return int(self.pos.shape[0])
+
+
+@dataclass
+class _Context:
+    """One plan() call: the scene, the bound indices, and what the search measures against."""
+
+    world: World2D
+    mover: int
+    near: int
+    others: list[int]
+    block: float
+    step: float
+    d0: float
+    target_path: float
+    half: np.ndarray
+    start: np.ndarray
+    start_yaw: np.ndarray
+    index: Mapping[str, int]
+    bound: list[int]
+    goal_d: float = 0.0
+    """The distance (metres) from the landmark to end at: the demonstrations' ratio to the start,
+    no nearer than touching and no farther than the table allows."""
+    net: np.ndarray | None = None
+    """Per change target, the net change of an ordered relation to reach from this start (as
+    the demonstrations' but no more than its alphabet allows from the start value)."""
+    history: list = field(default_factory=list)
 
 
 class Planner:
-    """Plans performances of one concept; parameters as given (scikit-learn style)."""
+    """Plans performances of one two-block concept; parameters as given (scikit-learn style)."""
 
-    def __init__(self, concept: Concept, beam: int | None = 24, n_headings: int = 16, max_steps: int = 120,
-                 max_expansions: int = 4000, clearance: float = 1.08, min_fraction: float = 1.0):
+    def __init__(self, concept: Concept, beam: int = 24, n_headings: int = 16, max_levels: int = 160,
+                 max_run: int | None = None, clearance: float = 0.05, time_budget_s: float = 2.0):
         self.concept = concept
         self.beam = beam
         self.n_headings = n_headings
-        self.max_steps = max_steps
-        self.max_expansions = max_expansions
+        self.max_levels = max_levels
         self.clearance = clearance
-        self.min_fraction = min_fraction
+        """Least gap kept between the sliding block and any other, in block sizes."""
+        self.time_budget_s = time_budget_s
+        """Longest a plan() call searches when it is given no deadline."""
         self.min_progress = 0.75
-        self.step_scales = (1.0, 0.6)
-        """Step lengths in key-frame distances: the shorter one lands in narrow goals."""
+        self.patience = 8
+        """Levels without getting nearer to done before the search gives up."""
+        self.short_scale = 0.6
         params = concept.params or {}
         self.params_ = learn_params(params.get("features"))
         self.pp_ = Preprocess.from_json(params.get("preprocess"))
-        self.durative_ = [p for p in concept.confirmed if p.template in ("always", "step")]
-        self.punctual_ = [p for p in concept.confirmed if p.template not in ("always", "step")]
-        if any(r in DYNAMIC_ROLES for p in concept.confirmed for r in p.roles):
+        self.step_blocks_ = self.pp_.key_step * 1.1
+        # a straight run shorter than the learner's interpolated-gap length (preprocess.max_gap)
+        longest = max(self.pp_.max_gap - 0.5, self.step_blocks_)
+        self.max_run = max_run if max_run is not None else max(1, int(longest // self.step_blocks_))
+        hard = tuple(concept.confirmed)
+        soft = tuple(p for p in (getattr(concept, "preferred", ()) or ()) if p not in set(hard))
+        if any(r in DYNAMIC_ROLES for p in hard + soft for r in p.roles):
             raise PlanError("this planner performs two-object concepts; dynamic bindings are planned by plan_sequence")
-        self.ratio_ = float((concept.extent or {}).get("path_ratio") or 0.0)
-        self.distance_ratio_ = float((concept.extent or {}).get("distance_ratio") or 1.0)
-        self.sweep_ = float((concept.extent or {}).get("sweep") or 0.0)
+        self.hard_, self.soft_ = hard, soft
+        ext = concept.extent or {}
+        self.ratio_ = float(ext.get("path_ratio") or 0.0)
+        self.distance_ratio_ = float(ext.get("distance_ratio") or 1.0)
+        self.sweep_ = float(ext.get("sweep") or 0.0)
+        self.start_blocks_ = [float(d) for d in (ext.get("start_blocks") or [])]
         self.changes_ = self._change_targets()
-        self.keys_ = sorted(set(_keys(concept.confirmed)) | set(self.changes_))
+        keys = {_key(p) for p in hard + soft} | set(self.changes_)
+        self.keys_ = sorted(keys)
+        self.kindex_ = {k: i for i, k in enumerate(self.keys_)}
+        self.hardc_ = _Checks(hard, self.kindex_)
+        self.softc_ = _Checks(soft, self.kindex_)
+        self.change_keys_ = [self.kindex_[k] for k in self.changes_]
         self.usual_ = self._usual_values()
-        self._prepare_checks()
+        self.turns_ = (0.3, -0.3) if any(k[0] == "turn" for k in self.keys_) else ()
+        self.names_ = sorted({k[0] for k in self.keys_})
+        self.fparams_ = {n: self.params_.get(n, {}) for n in self.names_}
+
+    # -- what the demonstrations showed -----------------------------------------------------------
 
     def _change_targets(self) -> dict:
-        """How often each qualitative relation between the roles changed in the
-        demonstrations (at least once): a performance must change it as often, so
-        that it goes as far round, as close or as far past as the teacher did."""
+        """How often each qualitative relation between the roles changed in the demonstrations
+        (at least once): a performance must change it as often, so that it goes as far round,
+        as close or as far past as the teacher did. A relation a pattern says keeps its value
+        (confirmed or preferred) is no measure of progress."""
         roles = [r for r in self.concept.roles if r not in DYNAMIC_ROLES]
         out = {}
-        nets = (self.concept.extent or {}).get("net") or {}
-        # where the teacher confirmed that a relation keeps its value, it is no measure of progress
-        fixed = {(p.feature, tuple(p.roles)) for p in self.concept.confirmed
-                 if (p.template == "step" and p.op == "=") or (p.template == "always" and p.op == "=")}
-        for key, n in ((self.concept.extent or {}).get("changes") or {}).items():
+        ext = self.concept.extent or {}
+        nets = ext.get("net") or {}
+        fixed = self._kept_keys()
+        for key, n in (ext.get("changes") or {}).items():
             name, _, args = key.partition("(")
             args = tuple(a for a in args.rstrip(")").split(",") if a)
             feature = F.FEATURES[name] if name in F.FEATURES else None
@@ -153,7 +359,6 @@ class Planner:
             if (name, args) in fixed:
                 continue
             if feature.ordered:
-                # an ordered relation (distance) must move as far, and the same way
                 net = float(nets.get(key, 0.0))
                 if abs(net) >= 0.5:
                     out[(name, args)] = ("net", net)
@@ -161,13 +366,29 @@ class Planner:
                 out[(name, args)] = ("changes", float(n))
         return out
 
+    def _kept_keys(self) -> set:
+        """The relations the patterns (confirmed or preferred) say keep their value from start to
+        end: from every start value, the patterns on it reach that value only, or a start_end
+        pattern says the end equals the start."""
+        by_key: dict = {}
+        for p in self.hard_ + self.soft_:
+            by_key.setdefault(_key(p), []).append(p)
+        out = set()
+        for key, ps in by_key.items():
+            feature = F.FEATURES[key[0]]
+            if any(p.template == "start_end" and p.op == "=" for p in ps):
+                out.add(key)
+            elif all(reachable(feature, v, ps) <= {v} for v in range(len(feature.alphabet))):
+                out.add(key)
+        return out
+
     def _usual_values(self) -> dict:
-        """Where a confirmed `step f =` pattern leaves the value free, the value the
-        demonstrations kept (clockwise, say): performing prefers it."""
+        """Where a `step f =` pattern leaves the value free, the value the demonstrations kept
+        (clockwise, say): performing prefers it."""
         from agent.core.concepts import Demonstration
         from agent.core.patterns import demo_series
 
-        keys = {(p.feature, tuple(p.roles)) for p in self.durative_ if p.template == "step" and p.op == "="}
+        keys = {_key(p) for p in self.hard_ + self.soft_ if p.template == "step" and p.op == "="}
         if not keys or not self.concept.demos:
             return {}
         roles = tuple(r for r in self.concept.roles if r not in DYNAMIC_ROLES)
@@ -184,167 +405,107 @@ class Planner:
                     for v, c in zip(vals, n):
                         counts.setdefault(key, {}).setdefault(int(v), 0)
                         counts[key][int(v)] += int(c)
-        return {k: max(c, key=c.get) for k, c in counts.items() if c}
+        return {self.kindex_[k]: max(c, key=c.get) for k, c in counts.items() if c}
 
-    # -- evaluation ------------------------------------------------------------
+    # -- features ---------------------------------------------------------------------------------
 
-    def _codes(self, windows: np.ndarray, block: float, yaw: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """Features of candidate windows (n_cand, 3, n_objects, 2) with yaw (n_cand, 3,
-        n_objects): the values at index 2 are the candidates'."""
-        n_cand, w, n_obj, _ = windows.shape
-        flat = F.Track(pos=windows.reshape(n_cand * w, n_obj, 2),
-                       yaw=None if yaw is None else yaw.reshape(n_cand * w, n_obj))
-        names = sorted({k[0] for k in self.keys_})
-        codes = F.compute_all(flat, {n: self.params_.get(n, {}) for n in names}, block_size=block, names=names)
-        return {n: c.reshape((n_cand, w) + c.shape[1:]) for n, c in codes.items()}
-
-    @staticmethod
-    def _windows(node: _Node, cand: np.ndarray, cand_yaw: np.ndarray | None = None):
-        """The three-frame windows (previous, last, candidate) of positions and yaws."""
-        k = 2 if len(node.frames) > 1 else 1
-        prev, last = np.asarray(node.frames[-k]), np.asarray(node.frames[-1])
-        windows = np.stack([np.broadcast_to(prev, cand.shape), np.broadcast_to(last, cand.shape), cand], axis=1)
-        if cand_yaw is None:
-            return windows, None
-        pyaw, lyaw = np.asarray(node.yaws[-k]), np.asarray(node.yaws[-1])
-        yaws = np.stack([np.broadcast_to(pyaw, cand_yaw.shape), np.broadcast_to(lyaw, cand_yaw.shape), cand_yaw],
-                        axis=1)
-        return windows, yaws
-
-    def _score_new(self, node: _Node, cand: np.ndarray, cand_yaw: np.ndarray, block: float, index,
-                   codes: Mapping[str, np.ndarray] | None = None):
-        """For each candidate frame: new first/last values, violations, observations,
-        departures from the usual values, and progress of the changes (None when it
-        breaks a confirmed durative pattern in an exact plan)."""
-        if codes is None:
-            windows, yaws = self._windows(node, cand, cand_yaw)
-            codes = self._codes(windows, block, yaws)
-        columns = {key: self._column(codes, key, index).astype(int) for key in self.keys_}
-        keep = np.ones(cand.shape[0], dtype=bool)
-        if self.min_fraction >= 1.0:
-            # exact plans: a candidate breaking a durative pattern is out, decided for all at once
-            for key, checks in self.checks_.items():
-                vs = columns[key]
-                defined = vs != F.UNDEFINED
-                for _, check in checks:
-                    if check[0] == "always":
-                        keep &= ~defined | np.isin(vs, list(check[1]))
-                    elif key in node.last:
-                        keep &= ~defined | check[1](node.last[key], vs)
-        values = {key: vs.tolist() for key, vs in columns.items()}
-        out = []
-        for c in range(cand.shape[0]):
-            if not keep[c]:
-                out.append(None)
-                continue
-            first, lastv = dict(node.first), dict(node.last)
-            viol, n_obs = list(node.viol), list(node.n_obs)
-            for key, vs in values.items():
-                v = vs[c]
-                if v == F.UNDEFINED:
-                    continue
-                for i, check in self.checks_.get(key, ()):
-                    if check[0] == "always":
-                        n_obs[i] += 1
-                        viol[i] += v not in check[1]
-                    elif key in lastv:
-                        n_obs[i] += 1
-                        viol[i] += not check[1](lastv[key], v)
-                first.setdefault(key, v)
-                lastv[key] = v
-            unusual = sum(lastv.get(key) != v for key, v in self.usual_.items() if key in lastv)
-            changes = dict(node.changes)
-            for key in self.changes_:
-                if key not in lastv:
-                    continue
-                # a change counts once the new value has lasted min_run key frames, as the
-                # learner's debounce counts them: flickering across a boundary is no progress
-                n, held, pending, run = changes.get(key, (0, node.first.get(key, lastv[key]), None, 0))
-                v = lastv[key]
-                if v == held:
-                    pending, run = None, 0
-                elif v == pending:
-                    run += 1
-                else:
-                    pending, run = v, 1
-                if pending is not None and run >= self.pp_.min_run:
-                    n, held, pending, run = n + 1, pending, None, 0
-                changes[key] = (n, held, pending, run)
-            out.append((first, lastv, viol, n_obs, unusual, changes))
+    def _values(self, ctx: _Context, prev, prev_yaw, cur, cur_yaw, cand, cand_yaw) -> np.ndarray:
+        """Feature values of candidate key frames (n, K) from windows (previous, last,
+        candidate) of the mover's pose; the other bound blocks stand where they are (the
+        patterns are about bound blocks only, so the rest are left out)."""
+        n = cand.shape[0]
+        if n == 0:
+            return np.empty((0, len(self.keys_)), dtype=np.int16)
+        bound = ctx.bound
+        col = {i: c for c, i in enumerate(bound)}
+        base, base_yaw = ctx.start[bound], ctx.start_yaw[bound]
+        pos = np.broadcast_to(base, (n, 3) + base.shape).copy()
+        yaw = np.broadcast_to(base_yaw, (n, 3) + base_yaw.shape).copy()
+        m = col[ctx.mover]
+        for w, (p, y) in enumerate(((prev, prev_yaw), (cur, cur_yaw), (cand, cand_yaw))):
+            pos[:, w, m] = p
+            yaw[:, w, m] = y
+        track = F.Track(pos=pos.reshape(n * 3, -1, 2), yaw=yaw.reshape(n * 3, -1))
+        codes = F.compute_all(track, self.fparams_, block_size=ctx.block, names=self.names_)
+        index = {r: col[i] for r, i in ctx.index.items() if i in col}
+        out = np.empty((n, len(self.keys_)), dtype=np.int16)
+        for k, (name, roles) in enumerate(self.keys_):
+            c = codes[name].reshape((n, 3) + codes[name].shape[1:])[:, 2]
+            if F.FEATURES[name].arity == 1:
+                out[:, k] = c[:, index[roles[0]]]
+            else:
+                out[:, k] = c[:, index[roles[0]], index[roles[1]]]
         return out
 
-    @staticmethod
-    def _column(codes, key, index) -> np.ndarray:
-        name, roles = key
-        c = codes[name][:, 2]
-        if F.FEATURES[name].arity == 1:
-            return c[:, index[roles[0]]]
-        return c[:, index[roles[0]], index[roles[1]]]
+    def start_values(self, world: World2D, binding: Mapping[str, str], mover_pos: np.ndarray,
+                     mover_yaw: np.ndarray) -> np.ndarray:
+        """Values of the state features (those defined on a single frame) with the mover at
+        each of the given poses, shape (n, K); motion features are UNDEFINED."""
+        ctx = self._context(world, binding)
+        vals = self._values(ctx, mover_pos, mover_yaw, mover_pos, mover_yaw, mover_pos, mover_yaw)
+        for k, (name, _) in enumerate(self.keys_):
+            if F.FEATURES[name].undefined_first:
+                vals[:, k] = F.UNDEFINED
+        return vals
 
-    def _prepare_checks(self) -> None:
-        """Scalar checks per pattern, computed once: domains for value patterns and
-        comparison functions for relational ones."""
-        ops = {"=": operator.eq, "!=": operator.ne, "<": operator.lt, "<=": operator.le,
-               ">": operator.gt, ">=": operator.ge}
-        self.checks_ = {}
-        for i, p in enumerate(self.durative_):
-            key = (p.feature, tuple(p.roles))
-            check = ("always", domain_of(F.FEATURES[p.feature], p.op, p.value)) if p.template == "always" \
-                else ("step", ops[p.op])
-            self.checks_.setdefault(key, []).append((i, check))
-        self.punctual_checks_ = []
-        for p in self.punctual_:
-            key = (p.feature, tuple(p.roles))
-            if p.template == "start_end":
-                self.punctual_checks_.append((key, "start_end", ops[p.op]))
-            else:
-                self.punctual_checks_.append((key, p.template, domain_of(F.FEATURES[p.feature], p.op, p.value)))
+    def start_failures(self, values: np.ndarray, patterns: Sequence[Pattern] | None = None) -> list[list[Pattern]]:
+        """Per start (rows of start_values), the patterns that cannot hold on a plan from it."""
+        patterns = self.hard_ if patterns is None else patterns
+        by_key: dict = {}
+        for p in patterns:
+            by_key.setdefault(_key(p), []).append(p)
+        out = []
+        for row in values:
+            bad: list[Pattern] = []
+            for key, ps in by_key.items():
+                v = int(row[self.kindex_[key]])
+                if v < 0:
+                    continue
+                bad.extend(start_breaks(F.FEATURES[key[0]], v, ps))
+            out.append(bad)
+        return out
 
-    def _punctual_failures(self, first, last) -> int:
-        """How many punctual patterns do not hold (yet) on a plan with these values."""
-        bad = 0
-        for key, template, check in self.punctual_checks_:
-            if key not in first:
-                bad += 1
-            elif template == "initial":
-                bad += first[key] not in check
-            elif template == "final":
-                bad += last[key] not in check
-            else:
-                bad += not check(first[key], last[key])
-        return bad
+    # -- geometry ---------------------------------------------------------------------------------
 
-    def _final_gap(self, frame: np.ndarray, index, block: float) -> float:
-        """How far (in blocks) the last frame is from satisfying the unsatisfied `final`
-        distance patterns: the distance to the admitted qdc interval. It guides the
-        search into narrow goals (right next to a block) that a yes/no test cannot."""
-        gap = 0.0
-        for p in self.punctual_:
-            if p.template != "final" or p.feature != "qdc":
-                continue
-            bounds = F.resolve_params(F.FEATURES["qdc"], self.params_.get("qdc"), 1.0)["bounds"]
-            edges = [0.0, *bounds, float("inf")]
-            dom = sorted(domain_of(F.FEATURES["qdc"], p.op, p.value))
-            lo, hi = edges[dom[0]], edges[dom[-1] + 1]
-            a, b = (index[r] for r in p.roles)
-            d = float(np.linalg.norm(frame[a] - frame[b])) / block
-            gap += max(0.0, lo - d, d - hi)
-        return gap
+    def _free(self, ctx: _Context, a0, a1, yaw0, yaw1) -> np.ndarray:
+        """Which slides from a0 to a1 (then turning from yaw0 to yaw1) stay on the table and keep
+        clear of every other block."""
+        block = ctx.block
+        turning = np.abs(yaw1 - yaw0) > 1e-9
+        # a square reaches out to half its diagonal while it turns
+        ext = np.where(turning, block / math.sqrt(2), block / 2 * (np.abs(np.cos(yaw1)) + np.abs(np.sin(yaw1))))
+        ok = np.all(np.abs(a1) + ext[:, None] <= ctx.half[None], axis=1)
+        need = self.clearance * block
+        reach = math.sqrt(2) * block + need  # centres farther apart than this cannot touch
+        v = a1 - a0
+        vv = np.maximum((v * v).sum(axis=1), 1e-18)
+        for i in ctx.others:
+            q, qy = ctx.start[i], ctx.start_yaw[i]
+            # only the slides that pass near this block need the exact test
+            t = np.clip(((q - a0) * v).sum(axis=1) / vv, 0.0, 1.0)
+            close = ok & (np.linalg.norm(a0 + t[:, None] * v - q, axis=1) < reach)
+            if close.any():
+                idx = np.flatnonzero(close)
+                g0 = square_gap(a0[idx], yaw0[idx], q, qy, block)
+                g1 = square_gap(a1[idx], yaw0[idx], q, qy, block)
+                # the gap along a slide is convex and changes no faster than the slide: its least
+                # value is at least (g0 + g1 - length) / 2; only the doubtful ones need the exact test
+                lb = (g0 + g1 - np.sqrt(vv[idx])) / 2
+                fine = np.minimum(g0, g1) >= need
+                doubt = fine & (lb < need)
+                if doubt.any():
+                    d = idx[doubt]
+                    fine[doubt] = slide_gap(a0[d], a1[d], yaw0[d], q, qy, block) >= need
+                ok[idx] = fine
+            near_turn = ok & turning & (np.linalg.norm(a1 - q, axis=1) < reach)
+            if near_turn.any():
+                idx = np.flatnonzero(near_turn)
+                ok[idx] = turn_gap(a1[idx], yaw0[idx], yaw1[idx], q, qy, block) >= need
+        return ok
 
-    def _punctual_ok(self, first, last) -> bool:
-        return self._punctual_failures(first, last) == 0
+    # -- search -----------------------------------------------------------------------------------
 
-    def _durative_ok(self, viol, n_obs, final: bool) -> bool:
-        # DESIGN.md section 4: every new frame keeps the confirmed durative patterns; the
-        # tolerance of recognition is for noisy observation, a plan is exact (min_fraction 1)
-        slack = 0.0
-        tol = 1 - self.min_fraction
-        return all(v <= tol * max(n, 1) + slack for v, n in zip(viol, n_obs))
-
-    # -- search ----------------------------------------------------------------
-
-    def plan(self, world: World2D, binding: Mapping[str, str], rng: np.random.Generator) -> Plan:
-        """A plan performing the concept in `world` with roles bound by `binding`."""
+    def _context(self, world: World2D, binding: Mapping[str, str]) -> _Context:
         block = world.block_size
         missing = [r for r in self.concept.roles if r not in binding and r not in DYNAMIC_ROLES]
         if missing:
@@ -354,223 +515,485 @@ class Planner:
             if obj not in world.objects:
                 raise PlanError(f"there is no block {obj!r} in the scene; it has {', '.join(world.objects)}")
             index[role] = world.objects.index(obj)
-        static = {p.roles[0] for p in self.concept.confirmed
+        static = {p.roles[0] for p in self.hard_ + self.soft_
                   if p.template == "always" and p.feature == "mos" and p.value == "s"}
         movers = [index[r] for r in self.concept.roles if r in index and r not in static][:1]
         if not movers:
             raise PlanError("the concept keeps every block still: there is nothing to perform")
         mover = movers[0]
-        others = [i for i in range(len(world.objects)) if i != mover]
         start = np.asarray(world.pos, dtype=float)
-        start_yaw = np.zeros(len(world.objects)) if world.yaw is None else np.asarray(world.yaw, dtype=float)
-        turns = (0.0, 0.3, -0.3) if any(k[0] == "turn" for k in self.keys_) else (0.0,)
-        # the block the extent is measured against: the other bound block (the landmark),
-        # as in the demonstrations; never an obstacle that happens to be nearer
+        others = [i for i in range(len(world.objects)) if i != mover]
         bound_others = [index[r] for r in self.concept.roles if r in index and index[r] != mover]
         near = bound_others[0] if bound_others else (
             min(others, key=lambda i: np.linalg.norm(start[mover] - start[i])) if others else mover)
-        d0 = float(np.linalg.norm(start[mover] - start[near])) / block if near != mover else 1.0
-        target = max(self.ratio_ * max(d0, 1.0), 2.0) * block
-        d0_m = d0 * block
-        step = self.pp_.key_step * block * 1.1
-        half_w, half_d = world.table[0] / 2 - 0.75 * block, world.table[1] / 2 - 0.75 * block
-        headings = np.linspace(-math.pi, math.pi, self.n_headings, endpoint=False)
-        n_d = len(self.durative_)
-        root = _Node(0.0, 0, [start], [start_yaw], {}, {}, [0] * n_d, [0] * n_d, 0.0, float("nan"), 0.0)
-        # the first frame gives the initial values of state features
-        init = self._codes(np.stack([start, start, start])[None], block, np.stack([start_yaw] * 3)[None])
-        for key in self.keys_:
-            if F.FEATURES[key[0]].undefined_first:
-                continue  # motion needs a previous frame: the start has none
-            v = int(self._column(init, key, index)[0])
-            if v != F.UNDEFINED:
-                root.first[key] = v
-                root.last[key] = v
-        frontier = [root]
-        best: _Node | None = None
-        best_valid: tuple[float, _Node] | None = None
-        seq = 1
-        expansions = 0
-        while frontier and expansions < self.max_expansions:
-            nxt: list[_Node] = []
-            level = []  # (node, cur, cands, cand_yaw, hs, scale, dyaw) of every node expanded now
-            for node in (frontier if self.beam else [heapq.heappop(frontier)]):
-                expansions += 1
-                if len(node.frames) > self.max_steps:
-                    continue
-                jitter = rng.uniform(-0.5, 0.5) * (2 * math.pi / self.n_headings)
-                hs, scale, dyaw = self._moves(headings + jitter, turns)
-                cur, cur_yaw = node.frames[-1], node.yaws[-1]
-                cands = np.repeat(cur[None], hs.shape[0], axis=0).copy()
-                cands[:, mover] = cur[mover] + (step * scale)[:, None] * np.stack([np.cos(hs), np.sin(hs)], axis=1)
-                cand_yaw = np.repeat(cur_yaw[None], hs.shape[0], axis=0).copy()
-                cand_yaw[:, mover] += dyaw
-                ok = (np.abs(cands[:, mover, 0]) <= half_w) & (np.abs(cands[:, mover, 1]) <= half_d)
-                # blocks slide: square footprints are apart when their centres are a block
-                # apart along x or y; a turned (or turning) square reaches out to half a
-                # diagonal, so then the centres keep a diagonal apart
-                mover_square = (dyaw == 0) & _is_square(cur_yaw[mover])
-                for i in others:
-                    square = mover_square & _is_square(cur_yaw[i])
-                    need = np.where(square, self.clearance, math.sqrt(2) * self.clearance) * block
-                    for s in (0.25, 0.5, 0.75, 1.0):
-                        d = cur[mover] + s * (cands[:, mover] - cur[mover]) - cur[i]
-                        gap = np.where(square, np.abs(d).max(axis=1), np.sqrt((d * d).sum(axis=1)))
-                        ok &= gap >= need
-                if ok.any():
-                    level.append((node, cur, cands[ok], cand_yaw[ok], hs[ok], scale[ok], dyaw[ok]))
-            # one feature computation for the whole level: windows of every candidate
-            all_codes = self._codes(np.concatenate([self._windows(n, c)[0] for n, _, c, *_ in level]), block,
-                                    np.concatenate([self._windows(n, c, y)[1] for n, _, c, y, *_ in level])) \
-                if level else {}
-            offset = 0
-            for node, cur, cands, cand_yaw, hs, scale, dyaw in level:
-                part = {k: v[offset: offset + cands.shape[0]] for k, v in all_codes.items()}
-                offset += cands.shape[0]
-                scored = self._score_new(node, cands, cand_yaw, block, index, codes=part)
-                for cand, cy, h, dy, sc, scores in zip(cands, cand_yaw, hs, dyaw, scale, scored):
-                    if scores is None:
-                        continue
-                    first, last, viol, n_obs, unusual, changes = scores
-                    if not self._durative_ok(viol, n_obs, final=False):
-                        continue
-                    turn = 0.0 if math.isnan(node.heading) else abs(math.remainder(h - node.heading, 2 * math.pi))
-                    child = _Node(0.0, seq, node.frames + [cand], node.yaws + [cy], first, last, viol, n_obs,
-                                  node.path + step * sc, h, node.turning + turn, node.unusual + unusual,
-                                  node.rotations + (dy != 0), changes,
-                                  node.turned + _bearing_step(cur, cand, mover, near))
-                    seq += 1
-                    progress = self._progress(child, target, first, last, changes, d0_m, mover, near)
-                    valid = self._punctual_ok(first, last) and self._durative_ok(viol, n_obs, final=True)
-                    if valid and progress >= 1.0:
-                        return self._result(child, world, mover, True, "complete", expansions)
-                    if valid and (best_valid is None or progress > best_valid[0]):
-                        best_valid = (progress, child)
-                    pending = self._punctual_failures(first, last)
-                    gap = self._final_gap(cand, index, block) if pending and progress >= 1.0 else 0.0
-                    # end about as far from the other block, relative to the start, as the
-                    # demonstrations did (a pass ends as far as it began; a slide toward, nearer)
-                    d_now = float(np.linalg.norm(cand[mover] - cand[near])) if mover != near else d0_m
-                    off_ratio = abs(math.log(max(d_now, 1e-9) / max(d0_m * self.distance_ratio_, 1e-9)))
-                    child.priority = -(progress - 0.25 * pending / max(len(self.punctual_), 1) - 0.2 * gap
-                                       - 0.1 * off_ratio - 0.5 * self._overshoot(child)
-                                       - 0.1 * child.turning / max(len(child.frames), 1)
-                                       - 2.0 * sum(viol) / max(sum(n_obs), 1)
-                                       - 0.3 * child.unusual / max(len(child.frames), 1)
-                                       - 0.3 * child.rotations / max(len(child.frames), 1))
-                    if best is None or child.priority < best.priority:
-                        best = child
-                    if self.beam:
-                        nxt.append(child)
-                    else:
-                        heapq.heappush(frontier, child)
-            if self.beam:
-                nxt.sort()
-                frontier = nxt[: self.beam]
-        if best_valid is not None and best_valid[0] >= self.min_progress:
-            # the confirmed patterns hold; the demonstrations went further, but nothing
-            # that keeps the patterns could (another block, the table edge, a bound)
-            return self._result(best_valid[1], world, mover, True,
-                                f"complete, {best_valid[0]:.0%} as long as the demonstrations", expansions)
-        if best is None:
-            return Plan((), start[None], False, "no step keeps the confirmed patterns from the start", expansions)
-        return self._result(best, world, mover, False, "no complete plan within the search budget", expansions)
+        d0 = float(np.linalg.norm(start[mover] - start[near])) if near != mover else block
+        target = max(self.ratio_ * max(d0 / block, 1.0), 2.0) * block
+        half = np.asarray(world.table, dtype=float) / 2 - 0.02 * block
+        ctx = _Context(world, mover, near, others, block, self.step_blocks_ * block, d0, target, half, start,
+                       world.yaws.copy(), index, sorted(set(index.values()) | {mover}))
+        ctx.goal_d = self._goal_distance(world, start[near], d0)
+        return ctx
 
-    def _progress(self, node, target, first, last, changes, d0_m, mover, near) -> float:
-        """How far the plan has come, in [0, 1]: as many changes of the qualitative
-        relations as the demonstrations showed, as far round the other block and as much
-        closer or farther (relative to the start) as they went; the path length only
-        when none of these says anything."""
-        terms = [self._change_progress(k, how, n, first, last, changes) for k, (how, n) in self.changes_.items()]
-        ratio = self.distance_ratio_
-        if self.sweep_ > 0.5 and mover != near:
-            # as far round the other block as the demonstrations went
-            terms.append(abs(node.turned) / self.sweep_)
-        if abs(math.log(max(ratio, 1e-6))) > math.log(1.3) and mover != near:
-            d = float(np.linalg.norm(node.frames[-1][mover] - node.frames[-1][near]))
-            goal = d0_m * ratio
-            terms.append(max(0.0, (d0_m - d) / (d0_m - goal)) if goal != d0_m else 1.0)
-        if not terms:
-            terms.append(node.path / target)
-        return min(terms + [1.0])
-
-    def overshoot(self, plan: Plan, world: World2D, binding: Mapping[str, str]) -> float:
-        """How much farther round the landmark a plan goes than the demonstrations did
-        (0 when it does not): a plan that had to detour round another block."""
-        if self.sweep_ <= 0.5 or "theme" not in binding or "landmark" not in binding or plan.frames.shape[0] < 2:
-            return 0.0
-        mover, near = world.objects.index(binding["theme"]), world.objects.index(binding["landmark"])
-        turned = sum(_bearing_step(a, b, mover, near) for a, b in zip(plan.frames[:-1], plan.frames[1:]))
-        return max(0.0, abs(turned) / self.sweep_ - 1.2)
-
-    def _overshoot(self, node: _Node) -> float:
-        """How much farther round the other block the plan has gone than the
-        demonstrations did (in their sweeps, beyond a fifth more); 0 when not past."""
-        if self.sweep_ <= 0.5:
-            return 0.0
-        return max(0.0, abs(node.turned) / self.sweep_ - 1.2)
-
-    @staticmethod
-    def _change_progress(key, how, n, first, last, changes) -> float:
-        if how == "net":
-            if key not in first or key not in last:
-                return 0.0
-            return max(0.0, (last[key] - first[key]) / n)
-        # a change still pending would stand if the plan ended here: the learner keeps a
-        # final run of a state feature whatever its length
-        count, _, pending, _ = changes.get(key, (0, None, None, 0))
-        return (count + (pending is not None)) / n
-
-    def _moves(self, headings: np.ndarray, turns: Sequence[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Candidate steps: every heading at each step length without turning, and, when
-        a pattern is about turning, every other heading at full length with each turn."""
-        hs = [np.tile(headings, len(self.step_scales))]
-        scale = [np.repeat(np.asarray(self.step_scales), headings.shape[0])]
-        dyaw = [np.zeros(headings.shape[0] * len(self.step_scales))]
-        for t in turns:
-            if t == 0.0:
-                continue
-            hs.append(headings[::2])
-            scale.append(np.ones(headings[::2].shape[0]))
-            dyaw.append(np.full(headings[::2].shape[0], t))
-        return np.concatenate(hs), np.concatenate(scale), np.concatenate(dyaw)
-
-    def starts(self, world: World2D, binding: Mapping[str, str], n: int = 12) -> list[tuple[float, float]]:
-        """Places to put the mover first, when it cannot start where it is: as far from
-        the other block as in the demonstrations, nearest bearings first, on the table,
-        reachable in a straight line without touching another block."""
+    def _goal_distance(self, world: World2D, near_pos: np.ndarray, d0) -> np.ndarray:
+        """Where to end, as a distance from the landmark, for starts at distance d0 (metres)."""
         block = world.block_size
-        d_blocks = (self.concept.extent or {}).get("start_blocks") or []
-        if not d_blocks or "theme" not in binding or "landmark" not in binding:
-            return []
-        mover, near = world.objects.index(binding["theme"]), world.objects.index(binding["landmark"])
-        pos = np.asarray(world.pos, dtype=float)
-        d = float(np.median(d_blocks)) * block
-        here = math.atan2(*(pos[mover] - pos[near])[::-1])
-        half = np.asarray(world.table) / 2 - 0.75 * block
-        offsets = sorted((k * 2 * math.pi / n for k in range(n)), key=lambda a: abs(math.remainder(a, 2 * math.pi)))
-        out = []
-        for off in offsets:
-            target = pos[near] + d * np.array([math.cos(here + off), math.sin(here + off)])
-            if np.any(np.abs(target) > half):
+        goal = np.asarray(d0, dtype=float) * self.distance_ratio_
+        if self.distance_ratio_ < 1:
+            return np.maximum(goal, (1.0 + self.clearance + 0.1) * block)
+        hx, hy = np.asarray(world.table, dtype=float) / 2 - block
+        far = max(math.hypot(cx - near_pos[0], cy - near_pos[1]) for cx in (-hx, hx) for cy in (-hy, hy))
+        return np.minimum(goal, d0 + 0.8 * np.maximum(far - d0, 0.0))
+
+    def _net_targets(self, first: np.ndarray) -> np.ndarray:
+        """Per row of start values (n, K) and change target, the net change to reach: the
+        demonstrations' for an ordered relation, as much of it as the alphabet leaves from the
+        start value (0: none can be made); nan for counted changes."""
+        out = np.full((first.shape[0], len(self.changes_)), np.nan)
+        for c, (key, (how, n)) in enumerate(self.changes_.items()):
+            if how != "net":
                 continue
-            path = pos[mover] + np.linspace(0, 1, 12)[:, None] * (target - pos[mover])
-            others = [i for i in range(len(world.objects)) if i != mover]
-            if all(np.abs(path - pos[i]).max(axis=1).min() >= self.clearance * block for i in others):
-                out.append((float(target[0]), float(target[1])))
+            v = first[:, self.change_keys_[c]].astype(float)
+            top = len(F.FEATURES[key[0]].alphabet) - 1
+            room = np.where(n < 0, v, top - v)
+            out[:, c] = np.where(v >= 0, np.sign(n) * np.minimum(abs(n), np.maximum(room, 0)), n)
         return out
 
+    def _root(self, ctx: _Context) -> _Beam:
+        K, Dh, Ds, C = len(self.keys_), len(self.hardc_.durative), len(self.softc_.durative), len(self.change_keys_)
+        p, y = ctx.start[ctx.mover][None], ctx.start_yaw[ctx.mover][None]
+        vals = self._values(ctx, p, y, p, y, p, y)
+        for k, (name, _) in enumerate(self.keys_):
+            if F.FEATURES[name].undefined_first:
+                vals[:, k] = F.UNDEFINED
+        first = np.full((1, K), NONE, dtype=np.int16)
+        last = first.copy()
+        beam = _Beam(p.copy(), y.copy(), p.copy(), y.copy(), first, last,
+                     np.zeros((1, Dh), int), np.zeros((1, Dh), int), np.zeros((1, Ds), int), np.zeros((1, Ds), int),
+                     np.zeros((1, C), int), np.full((1, C), NONE, np.int16), np.full((1, C), NONE, np.int16),
+                     np.zeros((1, C), int), np.zeros(1), np.full(1, np.nan), np.zeros(1), np.zeros(1, int),
+                     np.zeros(1), np.zeros(1), np.zeros(1, int), np.zeros(1, int))
+        self._take_values(beam, vals)
+        ctx.history = [(-1, p[0].copy(), float(y[0]))]
+        return beam
+
+    def _take_values(self, b: _Beam, vals: np.ndarray) -> None:
+        """Advance the rows' pattern state by one key frame of values (in place)."""
+        self.hardc_.update(vals, b.first, b.last, b.hviol, b.hobs)
+        self.softc_.update(vals, b.first, b.last, b.sviol, b.sobs)
+        defined = vals >= 0
+        b.first[:] = np.where((b.first == NONE) & defined, vals, b.first)
+        b.last[:] = np.where(defined, vals, b.last)
+        for c, k in enumerate(self.change_keys_):
+            v = b.last[:, k]
+            has = v != NONE
+            held = np.where(b.held[:, c] == NONE, b.first[:, k], b.held[:, c])
+            same = v == held
+            again = (v == b.pending[:, c]) & ~same
+            pending = np.where(same, NONE, np.where(again, b.pending[:, c], v))
+            run = np.where(same, 0, np.where(again, b.run[:, c] + 1, 1))
+            promote = (pending != NONE) & (run >= self.pp_.min_run)
+            b.cnt[:, c] = np.where(has & promote, b.cnt[:, c] + 1, b.cnt[:, c])
+            b.held[:, c] = np.where(has, np.where(promote, pending, held), b.held[:, c])
+            b.pending[:, c] = np.where(has, np.where(promote, NONE, pending), b.pending[:, c])
+            b.run[:, c] = np.where(has, np.where(promote, 0, run), b.run[:, c])
+        for k, v in self.usual_.items():
+            b.unusual += (b.last[:, k] != NONE) & (b.last[:, k] != v)
+
+    def _progress(self, ctx: _Context, b: _Beam) -> np.ndarray:
+        """How far each row has come, in [0, 1]: as many lasting changes of the relations as
+        the demonstrations showed, as far round the landmark and as much nearer or farther
+        (relative to the start) as they went; the path length only when none of these applies."""
+        terms = []
+        for c, (key, (how, n)) in enumerate(self.changes_.items()):
+            k = self.change_keys_[c]
+            if how == "net":
+                f, l_ = b.first[:, k], b.last[:, k]
+                n = ctx.net[c]
+                terms.append(np.where((f >= 0) & (l_ >= 0), np.maximum(0.0, (l_ - f) / n), 0.0))
+            else:
+                terms.append((b.cnt[:, c] + (b.pending[:, c] != NONE)) / n)
+        if self.sweep_ > 0.5 and ctx.mover != ctx.near:
+            terms.append(np.abs(b.turned) / self.sweep_)
+        ratio = self.distance_ratio_
+        if abs(math.log(max(ratio, 1e-6))) > math.log(1.3) and ctx.mover != ctx.near:
+            d = np.linalg.norm(b.pos - ctx.start[ctx.near], axis=1)
+            terms.append(np.maximum(0.0, (ctx.d0 - d) / (ctx.d0 - ctx.goal_d)))
+        if not terms:
+            terms.append(b.path / ctx.target_path)
+        return np.minimum(np.min(np.stack(terms), axis=0), 1.0)
+
+    def _final_gap(self, ctx: _Context, b: _Beam) -> np.ndarray:
+        """How far (blocks) each row is from the distances its hard `final` distance patterns
+        admit: it guides the search into narrow goals (right next to a block)."""
+        gap = np.zeros(len(b))
+        for p in self.hard_:
+            if p.template != "final" or not F.FEATURES[p.feature].ordered or "bounds" not in F.FEATURES[p.feature].defaults:
+                continue
+            bounds = F.resolve_params(F.FEATURES[p.feature], self.params_.get(p.feature), 1.0)["bounds"]
+            edges = [0.0, *bounds, float("inf")]
+            dom = sorted(domain_of(F.FEATURES[p.feature], p.op, p.value))
+            lo, hi = edges[dom[0]], edges[dom[-1] + 1]
+            a, c = (ctx.index[r] for r in p.roles)
+            pa = b.pos if a == ctx.mover else ctx.start[a][None]
+            pc = b.pos if c == ctx.mover else ctx.start[c][None]
+            d = np.linalg.norm(pa - pc, axis=1) / ctx.block
+            gap += np.maximum(0.0, np.maximum(lo - d, d - hi))
+        return gap
+
+    def _score(self, ctx: _Context, b: _Beam):
+        """Progress, validity (a complete plan), and priority (lower is better) of each row."""
+        progress = self._progress(ctx, b)
+        hp = self.hardc_.punctual_fail(b.first, b.last)
+        pending = hp.sum(axis=1)
+        dur_ok = np.all(b.hviol == 0, axis=1)
+        valid = dur_ok & (pending == 0)
+        soft = np.zeros(len(b))
+        if self.softc_.durative:
+            soft += (b.sviol / np.maximum(b.sobs, 1)).mean(axis=1)
+        if self.softc_.punctual:
+            soft += 0.5 * self.softc_.punctual_fail(b.first, b.last).mean(axis=1)
+        depth = np.maximum(b.depth, 1)
+        d_now = np.linalg.norm(b.pos - ctx.start[ctx.near], axis=1) if ctx.mover != ctx.near else np.full(len(b), ctx.d0)
+        off_ratio = np.abs(np.log(np.maximum(d_now, 1e-9) / max(ctx.d0 * self.distance_ratio_, 1e-9)))
+        overshoot = np.maximum(0.0, np.abs(b.turned) / self.sweep_ - 1.2) if self.sweep_ > 0.5 else 0.0
+        gap = np.where((pending > 0) & (progress >= 1.0), self._final_gap(ctx, b), 0.0)
+        n_p = max(len(self.hardc_.punctual), 1)
+        priority = -(progress - 0.25 * pending / n_p - 0.2 * gap - 0.1 * off_ratio - 0.5 * overshoot
+                     - 0.1 * b.turning / depth - 0.3 * b.unusual / depth - 0.3 * b.rotations / depth
+                     - 0.4 * soft)
+        return progress, valid, priority, soft
+
+    def _expand(self, ctx: _Context, b: _Beam, rng: np.random.Generator):
+        """All candidate first key frames from each row: (parent row, position, yaw, heading,
+        length, whether it may run on)."""
+        n = len(b)
+        jitter = rng.uniform(-0.5, 0.5) * (2 * math.pi / self.n_headings)
+        hs = np.linspace(-math.pi, math.pi, self.n_headings, endpoint=False) + jitter
+        parents, heads, lengths, dyaw, runs = [], [], [], [], []
+        H = hs.shape[0]
+        rows = np.arange(n)
+        # full key steps (may run on) and short ones
+        for scale, run in ((1.0, True), (self.short_scale, False)):
+            parents.append(np.repeat(rows, H))
+            heads.append(np.tile(hs, n))
+            lengths.append(np.full(n * H, scale * ctx.step))
+            dyaw.append(np.zeros(n * H))
+            runs.append(np.full(n * H, run))
+        # turning while sliding: squared up with the block acted on, or the demonstrated turns
+        near_yaw = ctx.start_yaw[ctx.near]
+        square = np.array([squared_with(y, near_yaw) - y for y in b.yaw])
+        options = [square] + [np.full(n, t) for t in self.turns_]
+        for dy in options:
+            use = np.abs(dy) > 0.02
+            if not use.any():
+                continue
+            r = rows[use]
+            hh = hs[::2]
+            parents.append(np.repeat(r, hh.shape[0]))
+            heads.append(np.tile(hh, r.shape[0]))
+            lengths.append(np.full(r.shape[0] * hh.shape[0], ctx.step))
+            dyaw.append(np.repeat(dy[use], hh.shape[0]))
+            runs.append(np.zeros(r.shape[0] * hh.shape[0], dtype=bool))
+        # landing: a step of just the length that ends inside the distance a final pattern asks for
+        for q_index, targets in self._landings(ctx):
+            q = ctx.start[q_index]
+            rel = b.pos - q
+            direct = np.arctan2(-rel[:, 1], -rel[:, 0])
+            hh = np.concatenate([np.broadcast_to(hs, (n, H)), direct[:, None]], axis=1)  # (n, H + 1)
+            u = np.stack([np.cos(hh), np.sin(hh)], axis=-1)
+            bq = (u * rel[:, None, :]).sum(axis=-1)
+            cc = (rel * rel).sum(axis=1)[:, None]
+            for t in targets:
+                disc = bq * bq - (cc - t * t)
+                root = np.sqrt(np.maximum(disc, 0.0))
+                s1, s2 = -bq - root, -bq + root
+                length = np.where(s1 > 1e-6, s1, s2)
+                use = (disc >= 0) & (length > 1e-6) & (length <= ctx.step)
+                if not use.any():
+                    continue
+                r, h = np.nonzero(use)
+                parents.append(r)
+                heads.append(hh[r, h])
+                lengths.append(length[r, h])
+                dyaw.append(np.zeros(r.shape[0]))
+                runs.append(np.zeros(r.shape[0], dtype=bool))
+        return (np.concatenate(parents), np.concatenate(heads), np.concatenate(lengths), np.concatenate(dyaw),
+                np.concatenate(runs))
+
+    def _landings(self, ctx: _Context) -> list[tuple[int, list[float]]]:
+        """For each final pattern (confirmed or preferred) on a distance between the mover and
+        another bound block: that block and distances (metres) just inside what it admits."""
+        out = []
+        for p in self.hard_ + self.soft_:
+            feature = F.FEATURES[p.feature]
+            if p.template != "final" or not feature.ordered or "bounds" not in feature.defaults:
+                continue
+            idx = [ctx.index.get(r) for r in p.roles]
+            if ctx.mover not in idx or None in idx:
+                continue
+            other = idx[1] if idx[0] == ctx.mover else idx[0]
+            if other == ctx.mover:
+                continue
+            bounds = F.resolve_params(feature, self.params_.get(p.feature), 1.0)["bounds"]
+            edges = [0.0, *bounds, bounds[-1] * 4]
+            dom = sorted(domain_of(feature, p.op, p.value))
+            lo, hi = max(edges[dom[0]], 1.0 + self.clearance), edges[dom[-1] + 1]
+            if hi <= lo:
+                continue
+            targets = sorted({min(max(hi - 0.04, lo + 0.02), hi), min(max(hi - 0.12, lo + 0.02), hi),
+                              (lo + hi) / 2})
+            out.append((other, [t * ctx.block for t in targets]))
+        return out
+
+    def _advance(self, ctx: _Context, b: _Beam, parent, heads, lengths, dyaw):
+        """The rows after one more key frame of each slide (parent rows of b) that stay on the
+        table and clear of every block (`free`, over the slides), and which of them keep every
+        hard durative pattern (`keep`, over the rows)."""
+        cur, cur_yaw = b.pos[parent], b.yaw[parent]
+        cand = cur + lengths[:, None] * np.stack([np.cos(heads), np.sin(heads)], axis=1)
+        cand_yaw = cur_yaw + dyaw
+        free = self._free(ctx, cur, cand, cur_yaw, cand_yaw)
+        child = b.take(parent[free])
+        cand, cand_yaw, heads, lengths, dyaw = cand[free], cand_yaw[free], heads[free], lengths[free], dyaw[free]
+        vals = self._values(ctx, child.prev_pos, child.prev_yaw, child.pos, child.yaw, cand, cand_yaw)
+        self._take_values(child, vals)
+        keep = np.all(child.hviol == 0, axis=1)
+        turn = np.where(np.isnan(child.heading), 0.0, np.abs(np.remainder(heads - child.heading + math.pi,
+                                                                          2 * math.pi) - math.pi))
+        rel0 = child.pos - ctx.start[ctx.near]
+        rel1 = cand - ctx.start[ctx.near]
+        bearing = np.remainder(np.arctan2(rel1[:, 1], rel1[:, 0]) - np.arctan2(rel0[:, 1], rel0[:, 0]) + math.pi,
+                               2 * math.pi) - math.pi
+        child.prev_pos, child.prev_yaw = child.pos, child.yaw
+        child.pos, child.yaw = cand, cand_yaw
+        child.path = child.path + lengths
+        child.turning = child.turning + turn
+        child.heading = heads
+        child.rotations = child.rotations + (np.abs(dyaw) > 0)
+        child.turned = child.turned + (bearing if ctx.mover != ctx.near else 0.0)
+        child.depth = child.depth + 1
+        return child, keep, free
+
+    def plan(self, world: World2D, binding: Mapping[str, str], rng: np.random.Generator,
+             deadline: float | None = None) -> Plan:
+        """A plan performing the concept in `world` with roles bound by `binding`, searched
+        until `deadline` (time.perf_counter() seconds; default: time_budget_s from now)."""
+        deadline = time.perf_counter() + self.time_budget_s if deadline is None else deadline
+        ctx = self._context(world, binding)
+        start_bad = self.start_failures(self.start_values(world, binding, ctx.start[ctx.mover][None],
+                                                          ctx.start_yaw[ctx.mover][None]))[0]
+        if start_bad:
+            return Plan((), ctx.start[None], False, "start", 0, ctx.start_yaw[None], tuple(dict.fromkeys(start_bad)))
+        frontier = self._root(ctx)
+        ctx.net = self._net_targets(frontier.first)[0]
+        if np.any(ctx.net == 0):
+            # the relation the demonstrations changed cannot change that way from here
+            return Plan((), ctx.start[None], False, "start", 0, ctx.start_yaw[None], ())
+        scored = 0
+        best_valid: tuple[float, float, int, _Beam] | None = None  # (progress, -soft, row, beam)
+        best_any: tuple[float, int, _Beam] | None = None
+        reason = "steps"
+        n_p = max(len(self.hardc_.punctual), 1)
+        best_measure, improved = -np.inf, 0
+        for level in range(self.max_levels):
+            if time.perf_counter() > deadline:
+                reason = "time"
+                break
+            if level - improved > self.patience:
+                reason = "blocked"  # nothing got nearer to done for a while: the way is shut
+                break
+            parent, heads, lengths, dyaw, runs = self._expand(ctx, frontier, rng)
+            children: list[tuple[_Beam, np.ndarray]] = []
+            cur_beam, cur_parent, cur_heads, cur_lengths, cur_dyaw = frontier, parent, heads, lengths, dyaw
+            cur_runs = runs
+            for j in range(1, self.max_run + 1):
+                child, keep, free = self._advance(ctx, cur_beam, cur_parent, cur_heads, cur_lengths, cur_dyaw)
+                scored += len(child)
+                run_on = cur_runs[free]
+                child, run_on = child.take(keep), run_on[keep]
+                if not len(child):
+                    break
+                # a committed step from the row it started at (a straight run is one slide)
+                new_hids = np.arange(len(ctx.history), len(ctx.history) + len(child))
+                for r in range(len(child)):
+                    ctx.history.append((int(child.hid[r]), child.pos[r].copy(), float(child.yaw[r])))
+                carried = child.hid.copy()
+                child.hid = new_hids
+                progress, valid, priority, soft = self._score(ctx, child)
+                done = valid & (progress >= 1.0 - 1e-9)
+                if done.any():
+                    rows = np.flatnonzero(done)
+                    r = rows[np.lexsort((priority[rows], soft[rows]))[0]]
+                    return self._result(ctx, child, r, True, "complete", scored, progress[r], soft[r])
+                cand_valid = np.flatnonzero(valid & (progress >= self.min_progress))
+                if cand_valid.size:
+                    r = int(cand_valid[np.lexsort((soft[cand_valid], -progress[cand_valid]))[0]])
+                    key = (float(progress[r]), -float(soft[r]))
+                    if best_valid is None or key > best_valid[:2]:
+                        best_valid = (key[0], key[1], r, child.take([r]))
+                measure = float(np.max(progress - 0.25 * self.hardc_.punctual_fail(child.first, child.last).sum(axis=1)
+                                       / n_p))
+                if measure > best_measure + 0.01:
+                    best_measure, improved = measure, level
+                r = int(np.argmin(priority))
+                if best_any is None or priority[r] < best_any[0]:
+                    best_any = (float(priority[r]), 0, child.take([r]))
+                children.append((child, priority))
+                # run on: the rows that may, from their own position, keeping the parent row
+                if j >= self.max_run or not run_on.any():
+                    break
+                nxt = np.flatnonzero(run_on)
+                cont = child.take(nxt)
+                cont.hid = carried[nxt]
+                cur_beam = cont
+                cur_parent = np.arange(len(cont))
+                cur_heads = cont.heading.copy()
+                cur_lengths = np.full(len(cont), ctx.step)
+                cur_dyaw = np.zeros(len(cont))
+                cur_runs = np.ones(len(cont), dtype=bool)
+            if not children:
+                reason = "blocked"
+                break
+            allc = _Beam.concat([c for c, _ in children])
+            pr = np.concatenate([p for _, p in children])
+            frontier = self._select(ctx, allc, pr)
+        if best_valid is not None:
+            beam = best_valid[3]
+            progress, _, _, soft = self._score(ctx, beam)
+            return self._result(ctx, beam, 0, True, "complete, not as far as the demonstrations", scored,
+                                progress[0], soft[0], short=True)
+        if best_any is None:
+            return Plan((), ctx.start[None], False, "blocked", scored, ctx.start_yaw[None], self._missing_all())
+        beam = best_any[2]
+        progress, _, _, soft = self._score(ctx, beam)
+        return self._result(ctx, beam, 0, False, reason, scored, progress[0], soft[0])
+
+    def _missing_all(self) -> tuple[Pattern, ...]:
+        return tuple(p for p in self.hard_ if p.template not in ("always",))
+
+    def _select(self, ctx: _Context, b: _Beam, priority: np.ndarray) -> _Beam:
+        """The best `beam` rows, one per place (a quarter-block cell), way round and progress."""
+        cell = np.floor(b.pos / (0.35 * ctx.block)).astype(np.int64)
+        loops = np.floor(b.turned / (math.pi / 4)).astype(np.int64)
+        changes = b.cnt.sum(axis=1) if b.cnt.shape[1] else np.zeros(len(b), dtype=np.int64)
+        key = ((cell[:, 0] * 100003 + cell[:, 1]) * 131 + loops) * 97 + changes
+        order = np.argsort(priority, kind="stable")
+        _, first = np.unique(key[order], return_index=True)
+        chosen = order[np.sort(first)]
+        chosen = chosen[np.argsort(priority[chosen], kind="stable")][: self.beam]
+        return b.take(chosen)
+
+    def _result(self, ctx: _Context, b: _Beam, r: int, ok: bool, reason: str, scored: int, progress: float,
+                soft: float, short: bool = False) -> Plan:
+        chain = []
+        h = int(b.hid[r])
+        while h >= 0:
+            parent, p, y = ctx.history[h]
+            chain.append((p, y))
+            h = parent
+        chain.reverse()
+        obj = ctx.world.objects[ctx.mover]
+        frames = np.repeat(ctx.start[None], len(chain), axis=0)
+        yaws = np.repeat(ctx.start_yaw[None], len(chain), axis=0)
+        steps: list[dict[str, Any]] = []
+        for k, (p, y) in enumerate(chain):
+            frames[k, ctx.mover] = p
+            yaws[k, ctx.mover] = y
+            if k == 0:
+                continue
+            steps.append({"op": "move", "obj": obj, "x": float(p[0]), "y": float(p[1])})
+            if abs(y - chain[k - 1][1]) > 1e-9:
+                steps.append({"op": "rotate", "obj": obj, "angle": float(math.remainder(y, 2 * math.pi))})
+        failed: tuple[Pattern, ...] = ()
+        if not ok:
+            row = b.take([r])
+            bad_dur = [p for p, v in zip(self.hardc_.dur_patterns, row.hviol[0]) if v > 0]
+            bad_p = [p for p, f in zip(self.hardc_.punct_patterns, self.hardc_.punctual_fail(row.first, row.last)[0]) if f]
+            failed = tuple(bad_dur + bad_p)
+        return Plan(tuple(steps), frames, ok, reason, scored, yaws, failed, float(progress), float(soft), short)
+
+    # -- where to begin -----------------------------------------------------------------------------
+
+    def starts(self, world: World2D, binding: Mapping[str, str], n: int = 6) -> list[tuple[float, float, float]]:
+        """Poses (x, y, yaw) to put the mover at first when the action cannot begin where it is:
+        from which the confirmed patterns can hold, at about the distance from the landmark the
+        demonstrations began at (nearer or farther when the patterns ask), as it stands or squared
+        up with the landmark, on the table, reachable by one straight slide that touches nothing;
+        the ones that also keep the preferred patterns, are like the demonstrations and are
+        nearest first."""
+        ctx = self._context(world, binding)
+        if ctx.mover == ctx.near:
+            return []
+        block = ctx.block
+        base = float(np.median(self.start_blocks_)) if self.start_blocks_ else 3.0
+        scales = np.array([1.0, 0.9, 1.12, 0.8, 1.25, 0.7, 1.45, 0.6, 1.7, 0.5, 2.0, 0.4])
+        dists = np.maximum(base * scales, 1.15)
+        n_b = 24
+        here = math.atan2(*(ctx.start[ctx.mover] - ctx.start[ctx.near])[::-1])
+        bearings = here + np.arange(n_b) * 2 * math.pi / n_b
+        my_yaw = ctx.start_yaw[ctx.mover]
+        yaws = np.unique(np.round([my_yaw, squared_with(my_yaw, ctx.start_yaw[ctx.near])], 9))
+        D, B, Y = np.meshgrid(dists, bearings, yaws, indexing="ij")
+        D, B, Y = D.ravel(), B.ravel(), Y.ravel()
+        pts = ctx.start[ctx.near] + (D * block)[:, None] * np.stack([np.cos(B), np.sin(B)], axis=1)
+        src = np.broadcast_to(ctx.start[ctx.mover], pts.shape)
+        free = self._free(ctx, src, pts, np.full(len(pts), my_yaw), Y)
+        # the mover must also keep clear where it stops (the slide ends there, then it turns)
+        if not free.any():
+            return []
+        pts, D, B, Y = pts[free], D[free], B[free], Y[free]
+        vals = self.start_values(world, binding, pts, Y)
+        hard_bad = self.start_failures(vals)
+        ok = np.array([not bad for bad in hard_bad])
+        if not ok.any():
+            return []
+        pts, D, B, Y, vals = pts[ok], D[ok], B[ok], Y[ok], vals[ok]
+        net = self._net_targets(vals)
+        ok = ~np.any(net == 0, axis=1)
+        if not ok.any():
+            return []
+        pts, D, B, Y, vals = pts[ok], D[ok], B[ok], Y[ok], vals[ok]
+        # where it can, begin as the end must be (a relation the slide does not change stays)
+        finals = [p for p in self.hard_ if p.template == "final"]
+        unmet = np.zeros(len(D))
+        for p in finals:
+            k = self.kindex_[_key(p)]
+            dom = domain_of(F.FEATURES[p.feature], p.op, p.value)
+            unmet += ~np.isin(vals[:, k], list(dom))
+        soft_bad = np.array([len(bad) for bad in self.start_failures(vals, self.soft_)]) if self.soft_ else np.zeros(len(D))
+        travel = np.linalg.norm(pts - ctx.start[ctx.mover], axis=1) / block
+        turn = np.abs(Y - my_yaw)
+        cost = np.abs(np.log(D / base)) * 2 + soft_bad + 0.5 * unmet + 0.05 * travel + 0.2 * turn
+        order = np.argsort(cost, kind="stable")
+        out, used = [], []
+        for i in order:
+            # spread the few proposals over different bearings
+            if any(abs(math.remainder(B[i] - u, 2 * math.pi)) < 1e-6 for u in used):
+                continue
+            used.append(B[i])
+            out.append((float(pts[i, 0]), float(pts[i, 1]), float(Y[i])))
+            if len(out) >= n:
+                break
+        return out
+
+    def start_ok(self, world: World2D, binding: Mapping[str, str]) -> list[Pattern]:
+        """The confirmed patterns that cannot hold on any plan from the scene as it is (none: it may begin here)."""
+        ctx = self._context(world, binding)
+        vals = self.start_values(world, binding, ctx.start[ctx.mover][None], ctx.start_yaw[ctx.mover][None])
+        return list(dict.fromkeys(self.start_failures(vals)[0]))
+
     def clearing(self, world: World2D, binding: Mapping[str, str]) -> list[tuple[str, float, float]]:
-        """Moves that take the blocks no role binds out of the action's way: each one
-        near the landmark (within the reach of the demonstrations) to the nearest free
-        place beyond that reach, by a straight slide that touches nothing. The patterns
-        say nothing about these blocks, so moving them first changes nothing learned."""
+        """Moves that take the blocks no role binds out of the action's way: each one near the
+        landmark (within the reach of the demonstrations) to the nearest free place beyond that
+        reach, by a straight slide that touches nothing. The patterns say nothing about these
+        blocks, so moving them first changes nothing learned."""
         block = world.block_size
         if "landmark" not in binding:
             return []
         near = world.objects.index(binding["landmark"])
         bound = {world.objects.index(o) for o in binding.values() if o in world.objects}
         pos = np.asarray(world.pos, dtype=float).copy()
+        yaws = world.yaws
         ext = self.concept.extent or {}
         reach_blocks = max(ext.get("start_blocks") or [3.0]) * max(1.0, float(ext.get("distance_ratio") or 1.0))
         reach = (reach_blocks * 1.3 + 1.5) * block
@@ -581,29 +1004,54 @@ class Planner:
                 continue
             away = pos[i] - pos[near]
             base = math.atan2(away[1], away[0]) if np.linalg.norm(away) > 0 else 0.0
+            done = False
             for off in sorted((k * math.pi / 8 for k in range(16)), key=lambda a: abs(math.remainder(a, 2 * math.pi))):
                 for r in (reach + block, reach + 3 * block):
                     target = pos[near] + r * np.array([math.cos(base + off), math.sin(base + off)])
                     if np.any(np.abs(target) > half):
                         continue
-                    path = pos[i] + np.linspace(0, 1, 32)[:, None] * (target - pos[i])
-                    # a wider berth than the planner's own steps: these slides are long
-                    if all(np.abs(path - pos[j]).max(axis=1).min() >= 1.25 * self.clearance * block
-                           for j in range(len(world.objects)) if j != i):
+                    others = [j for j in range(len(world.objects)) if j != i]
+                    if all(slide_gap(pos[i], target, yaws[i], pos[j], yaws[j], block) >= 0.25 * block for j in others):
                         moves.append((world.objects[i], float(target[0]), float(target[1])))
                         pos[i] = target
+                        done = True
                         break
-                else:
-                    continue
-                break
+                if done:
+                    break
         return moves
 
-    def _result(self, node: _Node, world: World2D, mover: int, ok: bool, reason: str, expansions: int) -> Plan:
-        frames, yaws = np.asarray(node.frames), np.asarray(node.yaws)
-        obj = world.objects[mover]
-        steps: list[dict[str, Any]] = []
-        for k in range(1, frames.shape[0]):
-            steps.append({"op": "move", "obj": obj, "x": float(frames[k, mover, 0]), "y": float(frames[k, mover, 1])})
-            if yaws[k, mover] != yaws[k - 1, mover]:
-                steps.append({"op": "rotate", "obj": obj, "angle": float(math.remainder(yaws[k, mover], 2 * math.pi))})
-        return Plan(tuple(steps), frames, ok, reason, expansions, yaws)
+    def overshoot(self, plan: Plan, world: World2D, binding: Mapping[str, str]) -> float:
+        """How much farther round the landmark a plan goes than the demonstrations did (0 when it
+        does not): a plan that had to detour round another block."""
+        if self.sweep_ <= 0.5 or "theme" not in binding or "landmark" not in binding or plan.frames.shape[0] < 2:
+            return 0.0
+        mover, near = world.objects.index(binding["theme"]), world.objects.index(binding["landmark"])
+        rel = plan.frames[:, mover] - plan.frames[:, near]
+        ang = np.arctan2(rel[:, 1], rel[:, 0])
+        turned = float(np.sum(np.remainder(np.diff(ang) + math.pi, 2 * math.pi) - math.pi))
+        return max(0.0, abs(turned) / self.sweep_ - 1.2)
+
+
+def plan_points(plan: Plan, speed: float, rate: float, angular_speed: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The plan as an executor would slide it: times, positions (n, n_objects, 2) and yaws
+    (n, n_objects) sampled at `rate` Hz, sliding at `speed` m/s and turning at `angular_speed`
+    rad/s, pausing a sample at the end of each step."""
+    frames, yaws = plan.frames, plan.yaws if plan.yaws is not None else np.zeros(plan.frames.shape[:2])
+    pos_out, yaw_out = [frames[0]], [yaws[0]]
+    for k in range(1, frames.shape[0]):
+        a, b = frames[k - 1], frames[k]
+        dist = float(np.max(np.linalg.norm(b - a, axis=1)))
+        n = max(1, int(math.ceil(dist / speed * rate)))
+        for f in np.arange(1, n + 1) / n:
+            pos_out.append(a + f * (b - a))
+            yaw_out.append(yaws[k - 1])
+        dy = float(np.max(np.abs(yaws[k] - yaws[k - 1])))
+        if dy > 1e-9:
+            m = max(1, int(math.ceil(dy / angular_speed * rate)))
+            for f in np.arange(1, m + 1) / m:
+                pos_out.append(b)
+                yaw_out.append(yaws[k - 1] + f * (yaws[k] - yaws[k - 1]))
+        pos_out.append(b)
+        yaw_out.append(yaws[k])
+    pos_arr, yaw_arr = np.asarray(pos_out), np.asarray(yaw_out)
+    return np.arange(pos_arr.shape[0]) / rate, pos_arr, yaw_arr
