@@ -11,14 +11,14 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from agent.core.concepts import Concept, Demonstration, DemoError, Pattern
 from agent.core.learner import Recognition, fraction_ok, recognize
-from agent.core.planner import Plan, Planner, PlanError, World2D, plan_points
+from agent.core.planner import Budget, Plan, Planner, PlanError, World2D, plan_points
 from agent.core.sequence import SequencePlanner, is_dynamic
 from nlg.questions import names_for, statement
 from sim.executor import ANGULAR_SPEED_RAD_S, SAMPLE_HZ, SPEED_M_S, Execution, execute
@@ -26,7 +26,9 @@ from sim.scene import Scene
 from sim.world import World
 
 TIME_BUDGET_S = 2.5
-"""Longest the agent looks for a plan (all starts together) before it says it found none."""
+"""CPU seconds the agent spends looking for a plan (all starts together) before it says it
+found none; on a busy machine the wait is capped at WAIT_CAP times as many seconds."""
+WAIT_CAP = 3.0
 
 WHAT_NEXT = "You could show me again, or ask me to try in another scene."
 
@@ -53,9 +55,12 @@ class PerformResult:
     """The setup moves as executed before the action (None when there were none)."""
     setup_steps: tuple[Mapping[str, Any], ...] = ()
     """The setup moves: other blocks out of the way, then the mover to where it begins."""
+    planning_cpu_s: float = 0.0
+    """CPU seconds of planning (the part of planning_s this process spent computing)."""
 
     def to_json(self) -> dict[str, Any]:
         return {"ok": self.ok, "message": self.message, "planning_s": round(self.planning_s, 4),
+                "planning_cpu_s": round(self.planning_cpu_s, 4),
                 "steps": list(self.plan.steps) if self.plan else [],
                 "setup_steps": list(self.setup_steps),
                 "failed": [{**p.to_json(), "key": p.key} for p in self.failed],
@@ -138,14 +143,15 @@ def _candidates(planner: Planner, scene: Scene, binding: Mapping[str, str]) -> I
     for k in range(max(len(plain), len(tidy))):
         for sc, before, starts in ((scene, [], plain), (cleared, clear_steps, tidy)):
             if k < len(starts):
-                x, y, yaw = starts[k]
-                steps = before + [{"op": "move", "obj": theme, "x": x, "y": y}]
+                x, y, yaw, via = starts[k]
+                steps = before + [{"op": "move", "obj": theme, "x": wx, "y": wy} for wx, wy in via]
+                steps.append({"op": "move", "obj": theme, "x": x, "y": y})
                 if abs(yaw - sc.get(theme).yaw) > 1e-9:
                     steps.append({"op": "rotate", "obj": theme, "angle": yaw})
                 yield _moved(sc, theme, x, y, yaw), steps
 
 
-def _no_plan_message(best: Plan | None, binding: Mapping[str, str], timed_out: bool, budget: float) -> str:
+def _no_plan_message(best: Plan | None, binding: Mapping[str, str], timed_out: bool, waited: float) -> str:
     if best is None or (not best.failed and best.reason == "start"):
         why = "I found no place to begin it the way you showed me"
     elif best.failed:
@@ -154,7 +160,7 @@ def _no_plan_message(best: Plan | None, binding: Mapping[str, str], timed_out: b
         why = "the other blocks or the table's edge leave no room to do it the way you showed me"
     else:
         why = "I found no way to do it here that goes as far as you showed me"
-    lead = f"I looked for {budget:g} seconds and did not move anything: " if timed_out \
+    lead = f"I looked for {max(round(waited), 1)} seconds and did not move anything: " if timed_out \
         else "I did not move anything: "
     return f"{lead}{why}. {WHAT_NEXT}"
 
@@ -168,8 +174,17 @@ def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: W
     `binding` maps the concept's roles to blocks of the scene; for a multi-object concept
     (the dynamic binding, is_dynamic) its values are the blocks to move, each once
     ({}: every block of the scene)."""
+    cpu0 = time.thread_time()
+    clock: dict[str, float] = {}
+    result = _perform(concept, scene, binding, world, rng, planner, time_budget_s, clock)
+    return replace(result, planning_cpu_s=clock.get("cpu", time.thread_time() - cpu0))
+
+
+def _perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: World,
+             rng: np.random.Generator | None, planner: Planner | None, time_budget_s: float,
+             clock: dict[str, float]) -> PerformResult:
     rng = rng or np.random.default_rng(0)
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.thread_time()
     setup: list[dict[str, Any]] = []
     original = scene
     try:
@@ -186,14 +201,16 @@ def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: W
                                      time.perf_counter() - t0, failed)
         else:
             planner = planner or Planner(concept)
-            plan, scene, setup, best = _search(planner, concept, scene, binding, rng, t0 + time_budget_s)
+            budget = Budget(time_budget_s, WAIT_CAP * time_budget_s)
+            plan, scene, setup, best = _search(planner, concept, scene, binding, rng, budget)
             if plan is None:
-                timed_out = time.perf_counter() - t0 >= time_budget_s * 0.98
-                return PerformResult(False, _no_plan_message(best, binding, timed_out, time_budget_s), best, None,
-                                     None, time.perf_counter() - t0, best.failed if best else ())
+                timed_out = budget.left() <= 0.02 * time_budget_s
+                return PerformResult(False, _no_plan_message(best, binding, timed_out, budget.wall_used()), best,
+                                     None, None, time.perf_counter() - t0, best.failed if best else ())
     except PlanError as err:
         return PerformResult(False, f"I cannot do that: {err}.", None, None, None, time.perf_counter() - t0)
     planning_s = time.perf_counter() - t0
+    clock["cpu"] = time.thread_time() - cpu0
     if not plan.steps:
         return PerformResult(False, f"I did not move anything: there was nothing to do. {WHAT_NEXT}", plan, None, None,
                              planning_s)
@@ -231,31 +248,30 @@ def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: W
 
 
 def _search(planner: Planner, concept: Concept, scene: Scene, binding: Mapping[str, str],
-            rng: np.random.Generator, deadline: float):
+            rng: np.random.Generator, budget: Budget):
     """The first plan, over the candidate starts, that is complete and passes the concept's own
-    check, within the deadline: (plan, scene it starts from, setup moves, best failed plan)."""
+    check, within the budget: (plan, scene it starts from, setup moves, best failed plan)."""
     best: Plan | None = None
     tried = 0
     for sc, steps in _candidates(planner, scene, binding):
-        now = time.perf_counter()
-        if now >= deadline:
+        if budget.over():
             break
         w = world2d(sc)
         if planner.start_ok(w, binding):
             if best is None:
-                best = planner.plan(w, binding, rng, deadline=now)  # reason "start", with the patterns
+                best = planner.plan(w, binding, rng, budget=Budget(0.0))  # reason "start", with the patterns
             continue
         # the scene as it is gets the larger share; every later start an equal part of the rest
-        share = (deadline - now) * (0.5 if tried == 0 else 0.4)
+        share = budget.part(0.5 if tried == 0 else 0.4)
         tried += 1
-        plan = planner.plan(w, binding, rng, deadline=now + max(share, 0.05))
+        plan = planner.plan(w, binding, rng, budget=share)
         if plan.ok:
             rec = plan_check(concept, plan, sc, binding)
             if rec.is_instance:
                 if planner.overshoot(plan, w, binding) > 0 and not steps:
                     # it only got round by a detour: with the other blocks out of the way it may go as the
                     # teacher did; keep whichever plan strays less
-                    better = _detour_free(planner, concept, sc, binding, rng, deadline, plan)
+                    better = _detour_free(planner, concept, sc, binding, rng, budget, plan)
                     if better is not None:
                         return better + (best,)
                 return plan, sc, steps, best
@@ -266,15 +282,15 @@ def _search(planner: Planner, concept: Concept, scene: Scene, binding: Mapping[s
     return None, scene, [], best
 
 
-def _detour_free(planner, concept, scene, binding, rng, deadline, plan):
+def _detour_free(planner, concept, scene, binding, rng, budget, plan):
     clearing = planner.clearing(world2d(scene), binding)
-    if not clearing or time.perf_counter() >= deadline:
+    if not clearing or budget.over():
         return None
     cleared = scene
     for obj, x, y in clearing:
         cleared = _moved(cleared, obj, x, y)
     w = world2d(cleared)
-    better = planner.plan(w, binding, rng, deadline=deadline)
+    better = planner.plan(w, binding, rng, budget=budget.part(1.0))
     if better.ok and planner.overshoot(better, w, binding) < planner.overshoot(plan, world2d(scene), binding) \
             and plan_check(concept, better, cleared, binding).is_instance:
         return better, cleared, [{"op": "move", "obj": obj, "x": x, "y": y} for obj, x, y in clearing]

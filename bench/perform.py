@@ -204,7 +204,8 @@ def run_part(world, demos, action, demo_indices, seed0, n_scenes, ask, verbose):
             wall = time.perf_counter() - t0
             good = judge(result, check, a, b, scene.block_size)
             acted = result.execution is not None
-            rows.append(dict(ok=bool(result.ok), good=good, acted=acted, planning_s=result.planning_s, wall_s=wall,
+            rows.append(dict(ok=bool(result.ok), good=good, acted=acted, planning_s=result.planning_s,
+                             cpu_s=result.planning_cpu_s, wall_s=wall,
                              setup=bool(getattr(result, "setup", None)), d0=d0, n=len(scene.objects) - 2))
             if verbose and not (good and result.ok):
                 print(f"    {action} demo {shown.selector} seed {seed} d0 {d0:.1f} others {len(scene.objects) - 2}: "
@@ -216,17 +217,20 @@ def run_part(world, demos, action, demo_indices, seed0, n_scenes, ask, verbose):
 def summary(rows) -> str:
     n = len(rows)
     times = np.array([r["planning_s"] for r in rows])
+    cpu = np.array([r["cpu_s"] for r in rows])
     good = sum(r["good"] and r["ok"] for r in rows)
     false_done = sum(r["ok"] and not r["good"] for r in rows)
     acted_failed = sum(r["acted"] and not r["ok"] for r in rows)
     refused = sum(not r["acted"] and not r["ok"] for r in rows)
     return (f"{n:4d} {good / n:8.2f} {sum(r['good'] for r in rows) / n:8.2f} {false_done:6d} {acted_failed:6d} "
-            f"{refused:6d} {np.median(times):7.2f} {np.percentile(times, 95):7.2f} {times.max():7.2f}")
+            f"{refused:6d} {np.median(times):7.2f} {np.percentile(times, 95):7.2f} {times.max():7.2f} "
+            f"{np.median(cpu):7.2f} {np.percentile(cpu, 95):7.2f}")
 
 
 HEADER = (f"{'action':<12} {'part':<9} {'runs':>4} {'success':>8} {'checker':>8} {'false':>6} {'acted':>6} "
-          f"{'refus':>6} {'plan s':>7} {'p95 s':>7} {'max s':>7}\n"
-          f"{'':<12} {'':<9} {'':>4} {'':>8} {'':>8} {'done':>6} {'failed':>6} {'ed':>6} {'median':>7}")
+          f"{'refus':>6} {'plan s':>7} {'p95 s':>7} {'max s':>7} {'cpu s':>7} {'cpu p95':>7}\n"
+          f"{'':<12} {'':<9} {'':>4} {'':>8} {'':>8} {'done':>6} {'failed':>6} {'ed':>6} {'median':>7} "
+          f"{'':>7} {'':>7} {'median':>7}")
 
 
 def main() -> int:

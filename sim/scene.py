@@ -416,13 +416,16 @@ def task_scene(
     table_size: tuple[float, float] = (1.2, 0.9),
     block_size: float = 0.05,
     margin: float | None = None,
+    landmark_room: float = 2.5,
     max_tries: int = 2000,
 ) -> tuple[Scene, str, str]:
     """A scene for a two-block action, drawn from the whole range a person may set up.
 
     Returns (scene, theme id, landmark id). Every block has a random yaw (a square's
     orientation is a quarter turn, so [-pi/4, pi/4) is every orientation). The landmark
-    stands anywhere on the table; the theme at a centre distance drawn uniformly from
+    stands anywhere on the table at least `landmark_room` blocks from its edges (so that there
+    is room to go round it: a block at the edge cannot be circled by a block that slides on the
+    table); the theme at a centre distance drawn uniformly from
     touching (one block) to the farthest the table allows from the landmark, at a random
     bearing; `n_others` other blocks (default: 0 to 3 at random), each either in the way
     (on or beside the segment between the two, or right beside the landmark) or anywhere
@@ -443,8 +446,10 @@ def task_scene(
         return _fits(block, placed, table, gap, margin)
 
     landmark = None
+    room = landmark_room * block_size
     for _ in range(max_tries):
-        cand = Block(colours[1], colours[1], block_size, (float(rng.uniform(-hx, hx)), float(rng.uniform(-hy, hy))), yaw())
+        cand = Block(colours[1], colours[1], block_size,
+                     (float(rng.uniform(-hx + room, hx - room)), float(rng.uniform(-hy + room, hy - room))), yaw())
         if fits(cand, [], 0.0):
             landmark = cand
             break

@@ -105,6 +105,37 @@ class Plan:
     """Whether the best plan keeps the patterns but does not go as far as the demonstrations."""
 
 
+class Budget:
+    """How long a search may take: CPU seconds of the searching thread (what the search costs,
+    the same on a busy machine as on a quiet one, so that what is found does not depend on the
+    load), capped by wall-clock seconds (how long a person waits)."""
+
+    def __init__(self, cpu_s: float, wall_s: float | None = None):
+        self.cpu_s = float(cpu_s)
+        self.wall_s = float(3 * cpu_s if wall_s is None else wall_s)
+        self.cpu0 = time.thread_time()
+        self.wall0 = time.perf_counter()
+
+    def cpu_used(self) -> float:
+        return time.thread_time() - self.cpu0
+
+    def wall_used(self) -> float:
+        return time.perf_counter() - self.wall0
+
+    def left(self) -> float:
+        """Seconds left on the tighter of the two clocks."""
+        return min(self.cpu_s - self.cpu_used(), self.wall_s - self.wall_used())
+
+    def over(self) -> bool:
+        return self.left() <= 0
+
+    def part(self, fraction: float, least: float = 0.05) -> "Budget":
+        """A budget of `fraction` of what is left on both clocks (at least `least` seconds)."""
+        cpu = max(self.cpu_s - self.cpu_used(), 0.0)
+        wall = max(self.wall_s - self.wall_used(), 0.0)
+        return Budget(min(max(cpu * fraction, least), cpu), min(max(wall * fraction, least), wall))
+
+
 # -- reachability over one feature's alphabet --------------------------------------------------
 
 _OPS = ("=", "!=", "<", "<=", ">", ">=")
@@ -302,7 +333,7 @@ class Planner:
         self.clearance = clearance
         """Least gap kept between the sliding block and any other, in block sizes."""
         self.time_budget_s = time_budget_s
-        """Longest a plan() call searches when it is given no deadline."""
+        """CPU seconds a plan() call searches when it is given no budget."""
         self.min_progress = 0.75
         self.patience = 8
         """Levels without getting nearer to done before the search gives up."""
@@ -331,6 +362,7 @@ class Planner:
         self.hardc_ = _Checks(hard, self.kindex_)
         self.softc_ = _Checks(soft, self.kindex_)
         self.change_keys_ = [self.kindex_[k] for k in self.changes_]
+        self.confirmed_keys_ = {_key(p) for p in hard}
         self.usual_ = self._usual_values()
         self.turns_ = (0.3, -0.3) if any(k[0] == "turn" for k in self.keys_) else ()
         self.names_ = sorted({k[0] for k in self.keys_})
@@ -488,19 +520,22 @@ class Planner:
                 idx = np.flatnonzero(close)
                 g0 = square_gap(a0[idx], yaw0[idx], q, qy, block)
                 g1 = square_gap(a1[idx], yaw0[idx], q, qy, block)
+                # a block that starts closer than the clearance (touching) may part, never close in
+                thr = np.minimum(need, g0 - 1e-9)
                 # the gap along a slide is convex and changes no faster than the slide: its least
                 # value is at least (g0 + g1 - length) / 2; only the doubtful ones need the exact test
                 lb = (g0 + g1 - np.sqrt(vv[idx])) / 2
-                fine = np.minimum(g0, g1) >= need
-                doubt = fine & (lb < need)
+                fine = (g1 >= thr) & (g1 >= 0.0)
+                doubt = fine & (lb < thr)
                 if doubt.any():
                     d = idx[doubt]
-                    fine[doubt] = slide_gap(a0[d], a1[d], yaw0[d], q, qy, block) >= need
+                    fine[doubt] = slide_gap(a0[d], a1[d], yaw0[d], q, qy, block) >= thr[doubt]
                 ok[idx] = fine
             near_turn = ok & turning & (np.linalg.norm(a1 - q, axis=1) < reach)
             if near_turn.any():
                 idx = np.flatnonzero(near_turn)
-                ok[idx] = turn_gap(a1[idx], yaw0[idx], yaw1[idx], q, qy, block) >= need
+                thr = np.minimum(need, square_gap(a1[idx], yaw0[idx], q, qy, block) - 1e-9)
+                ok[idx] = turn_gap(a1[idx], yaw0[idx], yaw1[idx], q, qy, block) >= thr
         return ok
 
     # -- search -----------------------------------------------------------------------------------
@@ -537,8 +572,15 @@ class Planner:
     def _goal_distance(self, world: World2D, near_pos: np.ndarray, d0) -> np.ndarray:
         """Where to end, as a distance from the landmark, for starts at distance d0 (metres)."""
         block = world.block_size
-        goal = np.asarray(d0, dtype=float) * self.distance_ratio_
-        if self.distance_ratio_ < 1:
+        ratio = self.distance_ratio_
+        goal = np.asarray(d0, dtype=float) * ratio
+        # as much nearer (or farther) as the demonstrations went relative to their start, or to
+        # where they ended, whichever changes more: from a start nearer (or farther) than theirs,
+        # their own end is the measure
+        if self.start_blocks_:
+            ended = float(np.median(self.start_blocks_)) * ratio * block
+            goal = np.minimum(goal, ended) if ratio < 1 else np.maximum(goal, ended)
+        if ratio < 1:
             return np.maximum(goal, (1.0 + self.clearance + 0.1) * block)
         hx, hy = np.asarray(world.table, dtype=float) / 2 - block
         far = max(math.hypot(cx - near_pos[0], cy - near_pos[1]) for cx in (-hx, hx) for cy in (-hy, hy))
@@ -603,15 +645,18 @@ class Planner:
         """How far each row has come, in [0, 1]: as many lasting changes of the relations as
         the demonstrations showed, as far round the landmark and as much nearer or farther
         (relative to the start) as they went; the path length only when none of these applies."""
-        terms = []
+        terms, hints = [], []
         for c, (key, (how, n)) in enumerate(self.changes_.items()):
             k = self.change_keys_[c]
             if how == "net":
                 f, l_ = b.first[:, k], b.last[:, k]
                 n = ctx.net[c]
-                terms.append(np.where((f >= 0) & (l_ >= 0), np.maximum(0.0, (l_ - f) / n), 0.0))
+                term = np.where((f >= 0) & (l_ >= 0), np.maximum(0.0, (l_ - f) / n), 0.0)
             else:
-                terms.append((b.cnt[:, c] + (b.pending[:, c] != NONE)) / n)
+                term = (b.cnt[:, c] + (b.pending[:, c] != NONE)) / n
+            # a relation the teacher confirmed something about measures the action; one nobody
+            # asked about (it changed in the demonstrations, perhaps by chance) only guides
+            (terms if key in self.confirmed_keys_ else hints).append(term)
         if self.sweep_ > 0.5 and ctx.mover != ctx.near:
             terms.append(np.abs(b.turned) / self.sweep_)
         ratio = self.distance_ratio_
@@ -620,7 +665,9 @@ class Planner:
             terms.append(np.maximum(0.0, (ctx.d0 - d) / (ctx.d0 - ctx.goal_d)))
         if not terms:
             terms.append(b.path / ctx.target_path)
-        return np.minimum(np.min(np.stack(terms), axis=0), 1.0)
+        stacked = np.minimum(np.stack(terms), 1.0)
+        guide = np.minimum(np.stack(terms + hints), 1.0)
+        return stacked.min(axis=0), guide.mean(axis=0)
 
     def _final_gap(self, ctx: _Context, b: _Beam) -> np.ndarray:
         """How far (blocks) each row is from the distances its hard `final` distance patterns
@@ -642,11 +689,15 @@ class Planner:
 
     def _score(self, ctx: _Context, b: _Beam):
         """Progress, validity (a complete plan), and priority (lower is better) of each row."""
-        progress = self._progress(ctx, b)
+        progress, guide = self._progress(ctx, b)
         hp = self.hardc_.punctual_fail(b.first, b.last)
         pending = hp.sum(axis=1)
         dur_ok = np.all(b.hviol == 0, axis=1)
         valid = dur_ok & (pending == 0)
+        if self.sweep_ > 0.5:
+            # not much farther round the landmark than the demonstrations went (half round for
+            # a pass, not the whole way)
+            valid &= np.abs(b.turned) <= max(1.5 * self.sweep_, self.sweep_ + 0.6)
         soft = np.zeros(len(b))
         if self.softc_.durative:
             soft += (b.sviol / np.maximum(b.sobs, 1)).mean(axis=1)
@@ -654,11 +705,12 @@ class Planner:
             soft += 0.5 * self.softc_.punctual_fail(b.first, b.last).mean(axis=1)
         depth = np.maximum(b.depth, 1)
         d_now = np.linalg.norm(b.pos - ctx.start[ctx.near], axis=1) if ctx.mover != ctx.near else np.full(len(b), ctx.d0)
-        off_ratio = np.abs(np.log(np.maximum(d_now, 1e-9) / max(ctx.d0 * self.distance_ratio_, 1e-9)))
+        off_ratio = np.abs(np.log(np.maximum(d_now, 1e-9) / max(float(ctx.goal_d), 1e-9)))
         overshoot = np.maximum(0.0, np.abs(b.turned) / self.sweep_ - 1.2) if self.sweep_ > 0.5 else 0.0
         gap = np.where((pending > 0) & (progress >= 1.0), self._final_gap(ctx, b), 0.0)
         n_p = max(len(self.hardc_.punctual), 1)
-        priority = -(progress - 0.25 * pending / n_p - 0.2 * gap - 0.1 * off_ratio - 0.5 * overshoot
+        # the least advanced measure decides completion; all of them guide the search
+        priority = -(0.5 * (progress + guide) - 0.25 * pending / n_p - 0.2 * gap - 0.1 * off_ratio - 0.5 * overshoot
                      - 0.1 * b.turning / depth - 0.3 * b.unusual / depth - 0.3 * b.rotations / depth
                      - 0.4 * soft)
         return progress, valid, priority, soft
@@ -775,10 +827,10 @@ class Planner:
         return child, keep, free
 
     def plan(self, world: World2D, binding: Mapping[str, str], rng: np.random.Generator,
-             deadline: float | None = None) -> Plan:
+             budget: Budget | None = None) -> Plan:
         """A plan performing the concept in `world` with roles bound by `binding`, searched
-        until `deadline` (time.perf_counter() seconds; default: time_budget_s from now)."""
-        deadline = time.perf_counter() + self.time_budget_s if deadline is None else deadline
+        within `budget` (default: time_budget_s of CPU time from now)."""
+        budget = Budget(self.time_budget_s) if budget is None else budget
         ctx = self._context(world, binding)
         start_bad = self.start_failures(self.start_values(world, binding, ctx.start[ctx.mover][None],
                                                           ctx.start_yaw[ctx.mover][None]))[0]
@@ -796,7 +848,7 @@ class Planner:
         n_p = max(len(self.hardc_.punctual), 1)
         best_measure, improved = -np.inf, 0
         for level in range(self.max_levels):
-            if time.perf_counter() > deadline:
+            if budget.over():
                 reason = "time"
                 break
             if level - improved > self.patience:
@@ -831,9 +883,8 @@ class Planner:
                     key = (float(progress[r]), -float(soft[r]))
                     if best_valid is None or key > best_valid[:2]:
                         best_valid = (key[0], key[1], r, child.take([r]))
-                measure = float(np.max(progress - 0.25 * self.hardc_.punctual_fail(child.first, child.last).sum(axis=1)
-                                       / n_p))
-                if measure > best_measure + 0.01:
+                measure = -float(np.min(priority))
+                if measure > best_measure + 0.005:
                     best_measure, improved = measure, level
                 r = int(np.argmin(priority))
                 if best_any is None or priority[r] < best_any[0]:
@@ -936,23 +987,25 @@ class Planner:
         D, B, Y = np.meshgrid(dists, bearings, yaws, indexing="ij")
         D, B, Y = D.ravel(), B.ravel(), Y.ravel()
         pts = ctx.start[ctx.near] + (D * block)[:, None] * np.stack([np.cos(B), np.sin(B)], axis=1)
-        src = np.broadcast_to(ctx.start[ctx.mover], pts.shape)
-        free = self._free(ctx, src, pts, np.full(len(pts), my_yaw), Y)
-        # the mover must also keep clear where it stops (the slide ends there, then it turns)
+        via = self._ways(ctx, pts, my_yaw, Y)
+        free = np.array([w is not None for w in via], dtype=bool)
         if not free.any():
             return []
         pts, D, B, Y = pts[free], D[free], B[free], Y[free]
+        via = [w for w in via if w is not None]
         vals = self.start_values(world, binding, pts, Y)
         hard_bad = self.start_failures(vals)
         ok = np.array([not bad for bad in hard_bad])
         if not ok.any():
             return []
         pts, D, B, Y, vals = pts[ok], D[ok], B[ok], Y[ok], vals[ok]
+        via = [w for w, k in zip(via, ok) if k]
         net = self._net_targets(vals)
         ok = ~np.any(net == 0, axis=1)
         if not ok.any():
             return []
         pts, D, B, Y, vals = pts[ok], D[ok], B[ok], Y[ok], vals[ok]
+        via = [w for w, k in zip(via, ok) if k]
         # where it can, begin as the end must be (a relation the slide does not change stays)
         finals = [p for p in self.hard_ if p.template == "final"]
         unmet = np.zeros(len(D))
@@ -961,19 +1014,56 @@ class Planner:
             dom = domain_of(F.FEATURES[p.feature], p.op, p.value)
             unmet += ~np.isin(vals[:, k], list(dom))
         soft_bad = np.array([len(bad) for bad in self.start_failures(vals, self.soft_)]) if self.soft_ else np.zeros(len(D))
-        travel = np.linalg.norm(pts - ctx.start[ctx.mover], axis=1) / block
+        travel = np.array([sum(math.dist(p, q) for p, q in zip([ctx.start[ctx.mover], *w], [*w, t]))
+                           for w, t in zip(via, pts)]) / block
         turn = np.abs(Y - my_yaw)
         cost = np.abs(np.log(D / base)) * 2 + soft_bad + 0.5 * unmet + 0.05 * travel + 0.2 * turn
-        order = np.argsort(cost, kind="stable")
+        # a few proposals, spread out: each next one the cheapest that lies another eighth of a
+        # turn round or at another distance, and a second at the same distance costs more
         out, used = [], []
-        for i in order:
-            # spread the few proposals over different bearings
-            if any(abs(math.remainder(B[i] - u, 2 * math.pi)) < 1e-6 for u in used):
-                continue
-            used.append(B[i])
-            out.append((float(pts[i, 0]), float(pts[i, 1]), float(Y[i])))
-            if len(out) >= n:
+        cost = cost.astype(float).copy()
+        for _ in range(n):
+            i = int(np.argmin(cost))
+            if not np.isfinite(cost[i]):
                 break
+            used.append((B[i], D[i]))
+            out.append((float(pts[i, 0]), float(pts[i, 1]), float(Y[i]), tuple(via[i])))
+            same_d = np.abs(np.log(D / D[i])) < 0.2
+            near_b = np.abs(np.remainder(B - B[i] + math.pi, 2 * math.pi) - math.pi) < math.pi / 4 - 1e-6
+            cost[same_d & near_b] = np.inf
+            cost[same_d] += 0.4
+        return out
+
+    def _ways(self, ctx: _Context, targets: np.ndarray, yaw: float, target_yaw: np.ndarray) -> list:
+        """For each target, the waypoints of a way there that touches nothing: () for a straight
+        slide, one waypoint round what is in the way, or None when neither is free."""
+        block = ctx.block
+        src = ctx.start[ctx.mover]
+        n = targets.shape[0]
+        direct = self._free(ctx, np.broadcast_to(src, targets.shape), targets, np.full(n, yaw), target_yaw)
+        out: list = [() if ok else None for ok in direct]
+        todo = np.flatnonzero(~direct)
+        if not todo.size:
+            return out
+        # waypoints on rings round the mover: the first leg is the same for every target
+        ang = np.arange(16) * math.pi / 8
+        ring = np.concatenate([src + r * block * np.stack([np.cos(ang), np.sin(ang)], axis=1) for r in (2.5, 5.0)])
+        m = ring.shape[0]
+        leg1 = self._free(ctx, np.broadcast_to(src, ring.shape), ring, np.full(m, yaw), np.full(m, yaw))
+        ring = ring[leg1]
+        if not ring.shape[0]:
+            return out
+        tt = targets[todo]
+        a0 = np.repeat(ring, tt.shape[0], axis=0)
+        a1 = np.tile(tt, (ring.shape[0], 1))
+        ty = np.tile(target_yaw[todo], ring.shape[0])
+        leg2 = self._free(ctx, a0, a1, np.full(a0.shape[0], yaw), ty).reshape(ring.shape[0], tt.shape[0])
+        length = (np.linalg.norm(ring - src, axis=1)[:, None] + np.linalg.norm(tt[None] - ring[:, None], axis=2))
+        length = np.where(leg2, length, np.inf)
+        best = np.argmin(length, axis=0)
+        for j, t in enumerate(todo):
+            if np.isfinite(length[best[j], j]):
+                out[t] = (tuple(float(v) for v in ring[best[j]]),)
         return out
 
     def start_ok(self, world: World2D, binding: Mapping[str, str]) -> list[Pattern]:
