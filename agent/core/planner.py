@@ -336,6 +336,8 @@ class Planner:
         """CPU seconds a plan() call searches when it is given no budget."""
         self.min_progress = 0.75
         self.patience = 8
+        self.polish = 6
+        """Levels searched on after a complete plan that breaks a preferred pattern."""
         """Levels without getting nearer to done before the search gives up."""
         self.short_scale = 0.6
         params = concept.params or {}
@@ -364,6 +366,7 @@ class Planner:
         self.change_keys_ = [self.kindex_[k] for k in self.changes_]
         self.confirmed_keys_ = {_key(p) for p in hard}
         self.usual_ = self._usual_values()
+        self.end_ = self._end_target()
         self.turns_ = (0.3, -0.3) if any(k[0] == "turn" for k in self.keys_) else ()
         self.names_ = sorted({k[0] for k in self.keys_})
         self.fparams_ = {n: self.params_.get(n, {}) for n in self.names_}
@@ -413,6 +416,30 @@ class Planner:
             elif all(reachable(feature, v, ps) <= {v} for v in range(len(feature.alphabet))):
                 out.add(key)
         return out
+
+    def _end_target(self) -> np.ndarray | None:
+        """Where the demonstrations ended, seen from where they began: the mover's end in the
+        frame of its start with x towards the landmark, in units of the start distance (x, and
+        |y| as passing left or right is alike); the median over the demonstrations."""
+        from agent.core.concepts import Demonstration
+
+        roles = [r for r in self.concept.roles if r not in DYNAMIC_ROLES]
+        if len(roles) < 2 or not self.concept.demos:
+            return None
+        out = []
+        for doc in self.concept.demos:
+            try:
+                demo = Demonstration.from_json(doc)
+                a, b = (demo.index(demo.binding[r]) for r in roles[:2])
+            except (ValueError, KeyError):
+                continue
+            s, e, l_ = demo.pos[0, a], demo.pos[-1, a], demo.pos[0, b]
+            d0 = float(np.linalg.norm(l_ - s))
+            if d0 <= 0:
+                continue
+            x = (l_ - s) / d0
+            out.append([float((e - s) @ x) / d0, abs(float((e - s) @ np.array([-x[1], x[0]]))) / d0])
+        return np.median(np.asarray(out), axis=0) if out else None
 
     def _usual_values(self) -> dict:
         """Where a `step f =` pattern leaves the value free, the value the demonstrations kept
@@ -577,7 +604,7 @@ class Planner:
         # as much nearer (or farther) as the demonstrations went relative to their start, or to
         # where they ended, whichever changes more: from a start nearer (or farther) than theirs,
         # their own end is the measure
-        if self.start_blocks_:
+        if self.start_blocks_ and abs(math.log(max(ratio, 1e-6))) > math.log(1.3):
             ended = float(np.median(self.start_blocks_)) * ratio * block
             goal = np.minimum(goal, ended) if ratio < 1 else np.maximum(goal, ended)
         if ratio < 1:
@@ -709,8 +736,19 @@ class Planner:
         overshoot = np.maximum(0.0, np.abs(b.turned) / self.sweep_ - 1.2) if self.sweep_ > 0.5 else 0.0
         gap = np.where((pending > 0) & (progress >= 1.0), self._final_gap(ctx, b), 0.0)
         n_p = max(len(self.hardc_.punctual), 1)
+        end = 0.0
+        if self.end_ is not None and ctx.mover != ctx.near and ctx.d0 > 0:
+            # ending where the demonstrations ended, relative to their start: more so near the end
+            rel = b.pos - ctx.start[ctx.mover]
+            x = (ctx.start[ctx.near] - ctx.start[ctx.mover]) / ctx.d0
+            local = np.stack([rel @ x, np.abs(rel @ np.array([-x[1], x[0]]))], axis=1) / ctx.d0
+            miss = np.minimum(np.linalg.norm(local - self.end_, axis=1), 3.0)
+            end = progress * miss
+            # ending far from where they did is a departure from the demonstrations, as a
+            # preferred pattern broken is
+            soft = soft + 0.5 * np.maximum(miss - 0.5, 0.0)
         # the least advanced measure decides completion; all of them guide the search
-        priority = -(0.5 * (progress + guide) - 0.25 * pending / n_p - 0.2 * gap - 0.1 * off_ratio - 0.5 * overshoot
+        priority = -(0.5 * (progress + guide) - 0.25 * pending / n_p - 0.3 * end - 0.2 * gap - 0.1 * off_ratio - 0.5 * overshoot
                      - 0.1 * b.turning / depth - 0.3 * b.unusual / depth - 0.3 * b.rotations / depth
                      - 0.4 * soft)
         return progress, valid, priority, soft
@@ -847,7 +885,11 @@ class Planner:
         reason = "steps"
         n_p = max(len(self.hardc_.punctual), 1)
         best_measure, improved = -np.inf, 0
+        complete: tuple | None = None  # (soft cost, priority, row, progress) of the best complete plan
+        polish_end: int | None = None
         for level in range(self.max_levels):
+            if complete is not None and (level > polish_end or budget.over()):
+                break
             if budget.over():
                 reason = "time"
                 break
@@ -876,7 +918,9 @@ class Planner:
                 if done.any():
                     rows = np.flatnonzero(done)
                     r = rows[np.lexsort((priority[rows], soft[rows]))[0]]
-                    return self._result(ctx, child, r, True, "complete", scored, progress[r], soft[r])
+                    found = (float(soft[r]), float(priority[r]), child.take([r]), float(progress[r]))
+                    if complete is None or found[:2] < complete[:2]:
+                        complete = found
                 cand_valid = np.flatnonzero(valid & (progress >= self.min_progress))
                 if cand_valid.size:
                     r = int(cand_valid[np.lexsort((soft[cand_valid], -progress[cand_valid]))[0]])
@@ -902,12 +946,22 @@ class Planner:
                 cur_lengths = np.full(len(cont), ctx.step)
                 cur_dyaw = np.zeros(len(cont))
                 cur_runs = np.ones(len(cont), dtype=bool)
+            if complete is not None:
+                # the best complete plan of this level (every run length was tried)
+                if complete[0] <= 1e-9:
+                    return self._result(ctx, complete[2], 0, True, "complete", scored, complete[3], 0.0)
+                if polish_end is None:
+                    # complete, but breaking a preferred pattern: look a little further for a plan
+                    # that keeps more of them
+                    polish_end = level + self.polish
             if not children:
                 reason = "blocked"
                 break
             allc = _Beam.concat([c for c, _ in children])
             pr = np.concatenate([p for _, p in children])
             frontier = self._select(ctx, allc, pr)
+        if complete is not None:
+            return self._result(ctx, complete[2], 0, True, "complete", scored, complete[3], complete[0])
         if best_valid is not None:
             beam = best_valid[3]
             progress, _, _, soft = self._score(ctx, beam)
@@ -1006,6 +1060,19 @@ class Planner:
             return []
         pts, D, B, Y, vals = pts[ok], D[ok], B[ok], Y[ok], vals[ok]
         via = [w for w, k in zip(via, ok) if k]
+        # a distance the end must reach must be reachable on the way in from here: the two
+        # footprints, as they stand turned, must fit within it face to face
+        reach = np.ones(len(D), dtype=bool)
+        for other, targets in self._landings(ctx):
+            if other != ctx.near:
+                continue
+            u = np.stack([np.cos(B), np.sin(B)], axis=1)
+            touch = self._contact(ctx, u, Y, other)
+            reach &= touch + self.clearance * block <= max(targets) + 1e-9
+        if not reach.any():
+            return []
+        pts, D, B, Y, vals = pts[reach], D[reach], B[reach], Y[reach], vals[reach]
+        via = [w for w, k in zip(via, reach) if k]
         # where it can, begin as the end must be (a relation the slide does not change stays)
         finals = [p for p in self.hard_ if p.template == "final"]
         unmet = np.zeros(len(D))
@@ -1030,9 +1097,22 @@ class Planner:
             out.append((float(pts[i, 0]), float(pts[i, 1]), float(Y[i]), tuple(via[i])))
             same_d = np.abs(np.log(D / D[i])) < 0.2
             near_b = np.abs(np.remainder(B - B[i] + math.pi, 2 * math.pi) - math.pi) < math.pi / 4 - 1e-6
-            cost[same_d & near_b] = np.inf
+            cost[same_d & near_b & (np.abs(Y - Y[i]) < 1e-6)] = np.inf
+            cost[same_d & near_b] += 0.4
             cost[same_d] += 0.4
         return out
+
+    def _contact(self, ctx: _Context, u: np.ndarray, yaw: np.ndarray, other: int) -> np.ndarray:
+        """Centre distance (metres) at which the mover, at `yaw`, coming straight in along -u
+        (unit vectors, (n, 2), from the other block towards the mover), touches block `other`."""
+        q, qy = ctx.start[other], ctx.start_yaw[other]
+        lo = np.zeros(u.shape[0])
+        hi = np.full(u.shape[0], 2.0 * ctx.block)
+        for _ in range(30):  # the gap grows with the distance along a ray from the centre
+            mid = (lo + hi) / 2
+            gap = square_gap(q + mid[:, None] * u, yaw, q, qy, ctx.block)
+            lo, hi = np.where(gap < 0, mid, lo), np.where(gap < 0, hi, mid)
+        return hi
 
     def _ways(self, ctx: _Context, targets: np.ndarray, yaw: float, target_yaw: np.ndarray) -> list:
         """For each target, the waypoints of a way there that touches nothing: () for a straight
