@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -75,3 +77,135 @@ def test_planner_explains_impossible_requests():
         Planner(concept).plan(world, {"theme": "purple", "landmark": "green"}, np.random.default_rng(0))
     with pytest.raises(PlanError, match="role 'landmark'"):
         Planner(concept).plan(world, {"theme": "red"}, np.random.default_rng(0))
+
+
+# --- any setup: turned blocks, starts the patterns allow, far starts, honest failures --------
+
+import re  # noqa: E402
+from dataclasses import replace  # noqa: E402
+
+from agent.core.planner import Budget  # noqa: E402
+from sim.scene import separation  # noqa: E402
+
+NOTATION = re.compile(r"[()=<>]|\b(qdc|qtc_c\d|mos|cardir|move_dir|align|turn|theme|landmark)\b")
+"""What a person must never read: pattern keys and role names."""
+
+
+def _straight_concept(end, confirm_finals=True):
+    demo = synthetic.straight(start=(0.35, 0.0), end=end)
+    confirm = {Pattern("always", "mos", ("landmark",), "=", "s"), Pattern("always", "mos", ("theme",), "=", "m"),
+               Pattern("step", "qtc_c1", TL, "="), Pattern("start_end", "qdc", TL, ">")}
+    if confirm_finals:
+        confirm.add(Pattern("final", "qdc", TL, "=", "adjacent"))
+    return _concept(demo, confirm, "next to" if confirm_finals else "toward")
+
+
+def _turned_scene(theme_xy, theme_yaw, landmark_yaw):
+    return Scene(table=Table(size=(1.2, 0.9)), block_size=0.05,
+                 objects=(Block("red", "red", 0.05, tuple(theme_xy), theme_yaw),
+                          Block("green", "green", 0.05, (0.0, 0.0), landmark_yaw)))
+
+
+def test_planner_puts_a_block_right_next_to_a_turned_one(world):
+    # 40 degrees between the two: face to face their centres are 1.2 blocks apart at the least,
+    # so "adjacent" (1.2) needs the red block squared up; a diagonal keep-out (1.41) never gets there
+    concept = _straight_concept((0.052, 0.0))
+    assert Pattern("final", "qdc", TL, "=", "adjacent") in concept.confirmed
+    scene = _turned_scene((-0.3, 0.12), 0.0, math.radians(40))
+    result = perform(concept, scene, {"theme": "red", "landmark": "green"}, world, np.random.default_rng(0))
+    assert result.ok, result.message
+    ex = result.execution
+    red, green = ex.objects.index("red"), ex.objects.index("green")
+    assert np.linalg.norm(ex.pos[-1, red] - ex.pos[-1, green]) <= 1.2 * 0.05
+    for k in range(0, ex.n_frames, 5):
+        a = Block("a", "red", 0.05, tuple(ex.pos[k, red]), float(ex.yaw[k, red]))
+        b = Block("b", "red", 0.05, tuple(ex.pos[k, green]), float(ex.yaw[k, green]))
+        assert separation(a, b) >= -1e-4
+
+
+def test_planner_starts_keep_the_confirmed_patterns():
+    # the demonstration began 3.26 blocks away, but the teacher confirmed "always right next to
+    # or close to" (at most 3 blocks): a start like the demonstration's would break it
+    concept = _concept(synthetic.around(wobble=0.25), PAPER_FOUR + [Pattern("always", "qdc", TL, "<=", "close")],
+                       "around")
+    concept = replace(concept, extent={**concept.extent, "start_blocks": [3.26]})
+    planner = Planner(concept)
+    world = World2D(objects=("red", "green"), pos=np.array([[-0.4, 0.3], [0.1, -0.05]]))
+    binding = {"theme": "red", "landmark": "green"}
+    assert planner.start_ok(world, binding)  # from 11 blocks away it cannot begin
+    starts = planner.starts(world, binding)
+    assert starts
+    for x, y, yaw, via in starts:
+        d = math.dist((x, y), (0.1, -0.05)) / 0.05
+        assert 1.2 < d <= 3.0, d
+        assert not planner.start_ok(world.moved("red", x, y, yaw), binding)
+        plan = planner.plan(world.moved("red", x, y, yaw), binding, np.random.default_rng(0), Budget(2.0))
+        if plan.ok:
+            break
+    else:
+        raise AssertionError("no start led to a plan")
+
+
+def test_planner_finishes_a_pass_from_the_far_side_of_the_table(world):
+    # past: it goes by the green block and ends on its other side, from 16 blocks away
+    demo = synthetic.straight(start=(-0.15, 0.1), end=(0.15, 0.1))
+    confirm = {Pattern("always", "mos", ("landmark",), "=", "s"), Pattern("always", "mos", ("theme",), "=", "m"),
+               Pattern("step", "qtc_c3", TL, "="), Pattern("start_end", "cardir", TL, "!=")}
+    concept = _concept(demo, confirm, "past")
+    scene = _scene((-0.5, -0.3), (0.2, 0.1))
+    plan = Planner(concept).plan(World2D(("red", "green"), np.array([[-0.5, -0.3], [0.2, 0.1]])),
+                                 {"theme": "red", "landmark": "green"}, np.random.default_rng(0), Budget(2.5))
+    assert plan.ok and plan.reason.startswith("complete"), plan.reason
+    result = perform(concept, scene, {"theme": "red", "landmark": "green"}, world, np.random.default_rng(0))
+    assert result.ok, result.message
+    ex = result.execution
+    red, green = ex.objects.index("red"), ex.objects.index("green")
+    rel = ex.pos[:, red] - ex.pos[:, green]
+    turned = abs(np.unwrap(np.arctan2(rel[:, 1], rel[:, 0]))[-1] - np.arctan2(rel[0, 1], rel[0, 0]))
+    assert np.pi / 3 < turned < np.pi
+
+
+def test_perform_says_why_before_acting_and_moves_nothing(world):
+    concept = _concept(synthetic.around(wobble=0.25), PAPER_FOUR, "around")
+    scene = _scene((0.0, -0.12))
+    # no time to find a plan: it says so, and nothing is executed
+    result = perform(concept, scene, {"theme": "red", "landmark": "green"}, world, np.random.default_rng(0),
+                     time_budget_s=1e-4)
+    assert not result.ok and result.execution is None and result.setup is None
+    assert world.objects == ()  # the world was never even set up
+    assert "did not move anything" in result.message and "show me again" in result.message
+    assert not NOTATION.search(result.message), result.message
+    doc = result.to_json()
+    assert doc["execution"] is None and isinstance(doc["failed"], list)
+    # the green block in the table's corner: no room to go round it, said in words
+    corner = Scene(table=Table(size=(1.2, 0.9)), block_size=0.05,
+                   objects=(Block("red", "red", 0.05, (0.3, 0.2)), Block("green", "green", 0.05, (0.57, 0.42))))
+    result = perform(concept, corner, {"theme": "red", "landmark": "green"}, world, np.random.default_rng(0))
+    assert not result.ok and result.execution is None
+    assert not NOTATION.search(result.message), result.message
+    assert result.planning_s < 3 * 2.5 + 1.0
+
+
+def test_planner_treats_preferred_patterns_as_preferences_only():
+    # toward, shown ending 3 blocks away: without a preference it stops about there; preferring
+    # "right next to at the end" it goes on to touch; an impossible preference never stops it
+    concept = _straight_concept((0.15, 0.0), confirm_finals=False)
+    world = World2D(objects=("red", "green"), pos=np.array([[-0.4, 0.0], [0.0, 0.0]]))
+    binding = {"theme": "red", "landmark": "green"}
+
+    def end_distance(c):
+        plan = Planner(c).plan(world, binding, np.random.default_rng(0), Budget(2.0))
+        assert plan.ok, plan.reason
+        return np.linalg.norm(plan.frames[-1, 0] - plan.frames[-1, 1]) / 0.05, plan
+
+    plain, _ = end_distance(concept)
+    near, plan = end_distance(replace(concept, preferred=(Pattern("final", "qdc", TL, "=", "adjacent"),)))
+    assert plain > 1.2 and near <= 1.2 and plan.soft_cost == 0.0
+    _, plan = end_distance(replace(concept, preferred=(Pattern("always", "qdc", TL, "=", "very_far"),)))
+    assert plan.soft_cost > 0
+    # a confirmed pattern moved to the preferred ones: the plan keeps it where it can
+    around = _concept(synthetic.around(wobble=0.25), PAPER_FOUR, "around")
+    soft = replace(around, confirmed=PAPER_FOUR[:3], preferred=(PAPER_FOUR[3],))
+    plan = Planner(soft).plan(World2D(("red", "green"), np.array([[0.0, -0.12], [0.0, 0.0]])), binding,
+                              np.random.default_rng(0), Budget(2.0))
+    assert plan.ok and plan.soft_cost < 0.1

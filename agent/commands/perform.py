@@ -26,7 +26,9 @@ def add_arguments(p) -> None:
     p.add_argument("--bind", default="", metavar="ROLE=ID,...",
                    help="object ids for the concept's roles, e.g. theme=red,landmark=green (optional for "
                         "multi-object concepts learned with --dynamic)")
-    p.add_argument("--out", required=True, metavar="TRAJ.csv", help="the executed trajectory (frame,object,x,y at 30 fps)")
+    p.add_argument("--out", required=True, metavar="TRAJ.csv",
+                   help="the executed trajectory (frame,object,x,y,z at 30 fps): setup moves first, then the action "
+                        "from the frame the result's trajectory.action_start_frame names")
     p.add_argument("--png", metavar="PIC.png", help="also draw the executed trajectory")
     p.add_argument("--gif", metavar="ANIM.gif", help="also write an animation replayed in pybullet")
     p.add_argument("--seed", type=int, default=0, help="seed of the planner's random tie-breaking (default 0)")
@@ -49,10 +51,19 @@ def parse_bind(text: str) -> dict[str, str]:
 
 
 def _failed(result) -> list[str]:
-    """Keys of the confirmed patterns that did not hold on the execution, else the plan's reason."""
+    """Keys of the confirmed patterns that did not hold: on the execution, or on the best plan
+    found when none passed the concept's check (then nothing was executed)."""
     if result.recognition is not None:
         return [p.key for p, f in result.recognition.held if not fraction_ok(p, f)]
-    return []
+    return [p.key for p in getattr(result, "failed", ())]
+
+
+def _whole(setup, action):
+    """The setup moves' trajectory followed by the action's: (pos, z, frame where the action starts)."""
+    if setup is None:
+        return action.pos, action.z, 0
+    z = None if setup.z is None or action.z is None else np.concatenate([setup.z, action.z])
+    return np.concatenate([setup.pos, action.pos]), z, setup.n_frames
 
 
 def perform_files(concept_path: str, scene_path: str, bind: Mapping[str, str], out_csv: str,
@@ -107,14 +118,23 @@ def perform_files(concept_path: str, scene_path: str, bind: Mapping[str, str], o
         order = getattr(result.plan, "order", None)
         if order:
             doc["order"] = list(order)
+        doc["setup_steps"] = list(getattr(result, "setup_steps", ()) or ())
         ex = result.execution
         if ex is not None:
-            write_trajectory_csv(out_csv, np.arange(ex.n_frames), ex.objects, ex.pos, ex.z)
-            doc["trajectory"] = {"path": str(out_csv), "n_frames": ex.n_frames,
-                                 "duration_s": round(float(ex.t[-1] - ex.t[0]), 3) if ex.n_frames else 0.0}
+            setup = getattr(result, "setup", None)
+            pos, z, start = _whole(setup, ex)
+            write_trajectory_csv(out_csv, np.arange(pos.shape[0]), ex.objects, pos, z)
+            duration = float(ex.t[-1] - ex.t[0]) if ex.n_frames else 0.0
+            if setup is not None and setup.n_frames:
+                duration += float(setup.t[-1] - setup.t[0])
+            # the frames before action_start_frame are the setup moves ("First I put the red block
+            # where it could begin"); the concept's check is on the frames from there on
+            doc["trajectory"] = {"path": str(out_csv), "n_frames": int(pos.shape[0]),
+                                 "action_start_frame": int(start), "duration_s": round(duration, 3)}
             if png:
                 from sim.render import render_png
 
+                # the picture shows the action itself, as the concept's check judged it
                 render_png(png, ex, title=f"{concept.name} ({'done' if result.ok else 'not done'})")
                 doc["png"] = str(png)
             if gif:

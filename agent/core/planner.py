@@ -738,15 +738,15 @@ class Planner:
         n_p = max(len(self.hardc_.punctual), 1)
         end = 0.0
         if self.end_ is not None and ctx.mover != ctx.near and ctx.d0 > 0:
-            # ending where the demonstrations ended, relative to their start: more so near the end
+            # ending where the demonstrations ended, relative to their start, once nearly done
             rel = b.pos - ctx.start[ctx.mover]
             x = (ctx.start[ctx.near] - ctx.start[ctx.mover]) / ctx.d0
             local = np.stack([rel @ x, np.abs(rel @ np.array([-x[1], x[0]]))], axis=1) / ctx.d0
             miss = np.minimum(np.linalg.norm(local - self.end_, axis=1), 3.0)
-            end = progress * miss
-            # ending far from where they did is a departure from the demonstrations, as a
-            # preferred pattern broken is
-            soft = soft + 0.5 * np.maximum(miss - 0.5, 0.0)
+            end = np.clip((progress - 0.7) / 0.3, 0.0, 1.0) * miss
+            # a complete plan ending far from where they did departs from the demonstrations, as
+            # one breaking a preferred pattern does
+            soft = soft + np.where(progress >= 1.0, 0.5 * np.maximum(miss - 0.5, 0.0), 0.0)
         # the least advanced measure decides completion; all of them guide the search
         priority = -(0.5 * (progress + guide) - 0.25 * pending / n_p - 0.3 * end - 0.2 * gap - 0.1 * off_ratio - 0.5 * overshoot
                      - 0.1 * b.turning / depth - 0.3 * b.unusual / depth - 0.3 * b.rotations / depth
