@@ -27,7 +27,8 @@ from sim.world import World
 
 TIME_BUDGET_S = 2.5
 """CPU seconds the agent spends looking for a plan (all starts together) before it says it
-found none; on a busy machine the wait is capped at WAIT_CAP times as many seconds."""
+found none; on a busy machine the wait is capped at WAIT_CAP times as many seconds (a person
+is not left in silence)."""
 WAIT_CAP = 3.0
 
 WHAT_NEXT = "You could show me again, or ask me to try in another scene."
@@ -167,7 +168,7 @@ def _no_plan_message(best: Plan | None, binding: Mapping[str, str], timed_out: b
 
 def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: World,
             rng: np.random.Generator | None = None, planner: Planner | None = None,
-            time_budget_s: float = TIME_BUDGET_S) -> PerformResult:
+            time_budget_s: float = TIME_BUDGET_S, wait_cap_s: float | None = None) -> PerformResult:
     """Plan the concept in `scene`, check the plan, execute it in `world`, and check the executed
     trajectory against the concept under the learner's noise handling.
 
@@ -176,12 +177,13 @@ def perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: W
     ({}: every block of the scene)."""
     cpu0 = time.thread_time()
     clock: dict[str, float] = {}
-    result = _perform(concept, scene, binding, world, rng, planner, time_budget_s, clock)
+    wait = WAIT_CAP * time_budget_s if wait_cap_s is None else wait_cap_s
+    result = _perform(concept, scene, binding, world, rng, planner, time_budget_s, wait, clock)
     return replace(result, planning_cpu_s=clock.get("cpu", time.thread_time() - cpu0))
 
 
 def _perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: World,
-             rng: np.random.Generator | None, planner: Planner | None, time_budget_s: float,
+             rng: np.random.Generator | None, planner: Planner | None, time_budget_s: float, wait_s: float,
              clock: dict[str, float]) -> PerformResult:
     rng = rng or np.random.default_rng(0)
     t0, cpu0 = time.perf_counter(), time.thread_time()
@@ -201,7 +203,7 @@ def _perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: 
                                      time.perf_counter() - t0, failed)
         else:
             planner = planner or Planner(concept)
-            budget = Budget(time_budget_s, WAIT_CAP * time_budget_s)
+            budget = Budget(time_budget_s, wait_s)
             plan, scene, setup, best = _search(planner, concept, scene, binding, rng, budget)
             if plan is None:
                 timed_out = budget.left() <= 0.02 * time_budget_s
@@ -261,8 +263,10 @@ def _search(planner: Planner, concept: Concept, scene: Scene, binding: Mapping[s
             if best is None:
                 best = planner.plan(w, binding, rng, budget=Budget(0.0))  # reason "start", with the patterns
             continue
-        # the scene as it is gets the larger share; every later start an equal part of the rest
-        share = budget.part(0.5 if tried == 0 else 0.4)
+        # the scene as it is gets the larger share (less when it starts unlike the demonstrations);
+        # every later start a part of the rest
+        first = 0.5 if planner.like_demos(w, binding) else 0.25
+        share = budget.part(first if tried == 0 else 0.4)
         tried += 1
         plan = planner.plan(w, binding, rng, budget=share)
         if plan.ok:

@@ -189,7 +189,7 @@ def _load() -> str:
     return "load {:.1f}/{:.1f}/{:.1f}".format(*os.getloadavg())
 
 
-def run_part(world, demos, action, demo_indices, seed0, n_scenes, ask, verbose):
+def run_part(world, demos, action, demo_indices, seed0, n_scenes, ask, verbose, budget):
     check = CHECKS[action]
     rows = []
     for index in demo_indices:
@@ -200,7 +200,7 @@ def run_part(world, demos, action, demo_indices, seed0, n_scenes, ask, verbose):
             scene, a, b = task_scene(rng)
             d0 = float(np.linalg.norm(np.subtract(scene.get(a).position, scene.get(b).position))) / scene.block_size
             t0 = time.perf_counter()
-            result = perform(concept, scene, {"theme": a, "landmark": b}, world, rng)
+            result = perform(concept, scene, {"theme": a, "landmark": b}, world, rng, **budget)
             wall = time.perf_counter() - t0
             good = judge(result, check, a, b, scene.block_size)
             acted = result.execution is not None
@@ -242,9 +242,13 @@ def main() -> int:
     ap.add_argument("--ask", type=int, default=None,
                     help="keep only the first N confirmed patterns confirmed, the rest as soft preferences")
     ap.add_argument("--verbose", action="store_true", help="say why each failure failed")
+    ap.add_argument("--budget", type=float, default=None, help="CPU seconds of planning (default: the agent's)")
+    ap.add_argument("--wait-cap", type=float, default=None,
+                    help="wall-clock seconds of planning at most (default: the agent's, 3 times the budget)")
     ap.add_argument("--no-checker-matrix", action="store_true")
     args = ap.parse_args()
     demos = realdata.load()
+    budget = {k: v for k, v in (("time_budget_s", args.budget), ("wait_cap_s", args.wait_cap)) if v is not None}
     print(f"bench/perform.py, {_load()} at start, {os.cpu_count()} cores")
     if not args.no_checker_matrix:
         print("checkers on the real recordings (rows: action recorded; columns: checker):")
@@ -262,7 +266,7 @@ def main() -> int:
                 indices, seed0 = parts[part]
                 if args.demos is not None:
                     indices = tuple(int(i) for i in args.demos.split(","))
-                rows = run_part(world, demos, action, indices, seed0, args.scenes, args.ask, args.verbose)
+                rows = run_part(world, demos, action, indices, seed0, args.scenes, args.ask, args.verbose, budget)
                 totals.setdefault(part, []).extend(rows)
                 print(f"{action:<12} {part:<9} {summary(rows)}   {_load()}", flush=True)
         for part, rows in totals.items():

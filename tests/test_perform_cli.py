@@ -174,3 +174,28 @@ def test_perform_cli_installed_script_performs_a_row(tmp_path, row_concept):
     assert result["ok"] and traj.exists()
     frames, objects, pos = read_trajectory_csv(traj)
     assert len(frames) == result["trajectory"]["n_frames"]
+
+
+def test_perform_cli_out_has_the_setup_moves_and_marks_where_the_action_starts(tmp_path):
+    # toward, asked when the red block already touches the green one: it first puts the red
+    # block where it could begin, then slides it toward the green block
+    toward = {Pattern("always", "mos", ("landmark",), "=", "s"), Pattern("always", "mos", ("theme",), "=", "m"),
+              Pattern("step", "qtc_c1", TL, "="), Pattern("start_end", "qdc", TL, ">")}
+    concept = _learn_file(tmp_path, synthetic.straight(start=(0.35, 0.0), end=(0.07, 0.0)), toward, "toward")
+    scene = _scene_file(tmp_path, _two_blocks((0.0, -0.052)), "touching.json")
+    out, traj = io.StringIO(), tmp_path / "toward.csv"
+    code = perform_files(str(concept), str(scene), parse_bind("theme=red,landmark=green"), str(traj), stdout=out)
+    result = json.loads(out.getvalue())
+    assert code == 0, result
+    assert result["message"] == "First I put the red block where it could begin."
+    assert result["setup_steps"] and all(s["obj"] == "red" for s in result["setup_steps"])
+    start = result["trajectory"]["action_start_frame"]
+    frames, objects, pos = read_trajectory_csv(traj)
+    assert 0 < start < len(frames) == result["trajectory"]["n_frames"]
+    red, green = objects.index("red"), objects.index("green")
+    d = np.linalg.norm(pos[:, red] - pos[:, green], axis=1) / 0.05
+    # the setup takes the red block away to where the action begins; from there it goes nearer
+    assert d[0] < 1.2 and d[start] > 2 * d[0]
+    setup_end = result["setup_steps"][-1]
+    assert np.allclose(pos[start, red], (setup_end["x"], setup_end["y"]), atol=0.005)
+    assert d[-1] < d[start] - 1.0 and np.all(np.diff(d[start:]) <= 0.005)

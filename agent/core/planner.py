@@ -1146,6 +1146,14 @@ class Planner:
                 out[t] = (tuple(float(v) for v in ring[best[j]]),)
         return out
 
+    def like_demos(self, world: World2D, binding: Mapping[str, str]) -> bool:
+        """Whether the mover stands about as far from the landmark as the demonstrations began
+        (within a factor of two)."""
+        ctx = self._context(world, binding)
+        if not self.start_blocks_ or ctx.mover == ctx.near:
+            return True
+        return abs(math.log(ctx.d0 / ctx.block / float(np.median(self.start_blocks_)))) <= math.log(2.0)
+
     def start_ok(self, world: World2D, binding: Mapping[str, str]) -> list[Pattern]:
         """The confirmed patterns that cannot hold on any plan from the scene as it is (none: it may begin here)."""
         ctx = self._context(world, binding)

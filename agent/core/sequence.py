@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -34,6 +34,7 @@ import numpy as np
 from agent.core import features as F
 from agent.core.concepts import DYNAMIC_ROLES, Concept, Demonstration, Pattern
 from agent.core.patterns import compare, domain_of, learn_params, movement_segments
+from agent.core.footprint import square_gap
 from agent.core.planner import PlanError, World2D
 from agent.core.preprocess import Preprocess, preprocess
 
@@ -61,6 +62,8 @@ class SequencePlan:
     heights: np.ndarray | None = None
     """Height of each centre after each move, metres, shape (n_moves + 1, n_objects), when the
     plan lifts blocks (a confirmed pattern is about heights), else None."""
+    failed: tuple[Pattern, ...] = ()
+    """The confirmed patterns no sequence found keeps (when not ok)."""
 
     def to_json(self) -> dict[str, Any]:
         doc = {"ok": self.ok, "reason": self.reason, "order": list(self.order),
@@ -88,25 +91,6 @@ class _Node:
 def is_dynamic(concept: Concept) -> bool:
     """Whether the concept has confirmed patterns over the dynamic binding."""
     return any(tuple(p.roles) == DYNAMIC_ROLES for p in concept.confirmed)
-
-
-def square_gap(a: np.ndarray, yaw_a: float, b: np.ndarray, yaw_b: float, size: float) -> np.ndarray:
-    """Separating-axis gap between squares of edge `size` centred at a (shape (n, 2)) and
-    b (shape (2,)): > 0 apart, <= 0 touching or overlapping; a lower bound of the true
-    distance. Shape (n,)."""
-    a = np.atleast_2d(a)
-    d = a - np.asarray(b)[None]
-    axes = [(math.cos(y), math.sin(y)) for y in (yaw_a, yaw_b)]
-    axes = axes + [(-s, c) for c, s in axes]
-    gaps = []
-    for ax, ay in axes:
-        proj = np.abs(d[:, 0] * ax + d[:, 1] * ay)
-        r = 0.0
-        for y in (yaw_a, yaw_b):
-            c, s = math.cos(y), math.sin(y)
-            r += size / 2 * (abs(ax * c + ay * s) + abs(-ax * s + ay * c))
-        gaps.append(proj - r)
-    return np.max(np.stack(gaps), axis=0)
 
 
 class SequencePlanner:
@@ -446,8 +430,10 @@ class SequencePlanner:
                 todo = [i for i in idx if i not in node.moved]
                 nxt.extend((self._anchor_children if depth == 0 else self._children)(node, world, todo, yaw))
             if not nxt:
-                return self._result(frontier[0] if frontier else None, pos0, ids, False,
-                                    self._why_stuck(depth, frontier), expansions)
+                stuck = self._result(frontier[0] if frontier else None, pos0, ids, False,
+                                     self._why_stuck(depth, frontier), expansions)
+                return replace(stuck, failed=tuple(p for p in self.dynamic_
+                                                   if depth and p.template in ("always", "step", "initial")))
             # random tie-breaking between equally good sequences
             order = np.argsort(np.array([n.cost for n in nxt]) + rng.uniform(0, 1e-6, len(nxt)))
             frontier = [nxt[i] for i in order[: self.beam]]
@@ -456,7 +442,8 @@ class SequencePlanner:
         if good:
             return self._result(good[0], pos0, ids, True, "every block moved once", expansions)
         node, bad = complete[0]
-        return self._result(node, pos0, ids, False, f"no sequence keeps {bad[0].key}", expansions)
+        return replace(self._result(node, pos0, ids, False, f"no sequence keeps {bad[0].key}", expansions),
+                       failed=tuple(bad))
 
     def _why_stuck(self, depth: int, frontier: list[_Node]) -> str:
         if depth == 0:
