@@ -124,32 +124,36 @@ def _setup_words(setup: list[dict[str, Any]], binding: Mapping[str, str]) -> str
 
 
 def _candidates(planner: Planner, scene: Scene, binding: Mapping[str, str]) -> Iterator[tuple[Scene, list]]:
-    """Where the action may begin, in the order worth trying: the scene as it is; then, taking
-    turns, the mover put where the demonstrations began (as the patterns allow) with the other
-    blocks where they are, and with the unbound blocks near the landmark slid out of the
-    action's reach first. Each is (scene to plan in, setup moves that lead there)."""
+    """Where the action may begin, in the order worth trying: the scene as it is; the unbound
+    blocks near the landmark slid out of the action's reach; then, taking turns, the mover put
+    where the demonstrations began (as the patterns allow) with the other blocks where they are
+    and with them cleared. A start proposed that keeps the preferred patterns the scene as it
+    is would break comes first. Each is (scene to plan in, setup moves that lead there)."""
     theme = binding.get("theme")
-    yield scene, []
     clearing = planner.clearing(world2d(scene), binding)
     cleared, clear_steps = scene, []
     for obj, x, y in clearing:
         cleared = _moved(cleared, obj, x, y)
         clear_steps.append({"op": "move", "obj": obj, "x": x, "y": y})
-    if clearing:
-        yield cleared, clear_steps
-    if theme is None:
-        return
-    plain = planner.starts(world2d(scene), binding)[:4]
-    tidy = planner.starts(world2d(cleared), binding)[:4] if clearing else []
-    for k in range(max(len(plain), len(tidy))):
-        for sc, before, starts in ((scene, [], plain), (cleared, clear_steps, tidy)):
-            if k < len(starts):
-                x, y, yaw, via = starts[k]
-                steps = before + [{"op": "move", "obj": theme, "x": wx, "y": wy} for wx, wy in via]
-                steps.append({"op": "move", "obj": theme, "x": x, "y": y})
-                if abs(yaw - sc.get(theme).yaw) > 1e-9:
-                    steps.append({"op": "rotate", "obj": theme, "angle": yaw})
-                yield _moved(sc, theme, x, y, yaw), steps
+    proposals: list[tuple[Scene, list]] = []
+    if theme is not None:
+        plain = planner.starts(world2d(scene), binding)[:4]
+        tidy = planner.starts(world2d(cleared), binding)[:4] if clearing else []
+        for k in range(max(len(plain), len(tidy))):
+            for sc, before, starts in ((scene, [], plain), (cleared, clear_steps, tidy)):
+                if k < len(starts):
+                    x, y, yaw, via = starts[k]
+                    steps = before + [{"op": "move", "obj": theme, "x": wx, "y": wy} for wx, wy in via]
+                    steps.append({"op": "move", "obj": theme, "x": x, "y": y})
+                    if abs(yaw - sc.get(theme).yaw) > 1e-9:
+                        steps.append({"op": "rotate", "obj": theme, "angle": yaw})
+                    proposals.append((_moved(sc, theme, x, y, yaw), steps))
+    as_is = [(scene, [])] + ([(cleared, clear_steps)] if clearing else [])
+    if proposals and planner.start_ok(world2d(scene), binding, preferred=True) and \
+            not planner.start_ok(world2d(proposals[0][0]), binding, preferred=True):
+        yield proposals.pop(0)
+    yield from as_is
+    yield from proposals
 
 
 def _no_plan_message(best: Plan | None, binding: Mapping[str, str], timed_out: bool, waited: float) -> str:
@@ -263,10 +267,9 @@ def _search(planner: Planner, concept: Concept, scene: Scene, binding: Mapping[s
             if best is None:
                 best = planner.plan(w, binding, rng, budget=Budget(0.0))  # reason "start", with the patterns
             continue
-        # the scene as it is gets the larger share (less when it starts unlike the demonstrations);
-        # every later start a part of the rest
-        first = 0.5 if planner.like_demos(w, binding) else 0.25
-        share = budget.part(first if tried == 0 else 0.4)
+        # the first start gets the larger share, every later one a part of the rest; a start much
+        # nearer or farther than the demonstrations began gets less
+        share = budget.part((0.5 if tried == 0 else 0.4) if planner.like_demos(w, binding) else 0.2)
         tried += 1
         plan = planner.plan(w, binding, rng, budget=share)
         if plan.ok:

@@ -367,7 +367,8 @@ class Planner:
         self.confirmed_keys_ = {_key(p) for p in hard}
         self.usual_ = self._usual_values()
         self.end_ = self._end_target()
-        self.turns_ = (0.3, -0.3) if any(k[0] == "turn" for k in self.keys_) else ()
+        self.mover_role_ = self._mover_role()
+        self.turns_ = (0.3, -0.3) if self._turn_sensitive() else ()
         self.names_ = sorted({k[0] for k in self.keys_})
         self.fparams_ = {n: self.params_.get(n, {}) for n in self.names_}
 
@@ -400,6 +401,43 @@ class Planner:
             elif n >= 1:
                 out[(name, args)] = ("changes", float(n))
         return out
+
+    def _mover_role(self) -> str:
+        """The role whose block the demonstrations moved (the longest way); the other bound
+        blocks stand still while it is performed."""
+        from agent.core.concepts import Demonstration
+
+        roles = [r for r in self.concept.roles if r not in DYNAMIC_ROLES]
+        if not roles:
+            raise PlanError("the concept has no roles to perform with")
+        paths = dict.fromkeys(roles, 0.0)
+        for doc in self.concept.demos:
+            try:
+                demo = Demonstration.from_json(doc)
+            except ValueError:
+                continue
+            for r in roles:
+                if r in demo.binding:
+                    track = demo.pos[:, demo.index(demo.binding[r])]
+                    paths[r] += float(np.linalg.norm(np.diff(track, axis=0), axis=1).sum()) / demo.block_size
+        return max(roles, key=lambda r: (paths[r], -roles.index(r)))
+
+    def _turn_sensitive(self) -> bool:
+        """Whether a relation the patterns are about changes when a block turns as it slides (a
+        probe: the same slide with and without turning): then the plan may turn too."""
+        names = sorted({k[0] for k in self.keys_})
+        if not names:
+            return False
+        pos = np.zeros((4, 2, 2))
+        pos[:, 0, 0] = np.arange(4) * 0.5
+        pos[:, 1] = (3.0, 1.0)
+        still = np.zeros((4, 2))
+        turning = still.copy()
+        turning[:, 0] = np.arange(4) * 0.3
+        params = {n: self.params_.get(n, {}) for n in names}
+        a = F.compute_all(F.Track(pos=pos, yaw=still), params, block_size=1.0, names=names)
+        b = F.compute_all(F.Track(pos=pos, yaw=turning), params, block_size=1.0, names=names)
+        return any(not np.array_equal(a[n], b[n]) for n in names)
 
     def _kept_keys(self) -> set:
         """The relations the patterns (confirmed or preferred) say keep their value from start to
@@ -577,12 +615,9 @@ class Planner:
             if obj not in world.objects:
                 raise PlanError(f"there is no block {obj!r} in the scene; it has {', '.join(world.objects)}")
             index[role] = world.objects.index(obj)
-        static = {p.roles[0] for p in self.hard_ + self.soft_
-                  if p.template == "always" and p.feature == "mos" and p.value == "s"}
-        movers = [index[r] for r in self.concept.roles if r in index and r not in static][:1]
-        if not movers:
-            raise PlanError("the concept keeps every block still: there is nothing to perform")
-        mover = movers[0]
+        if self.mover_role_ not in index:
+            raise PlanError(f"say which block plays the role {self.mover_role_!r}")
+        mover = index[self.mover_role_]
         start = np.asarray(world.pos, dtype=float)
         others = [i for i in range(len(world.objects)) if i != mover]
         bound_others = [index[r] for r in self.concept.roles if r in index and index[r] != mover]
@@ -725,11 +760,12 @@ class Planner:
             # not much farther round the landmark than the demonstrations went (half round for
             # a pass, not the whole way)
             valid &= np.abs(b.turned) <= max(1.5 * self.sweep_, self.sweep_ + 0.6)
+        # each preferred pattern counts on its own (a mean would let many kept ones hide a broken one)
         soft = np.zeros(len(b))
         if self.softc_.durative:
-            soft += (b.sviol / np.maximum(b.sobs, 1)).mean(axis=1)
+            soft += (b.sviol / np.maximum(b.sobs, 1)).sum(axis=1)
         if self.softc_.punctual:
-            soft += 0.5 * self.softc_.punctual_fail(b.first, b.last).mean(axis=1)
+            soft += 0.5 * self.softc_.punctual_fail(b.first, b.last).sum(axis=1)
         depth = np.maximum(b.depth, 1)
         d_now = np.linalg.norm(b.pos - ctx.start[ctx.near], axis=1) if ctx.mover != ctx.near else np.full(len(b), ctx.d0)
         off_ratio = np.abs(np.log(np.maximum(d_now, 1e-9) / max(float(ctx.goal_d), 1e-9)))
@@ -923,8 +959,10 @@ class Planner:
                         complete = found
                 cand_valid = np.flatnonzero(valid & (progress >= self.min_progress))
                 if cand_valid.size:
-                    r = int(cand_valid[np.lexsort((soft[cand_valid], -progress[cand_valid]))[0]])
-                    key = (float(progress[r]), -float(soft[r]))
+                    # as far as it can go, what it breaks of the preferred patterns weighed in
+                    worth = progress[cand_valid] - 0.5 * soft[cand_valid]
+                    r = int(cand_valid[int(np.argmax(worth))])
+                    key = (float(progress[r] - 0.5 * soft[r]), -float(soft[r]))
                     if best_valid is None or key > best_valid[:2]:
                         best_valid = (key[0], key[1], r, child.take([r]))
                 measure = -float(np.min(priority))
@@ -1154,11 +1192,12 @@ class Planner:
             return True
         return abs(math.log(ctx.d0 / ctx.block / float(np.median(self.start_blocks_)))) <= math.log(2.0)
 
-    def start_ok(self, world: World2D, binding: Mapping[str, str]) -> list[Pattern]:
-        """The confirmed patterns that cannot hold on any plan from the scene as it is (none: it may begin here)."""
+    def start_ok(self, world: World2D, binding: Mapping[str, str], preferred: bool = False) -> list[Pattern]:
+        """The confirmed patterns (with preferred: the preferred ones) that cannot hold on any
+        plan from the scene as it is (none: it may begin here)."""
         ctx = self._context(world, binding)
         vals = self.start_values(world, binding, ctx.start[ctx.mover][None], ctx.start_yaw[ctx.mover][None])
-        return list(dict.fromkeys(self.start_failures(vals)[0]))
+        return list(dict.fromkeys(self.start_failures(vals, self.soft_ if preferred else None)[0]))
 
     def clearing(self, world: World2D, binding: Mapping[str, str]) -> list[tuple[str, float, float]]:
         """Moves that take the blocks no role binds out of the action's way: each one near the
