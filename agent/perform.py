@@ -247,6 +247,10 @@ def _perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: 
     failed = _failed(rec)
     if rec.is_instance and plan.ok:
         words = _setup_words(setup, binding)
+        if plan.short:
+            # it keeps what was confirmed, but nothing that does went as far as the demonstrations
+            words = (words[:-1] + "; " if words else "") + "it did not go quite as far as you showed me."
+            words = words[0].upper() + words[1:]
         return PerformResult(True, words or "Done.", plan, execution, rec, planning_s, failed, first, tuple(setup))
     why = _english(failed, binding) if failed else "it went as far as you showed me"
     return PerformResult(False, f"I did it, but it does not quite match what you showed me: I expected that {why}. "
@@ -258,6 +262,7 @@ def _search(planner: Planner, concept: Concept, scene: Scene, binding: Mapping[s
     """The first plan, over the candidate starts, that is complete and passes the concept's own
     check, within the budget: (plan, scene it starts from, setup moves, best failed plan)."""
     best: Plan | None = None
+    short = None  # a plan that keeps the patterns but does not go as far as the demonstrations
     tried = 0
     for sc, steps in _candidates(planner, scene, binding):
         if budget.over():
@@ -274,6 +279,11 @@ def _search(planner: Planner, concept: Concept, scene: Scene, binding: Mapping[s
         plan = planner.plan(w, binding, rng, budget=share)
         if plan.ok:
             rec = plan_check(concept, plan, sc, binding)
+            if rec.is_instance and plan.short:
+                # another start may go all the way: this one is kept in case none does
+                if short is None or plan.progress > short[0].progress:
+                    short = (plan, sc, steps)
+                continue
             if rec.is_instance:
                 if planner.overshoot(plan, w, binding) > 0 and not steps:
                     # it only got round by a detour: with the other blocks out of the way it may go as the
@@ -286,6 +296,8 @@ def _search(planner: Planner, concept: Concept, scene: Scene, binding: Mapping[s
                         plan.progress, plan.soft_cost)
         if best is None or best.reason == "start" or plan.progress > best.progress:
             best = plan
+    if short is not None:
+        return short + (best,)
     return None, scene, [], best
 
 

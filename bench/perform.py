@@ -89,10 +89,11 @@ def _monotone(d, sign, block):
 
 def check_toward(traj, a, b, block, yaw=None):
     """Toward: the theme heads for the landmark, never getting farther, and ends clearly
-    nearer (by two blocks, or a third of the distance when it started closer than six)."""
+    nearer: by two blocks, or by half the room there was between the two (the centres cannot
+    come nearer than a block) when it started closer than five."""
     d = _dist(traj, a, b)
     ang = _bearing(traj, a, b)
-    return bool(_monotone(d, -1, block) and d[0] - d[-1] >= min(2 * block, d[0] / 3)
+    return bool(_monotone(d, -1, block) and d[0] - d[-1] >= min(2 * block, (d[0] - block) / 2)
                 and abs(ang[-1] - ang[0]) <= np.pi / 4)
 
 

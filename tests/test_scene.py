@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from sim.scene import (PALETTE, SCENE_SCHEMA, Block, Scene, SceneError, add_obstacles, check_scene, load_scene,
-                       random_scene, scene_from_json, separation)
+                       random_scene, scene_from_json, separation, task_scene)
 
 
 def _doc(*objects, **top):
@@ -120,6 +120,25 @@ def test_scene_add_obstacles_places_blocks_between_two_blocks(k):
         assert all(o.id == o.colour for o in extra)
         x, y = obj.position
         assert -0.3 < x < 0.3 and abs(y) <= 0.1 + 1e-9
+
+
+def test_scene_task_scenes_cover_every_setup():
+    # any yaw, the theme from touching to the far side of the table, 0-3 other blocks
+    dists, yaws, others = [], [], set()
+    for seed in range(120):
+        scene, theme, landmark = task_scene(np.random.default_rng(seed))
+        check_scene(scene)
+        again, _, _ = task_scene(np.random.default_rng(seed))
+        assert again.to_json() == scene.to_json()
+        a, b = scene.get(theme), scene.get(landmark)
+        dists.append(math.dist(a.position, b.position) / scene.block_size)
+        yaws.extend(o.yaw for o in scene.objects)
+        others.add(len(scene.objects) - 2)
+        hx, hy = scene.table.half
+        assert abs(b.position[0]) <= hx - 2.5 * scene.block_size and abs(b.position[1]) <= hy - 2.5 * scene.block_size
+    assert min(dists) < 1.5 and max(dists) > 15
+    assert min(yaws) < -0.6 and max(yaws) > 0.6
+    assert others == {0, 1, 2, 3}
 
 
 def test_scene_module_is_pure():

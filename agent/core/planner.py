@@ -410,16 +410,19 @@ class Planner:
         roles = [r for r in self.concept.roles if r not in DYNAMIC_ROLES]
         if not roles:
             raise PlanError("the concept has no roles to perform with")
+        from agent.core.preprocess import preprocess
+
         paths = dict.fromkeys(roles, 0.0)
         for doc in self.concept.demos:
             try:
                 demo = Demonstration.from_json(doc)
+                seen = preprocess(demo, self.pp_)  # tracking jitter and glitches are no motion
             except ValueError:
                 continue
             for r in roles:
-                if r in demo.binding:
-                    track = demo.pos[:, demo.index(demo.binding[r])]
-                    paths[r] += float(np.linalg.norm(np.diff(track, axis=0), axis=1).sum()) / demo.block_size
+                if r in seen.binding:
+                    track = seen.pos[:, seen.index(seen.binding[r])]
+                    paths[r] += float(np.linalg.norm(np.diff(track, axis=0), axis=1).sum()) / seen.block_size
         return max(roles, key=lambda r: (paths[r], -roles.index(r)))
 
     def _turn_sensitive(self) -> bool:
