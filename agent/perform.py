@@ -247,7 +247,7 @@ def _perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: 
     failed = _failed(rec)
     if rec.is_instance and plan.ok:
         words = _setup_words(setup, binding)
-        if plan.short:
+        if getattr(plan, "short", False):
             # it keeps what was confirmed, but nothing that does went as far as the demonstrations
             words = (words[:-1] + "; " if words else "") + "it did not go quite as far as you showed me."
             words = words[0].upper() + words[1:]
