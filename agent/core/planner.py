@@ -793,8 +793,8 @@ class Planner:
         return progress, valid, priority, soft
 
     def _expand(self, ctx: _Context, b: _Beam, rng: np.random.Generator):
-        """All candidate first key frames from each row: (parent row, position, yaw, heading,
-        length, whether it may run on)."""
+        """All candidate first key frames from each row: (parent row, heading, length, turn, and
+        how many key frames the slide may run to in a straight line)."""
         n = len(b)
         jitter = rng.uniform(-0.5, 0.5) * (2 * math.pi / self.n_headings)
         hs = np.linspace(-math.pi, math.pi, self.n_headings, endpoint=False) + jitter
@@ -802,12 +802,12 @@ class Planner:
         H = hs.shape[0]
         rows = np.arange(n)
         # full key steps (may run on) and short ones
-        for scale, run in ((1.0, True), (self.short_scale, False)):
+        for scale, run in ((1.0, self.max_run), (self.short_scale, 1)):
             parents.append(np.repeat(rows, H))
             heads.append(np.tile(hs, n))
             lengths.append(np.full(n * H, scale * ctx.step))
             dyaw.append(np.zeros(n * H))
-            runs.append(np.full(n * H, run))
+            runs.append(np.full(n * H, run, dtype=int))
         # turning while sliding: squared up with the block acted on, or the demonstrated turns
         near_yaw = ctx.start_yaw[ctx.near]
         square = np.array([squared_with(y, near_yaw) - y for y in b.yaw])
@@ -822,8 +822,10 @@ class Planner:
             heads.append(np.tile(hh, r.shape[0]))
             lengths.append(np.full(r.shape[0] * hh.shape[0], ctx.step))
             dyaw.append(np.repeat(dy[use], hh.shape[0]))
-            runs.append(np.zeros(r.shape[0] * hh.shape[0], dtype=bool))
-        # landing: a step of just the length that ends inside the distance a final pattern asks for
+            runs.append(np.ones(r.shape[0] * hh.shape[0], dtype=int))
+        # landing: a slide of just the length that ends inside the distance a final pattern asks
+        # for (in two equal key frames when it is longer than a key step: a key frame too short
+        # to count as motion would break what is said about moving)
         for q_index, targets in self._landings(ctx):
             q = ctx.start[q_index]
             rel = b.pos - q
@@ -837,19 +839,37 @@ class Planner:
                 root = np.sqrt(np.maximum(disc, 0.0))
                 s1, s2 = -bq - root, -bq + root
                 length = np.where(s1 > 1e-6, s1, s2)
-                use = (disc >= 0) & (length > 1e-6) & (length <= ctx.step)
+                use = (disc >= 0) & (length > 1e-6) & (length <= 2 * ctx.step)
                 if not use.any():
                     continue
                 r, h = np.nonzero(use)
+                two = length[r, h] > ctx.step
                 parents.append(r)
                 heads.append(hh[r, h])
-                lengths.append(length[r, h])
+                lengths.append(np.where(two, length[r, h] / 2, length[r, h]))
                 dyaw.append(np.zeros(r.shape[0]))
-                runs.append(np.zeros(r.shape[0], dtype=bool))
+                runs.append(np.where(two, 2, 1))
+            # and straight onto the middle of one of its sides, at those distances (face to face)
+            qy = ctx.start_yaw[q_index]
+            normals = qy + np.arange(4) * math.pi / 2
+            for t in targets:
+                goal = q + t * np.stack([np.cos(normals), np.sin(normals)], axis=1)  # (4, 2)
+                way = goal[None] - b.pos[:, None]  # (n, 4, 2)
+                length = np.linalg.norm(way, axis=2)
+                use = (length > 1e-6) & (length <= 2 * ctx.step)
+                if not use.any():
+                    continue
+                r, k = np.nonzero(use)
+                two = length[r, k] > ctx.step
+                parents.append(r)
+                heads.append(np.arctan2(way[r, k, 1], way[r, k, 0]))
+                lengths.append(np.where(two, length[r, k] / 2, length[r, k]))
+                dyaw.append(np.zeros(r.shape[0]))
+                runs.append(np.where(two, 2, 1))
         return (np.concatenate(parents), np.concatenate(heads), np.concatenate(lengths), np.concatenate(dyaw),
                 np.concatenate(runs))
 
-    def _landings(self, ctx: _Context) -> list[tuple[int, list[float]]]:
+    def _landings(self, ctx: _Context, goal: bool = True) -> list[tuple[int, list[float]]]:
         """For each final pattern (confirmed or preferred) on a distance between the mover and
         another bound block: that block and distances (metres) just inside what it admits."""
         out = []
@@ -872,6 +892,12 @@ class Planner:
             targets = sorted({min(max(hi - 0.04, lo + 0.02), hi), min(max(hi - 0.12, lo + 0.02), hi),
                               (lo + hi) / 2})
             out.append((other, [t * ctx.block for t in targets]))
+        ratio = self.distance_ratio_
+        if goal and abs(math.log(max(ratio, 1e-6))) > math.log(1.3) and ctx.mover != ctx.near:
+            # and just past the distance the extent asks to end at (near touching, often)
+            g = float(ctx.goal_d) / ctx.block
+            targets = [g - 0.02, g - 0.1] if ratio < 1 else [g + 0.02, g + 0.1]
+            out.append((ctx.near, [t * ctx.block for t in targets if t > 1.0]))
         return out
 
     def _advance(self, ctx: _Context, b: _Beam, parent, heads, lengths, dyaw):
@@ -942,8 +968,8 @@ class Planner:
             for j in range(1, self.max_run + 1):
                 child, keep, free = self._advance(ctx, cur_beam, cur_parent, cur_heads, cur_lengths, cur_dyaw)
                 scored += len(child)
-                run_on = cur_runs[free]
-                child, run_on = child.take(keep), run_on[keep]
+                run_on, run_len = cur_runs[free][keep] > j, cur_lengths[free][keep]
+                child = child.take(keep)
                 if not len(child):
                     break
                 # a committed step from the row it started at (a straight run is one slide)
@@ -981,12 +1007,12 @@ class Planner:
                 nxt = np.flatnonzero(run_on)
                 cont = child.take(nxt)
                 cont.hid = carried[nxt]
+                cur_runs = cur_runs[free][keep][nxt]
                 cur_beam = cont
                 cur_parent = np.arange(len(cont))
                 cur_heads = cont.heading.copy()
-                cur_lengths = np.full(len(cont), ctx.step)
+                cur_lengths = run_len[nxt]
                 cur_dyaw = np.zeros(len(cont))
-                cur_runs = np.ones(len(cont), dtype=bool)
             if complete is not None:
                 # the best complete plan of this level (every run length was tried)
                 if complete[0] <= 1e-9:
@@ -1104,12 +1130,14 @@ class Planner:
         # a distance the end must reach must be reachable on the way in from here: the two
         # footprints, as they stand turned, must fit within it face to face
         reach = np.ones(len(D), dtype=bool)
-        for other, targets in self._landings(ctx):
-            if other != ctx.near:
-                continue
-            u = np.stack([np.cos(B), np.sin(B)], axis=1)
-            touch = self._contact(ctx, u, Y, other)
-            reach &= touch + self.clearance * block <= max(targets) + 1e-9
+        u = np.stack([np.cos(B), np.sin(B)], axis=1)
+        touch = self._contact(ctx, u, Y, ctx.near) + self.clearance * block
+        for other, targets in self._landings(ctx, goal=False):
+            if other == ctx.near:
+                reach &= touch <= max(targets) + 1e-9
+        if self.distance_ratio_ < 1 / 1.3:
+            # the end the extent asks for, from this start, must leave room for the two blocks
+            reach &= touch <= self._goal_distance(world, ctx.start[ctx.near], D * block) + 1e-9
         if not reach.any():
             return []
         pts, D, B, Y, vals = pts[reach], D[reach], B[reach], Y[reach], vals[reach]
