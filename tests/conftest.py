@@ -347,3 +347,125 @@ def gui_sim(xvfb_display, tmp_path):
     proc.stdout.close()
     if proc.returncode != 0:
         pytest.fail(f"`showme sim --gui` exited with {proc.returncode}: {stderr_path.read_text()[-3000:]}")
+
+
+# --- the camera tracker (sim/camera.py, sim/detection.py, sim/calibration.py) -----------
+
+
+@pytest.fixture(scope="session")
+def tracker_footage(tmp_path_factory):
+    """Synthetic webcam footage rendered once per session (sim.film): four marked blocks, table
+    markers at the corners of a 0.8 x 0.5 m rectangle, red pushed clockwise round green by a hand
+    that covers it for half a second, a printed copy of red's marker lying far away twice, the light
+    dimming, motion blur, noise and MPEG-4 loss. A namespace with the video, its ground truth
+    (one ScenePoses per frame), the script, the blocks (and their file), the table layout and
+    the camera."""
+    import types
+
+    import numpy as np
+
+    from sim.film import Effects, FilmCamera, around_script, film
+    from sim.markers import BlockMarkers, TableMarkers
+
+    folder = tmp_path_factory.mktemp("footage")
+    blocks = BlockMarkers.of(["red", "green", "blue", "yellow"])
+    table = TableMarkers.rectangle(0.8, 0.5)
+    camera = FilmCamera()
+    still = {"blue": (0.25, 0.18, 0.3), "yellow": (-0.3, 0.2, -0.5)}
+    # 20 fps with the shutter open 35% of a frame: the blur of a 1/57 s exposure
+    # red goes round at 2.4 block sizes, clear of the distance labels' bounds (1.2 and 3 blocks)
+    script = around_script(mover="red", landmark="green", still=still, radius=0.12, fps=20.0,
+                           cover=(0.45, 0.55), loose=((0.25, 0.3), (0.52, 0.535)))
+    video = folder / "around.mp4"
+    truth = film(blocks, script, video, camera=camera, table=table, rng=np.random.default_rng(1),
+                 effects=Effects(exposure=0.35))
+    blocks_path = folder / "blocks.json"
+    blocks.save(blocks_path)
+    return types.SimpleNamespace(video=video, truth=truth, script=script, blocks=blocks, blocks_path=blocks_path,
+                                 table=table, camera=camera, folder=folder)
+
+
+# --- the browser page (agent/web): Debian's Chromium driven by Playwright ----------------------
+
+CHROMIUM = "/usr/bin/chromium"
+"""Debian's chromium (setup.sh installs it); Playwright's own browser download cannot be had here."""
+
+
+@pytest.fixture(scope="session")
+def playwright_driver():
+    """Playwright's sync API, started once for the session."""
+    import os
+
+    if not os.path.exists(CHROMIUM):
+        pytest.fail(f"{CHROMIUM} is missing: run ./setup.sh (it installs Debian's chromium)")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as driver:
+        yield driver
+
+
+@pytest.fixture
+def chromium(playwright_driver, tmp_path):
+    """launch(*extra_args) -> a headless Chromium context with a fresh profile under tmp_path; every
+    one is closed after the test. Background networking, component updates, sync and QUIC off: the
+    browser talks to nothing but the page's server on loopback."""
+    contexts = []
+
+    def launch(*extra_args, viewport=(1400, 1000)):
+        profile = tmp_path / f"chromium-{len(contexts)}"
+        args = ["--disable-background-networking", "--disable-component-update", "--disable-sync",
+                "--no-first-run", "--disable-quic", "--autoplay-policy=no-user-gesture-required", *extra_args]
+        import os
+
+        if os.geteuid() == 0:
+            args.insert(0, "--no-sandbox")  # Chromium refuses to run its sandbox as root
+        context = playwright_driver.chromium.launch_persistent_context(
+            str(profile), executable_path=CHROMIUM, headless=True, args=args,
+            viewport={"width": viewport[0], "height": viewport[1]})
+        contexts.append(context)
+        return context
+
+    yield launch
+    for context in contexts:
+        context.close()
+
+
+@pytest.fixture
+def web_factory(tmp_path):
+    """start(*args) -> (Popen, ready dict) of `showme web --port 0 ...` (its own concept store under
+    tmp_path unless --remote); every child is stopped after the test."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    procs = []
+
+    def start(*args, timeout_s=120.0):
+        cmd = [str(Path(sys.executable).with_name("showme")), "web", "--port", "0", *args]
+        if "--remote" not in args:
+            cmd += ["--store", str(tmp_path / f"web-{len(procs)}.db")]
+        log = open(tmp_path / f"web-{len(procs)}.log", "w")
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=log, text=True)
+        procs.append(proc)
+        import selectors
+
+        sel = selectors.DefaultSelector()
+        sel.register(proc.stdout, selectors.EVENT_READ)
+        if not sel.select(timeout_s):
+            raise TimeoutError(f"`showme web` printed no ready line in {timeout_s:g} s; see {log.name}")
+        line = proc.stdout.readline()
+        if not line:
+            raise RuntimeError(f"`showme web` ended ({proc.wait()}) before it was ready: "
+                               f"{Path(log.name).read_text()[-2000:]}")
+        return proc, json.loads(line)
+
+    yield start
+    for proc in procs:
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=10)
