@@ -30,6 +30,8 @@ from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any, ClassVar, Union
 
+from agent.dialogue import Act, Expects  # the dialogue layer's vocabularies, carried by dialogue.turn
+
 SCHEMA = 1
 """Envelope and payload schema number; a change of shape is a new number."""
 
@@ -59,28 +61,17 @@ class MessageError(ValueError):
         """JSON-able details (field, key, limit...)."""
 
 
-# --- closed vocabularies ------------------------------------------------------------------
-
-class Act(str, Enum):
-    """What an agent turn does (DESIGN.md section 5)."""
-
-    ASK_DEMO = "ask_demo"
-    ASK_CONFIRM = "ask_confirm"
-    INFORM = "inform"
-    PERFORM_START = "perform_start"
-    PERFORM_DONE = "perform_done"
-    EXPLAIN = "explain"
-    ERROR = "error"
+def check_ranges(msg: Any) -> None:
+    """The documented ranges of a message's numbers (its class's RANGES: field -> (low, high or None));
+    ValueError, which decoding reports as bad_payload. The JSON Schema (agent.bus.schema) has the same."""
+    for name, (low, high) in type(msg).RANGES.items():
+        value = getattr(msg, name)
+        if value is not None and (value < low or (high is not None and value > high)):
+            raise ValueError(f"{name} must be {f'in [{low:g}, {high:g}]' if high is not None else f'>= {low:g}'}, "
+                             f"got {value!r}")
 
 
-class Expects(str, Enum):
-    """What the agent waits for after a turn."""
-
-    UTTERANCE = "utterance"
-    YES_NO = "yes_no"
-    DEMONSTRATION = "demonstration"
-    NONE = "none"
-
+# --- closed vocabularies (Act and Expects: agent.dialogue's) --------------------------------
 
 class Modality(str, Enum):
     """How a user turn came in."""
@@ -131,6 +122,34 @@ class DialogueInput:
 
 
 @dataclass(frozen=True, slots=True)
+class Question:
+    """The pattern a yes/no question asks about (DESIGN.md section 2; docs/api.md, "The question object")."""
+
+    template: str
+    """initial (the first frame), final (the last), always (every frame), step (every frame and the
+    next: value-free, "stays the same"), start_end (the first frame and the last)."""
+    feature: str
+    """The feature type (docs/features.md): mos, cardir, qdc, qtc_c1, qtc_c2, qtc_c3, qtc_c4, move_dir,
+    turn, align, on."""
+    roles: tuple[str, ...]
+    """The roles it is about, one for mos/move_dir/turn, else a pair (first seen from the second): theme,
+    landmark, or for a multi-object action last_moved and next_moved."""
+    op: str
+    """= != < <= > >= (the ordering ones only on ordered features: qdc)."""
+    value: str | None
+    """The value compared with (a letter of the feature's alphabet), or null for step and start_end."""
+    binding: dict[str, str]
+    """The request's roles to block ids."""
+    confidence: float
+    """q(p), the paper's confidence that the pattern holds, in [0, 1]."""
+
+    RANGES: ClassVar[Mapping[str, tuple[float, float | None]]] = {"confidence": (0.0, 1.0)}
+
+    def __post_init__(self) -> None:
+        check_ranges(self)
+
+
+@dataclass(frozen=True, slots=True)
 class DialogueTurn:
     """An agent turn (key dialogue/turn/<sid>)."""
 
@@ -141,8 +160,8 @@ class DialogueTurn:
     """The dialogue act."""
     expects: Expects = Expects.NONE
     """What the agent waits for next."""
-    question: dict[str, Any] | None = None
-    """For ask_confirm: the pattern asked about (template, feature, roles, binding, op, value, confidence)."""
+    question: Question | None = None
+    """For ask_confirm: the pattern asked about."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -421,6 +440,42 @@ class SimResult:
 
 
 @dataclass(frozen=True, slots=True)
+class UnderstoodDemo:
+    """A demonstration as the agent understood it (key dialogue/understood/<sid>; limit DEMO_MAX_BYTES):
+    published before the first turn that follows a usable demonstration."""
+
+    TYPE: ClassVar[str] = "demo.understood"
+    concept: str
+    """The concept it is learning from the demonstration."""
+    binding: dict[str, str]
+    """The request's roles to the demonstration's blocks, as the agent bound them."""
+    frames: tuple[ScenePoses, ...]
+    """The key frames it mined: smoothed, unobserved stretches dropped, one every half block of motion."""
+    n_frames: int
+    """How many frames the demonstration it received had."""
+
+
+@dataclass(frozen=True, slots=True)
+class Performance:
+    """What the agent did when it performed a concept (key dialogue/performance/<sid>; limit
+    DEMO_MAX_BYTES): published before the perform_done turn."""
+
+    TYPE: ClassVar[str] = "performance"
+    concept: str
+    """The concept performed."""
+    binding: dict[str, str]
+    """Its roles to the blocks it moved."""
+    ok: bool
+    """Planned, executed, and the executed trajectory checked as an instance of the concept."""
+    message: str
+    """What went right or wrong, for a person."""
+    steps: tuple[StepResult, ...] = ()
+    """The steps executed, with their outcomes (sim.result's steps)."""
+    trajectory: tuple[ScenePoses, ...] = ()
+    """The executed motion, 30 Hz frames from the scene's start (empty when nothing was executed)."""
+
+
+@dataclass(frozen=True, slots=True)
 class ConceptSummary:
     """One learned concept in a listing."""
 
@@ -483,14 +538,15 @@ class Error:
 PAYLOAD_TYPES: Mapping[str, type] = {cls.TYPE: cls for cls in (
     DialogueStartRequest, DialogueStarted, DialogueInput, DialogueTurn, DialogueState,
     DialogueEnd, DialogueEnded, AudioChunk, AsrTranscript, ScenePoses, DemoMessage,
-    SimReset, SimState, SimExecute, SimProgress, SimResult, SimDrag, ConceptList, ConceptDoc, Info, Error,
+    SimReset, SimState, SimExecute, SimProgress, SimResult, SimDrag, UnderstoodDemo, Performance, ConceptList,
+    ConceptDoc, Info, Error,
 )}
 """Every payload type by its wire name: the whole table."""
 
-if len(PAYLOAD_TYPES) != 21:  # a duplicate TYPE would silently shadow a class
+if len(PAYLOAD_TYPES) != 23:  # a duplicate TYPE would silently shadow a class
     raise RuntimeError("duplicate TYPE in PAYLOAD_TYPES")
 
-MAX_BYTES_BY_TYPE: Mapping[str, int] = {DemoMessage.TYPE: DEMO_MAX_BYTES, SimResult.TYPE: DEMO_MAX_BYTES}
+MAX_BYTES_BY_TYPE: Mapping[str, int] = {t.TYPE: DEMO_MAX_BYTES for t in (DemoMessage, SimResult, UnderstoodDemo, Performance)}
 """Types allowed past MAX_BYTES (a whole demo; a long trajectory)."""
 
 
