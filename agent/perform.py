@@ -29,7 +29,7 @@ TIME_BUDGET_S = 2.5
 """CPU seconds the agent spends looking for a plan (all starts together) before it says it
 found none; on a busy machine the wait is capped at WAIT_CAP times as many seconds (a person
 is not left in silence)."""
-WAIT_CAP = 3.0
+WAIT_CAP = 4.0
 
 WHAT_NEXT = "You could show me again, or ask me to try in another scene."
 
@@ -163,6 +163,8 @@ def _no_plan_message(best: Plan | None, binding: Mapping[str, str], timed_out: b
         why = f"I found no way to do it here so that {_english(best.failed, binding)}"
     elif best.reason == "blocked":
         why = "the other blocks or the table's edge leave no room to do it the way you showed me"
+    elif best.reason == "time":
+        why = "I did not find in time a way that goes as far as you showed me"
     else:
         why = "I found no way to do it here that goes as far as you showed me"
     lead = f"I looked for {max(round(waited), 1)} seconds and did not move anything: " if timed_out \

@@ -245,7 +245,7 @@ def main() -> int:
     ap.add_argument("--verbose", action="store_true", help="say why each failure failed")
     ap.add_argument("--budget", type=float, default=None, help="CPU seconds of planning (default: the agent's)")
     ap.add_argument("--wait-cap", type=float, default=None,
-                    help="wall-clock seconds of planning at most (default: the agent's, 3 times the budget)")
+                    help="wall-clock seconds of planning at most (default: the agent's, 4 times the budget)")
     ap.add_argument("--no-checker-matrix", action="store_true")
     args = ap.parse_args()
     demos = realdata.load()

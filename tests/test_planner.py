@@ -183,7 +183,7 @@ def test_perform_says_why_before_acting_and_moves_nothing(world):
     result = perform(concept, corner, {"theme": "red", "landmark": "green"}, world, np.random.default_rng(0))
     assert not result.ok and result.execution is None
     assert not NOTATION.search(result.message), result.message
-    assert result.planning_s < 3 * 2.5 + 1.0
+    assert result.planning_s < 4 * 2.5 + 1.0
 
 
 def test_planner_treats_preferred_patterns_as_preferences_only():
