@@ -52,7 +52,7 @@ def test_web_timeline_rows_are_the_questions_over_the_demonstration():
         for s in segs:  # plain English: no feature names or codes
             assert not re.search(r"qtc|qdc|mos|cardir|_", s["label"]), s["label"]
     clockwise = [r for r in plot["rows"] if "same direction relative to" in r["title"]]
-    assert clockwise and clockwise[0]["segments"][-1]["label"] == "moves clockwise around the green block"
+    assert clockwise and clockwise[0]["segments"][-1]["label"] == "goes clockwise round the green block"
 
 
 def test_web_last_performance_starts_at_the_reset_that_set_up_its_scene():
