@@ -18,7 +18,10 @@ reported separately.
 A run counts as a success when the agent says it is done and the checker accepts what it
 did. "false done" counts the runs where it said done and the checker disagrees; "acted,
 failed" those where it executed the action and then said it did not match; "refused" those
-where it said before acting that it could not.
+where it said before acting that it could not; "setup" the fraction of runs that first put the
+mover where it could begin (or moved other blocks out of the way). Planning times are
+wall-clock (they grow with the machine's load, printed with them) and CPU seconds of the
+planning thread.
 
     .venv/bin/python bench/perform.py [--scenes 6] [--part both|tuning|held-out]
         [--actions SlideAround,...] [--ask N] [--verbose]
@@ -225,11 +228,11 @@ def summary(rows) -> str:
     refused = sum(not r["acted"] and not r["ok"] for r in rows)
     return (f"{n:4d} {good / n:8.2f} {sum(r['good'] for r in rows) / n:8.2f} {false_done:6d} {acted_failed:6d} "
             f"{refused:6d} {np.median(times):7.2f} {np.percentile(times, 95):7.2f} {times.max():7.2f} "
-            f"{np.median(cpu):7.2f} {np.percentile(cpu, 95):7.2f}")
+            f"{np.median(cpu):7.2f} {np.percentile(cpu, 95):7.2f} {np.mean([r['setup'] for r in rows]):6.2f}")
 
 
 HEADER = (f"{'action':<12} {'part':<9} {'runs':>4} {'success':>8} {'checker':>8} {'false':>6} {'acted':>6} "
-          f"{'refus':>6} {'plan s':>7} {'p95 s':>7} {'max s':>7} {'cpu s':>7} {'cpu p95':>7}\n"
+          f"{'refus':>6} {'plan s':>7} {'p95 s':>7} {'max s':>7} {'cpu s':>7} {'cpu p95':>7} {'setup':>6}\n"
           f"{'':<12} {'':<9} {'':>4} {'':>8} {'':>8} {'done':>6} {'failed':>6} {'ed':>6} {'median':>7} "
           f"{'':>7} {'':>7} {'median':>7}")
 

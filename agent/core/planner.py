@@ -368,6 +368,7 @@ class Planner:
         self.usual_ = self._usual_values()
         self.end_ = self._end_target()
         self.mover_role_ = self._mover_role()
+        self.round_ = self._goes_round()
         self.turns_ = (0.3, -0.3) if self._turn_sensitive() else ()
         self.names_ = sorted({k[0] for k in self.keys_})
         self.fparams_ = {n: self.params_.get(n, {}) for n in self.names_}
@@ -441,6 +442,29 @@ class Planner:
         a = F.compute_all(F.Track(pos=pos, yaw=still), params, block_size=1.0, names=names)
         b = F.compute_all(F.Track(pos=pos, yaw=turning), params, block_size=1.0, names=names)
         return any(not np.array_equal(a[n], b[n]) for n in names)
+
+    def _goes_round(self) -> bool:
+        """Whether the confirmed patterns ask the mover to go round the landmark: one of them says
+        that a relation which changes as a block goes round another (a probe: a circle round it)
+        ends otherwise than it began. Then how far round the demonstrations went (extent.sweep)
+        measures the action; else going round is no part of it (a detour the hand made)."""
+        n = 16
+        ang = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
+        pos = np.zeros((n, 2, 2))
+        pos[:, 0] = 2.5 * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        asks = [p for p in self.hard_ if p.template == "start_end" and p.op in ("!=", "<", ">")
+                and F.FEATURES[p.feature].arity == 2]
+        names = sorted({p.feature for p in asks})
+        if not names:
+            return False
+        codes = F.compute_all(F.Track(pos=pos, yaw=np.zeros((n, 2))), {m: self.params_.get(m, {}) for m in names},
+                              block_size=1.0, names=names)
+        for p in asks:
+            c = codes[p.feature]
+            values = {int(v) for v in np.concatenate([c[:, 0, 1], c[:, 1, 0]]) if v >= 0}
+            if len(values) > 1:
+                return True
+        return False
 
     def _kept_keys(self) -> set:
         """The relations the patterns (confirmed or preferred) say keep their value from start to
@@ -631,11 +655,17 @@ class Planner:
         half = np.asarray(world.table, dtype=float) / 2 - 0.02 * block
         ctx = _Context(world, mover, near, others, block, self.step_blocks_ * block, d0, target, half, start,
                        world.yaws.copy(), index, sorted(set(index.values()) | {mover}))
-        ctx.goal_d = self._goal_distance(world, start[near], d0)
+        touch = None
+        if near != mover and d0 > 0:
+            # coming straight in, the two footprints as they are turned touch at this distance
+            u = (start[mover] - start[near])[None] / d0
+            touch = self._contact(ctx, u, ctx.start_yaw[mover][None], near)[0]
+        ctx.goal_d = self._goal_distance(world, start[near], d0, touch)
         return ctx
 
-    def _goal_distance(self, world: World2D, near_pos: np.ndarray, d0) -> np.ndarray:
-        """Where to end, as a distance from the landmark, for starts at distance d0 (metres)."""
+    def _goal_distance(self, world: World2D, near_pos: np.ndarray, d0, touch=None) -> np.ndarray:
+        """Where to end, as a distance from the landmark, for starts at distance d0 (metres);
+        `touch`: where the footprints would touch coming straight in (default: face to face)."""
         block = world.block_size
         ratio = self.distance_ratio_
         goal = np.asarray(d0, dtype=float) * ratio
@@ -646,7 +676,9 @@ class Planner:
             ended = float(np.median(self.start_blocks_)) * ratio * block
             goal = np.minimum(goal, ended) if ratio < 1 else np.maximum(goal, ended)
         if ratio < 1:
-            return np.maximum(goal, (1.0 + self.clearance + 0.1) * block)
+            # never nearer than touching (and the clearance kept) on the way straight in
+            touch = block if touch is None else touch
+            return np.maximum(goal, np.asarray(touch) + (self.clearance + 0.1) * block)
         hx, hy = np.asarray(world.table, dtype=float) / 2 - block
         far = max(math.hypot(cx - near_pos[0], cy - near_pos[1]) for cx in (-hx, hx) for cy in (-hy, hy))
         return np.minimum(goal, d0 + 0.8 * np.maximum(far - d0, 0.0))
@@ -722,7 +754,7 @@ class Planner:
             # a relation the teacher confirmed something about measures the action; one nobody
             # asked about (it changed in the demonstrations, perhaps by chance) only guides
             (terms if key in self.confirmed_keys_ else hints).append(term)
-        if self.sweep_ > 0.5 and ctx.mover != ctx.near:
+        if self.round_ and self.sweep_ > 0.5 and ctx.mover != ctx.near:
             terms.append(np.abs(b.turned) / self.sweep_)
         ratio = self.distance_ratio_
         if abs(math.log(max(ratio, 1e-6))) > math.log(1.3) and ctx.mover != ctx.near:
@@ -1137,7 +1169,7 @@ class Planner:
                 reach &= touch <= max(targets) + 1e-9
         if self.distance_ratio_ < 1 / 1.3:
             # the end the extent asks for, from this start, must leave room for the two blocks
-            reach &= touch <= self._goal_distance(world, ctx.start[ctx.near], D * block) + 1e-9
+            reach &= touch <= self._goal_distance(world, ctx.start[ctx.near], D * block, touch - self.clearance * block) + 1e-9
         if not reach.any():
             return []
         pts, D, B, Y, vals = pts[reach], D[reach], B[reach], Y[reach], vals[reach]
