@@ -194,13 +194,7 @@ def lesson(s, lines, teacher_for):
 TRANSCRIPTS = {**ISSUE, **NEWCOMERS}
 
 
-PLANNER_SHORT = {
-    "next to, put": "issue 9 (planner): from the chat scene's diagonal start the typed move goes 45 degrees round "
-                    "the blue block (its southwest to its west side), and the planner asks a performance to sweep "
-                    "round the landmark as far as the demonstration did (learner.extent 'sweep'), which the "
-                    "confirmed 'stays on the same side' and 'moves in one direction' forbid: no complete plan "
-                    "(with a recording's sweep of 0.17 rad the same concept performs in 4 of 4 scenes)",
-}
+PLANNER_SHORT: dict[str, str] = {}
 """Lessons whose concept the planner cannot perform yet, and why (reported; the mark goes when it can)."""
 
 

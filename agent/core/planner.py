@@ -446,8 +446,11 @@ class Planner:
     def _goes_round(self) -> bool:
         """Whether the confirmed patterns ask the mover to go round the landmark: one of them says
         that a relation which changes as a block goes round another (a probe: a circle round it)
-        ends otherwise than it began. Then how far round the demonstrations went (extent.sweep)
-        measures the action; else going round is no part of it (a detour the hand made)."""
+        ends otherwise than it began, or the demonstrations went more than half-way round (a full
+        circle ends where it began; no detour of the hand goes that far). Then how far round they
+        went (extent.sweep) measures the action; else going round is no part of it."""
+        if self.sweep_ > math.pi:
+            return True
         n = 16
         ang = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
         pos = np.zeros((n, 2, 2))
