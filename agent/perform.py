@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from agent.core.concepts import Concept, Demonstration, DemoError, Pattern
-from agent.core.learner import Recognition, fraction_ok, recognize
+from agent.core.learner import Recognition, recognize
 from agent.core.planner import Budget, Plan, Planner, PlanError, World2D, plan_points
 from agent.core.sequence import SequencePlanner, is_dynamic
 from nlg.questions import names_for, statement
@@ -104,11 +104,17 @@ def plan_check(concept: Concept, plan: Plan, scene: Scene, binding: Mapping[str,
     t, pos, yaw = plan_points(plan, SPEED_M_S, SAMPLE_HZ, ANGULAR_SPEED_RAD_S)
     demo = Demonstration(t=t, pos=pos, objects=scene.ids, binding=dict(binding), yaw=yaw,
                          block_size=scene.block_size, source="plan")
-    return recognize(concept, demo)
+    return own_check(concept, demo)
+
+
+def own_check(concept: Concept, demo: Demonstration) -> Recognition:
+    """The agent's own check of a plan or of what it did: what was confirmed holds (what was
+    only shown guided the plan as a preference, and a new scene may ask for another way)."""
+    return recognize(concept, demo, min_agreement=0.0)
 
 
 def _failed(rec: Recognition) -> tuple[Pattern, ...]:
-    return tuple(p for p, f in rec.held if not fraction_ok(p, f))
+    return tuple(rec.failed)
 
 
 def _setup_words(setup: list[dict[str, Any]], binding: Mapping[str, str]) -> str:
@@ -242,7 +248,7 @@ def _perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: 
         return PerformResult(False, f"I had to stop part way{hit}. {WHAT_NEXT}", plan, execution, None, planning_s,
                              setup=first, setup_steps=tuple(setup))
     try:
-        rec = recognize(concept, execution.to_demonstration(dict(binding)))
+        rec = own_check(concept, execution.to_demonstration(dict(binding)))
     except DemoError as err:
         return PerformResult(False, f"What I did cannot be checked: {err}.", plan, execution, None, planning_s,
                              setup=first, setup_steps=tuple(setup))

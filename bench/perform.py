@@ -3,7 +3,8 @@
 For each action (around, toward, away from, next to, past) and each of several real
 development demonstrations: learn the concept from that one demonstration with the truthful
 teacher (agent.teacher.TruthfulTeacher, the other recordings of the action as its evidence;
-the normal lesson loop, asking until the queue is empty), then perform it in new scenes
+the shipped question policy, grouped questions, learner.teach: what it does not ask about
+becomes the concept's soft preferences), then perform it in new scenes
 drawn from the whole range a person may set up (sim.scene.task_scene: every block at a
 random yaw, the mover from touching the landmark to the far side of the table, 0-3 other
 blocks anywhere, also in the way), in pybullet, and judge the executed action with the
@@ -45,7 +46,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from agent import realdata  # noqa: E402
-from agent.core.learner import finish, start_lesson  # noqa: E402
+from agent.core.learner import finish, start_lesson, teach  # noqa: E402
 from agent.perform import perform  # noqa: E402
 from agent.teacher import TruthfulTeacher  # noqa: E402
 from sim.scene import Block, separation, task_scene  # noqa: E402
@@ -164,18 +165,20 @@ def checker_matrix(demos) -> dict[str, dict[str, float]]:
 
 
 def learn(demos, action, index, ask=None):
-    """The concept a truthful teacher's lesson gives from demo `index` of `action`, and the demo."""
+    """The concept a truthful teacher's lesson gives from demo `index` of `action`, and the demo:
+    the shipped question policy as a user meets it (grouped questions, "which part is wrong?"),
+    the teacher's evidence the other recordings of the action. The patterns the policy does not
+    ask about arrive as the concept's soft preferences (Concept.preferred)."""
     mine = realdata.select(demos, action)
     shown = mine[index % len(mine)]
     teacher = TruthfulTeacher.from_demos([d.demo for d in mine if d is not shown], TL)
     lesson = start_lesson([shown.demo], TL)
-    while (q := lesson.queue.peek()) is not None:
-        lesson.queue.answer(q.pattern, teacher(q.pattern))
+    asked = teach(lesson, teacher.all, group=True)
     concept = finish(lesson, action)
     if ask is not None and len(concept.confirmed) > ask:
         concept = replace(concept, confirmed=concept.confirmed[:ask],
                           preferred=tuple(concept.preferred) + concept.confirmed[ask:])
-    return concept, shown
+    return concept, shown, len(asked)
 
 
 def judge(result, check, a, b, block):
@@ -197,7 +200,7 @@ def run_part(world, demos, action, demo_indices, seed0, n_scenes, ask, verbose, 
     check = CHECKS[action]
     rows = []
     for index in demo_indices:
-        concept, shown = learn(demos, action, index, ask)
+        concept, shown, n_asked = learn(demos, action, index, ask)
         for k in range(n_scenes):
             seed = seed0 + 1000 * index + k
             rng = np.random.default_rng(seed)
@@ -210,7 +213,8 @@ def run_part(world, demos, action, demo_indices, seed0, n_scenes, ask, verbose, 
             acted = result.execution is not None
             rows.append(dict(ok=bool(result.ok), good=good, acted=acted, planning_s=result.planning_s,
                              cpu_s=result.planning_cpu_s, wall_s=wall,
-                             setup=bool(getattr(result, "setup", None)), d0=d0, n=len(scene.objects) - 2))
+                             setup=bool(getattr(result, "setup", None)), d0=d0, n=len(scene.objects) - 2,
+                             asked=n_asked, confirmed=len(concept.confirmed), preferred=len(concept.preferred)))
             if verbose and not (good and result.ok):
                 print(f"    {action} demo {shown.selector} seed {seed} d0 {d0:.1f} others {len(scene.objects) - 2}: "
                       f"said {'done' if result.ok else 'not done'}, checker {'yes' if good else 'no'}; "
@@ -228,13 +232,16 @@ def summary(rows) -> str:
     refused = sum(not r["acted"] and not r["ok"] for r in rows)
     return (f"{n:4d} {good / n:8.2f} {sum(r['good'] for r in rows) / n:8.2f} {false_done:6d} {acted_failed:6d} "
             f"{refused:6d} {np.median(times):7.2f} {np.percentile(times, 95):7.2f} {times.max():7.2f} "
-            f"{np.median(cpu):7.2f} {np.percentile(cpu, 95):7.2f} {np.mean([r['setup'] for r in rows]):6.2f}")
+            f"{np.median(cpu):7.2f} {np.percentile(cpu, 95):7.2f} {np.mean([r['setup'] for r in rows]):6.2f} "
+            f"{np.median([r['asked'] for r in rows]):5.1f} {np.median([r['confirmed'] for r in rows]):5.1f} "
+            f"{np.median([r['preferred'] for r in rows]):5.1f}")
 
 
 HEADER = (f"{'action':<12} {'part':<9} {'runs':>4} {'success':>8} {'checker':>8} {'false':>6} {'acted':>6} "
-          f"{'refus':>6} {'plan s':>7} {'p95 s':>7} {'max s':>7} {'cpu s':>7} {'cpu p95':>7} {'setup':>6}\n"
+          f"{'refus':>6} {'plan s':>7} {'p95 s':>7} {'max s':>7} {'cpu s':>7} {'cpu p95':>7} {'setup':>6} "
+          f"{'asked':>5} {'conf':>5} {'pref':>5}\n"
           f"{'':<12} {'':<9} {'':>4} {'':>8} {'':>8} {'done':>6} {'failed':>6} {'ed':>6} {'median':>7} "
-          f"{'':>7} {'':>7} {'median':>7}")
+          f"{'':>7} {'':>7} {'median':>7} {'':>7} {'':>6} {'med':>5} {'med':>5} {'med':>5}")
 
 
 def main() -> int:
