@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -27,7 +28,11 @@ def _concept(demo, confirm, name):
     lesson = start_lesson([demo], TL)
     while (m := lesson.queue.peek()) is not None:
         lesson.queue.answer(m.pattern, m.pattern in confirm)
-    return finish(lesson, name)
+    concept = finish(lesson, name)
+    # what the test's teacher confirms though the question policy did not ask it
+    told = tuple(p for p in concept.preferred if p in confirm)
+    return replace(concept, confirmed=concept.confirmed + told,
+                   preferred=tuple(p for p in concept.preferred if p not in told))
 
 
 def _scene(theme_xy, landmark_xy=(0.0, 0.0), extra=()):
@@ -82,7 +87,6 @@ def test_planner_explains_impossible_requests():
 # --- any setup: turned blocks, starts the patterns allow, far starts, honest failures --------
 
 import re  # noqa: E402
-from dataclasses import replace  # noqa: E402
 
 from agent.core.planner import Budget  # noqa: E402
 from sim.scene import separation  # noqa: E402
