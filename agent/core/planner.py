@@ -763,6 +763,9 @@ class Planner:
         if abs(math.log(max(ratio, 1e-6))) > math.log(1.3) and ctx.mover != ctx.near:
             d = np.linalg.norm(b.pos - ctx.start[ctx.near], axis=1)
             terms.append(np.maximum(0.0, (ctx.d0 - d) / (ctx.d0 - ctx.goal_d)))
+        if not terms and hints:
+            # nothing confirmed measures it: what the demonstrations showed changing does
+            terms, hints = hints, []
         if not terms:
             terms.append(b.path / ctx.target_path)
         stacked = np.minimum(np.stack(terms), 1.0)
@@ -797,11 +800,13 @@ class Planner:
         if self.sweep_ > 0.5:
             # not much farther round the landmark than the demonstrations went (half round for
             # a pass, not the whole way)
-            valid &= np.abs(b.turned) <= max(1.5 * self.sweep_, self.sweep_ + 0.6)
-        # each preferred pattern counts on its own (a mean would let many kept ones hide a broken one)
+            valid &= np.abs(b.turned) <= max(1.25 * self.sweep_, self.sweep_ + 0.4)
+        # each preferred pattern counts on its own (a mean would let many kept ones hide a broken one);
+        # a durative one broken at one key frame is broken as much as a punctual one, and more the
+        # more key frames break it (a plan that keeps a turn by going back out broke 'never farther')
         soft = np.zeros(len(b))
         if self.softc_.durative:
-            soft += (b.sviol / np.maximum(b.sobs, 1)).sum(axis=1)
+            soft += (0.5 * (b.sviol > 0) + 0.5 * b.sviol / np.maximum(b.sobs, 1)).sum(axis=1)
         if self.softc_.punctual:
             soft += 0.5 * self.softc_.punctual_fail(b.first, b.last).sum(axis=1)
         depth = np.maximum(b.depth, 1)
