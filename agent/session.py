@@ -24,7 +24,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from agent.core.concepts import Concept, Demonstration, DemoError, set_binding, set_members
+from agent.core.concepts import DYNAMIC_ROLES, Concept, Demonstration, DemoError, set_binding, set_members
 from agent.core.learner import Lesson, finish, start_lesson
 from agent.core.patterns import Mined
 from agent.core.preprocess import preprocess
@@ -224,6 +224,11 @@ class Session:
         self.last_landmark: str | None = None
         self.last_mentioned: str | None = None
         self.last_done: _Pending | None = None
+        self.emit: Callable[[Reply], None] | None = None
+        """Set by the transport: what is said before a long step (performing) is handed to it at
+        once instead of with the rest of the reply."""
+        self.may_teach = True
+        """Whether this conversation may add or forget concepts (the secure profile's roles)."""
         self.last_demo: Demonstration | None = None
         """The demonstration of the latest lesson (for pictures: showme chat draws it)."""
         self.n_demos = 0
@@ -252,6 +257,13 @@ class Session:
         reply = out.reply()
         self.n_acts += len(reply.acts)
         return reply
+
+    def _flush(self, out: _Out) -> None:
+        """Hand the acts and transitions so far to `emit` now (the announcement before a performance)."""
+        if self.emit is not None and (out.acts or out.transitions):
+            self.emit(self._finish_reply(out))
+            out.acts.clear()
+            out.transitions.clear()
 
     # --- inputs -----------------------------------------------------------------------------
 
@@ -356,7 +368,9 @@ class Session:
             return True
         if cmd.kind == "forget":
             name = cmd.concept or cmd.arg or ""
-            if name and self.store.forget(name):
+            if not self.may_teach:
+                out.say(replies.not_allowed_to_forget(), Act.INFORM, Expects.NONE)
+            elif name and self.store.forget(name):
                 self.store.update_hierarchy(concept_implies)
                 out.say(replies.forgotten(name), Act.INFORM, Expects.NONE)
             else:
@@ -557,8 +571,21 @@ class Session:
         name = pending.concept
         concept = self.store.get(name)
         if concept is not None:
+            missing = [r for r in concept.roles if r not in pending.binding and r not in DYNAMIC_ROLES]
+            if missing and "theme" in pending.binding:
+                # 'move the red block around': around which block? (not the planner's "role" words)
+                theme = pending.binding["theme"]
+                others = [o.id for o in scene_objects(self.scene) if o.id != theme]
+                self.pending = None
+                out.say(replies.which_other_block(name, noun_phrase(theme), noun_phrase(others[0]) if others else None),
+                        Act.INFORM, Expects.UTTERANCE)
+                return
             self._go(out, Event.KNOWN_CONCEPT)
             self._perform(out, concept)
+            return
+        if not self.may_teach:
+            self.pending = None
+            out.say(replies.not_allowed_to_teach(name), Act.INFORM, Expects.UTTERANCE)
             return
         self.pending.parent = self._parent_of(name)
         self._reset_demo()
@@ -958,6 +985,7 @@ class Session:
             ok, message = False, ""
         else:
             out.say(replies.confirm_perform(action), Act.PERFORM_START, Expects.NONE)
+            self._flush(out)
             scene = rearranged(self.scene, self.rng)
             result = None
             try:
@@ -983,3 +1011,107 @@ class Session:
         self.group, self.which, self.more_of = [], False, None
         self.answers = []
         self._reset_demo()
+
+    # --- durability -------------------------------------------------------------------------
+
+    def snapshot(self) -> dict[str, Any]:
+        """The conversation as a JSON document (SESSION_SCHEMA): `restore` on another Session, in
+        another process, continues it with the same pending question. The lesson is kept as its
+        demonstrations and answers and rebuilt by mining them again."""
+        lesson = self.lesson
+        return {
+            "schema": SESSION_SCHEMA, "sid": self.sid, "state": self.state.value, "turn": self.turn,
+            "n_acts": self.n_acts, "pending": _pending_json(self.pending), "last_done": _pending_json(self.last_done),
+            "lesson": None if lesson is None else {
+                "demos": [d.to_json() for d in lesson.demos], "roles": list(lesson.roles), "dynamic": lesson.dynamic,
+                "known": [p.to_json() for p in lesson.known], "known_false": self._known_false()},
+            "current": None if self.current is None else self.current.pattern.key,
+            "group": [m.pattern.key for m in self.group], "which": self.which, "more_of": self.more_of,
+            "answers": list(self.answers),
+            "typed": None if self.typist is None else [sl.to_json() for sl in self.typist.slides],
+            "last_mover": self.last_mover, "last_landmark": self.last_landmark, "last_mentioned": self.last_mentioned,
+            "scene": self.scene.to_json(), "rng": self.rng.bit_generator.state, "may_teach": self.may_teach,
+            "n_demos": self.n_demos, "n_performed": self.n_performed,
+        }
+
+    def restore(self, doc: Mapping[str, Any]) -> None:
+        """Continue the conversation of a `snapshot` document (ValueError when it is not one)."""
+        from agent.core.concepts import Pattern
+        from sim.scene import scene_from_json
+
+        if doc.get("schema") != SESSION_SCHEMA:
+            raise ValueError(f"session snapshot schema {doc.get('schema')!r}; this version reads {SESSION_SCHEMA}")
+        self.state = State(doc["state"])
+        self.turn, self.n_acts = int(doc["turn"]), int(doc["n_acts"])
+        self.pending, self.last_done = _pending_of(doc["pending"]), _pending_of(doc["last_done"])
+        self.answers = [dict(a) for a in doc["answers"]]
+        self.scene = scene_from_json(doc["scene"])
+        self.typist = None
+        if doc["typed"] is not None:  # the typed moves again, on the table they started from (agent.typed)
+            self.typist = Typist([Square(b.id, b.position[0], b.position[1], b.yaw, b.size) for b in self.scene.objects],
+                                 self.scene.table.size, self.scene.block_size)
+            for sl in doc["typed"]:
+                self.typist.add(Slide.from_json(sl))
+        self.last_mover, self.last_landmark = doc["last_mover"], doc["last_landmark"]
+        self.last_mentioned = doc["last_mentioned"]
+        self.rng.bit_generator.state = doc["rng"]
+        self.may_teach = bool(doc.get("may_teach", True))
+        self.n_demos, self.n_performed = int(doc.get("n_demos", 0)), int(doc.get("n_performed", 0))
+        self.lesson, self.current, self.group, self.which = None, None, [], False
+        self.more_of = doc.get("more_of")
+        if doc["lesson"] is not None:
+            ld = doc["lesson"]
+            self.lesson = start_lesson([Demonstration.from_json(d) for d in ld["demos"]], tuple(ld["roles"]),
+                                       dynamic=bool(ld["dynamic"]), known=[Pattern.from_json(p) for p in ld["known"]],
+                                       known_false=[Pattern.from_json(p) for p in ld.get("known_false", ())])
+            queue = self.lesson.queue
+            by_key = {m.pattern.key: m.pattern for m in self.lesson.mined}
+            verdicts = {"yes": True, "no": False}
+            for a in self.answers:  # the answers again, in order, as they were given
+                if "patterns" in a:  # a grouped question (and, with `wrong`, which part was wrong)
+                    parts = [by_key[k] for k in a["patterns"]]
+                    wrong = [by_key[k] for k in a.get("wrong", ())]
+                    queue.answer_group(parts, verdicts.get(a["answer"]), wrong=wrong or None)
+                elif a["pattern"] in by_key:
+                    queue.answer(by_key[a["pattern"]], verdicts.get(a["answer"]))
+            self.group = queue.group()
+            self.current = self.group[0] if self.group else queue.peek()
+            self.which = bool(doc.get("which")) and bool(self.group)
+            rebuilt = (None if self.current is None else self.current.pattern.key, [m.pattern.key for m in self.group])
+            if doc["current"] is not None and rebuilt != (doc["current"], list(doc.get("group", ()))):
+                raise ValueError(f"the lesson rebuilt from the snapshot asks {rebuilt!r}, not "
+                                 f"{(doc['current'], doc.get('group'))!r}")
+
+    def _known_false(self) -> list[dict[str, Any]]:
+        """What the lesson under way was told is false before it began (the rejected patterns of the
+        concept a further demonstration is for), as pattern documents."""
+        earlier = self.store.get(self.more_of) if self.more_of else None
+        return [] if earlier is None else [p.to_json() for p in earlier.rejected]
+
+    def prompt(self) -> AgentAct:
+        """What the agent waits for now, as an act (said again when a conversation is resumed)."""
+        if self.state is State.VERIFYING and self.current is not None and self.pending is not None:
+            out = _Out()
+            self._ask(out)
+            return out.acts[-1]
+        act = Act.ASK_DEMO if self.state in (State.AWAIT_DEMO, State.RECORDING) else Act.INFORM
+        return AgentAct(self._prompt_text(), act, self.expects)
+
+
+SESSION_SCHEMA = 1
+"""Version of Session.snapshot documents."""
+
+
+def _pending_json(p: _Pending | None) -> dict[str, Any] | None:
+    if p is None:
+        return None
+    return {"concept": p.concept, "roles": list(p.roles), "binding": dict(p.binding), "verb": p.verb, "path": p.path,
+            "manner": p.manner, "parent": p.parent, "dynamic": p.dynamic, "shape": p.shape}
+
+
+def _pending_of(doc: Mapping[str, Any] | None) -> _Pending | None:
+    if doc is None:
+        return None
+    return _Pending(concept=doc["concept"], roles=tuple(doc["roles"]), binding=dict(doc["binding"]), verb=doc["verb"],
+                    path=doc["path"], manner=doc["manner"], parent=doc["parent"], dynamic=bool(doc["dynamic"]),
+                    shape=doc["shape"])

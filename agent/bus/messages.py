@@ -106,6 +106,12 @@ class DialogueStarted:
     TYPE: ClassVar[str] = "dialogue.started"
     session_id: str
     """The session's id, to use in dialogue/input/<sid> and friends."""
+    agent: str | None = None
+    """The one agent that owns the session, '<role>/<instance>' (several agents may share a bus)."""
+    resumed: bool = False
+    """True when the session existed already (a client coming back, or after an agent restart)."""
+    prompt: "DialogueTurn | None" = None
+    """For a resumed session: what the agent waits for now (its last question, said again), or None when idle."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -119,6 +125,11 @@ class DialogueInput:
     """text or speech."""
     confidence: float | None = None
     """Recogniser confidence in [0, 1] for speech; None for typed text."""
+
+    RANGES: ClassVar[Mapping[str, tuple[float, float | None]]] = {"confidence": (0.0, 1.0)}
+
+    def __post_init__(self) -> None:
+        check_ranges(self)
 
 
 @dataclass(frozen=True, slots=True)
@@ -235,6 +246,12 @@ class AudioChunk:
     rate: int = 16000
     """Samples per second; the payload is s16le mono."""
 
+    RANGES: ClassVar[Mapping[str, tuple[float, float | None]]] = {"seq": (0, None), "sample_offset": (0, None),
+                                                                   "rate": (1, None)}
+
+    def __post_init__(self) -> None:
+        check_ranges(self)
+
 
 @dataclass(frozen=True, slots=True)
 class Word:
@@ -248,6 +265,11 @@ class Word:
     """Start time in seconds from the start of the utterance."""
     end: float
     """End time in seconds."""
+
+    RANGES: ClassVar[Mapping[str, tuple[float, float | None]]] = {"conf": (0.0, 1.0)}
+
+    def __post_init__(self) -> None:
+        check_ranges(self)
 
 
 @dataclass(frozen=True, slots=True)
@@ -559,18 +581,47 @@ class Error:
     """JSON details: key, field, limit, step..."""
 
 
+@dataclass(frozen=True, slots=True)
+class ReplicaSession:
+    """An agent's copy of a dialogue session, for the other agents (replica/session/<sid>, replica/sync)."""
+
+    TYPE: ClassVar[str] = "replica.session"
+    session_id: str
+    """The session."""
+    owner: str
+    """'agent/<instance>' that serves it now."""
+    seq: int
+    """Inputs handled so far (the newer copy has the larger seq)."""
+    snapshot: dict[str, Any] | None = None
+    """agent.session.Session.snapshot(), or None once the session ended."""
+
+
+@dataclass(frozen=True, slots=True)
+class ReplicaConcept:
+    """An agent's copy of a learned concept, for the other agents (replica/concept/<key>, replica/sync)."""
+
+    TYPE: ClassVar[str] = "replica.concept"
+    name: str
+    """The concept's name."""
+    updated_ms: int
+    """When it was learned or forgotten (the later change wins)."""
+    concept: dict[str, Any] | None = None
+    """The concept document, or None once it was forgotten."""
+
+
 PAYLOAD_TYPES: Mapping[str, type] = {cls.TYPE: cls for cls in (
     DialogueStartRequest, DialogueStarted, DialogueInput, DialogueTurn, DialogueState,
     DialogueEnd, DialogueEnded, AudioChunk, AsrTranscript, ScenePoses, DemoMessage,
     SimReset, SimState, SimExecute, SimProgress, SimResult, SimDrag, UnderstoodDemo, Performance, ConceptList,
-    ConceptDoc, Info, Error,
+    ConceptDoc, Info, Error, ReplicaSession, ReplicaConcept,
 )}
 """Every payload type by its wire name: the whole table."""
 
-if len(PAYLOAD_TYPES) != 23:  # a duplicate TYPE would silently shadow a class
+if len(PAYLOAD_TYPES) != 25:  # a duplicate TYPE would silently shadow a class
     raise RuntimeError("duplicate TYPE in PAYLOAD_TYPES")
 
-MAX_BYTES_BY_TYPE: Mapping[str, int] = {t.TYPE: DEMO_MAX_BYTES for t in (DemoMessage, SimResult, UnderstoodDemo, Performance)}
+MAX_BYTES_BY_TYPE: Mapping[str, int] = {t.TYPE: DEMO_MAX_BYTES for t in (DemoMessage, SimResult, UnderstoodDemo, Performance,
+                                                                   ReplicaSession, ReplicaConcept)}
 """Types allowed past MAX_BYTES (a whole demo; a long trajectory)."""
 
 
