@@ -131,6 +131,12 @@ def demo_unusable(reason: str) -> str:
     return f"I cannot use that demonstration: {reason}. Can you show me again?"
 
 
+def next_move(n_moves: int) -> str:
+    """What the agent waits for in the middle of typed moves."""
+    return (f"Go on with the next move ({n_moves} move{'s' if n_moves != 1 else ''} so far), or say 'done' when "
+            "you have finished.")
+
+
 def demo_step_ok(n_moves: int, said: Sequence[str] = ()) -> str:
     """Acknowledge the typed moves of one line, saying what each did (so a default distance
     is heard, never silent): 'OK, the red block slides 2 blocks west (1 move so far). ...'."""
@@ -364,19 +370,61 @@ def _three_ways(names: Mapping[str, str]) -> str:
 ROLE_THEME = "the moving block"
 
 
-def help_text(state: str, names: Mapping[str, str], concept: str | None = None) -> str:
-    """'help', '/help', 'how do I show you?': what the person can do now, with examples."""
+def help_text(state: str, names: Mapping[str, str], concept: str | None = None, asking: str = "pattern") -> str:
+    """'help', '/help', 'how do I show you?': what the person can do now, with examples
+    (`asking`, while verifying: the question's kind, 'pattern', 'group' or 'which')."""
     if state in ("await_demo", "recording"):
         return f"{_three_ways(names)} Say 'cancel' to stop."
     if state == "verifying":
-        return ("I am asking about the demonstration you gave me, to learn what matters in it. Answer yes or no "
-                "(or 'I don't know'), as you meant it; say 'that's enough' when you want me to stop asking and "
-                "try it myself.")
+        how = {"group": "When I say several things at once, answer yes if all of them are right, or no, and I "
+                        "will ask which part is wrong (you can also say it straight away, like 'no, the distance "
+                        "changes').",
+               "which": "Now tell me which parts are wrong, by their numbers ('2', '1 and 3', 'the last one') or in "
+                        "your words; 'none' if they are all right after all, 'I don't know' to go through them one "
+                        "at a time."}.get(asking, "Answer yes or no (or 'I don't know'), as you meant it.")
+        return ("I am asking about the demonstration you gave me, to learn what matters in it. "
+                f"{how} Say 'what do you mean?' to hear the question another way, and 'that's enough' when you "
+                "want me to stop asking and try it myself.")
     return ("Ask me to move a block, like 'move the red block around the green block' or 'push the blue block "
             "toward the green one'. If I don't know how yet, I'll ask you to show me, then ask a few yes or no "
             f"questions and try it myself in a new arrangement of the blocks. {_three_ways(names)} You can also "
             "ask 'what blocks are there?', 'where is the red block?', 'what do you know?', 'what does around "
             "mean?' or 'what did you do?', and say 'cancel' at any time.")
+
+
+def _part(statement_: str, gloss_: str | None) -> str:
+    return f"{statement_} (that is, {gloss_})" if gloss_ else statement_
+
+
+def clarify(kind: str, concept: str, action: str, parts: Sequence[tuple[str, str | None]]) -> str:
+    """'what do you mean?' while the agent asks about a demonstration: what the question asks,
+    each of its parts in plain words (`parts`: (statement, another way to say it or None)), and
+    how to answer. `kind` is the question's: 'pattern' (one thing), 'group' (several at once)
+    or 'which' (which of them is wrong)."""
+    concept = words(concept)
+    if kind == "pattern" or len(parts) == 1:
+        text, other = parts[0]
+        return (f"I mean: whenever I {action}, should it be so that {text}?" + (f" That is, {other}." if other else "")
+                + f" I saw it in what you showed me, but I don't know yet whether it matters for {concept} or just "
+                "happened that time. Say yes or no, or 'I don't know' if you can't tell.")
+    listed = "; ".join(f"{k}) {_part(t, g)}" for k, (t, g) in enumerate(parts, start=1))
+    if kind == "which":
+        return (f"You said that not all of what I said about {concept} is right. These are the parts: {listed}. "
+                "Tell me which are wrong by their numbers, like '2' or '1 and 3', or in your own words, like 'it "
+                "does not stay put'. Say 'I don't know' and I will ask about each part on its own.")
+    return (f"I think {concept} means {len(parts)} things together: {listed}. I saw each of them in what you "
+            f"showed me, but I don't know yet whether they matter or just happened that time. Say yes if every "
+            f"one of them should be so whenever I {action}. If any is wrong, say no and I will ask you which. Say "
+            "'I don't know' and I will ask about each part on its own.")
+
+
+def clarify_nothing(state: str, action: str | None = None) -> str:
+    """'what do you mean?' when no question is under way."""
+    if state in ("await_demo", "recording"):
+        how = f"how to {action}" if action else "this action"
+        return (f"I mean: I don't know {how} yet, so I'd like you to show me once; then I'll ask a few questions "
+                "and try it myself. Say 'help' to hear the three ways to show me.")
+    return "I haven't asked you anything. Ask me to move a block, like 'move the red block around the green block'."
 
 
 def intro() -> str:

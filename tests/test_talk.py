@@ -69,11 +69,13 @@ def test_talk_command_end_to_end(tmp_path, utterance_wav):
     bad = tmp_path / "bad.wav"
     bad.write_text("not audio")
     turns = [utterance_wav(REQUEST), demo, bad, utterance_wav("yes"), utterance_wav("no"),
-             utterance_wav("that's enough questions")]
+             utterance_wav("the second", "espeak:en-gb"), utterance_wav("that's enough questions")]
     out = io.StringIO()
-    rc = talk([str(t) for t in turns], out, out_dir=tmp_path / "out", store_path=tmp_path / "c.db")
+    # the performance plans on a concept with one confirmed pattern: 20-30 s on the shared machine under load
+    rc = talk([str(t) for t in turns], out, out_dir=tmp_path / "out", store_path=tmp_path / "c.db", timeout_s=240)
     lines = out.getvalue().splitlines()
     assert rc == 1  # one turn could not be used
+    assert lines.pop(0) == "talk: On the table: a red, a green, a blue, a yellow, an orange and a purple block."
     assert lines[0].startswith(f"you: {REQUEST} (confidence ")
     assert lines[1] == "agent: Can you show me what around means?  [agent-01.wav]"
     assert lines[2] == f"you: [demonstrates: {demo}]"
@@ -82,11 +84,27 @@ def test_talk_command_end_to_end(tmp_path, utterance_wav):
     assert lines[5].startswith("you: yes (confidence") and lines[6].startswith("agent: So around means:")
     assert lines[6].endswith("Is that right?  [agent-03.wav]") and paper_group() not in lines[6]
     assert lines[7].startswith("you: no (confidence") and lines[8].startswith("agent: Which part is wrong?")
+    # heard with the grammar of the parts (nlu.grammar.which_sentences), not as a request
+    second = lines[8].split("2: ", 1)[1].split(";", 1)[0].split(". Say", 1)[0]
+    assert lines[9].startswith("you: the second (confidence") and lines[10].startswith("agent: I see: ")
+    assert " ".join(second.split()[-5:]) in lines[10] and " not " in lines[10]  # the second part, negated
     assert any(line.startswith("agent: OK. Let me slide the red block around the green block.") for line in lines)
     wavs = sorted((tmp_path / "out").glob("agent-*.wav"))
     assert len(wavs) == sum(line.startswith("agent: ") for line in lines)
     assert all(decode(w).duration_s > 0.3 for w in wavs)
     assert (tmp_path / "out" / "transcript.txt").read_text().splitlines() == lines
+
+
+def test_talk_a_block_that_is_not_there_leaves_the_dialogue_usable(tmp_path, utterance_wav):
+    turns = [utterance_wav("move the white block around the green block"), utterance_wav(REQUEST)]
+    out = io.StringIO()
+    rc = talk([str(t) for t in turns], out, out_dir=None, store_path=tmp_path / "c.db", speak=False, perform=False)
+    lines = out.getvalue().splitlines()
+    assert rc == 0 and lines[0].startswith("talk: On the table: a red, a green, a blue")
+    said = [line for line in lines if line.startswith("agent: ")]
+    assert said[0].startswith("agent: I don't see a white block. I see a red, a green, a blue, a yellow, an orange "
+                              "and a purple block"), lines
+    assert said[-1] == "agent: Can you show me what around means?", lines
 
 
 def test_talk_installed_script_usage_error(tmp_path):
