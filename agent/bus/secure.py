@@ -116,7 +116,7 @@ def acl(root: str, users: Mapping[str, str]) -> dict[str, Any]:
     rules = [_rule("service-in", "ingress", _ALL, [f"{p}/**"]), _rule("service-out", "egress", _ALL, [f"{p}/**"])]
     subjects = [{"id": "agent", "usernames": ["agent"]}]
     policies = [{"id": "agent", "rules": ["service-in", "service-out"], "subjects": ["agent"]}]
-    sim_queries = [f"{p}/sim/reset", f"{p}/sim/state", f"{p}/sim/execute", f"{p}/sim/*/info"]
+    sim_queries = [f"{p}/sim/reset", f"{p}/sim/state", f"{p}/sim/execute", f"{p}/sim/drag", f"{p}/sim/*/info"]
     rules += [
         _rule("sim-put", "ingress", ["put"], [f"{p}/scene/poses", f"{p}/error/sim/**"]),
         _rule("sim-serve", "ingress", ["declare_queryable", "reply"], sim_queries),
@@ -132,14 +132,21 @@ def acl(root: str, users: Mapping[str, str]) -> dict[str, Any]:
         sends = [f"{p}/dialogue/input/{mine}", f"{p}/audio/{mine}", f"{p}/error/chat/{mine}"]
         if role == "teacher":
             sends.append(f"{p}/demo/{mine}")
+        # dialogue/input: what the speech recogniser heard for the user's own sessions (the page shows it)
         hears = [f"{p}/{k}/{mine}" for k in ("dialogue/turn", "dialogue/state", "dialogue/progress", "error/agent",
-                                               "asr/partial", "asr/transcript", "tts/audio")] + [f"{p}/scene/poses"]
+                                               "asr/partial", "asr/transcript", "tts/audio", "dialogue/input",
+                                               "dialogue/performance", "dialogue/understood", "error/asr")] + \
+            [f"{p}/scene/poses"]
         asks = [f"{p}/dialogue/start/{user}", f"{p}/dialogue/end/{user}", f"{p}/concepts", f"{p}/concepts/*",
                 f"{p}/*/*/info", f"{p}/sim/state", f"{p}/asr/transcribe"]
+        if role == "teacher":
+            asks.append(f"{p}/sim/drag")  # moving the blocks by hand: demonstrating on the page
         ids = {k: f"{user}-{k}" for k in ("put", "sub", "ask", "alive", "see", "heard", "answers", "tokens")}
         rules += [
             _rule(ids["put"], "ingress", ["put"], sends),
-            _rule(ids["sub"], "ingress", ["declare_subscriber"], hears),
+            # and one subscriber for all of a session (agent.client's, in the agent's order): what reaches
+            # it is still only what the egress rule below lets out
+            _rule(ids["sub"], "ingress", ["declare_subscriber"], [*hears, f"{p}/*/*/{mine}"]),
             _rule(ids["ask"], "ingress", ["query"], asks),
             _rule(ids["alive"], "ingress", ["liveliness_token"], [f"{p}/alive/chat/{mine}"]),
             _rule(ids["see"], "ingress", ["liveliness_query", "declare_liveliness_subscriber"], [f"{p}/alive/**"]),
