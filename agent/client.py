@@ -37,7 +37,7 @@ from typing import Any
 import zenoh
 
 from agent.bus.config import SERVICE_ENDPOINT, endpoints, loopback_config
-from agent.bus.keys import ANY, Keys, check_id
+from agent.bus.keys import ANY, Keys, check_id, check_owner
 from agent.bus.messages import (
     AsrTranscript,
     AudioChunk,
@@ -175,18 +175,22 @@ class Client:
     `session` is borrowed (never closed here) unless the client opened it (`connect`)."""
 
     def __init__(self, session: zenoh.Session, keys: Keys | None = None, *, timeout_s: float = DEFAULT_TIMEOUT_S,
-                 source: str = SOURCE) -> None:
+                 source: str = SOURCE, owner: str | None = None) -> None:
         self.session = session
         self.keys = keys or Keys()
         self.timeout_s = timeout_s
         self.source = source
+        self.owner = check_owner(owner, "owner") if owner is not None else None
+        """The user this client's sessions belong to (the secure profile's login): they are started and
+        ended on dialogue/start/<owner> and dialogue/end/<owner>, with ids '<owner>-...' (the ACL lets a
+        user reach only those). None: plain dialogue/start."""
         self.app: Any = None
         """The service run in this process (agent.app.AgentApp) when agent.app.embedded made the client."""
         self._owned: zenoh.Session | None = None
 
     @classmethod
     def connect(cls, endpoint: str | Sequence[str] = DEFAULT_ENDPOINT, *, config: zenoh.Config | None = None,
-                key_root: str = "showme", timeout_s: float = DEFAULT_TIMEOUT_S) -> "Client":
+                key_root: str = "showme", timeout_s: float = DEFAULT_TIMEOUT_S, owner: str | None = None) -> "Client":
         """A client on a new zenoh session to `endpoint` (or as `config` says); close it, or use `with`.
         NoAgentError when nothing listens there."""
         try:
@@ -195,7 +199,7 @@ class Client:
             where = ", ".join(endpoints(config, "connect")) if config is not None else endpoint
             raise NoAgentError(Error(code="no_agent", message=f"cannot reach {where} (is `showme run` running "
                                      f"there?): {str(err).split(' at ')[0]}")) from None
-        client = cls(session, Keys(key_root), timeout_s=timeout_s)
+        client = cls(session, Keys(key_root), timeout_s=timeout_s, owner=owner)
         client._owned = session
         return client
 
@@ -269,7 +273,9 @@ class Conversation:
         self.session = client.session
         self.keys = client.keys
         self.timeout_s = client.timeout_s
-        self.sid = check_id(session_id, "session_id") if session_id is not None else uuid.uuid4().hex[:12]
+        owner = client.owner
+        self.sid = (check_id(session_id, "session_id") if session_id is not None
+                    else f"{owner}-{uuid.uuid4().hex[:12]}" if owner else uuid.uuid4().hex[:12])
         """The session id (chosen here, so that every key can be subscribed before the session starts)."""
         self.agent: str | None = None
         """The `source` of the agent that owns the session ('agent/<instance>')."""
@@ -293,8 +299,12 @@ class Conversation:
         """Subscribe to the session's keys, then ask an agent for the session (dialogue/start)."""
         self.client.wait_agent(self.timeout_s)
         self._subscribe(self._inbox.put)
-        self._start(self.client.query(self.keys.dialogue_start(), DialogueStartRequest(session_id=self.sid)))
+        self._start(self.client.query(self._start_key(), DialogueStartRequest(session_id=self.sid)))
         return self
+
+    def _start_key(self) -> str:
+        owner = self.client.owner
+        return self.keys.dialogue_start_as(owner) if owner else self.keys.dialogue_start()
 
     def end(self) -> int:
         """End the session (dialogue/end) and stop listening; how many turns it had (0 if it was gone,
@@ -303,7 +313,9 @@ class Conversation:
         if not self._subs:
             return n_turns
         try:
-            (env,) = self.client.query(self.keys.dialogue_end(), DialogueEnd(session_id=self.sid), timeout_s=5.0)
+            owner = self.client.owner
+            end = self.keys.dialogue_end_as(owner) if owner else self.keys.dialogue_end()
+            (env,) = self.client.query(end, DialogueEnd(session_id=self.sid), timeout_s=5.0)
             n_turns = _expect(env, DialogueEnded).n_turns
         except (AgentError, zenoh.ZError, ValueError):
             pass
@@ -636,8 +648,7 @@ class AsyncConversation:
 
         await self.client.wait_agent(self.sync.timeout_s)
         self.sync._subscribe(lambda raw: loop.call_soon_threadsafe(put, raw))
-        keys = self.sync.keys
-        self.sync._start(await self.client.query(keys.dialogue_start(), DialogueStartRequest(session_id=self.sid)))
+        self.sync._start(await self.client.query(self.sync._start_key(), DialogueStartRequest(session_id=self.sid)))
         return self
 
     async def end(self) -> int:
