@@ -411,7 +411,7 @@ def chromium(playwright_driver, tmp_path):
     browser talks to nothing but the page's server on loopback."""
     contexts = []
 
-    def launch(*extra_args, viewport=(1400, 1000), has_touch=False):
+    def launch(*extra_args, viewport=(1400, 1000), has_touch=False, **options):
         profile = tmp_path / f"chromium-{len(contexts)}"
         args = ["--disable-background-networking", "--disable-component-update", "--disable-sync",
                 "--no-first-run", "--disable-quic", "--autoplay-policy=no-user-gesture-required", *extra_args]
@@ -421,7 +421,7 @@ def chromium(playwright_driver, tmp_path):
             args.insert(0, "--no-sandbox")  # Chromium refuses to run its sandbox as root
         context = playwright_driver.chromium.launch_persistent_context(
             str(profile), executable_path=CHROMIUM, headless=True, args=args,
-            viewport={"width": viewport[0], "height": viewport[1]}, has_touch=has_touch)
+            viewport={"width": viewport[0], "height": viewport[1]}, has_touch=has_touch, **options)
         contexts.append(context)
         return context
 

@@ -410,3 +410,147 @@ def test_web_run_serves_the_page_from_the_service(service_factory, tmp_path):
     page = urllib.request.urlopen(url, timeout=10).read().decode()
     assert "<canvas id=\"table\"" in page and "/static/app.js" in page
     assert b"registerProcessor" in urllib.request.urlopen(url + "static/mic-worklet.js", timeout=10).read()
+
+
+def test_web_with_the_secure_profile_logs_people_in_over_https_to_sessions_of_their_own(web_factory, chromium,
+                                                                                        tmp_path):
+    """`showme web --secure DIR`: the agent is the profile's router; the page is HTTPS with the profile's
+    certificate and admits only the profile's users with their passwords; each person's tabs talk as
+    that user (sessions '<user>-...', under the router's ACL), a teacher may move the blocks, a user
+    may not."""
+    import base64
+    import hashlib
+    import http.client
+    import ssl
+    import urllib.error
+    import urllib.request
+
+    import webpage
+    from cryptography import x509
+    from cryptography.hazmat.primitives import serialization
+
+    from agent.bus.config import free_port
+    from agent.bus.secure import make_profile, read_passwords
+
+    profile = tmp_path / "profile"
+    make_profile(profile, {"alice": "teacher", "bob": "user"}, endpoint=f"tls/127.0.0.1:{free_port()}")
+    passwords = read_passwords(profile)
+    _, ready = web_factory("--secure", str(profile), "--no-voice")
+    url = ready["url"]
+    assert url.startswith("https://127.0.0.1:") and ready["users"] == ["alice", "bob"]
+
+    trusted = ssl.create_default_context(cafile=ready["ca"])  # the profile's CA, verified with the host name
+
+    def get(path, user=None, password=None):
+        req = urllib.request.Request(url + path)
+        if user is not None:
+            req.add_header("Authorization", "Basic " + base64.b64encode(f"{user}:{password}".encode()).decode())
+        try:
+            with urllib.request.urlopen(req, timeout=30, context=trusted) as resp:
+                return resp.status
+        except urllib.error.HTTPError as err:
+            return err.code
+
+    assert get("") == 401 and get("", "alice", passwords["bob"]) == 401
+    assert get("status", "agent", passwords["agent"]) == 401  # the service's own logins are not the page's
+    assert get("", "alice", passwords["alice"]) == 200
+    with pytest.raises((urllib.error.URLError, ConnectionError, http.client.HTTPException)):  # no plain HTTP
+        urllib.request.urlopen(url.replace("https:", "http:"), timeout=10)
+
+    # Chromium trusts exactly the profile's certificate (its public key pinned), nothing else
+    cert = x509.load_pem_x509_certificate((profile / "router.pem").read_bytes())
+    spki = base64.b64encode(hashlib.sha256(cert.public_key().public_bytes(
+        serialization.Encoding.DER, serialization.PublicFormat.SubjectPublicKeyInfo)).digest()).decode()
+    tabs = {}
+    for user in ("alice", "bob"):
+        context = chromium(f"--ignore-certificate-errors-spki-list={spki}",
+                           has_touch=True, http_credentials={"username": user, "password": passwords[user]})
+        tabs[user] = webpage.PageUser(context.new_page(), shots=tmp_path)
+        tabs[user].page.goto(url)
+        tabs[user].wait("s.connected && s.sessionId && s.shown && s.status.agent && s.status.sim", 60_000)
+        assert tabs[user].state("sessionId").startswith(f"{user}-")
+    alice, bob = tabs["alice"], tabs["bob"]
+    alice.type("move the red block toward the green block")
+    alice.wait("s.expects === 'demonstration'")
+    assert alice.last_agent_text() == "Can you show me what toward means?"
+    bob.type("what do you know?")
+    bob.wait("s.turns.filter(t => t.who === 'agent').length === 1")
+    assert "toward" not in " ".join(t["text"] for t in bob.state("turns"))  # nothing of alice's session
+
+    red = alice.block("red")
+    goal = (red["x"] - 0.12, red["y"] + 0.1)
+    alice.touch_drag((red["x"], red["y"]), goal)  # a teacher moves a block (sim/drag through the ACL) ...
+    for tab in (alice, bob):
+        tab.wait(f"Math.hypot(s.shown.objects.find(o => o.id === 'red').x - {goal[0]}, "
+                 f"s.shown.objects.find(o => o.id === 'red').y - {goal[1]}) < 0.01", 30_000)
+    # ... a user may not: the page says so and offers no Show me; the server refuses it anyway
+    assert bob.state("status.user") == "bob" and bob.state("status.teacher") is False
+    assert "only a teacher can move the blocks" in bob.page.locator("#notes").inner_text()
+    assert bob.page.locator("#demo").is_disabled() and alice.page.locator("#demo").is_enabled()
+    bob.page.evaluate("window.showme.ws.send(JSON.stringify({op: 'record', on: true}))")
+    bob.wait("s.notices.some(n => n.startsWith('Only a teacher can move the blocks'))", 10_000)
+    assert not bob.state("recording")
+    bob.screenshot("secure")
+    assert not alice.errors and not bob.errors
+
+
+def test_web_run_secure_serves_the_page_with_the_profiles_logins(tmp_path):
+    """`showme run --secure DIR --web`: the service's own page is HTTPS and logs people in too (never
+    the agent's own session for anyone who reaches the port)."""
+    import base64
+    import json
+    import ssl
+    import urllib.error
+    import urllib.request
+
+    from agent.bus.config import free_port
+    from agent.bus.secure import make_profile, read_passwords
+
+    profile = tmp_path / "profile"
+    make_profile(profile, {"carol": "user"}, endpoint=f"tls/127.0.0.1:{free_port()}")
+    proc = subprocess.Popen([str(Path(sys.executable).with_name("showme")), "run", "--secure", str(profile), "--store",
+                             str(tmp_path / "c.db"), "--no-perform", "--web", "--web-port", "0"],
+                            stdout=subprocess.PIPE, stderr=open(tmp_path / "run.log", "w"), text=True)
+    try:
+        line = proc.stdout.readline()
+        assert line, (tmp_path / "run.log").read_text()[-2000:]
+        url = json.loads(line)["web"]
+        assert url.startswith("https://127.0.0.1:")
+        trusted = ssl.create_default_context(cafile=str(profile / "ca.pem"))
+
+        def status(password=None):
+            req = urllib.request.Request(url + "status")
+            if password is not None:
+                req.add_header("Authorization", "Basic " + base64.b64encode(f"carol:{password}".encode()).decode())
+            try:
+                with urllib.request.urlopen(req, timeout=30, context=trusted) as resp:
+                    return resp.status, json.loads(resp.read())
+            except urllib.error.HTTPError as err:
+                return err.code, None
+
+        assert status()[0] == 401 and status("wrong")[0] == 401
+        deadline = time.monotonic() + 30
+        while True:  # carol's own zenoh session (her login, the ACL) sees the agent and the simulator
+            code, body = status(read_passwords(profile)["carol"])
+            if code != 200 or body["agent"] and body["sim"] or time.monotonic() > deadline:
+                break
+            time.sleep(0.3)
+        assert code == 200 and body["agent"] and body["sim"], body
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+
+
+def test_web_secure_acl_lets_a_user_follow_its_sessions_and_only_a_teacher_drag():
+    """What the page and agent.client need of the profile's ACL: one subscriber on all of a user's
+    session (`<root>/v1/*/*/<user>-...`, what reaches it is still only the egress rule's keys), the
+    inputs, records and asr errors of its own sessions, and `sim/drag` for teachers only."""
+    from agent.bus.secure import acl
+
+    rules = {r["id"]: r for r in acl("showme", {"alice": "teacher", "bob": "user"})["rules"]}
+    assert "showme/v1/*/*/bob-$*" in rules["bob-sub"]["key_exprs"]
+    assert "showme/v1/*/*/bob-$*" not in rules["bob-heard"]["key_exprs"]
+    for key in ("dialogue/input", "dialogue/performance", "dialogue/understood", "error/asr"):
+        assert f"showme/v1/{key}/bob-$*" in rules["bob-heard"]["key_exprs"]
+    assert "showme/v1/sim/drag" in rules["alice-ask"]["key_exprs"]
+    assert "showme/v1/sim/drag" not in rules["bob-ask"]["key_exprs"]

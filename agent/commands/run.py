@@ -61,7 +61,10 @@ def serve(config: Any, keys: Any, *, store_path: str | None, with_sim: bool = Tr
         if web is not None:
             from agent.web.server import WebServer, bus_on
 
-            app.web = page.enter_context(WebServer(bus_on(app.session, keys), **web))
+            web = dict(web)
+            secure = web.pop("secure", None)
+            app.web = page.enter_context(secure.server(**web) if secure is not None
+                                         else WebServer(bus_on(app.session, keys), **web))
         if ready is not None:
             ready(app)
         wait_for_stop(stop)
@@ -110,9 +113,16 @@ def run(args: argparse.Namespace) -> int:
         from agent.web.address import NotLoopback, check_host
 
         try:
-            web = {"host": check_host(args.web_host, authenticated=False), "port": args.web_port}
+            web = {"host": check_host(args.web_host, authenticated=bool(args.secure)), "port": args.web_port}
         except NotLoopback as err:
             raise UsageError(str(err)) from None
+        if args.secure:  # the page logs people in as the profile's users (agent/web/secure.py)
+            from agent.web.secure import secure_page
+
+            try:
+                web["secure"] = secure_page(args.secure, keys)
+            except ProfileError as err:
+                raise UsageError(str(err)) from None
 
     def ready(app: Any) -> None:
         print(json.dumps({"ready": app.agent.node.source, "endpoints": endpoints(config, "listen"),

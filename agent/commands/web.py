@@ -4,7 +4,9 @@ push-to-talk, what it knows.
 By default the whole stack runs in this process (agent, concept store, simulator, and with the
 voice the Vosk recogniser and piper), and the page is served on http://127.0.0.1:7480/. With
 --remote the page bridges to a running `showme run` reached with --connect (`showme run --web`
-serves the page from the service itself).
+serves the page from the service itself). With --secure DIR (a profile of `showme secure`) the
+page is served over HTTPS with the profile's certificate, each person logs in with their user name
+and password, and speaks to the bus as that user (agent/web/secure.py).
 """
 
 from __future__ import annotations
@@ -44,7 +46,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="without speech: no recogniser for the talk button, no spoken replies")
     parser.add_argument("--vosk-model", metavar="DIR", default=None, help="a Vosk model directory")
     parser.add_argument("--secure", metavar="DIR", default=None,
-                        help="the secure profile (TLS and authentication): needed to listen beyond loopback")
+                        help="a secure profile (showme secure DIR): HTTPS, each person logs in as a user of the profile "
+                             "and talks to the agent as that user; needed to listen beyond loopback. The agent started "
+                             "here is the profile's router; with --remote the page joins `showme run --secure DIR`")
     add_zenoh_options(parser)
 
 
@@ -53,9 +57,12 @@ def ready_line(url: str, **extra: Any) -> str:
 
 
 def serve_web(session_factory: Callable[[], contextlib.AbstractContextManager[Any]], keys: Any, *, host: str,
-              port: int, ready: Callable[[str], None] | None = None, stop: threading.Event | None = None) -> int:
+              port: int, ready: Callable[[str], None] | None = None, stop: threading.Event | None = None,
+              secure: Any = None) -> int:
     """Serve the page on the zenoh session that `session_factory()` opens (an object with a
-    `session` attribute, or a zenoh session) until `stop` is set, SIGTERM or KeyboardInterrupt."""
+    `session` attribute, or a zenoh session) until `stop` is set, SIGTERM or KeyboardInterrupt.
+    With `secure` (agent.web.secure.SecurePage) the page logs people in and each user has a zenoh
+    session of its own; `session_factory()` then only runs the agent, if any, while the page serves."""
     from agent.web.bus import WebBus
     from agent.web.server import WebServer
 
@@ -64,8 +71,11 @@ def serve_web(session_factory: Callable[[], contextlib.AbstractContextManager[An
         signal.signal(signal.SIGTERM, lambda *_: stop.set())
     opened_session: list[Any] = []
     # The port is taken before the agent starts: a busy port is said at once, not after loading models.
-    web = WebServer(lambda *, user="", **callbacks: WebBus(opened_session[0], keys, **callbacks), host=host,
-                    port=port)
+    if secure is not None:
+        web = secure.server(host=host, port=port)
+    else:
+        web = WebServer(lambda *, user="", **callbacks: WebBus(opened_session[0], keys, **callbacks), host=host,
+                        port=port)
     try:
         with session_factory() as opened:
             opened_session.append(getattr(opened, "session", opened))
@@ -93,21 +103,40 @@ def run(args: argparse.Namespace) -> int:
         config = config_from_args(args)
     except (BadId, ConfigError) as err:
         raise UsageError(str(err)) from None
-    if args.remote and not args.connect:
+    if args.remote and not args.connect and not args.secure:
         raise UsageError("--remote needs --connect ENDPOINT (where `showme run` listens)")
     if args.remote and (args.store or args.vosk_model):
         raise UsageError("--store and --vosk-model are for the agent started here, not with --remote")
     if not 0 <= args.port <= 65535:
         raise UsageError(f"--port must be 0..65535, got {args.port}")
     try:
-        check_host(args.host, authenticated=False)
+        check_host(args.host, authenticated=args.secure is not None)
     except NotLoopback as err:
-        if args.secure is None:
-            raise UsageError(str(err)) from None
-        raise UsageError(f"{err}. The secure profile is not available to the page yet: --secure cannot be used, "
-                         "so the page stays on loopback") from None
+        raise UsageError(str(err)) from None
+    secure = None
+    if args.secure is not None:
+        from agent.bus.secure import ProfileError, read_profile
+        from agent.web.secure import secure_page
 
-    if args.remote:
+        try:
+            keys = Keys(read_profile(args.secure)["root"])
+            secure = secure_page(args.secure, keys, connect=args.connect if args.remote else ())
+        except ProfileError as err:
+            raise UsageError(str(err)) from None
+
+    if secure is not None and args.remote:
+        def opened() -> Any:
+            return contextlib.nullcontext()
+    elif secure is not None:
+        from agent.app import open_agent
+        from agent.bus.secure import config as secure_config
+        from agent.bus.secure import may_teach, read_profile
+
+        def opened() -> Any:  # the agent is the profile's router; the users' sessions log in to it
+            return open_agent(secure_config(args.secure, "router"), keys, store_path=args.store, with_sim=True,
+                              voice=not args.no_voice, vosk_model=args.vosk_model,
+                              may_teach=may_teach(read_profile(args.secure)))
+    elif args.remote:
         import zenoh
 
         def opened() -> Any:
@@ -120,13 +149,17 @@ def run(args: argparse.Namespace) -> int:
                               vosk_model=args.vosk_model)
 
     def ready(url: str) -> None:
-        print(ready_line(url, remote=bool(args.remote), voice=not args.no_voice), flush=True)
+        extra = {"ca": secure.ca, "users": sorted(secure.users)} if secure is not None else {}
+        print(ready_line(url, remote=bool(args.remote), voice=not args.no_voice, **extra), flush=True)
         print(f"showme web: open {url} in a browser (Ctrl-C stops)", file=sys.stderr, flush=True)
+        if secure is not None:
+            print(f"showme web: log in with a user name and password of the profile ({', '.join(sorted(secure.users))}:"
+                  f" {args.secure}/passwords.txt); the browser must trust {secure.ca}", file=sys.stderr, flush=True)
 
     from nlu.models import ModelError
 
     try:
-        return serve_web(opened, keys, host=args.host, port=args.port, ready=ready)
+        return serve_web(opened, keys, host=args.host, port=args.port, ready=ready, secure=secure)
     except OSError as err:
         raise UsageError(str(err.strerror or err)) from None
     except ModelError as err:

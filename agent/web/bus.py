@@ -249,15 +249,20 @@ class WebBus:
 
     def __init__(self, session: zenoh.Session, keys: Keys | None = None, *, instance: str | None = None,
                  on_poses: Callable[[ScenePoses], None] | None = None,
-                 on_presence: Callable[[Mapping[str, int]], None] | None = None) -> None:
+                 on_presence: Callable[[Mapping[str, int]], None] | None = None,
+                 owner: str | None = None, may_teach: bool = True) -> None:
         from agent.bus.keys import default_instance
 
         self.session = session
         self.keys = keys or Keys()
         self.instance = instance or f"web-{default_instance()}"
         self.source = f"{ROLE}/{self.instance}"
-        self.client = Client(session, self.keys, timeout_s=QUERY_TIMEOUT_S, source=self.source)
+        self.client = Client(session, self.keys, timeout_s=QUERY_TIMEOUT_S, source=self.source, owner=owner)
         """The client library on the same zenoh session: the dialogue, the concepts, the queries."""
+        self.owner = owner
+        """The secure profile's user this bus is logged in as (its sessions are '<owner>-...'), or None."""
+        self.may_teach = may_teach
+        """Whether this user may demonstrate and move the blocks (the secure profile's teachers)."""
         self.on_poses = on_poses
         self.on_presence = on_presence
         self._alive: set[tuple[str, str]] = set()

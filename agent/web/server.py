@@ -244,7 +244,14 @@ class Hub:
                          "Start it with `showme sim`, or `showme run` without --no-sim.")
         if alive["agent"] and not alive["asr"]:
             notes.append("Speech recognition is off, so the talk button is disabled: start the agent with --voice.")
-        return {"type": "status", **alive, "notes": notes}
+        login = {}
+        if self.user:  # the secure profile's login
+            teacher = bool(getattr(self.bus, "may_teach", True))
+            login = {"user": self.user, "teacher": teacher}
+            if not teacher:
+                notes.append(f"You are logged in as {self.user}: you can ask the agent to do what it knows; only a "
+                             "teacher can move the blocks and show it new actions.")
+        return {"type": "status", **alive, **login, "notes": notes}
 
 
 class Tab:
@@ -437,6 +444,8 @@ class Tab:
             await handler(msg)
         except BusUnavailable as err:
             self.send({"type": "notice", "text": f"{err}."})
+        except PermissionError as err:  # the secure profile's role
+            self.send({"type": "notice", "text": str(err)})
         except (RemoteError, MessageError, ValueError, TypeError, KeyError) as err:
             _LOGGER.info("web: %s from the page failed: %s", op, err)
             self.send({"type": "notice", "text": _plain(err, "That did not work")})
@@ -456,7 +465,13 @@ class Tab:
         self.send({"type": "input", "text": text, "modality": "text"})
         await self.conv.say(text)
 
+    def _need_teacher(self) -> None:
+        if not self.hub.bus.may_teach:
+            raise PermissionError(f"Only a teacher can move the blocks and show me new actions; you are logged in as "
+                             f"{self.hub.user}, who can ask me to do what I know.")
+
     async def _op_record(self, msg: Mapping[str, Any]) -> None:
+        self._need_teacher()
         if msg.get("on"):
             self.recording = []
             self.send({"type": "recording", "on": True})
@@ -478,6 +493,10 @@ class Tab:
 
     async def _op_drag(self, msg: Mapping[str, Any]) -> None:
         kind = DragKind(msg["kind"])
+        if kind is DragKind.PRESS:
+            self._need_teacher()
+        elif self._pointer_at is None and not self.hub.bus.may_teach:
+            return
         x, y = float(msg["x"]), float(msg["y"])
         if not (math.isfinite(x) and math.isfinite(y)):
             raise ValueError("The pointer was not on the table.")

@@ -445,7 +445,7 @@ function pointerTable(e) {
 
 let moveQueued = null;
 canvas.addEventListener("pointerdown", (e) => {
-  if (app.playing || app.state === "performing" || !app.status.sim) return;
+  if (app.playing || app.state === "performing" || !app.status.sim || app.status.teacher === false) return;
   const [x, y] = pointerTable(e);
   const hit = blockAt(x, y, e.pointerType === "touch" ? 0.03 : 0.008);  // fingers are wider than blocks
   if (!hit) return;
@@ -596,6 +596,9 @@ function renderTimeline(tl) {
 // --- the page around it --------------------------------------------------------------------------------
 
 function renderPeers() {
+  const who = $("who");
+  who.hidden = !app.status.user;
+  who.textContent = app.status.user ? `${app.status.user} (${app.status.teacher ? "teacher" : "user"})` : "";
   for (const el of document.querySelectorAll(".peer")) {
     const up = !!app.status[el.dataset.role];
     el.classList.toggle("up", up);
@@ -639,11 +642,12 @@ function render() {
   demo.classList.toggle("recording", app.recording);
   demo.classList.toggle("invite", app.expects === "demonstration" && !app.recording);
   demo.querySelector(".label").textContent = app.recording ? "Done" : "Show me";
-  demo.disabled = !app.sessionId || !app.status.sim;
+  demo.disabled = !app.sessionId || !app.status.sim || app.status.teacher === false;
   canvas.classList.toggle("recording", app.recording);
   $("demo-info").textContent = app.recording
     ? "Recording: drag the block as you mean it, then press Done."
     : app.expects === "demonstration" ? "Press “Show me”, drag the block, then press Done."
+    : app.status.teacher === false ? "You see the table; only a teacher can move the blocks."
     : "Drag a block with the mouse or a finger to move it.";
   $("replay").disabled = !app.performance.length || !!app.playing;
   $("answers").hidden = app.expects !== "yes_no";
