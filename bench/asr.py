@@ -419,7 +419,7 @@ def main(argv=None) -> int:
     ap.add_argument("--dump", type=Path, help="pickle every decoded row (with its hypotheses) here, for analysis")
     ap.add_argument("--from-dump", type=Path, help="report (and --fit) on the rows of an earlier --dump, decoding nothing")
     ap.add_argument("--part", choices=("tuning", "heldout", "all"), default="all", help="decode only this part")
-    ap.add_argument("--kinds", default=",".join(KINDS), help="decode only these kinds (default %(default)s)")
+    ap.add_argument("--kinds", default=",".join(KINDS), help="decode only these kinds (default %(default)s; none: the lessons only)")
     ap.add_argument("--second-pass", type=float, help="override nlu.listen.SECOND_PASS_BELOW (1: always, for --fit)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
@@ -444,7 +444,7 @@ def main(argv=None) -> int:
         with open(args.dump, "wb") as f:
             pickle.dump([{k: (v.to_json() if k == "item" else v) for k, v in r.items()} for r in rows], f)
     audio = sum(r["audio_s"] for r in rows)
-    rtf = sum(r["proc_s"] for r in rows) / audio
+    rtf = sum(r["proc_s"] for r in rows) / audio if audio else float("nan")  # --kinds none: the lessons only
     print(f"load average after decoding (1, 5, 15 min): {', '.join(f'{x:.1f}' for x in os.getloadavg())} "
           f"on {os.cpu_count()} cores")
     paired = [r for r in rows if r.get("plain_s") is not None]
