@@ -191,7 +191,7 @@ def open_agent(config: zenoh.Config, keys: Keys | None = None, *, store_path: st
                with_sim: bool = True, perform: bool = True, timeout_s: float = DEFAULT_TIMEOUT_S,
                scene: Mapping[str, Any] | None = None, instance: str | None = None,
                seed: int = 0, voice: bool = False, vosk_model: str | os.PathLike[str] | None = None,
-               speak: bool = True, may_teach: Callable[[str | None], bool] | None = None,
+               speak: bool = True, may_teach: Callable[[str | None, bool], bool] | None = None,
                perform_process: bool = False) -> Iterator[AgentApp]:
     """The whole service on one zenoh session, until the with block ends.
 

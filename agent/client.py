@@ -175,7 +175,7 @@ class Client:
     `session` is borrowed (never closed here) unless the client opened it (`connect`)."""
 
     def __init__(self, session: zenoh.Session, keys: Keys | None = None, *, timeout_s: float = DEFAULT_TIMEOUT_S,
-                 source: str = SOURCE, owner: str | None = None) -> None:
+                 source: str = SOURCE, owner: str | None = None, teach: bool = False) -> None:
         self.session = session
         self.keys = keys or Keys()
         self.timeout_s = timeout_s
@@ -184,13 +184,17 @@ class Client:
         """The user this client's sessions belong to (the secure profile's login): they are started and
         ended on dialogue/start/<owner> and dialogue/end/<owner>, with ids '<owner>-...' (the ACL lets a
         user reach only those). None: plain dialogue/start."""
+        self.teach = teach
+        """Open teaching sessions (dialogue/teach/<owner>): under the secure profile the only ones in
+        which the agent learns new actions or forgets, and only teachers may open them."""
         self.app: Any = None
         """The service run in this process (agent.app.AgentApp) when agent.app.embedded made the client."""
         self._owned: zenoh.Session | None = None
 
     @classmethod
     def connect(cls, endpoint: str | Sequence[str] = DEFAULT_ENDPOINT, *, config: zenoh.Config | None = None,
-                key_root: str = "showme", timeout_s: float = DEFAULT_TIMEOUT_S, owner: str | None = None) -> "Client":
+                key_root: str = "showme", timeout_s: float = DEFAULT_TIMEOUT_S, owner: str | None = None,
+                teach: bool = False) -> "Client":
         """A client on a new zenoh session to `endpoint` (or as `config` says); close it, or use `with`.
         NoAgentError when nothing listens there."""
         try:
@@ -199,7 +203,7 @@ class Client:
             where = ", ".join(endpoints(config, "connect")) if config is not None else endpoint
             raise NoAgentError(Error(code="no_agent", message=f"cannot reach {where} (is `showme run` running "
                                      f"there?): {str(err).split(' at ')[0]}")) from None
-        client = cls(session, Keys(key_root), timeout_s=timeout_s, owner=owner)
+        client = cls(session, Keys(key_root), timeout_s=timeout_s, owner=owner, teach=teach)
         client._owned = session
         return client
 
@@ -287,6 +291,8 @@ class Conversation:
         """The latest performance (dialogue/performance/<sid>): what the agent did, with its trajectory."""
         self.understood: UnderstoodDemo | None = None
         """The latest demonstration as the agent understood it (dialogue/demo/<sid>)."""
+        self.teaching: bool | None = None
+        """Whether the agent may learn and forget in this session (DialogueStarted.teaching), once open."""
         self._tracker = _Tracker(self)
         self._inbox = _Feed()
         self._subs: list[Any] = []
@@ -304,6 +310,8 @@ class Conversation:
 
     def _start_key(self) -> str:
         owner = self.client.owner
+        if owner and self.client.teach:
+            return self.keys.dialogue_teach_as(owner)
         return self.keys.dialogue_start_as(owner) if owner else self.keys.dialogue_start()
 
     def end(self) -> int:
@@ -354,6 +362,7 @@ class Conversation:
             raise AgentError(Error(code="bad_reply", message=f"asked for session {self.sid}, got {started.session_id}"),
                              self.keys.dialogue_start())
         self.agent = replies[0].source
+        self.teaching = started.teaching
 
     # --- sending ----------------------------------------------------------------------------
 

@@ -1,7 +1,7 @@
 """The agent's zenoh adapter (DESIGN.md section 5): a registry of sessions, serving the dialogue keys.
 
-Queryables dialogue/start, dialogue/start/<owner>, dialogue/end, dialogue/end/<owner>, concepts,
-concepts/<name>, replica/sync and agent/<instance>/info; subscribers on dialogue/input/*, demo/*
+Queryables dialogue/start, dialogue/start/<owner>, dialogue/teach/<owner>, dialogue/end,
+dialogue/end/<owner>, concepts, concepts/<name>, replica/sync and agent/<instance>/info; subscribers on dialogue/input/*, demo/*
 and the replica keys; publications on dialogue/turn/<sid>, dialogue/state/<sid>,
 dialogue/progress/<sid>, error/agent/<sid> and replica/*; the liveliness token alive/agent/<instance>.
 
@@ -233,7 +233,8 @@ class AgentNode:
                  instance: str | None = None, timeout_s: float = DEFAULT_TIMEOUT_S,
                  max_sessions: int = MAX_SESSIONS, max_sessions_per_client: int = MAX_SESSIONS_PER_CLIENT,
                  clock: Callable[[], float] = time.monotonic, models: dict[str, str] | None = None,
-                 on_stop: Callable[[], None] | None = None, may_teach: Callable[[str | None], bool] | None = None,
+                 on_stop: Callable[[], None] | None = None,
+                 may_teach: Callable[[str | None, bool], bool] | None = None,
                  workers: int = WORKERS, session_ttl_s: float = SESSION_TTL_S) -> None:
         self.session = session
         self.keys = keys
@@ -247,8 +248,9 @@ class AgentNode:
         self.max_sessions = max_sessions
         self.max_sessions_per_client = max_sessions_per_client
         self.clock = clock
-        self.may_teach = may_teach or (lambda owner: True)
-        """Whether a session of this owner (None: no owner) may add or forget concepts."""
+        self.may_teach = may_teach or (lambda owner, teaching: True)
+        """Whether a session of this owner (None: no owner), opened as a teaching session
+        (dialogue/teach/<owner>) or not, may add or forget concepts."""
         self.sessions: dict[str, Session] = {}
         """Sessions this agent serves now, by id (guarded by _lock)."""
         self.clients: dict[str, str | None] = {}
@@ -264,7 +266,7 @@ class AgentNode:
         self._perform_lock = threading.Lock()
         self.node = Node(session, keys, "agent", self.instance,
                          capabilities=("dialogue_start", "dialogue_start_as", "dialogue_input", "dialogue_turn",
-                                       "dialogue_state", "dialogue_progress", "dialogue_end", "dialogue_end_as", "demo",
+                                       "dialogue_state", "dialogue_progress", "dialogue_end", "dialogue_end_as", "dialogue_teach_as", "demo",
                                        "concepts", "concept", "error", "replica_session", "replica_concept",
                                        "replica_sync"),
                          models=models or {}, idle_s=0.2, on_idle=self._check_timeouts, on_stop=on_stop)
@@ -294,6 +296,9 @@ class AgentNode:
             self.session.declare_queryable(self.keys.concept(ANY), lambda q: server.call(lambda: self._serve_concept(q))),
             self.session.declare_queryable(self.keys.dialogue_start_as(ANY),
                                            lambda q: server.call(lambda: self._serve_owned(q, self._handle_start)),
+                                           complete=False),
+            self.session.declare_queryable(self.keys.dialogue_teach_as(ANY),
+                                           lambda q: server.call(lambda: self._serve_owned(q, self._handle_teach)),
                                            complete=False),
             self.session.declare_queryable(self.keys.dialogue_end_as(ANY),
                                            lambda q: server.call(lambda: self._serve_owned(q, self._handle_end)),
@@ -503,10 +508,10 @@ class AgentNode:
 
     # --- sessions -----------------------------------------------------------------------------
 
-    def _make_session(self, sid: str) -> Session:
+    def _make_session(self, sid: str, teaching: bool = False) -> Session:
         session = Session(sid, parse=self._parse, store=self.sessions_store, scene=self.scene_factory(),
                           performer=self._performer_for(sid) if self.performer is not None else None)
-        session.may_teach = bool(self.may_teach(owner_of(sid)))
+        session.may_teach = bool(self.may_teach(owner_of(sid), teaching))
         session.emit = lambda reply: self._publish(sid, reply, session.turn)
         return session
 
@@ -599,7 +604,12 @@ class AgentNode:
                 _LOGGER.exception("while handling %s", key)
                 self._reply_err(query, "internal", f"{type(err).__name__}: {err}", key)
 
-    def _handle_start(self, request: Request, owner: str | None) -> DialogueStarted | list[Any]:
+    def _handle_teach(self, request: Request, owner: str) -> DialogueStarted | list[Any]:
+        """dialogue/teach/<owner>: a teaching session (the secure profile's ACL lets only teachers ask)."""
+        return self._handle_start(request, owner, teaching=True)
+
+    def _handle_start(self, request: Request, owner: str | None,
+                      teaching: bool = False) -> DialogueStarted | list[Any]:
         env = request.message(DialogueStartRequest) if request.payload else None
         sid = env.data.session_id if env is not None else None
         client = owner or (env.source if env is not None and env.source else None)
@@ -616,8 +626,11 @@ class AgentNode:
             session = self._session(sid)
             if session is not None:
                 self._touch(sid)
+                if teaching and not session.may_teach and self.may_teach(owner, True):
+                    session.may_teach = True  # a plain session resumed as a teaching one
+                    self._save(sid, session)
                 return DialogueStarted(session_id=sid, agent=self.node.source, resumed=True,
-                                       prompt=self._prompt_turn(session))
+                                       prompt=self._prompt_turn(session), teaching=session.may_teach)
         else:
             live = self.membership.live if self.membership is not None else frozenset({self.instance})
             if first_agent(env.id if env is not None else "", live) != self.instance:
@@ -632,14 +645,14 @@ class AgentNode:
                 raise MessageError("too_many_sessions", f"client {client!r} has {len(mine)} sessions open already; "
                                    f"end one with dialogue/end", {"limit": self.max_sessions_per_client,
                                                                   "client": client})
-            session = self._make_session(sid)
+            session = self._make_session(sid, teaching)
             self.sessions[sid] = session
             self.clients[sid] = client
             self.owners[sid] = self.instance
             self._touch(sid)
         self._save(sid, session)
         self.node.publish(self.keys.dialogue_state(sid), DialogueState(state=session.state.value), session_id=sid)
-        return DialogueStarted(session_id=sid, agent=self.node.source)
+        return DialogueStarted(session_id=sid, agent=self.node.source, teaching=session.may_teach)
 
     def _touch(self, sid: str) -> None:
         with self._lock:

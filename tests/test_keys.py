@@ -22,6 +22,7 @@ def test_keys_every_key_under_root_and_parses_back(root):
         "concepts": keys.concepts(),
         "concept": keys.concept("slide_around"), "error": keys.error("tracker", "none"),
         "dialogue_start_as": keys.dialogue_start_as("alice"), "dialogue_end_as": keys.dialogue_end_as("alice"),
+        "dialogue_teach_as": keys.dialogue_teach_as("alice"),
         "dialogue_progress": keys.dialogue_progress("alice-1"), "replica_session": keys.replica_session("s1"),
         "replica_concept": keys.replica_concept("around"), "replica_sync": keys.replica_sync(),
         "dialogue_understood": keys.dialogue_understood("s1"), "dialogue_performance": keys.dialogue_performance("s1"),

@@ -34,13 +34,14 @@ def _zclient(profile, *args, timeout=90):
 @pytest.fixture(scope="module")
 def secure_agent(tmp_path_factory):
     """(profile dir, store path): a profile with alice (teacher) and bob (user), a store that knows
-    'around', and `showme run --secure` serving it (the agent is the router)."""
+    'around' and 'past', and `showme run --secure` serving it (the agent is the router)."""
     d = tmp_path_factory.mktemp("secure")
     profile = d / "profile"
     make_profile(profile, {"alice": "teacher", "bob": "user"}, endpoint=f"tls/127.0.0.1:{free_port()}")
     store = d / "c.db"
     with ConceptStore(store) as s:
         s.put(Concept(name="around", roles=("theme", "landmark")))
+        s.put(Concept(name="past", roles=("theme", "landmark")))
     log = open(d / "agent.log", "w")
     proc = subprocess.Popen([SHOWME, "run", "--secure", str(profile), "--store", str(store), "--instance", "sec",
                              "--no-perform"], stdout=subprocess.PIPE, stderr=log, text=True)
@@ -83,9 +84,9 @@ def test_another_users_login_reaches_nothing_of_alices(secure_agent):
         assert witness.stdout.readline().strip() == "ready"
         with zenoh.open(config(profile, "client-alice")) as s, \
                 Inbox(s, f"{K.prefix}/dialogue/turn/alice-$*") as turns:
-            (env,) = request(s, K.dialogue_start_as("alice"), DialogueStartRequest(), timeout_s=10)
+            (env,) = request(s, K.dialogue_teach_as("alice"), DialogueStartRequest(), timeout_s=10)
             sid = env.data.session_id
-            assert sid.startswith("alice-") and env.data.agent == "agent/sec"
+            assert sid.startswith("alice-") and env.data.agent == "agent/sec" and env.data.teaching
             publish(s, K.dialogue_input(sid), DialogueInput(text="Can you move the red block toward the green block?"),
                     session_id=sid)
             ask = turns.get(20).message(DialogueTurn).data
@@ -94,7 +95,8 @@ def test_another_users_login_reaches_nothing_of_alices(secure_agent):
             # bob's own session works, but he may not make the agent forget
             assert got["own_session"].startswith("bob-")
             assert got["forget_reply"] == "Sorry, only a teacher can make me forget what I have learned."
-            assert got["concepts"] == ["around"]
+            assert sorted(got["concepts"]) == ["around", "past"]  # his "forget around" in alice's session never arrived
+            assert got["teach_own"] == 0 and got["teach_victim"] == 0, got  # zenoh dropped both queries
             # nothing of alice's session reached him; his attempts got no answer
             assert got["victim_turns"] == 0 and not any(sid in k for k in got["heard"]), got["heard"]
             assert got["start_victim"] == "error not_owner", got  # bob's key, alice's id: the agent refuses
@@ -121,3 +123,30 @@ def test_another_users_login_reaches_nothing_of_alices(secure_agent):
     assert not any(k.endswith(f"/demo/{sid}") or k.endswith(f"/demo/{bob}") for k in keys), "demos of bob got through"
     assert not any("/replica/concept/" in k for k in keys), "bob's forged replica got through"
     assert not any(k.startswith(f"{K.prefix}/error/agent/") and src != "agent/sec" for k, src in seen)
+    # the teaching key: alice's query reached the witness, bob's (his own or alice's) never did
+    teach_queries = [k for k, _src in seen if k.startswith("query ")]
+    assert teach_queries == [f"query {K.dialogue_teach_as('alice')}"], teach_queries  # alice's one, not bob's two
+
+
+def _say(s, turns, sid, text):
+    publish(s, K.dialogue_input(sid), DialogueInput(text=text), session_id=sid)
+    return turns.get(20).message(DialogueTurn).data.text
+
+
+def test_only_a_teaching_session_changes_concepts(secure_agent):
+    """A teacher's plain session (dialogue/start/alice) may not forget; her teaching session
+    (dialogue/teach/alice, which the ACL lets only teachers query) may."""
+    profile, store = secure_agent
+    with zenoh.open(config(profile, "client-alice")) as s, Inbox(s, f"{K.prefix}/dialogue/turn/alice-$*") as turns:
+        (plain,) = request(s, K.dialogue_start_as("alice"), DialogueStartRequest(), timeout_s=10)
+        assert plain.data.teaching is False
+        said = _say(s, turns, plain.data.session_id, "forget past")
+        assert said == "Sorry, only a teacher can make me forget what I have learned."
+        (env,) = request(s, K.concepts(), timeout_s=10)
+        assert "past" in [c.name for c in env.data.concepts]
+        (teach,) = request(s, K.dialogue_teach_as("alice"), DialogueStartRequest(), timeout_s=10)
+        assert teach.data.teaching is True
+        said = _say(s, turns, teach.data.session_id, "forget past")
+        assert "past" in said and "only a teacher" not in said, said
+        (env,) = request(s, K.concepts(), timeout_s=10)
+        assert "past" not in [c.name for c in env.data.concepts]

@@ -2,6 +2,7 @@
 
     python tests/zclient.py PROFILE open USER|none|wrong|tcp   -> {"opened": bool, "error": str}
     python tests/zclient.py PROFILE witness                    -> (until stdin closes) [[key, source], ...]
+                                                                  (publications, and queries on dialogue/teach/*)
     python tests/zclient.py PROFILE stranger USER VICTIM_SID   -> what USER could see and do (JSON)
 
 Prints one JSON document on stdout. Not a test module (no test_ prefix)."""
@@ -17,7 +18,7 @@ import zenoh
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agent.bus.keys import Keys  # noqa: E402
+from agent.bus.keys import ANY, Keys  # noqa: E402
 from agent.bus.messages import (  # noqa: E402
     ConceptList,
     DialogueEnd,
@@ -63,9 +64,18 @@ def _witness(profile: str) -> list:
             except Exception:
                 src = None
             seen.append([str(sample.key_expr), src])
+        def asked(query: zenoh.Query) -> None:  # a query that reached this witness (it never replies)
+            try:
+                src = decode(query.payload.to_bytes(), max_bytes=None).source if query.payload is not None else None
+            except Exception:
+                src = None
+            seen.append([f"query {query.key_expr}", src])
+
         sub = s.declare_subscriber(f"{P}/**", on)
+        teach = s.declare_queryable(K.dialogue_teach_as(ANY), asked, complete=False)
         print("ready", flush=True)
         sys.stdin.read()
+        teach.undeclare()
         sub.undeclare()
     return seen
 
@@ -97,8 +107,14 @@ def _stranger(profile: str, user: str, victim: str) -> dict:
         turn = mine.get(20)
         out["own_session"] = sid
         out["forget_reply"] = turn.message(DialogueTurn).data.text if turn else None
-        # another's session: write, take over, end
+        # a teaching session, its own or another's: zenoh drops the query (only teachers may ask)
+        out["teach_own"] = _count(lambda: request(s, K.dialogue_teach_as(user), DialogueStartRequest(), timeout_s=3,
+                                                  match_timeout_s=2))
+        out["teach_victim"] = _count(lambda: request(s, K.dialogue_teach_as(victim.split("-")[0]),
+                                                     DialogueStartRequest(), timeout_s=3, match_timeout_s=2))
+        # another's (teaching) session: write, make it forget, take over, end
         publish(s, K.dialogue_input(victim), DialogueInput(text="cancel"), session_id=victim)
+        publish(s, K.dialogue_input(victim), DialogueInput(text="forget around"), session_id=victim)
         publish(s, K.demo(victim), DialogueInput(text="not a demo"))
         publish(s, K.demo(sid), DialogueInput(text="a demonstration of mine"))
         out["start_victim"] = _count(lambda: request(s, K.dialogue_start_as(user), DialogueStartRequest(session_id=victim),

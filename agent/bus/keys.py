@@ -58,6 +58,7 @@ TEMPLATES: Mapping[str, tuple[str, str]] = {
     "dialogue_end": ("dialogue/end", "queryable"),
     "dialogue_start_as": ("dialogue/start/{owner}", "queryable"),
     "dialogue_end_as": ("dialogue/end/{owner}", "queryable"),
+    "dialogue_teach_as": ("dialogue/teach/{owner}", "queryable"),
     "dialogue_progress": ("dialogue/progress/{sid}", "pub"),
     "dialogue_understood": ("dialogue/understood/{sid}", "pub"),
     "dialogue_performance": ("dialogue/performance/{sid}", "pub"),
@@ -185,6 +186,12 @@ class Keys:
 
     def dialogue_end_as(self, owner: str | _Any) -> str:
         return self._key("dialogue_end_as", owner=owner)
+
+    def dialogue_teach_as(self, owner: str | _Any) -> str:
+        """dialogue/start for a teaching session of `owner` (ids '<owner>-...'): one that may teach new
+        actions and forget them. The secure profile's ACL lets only teachers query it, each its own,
+        and there only teaching sessions may change concepts."""
+        return self._key("dialogue_teach_as", owner=owner)
 
     def dialogue_progress(self, sid: str | _Any) -> str:
         """Progress of a performance (sim.progress frames) while it runs."""

@@ -112,6 +112,10 @@ class DialogueStarted:
     """True when the session existed already (a client coming back, or after an agent restart)."""
     prompt: "DialogueTurn | None" = None
     """For a resumed session: what the agent waits for now (its last question, said again), or None when idle."""
+    teaching: bool = True
+    """Whether the session may teach the agent new actions and make it forget them. Under the secure
+    profile only sessions opened on dialogue/teach/<owner> (teachers only, by the ACL) may; without
+    it every session may."""
 
 
 @dataclass(frozen=True, slots=True)

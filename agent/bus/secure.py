@@ -21,8 +21,10 @@ its own sessions (`<root>/v1/dialogue/*/<user>-$*`, `demo/<user>-$*`, `audio/<us
 `dialogue/end/<user>` (which makes the agent give it ids `<user>-...`), read concepts, info and
 the table; only teachers may send whole demonstrations; `sim/reset`, `sim/execute`, the replica
 keys and `error/agent/**` belong to the agents (and the sim role), and nothing else is allowed.
-What the ACL cannot see, the content of a message, the agent decides by the session's owner:
-only a teacher's sessions may learn or forget concepts.
+Concepts change only in teaching sessions, opened on `dialogue/teach/<user>`, which the ACL lets
+only teachers query (each its own): the right to teach or forget is given by zenoh. What the ACL
+cannot see, the content of a message, the agent decides by that: "forget around" in a session opened
+on `dialogue/start/<user>` is refused in plain words.
 """
 
 from __future__ import annotations
@@ -140,7 +142,9 @@ def acl(root: str, users: Mapping[str, str]) -> dict[str, Any]:
         asks = [f"{p}/dialogue/start/{user}", f"{p}/dialogue/end/{user}", f"{p}/concepts", f"{p}/concepts/*",
                 f"{p}/*/*/info", f"{p}/sim/state", f"{p}/asr/transcribe"]
         if role == "teacher":
-            asks.append(f"{p}/sim/drag")  # moving the blocks by hand: demonstrating on the page
+            # a teaching session (the only kind in which the agent learns or forgets), and moving the
+            # blocks by hand: demonstrating on the page
+            asks += [f"{p}/dialogue/teach/{user}", f"{p}/sim/drag"]
         ids = {k: f"{user}-{k}" for k in ("put", "sub", "ask", "alive", "see", "heard", "answers", "tokens")}
         rules += [
             _rule(ids["put"], "ingress", ["put"], sends),
@@ -245,10 +249,12 @@ def read_profile(directory: str | os.PathLike[str]) -> dict[str, Any]:
 
 
 def may_teach(profile: Mapping[str, Any]):
-    """The agent's rule for a session owner: teachers may teach; sessions without an owner belong to
-    the service's own processes (only they can reach plain dialogue/start) and may too."""
+    """The agent's rule for a new session, by its owner and whether it was opened on
+    dialogue/teach/<owner>: only teaching sessions may teach or forget, and zenoh's ACL lets only
+    teachers open them (the role is checked here again). Sessions without an owner belong to the
+    service's own processes (only they can reach plain dialogue/start) and may too."""
     users = dict(profile.get("users", {}))
-    return lambda owner: owner is None or users.get(owner) == "teacher"
+    return lambda owner, teaching: owner is None or (teaching and users.get(owner) == "teacher")
 
 
 def config(directory: str | os.PathLike[str], name: str, *, connect: Sequence[str] = ()) -> zenoh.Config:

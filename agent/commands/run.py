@@ -52,7 +52,8 @@ def serve(config: Any, keys: Any, *, store_path: str | None, with_sim: bool = Tr
     """Run the service until `stop` is set, SIGTERM or KeyboardInterrupt; `ready(app)` once it serves.
 
     `web`: also serve the browser page (agent.web.server.WebServer's host and port) as app.web.
-    `may_teach(owner)`: whether sessions of that owner may teach and forget (the secure profile's roles).
+    `may_teach(owner, teaching)`: whether a session of that owner, opened on dialogue/teach/<owner> or not,
+    may teach and forget (the secure profile's rule: only teachers' teaching sessions).
     `perform_process`: plan performances in a child process (agent.perform_worker), off the text turns' way."""
     from agent.app import open_agent
 

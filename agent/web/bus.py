@@ -257,7 +257,8 @@ class WebBus:
         self.keys = keys or Keys()
         self.instance = instance or f"web-{default_instance()}"
         self.source = f"{ROLE}/{self.instance}"
-        self.client = Client(session, self.keys, timeout_s=QUERY_TIMEOUT_S, source=self.source, owner=owner)
+        self.client = Client(session, self.keys, timeout_s=QUERY_TIMEOUT_S, source=self.source, owner=owner,
+                             teach=may_teach)
         """The client library on the same zenoh session: the dialogue, the concepts, the queries."""
         self.owner = owner
         """The secure profile's user this bus is logged in as (its sessions are '<owner>-...'), or None."""

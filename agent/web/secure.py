@@ -4,7 +4,8 @@ A person logs in to the page with the user name and password the profile gave th
 over HTTPS with the profile's certificate); the page then speaks to the bus as that user, on a
 zenoh session of its own opened with that user's client config (`client-<user>.json5`: TLS and the
 user's login), so the router's ACL applies to what the page does exactly as to any client of that
-user: its dialogue sessions are `<user>-...` (started on `dialogue/start/<user>`), it hears only
+user: its dialogue sessions are `<user>-...` (started on `dialogue/start/<user>`, or for a teacher
+teaching sessions on `dialogue/teach/<user>`), it hears only
 those, and only a teacher may demonstrate and move the blocks. The profile's own users (router,
 agent, sim) cannot log in to the page.
 """
