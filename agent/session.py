@@ -91,6 +91,19 @@ class Performed:
     """What went right or wrong."""
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class Recalled:
+    """The latest performance of a restored session (Session.last_result after `restore`): what
+    "what did you do?" and the pictures need. The plan and the check are not kept in a snapshot."""
+
+    ok: bool
+    """Whether it went well."""
+    message: str
+    """What went right or wrong."""
+    execution: Any = None
+    """sim.executor.Execution: the action as executed, or None when nothing was done."""
+
+
 @dataclass(frozen=True, slots=True)
 class AgentAct:
     """One agent turn (published as messages.DialogueTurn)."""
@@ -239,6 +252,9 @@ class Session:
         """Performances so far."""
         self.n_looked = 0
         """How many times the person asked what the agent sees (a chat draws the scene each time)."""
+        self._docs: dict[str, tuple[Any, Any]] = {}
+        """The snapshot's documents of the last demonstration and performance, with what they were made
+        of (made once each: a snapshot is written after every turn)."""
 
     # --- the machine ------------------------------------------------------------------------
 
@@ -1059,7 +1075,15 @@ class Session:
             "last_mover": self.last_mover, "last_landmark": self.last_landmark, "last_mentioned": self.last_mentioned,
             "scene": self.scene.to_json(), "rng": self.rng.bit_generator.state, "may_teach": self.may_teach,
             "n_demos": self.n_demos, "n_performed": self.n_performed,
+            "last_demo": self._doc("last_demo", self.last_demo, Demonstration.to_json),
+            "last_performance": self._doc("last_performance", self.last_result, _performance_json),
         }
+
+    def _doc(self, name: str, obj: Any, make: Callable[[Any], Any]) -> Any:
+        made = self._docs.get(name)
+        if made is None or made[0] is not obj:
+            made = self._docs[name] = (obj, None if obj is None else make(obj))
+        return made[1]
 
     def restore(self, doc: Mapping[str, Any]) -> None:
         """Continue the conversation of a `snapshot` document (ValueError when it is not one)."""
@@ -1084,6 +1108,10 @@ class Session:
         self.rng.bit_generator.state = doc["rng"]
         self.may_teach = bool(doc.get("may_teach", True))
         self.n_demos, self.n_performed = int(doc.get("n_demos", 0)), int(doc.get("n_performed", 0))
+        self.last_demo = None if doc.get("last_demo") is None else Demonstration.from_json(doc["last_demo"])
+        self.last_result = _performance_of(doc.get("last_performance"))
+        self._docs = {"last_demo": (self.last_demo, doc.get("last_demo")),
+                      "last_performance": (self.last_result, doc.get("last_performance"))}
         self.lesson, self.current, self.group, self.which = None, None, [], False
         self.more_of = doc.get("more_of")
         if doc["lesson"] is not None:
@@ -1127,6 +1155,27 @@ class Session:
 
 SESSION_SCHEMA = 1
 """Version of Session.snapshot documents."""
+
+
+def _performance_json(result: Any) -> dict[str, Any]:
+    """What a snapshot keeps of a performance (Recalled)."""
+    execution = getattr(result, "execution", None)
+    return {"ok": bool(getattr(result, "ok", False)), "message": str(getattr(result, "message", "") or ""),
+            "execution": None if execution is None else execution.to_json()}
+
+
+def _performance_of(doc: Mapping[str, Any] | None) -> Recalled | None:
+    if doc is None:
+        return None
+    from sim.executor import Execution
+    from sim.world import SimError
+
+    execution = doc.get("execution")
+    try:
+        execution = None if execution is None else Execution.from_json(execution)
+    except SimError as err:
+        raise ValueError(f"the last performance in the snapshot: {err}") from None
+    return Recalled(ok=bool(doc["ok"]), message=str(doc["message"]), execution=execution)
 
 
 def _pending_json(p: _Pending | None) -> dict[str, Any] | None:

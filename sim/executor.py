@@ -202,6 +202,14 @@ class StepResult:
                 "with": self.collided_with, "pushed": list(self.pushed), "message": self.message,
                 "final": None if self.final is None else [round(v, 6) for v in self.final]}
 
+    @classmethod
+    def from_json(cls, doc: Mapping[str, Any]) -> "StepResult":
+        """The StepResult of a `to_json` document."""
+        final = doc.get("final")
+        return cls(int(doc["index"]), doc["step"], StepStatus(doc["status"]), collided_with=doc.get("with"),
+                   pushed=tuple(doc.get("pushed", ())), message=str(doc.get("message", "")),
+                   final=None if final is None else (float(final[0]), float(final[1]), float(final[2])))
+
 
 @dataclass(frozen=True, slots=True, eq=False)
 class Execution:
@@ -262,6 +270,20 @@ class Execution:
                 "t": [round(float(v), 6) for v in self.t], "pos": np.round(self.pos, 6).tolist(),
                 "yaw": np.round(self.yaw, 6).tolist(),
                 "z": None if self.z is None else np.round(self.z, 6).tolist()}
+
+    @classmethod
+    def from_json(cls, doc: Mapping[str, Any]) -> "Execution":
+        """The Execution of a `to_json` document (SimError when its shapes disagree)."""
+        objects = tuple(doc["objects"])
+        n = len(objects)
+        t = np.asarray(doc["t"], dtype=float)
+        return cls(steps=tuple(StepResult.from_json(r) for r in doc["steps"]), t=t,
+                   pos=np.asarray(doc["pos"], dtype=float).reshape(len(t), n, 2),
+                   yaw=np.asarray(doc["yaw"], dtype=float).reshape(len(t), n),
+                   objects=objects, colours=tuple(doc["colours"]), sizes=tuple(float(v) for v in doc["sizes"]),
+                   table_size=(float(doc["table_size"][0]), float(doc["table_size"][1])),
+                   block_size=float(doc["block_size"]),
+                   z=None if doc.get("z") is None else np.asarray(doc["z"], dtype=float).reshape(len(t), n))
 
 
 def _wrap(angle: float) -> float:

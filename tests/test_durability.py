@@ -73,6 +73,32 @@ def test_snapshot_keeps_typed_moves_and_the_table(make_session):
     assert ra.texts == rb.texts
 
 
+def test_a_restored_session_keeps_its_last_performance_and_demonstration(make_session, performer):
+    """After a restore, "what did you do?" says what the agent did before, and the last demonstration
+    and performance (what showme chat and a client draw) are there, the same frames."""
+    import numpy as np
+
+    a = make_session("p", performer=performer)
+    a.handle_text("Can you move the red block around the green block?")
+    a.handle_demo(synthetic.around(clockwise=True, wobble=0.25))
+    while a.state.value == "verifying":
+        a.handle_text("yes")
+    assert a.n_performed == 1 and a.last_result is not None
+    recap = a.handle_text("what did you do?").texts
+    assert not recap[0].startswith("I haven't done anything")
+    b = _restored(make_session, a)  # no performer: nothing is done again, only remembered
+    assert b.handle_text("what did you do?").texts == recap
+    assert np.allclose(b.last_demo.pos, a.last_demo.pos, atol=1e-5) and b.last_demo.objects == a.last_demo.objects
+    assert np.allclose(b.last_demo.t, a.last_demo.t, atol=1e-5) and b.last_demo.binding == a.last_demo.binding
+    ea, eb = a.last_result.execution, b.last_result.execution
+    assert (eb is None) == (ea is None) and b.last_result.ok == a.last_result.ok
+    if ea is not None:
+        assert np.allclose(eb.pos, ea.pos, atol=1e-5) and eb.objects == ea.objects and eb.colours == ea.colours
+        assert [r.status for r in eb.steps] == [r.status for r in ea.steps]
+    c = _restored(make_session, b)  # a restored session's own snapshot keeps them too
+    assert c.handle_text("what did you do?").texts == recap
+
+
 def test_restore_refuses_another_schema(make_session):
     import pytest
 
