@@ -15,7 +15,7 @@ import zenoh
 from agent.bus.config import free_port
 from agent.bus.keys import Keys
 from agent.bus.messages import DialogueInput, DialogueStartRequest, DialogueTurn
-from agent.bus.node import Inbox, publish, request
+from agent.bus.node import Inbox, publish, request, wait_until
 from agent.bus.secure import acl, config, make_profile
 from agent.core.concepts import Concept
 from agent.store import ConceptStore
@@ -150,3 +150,58 @@ def test_only_a_teaching_session_changes_concepts(secure_agent):
         assert "past" in said and "only a teacher" not in said, said
         (env,) = request(s, K.concepts(), timeout_s=10)
         assert "past" not in [c.name for c in env.data.concepts]
+
+
+def test_a_separate_secure_router_with_two_agents(tmp_path):
+    """`showme router --secure DIR` and two agents joining it with `showme run --secure DIR --connect`:
+    the router's ACL holds for sessions on either agent (bob cannot open a teaching session), and a
+    concept alice makes one agent forget is forgotten by the other too."""
+    endpoint = f"tls/127.0.0.1:{free_port()}"
+    profile = tmp_path / "profile"
+    make_profile(profile, {"alice": "teacher", "bob": "user"}, endpoint=endpoint)
+    for name in ("a0", "a1"):
+        with ConceptStore(tmp_path / f"{name}.db") as s:
+            s.put(Concept(name="around", roles=("theme", "landmark")))
+    procs = []
+    try:
+        router = subprocess.Popen([SHOWME, "router", "--secure", str(profile)], stdout=subprocess.PIPE,
+                                  stderr=open(tmp_path / "router.log", "w"), text=True)
+        procs.append(router)
+        assert json.loads(router.stdout.readline())["ready"] == "router", (tmp_path / "router.log").read_text()
+        for name in ("a0", "a1"):
+            procs.append(subprocess.Popen([SHOWME, "run", "--secure", str(profile), "--connect", endpoint, "--store",
+                                           str(tmp_path / f"{name}.db"), "--instance", name, "--no-sim", "--no-perform"],
+                                          stdout=subprocess.PIPE, stderr=open(tmp_path / f"{name}.log", "w"), text=True))
+        for name, proc in zip(("a0", "a1"), procs[1:]):
+            line = proc.stdout.readline()
+            assert line and json.loads(line)["ready"] == f"agent/{name}", (tmp_path / f"{name}.log").read_text()[-3000:]
+        with zenoh.open(config(profile, "client-bob")) as bob:
+            for owner in ("bob", "alice"):  # no agent ever sees the query: nothing answers
+                try:
+                    got = request(bob, K.dialogue_teach_as(owner), DialogueStartRequest(), timeout_s=3,
+                                  match_timeout_s=10)
+                except TimeoutError:
+                    got = []
+                assert got == [], got
+        with zenoh.open(config(profile, "client-alice")) as s, Inbox(s, f"{K.prefix}/dialogue/turn/alice-$*") as turns:
+            agents = set()
+            for i in range(12):  # new sessions spread over both agents
+                (env,) = request(s, K.dialogue_teach_as("alice"),
+                                 DialogueStartRequest(session_id=f"alice-t{i}"), timeout_s=10)
+                assert env.data.teaching
+                agents.add(env.data.agent)
+                if len(agents) == 2:
+                    break
+            assert agents == {"agent/a0", "agent/a1"}
+            said = _say(s, turns, env.data.session_id, "forget around")
+            assert "around" in said and "only a teacher" not in said, said
+        for name in ("a0", "a1"):  # each agent's own store lost it (replicated on replica/concept)
+            def gone(name=name):
+                with ConceptStore(tmp_path / f"{name}.db") as st:
+                    return st.get("around") is None
+            wait_until(gone, 20, f"{name} to forget around")
+    finally:
+        for proc in procs:
+            proc.terminate()
+        for proc in procs:
+            proc.wait(timeout=30)
