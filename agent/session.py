@@ -241,7 +241,8 @@ class Session:
         """Set by the transport: what is said before a long step (performing) is handed to it at
         once instead of with the rest of the reply."""
         self.may_teach = True
-        """Whether this conversation may add or forget concepts (the secure profile's roles)."""
+        """Whether this conversation may add or forget concepts (under the secure profile: only a
+        teaching session, opened on dialogue/teach/<owner>)."""
         self.last_demo: Demonstration | None = None
         """The demonstration of the latest lesson (for pictures: showme chat draws it)."""
         self.n_demos = 0
