@@ -149,16 +149,23 @@ def test_one_performs_while_the_others_chat(tmp_path):
                 threads = [threading.Thread(target=chat, args=(c,), daemon=True) for c in chatters]
                 for t in threads:
                     t.start()
-                progress.drain()
-                publish(session, KEYS.dialogue_input(teacher.sid), DialogueInput(text="do it again"),
-                        session_id=teacher.sid)
-                start = teacher.turns.wait_for(teacher._mine, 60, "perform_start")
-                t_start = start.t_mono
-                performing.set()
-                assert start.message(DialogueTurn).data.act.value == "perform_start"
-                end = teacher.turns.wait_for(teacher._mine, 120, "perform_done")
-                t_end = end.t_mono
-                assert end.message(DialogueTurn).data.act.value == "perform_done"
+                planned_nothing = []
+                for _attempt in range(3):  # under load the planner may find no way in time: nothing moves then
+                    progress.drain()
+                    publish(session, KEYS.dialogue_input(teacher.sid), DialogueInput(text="do it again"),
+                            session_id=teacher.sid)
+                    start = teacher.turns.wait_for(teacher._mine, 60, "perform_start")
+                    t_start = start.t_mono
+                    performing.set()
+                    assert start.message(DialogueTurn).data.act.value == "perform_start"
+                    end = teacher.turns.wait_for(teacher._mine, 120, "perform_done")
+                    t_end = end.t_mono
+                    assert end.message(DialogueTurn).data.act.value == "perform_done"
+                    if app.performer.last is not None and app.performer.last.execution is not None:
+                        break
+                    planned_nothing.append(end.message(DialogueTurn).data.text)
+                else:
+                    pytest.fail(f"three performances moved nothing: {planned_nothing}")
                 done.set()
                 for t in threads:
                     t.join(60)
