@@ -8,14 +8,17 @@ other recordings of the action), then the concept judges every other demonstrati
   clockwise demonstration) with its first question;
 - the acceptance matrix of recognition (rows: the true action of a demonstration, columns:
   the action of the concept learned from another demonstration) with its diagonal and
-  off-diagonal rates;
+  off-diagonal rates, judged among known concepts (agent.core.learner.recognize_among: the
+  agent knows one concept of each other action, and of two that fit, the more specific keeps
+  the demo; expected over which concept of each action it knows), and the two rates of each
+  concept alone (its own verdict, learner.recognize);
 - the same for concepts taught from two demonstrations of the action ("here is another
   one"): every pair of consecutive demonstrations of a session;
 - the held-out part: Session2's recordings were never looked at while the question policy
   and the recogniser were tuned; their lessons and their acceptance matrix among themselves
   are printed apart.
 
-    .venv/bin/python bench/teach.py [--no-group] [--all-patterns]
+    .venv/bin/python bench/teach.py [--no-group] [--all-patterns] [--calibrate]
 """
 
 from __future__ import annotations
@@ -33,7 +36,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from agent import realdata  # noqa: E402
 from agent.core import synthetic  # noqa: E402
 from agent.core.learner import (PREFERRED_AGREEMENT, RECOGNITION_MARGIN, RECOGNITION_TOLERANCE,  # noqa: E402
-                                fraction_ok, finish, held_fractions, start_lesson, teach)
+                                fraction_ok, finish, held_fractions, more_specific, start_lesson,
+                                teach)
 from agent.core.patterns import demo_series, scaled_params  # noqa: E402
 from agent.teacher import TruthfulTeacher  # noqa: E402
 
@@ -56,6 +60,7 @@ class Judge:
 
     def __init__(self, demos):
         self.demos = {d.selector: d.demo for d in demos}
+        self.by_selector = {d.selector: d for d in demos}
         self.series_cache = {}
         self.cache = {}
 
@@ -79,9 +84,28 @@ class Judge:
             return False
         return not pref or np.mean([fraction_ok(p, f, tolerance) for p, f in pref]) >= agreement - 1e-9
 
-    def matrix(self, concepts, demos, actions, **kw):
+    def beats(self, other, concept, d, **kw):
+        """Whether `other` (taught_from, concept) takes demo d from `concept` under the relative
+        verdict (agent.core.learner.recognize_among): it fits d too and is more specific, judged
+        on the two concepts' teaching demonstrations."""
+        (theirs, k), (mine, c) = other, concept
+        if d.selector in theirs or not self.accepts(k, d, **kw):
+            return False
+        return more_specific([self.accepts(c, self.by_selector[s], **kw) for s in sorted(theirs)],
+                             [self.accepts(k, self.by_selector[s], **kw) for s in sorted(mine)])
+
+    def matrix(self, concepts, demos, actions, relative=False, **kw):
         """Rows: true action of the judged demo; columns: action of the concept; cells: the
-        fraction of (concept, demo) pairs accepted, a concept never judging its own demos."""
+        fraction of (concept, demo) pairs accepted, a concept never judging its own demos.
+
+        With `relative`, the concept judges among known concepts (recognize_among): the agent
+        knows one concept of each other action, drawn from `concepts` (those not taught from
+        the judged demo), and a pair counts by the expected acceptance over those draws: the
+        concept's own verdict times, for each other action, the fraction of its concepts that
+        do not take the demo from it."""
+        by_action = defaultdict(list)
+        for tc in concepts:
+            by_action[tc[1].name].append(tc)
         hit, n = np.zeros((len(actions),) * 2), np.zeros((len(actions),) * 2)
         for taught_from, concept in concepts:
             col = actions.index(concept.name)
@@ -89,7 +113,13 @@ class Judge:
                 if d.selector in taught_from:
                     continue
                 row = actions.index(d.action)
-                hit[row, col] += self.accepts(concept, d, **kw)
+                p = float(self.accepts(concept, d, **kw))
+                if p and relative:
+                    for name, known in by_action.items():
+                        known = [tc for tc in known if d.selector not in tc[0]]
+                        if name != concept.name and known:
+                            p *= 1 - np.mean([self.beats(tc, (taught_from, concept), d, **kw) for tc in known])
+                hit[row, col] += p
                 n[row, col] += 1
         return np.divide(hit, n, out=np.full_like(hit, np.nan), where=n > 0)
 
@@ -98,19 +128,24 @@ def rates(m):
     return float(np.nanmean(np.diag(m))), float(np.nanmean(m[~np.eye(len(m), dtype=bool)]))
 
 
-def report(title, counts, matrix, actions):
+def report(title, counts, judge, concepts, demos, actions):
+    """Questions, then the acceptance matrix among known concepts (the verdict of `recognize`)
+    and the rates of each concept alone (its own verdict, no other concept known)."""
     short = [a.replace("Slide", "") for a in actions]
     print(f"\n== {title}")
     allq = [c for v in counts.values() for c in v]
     print("questions per lesson: " + ", ".join(f"{a.replace('Slide', '')} {np.median(v):g} (max {max(v)})"
                                                for a, v in counts.items())
           + f"; all {np.median(allq):g} (max {max(allq)}, mean {np.mean(allq):.1f})")
-    print("acceptance (rows: true action; columns: concept)")
+    matrix = judge.matrix(concepts, demos, actions, relative=True)
+    print("acceptance among known concepts, one of each other action (rows: true action; columns: concept)")
     print(f"{'':>8} " + " ".join(f"{s:>7}" for s in short))
     for s, row in zip(short, matrix):
         print(f"{s:>8} " + " ".join(f"{v:7.2f}" for v in row))
     own, other = rates(matrix)
     print(f"accepts its own action {own:.2f}, other actions {other:.2f}")
+    own, other = rates(judge.matrix(concepts, demos, actions))
+    print(f"each concept alone (its own verdict): own action {own:.2f}, other actions {other:.2f}")
 
 
 def main() -> int:
@@ -149,18 +184,20 @@ def main() -> int:
         tune = [d for d in demos if d.session != HELD_OUT]
         tuned = [(t, c) for t, c in one if not (t & {d.selector for d in demos if d.session == HELD_OUT})]
         print("\ncalibration on the tuning part (its lessons judging its demos): tolerance, agreement -> own, other")
-        for margin in (0.0, 0.05, 0.1):
-            for slack, po in ((0, True), (1, True)):
-                print(f" length thresholds {margin:g} either way, {slack} failing confirmed pattern(s) allowed"
-                      + (" (punctual only)" if slack else ""))
-                for tol in (0.6, 0.7, 0.8):
-                    row = []
-                    for agr in (0.4, 0.5, 0.6, 0.7):
-                        own, other = rates(judge.matrix(tuned, tune, actions, tolerance=tol, agreement=agr, slack=slack,
-                                                        punctual_only=po, margin=margin))
-                        row.append(f"{agr:.1f}: {own:.2f}/{other:.2f}")
-                    print(f"  {tol:.1f}  " + "  ".join(row))
-    report("one demonstration per concept, all 40", counts, judge.matrix(one, demos, actions), actions)
+        for relative in (True, False):
+            for margin in (0.0, 0.05, 0.1):
+                for slack, po in ((0, True),) if relative else ((0, True), (1, True)):
+                    print(f" {'among known concepts' if relative else 'each concept alone'}: length thresholds "
+                          f"{margin:g} either way, {slack} failing confirmed pattern(s) allowed"
+                          + (" (punctual only)" if slack else ""))
+                    for tol in (0.6, 0.7, 0.8):
+                        row = []
+                        for agr in (0.0, 0.2, 0.3, 0.4, 0.5, 0.6):
+                            own, other = rates(judge.matrix(tuned, tune, actions, relative=relative, tolerance=tol,
+                                                            agreement=agr, slack=slack, punctual_only=po, margin=margin))
+                            row.append(f"{agr:.1f}: {own:.2f}/{other:.2f}")
+                        print(f"  {tol:.1f}  " + "  ".join(row))
+    report("one demonstration per concept, all 40", counts, judge, one, demos, actions)
 
     two, counts2 = [], defaultdict(list)
     for action in actions:
@@ -171,12 +208,11 @@ def main() -> int:
             concept, n = lesson([a, b], [d for d in mine if d not in (a, b)], group, decisive)
             two.append(({a.selector, b.selector}, concept))
             counts2[action].append(n)
-    report("two demonstrations per concept (consecutive pairs of a session)", counts2,
-           judge.matrix(two, demos, actions), actions)
+    report("two demonstrations per concept (consecutive pairs of a session)", counts2, judge, two, demos, actions)
 
     held_demos = [d for d in demos if d.session == HELD_OUT]
-    report(f"held out ({HELD_OUT}: lessons from its demos, judged on its demos)", held_counts,
-           judge.matrix(held, held_demos, actions), actions)
+    report(f"held out ({HELD_OUT}: lessons from its demos, judged on its demos)", held_counts, judge, held, held_demos,
+           actions)
     print(f"\n{time.perf_counter() - t0:.0f} s")
     return 0
 

@@ -2,20 +2,25 @@
 
 from __future__ import annotations
 
+import io
+import json
+
 import numpy as np
 import pytest
 
 from agent import realdata
+from agent.commands.recognize import recognize_files
 from agent.core import synthetic
 from agent.core.concepts import Concept, Pattern
 from agent.core.contrast import contrasts
-from agent.core.learner import contrast_signatures, finish, recognize, start_lesson, teach
+from agent.core.learner import contrast_signatures, finish, recognize, recognize_among, start_lesson, teach
 from agent.core.patterns import learn_params
 from agent.core.preprocess import Preprocess, debounce, interpolated, key_frames, repair_jumps
 from agent.teacher import TruthfulTeacher
 from nlg.questions import group_question, names_for, question
 
 TL = ("theme", "landmark")
+REAL = str(realdata.default_path())
 PAPER_FOUR = [
     Pattern("always", "mos", ("landmark",), "=", "s"),
     Pattern("always", "mos", ("theme",), "=", "m"),
@@ -195,6 +200,39 @@ def test_learner_recognition_confusion_matrix_prefers_the_own_action(real):
         own = hits[(action, action)]
         assert own >= 0.5, (action, own)
         assert own > np.mean([hits[(action, o)] for o in actions if o != action]), hits
+
+
+def _taught(real, action, name):
+    shown, *rest = realdata.select(real, action)
+    lesson = start_lesson([shown.demo], TL)
+    teach(lesson, TruthfulTeacher.from_demos([o.demo for o in rest], TL).all)
+    return finish(lesson, name)
+
+
+def test_learner_relative_verdict_gives_a_demo_to_the_more_specific_concept(real, tmp_path):
+    toward, next_to = _taught(real, "SlideToward", "toward"), _taught(real, "SlideNext", "next to")
+    for d in realdata.select(real, "SlideNext")[1:]:
+        alone = recognize(toward, d.demo)
+        by_toward, by_next = recognize_among([toward, next_to], d.demo)
+        # each concept's own verdict is kept; a demo both fit goes to the one whose teaching
+        # demo the other accepts (a move next to a block is a move toward it, not conversely)
+        assert by_toward.fits == alone.fits and by_toward.failed == alone.failed
+        if by_toward.fits and by_next.fits:
+            assert by_toward.beaten_by == ("next to",) and not by_toward.is_instance and by_next.is_instance
+    moved_toward = [recognize_among([toward, next_to], d.demo) for d in realdata.select(real, "SlideToward")[1:]]
+    assert sum(t.is_instance for t, _ in moved_toward) >= 0.6 * len(moved_toward)
+    assert all(not n.is_instance for _, n in moved_toward if not n.fits)
+    # the command names the concept that took it, in words
+    paths = []
+    for c in (toward, next_to):
+        paths.append(tmp_path / f"{c.name}.json")
+        paths[-1].write_text(json.dumps(c.to_json()))
+    out = io.StringIO()
+    recognize_files([f"{REAL}#SlideNext:Session1:1"], [str(p) for p in paths], out=out)
+    row = json.loads(out.getvalue())
+    assert row["instance_of"] == ["next to"]
+    (by_toward,) = [s for s in row["scores"] if s["concept"] == "toward"]
+    assert by_toward["fits"] and by_toward["why_not"] == ["'next to' fits it too and is more specific"]
 
 
 def test_learner_preprocess_removes_glitches_and_keeps_key_frames():

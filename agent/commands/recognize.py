@@ -10,11 +10,12 @@ from typing import IO
 
 from agent.cli import UsageError
 from agent.core.concepts import Concept, DemoError, PatternError
-from agent.core.learner import recognize
+from agent.core.learner import recognize_among
 from agent.demo_files import load_demos
 from nlg.questions import names_for, statement
 
-HELP = "score demonstrations against learned concepts (how many confirmed patterns hold, and in words what did not)"
+HELP = ("score demonstrations against learned concepts (how many confirmed patterns hold, and in words what did not;"
+        " of two concepts that both fit, the more specific one)")
 
 
 def add_arguments(p) -> None:
@@ -47,18 +48,19 @@ def recognize_files(demo_specs: Sequence[str], concept_paths: Sequence[str], the
         except DemoError as err:
             raise UsageError(str(err)) from None
         for demo in demos:
-            results = []
-            for c in concepts:
-                try:
-                    results.append(recognize(c, demo))
-                except DemoError as err:
-                    raise UsageError(f"{demo.source}: {err}") from None
+            try:
+                # each concept's own verdict, then the more specific of two that both fit keeps it
+                results = recognize_among(concepts, demo)
+            except DemoError as err:
+                raise UsageError(f"{demo.source}: {err}") from None
             results.sort(key=lambda r: -r.score)
             names = names_for(demo.binding)
             # what did not hold, in the words the questions used ("the red block is not always moving")
             scores = [{**r.to_json(), "why_not": [statement(p, names, negative=True) for p in r.failed]
                        + ([f"it keeps only {r.agreement:.0%} of what the teaching showed but nobody was asked about"]
-                          if r.agreement < r.min_agreement - 1e-9 else [])} for r in results]
+                          if r.agreement < r.min_agreement - 1e-9 else [])
+                       + ([f"{' and '.join(repr(b) for b in r.beaten_by)} fits it too and is more specific"]
+                          if r.fits and r.beaten_by else [])} for r in results]
             out.write(json.dumps({"demo": demo.source,
                                   "instance_of": [r.concept for r in results if r.is_instance],
                                   "scores": scores}) + "\n")

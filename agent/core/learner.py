@@ -3,6 +3,7 @@ recognising which learned concepts a new demonstration is an instance of."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -45,14 +46,16 @@ features (distance bands, motion quanta) this fraction larger or smaller: a pers
 bound is 3. Calibrated on the tuning recordings (bench/teach.py --calibrate).
 """
 
-PREFERRED_AGREEMENT = 0.6
+PREFERRED_AGREEMENT = 0.3
 """Recognition: of the patterns the demonstration showed but nobody was asked about
 (Concept.preferred), at least this fraction must hold too: a demonstration that keeps what
 was confirmed and breaks most of what was shown is not the same action.
 
-Both values were chosen with bench/teach.py on the Session1 recordings of the real
-development set (their lessons judging each other), with Session2 kept out; the bench prints
-the acceptance rates on all 40 and on Session2 alone."""
+The values were chosen with bench/teach.py --calibrate on the Session1 recordings of the real
+development set (their lessons judging each other among known concepts, recognize_among),
+with Session2 kept out: the most accepted of their own action with at most 10% of the others,
+of equals the largest agreement. The bench prints the acceptance rates on all 40 and on
+Session2 alone."""
 
 
 @dataclass
@@ -251,13 +254,22 @@ class Recognition:
     agreement: float = 1.0
     """Fraction of the concept's preferred patterns (shown, never asked) that hold (1: none)."""
     min_agreement: float = PREFERRED_AGREEMENT
+    beaten_by: tuple[str, ...] = ()
+    """Other known concepts that fit the demo too and are more specific (recognize_among)."""
+
+    @property
+    def fits(self) -> bool:
+        """The concept's own verdict: every confirmed pattern holds, and enough of the preferred."""
+        return bool(self.held) and not self.failed and self.agreement >= self.min_agreement - 1e-9
 
     @property
     def is_instance(self) -> bool:
-        return bool(self.held) and not self.failed and self.agreement >= self.min_agreement - 1e-9
+        """It fits, and no more specific known concept fits it too."""
+        return self.fits and not self.beaten_by
 
     def to_json(self) -> dict[str, Any]:
         return {"concept": self.concept, "score": round(self.score, 4), "is_instance": self.is_instance,
+                "fits": self.fits, "beaten_by": list(self.beaten_by),
                 "failed": [p.key for p in self.failed], "agreement": round(self.agreement, 4),
                 "patterns": [{**p.to_json(), "fraction": round(f, 4)} for p, f in self.held]}
 
@@ -305,6 +317,49 @@ def recognize(concept: Concept, demo: Demonstration, min_fraction: float = RECOG
     pref_ok = [fraction_ok(p, f, min_fraction) for p, f in pref]
     score = (len(held) - len(failed)) / len(held) if held else 0.0
     return Recognition(concept.name, score, held, failed, float(np.mean(pref_ok)) if pref_ok else 1.0, min_agreement)
+
+
+def more_specific(fits_on_theirs: Iterable[bool], theirs_fit_mine: Iterable[bool]) -> bool:
+    """Whether concept K is more specific than concept C, from their teaching demonstrations:
+    `fits_on_theirs`, C's verdict on each of K's; `theirs_fit_mine`, K's on each of C's. K is
+    more specific when C accepts all of K's demonstrations and K rejects some of C's (what K
+    was shown is a case of C, not the other way round: "next to" of "toward")."""
+    return all(fits_on_theirs) and not all(theirs_fit_mine)
+
+
+def recognize_among(concepts: Sequence[Concept], demo: Demonstration, min_fraction: float = RECOGNITION_TOLERANCE,
+                    min_agreement: float = PREFERRED_AGREEMENT, margin: float = RECOGNITION_MARGIN
+                    ) -> list[Recognition]:
+    """Recognition by every known concept at once (the relative verdict): each concept's own
+    verdict (recognize), then, of the concepts that fit, one is not an instance when another
+    concept fits too and is more specific (more_specific, judged on the concepts' teaching
+    demonstrations): told "next to" and "toward", a demonstration that ends next to the
+    landmark is a "next to", not a "toward". So the instances are the most specific concepts
+    that fit; a more general one that fits too keeps `fits` and names the others in
+    `beaten_by` (a sub-concept, "around clockwise", takes its demonstrations from "around"
+    the same way). Calibrated with bench/teach.py."""
+    kw = {"min_fraction": min_fraction, "min_agreement": min_agreement, "margin": margin}
+    recs = [recognize(c, demo, **kw) for c in concepts]
+    taught: dict[int, list[Demonstration]] = {}
+    verdicts: dict[tuple[int, int], list[bool]] = {}
+
+    def fits_on(i: int, j: int) -> list[bool]:
+        """Concept i's verdict on each teaching demonstration of concept j."""
+        if (i, j) not in verdicts:
+            if j not in taught:
+                taught[j] = [Demonstration.from_json(d) for d in concepts[j].demos]
+            verdicts[(i, j)] = [recognize(concepts[i], d, **kw).fits for d in taught[j]]
+        return verdicts[(i, j)]
+
+    fitting = [i for i, r in enumerate(recs) if r.fits]
+    out = list(recs)
+    for i in fitting:
+        beaten = tuple(concepts[j].name for j in fitting
+                       if j != i and concepts[j].name != concepts[i].name and concepts[j].demos and concepts[i].demos
+                       and more_specific(fits_on(i, j), fits_on(j, i)))
+        if beaten:
+            out[i] = dataclasses.replace(recs[i], beaten_by=beaten)
+    return out
 
 
 def _one_pair(p: Pattern, s: np.ndarray) -> tuple[float, int]:
