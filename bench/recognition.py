@@ -4,7 +4,8 @@ of each action (truthful answers), then which of the other demonstrations it rec
     .venv/bin/python bench/recognition.py [--demo-index 0]
 
 Prints the confusion matrix (rows: concept learned, columns: action of the demos, cells:
-fraction recognised as an instance) and the mining time for 10 demos x 300 frames x 4 objects.
+fraction recognised as an instance), by each concept alone and among the five learned
+concepts (of two that fit, the more specific), and the mining time for 10 demos x 300 frames x 4 objects.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from agent import realdata  # noqa: E402
 from agent.core.concepts import Demonstration  # noqa: E402
-from agent.core.learner import finish, recognize, start_lesson, teach  # noqa: E402
+from agent.core.learner import finish, recognize, recognize_among, start_lesson, teach  # noqa: E402
 from agent.teacher import TruthfulTeacher  # noqa: E402
 
 TL = ("theme", "landmark")
@@ -44,16 +45,20 @@ def confusion(index: int) -> tuple[list[str], np.ndarray, np.ndarray]:
         for j, other in enumerate(actions):
             rest = [d for d in realdata.select(demos, other) if d is not shown]
             m[i, j] = np.mean([recognize(concept, d.demo).is_instance for d in rest])
-    # classification: each other demo goes to the concept that fits it best (the larger
-    # score; on a tie the concept with more confirmed patterns holding, the more specific)
+    # among the known concepts (recognize_among: of two that fit, the more specific), and
+    # classification: each other demo goes to the concept that fits it best (an instance
+    # among them first; then the larger score, and the larger agreement)
+    r = np.zeros((len(actions), len(actions)))
     c = np.zeros((len(actions), len(actions)))
     for j, other in enumerate(actions):
         rest = [d for d in realdata.select(demos, other) if d not in shown_all]
         for d in rest:
-            recs = [recognize(k, d.demo) for k in concepts]
-            best = max(range(len(recs)), key=lambda i: (recs[i].is_instance, recs[i].score, recs[i].agreement))
+            recs = recognize_among(concepts, d.demo)
+            r[:, j] += np.array([x.is_instance for x in recs], dtype=float) / len(rest)
+            best = max(range(len(recs)), key=lambda i: (recs[i].is_instance, recs[i].fits, recs[i].score,
+                                                         recs[i].agreement))
             c[best, j] += 1 / len(rest)
-    return actions, m, c
+    return actions, m, r, c
 
 
 def mining_time(rng: np.random.Generator) -> float:
@@ -73,15 +78,17 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--demo-index", type=int, default=0, help="which demonstration of each action is taught")
     args = ap.parse_args()
-    actions, m, c = confusion(args.demo_index)
+    actions, m, r, c = confusion(args.demo_index)
     short = [a.replace("Slide", "") for a in actions]
-    print("recognised as instance (rows: concept taught from one demo; cols: other demos of each action)")
-    print(f"{'':>8} " + " ".join(f"{s:>7}" for s in short))
-    for s, row in zip(short, m):
-        print(f"{s:>8} " + " ".join(f"{v:7.2f}" for v in row))
-    diag = np.diag(m).mean()
-    off = (m.sum() - np.trace(m)) / (m.size - len(m))
-    print(f"mean own-action recognition {diag:.2f}, mean other-action recognition {off:.2f}")
+    for title, x in (("recognised as instance by each concept alone", m),
+                     ("recognised as instance among the five known concepts (recognize_among)", r)):
+        print(f"{title} (rows: concept taught from one demo; cols: other demos of each action)")
+        print(f"{'':>8} " + " ".join(f"{s:>7}" for s in short))
+        for s, row in zip(short, x):
+            print(f"{s:>8} " + " ".join(f"{v:7.2f}" for v in row))
+        diag = np.diag(x).mean()
+        off = (x.sum() - np.trace(x)) / (x.size - len(x))
+        print(f"mean own-action recognition {diag:.2f}, mean other-action recognition {off:.2f}\n")
     print("\nclassified as the best-fitting concept (rows: concept, cols: true action of the demo)")
     print(f"{'':>8} " + " ".join(f"{s:>7}" for s in short))
     for s, row in zip(short, c):
