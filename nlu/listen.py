@@ -203,6 +203,12 @@ NOT_CAUGHT = "Sorry, I did not catch that. Please say it again."
 SAY_AGAIN = "Sorry. Please say it again."
 
 
+def say_otherwise(text: str) -> str:
+    """What the agent says when it would ask "Did you say: X?" about the same X again: a person
+    asked the same question twice in a row says it in other words."""
+    return f'Sorry, I keep hearing "{text}". Please say it again in other words.'
+
+
 @dataclass
 class ConfirmGate:
     """Confirmation before a doubtful transcript reaches the dialogue (one per conversation).
@@ -218,6 +224,8 @@ class ConfirmGate:
     second_guess: float = 0.1
     """Least share (of the hypotheses' softmax) another meaning needs to be offered after a no."""
     _guesses: list = field(default_factory=list)
+    _asked: list = field(default_factory=list)
+    """The texts asked about ("Did you say: X?") since the last utterance that went through."""
 
     @property
     def expects(self) -> str | None:
@@ -233,11 +241,13 @@ class ConfirmGate:
             answer = interpret_answer(heard.text)
             if answer.kind == "yes":
                 # The user confirmed the words: they are as certain as typed text now.
+                self._asked = []
                 return GateResult(forward=pending.to_input(confidence=1.0))
             if answer.kind == "no":
                 if self._guesses:
                     self.pending = pending.again(self._guesses.pop(0))
                     self._guesses = []
+                    self._asked.append(self.pending.text)
                     return GateResult(say=did_you_say(self.pending.text), expects="yes_no")
                 return GateResult(say=SAY_AGAIN)
             # neither: the user said something else, heard as a new utterance
@@ -246,9 +256,15 @@ class ConfirmGate:
         if verdict.reason == "empty":
             return GateResult(say=NOT_CAUGHT, assessment=verdict)
         if not verdict.is_confident:
+            if heard.text in self._asked:
+                # Asked already and not settled ("no", or heard the same again): asking the same
+                # question again would go round in circles.
+                return GateResult(say=say_otherwise(heard.text), assessment=verdict)
             self.pending = heard
+            self._asked.append(heard.text)
             self._guesses = self._worth_asking(heard)
             return GateResult(say=did_you_say(heard.text), expects="yes_no", assessment=verdict)
+        self._asked = []
         return GateResult(forward=heard.to_input(), assessment=verdict)
 
     def _worth_asking(self, heard: Heard) -> list:

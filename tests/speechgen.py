@@ -670,6 +670,9 @@ def read_manifest(path: Path) -> list[Item]:
 
 
 LESSON_REQUEST = "move the red block around the green block"
+LESSON_WORD = "around"
+"""The action the spoken lessons teach (LESSON_REQUEST's path word)."""
+NUMBER_WORDS = ("one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "ten")
 LESSON_REQUESTS_AGAIN = ("can you move the red block around the green block", "move the red one around the green one")
 """How the person says the request again when asked to (the same words again would be the same audio)."""
 YES_FORMS = ("yes", "yeah", "yes it does", "yep", "sure", "correct")
@@ -763,12 +766,16 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
     if not (turns and "show me" in turns[-1].text.lower()):
         row["why"] = f"request: {[t.text for t in turns][-1:]}"
         return row
+    if f"what {LESSON_WORD} means" not in turns[-1].text.lower():  # understood as another action
+        row["why"] = f"request: misunderstood: {turns[-1].text!r}"
+        return row
     log = TurnLog("demo")
     talk.show(demo, log)
     turns = log.turns
     meant, parts, n_yes, n_no = None, (), 0, 0
     while turns and (turns[-1].expects == Expects.YES_NO
-                     or (turns[-1].question is not None and kind_of(turns[-1].question) == "which")):
+                     or (turns[-1].question is not None and kind_of(turns[-1].question) == "which")
+                     or (meant is not None and "again" in turns[-1].text.lower())):
         question = turns[-1].question
         if question is not None and kind_of(question) == "which" and say is not None:
             parts = tuple(question.parts if not isinstance(question, dict) else question["parts"])
@@ -786,6 +793,19 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
                 meant, key, n_no = ("answer", "no"), f"no{n_no % len(NO_FORMS)}", n_no + 1
             path = wavs[key]
             row["answers"] += 1
+        elif meant is not None and "again" in turns[-1].text.lower():  # not caught, or heard the same twice
+            if meant[0] == "parts" and say is not None:  # the same parts, the other way: "number two and number four"
+                wrong = sorted(read_parts(meant[1], parts).wrong or ())
+                other = " and ".join(f"number {NUMBER_WORDS[k]}" for k in wrong) if wrong else meant[1]
+                meant = ("parts", other if meant[1] != other else " and ".join(NUMBER_WORDS[k] for k in wrong))
+                path = say(meant[1])
+            elif meant[1] == "yes":
+                path, n_yes = wavs[f"yes{n_yes % len(YES_FORMS)}"], n_yes + 1
+            elif meant[1] == "no":
+                path, n_no = wavs[f"no{n_no % len(NO_FORMS)}"], n_no + 1
+            else:
+                path = wavs["unknown"]
+            row["repeats"] += 1
         elif meant is not None:  # "Did you say: nope?": yes when the words mean what was meant
             heard = turns[-1].text.split(":", 1)[-1].strip(" ?")
             if meant[0] == "parts":

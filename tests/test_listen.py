@@ -165,6 +165,22 @@ def test_listen_gate_something_else_is_a_new_utterance():
     assert r.forward.text == "move the blue block"
 
 
+def test_listen_gate_does_not_ask_the_same_confirmation_again():
+    """ "no" heard as "you know" twice: the second time the agent asks for other words instead of
+    asking "Did you say: you know?" again (a loop a person cannot get out of)."""
+    from nlu.listen import say_otherwise
+
+    gate = ConfirmGate()
+    misheard = Heard(transcript(("you", 0.3), ("know", 0.3)))
+    assert gate.hear(misheard).say == "Did you say: you know?"
+    r = gate.hear(misheard)  # the "no" to it, heard as the same words: a new doubtful utterance
+    assert r.say == say_otherwise("you know") == 'Sorry, I keep hearing "you know". Please say it again in other words.'
+    assert r.forward is None and gate.expects is None
+    r = gate.hear(Heard(transcript(("no", 0.95))))  # in other words, heard: it goes through
+    assert r.forward.text == "no"
+    assert gate.hear(misheard).say == "Did you say: you know?"  # settled: a later doubt is asked about again
+
+
 def test_listen_gate_nothing_heard():
     assert ConfirmGate().hear(Heard(Transcript(text=""))).say == NOT_CAUGHT
 
