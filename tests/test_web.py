@@ -374,7 +374,13 @@ def test_web_teach_around_by_voice_through_the_fake_microphone(web_factory, chro
         if question.startswith("Did you say"):
             spoken("yes")
             continue
-        spoken(_truthful(question, n_answered))
+        if not asked[:-1]:  # barge-in: talking while the agent reads its question out stops it
+            user.wait("s.speaking !== null", 60_000)
+            cut = user.state("cut")
+            spoken(_truthful(question, n_answered))
+            assert user.state("cut") > cut
+        else:
+            spoken(_truthful(question, n_answered))
         n_answered += 1
         user.wait("s.expects !== 'none'")
     assert any(q.startswith("So around means: the green block is always stationary") for q in asked)

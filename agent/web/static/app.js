@@ -34,7 +34,9 @@ const app = {
   picked: [],             // of a "which" question: the 0-based parts clicked as wrong
   heard: [],              // [{text, final}]: what speech recognition made of the talk button
   played: 0,              // spoken replies played
+  cut: 0,                 // spoken replies stopped or dropped because the person began to talk
   speechQueue: [],
+  speaking: null,         // the Audio element playing a reply
   talking: false,
   notices: [],
   knows: null,
@@ -233,8 +235,21 @@ for (const b of document.querySelectorAll("#answers button, #which button[data-s
 
 function speak(buffer) {
   if (!$("speak").checked) return;
+  // While the person holds the talk button the agent does not talk over them (and its voice
+  // does not reach their microphone): a reply that arrives then is shown, not played.
+  if (app.talking) { app.cut += 1; return; }
   app.speechQueue.push(new Blob([buffer], { type: "audio/wav" }));
   if (app.speechQueue.length === 1) playNext();
+}
+
+function quiet() {
+  // Barge-in: the person begins to talk, so the agent stops speaking and drops what it had queued.
+  const audio = app.speaking;
+  const n = app.speechQueue.length;
+  app.speechQueue = [];
+  app.speaking = null;
+  if (audio) { audio.pause(); URL.revokeObjectURL(audio.src); }
+  app.cut += n;
 }
 
 function playNext() {
@@ -242,7 +257,12 @@ function playNext() {
   if (!blob) return;
   const url = URL.createObjectURL(blob);
   const audio = new Audio(url);
-  const next = () => { URL.revokeObjectURL(url); app.speechQueue.shift(); playNext(); };
+  app.speaking = audio;
+  const next = () => {
+    URL.revokeObjectURL(url);
+    if (app.speaking !== audio) return;  // stopped by quiet()
+    app.speaking = null; app.speechQueue.shift(); playNext();
+  };
   audio.onended = () => { app.played += 1; next(); };
   audio.onerror = next;
   audio.play().catch(next);
@@ -254,6 +274,7 @@ let mic = null;
 async function startTalk() {
   if (app.talking || !app.status.asr || !app.sessionId) return;
   app.talking = true;
+  quiet();
   render();
   try {
     const stream = await navigator.mediaDevices.getUserMedia({
