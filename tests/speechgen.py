@@ -695,10 +695,10 @@ def lesson_voices(n: int) -> list[tuple[Voice, str]]:
 
 def lesson_wavs(out: Path, voice: Voice, condition: str) -> dict[str, Path]:
     """The turns of a spoken lesson by one voice in one condition (made once, kept in `out`):
-    "request", yes0.. / no0.. in the forms people use, and "unknown" (i don't know)."""
+    "request", yes0.. / no0.. in the forms people use, "unknown" (i don't know) and "cancel"."""
     texts = {"request": LESSON_REQUEST, **{f"request{i + 2}": t for i, t in enumerate(LESSON_REQUESTS_AGAIN)},
              **{f"yes{i}": t for i, t in enumerate(YES_FORMS)},
-             **{f"no{i}": t for i, t in enumerate(NO_FORMS)}, "unknown": "i don't know"}
+             **{f"no{i}": t for i, t in enumerate(NO_FORMS)}, "unknown": "i don't know", "cancel": "cancel"}
     return {key: lesson_wav(out, voice, condition, text, key) for key, text in texts.items()}
 
 
@@ -719,7 +719,7 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
     """One whole lesson by voice through the running agent (agent.commands.talk.SpokenDialogue):
     the spoken request (its "Did you say ...?" answered by whether the words are the request's; said
     again in other words, up to three times in all, when the agent asks to say it again or did not
-    understand it),
+    understand it; asked to show another action than the request's, "cancel" and the request again),
     the demonstration, every question answered truthfully by `teacher` (agent.teacher.reply) with
     the voice's yes and no forms in turn, "Which part is wrong?" with the wrong parts by their
     order ("the second and the fourth", spoken by the same voice: `say(text)` -> its WAV), a "Did
@@ -747,11 +747,24 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
         return getattr(question, "kind", None) or (question.get("kind", "pattern") if isinstance(question, dict)
                                                    else "pattern")
 
+    def understood(turns) -> bool:
+        return bool(turns) and f"what {LESSON_WORD} means" in turns[-1].text.lower()
+
     turns = say_wav(wavs["request"])
     tries = 1
-    while turns and "show me" not in turns[-1].text.lower() and row["confirms"] + tries < 8:
+    while turns and not understood(turns) and row["confirms"] + tries < 8:
         last = turns[-1]
-        if last.expects == Expects.YES_NO and not last.question:  # "Did you say: ...?"
+        if "show me" in last.text.lower():  # asked to show another action: "cancel", then the request again
+            if tries >= 3:
+                break
+            turns = say_wav(wavs["cancel"])
+            if turns and turns[-1].expects == Expects.YES_NO and not turns[-1].question:  # "Did you say: cancel?"
+                row["confirms"] += 1
+                turns = say_wav(wavs["yes0" if "cancel" in turns[-1].text else "no0"])
+            tries += 1
+            row["repeats"] += 1
+            turns = say_wav(wavs[f"request{tries}"])
+        elif last.expects == Expects.YES_NO and not last.question:  # "Did you say: ...?"
             heard = last.text.split(":", 1)[-1].strip(" ?")
             row["confirms"] += 1
             turns = say_wav(wavs["yes0" if heard.split() in [t.split() for t in (LESSON_REQUEST,) + LESSON_REQUESTS_AGAIN]
@@ -763,11 +776,8 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
             turns = say_wav(wavs[f"request{tries}"])
         else:
             break
-    if not (turns and "show me" in turns[-1].text.lower()):
+    if not understood(turns):  # not understood, or understood as another action
         row["why"] = f"request: {[t.text for t in turns][-1:]}"
-        return row
-    if f"what {LESSON_WORD} means" not in turns[-1].text.lower():  # understood as another action
-        row["why"] = f"request: misunderstood: {turns[-1].text!r}"
         return row
     log = TurnLog("demo")
     talk.show(demo, log)

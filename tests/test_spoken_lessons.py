@@ -64,10 +64,12 @@ def test_spoken_lessons_by_eight_voices_in_noise_end_performed_and_checked(lesso
                     talk.client.say("forget around")
                 rows.append((voice.label, cond, row))
     failed = [(v, c, r["why"] or "check failed") for v, c, r in rows if not (r["performed"] and r["checked"])]
-    # Issue 10 asks all eight. Measured (2026-12-17, run alone): five of these eight; the three others fail at
-    # the request (en-029 and en-gb-x-gbcwmd heard "around" as "along" and were asked to show "along"; en-us in
-    # babble noise heard as "clue" again and again). What is guarded: most succeed, and a lesson whose request
-    # was understood always ends performed and checked (no confirmation loop: nlu.listen.ConfirmGate).
-    assert len(failed) <= 3, failed
-    assert all(why.startswith("request:") for _, _, why in failed), failed
+    # Issue 10 asks all eight. Measured (2026-12-17): five to six of these eight (decoding under load varies); the
+    # others fail at the request (en-029 and en-gb-x-gbcwmd hear "around" as "along" even when said again after
+    # "cancel"; en-us in babble noise is heard as "clue" again and again). What is guarded: most succeed, and a
+    # lesson whose request was understood always ends performed and checked (no confirmation loop:
+    # nlu.listen.ConfirmGate).
+    said = "\n".join(f"{v} in {c}: {why}" for v, c, why in failed)
+    assert len(failed) <= 3, said
+    assert all(why.startswith("request:") for _, _, why in failed), said
     assert all(r["answers"] >= 1 for _, _, r in rows if not r["why"].startswith("request:"))
