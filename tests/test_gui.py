@@ -71,7 +71,13 @@ def _record_drag(gui_sim, goal, **drag):
         n_at_rest = rec.n_seen - seen  # frames in 2 s with nothing moving
         rec.start()
         _drag(env, camera, START["red"], goal, **drag)
-        time.sleep(1.5)  # the block is put down
+        time.sleep(1.5)  # the block is put down; on a loaded machine it may still be following the drag:
+        deadline = time.monotonic() + 20.0  # until the peer is back at its idle rate (1 frame a second)
+        while time.monotonic() < deadline:
+            n = rec.n_seen
+            time.sleep(1.2)
+            if rec.n_seen - n <= 2:
+                break
         frames = rec.stop_frames().frames
     return frames, n_at_rest
 
