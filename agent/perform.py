@@ -98,13 +98,27 @@ def _english(patterns, binding: Mapping[str, str], limit: int = 2) -> str:
     return " and ".join(said)
 
 
-def plan_check(concept: Concept, plan: Plan, scene: Scene, binding: Mapping[str, str]) -> Recognition:
+SAMPLING_PHASES = (0.0, 0.5)
+"""Where between two commands the executor's samples may catch the sliding block (in samples):
+a plan is checked as sampled at each, so that what passes does not hang on the timing."""
+
+
+def plan_check(concept: Concept, plan: Plan, scene: Scene, binding: Mapping[str, str],
+               phases: tuple[float, ...] = SAMPLING_PHASES) -> Recognition:
     """The concept's own check on a plan: recognise it as the executor will slide it (30 Hz, the
-    executor's speeds), under the concept's noise handling."""
-    t, pos, yaw = plan_points(plan, SPEED_M_S, SAMPLE_HZ, ANGULAR_SPEED_RAD_S)
-    demo = Demonstration(t=t, pos=pos, objects=scene.ids, binding=dict(binding), yaw=yaw,
-                         block_size=scene.block_size, source="plan")
-    return own_check(concept, demo)
+    executor's speeds), under the concept's noise handling, sampled at each of `phases`: a plan
+    whose verdict changes with where the samples fall (a relation changing on the very edge of
+    its threshold at the start or the end) may fail once it is really executed. The first
+    failing recognition is returned, else the last."""
+    rec = None
+    for phase in phases:
+        t, pos, yaw = plan_points(plan, SPEED_M_S, SAMPLE_HZ, ANGULAR_SPEED_RAD_S, phase=phase)
+        demo = Demonstration(t=t, pos=pos, objects=scene.ids, binding=dict(binding), yaw=yaw,
+                             block_size=scene.block_size, source="plan")
+        rec = own_check(concept, demo)
+        if not rec.is_instance:
+            return rec
+    return rec
 
 
 def own_check(concept: Concept, demo: Demonstration) -> Recognition:
@@ -271,6 +285,7 @@ def _search(planner: Planner, concept: Concept, scene: Scene, binding: Mapping[s
     check, within the budget: (plan, scene it starts from, setup moves, best failed plan)."""
     best: Plan | None = None
     short = None  # a plan that keeps the patterns but does not go as far as the demonstrations
+    fragile = None  # a complete plan that passes the check only as sampled at the commands
     tried = 0
     for sc, steps in _candidates(planner, scene, binding):
         if budget.over():
@@ -286,7 +301,15 @@ def _search(planner: Planner, concept: Concept, scene: Scene, binding: Mapping[s
         tried += 1
         plan = planner.plan(w, binding, rng, budget=share)
         if plan.ok:
-            rec = plan_check(concept, plan, sc, binding)
+            rec = plan_check(concept, plan, sc, binding, phases=SAMPLING_PHASES[:1])
+            if rec.is_instance:
+                late = plan_check(concept, plan, sc, binding, phases=SAMPLING_PHASES[1:])
+                if not late.is_instance:
+                    # it passes only as sampled one way: kept in case no other start gives a plan
+                    # that passes however it is sampled
+                    if fragile is None:
+                        fragile = (plan, sc, steps)
+                    rec = late
             if rec.is_instance and plan.short:
                 # another start may go all the way: this one is kept in case none does
                 if short is None or plan.progress > short[0].progress:
@@ -306,6 +329,8 @@ def _search(planner: Planner, concept: Concept, scene: Scene, binding: Mapping[s
             best = plan
     if short is not None:
         return short + (best,)
+    if fragile is not None:
+        return fragile + (best,)
     return None, scene, [], best
 
 

@@ -158,6 +158,11 @@ class _Checks:
         self.punctual: list[tuple[int, str, Any]] = []
         self.dur_patterns: list[Pattern] = []
         self.punct_patterns: list[Pattern] = []
+        self.motion: list[bool] = []
+        """Per punctual pattern, whether it is on a relation of motion (one that needs a previous
+        frame): the learner smooths such a series at its ends too (a value seen at one key frame
+        only is noise), so the plan's first and last values must each hold for two key frames
+        to be the ones the learner reads."""
         for p in patterns:
             feature = F.FEATURES[p.feature]
             k = index[_key(p)]
@@ -173,6 +178,7 @@ class _Checks:
             else:
                 self.punctual.append(entry)
                 self.punct_patterns.append(p)
+                self.motion.append(bool(feature.undefined_first))
 
     def update(self, values, first, last, viol, obs):
         """Count observations and violations of the durative patterns for new key-frame values
@@ -190,8 +196,10 @@ class _Checks:
                 obs[:, i] += has
                 viol[:, i] += has & ~ok
 
-    def punctual_fail(self, first, last) -> np.ndarray:
-        """Per row and punctual pattern, whether it does not hold (yet): shape (n, n_punctual)."""
+    def punctual_fail(self, first, last, second=None, before=None) -> np.ndarray:
+        """Per row and punctual pattern, whether it does not hold (yet): shape (n, n_punctual).
+        With `second` and `before` (the values at the second and the next-to-last key frame), a
+        pattern on motion holds only when the first (last) value lasted two key frames."""
         out = np.zeros((first.shape[0], len(self.punctual)), dtype=bool)
         for i, (k, kind, x) in enumerate(self.punctual):
             f, l_ = first[:, k], last[:, k]
@@ -201,6 +209,11 @@ class _Checks:
                 out[:, i] = ~((l_ >= 0) & x[np.clip(l_, 0, None)])
             else:
                 out[:, i] = ~((f >= 0) & (l_ >= 0) & _op(x, f, l_))
+            if second is not None and self.motion[i]:
+                if kind != "final":
+                    out[:, i] |= second[:, k] != f
+                if kind != "initial":
+                    out[:, i] |= before[:, k] != l_
         return out
 
 
@@ -267,6 +280,8 @@ class _Beam:
     prev_yaw: np.ndarray   # (n,)
     first: np.ndarray      # (n, K) first defined value per key, NONE if none yet
     last: np.ndarray       # (n, K)
+    second: np.ndarray     # (n, K) the second defined value per key
+    before: np.ndarray     # (n, K) the defined value before the last
     hviol: np.ndarray      # (n, Dh)
     hobs: np.ndarray
     sviol: np.ndarray      # (n, Ds)
@@ -709,7 +724,7 @@ class Planner:
                 vals[:, k] = F.UNDEFINED
         first = np.full((1, K), NONE, dtype=np.int16)
         last = first.copy()
-        beam = _Beam(p.copy(), y.copy(), p.copy(), y.copy(), first, last,
+        beam = _Beam(p.copy(), y.copy(), p.copy(), y.copy(), first, last, first.copy(), first.copy(),
                      np.zeros((1, Dh), int), np.zeros((1, Dh), int), np.zeros((1, Ds), int), np.zeros((1, Ds), int),
                      np.zeros((1, C), int), np.full((1, C), NONE, np.int16), np.full((1, C), NONE, np.int16),
                      np.zeros((1, C), int), np.zeros(1), np.full(1, np.nan), np.zeros(1), np.zeros(1, int),
@@ -723,6 +738,8 @@ class Planner:
         self.hardc_.update(vals, b.first, b.last, b.hviol, b.hobs)
         self.softc_.update(vals, b.first, b.last, b.sviol, b.sobs)
         defined = vals >= 0
+        b.second[:] = np.where((b.second == NONE) & (b.first != NONE) & defined, vals, b.second)
+        b.before[:] = np.where(defined, b.last, b.before)
         b.first[:] = np.where((b.first == NONE) & defined, vals, b.first)
         b.last[:] = np.where(defined, vals, b.last)
         for c, k in enumerate(self.change_keys_):
@@ -793,7 +810,7 @@ class Planner:
     def _score(self, ctx: _Context, b: _Beam):
         """Progress, validity (a complete plan), and priority (lower is better) of each row."""
         progress, guide = self._progress(ctx, b)
-        hp = self.hardc_.punctual_fail(b.first, b.last)
+        hp = self.hardc_.punctual_fail(b.first, b.last, b.second, b.before)
         pending = hp.sum(axis=1)
         dur_ok = np.all(b.hviol == 0, axis=1)
         valid = dur_ok & (pending == 0)
@@ -808,7 +825,7 @@ class Planner:
         if self.softc_.durative:
             soft += (0.5 * (b.sviol > 0) + 0.5 * b.sviol / np.maximum(b.sobs, 1)).sum(axis=1)
         if self.softc_.punctual:
-            soft += 0.5 * self.softc_.punctual_fail(b.first, b.last).sum(axis=1)
+            soft += 0.5 * self.softc_.punctual_fail(b.first, b.last, b.second, b.before).sum(axis=1)
         depth = np.maximum(b.depth, 1)
         d_now = np.linalg.norm(b.pos - ctx.start[ctx.near], axis=1) if ctx.mover != ctx.near else np.full(len(b), ctx.d0)
         off_ratio = np.abs(np.log(np.maximum(d_now, 1e-9) / max(float(ctx.goal_d), 1e-9)))
@@ -1120,7 +1137,7 @@ class Planner:
         if not ok:
             row = b.take([r])
             bad_dur = [p for p, v in zip(self.hardc_.dur_patterns, row.hviol[0]) if v > 0]
-            bad_p = [p for p, f in zip(self.hardc_.punct_patterns, self.hardc_.punctual_fail(row.first, row.last)[0]) if f]
+            bad_p = [p for p, f in zip(self.hardc_.punct_patterns, self.hardc_.punctual_fail(row.first, row.last, row.second, row.before)[0]) if f]
             failed = tuple(bad_dur + bad_p)
         return Plan(tuple(steps), frames, ok, reason, scored, yaws, failed, float(progress), float(soft), short)
 
@@ -1320,17 +1337,20 @@ class Planner:
         return max(0.0, abs(turned) / self.sweep_ - 1.2)
 
 
-def plan_points(plan: Plan, speed: float, rate: float, angular_speed: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def plan_points(plan: Plan, speed: float, rate: float, angular_speed: float,
+                phase: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The plan as an executor would slide it: times, positions (n, n_objects, 2) and yaws
     (n, n_objects) sampled at `rate` Hz, sliding at `speed` m/s and turning at `angular_speed`
-    rad/s, pausing a sample at the end of each step."""
+    rad/s, pausing a sample at the end of each step. `phase` (in samples, [0, 1)): how far the
+    block lags behind its commanded pose when sampled (a driven block catches up only a
+    little after each command)."""
     frames, yaws = plan.frames, plan.yaws if plan.yaws is not None else np.zeros(plan.frames.shape[:2])
     pos_out, yaw_out = [frames[0]], [yaws[0]]
     for k in range(1, frames.shape[0]):
         a, b = frames[k - 1], frames[k]
         dist = float(np.max(np.linalg.norm(b - a, axis=1)))
         n = max(1, int(math.ceil(dist / speed * rate)))
-        for f in np.arange(1, n + 1) / n:
+        for f in (np.arange(1, n + 1) - phase) / n:
             pos_out.append(a + f * (b - a))
             yaw_out.append(yaws[k - 1])
         dy = float(np.max(np.abs(yaws[k] - yaws[k - 1])))
