@@ -213,3 +213,39 @@ def test_planner_treats_preferred_patterns_as_preferences_only():
     plan = Planner(soft).plan(World2D(("red", "green"), np.array([[0.0, -0.12], [0.0, 0.0]])), binding,
                               np.random.default_rng(0), Budget(2.0))
     assert plan.ok and plan.soft_cost < 0.1
+
+
+def test_plan_reads_a_motion_relation_at_its_ends_as_the_learner_does():
+    # the learner smooths away a value of a motion relation seen at one key frame only, at the
+    # ends too: a start or end that rests on one such frame may be read either way
+    from agent.core.planner import NONE, _Checks
+
+    same = Pattern("start_end", "qtc_c1", TL, "=")
+    index = {("qtc_c1", TL): 0}
+    checks = _Checks([same], index)
+    first, second, before, last = (np.array([[v] for v in col]) for col in
+                                   ([1, 0, 1, 1], [1, 1, 1, 1], [1, 1, 0, 1], [1, 0, 1, 1]))
+    raw = checks.punctual_fail(first, last)[:, 0]
+    read = checks.punctual_fail(first, last, second, before)[:, 0]
+    assert list(raw) == [False, False, False, False]
+    # 0 at the start for one key frame, then 1: the learner may read 0 or 1 as the start
+    assert list(read) == [False, True, True, False]
+    # a value of state (no previous frame needed) is kept at the ends as it is
+    state = _Checks([Pattern("start_end", "qdc", TL, "=")], {("qdc", TL): 0})
+    assert not state.punctual_fail(first, last, second, before)[:, 0].any()
+    # one key frame of motion only: nothing else to read it as
+    none = np.array([[NONE]])
+    assert not checks.punctual_fail(np.array([[1]]), np.array([[1]]), none, none)[0, 0]
+
+
+def test_plan_points_can_lag_the_commands():
+    from agent.core.planner import Plan, plan_points
+
+    frames = np.array([[[0.0, 0.0]], [[0.1, 0.0]]])
+    plan = Plan(({"op": "move", "obj": "red", "x": 0.1, "y": 0.0},), frames, True, "complete")
+    _, on_time, _ = plan_points(plan, 0.25, 30, 1.0)
+    _, late, _ = plan_points(plan, 0.25, 30, 1.0, phase=0.5)
+    assert on_time.shape == late.shape
+    assert np.all(late[1:-1, 0, 0] < on_time[1:-1, 0, 0])
+    assert late[-1, 0, 0] == on_time[-1, 0, 0] == 0.1
+

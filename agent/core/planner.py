@@ -161,8 +161,7 @@ class _Checks:
         self.motion: list[bool] = []
         """Per punctual pattern, whether it is on a relation of motion (one that needs a previous
         frame): the learner smooths such a series at its ends too (a value seen at one key frame
-        only is noise), so the plan's first and last values must each hold for two key frames
-        to be the ones the learner reads."""
+        only is noise)."""
         for p in patterns:
             feature = F.FEATURES[p.feature]
             k = index[_key(p)]
@@ -199,21 +198,25 @@ class _Checks:
     def punctual_fail(self, first, last, second=None, before=None) -> np.ndarray:
         """Per row and punctual pattern, whether it does not hold (yet): shape (n, n_punctual).
         With `second` and `before` (the values at the second and the next-to-last key frame), a
-        pattern on motion holds only when the first (last) value lasted two key frames."""
+        pattern on motion must hold whichever of the first two values the learner reads as the
+        first, and whichever of the last two as the last (it smooths away a value that lasts
+        one key frame, and where the samples fall decides whether one does)."""
         out = np.zeros((first.shape[0], len(self.punctual)), dtype=bool)
         for i, (k, kind, x) in enumerate(self.punctual):
-            f, l_ = first[:, k], last[:, k]
-            if kind == "initial":
-                out[:, i] = ~((f >= 0) & x[np.clip(f, 0, None)])
-            elif kind == "final":
-                out[:, i] = ~((l_ >= 0) & x[np.clip(l_, 0, None)])
-            else:
-                out[:, i] = ~((f >= 0) & (l_ >= 0) & _op(x, f, l_))
+            fs, ls = [first[:, k]], [last[:, k]]
             if second is not None and self.motion[i]:
-                if kind != "final":
-                    out[:, i] |= second[:, k] != f
-                if kind != "initial":
-                    out[:, i] |= before[:, k] != l_
+                fs.append(np.where(second[:, k] == NONE, first[:, k], second[:, k]))
+                ls.append(np.where(before[:, k] == NONE, last[:, k], before[:, k]))
+            holds = np.ones(first.shape[0], dtype=bool)
+            for f in fs:
+                for l_ in ls:
+                    if kind == "initial":
+                        holds &= (f >= 0) & x[np.clip(f, 0, None)]
+                    elif kind == "final":
+                        holds &= (l_ >= 0) & x[np.clip(l_, 0, None)]
+                    else:
+                        holds &= (f >= 0) & (l_ >= 0) & _op(x, f, l_)
+            out[:, i] = ~holds
         return out
 
 
@@ -387,6 +390,7 @@ class Planner:
         self.turns_ = (0.3, -0.3) if self._turn_sensitive() else ()
         self.names_ = sorted({k[0] for k in self.keys_})
         self.fparams_ = {n: self.params_.get(n, {}) for n in self.names_}
+        self.breaks_: dict = {}
 
     # -- what the demonstrations showed -----------------------------------------------------------
 
@@ -596,14 +600,20 @@ class Planner:
         by_key: dict = {}
         for p in patterns:
             by_key.setdefault(_key(p), []).append(p)
+        groups = [(self.kindex_[key], tuple(ps)) for key, ps in by_key.items()]
+        # what a start value breaks depends on the value and the patterns only: each is worked out once
+        cache = self.breaks_
         out = []
         for row in values:
             bad: list[Pattern] = []
-            for key, ps in by_key.items():
-                v = int(row[self.kindex_[key]])
+            for k, ps in groups:
+                v = int(row[k])
                 if v < 0:
                     continue
-                bad.extend(start_breaks(F.FEATURES[key[0]], v, ps))
+                found = cache.get((ps, v))
+                if found is None:
+                    found = cache[(ps, v)] = tuple(start_breaks(F.FEATURES[ps[0].feature], v, ps))
+                bad.extend(found)
             out.append(bad)
         return out
 
@@ -810,26 +820,30 @@ class Planner:
     def _score(self, ctx: _Context, b: _Beam):
         """Progress, validity (a complete plan), and priority (lower is better) of each row."""
         progress, guide = self._progress(ctx, b)
-        hp = self.hardc_.punctual_fail(b.first, b.last, b.second, b.before)
+        hp = self.hardc_.punctual_fail(b.first, b.last)
         pending = hp.sum(axis=1)
+        # a confirmed pattern on motion that holds only as the samples happen to fall (on a value
+        # at one key frame at the start or the end) departs from it as a preferred one broken does
+        fragile = (self.hardc_.punctual_fail(b.first, b.last, b.second, b.before) & ~hp).sum(axis=1)
         dur_ok = np.all(b.hviol == 0, axis=1)
         valid = dur_ok & (pending == 0)
-        if self.sweep_ > 0.5:
+        if ctx.mover != ctx.near:
             # not much farther round the landmark than the demonstrations went (half round for
-            # a pass, not the whole way)
-            valid &= np.abs(b.turned) <= max(1.25 * self.sweep_, self.sweep_ + 0.4)
+            # a pass, not the whole way; hardly at all for a way straight to or from it)
+            valid &= np.abs(b.turned) <= self._turn_cap()
         # each preferred pattern counts on its own (a mean would let many kept ones hide a broken one);
         # a durative one broken at one key frame is broken as much as a punctual one, and more the
         # more key frames break it (a plan that keeps a turn by going back out broke 'never farther')
-        soft = np.zeros(len(b))
+        soft = 0.5 * fragile
         if self.softc_.durative:
             soft += (0.5 * (b.sviol > 0) + 0.5 * b.sviol / np.maximum(b.sobs, 1)).sum(axis=1)
         if self.softc_.punctual:
-            soft += 0.5 * self.softc_.punctual_fail(b.first, b.last, b.second, b.before).sum(axis=1)
+            soft += 0.5 * self.softc_.punctual_fail(b.first, b.last).sum(axis=1)
         depth = np.maximum(b.depth, 1)
         d_now = np.linalg.norm(b.pos - ctx.start[ctx.near], axis=1) if ctx.mover != ctx.near else np.full(len(b), ctx.d0)
         off_ratio = np.abs(np.log(np.maximum(d_now, 1e-9) / max(float(ctx.goal_d), 1e-9)))
-        overshoot = np.maximum(0.0, np.abs(b.turned) / self.sweep_ - 1.2) if self.sweep_ > 0.5 else 0.0
+        overshoot = (np.maximum(0.0, np.abs(b.turned) / self.sweep_ - 1.2) if self.sweep_ > 0.5
+                     else np.maximum(0.0, np.abs(b.turned) - self.sweep_ - 0.1) if ctx.mover != ctx.near else 0.0)
         gap = np.where((pending > 0) & (progress >= 1.0), self._final_gap(ctx, b), 0.0)
         n_p = max(len(self.hardc_.punctual), 1)
         end = 0.0
@@ -848,6 +862,13 @@ class Planner:
                      - 0.1 * b.turning / depth - 0.3 * b.unusual / depth - 0.3 * b.rotations / depth
                      - 0.4 * soft)
         return progress, valid, priority, soft
+
+    def _turn_cap(self) -> float:
+        """How far round the landmark (radians) a plan may go: a little farther than the
+        demonstrations went, about a third of a right angle more when they went hardly round at all."""
+        if self.sweep_ > 0.5:
+            return max(1.25 * self.sweep_, self.sweep_ + 0.4)
+        return self.sweep_ + 0.6
 
     def _expand(self, ctx: _Context, b: _Beam, rng: np.random.Generator):
         """All candidate first key frames from each row: (parent row, heading, length, turn, and
@@ -1137,7 +1158,7 @@ class Planner:
         if not ok:
             row = b.take([r])
             bad_dur = [p for p, v in zip(self.hardc_.dur_patterns, row.hviol[0]) if v > 0]
-            bad_p = [p for p, f in zip(self.hardc_.punct_patterns, self.hardc_.punctual_fail(row.first, row.last, row.second, row.before)[0]) if f]
+            bad_p = [p for p, f in zip(self.hardc_.punct_patterns, self.hardc_.punctual_fail(row.first, row.last)[0]) if f]
             failed = tuple(bad_dur + bad_p)
         return Plan(tuple(steps), frames, ok, reason, scored, yaws, failed, float(progress), float(soft), short)
 
@@ -1234,7 +1255,7 @@ class Planner:
         q, qy = ctx.start[other], ctx.start_yaw[other]
         lo = np.zeros(u.shape[0])
         hi = np.full(u.shape[0], 2.0 * ctx.block)
-        for _ in range(30):  # the gap grows with the distance along a ray from the centre
+        for _ in range(20):  # the gap grows with the distance along a ray from the centre (to 1e-6 blocks)
             mid = (lo + hi) / 2
             gap = square_gap(q + mid[:, None] * u, yaw, q, qy, ctx.block)
             lo, hi = np.where(gap < 0, mid, lo), np.where(gap < 0, hi, mid)
