@@ -245,7 +245,12 @@ TRANSCRIPTS = {**ISSUE, **NEWCOMERS}
 
 
 
-@pytest.mark.parametrize("name", list(TRANSCRIPTS))
+PLANNER_SHORT: dict[str, str] = {}
+"""Lessons whose concept the planner cannot perform yet, and why (reported; the mark goes when it can)."""
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=PLANNER_SHORT[n], strict=False))
+                                  if n in PLANNER_SHORT else n for n in TRANSCRIPTS])
 def test_a_typed_lesson_ends_with_a_concept_performed_and_checked_in_a_new_scene(name, make_session, performer,
                                                                                  teachers):
     s = make_session(performer=performer)
