@@ -71,6 +71,35 @@ def _name_of(source: str | os.PathLike[str] | bytes, name: str | None) -> str:
     return str(source)
 
 
+_UNKNOWN_SIZES = (0, 0xFFFFFFFF)
+"""Chunk sizes a streaming writer leaves when it cannot seek back (the length is 'to the end')."""
+
+
+def check_riff(head: bytes, total: int, label: str) -> None:
+    """AudioError when a RIFF/WAVE file's data chunk is cut short: its header declares more
+    bytes of samples than the file holds (a download or copy that stopped early). `head` is
+    the start of the file (at least its header chunks), `total` the file's size in bytes.
+    Files written as a stream (size fields 0 or 0xFFFFFFFF) and other formats pass."""
+    import struct
+
+    if len(head) < 12 or head[:4] != b"RIFF" or head[8:12] != b"WAVE":
+        return
+    pos = 12
+    while pos + 8 <= len(head):
+        cid, size = head[pos:pos + 4], struct.unpack("<I", head[pos + 4:pos + 8])[0]
+        if cid == b"data":
+            if size in _UNKNOWN_SIZES:
+                return
+            have = total - (pos + 8)
+            if have < size:
+                raise AudioError(
+                    f"{label}: WAV data chunk is cut short: its header declares {size} bytes of samples, "
+                    f"the file holds {max(0, have)} (truncated file)")
+            return
+        pos += 8 + size + (size & 1)
+    # no data chunk within the head: libsndfile says what is wrong
+
+
 def decode(
     source: str | os.PathLike[str] | bytes,
     *,
@@ -89,6 +118,7 @@ def decode(
         data = bytes(source)
         if not data:
             raise AudioError(f"{label}: empty (0 bytes), not an audio file")
+        head, total = data[:1 << 16], len(data)
         stream: object = io.BytesIO(data)
     else:
         path = Path(source)
@@ -96,8 +126,11 @@ def decode(
             raise AudioError(f"{label}: no such file")
         if path.is_dir():
             raise AudioError(f"{label}: is a directory, not an audio file")
-        if path.stat().st_size == 0:
+        size = path.stat().st_size
+        if size == 0:
             raise AudioError(f"{label}: empty (0 bytes), not an audio file")
+        with open(path, "rb") as fh:
+            head, total = fh.read(1 << 16), size
         stream = str(path)
     try:
         with sf.SoundFile(stream) as f:
@@ -113,6 +146,7 @@ def decode(
                 raise AudioError(
                     f"{label}: {frames / rate:.1f} s long, more than the {max_duration_s:.0f} s accepted"
                 )
+            check_riff(head, total, label)
             data2d = f.read(dtype="float32", always_2d=True)
     except AudioError:
         raise
@@ -220,6 +254,38 @@ def load_pcm16k(
         audio.samples.shape[0], audio.sample_rate,
     )
     return to_s16le(audio.samples)
+
+
+QUIET_PEAK = 0.1
+"""Speech peaking below this (-20 dBFS) is quiet: `boost_quiet` raises it."""
+
+BOOST_TO = 0.3
+"""The peak quiet speech is raised to (about -10 dBFS, room left for louder syllables later)."""
+
+MAX_BOOST = 40.0
+"""The most quiet speech is amplified (32 dB)."""
+
+
+def quiet_gain(pcm_s16: bytes) -> float:
+    """The gain for s16le speech whose loudest sample is in `pcm_s16`: 1 for speech at a normal
+    level, up to MAX_BOOST for quiet speech (a microphone far away or turned down). The small
+    Vosk model hears speech peaking at -36 dBFS much worse than the same speech at -6 dBFS
+    (bench/asr.py's "quiet" condition, measured on its tuning part: 20 of 45 utterances
+    understood as they are, 35 of 45 raised)."""
+    if len(pcm_s16) < 2:
+        return 1.0
+    peak = float(np.abs(np.frombuffer(pcm_s16[: len(pcm_s16) // 2 * 2], dtype="<i2").astype(np.int32)).max()) / 32768.0
+    if peak <= 0.0 or peak >= QUIET_PEAK:
+        return 1.0
+    return min(MAX_BOOST, BOOST_TO / peak)
+
+
+def apply_gain(pcm_s16: bytes, gain: float) -> bytes:
+    """s16le PCM amplified by `gain` (clipped at full scale); the same bytes for gain 1."""
+    if gain == 1.0 or not pcm_s16:
+        return pcm_s16
+    x = np.frombuffer(pcm_s16, dtype="<i2").astype(np.float32) * gain
+    return np.clip(np.round(x), -32768, 32767).astype("<i2").tobytes()
 
 
 def write_wav(path: str | os.PathLike[str], pcm_s16: bytes, sample_rate: int = TARGET_RATE) -> Path:

@@ -209,13 +209,16 @@ def listen(out: IO[str] = sys.stdout, *, device: str | int | None = None, second
 
     said = 0
     status = 0
+    from agent.voice import TALK_SCENE, scene_line
+
     with open_agent(loopback_config(), keys, store_path=store_path, with_sim=False, voice=True,
-                    vosk_model=vosk_model, speak=False) as app, \
+                    vosk_model=vosk_model, speak=False, scene=TALK_SCENE) as app, \
             Client(app.session, keys).conversation() as client, \
             Inbox(app.session, keys.dialogue_turn(ANY)) as agent_turns, \
             Inbox(app.session, keys.asr_transcript(client.sid)) as heard:
         mic = _MicStream(app.session, keys.audio("mic"), client.sid)
         down = Downmixer(rate, channels)
+        print(f"listen: {scene_line(TALK_SCENE)}", file=out, flush=True)
 
         fresh = False  # something heard has been printed since the agent's last turn
 
@@ -230,7 +233,8 @@ def listen(out: IO[str] = sys.stdout, *, device: str | int | None = None, second
                 got = [first, *heard.drain()] if first is not None else []
             for item in got:
                 t = item.message(AsrTranscript).data
-                conf = sum(w.conf for w in t.words) / len(t.words) if t.words else 0.0
+                conf = t.confidence if t.confidence is not None else \
+                    (sum(w.conf for w in t.words) / len(t.words) if t.words else 0.0)
                 print(f"you: {t.text or '[nothing recognized]'} (confidence {conf:.2f})", file=out, flush=True)
                 fresh = True
             for item in mine:
