@@ -244,7 +244,14 @@ class Hub:
                          "Start it with `showme sim`, or `showme run` without --no-sim.")
         if alive["agent"] and not alive["asr"]:
             notes.append("Speech recognition is off, so the talk button is disabled: start the agent with --voice.")
-        return {"type": "status", **alive, "notes": notes}
+        login = {}
+        if self.user:  # the secure profile's login
+            teacher = bool(getattr(self.bus, "may_teach", True))
+            login = {"user": self.user, "teacher": teacher}
+            if not teacher:
+                notes.append(f"You are logged in as {self.user}: you can ask the agent to do what it knows; only a "
+                             "teacher can move the blocks and show it new actions.")
+        return {"type": "status", **alive, **login, "notes": notes}
 
 
 class Tab:
@@ -261,7 +268,8 @@ class Tab:
         self.log: list[dict[str, Any]] = []
         """What the page was told of the conversation (LOGGED types), replayed when it comes back."""
         self.sid: str | None = None
-        self.feed: Any = None
+        self.conv: Any = None
+        """The tab's dialogue session (agent.web.bus.WebConversation), once the agent opened it."""
         self.out: asyncio.Queue[Any] = asyncio.Queue()
         self.recording: list[ScenePoses] | None = None
         self.demo: Any = None
@@ -343,17 +351,19 @@ class Tab:
         if self.sid is not None or self._starting or self._closed:
             return
         self._starting = True
+        loop = self.hub.loop
         try:
-            sid = await asyncio.to_thread(self.hub.bus.start_session)
+            conv = await self.hub.bus.conversation(lambda ev: loop.call_soon_threadsafe(self._event, ev)).open()
         except (BusUnavailable, RemoteError, MessageError) as err:
             self.send({"type": "notice", "text": _plain(err, "The agent did not open a conversation")})
             return
         finally:
             self._starting = False
-        loop = self.hub.loop
-        self.sid = sid
-        self.feed = await asyncio.to_thread(
-            self.hub.bus.feed, sid, lambda ev: loop.call_soon_threadsafe(self._event, ev))
+        if self._closed:  # the tab went away while the agent opened it
+            await conv.close()
+            return
+        self.conv, self.sid = conv, conv.sid
+        sid = conv.sid
         self.send({"type": "session", "session_id": sid, "token": self.token})
         _LOGGER.info("web: tab opened session %s", sid)
 
@@ -399,12 +409,10 @@ class Tab:
         await self.start()
 
     async def _end(self) -> None:
-        sid, feed = self.sid, self.feed
-        self.sid = self.feed = None
-        if feed is not None:
-            await asyncio.to_thread(feed.close)
-        if sid is not None and self.hub.roles.get("agent"):
-            await asyncio.to_thread(self.hub.bus.end_session, sid)
+        conv = self.conv
+        self.sid = self.conv = None
+        if conv is not None:
+            await conv.close(end=bool(self.hub.roles.get("agent")))
 
     async def close(self) -> None:
         if self._closed:
@@ -436,12 +444,14 @@ class Tab:
             await handler(msg)
         except BusUnavailable as err:
             self.send({"type": "notice", "text": f"{err}."})
+        except PermissionError as err:  # the secure profile's role
+            self.send({"type": "notice", "text": str(err)})
         except (RemoteError, MessageError, ValueError, TypeError, KeyError) as err:
             _LOGGER.info("web: %s from the page failed: %s", op, err)
             self.send({"type": "notice", "text": _plain(err, "That did not work")})
 
     def _need_session(self) -> str:
-        if self.sid is None:
+        if self.sid is None or self.conv is None:
             raise BusUnavailable("The agent is not running, so there is nobody to talk to yet")
         return self.sid
 
@@ -451,11 +461,17 @@ class Tab:
             return
         if len(text) > MAX_TEXT:
             raise ValueError(f"That is too long to say at once ({len(text)} characters; at most {MAX_TEXT}).")
-        sid = self._need_session()
+        self._need_session()
         self.send({"type": "input", "text": text, "modality": "text"})
-        await asyncio.to_thread(self.hub.bus.say, sid, text)
+        await self.conv.say(text)
+
+    def _need_teacher(self) -> None:
+        if not self.hub.bus.may_teach:
+            raise PermissionError(f"Only a teacher can move the blocks and show me new actions; you are logged in as "
+                             f"{self.hub.user}, who can ask me to do what I know.")
 
     async def _op_record(self, msg: Mapping[str, Any]) -> None:
+        self._need_teacher()
         if msg.get("on"):
             self.recording = []
             self.send({"type": "recording", "on": True})
@@ -464,7 +480,7 @@ class Tab:
         self.send({"type": "recording", "on": False})
         if frames is None:
             return
-        sid = self._need_session()
+        self._need_session()
         demo = await asyncio.to_thread(_demonstration, frames)
         if isinstance(demo, str):
             self.send({"type": "notice", "text": demo})
@@ -472,11 +488,15 @@ class Tab:
         from sim.capture import demo_message
 
         self.demo, self.questions = demo, []
-        await asyncio.to_thread(self.hub.bus.show, sid, demo_message(demo))
+        await self.conv.show(demo_message(demo))
         self.send({"type": "demonstrated", "n_frames": int(demo.n_frames), "seconds": round(float(demo.t[-1]), 2)})
 
     async def _op_drag(self, msg: Mapping[str, Any]) -> None:
         kind = DragKind(msg["kind"])
+        if kind is DragKind.PRESS:
+            self._need_teacher()
+        elif self._pointer_at is None and not self.hub.bus.may_teach:
+            return
         x, y = float(msg["x"]), float(msg["y"])
         if not (math.isfinite(x) and math.isfinite(y)):
             raise ValueError("The pointer was not on the table.")
