@@ -68,7 +68,8 @@ class Event(str, Enum):
     ENOUGH = "enough"
     """"That's enough questions": stop asking, store what was confirmed, perform."""
     AGAIN = "again"
-    """"Show it again": perform the last action again (idle), or restart a demonstration (recording)."""
+    """"Show it again": perform the last action again (idle), or restart a demonstration (recording);
+    "here is another one" while questions are asked: a further demonstration (verifying)."""
     PERFORM_DONE = "perform_done"
     """The performance ended (well or not)."""
     CANCEL = "cancel"
@@ -102,6 +103,7 @@ TRANSITIONS: Mapping[tuple[State, Event], State] = {
     (State.VERIFYING, Event.ANSWERED): State.VERIFYING,
     (State.VERIFYING, Event.QUEUE_EMPTY): State.PERFORMING,
     (State.VERIFYING, Event.ENOUGH): State.PERFORMING,
+    (State.VERIFYING, Event.AGAIN): State.AWAIT_DEMO,
     (State.PERFORMING, Event.PERFORM_DONE): State.IDLE,
     **{(s, Event.CANCEL): State.IDLE for s in State if s is not State.IDLE},
     **{(s, Event.TIMEOUT): State.IDLE for s in State if s is not State.IDLE},

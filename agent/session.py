@@ -215,6 +215,12 @@ class Session:
         """The agent asked which part of the grouped question is wrong and waits for the answer."""
         self.more_of: str | None = None
         """The concept a further demonstration is for ("here is another one")."""
+        self.further: dict[str, Any] | None = None
+        """"Here is another one" while questions were asked: the demonstrations so far and what the
+        answers settled (pattern documents under "known" and "known_false"), joined with the next
+        demonstration's lesson."""
+        self.known_false: list[Any] = []
+        """What the lesson under way was told is false before it began (patterns)."""
         self.text = ""
         """The utterance being handled (the parts of a grouped question are named in it)."""
         self.answers: list[dict[str, Any]] = []
@@ -519,6 +525,24 @@ class Session:
         self._reset_demo()
         self._go(out, Event.UNKNOWN_CONCEPT)
         out.say(f"Go ahead: show me {replies.words(concept.name)} once more.", Act.ASK_DEMO, Expects.DEMONSTRATION)
+
+    def _another_now(self, out: _Out) -> None:
+        """"Here is another one" while questions are asked: the questions wait for a further
+        demonstration; what the answers settled stays settled, and the lesson that follows asks
+        only about what both demonstrations show and no answer has settled yet."""
+        lesson, queue = self.lesson, self.lesson.queue
+        confirmed = [*lesson.known, *(m.pattern for m in queue.confirmed)]
+        rejected = [*self.known_false, *(m.pattern for m in queue.rejected)]
+        self.further = {"demos": [d.to_json() for d in lesson.demos],
+                        "known": [p.to_json() for p in dict.fromkeys(confirmed)],
+                        "known_false": [p.to_json() for p in dict.fromkeys(rejected)]}
+        self.answers = [{**a, "earlier": True} for a in self.answers]  # kept for the record, not replayed
+        self.lesson, self.current, self.group, self.which = None, None, [], False
+        self._reset_demo()
+        self._go(out, Event.AGAIN)
+        told = " I will keep what you have told me so far." if self.answers else ""
+        out.say(f"Go ahead: show me {replies.words(self.pending.concept)} once more.{told}", Act.ASK_DEMO,
+                Expects.DEMONSTRATION)
 
     def _resolve(self, ref: RefExpr, out: _Out, exclude: Sequence[str] = (), last: str | None = None) -> str | None:
         res = resolve(ref, scene_objects(self.scene), last_mentioned=last or self.last_mentioned,
@@ -843,13 +867,22 @@ class Session:
             demos = [Demonstration.from_json(d) for d in earlier.demos] + [demo]
             known = list(dict.fromkeys(known + list(earlier.confirmed)))
             known_false = list(earlier.rejected)
+        if self.further is not None:  # "here is another one" while questions were asked
+            from agent.core.concepts import Pattern
+
+            demos = [Demonstration.from_json(d) for d in self.further["demos"]] + [demo]
+            known = list(dict.fromkeys(known + [Pattern.from_json(p) for p in self.further["known"]]))
+            known_false = list(dict.fromkeys(known_false + [Pattern.from_json(p) for p in self.further["known_false"]]))
         try:
             lesson = start_lesson(demos, roles, dynamic=pending.dynamic, known=known, known_false=known_false)
         except DemoError as err:
             self._unusable(out, str(err))
             return
         self.lesson = lesson
-        self.answers = []
+        self.known_false = known_false
+        if self.further is None:
+            self.answers = []
+        self.further = None
         self.last_demo = demo
         self.n_demos += 1
         out.record = Understood(pending.concept, demo, preprocess(demo, lesson.pp))
@@ -917,6 +950,9 @@ class Session:
             return
         if isinstance(parsed, Command) and parsed.kind == "again":
             self._ask(out)
+            return
+        if isinstance(parsed, Command) and parsed.kind == "another":
+            self._another_now(out)
             return
         if self.group:
             names = names_for(self.pending.binding)
@@ -1036,6 +1072,7 @@ class Session:
         self.lesson = None
         self.current = None
         self.group, self.which, self.more_of = [], False, None
+        self.further, self.known_false = None, []
         self.answers = []
         self._reset_demo()
 
@@ -1054,6 +1091,7 @@ class Session:
                 "known": [p.to_json() for p in lesson.known], "known_false": self._known_false()},
             "current": None if self.current is None else self.current.pattern.key,
             "group": [m.pattern.key for m in self.group], "which": self.which, "more_of": self.more_of,
+            "further": self.further,
             "answers": list(self.answers),
             "typed": None if self.typist is None else [sl.to_json() for sl in self.typist.slides],
             "last_mover": self.last_mover, "last_landmark": self.last_landmark, "last_mentioned": self.last_mentioned,
@@ -1086,15 +1124,20 @@ class Session:
         self.n_demos, self.n_performed = int(doc.get("n_demos", 0)), int(doc.get("n_performed", 0))
         self.lesson, self.current, self.group, self.which = None, None, [], False
         self.more_of = doc.get("more_of")
+        self.further = doc.get("further")
+        self.known_false = []
         if doc["lesson"] is not None:
             ld = doc["lesson"]
             self.lesson = start_lesson([Demonstration.from_json(d) for d in ld["demos"]], tuple(ld["roles"]),
                                        dynamic=bool(ld["dynamic"]), known=[Pattern.from_json(p) for p in ld["known"]],
                                        known_false=[Pattern.from_json(p) for p in ld.get("known_false", ())])
+            self.known_false = [Pattern.from_json(p) for p in ld.get("known_false", ())]
             queue = self.lesson.queue
             by_key = {m.pattern.key: m.pattern for m in self.lesson.mined}
             verdicts = {"yes": True, "no": False}
             for a in self.answers:  # the answers again, in order, as they were given
+                if a.get("earlier"):  # given before a further demonstration: in the lesson's known patterns
+                    continue
                 if "patterns" in a:  # a grouped question (and, with `wrong`, which part was wrong)
                     parts = [by_key[k] for k in a["patterns"]]
                     wrong = [by_key[k] for k in a.get("wrong", ())]
@@ -1112,8 +1155,7 @@ class Session:
     def _known_false(self) -> list[dict[str, Any]]:
         """What the lesson under way was told is false before it began (the rejected patterns of the
         concept a further demonstration is for), as pattern documents."""
-        earlier = self.store.get(self.more_of) if self.more_of else None
-        return [] if earlier is None else [p.to_json() for p in earlier.rejected]
+        return [p.to_json() for p in self.known_false]
 
     def prompt(self) -> AgentAct:
         """What the agent waits for now, as an act (said again when a conversation is resumed)."""

@@ -17,6 +17,7 @@ from agent.dialogue import TRANSITIONS, Event, InvalidTransition, State, allowed
     (State.VERIFYING, Event.ANSWERED, State.VERIFYING),
     (State.VERIFYING, Event.QUEUE_EMPTY, State.PERFORMING),
     (State.VERIFYING, Event.ENOUGH, State.PERFORMING),
+    (State.VERIFYING, Event.AGAIN, State.AWAIT_DEMO),
     (State.PERFORMING, Event.PERFORM_DONE, State.IDLE),
 ])
 def test_dialogue_table_rows(state, event, expected):
