@@ -7,12 +7,12 @@ typed moves), the session learns the concept from the typed moves with the truth
 also learned from real recordings (bench/perform.py's `learn`, demo indices 0 and 1). Every
 concept then performs in the same N scenes: two blocks at any rotation (with --yaw), the mover
 1.5 to 7 blocks from the landmark in any direction, 0 to 2 other blocks in the way; success is
-bench/perform.py's independent checker (and the landmark staying put), 'verified' the agent's
-own check; 'demo ok' says whether the typed demonstration itself passes that checker (a lesson
+bench/perform.py's verdict (its independent checker, the landmark staying put, nothing knocked),
+'verified' the agent's own check; 'demo ok' says whether the typed demonstration itself passes that checker (a lesson
 that shows less than the checker asks, such as a push away to 1.2 times the distance, cannot
 teach more than it shows).
 
-    .venv/bin/python bench/newcomer.py [--scenes 10] [--yaw] [--held-out-only]
+    .venv/bin/python bench/newcomer.py [--scenes 10] [--yaw] [--held-out-only] [--only LESSON] [--verbose]
 """
 
 from __future__ import annotations
@@ -57,6 +57,7 @@ HELD_OUT = {
 """Lessons written for this benchmark only: nothing in agent/typed.py or the parser was tuned on them."""
 
 TL = ("theme", "landmark")
+SEED_OF = {name: k for k, name in enumerate([*TRANSCRIPTS, *HELD_OUT])}
 
 
 def _bench_perform():
@@ -102,18 +103,21 @@ def scenes(rng, n, yaw):
     return out
 
 
-def judge(concept, scene_list, world, bp, action, rng):
+def judge(concept, scene_list, world, bp, action, rng, verbose=False):
     wins = verified = 0
     times = []
-    for scene in scene_list:
+    for k, scene in enumerate(scene_list):
         a, b = scene.ids[:2]
         result = perform(concept, scene, {"theme": a, "landmark": b}, world, rng)
         times.append(result.planning_s)
         verified += bool(result.ok)
-        if result.execution is not None:
-            ids, traj = result.execution.objects, result.execution.pos
-            wins += bool(bp.CHECKS[action](traj, ids.index(a), ids.index(b), scene.block_size)
-                         and bp.landmark_still(traj, ids.index(a), ids.index(b), scene.block_size))
+        won = bp.judge(result, bp.CHECKS[action], a, b, scene.block_size)  # bench/perform.py's verdict
+        wins += won
+        if verbose:
+            d = np.linalg.norm(np.subtract(scene.objects[0].position, scene.objects[1].position)) / scene.block_size
+            print(f"    scene {k}: {d:.1f} blocks apart, {len(scene.objects) - 2} in the way, "
+                  f"{'checked' if won else 'not checked'}, {'verified' if result.ok else 'not verified'}, "
+                  f"{result.planning_s:.1f} s: {result.message}")
     return wins, verified, times
 
 
@@ -123,6 +127,9 @@ def main() -> int:
     ap.add_argument("--yaw", action="store_true", help="blocks at any rotation")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--held-out-only", action="store_true")
+    ap.add_argument("--verbose", action="store_true", help="each scene of the typed concepts")
+    ap.add_argument("--only", action="append", default=[], metavar="LESSON",
+                    help="run only this lesson (by its name; repeatable)")
     args = ap.parse_args()
     bp = _bench_perform()
     demos = realdata.load()
@@ -136,13 +143,16 @@ def main() -> int:
     lessons = [("held out", n, lines) for n, lines in HELD_OUT.items()]
     if not args.held_out_only:
         lessons = [("tests", n, lines) for n, lines in TRANSCRIPTS.items()] + lessons
+    if args.only:
+        lessons = [x for x in lessons if x[1] in args.only]
     recorded: dict[str, list] = {}
     t0 = time.perf_counter()
     print(f"{'set':<9} {'lesson':<26} {'demo ok':>7} {'questions':>9} {'typed ok':>8} {'verified':>8} "
           f"{'recorded ok':>11} {'plan s med':>10}")
     totals = {"held out": [0, 0, 0, 0], "tests": [0, 0, 0, 0]}
     with World() as world, Parser() as parser, tempfile.TemporaryDirectory() as tmp:
-        for k, (group, name, lines) in enumerate(lessons):
+        for group, name, lines in lessons:
+            k = SEED_OF[name]  # a lesson's scenes do not depend on which others are run
             concept, asked, binding, why, demo = typed_concept(parser, lines, teacher_for, tmp)
             if concept is None:
                 print(f"{group:<9} {name:<26} the lesson did not reach the questions: {why}")
@@ -151,9 +161,10 @@ def main() -> int:
             a, b = demo.index(binding["theme"]), demo.index(binding["landmark"])
             shown = bool(bp.CHECKS[action](demo.pos, a, b, demo.block_size))  # the typed demo, by the same checker
             scene_list = scenes(np.random.default_rng(args.seed + k), args.scenes, args.yaw)
-            wins, verified, times = judge(concept, scene_list, world, bp, action, np.random.default_rng(0))
+            wins, verified, times = judge(concept, scene_list, world, bp, action, np.random.default_rng(0),
+                                          args.verbose)
             if action not in recorded:
-                recorded[action] = [bp.learn(demos, action, i) for i in (0, 1)]
+                recorded[action] = [bp.learn(demos, action, i)[0] for i in (0, 1)]
             rec = [judge(c, scene_list, world, bp, action, np.random.default_rng(0))[0] for c in recorded[action]]
             n = len(scene_list)
             tot = totals[group]

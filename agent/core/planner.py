@@ -686,6 +686,30 @@ class Planner:
         far = max(math.hypot(cx - near_pos[0], cy - near_pos[1]) for cx in (-hx, hx) for cy in (-hy, hy))
         return np.minimum(goal, d0 + 0.8 * np.maximum(far - d0, 0.0))
 
+    def _within_reach(self, ctx: _Context, first: np.ndarray, net: np.ndarray) -> np.ndarray:
+        """The net changes to reach (a row of _net_targets) no nearer than the footprints leave: a
+        distance relation between the mover and the block it acts on can come down no further
+        than its value with the mover come straight in until the two, turned as they are, touch
+        (a demonstration that ended right next to a block, in a scene where the blocks are
+        turned so that they cannot come that near, asks only as near as they can)."""
+        if ctx.near == ctx.mover or ctx.d0 <= 0:
+            return net
+        u = (ctx.start[ctx.mover] - ctx.start[ctx.near])[None] / ctx.d0
+        yaw = ctx.start_yaw[ctx.mover][None]
+        pos = ctx.start[ctx.near] + u * (self._contact(ctx, u, yaw, ctx.near)[0] + (self.clearance + 0.1) * ctx.block)
+        nearest = self._values(ctx, pos, yaw, pos, yaw, pos, yaw)[0]
+        pair = {ctx.mover, ctx.near}
+        out = net.copy()
+        for c, (key, (how, _)) in enumerate(self.changes_.items()):
+            feature = F.FEATURES[key[0]]
+            if how != "net" or not net[c] < 0 or not feature.ordered or "bounds" not in feature.defaults \
+                    or {ctx.index.get(r) for r in key[1]} != pair:
+                continue
+            k = self.change_keys_[c]
+            if first[k] >= 0 and nearest[k] >= 0:
+                out[c] = max(net[c], min(float(nearest[k] - first[k]), 0.0))
+        return out
+
     def _net_targets(self, first: np.ndarray) -> np.ndarray:
         """Per row of start values (n, K) and change target, the net change to reach: the
         demonstrations' for an ordered relation, as much of it as the alphabet leaves from the
@@ -980,7 +1004,7 @@ class Planner:
         if start_bad:
             return Plan((), ctx.start[None], False, "start", 0, ctx.start_yaw[None], tuple(dict.fromkeys(start_bad)))
         frontier = self._root(ctx)
-        ctx.net = self._net_targets(frontier.first)[0]
+        ctx.net = self._within_reach(ctx, frontier.first[0], self._net_targets(frontier.first)[0])
         if np.any(ctx.net == 0):
             # the relation the demonstrations changed cannot change that way from here
             return Plan((), ctx.start[None], False, "start", 0, ctx.start_yaw[None], ())
