@@ -261,12 +261,14 @@ _START_END: Mapping[tuple[str, str], tuple[str, str, str]] = {
     ("cardir", "!="): ("x", "does", "end up on a different side of {y} than it started"),
     ("qtc_c1", "="): ("x", "is", "doing the same at the end as at the start: moving toward {y} at both, "
                       "keeping its distance at both, or moving away from it at both"),
-    ("qtc_c1", "!="): ("x", "is", "doing something different at the end than at the start, among moving "
-                       "toward {y}, keeping its distance and moving away from it"),
+    ("qtc_c1", "!="): ("x", "does", "change between the start and the end in whether it moves toward {y}, "
+                       "keeps its distance or moves away from it (for example toward it at first, away from it at "
+                       "the end)"),
     ("qtc_c2", "="): ("y", "is", "doing the same at the end as at the start: moving toward {x} at both, "
                       "keeping its distance at both, or moving away from it at both"),
-    ("qtc_c2", "!="): ("y", "is", "doing something different at the end than at the start, among moving "
-                       "toward {x}, keeping its distance and moving away from it"),
+    ("qtc_c2", "!="): ("y", "does", "change between the start and the end in whether it moves toward {x}, "
+                       "keeps its distance or moves away from it (for example toward it at first, away from it at "
+                       "the end)"),
     ("qtc_c3", "="): ("x", "does", "go round {y} the same way at the end as at the start (or neither way at both)"),
     ("qtc_c3", "!="): ("x", "does", "go round {y} a different way at the end than at the start"),
     ("qtc_c4", "="): ("y", "does", "go round {x} the same way at the end as at the start (or neither way at both)"),

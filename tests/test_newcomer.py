@@ -101,6 +101,43 @@ def test_what_do_you_mean_says_the_question_another_way(make_session):
         assert not INTERNAL.search(texts[0]) and texts[-1] == question and s.state is State.VERIFYING
 
 
+def test_another_demonstration_while_asking_keeps_the_answers_so_far(make_session, store):
+    """'here is another one' while a grouped question is open: the questions wait, a second
+    demonstration is taken, what was answered stays answered, and it survives a restore."""
+    import json
+
+    from agent.core import synthetic
+    from agent.core.concepts import Pattern
+
+    s = make_session()
+    s.handle_text("move the red block around the green block")
+    first = s.handle_demo(synthetic.around(clockwise=True, wobble=0.25)).acts[-1].question
+    assert first["kind"] == "group"
+    say(s, "no", "the third")  # one part wrong, the others confirmed
+    told = [Pattern.from_json(p) for k, p in enumerate(first["patterns"])]
+    assert s.state is State.VERIFYING
+    (text,) = say(s, "here is another one")
+    assert text == "Go ahead: show me around once more. I will keep what you have told me so far."
+    assert s.state is State.AWAIT_DEMO and s.lesson is None
+    b = make_session()  # the wait for the demonstration is kept across a restart
+    b.restore(json.loads(json.dumps(s.snapshot())))
+    for t in (s, b):
+        t.handle_demo(synthetic.around(clockwise=True, wobble=0.1, radius=0.14, start_angle=0.5))
+        assert t.lesson is None or len(t.lesson.demos) == 2
+        asked = []
+        while t.state is State.VERIFYING:
+            asked += [m.pattern for m in t.group] or [t.current.pattern]
+            c = make_session()  # and so are the answers before and after it
+            c.restore(json.loads(json.dumps(t.snapshot())))
+            assert c.prompt().question == t.prompt().question
+            t.handle_text("none of them" if t.which else "yes")
+        assert not set(asked) & set(told), "a part already answered is asked again"
+        concept = store.get("around")
+        assert len(concept.demos) == 2 and set(told) - {told[2]} <= set(concept.confirmed)
+        assert told[2] not in concept.confirmed
+        assert [a["answer"] for a in concept.provenance["answers"] if a.get("earlier")] == ["no"]
+
+
 def test_the_scene_in_words(make_session):
     s = make_session()
     (text,) = say(s, "what blocks are there?")
@@ -265,6 +302,43 @@ def test_a_typed_lesson_ends_with_a_concept_performed_and_checked_in_a_new_scene
     said = " ".join(reply.texts)
     assert not INTERNAL.search(said), said
     assert result.ok and independent, f"{name}: {asked} questions; {said}"
+
+
+def test_a_grouped_question_never_says_two_things_that_contradict_each_other(make_session, teachers):
+    """'stays on the same side of the green block the whole time' (held on 90% of the issue's
+    typed toward) and 'ends up on a different side' cannot both be true: never in one question,
+    and after a yes to one the other is not asked."""
+    from agent.core.concepts import Pattern
+    from agent.core.scoring import exclusive
+
+    s = make_session()
+    reply = None
+    for line in TRANSCRIPTS["toward, the issue"]:
+        reply = s.handle_text(line)
+    teacher = teachers("SlideToward")
+    said_yes: list[Pattern] = []
+    while s.state is State.VERIFYING:
+        q = reply.acts[-1].question
+        parts = [Pattern.from_json(p) for p in q.get("patterns") or [q]]
+        assert not any(exclusive(a, b) for k, a in enumerate(parts) for b in parts[k + 1:]), q["parts"]
+        if q["kind"] != "which":
+            assert not any(exclusive(a, b) for a in parts for b in said_yes), q
+        answer = teacher.reply(q)
+        if answer == "Yes.":
+            said_yes += parts
+        reply = s.handle_text(answer)
+
+
+def test_the_start_and_end_question_about_coming_and_going_reads_plainly():
+    from agent.core.concepts import Pattern
+    from nlg.questions import names_for, question
+
+    p = Pattern("start_end", "qtc_c1", TL, "!=")
+    text = question(p, names_for({"theme": "red", "landmark": "green"}))
+    assert text == ("Does the red block change between the start and the end in whether it moves toward the green "
+                    "block, keeps its distance or moves away from it (for example toward it at first, away from it "
+                    "at the end)?")
+    assert "among" not in text and "something different" not in text
 
 
 QUESTIONS_SHORT = {

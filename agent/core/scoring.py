@@ -72,6 +72,15 @@ def implies(p1: Pattern, p2: Pattern) -> bool:
     return corpus_implies(p1, p2, learn_params())
 
 
+def exclusive(p1: Pattern, p2: Pattern) -> bool:
+    """Whether p1 and p2 of one feature and binding hold together on no sequence ("stays on the
+    same side the whole time" and "ends up on a different side"): a person cannot say yes to both,
+    though each held on a demonstration with noise."""
+    if p1.feature != p2.feature or tuple(p1.roles) != tuple(p2.roles):
+        return False
+    return not bool(np.any(truth_table(p1) & truth_table(p2)))
+
+
 def equivalent(p1: Pattern, p2: Pattern) -> bool:
     return implies(p1, p2) and implies(p2, p1)
 
@@ -144,8 +153,9 @@ GROUP_MAX = 4
 class QuestionQueue:
     """The patterns still to ask about, and what the teacher has said so far.
 
-    After yes to p, everything p implies is dropped (now trivially true); after no to
-    p, everything that implies p is dropped (now known false); "don't know" drops p.
+    After yes to p, everything p implies is dropped (now trivially true) and everything that
+    cannot hold with p (now known false); after no to p, everything that implies p is dropped
+    (now known false); "don't know" drops p.
 
     With `signatures` (agent.core.contrast), a pattern is asked only when its answer changes
     what the agent does: it held on the demonstrations (`shown`) and fails on some contrast
@@ -250,8 +260,8 @@ class QuestionQueue:
     def group(self, max_parts: int = GROUP_MAX) -> list[Mined]:
         """Patterns to confirm with one question ("So around means: A, B and C. Is that
         right?"): the next question and the following ones that each decide something on their
-        own, none implying another, all judged at a glance or all needing a close look, in the
-        paper's order. Fewer than two: [] (ask one at a time)."""
+        own, none implying another and none contradicting another, all judged at a glance or all
+        needing a close look, in the paper's order. Fewer than two: [] (ask one at a time)."""
         if self.followup:
             return []
         parts: list[Mined] = []
@@ -260,7 +270,8 @@ class QuestionQueue:
                 break
             if parts and F.FEATURES[m.pattern.feature].glance != F.FEATURES[parts[0].pattern.feature].glance:
                 break  # what needs a close look is not judged in one breath with what does not
-            if any(implies(o.pattern, m.pattern) or implies(m.pattern, o.pattern) for o in parts):
+            if any(implies(o.pattern, m.pattern) or implies(m.pattern, o.pattern) or exclusive(o.pattern, m.pattern)
+                   for o in parts):
                 continue
             parts.append(m)
         return sorted(parts, key=_rank) if len(parts) >= 2 else []
@@ -304,6 +315,7 @@ class QuestionQueue:
                 self.ruled_out |= self.signatures[pattern]
             dropped = [m for m in self.open if implies(pattern, m.pattern)]
             self.implied.extend(dropped)
+            dropped += [m for m in self.open if exclusive(pattern, m.pattern)]  # now known false
         else:
             self.rejected.append(item)
             dropped = [m for m in self.open if implies(m.pattern, pattern)]
