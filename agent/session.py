@@ -33,7 +33,8 @@ from agent.dialogue import Act, Event, Expects, InvalidTransition, State, next_s
 from agent.typed import Slide, Square, Typist, TypedMoveError, beside
 from nlg import replies
 from nlg.explain import Seen, motion_words, scene_words, summary, where
-from nlg.questions import gloss, group_question, names_for, noun_phrase, question, statement, which_part
+from nlg.questions import (gloss, group_question, names_for, noun_phrase, question, statement, summary_order,
+                           which_part)
 from nlu import lexicon as lx
 from nlu.answers import Answer
 from nlu.parse import Command, Move, Request, Unknown
@@ -879,7 +880,7 @@ class Session:
 
     def _next_question(self, out: _Out, event: Event, first: bool = False) -> None:
         queue = self.lesson.queue
-        self.group, self.which = queue.group(), False
+        self.group, self.which = self._spoken(queue.group()), False
         self.current = self.group[0] if self.group else queue.peek()
         if self.current is None:
             self._learn(out, Event.QUEUE_EMPTY)
@@ -887,6 +888,14 @@ class Session:
         if not first:
             self._go(out, event)
         self._ask(out)
+
+    def _spoken(self, group: list[Mined]) -> list[Mined]:
+        """A grouped question's parts in the order its sentence says them (nlg.questions.summary_order),
+        so that "Which part is wrong?" and the person's "the third" number them as they were heard."""
+        if not group:
+            return group
+        order = summary_order([m.pattern for m in group], names_for(self.pending.binding))
+        return [group[k] for k in order]
 
     def _answer_group(self, out: _Out, verdict: bool | None, wrong: set[int] | None) -> None:
         patterns = [m.pattern for m in self.group]
@@ -1101,7 +1110,7 @@ class Session:
                     queue.answer_group(parts, verdicts.get(a["answer"]), wrong=wrong or None)
                 elif a["pattern"] in by_key:
                     queue.answer(by_key[a["pattern"]], verdicts.get(a["answer"]))
-            self.group = queue.group()
+            self.group = self._spoken(queue.group())
             self.current = self.group[0] if self.group else queue.peek()
             self.which = bool(doc.get("which")) and bool(self.group)
             rebuilt = (None if self.current is None else self.current.pattern.key, [m.pattern.key for m in self.group])

@@ -369,25 +369,44 @@ def statement(p: Pattern, names: Mapping[str, str], negative: bool = False) -> s
 
 # -- several patterns at once --------------------------------------------------
 
+def summary_order(patterns: list[Pattern], names: Mapping[str, str]) -> list[int]:
+    """The order `summary` says the patterns in (indices into `patterns`): the patterns of one
+    subject together, in their order, a part that lists alternatives of its own last among its
+    subject's. "Which part is wrong?" numbers the parts in this order, so that "the third" is the
+    third part the person heard."""
+    groups: list[tuple[str, list[int]]] = []
+    for k, p in enumerate(patterns):
+        subject = clause(p, names).subject
+        if groups and groups[-1][0] == subject:
+            groups[-1][1].append(k)
+        else:
+            groups.append((subject, [k]))
+    return [k for _, ks in groups for k in sorted(ks, key=lambda k: _lists(_predicate(patterns[k], names)))]
+
+
+def _predicate(p: Pattern, names: Mapping[str, str]) -> str:
+    """A pattern's statement without its subject ('is always moving')."""
+    subject, text = clause(p, names).subject, statement(p, names)
+    return text[len(subject) + 1:] if text.startswith(subject + " ") else text
+
+
 def summary(patterns: list[Pattern], names: Mapping[str, str]) -> str:
     """The patterns as one sentence, each subject named once: 'the green block is always
     stationary, and the red block is always moving and is always about the same distance
     from the green block'. A part that lists alternatives of its own ('keeps doing one thing
     the whole time: moving toward it, keeping its distance, or moving away') comes last among
     its subject's, so that its commas end the list instead of running into the next part; a
-    subject after such a list follows a semicolon."""
+    subject after such a list follows a semicolon (summary_order: the order of the parts)."""
     groups: list[tuple[str, list[str]]] = []
-    for p in patterns:
-        subject = clause(p, names).subject
-        text = statement(p, names)
-        rest = text[len(subject) + 1:] if text.startswith(subject + " ") else text
+    for k in summary_order(patterns, names):
+        subject = clause(patterns[k], names).subject
+        rest = _predicate(patterns[k], names)
         if groups and groups[-1][0] == subject:
             groups[-1][1].append(rest)
         else:
             groups.append((subject, [rest]))
     out = ""
     for k, (subject, preds) in enumerate(groups):
-        preds = sorted(preds, key=_lists)  # stable: the plain parts first, in their order
         if k:
             out += "; and " if _lists(groups[k - 1][1]) else ", and "
         out += f"{subject} {_join(preds, 'and')}"

@@ -92,9 +92,25 @@ class Capture:
         return bool(self._frames) and (len(self._frames) >= self.max_frames
                                        or self._frames[-1].t - self._frames[0].t >= self.max_seconds)
 
+    def left_out(self) -> str:
+        """What was left out, in plain words for a person (' (I left out 2 repeated frames)'), or ''."""
+        counts = ((self.n_duplicate, "repeated"), (self.n_out_of_order, "out of order"),
+                  (self.n_over_cap, "beyond the recording limit"))
+        parts = [f"{n} {what}" for n, what in counts if n]
+        total = sum(n for n, _ in counts)
+        return f" (I left out {_join_and(parts)} frame{'s' if total > 1 else ''})" if parts else ""
+
     def summary(self) -> str:
         return (f"{len(self._frames)} frames kept, {self.n_duplicate} duplicate, "
                 f"{self.n_out_of_order} out of order, {self.n_over_cap} past the cap")
+
+
+def _frames_words(n: int) -> str:
+    return "no usable frames" if n == 0 else f"{n} usable frame{'s' if n != 1 else ''}"
+
+
+def _join_and(parts: list[str]) -> str:
+    return parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
 
 
 def fill_unobserved(t: np.ndarray, observed: np.ndarray, pos: np.ndarray, yaw: np.ndarray,
@@ -140,8 +156,8 @@ def frames_to_demonstration(frames: Sequence[ScenePoses], binding: Mapping[str, 
     cap.extend(frames)
     kept = cap.frames
     if len(kept) < MIN_FRAMES:
-        raise DemoError(f"the demonstration is too short: {len(kept)} usable frame(s), at least {MIN_FRAMES} needed"
-                        f" ({cap.summary()})")
+        raise DemoError(f"the demonstration is too short: {_frames_words(len(kept))}, and I need at least {MIN_FRAMES}"
+                        f"{cap.left_out()}")
     if not binding:
         raise DemoError("the demonstration has no binding: say which object plays which role (theme, landmark)")
     per_frame = [{o.id: o for o in f.objects} for f in kept]

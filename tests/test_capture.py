@@ -149,3 +149,15 @@ def test_capture_whole_demo_from_the_demo_key(zenoh_pair):
     publish_demo(server, keys, "s1", frames, BINDING)
     thread.join(15)
     assert out["demo"].n_frames == 4500 and out["demo"].source == "demo/s1"
+
+
+def test_capture_too_short_is_said_in_plain_words():
+    """The reason reaches the person in the agent's reply: counts in words, no bookkeeping terms."""
+    with pytest.raises(DemoError) as err:
+        frames_to_demonstration([], BINDING)
+    assert str(err.value) == "the demonstration is too short: no usable frames, and I need at least 3"
+    repeated = _slide(2) + _slide(2)[-1:]  # the last frame twice: one repeat left out
+    with pytest.raises(DemoError) as err:
+        frames_to_demonstration(repeated, BINDING)
+    assert str(err.value).endswith("2 usable frames, and I need at least 3 (I left out 1 repeated frame)")
+    assert "cap" not in str(err.value)

@@ -51,12 +51,16 @@ def test_chat_installed_script_with_demo_file(tmp_path):
     demo = tmp_path / "around.json"
     demo.write_text(json.dumps(synthetic.around(clockwise=True, wobble=0.25).to_json()))
     script = tmp_path / "script.txt"
-    script.write_text(f"Can you move the red block around the green block?\n/demo {demo}\n/demo missing.json\ncancel\n")
+    script.write_text(f"Can you move the red block around the green block?\n/demo {demo}\n/demo missing.json\n"
+                      "/frobnicate\ncancel\n")
     out = subprocess.run([SHOWME, "chat", "--store", str(tmp_path / "c.db"),
                           "--script", str(script)], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr[-2000:]
     assert agent_lines(out.stdout) == ["Can you show me what around means?", paper_group(), "OK, never mind."]
-    assert "chat: missing.json: missing.json: no such file" in out.stdout
+    assert "chat: missing.json: no such file" in out.stdout  # the file named once
+    # a line starting with '/' the chat has no command for is not said to the agent as words
+    assert "chat: there is no command /frobnicate; the commands are /demo, /record, /stop, /help, /quit, /exit" \
+        in out.stdout
 
 
 def test_chat_remote_says_when_no_agent_listens(tmp_path):

@@ -287,3 +287,29 @@ def test_session_many_sessions_are_isolated(make_session, store):
     answer_all(a)
     # one store shared: b sees what a taught
     assert b.handle_text("What do you know?").texts == ["I know around."]
+
+
+
+def test_session_which_part_numbers_the_parts_as_the_grouped_question_said_them(make_session):
+    """A part that lists alternatives ("keeps doing one thing the whole time: moving toward ...,
+    or moving away ...") is said last among its subject's; "Which part is wrong?" numbers the
+    parts in that same order, so "the third" is the third part the person heard (a clean
+    synthetic circle asks such a group first)."""
+    from agent.core.patterns import Pattern
+
+    s = make_session()
+    s.handle_text("move the red block around the green block")
+    group = s.handle_demo(synthetic.around(clockwise=True))
+    q = group.acts[-1].question
+    assert q["kind"] == "group"
+    heard = group.texts[-1]
+    assert any(":" in part for part in q["parts"][:-1]) is False  # the listing part is the last one said
+    which = s.handle_text("no")
+    parts = which.acts[-1].question["parts"]
+    assert parts == q["parts"]
+    places = [heard.index(part.split(" ", 3)[-1]) for part in parts]  # each part's predicate in the sentence
+    assert places == sorted(places), (heard, parts)
+    for k, part in enumerate(parts, start=1):
+        assert f"{k}: {part}" in which.texts[-1]
+    s.handle_text("the third")
+    assert s.answers[-1]["wrong"] == [Pattern.from_json(q["patterns"][2]).key]

@@ -135,6 +135,10 @@ def open_picture(path: Path, out: IO[str]) -> bool:
     return True
 
 
+CHAT_COMMANDS = ("/demo", "/record", "/stop", "/help", "/quit", "/exit")
+"""What the chat itself reads from a line starting with '/' (/help goes to the agent, which explains)."""
+
+
 def converse(client: Conversation, lines: Iterable[str], out: IO[str], *, echo: bool = True,
              player: Any = None, pictures: Pictures | None = None) -> int:
     """Feed `lines` to the agent, printing its turns (and speaking them with `player`, an
@@ -152,6 +156,10 @@ def converse(client: Conversation, lines: Iterable[str], out: IO[str], *, echo: 
                 print(f"you: {line}", file=out, flush=True)
             if line in ("/quit", "/exit"):
                 break
+            if line.startswith("/") and line.split()[0] not in CHAT_COMMANDS:
+                print(f"chat: there is no command {line.split()[0]}; the commands are {', '.join(CHAT_COMMANDS)} "
+                      "(/demo FILE); anything else is said to the agent", file=out, flush=True)
+                continue
             if line.startswith("/demo"):
                 turns = _demo_file(client, line[len("/demo"):].strip(), out, pictures)
             elif line == "/record":
@@ -196,7 +204,8 @@ def _demo_file(client: Conversation, spec: str, out: IO[str], pictures: Pictures
     try:
         demos = load_demos(spec)
     except (DemoError, OSError, ValueError) as err:
-        print(f"chat: {spec}: {err}", file=out, flush=True)
+        why = str(err)
+        print(f"chat: {why}" if spec in why else f"chat: {spec}: {why}", file=out, flush=True)
         return []
     if pictures is not None:
         pictures.sent(demos[0])
@@ -314,6 +323,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         lines = _stdin_lines()
         echo = not sys.stdin.isatty()
+        if not echo and not getattr(args, "debug", False):
+            quiet_logs()  # at a terminal the person reads the conversation, not the service's log
     player = contextlib.nullcontext(None)
     if not args.voice:
         if args.output_device or args.wav_dir:
@@ -346,6 +357,15 @@ def run(args: argparse.Namespace) -> int:
                         intro=args.sim or sys.stdin.isatty())
         except NoAgentError as err:
             raise UsageError(err.error.message) from None
+
+
+def quiet_logs() -> None:
+    """Keep the embedded service's log lines out of a conversation at a terminal: its warnings name
+    the error codes a program gets (`error/agent/<sid>: too_long: ...`) while the person already reads
+    the same thing in plain words from the agent; errors still show, and --debug shows everything."""
+    import logging
+
+    logging.getLogger().setLevel(logging.ERROR)
 
 
 def _stdin_lines() -> Iterable[str]:
