@@ -246,7 +246,12 @@ COMMANDS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("again", ("show it again", "show me again", "show me that again", "show that again", "do it again",
                "do that again", "again", "one more time", "repeat", "repeat that", "repeat it",
                "show me one more time", "can you show it again", "could you show it again",
-               "can you do it again", "please show it again")),
+               "can you do it again", "please show it again",
+               # what a newcomer says after the first performance (trial): the same again, elsewhere
+               "do it in a new scene", "do it again in a new scene", "now do it in a new scene",
+               "do it in another scene", "do it in a different scene", "try it in a new scene", "try it again",
+               "try again", "do it somewhere else", "show me in a new scene", "can you do it in a new scene",
+               "do it again somewhere else", "do it with the blocks somewhere else")),
     ("enough", ("that is enough questions", "enough questions", "enough", "that is enough",
                 "no more questions", "stop asking", "stop asking questions", "that will do",
                 "that is enough for now", "ok that is enough", "enough already", "you can stop asking")),

@@ -243,7 +243,8 @@ class Hub:
             notes.append("The simulator is not running: the table cannot be shown, and blocks cannot be dragged. "
                          "Start it with `showme sim`, or `showme run` without --no-sim.")
         if alive["agent"] and not alive["asr"]:
-            notes.append("Speech recognition is off, so the talk button is disabled: start the agent with --voice.")
+            notes.append("Speech recognition is off, so the talk button is disabled: start `showme web` without "
+                         "--no-voice, or `showme run` with --voice.")
         login = {}
         if self.user:  # the secure profile's login
             teacher = bool(getattr(self.bus, "may_teach", True))
