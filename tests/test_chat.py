@@ -52,7 +52,7 @@ def test_chat_installed_script_with_demo_file(tmp_path):
     demo.write_text(json.dumps(synthetic.around(clockwise=True, wobble=0.25).to_json()))
     script = tmp_path / "script.txt"
     script.write_text(f"Can you move the red block around the green block?\n/demo {demo}\n/demo missing.json\n"
-                      "/frobnicate\ncancel\n")
+                      "/frobnicate\n/record\n/stop\ncancel\n")
     out = subprocess.run([SHOWME, "chat", "--store", str(tmp_path / "c.db"),
                           "--script", str(script)], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr[-2000:]
@@ -61,6 +61,8 @@ def test_chat_installed_script_with_demo_file(tmp_path):
     # a line starting with '/' the chat has no command for is not said to the agent as words
     assert "chat: there is no command /frobnicate; the commands are /demo, /record, /stop, /help, /quit, /exit" \
         in out.stdout
+    # /record ... /stop with nothing publishing poses (no simulator here) says so and what to do instead
+    assert "chat: nothing arrived on scene/poses between /record and /stop: no simulator or tracker" in out.stdout
 
 
 def test_chat_remote_says_when_no_agent_listens(tmp_path):

@@ -222,6 +222,11 @@ def _recording(client: Conversation, recorder: Any, out: IO[str], pictures: Pict
         print("chat: not recording: /record first", file=out, flush=True)
         return []
     frames = list(recorder.stop_frames().frames)
+    if not frames:
+        print("chat: nothing arrived on scene/poses between /record and /stop: no simulator or tracker is "
+              "publishing here. Start `showme sim --gui` and connect the chat to it (docs/dialogue.md), or show "
+              "me with typed moves or /demo FILE", file=out, flush=True)
+        return []
     try:
         demo = frames_to_demonstration(frames, recorded_binding(frames), source="scene/poses recording")
     except DemoError as err:
