@@ -160,8 +160,9 @@ def _draw_table_view(ax, track: _Track, title: str | None) -> None:
         else:
             label = obj if path.shape[0] == 1 else f"{obj} (static)"  # one frame: a scene as it stands
         _square(ax, end[0], end[1], track.yaw[-1, j], size, facecolor=rgb, edgecolor=edge, lw=1.5, zorder=4)
-        ax.text(end[0], end[1] + 0.75 * size, obj, ha="center", va="bottom", fontsize=8, zorder=7,
-                    path_effects=[path_effects.withStroke(linewidth=2.5, foreground="white")])
+        (lx, ly), ha, va = _label_place(end, size, [pos[-1, k, :] for k in range(pos.shape[1]) if k != j])
+        ax.text(lx, ly, obj, ha=ha, va=va, fontsize=8, zorder=7,
+                path_effects=[path_effects.withStroke(linewidth=2.5, foreground="white")])
         handles.append(Line2D([], [], color=rgb, lw=2.5 if moved else 6, marker=None if moved else "s",
                               markersize=8, markeredgecolor=edge, ls="-" if moved else "none", label=label))
     if pos.shape[0] > 1:  # a scene as it stands has no start and end
@@ -181,6 +182,25 @@ def _draw_table_view(ax, track: _Track, title: str | None) -> None:
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
     if title:
         ax.set_title(title)
+
+
+def _label_place(at: np.ndarray, size: float, others: list[np.ndarray]) -> tuple[tuple[float, float], str, str]:
+    """Where a block's name goes: above it, unless another block is there (a block right next to it
+    on its north side had the name written across it); then below, right or left, wherever the
+    nearest other block is farthest. Returns the anchor and its alignment."""
+    sides = (((0.0, 0.75), "center", "bottom"), ((0.0, -0.75), "center", "top"),
+             ((0.75, 0.0), "left", "center"), ((-0.75, 0.0), "right", "center"))
+
+    def clearance(offset: tuple[float, float]) -> float:
+        centre = np.asarray(at[:2], dtype=float) + 1.6 * size * np.asarray(offset)  # the middle of the text
+        return min((float(np.linalg.norm(centre - np.asarray(o[:2], dtype=float))) for o in others
+                    if np.all(np.isfinite(o))), default=np.inf)
+
+    best = next((side for side in sides if clearance(side[0]) > 1.2 * size), None)
+    if best is None:
+        best = max(sides, key=lambda side: clearance(side[0]))
+    (dx, dy), ha, va = best
+    return (float(at[0] + dx * size), float(at[1] + dy * size)), ha, va
 
 
 def _arrows(ax, path: np.ndarray, rgb, edge: str) -> None:

@@ -135,3 +135,19 @@ def test_render_installed_script_keeps_stdout_for_data(tmp_path):
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2
     assert bad.stderr.strip() == f"showme render: {tmp_path / 'missing.csv'}: no such file"
+
+
+def test_render_a_name_is_not_written_across_the_block_next_to_it(tmp_path):
+    """Red right next to blue, on its south side (a typed 'next to' move): red's name goes below
+    red, not above it across blue; a block with room above keeps its name there."""
+    from sim.render import _label_place
+
+    size = 0.05
+    red, blue, green = np.array([0.3, 0.145]), np.array([0.3, 0.2]), np.array([0.0, 0.0])
+    (x, y), ha, va = _label_place(red, size, [blue, green])
+    assert va == "top" and y < red[1] - size / 2  # below red
+    (x, y), ha, va = _label_place(blue, size, [red, green])
+    assert va == "bottom" and y > blue[1] + size / 2  # above blue: nothing there
+    demo = Demonstration(t=np.array([0.0]), pos=np.array([[red, blue, green]]), objects=("red", "blue", "green"),
+                         binding={})
+    assert render_png(tmp_path / "scene.png", demo).stat().st_size > 0

@@ -230,7 +230,10 @@ def _recording(client: Conversation, recorder: Any, out: IO[str], pictures: Pict
     try:
         demo = frames_to_demonstration(frames, recorded_binding(frames), source="scene/poses recording")
     except DemoError as err:
-        print(f"chat: the recording cannot be used ({len(frames)} frames): {err}", file=out, flush=True)
+        hint = (": did a block move? Drag one in the `showme sim --gui` window between /record and /stop"
+                if "too short" in str(err) else "")
+        print(f"chat: the recording cannot be used ({len(frames)} frame{'s' if len(frames) != 1 else ''}): "
+              f"{err}{hint}", file=out, flush=True)
         return []
     print(f"chat: recorded {demo.n_frames} frames over {demo.t[-1]:.1f} s", file=out, flush=True)
     if pictures is not None:
