@@ -615,9 +615,13 @@ class _Reader:
         return self.doc[i].lower_ if i < len(self.doc) else ""
 
     def skip(self, i: int) -> int:
-        """Past fillers and punctuation."""
+        """Past fillers and punctuation; not past a filler that begins a longer phrase ("next" of
+        "next to the green block": a place, not a sequence word)."""
         while i < len(self.doc):
             filler = self.item(i, "FILLER")
+            longest = self.chart.get(i, [None])[0]
+            if filler is not None and longest is not None and longest.label != "FILLER" and longest.end > filler.end:
+                break
             if filler is not None:
                 i = filler.end
             elif self.doc[i].is_punct:

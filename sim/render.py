@@ -140,6 +140,7 @@ def _draw_table_view(ax, track: _Track, title: str | None) -> None:
     # The bottom margin holds the scale bar, clear of the table and the blocks.
     ylim = (float(lo[1] - 2.6 * pad), float(hi[1] + pad))
     handles = []
+    placed: list[tuple] = []  # the boxes of the names written so far
     for j, obj in enumerate(track.objects):
         rgb = _rgb(track.colours[j])
         edge = _outline_for(rgb)
@@ -160,7 +161,7 @@ def _draw_table_view(ax, track: _Track, title: str | None) -> None:
         else:
             label = obj if path.shape[0] == 1 else f"{obj} (static)"  # one frame: a scene as it stands
         _square(ax, end[0], end[1], track.yaw[-1, j], size, facecolor=rgb, edgecolor=edge, lw=1.5, zorder=4)
-        (lx, ly), ha, va = _label_place(end, size, [pos[-1, k, :] for k in range(pos.shape[1]) if k != j])
+        (lx, ly), ha, va = _label_place(end, size, [pos[-1, k, :] for k in range(pos.shape[1]) if k != j], placed)
         ax.text(lx, ly, obj, ha=ha, va=va, fontsize=8, zorder=7,
                 path_effects=[path_effects.withStroke(linewidth=2.5, foreground="white")])
         handles.append(Line2D([], [], color=rgb, lw=2.5 if moved else 6, marker=None if moved else "s",
@@ -184,23 +185,30 @@ def _draw_table_view(ax, track: _Track, title: str | None) -> None:
         ax.set_title(title)
 
 
-def _label_place(at: np.ndarray, size: float, others: list[np.ndarray]) -> tuple[tuple[float, float], str, str]:
-    """Where a block's name goes: above it, unless another block is there (a block right next to it
-    on its north side had the name written across it); then below, right or left, wherever the
-    nearest other block is farthest. Returns the anchor and its alignment."""
-    sides = (((0.0, 0.75), "center", "bottom"), ((0.0, -0.75), "center", "top"),
-             ((0.75, 0.0), "left", "center"), ((-0.75, 0.0), "right", "center"))
+def _label_place(at: np.ndarray, size: float, others: list[np.ndarray], placed: list[tuple] | None = None
+                 ) -> tuple[tuple[float, float], str, str]:
+    """Where a block's name goes: above it, unless that covers another block (a block right next to
+    it on its north side had the name written across it) or another name (two blocks side by side
+    read 'greenblue'); then below, right or left, the first side that is free, else the side that
+    covers least. Returns the anchor and its alignment; the name's box is added to `placed`."""
+    w, h, gap = 1.6 * size, 0.55 * size, 0.75 * size  # a short name at the pictures' scale
+    x, y = float(at[0]), float(at[1])
+    sides = (((x, y + gap), "center", "bottom", (x - w / 2, y + gap, x + w / 2, y + gap + h)),
+             ((x, y - gap), "center", "top", (x - w / 2, y - gap - h, x + w / 2, y - gap)),
+             ((x + gap, y), "left", "center", (x + gap, y - h / 2, x + gap + w, y + h / 2)),
+             ((x - gap, y), "right", "center", (x - gap - w, y - h / 2, x - gap, y + h / 2)))
+    placed = [] if placed is None else placed
+    half = 0.55 * size
+    blocks = [(float(o[0]) - half, float(o[1]) - half, float(o[0]) + half, float(o[1]) + half)
+              for o in others if np.all(np.isfinite(o[:2]))]
 
-    def clearance(offset: tuple[float, float]) -> float:
-        centre = np.asarray(at[:2], dtype=float) + 1.6 * size * np.asarray(offset)  # the middle of the text
-        return min((float(np.linalg.norm(centre - np.asarray(o[:2], dtype=float))) for o in others
-                    if np.all(np.isfinite(o))), default=np.inf)
+    def covers(box: tuple) -> int:
+        return sum(box[0] < b[2] and b[0] < box[2] and box[1] < b[3] and b[1] < box[3] for b in blocks + placed)
 
-    best = next((side for side in sides if clearance(side[0]) > 1.2 * size), None)
-    if best is None:
-        best = max(sides, key=lambda side: clearance(side[0]))
-    (dx, dy), ha, va = best
-    return (float(at[0] + dx * size), float(at[1] + dy * size)), ha, va
+    best = next((side for side in sides if not covers(side[3])), None) or min(sides, key=lambda side: covers(side[3]))
+    anchor, ha, va, box = best
+    placed.append(box)
+    return anchor, ha, va
 
 
 def _arrows(ax, path: np.ndarray, rgb, edge: str) -> None:

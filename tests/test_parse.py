@@ -166,6 +166,7 @@ MOVES = [
     ("move the red block to the north of the green block", None, "north_of", ("green",), None, None, True),
     ("now to its east", None, "east_of", "it", None, None, False),
     ("put it next to the blue one", "demonstration", "next_to", ("blue",), None, None, True),
+    ("now next to the green block", None, "next_to", ("green",), None, None, False),  # 'next' is not a filler here
     ("move it left", None, None, None, "w", None, True),
     ("move it two blocks to the left", None, None, None, "w", 2, True),
     ("then to the left of it", None, "left_of", "it", None, None, False),

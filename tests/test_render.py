@@ -151,3 +151,14 @@ def test_render_a_name_is_not_written_across_the_block_next_to_it(tmp_path):
     demo = Demonstration(t=np.array([0.0]), pos=np.array([[red, blue, green]]), objects=("red", "blue", "green"),
                          binding={})
     assert render_png(tmp_path / "scene.png", demo).stat().st_size > 0
+
+
+def test_render_names_of_blocks_side_by_side_do_not_run_together():
+    """Green and blue face to face east-west: their names, both above, read 'greenblue'."""
+    from sim.render import _label_place
+
+    size, placed = 0.05, []
+    green, blue = np.array([0.0, 0.0]), np.array([0.055, 0.0])
+    _, _, va_green = _label_place(green, size, [blue], placed)
+    _, _, va_blue = _label_place(blue, size, [green], placed)
+    assert {va_green, va_blue} == {"bottom", "top"}
