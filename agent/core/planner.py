@@ -158,6 +158,10 @@ class _Checks:
         self.punctual: list[tuple[int, str, Any]] = []
         self.dur_patterns: list[Pattern] = []
         self.punct_patterns: list[Pattern] = []
+        self.motion: list[bool] = []
+        """Per punctual pattern, whether it is on a relation of motion (one that needs a previous
+        frame): the learner smooths such a series at its ends too (a value seen at one key frame
+        only is noise)."""
         for p in patterns:
             feature = F.FEATURES[p.feature]
             k = index[_key(p)]
@@ -173,6 +177,7 @@ class _Checks:
             else:
                 self.punctual.append(entry)
                 self.punct_patterns.append(p)
+                self.motion.append(bool(feature.undefined_first))
 
     def update(self, values, first, last, viol, obs):
         """Count observations and violations of the durative patterns for new key-frame values
@@ -190,17 +195,28 @@ class _Checks:
                 obs[:, i] += has
                 viol[:, i] += has & ~ok
 
-    def punctual_fail(self, first, last) -> np.ndarray:
-        """Per row and punctual pattern, whether it does not hold (yet): shape (n, n_punctual)."""
+    def punctual_fail(self, first, last, second=None, before=None) -> np.ndarray:
+        """Per row and punctual pattern, whether it does not hold (yet): shape (n, n_punctual).
+        With `second` and `before` (the values at the second and the next-to-last key frame), a
+        pattern on motion must hold whichever of the first two values the learner reads as the
+        first, and whichever of the last two as the last (it smooths away a value that lasts
+        one key frame, and where the samples fall decides whether one does)."""
         out = np.zeros((first.shape[0], len(self.punctual)), dtype=bool)
         for i, (k, kind, x) in enumerate(self.punctual):
-            f, l_ = first[:, k], last[:, k]
-            if kind == "initial":
-                out[:, i] = ~((f >= 0) & x[np.clip(f, 0, None)])
-            elif kind == "final":
-                out[:, i] = ~((l_ >= 0) & x[np.clip(l_, 0, None)])
-            else:
-                out[:, i] = ~((f >= 0) & (l_ >= 0) & _op(x, f, l_))
+            fs, ls = [first[:, k]], [last[:, k]]
+            if second is not None and self.motion[i]:
+                fs.append(np.where(second[:, k] == NONE, first[:, k], second[:, k]))
+                ls.append(np.where(before[:, k] == NONE, last[:, k], before[:, k]))
+            holds = np.ones(first.shape[0], dtype=bool)
+            for f in fs:
+                for l_ in ls:
+                    if kind == "initial":
+                        holds &= (f >= 0) & x[np.clip(f, 0, None)]
+                    elif kind == "final":
+                        holds &= (l_ >= 0) & x[np.clip(l_, 0, None)]
+                    else:
+                        holds &= (f >= 0) & (l_ >= 0) & _op(x, f, l_)
+            out[:, i] = ~holds
         return out
 
 
@@ -267,6 +283,8 @@ class _Beam:
     prev_yaw: np.ndarray   # (n,)
     first: np.ndarray      # (n, K) first defined value per key, NONE if none yet
     last: np.ndarray       # (n, K)
+    second: np.ndarray     # (n, K) the second defined value per key
+    before: np.ndarray     # (n, K) the defined value before the last
     hviol: np.ndarray      # (n, Dh)
     hobs: np.ndarray
     sviol: np.ndarray      # (n, Ds)
@@ -372,6 +390,7 @@ class Planner:
         self.turns_ = (0.3, -0.3) if self._turn_sensitive() else ()
         self.names_ = sorted({k[0] for k in self.keys_})
         self.fparams_ = {n: self.params_.get(n, {}) for n in self.names_}
+        self.breaks_: dict = {}
 
     # -- what the demonstrations showed -----------------------------------------------------------
 
@@ -581,14 +600,20 @@ class Planner:
         by_key: dict = {}
         for p in patterns:
             by_key.setdefault(_key(p), []).append(p)
+        groups = [(self.kindex_[key], tuple(ps)) for key, ps in by_key.items()]
+        # what a start value breaks depends on the value and the patterns only: each is worked out once
+        cache = self.breaks_
         out = []
         for row in values:
             bad: list[Pattern] = []
-            for key, ps in by_key.items():
-                v = int(row[self.kindex_[key]])
+            for k, ps in groups:
+                v = int(row[k])
                 if v < 0:
                     continue
-                bad.extend(start_breaks(F.FEATURES[key[0]], v, ps))
+                found = cache.get((ps, v))
+                if found is None:
+                    found = cache[(ps, v)] = tuple(start_breaks(F.FEATURES[ps[0].feature], v, ps))
+                bad.extend(found)
             out.append(bad)
         return out
 
@@ -709,7 +734,7 @@ class Planner:
                 vals[:, k] = F.UNDEFINED
         first = np.full((1, K), NONE, dtype=np.int16)
         last = first.copy()
-        beam = _Beam(p.copy(), y.copy(), p.copy(), y.copy(), first, last,
+        beam = _Beam(p.copy(), y.copy(), p.copy(), y.copy(), first, last, first.copy(), first.copy(),
                      np.zeros((1, Dh), int), np.zeros((1, Dh), int), np.zeros((1, Ds), int), np.zeros((1, Ds), int),
                      np.zeros((1, C), int), np.full((1, C), NONE, np.int16), np.full((1, C), NONE, np.int16),
                      np.zeros((1, C), int), np.zeros(1), np.full(1, np.nan), np.zeros(1), np.zeros(1, int),
@@ -723,6 +748,8 @@ class Planner:
         self.hardc_.update(vals, b.first, b.last, b.hviol, b.hobs)
         self.softc_.update(vals, b.first, b.last, b.sviol, b.sobs)
         defined = vals >= 0
+        b.second[:] = np.where((b.second == NONE) & (b.first != NONE) & defined, vals, b.second)
+        b.before[:] = np.where(defined, b.last, b.before)
         b.first[:] = np.where((b.first == NONE) & defined, vals, b.first)
         b.last[:] = np.where(defined, vals, b.last)
         for c, k in enumerate(self.change_keys_):
@@ -795,16 +822,19 @@ class Planner:
         progress, guide = self._progress(ctx, b)
         hp = self.hardc_.punctual_fail(b.first, b.last)
         pending = hp.sum(axis=1)
+        # a confirmed pattern on motion that holds only as the samples happen to fall (on a value
+        # at one key frame at the start or the end) departs from it as a preferred one broken does
+        fragile = (self.hardc_.punctual_fail(b.first, b.last, b.second, b.before) & ~hp).sum(axis=1)
         dur_ok = np.all(b.hviol == 0, axis=1)
         valid = dur_ok & (pending == 0)
-        if self.sweep_ > 0.5:
+        if ctx.mover != ctx.near:
             # not much farther round the landmark than the demonstrations went (half round for
-            # a pass, not the whole way)
-            valid &= np.abs(b.turned) <= max(1.25 * self.sweep_, self.sweep_ + 0.4)
+            # a pass, not the whole way; hardly at all for a way straight to or from it)
+            valid &= np.abs(b.turned) <= self._turn_cap()
         # each preferred pattern counts on its own (a mean would let many kept ones hide a broken one);
         # a durative one broken at one key frame is broken as much as a punctual one, and more the
         # more key frames break it (a plan that keeps a turn by going back out broke 'never farther')
-        soft = np.zeros(len(b))
+        soft = 0.5 * fragile
         if self.softc_.durative:
             soft += (0.5 * (b.sviol > 0) + 0.5 * b.sviol / np.maximum(b.sobs, 1)).sum(axis=1)
         if self.softc_.punctual:
@@ -812,7 +842,8 @@ class Planner:
         depth = np.maximum(b.depth, 1)
         d_now = np.linalg.norm(b.pos - ctx.start[ctx.near], axis=1) if ctx.mover != ctx.near else np.full(len(b), ctx.d0)
         off_ratio = np.abs(np.log(np.maximum(d_now, 1e-9) / max(float(ctx.goal_d), 1e-9)))
-        overshoot = np.maximum(0.0, np.abs(b.turned) / self.sweep_ - 1.2) if self.sweep_ > 0.5 else 0.0
+        overshoot = (np.maximum(0.0, np.abs(b.turned) / self.sweep_ - 1.2) if self.sweep_ > 0.5
+                     else np.maximum(0.0, np.abs(b.turned) - self.sweep_ - 0.1) if ctx.mover != ctx.near else 0.0)
         gap = np.where((pending > 0) & (progress >= 1.0), self._final_gap(ctx, b), 0.0)
         n_p = max(len(self.hardc_.punctual), 1)
         end = 0.0
@@ -831,6 +862,13 @@ class Planner:
                      - 0.1 * b.turning / depth - 0.3 * b.unusual / depth - 0.3 * b.rotations / depth
                      - 0.4 * soft)
         return progress, valid, priority, soft
+
+    def _turn_cap(self) -> float:
+        """How far round the landmark (radians) a plan may go: a little farther than the
+        demonstrations went, about a third of a right angle more when they went hardly round at all."""
+        if self.sweep_ > 0.5:
+            return max(1.25 * self.sweep_, self.sweep_ + 0.4)
+        return self.sweep_ + 0.6
 
     def _expand(self, ctx: _Context, b: _Beam, rng: np.random.Generator):
         """All candidate first key frames from each row: (parent row, heading, length, turn, and
@@ -1217,7 +1255,7 @@ class Planner:
         q, qy = ctx.start[other], ctx.start_yaw[other]
         lo = np.zeros(u.shape[0])
         hi = np.full(u.shape[0], 2.0 * ctx.block)
-        for _ in range(30):  # the gap grows with the distance along a ray from the centre
+        for _ in range(20):  # the gap grows with the distance along a ray from the centre (to 1e-6 blocks)
             mid = (lo + hi) / 2
             gap = square_gap(q + mid[:, None] * u, yaw, q, qy, ctx.block)
             lo, hi = np.where(gap < 0, mid, lo), np.where(gap < 0, hi, mid)
@@ -1320,17 +1358,20 @@ class Planner:
         return max(0.0, abs(turned) / self.sweep_ - 1.2)
 
 
-def plan_points(plan: Plan, speed: float, rate: float, angular_speed: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def plan_points(plan: Plan, speed: float, rate: float, angular_speed: float,
+                phase: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The plan as an executor would slide it: times, positions (n, n_objects, 2) and yaws
     (n, n_objects) sampled at `rate` Hz, sliding at `speed` m/s and turning at `angular_speed`
-    rad/s, pausing a sample at the end of each step."""
+    rad/s, pausing a sample at the end of each step. `phase` (in samples, [0, 1)): how far the
+    block lags behind its commanded pose when sampled (a driven block catches up only a
+    little after each command)."""
     frames, yaws = plan.frames, plan.yaws if plan.yaws is not None else np.zeros(plan.frames.shape[:2])
     pos_out, yaw_out = [frames[0]], [yaws[0]]
     for k in range(1, frames.shape[0]):
         a, b = frames[k - 1], frames[k]
         dist = float(np.max(np.linalg.norm(b - a, axis=1)))
         n = max(1, int(math.ceil(dist / speed * rate)))
-        for f in np.arange(1, n + 1) / n:
+        for f in (np.arange(1, n + 1) - phase) / n:
             pos_out.append(a + f * (b - a))
             yaw_out.append(yaws[k - 1])
         dy = float(np.max(np.abs(yaws[k] - yaws[k - 1])))
