@@ -206,9 +206,14 @@ def move_not_readable_path(path: str | None, concept: str | None, names: Mapping
     return move_not_readable(None, names)
 
 
+def _quoted(found: Sequence[str]) -> str:
+    """Unknown words quoted, each once ("blah blah"), a very long one cut short (2000 x's)."""
+    return _join([f'"{w if len(w) <= 24 else w[:20] + "..."}"' for w in dict.fromkeys(found)])
+
+
 def unknown_words_in_move(found: Sequence[str], names: Mapping[str, str]) -> str:
-    found = list(dict.fromkeys(found))  # "blah blah": the word once
-    quoted = _join([f'"{w}"' for w in found])
+    found = list(dict.fromkeys(found))
+    quoted = _quoted(found)
     return (f"I don't know the word{'s' if len(found) > 1 else ''} {quoted}, so I can't make that move. "
             f"Tell me where the block goes, for example {_move_examples(names)}.")
 
@@ -273,7 +278,7 @@ def know(names: Sequence[str], parents: Mapping[str, str | None] | None = None) 
 def unknown_words(found: Sequence[str]) -> str:
     """A clear question about words the lexicon does not have (each named once)."""
     found = list(dict.fromkeys(found))
-    quoted = _join([f'"{w}"' for w in found])
+    quoted = _quoted(found)
     return (f"I don't know the word{'s' if len(found) > 1 else ''} {quoted}. "
             f"Can you say it another way, for example 'move the red block around the green block'?")
 

@@ -184,6 +184,7 @@ def test_several_moves_in_one_line_all_or_none(make_session):
     ("move it left and right", "it cannot go both west and east"),
     ("wiggle it a bit", "I don't know the word \"wiggle\""),
     ("blah blah", "I don't know the word \"blah\", so"),  # a word said twice is named once
+    ("move it " + "x" * 300, "I don't know the word \"xxxxxxxxxxxxxxxxxxxx...\", so"),  # a long one cut short
     ("move it 12 blocks up", "off the table"),
 ])
 def test_a_move_that_cannot_be_read_is_refused_with_a_reason(make_session, line, reason):

@@ -118,7 +118,9 @@ function onTurn(turn) {
   }
   app.expects = turn.expects;
   if (q !== app.question) { app.question = q; app.picked = []; renderWhich(); }
-  if (turn.act === "perform_done" || turn.act === "ask_confirm" || turn.act === "explain") askKnows();
+  // what it knows changes when it learns, and on "forget around" (an inform that ends the reply)
+  if (turn.act === "perform_done" || turn.act === "ask_confirm" || turn.act === "explain" ||
+      (turn.act === "inform" && turn.expects !== "none")) askKnows();
 }
 
 // --- the conversation ------------------------------------------------------------------------
