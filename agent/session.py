@@ -504,6 +504,8 @@ class Session:
             self._another(out)
         elif isinstance(parsed, Command) and parsed.kind in ("enough", "done"):
             out.say("OK.", Act.INFORM, Expects.UTTERANCE)
+        elif isinstance(parsed, Answer) and parsed.kind in ("yes", "no", "unknown"):
+            out.say(replies.no_question_open(), Act.INFORM, Expects.UTTERANCE)
         elif isinstance(parsed, Unknown) and parsed.unknown_words:
             out.say(replies.unknown_words(parsed.unknown_words), Act.INFORM, Expects.UTTERANCE)
         else:

@@ -389,10 +389,25 @@ def summary(patterns: list[Pattern], names: Mapping[str, str]) -> str:
             groups.append((subject, [rest]))
     out = ""
     for k, (subject, preds) in enumerate(groups):
-        preds = sorted(preds, key=_lists)  # stable: the plain parts first, in their order
+        preds = sorted(_both_ends(preds), key=_lists)  # stable: the plain parts first, in their order
         if k:
             out += "; and " if _lists(groups[k - 1][1]) else ", and "
         out += f"{subject} {_join(preds, 'and')}"
+    return out
+
+
+def _both_ends(preds: list[str]) -> list[str]:
+    """'is stationary at the end' and 'is stationary at the start' said once: 'is stationary at the
+    start and at the end'."""
+    out: list[str] = []
+    for p in preds:
+        base, _, when = p.rpartition(" at the ")
+        other = {"start": "end", "end": "start"}.get(when)
+        twin = f"{base} at the {other}" if base and other else None
+        if twin in out:
+            out[out.index(twin)] = f"{base} at the start and at the end"
+        else:
+            out.append(p)
     return out
 
 

@@ -281,6 +281,12 @@ def not_understood() -> str:
             "'move the red block around the green block', ask 'what do you know?', or say 'help'.")
 
 
+def no_question_open() -> str:
+    """A yes or no when nothing was asked (after a lesson, say)."""
+    return ("I have not asked you anything just now. You can ask me to move a block, for example "
+            "'move the red block around the green block', or say 'help'.")
+
+
 def cancelled() -> str:
     return "OK, never mind."
 

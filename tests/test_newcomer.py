@@ -329,6 +329,24 @@ def test_a_grouped_question_never_says_two_things_that_contradict_each_other(mak
         reply = s.handle_text(answer)
 
 
+def test_a_grouped_question_says_the_same_thing_at_the_start_and_the_end_once():
+    from agent.core.concepts import Pattern
+    from nlg.questions import group_question, names_for
+
+    names = names_for({"theme": "red", "landmark": "blue"})
+    parts = [Pattern("step", "qdc", TL, ">="), Pattern("final", "mos", ("landmark",), "=", "s"),
+             Pattern("initial", "mos", ("landmark",), "=", "s")]
+    assert group_question(parts, names, "toward") == (
+        "So toward means: the red block never gets farther from the blue block, and the blue block is stationary "
+        "at the start and at the end. Is that right?")
+
+
+def test_yes_when_nothing_was_asked_says_so(make_session):
+    s = make_session()
+    (text,) = say(s, "yes")
+    assert text.startswith("I have not asked you anything just now.") and s.state is State.IDLE
+
+
 def test_the_start_and_end_question_about_coming_and_going_reads_plainly():
     from agent.core.concepts import Pattern
     from nlg.questions import names_for, question
@@ -342,9 +360,13 @@ def test_the_start_and_end_question_about_coming_and_going_reads_plainly():
 
 
 QUESTIONS_SHORT = {
-    "past, slide": "2 blocks right then 6 up from the chat scene's start shows little of what the recorded 'past' "
-                   "demonstrations share: the truthful teacher rejects most of what it shows, and four grouped "
-                   "questions with their follow-ups make 8",
+    "past, slide": "the typed pass starts where the chat scene puts the red block, 2 blocks from the green one, and "
+                   "ends 4.5 blocks away; the eight recorded passes start 2.9-4.2 blocks away and (7 of 8) end in "
+                   "the same distance band, so 'ends up farther', 'ends at a different distance' and 'within 3 "
+                   "blocks at the start' are shown and rejected; the corner after the first move leaves 'moves in "
+                   "one direction' and 'keeps coming closer or going away' on 92% of the key frames (the tolerance "
+                   "is 90%), rejected too: 7 of the 13 patterns asked are wrong, one or more in each of the four "
+                   "grouped questions, and each follow-up 'which part is wrong?' makes 8",
 }
 """Lessons that ask more than MAX_QUESTIONS, and why (reported; the mark goes when they do not)."""
 
