@@ -101,6 +101,43 @@ def test_what_do_you_mean_says_the_question_another_way(make_session):
         assert not INTERNAL.search(texts[0]) and texts[-1] == question and s.state is State.VERIFYING
 
 
+def test_another_demonstration_while_asking_keeps_the_answers_so_far(make_session, store):
+    """'here is another one' while a grouped question is open: the questions wait, a second
+    demonstration is taken, what was answered stays answered, and it survives a restore."""
+    import json
+
+    from agent.core import synthetic
+    from agent.core.concepts import Pattern
+
+    s = make_session()
+    s.handle_text("move the red block around the green block")
+    first = s.handle_demo(synthetic.around(clockwise=True, wobble=0.25)).acts[-1].question
+    assert first["kind"] == "group"
+    say(s, "no", "the third")  # one part wrong, the others confirmed
+    told = [Pattern.from_json(p) for k, p in enumerate(first["patterns"])]
+    assert s.state is State.VERIFYING
+    (text,) = say(s, "here is another one")
+    assert text == "Go ahead: show me around once more. I will keep what you have told me so far."
+    assert s.state is State.AWAIT_DEMO and s.lesson is None
+    b = make_session()  # the wait for the demonstration is kept across a restart
+    b.restore(json.loads(json.dumps(s.snapshot())))
+    for t in (s, b):
+        t.handle_demo(synthetic.around(clockwise=True, wobble=0.1, radius=0.14, start_angle=0.5))
+        assert t.lesson is None or len(t.lesson.demos) == 2
+        asked = []
+        while t.state is State.VERIFYING:
+            asked += [m.pattern for m in t.group] or [t.current.pattern]
+            c = make_session()  # and so are the answers before and after it
+            c.restore(json.loads(json.dumps(t.snapshot())))
+            assert c.prompt().question == t.prompt().question
+            t.handle_text("none of them" if t.which else "yes")
+        assert not set(asked) & set(told), "a part already answered is asked again"
+        concept = store.get("around")
+        assert len(concept.demos) == 2 and set(told) - {told[2]} <= set(concept.confirmed)
+        assert told[2] not in concept.confirmed
+        assert [a["answer"] for a in concept.provenance["answers"] if a.get("earlier")] == ["no"]
+
+
 def test_the_scene_in_words(make_session):
     s = make_session()
     (text,) = say(s, "what blocks are there?")
@@ -245,7 +282,12 @@ TRANSCRIPTS = {**ISSUE, **NEWCOMERS}
 
 
 
-@pytest.mark.parametrize("name", list(TRANSCRIPTS))
+PLANNER_SHORT: dict[str, str] = {}
+"""Lessons whose concept the planner cannot perform yet, and why (reported; the mark goes when it can)."""
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=PLANNER_SHORT[n], strict=False))
+                                  if n in PLANNER_SHORT else n for n in TRANSCRIPTS])
 def test_a_typed_lesson_ends_with_a_concept_performed_and_checked_in_a_new_scene(name, make_session, performer,
                                                                                  teachers):
     s = make_session(performer=performer)
@@ -262,10 +304,69 @@ def test_a_typed_lesson_ends_with_a_concept_performed_and_checked_in_a_new_scene
     assert result.ok and independent, f"{name}: {asked} questions; {said}"
 
 
+def test_a_grouped_question_never_says_two_things_that_contradict_each_other(make_session, teachers):
+    """'stays on the same side of the green block the whole time' (held on 90% of the issue's
+    typed toward) and 'ends up on a different side' cannot both be true: never in one question,
+    and after a yes to one the other is not asked."""
+    from agent.core.concepts import Pattern
+    from agent.core.scoring import exclusive
+
+    s = make_session()
+    reply = None
+    for line in TRANSCRIPTS["toward, the issue"]:
+        reply = s.handle_text(line)
+    teacher = teachers("SlideToward")
+    said_yes: list[Pattern] = []
+    while s.state is State.VERIFYING:
+        q = reply.acts[-1].question
+        parts = [Pattern.from_json(p) for p in q.get("patterns") or [q]]
+        assert not any(exclusive(a, b) for k, a in enumerate(parts) for b in parts[k + 1:]), q["parts"]
+        if q["kind"] != "which":
+            assert not any(exclusive(a, b) for a in parts for b in said_yes), q
+        answer = teacher.reply(q)
+        if answer == "Yes.":
+            said_yes += parts
+        reply = s.handle_text(answer)
+
+
+def test_a_grouped_question_says_the_same_thing_at_the_start_and_the_end_once():
+    from agent.core.concepts import Pattern
+    from nlg.questions import group_question, names_for
+
+    names = names_for({"theme": "red", "landmark": "blue"})
+    parts = [Pattern("step", "qdc", TL, ">="), Pattern("final", "mos", ("landmark",), "=", "s"),
+             Pattern("initial", "mos", ("landmark",), "=", "s")]
+    assert group_question(parts, names, "toward") == (
+        "So toward means: the red block never gets farther from the blue block, and the blue block is stationary "
+        "at the start and at the end. Is that right?")
+
+
+def test_yes_when_nothing_was_asked_says_so(make_session):
+    s = make_session()
+    (text,) = say(s, "yes")
+    assert text.startswith("I have not asked you anything just now.") and s.state is State.IDLE
+
+
+def test_the_start_and_end_question_about_coming_and_going_reads_plainly():
+    from agent.core.concepts import Pattern
+    from nlg.questions import names_for, question
+
+    p = Pattern("start_end", "qtc_c1", TL, "!=")
+    text = question(p, names_for({"theme": "red", "landmark": "green"}))
+    assert text == ("Does the red block change between the start and the end in whether it moves toward the green "
+                    "block, keeps its distance or moves away from it (for example toward it at first, away from it "
+                    "at the end)?")
+    assert "among" not in text and "something different" not in text
+
+
 QUESTIONS_SHORT = {
-    "past, slide": "2 blocks right then 6 up from the chat scene's start shows little of what the recorded 'past' "
-                   "demonstrations share: the truthful teacher rejects most of what it shows, and four grouped "
-                   "questions with their follow-ups make 8",
+    "past, slide": "the typed pass starts where the chat scene puts the red block, 2 blocks from the green one, and "
+                   "ends 4.5 blocks away; the eight recorded passes start 2.9-4.2 blocks away and (7 of 8) end in "
+                   "the same distance band, so 'ends up farther', 'ends at a different distance' and 'within 3 "
+                   "blocks at the start' are shown and rejected; the corner after the first move leaves 'moves in "
+                   "one direction' and 'keeps coming closer or going away' on 92% of the key frames (the tolerance "
+                   "is 90%), rejected too: 7 of the 13 patterns asked are wrong, one or more in each of the four "
+                   "grouped questions, and each follow-up 'which part is wrong?' makes 8",
 }
 """Lessons that ask more than MAX_QUESTIONS, and why (reported; the mark goes when they do not)."""
 
