@@ -166,6 +166,7 @@ MOVES = [
     ("move the red block to the north of the green block", None, "north_of", ("green",), None, None, True),
     ("now to its east", None, "east_of", "it", None, None, False),
     ("put it next to the blue one", "demonstration", "next_to", ("blue",), None, None, True),
+    ("now next to the green block", None, "next_to", ("green",), None, None, False),  # 'next' is not a filler here
     ("move it left", None, None, None, "w", None, True),
     ("move it two blocks to the left", None, None, None, "w", 2, True),
     ("then to the left of it", None, "left_of", "it", None, None, False),
@@ -210,6 +211,8 @@ def test_parse_expectation_decides(parser, text, expects, kind):
 COMMANDS = [
     ("show it again", "again", None, None),
     ("can you show it again?", "again", None, None),
+    ("Now do it in a new scene.", "again", None, None),  # what a newcomer said after the first performance
+    ("try it in a new scene", "again", None, None),
     ("that's enough questions", "enough", None, None),
     ("That's enough.", "enough", None, None),
     ("forget around", "forget", "around", "around"),
