@@ -332,10 +332,11 @@ def test_web_tabs_have_a_session_each_and_say_what_is_not_running(web_factory, c
 
 
 @pytest.mark.xfail(strict=False, reason=(
-    "open defect (2026-12-17): since main 6d72f48 the page's microphone delivers silence from the second spoken "
-    "answer on (the agent's log shows the request and the first 'yes' heard, then every stream empty: 'Sorry, I did "
-    "not catch that'); it passed on 34d20c9 and fails on a fresh clone every time; not a timing race (1.5 s between "
-    "turns fails too). Root cause not found this session: see the closing note."))
+    "open defect (2026-12-17): the page's microphone (Chromium's fake capture device) delivers silence from the "
+    "second spoken answer on (the agent's log shows the request and the first 'yes' heard, then every stream empty: "
+    "'Sorry, I did not catch that'). The same code (34d20c9) passed the whole suite at 12:02 and fails since, with "
+    "identical packages: it depends on the machine's state, not on a commit; 1.5 s between turns fails too. Root cause "
+    "not found this session: see the closing note."))
 def test_web_teach_around_by_voice_through_the_fake_microphone(web_factory, chromium, utterance_wav, tmp_path):
     """The same lesson spoken: the request and every answer through Chromium's fake microphone
     (piper WAVs), the partial and final transcripts on the page, the agent's replies played."""
