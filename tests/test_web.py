@@ -331,12 +331,6 @@ def test_web_tabs_have_a_session_each_and_say_what_is_not_running(web_factory, c
                 proc.wait(timeout=20)
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "open defect (2026-12-17): the page's microphone (Chromium's fake capture device) delivers silence from the "
-    "second spoken answer on (the agent's log shows the request and the first 'yes' heard, then every stream empty: "
-    "'Sorry, I did not catch that'). The same code (34d20c9) passed the whole suite at 12:02 and fails since, with "
-    "identical packages: it depends on the machine's state, not on a commit; 1.5 s between turns fails too. Root cause "
-    "not found this session: see the closing note."))
 def test_web_teach_around_by_voice_through_the_fake_microphone(web_factory, chromium, utterance_wav, tmp_path):
     """The same lesson spoken: the request and every answer through Chromium's fake microphone
     (piper WAVs), the partial and final transcripts on the page, the agent's replies played."""
@@ -390,6 +384,13 @@ def test_web_teach_around_by_voice_through_the_fake_microphone(web_factory, chro
         n_answered += 1
         user.wait("s.expects !== 'none'")
     assert any(q.startswith("So around means: the green block is always stationary") for q in asked)
+    # every press sent what the microphone played, also a press at once after the last one's release
+    # (the agent's answer often comes before it): none was silence, none went unheard
+    talks = user.state("talks")
+    print("talks (n, pressed while the last was closing, ms to open, chunks, peak):",
+          [(t["n"], t["waited"], t["openMs"], t["chunks"], t["peak"]) for t in talks])
+    assert all(t["peak"] > 1000 for t in talks), talks
+    assert not [t for t in user.state("turns") if t["who"] == "agent" and "did not catch" in t["text"]]
     # the reply is complete with its expecting turn (docs/api.md); the state reaches idle before the
     # "Done" turn arrives, and the performance's own record comes just before it
     _wait_done(user)

@@ -26,6 +26,7 @@ from collections.abc import Callable, Mapping
 from importlib import resources
 from typing import Any
 
+import numpy as np
 from starlette.applications import Starlette
 from starlette.requests import Request
 from starlette.responses import FileResponse, JSONResponse, Response
@@ -282,6 +283,10 @@ class Tab:
         """The last performance's frames, as the page draws them."""
         self.audio: Any = None
         self.audio_samples = 0
+        self.audio_talk: Any = None
+        """The page's number of the press being streamed ("talk" in its mic ops)."""
+        self._audio_stats = [0, 0.0, 0]
+        """Of the press being streamed: chunks, sum of squares, peak (logged when it ends)."""
         self._starting = False
         self._closed = False
         self._pose_pending: dict | None = None
@@ -420,9 +425,7 @@ class Tab:
             return
         self._closed = True
         self.out.put_nowait(None)
-        if self.audio is not None:
-            await asyncio.to_thread(self.audio.close)
-            self.audio = None
+        await self._end_talk()
         if self._pointer_at is not None:  # the tab went away holding a block: put it down
             with contextlib.suppress(BusUnavailable, RemoteError, MessageError):
                 await asyncio.to_thread(self.hub.bus.drag, DragKind.RELEASE, *self._pointer_at)
@@ -532,18 +535,29 @@ class Tab:
             self.send({"type": "held", "obj": held if kind is DragKind.PRESS else None})
 
     async def _op_mic(self, msg: Mapping[str, Any]) -> None:
+        talk = msg.get("talk")
         if msg.get("on"):
             sid = self._need_session()
             if not self.hub.roles.get("asr"):
                 raise BusUnavailable("Speech recognition is not running (start the agent with --voice)")
-            if self.audio is not None:
-                await asyncio.to_thread(self.audio.close)
+            await self._end_talk()
             self.audio = await asyncio.to_thread(self.hub.bus.audio, sid)
-            self.audio_samples = 0
+            self.audio_talk = talk
             return
+        if talk is not None and talk != self.audio_talk:
+            return  # the end of an earlier press, after a newer one began: that one goes on
+        await self._end_talk()
+
+    async def _end_talk(self) -> None:
         audio, self.audio = self.audio, None
-        if audio is not None:
-            await asyncio.to_thread(audio.close)
+        if audio is None:
+            return
+        n, sq, peak = self._audio_stats
+        _LOGGER.info("web: session %s: talk %s: %d chunks, %.2f s, rms %.0f, peak %d", self.sid, self.audio_talk, n,
+                     self.audio_samples / 16000, (sq / max(1, self.audio_samples)) ** 0.5, peak)
+        self.audio_samples = 0
+        self._audio_stats = [0, 0.0, 0]
+        await asyncio.to_thread(audio.close)
 
     async def handle_audio(self, pcm: bytes) -> None:
         if self.audio is None or len(pcm) % 2:
@@ -551,6 +565,10 @@ class Tab:
         if self.audio_samples + len(pcm) // 2 > MAX_AUDIO_S * 16000:
             return
         self.audio_samples += len(pcm) // 2
+        x = np.frombuffer(pcm, dtype="<i2").astype(np.float64)
+        self._audio_stats[0] += 1
+        self._audio_stats[1] += float(x @ x)
+        self._audio_stats[2] = max(self._audio_stats[2], int(np.abs(x).max(initial=0)))
         await asyncio.to_thread(self.audio.write, pcm)
 
     async def _op_knows(self, msg: Mapping[str, Any]) -> None:

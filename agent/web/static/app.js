@@ -38,6 +38,7 @@ const app = {
   speechQueue: [],
   speaking: null,         // the Audio element playing a reply
   talking: false,
+  talks: [],              // the last push-to-talks: {n, waited, openMs, chunks, samples, peak, sumSq} of what was sent
   notices: [],
   knows: null,
 };
@@ -273,44 +274,70 @@ function playNext() {
 // --- push-to-talk ---------------------------------------------------------------------------------
 
 let mic = null;
+let talks = 0;
+let stopping = null;  // the last talk being closed (its flush, "mic off", tracks and context)
+let opening = false;  // a press is opening the microphone (a press meanwhile takes that one up)
 async function startTalk() {
   if (app.talking || !app.status.asr || !app.sessionId) return;
   app.talking = true;
   quiet();
   render();
+  if (opening) return;
+  opening = true;
+  const t0 = performance.now();
+  const n = ++talks;
+  const talk = { n, waited: !!stopping, openMs: null, chunks: 0, samples: 0, peak: 0, sumSq: 0 };
+  app.talks = [...app.talks.slice(-19), talk];
   try {
+    // A press soon after a release waits until the last talk is closed: otherwise its late "mic off"
+    // would end this one's stream, and the browser would hand this press the device still open
+    // for the last one (Chromium's file-fed fake microphone then gives silence).
+    if (stopping) await stopping;
     const stream = await navigator.mediaDevices.getUserMedia({
       audio: { channelCount: 1, echoCancellation: true, noiseSuppression: false, autoGainControl: false } });
     const audioCtx = new AudioContext({ sampleRate: 16000 });
     await audioCtx.audioWorklet.addModule("/static/mic-worklet.js");
     const source = audioCtx.createMediaStreamSource(stream);
     const node = new AudioWorkletNode(audioCtx, "pcm16-chunker");
-    send({ op: "mic", on: true });
+    const m = { n, stream, audioCtx, node, flushed: null };
+    send({ op: "mic", on: true, talk: n });
     node.port.onmessage = (e) => {
-      if (e.data === "flushed") return mic && mic.flushed && mic.flushed();
+      if (e.data === "flushed") return m.flushed && m.flushed();
+      const pcm = new Int16Array(e.data);
+      talk.chunks += 1; talk.samples += pcm.length;
+      for (const v of pcm) { talk.sumSq += v * v; if (Math.abs(v) > talk.peak) talk.peak = Math.abs(v); }
       if (app.ws && app.ws.readyState === WebSocket.OPEN) app.ws.send(e.data);
     };
     source.connect(node);
     node.connect(audioCtx.destination);  // pulled by the graph; the node outputs silence
-    mic = { stream, audioCtx, node, flushed: null };
+    talk.openMs = Math.round(performance.now() - t0);
+    mic = m;
     if (!app.talking) await stopTalk();  // let go while the microphone was opening
   } catch (err) {
     app.talking = false;
     notice(`The microphone could not be opened: ${err.message || err}.`);
+  } finally {
+    opening = false;
   }
   render();
 }
 
-async function stopTalk() {
+function stopTalk() {
   app.talking = false;
   render();
   const m = mic;
-  if (!m) return;
+  if (!m) return stopping || Promise.resolve();
   mic = null;
-  await new Promise((resolve) => { m.flushed = resolve; m.node.port.postMessage("flush"); setTimeout(resolve, 500); });
-  send({ op: "mic", on: false });
-  m.stream.getTracks().forEach((t) => t.stop());
-  await m.audioCtx.close();
+  const closing = (async () => {
+    // the worklet's last part-chunk, then "mic off" (after every chunk on the socket)
+    await new Promise((resolve) => { m.flushed = resolve; m.node.port.postMessage("flush"); setTimeout(resolve, 500); });
+    send({ op: "mic", on: false, talk: m.n });
+    m.stream.getTracks().forEach((t) => t.stop());
+    await m.audioCtx.close();
+  })();
+  const done = closing.catch(() => {}).finally(() => { if (stopping === done) stopping = null; });
+  stopping = done;
+  return done;
 }
 
 const talk = $("talk");
