@@ -374,11 +374,19 @@ def test_web_teach_around_by_voice_through_the_fake_microphone(web_factory, chro
         if question.startswith("Did you say"):
             spoken("yes")
             continue
-        if not asked[:-1]:  # barge-in: talking while the agent reads its question out stops it
+        if not asked[:-1]:  # barge-in: talking while the agent reads its question out stops it; and,
+            # still holding when the next question comes, let go and press again at once to answer it
             user.wait("s.speaking !== null", 60_000)
             cut = user.state("cut")
-            spoken(_truthful(question, n_answered))
+            n = user.n_agent_turns()
+            then = user.talk_and_again(utterance_wav(_truthful(question, n_answered)),
+                                       utterance_wav(_truthful("", n_answered + 1)), mic,
+                                       f"s.turns.filter(t => t.who === 'agent').length > {n} && s.expects === 'yes_no'")
             assert user.state("cut") > cut
+            assert then is not None, "no second question came while the first answer was held"
+            asked.append(then[0])
+            n_answered += 1
+            user.wait(f"s.turns.filter(t => t.who === 'agent').length > {then[1]}")
         else:
             spoken(_truthful(question, n_answered))
         n_answered += 1
@@ -390,6 +398,7 @@ def test_web_teach_around_by_voice_through_the_fake_microphone(web_factory, chro
     print("talks (n, pressed while the last was closing, ms to open, chunks, peak):",
           [(t["n"], t["waited"], t["openMs"], t["chunks"], t["peak"]) for t in talks])
     assert all(t["peak"] > 1000 for t in talks), talks
+    assert any(t["waited"] for t in talks)  # the press at once after a release waited for its close
     assert not [t for t in user.state("turns") if t["who"] == "agent" and "did not catch" in t["text"]]
     # the reply is complete with its expecting turn (docs/api.md); the state reaches idle before the
     # "Done" turn arrives, and the performance's own record comes just before it

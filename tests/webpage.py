@@ -156,7 +156,8 @@ class PageUser:
 
     def talk(self, wav: Path, mic_file: Path, *, tail_s: float = 0.6) -> None:
         """Hold the talk button while the fake microphone plays `wav` (copied to `mic_file`, the
-        file Chromium was started with: it reads it afresh each time the microphone opens)."""
+        file Chromium was started with: it reads it afresh each time the page opens the microphone
+        while no other capture of the page is open)."""
         import soundfile as sf
 
         shutil.copy(wav, mic_file)
@@ -166,6 +167,36 @@ class PageUser:
         self.page.mouse.down()
         time.sleep(info.frames / info.samplerate + tail_s)
         self.page.mouse.up()
+
+    def talk_and_again(self, wav: Path, next_wav: Path, mic_file: Path, until: str, *, tail_s: float = 0.6,
+                       timeout_ms: int = TURN_TIMEOUT_MS) -> tuple[str, int] | None:
+        """Hold the space bar while `wav` plays and on until the JavaScript `until` holds (the agent's
+        next question, come while the person still holds); then let go and press again in the same
+        instant (the page gets both key events in one task, so the first press is still closing) and
+        say `next_wav`. The agent's last turn and its number of turns then; None, and let go, when
+        `until` does not come to hold."""
+        import soundfile as sf
+
+        shutil.copy(wav, mic_file)
+        info = sf.info(str(wav))
+        self.page.evaluate("document.activeElement && document.activeElement.blur()")
+        self.page.keyboard.down("Space")
+        self.wait("s.talks.length && s.talks.slice(-1)[0].chunks > 0", 30_000)  # open: it has read the file
+        shutil.copy(next_wav, mic_file)
+        time.sleep(info.frames / info.samplerate + tail_s)
+        try:
+            self.wait(until, timeout_ms)
+        except Exception:
+            self.page.keyboard.up("Space")
+            return None
+        then = (self.last_agent_text(), self.n_agent_turns())
+        self.page.evaluate("""(() => {
+            document.dispatchEvent(new KeyboardEvent('keyup', { code: 'Space', bubbles: true }));
+            document.dispatchEvent(new KeyboardEvent('keydown', { code: 'Space', bubbles: true })); })()""")
+        info = sf.info(str(next_wav))
+        time.sleep(info.frames / info.samplerate + tail_s)
+        self.page.keyboard.up("Space")
+        return then
 
 
 def silence(path: Path, seconds: float = 0.5) -> Path:
