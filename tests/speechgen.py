@@ -672,7 +672,6 @@ def read_manifest(path: Path) -> list[Item]:
 LESSON_REQUEST = "move the red block around the green block"
 LESSON_WORD = "around"
 """The action the spoken lessons teach (LESSON_REQUEST's path word)."""
-NUMBER_WORDS = ("one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "ten")
 LESSON_REQUESTS_AGAIN = ("can you move the red block around the green block", "move the red one around the green one")
 """How the person says the request again when asked to (the same words again would be the same audio)."""
 YES_FORMS = ("yes", "yeah", "yes it does", "yep", "sure", "correct")
@@ -731,6 +730,7 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
     from agent.commands.talk import TurnLog
     from nlu.answers import interpret_answer
     from nlu.audio import load_pcm16k
+    from nlu.grammar import CARDINALS
     from nlu.meaning import meaning, read_parts
 
     row = dict(answers=0, which=0, confirms=0, repeats=0, performed=False, checked=False, why="", reply_s=[])
@@ -806,8 +806,8 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
         elif meant is not None and "again" in turns[-1].text.lower():  # not caught, or heard the same twice
             if meant[0] == "parts" and say is not None:  # the same parts, the other way: "number two and number four"
                 wrong = sorted(read_parts(meant[1], parts).wrong or ())
-                other = " and ".join(f"number {NUMBER_WORDS[k]}" for k in wrong) if wrong else meant[1]
-                meant = ("parts", other if meant[1] != other else " and ".join(NUMBER_WORDS[k] for k in wrong))
+                other = " and ".join(f"number {CARDINALS[k]}" for k in wrong) if wrong else meant[1]
+                meant = ("parts", other if meant[1] != other else " and ".join(CARDINALS[k] for k in wrong))
                 path = say(meant[1])
             elif meant[1] == "yes":
                 path, n_yes = wavs[f"yes{n_yes % len(YES_FORMS)}"], n_yes + 1
