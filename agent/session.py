@@ -33,8 +33,8 @@ from agent.dialogue import Act, Event, Expects, InvalidTransition, State, next_s
 from agent.typed import Slide, Square, Typist, TypedMoveError, beside
 from nlg import replies
 from nlg.explain import Seen, motion_words, scene_words, summary, where
-from nlg.questions import (gloss, group_question, names_for, noun_phrase, question, statement, summary_order,
-                           which_part)
+from nlg.questions import (gloss, group_question, names_for, not_needed, noun_phrase, question, statement,
+                           summary_order, which_part)
 from nlu import lexicon as lx
 from nlu.answers import Answer
 from nlu.parse import Command, Move, Request, Unknown
@@ -428,7 +428,25 @@ class Session:
             out.say(self._clarify(), Act.EXPLAIN, Expects.NONE)
             self._reprompt(out)
             return True
+        if cmd.kind == "undo":
+            if self.state in (State.AWAIT_DEMO, State.RECORDING):
+                self._take_back(out)
+            else:
+                out.say(replies.nothing_to_undo(False), Act.INFORM, Expects.NONE)
+                self._reprompt(out)
+            return True
         return False
+
+    def _take_back(self, out: _Out) -> None:
+        """'undo' in a typed demonstration: the last move is forgotten, its block put back."""
+        slide = self.typist.take_back() if self.typist is not None else None
+        if slide is None:
+            out.say(replies.nothing_to_undo(True), Act.ASK_DEMO, Expects.DEMONSTRATION)
+            return
+        slides = self.typist.slides
+        self.last_mover = slides[-1].mover if slides else None
+        self.last_mentioned = slide.mover
+        out.say(replies.undone(len(slides), noun_phrase(slide.mover)), Act.INFORM, Expects.DEMONSTRATION)
 
     def _seen(self) -> list[Seen]:
         """The blocks as they stand now: where the typed moves so far put them, during a typed demonstration."""
@@ -685,7 +703,7 @@ class Session:
             return
         if isinstance(parsed, Move) and parsed.is_done:
             self._go(out, Event.DEMO_UNUSABLE)
-            out.say(replies.demo_unusable("you have not moved anything yet"), Act.ASK_DEMO, Expects.DEMONSTRATION)
+            out.say(replies.nothing_moved(self._example_names()), Act.ASK_DEMO, Expects.DEMONSTRATION)
             return
         if isinstance(parsed, Answer) and parsed.kind == "yes":
             out.say(replies.how_to_type_moves(self._example_names()), Act.ASK_DEMO, Expects.DEMONSTRATION)
@@ -703,6 +721,9 @@ class Session:
                     Expects.DEMONSTRATION)
             return
         if isinstance(parsed, Command) and parsed.kind == "done" or isinstance(parsed, Move) and parsed.is_done:
+            if self.typist is not None and not self.typist.slides:  # every move taken back ('undo')
+                out.say(replies.nothing_moved(self._example_names()), Act.ASK_DEMO, Expects.DEMONSTRATION)
+                return
             try:
                 demo = self._typed_demo()
             except DemoError as err:
@@ -959,7 +980,7 @@ class Session:
         elif wrong is not None:
             bad = [patterns[k] for k in sorted(wrong)]
             self.lesson.queue.answer_group(patterns, False, wrong=bad)
-            out.say("I see: " + "; ".join(statement(p, names, negative=True) for p in bad) + ".", Act.INFORM,
+            out.say("I see: " + "; ".join(not_needed(p, names) for p in bad) + ".", Act.INFORM,
                     Expects.NONE)
         else:
             self.lesson.queue.answer_group(patterns, verdict)
@@ -988,8 +1009,10 @@ class Session:
             kind = parsed.kind if isinstance(parsed, Answer) else None
             if self.which:
                 wrong = parse_parts(self.text, texts)
-                if wrong is not None or kind == "yes":
-                    self._answer_group(out, kind == "yes" if wrong is None else False, wrong)
+                if wrong is not None:
+                    self._answer_group(out, False, wrong)
+                elif kind == "yes":  # a yes names no part: ask for the number again
+                    out.say(replies.which_number(len(texts)), Act.ASK_CONFIRM, self.expects, self._question()[1])
                 else:  # "I don't know", or words the agent cannot place: it asks part by part
                     self._answer_group(out, False, None)
                 return

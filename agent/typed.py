@@ -276,6 +276,16 @@ class Typist:
         self.positions[slide.mover] = path[-1].copy()
         return path
 
+    def take_back(self) -> Slide | None:
+        """Forget the last move ('undo'): the block it moved stands where it stood before; the
+        move taken back, or None when there is none."""
+        if not self.slides:
+            return None
+        slide = self.slides.pop()
+        path = self.paths.pop()
+        self.positions[slide.mover] = path[0].copy()
+        return slide
+
     def undo(self) -> None:
         """Forget every move (start the demonstration over)."""
         self.slides.clear()

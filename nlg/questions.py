@@ -369,6 +369,25 @@ def statement(p: Pattern, names: Mapping[str, str], negative: bool = False) -> s
     return f"{c.subject} {adverb}{_third_person(c.predicate)}{when}"
 
 
+def not_needed(p: Pattern, names: Mapping[str, str]) -> str:
+    """What a "no" to p tells the agent, as a sentence: p is not part of the action ('the red
+    block does not have to be within 3 blocks of the green block all the time'), not that its
+    opposite always holds (`statement(negative=True)`: 'is not always within 3 blocks', what a
+    check found)."""
+    c = clause(p, names)
+    when = _when(p)
+    always = c.adverb and p.template in ("always", "step")
+    pred = c.predicate
+    if pred.startswith("never "):  # 'is never north of B' -> 'may sometimes be north of B'
+        rest = pred[6:]
+        return f"{c.subject} may {'sometimes be ' if c.aux == 'is' else ''}{rest}{when}"
+    if pred.startswith("end up no "):  # 'ends up no closer to B' -> 'may end up closer to B'
+        return f"{c.subject} may end up {pred[len('end up no '):]}{when}"
+    if c.aux == "is":
+        return f"{c.subject} does not have to be {pred}{' all the time' if always else ''}{when}"
+    return f"{c.subject} does not have to {'always ' if always else ''}{pred}{when}"
+
+
 # -- several patterns at once --------------------------------------------------
 
 def summary_order(patterns: list[Pattern], names: Mapping[str, str]) -> list[int]:

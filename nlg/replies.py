@@ -232,6 +232,35 @@ def move_impossible(reason: str) -> str:
     return f"I can't make that move: {reason.rstrip('.')}."
 
 
+def nothing_moved(names: Mapping[str, str]) -> str:
+    """'done' before any move of a typed demonstration: nothing to use yet, and how to move."""
+    theme, landmark = names.get("theme", "the block"), names.get("landmark", "the other block")
+    return (f"You have not moved anything yet. Tell me each move, like 'move {theme} to the east of {landmark}' "
+            "or 'now 2 blocks to the left', then say 'done'.")
+
+
+def undone(n_moves: int, theme: str | None) -> str:
+    """'undo' in a typed demonstration: the last move taken back, and where that leaves it."""
+    where = f"{theme} is back where it was" if theme else "the block is back where it was"
+    if not n_moves:
+        return f"OK, I took back that move: {where}, and nothing is moved yet. Tell me the first move."
+    return (f"OK, I took back that move: {where} ({n_moves} move{'s' if n_moves != 1 else ''} so far). "
+            "What next? Say 'done' when you have finished.")
+
+
+def nothing_to_undo(typing: bool) -> str:
+    """'undo' with no typed move to take back."""
+    if typing:
+        return "There is no move to take back yet. Tell me the first move, or say 'cancel' to stop."
+    return "There is nothing to take back: 'undo' takes back the last move you typed while showing me something."
+
+
+def which_number(n_parts: int) -> str:
+    """A 'yes' to "Which part is wrong?": it names no part; ask for the number again."""
+    return (f"Which one is wrong? Say its number, 1 to {n_parts}, for example 'the second', or 'none' if they "
+            "are all right.")
+
+
 def demo_restart(concept: str) -> str:
     """'Show it again' during a demonstration: start over."""
     return f"Let's start over. Show me what {words(concept)} means, one move at a time."
@@ -266,13 +295,18 @@ def forgotten(concept: str) -> str:
 def know(names: Sequence[str], parents: Mapping[str, str | None] | None = None) -> str:
     """'What do you know?': the learned concepts, their hierarchy in brackets."""
     if not names:
-        return "I don't know any actions yet. Ask me to do something and show me how."
+        return ("I don't know any actions yet, but I learn them by watching you: ask me to do something, like "
+                "'move the red block around the green block', and show me how.")
     parents = parents or {}
     items = []
     for name in names:
         parent = parents.get(name)
         items.append(f"{words(name)} (a kind of {words(parent)})" if parent else words(name))
-    return f"I know {_join(items)}."
+    return f"I know {_join(items)}. {LEARN_MORE}"
+
+
+LEARN_MORE = "I can learn more: ask me to do something I don't know, and show me how."
+"""What 'what can you do?' adds to the list: that new actions are learned by being shown."""
 
 
 def unknown_words(found: Sequence[str]) -> str:

@@ -42,7 +42,7 @@ def test_chat_typed_demonstration_end_to_end(tmp_path):
     assert said[5].startswith("So around means: the green block is always stationary")
     assert "OK. Let me slide the red block around the green block." in said
     assert any(s.startswith("To slide X around Y: Y is always stationary; X is always moving") for s in said)
-    assert "I know around." in said
+    assert "I know around. I can learn more: ask me to do something I don't know, and show me how." in said
     assert "Which block do you mean, the red one or the blue one?" in said
     assert said[-1] == "OK. I have forgotten what around means."
 

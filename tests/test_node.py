@@ -155,7 +155,7 @@ def test_node_external_client_holds_paper_dialogue_with_service(service_factory,
                              "no", "the third", "that's enough questions"], tmp_path)
     assert said[0] == "Can you show me what around means?"
     assert said[1] == paper_group() and said[2].startswith("Which part is wrong?")
-    assert said[3] == "I see: the red block is not always about the same distance from the green block."
+    assert said[3] == "I see: the red block does not have to be about the same distance from the green block all the time."
     assert "OK. Let me slide the red block around the green block." in said
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=30) == 0

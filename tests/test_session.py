@@ -6,6 +6,7 @@ import pytest
 from agent.core import synthetic
 from agent.core.concepts import Demonstration
 from agent.dialogue import State
+from nlg.replies import LEARN_MORE
 
 PAPER_QUESTIONS = [
     "Is the green block always stationary?",
@@ -67,7 +68,7 @@ def test_session_paper_dialogue_asks_the_four_questions(make_session):
     assert which.texts[0].startswith("Which part is wrong? 1: the green block is always stationary; 2:")
     assert which.acts[0].question["kind"] == "which"
     r = s.handle_text("the third")
-    assert r.texts[0] == "I see: the red block is not always about the same distance from the green block."
+    assert r.texts[0] == "I see: the red block does not have to be about the same distance from the green block all the time."
     queue = s.lesson.queue
     assert [m.pattern.key for m in queue.rejected] == ["step qdc(theme,landmark) ="]
     assert {"always mos(landmark) = s", "always mos(theme) = m", "step qtc_c3(theme,landmark) ="} <= \
@@ -80,7 +81,7 @@ def test_session_grouped_no_naming_the_part_and_dont_know(make_session):
     play(s, [("Can you move the red block around the green block?", None),
              (synthetic.around(clockwise=True, wobble=0.25), ASK)])
     r = s.handle_text("no, it does not stay the same distance")
-    assert r.texts[0] == "I see: the red block is not always about the same distance from the green block."
+    assert r.texts[0] == "I see: the red block does not have to be about the same distance from the green block all the time."
     t = make_session("b")
     play(t, [("Can you move the red block around the green block?", None),
              (synthetic.around(clockwise=True, wobble=0.25), ASK), ("no", [("ask_confirm", "utterance")])])
@@ -176,7 +177,8 @@ def test_session_refinement_asks_only_what_is_new(make_session, store):
 
 @pytest.mark.parametrize("text,expected", [
     ("What does around mean?", "I don't know what around means."),
-    ("What do you know?", "I don't know any actions yet. Ask me to do something and show me how."),
+    ("What do you know?", "I don't know any actions yet, but I learn them by watching you: ask me to do something, "
+                           "like 'move the red block around the green block', and show me how."),
     ("forget around", "I don't know what around means."),
     ("cancel", "There is nothing to cancel."),
     ("show it again", "There is nothing to show again yet. Ask me to do something first."),
@@ -199,7 +201,7 @@ def test_session_explain_list_forget_after_learning(make_session, store):
     answer_all(s)
     (explain,) = s.handle_text("What does around mean?").texts
     assert explain.startswith("To slide X around Y: Y is always stationary; X is always moving;")
-    assert s.handle_text("What do you know?").texts == ["I know around."]
+    assert s.handle_text("What do you know?").texts == ["I know around. " + LEARN_MORE]
     assert s.handle_text("forget around").texts == ["OK. I have forgotten what around means."]
     assert "around" not in store.names()
 
@@ -251,7 +253,8 @@ def test_session_unusable_demonstration_asks_again(make_session):
     assert r.acts[-1].act.value == "ask_demo" and r.texts[0].startswith("I cannot use that demonstration:")
     assert s.state is State.AWAIT_DEMO
     r = s.handle_text("done")
-    assert r.texts == ["I cannot use that demonstration: you have not moved anything yet. Can you show me again?"]
+    assert r.texts == ["You have not moved anything yet. Tell me each move, like 'move the red block to the east of "
+                       "the green block' or 'now 2 blocks to the left', then say 'done'."]
     # a good one is taken afterwards
     assert s.handle_demo(synthetic.around(wobble=0.25)).texts == [PAPER_GROUP]
 
@@ -286,7 +289,7 @@ def test_session_many_sessions_are_isolated(make_session, store):
     assert a.state is State.VERIFYING
     answer_all(a)
     # one store shared: b sees what a taught
-    assert b.handle_text("What do you know?").texts == ["I know around."]
+    assert b.handle_text("What do you know?").texts == ["I know around. " + LEARN_MORE]
 
 
 

@@ -249,7 +249,7 @@ def test_web_teach_around_by_typing_dragging_and_the_answer_buttons(web_factory,
     said = [t["text"] for t in user.state("turns")]
     wrong = said.index(asked[1]) + 1
     assert said[wrong] == " and ".join(map(str, teacher.picked))  # what the clicks sent
-    assert said[wrong + 1].startswith("I see: the red block is not always moving"), said[wrong + 1]
+    assert said[wrong + 1].startswith("I see: the red block does not have to be moving"), said[wrong + 1]
     # the reply is complete with its expecting turn (docs/api.md); the state reaches idle before the
     # "Done" turn arrives, and the performance's own record comes just before it
     _wait_done(user)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import math
 import sys
 from collections.abc import Iterable
@@ -47,6 +48,18 @@ def recorded_binding(frames: list[ScenePoses]) -> dict[str, str]:
     if others:
         binding["landmark"] = min(others, key=lambda o: math.dist(last[o][:2], last[theme][:2]))
     return binding
+
+
+def named_as_asked(demo: Demonstration, binding: dict[str, str]) -> Demonstration:
+    """The demonstration with its blocks named as the request named them: a recording's
+    'stella_artois' moving in the role the request gave 'red' is drawn as the red block, in red.
+    Blocks outside the request's roles, and a name the recording already uses, stay as they are."""
+    rename = {demo.binding[r]: obj for r, obj in binding.items()
+              if r in demo.binding and demo.binding[r] in demo.objects and obj not in demo.objects}
+    if not rename or len(set(rename.values())) != len(rename):
+        return demo
+    return dataclasses.replace(demo, objects=tuple(rename.get(o, o) for o in demo.objects),
+                               binding={r: rename.get(o, o) for r, o in demo.binding.items()})
 
 
 class Pictures:
@@ -97,7 +110,8 @@ class Pictures:
             pending = session.pending
             word = pending.concept.replace("_", " ") if pending is not None else "it"
             typed = session.last_demo.source.startswith("typed")  # drawn on the table it was typed on
-            self._draw(session.last_demo, "demonstration", f"your demonstration of \"{word}\"",
+            shown = named_as_asked(session.last_demo, pending.binding if pending is not None else {})
+            self._draw(shown, "demonstration", f"your demonstration of \"{word}\"",
                        tuple(session.scene.table.size) if typed else None)
         if session.n_performed > self._performed:
             self._performed = session.n_performed

@@ -146,6 +146,7 @@ def lesson(selector: str, data: str | None, out_dir: str, speed: float = 4.0, se
             zenoh.open(loopback_config(connect=[endpoint])) as user_session, \
             (_SpokenUser(user_session, keys, speech) if voice else Client(user_session, keys, timeout_s=120).conversation()) as user:
         turns = user.say(f"Can you move the red block {word} the green block?")
+        demo = None
         if turns[-1].expects == Expects.DEMONSTRATION:
             demo = _replay(user_session, keys, str(data_path), shown.selector, speed)
             turns = user.show(demo_message(demo))
@@ -166,7 +167,9 @@ def lesson(selector: str, data: str | None, out_dir: str, speed: float = 4.0, se
     try:
         from sim.render import render_png
 
-        render_png(folder / "demonstration.png", shown.demo, title=f"{shown.selector}: the demonstration of \"{word}\"")
+        # the recording as the agent saw it, its blocks named as the user named them (red, green)
+        render_png(folder / "demonstration.png", demo if demo is not None else shown.demo,
+                   title=f"the demonstration of \"{word}\" (the recording {shown.selector})")
         written.append(folder / "demonstration.png")
         if result is not None and result.execution is not None:
             render_png(folder / "performance.png", result.execution,

@@ -1,0 +1,187 @@
+"""A newcomer's first conversation (issue 13), each defect the trial found kept from coming
+back: the real parser, store and session; real recordings where a recording is shown."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from agent.core import synthetic
+from agent.core.concepts import Pattern
+from agent.core.patterns import candidates
+from agent.dialogue import State
+from nlg import replies
+from nlg.questions import names_for, not_needed, statement
+
+NAMES = names_for({"theme": "red", "landmark": "green"})
+TL = ("theme", "landmark")
+ASK_AROUND = "Can you move the red block around the green block?"
+INTERNAL = re.compile(r"qtc|qdc|cardir|\bmos\b|move_dir|_|\bstep\b|feature|pattern|[=<>!{}]")
+
+
+def _grouped(make_session):
+    s = make_session()
+    s.handle_text(ASK_AROUND)
+    r = s.handle_demo(synthetic.around(clockwise=True, wobble=0.25))
+    assert r.acts[-1].question["kind"] == "group", r.texts
+    return s
+
+
+# --- a "no" to a part: what the agent then says it learned -----------------------------------
+
+@pytest.mark.parametrize("pattern,text", [
+    (Pattern("always", "qdc", TL, "<=", "close"),
+     "the red block does not have to be within 3 blocks of the green block all the time"),
+    (Pattern("step", "qdc", TL, "="),
+     "the red block does not have to be about the same distance from the green block all the time"),
+    (Pattern("start_end", "cardir", TL, "!="),
+     "the red block does not have to end up on a different side of the green block than it started"),
+    (Pattern("always", "cardir", TL, "!=", "n"), "the red block may sometimes be north of the green block"),
+    (Pattern("step", "qdc", TL, ">="), "the red block may get farther from the green block"),
+    (Pattern("start_end", "qdc", TL, ">="), "the red block may end up farther from the green block than it started"),
+    (Pattern("always", "mos", ("landmark",), "=", "s"), "the green block does not have to be stationary all the time"),
+    (Pattern("step", "qtc_c3", TL, "="),
+     "the red block does not have to always move in the same direction relative to the green block"),
+    (Pattern("final", "align", TL, "=", "face"),
+     "the red block does not have to be straight out from a side of the green block at the end"),
+])
+def test_a_rejected_part_is_said_as_not_needed_not_as_its_opposite(pattern, text):
+    """A "no" means the part is not part of the action; "is not always within 3 blocks" (what the
+    agent said before) claims the opposite always holds, which the person never said."""
+    assert not_needed(pattern, NAMES) == text
+
+
+def test_every_rejection_reads_as_plain_english():
+    roles = [("mos", ("theme",)), ("mos", ("landmark",)), ("move_dir", ("theme",)), ("turn", ("theme",))]
+    roles += [(f, TL) for f in ("cardir", "qdc", "qtc_c1", "qtc_c2", "qtc_c3", "qtc_c4", "align", "on")]
+    for p in candidates(roles):
+        text = not_needed(p, NAMES)
+        assert not INTERNAL.search(text) and "  " not in text, (p.key, text)
+        assert " not always " not in text and " is not " not in text, (p.key, text)  # never the opposite claim
+        assert re.search(r"\b(does not have to|may)\b", text), (p.key, text)
+        assert not re.search(r"\bno (closer|farther)\b", text), (p.key, text)  # no double negative
+        assert text.startswith(("the red block ", "the green block ")), (p.key, text)
+
+
+def test_the_session_says_what_a_rejection_taught(make_session):
+    s = _grouped(make_session)
+    s.handle_text("no")
+    r = s.handle_text("the first")
+    assert r.texts[0] == "I see: the green block does not have to be stationary all the time."
+    assert [m.pattern.key for m in s.lesson.queue.rejected] == ["always mos(landmark) = s"]
+
+
+# --- "yes" to "Which part is wrong?" -------------------------------------------------------
+
+def test_yes_to_which_part_is_wrong_asks_for_the_number_and_confirms_nothing(make_session):
+    s = _grouped(make_session)
+    which = s.handle_text("no")
+    assert which.texts[0].startswith("Which part is wrong? 1: ")
+    n = len(which.acts[0].question["parts"])
+    confirmed = len(s.lesson.queue.confirmed)
+    for said in ("yes", "yeah"):
+        r = s.handle_text(said)
+        assert r.texts == [replies.which_number(n)], r.texts
+        assert r.acts[0].question["kind"] == "which" and r.acts[0].expects.value == "utterance"
+        assert s.which and s.state is State.VERIFYING
+        assert len(s.lesson.queue.confirmed) == confirmed  # the yes confirmed nothing
+    assert "1 to 4" in replies.which_number(4)
+    # then a number is taken as before, and "none" says they are all right
+    r = s.handle_text("the third")
+    assert r.texts[0].startswith("I see: the red block does not have to")
+    t = _grouped(lambda: make_session("b"))
+    t.handle_text("no")
+    t.handle_text("yes")
+    t.handle_text("none of them")
+    assert not t.which
+    assert t.lesson is None or not t.lesson.queue.rejected  # all four confirmed, nothing rejected
+
+
+# --- typed demonstrations: "done" too early, "undo" --------------------------------------------
+
+def test_done_before_any_move_says_how_to_move(make_session):
+    s = make_session()
+    s.handle_text(ASK_AROUND)
+    r = s.handle_text("done")
+    assert r.texts == [replies.nothing_moved(NAMES)]
+    assert "not moved anything yet" in r.texts[0] and "'move the red block to the east of the green block'" in r.texts[0]
+    assert "show me again" not in r.texts[0].lower()
+    assert r.acts[-1].expects.value == "demonstration" and s.state is State.AWAIT_DEMO
+
+
+def test_undo_takes_back_the_last_typed_move(make_session):
+    s = make_session()
+    s.handle_text(ASK_AROUND)
+    assert s.handle_text("undo").texts == [replies.nothing_to_undo(True)]
+    start = {b.id: np.array(b.position[:2]) for b in s.scene.objects}
+    s.handle_text("move the red block to the east of the green block")
+    after_east = s.typist.positions["red"].copy()
+    s.handle_text("move the red block to the south of the green block")
+    for said in ("undo", "take that back"):
+        r = s.handle_text(said)
+        assert r.texts == [replies.undone(1, "the red block")], r.texts
+        assert len(s.typist.slides) == 1 and np.allclose(s.typist.positions["red"], after_east)
+        s.handle_text("now to its north")
+    s.handle_text("oops")
+    s.handle_text("undo")
+    assert not s.typist.slides and np.allclose(s.typist.positions["red"], start["red"])
+    assert s.handle_text("done").texts == [replies.nothing_moved(NAMES)] and s.state is not State.VERIFYING
+    for line in ["move the red block to the east of the green block", "now to its north", "now to its west",
+                 "now to its south"]:
+        s.handle_text(line)
+    assert s.handle_text("done").acts[-1].act.value == "ask_confirm"  # the moves after the undo are used
+    assert s.handle_text("undo").texts[0] == replies.nothing_to_undo(False)  # not while asking
+
+
+def test_undo_when_idle(make_session):
+    s = make_session()
+    r = s.handle_text("undo")
+    assert r.texts == [replies.nothing_to_undo(False)] and s.state is State.IDLE
+
+
+# --- "what can you do?" -------------------------------------------------------------------------
+
+def test_what_can_you_do_says_it_learns_by_being_shown(make_session):
+    s = make_session()
+    (empty,) = s.handle_text("what can you do?").texts
+    assert "show me how" in empty and "learn" in empty
+    s.handle_text(ASK_AROUND)
+    s.handle_demo(synthetic.around(clockwise=True, wobble=0.25))
+    while s.state is State.VERIFYING:
+        s.handle_text("yes")
+    (known,) = s.handle_text("what can you do?").texts
+    assert known.startswith("I know around.") and "show me how" in known
+
+
+# --- pictures name the blocks as the person did -------------------------------------------------
+
+def test_a_recording_is_drawn_with_the_blocks_the_request_named(make_session, tmp_path):
+    from agent import realdata
+    from agent.commands.chat import Pictures, named_as_asked
+    from sim.render import _track
+
+    (shown,) = realdata.select(realdata.load(realdata.default_path()), "SlideAround:Session1:0")
+    assert set(shown.demo.objects) == {"stella_artois", "shell"}  # the recording's own names
+    named = named_as_asked(shown.demo, {"theme": "red", "landmark": "green"})
+    assert named.binding == {"theme": "red", "landmark": "green"} and set(named.objects) == {"red", "green"}
+    assert np.array_equal(named.pos, shown.demo.pos)
+    track = _track(named, None)
+    assert dict(zip(track.objects, track.colours)) == {"red": "red", "green": "green"}
+
+    s = make_session()
+    s.handle_text(ASK_AROUND)
+    s.handle_demo(shown.demo)
+    drawn = []
+
+    class Spy(Pictures):
+        def _draw(self, what, kind, title, table_size=None):
+            drawn.append((kind, what))
+            return super()._draw(what, kind, title, table_size)
+
+    out = open(tmp_path / "chat.txt", "w")
+    Spy(tmp_path, out, session_of=lambda sid: s).after(type("C", (), {"sid": "a"})())
+    ((kind, what),) = drawn
+    assert kind == "demonstration" and set(what.objects) == {"red", "green"}
+    assert (tmp_path / "01-demonstration.png").exists()
