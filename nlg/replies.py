@@ -295,8 +295,8 @@ def forgotten(concept: str) -> str:
 def know(names: Sequence[str], parents: Mapping[str, str | None] | None = None) -> str:
     """'What do you know?': the learned concepts, their hierarchy in brackets."""
     if not names:
-        return ("I don't know any actions yet, but I learn them by watching you: ask me to do something, like "
-                "'move the red block around the green block', and show me how.")
+        return ("I don't know any actions yet, but I learn them by watching you: ask me to do something with the "
+                "blocks, and show me how.")
     parents = parents or {}
     items = []
     for name in names:

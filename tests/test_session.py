@@ -177,8 +177,8 @@ def test_session_refinement_asks_only_what_is_new(make_session, store):
 
 @pytest.mark.parametrize("text,expected", [
     ("What does around mean?", "I don't know what around means."),
-    ("What do you know?", "I don't know any actions yet, but I learn them by watching you: ask me to do something, "
-                           "like 'move the red block around the green block', and show me how."),
+    ("What do you know?", "I don't know any actions yet, but I learn them by watching you: ask me to do something "
+                           "with the blocks, and show me how."),
     ("forget around", "I don't know what around means."),
     ("cancel", "There is nothing to cancel."),
     ("show it again", "There is nothing to show again yet. Ask me to do something first."),
