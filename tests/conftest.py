@@ -230,8 +230,8 @@ def agent_node(zenoh_pair, parser, store, chat_scene):
 
 @pytest.fixture
 def service_factory(tmp_path):
-    """Start `showme run` as a child process: start(port, store, *extra) -> Popen; every child is
-    killed after the test."""
+    """Start `showme run` as a child process: start(port, store, *extra) -> Popen (its stderr in the
+    file `.log`); every child is killed after the test."""
     import subprocess
     import sys
     from pathlib import Path
@@ -241,8 +241,9 @@ def service_factory(tmp_path):
     def start(port, store, *extra):
         cmd = [str(Path(sys.executable).with_name("showme")), "run", "--listen", f"tcp/127.0.0.1:{port}", "--store", str(store),
                "--instance", "svc", *extra]
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=open(tmp_path / f"service-{len(procs)}.log", "w"),
-                                text=True)
+        log = tmp_path / f"service-{len(procs)}.log"
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=open(log, "w"), text=True)
+        proc.log = log  # what it said on stderr
         procs.append(proc)
         return proc
 
@@ -433,32 +434,33 @@ def chromium(playwright_driver, tmp_path):
 @pytest.fixture
 def web_factory(tmp_path):
     """start(*args) -> (Popen, ready dict) of `showme web --port 0 ...` (its own concept store under
-    tmp_path unless --remote); every child is stopped after the test."""
+    tmp_path unless --remote); every child is stopped after the test. "{port}" in an argument is a
+    port from free_port() (drawn again when it was taken before the child could listen there), and
+    the ready dict then says it as "port". ports.NotReady when the child ended before it was ready."""
     import json
     import subprocess
     import sys
     from pathlib import Path
 
+    import ports
+
     procs = []
 
     def start(*args, timeout_s=120.0):
-        cmd = [str(Path(sys.executable).with_name("showme")), "web", "--port", "0", *args]
-        if "--remote" not in args:
-            cmd += ["--store", str(tmp_path / f"web-{len(procs)}.db")]
-        log = open(tmp_path / f"web-{len(procs)}.log", "w")
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=log, text=True)
-        procs.append(proc)
-        import selectors
+        def spawn(port):
+            cmd = [str(Path(sys.executable).with_name("showme")), "web", "--port", "0",
+                   *(a.replace("{port}", str(port)) for a in args)]
+            if "--remote" not in args:
+                cmd += ["--store", str(tmp_path / f"web-{len(procs)}.db")]
+            log = tmp_path / f"web-{len(procs)}.log"
+            proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=open(log, "w"), text=True)
+            procs.append(proc)
+            return proc, json.loads(ports.ready_line(proc, log, timeout_s))
 
-        sel = selectors.DefaultSelector()
-        sel.register(proc.stdout, selectors.EVENT_READ)
-        if not sel.select(timeout_s):
-            raise TimeoutError(f"`showme web` printed no ready line in {timeout_s:g} s; see {log.name}")
-        line = proc.stdout.readline()
-        if not line:
-            raise RuntimeError(f"`showme web` ended ({proc.wait()}) before it was ready: "
-                               f"{Path(log.name).read_text()[-2000:]}")
-        return proc, json.loads(line)
+        if any("{port}" in a for a in args):
+            (proc, ready), port = ports.start_listening(spawn)
+            return proc, {**ready, "port": port}
+        return spawn(None)
 
     yield start
     for proc in procs:

@@ -29,6 +29,24 @@ def test_bus_loopback_config_keeps_traffic_local():
     assert json.loads(client.get_json("listen/endpoints")) == []
 
 
+def test_bus_free_port_is_one_the_kernel_does_not_hand_out_itself():
+    """free_port() draws below the ephemeral range, so between the draw and a child's bind no
+    outgoing connection (its source port) and no bind to port 0 can take it; the port is free."""
+    import socket
+
+    from agent.bus.config import _ephemeral_range, free_port
+
+    lo, hi = _ephemeral_range()
+    with socket.socket() as kernels:  # the kernel's own picks are in the range read
+        kernels.bind(("127.0.0.1", 0))
+        assert lo <= kernels.getsockname()[1] <= hi
+    drawn = {free_port() for _ in range(20)}
+    assert all(10000 <= p < lo for p in drawn) and len(drawn) > 10  # at random, never from that range
+    for port in list(drawn)[:3]:
+        with socket.socket() as sock:
+            sock.bind(("127.0.0.1", port))
+
+
 def test_bus_config_file_cannot_turn_scouting_on(tmp_path):
     path = tmp_path / "z.json5"
     path.write_text('{ scouting: { multicast: { enabled: true } }, listen: { endpoints: ["tcp/127.0.0.1:0"] } }')

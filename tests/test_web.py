@@ -147,6 +147,29 @@ def test_web_says_at_once_when_its_port_is_taken():
     assert "serving under" not in done.stderr  # said before the agent started
 
 
+def test_web_says_when_its_bus_port_is_taken_and_the_tests_draw_another(web_factory, monkeypatch):
+    """`showme web --listen` on a port another process took says so plainly; the tests' children
+    told a port by free_port() are started again on a new one when that happens (tests/ports.py)."""
+    import socket
+
+    import agent.bus.config
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        done = subprocess.run([str(Path(sys.executable).with_name("showme")), "web", "--port", "0", "--no-voice",
+                               "--remote", "--connect", "tcp/127.0.0.1:9", "--listen", f"tcp/127.0.0.1:{port}"],
+                              capture_output=True, text=True, timeout=120)
+        assert done.returncode == 2 and done.stdout == ""
+        assert f"cannot listen on tcp/127.0.0.1:{port}: the port is taken" in done.stderr, done.stderr[-2000:]
+        draws = [port, agent.bus.config.free_port()]
+        monkeypatch.setattr(agent.bus.config, "free_port", lambda: draws.pop(0))
+        _, ready = web_factory("--remote", "--no-voice", "--connect", "tcp/127.0.0.1:9", "--listen",
+                               "tcp/127.0.0.1:{port}")
+    assert not draws and ready["port"] != port and ready["url"].startswith("http://127.0.0.1:")
+
+
 def test_web_page_ships_with_the_package_and_loads_nothing_from_elsewhere():
     from importlib import resources
 
@@ -272,20 +295,26 @@ def test_web_teach_around_by_typing_dragging_and_the_answer_buttons(web_factory,
     assert not user.errors
 
 
-def test_web_tabs_have_a_session_each_and_say_what_is_not_running(web_factory, chromium, zenoh_endpoint, tmp_path):
+def test_web_tabs_have_a_session_each_and_say_what_is_not_running(web_factory, chromium, tmp_path):
     """A page bridged to a bus with only a simulator says the agent is not running; two tabs get a
     session each once an agent comes, and one tab's conversation stays out of the other."""
+    import ports
     import webpage
 
-    sim = subprocess.Popen([str(Path(sys.executable).with_name("showme")), "sim", "--listen", zenoh_endpoint],
-                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    def start_sim(port):
+        log = tmp_path / f"sim-{port}.log"
+        proc = subprocess.Popen([str(Path(sys.executable).with_name("showme")), "sim", "--listen", f"tcp/127.0.0.1:{port}"],
+                                stdout=subprocess.PIPE, stderr=open(log, "w"), text=True)
+        ports.ready_line(proc, log)
+        return proc
+
+    sim, sim_port = ports.start_listening(start_sim)
+    zenoh_endpoint = f"tcp/127.0.0.1:{sim_port}"
     agent = None
     try:
-        assert sim.stdout.readline()  # ready
-        from agent.bus.config import free_port
-
-        web_endpoint = f"tcp/127.0.0.1:{free_port()}"  # peers do not route for each other: a full mesh
-        _, ready = web_factory("--remote", "--connect", zenoh_endpoint, "--listen", web_endpoint)
+        # peers do not route for each other: a full mesh (the page listens too, the agent joins both)
+        _, ready = web_factory("--remote", "--connect", zenoh_endpoint, "--listen", "tcp/127.0.0.1:{port}")
+        web_endpoint = f"tcp/127.0.0.1:{ready['port']}"
         context = chromium(has_touch=True)
         one, two = (webpage.PageUser(context.new_page()) for _ in range(2))
         for tab in (one, two):
@@ -420,10 +449,13 @@ def test_web_run_serves_the_page_from_the_service(service_factory, tmp_path):
     import json
     import urllib.request
 
-    from agent.bus.config import free_port
+    import ports
 
-    proc = service_factory(free_port(), tmp_path / "concepts.db", "--web", "--web-port", "0", "--no-perform")
-    ready = json.loads(proc.stdout.readline())
+    def start(port):
+        proc = service_factory(port, tmp_path / "concepts.db", "--web", "--web-port", "0", "--no-perform")
+        return json.loads(ports.ready_line(proc, proc.log))
+
+    ready, _ = ports.start_listening(start)
     url = ready["web"]
     assert url.startswith("http://127.0.0.1:")
     deadline = time.monotonic() + 30
@@ -455,13 +487,17 @@ def test_web_with_the_secure_profile_logs_people_in_over_https_to_sessions_of_th
     from cryptography import x509
     from cryptography.hazmat.primitives import serialization
 
-    from agent.bus.config import free_port
+    import ports
+
     from agent.bus.secure import make_profile, read_passwords
 
-    profile = tmp_path / "profile"
-    make_profile(profile, {"alice": "teacher", "bob": "user"}, endpoint=f"tls/127.0.0.1:{free_port()}")
+    def start(port):  # the agent is the profile's router: it listens on the profile's endpoint
+        profile = tmp_path / f"profile-{port}"
+        make_profile(profile, {"alice": "teacher", "bob": "user"}, endpoint=f"tls/127.0.0.1:{port}")
+        return profile, web_factory("--secure", str(profile), "--no-voice")[1]
+
+    (profile, ready), _ = ports.start_listening(start)
     passwords = read_passwords(profile)
-    _, ready = web_factory("--secure", str(profile), "--no-voice")
     url = ready["url"]
     assert url.startswith("https://127.0.0.1:") and ready["users"] == ["alice", "bob"]
 
@@ -529,17 +565,23 @@ def test_web_run_secure_serves_the_page_with_the_profiles_logins(tmp_path):
     import urllib.error
     import urllib.request
 
-    from agent.bus.config import free_port
+    import ports
+
     from agent.bus.secure import make_profile, read_passwords
 
-    profile = tmp_path / "profile"
-    make_profile(profile, {"carol": "user"}, endpoint=f"tls/127.0.0.1:{free_port()}")
-    proc = subprocess.Popen([str(Path(sys.executable).with_name("showme")), "run", "--secure", str(profile), "--store",
-                             str(tmp_path / "c.db"), "--no-perform", "--web", "--web-port", "0"],
-                            stdout=subprocess.PIPE, stderr=open(tmp_path / "run.log", "w"), text=True)
+    started = []
+
+    def start(port):  # the agent is the profile's router: it listens on the profile's endpoint
+        profile, log = tmp_path / f"profile-{port}", tmp_path / f"run-{port}.log"
+        make_profile(profile, {"carol": "user"}, endpoint=f"tls/127.0.0.1:{port}")
+        proc = subprocess.Popen([str(Path(sys.executable).with_name("showme")), "run", "--secure", str(profile),
+                                 "--store", str(tmp_path / f"c-{port}.db"), "--no-perform", "--web", "--web-port", "0"],
+                                stdout=subprocess.PIPE, stderr=open(log, "w"), text=True)
+        started.append(proc)
+        return profile, proc, ports.ready_line(proc, log)
+
     try:
-        line = proc.stdout.readline()
-        assert line, (tmp_path / "run.log").read_text()[-2000:]
+        (profile, proc, line), _ = ports.start_listening(start)
         url = json.loads(line)["web"]
         assert url.startswith("https://127.0.0.1:")
         trusted = ssl.create_default_context(cafile=str(profile / "ca.pem"))
@@ -563,8 +605,10 @@ def test_web_run_secure_serves_the_page_with_the_profiles_logins(tmp_path):
             time.sleep(0.3)
         assert code == 200 and body["agent"] and body["sim"], body
     finally:
-        proc.terminate()
-        proc.wait(timeout=30)
+        for proc in started:
+            if proc.poll() is None:
+                proc.terminate()
+                proc.wait(timeout=30)
 
 
 def test_web_secure_acl_lets_a_user_follow_its_sessions_and_only_a_teacher_drag():

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import random
 import socket
 from collections.abc import Sequence
 from pathlib import Path
@@ -35,9 +36,40 @@ def endpoints(conf: zenoh.Config, which: str = "listen") -> list[str]:
     return list(found)
 
 
+EPHEMERAL_FILE = Path("/proc/sys/net/ipv4/ip_local_port_range")
+"""Linux's range of ports it picks itself (outgoing connections, binds to port 0)."""
+
+
+def _ephemeral_range() -> tuple[int, int]:
+    try:
+        lo, hi = (int(v) for v in EPHEMERAL_FILE.read_text().split())
+        return lo, hi
+    except (OSError, ValueError):
+        return 49152, 65535  # IANA's dynamic range: other systems' default
+
+
 def free_port() -> int:
-    """A TCP port on 127.0.0.1 that was free a moment ago (tests: one per test)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+    """A TCP port on 127.0.0.1 that is free now, for a listener that binds it a moment later
+    (a child process told to `--listen` on it, a profile's endpoint).
+
+    The port is not the kernel's to give: it is drawn at random below the ephemeral range, where
+    no outgoing connection's source port and no bind to port 0 of any process can take it between
+    this choice and the caller's bind (a port-0 pick is exactly what the next connect() may get).
+    Only another free_port() could draw the same port meanwhile (about 1 in 20,000); a caller that
+    can, retries on "Address already in use". Where the caller binds the socket itself, bind port 0
+    and read it back instead."""
+    lo, _ = _ephemeral_range()
+    pool = range(10000, lo) if lo > 12000 else range(0)
+    rng = random.SystemRandom()
+    for _ in range(64 if pool else 0):
+        port = rng.choice(pool)
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+            try:
+                sock.bind(("127.0.0.1", port))
+            except OSError:
+                continue  # in use: draw again
+            return port
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:  # no room below the range
         sock.bind(("127.0.0.1", 0))
         return int(sock.getsockname()[1])
 

@@ -49,7 +49,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a secure profile (showme secure DIR): HTTPS, each person logs in as a user of the profile "
                              "and talks to the agent as that user; needed to listen beyond loopback. The agent started "
                              "here is the profile's router; with --remote the page joins `showme run --secure DIR`")
-    add_zenoh_options(parser)
+    # the page's own zenoh session: port 0 is the kernel's free port at the bind itself (nobody needs to
+    # know it: the page and the agent share the process); --listen when others must join this bus
+    add_zenoh_options(parser, default_listen="tcp/127.0.0.1:0")
 
 
 def ready_line(url: str, **extra: Any) -> str:
@@ -137,8 +139,6 @@ def run(args: argparse.Namespace) -> int:
                               voice=not args.no_voice, vosk_model=args.vosk_model,
                               may_teach=may_teach(read_profile(args.secure)))
     elif args.remote:
-        import zenoh
-
         def opened() -> Any:
             return zenoh.open(config)
     else:
@@ -158,8 +158,18 @@ def run(args: argparse.Namespace) -> int:
 
     from nlu.models import ModelError
 
+    import zenoh
+
+    from agent.bus.config import endpoints
+
     try:
         return serve_web(opened, keys, host=args.host, port=args.port, ready=ready, secure=secure)
+    except zenoh.ZError as err:
+        if "Address already in use" not in str(err):
+            raise
+        taken = ", ".join(endpoints(config, "listen")) if secure is None else "the secure profile's endpoint"
+        raise UsageError(f"cannot listen on {taken}: the port is taken; give another with --listen "
+                         "tcp/127.0.0.1:PORT") from None
     except OSError as err:
         raise UsageError(str(err.strerror or err)) from None
     except ModelError as err:
