@@ -33,8 +33,8 @@ from agent.dialogue import Act, Event, Expects, InvalidTransition, State, next_s
 from agent.typed import Slide, Square, Typist, TypedMoveError, beside
 from nlg import replies
 from nlg.explain import Seen, motion_words, scene_words, summary, where
-from nlg.questions import (gloss, group_question, names_for, not_needed, noun_phrase, question, statement,
-                           summary_order, which_part)
+from nlg.questions import (gloss, group_question, names_for, not_needed, noun_phrase, question, spoken_parts,
+                           statement, which_part)
 from nlu import lexicon as lx
 from nlu.answers import Answer
 from nlu.parse import Command, Move, Request, Unknown
@@ -415,6 +415,11 @@ class Session:
             out.say(replies.greeting(self.state is State.IDLE), Act.INFORM, Expects.NONE)
             self._reprompt(out)
             return True
+        if cmd.kind in ("thanks", "bye"):
+            out.say(replies.thanks() if cmd.kind == "thanks" else replies.goodbye(self.state is State.IDLE),
+                    Act.INFORM, Expects.NONE)
+            self._reprompt(out)
+            return True
         if cmd.kind == "scene":
             out.say(self._scene_words(cmd.ref), Act.INFORM, Expects.NONE)
             self.n_looked += 1
@@ -498,7 +503,8 @@ class Session:
         names = names_for(self.pending.binding)
         patterns = [m.pattern for m in self.group] if self.group else [self.current.pattern]
         kind = ("which" if self.which else "group") if self.group else "pattern"
-        parts = [(statement(p, names), gloss(p, names)) for p in patterns]
+        parts = [(text, gloss(patterns[ks[0]], names) if len(ks) == 1 else None)
+                 for text, ks in spoken_parts(patterns, names)]
         return replies.clarify(kind, self.pending.concept, self._action(self.pending), parts)
 
     def _prompt_text(self) -> str:
@@ -540,6 +546,9 @@ class Session:
             self._another(out)
         elif isinstance(parsed, Command) and parsed.kind in ("enough", "done"):
             out.say("OK.", Act.INFORM, Expects.UTTERANCE)
+        elif isinstance(parsed, Move) and not parsed.is_done and parsed.verb is not None:
+            blocks = dict(zip(("theme", "landmark"), (b.id for b in self.scene.objects)))
+            out.say(replies.move_outside_lesson(names_for(blocks)), Act.INFORM, Expects.UTTERANCE)
         elif isinstance(parsed, Answer) and parsed.kind in ("yes", "no", "unknown"):
             out.say(replies.no_question_open(), Act.INFORM, Expects.UTTERANCE)
         elif isinstance(parsed, Unknown) and parsed.unknown_words:
@@ -936,7 +945,10 @@ class Session:
         base = {"binding": dict(self.pending.binding)}
         if self.group:
             patterns = [m.pattern for m in self.group]
-            parts = {"patterns": [p.to_json() for p in patterns], "parts": [statement(p, names) for p in patterns]}
+            spoken = spoken_parts(patterns, names)
+            part_of = {k: n for n, (_, ks) in enumerate(spoken) for k in ks}
+            parts = {"patterns": [p.to_json() for p in patterns], "parts": [text for text, _ in spoken],
+                     "part_of": [part_of[k] for k in range(len(patterns))]}
             if self.which:
                 return which_part(patterns, names), {**patterns[0].to_json(), **base, **parts, "kind": "which",
                                                      "confidence": round(float(self.group[0].q), 4)}
@@ -963,31 +975,51 @@ class Session:
         self._ask(out)
 
     def _spoken(self, group: list[Mined]) -> list[Mined]:
-        """A grouped question's parts in the order its sentence says them (nlg.questions.summary_order),
-        so that "Which part is wrong?" and the person's "the third" number them as they were heard."""
+        """A grouped question's patterns in the order its sentence says them (nlg.questions.spoken_parts:
+        the two of a part said 'at the start and at the end' side by side), so that "Which part is
+        wrong?" and the person's "the third" number the parts as they were heard."""
         if not group:
             return group
-        order = summary_order([m.pattern for m in group], names_for(self.pending.binding))
-        return [group[k] for k in order]
+        spoken = spoken_parts([m.pattern for m in group], names_for(self.pending.binding))
+        return [group[k] for _, ks in spoken for k in ks]
 
-    def _answer_group(self, out: _Out, verdict: bool | None, wrong: set[int] | None) -> None:
+    def _named_wrong(self, wrong_parts: set[int] | None) -> tuple[set[int] | None, list[int]]:
+        """The parts named wrong (indices into the spoken parts) as patterns: (the patterns
+        wrong, the patterns to ask about one by one: those of a part that says two, 'stationary
+        at the start and at the end', since either may be the wrong one)."""
+        if wrong_parts is None:
+            return None, []
+        spoken = spoken_parts([m.pattern for m in self.group], names_for(self.pending.binding))
+        wrong = {k for n in wrong_parts for k in spoken[n][1] if len(spoken[n][1]) == 1}
+        unsure = [k for n in sorted(wrong_parts) for k in spoken[n][1] if len(spoken[n][1]) > 1]
+        return wrong, unsure
+
+    def _answer_group(self, out: _Out, verdict: bool | None, wrong: set[int] | None,
+                      unsure: Sequence[int] = ()) -> None:
         patterns = [m.pattern for m in self.group]
         names = names_for(self.pending.binding)
-        if verdict is False and wrong is not None and not wrong:
+        if verdict is False and wrong is not None and not wrong and not unsure:
             verdict = True  # "none of them is wrong"
         if verdict:
             self.lesson.queue.answer_group(patterns, True)
         elif wrong is not None:
             bad = [patterns[k] for k in sorted(wrong)]
-            self.lesson.queue.answer_group(patterns, False, wrong=bad)
-            out.say("I see: " + "; ".join(not_needed(p, names) for p in bad) + ".", Act.INFORM,
-                    Expects.NONE)
+            ask = [patterns[k] for k in unsure]
+            queue = self.lesson.queue
+            queue.answer_group([p for p in patterns if p not in ask], False, wrong=bad)
+            if bad:
+                out.say("I see: " + "; ".join(not_needed(p, names) for p in bad) + ".", Act.INFORM,
+                        Expects.NONE)
+            if ask:  # "stationary at the start and at the end" is wrong: at the start, at the end, or both?
+                queue.followup = ask + [p for p in queue.followup if p not in ask]
+                out.say(replies.ask_start_and_end(), Act.INFORM, Expects.NONE)
         else:
             self.lesson.queue.answer_group(patterns, verdict)
             out.say("Then let me ask about each part.", Act.INFORM, Expects.NONE)
         self.answers.append({"patterns": [p.key for p in patterns],
                              "answer": "yes" if verdict else ("unknown" if verdict is None and wrong is None else "no"),
-                             "wrong": [patterns[k].key for k in sorted(wrong or ())]})
+                             "wrong": [patterns[k].key for k in sorted(wrong or ())],
+                             **({"ask_each": [patterns[k].key for k in unsure]} if unsure else {})})
         self._next_question(out, Event.ANSWERED)
 
     def _verifying(self, parsed: Any, out: _Out) -> None:
@@ -1005,12 +1037,12 @@ class Session:
             return
         if self.group:
             names = names_for(self.pending.binding)
-            texts = [statement(m.pattern, names) for m in self.group]
+            texts = [text for text, _ in spoken_parts([m.pattern for m in self.group], names)]
             kind = parsed.kind if isinstance(parsed, Answer) else None
             if self.which:
-                wrong = parse_parts(self.text, texts)
+                wrong, unsure = self._named_wrong(parse_parts(self.text, texts))
                 if wrong is not None:
-                    self._answer_group(out, False, wrong)
+                    self._answer_group(out, False, wrong, unsure)
                 elif kind == "yes":  # a yes names no part: ask for the number again
                     out.say(replies.which_number(len(texts)), Act.ASK_CONFIRM, self.expects, self._question()[1])
                 else:  # "I don't know", or words the agent cannot place: it asks part by part
@@ -1020,9 +1052,9 @@ class Session:
                 self._answer_group(out, True, None)
             elif kind == "no":
                 # "no, the distance changes" names the wrong part; a plain "no" is asked about
-                wrong = parse_parts(self.text, texts)
-                if wrong:
-                    self._answer_group(out, False, wrong)
+                wrong, unsure = self._named_wrong(parse_parts(self.text, texts))
+                if wrong or unsure:
+                    self._answer_group(out, False, wrong, unsure)
                 else:
                     self.which = True
                     self._ask(out)

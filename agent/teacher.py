@@ -61,6 +61,9 @@ class TruthfulTeacher:
         patterns = [Pattern.from_json(p) for p in question.get("patterns") or [question]]
         wrong = [k for k, p in enumerate(patterns) if not self(p)]
         if question.get("kind") == "which":
+            part_of = question.get("part_of")  # the parts as said: one may say two patterns
+            if part_of:
+                wrong = sorted({part_of[k] for k in wrong})
             if not wrong:
                 return "None of them."
             return "The " + " and the ".join(ORDINALS[k] for k in wrong) + "."

@@ -79,12 +79,19 @@ def relation(a: Seen, b: Seen, block: float) -> str:
     return f"{blocks(d)} {side} of {noun_phrase(b.id)}"
 
 
-def where(obj: Seen, scene: Sequence[Seen], table: tuple[float, float], block: float) -> str:
-    """'The red block is in the middle of the table, 2 blocks south of the green block.'"""
+def nearest(obj: Seen, scene: Sequence[Seen]) -> Seen | None:
+    """The block nearest to `obj` (None when it is alone)."""
     others = [o for o in scene if o.id != obj.id]
+    return min(others, key=lambda o: math.hypot(o.x - obj.x, o.y - obj.y)) if others else None
+
+
+def where(obj: Seen, scene: Sequence[Seen], table: tuple[float, float], block: float,
+          relative: bool = True) -> str:
+    """'The red block is in the middle of the table, 2 blocks south of the green block.'
+    (`relative` False: only where on the table.)"""
     text = f"{noun_phrase(obj.id)[0].upper()}{noun_phrase(obj.id)[1:]} is {region(obj.x, obj.y, table)}"
-    if others:
-        near = min(others, key=lambda o: math.hypot(o.x - obj.x, o.y - obj.y))
+    near = nearest(obj, scene)
+    if near is not None and relative:
         text += f", {relation(obj, near, block)}"
     return text + "."
 
@@ -105,8 +112,18 @@ def scene_words(scene: Sequence[Seen], table: tuple[float, float], block: float)
         for c in colours:
             counts[c] = counts.get(c, 0) + 1
         head = "I see " + _join([f"{_count(n)} {c} block{'s' if n != 1 else ''}" for c, n in counts.items()]) + "."
-    # the most central block first, then each block by its nearest neighbour
-    return " ".join([head] + [where(o, scene, table, block) for o in scene]) + \
+    # the most central block first, then each block by its nearest neighbour; a pair is said
+    # once ("the red block is 2 blocks south of the green block", not then "the green block is
+    # 2 blocks north of the red block")
+    said: set[tuple[str, str]] = set()
+    lines = [head]
+    for o in scene:
+        near = nearest(o, scene)
+        again = near is not None and (near.id, o.id) in said
+        if near is not None:
+            said.add((o.id, near.id))
+        lines.append(where(o, scene, table, block, relative=not again))
+    return " ".join(lines) + \
         " (North is at the back of the table, away from you; east is on your right.)"
 
 

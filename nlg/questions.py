@@ -411,42 +411,50 @@ def _predicate(p: Pattern, names: Mapping[str, str]) -> str:
     return text[len(subject) + 1:] if text.startswith(subject + " ") else text
 
 
+def _groups(patterns: list[Pattern], names: Mapping[str, str]) -> list[tuple[str, list[tuple[str, list[int]]]]]:
+    """The sentence's subjects in order, each with its parts: (predicate, indices of the
+    patterns it says). Two patterns that differ only in 'at the start' and 'at the end' are one
+    part, 'is stationary at the start and at the end' (said once, numbered once)."""
+    groups: list[tuple[str, list[tuple[str, list[int]]]]] = []
+    for k in summary_order(patterns, names):  # the plain parts first, in their order
+        subject = clause(patterns[k], names).subject
+        rest = _predicate(patterns[k], names)
+        if not (groups and groups[-1][0] == subject):
+            groups.append((subject, []))
+        preds = groups[-1][1]
+        base, _, when = rest.rpartition(" at the ")
+        other = {"start": "end", "end": "start"}.get(when)
+        twin = next((part for part in preds if base and other and len(part[1]) == 1
+                     and part[0] == f"{base} at the {other}"), None)
+        if twin is not None:
+            preds[preds.index(twin)] = (f"{base} at the start and at the end", twin[1] + [k])
+        else:
+            preds.append((rest, [k]))
+    return groups
+
+
+def spoken_parts(patterns: list[Pattern], names: Mapping[str, str]) -> list[tuple[str, tuple[int, ...]]]:
+    """The parts of a grouped question as its sentence says them, in order: each part's
+    statement and the indices (into `patterns`) of the patterns it says. "Which part is wrong?"
+    numbers these, so that the numbers a person says are the parts they heard; a part said
+    'at the start and at the end' says two patterns."""
+    return [(f"{subject} {rest}", tuple(ks)) for subject, preds in _groups(patterns, names) for rest, ks in preds]
+
+
 def summary(patterns: list[Pattern], names: Mapping[str, str]) -> str:
     """The patterns as one sentence, each subject named once: 'the green block is always
     stationary, and the red block is always moving and is always about the same distance
     from the green block'. A part that lists alternatives of its own ('keeps doing one thing
     the whole time: moving toward it, keeping its distance, or moving away') comes last among
     its subject's, so that its commas end the list instead of running into the next part; a
-    subject after such a list follows a semicolon (summary_order: the order of the parts)."""
-    groups: list[tuple[str, list[str]]] = []
-    for k in summary_order(patterns, names):
-        subject = clause(patterns[k], names).subject
-        rest = _predicate(patterns[k], names)
-        if groups and groups[-1][0] == subject:
-            groups[-1][1].append(rest)
-        else:
-            groups.append((subject, [rest]))
+    subject after such a list follows a semicolon (summary_order: the order of the parts;
+    spoken_parts: the parts)."""
     out = ""
+    groups = _groups(patterns, names)
     for k, (subject, preds) in enumerate(groups):
-        preds = _both_ends(preds)  # in summary_order already: the plain parts first, in their order
         if k:
-            out += "; and " if _lists(groups[k - 1][1]) else ", and "
-        out += f"{subject} {_join(preds, 'and')}"
-    return out
-
-
-def _both_ends(preds: list[str]) -> list[str]:
-    """'is stationary at the end' and 'is stationary at the start' said once: 'is stationary at the
-    start and at the end'."""
-    out: list[str] = []
-    for p in preds:
-        base, _, when = p.rpartition(" at the ")
-        other = {"start": "end", "end": "start"}.get(when)
-        twin = f"{base} at the {other}" if base and other else None
-        if twin in out:
-            out[out.index(twin)] = f"{base} at the start and at the end"
-        else:
-            out.append(p)
+            out += "; and " if _lists([rest for rest, _ in groups[k - 1][1]]) else ", and "
+        out += f"{subject} {_join([rest for rest, _ in preds], 'and')}"
     return out
 
 
@@ -463,5 +471,5 @@ def group_question(patterns: list[Pattern], names: Mapping[str, str], concept: s
 
 def which_part(patterns: list[Pattern], names: Mapping[str, str]) -> str:
     """The follow-up of a grouped question answered no: the parts, numbered."""
-    parts = "; ".join(f"{k}: {statement(p, names)}" for k, p in enumerate(patterns, start=1))
+    parts = "; ".join(f"{k}: {text}" for k, (text, _) in enumerate(spoken_parts(patterns, names), start=1))
     return f"Which part is wrong? {parts}. Say the numbers of the wrong parts, or 'I don't know'."

@@ -255,6 +255,31 @@ def nothing_to_undo(typing: bool) -> str:
     return "There is nothing to take back: 'undo' takes back the last move you typed while showing me something."
 
 
+def thanks() -> str:
+    return "You're welcome."
+
+
+def goodbye(idle: bool = True) -> str:
+    """'bye': the conversation can end; what was learned stays."""
+    if idle:
+        return "Goodbye! I'll remember what you taught me."
+    return "Goodbye! We are in the middle of something: say 'cancel' to stop it, or we can go on."
+
+
+def move_outside_lesson(names: Mapping[str, str]) -> str:
+    """A single typed move ('move the red block to the east of the green block') when no
+    demonstration is under way: why it is not done, and what to do instead."""
+    theme, landmark = names.get("theme", "the block"), names.get("landmark", "the other block")
+    return (f"I don't move a block to a place on its own: I do the actions you teach me. Ask me for one, like "
+            f"'move {theme} around {landmark}'; if I don't know it yet, I'll ask you to show me, and then you "
+            "can type moves like that one.")
+
+
+def ask_start_and_end() -> str:
+    """A part said 'at the start and at the end' is wrong: either may be; each is asked on its own."""
+    return "Then let me ask about the start and the end on their own."
+
+
 def which_number(n_parts: int) -> str:
     """A 'yes' to "Which part is wrong?": it names no part; ask for the number again."""
     return (f"Which one is wrong? Say its number, 1 to {n_parts}, for example 'the second', or 'none' if they "

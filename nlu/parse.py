@@ -36,7 +36,7 @@ EXPECTS = ("utterance", "yes_no", "demonstration", "none")
 """The dialogue's expectation, as in dialogue/turn's `expects` (DESIGN.md section 5)."""
 
 COMMAND_KINDS = lx.COMMAND_KINDS
-"""cancel, again, enough, forget, explain, list, done, help, greet, scene, recap, clarify."""
+"""cancel, again, enough, forget, explain, list, done, undo, help, greet, scene, recap, clarify, thanks, bye."""
 
 
 class ParseError(ValueError):
@@ -480,7 +480,9 @@ def _command_patterns() -> tuple[tuple[str, tuple[tuple[str, re.Pattern[str]], .
         )
         out.append((kind, compiled))
     exact = [(k, tuple(p for p in pats if "{arg}" not in p[0])) for k, pats in out]
-    with_arg = [(k, tuple(p for p in pats if "{arg}" in p[0])) for k, pats in out]
+    # a question about a block first: "what is next to the green block" asks what stands there
+    # (scene), not what "next to the green block" means (explain); it matches only a block
+    with_arg = sorted(((k, tuple(p for p in pats if "{arg}" in p[0])) for k, pats in out), key=lambda kp: kp[0] != "scene")
     return tuple(exact + with_arg)
 
 

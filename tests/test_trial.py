@@ -185,3 +185,113 @@ def test_a_recording_is_drawn_with_the_blocks_the_request_named(make_session, tm
     ((kind, what),) = drawn
     assert kind == "demonstration" and set(what.objects) == {"red", "green"}
     assert (tmp_path / "01-demonstration.png").exists()
+
+
+# --- a part said "at the start and at the end" is one part, numbered once ----------------------
+
+def test_the_parts_numbered_are_the_parts_said():
+    from nlg.questions import group_question, spoken_parts, which_part
+
+    names = names_for({"theme": "red", "landmark": "blue"})
+    parts = [Pattern("step", "qdc", TL, ">="), Pattern("final", "mos", ("landmark",), "=", "s"),
+             Pattern("initial", "mos", ("landmark",), "=", "s"), Pattern("always", "mos", ("theme",), "=", "m")]
+    said = group_question(parts, names, "toward")
+    assert said == ("So toward means: the red block never gets farther from the blue block, and the blue block is "
+                    "stationary at the start and at the end, and the red block is always moving. Is that right?")
+    spoken = spoken_parts(parts, names)
+    assert spoken == [("the red block never gets farther from the blue block", (0,)),
+                      ("the blue block is stationary at the start and at the end", (1, 2)),
+                      ("the red block is always moving", (3,))]
+    assert which_part(parts, names) == (
+        "Which part is wrong? 1: the red block never gets farther from the blue block; 2: the blue block is "
+        "stationary at the start and at the end; 3: the red block is always moving. Say the numbers of the wrong "
+        "parts, or 'I don't know'.")
+    for text, _ in spoken:  # every numbered part is in the sentence the person heard, word for word
+        assert text.split(" ", 3)[-1] in said
+
+
+def _twins_in_question(make_session):
+    """A grouped question whose parts include the landmark stationary at the start and at the end."""
+    from agent.core.concepts import Pattern as P
+    from agent.core.scoring import exclusive, implies
+
+    s = _grouped(make_session)
+    open_ = {m.pattern: m for m in s.lesson.queue.open}
+    twins = [P("initial", "mos", ("landmark",), "=", "s"), P("final", "mos", ("landmark",), "=", "s")]
+    other = [m for m in s.lesson.queue.open if m.pattern.template in ("always", "step")
+             and not any(implies(m.pattern, t) or implies(t, m.pattern) or exclusive(m.pattern, t) for t in twins)][:2]
+    assert all(t in open_ for t in twins) and len(other) == 2
+    assert all(s.lesson.queue.decides(t) for t in twins)
+    s.group = s._spoken(other + [open_[t] for t in twins])
+    s.current, s.which = s.group[0], False
+    return s, twins
+
+
+def test_a_part_said_at_the_start_and_the_end_is_asked_about_each_when_wrong(make_session):
+    from agent.teacher import TruthfulTeacher
+
+    s, twins = _twins_in_question(make_session)
+    text, q = s._question()
+    assert "stationary at the start and at the end" in text and len(q["parts"]) == 3 and len(q["patterns"]) == 4
+    n = q["parts"].index("the green block is stationary at the start and at the end")
+    assert [k for k, p in enumerate(q["part_of"]) if p == n] == [q["patterns"].index(t.to_json()) for t in twins]
+    s.which = True
+    which, _ = s._question()
+    assert f"{n + 1}: the green block is stationary at the start and at the end" in which
+    r = s.handle_text(["the first", "the second", "the third"][n])
+    assert r.texts[0] == replies.ask_start_and_end(), r.texts
+    # the two are asked one at a time: either may be the wrong one
+    assert r.acts[-1].question["kind"] == "pattern" and r.acts[-1].question["template"] in ("initial", "final")
+    still_open = {m.pattern for m in s.lesson.queue.open}
+    assert set(twins) <= still_open and not {Pattern.from_json(p) for p in q["patterns"]} - set(twins) & still_open
+    # a program answering by the patterns (agent.teacher) names the part, not the pattern's number
+    said = iter([True, True, False, True])  # the third pattern is false
+    t = type("T", (TruthfulTeacher,), {"__call__": lambda self, p: next(said)})([])
+    assert t.reply({**q, "kind": "which"}) == "The " + ["first", "second", "third"][q["part_of"][2]] + "."
+
+
+# --- what else a newcomer types -----------------------------------------------------------------
+
+@pytest.mark.parametrize("text,reply", [
+    ("thanks", "You're welcome."), ("thank you!", "You're welcome."), ("thanks a lot", "You're welcome."),
+    ("bye", "Goodbye! I'll remember what you taught me."), ("goodbye", "Goodbye! I'll remember what you taught me."),
+])
+def test_thanks_and_goodbye_are_understood(make_session, text, reply):
+    s = make_session()
+    assert s.handle_text(text).texts == [reply]
+
+
+def test_goodbye_in_the_middle_of_a_lesson_does_not_promise_to_remember(make_session):
+    s = make_session()
+    s.handle_text(ASK_AROUND)
+    r = s.handle_text("bye")
+    assert r.texts[0] == replies.goodbye(False) and "remember" not in r.texts[0] and "'cancel'" in r.texts[0]
+    assert s.state is State.AWAIT_DEMO and r.acts[-1].expects.value == "demonstration"
+
+
+def test_a_single_move_outside_a_lesson_is_refused_with_a_reason(make_session):
+    s = make_session()
+    for text in ("move the red block to the east of the green block", "move the red block 2 blocks left"):
+        (said,) = s.handle_text(text).texts
+        assert said == replies.move_outside_lesson(NAMES) and "did not understand" not in said
+        assert s.state is State.IDLE
+    assert "'move the red block around the green block'" in said
+
+
+def test_what_is_next_to_a_block_describes_the_scene(make_session, parser):
+    for text in ("what is next to the green block?", "which block is next to the green one", "what is near the blue block"):
+        cmd = parser.parse(text, expects="utterance")
+        assert cmd.kind == "scene" and cmd.ref is not None, (text, cmd)
+    assert parser.parse("what is around?", expects="utterance").kind == "explain"
+    assert parser.parse("what is next to", expects="utterance").kind == "explain"
+    s = make_session()
+    (said,) = s.handle_text("what is next to the green block?").texts
+    assert said.startswith("The green block is ") and "the red block" in said
+
+
+def test_the_scene_in_words_says_each_pair_once(make_session):
+    s = make_session()
+    (said,) = s.handle_text("what blocks are there?").texts
+    assert said.count("the green block") + said.count("The green block") >= 1
+    assert "2 blocks south of the green block" in said and "north of the red block" not in said, said
+    assert "The green block is in the middle of the table." in said

@@ -178,7 +178,11 @@ class Question:
     patterns: tuple[PatternRef, ...] = ()
     """Of a group or which question: every part, in order."""
     parts: tuple[str, ...] = ()
-    """Of a group or which question: every part in plain English, in order (as the question says them)."""
+    """Of a group or which question: every part in plain English, in order (as the question says them;
+    "Which part is wrong?" numbers these)."""
+    part_of: tuple[int, ...] = ()
+    """Of a group or which question: for each of `patterns`, the 0-based index of the part that says it
+    (a part said "at the start and at the end" says two patterns)."""
 
     RANGES: ClassVar[Mapping[str, tuple[float, float | None]]] = {"confidence": (0.0, 1.0)}
 
