@@ -16,7 +16,7 @@ ratios of one run). `showme run` plans performances in a child process (agent.pe
 with --compare, phases 1 and 2 are run again, in the same invocation, against a `showme run
 --perform-in-process` (the planner on the agent's own threads), for the ratio between the two.
 
-    .venv/bin/python bench/service.py [--seconds 20] [--sessions 20] [--many 100] [--compare]
+    .venv/bin/python bench/service.py [--seconds 20] [--sessions 20] [--many 100] [--compare] [--agent-arg ARG]
 """
 
 from __future__ import annotations
@@ -133,13 +133,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--many", type=int, default=100, help="sessions for the second throughput figure")
     ap.add_argument("--pause", type=float, default=1.0,
                     help="mean seconds between a chatting session's turns in phases 1 and 2 (a person's pace)")
+    ap.add_argument("--agent-arg", action="append", default=[], metavar="ARG",
+                    help="one more argument for `showme run` (repeatable), e.g. --agent-arg=--no-sim: the "
+                         "performances then run in the performing child's own world, not on the sim peer")
     ap.add_argument("--compare", action="store_true",
                     help="also phases 1 and 2 against `showme run --perform-in-process`")
     args = ap.parse_args(argv)
     results = {}
     for label, extra in [("child process", []), ("in process", ["--perform-in-process"])][:2 if args.compare else 1]:
         print(f"--- showme run {' '.join(extra)} (performances planned {label})", flush=True)
-        got = _with_agent(extra, lambda session: _bench(session, args, full=not results))
+        got = _with_agent([*extra, *args.agent_arg], lambda session: _bench(session, args, full=not results))
         if got is None:
             return 1
         results[label] = got
