@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from agent.bus.keys import Keys
+from agent.bus.keys import Keys, default_instance
 from agent.bus.node import RemoteError
 from agent.node import DEFAULT_TIMEOUT_S, AgentNode
 from agent.store import ConceptStore
@@ -67,7 +67,7 @@ class AgentApp:
     agent: AgentNode
     """The dialogue service."""
     sim: Any = None
-    """The in-process simulator peer (sim.peer.SimPeer), or None."""
+    """The simulator peer: in this process (sim.peer.SimPeer) or in a child (agent.sim_process.SimProcess), or None."""
     can_perform: bool = False
     """Whether a performer (agent.perform) is wired in."""
     voice: Any = None
@@ -192,11 +192,15 @@ def open_agent(config: zenoh.Config, keys: Keys | None = None, *, store_path: st
                scene: Mapping[str, Any] | None = None, instance: str | None = None,
                seed: int = 0, voice: bool = False, vosk_model: str | os.PathLike[str] | None = None,
                speak: bool = True, may_teach: Callable[[str | None, bool], bool] | None = None,
-               perform_process: bool = False) -> Iterator[AgentApp]:
+               perform_process: bool = False, sim_process: bool | Mapping[str, Any] = False) -> Iterator[AgentApp]:
     """The whole service on one zenoh session, until the with block ends.
 
     `perform_process`: plan and check performances in a child process (agent.perform_worker), so
     that a performance does not hold up other sessions' text turns (`showme run` does).
+    `sim_process`: with `with_sim`, run the simulator peer in a child process (agent.sim_process, a
+    zenoh client of this session), so that its physics does not hold up other sessions' text turns
+    either (`showme run` does); a mapping gives the child's options ({"config_file": a zenoh JSON5
+    file for it, the secure profile's sim.json5}).
 
     `voice`: also the speech adapter (agent.voice: Vosk in its child process on `vosk_model`,
     and, with `speak`, the tts peer speaking every turn)."""
@@ -210,16 +214,29 @@ def open_agent(config: zenoh.Config, keys: Keys | None = None, *, store_path: st
     rng = np.random.default_rng(seed)
     with contextlib.ExitStack() as stack:
         store = stack.enter_context(ConceptStore(path, exclusive=True))
+        sim_child = None
+        if with_sim and sim_process:
+            from agent.sim_process import SimProcess, child_settings
+
+            options = dict(sim_process) if isinstance(sim_process, Mapping) else {}
+            instance = instance or default_instance()  # alive/sim/<instance> as when the peer ran in here
+            sim_child = SimProcess(child_settings(config, keys_root=keys.root, scene=scene_doc, instance=instance,
+                                                  config_file=options.get("config_file")))
+        session = stack.enter_context(zenoh.open(config))
+        if sim_child is not None:  # launched now (it connects to this session): it imports pybullet while spaCy loads
+            stack.callback(sim_child.close)
+            sim_child.launch()
         parser = stack.enter_context(Parser())
         parse = locked(parser.parse)  # the agent's and the voice adapter's threads share one spaCy pipeline
         performer = make_performer(rng) if perform else None
-        session = stack.enter_context(zenoh.open(config))
         if performer is not None and perform_process:
             performer = process_performer(seed, session if with_sim else None, keys).start()
         elif performer is not None and with_sim:
             performer = BusPerformer(performer.perform_fn, rng, session, keys)
         sim = None
-        if with_sim:
+        if sim_child is not None:
+            sim = sim_child.wait_ready()
+        elif with_sim:
             from sim.peer import SimPeer
             from sim.world import World
 

@@ -6,17 +6,19 @@ to it over zenoh on loopback from this process, one thread per dialogue session:
 1. text turns of 20 sessions (a request for an unknown action, "cancel", "what do you know?", over
    and over, a turn every second or so each, as people type), with nothing else going on;
 2. the same while one more session performs a learned action again and again (planning and
-   physics in the agent while the others chat);
+   physics while the others chat); phases 1 and 2 alternate (--rounds), so that the load of a
+   shared machine drifting during the run weighs on both alike;
 3. throughput: turns per second with 20 and with 100 sessions talking back to back (each session
    sends its next turn as soon as the agent has answered the last).
 
 Prints p50, p95 and max of the text turns (ms) for 1 and 2, their ratio, and the throughputs; the
 machine's load average goes with the figures (timings on a shared machine are noisy: compare the
-ratios of one run). `showme run` plans performances in a child process (agent.perform_worker);
-with --compare, phases 1 and 2 are run again, in the same invocation, against a `showme run
---perform-in-process` (the planner on the agent's own threads), for the ratio between the two.
+ratios of one run). `showme run` plans performances in a child process (agent.perform_worker)
+and runs the simulator peer's physics in another (agent.sim_process); with --compare, phases 1
+and 2 are run again, in the same invocation, against a `showme run --sim-in-process` (pybullet on
+the agent's threads) and a `showme run --sim-in-process --perform-in-process` (the planner too).
 
-    .venv/bin/python bench/service.py [--seconds 20] [--sessions 20] [--many 100] [--compare] [--agent-arg ARG]
+    .venv/bin/python bench/service.py [--seconds 20] [--rounds 4] [--sessions 20] [--many 100] [--compare] [--agent-arg ARG]
 """
 
 from __future__ import annotations
@@ -126,9 +128,21 @@ def figures(lat: list[float]) -> dict[str, float]:
             "p95_ms": round(float(np.percentile(ms, 95)), 1), "max_ms": round(float(ms.max()), 1)}
 
 
+CONFIGS = {
+    "children": [],
+    "sim in process": ["--sim-in-process"],
+    "all in process": ["--sim-in-process", "--perform-in-process"],
+}
+"""What --compare runs, in this order: `showme run` as it comes (physics in the simulator's child
+process, planning in the performing child), the simulator peer on the agent's threads, and both."""
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=20.0, help="length of each measured phase")
+    ap.add_argument("--rounds", type=int, default=4,
+                    help="phases 1 and 2 alternate this many times (seconds/rounds each), so that the machine's "
+                         "load drifting during the run weighs on both alike")
     ap.add_argument("--sessions", type=int, default=20, help="chatting sessions in phases 1 and 2")
     ap.add_argument("--many", type=int, default=100, help="sessions for the second throughput figure")
     ap.add_argument("--pause", type=float, default=1.0,
@@ -137,21 +151,52 @@ def main(argv: list[str] | None = None) -> int:
                     help="one more argument for `showme run` (repeatable), e.g. --agent-arg=--no-sim: the "
                          "performances then run in the performing child's own world, not on the sim peer")
     ap.add_argument("--compare", action="store_true",
-                    help="also phases 1 and 2 against `showme run --perform-in-process`")
+                    help="also phases 1 and 2 against `showme run --sim-in-process` and with "
+                         "`--perform-in-process` too, in the same run")
     args = ap.parse_args(argv)
     results = {}
-    for label, extra in [("child process", []), ("in process", ["--perform-in-process"])][:2 if args.compare else 1]:
-        print(f"--- showme run {' '.join(extra)} (performances planned {label})", flush=True)
+    for label, extra in list(CONFIGS.items())[:len(CONFIGS) if args.compare else 1]:
+        print(f"--- showme run {' '.join(extra)} ({label})", flush=True)
         got = _with_agent([*extra, *args.agent_arg], lambda session: _bench(session, args, full=not results))
         if got is None:
             return 1
         results[label] = got
     if args.compare:
-        a, b = results["child process"], results["in process"]
-        print(f"p95 of text turns while one performs: {a['performing']['p95_ms']:.1f} ms (child process) vs "
-              f"{b['performing']['p95_ms']:.1f} ms (in process), ratio {a['performing']['p95_ms'] / b['performing']['p95_ms']:.2f}")
+        print(f"{'text turns, ms':36} {'quiet p50':>9} {'p95':>7} {'performing p50':>15} {'p95':>7} {'max':>7} {'load':>5}")
+        for label, r in results.items():
+            q, b = r["quiet"], r["performing"]
+            print(f"{label + ' (' + ' '.join(CONFIGS[label]) + ')':36} {q['p50_ms']:9.1f} {q['p95_ms']:7.1f} "
+                  f"{b['p50_ms']:15.1f} {b['p95_ms']:7.1f} {b['max_ms']:7.1f} {r['load'][0]:5.1f}")
+        a = results["children"]["performing"]["p95_ms"]
+        for label in list(CONFIGS)[1:]:
+            print(f"p95 while one performs, children / {label}: {a / results[label]['performing']['p95_ms']:.2f}")
         print(json.dumps({"compare": results}))
     return 0
+
+
+def memory(pid: int) -> dict[str, float]:
+    """Resident memory (MiB) of process `pid` and of its children, by what they run (Linux /proc)."""
+    def rss(p: int) -> float:
+        with open(f"/proc/{p}/status") as f:
+            return next(int(line.split()[1]) for line in f if line.startswith("VmRSS:")) / 1024
+
+    def name(p: int) -> str:
+        with open(f"/proc/{p}/cmdline", "rb") as f:
+            args = f.read().decode(errors="replace").split("\0")
+        return args[args.index("-m") + 1] if "-m" in args else Path(args[1] if len(args) > 1 else args[0]).name
+
+    out = {"showme run": rss(pid)}
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as f:
+            kids = [int(k) for k in f.read().split()]
+    except OSError:
+        kids = []
+    for kid in kids:
+        try:
+            out[name(kid)] = rss(kid)
+        except (OSError, StopIteration):
+            pass
+    return out
 
 
 def _with_agent(extra: list[str], body) -> dict | None:
@@ -169,11 +214,43 @@ def _with_agent(extra: list[str], body) -> dict | None:
                 return None
             with zenoh.open(loopback_config(connect=[f"tcp/127.0.0.1:{port}"])) as session:
                 wait_until(lambda: any(r == "agent" for r, _ in alive_peers(session, KEYS)), 30, "the agent")
-                return body(session)
+                out = body(session)
+                out["rss_mib"] = memory(agent.pid)
+                print("memory (RSS, MiB): " + ", ".join(f"{k} {v:.0f}" for k, v in out["rss_mib"].items()), flush=True)
+                return out
         finally:
             agent.terminate()
             agent.wait(timeout=60)
             log.close()
+
+
+class Performing:
+    """The teacher's session performing its action again and again (on a thread) while started."""
+
+    def __init__(self, teacher: Client) -> None:
+        self.teacher = teacher
+        self.seconds: list[float] = []
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def _again(self) -> None:
+        while not self._stop.is_set():
+            t = time.perf_counter()
+            turns = self.teacher.say("do it again")
+            if turns[-1].act.value == "perform_done":
+                self.seconds.append(time.perf_counter() - t)
+
+    def __enter__(self) -> "Performing":
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._again, daemon=True)
+        self._thread.start()
+        time.sleep(0.5)  # the first performance under way
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        assert self._thread is not None
+        self._thread.join(180)  # the performance under way ends first
 
 
 def _bench(session: zenoh.Session, args: argparse.Namespace, full: bool = True) -> dict:
@@ -189,41 +266,34 @@ def _bench(session: zenoh.Session, args: argparse.Namespace, full: bool = True) 
     print(f"taught 'around'; the first performance: {done[-1].text!r} in {perform_s:.1f} s", flush=True)
 
     clients = [Client(session) for _ in range(args.sessions)]
-    quiet, _ = run_chat(clients, args.seconds, args.pause)
-
-    stop = threading.Event()
-    performances: list[float] = []
-
-    def perform_again() -> None:
-        while not stop.is_set():
-            t = time.perf_counter()
-            turns = teacher.say("do it again")
-            if turns[-1].act.value == "perform_done":
-                performances.append(time.perf_counter() - t)
-
-    performer = threading.Thread(target=perform_again, daemon=True)
-    performer.start()
-    time.sleep(0.5)
-    busy, _ = run_chat(clients, args.seconds, args.pause)
-    stop.set()
-    performer.join(180)
+    quiet: list[float] = []
+    busy: list[float] = []
+    performing = Performing(teacher)
+    loads = [os.getloadavg()[0]]
+    for _ in range(max(1, args.rounds)):  # quiet, performing, quiet, performing...
+        quiet += run_chat(clients, args.seconds / max(1, args.rounds), args.pause)[0]
+        with performing:
+            busy += run_chat(clients, args.seconds / max(1, args.rounds), args.pause)[0]
+        loads.append(os.getloadavg()[0])
+    performances = performing.seconds
 
     q, b = figures(quiet), figures(busy)
-    load = os.getloadavg()
+    load = [round(float(np.mean(loads)), 1), round(min(loads), 1), round(max(loads), 1)]
+    load_line = f"load average (1 min) during phases 1 and 2: mean {load[0]:.1f}, {load[1]:.1f} to {load[2]:.1f} on {os.cpu_count()} cores"
     if not full:
         for c in clients + [teacher]:
             c.close()
-        print(f"load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f} on {os.cpu_count()} cores")
+        print(load_line)
         print(f"text turns, ms: quiet p50 {q['p50_ms']:.1f} p95 {q['p95_ms']:.1f}; while one performs p50 "
               f"{b['p50_ms']:.1f} p95 {b['p95_ms']:.1f} max {b['max_ms']:.1f} ({len(performances)} performances)")
-        return {"quiet": q, "performing": b, "n_performances": len(performances), "load": [round(x, 1) for x in load]}
+        return {"quiet": q, "performing": b, "n_performances": len(performances), "load": load}
     _lat, quiet_rate = run_chat(clients, args.seconds)
     many = clients + [Client(session) for _ in range(max(0, args.many - len(clients)))]
     _lat_many, many_rate = run_chat(many, args.seconds)
     for c in many + [teacher]:
         c.close()
 
-    print(f"load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f} on {os.cpu_count()} cores")
+    print(load_line)
     print(f"{'text turns, ms':34} {'n':>6} {'p50':>8} {'p95':>8} {'max':>8}")
     print(f"{f'{args.sessions} sessions, a turn every ~{args.pause:g} s':34} {q['n']:6d} {q['p50_ms']:8.1f} {q['p95_ms']:8.1f} {q['max_ms']:8.1f}")
     print(f"{'... while one session performs':34} {b['n']:6d} {b['p50_ms']:8.1f} {b['p95_ms']:8.1f} {b['max_ms']:8.1f}")
@@ -233,7 +303,7 @@ def _bench(session: zenoh.Session, args: argparse.Namespace, full: bool = True) 
           f"{many_rate:.0f} turns/s with {len(many)}")
     out = {"quiet": q, "performing": b, "n_performances": len(performances),
            "throughput": {str(args.sessions): round(quiet_rate, 1), str(len(many)): round(many_rate, 1)},
-           "load": [round(x, 1) for x in load]}
+           "load": load}
     print(json.dumps(out))
     return out
 

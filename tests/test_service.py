@@ -114,15 +114,16 @@ def test_one_performs_while_the_others_chat(tmp_path):
     """Twenty sessions on the whole service (sim peer, performer, store): while one session
     performs, every other session's text turns are answered; the announcement comes before the
     performance, progress while it runs (timings are bench/service.py's business). As in `showme
-    run`, the performance is planned in a child process and executed by the sim peer; a child
-    that dies is replaced at the next performance."""
+    run`, the performance is planned in a child process and executed by the sim peer in another;
+    a performing child that dies is replaced at the next performance."""
     from agent.app import open_agent
 
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     with open_agent(loopback_config(listen=[endpoint]), KEYS, store_path=tmp_path / "c.db",
-                    perform_process=True) as app, \
+                    perform_process=True, sim_process=True) as app, \
             zenoh.open(loopback_config(connect=[endpoint])) as session:
         assert app.can_perform and app.performer.pid not in (None, os.getpid())
+        assert app.sim.pid not in (None, os.getpid(), app.performer.pid)
         with DialogueClient(session, KEYS, timeout_s=120) as teacher, \
                 Inbox(session, KEYS.dialogue_progress(ANY)) as progress:
             teacher.say("Can you move the red block around the green block?")
@@ -276,3 +277,61 @@ def test_a_store_has_one_writer(tmp_path):
             assert reader.names() == []
     with ConceptStore(path, exclusive=True) as again:  # released on close
         assert again.names() == []
+
+
+def _gone(pid):
+    """Whether process `pid` has ended (a zombie waiting for its reaper counts as ended)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] in ("Z", "X")
+    except FileNotFoundError:
+        return True
+
+
+def test_the_simulator_runs_in_a_child_process_that_comes_back(tmp_path):
+    """`showme run`'s simulator peer (agent.sim_process): a child process, a zenoh client of the
+    agent's session that every other client reaches (sim/state, alive/sim/<instance>); killed, it is
+    started again and serves the table again; it ends with the agent."""
+    from agent.app import open_agent
+    from agent.bus.messages import SimState
+    from agent.bus.node import alive_peers
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    with open_agent(loopback_config(listen=[endpoint]), KEYS, store_path=tmp_path / "c.db", perform=False,
+                    instance="kid", sim_process=True) as app, \
+            zenoh.open(loopback_config(connect=[endpoint])) as session:
+        first = app.sim.pid
+        assert first not in (None, os.getpid()) and app.sim.ready["ready"] == "sim/kid"
+        wait_until(lambda: ("sim", "kid") in alive_peers(session, KEYS, timeout_s=0.5), 30, "alive/sim/kid")
+        (state,) = request(session, KEYS.sim_state(), None, timeout_s=30)
+        assert isinstance(state.data, SimState)
+        assert {o["id"] for o in state.data.scene["objects"]} == {"red", "green", "blue"}
+        os.kill(first, signal.SIGKILL)
+        wait_until(lambda: app.sim.n_started == 2 and app.sim.ready is not None, 120, "another simulator process")
+        assert app.sim.pid != first and _gone(first)
+        (state,) = request(session, KEYS.sim_state(), None, timeout_s=30)
+        assert state.data.scene["objects"]
+        second = app.sim.pid
+    wait_until(lambda: _gone(second), 30, "the simulator process to end with the agent")
+
+
+def test_the_simulator_process_ends_when_its_agent_is_killed(tmp_path):
+    """kill -9 of the agent's process: its simulator child sees its stdin end and leaves too."""
+    import subprocess
+    import sys
+
+    script = ("import os, signal, zenoh\n"
+              "from agent.bus.config import loopback_config\n"
+              "from agent.sim_process import SimProcess, child_settings\n"
+              f"conf = loopback_config(listen=['tcp/127.0.0.1:{free_port()}'])\n"
+              "session = zenoh.open(conf)\n"
+              "sim = SimProcess(child_settings(conf, keys_root='showme', scene=None, instance='orphan')).start()\n"
+              "print(sim.pid, flush=True)\n"
+              "os.kill(os.getpid(), signal.SIGKILL)\n")
+    from pathlib import Path
+
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=180,
+                          cwd=Path(__file__).resolve().parents[1])
+    assert proc.returncode == -signal.SIGKILL, proc.stderr
+    child = int(proc.stdout.split()[0])
+    wait_until(lambda: _gone(child), 30, "the orphaned simulator process to end")

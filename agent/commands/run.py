@@ -26,6 +26,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--perform-in-process", action="store_true",
                         help="plan performances in the agent's process (by default a child process plans them, so "
                              "that a performance does not slow other sessions' turns)")
+    parser.add_argument("--sim-in-process", action="store_true",
+                        help="run the simulator peer on the agent's own threads (by default a child process runs it, "
+                             "so that a performance's physics does not slow other sessions' turns)")
     parser.add_argument("--timeout", type=float, default=300.0, metavar="SECONDS",
                         help="a session waiting this long for the user goes back to idle (default %(default)s)")
     parser.add_argument("--scene", metavar="FILE", help="scene JSON conversations start in (docs/scene.md)")
@@ -48,13 +51,14 @@ def serve(config: Any, keys: Any, *, store_path: str | None, with_sim: bool = Tr
           timeout_s: float = 300.0, scene: Any = None, instance: str | None = None,
           ready: Callable[[Any], None] | None = None, stop: threading.Event | None = None,
           voice: bool = False, vosk_model: str | None = None, web: dict[str, Any] | None = None,
-          may_teach: Any = None, perform_process: bool = True) -> int:
+          may_teach: Any = None, perform_process: bool = True, sim_process: Any = True) -> int:
     """Run the service until `stop` is set, SIGTERM or KeyboardInterrupt; `ready(app)` once it serves.
 
     `web`: also serve the browser page (agent.web.server.WebServer's host and port) as app.web.
     `may_teach(owner, teaching)`: whether a session of that owner, opened on dialogue/teach/<owner> or not,
     may teach and forget (the secure profile's rule: only teachers' teaching sessions).
-    `perform_process`: plan performances in a child process (agent.perform_worker), off the text turns' way."""
+    `perform_process`: plan performances in a child process (agent.perform_worker), off the text turns' way.
+    `sim_process`: run the simulator peer in a child process (agent.sim_process; a mapping: its options)."""
     from agent.app import open_agent
 
     from agent.bus.node import stop_on_sigterm, wait_for_stop
@@ -62,7 +66,7 @@ def serve(config: Any, keys: Any, *, store_path: str | None, with_sim: bool = Tr
     stop = stop_on_sigterm(stop)
     with open_agent(config, keys, store_path=store_path, with_sim=with_sim, perform=perform, timeout_s=timeout_s,
                     scene=scene, instance=instance, voice=voice, vosk_model=vosk_model, may_teach=may_teach,
-                    perform_process=perform_process) as app, \
+                    perform_process=perform_process, sim_process=sim_process) as app, \
             contextlib.ExitStack() as page:
         if web is not None:
             from agent.web.server import WebServer, bus_on
@@ -91,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
     from agent.bus.secure import may_teach as profile_may_teach
 
     may_teach = None
+    sim_process: Any = not args.sim_in_process
     try:
         keys = Keys(args.key_root)
         if args.instance is not None:
@@ -99,6 +104,10 @@ def run(args: argparse.Namespace) -> int:
             profile = read_profile(args.secure)
             keys = Keys(profile["root"])
             may_teach = profile_may_teach(profile)
+            if sim_process:  # the simulator logs in as the profile's `sim` user
+                from pathlib import Path
+
+                sim_process = {"config_file": str(Path(args.secure) / "sim.json5")}
             config = (secure_config(args.secure, "agent", connect=args.connect) if args.connect
                       else secure_config(args.secure, "router"))
         else:
@@ -140,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
         return serve(config, keys, store_path=args.store, with_sim=not args.no_sim, perform=not args.no_perform,
                      timeout_s=args.timeout, scene=scene, instance=args.instance, ready=ready,
                      voice=args.voice, vosk_model=args.vosk_model, web=web, may_teach=may_teach,
-                     perform_process=not args.perform_in_process)
+                     perform_process=not args.perform_in_process, sim_process=sim_process)
     except StoreError as err:  # e.g. another agent writes this store
         print(f"showme run: {err.message}", file=sys.stderr)
         return 1
