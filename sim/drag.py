@@ -6,8 +6,11 @@ moves away from the centre of the view, and a quick flick throws it. `MouseDrag`
 off (World.setup_gui) and drags the block itself, the way sim.executor moves one: a grab
 constraint that keeps the block flat on the table at its yaw and height, driven with a
 limited force towards the point under the mouse on the horizontal plane through the point
-first pressed, at most `speed_m_s` fast, never past the table's edge. On release the
-block is still brought to the last point (at that speed), stopped and let go. Every call happens on the thread that
+first pressed, at most `speed_m_s` fast, never past the table's edge. The block follows the
+pointer's path, through every point aimed at in turn, however late the physics steps come: a
+busy machine that handles a burst of moves before its next step must not cut the corners the
+person drew (a demonstration is its path). On release the block is still brought to the last
+point (at that speed), stopped and let go. Every call happens on the thread that
 owns the World (the sim peer's worker).
 
 The same drag is driven in table coordinates (`press`, `aim`, `release`) by a pointer that
@@ -16,10 +19,11 @@ is not the window's mouse: the sim peer's `sim/drag` key, which the browser page
 
 from __future__ import annotations
 
+import collections
 import logging
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -37,6 +41,9 @@ REACHED_M = 0.002
 """A released block this close to the last point is let go at once."""
 LEFT = 0
 """MouseEvent.button of the left button."""
+MAX_WAYPOINTS = 1000
+"""Most points aimed at that the block has still to pass through (more than a minute of a pointer
+at 15 Hz); past it the oldest is skipped, so a drag far behind its pointer cuts one corner."""
 
 
 @dataclass
@@ -52,7 +59,9 @@ class _Held:
     goal: tuple[float, float]
     """Where the mouse wants the block centre (clamped to the table)."""
     commanded: tuple[float, float]
-    """The constraint's target now: moves towards goal at most speed_m_s."""
+    """The constraint's target now: moves through `path` towards goal at most speed_m_s."""
+    path: collections.deque[tuple[float, float]] = field(default_factory=collections.deque)
+    """The points aimed at that the target has still to pass through, in order; the last is goal."""
     released_s: float | None = None
     """Seconds held since the button went up and the target reached the last point, None while the button is down."""
 
@@ -95,15 +104,20 @@ class MouseDrag:
         held = self._held
         if held is None:
             return
-        (cx, cy), (gx, gy) = held.commanded, held.goal
-        dist = math.hypot(gx - cx, gy - cy)
+        cx, cy = held.commanded
         reach = self.speed_m_s * dt
-        if dist > reach:
-            cx, cy = cx + (gx - cx) * reach / dist, cy + (gy - cy) * reach / dist
-        else:
-            cx, cy = gx, gy
+        while held.path and reach > 0:  # along the pointer's path, one point after the other
+            gx, gy = held.path[0]
+            dist = math.hypot(gx - cx, gy - cy)
+            if dist > reach:
+                cx, cy = cx + (gx - cx) * reach / dist, cy + (gy - cy) * reach / dist
+                reach = 0.0
+            else:
+                cx, cy = gx, gy
+                reach -= dist
+                held.path.popleft()
         held.commanded = (cx, cy)
-        if held.released_s is not None and held.commanded == held.goal:
+        if held.released_s is not None and not held.path:
             # Released, and the target has caught up with the last point: a little time to get there.
             held.released_s += dt
             if math.dist(self.world.pose(held.obj).xy, held.goal) < REACHED_M or held.released_s > SETTLE_S:
@@ -133,7 +147,7 @@ class MouseDrag:
         """The pointer is at the table point (x, y): the held block's new goal (clamped to the table)."""
         held = self._held
         if held is not None and held.released_s is None:
-            held.goal = self._on_table(held.obj, x + held.offset[0], y + held.offset[1], held.yaw)
+            self._to(held, self._on_table(held.obj, x + held.offset[0], y + held.offset[1], held.yaw))
 
     def release(self, x: float | None = None, y: float | None = None) -> None:
         """The pointer went up (at (x, y) when given): the block is put down at the last goal."""
@@ -173,7 +187,17 @@ class MouseDrag:
         if f <= 0:
             return  # the plane is behind the eye
         x, y = near[0] + f * (far[0] - near[0]) + held.offset[0], near[1] + f * (far[1] - near[1]) + held.offset[1]
-        held.goal = self._on_table(held.obj, x, y, held.yaw)
+        self._to(held, self._on_table(held.obj, x, y, held.yaw))
+
+    @staticmethod
+    def _to(held: _Held, point: tuple[float, float]) -> None:
+        """The pointer is at `point` now: the block's new goal, after the points aimed at before it."""
+        if point == held.goal and held.path:
+            return
+        held.goal = point
+        held.path.append(point)
+        if len(held.path) > MAX_WAYPOINTS:
+            held.path.popleft()
 
     def _on_table(self, obj: str, x: float, y: float, yaw: float) -> tuple[float, float]:
         scene = self.world.scene
@@ -194,4 +218,4 @@ class MouseDrag:
         _LOGGER.info("put %r down at (%.3f, %.3f)", held.obj, *pose.xy)
 
 
-__all__ = ["MAX_FORCE_N", "MouseDrag", "SPEED_M_S"]
+__all__ = ["MAX_FORCE_N", "MAX_WAYPOINTS", "MouseDrag", "SPEED_M_S"]

@@ -82,6 +82,28 @@ def test_drag_press_off_any_block_does_nothing_and_cancel_lets_go(world):
     assert drag.held is None and world.n_constraints == 0
 
 
+def test_drag_follows_the_pointers_path_when_its_moves_come_before_any_step(world):
+    """A busy sim peer may handle a burst of sim/drag moves before its next physics step: the block
+    still goes through every point aimed at, round the arc the pointer drew, not straight to the last."""
+    world.reset(SCENE)
+    drag = MouseDrag(world, camera=lambda: CAMERA)
+    assert drag.press(-0.15, 0.0) == "red"
+    arc = [(0.1 + 0.25 * np.cos(a), 0.25 * np.sin(a)) for a in np.linspace(np.pi, np.pi / 2, 20)]
+    for x, y in arc:  # the whole quarter turn at once, nothing stepped in between
+        drag.aim(x, y)
+    drag.release(*arc[-1])
+    track = []
+    for _ in range(200):
+        drag.step(TICK_STEPS * world.time_step_s)
+        world.advance(TICK_STEPS)
+        track.append(world.pose("red").xy)
+        if drag.held is None:
+            break
+    red = np.array(track)
+    assert drag.held is None and np.allclose(red[-1], arc[-1], atol=3e-3)
+    assert np.allclose(np.linalg.norm(red - (0.1, 0.0), axis=1), 0.25, atol=0.01)  # on the arc all the way
+
+
 def test_world_advance_is_step_in_one_call(world):
     """advance(n) (one stepSimulation with n sub-steps of time_step_s) moves blocks as step(n) does
     (to 0.1 mm: pybullet's contact cache, kept across resets, warm-starts either)."""
