@@ -157,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
     results = {}
     for label, extra in list(CONFIGS.items())[:len(CONFIGS) if args.compare else 1]:
         print(f"--- showme run {' '.join(extra)} ({label})", flush=True)
-        got = _with_agent([*extra, *args.agent_arg], lambda session: _bench(session, args, full=not results))
+        got = _with_agent([*extra, *args.agent_arg], lambda session, pid: _bench(session, args, pid, full=not results))
         if got is None:
             return 1
         results[label] = got
@@ -175,32 +175,19 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def memory(pid: int) -> dict[str, float]:
-    """Resident memory (MiB) of process `pid` and of its children, by what they run (Linux /proc)."""
-    def rss(p: int) -> float:
-        with open(f"/proc/{p}/status") as f:
-            return next(int(line.split()[1]) for line in f if line.startswith("VmRSS:")) / 1024
-
-    def name(p: int) -> str:
-        with open(f"/proc/{p}/cmdline", "rb") as f:
-            args = f.read().decode(errors="replace").split("\0")
-        return args[args.index("-m") + 1] if "-m" in args else Path(args[1] if len(args) > 1 else args[0]).name
-
-    out = {"showme run": rss(pid)}
-    try:
-        with open(f"/proc/{pid}/task/{pid}/children") as f:
-            kids = [int(k) for k in f.read().split()]
-    except OSError:
-        kids = []
-    for kid in kids:
+    """Resident memory (MiB) of process `pid` and of each of its children (Linux /proc)."""
+    out = {}
+    for p in _processes(pid):
         try:
-            out[name(kid)] = rss(kid)
+            with open(f"/proc/{p}/status") as f:
+                out[_name(p, pid)] = next(int(line.split()[1]) for line in f if line.startswith("VmRSS:")) / 1024
         except (OSError, StopIteration):
             pass
     return out
 
 
 def _with_agent(extra: list[str], body) -> dict | None:
-    """body(session) against a `showme run` of its own (a fresh store), in its own process."""
+    """body(session, pid) against a `showme run` of its own (a fresh store), in its own process `pid`."""
     port = free_port()
     with tempfile.TemporaryDirectory() as tmp:
         log = open(Path(tmp) / "agent.log", "w")
@@ -214,7 +201,7 @@ def _with_agent(extra: list[str], body) -> dict | None:
                 return None
             with zenoh.open(loopback_config(connect=[f"tcp/127.0.0.1:{port}"])) as session:
                 wait_until(lambda: any(r == "agent" for r, _ in alive_peers(session, KEYS)), 30, "the agent")
-                out = body(session)
+                out = body(session, agent.pid)
                 out["rss_mib"] = memory(agent.pid)
                 print("memory (RSS, MiB): " + ", ".join(f"{k} {v:.0f}" for k, v in out["rss_mib"].items()), flush=True)
                 return out
@@ -253,7 +240,39 @@ class Performing:
         self._thread.join(180)  # the performance under way ends first
 
 
-def _bench(session: zenoh.Session, args: argparse.Namespace, full: bool = True) -> dict:
+def _processes(pid: int) -> list[int]:
+    """`pid` and its children."""
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as f:
+            return [pid, *(int(k) for k in f.read().split())]
+    except OSError:
+        return [pid]
+
+
+def _name(p: int, agent: int) -> str:
+    """'showme run' for the agent, else the module a child runs (agent.sim_process, agent.perform_worker)."""
+    if p == agent:
+        return "showme run"
+    with open(f"/proc/{p}/cmdline", "rb") as f:
+        args = f.read().decode(errors="replace").split("\0")
+    return args[args.index("-m") + 1] if "-m" in args else Path(args[0]).name
+
+
+def cpu_seconds(pid: int) -> dict[str, float]:
+    """Processor seconds (user + system) used so far by process `pid` and by each of its children."""
+    tick = os.sysconf("SC_CLK_TCK")
+    out = {}
+    for p in _processes(pid):
+        try:
+            with open(f"/proc/{p}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            out[_name(p, pid)] = (int(fields[11]) + int(fields[12])) / tick
+        except OSError:
+            continue
+    return out
+
+
+def _bench(session: zenoh.Session, args: argparse.Namespace, pid: int, full: bool = True) -> dict:
     teacher = Client(session)
     teacher.say("Can you move the red block around the green block?")
     teacher.show(synthetic.around(clockwise=True, wobble=0.25))
@@ -270,12 +289,25 @@ def _bench(session: zenoh.Session, args: argparse.Namespace, full: bool = True) 
     busy: list[float] = []
     performing = Performing(teacher)
     loads = [os.getloadavg()[0]]
+    used: dict[str, dict[str, float]] = {"quiet": {}, "performing": {}}
+    walls = {"quiet": 0.0, "performing": 0.0}
+
+    def phase(name: str, into: list[float]) -> None:
+        before, t0 = cpu_seconds(pid), time.perf_counter()
+        into += run_chat(clients, args.seconds / max(1, args.rounds), args.pause)[0]
+        walls[name] += time.perf_counter() - t0
+        for proc, s in cpu_seconds(pid).items():
+            used[name][proc] = used[name].get(proc, 0.0) + s - before.get(proc, 0.0)
+
     for _ in range(max(1, args.rounds)):  # quiet, performing, quiet, performing...
-        quiet += run_chat(clients, args.seconds / max(1, args.rounds), args.pause)[0]
+        phase("quiet", quiet)
         with performing:
-            busy += run_chat(clients, args.seconds / max(1, args.rounds), args.pause)[0]
+            phase("performing", busy)
         loads.append(os.getloadavg()[0])
     performances = performing.seconds
+    cpu = {name: {proc: round(100 * s / walls[name], 1) for proc, s in got.items()} for name, got in used.items()}
+    print("processor use (% of one core): " + "; ".join(
+        f"{name}: " + ", ".join(f"{proc} {v:.0f}%" for proc, v in got.items()) for name, got in cpu.items()), flush=True)
 
     q, b = figures(quiet), figures(busy)
     load = [round(float(np.mean(loads)), 1), round(min(loads), 1), round(max(loads), 1)]
@@ -286,7 +318,7 @@ def _bench(session: zenoh.Session, args: argparse.Namespace, full: bool = True) 
         print(load_line)
         print(f"text turns, ms: quiet p50 {q['p50_ms']:.1f} p95 {q['p95_ms']:.1f}; while one performs p50 "
               f"{b['p50_ms']:.1f} p95 {b['p95_ms']:.1f} max {b['max_ms']:.1f} ({len(performances)} performances)")
-        return {"quiet": q, "performing": b, "n_performances": len(performances), "load": load}
+        return {"quiet": q, "performing": b, "n_performances": len(performances), "load": load, "cpu_pct": cpu}
     _lat, quiet_rate = run_chat(clients, args.seconds)
     many = clients + [Client(session) for _ in range(max(0, args.many - len(clients)))]
     _lat_many, many_rate = run_chat(many, args.seconds)
@@ -303,7 +335,7 @@ def _bench(session: zenoh.Session, args: argparse.Namespace, full: bool = True) 
           f"{many_rate:.0f} turns/s with {len(many)}")
     out = {"quiet": q, "performing": b, "n_performances": len(performances),
            "throughput": {str(args.sessions): round(quiet_rate, 1), str(len(many)): round(many_rate, 1)},
-           "load": load}
+           "load": load, "cpu_pct": cpu}
     print(json.dumps(out))
     return out
 
