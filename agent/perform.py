@@ -159,8 +159,12 @@ def _candidates(planner: Planner, scene: Scene, binding: Mapping[str, str]) -> I
     if theme is not None:
         plain = planner.starts(world2d(scene), binding)[:4]
         tidy = planner.starts(world2d(cleared), binding)[:4] if clearing else []
+        pair = ((scene, [], plain), (cleared, clear_steps, tidy))
+        if planner.round_:
+            # a way round the landmark passes everything near it: with those blocks out of the way first
+            pair = pair[::-1]
         for k in range(max(len(plain), len(tidy))):
-            for sc, before, starts in ((scene, [], plain), (cleared, clear_steps, tidy)):
+            for sc, before, starts in pair:
                 if k < len(starts):
                     x, y, yaw, via = starts[k]
                     steps = before + [{"op": "move", "obj": theme, "x": wx, "y": wy} for wx, wy in via]

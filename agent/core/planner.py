@@ -1337,7 +1337,10 @@ class Planner:
                     if np.any(np.abs(target) > half):
                         continue
                     others = [j for j in range(len(world.objects)) if j != i]
-                    if all(slide_gap(pos[i], target, yaws[i], pos[j], yaws[j], block) >= 0.25 * block for j in others):
+                    # a block that stands closer than that to another (touching) may part from it, never close in
+                    need = [min(0.25 * block, float(square_gap(pos[i], yaws[i], pos[j], yaws[j], block)) - 1e-9)
+                            for j in others]
+                    if all(slide_gap(pos[i], target, yaws[i], pos[j], yaws[j], block) >= g for j, g in zip(others, need)):
                         moves.append((world.objects[i], float(target[0]), float(target[1])))
                         pos[i] = target
                         done = True
