@@ -670,6 +670,9 @@ def read_manifest(path: Path) -> list[Item]:
 
 
 LESSON_REQUEST = "move the red block around the green block"
+LESSON_WORD = "around"
+"""The action the spoken lessons teach (LESSON_REQUEST's path word)."""
+NUMBER_WORDS = ("one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "ten")
 LESSON_REQUESTS_AGAIN = ("can you move the red block around the green block", "move the red one around the green one")
 """How the person says the request again when asked to (the same words again would be the same audio)."""
 YES_FORMS = ("yes", "yeah", "yes it does", "yep", "sure", "correct")
@@ -692,10 +695,10 @@ def lesson_voices(n: int) -> list[tuple[Voice, str]]:
 
 def lesson_wavs(out: Path, voice: Voice, condition: str) -> dict[str, Path]:
     """The turns of a spoken lesson by one voice in one condition (made once, kept in `out`):
-    "request", yes0.. / no0.. in the forms people use, and "unknown" (i don't know)."""
+    "request", yes0.. / no0.. in the forms people use, "unknown" (i don't know) and "cancel"."""
     texts = {"request": LESSON_REQUEST, **{f"request{i + 2}": t for i, t in enumerate(LESSON_REQUESTS_AGAIN)},
              **{f"yes{i}": t for i, t in enumerate(YES_FORMS)},
-             **{f"no{i}": t for i, t in enumerate(NO_FORMS)}, "unknown": "i don't know"}
+             **{f"no{i}": t for i, t in enumerate(NO_FORMS)}, "unknown": "i don't know", "cancel": "cancel"}
     return {key: lesson_wav(out, voice, condition, text, key) for key, text in texts.items()}
 
 
@@ -716,7 +719,7 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
     """One whole lesson by voice through the running agent (agent.commands.talk.SpokenDialogue):
     the spoken request (its "Did you say ...?" answered by whether the words are the request's; said
     again in other words, up to three times in all, when the agent asks to say it again or did not
-    understand it),
+    understand it; asked to show another action than the request's, "cancel" and the request again),
     the demonstration, every question answered truthfully by `teacher` (agent.teacher.reply) with
     the voice's yes and no forms in turn, "Which part is wrong?" with the wrong parts by their
     order ("the second and the fourth", spoken by the same voice: `say(text)` -> its WAV), a "Did
@@ -744,11 +747,24 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
         return getattr(question, "kind", None) or (question.get("kind", "pattern") if isinstance(question, dict)
                                                    else "pattern")
 
+    def understood(turns) -> bool:
+        return bool(turns) and f"what {LESSON_WORD} means" in turns[-1].text.lower()
+
     turns = say_wav(wavs["request"])
     tries = 1
-    while turns and "show me" not in turns[-1].text.lower() and row["confirms"] + tries < 8:
+    while turns and not understood(turns) and row["confirms"] + tries < 8:
         last = turns[-1]
-        if last.expects == Expects.YES_NO and not last.question:  # "Did you say: ...?"
+        if "show me" in last.text.lower():  # asked to show another action: "cancel", then the request again
+            if tries >= 3:
+                break
+            turns = say_wav(wavs["cancel"])
+            if turns and turns[-1].expects == Expects.YES_NO and not turns[-1].question:  # "Did you say: cancel?"
+                row["confirms"] += 1
+                turns = say_wav(wavs["yes0" if "cancel" in turns[-1].text else "no0"])
+            tries += 1
+            row["repeats"] += 1
+            turns = say_wav(wavs[f"request{tries}"])
+        elif last.expects == Expects.YES_NO and not last.question:  # "Did you say: ...?"
             heard = last.text.split(":", 1)[-1].strip(" ?")
             row["confirms"] += 1
             turns = say_wav(wavs["yes0" if heard.split() in [t.split() for t in (LESSON_REQUEST,) + LESSON_REQUESTS_AGAIN]
@@ -760,7 +776,7 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
             turns = say_wav(wavs[f"request{tries}"])
         else:
             break
-    if not (turns and "show me" in turns[-1].text.lower()):
+    if not understood(turns):  # not understood, or understood as another action
         row["why"] = f"request: {[t.text for t in turns][-1:]}"
         return row
     log = TurnLog("demo")
@@ -768,7 +784,8 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
     turns = log.turns
     meant, parts, n_yes, n_no = None, (), 0, 0
     while turns and (turns[-1].expects == Expects.YES_NO
-                     or (turns[-1].question is not None and kind_of(turns[-1].question) == "which")):
+                     or (turns[-1].question is not None and kind_of(turns[-1].question) == "which")
+                     or (meant is not None and "again" in turns[-1].text.lower())):
         question = turns[-1].question
         if question is not None and kind_of(question) == "which" and say is not None:
             parts = tuple(question.parts if not isinstance(question, dict) else question["parts"])
@@ -786,6 +803,19 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
                 meant, key, n_no = ("answer", "no"), f"no{n_no % len(NO_FORMS)}", n_no + 1
             path = wavs[key]
             row["answers"] += 1
+        elif meant is not None and "again" in turns[-1].text.lower():  # not caught, or heard the same twice
+            if meant[0] == "parts" and say is not None:  # the same parts, the other way: "number two and number four"
+                wrong = sorted(read_parts(meant[1], parts).wrong or ())
+                other = " and ".join(f"number {NUMBER_WORDS[k]}" for k in wrong) if wrong else meant[1]
+                meant = ("parts", other if meant[1] != other else " and ".join(NUMBER_WORDS[k] for k in wrong))
+                path = say(meant[1])
+            elif meant[1] == "yes":
+                path, n_yes = wavs[f"yes{n_yes % len(YES_FORMS)}"], n_yes + 1
+            elif meant[1] == "no":
+                path, n_no = wavs[f"no{n_no % len(NO_FORMS)}"], n_no + 1
+            else:
+                path = wavs["unknown"]
+            row["repeats"] += 1
         elif meant is not None:  # "Did you say: nope?": yes when the words mean what was meant
             heard = turns[-1].text.split(":", 1)[-1].strip(" ?")
             if meant[0] == "parts":
