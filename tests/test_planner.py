@@ -250,13 +250,3 @@ def test_plan_points_can_lag_the_commands():
     assert late[-1, 0, 0] == on_time[-1, 0, 0] == 0.1
 
 
-
-def test_planner_clears_a_block_that_touches_the_landmark():
-    # the blue block stands against the green one: it may slide off it (never closer) to clear the way
-    concept = _concept(synthetic.around(wobble=0.25), PAPER_FOUR, "around")
-    world = World2D(("red", "green", "blue"), np.array([[0.4, 0.3], [0.0, 0.0], [0.0, 0.0505]]),
-                    yaw=np.array([0.0, 0.0, 0.0]))
-    moves = Planner(concept).clearing(world, {"theme": "red", "landmark": "green"})
-    assert [m[0] for m in moves] == ["blue"]
-    _, x, y = moves[0]
-    assert math.hypot(x, y) > 3 * 0.05

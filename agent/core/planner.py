@@ -1361,10 +1361,7 @@ class Planner:
                     if np.any(np.abs(target) > half):
                         continue
                     others = [j for j in range(len(world.objects)) if j != i]
-                    # a block that stands closer than that to another (touching) may part from it, never close in
-                    need = [min(0.25 * block, float(square_gap(pos[i], yaws[i], pos[j], yaws[j], block)) - 1e-9)
-                            for j in others]
-                    if all(slide_gap(pos[i], target, yaws[i], pos[j], yaws[j], block) >= g for j, g in zip(others, need)):
+                    if all(slide_gap(pos[i], target, yaws[i], pos[j], yaws[j], block) >= 0.25 * block for j in others):
                         moves.append((world.objects[i], float(target[0]), float(target[1])))
                         pos[i] = target
                         done = True
