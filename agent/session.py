@@ -33,7 +33,8 @@ from agent.dialogue import Act, Event, Expects, InvalidTransition, State, next_s
 from agent.typed import Slide, Square, Typist, TypedMoveError, beside
 from nlg import replies
 from nlg.explain import Seen, motion_words, scene_words, summary, where
-from nlg.questions import gloss, group_question, names_for, noun_phrase, question, statement, which_part
+from nlg.questions import (gloss, group_question, names_for, noun_phrase, question, statement, summary_order,
+                           which_part)
 from nlu import lexicon as lx
 from nlu.answers import Answer
 from nlu.parse import Command, Move, Request, Unknown
@@ -89,6 +90,19 @@ class Performed:
     """Whether it went well."""
     message: str
     """What went right or wrong."""
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Recalled:
+    """The latest performance of a restored session (Session.last_result after `restore`): what
+    "what did you do?" and the pictures need. The plan and the check are not kept in a snapshot."""
+
+    ok: bool
+    """Whether it went well."""
+    message: str
+    """What went right or wrong."""
+    execution: Any = None
+    """sim.executor.Execution: the action as executed, or None when nothing was done."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -234,7 +248,8 @@ class Session:
         """Set by the transport: what is said before a long step (performing) is handed to it at
         once instead of with the rest of the reply."""
         self.may_teach = True
-        """Whether this conversation may add or forget concepts (the secure profile's roles)."""
+        """Whether this conversation may add or forget concepts (under the secure profile: only a
+        teaching session, opened on dialogue/teach/<owner>)."""
         self.last_demo: Demonstration | None = None
         """The demonstration of the latest lesson (for pictures: showme chat draws it)."""
         self.n_demos = 0
@@ -245,6 +260,9 @@ class Session:
         """Performances so far."""
         self.n_looked = 0
         """How many times the person asked what the agent sees (a chat draws the scene each time)."""
+        self._docs: dict[str, tuple[Any, Any]] = {}
+        """The snapshot's documents of the last demonstration and performance, with what they were made
+        of (made once each: a snapshot is written after every turn)."""
 
     # --- the machine ------------------------------------------------------------------------
 
@@ -504,6 +522,8 @@ class Session:
             self._another(out)
         elif isinstance(parsed, Command) and parsed.kind in ("enough", "done"):
             out.say("OK.", Act.INFORM, Expects.UTTERANCE)
+        elif isinstance(parsed, Answer) and parsed.kind in ("yes", "no", "unknown"):
+            out.say(replies.no_question_open(), Act.INFORM, Expects.UTTERANCE)
         elif isinstance(parsed, Unknown) and parsed.unknown_words:
             out.say(replies.unknown_words(parsed.unknown_words), Act.INFORM, Expects.UTTERANCE)
         else:
@@ -912,7 +932,7 @@ class Session:
 
     def _next_question(self, out: _Out, event: Event, first: bool = False) -> None:
         queue = self.lesson.queue
-        self.group, self.which = queue.group(), False
+        self.group, self.which = self._spoken(queue.group()), False
         self.current = self.group[0] if self.group else queue.peek()
         if self.current is None:
             self._learn(out, Event.QUEUE_EMPTY)
@@ -920,6 +940,14 @@ class Session:
         if not first:
             self._go(out, event)
         self._ask(out)
+
+    def _spoken(self, group: list[Mined]) -> list[Mined]:
+        """A grouped question's parts in the order its sentence says them (nlg.questions.summary_order),
+        so that "Which part is wrong?" and the person's "the third" number them as they were heard."""
+        if not group:
+            return group
+        order = summary_order([m.pattern for m in group], names_for(self.pending.binding))
+        return [group[k] for k in order]
 
     def _answer_group(self, out: _Out, verdict: bool | None, wrong: set[int] | None) -> None:
         patterns = [m.pattern for m in self.group]
@@ -1097,7 +1125,15 @@ class Session:
             "last_mover": self.last_mover, "last_landmark": self.last_landmark, "last_mentioned": self.last_mentioned,
             "scene": self.scene.to_json(), "rng": self.rng.bit_generator.state, "may_teach": self.may_teach,
             "n_demos": self.n_demos, "n_performed": self.n_performed,
+            "last_demo": self._doc("last_demo", self.last_demo, Demonstration.to_json),
+            "last_performance": self._doc("last_performance", self.last_result, _performance_json),
         }
+
+    def _doc(self, name: str, obj: Any, make: Callable[[Any], Any]) -> Any:
+        made = self._docs.get(name)
+        if made is None or made[0] is not obj:
+            made = self._docs[name] = (obj, None if obj is None else make(obj))
+        return made[1]
 
     def restore(self, doc: Mapping[str, Any]) -> None:
         """Continue the conversation of a `snapshot` document (ValueError when it is not one)."""
@@ -1122,6 +1158,10 @@ class Session:
         self.rng.bit_generator.state = doc["rng"]
         self.may_teach = bool(doc.get("may_teach", True))
         self.n_demos, self.n_performed = int(doc.get("n_demos", 0)), int(doc.get("n_performed", 0))
+        self.last_demo = None if doc.get("last_demo") is None else Demonstration.from_json(doc["last_demo"])
+        self.last_result = _performance_of(doc.get("last_performance"))
+        self._docs = {"last_demo": (self.last_demo, doc.get("last_demo")),
+                      "last_performance": (self.last_result, doc.get("last_performance"))}
         self.lesson, self.current, self.group, self.which = None, None, [], False
         self.more_of = doc.get("more_of")
         self.further = doc.get("further")
@@ -1144,7 +1184,7 @@ class Session:
                     queue.answer_group(parts, verdicts.get(a["answer"]), wrong=wrong or None)
                 elif a["pattern"] in by_key:
                     queue.answer(by_key[a["pattern"]], verdicts.get(a["answer"]))
-            self.group = queue.group()
+            self.group = self._spoken(queue.group())
             self.current = self.group[0] if self.group else queue.peek()
             self.which = bool(doc.get("which")) and bool(self.group)
             rebuilt = (None if self.current is None else self.current.pattern.key, [m.pattern.key for m in self.group])
@@ -1169,6 +1209,27 @@ class Session:
 
 SESSION_SCHEMA = 1
 """Version of Session.snapshot documents."""
+
+
+def _performance_json(result: Any) -> dict[str, Any]:
+    """What a snapshot keeps of a performance (Recalled)."""
+    execution = getattr(result, "execution", None)
+    return {"ok": bool(getattr(result, "ok", False)), "message": str(getattr(result, "message", "") or ""),
+            "execution": None if execution is None else execution.to_json()}
+
+
+def _performance_of(doc: Mapping[str, Any] | None) -> Recalled | None:
+    if doc is None:
+        return None
+    from sim.executor import Execution
+    from sim.world import SimError
+
+    execution = doc.get("execution")
+    try:
+        execution = None if execution is None else Execution.from_json(execution)
+    except SimError as err:
+        raise ValueError(f"the last performance in the snapshot: {err}") from None
+    return Recalled(ok=bool(doc["ok"]), message=str(doc["message"]), execution=execution)
 
 
 def _pending_json(p: _Pending | None) -> dict[str, Any] | None:
