@@ -289,7 +289,8 @@ def _search(planner: Planner, concept: Concept, scene: Scene, binding: Mapping[s
     check, within the budget: (plan, scene it starts from, setup moves, best failed plan)."""
     best: Plan | None = None
     short = None  # a plan that keeps the patterns but does not go as far as the demonstrations
-    fragile = None  # a complete plan that passes the check only as sampled at the commands
+    fragile = None  # a complete plan that passes the check only as sampled at the commands, or
+    # that keeps a confirmed pattern on motion only as planned exactly (Plan.fragile)
     tried = 0
     for sc, steps in _candidates(planner, scene, binding):
         if budget.over():
@@ -314,6 +315,12 @@ def _search(planner: Planner, concept: Concept, scene: Scene, binding: Mapping[s
                     if fragile is None:
                         fragile = (plan, sc, steps)
                     rec = late
+            if rec.is_instance and plan.fragile:
+                # it keeps a confirmed pattern on motion only as the plan is read exactly: another
+                # start may give a plan that keeps it however the executed slides are read
+                if fragile is None:
+                    fragile = (plan, sc, steps)
+                continue
             if rec.is_instance and plan.short:
                 # another start may go all the way: this one is kept in case none does
                 if short is None or plan.progress > short[0].progress:

@@ -250,3 +250,30 @@ def test_plan_points_can_lag_the_commands():
     assert late[-1, 0, 0] == on_time[-1, 0, 0] == 0.1
 
 
+
+
+
+@pytest.mark.parametrize("lesson", ["around_dragged_1", "around_dragged_2"])
+def test_a_dragged_around_performs_keeping_its_change_of_heading(world, lesson):
+    # concepts from the web page's dragged lesson (tests/test_web.py: red dragged clockwise round
+    # green, "the red block is always moving" wrong, the rest yes), one of which confirms "moves in
+    # a different direction at the end than at the start"; performed in the scene that lesson
+    # performs in, the executed action used to end heading the way it began (the plan's last
+    # slides each turned just off that way, and the learner read them together)
+    import json
+    from pathlib import Path
+
+    from agent.app import CHAT_SCENE
+    from agent.core.concepts import Concept
+    from agent.session import rearranged
+    from sim.scene import scene_from_json
+
+    concept = Concept.from_json(json.loads((Path(__file__).parent / "data" / f"{lesson}.json").read_text()))
+    turn = Pattern("start_end", "move_dir", ("theme",), "!=")
+    assert turn in concept.confirmed
+    scene = rearranged(scene_from_json(dict(CHAT_SCENE)), np.random.default_rng(0))
+    # a generous budget: what is tested is what the plan keeps once executed, not the search's speed
+    result = perform(concept, scene, {"theme": "red", "landmark": "green"}, world, np.random.default_rng(0),
+                     time_budget_s=6.0, wait_cap_s=60.0)
+    assert result.ok, result.message
+    assert not result.plan.fragile

@@ -43,6 +43,19 @@ from agent.core.preprocess import Preprocess
 NONE = -9
 """No value seen yet (features use F.UNDEFINED = -1 for a value that does not exist)."""
 
+READING_TURN = math.radians(8.0)
+"""How far (radians) a slide may be read turned: where the learner's key frames fall on what is
+executed is not where the plan put its corners, and a short slide is read together with the next.
+A confirmed start_end pattern that asks for a change (the mover heads another way at the end)
+must hold however the first and the last slides are read within this: the change must be clear.
+One that asks for the same value, or a value, is judged on the slides as planned and on two as
+one only: a turn of even 3 degrees over a key step takes a block nearer or farther by more than
+the motion relations' threshold, so that no plan would keep "keeps its distance at the start and
+at the end"."""
+_READINGS = 5
+"""Readings per slide (_take_readings): with the key frame before left out (the two slides as
+one), then each slide and those two turned either way."""
+
 
 class PlanError(ValueError):
     """No plan: the scene or the concept cannot be performed, with the reason."""
@@ -103,6 +116,10 @@ class Plan:
     """How much the plan departs from the preferred patterns (0: keeps them all)."""
     short: bool = False
     """Whether the best plan keeps the patterns but does not go as far as the demonstrations."""
+    fragile: bool = False
+    """Whether a confirmed pattern on motion holds on the plan only as it is read exactly (a
+    slide at the start or the end read a little turned, or between its key frames, breaks it):
+    no plan without that was found, and what is executed may not keep it."""
 
 
 class Budget:
@@ -195,18 +212,29 @@ class _Checks:
                 obs[:, i] += has
                 viol[:, i] += has & ~ok
 
-    def punctual_fail(self, first, last, second=None, before=None) -> np.ndarray:
+    def punctual_fail(self, first, last, second=None, before=None, startv=None, endv=None) -> np.ndarray:
         """Per row and punctual pattern, whether it does not hold (yet): shape (n, n_punctual).
         With `second` and `before` (the values at the second and the next-to-last key frame), a
         pattern on motion must hold whichever of the first two values the learner reads as the
         first, and whichever of the last two as the last (it smooths away a value that lasts
-        one key frame, and where the samples fall decides whether one does)."""
+        one key frame, and where the samples fall decides whether one does). With `startv` and
+        `endv` (n, K, V: the first and the last two slides read turned a little either way, and
+        read with the key frame between them left out), it must hold however the learner reads
+        them: where its key frames fall on what is really executed is not where the plan put its
+        corners, and an executed slide does not head exactly where it was aimed."""
         out = np.zeros((first.shape[0], len(self.punctual)), dtype=bool)
         for i, (k, kind, x) in enumerate(self.punctual):
             fs, ls = [first[:, k]], [last[:, k]]
             if second is not None and self.motion[i]:
                 fs.append(np.where(second[:, k] == NONE, first[:, k], second[:, k]))
                 ls.append(np.where(before[:, k] == NONE, last[:, k], before[:, k]))
+                if startv is not None:
+                    # readings of one slide: [two as one, then turned]; a change asked for must be
+                    # clear however they are read, a value or a sameness as planned
+                    used = [j for j in range(startv.shape[2])
+                            if j % _READINGS == 0 or (kind == "start_end" and x != "=")]
+                    fs.extend(np.where(startv[:, k, j] == NONE, first[:, k], startv[:, k, j]) for j in used)
+                    ls.extend(np.where(endv[:, k, j] == NONE, last[:, k], endv[:, k, j]) for j in used)
             holds = np.ones(first.shape[0], dtype=bool)
             for f in fs:
                 for l_ in ls:
@@ -285,6 +313,8 @@ class _Beam:
     last: np.ndarray       # (n, K)
     second: np.ndarray     # (n, K) the second defined value per key
     before: np.ndarray     # (n, K) the defined value before the last
+    startv: np.ndarray     # (n, K, 2V) motion values of the first two slides as they may be read
+    endv: np.ndarray       # (n, K, 2V) and of the last two (the latest first)
     hviol: np.ndarray      # (n, Dh)
     hobs: np.ndarray
     sviol: np.ndarray      # (n, Ds)
@@ -390,6 +420,9 @@ class Planner:
         self.turns_ = (0.3, -0.3) if self._turn_sensitive() else ()
         self.names_ = sorted({k[0] for k in self.keys_})
         self.fparams_ = {n: self.params_.get(n, {}) for n in self.names_}
+        self.chord_names_ = sorted({self.keys_[k][0] for (k, _, _), motion in zip(self.hardc_.punctual, self.hardc_.motion)
+                                    if motion})
+        """Motion features of confirmed punctual patterns: also read over two key steps as one."""
         self.breaks_: dict = {}
 
     # -- what the demonstrations showed -----------------------------------------------------------
@@ -555,10 +588,12 @@ class Planner:
 
     # -- features ---------------------------------------------------------------------------------
 
-    def _values(self, ctx: _Context, prev, prev_yaw, cur, cur_yaw, cand, cand_yaw) -> np.ndarray:
+    def _values(self, ctx: _Context, prev, prev_yaw, cur, cur_yaw, cand, cand_yaw,
+                names: Sequence[str] | None = None) -> np.ndarray:
         """Feature values of candidate key frames (n, K) from windows (previous, last,
         candidate) of the mover's pose; the other bound blocks stand where they are (the
-        patterns are about bound blocks only, so the rest are left out)."""
+        patterns are about bound blocks only, so the rest are left out). With `names`, only
+        those features are computed (the other keys are UNDEFINED)."""
         n = cand.shape[0]
         if n == 0:
             return np.empty((0, len(self.keys_)), dtype=np.int16)
@@ -572,10 +607,12 @@ class Planner:
             pos[:, w, m] = p
             yaw[:, w, m] = y
         track = F.Track(pos=pos.reshape(n * 3, -1, 2), yaw=yaw.reshape(n * 3, -1))
-        codes = F.compute_all(track, self.fparams_, block_size=ctx.block, names=self.names_)
+        codes = F.compute_all(track, self.fparams_, block_size=ctx.block, names=self.names_ if names is None else names)
         index = {r: col[i] for r, i in ctx.index.items() if i in col}
-        out = np.empty((n, len(self.keys_)), dtype=np.int16)
+        out = np.full((n, len(self.keys_)), F.UNDEFINED, dtype=np.int16)
         for k, (name, roles) in enumerate(self.keys_):
+            if name not in codes:
+                continue
             c = codes[name].reshape((n, 3) + codes[name].shape[1:])[:, 2]
             if F.FEATURES[name].arity == 1:
                 out[:, k] = c[:, index[roles[0]]]
@@ -759,6 +796,7 @@ class Planner:
         first = np.full((1, K), NONE, dtype=np.int16)
         last = first.copy()
         beam = _Beam(p.copy(), y.copy(), p.copy(), y.copy(), first, last, first.copy(), first.copy(),
+                     np.full((1, K, 2 * _READINGS), NONE, np.int16), np.full((1, K, 2 * _READINGS), NONE, np.int16),
                      np.zeros((1, Dh), int), np.zeros((1, Dh), int), np.zeros((1, Ds), int), np.zeros((1, Ds), int),
                      np.zeros((1, C), int), np.full((1, C), NONE, np.int16), np.full((1, C), NONE, np.int16),
                      np.zeros((1, C), int), np.zeros(1), np.full(1, np.nan), np.zeros(1), np.zeros(1, int),
@@ -791,6 +829,32 @@ class Planner:
             b.run[:, c] = np.where(has, np.where(promote, 0, run), b.run[:, c])
         for k, v in self.usual_.items():
             b.unusual += (b.last[:, k] != NONE) & (b.last[:, k] != v)
+
+    def _take_readings(self, ctx: _Context, b: _Beam, cand: np.ndarray, cand_yaw: np.ndarray) -> None:
+        """The motion values of the slide the rows are taking (b.pos -> cand) as the learner may
+        read them on what is executed: from the key frame before (the two slides as one: the
+        learner's key frames fall between the plan's corners), and, with READING_TURN, each turned
+        a little either way; kept for the first two slides and the last two (in place)."""
+        n = len(b)
+        if n == 0:
+            return
+        starts, ends = [b.prev_pos], [cand]
+        c, s = math.cos(READING_TURN), math.sin(READING_TURN)
+        for r in (np.array([[c, -s], [s, c]]), np.array([[c, s], [-s, c]])):
+            starts += [b.pos, b.prev_pos]
+            ends += [b.pos + (cand - b.pos) @ r.T, b.prev_pos + (cand - b.prev_pos) @ r.T]
+        a = np.concatenate(starts)
+        ay = np.tile(b.yaw, _READINGS)
+        e = np.concatenate(ends)
+        ey = np.tile(cand_yaw, _READINGS)
+        vals = self._values(ctx, a, ay, a, ay, e, ey, names=self.chord_names_)
+        vals = np.where(vals >= 0, vals, NONE).reshape(_READINGS, n, -1).transpose(1, 2, 0).astype(np.int16)
+        V = _READINGS
+        d = b.depth[:, None, None]
+        b.startv[:, :, :V] = np.where(d == 0, vals, b.startv[:, :, :V])
+        b.startv[:, :, V:] = np.where(d == 1, vals, b.startv[:, :, V:])
+        b.endv[:, :, V:] = b.endv[:, :, :V]
+        b.endv[:, :, :V] = vals
 
     def _progress(self, ctx: _Context, b: _Beam) -> np.ndarray:
         """How far each row has come, in [0, 1]: as many lasting changes of the relations as
@@ -848,7 +912,7 @@ class Planner:
         pending = hp.sum(axis=1)
         # a confirmed pattern on motion that holds only as the samples happen to fall (on a value
         # at one key frame at the start or the end) departs from it as a preferred one broken does
-        fragile = (self.hardc_.punctual_fail(b.first, b.last, b.second, b.before) & ~hp).sum(axis=1)
+        fragile = (self.hardc_.punctual_fail(b.first, b.last, b.second, b.before, b.startv, b.endv) & ~hp).sum(axis=1)
         dur_ok = np.all(b.hviol == 0, axis=1)
         valid = dur_ok & (pending == 0)
         if ctx.mover != ctx.near:
@@ -885,7 +949,7 @@ class Planner:
         priority = -(0.5 * (progress + guide) - 0.25 * pending / n_p - 0.3 * end - 0.2 * gap - 0.1 * off_ratio - 0.5 * overshoot
                      - 0.1 * b.turning / depth - 0.3 * b.unusual / depth - 0.3 * b.rotations / depth
                      - 0.4 * soft)
-        return progress, valid, priority, soft
+        return progress, valid, priority, soft, fragile == 0
 
     def _turn_cap(self) -> float:
         """How far round the landmark (radians) a plan may go: a little farther than the
@@ -1014,6 +1078,8 @@ class Planner:
         cand, cand_yaw, heads, lengths, dyaw = cand[free], cand_yaw[free], heads[free], lengths[free], dyaw[free]
         vals = self._values(ctx, child.prev_pos, child.prev_yaw, child.pos, child.yaw, cand, cand_yaw)
         self._take_values(child, vals)
+        if self.chord_names_:
+            self._take_readings(ctx, child, cand, cand_yaw)
         keep = np.all(child.hviol == 0, axis=1)
         turn = np.where(np.isnan(child.heading), 0.0, np.abs(np.remainder(heads - child.heading + math.pi,
                                                                           2 * math.pi) - math.pi))
@@ -1053,10 +1119,14 @@ class Planner:
         n_p = max(len(self.hardc_.punctual), 1)
         best_measure, improved = -np.inf, 0
         complete: tuple | None = None  # (soft cost, priority, row, progress) of the best complete plan
+        loose: tuple | None = None  # the same of the best complete plan that is fragile (Plan.fragile)
         polish_end: int | None = None
+        loose_end: int | None = None
         for level in range(self.max_levels):
             if complete is not None and (level > polish_end or budget.over()):
                 break
+            if complete is None and loose is not None and level > loose_end:
+                break  # a plan that keeps the patterns however it is read is not near: the fragile one
             if budget.over():
                 reason = "time"
                 break
@@ -1080,8 +1150,17 @@ class Planner:
                     ctx.history.append((int(child.hid[r]), child.pos[r].copy(), float(child.yaw[r])))
                 carried = child.hid.copy()
                 child.hid = new_hids
-                progress, valid, priority, soft = self._score(ctx, child)
+                progress, valid, priority, soft, robust = self._score(ctx, child)
                 done = valid & (progress >= 1.0 - 1e-9)
+                if (done & ~robust).any():
+                    # complete, but a confirmed pattern on motion holds only as read exactly: kept
+                    # in case no plan that keeps it however it is read is found
+                    rows = np.flatnonzero(done & ~robust)
+                    r = rows[np.lexsort((priority[rows], soft[rows]))[0]]
+                    found = (float(soft[r]), float(priority[r]), child.take([r]), float(progress[r]))
+                    if loose is None or found[:2] < loose[:2]:
+                        loose = found
+                done &= robust
                 if done.any():
                     rows = np.flatnonzero(done)
                     r = rows[np.lexsort((priority[rows], soft[rows]))[0]]
@@ -1123,6 +1202,8 @@ class Planner:
                     # complete, but breaking a preferred pattern: look a little further for a plan
                     # that keeps more of them
                     polish_end = level + self.polish
+            if loose is not None and loose_end is None:
+                loose_end = level + 2 * self.polish
             if not children:
                 reason = "blocked"
                 break
@@ -1131,15 +1212,17 @@ class Planner:
             frontier = self._select(ctx, allc, pr)
         if complete is not None:
             return self._result(ctx, complete[2], 0, True, "complete", scored, complete[3], complete[0])
+        if loose is not None:
+            return self._result(ctx, loose[2], 0, True, "complete", scored, loose[3], loose[0], fragile=True)
         if best_valid is not None:
             beam = best_valid[3]
-            progress, _, _, soft = self._score(ctx, beam)
+            progress, _, _, soft, _ = self._score(ctx, beam)
             return self._result(ctx, beam, 0, True, "complete, not as far as the demonstrations", scored,
                                 progress[0], soft[0], short=True)
         if best_any is None:
             return Plan((), ctx.start[None], False, "blocked", scored, ctx.start_yaw[None], self._missing_all())
         beam = best_any[2]
-        progress, _, _, soft = self._score(ctx, beam)
+        progress, _, _, soft, _ = self._score(ctx, beam)
         return self._result(ctx, beam, 0, False, reason, scored, progress[0], soft[0])
 
     def _missing_all(self) -> tuple[Pattern, ...]:
@@ -1158,7 +1241,7 @@ class Planner:
         return b.take(chosen)
 
     def _result(self, ctx: _Context, b: _Beam, r: int, ok: bool, reason: str, scored: int, progress: float,
-                soft: float, short: bool = False) -> Plan:
+                soft: float, short: bool = False, fragile: bool = False) -> Plan:
         chain = []
         h = int(b.hid[r])
         while h >= 0:
@@ -1184,7 +1267,8 @@ class Planner:
             bad_dur = [p for p, v in zip(self.hardc_.dur_patterns, row.hviol[0]) if v > 0]
             bad_p = [p for p, f in zip(self.hardc_.punct_patterns, self.hardc_.punctual_fail(row.first, row.last)[0]) if f]
             failed = tuple(bad_dur + bad_p)
-        return Plan(tuple(steps), frames, ok, reason, scored, yaws, failed, float(progress), float(soft), short)
+        return Plan(tuple(steps), frames, ok, reason, scored, yaws, failed, float(progress), float(soft), short,
+                    fragile)
 
     # -- where to begin -----------------------------------------------------------------------------
 
