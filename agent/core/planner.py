@@ -47,11 +47,12 @@ READING_TURN = math.radians(8.0)
 """How far (radians) a slide may be read turned: where the learner's key frames fall on what is
 executed is not where the plan put its corners, and a short slide is read together with the next.
 A confirmed start_end pattern that asks for a change (the mover heads another way at the end)
-must hold however the first and the last slides are read within this: the change must be clear.
-One that asks for the same value, or a value, is judged on the slides as planned and on two as
-one only: a turn of even 3 degrees over a key step takes a block nearer or farther by more than
-the motion relations' threshold, so that no plan would keep "keeps its distance at the start and
-at the end"."""
+must hold however the first and the last slides are read, as one and turned within this: the
+change must be clear. One that asks for the same value, or a value, is judged on the slides as
+planned (its first or last two key frames, as before): a turn of even 3 degrees over a key step
+takes a block nearer or farther by more than the motion relations' threshold, and reading two
+slides as one made plans for "keeps doing the same at the end as at the start" fragile that
+executed well (bench/perform.py around, tuning demos 2 and 3)."""
 _READINGS = 5
 """Readings per slide (_take_readings): with the key frame before left out (the two slides as
 one), then each slide and those two turned either way."""
@@ -117,9 +118,9 @@ class Plan:
     short: bool = False
     """Whether the best plan keeps the patterns but does not go as far as the demonstrations."""
     fragile: bool = False
-    """Whether a confirmed pattern on motion holds on the plan only as it is read exactly (a
-    slide at the start or the end read a little turned, or between its key frames, breaks it):
-    no plan without that was found, and what is executed may not keep it."""
+    """Whether a confirmed change of motion between start and end (start_end, not `=`) holds on
+    the plan only as it is read exactly (a first or last slide read a little turned, or two read
+    as one, breaks it): no plan without that was found, and what is executed may not keep it."""
 
 
 class Budget:
@@ -228,13 +229,12 @@ class _Checks:
             if second is not None and self.motion[i]:
                 fs.append(np.where(second[:, k] == NONE, first[:, k], second[:, k]))
                 ls.append(np.where(before[:, k] == NONE, last[:, k], before[:, k]))
-                if startv is not None:
-                    # readings of one slide: [two as one, then turned]; a change asked for must be
-                    # clear however they are read, a value or a sameness as planned
-                    used = [j for j in range(startv.shape[2])
-                            if j % _READINGS == 0 or (kind == "start_end" and x != "=")]
-                    fs.extend(np.where(startv[:, k, j] == NONE, first[:, k], startv[:, k, j]) for j in used)
-                    ls.extend(np.where(endv[:, k, j] == NONE, last[:, k], endv[:, k, j]) for j in used)
+                if startv is not None and kind == "start_end" and x != "=":
+                    # a change asked for must be clear however the first and last slides are read
+                    fs.extend(np.where(startv[:, k, j] == NONE, first[:, k], startv[:, k, j])
+                              for j in range(startv.shape[2]))
+                    ls.extend(np.where(endv[:, k, j] == NONE, last[:, k], endv[:, k, j])
+                              for j in range(endv.shape[2]))
             holds = np.ones(first.shape[0], dtype=bool)
             for f in fs:
                 for l_ in ls:
@@ -420,9 +420,13 @@ class Planner:
         self.turns_ = (0.3, -0.3) if self._turn_sensitive() else ()
         self.names_ = sorted({k[0] for k in self.keys_})
         self.fparams_ = {n: self.params_.get(n, {}) for n in self.names_}
-        self.chord_names_ = sorted({self.keys_[k][0] for (k, _, _), motion in zip(self.hardc_.punctual, self.hardc_.motion)
-                                    if motion})
-        """Motion features of confirmed punctual patterns: also read over two key steps as one."""
+        self.chord_names_ = sorted({self.keys_[k][0] for (k, kind, x), motion in zip(self.hardc_.punctual, self.hardc_.motion)
+                                    if motion and kind == "start_end" and x != "="})
+        """Motion features of confirmed start_end patterns that ask for a change: their first and
+        last slides are also read as the learner may read them once executed (_take_readings)."""
+        self.changes_asked_ = np.array([motion and kind == "start_end" and x != "="
+                                        for (_, kind, x), motion in zip(self.hardc_.punctual, self.hardc_.motion)],
+                                       dtype=bool)
         self.breaks_: dict = {}
 
     # -- what the demonstrations showed -----------------------------------------------------------
@@ -912,7 +916,11 @@ class Planner:
         pending = hp.sum(axis=1)
         # a confirmed pattern on motion that holds only as the samples happen to fall (on a value
         # at one key frame at the start or the end) departs from it as a preferred one broken does
-        fragile = (self.hardc_.punctual_fail(b.first, b.last, b.second, b.before, b.startv, b.endv) & ~hp).sum(axis=1)
+        read = self.hardc_.punctual_fail(b.first, b.last, b.second, b.before, b.startv, b.endv) & ~hp
+        fragile = read.sum(axis=1)
+        # a change asked for (start_end !=) that is not clear however the ends are read: only
+        # as a last resort (Plan.fragile); the rest stays a cost
+        robust = ~(read & self.changes_asked_).any(axis=1)
         dur_ok = np.all(b.hviol == 0, axis=1)
         valid = dur_ok & (pending == 0)
         if ctx.mover != ctx.near:
@@ -949,7 +957,7 @@ class Planner:
         priority = -(0.5 * (progress + guide) - 0.25 * pending / n_p - 0.3 * end - 0.2 * gap - 0.1 * off_ratio - 0.5 * overshoot
                      - 0.1 * b.turning / depth - 0.3 * b.unusual / depth - 0.3 * b.rotations / depth
                      - 0.4 * soft)
-        return progress, valid, priority, soft, fragile == 0
+        return progress, valid, priority, soft, robust
 
     def _turn_cap(self) -> float:
         """How far round the landmark (radians) a plan may go: a little farther than the
