@@ -26,7 +26,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import zenoh
@@ -430,10 +430,15 @@ class VoiceNode:
                 ctx = self.context(sid, expects)
                 return Context(expects=ctx.expects, colours=ctx.colours,
                                words=tuple(dict.fromkeys(ctx.words + self.grammars.learned)), n_blocks=ctx.n_blocks,
-                               parts=ctx.parts)
+                               parts=ctx.parts, rejected=self._rejected(sid))
             except Exception:  # the agent's state is read from another thread: never let it stop the hearing
                 _LOGGER.exception("voice: reading the dialogue's context failed")
-        return scene_context(expects, words=self.grammars.learned)
+        return replace(scene_context(expects, words=self.grammars.learned), rejected=self._rejected(sid))
+
+    def _rejected(self, sid: str | None) -> tuple:
+        """The meanings the person just turned down in this dialogue (ConfirmGate.rejected)."""
+        conv = self.conversations.get(sid) if sid is not None else None
+        return conv.gate.rejected if conv is not None else ()
 
     def _handle_transcribe(self, req: Request) -> AsrTranscript:
         from nlu.audio import AudioError, load_pcm16k

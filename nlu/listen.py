@@ -109,7 +109,8 @@ def assess(transcript: Transcript, policy: ConfidencePolicy = ConfidencePolicy()
     if choice is not None:
         if not choice.text:
             return Assessment(False, "empty")
-        ok = choice.p_correct >= policy.min_meaning
+        # A meaning the person has just turned down is never acted on again unasked.
+        ok = choice.p_correct >= policy.min_meaning and not choice.best.features.get("rejected")
         return Assessment(ok, "ok" if ok else "low_meaning")
     words = [w for w in transcript.words if w.word != UNK]
     if not words:
@@ -226,6 +227,13 @@ class ConfirmGate:
     _guesses: list = field(default_factory=list)
     _asked: list = field(default_factory=list)
     """The texts asked about ("Did you say: X?") since the last utterance that went through."""
+    rejected: tuple = ()
+    """Meanings (nlu.meaning.meaning) the person turned down since the last utterance that went
+    through and was not a command: answered no to "Did you say: X?", or said "cancel" right after
+    the agent acted on X. The decoder reads the next utterance with them (Context.rejected): the
+    recognizer tends to hear a voice the same way twice ("around" heard "along" again)."""
+    _last: Heard | None = None
+    """The last utterance that went through (what a "cancel" turns down)."""
 
     @property
     def expects(self) -> str | None:
@@ -242,8 +250,9 @@ class ConfirmGate:
             if answer.kind == "yes":
                 # The user confirmed the words: they are as certain as typed text now.
                 self._asked = []
-                return GateResult(forward=pending.to_input(confidence=1.0))
+                return self._forward(pending, confidence=1.0)
             if answer.kind == "no":
+                self._reject(pending)
                 if self._guesses:
                     self.pending = pending.again(self._guesses.pop(0))
                     self._guesses = []
@@ -265,7 +274,23 @@ class ConfirmGate:
             self._guesses = self._worth_asking(heard)
             return GateResult(say=did_you_say(heard.text), expects="yes_no", assessment=verdict)
         self._asked = []
-        return GateResult(forward=heard.to_input(), assessment=verdict)
+        return self._forward(heard, assessment=verdict)
+
+    def _forward(self, heard: Heard, confidence: float | None = None,
+                 assessment: Assessment | None = None) -> GateResult:
+        kind = _meaning_of(heard)
+        if kind is not None and kind[:2] == ("command", "cancel"):
+            if self._last is not None:
+                self._reject(self._last)
+            self._last = None
+        elif kind is not None and kind[0] != "command":
+            self.rejected, self._last = (), heard
+        return GateResult(forward=heard.to_input(confidence), assessment=assessment)
+
+    def _reject(self, heard: Heard) -> None:
+        m = _meaning_of(heard)
+        if m is not None and m[0] not in ("command", "unknown") and m not in self.rejected:
+            self.rejected = (self.rejected + (m,))[-3:]
 
     def _worth_asking(self, heard: Heard) -> list:
         import math
@@ -277,6 +302,11 @@ class ConfirmGate:
         norm = sum(math.exp(h.total - top) for h in hyps)
         return [h for h in heard.choice.others() if math.exp(h.total - top) / norm >= self.second_guess
                 and " ".join(w for w in h.text.split() if w != UNK)][:1]
+
+
+def _meaning_of(heard: Heard) -> tuple | None:
+    """The chosen meaning of an utterance decoded for meaning, else None."""
+    return heard.choice.best.meaning if heard.choice is not None else None
 
 
 # --- the streaming front end --------------------------------------------------------------------

@@ -49,13 +49,15 @@ EXPECTED_KINDS: Mapping[str, tuple[str, ...]] = {
 """The parse kinds that fit what the dialogue expects."""
 
 FEATURES = ("off_kind", "not_understood", "absent_colour", "same_block", "too_many", "no_landmark",
-            "unknown_words", "idle_words", "unexplained", "unk", "words")
-"""The meaning features (see the module docstring); 'words' is the hypothesis' length in words."""
+            "unknown_words", "idle_words", "unexplained", "unk", "words", "verb_repaired", "rejected")
+"""The meaning features (see the module docstring); 'words' is the hypothesis' length in words;
+'verb_repaired': the reading supplies the request's lost or misheard verb (verb_readings);
+'rejected': the person has just turned this meaning down (Context.rejected)."""
 
 WEIGHTS: Mapping[str, float] = {
     "off_kind": -3.0, "not_understood": -4.0, "absent_colour": -3.0, "same_block": -3.0, "too_many": -2.0,
     "no_landmark": -2.0, "unknown_words": -1.5, "idle_words": -1.0, "unexplained": -2.0, "unk": -1.0,
-    "words": 0.3,
+    "words": 0.3, "verb_repaired": -1.0, "rejected": -4.0,
 }
 """Weight of each feature in a hypothesis' total (log-probability units). Fitted by
 `bench/asr.py --part tuning --second-pass 1.01 --fit` on the tuning part (641 utterances, 1250
@@ -88,6 +90,10 @@ class Context:
     """How many blocks are on the table, when known."""
     parts: tuple[str, ...] = ()
     """With expects 'which': the parts of the grouped question, in plain English, in order."""
+    rejected: tuple[tuple, ...] = ()
+    """Meanings (meaning()) the person has just turned down in this dialogue: answered no to "Did
+    you say ...?", or cancelled when the agent acted on them. Said again, the same words are
+    less likely to mean that (the recognizer tends to hear a voice the same way twice)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -328,6 +334,8 @@ def features(parsed: Any, text: str, context: Context) -> dict[str, float]:
         f["off_kind"] = 1.0
     if context.colours:
         f["absent_colour"] = float(sum(c not in context.colours for c in _colours_named(parsed)))
+    if context.rejected and meaning(parsed) in context.rejected:
+        f["rejected"] = 1.0
     if kind == "PartsAnswer":  # a word sequence that is none of the grammar's phrases ("the all of them")
         f["idle_words"] = 0.0 if " ".join(w for w in words if w != UNK) in _which(context.parts)[0] else 1.0
     if kind in ("Request", "Move"):
@@ -347,6 +355,54 @@ def features(parsed: Any, text: str, context: Context) -> dict[str, float]:
                 and parsed.theme.colour == parsed.landmark.colour:
             f["same_block"] = 1.0
     return f
+
+
+_FILLER_PHRASES: list[tuple[str, ...]] | None = None
+
+
+def _filler_phrases() -> list[tuple[str, ...]]:
+    """The lexicon's fillers as word tuples, longest first."""
+    global _FILLER_PHRASES
+    if _FILLER_PHRASES is None:
+        _FILLER_PHRASES = sorted({tuple(normalise(p).split()) for p in lx.FILLERS} - {()}, key=len, reverse=True)
+    return _FILLER_PHRASES
+
+
+def verb_readings(spoken: str, new_words: Iterable[str] = ()) -> list[str]:
+    """Readings of a heard request whose verb was lost or misheard: the verb is the first word after
+    silence and the one the recognizer most often gets wrong ("the yellow block next to the red
+    block", "black the orange block next to the blue one" for "drag the orange block ..."). When
+    the first word after any fillers is no verb form: "move" put before it, and "move" in its place
+    when a determiner or pronoun follows it. Only a word of the lexicon is read so: a word it does
+    not know (or `new_words`, the word being taught) may be a new verb ("wiggle the red block ...").
+    The motion verbs all mean the same to the agent, so "move" stands for any of them; a reading is
+    only worth anything if it parses as a request."""
+    words = spoken.split()
+    i = 0
+    while i < len(words):
+        n = next((len(f) for f in _filler_phrases() if tuple(words[i:i + len(f)]) == f), 0)
+        if not n:
+            break
+        i += n
+    if i >= len(words) or words[i] in lx.VERB_FORMS or not lx.is_known_word(words[i]) or words[i] in set(new_words):
+        return []
+    head, rest = words[:i], words[i:]
+    out = [" ".join(head + ["move"] + rest)]
+    if len(rest) > 2 and (rest[1] in lx.DETERMINERS or rest[1] in lx.PRONOUNS):
+        out.append(" ".join(head + ["move"] + rest[1:]))
+    return out
+
+
+def _first_word_new(text: str, new_words: Iterable[str] = ()) -> bool:
+    """Whether the first word after any fillers is "[unk]", outside the lexicon, or `new_words`."""
+    words = text.split()
+    i = 0
+    while i < len(words):
+        n = next((len(f) for f in _filler_phrases() if tuple(words[i:i + len(f)]) == f), 0)
+        if not n:
+            break
+        i += n
+    return i < len(words) and (words[i] == UNK or not lx.is_known_word(words[i]) or words[i] in set(new_words))
 
 
 # --- the choice --------------------------------------------------------------------------------------
@@ -435,6 +491,10 @@ class MeaningChooser:
         if not cands:
             return []
         top = max(s for _, s, _ in cands)
+        # A verb lost or misheard is read as "move" (verb_readings) unless some hypothesis has a word
+        # outside the lexicon where the verb comes: then a new verb may have been said.
+        repair = context.expects in ("utterance", "none") and not any(
+            _first_word_new(t, context.words) for t, _, _ in cands)
         parsed_of: dict[str, Any] = {}
         out = []
         seen: set[str] = set()
@@ -448,10 +508,22 @@ class MeaningChooser:
             parsed = parsed_of[spoken]
             if parsed is None:
                 continue
-            f = features(parsed, text, context)
             lp = self.scale * (score - top)
-            total = lp + sum(self.weights.get(k, 0.0) * v for k, v in f.items())
-            out.append(Hypothesis(text, lp, parsed, meaning(parsed), f, total, alt))
+            readings = [(text, parsed, False)]
+            if repair and type(parsed).__name__ != "Command":
+                for repaired in verb_readings(spoken, context.words):
+                    if repaired in seen:
+                        continue
+                    seen.add(repaired)
+                    if repaired not in parsed_of:
+                        parsed_of[repaired] = self._parse(repaired, context)
+                    if type(parsed_of[repaired]).__name__ == "Request":
+                        readings.append((repaired, parsed_of[repaired], True))
+            for said, reading, repaired in readings:
+                f = features(reading, said, context)
+                f["verb_repaired"] = 1.0 if repaired else 0.0
+                total = lp + sum(self.weights.get(k, 0.0) * v for k, v in f.items())
+                out.append(Hypothesis(said, lp, reading, meaning(reading), f, total, alt))
         out.sort(key=lambda h: -h.total)
         return out
 

@@ -279,3 +279,41 @@ def test_listen_gate_on_meaning_confidence(parser):
     assert r.say == "Did you say: move the red block past the green block?" and r.expects == "yes_no"
     r = gate.hear(Heard(transcript(("yes", 1.0))))
     assert r.forward.text == "move the red block past the green block" and r.forward.confidence == 1.0
+
+
+def test_listen_gate_cancel_turns_the_last_meaning_down_and_it_is_read_again_without_it(parser):
+    """ "around" heard as "along", the agent asks to be shown "along", the person says "cancel" and the
+    request again, heard "along" again: that meaning is turned down, so the decoder prefers the next
+    likely reading of the new utterance, and the turned-down meaning itself is never acted on unasked."""
+    from nlu.asr import with_nbest
+    from nlu.meaning import Context, MeaningChooser, meaning
+
+    gate = ConfirmGate()
+    along = ("move the red block along the green block", 300.0)
+    around = ("move the red block around the green block", 299.0)
+    first = _choice_heard(parser, along, around)
+    assert gate.hear(first).forward.text == along[0] and gate.rejected == ()
+    cancel = _choice_heard(parser, ("cancel", 100.0))
+    assert gate.hear(cancel).forward.text == "cancel"
+    assert gate.rejected == (first.choice.best.meaning,)
+    turned_down = gate.rejected
+    made = [(s, [Word(w, 1.0, 0.3 * i, 0.3 * i + 0.25) for i, w in enumerate(t.split())]) for t, s in (along, around)]
+    alts = with_nbest(made)
+    t = Transcript(text=alts[0].text, words=alts[0].words, alternatives=alts)
+    chooser = MeaningChooser(parser.parse)
+    again = chooser.choose(t, Context("utterance", rejected=turned_down))
+    assert again.text == around[0]  # the other reading now
+    assert chooser.choose(t, Context("utterance")).text == along[0]  # without the rejection: as before
+    r = gate.hear(Heard(t, choice=again))
+    assert r.forward is not None or r.say == f"Did you say: {around[0]}?"
+    only_along = Transcript(text=along[0], alternatives=with_nbest(made[:1]))
+    r = ConfirmGate(rejected=turned_down).hear(Heard(only_along, choice=chooser.choose(
+        only_along, Context("utterance", rejected=turned_down))))
+    assert r.forward is None and r.say == f"Did you say: {along[0]}?"  # turned down: asked, not acted on
+    # a request that goes through ends the rejection; "no" to "Did you say ...?" turns its meaning down too
+    gate.hear(_choice_heard(parser, ("move the blue block past the green block", 300.0)))
+    assert gate.rejected == ()
+    asked = gate.hear(_choice_heard(parser, (around[0], 300.0), ("move the red block past the green block", 299.9)))
+    assert asked.say == f"Did you say: {around[0]}?", asked
+    gate.hear(Heard(transcript(("no", 1.0))))
+    assert gate.rejected == (meaning(parser.parse(around[0], "utterance")),)

@@ -105,3 +105,28 @@ def test_meaning_nbest_posteriors_and_word_confidences():
     assert abs(sum(a.posterior for a in alts) - 1) < 1e-9
     assert alts[0].words[0].word == "yes" and alts[0].words[0].conf == pytest.approx(2 / (2 + math.exp(-2)))
     assert alts[-1].text == "no" and alts[-1].words[0].conf < 0.1
+
+
+def test_meaning_a_lost_or_misheard_verb_is_read_as_a_request(chooser):
+    """The verb is the first word after silence and the one most often misheard ("black the orange block"
+    for "drag the orange block"), or lost ("the yellow block next to the red block"): in the request
+    state such a hypothesis is also read with "move" for its verb; elsewhere it is not."""
+    from nlu.meaning import verb_readings
+
+    assert verb_readings("black the orange block next to the blue one") == [
+        "move black the orange block next to the blue one", "move the orange block next to the blue one"]
+    assert verb_readings("okay the red block past the green one") == [
+        "okay move the red block past the green one"]
+    assert verb_readings("drag the red block past the green one") == []
+    assert verb_readings("wiggle the red block past the green one") == []  # maybe a new verb: kept
+    assert verb_readings("black the red block past the green one", new_words=("black",)) == []
+    lost = chooser.choose(nbest(("the yellow block next to the red block", 100.0)), Context("utterance", SCENE))
+    assert lost.text == "move the yellow block next to the red block" and lost.best.features["verb_repaired"] == 1
+    misheard = chooser.choose(nbest(("block the green block away from the yellow block", 100.0)),
+                              Context("utterance", SCENE))
+    assert misheard.text == "move the green block away from the yellow block"
+    # a request heard with its verb is not rewritten, and a demonstration step stays a step
+    said = chooser.choose(nbest(("slide the red block around the green block", 100.0)), Context("utterance", SCENE))
+    assert said.text == "slide the red block around the green block"
+    step = chooser.choose(nbest(("the yellow block next to the red block", 100.0)), Context("demonstration", SCENE))
+    assert step.text == "the yellow block next to the red block"
