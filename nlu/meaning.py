@@ -57,12 +57,15 @@ FEATURES = ("off_kind", "not_understood", "absent_colour", "same_block", "too_ma
 WEIGHTS: Mapping[str, float] = {
     "off_kind": -3.0, "not_understood": -4.0, "absent_colour": -3.0, "same_block": -3.0, "too_many": -2.0,
     "no_landmark": -2.0, "unknown_words": -1.5, "idle_words": -1.0, "unexplained": -2.0, "unk": -1.0,
-    "words": 0.3, "verb_repaired": -1.0, "rejected": -4.0,
+    "words": 0.3, "verb_repaired": -2.0, "rejected": -4.0,
 }
 """Weight of each feature in a hypothesis' total (log-probability units). Fitted by
 `bench/asr.py --part tuning --second-pass 1.01 --fit` on the tuning part (641 utterances, 1250
 n-best lists): the right meaning chosen for 71.8% of the lists with the starting weights, 73.4%
-with these."""
+with these. 'verb_repaired' was chosen on the tuning requests (216, re-read from a dump of
+`bench/asr.py --part tuning --dump`): without the readings 57.9% right, with them at -1 58.3%,
+-2 59.3%, -3 59.7%; right meanings confirmed 5.6%, 6.3%, 8.6%, 10.1%: -2 keeps confirmation low.
+'rejected' (-4) is chosen, not fitted: the bench decodes single utterances, nothing is turned down."""
 
 CALIBRATION: Mapping[str, float] = {
     "bias": -1.393, "best_alt_share": 2.382, "log_meaning_posterior": 2.787, "penalty": 1.009,
@@ -368,6 +371,17 @@ def _filler_phrases() -> list[tuple[str, ...]]:
     return _FILLER_PHRASES
 
 
+def _after_fillers(words: Sequence[str]) -> int:
+    """The index of the first word after the fillers ("okay", "can you please") that open `words`."""
+    i = 0
+    while i < len(words):
+        n = next((len(f) for f in _filler_phrases() if tuple(words[i:i + len(f)]) == f), 0)
+        if not n:
+            return i
+        i += n
+    return i
+
+
 def verb_readings(spoken: str, new_words: Iterable[str] = ()) -> list[str]:
     """Readings of a heard request whose verb was lost or misheard: the verb is the first word after
     silence and the one the recognizer most often gets wrong ("the yellow block next to the red
@@ -378,12 +392,7 @@ def verb_readings(spoken: str, new_words: Iterable[str] = ()) -> list[str]:
     The motion verbs all mean the same to the agent, so "move" stands for any of them; a reading is
     only worth anything if it parses as a request."""
     words = spoken.split()
-    i = 0
-    while i < len(words):
-        n = next((len(f) for f in _filler_phrases() if tuple(words[i:i + len(f)]) == f), 0)
-        if not n:
-            break
-        i += n
+    i = _after_fillers(words)
     if i >= len(words) or words[i] in lx.VERB_FORMS or not lx.is_known_word(words[i]) or words[i] in set(new_words):
         return []
     head, rest = words[:i], words[i:]
@@ -396,12 +405,7 @@ def verb_readings(spoken: str, new_words: Iterable[str] = ()) -> list[str]:
 def _first_word_new(text: str, new_words: Iterable[str] = ()) -> bool:
     """Whether the first word after any fillers is "[unk]", outside the lexicon, or `new_words`."""
     words = text.split()
-    i = 0
-    while i < len(words):
-        n = next((len(f) for f in _filler_phrases() if tuple(words[i:i + len(f)]) == f), 0)
-        if not n:
-            break
-        i += n
+    i = _after_fillers(words)
     return i < len(words) and (words[i] == UNK or not lx.is_known_word(words[i]) or words[i] in set(new_words))
 
 

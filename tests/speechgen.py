@@ -714,6 +714,21 @@ def lesson_wav(out: Path, voice: Voice, condition: str, text: str, key: str | No
     return dst
 
 
+_PARSER = None
+
+
+def request_meaning(text: str) -> tuple:
+    """What the agent would do with `text` said as a request (nlu.meaning.meaning of its parse; one
+    spaCy parser for the whole run, opened on first use)."""
+    global _PARSER
+    from nlu.meaning import meaning
+    from nlu.parse import Parser
+
+    if _PARSER is None:
+        _PARSER = Parser().__enter__()
+    return meaning(_PARSER.parse(text, "utterance"))
+
+
 def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: int = 60, say=None) -> dict:
     """One whole lesson by voice through the running agent (agent.commands.talk.SpokenDialogue):
     the spoken request (its "Did you say ...?" answered by whether the words are the request's; said
@@ -767,8 +782,9 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
         elif last.expects == Expects.YES_NO and not last.question:  # "Did you say: ...?"
             heard = last.text.split(":", 1)[-1].strip(" ?")
             row["confirms"] += 1
-            turns = say_wav(wavs["yes0" if heard.split() in [t.split() for t in (LESSON_REQUEST,) + LESSON_REQUESTS_AGAIN]
-                                 else "no0"])
+            # yes when the words mean what was meant, as a person answers ("the red block around the
+            # green block" for "move the red block around the green block"), else no
+            turns = say_wav(wavs["yes0" if request_meaning(heard) == request_meaning(LESSON_REQUEST) else "no0"])
         elif tries < 3 and ("again" in last.text.lower() or "did not" in last.text.lower()
                             or "don't" in last.text.lower()):
             tries += 1  # asked to say it again, or misunderstood: a person says the request again, in other words

@@ -71,8 +71,15 @@ def test_voice_audio_without_attachment_is_reported(agent_node, vosk_recognizer,
             Inbox(client, node.keys.error("asr", ANY)) as errors:
         publisher = client.declare_publisher(node.keys.audio("mic_0"))
         wait_until(lambda: publisher.matching_status.matching, 10, "the adapter's audio subscription")
+        # The error goes the other way: the client's error subscription must have reached the agent's
+        # session too, or the error published there is lost (the race seen under load).
+        from agent.bus.node import NO_SESSION
+
+        probe = node.session.declare_publisher(node.keys.error("asr", NO_SESSION))
+        wait_until(lambda: probe.matching_status.matching, 10, "the client's error subscription")
+        probe.undeclare()
         publisher.put(bytes(3200))  # a put before the subscription has reached this session would be lost
-        item = errors.wait_for(lambda i: True, 10, "an asr error")
+        item = errors.wait_for(lambda i: True, 30, "an asr error")
         publisher.undeclare()
         assert item.message().data.code == "bad_envelope"
 
