@@ -159,8 +159,12 @@ def _candidates(planner: Planner, scene: Scene, binding: Mapping[str, str]) -> I
     if theme is not None:
         plain = planner.starts(world2d(scene), binding)[:4]
         tidy = planner.starts(world2d(cleared), binding)[:4] if clearing else []
+        pair = ((scene, [], plain), (cleared, clear_steps, tidy))
+        if planner.round_:
+            # a way round the landmark passes everything near it: with those blocks out of the way first
+            pair = pair[::-1]
         for k in range(max(len(plain), len(tidy))):
-            for sc, before, starts in ((scene, [], plain), (cleared, clear_steps, tidy)):
+            for sc, before, starts in pair:
                 if k < len(starts):
                     x, y, yaw, via = starts[k]
                     steps = before + [{"op": "move", "obj": theme, "x": wx, "y": wy} for wx, wy in via]
@@ -285,7 +289,8 @@ def _search(planner: Planner, concept: Concept, scene: Scene, binding: Mapping[s
     check, within the budget: (plan, scene it starts from, setup moves, best failed plan)."""
     best: Plan | None = None
     short = None  # a plan that keeps the patterns but does not go as far as the demonstrations
-    fragile = None  # a complete plan that passes the check only as sampled at the commands
+    fragile = None  # a complete plan that passes the check only as sampled at the commands, or
+    # that keeps a confirmed pattern on motion only as planned exactly (Plan.fragile)
     tried = 0
     for sc, steps in _candidates(planner, scene, binding):
         if budget.over():
@@ -310,6 +315,12 @@ def _search(planner: Planner, concept: Concept, scene: Scene, binding: Mapping[s
                     if fragile is None:
                         fragile = (plan, sc, steps)
                     rec = late
+            if rec.is_instance and plan.fragile:
+                # it keeps a confirmed pattern on motion only as the plan is read exactly: another
+                # start may give a plan that keeps it however the executed slides are read
+                if fragile is None:
+                    fragile = (plan, sc, steps)
+                continue
             if rec.is_instance and plan.short:
                 # another start may go all the way: this one is kept in case none does
                 if short is None or plan.progress > short[0].progress:
