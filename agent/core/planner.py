@@ -180,6 +180,10 @@ class _Checks:
         """Per punctual pattern, whether it is on a relation of motion (one that needs a previous
         frame): the learner smooths such a series at its ends too (a value seen at one key frame
         only is noise)."""
+        self.asks_change: list[bool] = []
+        """Per punctual pattern, whether it asks for a change of motion between the start and the
+        end (start_end on a motion relation, not `=`): it must hold however the first and the last
+        slides are read (punctual_fail's startv/endv, Planner._take_readings)."""
         for p in patterns:
             feature = F.FEATURES[p.feature]
             k = index[_key(p)]
@@ -196,6 +200,7 @@ class _Checks:
                 self.punctual.append(entry)
                 self.punct_patterns.append(p)
                 self.motion.append(bool(feature.undefined_first))
+                self.asks_change.append(bool(feature.undefined_first) and p.template == "start_end" and p.op != "=")
 
     def update(self, values, first, last, viol, obs):
         """Count observations and violations of the durative patterns for new key-frame values
@@ -229,7 +234,7 @@ class _Checks:
             if second is not None and self.motion[i]:
                 fs.append(np.where(second[:, k] == NONE, first[:, k], second[:, k]))
                 ls.append(np.where(before[:, k] == NONE, last[:, k], before[:, k]))
-                if startv is not None and kind == "start_end" and x != "=":
+                if startv is not None and self.asks_change[i]:
                     # a change asked for must be clear however the first and last slides are read
                     fs.extend(np.where(startv[:, k, j] == NONE, first[:, k], startv[:, k, j])
                               for j in range(startv.shape[2]))
@@ -420,13 +425,11 @@ class Planner:
         self.turns_ = (0.3, -0.3) if self._turn_sensitive() else ()
         self.names_ = sorted({k[0] for k in self.keys_})
         self.fparams_ = {n: self.params_.get(n, {}) for n in self.names_}
-        self.chord_names_ = sorted({self.keys_[k][0] for (k, kind, x), motion in zip(self.hardc_.punctual, self.hardc_.motion)
-                                    if motion and kind == "start_end" and x != "="})
+        self.changes_asked_ = np.array(self.hardc_.asks_change, dtype=bool)
+        self.chord_names_ = sorted({self.keys_[k][0] for (k, _, _), asks in zip(self.hardc_.punctual, self.changes_asked_)
+                                    if asks})
         """Motion features of confirmed start_end patterns that ask for a change: their first and
         last slides are also read as the learner may read them once executed (_take_readings)."""
-        self.changes_asked_ = np.array([motion and kind == "start_end" and x != "="
-                                        for (_, kind, x), motion in zip(self.hardc_.punctual, self.hardc_.motion)],
-                                       dtype=bool)
         self.breaks_: dict = {}
 
     # -- what the demonstrations showed -----------------------------------------------------------
