@@ -43,6 +43,14 @@ def _sendable(err: BaseException) -> BaseException:
         return RuntimeError(f"{type(err).__name__}: {err}")
 
 
+def child_env(**extra: str) -> dict[str, str]:
+    """The environment for a child `python -m agent....` of this service: this checkout's packages
+    first on PYTHONPATH (wherever the checkout is), and `extra`."""
+    root = str(Path(__file__).resolve().parents[1])
+    return {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p),
+            **extra}
+
+
 class _WorldOverPipe:
     """The parent's world, used like sim.world.World / RemoteWorld by agent.perform in the child."""
 
@@ -145,10 +153,8 @@ class ProcessPerformer:
             return
         self._drop()
         mine, theirs = socket.socketpair()
-        root = str(Path(__file__).resolve().parents[1])  # this checkout's packages, wherever it is
-        env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p)}
         self._proc = subprocess.Popen([sys.executable, "-m", "agent.perform_worker", str(theirs.fileno()),
-                                       str(self.seed + self.n_started)], pass_fds=(theirs.fileno(),), env=env,
+                                       str(self.seed + self.n_started)], pass_fds=(theirs.fileno(),), env=child_env(),
                                       stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL)  # stdout: the service's
         theirs.close()
         self._conn = Connection(mine.detach())

@@ -26,7 +26,6 @@ import sys
 import threading
 import time
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import Any
 
 import zenoh
@@ -94,11 +93,10 @@ class SimProcess:
         return None if self._proc is None else self._proc.pid
 
     def _spawn(self) -> subprocess.Popen[str]:
-        root = str(Path(__file__).resolve().parents[1])  # this checkout's packages, wherever it is
-        env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p),
-               "PYTHONUNBUFFERED": "1"}
+        from agent.perform_worker import child_env
+
         proc = subprocess.Popen([sys.executable, "-m", "agent.sim_process"], stdin=subprocess.PIPE,
-                                stdout=subprocess.PIPE, env=env, text=True)  # stderr: the service's
+                                stdout=subprocess.PIPE, env=child_env(PYTHONUNBUFFERED="1"), text=True)  # stderr: the service's
         assert proc.stdin is not None
         proc.stdin.write(json.dumps(self.settings) + "\n")
         proc.stdin.flush()
