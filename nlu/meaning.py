@@ -393,7 +393,7 @@ def verb_readings(spoken: str, new_words: Iterable[str] = ()) -> list[str]:
     only worth anything if it parses as a request."""
     words = spoken.split()
     i = _after_fillers(words)
-    if i >= len(words) or words[i] in lx.VERB_FORMS or not lx.is_known_word(words[i]) or words[i] in set(new_words):
+    if i >= len(words) or words[i] in lx.VERB_FORMS or _may_be_new(words[i], new_words):
         return []
     head, rest = words[:i], words[i:]
     out = [" ".join(head + ["move"] + rest)]
@@ -402,11 +402,16 @@ def verb_readings(spoken: str, new_words: Iterable[str] = ()) -> list[str]:
     return out
 
 
+def _may_be_new(word: str, new_words: Iterable[str] = ()) -> bool:
+    """Whether `word` may be a verb the agent does not know: "[unk]", outside the lexicon, or `new_words`."""
+    return word == UNK or not lx.is_known_word(word) or word in set(new_words)
+
+
 def _first_word_new(text: str, new_words: Iterable[str] = ()) -> bool:
-    """Whether the first word after any fillers is "[unk]", outside the lexicon, or `new_words`."""
+    """Whether the first word after any fillers may be a new verb (_may_be_new)."""
     words = text.split()
     i = _after_fillers(words)
-    return i < len(words) and (words[i] == UNK or not lx.is_known_word(words[i]) or words[i] in set(new_words))
+    return i < len(words) and _may_be_new(words[i], new_words)
 
 
 # --- the choice --------------------------------------------------------------------------------------
