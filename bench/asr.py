@@ -87,6 +87,17 @@ def rate(rows, key) -> float:
     return sum(bool(r[key]) for r in rows) / len(rows) if rows else float("nan")
 
 
+def cpu_s(pid: int | None) -> float:
+    """CPU seconds (user + system) a live process has used so far; 0 when unknown."""
+    if pid is None:
+        return 0.0
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
 def vm_hwm_kib(pid: int | None) -> int:
     """Peak resident memory of a live process (VmHWM), KiB; 0 when unknown."""
     if pid is None:
@@ -126,6 +137,7 @@ def decode_all(items, out: Path, parse, second_pass: float | None = None) -> tup
 
     chooser = MeaningChooser(parse)
     rows = []
+    print(f"load average before decoding (1, 5, 15 min): {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
     with Recognizer() as rec:
         grammars = Grammars(rec.missing_words)
         t0 = time.perf_counter()
@@ -139,12 +151,13 @@ def decode_all(items, out: Path, parse, second_pass: float | None = None) -> tup
             if second_pass is not None:
                 listener.decoder.second_pass = second_pass
             listener.expect(it.expects, it.parts)
-            t1 = time.perf_counter()
+            t1, c1 = time.perf_counter(), time.process_time() + cpu_s(rec.child_pid)
             events = []
             for i in range(0, len(pcm), CHUNK):
                 events += listener.push(pcm[i:i + CHUNK])
             events += listener.flush()
             proc = time.perf_counter() - t1
+            cpu = time.process_time() + cpu_s(rec.child_pid) - c1
             plain_s = None
             if n % 5 == 0:  # the same audio as plain Vosk decodes it (one best string, no fallback), timed in this run
                 plan = grammars.for_expects(it.expects, it.parts)
@@ -174,7 +187,7 @@ def decode_all(items, out: Path, parse, second_pass: float | None = None) -> tup
             rows.append(dict(
                 item=it, kind=it.kind, part=it.part, family=it.family, condition=it.condition, text=it.text, hyp=hyp,
                 err=word_errors(it.text, hyp), ok=got_m == ref_m, top_ok=top_m == ref_m,
-                audio_s=len(pcm) / 2 / 16000, proc_s=proc, plain_s=plain_s, n_heard=len(heard),
+                audio_s=len(pcm) / 2 / 16000, proc_s=proc, cpu_s=cpu, plain_s=plain_s, n_heard=len(heard),
                 fell_back=any(h.fell_back for h in heard), p=(choice.p_correct if choice else 0.0),
                 ref_meaning=ref_m, before_ok=before_ok,
                 second=bool(choice and choice.signals.get("second_pass")),
@@ -250,6 +263,22 @@ def report(rows, part: str) -> dict:
     print(f"confirmation on right answers: {100 * fa_ans:.1f}% (target <= 10%); utterances split in two by "
           f"voice activity: {sum(r['n_heard'] > 1 for r in sub)}; nothing heard: {sum(r['n_heard'] == 0 for r in sub)}")
     return figures
+
+
+def rtf_table(rows) -> str:
+    """Real-time factor per kind: wall clock (inflated by the machine's load) and CPU (the agent's
+    process and the Vosk child, user + system: what the decoding itself costs), in all and the
+    90th percentile of single utterances."""
+    lines = [f"{'real-time factor':24}{'wall':>8}{'wall p90':>10}{'CPU':>8}{'CPU p90':>9}{'n':>6}"]
+    for kind in ("all",) + KINDS:
+        rs = [r for r in rows if kind == "all" or r["kind"] == kind]
+        if not rs or any(r.get("cpu_s") is None for r in rs):
+            continue
+        audio = sum(r["audio_s"] for r in rs)
+        lines.append(f"{'  ' + kind:24}{sum(r['proc_s'] for r in rs) / audio:8.3f}"
+                     f"{p90([r['proc_s'] / r['audio_s'] for r in rs]):10.3f}{sum(r['cpu_s'] for r in rs) / audio:8.3f}"
+                     f"{p90([r['cpu_s'] / r['audio_s'] for r in rs]):9.3f}{len(rs):6}")
+    return "\n".join(lines)
 
 
 # --- fitting on the tuning part -----------------------------------------------------------------------
@@ -454,8 +483,8 @@ def main(argv=None) -> int:
         print(f"on {len(paired)} utterances decoded both ways in this run: as the agent decodes {ours:.3f}, plain Vosk "
               f"with the same grammar (one best string, no fallback, no parsing) {plain:.3f}: ratio {ours / plain:.2f}")
     print(f"\nreal-time factor as the agent decodes (streamed, n-best, open-model fallbacks, parsing): {rtf:.3f} "
-          f"over {audio:.0f} s; requests {sum(r['proc_s'] for r in rows if r['kind'] == 'request') / max(1e-9, sum(r['audio_s'] for r in rows if r['kind'] == 'request')):.3f}; "
-          f"{sum(r['fell_back'] for r in rows)} utterances used the open model")
+          f"over {audio:.0f} s; {sum(r['fell_back'] for r in rows)} utterances used the open model")
+    print(rtf_table(rows))
     if args.fit:
         fit(rows)
     report(rows, "tuning")

@@ -174,7 +174,7 @@ def normalize_grammar(grammar: Sequence[str] | None) -> tuple[str, ...] | None:
         return None
     if isinstance(grammar, (str, bytes)):
         raise GrammarError(f"a grammar is a list of phrases, got a single string {grammar!r}")
-    phrases = []
+    phrases: dict[str, None] = {}  # in first-seen order, each once
     for phrase in grammar:
         if not isinstance(phrase, str):
             raise GrammarError(f"grammar phrases must be strings, got {phrase!r}")
@@ -187,8 +187,7 @@ def normalize_grammar(grammar: Sequence[str] | None) -> tuple[str, ...] | None:
                 f"grammar phrase {phrase!r} has word(s) with characters outside a-z 0-9 ' -: "
                 + ", ".join(repr(b) for b in bad)
             )
-        if norm not in phrases:
-            phrases.append(norm)
+        phrases.setdefault(norm, None)
     if not phrases:
         raise GrammarError("grammar is empty: give at least one phrase, or None for the open model")
     return tuple(phrases)
@@ -416,6 +415,9 @@ class Recognizer:
         self._stderr_tail: collections.deque[str] = collections.deque(maxlen=20)
         self._lock = threading.RLock()
         self._vocab: dict[str, bool] = {}
+        self._checked: dict[tuple[str, ...], tuple[str, ...]] = {}
+        """Grammars (as given, a tuple) already checked -> their normalised phrases: the dialogue
+        uses a few large grammars again and again (the domain one has thousands of phrases)."""
         self._stream: _Stream | None = None
 
     # -- lifecycle ---------------------------------------------------------------
@@ -577,6 +579,9 @@ class Recognizer:
 
     def check_grammar(self, grammar: Sequence[str] | None) -> tuple[str, ...] | None:
         """The normalised grammar, or GrammarError naming words outside the vocabulary."""
+        key = grammar if isinstance(grammar, tuple) else None
+        if key is not None and key in self._checked:
+            return self._checked[key]
         phrases = normalize_grammar(grammar)
         if phrases is None:
             return None
@@ -589,6 +594,10 @@ class Recognizer:
                 + f" [model {self.model_dir}]; use other words, or the open model (grammar=None)",
                 missing,
             )
+        if key is not None:
+            if len(self._checked) >= 16:
+                self._checked.pop(next(iter(self._checked)))
+            self._checked[key] = phrases
         return phrases
 
     # -- recognition ---------------------------------------------------------------

@@ -388,14 +388,16 @@ class SpeechDecoder:
             return Heard(transcript=t, plan=plan.name, fell_back=fell_back, end_sample=len(pcm) // 2)
         alts, fell_back = self._fill_unk(t.alternatives, pcm) if plan.fallback_open else (t.alternatives, False)
         ctx = context or Context(expects=_expects_of_plan(plan))
-        choice = first = self.chooser.choose(Transcript(text=alts[0].text, words=alts[0].words, alternatives=alts), ctx)
+        parsed_of: dict = {}  # the texts of both passes parsed once
+        choice = first = self.chooser.choose(Transcript(text=alts[0].text, words=alts[0].words, alternatives=alts), ctx,
+                                             parsed_of=parsed_of)
         if choice is not None and choice.p_correct < self.second_pass and plan.grammar is not None:
             slow = warp(pcm)
             t2 = self.recognizer.transcribe(slow, plan.grammar, alternatives=self.alternatives)
             self.n_second += 1
             if t2.alternatives:  # its "[unk]"s stay (the first pass decoded those stretches already)
                 merged = merge_passes(alts, t2.alternatives, 1.0 / WARP)
-                again = self.chooser.hypotheses(merged, ctx)
+                again = self.chooser.hypotheses(merged, ctx, parsed_of)
                 if again:
                     choice = self.chooser.summarise(again, second_pass=True)
         if choice is None:

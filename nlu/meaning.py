@@ -494,8 +494,11 @@ class MeaningChooser:
     def _parse(self, text: str, context: Context) -> Any:
         return read_as(self.parse, text, context)
 
-    def hypotheses(self, candidates: Iterable[tuple[str, float, Alternative | None]], context: Context) -> list[Hypothesis]:
-        """(text, log-likelihood, alternative) candidates -> scored hypotheses, best total first."""
+    def hypotheses(self, candidates: Iterable[tuple[str, float, Alternative | None]], context: Context,
+                   parsed_of: dict[str, Any] | None = None) -> list[Hypothesis]:
+        """(text, log-likelihood, alternative) candidates -> scored hypotheses, best total first.
+        `parsed_of` (text -> parse), when given, is read and filled: the texts of one utterance
+        in the same context are parsed once over both passes."""
         cands = [(t, s, a) for t, s, a in candidates if t.strip()]
         if not cands:
             return []
@@ -504,7 +507,7 @@ class MeaningChooser:
         # outside the lexicon where the verb comes: then a new verb may have been said.
         repair = context.expects in ("utterance", "none") and not any(
             _first_word_new(t, context.words) for t, _, _ in cands)
-        parsed_of: dict[str, Any] = {}
+        parsed_of = {} if parsed_of is None else parsed_of
         out = []
         seen: set[str] = set()
         for text, score, alt in cands:
@@ -537,13 +540,14 @@ class MeaningChooser:
         return out
 
     def choose(self, transcript: Transcript, context: Context,
-               extra: Iterable[tuple[str, float, Alternative | None]] = ()) -> Choice | None:
+               extra: Iterable[tuple[str, float, Alternative | None]] = (),
+               parsed_of: dict[str, Any] | None = None) -> Choice | None:
         """The choice among a transcript's alternatives (or its one text), or None when nothing was said."""
         if transcript.alternatives:
             cands = [(a.text, a.score, a) for a in transcript.alternatives]
         else:
             cands = [(transcript.text, 0.0, None)]
-        hyps = self.hypotheses(list(cands) + list(extra), context)
+        hyps = self.hypotheses(list(cands) + list(extra), context, parsed_of)
         if not hyps:
             return None
         return self.summarise(hyps)
