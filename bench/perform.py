@@ -13,7 +13,8 @@ watches would call "around", "toward", ...), not from the learned patterns; on t
 recordings they accept their own action and reject the others (printed first).
 
 Part of the data is kept out of all tuning: the demos of index 6 and 7 of each action
-(Session2:1 and Session2:2) and the scene seeds from HELD_OUT_SEED on. The two parts are
+(Session2:1 and Session2:2) and the scene seeds from HELD_OUT_SEED on; `--part fresh` runs the
+same demos in scenes from FRESH_SEED on, a part no decision has looked at. The parts are
 reported separately.
 
 A run counts as a success when the agent says it is done and the checker accepts what it
@@ -24,7 +25,7 @@ mover where it could begin (or moved other blocks out of the way). Planning time
 wall-clock (they grow with the machine's load, printed with them) and CPU seconds of the
 planning thread.
 
-    .venv/bin/python bench/perform.py [--scenes 6] [--part both|tuning|held-out]
+    .venv/bin/python bench/perform.py [--scenes 6] [--part both|tuning|held-out|fresh]
         [--actions SlideAround,...] [--ask N] [--verbose]
 
 `--ask N` simulates a short lesson on a learner that still confirms everything: only the
@@ -57,6 +58,10 @@ TUNING_DEMOS = tuple(range(6))
 HELD_OUT_DEMOS = (6, 7)
 HELD_OUT_SEED = 100_000
 """Scene seeds from here on are never used while tuning the planner."""
+FRESH_SEED = 200_000
+"""A second held-out part (the same held-out demos, scene seeds from here on): the first one was
+looked at while deciding whether a change stays, so it no longer measures unseen setups; this one
+is run once a change is decided on tuning, never to decide it."""
 
 
 def _dist(traj, a, b):
@@ -247,7 +252,8 @@ HEADER = (f"{'action':<12} {'part':<9} {'runs':>4} {'success':>8} {'checker':>8}
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--scenes", type=int, default=6, help="scenes per demonstration (default 6)")
-    ap.add_argument("--part", choices=("both", "tuning", "held-out"), default="both")
+    ap.add_argument("--part", choices=("both", "tuning", "held-out", "fresh"), default="both",
+                    help="both: tuning and held-out; fresh: the held-out demos in scenes never looked at")
     ap.add_argument("--actions", default=",".join(CHECKS), help="comma-separated actions (default: all five)")
     ap.add_argument("--demos", default=None, help="comma-separated demo indices (default: the part's)")
     ap.add_argument("--ask", type=int, default=None,
@@ -267,8 +273,9 @@ def main() -> int:
         print(f"{'':<12}" + "".join(f"{n[5:]:>8}" for n in CHECKS))
         for a, row in m.items():
             print(f"{a:<12}" + "".join(f"{row[n]:8.2f}" for n in CHECKS))
-    parts = {"tuning": (TUNING_DEMOS, 0), "held-out": (HELD_OUT_DEMOS, HELD_OUT_SEED)}
-    chosen = list(parts) if args.part == "both" else [args.part]
+    parts = {"tuning": (TUNING_DEMOS, 0), "held-out": (HELD_OUT_DEMOS, HELD_OUT_SEED),
+             "fresh": (HELD_OUT_DEMOS, FRESH_SEED)}
+    chosen = ["tuning", "held-out"] if args.part == "both" else [args.part]
     print(HEADER, flush=True)
     totals: dict[str, list] = {}
     with World() as world:

@@ -12,7 +12,7 @@ from agent.core import synthetic
 from agent.core.concepts import Pattern
 from agent.core.learner import finish, start_lesson
 from agent.core.planner import Planner, PlanError, World2D
-from agent.perform import perform
+from agent.perform import perform, world2d
 from sim.scene import Block, Scene, Table
 
 TL = ("theme", "landmark")
@@ -277,3 +277,26 @@ def test_a_dragged_around_performs_keeping_its_change_of_heading(world, lesson):
                      time_budget_s=6.0, wait_cap_s=60.0)
     assert result.ok, result.message
     assert not result.plan.fragile
+
+
+def test_a_start_nearer_than_the_demonstration_began_measures_the_change_by_distance(world):
+    # "around" learned from a real demo (SlideAround:Session2:0, bench/perform.py's truthful
+    # lesson) that began 3.8 blocks off ("far") and ended 2.9 off ("close"), with "always close"
+    # confirmed: every start it may take is already "close", and from there one class nearer is
+    # "adjacent", which turned blocks cannot reach. It used to refuse every start ("I found no
+    # place to begin it"); the distance the demonstration went (3/4 of it) is the measure instead.
+    import json
+    from pathlib import Path
+
+    from agent.core.concepts import Concept
+    from sim.scene import task_scene
+
+    concept = Concept.from_json(json.loads((Path(__file__).parent / "data" / "around_far_start.json").read_text()))
+    assert Pattern("always", "qdc", ("theme", "landmark"), "<=", "close") in concept.confirmed
+    rng = np.random.default_rng(5004)
+    scene, a, b = task_scene(rng)
+    planner = Planner(concept)
+    assert planner.start_ok(world2d(scene), {"theme": a, "landmark": b})  # it cannot begin as it stands
+    result = perform(concept, scene, {"theme": a, "landmark": b}, world, rng, wait_cap_s=60.0)
+    assert result.ok, result.message
+    assert result.setup_steps

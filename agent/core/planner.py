@@ -779,6 +779,40 @@ class Planner:
                 out[c] = max(net[c], min(float(nearest[k] - first[k]), 0.0))
         return out
 
+    def _as_measured(self, ctx: _Context, first: np.ndarray, net: np.ndarray) -> np.ndarray:
+        """The net changes to reach (a row of _net_targets), no more than the distance the
+        extent asks to end at implies: a distance relation between the mover and the block it
+        acts on changes by the classes between its start and ctx.goal_d (as much nearer or
+        farther as the demonstrations went, from this start). From a start in another class than
+        the demonstrations began in (the confirmed patterns may ask for it) their count of classes
+        is no measure, unless a confirmed pattern asks the relation to change between the start
+        and the end; when none is crossed while the distance still has to change, the metric
+        goal measures the progress alone (nan: no target)."""
+        if ctx.near == ctx.mover or ctx.d0 <= 0:
+            return net
+        pair = {ctx.mover, ctx.near}
+        out = net.copy()
+        for c, (key, (how, _)) in enumerate(self.changes_.items()):
+            feature = F.FEATURES[key[0]]
+            if how != "net" or not np.isfinite(net[c]) or net[c] == 0 or not feature.ordered \
+                    or "bounds" not in feature.defaults or {ctx.index.get(r) for r in key[1]} != pair:
+                continue
+            k = self.change_keys_[c]
+            if first[k] < 0 or any(p.template == "start_end" and p.op in ("!=", "<", ">") and _key(p) == key
+                                   for p in self.hard_):
+                continue  # a confirmed pattern asks it to change class: the class count stays the target
+            bounds = np.asarray(F.resolve_params(feature, self.params_.get(key[0]), 1.0)["bounds"], dtype=float)
+            if not self.start_blocks_ or \
+                    np.searchsorted(bounds, float(np.median(self.start_blocks_)), side="left") == first[k]:
+                continue  # begun where the demonstrations began: their count of classes is the measure
+            implied = float(np.searchsorted(bounds, float(ctx.goal_d) / ctx.block, side="left")) - float(first[k])
+            if implied * net[c] < 0:
+                implied = 0.0
+            if abs(implied) < abs(net[c]):
+                moves = np.sign(net[c]) * (float(ctx.goal_d) - ctx.d0) > 0.05 * ctx.block
+                out[c] = implied if implied != 0 or not moves else np.nan
+        return out
+
     def _net_targets(self, first: np.ndarray) -> np.ndarray:
         """Per row of start values (n, K) and change target, the net change to reach: the
         demonstrations' for an ordered relation, as much of it as the alphabet leaves from the
@@ -873,6 +907,8 @@ class Planner:
             if how == "net":
                 f, l_ = b.first[:, k], b.last[:, k]
                 n = ctx.net[c]
+                if not np.isfinite(n):
+                    continue  # the distance the extent asks to end at measures it (_as_measured)
                 term = np.where((f >= 0) & (l_ >= 0), np.maximum(0.0, (l_ - f) / n), 0.0)
             else:
                 term = (b.cnt[:, c] + (b.pending[:, c] != NONE)) / n
@@ -1119,7 +1155,8 @@ class Planner:
         if start_bad:
             return Plan((), ctx.start[None], False, "start", 0, ctx.start_yaw[None], tuple(dict.fromkeys(start_bad)))
         frontier = self._root(ctx)
-        ctx.net = self._within_reach(ctx, frontier.first[0], self._net_targets(frontier.first)[0])
+        net = self._as_measured(ctx, frontier.first[0], self._net_targets(frontier.first)[0])
+        ctx.net = self._within_reach(ctx, frontier.first[0], net)
         if np.any(ctx.net == 0):
             # the relation the demonstrations changed cannot change that way from here
             return Plan((), ctx.start[None], False, "start", 0, ctx.start_yaw[None], ())
