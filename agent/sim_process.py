@@ -203,6 +203,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     from agent.bus.config import loopback_config
     from agent.bus.keys import Keys
     from sim.peer import run_sim
+    from sim.world import c_stdout_to_stderr
+
+    c_stdout_to_stderr()  # pybullet's C prints must not fill the pipe the agent reads the ready line from
 
     stop = threading.Event()
 
