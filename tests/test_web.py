@@ -147,6 +147,29 @@ def test_web_says_at_once_when_its_port_is_taken():
     assert "serving under" not in done.stderr  # said before the agent started
 
 
+def test_web_says_when_its_bus_port_is_taken_and_the_tests_draw_another(web_factory, monkeypatch):
+    """`showme web --listen` on a port another process took says so plainly; the tests' children
+    told a port by free_port() are started again on a new one when that happens (tests/ports.py)."""
+    import socket
+
+    import agent.bus.config
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        done = subprocess.run([str(Path(sys.executable).with_name("showme")), "web", "--port", "0", "--no-voice",
+                               "--remote", "--connect", "tcp/127.0.0.1:9", "--listen", f"tcp/127.0.0.1:{port}"],
+                              capture_output=True, text=True, timeout=120)
+        assert done.returncode == 2 and done.stdout == ""
+        assert f"cannot listen on tcp/127.0.0.1:{port}: the port is taken" in done.stderr, done.stderr[-2000:]
+        draws = [port, agent.bus.config.free_port()]
+        monkeypatch.setattr(agent.bus.config, "free_port", lambda: draws.pop(0))
+        _, ready = web_factory("--remote", "--no-voice", "--connect", "tcp/127.0.0.1:9", "--listen",
+                               "tcp/127.0.0.1:{port}")
+    assert not draws and ready["port"] != port and ready["url"].startswith("http://127.0.0.1:")
+
+
 def test_web_page_ships_with_the_package_and_loads_nothing_from_elsewhere():
     from importlib import resources
 
@@ -272,20 +295,26 @@ def test_web_teach_around_by_typing_dragging_and_the_answer_buttons(web_factory,
     assert not user.errors
 
 
-def test_web_tabs_have_a_session_each_and_say_what_is_not_running(web_factory, chromium, zenoh_endpoint, tmp_path):
+def test_web_tabs_have_a_session_each_and_say_what_is_not_running(web_factory, chromium, tmp_path):
     """A page bridged to a bus with only a simulator says the agent is not running; two tabs get a
     session each once an agent comes, and one tab's conversation stays out of the other."""
+    import ports
     import webpage
 
-    sim = subprocess.Popen([str(Path(sys.executable).with_name("showme")), "sim", "--listen", zenoh_endpoint],
-                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    def start_sim(port):
+        log = tmp_path / f"sim-{port}.log"
+        proc = subprocess.Popen([str(Path(sys.executable).with_name("showme")), "sim", "--listen", f"tcp/127.0.0.1:{port}"],
+                                stdout=subprocess.PIPE, stderr=open(log, "w"), text=True)
+        ports.ready_line(proc, log)
+        return proc
+
+    sim, sim_port = ports.start_listening(start_sim)
+    zenoh_endpoint = f"tcp/127.0.0.1:{sim_port}"
     agent = None
     try:
-        assert sim.stdout.readline()  # ready
-        from agent.bus.config import free_port
-
-        web_endpoint = f"tcp/127.0.0.1:{free_port()}"  # peers do not route for each other: a full mesh
-        _, ready = web_factory("--remote", "--connect", zenoh_endpoint, "--listen", web_endpoint)
+        # peers do not route for each other: a full mesh (the page listens too, the agent joins both)
+        _, ready = web_factory("--remote", "--connect", zenoh_endpoint, "--listen", "tcp/127.0.0.1:{port}")
+        web_endpoint = f"tcp/127.0.0.1:{ready['port']}"
         context = chromium(has_touch=True)
         one, two = (webpage.PageUser(context.new_page()) for _ in range(2))
         for tab in (one, two):
@@ -331,12 +360,6 @@ def test_web_tabs_have_a_session_each_and_say_what_is_not_running(web_factory, c
                 proc.wait(timeout=20)
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "open defect (2026-12-17): the page's microphone (Chromium's fake capture device) delivers silence from the "
-    "second spoken answer on (the agent's log shows the request and the first 'yes' heard, then every stream empty: "
-    "'Sorry, I did not catch that'). The same code (34d20c9) passed the whole suite at 12:02 and fails since, with "
-    "identical packages: it depends on the machine's state, not on a commit; 1.5 s between turns fails too. Root cause "
-    "not found this session: see the closing note."))
 def test_web_teach_around_by_voice_through_the_fake_microphone(web_factory, chromium, utterance_wav, tmp_path):
     """The same lesson spoken: the request and every answer through Chromium's fake microphone
     (piper WAVs), the partial and final transcripts on the page, the agent's replies played."""
@@ -380,18 +403,38 @@ def test_web_teach_around_by_voice_through_the_fake_microphone(web_factory, chro
         if question.startswith("Did you say"):
             spoken("yes")
             continue
-        if not asked[:-1]:  # barge-in: talking while the agent reads its question out stops it
+        if not asked[:-1]:  # barge-in: talking while the agent reads its question out stops it; and,
+            # still holding when the next question comes, let go and press again at once to answer it
             user.wait("s.speaking !== null", 60_000)
             cut = user.state("cut")
-            spoken(_truthful(question, n_answered))
+            n = user.n_agent_turns()
+            then = user.talk_and_again(utterance_wav(_truthful(question, n_answered)),
+                                       utterance_wav(_truthful("", n_answered + 1)), mic,
+                                       f"s.turns.filter(t => t.who === 'agent').length > {n} && s.expects === 'yes_no'")
             assert user.state("cut") > cut
+            assert then is not None, "no second question came while the first answer was held"
+            asked.append(then[0])
+            n_answered += 1
+            user.wait(f"s.turns.filter(t => t.who === 'agent').length > {then[1]}")
         else:
             spoken(_truthful(question, n_answered))
         n_answered += 1
         user.wait("s.expects !== 'none'")
     assert any(q.startswith("So around means: the green block is always stationary") for q in asked)
+    # every press sent what the microphone played, also a press at once after the last one's release
+    # (the agent's answer often comes before it): none was silence, none went unheard
+    talks = user.state("talks")
+    print("talks (n, pressed while the last was closing, ms to open, chunks, peak):",
+          [(t["n"], t["waited"], t["openMs"], t["chunks"], t["peak"]) for t in talks])
+    assert all(t["peak"] > 1000 for t in talks), talks
+    assert any(t["waited"] for t in talks)  # the press at once after a release waited for its close
+    assert not [t for t in user.state("turns") if t["who"] == "agent" and "did not catch" in t["text"]]
     # the reply is complete with its expecting turn (docs/api.md); the state reaches idle before the
     # "Done" turn arrives, and the performance's own record comes just before it
+    user.wait("['Done', 'I could not '].some(w => s.turns.filter(t => t.who === 'agent').slice(-1)[0].text.startsWith(w))")
+    if user.last_agent_text().startswith("I could not "):  # the typed lesson's test fails on it as it is
+        pytest.xfail("the planner's open defect (issue 9, tests/test_web.py's typed lesson fails on it too): "
+                     f"the lesson was heard right but the agent said: {user.last_agent_text()}")
     _wait_done(user)
     user.wait("s.playing === 'performing'", 10_000)
     swept, _ = _swept_angle(user.state("performance"))
@@ -406,10 +449,13 @@ def test_web_run_serves_the_page_from_the_service(service_factory, tmp_path):
     import json
     import urllib.request
 
-    from agent.bus.config import free_port
+    import ports
 
-    proc = service_factory(free_port(), tmp_path / "concepts.db", "--web", "--web-port", "0", "--no-perform")
-    ready = json.loads(proc.stdout.readline())
+    def start(port):
+        proc = service_factory(port, tmp_path / "concepts.db", "--web", "--web-port", "0", "--no-perform")
+        return json.loads(ports.ready_line(proc, proc.log))
+
+    ready, _ = ports.start_listening(start)
     url = ready["web"]
     assert url.startswith("http://127.0.0.1:")
     deadline = time.monotonic() + 30
@@ -441,13 +487,17 @@ def test_web_with_the_secure_profile_logs_people_in_over_https_to_sessions_of_th
     from cryptography import x509
     from cryptography.hazmat.primitives import serialization
 
-    from agent.bus.config import free_port
+    import ports
+
     from agent.bus.secure import make_profile, read_passwords
 
-    profile = tmp_path / "profile"
-    make_profile(profile, {"alice": "teacher", "bob": "user"}, endpoint=f"tls/127.0.0.1:{free_port()}")
+    def start(port):  # the agent is the profile's router: it listens on the profile's endpoint
+        profile = tmp_path / f"profile-{port}"
+        make_profile(profile, {"alice": "teacher", "bob": "user"}, endpoint=f"tls/127.0.0.1:{port}")
+        return profile, web_factory("--secure", str(profile), "--no-voice")[1]
+
+    (profile, ready), _ = ports.start_listening(start)
     passwords = read_passwords(profile)
-    _, ready = web_factory("--secure", str(profile), "--no-voice")
     url = ready["url"]
     assert url.startswith("https://127.0.0.1:") and ready["users"] == ["alice", "bob"]
 
@@ -515,17 +565,23 @@ def test_web_run_secure_serves_the_page_with_the_profiles_logins(tmp_path):
     import urllib.error
     import urllib.request
 
-    from agent.bus.config import free_port
+    import ports
+
     from agent.bus.secure import make_profile, read_passwords
 
-    profile = tmp_path / "profile"
-    make_profile(profile, {"carol": "user"}, endpoint=f"tls/127.0.0.1:{free_port()}")
-    proc = subprocess.Popen([str(Path(sys.executable).with_name("showme")), "run", "--secure", str(profile), "--store",
-                             str(tmp_path / "c.db"), "--no-perform", "--web", "--web-port", "0"],
-                            stdout=subprocess.PIPE, stderr=open(tmp_path / "run.log", "w"), text=True)
+    started = []
+
+    def start(port):  # the agent is the profile's router: it listens on the profile's endpoint
+        profile, log = tmp_path / f"profile-{port}", tmp_path / f"run-{port}.log"
+        make_profile(profile, {"carol": "user"}, endpoint=f"tls/127.0.0.1:{port}")
+        proc = subprocess.Popen([str(Path(sys.executable).with_name("showme")), "run", "--secure", str(profile),
+                                 "--store", str(tmp_path / f"c-{port}.db"), "--no-perform", "--web", "--web-port", "0"],
+                                stdout=subprocess.PIPE, stderr=open(log, "w"), text=True)
+        started.append(proc)
+        return profile, proc, ports.ready_line(proc, log)
+
     try:
-        line = proc.stdout.readline()
-        assert line, (tmp_path / "run.log").read_text()[-2000:]
+        (profile, proc, line), _ = ports.start_listening(start)
         url = json.loads(line)["web"]
         assert url.startswith("https://127.0.0.1:")
         trusted = ssl.create_default_context(cafile=str(profile / "ca.pem"))
@@ -549,8 +605,10 @@ def test_web_run_secure_serves_the_page_with_the_profiles_logins(tmp_path):
             time.sleep(0.3)
         assert code == 200 and body["agent"] and body["sim"], body
     finally:
-        proc.terminate()
-        proc.wait(timeout=30)
+        for proc in started:
+            if proc.poll() is None:
+                proc.terminate()
+                proc.wait(timeout=30)
 
 
 def test_web_secure_acl_lets_a_user_follow_its_sessions_and_only_a_teacher_drag():
