@@ -432,9 +432,7 @@ def test_web_teach_around_by_voice_through_the_fake_microphone(web_factory, chro
     # the reply is complete with its expecting turn (docs/api.md); the state reaches idle before the
     # "Done" turn arrives, and the performance's own record comes just before it
     user.wait("['Done', 'I could not '].some(w => s.turns.filter(t => t.who === 'agent').slice(-1)[0].text.startsWith(w))")
-    if user.last_agent_text().startswith("I could not "):  # the typed lesson's test fails on it as it is
-        pytest.xfail("the planner's open defect (issue 9, tests/test_web.py's typed lesson fails on it too): "
-                     f"the lesson was heard right but the agent said: {user.last_agent_text()}")
+    assert user.last_agent_text().startswith("Done"), user.last_agent_text()  # heard right, performed and checked
     _wait_done(user)
     user.wait("s.playing === 'performing'", 10_000)
     swept, _ = _swept_angle(user.state("performance"))
