@@ -35,3 +35,13 @@ def test_lesson_runs_the_papers_scenario_end_to_end(tmp_path, voice):
         assert heard.startswith("What the agent heard (Vosk): ")
         assert {"red", "green", "block"} <= set(heard.split("|")[0].split()), heard
         assert len(list((tmp_path / "speech").glob("agent-*.wav"))) >= 5
+
+
+def test_lesson_of_a_two_word_action_writes_its_concept(tmp_path):
+    """"next to" is stored as next_to: the lesson still finds and writes it, and exits 0."""
+    out = io.StringIO()
+    code = lesson("SlideNext:Session2:1", None, str(tmp_path), speed=8.0, seed=11, out=out, voice=False)
+    text = (tmp_path / "transcript.txt").read_text()
+    concept = Concept.from_json(json.loads((tmp_path / "concept.json").read_text()))
+    assert concept.name == "next_to" and concept.confirmed, concept
+    assert code == 0 and "Done: I slid the red block next to the green block." in text, text

@@ -153,7 +153,7 @@ def lesson(selector: str, data: str | None, out_dir: str, speed: float = 4.0, se
         while turns and turns[-1].act == Act.ASK_CONFIRM and turns[-1].question:
             turns = user.say(teacher.reply(turns[-1].question))
         performed = any(t.act == Act.PERFORM_DONE for t in turns)
-        concept = app.store.get(word)
+        concept = next(iter(app.store.all()), None)  # the lesson's store began empty: its one concept ('next_to')
         result = app.performer.last if app.performer is not None else None
         lines = [f"{'Human' if who == 'user' else 'Robot'}: {text}" for who, text in user.transcript]
         if voice:
