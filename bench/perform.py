@@ -173,12 +173,12 @@ def learn(demos, action, index, ask=None):
     shown = mine[index % len(mine)]
     teacher = TruthfulTeacher.from_demos([d.demo for d in mine if d is not shown], TL)
     lesson = start_lesson([shown.demo], TL)
-    asked = teach(lesson, teacher.all, group=True)
+    teach(lesson, teacher.all, group=True)
     concept = finish(lesson, action)
     if ask is not None and len(concept.confirmed) > ask:
         concept = replace(concept, confirmed=concept.confirmed[:ask],
                           preferred=tuple(concept.preferred) + concept.confirmed[ask:])
-    return concept, shown, len(asked)
+    return concept, shown, lesson.queue.n_asked  # "which part is wrong?" is a question too
 
 
 def judge(result, check, a, b, block):
