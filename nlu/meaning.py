@@ -284,10 +284,40 @@ def _free_words() -> frozenset[str]:
     return _FREE
 
 
+_COMPASS: frozenset[str] | None = None
+
+
+def _compass_words() -> frozenset[str]:
+    """The one-word compass directions of the lexicon ("east", "northwards", "southeast"): words
+    that mean a direction wherever they come (unlike "right", "up" or "forward")."""
+    global _COMPASS
+    if _COMPASS is None:
+        points = ("north", "south", "east", "west")
+        _COMPASS = frozenset(p for e in lx.DIRECTIONS for p in e.phrases
+                             if " " not in p and any(p.startswith(x) for x in points))
+    return _COMPASS
+
+
+def _idle_compass(parsed: Any, text: str) -> int:
+    """Compass words of a move beyond the directions its meaning has (a relative direction or a
+    relation named by a compass point, in each step): "east" in "move it to blocks east", heard for
+    "move it two blocks east", takes no part in its meaning."""
+    compass = _compass_words()
+    said = sum(w in compass for w in normalise(" ".join(w for w in text.split() if w != UNK)).split())
+    if not said:
+        return 0
+    used = 0
+    for m in (parsed,) + tuple(parsed.more):
+        used += m.direction is not None
+        used += m.relation is not None and any(c in m.relation for c in ("north", "south", "east", "west"))
+    return max(0, said - used)
+
+
 def unexplained(parsed: Any, text: str) -> int:
     """Words of a request or move that its meaning does not account for: colours, nouns and
     the like beyond those of the blocks it names ("block one" after "the purple block"; the
-    second "yellow" of "the red block yellow the yellow block")."""
+    second "yellow" of "the red block yellow the yellow block"), and a move's compass words
+    beyond its directions (_idle_compass)."""
     from collections import Counter
 
     explained: Counter = Counter()
@@ -297,7 +327,27 @@ def unexplained(parsed: Any, text: str) -> int:
         explained.update(normalise(r.text).split())
     free = _free_words()
     said = Counter(w for w in normalise(" ".join(w for w in text.split() if w != UNK)).split() if w not in free)
-    return sum(max(0, n - explained[w]) for w, n in said.items())
+    idle = _idle_compass(parsed, text) if type(parsed).__name__ == "Move" else 0
+    return idle + sum(max(0, n - explained[w]) for w, n in said.items())
+
+
+_ANSWERS: tuple[frozenset[str], frozenset[str]] | None = None
+
+
+def _stitched(words: Sequence[str]) -> bool:
+    """Whether an answer is the yes/no grammar's words in an order none of its phrases has ("yeah
+    it", "not is right"): the recognizer put it together from pieces of answers (Vosk backs off
+    to single words). A correction in words outside the grammar (heard by the open model in an
+    "[unk]" stretch) is not."""
+    global _ANSWERS
+    if _ANSWERS is None:
+        from nlu.grammar import answer_sentences, yes_no_phrases
+
+        phrases = frozenset(yes_no_phrases()) | frozenset(answer_sentences())
+        _ANSWERS = phrases, frozenset(w for p in phrases for w in p.split())
+    phrases, vocab = _ANSWERS
+    said = [w for w in words if w != UNK]
+    return bool(said) and " ".join(said) not in phrases and all(w in vocab for w in said)
 
 
 _WHICH: dict[tuple[str, ...], tuple[frozenset[str], frozenset[str]]] = {}
@@ -341,6 +391,8 @@ def features(parsed: Any, text: str, context: Context) -> dict[str, float]:
         f["rejected"] = 1.0
     if kind == "PartsAnswer":  # a word sequence that is none of the grammar's phrases ("the all of them")
         f["idle_words"] = 0.0 if " ".join(w for w in words if w != UNK) in _which(context.parts)[0] else 1.0
+    if kind == "Answer" and context.expects == "yes_no":
+        f["idle_words"] = 1.0 if _stitched(words) else 0.0
     if kind in ("Request", "Move"):
         f["idle_words"] = float(idle_words(text))
         f["unexplained"] = float(unexplained(parsed, text))

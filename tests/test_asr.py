@@ -71,6 +71,17 @@ def test_asr_malformed_grammar_rejected(grammar, message):
         normalize_grammar(grammar)
 
 
+def test_asr_grammar_normalised_once_each_phrase_in_first_seen_order(vosk_recognizer):
+    assert normalize_grammar(["Yes  please", "no", "yes please", "NO", "maybe"]) == ("yes please", "no", "maybe")
+    big = tuple(f"move the red block {n} times" for n in ("one", "two", "three")) * 2000
+    assert vosk_recognizer.check_grammar(big) == big[:3]
+    assert vosk_recognizer.check_grammar(big) is vosk_recognizer.check_grammar(big)  # checked once
+    with pytest.raises(GrammarError):  # a bad grammar is refused every time, never remembered
+        vosk_recognizer.check_grammar(("yes", "blorptastic"))
+    with pytest.raises(GrammarError):
+        vosk_recognizer.check_grammar(("yes", "blorptastic"))
+
+
 def test_asr_streaming_gives_partials_and_final(vosk_recognizer, speech_wavs):
     pcm = load_pcm16k(speech_wavs["request"])
     vosk_recognizer.start(None)

@@ -130,3 +130,27 @@ def test_meaning_a_lost_or_misheard_verb_is_read_as_a_request(chooser):
     assert said.text == "slide the red block around the green block"
     step = chooser.choose(nbest(("the yellow block next to the red block", 100.0)), Context("demonstration", SCENE))
     assert step.text == "the yellow block next to the red block"
+
+
+def test_meaning_a_compass_word_the_move_does_not_use_counts_against_it(chooser, parser):
+    # "two" and "to" sound alike; "move it to blocks east" leaves "east" out of its meaning
+    ctx = Context("demonstration", SCENE)
+    idle = features(parser.parse("move it to blocks east", "demonstration"), "move it to blocks east", ctx)
+    used = features(parser.parse("move it two blocks east", "demonstration"), "move it two blocks east", ctx)
+    assert idle["unexplained"] >= 1 and used["unexplained"] == 0
+    for said in ("now to its east", "move the red block to the east of the blue block",
+                 "now two blocks north", "go north"):
+        assert features(parser.parse(said, "demonstration"), said, ctx)["unexplained"] == 0, said
+    t = nbest(("move it to blocks east", 100.0), ("move it two blocks east", 99.5))
+    assert chooser.choose(t, ctx).text == "move it two blocks east"
+
+
+def test_meaning_an_answer_stitched_from_pieces_of_answers_is_unlikely(chooser, parser):
+    # the yes/no grammar's words in an order none of its answers has ("yeah it") vs an answer as said
+    ctx = Context("yes_no")
+    assert features(parser.parse("yeah it", "yes_no"), "yeah it", ctx)["idle_words"] == 1
+    for said in ("yeah", "yes it does", "no it goes the other way", "i don't think so"):
+        assert features(parser.parse(said, "yes_no"), said, ctx)["idle_words"] == 0, said
+    # a correction in words outside the grammar (heard by the open model) is not stitched
+    assert features(parser.parse("no it wobbles", "yes_no"), "no it wobbles", ctx)["idle_words"] == 0
+    assert chooser.choose(nbest(("yeah it", 90.0), ("yeah", 89.5)), ctx).text == "yeah"
