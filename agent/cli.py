@@ -89,6 +89,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except UsageError as err:
         print(f"{args._prog}: {err}", file=sys.stderr)
         return 2
+    except OSError as err:
+        # a file the person named cannot be read or written (a folder that does not exist, no
+        # permission): one line, as for any bad input; without a file name it is not theirs
+        if args.debug or not err.filename:
+            raise
+        print(f"{args._prog}: {err.filename}: {err.strerror}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         return 130
 

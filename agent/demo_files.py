@@ -29,16 +29,26 @@ def load_demos(spec: str, binding: dict[str, str] | None = None, block_size: flo
             doc = json.loads(path.read_text())
         except json.JSONDecodeError as err:
             raise DemoError(f"{path}:{err.lineno}: not JSON: {err.msg}") from None
+        except UnicodeDecodeError:
+            raise DemoError(f"{path}: not UTF-8 text; a demonstration is a JSON or CSV file") from None
         docs = doc if isinstance(doc, list) else [doc]
-        demos = [Demonstration.from_json(d) for d in docs]
+        try:
+            demos = [Demonstration.from_json(d) for d in docs]
+        except DemoError as err:
+            raise DemoError(f"{path}: {err}") from None
         if binding:
             demos = [_rebind(d, binding) for d in demos]
         return demos
-    if realdata.is_real_format(path):
+    try:
+        real = realdata.is_real_format(path)
+    except UnicodeDecodeError:
+        raise DemoError(f"{path}: not UTF-8 text; a demonstration is a JSON or CSV file") from None
+    if real:
         found = realdata.load(path)
         if selector:
             found = realdata.select(found, selector)
-        return [r.demo for r in found]
+        # each recording binds theme (the mover) and landmark itself; roles given must agree
+        return [_rebind(r.demo, binding) if binding else r.demo for r in found]
     if selector:
         raise DemoError(f"{path}: a selector (#...) only applies to the real-demos format")
     from agent.trajectory_io import TrajectoryError, read_trajectory_csv_all

@@ -311,6 +311,8 @@ def load_scene(path: str | Path) -> Scene:
         raise SceneError(f"{path}: cannot read: {err.strerror}") from None
     except json.JSONDecodeError as err:
         raise SceneError(f"{path}:{err.lineno}: not JSON: {err.msg}") from None
+    except UnicodeDecodeError:
+        raise SceneError(f"{path}: not UTF-8 text; a scene is a JSON file") from None
     try:
         return scene_from_json(doc)
     except SceneError as err:

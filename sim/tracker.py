@@ -153,7 +153,7 @@ def real_demo_frames(path: str | Path, selector: str | None, ids: Mapping[str, s
 
     try:
         demos = realdata.load(path)
-        found = realdata.select(demos, selector or "")
+        found = realdata.select(demos, selector) if selector else demos
     except DemoError as err:
         raise TrackerError(str(err)) from None
     if len(found) != 1:

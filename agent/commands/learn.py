@@ -130,7 +130,10 @@ class ProgramTeacher:
 
     def close(self) -> None:
         if self.proc.stdin:
-            self.proc.stdin.close()
+            try:
+                self.proc.stdin.close()
+            except BrokenPipeError:  # it exited already (said so by __call__)
+                pass
         try:
             self.proc.wait(timeout=5)
         except subprocess.TimeoutExpired:

@@ -34,6 +34,8 @@ def load_concept(path: str) -> Concept:
         raise UsageError(f"{path}: no such file") from None
     except json.JSONDecodeError as err:
         raise UsageError(f"{path}:{err.lineno}: not JSON: {err.msg}") from None
+    except UnicodeDecodeError:
+        raise UsageError(f"{path}: not UTF-8 text; a concept is a JSON file") from None
     except PatternError as err:
         raise UsageError(f"{path}: {err}") from None
 

@@ -31,13 +31,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from agent.bus.config import ConfigError
     from agent.bus.keys import BadId
     from agent.cli import UsageError
 
     try:
         client = Client.connect(config=client_config(args.connect or [DEFAULT_ENDPOINT]), key_root=args.key_root,
                                 timeout_s=args.timeout)
-    except (BadId, NoAgentError) as err:
+    except (BadId, ConfigError, NoAgentError) as err:
         raise UsageError(err.error.message if isinstance(err, NoAgentError) else str(err)) from None
     with client:
         return status(client, sys.stdout, as_json=args.json, timeout_s=args.timeout)

@@ -186,7 +186,9 @@ class Demonstration:
                 source=str(doc.get("source", "")),
                 z=None if doc.get("z") is None else np.asarray(doc["z"], dtype=float),
             )
-        except (KeyError, TypeError, ValueError) as err:
+        except KeyError as err:
+            raise DemoError(f'not a demonstration document: it has no "{err.args[0]}"') from err
+        except (TypeError, ValueError) as err:
             if isinstance(err, DemoError):
                 raise
             raise DemoError(f"not a demonstration document: {err}") from err

@@ -1,0 +1,78 @@
+"""Plausible wrong uses of the subcommands, as the trial tried them off the default path: each is
+one clear stderr line naming the problem, a non-zero exit status and no traceback."""
+
+from __future__ import annotations
+
+import io
+import shlex
+import sys
+
+import pytest
+
+from agent import realdata
+from agent.cli import main
+from agent.commands.learn import learn
+
+REAL = str(realdata.default_path())
+AROUND = f"{REAL}#SlideAround:Session1:0"
+
+
+@pytest.fixture
+def files(tmp_path):
+    junk = tmp_path / "junk.json"
+    junk.write_bytes(b"\xe1\x00\xff binary, not text")
+    (tmp_path / "junk.csv").write_bytes(junk.read_bytes())
+    (tmp_path / "empty.json").write_text("{}\n")
+    return tmp_path
+
+
+def _fails(capsys, argv, *expect, status=None):
+    rc = main([str(a) for a in argv])
+    err = capsys.readouterr().err
+    assert rc != 0, err
+    if status is not None:
+        assert rc == status, err
+    assert "Traceback" not in err and err.count("\n") == 1, err
+    for word in expect:
+        assert word in err, err
+    return err
+
+
+def test_a_binary_file_given_as_json_or_csv_is_named_not_a_traceback(capsys, files):
+    junk, junk_csv = files / "junk.json", files / "junk.csv"
+    _fails(capsys, ["recognize", AROUND, "--concept", junk], "junk.json", "not UTF-8")
+    _fails(capsys, ["learn", junk, "--theme", "a"], "junk.json", "not UTF-8")
+    _fails(capsys, ["learn", junk_csv, "--theme", "a"], "junk.csv", "not UTF-8")
+    _fails(capsys, ["perform", "--concept", junk, "--scene", junk, "--out", files / "t.csv"], "junk.json")
+
+
+def test_a_json_file_that_is_not_a_demonstration_names_the_file_and_what_it_lacks(capsys, files):
+    err = _fails(capsys, ["render", files / "empty.json", "--out", files / "x.png"], status=2)
+    assert "empty.json" in err and "'t'" not in err and '"t"' in err
+
+
+def test_a_picture_into_a_folder_that_does_not_exist_is_an_error_line(capsys, files):
+    _fails(capsys, ["render", AROUND, "--out", files / "no" / "such" / "x.png"], "x.png", "No such file")
+
+
+def test_a_teacher_program_that_exits_or_says_nonsense_is_an_error_line(capsys, files):
+    for cmd in ("false", f"{shlex.quote(sys.executable)} -c 'print(\"maybe\")'"):
+        _fails(capsys, ["learn", AROUND, "--teacher", cmd, "--out", files / "c.json"], "exited before answering",
+               status=2)
+
+
+def test_status_with_a_malformed_endpoint_says_what_one_looks_like(capsys):
+    _fails(capsys, ["status", "--connect", "garbage", "--timeout", "1"], "tcp/127.0.0.1:7447", status=2)
+
+
+def test_roles_given_for_a_real_recording_must_name_its_blocks(capsys):
+    """The real recordings bind theme and landmark themselves; --landmark nope was silently ignored."""
+    err = _fails(capsys, ["learn", AROUND, "--theme", "red", "--landmark", "nope"], status=2)
+    assert "red" in err and "shell" in err
+    out = io.StringIO()
+    assert learn([AROUND], "stella_artois", "shell", out=out) == 0
+    assert "Is the stella artois block" in out.getvalue()
+
+
+def test_replaying_the_real_recordings_without_select_says_how_to_pick_one(capsys):
+    _fails(capsys, ["tracker", "--replay", REAL], "--select", "SlideAround:Session1:0", status=2)
