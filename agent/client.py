@@ -293,6 +293,11 @@ class Conversation:
         """The latest demonstration as the agent understood it (dialogue/demo/<sid>)."""
         self.teaching: bool | None = None
         """Whether the agent may learn and forget in this session (DialogueStarted.teaching), once open."""
+        self.resumed = False
+        """True when the session existed already (this client, or another, coming back by its id)."""
+        self.prompt: Reply | None = None
+        """Of a resumed session: what the agent waits for, as a Reply of the one turn it said last
+        (the pending question, with its `question`); None when new or idle."""
         self._tracker = _Tracker(self)
         self._inbox = _Feed()
         self._subs: list[Any] = []
@@ -363,6 +368,8 @@ class Conversation:
                              self.keys.dialogue_start())
         self.agent = replies[0].source
         self.teaching = started.teaching
+        self.resumed = started.resumed
+        self.prompt = Reply(turns=(started.prompt,)) if started.prompt is not None else None
 
     # --- sending ----------------------------------------------------------------------------
 
@@ -644,6 +651,14 @@ class AsyncConversation:
     @property
     def understood(self) -> UnderstoodDemo | None:
         return self.sync.understood
+
+    @property
+    def resumed(self) -> bool:
+        return self.sync.resumed
+
+    @property
+    def prompt(self) -> Reply | None:
+        return self.sync.prompt
 
     async def open(self) -> "AsyncConversation":
         self._loop = asyncio.get_running_loop()

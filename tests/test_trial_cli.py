@@ -76,3 +76,26 @@ def test_roles_given_for_a_real_recording_must_name_its_blocks(capsys):
 
 def test_replaying_the_real_recordings_without_select_says_how_to_pick_one(capsys):
     _fails(capsys, ["tracker", "--replay", REAL], "--select", "SlideAround:Session1:0", status=2)
+
+
+def test_a_client_that_comes_back_sees_what_the_agent_waits_for(agent_node):
+    """docs/api.md: a client that lost its connection starts the session again by its id "and carries
+    on from prompt"; the client library dropped `resumed` and `prompt`, so a program coming back
+    could not show the pending question without sending something first."""
+    from agent.bus.keys import Keys
+    from agent.client import Client
+    from agent.core import synthetic
+    from sim.capture import demo_message
+
+    node, session = agent_node
+    client = Client(session, Keys(), timeout_s=20)
+    first = client.conversation()
+    assert first.resumed is False and first.prompt is None
+    first.say("Can you move the red block around the green block?")
+    asked = first.show(demo_message(synthetic.around(wobble=0.25)))
+    first.close()  # the laptop's lid closes: no dialogue/end
+    with client.conversation(session_id=first.sid) as back:
+        assert back.resumed is True
+        assert back.prompt.text == asked.text and back.prompt.expects.value == "yes_no"
+        assert back.prompt.question == asked.question
+        assert back.say("yes").expects.value in ("yes_no", "utterance")
