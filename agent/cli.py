@@ -39,6 +39,30 @@ class UsageError(Exception):
     """Bad input to a subcommand: printed as one stderr line, exit status 2."""
 
 
+def seed(text: str) -> int:
+    """argparse type of a --seed: a whole number >= 0 (numpy's generators take no other)."""
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"a seed is a whole number >= 0, got {value}")
+    return value
+
+
+def positive(text: str) -> float:
+    """argparse type of a number that must be > 0 (a speed, a size)."""
+    value = float(text)
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text}")
+    return value
+
+
+def fraction(text: str) -> float:
+    """argparse type of a number in [0, 1] (a confidence threshold)."""
+    value = float(text)
+    if not 0 <= value <= 1:
+        raise argparse.ArgumentTypeError(f"must be between 0 and 1, got {text}")
+    return value
+
+
 def _available(only: str | None = None) -> dict[str, object]:
     found = {}
     for name, module_name in COMMANDS.items():

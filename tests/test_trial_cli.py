@@ -99,3 +99,17 @@ def test_a_client_that_comes_back_sees_what_the_agent_waits_for(agent_node):
         assert back.prompt.text == asked.text and back.prompt.expects.value == "yes_no"
         assert back.prompt.question == asked.question
         assert back.say("yes").expects.value in ("yes_no", "utterance")
+
+
+@pytest.mark.parametrize("argv,word", [
+    (["lesson", "--seed", "-1", "--text"], "seed"),          # numpy's generator raised
+    (["lesson", "--speed", "0", "--text"], "--speed"),       # the tracker's error, as a traceback
+    (["perform", "--concept", "c.json", "--scene", "s.json", "--out", "t.csv", "--seed", "-2"], "seed"),
+    (["tracker", "--replay", "t.csv", "--seed", "-3"], "seed"),
+    (["learn", "t.csv", "--theme", "red", "--threshold", "5"], "between 0 and 1"),  # asked nothing, exit 0
+])
+def test_numbers_out_of_range_are_refused_before_anything_runs(capsys, argv, word):
+    with pytest.raises(SystemExit) as done:
+        main(argv)
+    err = capsys.readouterr().err
+    assert done.value.code == 2 and word in err and "Traceback" not in err, err

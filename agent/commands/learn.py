@@ -10,6 +10,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO, Any
 
+from agent import cli
 from agent.cli import UsageError
 from agent.core.concepts import DemoError, Pattern, PatternError
 from agent.core.learner import Lesson, finish, start_lesson
@@ -38,7 +39,7 @@ def add_arguments(p) -> None:
     p.add_argument("--dynamic", action="store_true",
                    help="multi-object action: also mine the last-moved / next-moved dynamic binding")
     p.add_argument("--name", default=None, help="concept name written with --out (default: from --out's file name)")
-    p.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD, help="confidence threshold t (default %(default)s)")
+    p.add_argument("--threshold", type=cli.fraction, default=DEFAULT_THRESHOLD, help="confidence threshold t (default %(default)s)")
     p.add_argument("--block-size", type=float, default=None, help="block edge in the CSV's units (default 0.05)")
     p.add_argument("--ask", action="store_true", help="ask the questions on the terminal")
     p.add_argument("--teacher", metavar="CMD", help="ask a program: one JSON line per question in, one answer line out")

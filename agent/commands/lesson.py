@@ -28,6 +28,7 @@ from agent import realdata
 from agent.bus.config import free_port, loopback_config
 from agent.bus.keys import Keys
 from agent.bus.messages import Act, Expects
+from agent import cli
 from agent.cli import UsageError
 from agent.core.concepts import DemoError
 from agent.teacher import TruthfulTeacher
@@ -43,8 +44,8 @@ def add_arguments(p) -> None:
                    help="the recording shown, Action:Session:index (default %(default)s)")
     p.add_argument("--data", default=None, help="the real-demos CSV (default data/real_demos/slide_demos_dev.csv)")
     p.add_argument("--out", default="out/lesson", help="folder for transcript, concept and pictures (default %(default)s)")
-    p.add_argument("--speed", type=float, default=4.0, help="replay speed of the recording (default %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the new scene the agent performs in")
+    p.add_argument("--speed", type=cli.positive, default=4.0, help="replay speed of the recording (default %(default)s)")
+    p.add_argument("--seed", type=cli.seed, default=0, help="seed of the new scene the agent performs in")
     p.add_argument("--text", action="store_true", help="type the user's turns instead of speaking them")
     p.add_argument("--vosk-model", default=None, help="a Vosk model directory (default: the one setup fetched)")
 

@@ -10,6 +10,7 @@ from typing import IO, Any
 
 import numpy as np
 
+from agent import cli
 from agent.cli import UsageError
 from agent.commands.recognize import load_concept
 from agent.core.concepts import DYNAMIC_ROLES
@@ -30,7 +31,7 @@ def add_arguments(p) -> None:
                         "from the frame the result's trajectory.action_start_frame names")
     p.add_argument("--png", metavar="PIC.png", help="also draw the executed trajectory")
     p.add_argument("--gif", metavar="ANIM.gif", help="also write an animation replayed in pybullet")
-    p.add_argument("--seed", type=int, default=0, help="seed of the planner's random tie-breaking (default 0)")
+    p.add_argument("--seed", type=cli.seed, default=0, help="seed of the planner's random tie-breaking (default 0)")
 
 
 def parse_bind(text: str) -> dict[str, str]:

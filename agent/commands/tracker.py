@@ -10,6 +10,8 @@ import argparse
 import json
 import sys
 
+from agent import cli
+
 HELP = ("publish scene/poses from a camera with marked blocks (--camera, --video, --images), a recording "
         "(--replay) or the simulator (--from-sim); `showme tracker blocks|markers|calibrate|intrinsics` set the camera up")
 
@@ -50,7 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speed", type=float, default=1.0, help="replay speed factor of a recording or video (default 1.0)")
     parser.add_argument("--loop", action="store_true", help="replay the recording over and over")
     parser.add_argument("--noise", type=float, default=0.0, metavar="SIGMA_M", help="Gaussian noise on x, y in metres (default 0)")
-    parser.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    parser.add_argument("--seed", type=cli.seed, default=0, help="noise seed (default 0)")
     parser.add_argument("--sim-root", metavar="ROOT", help="key root of the simulator for --from-sim (default: --key-root)")
     parser.add_argument("--instance", help="instance id in alive/tracker/<instance>")
     add_zenoh_options(parser)
