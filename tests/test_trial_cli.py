@@ -113,3 +113,12 @@ def test_numbers_out_of_range_are_refused_before_anything_runs(capsys, argv, wor
         main(argv)
     err = capsys.readouterr().err
     assert done.value.code == 2 and word in err and "Traceback" not in err, err
+
+
+def test_run_help_says_where_the_simulator_runs(capsys):
+    """The simulator peer moved to a child process (--sim-in-process keeps the old way); the help
+    still said "in-process unless --no-sim"."""
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "child process, unless --no-sim" in text and "in-process unless" not in text

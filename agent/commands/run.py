@@ -11,7 +11,7 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
-HELP = "run the dialogue agent service on zenoh (with the simulator peer in-process unless --no-sim)"
+HELP = "run the dialogue agent service on zenoh (with its simulator peer, in a child process, unless --no-sim)"
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -21,7 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("--store", metavar="FILE", default=None,
                         help="concept store (SQLite; default $SHOWME_STORE or ~/.local/share/showme/concepts.db)")
-    parser.add_argument("--no-sim", action="store_true", help="do not start the simulator peer in this process")
+    parser.add_argument("--no-sim", action="store_true", help="start no simulator peer (a `showme sim` on the bus serves instead)")
     parser.add_argument("--no-perform", action="store_true", help="learn but do not perform (no pybullet world)")
     parser.add_argument("--perform-in-process", action="store_true",
                         help="plan performances in the agent's process (by default a child process plans them, so "
