@@ -122,3 +122,14 @@ def test_run_help_says_where_the_simulator_runs(capsys):
         main(["run", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert "child process, unless --no-sim" in text and "in-process unless" not in text
+
+
+def test_talk_without_speech_still_writes_the_transcript_to_out(tmp_path, utterance_wav, capsys):
+    """`--out DIR`: "write the agent's spoken replies and transcript.txt here"; with --no-speech the
+    folder was dropped altogether, so the transcript was nowhere but on the terminal."""
+    out = tmp_path / "talk"
+    rc = main(["talk", str(utterance_wav("move the red block around the green block")), "--no-speech",
+               "--no-perform", "--out", str(out), "--store", str(tmp_path / "c.db")])
+    printed = capsys.readouterr().out.splitlines()
+    assert rc == 0 and (out / "transcript.txt").read_text().splitlines() == printed[1:]
+    assert not list(out.glob("agent-*.wav"))

@@ -234,7 +234,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(.json, .csv, FILE.csv#selector)")
     parser.add_argument("--out", metavar="DIR", default="talk",
                         help="write the agent's spoken replies (agent-NN.wav) and transcript.txt here (default %(default)s)")
-    parser.add_argument("--no-speech", action="store_true", help="do not synthesize the agent's replies")
+    parser.add_argument("--no-speech", action="store_true",
+                        help="do not synthesize the agent's replies (--out then gets transcript.txt only)")
     parser.add_argument("--store", metavar="FILE", default=None, help="concept store of the embedded agent")
     parser.add_argument("--no-perform", action="store_true", help="learn but do not perform (no pybullet world)")
     parser.add_argument("--vosk-model", metavar="DIR", help="Vosk model directory")
@@ -257,6 +258,6 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(str(err)) from None
     if args.timeout <= 0:
         raise UsageError(f"--timeout must be > 0 seconds, got {args.timeout}")
-    return talk(args.turns, sys.stdout, out_dir=None if args.no_speech else args.out, config=config, keys=keys,
+    return talk(args.turns, sys.stdout, out_dir=args.out, config=config, keys=keys,
                 store_path=args.store, perform=not args.no_perform, vosk_model=args.vosk_model,
                 speak=not args.no_speech, timeout_s=args.timeout)
