@@ -133,3 +133,23 @@ def test_talk_without_speech_still_writes_the_transcript_to_out(tmp_path, uttera
     printed = capsys.readouterr().out.splitlines()
     assert rc == 0 and (out / "transcript.txt").read_text().splitlines() == printed[1:]
     assert not list(out.glob("agent-*.wav"))
+
+
+def test_web_page_shows_what_it_knows_as_soon_as_it_opens(web_factory, chromium, tmp_path):
+    """A page opened on an agent that has learned something said "Nothing learned yet." until the
+    first lesson or a click on Refresh: it asked for the concepts only after certain turns."""
+    import json
+    from pathlib import Path
+
+    from agent.core.concepts import Concept
+    from agent.store import ConceptStore
+
+    concept = Concept.from_json(json.loads((Path(__file__).parent / "data" / "around_dragged_1.json").read_text()))
+    with ConceptStore(tmp_path / "web-0.db") as known:  # the store web_factory gives its first page
+        known.put(concept)
+    _, ready = web_factory("--no-voice")
+    page = chromium().new_page()
+    page.goto(ready["url"])
+    page.wait_for_function("window.showme && window.showme.connected", timeout=30_000)
+    page.wait_for_function("document.querySelector('#concepts').innerText.includes('around')", timeout=30_000)
+    assert "Nothing learned yet" not in page.locator("#concepts").inner_text()

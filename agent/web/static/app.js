@@ -81,7 +81,10 @@ function send(msg) {
 
 function receive(msg) {
   switch (msg.type) {
-    case "status": app.status = msg; renderPeers(); renderNotes(); break;
+    case "status":
+      // what it learned before this page opened (or while the agent was away)
+      if (msg.agent && !(app.status && app.status.agent)) askKnows();
+      app.status = msg; renderPeers(); renderNotes(); break;
     case "session":
       if (app.sessionId && app.sessionId !== msg.session_id) addEvent("A new conversation started.");
       app.sessionId = msg.session_id;
