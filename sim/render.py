@@ -96,6 +96,11 @@ def _outline_for(rgb: tuple[float, float, float]) -> str:
     return "#333333" if sum(rgb) / 3 > 0.7 else "black"
 
 
+def _line_colour(rgb: tuple[float, float, float]) -> tuple[float, float, float]:
+    """A thin line in a block's colour, darkened for light colours (a white line on the table is not seen)."""
+    return tuple(0.55 * c for c in rgb) if sum(rgb) / 3 > 0.7 else rgb
+
+
 def _square(ax, x: float, y: float, yaw: float, size: float, **kw) -> None:
     ax.add_patch(Polygon(block_corners(x, y, yaw, size), closed=True, **kw))
 
@@ -119,8 +124,29 @@ def has_moved(path: np.ndarray, size: float) -> bool:
     return length >= STATIC_M and float(np.max(np.linalg.norm(path - path[0], axis=1))) >= STATIC_BLOCKS * size
 
 
-def _draw_table_view(ax, track: _Track, title: str | None) -> None:
-    pos = track.pos
+def _draw_setup(ax, setup: _Track) -> list:
+    """The setup moves before the action (blocks put out of the way, the mover put where it begins):
+    where each such block stood, dotted, and its way to where the action found it, thin and dashed;
+    the legend handles for them. The action itself is drawn over them as usual."""
+    handles = []
+    for j, obj in enumerate(setup.objects):
+        path = setup.pos[:, j, :]
+        if path.shape[0] < 2 or not has_moved(path, setup.sizes[j]):
+            continue
+        rgb = _rgb(setup.colours[j])
+        edge, line = _outline_for(rgb), _line_colour(rgb)
+        _square(ax, path[0][0], path[0][1], setup.yaw[0, j], setup.sizes[j], facecolor="none", edgecolor=edge,
+                lw=1.0, ls=":", zorder=1)
+        ax.plot(path[:, 0], path[:, 1], color=line, lw=1.2, ls=(0, (4, 3)), zorder=1.5, alpha=0.8)
+        handles.append(Line2D([], [], color=line, lw=1.2, ls=(0, (4, 3)),
+                              label=f"{obj}: moved before the action"))
+    if handles:
+        handles.append(Patch(facecolor="none", edgecolor="black", ls=":", label="before the setup"))
+    return handles
+
+
+def _draw_table_view(ax, track: _Track, title: str | None, setup: _Track | None = None) -> None:
+    pos = track.pos if setup is None else np.concatenate([setup.pos.reshape(-1, 2), track.pos.reshape(-1, 2)])
     if track.table_size is not None:
         hx, hy = track.table_size[0] / 2, track.table_size[1] / 2
         ax.add_patch(Rectangle((-hx, -hy), 2 * hx, 2 * hy, facecolor="#f3e7d3", edgecolor="#8b6b3d", lw=2, zorder=0))
@@ -139,6 +165,7 @@ def _draw_table_view(ax, track: _Track, title: str | None) -> None:
     xlim = (float(lo[0] - pad), float(hi[0] + pad))
     # The bottom margin holds the scale bar, clear of the table and the blocks.
     ylim = (float(lo[1] - 2.6 * pad), float(hi[1] + pad))
+    pos = track.pos
     handles = []
     placed: list[tuple] = []  # the boxes of the names written so far
     for j, obj in enumerate(track.objects):
@@ -164,11 +191,13 @@ def _draw_table_view(ax, track: _Track, title: str | None) -> None:
         (lx, ly), ha, va = _label_place(end, size, [pos[-1, k, :] for k in range(pos.shape[1]) if k != j], placed)
         ax.text(lx, ly, obj, ha=ha, va=va, fontsize=8, zorder=7,
                 path_effects=[path_effects.withStroke(linewidth=2.5, foreground="white")])
-        handles.append(Line2D([], [], color=rgb, lw=2.5 if moved else 6, marker=None if moved else "s",
+        handles.append(Line2D([], [], color=_line_colour(rgb) if moved else rgb, lw=2.5 if moved else 6, marker=None if moved else "s",
                               markersize=8, markeredgecolor=edge, ls="-" if moved else "none", label=label))
     if pos.shape[0] > 1:  # a scene as it stands has no start and end
         handles.append(Patch(facecolor="white", edgecolor="black", ls="--", label="start"))
         handles.append(Patch(facecolor="grey", edgecolor="black", label="end"))
+    if setup is not None:
+        handles += _draw_setup(ax, setup)
     ax.set_xlim(*xlim)
     ax.set_ylim(*ylim)
     ax.set_aspect("equal", adjustable="box")
@@ -290,14 +319,18 @@ def render_png(
     table_size: tuple[float, float] | None = None,
     size_px: tuple[int, int] = (1000, 700),
     dpi: int = 100,
+    setup: Any = None,
 ) -> Path:
     """Draw a top-down picture of the table with each block's trajectory, and an optional timeline strip.
 
     Start squares are dashed, end squares filled, both to scale; arrows show the direction.
     `timeline` maps a row name (e.g. "qdc(red,green)") to one value per frame (or per frame
-    index); runs of equal values become labelled segments. Returns the path written.
+    index); runs of equal values become labelled segments. `setup` (an Execution, e.g.
+    agent.perform's `PerformResult.setup`) draws the moves made before the action too: where each
+    block stood, dotted, and its way to the action's start, thin and dashed. Returns the path written.
     """
     track = _track(demo_or_execution, table_size)
+    setup_track = _track(setup, table_size) if setup is not None else None
     if timeline is not None and not isinstance(timeline, Mapping):
         raise RenderError("timeline must map a row name to a list of values")
     rows = len(timeline) if timeline else 0
@@ -311,7 +344,7 @@ def render_png(
             _draw_timeline(tax, timeline, track.t)
         else:
             ax = fig.add_axes((0.08, 0.09, 0.64, 0.84))
-        _draw_table_view(ax, track, title)
+        _draw_table_view(ax, track, title, setup_track)
         path = Path(path)
         fig.savefig(path, dpi=dpi)
     finally:

@@ -162,3 +162,31 @@ def test_render_names_of_blocks_side_by_side_do_not_run_together():
     _, _, va_green = _label_place(green, size, [blue], placed)
     _, _, va_blue = _label_place(blue, size, [green], placed)
     assert {va_green, va_blue} == {"bottom", "top"}
+
+
+def test_a_performance_picture_shows_the_setup_moves_before_the_action(world):
+    """"First I moved the blue block out of the way, then I put the red block where it could begin":
+    the picture showed only the action, the blue block drawn as static where the setup had put it
+    and the red block's start where the action began, not where it stood in the scene."""
+    import matplotlib.pyplot as plt
+
+    from sim.render import _draw_table_view, _track
+
+    world.reset(Scene(objects=(Block("red", "red", 0.05, (0.4, 0.3)), Block("green", "green", 0.05, (0.0, 0.0)),
+                               Block("blue", "blue", 0.05, (-0.1, 0.0)))))
+    setup = execute(world, [Move("blue", -0.1, -0.3), Move("red", -0.2, 0.0)])
+    action = execute(world, [Move("red", -0.2, 0.15), Move("red", 0.15, 0.15)])
+    assert setup.is_ok and action.is_ok
+    for with_setup in (False, True):
+        fig, ax = plt.subplots()
+        try:
+            _draw_table_view(ax, _track(action, None), "around", _track(setup, None) if with_setup else None)
+            labels = ax.get_legend_handles_labels()[1] + [t.get_text() for t in ax.get_legend().get_texts()]
+            dotted = [p.get_xy()[:4].mean(axis=0) for p in ax.patches if p.get_linestyle() == ":"]
+        finally:
+            plt.close(fig)
+        shown = "red: moved before the action" in labels and "blue: moved before the action" in labels
+        assert shown is with_setup, labels
+        # where red and blue stood in the scene, before the setup moved them
+        stood = sorted(tuple(float(v) for v in np.round(c, 2)) for c in dotted)
+        assert stood == ([(-0.1, 0.0), (0.4, 0.3)] if with_setup else []), stood

@@ -173,7 +173,7 @@ def lesson(selector: str, data: str | None, out_dir: str, speed: float = 4.0, se
                    title=f"the demonstration of \"{word}\" (the recording {shown.selector})")
         written.append(folder / "demonstration.png")
         if result is not None and result.execution is not None:
-            render_png(folder / "performance.png", result.execution,
+            render_png(folder / "performance.png", result.execution, setup=result.setup,
                        title=f"the robot performs \"{word}\" in a new scene ({'checked' if result.ok else 'not matched'})")
             written.append(folder / "performance.png")
     except Exception as err:  # pictures are a courtesy: the lesson stands without them

@@ -134,8 +134,8 @@ def perform_files(concept_path: str, scene_path: str, bind: Mapping[str, str], o
             if png:
                 from sim.render import render_png
 
-                # the picture shows the action itself, as the concept's check judged it
-                render_png(png, ex, title=f"{concept.name} ({'done' if result.ok else 'not done'})")
+                # the action as the concept's check judged it, and the setup moves before it, dashed
+                render_png(png, ex, setup=result.setup, title=f"{concept.name} ({'done' if result.ok else 'not done'})")
                 doc["png"] = str(png)
             if gif:
                 from sim.render import render_gif
