@@ -107,6 +107,8 @@ def test_a_client_that_comes_back_sees_what_the_agent_waits_for(agent_node):
     (["perform", "--concept", "c.json", "--scene", "s.json", "--out", "t.csv", "--seed", "-2"], "seed"),
     (["tracker", "--replay", "t.csv", "--seed", "-3"], "seed"),
     (["learn", "t.csv", "--theme", "red", "--threshold", "5"], "between 0 and 1"),  # asked nothing, exit 0
+    (["run", "--web", "--web-port", "99999"], "0..65535"),  # an OverflowError from bind() once all was loaded
+    (["web", "--port", "-1"], "0..65535"),
 ])
 def test_numbers_out_of_range_are_refused_before_anything_runs(capsys, argv, word):
     with pytest.raises(SystemExit) as done:
@@ -153,3 +155,8 @@ def test_web_page_shows_what_it_knows_as_soon_as_it_opens(web_factory, chromium,
     page.wait_for_function("window.showme && window.showme.connected", timeout=30_000)
     page.wait_for_function("document.querySelector('#concepts').innerText.includes('around')", timeout=30_000)
     assert "Nothing learned yet" not in page.locator("#concepts").inner_text()
+
+
+def test_lesson_with_a_folder_that_is_no_vosk_model_or_a_missing_data_file_says_so(capsys, tmp_path):
+    _fails(capsys, ["lesson", "--vosk-model", tmp_path, "--out", tmp_path / "out"], "not a Vosk model", status=2)
+    _fails(capsys, ["lesson", "--text", "--data", tmp_path / "none.csv"], "none.csv: no such file", status=2)

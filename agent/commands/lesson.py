@@ -126,8 +126,17 @@ def lesson(selector: str, data: str | None, out_dir: str, speed: float = 4.0, se
         data_path = Path(data) if data else realdata.default_path()
         demos = realdata.load(data_path)
         shown = realdata.select(demos, selector)
-    except (DemoError, FileNotFoundError) as err:
+    except FileNotFoundError:
+        raise UsageError(f"{data_path}: no such file") from None
+    except DemoError as err:
         raise UsageError(str(err)) from None
+    if voice:
+        from nlu.models import ModelError, find_vosk_model
+
+        try:
+            find_vosk_model(vosk_model)
+        except ModelError as err:
+            raise UsageError(str(err)) from None
     if len(shown) != 1:
         raise UsageError(f"--demo must name one recording as Action:Session:index, got {selector!r}")
     shown = shown[0]

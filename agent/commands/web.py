@@ -23,6 +23,14 @@ from typing import Any
 HELP = "the browser page: see the table, talk or type, drag a block to demonstrate (http://127.0.0.1:7480/)"
 
 
+def _port(text: str) -> int:
+    """argparse type of a TCP port: 0..65535 (0: the kernel picks a free one)."""
+    port = int(text)
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"a port is 0..65535, got {port}")
+    return port
+
+
 def add_web_options(parser: argparse.ArgumentParser, *, prefix: str = "") -> None:
     """--host/--port (or --web-host/--web-port for `showme run --web`)."""
     from agent.web.address import DEFAULT_HOST, DEFAULT_PORT
@@ -31,7 +39,7 @@ def add_web_options(parser: argparse.ArgumentParser, *, prefix: str = "") -> Non
     group.add_argument(f"--{prefix}host", default=DEFAULT_HOST, metavar="ADDRESS",
                        help="where the page listens (default %(default)s: this machine only; another address needs "
                             "the secure profile's authentication, --secure)")
-    group.add_argument(f"--{prefix}port", type=int, default=DEFAULT_PORT, metavar="PORT",
+    group.add_argument(f"--{prefix}port", type=_port, default=DEFAULT_PORT, metavar="PORT",
                        help="the page's TCP port (default %(default)s; 0 picks a free one)")
 
 
@@ -109,8 +117,6 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--remote needs --connect ENDPOINT (where `showme run` listens)")
     if args.remote and (args.store or args.vosk_model):
         raise UsageError("--store and --vosk-model are for the agent started here, not with --remote")
-    if not 0 <= args.port <= 65535:
-        raise UsageError(f"--port must be 0..65535, got {args.port}")
     try:
         check_host(args.host, authenticated=args.secure is not None)
     except NotLoopback as err:
