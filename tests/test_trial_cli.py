@@ -56,9 +56,11 @@ def test_a_picture_into_a_folder_that_does_not_exist_is_an_error_line(capsys, fi
 
 
 def test_a_teacher_program_that_exits_or_says_nonsense_is_an_error_line(capsys, files):
-    for cmd in ("false", f"{shlex.quote(sys.executable)} -c 'print(\"maybe\")'"):
-        _fails(capsys, ["learn", AROUND, "--teacher", cmd, "--out", files / "c.json"], "exited before answering",
-               status=2)
+    _fails(capsys, ["learn", AROUND, "--teacher", "false", "--out", files / "c.json"], "exited before answering",
+           status=2)
+    # it reads the question, says something else and exits: the pipe it left must not be a traceback
+    nonsense = f"{shlex.quote(sys.executable)} -c 'import sys; sys.stdin.readline(); print(\"maybe\")'"
+    _fails(capsys, ["learn", AROUND, "--teacher", nonsense, "--out", files / "c.json"], "'maybe'", status=2)
 
 
 def test_status_with_a_malformed_endpoint_says_what_one_looks_like(capsys):
