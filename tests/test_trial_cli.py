@@ -159,6 +159,23 @@ def test_web_page_shows_what_it_knows_as_soon_as_it_opens(web_factory, chromium,
     assert "Nothing learned yet" not in page.locator("#concepts").inner_text()
 
 
+def test_web_a_drag_without_show_me_while_it_waits_for_one_says_it_was_not_recorded(web_factory, chromium):
+    """A newcomer asked, was asked to show, and dragged the block at once: the block moved, the
+    agent got nothing and the page said nothing about it."""
+    import webpage
+
+    _, ready = web_factory("--no-voice")
+    user = webpage.PageUser(chromium(has_touch=True).new_page())
+    user.open(ready["url"])
+    user.type("move the red block toward the green block")
+    user.wait("s.expects === 'demonstration'")
+    red = user.block("red")
+    user.touch_drag((red["x"], red["y"]), (red["x"] + 0.1, red["y"] - 0.05), seconds=0.5)
+    events = user.page.locator("#log li.event")
+    events.filter(has_text="not recorded as a demonstration").wait_for(timeout=10_000)
+    assert "press Show me" in events.last.inner_text() and user.state("expects") == "demonstration"
+
+
 def test_lesson_with_a_folder_that_is_no_vosk_model_or_a_missing_data_file_says_so(capsys, tmp_path):
     _fails(capsys, ["lesson", "--vosk-model", tmp_path, "--out", tmp_path / "out"], "not a Vosk model", status=2)
     _fails(capsys, ["lesson", "--text", "--data", tmp_path / "none.csv"], "none.csv: no such file", status=2)

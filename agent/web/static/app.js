@@ -121,6 +121,7 @@ function onTurn(turn) {
       done: turn.act === "perform_done", parts: q && q.parts && q.parts.length ? q : null });
   }
   app.expects = turn.expects;
+  if (turn.expects === "demonstration") toldNotWatching = false;
   if (q !== app.question) { app.question = q; app.picked = []; renderWhich(); }
   // what it knows changes when it learns, and on "forget around" (an inform that ends the reply)
   if (turn.act === "perform_done" || turn.act === "ask_confirm" || turn.act === "explain" ||
@@ -524,12 +525,20 @@ canvas.addEventListener("pointermove", (e) => {
     });
   }
 });
+let toldNotWatching = false;  // said once per request for a demonstration
 function release(e) {
   if (!app.pointer) return;
   const [x, y] = pointerTable(e);
   app.pointer = null;
   canvas.classList.remove("grabbing");
   send({ op: "drag", kind: "release", x, y });
+  // a drag outside Show me ... Done only sets the scene up; a newcomer who meant it as the
+  // demonstration would otherwise wait for an answer that never comes
+  if (app.expects === "demonstration" && !app.recording && !toldNotWatching) {
+    toldNotWatching = true;
+    addEvent("That moved the block, but it was not recorded as a demonstration: press Show me, " +
+             "drag the block, then press Done.");
+  }
   render();
 }
 canvas.addEventListener("pointerup", release);
