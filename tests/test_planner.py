@@ -300,3 +300,27 @@ def test_a_start_nearer_than_the_demonstration_began_measures_the_change_by_dist
     result = perform(concept, scene, {"theme": a, "landmark": b}, world, rng, wait_cap_s=60.0)
     assert result.ok, result.message
     assert result.setup_steps
+
+
+def test_confirmed_never_nearer_holds_of_the_distance_not_only_of_its_class(world):
+    # "away" learned from a real demo (SlideAway:Session2:1, bench/perform.py's truthful lesson)
+    # with "never comes nearer" confirmed (step qdc <=) and "turns" preferred: its plan turned and
+    # wobbled out, came back 0.4-0.6 block within the class "far", and the agent said done while
+    # anyone watching saw it come back nearer (bench/perform.py held-out seeds 106002, 106004)
+    import json
+    from pathlib import Path
+
+    from agent.core.concepts import Concept
+    from sim.scene import task_scene
+
+    concept = Concept.from_json(json.loads((Path(__file__).parent / "data" / "away_turning.json").read_text()))
+    assert Pattern("step", "qdc", ("theme", "landmark"), "<=") in concept.confirmed
+    for seed in (106002, 106004):
+        rng = np.random.default_rng(seed)
+        scene, a, b = task_scene(rng)
+        result = perform(concept, scene, {"theme": a, "landmark": b}, world, rng, wait_cap_s=60.0)
+        assert result.ok, result.message
+        ex = result.execution
+        ia, ib = ex.objects.index(a), ex.objects.index(b)
+        d = np.linalg.norm(ex.pos[:, ia] - ex.pos[:, ib], axis=1) / scene.block_size
+        assert np.max(np.maximum.accumulate(d) - d) < 0.25, seed

@@ -53,6 +53,9 @@ planned (its first or last two key frames, as before): a turn of even 3 degrees 
 takes a block nearer or farther by more than the motion relations' threshold, and reading two
 slides as one made plans for "keeps doing the same at the end as at the start" fragile that
 executed well (bench/perform.py around, tuning demos 2 and 3)."""
+MONOTONE_SLACK = 0.1
+"""Blocks a distance confirmed never to shrink (or grow) may still go back on the plan: what a
+key frame's corner or a slide's heading costs, well under what a person sees as coming back."""
 _READINGS = 5
 """Readings per slide (_take_readings): with the key frame before left out (the two slides as
 one), then each slide and those two turned either way."""
@@ -336,6 +339,7 @@ class _Beam:
     unusual: np.ndarray    # (n,) key frames off the usual value of a kept relation
     depth: np.ndarray      # (n,) key frames so far
     hid: np.ndarray        # (n,) history id of the last committed step
+    extreme: np.ndarray    # (n, M) farthest (or nearest) so far, per confirmed never-nearer (-farther) pattern
 
     def take(self, idx) -> "_Beam":
         return _Beam(**{k: v[idx] for k, v in self.__dict__.items()})
@@ -426,6 +430,7 @@ class Planner:
         self.names_ = sorted({k[0] for k in self.keys_})
         self.fparams_ = {n: self.params_.get(n, {}) for n in self.names_}
         self.changes_asked_ = np.array(self.hardc_.asks_change, dtype=bool)
+        self.monotone_ = self._monotone()
         self.chord_names_ = sorted({self.keys_[k][0] for (k, _, _), asks in zip(self.hardc_.punctual, self.changes_asked_)
                                     if asks})
         """Motion features of confirmed start_end patterns that ask for a change: their first and
@@ -460,6 +465,33 @@ class Planner:
                     out[(name, args)] = ("net", net)
             elif n >= 1:
                 out[(name, args)] = ("changes", float(n))
+        return out
+
+    def _monotone(self) -> list[tuple[tuple[str, ...], float]]:
+        """The confirmed step patterns that order a distance relation ('never nearer', 'never
+        farther'): (roles, sign: +1 the distance may not shrink, -1 may not grow). A person who
+        confirmed that the block never comes nearer meant it of the distance, not of its class:
+        within a class it may not come back by more than MONOTONE_SLACK blocks either."""
+        out = []
+        for p in self.hard_:
+            feature = F.FEATURES[p.feature]
+            if p.template != "step" or p.op not in ("<=", "<", ">=", ">") or not feature.ordered \
+                    or "bounds" not in feature.defaults or len(set(p.roles)) != 2:
+                continue
+            # the step's operator holds between each value and the next (_Checks.update: op(last, now))
+            out.append((tuple(p.roles), 1.0 if p.op in ("<=", "<") else -1.0))
+        return out
+
+    def _distances(self, ctx: _Context, pos: np.ndarray) -> np.ndarray:
+        """(n, M) distances (metres) of the pairs of self.monotone_ with the mover at `pos` (n, 2)."""
+        out = np.zeros((pos.shape[0], len(self.monotone_)))
+        for m, (roles, _) in enumerate(self.monotone_):
+            a, c = (ctx.index.get(r) for r in roles)
+            if a is None or c is None:
+                continue
+            pa = pos if a == ctx.mover else np.broadcast_to(ctx.start[a], pos.shape)
+            pc = pos if c == ctx.mover else np.broadcast_to(ctx.start[c], pos.shape)
+            out[:, m] = np.linalg.norm(pa - pc, axis=1)
         return out
 
     def _mover_role(self) -> str:
@@ -841,7 +873,8 @@ class Planner:
                      np.zeros((1, Dh), int), np.zeros((1, Dh), int), np.zeros((1, Ds), int), np.zeros((1, Ds), int),
                      np.zeros((1, C), int), np.full((1, C), NONE, np.int16), np.full((1, C), NONE, np.int16),
                      np.zeros((1, C), int), np.zeros(1), np.full(1, np.nan), np.zeros(1), np.zeros(1, int),
-                     np.zeros(1), np.zeros(1), np.zeros(1, int), np.zeros(1, int))
+                     np.zeros(1), np.zeros(1), np.zeros(1, int), np.zeros(1, int),
+                     self._distances(ctx, p))
         self._take_values(beam, vals)
         ctx.history = [(-1, p[0].copy(), float(y[0]))]
         return beam
@@ -1128,6 +1161,11 @@ class Planner:
         if self.chord_names_:
             self._take_readings(ctx, child, cand, cand_yaw)
         keep = np.all(child.hviol == 0, axis=1)
+        if self.monotone_:
+            d = self._distances(ctx, cand)
+            sign = np.array([s for _, s in self.monotone_])
+            keep &= np.all(sign * (d - child.extreme) >= -MONOTONE_SLACK * ctx.block, axis=1)
+            child.extreme = np.where(sign > 0, np.maximum(child.extreme, d), np.minimum(child.extreme, d))
         turn = np.where(np.isnan(child.heading), 0.0, np.abs(np.remainder(heads - child.heading + math.pi,
                                                                           2 * math.pi) - math.pi))
         rel0 = child.pos - ctx.start[ctx.near]
