@@ -331,25 +331,6 @@ def unexplained(parsed: Any, text: str) -> int:
     return idle + sum(max(0, n - explained[w]) for w, n in said.items())
 
 
-_ANSWERS: tuple[frozenset[str], frozenset[str]] | None = None
-
-
-def _stitched(words: Sequence[str]) -> bool:
-    """Whether an answer is the yes/no grammar's words in an order none of its phrases has ("yeah
-    it", "not is right"): the recognizer put it together from pieces of answers (Vosk backs off
-    to single words). A correction in words outside the grammar (heard by the open model in an
-    "[unk]" stretch) is not."""
-    global _ANSWERS
-    if _ANSWERS is None:
-        from nlu.grammar import answer_sentences, yes_no_phrases
-
-        phrases = frozenset(yes_no_phrases()) | frozenset(answer_sentences())
-        _ANSWERS = phrases, frozenset(w for p in phrases for w in p.split())
-    phrases, vocab = _ANSWERS
-    said = [w for w in words if w != UNK]
-    return bool(said) and " ".join(said) not in phrases and all(w in vocab for w in said)
-
-
 _WHICH: dict[tuple[str, ...], tuple[frozenset[str], frozenset[str]]] = {}
 
 
@@ -391,8 +372,6 @@ def features(parsed: Any, text: str, context: Context) -> dict[str, float]:
         f["rejected"] = 1.0
     if kind == "PartsAnswer":  # a word sequence that is none of the grammar's phrases ("the all of them")
         f["idle_words"] = 0.0 if " ".join(w for w in words if w != UNK) in _which(context.parts)[0] else 1.0
-    if kind == "Answer" and context.expects == "yes_no":
-        f["idle_words"] = 1.0 if _stitched(words) else 0.0
     if kind in ("Request", "Move"):
         f["idle_words"] = float(idle_words(text))
         f["unexplained"] = float(unexplained(parsed, text))

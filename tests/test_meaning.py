@@ -144,13 +144,3 @@ def test_meaning_a_compass_word_the_move_does_not_use_counts_against_it(chooser,
     t = nbest(("move it to blocks east", 100.0), ("move it two blocks east", 99.5))
     assert chooser.choose(t, ctx).text == "move it two blocks east"
 
-
-def test_meaning_an_answer_stitched_from_pieces_of_answers_is_unlikely(chooser, parser):
-    # the yes/no grammar's words in an order none of its answers has ("yeah it") vs an answer as said
-    ctx = Context("yes_no")
-    assert features(parser.parse("yeah it", "yes_no"), "yeah it", ctx)["idle_words"] == 1
-    for said in ("yeah", "yes it does", "no it goes the other way", "i don't think so"):
-        assert features(parser.parse(said, "yes_no"), said, ctx)["idle_words"] == 0, said
-    # a correction in words outside the grammar (heard by the open model) is not stitched
-    assert features(parser.parse("no it wobbles", "yes_no"), "no it wobbles", ctx)["idle_words"] == 0
-    assert chooser.choose(nbest(("yeah it", 90.0), ("yeah", 89.5)), ctx).text == "yeah"
