@@ -179,3 +179,9 @@ def test_web_a_drag_without_show_me_while_it_waits_for_one_says_it_was_not_recor
 def test_lesson_with_a_folder_that_is_no_vosk_model_or_a_missing_data_file_says_so(capsys, tmp_path):
     _fails(capsys, ["lesson", "--vosk-model", tmp_path, "--out", tmp_path / "out"], "not a Vosk model", status=2)
     _fails(capsys, ["lesson", "--text", "--data", tmp_path / "none.csv"], "none.csv: no such file", status=2)
+
+
+def test_router_given_a_folder_that_is_no_secure_profile_says_how_to_make_one(capsys, tmp_path):
+    """It said "…/router.json5 does not exist (users: see …/profile.json)", naming a file that is not there either."""
+    err = _fails(capsys, ["router", "--secure", tmp_path / "none", "--listen", "tcp/127.0.0.1:1"], status=2)
+    assert "is not a secure profile" in err and "showme secure" in err and "users: see" not in err

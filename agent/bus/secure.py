@@ -262,6 +262,7 @@ def config(directory: str | os.PathLike[str], name: str, *, connect: Sequence[st
     stays off; `connect` replaces the endpoints a client config connects to."""
     path = Path(directory) / f"{name}.json5"
     if not path.exists():
+        read_profile(directory)  # no profile there at all: say how to make one
         raise ProfileError(f"{path} does not exist (users: see {Path(directory) / PROFILE})")
     conf = zenoh.Config.from_file(str(path))
     conf.insert_json5("scouting/multicast/enabled", "false")
