@@ -167,6 +167,7 @@ def test_web_a_drag_without_show_me_while_it_waits_for_one_says_it_was_not_recor
     _, ready = web_factory("--no-voice")
     user = webpage.PageUser(chromium(has_touch=True).new_page())
     user.open(ready["url"])
+    assert user.page.locator("#speak").is_disabled()  # --no-voice: nothing would speak the replies
     user.type("move the red block toward the green block")
     user.wait("s.expects === 'demonstration'")
     red = user.block("red")

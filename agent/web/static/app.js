@@ -735,6 +735,9 @@ function render() {
   tk.classList.toggle("on", app.talking);
   tk.querySelector(".label").textContent = app.talking ? "Listening… let go to send" : "Hold to talk";
   tk.title = app.status.asr ? "Hold to talk (or hold the space bar)" : "Speech recognition is not running";
+  // nothing speaks the replies without a speech synthesiser on the bus (showme web --no-voice)
+  $("speak").disabled = !app.status.tts;
+  $("speak").parentElement.title = app.status.tts ? "" : "Speech synthesis is not running";
   const hint = $("board-hint");
   const hintText = !app.connected ? "Connecting to the showme server…"
     : !app.status.sim ? "The simulator is not running, so there is no table to show."
