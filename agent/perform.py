@@ -31,6 +31,10 @@ found none; on a busy machine the wait is capped at WAIT_CAP times as many secon
 is not left in silence)."""
 WAIT_CAP = 4.0
 
+EXECUTED_SLACK = 0.2
+"""Blocks an executed distance confirmed never to shrink (or grow) may go back before the agent
+says it did not match: twice what the plan may (planner.MONOTONE_SLACK), for the slides' physics."""
+
 WHAT_NEXT = "You could show me again, or ask me to try in another scene."
 
 
@@ -271,6 +275,12 @@ def _perform(concept: Concept, scene: Scene, binding: Mapping[str, str], world: 
         return PerformResult(False, f"What I did cannot be checked: {err}.", plan, execution, None, planning_s,
                              setup=first, setup_steps=tuple(setup))
     failed = _failed(rec)
+    if rec.is_instance and planner is not None:
+        # what the plan kept of a confirmed 'never nearer' beyond its classes, the execution must too
+        back = planner.comes_back(execution.pos, execution.objects, binding, EXECUTED_SLACK, scene.block_size)
+        if back:
+            rec = replace(rec, failed=tuple(rec.failed) + tuple(back))
+            failed = _failed(rec)
     if rec.is_instance and plan.ok:
         words = _setup_words(setup, binding)
         if getattr(plan, "short", False):

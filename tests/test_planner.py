@@ -324,3 +324,23 @@ def test_confirmed_never_nearer_holds_of_the_distance_not_only_of_its_class(worl
         ia, ib = ex.objects.index(a), ex.objects.index(b)
         d = np.linalg.norm(ex.pos[:, ia] - ex.pos[:, ib], axis=1) / scene.block_size
         assert np.max(np.maximum.accumulate(d) - d) < 0.25, seed
+
+
+def test_comes_back_finds_an_executed_never_nearer_distance_that_went_back():
+    # perform checks the executed trajectory for what the plan keeps beyond the learner's classes
+    # (planner.comes_back): a "never nearer" that came back half a block is not called done
+    import json
+    from pathlib import Path
+
+    from agent.core.concepts import Concept
+
+    concept = Concept.from_json(json.loads((Path(__file__).parent / "data" / "away_turning.json").read_text()))
+    planner = Planner(concept)
+    d = np.concatenate([np.linspace(2.0, 5.0, 30), np.linspace(5.0, 4.4, 10)])  # out, then half a block back
+    pos = np.zeros((40, 2, 2))
+    pos[:, 0, 0] = d * 0.05
+    binding = {"theme": "red", "landmark": "green"}
+    back = planner.comes_back(pos, ("red", "green"), binding, 0.2, 0.05)
+    assert back == [Pattern("step", "qdc", ("theme", "landmark"), "<=")]
+    pos[30:, 0, 0] = 5.0 * 0.05
+    assert planner.comes_back(pos, ("red", "green"), binding, 0.2, 0.05) == []

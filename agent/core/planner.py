@@ -243,15 +243,14 @@ class _Checks:
                               for j in range(startv.shape[2]))
                     ls.extend(np.where(endv[:, k, j] == NONE, last[:, k], endv[:, k, j])
                               for j in range(endv.shape[2]))
-            holds = np.ones(first.shape[0], dtype=bool)
-            for f in fs:
-                for l_ in ls:
-                    if kind == "initial":
-                        holds &= (f >= 0) & x[np.clip(f, 0, None)]
-                    elif kind == "final":
-                        holds &= (l_ >= 0) & x[np.clip(l_, 0, None)]
-                    else:
-                        holds &= (f >= 0) & (l_ >= 0) & _op(x, f, l_)
+            # every reading of the first against every reading of the last, at once
+            f, l_ = np.stack(fs), np.stack(ls)
+            if kind == "initial":
+                holds = ((f >= 0) & x[np.clip(f, 0, None)]).all(axis=0)
+            elif kind == "final":
+                holds = ((l_ >= 0) & x[np.clip(l_, 0, None)]).all(axis=0)
+            else:
+                holds = (f >= 0).all(axis=0) & (l_ >= 0).all(axis=0) & _op(x, f[:, None], l_[None]).all(axis=(0, 1))
             out[:, i] = ~holds
         return out
 
@@ -393,9 +392,9 @@ class Planner:
         """CPU seconds a plan() call searches when it is given no budget."""
         self.min_progress = 0.75
         self.patience = 8
+        """Levels without getting nearer to done before the search gives up."""
         self.polish = 6
         """Levels searched on after a complete plan that breaks a preferred pattern."""
-        """Levels without getting nearer to done before the search gives up."""
         self.short_scale = 0.6
         params = concept.params or {}
         self.params_ = learn_params(params.get("features"))
@@ -467,11 +466,12 @@ class Planner:
                 out[(name, args)] = ("changes", float(n))
         return out
 
-    def _monotone(self) -> list[tuple[tuple[str, ...], float]]:
+    def _monotone(self) -> list[tuple[tuple[str, ...], float, Pattern]]:
         """The confirmed step patterns that order a distance relation ('never nearer', 'never
         farther'): (roles, sign: +1 the distance may not shrink, -1 may not grow). A person who
         confirmed that the block never comes nearer meant it of the distance, not of its class:
-        within a class it may not come back by more than MONOTONE_SLACK blocks either."""
+        within a class it may not come back by more than MONOTONE_SLACK blocks either
+        (comes_back checks the same of what was executed)."""
         out = []
         for p in self.hard_:
             feature = F.FEATURES[p.feature]
@@ -479,13 +479,27 @@ class Planner:
                     or "bounds" not in feature.defaults or len(set(p.roles)) != 2:
                 continue
             # the step's operator holds between each value and the next (_Checks.update: op(last, now))
-            out.append((tuple(p.roles), 1.0 if p.op in ("<=", "<") else -1.0))
+            out.append((tuple(p.roles), 1.0 if p.op in ("<=", "<") else -1.0, p))
+        return out
+
+    def comes_back(self, pos: np.ndarray, objects: Sequence[str], binding: Mapping[str, str],
+                   slack_blocks: float, block: float) -> list[Pattern]:
+        """The confirmed never-nearer (never-farther) patterns whose distance, over positions `pos`
+        (T, objects, 2: an executed trajectory), goes back by more than `slack_blocks`."""
+        out = []
+        for roles, sign, p in self.monotone_:
+            if any(binding.get(r) not in objects for r in roles):
+                continue
+            a, c = (list(objects).index(binding[r]) for r in roles)
+            d = sign * np.linalg.norm(pos[:, a] - pos[:, c], axis=1)
+            if float(np.max(np.maximum.accumulate(d) - d)) > slack_blocks * block:
+                out.append(p)
         return out
 
     def _distances(self, ctx: _Context, pos: np.ndarray) -> np.ndarray:
         """(n, M) distances (metres) of the pairs of self.monotone_ with the mover at `pos` (n, 2)."""
         out = np.zeros((pos.shape[0], len(self.monotone_)))
-        for m, (roles, _) in enumerate(self.monotone_):
+        for m, (roles, _, _) in enumerate(self.monotone_):
             a, c = (ctx.index.get(r) for r in roles)
             if a is None or c is None:
                 continue
@@ -1163,7 +1177,7 @@ class Planner:
         keep = np.all(child.hviol == 0, axis=1)
         if self.monotone_:
             d = self._distances(ctx, cand)
-            sign = np.array([s for _, s in self.monotone_])
+            sign = np.array([s for _, s, _ in self.monotone_])
             keep &= np.all(sign * (d - child.extreme) >= -MONOTONE_SLACK * ctx.block, axis=1)
             child.extreme = np.where(sign > 0, np.maximum(child.extreme, d), np.minimum(child.extreme, d))
         turn = np.where(np.isnan(child.heading), 0.0, np.abs(np.remainder(heads - child.heading + math.pi,
