@@ -28,6 +28,7 @@ from agent import realdata
 from agent.bus.config import free_port, loopback_config
 from agent.bus.keys import Keys
 from agent.bus.messages import Act, Expects
+from agent import cli
 from agent.cli import UsageError
 from agent.core.concepts import DemoError
 from agent.teacher import TruthfulTeacher
@@ -43,8 +44,8 @@ def add_arguments(p) -> None:
                    help="the recording shown, Action:Session:index (default %(default)s)")
     p.add_argument("--data", default=None, help="the real-demos CSV (default data/real_demos/slide_demos_dev.csv)")
     p.add_argument("--out", default="out/lesson", help="folder for transcript, concept and pictures (default %(default)s)")
-    p.add_argument("--speed", type=float, default=4.0, help="replay speed of the recording (default %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the new scene the agent performs in")
+    p.add_argument("--speed", type=cli.positive, default=4.0, help="replay speed of the recording (default %(default)s)")
+    p.add_argument("--seed", type=cli.seed, default=0, help="seed of the new scene the agent performs in")
     p.add_argument("--text", action="store_true", help="type the user's turns instead of speaking them")
     p.add_argument("--vosk-model", default=None, help="a Vosk model directory (default: the one setup fetched)")
 
@@ -125,8 +126,17 @@ def lesson(selector: str, data: str | None, out_dir: str, speed: float = 4.0, se
         data_path = Path(data) if data else realdata.default_path()
         demos = realdata.load(data_path)
         shown = realdata.select(demos, selector)
-    except (DemoError, FileNotFoundError) as err:
+    except FileNotFoundError:
+        raise UsageError(f"{data_path}: no such file") from None
+    except DemoError as err:
         raise UsageError(str(err)) from None
+    if voice:
+        from nlu.models import ModelError, find_vosk_model
+
+        try:
+            find_vosk_model(vosk_model)
+        except ModelError as err:
+            raise UsageError(str(err)) from None
     if len(shown) != 1:
         raise UsageError(f"--demo must name one recording as Action:Session:index, got {selector!r}")
     shown = shown[0]
@@ -172,7 +182,7 @@ def lesson(selector: str, data: str | None, out_dir: str, speed: float = 4.0, se
                    title=f"the demonstration of \"{word}\" (the recording {shown.selector})")
         written.append(folder / "demonstration.png")
         if result is not None and result.execution is not None:
-            render_png(folder / "performance.png", result.execution,
+            render_png(folder / "performance.png", result.execution, setup=result.setup,
                        title=f"the robot performs \"{word}\" in a new scene ({'checked' if result.ok else 'not matched'})")
             written.append(folder / "performance.png")
     except Exception as err:  # pictures are a courtesy: the lesson stands without them

@@ -81,7 +81,10 @@ function send(msg) {
 
 function receive(msg) {
   switch (msg.type) {
-    case "status": app.status = msg; renderPeers(); renderNotes(); break;
+    case "status":
+      // what it learned before this page opened (or while the agent was away)
+      if (msg.agent && !(app.status && app.status.agent)) askKnows();
+      app.status = msg; renderPeers(); renderNotes(); break;
     case "session":
       if (app.sessionId && app.sessionId !== msg.session_id) addEvent("A new conversation started.");
       app.sessionId = msg.session_id;
@@ -118,6 +121,7 @@ function onTurn(turn) {
       done: turn.act === "perform_done", parts: q && q.parts && q.parts.length ? q : null });
   }
   app.expects = turn.expects;
+  if (turn.expects === "demonstration") toldNotWatching = false;
   if (q !== app.question) { app.question = q; app.picked = []; renderWhich(); }
   // what it knows changes when it learns, and on "forget around" (an inform that ends the reply)
   if (turn.act === "perform_done" || turn.act === "ask_confirm" || turn.act === "explain" ||
@@ -521,12 +525,20 @@ canvas.addEventListener("pointermove", (e) => {
     });
   }
 });
+let toldNotWatching = false;  // said once per request for a demonstration
 function release(e) {
   if (!app.pointer) return;
   const [x, y] = pointerTable(e);
   app.pointer = null;
   canvas.classList.remove("grabbing");
   send({ op: "drag", kind: "release", x, y });
+  // a drag outside Show me ... Done only sets the scene up; a newcomer who meant it as the
+  // demonstration would otherwise wait for an answer that never comes
+  if (app.expects === "demonstration" && !app.recording && !toldNotWatching) {
+    toldNotWatching = true;
+    addEvent("That moved the block, but it was not recorded as a demonstration: press Show me, " +
+             "drag the block, then press Done.");
+  }
   render();
 }
 canvas.addEventListener("pointerup", release);
