@@ -49,7 +49,7 @@ HELD_OUT = "Session2"
 def lesson(shown, others, group: bool, decisive: bool):
     teacher = TruthfulTeacher.from_demos([d.demo for d in others], TL)
     les = start_lesson([d.demo for d in shown], TL, decisive=decisive)
-    log = teach(les, teacher.all, group=group)
+    teach(les, teacher.all, group=group)
     return finish(les, shown[0].action), les.queue.n_asked  # "which part is wrong?" is a question too
 
 
