@@ -149,7 +149,8 @@ def _setup_words(setup: list[dict[str, Any]], binding: Mapping[str, str]) -> str
 
 def _candidates(planner: Planner, scene: Scene, binding: Mapping[str, str]) -> Iterator[tuple[Scene, list]]:
     """Where the action may begin, in the order worth trying: the scene as it is; the unbound
-    blocks near the landmark slid out of the action's reach; then, taking turns, the mover put
+    blocks near the landmark slid out of the action's reach (the other way round when one of them
+    stands on the way round the landmark from where the mover is); then, taking turns, the mover put
     where the demonstrations began (as the patterns allow) with the other blocks where they are
     and with them cleared. A start proposed that keeps the preferred patterns the scene as it
     is would break comes first. Each is (scene to plan in, setup moves that lead there)."""
@@ -159,8 +160,11 @@ def _candidates(planner: Planner, scene: Scene, binding: Mapping[str, str]) -> I
     for obj, x, y in clearing:
         cleared = _moved(cleared, obj, x, y)
         clear_steps.append({"op": "move", "obj": obj, "x": x, "y": y})
-    proposals: list[tuple[Scene, list]] = []
-    if theme is not None:
+
+    def proposed() -> list[tuple[Scene, list]]:
+        out: list[tuple[Scene, list]] = []
+        if theme is None:
+            return out
         plain = planner.starts(world2d(scene), binding)[:4]
         tidy = planner.starts(world2d(cleared), binding)[:4] if clearing else []
         pair = ((scene, [], plain), (cleared, clear_steps, tidy))
@@ -175,13 +179,21 @@ def _candidates(planner: Planner, scene: Scene, binding: Mapping[str, str]) -> I
                     steps.append({"op": "move", "obj": theme, "x": x, "y": y})
                     if abs(yaw - sc.get(theme).yaw) > 1e-9:
                         steps.append({"op": "rotate", "obj": theme, "angle": yaw})
-                    proposals.append((_moved(sc, theme, x, y, yaw), steps))
+                    out.append((_moved(sc, theme, x, y, yaw), steps))
+        return out
+
     as_is = [(scene, [])] + ([(cleared, clear_steps)] if clearing else [])
-    if proposals and planner.start_ok(world2d(scene), binding, preferred=True) and \
-            not planner.start_ok(world2d(proposals[0][0]), binding, preferred=True):
-        yield proposals.pop(0)
+    if clearing and planner.on_the_way_round(world2d(scene), binding, [obj for obj, _, _ in clearing]):
+        # going round from where it is would have to bend past a block: with it out of the way first
+        as_is = as_is[::-1]
+    # the proposals are worked out only when they are needed (the scene as it is may do)
+    proposals = None
+    if theme is not None and planner.start_ok(world2d(scene), binding, preferred=True):
+        proposals = proposed()
+        if proposals and not planner.start_ok(world2d(proposals[0][0]), binding, preferred=True):
+            yield proposals.pop(0)
     yield from as_is
-    yield from proposals
+    yield from (proposed() if proposals is None else proposals)
 
 
 def _no_plan_message(best: Plan | None, binding: Mapping[str, str], timed_out: bool, waited: float) -> str:

@@ -14,8 +14,8 @@ recordings they accept their own action and reject the others (printed first).
 
 Part of the data is kept out of all tuning: the demos of index 6 and 7 of each action
 (Session2:1 and Session2:2) and the scene seeds from HELD_OUT_SEED on; `--part fresh` runs the
-same demos in scenes from FRESH_SEED on, a part no decision has looked at. The parts are
-reported separately.
+same demos in scenes from FRESH_SEED on, and `--part fresh2` in scenes from FRESH2_SEED on (the
+newest part, looked at once at the end of a round of changes). The parts are reported separately.
 
 A run counts as a success when the agent says it is done and the checker accepts what it
 did. "false done" counts the runs where it said done and the checker disagrees; "acted,
@@ -25,7 +25,7 @@ mover where it could begin (or moved other blocks out of the way). Planning time
 wall-clock (they grow with the machine's load, printed with them) and CPU seconds of the
 planning thread.
 
-    .venv/bin/python bench/perform.py [--scenes 6] [--part both|tuning|held-out|fresh]
+    .venv/bin/python bench/perform.py [--scenes 6] [--part both|tuning|held-out|fresh|fresh2]
         [--actions SlideAround,...] [--ask N] [--verbose]
 
 `--ask N` simulates a short lesson on a learner that still confirms everything: only the
@@ -62,6 +62,9 @@ FRESH_SEED = 200_000
 """A second held-out part (the same held-out demos, scene seeds from here on): the first one was
 looked at while deciding whether a change stays, so it no longer measures unseen setups; this one
 is run once a change is decided on tuning, never to decide it."""
+FRESH2_SEED = 300_000
+"""A third held-out part (scene seeds from here on): `fresh` was looked at twice while deciding
+changes; this one is looked at once, at the end of a round of changes, never to decide one."""
 
 
 def _dist(traj, a, b):
@@ -220,6 +223,10 @@ def run_part(world, demos, action, demo_indices, seed0, n_scenes, ask, verbose, 
                              cpu_s=result.planning_cpu_s, wall_s=wall,
                              setup=bool(getattr(result, "setup", None)), d0=d0, n=len(scene.objects) - 2,
                              asked=n_asked, confirmed=len(concept.confirmed), preferred=len(concept.preferred)))
+            if verbose == "each":
+                print(f"    {action} demo {shown.selector} seed {seed} d0 {d0:.1f} others {len(scene.objects) - 2}: "
+                      f"{'ok' if good and result.ok else 'MISS'} wall {wall:.2f} s planning {result.planning_s:.2f} s "
+                      f"cpu {result.planning_cpu_s:.2f} s setup {bool(getattr(result, 'setup', None))}", flush=True)
             if verbose and not (good and result.ok):
                 print(f"    {action} demo {shown.selector} seed {seed} d0 {d0:.1f} others {len(scene.objects) - 2}: "
                       f"said {'done' if result.ok else 'not done'}, checker {'yes' if good else 'no'}; "
@@ -252,13 +259,14 @@ HEADER = (f"{'action':<12} {'part':<9} {'runs':>4} {'success':>8} {'checker':>8}
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--scenes", type=int, default=6, help="scenes per demonstration (default 6)")
-    ap.add_argument("--part", choices=("both", "tuning", "held-out", "fresh"), default="both",
-                    help="both: tuning and held-out; fresh: the held-out demos in scenes never looked at")
+    ap.add_argument("--part", choices=("both", "tuning", "held-out", "fresh", "fresh2"), default="both",
+                    help="both: tuning and held-out; fresh, fresh2: the held-out demos in newer scene seeds")
     ap.add_argument("--actions", default=",".join(CHECKS), help="comma-separated actions (default: all five)")
     ap.add_argument("--demos", default=None, help="comma-separated demo indices (default: the part's)")
     ap.add_argument("--ask", type=int, default=None,
                     help="keep only the first N confirmed patterns confirmed, the rest as soft preferences")
     ap.add_argument("--verbose", action="store_true", help="say why each failure failed")
+    ap.add_argument("--each", action="store_true", help="with --verbose: a line with the times of every run too")
     ap.add_argument("--budget", type=float, default=None, help="CPU seconds of planning (default: the agent's)")
     ap.add_argument("--wait-cap", type=float, default=None,
                     help="wall-clock seconds of planning at most (default: the agent's, 4 times the budget)")
@@ -274,7 +282,7 @@ def main() -> int:
         for a, row in m.items():
             print(f"{a:<12}" + "".join(f"{row[n]:8.2f}" for n in CHECKS))
     parts = {"tuning": (TUNING_DEMOS, 0), "held-out": (HELD_OUT_DEMOS, HELD_OUT_SEED),
-             "fresh": (HELD_OUT_DEMOS, FRESH_SEED)}
+             "fresh": (HELD_OUT_DEMOS, FRESH_SEED), "fresh2": (HELD_OUT_DEMOS, FRESH2_SEED)}
     chosen = ["tuning", "held-out"] if args.part == "both" else [args.part]
     print(HEADER, flush=True)
     totals: dict[str, list] = {}
@@ -284,7 +292,8 @@ def main() -> int:
                 indices, seed0 = parts[part]
                 if args.demos is not None:
                     indices = tuple(int(i) for i in args.demos.split(","))
-                rows = run_part(world, demos, action, indices, seed0, args.scenes, args.ask, args.verbose, budget)
+                rows = run_part(world, demos, action, indices, seed0, args.scenes, args.ask,
+                                "each" if args.each and args.verbose else args.verbose, budget)
                 totals.setdefault(part, []).extend(rows)
                 print(f"{action:<12} {part:<9} {summary(rows)}   {_load()}", flush=True)
         for part, rows in totals.items():

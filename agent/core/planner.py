@@ -394,7 +394,10 @@ class Planner:
         self.patience = 8
         """Levels without getting nearer to done before the search gives up."""
         self.polish = 6
-        """Levels searched on after a complete plan that breaks a preferred pattern."""
+        """Levels searched on after a complete plan that breaks a preferred pattern, at most."""
+        self.polish_patience = 3
+        """Levels searched on after the last that lowered what the best complete plan breaks of
+        the preferred patterns (polishing that no longer pays stops)."""
         self.short_scale = 0.6
         params = concept.params or {}
         self.params_ = learn_params(params.get("features"))
@@ -644,7 +647,8 @@ class Planner:
     def _values(self, ctx: _Context, prev, prev_yaw, cur, cur_yaw, cand, cand_yaw,
                 names: Sequence[str] | None = None) -> np.ndarray:
         """Feature values of candidate key frames (n, K) from windows (previous, last,
-        candidate) of the mover's pose; the other bound blocks stand where they are (the
+        candidate) of the mover's pose (every feature is of one frame or of a frame and the one
+        before it, so `prev` is not read); the other bound blocks stand where they are (the
         patterns are about bound blocks only, so the rest are left out). With `names`, only
         those features are computed (the other keys are UNDEFINED)."""
         n = cand.shape[0]
@@ -653,20 +657,30 @@ class Planner:
         bound = ctx.bound
         col = {i: c for c, i in enumerate(bound)}
         base, base_yaw = ctx.start[bound], ctx.start_yaw[bound]
-        pos = np.broadcast_to(base, (n, 3) + base.shape).copy()
-        yaw = np.broadcast_to(base_yaw, (n, 3) + base_yaw.shape).copy()
         m = col[ctx.mover]
-        for w, (p, y) in enumerate(((prev, prev_yaw), (cur, cur_yaw), (cand, cand_yaw))):
-            pos[:, w, m] = p
-            yaw[:, w, m] = y
-        track = F.Track(pos=pos.reshape(n * 3, -1, 2), yaw=yaw.reshape(n * 3, -1))
-        codes = F.compute_all(track, self.fparams_, block_size=ctx.block, names=self.names_ if names is None else names)
+        wanted = self.names_ if names is None else names
+        codes = {}
+        # a feature of one frame needs the candidate only, one of motion the key frame before too
+        # (every feature is of one frame or of a frame and the one before it)
+        for window, group in (((cand, cand_yaw),), [w for w in wanted if not F.FEATURES[w].undefined_first]), \
+                (((cur, cur_yaw), (cand, cand_yaw)), [w for w in wanted if F.FEATURES[w].undefined_first]):
+            if not group:
+                continue
+            W = len(window)
+            pos = np.broadcast_to(base, (n, W) + base.shape).copy()
+            yaw = np.broadcast_to(base_yaw, (n, W) + base_yaw.shape).copy()
+            for w, (p, y) in enumerate(window):
+                pos[:, w, m] = p
+                yaw[:, w, m] = y
+            track = F.Track(pos=pos.reshape(n * W, -1, 2), yaw=yaw.reshape(n * W, -1))
+            for name, c in F.compute_all(track, self.fparams_, block_size=ctx.block, names=group).items():
+                codes[name] = c.reshape((n, W) + c.shape[1:])[:, W - 1]
         index = {r: col[i] for r, i in ctx.index.items() if i in col}
         out = np.full((n, len(self.keys_)), F.UNDEFINED, dtype=np.int16)
         for k, (name, roles) in enumerate(self.keys_):
             if name not in codes:
                 continue
-            c = codes[name].reshape((n, 3) + codes[name].shape[1:])[:, 2]
+            c = codes[name]
             if F.FEATURES[name].arity == 1:
                 out[:, k] = c[:, index[roles[0]]]
             else:
@@ -678,11 +692,8 @@ class Planner:
         """Values of the state features (those defined on a single frame) with the mover at
         each of the given poses, shape (n, K); motion features are UNDEFINED."""
         ctx = self._context(world, binding)
-        vals = self._values(ctx, mover_pos, mover_yaw, mover_pos, mover_yaw, mover_pos, mover_yaw)
-        for k, (name, _) in enumerate(self.keys_):
-            if F.FEATURES[name].undefined_first:
-                vals[:, k] = F.UNDEFINED
-        return vals
+        state = [n for n in self.names_ if not F.FEATURES[n].undefined_first]
+        return self._values(ctx, mover_pos, mover_yaw, mover_pos, mover_yaw, mover_pos, mover_yaw, names=state)
 
     def start_failures(self, values: np.ndarray, patterns: Sequence[Pattern] | None = None) -> list[list[Pattern]]:
         """Per start (rows of start_values), the patterns that cannot hold on a plan from it."""
@@ -1221,6 +1232,7 @@ class Planner:
         complete: tuple | None = None  # (soft cost, priority, row, progress) of the best complete plan
         loose: tuple | None = None  # the same of the best complete plan that is fragile (Plan.fragile)
         polish_end: int | None = None
+        first_complete = lowered = 0
         loose_end: int | None = None
         for level in range(self.max_levels):
             if complete is not None and (level > polish_end or budget.over()):
@@ -1266,6 +1278,8 @@ class Planner:
                     r = rows[np.lexsort((priority[rows], soft[rows]))[0]]
                     found = (float(soft[r]), float(priority[r]), child.take([r]), float(progress[r]))
                     if complete is None or found[:2] < complete[:2]:
+                        if complete is None or found[0] < complete[0] - 1e-9:
+                            lowered = level
                         complete = found
                 cand_valid = np.flatnonzero(valid & (progress >= self.min_progress))
                 if cand_valid.size:
@@ -1299,9 +1313,10 @@ class Planner:
                 if complete[0] <= 1e-9:
                     return self._result(ctx, complete[2], 0, True, "complete", scored, complete[3], 0.0)
                 if polish_end is None:
-                    # complete, but breaking a preferred pattern: look a little further for a plan
-                    # that keeps more of them
-                    polish_end = level + self.polish
+                    first_complete = level
+                # complete, but breaking a preferred pattern: look a little further for a plan that
+                # keeps more of them, while that still lowers what it breaks
+                polish_end = min(first_complete + self.polish, lowered + self.polish_patience)
             if loose is not None and loose_end is None:
                 loose_end = level + 2 * self.polish
             if not children:
@@ -1553,6 +1568,24 @@ class Planner:
                 if done:
                     break
         return moves
+
+    def on_the_way_round(self, world: World2D, binding: Mapping[str, str], objs: Sequence[str]) -> bool:
+        """Whether one of the blocks `objs` stands on the way round the landmark from where the
+        mover is (for a concept that goes round it): about as far from the landmark as the mover
+        (the patterns keep that distance about the same), so that going round must bend past it."""
+        if not self.round_:
+            return False
+        ctx = self._context(world, binding)
+        if ctx.mover == ctx.near:
+            return False
+        q = ctx.start[ctx.near]
+        r = ctx.d0
+        for obj in objs:
+            if obj in world.objects:
+                d = float(np.linalg.norm(ctx.start[world.objects.index(obj)] - q))
+                if abs(d - r) < (1.0 + self.clearance + 0.5) * ctx.block:
+                    return True
+        return False
 
     def overshoot(self, plan: Plan, world: World2D, binding: Mapping[str, str]) -> float:
         """How much farther round the landmark a plan goes than the demonstrations did (0 when it
