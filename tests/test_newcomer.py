@@ -272,6 +272,9 @@ def lesson(s, lines, teacher_for):
     asked = 0
     while s.state is State.VERIFYING:
         q = reply.acts[-1].question
+        firm = s.lesson.queue.firm or {}
+        # nothing the demonstration itself broke on some key frames is asked (a soft preference)
+        assert all(firm.get(Pattern.from_json(p), True) for p in q.get("patterns") or [q]), q
         asked += 1
         reply = s.handle_text(teacher.reply(q))
     return asked, action, reply
@@ -359,15 +362,7 @@ def test_the_start_and_end_question_about_coming_and_going_reads_plainly():
     assert "among" not in text and "something different" not in text
 
 
-QUESTIONS_SHORT = {
-    "past, slide": "the typed pass starts where the chat scene puts the red block, 2 blocks from the green one, and "
-                   "ends 4.5 blocks away; the eight recorded passes start 2.9-4.2 blocks away and (7 of 8) end in "
-                   "the same distance band, so 'ends up farther', 'ends at a different distance' and 'within 3 "
-                   "blocks at the start' are shown and rejected; the corner after the first move leaves 'moves in "
-                   "one direction' and 'keeps coming closer or going away' on 92% of the key frames (the tolerance "
-                   "is 90%), rejected too: 7 of the 13 patterns asked are wrong, one or more in each of the four "
-                   "grouped questions, and each follow-up 'which part is wrong?' makes 8",
-}
+QUESTIONS_SHORT: dict[str, str] = {}
 """Lessons that ask more than MAX_QUESTIONS, and why (reported; the mark goes when they do not)."""
 
 

@@ -145,3 +145,36 @@ def test_scoring_order_never_puts_a_pattern_after_what_it_implies():
         for b in items[i + 1:]:
             assert not (implies(b.pattern, a.pattern) and not implies(a.pattern, b.pattern)), (a.pattern.key, b.pattern.key)
     assert order(items) == items
+
+
+def test_scoring_two_answers_together_can_make_a_third_known_false():
+    """'ends farther' turned down and 'ends no closer' confirmed: 'ends at a different distance'
+    cannot hold with them (different and no closer is farther), so it is never asked."""
+    from agent.core.scoring import jointly_imply
+
+    farther, no_closer, different = (Pattern("start_end", "qdc", TL, op) for op in ("<", "<=", "!="))
+    no_farther = Pattern("start_end", "qdc", TL, ">=")
+    assert jointly_imply(no_closer, different, farther) and not jointly_imply(no_farther, different, farther)
+    assert not jointly_imply(no_closer, Pattern("start_end", "cardir", TL, "!="), farther)  # another feature
+    for answers in ([(farther, False), (no_closer, True)], [(no_closer, True), (farther, False)]):
+        q = _queue([1, 1, 2, 2, 3])
+        assert {farther, no_closer, different} <= {m.pattern for m in q.open}
+        for p, verdict in answers:
+            q.answer(p, verdict)
+        assert different not in {m.pattern for m in q.open}, answers
+
+
+def test_scoring_a_pattern_the_demonstration_itself_broke_is_a_preference_not_a_question():
+    """With `firm`, a pattern that held only within the tolerance (some key frames broke it) is
+    never asked and stays among the unasked (the concept's soft preferences)."""
+    q = _queue([1, 1, 1, 1, 1])
+    weak = Pattern("step", "qdc", TL, "=")
+    q.firm = {m.pattern: m.pattern != weak for m in q.open}
+    q.shown = {m.pattern: True for m in q.open}
+    q.signatures, q.ruled_out = {m.pattern: np.ones(1, dtype=bool) for m in q.open}, np.zeros(1, dtype=bool)
+    asked = []
+    while (m := q.peek()) is not None:
+        assert m.pattern != weak and weak not in [g.pattern for g in q.group()]
+        asked.append(m.pattern)
+        q.answer(m.pattern, None)
+    assert asked and weak in [m.pattern for m in q.unasked]

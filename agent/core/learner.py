@@ -99,12 +99,14 @@ def start_lesson(
     series = [demo_series(d, roles, dynamic=dynamic, params=merged, pp=pp) for d in demos]
     mined = mine(series)
     known = tuple(known)
-    signatures = shown = None
+    signatures = shown = firm = None
     if decisive:
-        signatures, shown = contrast_signatures([m.pattern for m in mined if m.q > threshold] + list(known),
-                                                series, roles, dynamic, merged, pp)
+        candidates = [m.pattern for m in mined if m.q > threshold]
+        signatures, shown = contrast_signatures(candidates + list(known), series, roles, dynamic, merged, pp)
+        firm = {p: all(_fraction(p, ds.series.get((p.feature, tuple(p.roles)))) >= 1.0 - 1e-9 for ds in series)
+                for p in candidates}
     queue = QuestionQueue.build(mined, threshold=threshold, known=known, known_false=known_false,
-                                signatures=signatures, shown=shown)
+                                signatures=signatures, shown=shown, firm=firm)
     return Lesson(list(demos), roles, dynamic, merged, pp, series, mined, queue, known)
 
 

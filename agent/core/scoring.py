@@ -81,6 +81,15 @@ def exclusive(p1: Pattern, p2: Pattern) -> bool:
     return not bool(np.any(truth_table(p1) & truth_table(p2)))
 
 
+def jointly_imply(p1: Pattern, p2: Pattern, p3: Pattern) -> bool:
+    """Whether p1 and p2 together imply p3, all three of one feature and binding (exactly, over
+    its sequences): once p3 is known false, p1 and p2 cannot both hold ("ends no closer" and
+    "ends at a different distance" after "ends farther" was turned down)."""
+    if not (p1.feature == p2.feature == p3.feature and tuple(p1.roles) == tuple(p2.roles) == tuple(p3.roles)):
+        return False
+    return bool(np.all(~(truth_table(p1) & truth_table(p2)) | truth_table(p3)))
+
+
 def equivalent(p1: Pattern, p2: Pattern) -> bool:
     return implies(p1, p2) and implies(p2, p1)
 
@@ -182,6 +191,16 @@ class QuestionQueue:
     """Per pattern, whether it held on every demonstration (as recognition judges it)."""
     ruled_out: np.ndarray | None = None
     """Contrasts that a confirmed pattern rules out (bool array)."""
+    firm: Mapping[Pattern, bool] | None = None
+    """Per pattern, whether every key frame of every demonstration kept it (durative patterns:
+    the demonstration itself broke it nowhere). One that held only within recognition's
+    tolerance is weak evidence: on the 40 real development recordings a truthful teacher said
+    yes to 2 of 11 such questions, against 342 of 408 for durative patterns kept on every key
+        frame (bench/teach.py's lessons: the patterns that decided something at each lesson's start),
+    and in a grouped question such a part makes the whole question a no and costs a "which part
+    is wrong?". It is not asked: it stays a soft preference (`unasked`, the concept's
+    `preferred`). Asking it last and never in one question with firm ones was tried: more
+    questions (7 in two typed toward lessons) and no better recognition."""
     followup: list[Pattern] = field(default_factory=list)
     """Parts of a grouped question the teacher said was wrong somewhere, without saying
     where: asked one by one next."""
@@ -198,6 +217,7 @@ class QuestionQueue:
         known_false: Iterable[Pattern] = (),
         signatures: Mapping[Pattern, np.ndarray] | None = None,
         shown: Mapping[Pattern, bool] | None = None,
+        firm: Mapping[Pattern, bool] | None = None,
     ) -> "QuestionQueue":
         """The queue of patterns with q above `threshold`, minus tautologies and what
         `known` patterns (a parent concept's) imply or `known_false` ones refute."""
@@ -212,7 +232,7 @@ class QuestionQueue:
             and not any(implies(k, m.pattern) for k in known)
             and not any(implies(m.pattern, k) for k in known_false)
         ]
-        queue = cls(open=order(distinct(keep, roles)), signatures=signatures, shown=shown)
+        queue = cls(open=order(distinct(keep, roles)), signatures=signatures, shown=shown, firm=firm)
         if signatures is not None:
             n = len(next(iter(signatures.values()))) if signatures else 0
             queue.ruled_out = np.zeros(n, dtype=bool)
@@ -231,7 +251,10 @@ class QuestionQueue:
         return sig & ~self.ruled_out
 
     def decides(self, p: Pattern) -> bool:
-        """Whether the answer about p would change what the agent does (see the class)."""
+        """Whether the answer about p would change what the agent does (see the class), and the
+        demonstrations are firm evidence for it (`firm`)."""
+        if self.firm is not None and not self.firm.get(p, True):
+            return False
         left = self.still_open(p)
         return True if left is None else bool(left.any())
 
@@ -276,6 +299,13 @@ class QuestionQueue:
             parts.append(m)
         return sorted(parts, key=_rank) if len(parts) >= 2 else []
 
+    def incompatible(self, p1: Pattern, p2: Pattern) -> bool:
+        """Whether p1 and p2 cannot both hold: on no sequence (`exclusive`), or only together with
+        a pattern the teacher turned down (`jointly_imply`). Used to drop what an answer makes
+        known false, not to keep such parts out of one grouped question: kept apart they were
+        asked one by one, and bench/teach.py's lessons asked more (mean 2.8 against 2.7)."""
+        return exclusive(p1, p2) or any(jointly_imply(p1, p2, r.pattern) for r in self.rejected)
+
     def answer_group(self, patterns: Sequence[Pattern], verdict: bool | None,
                      wrong: Iterable[Pattern] | None = None) -> None:
         """Record the answer to a grouped question: yes confirms every part; no with the
@@ -315,10 +345,11 @@ class QuestionQueue:
                 self.ruled_out |= self.signatures[pattern]
             dropped = [m for m in self.open if implies(pattern, m.pattern)]
             self.implied.extend(dropped)
-            dropped += [m for m in self.open if exclusive(pattern, m.pattern)]  # now known false
+            dropped += [m for m in self.open if self.incompatible(pattern, m.pattern)]  # now known false
         else:
             self.rejected.append(item)
-            dropped = [m for m in self.open if implies(m.pattern, pattern)]
+            dropped = [m for m in self.open if implies(m.pattern, pattern)
+                       or any(jointly_imply(c.pattern, m.pattern, pattern) for c in self.confirmed)]
         self.open = [m for m in self.open if m not in dropped]
 
     def stop(self) -> None:
