@@ -415,9 +415,10 @@ class Session:
             out.say(replies.greeting(self.state is State.IDLE), Act.INFORM, Expects.NONE)
             self._reprompt(out)
             return True
-        if cmd.kind in ("thanks", "bye"):
-            out.say(replies.thanks() if cmd.kind == "thanks" else replies.goodbye(self.state is State.IDLE),
-                    Act.INFORM, Expects.NONE)
+        if cmd.kind in ("thanks", "praise", "bye"):
+            text = {"thanks": replies.thanks, "praise": lambda: replies.praised(self.last_done is not None or self.last_result is not None),
+                    "bye": lambda: replies.goodbye(self.state is State.IDLE)}[cmd.kind]()
+            out.say(text, Act.INFORM, Expects.NONE)
             self._reprompt(out)
             return True
         if cmd.kind == "scene":
@@ -545,10 +546,9 @@ class Session:
         elif isinstance(parsed, Command) and parsed.kind == "another":
             self._another(out)
         elif isinstance(parsed, Command) and parsed.kind in ("enough", "done"):
-            out.say("OK.", Act.INFORM, Expects.UTTERANCE)
+            out.say(replies.nothing_to_finish(parsed.kind, self._scene_names()), Act.INFORM, Expects.UTTERANCE)
         elif isinstance(parsed, Move) and not parsed.is_done and parsed.verb is not None:
-            blocks = dict(zip(("theme", "landmark"), (b.id for b in self.scene.objects)))
-            out.say(replies.move_outside_lesson(names_for(blocks)), Act.INFORM, Expects.UTTERANCE)
+            out.say(replies.move_outside_lesson(self._scene_names()), Act.INFORM, Expects.UTTERANCE)
         elif isinstance(parsed, Answer) and parsed.kind in ("yes", "no", "unknown"):
             out.say(replies.no_question_open(), Act.INFORM, Expects.UTTERANCE)
         elif isinstance(parsed, Unknown) and parsed.unknown_words:
@@ -746,6 +746,10 @@ class Session:
         if self._not_a_move(parsed, out):
             return
         out.say("Tell me the next move, or say 'done' when you have finished.", Act.INFORM, Expects.DEMONSTRATION)
+
+    def _scene_names(self) -> dict[str, str]:
+        """The first two blocks of the scene as the roles of an example request."""
+        return names_for(dict(zip(("theme", "landmark"), (b.id for b in self.scene.objects))))
 
     def _example_names(self) -> dict[str, str]:
         pending = self.pending

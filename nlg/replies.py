@@ -259,6 +259,21 @@ def thanks() -> str:
     return "You're welcome."
 
 
+def praised(did_something: bool) -> str:
+    """'well done', 'good job': praise for what the agent did (or, before it did anything, kind words)."""
+    return "Thank you!" if did_something else "Thank you! I haven't done anything yet, though."
+
+
+def nothing_to_finish(kind: str, names: Mapping[str, str]) -> str:
+    """'done' or 'that's enough' when nothing is under way: that there is nothing to end, and
+    what the person can do."""
+    theme, landmark = names.get("theme", "the red block"), names.get("landmark", "the green block")
+    what = ("Nothing is being shown to me right now, so there is nothing to finish"
+            if kind == "done" else "I am not asking you anything right now")
+    return (f"{what}. Ask me to do something, like 'move {theme} around {landmark}': if I don't know it yet, I'll "
+            "ask you to show me, and you say 'done' when you have shown me. Say 'help' for more.")
+
+
 def goodbye(idle: bool = True) -> str:
     """'bye': the conversation can end; what was learned stays."""
     if idle:

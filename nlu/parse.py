@@ -36,7 +36,7 @@ EXPECTS = ("utterance", "yes_no", "demonstration", "none")
 """The dialogue's expectation, as in dialogue/turn's `expects` (DESIGN.md section 5)."""
 
 COMMAND_KINDS = lx.COMMAND_KINDS
-"""cancel, again, enough, forget, explain, list, done, undo, help, greet, scene, recap, clarify, thanks, bye."""
+"""cancel, again, enough, forget, explain, list, done, undo, help, greet, scene, recap, clarify, thanks, praise, bye."""
 
 
 class ParseError(ValueError):
@@ -463,7 +463,9 @@ def _join_manners(manners: Iterable[str]) -> str | None:
     return " ".join(ordered) if ordered else None
 
 
-_POLITE = re.compile(r"^(?:(?:please|ok|okay|so|um|uh|well|now|alright|hey|oh)\s+)+|(?:\s+(?:please|now|then))+$")
+_POLITE = re.compile(r"^(?:(?:please|ok|okay|so|um|uh|well(?!\s+(?:done|played)\b)|now|alright|hey|oh)\s+)+"
+                     r"|(?:\s+(?:please|now|then))+$")
+"""Fillers around a command; "well" stays before "done": "well done" is praise, not "done"."""
 
 
 def _strip_politeness(norm: str) -> str:

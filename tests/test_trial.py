@@ -295,3 +295,27 @@ def test_the_scene_in_words_says_each_pair_once(make_session):
     assert said.count("the green block") + said.count("The green block") >= 1
     assert "2 blocks south of the green block" in said and "north of the red block" not in said, said
     assert "The green block is in the middle of the table." in said
+
+
+@pytest.mark.parametrize("text", ["well done", "Well done!", "ok well done", "good job", "nice one"])
+def test_praise_is_a_thanks_and_never_ends_a_demonstration(make_session, text):
+    """'well done' is praise for the agent, not the demonstration's 'done': in the middle of typed
+    moves the demonstration goes on, and the reply says how to end it."""
+    s = make_session()
+    assert s.handle_text(text).texts == ["Thank you! I haven't done anything yet, though."]
+    s.handle_text(ASK_AROUND)
+    s.handle_text("move the red block to the east of the green block")
+    r = s.handle_text(text)
+    assert r.texts[0].startswith("Thank you!") and s.state is State.RECORDING
+    assert r.texts[-1] == "Go on with the next move (1 move so far), or say 'done' when you have finished."
+    assert len(s.typist.slides) == 1
+
+
+@pytest.mark.parametrize("text,start", [("done", "Nothing is being shown to me right now, so there is nothing to "
+                                                 "finish."),
+                                        ("that's enough", "I am not asking you anything right now.")])
+def test_done_or_enough_with_nothing_going_on_says_what_one_can_do(make_session, text, start):
+    s = make_session()
+    (said,) = s.handle_text(text).texts
+    assert said.startswith(start) and "'move the red block around the green block'" in said and "'help'" in said
+    assert s.state is State.IDLE
