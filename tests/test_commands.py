@@ -37,14 +37,18 @@ def test_commands_learn_with_a_teacher_program_writes_a_concept(tmp_path):
     assert main(["learn", f"{REAL}#SlideAround:Session1:0", "--teacher", teacher, "--out", str(out_path)]) == 0
     concept = Concept.from_json(json.loads(out_path.read_text()))
     keys = {p.key for p in concept.confirmed}
-    # one question confirms several patterns at once; the teacher names the wrong parts (what
-    # the other recordings do not share: the distance going in and out as it goes round)
+    # one question confirms several patterns at once; the teacher names the wrong parts
     assert "always mos(landmark) = s" in keys and "step qtc_c3(theme,landmark) =" in keys
-    assert "step qtc_c1(theme,landmark) =" in {p.key for p in concept.rejected}
     assert concept.demos and concept.name == "around" and concept.preferred
     transcript = concept.provenance["transcript"]
     assert transcript[0]["question"].startswith("So around means: the shell block is always stationary")
-    assert transcript[0]["wrong"] == ["step qtc_c1(theme,landmark) ="]
+    assert all(set(t["wrong"]) <= set(t["patterns"]) for t in transcript if "patterns" in t)
+    assert {p.key for p in concept.rejected} == {w for t in transcript for w in t.get("wrong", [])} | \
+        {t["pattern"] for t in transcript if t.get("answer") == "no" and "pattern" in t}
+    # what the demonstration itself broke on some key frames (the distance going in and out as it
+    # goes round, which the other recordings do not share) is not asked: a soft preference
+    asked = {k for t in transcript for k in t.get("patterns", [t.get("pattern")])}
+    assert "step qtc_c1(theme,landmark) =" in {p.key for p in concept.preferred} - asked
     assert len(transcript) <= 4
     out = io.StringIO()
     recognize_files([f"{REAL}#SlideAround:Session1:1", f"{REAL}#SlideToward:Session1:1"], [str(out_path)], out=out)
