@@ -377,16 +377,22 @@ class Session:
                 self._go(out, Event.CANCEL)
                 out.say(replies.cancelled(), Act.INFORM, Expects.UTTERANCE)
             return True
+        learning = self.pending.concept if self.pending is not None and self.state is not State.IDLE else None
         if cmd.kind == "list":
             names = self.store.names()
             parents = {n: (c.parent if (c := self.store.get(n)) else None) for n in names}
-            out.say(replies.know(names, parents), Act.EXPLAIN, Expects.NONE)
+            out.say(replies.know(names, parents, learning if learning not in names else None), Act.EXPLAIN,
+                    Expects.NONE)
             self._reprompt(out)
             return True
         if cmd.kind == "explain":
             name = cmd.concept or cmd.arg or ""
             concept = self.store.get(name) if name else None
-            if concept is None:
+            if concept is None and name and name == learning:  # the word being taught right now
+                told = [] if self.lesson is None else [m.pattern for m in self.lesson.queue.confirmed]
+                out.say(replies.learning_now(name, self.state.value, told, names_for(self.pending.binding)),
+                        Act.EXPLAIN, Expects.NONE)
+            elif concept is None:
                 out.say(replies.not_known(name or "that"), Act.EXPLAIN, Expects.NONE)
             else:
                 out.say(replies.explain(concept), Act.EXPLAIN, Expects.NONE)
@@ -838,7 +844,8 @@ class Session:
                 away = steps if steps is not None else STEP_BLOCKS
                 target = there + np.array(_CARDIR_VEC[cardir]) * away * size
             elif relation in ("next_to", "against", "to"):
-                target = beside(typist.squares[mover], here, typist.squares[landmark], there)
+                target = beside(typist.squares[mover], here, typist.squares[landmark], there,
+                                [typist.square_at(o) for o in typist.squares if o not in (mover, landmark)])
             elif relation == "near":
                 target = _along(here, there, (steps or STEP_BLOCKS) * size)
             else:
@@ -1034,6 +1041,8 @@ class Session:
             self._learn(out, Event.ENOUGH)
             return
         if isinstance(parsed, Command) and parsed.kind == "again":
+            if parsed.arg == "do":  # "do it again", "try it": not before the questions are over
+                out.say(replies.try_after_questions(self.pending.concept), Act.INFORM, Expects.NONE)
             self._ask(out)
             return
         if isinstance(parsed, Command) and parsed.kind == "another":

@@ -191,7 +191,8 @@ class Typist:
 
     # --- one move ----------------------------------------------------------------------
 
-    def _square_at(self, obj: str) -> Square:
+    def square_at(self, obj: str) -> Square:
+        """The block `obj` where the moves so far left it."""
         s = self.squares[obj]
         p = self.positions[obj]
         return Square(obj, float(p[0]), float(p[1]), s.yaw, s.size)
@@ -203,7 +204,7 @@ class Typist:
             for other in self.squares:
                 if other == mover:
                     continue
-                if overlap(me, float(point[0]), float(point[1]), self._square_at(other)) > GAP:
+                if overlap(me, float(point[0]), float(point[1]), self.square_at(other)) > GAP:
                     return other
         return None
 
@@ -235,7 +236,7 @@ class Typist:
             raise TypedMoveError(f"{_name(mover)} is there already")
         for other in self.squares:
             if other != mover and overlap(self.squares[mover], float(end[0]), float(end[1]),
-                                          self._square_at(other)) > GAP:
+                                          self.square_at(other)) > GAP:
                 raise TypedMoveError(f"there is no room for {_name(mover)} there: {_name(other)} is in the way")
         if self._off_table(mover, end[None]):
             raise TypedMoveError(f"that would put {_name(mover)} off the table")
@@ -334,18 +335,27 @@ they can be: inside qdc's 'adjacent' (1.2 blocks, agent/core/features.py) with a
 the tracker's jitter."""
 
 
-def beside(mover: Square, here: np.ndarray, landmark: Square, there: np.ndarray) -> np.ndarray:
+def beside(mover: Square, here: np.ndarray, landmark: Square, there: np.ndarray,
+           others: Sequence[Square] = ()) -> np.ndarray:
     """Where a hand puts `mover` (now at `here`) next to `landmark` (at `there`): against the
     landmark's face that looks toward the mover (in the landmark's own frame, so a turned
-    block is met face to face), centred on it, NEXT_TO_GAP_BLOCKS apart."""
+    block is met face to face), centred on it, NEXT_TO_GAP_BLOCKS apart. When another block
+    (`others`, where they stand) takes that place, the next face round that has room, as a
+    person puts it on a free side; when none has, the facing one (the move then says what
+    is in the way)."""
     d = np.asarray(here, dtype=float) - np.asarray(there, dtype=float)
     ux = np.array([math.cos(landmark.yaw), math.sin(landmark.yaw)])
     uy = np.array([-math.sin(landmark.yaw), math.cos(landmark.yaw)])
-    lx, ly = float(d @ ux), float(d @ uy)
-    if abs(lx) >= abs(ly):
-        normal = ux * (1.0 if lx >= 0 else -1.0)
-    else:
-        normal = uy * (1.0 if ly >= 0 else -1.0)
+    faces = sorted((ux, -ux, uy, -uy), key=lambda n: -float(n @ d))  # the face looking at the mover first
+    places = [_against(mover, landmark, there, normal) for normal in faces]
+    for place in places:
+        if not any(overlap(mover, float(place[0]), float(place[1]), o) > GAP for o in others):
+            return place
+    return places[0]
+
+
+def _against(mover: Square, landmark: Square, there: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """The mover's centre against the landmark's face with outward `normal`, NEXT_TO_GAP_BLOCKS apart."""
     probe = Square(landmark.id, float(there[0]), float(there[1]), landmark.yaw, landmark.size)
     lo, hi = 0.0, (mover.size + landmark.size) * 1.5
     for _ in range(40):  # the nearest centre distance along the normal where they just touch

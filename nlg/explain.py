@@ -215,14 +215,19 @@ def summary(action: str, confirmed: Sequence[Pattern], names: Mapping[str, str] 
 
     `action` is the request with X and Y for its blocks ('slide X around Y'); the confirmed
     patterns are said in order, grouped by the block they are about, at most `limit` of them
-    (the durative ones first: they say most about the motion). `sweep` is how far round the
+    (the durative ones first: they say most about the motion; and one about the start or the end
+    when one was confirmed). `sweep` is how far round the
     other block the demonstrations went (Concept.extent['sweep']): past ROUND_SWEEP, keeping
     the same direction relative to it is said as going round it."""
     names = {**SUMMARY_NAMES, **(names or {})}
     if not confirmed:
         return f"Now I know the word, but nothing about how to {action} yet."
     order = {"always": 0, "step": 1, "final": 2, "start_end": 3, "initial": 4}
-    chosen = sorted(confirmed, key=lambda p: order.get(p.template, 5))[:limit]
+    ranked = sorted(confirmed, key=lambda p: order.get(p.template, 5))
+    durative = [p for p in ranked if p.template in ("always", "step")]
+    # where it ends up is said too when it was confirmed ("ends right next to Y")
+    keep = limit - (len(durative) < len(ranked))
+    chosen = durative[:keep] + [p for p in ranked if p not in durative][:limit - len(durative[:keep])]
     groups: dict[str, list[str]] = {}
     for p in chosen:
         subject, vp = _predicate(p, names)

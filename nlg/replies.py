@@ -328,15 +328,40 @@ def not_known(concept: str) -> str:
     return f"I don't know what {words(concept)} means."
 
 
+def learning_now(concept: str, state: str, told: Sequence, names: Mapping[str, str]) -> str:
+    """'What does around mean?' while around is being taught: what the agent has learned so far
+    (`told`: the patterns confirmed until now)."""
+    if state in ("await_demo", "recording"):
+        return (f"That is what I am learning right now: show me what {words(concept)} means and I'll ask you a few "
+                "questions about it.")
+    if not told:
+        return (f"That is what I am learning right now: you showed me, and I am asking what matters in it. "
+                "Nothing is settled yet.")
+    said = _join([statement(p, names) for p in told])
+    return f"That is what I am learning right now. So far you have told me that {said}."
+
+
+def try_after_questions(concept: str) -> str:
+    """'Do it again' or 'try it' while the agent is still asking about the demonstration."""
+    return (f"I'll try {words(concept)} myself as soon as I have asked my questions. Say 'that's enough' if you "
+            "want me to try it now.")
+
+
 def forgotten(concept: str) -> str:
     return f"OK. I have forgotten what {words(concept)} means."
 
 
-def know(names: Sequence[str], parents: Mapping[str, str | None] | None = None) -> str:
-    """'What do you know?': the learned concepts, their hierarchy in brackets."""
+def know(names: Sequence[str], parents: Mapping[str, str | None] | None = None, learning: str | None = None) -> str:
+    """'What do you know?': the learned concepts, their hierarchy in brackets (`learning`: the
+    concept being taught right now, not stored yet)."""
+    now = f" I am learning what {words(learning)} means right now." if learning else ""
     if not names:
+        if learning:
+            return f"I don't know any actions yet.{now}"
         return ("I don't know any actions yet, but I learn them by watching you: ask me to do something with the "
                 "blocks, and show me how.")
+    if learning:
+        return f"I know {_join([words(n) for n in names])}.{now}"
     parents = parents or {}
     items = []
     for name in names:

@@ -151,7 +151,8 @@ class Command:
     kind: str
     """One of COMMAND_KINDS."""
     arg: str | None = None
-    """The words after the command, normalised ('around clockwise'), for forget/explain."""
+    """The words after the command, normalised ('around clockwise'), for forget/explain; for
+    'again', "do" when it asks for the action again ('do it again'), None for a repeat."""
     concept: str | None = None
     """The concept name the argument reads as ('slide around clockwise' -> 'around clockwise'), or None."""
     text: str = ""
@@ -415,8 +416,15 @@ class Parser:
         return pred.concept_name
 
     def _command(self, text: str) -> Command | None:
-        norm = normalise(text)
-        norm = _strip_politeness(norm)
+        said = normalise(text)
+        # as said first ("hey there" greets), then without the fillers ("ok there you go")
+        for norm in dict.fromkeys((said, _strip_politeness(said))):
+            command = self._command_in(norm, text)
+            if command is not None:
+                return command
+        return None
+
+    def _command_in(self, norm: str, text: str) -> Command | None:
         for kind, templates in _COMMAND_PATTERNS:
             for template, regex in templates:
                 match = regex.fullmatch(norm)
@@ -439,8 +447,14 @@ class Parser:
                     else:
                         arg_concept = self.concept_of(arg)
                     return Command(kind, arg, arg_concept, text=text)
+                if kind == "again" and _DO.search(template):  # "do it again": the action, not what was said
+                    return Command(kind, "do", text=text)
                 return Command(kind, text=text)
         return None
+
+
+_DO = re.compile(r"\b(?:do|try)\b")
+"""An 'again' that asks for the action ('do it again', 'try it in a new scene'), not a repeat."""
 
 
 _THEN = re.compile(r"\s*(?:[,;]\s*)?\b(?:and then|and now|and after that|after that|then)\b\s*|\s*;\s*",

@@ -181,6 +181,10 @@ def test_the_lesson_ends_with_what_was_learned_in_one_sentence():
     assert summary("slide X around Y", paper, sweep=2 * np.pi) == (
         "Now I know: to slide X around Y, Y stays put and X keeps moving, stays about the same distance from Y "
         "and goes round Y the same way all along.")
+    # where it ends is said too, though more than `limit` durative patterns were confirmed
+    next_to = paper[:3] + [Pattern("step", "qtc_c1", TL, "="), Pattern("step", "qdc", TL, ">="),
+                           Pattern("final", "qdc", TL, "=", "adjacent")]
+    assert summary("slide X next to Y", next_to).endswith(" and ends right next to Y.")
     # without going round (a straight approach), the same pattern is said as it is asked
     assert summary("slide X toward Y", paper[:1] + paper[3:], sweep=0.1) == (
         "Now I know: to slide X toward Y, Y stays put and X always moves in the same direction relative to Y.")

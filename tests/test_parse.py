@@ -211,8 +211,8 @@ def test_parse_expectation_decides(parser, text, expects, kind):
 COMMANDS = [
     ("show it again", "again", None, None),
     ("can you show it again?", "again", None, None),
-    ("Now do it in a new scene.", "again", None, None),  # what a newcomer said after the first performance
-    ("try it in a new scene", "again", None, None),
+    ("Now do it in a new scene.", "again", "do", None),  # what a newcomer said after the first performance
+    ("try it in a new scene", "again", "do", None),
     ("that's enough questions", "enough", None, None),
     ("That's enough.", "enough", None, None),
     ("forget around", "forget", "around", "around"),

@@ -319,3 +319,58 @@ def test_done_or_enough_with_nothing_going_on_says_what_one_can_do(make_session,
     (said,) = s.handle_text(text).texts
     assert said.startswith(start) and "'move the red block around the green block'" in said and "'help'" in said
     assert s.state is State.IDLE
+
+
+def test_hey_there_is_a_greeting_not_a_done(make_session):
+    """Fillers are taken off only when the words as said are no command: 'hey there' greets
+    ('there' alone is the demonstration's 'done')."""
+    s = make_session()
+    s.handle_text(ASK_AROUND)
+    s.handle_text("move the red block to the east of the green block")
+    r = s.handle_text("hey there")
+    assert r.texts[0].startswith("Hello!") and s.state is State.RECORDING and len(s.typist.slides) == 1
+
+
+@pytest.mark.parametrize("text", ["how?", "how", "what should I do?"])
+def test_how_while_a_demonstration_is_awaited_is_help(make_session, text):
+    s = make_session()
+    s.handle_text(ASK_AROUND)
+    r = s.handle_text(text)
+    assert "three ways" in r.texts[0] and r.texts[-1] == "Can you show me what around means?"
+
+
+def test_do_it_again_while_asking_says_it_comes_after_the_questions(make_session):
+    s = make_session()
+    s.handle_text(ASK_AROUND)
+    question = s.handle_demo(synthetic.around()).texts[-1]
+    r = s.handle_text("can you do it again?")
+    assert r.texts == [replies.try_after_questions("around"), question] and s.state is State.VERIFYING
+    assert "'that's enough'" in r.texts[0]
+    assert s.handle_text("repeat that").texts == [question]  # a repeat of the question is just that
+
+
+def test_what_does_it_mean_while_it_is_being_taught_says_what_is_known_so_far(make_session):
+    s = make_session()
+    s.handle_text(ASK_AROUND)
+    r = s.handle_text("what does around mean?")
+    assert r.texts[0].startswith("That is what I am learning right now: show me what around means")
+    s.handle_demo(synthetic.around())
+    assert s.handle_text("what does around mean?").texts[0].endswith("Nothing is settled yet.")
+    assert s.handle_text("what do you know?").texts[0] == ("I don't know any actions yet. I am learning what "
+                                                           "around means right now.")
+    s.handle_text("yes")  # the paper's four
+    if s.state is State.VERIFYING:
+        text = s.handle_text("what does around mean?").texts[0]
+        assert text.startswith("That is what I am learning right now. So far you have told me that the green "
+                               "block is always stationary") and not INTERNAL.search(text)
+
+
+def test_next_to_a_block_goes_to_a_free_side(make_session):
+    """'move the blue block next to the red block' in the chat scene: the red block's side that
+    faces the blue block is taken by the green block, so the blue block goes to a free side."""
+    s = make_session()
+    s.handle_text("put the blue block next to the red block")
+    r = s.handle_text("move the blue block next to the red block")
+    assert r.texts[0].startswith("OK, the blue block slides next to the red block"), r.texts
+    where = s.handle_text("where is the blue block?").texts[0]
+    assert "right next to the red block" in where, where
