@@ -639,6 +639,12 @@ class Session:
             binding["landmark"] = landmark
         self.last_mentioned = binding.get("landmark", theme)
         verb = lx.VERB_BY_LEMMA.get(pred.verb)
+        if verb is not None and verb.concept is None and verb.goal is None and pred.path is None \
+                and pred.manner is None:  # "move the red block": a plain motion, nowhere in particular
+            other = next((b.id for b in self.scene.objects if b.id != theme), theme)
+            out.say(replies.where_to(pred.verb, names_for({"theme": theme, "landmark": other})), Act.INFORM,
+                    Expects.UTTERANCE)
+            return
         verb_word = pred.verb if verb is None or verb.concept is not None else None
         name = pred.concept_name
         self._perform_or_ask(_Pending(concept=name, roles=pred.roles, binding=binding, verb=verb_word,

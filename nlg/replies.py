@@ -341,6 +341,14 @@ def learning_now(concept: str, state: str, told: Sequence, names: Mapping[str, s
     return f"That is what I am learning right now. So far you have told me that {said}."
 
 
+def where_to(verb: str, names: Mapping[str, str]) -> str:
+    """'move the red block' with no word for how or where: what to add (`names`: the block
+    asked about as theme, another block of the scene as landmark)."""
+    theme, other = names.get("theme", "the red block"), names.get("landmark", "the green block")
+    return (f"How should I {verb} {theme}? Say how it goes with another block, like '{verb} {theme} around {other}', "
+            f"'{verb} {theme} toward {other}' or '{verb} {theme} next to {other}'.")
+
+
 def try_after_questions(concept: str) -> str:
     """'Do it again' or 'try it' while the agent is still asking about the demonstration."""
     return (f"I'll try {words(concept)} myself as soon as I have asked my questions. Say 'that's enough' if you "

@@ -374,3 +374,13 @@ def test_next_to_a_block_goes_to_a_free_side(make_session):
     assert r.texts[0].startswith("OK, the blue block slides next to the red block"), r.texts
     where = s.handle_text("where is the blue block?").texts[0]
     assert "right next to the red block" in where, where
+
+
+@pytest.mark.parametrize("text,verb,theme", [("move the red block by the green block", "move", "red"),
+                                             ("push the blue block", "push", "blue")])
+def test_a_plain_move_with_no_way_to_go_asks_how_instead_of_learning_the_verb(make_session, text, verb, theme):
+    s = make_session()
+    (said,) = s.handle_text(text).texts
+    assert said.startswith(f"How should I {verb} the {theme} block? Say how it goes with another block, like "
+                           f"'{verb} the {theme} block around the ") and s.state is State.IDLE
+    assert "means" not in said and s.pending is None
