@@ -486,7 +486,7 @@ class Session:
         """'what did you do?': the last performance in words, and whether it matched."""
         done, result = self.last_done, self.last_result
         if done is None or result is None:
-            return replies.nothing_done_yet()
+            return replies.nothing_done_yet(self.state.value, self.pending.concept if self.pending else None)
         action = self._action(done)
         execution = getattr(result, "execution", None)
         motion = None

@@ -556,7 +556,13 @@ def intro() -> str:
             "Say 'help' at any time, or /quit to leave.")
 
 
-def nothing_done_yet() -> str:
+def nothing_done_yet(state: str = "idle", concept: str | None = None) -> str:
+    """'what did you do?' before any performance (`concept`: the one being taught, in `state`)."""
+    if concept and state in ("await_demo", "recording"):
+        return f"I haven't done anything yet: you are showing me what {words(concept)} means, and I am watching."
+    if concept and state == "verifying":
+        return (f"I haven't done anything yet: I am asking about what you showed me, and then I'll try "
+                f"{words(concept)} myself.")
     return "I haven't done anything yet. Ask me to move a block, like 'move the red block around the green block'."
 
 

@@ -384,3 +384,16 @@ def test_a_plain_move_with_no_way_to_go_asks_how_instead_of_learning_the_verb(ma
     assert said.startswith(f"How should I {verb} the {theme} block? Say how it goes with another block, like "
                            f"'{verb} the {theme} block around the ") and s.state is State.IDLE
     assert "means" not in said and s.pending is None
+
+
+def test_what_did_you_do_in_the_middle_of_a_lesson_says_what_is_going_on(make_session):
+    s = make_session()
+    s.handle_text(ASK_AROUND)
+    s.handle_text("move the red block to the east of the green block")
+    r = s.handle_text("what did you do?")
+    assert r.texts[0] == "I haven't done anything yet: you are showing me what around means, and I am watching."
+    assert r.texts[-1].startswith("Go on with the next move") and s.state is State.RECORDING
+    s.handle_text("cancel")
+    s.handle_text(ASK_AROUND)
+    s.handle_demo(synthetic.around())
+    assert s.handle_text("what did you do?").texts[0].startswith("I haven't done anything yet: I am asking about")
