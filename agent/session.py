@@ -36,7 +36,7 @@ from nlg.explain import Seen, motion_words, scene_words, summary, where
 from nlg.questions import (gloss, group_question, names_for, not_needed, noun_phrase, question, spoken_parts,
                            statement, which_part)
 from nlu import lexicon as lx
-from nlu.answers import Answer
+from nlu.answers import Answer, skips
 from nlu.parse import Command, Move, Request, Unknown
 from nlu.parts import parse_parts
 from nlu.refer import Ambiguous, Missing, RefExpr, Resolved, ResolvedSet, SceneObject, resolve
@@ -1039,6 +1039,13 @@ class Session:
                              **({"ask_each": [patterns[k].key for k in unsure]} if unsure else {})})
         self._next_question(out, Event.ANSWERED)
 
+    def _skip_group(self, out: _Out) -> None:
+        patterns = [m.pattern for m in self.group]
+        self.lesson.queue.answer_group(patterns, None, skip=True)
+        out.say(replies.skipped(), Act.INFORM, Expects.NONE)
+        self.answers.append({"patterns": [p.key for p in patterns], "answer": "skip", "wrong": []})
+        self._next_question(out, Event.ANSWERED)
+
     def _verifying(self, parsed: Any, out: _Out) -> None:
         if isinstance(parsed, Command) and parsed.kind == "enough":
             n = len(self.lesson.queue.confirmed)
@@ -1077,6 +1084,8 @@ class Session:
                 else:
                     self.which = True
                     self._ask(out)
+            elif kind == "unknown" and skips(parsed):  # "skip": the whole question, not part by part
+                self._skip_group(out)
             elif kind == "unknown":
                 self._answer_group(out, None, None)
             else:
@@ -1255,7 +1264,8 @@ class Session:
                 if "patterns" in a:  # a grouped question (and, with `wrong`, which part was wrong)
                     parts = [by_key[k] for k in a["patterns"]]
                     wrong = [by_key[k] for k in a.get("wrong", ())]
-                    queue.answer_group(parts, verdicts.get(a["answer"]), wrong=wrong or None)
+                    queue.answer_group(parts, verdicts.get(a["answer"]), wrong=wrong or None,
+                                       skip=a["answer"] == "skip")
                 elif a["pattern"] in by_key:
                     queue.answer(by_key[a["pattern"]], verdicts.get(a["answer"]))
             self.group = self._spoken(queue.group())

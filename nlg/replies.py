@@ -349,6 +349,11 @@ def where_to(verb: str, names: Mapping[str, str]) -> str:
             f"'{verb} {theme} toward {other}' or '{verb} {theme} next to {other}'.")
 
 
+def skipped() -> str:
+    """'skip' to a grouped question: all of it is left open."""
+    return "OK, let's leave those."
+
+
 def try_after_questions(concept: str) -> str:
     """'Do it again' or 'try it' while the agent is still asking about the demonstration."""
     return (f"I'll try {words(concept)} myself as soon as I have asked my questions. Say 'that's enough' if you "

@@ -45,11 +45,15 @@ ANSWER_PHRASES: Mapping[str, tuple[str, ...]] = {
         "hard to say", "i can not tell", "i can not say", "i could not say", "i do not remember",
         "it depends", "possibly", "i am unsure", "unsure", "not certain", "i am not certain", "beats me",
         "good question", "i do not really know", "i really do not know", "no idea at all", "i forget",
-        "skip", "skip it", "skip this one", "skip that", "skip that one", "skip this question", "skip this", "pass",
-        "next question", "kind of", "sort of", "mostly", "i can not say for sure", "not sure really",
+        *(SKIP := ("skip", "skip it", "skip this one", "skip that", "skip that one", "skip this question",
+                   "skip this", "pass", "next question", "next one", "move on", "let us move on")), "kind of", "sort of", "mostly", "i can not say for sure", "not sure really",
     ),
 }
 """Answer phrases on normalised text (contractions expanded: "don't" -> "do not")."""
+
+SKIP_PHRASES = frozenset(SKIP)
+"""The "don't know" phrases that ask to leave the question (`skips`): to a grouped question they
+leave every part, where "I don't know" asks about each part on its own."""
 
 FILLERS = ("um", "uh", "er", "erm", "hmm", "hm", "well", "oh", "ah", "so", "i mean", "like", "okay so", "ok so", "actually")
 """Words before the answer that carry nothing."""
@@ -78,6 +82,14 @@ class Answer:
     """What the teacher added after the answer, in their words ('it moves closer'), or None."""
     text: str = ""
     """The reply as given."""
+
+
+def skips(answer: "Answer") -> bool:
+    """Whether a "don't know" answer asks to skip the question ("skip", "next question")."""
+    if answer.kind != "unknown":
+        return False
+    words = " ".join(_words(answer.text)[0])
+    return any(words == p or words.startswith(p + " ") for p in SKIP_PHRASES)
 
 
 def _phrase_table() -> dict[tuple[str, ...], str]:

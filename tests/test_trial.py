@@ -397,3 +397,23 @@ def test_what_did_you_do_in_the_middle_of_a_lesson_says_what_is_going_on(make_se
     s.handle_text(ASK_AROUND)
     s.handle_demo(synthetic.around())
     assert s.handle_text("what did you do?").texts[0].startswith("I haven't done anything yet: I am asking about")
+
+
+def test_skip_leaves_a_grouped_question_whole_and_survives_a_restore(make_session):
+    """'skip' to "So around means: A, B, C and D?" leaves all four (not one by one, as "I
+    don't know" does), counts as one question, and a restored session rebuilds the same queue."""
+    import json
+
+    s = make_session()
+    s.handle_text(ASK_AROUND)
+    first = s.handle_demo(synthetic.around(wobble=0.25)).acts[-1].question
+    assert first["kind"] == "group"
+    r = s.handle_text("skip")
+    assert r.texts[0] == "OK, let's leave those." and "each part" not in " ".join(r.texts)
+    parts = {Pattern.from_json(p) for p in first["patterns"]}
+    queue = s.lesson.queue if s.lesson is not None else None
+    if queue is not None:
+        assert parts <= {m.pattern for m in queue.skipped} and queue.n_asked == 1
+        b = make_session("b")
+        b.restore(json.loads(json.dumps(s.snapshot())))
+        assert b.prompt().question == s.prompt().question

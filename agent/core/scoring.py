@@ -307,12 +307,17 @@ class QuestionQueue:
         return exclusive(p1, p2) or any(jointly_imply(p1, p2, r.pattern) for r in self.rejected)
 
     def answer_group(self, patterns: Sequence[Pattern], verdict: bool | None,
-                     wrong: Iterable[Pattern] | None = None) -> None:
+                     wrong: Iterable[Pattern] | None = None, skip: bool = False) -> None:
         """Record the answer to a grouped question: yes confirms every part; no with the
         wrong parts named (the follow-up "which part is wrong?") rejects those and confirms
-        the rest; no (or don't know) without them leaves the parts to be asked one by one."""
+        the rest; no (or don't know) without them leaves the parts to be asked one by one;
+        `skip` ("skip", "next question") leaves every part unanswered, as "don't know" to each."""
         self.n_asked += 1
         here = [p for p in patterns if any(m.pattern == p for m in self.open)]
+        if skip:
+            for p in here:
+                self.answer(p, None, asked=False)
+            return
         if verdict:
             for p in here:
                 if any(m.pattern == p for m in self.open):
