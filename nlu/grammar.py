@@ -152,8 +152,8 @@ def request_sentences(paths: Iterable[str] = (), unknown: int = UNKNOWN_SENTENCE
         out.append(f"make a {shape}")
         if shape.endswith("s"):
             continue
-        for n in numbers:  # a count is a goal's key word: every count with every shape
-            out.append(f"{'make' if len(out) % 2 else 'build'} a {shape} of {n} blocks")
+        for n in numbers:  # a count is a goal's key word: every count with every shape, both verbs
+            out += [f"make a {shape} of {n} blocks", f"build a {shape} of {n} blocks"]
         out.append(f"make a {shape} with the {next(pairs)[0]} and {next(pairs)[1]} blocks")
     for verb in goal_verbs:
         for form in verb.forms[:1]:

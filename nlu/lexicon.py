@@ -90,7 +90,8 @@ VERBS: tuple[Verb, ...] = (
 PATHS: tuple[Entry, ...] = (
     Entry("around", ("around", "round", "all around", "all the way around")),
     Entry("toward", ("toward", "towards", "closer to", "nearer to", "nearer", "closer")),
-    Entry("away_from", ("away from", "farther from", "further from", "far away from", "further away from", "farther away from")),
+    Entry("away_from", ("away from", "farther from", "further from", "far away from", "further away from",
+                        "farther away from", "far from")),
     Entry("past", ("past", "beyond", "by past")),
     Entry("next_to", ("next to", "right next to", "beside", "besides", "alongside", "adjacent to", "by the side of")),
     Entry("against", ("against", "up against", "right against")),

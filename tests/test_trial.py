@@ -417,3 +417,15 @@ def test_skip_leaves_a_grouped_question_whole_and_survives_a_restore(make_sessio
         b = make_session("b")
         b.restore(json.loads(json.dumps(s.snapshot())))
         assert b.prompt().question == s.prompt().question
+
+
+def test_a_typing_slip_gets_the_word_it_looks_like(make_session):
+    s = make_session()
+    (said,) = s.handle_text("move teh red block aroudn the green block").texts
+    assert said.startswith('I don\'t know the words "teh" and "aroudn". Did you mean "the" and "around"?')
+    (said,) = s.handle_text("wiggle the red block").texts  # no known word is that close: no guess
+    assert "Did you mean" not in said
+
+
+def test_far_from_is_away_from(parser):
+    assert parser.parse("get the red block far from the green block").predicate.concept_name == "away_from"
