@@ -792,6 +792,10 @@ class _Reader:
                 parts.manners.append(manner.value)
                 i = manner.end
                 continue
+            if path is not None and path.value == "to" and path.end < n and self.doc[path.end].pos_ in ("VERB", "AUX") \
+                    and self.doc[path.end].tag_ == "VB":  # "I want the red block to go around ...": no place
+                i = path.end
+                continue
             if path is not None and (direction is None or path.end > direction.end):
                 i = self._read_path(path, parts)
                 continue

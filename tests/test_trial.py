@@ -429,3 +429,11 @@ def test_a_typing_slip_gets_the_word_it_looks_like(make_session):
 
 def test_far_from_is_away_from(parser):
     assert parser.parse("get the red block far from the green block").predicate.concept_name == "away_from"
+
+
+@pytest.mark.parametrize("text,concept", [("I want the red block to go around the green block", "around"),
+                                          ("i would like the red block to move toward the blue block", "toward")])
+def test_i_want_it_to_go_is_a_request(parser, text, concept):
+    """'to' before a verb is no place ('to go'): the request is read, not a lone move to nowhere."""
+    utt = parser.parse(text)
+    assert utt.predicate.concept_name == concept and utt.predicate.theme.colours == ("red",)
