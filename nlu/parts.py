@@ -17,6 +17,13 @@ wrong?", "the for" is the fourth part."""
 _ALL = ("all of them", "all", "every one", "everything", "each of them", "both")
 _NONE = ("none", "none of them", "nothing", "no part", "it is all right", "all right", "all correct")
 
+_NONE_RIGHT = re.compile(r"\b(?:none|nothing|no part|neither)\b.*\b(?:right|correct|true|fine|ok|okay|good)\b")
+"""What a person says when every part is wrong ("none of them are right"), not none."""
+
+_ALL_BUT = re.compile(r"^(?:it is |it's |they are )?(?:all|every one|everything|all of them)\s+(?:but|except|apart from|"
+                      r"other than|besides)\s+(.+)$")
+"""'all but the first': the parts after it are the right ones."""
+
 _SKIP = frozenset("""a an the is are was it its it's of to from and or but not no yes that this part parts one
 ones wrong right block blocks always at end start does do i think so about same as than with be
 """.split())
@@ -36,6 +43,15 @@ def parse_parts(text: str, parts: Sequence[str]) -> set[int] | None:
     text names no part (the caller then asks again or goes through the parts one by one)."""
     n = len(parts)
     norm = " ".join(_words(text))
+    if _NONE_RIGHT.search(norm):  # "none of them is right": every part is wrong
+        return set(range(n))
+    if norm.startswith(("not ", "but not ")):  # "not the first": which ones, then? ask part by part
+        return None
+    but = _ALL_BUT.match(norm)
+    if but:  # "all but the first", "everything except 2 and 3": the others are wrong
+        kept = parse_parts(but.group(1), parts)
+        if kept is not None and len(kept) < n:
+            return set(range(n)) - kept
     if any(re.search(rf"\b{re.escape(w)}\b", norm) for w in _NONE):
         return set()
     words = norm.split()

@@ -25,3 +25,13 @@ def test_parts_named_by_number_order_or_words(text, wrong):
 @pytest.mark.parametrize("text", ["I do not know", "the red block", "hmm", ""])
 def test_parts_not_named_is_none(text):
     assert parse_parts(text, PARTS) is None
+
+
+@pytest.mark.parametrize("text,wrong", [("none of them are right", {0, 1, 2, 3}), ("nothing is right", {0, 1, 2, 3}),
+                                        ("none of them", set()), ("none of them is wrong", set()),
+                                        ("all but the first", {1, 2, 3}), ("everything except 2 and 3", {0, 3}),
+                                        ("all except the distance", {0, 1, 3}), ("not the first", None)])
+def test_none_right_all_but_and_not_say_what_a_person_means(text, wrong):
+    parts = ["the green block is stationary", "the red block is moving", "the distance stays the same",
+             "it goes the same way"]
+    assert parse_parts(text, parts) == wrong
