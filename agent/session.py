@@ -1042,8 +1042,10 @@ class Session:
     def _skip_group(self, out: _Out) -> None:
         patterns = [m.pattern for m in self.group]
         self.lesson.queue.answer_group(patterns, None, skip=True)
+        self.lesson.queue.n_asked += self.which  # after a no: "which part is wrong?" was a question too
         out.say(replies.skipped(), Act.INFORM, Expects.NONE)
-        self.answers.append({"patterns": [p.key for p in patterns], "answer": "skip", "wrong": []})
+        self.answers.append({"patterns": [p.key for p in patterns], "answer": "skip", "wrong": [],
+                             **({"after_no": True} if self.which else {})})
         self._next_question(out, Event.ANSWERED)
 
     def _verifying(self, parsed: Any, out: _Out) -> None:
@@ -1067,7 +1069,9 @@ class Session:
             kind = parsed.kind if isinstance(parsed, Answer) else None
             if self.which:
                 wrong, unsure = self._named_wrong(parse_parts(self.text, texts))
-                if wrong is not None:
+                if wrong is None and kind == "unknown" and skips(parsed):  # "skip": leave the whole question
+                    self._skip_group(out)
+                elif wrong is not None:
                     self._answer_group(out, False, wrong, unsure)
                 elif kind == "yes":  # a yes names no part: ask for the number again
                     out.say(replies.which_number(len(texts)), Act.ASK_CONFIRM, self.expects, self._question()[1])
@@ -1266,6 +1270,7 @@ class Session:
                     wrong = [by_key[k] for k in a.get("wrong", ())]
                     queue.answer_group(parts, verdicts.get(a["answer"]), wrong=wrong or None,
                                        skip=a["answer"] == "skip")
+                    queue.n_asked += bool(a.get("after_no"))
                 elif a["pattern"] in by_key:
                     queue.answer(by_key[a["pattern"]], verdicts.get(a["answer"]))
             self.group = self._spoken(queue.group())

@@ -437,3 +437,15 @@ def test_i_want_it_to_go_is_a_request(parser, text, concept):
     """'to' before a verb is no place ('to go'): the request is read, not a lone move to nowhere."""
     utt = parser.parse(text)
     assert utt.predicate.concept_name == concept and utt.predicate.theme.colours == ("red",)
+
+
+def test_skip_after_a_no_leaves_the_question_too(make_session):
+    s = make_session()
+    s.handle_text(ASK_AROUND)
+    first = s.handle_demo(synthetic.around(wobble=0.25)).acts[-1].question
+    s.handle_text("no")
+    r = s.handle_text("skip")
+    assert r.texts[0] == "OK, let's leave those."
+    if s.lesson is not None:
+        assert {Pattern.from_json(p) for p in first["patterns"]} <= {m.pattern for m in s.lesson.queue.skipped}
+        assert s.lesson.queue.n_asked == 2
