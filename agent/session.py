@@ -392,6 +392,8 @@ class Session:
                 told = [] if self.lesson is None else [m.pattern for m in self.lesson.queue.confirmed]
                 out.say(replies.learning_now(name, self.state.value, told, names_for(self.pending.binding)),
                         Act.EXPLAIN, Expects.NONE)
+            elif concept is None and self.state is State.VERIFYING:  # "what do you mean by stationary?"
+                out.say(self._clarify(), Act.EXPLAIN, Expects.NONE)
             elif concept is None:
                 out.say(replies.not_known(name or "that"), Act.EXPLAIN, Expects.NONE)
             else:

@@ -449,3 +449,13 @@ def test_skip_after_a_no_leaves_the_question_too(make_session):
     if s.lesson is not None:
         assert {Pattern.from_json(p) for p in first["patterns"]} <= {m.pattern for m in s.lesson.queue.skipped}
         assert s.lesson.queue.n_asked == 2
+
+
+@pytest.mark.parametrize("text", ["what do you mean by stationary?", "what does stationary mean?", "why?"])
+def test_a_word_of_the_question_or_why_is_answered_by_saying_the_question_another_way(make_session, text):
+    s = make_session()
+    s.handle_text(ASK_AROUND)
+    question = s.handle_demo(synthetic.around()).texts[-1]
+    r = s.handle_text(text)
+    assert r.texts[0].startswith("I think around means") and "I don't know what" not in r.texts[0]
+    assert r.texts[-1] == question and s.state is State.VERIFYING
