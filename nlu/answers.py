@@ -46,7 +46,7 @@ ANSWER_PHRASES: Mapping[str, tuple[str, ...]] = {
         "it depends", "possibly", "i am unsure", "unsure", "not certain", "i am not certain", "beats me",
         "good question", "i do not really know", "i really do not know", "no idea at all", "i forget",
         *(SKIP := ("skip", "skip it", "skip this one", "skip that", "skip that one", "skip this question",
-                   "skip this", "pass", "next question", "next one", "move on", "let us move on")), "kind of", "sort of", "mostly", "i can not say for sure", "not sure really",
+                   "skip this", "pass", "next question")), "kind of", "sort of", "mostly", "i can not say for sure", "not sure really",
     ),
 }
 """Answer phrases on normalised text (contractions expanded: "don't" -> "do not")."""
