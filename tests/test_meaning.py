@@ -130,3 +130,17 @@ def test_meaning_a_lost_or_misheard_verb_is_read_as_a_request(chooser):
     assert said.text == "slide the red block around the green block"
     step = chooser.choose(nbest(("the yellow block next to the red block", 100.0)), Context("demonstration", SCENE))
     assert step.text == "the yellow block next to the red block"
+
+
+def test_meaning_a_compass_word_the_move_does_not_use_counts_against_it(chooser, parser):
+    # "two" and "to" sound alike; "move it to blocks east" leaves "east" out of its meaning
+    ctx = Context("demonstration", SCENE)
+    idle = features(parser.parse("move it to blocks east", "demonstration"), "move it to blocks east", ctx)
+    used = features(parser.parse("move it two blocks east", "demonstration"), "move it two blocks east", ctx)
+    assert idle["unexplained"] >= 1 and used["unexplained"] == 0
+    for said in ("now to its east", "move the red block to the east of the blue block",
+                 "now two blocks north", "go north"):
+        assert features(parser.parse(said, "demonstration"), said, ctx)["unexplained"] == 0, said
+    t = nbest(("move it to blocks east", 100.0), ("move it two blocks east", 99.5))
+    assert chooser.choose(t, ctx).text == "move it two blocks east"
+
