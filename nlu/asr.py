@@ -16,6 +16,14 @@ only logs and drops an unknown grammar word. The check asks the loaded model its
 symbols inside Gr.fst for the small lookahead model that ships without words.txt).
 A grammar is fixed at ``start`` and never changed within an utterance.
 
+Determinism: Kaldi dithers the waveform before computing features (Gaussian noise of one
+sample step, drawn from one random generator for the whole process), so the same audio
+decoded twice could give another transcript, depending on what the child decoded before
+("none" heard as "none", "the none" or "one" in turn). The child loads the model with
+Kaldi's dither off (a private copy of the model's conf/ pointing at the same files) and adds
+the same noise itself from a generator seeded anew for every utterance (``Dither``): the
+same audio always gives the same transcript, with the statistics the model was trained on.
+
     with Recognizer() as rec:
         t = rec.transcribe(load_pcm16k("yes.wav"), grammar=YES_NO_GRAMMAR)
         rec.start(None); rec.feed(chunk); ...; t = rec.finish()
@@ -283,6 +291,49 @@ def transcript_from_vosk(results: Sequence[dict], grammar: tuple[str, ...] | Non
 # The child process.
 
 
+DITHER = 1.0
+"""Standard deviation, in 16-bit sample steps, of the noise added before decoding (Kaldi's
+default dither, which the model was trained with)."""
+
+
+class Dither:
+    """Kaldi's dither, made repeatable: Gaussian noise of DITHER steps added to 16-bit PCM, from
+    a generator seeded the same way for every utterance (a new Dither per utterance)."""
+
+    def __init__(self, scale: float = DITHER, seed: int = 0) -> None:
+        import numpy as np
+
+        self._np = np
+        self.scale = scale
+        self.rng = np.random.default_rng(seed)
+
+    def __call__(self, pcm: bytes) -> bytes:
+        np = self._np
+        x = np.frombuffer(pcm[:len(pcm) // 2 * 2], dtype="<i2").astype(np.float64)
+        x += self.rng.standard_normal(x.size) * self.scale
+        return np.clip(np.rint(x), -32768, 32767).astype("<i2").tobytes()
+
+
+def undithered_model_dir(model_dir: str | os.PathLike[str], dest: str | os.PathLike[str]) -> Path:
+    """A view of the Vosk model at ``model_dir`` in ``dest`` with Kaldi's dither off: links to
+    every entry but conf/, whose files are copied, with ``--dither=0`` after the model's own
+    feature options (Kaldi reads a config file in order, the last setting wins)."""
+    src, out = Path(model_dir), Path(dest)
+    (out / "conf").mkdir(parents=True, exist_ok=True)
+    for entry in src.iterdir():
+        if entry.name != "conf":
+            (out / entry.name).symlink_to(entry.resolve(), target_is_directory=entry.is_dir())
+    for f in (src / "conf").iterdir():
+        text = f.read_text(encoding="utf-8") if f.is_file() else None
+        if text is None:
+            (out / "conf" / f.name).symlink_to(f.resolve(), target_is_directory=True)
+        elif f.name == "mfcc.conf":
+            (out / "conf" / f.name).write_text(text.rstrip("\n") + "\n--dither=0.0\n", encoding="utf-8")
+        else:
+            (out / "conf" / f.name).write_text(text, encoding="utf-8")
+    return out
+
+
 def _child_main(model_dir: str) -> int:
     """Serve JSON-line requests on stdin; answers on the original stdout."""
     # Keep the protocol channel private: anything a C library prints to fd 1 goes to stderr.
@@ -295,18 +346,26 @@ def _child_main(model_dir: str) -> int:
         proto.flush()
 
     t0 = time.perf_counter()
+    import shutil
+    import tempfile
+
+    view = tempfile.mkdtemp(prefix="showme-vosk-")
     try:
         import vosk
 
         vosk.SetLogLevel(int(os.environ.get("SHOWME_VOSK_LOG_LEVEL", "-1")))
-        model = vosk.Model(model_dir)
+        undithered = (Path(model_dir) / "conf" / "mfcc.conf").is_file()
+        model = vosk.Model(str(undithered_model_dir(model_dir, view)) if undithered else model_dir)
     except Exception as err:  # Vosk raises a bare Exception for a bad model
         send({"ok": False, "code": "model", "message": f"cannot load Vosk model {model_dir}: {err}"})
         return 3
+    finally:
+        shutil.rmtree(view, ignore_errors=True)  # the model is in memory once loaded
     send({"ok": True, "ready": True, "pid": os.getpid(), "load_s": time.perf_counter() - t0})
 
     rec = None
     segments: list[dict] = []
+    dither = Dither(scale=DITHER if undithered else 0.0)
 
     def new_recognizer(grammar, alternatives=0):
         r = vosk.KaldiRecognizer(model, SAMPLE_RATE, json.dumps(grammar)) if grammar else \
@@ -317,6 +376,7 @@ def _child_main(model_dir: str) -> int:
         return r
 
     def accept(r, pcm: bytes) -> None:
+        pcm = dither(pcm)
         for i in range(0, len(pcm), CHUNK_BYTES):
             if r.AcceptWaveform(pcm[i:i + CHUNK_BYTES]):
                 segments.append(json.loads(r.Result()))
@@ -331,6 +391,7 @@ def _child_main(model_dir: str) -> int:
             elif op == "start":
                 segments = []
                 rec = new_recognizer(req.get("grammar"), req.get("alternatives", 0))
+                dither = Dither(scale=dither.scale)
                 send({"ok": True})
             elif op == "feed":
                 if rec is None:
@@ -352,6 +413,7 @@ def _child_main(model_dir: str) -> int:
             elif op == "transcribe":
                 segments = []
                 r = new_recognizer(req.get("grammar"), req.get("alternatives", 0))
+                dither = Dither(scale=dither.scale)
                 accept(r, base64.b64decode(req["audio"]))
                 results = segments + [json.loads(r.FinalResult())]
                 segments = []

@@ -91,6 +91,30 @@ def test_asr_streaming_gives_partials_and_final(vosk_recognizer, speech_wavs):
     assert isinstance(t, Transcript) and "green" in t.text.split()
 
 
+def test_asr_same_audio_same_transcript_whatever_was_decoded_before(vosk_recognizer, speech_wavs, utterance_wav):
+    """Kaldi's dither drew from one generator for the whole child, so a short, unclear word
+    decoded differently depending on the utterances before it (espeak en-gb "none" came out
+    "one", "the none" or "none" on five decodes in a row; a test that passed alone failed in
+    the whole suite). The child dithers each utterance from a fresh seed."""
+    pcm = load_pcm16k(utterance_wav("none", "espeak:en-gb", 1.0))
+    grammar = ["none", "one", "the one", "the none", "the last", "last", "all of them", "[unk]"]
+
+    def words(t):
+        return [(w.word, round(w.conf, 6), w.start, w.end) for w in t.words]
+
+    first = vosk_recognizer.transcribe(pcm, grammar, alternatives=5)
+    runs = [first]
+    for other in ("request", "yes", "request@noisy"):
+        vosk_recognizer.transcribe(load_pcm16k(speech_wavs[other]))  # anything decoded between
+        runs.append(vosk_recognizer.transcribe(pcm, grammar, alternatives=5))
+    vosk_recognizer.start(grammar, alternatives=5)  # streamed in chunks: the same as at once
+    for i in range(0, len(pcm), 3200):
+        vosk_recognizer.feed(pcm[i:i + 3200])
+    runs.append(vosk_recognizer.finish())
+    assert all(t.text == first.text and words(t) == words(first) for t in runs), [(t.text, words(t)) for t in runs]
+    assert [a.text for a in runs[-1].alternatives] == [a.text for a in first.alternatives]
+
+
 def test_asr_grammar_fixed_during_utterance(vosk_recognizer, speech_wavs):
     vosk_recognizer.start(YES_NO_GRAMMAR)
     with pytest.raises(AsrError, match="already open"):
