@@ -36,7 +36,7 @@ from nlg.explain import Seen, motion_words, scene_words, summary, where
 from nlg.questions import (gloss, group_question, names_for, not_needed, noun_phrase, question, spoken_parts,
                            statement, which_part)
 from nlu import lexicon as lx
-from nlu.answers import Answer
+from nlu.answers import Answer, skips
 from nlu.parse import Command, Move, Request, Unknown
 from nlu.parts import parse_parts
 from nlu.refer import Ambiguous, Missing, RefExpr, Resolved, ResolvedSet, SceneObject, resolve
@@ -377,16 +377,24 @@ class Session:
                 self._go(out, Event.CANCEL)
                 out.say(replies.cancelled(), Act.INFORM, Expects.UTTERANCE)
             return True
+        learning = self.pending.concept if self.pending is not None and self.state is not State.IDLE else None
         if cmd.kind == "list":
             names = self.store.names()
             parents = {n: (c.parent if (c := self.store.get(n)) else None) for n in names}
-            out.say(replies.know(names, parents), Act.EXPLAIN, Expects.NONE)
+            out.say(replies.know(names, parents, learning if learning not in names else None), Act.EXPLAIN,
+                    Expects.NONE)
             self._reprompt(out)
             return True
         if cmd.kind == "explain":
             name = cmd.concept or cmd.arg or ""
             concept = self.store.get(name) if name else None
-            if concept is None:
+            if concept is None and name and name == learning:  # the word being taught right now
+                told = [] if self.lesson is None else [m.pattern for m in self.lesson.queue.confirmed]
+                out.say(replies.learning_now(name, self.state.value, told, names_for(self.pending.binding)),
+                        Act.EXPLAIN, Expects.NONE)
+            elif concept is None and self.state is State.VERIFYING:  # "what do you mean by stationary?"
+                out.say(self._clarify(), Act.EXPLAIN, Expects.NONE)
+            elif concept is None:
                 out.say(replies.not_known(name or "that"), Act.EXPLAIN, Expects.NONE)
             else:
                 out.say(replies.explain(concept), Act.EXPLAIN, Expects.NONE)
@@ -415,9 +423,10 @@ class Session:
             out.say(replies.greeting(self.state is State.IDLE), Act.INFORM, Expects.NONE)
             self._reprompt(out)
             return True
-        if cmd.kind in ("thanks", "bye"):
-            out.say(replies.thanks() if cmd.kind == "thanks" else replies.goodbye(self.state is State.IDLE),
-                    Act.INFORM, Expects.NONE)
+        if cmd.kind in ("thanks", "praise", "bye"):
+            text = {"thanks": replies.thanks, "praise": lambda: replies.praised(self.last_done is not None or self.last_result is not None),
+                    "bye": lambda: replies.goodbye(self.state is State.IDLE)}[cmd.kind]()
+            out.say(text, Act.INFORM, Expects.NONE)
             self._reprompt(out)
             return True
         if cmd.kind == "scene":
@@ -479,7 +488,7 @@ class Session:
         """'what did you do?': the last performance in words, and whether it matched."""
         done, result = self.last_done, self.last_result
         if done is None or result is None:
-            return replies.nothing_done_yet()
+            return replies.nothing_done_yet(self.state.value, self.pending.concept if self.pending else None)
         action = self._action(done)
         execution = getattr(result, "execution", None)
         motion = None
@@ -545,10 +554,9 @@ class Session:
         elif isinstance(parsed, Command) and parsed.kind == "another":
             self._another(out)
         elif isinstance(parsed, Command) and parsed.kind in ("enough", "done"):
-            out.say("OK.", Act.INFORM, Expects.UTTERANCE)
+            out.say(replies.nothing_to_finish(parsed.kind, self._scene_names()), Act.INFORM, Expects.UTTERANCE)
         elif isinstance(parsed, Move) and not parsed.is_done and parsed.verb is not None:
-            blocks = dict(zip(("theme", "landmark"), (b.id for b in self.scene.objects)))
-            out.say(replies.move_outside_lesson(names_for(blocks)), Act.INFORM, Expects.UTTERANCE)
+            out.say(replies.move_outside_lesson(self._scene_names()), Act.INFORM, Expects.UTTERANCE)
         elif isinstance(parsed, Answer) and parsed.kind in ("yes", "no", "unknown"):
             out.say(replies.no_question_open(), Act.INFORM, Expects.UTTERANCE)
         elif isinstance(parsed, Unknown) and parsed.unknown_words:
@@ -633,6 +641,12 @@ class Session:
             binding["landmark"] = landmark
         self.last_mentioned = binding.get("landmark", theme)
         verb = lx.VERB_BY_LEMMA.get(pred.verb)
+        if verb is not None and verb.concept is None and verb.goal is None and pred.path is None \
+                and pred.manner is None:  # "move the red block": a plain motion, nowhere in particular
+            other = next((b.id for b in self.scene.objects if b.id != theme), theme)
+            out.say(replies.where_to(pred.verb, names_for({"theme": theme, "landmark": other})), Act.INFORM,
+                    Expects.UTTERANCE)
+            return
         verb_word = pred.verb if verb is None or verb.concept is not None else None
         name = pred.concept_name
         self._perform_or_ask(_Pending(concept=name, roles=pred.roles, binding=binding, verb=verb_word,
@@ -747,6 +761,10 @@ class Session:
             return
         out.say("Tell me the next move, or say 'done' when you have finished.", Act.INFORM, Expects.DEMONSTRATION)
 
+    def _scene_names(self) -> dict[str, str]:
+        """The first two blocks of the scene as the roles of an example request."""
+        return names_for(dict(zip(("theme", "landmark"), (b.id for b in self.scene.objects))))
+
     def _example_names(self) -> dict[str, str]:
         pending = self.pending
         return names_for(pending.binding if pending is not None else {})
@@ -834,7 +852,8 @@ class Session:
                 away = steps if steps is not None else STEP_BLOCKS
                 target = there + np.array(_CARDIR_VEC[cardir]) * away * size
             elif relation in ("next_to", "against", "to"):
-                target = beside(typist.squares[mover], here, typist.squares[landmark], there)
+                target = beside(typist.squares[mover], here, typist.squares[landmark], there,
+                                [typist.square_at(o) for o in typist.squares if o not in (mover, landmark)])
             elif relation == "near":
                 target = _along(here, there, (steps or STEP_BLOCKS) * size)
             else:
@@ -1022,6 +1041,15 @@ class Session:
                              **({"ask_each": [patterns[k].key for k in unsure]} if unsure else {})})
         self._next_question(out, Event.ANSWERED)
 
+    def _skip_group(self, out: _Out) -> None:
+        patterns = [m.pattern for m in self.group]
+        self.lesson.queue.answer_group(patterns, None, skip=True)
+        self.lesson.queue.n_asked += self.which  # after a no: "which part is wrong?" was a question too
+        out.say(replies.skipped(), Act.INFORM, Expects.NONE)
+        self.answers.append({"patterns": [p.key for p in patterns], "answer": "skip", "wrong": [],
+                             **({"after_no": True} if self.which else {})})
+        self._next_question(out, Event.ANSWERED)
+
     def _verifying(self, parsed: Any, out: _Out) -> None:
         if isinstance(parsed, Command) and parsed.kind == "enough":
             n = len(self.lesson.queue.confirmed)
@@ -1030,6 +1058,8 @@ class Session:
             self._learn(out, Event.ENOUGH)
             return
         if isinstance(parsed, Command) and parsed.kind == "again":
+            if parsed.arg == "do":  # "do it again", "try it": not before the questions are over
+                out.say(replies.try_after_questions(self.pending.concept), Act.INFORM, Expects.NONE)
             self._ask(out)
             return
         if isinstance(parsed, Command) and parsed.kind == "another":
@@ -1041,7 +1071,9 @@ class Session:
             kind = parsed.kind if isinstance(parsed, Answer) else None
             if self.which:
                 wrong, unsure = self._named_wrong(parse_parts(self.text, texts))
-                if wrong is not None:
+                if wrong is None and kind == "unknown" and skips(parsed):  # "skip": leave the whole question
+                    self._skip_group(out)
+                elif wrong is not None:
                     self._answer_group(out, False, wrong, unsure)
                 elif kind == "yes":  # a yes names no part: ask for the number again
                     out.say(replies.which_number(len(texts)), Act.ASK_CONFIRM, self.expects, self._question()[1])
@@ -1058,6 +1090,8 @@ class Session:
                 else:
                     self.which = True
                     self._ask(out)
+            elif kind == "unknown" and skips(parsed):  # "skip": the whole question, not part by part
+                self._skip_group(out)
             elif kind == "unknown":
                 self._answer_group(out, None, None)
             else:
@@ -1236,7 +1270,9 @@ class Session:
                 if "patterns" in a:  # a grouped question (and, with `wrong`, which part was wrong)
                     parts = [by_key[k] for k in a["patterns"]]
                     wrong = [by_key[k] for k in a.get("wrong", ())]
-                    queue.answer_group(parts, verdicts.get(a["answer"]), wrong=wrong or None)
+                    queue.answer_group(parts, verdicts.get(a["answer"]), wrong=wrong or None,
+                                       skip=a["answer"] == "skip")
+                    queue.n_asked += bool(a.get("after_no"))
                 elif a["pattern"] in by_key:
                     queue.answer(by_key[a["pattern"]], verdicts.get(a["answer"]))
             self.group = self._spoken(queue.group())
