@@ -9,7 +9,8 @@ from __future__ import annotations
 import logging
 import math
 import threading
-from collections.abc import Iterable, Mapping, Sequence
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -38,6 +39,9 @@ MAX_FRAMES = 5000
 """Most frames kept (about 2 3/4 minutes at 30 Hz)."""
 MIN_FRAMES = 3
 """Fewer frames than this is too short to learn from."""
+START_FRAME_MAX_AGE_S = 2.5
+"""Recorder.start(): the last frame seen opens the recording when it came at most this long ago
+(a source at rest publishes once a second: its last frame is the scene as it stands)."""
 MIN_MOTION_BLOCKS = 0.5
 """Some object must move more than this many block sizes, or nothing was shown."""
 
@@ -227,16 +231,24 @@ def demo_message(demo: Demonstration) -> DemoMessage:
 # --- zenoh adapters ---------------------------------------------------------------------------
 
 class Recorder:
-    """Records scene/poses between start() and stop(); the caller decides when."""
+    """Records scene/poses between start() and stop(); the caller decides when.
+
+    The recording opens with the scene as it stood at start(): the last frame seen before it,
+    when recent (START_FRAME_MAX_AGE_S). A source at rest publishes only once a second, so a
+    block picked up soon after start() would otherwise be first seen already on its way and
+    the demonstration would lose its start.
+    """
 
     def __init__(self, session: zenoh.Session, keys: Keys | None = None, *, max_seconds: float = MAX_SECONDS,
-                 max_frames: int = MAX_FRAMES) -> None:
+                 max_frames: int = MAX_FRAMES, clock: Callable[[], float] = time.monotonic) -> None:
         self.session = session
         self.keys = keys or Keys()
         self.max_seconds = max_seconds
         self.max_frames = max_frames
+        self.clock = clock
         self._lock = threading.Lock()
         self._raw: list[bytes] | None = None
+        self._last: tuple[float, bytes] | None = None
         self._subscriber: Any = None
         self.n_ignored = 0
         """Publications that arrived past the raw cap while recording."""
@@ -246,12 +258,14 @@ class Recorder:
     def _on_sample(self, sample: zenoh.Sample) -> None:
         with self._lock:
             self.n_seen += 1
+            payload = sample.payload.to_bytes()
+            self._last = (self.clock(), payload)
             if self._raw is None:
                 return
             if len(self._raw) >= 2 * self.max_frames:  # duplicates may come in; Capture caps exactly
                 self.n_ignored += 1
                 return
-            self._raw.append(sample.payload.to_bytes())
+            self._raw.append(payload)
 
     def __enter__(self) -> "Recorder":
         self._subscriber = self.session.declare_subscriber(self.keys.scene_poses(), self._on_sample)
@@ -271,14 +285,17 @@ class Recorder:
 
     @property
     def n_frames(self) -> int:
-        """Publications received since start()."""
+        """Publications received since start() (and the recent frame that opened it)."""
         with self._lock:
             return 0 if self._raw is None else len(self._raw)
 
     def start(self) -> None:
-        """Begin a new recording (an earlier one in progress is discarded)."""
+        """Begin a new recording (an earlier one in progress is discarded), opened by the last
+        frame seen when it is recent."""
         with self._lock:
-            self._raw = []
+            last = self._last
+            recent = last is not None and self.clock() - last[0] <= START_FRAME_MAX_AGE_S
+            self._raw = [last[1]] if recent else []
             self.n_ignored = 0
 
     def stop_frames(self) -> Capture:

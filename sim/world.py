@@ -228,6 +228,8 @@ class World:
         self.n_steps = 0
         """Physics steps since the last reset."""
         self._substeps = 1
+        self._adding = False
+        self._not_drawing = False
 
     # --- lifetime ---------------------------------------------------------------------------
 
@@ -246,11 +248,12 @@ class World:
         except pybullet.error as err:
             raise SimError(f"cannot connect to pybullet: {err}") from err
         self._thread = threading.get_ident()
-        with self._calls("set up"):
+        with self._calls("set up"), self._adding_bodies():
             c = self._client
             c.setAdditionalSearchPath(pybullet_data.getDataPath())
             c.setGravity(0, 0, -9.81)
             c.setTimeStep(self.time_step_s)
+            self._before_adding_a_body()
             self._floor = c.loadURDF("plane.urdf", [0, 0, FLOOR_Z], useFixedBase=True)
         _LOGGER.debug("pybullet %s connected", "GUI" if self.gui else "DIRECT")
         return self
@@ -276,6 +279,39 @@ class World:
         if threading.get_ident() != self._thread:
             raise SimError("a World is confined to the thread that opened it")
         return self._client
+
+    @contextmanager
+    def _adding_bodies(self) -> Iterator[None]:
+        """A block of calls that may add bodies (each one after _before_adding_a_body()); in GUI
+        mode the window draws nothing from the first such body to the end of the block.
+
+        pybullet's GUI draws on a thread of its own, which walks the physics world's array of
+        bodies without a lock while pybullet's physics thread serves our calls. A body added
+        while it draws can move that array to new memory and free the old one under the drawing
+        thread's feet. Turning drawing off is a handshake with the drawing thread (the call
+        returns once that thread has taken it), so nothing walks the world until it is back on.
+        """
+        if self._adding:  # nested: the outermost block turns drawing back on
+            yield
+            return
+        self._adding = True
+        try:
+            yield
+        finally:
+            self._adding = False
+            if self._not_drawing:
+                self._not_drawing = False
+                if self._client is not None:
+                    with self._calls("draw the GUI window again"):
+                        self._client.configureDebugVisualizer(pybullet.COV_ENABLE_RENDERING, 1)
+
+    def _before_adding_a_body(self) -> None:
+        if not self._adding:
+            raise SimError("a body may only be added inside World._adding_bodies()")
+        if self.gui and not self._not_drawing:
+            with self._calls("stop drawing the GUI window"):
+                self.client.configureDebugVisualizer(pybullet.COV_ENABLE_RENDERING, 0)
+            self._not_drawing = True
 
     @contextmanager
     def _calls(self, what: str, body: str | None = None) -> Iterator[None]:
@@ -306,6 +342,12 @@ class World:
         """
         if check:
             check_scene(scene)
+        with self._adding_bodies():
+            self._reset(scene)
+        self._scene = scene
+        self.n_steps = 0
+
+    def _reset(self, scene: Scene) -> None:
         c = self.client
         self._use_table(scene.table)
         wanted = {obj.id: obj for obj in scene.objects}
@@ -328,13 +370,12 @@ class World:
             with self._calls("park a block"):
                 c.resetBasePositionAndOrientation(body.uid, [_PARK_X + i * 0.5, 0, FLOOR_Z + body.size / 2], [0, 0, 0, 1])
                 c.resetBaseVelocity(body.uid, [0, 0, 0], [0, 0, 0])
-        self._scene = scene
-        self.n_steps = 0
 
     def _use_table(self, table: Table) -> None:
         c = self.client
         if table.size not in self._tables:
             hx, hy = table.half
+            self._before_adding_a_body()
             with self._calls("create the table"):
                 col = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=[hx, hy, TABLE_THICKNESS / 2])
                 vis = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=[hx, hy, TABLE_THICKNESS / 2], rgbaColor=_TABLE_RGBA)
@@ -356,6 +397,7 @@ class World:
 
     def _new_body(self, obj: Block) -> _Body:
         c = self.client
+        self._before_adding_a_body()
         with self._calls("create a block", obj.id):
             col = self._collision_shapes.get(obj.size)
             if col is None:

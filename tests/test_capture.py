@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -9,7 +11,7 @@ from agent.bus import messages as m
 from agent.bus.keys import Keys
 from agent.bus.node import wait_until
 from agent.core.concepts import DemoError
-from sim.capture import Capture, Recorder, frames_to_demonstration, publish_demo, wait_demo
+from sim.capture import START_FRAME_MAX_AGE_S, Capture, Recorder, frames_to_demonstration, publish_demo, wait_demo
 
 BINDING = {"theme": "red", "landmark": "green"}
 
@@ -117,20 +119,37 @@ def test_capture_recorder_between_start_and_stop(zenoh_pair):
     server, client = zenoh_pair
     keys = Keys()
     pub = server.declare_publisher(keys.scene_poses())
-    with Recorder(client, keys) as rec:
+    now = [100.0]
+    with Recorder(client, keys, clock=lambda: now[0]) as rec:
         wait_until(lambda: pub.matching_status.matching, what="the recorder's subscriber")
-        pub.put(m.encode(_frame(5.0, (0.4, 0.4))))  # before start: not recorded
+        pub.put(m.encode(_frame(5.0, (0.4, 0.4))))  # long before start: not recorded
         wait_until(lambda: rec.n_seen == 1, what="the first publication")
+        now[0] += START_FRAME_MAX_AGE_S + 0.1
         rec.start()
         for f in _slide(12):
             pub.put(m.encode(f))
         pub.put(b"not a frame")
         wait_until(lambda: rec.n_frames == 13, what="13 publications")
         demo = rec.stop(BINDING)
+        assert demo.n_frames == 12 and np.allclose(demo.pos[0, 0], [-0.2, 0.0])
+        with pytest.raises(DemoError, match="without start"):
+            rec.stop(BINDING)
+        # The scene at rest, published a second before start(), opens the recording: the first
+        # frame that comes after start() may already show the block on its way.
+        pub.put(m.encode(_frame(9.0, (0.4, 0.4))))
+        wait_until(lambda: rec.n_seen == 15, what="the frame at rest")
+        now[0] += 1.0
+        rec.start()
+        assert rec.n_frames == 1
+        for f in _slide(12, dist=0.3):
+            pub.put(m.encode(dataclasses.replace(f, t=f.t + 10.0, objects=tuple(
+                dataclasses.replace(o, position=(0.4, 0.4 + o.position[1], o.position[2])) if o.id == "red" else o
+                for o in f.objects))))
+        wait_until(lambda: rec.n_frames == 13, what="the seed and 12 publications")
+        demo = rec.stop(BINDING)
     pub.undeclare()
-    assert demo.n_frames == 12 and np.allclose(demo.pos[0, 0], [-0.2, 0.0])
-    with pytest.raises(DemoError, match="without start"):
-        rec.stop(BINDING)
+    assert demo.n_frames == 13 and np.allclose(demo.pos[0, 0], [0.4, 0.4]) and np.allclose(demo.pos[-1, 0], [0.4, 0.7])
+    assert demo.t[1] == pytest.approx(1.0)
 
 
 def test_capture_whole_demo_from_the_demo_key(zenoh_pair):

@@ -213,3 +213,24 @@ def test_gui_recorded_binding_guesses_theme_and_landmark():
     frames = [frame(0.0, (-0.15, 0.0), (0.1, 0.0)), frame(1.0, (-0.15, 0.0), (0.25, 0.3))]
     assert recorded_binding(frames) == {"theme": "green", "landmark": "blue"}
     assert recorded_binding([]) == {}
+
+
+def test_gui_bodies_are_added_only_while_the_window_does_not_draw(xvfb_display):
+    """pybullet's GUI thread walks the world's bodies as it draws, unlocked; a body added meanwhile
+    (the array moves, the old one is freed) corrupted the heap ("free(): corrupted unsorted
+    chunks"). A real GUI World: every body added on opening and on reset comes after drawing
+    was turned off, drawing is back on after, and a reset that adds nothing leaves it alone."""
+    import json
+    import os
+    import sys
+    from pathlib import Path
+
+    env = dict(os.environ, DISPLAY=xvfb_display, LIBGL_ALWAYS_SOFTWARE="1")
+    out = subprocess.run([sys.executable, str(Path(__file__).with_name("gui_world_calls.py"))], env=env,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-3000:]
+    opening, first, other_sizes, same = [json.loads(line) for line in out.stdout.splitlines() if line.startswith("[")]
+    assert opening == ["draw 0", "add", "draw 1"]  # the floor
+    assert first == ["draw 0"] + ["add"] * 3 + ["draw 1"]  # the table and two blocks
+    assert other_sizes == ["draw 0", "add", "add", "draw 1"]  # a new table and the small block (blue takes green's)
+    assert same == []  # the bodies are all there: the window keeps drawing

@@ -50,6 +50,9 @@ def run(args: argparse.Namespace) -> int:
                              "(on a machine without a screen: xvfb-run -s '-screen 0 1280x1024x24' showme sim --gui)")
 
         c_stdout_to_stderr()  # the GUI's chatter must not mix with the ready line
+        # sim.world.World sets this for Mesa too, on the peer's worker thread; set here, before
+        # zenoh's threads start, it is not written into the environment under a running thread.
+        os.environ.setdefault("LP_NUM_THREADS", "1")
 
     def ready(peer) -> None:
         line = {"ready": peer.node.source, "keys": keys.prefix}
