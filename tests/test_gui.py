@@ -217,9 +217,10 @@ def test_gui_recorded_binding_guesses_theme_and_landmark():
 
 def test_gui_bodies_are_added_only_while_the_window_does_not_draw(xvfb_display):
     """pybullet's GUI thread walks the world's bodies as it draws, unlocked; a body added meanwhile
-    (the array moves, the old one is freed) corrupted the heap ("free(): corrupted unsorted
-    chunks"). A real GUI World: every body added on opening and on reset comes after drawing
-    was turned off, drawing is back on after, and a reset that adds nothing leaves it alone."""
+    (the array moves, the old one is freed) is the likely cause of CI's one abort of the GUI sim
+    with "free(): corrupted unsorted chunks". A real GUI World: every body added on opening and
+    on reset comes after drawing was turned off, drawing is back on after, and a reset that adds
+    nothing leaves it alone."""
     import json
     import os
     import sys
