@@ -249,6 +249,7 @@ class Recorder:
         self._lock = threading.Lock()
         self._raw: list[bytes] | None = None
         self._last: tuple[float, bytes] | None = None
+        self._seeded = False
         self._subscriber: Any = None
         self.n_ignored = 0
         """Publications that arrived past the raw cap while recording."""
@@ -296,20 +297,31 @@ class Recorder:
             last = self._last
             recent = last is not None and self.clock() - last[0] <= START_FRAME_MAX_AGE_S
             self._raw = [last[1]] if recent else []
+            self._seeded = recent
             self.n_ignored = 0
 
     def stop_frames(self) -> Capture:
         """End the recording; the frames in order (bad publications are logged and skipped)."""
         with self._lock:
             raw, self._raw = self._raw, None
+            seeded, self._seeded = self._seeded, False
         if raw is None:
             raise DemoError("stop() without start(): no recording in progress")
-        cap = Capture(max_seconds=self.max_seconds, max_frames=self.max_frames)
-        for payload in raw:
+        envelopes = []
+        for i, payload in enumerate(raw):
             try:
-                cap.add(decode(payload, expect=ScenePoses).data)
+                envelopes.append(decode(payload, expect=ScenePoses))
             except MessageError as err:
+                seeded = seeded and i > 0
                 _LOGGER.warning("skipping a bad scene/poses frame: %s", err)
+        if seeded and len(envelopes) >= 2 and (envelopes[1].source != envelopes[0].source
+                                               or envelopes[1].data.t <= envelopes[0].data.t):
+            # The opening frame came from another source, or before the source's clock restarted
+            # (a reset): the recording is what came after start().
+            envelopes = envelopes[1:]
+        cap = Capture(max_seconds=self.max_seconds, max_frames=self.max_frames)
+        for env in envelopes:
+            cap.add(env.data)
         _LOGGER.info("recording stopped: %s", cap.summary())
         return cap
 

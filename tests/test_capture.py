@@ -147,9 +147,21 @@ def test_capture_recorder_between_start_and_stop(zenoh_pair):
                 for o in f.objects))))
         wait_until(lambda: rec.n_frames == 13, what="the seed and 12 publications")
         demo = rec.stop(BINDING)
+        assert demo.n_frames == 13 and np.allclose(demo.pos[0, 0], [0.4, 0.4]) and np.allclose(demo.pos[-1, 0], [0.4, 0.7])
+        assert demo.t[1] == pytest.approx(1.0)
+        # ... unless the recording shows another source (or a clock that restarted): then the
+        # opening frame is not the scene the recording starts from, and only what came after counts.
+        for seed in (m.encode(_frame(9.0, (0.4, 0.4)), source="tracker/other"), m.encode(_frame(99.0, (0.4, 0.4)))):
+            n = rec.n_seen
+            pub.put(seed)
+            wait_until(lambda: rec.n_seen == n + 1, what="the opening frame")
+            rec.start()
+            for f in _slide(12):
+                pub.put(m.encode(f))
+            wait_until(lambda: rec.n_frames == 13, what="the seed and 12 publications")
+            demo = rec.stop(BINDING)
+            assert demo.n_frames == 12 and np.allclose(demo.pos[0, 0], [-0.2, 0.0])
     pub.undeclare()
-    assert demo.n_frames == 13 and np.allclose(demo.pos[0, 0], [0.4, 0.4]) and np.allclose(demo.pos[-1, 0], [0.4, 0.7])
-    assert demo.t[1] == pytest.approx(1.0)
 
 
 def test_capture_whole_demo_from_the_demo_key(zenoh_pair):
