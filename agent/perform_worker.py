@@ -16,6 +16,7 @@ import logging
 import os
 import pickle
 import socket
+import signal
 import subprocess
 import sys
 import threading
@@ -213,6 +214,9 @@ class ProcessPerformer:
 def main(argv: list[str] | None = None) -> int:
     """`python -m agent.perform_worker FD SEED`: the child's side, on the socket FD."""
     args = sys.argv[1:] if argv is None else argv
+    # Ctrl-C in a terminal reaches the whole process group: the agent decides when this child
+    # ends (it closes the socket), so the child neither dies on it nor prints a traceback.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         os.nice(NICE)
     except OSError as err:  # not allowed here: the same priority as the agent

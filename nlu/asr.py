@@ -336,6 +336,11 @@ def undithered_model_dir(model_dir: str | os.PathLike[str], dest: str | os.PathL
 
 def _child_main(model_dir: str) -> int:
     """Serve JSON-line requests on stdin; answers on the original stdout."""
+    # Ctrl-C in a terminal reaches the whole process group: the parent ends this child (it
+    # closes stdin or asks "exit"), so the child neither dies on it nor prints a traceback.
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     # Keep the protocol channel private: anything a C library prints to fd 1 goes to stderr.
     proto = os.fdopen(os.dup(1), "w", buffering=1, encoding="utf-8")
     os.dup2(2, 1)

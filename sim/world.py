@@ -53,6 +53,19 @@ class SimError(RuntimeError):
         self.step = step
 
 
+class _CStdout:
+    """C's stdout, file descriptor 1, whatever sys.stdout is (c_stdout_to_stderr moves sys.stdout
+    to another descriptor and leaves fd 1 pointing at stderr)."""
+
+    @staticmethod
+    def fileno() -> int:
+        return 1
+
+    @staticmethod
+    def flush() -> None:
+        sys.stdout.flush()
+
+
 @contextmanager
 def _quiet(stream) -> Iterator[None]:
     """Keep C-level writes to `stream`'s file descriptor from showing while the block runs."""
@@ -78,8 +91,9 @@ def _quiet(stream) -> Iterator[None]:
 
 
 def _quiet_stdout():
-    """Keep pybullet's C-level chatter ("argv[0]=" on connect) off stdout, which carries our data."""
-    return _quiet(sys.stdout)
+    """Keep pybullet's C-level chatter ("argv[0]=" on connect) off fd 1: stdout, which carries our
+    data, or stderr once c_stdout_to_stderr has run (`showme run`'s simulator child)."""
+    return _quiet(_CStdout)
 
 
 def c_stdout_to_stderr() -> None:

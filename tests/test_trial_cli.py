@@ -186,3 +186,40 @@ def test_router_given_a_folder_that_is_no_secure_profile_says_how_to_make_one(ca
     """It said "…/router.json5 does not exist (users: see …/profile.json)", naming a file that is not there either."""
     err = _fails(capsys, ["router", "--secure", tmp_path / "none", "--listen", "tcp/127.0.0.1:1"], status=2)
     assert "is not a secure profile" in err and "showme secure" in err and "users: see" not in err
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_showme_run_quietly(tmp_path):
+    """Ctrl-C in a terminal signals the whole process group: the performing child died on it
+    with a KeyboardInterrupt traceback, and the simulator child printed pybullet's "argv[0]="
+    on every start (its quieting silenced the data descriptor, not the C stdout)."""
+    import json
+    import os
+    import signal
+    import subprocess
+    import time
+    from pathlib import Path
+
+    from agent.bus.config import free_port
+
+    cmd = [str(Path(sys.executable).with_name("showme")), "run", "--listen", f"tcp/127.0.0.1:{free_port()}",
+           "--store", str(tmp_path / "c.db"), "--instance", "ctrl-c"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        assert "ready" in json.loads(proc.stdout.readline())
+        deadline = time.monotonic() + 60
+        group = []
+        while time.monotonic() < deadline:  # the agent, its simulator child and its performing child
+            group = subprocess.run(["ps", "-o", "args=", "-g", str(proc.pid)], capture_output=True, text=True).stdout
+            if "agent.sim_process" in group and "agent.perform_worker" in group:
+                break
+            time.sleep(0.5)
+        assert "agent.perform_worker" in group and "agent.sim_process" in group, group
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
+    assert proc.returncode == 0, err[-3000:]
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err and "argv[0]" not in err, err[-3000:]
