@@ -144,7 +144,12 @@ def report(title, counts, judge, concepts, demos, actions):
         print(f"{s:>8} " + " ".join(f"{v:7.2f}" for v in row))
     own, other = rates(matrix)
     print(f"accepts its own action {own:.2f}, other actions {other:.2f}")
-    own, other = rates(judge.matrix(concepts, demos, actions))
+    alone = judge.matrix(concepts, demos, actions)
+    print("each concept alone, its own verdict (rows: true action; columns: concept)")
+    print(f"{'':>8} " + " ".join(f"{s:>7}" for s in short))
+    for s, row in zip(short, alone):
+        print(f"{s:>8} " + " ".join(f"{v:7.2f}" for v in row))
+    own, other = rates(alone)
     print(f"each concept alone (its own verdict): own action {own:.2f}, other actions {other:.2f}")
 
 
