@@ -17,6 +17,13 @@ REAL_BLOCK_SIZE = 0.15
 
 COLUMNS = ("action", "session", "demo", "frame", "t", "mover", "landmark",
            "mover_x", "mover_y", "mover_rot", "landmark_x", "landmark_y", "landmark_rot")
+"""The columns of the development set, in its order."""
+
+ROT_COLUMNS = ("mover_rot", "landmark_rot")
+"""Optional: a file of this format without them shows no orientations (Demonstration.yaw None),
+and the learner asks nothing about turning or lining up from it."""
+
+REQUIRED = tuple(c for c in COLUMNS if c not in ROT_COLUMNS)
 
 FPS = 30.0
 
@@ -65,7 +72,9 @@ class RealDemo:
 def is_real_format(path: str | Path) -> bool:
     with open(path, newline="") as f:
         header = next(csv.reader(f), [])
-    return tuple(h.strip() for h in header[: len(COLUMNS)]) == COLUMNS
+    """Whether the file's header is the development set's (COLUMNS, the rotations optional)."""
+    names = tuple(h.strip() for h in header if h.strip() not in ROT_COLUMNS)
+    return names[: len(REQUIRED)] == REQUIRED
 
 
 def load(path: str | Path | None = None) -> list[RealDemo]:
@@ -74,9 +83,14 @@ def load(path: str | Path | None = None) -> list[RealDemo]:
     groups: dict[tuple[str, str, str], list[tuple[int, dict[str, str]]]] = {}
     with open(path, newline="") as f:
         reader = csv.DictReader(f)
-        missing = [c for c in COLUMNS if c not in (reader.fieldnames or ())]
+        header = [h.strip() for h in reader.fieldnames or ()]
+        missing = [c for c in REQUIRED if c not in header]
         if missing:
             raise DemoError(f"{path}: missing columns {', '.join(missing)}")
+        rot = [c for c in ROT_COLUMNS if c in header]
+        if len(rot) == 1:
+            raise DemoError(f"{path}: {rot[0]} without {next(c for c in ROT_COLUMNS if c not in rot)}: "
+                            "give both rotations or neither")
         for line, row in enumerate(reader, start=2):
             groups.setdefault((row["action"], row["session"], row["demo"]), []).append((line, row))
     out = []
@@ -85,7 +99,7 @@ def load(path: str | Path | None = None) -> list[RealDemo]:
             t = np.array([float(r["t"]) for _, r in rows]) / FPS
             pos = np.array([[[float(r["mover_x"]), float(r["mover_y"])],
                              [float(r["landmark_x"]), float(r["landmark_y"])]] for _, r in rows])
-            yaw = np.array([[float(r["mover_rot"]), float(r["landmark_rot"])] for _, r in rows])
+            yaw = np.array([[float(r["mover_rot"]), float(r["landmark_rot"])] for _, r in rows]) if rot else None
         except ValueError as err:
             raise DemoError(f"{path}:{rows[0][0]}: non-numeric value in {action}:{session}:{index}: {err}") from None
         mover, landmark = object_id(rows[0][1]["mover"]), object_id(rows[0][1]["landmark"])

@@ -144,7 +144,9 @@ def frames_to_demonstration(frames: Sequence[ScenePoses], binding: Mapping[str, 
     """A Demonstration of `frames` (ordered first through Capture) with the request's binding.
 
     Objects: the bound ones plus every other object present in all frames (others are left
-    out). Poses a camera tracker did not observe are filled in (fill_unobserved). Heights
+    out). Poses a camera tracker did not observe are filled in (fill_unobserved). Orientations
+    (Demonstration.yaw) are kept when every pose carries one, else the demonstration has none
+    (orientations_shown). Heights
     (Demonstration.z, the centres' z) are kept when some block was off the table by more than
     LIFTED_BLOCKS block sizes (picked up, or put on another); otherwise every block rested on
     the table and the demonstration is a plane one (z None). Raises DemoError when the demo is
@@ -172,7 +174,8 @@ def frames_to_demonstration(frames: Sequence[ScenePoses], binding: Mapping[str, 
     others = sorted(common - set(bound))
     objects = tuple(bound + others)
     pos = np.array([[[objs[o].position[0], objs[o].position[1]] for o in objects] for objs in per_frame], dtype=float)
-    yaw = np.array([[objs[o].yaw for o in objects] for objs in per_frame], dtype=float)
+    turned = orientations_shown(per_frame, objects)
+    yaw = np.array([[objs[o].yaw if turned else 0.0 for o in objects] for objs in per_frame], dtype=float)
     z = np.array([[objs[o].position[2] for o in objects] for objs in per_frame], dtype=float)
     observed = np.array([[objs[o].observed for o in objects] for objs in per_frame], dtype=bool)
     t = np.array([f.t for f in kept], dtype=float)
@@ -188,8 +191,25 @@ def frames_to_demonstration(frames: Sequence[ScenePoses], binding: Mapping[str, 
         most = int(np.argmax(moved))
         raise DemoError(f"nothing moved: the most any object moved was {moved[most] * 100:.1f} cm ({objects[most]!r}), "
                         f"less than half a block ({MIN_MOTION_BLOCKS * block_size * 100:.1f} cm)")
-    return Demonstration(t=t - t[0], pos=pos, objects=objects, binding=dict(binding), yaw=yaw,
+    return Demonstration(t=t - t[0], pos=pos, objects=objects, binding=dict(binding), yaw=yaw if turned else None,
                          block_size=float(block_size), source=source, z=z if lifted else None)
+
+
+def orientations_shown(per_frame: Sequence[Mapping[str, ObjectPose]], objects: Sequence[str]) -> bool:
+    """Whether frames show how the blocks are turned: every pose of every object in `objects`
+    carries a yaw or an orientation (ObjectPose.shows_orientation).
+
+    The rule for a mix: a demonstration has orientations for all its blocks or for none
+    (Demonstration.yaw), so one pose without them makes the whole demonstration one that shows
+    no orientations, rather than a block taken as unturned (yaw 0) where nobody said so; the
+    learner then asks nothing about turning or lining up. The log says which poses lacked it."""
+    missing = [(i, o) for i, objs in enumerate(per_frame) for o in objects if not objs[o].shows_orientation]
+    if missing and len(missing) < len(per_frame) * len(objects):
+        frames = sorted({i for i, _ in missing})
+        _LOGGER.info("the demonstration shows no orientations: %d of %d poses (%s, in %d of %d frames) have no yaw",
+                     len(missing), len(per_frame) * len(objects), ", ".join(sorted({o for _, o in missing})),
+                     len(frames), len(per_frame))
+    return not missing
 
 
 def demo_from_message(msg: DemoMessage, *, source: str = "demo") -> Demonstration:
@@ -201,7 +221,8 @@ def pose_frames(t: np.ndarray, pos: np.ndarray, objects: Sequence[str], *, heigh
                 yaw: np.ndarray | None = None, colours: Sequence[str] | None = None,
                 sizes: Sequence[float] | float = 0.05) -> tuple[ScenePoses, ...]:
     """scene.poses frames of a trajectory: `t` (n_frames,), `pos` (n_frames, n_objects, 2) and
-    `heights` (same, the centres' z) in metres, `yaw` radians; a block whose colour is not given
+    `heights` (same, the centres' z) in metres, `yaw` radians (None: the poses carry no yaw, as
+    the trajectory shows no orientations); a block whose colour is not given
     is coloured by its id when that is a palette name, else grey (the inverse of frames_to_demonstration)."""
     sizes = [float(sizes)] * len(objects) if isinstance(sizes, (int, float)) else [float(v) for v in sizes]
     colours = list(colours) if colours is not None else [o if o in PALETTE else "grey" for o in objects]
@@ -209,7 +230,7 @@ def pose_frames(t: np.ndarray, pos: np.ndarray, objects: Sequence[str], *, heigh
     for i, ti in enumerate(np.asarray(t, dtype=float).tolist()):
         objs = tuple(ObjectPose(id=obj, colour=colours[j], size=sizes[j],
                                 position=(float(pos[i, j, 0]), float(pos[i, j, 1]), float(heights[i, j])),
-                                yaw=0.0 if yaw is None else float(yaw[i, j])) for j, obj in enumerate(objects))
+                                yaw=None if yaw is None else float(yaw[i, j])) for j, obj in enumerate(objects))
         frames.append(ScenePoses(t=ti, objects=objs))
     return tuple(frames)
 
@@ -331,4 +352,4 @@ def wait_demo(session: zenoh.Session, keys: Keys, sid: str, timeout_s: float = 6
 
 
 __all__ = ["Capture", "MAX_FRAMES", "MAX_SECONDS", "Recorder", "demo_from_message", "fill_unobserved", "frames_to_demonstration",
-           "publish_demo", "wait_demo"]
+           "orientations_shown", "publish_demo", "wait_demo"]

@@ -4,7 +4,7 @@ A `PoseSource` yields ScenePoses frames; `Tracker` paces recorded ones by their 
 (divided by `speed`) and publishes them. Sources here:
 
 - `SimSource`: the simulator's ground truth (its scene/poses), with optional Gaussian noise.
-- `ReplaySource`: a recording: CSV `frame,object,x,y[,z]`, the real demonstrations of
+- `ReplaySource`: a recording: CSV `frame,object,x,y[,z][,yaw]`, the real demonstrations of
   data/real_demos (one selected by action:session:demo), or our JSON demo.
 - `sim.camera.ArucoSource`: a camera, video file or folder of images with ArUco markers on
   the blocks (docs/tracker.md); other real trackers (a depth camera...) are PoseSource
@@ -79,17 +79,17 @@ def _colour_for(obj_id: str, index: int, colours: Mapping[str, str] | None) -> s
 def demonstration_frames(demo: Demonstration, *, colours: Mapping[str, str] | None = None,
                          size: float | None = None) -> list[ScenePoses]:
     """The frames of a Demonstration as ScenePoses (z from the demo's heights, size / 2 when it has
-    none; yaw 0 when it has none)."""
+    none; no yaw when it has none: the poses say the demonstration shows no orientations)."""
     size = demo.block_size if size is None else size
     out = []
     for i in range(demo.n_frames):
         objects = []
         for j, obj in enumerate(demo.objects):
-            yaw = 0.0 if demo.yaw is None else float(demo.yaw[i, j])
+            yaw = None if demo.yaw is None else float(demo.yaw[i, j])
             x, y = (float(v) for v in demo.pos[i, j])
             z = size / 2 if demo.z is None else float(demo.z[i, j])
             objects.append(ObjectPose(id=obj, colour=_colour_for(obj, j, colours), size=size,
-                                      position=(x, y, z), orientation=yaw_quaternion(yaw), yaw=yaw))
+                                      position=(x, y, z), yaw=yaw))
         out.append(ScenePoses(t=float(demo.t[i]), objects=tuple(objects)))
     return out
 
@@ -110,7 +110,8 @@ def centre_frames(frames: Sequence[ScenePoses]) -> list[ScenePoses]:
 
 
 def add_noise(frame: ScenePoses, rng: np.random.Generator, sigma_m: float, sigma_yaw: float = 0.0) -> ScenePoses:
-    """The frame with zero-mean Gaussian noise of sigma_m metres on x and y (and sigma_yaw radians on yaw)."""
+    """The frame with zero-mean Gaussian noise of sigma_m metres on x and y (and sigma_yaw radians on
+    yaw, for poses that carry one)."""
     if sigma_m < 0 or sigma_yaw < 0:
         raise TrackerError(f"noise sigmas must be >= 0, got {sigma_m} m and {sigma_yaw} rad")
     if sigma_m == 0 and sigma_yaw == 0:
@@ -118,10 +119,11 @@ def add_noise(frame: ScenePoses, rng: np.random.Generator, sigma_m: float, sigma
     objects = []
     for o in frame.objects:
         dx, dy = rng.normal(0.0, sigma_m, size=2) if sigma_m else (0.0, 0.0)
-        yaw = o.yaw + (float(rng.normal(0.0, sigma_yaw)) if sigma_yaw else 0.0)
+        turn = sigma_yaw and o.yaw is not None
+        yaw = o.yaw + float(rng.normal(0.0, sigma_yaw)) if turn else o.yaw
         objects.append(ObjectPose(id=o.id, colour=o.colour, size=o.size,
                                   position=(o.position[0] + float(dx), o.position[1] + float(dy), o.position[2]),
-                                  orientation=yaw_quaternion(yaw) if sigma_yaw else o.orientation, yaw=yaw))
+                                  orientation=yaw_quaternion(yaw) if turn else o.orientation, yaw=yaw))
     return ScenePoses(t=frame.t, objects=tuple(objects))
 
 
@@ -175,12 +177,13 @@ def real_demo_frames(path: str | Path, selector: str | None, ids: Mapping[str, s
 
 def csv_frames(path: str | Path, *, fps: float = FPS, size: float = 0.05,
                colours: Mapping[str, str] | None = None) -> list[ScenePoses]:
-    """Frames of a CSV with a header `frame,object,x,y[,z]` (metres; frame numbers at `fps`).
+    """Frames of a CSV with a header `frame,object,x,y[,z][,yaw]` (metres, yaw radians; frame numbers at `fps`).
 
-    Rows of one frame number form one frame; z defaults to size / 2. Errors name file:line.
+    Rows of one frame number form one frame; z defaults to size / 2. A file without a yaw column
+    shows no orientations, and its poses carry none (ObjectPose.yaw None). Errors name file:line.
     """
     path = Path(path)
-    by_frame: dict[int, dict[str, tuple[float, float, float]]] = {}
+    by_frame: dict[int, dict[str, tuple[tuple[float, float, float], float | None]]] = {}
     order: list[str] = []
     try:
         with open(path, newline="", encoding="utf-8") as f:
@@ -189,16 +192,18 @@ def csv_frames(path: str | Path, *, fps: float = FPS, size: float = 0.05,
             missing = [c for c in ("frame", "object", "x", "y") if c not in header]
             if missing:
                 raise TrackerError(f"{path}:1: missing column(s) {', '.join(missing)}; a recording has "
-                                   f"frame,object,x,y[,z] or the real-demo columns")
+                                   f"frame,object,x,y[,z][,yaw] or the real-demo columns")
+            has_yaw = "yaw" in header
             for line, row in enumerate(reader, start=2):
                 row = {k.strip(): (v or "").strip() for k, v in row.items() if k is not None}
                 try:
                     frame = int(row["frame"])
                     xyz = (float(row["x"]), float(row["y"]), float(row["z"]) if row.get("z") else size / 2)
+                    yaw = float(row["yaw"]) if has_yaw else None
                 except ValueError:
-                    raise TrackerError(f"{path}:{line}: frame must be an integer and x, y, z numbers") from None
-                if not all(math.isfinite(v) for v in xyz):
-                    raise TrackerError(f"{path}:{line}: positions must be finite numbers")
+                    raise TrackerError(f"{path}:{line}: frame must be an integer and x, y, z, yaw numbers") from None
+                if not all(math.isfinite(v) for v in (*xyz, 0.0 if yaw is None else yaw)):
+                    raise TrackerError(f"{path}:{line}: positions and yaw must be finite numbers")
                 try:
                     obj = check_id(row["object"], "object")
                 except BadId as err:
@@ -208,7 +213,7 @@ def csv_frames(path: str | Path, *, fps: float = FPS, size: float = 0.05,
                 objs = by_frame.setdefault(frame, {})
                 if obj in objs:
                     raise TrackerError(f"{path}:{line}: object {obj!r} appears twice in frame {frame}")
-                objs[obj] = xyz
+                objs[obj] = (xyz, yaw)
     except OSError as err:
         raise TrackerError(f"{path}: cannot read: {err.strerror}") from None
     if not by_frame:
@@ -216,8 +221,8 @@ def csv_frames(path: str | Path, *, fps: float = FPS, size: float = 0.05,
     first = min(by_frame)
     out = []
     for frame in sorted(by_frame):
-        objects = tuple(ObjectPose(id=o, colour=_colour_for(o, order.index(o), colours), size=size, position=xyz)
-                        for o, xyz in by_frame[frame].items())
+        objects = tuple(ObjectPose(id=o, colour=_colour_for(o, order.index(o), colours), size=size, position=xyz, yaw=yaw)
+                        for o, (xyz, yaw) in by_frame[frame].items())
         out.append(ScenePoses(t=(frame - first) / fps, objects=objects))
     return out
 

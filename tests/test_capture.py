@@ -16,9 +16,9 @@ BINDING = {"theme": "red", "landmark": "green"}
 
 def _frame(t, red_xy, green_xy=(0.1, 0.0), extra=None):
     objs = [m.ObjectPose(id="red", colour="red", size=0.05, position=(*red_xy, 0.025), yaw=0.1),
-            m.ObjectPose(id="green", colour="green", size=0.05, position=(*green_xy, 0.025))]
+            m.ObjectPose(id="green", colour="green", size=0.05, position=(*green_xy, 0.025), yaw=0.0)]
     if extra:
-        objs.append(m.ObjectPose(id=extra, colour="blue", size=0.05, position=(0.3, 0.3, 0.025)))
+        objs.append(m.ObjectPose(id=extra, colour="blue", size=0.05, position=(0.3, 0.3, 0.025), yaw=0.0))
     return m.ScenePoses(t=t, objects=tuple(objs))
 
 
@@ -48,6 +48,52 @@ def test_capture_frames_become_a_demonstration():
     assert demo.n_frames == 10 and demo.t[0] == 0.0
     assert np.allclose(demo.pos[-1, 0], [-0.2, 0.2]) and np.allclose(demo.yaw[:, 0], 0.1)
     assert demo.block_size == 0.05
+
+
+def _unturned(frames, *, keep=()):
+    """The frames with no yaw and no orientation on any pose but those of the ids in `keep`."""
+    import dataclasses
+
+    return [m.ScenePoses(t=f.t, objects=tuple(o if o.id in keep else dataclasses.replace(o, yaw=None, orientation=None)
+                                              for o in f.objects)) for f in frames]
+
+
+def test_capture_without_yaw_shows_no_orientations():
+    """Poses that say nothing of how a block is turned (a client that sends no yaw or
+    orientation, a trajectory CSV without a yaw column) make a demonstration without
+    orientations (yaw None), not one of blocks all at yaw 0; one block's yaw is not enough."""
+    import math
+
+    assert frames_to_demonstration(_unturned(_slide(10)), BINDING).yaw is None
+    assert frames_to_demonstration(_unturned(_slide(10), keep=("red",)), BINDING).yaw is None  # a mix: none
+    wire = [m.decode(m.encode(f)).data for f in _unturned(_slide(10))]
+    assert all(o.yaw is None and o.orientation is None for f in wire for o in f.objects)
+    assert frames_to_demonstration(wire, BINDING).yaw is None
+    # an orientation without a yaw still shows it: the heading about z is read off the quaternion
+    q = (0.0, 0.0, math.sin(0.35), math.cos(0.35))
+    turned = [m.ScenePoses(t=f.t, objects=tuple(m.ObjectPose(id=o.id, colour=o.colour, size=o.size, position=o.position,
+                                                             orientation=q) for o in f.objects)) for f in _slide(10)]
+    assert np.allclose(frames_to_demonstration(turned, BINDING).yaw, 0.7)
+    with pytest.raises(m.MessageError, match="not all zeros"):
+        m.from_json(m.ScenePoses, {"t": 0, "objects": [{"id": "red", "colour": "red", "size": 0.05,
+                                                        "position": [0, 0, 0.025], "orientation": [0, 0, 0, 0]}]})
+
+
+def test_a_demonstration_keeps_or_lacks_orientations_through_its_demo_message():
+    """sim.capture.demo_message and back over the wire (what `showme chat --demo FILE.csv` and
+    the lesson send): a demonstration without orientations arrives without them, one with them
+    keeps them."""
+    from agent.core.concepts import Demonstration
+    from sim.capture import demo_from_message, demo_message
+
+    turned = frames_to_demonstration(_slide(10), BINDING)
+    plain = Demonstration(t=turned.t, pos=turned.pos, objects=turned.objects, binding=turned.binding,
+                          block_size=turned.block_size)
+    for shown in (turned, plain):
+        env = m.decode(m.encode(demo_message(shown)), max_bytes=m.DEMO_MAX_BYTES, expect=m.DemoMessage)
+        back = demo_from_message(env.data)
+        assert (back.yaw is None) == (shown.yaw is None) and np.allclose(back.pos, shown.pos)
+    assert np.allclose(demo_from_message(demo_message(turned)).yaw, turned.yaw)
 
 
 def test_capture_keeps_heights_only_when_a_block_left_the_table():
@@ -88,7 +134,7 @@ def test_capture_fills_in_what_a_camera_did_not_see_as_a_straight_line():
         yaw = math.pi - 0.05 + 0.01 * (i if seen else 2)  # crosses +-pi between frames 4 and 5
         red = m.ObjectPose(id="red", colour="red", size=0.05, position=(x, 0.0, 0.025),
                            yaw=math.atan2(math.sin(yaw), math.cos(yaw)), observed=seen)
-        green = m.ObjectPose(id="green", colour="green", size=0.05, position=(0.1, 0.0, 0.025))
+        green = m.ObjectPose(id="green", colour="green", size=0.05, position=(0.1, 0.0, 0.025), yaw=0.0)
         frames.append(m.ScenePoses(t=i / 30, objects=(red, green)))
     demo = frames_to_demonstration(frames, BINDING)
     assert np.allclose(demo.pos[:, 0, 0], -0.2 + 0.02 * np.arange(10))
@@ -97,7 +143,8 @@ def test_capture_fills_in_what_a_camera_did_not_see_as_a_straight_line():
     assert np.allclose(demo.pos[:, 1], [0.1, 0.0])
     # hidden at the end: the last pose seen is held
     frames[-1] = m.ScenePoses(t=frames[-1].t, objects=(
-        m.ObjectPose(id="red", colour="red", size=0.05, position=(0.5, 0.0, 0.025), observed=False), frames[-1].objects[1]))
+        m.ObjectPose(id="red", colour="red", size=0.05, position=(0.5, 0.0, 0.025), yaw=0.0, observed=False),
+        frames[-1].objects[1]))
     held = frames_to_demonstration(frames, BINDING).pos[:, 0, 0]
     assert held[-1] == held[-2] == pytest.approx(-0.2 + 0.02 * 8)
 

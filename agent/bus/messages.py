@@ -308,13 +308,32 @@ class ObjectPose:
     """Cube edge in metres."""
     position: tuple[float, float, float]
     """x, y, z of the centre in metres, table frame (x east, y north, z up; table top z = 0)."""
-    orientation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
-    """Quaternion qx, qy, qz, qw."""
-    yaw: float = 0.0
-    """Rotation about z in radians, counter-clockwise seen from above."""
+    orientation: tuple[float, float, float, float] | None = None
+    """Quaternion qx, qy, qz, qw; null or absent: see yaw."""
+    yaw: float | None = None
+    """Rotation about z in radians, counter-clockwise seen from above. Give yaw, orientation or
+    both (yaw wins; the other is derived from it). With neither (absent or null) the pose does
+    not show how the block is turned: a demonstration made of such poses has no orientations,
+    and the agent asks nothing about turning or lining up from it (docs/api.md, 'Demonstrations')."""
     observed: bool = True
     """False: a camera tracker did not see the object in this frame (a hand over its marker) and
     repeats the last pose it saw; capture fills such stretches in (sim.capture)."""
+
+    def __post_init__(self) -> None:
+        if self.yaw is not None:
+            if self.orientation is None:
+                object.__setattr__(self, "orientation", (0.0, 0.0, math.sin(self.yaw / 2), math.cos(self.yaw / 2)))
+        elif self.orientation is not None:
+            qx, qy, qz, qw = self.orientation
+            if not (qx * qx + qy * qy + qz * qz + qw * qw) > 0:
+                raise ValueError("orientation must be a quaternion, not all zeros")
+            # the heading about z (the z-y-x Euler yaw), whatever the quaternion's length
+            object.__setattr__(self, "yaw", math.atan2(2 * (qw * qz + qx * qy), qw * qw + qx * qx - qy * qy - qz * qz))
+
+    @property
+    def shows_orientation(self) -> bool:
+        """Whether this pose says how the block is turned (a yaw or an orientation was given)."""
+        return self.yaw is not None
 
 
 @dataclass(frozen=True, slots=True)

@@ -40,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from agent.bus.config import add_zenoh_options
 
     src = parser.add_mutually_exclusive_group()
-    src.add_argument("--replay", metavar="FILE", help="a recording: CSV frame,object,x,y[,z], the real-demo CSV, or a JSON demo")
+    src.add_argument("--replay", metavar="FILE", help="a recording: CSV frame,object,x,y[,z][,yaw], the real-demo CSV, or a JSON demo")
     src.add_argument("--from-sim", action="store_true", help="republish the simulator's poses (with --noise)")
     _add_images(parser, src)
     parser.add_argument("--calibration", metavar="FILE", help="the table calibration (`showme tracker calibrate`)")
