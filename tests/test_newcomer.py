@@ -181,6 +181,10 @@ def test_the_lesson_ends_with_what_was_learned_in_one_sentence():
     assert summary("slide X around Y", paper, sweep=2 * np.pi) == (
         "Now I know: to slide X around Y, Y stays put and X keeps moving, stays about the same distance from Y "
         "and goes round Y the same way all along.")
+    # where it ends is said too, though more than `limit` durative patterns were confirmed
+    next_to = paper[:3] + [Pattern("step", "qtc_c1", TL, "="), Pattern("step", "qdc", TL, ">="),
+                           Pattern("final", "qdc", TL, "=", "adjacent")]
+    assert summary("slide X next to Y", next_to).endswith(" and ends right next to Y.")
     # without going round (a straight approach), the same pattern is said as it is asked
     assert summary("slide X toward Y", paper[:1] + paper[3:], sweep=0.1) == (
         "Now I know: to slide X toward Y, Y stays put and X always moves in the same direction relative to Y.")
@@ -272,6 +276,9 @@ def lesson(s, lines, teacher_for):
     asked = 0
     while s.state is State.VERIFYING:
         q = reply.acts[-1].question
+        firm = s.lesson.queue.firm or {}
+        # nothing the demonstration itself broke on some key frames is asked (a soft preference)
+        assert all(firm.get(Pattern.from_json(p), True) for p in q.get("patterns") or [q]), q
         asked += 1
         reply = s.handle_text(teacher.reply(q))
     return asked, action, reply
@@ -359,15 +366,7 @@ def test_the_start_and_end_question_about_coming_and_going_reads_plainly():
     assert "among" not in text and "something different" not in text
 
 
-QUESTIONS_SHORT = {
-    "past, slide": "the typed pass starts where the chat scene puts the red block, 2 blocks from the green one, and "
-                   "ends 4.5 blocks away; the eight recorded passes start 2.9-4.2 blocks away and (7 of 8) end in "
-                   "the same distance band, so 'ends up farther', 'ends at a different distance' and 'within 3 "
-                   "blocks at the start' are shown and rejected; the corner after the first move leaves 'moves in "
-                   "one direction' and 'keeps coming closer or going away' on 92% of the key frames (the tolerance "
-                   "is 90%), rejected too: 7 of the 13 patterns asked are wrong, one or more in each of the four "
-                   "grouped questions, and each follow-up 'which part is wrong?' makes 8",
-}
+QUESTIONS_SHORT: dict[str, str] = {}
 """Lessons that ask more than MAX_QUESTIONS, and why (reported; the mark goes when they do not)."""
 
 
