@@ -209,6 +209,28 @@ def test_asr_transcribe_command_reports_a_bad_file_and_goes_on(tmp_path, speech_
     assert errors[1].startswith(f"showme transcribe: {cut}: WAV data chunk is cut short")
 
 
+@pytest.mark.parametrize("grammar", ["", " , ", ","])
+def test_asr_transcribe_command_empty_grammar_is_a_usage_error(speech_wavs, grammar, capsys):
+    from agent.cli import main
+
+    assert main(["transcribe", str(speech_wavs["yes"]), "--grammar", grammar]) == 2
+    assert "--grammar needs at least one phrase" in capsys.readouterr().err
+
+
+def test_asr_transcribe_command_missing_files_fail_before_any_model_is_loaded(tmp_path):
+    import io
+
+    from agent.commands.transcribe import transcribe
+
+    # A model directory that does not exist would be a usage error once the recognizer opens: the
+    # missing files are reported (and the status is 1) before it is opened at all.
+    out, err = io.StringIO(), io.StringIO()
+    rc = transcribe([str(tmp_path / "gone.wav"), str(tmp_path / "also.wav")], vosk_model=str(tmp_path / "nomodel"),
+                    out=out, err=err)
+    assert rc == 1 and out.getvalue() == ""
+    assert [line.split(": ")[-1] for line in err.getvalue().splitlines()] == ["no such file", "no such file"]
+
+
 def test_asr_transcribe_command_decodes_as_the_agent(utterance_wav):
     import io
     import json

@@ -107,6 +107,16 @@ def test_talk_a_block_that_is_not_there_leaves_the_dialogue_usable(tmp_path, utt
     assert said[-1] == "agent: Can you show me what around means?", lines
 
 
+def test_talk_turns_whose_files_are_missing_are_said_before_the_agent_starts(tmp_path):
+    out = io.StringIO()
+    rc = talk([str(tmp_path / "gone.wav"), str(tmp_path / "demo.json")], out, out_dir=None,
+              store_path=tmp_path / "c.db", speak=False, perform=False)
+    # nothing was usable: the agent (and its Vosk model) never started, so no scene line
+    assert rc == 1
+    assert out.getvalue().splitlines() == [f"talk: {tmp_path / 'gone.wav'}: no such file",
+                                           f"talk: {tmp_path / 'demo.json'}: no such file"]
+
+
 def test_talk_installed_script_usage_error(tmp_path):
     done = subprocess.run([SHOWME, "talk", "--timeout", "0", "x.wav"], capture_output=True, text=True, timeout=60)
     assert done.returncode == 2

@@ -207,6 +207,14 @@ def talk(turns: Sequence[str], out: IO[str] = sys.stdout, *, out_dir: str | Path
 
     keys = keys or Keys()
     config = config or loopback_config()
+    # Turns whose file is not there are said before the agent and its models are loaded (8-10 s),
+    # and the conversation goes on without them as it does past any other bad turn.
+    missing = [spec for spec in turns if not Path(spec.partition("#")[0]).exists()]
+    for spec in missing:
+        print(f"talk: {spec.partition('#')[0]}: no such file", file=out, flush=True)
+    turns = [spec for spec in turns if spec not in missing]
+    if not turns:
+        return 1
     folder = Path(out_dir) if out_dir is not None else None
     if folder is not None:
         folder.mkdir(parents=True, exist_ok=True)
@@ -223,7 +231,7 @@ def talk(turns: Sequence[str], out: IO[str] = sys.stdout, *, out_dir: str | Path
             for log in dialogue.log:
                 print_turn(log, text)
             (folder / "transcript.txt").write_text(text.getvalue(), encoding="utf-8")
-        return 1 if any(log.error for log in dialogue.log) else 0
+        return 1 if missing or any(log.error for log in dialogue.log) else 0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

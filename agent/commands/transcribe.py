@@ -19,6 +19,7 @@ the exit status is then 1. A bad model or grammar is a usage error (status 2).
 
 from __future__ import annotations
 
+import itertools
 import json
 import sys
 from collections.abc import Sequence
@@ -43,11 +44,16 @@ def add_arguments(parser) -> None:
 
 
 def parse_grammar(text: str | None) -> list[str] | None:
-    """'yes, no ,[unk]' -> ['yes', 'no', '[unk]']; None or blank -> None."""
+    """'yes, no ,[unk]' -> ['yes', 'no', '[unk]']; None -> None. A --grammar with no phrase in it
+    ('', ' , ') is a usage error: decoding with no grammar at all would not be what was asked."""
+    from agent.cli import UsageError
+
     if text is None:
         return None
     phrases = [p.strip() for p in text.split(",") if p.strip()]
-    return phrases or None
+    if not phrases:
+        raise UsageError(f"--grammar needs at least one phrase (comma-separated, e.g. \"yes,no,[unk]\"), got {text!r}")
+    return phrases
 
 
 def transcribe(
@@ -71,6 +77,22 @@ def transcribe(
         raise UsageError(f"--as must be one of {', '.join(AS_EXPECTS)}, got {as_!r}")
     expects = AS_EXPECTS[as_]
     failed = 0
+
+    def readable():
+        """(name, pcm) of each file that can be read; the others are reported and counted. Read
+        before the recognizer is opened: a batch of missing files never waits for Vosk to load."""
+        nonlocal failed
+        for name in files:
+            try:
+                yield name, load_pcm16k(name)
+            except AudioError as error:
+                failed += 1
+                print(f"showme transcribe: {error}", file=err, flush=True)
+
+    audio = readable()
+    first = next(audio, None)
+    if first is None:
+        return 1
     try:
         with Recognizer(vosk_model) as rec:
             phrases = rec.check_grammar(grammar) if grammar is not None else None
@@ -85,13 +107,7 @@ def transcribe(
                 decoder = SpeechDecoder(rec, MeaningChooser(parser.parse))
                 plan = Grammars(rec.missing_words).for_expects(expects)
             try:
-                for name in files:
-                    try:
-                        pcm = load_pcm16k(name)
-                    except AudioError as error:
-                        failed += 1
-                        print(f"showme transcribe: {error}", file=err, flush=True)
-                        continue
+                for name, pcm in itertools.chain((first,), audio):
                     if decoder is None:
                         t = rec.transcribe(pcm, phrases)
                         doc = {"file": name, **t.to_json()}
