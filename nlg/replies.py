@@ -7,6 +7,7 @@ Wording follows the paper's dialogue (section 4): "Can you show me what around m
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping, Sequence
 
 from agent.core.concepts import DYNAMIC_ROLES, Concept
@@ -259,6 +260,21 @@ def thanks() -> str:
     return "You're welcome."
 
 
+def praised(did_something: bool) -> str:
+    """'well done', 'good job': praise for what the agent did (or, before it did anything, kind words)."""
+    return "Thank you!" if did_something else "Thank you! I haven't done anything yet, though."
+
+
+def nothing_to_finish(kind: str, names: Mapping[str, str]) -> str:
+    """'done' or 'that's enough' when nothing is under way: that there is nothing to end, and
+    what the person can do."""
+    theme, landmark = names.get("theme", "the red block"), names.get("landmark", "the green block")
+    what = ("Nothing is being shown to me right now, so there is nothing to finish"
+            if kind == "done" else "I am not asking you anything right now")
+    return (f"{what}. Ask me to do something, like 'move {theme} around {landmark}': if I don't know it yet, I'll "
+            "ask you to show me, and you say 'done' when you have shown me. Say 'help' for more.")
+
+
 def goodbye(idle: bool = True) -> str:
     """'bye': the conversation can end; what was learned stays."""
     if idle:
@@ -313,15 +329,53 @@ def not_known(concept: str) -> str:
     return f"I don't know what {words(concept)} means."
 
 
+def learning_now(concept: str, state: str, told: Sequence, names: Mapping[str, str]) -> str:
+    """'What does around mean?' while around is being taught: what the agent has learned so far
+    (`told`: the patterns confirmed until now)."""
+    if state in ("await_demo", "recording"):
+        return (f"That is what I am learning right now: show me what {words(concept)} means and I'll ask you a few "
+                "questions about it.")
+    if not told:
+        return (f"That is what I am learning right now: you showed me, and I am asking what matters in it. "
+                "Nothing is settled yet.")
+    said = _join([statement(p, names) for p in told])
+    return f"That is what I am learning right now. So far you have told me that {said}."
+
+
+def where_to(verb: str, names: Mapping[str, str]) -> str:
+    """'move the red block' with no word for how or where: what to add (`names`: the block
+    asked about as theme, another block of the scene as landmark)."""
+    theme, other = names.get("theme", "the red block"), names.get("landmark", "the green block")
+    return (f"How should I {verb} {theme}? Say how it goes with another block, like '{verb} {theme} around {other}', "
+            f"'{verb} {theme} toward {other}' or '{verb} {theme} next to {other}'.")
+
+
+def skipped() -> str:
+    """'skip' to a grouped question: all of it is left open."""
+    return "OK, let's leave those."
+
+
+def try_after_questions(concept: str) -> str:
+    """'Do it again' or 'try it' while the agent is still asking about the demonstration."""
+    return (f"I'll try {words(concept)} myself as soon as I have asked my questions. Say 'that's enough' if you "
+            "want me to try it now.")
+
+
 def forgotten(concept: str) -> str:
     return f"OK. I have forgotten what {words(concept)} means."
 
 
-def know(names: Sequence[str], parents: Mapping[str, str | None] | None = None) -> str:
-    """'What do you know?': the learned concepts, their hierarchy in brackets."""
+def know(names: Sequence[str], parents: Mapping[str, str | None] | None = None, learning: str | None = None) -> str:
+    """'What do you know?': the learned concepts, their hierarchy in brackets (`learning`: the
+    concept being taught right now, not stored yet)."""
+    now = f" I am learning what {words(learning)} means right now." if learning else ""
     if not names:
+        if learning:
+            return f"I don't know any actions yet.{now}"
         return ("I don't know any actions yet, but I learn them by watching you: ask me to do something with the "
                 "blocks, and show me how.")
+    if learning:
+        return f"I know {_join([words(n) for n in names])}.{now}"
     parents = parents or {}
     items = []
     for name in names:
@@ -335,11 +389,62 @@ LEARN_MORE = "I can learn more: ask me to do something I don't know, and show me
 
 
 def unknown_words(found: Sequence[str]) -> str:
-    """A clear question about words the lexicon does not have (each named once)."""
+    """A clear question about words the lexicon does not have (each named once), with the
+    known words they look like a typing slip of ('teh' -> 'the', 'aroudn' -> 'around')."""
     found = list(dict.fromkeys(found))
     quoted = _quoted(found)
-    return (f"I don't know the word{'s' if len(found) > 1 else ''} {quoted}. "
+    slips = {w: m for w in found if (m := looks_like(w))}  # a suggestion only when every word has one
+    meant = (f" Did you mean {_quoted([slips[w] for w in found if w in slips])}?" if len(slips) == len(found)
+             else "")
+    return (f"I don't know the word{'s' if len(found) > 1 else ''} {quoted}.{meant} "
             f"Can you say it another way, for example 'move the red block around the green block'?")
+
+
+@functools.lru_cache(maxsize=1)
+def _vocabulary() -> frozenset[str]:
+    return frozenset(w for w in lx.all_words() if len(w) > 1 and w.isalpha())
+
+
+SLIP_COST = {"swap": 0.8, "missing": 0.9, "extra": 0.9, "changed": 1.0}
+"""What each typing slip costs: two letters swapped is the commonest slip, then a letter left
+out or typed twice, then a wrong letter ('teh' is 'the' sooner than 'ten')."""
+
+
+def _slips(a: str, b: str, limit: float) -> float:
+    """The cost of the typing slips from a to b (SLIP_COST; the optimal string alignment
+    distance with those weights), or more than `limit` once it is over `limit`."""
+    if abs(len(a) - len(b)) * SLIP_COST["missing"] > limit:
+        return limit + 1
+    c = SLIP_COST
+    prev2: list[float] = []
+    prev = [j * c["missing"] for j in range(len(b) + 1)]
+    for i in range(1, len(a) + 1):
+        row = [i * c["extra"]] + [0.0] * len(b)
+        for j in range(1, len(b) + 1):
+            row[j] = min(prev[j] + c["extra"], row[j - 1] + c["missing"],
+                         prev[j - 1] + (c["changed"] if a[i - 1] != b[j - 1] else 0.0))
+            if i > 1 and j > 1 and a[i - 1] == b[j - 2] and a[i - 2] == b[j - 1]:
+                row[j] = min(row[j], prev2[j - 2] + c["swap"])
+        if min(row) > limit:
+            return limit + 1
+        prev2, prev = prev, row
+    return prev[-1]
+
+
+def looks_like(word: str) -> str | None:
+    """The one known word that `word` is a typing slip of ('teh' -> 'the', 'aroudn' ->
+    'around'): slips costing at most 1 (SLIP_COST) for words up to 5 letters, 2 for longer
+    ones; None when there is none, or more than one is as close."""
+    word = word.lower()
+    if len(word) < 3 or not word.isalpha():
+        return None
+    limit = 1.0 if len(word) <= 5 else 2.0
+    scored = [(d, w) for w in _vocabulary() if (d := _slips(word, w, limit)) <= limit + 1e-9]
+    if not scored:
+        return None
+    best = min(d for d, _ in scored)
+    closest = [w for d, w in scored if abs(d - best) < 1e-9]
+    return closest[0] if len(closest) == 1 else None
 
 
 def not_understood() -> str:
@@ -508,7 +613,13 @@ def intro() -> str:
             "Say 'help' at any time, or /quit to leave.")
 
 
-def nothing_done_yet() -> str:
+def nothing_done_yet(state: str = "idle", concept: str | None = None) -> str:
+    """'what did you do?' before any performance (`concept`: the one being taught, in `state`)."""
+    if concept and state in ("await_demo", "recording"):
+        return f"I haven't done anything yet: you are showing me what {words(concept)} means, and I am watching."
+    if concept and state == "verifying":
+        return (f"I haven't done anything yet: I am asking about what you showed me, and then I'll try "
+                f"{words(concept)} myself.")
     return "I haven't done anything yet. Ask me to move a block, like 'move the red block around the green block'."
 
 

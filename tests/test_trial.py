@@ -295,3 +295,167 @@ def test_the_scene_in_words_says_each_pair_once(make_session):
     assert said.count("the green block") + said.count("The green block") >= 1
     assert "2 blocks south of the green block" in said and "north of the red block" not in said, said
     assert "The green block is in the middle of the table." in said
+
+
+@pytest.mark.parametrize("text", ["well done", "Well done!", "ok well done", "good job", "nice one"])
+def test_praise_is_a_thanks_and_never_ends_a_demonstration(make_session, text):
+    """'well done' is praise for the agent, not the demonstration's 'done': in the middle of typed
+    moves the demonstration goes on, and the reply says how to end it."""
+    s = make_session()
+    assert s.handle_text(text).texts == ["Thank you! I haven't done anything yet, though."]
+    s.handle_text(ASK_AROUND)
+    s.handle_text("move the red block to the east of the green block")
+    r = s.handle_text(text)
+    assert r.texts[0].startswith("Thank you!") and s.state is State.RECORDING
+    assert r.texts[-1] == "Go on with the next move (1 move so far), or say 'done' when you have finished."
+    assert len(s.typist.slides) == 1
+
+
+@pytest.mark.parametrize("text,start", [("done", "Nothing is being shown to me right now, so there is nothing to "
+                                                 "finish."),
+                                        ("that's enough", "I am not asking you anything right now.")])
+def test_done_or_enough_with_nothing_going_on_says_what_one_can_do(make_session, text, start):
+    s = make_session()
+    (said,) = s.handle_text(text).texts
+    assert said.startswith(start) and "'move the red block around the green block'" in said and "'help'" in said
+    assert s.state is State.IDLE
+
+
+def test_hey_there_is_a_greeting_not_a_done(make_session):
+    """Fillers are taken off only when the words as said are no command: 'hey there' greets
+    ('there' alone is the demonstration's 'done')."""
+    s = make_session()
+    s.handle_text(ASK_AROUND)
+    s.handle_text("move the red block to the east of the green block")
+    r = s.handle_text("hey there")
+    assert r.texts[0].startswith("Hello!") and s.state is State.RECORDING and len(s.typist.slides) == 1
+
+
+@pytest.mark.parametrize("text", ["how?", "how", "what should I do?"])
+def test_how_while_a_demonstration_is_awaited_is_help(make_session, text):
+    s = make_session()
+    s.handle_text(ASK_AROUND)
+    r = s.handle_text(text)
+    assert "three ways" in r.texts[0] and r.texts[-1] == "Can you show me what around means?"
+
+
+def test_do_it_again_while_asking_says_it_comes_after_the_questions(make_session):
+    s = make_session()
+    s.handle_text(ASK_AROUND)
+    question = s.handle_demo(synthetic.around()).texts[-1]
+    r = s.handle_text("can you do it again?")
+    assert r.texts == [replies.try_after_questions("around"), question] and s.state is State.VERIFYING
+    assert "'that's enough'" in r.texts[0]
+    assert s.handle_text("repeat that").texts == [question]  # a repeat of the question is just that
+
+
+def test_what_does_it_mean_while_it_is_being_taught_says_what_is_known_so_far(make_session):
+    s = make_session()
+    s.handle_text(ASK_AROUND)
+    r = s.handle_text("what does around mean?")
+    assert r.texts[0].startswith("That is what I am learning right now: show me what around means")
+    s.handle_demo(synthetic.around())
+    assert s.handle_text("what does around mean?").texts[0].endswith("Nothing is settled yet.")
+    assert s.handle_text("what do you know?").texts[0] == ("I don't know any actions yet. I am learning what "
+                                                           "around means right now.")
+    s.handle_text("yes")  # the paper's four
+    if s.state is State.VERIFYING:
+        text = s.handle_text("what does around mean?").texts[0]
+        assert text.startswith("That is what I am learning right now. So far you have told me that the green "
+                               "block is always stationary") and not INTERNAL.search(text)
+
+
+def test_next_to_a_block_goes_to_a_free_side(make_session):
+    """'move the blue block next to the red block' in the chat scene: the red block's side that
+    faces the blue block is taken by the green block, so the blue block goes to a free side."""
+    s = make_session()
+    s.handle_text("put the blue block next to the red block")
+    r = s.handle_text("move the blue block next to the red block")
+    assert r.texts[0].startswith("OK, the blue block slides next to the red block"), r.texts
+    where = s.handle_text("where is the blue block?").texts[0]
+    assert "right next to the red block" in where, where
+
+
+@pytest.mark.parametrize("text,verb,theme", [("move the red block by the green block", "move", "red"),
+                                             ("push the blue block", "push", "blue")])
+def test_a_plain_move_with_no_way_to_go_asks_how_instead_of_learning_the_verb(make_session, text, verb, theme):
+    s = make_session()
+    (said,) = s.handle_text(text).texts
+    assert said.startswith(f"How should I {verb} the {theme} block? Say how it goes with another block, like "
+                           f"'{verb} the {theme} block around the ") and s.state is State.IDLE
+    assert "means" not in said and s.pending is None
+
+
+def test_what_did_you_do_in_the_middle_of_a_lesson_says_what_is_going_on(make_session):
+    s = make_session()
+    s.handle_text(ASK_AROUND)
+    s.handle_text("move the red block to the east of the green block")
+    r = s.handle_text("what did you do?")
+    assert r.texts[0] == "I haven't done anything yet: you are showing me what around means, and I am watching."
+    assert r.texts[-1].startswith("Go on with the next move") and s.state is State.RECORDING
+    s.handle_text("cancel")
+    s.handle_text(ASK_AROUND)
+    s.handle_demo(synthetic.around())
+    assert s.handle_text("what did you do?").texts[0].startswith("I haven't done anything yet: I am asking about")
+
+
+def test_skip_leaves_a_grouped_question_whole_and_survives_a_restore(make_session):
+    """'skip' to "So around means: A, B, C and D?" leaves all four (not one by one, as "I
+    don't know" does), counts as one question, and a restored session rebuilds the same queue."""
+    import json
+
+    s = make_session()
+    s.handle_text(ASK_AROUND)
+    first = s.handle_demo(synthetic.around(wobble=0.25)).acts[-1].question
+    assert first["kind"] == "group"
+    r = s.handle_text("skip")
+    assert r.texts[0] == "OK, let's leave those." and "each part" not in " ".join(r.texts)
+    parts = {Pattern.from_json(p) for p in first["patterns"]}
+    queue = s.lesson.queue if s.lesson is not None else None
+    if queue is not None:
+        assert parts <= {m.pattern for m in queue.skipped} and queue.n_asked == 1
+        b = make_session("b")
+        b.restore(json.loads(json.dumps(s.snapshot())))
+        assert b.prompt().question == s.prompt().question
+
+
+def test_a_typing_slip_gets_the_word_it_looks_like(make_session):
+    s = make_session()
+    (said,) = s.handle_text("move teh red block aroudn the green block").texts
+    assert said.startswith('I don\'t know the words "teh" and "aroudn". Did you mean "the" and "around"?')
+    (said,) = s.handle_text("wiggle the red block").texts  # no known word is that close: no guess
+    assert "Did you mean" not in said
+
+
+def test_far_from_is_away_from(parser):
+    assert parser.parse("get the red block far from the green block").predicate.concept_name == "away_from"
+
+
+@pytest.mark.parametrize("text,concept", [("I want the red block to go around the green block", "around"),
+                                          ("i would like the red block to move toward the blue block", "toward")])
+def test_i_want_it_to_go_is_a_request(parser, text, concept):
+    """'to' before a verb is no place ('to go'): the request is read, not a lone move to nowhere."""
+    utt = parser.parse(text)
+    assert utt.predicate.concept_name == concept and utt.predicate.theme.colours == ("red",)
+
+
+def test_skip_after_a_no_leaves_the_question_too(make_session):
+    s = make_session()
+    s.handle_text(ASK_AROUND)
+    first = s.handle_demo(synthetic.around(wobble=0.25)).acts[-1].question
+    s.handle_text("no")
+    r = s.handle_text("skip")
+    assert r.texts[0] == "OK, let's leave those."
+    if s.lesson is not None:
+        assert {Pattern.from_json(p) for p in first["patterns"]} <= {m.pattern for m in s.lesson.queue.skipped}
+        assert s.lesson.queue.n_asked == 2
+
+
+@pytest.mark.parametrize("text", ["what do you mean by stationary?", "what does stationary mean?", "why?"])
+def test_a_word_of_the_question_or_why_is_answered_by_saying_the_question_another_way(make_session, text):
+    s = make_session()
+    s.handle_text(ASK_AROUND)
+    question = s.handle_demo(synthetic.around()).texts[-1]
+    r = s.handle_text(text)
+    assert r.texts[0].startswith("I think around means") and "I don't know what" not in r.texts[0]
+    assert r.texts[-1] == question and s.state is State.VERIFYING
