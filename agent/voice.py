@@ -301,9 +301,11 @@ class VoiceNode:
 
     def _listen_for(self, sid: str) -> None:
         """Every stream of the session decodes its next utterance for what the dialogue expects now."""
+        conv = self._conversation(sid)
+        also = conv.expects if conv.gate.expects else None  # behind our own "Did you say ...?"
         for stream in self.streams.values():
             if stream.sid == sid:
-                stream.listener.expect(self._expects_of(sid), self._conversation(sid).parts)
+                stream.listener.expect(self._expects_of(sid), conv.parts, also=also)
 
     def _expects_of(self, sid: str | None) -> str:
         if sid is None:
@@ -377,8 +379,11 @@ class VoiceNode:
                 self._events(stream, stream.listener.flush())
             listener = Listener(self.recognizer, self.grammars, chooser=self.chooser,
                                 context=lambda expects, sid=sid: self._context(sid, expects))
-            listener.expect(self._expects_of(sid), self._conversation(sid).parts if sid is not None else ())
             stream = self.streams[stream_id] = _Stream(stream_id, sid, listener, next_seq=meta.seq + 1)
+            if sid is not None:
+                self._listen_for(sid)
+            else:
+                listener.expect(self._expects_of(sid))
             if meta.kind is AudioKind.START:
                 return
         elif meta.seq != stream.next_seq:

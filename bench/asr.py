@@ -202,18 +202,23 @@ def decode_all(items, out: Path, parse, second_pass: float | None = None) -> tup
         return rows, vm_hwm_kib(rec.child_pid)
 
 
-def confirms(rows, threshold: float):
-    """(false alarms: confirmations of right meanings / right meanings, misses: wrong meanings passed / wrong)."""
+def confirms(rows, threshold: float | None = None):
+    """(false alarms: confirmations of right meanings / right meanings, misses: wrong meanings passed / wrong).
+    Without a threshold, each row's as the gate has it (nlu.meaning.confirm_below of the chosen meaning)."""
+    from nlu.meaning import confirm_below
+
+    def least(r) -> float:
+        return threshold if threshold is not None else confirm_below(r["hyps"][0][3] if r["hyps"] else None)
+
     right = [r for r in rows if r["ok"]]
     wrong = [r for r in rows if not r["ok"]]
-    fa = sum(r["p"] < threshold for r in right) / len(right) if right else float("nan")
-    miss = sum(r["p"] >= threshold for r in wrong) / len(wrong) if wrong else float("nan")
+    fa = sum(r["p"] < least(r) for r in right) / len(right) if right else float("nan")
+    miss = sum(r["p"] >= least(r) for r in wrong) / len(wrong) if wrong else float("nan")
     return fa, miss
 
 
 def report(rows, part: str) -> dict:
     """Print the tables of one part; return the headline figures."""
-    from nlu.meaning import CONFIRM_BELOW
 
     sub = [r for r in rows if r["part"] == part]
     if not sub:
@@ -226,7 +231,7 @@ def report(rows, part: str) -> dict:
         for k in KINDS:
             kr = [r for r in rs if r["kind"] == k]
             cells += (f"{100 * wer(kr):12.1f}%{100 * rate(kr, 'ok'):12.1f}%" if kr else f"{'':13}{'':13}")
-        fa, miss = confirms(rs, CONFIRM_BELOW)
+        fa, miss = confirms(rs)
         return f"{name:24}{cells}{100 * fa:12.1f}%{100 * miss:7.0f}%{len(rs):5}"
 
     print(head)
@@ -245,9 +250,9 @@ def report(rows, part: str) -> dict:
     if which:
         print(f"which-part answers heard as before the grammar of the parts (the request grammar, then parse_parts): "
               f"{100 * rate(which, 'before_ok'):.1f}% understood, now {100 * rate(which, 'ok'):.1f}% (n={len(which)})")
-    fa, miss = confirms(sub, CONFIRM_BELOW)
+    fa, miss = confirms(sub)
     ans = [r for r in sub if r["kind"] == "answer"]
-    fa_ans, _ = confirms(ans, CONFIRM_BELOW)
+    fa_ans, _ = confirms(ans)
     figures = {f"{k}_meaning": rate([r for r in sub if r["kind"] == k], "ok") for k in KINDS}
     figures["request_wer"] = wer([r for r in sub if r["kind"] == "request"])
     figures["false_alarm"] = fa

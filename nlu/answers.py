@@ -5,7 +5,8 @@ The answer phrase must open the reply (after fillers such as "um", "well"); the 
 phrase wins, so "not sure" is unknown although "sure" is yes, and "I don't think so" is no
 although "I think so" is yes. What follows a yes or no is a correction unless it only
 restates the answer ("no it doesn't", "yes it does", "definitely", "no, that's wrong":
-a remainder that is itself only an answer is a restatement, not a correction). "skip" and
+a remainder that is itself only an answer is a restatement, not a correction, and so is one of
+pronouns, articles and bare verbs only: "yes it", "yes it goes"). "skip" and
 "pass" are "don't know": the question is left open.
 """
 
@@ -68,6 +69,15 @@ ECHO = re.compile(
 """A remainder that only restates the answer ("it doesn't", "yes it does", "not at all")."""
 
 _CORRECTION_LEAD = ("but", "and", "actually", "instead", "rather", "i mean", "because")
+
+_EMPTY_WORDS = frozenset((
+    "it", "they", "them", "that", "this", "he", "she", "you", "i", "we", "the", "a", "an", "in", "on", "at", "of",
+    "to", "for", "with", "do", "does", "did", "is", "are", "was", "were", "be", "has", "have", "go", "goes",
+    "one",
+))
+"""Words that say nothing on their own after a yes or no: a remainder made of these only ("yes it",
+"yes it in", "yeah it it", "yes it goes", often a recognizer's leftover of "yes it is") restates the
+answer; a correction says what happens ("it goes the other way", "it moves closer", "it stays")."""
 
 _TOKEN = re.compile(r"[A-Za-z0-9]+(?:['\u2019][A-Za-z]+)?")
 
@@ -162,7 +172,7 @@ def _correction(text: str, offset: int, rest_words: list[str], restates: bool = 
     the question and only what follows the clause boundary is the correction.
     """
     rest = " ".join(rest_words)
-    if not rest or ECHO.match(rest):
+    if not rest or ECHO.match(rest) or all(w in _EMPTY_WORDS for w in rest_words):
         return None
     tail = text[offset:].strip()
     if restates and not re.match(r"[,.;:!\-]", tail):

@@ -401,6 +401,28 @@ def repair(transcript, plan: Plan):
                       confidence=sum(w.conf for w in words) / len(words), grammar=transcript.grammar)
 
 
+def repair_alternatives(alternatives, plan: Plan):
+    """A yes/no plan's n-best hypotheses with HOMOPHONES resolved as `repair` resolves the best
+    string ("know" -> "no" unless after "don't", "not" or "do"), so the choice by meaning reads
+    them as answers: in noise a "no" is often heard only as "know" or "you know". Texts that
+    become the same stay separate hypotheses (the chooser counts each once)."""
+    from nlu.asr import Alternative, Word
+
+    if plan.name != "yes_no":
+        return alternatives
+    out = []
+    for alt in alternatives:
+        words = [w.word for w in alt.words] if alt.words else alt.text.split()
+        fixed = [HOMOPHONES.get(w, w) if (words[i - 1] if i else "") not in ("don't", "not", "do") else w
+                 for i, w in enumerate(words)]
+        if fixed == words:
+            out.append(alt)
+            continue
+        new_words = tuple(Word(word=f, conf=w.conf, start=w.start, end=w.end) for f, w in zip(fixed, alt.words))
+        out.append(Alternative(text=" ".join(fixed), score=alt.score, posterior=alt.posterior, words=new_words))
+    return tuple(out)
+
+
 def has_unk(text: str) -> bool:
     """Whether a recognized text holds Vosk's out-of-grammar token."""
     return UNK in text.split()

@@ -30,9 +30,9 @@ from collections.abc import Callable, Sequence
 
 from agent.bus.messages import DialogueInput, Modality
 from nlu.asr import UNK, Alternative, AsrError, Transcript, Word, with_nbest
-from nlu.grammar import OPEN, Grammars, Plan, has_unk, repair
+from nlu.grammar import OPEN, Grammars, Plan, has_unk, repair, repair_alternatives
 from nlu import lexicon as lx
-from nlu.meaning import CONFIRM_BELOW, NBEST, Choice, Context, MeaningChooser
+from nlu.meaning import CONFIRM_ANSWER_BELOW, CONFIRM_BELOW, NBEST, Choice, Context, MeaningChooser
 from nlu.vad import SAMPLE_RATE, Endpointer, VadConfig, VadEventKind
 
 _LOGGER = logging.getLogger(__name__)
@@ -76,9 +76,11 @@ class ConfidencePolicy:
     min_meaning: float = CONFIRM_BELOW
     """For an utterance decoded for meaning (nlu.meaning): a calibrated p_correct below this asks
     for confirmation (the word thresholds above then do not apply)."""
+    min_answer: float = CONFIRM_ANSWER_BELOW
+    """The same for a choice that means a yes, no or don't-know answer."""
 
     def __post_init__(self) -> None:
-        for name in ("min_mean", "min_content", "min_meaning"):
+        for name in ("min_mean", "min_content", "min_meaning", "min_answer"):
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
                 raise ValueError(f"ConfidencePolicy.{name} must be in [0, 1], got {value!r}")
@@ -110,7 +112,8 @@ def assess(transcript: Transcript, policy: ConfidencePolicy = ConfidencePolicy()
         if not choice.text:
             return Assessment(False, "empty")
         # A meaning the person has just turned down is never acted on again unasked.
-        ok = choice.p_correct >= policy.min_meaning and not choice.best.features.get("rejected")
+        least = policy.min_answer if choice.best.meaning[:1] == ("answer",) else policy.min_meaning
+        ok = choice.p_correct >= least and not choice.best.features.get("rejected")
         return Assessment(ok, "ok" if ok else "low_meaning")
     words = [w for w in transcript.words if w.word != UNK]
     if not words:
@@ -204,6 +207,12 @@ NOT_CAUGHT = "Sorry, I did not catch that. Please say it again."
 SAY_AGAIN = "Sorry. Please say it again."
 
 
+def yes_or_no_please(text: str) -> str:
+    """What the agent asks when the reply to "Did you say: X?" was neither a yes nor a no nor
+    anything else it could read (noise, a filler): the same question, said to be answered yes or no."""
+    return f"Did you say: {text}? Please just say yes or no."
+
+
 def say_otherwise(text: str) -> str:
     """What the agent says when it would ask "Did you say: X?" about the same X again: a person
     asked the same question twice in a row says it in other words."""
@@ -234,6 +243,8 @@ class ConfirmGate:
     recognizer tends to hear a voice the same way twice ("around" heard "along" again)."""
     _last: Heard | None = None
     """The last utterance that went through (what a "cancel" turns down)."""
+    _reasked: bool = False
+    """Whether the open confirmation was asked again already ("Please just say yes or no")."""
 
     @property
     def expects(self) -> str | None:
@@ -246,6 +257,7 @@ class ConfirmGate:
 
         if self.pending is not None:
             pending, self.pending = self.pending, None
+            reasked, self._reasked = self._reasked, False
             answer = interpret_answer(heard.text)
             if answer.kind == "yes":
                 # The user confirmed the words: they are as certain as typed text now.
@@ -259,7 +271,16 @@ class ConfirmGate:
                     self._asked.append(self.pending.text)
                     return GateResult(say=did_you_say(self.pending.text), expects="yes_no")
                 return GateResult(say=SAY_AGAIN)
-            # neither: the user said something else, heard as a new utterance
+            if not _says_something_else(heard):
+                # Neither yes nor no nor anything else that could be acted on (nothing heard, a filler
+                # such as "you know", "no clue" for a "no" in noise): asked once more as a plain yes or
+                # no, then the person is asked to say it again. Never "Did you say: you know?".
+                self._guesses = []
+                if not reasked:
+                    self._reasked, self.pending = True, pending
+                    return GateResult(say=yes_or_no_please(pending.text), expects="yes_no")
+                return GateResult(say=NOT_CAUGHT if not heard.text else SAY_AGAIN)
+            # the user said something else (a request said again, a command), heard as a new utterance
             self._guesses = []
         verdict = assess(heard.transcript, self.policy, heard.choice)
         if verdict.reason == "empty":
@@ -301,7 +322,19 @@ class ConfirmGate:
         top = max(h.total for h in hyps)
         norm = sum(math.exp(h.total - top) for h in hyps)
         return [h for h in heard.choice.others() if math.exp(h.total - top) / norm >= self.second_guess
-                and " ".join(w for w in h.text.split() if w != UNK)][:1]
+                and " ".join(w for w in h.text.split() if w != UNK) and h.meaning not in self.rejected][:1]
+
+
+def _says_something_else(heard: Heard) -> bool:
+    """Whether a reply to "Did you say ...?" that is neither yes nor no says something the dialogue
+    can take as a new utterance: a request, a move or a which-part answer said again, a command.
+    Without a choice by meaning (word-confidence policy) any words do."""
+    if not heard.text.strip():
+        return False
+    m = _meaning_of(heard)
+    if m is None:
+        return True
+    return m[0] in ("request", "move", "parts", "command")
 
 
 def _meaning_of(heard: Heard) -> tuple | None:
@@ -387,6 +420,7 @@ class SpeechDecoder:
                 self._count(len(pcm) / 2 / SAMPLE_RATE)
             return Heard(transcript=t, plan=plan.name, fell_back=fell_back, end_sample=len(pcm) // 2)
         alts, fell_back = self._fill_unk(t.alternatives, pcm) if plan.fallback_open else (t.alternatives, False)
+        alts = repair_alternatives(alts, plan)
         ctx = context or Context(expects=_expects_of_plan(plan))
         parsed_of: dict = {}  # the texts of both passes parsed once
         choice = first = self.chooser.choose(Transcript(text=alts[0].text, words=alts[0].words, alternatives=alts), ctx,
@@ -396,7 +430,7 @@ class SpeechDecoder:
             t2 = self.recognizer.transcribe(slow, plan.grammar, alternatives=self.alternatives)
             self.n_second += 1
             if t2.alternatives:  # its "[unk]"s stay (the first pass decoded those stretches already)
-                merged = merge_passes(alts, t2.alternatives, 1.0 / WARP)
+                merged = merge_passes(alts, repair_alternatives(t2.alternatives, plan), 1.0 / WARP)
                 again = self.chooser.hypotheses(merged, ctx, parsed_of)
                 if again:
                     choice = self.chooser.summarise(again, second_pass=True)
@@ -510,6 +544,9 @@ class Listener:
         """What the dialogue expects; chooses the next utterance's grammar."""
         self.parts: tuple[str, ...] = ()
         """With expects 'which': the parts the agent listed ("Which part is wrong? 1: ...")."""
+        self.also: str | None = None
+        """What the dialogue expects behind the adapter's own confirmation (see expect)."""
+        self._utt_also: str | None = None
         self.n_samples = 0
         """Samples pushed so far."""
         self._ring = bytearray()
@@ -527,11 +564,17 @@ class Listener:
         """Whether an utterance is open."""
         return self._utt is not None
 
-    def expect(self, expects: str, parts: Sequence[str] = ()) -> None:
+    def expect(self, expects: str, parts: Sequence[str] = (), also: str | None = None) -> None:
         """Set what the dialogue expects (takes effect at the next utterance); with 'which', the
-        parts of the question ("Which part is wrong? 1: ...")."""
+        parts of the question ("Which part is wrong? 1: ..."). `also`: what the dialogue itself
+        expects while the adapter waits for the yes or no to its own "Did you say ...?": a reply
+        that is no yes or no is read again as that (a request said again is a request, not a
+        garbled answer); `parts` are then the dialogue's parts."""
         self.expects = str(getattr(expects, "value", expects))
-        self.parts = tuple(parts) if self.expects == "which" else ()
+        self.also = None if also is None else str(getattr(also, "value", also))
+        if self.also == self.expects:
+            self.also = None
+        self.parts = tuple(parts) if "which" in (self.expects, self.also) else ()
 
     def plan(self) -> Plan:
         """The plan the next utterance gets."""
@@ -576,6 +619,8 @@ class Listener:
             pcm, self._unheard = bytes(self._unheard), bytearray()
             self._n_heard += 1
             heard = self.decoder.decode(pcm, self.plan(), self._context())
+            if self.also is not None:
+                heard = self._read_also(heard, pcm, self.also)
             return [heard] if heard.text else []
         return []
 
@@ -590,6 +635,7 @@ class Listener:
         audio = bytes(self._ring[2 * (start - self._ring_start):])
         self._utt, self._utt_start, self._plan = bytearray(), start, self.plan()
         self._utt_context = self._context()
+        self._utt_also = self.also
         try:
             self.decoder.start(self._plan)
             self._streaming = True
@@ -618,11 +664,35 @@ class Listener:
             heard = self.decoder.decode(pcm, plan, context)
         else:
             heard = self.decoder.complete(self.recognizer.finish(), pcm, plan, context)
+        also, self._utt_also = self._utt_also, None
+        if also is not None:
+            heard = self._read_also(heard, pcm, also)
         return Heard(transcript=heard.transcript, plan=heard.plan, fell_back=heard.fell_back,
                      start_sample=start, end_sample=sample, choice=heard.choice, first=heard.first)
 
-    def _context(self) -> Context | None:
-        ctx = self.context(self.expects) if self.context is not None else Context(expects=self.expects)
+    def _read_also(self, heard: Heard, pcm: bytes, also: str) -> Heard:
+        """A reply to the adapter's "Did you say ...?" that is no yes or no, read again the way the
+        dialogue itself expects (a request, a move, a which-part answer said again). The new reading
+        is taken when it is of the kind expected and understood; else the reply stays as heard."""
+        from nlu.answers import interpret_answer
+
+        if self.grammars is None or self.decoder.chooser is None or heard.choice is None:
+            return heard
+        m = _meaning_of(heard)
+        if interpret_answer(heard.text).kind in ("yes", "no") or (m is not None and m[0] == "command"):
+            return heard
+        other = self.decoder.decode(pcm, self.grammars.for_expects(also, self.parts), self._context(also))
+        if other.choice is None:
+            return heard
+        f = other.choice.best.features
+        kind = other.choice.best.meaning[0]
+        if kind in ("request", "move", "parts") and not f.get("off_kind") and not f.get("not_understood"):
+            return other
+        return heard
+
+    def _context(self, expects: str | None = None) -> Context | None:
+        expects = expects or self.expects
+        ctx = self.context(expects) if self.context is not None else Context(expects=expects)
         if ctx is not None and self.parts and not ctx.parts:
             from dataclasses import replace
 

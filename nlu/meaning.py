@@ -79,6 +79,18 @@ the highest threshold at which, on the tuning part, at most 6% of the right mean
 right answers) would be confirmed; there it caught 63% of the 167 wrong meanings."""
 
 
+CONFIRM_ANSWER_BELOW = 0.55
+"""The same for a choice whose meaning is a yes, no or don't-know answer. Chosen on the tuning part
+(`bench/asr.py --part tuning --dump`, 306 answers): below 0.62 the right answers are confirmed 6.6% of
+the time, below 0.55 5.0%, and either catches 81% of the 47 wrong ones (0.5: 3.5%, 74%). An answer
+heard wrong costs one question; asking about a clear one costs a turn every time."""
+
+
+def confirm_below(meaning_of: tuple | None) -> float:
+    """The p_correct below which a choice with this meaning (meaning()) is confirmed."""
+    return CONFIRM_ANSWER_BELOW if meaning_of is not None and meaning_of[:1] == ("answer",) else CONFIRM_BELOW
+
+
 @dataclass(frozen=True, slots=True)
 class Context:
     """What the dialogue and the scene say about what may be said next."""

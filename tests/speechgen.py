@@ -762,6 +762,21 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
         return getattr(question, "kind", None) or (question.get("kind", "pattern") if isinstance(question, dict)
                                                    else "pattern")
 
+    said_yes_no = {"yes": 0, "no": 0}
+
+    def confirm_wav(text: str, yes: bool) -> Path:
+        """The answer to "Did you say: X?": yes or no in its plainest form; asked again ("Please
+        just say yes or no"), a person says it again, and not always in the same words."""
+        key = "yes" if yes else "no"
+        forms = YES_FORMS if yes else NO_FORMS
+        n = said_yes_no[key] if "just say yes or no" in text.lower() else 0
+        said_yes_no[key] += 1
+        return wavs[f"{key}{n % len(forms)}"]
+
+    def asked_about(text: str) -> str:
+        m = re.search(r"Did you say: (.*?)\?(?: |$)", text)
+        return m.group(1) if m else text.split(":", 1)[-1].strip(" ?")
+
     def understood(turns) -> bool:
         return bool(turns) and f"what {LESSON_WORD} means" in turns[-1].text.lower()
 
@@ -773,18 +788,19 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
             if tries >= 3:
                 break
             turns = say_wav(wavs["cancel"])
-            if turns and turns[-1].expects == Expects.YES_NO and not turns[-1].question:  # "Did you say: cancel?"
+            while turns and turns[-1].expects == Expects.YES_NO and not turns[-1].question \
+                    and row["confirms"] < 12:  # "Did you say: cancel?"
                 row["confirms"] += 1
-                turns = say_wav(wavs["yes0" if "cancel" in turns[-1].text else "no0"])
+                turns = say_wav(confirm_wav(turns[-1].text, "cancel" in asked_about(turns[-1].text)))
             tries += 1
             row["repeats"] += 1
             turns = say_wav(wavs[f"request{tries}"])
         elif last.expects == Expects.YES_NO and not last.question:  # "Did you say: ...?"
-            heard = last.text.split(":", 1)[-1].strip(" ?")
+            heard = asked_about(last.text)
             row["confirms"] += 1
             # yes when the words mean what was meant, as a person answers ("the red block around the
             # green block" for "move the red block around the green block"), else no
-            turns = say_wav(wavs["yes0" if request_meaning(heard) == request_meaning(LESSON_REQUEST) else "no0"])
+            turns = say_wav(confirm_wav(last.text, request_meaning(heard) == request_meaning(LESSON_REQUEST)))
         elif tries < 3 and ("again" in last.text.lower() or "did not" in last.text.lower()
                             or "don't" in last.text.lower()):
             tries += 1  # asked to say it again, or misunderstood: a person says the request again, in other words
@@ -833,12 +849,12 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
                 path = wavs["unknown"]
             row["repeats"] += 1
         elif meant is not None:  # "Did you say: nope?": yes when the words mean what was meant
-            heard = turns[-1].text.split(":", 1)[-1].strip(" ?")
+            heard = asked_about(turns[-1].text)
             if meant[0] == "parts":
                 same = meaning(read_parts(heard, parts)) == meaning(read_parts(meant[1], parts))
             else:
                 same = interpret_answer(heard).kind == meant[1]
-            path = wavs["yes0" if same else "no0"]
+            path = confirm_wav(turns[-1].text, same)
             row["confirms"] += 1
         else:
             break

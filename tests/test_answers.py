@@ -115,3 +115,14 @@ def test_answers_imports_no_model(module):
     code = f"import sys, {module}; print(sorted({{'spacy', 'vosk', 'zenoh'}} & set(sys.modules)))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("text, kind, correction", [
+    ("yes it", "yes", None), ("yes it in", "yes", None), ("yeah it it", "yes", None), ("yes it goes", "yes", None),
+    ("no it", "no", None), ("no it moves", "no", "it moves"), ("no it stays", "no", "it stays"),
+    ("yes it goes slowly", "yes", "it goes slowly"), ("no it goes around it", "no", "it goes around it"),
+])
+def test_answers_a_remainder_of_pronouns_and_bare_verbs_is_no_correction(text, kind, correction):
+    """What a recognizer leaves after "yes it is" in noise ("yes it in", "yes it") restates the answer: only
+    a remainder that says what happens is a correction."""
+    assert (interpret_answer(text).kind, interpret_answer(text).correction) == (kind, correction)

@@ -317,3 +317,88 @@ def test_listen_gate_cancel_turns_the_last_meaning_down_and_it_is_read_again_wit
     assert asked.say == f"Did you say: {around[0]}?", asked
     gate.hear(Heard(transcript(("no", 1.0))))
     assert gate.rejected == (meaning(parser.parse(around[0], "utterance")),)
+
+
+def test_listen_gate_a_reply_that_is_no_answer_is_asked_again_as_a_plain_yes_or_no(parser):
+    """After "Did you say: X?" a reply that is neither yes nor no nor anything the dialogue can act on (a
+    "no" in babble noise heard as "you know", nothing heard at all) is never asked about itself ("Did you
+    say: you know?", a loop a person cannot get out of): X is asked once more, to be answered yes or no,
+    and after a second such reply the person is asked to say it again."""
+    from nlu.listen import yes_or_no_please
+
+    doubtful = _choice_heard(parser, ("move the red block around the green block", 300.0),
+                             ("move the red block past the green block", 299.9))
+    for unreadable in (_choice_heard(parser, ("you know", 100.0), expects="yes_no"), Heard(Transcript(text=""))):
+        gate = ConfirmGate()
+        assert gate.hear(doubtful).say == "Did you say: move the red block around the green block?"
+        r = gate.hear(unreadable)
+        assert r.forward is None and r.expects == "yes_no" and gate.expects == "yes_no"
+        assert r.say == yes_or_no_please("move the red block around the green block") == \
+            "Did you say: move the red block around the green block? Please just say yes or no."
+        r = gate.hear(_choice_heard(parser, ("yes", 100.0), expects="yes_no"))  # heard now: it goes through
+        assert r.forward.text == "move the red block around the green block" and r.forward.confidence == 1.0
+        gate.hear(doubtful)
+        gate.hear(unreadable)
+        r = gate.hear(unreadable)  # twice: say it again (nothing heard: "did not catch that")
+        assert r.forward is None and gate.expects is None
+        assert r.say == (NOT_CAUGHT if not unreadable.text else SAY_AGAIN)
+        r = gate.hear(doubtful)  # a new confirmation starts afresh
+        assert r.say == "Did you say: move the red block around the green block?" or r.say.startswith("Sorry")
+
+
+def test_listen_gate_a_request_said_again_after_did_you_say_is_a_new_utterance(parser):
+    gate = ConfirmGate()
+    gate.hear(_choice_heard(parser, ("move the red block along the green block", 300.0),
+                            ("move the red block past the green block", 299.9)))
+    again = _choice_heard(parser, ("move the red block around the green block", 300.0))
+    r = gate.hear(again)
+    assert r.forward is not None and r.forward.text == "move the red block around the green block"
+
+
+def test_listen_gate_never_offers_a_meaning_already_turned_down(parser):
+    """ "no" to "Did you say: X?" offers the next likely other meaning, but never one the person has just
+    turned down (heard "along", no; "below", no; said again, heard "along"... "below" is not offered again)."""
+    from nlu.meaning import meaning
+
+    below = "move the red block below the green block"
+    gate = ConfirmGate(rejected=(meaning(parser.parse(below, "utterance")),))
+    doubtful = _choice_heard(parser, ("move the red block along the green block", 300.0), (below, 299.9))
+    assert gate.hear(doubtful).say == "Did you say: move the red block along the green block?"
+    r = gate.hear(Heard(transcript(("no", 1.0))))
+    assert r.say == SAY_AGAIN and gate.expects is None
+
+
+def test_listen_homophones_are_resolved_in_every_yes_no_hypothesis():
+    """In noise a "no" is heard as "know" (the word of "i don't know"): every hypothesis of the yes/no plan
+    reads it as "no", not only the best string; "i don't know" stays."""
+    from nlu.asr import with_nbest
+    from nlu.grammar import Plan, repair_alternatives
+
+    made = [(s, [Word(w, 1.0, 0.3 * i, 0.3 * i + 0.25) for i, w in enumerate(t.split())])
+            for t, s in (("you know", 10.0), ("know", 9.0), ("i don't know", 8.0))]
+    alts = with_nbest(made)
+    fixed = repair_alternatives(alts, Plan(grammar=("no",), fallback_open=True, name="yes_no"))
+    assert [a.text for a in fixed] == ["you no", "no", "i don't know"]
+    assert [a.score for a in fixed] == [a.score for a in alts] and [w.word for w in fixed[1].words] == ["no"]
+    assert repair_alternatives(alts, Plan(grammar=("no",), fallback_open=True, name="domain")) == alts
+
+
+def test_listen_reads_a_reply_to_did_you_say_again_as_the_dialogue_expects(vosk_recognizer, utterance_wav, parser):
+    """While the adapter waits for the yes or no to its own "Did you say ...?", a request said again is read
+    as a request (with the domain grammar), not as a garbled answer; a "no" stays the answer it is."""
+    from nlu.meaning import MeaningChooser
+
+    grammars = Grammars(vosk_recognizer.missing_words)
+    request = load_pcm16k(utterance_wav("move the red block around the green block"))
+    no = load_pcm16k(utterance_wav("no"))
+    # without `also` the answer grammar hears it (its "[unk]" by the open model: "moves the right block ...")
+    for pcm, also, plan, kind in ((request, "utterance", "domain", "request"), (no, "utterance", "yes_no", "answer"),
+                                  (request, None, "yes_no", None)):
+        listener = Listener(vosk_recognizer, grammars, chooser=MeaningChooser(parser.parse))
+        listener.expect("yes_no", also=also)
+        [heard] = heard_of(stream(listener, silence(0.3) + pcm + silence(1.0)))
+        assert heard.plan == plan, heard
+        if kind is not None:
+            assert heard.choice.best.meaning[0] == kind, heard.text
+        if plan == "domain":
+            assert heard.text == "move the red block around the green block"

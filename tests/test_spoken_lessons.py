@@ -64,11 +64,13 @@ def test_spoken_lessons_by_eight_voices_in_noise_end_performed_and_checked(lesso
                     talk.client.say("forget around")
                 rows.append((voice.label, cond, row))
     failed = [(v, c, r["why"] or "check failed") for v, c, r in rows if not (r["performed"] and r["checked"])]
-    # Issue 10 asks all eight. Measured (2026-12-17): five to six of these eight (decoding under load varies); the
-    # others fail at the request (en-029 and en-gb-x-gbcwmd hear "around" as "along" even when said again after
-    # "cancel"; en-us in babble noise is heard as "clue" again and again). What is guarded: most succeed, and a
-    # lesson whose request was understood always ends performed and checked (no confirmation loop:
-    # nlu.listen.ConfirmGate).
+    # Issue 10 asks all eight. Measured (2026-12-17 evening): five of these eight; the three others fail at the
+    # request itself, whose right meaning is in none of Vosk's hypotheses for any of its three wordings (en-029 and
+    # en-us in babble noise: "move violet block along green block", "delete one one"; en-gb-x-gbcwmd in pink noise
+    # hears "around" as "along", "below", "yellow"). The replies to "Did you say ...?" no longer loop: a "no" heard
+    # as "you know" is read as the no it is, and a reply that is no answer is asked again as a plain yes or no
+    # (nlu.listen.ConfirmGate). What is guarded: most succeed, and a lesson whose request was understood always
+    # ends performed and checked.
     said = "\n".join(f"{v} in {c}: {why}" for v, c, why in failed)
     assert len(failed) <= 3, said
     assert all(why.startswith("request:") for _, _, why in failed), said
