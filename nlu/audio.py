@@ -266,13 +266,6 @@ MAX_BOOST = 40.0
 """The most quiet speech is amplified (32 dB)."""
 
 
-def peak_level(pcm_s16: bytes) -> float:
-    """The loudest sample of s16le PCM as a share of full scale (0 for no samples)."""
-    if len(pcm_s16) < 2:
-        return 0.0
-    return float(np.abs(np.frombuffer(pcm_s16[: len(pcm_s16) // 2 * 2], dtype="<i2").astype(np.int32)).max()) / 32768.0
-
-
 def quiet_gain(pcm_s16: bytes) -> float:
     """The gain for s16le speech whose loudest sample is in `pcm_s16`: 1 for speech at a normal
     level, up to MAX_BOOST for quiet speech (a microphone far away or turned down). The small

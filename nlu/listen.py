@@ -344,12 +344,6 @@ def _meaning_of(heard: Heard) -> tuple | None:
 
 # --- the streaming front end --------------------------------------------------------------------
 
-RAISE_EMPTY_TO = 0.9
-"""Speech in which the grammar heard nothing is decoded once more with its loudest sample raised to
-this (about -1 dBFS), when it peaks below two thirds of it. The small model hears band-limited speech at
-a normal peak level (telephone band at -11 dBFS: its energy below 300 Hz is gone) as nothing, and the
-same audio three times louder as what was said ("yes", "no" of an en-gb-x-rp voice)."""
-
 FALLBACK_MARGIN_S = 0.15
 """Audio decoded on each side of an "[unk]" span by the open model."""
 
@@ -416,14 +410,8 @@ class SpeechDecoder:
             pcm = apply_gain(pcm, quiet_gain(pcm))
         return self.complete(self.transcribe(pcm, plan), pcm, plan, context)
 
-    def complete(self, t: Transcript, pcm: bytes, plan: Plan, context: Context | None = None,
-                 raised: bool = False) -> Heard:
-        """The transcript of an utterance (decoded or streamed with `plan`) -> what was heard.
-        Speech the grammar heard nothing in is decoded once more raised to RAISE_EMPTY_TO (`raised`)."""
-        if self.chooser is not None and not raised and plan.grammar is not None and not _has_words(t):
-            again = self._raised(pcm, plan, context)
-            if again is not None:
-                return again
+    def complete(self, t: Transcript, pcm: bytes, plan: Plan, context: Context | None = None) -> Heard:
+        """The transcript of an utterance (decoded or streamed with `plan`) -> what was heard."""
         if self.chooser is None or not t.alternatives:
             t = repair(t, plan)
             fell_back = False
@@ -446,10 +434,6 @@ class SpeechDecoder:
                 again = self.chooser.hypotheses(merged, ctx, parsed_of)
                 if again:
                     choice = self.chooser.summarise(again, second_pass=True)
-        if choice is None and not raised and plan.grammar is not None:
-            again = self._raised(pcm, plan, context)
-            if again is not None:
-                return again
         if choice is None:
             return Heard(transcript=Transcript(text="", grammar=t.grammar), plan=plan.name, fell_back=fell_back,
                          end_sample=len(pcm) // 2)
@@ -459,18 +443,6 @@ class SpeechDecoder:
                             grammar=t.grammar, alternatives=alts)
         return Heard(transcript=chosen, plan=plan.name, fell_back=fell_back, end_sample=len(pcm) // 2, choice=choice,
                      first=first if first is not choice else None)
-
-    def _raised(self, pcm: bytes, plan: Plan, context: Context | None) -> Heard | None:
-        """The utterance decoded again with its loudest sample raised to RAISE_EMPTY_TO, when it is below:
-        what that hears, or None (nothing either, or no room to raise it)."""
-        from nlu.audio import apply_gain, peak_level
-
-        peak = peak_level(pcm)
-        if peak <= 0.0 or peak >= RAISE_EMPTY_TO / 1.5:
-            return None
-        louder = apply_gain(pcm, RAISE_EMPTY_TO / peak)
-        heard = self.complete(self.transcribe(louder, plan), louder, plan, context, raised=True)
-        return heard if heard.text else None
 
     def _count(self, seconds: float) -> None:
         self.n_fallbacks += 1
@@ -511,12 +483,6 @@ class SpeechDecoder:
                 words += [x for x in heard_words if w.start - 0.05 <= (x.start + x.end) / 2 <= w.end + 0.05]
             out.append((alt.score, words))
         return with_nbest(out), True
-
-
-def _has_words(t: Transcript) -> bool:
-    """Whether a transcript holds any word but "[unk]" (in its best string or an alternative)."""
-    texts = [a.text for a in t.alternatives] or [t.text]
-    return any(w != UNK for text in texts for w in text.split())
 
 
 def merge_passes(first: tuple[Alternative, ...], second: tuple[Alternative, ...], time_scale: float):

@@ -402,32 +402,3 @@ def test_listen_reads_a_reply_to_did_you_say_again_as_the_dialogue_expects(vosk_
             assert heard.choice.best.meaning[0] == kind, heard.text
         if plan == "domain":
             assert heard.text == "move the red block around the green block"
-
-
-def test_listen_speech_heard_as_nothing_is_decoded_again_louder(vosk_recognizer, parser, tmp_path, monkeypatch):
-    """Telephone-band speech at a normal level (peak about -11 dBFS, nothing below 300 Hz) is heard as
-    nothing by the small model; decoded again with its peak raised it is heard as what was said."""
-    import speechgen
-
-    from agent.voice import scene_context
-    from nlu import listen as listen_module
-    from nlu.meaning import MeaningChooser
-
-    voice = speechgen.Voice("espeak:en-gb-x-rp+david", 0.95, pitch=55)
-    heard = {}
-    for word in ("yes", "no"):
-        raw, wav = tmp_path / f"{word}.raw.wav", tmp_path / f"{word}.wav"
-        speechgen.speak(word, raw, voice)
-        speechgen.apply_condition(raw, wav, "phone", seed=1)
-        pcm = load_pcm16k(wav)
-        for raise_to in (0.0, listen_module.RAISE_EMPTY_TO):
-            monkeypatch.setattr(listen_module, "RAISE_EMPTY_TO", raise_to)
-            listener = Listener(vosk_recognizer, Grammars(vosk_recognizer.missing_words),
-                                chooser=MeaningChooser(parser.parse), context=scene_context)
-            listener.expect("yes_no")
-            heard[word, raise_to] = " ".join(h.text for h in heard_of(stream(listener, pcm)))
-    from nlu.answers import interpret_answer
-
-    assert heard["yes", 0.0] == "" and heard["no", 0.0] == "", heard  # as it was: "did not catch that"
-    # raised: heard ("no" as no; this "yes" as "you" or "yeah", which the gate then asks about or takes)
-    assert heard["yes", 0.9] and interpret_answer(heard["no", 0.9]).kind == "no", heard
