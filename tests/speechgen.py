@@ -110,11 +110,12 @@ def _piper(voice: Voice) -> Speaker:
 
 
 def sox(*args: str) -> None:
-    """Run sox; raise with its message on failure."""
+    """Run sox repeatably (-R: the same dither and noise every time, so the same call gives the same
+    audio and a test heard it the same way in every run); raise with its message on failure."""
     exe = shutil.which("sox")
     if exe is None:
         raise RuntimeError("sox is not installed (apt-get install sox)")
-    done = subprocess.run([exe, *args], capture_output=True, text=True, timeout=60)
+    done = subprocess.run([exe, *(() if "-R" in args else ("-R",)), *args], capture_output=True, text=True, timeout=60)
     if done.returncode != 0:
         raise RuntimeError(f"sox {' '.join(args)} failed: {done.stderr.strip()}")
 
