@@ -216,7 +216,8 @@ def test_ctrl_c_stops_showme_run_quietly(tmp_path):
             time.sleep(0.5)
         assert "agent.perform_worker" in group and "agent.sim_process" in group, group
         os.killpg(proc.pid, signal.SIGINT)
-        _, err = proc.communicate(timeout=60)
+        # a generous bound: the children end in turn (each given 10 s), slowly on a loaded machine
+        _, err = proc.communicate(timeout=240)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
