@@ -354,18 +354,19 @@ def _child_main(model_dir: str) -> int:
     import shutil
     import tempfile
 
-    view = tempfile.mkdtemp(prefix="showme-vosk-")
+    undithered = (Path(model_dir) / "conf" / "mfcc.conf").is_file()
+    view = tempfile.mkdtemp(prefix="showme-vosk-") if undithered else None
     try:
         import vosk
 
         vosk.SetLogLevel(int(os.environ.get("SHOWME_VOSK_LOG_LEVEL", "-1")))
-        undithered = (Path(model_dir) / "conf" / "mfcc.conf").is_file()
-        model = vosk.Model(str(undithered_model_dir(model_dir, view)) if undithered else model_dir)
+        model = vosk.Model(str(undithered_model_dir(model_dir, view)) if view else model_dir)
     except Exception as err:  # Vosk raises a bare Exception for a bad model
         send({"ok": False, "code": "model", "message": f"cannot load Vosk model {model_dir}: {err}"})
         return 3
     finally:
-        shutil.rmtree(view, ignore_errors=True)  # the model is in memory once loaded
+        if view:
+            shutil.rmtree(view, ignore_errors=True)  # the model is in memory once loaded
     send({"ok": True, "ready": True, "pid": os.getpid(), "load_s": time.perf_counter() - t0})
 
     rec = None

@@ -53,29 +53,18 @@ class SimError(RuntimeError):
         self.step = step
 
 
-class _CStdout:
-    """C's stdout, file descriptor 1, whatever sys.stdout is (c_stdout_to_stderr moves sys.stdout
-    to another descriptor and leaves fd 1 pointing at stderr)."""
-
-    @staticmethod
-    def fileno() -> int:
-        return 1
-
-    @staticmethod
-    def flush() -> None:
-        sys.stdout.flush()
-
-
 @contextmanager
-def _quiet(stream) -> Iterator[None]:
-    """Keep C-level writes to `stream`'s file descriptor from showing while the block runs."""
+def _quiet(fd: int) -> Iterator[None]:
+    """Keep C-level writes to file descriptor `fd` (1: C's stdout, 2: stderr) from showing while
+    the block runs; what Python buffered for either stream is written out first."""
+    for stream in (sys.stdout, sys.stderr):
+        if stream is not None:
+            stream.flush()
     try:
-        fd = stream.fileno()
-    except (AttributeError, OSError, ValueError):
+        saved = os.dup(fd)
+    except OSError:  # no such descriptor: nothing to keep quiet
         yield
         return
-    stream.flush()
-    saved = os.dup(fd)
     try:
         with open(os.devnull, "wb") as devnull:
             os.dup2(devnull.fileno(), fd)
@@ -93,7 +82,7 @@ def _quiet(stream) -> Iterator[None]:
 def _quiet_stdout():
     """Keep pybullet's C-level chatter ("argv[0]=" on connect) off fd 1: stdout, which carries our
     data, or stderr once c_stdout_to_stderr has run (`showme run`'s simulator child)."""
-    return _quiet(_CStdout)
+    return _quiet(1)
 
 
 def c_stdout_to_stderr() -> None:
@@ -115,7 +104,7 @@ def _libc_fflush() -> None:
         pass
 
 
-with _quiet(sys.stderr):  # pybullet prints its build time on stderr when it is first imported
+with _quiet(2):  # pybullet prints its build time on stderr when it is first imported
     import pybullet  # noqa: E402
     from pybullet_utils import bullet_client  # noqa: E402
 
