@@ -384,6 +384,13 @@ yes/no plan a "know" that does not follow "don't"/"not" is read as "no", and a w
 such a pair gets the pair's confidence (twice its own, at most 1)."""
 
 
+def _resolved(words: Sequence[str]) -> list[str]:
+    """`words` with each HOMOPHONES word read as the answer word it sounds like, unless it follows
+    "don't", "not" or "do" (the "know" of "i don't know")."""
+    return [HOMOPHONES.get(w, w) if (words[i - 1] if i else "") not in ("don't", "not", "do") else w
+            for i, w in enumerate(words)]
+
+
 def repair(transcript, plan: Plan):
     """A yes/no transcript with HOMOPHONES resolved (see there); other plans unchanged."""
     from nlu.asr import Transcript, Word
@@ -391,12 +398,9 @@ def repair(transcript, plan: Plan):
     if plan.name != "yes_no" or not transcript.words:
         return transcript
     pair = set(HOMOPHONES) | set(HOMOPHONES.values())
-    words = []
-    for i, w in enumerate(transcript.words):
-        prev = transcript.words[i - 1].word if i else ""
-        word = HOMOPHONES.get(w.word, w.word) if prev not in ("don't", "not", "do") else w.word
-        conf = min(1.0, 2.0 * w.conf) if w.word in pair else w.conf
-        words.append(Word(word=word, conf=conf, start=w.start, end=w.end))
+    fixed = _resolved([w.word for w in transcript.words])
+    words = [Word(word=f, conf=min(1.0, 2.0 * w.conf) if w.word in pair else w.conf, start=w.start, end=w.end)
+             for f, w in zip(fixed, transcript.words)]
     return Transcript(text=" ".join(w.word for w in words), words=tuple(words),
                       confidence=sum(w.conf for w in words) / len(words), grammar=transcript.grammar)
 
@@ -413,8 +417,7 @@ def repair_alternatives(alternatives, plan: Plan):
     out = []
     for alt in alternatives:
         words = [w.word for w in alt.words] if alt.words else alt.text.split()
-        fixed = [HOMOPHONES.get(w, w) if (words[i - 1] if i else "") not in ("don't", "not", "do") else w
-                 for i, w in enumerate(words)]
+        fixed = _resolved(words)
         if fixed == words:
             out.append(alt)
             continue
