@@ -204,11 +204,14 @@ def decode_all(items, out: Path, parse, second_pass: float | None = None) -> tup
 
 def confirms(rows, threshold: float | None = None):
     """(false alarms: confirmations of right meanings / right meanings, misses: wrong meanings passed / wrong).
-    Without a threshold, each row's as the gate has it (nlu.meaning.confirm_below of the chosen meaning)."""
-    from nlu.meaning import confirm_below
+    Without a threshold, each row's as the gate has it (nlu.listen.ConfidencePolicy.least_meaning of the
+    chosen meaning)."""
+    from nlu.listen import ConfidencePolicy
+
+    policy = ConfidencePolicy()
 
     def least(r) -> float:
-        return threshold if threshold is not None else confirm_below(r["hyps"][0][3] if r["hyps"] else None)
+        return threshold if threshold is not None else policy.least_meaning(r["hyps"][0][3] if r["hyps"] else None)
 
     right = [r for r in rows if r["ok"]]
     wrong = [r for r in rows if not r["ok"]]

@@ -85,6 +85,10 @@ class ConfidencePolicy:
             if not 0.0 <= value <= 1.0:
                 raise ValueError(f"ConfidencePolicy.{name} must be in [0, 1], got {value!r}")
 
+    def least_meaning(self, meaning: tuple | None) -> float:
+        """The p_correct below which a choice with this meaning (nlu.meaning.meaning) is confirmed."""
+        return self.min_answer if meaning is not None and meaning[:1] == ("answer",) else self.min_meaning
+
 
 @dataclass(frozen=True, slots=True)
 class Assessment:
@@ -112,8 +116,7 @@ def assess(transcript: Transcript, policy: ConfidencePolicy = ConfidencePolicy()
         if not choice.text:
             return Assessment(False, "empty")
         # A meaning the person has just turned down is never acted on again unasked.
-        least = policy.min_answer if choice.best.meaning[:1] == ("answer",) else policy.min_meaning
-        ok = choice.p_correct >= least and not choice.best.features.get("rejected")
+        ok = choice.p_correct >= policy.least_meaning(choice.best.meaning) and not choice.best.features.get("rejected")
         return Assessment(ok, "ok" if ok else "low_meaning")
     words = [w for w in transcript.words if w.word != UNK]
     if not words:

@@ -86,11 +86,6 @@ the time, below 0.55 5.0%, and either catches 81% of the 47 wrong ones (0.5: 3.5
 heard wrong costs one question; asking about a clear one costs a turn every time."""
 
 
-def confirm_below(meaning_of: tuple | None) -> float:
-    """The p_correct below which a choice with this meaning (meaning()) is confirmed."""
-    return CONFIRM_ANSWER_BELOW if meaning_of is not None and meaning_of[:1] == ("answer",) else CONFIRM_BELOW
-
-
 @dataclass(frozen=True, slots=True)
 class Context:
     """What the dialogue and the scene say about what may be said next."""
