@@ -39,6 +39,7 @@ from agent.bus.messages import (
     decode,
     encode,
     encoding_of,
+    yaw_quaternion,
 )
 from agent.bus.node import Inbox, Node
 from agent.core.concepts import Demonstration, DemoError
@@ -63,10 +64,6 @@ class TrackerError(ValueError):
 
 
 # --- pure parts ------------------------------------------------------------------------------
-
-def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
-    return (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
-
 
 def _colour_for(obj_id: str, index: int, colours: Mapping[str, str] | None) -> str:
     from sim.scene import PALETTE

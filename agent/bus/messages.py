@@ -296,6 +296,11 @@ class AsrTranscript:
     was said (docs/speech.md); None otherwise (the words' conf are Vosk's)."""
 
 
+def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
+    """Quaternion (qx, qy, qz, qw) of a rotation by yaw radians about z."""
+    return (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+
+
 @dataclass(frozen=True, slots=True)
 class ObjectPose:
     """One object in a pose frame."""
@@ -322,7 +327,7 @@ class ObjectPose:
     def __post_init__(self) -> None:
         if self.yaw is not None:
             if self.orientation is None:
-                object.__setattr__(self, "orientation", (0.0, 0.0, math.sin(self.yaw / 2), math.cos(self.yaw / 2)))
+                object.__setattr__(self, "orientation", yaw_quaternion(self.yaw))
         elif self.orientation is not None:
             qx, qy, qz, qw = self.orientation
             if not (qx * qx + qy * qy + qz * qz + qw * qw) > 0:
