@@ -70,9 +70,9 @@ class RealDemo:
 
 
 def is_real_format(path: str | Path) -> bool:
+    """Whether the file's header is the development set's (COLUMNS, the rotations optional)."""
     with open(path, newline="") as f:
         header = next(csv.reader(f), [])
-    """Whether the file's header is the development set's (COLUMNS, the rotations optional)."""
     names = tuple(h.strip() for h in header if h.strip() not in ROT_COLUMNS)
     return names[: len(REQUIRED)] == REQUIRED
 

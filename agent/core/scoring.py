@@ -196,7 +196,7 @@ class QuestionQueue:
     the demonstration itself broke it nowhere). One that held only within recognition's
     tolerance is weak evidence: on the 40 real development recordings a truthful teacher said
     yes to 2 of 11 such questions, against 342 of 408 for durative patterns kept on every key
-        frame (bench/teach.py's lessons: the patterns that decided something at each lesson's start),
+    frame (bench/teach.py's lessons: the patterns that decided something at each lesson's start),
     and in a grouped question such a part makes the whole question a no and costs a "which part
     is wrong?". It is not asked: it stays a soft preference (`unasked`, the concept's
     `preferred`). Asking it last and never in one question with firm ones was tried: more
