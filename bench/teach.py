@@ -16,14 +16,19 @@ other recordings of the action), then the concept judges every other demonstrati
   one"): every pair of consecutive demonstrations of a session;
 - the held-out part: Session2's recordings were never looked at while the question policy
   and the recogniser were tuned; their lessons and their acceptance matrix among themselves
-  are printed apart.
+  are printed apart;
+- with --perturbed, questions per lesson when every recording is changed the way an unseen
+  setup changes it (PERTURBATIONS: the whole table turned by a random angle, mirrored, more
+  tracker jitter, half the frame rate, no orientations, half the speed), the teacher judging
+  the changed recordings too.
 
-    .venv/bin/python bench/teach.py [--no-group] [--all-patterns] [--calibrate]
+    .venv/bin/python bench/teach.py [--no-group] [--all-patterns] [--calibrate] [--perturbed]
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from collections import defaultdict
@@ -124,6 +129,54 @@ class Judge:
         return np.divide(hit, n, out=np.full_like(hit, np.nan), where=n > 0)
 
 
+def _perturbed(demo, kind: str, rng: np.random.Generator):
+    """`demo` as an unseen setup might record it (see PERTURBATIONS)."""
+    pos, t = np.array(demo.pos, dtype=float), np.array(demo.t, dtype=float)
+    yaw = None if demo.yaw is None else np.array(demo.yaw, dtype=float)
+    z = demo.z
+    centre = pos.reshape(-1, 2).mean(axis=0)
+    if kind == "turned":
+        a = rng.uniform(0.0, 2 * np.pi)
+        turn = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+        pos = (pos - centre) @ turn.T + centre
+        yaw = None if yaw is None else yaw + a
+    elif kind == "mirrored":
+        pos[..., 0] = 2 * centre[0] - pos[..., 0]
+        yaw = None if yaw is None else np.pi - yaw
+    elif kind == "jitter 4 mm":
+        pos = pos + rng.normal(0.0, 0.004, pos.shape)
+        yaw = None if yaw is None else yaw + rng.normal(0.0, 0.03, yaw.shape)
+    elif kind == "15 fps":
+        pos, t = pos[::2], t[::2]
+        yaw = None if yaw is None else yaw[::2]
+        z = None if z is None else z[::2]
+    elif kind == "no orientations":
+        yaw = None
+    elif kind == "half speed":
+        t = 2.0 * t
+    return dataclasses.replace(demo, pos=pos, t=t, yaw=yaw, z=z)
+
+
+PERTURBATIONS = ("turned", "mirrored", "jitter 4 mm", "15 fps", "no orientations", "half speed")
+"""How --perturbed changes every recording (the real ones have about 1 mm of jitter at 30 fps)."""
+
+
+def perturbed_counts(demos, actions, group: bool, decisive: bool) -> None:
+    print("\nquestions per lesson on changed recordings (one demonstration, the teacher judging the changed ones)")
+    for kind in ("as recorded",) + PERTURBATIONS:
+        rng = np.random.default_rng(11)
+        changed = [d if kind == "as recorded" else dataclasses.replace(d, demo=_perturbed(d.demo, kind, rng))
+                   for d in demos]
+        counts = defaultdict(list)
+        for action in actions:
+            mine = [d for d in changed if d.action == action]
+            for shown in mine:
+                counts[action].append(lesson([shown], [d for d in mine if d is not shown], group, decisive)[1])
+        every = [n for v in counts.values() for n in v]
+        print(f"  {kind:16s} median {np.median(every):g} (max {max(every)}, mean {np.mean(every):.1f}); "
+              + ", ".join(f"{a.removeprefix('Slide')} {np.median(counts[a]):g} ({max(counts[a])})" for a in actions))
+
+
 def rates(m):
     return float(np.nanmean(np.diag(m))), float(np.nanmean(m[~np.eye(len(m), dtype=bool)]))
 
@@ -160,6 +213,8 @@ def main() -> int:
                     help="ask every pattern above the threshold (the queue before decisiveness)")
     ap.add_argument("--calibrate", action="store_true",
                     help="sweep the recogniser's tolerance and agreement on the tuning part (Session1) and print the grid")
+    ap.add_argument("--perturbed", action="store_true",
+                    help="also count the questions on recordings turned, mirrored, jittered, thinned, slowed")
     args = ap.parse_args()
     group, decisive = not args.no_group, not args.all_patterns
     t0 = time.perf_counter()
@@ -218,6 +273,8 @@ def main() -> int:
     held_demos = [d for d in demos if d.session == HELD_OUT]
     report(f"held out ({HELD_OUT}: lessons from its demos, judged on its demos)", held_counts, judge, held, held_demos,
            actions)
+    if args.perturbed:
+        perturbed_counts(demos, actions, group, decisive)
     print(f"\n{time.perf_counter() - t0:.0f} s")
     return 0
 

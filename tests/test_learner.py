@@ -253,3 +253,51 @@ def test_learner_preprocess_removes_glitches_and_keeps_key_frames():
     assert debounce(np.array([1, 0, 0, 2, 2, 1]), 2).tolist() == [1, 0, 0, 2, 2, 1]  # ends are states
     with pytest.raises(ValueError, match="key_step"):
         Preprocess(key_step=0)
+
+
+def _straight(bearing_deg: float, n: int = 90, rng=None) -> "Demonstration":
+    """The red block slides 6 blocks straight along `bearing_deg` (clockwise from north) past a
+    still green block 2 blocks to its side, with 1 mm of tracker jitter."""
+    from agent.core.concepts import Demonstration
+
+    rng = rng or np.random.default_rng(5)
+    b = np.radians(bearing_deg)
+    u, side = np.array([np.sin(b), np.cos(b)]), np.array([np.cos(b), -np.sin(b)])
+    s = np.linspace(0.0, 0.30, n)[:, None]
+    red = -0.15 * u + s * u
+    green = np.broadcast_to(0.10 * side, red.shape)
+    pos = np.stack([red, green], axis=1) + rng.normal(0.0, 0.001, (n, 2, 2))
+    return Demonstration(t=np.arange(n) / 30.0, pos=pos, objects=("red", "green"),
+                         binding={"theme": "red", "landmark": "green"})
+
+
+@pytest.mark.parametrize("bearing", [21.5, 22.5, 157.7])
+def test_learner_a_straight_slide_along_a_compass_edge_keeps_its_direction(bearing):
+    """A slide a hair off the edge between two compass sectors (north and north-east at 22.5
+    degrees) is one direction, as it is on a table turned a little: the direction relations
+    read with hysteresis (patterns.STEADY_TURN), so "keeps heading the same way" holds on it as
+    on a slide down the middle of a sector, and turning the table does not change the lesson."""
+    from agent.core.patterns import demo_series, holds
+
+    same = Pattern("step", "move_dir", ("theme",), "=")
+    for b in (bearing, bearing + 22.5):
+        series = demo_series(_straight(b), TL).series
+        frac, _ = holds(same, series[("move_dir", ("theme",))])
+        assert frac == pytest.approx(1.0), (b, series[("move_dir", ("theme",))])
+    # firm evidence (kept on every key frame), so a question and not a mere preference
+    assert start_lesson([_straight(bearing)], TL).queue.firm[same]
+
+
+def test_learner_where_a_block_ends_is_read_as_it_stands():
+    """Hysteresis is for the motion in between: the end state is read where the block stands
+    (4 blocks east and 1.5 north of the green block is east of it, whichever way it came)."""
+    from agent.core.patterns import demo_series
+
+    d = _straight(90.0)
+    pos = np.array(d.pos)
+    pos[:, 1] = pos[-1, 0] + np.array([-0.2, 0.075])  # the green block 4 west, 1.5 south of the end
+    from agent.core.concepts import Demonstration
+    d = Demonstration(t=d.t, pos=pos, objects=d.objects, binding=d.binding)
+    cardir = demo_series(d, TL).series[("cardir", TL)]
+    from agent.core.features import FEATURES
+    assert FEATURES["cardir"].alphabet[cardir[-1]] == "e"

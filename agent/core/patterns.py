@@ -8,7 +8,9 @@ static (request roles such as theme and landmark) or the paper's dynamic binding
 
 from __future__ import annotations
 
+import functools
 import itertools
+import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -149,6 +151,64 @@ def _turned(demo: Demonstration, params: Mapping[str, Mapping[str, Any]]) -> np.
     return np.abs(off).max(axis=0) > 2 * float(turn["threshold"])
 
 
+STEADY_TURN = math.radians(10.0)
+"""Hysteresis of the relations that depend on which way the table is turned (the compass
+sectors of a direction): a key frame keeps the value before it while the table turned this
+far either way would still read that value. A slide along a sector's edge is not a change of
+direction at every key frame, the way a person does not see a block that drifts a degree past
+north-east as turning east and back; on rotated recordings, such flicker turned "keeps heading
+the same way" false on demonstrations a person calls straight. The last key frame of a state
+relation is read as it stands: where a block ends is seen best, and "is it east at the end?" does
+not depend on the way it came."""
+
+
+@functools.lru_cache(maxsize=None)
+def turn_dependent(name: str) -> bool:
+    """Whether feature `name` reads differently on the same track turned as a whole (a probe:
+    a random track and the same track turned, yaws with it)."""
+    feature = F.FEATURES[name]
+    if feature.needs_z:
+        return False
+    rng = np.random.default_rng(0)
+    pos = np.cumsum(rng.normal(0.0, 0.6, (12, 2, 2)), axis=0)
+    yaw = np.cumsum(rng.normal(0.0, 0.2, (12, 2)), axis=0)
+    a = F.compute_all(F.Track(pos=pos, yaw=yaw), {}, block_size=1.0, names=[name])[name]
+    for angle in (0.7, 2.1):
+        b = F.compute_all(F.Track(pos=_turn(pos, angle), yaw=yaw + angle), {}, block_size=1.0, names=[name])[name]
+        if not np.array_equal(a, b):
+            return True
+    return False
+
+
+def _turn(pos: np.ndarray, angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    out = np.array(pos, dtype=float, copy=True)
+    out[..., :2] = pos[..., :2] @ np.array([[c, s], [-s, c]])
+    return out
+
+
+def _steadied(codes: dict, kd: Demonstration, params, mined) -> dict:
+    """The codes of the turn-dependent features with STEADY_TURN hysteresis (see there)."""
+    names = [f.name for f in mined if turn_dependent(f.name)]
+    if not names or STEADY_TURN <= 0:
+        return codes
+    readings = [F.compute_all(F.Track(pos=_turn(kd.pos, a), yaw=None if kd.yaw is None else kd.yaw + a, z=kd.z),
+                              params, block_size=kd.block_size, names=names) for a in (-STEADY_TURN, STEADY_TURN)]
+    out = dict(codes)
+    for name in names:
+        c = np.array(codes[name], copy=True)
+        others = [r[name] for r in readings]
+        for t in range(1, c.shape[0]):
+            prev = c[t - 1]
+            keep = (prev != UNDEFINED) & (c[t] != UNDEFINED) & (c[t] != prev) \
+                & np.any([o[t] == prev for o in others], axis=0)
+            c[t] = np.where(keep, prev, c[t])
+        if not F.FEATURES[name].undefined_first:
+            c[-1] = codes[name][-1]  # where a state ends is read as it stands, seen best (as debounce keeps it)
+        out[name] = c
+    return out
+
+
 def lifted(demo: Demonstration, rise: float = 0.5) -> bool:
     """Whether some block went up or down by more than `rise` block sizes during the demo
     (only then do relations about heights say anything)."""
@@ -178,6 +238,7 @@ def demo_series(
     # a demo without them: neither is mined there
     mined = [f for f in F.FEATURES if (not f.needs_z or lifted(kd)) and (not f.needs_yaw or kd.yaw is not None)]
     codes = F.compute_all(track, params, block_size=kd.block_size, names=[f.name for f in mined])
+    codes = _steadied(codes, kd, params, mined)
     for name, c in codes.items():
         if F.FEATURES[name].undefined_first and gaps.any():
             c = c.copy()
