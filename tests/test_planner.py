@@ -344,3 +344,78 @@ def test_comes_back_finds_an_executed_never_nearer_distance_that_went_back():
     assert back == [Pattern("step", "qdc", ("theme", "landmark"), "<=")]
     pos[30:, 0, 0] = 5.0 * 0.05
     assert planner.comes_back(pos, ("red", "green"), binding, 0.2, 0.05) == []
+
+
+def test_a_confirmed_same_at_both_ends_prefers_the_values_the_demonstration_showed(world):
+    # "around" learned from a real demo (SlideAround:Session2:1, bench/perform.py's truthful
+    # lesson) confirming "doing the same at the end as at the start" (start_end qtc_c1 =): its
+    # plans began by coming in and ended coming in, which keeps it as planned, while the executed
+    # slides were read as keeping the distance at the end, so every start was refused (fresh seed
+    # 206007). What the demonstration did at both ends is now a preference, and a complete plan
+    # that fails the check as it will be executed no longer ends the search.
+    import json
+    from pathlib import Path
+
+    from agent.core.concepts import Concept
+    from sim.scene import task_scene
+
+    concept = Concept.from_json(json.loads((Path(__file__).parent / "data" / "around_same_at_both_ends.json").read_text()))
+    same = Pattern("start_end", "qtc_c1", ("theme", "landmark"), "=")
+    assert same in concept.confirmed
+    planner = Planner(concept)
+    prefs = planner._end_values(planner.hard_)
+    assert {(p.template, p.feature) for p in prefs} >= {("initial", "qtc_c1"), ("final", "qtc_c1")}
+    assert not any(p.feature in ("cardir", "move_dir") for p in prefs)  # they turn with the table
+    rng = np.random.default_rng(206007)
+    scene, a, b = task_scene(rng)
+    result = perform(concept, scene, {"theme": a, "landmark": b}, world, rng, wait_cap_s=60.0)
+    assert result.ok, result.message
+    ex = result.execution
+    ia, ib = ex.objects.index(a), ex.objects.index(b)
+    rel = ex.pos[:, ia] - ex.pos[:, ib]
+    sweep = np.unwrap(np.arctan2(rel[:, 1], rel[:, 0]))
+    assert abs(sweep[-1] - sweep[0]) >= 1.1 * np.pi
+
+
+def test_a_pass_from_beside_the_landmark_ends_where_the_demonstration_did(world):
+    # "past" learned from a real demo (SlidePast:Session1:1, bench/perform.py's truthful lesson)
+    # that confirms four patterns only; from a start 1.8 blocks from the landmark the plan, a
+    # copy of the demonstration's shape ending within half a start distance of its end, went by
+    # the landmark too early (0.18 of its way) and the agent said done (tuning seed 1004)
+    import json
+    from pathlib import Path
+
+    from agent.core.concepts import Concept
+    from sim.scene import task_scene
+
+    concept = Concept.from_json(json.loads((Path(__file__).parent / "data" / "past_beside_start.json").read_text()))
+    assert len(concept.confirmed) == 4
+    rng = np.random.default_rng(1004)
+    scene, a, b = task_scene(rng)
+    result = perform(concept, scene, {"theme": a, "landmark": b}, world, rng, wait_cap_s=60.0)
+    assert result.ok, result.message
+    ex = result.execution
+    ia, ib = ex.objects.index(a), ex.objects.index(b)
+    s, e, l_ = ex.pos[0, ia], ex.pos[-1, ia], ex.pos[0, ib]
+    v = e - s
+    along = float(np.dot(l_ - s, v)) / float(np.dot(v, v))
+    assert 0.2 <= along <= 0.8  # the landmark lies alongside the way (bench's checker), not at its start
+
+
+def test_a_preference_no_plan_from_the_start_can_keep_costs_nothing():
+    # the same "past": 'ends far' is preferred (the demonstration ended so), 'as far at the end as
+    # at the start' is confirmed; from a start 'close' no plan keeps both, so the preference ranks
+    # nothing and does not keep the search polishing
+    import json
+    from pathlib import Path
+
+    from agent.core.concepts import Concept
+    from sim.scene import task_scene
+
+    concept = Concept.from_json(json.loads((Path(__file__).parent / "data" / "past_beside_start.json").read_text()))
+    planner = Planner(concept)
+    far = Pattern("final", "qdc", ("theme", "landmark"), "=", "far")
+    assert far in planner.soft_
+    scene, a, b = task_scene(np.random.default_rng(1004))
+    plan = planner.plan(world2d(scene), {"theme": a, "landmark": b}, np.random.default_rng(0))
+    assert plan.ok and plan.soft_cost < 0.5

@@ -28,8 +28,8 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -56,6 +56,11 @@ executed well (bench/perform.py around, tuning demos 2 and 3)."""
 MONOTONE_SLACK = 0.1
 """Blocks a distance confirmed never to shrink (or grow) may still go back on the plan: what a
 key frame's corner or a slide's heading costs, well under what a person sees as coming back."""
+END_SLACK = 0.25
+"""How far (in start distances) a complete plan may end from where the demonstrations ended,
+seen from where they began, before that departs from them as a broken preference does. At 0.5 a
+pass from a start beside the landmark ended a quarter of the way short of the demonstration's
+shape and was no pass (bench/perform.py past, tuning seed 1004)."""
 _READINGS = 5
 """Readings per slide (_take_readings): with the key frame before left out (the two slides as
 one), then each slide and those two turned either way."""
@@ -375,6 +380,9 @@ class _Context:
     """Per change target, the net change of an ordered relation to reach from this start (as
     the demonstrations' but no more than its alphabet allows from the start value)."""
     history: list = field(default_factory=list)
+    soft_dead: np.ndarray | None = None
+    """Per preferred punctual pattern, whether no plan from this start can keep it (with the
+    confirmed patterns on its relation): it costs every plan alike, so it is left out."""
 
 
 class Planner:
@@ -395,6 +403,11 @@ class Planner:
         """Levels without getting nearer to done before the search gives up."""
         self.polish = 6
         """Levels searched on after a complete plan that breaks a preferred pattern, at most."""
+        self.n_accept = 3
+        """Complete plans of one key step of a level offered to plan()'s `accept`, best first."""
+        self.max_checks = 8
+        """Complete plans one search offers to `accept` at most (each is a check of the plan as
+        it will be executed, about a twentieth of a second)."""
         self.polish_patience = 3
         """Levels searched on after the last that lowered what the best complete plan breaks of
         the preferred patterns (polishing that no longer pays stops)."""
@@ -408,6 +421,7 @@ class Planner:
         self.max_run = max_run if max_run is not None else max(1, int(longest // self.step_blocks_))
         hard = tuple(concept.confirmed)
         soft = tuple(p for p in (getattr(concept, "preferred", ()) or ()) if p not in set(hard))
+        soft = soft + tuple(p for p in self._end_values(hard) if p not in set(hard + soft))
         if any(r in DYNAMIC_ROLES for p in hard + soft for r in p.roles):
             raise PlanError("this planner performs two-object concepts; dynamic bindings are planned by plan_sequence")
         self.hard_, self.soft_ = hard, soft
@@ -440,6 +454,59 @@ class Planner:
         self.breaks_: dict = {}
 
     # -- what the demonstrations showed -----------------------------------------------------------
+
+    def _end_values(self, hard: Sequence[Pattern]) -> list[Pattern]:
+        """Preferences for the values a confirmed start_end pattern compares: what the
+        demonstrations began and ended with (a person who confirmed "doing the same at the end as
+        at the start" showed which), when every demonstration agrees and the relation does not
+        depend on which way the table is turned (a probe: a track and the same track turned give
+        the same values). A state relation's start is where the scene puts the mover, so only
+        its end is preferred; a relation of motion is preferred at both ends."""
+        from agent.core.concepts import Demonstration
+        from agent.core.patterns import demo_series, holds
+
+        keys = sorted({_key(p) for p in hard if p.template == "start_end"})
+        if not keys or not self.concept.demos:
+            return []
+        roles = tuple(r for r in self.concept.roles if r not in DYNAMIC_ROLES)
+        series = []
+        for doc in self.concept.demos:
+            try:
+                series.append(demo_series(Demonstration.from_json(doc), roles, params=self.params_, pp=self.pp_))
+            except ValueError:
+                continue
+        out = []
+        for key in keys:
+            feature = F.FEATURES[key[0]]
+            if not self._turn_free(key[0]):
+                continue
+            for template in (("initial", "final") if feature.undefined_first else ("final",)):
+                seen = set()
+                for ds in series:
+                    sv = ds.series.get(key)
+                    d = [] if sv is None else sv[sv != F.UNDEFINED]
+                    if len(d):
+                        seen.add(int(d[0] if template == "initial" else d[-1]))
+                if len(seen) == 1:
+                    p = Pattern(template, key[0], key[1], "=", feature.alphabet[seen.pop()])
+                    if all(holds(p, ds.series[key])[0] == 1.0 for ds in series if key in ds.series):
+                        out.append(p)
+        return out
+
+    def _turn_free(self, name: str) -> bool:
+        """Whether feature `name` gives the same values on a track turned as a whole (a probe)."""
+        rng = np.random.default_rng(0)
+        pos = np.cumsum(rng.normal(0.0, 0.6, (12, 2, 2)), axis=0)
+        yaw = np.cumsum(rng.normal(0.0, 0.2, (12, 2)), axis=0)
+        params = {name: self.params_.get(name, {})}
+        a = F.compute_all(F.Track(pos=pos, yaw=yaw), params, block_size=1.0, names=[name])[name]
+        for angle in (0.7, 2.1):
+            c, s_ = math.cos(angle), math.sin(angle)
+            turned = pos @ np.array([[c, s_], [-s_, c]])
+            b = F.compute_all(F.Track(pos=turned, yaw=yaw + angle), params, block_size=1.0, names=[name])[name]
+            if not np.array_equal(a, b):
+                return False
+        return True
 
     def _change_targets(self) -> dict:
         """How often each qualitative relation between the roles changed in the demonstrations
@@ -662,8 +729,15 @@ class Planner:
         codes = {}
         # a feature of one frame needs the candidate only, one of motion the key frame before too
         # (every feature is of one frame or of a frame and the one before it)
+        # the learner reads motion between key frames one key step apart (preprocess.key_frames):
+        # a slide longer than that is read over its last key step, as the executed slide is
+        span = cand - cur
+        length = np.linalg.norm(span, axis=1)
+        key = self.pp_.key_step * ctx.block
+        scale = np.where(length > key, key / np.maximum(length, 1e-12), 1.0)
+        back = cand - scale[:, None] * span
         for window, group in (((cand, cand_yaw),), [w for w in wanted if not F.FEATURES[w].undefined_first]), \
-                (((cur, cur_yaw), (cand, cand_yaw)), [w for w in wanted if F.FEATURES[w].undefined_first]):
+                (((back, cur_yaw), (cand, cand_yaw)), [w for w in wanted if F.FEATURES[w].undefined_first]):
             if not group:
                 continue
             W = len(window)
@@ -1031,7 +1105,10 @@ class Planner:
         if self.softc_.durative:
             soft += (0.5 * (b.sviol > 0) + 0.5 * b.sviol / np.maximum(b.sobs, 1)).sum(axis=1)
         if self.softc_.punctual:
-            soft += 0.5 * self.softc_.punctual_fail(b.first, b.last).sum(axis=1)
+            broken = self.softc_.punctual_fail(b.first, b.last)
+            if ctx.soft_dead is not None:
+                broken &= ~ctx.soft_dead  # no plan from this start keeps them: they rank nothing
+            soft += 0.5 * broken.sum(axis=1)
         depth = np.maximum(b.depth, 1)
         d_now = np.linalg.norm(b.pos - ctx.start[ctx.near], axis=1) if ctx.mover != ctx.near else np.full(len(b), ctx.d0)
         off_ratio = np.abs(np.log(np.maximum(d_now, 1e-9) / max(float(ctx.goal_d), 1e-9)))
@@ -1049,7 +1126,7 @@ class Planner:
             end = np.clip((progress - 0.7) / 0.3, 0.0, 1.0) * miss
             # a complete plan ending far from where they did departs from the demonstrations, as
             # one breaking a preferred pattern does
-            soft = soft + np.where(progress >= 1.0, 0.5 * np.maximum(miss - 0.5, 0.0), 0.0)
+            soft = soft + np.where(progress >= 1.0, 0.5 * np.maximum(miss - END_SLACK, 0.0), 0.0)
         # the least advanced measure decides completion; all of them guide the search
         priority = -(0.5 * (progress + guide) - 0.25 * pending / n_p - 0.3 * end - 0.2 * gap - 0.1 * off_ratio - 0.5 * overshoot
                      - 0.1 * b.turning / depth - 0.3 * b.unusual / depth - 0.3 * b.rotations / depth
@@ -1208,15 +1285,23 @@ class Planner:
         return child, keep, free
 
     def plan(self, world: World2D, binding: Mapping[str, str], rng: np.random.Generator,
-             budget: Budget | None = None) -> Plan:
+             budget: Budget | None = None, accept: Callable[[Plan], bool] | None = None) -> Plan:
         """A plan performing the concept in `world` with roles bound by `binding`, searched
-        within `budget` (default: time_budget_s of CPU time from now)."""
+        within `budget` (default: time_budget_s of CPU time from now). With `accept` (a check of
+        a complete plan as it will be executed: perform's recogniser), a complete plan it turns
+        down does not end the search: the key frames the learner reads on an executed slide are
+        not the plan's corners, so a plan may keep a confirmed pattern only as planned."""
         budget = Budget(self.time_budget_s) if budget is None else budget
         ctx = self._context(world, binding)
         start_bad = self.start_failures(self.start_values(world, binding, ctx.start[ctx.mover][None],
                                                           ctx.start_yaw[ctx.mover][None]))[0]
         if start_bad:
             return Plan((), ctx.start[None], False, "start", 0, ctx.start_yaw[None], tuple(dict.fromkeys(start_bad)))
+        if self.softc_.punct_patterns:
+            dead = set(self.start_failures(self.start_values(world, binding, ctx.start[ctx.mover][None],
+                                                             ctx.start_yaw[ctx.mover][None]),
+                                           self.hard_ + self.soft_)[0])
+            ctx.soft_dead = np.array([p in dead for p in self.softc_.punct_patterns], dtype=bool)
         frontier = self._root(ctx)
         net = self._as_measured(ctx, frontier.first[0], self._net_targets(frontier.first)[0])
         ctx.net = self._within_reach(ctx, frontier.first[0], net)
@@ -1230,6 +1315,9 @@ class Planner:
         n_p = max(len(self.hardc_.punctual), 1)
         best_measure, improved = -np.inf, 0
         complete: tuple | None = None  # (soft cost, priority, row, progress) of the best complete plan
+        rejected: tuple | None = None  # the same of the best complete plan `accept` turned down
+        unchecked: tuple | None = None  # the same of the best one found after max_checks
+        checks = 0
         loose: tuple | None = None  # the same of the best complete plan that is fragile (Plan.fragile)
         polish_end: int | None = None
         first_complete = lowered = 0
@@ -1273,14 +1361,31 @@ class Planner:
                     if loose is None or found[:2] < loose[:2]:
                         loose = found
                 done &= robust
+                found = None
                 if done.any():
                     rows = np.flatnonzero(done)
-                    r = rows[np.lexsort((priority[rows], soft[rows]))[0]]
-                    found = (float(soft[r]), float(priority[r]), child.take([r]), float(progress[r]))
-                    if complete is None or found[:2] < complete[:2]:
-                        if complete is None or found[0] < complete[0] - 1e-9:
-                            lowered = level
-                        complete = found
+                    ranked = rows[np.lexsort((priority[rows], soft[rows]))]
+                    for r in ranked[:self.n_accept]:
+                        option = (float(soft[r]), float(priority[r]), child.take([r]), float(progress[r]))
+                        if complete is not None and option[:2] >= complete[:2]:
+                            break  # no better than the best complete plan so far
+                        if accept is None:
+                            found = option
+                            break
+                        if checks >= self.max_checks:
+                            if unchecked is None or option[:2] < unchecked[:2]:
+                                unchecked = option
+                            break
+                        checks += 1
+                        if accept(self._result(ctx, option[2], 0, True, "complete", scored, option[3], option[0])):
+                            found = option
+                            break
+                        if rejected is None or option[:2] < rejected[:2]:
+                            rejected = option
+                if found is not None and (complete is None or found[:2] < complete[:2]):
+                    if complete is None or found[0] < complete[0] - 1e-9:
+                        lowered = level
+                    complete = found
                 cand_valid = np.flatnonzero(valid & (progress >= self.min_progress))
                 if cand_valid.size:
                     # as far as it can go, what it breaks of the preferred patterns weighed in
@@ -1327,6 +1432,11 @@ class Planner:
             frontier = self._select(ctx, allc, pr)
         if complete is not None:
             return self._result(ctx, complete[2], 0, True, "complete", scored, complete[3], complete[0])
+        for option in (unchecked, rejected):
+            if option is not None and loose is None:
+                # complete as planned, but not as it will be executed (or not checked): perform's
+                # own check says so
+                return self._result(ctx, option[2], 0, True, "complete", scored, option[3], option[0])
         if loose is not None:
             return self._result(ctx, loose[2], 0, True, "complete", scored, loose[3], loose[0], fragile=True)
         if best_valid is not None:
