@@ -419,3 +419,46 @@ def test_a_preference_no_plan_from_the_start_can_keep_costs_nothing():
     scene, a, b = task_scene(np.random.default_rng(1004))
     plan = planner.plan(world2d(scene), {"theme": a, "landmark": b}, np.random.default_rng(0))
     assert plan.ok and plan.soft_cost < 0.5
+
+
+def test_a_block_about_as_far_from_the_landmark_as_the_mover_is_on_the_way_round():
+    # perform tries the scene with such a block cleared before the scene as it is, for a concept
+    # that goes round (as it is, plans bent past the block and stopped short: tuning around 0/0,
+    # 1004, 1006, 2003, 3003, 5003); a concept that does not go round is never asked to
+    import json
+    from pathlib import Path
+
+    from agent.core.concepts import Concept
+
+    concept = Concept.from_json(json.loads((Path(__file__).parent / "data" / "around_far_start.json").read_text()))
+    planner = Planner(concept)
+    assert planner.round_
+    binding = {"theme": "red", "landmark": "green"}
+    world = World2D(objects=("red", "green", "blue"), pos=np.array([[0.15, 0.0], [0.0, 0.0], [-0.02, 0.16]]))
+    assert planner.on_the_way_round(world, binding, ["blue"])
+    world = World2D(objects=("red", "green", "blue"), pos=np.array([[0.15, 0.0], [0.0, 0.0], [0.0, 0.06]]))
+    assert not planner.on_the_way_round(world, binding, ["blue"])  # beside the landmark: inside the way round
+    toward = Concept.from_json(json.loads((Path(__file__).parent / "data" / "away_turning.json").read_text()))
+    assert not Planner(toward).on_the_way_round(world.moved("blue", -0.02, 0.16), binding, ["blue"])
+
+
+def test_a_change_of_side_asked_for_must_not_end_on_the_edge_of_a_side():
+    # "ends on a different side" confirmed (start_end cardir !=): a plan that ended a hair inside
+    # the next side passed its check and, executed, read as the side it began on (tuning around
+    # 1000); an end within planner.EDGE_MARGIN of the edge between two sides is not clear
+    import json
+    from pathlib import Path
+
+    from agent.core.concepts import Concept
+
+    concept = Concept.from_json(json.loads((Path(__file__).parent / "data" / "around_far_start.json").read_text()))
+    planner = Planner(concept)
+    assert planner.edge_keys_
+    world = World2D(objects=("red", "green"), pos=np.array([[0.15, 0.0], [0.0, 0.0]]))
+    ctx = planner._context(world, {"theme": "red", "landmark": "green"})
+    r = 0.13
+    poses = np.array([[r, 0.0], [r * math.cos(math.radians(22.5)), r * math.sin(math.radians(22.5))],
+                      [r * math.cos(math.radians(24.0)), r * math.sin(math.radians(24.0))],
+                      [r * math.cos(math.radians(45.0)), r * math.sin(math.radians(45.0))]])
+    edge = planner._on_edge(ctx, poses, np.zeros(4))
+    assert edge.tolist() == [False, True, True, False]

@@ -56,6 +56,11 @@ executed well (bench/perform.py around, tuning demos 2 and 3)."""
 MONOTONE_SLACK = 0.1
 """Blocks a distance confirmed never to shrink (or grow) may still go back on the plan: what a
 key frame's corner or a slide's heading costs, well under what a person sees as coming back."""
+_LAST_STEP = True
+EDGE_MARGIN = 0.1
+"""Blocks a plan's end may be off once executed and tracked: a state relation a confirmed
+start_end pattern compares (ends on another side, on the same side) must read the same at
+every pose this far from the end."""
 END_SLACK = 0.25
 """How far (in start distances) a complete plan may end from where the demonstrations ended,
 seen from where they began, before that departs from them as a broken preference does. At 0.5 a
@@ -451,6 +456,11 @@ class Planner:
                                     if asks})
         """Motion features of confirmed start_end patterns that ask for a change: their first and
         last slides are also read as the learner may read them once executed (_take_readings)."""
+        self.edge_keys_ = sorted({k for (k, kind, op), p in zip(self.hardc_.punctual, self.hardc_.punct_patterns)
+                                  if kind == "start_end" and not F.FEATURES[p.feature].undefined_first})
+        """State relations of confirmed start_end patterns (ends on another side, or on the same
+        side): a plan must not end on the edge of the value it ends in (_on_edge), or a hair's
+        breadth of execution decides the pattern."""
         self.breaks_: dict = {}
 
     # -- what the demonstrations showed -----------------------------------------------------------
@@ -734,7 +744,7 @@ class Planner:
         span = cand - cur
         length = np.linalg.norm(span, axis=1)
         key = self.pp_.key_step * ctx.block
-        scale = np.where(length > key, key / np.maximum(length, 1e-12), 1.0)
+        scale = np.where(length > key, key / np.maximum(length, 1e-12), 1.0) if _LAST_STEP else np.ones(n)
         back = cand - scale[:, None] * span
         for window, group in (((cand, cand_yaw),), [w for w in wanted if not F.FEATURES[w].undefined_first]), \
                 (((back, cur_yaw), (cand, cand_yaw)), [w for w in wanted if F.FEATURES[w].undefined_first]):
@@ -1028,6 +1038,19 @@ class Planner:
         b.startv[:, :, V:] = np.where(d == 1, vals, b.startv[:, :, V:])
         b.endv[:, :, V:] = b.endv[:, :, :V]
         b.endv[:, :, :V] = vals
+
+    def _on_edge(self, ctx: _Context, pos: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+        """Per pose of the mover, whether a relation of self.edge_keys_ would read otherwise with the
+        mover EDGE_MARGIN blocks off in some direction (what execution and tracking may move it)."""
+        n = pos.shape[0]
+        ang = np.arange(8) * math.pi / 4
+        off = EDGE_MARGIN * ctx.block * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        around = (pos[:, None, :] + off[None]).reshape(-1, 2)
+        names = sorted({self.keys_[k][0] for k in self.edge_keys_})
+        here = self._values(ctx, pos, yaw, pos, yaw, pos, yaw, names=names)[:, self.edge_keys_]
+        y8 = np.repeat(yaw, 8)
+        there = self._values(ctx, around, y8, around, y8, around, y8, names=names)[:, self.edge_keys_]
+        return np.any(there.reshape(n, 8, -1) != here[:, None, :], axis=(1, 2))
 
     def _progress(self, ctx: _Context, b: _Beam) -> np.ndarray:
         """How far each row has come, in [0, 1]: as many lasting changes of the relations as
@@ -1352,6 +1375,10 @@ class Planner:
                 child.hid = new_hids
                 progress, valid, priority, soft, robust = self._score(ctx, child)
                 done = valid & (progress >= 1.0 - 1e-9)
+                if self.edge_keys_ and done.any():
+                    # a change asked for must be clear at the end too: not one a hair's breadth decides
+                    rows = np.flatnonzero(done)
+                    robust[rows] &= ~self._on_edge(ctx, child.pos[rows], child.yaw[rows])
                 if (done & ~robust).any():
                     # complete, but a confirmed pattern on motion holds only as read exactly: kept
                     # in case no plan that keeps it however it is read is found
