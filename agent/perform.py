@@ -314,15 +314,6 @@ def _search(planner: Planner, concept: Concept, scene: Scene, binding: Mapping[s
     fragile = None  # a complete plan that passes the check only as sampled at the commands, or
     # that keeps a confirmed pattern on motion only as planned exactly (Plan.fragile)
     tried = 0
-    verdicts: dict = {}
-
-    def check(plan: Plan, sc: Scene, phases: tuple[float, ...]) -> Recognition:
-        # the same plan is checked once (the planner's accept and this loop ask alike)
-        key = (plan.frames.tobytes(), b"" if plan.yaws is None else plan.yaws.tobytes(), phases)
-        if key not in verdicts:
-            verdicts[key] = plan_check(concept, plan, sc, binding, phases=phases)
-        return verdicts[key]
-
     for sc, steps in _candidates(planner, scene, binding):
         if budget.over():
             break
@@ -335,15 +326,11 @@ def _search(planner: Planner, concept: Concept, scene: Scene, binding: Mapping[s
         # nearer or farther than the demonstrations began gets less
         share = budget.part((0.5 if tried == 0 else 0.4) if planner.like_demos(w, binding) else 0.2)
         tried += 1
-        def accept(p: Plan, sc: Scene = sc) -> bool:
-            # a complete plan passes as it will be executed, however the samples fall
-            return check(p, sc, SAMPLING_PHASES[:1]).is_instance and check(p, sc, SAMPLING_PHASES[1:]).is_instance
-
-        plan = planner.plan(w, binding, rng, budget=share, accept=accept)
+        plan = planner.plan(w, binding, rng, budget=share)
         if plan.ok:
-            rec = check(plan, sc, SAMPLING_PHASES[:1])
+            rec = plan_check(concept, plan, sc, binding, phases=SAMPLING_PHASES[:1])
             if rec.is_instance:
-                late = check(plan, sc, SAMPLING_PHASES[1:])
+                late = plan_check(concept, plan, sc, binding, phases=SAMPLING_PHASES[1:])
                 if not late.is_instance:
                     # it passes only as sampled one way: kept in case no other start gives a plan
                     # that passes however it is sampled

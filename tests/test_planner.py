@@ -204,7 +204,8 @@ def test_planner_treats_preferred_patterns_as_preferences_only():
 
     plain, _ = end_distance(concept)
     near, plan = end_distance(replace(concept, preferred=(Pattern("final", "qdc", TL, "=", "adjacent"),)))
-    assert plain > 1.2 and near <= 1.2 and plan.soft_cost == 0.0
+    # (ending touching, farther from where the demonstration ended than planner.END_SLACK, costs a little)
+    assert plain > 1.2 and near <= 1.2 and plan.soft_cost < 0.05
     _, plan = end_distance(replace(concept, preferred=(Pattern("always", "qdc", TL, "=", "very_far"),)))
     assert plan.soft_cost > 0
     # a confirmed pattern moved to the preferred ones: the plan keeps it where it can
@@ -351,8 +352,7 @@ def test_a_confirmed_same_at_both_ends_prefers_the_values_the_demonstration_show
     # lesson) confirming "doing the same at the end as at the start" (start_end qtc_c1 =): its
     # plans began by coming in and ended coming in, which keeps it as planned, while the executed
     # slides were read as keeping the distance at the end, so every start was refused (fresh seed
-    # 206007). What the demonstration did at both ends is now a preference, and a complete plan
-    # that fails the check as it will be executed no longer ends the search.
+    # 206007). What the demonstration did at both ends (keeping its distance) is now a preference.
     import json
     from pathlib import Path
 

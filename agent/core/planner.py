@@ -28,8 +28,8 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -56,7 +56,6 @@ executed well (bench/perform.py around, tuning demos 2 and 3)."""
 MONOTONE_SLACK = 0.1
 """Blocks a distance confirmed never to shrink (or grow) may still go back on the plan: what a
 key frame's corner or a slide's heading costs, well under what a person sees as coming back."""
-_LAST_STEP = True
 EDGE_MARGIN = 0.1
 """Blocks a plan's end may be off once executed and tracked: a state relation a confirmed
 start_end pattern compares (ends on another side, on the same side) must read the same at
@@ -408,11 +407,6 @@ class Planner:
         """Levels without getting nearer to done before the search gives up."""
         self.polish = 6
         """Levels searched on after a complete plan that breaks a preferred pattern, at most."""
-        self.n_accept = 3
-        """Complete plans of one key step of a level offered to plan()'s `accept`, best first."""
-        self.max_checks = 8
-        """Complete plans one search offers to `accept` at most (each is a check of the plan as
-        it will be executed, about a twentieth of a second)."""
         self.polish_patience = 3
         """Levels searched on after the last that lowered what the best complete plan breaks of
         the preferred patterns (polishing that no longer pays stops)."""
@@ -426,7 +420,8 @@ class Planner:
         self.max_run = max_run if max_run is not None else max(1, int(longest // self.step_blocks_))
         hard = tuple(concept.confirmed)
         soft = tuple(p for p in (getattr(concept, "preferred", ()) or ()) if p not in set(hard))
-        soft = soft + tuple(p for p in self._end_values(hard) if p not in set(hard + soft))
+        said = {(p.template, _key(p)) for p in hard + soft}
+        soft = soft + tuple(p for p in self._end_values(hard) if (p.template, _key(p)) not in said)
         if any(r in DYNAMIC_ROLES for p in hard + soft for r in p.roles):
             raise PlanError("this planner performs two-object concepts; dynamic bindings are planned by plan_sequence")
         self.hard_, self.soft_ = hard, soft
@@ -471,7 +466,8 @@ class Planner:
         at the start" showed which), when every demonstration agrees and the relation does not
         depend on which way the table is turned (a probe: a track and the same track turned give
         the same values). A state relation's start is where the scene puts the mover, so only
-        its end is preferred; a relation of motion is preferred at both ends."""
+        its end is preferred; a relation of motion is preferred at both ends. Where a pattern
+        already says how the relation begins or ends, it is not added."""
         from agent.core.concepts import Demonstration
         from agent.core.patterns import demo_series, holds
 
@@ -739,15 +735,8 @@ class Planner:
         codes = {}
         # a feature of one frame needs the candidate only, one of motion the key frame before too
         # (every feature is of one frame or of a frame and the one before it)
-        # the learner reads motion between key frames one key step apart (preprocess.key_frames):
-        # a slide longer than that is read over its last key step, as the executed slide is
-        span = cand - cur
-        length = np.linalg.norm(span, axis=1)
-        key = self.pp_.key_step * ctx.block
-        scale = np.where(length > key, key / np.maximum(length, 1e-12), 1.0) if _LAST_STEP else np.ones(n)
-        back = cand - scale[:, None] * span
         for window, group in (((cand, cand_yaw),), [w for w in wanted if not F.FEATURES[w].undefined_first]), \
-                (((back, cur_yaw), (cand, cand_yaw)), [w for w in wanted if F.FEATURES[w].undefined_first]):
+                (((cur, cur_yaw), (cand, cand_yaw)), [w for w in wanted if F.FEATURES[w].undefined_first]):
             if not group:
                 continue
             W = len(window)
@@ -1308,12 +1297,9 @@ class Planner:
         return child, keep, free
 
     def plan(self, world: World2D, binding: Mapping[str, str], rng: np.random.Generator,
-             budget: Budget | None = None, accept: Callable[[Plan], bool] | None = None) -> Plan:
+             budget: Budget | None = None) -> Plan:
         """A plan performing the concept in `world` with roles bound by `binding`, searched
-        within `budget` (default: time_budget_s of CPU time from now). With `accept` (a check of
-        a complete plan as it will be executed: perform's recogniser), a complete plan it turns
-        down does not end the search: the key frames the learner reads on an executed slide are
-        not the plan's corners, so a plan may keep a confirmed pattern only as planned."""
+        within `budget` (default: time_budget_s of CPU time from now)."""
         budget = Budget(self.time_budget_s) if budget is None else budget
         ctx = self._context(world, binding)
         start_bad = self.start_failures(self.start_values(world, binding, ctx.start[ctx.mover][None],
@@ -1321,10 +1307,11 @@ class Planner:
         if start_bad:
             return Plan((), ctx.start[None], False, "start", 0, ctx.start_yaw[None], tuple(dict.fromkeys(start_bad)))
         if self.softc_.punct_patterns:
-            dead = set(self.start_failures(self.start_values(world, binding, ctx.start[ctx.mover][None],
-                                                             ctx.start_yaw[ctx.mover][None]),
-                                           self.hard_ + self.soft_)[0])
-            ctx.soft_dead = np.array([p in dead for p in self.softc_.punct_patterns], dtype=bool)
+            # each preference on its own with the confirmed patterns (two preferences that cannot
+            # hold together still each rank plans)
+            vals = self.start_values(world, binding, ctx.start[ctx.mover][None], ctx.start_yaw[ctx.mover][None])
+            ctx.soft_dead = np.array([p in self.start_failures(vals, self.hard_ + (p,))[0]
+                                      for p in self.softc_.punct_patterns], dtype=bool)
         frontier = self._root(ctx)
         net = self._as_measured(ctx, frontier.first[0], self._net_targets(frontier.first)[0])
         ctx.net = self._within_reach(ctx, frontier.first[0], net)
@@ -1338,9 +1325,6 @@ class Planner:
         n_p = max(len(self.hardc_.punctual), 1)
         best_measure, improved = -np.inf, 0
         complete: tuple | None = None  # (soft cost, priority, row, progress) of the best complete plan
-        rejected: tuple | None = None  # the same of the best complete plan `accept` turned down
-        unchecked: tuple | None = None  # the same of the best one found after max_checks
-        checks = 0
         loose: tuple | None = None  # the same of the best complete plan that is fragile (Plan.fragile)
         polish_end: int | None = None
         first_complete = lowered = 0
@@ -1376,7 +1360,7 @@ class Planner:
                 progress, valid, priority, soft, robust = self._score(ctx, child)
                 done = valid & (progress >= 1.0 - 1e-9)
                 if self.edge_keys_ and done.any():
-                    # a change asked for must be clear at the end too: not one a hair's breadth decides
+                    # what a confirmed start_end compares must be clear at the end: not a hair's breadth
                     rows = np.flatnonzero(done)
                     robust[rows] &= ~self._on_edge(ctx, child.pos[rows], child.yaw[rows])
                 if (done & ~robust).any():
@@ -1391,24 +1375,8 @@ class Planner:
                 found = None
                 if done.any():
                     rows = np.flatnonzero(done)
-                    ranked = rows[np.lexsort((priority[rows], soft[rows]))]
-                    for r in ranked[:self.n_accept]:
-                        option = (float(soft[r]), float(priority[r]), child.take([r]), float(progress[r]))
-                        if complete is not None and option[:2] >= complete[:2]:
-                            break  # no better than the best complete plan so far
-                        if accept is None:
-                            found = option
-                            break
-                        if checks >= self.max_checks:
-                            if unchecked is None or option[:2] < unchecked[:2]:
-                                unchecked = option
-                            break
-                        checks += 1
-                        if accept(self._result(ctx, option[2], 0, True, "complete", scored, option[3], option[0])):
-                            found = option
-                            break
-                        if rejected is None or option[:2] < rejected[:2]:
-                            rejected = option
+                    r = rows[np.lexsort((priority[rows], soft[rows]))[0]]
+                    found = (float(soft[r]), float(priority[r]), child.take([r]), float(progress[r]))
                 if found is not None and (complete is None or found[:2] < complete[:2]):
                     if complete is None or found[0] < complete[0] - 1e-9:
                         lowered = level
@@ -1459,11 +1427,6 @@ class Planner:
             frontier = self._select(ctx, allc, pr)
         if complete is not None:
             return self._result(ctx, complete[2], 0, True, "complete", scored, complete[3], complete[0])
-        for option in (unchecked, rejected):
-            if option is not None and loose is None:
-                # complete as planned, but not as it will be executed (or not checked): perform's
-                # own check says so
-                return self._result(ctx, option[2], 0, True, "complete", scored, option[3], option[0])
         if loose is not None:
             return self._result(ctx, loose[2], 0, True, "complete", scored, loose[3], loose[0], fragile=True)
         if best_valid is not None:
