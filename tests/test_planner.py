@@ -347,31 +347,42 @@ def test_comes_back_finds_an_executed_never_nearer_distance_that_went_back():
     assert planner.comes_back(pos, ("red", "green"), binding, 0.2, 0.05) == []
 
 
+def _data_concept(name):
+    """A concept kept from a failing run (tests/data/NAME.json)."""
+    import json
+    from pathlib import Path
+
+    from agent.core.concepts import Concept
+
+    return Concept.from_json(json.loads((Path(__file__).parent / "data" / f"{name}.json").read_text()))
+
+
+def _performed_in_task_scene(concept, seed, world):
+    """perform in bench/perform.py's scene of `seed`: (result, execution, theme index, landmark index)."""
+    from sim.scene import task_scene
+
+    rng = np.random.default_rng(seed)
+    scene, a, b = task_scene(rng)
+    result = perform(concept, scene, {"theme": a, "landmark": b}, world, rng, wait_cap_s=60.0)
+    assert result.ok, result.message
+    ex = result.execution
+    return result, ex, ex.objects.index(a), ex.objects.index(b)
+
+
 def test_a_confirmed_same_at_both_ends_prefers_the_values_the_demonstration_showed(world):
     # "around" learned from a real demo (SlideAround:Session2:1, bench/perform.py's truthful
     # lesson) confirming "doing the same at the end as at the start" (start_end qtc_c1 =): its
     # plans began by coming in and ended coming in, which keeps it as planned, while the executed
     # slides were read as keeping the distance at the end, so every start was refused (fresh seed
     # 206007). What the demonstration did at both ends (keeping its distance) is now a preference.
-    import json
-    from pathlib import Path
-
-    from agent.core.concepts import Concept
-    from sim.scene import task_scene
-
-    concept = Concept.from_json(json.loads((Path(__file__).parent / "data" / "around_same_at_both_ends.json").read_text()))
+    concept = _data_concept("around_same_at_both_ends")
     same = Pattern("start_end", "qtc_c1", ("theme", "landmark"), "=")
     assert same in concept.confirmed
     planner = Planner(concept)
     prefs = planner._end_values(planner.hard_)
     assert {(p.template, p.feature) for p in prefs} >= {("initial", "qtc_c1"), ("final", "qtc_c1")}
     assert not any(p.feature in ("cardir", "move_dir") for p in prefs)  # they turn with the table
-    rng = np.random.default_rng(206007)
-    scene, a, b = task_scene(rng)
-    result = perform(concept, scene, {"theme": a, "landmark": b}, world, rng, wait_cap_s=60.0)
-    assert result.ok, result.message
-    ex = result.execution
-    ia, ib = ex.objects.index(a), ex.objects.index(b)
+    _, ex, ia, ib = _performed_in_task_scene(concept, 206007, world)
     rel = ex.pos[:, ia] - ex.pos[:, ib]
     sweep = np.unwrap(np.arctan2(rel[:, 1], rel[:, 0]))
     assert abs(sweep[-1] - sweep[0]) >= 1.1 * np.pi
@@ -382,20 +393,9 @@ def test_a_pass_from_beside_the_landmark_ends_where_the_demonstration_did(world)
     # that confirms four patterns only; from a start 1.8 blocks from the landmark the plan, a
     # copy of the demonstration's shape ending within half a start distance of its end, went by
     # the landmark too early (0.18 of its way) and the agent said done (tuning seed 1004)
-    import json
-    from pathlib import Path
-
-    from agent.core.concepts import Concept
-    from sim.scene import task_scene
-
-    concept = Concept.from_json(json.loads((Path(__file__).parent / "data" / "past_beside_start.json").read_text()))
+    concept = _data_concept("past_beside_start")
     assert len(concept.confirmed) == 4
-    rng = np.random.default_rng(1004)
-    scene, a, b = task_scene(rng)
-    result = perform(concept, scene, {"theme": a, "landmark": b}, world, rng, wait_cap_s=60.0)
-    assert result.ok, result.message
-    ex = result.execution
-    ia, ib = ex.objects.index(a), ex.objects.index(b)
+    _, ex, ia, ib = _performed_in_task_scene(concept, 1004, world)
     s, e, l_ = ex.pos[0, ia], ex.pos[-1, ia], ex.pos[0, ib]
     v = e - s
     along = float(np.dot(l_ - s, v)) / float(np.dot(v, v))
@@ -406,13 +406,9 @@ def test_a_preference_no_plan_from_the_start_can_keep_costs_nothing():
     # the same "past": 'ends far' is preferred (the demonstration ended so), 'as far at the end as
     # at the start' is confirmed; from a start 'close' no plan keeps both, so the preference ranks
     # nothing and does not keep the search polishing
-    import json
-    from pathlib import Path
-
-    from agent.core.concepts import Concept
     from sim.scene import task_scene
 
-    concept = Concept.from_json(json.loads((Path(__file__).parent / "data" / "past_beside_start.json").read_text()))
+    concept = _data_concept("past_beside_start")
     planner = Planner(concept)
     far = Pattern("final", "qdc", ("theme", "landmark"), "=", "far")
     assert far in planner.soft_
@@ -425,12 +421,7 @@ def test_a_block_about_as_far_from_the_landmark_as_the_mover_is_on_the_way_round
     # perform tries the scene with such a block cleared before the scene as it is, for a concept
     # that goes round (as it is, plans bent past the block and stopped short: tuning around 0/0,
     # 1004, 1006, 2003, 3003, 5003); a concept that does not go round is never asked to
-    import json
-    from pathlib import Path
-
-    from agent.core.concepts import Concept
-
-    concept = Concept.from_json(json.loads((Path(__file__).parent / "data" / "around_far_start.json").read_text()))
+    concept = _data_concept("around_far_start")
     planner = Planner(concept)
     assert planner.round_
     binding = {"theme": "red", "landmark": "green"}
@@ -438,20 +429,15 @@ def test_a_block_about_as_far_from_the_landmark_as_the_mover_is_on_the_way_round
     assert planner.on_the_way_round(world, binding, ["blue"])
     world = World2D(objects=("red", "green", "blue"), pos=np.array([[0.15, 0.0], [0.0, 0.0], [0.0, 0.06]]))
     assert not planner.on_the_way_round(world, binding, ["blue"])  # beside the landmark: inside the way round
-    toward = Concept.from_json(json.loads((Path(__file__).parent / "data" / "away_turning.json").read_text()))
-    assert not Planner(toward).on_the_way_round(world.moved("blue", -0.02, 0.16), binding, ["blue"])
+    away = _data_concept("away_turning")
+    assert not Planner(away).on_the_way_round(world.moved("blue", -0.02, 0.16), binding, ["blue"])
 
 
 def test_a_change_of_side_asked_for_must_not_end_on_the_edge_of_a_side():
     # "ends on a different side" confirmed (start_end cardir !=): a plan that ended a hair inside
     # the next side passed its check and, executed, read as the side it began on (tuning around
     # 1000); an end within planner.EDGE_MARGIN of the edge between two sides is not clear
-    import json
-    from pathlib import Path
-
-    from agent.core.concepts import Concept
-
-    concept = Concept.from_json(json.loads((Path(__file__).parent / "data" / "around_far_start.json").read_text()))
+    concept = _data_concept("around_far_start")
     planner = Planner(concept)
     assert planner.edge_keys_
     world = World2D(objects=("red", "green"), pos=np.array([[0.15, 0.0], [0.0, 0.0]]))
