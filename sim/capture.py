@@ -9,7 +9,8 @@ from __future__ import annotations
 import logging
 import math
 import threading
-from collections.abc import Iterable, Mapping, Sequence
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -38,6 +39,9 @@ MAX_FRAMES = 5000
 """Most frames kept (about 2 3/4 minutes at 30 Hz)."""
 MIN_FRAMES = 3
 """Fewer frames than this is too short to learn from."""
+START_FRAME_MAX_AGE_S = 2.5
+"""Recorder.start(): the last frame seen opens the recording when it came at most this long ago
+(a source at rest publishes once a second: its last frame is the scene as it stands)."""
 MIN_MOTION_BLOCKS = 0.5
 """Some object must move more than this many block sizes, or nothing was shown."""
 
@@ -144,7 +148,9 @@ def frames_to_demonstration(frames: Sequence[ScenePoses], binding: Mapping[str, 
     """A Demonstration of `frames` (ordered first through Capture) with the request's binding.
 
     Objects: the bound ones plus every other object present in all frames (others are left
-    out). Poses a camera tracker did not observe are filled in (fill_unobserved). Heights
+    out). Poses a camera tracker did not observe are filled in (fill_unobserved). Orientations
+    (Demonstration.yaw) are kept when every pose carries one, else the demonstration has none
+    (orientations_shown). Heights
     (Demonstration.z, the centres' z) are kept when some block was off the table by more than
     LIFTED_BLOCKS block sizes (picked up, or put on another); otherwise every block rested on
     the table and the demonstration is a plane one (z None). Raises DemoError when the demo is
@@ -172,7 +178,8 @@ def frames_to_demonstration(frames: Sequence[ScenePoses], binding: Mapping[str, 
     others = sorted(common - set(bound))
     objects = tuple(bound + others)
     pos = np.array([[[objs[o].position[0], objs[o].position[1]] for o in objects] for objs in per_frame], dtype=float)
-    yaw = np.array([[objs[o].yaw for o in objects] for objs in per_frame], dtype=float)
+    turned = orientations_shown(per_frame, objects)
+    yaw = np.array([[objs[o].yaw if turned else 0.0 for o in objects] for objs in per_frame], dtype=float)
     z = np.array([[objs[o].position[2] for o in objects] for objs in per_frame], dtype=float)
     observed = np.array([[objs[o].observed for o in objects] for objs in per_frame], dtype=bool)
     t = np.array([f.t for f in kept], dtype=float)
@@ -188,8 +195,25 @@ def frames_to_demonstration(frames: Sequence[ScenePoses], binding: Mapping[str, 
         most = int(np.argmax(moved))
         raise DemoError(f"nothing moved: the most any object moved was {moved[most] * 100:.1f} cm ({objects[most]!r}), "
                         f"less than half a block ({MIN_MOTION_BLOCKS * block_size * 100:.1f} cm)")
-    return Demonstration(t=t - t[0], pos=pos, objects=objects, binding=dict(binding), yaw=yaw,
+    return Demonstration(t=t - t[0], pos=pos, objects=objects, binding=dict(binding), yaw=yaw if turned else None,
                          block_size=float(block_size), source=source, z=z if lifted else None)
+
+
+def orientations_shown(per_frame: Sequence[Mapping[str, ObjectPose]], objects: Sequence[str]) -> bool:
+    """Whether frames show how the blocks are turned: every pose of every object in `objects`
+    carries a yaw or an orientation (ObjectPose.shows_orientation).
+
+    The rule for a mix: a demonstration has orientations for all its blocks or for none
+    (Demonstration.yaw), so one pose without them makes the whole demonstration one that shows
+    no orientations, rather than a block taken as unturned (yaw 0) where nobody said so; the
+    learner then asks nothing about turning or lining up. The log says which poses lacked it."""
+    missing = [(i, o) for i, objs in enumerate(per_frame) for o in objects if not objs[o].shows_orientation]
+    if missing and len(missing) < len(per_frame) * len(objects):
+        frames = sorted({i for i, _ in missing})
+        _LOGGER.info("the demonstration shows no orientations: %d of %d poses (%s, in %d of %d frames) have no yaw",
+                     len(missing), len(per_frame) * len(objects), ", ".join(sorted({o for _, o in missing})),
+                     len(frames), len(per_frame))
+    return not missing
 
 
 def demo_from_message(msg: DemoMessage, *, source: str = "demo") -> Demonstration:
@@ -201,7 +225,8 @@ def pose_frames(t: np.ndarray, pos: np.ndarray, objects: Sequence[str], *, heigh
                 yaw: np.ndarray | None = None, colours: Sequence[str] | None = None,
                 sizes: Sequence[float] | float = 0.05) -> tuple[ScenePoses, ...]:
     """scene.poses frames of a trajectory: `t` (n_frames,), `pos` (n_frames, n_objects, 2) and
-    `heights` (same, the centres' z) in metres, `yaw` radians; a block whose colour is not given
+    `heights` (same, the centres' z) in metres, `yaw` radians (None: the poses carry no yaw, as
+    the trajectory shows no orientations); a block whose colour is not given
     is coloured by its id when that is a palette name, else grey (the inverse of frames_to_demonstration)."""
     sizes = [float(sizes)] * len(objects) if isinstance(sizes, (int, float)) else [float(v) for v in sizes]
     colours = list(colours) if colours is not None else [o if o in PALETTE else "grey" for o in objects]
@@ -209,7 +234,7 @@ def pose_frames(t: np.ndarray, pos: np.ndarray, objects: Sequence[str], *, heigh
     for i, ti in enumerate(np.asarray(t, dtype=float).tolist()):
         objs = tuple(ObjectPose(id=obj, colour=colours[j], size=sizes[j],
                                 position=(float(pos[i, j, 0]), float(pos[i, j, 1]), float(heights[i, j])),
-                                yaw=0.0 if yaw is None else float(yaw[i, j])) for j, obj in enumerate(objects))
+                                yaw=None if yaw is None else float(yaw[i, j])) for j, obj in enumerate(objects))
         frames.append(ScenePoses(t=ti, objects=objs))
     return tuple(frames)
 
@@ -227,16 +252,25 @@ def demo_message(demo: Demonstration) -> DemoMessage:
 # --- zenoh adapters ---------------------------------------------------------------------------
 
 class Recorder:
-    """Records scene/poses between start() and stop(); the caller decides when."""
+    """Records scene/poses between start() and stop(); the caller decides when.
+
+    The recording opens with the scene as it stood at start(): the last frame seen before it,
+    when recent (START_FRAME_MAX_AGE_S). A source at rest publishes only once a second, so a
+    block picked up soon after start() would otherwise be first seen already on its way and
+    the demonstration would lose its start.
+    """
 
     def __init__(self, session: zenoh.Session, keys: Keys | None = None, *, max_seconds: float = MAX_SECONDS,
-                 max_frames: int = MAX_FRAMES) -> None:
+                 max_frames: int = MAX_FRAMES, clock: Callable[[], float] = time.monotonic) -> None:
         self.session = session
         self.keys = keys or Keys()
         self.max_seconds = max_seconds
         self.max_frames = max_frames
+        self.clock = clock
         self._lock = threading.Lock()
         self._raw: list[bytes] | None = None
+        self._last: tuple[float, bytes] | None = None
+        self._seeded = False
         self._subscriber: Any = None
         self.n_ignored = 0
         """Publications that arrived past the raw cap while recording."""
@@ -246,12 +280,14 @@ class Recorder:
     def _on_sample(self, sample: zenoh.Sample) -> None:
         with self._lock:
             self.n_seen += 1
+            payload = sample.payload.to_bytes()
+            self._last = (self.clock(), payload)
             if self._raw is None:
                 return
             if len(self._raw) >= 2 * self.max_frames:  # duplicates may come in; Capture caps exactly
                 self.n_ignored += 1
                 return
-            self._raw.append(sample.payload.to_bytes())
+            self._raw.append(payload)
 
     def __enter__(self) -> "Recorder":
         self._subscriber = self.session.declare_subscriber(self.keys.scene_poses(), self._on_sample)
@@ -271,28 +307,42 @@ class Recorder:
 
     @property
     def n_frames(self) -> int:
-        """Publications received since start()."""
+        """Publications received since start() (and the recent frame that opened it)."""
         with self._lock:
             return 0 if self._raw is None else len(self._raw)
 
     def start(self) -> None:
-        """Begin a new recording (an earlier one in progress is discarded)."""
+        """Begin a new recording (an earlier one in progress is discarded), opened by the last
+        frame seen when it is recent."""
         with self._lock:
-            self._raw = []
+            last = self._last
+            recent = last is not None and self.clock() - last[0] <= START_FRAME_MAX_AGE_S
+            self._raw = [last[1]] if recent else []
+            self._seeded = recent
             self.n_ignored = 0
 
     def stop_frames(self) -> Capture:
         """End the recording; the frames in order (bad publications are logged and skipped)."""
         with self._lock:
             raw, self._raw = self._raw, None
+            seeded, self._seeded = self._seeded, False
         if raw is None:
             raise DemoError("stop() without start(): no recording in progress")
-        cap = Capture(max_seconds=self.max_seconds, max_frames=self.max_frames)
-        for payload in raw:
+        envelopes = []
+        for i, payload in enumerate(raw):
             try:
-                cap.add(decode(payload, expect=ScenePoses).data)
+                envelopes.append(decode(payload, expect=ScenePoses))
             except MessageError as err:
+                seeded = seeded and i > 0
                 _LOGGER.warning("skipping a bad scene/poses frame: %s", err)
+        if seeded and len(envelopes) >= 2 and (envelopes[1].source != envelopes[0].source
+                                               or envelopes[1].data.t <= envelopes[0].data.t):
+            # The opening frame came from another source, or before the source's clock restarted
+            # (a reset): the recording is what came after start().
+            envelopes = envelopes[1:]
+        cap = Capture(max_seconds=self.max_seconds, max_frames=self.max_frames)
+        for env in envelopes:
+            cap.add(env.data)
         _LOGGER.info("recording stopped: %s", cap.summary())
         return cap
 
@@ -331,4 +381,4 @@ def wait_demo(session: zenoh.Session, keys: Keys, sid: str, timeout_s: float = 6
 
 
 __all__ = ["Capture", "MAX_FRAMES", "MAX_SECONDS", "Recorder", "demo_from_message", "fill_unobserved", "frames_to_demonstration",
-           "publish_demo", "wait_demo"]
+           "orientations_shown", "publish_demo", "wait_demo"]
