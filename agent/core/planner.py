@@ -56,6 +56,15 @@ executed well (bench/perform.py around, tuning demos 2 and 3)."""
 MONOTONE_SLACK = 0.1
 """Blocks a distance confirmed never to shrink (or grow) may still go back on the plan: what a
 key frame's corner or a slide's heading costs, well under what a person sees as coming back."""
+EDGE_MARGIN = 0.1
+"""Blocks a plan's end may be off once executed and tracked: a state relation a confirmed
+start_end pattern compares (ends on another side, on the same side) must read the same at
+every pose this far from the end."""
+END_SLACK = 0.25
+"""How far (in start distances) a complete plan may end from where the demonstrations ended,
+seen from where they began, before that departs from them as a broken preference does. At 0.5 a
+pass from a start beside the landmark ended a quarter of the way short of the demonstration's
+shape and was no pass (bench/perform.py past, tuning seed 1004)."""
 _READINGS = 5
 """Readings per slide (_take_readings): with the key frame before left out (the two slides as
 one), then each slide and those two turned either way."""
@@ -375,6 +384,9 @@ class _Context:
     """Per change target, the net change of an ordered relation to reach from this start (as
     the demonstrations' but no more than its alphabet allows from the start value)."""
     history: list = field(default_factory=list)
+    soft_dead: np.ndarray | None = None
+    """Per preferred punctual pattern, whether no plan from this start can keep it (with the
+    confirmed patterns on its relation): it costs every plan alike, so it is left out."""
 
 
 class Planner:
@@ -408,6 +420,8 @@ class Planner:
         self.max_run = max_run if max_run is not None else max(1, int(longest // self.step_blocks_))
         hard = tuple(concept.confirmed)
         soft = tuple(p for p in (getattr(concept, "preferred", ()) or ()) if p not in set(hard))
+        said = {(p.template, _key(p)) for p in hard + soft}
+        soft = soft + tuple(p for p in self._end_values(hard) if (p.template, _key(p)) not in said)
         if any(r in DYNAMIC_ROLES for p in hard + soft for r in p.roles):
             raise PlanError("this planner performs two-object concepts; dynamic bindings are planned by plan_sequence")
         self.hard_, self.soft_ = hard, soft
@@ -437,9 +451,68 @@ class Planner:
                                     if asks})
         """Motion features of confirmed start_end patterns that ask for a change: their first and
         last slides are also read as the learner may read them once executed (_take_readings)."""
+        self.edge_keys_ = sorted({k for (k, kind, op), p in zip(self.hardc_.punctual, self.hardc_.punct_patterns)
+                                  if kind == "start_end" and not F.FEATURES[p.feature].undefined_first})
+        """State relations of confirmed start_end patterns (ends on another side, or on the same
+        side): a plan must not end on the edge of the value it ends in (_on_edge), or a hair's
+        breadth of execution decides the pattern."""
         self.breaks_: dict = {}
 
     # -- what the demonstrations showed -----------------------------------------------------------
+
+    def _end_values(self, hard: Sequence[Pattern]) -> list[Pattern]:
+        """Preferences for the values a confirmed start_end pattern compares: what the
+        demonstrations began and ended with (a person who confirmed "doing the same at the end as
+        at the start" showed which), when every demonstration agrees and the relation does not
+        depend on which way the table is turned (a probe: a track and the same track turned give
+        the same values). A state relation's start is where the scene puts the mover, so only
+        its end is preferred; a relation of motion is preferred at both ends. Where a pattern
+        already says how the relation begins or ends, it is not added."""
+        from agent.core.concepts import Demonstration
+        from agent.core.patterns import demo_series, holds
+
+        keys = sorted({_key(p) for p in hard if p.template == "start_end"})
+        if not keys or not self.concept.demos:
+            return []
+        roles = tuple(r for r in self.concept.roles if r not in DYNAMIC_ROLES)
+        series = []
+        for doc in self.concept.demos:
+            try:
+                series.append(demo_series(Demonstration.from_json(doc), roles, params=self.params_, pp=self.pp_))
+            except ValueError:
+                continue
+        out = []
+        for key in keys:
+            feature = F.FEATURES[key[0]]
+            if not self._turn_free(key[0]):
+                continue
+            for template in (("initial", "final") if feature.undefined_first else ("final",)):
+                seen = set()
+                for ds in series:
+                    sv = ds.series.get(key)
+                    d = [] if sv is None else sv[sv != F.UNDEFINED]
+                    if len(d):
+                        seen.add(int(d[0] if template == "initial" else d[-1]))
+                if len(seen) == 1:
+                    p = Pattern(template, key[0], key[1], "=", feature.alphabet[seen.pop()])
+                    if all(holds(p, ds.series[key])[0] == 1.0 for ds in series if key in ds.series):
+                        out.append(p)
+        return out
+
+    def _turn_free(self, name: str) -> bool:
+        """Whether feature `name` gives the same values on a track turned as a whole (a probe)."""
+        rng = np.random.default_rng(0)
+        pos = np.cumsum(rng.normal(0.0, 0.6, (12, 2, 2)), axis=0)
+        yaw = np.cumsum(rng.normal(0.0, 0.2, (12, 2)), axis=0)
+        params = {name: self.params_.get(name, {})}
+        a = F.compute_all(F.Track(pos=pos, yaw=yaw), params, block_size=1.0, names=[name])[name]
+        for angle in (0.7, 2.1):
+            c, s_ = math.cos(angle), math.sin(angle)
+            turned = pos @ np.array([[c, s_], [-s_, c]])
+            b = F.compute_all(F.Track(pos=turned, yaw=yaw + angle), params, block_size=1.0, names=[name])[name]
+            if not np.array_equal(a, b):
+                return False
+        return True
 
     def _change_targets(self) -> dict:
         """How often each qualitative relation between the roles changed in the demonstrations
@@ -955,6 +1028,19 @@ class Planner:
         b.endv[:, :, V:] = b.endv[:, :, :V]
         b.endv[:, :, :V] = vals
 
+    def _on_edge(self, ctx: _Context, pos: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+        """Per pose of the mover, whether a relation of self.edge_keys_ would read otherwise with the
+        mover EDGE_MARGIN blocks off in some direction (what execution and tracking may move it)."""
+        n = pos.shape[0]
+        ang = np.arange(8) * math.pi / 4
+        off = EDGE_MARGIN * ctx.block * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        around = (pos[:, None, :] + off[None]).reshape(-1, 2)
+        names = sorted({self.keys_[k][0] for k in self.edge_keys_})
+        here = self._values(ctx, pos, yaw, pos, yaw, pos, yaw, names=names)[:, self.edge_keys_]
+        y8 = np.repeat(yaw, 8)
+        there = self._values(ctx, around, y8, around, y8, around, y8, names=names)[:, self.edge_keys_]
+        return np.any(there.reshape(n, 8, -1) != here[:, None, :], axis=(1, 2))
+
     def _progress(self, ctx: _Context, b: _Beam) -> np.ndarray:
         """How far each row has come, in [0, 1]: as many lasting changes of the relations as
         the demonstrations showed, as far round the landmark and as much nearer or farther
@@ -1031,7 +1117,10 @@ class Planner:
         if self.softc_.durative:
             soft += (0.5 * (b.sviol > 0) + 0.5 * b.sviol / np.maximum(b.sobs, 1)).sum(axis=1)
         if self.softc_.punctual:
-            soft += 0.5 * self.softc_.punctual_fail(b.first, b.last).sum(axis=1)
+            broken = self.softc_.punctual_fail(b.first, b.last)
+            if ctx.soft_dead is not None:
+                broken &= ~ctx.soft_dead  # no plan from this start keeps them: they rank nothing
+            soft += 0.5 * broken.sum(axis=1)
         depth = np.maximum(b.depth, 1)
         d_now = np.linalg.norm(b.pos - ctx.start[ctx.near], axis=1) if ctx.mover != ctx.near else np.full(len(b), ctx.d0)
         off_ratio = np.abs(np.log(np.maximum(d_now, 1e-9) / max(float(ctx.goal_d), 1e-9)))
@@ -1049,7 +1138,7 @@ class Planner:
             end = np.clip((progress - 0.7) / 0.3, 0.0, 1.0) * miss
             # a complete plan ending far from where they did departs from the demonstrations, as
             # one breaking a preferred pattern does
-            soft = soft + np.where(progress >= 1.0, 0.5 * np.maximum(miss - 0.5, 0.0), 0.0)
+            soft = soft + np.where(progress >= 1.0, 0.5 * np.maximum(miss - END_SLACK, 0.0), 0.0)
         # the least advanced measure decides completion; all of them guide the search
         priority = -(0.5 * (progress + guide) - 0.25 * pending / n_p - 0.3 * end - 0.2 * gap - 0.1 * off_ratio - 0.5 * overshoot
                      - 0.1 * b.turning / depth - 0.3 * b.unusual / depth - 0.3 * b.rotations / depth
@@ -1217,6 +1306,12 @@ class Planner:
                                                           ctx.start_yaw[ctx.mover][None]))[0]
         if start_bad:
             return Plan((), ctx.start[None], False, "start", 0, ctx.start_yaw[None], tuple(dict.fromkeys(start_bad)))
+        if self.softc_.punct_patterns:
+            # each preference on its own with the confirmed patterns (two preferences that cannot
+            # hold together still each rank plans)
+            vals = self.start_values(world, binding, ctx.start[ctx.mover][None], ctx.start_yaw[ctx.mover][None])
+            ctx.soft_dead = np.array([p in self.start_failures(vals, self.hard_ + (p,))[0]
+                                      for p in self.softc_.punct_patterns], dtype=bool)
         frontier = self._root(ctx)
         net = self._as_measured(ctx, frontier.first[0], self._net_targets(frontier.first)[0])
         ctx.net = self._within_reach(ctx, frontier.first[0], net)
@@ -1264,6 +1359,10 @@ class Planner:
                 child.hid = new_hids
                 progress, valid, priority, soft, robust = self._score(ctx, child)
                 done = valid & (progress >= 1.0 - 1e-9)
+                if self.edge_keys_ and done.any():
+                    # what a confirmed start_end compares must be clear at the end: not a hair's breadth
+                    rows = np.flatnonzero(done)
+                    robust[rows] &= ~self._on_edge(ctx, child.pos[rows], child.yaw[rows])
                 if (done & ~robust).any():
                     # complete, but a confirmed pattern on motion holds only as read exactly: kept
                     # in case no plan that keeps it however it is read is found
@@ -1273,14 +1372,15 @@ class Planner:
                     if loose is None or found[:2] < loose[:2]:
                         loose = found
                 done &= robust
+                found = None
                 if done.any():
                     rows = np.flatnonzero(done)
                     r = rows[np.lexsort((priority[rows], soft[rows]))[0]]
                     found = (float(soft[r]), float(priority[r]), child.take([r]), float(progress[r]))
-                    if complete is None or found[:2] < complete[:2]:
-                        if complete is None or found[0] < complete[0] - 1e-9:
-                            lowered = level
-                        complete = found
+                if found is not None and (complete is None or found[:2] < complete[:2]):
+                    if complete is None or found[0] < complete[0] - 1e-9:
+                        lowered = level
+                    complete = found
                 cand_valid = np.flatnonzero(valid & (progress >= self.min_progress))
                 if cand_valid.size:
                     # as far as it can go, what it breaks of the preferred patterns weighed in
