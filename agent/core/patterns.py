@@ -237,13 +237,13 @@ def demo_series(
     # ever left the table (a slide recorded in 3-D); one about orientations cannot be seen in
     # a demo without them: neither is mined there
     mined = [f for f in F.FEATURES if (not f.needs_z or lifted(kd)) and (not f.needs_yaw or kd.yaw is not None)]
-    codes = F.compute_all(track, params, block_size=kd.block_size, names=[f.name for f in mined])
-    codes = _steadied(codes, kd, params, mined)
-    for name, c in codes.items():
+    raw = F.compute_all(track, params, block_size=kd.block_size, names=[f.name for f in mined])
+    for name, c in raw.items():
         if F.FEATURES[name].undefined_first and gaps.any():
             c = c.copy()
             c[gaps] = UNDEFINED  # motion across an unobserved gap is unknown
-            codes[name] = c
+            raw[name] = c
+    codes = _steadied(raw, kd, params, mined)
     idx = binding_objects(kd, roles)
     turned = _turned(kd, params)
     out: dict[tuple[str, tuple[str, ...]], np.ndarray] = {}
@@ -265,7 +265,7 @@ def demo_series(
         for feature in mined:
             if feature.arity != 2:
                 continue
-            c = codes[feature.name]
+            c = raw[feature.name]  # where each block was put, read as it stands (no hysteresis)
             vals = [c[end, segs[s - 1][0], segs[s][0]] for s, (_, _, end) in enumerate(segs)
                     if s > 0 and segs[s - 1][0] != segs[s][0]]
             out[(feature.name, DYNAMIC_ROLES)] = np.asarray(vals, dtype=np.int8)
