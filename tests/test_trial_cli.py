@@ -204,7 +204,10 @@ def test_ctrl_c_stops_showme_run_quietly(tmp_path):
 
     cmd = [str(Path(sys.executable).with_name("showme")), "run", "--listen", f"tcp/127.0.0.1:{free_port()}",
            "--store", str(tmp_path / "c.db"), "--instance", "ctrl-c"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    # as from a terminal: a suite started in the background (`pytest &` in a script) ignores
+    # SIGINT, and a child inherits that, so `showme run` would rightly go on past Ctrl-C
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         assert "ready" in json.loads(proc.stdout.readline())
         deadline = time.monotonic() + 60
