@@ -301,3 +301,14 @@ def test_learner_where_a_block_ends_is_read_as_it_stands():
     cardir = demo_series(d, TL).series[("cardir", TL)]
     from agent.core.features import FEATURES
     assert FEATURES["cardir"].alphabet[cardir[-1]] == "e"
+
+
+@pytest.mark.parametrize("radius_blocks,firm", [(2.5, True), (2.95, False)])
+def test_learner_a_pattern_kept_by_a_hairs_breadth_is_no_question(radius_blocks, firm):
+    """Circling 2.95 blocks from the green block is "within 3 blocks" only by a hair's breadth:
+    with the distance bands 5% tighter (RECOGNITION_MARGIN) the demonstration breaks it, so it is
+    no firm evidence and stays a soft preference; circling 2.5 blocks away it is firm."""
+    within = Pattern("always", "qdc", TL, "<=", "close")
+    lesson = start_lesson([synthetic.around(radius=0.05 * radius_blocks)], TL)
+    assert any(m.pattern == within for m in lesson.mined)
+    assert lesson.queue.firm[within] is firm

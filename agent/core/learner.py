@@ -103,7 +103,11 @@ def start_lesson(
     if decisive:
         candidates = [m.pattern for m in mined if m.q > threshold]
         signatures, shown = contrast_signatures(candidates + list(known), series, roles, dynamic, merged, pp)
-        firm = {p: all(_fraction(p, ds.series.get((p.feature, tuple(p.roles)))) >= 1.0 - 1e-9 for ds in series)
+        # firm evidence: kept on every key frame as the thresholds read it, and RECOGNITION_MARGIN larger
+        # or smaller (a start 2.9 blocks away is "within 3 blocks" only by a hair's breadth)
+        near = [demo_series(d, roles, dynamic=dynamic, params=scaled_params(merged, 1.0 + m), pp=pp)
+                for m in (-RECOGNITION_MARGIN, RECOGNITION_MARGIN) for d in demos]
+        firm = {p: all(_fraction(p, ds.series.get((p.feature, tuple(p.roles)))) >= 1.0 - 1e-9 for ds in series + near)
                 for p in candidates}
     queue = QuestionQueue.build(mined, threshold=threshold, known=known, known_false=known_false,
                                 signatures=signatures, shown=shown, firm=firm)

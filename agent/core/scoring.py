@@ -193,7 +193,11 @@ class QuestionQueue:
     """Contrasts that a confirmed pattern rules out (bool array)."""
     firm: Mapping[Pattern, bool] | None = None
     """Per pattern, whether every key frame of every demonstration kept it (durative patterns:
-    the demonstration itself broke it nowhere). One that held only within recognition's
+    the demonstration itself broke it nowhere), read with the features' length thresholds as
+    they are and RECOGNITION_MARGIN larger or smaller (agent.core.learner: a pattern that holds
+    only by a hair's breadth of a distance band is no firmer evidence than one broken on a key
+    frame; on the 40 development recordings this took the lessons from median 3.5 to 3 questions,
+    mean 3.9 to 3.5, with recognition among known concepts 0.92/0.05). One that held only within recognition's
     tolerance is weak evidence: on the 40 real development recordings a truthful teacher said
     yes to 2 of 11 such questions, against 342 of 408 for durative patterns kept on every key
     frame (bench/teach.py's lessons: the patterns that decided something at each lesson's start),
