@@ -230,11 +230,18 @@ def contracted(phrase: str) -> str:
     return " ".join(out.split())
 
 
-def control_sentences(args: Iterable[str] = ()) -> tuple[str, ...]:
+ANYTIME_COMMANDS = ("cancel", "again", "enough", "forget", "explain", "list", "help")
+"""Command kinds a person may say in any state, even to a question ("stop", "show me again", "what
+do you know", "forget around"): the which-part grammar holds them too."""
+
+
+def control_sentences(args: Iterable[str] = (), kinds: Iterable[str] | None = None) -> tuple[str, ...]:
     """The dialogue's commands as said (nlu.lexicon.COMMANDS): "stop", "show me again",
     "what do you know", "what blocks are there", and each template with an argument ("forget
     {arg}", "what does {arg} mean") with every path, manner and shape phrase and each of `args`
-    (learned concept names); "where is {arg}" with blocks."""
+    (learned concept names); "where is {arg}" with blocks. `kinds`: only those command kinds, and
+    of the templates with an argument only the first of each kind, with each of `args` only."""
+    only = None if kinds is None else set(kinds)
     fillers = [p for e in lexicon.PATHS if e.id in lexicon.DYNAMIC_PATHS or e.id in ("next_to",)
                for p in e.phrases[:2]]
     fillers += [p for e in lexicon.MANNERS for p in e.phrases[:1]] + [p for e in lexicon.SHAPES for p in e.phrases[:1]]
@@ -243,9 +250,14 @@ def control_sentences(args: Iterable[str] = ()) -> tuple[str, ...]:
     blocks = _cycle([f"the {c} block" for e in lexicon.COLOURS for c in e.phrases[:1]])
     out: list[str] = []
     for kind, templates in lexicon.COMMANDS:
+        if only is not None and kind not in only:
+            continue
         for t in templates:
             if "{arg}" in t and kind == "scene":  # "where is {arg}": a block
                 out += [contracted(t.replace("{arg}", next(blocks))) for _ in range(3)]
+            elif "{arg}" in t and only is not None:  # the first template of each kind, with `args` only
+                if t == templates[0]:
+                    out += [contracted(t.replace("{arg}", a)) for a in args if all(_WORD.fullmatch(w) for w in a.split())]
             elif "{arg}" in t:
                 if t.startswith(("forget {arg}", "what does {arg} mean")):
                     out += [contracted(t.replace("{arg}", a)) for a in fillers]
@@ -384,11 +396,31 @@ yes/no plan a "know" that does not follow "don't"/"not" is read as "no", and a w
 such a pair gets the pair's confidence (twice its own, at most 1)."""
 
 
-def _resolved(words: Sequence[str]) -> list[str]:
+def _resolved(words: Sequence[str], phrases: frozenset[str] = frozenset()) -> list[str]:
     """`words` with each HOMOPHONES word read as the answer word it sounds like, unless it follows
-    "don't", "not" or "do" (the "know" of "i don't know")."""
+    "don't", "not" or "do" (the "know" of "i don't know"), or the words are one of the grammar's
+    `phrases` as they stand: a phrase the grammar holds was said as such ("what do you know",
+    "show me what you know" are commands, not answers)."""
+    words = list(words)
+    if " ".join(words) in phrases:
+        return words
     return [HOMOPHONES.get(w, w) if (words[i - 1] if i else "") not in ("don't", "not", "do") else w
             for i, w in enumerate(words)]
+
+
+_PHRASE_SETS: dict[int, tuple[tuple[str, ...], frozenset[str]]] = {}
+
+
+def _phrases_of(plan: Plan) -> frozenset[str]:
+    """The plan's grammar phrases as a set (cached per grammar tuple)."""
+    if plan.grammar is None:
+        return frozenset()
+    hit = _PHRASE_SETS.get(id(plan.grammar))
+    if hit is None or hit[0] is not plan.grammar:
+        if len(_PHRASE_SETS) > 32:
+            _PHRASE_SETS.clear()
+        hit = _PHRASE_SETS[id(plan.grammar)] = (plan.grammar, frozenset(plan.grammar))
+    return hit[1]
 
 
 def repair(transcript, plan: Plan):
@@ -398,7 +430,7 @@ def repair(transcript, plan: Plan):
     if plan.name != "yes_no" or not transcript.words:
         return transcript
     pair = set(HOMOPHONES) | set(HOMOPHONES.values())
-    fixed = _resolved([w.word for w in transcript.words])
+    fixed = _resolved([w.word for w in transcript.words], _phrases_of(plan))
     words = [Word(word=f, conf=min(1.0, 2.0 * w.conf) if w.word in pair else w.conf, start=w.start, end=w.end)
              for f, w in zip(fixed, transcript.words)]
     return Transcript(text=" ".join(w.word for w in words), words=tuple(words),
@@ -417,7 +449,7 @@ def repair_alternatives(alternatives, plan: Plan):
     out = []
     for alt in alternatives:
         words = [w.word for w in alt.words] if alt.words else alt.text.split()
-        fixed = _resolved(words)
+        fixed = _resolved(words, _phrases_of(plan))
         if fixed == words:
             out.append(alt)
             continue
@@ -443,6 +475,8 @@ class Grammars:
         """Vocabulary check: words -> those the model lacks."""
         self.learned: tuple[str, ...] = ()
         """Words of learned concept names included in the domain grammar."""
+        self.concepts: tuple[str, ...] = ()
+        """The learned concept names as said ('around', 'slide around'): what "forget X" may name."""
         self.dropped: tuple[str, ...] = ()
         """Words left out of the grammars because the model's vocabulary lacks them."""
         self._domain: Plan | None = None
@@ -497,15 +531,16 @@ class Grammars:
         return self._yes_no
 
     def which(self, parts: Sequence[str]) -> Plan:
-        """After "Which part is wrong?" with these parts: which_sentences, open-model fallback
-        on "[unk]". Cached per list of parts (a lesson asks about a few lists)."""
+        """After "Which part is wrong?" with these parts: which_sentences and the commands a
+        person may say in any state (ANYTIME_COMMANDS), open-model fallback on "[unk]".
+        Cached per list of parts (a lesson asks about a few lists)."""
         key = tuple(parts)
         plan = self._which.get(key)
         if plan is None:
             if len(self._which) > 16:
                 self._which.clear()
-            plan = self._which[key] = Plan(grammar=self._checked(which_sentences(key)) + (UNK,), fallback_open=True,
-                                           name="which")
+            phrases = tuple(dict.fromkeys(which_sentences(key) + control_sentences(self.concepts, ANYTIME_COMMANDS)))
+            plan = self._which[key] = Plan(grammar=self._checked(phrases) + (UNK,), fallback_open=True, name="which")
         return plan
 
     def for_expects(self, expects: str, parts: Sequence[str] = ()) -> Plan:
@@ -523,11 +558,18 @@ class Grammars:
         raise GrammarPolicyError(f"expects must be one of {', '.join(EXPECTS)}, got {expects!r}")
 
     def learn(self, names: Iterable[str]) -> bool:
-        """Add the words of concept names; True (and the domain grammar is rebuilt) when one is new."""
+        """Add the words of concept names; True (and the domain grammar is rebuilt) when one is new.
+        The names themselves are kept (``concepts``) for the which-part grammar's "forget X"."""
+        names = [" ".join(_WORD.findall(str(n).lower().replace("_", " ").replace("-", " "))) for n in names]
+        concepts = tuple(sorted(set(self.concepts) | {n for n in names if n}))
+        if concepts != self.concepts:
+            self.concepts = concepts
+            self._which.clear()
         new = [w for w in concept_words(names) if w not in self.learned and w not in all_words()]
         if not new:
             return False
         self.learned = tuple(sorted(set(self.learned) | set(new)))
         self._domain = self._demo = None
+        self._which.clear()
         _LOGGER.info("grammar: learned word(s) %s", ", ".join(new))
         return True

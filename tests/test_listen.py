@@ -383,6 +383,22 @@ def test_listen_homophones_are_resolved_in_every_yes_no_hypothesis():
     assert repair_alternatives(alts, Plan(grammar=("no",), fallback_open=True, name="domain")) == alts
 
 
+def test_listen_homophones_leave_a_phrase_of_the_grammar_alone():
+    """A hypothesis that is one of the yes/no grammar's phrases as it stands was said as such: "what do
+    you know" is the command, not "what do you no"; a "know" outside any phrase is still the no it is."""
+    from nlu.asr import Transcript, with_nbest
+    from nlu.grammar import Plan, repair, repair_alternatives
+
+    plan = Plan(grammar=("no", "what do you know", "show me what you know", "i don't know"), fallback_open=True,
+                name="yes_no")
+    made = [(s, [Word(w, 1.0, 0.3 * i, 0.3 * i + 0.25) for i, w in enumerate(t.split())])
+            for t, s in (("what do you know", 10.0), ("show me what you know", 9.5), ("you know", 9.0), ("know", 8.0))]
+    fixed = repair_alternatives(with_nbest(made), plan)
+    assert [a.text for a in fixed] == ["what do you know", "show me what you know", "you no", "no"]
+    words = tuple(Word(w, 0.9, 0.3 * i, 0.3 * i + 0.25) for i, w in enumerate("what do you know".split()))
+    assert repair(Transcript(text="what do you know", words=words), plan).text == "what do you know"
+
+
 def test_listen_reads_a_reply_to_did_you_say_again_as_the_dialogue_expects(vosk_recognizer, utterance_wav, parser):
     """While the adapter waits for the yes or no to its own "Did you say ...?", a request said again is read
     as a request (with the domain grammar), not as a garbled answer; a "no" stays the answer it is."""
