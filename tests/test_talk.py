@@ -65,7 +65,9 @@ def test_talk_paper_dialogue_by_voice(vosk_recognizer, utterance_wav, make_sessi
 
 def test_talk_command_end_to_end(tmp_path, utterance_wav):
     demo = tmp_path / "around.json"
-    demo.write_text(json.dumps(synthetic.around(clockwise=True, wobble=0.25).to_json()))
+    # a circle whose second question is a grouped one too, for the "no" and "which part" turns
+    # (what follows the paper's four depends on the circle's shape: at wobble 0.25 it is one question)
+    demo.write_text(json.dumps(synthetic.around(clockwise=True, wobble=0.2).to_json()))
     bad = tmp_path / "bad.wav"
     bad.write_text("not audio")
     turns = [utterance_wav(REQUEST), demo, bad, utterance_wav("yes"), utterance_wav("no"),
