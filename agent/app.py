@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import time
 from collections.abc import Callable, Iterator, Mapping
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -186,6 +187,19 @@ def make_performer(rng: np.random.Generator) -> WorldPerformer | None:
     return WorldPerformer(perform_mod.perform, rng, own_thread=True)
 
 
+CHILDREN_STOP_S = 30.0
+"""How long the service's child processes (simulator, performer) are given to leave together
+when it stops, before they are killed."""
+
+
+def stop_children(children: list[Any], timeout_s: float = CHILDREN_STOP_S) -> None:
+    """Ask every child process to stop now, with one deadline for all of them; their `close`
+    waits for them afterwards (the service's shutdown takes as long as the slowest, not the sum)."""
+    deadline = time.monotonic() + timeout_s
+    for child in children:
+        child.begin_close(deadline)
+
+
 @contextlib.contextmanager
 def open_agent(config: zenoh.Config, keys: Keys | None = None, *, store_path: str | os.PathLike[str] | None = None,
                with_sim: bool = True, perform: bool = True, timeout_s: float = DEFAULT_TIMEOUT_S,
@@ -258,6 +272,9 @@ def open_agent(config: zenoh.Config, keys: Keys | None = None, *, store_path: st
             voice_node = stack.enter_context(VoiceNode(session, keys, recognizer=recognizer, speaker=speaker,
                                                        instance=agent.instance, parse=parse,
                                                        context=agent_context(agent, base_scene)))
+        # Closing runs backwards from here: first every child process is told to stop, all at once,
+        # then each close waits for its child against that one deadline (they leave in parallel).
+        stack.callback(stop_children, [c for c in (performer, sim_child) if hasattr(c, "begin_close")])
         yield AgentApp(session=session, keys=keys, store=store, agent=agent, sim=sim,
                        can_perform=performer is not None, voice=voice_node, performer=performer)
 

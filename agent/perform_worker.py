@@ -20,6 +20,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 from collections.abc import Callable
 from multiprocessing.connection import Connection
 from pathlib import Path
@@ -27,12 +28,19 @@ from typing import Any
 
 _LOGGER = logging.getLogger(__name__)
 
-NICE = 10
-"""How much the child yields the processor to the agent's process (os.nice): a text turn is
-someone waiting; a performance takes seconds anyway."""
+# The child runs at the agent's own priority, not below it (it ran at nice 10): a nice level is
+# machine-wide, so on a loaded machine the niced child yielded to every other process, not only to
+# the agent's text turns, and got a few percent of a core. Its search is budgeted in CPU seconds
+# but capped in wall-clock seconds (agent.perform.TIME_BUDGET_S, WAIT_CAP): starved, it gave up
+# after 10 s with 0.2-0.3 CPU s spent, "I looked for 10 seconds and did not move anything"
+# (tests/test_service.py::test_one_performs_while_the_others_chat under load). Text turns no
+# longer wait for it anyway: they run in another process, free of its interpreter lock.
 
 PERFORM_TIMEOUT_S = 600.0
 """A performance that has not finished after this long is given up (the child is restarted)."""
+
+STOP_TIMEOUT_S = 10.0
+"""How long `close` waits for the child to leave before it kills it."""
 
 
 def _sendable(err: BaseException) -> BaseException:
@@ -132,6 +140,8 @@ class ProcessPerformer:
         self._lock = threading.Lock()
         self._proc: Any = None
         self._conn: Any = None
+        self._stop_by: float | None = None
+        """When the child was asked to stop (begin_close): the deadline of its leaving; None while it serves."""
 
     @property
     def pid(self) -> int | None:
@@ -146,12 +156,15 @@ class ProcessPerformer:
     def start(self) -> "ProcessPerformer":
         """Start the child now (else at the first performance)."""
         with self._lock:
+            self._stop_by = None
             self._ensure()
         return self
 
     def _ensure(self) -> None:
         if self._proc is not None and self._proc.poll() is None:
             return
+        if self._stop_by is not None:
+            raise RuntimeError("the performing process is stopping (the service is shutting down)")
         self._drop()
         mine, theirs = socket.socketpair()
         self._proc = subprocess.Popen([sys.executable, "-m", "agent.perform_worker", str(theirs.fileno()),
@@ -193,21 +206,42 @@ class ProcessPerformer:
                     else:
                         raise msg[1]
             except (EOFError, OSError, TimeoutError) as err:
-                _LOGGER.error("the performing process failed (%s): starting another", err)
+                if self._stop_by is None:
+                    _LOGGER.error("the performing process failed (%s): another starts at the next performance", err)
                 self._drop()
                 raise RuntimeError("the performing process stopped") from err
 
+    def begin_close(self, deadline: float | None = None) -> None:
+        """Ask the child to stop and return at once (`close` then waits for it until `deadline`, a
+        time.monotonic(); default STOP_TIMEOUT_S from now): the service signals all its children
+        first and then waits for them together. A child in the middle of a performance is
+        terminated (the performance fails; nothing it holds outlives it); no child starts again."""
+        if self._stop_by is not None:
+            return
+        self._stop_by = time.monotonic() + STOP_TIMEOUT_S if deadline is None else deadline
+        if self._lock.acquire(blocking=False):
+            try:
+                if self._conn is not None:
+                    try:
+                        self._conn.send(("stop",))
+                    except OSError:
+                        pass
+            finally:
+                self._lock.release()
+        else:
+            proc = self._proc
+            if proc is not None and proc.poll() is None:
+                proc.terminate()
+
     def close(self) -> None:
+        """Stop the child (begin_close, if not yet) and wait until it has left (killed past the deadline)."""
+        self.begin_close()
         with self._lock:
-            if self._conn is not None:
+            if self._proc is not None:
                 try:
-                    self._conn.send(("stop",))
-                except OSError:
-                    pass
-                try:
-                    self._proc.wait(10)
+                    self._proc.wait(max(self._stop_by - time.monotonic(), 0.0))
                 except subprocess.TimeoutExpired:
-                    pass
+                    _LOGGER.warning("the performing process did not stop in time: killing it")
             self._drop()
 
 
@@ -217,10 +251,6 @@ def main(argv: list[str] | None = None) -> int:
     # Ctrl-C in a terminal reaches the whole process group: the agent decides when this child
     # ends (it closes the socket), so the child neither dies on it nor prints a traceback.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        os.nice(NICE)
-    except OSError as err:  # not allowed here: the same priority as the agent
-        _LOGGER.warning("cannot lower the performing process's priority: %s", err)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s perform-worker %(name)s: %(message)s")
     _serve(Connection(int(args[0])), int(args[1]))
     return 0

@@ -21,6 +21,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -42,6 +43,9 @@ READY_TIMEOUT_S = 120.0
 
 RESTART_AFTER_S = 2.0
 """A child that died is started again after this pause (not in a tight loop when it cannot start)."""
+
+STOP_TIMEOUT_S = 30.0
+"""How long `close` waits for the child to close its world and leave before it kills it."""
 
 
 def _loopback(endpoint: str) -> str:
@@ -86,6 +90,8 @@ class SimProcess:
         self._lock = threading.Lock()
         self._closing = threading.Event()
         self._watcher: threading.Thread | None = None
+        self._stop_by: float | None = None
+        """When the child was asked to stop (begin_close): the deadline of its leaving; None while it serves."""
 
     @property
     def pid(self) -> int | None:
@@ -120,6 +126,7 @@ class SimProcess:
         with self._lock:
             if self._proc is None:
                 self._closing.clear()
+                self._stop_by = None
                 self._proc = self._spawn()
         return self
 
@@ -157,11 +164,27 @@ class SimProcess:
             except (OSError, RuntimeError) as err:
                 _LOGGER.error("the simulator process could not start again: %s", err)
 
-    def close(self) -> None:
-        """Stop the child: close its stdin (it closes its world and its session), kill it if it lingers."""
+    def begin_close(self, deadline: float | None = None) -> None:
+        """Ask the child to stop and return at once: close its stdin (it closes its world and its
+        session and leaves); `close` then waits for it until `deadline` (a time.monotonic(); default
+        STOP_TIMEOUT_S from now). No child starts again after this."""
+        if self._stop_by is not None:
+            return
+        self._stop_by = time.monotonic() + STOP_TIMEOUT_S if deadline is None else deadline
         self._closing.set()
+        proc = self._proc  # not under the lock: the watcher may hold it, waiting for a new child's ready line
+        try:
+            if proc is not None and proc.stdin is not None:
+                proc.stdin.close()
+        except (OSError, ValueError):
+            pass
+
+    def close(self) -> None:
+        """Stop the child (begin_close, if not yet) and wait until it has left; it is killed past the deadline."""
+        self.begin_close()
+        assert self._stop_by is not None
         if self._watcher is not None:
-            self._watcher.join(30)
+            self._watcher.join(max(self._stop_by - time.monotonic(), 0.0))
         self._watcher = None
         with self._lock:
             proc, self._proc, self.ready = self._proc, None, None
@@ -169,12 +192,13 @@ class SimProcess:
             return
         try:
             if proc.stdin is not None:
-                proc.stdin.close()
-        except OSError:
+                proc.stdin.close()  # a child the watcher started meanwhile
+        except (OSError, ValueError):
             pass
         try:
-            proc.wait(30)
+            proc.wait(max(self._stop_by - time.monotonic(), 0.0))
         except subprocess.TimeoutExpired:
+            _LOGGER.warning("the simulator process did not stop in time: killing it")
             proc.kill()
             proc.wait(10)
         if proc.stdout is not None:
@@ -190,6 +214,10 @@ class SimProcess:
 def main(argv: Sequence[str] | None = None) -> int:
     """`python -m agent.sim_process`: the child's side. Settings on stdin's first line; serves
     until stdin ends (the agent closed it or is gone)."""
+    # Ctrl-C in a terminal reaches the whole process group: the agent decides when this child ends
+    # (it closes stdin, at the same time as it tells its other children), so the child does not
+    # leave on its own first (and is not started again by the agent's watcher meanwhile).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s sim-process %(name)s: %(message)s")
     try:
         os.nice(NICE)

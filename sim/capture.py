@@ -6,6 +6,7 @@ into agent.core.concepts.Demonstration; `Recorder` and `wait_demo` are the zenoh
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import threading
@@ -117,8 +118,8 @@ def _join_and(parts: list[str]) -> str:
     return parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
 
 
-def fill_unobserved(t: np.ndarray, observed: np.ndarray, pos: np.ndarray, yaw: np.ndarray,
-                    z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def fill_unobserved(t: np.ndarray, observed: np.ndarray, pos: np.ndarray, yaw: np.ndarray | None,
+                    z: np.ndarray) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
     """Poses with the frames a camera did not see (observed False: the tracker held the last pose
     it saw) replaced by the straight line, at constant speed, between the observed frames on each
     side; before the first and after the last observed frame the pose is held.
@@ -126,10 +127,12 @@ def fill_unobserved(t: np.ndarray, observed: np.ndarray, pos: np.ndarray, yaw: n
     This is what the noise handling expects of a tracking gap (agent.core.preprocess: a long
     straight stretch is dropped as unobserved, motion across it is unknown), instead of a block
     that stands still while a hand covers it and then leaps. Yaw is interpolated the short way
-    round. Shapes: t (n_frames,), observed and yaw and z (n_frames, n_objects), pos
-    (n_frames, n_objects, 2); new arrays are returned, the inputs are not changed.
+    round; a demonstration that shows no orientations (yaw None) stays without them (None back).
+    Shapes: t (n_frames,), observed and yaw and z (n_frames, n_objects), pos (n_frames, n_objects, 2);
+    new arrays are returned, the inputs are not changed.
     """
-    pos, yaw, z = np.array(pos, dtype=float), np.array(yaw, dtype=float), np.array(z, dtype=float)
+    pos, z = np.array(pos, dtype=float), np.array(z, dtype=float)
+    yaw = None if yaw is None else np.array(yaw, dtype=float)
     for o in range(observed.shape[1]):
         seen = observed[:, o]
         if seen.all() or not seen.any():
@@ -138,8 +141,9 @@ def fill_unobserved(t: np.ndarray, observed: np.ndarray, pos: np.ndarray, yaw: n
         for k in range(pos.shape[2]):
             pos[:, o, k] = np.interp(t, ts, pos[seen, o, k])
         z[:, o] = np.interp(t, ts, z[seen, o])
-        turned = np.interp(t, ts, np.unwrap(yaw[seen, o]))
-        yaw[:, o] = np.angle(np.exp(1j * turned))
+        if yaw is not None:
+            turned = np.interp(t, ts, np.unwrap(yaw[seen, o]))
+            yaw[:, o] = np.angle(np.exp(1j * turned))
     return pos, yaw, z
 
 
@@ -179,7 +183,7 @@ def frames_to_demonstration(frames: Sequence[ScenePoses], binding: Mapping[str, 
     objects = tuple(bound + others)
     pos = np.array([[[objs[o].position[0], objs[o].position[1]] for o in objects] for objs in per_frame], dtype=float)
     turned = orientations_shown(per_frame, objects)
-    yaw = np.array([[objs[o].yaw if turned else 0.0 for o in objects] for objs in per_frame], dtype=float)
+    yaw = np.array([[objs[o].yaw for o in objects] for objs in per_frame], dtype=float) if turned else None
     z = np.array([[objs[o].position[2] for o in objects] for objs in per_frame], dtype=float)
     observed = np.array([[objs[o].observed for o in objects] for objs in per_frame], dtype=bool)
     t = np.array([f.t for f in kept], dtype=float)
@@ -195,7 +199,7 @@ def frames_to_demonstration(frames: Sequence[ScenePoses], binding: Mapping[str, 
         most = int(np.argmax(moved))
         raise DemoError(f"nothing moved: the most any object moved was {moved[most] * 100:.1f} cm ({objects[most]!r}), "
                         f"less than half a block ({MIN_MOTION_BLOCKS * block_size * 100:.1f} cm)")
-    return Demonstration(t=t - t[0], pos=pos, objects=objects, binding=dict(binding), yaw=yaw if turned else None,
+    return Demonstration(t=t - t[0], pos=pos, objects=objects, binding=dict(binding), yaw=yaw,
                          block_size=float(block_size), source=source, z=z if lifted else None)
 
 
@@ -254,10 +258,16 @@ def demo_message(demo: Demonstration) -> DemoMessage:
 class Recorder:
     """Records scene/poses between start() and stop(); the caller decides when.
 
-    The recording opens with the scene as it stood at start(): the last frame seen before it,
-    when recent (START_FRAME_MAX_AGE_S). A source at rest publishes only once a second, so a
-    block picked up soon after start() would otherwise be first seen already on its way and
-    the demonstration would lose its start.
+    A recording takes its frames from one source (the envelope's `source`, e.g. tracker/<id> or
+    sim/<id>): several publish on scene/poses at once (the built-in simulator's frame once a
+    second while a tracker replays a recording), and frames of two clocks interleaved are not one
+    demonstration. start(source=...) names it; without, it is the source that published most
+    during the recording (a source at rest publishes once a second, the one being shown far more).
+
+    The recording opens with the scene as it stood at start(): the source's last frame seen
+    before it, when recent (START_FRAME_MAX_AGE_S). A source at rest publishes only once a
+    second, so a block picked up soon after start() would otherwise be first seen already on its
+    way and the demonstration would lose its start.
     """
 
     def __init__(self, session: zenoh.Session, keys: Keys | None = None, *, max_seconds: float = MAX_SECONDS,
@@ -268,26 +278,37 @@ class Recorder:
         self.max_frames = max_frames
         self.clock = clock
         self._lock = threading.Lock()
-        self._raw: list[bytes] | None = None
-        self._last: tuple[float, bytes] | None = None
+        self._raw: list[tuple[str | None, bytes]] | None = None
+        self._last: dict[str | None, tuple[float, bytes]] = {}
+        """The last publication of each source: (when, payload)."""
+        self._latest: str | None = None
+        """The source of the last publication seen."""
+        self._source: str | None = None
         self._seeded = False
         self._subscriber: Any = None
         self.n_ignored = 0
         """Publications that arrived past the raw cap while recording."""
+        self.n_other_source = 0
+        """Publications of other sources left out of the last recording."""
         self.n_seen = 0
         """Publications seen since __enter__, recording or not."""
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
+        payload = sample.payload.to_bytes()
+        source = _source_of(payload)
         with self._lock:
             self.n_seen += 1
-            payload = sample.payload.to_bytes()
-            self._last = (self.clock(), payload)
+            self._last[source] = (self.clock(), payload)
+            self._latest = source
             if self._raw is None:
+                return
+            if self._source is not None and source != self._source:
+                self.n_other_source += 1
                 return
             if len(self._raw) >= 2 * self.max_frames:  # duplicates may come in; Capture caps exactly
                 self.n_ignored += 1
                 return
-            self._raw.append(payload)
+            self._raw.append((source, payload))
 
     def __enter__(self) -> "Recorder":
         self._subscriber = self.session.declare_subscriber(self.keys.scene_poses(), self._on_sample)
@@ -307,29 +328,46 @@ class Recorder:
 
     @property
     def n_frames(self) -> int:
-        """Publications received since start() (and the recent frame that opened it)."""
+        """Publications received since start() (and the recent frame that opened it); with
+        start(source=...), only that source's."""
         with self._lock:
             return 0 if self._raw is None else len(self._raw)
 
-    def start(self) -> None:
+    def start(self, source: str | None = None) -> None:
         """Begin a new recording (an earlier one in progress is discarded), opened by the last
-        frame seen when it is recent."""
+        frame seen when it is recent; `source`: record only that source's frames (the
+        envelope's `source`, e.g. a Tracker's node.source)."""
         with self._lock:
-            last = self._last
+            opening = source if source is not None else self._latest
+            last = self._last.get(opening)
             recent = last is not None and self.clock() - last[0] <= START_FRAME_MAX_AGE_S
-            self._raw = [last[1]] if recent else []
+            self._raw = [(opening, last[1])] if recent else []
             self._seeded = recent
+            self._source = source
             self.n_ignored = 0
+            self.n_other_source = 0
 
     def stop_frames(self) -> Capture:
-        """End the recording; the frames in order (bad publications are logged and skipped)."""
+        """End the recording; the frames in order, of one source (bad publications are logged and skipped)."""
         with self._lock:
             raw, self._raw = self._raw, None
             seeded, self._seeded = self._seeded, False
+            n_other = self.n_other_source
         if raw is None:
             raise DemoError("stop() without start(): no recording in progress")
+        after = raw[1:] if seeded else raw
+        counts: dict[str | None, int] = {}
+        for source, _ in after:
+            counts[source] = counts.get(source, 0) + 1
+        if len(counts) > 1:  # the source shown is the one that published most (first come wins a tie)
+            chosen = max(counts, key=counts.__getitem__)
+            n_other += len(after) - counts[chosen]
+            _LOGGER.info("recording frames of %s only: %d frames of %s left out", chosen,
+                         len(after) - counts[chosen], ", ".join(str(s) for s in counts if s != chosen))
+            raw = [r for i, r in enumerate(raw) if r[0] == chosen or (seeded and i == 0)]
+        self.n_other_source = n_other
         envelopes = []
-        for i, payload in enumerate(raw):
+        for i, (_, payload) in enumerate(raw):
             try:
                 envelopes.append(decode(payload, expect=ScenePoses))
             except MessageError as err:
@@ -350,6 +388,16 @@ class Recorder:
              source: str = "capture") -> Demonstration:
         """End the recording and return it as a checked Demonstration (DemoError if unusable)."""
         return frames_to_demonstration(self.stop_frames().frames, binding, block_size=block_size, source=source)
+
+
+def _source_of(payload: bytes) -> str | None:
+    """The envelope's `source` of a publication (None when it names none or is no envelope)."""
+    try:
+        doc = json.loads(payload)
+    except (ValueError, UnicodeDecodeError):
+        return None
+    source = doc.get("source") if isinstance(doc, dict) else None
+    return source if isinstance(source, str) else None
 
 
 def publish_demo(session: zenoh.Session, keys: Keys, sid: str, frames: Sequence[ScenePoses],

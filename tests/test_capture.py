@@ -151,6 +151,27 @@ def test_capture_fills_in_what_a_camera_did_not_see_as_a_straight_line():
     assert held[-1] == held[-2] == pytest.approx(-0.2 + 0.02 * 8)
 
 
+def test_a_gap_in_a_recording_without_orientations_is_filled_without_any():
+    """A camera that saw no orientations lost red for frames 3..6: the gap is filled as a straight
+    line and the demonstration still shows no orientations (yaw None, not blocks at yaw 0);
+    fill_unobserved takes and gives back no yaw for it."""
+    from sim.capture import fill_unobserved
+
+    frames = []
+    for i in range(10):
+        seen = not 3 <= i <= 6
+        red = m.ObjectPose(id="red", colour="red", size=0.05, position=(-0.2 + 0.02 * (i if seen else 2), 0.0, 0.025),
+                           observed=seen)
+        green = m.ObjectPose(id="green", colour="green", size=0.05, position=(0.1, 0.0, 0.025))
+        frames.append(m.ScenePoses(t=i / 30, objects=(red, green)))
+    demo = frames_to_demonstration(frames, BINDING)
+    assert demo.yaw is None and np.allclose(demo.pos[:, 0, 0], -0.2 + 0.02 * np.arange(10))
+    t = np.arange(4) / 30
+    observed = np.array([[True], [False], [False], [True]])
+    pos, yaw, z = fill_unobserved(t, observed, np.array([[[0.0, 0.0]]] * 3 + [[[0.3, 0.0]]]), None, np.full((4, 1), 0.025))
+    assert yaw is None and np.allclose(pos[:, 0, 0], [0.0, 0.1, 0.2, 0.3]) and np.allclose(z, 0.025)
+
+
 @pytest.mark.parametrize("frames,binding,match", [
     (_slide(2), BINDING, "too short"),
     ([_frame(i / 30, (-0.2, 0.001 * i)) for i in range(10)], BINDING, "nothing moved"),
@@ -209,6 +230,68 @@ def test_capture_recorder_between_start_and_stop(zenoh_pair):
             demo = rec.stop(BINDING)
             assert demo.n_frames == 12 and np.allclose(demo.pos[0, 0], [-0.2, 0.0])
     pub.undeclare()
+
+
+def test_a_recording_takes_the_frames_of_one_source(zenoh_pair):
+    """The built-in simulator publishes its scene at rest once a second while a tracker replays a
+    recording on the same key (`showme lesson`): the recording is the tracker's frames alone, not
+    the two clocks interleaved (the simulator's later t made every tracker frame after it 'out of
+    order'); start(source=...) records one source by name."""
+    server, client = zenoh_pair
+    keys = Keys()
+    pub = server.declare_publisher(keys.scene_poses())
+    rest = m.encode(_frame(40.0, (0.4, 0.4)), source="sim/x")
+    with Recorder(client, keys) as rec:
+        wait_until(lambda: pub.matching_status.matching, what="the recorder's subscriber")
+        pub.put(rest)  # the scene at rest just before start(): not the tracker's start
+        wait_until(lambda: rec.n_seen == 1, what="the frame at rest")
+        for source in (None, "tracker/y"):
+            n0 = rec.n_seen
+            rec.start(source=source)
+            for i, f in enumerate(_slide(12)):
+                pub.put(m.encode(f, source="tracker/y"))
+                if i % 4 == 1:
+                    pub.put(m.encode(_frame(41.0 + i, (0.4, 0.4)), source="sim/x"))
+            wait_until(lambda: rec.n_seen == n0 + 15, what="15 publications")
+            if source is not None:
+                assert rec.n_frames == 1 + 12  # the tracker's: its last frame (the round before) and 12
+            demo = rec.stop(BINDING)
+            assert demo.n_frames == 12 and rec.n_other_source == 3, (source, demo.n_frames)
+            assert np.allclose(demo.pos[0, 0], [-0.2, 0.0]) and np.allclose(demo.pos[-1, 0], [-0.2, 0.2])
+        rec.start(source="sim/x")  # the simulator's frames alone, opened by its last one
+        for f in _slide(6):
+            pub.put(m.encode(f, source="tracker/y"))
+        pub.put(m.encode(_frame(60.0, (0.4, 0.4)), source="sim/x"))
+        wait_until(lambda: rec.n_frames == 2, what="the simulator's frames")
+        assert [f.t for f in rec.stop_frames().frames] == [50.0, 60.0]
+    pub.undeclare()
+
+
+def test_the_lesson_records_the_tracker_not_the_simulator_at_rest(zenoh_pair):
+    """`showme lesson`'s replay runs with the embedded simulator peer on the bus, publishing its
+    scene at rest: the demonstration has the recording's frames, every one of them, and none of
+    the simulator's (whose clock, once it has moved blocks, is ahead of the recording's: its
+    frames made the tracker's that followed them 'out of order')."""
+    from agent import realdata
+    from agent.commands.lesson import _replay
+    from sim.peer import SimPeer
+    from sim.tracker import real_demo_frames
+    from sim.world import World
+
+    server, client = zenoh_pair
+    keys = Keys()
+    selector = "SlideAround:Session1:0"
+    frames, _ = real_demo_frames(realdata.default_path(), selector, BINDING)
+    with SimPeer(server, World(), keys, instance="lesson", idle_poses_s=0.05):
+        from sim.remote import RemoteWorld
+
+        moves = RemoteWorld(client, keys).execute([{"op": "move", "obj": "red", "x": -0.15, "y": y}
+                                                   for y in (0.35, -0.35, 0.35, 0.0)])
+        assert moves.is_ok and moves.t[-1] > frames[-1].t  # the simulator's clock is past the recording's end
+        demo = _replay(client, keys, str(realdata.default_path()), selector, speed=8.0)
+    shown = frames_to_demonstration(frames, BINDING)
+    assert demo.n_frames == shown.n_frames
+    assert np.allclose(demo.pos, shown.pos) and np.allclose(demo.t, shown.t)
 
 
 def test_capture_whole_demo_from_the_demo_key(zenoh_pair):

@@ -57,7 +57,7 @@ def _replay(session: zenoh.Session, keys: Keys, data: str, selector: str, speed:
 
     frames, binding = real_demo_frames(data, selector, {"theme": "red", "landmark": "green"})
     with Recorder(session, keys) as recorder, Tracker(session, ReplaySource(frames), keys, speed=speed) as tracker:
-        recorder.start()
+        recorder.start(source=tracker.node.source)  # not the built-in simulator's frames at rest meanwhile
         done = threading.Event()
         worker = threading.Thread(target=lambda: (tracker.run(), done.set()), daemon=True)
         worker.start()

@@ -1,0 +1,92 @@
+"""How long `showme run` takes to stop on Ctrl-C (issue 11: its children ended one after the other).
+
+Starts `showme run` (agent, simulator child, performing child, a fresh store) in a process group
+of its own, waits until it serves and both children run, then sends SIGINT to the whole group (as
+Ctrl-C in a terminal does) and times how long until every process of the group is gone. Repeats
+--rounds times and prints each time, their median and max, and the machine's load average (a
+shared machine is noisy: compare figures of one run, e.g. with --agent-arg to vary the service).
+Also checks that the stop was quiet (status 0, no traceback on stderr).
+
+    .venv/bin/python bench/shutdown.py [--rounds 5] [--busy N]
+
+--busy N runs N busy loops (one process each) during the rounds, to measure under load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from agent.bus.config import free_port  # noqa: E402
+
+CHILDREN = ("agent.sim_process", "agent.perform_worker")
+
+
+def _group(pgid: int) -> list[str]:
+    out = subprocess.run(["ps", "-o", "args=", "-g", str(pgid)], capture_output=True, text=True).stdout
+    return [line for line in out.splitlines() if line.strip()]
+
+
+def one_stop(store: Path, agent_args: list[str]) -> tuple[float, int, str]:
+    """Seconds from SIGINT to the whole group gone, the exit status, and stderr's tail."""
+    cmd = [str(Path(sys.executable).with_name("showme")), "run", "--listen", f"tcp/127.0.0.1:{free_port()}",
+           "--store", str(store), *agent_args]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        line = proc.stdout.readline()
+        if "ready" not in json.loads(line or "{}"):
+            raise RuntimeError(f"showme run did not start: {line!r}")
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not all(any(c in p for p in _group(proc.pid)) for c in CHILDREN):
+            time.sleep(0.2)
+        t0 = time.monotonic()
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=300)
+        while _group(proc.pid) and time.monotonic() - t0 < 300:  # children outliving the agent count too
+            time.sleep(0.05)
+        return time.monotonic() - t0, proc.returncode, err[-2000:]
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(10)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--busy", type=int, default=0, help="busy loops running meanwhile (load)")
+    ap.add_argument("--agent-arg", action="append", default=[], help="an extra argument of `showme run`")
+    args = ap.parse_args()
+    loops = [subprocess.Popen([sys.executable, "-c", "while 1: pass"]) for _ in range(args.busy)]
+    times = []
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            for i in range(args.rounds):
+                took, status, err = one_stop(Path(tmp) / f"c{i}.db", args.agent_arg)
+                quiet = status == 0 and "Traceback" not in err and "KeyboardInterrupt" not in err
+                times.append(took)
+                print(f"round {i + 1}: stopped in {took:.2f} s, status {status}, {'quiet' if quiet else 'NOT QUIET'}"
+                      f"  (load {os.getloadavg()[0]:.2f})", flush=True)
+                if not quiet:
+                    print(err, file=sys.stderr)
+    finally:
+        for p in loops:
+            p.kill()
+            p.wait()
+    print(f"shutdown after SIGINT: median {statistics.median(times):.2f} s, max {max(times):.2f} s over "
+          f"{len(times)} rounds, {args.busy} busy loops, load {os.getloadavg()[0]:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
