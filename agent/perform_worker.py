@@ -39,6 +39,9 @@ _LOGGER = logging.getLogger(__name__)
 PERFORM_TIMEOUT_S = 600.0
 """A performance that has not finished after this long is given up (the child is restarted)."""
 
+STOPPED = "I stopped before doing it: I am shutting down."
+"""What a performance cut short by the service stopping says (PerformResult.message)."""
+
 STOP_TIMEOUT_S = 10.0
 """How long `close` waits for the child to leave before it kills it."""
 
@@ -50,6 +53,15 @@ def _sendable(err: BaseException) -> BaseException:
         return err
     except Exception:
         return RuntimeError(f"{type(err).__name__}: {err}")
+
+
+def own_group() -> dict[str, Any]:
+    """subprocess.Popen's keywords that put a child of the service in a process group of its own
+    (Python >= 3.11; before, nothing): Ctrl-C in a terminal signals the foreground group, and the
+    agent, not the keyboard, decides when its children end (it tells them all at once). The child
+    also ignores SIGINT from its first line of Python on, but a Ctrl-C in the seconds it imports
+    numpy and pybullet would otherwise end it with a KeyboardInterrupt traceback."""
+    return {"process_group": 0} if sys.version_info >= (3, 11) else {}
 
 
 def child_env(**extra: str) -> dict[str, str]:
@@ -160,19 +172,22 @@ class ProcessPerformer:
             self._ensure()
         return self
 
-    def _ensure(self) -> None:
+    def _ensure(self) -> bool:
+        """Whether a child serves (started now if need be); False once the service is stopping."""
         if self._proc is not None and self._proc.poll() is None:
-            return
+            return True
         if self._stop_by is not None:
-            raise RuntimeError("the performing process is stopping (the service is shutting down)")
+            return False
         self._drop()
         mine, theirs = socket.socketpair()
         self._proc = subprocess.Popen([sys.executable, "-m", "agent.perform_worker", str(theirs.fileno()),
                                        str(self.seed + self.n_started)], pass_fds=(theirs.fileno(),), env=child_env(),
-                                      stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL)  # stdout: the service's
+                                      stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,  # stdout: the service's
+                                      **own_group())
         theirs.close()
         self._conn = Connection(mine.detach())
         self.n_started += 1
+        return True
 
     def _drop(self) -> None:
         if self._conn is not None:
@@ -186,7 +201,8 @@ class ProcessPerformer:
     def __call__(self, concept: Any, scene: Any, binding: Any, on_progress: Any = None) -> Any:
         world = self.world_for(scene, on_progress) if self.world_for is not None else None
         with self._lock:
-            self._ensure()
+            if not self._ensure():
+                return self._stopped()
             conn = self._conn
             try:
                 conn.send(("perform", concept, scene, dict(binding), world is not None))
@@ -206,10 +222,17 @@ class ProcessPerformer:
                     else:
                         raise msg[1]
             except (EOFError, OSError, TimeoutError) as err:
-                if self._stop_by is None:
-                    _LOGGER.error("the performing process failed (%s): another starts at the next performance", err)
                 self._drop()
+                if self._stop_by is not None:  # the service is stopping (begin_close): said, not a failure to log
+                    return self._stopped()
+                _LOGGER.error("the performing process failed (%s): another starts at the next performance", err)
                 raise RuntimeError("the performing process stopped") from err
+
+    def _stopped(self) -> Any:
+        from agent.perform import PerformResult
+
+        self.last = PerformResult(False, STOPPED, None, None, None, 0.0)
+        return self.last
 
     def begin_close(self, deadline: float | None = None) -> None:
         """Ask the child to stop and return at once (`close` then waits for it until `deadline`, a

@@ -99,10 +99,11 @@ class SimProcess:
         return None if self._proc is None else self._proc.pid
 
     def _spawn(self) -> subprocess.Popen[str]:
-        from agent.perform_worker import child_env
+        from agent.perform_worker import child_env, own_group
 
         proc = subprocess.Popen([sys.executable, "-m", "agent.sim_process"], stdin=subprocess.PIPE,
-                                stdout=subprocess.PIPE, env=child_env(PYTHONUNBUFFERED="1"), text=True)  # stderr: the service's
+                                stdout=subprocess.PIPE, env=child_env(PYTHONUNBUFFERED="1"), text=True,  # stderr: the service's
+                                **own_group())
         assert proc.stdin is not None
         proc.stdin.write(json.dumps(self.settings) + "\n")
         proc.stdin.flush()

@@ -7,9 +7,11 @@ Ctrl-C in a terminal does) and times how long until every process of the group i
 shared machine is noisy: compare figures of one run, e.g. with --agent-arg to vary the service).
 Also checks that the stop was quiet (status 0, no traceback on stderr).
 
-    .venv/bin/python bench/shutdown.py [--rounds 5] [--busy N]
+    .venv/bin/python bench/shutdown.py [--rounds 5] [--busy N] [--performing]
 
---busy N runs N busy loops (one process each) during the rounds, to measure under load.
+--busy N runs N busy loops (one process each) during the rounds, to measure under load;
+--performing sends the Ctrl-C while the agent performs (a client taught it 'around' and asked
+for it again), when every child has work in hand.
 """
 
 from __future__ import annotations
@@ -24,6 +26,9 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
+
+import zenoh
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -37,11 +42,36 @@ def _group(pgid: int) -> list[str]:
     return [line for line in out.splitlines() if line.strip()]
 
 
-def one_stop(store: Path, agent_args: list[str]) -> tuple[float, int, str]:
-    """Seconds from SIGINT to the whole group gone, the exit status, and stderr's tail."""
-    cmd = [str(Path(sys.executable).with_name("showme")), "run", "--listen", f"tcp/127.0.0.1:{free_port()}",
+def _performing(endpoint: str) -> Any:
+    """A client that teaches 'around' (synthetic demonstration, every question answered yes) and
+    then asks for it again: returned, with its zenoh session, once the agent announced it."""
+    from agent.bus.messages import Act, Expects
+    from agent.client import Client, client_config
+    from agent.core import synthetic
+    from sim.capture import demo_message
+
+    client = Client(zenoh.open(client_config(endpoint, mode="peer")), timeout_s=240)
+    chat = client.conversation()
+    reply = chat.say("Can you move the red block around the green block?")
+    reply = chat.show(demo_message(synthetic.around(clockwise=True, wobble=0.25)))
+    while reply.expects == Expects.YES_NO:
+        reply = chat.say("yes")
+    chat.send("do it again")
+    for event in chat.events(240):
+        if event.kind == "turn" and event.data.act == Act.PERFORM_START:
+            return client
+    raise RuntimeError("no performance started")
+
+
+def one_stop(store: Path, agent_args: list[str], performing: bool = False) -> tuple[float, int, str]:
+    """Seconds from SIGINT to the whole group gone, the exit status, and stderr's tail; with
+    `performing`, the SIGINT comes while the agent performs."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    cmd = [str(Path(sys.executable).with_name("showme")), "run", "--listen", endpoint,
            "--store", str(store), *agent_args]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    # Ctrl-C's own disposition, even when this bench runs in the background (`cmd &` ignores SIGINT)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         line = proc.stdout.readline()
         if "ready" not in json.loads(line or "{}"):
@@ -49,12 +79,16 @@ def one_stop(store: Path, agent_args: list[str]) -> tuple[float, int, str]:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and not all(any(c in p for p in _group(proc.pid)) for c in CHILDREN):
             time.sleep(0.2)
+        client = _performing(endpoint) if performing else None
         t0 = time.monotonic()
         os.killpg(proc.pid, signal.SIGINT)
         _, err = proc.communicate(timeout=300)
         while _group(proc.pid) and time.monotonic() - t0 < 300:  # children outliving the agent count too
             time.sleep(0.05)
-        return time.monotonic() - t0, proc.returncode, err[-2000:]
+        took = time.monotonic() - t0
+        if client is not None:
+            client.session.close()
+        return took, proc.returncode, err[-2000:]
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
@@ -66,13 +100,14 @@ def main() -> int:
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--busy", type=int, default=0, help="busy loops running meanwhile (load)")
     ap.add_argument("--agent-arg", action="append", default=[], help="an extra argument of `showme run`")
+    ap.add_argument("--performing", action="store_true", help="Ctrl-C while the agent performs (a taught 'around')")
     args = ap.parse_args()
     loops = [subprocess.Popen([sys.executable, "-c", "while 1: pass"]) for _ in range(args.busy)]
     times = []
     try:
         with tempfile.TemporaryDirectory() as tmp:
             for i in range(args.rounds):
-                took, status, err = one_stop(Path(tmp) / f"c{i}.db", args.agent_arg)
+                took, status, err = one_stop(Path(tmp) / f"c{i}.db", args.agent_arg, args.performing)
                 quiet = status == 0 and "Traceback" not in err and "KeyboardInterrupt" not in err
                 times.append(took)
                 print(f"round {i + 1}: stopped in {took:.2f} s, status {status}, {'quiet' if quiet else 'NOT QUIET'}"
@@ -83,7 +118,7 @@ def main() -> int:
         for p in loops:
             p.kill()
             p.wait()
-    print(f"shutdown after SIGINT: median {statistics.median(times):.2f} s, max {max(times):.2f} s over "
+    print(f"shutdown after SIGINT{' mid-performance' if args.performing else ''}: median {statistics.median(times):.2f} s, max {max(times):.2f} s over "
           f"{len(times)} rounds, {args.busy} busy loops, load {os.getloadavg()[0]:.2f}")
     return 0
 

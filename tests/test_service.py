@@ -315,6 +315,40 @@ def test_the_simulator_runs_in_a_child_process_that_comes_back(tmp_path):
     wait_until(lambda: _gone(second), 30, "the simulator process to end with the agent")
 
 
+def test_the_service_tells_its_children_to_stop_all_at_once(tmp_path):
+    """Ctrl-C reaches the whole process group: the children leave when the agent says, not on
+    their own (a simulator child that left first was started again by the agent's watcher while
+    the agent was shutting down); the agent tells them together (agent.app.stop_children) and each
+    leaves without waiting for the other's close; a performance asked after that does not start
+    another child and says why in plain words."""
+    import sys
+
+    from agent.app import stop_children
+    from agent.perform_worker import STOPPED, ProcessPerformer
+    from agent.sim_process import SimProcess, child_settings
+
+    conf = loopback_config(listen=[f"tcp/127.0.0.1:{free_port()}"])
+    with zenoh.open(conf):
+        sim = SimProcess(child_settings(conf, keys_root=KEYS.root, scene=None, instance="stop")).start()
+        performer = ProcessPerformer(0).start()
+        try:
+            pids = (sim.pid, performer.pid)
+            if sys.version_info >= (3, 11):  # a terminal's Ctrl-C signals our group, not theirs
+                assert all(os.getpgid(pid) not in (os.getpgid(0), None) for pid in pids)
+            os.kill(sim.pid, signal.SIGINT)  # the serving simulator ignores it even when it comes
+            time.sleep(1.0)
+            assert not any(_gone(pid) for pid in pids) and (sim.n_started, performer.n_started) == (1, 1)
+            stop_children([performer, sim])
+            for pid in pids:  # both leave on being told, before either close() is called
+                wait_until(lambda: _gone(pid), 60, f"child {pid} to leave")
+            result = performer(None, None, {})
+            assert not result.ok and result.message == STOPPED and performer.n_started == 1
+        finally:
+            performer.close()
+            sim.close()
+    assert sim.n_started == 1 and sim.pid is None
+
+
 def test_the_simulator_process_ends_when_its_agent_is_killed(tmp_path):
     """kill -9 of the agent's process: its simulator child sees its stdin end and leaves too."""
     import subprocess

@@ -192,7 +192,8 @@ def test_router_given_a_folder_that_is_no_secure_profile_says_how_to_make_one(ca
 def test_ctrl_c_stops_showme_run_quietly(tmp_path):
     """Ctrl-C in a terminal signals the whole process group: the performing child died on it
     with a KeyboardInterrupt traceback, and the simulator child printed pybullet's "argv[0]="
-    on every start (its quieting silenced the data descriptor, not the C stdout)."""
+    on every start (its quieting silenced the data descriptor, not the C stdout). The children
+    now run in process groups of their own and leave when the agent tells them."""
     import json
     import os
     import signal
@@ -216,8 +217,9 @@ def test_ctrl_c_stops_showme_run_quietly(tmp_path):
             time.sleep(0.5)
         assert "agent.perform_worker" in group and "agent.sim_process" in group, group
         os.killpg(proc.pid, signal.SIGINT)
-        # a generous bound: the children end in turn (each given 10 s), slowly on a loaded machine
-        _, err = proc.communicate(timeout=240)
+        # a bound against a hang, not a timing: the agent tells both children at once and gives them
+        # one 30 s deadline together (agent.app.stop_children; bench/shutdown.py measures it)
+        _, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
