@@ -69,9 +69,16 @@ def one_stop(store: Path, agent_args: list[str], performing: bool = False) -> tu
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     cmd = [str(Path(sys.executable).with_name("showme")), "run", "--listen", endpoint,
            "--store", str(store), *agent_args]
-    # Ctrl-C's own disposition, even when this bench runs in the background (`cmd &` ignores SIGINT)
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    # Ctrl-C's own disposition, even when this bench runs in the background (`cmd &` ignores SIGINT,
+    # and the service would keep it ignored)
+    ignored = signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+    if ignored:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    finally:
+        if ignored:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         line = proc.stdout.readline()
         if "ready" not in json.loads(line or "{}"):
