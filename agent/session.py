@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -237,6 +238,9 @@ class Session:
         """What the lesson under way was told is false before it began (patterns)."""
         self.text = ""
         """The utterance being handled (the parts of a grouped question are named in it)."""
+        self.asked_block: tuple[str, str] | None = None
+        """(the request, the words of its block) after "Which block do you mean, the red one or ...?":
+        the next utterance may name the block alone ("the red one")."""
         self.answers: list[dict[str, Any]] = []
         self.typist: Typist | None = None
         """The typed moves of the demonstration under way (agent.typed), or None."""
@@ -303,6 +307,13 @@ class Session:
             return self._finish_reply(out)
         self.text = text
         parsed = self.parse(text, expects=self.expects.value)
+        asked, self.asked_block = self.asked_block, None
+        if asked is not None and isinstance(parsed, Unknown) and not parsed.unknown_words:
+            # the answer to "Which block do you mean?" ("the red one"): the request with those words for the block
+            again = self.parse(re.sub(rf"\b{re.escape(asked[1])}\b", lambda _: text, asked[0], count=1),
+                               expects=self.expects.value)
+            if isinstance(again, Request):
+                parsed = again
         try:
             self._dispatch(parsed, out)
         except InvalidTransition as err:  # a bug in dispatch: still a polite reply
@@ -605,6 +616,8 @@ class Session:
         if isinstance(res, Resolved):
             return res.id
         if isinstance(res, (Ambiguous, Missing)):
+            if isinstance(res, Ambiguous) and self.state is State.IDLE and ref.text:
+                self.asked_block = (self.text, ref.text)
             out.say(res.question, Act.INFORM, self.expects)
         else:  # a set where one object is meant
             out.say(f"Which one of {ref.text} do you mean?", Act.INFORM, self.expects)

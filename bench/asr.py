@@ -312,6 +312,86 @@ def _choice_of(hyps, weights, second: bool):
     return ch, dict(ch.signals, best_alt_share=share.get(ch.best.text, 1.0))
 
 
+def aligned_stretches(ref: str, hyp: str) -> list[tuple[tuple[str, ...], tuple[str, ...]]]:
+    """The stretches where `hyp` differs from `ref` (a word-level Levenshtein alignment): (said, heard) pairs."""
+    r, h = ref.split(), hyp.split()
+    d = [[i + j if not (i and j) else 0 for j in range(len(h) + 1)] for i in range(len(r) + 1)]
+    for i in range(1, len(r) + 1):
+        for j in range(1, len(h) + 1):
+            d[i][j] = min(d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + (r[i - 1] != h[j - 1]))
+    i, j, ops = len(r), len(h), []
+    while i or j:
+        if i and j and d[i][j] == d[i - 1][j - 1] + (r[i - 1] != h[j - 1]):
+            ops.append((r[i - 1], h[j - 1]))
+            i, j = i - 1, j - 1
+        elif i and d[i][j] == d[i - 1][j] + 1:
+            ops.append((r[i - 1], None))
+            i -= 1
+        else:
+            ops.append((None, h[j - 1]))
+            j -= 1
+    out, said, heard = [], [], []
+    for a, b in ops[::-1] + [("", "")]:
+        if a == b:
+            if said or heard:
+                out.append((tuple(said), tuple(heard)))
+            said, heard = [], []
+            continue
+        said += [a] if a else []
+        heard += [b] if b else []
+    return out
+
+
+HEARD_AS_MIN = (2, 2)
+"""A stretch is learned when heard so at least this often, from at least this many voice families."""
+
+
+def learn_heard_as(rows) -> dict[tuple[str, ...], tuple[tuple[str, ...], ...]]:
+    """nlu.meaning.HEARD_AS from the tuning part's rows: where Vosk's best hypothesis differs from the
+    reference, the stretch it heard (up to three words) for what was said (up to two words, at least
+    one a word of the domain's tables that is no verb: verbs are verb_readings' job), kept when heard
+    so often enough by enough voice families (HEARD_AS_MIN)."""
+    from nlu import lexicon as lx
+
+    content: set[str] = set()
+    for table in (lx.PATHS, lx.MANNERS, lx.SHAPES, lx.COLOURS, lx.NOUNS, lx.DIRECTIONS):
+        for e in table:
+            for phrase in e.phrases:
+                content.update(phrase.replace("-", " ").split())
+    content.update(w for w in lx.NUMBERS if " " not in w)
+    content -= set(lx.VERB_FORMS)
+    seen: collections.Counter = collections.Counter()
+    families: dict = collections.defaultdict(set)
+    for r in rows:
+        if r["part"] != "tuning" or not r["hyps"]:
+            continue
+        top = next((h for h in r["hyps"] if h[1] == 0.0 and not any(
+            h[2].get(k) for k in ("verb_repaired", "count_repaired", "heard_as"))), None)
+        if top is None:
+            continue
+        for said, heard in aligned_stretches(r["text"], " ".join(w for w in top[0].split() if w != "[unk]")):
+            if said and heard and len(said) <= 2 and len(heard) <= 3 and any(w in content for w in said):
+                seen[heard, said] += 1
+                families[heard, said].add(r["family"])
+    out: dict = collections.defaultdict(list)
+    for (heard, said), n in sorted(seen.items()):
+        if n >= HEARD_AS_MIN[0] and len(families[heard, said]) >= HEARD_AS_MIN[1]:
+            out[heard].append(said)
+    return {k: tuple(v) for k, v in sorted(out.items())}
+
+
+def write_heard_as(table, path: Path) -> None:
+    """Write nlu/heard_as.py (the table learn_heard_as learned)."""
+    lines = ['"""What the recognizer hears for the domain\'s words (heard -> said), learned by',
+             '`bench/asr.py --part tuning --dump DUMP` then `bench/asr.py --from-dump DUMP --learn-heard-as`',
+             f'from the tuning part only (bench.asr.learn_heard_as, at least {HEARD_AS_MIN[0]} times by '
+             f'{HEARD_AS_MIN[1]} voice families).',
+             'Generated: do not edit by hand."""', "", "HEARD_AS = {"]
+    lines += [f"    {heard!r}: {said!r}," for heard, said in table.items()]
+    lines += ["}", ""]
+    path.write_text("\n".join(lines))
+
+
 def fit(rows) -> None:
     """Fit, on the tuning part only, WEIGHTS (coordinate search for meaning accuracy over the
     first-pass and the two-pass n-best lists), CALIBRATION (logistic regression of 'the chosen
@@ -457,6 +537,8 @@ def main(argv=None) -> int:
     ap.add_argument("--from-dump", type=Path, help="report (and --fit) on the rows of an earlier --dump, decoding nothing")
     ap.add_argument("--part", choices=("tuning", "heldout", "all"), default="all", help="decode only this part")
     ap.add_argument("--kinds", default=",".join(KINDS), help="decode only these kinds (default %(default)s; none: the lessons only)")
+    ap.add_argument("--learn-heard-as", action="store_true",
+                    help="learn nlu/heard_as.py (what the recognizer hears for the domain's words) from the tuning rows")
     ap.add_argument("--second-pass", type=float, help="override nlu.listen.SECOND_PASS_BELOW (1: always, for --fit)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
@@ -495,6 +577,11 @@ def main(argv=None) -> int:
     print(rtf_table(rows))
     if args.fit:
         fit(rows)
+    if args.learn_heard_as:
+        table = learn_heard_as(rows)
+        write_heard_as(table, ROOT / "nlu" / "heard_as.py")
+        print(f"nlu/heard_as.py: {len(table)} heard stretches: "
+              + ", ".join(f"{' '.join(h)} -> {' / '.join(' '.join(x) for x in s)}" for h, s in table.items()))
     report(rows, "tuning")
     figures = report(rows, "heldout")
     figures["rtf"] = rtf

@@ -398,14 +398,19 @@ such a pair gets the pair's confidence (twice its own, at most 1)."""
 
 def _resolved(words: Sequence[str], phrases: frozenset[str] = frozenset()) -> list[str]:
     """`words` with each HOMOPHONES word read as the answer word it sounds like, unless it follows
-    "don't", "not" or "do" (the "know" of "i don't know"), or the words are one of the grammar's
+    one of _KNOW_AFTER (the "know" of "i don't know"), or the words are one of the grammar's
     `phrases` as they stand: a phrase the grammar holds was said as such ("what do you know",
     "show me what you know" are commands, not answers)."""
     words = list(words)
     if " ".join(words) in phrases:
         return words
-    return [HOMOPHONES.get(w, w) if (words[i - 1] if i else "") not in ("don't", "not", "do") else w
+    return [HOMOPHONES.get(w, w) if (words[i - 1] if i else "") not in _KNOW_AFTER else w
             for i, w in enumerate(words)]
+
+
+_KNOW_AFTER = ("don't", "not", "do", "you")
+"""Words after which a "know" is the verb: "i don't know", "what do you know", and "you know": on the
+tuning answers, the n-best lists that held "you know" were twice a "yes it does" and never a plain "no"."""
 
 
 _PHRASE_SETS: dict[int, tuple[tuple[str, ...], frozenset[str]]] = {}
@@ -439,8 +444,8 @@ def repair(transcript, plan: Plan):
 
 def repair_alternatives(alternatives, plan: Plan):
     """A yes/no plan's n-best hypotheses with HOMOPHONES resolved as `repair` resolves the best
-    string ("know" -> "no" unless after "don't", "not" or "do"), so the choice by meaning reads
-    them as answers: in noise a "no" is often heard only as "know" or "you know". Texts that
+    string ("know" -> "no" unless after "don't", "not", "do" or "you"), so the choice by meaning reads
+    them as answers: in noise a "no" is often heard only as "know". Texts that
     become the same stay separate hypotheses (the chooser counts each once)."""
     from nlu.asr import Alternative, Word
 

@@ -34,6 +34,7 @@ from typing import Any
 
 from nlu import lexicon as lx
 from nlu.asr import NBEST_SCALE, UNK, Alternative, Transcript
+from nlu.heard_as import HEARD_AS  # heard -> said, learned from the tuning part by bench/asr.py --learn-heard-as
 from nlu.text import normalise
 
 NBEST = 10
@@ -49,15 +50,20 @@ EXPECTED_KINDS: Mapping[str, tuple[str, ...]] = {
 """The parse kinds that fit what the dialogue expects."""
 
 FEATURES = ("off_kind", "not_understood", "absent_colour", "same_block", "too_many", "no_landmark",
-            "unknown_words", "idle_words", "unexplained", "unk", "words", "verb_repaired", "rejected")
+            "unknown_words", "idle_words", "unexplained", "unk", "words", "verb_repaired", "rejected",
+            "count_repaired", "heard_as")
 """The meaning features (see the module docstring); 'words' is the hypothesis' length in words;
 'verb_repaired': the reading supplies the request's lost or misheard verb (verb_readings);
-'rejected': the person has just turned this meaning down (Context.rejected)."""
+'rejected': the person has just turned this meaning down (Context.rejected); 'count_repaired': the
+reading puts back the "of" or the count of a goal ("a line up four blocks", count_readings);
+'heard_as': the reading replaces a stretch the recognizer is known to hear for a domain word
+(heard_as_readings)."""
 
 WEIGHTS: Mapping[str, float] = {
     "off_kind": -3.0, "not_understood": -4.0, "absent_colour": -3.0, "same_block": -3.0, "too_many": -2.0,
     "no_landmark": -2.0, "unknown_words": -1.5, "idle_words": -1.0, "unexplained": -2.0, "unk": -1.0,
-    "words": 0.3, "verb_repaired": -2.0, "rejected": -4.0,
+    "words": 0.3, "verb_repaired": -2.0, "rejected": -4.0, "count_repaired": -1.0,
+    "heard_as": -1.0,
 }
 """Weight of each feature in a hypothesis' total (log-probability units). Fitted by
 `bench/asr.py --part tuning --second-pass 1.01 --fit` on the tuning part (641 utterances, 1250
@@ -65,7 +71,10 @@ n-best lists): the right meaning chosen for 71.8% of the lists with the starting
 with these. 'verb_repaired' was chosen on the tuning requests (216, re-read from a dump of
 `bench/asr.py --part tuning --dump`): without the readings 57.9% right, with them at -1 58.3%,
 -2 59.3%, -3 59.7%; right meanings confirmed 5.6%, 6.3%, 8.6%, 10.1%: -2 keeps confirmation low.
-'rejected' (-4) is chosen, not fitted: the bench decodes single utterances, nothing is turned down."""
+'rejected' (-4) is chosen, not fitted: the bench decodes single utterances, nothing is turned down.
+'count_repaired' and 'heard_as' (-1) are chosen, not fitted: re-choosing among the stored n-best lists
+of a tuning dump (216 requests), heard_as readings learned from the other families only raised the
+right requests from 59.7% to 62.0% (63.0% learned from all), moves 78.5% -> 79.2%."""
 
 CALIBRATION: Mapping[str, float] = {
     "bias": -1.393, "best_alt_share": 2.382, "log_meaning_posterior": 2.787, "penalty": 1.009,
@@ -335,7 +344,30 @@ def unexplained(parsed: Any, text: str) -> int:
     free = _free_words()
     said = Counter(w for w in normalise(" ".join(w for w in text.split() if w != UNK)).split() if w not in free)
     idle = _idle_compass(parsed, text) if type(parsed).__name__ == "Move" else 0
-    return idle + sum(max(0, n - explained[w]) for w, n in said.items())
+    return idle + _idle_counts(parsed, text) + sum(max(0, n - explained[w]) for w, n in said.items())
+
+
+_COUNT_WORDS = frozenset(w for w in lx.NUMBERS if " " not in w and w not in ("one", "both"))
+"""Number words that can only be a count ("one" is also "the red one")."""
+
+
+def _idle_counts(parsed: Any, text: str) -> int:
+    """Count words of a request beyond the counts its meaning holds: "four" in "make a line on four
+    blocks" (heard for "of four blocks", read as a line with no count) takes no part in its meaning."""
+    if type(parsed).__name__ != "Request":
+        return 0
+    said = sum(w in _COUNT_WORDS for w in normalise(" ".join(w for w in text.split() if w != UNK)).split())
+    return max(0, said - _counts_held(parsed)) if said else 0
+
+
+def _counts_held(parsed: Any) -> int:
+    """How many counts a request's meaning holds (its goal's and its blocks')."""
+    if type(parsed).__name__ != "Request":
+        return 0
+    p = parsed.predicate
+    held = sum(r.count is not None for r in _refs(parsed))
+    return held + (p.goal is not None and p.goal.count is not None
+                   and (p.goal.members is None or p.goal.members.count is None))
 
 
 _WHICH: dict[tuple[str, ...], tuple[frozenset[str], frozenset[str]]] = {}
@@ -360,6 +392,20 @@ def _which_words(parts: Sequence[str]) -> frozenset[str]:
     return _which(parts)[1]
 
 
+_ANSWER_WORDS: frozenset[str] | None = None
+
+
+def _answer_words() -> frozenset[str]:
+    """The words of the yes/no grammar's phrases (nlu.grammar): known words while a yes/no is awaited
+    ("goes" of "no it goes the other way", "doesn't")."""
+    global _ANSWER_WORDS
+    if _ANSWER_WORDS is None:
+        from nlu.grammar import answer_sentences, yes_no_phrases
+
+        _ANSWER_WORDS = frozenset(w for p in yes_no_phrases() + answer_sentences() for w in p.split()) - {UNK}
+    return _ANSWER_WORDS
+
+
 def features(parsed: Any, text: str, context: Context) -> dict[str, float]:
     """The meaning features of one hypothesis (FEATURES)."""
     kind = type(parsed).__name__
@@ -367,7 +413,8 @@ def features(parsed: Any, text: str, context: Context) -> dict[str, float]:
     f = dict.fromkeys(FEATURES, 0.0)
     f["words"] = float(len(words))
     f["unk"] = float(sum(w == UNK for w in words))
-    known = set(context.words) | (_which_words(context.parts) if context.expects == "which" else set())
+    known = set(context.words) | (_which_words(context.parts) if context.expects == "which" else set()) | (
+        _answer_words() if context.expects == "yes_no" else set())
     f["unknown_words"] = float(sum(1 for w in words if w != UNK and not lx.is_known_word(w) and w not in known))
     if kind == "Unknown" or (kind == "PartsAnswer" and meaning(parsed) == ("unknown",)):
         f["not_understood"] = 1.0
@@ -440,6 +487,51 @@ def verb_readings(spoken: str, new_words: Iterable[str] = ()) -> list[str]:
     return out
 
 
+def heard_as_readings(spoken: str, table: Mapping[tuple[str, ...], Sequence[tuple[str, ...]]] | None = None) -> list[str]:
+    """Readings of a hypothesis with one stretch the recognizer is known to hear for something else
+    replaced by what was said (nlu.heard_as.HEARD_AS, learned from the tuning part: "line" for
+    "clockwise", "lot" for "block"). The chooser keeps a reading only when it makes more sense than
+    the hypothesis it came from (fewer or lighter meaning penalties)."""
+    table = HEARD_AS if table is None else table
+    if not table:
+        return []
+    words = spoken.split()
+    out: list[str] = []
+    for i in range(len(words)):
+        for n in (3, 2, 1):
+            key = tuple(words[i:i + n])
+            if len(key) == n and key in table:
+                out += [" ".join(words[:i] + list(said) + words[i + n:]) for said in table[key]]
+    return list(dict.fromkeys(out))
+
+
+_NUMBER_SOUNDS = {"for": "four", "to": "two", "too": "two"}
+"""Words that sound like a count word: where a count must come ("a stack of for blocks"), the count."""
+
+
+def count_readings(spoken: str) -> list[str]:
+    """Readings of a heard goal request whose count took no part in its meaning (_idle_counts):
+    the goal sentences say "a SHAPE of N blocks", and the small word between the shape and the
+    count is the one heard wrong or lost ("make a line up four blocks", "a stack on four blocks",
+    "a column four blocks"); a word that sounds like a count just before the blocks is the count
+    ("a stack of for blocks"). Only a reading that holds the count is worth anything."""
+    words = spoken.split()
+    shapes = lx.SHAPE_PHRASES
+    plural = set(lx.PLURAL_NOUNS)
+    out: list[str] = []
+    for i, w in enumerate(words):
+        nxt = words[i + 1] if i + 1 < len(words) else ""
+        if w in _NUMBER_SOUNDS and nxt in plural and i >= 1 and (words[i - 1] == "of" or words[i - 1] in shapes):
+            out.append(" ".join(words[:i] + [_NUMBER_SOUNDS[w]] + words[i + 1:]))
+        if w not in _COUNT_WORDS:
+            continue
+        if i >= 1 and words[i - 1] in shapes:
+            out.append(" ".join(words[:i] + ["of"] + words[i:]))
+        elif i >= 2 and words[i - 2] in shapes and words[i - 1] != "of":
+            out.append(" ".join(words[:i - 1] + ["of"] + words[i:]))
+    return list(dict.fromkeys(out))
+
+
 def _may_be_new(word: str, new_words: Iterable[str] = ()) -> bool:
     """Whether `word` may be a verb the agent does not know: "[unk]", outside the lexicon, or `new_words`."""
     return word == UNK or not lx.is_known_word(word) or word in set(new_words)
@@ -505,6 +597,11 @@ class Choice:
         return out
 
 
+def _penalty(f: Mapping[str, float], weights: Mapping[str, float]) -> float:
+    """The weighted features of a reading but its length (higher is better)."""
+    return sum(weights.get(k, 0.0) * v for k, v in f.items() if k != "words")
+
+
 def _softmax(values: Sequence[float]) -> list[float]:
     top = max(values)
     e = [math.exp(v - top) for v in values]
@@ -559,7 +656,7 @@ class MeaningChooser:
             if parsed is None:
                 continue
             lp = self.scale * (score - top)
-            readings = [(text, parsed, False)]
+            readings = [(text, parsed, "")]
             if repair and type(parsed).__name__ != "Command":
                 for repaired in verb_readings(spoken, context.words):
                     if repaired in seen:
@@ -568,10 +665,33 @@ class MeaningChooser:
                     if repaired not in parsed_of:
                         parsed_of[repaired] = self._parse(repaired, context)
                     if type(parsed_of[repaired]).__name__ == "Request":
-                        readings.append((repaired, parsed_of[repaired], True))
+                        readings.append((repaired, parsed_of[repaired], "verb_repaired"))
+            if context.expects in ("utterance", "none") and type(parsed).__name__ in ("Request", "Unknown"):
+                for repaired in count_readings(spoken):
+                    if repaired in seen:
+                        continue
+                    seen.add(repaired)
+                    if repaired not in parsed_of:
+                        parsed_of[repaired] = self._parse(repaired, context)
+                    got = parsed_of[repaired]
+                    if type(got).__name__ == "Request" and _counts_held(got) > _counts_held(parsed):
+                        readings.append((repaired, got, "count_repaired"))
+            base_penalty = _penalty(features(parsed, spoken, context), self.weights)
+            for repaired in heard_as_readings(spoken):
+                if repaired in seen:
+                    continue
+                if repaired not in parsed_of:
+                    parsed_of[repaired] = self._parse(repaired, context)
+                got = parsed_of[repaired]
+                if type(got).__name__ in EXPECTED_KINDS.get(context.expects, ()) and \
+                        _penalty(features(got, repaired, context), self.weights) > base_penalty:
+                    seen.add(repaired)
+                    readings.append((repaired, got, "heard_as"))
             for said, reading, repaired in readings:
                 f = features(reading, said, context)
-                f["verb_repaired"] = 1.0 if repaired else 0.0
+                f["verb_repaired"] = 1.0 if repaired == "verb_repaired" else 0.0
+                f["count_repaired"] = 1.0 if repaired == "count_repaired" else 0.0
+                f["heard_as"] = 1.0 if repaired == "heard_as" else 0.0
                 total = lp + sum(self.weights.get(k, 0.0) * v for k, v in f.items())
                 out.append(Hypothesis(said, lp, reading, meaning(reading), f, total, alt))
         out.sort(key=lambda h: -h.total)

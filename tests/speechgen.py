@@ -734,14 +734,16 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
     """One whole lesson by voice through the running agent (agent.commands.talk.SpokenDialogue):
     the spoken request (its "Did you say ...?" answered by whether the words are the request's; said
     again in other words, up to three times in all, when the agent asks to say it again or did not
-    understand it; asked to show another action than the request's, "cancel" and the request again),
+    understand it; "Which block do you mean, the red one or ...?" answered "the red one" when one
+    block of the request is among those offered, else by saying the request again; asked to show
+    another action than the request's, "cancel" and the request again),
     the demonstration, every question answered truthfully by `teacher` (agent.teacher.reply) with
     the voice's yes and no forms in turn, "Which part is wrong?" with the wrong parts by their
     order ("the second and the fourth", spoken by the same voice: `say(text)` -> its WAV), a "Did
     you say ...?" on an answer: yes when the heard words mean what was meant, until the agent
     performs; `check(execution)` judges the performance.
-    A row: answers, which (of them which-part answers), confirms, performed, checked, why, reply_s
-    (per spoken turn)."""
+    A row: answers, which (of them which-part answers), which_block (which-block questions answered),
+    confirms, repeats, performed, checked, why, reply_s (per spoken turn)."""
     from agent.bus.messages import Act, Expects
     from agent.commands.talk import TurnLog
     from nlu.answers import interpret_answer
@@ -749,7 +751,8 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
     from nlu.grammar import CARDINALS
     from nlu.meaning import meaning, read_parts
 
-    row = dict(answers=0, which=0, confirms=0, repeats=0, performed=False, checked=False, why="", reply_s=[])
+    row = dict(answers=0, which=0, which_block=0, confirms=0, repeats=0, performed=False, checked=False, why="",
+               reply_s=[])
     if performer is not None:
         performer.last = None
 
@@ -778,11 +781,16 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
         m = re.search(r"Did you say: (.*?)\?(?: |$)", text)
         return m.group(1) if m else text.split(":", 1)[-1].strip(" ?")
 
+    def named_in(question: str) -> list[str]:
+        """The colours of the request's blocks among those a "Which block do you mean ...?" offers."""
+        meant = [w for w in LESSON_REQUEST.split() if w in SCENE_COLOURS]
+        return [c for c in meant if re.search(rf"\bthe {c} one\b", question.lower())]
+
     def understood(turns) -> bool:
         return bool(turns) and f"what {LESSON_WORD} means" in turns[-1].text.lower()
 
     turns = say_wav(wavs["request"])
-    tries = 1
+    tries, block = 1, None  # block: the colour said to "Which block do you mean?"
     while turns and not understood(turns) and row["confirms"] + tries < 8:
         last = turns[-1]
         if "show me" in last.text.lower():  # asked to show another action: "cancel", then the request again
@@ -801,8 +809,17 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
             row["confirms"] += 1
             # yes when the words mean what was meant, as a person answers ("the red block around the
             # green block" for "move the red block around the green block"), else no
-            turns = say_wav(confirm_wav(last.text, request_meaning(heard) == request_meaning(LESSON_REQUEST)))
+            meant_it = request_meaning(heard) == request_meaning(LESSON_REQUEST) or (
+                block is not None and [w for w in heard.split() if w in SCENE_COLOURS] == [block])
+            turns = say_wav(confirm_wav(last.text, meant_it))
+        elif last.text.lower().startswith("which") and say is not None and len(named_in(last.text)) == 1 \
+                and row["repeats"] + row["which_block"] < 4:
+            # "Which block do you mean, the red one, the blue one ...?": the block the person meant, by name
+            row["which_block"] += 1
+            block = named_in(last.text)[0]
+            turns = say_wav(say(f"the {block} one"))
         elif tries < 3 and ("again" in last.text.lower() or "did not" in last.text.lower()
+                            or last.text.lower().startswith("which")
                             or "don't" in last.text.lower()):
             tries += 1  # asked to say it again, or misunderstood: a person says the request again, in other words
             row["repeats"] += 1

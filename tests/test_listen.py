@@ -370,7 +370,7 @@ def test_listen_gate_never_offers_a_meaning_already_turned_down(parser):
 
 def test_listen_homophones_are_resolved_in_every_yes_no_hypothesis():
     """In noise a "no" is heard as "know" (the word of "i don't know"): every hypothesis of the yes/no plan
-    reads it as "no", not only the best string; "i don't know" stays."""
+    reads it as "no", not only the best string; "i don't know" and "you know" stay."""
     from nlu.asr import with_nbest
     from nlu.grammar import Plan, repair_alternatives
 
@@ -378,7 +378,7 @@ def test_listen_homophones_are_resolved_in_every_yes_no_hypothesis():
             for t, s in (("you know", 10.0), ("know", 9.0), ("i don't know", 8.0))]
     alts = with_nbest(made)
     fixed = repair_alternatives(alts, Plan(grammar=("no",), fallback_open=True, name="yes_no"))
-    assert [a.text for a in fixed] == ["you no", "no", "i don't know"]
+    assert [a.text for a in fixed] == ["you know", "no", "i don't know"]  # "you know": as often a "yes it does"
     assert [a.score for a in fixed] == [a.score for a in alts] and [w.word for w in fixed[1].words] == ["no"]
     assert repair_alternatives(alts, Plan(grammar=("no",), fallback_open=True, name="domain")) == alts
 
@@ -394,7 +394,7 @@ def test_listen_homophones_leave_a_phrase_of_the_grammar_alone():
     made = [(s, [Word(w, 1.0, 0.3 * i, 0.3 * i + 0.25) for i, w in enumerate(t.split())])
             for t, s in (("what do you know", 10.0), ("show me what you know", 9.5), ("you know", 9.0), ("know", 8.0))]
     fixed = repair_alternatives(with_nbest(made), plan)
-    assert [a.text for a in fixed] == ["what do you know", "show me what you know", "you no", "no"]
+    assert [a.text for a in fixed] == ["what do you know", "show me what you know", "you know", "no"]
     words = tuple(Word(w, 0.9, 0.3 * i, 0.3 * i + 0.25) for i, w in enumerate("what do you know".split()))
     assert repair(Transcript(text="what do you know", words=words), plan).text == "what do you know"
 

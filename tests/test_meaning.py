@@ -132,6 +132,61 @@ def test_meaning_a_lost_or_misheard_verb_is_read_as_a_request(chooser):
     assert step.text == "the yellow block next to the red block"
 
 
+def test_meaning_a_count_heard_beside_a_goal_keeps_its_place(chooser, parser):
+    """The goal sentences say "a SHAPE of N blocks"; the small word between shape and count is the one
+    heard wrong ("make a line up four blocks", "a stack on four blocks"), and "for" just before the
+    blocks is a count: such a hypothesis is also read with "of" and the count, and the reading that
+    holds the count is chosen over the one that drops it. A count said is a count the meaning holds."""
+    from nlu.meaning import count_readings
+
+    assert count_readings("make a line up four blocks") == ["make a line of four blocks"]
+    assert count_readings("make a stack on four blocks") == ["make a stack of four blocks"]
+    assert count_readings("make a stack of for blocks") == ["make a stack of four blocks"]
+    assert count_readings("make a line of two blocks") == [] and count_readings("move it to the red block") == []
+    ctx = Context("utterance", SCENE, n_blocks=6)
+    for heard in ("make a line up four blocks", "make a stack on four blocks", "make a stack of for blocks"):
+        got = chooser.choose(nbest((heard, 100.0)), ctx)
+        assert got.best.meaning == meaning(parser.parse(heard.split()[0] + " a " + heard.split()[2]
+                                                        + " of four blocks", "utterance")), (heard, got.text)
+        assert got.best.features["count_repaired"] == 1
+    kept = features(parser.parse("make a line up four blocks", "utterance"), "make a line up four blocks", ctx)
+    assert kept["unexplained"] >= 1  # "four" takes no part in that reading's meaning
+    said = chooser.choose(nbest(("build a stack of three blocks", 100.0)), ctx)
+    assert said.text == "build a stack of three blocks" and said.best.features["count_repaired"] == 0
+
+
+def test_meaning_a_stretch_the_recognizer_hears_for_a_domain_word_is_read_as_that_word(chooser):
+    """nlu.heard_as (learned from the tuning part by bench/asr.py --learn-heard-as): a hypothesis with a
+    stretch the recognizer is known to hear for a domain word is also read with that word; the reading
+    is kept only when it makes more sense than what was heard, and what makes sense already stays."""
+    from nlu.meaning import heard_as_readings
+
+    table = {("line",): (("clockwise",),), ("along",): (("around",),)}
+    assert heard_as_readings("take the red block around the green block line", table) == [
+        "take the red block around the green block clockwise"]
+    assert heard_as_readings("move it to the left", table) == []
+    ctx = Context("utterance", SCENE)
+    import nlu.meaning as m
+
+    saved, m.HEARD_AS = m.HEARD_AS, table
+    try:
+        fixed = chooser.choose(nbest(("take the green block around the red block line", 100.0)), ctx)
+        assert fixed.text == "take the green block around the red block clockwise"
+        assert fixed.best.features["heard_as"] == 1
+        kept = chooser.choose(nbest(("slide the red block along the green block", 100.0)), ctx)
+        assert kept.text == "slide the red block along the green block"  # "along" makes sense: no reading
+        assert all(h.features["heard_as"] == 0 for h in kept.hypotheses)
+    finally:
+        m.HEARD_AS = saved
+
+
+def test_meaning_the_words_of_the_answer_grammar_are_known_while_a_yes_no_is_open(parser):
+    # "yeah it goes" (heard for "yeah it does") is an answer, not an answer with a word the agent does not know
+    for expects, unknown in (("yes_no", 0), ("utterance", 1)):
+        f = features(parser.parse("yeah it goes", expects), "yeah it goes", Context(expects, SCENE))
+        assert f["unknown_words"] == unknown, expects
+
+
 def test_meaning_a_compass_word_the_move_does_not_use_counts_against_it(chooser, parser):
     # "two" and "to" sound alike; "move it to blocks east" leaves "east" out of its meaning
     ctx = Context("demonstration", SCENE)

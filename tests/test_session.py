@@ -194,6 +194,24 @@ def test_session_idle_replies(make_session, text, expected):
     assert r.acts[-1].expects.value == "utterance" and s.state is State.IDLE and not r.transitions
 
 
+@pytest.mark.parametrize("request_text, answer", [
+    ("move the block around the green block", "the red one"), ("move the block around the green block", "red"),
+    ("move it around the green block", "the red block"),
+])
+def test_session_which_block_is_answered_by_naming_the_block(make_session, request_text, answer):
+    """ "Which block do you mean, the red one or the blue one?" is answered as a person answers it: by the
+    block alone; the request goes on with that block. Anything else is read as itself."""
+    s = make_session()
+    assert s.handle_text(request_text).texts[0].startswith("Which block do you mean")
+    r = s.handle_text(answer)
+    assert r.texts == ["Can you show me what around means?"] and s.state is State.AWAIT_DEMO
+    assert s.pending.binding == {"theme": "red", "landmark": "green"}
+    other = make_session()
+    other.handle_text("move the block around the green block")
+    assert other.handle_text("what do you know").texts[0].startswith("I don't know any actions yet")
+    assert other.handle_text("the red one").texts[0].startswith("Sorry, I did not understand")  # asked once
+
+
 def test_session_explain_list_forget_after_learning(make_session, store):
     s = make_session()
     play(s, [("Can you move the red block around the green block?", None),

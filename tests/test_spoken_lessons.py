@@ -1,6 +1,6 @@
 """Whole spoken lessons by eight held-out voices in noise, through the running agent: request, demonstration,
-truthful spoken answers, then a performance in pybullet that an independent check accepts (issue 10; not
-yet met for every voice: see the test).
+truthful spoken answers (a "Which block do you mean?" answered by naming the block), then a performance in
+pybullet that an independent check accepts (issue 10; not yet met for every voice: see the test).
 
 The audio is made once per test session (tests/speechgen.py, held-out voice settings the decoder was
 not tuned on: one per espeak-ng accent and piper, each in its own noise) and kept in a temp dir.
@@ -63,14 +63,13 @@ def test_spoken_lessons_by_eight_voices_in_noise_end_performed_and_checked(lesso
                         say=lambda text, v=voice, c=cond: speechgen.lesson_wav(d, v, c, text))
                     talk.client.say("forget around")
                 rows.append((voice.label, cond, row))
+                print(voice.label, cond, {k: v for k, v in row.items() if k != "reply_s"})
     failed = [(v, c, r["why"] or "check failed") for v, c, r in rows if not (r["performed"] and r["checked"])]
-    # Issue 10 asks all eight. Measured (2026-12-17 evening): five of these eight; the three others fail at the
-    # request itself, whose right meaning is in none of Vosk's hypotheses for any of its three wordings (en-029 and
-    # en-us in babble noise: "move violet block along green block", "delete one one"; en-gb-x-gbcwmd in pink noise
-    # hears "around" as "along", "below", "yellow"). The replies to "Did you say ...?" no longer loop: a "no" heard
-    # as "you know" is read as the no it is, and a reply that is no answer is asked again as a plain yes or no
-    # (nlu.listen.ConfirmGate). What is guarded: most succeed, and a lesson whose request was understood always
-    # ends performed and checked.
+    # Issue 10 asks all eight. Measured (2026-12-18 night): five of these eight; the three others fail at the
+    # request itself, said three ways, whose right meaning is in none of Vosk's hypotheses (en-029 and en-us in
+    # babble noise, en-gb-x-gbcwmd in pink noise). A "Which block do you mean?" is answered by naming the block
+    # (the session reads "the red one" as that block). What is guarded: most succeed, and a lesson whose request
+    # was understood always ends performed and checked.
     said = "\n".join(f"{v} in {c}: {why}" for v, c, why in failed)
     assert len(failed) <= 3, said
     assert all(why.startswith("request:") for _, _, why in failed), said
