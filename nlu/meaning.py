@@ -598,8 +598,10 @@ class Choice:
 
 
 def _penalty(f: Mapping[str, float], weights: Mapping[str, float]) -> float:
-    """The weighted features of a reading but its length (higher is better)."""
-    return sum(weights.get(k, 0.0) * v for k, v in f.items() if k != "words")
+    """How much sense a reading makes: its weighted features but its length and whether the person
+    turned its meaning down (a meaning turned down is no reason to read other words into what was
+    heard); higher is better."""
+    return sum(weights.get(k, 0.0) * v for k, v in f.items() if k not in ("words", "rejected"))
 
 
 def _softmax(values: Sequence[float]) -> list[float]:
