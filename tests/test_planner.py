@@ -448,3 +448,23 @@ def test_a_change_of_side_asked_for_must_not_end_on_the_edge_of_a_side():
                       [r * math.cos(math.radians(45.0)), r * math.sin(math.radians(45.0))]])
     edge = planner._on_edge(ctx, poses, np.zeros(4))
     assert edge.tolist() == [False, True, True, False]
+
+
+def test_a_preferred_never_farther_the_demonstration_kept_as_a_distance_is_kept_as_one(world):
+    # "toward" learned from a real demo (SlideToward:Session1:1, bench/perform.py's truthful
+    # lesson): 'never farther' (step qdc >=) is only preferred, and the plans came in, then went
+    # back out by half a block and in again inside the class 'close' (more key frames made what
+    # the plan broke of the other preferences a smaller fraction) and the agent said done while
+    # anyone watching saw it go away again (tuning seeds 1000-1007, all eight). The demonstration
+    # never went back by a key step, so the preference is now read as a distance.
+    concept = _data_concept("toward_wobble")
+    never_farther = Pattern("step", "qdc", ("theme", "landmark"), ">=")
+    assert never_farther in concept.preferred and never_farther not in concept.confirmed
+    planner = Planner(concept)
+    assert [planner.softc_.dur_patterns[i] for _, _, i in planner.soft_monotone_] == [never_farther]
+    for seed in (1000, 1004):
+        _, ex, ia, ib = _performed_in_task_scene(concept, seed, world)
+        d = np.linalg.norm(ex.pos[:, ia] - ex.pos[:, ib], axis=1) / 0.05
+        assert np.max(d - np.minimum.accumulate(d)) < 0.25, seed  # bench/perform.py's check_toward
+    # a preferred 'never nearer' the demonstration broke by the whole way in stays a matter of classes
+    assert Pattern("step", "qdc", ("theme", "landmark"), "<=") in planner.soft_

@@ -55,7 +55,9 @@ slides as one made plans for "keeps doing the same at the end as at the start" f
 executed well (bench/perform.py around, tuning demos 2 and 3)."""
 MONOTONE_SLACK = 0.1
 """Blocks a distance confirmed never to shrink (or grow) may still go back on the plan: what a
-key frame's corner or a slide's heading costs, well under what a person sees as coming back."""
+key frame's corner or a slide's heading costs, well under what a person sees as coming back.
+A preferred one the demonstrations kept as a distance (Planner._soft_monotone) costs, as broken,
+at each key frame that goes back by more."""
 EDGE_MARGIN = 0.1
 """Blocks a plan's end may be off once executed and tracked: a state relation a confirmed
 start_end pattern compares (ends on another side, on the same side) must read the same at
@@ -323,8 +325,7 @@ class _Beam:
 
     pos: np.ndarray        # (n, 2) mover position
     yaw: np.ndarray        # (n,) mover yaw
-    prev_pos: np.ndarray   # (n, 2) the key frame before
-    prev_yaw: np.ndarray   # (n,)
+    prev_pos: np.ndarray   # (n, 2) the key frame before (the mover's position)
     first: np.ndarray      # (n, K) first defined value per key, NONE if none yet
     last: np.ndarray       # (n, K)
     second: np.ndarray     # (n, K) the second defined value per key
@@ -347,7 +348,8 @@ class _Beam:
     unusual: np.ndarray    # (n,) key frames off the usual value of a kept relation
     depth: np.ndarray      # (n,) key frames so far
     hid: np.ndarray        # (n,) history id of the last committed step
-    extreme: np.ndarray    # (n, M) farthest (or nearest) so far, per confirmed never-nearer (-farther) pattern
+    extreme: np.ndarray    # (n, M) farthest (or nearest) so far, per never-nearer (-farther) pattern
+    # read as a distance (Planner.orders_: the confirmed ones, then the preferred ones)
 
     def take(self, idx) -> "_Beam":
         return _Beam(**{k: v[idx] for k, v in self.__dict__.items()})
@@ -447,6 +449,10 @@ class Planner:
         self.fparams_ = {n: self.params_.get(n, {}) for n in self.names_}
         self.changes_asked_ = np.array(self.hardc_.asks_change, dtype=bool)
         self.monotone_ = self._monotone()
+        self.soft_monotone_ = self._soft_monotone()
+        self.orders_ = [roles for roles, _, _ in self.monotone_] + [roles for roles, _, _ in self.soft_monotone_]
+        """The pairs whose distance the search follows as a distance (_Beam.extreme), not only by
+        its classes: the confirmed never-nearer (-farther) patterns, then the preferred ones."""
         self.chord_names_ = sorted({self.keys_[k][0] for (k, _, _), asks in zip(self.hardc_.punctual, self.changes_asked_)
                                     if asks})
         """Motion features of confirmed start_end patterns that ask for a change: their first and
@@ -558,6 +564,52 @@ class Planner:
             out.append((tuple(p.roles), 1.0 if p.op in ("<=", "<") else -1.0, p))
         return out
 
+    def _soft_monotone(self) -> list[tuple[tuple[str, ...], float, int]]:
+        """The preferred step patterns that order a distance and that the demonstrations kept as
+        a distance, not only by its classes: (roles, sign as in _monotone, index among the soft
+        durative checks). Kept as a distance: on every demonstration's key frames it never went
+        back by more than a key step (what a key frame resolves; a hand's wobble), and the
+        demonstrations changed it that way as part of the action (distance_ratio beyond the 1.3
+        the progress measure counts as a change). A plan that goes back by more than
+        MONOTONE_SLACK breaks it then, as if its class had gone back: a plan that wobbles out
+        and in again within a class departs from the demonstrations, though no class shows it."""
+        from agent.core.concepts import Demonstration
+        from agent.core.preprocess import preprocess
+
+        if abs(math.log(max(self.distance_ratio_, 1e-6))) <= math.log(1.3) or not self.concept.demos:
+            return []
+        seen = []
+        for doc in self.concept.demos:
+            try:
+                seen.append(preprocess(Demonstration.from_json(doc), self.pp_))
+            except ValueError:
+                continue
+        if not seen:
+            return []
+        out = []
+        for i, p in enumerate(self.softc_.dur_patterns):
+            feature = F.FEATURES[p.feature]
+            if p.template != "step" or p.op not in ("<=", "<", ">=", ">") or not feature.ordered \
+                    or "bounds" not in feature.defaults or len(set(p.roles)) != 2:
+                continue
+            sign = 1.0 if p.op in ("<=", "<") else -1.0
+            if sign * math.log(max(self.distance_ratio_, 1e-6)) <= 0:
+                continue  # the demonstrations went the other way in all
+            kept = True
+            for demo in seen:
+                try:
+                    a, c = (demo.index(demo.binding[r]) for r in p.roles)
+                except (KeyError, ValueError):
+                    kept = False
+                    break
+                d = sign * np.linalg.norm(demo.pos[:, a] - demo.pos[:, c], axis=1) / demo.block_size
+                if float(np.max(np.maximum.accumulate(d) - d)) > self.pp_.key_step:
+                    kept = False
+                    break
+            if kept:
+                out.append((tuple(p.roles), sign, i))
+        return out
+
     def comes_back(self, pos: np.ndarray, objects: Sequence[str], binding: Mapping[str, str],
                    slack_blocks: float, block: float) -> list[Pattern]:
         """The confirmed never-nearer (never-farther) patterns whose distance, over positions `pos`
@@ -573,9 +625,9 @@ class Planner:
         return out
 
     def _distances(self, ctx: _Context, pos: np.ndarray) -> np.ndarray:
-        """(n, M) distances (metres) of the pairs of self.monotone_ with the mover at `pos` (n, 2)."""
-        out = np.zeros((pos.shape[0], len(self.monotone_)))
-        for m, (roles, _, _) in enumerate(self.monotone_):
+        """(n, M) distances (metres) of the pairs of self.orders_ with the mover at `pos` (n, 2)."""
+        out = np.zeros((pos.shape[0], len(self.orders_)))
+        for m, roles in enumerate(self.orders_):
             a, c = (ctx.index.get(r) for r in roles)
             if a is None or c is None:
                 continue
@@ -717,13 +769,13 @@ class Planner:
 
     # -- features ---------------------------------------------------------------------------------
 
-    def _values(self, ctx: _Context, prev, prev_yaw, cur, cur_yaw, cand, cand_yaw,
+    def _values(self, ctx: _Context, cur, cur_yaw, cand, cand_yaw,
                 names: Sequence[str] | None = None) -> np.ndarray:
-        """Feature values of candidate key frames (n, K) from windows (previous, last,
-        candidate) of the mover's pose (every feature is of one frame or of a frame and the one
-        before it, so `prev` is not read); the other bound blocks stand where they are (the
-        patterns are about bound blocks only, so the rest are left out). With `names`, only
-        those features are computed (the other keys are UNDEFINED)."""
+        """Feature values of candidate key frames (n, K) from the mover's pose at the key frame
+        before (`cur`) and at the candidate (every feature is of one frame or of a frame and the
+        one before it); the other bound blocks stand where they are (the patterns are about bound
+        blocks only, so the rest are left out). With `names`, only those features are computed
+        (the other keys are UNDEFINED)."""
         n = cand.shape[0]
         if n == 0:
             return np.empty((0, len(self.keys_)), dtype=np.int16)
@@ -766,7 +818,7 @@ class Planner:
         each of the given poses, shape (n, K); motion features are UNDEFINED."""
         ctx = self._context(world, binding)
         state = [n for n in self.names_ if not F.FEATURES[n].undefined_first]
-        return self._values(ctx, mover_pos, mover_yaw, mover_pos, mover_yaw, mover_pos, mover_yaw, names=state)
+        return self._values(ctx, mover_pos, mover_yaw, mover_pos, mover_yaw, names=state)
 
     def start_failures(self, values: np.ndarray, patterns: Sequence[Pattern] | None = None) -> list[list[Pattern]]:
         """Per start (rows of start_values), the patterns that cannot hold on a plan from it."""
@@ -896,7 +948,7 @@ class Planner:
         u = (ctx.start[ctx.mover] - ctx.start[ctx.near])[None] / ctx.d0
         yaw = ctx.start_yaw[ctx.mover][None]
         pos = ctx.start[ctx.near] + u * (self._contact(ctx, u, yaw, ctx.near)[0] + (self.clearance + 0.1) * ctx.block)
-        nearest = self._values(ctx, pos, yaw, pos, yaw, pos, yaw)[0]
+        nearest = self._values(ctx, pos, yaw, pos, yaw)[0]
         pair = {ctx.mover, ctx.near}
         out = net.copy()
         for c, (key, (how, _)) in enumerate(self.changes_.items()):
@@ -960,13 +1012,13 @@ class Planner:
     def _root(self, ctx: _Context) -> _Beam:
         K, Dh, Ds, C = len(self.keys_), len(self.hardc_.durative), len(self.softc_.durative), len(self.change_keys_)
         p, y = ctx.start[ctx.mover][None], ctx.start_yaw[ctx.mover][None]
-        vals = self._values(ctx, p, y, p, y, p, y)
+        vals = self._values(ctx, p, y, p, y)
         for k, (name, _) in enumerate(self.keys_):
             if F.FEATURES[name].undefined_first:
                 vals[:, k] = F.UNDEFINED
         first = np.full((1, K), NONE, dtype=np.int16)
         last = first.copy()
-        beam = _Beam(p.copy(), y.copy(), p.copy(), y.copy(), first, last, first.copy(), first.copy(),
+        beam = _Beam(p.copy(), y.copy(), p.copy(), first, last, first.copy(), first.copy(),
                      np.full((1, K, 2 * _READINGS), NONE, np.int16), np.full((1, K, 2 * _READINGS), NONE, np.int16),
                      np.zeros((1, Dh), int), np.zeros((1, Dh), int), np.zeros((1, Ds), int), np.zeros((1, Ds), int),
                      np.zeros((1, C), int), np.full((1, C), NONE, np.int16), np.full((1, C), NONE, np.int16),
@@ -1019,7 +1071,7 @@ class Planner:
         ay = np.tile(b.yaw, _READINGS)
         e = np.concatenate(ends)
         ey = np.tile(cand_yaw, _READINGS)
-        vals = self._values(ctx, a, ay, a, ay, e, ey, names=self.chord_names_)
+        vals = self._values(ctx, a, ay, e, ey, names=self.chord_names_)
         vals = np.where(vals >= 0, vals, NONE).reshape(_READINGS, n, -1).transpose(1, 2, 0).astype(np.int16)
         V = _READINGS
         d = b.depth[:, None, None]
@@ -1036,9 +1088,9 @@ class Planner:
         off = EDGE_MARGIN * ctx.block * np.stack([np.cos(ang), np.sin(ang)], axis=1)
         around = (pos[:, None, :] + off[None]).reshape(-1, 2)
         names = sorted({self.keys_[k][0] for k in self.edge_keys_})
-        here = self._values(ctx, pos, yaw, pos, yaw, pos, yaw, names=names)[:, self.edge_keys_]
+        here = self._values(ctx, pos, yaw, pos, yaw, names=names)[:, self.edge_keys_]
         y8 = np.repeat(yaw, 8)
-        there = self._values(ctx, around, y8, around, y8, around, y8, names=names)[:, self.edge_keys_]
+        there = self._values(ctx, around, y8, around, y8, names=names)[:, self.edge_keys_]
         return np.any(there.reshape(n, 8, -1) != here[:, None, :], axis=(1, 2))
 
     def _progress(self, ctx: _Context, b: _Beam) -> np.ndarray:
@@ -1270,15 +1322,21 @@ class Planner:
         free = self._free(ctx, cur, cand, cur_yaw, cand_yaw)
         child = b.take(parent[free])
         cand, cand_yaw, heads, lengths, dyaw = cand[free], cand_yaw[free], heads[free], lengths[free], dyaw[free]
-        vals = self._values(ctx, child.prev_pos, child.prev_yaw, child.pos, child.yaw, cand, cand_yaw)
+        vals = self._values(ctx, child.pos, child.yaw, cand, cand_yaw)
+        soft_before = child.sviol.copy() if self.soft_monotone_ else None
         self._take_values(child, vals)
         if self.chord_names_:
             self._take_readings(ctx, child, cand, cand_yaw)
         keep = np.all(child.hviol == 0, axis=1)
-        if self.monotone_:
+        if self.orders_:
             d = self._distances(ctx, cand)
-            sign = np.array([s for _, s, _ in self.monotone_])
-            keep &= np.all(sign * (d - child.extreme) >= -MONOTONE_SLACK * ctx.block, axis=1)
+            sign = np.array([s for _, s, _ in self.monotone_] + [s for _, s, _ in self.soft_monotone_])
+            back = sign * (d - child.extreme) < -MONOTONE_SLACK * ctx.block
+            M = len(self.monotone_)
+            keep &= ~back[:, :M].any(axis=1)
+            for m, (_, _, i) in enumerate(self.soft_monotone_):
+                # gone back as a distance: broken at this key frame, if its class did not already say so
+                child.sviol[:, i] += back[:, M + m] & (child.sviol[:, i] == soft_before[:, i])
             child.extreme = np.where(sign > 0, np.maximum(child.extreme, d), np.minimum(child.extreme, d))
         turn = np.where(np.isnan(child.heading), 0.0, np.abs(np.remainder(heads - child.heading + math.pi,
                                                                           2 * math.pi) - math.pi))
@@ -1286,7 +1344,7 @@ class Planner:
         rel1 = cand - ctx.start[ctx.near]
         bearing = np.remainder(np.arctan2(rel1[:, 1], rel1[:, 0]) - np.arctan2(rel0[:, 1], rel0[:, 0]) + math.pi,
                                2 * math.pi) - math.pi
-        child.prev_pos, child.prev_yaw = child.pos, child.yaw
+        child.prev_pos = child.pos
         child.pos, child.yaw = cand, cand_yaw
         child.path = child.path + lengths
         child.turning = child.turning + turn
