@@ -468,3 +468,17 @@ def test_a_preferred_never_farther_the_demonstration_kept_as_a_distance_is_kept_
         assert np.max(d - np.minimum.accumulate(d)) < 0.25, seed  # bench/perform.py's check_toward
     # a preferred 'never nearer' the demonstration broke by the whole way in stays a matter of classes
     assert Pattern("step", "qdc", ("theme", "landmark"), "<=") in planner.soft_
+
+
+def test_a_block_right_beside_the_landmark_is_cleared_too():
+    # a block a fifth of a block from the landmark: every slide out of the way began nearer it than
+    # the gap a clearing slide keeps, so it stayed, and no way round the two was found in the
+    # whole budget ("around" SlideAround:Session2:0, tuning seed 5002); it may part from it
+    concept = _data_concept("around_far_start")
+    planner = Planner(concept)
+    binding = {"theme": "red", "landmark": "green"}
+    world = World2D(objects=("red", "green", "blue"), pos=np.array([[-0.3, 0.0], [0.0, 0.0], [0.06, 0.0]]))
+    moves = planner.clearing(world, binding)
+    assert [m[0] for m in moves] == ["blue"]
+    _, x, y = moves[0]
+    assert math.hypot(x, y) > 4 * 0.05  # well beyond where the mover goes round

@@ -1692,8 +1692,9 @@ class Planner:
     def clearing(self, world: World2D, binding: Mapping[str, str]) -> list[tuple[str, float, float]]:
         """Moves that take the blocks no role binds out of the action's way: each one near the
         landmark (within the reach of the demonstrations) to the nearest free place beyond that
-        reach, by a straight slide that touches nothing. The patterns say nothing about these
-        blocks, so moving them first changes nothing learned."""
+        reach, by a straight slide that touches nothing (a block that stands nearer another than
+        the gap kept may part from it: one right beside the landmark is what most needs moving).
+        The patterns say nothing about these blocks, so moving them first changes nothing learned."""
         block = world.block_size
         if "landmark" not in binding:
             return []
@@ -1711,20 +1712,23 @@ class Planner:
                 continue
             away = pos[i] - pos[near]
             base = math.atan2(away[1], away[0]) if np.linalg.norm(away) > 0 else 0.0
-            done = False
-            for off in sorted((k * math.pi / 8 for k in range(16)), key=lambda a: abs(math.remainder(a, 2 * math.pi))):
-                for r in (reach + block, reach + 3 * block):
-                    target = pos[near] + r * np.array([math.cos(base + off), math.sin(base + off)])
-                    if np.any(np.abs(target) > half):
-                        continue
-                    others = [j for j in range(len(world.objects)) if j != i]
-                    if all(slide_gap(pos[i], target, yaws[i], pos[j], yaws[j], block) >= 0.25 * block for j in others):
-                        moves.append((world.objects[i], float(target[0]), float(target[1])))
-                        pos[i] = target
-                        done = True
-                        break
-                if done:
-                    break
+            others = [j for j in range(len(world.objects)) if j != i]
+
+            def clear(a, b):
+                # a block that starts nearer another than the gap kept may part from it, never close in
+                return all(slide_gap(a, b, yaws[i], pos[j], yaws[j], block)
+                           >= min(0.25 * block, float(square_gap(a, yaws[i], pos[j], yaws[j], block)) - 1e-9)
+                           for j in others)
+
+            targets = [pos[near] + r * np.array([math.cos(base + off), math.sin(base + off)])
+                       for off in sorted((k * math.pi / 8 for k in range(16)),
+                                         key=lambda a: abs(math.remainder(a, 2 * math.pi)))
+                       for r in (reach + block, reach + 3 * block)]
+            targets = [t for t in targets if not np.any(np.abs(t) > half)]
+            target = next((t for t in targets if clear(pos[i], t)), None)
+            if target is not None:
+                moves.append((world.objects[i], float(target[0]), float(target[1])))
+                pos[i] = target
         return moves
 
     def on_the_way_round(self, world: World2D, binding: Mapping[str, str], objs: Sequence[str]) -> bool:
