@@ -326,7 +326,8 @@ def _search(planner: Planner, concept: Concept, scene: Scene, binding: Mapping[s
         # nearer or farther than the demonstrations began gets less
         share = budget.part((0.5 if tried == 0 else 0.4) if planner.like_demos(w, binding) else 0.2)
         tried += 1
-        plan = planner.plan(w, binding, rng, budget=share)
+        plan = planner.plan(w, binding, rng, budget=share,
+                            accept=lambda p, sc=sc: plan_check(concept, p, sc, binding, phases=SAMPLING_PHASES[:1]).is_instance)
         if plan.ok:
             rec = plan_check(concept, plan, sc, binding, phases=SAMPLING_PHASES[:1])
             if rec.is_instance:

@@ -482,3 +482,30 @@ def test_a_block_right_beside_the_landmark_is_cleared_too():
     assert [m[0] for m in moves] == ["blue"]
     _, x, y = moves[0]
     assert math.hypot(x, y) > 4 * 0.05  # well beyond where the mover goes round
+
+
+def test_a_complete_plan_the_caller_refuses_is_no_end_of_the_search():
+    # perform's check reads a complete plan as the learner will read it executed; a plan it refused
+    # ended the search from that start, and the next start began from nothing ("around" refused
+    # with plans the planner called complete in every start, fresh2 seed 306007): the search
+    # goes on from the same start for a plan the check accepts
+    from agent.core import planner as planner_mod
+
+    concept = _straight_concept((0.07, 0.0), confirm_finals=False)
+    planner = Planner(concept)
+    world = World2D(objects=("red", "green"), pos=np.array([[-0.3, 0.1], [0.0, 0.0]]))
+    binding = {"theme": "red", "landmark": "green"}
+    offered = []
+
+    def all_but_first(plan):
+        offered.append(plan)
+        return len(offered) > 1
+
+    plan = planner.plan(world, binding, np.random.default_rng(1), accept=all_but_first)
+    assert plan.ok and len(offered) >= 2
+    assert any(p.steps == plan.steps for p in offered[1:])  # what is returned is what was accepted
+    assert plan.steps != offered[0].steps
+    refused = []
+    plan = planner.plan(world, binding, np.random.default_rng(1), accept=lambda p: refused.append(p) and False)
+    # none accepted: the best of those refused, as without a check (perform says why it did not act)
+    assert len(refused) == planner_mod.MAX_REFUSED and plan.ok and plan.reason == "complete"

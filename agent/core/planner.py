@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -67,6 +67,9 @@ END_SLACK = 0.25
 seen from where they began, before that departs from them as a broken preference does. At 0.5 a
 pass from a start beside the landmark ended a quarter of the way short of the demonstration's
 shape and was no pass (bench/perform.py past, tuning seed 1004)."""
+MAX_REFUSED = 4
+"""Complete plans Planner.plan's `accept` may refuse before the search returns the best of them
+(and it is asked twice as many times at most: each asking costs a reading of the plan)."""
 _READINGS = 5
 """Readings per slide (_take_readings): with the key frame before left out (the two slides as
 one), then each slide and those two turned either way."""
@@ -578,6 +581,17 @@ class Planner:
 
         if abs(math.log(max(self.distance_ratio_, 1e-6))) <= math.log(1.3) or not self.concept.demos:
             return []
+        orders = []
+        for i, p in enumerate(self.softc_.dur_patterns):
+            feature = F.FEATURES[p.feature]
+            if p.template != "step" or p.op not in ("<=", "<", ">=", ">") or not feature.ordered \
+                    or "bounds" not in feature.defaults or len(set(p.roles)) != 2:
+                continue
+            sign = 1.0 if p.op in ("<=", "<") else -1.0
+            if sign * math.log(max(self.distance_ratio_, 1e-6)) > 0:  # else the demonstrations went the other way
+                orders.append((i, p, sign))
+        if not orders:
+            return []
         seen = []
         for doc in self.concept.demos:
             try:
@@ -587,14 +601,7 @@ class Planner:
         if not seen:
             return []
         out = []
-        for i, p in enumerate(self.softc_.dur_patterns):
-            feature = F.FEATURES[p.feature]
-            if p.template != "step" or p.op not in ("<=", "<", ">=", ">") or not feature.ordered \
-                    or "bounds" not in feature.defaults or len(set(p.roles)) != 2:
-                continue
-            sign = 1.0 if p.op in ("<=", "<") else -1.0
-            if sign * math.log(max(self.distance_ratio_, 1e-6)) <= 0:
-                continue  # the demonstrations went the other way in all
+        for i, p, sign in orders:
             kept = True
             for demo in seen:
                 try:
@@ -1355,9 +1362,15 @@ class Planner:
         return child, keep, free
 
     def plan(self, world: World2D, binding: Mapping[str, str], rng: np.random.Generator,
-             budget: Budget | None = None) -> Plan:
+             budget: Budget | None = None, accept: Callable[[Plan], bool] | None = None) -> Plan:
         """A plan performing the concept in `world` with roles bound by `binding`, searched
-        within `budget` (default: time_budget_s of CPU time from now)."""
+        within `budget` (default: time_budget_s of CPU time from now). With `accept` (the
+        caller's check of a complete plan: the learner's own reading of it as it will be
+        executed), a complete plan it refuses is no end of the search: the search goes on from
+        the same start for one it accepts (its key frames are the plan's corners, the learner's
+        fall wherever the path length puts them, and a plan one slide longer or otherwise bent
+        may read as planned), at most MAX_REFUSED times; after that the best one found is
+        returned as without `accept`."""
         budget = Budget(self.time_budget_s) if budget is None else budget
         ctx = self._context(world, binding)
         start_bad = self.start_failures(self.start_values(world, binding, ctx.start[ctx.mover][None],
@@ -1387,6 +1400,8 @@ class Planner:
         polish_end: int | None = None
         first_complete = lowered = 0
         loose_end: int | None = None
+        refused, refused_best = 0, None  # complete plans `accept` refused, and the best of them
+        accepted, checks = False, 0  # whether `complete` is one `accept` accepted; calls of `accept`
         for level in range(self.max_levels):
             if complete is not None and (level > polish_end or budget.over()):
                 break
@@ -1435,10 +1450,28 @@ class Planner:
                     rows = np.flatnonzero(done)
                     r = rows[np.lexsort((priority[rows], soft[rows]))[0]]
                     found = (float(soft[r]), float(priority[r]), child.take([r]), float(progress[r]))
+                passed = False
+                if found is not None and accept is not None and (complete is None or found[:2] < complete[:2]):
+                    if refused >= MAX_REFUSED or checks >= 2 * MAX_REFUSED:
+                        if accepted:
+                            found = None  # no more checks: the one accepted stays
+                    elif accept(self._result(ctx, found[2], 0, True, "complete", scored, found[3], found[0])):
+                        passed = True
+                        checks += 1
+                    else:
+                        refused += 1
+                        checks += 1
+                        improved = level  # the search goes on: this is no dead end
+                        if refused_best is None or found[:2] < refused_best[:2]:
+                            refused_best = found
+                        if refused == MAX_REFUSED and complete is None:
+                            complete = refused_best  # none accepted: the best refused, as without accept
+                            lowered = level
+                        found = None
                 if found is not None and (complete is None or found[:2] < complete[:2]):
                     if complete is None or found[0] < complete[0] - 1e-9:
                         lowered = level
-                    complete = found
+                    complete, accepted = found, passed
                 cand_valid = np.flatnonzero(valid & (progress >= self.min_progress))
                 if cand_valid.size:
                     # as far as it can go, what it breaks of the preferred patterns weighed in
@@ -1483,6 +1516,8 @@ class Planner:
             allc = _Beam.concat([c for c, _ in children])
             pr = np.concatenate([p for _, p in children])
             frontier = self._select(ctx, allc, pr)
+        if complete is None and refused_best is not None:
+            complete = refused_best
         if complete is not None:
             return self._result(ctx, complete[2], 0, True, "complete", scored, complete[3], complete[0])
         if loose is not None:
