@@ -448,3 +448,64 @@ def test_a_change_of_side_asked_for_must_not_end_on_the_edge_of_a_side():
                       [r * math.cos(math.radians(45.0)), r * math.sin(math.radians(45.0))]])
     edge = planner._on_edge(ctx, poses, np.zeros(4))
     assert edge.tolist() == [False, True, True, False]
+
+
+def test_a_preferred_never_farther_the_demonstration_kept_as_a_distance_is_kept_as_one(world):
+    # "toward" learned from a real demo (SlideToward:Session1:1, bench/perform.py's truthful
+    # lesson): 'never farther' (step qdc >=) is only preferred, and the plans came in, then went
+    # back out by half a block and in again inside the class 'close' (more key frames made what
+    # the plan broke of the other preferences a smaller fraction) and the agent said done while
+    # anyone watching saw it go away again (tuning seeds 1000-1007, all eight). The demonstration
+    # never went back by a key step, so the preference is now read as a distance.
+    concept = _data_concept("toward_wobble")
+    never_farther = Pattern("step", "qdc", ("theme", "landmark"), ">=")
+    assert never_farther in concept.preferred and never_farther not in concept.confirmed
+    planner = Planner(concept)
+    assert [planner.softc_.dur_patterns[i] for _, _, i in planner.soft_monotone_] == [never_farther]
+    for seed in (1000, 1004):
+        _, ex, ia, ib = _performed_in_task_scene(concept, seed, world)
+        d = np.linalg.norm(ex.pos[:, ia] - ex.pos[:, ib], axis=1) / 0.05
+        assert np.max(d - np.minimum.accumulate(d)) < 0.25, seed  # bench/perform.py's check_toward
+    # a preferred 'never nearer' the demonstration broke by the whole way in stays a matter of classes
+    assert Pattern("step", "qdc", ("theme", "landmark"), "<=") in planner.soft_
+
+
+def test_a_block_right_beside_the_landmark_is_cleared_too():
+    # a block a fifth of a block from the landmark: every slide out of the way began nearer it than
+    # the gap a clearing slide keeps, so it stayed, and no way round the two was found in the
+    # whole budget ("around" SlideAround:Session2:0, tuning seed 5002); it may part from it
+    concept = _data_concept("around_far_start")
+    planner = Planner(concept)
+    binding = {"theme": "red", "landmark": "green"}
+    world = World2D(objects=("red", "green", "blue"), pos=np.array([[-0.3, 0.0], [0.0, 0.0], [0.06, 0.0]]))
+    moves = planner.clearing(world, binding)
+    assert [m[0] for m in moves] == ["blue"]
+    _, x, y = moves[0]
+    assert math.hypot(x, y) > 4 * 0.05  # well beyond where the mover goes round
+
+
+def test_a_complete_plan_the_caller_refuses_is_no_end_of_the_search():
+    # perform's check reads a complete plan as the learner will read it executed; a plan it refused
+    # ended the search from that start, and the next start began from nothing ("around" refused
+    # with plans the planner called complete in every start, fresh2 seed 306007): the search
+    # goes on from the same start for a plan the check accepts
+    from agent.core import planner as planner_mod
+
+    concept = _straight_concept((0.07, 0.0), confirm_finals=False)
+    planner = Planner(concept)
+    world = World2D(objects=("red", "green"), pos=np.array([[-0.3, 0.1], [0.0, 0.0]]))
+    binding = {"theme": "red", "landmark": "green"}
+    offered = []
+
+    def all_but_first(plan):
+        offered.append(plan)
+        return len(offered) > 1
+
+    plan = planner.plan(world, binding, np.random.default_rng(1), accept=all_but_first)
+    assert plan.ok and len(offered) >= 2
+    assert any(p.steps == plan.steps for p in offered[1:])  # what is returned is what was accepted
+    assert plan.steps != offered[0].steps
+    refused = []
+    plan = planner.plan(world, binding, np.random.default_rng(1), accept=lambda p: refused.append(p) and False)
+    # none accepted: the best of those refused, as without a check (perform says why it did not act)
+    assert len(refused) == planner_mod.MAX_REFUSED and plan.ok and plan.reason == "complete"
