@@ -204,7 +204,8 @@ def test_planner_treats_preferred_patterns_as_preferences_only():
 
     plain, _ = end_distance(concept)
     near, plan = end_distance(replace(concept, preferred=(Pattern("final", "qdc", TL, "=", "adjacent"),)))
-    assert plain > 1.2 and near <= 1.2 and plan.soft_cost == 0.0
+    # (ending touching, farther from where the demonstration ended than planner.END_SLACK, costs a little)
+    assert plain > 1.2 and near <= 1.2 and plan.soft_cost < 0.05
     _, plan = end_distance(replace(concept, preferred=(Pattern("always", "qdc", TL, "=", "very_far"),)))
     assert plan.soft_cost > 0
     # a confirmed pattern moved to the preferred ones: the plan keeps it where it can
@@ -344,3 +345,167 @@ def test_comes_back_finds_an_executed_never_nearer_distance_that_went_back():
     assert back == [Pattern("step", "qdc", ("theme", "landmark"), "<=")]
     pos[30:, 0, 0] = 5.0 * 0.05
     assert planner.comes_back(pos, ("red", "green"), binding, 0.2, 0.05) == []
+
+
+def _data_concept(name):
+    """A concept kept from a failing run (tests/data/NAME.json)."""
+    import json
+    from pathlib import Path
+
+    from agent.core.concepts import Concept
+
+    return Concept.from_json(json.loads((Path(__file__).parent / "data" / f"{name}.json").read_text()))
+
+
+def _performed_in_task_scene(concept, seed, world):
+    """perform in bench/perform.py's scene of `seed`: (result, execution, theme index, landmark index)."""
+    from sim.scene import task_scene
+
+    rng = np.random.default_rng(seed)
+    scene, a, b = task_scene(rng)
+    result = perform(concept, scene, {"theme": a, "landmark": b}, world, rng, wait_cap_s=60.0)
+    assert result.ok, result.message
+    ex = result.execution
+    return result, ex, ex.objects.index(a), ex.objects.index(b)
+
+
+def test_a_confirmed_same_at_both_ends_prefers_the_values_the_demonstration_showed(world):
+    # "around" learned from a real demo (SlideAround:Session2:1, bench/perform.py's truthful
+    # lesson) confirming "doing the same at the end as at the start" (start_end qtc_c1 =): its
+    # plans began by coming in and ended coming in, which keeps it as planned, while the executed
+    # slides were read as keeping the distance at the end, so every start was refused (fresh seed
+    # 206007). What the demonstration did at both ends (keeping its distance) is now a preference.
+    concept = _data_concept("around_same_at_both_ends")
+    same = Pattern("start_end", "qtc_c1", ("theme", "landmark"), "=")
+    assert same in concept.confirmed
+    planner = Planner(concept)
+    prefs = planner._end_values(planner.hard_)
+    assert {(p.template, p.feature) for p in prefs} >= {("initial", "qtc_c1"), ("final", "qtc_c1")}
+    assert not any(p.feature in ("cardir", "move_dir") for p in prefs)  # they turn with the table
+    _, ex, ia, ib = _performed_in_task_scene(concept, 206007, world)
+    rel = ex.pos[:, ia] - ex.pos[:, ib]
+    sweep = np.unwrap(np.arctan2(rel[:, 1], rel[:, 0]))
+    assert abs(sweep[-1] - sweep[0]) >= 1.1 * np.pi
+
+
+def test_a_pass_from_beside_the_landmark_ends_where_the_demonstration_did(world):
+    # "past" learned from a real demo (SlidePast:Session1:1, bench/perform.py's truthful lesson)
+    # that confirms four patterns only; from a start 1.8 blocks from the landmark the plan, a
+    # copy of the demonstration's shape ending within half a start distance of its end, went by
+    # the landmark too early (0.18 of its way) and the agent said done (tuning seed 1004)
+    concept = _data_concept("past_beside_start")
+    assert len(concept.confirmed) == 4
+    _, ex, ia, ib = _performed_in_task_scene(concept, 1004, world)
+    s, e, l_ = ex.pos[0, ia], ex.pos[-1, ia], ex.pos[0, ib]
+    v = e - s
+    along = float(np.dot(l_ - s, v)) / float(np.dot(v, v))
+    assert 0.2 <= along <= 0.8  # the landmark lies alongside the way (bench's checker), not at its start
+
+
+def test_a_preference_no_plan_from_the_start_can_keep_costs_nothing():
+    # the same "past": 'ends far' is preferred (the demonstration ended so), 'as far at the end as
+    # at the start' is confirmed; from a start 'close' no plan keeps both, so the preference ranks
+    # nothing and does not keep the search polishing
+    from sim.scene import task_scene
+
+    concept = _data_concept("past_beside_start")
+    planner = Planner(concept)
+    far = Pattern("final", "qdc", ("theme", "landmark"), "=", "far")
+    assert far in planner.soft_
+    scene, a, b = task_scene(np.random.default_rng(1004))
+    plan = planner.plan(world2d(scene), {"theme": a, "landmark": b}, np.random.default_rng(0))
+    assert plan.ok and plan.soft_cost < 0.5
+
+
+def test_a_block_about_as_far_from_the_landmark_as_the_mover_is_on_the_way_round():
+    # perform tries the scene with such a block cleared before the scene as it is, for a concept
+    # that goes round (as it is, plans bent past the block and stopped short: tuning around 0/0,
+    # 1004, 1006, 2003, 3003, 5003); a concept that does not go round is never asked to
+    concept = _data_concept("around_far_start")
+    planner = Planner(concept)
+    assert planner.round_
+    binding = {"theme": "red", "landmark": "green"}
+    world = World2D(objects=("red", "green", "blue"), pos=np.array([[0.15, 0.0], [0.0, 0.0], [-0.02, 0.16]]))
+    assert planner.on_the_way_round(world, binding, ["blue"])
+    world = World2D(objects=("red", "green", "blue"), pos=np.array([[0.15, 0.0], [0.0, 0.0], [0.0, 0.06]]))
+    assert not planner.on_the_way_round(world, binding, ["blue"])  # beside the landmark: inside the way round
+    away = _data_concept("away_turning")
+    assert not Planner(away).on_the_way_round(world.moved("blue", -0.02, 0.16), binding, ["blue"])
+
+
+def test_a_change_of_side_asked_for_must_not_end_on_the_edge_of_a_side():
+    # "ends on a different side" confirmed (start_end cardir !=): a plan that ended a hair inside
+    # the next side passed its check and, executed, read as the side it began on (tuning around
+    # 1000); an end within planner.EDGE_MARGIN of the edge between two sides is not clear
+    concept = _data_concept("around_far_start")
+    planner = Planner(concept)
+    assert planner.edge_keys_
+    world = World2D(objects=("red", "green"), pos=np.array([[0.15, 0.0], [0.0, 0.0]]))
+    ctx = planner._context(world, {"theme": "red", "landmark": "green"})
+    r = 0.13
+    poses = np.array([[r, 0.0], [r * math.cos(math.radians(22.5)), r * math.sin(math.radians(22.5))],
+                      [r * math.cos(math.radians(24.0)), r * math.sin(math.radians(24.0))],
+                      [r * math.cos(math.radians(45.0)), r * math.sin(math.radians(45.0))]])
+    edge = planner._on_edge(ctx, poses, np.zeros(4))
+    assert edge.tolist() == [False, True, True, False]
+
+
+def test_a_preferred_never_farther_the_demonstration_kept_as_a_distance_is_kept_as_one(world):
+    # "toward" learned from a real demo (SlideToward:Session1:1, bench/perform.py's truthful
+    # lesson): 'never farther' (step qdc >=) is only preferred, and the plans came in, then went
+    # back out by half a block and in again inside the class 'close' (more key frames made what
+    # the plan broke of the other preferences a smaller fraction) and the agent said done while
+    # anyone watching saw it go away again (tuning seeds 1000-1007, all eight). The demonstration
+    # never went back by a key step, so the preference is now read as a distance.
+    concept = _data_concept("toward_wobble")
+    never_farther = Pattern("step", "qdc", ("theme", "landmark"), ">=")
+    assert never_farther in concept.preferred and never_farther not in concept.confirmed
+    planner = Planner(concept)
+    assert [planner.softc_.dur_patterns[i] for _, _, i in planner.soft_monotone_] == [never_farther]
+    for seed in (1000, 1004):
+        _, ex, ia, ib = _performed_in_task_scene(concept, seed, world)
+        d = np.linalg.norm(ex.pos[:, ia] - ex.pos[:, ib], axis=1) / 0.05
+        assert np.max(d - np.minimum.accumulate(d)) < 0.25, seed  # bench/perform.py's check_toward
+    # a preferred 'never nearer' the demonstration broke by the whole way in stays a matter of classes
+    assert Pattern("step", "qdc", ("theme", "landmark"), "<=") in planner.soft_
+
+
+def test_a_block_right_beside_the_landmark_is_cleared_too():
+    # a block a fifth of a block from the landmark: every slide out of the way began nearer it than
+    # the gap a clearing slide keeps, so it stayed, and no way round the two was found in the
+    # whole budget ("around" SlideAround:Session2:0, tuning seed 5002); it may part from it
+    concept = _data_concept("around_far_start")
+    planner = Planner(concept)
+    binding = {"theme": "red", "landmark": "green"}
+    world = World2D(objects=("red", "green", "blue"), pos=np.array([[-0.3, 0.0], [0.0, 0.0], [0.06, 0.0]]))
+    moves = planner.clearing(world, binding)
+    assert [m[0] for m in moves] == ["blue"]
+    _, x, y = moves[0]
+    assert math.hypot(x, y) > 4 * 0.05  # well beyond where the mover goes round
+
+
+def test_a_complete_plan_the_caller_refuses_is_no_end_of_the_search():
+    # perform's check reads a complete plan as the learner will read it executed; a plan it refused
+    # ended the search from that start, and the next start began from nothing ("around" refused
+    # with plans the planner called complete in every start, fresh2 seed 306007): the search
+    # goes on from the same start for a plan the check accepts
+    from agent.core import planner as planner_mod
+
+    concept = _straight_concept((0.07, 0.0), confirm_finals=False)
+    planner = Planner(concept)
+    world = World2D(objects=("red", "green"), pos=np.array([[-0.3, 0.1], [0.0, 0.0]]))
+    binding = {"theme": "red", "landmark": "green"}
+    offered = []
+
+    def all_but_first(plan):
+        offered.append(plan)
+        return len(offered) > 1
+
+    plan = planner.plan(world, binding, np.random.default_rng(1), accept=all_but_first)
+    assert plan.ok and len(offered) >= 2
+    assert any(p.steps == plan.steps for p in offered[1:])  # what is returned is what was accepted
+    assert plan.steps != offered[0].steps
+    refused = []
+    plan = planner.plan(world, binding, np.random.default_rng(1), accept=lambda p: refused.append(p) and False)
+    # none accepted: the best of those refused, as without a check (perform says why it did not act)
+    assert len(refused) == planner_mod.MAX_REFUSED and plan.ok and plan.reason == "complete"

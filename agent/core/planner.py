@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -55,7 +55,21 @@ slides as one made plans for "keeps doing the same at the end as at the start" f
 executed well (bench/perform.py around, tuning demos 2 and 3)."""
 MONOTONE_SLACK = 0.1
 """Blocks a distance confirmed never to shrink (or grow) may still go back on the plan: what a
-key frame's corner or a slide's heading costs, well under what a person sees as coming back."""
+key frame's corner or a slide's heading costs, well under what a person sees as coming back.
+A preferred one the demonstrations kept as a distance (Planner._soft_monotone) costs, as broken,
+at each key frame that goes back by more."""
+EDGE_MARGIN = 0.1
+"""Blocks a plan's end may be off once executed and tracked: a state relation a confirmed
+start_end pattern compares (ends on another side, on the same side) must read the same at
+every pose this far from the end."""
+END_SLACK = 0.25
+"""How far (in start distances) a complete plan may end from where the demonstrations ended,
+seen from where they began, before that departs from them as a broken preference does. At 0.5 a
+pass from a start beside the landmark ended a quarter of the way short of the demonstration's
+shape and was no pass (bench/perform.py past, tuning seed 1004)."""
+MAX_REFUSED = 4
+"""Complete plans Planner.plan's `accept` may refuse before the search returns the best of them
+(and it is asked twice as many times at most: each asking costs a reading of the plan)."""
 _READINGS = 5
 """Readings per slide (_take_readings): with the key frame before left out (the two slides as
 one), then each slide and those two turned either way."""
@@ -314,8 +328,7 @@ class _Beam:
 
     pos: np.ndarray        # (n, 2) mover position
     yaw: np.ndarray        # (n,) mover yaw
-    prev_pos: np.ndarray   # (n, 2) the key frame before
-    prev_yaw: np.ndarray   # (n,)
+    prev_pos: np.ndarray   # (n, 2) the key frame before (the mover's position)
     first: np.ndarray      # (n, K) first defined value per key, NONE if none yet
     last: np.ndarray       # (n, K)
     second: np.ndarray     # (n, K) the second defined value per key
@@ -338,7 +351,8 @@ class _Beam:
     unusual: np.ndarray    # (n,) key frames off the usual value of a kept relation
     depth: np.ndarray      # (n,) key frames so far
     hid: np.ndarray        # (n,) history id of the last committed step
-    extreme: np.ndarray    # (n, M) farthest (or nearest) so far, per confirmed never-nearer (-farther) pattern
+    extreme: np.ndarray    # (n, M) farthest (or nearest) so far, per never-nearer (-farther) pattern
+    # read as a distance (Planner.orders_: the confirmed ones, then the preferred ones)
 
     def take(self, idx) -> "_Beam":
         return _Beam(**{k: v[idx] for k, v in self.__dict__.items()})
@@ -375,6 +389,9 @@ class _Context:
     """Per change target, the net change of an ordered relation to reach from this start (as
     the demonstrations' but no more than its alphabet allows from the start value)."""
     history: list = field(default_factory=list)
+    soft_dead: np.ndarray | None = None
+    """Per preferred punctual pattern, whether no plan from this start can keep it (with the
+    confirmed patterns on its relation): it costs every plan alike, so it is left out."""
 
 
 class Planner:
@@ -408,6 +425,8 @@ class Planner:
         self.max_run = max_run if max_run is not None else max(1, int(longest // self.step_blocks_))
         hard = tuple(concept.confirmed)
         soft = tuple(p for p in (getattr(concept, "preferred", ()) or ()) if p not in set(hard))
+        said = {(p.template, _key(p)) for p in hard + soft}
+        soft = soft + tuple(p for p in self._end_values(hard) if (p.template, _key(p)) not in said)
         if any(r in DYNAMIC_ROLES for p in hard + soft for r in p.roles):
             raise PlanError("this planner performs two-object concepts; dynamic bindings are planned by plan_sequence")
         self.hard_, self.soft_ = hard, soft
@@ -433,13 +452,76 @@ class Planner:
         self.fparams_ = {n: self.params_.get(n, {}) for n in self.names_}
         self.changes_asked_ = np.array(self.hardc_.asks_change, dtype=bool)
         self.monotone_ = self._monotone()
+        self.soft_monotone_ = self._soft_monotone()
+        self.orders_ = [roles for roles, _, _ in self.monotone_] + [roles for roles, _, _ in self.soft_monotone_]
+        """The pairs whose distance the search follows as a distance (_Beam.extreme), not only by
+        its classes: the confirmed never-nearer (-farther) patterns, then the preferred ones."""
         self.chord_names_ = sorted({self.keys_[k][0] for (k, _, _), asks in zip(self.hardc_.punctual, self.changes_asked_)
                                     if asks})
         """Motion features of confirmed start_end patterns that ask for a change: their first and
         last slides are also read as the learner may read them once executed (_take_readings)."""
+        self.edge_keys_ = sorted({k for (k, kind, op), p in zip(self.hardc_.punctual, self.hardc_.punct_patterns)
+                                  if kind == "start_end" and not F.FEATURES[p.feature].undefined_first})
+        """State relations of confirmed start_end patterns (ends on another side, or on the same
+        side): a plan must not end on the edge of the value it ends in (_on_edge), or a hair's
+        breadth of execution decides the pattern."""
         self.breaks_: dict = {}
 
     # -- what the demonstrations showed -----------------------------------------------------------
+
+    def _end_values(self, hard: Sequence[Pattern]) -> list[Pattern]:
+        """Preferences for the values a confirmed start_end pattern compares: what the
+        demonstrations began and ended with (a person who confirmed "doing the same at the end as
+        at the start" showed which), when every demonstration agrees and the relation does not
+        depend on which way the table is turned (a probe: a track and the same track turned give
+        the same values). A state relation's start is where the scene puts the mover, so only
+        its end is preferred; a relation of motion is preferred at both ends. Where a pattern
+        already says how the relation begins or ends, it is not added."""
+        from agent.core.concepts import Demonstration
+        from agent.core.patterns import demo_series, holds
+
+        keys = sorted({_key(p) for p in hard if p.template == "start_end"})
+        if not keys or not self.concept.demos:
+            return []
+        roles = tuple(r for r in self.concept.roles if r not in DYNAMIC_ROLES)
+        series = []
+        for doc in self.concept.demos:
+            try:
+                series.append(demo_series(Demonstration.from_json(doc), roles, params=self.params_, pp=self.pp_))
+            except ValueError:
+                continue
+        out = []
+        for key in keys:
+            feature = F.FEATURES[key[0]]
+            if not self._turn_free(key[0]):
+                continue
+            for template in (("initial", "final") if feature.undefined_first else ("final",)):
+                seen = set()
+                for ds in series:
+                    sv = ds.series.get(key)
+                    d = [] if sv is None else sv[sv != F.UNDEFINED]
+                    if len(d):
+                        seen.add(int(d[0] if template == "initial" else d[-1]))
+                if len(seen) == 1:
+                    p = Pattern(template, key[0], key[1], "=", feature.alphabet[seen.pop()])
+                    if all(holds(p, ds.series[key])[0] == 1.0 for ds in series if key in ds.series):
+                        out.append(p)
+        return out
+
+    def _turn_free(self, name: str) -> bool:
+        """Whether feature `name` gives the same values on a track turned as a whole (a probe)."""
+        rng = np.random.default_rng(0)
+        pos = np.cumsum(rng.normal(0.0, 0.6, (12, 2, 2)), axis=0)
+        yaw = np.cumsum(rng.normal(0.0, 0.2, (12, 2)), axis=0)
+        params = {name: self.params_.get(name, {})}
+        a = F.compute_all(F.Track(pos=pos, yaw=yaw), params, block_size=1.0, names=[name])[name]
+        for angle in (0.7, 2.1):
+            c, s_ = math.cos(angle), math.sin(angle)
+            turned = pos @ np.array([[c, s_], [-s_, c]])
+            b = F.compute_all(F.Track(pos=turned, yaw=yaw + angle), params, block_size=1.0, names=[name])[name]
+            if not np.array_equal(a, b):
+                return False
+        return True
 
     def _change_targets(self) -> dict:
         """How often each qualitative relation between the roles changed in the demonstrations
@@ -485,6 +567,56 @@ class Planner:
             out.append((tuple(p.roles), 1.0 if p.op in ("<=", "<") else -1.0, p))
         return out
 
+    def _soft_monotone(self) -> list[tuple[tuple[str, ...], float, int]]:
+        """The preferred step patterns that order a distance and that the demonstrations kept as
+        a distance, not only by its classes: (roles, sign as in _monotone, index among the soft
+        durative checks). Kept as a distance: on every demonstration's key frames it never went
+        back by more than a key step (what a key frame resolves; a hand's wobble), and the
+        demonstrations changed it that way as part of the action (distance_ratio beyond the 1.3
+        the progress measure counts as a change). A plan that goes back by more than
+        MONOTONE_SLACK breaks it then, as if its class had gone back: a plan that wobbles out
+        and in again within a class departs from the demonstrations, though no class shows it."""
+        from agent.core.concepts import Demonstration
+        from agent.core.preprocess import preprocess
+
+        if abs(math.log(max(self.distance_ratio_, 1e-6))) <= math.log(1.3) or not self.concept.demos:
+            return []
+        orders = []
+        for i, p in enumerate(self.softc_.dur_patterns):
+            feature = F.FEATURES[p.feature]
+            if p.template != "step" or p.op not in ("<=", "<", ">=", ">") or not feature.ordered \
+                    or "bounds" not in feature.defaults or len(set(p.roles)) != 2:
+                continue
+            sign = 1.0 if p.op in ("<=", "<") else -1.0
+            if sign * math.log(max(self.distance_ratio_, 1e-6)) > 0:  # else the demonstrations went the other way
+                orders.append((i, p, sign))
+        if not orders:
+            return []
+        seen = []
+        for doc in self.concept.demos:
+            try:
+                seen.append(preprocess(Demonstration.from_json(doc), self.pp_))
+            except ValueError:
+                continue
+        if not seen:
+            return []
+        out = []
+        for i, p, sign in orders:
+            kept = True
+            for demo in seen:
+                try:
+                    a, c = (demo.index(demo.binding[r]) for r in p.roles)
+                except (KeyError, ValueError):
+                    kept = False
+                    break
+                d = sign * np.linalg.norm(demo.pos[:, a] - demo.pos[:, c], axis=1) / demo.block_size
+                if float(np.max(np.maximum.accumulate(d) - d)) > self.pp_.key_step:
+                    kept = False
+                    break
+            if kept:
+                out.append((tuple(p.roles), sign, i))
+        return out
+
     def comes_back(self, pos: np.ndarray, objects: Sequence[str], binding: Mapping[str, str],
                    slack_blocks: float, block: float) -> list[Pattern]:
         """The confirmed never-nearer (never-farther) patterns whose distance, over positions `pos`
@@ -500,9 +632,9 @@ class Planner:
         return out
 
     def _distances(self, ctx: _Context, pos: np.ndarray) -> np.ndarray:
-        """(n, M) distances (metres) of the pairs of self.monotone_ with the mover at `pos` (n, 2)."""
-        out = np.zeros((pos.shape[0], len(self.monotone_)))
-        for m, (roles, _, _) in enumerate(self.monotone_):
+        """(n, M) distances (metres) of the pairs of self.orders_ with the mover at `pos` (n, 2)."""
+        out = np.zeros((pos.shape[0], len(self.orders_)))
+        for m, roles in enumerate(self.orders_):
             a, c = (ctx.index.get(r) for r in roles)
             if a is None or c is None:
                 continue
@@ -644,13 +776,13 @@ class Planner:
 
     # -- features ---------------------------------------------------------------------------------
 
-    def _values(self, ctx: _Context, prev, prev_yaw, cur, cur_yaw, cand, cand_yaw,
+    def _values(self, ctx: _Context, cur, cur_yaw, cand, cand_yaw,
                 names: Sequence[str] | None = None) -> np.ndarray:
-        """Feature values of candidate key frames (n, K) from windows (previous, last,
-        candidate) of the mover's pose (every feature is of one frame or of a frame and the one
-        before it, so `prev` is not read); the other bound blocks stand where they are (the
-        patterns are about bound blocks only, so the rest are left out). With `names`, only
-        those features are computed (the other keys are UNDEFINED)."""
+        """Feature values of candidate key frames (n, K) from the mover's pose at the key frame
+        before (`cur`) and at the candidate (every feature is of one frame or of a frame and the
+        one before it); the other bound blocks stand where they are (the patterns are about bound
+        blocks only, so the rest are left out). With `names`, only those features are computed
+        (the other keys are UNDEFINED)."""
         n = cand.shape[0]
         if n == 0:
             return np.empty((0, len(self.keys_)), dtype=np.int16)
@@ -693,7 +825,7 @@ class Planner:
         each of the given poses, shape (n, K); motion features are UNDEFINED."""
         ctx = self._context(world, binding)
         state = [n for n in self.names_ if not F.FEATURES[n].undefined_first]
-        return self._values(ctx, mover_pos, mover_yaw, mover_pos, mover_yaw, mover_pos, mover_yaw, names=state)
+        return self._values(ctx, mover_pos, mover_yaw, mover_pos, mover_yaw, names=state)
 
     def start_failures(self, values: np.ndarray, patterns: Sequence[Pattern] | None = None) -> list[list[Pattern]]:
         """Per start (rows of start_values), the patterns that cannot hold on a plan from it."""
@@ -823,7 +955,7 @@ class Planner:
         u = (ctx.start[ctx.mover] - ctx.start[ctx.near])[None] / ctx.d0
         yaw = ctx.start_yaw[ctx.mover][None]
         pos = ctx.start[ctx.near] + u * (self._contact(ctx, u, yaw, ctx.near)[0] + (self.clearance + 0.1) * ctx.block)
-        nearest = self._values(ctx, pos, yaw, pos, yaw, pos, yaw)[0]
+        nearest = self._values(ctx, pos, yaw, pos, yaw)[0]
         pair = {ctx.mover, ctx.near}
         out = net.copy()
         for c, (key, (how, _)) in enumerate(self.changes_.items()):
@@ -887,13 +1019,13 @@ class Planner:
     def _root(self, ctx: _Context) -> _Beam:
         K, Dh, Ds, C = len(self.keys_), len(self.hardc_.durative), len(self.softc_.durative), len(self.change_keys_)
         p, y = ctx.start[ctx.mover][None], ctx.start_yaw[ctx.mover][None]
-        vals = self._values(ctx, p, y, p, y, p, y)
+        vals = self._values(ctx, p, y, p, y)
         for k, (name, _) in enumerate(self.keys_):
             if F.FEATURES[name].undefined_first:
                 vals[:, k] = F.UNDEFINED
         first = np.full((1, K), NONE, dtype=np.int16)
         last = first.copy()
-        beam = _Beam(p.copy(), y.copy(), p.copy(), y.copy(), first, last, first.copy(), first.copy(),
+        beam = _Beam(p.copy(), y.copy(), p.copy(), first, last, first.copy(), first.copy(),
                      np.full((1, K, 2 * _READINGS), NONE, np.int16), np.full((1, K, 2 * _READINGS), NONE, np.int16),
                      np.zeros((1, Dh), int), np.zeros((1, Dh), int), np.zeros((1, Ds), int), np.zeros((1, Ds), int),
                      np.zeros((1, C), int), np.full((1, C), NONE, np.int16), np.full((1, C), NONE, np.int16),
@@ -946,7 +1078,7 @@ class Planner:
         ay = np.tile(b.yaw, _READINGS)
         e = np.concatenate(ends)
         ey = np.tile(cand_yaw, _READINGS)
-        vals = self._values(ctx, a, ay, a, ay, e, ey, names=self.chord_names_)
+        vals = self._values(ctx, a, ay, e, ey, names=self.chord_names_)
         vals = np.where(vals >= 0, vals, NONE).reshape(_READINGS, n, -1).transpose(1, 2, 0).astype(np.int16)
         V = _READINGS
         d = b.depth[:, None, None]
@@ -954,6 +1086,19 @@ class Planner:
         b.startv[:, :, V:] = np.where(d == 1, vals, b.startv[:, :, V:])
         b.endv[:, :, V:] = b.endv[:, :, :V]
         b.endv[:, :, :V] = vals
+
+    def _on_edge(self, ctx: _Context, pos: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+        """Per pose of the mover, whether a relation of self.edge_keys_ would read otherwise with the
+        mover EDGE_MARGIN blocks off in some direction (what execution and tracking may move it)."""
+        n = pos.shape[0]
+        ang = np.arange(8) * math.pi / 4
+        off = EDGE_MARGIN * ctx.block * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        around = (pos[:, None, :] + off[None]).reshape(-1, 2)
+        names = sorted({self.keys_[k][0] for k in self.edge_keys_})
+        here = self._values(ctx, pos, yaw, pos, yaw, names=names)[:, self.edge_keys_]
+        y8 = np.repeat(yaw, 8)
+        there = self._values(ctx, around, y8, around, y8, names=names)[:, self.edge_keys_]
+        return np.any(there.reshape(n, 8, -1) != here[:, None, :], axis=(1, 2))
 
     def _progress(self, ctx: _Context, b: _Beam) -> np.ndarray:
         """How far each row has come, in [0, 1]: as many lasting changes of the relations as
@@ -1031,7 +1176,10 @@ class Planner:
         if self.softc_.durative:
             soft += (0.5 * (b.sviol > 0) + 0.5 * b.sviol / np.maximum(b.sobs, 1)).sum(axis=1)
         if self.softc_.punctual:
-            soft += 0.5 * self.softc_.punctual_fail(b.first, b.last).sum(axis=1)
+            broken = self.softc_.punctual_fail(b.first, b.last)
+            if ctx.soft_dead is not None:
+                broken &= ~ctx.soft_dead  # no plan from this start keeps them: they rank nothing
+            soft += 0.5 * broken.sum(axis=1)
         depth = np.maximum(b.depth, 1)
         d_now = np.linalg.norm(b.pos - ctx.start[ctx.near], axis=1) if ctx.mover != ctx.near else np.full(len(b), ctx.d0)
         off_ratio = np.abs(np.log(np.maximum(d_now, 1e-9) / max(float(ctx.goal_d), 1e-9)))
@@ -1049,7 +1197,7 @@ class Planner:
             end = np.clip((progress - 0.7) / 0.3, 0.0, 1.0) * miss
             # a complete plan ending far from where they did departs from the demonstrations, as
             # one breaking a preferred pattern does
-            soft = soft + np.where(progress >= 1.0, 0.5 * np.maximum(miss - 0.5, 0.0), 0.0)
+            soft = soft + np.where(progress >= 1.0, 0.5 * np.maximum(miss - END_SLACK, 0.0), 0.0)
         # the least advanced measure decides completion; all of them guide the search
         priority = -(0.5 * (progress + guide) - 0.25 * pending / n_p - 0.3 * end - 0.2 * gap - 0.1 * off_ratio - 0.5 * overshoot
                      - 0.1 * b.turning / depth - 0.3 * b.unusual / depth - 0.3 * b.rotations / depth
@@ -1181,15 +1329,21 @@ class Planner:
         free = self._free(ctx, cur, cand, cur_yaw, cand_yaw)
         child = b.take(parent[free])
         cand, cand_yaw, heads, lengths, dyaw = cand[free], cand_yaw[free], heads[free], lengths[free], dyaw[free]
-        vals = self._values(ctx, child.prev_pos, child.prev_yaw, child.pos, child.yaw, cand, cand_yaw)
+        vals = self._values(ctx, child.pos, child.yaw, cand, cand_yaw)
+        soft_before = child.sviol.copy() if self.soft_monotone_ else None
         self._take_values(child, vals)
         if self.chord_names_:
             self._take_readings(ctx, child, cand, cand_yaw)
         keep = np.all(child.hviol == 0, axis=1)
-        if self.monotone_:
+        if self.orders_:
             d = self._distances(ctx, cand)
-            sign = np.array([s for _, s, _ in self.monotone_])
-            keep &= np.all(sign * (d - child.extreme) >= -MONOTONE_SLACK * ctx.block, axis=1)
+            sign = np.array([s for _, s, _ in self.monotone_] + [s for _, s, _ in self.soft_monotone_])
+            back = sign * (d - child.extreme) < -MONOTONE_SLACK * ctx.block
+            M = len(self.monotone_)
+            keep &= ~back[:, :M].any(axis=1)
+            for m, (_, _, i) in enumerate(self.soft_monotone_):
+                # gone back as a distance: broken at this key frame, if its class did not already say so
+                child.sviol[:, i] += back[:, M + m] & (child.sviol[:, i] == soft_before[:, i])
             child.extreme = np.where(sign > 0, np.maximum(child.extreme, d), np.minimum(child.extreme, d))
         turn = np.where(np.isnan(child.heading), 0.0, np.abs(np.remainder(heads - child.heading + math.pi,
                                                                           2 * math.pi) - math.pi))
@@ -1197,7 +1351,7 @@ class Planner:
         rel1 = cand - ctx.start[ctx.near]
         bearing = np.remainder(np.arctan2(rel1[:, 1], rel1[:, 0]) - np.arctan2(rel0[:, 1], rel0[:, 0]) + math.pi,
                                2 * math.pi) - math.pi
-        child.prev_pos, child.prev_yaw = child.pos, child.yaw
+        child.prev_pos = child.pos
         child.pos, child.yaw = cand, cand_yaw
         child.path = child.path + lengths
         child.turning = child.turning + turn
@@ -1208,15 +1362,27 @@ class Planner:
         return child, keep, free
 
     def plan(self, world: World2D, binding: Mapping[str, str], rng: np.random.Generator,
-             budget: Budget | None = None) -> Plan:
+             budget: Budget | None = None, accept: Callable[[Plan], bool] | None = None) -> Plan:
         """A plan performing the concept in `world` with roles bound by `binding`, searched
-        within `budget` (default: time_budget_s of CPU time from now)."""
+        within `budget` (default: time_budget_s of CPU time from now). With `accept` (the
+        caller's check of a complete plan: the learner's own reading of it as it will be
+        executed), a complete plan it refuses is no end of the search: the search goes on from
+        the same start for one it accepts (its key frames are the plan's corners, the learner's
+        fall wherever the path length puts them, and a plan one slide longer or otherwise bent
+        may read as planned), at most MAX_REFUSED times; after that the best one found is
+        returned as without `accept`."""
         budget = Budget(self.time_budget_s) if budget is None else budget
         ctx = self._context(world, binding)
         start_bad = self.start_failures(self.start_values(world, binding, ctx.start[ctx.mover][None],
                                                           ctx.start_yaw[ctx.mover][None]))[0]
         if start_bad:
             return Plan((), ctx.start[None], False, "start", 0, ctx.start_yaw[None], tuple(dict.fromkeys(start_bad)))
+        if self.softc_.punct_patterns:
+            # each preference on its own with the confirmed patterns (two preferences that cannot
+            # hold together still each rank plans)
+            vals = self.start_values(world, binding, ctx.start[ctx.mover][None], ctx.start_yaw[ctx.mover][None])
+            ctx.soft_dead = np.array([p in self.start_failures(vals, self.hard_ + (p,))[0]
+                                      for p in self.softc_.punct_patterns], dtype=bool)
         frontier = self._root(ctx)
         net = self._as_measured(ctx, frontier.first[0], self._net_targets(frontier.first)[0])
         ctx.net = self._within_reach(ctx, frontier.first[0], net)
@@ -1234,6 +1400,8 @@ class Planner:
         polish_end: int | None = None
         first_complete = lowered = 0
         loose_end: int | None = None
+        refused, refused_best = 0, None  # complete plans `accept` refused, and the best of them
+        accepted, checks = False, 0  # whether `complete` is one `accept` accepted; calls of `accept`
         for level in range(self.max_levels):
             if complete is not None and (level > polish_end or budget.over()):
                 break
@@ -1264,6 +1432,10 @@ class Planner:
                 child.hid = new_hids
                 progress, valid, priority, soft, robust = self._score(ctx, child)
                 done = valid & (progress >= 1.0 - 1e-9)
+                if self.edge_keys_ and done.any():
+                    # what a confirmed start_end compares must be clear at the end: not a hair's breadth
+                    rows = np.flatnonzero(done)
+                    robust[rows] &= ~self._on_edge(ctx, child.pos[rows], child.yaw[rows])
                 if (done & ~robust).any():
                     # complete, but a confirmed pattern on motion holds only as read exactly: kept
                     # in case no plan that keeps it however it is read is found
@@ -1273,14 +1445,33 @@ class Planner:
                     if loose is None or found[:2] < loose[:2]:
                         loose = found
                 done &= robust
+                found = None
                 if done.any():
                     rows = np.flatnonzero(done)
                     r = rows[np.lexsort((priority[rows], soft[rows]))[0]]
                     found = (float(soft[r]), float(priority[r]), child.take([r]), float(progress[r]))
-                    if complete is None or found[:2] < complete[:2]:
-                        if complete is None or found[0] < complete[0] - 1e-9:
+                passed = False
+                if found is not None and accept is not None and (complete is None or found[:2] < complete[:2]):
+                    if refused >= MAX_REFUSED or checks >= 2 * MAX_REFUSED:
+                        if accepted:
+                            found = None  # no more checks: the one accepted stays
+                    elif accept(self._result(ctx, found[2], 0, True, "complete", scored, found[3], found[0])):
+                        passed = True
+                        checks += 1
+                    else:
+                        refused += 1
+                        checks += 1
+                        improved = level  # the search goes on: this is no dead end
+                        if refused_best is None or found[:2] < refused_best[:2]:
+                            refused_best = found
+                        if refused == MAX_REFUSED and complete is None:
+                            complete = refused_best  # none accepted: the best refused, as without accept
                             lowered = level
-                        complete = found
+                        found = None
+                if found is not None and (complete is None or found[:2] < complete[:2]):
+                    if complete is None or found[0] < complete[0] - 1e-9:
+                        lowered = level
+                    complete, accepted = found, passed
                 cand_valid = np.flatnonzero(valid & (progress >= self.min_progress))
                 if cand_valid.size:
                     # as far as it can go, what it breaks of the preferred patterns weighed in
@@ -1325,6 +1516,8 @@ class Planner:
             allc = _Beam.concat([c for c, _ in children])
             pr = np.concatenate([p for _, p in children])
             frontier = self._select(ctx, allc, pr)
+        if complete is None and refused_best is not None:
+            complete = refused_best
         if complete is not None:
             return self._result(ctx, complete[2], 0, True, "complete", scored, complete[3], complete[0])
         if loose is not None:
@@ -1534,8 +1727,9 @@ class Planner:
     def clearing(self, world: World2D, binding: Mapping[str, str]) -> list[tuple[str, float, float]]:
         """Moves that take the blocks no role binds out of the action's way: each one near the
         landmark (within the reach of the demonstrations) to the nearest free place beyond that
-        reach, by a straight slide that touches nothing. The patterns say nothing about these
-        blocks, so moving them first changes nothing learned."""
+        reach, by a straight slide that touches nothing (a block that stands nearer another than
+        the gap kept may part from it: one right beside the landmark is what most needs moving).
+        The patterns say nothing about these blocks, so moving them first changes nothing learned."""
         block = world.block_size
         if "landmark" not in binding:
             return []
@@ -1553,20 +1747,23 @@ class Planner:
                 continue
             away = pos[i] - pos[near]
             base = math.atan2(away[1], away[0]) if np.linalg.norm(away) > 0 else 0.0
-            done = False
-            for off in sorted((k * math.pi / 8 for k in range(16)), key=lambda a: abs(math.remainder(a, 2 * math.pi))):
-                for r in (reach + block, reach + 3 * block):
-                    target = pos[near] + r * np.array([math.cos(base + off), math.sin(base + off)])
-                    if np.any(np.abs(target) > half):
-                        continue
-                    others = [j for j in range(len(world.objects)) if j != i]
-                    if all(slide_gap(pos[i], target, yaws[i], pos[j], yaws[j], block) >= 0.25 * block for j in others):
-                        moves.append((world.objects[i], float(target[0]), float(target[1])))
-                        pos[i] = target
-                        done = True
-                        break
-                if done:
-                    break
+            others = [j for j in range(len(world.objects)) if j != i]
+
+            def clear(a, b):
+                # a block that starts nearer another than the gap kept may part from it, never close in
+                return all(slide_gap(a, b, yaws[i], pos[j], yaws[j], block)
+                           >= min(0.25 * block, float(square_gap(a, yaws[i], pos[j], yaws[j], block)) - 1e-9)
+                           for j in others)
+
+            targets = [pos[near] + r * np.array([math.cos(base + off), math.sin(base + off)])
+                       for off in sorted((k * math.pi / 8 for k in range(16)),
+                                         key=lambda a: abs(math.remainder(a, 2 * math.pi)))
+                       for r in (reach + block, reach + 3 * block)]
+            targets = [t for t in targets if not np.any(np.abs(t) > half)]
+            target = next((t for t in targets if clear(pos[i], t)), None)
+            if target is not None:
+                moves.append((world.objects[i], float(target[0]), float(target[1])))
+                pos[i] = target
         return moves
 
     def on_the_way_round(self, world: World2D, binding: Mapping[str, str], objs: Sequence[str]) -> bool:
