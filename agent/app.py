@@ -7,6 +7,8 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import signal
+import subprocess
 import time
 from collections.abc import Callable, Iterator, Mapping
 from concurrent.futures import ThreadPoolExecutor
@@ -190,6 +192,21 @@ def make_performer(rng: np.random.Generator) -> WorldPerformer | None:
 CHILDREN_STOP_S = 30.0
 """How long the service's child processes (simulator, performer) are given to leave together
 when it stops, before they are killed."""
+
+
+def start_interruptible(cmd: list[str], **popen: Any) -> subprocess.Popen:
+    """Start `cmd` in a session (process group) of its own with Ctrl-C's default disposition, as
+    from a terminal: a program started in the background by a script (`cmd &`) ignores SIGINT,
+    and a child keeps an ignored SIGINT ignored, so a Ctrl-C sent to the group would be lost
+    (tests/test_trial_cli.py and bench/shutdown.py send it one). Main thread only."""
+    ignored = signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+    if ignored:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        return subprocess.Popen(cmd, start_new_session=True, **popen)
+    finally:
+        if ignored:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def stop_children(children: list[Any], timeout_s: float = CHILDREN_STOP_S) -> None:

@@ -32,6 +32,7 @@ import zenoh
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from agent.app import start_interruptible  # noqa: E402
 from agent.bus.config import free_port  # noqa: E402
 
 CHILDREN = ("agent.sim_process", "agent.perform_worker")
@@ -69,16 +70,8 @@ def one_stop(store: Path, agent_args: list[str], performing: bool = False) -> tu
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     cmd = [str(Path(sys.executable).with_name("showme")), "run", "--listen", endpoint,
            "--store", str(store), *agent_args]
-    # Ctrl-C's own disposition, even when this bench runs in the background (`cmd &` ignores SIGINT,
-    # and the service would keep it ignored)
-    ignored = signal.getsignal(signal.SIGINT) == signal.SIG_IGN
-    if ignored:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
-    finally:
-        if ignored:
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # Ctrl-C's own disposition, even when this bench runs in the background
+    proc = start_interruptible(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         line = proc.stdout.readline()
         if "ready" not in json.loads(line or "{}"):

@@ -207,14 +207,9 @@ def test_ctrl_c_stops_showme_run_quietly(tmp_path):
            "--store", str(tmp_path / "c.db"), "--instance", "ctrl-c"]
     # A suite started in the background (`pytest &` in a script) ignores SIGINT, and so would the
     # service it starts (a program keeps an ignored SIGINT ignored): give it Ctrl-C's default.
-    ignored = signal.getsignal(signal.SIGINT) == signal.SIG_IGN
-    if ignored:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
-    finally:
-        if ignored:
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
+    from agent.app import start_interruptible
+
+    proc = start_interruptible(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert "ready" in json.loads(proc.stdout.readline())
         deadline = time.monotonic() + 60
