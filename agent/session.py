@@ -1186,7 +1186,7 @@ class Session:
                 ok, message = bool(result.ok), str(getattr(result, "message", "") or "")
             except Exception as err:  # the performer is an outside thing (pybullet): report it
                 _LOGGER.exception("session %s: performing %s failed", self.sid, concept.name)
-                ok, message = False, f"{type(err).__name__}: {err}"
+                ok, message = False, replies.performing_broke()  # the details are in the log, not for the person
             self.scene = scene
             self.last_result = result
             self.n_performed += 1

@@ -100,6 +100,13 @@ def performed(action: str, ok: bool, message: str = "") -> str:
     return f"I could not {action}." + (f" {message}" if message else "")
 
 
+def performing_broke() -> str:
+    """What is said when the performing machinery itself failed (the simulator or its process
+    stopped): no exception names, and that nothing learned is lost."""
+    return ("Something went wrong in my simulator while I was moving the blocks. "
+            "What I have learned is kept: you can ask me again.")
+
+
 def past(action: str) -> str:
     """'slide the red block...' -> 'slid the red block...' (the verbs the agent performs)."""
     head, _, rest = action.partition(" ")

@@ -334,3 +334,19 @@ def test_session_which_part_numbers_the_parts_as_the_grouped_question_said_them(
         assert f"{k}: {part}" in which.texts[-1]
     s.handle_text("the third")
     assert s.answers[-1]["wrong"] == [Pattern.from_json(q["patterns"][2]).key]
+
+
+def test_session_a_broken_performer_is_reported_in_plain_words(make_session, store):
+    """The performer is an outside thing (a simulator in another process): when it raises, the
+    person hears what happened in plain words, never an exception's name, and the concept stays."""
+    def broken(concept, scene, binding):
+        raise RuntimeError("the performing process stopped")
+
+    s = make_session(performer=broken)
+    play(s, [("Can you move the red block around the green block?", None),
+             (synthetic.around(clockwise=True, wobble=0.25), ASK)])
+    texts = answer_all(s)
+    said = texts[-1]
+    assert said.startswith("I could not slide the red block around the green block. Something went wrong"), texts
+    assert "Error" not in said and "process" not in said
+    assert "around" in store.names() and s.state is State.IDLE
