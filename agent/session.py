@@ -1227,6 +1227,7 @@ class Session:
             "last_mover": self.last_mover, "last_landmark": self.last_landmark, "last_mentioned": self.last_mentioned,
             "scene": self.scene.to_json(), "rng": self.rng.bit_generator.state, "may_teach": self.may_teach,
             "n_demos": self.n_demos, "n_performed": self.n_performed,
+            "asked_block": None if self.asked_block is None else list(self.asked_block),
             "last_demo": self._doc("last_demo", self.last_demo, Demonstration.to_json),
             "last_performance": self._doc("last_performance", self.last_result, _performance_json),
         }
@@ -1260,6 +1261,8 @@ class Session:
         self.rng.bit_generator.state = doc["rng"]
         self.may_teach = bool(doc.get("may_teach", True))
         self.n_demos, self.n_performed = int(doc.get("n_demos", 0)), int(doc.get("n_performed", 0))
+        asked = doc.get("asked_block")  # "Which block do you mean?" open (absent in older snapshots)
+        self.asked_block = None if asked is None else (str(asked[0]), str(asked[1]))
         self.last_demo = None if doc.get("last_demo") is None else Demonstration.from_json(doc["last_demo"])
         self.last_result = _performance_of(doc.get("last_performance"))
         self._docs = {"last_demo": (self.last_demo, doc.get("last_demo")),

@@ -161,3 +161,14 @@ def _stored(path, name):
 
     with ConceptStore(path) as st:
         return st.get(name)
+
+
+def test_snapshot_restore_keeps_which_block_was_asked(make_session):
+    """A restore between "Which block do you mean, ...?" and its answer ("the red one") goes on with
+    the request, as the session before it would have."""
+    a = make_session("w")
+    assert a.handle_text("move the block around the green block").texts[0].startswith("Which block do you mean")
+    b = _restored(make_session, a)
+    r = b.handle_text("the red one")
+    assert r.texts == ["Can you show me what around means?"]
+    assert b.pending.binding == {"theme": "red", "landmark": "green"}
