@@ -37,7 +37,7 @@ import numpy as np
 from agent.core import features as F
 from agent.core.concepts import DYNAMIC_ROLES, Concept, Pattern
 from agent.core.footprint import slide_gap, square_gap, squared_with, turn_gap
-from agent.core.patterns import compare, domain_of, learn_params
+from agent.core.patterns import compare, domain_of, learn_params, turn_dependent
 from agent.core.preprocess import Preprocess
 
 NONE = -9
@@ -493,7 +493,7 @@ class Planner:
         out = []
         for key in keys:
             feature = F.FEATURES[key[0]]
-            if not self._turn_free(key[0]):
+            if turn_dependent(key[0]):
                 continue
             for template in (("initial", "final") if feature.undefined_first else ("final",)):
                 seen = set()
@@ -507,21 +507,6 @@ class Planner:
                     if all(holds(p, ds.series[key])[0] == 1.0 for ds in series if key in ds.series):
                         out.append(p)
         return out
-
-    def _turn_free(self, name: str) -> bool:
-        """Whether feature `name` gives the same values on a track turned as a whole (a probe)."""
-        rng = np.random.default_rng(0)
-        pos = np.cumsum(rng.normal(0.0, 0.6, (12, 2, 2)), axis=0)
-        yaw = np.cumsum(rng.normal(0.0, 0.2, (12, 2)), axis=0)
-        params = {name: self.params_.get(name, {})}
-        a = F.compute_all(F.Track(pos=pos, yaw=yaw), params, block_size=1.0, names=[name])[name]
-        for angle in (0.7, 2.1):
-            c, s_ = math.cos(angle), math.sin(angle)
-            turned = pos @ np.array([[c, s_], [-s_, c]])
-            b = F.compute_all(F.Track(pos=turned, yaw=yaw + angle), params, block_size=1.0, names=[name])[name]
-            if not np.array_equal(a, b):
-                return False
-        return True
 
     def _change_targets(self) -> dict:
         """How often each qualitative relation between the roles changed in the demonstrations
@@ -1373,14 +1358,13 @@ class Planner:
         returned as without `accept`."""
         budget = Budget(self.time_budget_s) if budget is None else budget
         ctx = self._context(world, binding)
-        start_bad = self.start_failures(self.start_values(world, binding, ctx.start[ctx.mover][None],
-                                                          ctx.start_yaw[ctx.mover][None]))[0]
+        vals = self.start_values(world, binding, ctx.start[ctx.mover][None], ctx.start_yaw[ctx.mover][None])
+        start_bad = self.start_failures(vals)[0]
         if start_bad:
             return Plan((), ctx.start[None], False, "start", 0, ctx.start_yaw[None], tuple(dict.fromkeys(start_bad)))
         if self.softc_.punct_patterns:
             # each preference on its own with the confirmed patterns (two preferences that cannot
             # hold together still each rank plans)
-            vals = self.start_values(world, binding, ctx.start[ctx.mover][None], ctx.start_yaw[ctx.mover][None])
             ctx.soft_dead = np.array([p in self.start_failures(vals, self.hard_ + (p,))[0]
                                       for p in self.softc_.punct_patterns], dtype=bool)
         frontier = self._root(ctx)
