@@ -326,10 +326,17 @@ def _search(planner: Planner, concept: Concept, scene: Scene, binding: Mapping[s
         # nearer or farther than the demonstrations began gets less
         share = budget.part((0.5 if tried == 0 else 0.4) if planner.like_demos(w, binding) else 0.2)
         tried += 1
-        plan = planner.plan(w, binding, rng, budget=share,
-                            accept=lambda p, sc=sc: plan_check(concept, p, sc, binding, phases=SAMPLING_PHASES[:1]).is_instance)
+        first_reading: dict[tuple, Recognition] = {}  # by the plan's steps: what `accept` read is not read again
+
+        def first_check(p: Plan, sc: Scene = sc) -> Recognition:
+            key = tuple(tuple(sorted(step.items())) for step in p.steps)
+            if key not in first_reading:
+                first_reading[key] = plan_check(concept, p, sc, binding, phases=SAMPLING_PHASES[:1])
+            return first_reading[key]
+
+        plan = planner.plan(w, binding, rng, budget=share, accept=lambda p: first_check(p).is_instance)
         if plan.ok:
-            rec = plan_check(concept, plan, sc, binding, phases=SAMPLING_PHASES[:1])
+            rec = first_check(plan)
             if rec.is_instance:
                 late = plan_check(concept, plan, sc, binding, phases=SAMPLING_PHASES[1:])
                 if not late.is_instance:
