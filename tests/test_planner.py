@@ -509,3 +509,37 @@ def test_a_complete_plan_the_caller_refuses_is_no_end_of_the_search():
     plan = planner.plan(world, binding, np.random.default_rng(1), accept=lambda p: refused.append(p) and False)
     # none accepted: the best of those refused, as without a check (perform says why it did not act)
     assert len(refused) == planner_mod.MAX_REFUSED and plan.ok and plan.reason == "complete"
+
+
+def test_a_typed_around_from_far_away_goes_in_and_round(make_session, store, world):
+    """A typed lesson (the red block from 8 blocks away to the west, south and east of the blue
+    one) confirms 'ends within 3 blocks' and 'ends closer than it started'; its preferences that
+    the distance keeps its class step by step cannot hold with those from a start that far away.
+    They must not keep the search from going in: before, every row of the beam stayed on the
+    class edge 6 blocks out and the search gave up ("no way to do it here so that the red block
+    ends up closer ...")."""
+    from agent.core.planner import Budget
+    from agent.dialogue import State
+
+    s = make_session()
+    for line in ("move the red block around the blue block", "it moves to the north of the blue block",
+                 "now to its west", "now to its south", "now to its east", "done"):
+        s.handle_text(line)
+    for _ in range(8):
+        if s.state is not State.VERIFYING:
+            break
+        s.handle_text("yes")
+    concept = store.get("around")
+    assert concept is not None and s.state is State.IDLE
+    confirmed = {(p.template, p.feature, p.op, p.value) for p in concept.confirmed}
+    assert ("final", "qdc", "<=", "close") in confirmed and ("start_end", "qdc", ">", None) in confirmed
+    # the scene the session rearranged to perform in: red 9 blocks from blue, green near blue's south
+    scene = _scene((-0.240, -0.070), (0.138, -0.105), extra=[("blue", (0.128, 0.207))])
+    binding = {"theme": "red", "landmark": "blue"}
+    plan = Planner(concept).plan(world2d(scene), binding, np.random.default_rng(0), budget=Budget(30.0))
+    assert plan.ok and plan.reason == "complete", (plan.reason, plan.failed)
+    result = perform(concept, scene, binding, world, np.random.default_rng(0), time_budget_s=30.0, wait_cap_s=120.0)
+    assert result.ok, result.message
+    pos, objs = result.execution.pos, result.execution.objects
+    red, blue = objs.index("red"), objs.index("blue")
+    assert np.linalg.norm(pos[-1, red] - pos[-1, blue]) <= 3 * 0.05

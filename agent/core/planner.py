@@ -392,6 +392,13 @@ class _Context:
     soft_dead: np.ndarray | None = None
     """Per preferred punctual pattern, whether no plan from this start can keep it (with the
     confirmed patterns on its relation): it costs every plan alike, so it is left out."""
+    soft_dead_dur: np.ndarray | None = None
+    """The same per preferred durative pattern (a 'keeps its distance' that the confirmed 'ends
+    nearer' rules out from this start: no plan keeps it, and keeping it as long as possible is
+    no reason to stay away from where the action must go)."""
+    dead_dur_off: bool = False
+    """Whether soft_dead_dur no longer steers the search: set when it stalls before any plan is
+    complete (Planner.plan)."""
 
 
 class Planner:
@@ -1158,8 +1165,16 @@ class Planner:
         # a durative one broken at one key frame is broken as much as a punctual one, and more the
         # more key frames break it (a plan that keeps a turn by going back out broke 'never farther')
         soft = 0.5 * fragile
+        dead_cost = 0.0
         if self.softc_.durative:
-            soft += (0.5 * (b.sviol > 0) + 0.5 * b.sviol / np.maximum(b.sobs, 1)).sum(axis=1)
+            broken_dur = 0.5 * (b.sviol > 0) + 0.5 * b.sviol / np.maximum(b.sobs, 1)
+            if ctx.soft_dead_dur is not None and ctx.dead_dur_off:
+                # no plan from this start keeps them: once the search stalls they no longer steer
+                # it (it would stay short of a class edge it must cross), but of two complete
+                # plans the one that breaks them less still departs less from the demonstrations
+                dead_cost = (broken_dur * ctx.soft_dead_dur).sum(axis=1)
+                broken_dur = broken_dur * ~ctx.soft_dead_dur
+            soft += broken_dur.sum(axis=1)
         if self.softc_.punctual:
             broken = self.softc_.punctual_fail(b.first, b.last)
             if ctx.soft_dead is not None:
@@ -1187,7 +1202,7 @@ class Planner:
         priority = -(0.5 * (progress + guide) - 0.25 * pending / n_p - 0.3 * end - 0.2 * gap - 0.1 * off_ratio - 0.5 * overshoot
                      - 0.1 * b.turning / depth - 0.3 * b.unusual / depth - 0.3 * b.rotations / depth
                      - 0.4 * soft)
-        return progress, valid, priority, soft, robust
+        return progress, valid, priority, soft + dead_cost, robust
 
     def _turn_cap(self) -> float:
         """How far round the landmark (radians) a plan may go: a little farther than the
@@ -1367,6 +1382,11 @@ class Planner:
             # hold together still each rank plans)
             ctx.soft_dead = np.array([p in self.start_failures(vals, self.hard_ + (p,))[0]
                                       for p in self.softc_.punct_patterns], dtype=bool)
+        if self.softc_.dur_patterns:
+            # a durative preference is dead when, with it, the confirmed patterns could not hold
+            # from this start (a step 'keeps its class' against a confirmed 'ends nearer')
+            ctx.soft_dead_dur = np.array([bool(self.start_failures(vals, self.hard_ + (p,))[0])
+                                          for p in self.softc_.dur_patterns], dtype=bool)
         frontier = self._root(ctx)
         net = self._as_measured(ctx, frontier.first[0], self._net_targets(frontier.first)[0])
         ctx.net = self._within_reach(ctx, frontier.first[0], net)
@@ -1394,6 +1414,12 @@ class Planner:
             if budget.over():
                 reason = "time"
                 break
+            if complete is None and not ctx.dead_dur_off and ctx.soft_dead_dur is not None \
+                    and ctx.soft_dead_dur.any() and level - improved > self.patience // 2:
+                # stalled, nothing complete: the preferences no plan from here keeps may be what
+                # holds it back (each row put off the class edge it must cross): on without them
+                ctx.dead_dur_off = True
+                best_measure, improved = -np.inf, level
             if level - improved > self.patience:
                 reason = "blocked"  # nothing got nearer to done for a while: the way is shut
                 break
