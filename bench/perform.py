@@ -15,8 +15,8 @@ recordings they accept their own action and reject the others (printed first).
 Part of the data is kept out of all tuning: the demos of index 6 and 7 of each action
 (Session2:1 and Session2:2) and the scene seeds from HELD_OUT_SEED on; `--part fresh` runs the
 same demos in scenes from FRESH_SEED on, `--part fresh2` in scenes from FRESH2_SEED on, and
-`--part fresh3` in scenes from FRESH3_SEED on (the newest part, looked at once at the end of a
-round of changes). The parts are reported separately.
+`--part fresh3` in scenes from FRESH3_SEED on, and `--part fresh4` in scenes from FRESH4_SEED on
+(the newest part, looked at once at the end of a round of changes). The parts are reported separately.
 
 A run counts as a success when the agent says it is done and the checker accepts what it
 did. "false done" counts the runs where it said done and the checker disagrees; "acted,
@@ -26,7 +26,7 @@ mover where it could begin (or moved other blocks out of the way). Planning time
 wall-clock (they grow with the machine's load, printed with them) and CPU seconds of the
 planning thread.
 
-    .venv/bin/python bench/perform.py [--scenes 6] [--part both|tuning|held-out|fresh|fresh2|fresh3]
+    .venv/bin/python bench/perform.py [--scenes 6] [--part both|tuning|held-out|fresh|fresh2|fresh3|fresh4]
         [--actions SlideAround,...] [--ask N] [--verbose]
 
 `--ask N` simulates a short lesson on a learner that still confirms everything: only the
@@ -69,6 +69,9 @@ changes; this one is looked at once, at the end of a round of changes, never to 
 FRESH3_SEED = 400_000
 """A fourth held-out part (scene seeds from here on): `fresh2` was looked at at the end of two rounds
 of changes and its misses were read; this one was first run at the end of the next round."""
+FRESH4_SEED = 500_000
+"""A fifth held-out part (scene seeds from here on): `fresh3`'s misses were read in the round after
+it was first run; this one is run once, at the end of that round."""
 
 
 def _dist(traj, a, b):
@@ -263,8 +266,8 @@ HEADER = (f"{'action':<12} {'part':<9} {'runs':>4} {'success':>8} {'checker':>8}
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--scenes", type=int, default=6, help="scenes per demonstration (default 6)")
-    ap.add_argument("--part", choices=("both", "tuning", "held-out", "fresh", "fresh2", "fresh3"), default="both",
-                    help="both: tuning and held-out; fresh, fresh2, fresh3: the held-out demos in newer scene seeds")
+    ap.add_argument("--part", choices=("both", "tuning", "held-out", "fresh", "fresh2", "fresh3", "fresh4"), default="both",
+                    help="both: tuning and held-out; fresh, fresh2, fresh3, fresh4: the held-out demos in newer scene seeds")
     ap.add_argument("--actions", default=",".join(CHECKS), help="comma-separated actions (default: all five)")
     ap.add_argument("--demos", default=None, help="comma-separated demo indices (default: the part's)")
     ap.add_argument("--ask", type=int, default=None,
@@ -287,7 +290,7 @@ def main() -> int:
             print(f"{a:<12}" + "".join(f"{row[n]:8.2f}" for n in CHECKS))
     parts = {"tuning": (TUNING_DEMOS, 0), "held-out": (HELD_OUT_DEMOS, HELD_OUT_SEED),
              "fresh": (HELD_OUT_DEMOS, FRESH_SEED), "fresh2": (HELD_OUT_DEMOS, FRESH2_SEED),
-             "fresh3": (HELD_OUT_DEMOS, FRESH3_SEED)}
+             "fresh3": (HELD_OUT_DEMOS, FRESH3_SEED), "fresh4": (HELD_OUT_DEMOS, FRESH4_SEED)}
     chosen = ["tuning", "held-out"] if args.part == "both" else [args.part]
     print(HEADER, flush=True)
     totals: dict[str, list] = {}
