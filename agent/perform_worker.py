@@ -39,9 +39,6 @@ _LOGGER = logging.getLogger(__name__)
 PERFORM_TIMEOUT_S = 600.0
 """A performance that has not finished after this long is given up (the child is restarted)."""
 
-STOPPED = "I stopped before doing it: I am shutting down."
-"""What a performance cut short by the service stopping says (PerformResult.message)."""
-
 STOP_TIMEOUT_S = 10.0
 """How long `close` waits for the child to leave before it kills it."""
 
@@ -230,8 +227,9 @@ class ProcessPerformer:
 
     def _stopped(self) -> Any:
         from agent.perform import PerformResult
+        from nlg.replies import stopped_for_shutdown
 
-        self.last = PerformResult(False, STOPPED, None, None, None, 0.0)
+        self.last = PerformResult(False, stopped_for_shutdown(), None, None, None, 0.0)
         return self.last
 
     def begin_close(self, deadline: float | None = None) -> None:

@@ -107,6 +107,12 @@ def performing_broke() -> str:
             "What I have learned is kept: you can ask me again.")
 
 
+def stopped_for_shutdown() -> str:
+    """A performance cut short because the service is stopping (the PerformResult's message,
+    after performed()'s 'I could not ...')."""
+    return "I stopped before doing it: I am shutting down."
+
+
 def past(action: str) -> str:
     """'slide the red block...' -> 'slid the red block...' (the verbs the agent performs)."""
     head, _, rest = action.partition(" ")

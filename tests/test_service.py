@@ -324,8 +324,9 @@ def test_the_service_tells_its_children_to_stop_all_at_once(tmp_path):
     import sys
 
     from agent.app import stop_children
-    from agent.perform_worker import STOPPED, ProcessPerformer
+    from agent.perform_worker import ProcessPerformer
     from agent.sim_process import SimProcess, child_settings
+    from nlg import replies
 
     conf = loopback_config(listen=[f"tcp/127.0.0.1:{free_port()}"])
     with zenoh.open(conf):
@@ -342,7 +343,10 @@ def test_the_service_tells_its_children_to_stop_all_at_once(tmp_path):
             for pid in pids:  # both leave on being told, before either close() is called
                 wait_until(lambda: _gone(pid), 60, f"child {pid} to leave")
             result = performer(None, None, {})
-            assert not result.ok and result.message == STOPPED and performer.n_started == 1
+            # what the person reads is worded in nlg.replies, the one place for plain English
+            assert not result.ok and result.message == replies.stopped_for_shutdown() and performer.n_started == 1
+            assert replies.performed("move the red block", False, result.message) == (
+                "I could not move the red block. I stopped before doing it: I am shutting down.")
         finally:
             performer.close()
             sim.close()
