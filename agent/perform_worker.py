@@ -13,18 +13,17 @@ with a RuntimeError (the session tells the person it could not do it)."""
 from __future__ import annotations
 
 import logging
-import os
 import pickle
 import socket
 import signal
 import subprocess
 import sys
 import threading
-import time
 from collections.abc import Callable
 from multiprocessing.connection import Connection
-from pathlib import Path
 from typing import Any
+
+from agent.children import StopDeadline, child_env, own_group
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -50,23 +49,6 @@ def _sendable(err: BaseException) -> BaseException:
         return err
     except Exception:
         return RuntimeError(f"{type(err).__name__}: {err}")
-
-
-def own_group() -> dict[str, Any]:
-    """subprocess.Popen's keywords that put a child of the service in a process group of its own
-    (Python >= 3.11; before, nothing): Ctrl-C in a terminal signals the foreground group, and the
-    agent, not the keyboard, decides when its children end (it tells them all at once). The child
-    also ignores SIGINT from its first line of Python on, but a Ctrl-C in the seconds it imports
-    numpy and pybullet would otherwise end it with a KeyboardInterrupt traceback."""
-    return {"process_group": 0} if sys.version_info >= (3, 11) else {}
-
-
-def child_env(**extra: str) -> dict[str, str]:
-    """The environment for a child `python -m agent....` of this service: this checkout's packages
-    first on PYTHONPATH (wherever the checkout is), and `extra`."""
-    root = str(Path(__file__).resolve().parents[1])
-    return {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p),
-            **extra}
 
 
 class _WorldOverPipe:
@@ -149,8 +131,7 @@ class ProcessPerformer:
         self._lock = threading.Lock()
         self._proc: Any = None
         self._conn: Any = None
-        self._stop_by: float | None = None
-        """When the child was asked to stop (begin_close): the deadline of its leaving; None while it serves."""
+        self._stop = StopDeadline(STOP_TIMEOUT_S)
 
     @property
     def pid(self) -> int | None:
@@ -165,7 +146,7 @@ class ProcessPerformer:
     def start(self) -> "ProcessPerformer":
         """Start the child now (else at the first performance)."""
         with self._lock:
-            self._stop_by = None
+            self._stop.clear()
             self._ensure()
         return self
 
@@ -173,7 +154,7 @@ class ProcessPerformer:
         """Whether a child serves (started now if need be); False once the service is stopping."""
         if self._proc is not None and self._proc.poll() is None:
             return True
-        if self._stop_by is not None:
+        if self._stop.stopping:
             return False
         self._drop()
         mine, theirs = socket.socketpair()
@@ -220,7 +201,7 @@ class ProcessPerformer:
                         raise msg[1]
             except (EOFError, OSError, TimeoutError) as err:
                 self._drop()
-                if self._stop_by is not None:  # the service is stopping (begin_close): said, not a failure to log
+                if self._stop.stopping:  # the service is stopping (begin_close): said, not a failure to log
                     return self._stopped()
                 _LOGGER.error("the performing process failed (%s): another starts at the next performance", err)
                 raise RuntimeError("the performing process stopped") from err
@@ -237,9 +218,8 @@ class ProcessPerformer:
         time.monotonic(); default STOP_TIMEOUT_S from now): the service signals all its children
         first and then waits for them together. A child in the middle of a performance is
         terminated (the performance fails; nothing it holds outlives it); no child starts again."""
-        if self._stop_by is not None:
+        if not self._stop.begin(deadline):
             return
-        self._stop_by = time.monotonic() + STOP_TIMEOUT_S if deadline is None else deadline
         if self._lock.acquire(blocking=False):
             try:
                 if self._conn is not None:
@@ -259,10 +239,7 @@ class ProcessPerformer:
         self.begin_close()
         with self._lock:
             if self._proc is not None:
-                try:
-                    self._proc.wait(max(self._stop_by - time.monotonic(), 0.0))
-                except subprocess.TimeoutExpired:
-                    _LOGGER.warning("the performing process did not stop in time: killing it")
+                self._stop.wait_or_kill(self._proc, "the performing process")
             self._drop()
 
 

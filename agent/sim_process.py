@@ -31,6 +31,8 @@ from typing import Any
 
 import zenoh
 
+from agent.children import StopDeadline, child_env, own_group
+
 _LOGGER = logging.getLogger(__name__)
 
 NICE = 5
@@ -90,8 +92,7 @@ class SimProcess:
         self._lock = threading.Lock()
         self._closing = threading.Event()
         self._watcher: threading.Thread | None = None
-        self._stop_by: float | None = None
-        """When the child was asked to stop (begin_close): the deadline of its leaving; None while it serves."""
+        self._stop = StopDeadline(STOP_TIMEOUT_S)
 
     @property
     def pid(self) -> int | None:
@@ -99,8 +100,6 @@ class SimProcess:
         return None if self._proc is None else self._proc.pid
 
     def _spawn(self) -> subprocess.Popen[str]:
-        from agent.perform_worker import child_env, own_group
-
         proc = subprocess.Popen([sys.executable, "-m", "agent.sim_process"], stdin=subprocess.PIPE,
                                 stdout=subprocess.PIPE, env=child_env(PYTHONUNBUFFERED="1"), text=True,  # stderr: the service's
                                 **own_group())
@@ -127,7 +126,7 @@ class SimProcess:
         with self._lock:
             if self._proc is None:
                 self._closing.clear()
-                self._stop_by = None
+                self._stop.clear()
                 self._proc = self._spawn()
         return self
 
@@ -169,9 +168,8 @@ class SimProcess:
         """Ask the child to stop and return at once: close its stdin (it closes its world and its
         session and leaves); `close` then waits for it until `deadline` (a time.monotonic(); default
         STOP_TIMEOUT_S from now). No child starts again after this."""
-        if self._stop_by is not None:
+        if not self._stop.begin(deadline):
             return
-        self._stop_by = time.monotonic() + STOP_TIMEOUT_S if deadline is None else deadline
         self._closing.set()
         proc = self._proc  # not under the lock: the watcher may hold it, waiting for a new child's ready line
         try:
@@ -183,9 +181,8 @@ class SimProcess:
     def close(self) -> None:
         """Stop the child (begin_close, if not yet) and wait until it has left; it is killed past the deadline."""
         self.begin_close()
-        assert self._stop_by is not None
         if self._watcher is not None:
-            self._watcher.join(max(self._stop_by - time.monotonic(), 0.0))
+            self._watcher.join(self._stop.left_s())
         self._watcher = None
         with self._lock:
             proc, self._proc, self.ready = self._proc, None, None
@@ -196,12 +193,7 @@ class SimProcess:
                 proc.stdin.close()  # a child the watcher started meanwhile
         except (OSError, ValueError):
             pass
-        try:
-            proc.wait(max(self._stop_by - time.monotonic(), 0.0))
-        except subprocess.TimeoutExpired:
-            _LOGGER.warning("the simulator process did not stop in time: killing it")
-            proc.kill()
-            proc.wait(10)
+        self._stop.wait_or_kill(proc, "the simulator process")
         if proc.stdout is not None:
             proc.stdout.close()
 

@@ -373,3 +373,28 @@ def test_the_simulator_process_ends_when_its_agent_is_killed(tmp_path):
     assert proc.returncode == -signal.SIGKILL, proc.stderr
     child = int(proc.stdout.split()[0])
     wait_until(lambda: _gone(child), 30, "the orphaned simulator process to end")
+
+
+def test_a_child_is_waited_for_until_one_deadline_and_killed_past_it():
+    """agent.children.StopDeadline, the stopping both children of the service share (the
+    performer's and the simulator's begin_close / close): the first deadline given holds, a
+    child that leaves in time is not killed, one that does not is killed at the deadline."""
+    import subprocess
+    import sys
+
+    from agent.children import StopDeadline
+
+    stop = StopDeadline(30.0)
+    assert not stop.stopping and stop.left_s() == 30.0
+    assert stop.begin(time.monotonic() + 1.0) and stop.stopping
+    assert not stop.begin(time.monotonic() + 60.0)  # told again (close after stop_children): the first deadline holds
+    assert stop.left_s() <= 1.0
+    stubborn = subprocess.Popen([sys.executable, "-c", "import signal, time; signal.signal(signal.SIGTERM, signal.SIG_IGN); time.sleep(60)"])
+    started = time.monotonic()
+    stop.wait_or_kill(stubborn, "a test child")
+    assert stubborn.returncode == -signal.SIGKILL and time.monotonic() - started < 10
+    stop.clear()
+    assert not stop.stopping and stop.begin()  # serving again, then a default deadline
+    polite = subprocess.Popen([sys.executable, "-c", "pass"])
+    stop.wait_or_kill(polite, "a test child")
+    assert polite.returncode == 0
