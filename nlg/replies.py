@@ -7,12 +7,12 @@ Wording follows the paper's dialogue (section 4): "Can you show me what around m
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Mapping, Sequence
 
 from agent.core.concepts import DYNAMIC_ROLES, Concept
 from nlg.questions import statement
 from nlu import lexicon as lx
+from nlu.slips import looks_like
 
 MOTION_VERB = "slide"
 """The verb of a confirmation when the request's verb only says 'move' (move, push, put...)."""
@@ -411,53 +411,6 @@ def unknown_words(found: Sequence[str]) -> str:
              else "")
     return (f"I don't know the word{'s' if len(found) > 1 else ''} {quoted}.{meant} "
             f"Can you say it another way, for example 'move the red block around the green block'?")
-
-
-@functools.lru_cache(maxsize=1)
-def _vocabulary() -> frozenset[str]:
-    return frozenset(w for w in lx.all_words() if len(w) > 1 and w.isalpha())
-
-
-SLIP_COST = {"swap": 0.8, "missing": 0.9, "extra": 0.9, "changed": 1.0}
-"""What each typing slip costs: two letters swapped is the commonest slip, then a letter left
-out or typed twice, then a wrong letter ('teh' is 'the' sooner than 'ten')."""
-
-
-def _slips(a: str, b: str, limit: float) -> float:
-    """The cost of the typing slips from a to b (SLIP_COST; the optimal string alignment
-    distance with those weights), or more than `limit` once it is over `limit`."""
-    if abs(len(a) - len(b)) * SLIP_COST["missing"] > limit:
-        return limit + 1
-    c = SLIP_COST
-    prev2: list[float] = []
-    prev = [j * c["missing"] for j in range(len(b) + 1)]
-    for i in range(1, len(a) + 1):
-        row = [i * c["extra"]] + [0.0] * len(b)
-        for j in range(1, len(b) + 1):
-            row[j] = min(prev[j] + c["extra"], row[j - 1] + c["missing"],
-                         prev[j - 1] + (c["changed"] if a[i - 1] != b[j - 1] else 0.0))
-            if i > 1 and j > 1 and a[i - 1] == b[j - 2] and a[i - 2] == b[j - 1]:
-                row[j] = min(row[j], prev2[j - 2] + c["swap"])
-        if min(row) > limit:
-            return limit + 1
-        prev2, prev = prev, row
-    return prev[-1]
-
-
-def looks_like(word: str) -> str | None:
-    """The one known word that `word` is a typing slip of ('teh' -> 'the', 'aroudn' ->
-    'around'): slips costing at most 1 (SLIP_COST) for words up to 5 letters, 2 for longer
-    ones; None when there is none, or more than one is as close."""
-    word = word.lower()
-    if len(word) < 3 or not word.isalpha():
-        return None
-    limit = 1.0 if len(word) <= 5 else 2.0
-    scored = [(d, w) for w in _vocabulary() if (d := _slips(word, w, limit)) <= limit + 1e-9]
-    if not scored:
-        return None
-    best = min(d for d, _ in scored)
-    closest = [w for d, w in scored if abs(d - best) < 1e-9]
-    return closest[0] if len(closest) == 1 else None
 
 
 def not_understood() -> str:

@@ -427,6 +427,20 @@ def test_a_typing_slip_gets_the_word_it_looks_like(make_session):
     assert "Did you mean" not in said
 
 
+def test_which_word_a_typing_slip_was_meant_to_be_is_understanding():
+    """nlu.slips, not nlg: the weighted slip cost and the one closest known word."""
+    from nlg import replies
+    from nlu.slips import SLIP_COST, looks_like, slip_cost
+
+    assert slip_cost("teh", "the", 2.0) == SLIP_COST["swap"]
+    assert slip_cost("arund", "around", 2.0) == SLIP_COST["missing"]
+    assert slip_cost("wiggle", "around", 2.0) > 2.0
+    assert looks_like("aroudn") == "around" and looks_like("wiggle") is None
+    assert looks_like("bat", ["bag", "cat"]) is None  # two as close: no guess
+    assert looks_like("bta", ["bat", "cat"]) == "bat"
+    assert not hasattr(replies, "_slips")
+
+
 def test_far_from_is_away_from(parser):
     assert parser.parse("get the red block far from the green block").predicate.concept_name == "away_from"
 
