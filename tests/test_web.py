@@ -441,6 +441,71 @@ def test_web_teach_around_by_voice_through_the_fake_microphone(web_factory, chro
     assert not user.errors
 
 
+def test_web_draws_a_block_whose_turn_is_unknown_as_unknown(web_factory, chromium, tmp_path):
+    """A pose with yaw null (a tracker saw where the block is, not how it is turned) is drawn as a
+    disc marked "?", not as a square at yaw 0: the square's corners are table there, block colour
+    for a block whose turn is known; and the disc is still grabbed where it is drawn."""
+    import threading
+
+    import zenoh
+
+    import webpage
+    from agent.bus import messages as m
+    from agent.bus.config import free_port, loopback_config
+    from agent.bus.keys import Keys
+
+    frame = ScenePoses(t=0.0, objects=(
+        ObjectPose(id="red", colour="red", size=0.06, position=(-0.15, 0.0, 0.03), yaw=0.0),
+        ObjectPose(id="blue", colour="blue", size=0.06, position=(0.15, 0.0, 0.03))))  # neither yaw nor orientation
+    assert frame.objects[1].yaw is None
+    stop = threading.Event()
+    bus = f"tcp/127.0.0.1:{free_port()}"
+    with zenoh.open(loopback_config(listen=[bus])) as session:  # the bus a tracker publishes on
+        _, ready = web_factory("--remote", "--connect", bus)
+        pub = session.declare_publisher(Keys().scene_poses())
+
+        def publish():  # as a tracker does, a frame after another
+            while not stop.wait(0.2):
+                pub.put(m.encode(frame))
+
+        threading.Thread(target=publish, daemon=True).start()
+        try:
+            context = chromium()
+            user = webpage.PageUser(context.new_page(), shots=tmp_path)
+            user.page.goto(ready["url"])
+            user.wait("s.connected && s.shown && s.shown.objects.length === 2", 30_000)
+            assert user.block("blue")["yaw"] is None and user.block("red")["yaw"] == 0.0
+            time.sleep(0.5)
+            user.screenshot("unknown_turn")
+            # no simulator, but a table to show: the page does not say there is none
+            assert user.page.locator("#board-hint").is_hidden()
+
+            def pixel(obj, fx, fy):  # the canvas colour at (fx, fy) block sizes from the block's centre
+                o = user.block(obj)
+                px, py = user.page_point(o["x"] + fx * o["size"], o["y"] + fy * o["size"])
+                return np.array(user.page.evaluate(f"""(() => {{
+                    const c = document.getElementById('table'); const r = c.getBoundingClientRect();
+                    const x = ({px} - r.left) * c.width / r.width, y = ({py} - r.top) * c.height / r.height;
+                    return Array.from(c.getContext('2d').getImageData(Math.round(x), Math.round(y), 1, 1).data.slice(0, 3)); }})()"""),
+                                float)
+
+            for obj in ("red", "blue"):
+                inside, corner = pixel(obj, 0.3, 0.3), pixel(obj, 0.45, 0.45)
+                table = pixel(obj, 1.5, 1.5)
+                if obj == "red":  # a square: its corner is the block's colour
+                    assert np.linalg.norm(corner - inside) < 40, (obj, inside, corner)
+                else:  # a disc: past its rim, where a square's corner would be, the table shows
+                    assert np.linalg.norm(corner - inside) > 100 and np.linalg.norm(corner - table) < 60, (inside, corner, table)
+            blue = user.block("blue")
+            user.page.mouse.move(*user.page_point(blue["x"] + 0.3 * blue["size"], blue["y"]))
+            user.wait("document.getElementById('table').style.cursor === 'grab'", 5_000)
+            user.page.mouse.move(*user.page_point(blue["x"] + 0.45 * blue["size"], blue["y"] + 0.45 * blue["size"]))
+            user.wait("document.getElementById('table').style.cursor === 'default'", 5_000)
+            assert not user.errors
+        finally:
+            stop.set()
+
+
 def test_web_run_serves_the_page_from_the_service(service_factory, tmp_path):
     """`showme run --web`: the ready line names the page; its /status says the agent and the
     simulator are alive; the page and its files come from the package."""

@@ -241,8 +241,9 @@ class Hub:
             notes.append("The agent is not running, so nobody will answer. Start it with `showme run` "
                          "(or `showme web` on its own, which starts it in the same process).")
         if not alive["sim"]:
-            notes.append("The simulator is not running: the table cannot be shown, and blocks cannot be dragged. "
-                         "Start it with `showme sim`, or `showme run` without --no-sim.")
+            notes.append("The simulator is not running, so blocks cannot be dragged here (the table shows only "
+                         "what a camera tracker sees, if one runs). Start it with `showme sim`, or `showme run` "
+                         "without --no-sim.")
         if alive["agent"] and not alive["asr"]:
             notes.append("Speech recognition is off, so the talk button is disabled: start `showme web` without "
                          "--no-voice, or `showme run` with --voice.")

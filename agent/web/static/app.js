@@ -443,25 +443,40 @@ function draw() {
   for (const o of [...frame.objects].sort((a, b) => a.z - b.z)) {
     const [px, py] = toCanvas(v, o.x, o.y);
     const s = o.size * v.scale;
+    // a block whose turn is unknown (yaw null: a tracker that saw where it is, not how it is
+    // turned) is drawn as a disc marked "?", not as a square at some turn it may not have
+    const turned = turnKnown(o);
     g.save();
-    g.translate(px, py); g.rotate(-o.yaw);
+    g.translate(px, py); if (turned) g.rotate(-o.yaw);
     g.shadowColor = "rgba(40, 25, 5, 0.35)"; g.shadowBlur = 6 * v.dpr; g.shadowOffsetX = 2 * v.dpr; g.shadowOffsetY = 3 * v.dpr;
     const face = g.createLinearGradient(-s / 2, -s / 2, s / 2, s / 2);
     face.addColorStop(0, shade(o.rgb, 0.18)); face.addColorStop(1, shade(o.rgb, -0.12));
     g.fillStyle = face;
-    roundRect(g, -s / 2, -s / 2, s, s, 3 * v.dpr); g.fill();
+    const outline = (grow) => {
+      if (turned) roundRect(g, -s / 2 - grow, -s / 2 - grow, s + 2 * grow, s + 2 * grow, 3 * v.dpr + grow / 2);
+      else { g.beginPath(); g.arc(0, 0, s / 2 + grow, 0, 2 * Math.PI); }
+    };
+    outline(0); g.fill();
     g.shadowColor = "transparent";
     g.strokeStyle = shade(o.rgb, -0.35); g.lineWidth = 1.5 * v.dpr; g.stroke();
-    // a notch on the block's east face shows how it is turned
-    g.fillStyle = "rgba(255, 255, 255, 0.55)";
-    g.fillRect(s / 2 - 0.2 * s, -0.08 * s, 0.14 * s, 0.16 * s);
+    g.fillStyle = "rgba(255, 255, 255, 0.75)";
+    if (turned) {
+      // a notch on the block's east face shows how it is turned
+      g.fillRect(s / 2 - 0.2 * s, -0.08 * s, 0.14 * s, 0.16 * s);
+    } else {
+      g.font = `bold ${0.45 * s}px system-ui, sans-serif`; g.textAlign = "center"; g.textBaseline = "middle";
+      g.fillText("?", 0, 0);
+    }
     if (o.id === app.held || (app.pointer && app.pointer.id === o.id)) {
       g.strokeStyle = "#ffffff"; g.lineWidth = 3 * v.dpr;
-      roundRect(g, -s / 2 - 4 * v.dpr, -s / 2 - 4 * v.dpr, s + 8 * v.dpr, s + 8 * v.dpr, 5 * v.dpr); g.stroke();
+      outline(4 * v.dpr); g.stroke();
     }
     g.restore();
   }
 }
+
+// Whether a block's pose says how it is turned (scene/poses: yaw null when it does not).
+function turnKnown(o) { return typeof o.yaw === "number" && Number.isFinite(o.yaw); }
 
 function roundRect(g, x, y, w, h, r) {
   g.beginPath();
@@ -477,9 +492,15 @@ function blockAt(x, y, slack = 0.008) {
   if (!app.shown) return null;
   for (const o of [...app.shown.objects].sort((a, b) => b.z - a.z)) {
     const dx = x - o.x, dy = y - o.y;
+    const half = o.size / 2;
+    if (!turnKnown(o)) {  // drawn as a disc: grabbed within it, at a point inside it
+      const r = Math.hypot(dx, dy);
+      if (r > half + slack) continue;
+      const k = r > 0.8 * half ? 0.8 * half / r : 1;
+      return { block: o, at: [o.x + dx * k, o.y + dy * k] };
+    }
     const c = Math.cos(-o.yaw), s = Math.sin(-o.yaw);
     const lx = dx * c - dy * s, ly = dx * s + dy * c;
-    const half = o.size / 2;
     if (Math.abs(lx) <= half + slack && Math.abs(ly) <= half + slack) {
       const cx = Math.max(-0.8 * half, Math.min(0.8 * half, lx)), cy = Math.max(-0.8 * half, Math.min(0.8 * half, ly));
       const cb = Math.cos(o.yaw), sb = Math.sin(o.yaw);
@@ -740,8 +761,9 @@ function render() {
   $("speak").parentElement.title = app.status.tts ? "" : "Speech synthesis is not running";
   const hint = $("board-hint");
   const hintText = !app.connected ? "Connecting to the showme server…"
+    : app.shown ? ""  // a table to show, from the simulator or a camera tracker
     : !app.status.sim ? "The simulator is not running, so there is no table to show."
-    : !app.shown ? "Waiting for the table…" : "";
+    : "Waiting for the table…";
   hint.hidden = !hintText;
   hint.textContent = hintText;
   if (!drawQueued) { drawQueued = true; requestAnimationFrame(() => { drawQueued = false; draw(); }); }
