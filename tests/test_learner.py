@@ -312,3 +312,43 @@ def test_learner_a_pattern_kept_by_a_hairs_breadth_is_no_question(radius_blocks,
     lesson = start_lesson([synthetic.around(radius=0.05 * radius_blocks)], TL)
     assert any(m.pattern == within for m in lesson.mined)
     assert lesson.queue.firm[within] is firm
+
+
+def test_tracking_noise_is_read_off_the_frames_and_drawn_again():
+    """A slide recorded with 2 mm of tracker jitter (and 0.03 rad on the yaw): the noise the
+    learner estimates from the frames is that jitter, not the hand's motion, and a renoised
+    reading of the recording shakes as much again (the same draw for the same generator)."""
+    from agent.core.concepts import Demonstration
+    from agent.core.preprocess import renoised, tracking_noise
+    rng = np.random.default_rng(5)
+    t = np.arange(0, 6, 1 / 30)
+    path = np.stack([np.stack([0.2 * np.sin(t / 3), 0.1 * t / 6], axis=1), np.zeros((t.size, 2))], axis=1)
+    yaw = np.stack([0.3 * t / 6, np.zeros(t.size)], axis=1)
+    clean = Demonstration(t=t, pos=path, objects=("red", "green"), binding={"theme": "red", "landmark": "green"},
+                          yaw=yaw)
+    assert tracking_noise(clean)[0] < 1e-4
+    shaken = Demonstration(t=t, pos=path + rng.normal(0, 0.002, path.shape), objects=clean.objects,
+                           binding=clean.binding, yaw=yaw + rng.normal(0, 0.03, yaw.shape))
+    pos_sigma, yaw_sigma = tracking_noise(shaken)
+    assert 0.0016 < pos_sigma < 0.0024 and 0.024 < yaw_sigma < 0.036
+    again = renoised(shaken, np.random.default_rng(1))
+    extra = np.asarray(again.pos) - np.asarray(shaken.pos)
+    assert 0.0016 < extra.std() < 0.0024
+    np.testing.assert_array_equal(again.pos, renoised(shaken, np.random.default_rng(1)).pos)
+    assert np.abs(np.asarray(renoised(clean, np.random.default_rng(1)).pos) - path).max() < 1e-3
+
+
+@pytest.mark.parametrize("selector,pattern,knob", [
+    ("SlideAround:Session2:2", Pattern("step", "qtc_c3", TL, "="), "FIRM_KEY_STEPS"),
+    ("SlideAway:Session1:4", Pattern("step", "align", ("landmark", "theme"), "="), "FIRM_NOISE_DRAWS"),
+])
+def test_learner_a_pattern_only_one_reading_keeps_is_no_question(real, monkeypatch, selector, pattern, knob):
+    """Firm evidence is what the person showed, not what one grid of key frames or one reading of
+    the tracker made of it: a pattern the recording keeps on every key frame as read, but not
+    with its key frames taken a little coarser or finer (learner.FIRM_KEY_STEPS), or not with its
+    own tracking noise drawn again (FIRM_NOISE_DRAWS), stays a soft preference."""
+    from agent.core import learner
+    demo = next(r.demo for r in real if r.selector == selector)
+    assert learner.start_lesson([demo], TL).queue.firm[pattern] is False
+    monkeypatch.setattr(learner, knob, () if knob == "FIRM_KEY_STEPS" else 0)
+    assert learner.start_lesson([demo], TL).queue.firm[pattern] is True

@@ -14,7 +14,7 @@ from agent.core.concepts import DYNAMIC_ROLES, Concept, Demonstration, DemoError
 from agent.core.contrast import contrasts
 from agent.core.features import UNDEFINED
 from agent.core.patterns import DemoSeries, Mined, compare, demo_series, holds, learn_params, mine, scaled_params
-from agent.core.preprocess import Preprocess
+from agent.core.preprocess import Preprocess, renoised
 from agent.core.scoring import DEFAULT_THRESHOLD, QuestionQueue, implies
 
 RECOGNITION_FRACTION = 0.9
@@ -45,6 +45,17 @@ features (distance bands, motion quanta) this fraction larger or smaller: a pers
 2.9 blocks away and comes back to 3.1 came back "about the same distance", though the bands'
 bound is 3. Calibrated on the tuning recordings (bench/teach.py --calibrate).
 """
+
+FIRM_KEY_STEPS = (0.8, 1.25)
+"""Firm evidence: a pattern is a question only when the demonstration keeps it on every key
+frame also when its key frames are taken at these multiples of the key step (a relation that
+only the grid of key frames kept is not what the person showed)."""
+
+FIRM_NOISE_DRAWS = 3
+"""Firm evidence: ... and on each of this many readings of the recording with its own tracking
+noise drawn again (agent.core.preprocess.renoised). bench/teach.py --perturbed: with both,
+questions per lesson mean 3.5 -> 3.3 as recorded, 5.1 -> 4.3 with 4 mm more jitter, 4.1 -> 3.3
+at half the frame rate, recognition unchanged or better."""
 
 PREFERRED_AGREEMENT = 0.3
 """Recognition: of the patterns the demonstration showed but nobody was asked about
@@ -107,6 +118,13 @@ def start_lesson(
         # or smaller (a start 2.9 blocks away is "within 3 blocks" only by a hair's breadth)
         near = [demo_series(d, roles, dynamic=dynamic, params=scaled_params(merged, 1.0 + m), pp=pp)
                 for m in (-RECOGNITION_MARGIN, RECOGNITION_MARGIN) for d in demos]
+        # ... and read at other key steps and with the recording's own tracking noise drawn again:
+        # what a key frame's grid or one reading of the tracker decides is not what was shown
+        near += [demo_series(d, roles, dynamic=dynamic, params=merged, pp=dataclasses.replace(pp, key_step=pp.key_step * f))
+                 for f in FIRM_KEY_STEPS for d in demos]
+        rng = np.random.default_rng(0)  # the same lesson asks the same questions every time
+        near += [demo_series(renoised(d, rng), roles, dynamic=dynamic, params=merged, pp=pp)
+                 for _ in range(FIRM_NOISE_DRAWS) for d in demos]
         firm = {p: all(_fraction(p, ds.series.get((p.feature, tuple(p.roles)))) >= 1.0 - 1e-9 for ds in series + near)
                 for p in candidates}
     queue = QuestionQueue.build(mined, threshold=threshold, known=known, known_false=known_false,

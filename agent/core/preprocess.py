@@ -9,7 +9,8 @@ seconds, so a key-frame demo (one frame a second) passes through unchanged.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+import math
+from dataclasses import asdict, dataclass, fields, replace
 from typing import Any, Mapping
 
 import numpy as np
@@ -99,6 +100,38 @@ def smooth_yaw(demo: Demonstration, pp: Preprocess, symmetry: int = 4) -> np.nda
     unwrapped = np.unwrap(demo.yaw * k, axis=0) / k
     yaw = _running(unwrapped, _window(demo.t, pp.median_s), "median")
     return _running(yaw, _window(demo.t, pp.smooth_s), "mean")
+
+
+def tracking_noise(demo: Demonstration, symmetry: int = 4) -> tuple[float, float]:
+    """How much the tracker shook in this recording: the standard deviation of white noise on
+    the positions (metres) and on the yaw (radians, 0 without orientations), estimated from
+    the frames' second differences (robustly: a hand's smooth motion hardly changes them from
+    one frame to the next, the jitter does; median absolute deviation / 0.6745 / sqrt(6))."""
+
+    def sigma(x: np.ndarray) -> float:
+        if x.shape[0] < 3:
+            return 0.0
+        v = float(np.nanmedian(np.abs(np.diff(x, n=2, axis=0)))) / 0.6745 / math.sqrt(6.0)
+        return v if math.isfinite(v) else 0.0
+
+    pos = sigma(np.asarray(demo.pos, dtype=float))
+    if demo.yaw is None:
+        return pos, 0.0
+    k = float(symmetry)
+    yaw = np.asarray(demo.yaw, dtype=float)
+    return pos, sigma(np.unwrap(np.nan_to_num(yaw) * k, axis=0) / k)
+
+
+def renoised(demo: Demonstration, rng: np.random.Generator, symmetry: int = 4) -> Demonstration:
+    """The recording as the same tracker could have read it another time: its own tracking
+    noise (tracking_noise) drawn again and added to positions and yaw."""
+    sp, sy = tracking_noise(demo, symmetry)
+    pos = np.asarray(demo.pos, dtype=float)
+    pos = pos + rng.normal(0.0, sp, pos.shape) if sp > 0 else pos
+    yaw = demo.yaw
+    if yaw is not None and sy > 0:
+        yaw = np.asarray(yaw, dtype=float) + rng.normal(0.0, sy, np.shape(yaw))
+    return replace(demo, pos=pos, yaw=yaw)
 
 
 def smooth_positions(demo: Demonstration, pp: Preprocess) -> np.ndarray:
