@@ -88,7 +88,7 @@ def test_goal_build_a_row_asks_learns_and_performs_a_row(make_session, store, pe
     assert s.state is State.AWAIT_DEMO
     assert set_members(s.pending.binding) == ("red", "green", "blue")  # "the blocks": every block of the scene
     asked, last = teach(s, s.handle_demo(synthetic.row()), teacher_for("row"))
-    assert len(asked) >= 2
+    assert asked  # one grouped question may hold the two patterns that make a row (below)
     check_english(asked)
     keys = {p.key for a in asked for p in patterns_of(a)}
     assert {"step qdc(last_moved,next_moved) =", "step cardir(last_moved,next_moved) ="} <= keys

@@ -46,16 +46,17 @@ features (distance bands, motion quanta) this fraction larger or smaller: a pers
 bound is 3. Calibrated on the tuning recordings (bench/teach.py --calibrate).
 """
 
-FIRM_KEY_STEPS = (0.8, 1.25)
+FIRM_KEY_STEPS = (0.8,)
 """Firm evidence: a pattern is a question only when the demonstration keeps it on every key
 frame also when its key frames are taken at these multiples of the key step (a relation that
-only the grid of key frames kept is not what the person showed)."""
+only one grid of key frames kept is not what the person showed). Only finer grids: a coarser
+one drops key frames a short demonstration needs (a three-frame stack lost its "always under")."""
 
 FIRM_NOISE_DRAWS = 3
 """Firm evidence: ... and on each of this many readings of the recording with its own tracking
-noise drawn again (agent.core.preprocess.renoised). bench/teach.py --perturbed: with both,
-questions per lesson mean 3.5 -> 3.3 as recorded, 5.1 -> 4.3 with 4 mm more jitter, 4.1 -> 3.3
-at half the frame rate, recognition unchanged or better."""
+noise drawn again (agent.core.preprocess.renoised). bench/teach.py --perturbed, before and after
+both: questions per lesson mean 3.5 -> 3.3 as recorded, 5.1 -> 4.4 with 4 mm more jitter, 4.1 ->
+3.6 at half the frame rate, 3.9 -> 3.6 turned; recognition among known concepts 0.92/0.05 both."""
 
 PREFERRED_AGREEMENT = 0.3
 """Recognition: of the patterns the demonstration showed but nobody was asked about
