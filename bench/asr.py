@@ -128,12 +128,10 @@ def make_corpus(out: Path, quick: bool) -> list:
 
 def decode_all(items, out: Path, parse, second_pass: float | None = None) -> tuple[list[dict], int]:
     """Every item streamed through a Listener as the voice adapter does; one row per item."""
-    from agent.voice import scene_context
-    from nlu.asr import Recognizer
+    from nlu.asr import AsrError, Recognizer
     from nlu.audio import load_pcm16k
     from nlu.grammar import Grammars
-    from nlu.listen import Heard, Listener
-    from nlu.meaning import Context, MeaningChooser, meaning, read_as
+    from nlu.meaning import MeaningChooser
 
     chooser = MeaningChooser(parse)
     rows = []
@@ -147,59 +145,89 @@ def decode_all(items, out: Path, parse, second_pass: float | None = None) -> tup
               f"{time.perf_counter() - t0:.2f} s")
         for n, it in enumerate(items):
             pcm = load_pcm16k(out / it.file)
-            listener = Listener(rec, grammars, chooser=chooser, context=scene_context)
-            if second_pass is not None:
-                listener.decoder.second_pass = second_pass
-            listener.expect(it.expects, it.parts)
-            t1, c1 = time.perf_counter(), time.process_time() + cpu_s(rec.child_pid)
-            events = []
-            for i in range(0, len(pcm), CHUNK):
-                events += listener.push(pcm[i:i + CHUNK])
-            events += listener.flush()
-            proc = time.perf_counter() - t1
-            cpu = time.process_time() + cpu_s(rec.child_pid) - c1
-            plain_s = None
-            if n % 5 == 0:  # the same audio as plain Vosk decodes it (one best string, no fallback), timed in this run
-                plan = grammars.for_expects(it.expects, it.parts)
-                t2 = time.perf_counter()
-                rec.start(plan.grammar)
-                for i in range(0, len(pcm), CHUNK):
-                    rec.feed(pcm[i:i + CHUNK])
-                rec.finish()
-                plain_s = time.perf_counter() - t2
-            before_ok = None
-            if it.kind == "which":  # as it was heard before the grammar of the parts: as a request
-                before = Listener(rec, grammars, chooser=chooser, context=scene_context)
-                before.expect("utterance")
-                evs = [e for i in range(0, len(pcm), CHUNK) for e in before.push(pcm[i:i + CHUNK])] + before.flush()
-                said = " ".join(e.text for e in evs if isinstance(e, Heard))
-                before_ok = meaning(read_as(parse, said, ctx0 := Context(expects="which", parts=it.parts))) == \
-                    meaning(read_as(parse, it.text, ctx0))
-            heard = [e for e in events if isinstance(e, Heard)]
-            hyp = " ".join(h.text for h in heard)
-            ctx = Context(expects=it.expects, parts=it.parts)
-            ref_m = meaning(read_as(parse, it.text, ctx))
-            got_m = meaning(read_as(parse, hyp, ctx)) if hyp else ("nothing",)
-            top = " ".join(" ".join(w for w in (h.transcript.alternatives[0].text if h.transcript.alternatives
-                                                 else h.transcript.text).split() if w != "[unk]") for h in heard)
-            top_m = meaning(read_as(parse, top, ctx)) if top else ("nothing",)
-            choice = heard[0].choice if len(heard) == 1 else None
-            rows.append(dict(
-                item=it, kind=it.kind, part=it.part, family=it.family, condition=it.condition, text=it.text, hyp=hyp,
-                err=word_errors(it.text, hyp), ok=got_m == ref_m, top_ok=top_m == ref_m,
-                audio_s=len(pcm) / 2 / 16000, proc_s=proc, cpu_s=cpu, plain_s=plain_s, n_heard=len(heard),
-                fell_back=any(h.fell_back for h in heard), p=(choice.p_correct if choice else 0.0),
-                ref_meaning=ref_m, before_ok=before_ok,
-                second=bool(choice and choice.signals.get("second_pass")),
-                hyps1=[(h.text, h.log_prob, dict(h.features), h.meaning,
-                        h.alternative.posterior if h.alternative is not None else 1.0, h.parsed)
-                       for h in heard[0].first.hypotheses] if len(heard) == 1 and heard[0].first else None,
-                hyps=[(h.text, h.log_prob, dict(h.features), h.meaning,
-                       h.alternative.posterior if h.alternative is not None else 1.0, h.parsed)
-                      for h in choice.hypotheses] if choice else []))
+            try:
+                rows.append(decode_one(it, pcm, n, rec, grammars, chooser, parse, second_pass))
+            except AsrError as err:
+                # An utterance that crashed (or starved) the Vosk child is a row that failed, and the run
+                # goes on: the Recognizer starts a new child for the next utterance.
+                print(f"  {it.file}: the recognizer failed ({err}); counted as nothing heard", flush=True)
+                rec.cancel()
+                rows.append(crashed_row(it, pcm, parse, str(err)))
             if n % 200 == 199:
                 print(f"  decoded {n + 1}/{len(items)}", flush=True)
         return rows, vm_hwm_kib(rec.child_pid)
+
+
+def crashed_row(it, pcm: bytes, parse, why: str) -> dict:
+    """The row of an utterance whose decoding failed: nothing heard, every word an error."""
+    from nlu.meaning import Context, meaning, read_as
+
+    return dict(
+        item=it, kind=it.kind, part=it.part, family=it.family, condition=it.condition, text=it.text, hyp="",
+        err=word_errors(it.text, ""), ok=False, top_ok=False, audio_s=len(pcm) / 2 / 16000, proc_s=0.0,
+        cpu_s=0.0, plain_s=None, n_heard=0, fell_back=False, p=0.0,
+        ref_meaning=meaning(read_as(parse, it.text, Context(expects=it.expects, parts=it.parts))),
+        before_ok=None, second=False, hyps1=None, hyps=[], crashed=why)
+
+
+def decode_one(it, pcm: bytes, n: int, rec, grammars, chooser, parse, second_pass: float | None) -> dict:
+    """One utterance streamed through a new Listener as the voice adapter does; its row.
+    Raises AsrError when the Vosk child fails on it."""
+    from agent.voice import scene_context
+    from nlu.listen import Heard, Listener
+    from nlu.meaning import Context, meaning, read_as
+
+    listener = Listener(rec, grammars, chooser=chooser, context=scene_context)
+    if second_pass is not None:
+        listener.decoder.second_pass = second_pass
+    listener.expect(it.expects, it.parts)
+    t1, c1 = time.perf_counter(), time.process_time() + cpu_s(rec.child_pid)
+    events = []
+    for i in range(0, len(pcm), CHUNK):
+        events += listener.push(pcm[i:i + CHUNK])
+    events += listener.flush()
+    proc = time.perf_counter() - t1
+    cpu = time.process_time() + cpu_s(rec.child_pid) - c1
+    plain_s = None
+    if n % 5 == 0:  # the same audio as plain Vosk decodes it (one best string, no fallback), timed in this run
+        plan = grammars.for_expects(it.expects, it.parts)
+        t2 = time.perf_counter()
+        rec.start(plan.grammar)
+        for i in range(0, len(pcm), CHUNK):
+            rec.feed(pcm[i:i + CHUNK])
+        rec.finish()
+        plain_s = time.perf_counter() - t2
+    before_ok = None
+    if it.kind == "which":  # as it was heard before the grammar of the parts: as a request
+        before = Listener(rec, grammars, chooser=chooser, context=scene_context)
+        before.expect("utterance")
+        evs = [e for i in range(0, len(pcm), CHUNK) for e in before.push(pcm[i:i + CHUNK])] + before.flush()
+        said = " ".join(e.text for e in evs if isinstance(e, Heard))
+        before_ok = meaning(read_as(parse, said, ctx0 := Context(expects="which", parts=it.parts))) == \
+            meaning(read_as(parse, it.text, ctx0))
+    heard = [e for e in events if isinstance(e, Heard)]
+    hyp = " ".join(h.text for h in heard)
+    ctx = Context(expects=it.expects, parts=it.parts)
+    ref_m = meaning(read_as(parse, it.text, ctx))
+    got_m = meaning(read_as(parse, hyp, ctx)) if hyp else ("nothing",)
+    top = " ".join(" ".join(w for w in (h.transcript.alternatives[0].text if h.transcript.alternatives
+                                         else h.transcript.text).split() if w != "[unk]") for h in heard)
+    top_m = meaning(read_as(parse, top, ctx)) if top else ("nothing",)
+    choice = heard[0].choice if len(heard) == 1 else None
+    return dict(
+        item=it, kind=it.kind, part=it.part, family=it.family, condition=it.condition, text=it.text, hyp=hyp,
+        err=word_errors(it.text, hyp), ok=got_m == ref_m, top_ok=top_m == ref_m,
+        audio_s=len(pcm) / 2 / 16000, proc_s=proc, cpu_s=cpu, plain_s=plain_s, n_heard=len(heard),
+        fell_back=any(h.fell_back for h in heard), p=(choice.p_correct if choice else 0.0),
+        ref_meaning=ref_m, before_ok=before_ok,
+        second=bool(choice and choice.signals.get("second_pass")),
+        hyps1=[(h.text, h.log_prob, dict(h.features), h.meaning,
+                h.alternative.posterior if h.alternative is not None else 1.0, h.parsed)
+               for h in heard[0].first.hypotheses] if len(heard) == 1 and heard[0].first else None,
+        hyps=[(h.text, h.log_prob, dict(h.features), h.meaning,
+               h.alternative.posterior if h.alternative is not None else 1.0, h.parsed)
+              for h in choice.hypotheses] if choice else [])
+
 
 
 def confirms(rows, threshold: float | None = None):
@@ -269,7 +297,8 @@ def report(rows, part: str) -> dict:
     print(f"hardest family: {hardest}; families other than it below a meaning target: "
           + (", ".join(f"{f} {k} {100 * v:.1f}%" for f, k, v in short) or "none"))
     print(f"confirmation on right answers: {100 * fa_ans:.1f}% (target <= 10%); utterances split in two by "
-          f"voice activity: {sum(r['n_heard'] > 1 for r in sub)}; nothing heard: {sum(r['n_heard'] == 0 for r in sub)}")
+          f"voice activity: {sum(r['n_heard'] > 1 for r in sub)}; nothing heard: {sum(r['n_heard'] == 0 for r in sub)}; "
+          f"the recognizer crashed: {sum(bool(r.get('crashed')) for r in sub)}")
     return figures
 
 

@@ -336,8 +336,9 @@ def undithered_model_dir(model_dir: str | os.PathLike[str], dest: str | os.PathL
 
 def _child_main(model_dir: str) -> int:
     """Serve JSON-line requests on stdin; answers on the original stdout."""
-    # Ctrl-C in a terminal reaches the whole process group: the parent ends this child (it
-    # closes stdin or asks "exit"), so the child neither dies on it nor prints a traceback.
+    # The child runs in a process group of its own (Recognizer._spawn), so a Ctrl-C in the terminal
+    # reaches the parent only; the parent ends this child (it asks "exit", or its end closes stdin).
+    # A SIGINT sent to the child all the same is ignored: it neither dies on it nor prints a traceback.
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -537,6 +538,9 @@ class Recognizer:
             [self.python, "-m", "nlu.asr", "--child", str(self.model_dir)],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
             text=True, encoding="utf-8", bufsize=1, env=env,
+            # a process group of its own: Ctrl-C (or a signal to the caller's group) reaches the caller,
+            # which stops this child; the child also ends at the end of its stdin (the caller gone)
+            start_new_session=True,
         )
         lines: queue.Queue[str | None] = queue.Queue()
         tail: collections.deque[str] = collections.deque(maxlen=20)

@@ -418,3 +418,19 @@ def test_listen_reads_a_reply_to_did_you_say_again_as_the_dialogue_expects(vosk_
             assert heard.choice.best.meaning[0] == kind, heard.text
         if plan == "domain":
             assert heard.text == "move the red block around the green block"
+
+
+@pytest.mark.parametrize("text, expects, voice", [
+    ("push the green block toward the orange block", "utterance", "espeak:en-gb-x-rp+whisper"),
+    ("yes it is", "yes_no", "espeak:en-us+whisperf"),
+])
+def test_listen_a_whisper_is_answered_never_met_with_silence(meaning_listener, utterance_wav, text, expects, voice):
+    """Whispered speech (espeak-ng's whisper variants: no voicing at all) is mostly nothing to Vosk's
+    acoustic model, at any level or filtering and with the open model too (docs/speech.md); the voice
+    activity detector still hears it, so the person is told "did not catch that" (or asked "Did you
+    say ...?"), never left in silence."""
+    meaning_listener.expect(expects)
+    heard = heard_of(stream(meaning_listener, load_pcm16k(utterance_wav(text, voice=voice))))
+    assert len(heard) == 1
+    said = ConfirmGate().hear(heard[0])
+    assert said.say == NOT_CAUGHT or (said.say or "").startswith("Did you say") or said.forward is not None, said
