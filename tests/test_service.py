@@ -324,8 +324,9 @@ def test_the_service_tells_its_children_to_stop_all_at_once(tmp_path):
     import sys
 
     from agent.app import stop_children
-    from agent.perform_worker import STOPPED, ProcessPerformer
+    from agent.perform_worker import ProcessPerformer
     from agent.sim_process import SimProcess, child_settings
+    from nlg import replies
 
     conf = loopback_config(listen=[f"tcp/127.0.0.1:{free_port()}"])
     with zenoh.open(conf):
@@ -342,7 +343,10 @@ def test_the_service_tells_its_children_to_stop_all_at_once(tmp_path):
             for pid in pids:  # both leave on being told, before either close() is called
                 wait_until(lambda: _gone(pid), 60, f"child {pid} to leave")
             result = performer(None, None, {})
-            assert not result.ok and result.message == STOPPED and performer.n_started == 1
+            # what the person reads is worded in nlg.replies, the one place for plain English
+            assert not result.ok and result.message == replies.stopped_for_shutdown() and performer.n_started == 1
+            assert replies.performed("move the red block", False, result.message) == (
+                "I could not move the red block. I stopped before doing it: I am shutting down.")
         finally:
             performer.close()
             sim.close()
@@ -369,3 +373,28 @@ def test_the_simulator_process_ends_when_its_agent_is_killed(tmp_path):
     assert proc.returncode == -signal.SIGKILL, proc.stderr
     child = int(proc.stdout.split()[0])
     wait_until(lambda: _gone(child), 30, "the orphaned simulator process to end")
+
+
+def test_a_child_is_waited_for_until_one_deadline_and_killed_past_it():
+    """agent.children.StopDeadline, the stopping both children of the service share (the
+    performer's and the simulator's begin_close / close): the first deadline given holds, a
+    child that leaves in time is not killed, one that does not is killed at the deadline."""
+    import subprocess
+    import sys
+
+    from agent.children import StopDeadline
+
+    stop = StopDeadline(30.0)
+    assert not stop.stopping and stop.left_s() == 30.0
+    assert stop.begin(time.monotonic() + 1.0) and stop.stopping
+    assert not stop.begin(time.monotonic() + 60.0)  # told again (close after stop_children): the first deadline holds
+    assert stop.left_s() <= 1.0
+    stubborn = subprocess.Popen([sys.executable, "-c", "import signal, time; signal.signal(signal.SIGTERM, signal.SIG_IGN); time.sleep(60)"])
+    started = time.monotonic()
+    stop.wait_or_kill(stubborn, "a test child")
+    assert stubborn.returncode == -signal.SIGKILL and time.monotonic() - started < 10
+    stop.clear()
+    assert not stop.stopping and stop.begin()  # serving again, then a default deadline
+    polite = subprocess.Popen([sys.executable, "-c", "pass"])
+    stop.wait_or_kill(polite, "a test child")
+    assert polite.returncode == 0
