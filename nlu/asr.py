@@ -531,16 +531,15 @@ class Recognizer:
         return proc is not None and proc.poll() is None
 
     def _spawn(self) -> None:
-        env = dict(os.environ)
-        root = str(Path(__file__).resolve().parent.parent)
-        env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+        from agent.children import child_env, own_group
+
         proc = subprocess.Popen(
             [self.python, "-m", "nlu.asr", "--child", str(self.model_dir)],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-            text=True, encoding="utf-8", bufsize=1, env=env,
+            text=True, encoding="utf-8", bufsize=1, env=child_env(),
             # a process group of its own: Ctrl-C (or a signal to the caller's group) reaches the caller,
             # which stops this child; the child also ends at the end of its stdin (the caller gone)
-            start_new_session=True,
+            **own_group(),
         )
         lines: queue.Queue[str | None] = queue.Queue()
         tail: collections.deque[str] = collections.deque(maxlen=20)
