@@ -689,6 +689,16 @@ class MeaningChooser:
                         _penalty(features(got, repaired, context), self.weights) > base_penalty:
                     seen.add(repaired)
                     readings.append((repaired, got, "heard_as"))
+            if context.expects == "yes_no" and type(parsed).__name__ == "Unknown":
+                # An answer with one word too many in front ("is it does", "so it does"): the recognizer
+                # heard a word where the person said none, or said one it could not make into a yes/no.
+                tail = " ".join(spoken.split()[1:])
+                if tail and tail not in seen:
+                    if tail not in parsed_of:
+                        parsed_of[tail] = self._parse(tail, context)
+                    if type(parsed_of[tail]).__name__ == "Answer":
+                        seen.add(tail)
+                        readings.append((tail, parsed_of[tail], "heard_as"))
             for said, reading, repaired in readings:
                 f = features(reading, said, context)
                 f["verb_repaired"] = 1.0 if repaired == "verb_repaired" else 0.0

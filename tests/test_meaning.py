@@ -199,3 +199,15 @@ def test_meaning_a_compass_word_the_move_does_not_use_counts_against_it(chooser,
     t = nbest(("move it to blocks east", 100.0), ("move it two blocks east", 99.5))
     assert chooser.choose(t, ctx).text == "move it two blocks east"
 
+
+
+def test_meaning_an_answer_heard_with_a_word_too_many_in_front_is_read_without_it(chooser):
+    """While a yes/no is open, a hypothesis that is no answer ("are not sure" for "i'm not sure") is also
+    read without its first word, kept only when that reading is an answer; an answer stays as heard."""
+    ctx = Context("yes_no", SCENE)
+    got = chooser.choose(nbest(("are not sure", 100.0)), ctx)
+    assert got.text == "not sure" and got.best.meaning[0] == "answer" and got.best.features["heard_as"] == 1
+    kept = chooser.choose(nbest(("not right", 100.0)), ctx)  # an answer as heard: not read otherwise
+    assert kept.text == "not right" and all(h.features["heard_as"] == 0 for h in kept.hypotheses)
+    request = chooser.choose(nbest(("are not sure", 100.0)), Context("utterance", SCENE))
+    assert all(h.text != "not sure" for h in request.hypotheses)  # only while a yes/no is open
