@@ -202,6 +202,24 @@ def rearranged(scene: Scene, rng: np.random.Generator) -> Scene:
     return new.with_objects(by_id[i] for i in ids)
 
 
+def left_as(scene: Scene, result: Any) -> Scene:
+    """The scene as a performance left it: each block it moved where its execution (or, when the
+    action itself never ran, its setup moves) ended, turned as it ended; `scene` itself when
+    nothing was executed or the end is no scene of blocks resting on the table (a stack)."""
+    ran = getattr(result, "execution", None) or getattr(result, "setup", None)
+    pos = getattr(ran, "pos", None)
+    if pos is None or len(pos) == 0:
+        return scene
+    index = {o: k for k, o in enumerate(ran.objects)}
+    yaw = getattr(ran, "yaw", None)
+    try:
+        return scene.with_objects([
+            b.moved(*pos[-1][index[b.id]], None if yaw is None else float(yaw[-1][index[b.id]]))
+            if b.id in index else b for b in scene.objects])
+    except (SceneError, ValueError, TypeError):
+        return scene
+
+
 _CARDIR_VEC = {d: (math.sin(math.radians(a)), math.cos(math.radians(a)))
                for d, a in zip(("n", "ne", "e", "se", "s", "sw", "w", "nw"), range(0, 360, 45))}
 
@@ -1187,7 +1205,7 @@ class Session:
             except Exception as err:  # the performer is an outside thing (pybullet): report it
                 _LOGGER.exception("session %s: performing %s failed", self.sid, concept.name)
                 ok, message = False, replies.performing_broke()  # the details are in the log, not for the person
-            self.scene = scene
+            self.scene = left_as(scene, result)
             self.last_result = result
             self.n_performed += 1
             out.record = Performed(concept.name, dict(pending.binding), result, ok, message)

@@ -117,6 +117,11 @@ def test_session_learns_stores_and_performs(make_session, store, performer):
     (r,) = play(s, [("slide the red block around the green block", [("perform_start", "none"), ("perform_done", "utterance")])])
     assert [(t.previous.value, t.state.value) for t in r.transitions] == [("idle", "performing"), ("performing", "idle")]
     assert r.texts[0] == "OK. Let me slide the red block around the green block."
+    # the blocks are where the performance left them: "where is the red block?" speaks of its end
+    ex = performer.last.execution
+    red = ex.objects.index("red")
+    assert np.allclose(s.scene.objects[s.scene.ids.index("red")].position, ex.pos[-1, red])
+    assert s.scene_now().objects[s.scene.ids.index("red")].yaw == pytest.approx(float(ex.yaw[-1, red]))
     # a known action without the block it goes round: asked in plain words, nothing performed
     (r,) = play(s, [("move the red block around", [("inform", "utterance")])])
     assert r.texts == ["Which block should I move the red block around? Say, for example, "
