@@ -252,7 +252,8 @@ def open_agent(config: zenoh.Config, keys: Keys | None = None, *, store_path: st
             options = dict(sim_process) if isinstance(sim_process, Mapping) else {}
             instance = instance or default_instance()  # alive/sim/<instance> as when the peer ran in here
             sim_child = SimProcess(child_settings(config, keys_root=keys.root, scene=scene_doc, instance=instance,
-                                                  config_file=options.get("config_file")))
+                                                  config_file=options.get("config_file"),
+                                                  **({"nice": options["nice"]} if "nice" in options else {})))
         session = stack.enter_context(zenoh.open(config))
         if sim_child is not None:  # launched now (it connects to this session): it imports pybullet while spaCy loads
             stack.callback(sim_child.close)

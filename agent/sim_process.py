@@ -35,10 +35,16 @@ from agent.children import StopDeadline, child_env, own_group
 
 _LOGGER = logging.getLogger(__name__)
 
-NICE = 5
-"""How much the child yields the processor to the agent's process (os.nice): a text turn is someone
-waiting; a performance takes seconds anyway. Less than the performing child's (agent.perform_worker),
-since people dragging blocks on the page are served by this process too."""
+NICE = 0
+"""How much the child lowers its priority (os.nice): not at all, as the performing child
+(agent.perform_worker). A nice level is machine-wide: on a loaded machine a niced child yields to
+every other process, not only to the agent's, and every performance waits for its physics (so does
+a person dragging a block on the page). At nice 5 under load 7.9-8.8 on 2 cores the physics of a
+performance took 1.70 times as long (median of per-scene ratios, 10 scenes; bench/sim_nice.py) and
+the service's performances 1.22 times (bench/service.py --compare-nice 0,5), while the other
+sessions' text turns were no faster (p95 while one performs 109 ms at nice 0, 90 ms at nice 5, with
+the quiet phase, where the simulator is idle, differing as much: 45 and 32 ms). Text turns run
+in the agent's process: the child's physics does not hold their interpreter lock."""
 
 READY_TIMEOUT_S = 120.0
 """How long `start` waits for the child's ready line (a loaded machine imports pybullet slowly)."""
@@ -58,11 +64,12 @@ def _loopback(endpoint: str) -> str:
 
 
 def child_settings(config: zenoh.Config, *, keys_root: str, scene: Mapping[str, Any] | None,
-                   instance: str | None, config_file: str | None = None) -> dict[str, Any]:
+                   instance: str | None, config_file: str | None = None, nice: int = NICE) -> dict[str, Any]:
     """What the child needs to join the agent's bus: client mode on the agent's first listen
     endpoint (one on 127.0.0.1 with a free port is added to `config` when it listens on none), or
     on the routers the agent connects to when the agent is itself a client. `config_file`: a zenoh
-    JSON5 file for the child (the secure profile's sim.json5: its TLS and login)."""
+    JSON5 file for the child (the secure profile's sim.json5: its TLS and login). `nice`: how much
+    the child lowers its priority (os.nice; bench/sim_nice.py compares levels)."""
     from agent.bus.config import endpoints, free_port
 
     mode = json.loads(config.get_json("mode") or '"peer"') or "peer"
@@ -75,7 +82,7 @@ def child_settings(config: zenoh.Config, *, keys_root: str, scene: Mapping[str, 
             config.insert_json5("listen/endpoints", json.dumps(listen))
         connect = [_loopback(listen[0])]
     return {"connect": connect, "key_root": keys_root, "scene": None if scene is None else dict(scene),
-            "instance": instance, "config_file": config_file}
+            "instance": instance, "config_file": config_file, "nice": nice}
 
 
 class SimProcess:
@@ -212,13 +219,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     # leave on its own first (and is not started again by the agent's watcher meanwhile).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s sim-process %(name)s: %(message)s")
-    try:
-        os.nice(NICE)
-    except OSError as err:  # not allowed here: the same priority as the agent
-        _LOGGER.warning("cannot lower the simulator process's priority: %s", err)
     settings = json.loads(sys.stdin.readline() or "null")
     if not isinstance(settings, dict):
         return 2
+    if settings.get("nice", NICE):
+        try:
+            os.nice(int(settings.get("nice", NICE)))
+        except OSError as err:  # not allowed here: the same priority as the agent
+            _LOGGER.warning("cannot lower the simulator process's priority: %s", err)
     from agent.bus.config import loopback_config
     from agent.bus.keys import Keys
     from sim.peer import run_sim

@@ -18,7 +18,11 @@ and runs the simulator peer's physics in another (agent.sim_process); with --com
 and 2 are run again, in the same invocation, against a `showme run --sim-in-process` (pybullet on
 the agent's threads) and a `showme run --sim-in-process --perform-in-process` (the planner too).
 
-    .venv/bin/python bench/service.py [--seconds 20] [--rounds 4] [--sessions 20] [--many 100] [--compare] [--agent-arg ARG]
+`--compare-nice 0,5` runs phases 1 and 2 against the simulator child at each nice level instead
+(agent.sim_process.NICE; the median performance's seconds with them).
+
+    .venv/bin/python bench/service.py [--seconds 20] [--rounds 4] [--sessions 20] [--many 100] [--compare]
+        [--compare-nice A,B] [--agent-arg ARG]
 """
 
 from __future__ import annotations
@@ -153,7 +157,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--compare", action="store_true",
                     help="also phases 1 and 2 against `showme run --sim-in-process` and with "
                          "`--perform-in-process` too, in the same run")
+    ap.add_argument("--compare-nice", metavar="A,B", default=None,
+                    help="phases 1 and 2 against `showme run --sim-nice A` then `--sim-nice B` (the simulator "
+                         "child's priority), in the same run")
     args = ap.parse_args(argv)
+    if args.compare_nice:
+        return compare_nice(args, [int(n) for n in args.compare_nice.split(",")])
     results = {}
     for label, extra in list(CONFIGS.items())[:len(CONFIGS) if args.compare else 1]:
         print(f"--- showme run {' '.join(extra)} ({label})", flush=True)
@@ -318,7 +327,8 @@ def _bench(session: zenoh.Session, args: argparse.Namespace, pid: int, full: boo
         print(load_line)
         print(f"text turns, ms: quiet p50 {q['p50_ms']:.1f} p95 {q['p95_ms']:.1f}; while one performs p50 "
               f"{b['p50_ms']:.1f} p95 {b['p95_ms']:.1f} max {b['max_ms']:.1f} ({len(performances)} performances)")
-        return {"quiet": q, "performing": b, "n_performances": len(performances), "load": load, "cpu_pct": cpu}
+        return {"quiet": q, "performing": b, "n_performances": len(performances), "load": load, "cpu_pct": cpu,
+                "perform_median_s": round(float(np.median(performances)), 2) if performances else float("nan")}
     _lat, quiet_rate = run_chat(clients, args.seconds)
     many = clients + [Client(session) for _ in range(max(0, args.many - len(clients)))]
     _lat_many, many_rate = run_chat(many, args.seconds)
@@ -338,6 +348,25 @@ def _bench(session: zenoh.Session, args: argparse.Namespace, pid: int, full: boo
            "load": load, "cpu_pct": cpu}
     print(json.dumps(out))
     return out
+
+
+def compare_nice(args: argparse.Namespace, levels: list[int]) -> int:
+    """Phases 1 and 2 against a `showme run --sim-nice N` of each level in turn (no throughput phase)."""
+    results = {}
+    for n in levels:
+        print(f"--- showme run --sim-nice {n}", flush=True)
+        got = _with_agent([f"--sim-nice={n}", *args.agent_arg], lambda session, pid: _bench(session, args, pid, full=False))
+        if got is None:
+            return 1
+        results[n] = got
+    print(f"{'sim nice':>8} {'quiet p50':>9} {'p95':>7} {'performing p50':>15} {'p95':>7} {'max':>7} "
+          f"{'performances':>12} {'median s':>8} {'load':>5}")
+    for n, r in results.items():
+        q, b = r["quiet"], r["performing"]
+        print(f"{n:8d} {q['p50_ms']:9.1f} {q['p95_ms']:7.1f} {b['p50_ms']:15.1f} {b['p95_ms']:7.1f} {b['max_ms']:7.1f} "
+              f"{r['n_performances']:12d} {r['perform_median_s']:8.1f} {r['load'][0]:5.1f}")
+    print(json.dumps({"compare_nice": results}))
+    return 0
 
 
 if __name__ == "__main__":

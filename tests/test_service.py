@@ -398,3 +398,18 @@ def test_a_child_is_waited_for_until_one_deadline_and_killed_past_it():
     polite = subprocess.Popen([sys.executable, "-c", "pass"])
     stop.wait_or_kill(polite, "a test child")
     assert polite.returncode == 0
+
+
+def test_the_simulator_child_runs_at_the_agents_priority_unless_told():
+    """agent.sim_process.NICE is 0 (bench/sim_nice.py: a niced simulator slowed performing under
+    load and did not speed up text turns); `showme run --sim-nice N` lowers it by N."""
+    from agent.sim_process import NICE, SimProcess, child_settings
+
+    assert NICE == 0
+    own = os.getpriority(os.PRIO_PROCESS, 0)
+    conf = loopback_config(listen=[f"tcp/127.0.0.1:{free_port()}"])
+    with zenoh.open(conf):
+        for nice in (None, 3):
+            extra = {} if nice is None else {"nice": nice}
+            with SimProcess(child_settings(conf, keys_root=KEYS.root, scene=None, instance=f"nice{nice or 0}", **extra)) as sim:
+                assert os.getpriority(os.PRIO_PROCESS, sim.pid) == min(own + (nice or 0), 19)

@@ -29,6 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sim-in-process", action="store_true",
                         help="run the simulator peer on the agent's own threads (by default a child process runs it, "
                              "so that a performance's physics does not slow other sessions' turns)")
+    parser.add_argument("--sim-nice", type=int, default=None, metavar="N",
+                        help="lower the simulator child's priority by N (os.nice; default: agent.sim_process.NICE)")
     parser.add_argument("--timeout", type=float, default=300.0, metavar="SECONDS",
                         help="a session waiting this long for the user goes back to idle (default %(default)s)")
     parser.add_argument("--scene", metavar="FILE", help="scene JSON conversations start in (docs/scene.md)")
@@ -112,6 +114,8 @@ def run(args: argparse.Namespace) -> int:
                       else secure_config(args.secure, "router"))
         else:
             config = config_from_args(args)
+        if sim_process and args.sim_nice is not None:
+            sim_process = {**(sim_process if isinstance(sim_process, dict) else {}), "nice": args.sim_nice}
     except (BadId, ConfigError, ProfileError) as err:
         raise UsageError(str(err)) from None
     if args.timeout <= 0:
