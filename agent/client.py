@@ -25,6 +25,7 @@ from __future__ import annotations
 import asyncio
 import collections
 import contextlib
+import json
 import queue
 import threading
 import time
@@ -298,6 +299,13 @@ class Conversation:
         self.prompt: Reply | None = None
         """Of a resumed session: what the agent waits for, as a Reply of the one turn it said last
         (the pending question, with its `question`); None when new or idle."""
+        self._mine: dict[str, None] = {}
+        """Ids of the inputs this conversation sent (the latest MAX_IDS)."""
+        self._others: dict[str, None] = {}
+        """Ids of utterances another client sent in this session (it resumed the session by its id):
+        the agent's turns that reply to them (envelope `reply_to`) are no part of this client's
+        replies. (Demonstrations are on demo/<sid>, outside the session's one subscription: another
+        client's are not told apart.)"""
         self._tracker = _Tracker(self)
         self._inbox = _Feed()
         self._subs: list[Any] = []
@@ -356,10 +364,24 @@ class Conversation:
         def on_sample(sample: zenoh.Sample) -> None:
             key = str(sample.key_expr)
             kind = _kind_of(self.keys, key)
-            if kind is not None:
+            if kind == "input":  # only whose it is: not an event, never queued behind the agent's turns
+                self._saw_input(sample.payload.to_bytes())
+            elif kind is not None:
                 deliver((kind, key, sample.payload.to_bytes()))
 
         self._subs.append(self.session.declare_subscriber(self.keys.session_all(self.sid), on_sample))
+
+    def _saw_input(self, payload: bytes) -> None:
+        """An input in this session: another client's when this conversation did not send it (the
+        speech adapter's, which forwards what it heard from whoever spoke, counts as nobody's)."""
+        try:
+            doc = json.loads(payload)
+        except ValueError:
+            return
+        if not isinstance(doc, dict) or not isinstance(doc.get("id"), str):
+            return
+        if doc["id"] not in self._mine and not str(doc.get("source") or "").startswith("asr/"):
+            _remember(self._others, doc["id"])
 
     def _start(self, replies: list[Envelope]) -> None:
         started = _expect(replies[0], DialogueStarted)
@@ -382,6 +404,7 @@ class Conversation:
             # a put before the agent's subscriber has reached this session would be lost
             _wait_matching(pub, self.timeout_s if wait_s is None else wait_s, f"a subscriber on {key}")
         msg_id = uuid.uuid4().hex
+        _remember(self._mine, msg_id)
         if payload is None:
             pub.put(encode(msg, session_id=self.sid, source=self.client.source, msg_id=msg_id),
                     encoding=encoding_of(msg.TYPE))
@@ -463,7 +486,7 @@ class Conversation:
         AgentError for an input that got no turn, or `timeout` when the reply did not come in time."""
         timeout_s = self.timeout_s if timeout_s is None else timeout_s
         deadline = time.monotonic() + timeout_s
-        builder = _ReplyBuilder(self.keys.dialogue_turn(self.sid))
+        builder = _ReplyBuilder(self.keys.dialogue_turn(self.sid), self._others)
         while not builder.done:
             event = self.next_event(max(0.0, deadline - time.monotonic()))
             if event is None:
@@ -551,14 +574,18 @@ class _Tracker:
 class _ReplyBuilder:
     """The rule of a complete reply, shared by both flavours."""
 
-    def __init__(self, key: str) -> None:
+    def __init__(self, key: str, others: Mapping[str, None] | None = None) -> None:
         self.key = key
+        self.others = others if others is not None else {}
+        """Ids of other clients' inputs in the session: what replies to them is not this reply."""
         self.turns: list[DialogueTurn] = []
         self.errors: list[Error] = []
         self.heard: list[AsrTranscript] = []
         self.done = False
 
     def add(self, event: Event) -> None:
+        if event.envelope.reply_to is not None and event.envelope.reply_to in self.others:
+            return  # the agent answering another client in this session
         if event.kind == "turn":
             self.turns.append(event.data)
             self.done = event.data.expects != Expects.NONE
@@ -729,7 +756,7 @@ class AsyncConversation:
         """As Conversation.reply, awaited."""
         timeout_s = self.sync.timeout_s if timeout_s is None else timeout_s
         deadline = time.monotonic() + timeout_s
-        builder = _ReplyBuilder(self.sync.keys.dialogue_turn(self.sid))
+        builder = _ReplyBuilder(self.sync.keys.dialogue_turn(self.sid), self.sync._others)
         while not builder.done:
             event = await self.next_event(max(0.0, deadline - time.monotonic()))
             if event is None:
@@ -747,10 +774,22 @@ _KINDS: Mapping[str, tuple[type, ...]] = {
 
 
 _KIND_OF_KEY: Mapping[str, str] = {
+    "dialogue_input": "input",  # whose utterances they are (Conversation._saw_input), not events
     "dialogue_turn": "turn", "dialogue_state": "state", "error": "error", "asr_partial": "partial",
     "asr_transcript": "transcript", "dialogue_performance": "performance", "dialogue_understood": "understood",
 }
-"""Event kind of each key a session's events come on (the others under it, inputs and speech audio, are not events)."""
+"""Event kind of each key a session's events come on (the others under it, speech audio, are not events)."""
+
+
+MAX_IDS = 1000
+"""How many input ids a conversation remembers (its own, and other clients')."""
+
+
+def _remember(ids: dict[str, None], msg_id: str) -> None:
+    """Add `msg_id` to an insertion-ordered set of ids, dropping the oldest past MAX_IDS."""
+    ids[msg_id] = None
+    while len(ids) > MAX_IDS:
+        del ids[next(iter(ids))]
 
 
 def _kind_of(keys: Keys, key: str) -> str | None:

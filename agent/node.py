@@ -276,6 +276,10 @@ class AgentNode:
         self._concept_queryable: Any = None
         self.n_inputs = 0
         """Publications handled (inputs and demos, good or bad)."""
+        self._answering: dict[str, str | None] = {}
+        """Per session, the id of the input (dialogue.input, demo) whose reply is being published: its
+        turns, states, records and errors carry it as `reply_to`, so that a client tells the replies to
+        its own inputs from those to another client's in the same session (docs/api.md)."""
 
     # --- lifetime -----------------------------------------------------------------------------
 
@@ -466,17 +470,18 @@ class AgentNode:
     # --- publishing ---------------------------------------------------------------------------
 
     def _publish(self, sid: str, reply: Reply, turn: int) -> None:
+        reply_to = self._answering.get(sid)
         for tr in reply.transitions:
             self.node.publish(self.keys.dialogue_state(sid), DialogueState(state=tr.state.value, previous=tr.previous.value),
-                              session_id=sid, turn=turn)
+                              session_id=sid, turn=turn, reply_to=reply_to)
         for act in reply.acts:
             if act.record is not None:  # what the agent understood or did goes out just before its turn
                 self.node.publish(record_key(self.keys, sid, act.record), record_message(act.record),
-                                  session_id=sid, turn=turn)
+                                  session_id=sid, turn=turn, reply_to=reply_to)
             self.node.publish(self.keys.dialogue_turn(sid),
                               DialogueTurn(text=act.text, act=act.act, expects=act.expects,
                                            question=None if act.question is None else from_json(Question, act.question)),
-                              session_id=sid, turn=turn)
+                              session_id=sid, turn=turn, reply_to=reply_to)
 
     @staticmethod
     def _prompt_turn(session: Session) -> DialogueTurn | None:
@@ -498,12 +503,12 @@ class AgentNode:
 
     def _error_turn(self, sid: str, text: str, expects: Expects) -> None:
         self.node.publish(self.keys.dialogue_turn(sid), DialogueTurn(text=text, act=Act.ERROR, expects=expects),
-                          session_id=sid)
+                          session_id=sid, reply_to=self._answering.get(sid))
 
     def _refuse(self, sid: str, code: str, message: str, key: str, text: str, expects: Expects,
                 context: dict[str, Any] | None = None) -> None:
         """A limit or a bad input: the code for programs on error/agent/<sid>, a plain sentence for the person."""
-        self.node.publish_error(sid, code, message, {"key": key, **(context or {})})
+        self.node.publish_error(sid, code, message, {"key": key, **(context or {})}, reply_to=self._answering.get(sid))
         self._error_turn(sid, text, expects)
 
     # --- sessions -----------------------------------------------------------------------------
@@ -724,7 +729,21 @@ class AgentNode:
         return session
 
     def _on_input(self, sid: str, key: str, payload: bytes) -> None:
+        self._answer(sid, key, payload, self._handle_input)
+
+    def _on_demo(self, sid: str, key: str, payload: bytes) -> None:
+        self._answer(sid, key, payload, self._handle_demo)
+
+    def _answer(self, sid: str, key: str, payload: bytes, handle: Callable[[str, str, bytes], None]) -> None:
+        """handle(sid, key, payload) with what it publishes marked as the answer to this input."""
         self.n_inputs += 1
+        try:
+            self._answering[sid] = input_id(payload)
+            handle(sid, key, payload)
+        finally:
+            self._answering.pop(sid, None)
+
+    def _handle_input(self, sid: str, key: str, payload: bytes) -> None:
         session: Session | None = None
         try:
             env = self._decode_for(sid, payload, MAX_BYTES, (DialogueInput,))
@@ -739,17 +758,18 @@ class AgentNode:
             self._save(sid, session)
             self._publish(sid, reply, session.turn)
         except MessageError as err:
-            self.node.publish_error(sid, err.code, err.message, {"key": key, **err.context})
+            self.node.publish_error(sid, err.code, err.message, {"key": key, **err.context},
+                                    reply_to=self._answering.get(sid))
             if sid in self.sessions and err.code not in NO_TURN_CODES:  # the code for programs, plain words
                 self._error_turn(sid, "Sorry, I could not read that message.", self.sessions[sid].expects)
         except Exception as err:  # our bug: log once, tell the client, keep serving
             _LOGGER.exception("while handling %s", key)
-            self.node.publish_error(sid, "internal", f"{type(err).__name__}: {err}", {"key": key})
+            self.node.publish_error(sid, "internal", f"{type(err).__name__}: {err}", {"key": key},
+                                    reply_to=self._answering.get(sid))
             self._error_turn(sid, "Sorry, something went wrong on my side. Please say that again.",
                              session.expects if session is not None else Expects.UTTERANCE)
 
-    def _on_demo(self, sid: str, key: str, payload: bytes) -> None:
-        self.n_inputs += 1
+    def _handle_demo(self, sid: str, key: str, payload: bytes) -> None:
         session: Session | None = None
         try:
             session = self._live_session(sid)
@@ -757,13 +777,14 @@ class AgentNode:
                 demo = demo_of(payload, sid)
                 problem = demo_limits(demo)
             except MessageError as err:  # not a demonstration: the code for programs, plain words for the person
-                self.node.publish_error(sid, err.code, err.message, {"key": key, **err.context})
+                self.node.publish_error(sid, err.code, err.message, {"key": key, **err.context},
+                                        reply_to=self._answering.get(sid))
                 if err.code in NO_TURN_CODES:  # not this session's message at all (docs/api.md)
                     return
                 problem = None
                 reply = session.handle_bad_demo("it is not a demonstration I can read")
             except DemoError as err:
-                self.node.publish_error(sid, "bad_demo", str(err), {"key": key})
+                self.node.publish_error(sid, "bad_demo", str(err), {"key": key}, reply_to=self._answering.get(sid))
                 reply = session.handle_bad_demo(str(err))
             else:
                 if problem is not None:
@@ -774,10 +795,12 @@ class AgentNode:
             self._save(sid, session)
             self._publish(sid, reply, session.turn)
         except MessageError as err:
-            self.node.publish_error(sid, err.code, err.message, {"key": key, **err.context})
+            self.node.publish_error(sid, err.code, err.message, {"key": key, **err.context},
+                                    reply_to=self._answering.get(sid))
         except Exception as err:  # our bug: log once, tell the client, keep serving
             _LOGGER.exception("while handling %s", key)
-            self.node.publish_error(sid, "internal", f"{type(err).__name__}: {err}", {"key": key})
+            self.node.publish_error(sid, "internal", f"{type(err).__name__}: {err}", {"key": key},
+                                    reply_to=self._answering.get(sid))
             self._error_turn(sid, "Sorry, something went wrong on my side. Please show me again.",
                              session.expects if session is not None else Expects.UTTERANCE)
 
@@ -820,6 +843,17 @@ def demo_limits(demo: Demonstration) -> tuple[str, str, str] | None:
         return ("too_many_objects", f"a demonstration of {demo.n_objects} objects; the limit is {MAX_DEMO_OBJECTS}",
                 f"it shows too many blocks for me ({demo.n_objects}; I can follow {MAX_DEMO_OBJECTS})")
     return None
+
+
+def input_id(payload: bytes) -> str | None:
+    """The envelope id of an input publication (a dialogue.input or a demo), None when it has none
+    (a bare Demonstration document, or not JSON at all: the handlers say what is wrong with it)."""
+    try:
+        doc = json.loads(payload)
+    except ValueError:
+        return None
+    msg_id = doc.get("id") if isinstance(doc, dict) else None
+    return msg_id if isinstance(msg_id, str) else None
 
 
 def demo_of(payload: bytes, sid: str | None = None) -> Demonstration:

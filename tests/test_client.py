@@ -183,3 +183,32 @@ def test_client_docs_name_every_error_code_a_peer_sends():
     table = set(re.findall(r"^\| `([a-z_]+)` \| (?:decode|sim|agent|asr|tts|any|caller side|client library|decode, peers)",
                            docs, re.M))
     assert said and said <= table, sorted(said - table)
+
+
+def test_client_replies_are_to_its_own_inputs_when_another_client_joins_the_session(agent_node, zenoh_endpoint):
+    """A second client that resumes a session by its id (its own zenoh session) and talks in it:
+    the agent's turns carry the id of the input they answer (`reply_to`), and each client's reply
+    is the answer to its own utterance, not the other's (it was the other's when it came first)."""
+    import time
+
+    from agent.bus.node import Inbox
+
+    node, session = agent_node
+    with Client(session, KEYS, timeout_s=20).conversation() as mine, \
+            zenoh.open(loopback_config(connect=[zenoh_endpoint], mode="client")) as elsewhere:
+        assert mine.say("Can you move the red block around the green block?").expects.value == "demonstration"
+        theirs = Client(elsewhere, KEYS, timeout_s=20).conversation(session_id=mine.sid)
+        assert theirs.resumed
+        theirs.send("what do you know?")  # sent first: the agent answers it first
+        time.sleep(0.5)
+        mine.send("help")
+        got = mine.reply()
+        assert got.text.startswith("You can show me in three ways") and "know any actions" not in got.text, got.text
+        assert "know any actions" in theirs.reply().text
+        with Inbox(session, KEYS.dialogue_turn(mine.sid)) as turns:
+            time.sleep(0.3)
+            asked = mine.send("what blocks are there?")
+            item = turns.get(20)
+            assert item is not None and item.message().reply_to == asked
+            assert mine.reply().text.startswith("I see three blocks")
+        theirs.close()  # stops listening; the session goes on

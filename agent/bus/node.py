@@ -357,11 +357,13 @@ def publish(session: zenoh.Session, key: str, msg: Any, *, attachment: bytes | N
 
 
 def publish_error(session: zenoh.Session, keys: Keys, role: str, sid: str | None, code: str, message: str,
-                  context: Mapping[str, Any] | None = None, *, source: str | None = None) -> None:
-    """Publish an Error on error/<role>/<sid> (sid None: NO_SESSION) and log it."""
+                  context: Mapping[str, Any] | None = None, *, source: str | None = None,
+                  reply_to: str | None = None) -> None:
+    """Publish an Error on error/<role>/<sid> (sid None: NO_SESSION) and log it; `reply_to`: the id
+    of the message it is about."""
     _LOGGER.warning("error/%s/%s: %s: %s", role, sid or NO_SESSION, code, message)
     session.put(keys.error(role, sid or NO_SESSION),
-                error_body(code, message, context, session_id=sid, source=source),
+                error_body(code, message, context, session_id=sid, source=source, reply_to=reply_to),
                 encoding=encoding_of(Error.TYPE), congestion_control=RELIABLE)
 
 
@@ -576,5 +578,7 @@ class Node:
     def publish(self, key: str, msg: Any, **kwargs: Any) -> None:
         publish(self.session, key, msg, source=self.source, **kwargs)
 
-    def publish_error(self, sid: str | None, code: str, message: str, context: Mapping[str, Any] | None = None) -> None:
-        publish_error(self.session, self.keys, self.role, sid, code, message, context, source=self.source)
+    def publish_error(self, sid: str | None, code: str, message: str, context: Mapping[str, Any] | None = None,
+                      reply_to: str | None = None) -> None:
+        publish_error(self.session, self.keys, self.role, sid, code, message, context, source=self.source,
+                      reply_to=reply_to)
