@@ -68,6 +68,17 @@ def test_web_last_performance_starts_at_the_reset_that_set_up_its_scene():
     assert last_performance(history[:6], since=3.0)[0].t == 11.5  # no reset: from perform_start on
 
 
+def test_web_what_it_knows_names_a_concept_in_words_not_by_its_id():
+    """The page's "What it knows" card says 'next to', not 'next_to' (the concept's id)."""
+    from agent.core.concepts import Concept
+    from agent.web.server import _explained
+
+    (shown,) = _explained([Concept(name="next_to", roles=("theme", "landmark"), parent="close_to").to_json()])
+    assert (shown["title"], shown["parent_title"]) == ("next to", "close to")
+    assert shown["name"] == "next_to"  # the id stays for programs
+    assert "_" not in shown["explanation"]
+
+
 @pytest.mark.parametrize("host", ["0.0.0.0", "192.0.2.7", "::"])
 def test_web_listens_beyond_loopback_only_with_authentication(host):
     from agent.web.address import NotLoopback, check_host
@@ -287,6 +298,7 @@ def test_web_teach_around_by_typing_dragging_and_the_answer_buttons(web_factory,
     user.wait("s.knows && s.knows.concepts.length === 1 && s.knows.timeline")
     knows = user.state("knows")
     assert knows["concepts"][0]["name"] == "around" and "stationary" in knows["concepts"][0]["explanation"]
+    assert user.page.locator("#concepts li .name").first.inner_text() == knows["concepts"][0]["title"] == "around"
     assert [r["title"] for r in knows["timeline"]["rows"]][:2] == ["the green block is always stationary",
                                                                    "the red block is always moving"]
     assert user.page.locator("#timeline svg rect").count() >= 5

@@ -609,7 +609,7 @@ def _demonstration(frames: list[ScenePoses]) -> Any:
 
 def _explained(docs: list[dict]) -> list[dict[str, Any]]:
     from agent.core.concepts import Concept, PatternError
-    from nlg.replies import explain
+    from nlg.replies import explain, words
 
     out = []
     for doc in docs:
@@ -618,7 +618,9 @@ def _explained(docs: list[dict]) -> list[dict[str, Any]]:
         except (PatternError, KeyError, TypeError, ValueError) as err:
             _LOGGER.warning("web: concept %r unreadable: %s", doc.get("name"), err)
             continue
-        out.append({"name": concept.name, "parent": concept.parent, "explanation": explain(concept)})
+        out.append({"name": concept.name, "parent": concept.parent, "explanation": explain(concept),
+                    # what the page shows: the name in words ('next to', not the id 'next_to')
+                    "title": words(concept.name), "parent_title": words(concept.parent) if concept.parent else None})
     return out
 
 

@@ -604,10 +604,10 @@ function renderKnows() {
   }
   for (const c of concepts) {
     const li = document.createElement("li");
-    const name = document.createElement("span"); name.className = "name"; name.textContent = c.name;
+    const name = document.createElement("span"); name.className = "name"; name.textContent = c.title || c.name;
     li.append(name);
     if (c.parent) {
-      const p = document.createElement("span"); p.className = "parent"; p.textContent = `a kind of ${c.parent}`;
+      const p = document.createElement("span"); p.className = "parent"; p.textContent = `a kind of ${c.parent_title || c.parent}`;
       li.append(p);
     }
     const ex = document.createElement("div"); ex.className = "explanation"; ex.textContent = c.explanation;
