@@ -39,12 +39,13 @@ NICE = 0
 """How much the child lowers its priority (os.nice): not at all, as the performing child
 (agent.perform_worker). A nice level is machine-wide: on a loaded machine a niced child yields to
 every other process, not only to the agent's, and every performance waits for its physics (so does
-a person dragging a block on the page). At nice 5 under load 7.9-8.8 on 2 cores the physics of a
-performance took 1.70 times as long (median of per-scene ratios, 10 scenes; bench/sim_nice.py) and
-the service's performances 1.22 times (bench/service.py --compare-nice 0,5), while the other
-sessions' text turns were no faster (p95 while one performs 109 ms at nice 0, 90 ms at nice 5, with
-the quiet phase, where the simulator is idle, differing as much: 45 and 32 ms). Text turns run
-in the agent's process: the child's physics does not hold their interpreter lock."""
+a person dragging a block on the page). At nice 5 under load 7.9-9 on 2 cores the physics of a
+performance took 1.70 and 2.35 times as long in two runs (median of per-scene ratios, 10 scenes
+each; bench/sim_nice.py), whole performances 1.43 and 1.82 times, and the service's
+performances 1.22 times (bench/service.py --compare-nice 0,5), while the other sessions' text
+turns were no faster (p95 while one performs 109 ms at nice 0, 90 ms at nice 5, with the quiet
+phase, where the simulator is idle, differing as much: 45 and 32 ms). Text turns run in the
+agent's process: the child's physics does not hold their interpreter lock."""
 
 READY_TIMEOUT_S = 120.0
 """How long `start` waits for the child's ready line (a loaded machine imports pybullet slowly)."""

@@ -489,8 +489,9 @@ def test_web_draws_a_block_whose_turn_is_unknown_as_unknown(web_factory, chromiu
             assert user.block("blue")["yaw"] is None and user.block("red")["yaw"] == 0.0
             time.sleep(0.5)
             user.screenshot("unknown_turn")
-            # no simulator, but a table to show: the page does not say there is none
+            # no simulator, but a table to show: the page does not say there is none, nor that blocks can be dragged
             assert user.page.locator("#board-hint").is_hidden()
+            assert "cannot be moved" in user.page.locator("#demo-info").inner_text()
 
             def pixel(obj, fx, fy):  # the canvas colour at (fx, fy) block sizes from the block's centre
                 o = user.block(obj)

@@ -731,6 +731,7 @@ function render() {
     ? "Recording: drag the block as you mean it, then press Done."
     : app.expects === "demonstration" ? "Press “Show me”, drag the block, then press Done."
     : app.status.teacher === false ? "You see the table; only a teacher can move the blocks."
+    : !app.status.sim ? "The blocks cannot be moved here while the simulator is not running."
     : "Drag a block with the mouse or a finger to move it.";
   $("replay").disabled = !app.performance.length || !!app.playing;
   $("answers").hidden = app.expects !== "yes_no";
