@@ -41,8 +41,8 @@ from perform import HELD_OUT_DEMOS, learn  # noqa: E402
 from sim.remote import RemoteWorld  # noqa: E402
 from sim.scene import task_scene  # noqa: E402
 
-SEED0 = 500_000
-"""Scene seeds of this bench (apart from bench/perform.py's parts)."""
+SEED0 = 900_000
+"""Scene seeds of this bench (apart from bench/perform.py's parts: FRESH4_SEED is 500_000)."""
 
 
 def cpu_s(pid: int) -> float:
