@@ -178,3 +178,42 @@ def test_scoring_a_pattern_the_demonstration_itself_broke_is_a_preference_not_a_
         asked.append(m.pattern)
         q.answer(m.pattern, None)
     assert asked and weak in [m.pattern for m in q.unasked]
+
+
+def test_a_grouped_question_never_asks_to_confirm_what_was_turned_down(make_session):
+    """A typed lesson of around in the chat's scene (the red block brought in from afar, then
+    round the blue one), answered by the truthful teacher of the real around recordings: after
+    "the red block does not have to end up closer", the next grouped question asked the person to
+    confirm that it "ends up at a different distance" and "ends up no farther", which together are
+    "ends up closer": a question whose answer was no before it was asked. No grouped question
+    may hold parts that together imply a pattern already turned down."""
+    from agent import realdata
+    from agent.core.scoring import jointly_imply
+    from agent.dialogue import State
+    from agent.teacher import TruthfulTeacher
+
+    teacher = TruthfulTeacher.from_demos([d.demo for d in realdata.select(realdata.load(), "SlideAround")], TL)
+    s = make_session()
+    for line in ("move the red block around the blue block", "it moves to the east of the blue block",
+                 "now to its south", "now to its west", "now to its north"):
+        s.handle_text(line)
+    reply = s.handle_text("done")
+    turned_down: list[Pattern] = []
+    groups = 0
+    for _ in range(12):
+        if s.state is not State.VERIFYING:
+            break
+        q = [a.question for a in reply.acts if a.question][-1]
+        parts = [Pattern.from_json(p) for p in q.get("patterns") or [q]]
+        if q.get("kind") != "which" and len(parts) > 1:
+            groups += 1
+            for i, a in enumerate(parts):
+                for b in parts[i + 1:]:
+                    bad = [r.key for r in turned_down if a.feature == b.feature == r.feature
+                           and tuple(a.roles) == tuple(b.roles) == tuple(r.roles) and jointly_imply(a, b, r)]
+                    assert not bad, (a.key, b.key, bad, q.get("text"))
+        answer = teacher.reply(q)
+        if q.get("kind") == "which" or len(parts) == 1:
+            turned_down += [p for p in parts if not teacher(p)]
+        reply = s.handle_text(answer)
+    assert s.state is State.IDLE and groups >= 2

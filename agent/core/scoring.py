@@ -297,7 +297,7 @@ class QuestionQueue:
                 break
             if parts and F.FEATURES[m.pattern.feature].glance != F.FEATURES[parts[0].pattern.feature].glance:
                 break  # what needs a close look is not judged in one breath with what does not
-            if any(implies(o.pattern, m.pattern) or implies(m.pattern, o.pattern) or exclusive(o.pattern, m.pattern)
+            if any(implies(o.pattern, m.pattern) or implies(m.pattern, o.pattern) or self.incompatible(o.pattern, m.pattern)
                    for o in parts):
                 continue
             parts.append(m)
@@ -306,8 +306,12 @@ class QuestionQueue:
     def incompatible(self, p1: Pattern, p2: Pattern) -> bool:
         """Whether p1 and p2 cannot both hold: on no sequence (`exclusive`), or only together with
         a pattern the teacher turned down (`jointly_imply`). Used to drop what an answer makes
-        known false, not to keep such parts out of one grouped question: kept apart they were
-        asked one by one, and bench/teach.py's lessons asked more (mean 2.8 against 2.7)."""
+        known false, and to keep such parts out of one grouped question: after "it does not have
+        to end up closer", "So around means: it ends up at a different distance and no farther
+        from it ..." asks the person to confirm what they have just turned down, a question whose
+        answer is no before it is asked. (On bench/teach.py's 40 recordings two past lessons ask one
+        question more for it, mean 3.3 -> 3.4, where the sure no was resolved by "which part is
+        wrong?"; typed lessons in the chat's scene ask one less, 5 -> 4 and 6 -> 5.)"""
         return exclusive(p1, p2) or any(jointly_imply(p1, p2, r.pattern) for r in self.rejected)
 
     def answer_group(self, patterns: Sequence[Pattern], verdict: bool | None,
