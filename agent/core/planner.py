@@ -320,6 +320,45 @@ def start_breaks(feature: F.FeatureType, start: int, patterns: Sequence[Pattern]
     return bad
 
 
+def possible(feature: F.FeatureType, patterns: Sequence[Pattern]) -> bool:
+    """Whether some series of `feature` keeps all the given patterns (on one feature and
+    binding) together: from some start value, an end value it can reach that every final and
+    start_end pattern allows at once."""
+    n = len(feature.alphabet)
+    for start in range(n):
+        if any(p.template == "initial" and start not in domain_of(feature, p.op, p.value) for p in patterns):
+            continue
+        ends = reachable(feature, start, patterns)
+        for p in patterns:
+            if p.template == "final":
+                ends &= set(domain_of(feature, p.op, p.value))
+            elif p.template == "start_end":
+                ends = {e for e in ends if bool(_op(p.op, start, e))}
+        if ends:
+            return True
+    return False
+
+
+def contradicted(soft: Sequence[Pattern], hard: Sequence[Pattern]) -> list[Pattern]:
+    """The preferences that cannot hold together with the confirmed patterns from any start:
+    with the confirmed ones on the same feature and binding possible, the preference added
+    makes them impossible (a step 'keeps its value' beside a confirmed 'ends with another
+    value': the demonstration kept it on most of its key frames, not on all). Worked out from
+    the operators and domains alone, nothing per feature."""
+    by_key: dict = {}
+    for p in hard:
+        by_key.setdefault(_key(p), []).append(p)
+    out = []
+    for p in soft:
+        same = by_key.get(_key(p))
+        if not same:
+            continue
+        feature = F.FEATURES[p.feature]
+        if possible(feature, same) and not possible(feature, same + [p]):
+            out.append(p)
+    return out
+
+
 # -- the planner -----------------------------------------------------------------------------------
 
 @dataclass
@@ -432,6 +471,9 @@ class Planner:
         self.max_run = max_run if max_run is not None else max(1, int(longest // self.step_blocks_))
         hard = tuple(concept.confirmed)
         soft = tuple(p for p in (getattr(concept, "preferred", ()) or ()) if p not in set(hard))
+        self.contradicted_ = tuple(contradicted(soft, hard))
+        """Preferences the confirmed patterns rule out from every start: they do not steer."""
+        soft = tuple(p for p in soft if p not in set(self.contradicted_))
         said = {(p.template, _key(p)) for p in hard + soft}
         soft = soft + tuple(p for p in self._end_values(hard) if (p.template, _key(p)) not in said)
         if any(r in DYNAMIC_ROLES for p in hard + soft for r in p.roles):
