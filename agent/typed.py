@@ -139,6 +139,13 @@ def detour(start: np.ndarray, end: np.ndarray, centre: np.ndarray, radius: float
     straight to where it meets the circle (tangent), along it, and straight on (tangent) to
     the end; an end inside the circle is reached straight from the circle (radially).
     `turn` +1 goes counter-clockwise round the centre, -1 clockwise."""
+    return _join(detour_parts(start, end, centre, radius, turn, step))
+
+
+def detour_parts(start: np.ndarray, end: np.ndarray, centre: np.ndarray, radius: float, turn: int,
+                 step: float) -> tuple[np.ndarray, np.ndarray]:
+    """`detour` in two parts: up to where it leaves the circle round `centre`, and straight on
+    from there to the end."""
     pieces = []
     ds, de = float(np.linalg.norm(start - centre)), float(np.linalg.norm(end - centre))
     a_s, a_e = _angle(start - centre), _angle(end - centre)
@@ -153,8 +160,7 @@ def detour(start: np.ndarray, end: np.ndarray, centre: np.ndarray, radius: float
     else:
         pieces.append(_line(start, centre + r * np.array([math.cos(a_s), math.sin(a_s)]), step))
     pieces.append(_arc(centre, p0, p0 + sweep, r, r, step))
-    pieces.append(_line(centre + r * np.array([math.cos(p1), math.sin(p1)]), end, step))
-    return _join(pieces)
+    return _join(pieces), _line(centre + r * np.array([math.cos(p1), math.sin(p1)]), end, step)
 
 
 def _join(pieces: Sequence[np.ndarray]) -> np.ndarray:
@@ -252,6 +258,8 @@ class Typist:
         else:
             path = _line(start, end, step)
         tried: set[str] = set()
+        done: list[np.ndarray] = []  # the way round the blocks passed so far (each once)
+        here = start
         while (hit := self._blocked_by(mover, path)) is not None:
             if hit in tried or slide.around is not None:
                 raise TypedMoveError(f"{_name(hit)} is in the way of {_name(mover)}; say a place it can "
@@ -260,11 +268,19 @@ class Typist:
             centre = self.positions[hit]
             turn = slide.turn or self._turned_so_far(mover, centre)
             if turn == 0:  # the shorter way: keep the block on the side the line passes it
-                d = end - start
-                v = centre - start
+                d = end - here
+                v = centre - here
                 cross = float(d[0] * v[1] - d[1] * v[0])
                 turn = 1 if cross >= -1e-12 else -1
-            path = detour(start, end, centre, CLEARANCE_BLOCKS * self.block, turn, step)
+            head, tail = detour_parts(here, end, centre, CLEARANCE_BLOCKS * self.block, turn, step)
+            if self._blocked_by(mover, head) is None and self._blocked_by(mover, tail) not in (None, hit):
+                # past this block, another stands in the way on to the end: round that one from here
+                done.append(head)
+                here, path = head[-1], tail
+            else:
+                path = _join([head, tail])
+        if done:
+            path = _join(done + [path])
         if self._off_table(mover, path):
             raise TypedMoveError(f"{_name(mover)} would have to leave the table to get there")
         return path

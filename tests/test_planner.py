@@ -466,8 +466,10 @@ def test_a_preferred_never_farther_the_demonstration_kept_as_a_distance_is_kept_
         _, ex, ia, ib = _performed_in_task_scene(concept, seed, world)
         d = np.linalg.norm(ex.pos[:, ia] - ex.pos[:, ib], axis=1) / 0.05
         assert np.max(d - np.minimum.accumulate(d)) < 0.25, seed  # bench/perform.py's check_toward
-    # a preferred 'never nearer' the demonstration broke by the whole way in stays a matter of classes
-    assert Pattern("step", "qdc", ("theme", "landmark"), "<=") in planner.soft_
+    # a preferred 'never nearer' the demonstration broke by the whole way in cannot hold beside the
+    # confirmed 'ends nearer': it does not steer at all (nor as a distance)
+    never_nearer = Pattern("step", "qdc", ("theme", "landmark"), "<=")
+    assert never_nearer in planner.contradicted_ and never_nearer not in planner.soft_
 
 
 def test_a_block_right_beside_the_landmark_is_cleared_too():
