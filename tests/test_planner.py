@@ -545,3 +545,44 @@ def test_a_typed_around_from_far_away_goes_in_and_round(make_session, store, wor
     pos, objs = result.execution.pos, result.execution.objects
     red, blue = objs.index("red"), objs.index("blue")
     assert np.linalg.norm(pos[-1, red] - pos[-1, blue]) <= 3 * 0.05
+
+
+def test_preferences_the_confirmed_patterns_rule_out_do_not_steer(make_session, store):
+    """The typed past of the chat (the red block to the west of the blue one, then to its east,
+    both answers yes): the demonstration kept 'the way it moves toward or away stays the same'
+    and 'the distance class stays the same' on most of its key frames, so they came as
+    preferences beside the confirmed 'changes in whether it moves toward or away' and 'ends
+    closer', which no plan can keep together with them. They steered the search anyway (a plan
+    that kept them was cheaper until the end), and "slide the green block past the red block"
+    was refused after the search ran out of time. Worked out from the operators, nothing per
+    feature: what can hold with the confirmed patterns stays."""
+    from agent.core.planner import contradicted, possible
+    from agent.core import features as F
+    from agent.dialogue import State
+
+    s = make_session()
+    for line in ("move the red block past the blue block", "it moves to the west of the blue block",
+                 "now to its east", "done"):
+        s.handle_text(line)
+    for _ in range(8):
+        if s.state is not State.VERIFYING:
+            break
+        s.handle_text("yes")
+    concept = store.get("past")
+    assert concept is not None and s.state is State.IDLE
+    assert Pattern("start_end", "qtc_c1", TL, "!=") in concept.confirmed
+    assert Pattern("start_end", "qdc", TL, ">") in concept.confirmed
+    planner = Planner(concept)
+    ruled_out = {Pattern("step", "qtc_c1", TL, "="), Pattern("step", "qdc", TL, "=")}
+    assert ruled_out <= set(concept.preferred)
+    assert ruled_out <= set(planner.contradicted_) and not ruled_out & set(planner.soft_)
+    for p in planner.soft_:  # what stays can hold beside what was confirmed on its feature
+        same = [h for h in concept.confirmed if (h.feature, h.roles) == (p.feature, p.roles)]
+        assert possible(F.FEATURES[p.feature], same + [p]), p
+    # 'never farther' goes with 'ends closer'; 'never nearer' cannot; two start_end ones together
+    closer = [Pattern("start_end", "qdc", TL, ">")]
+    assert contradicted([Pattern("step", "qdc", TL, ">="), Pattern("step", "qdc", TL, "<="),
+                         Pattern("start_end", "qdc", TL, "="), Pattern("final", "qdc", TL, "=", "far")],
+                        closer) == [Pattern("step", "qdc", TL, "<="), Pattern("start_end", "qdc", TL, "=")]
+    # a preference on a feature nothing confirmed speaks of is never ruled out
+    assert contradicted([Pattern("step", "qtc_c3", TL, "=")], closer) == []

@@ -96,6 +96,27 @@ def test_round_to_its_north_follows_the_circle():
     assert angle[-1] == pytest.approx(-math.pi / 2, abs=0.01)
 
 
+def test_two_blocks_in_the_way_are_gone_round_in_turn(make_session):
+    # the chat scene: red two blocks south of green, blue to the north-east. To the north of blue
+    # the straight way passes green and then blue itself: round green, then round blue. Before,
+    # the way round green still ran into blue, the way round blue into green, and the move was
+    # refused ("the green block is in the way"): the lesson began at the west of blue instead.
+    s = make_session()
+    s.handle_text("move the red block around the blue block")
+    said = s.handle_text("it moves to the north of the blue block").texts
+    assert said[0].startswith("OK, the red block slides to the north of the blue block"), said
+    for line in ("now to its west", "now to its south", "now to its east"):
+        assert s.handle_text(line).texts[0].startswith("OK"), line
+    t = s.typist
+    path = t.paths[0]
+    me = Square("red", 0, 0, 0.0, B)
+    for other in ("green", "blue"):
+        assert all(overlap(me, *p, t.square_at(other)) <= 1e-4 for p in path), other
+    assert np.allclose(path[-1], t.positions["blue"] + [0.0, 2 * B], atol=1e-6)
+    gaps = [np.linalg.norm(path - t.positions[o], axis=1).min() / B for o in ("green", "blue")]
+    assert gaps == pytest.approx([CLEARANCE_BLOCKS, CLEARANCE_BLOCKS], rel=0.02)  # round each, as a hand
+
+
 @pytest.mark.parametrize("slide, reason", [
     (Slide("red", (0.3, 0.0)), "no room for the red block there: the green block is in the way"),
     (Slide("red", (0.7, 0.0)), "off the table"),
