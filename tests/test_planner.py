@@ -586,3 +586,37 @@ def test_preferences_the_confirmed_patterns_rule_out_do_not_steer(make_session, 
                         closer) == [Pattern("step", "qdc", TL, "<="), Pattern("start_end", "qdc", TL, "=")]
     # a preference on a feature nothing confirmed speaks of is never ruled out
     assert contradicted([Pattern("step", "qtc_c3", TL, "=")], closer) == []
+
+
+def test_a_start_where_the_table_leaves_no_room_to_go_as_far_is_set_up_anew(make_session, store, world):
+    """A typed away (the blue block nudged 2 blocks up and 4 to the right, from 7 blocks off the
+    green one to 12: 1.6 times as far) asked in a scene where the mover stands 17 blocks off the
+    landmark, in a corner of the table: there is room for one block more, and the plan went
+    that one block and said done (the goal was capped to the room the table leaves). Such a plan
+    is short of the demonstration; from where the demonstration began it goes as far."""
+    from agent.dialogue import State
+    from sim.scene import task_scene
+
+    s = make_session()
+    for line in ("nudge the blue block away from the green block", "move it 2 blocks up",
+                 "then 4 blocks to the right", "done"):
+        s.handle_text(line)
+    for _ in range(8):
+        if s.state is not State.VERIFYING:
+            break
+        s.handle_text("yes")
+    concept = store.get("away_from")
+    assert concept is not None and s.state is State.IDLE
+    rng = np.random.default_rng(7001)
+    scene, a, b = task_scene(rng)
+    d0 = np.linalg.norm(np.subtract(scene.get(a).position, scene.get(b).position)) / scene.block_size
+    assert d0 > 16
+    binding = {"theme": a, "landmark": b}
+    plan = Planner(concept).plan(world2d(scene), binding, np.random.default_rng(0))
+    assert plan.ok and plan.short  # as far as the table lets it from here is not as far as shown
+    result = perform(concept, scene, binding, world, rng, time_budget_s=5.0, wait_cap_s=120.0)
+    assert result.ok and result.setup is not None, result.message
+    ex = result.execution
+    ia, ib = ex.objects.index(a), ex.objects.index(b)
+    d = np.linalg.norm(ex.pos[:, ia] - ex.pos[:, ib], axis=1) / scene.block_size
+    assert d[-1] - d[0] >= 2.0 and d[-1] / d[0] > 1.3, (d[0], d[-1])

@@ -422,6 +422,9 @@ class _Context:
     index: Mapping[str, int]
     bound: list[int]
     goal_d: float = 0.0
+    cramped: bool = False
+    """The table leaves less than half the way farther the demonstrations went from a start like
+    this one (goal_d is what it leaves): a complete plan from here is short of them."""
     """The distance (metres) from the landmark to end at: the demonstrations' ratio to the start,
     no nearer than touching and no farther than the table allows."""
     net: np.ndarray | None = None
@@ -956,11 +959,15 @@ class Planner:
             u = (start[mover] - start[near])[None] / d0
             touch = self._contact(ctx, u, ctx.start_yaw[mover][None], near)[0]
         ctx.goal_d = self._goal_distance(world, start[near], d0, touch)
+        if self.distance_ratio_ > 1.3 and near != mover:
+            wanted = float(self._goal_distance(world, start[near], d0, touch, room=False))
+            ctx.cramped = float(ctx.goal_d) - d0 < 0.5 * (wanted - d0)
         return ctx
 
-    def _goal_distance(self, world: World2D, near_pos: np.ndarray, d0, touch=None) -> np.ndarray:
+    def _goal_distance(self, world: World2D, near_pos: np.ndarray, d0, touch=None, room: bool = True) -> np.ndarray:
         """Where to end, as a distance from the landmark, for starts at distance d0 (metres);
-        `touch`: where the footprints would touch coming straight in (default: face to face)."""
+        `touch`: where the footprints would touch coming straight in (default: face to face);
+        `room`: farther no more than the table leaves room for."""
         block = world.block_size
         ratio = self.distance_ratio_
         goal = np.asarray(d0, dtype=float) * ratio
@@ -974,6 +981,8 @@ class Planner:
             # never nearer than touching (and the clearance kept) on the way straight in
             touch = block if touch is None else touch
             return np.maximum(goal, np.asarray(touch) + (self.clearance + 0.1) * block)
+        if not room:
+            return goal
         hx, hy = np.asarray(world.table, dtype=float) / 2 - block
         far = max(math.hypot(cx - near_pos[0], cy - near_pos[1]) for cx in (-hx, hx) for cy in (-hy, hy))
         return np.minimum(goal, d0 + 0.8 * np.maximum(far - d0, 0.0))
@@ -1627,6 +1636,7 @@ class Planner:
             bad_dur = [p for p, v in zip(self.hardc_.dur_patterns, row.hviol[0]) if v > 0]
             bad_p = [p for p, f in zip(self.hardc_.punct_patterns, self.hardc_.punctual_fail(row.first, row.last)[0]) if f]
             failed = tuple(bad_dur + bad_p)
+        short = short or (ok and ctx.cramped)  # as far as the table let it: another start may go farther
         return Plan(tuple(steps), frames, ok, reason, scored, yaws, failed, float(progress), float(soft), short,
                     fragile)
 
