@@ -21,7 +21,12 @@ block around the red block"):
   the far side of the table, 0-3 other blocks, also in the way).
 
 Every run is judged by bench/perform.py's independent checkers (written from the actions'
-definitions, not from the learned patterns). Part of the data is kept out of tuning: the
+definitions, not from the learned patterns). Some typed lessons show something the checker
+does not call the action (the chat's "past": the red block to the west of the blue one, then
+round it to its east, goes round more than half-way and ends 0.84 of the way along; a
+"toward" that ends beside the landmark from 50 degrees off): an agent that does what it was
+shown cannot pass there. Success is counted over the lessons whose typed demonstration the
+checker accepts; the others are printed on rows of their own ("demonstration rejected"). Part of the data is kept out of tuning: the
 lessons marked held out (other phrasings and moves) and the scene seeds from HELD_OUT_SEED on
 (`--part held-out`); `--part tuning` is what changes were decided on.
 
@@ -82,16 +87,23 @@ LESSONS = (
                 "now to its west", "now to its south", "now to its east", "done"), False),
     ("around", ("move the red block round the green block", "push it round to the east of the green block",
                 "now round to its north", "then round to its west", "and round to its south", "done"), True),
+    ("around", ("take the blue block around the green block", "move it to the south of the green block",
+                "now to its east", "now to its north", "now to its west", "done"), False),
+    ("around", ("move the green block around the red block", "move it to the west of the red block",
+                "now to its south", "now to its east", "now to its north", "done"), True),
     ("toward", ("push the red block toward the blue one", "move the red block to the west of the blue block",
                 "move the red block next to the blue block", "done"), False),
     ("toward", ("push the blue one toward the green one", "move it 2 blocks to the left", "now 2 blocks down",
                 "done"), False),
     ("toward", ("nudge the blue block towards the green one", "slide it 4 blocks left and then 3 blocks down",
                 "done"), True),
+    ("toward", ("move the green block toward the blue block", "move it 2 blocks to the right", "now 2 blocks up",
+                "done"), False),
     ("away", ("shove the red block away from the green block", "push it 4 blocks down", "done"), False),
     ("away", ("nudge the blue block away from the green block", "move it 2 blocks up", "then 4 blocks to the right",
               "done"), False),
     ("away", ("move the green block away from the red block", "move it 3 blocks up", "done"), True),
+    ("away", ("push the red block away from the blue block", "move it 3 blocks down", "done"), False),
     ("next", ("put the red block next to the blue block", "move it next to the blue block", "done"), False),
     ("next", ("move the blue block next to the green block", "move it to the east of the green block",
               "now next to the green block", "done"), False),
@@ -100,6 +112,8 @@ LESSONS = (
               "done"), False),
     ("past", ("slide the red block past the green block", "move it 2 blocks to the right", "now 6 blocks up",
               "done"), False),
+    ("next", ("put the green block next to the red block", "move it next to the red block", "done"), False),
+    ("past", ("move the green block past the blue block", "move it 8 blocks to the right", "done"), False),
     ("past", ("move the blue block past the green block", "move it 8 blocks to the left", "done"), True),
 )
 
@@ -161,14 +175,15 @@ def run_lesson(world, parser, action, lines, teacher_name, teacher, seeds, verbo
         taught = teach(session, lines, answer)
         if isinstance(taught, str):
             print(f"    LESSON FAILED {action} {lines[0]!r} ({teacher_name}): {taught}", flush=True)
-            return [dict(kind=k, ok=False, good=False, acted=False, planning_s=0.0, cpu_s=0.0, asked=0)
+            return [dict(kind=k, ok=False, good=False, acted=False, planning_s=0.0, cpu_s=0.0, asked=0, shown=True)
                     for k in ("chat", "scenes") for _ in seeds]
         binding, asked = taught
         demo = session.last_demo
-        if verbose and demo is not None:
-            ia, ib = demo.objects.index(binding["theme"]), demo.objects.index(binding["landmark"])
+        ia, ib = demo.objects.index(binding["theme"]), demo.objects.index(binding["landmark"])
+        shown = bool(check(demo.pos, ia, ib, demo.block_size))
+        if verbose:
             print(f"    lesson {lines[0]!r} ({teacher_name}): {asked} questions, the typed demonstration itself "
-                  f"{'passes' if check(demo.pos, ia, ib, demo.block_size) else 'FAILS'} the checker; confirmed: "
+                  f"{'passes' if shown else 'FAILS'} the checker; confirmed: "
                   + "; ".join(p.key for p in store.get(store.names()[0]).confirmed), flush=True)
         names = store.names()
         concept = store.get(names[0]) if len(names) == 1 else None
@@ -186,13 +201,13 @@ def run_lesson(world, parser, action, lines, teacher_name, teacher, seeds, verbo
             performer.last = None
             if result is None:
                 rows.append(dict(kind="chat", ok=False, good=False, acted=False, planning_s=wall, cpu_s=0.0,
-                                 asked=asked))
+                                 asked=asked, shown=shown))
                 if verbose:
                     print(f"    {action} chat {teacher_name} seed {seed} {text!r}: NOT PERFORMED {reply.texts}")
                 continue
             good = BP.judge(result, check, a, b, base.block_size)
             rows.append(dict(kind="chat", ok=bool(result.ok), good=good, acted=result.execution is not None,
-                             planning_s=result.planning_s, cpu_s=result.planning_cpu_s, asked=asked))
+                             planning_s=result.planning_s, cpu_s=result.planning_cpu_s, asked=asked, shown=shown))
             if verbose and not (good and result.ok):
                 print(f"    {action} chat {teacher_name} seed {seed} {text!r} ({lines[0]!r}): said "
                       f"{'done' if result.ok else 'not done'}, checker {'yes' if good else 'no'}; "
@@ -205,7 +220,7 @@ def run_lesson(world, parser, action, lines, teacher_name, teacher, seeds, verbo
             result = perform(concept, scene, {"theme": a, "landmark": b}, world, rng)
             good = BP.judge(result, check, a, b, scene.block_size)
             rows.append(dict(kind="scenes", ok=bool(result.ok), good=good, acted=result.execution is not None,
-                             planning_s=result.planning_s, cpu_s=result.planning_cpu_s, asked=asked))
+                             planning_s=result.planning_s, cpu_s=result.planning_cpu_s, asked=asked, shown=shown))
             if verbose and not (good and result.ok):
                 d0 = float(np.linalg.norm(np.subtract(scene.get(a).position, scene.get(b).position))) / scene.block_size
                 print(f"    {action} scenes {teacher_name} seed {seed} d0 {d0:.1f} others {len(scene.objects) - 2} "
@@ -249,6 +264,7 @@ def main() -> int:
     print(f"bench/typed.py, {_load()} at start, {os.cpu_count()} cores", flush=True)
     print(HEADER, flush=True)
     totals: dict[tuple[str, str], list] = {}
+    rejected: dict[tuple[str, str], list] = {}
     with Parser() as parser, World() as world:
         for action in actions:
             for part in parts:
@@ -264,12 +280,19 @@ def main() -> int:
                         seeds = [seed0 + 1000 * li + k for k in range(args.scenes)]
                         rows += run_lesson(world, parser, action, lines, teacher_name, teacher, seeds, args.verbose)
                     for kind in ("chat", "scenes"):
-                        mine = [r for r in rows if r["kind"] == kind]
+                        mine = [r for r in rows if r["kind"] == kind and r["shown"]]
                         totals.setdefault((part, kind), []).extend(mine)
                         print(f"{action:<8} {part:<9} {teacher_name:<7} {kind:<6} {summary(mine)}   {_load()}",
                               flush=True)
+                        other = [r for r in rows if r["kind"] == kind and not r["shown"]]
+                        if other:
+                            rejected.setdefault((part, kind), []).extend(other)
+                            print(f"{action:<8} {part:<9} {teacher_name:<7} {kind:<6} {summary(other)}   "
+                                  "(lessons whose typed demonstration the checker rejects)", flush=True)
         for (part, kind), rows in totals.items():
             print(f"{'all':<8} {part:<9} {'':<7} {kind:<6} {summary(rows)}   {_load()}", flush=True)
+        for (part, kind), rows in rejected.items():
+            print(f"{'all':<8} {part:<9} {'':<7} {kind:<6} {summary(rows)}   (demonstration rejected)", flush=True)
     return 0
 
 
