@@ -253,7 +253,7 @@ class VoiceNode:
         self.chooser = MeaningChooser(self.parse)
         self.asr.__enter__()
         self.asr.server.add(self.keys.asr_transcribe(), self._handle_transcribe, max_bytes=MAX_WAV_BYTES)
-        self.grammars.domain()  # vocabulary check up front, not on the first utterance
+        self.grammars.domain(self._context(None, "utterance").colours)  # vocabulary check up front
         self.grammars.yes_no()
         self._subscribers.append(self.session.declare_subscriber(self.keys.audio(ANY), self._on_audio_sample))
         self._subscribers.append(self.session.declare_subscriber(self.keys.dialogue_turn(ANY), self._on_turn_sample))
@@ -344,7 +344,7 @@ class VoiceNode:
         names = [c.name for env in replies if isinstance(env.data, ConceptList) for c in env.data.concepts]
         if self.grammars.learn(names):
             _LOGGER.info("voice: domain grammar rebuilt with %s", ", ".join(self.grammars.learned))
-            self.grammars.domain()
+            self.grammars.domain(self._context(None, "utterance").colours)
 
     def _on_audio(self, key: str, payload: bytes, attachment: bytes | None) -> None:
         stream_id = sid = None
@@ -464,7 +464,10 @@ class VoiceNode:
             raise MessageError("bad_audio", str(err)) from None
         if plan is None:  # the open model, Vosk's best string
             return bus_transcript(SpeechDecoder(self.recognizer).decode(pcm))
-        heard = SpeechDecoder(self.recognizer, self.chooser).decode(pcm, plan, self._context(None, expects))
+        context = self._context(None, expects)
+        if context is not None and context.colours:  # the request grammar of the blocks on the table
+            plan = self.grammars.for_expects(expects, colours=context.colours)
+        heard = SpeechDecoder(self.recognizer, self.chooser).decode(pcm, plan, context)
         return bus_transcript(heard)
 
     # --- tts -----------------------------------------------------------------------------------

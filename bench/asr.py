@@ -139,8 +139,10 @@ def decode_all(items, out: Path, parse, second_pass: float | None = None) -> tup
     with Recognizer() as rec:
         grammars = Grammars(rec.missing_words)
         t0 = time.perf_counter()
+        from agent.voice import scene_context
+
         for e in ("utterance", "yes_no", "demonstration"):
-            grammars.for_expects(e)
+            grammars.for_expects(e, colours=scene_context(e).colours)
         print(f"model {rec.model_dir} loaded in {rec.load_s:.2f} s; grammars built in "
               f"{time.perf_counter() - t0:.2f} s")
         for n, it in enumerate(items):
@@ -190,7 +192,7 @@ def decode_one(it, pcm: bytes, n: int, rec, grammars, chooser, parse, second_pas
     cpu = time.process_time() + cpu_s(rec.child_pid) - c1
     plain_s = None
     if n % 5 == 0:  # the same audio as plain Vosk decodes it (one best string, no fallback), timed in this run
-        plan = grammars.for_expects(it.expects, it.parts)
+        plan = grammars.for_expects(it.expects, it.parts, scene_context(it.expects).colours)
         t2 = time.perf_counter()
         rec.start(plan.grammar)
         for i in range(0, len(pcm), CHUNK):

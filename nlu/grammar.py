@@ -7,15 +7,17 @@ Policy (measured with bench/asr.py, docs/speech.md):
 - ``which`` (the agent asked "Which part is wrong? 1: ..., 2: ..."): ``which_sentences``: the
   parts by number and by order up to as many as were listed, "all of them", "none", "i don't
   know", the words that name one part only, the yes/no answers and the asides.
-- ``utterance``, ``demonstration``, ``none`` (a request or a typed move may come): a *domain
-  grammar*: every single word of ``nlu.lexicon.all_words()`` plus the words of learned
-  concept names, every phrase of the lexicon (``all_phrases``: "away from", "that is
-  enough questions"), the *request sentences* that ``request_sentences`` generates from the
-  lexicon's tables (verb, object, path, landmark, manner; goals; politeness), plus
-  ``"[unk]"``. Vosk turns a phrase list into a bigram language model (Kaldi's
-  LanguageModelEstimator, counts of each phrase's bigrams, backing off to single words), so
-  the single words keep every sequence possible while the phrases and sentences make the
-  domain's word orders likely. Words the lexicon also writes apart ("clock wise", "north
+- ``utterance``, ``none`` (a request may come): the *request grammar* (``Grammars.domain``):
+  whole sentences only: the *request sentences* that ``request_sentences`` generates from the
+  lexicon's tables (verb, object, path, landmark, manner; goals; politeness), naming the colours
+  of the blocks on the table (each other colour in one sentence), the commands and some
+  demonstration steps, plus ``"[unk]"``. Vosk turns a phrase list into a bigram language model
+  (Kaldi's LanguageModelEstimator, counts of each phrase's bigrams, backing off to single
+  words), so every sequence of the grammar's words stays possible while the sentences make the
+  domain's word orders likely; a word given alone would make it a likely start and end.
+- ``demonstration`` (a typed move may come): every single word of ``nlu.lexicon.all_words()``
+  plus the words of learned concept names, every phrase of the lexicon (``all_phrases``), the
+  demonstration steps, the commands and the request sentences. Words the lexicon also writes apart ("clock wise", "north
   east", "on to") are given in their one-word spelling only, as a recogniser writes them.
   Measured with bench/asr.py (docs/speech.md): request WER
   33% with the open model, 31% with single words only, about 3% with the sentences.
@@ -97,7 +99,16 @@ def _cycle(items: Sequence[str]):
         yield from items
 
 
-def request_sentences(paths: Iterable[str] = (), unknown: int = UNKNOWN_SENTENCES) -> tuple[str, ...]:
+def scene_colours(colours: Iterable[str] = ()) -> tuple[str, ...]:
+    """The lexicon's colour phrases of the blocks on the table (canonical ids, as nlu.meaning.Context
+    has them: "grey" gives "grey" and "gray"); every colour of the lexicon when none is known."""
+    wanted = {str(c).lower() for c in colours}
+    out = [p for e in lexicon.COLOURS if not wanted or e.id in wanted or wanted & set(e.phrases) for p in e.phrases]
+    return tuple(dict.fromkeys(out)) or tuple(p for e in lexicon.COLOURS for p in e.phrases)
+
+
+def request_sentences(paths: Iterable[str] = (), unknown: int = UNKNOWN_SENTENCES,
+                      colours: Sequence[str] | None = None) -> tuple[str, ...]:
     """Sentences of the request shapes the parser reads, built from the lexicon's tables.
 
     Each table's phrases appear in the slots of a few sentence shapes, the other slots
@@ -113,8 +124,14 @@ def request_sentences(paths: Iterable[str] = (), unknown: int = UNKNOWN_SENTENCE
     - `unknown` sentences of each shape with ``[unk]`` where a new word comes (the verb, the
       path, a manner after the object), so an unknown word is heard as ``[unk]`` (and the
       open model decodes the utterance again) more often than as a lexicon word.
+
+    `colours`: the colour phrases of the blocks on the table (``scene_colours``). The sentences
+    then name only those, and every other colour of the lexicon comes in one sentence, so a block
+    that is not there can still be named ("move the pink block ...": the agent says there is none)
+    but is far less likely than one that is (a voice's "red" heard as "violet").
     """
-    colours = [p for e in lexicon.COLOURS for p in e.phrases]
+    all_colours = [p for e in lexicon.COLOURS for p in e.phrases]
+    colours = list(colours) if colours else all_colours
     nouns = [p for e in lexicon.NOUNS for p in e.phrases if p not in lexicon.PLURAL_NOUNS]
     motion = [v for v in lexicon.VERBS if v.goal is None and v.concept is None]
     lemmas = _cycle([v.lemma for v in motion])
@@ -129,6 +146,9 @@ def request_sentences(paths: Iterable[str] = (), unknown: int = UNKNOWN_SENTENCE
     for path in path_phrases:
         for noun in nouns:
             out.append(move(next(lemmas), path, noun))
+        if colours is not all_colours:  # "the red one", as people say once the blocks are in view
+            out.append(f"{next(lemmas)} the {next(pairs)[0]} one {path} the {next(pairs)[1]} one")
+            out.append(f"{next(lemmas)} the {next(pairs)[0]} block {path} the {next(pairs)[1]} one")
     paths_cycle = _cycle(path_phrases)
     for verb in lexicon.VERBS:
         for form in verb.forms:
@@ -168,6 +188,8 @@ def request_sentences(paths: Iterable[str] = (), unknown: int = UNKNOWN_SENTENCE
         verb, path = next(lemmas), next(paths_cycle)
         out += [f"{verb} the {a} block {UNK} the {b} block", f"{UNK} the {a} block {path} the {b} block",
                 f"{verb} the {a} block {UNK}", f"{verb} the {a} block {UNK} {path} the {b} block"]
+    for c in (c for c in all_colours if c not in colours):  # a block that is not on the table, once
+        out.append(f"{next(lemmas)} the {c} block {next(paths_cycle)} the {next(pairs)[1]} block")
     return tuple(dict.fromkeys(" ".join(s.replace("-", " ").split()) for s in out))  # as a recogniser spells them
 
 
@@ -484,7 +506,7 @@ class Grammars:
         """The learned concept names as said ('around', 'slide around'): what "forget X" may name."""
         self.dropped: tuple[str, ...] = ()
         """Words left out of the grammars because the model's vocabulary lacks them."""
-        self._domain: Plan | None = None
+        self._domains: dict[tuple[str, ...], Plan] = {}
         self._demo: Plan | None = None
         self._yes_no: Plan | None = None
         self._which: dict[tuple[str, ...], Plan] = {}
@@ -509,15 +531,31 @@ class Grammars:
             if all(w == UNK or _WORD.fullmatch(w) for w in p.replace("-", " ").split())))
         return Plan(grammar=self._checked(phrases) + (UNK,), fallback_open=True, name=name)
 
-    def domain(self) -> Plan:
-        """The domain grammar (lexicon words + learned words, lexicon phrases, request
-        sentences with the learned words as paths and goals with counts, the commands, a
-        few demonstration steps, "[unk]"), open-model fallback on "[unk]"."""
-        if self._domain is None:
-            moves = move_sentences()
-            self._domain = self._plan(request_sentences(self.learned) + control_sentences(self.learned)
-                                      + moves[::4], "domain")
-        return self._domain
+    def _sentences_plan(self, sentences: Sequence[str], name: str) -> Plan:
+        """A plan of whole sentences only (no loose words): see ``domain``."""
+        joined = joined_spellings(domain_words(self.learned))
+        phrases = tuple(dict.fromkeys(
+            spoken_spelling(p, joined) for p in sentences
+            if all(w == UNK or _WORD.fullmatch(w) for w in p.replace("-", " ").split())))
+        return Plan(grammar=self._checked(phrases) + (UNK,), fallback_open=True, name=name)
+
+    def domain(self, colours: Iterable[str] = ()) -> Plan:
+        """The domain grammar for the blocks on the table (`colours`, canonical ids; none known:
+        every colour): request sentences that name those blocks (``request_sentences`` with
+        ``scene_colours``), the learned words as paths, goals with counts, the commands, a few
+        demonstration steps, "[unk]"; open-model fallback on "[unk]". Whole sentences only, no
+        loose words: Vosk makes a bigram model of the phrases, and a word given alone adds the
+        pairs "start, word" and "word, end", which make a request heard without its verb or cut
+        after any word likely (measured in docs/speech.md). Cached per set of colours."""
+        key = tuple(sorted({str(c).lower() for c in colours}))
+        plan = self._domains.get(key)
+        if plan is None:
+            if len(self._domains) > 8:
+                self._domains.clear()
+            sentences = request_sentences(self.learned, colours=scene_colours(key) if key else None)
+            plan = self._domains[key] = self._sentences_plan(
+                sentences + control_sentences(self.learned) + move_sentences()[::4], "domain")
+        return plan
 
     def demonstration(self) -> Plan:
         """While a demonstration is awaited: the demonstration steps first ("now to its east",
@@ -548,9 +586,10 @@ class Grammars:
             plan = self._which[key] = Plan(grammar=self._checked(phrases) + (UNK,), fallback_open=True, name="which")
         return plan
 
-    def for_expects(self, expects: str, parts: Sequence[str] = ()) -> Plan:
+    def for_expects(self, expects: str, parts: Sequence[str] = (), colours: Iterable[str] = ()) -> Plan:
         """The plan for what the dialogue's last turn expects (utterance, yes_no, demonstration,
-        none, or which: then `parts` are the parts the question listed)."""
+        none, or which: then `parts` are the parts the question listed); `colours`: the blocks on
+        the table (the request grammar names those, see ``domain``)."""
         value = getattr(expects, "value", expects)
         if value == "which":
             return self.which(parts)
@@ -559,7 +598,7 @@ class Grammars:
         if value == "demonstration":
             return self.demonstration()
         if value in EXPECTS:
-            return self.domain()
+            return self.domain(colours)
         raise GrammarPolicyError(f"expects must be one of {', '.join(EXPECTS)}, got {expects!r}")
 
     def learn(self, names: Iterable[str]) -> bool:
@@ -574,7 +613,8 @@ class Grammars:
         if not new:
             return False
         self.learned = tuple(sorted(set(self.learned) | set(new)))
-        self._domain = self._demo = None
+        self._domains.clear()
+        self._demo = None
         self._which.clear()
         _LOGGER.info("grammar: learned word(s) %s", ", ".join(new))
         return True

@@ -579,9 +579,11 @@ class Listener:
             self.also = None
         self.parts = tuple(parts) if "which" in (self.expects, self.also) else ()
 
-    def plan(self) -> Plan:
-        """The plan the next utterance gets."""
-        return self.grammars.for_expects(self.expects, self.parts) if self.grammars is not None else OPEN
+    def plan(self, context: Context | None = None) -> Plan:
+        """The plan the next utterance gets (the request grammar names the blocks of `context`'s scene)."""
+        if self.grammars is None:
+            return OPEN
+        return self.grammars.for_expects(self.expects, self.parts, context.colours if context is not None else ())
 
     def push(self, chunk: bytes) -> list[Heard | Partial]:
         """Feed s16le PCM; the events it completes, in order."""
@@ -621,7 +623,8 @@ class Listener:
         if self._n_heard == 0 and self._unheard:
             pcm, self._unheard = bytes(self._unheard), bytearray()
             self._n_heard += 1
-            heard = self.decoder.decode(pcm, self.plan(), self._context())
+            context = self._context()
+            heard = self.decoder.decode(pcm, self.plan(context), context)
             if self.also is not None:
                 heard = self._read_also(heard, pcm, self.also)
             return [heard] if heard.text else []
@@ -636,8 +639,8 @@ class Listener:
     def _begin(self, sample: int) -> None:
         start = max(sample - self.preroll, self._ring_start)
         audio = bytes(self._ring[2 * (start - self._ring_start):])
-        self._utt, self._utt_start, self._plan = bytearray(), start, self.plan()
         self._utt_context = self._context()
+        self._utt, self._utt_start, self._plan = bytearray(), start, self.plan(self._utt_context)
         self._utt_also = self.also
         try:
             self.decoder.start(self._plan)
@@ -684,7 +687,9 @@ class Listener:
         m = _meaning_of(heard)
         if interpret_answer(heard.text).kind in ("yes", "no") or (m is not None and m[0] == "command"):
             return heard
-        other = self.decoder.decode(pcm, self.grammars.for_expects(also, self.parts), self._context(also))
+        context = self._context(also)
+        other = self.decoder.decode(pcm, self.grammars.for_expects(also, self.parts, context.colours if context else ()),
+                                    context)
         if other.choice is None:
             return heard
         f = other.choice.best.features

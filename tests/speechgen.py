@@ -126,8 +126,8 @@ def speak(text: str, path: Path, voice: Voice = Voice("piper")) -> Path:
     if voice.name == "piper":
         return _piper(voice).to_wav(text, path)
     if voice.name.startswith("espeak:"):
-        return espeak_to_wav(text, path, voice=voice.name.split(":", 1)[1], speed=int(160 * voice.speed),
-                             pitch=voice.pitch)
+        return espeak_to_wav(text, path, voice=espeak_voice_arg(voice.name.split(":", 1)[1]),
+                             speed=int(160 * voice.speed), pitch=voice.pitch)
     raise ValueError(f"unknown voice {voice.name!r}: use 'piper' or 'espeak:<voice>'")
 
 
@@ -196,6 +196,34 @@ def espeak_english_voices() -> tuple[str, ...]:
         if len(cols) >= 5 and cols[1].startswith("en") and not cols[4].startswith("mb/"):
             names.append(cols[1])
     return tuple(sorted(dict.fromkeys(names)))
+
+
+_VOICE_FILES: dict[str, str] | None = None
+
+
+def espeak_voice_files() -> dict[str, str]:
+    """The English espeak-ng voices installed (language name -> voice file, "en-gb" -> "gmw/en")."""
+    global _VOICE_FILES
+    if _VOICE_FILES is None:
+        out = subprocess.run(["espeak-ng", "--voices=en"], capture_output=True, text=True, check=True).stdout
+        files: dict[str, str] = {}
+        for line in out.splitlines()[1:]:
+            cols = line.split()
+            if len(cols) >= 5 and cols[1].startswith("en") and not cols[4].startswith("mb/"):
+                files.setdefault(cols[1], cols[4])
+        _VOICE_FILES = files
+    return _VOICE_FILES
+
+
+def espeak_voice_arg(name: str) -> str:
+    """What to pass espeak-ng's -v for a voice[+variant]: the voice by its file ("gmw/en+Demonic").
+    espeak-ng 1.51 ignores a variant after some language names: "en-gb+Demonic" is byte for byte
+    plain en-gb (its language name resolves to gmw/en without the variant), while "gmw/en+Demonic"
+    applies it; for the other English voices both spellings give the same audio."""
+    voice, plus, variant = name.partition("+")
+    if not plus:
+        return name
+    return f"{espeak_voice_files().get(voice, voice)}+{variant}"
 
 
 def espeak_variants() -> tuple[str, ...]:

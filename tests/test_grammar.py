@@ -7,7 +7,7 @@ from nlu.audio import load_pcm16k
 from nlu import lexicon
 from nlu.grammar import (
     Grammars, GrammarPolicyError, answer_sentences, concept_words, contracted, control_sentences, has_unk,
-    joined_spellings, move_sentences, request_sentences, spoken_spelling,
+    joined_spellings, move_sentences, request_sentences, scene_colours, spoken_spelling,
 )
 from nlu.lexicon import all_words
 from nlu.listen import decode
@@ -32,16 +32,45 @@ def test_grammar_domain_while_a_request_may_come(grammars, expects, name):
     assert plan.name == name and plan.fallback_open and plan.grammar[-1] == UNK
     phrases = set(plan.grammar)
     singles = {p for p in phrases if " " not in p}
-    assert {"move", "red", "block", "around", "clockwise", "done"} <= singles
-    # every lexicon word is in alone (any sequence stays possible), except those the model lacks
-    assert singles | set(grammars.dropped) == set(all_words()) | {UNK}
-    # the lexicon's phrases and the generated request sentences give the domain's word orders
-    assert {"away from", "to the left of", "that is enough questions"} <= phrases
     joined = joined_spellings(all_words())
+    if name == "demonstration":
+        assert {"move", "red", "block", "around", "clockwise", "done"} <= singles
+        # every lexicon word is in alone (any sequence stays possible), except those the model lacks
+        assert singles | set(grammars.dropped) == set(all_words()) | {UNK}
+        assert {"away from", "to the left of", "that is enough questions"} <= phrases
+    else:
+        # whole sentences only: a word alone is there only as a sentence of its own (a command, "done")
+        assert not {"move", "red", "block", "around", "clockwise"} & singles
+        assert singles <= set(control_sentences()) | set(move_sentences()) | {UNK}
+    # the generated request sentences give the domain's word orders
     assert {spoken_spelling(s, joined) for s in request_sentences()} - phrases <= {
         spoken_spelling(s, joined) for s in request_sentences() if set(s.split()) & set(grammars.dropped)}
     # words the lexicon also writes apart only in their one-word spelling
-    assert "clockwise" in phrases and not any(" clock wise" in p or "north east" in p for p in phrases)
+    assert not any(" clock wise" in p or "north east" in p for p in phrases)
+    assert any(" clockwise" in p for p in phrases)
+
+
+def test_grammar_request_sentences_name_the_blocks_on_the_table(grammars):
+    """With the scene's colours the request grammar names those blocks; each other colour of the
+    lexicon comes once (a block that is not there can still be named), and the plan is kept per scene."""
+    scene = ("red", "green", "blue")
+    plan = grammars.for_expects("utterance", colours=scene)
+    assert plan is grammars.for_expects("utterance", colours=("blue", "green", "red")) is grammars.domain(scene)
+    everywhere = grammars.domain()
+    assert plan is not everywhere
+    colours = [p for e in lexicon.COLOURS for p in e.phrases]
+
+    def naming(phrases, colour):
+        return sum(f" {colour} " in f" {p} " for p in phrases)
+
+    there = min(naming(plan.grammar, c) for c in scene)
+    for c in colours:
+        assert naming(everywhere.grammar, c) >= 20, c
+        if c not in scene:  # in one request sentence (and the commands and steps that name any block)
+            assert 1 <= naming(plan.grammar, c) <= there / 5, (c, naming(plan.grammar, c), there)
+            assert naming(request_sentences(colours=scene_colours(scene)), c) == 1, c
+    assert any(" one around the " in p and p.endswith(" one") for p in plan.grammar)  # "the red one"
+    assert scene_colours(("grey",)) == ("grey", "gray") and scene_colours(()) == tuple(colours)
 
 
 def test_grammar_request_sentences_cover_the_lexicon():
@@ -113,7 +142,7 @@ def test_grammar_rebuilt_when_a_word_is_learned(grammars):
     assert "zigzag" not in before.grammar
     assert grammars.learn(["slide zigzag", "around"])
     after = grammars.domain()
-    assert "zigzag" in after.grammar and after is not before
+    assert after is not before
     assert any(" zigzag the " in p for p in after.grammar)  # and in the request sentences
     assert not grammars.learn(["around", "zigzag"])  # nothing new: no rebuild
     assert grammars.domain() is after

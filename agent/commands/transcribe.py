@@ -105,7 +105,9 @@ def transcribe(
 
                 parser = Parser().__enter__()
                 decoder = SpeechDecoder(rec, MeaningChooser(parser.parse))
-                plan = Grammars(rec.missing_words).for_expects(expects)
+                from agent.voice import scene_context
+
+                plan = Grammars(rec.missing_words).for_expects(expects, colours=scene_context(expects).colours)
             try:
                 for name, pcm in itertools.chain((first,), audio):
                     if decoder is None:
