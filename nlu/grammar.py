@@ -197,14 +197,15 @@ SIDES = ("north", "south", "east", "west", "left", "right", "northeast", "northw
 """Words that name a side ("to its east", "to the left of it")."""
 
 
-def move_sentences() -> tuple[str, ...]:
+def move_sentences(colours: Sequence[str] | None = None) -> tuple[str, ...]:
     """Sentences of a typed demonstration's steps, from the lexicon's tables.
 
     "now to its east", "then to its north", "move it to the west of the green block",
     "move it two blocks to the left", "now three blocks up", "put it next to the blue one",
     "move the red block to the north of the green block", and the end: "done", "that's it".
+    `colours`: the colour phrases of the blocks on the table (every colour of the lexicon: None).
     """
-    colour_list = [p for e in lexicon.COLOURS for p in e.phrases]
+    colour_list = list(colours) if colours else [p for e in lexicon.COLOURS for p in e.phrases]
     colours = _cycle(colour_list)
     numbers = [n for n in lexicon.NUMBERS if " " not in n and n != "both"]
     counts = _cycle(numbers)
@@ -507,7 +508,7 @@ class Grammars:
         self.dropped: tuple[str, ...] = ()
         """Words left out of the grammars because the model's vocabulary lacks them."""
         self._domains: dict[tuple[str, ...], Plan] = {}
-        self._demo: Plan | None = None
+        self._demos: dict[tuple[str, ...], Plan] = {}
         self._yes_no: Plan | None = None
         self._which: dict[tuple[str, ...], Plan] = {}
 
@@ -557,13 +558,20 @@ class Grammars:
                 sentences + control_sentences(self.learned) + move_sentences()[::4], "domain")
         return plan
 
-    def demonstration(self) -> Plan:
+    def demonstration(self, colours: Iterable[str] = ()) -> Plan:
         """While a demonstration is awaited: the demonstration steps first ("now to its east",
-        "now two blocks up", "done"), the commands, and the request sentences."""
-        if self._demo is None:
-            self._demo = self._plan(move_sentences() + control_sentences(self.learned)
-                                    + request_sentences(self.learned), "demonstration")
-        return self._demo
+        "now two blocks up", "done"), the commands, and the request sentences; the steps and the
+        requests name the blocks on the table (`colours`, as ``domain``), and the lexicon's words
+        and phrases are all in alone. Cached per set of colours."""
+        key = tuple(sorted({str(c).lower() for c in colours}))
+        plan = self._demos.get(key)
+        if plan is None:
+            if len(self._demos) > 8:
+                self._demos.clear()
+            named = scene_colours(key) if key else None
+            plan = self._demos[key] = self._plan(move_sentences(named) + control_sentences(self.learned)
+                                                 + request_sentences(self.learned, colours=named), "demonstration")
+        return plan
 
     def yes_no(self) -> Plan:
         """The yes/no grammar (answers as said, restatements, corrections, asides), open-model fallback on "[unk]"."""
@@ -596,7 +604,7 @@ class Grammars:
         if value == "yes_no":
             return self.yes_no()
         if value == "demonstration":
-            return self.demonstration()
+            return self.demonstration(colours)
         if value in EXPECTS:
             return self.domain(colours)
         raise GrammarPolicyError(f"expects must be one of {', '.join(EXPECTS)}, got {expects!r}")
@@ -614,7 +622,7 @@ class Grammars:
             return False
         self.learned = tuple(sorted(set(self.learned) | set(new)))
         self._domains.clear()
-        self._demo = None
+        self._demos.clear()
         self._which.clear()
         _LOGGER.info("grammar: learned word(s) %s", ", ".join(new))
         return True

@@ -71,6 +71,10 @@ def test_grammar_request_sentences_name_the_blocks_on_the_table(grammars):
             assert naming(request_sentences(colours=scene_colours(scene)), c) == 1, c
     assert any(" one around the " in p and p.endswith(" one") for p in plan.grammar)  # "the red one"
     assert scene_colours(("grey",)) == ("grey", "gray") and scene_colours(()) == tuple(colours)
+    demo = grammars.for_expects("demonstration", colours=scene)
+    assert demo is grammars.demonstration(("green", "red", "blue")) and demo is not grammars.demonstration()
+    assert naming(demo.grammar, "yellow") < min(naming(demo.grammar, c) for c in scene) / 5
+    assert {"yellow", "red", "block", "around"} <= set(demo.grammar)  # the lexicon's words alone, as before
 
 
 def test_grammar_request_sentences_cover_the_lexicon():
