@@ -341,14 +341,18 @@ def test_tracking_noise_is_read_off_the_frames_and_drawn_again():
 @pytest.mark.parametrize("selector,pattern,knob", [
     ("SlideAround:Session2:2", Pattern("step", "qtc_c3", TL, "="), "FIRM_KEY_STEPS"),
     ("SlideAway:Session1:4", Pattern("step", "align", ("landmark", "theme"), "="), "FIRM_NOISE_DRAWS"),
+    # a circle closed 4 degrees short of its start, across a compass sector's edge: "ends up on a
+    # different side" only as the table stood
+    ("SlideAround:Session1:1", Pattern("start_end", "cardir", TL, "!="), "FIRM_TURNS"),
 ])
 def test_learner_a_pattern_only_one_reading_keeps_is_no_question(real, monkeypatch, selector, pattern, knob):
     """Firm evidence is what the person showed, not what one grid of key frames or one reading of
     the tracker made of it: a pattern the recording keeps on every key frame as read, but not
     with its key frames taken a little coarser or finer (learner.FIRM_KEY_STEPS), or not with its
-    own tracking noise drawn again (FIRM_NOISE_DRAWS), stays a soft preference."""
+    own tracking noise drawn again (FIRM_NOISE_DRAWS), or not with the whole table turned a little
+    (FIRM_TURNS), stays a soft preference."""
     from agent.core import learner
     demo = next(r.demo for r in real if r.selector == selector)
     assert learner.start_lesson([demo], TL).queue.firm[pattern] is False
-    monkeypatch.setattr(learner, knob, () if knob == "FIRM_KEY_STEPS" else 0)
+    monkeypatch.setattr(learner, knob, () if knob in ("FIRM_KEY_STEPS", "FIRM_TURNS") else 0)
     assert learner.start_lesson([demo], TL).queue.firm[pattern] is True

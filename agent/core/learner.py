@@ -13,7 +13,8 @@ import numpy as np
 from agent.core.concepts import DYNAMIC_ROLES, Concept, Demonstration, DemoError, Pattern
 from agent.core.contrast import contrasts
 from agent.core.features import UNDEFINED
-from agent.core.patterns import DemoSeries, Mined, compare, demo_series, holds, learn_params, mine, scaled_params
+from agent.core.patterns import (STEADY_TURN, DemoSeries, Mined, compare, demo_series, holds, learn_params, mine,
+                                 scaled_params, turn_dependent, turned)
 from agent.core.preprocess import Preprocess, renoised
 from agent.core.scoring import DEFAULT_THRESHOLD, QuestionQueue, implies
 
@@ -57,6 +58,16 @@ FIRM_NOISE_DRAWS = 3
 noise drawn again (agent.core.preprocess.renoised). bench/teach.py --perturbed, before and after
 both: questions per lesson mean 3.5 -> 3.3 as recorded, 5.1 -> 4.4 with 4 mm more jitter, 4.1 ->
 3.6 at half the frame rate, 3.9 -> 3.6 turned; recognition among known concepts 0.92/0.05 both."""
+
+FIRM_TURNS = (-STEADY_TURN, STEADY_TURN)
+"""Firm evidence: ... and with the whole recording turned by these angles (radians), when some
+candidate is about a relation to the compass (patterns.turn_dependent): that the block "ends up on
+a different side" of the other than it started, read off a circle that closed 4 degrees short of
+its start across a compass sector's edge, is a fact of how the table stood, not of what was shown.
+bench/teach.py --perturbed before/after (median (max, mean)): as recorded 3 (8, 3.4) -> 3 (8, 3.2),
+turned 4 (8, 3.7) -> 3 (8, 3.5), 4 mm more jitter 4.5 (10, 4.5) -> 4 (10, 4.3), half the frame rate
+3 (8, 3.6) -> 3 (8, 3.8), half speed 4 (8, 3.8) -> 4 (8, 4.0); recognition among known concepts
+0.92/0.05 -> 0.92/0.06, held out 0.84/0.07 -> 0.84/0.09."""
 
 PREFERRED_AGREEMENT = 0.3
 """Recognition: of the patterns the demonstration showed but nobody was asked about
@@ -126,6 +137,11 @@ def start_lesson(
         rng = np.random.default_rng(0)  # the same lesson asks the same questions every time
         near += [demo_series(renoised(d, rng), roles, dynamic=dynamic, params=merged, pp=pp)
                  for _ in range(FIRM_NOISE_DRAWS) for d in demos]
+        # ... and with the whole table turned a little either way: a relation to the compass that a
+        # turn of the table by STEADY_TURN reads otherwise is not what the person showed
+        if any(turn_dependent(p.feature) for p in candidates):
+            near += [demo_series(turned(d, a), roles, dynamic=dynamic, params=merged, pp=pp)
+                     for a in FIRM_TURNS for d in demos]
         firm = {p: all(_fraction(p, ds.series.get((p.feature, tuple(p.roles)))) >= 1.0 - 1e-9 for ds in series + near)
                 for p in candidates}
     queue = QuestionQueue.build(mined, threshold=threshold, known=known, known_false=known_false,

@@ -8,6 +8,8 @@ static (request roles such as theme and landmark) or the paper's dynamic binding
 
 from __future__ import annotations
 
+import dataclasses
+
 import functools
 import itertools
 import math
@@ -185,6 +187,17 @@ def _turn(pos: np.ndarray, angle: float) -> np.ndarray:
     out = np.array(pos, dtype=float, copy=True)
     out[..., :2] = pos[..., :2] @ np.array([[c, s], [-s, c]])
     return out
+
+
+def turned(demo: Demonstration, angle: float) -> Demonstration:
+    """The recording with the whole table turned by `angle` (radians, counter-clockwise) about the
+    middle of what was shown: positions turned, yaws with them."""
+    pos = np.asarray(demo.pos, dtype=float)
+    centre = np.nanmean(pos[..., :2].reshape(-1, 2), axis=0)
+    out = pos.copy()
+    out[..., :2] = _turn(pos[..., :2] - centre, angle) + centre
+    yaw = None if demo.yaw is None else np.asarray(demo.yaw, dtype=float) + angle
+    return dataclasses.replace(demo, pos=out, yaw=yaw)
 
 
 def _steadied(codes: dict, kd: Demonstration, params, mined) -> dict:
