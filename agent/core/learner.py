@@ -61,7 +61,8 @@ both: questions per lesson mean 3.5 -> 3.3 as recorded, 5.1 -> 4.4 with 4 mm mor
 
 FIRM_TURNS = (-STEADY_TURN, STEADY_TURN)
 """Firm evidence: ... and with the whole recording turned by these angles (radians), when some
-candidate is about a relation to the compass (patterns.turn_dependent): that the block "ends up on
+candidate is about a relation to the compass (patterns.turn_dependent) and the lesson is not about
+where each block was put (the dynamic binding, read as it stands): that the block "ends up on
 a different side" of the other than it started, read off a circle that closed 4 degrees short of
 its start across a compass sector's edge, is a fact of how the table stood, not of what was shown.
 bench/teach.py --perturbed before/after (median (max, mean)): as recorded 3 (8, 3.4) -> 3 (8, 3.2),
@@ -138,8 +139,9 @@ def start_lesson(
         near += [demo_series(renoised(d, rng), roles, dynamic=dynamic, params=merged, pp=pp)
                  for _ in range(FIRM_NOISE_DRAWS) for d in demos]
         # ... and with the whole table turned a little either way: a relation to the compass that a
-        # turn of the table by STEADY_TURN reads otherwise is not what the person showed
-        if any(turn_dependent(p.feature) for p in candidates):
+        # turn of the table by STEADY_TURN reads otherwise is not what the person showed (not in the
+        # dynamic binding: where each block was put is read as it stands, without the hysteresis)
+        if not dynamic and any(turn_dependent(p.feature) for p in candidates):
             near += [demo_series(turned(d, a), roles, dynamic=dynamic, params=merged, pp=pp)
                      for a in FIRM_TURNS for d in demos]
         firm = {p: all(_fraction(p, ds.series.get((p.feature, tuple(p.roles)))) >= 1.0 - 1e-9 for ds in series + near)
