@@ -175,11 +175,20 @@ _SHORT: Mapping[tuple[str, str, str, str | None], str] = {
     ("step", "qdc", ">=", None): "never gets farther from {y}",
     ("step", "qdc", "<=", None): "never gets closer to {y}",
     ("step", "qtc_c1", "=", None): "keeps doing one thing relative to {y} (coming closer, keeping its distance or moving away)",
+    ("step", "move_dir", "=", None): "keeps heading the same way",
     ("start_end", "qdc", ">", None): "ends closer to {y} than it started",
     ("start_end", "qdc", "<", None): "ends farther from {y} than it started",
     ("start_end", "qdc", "=", None): "ends about as far from {y} as it started",
     ("start_end", "cardir", "=", None): "ends on the side of {y} it started on",
     ("start_end", "cardir", "!=", None): "ends on another side of {y}",
+    ("start_end", "qtc_c1", "=", None): "does the same at the end as at the start (coming closer to {y}, keeping "
+                                        "its distance or moving away)",
+    ("start_end", "qtc_c1", "!=", None): "does something else at the end than at the start (coming closer to {y}, "
+                                         "keeping its distance or moving away)",
+    ("start_end", "qtc_c3", "=", None): "goes round {y} the same way at the end as at the start",
+    ("start_end", "qtc_c3", "!=", None): "goes round {y} another way at the end than at the start",
+    ("start_end", "move_dir", "=", None): "heads the same way at the end as at the start",
+    ("start_end", "move_dir", "!=", None): "heads another way at the end than at the start",
     ("final", "qdc", "=", "adjacent"): "ends right next to {y}",
 }
 
@@ -201,7 +210,12 @@ def _predicate(p: Pattern, names: Mapping[str, str]) -> tuple[str, str]:
         return subject, short.format(y=y)
     subject = clause(p, names).subject
     text = statement(p, names)
-    return subject, text[len(subject):].strip() if text.startswith(subject) else text
+    vp = text[len(subject):].strip() if text.startswith(subject) else text
+    # 'is within 3 blocks of Y at the end' -> 'ends within 3 blocks of Y'
+    for when, verb in ((" at the end", "ends"), (" at the start", "starts")):
+        if vp.endswith(when) and vp.startswith("is ") and not vp.startswith(("is not ", "is never ")):
+            return subject, f"{verb} {vp[3:-len(when)]}"
+    return subject, vp
 
 
 ROUND_SWEEP = math.pi
@@ -209,14 +223,14 @@ ROUND_SWEEP = math.pi
 
 
 def summary(action: str, confirmed: Sequence[Pattern], names: Mapping[str, str] | None = None,
-            limit: int = 5, sweep: float | None = None) -> str:
+            sweep: float | None = None) -> str:
     """The lesson in one sentence: 'Now I know: to slide X around Y, Y stays put, and X keeps
     moving, stays about the same distance from Y and goes round Y the same way all along.'
 
-    `action` is the request with X and Y for its blocks ('slide X around Y'); the confirmed
-    patterns are said in order, grouped by the block they are about, at most `limit` of them
-    (the durative ones first: they say most about the motion; and one about the start or the end
-    when one was confirmed). `sweep` is how far round the
+    `action` is the request with X and Y for its blocks ('slide X around Y'); every confirmed
+    pattern is said (a person hears all they confirmed, as 'what does around mean?' lists it),
+    each as short as it can be said, grouped by the block it is about: what holds the whole time
+    first, then where it ends, then the start against the end. `sweep` is how far round the
     other block the demonstrations went (Concept.extent['sweep']): past ROUND_SWEEP, keeping
     the same direction relative to it is said as going round it."""
     names = {**SUMMARY_NAMES, **(names or {})}
@@ -224,18 +238,25 @@ def summary(action: str, confirmed: Sequence[Pattern], names: Mapping[str, str] 
         return f"Now I know the word, but nothing about how to {action} yet."
     order = {"always": 0, "step": 1, "final": 2, "start_end": 3, "initial": 4}
     ranked = sorted(confirmed, key=lambda p: order.get(p.template, 5))
-    durative = [p for p in ranked if p.template in ("always", "step")]
-    # where it ends up is said too when it was confirmed ("ends right next to Y")
-    keep = limit - (len(durative) < len(ranked))
-    chosen = durative[:keep] + [p for p in ranked if p not in durative][:limit - len(durative[:keep])]
     groups: dict[str, list[str]] = {}
-    for p in chosen:
+    for p in ranked:
         subject, vp = _predicate(p, names)
         if (p.template, p.feature, p.op) == ("step", "qtc_c3", "=") and sweep is not None and sweep >= ROUND_SWEEP:
             vp = f"goes round {names.get(p.roles[1], p.roles[1])} the same way all along"
-        if vp not in groups.setdefault(subject, []):
-            groups[subject].append(vp)
+        said = groups.setdefault(subject, [])
+        if vp in said:
+            continue
+        # 'starts stationary' and 'ends stationary' are said once: 'is stationary at the start and at the end'
+        for mine, other in (("starts ", "ends "), ("ends ", "starts ")):
+            twin = other + vp[len(mine):]
+            if vp.startswith(mine) and twin in said:
+                said[said.index(twin)] = f"is {vp[len(mine):]} at the start and at the end"
+                break
+        else:
+            said.append(vp)
     # the block that stays put first, as a person sets the scene before the motion
     subjects = sorted(groups, key=lambda s: 0 if s == names.get("landmark") else 1)
     clauses = [f"{s} {_join(groups[s])}" for s in subjects]
-    return f"Now I know: to {action}, {_join(clauses, 'and') if len(clauses) < 3 else '; '.join(clauses)}."
+    # 'Y stays put and X keeps moving, ...'; a subject said with several things ends with a semicolon
+    plain = len(clauses) < 3 and all(len(groups[s]) == 1 for s in subjects[:-1])
+    return f"Now I know: to {action}, {_join(clauses, 'and') if plain else '; '.join(clauses)}."

@@ -190,6 +190,26 @@ def test_the_lesson_ends_with_what_was_learned_in_one_sentence():
         "Now I know: to slide X toward Y, Y stays put and X always moves in the same direction relative to Y.")
 
 
+def test_the_lesson_summary_says_every_confirmed_part_short():
+    # what the typed around lesson of the default scene confirms (seen in the new user's trial):
+    # the summary used to stop at five and leave out the last two
+    confirmed = [Pattern("always", "mos", ("landmark",), "=", "s"), Pattern("always", "mos", ("theme",), "=", "m"),
+                 Pattern("start_end", "cardir", TL, "!="), Pattern("start_end", "qdc", TL, ">"),
+                 Pattern("final", "qdc", TL, "<=", "close"), Pattern("start_end", "qtc_c1", TL, "!="),
+                 Pattern("start_end", "move_dir", ("theme",), "!="), Pattern("step", "qtc_c3", TL, "=")]
+    text = summary("slide X around Y", confirmed, sweep=0.5)
+    assert text == ("Now I know: to slide X around Y, Y stays put and X keeps moving, always moves in the same "
+                    "direction relative to Y, ends within 3 blocks of Y, ends on another side of Y, ends closer to Y "
+                    "than it started, does something else at the end than at the start (coming closer to Y, keeping "
+                    "its distance or moving away) and heads another way at the end than at the start."), text
+    assert not INTERNAL.search(text)
+    # a block stationary at the start and at the end is said once
+    ends = [Pattern("initial", "mos", ("landmark",), "=", "s"), Pattern("final", "mos", ("landmark",), "=", "s"),
+            Pattern("always", "mos", ("theme",), "=", "m")]
+    assert summary("slide X past Y", ends) == (
+        "Now I know: to slide X past Y, Y is stationary at the start and at the end and X keeps moving.")
+
+
 def test_what_did_you_do_describes_the_last_performance(make_session, performer, teachers):
     s = make_session(performer=performer)
     (text,) = say(s, "what did you do?")
