@@ -1050,13 +1050,14 @@ class Session:
         names = names_for(self.pending.binding)
         if verdict is False and wrong is not None and not wrong and not unsure:
             verdict = True  # "none of them is wrong"
+        which = self.which  # "Which part is wrong?" was asked (not after "no, the distance changes")
         if verdict:
-            self.lesson.queue.answer_group(patterns, True)
+            self.lesson.queue.answer_group(patterns, True, asked_which=which)
         elif wrong is not None:
             bad = [patterns[k] for k in sorted(wrong)]
             ask = [patterns[k] for k in unsure]
             queue = self.lesson.queue
-            queue.answer_group([p for p in patterns if p not in ask], False, wrong=bad)
+            queue.answer_group([p for p in patterns if p not in ask], False, wrong=bad, asked_which=which)
             if bad:
                 out.say("I see: " + "; ".join(not_needed(p, names) for p in bad) + ".", Act.INFORM,
                         Expects.NONE)
@@ -1064,12 +1065,13 @@ class Session:
                 queue.followup = ask + [p for p in queue.followup if p not in ask]
                 out.say(replies.ask_start_and_end(), Act.INFORM, Expects.NONE)
         else:
-            self.lesson.queue.answer_group(patterns, verdict)
+            self.lesson.queue.answer_group(patterns, verdict, asked_which=which)
             out.say("Then let me ask about each part.", Act.INFORM, Expects.NONE)
         self.answers.append({"patterns": [p.key for p in patterns],
                              "answer": "yes" if verdict else ("unknown" if verdict is None and wrong is None else "no"),
                              "wrong": [patterns[k].key for k in sorted(wrong or ())],
-                             **({"ask_each": [patterns[k].key for k in unsure]} if unsure else {})})
+                             **({"ask_each": [patterns[k].key for k in unsure]} if unsure else {}),
+                             "which": which})
         self._next_question(out, Event.ANSWERED)
 
     def _skip_group(self, out: _Out) -> None:
@@ -1304,8 +1306,13 @@ class Session:
                 if "patterns" in a:  # a grouped question (and, with `wrong`, which part was wrong)
                     parts = [by_key[k] for k in a["patterns"]]
                     wrong = [by_key[k] for k in a.get("wrong", ())]
-                    queue.answer_group(parts, verdicts.get(a["answer"]), wrong=wrong or None,
-                                       skip=a["answer"] == "skip")
+                    ask = [by_key[k] for k in a.get("ask_each", ())]
+                    named = a["answer"] == "no" and bool(wrong or ask)  # as _answer_group did
+                    queue.answer_group([p for p in parts if p not in ask], verdicts.get(a["answer"]),
+                                       wrong=wrong if named else None, skip=a["answer"] == "skip",
+                                       asked_which=a.get("which"))
+                    if ask:
+                        queue.followup = ask + [p for p in queue.followup if p not in ask]
                     queue.n_asked += bool(a.get("after_no"))
                 elif a["pattern"] in by_key:
                     queue.answer(by_key[a["pattern"]], verdicts.get(a["answer"]))

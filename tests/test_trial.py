@@ -473,3 +473,29 @@ def test_a_word_of_the_question_or_why_is_answered_by_saying_the_question_anothe
     r = s.handle_text(text)
     assert r.texts[0].startswith("I think around means") and "I don't know what" not in r.texts[0]
     assert r.texts[-1] == question and s.state is State.VERIFYING
+
+
+def test_a_no_that_names_the_part_at_once_is_one_question_and_survives_a_restore(make_session):
+    """"no, the distance changes" answers the grouped question and names its wrong part: no
+    "Which part is wrong?" is asked, so it counts as one question (it counted two), live and
+    when the session is rebuilt from its snapshot."""
+    import json
+
+    s = _grouped(make_session)
+    first = s.prompt().question
+    assert any("distance" in part for part in first["parts"]), first["parts"]
+    r = s.handle_text("no, the distance changes")
+    assert not any(t.startswith("Which part is wrong?") for t in r.texts), r.texts
+    assert r.texts[0].startswith("I see: ") and "distance" in r.texts[0], r.texts
+    assert s.lesson.queue.n_asked == 1
+    b = make_session("b")
+    b.restore(json.loads(json.dumps(s.snapshot())))
+    assert b.lesson.queue.n_asked == 1 and b.prompt().question == s.prompt().question
+    # asked, "Which part is wrong?" is a question of its own
+    t = _grouped(make_session)
+    t.handle_text("no")
+    t.handle_text("the first")
+    assert t.lesson.queue.n_asked == 2
+    c = make_session("c")
+    c.restore(json.loads(json.dumps(t.snapshot())))
+    assert c.lesson.queue.n_asked == 2 and c.prompt().question == t.prompt().question

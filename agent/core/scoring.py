@@ -311,12 +311,16 @@ class QuestionQueue:
         return exclusive(p1, p2) or any(jointly_imply(p1, p2, r.pattern) for r in self.rejected)
 
     def answer_group(self, patterns: Sequence[Pattern], verdict: bool | None,
-                     wrong: Iterable[Pattern] | None = None, skip: bool = False) -> None:
+                     wrong: Iterable[Pattern] | None = None, skip: bool = False,
+                     asked_which: bool | None = None) -> None:
         """Record the answer to a grouped question: yes confirms every part; no with the
         wrong parts named (the follow-up "which part is wrong?") rejects those and confirms
         the rest; no (or don't know) without them leaves the parts to be asked one by one;
-        `skip` ("skip", "next question") leaves every part unanswered, as "don't know" to each."""
-        self.n_asked += 1
+        `skip` ("skip", "next question") leaves every part unanswered, as "don't know" to each.
+        `asked_which`: whether "which part is wrong?" was asked (a question of its own in
+        n_asked); None: when wrong parts are named (a "no" that named them at once, "no, the
+        distance changes", asked nothing more: the dialogue says so with False)."""
+        self.n_asked += 1 + bool(wrong is not None if asked_which is None else asked_which)
         here = [p for p in patterns if any(m.pattern == p for m in self.open)]
         if skip:
             for p in here:
@@ -330,7 +334,6 @@ class QuestionQueue:
         if wrong is None:
             self.followup = here
             return
-        self.n_asked += 1  # "which part is wrong?" is a question of its own
         wrong = set(wrong)
         for p in here:
             if any(m.pattern == p for m in self.open):
