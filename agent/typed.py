@@ -253,6 +253,11 @@ class Typist:
             path = _line(start, end, step)
         tried: set[str] = set()
         while (hit := self._blocked_by(mover, path)) is not None:
+            if hit in tried and slide.around is None:
+                # round one block it runs into the next: the way a hand finds between all of them
+                path = self.route(mover, start, end)
+                if path is not None:
+                    break
             if hit in tried or slide.around is not None:
                 raise TypedMoveError(f"{_name(hit)} is in the way of {_name(mover)}; say a place it can "
                                      "reach, or move the other block first")
@@ -268,6 +273,70 @@ class Typist:
         if self._off_table(mover, path):
             raise TypedMoveError(f"{_name(mover)} would have to leave the table to get there")
         return path
+
+    def route(self, mover: str, start: np.ndarray, end: np.ndarray, points: int = 48) -> np.ndarray | None:
+        """The shortest way from `start` to `end` that keeps CLEARANCE_BLOCKS from every other
+        block (from the blocks the start or the end is already nearer to: no touching), on the
+        table; None when there is none. A hand's way past several blocks: straight, round one
+        block, straight on to the next (points on a circle round each block, the straight
+        pieces between them that keep clear, Dijkstra); the path of a slide that one detour
+        cannot make (agent.typed.detour goes round one block only)."""
+        others = [o for o in self.squares if o != mover]
+        if not others:
+            return None
+        me = self.squares[mover]
+        radius = CLEARANCE_BLOCKS * self.block
+        centres = np.array([self.positions[o] for o in others], dtype=float)
+        ring = 2 * math.pi * np.arange(points) / points
+        circle = np.stack([np.cos(ring), np.sin(ring)], axis=1) * radius * 1.02
+        nodes = np.concatenate([start[None], end[None]] + [c + circle for c in centres])
+        reach = me.size * math.sqrt(0.5) * 0.5
+        inside = (np.abs(nodes[:, 0]) <= self.table.half_x - reach) & (np.abs(nodes[:, 1]) <= self.table.half_y - reach)
+        clear = np.linalg.norm(nodes[:, None, :] - centres[None], axis=2) >= radius * 0.99
+        keep = np.flatnonzero(inside & clear.all(axis=1))
+        keep = np.concatenate([[0, 1], keep[keep > 1]])
+        nodes = nodes[keep]
+        n = len(nodes)
+        # blocks the start or the end stands nearer to than the clearance: kept from touching only
+        near = [k for k, c in enumerate(centres)
+                if min(np.linalg.norm(start - c), np.linalg.norm(end - c)) < radius * 0.99]
+        a, b = nodes[:, None, :], nodes[None, :, :]
+        ok = np.ones((n, n), dtype=bool)
+        for k, c in enumerate(centres):
+            if k in near:
+                continue
+            d = b - a
+            t = np.clip(((c - a) * d).sum(axis=2) / np.maximum((d * d).sum(axis=2), 1e-12), 0.0, 1.0)
+            closest = a + t[..., None] * d
+            ok &= np.linalg.norm(closest - c, axis=2) >= radius * 0.97
+        step = self.block / 10
+        for i in range(n):
+            for j in range(i + 1, n):
+                if ok[i, j] and near:
+                    seg = _line(nodes[i], nodes[j], step)
+                    ok[i, j] = not any(overlap(me, float(q[0]), float(q[1]), self.square_at(others[k])) > GAP
+                                       for k in near for q in seg)
+                ok[j, i] = ok[i, j]
+        cost = np.where(ok, np.linalg.norm(a - b, axis=2), np.inf)
+        best = np.full(n, np.inf)
+        best[0] = 0.0
+        prev = np.full(n, -1)
+        done = np.zeros(n, dtype=bool)
+        while True:
+            i = int(np.argmin(np.where(done, np.inf, best)))
+            if done[i] or not np.isfinite(best[i]) or i == 1:
+                break
+            done[i] = True
+            better = best[i] + cost[i] < best
+            best[better], prev[better] = best[i] + cost[i][better], i
+        if not np.isfinite(best[1]):
+            return None
+        chain = [1]
+        while chain[-1] != 0:
+            chain.append(int(prev[chain[-1]]))
+        corners = nodes[chain[::-1]]
+        path = _join([_line(p, q, step) for p, q in zip(corners[:-1], corners[1:])])
+        return None if self._blocked_by(mover, path) is not None else path
 
     def add(self, slide: Slide) -> np.ndarray:
         """Check and record one move; its path. The blocks stand where it leaves them."""

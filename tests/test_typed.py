@@ -86,6 +86,29 @@ def test_to_the_far_side_goes_round_the_same_way_as_before():
     assert np.linalg.norm(far_side, axis=1).min() >= CLEARANCE_BLOCKS * B * 0.99
 
 
+def test_past_one_block_in_the_way_and_round_the_next():
+    """The chat's default scene: 'move the red block around the blue block', 'it moves to the
+    north of the blue block'. The straight line passes the green block, the way round it the
+    blue one: the hand goes round both (it was refused: "the green block is in the way")."""
+    t = typist(("red", 0.0, -0.1, 0.0), ("green", 0.0, 0.0, 0.0), ("blue", 0.3, 0.2, 0.0))
+    demo = clean(t, [Slide("red", (0.3, 0.3))])
+    red = demo.pos[:, demo.index("red")]
+    assert np.linalg.norm(red[-1] - (0.3, 0.3)) < 1e-6
+    for other in ("green", "blue"):
+        centre = demo.pos[0, demo.index(other)]
+        assert np.linalg.norm(red - centre, axis=1).min() >= CLEARANCE_BLOCKS * B * 0.96, other
+    length = np.linalg.norm(np.diff(red, axis=0), axis=1).sum()
+    assert length < 1.25 * np.linalg.norm(np.subtract((0.3, 0.3), (0.0, -0.1)))  # no long way round
+
+
+def test_a_row_of_blocks_across_the_table_cannot_be_passed():
+    t = typist(("red", 0.0, -0.2, 0.0), ("a", -0.1, 0.0, 0.0), ("b", 0.0, 0.0, 0.0), ("c", 0.1, 0.0, 0.0),
+               table=(0.3, 0.9))
+    with pytest.raises(TypedMoveError, match="is in the way of the red block"):
+        t.add(Slide("red", (0.0, 0.2)))
+    assert t.slides == []
+
+
 def test_round_to_its_north_follows_the_circle():
     t = typist(("red", 0.1, 0.0, 0.0), ("green", 0.0, 0.0, 0.0))
     demo = clean(t, [Slide("red", (0.0, 0.1), around="green"), Slide("red", (0.0, -0.1), around="green", turn=-1)])
