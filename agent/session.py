@@ -31,7 +31,7 @@ from agent.core.patterns import Mined
 from agent.core.preprocess import preprocess
 from agent.core.scoring import concept_implies
 from agent.dialogue import Act, Event, Expects, InvalidTransition, State, next_state
-from agent.typed import Slide, Square, Typist, TypedMoveError, beside
+from agent.typed import ADJACENT_BLOCKS, Slide, Square, Typist, TypedMoveError, beside
 from nlg import replies
 from nlg.explain import Seen, motion_words, scene_words, summary, where
 from nlg.questions import (gloss, group_question, names_for, not_needed, noun_phrase, question, spoken_parts,
@@ -887,6 +887,14 @@ class Session:
                                 [typist.square_at(o) for o in typist.squares if o not in (mover, landmark)])
             elif relation == "near":
                 target = _along(here, there, (steps or STEP_BLOCKS) * size)
+            elif relation in ("toward", "away_from") and steps is not None:
+                # '2 blocks closer to the blue block', '3 blocks farther from it': straight along the line
+                gap = float(np.linalg.norm(here - there))
+                if relation == "toward" and gap - steps * size < ADJACENT_BLOCKS * size:
+                    out.say(replies.move_impossible(replies.too_close(noun_phrase(mover), noun_phrase(landmark),
+                                                                      gap / size)), Act.INFORM, Expects.DEMONSTRATION)
+                    return None
+                target = _along(here, there, gap + (steps if relation == "away_from" else -steps) * size)
             else:
                 out.say(replies.move_not_readable(replies.cannot_place(relation), names), Act.INFORM,
                         Expects.DEMONSTRATION)

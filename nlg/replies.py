@@ -170,6 +170,8 @@ def move_words(mover: str, relation: str | None, landmark: str | None, direction
             text += f" {words(turn)}"
     elif turn:
         text += f" {words(turn)}"
+    if relation in ("toward", "away_from") and blocks is not None:  # '2 blocks closer to the blue block'
+        return f"{text} {_blocks(blocks)} {'closer to' if relation == 'toward' else 'farther from'} {landmark}"
     if relation is not None:
         where = lx.RELATION_WORDS.get(relation, words(relation))
         if relation in lx.RELATION_CARDIR and blocks is not None:
@@ -210,9 +212,15 @@ def move_not_readable(problem: str | None, names: Mapping[str, str]) -> str:
 
 def move_not_readable_path(path: str | None, concept: str | None, names: Mapping[str, str]) -> str:
     """A request ('move it around the green block') where a typed move was expected."""
+    examples = _move_examples(names)
+    landmark = names.get("landmark", ROLE_OTHER)
+    if path in ("toward", "away_from") and landmark != ROLE_OTHER:  # with a count it is a place
+        theme = names.get("theme", "the block")
+        examples = (f"'move {theme} to the north of {landmark}', 'now 2 blocks to the left' or 'now 2 blocks "
+                    f"{'closer to' if path == 'toward' else 'farther from'} {landmark}'")
     if path is not None and concept is not None and path in concept.split():
         return (f"That is what I am asking you to show me: I don't know yet what {words(concept)} means. "
-                f"Show me one move at a time, saying where the block goes, for example {_move_examples(names)}; "
+                f"Show me one move at a time, saying where the block goes, for example {examples}; "
                 "then say 'done'.")
     if path is not None:
         return (f"I can't follow \"{lx.RELATION_WORDS.get(path, words(path))}\" in a typed move: it says how the "
@@ -240,6 +248,13 @@ def cannot_place(relation: str) -> str:
     if relation == "between":
         return "I can't tell how far between; say one side, like 'to the north of the green block'"
     return f"I can't tell where '{words(relation)}' puts it; say a side, like 'to the north of the green block'"
+
+
+def too_close(mover: str, landmark: str, gap: float) -> str:
+    """Why '4 blocks closer to the blue block' cannot be made from 3 blocks away."""
+    n = round(gap * 2) / 2
+    return (f"{mover} is only {_blocks(n)} from {landmark} (centre to centre), so it would run into it; say fewer "
+            f"blocks, or 'next to {landmark}'")
 
 
 def move_impossible(reason: str) -> str:

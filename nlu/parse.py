@@ -468,6 +468,9 @@ _STEP_MANNERS = frozenset({"clockwise", "counterclockwise", "slowly", "quickly",
 """Manners a demonstration step may have: how it gets to its place, not what it means."""
 
 _COMPASS = frozenset(p for p in lx.RELATION_CARDIR if p not in ("left_of", "right_of", "behind", "in_front_of"))
+BY_COUNT = frozenset({"toward", "away_from"})
+"""Paths that name a place when a count says how far: '2 blocks closer to the blue block',
+'3 blocks farther from it' (a typed move: straight along the line to or from that block)."""
 """Compass relations ('to the north of'): a demonstration step even when none is awaited."""
 
 
@@ -561,6 +564,9 @@ class _Parts:
         if demo and (self._destination()[0] is not None or self.direction is not None) \
                 and set(dynamic) <= {"around"} and set(self.manners) <= _STEP_MANNERS:
             return True
+        if demo and self._by_count() is not None and len(dynamic) == 1 and self._destination()[0] is None \
+                and self.direction is None and set(self.manners) <= _STEP_MANNERS:
+            return True  # '2 blocks closer to the blue block': a place, said by how far
         if self.manners:
             return False
         path, _ = self._main_path()
@@ -572,8 +578,16 @@ class _Parts:
             return path in _COMPASS
         return self.direction is not None
 
+    def _by_count(self) -> tuple[str, RefExpr | None] | None:
+        """'closer to the blue block' with a count of blocks ('2 blocks closer to ...'), or None."""
+        if self.distance is None:
+            return None
+        return next(((p, r) for p, r in self.paths if p in BY_COUNT), None)
+
     def move(self, text: str) -> Move:
         path, landmark = self._destination()
+        if path is None and self.direction is None and self._by_count() is not None:
+            path, landmark = self._by_count()
         via = self._via()
         turn = next((m for m in self.manners if m in ("clockwise", "counterclockwise")), None)
         problem = self.problem
@@ -872,7 +886,7 @@ class _Reader:
         if self.item(k, "DIR") is not None:
             return count, j
         path = self.item(k, "PATH")
-        if path is not None and path.value in lx.RELATION_CARDIR:
+        if path is not None and (path.value in lx.RELATION_CARDIR or path.value in BY_COUNT):
             return count, j
         return None
 

@@ -184,6 +184,38 @@ def test_a_count_is_kept(make_session, line, blocks, direction):
     assert f"{blocks} block{'s' if blocks > 1 else ''}" in r.texts[0]
 
 
+@pytest.mark.parametrize("request_, line, blocks, sign", [
+    ("move the red block toward the blue block", "it moves 3 blocks closer to the blue block", 3, -1),
+    ("move the red block toward the blue block", "now 2 blocks nearer to it", 2, -1),
+    ("move the red block away from the blue block", "it moves 4 blocks farther from the blue block", 4, 1),
+    ("move the red block away from the blue block", "move it 2 blocks away from the blue block", 2, 1),
+])
+def test_closer_to_or_farther_from_with_a_count_is_a_place(make_session, request_, line, blocks, sign):
+    """How a person types a demonstration of toward or away from in the chat's default scene: a
+    count makes the path word a place, straight along the line to or from the block (it was
+    refused: 'That is what I am asking you to show me')."""
+    s = make_session()
+    _, r = say(s, request_, line)
+    assert s.state is State.RECORDING and len(s.typist.slides) == 1, r.texts
+    word = "closer to" if sign < 0 else "farther from"
+    assert r.texts[0].startswith(f"OK, the red block slides {blocks} blocks {word} the blue block"), r.texts
+    start, end, blue = s.typist.start["red"], s.typist.positions["red"], s.typist.positions["blue"]
+    gap = np.linalg.norm(start - blue)
+    assert np.linalg.norm(end - blue) == pytest.approx(gap + sign * blocks * B)
+    (dx, dy), (bx, by) = end - start, blue - start
+    assert abs(dx * by - dy * bx) < 1e-9  # on the line through the blue block
+
+
+def test_closer_than_the_blocks_are_apart_and_no_count_are_refused_with_a_way_to_say_it(make_session):
+    s = make_session()
+    _, r = say(s, "move the red block toward the blue block", "it moves closer to the blue block")
+    assert "'now 2 blocks closer to the blue block'" in r.texts[0], r.texts
+    (r,) = say(s, "it moves 9 blocks closer to the blue block")
+    assert r.texts[0] == ("I can't make that move: the red block is only 8.5 blocks from the blue block (centre to "
+                          "centre), so it would run into it; say fewer blocks, or 'next to the blue block'.")
+    assert s.typist is None or not s.typist.slides
+
+
 def test_a_default_distance_is_said(make_session):
     s = make_session()
     _, r = say(s, "push the blue block toward the green block", "move it left")
