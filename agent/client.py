@@ -27,6 +27,7 @@ import collections
 import contextlib
 import json
 import queue
+import re
 import threading
 import time
 import uuid
@@ -304,8 +305,7 @@ class Conversation:
         self._others: dict[str, None] = {}
         """Ids of utterances another client sent in this session (it resumed the session by its id):
         the agent's turns that reply to them (envelope `reply_to`) are no part of this client's
-        replies. (Demonstrations are on demo/<sid>, outside the session's one subscription: another
-        client's are not told apart.)"""
+        replies. Demonstrations too: they come on demo/<sid>, which this conversation also hears."""
         self._tracker = _Tracker(self)
         self._inbox = _Feed()
         self._subs: list[Any] = []
@@ -370,18 +370,21 @@ class Conversation:
                 deliver((kind, key, sample.payload.to_bytes()))
 
         self._subs.append(self.session.declare_subscriber(self.keys.session_all(self.sid), on_sample))
+        # demonstrations are inputs too, on demo/<sid> (outside <root>/v1/*/*/<sid>): whose they are.
+        # A demonstration reaches this client before the agent's turns answering it (the agent
+        # answers only once it has it), so the turns are told apart as an utterance's are.
+        self._subs.append(self.session.declare_subscriber(
+            self.keys.demo(self.sid), lambda sample: self._saw_input(sample.payload.to_bytes())))
 
     def _saw_input(self, payload: bytes) -> None:
         """An input in this session: another client's when this conversation did not send it (the
         speech adapter's, which forwards what it heard from whoever spoke, counts as nobody's)."""
-        try:
-            doc = json.loads(payload)
-        except ValueError:
+        head = _envelope_head(payload)
+        if head is None:
             return
-        if not isinstance(doc, dict) or not isinstance(doc.get("id"), str):
-            return
-        if doc["id"] not in self._mine and not str(doc.get("source") or "").startswith("asr/"):
-            _remember(self._others, doc["id"])
+        msg_id, source = head
+        if msg_id not in self._mine and not source.startswith("asr/"):
+            _remember(self._others, msg_id)
 
     def _start(self, replies: list[Envelope]) -> None:
         started = _expect(replies[0], DialogueStarted)
@@ -790,6 +793,27 @@ def _remember(ids: dict[str, None], msg_id: str) -> None:
     ids[msg_id] = None
     while len(ids) > MAX_IDS:
         del ids[next(iter(ids))]
+
+
+_HEAD = re.compile(rb'"(id|source)"\s*:\s*"([^"\\]*)"')
+
+
+def _envelope_head(payload: bytes) -> tuple[str, str] | None:
+    """(id, source) of an envelope, read without decoding a demonstration's megabytes of frames
+    when the envelope's own fields come before its `data` (as agent.bus.messages.encode writes
+    them; any other order is read whole); None when it is no envelope."""
+    cut = payload.find(b'"data"')
+    if cut > 0:
+        fields = dict((k.decode(), v.decode("utf-8", "replace")) for k, v in _HEAD.findall(payload[:cut]))
+        if "id" in fields:
+            return fields["id"], fields.get("source", "")
+    try:
+        doc = json.loads(payload)
+    except ValueError:
+        return None
+    if not isinstance(doc, dict) or not isinstance(doc.get("id"), str):
+        return None
+    return doc["id"], str(doc.get("source") or "")
 
 
 def _kind_of(keys: Keys, key: str) -> str | None:

@@ -212,3 +212,31 @@ def test_client_replies_are_to_its_own_inputs_when_another_client_joins_the_sess
             assert item is not None and item.message().reply_to == asked
             assert mine.reply().text.startswith("I see three blocks")
         theirs.close()  # stops listening; the session goes on
+
+
+def test_another_client_process_demonstrating_in_the_session_is_not_this_clients_reply(agent_node, zenoh_endpoint,
+                                                                                         tmp_path):
+    """Two client processes in one session over zenoh on tcp/127.0.0.1 (the second resumed it by
+    its id): the other shows the demonstration, and the agent's question about it is its reply,
+    not the next reply of this client, whose "help" is answered as help. Demonstrations come on
+    demo/<sid>, outside the session's subscription: the turns answering another client's were
+    taken as this client's (the question came back as the answer to "help")."""
+    demo = tmp_path / "around.json"
+    demo.write_text(json.dumps(to_json(demo_message(synthetic.around(clockwise=True, wobble=0.25)))))
+    with zenoh.open(loopback_config(connect=[zenoh_endpoint], mode="client")) as own, \
+            Client(own, KEYS, timeout_s=30).conversation() as mine:
+        assert mine.say("Can you move the red block around the green block?").expects.value == "demonstration"
+        other = subprocess.Popen([sys.executable, str(HERE / "joiner.py"), zenoh_endpoint, mine.sid, str(demo)],
+                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            line = other.stdout.readline()
+            assert line, other.stderr.read()[-3000:]
+            theirs = json.loads(line)
+            assert theirs["resumed"] and theirs["expects"] == "yes_no" and theirs["reply"].startswith("So around means")
+            got = mine.say("help")  # the question's turns reached this client first, then the answer to help
+            assert not got.text.startswith("So around means"), got.text
+            assert "yes" in got.text.lower() and got.expects.value == "yes_no", got.text  # how to answer the question
+            assert mine.say("yes").expects.value in ("yes_no", "utterance")
+        finally:
+            other.stdin.close()
+            assert other.wait(timeout=30) == 0, other.stderr.read()[-3000:]

@@ -134,10 +134,12 @@ def acl(root: str, users: Mapping[str, str]) -> dict[str, Any]:
         sends = [f"{p}/dialogue/input/{mine}", f"{p}/audio/{mine}", f"{p}/error/chat/{mine}"]
         if role == "teacher":
             sends.append(f"{p}/demo/{mine}")
-        # dialogue/input: what the speech recogniser heard for the user's own sessions (the page shows it)
+        # dialogue/input: what the speech recogniser heard for the user's own sessions (the page shows it);
+        # demo: the user's own demonstrations, so that a second client of the session tells them apart
         hears = [f"{p}/{k}/{mine}" for k in ("dialogue/turn", "dialogue/state", "dialogue/progress", "error/agent",
                                                "asr/partial", "asr/transcript", "tts/audio", "dialogue/input",
-                                               "dialogue/performance", "dialogue/understood", "error/asr")] + \
+                                               "dialogue/performance", "dialogue/understood", "error/asr",
+                                               "demo")] + \
             [f"{p}/scene/poses"]
         asks = [f"{p}/dialogue/start/{user}", f"{p}/dialogue/end/{user}", f"{p}/concepts", f"{p}/concepts/*",
                 f"{p}/*/*/info", f"{p}/sim/state", f"{p}/asr/transcribe"]
