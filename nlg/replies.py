@@ -458,7 +458,11 @@ def not_now(state: str, expected: str) -> str:
 
 def stop_asking(n_confirmed: int) -> str:
     """'That's enough questions'."""
-    return f"OK, no more questions. I will go by the {n_confirmed} thing{'s' if n_confirmed != 1 else ''} you confirmed."
+    if n_confirmed == 0:  # not "the 0 things you confirmed"
+        return "OK, no more questions. You have not confirmed anything yet, so I will go by what you showed me."
+    if n_confirmed == 1:
+        return "OK, no more questions. I will go by the one thing you confirmed."
+    return f"OK, no more questions. I will go by the {n_confirmed} things you confirmed."
 
 
 def noted_correction(correction: str) -> str:

@@ -499,3 +499,15 @@ def test_a_no_that_names_the_part_at_once_is_one_question_and_survives_a_restore
     c = make_session("c")
     c.restore(json.loads(json.dumps(t.snapshot())))
     assert c.lesson.queue.n_asked == 2 and c.prompt().question == t.prompt().question
+
+
+def test_enough_before_any_yes_says_so_in_words(make_session):
+    """'that's enough questions' at the first question (heard in a spoken trial): no "the 0 things
+    you confirmed"."""
+    s = make_session()
+    s.handle_text(ASK_AROUND)
+    s.handle_demo(synthetic.around(clockwise=True, wobble=0.25))
+    r = s.handle_text("that's enough questions")
+    assert r.texts[0] == ("OK, no more questions. You have not confirmed anything yet, so I will go by what you "
+                          "showed me."), r.texts
+    assert not re.search(r"\b0\b", " ".join(r.texts))
