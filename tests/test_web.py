@@ -307,6 +307,41 @@ def test_web_teach_around_by_typing_dragging_and_the_answer_buttons(web_factory,
     assert not user.errors
 
 
+def test_web_typed_moves_are_shown_on_the_table_once_done(web_factory, chromium, tmp_path):
+    """A person who types the demonstration sees it on the table once it is done (the moves as the
+    agent understood them, played and left as a trail): the table showed the red block where it
+    stood all along, as if nothing had been shown."""
+    import webpage
+
+    _, ready = web_factory("--no-voice")
+    user = webpage.PageUser(chromium().new_page(), shots=tmp_path)
+    user.open(ready["url"])
+    user.type("move the red block around the blue block")
+    user.wait("s.expects === 'demonstration'")
+    start = user.block("red")
+    for line in ("it moves to the north of the blue block", "now to its west", "now to its south",
+                 "now to its east"):
+        n = user.n_agent_turns()
+        user.type(line)
+        user.wait(f"s.turns.filter(t => t.who === 'agent').length > {n}")
+        assert user.last_agent_text().startswith("OK, the red block slides"), user.last_agent_text()
+    user.type("done")
+    user.wait("s.expects === 'yes_no'")
+    user.wait("s.understood && s.understood.length >= 3", 10_000)
+    user.wait("s.playing === 'showing'", 10_000)
+    assert user.page.locator("#mode").inner_text() == "Your demonstration, as I understood it"
+    user.wait("s.playing === null", 60_000)
+    user.screenshot("typed_shown")
+    blue = user.block("blue")
+    trail = np.array(user.state("trail.red"))
+    size = start["size"]
+    for dx, dy in ((0, 2), (-2, 0), (0, -2), (2, 0)):  # it went to each side of the blue block, 2 blocks out
+        place = np.array([blue["x"] + dx * size, blue["y"] + dy * size])
+        assert np.linalg.norm(trail - place, axis=1).min() < 0.5 * size, (dx, dy)
+    assert user.block("red")["x"] == pytest.approx(start["x"])  # the table itself: the block never moved
+    assert not user.errors
+
+
 def test_web_tabs_have_a_session_each_and_say_what_is_not_running(web_factory, chromium, tmp_path):
     """A page bridged to a bus with only a simulator says the agent is not running; two tabs get a
     session each once an agent comes, and one tab's conversation stays out of the other."""

@@ -290,6 +290,8 @@ class Tab:
         """Of the press being streamed: chunks, sum of squares, peak (logged when it ends)."""
         self._starting = False
         self._closed = False
+        self._own_demo = False
+        """The demonstration the agent understands next is the one this tab recorded (not shown again)."""
         self._pose_pending: dict | None = None
         self._drag_task: asyncio.Task | None = None
         self._drag_next: tuple[DragKind, float, float] | None = None
@@ -393,6 +395,13 @@ class Tab:
                 self.send({"type": "input", "text": ev.data.text, "modality": ev.data.modality.value})
         elif ev.kind in ("partial", "transcript"):
             self.send({"type": ev.kind, "text": ev.data.text})
+        elif ev.kind == "understood":
+            # a demonstration this tab did not draw as it was made (typed moves, a recording sent from
+            # elsewhere): the page shows it on the table, as the agent understood it
+            if self._own_demo:
+                self._own_demo = False
+            elif ev.data.frames:
+                self.send({"type": "shown", "frames": [frame_json(f) for f in ev.data.frames]})
         elif ev.kind == "speech":
             self.send(wav_bytes(ev.data))
         elif ev.kind == "error":
@@ -493,6 +502,7 @@ class Tab:
         from sim.capture import demo_message
 
         self.demo, self.questions = demo, []
+        self._own_demo = True  # drawn on the page as it was dragged
         await self.conv.show(demo_message(demo))
         self.send({"type": "demonstrated", "n_frames": int(demo.n_frames), "seconds": round(float(demo.t[-1]), 2)})
 

@@ -28,7 +28,8 @@ const app = {
   held: null,             // block id being dragged
   pointer: null,          // {id, x, y} while the pointer is down on a block
   performance: [],        // the last performance's frames
-  playing: null,          // "performing" | "replaying" | null
+  playing: null,          // "performing" | "replaying" | "showing" | null
+  understood: null,       // the last typed (or sent) demonstration's key frames, as the agent understood them
   turns: [],              // [{who, text, act, expects}]
   question: null,         // the open question's object (docs/api.md): kind pattern | group | which, parts
   picked: [],             // of a "which" question: the 0-based parts clicked as wrong
@@ -107,6 +108,10 @@ function receive(msg) {
     case "performance":
       app.performance = msg.frames;
       if (!msg.quiet) play(msg.fresh ? "performing" : "replaying");
+      break;
+    case "shown":  // typed moves (or a recording sent from elsewhere), as the agent understood them
+      app.understood = msg.frames;
+      play("showing", msg.frames);
       break;
     case "knows": app.knows = msg; renderKnows(); break;
     case "notice": notice(msg.text); break;
@@ -567,8 +572,7 @@ canvas.addEventListener("pointercancel", release);
 
 // --- playing a performance ---------------------------------------------------------------------------
 
-function play(how) {
-  const frames = app.performance;
+function play(how, frames = app.performance) {
   if (!frames || !frames.length) return;
   app.playing = how;
   app.trail = {};
@@ -578,13 +582,24 @@ function play(how) {
   const step = () => {
     const now = (performance.now() - start) / 1000;
     while (i < frames.length - 1 && frames[i + 1].t - t0 <= now) i++;
-    app.shown = frames[i];
-    extendTrail(frames[i]);
+    app.shown = between(frames[i], frames[i + 1], now - (frames[i].t - t0));
+    extendTrail(app.shown);
     render();
     if (i < frames.length - 1) requestAnimationFrame(step);
     else setTimeout(() => { app.playing = null; app.shown = app.frame || app.shown; render(); }, 1200);
   };
   requestAnimationFrame(step);
+}
+
+function between(a, b, dt) {
+  // the frame dt seconds after a, on the way to b (key frames of a demonstration are far apart)
+  if (!b || b.t <= a.t || dt <= 0) return a;
+  const u = Math.min(1, dt / (b.t - a.t));
+  const next = Object.fromEntries(b.objects.map(o => [o.id, o]));
+  return { ...a, objects: a.objects.map(o => {
+    const q = next[o.id];
+    return q ? { ...o, x: o.x + (q.x - o.x) * u, y: o.y + (q.y - o.y) * u } : o;
+  }) };
 }
 
 // --- what it knows --------------------------------------------------------------------------------------
@@ -710,6 +725,7 @@ function mode() {
   if (app.recording) return ["demonstrating", "Demonstrating: drag a block, then press Done"];
   if (app.playing === "performing" || app.state === "performing") return ["performing", "Performing"];
   if (app.playing === "replaying") return ["replaying", "Replaying the last performance"];
+  if (app.playing === "showing") return ["replaying", "Your demonstration, as I understood it"];
   if (app.expects === "yes_no" || whichOpen()) return ["asking", "A question for you"];
   return ["waiting", STATE_WORDS[app.state] || "Waiting for you"];
 }
