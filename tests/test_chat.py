@@ -99,3 +99,23 @@ def test_chat_sim_says_what_to_do_and_the_scene_and_shows_pictures_where_it_can(
     assert picture.exists() and table.exists()
     # "where is the red block?" draws the table too
     assert f"chat: picture of the scene: {tmp_path / 'pics' / '03-scene.png'}" in out.stdout
+
+
+def test_chat_remote_draws_what_the_agent_understood_and_did(service_factory, tmp_path):
+    """`showme chat --remote` against `showme run`: the typed demonstration (as the agent
+    understood it) and the performance are drawn as in the embedded chat (nothing was drawn: the
+    pictures came only from an embedded agent's session)."""
+    from agent.bus.config import free_port
+    from agent.client import client_config
+
+    port = free_port()
+    proc = service_factory(port, tmp_path / "c.db")
+    assert json.loads(proc.stdout.readline())["endpoints"] == [f"tcp/127.0.0.1:{port}"]
+    out = io.StringIO()
+    lines = ["move the red block toward the blue block", "it moves 3 blocks closer to the blue block", "done",
+             "yes", "that's enough questions"]
+    assert chat(lines, out, config=client_config(f"tcp/127.0.0.1:{port}"), embedded=False,
+                pictures=tmp_path / "pics", timeout_s=240) == 0
+    pictures = [line.split(": ", 2)[2] for line in out.getvalue().splitlines() if line.startswith("chat: picture of")]
+    assert [Path(p).name for p in pictures] == ["01-demonstration.png", "02-performance.png"], out.getvalue()
+    assert all(Path(p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pictures)

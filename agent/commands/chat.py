@@ -79,6 +79,9 @@ class Pictures:
         self._performed = 0
         self._looked = 0
         self.written: list[Path] = []
+        self._last_seen: Any = None
+        self._last_done: Any = None
+        self._sent_one = False
 
     def _draw(self, what: Any, kind: str, title: str, table_size: tuple[float, float] | None = None) -> Path | None:
         from sim.render import render_png
@@ -101,6 +104,7 @@ class Pictures:
         """After a reply: draw what is new in the agent's session (a demonstration taken, a performance)."""
         session = self.session_of(client.sid) if self.session_of is not None else None
         if session is None:
+            self._remote(client)
             return
         if session.n_looked > self._looked:
             self._looked = session.n_looked
@@ -123,6 +127,36 @@ class Pictures:
                 verdict = "checked" if getattr(result, "ok", False) else "not matched"
                 self._draw(execution, "performance", f"the robot performs \"{word}\" in a new scene ({verdict})")
 
+    def _remote(self, client: Conversation) -> None:
+        """Without the agent's session at hand (`showme chat --remote`): draw what the agent
+        published of it, the demonstration as it understood it (typed moves too) and the
+        performance with its executed trajectory."""
+        from sim.capture import DemoError, frames_to_demonstration
+
+        seen, done = client.understood, client.performance
+        if seen is not None and seen is not self._last_seen:
+            self._last_seen = seen
+            if self._sent_one:  # a recording the chat sent: drawn already, as it was sent
+                self._sent_one = False
+            else:
+                try:
+                    demo = frames_to_demonstration(seen.frames, seen.binding, source="understood")
+                except (DemoError, ValueError) as err:
+                    print(f"chat: no picture of the demonstration: {err}", file=self.out, flush=True)
+                else:
+                    self._draw(demo, "demonstration",
+                               f"your demonstration of \"{seen.concept.replace('_', ' ')}\" (as I understood it)")
+        if done is not None and done is not self._last_done and done.trajectory:
+            self._last_done = done
+            try:
+                execution = frames_to_demonstration(done.trajectory, done.binding, source="performance")
+            except (DemoError, ValueError) as err:
+                print(f"chat: no picture of the performance: {err}", file=self.out, flush=True)
+                return
+            verdict = "checked" if done.ok else "not matched"
+            self._draw(execution, "performance",
+                       f"the robot performs \"{done.concept.replace('_', ' ')}\" in a new scene ({verdict})")
+
     def scene(self, session: Any) -> Path | None:
         """The table as the agent sees it now (at the start, and on 'what blocks are there?')."""
         return self._draw(session.scene_now(), "scene", "the table as I see it (north, the back, is up)")
@@ -131,6 +165,7 @@ class Pictures:
         """A recording the chat sent (/demo, /record), when no embedded session draws it."""
         if self.session_of is None:
             self._draw(demo, "demonstration", f"the demonstration sent ({demo.source or 'recording'})")
+            self._sent_one = True
 
 
 def open_picture(path: Path, out: IO[str]) -> bool:
