@@ -522,8 +522,10 @@ def test_a_typed_around_from_far_away_goes_in_and_round(make_session, store, wor
     from agent.dialogue import State
 
     s = make_session()
-    for line in ("move the red block around the blue block", "it moves to the north of the blue block",
-                 "now to its west", "now to its south", "now to its east", "done"):
+    # (the lesson as it was typed when "it moves to the north of the blue block" came first and was
+    # refused, green being in the way: typed moves now go round both blocks, another demonstration)
+    for line in ("move the red block around the blue block", "it moves to the west of the blue block",
+                 "now to its south", "now to its east", "done"):
         s.handle_text(line)
     for _ in range(8):
         if s.state is not State.VERIFYING:
