@@ -466,8 +466,10 @@ def test_a_preferred_never_farther_the_demonstration_kept_as_a_distance_is_kept_
         _, ex, ia, ib = _performed_in_task_scene(concept, seed, world)
         d = np.linalg.norm(ex.pos[:, ia] - ex.pos[:, ib], axis=1) / 0.05
         assert np.max(d - np.minimum.accumulate(d)) < 0.25, seed  # bench/perform.py's check_toward
-    # a preferred 'never nearer' the demonstration broke by the whole way in stays a matter of classes
-    assert Pattern("step", "qdc", ("theme", "landmark"), "<=") in planner.soft_
+    # a preferred 'never nearer' the demonstration broke by the whole way in cannot hold beside the
+    # confirmed 'ends nearer': it does not steer at all (nor as a distance)
+    never_nearer = Pattern("step", "qdc", ("theme", "landmark"), "<=")
+    assert never_nearer in planner.contradicted_ and never_nearer not in planner.soft_
 
 
 def test_a_block_right_beside_the_landmark_is_cleared_too():
@@ -545,3 +547,78 @@ def test_a_typed_around_from_far_away_goes_in_and_round(make_session, store, wor
     pos, objs = result.execution.pos, result.execution.objects
     red, blue = objs.index("red"), objs.index("blue")
     assert np.linalg.norm(pos[-1, red] - pos[-1, blue]) <= 3 * 0.05
+
+
+def test_preferences_the_confirmed_patterns_rule_out_do_not_steer(make_session, store):
+    """The typed past of the chat (the red block to the west of the blue one, then to its east,
+    both answers yes): the demonstration kept 'the way it moves toward or away stays the same'
+    and 'the distance class stays the same' on most of its key frames, so they came as
+    preferences beside the confirmed 'changes in whether it moves toward or away' and 'ends
+    closer', which no plan can keep together with them. They steered the search anyway (a plan
+    that kept them was cheaper until the end), and "slide the green block past the red block"
+    was refused after the search ran out of time. Worked out from the operators, nothing per
+    feature: what can hold with the confirmed patterns stays."""
+    from agent.core.planner import contradicted, possible
+    from agent.core import features as F
+    from agent.dialogue import State
+
+    s = make_session()
+    for line in ("move the red block past the blue block", "it moves to the west of the blue block",
+                 "now to its east", "done"):
+        s.handle_text(line)
+    for _ in range(8):
+        if s.state is not State.VERIFYING:
+            break
+        s.handle_text("yes")
+    concept = store.get("past")
+    assert concept is not None and s.state is State.IDLE
+    assert Pattern("start_end", "qtc_c1", TL, "!=") in concept.confirmed
+    assert Pattern("start_end", "qdc", TL, ">") in concept.confirmed
+    planner = Planner(concept)
+    ruled_out = {Pattern("step", "qtc_c1", TL, "="), Pattern("step", "qdc", TL, "=")}
+    assert ruled_out <= set(concept.preferred)
+    assert ruled_out <= set(planner.contradicted_) and not ruled_out & set(planner.soft_)
+    for p in planner.soft_:  # what stays can hold beside what was confirmed on its feature
+        same = [h for h in concept.confirmed if (h.feature, h.roles) == (p.feature, p.roles)]
+        assert possible(F.FEATURES[p.feature], same + [p]), p
+    # 'never farther' goes with 'ends closer'; 'never nearer' cannot; two start_end ones together
+    closer = [Pattern("start_end", "qdc", TL, ">")]
+    assert contradicted([Pattern("step", "qdc", TL, ">="), Pattern("step", "qdc", TL, "<="),
+                         Pattern("start_end", "qdc", TL, "="), Pattern("final", "qdc", TL, "=", "far")],
+                        closer) == [Pattern("step", "qdc", TL, "<="), Pattern("start_end", "qdc", TL, "=")]
+    # a preference on a feature nothing confirmed speaks of is never ruled out
+    assert contradicted([Pattern("step", "qtc_c3", TL, "=")], closer) == []
+
+
+def test_a_start_where_the_table_leaves_no_room_to_go_as_far_is_set_up_anew(make_session, store, world):
+    """A typed away (the blue block nudged 2 blocks up and 4 to the right, from 7 blocks off the
+    green one to 12: 1.6 times as far) asked in a scene where the mover stands 17 blocks off the
+    landmark, in a corner of the table: there is room for one block more, and the plan went
+    that one block and said done (the goal was capped to the room the table leaves). Such a plan
+    is short of the demonstration; from where the demonstration began it goes as far."""
+    from agent.dialogue import State
+    from sim.scene import task_scene
+
+    s = make_session()
+    for line in ("nudge the blue block away from the green block", "move it 2 blocks up",
+                 "then 4 blocks to the right", "done"):
+        s.handle_text(line)
+    for _ in range(8):
+        if s.state is not State.VERIFYING:
+            break
+        s.handle_text("yes")
+    concept = store.get("away_from")
+    assert concept is not None and s.state is State.IDLE
+    rng = np.random.default_rng(7001)
+    scene, a, b = task_scene(rng)
+    d0 = np.linalg.norm(np.subtract(scene.get(a).position, scene.get(b).position)) / scene.block_size
+    assert d0 > 16
+    binding = {"theme": a, "landmark": b}
+    plan = Planner(concept).plan(world2d(scene), binding, np.random.default_rng(0))
+    assert plan.ok and plan.short  # as far as the table lets it from here is not as far as shown
+    result = perform(concept, scene, binding, world, rng, time_budget_s=5.0, wait_cap_s=120.0)
+    assert result.ok and result.setup is not None, result.message
+    ex = result.execution
+    ia, ib = ex.objects.index(a), ex.objects.index(b)
+    d = np.linalg.norm(ex.pos[:, ia] - ex.pos[:, ib], axis=1) / scene.block_size
+    assert d[-1] - d[0] >= 2.0 and d[-1] / d[0] > 1.3, (d[0], d[-1])
