@@ -265,6 +265,7 @@ class Typist:
                 # round one block it runs into the next: the way a hand finds between all of them
                 path = self.route(mover, start, end)
                 if path is not None:
+                    done.clear()  # the route is the whole way from the start
                     break
             if hit in tried or slide.around is not None:
                 raise TypedMoveError(f"{_name(hit)} is in the way of {_name(mover)}; say a place it can "
