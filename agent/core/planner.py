@@ -422,11 +422,11 @@ class _Context:
     index: Mapping[str, int]
     bound: list[int]
     goal_d: float = 0.0
+    """The distance (metres) from the landmark to end at: the demonstrations' ratio to the start,
+    no nearer than touching and no farther than the table allows."""
     cramped: bool = False
     """The table leaves less than half the way farther the demonstrations went from a start like
     this one (goal_d is what it leaves): a complete plan from here is short of them."""
-    """The distance (metres) from the landmark to end at: the demonstrations' ratio to the start,
-    no nearer than touching and no farther than the table allows."""
     net: np.ndarray | None = None
     """Per change target, the net change of an ordered relation to reach from this start (as
     the demonstrations' but no more than its alphabet allows from the start value)."""
