@@ -31,7 +31,7 @@ from agent.core.patterns import Mined
 from agent.core.preprocess import preprocess
 from agent.core.scoring import concept_implies
 from agent.dialogue import Act, Event, Expects, InvalidTransition, State, next_state
-from agent.typed import Slide, Square, Typist, TypedMoveError, beside
+from agent.typed import ADJACENT_BLOCKS, Slide, Square, Typist, TypedMoveError, beside
 from nlg import replies
 from nlg.explain import Seen, motion_words, scene_words, summary, where
 from nlg.questions import (gloss, group_question, names_for, not_needed, noun_phrase, question, spoken_parts,
@@ -887,6 +887,14 @@ class Session:
                                 [typist.square_at(o) for o in typist.squares if o not in (mover, landmark)])
             elif relation == "near":
                 target = _along(here, there, (steps or STEP_BLOCKS) * size)
+            elif relation in ("toward", "away_from") and steps is not None:
+                # '2 blocks closer to the blue block', '3 blocks farther from it': straight along the line
+                gap = float(np.linalg.norm(here - there))
+                if relation == "toward" and gap - steps * size < ADJACENT_BLOCKS * size:
+                    out.say(replies.move_impossible(replies.too_close(noun_phrase(mover), noun_phrase(landmark),
+                                                                      gap / size)), Act.INFORM, Expects.DEMONSTRATION)
+                    return None
+                target = _along(here, there, gap + (steps if relation == "away_from" else -steps) * size)
             else:
                 out.say(replies.move_not_readable(replies.cannot_place(relation), names), Act.INFORM,
                         Expects.DEMONSTRATION)
@@ -1050,13 +1058,14 @@ class Session:
         names = names_for(self.pending.binding)
         if verdict is False and wrong is not None and not wrong and not unsure:
             verdict = True  # "none of them is wrong"
+        which = self.which  # "Which part is wrong?" was asked (not after "no, the distance changes")
         if verdict:
-            self.lesson.queue.answer_group(patterns, True)
+            self.lesson.queue.answer_group(patterns, True, asked_which=which)
         elif wrong is not None:
             bad = [patterns[k] for k in sorted(wrong)]
             ask = [patterns[k] for k in unsure]
             queue = self.lesson.queue
-            queue.answer_group([p for p in patterns if p not in ask], False, wrong=bad)
+            queue.answer_group([p for p in patterns if p not in ask], False, wrong=bad, asked_which=which)
             if bad:
                 out.say("I see: " + "; ".join(not_needed(p, names) for p in bad) + ".", Act.INFORM,
                         Expects.NONE)
@@ -1064,12 +1073,13 @@ class Session:
                 queue.followup = ask + [p for p in queue.followup if p not in ask]
                 out.say(replies.ask_start_and_end(), Act.INFORM, Expects.NONE)
         else:
-            self.lesson.queue.answer_group(patterns, verdict)
+            self.lesson.queue.answer_group(patterns, verdict, asked_which=which)
             out.say("Then let me ask about each part.", Act.INFORM, Expects.NONE)
         self.answers.append({"patterns": [p.key for p in patterns],
                              "answer": "yes" if verdict else ("unknown" if verdict is None and wrong is None else "no"),
                              "wrong": [patterns[k].key for k in sorted(wrong or ())],
-                             **({"ask_each": [patterns[k].key for k in unsure]} if unsure else {})})
+                             **({"ask_each": [patterns[k].key for k in unsure]} if unsure else {}),
+                             "which": which})
         self._next_question(out, Event.ANSWERED)
 
     def _skip_group(self, out: _Out) -> None:
@@ -1304,8 +1314,13 @@ class Session:
                 if "patterns" in a:  # a grouped question (and, with `wrong`, which part was wrong)
                     parts = [by_key[k] for k in a["patterns"]]
                     wrong = [by_key[k] for k in a.get("wrong", ())]
-                    queue.answer_group(parts, verdicts.get(a["answer"]), wrong=wrong or None,
-                                       skip=a["answer"] == "skip")
+                    ask = [by_key[k] for k in a.get("ask_each", ())]
+                    named = a["answer"] == "no" and bool(wrong or ask)  # as _answer_group did
+                    queue.answer_group([p for p in parts if p not in ask], verdicts.get(a["answer"]),
+                                       wrong=wrong if named else None, skip=a["answer"] == "skip",
+                                       asked_which=a.get("which"))
+                    if ask:
+                        queue.followup = ask + [p for p in queue.followup if p not in ask]
                     queue.n_asked += bool(a.get("after_no"))
                 elif a["pattern"] in by_key:
                     queue.answer(by_key[a["pattern"]], verdicts.get(a["answer"]))
