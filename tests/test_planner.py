@@ -41,6 +41,20 @@ def _scene(theme_xy, landmark_xy=(0.0, 0.0), extra=()):
     return Scene(table=Table(size=(1.2, 0.9)), block_size=0.05, objects=tuple(blocks))
 
 
+def _typed_lesson(session, lines):
+    """Type a lesson's lines into a Session, then say yes to every question (the chat user of
+    the repros) until the lesson is over."""
+    from agent.dialogue import State
+
+    for line in lines:
+        session.handle_text(line)
+    for _ in range(8):
+        if session.state is not State.VERIFYING:
+            break
+        session.handle_text("yes")
+
+
+
 def test_planner_performs_around_from_the_paper_scenario(world):
     concept = _concept(synthetic.around(wobble=0.25), PAPER_FOUR, "around")
     result = perform(concept, _scene((0.0, -0.12)), {"theme": "red", "landmark": "green"}, world,
@@ -526,13 +540,8 @@ def test_a_typed_around_from_far_away_goes_in_and_round(make_session, store, wor
     s = make_session()
     # (the lesson as it was typed when "it moves to the north of the blue block" came first and was
     # refused, green being in the way: typed moves now go round both blocks, another demonstration)
-    for line in ("move the red block around the blue block", "it moves to the west of the blue block",
-                 "now to its south", "now to its east", "done"):
-        s.handle_text(line)
-    for _ in range(8):
-        if s.state is not State.VERIFYING:
-            break
-        s.handle_text("yes")
+    _typed_lesson(s, ("move the red block around the blue block", "it moves to the west of the blue block",
+                      "now to its south", "now to its east", "done"))
     concept = store.get("around")
     assert concept is not None and s.state is State.IDLE
     confirmed = {(p.template, p.feature, p.op, p.value) for p in concept.confirmed}
@@ -563,13 +572,8 @@ def test_preferences_the_confirmed_patterns_rule_out_do_not_steer(make_session, 
     from agent.dialogue import State
 
     s = make_session()
-    for line in ("move the red block past the blue block", "it moves to the west of the blue block",
-                 "now to its east", "done"):
-        s.handle_text(line)
-    for _ in range(8):
-        if s.state is not State.VERIFYING:
-            break
-        s.handle_text("yes")
+    _typed_lesson(s, ("move the red block past the blue block", "it moves to the west of the blue block",
+                      "now to its east", "done"))
     concept = store.get("past")
     assert concept is not None and s.state is State.IDLE
     assert Pattern("start_end", "qtc_c1", TL, "!=") in concept.confirmed
@@ -600,13 +604,8 @@ def test_a_start_where_the_table_leaves_no_room_to_go_as_far_is_set_up_anew(make
     from sim.scene import task_scene
 
     s = make_session()
-    for line in ("nudge the blue block away from the green block", "move it 2 blocks up",
-                 "then 4 blocks to the right", "done"):
-        s.handle_text(line)
-    for _ in range(8):
-        if s.state is not State.VERIFYING:
-            break
-        s.handle_text("yes")
+    _typed_lesson(s, ("nudge the blue block away from the green block", "move it 2 blocks up",
+                      "then 4 blocks to the right", "done"))
     concept = store.get("away_from")
     assert concept is not None and s.state is State.IDLE
     rng = np.random.default_rng(7001)
