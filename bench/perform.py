@@ -241,14 +241,21 @@ def run_part(world, demos, action, demo_indices, seed0, n_scenes, ask, verbose, 
     return rows
 
 
-def summary(rows) -> str:
-    n = len(rows)
-    times = np.array([r["planning_s"] for r in rows])
-    cpu = np.array([r["cpu_s"] for r in rows])
+def outcomes(rows) -> tuple[int, int, int, int]:
+    """How runs ended (rows with ok: the agent said done, good: the checker agrees, acted: it
+    executed the action): successes, false dones, acted then failed, refused before acting."""
     good = sum(r["good"] and r["ok"] for r in rows)
     false_done = sum(r["ok"] and not r["good"] for r in rows)
     acted_failed = sum(r["acted"] and not r["ok"] for r in rows)
     refused = sum(not r["acted"] and not r["ok"] for r in rows)
+    return good, false_done, acted_failed, refused
+
+
+def summary(rows) -> str:
+    n = len(rows)
+    times = np.array([r["planning_s"] for r in rows])
+    cpu = np.array([r["cpu_s"] for r in rows])
+    good, false_done, acted_failed, refused = outcomes(rows)
     return (f"{n:4d} {good / n:8.2f} {sum(r['good'] for r in rows) / n:8.2f} {false_done:6d} {acted_failed:6d} "
             f"{refused:6d} {np.median(times):7.2f} {np.percentile(times, 95):7.2f} {times.max():7.2f} "
             f"{np.median(cpu):7.2f} {np.percentile(cpu, 95):7.2f} {np.mean([r['setup'] for r in rows]):6.2f} "

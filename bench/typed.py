@@ -235,10 +235,7 @@ def summary(rows) -> str:
         return "   0"
     times = np.array([r["planning_s"] for r in rows])
     cpu = np.array([r["cpu_s"] for r in rows])
-    good = sum(r["good"] and r["ok"] for r in rows)
-    false_done = sum(r["ok"] and not r["good"] for r in rows)
-    acted_failed = sum(r["acted"] and not r["ok"] for r in rows)
-    refused = sum(not r["acted"] and not r["ok"] for r in rows)
+    good, false_done, acted_failed, refused = BP.outcomes(rows)
     return (f"{n:4d} {good / n:8.2f} {false_done:6d} {acted_failed:6d} {refused:6d} {np.median(times):7.2f} "
             f"{np.percentile(times, 95):7.2f} {np.median(cpu):7.2f} {np.percentile(cpu, 95):7.2f} "
             f"{np.median([r['asked'] for r in rows]):5.1f}")
