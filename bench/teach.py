@@ -43,7 +43,7 @@ from agent.core import synthetic  # noqa: E402
 from agent.core.learner import (PREFERRED_AGREEMENT, RECOGNITION_MARGIN, RECOGNITION_TOLERANCE,  # noqa: E402
                                 fraction_ok, finish, held_fractions, more_specific, start_lesson,
                                 teach)
-from agent.core.patterns import demo_series, scaled_params  # noqa: E402
+from agent.core.patterns import demo_series, scaled_params, turned  # noqa: E402
 from agent.teacher import TruthfulTeacher  # noqa: E402
 
 TL = ("theme", "landmark")
@@ -136,11 +136,8 @@ def _perturbed(demo, kind: str, rng: np.random.Generator):
     z = demo.z
     centre = pos.reshape(-1, 2).mean(axis=0)
     if kind == "turned":
-        a = rng.uniform(0.0, 2 * np.pi)
-        turn = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
-        pos = (pos - centre) @ turn.T + centre
-        yaw = None if yaw is None else yaw + a
-    elif kind == "mirrored":
+        return turned(demo, rng.uniform(0.0, 2 * np.pi))
+    if kind == "mirrored":
         pos[..., 0] = 2 * centre[0] - pos[..., 0]
         yaw = None if yaw is None else np.pi - yaw
     elif kind == "jitter 4 mm":

@@ -9,7 +9,6 @@ static (request roles such as theme and landmark) or the paper's dynamic binding
 from __future__ import annotations
 
 import dataclasses
-
 import functools
 import itertools
 import math
