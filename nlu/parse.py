@@ -468,10 +468,10 @@ _STEP_MANNERS = frozenset({"clockwise", "counterclockwise", "slowly", "quickly",
 """Manners a demonstration step may have: how it gets to its place, not what it means."""
 
 _COMPASS = frozenset(p for p in lx.RELATION_CARDIR if p not in ("left_of", "right_of", "behind", "in_front_of"))
+"""Compass relations ('to the north of'): a demonstration step even when none is awaited."""
 BY_COUNT = frozenset({"toward", "away_from"})
 """Paths that name a place when a count says how far: '2 blocks closer to the blue block',
 '3 blocks farther from it' (a typed move: straight along the line to or from that block)."""
-"""Compass relations ('to the north of'): a demonstration step even when none is awaited."""
 
 
 def _join_manners(manners: Iterable[str]) -> str | None:
