@@ -621,3 +621,115 @@ def test_a_start_where_the_table_leaves_no_room_to_go_as_far_is_set_up_anew(make
     ia, ib = ex.objects.index(a), ex.objects.index(b)
     d = np.linalg.norm(ex.pos[:, ia] - ex.pos[:, ib], axis=1) / scene.block_size
     assert d[-1] - d[0] >= 2.0 and d[-1] / d[0] > 1.3, (d[0], d[-1])
+
+
+def _typed_concept(make_session, store, lines):
+    """The one concept a typed lesson (yes to every question) taught."""
+    from agent.dialogue import State
+
+    s = make_session()
+    _typed_lesson(s, lines)
+    assert s.state is State.IDLE and len(store.names()) == 1, (s.state, store.names())
+    return store.get(store.names()[0])
+
+
+def _track(result, a, b, block):
+    """Distances (blocks) and the unwrapped bearing of `a` round `b` over the executed action."""
+    ex = result.execution
+    ia, ib = ex.objects.index(a), ex.objects.index(b)
+    rel = ex.pos[:, ia] - ex.pos[:, ib]
+    return np.linalg.norm(rel, axis=1) / block, np.unwrap(np.arctan2(rel[:, 1], rel[:, 0])), ex.pos[:, ia], ex.pos[0, ib]
+
+
+def test_a_typed_step_straight_out_is_performed_as_getting_that_much_farther(make_session, store, world):
+    """A typed away: 3 blocks straight down from 8.5 blocks off the blue block, to 10.8 (1.27
+    times as far: under the 1.3 at which the distance the demonstration gained was a goal). Asked
+    with the mover 4.5 blocks off, the plan had no distance to reach and said done after gaining
+    1.4 blocks; most of the way the demonstration went was getting farther, so that is the goal."""
+    from sim.scene import task_scene
+
+    concept = _typed_concept(make_session, store, ("push the red block away from the blue block",
+                                                   "move it 3 blocks down", "done"))
+    rng = np.random.default_rng(12000)
+    scene, a, b = task_scene(rng)
+    result = perform(concept, scene, {"theme": a, "landmark": b}, world, rng, time_budget_s=5.0, wait_cap_s=120.0)
+    assert result.ok, result.message
+    d, _, _, _ = _track(result, a, b, scene.block_size)
+    assert d[-1] - d[0] >= 2.0, (d[0], d[-1])
+    assert np.all(np.diff(d) > -0.15), "it never comes nearer on the way"
+
+
+def test_every_start_proposed_for_next_to_is_one_the_planner_begins_from(make_session, store, world):
+    """A typed next-to ("put the green block next to the red block", 2 blocks off it) asked in a
+    crowded scene (task_scene seed 18001: the landmark turned, with two blocks beside it, the mover
+    11 blocks off): every start `starts` proposed came straight in to the landmark at a bearing
+    where the two turned squares touch farther apart than 'right next to' allows, and plan()
+    refused each ("start"); the agent moved nothing. Proposals are now read as plan() reads them,
+    and include the bearings straight off the landmark's faces."""
+    from agent.core.planner import Budget
+    from agent.perform import _moved
+    from sim.scene import task_scene
+
+    concept = _typed_concept(make_session, store, ("put the green block next to the red block",
+                                                   "move it next to the red block", "done"))
+    rng = np.random.default_rng(18001)
+    scene, a, b = task_scene(rng)
+    binding = {"theme": a, "landmark": b}
+    planner = Planner(concept)
+    proposed = planner.starts(world2d(scene), binding)
+    assert proposed
+    for x, y, yaw, _ in proposed:
+        plan = planner.plan(world2d(_moved(scene, a, x, y, yaw)), binding, np.random.default_rng(0), budget=Budget(0.0))
+        assert plan.reason != "start", (x, y, yaw)
+    result = perform(concept, scene, binding, world, rng, time_budget_s=5.0, wait_cap_s=120.0)
+    assert result.ok, result.message
+    d, _, _, _ = _track(result, a, b, scene.block_size)
+    assert d[-1] <= 1.2, d[-1]
+
+
+def test_a_typed_pass_ends_on_the_side_it_went_round_by(make_session, store, world):
+    """A typed past: 2 blocks to the right then 6 up from 2 blocks south of the green block (153
+    degrees round it). Performed from the same start, the plan ended as near the demonstration's
+    end, read with left and right alike, by going on round the far side: 190 degrees, round the
+    landmark rather than past it. The end is read on the side the plan went round by."""
+    from sim.scene import task_scene
+
+    concept = _typed_concept(make_session, store, ("slide the red block past the green block",
+                                                   "move it 2 blocks to the right", "now 6 blocks up", "done"))
+    rng = np.random.default_rng(17000)
+    scene, a, b = task_scene(rng)
+    result = perform(concept, scene, {"theme": a, "landmark": b}, world, rng, time_budget_s=5.0, wait_cap_s=120.0)
+    assert result.ok, result.message
+    d, ang, mover, landmark = _track(result, a, b, scene.block_size)
+    assert math.pi / 2 < abs(ang[-1] - ang[0]) < math.pi, np.degrees(ang[-1] - ang[0])
+    v = mover[-1] - mover[0]
+    along = float(np.dot(landmark - mover[0], v)) / float(np.dot(v, v))
+    assert 0.1 < along < 0.6, along  # the landmark lies alongside the way, nearer its start (theirs: 0.3)
+
+
+def test_a_pass_that_must_end_near_is_begun_where_the_demonstration_began(make_session, store, world):
+    """A typed past: 8 blocks to the right from 7.2 blocks off the blue block, passing it 4 blocks
+    off and ending 4.5 off, with 'ends within 6 blocks' confirmed. Asked from 19 blocks off, the
+    plan came in to within 6 blocks and ended abeam of the landmark (the pass seen from 2.7 times
+    as far must go round farther than the demonstration did, which the turn cap rules out): such a
+    start cannot keep the demonstration's shape (a plan from it is short), and the mover is put where
+    it began."""
+    from sim.scene import task_scene
+
+    concept = _typed_concept(make_session, store, ("move the green block past the blue block",
+                                                   "move it 8 blocks to the right", "done"))
+    concept = replace(concept, confirmed=concept.confirmed + (Pattern("final", "qdc", TL, "<=", "far"),))
+    rng = np.random.default_rng(19013)
+    scene, a, b = task_scene(rng)
+    d0 = np.linalg.norm(np.subtract(scene.get(a).position, scene.get(b).position)) / scene.block_size
+    assert d0 > 19
+    binding = {"theme": a, "landmark": b}
+    plan = Planner(concept).plan(world2d(scene), binding, np.random.default_rng(0))
+    assert plan.ok and plan.short, (plan.ok, plan.reason)
+    result = perform(concept, scene, binding, world, rng, time_budget_s=5.0, wait_cap_s=120.0)
+    assert result.ok and result.setup is not None, result.message
+    d, ang, mover, landmark = _track(result, a, b, scene.block_size)
+    assert d[0] < 10 and d[-1] <= 6.0, (d[0], d[-1])
+    v = mover[-1] - mover[0]
+    along = float(np.dot(landmark - mover[0], v)) / float(np.dot(v, v))
+    assert along < 0.8, along  # it went on past the landmark, not only up to it

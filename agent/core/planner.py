@@ -487,6 +487,9 @@ class Planner:
         self.distance_ratio_ = float(ext.get("distance_ratio") or 1.0)
         self.sweep_ = float(ext.get("sweep") or 0.0)
         self.start_blocks_ = [float(d) for d in (ext.get("start_blocks") or [])]
+        self.path_blocks_ = float(ext.get("path_blocks") or 0.0)
+        self.distance_goal_ = self._distance_goal()
+        """Whether getting nearer to (or farther from) the landmark measures the action (_distance_goal)."""
         self.changes_ = self._change_targets()
         keys = {_key(p) for p in hard + soft} | set(self.changes_)
         self.keys_ = sorted(keys)
@@ -520,6 +523,19 @@ class Planner:
         self.breaks_: dict = {}
 
     # -- what the demonstrations showed -----------------------------------------------------------
+
+    def _distance_goal(self) -> bool:
+        """Whether the demonstrations' way went into getting nearer or farther: their distance to
+        the landmark changed more than 1.3 times, or by at least a block and by more than half the
+        way they slid. A typed 'away' of 3 blocks straight out from 8.5 blocks off gains 2.3 blocks
+        (a ratio of 1.27): performed from 4.5 blocks off without a distance to reach, it gained 1.4."""
+        ratio = self.distance_ratio_
+        if abs(math.log(max(ratio, 1e-6))) > math.log(1.3):
+            return True
+        if not self.start_blocks_ or self.path_blocks_ <= 0:
+            return False
+        change = abs(float(np.median(self.start_blocks_)) * (ratio - 1.0))
+        return change >= 1.0 and change > 0.5 * self.path_blocks_
 
     def _end_values(self, hard: Sequence[Pattern]) -> list[Pattern]:
         """Preferences for the values a confirmed start_end pattern compares: what the
@@ -609,14 +625,14 @@ class Planner:
         a distance, not only by its classes: (roles, sign as in _monotone, index among the soft
         durative checks). Kept as a distance: on every demonstration's key frames it never went
         back by more than a key step (what a key frame resolves; a hand's wobble), and the
-        demonstrations changed it that way as part of the action (distance_ratio beyond the 1.3
-        the progress measure counts as a change). A plan that goes back by more than
+        demonstrations changed it that way as part of the action (distance_goal_, as the progress
+        measure counts it). A plan that goes back by more than
         MONOTONE_SLACK breaks it then, as if its class had gone back: a plan that wobbles out
         and in again within a class departs from the demonstrations, though no class shows it."""
         from agent.core.concepts import Demonstration
         from agent.core.preprocess import preprocess
 
-        if abs(math.log(max(self.distance_ratio_, 1e-6))) <= math.log(1.3) or not self.concept.demos:
+        if not self.distance_goal_ or not self.concept.demos:
             return []
         orders = []
         for i, p in enumerate(self.softc_.dur_patterns):
@@ -765,7 +781,9 @@ class Planner:
     def _end_target(self) -> np.ndarray | None:
         """Where the demonstrations ended, seen from where they began: the mover's end in the
         frame of its start with x towards the landmark, in units of the start distance (x, and
-        |y| as passing left or right is alike); the median over the demonstrations."""
+        |y| as passing left or right is alike); the median over the demonstrations. When they went
+        round the landmark (extent.sweep, _end_side), y is signed: positive on the side they went
+        round by, as a plan's is read against the way it goes round."""
         from agent.core.concepts import Demonstration
 
         roles = [r for r in self.concept.roles if r not in DYNAMIC_ROLES]
@@ -783,8 +801,24 @@ class Planner:
             if d0 <= 0:
                 continue
             x = (l_ - s) / d0
-            out.append([float((e - s) @ x) / d0, abs(float((e - s) @ np.array([-x[1], x[0]]))) / d0])
+            side = float((e - s) @ np.array([-x[1], x[0]])) / d0
+            if self._end_side():
+                rel = demo.pos[:, a] - demo.pos[:, b]
+                swept = float(np.sum(np.remainder(np.diff(np.arctan2(rel[:, 1], rel[:, 0])) + math.pi,
+                                                  2 * math.pi) - math.pi))
+                side = side * (1.0 if swept >= 0 else -1.0)
+            else:
+                side = abs(side)
+            out.append([float((e - s) @ x) / d0, side])
         return np.median(np.asarray(out), axis=0) if out else None
+
+    def _end_side(self) -> bool:
+        """Whether where a plan ends is read on the side it went round by (_end_target): the
+        demonstrations went round the landmark (extent.sweep beyond the half radian the turn cap and
+        the overshoot read as going round). Read unsigned, a pass that went on round the far side
+        ended as near the demonstrations' end as one that passed: the typed 'past' from two blocks
+        off went 190 degrees round (theirs 153)."""
+        return self.sweep_ > 0.5
 
     def _usual_values(self) -> dict:
         """Where a `step f =` pattern leaves the value free, the value the demonstrations kept
@@ -959,10 +993,39 @@ class Planner:
             u = (start[mover] - start[near])[None] / d0
             touch = self._contact(ctx, u, ctx.start_yaw[mover][None], near)[0]
         ctx.goal_d = self._goal_distance(world, start[near], d0, touch)
-        if self.distance_ratio_ > 1.3 and near != mover:
+        if self.distance_goal_ and self.distance_ratio_ > 1.0 and near != mover:
             wanted = float(self._goal_distance(world, start[near], d0, touch, room=False))
             ctx.cramped = float(ctx.goal_d) - d0 < 0.5 * (wanted - d0)
+        if near != mover and d0 > 0 and not ctx.cramped:
+            ctx.cramped = self._end_out_of_reach(ctx)
         return ctx
+
+    def _end_out_of_reach(self, ctx: _Context) -> bool:
+        """Whether the way the demonstrations went round the landmark cannot be kept from this
+        start: they went round it (extent.sweep, as _goal_distance reads it) and where they ended,
+        seen from their start and scaled to this start's distance (_end_target), lies at a
+        distance from the landmark that a confirmed final distance pattern rules out. From a start
+        three times as far as theirs, a pass that must end within a few blocks of the landmark can
+        only end abeam of it (it may go round no farther than _turn_cap): a start like theirs
+        keeps the shape. The typed 'past' taught 7 blocks off, asked from 16."""
+        if self.end_ is None or self.sweep_ <= 0.5:
+            return False
+        x = (ctx.start[ctx.near] - ctx.start[ctx.mover]) / ctx.d0
+        y = np.array([-x[1], x[0]])
+        end = ctx.start[ctx.mover] + ctx.d0 * (self.end_[0] * x + self.end_[1] * y)
+        d = float(np.linalg.norm(end - ctx.start[ctx.near])) / ctx.block
+        pair = {ctx.mover, ctx.near}
+        for p in self.hard_:
+            feature = F.FEATURES[p.feature]
+            if p.template != "final" or not feature.ordered or "bounds" not in feature.defaults \
+                    or {ctx.index.get(r) for r in p.roles} != pair:
+                continue
+            bounds = F.resolve_params(feature, self.params_.get(p.feature), 1.0)["bounds"]
+            edges = [0.0, *bounds, float("inf")]
+            dom = sorted(domain_of(feature, p.op, p.value))
+            if not edges[dom[0]] <= d <= edges[dom[-1] + 1]:
+                return True
+        return False
 
     def _goal_distance(self, world: World2D, near_pos: np.ndarray, d0, touch=None, room: bool = True) -> np.ndarray:
         """Where to end, as a distance from the landmark, for starts at distance d0 (metres);
@@ -974,7 +1037,7 @@ class Planner:
         # as much nearer (or farther) as the demonstrations went relative to their start, or to
         # where they ended, whichever changes more: from a start nearer (or farther) than theirs,
         # their own end is the measure
-        if self.start_blocks_ and abs(math.log(max(ratio, 1e-6))) > math.log(1.3):
+        if self.start_blocks_ and self.distance_goal_ and self.sweep_ <= 0.5:
             ended = float(np.median(self.start_blocks_)) * ratio * block
             goal = np.minimum(goal, ended) if ratio < 1 else np.maximum(goal, ended)
         if ratio < 1:
@@ -1163,8 +1226,7 @@ class Planner:
             (terms if key in self.confirmed_keys_ else hints).append(term)
         if self.round_ and self.sweep_ > 0.5 and ctx.mover != ctx.near:
             terms.append(np.abs(b.turned) / self.sweep_)
-        ratio = self.distance_ratio_
-        if abs(math.log(max(ratio, 1e-6))) > math.log(1.3) and ctx.mover != ctx.near:
+        if self.distance_goal_ and ctx.mover != ctx.near and abs(ctx.d0 - float(ctx.goal_d)) > 1e-6:
             d = np.linalg.norm(b.pos - ctx.start[ctx.near], axis=1)
             terms.append(np.maximum(0.0, (ctx.d0 - d) / (ctx.d0 - ctx.goal_d)))
         if not terms and hints:
@@ -1243,7 +1305,9 @@ class Planner:
             # ending where the demonstrations ended, relative to their start, once nearly done
             rel = b.pos - ctx.start[ctx.mover]
             x = (ctx.start[ctx.near] - ctx.start[ctx.mover]) / ctx.d0
-            local = np.stack([rel @ x, np.abs(rel @ np.array([-x[1], x[0]]))], axis=1) / ctx.d0
+            side = rel @ np.array([-x[1], x[0]])
+            side = side * np.where(b.turned >= 0, 1.0, -1.0) if self._end_side() else np.abs(side)
+            local = np.stack([rel @ x, side], axis=1) / ctx.d0
             miss = np.minimum(np.linalg.norm(local - self.end_, axis=1), 3.0)
             end = np.clip((progress - 0.7) / 0.3, 0.0, 1.0) * miss
             # a complete plan ending far from where they did departs from the demonstrations, as
@@ -1363,7 +1427,7 @@ class Planner:
                               (lo + hi) / 2})
             out.append((other, [t * ctx.block for t in targets]))
         ratio = self.distance_ratio_
-        if goal and abs(math.log(max(ratio, 1e-6))) > math.log(1.3) and ctx.mover != ctx.near:
+        if goal and self.distance_goal_ and ctx.mover != ctx.near:
             # and just past the distance the extent asks to end at (near touching, often)
             g = float(ctx.goal_d) / ctx.block
             targets = [g - 0.02, g - 0.1] if ratio < 1 else [g + 0.02, g + 0.1]
@@ -1658,7 +1722,9 @@ class Planner:
         dists = np.maximum(base * scales, 1.15)
         n_b = 24
         here = math.atan2(*(ctx.start[ctx.mover] - ctx.start[ctx.near])[::-1])
-        bearings = here + np.arange(n_b) * 2 * math.pi / n_b
+        # and straight off each face of the landmark (where the two can come nearest)
+        bearings = np.concatenate([here + np.arange(n_b) * 2 * math.pi / n_b,
+                                   ctx.start_yaw[ctx.near] + np.arange(4) * math.pi / 2])
         my_yaw = ctx.start_yaw[ctx.mover]
         yaws = np.unique(np.round([my_yaw, squared_with(my_yaw, ctx.start_yaw[ctx.near])], 9))
         D, B, Y = np.meshgrid(dists, bearings, yaws, indexing="ij")
@@ -1690,8 +1756,9 @@ class Planner:
         touch = self._contact(ctx, u, Y, ctx.near) + self.clearance * block
         for other, targets in self._landings(ctx, goal=False):
             if other == ctx.near:
-                reach &= touch <= max(targets) + 1e-9
-        if self.distance_ratio_ < 1 / 1.3:
+                # as plan() reads it (_within_reach): come straight in, with a tenth of a block kept
+                reach &= touch + 0.1 * block <= max(targets) + 1e-9
+        if self.distance_goal_ and self.distance_ratio_ < 1:
             # the end the extent asks for, from this start, must leave room for the two blocks
             reach &= touch <= self._goal_distance(world, ctx.start[ctx.near], D * block, touch - self.clearance * block) + 1e-9
         if not reach.any():
