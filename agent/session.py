@@ -280,6 +280,8 @@ class Session:
         """What the performer returned for the latest performance (plan, execution, check), or None."""
         self.n_performed = 0
         """Performances so far."""
+        self.n_placed = 0
+        """Typed lines that put blocks where the demonstration begins (a chat draws the table each time)."""
         self.n_looked = 0
         """How many times the person asked what the agent sees (a chat draws the scene each time)."""
         self._docs: dict[str, tuple[Any, Any]] = {}
@@ -482,18 +484,26 @@ class Session:
 
     def _take_back(self, out: _Out) -> None:
         """'undo' in a typed demonstration: the last move is forgotten, its block put back."""
+        was_move = self.typist is not None and bool(self.typist.slides)
         slide = self.typist.take_back() if self.typist is not None else None
         if slide is None:
             out.say(replies.nothing_to_undo(True), Act.ASK_DEMO, Expects.DEMONSTRATION)
             return
+        if not was_move:  # where the demonstration begins, taken back
+            self.last_mover = self.typist.placed[-1].mover if self.typist.placed else None
+            self.last_mentioned = slide.mover
+            out.say(replies.unplaced(noun_phrase(slide.mover), bool(self.typist.placed)), Act.INFORM,
+                    Expects.DEMONSTRATION)
+            return
         slides = self.typist.slides
-        self.last_mover = slides[-1].mover if slides else None
+        placed = self.typist.placed
+        self.last_mover = slides[-1].mover if slides else (placed[-1].mover if placed else None)
         self.last_mentioned = slide.mover
         out.say(replies.undone(len(slides), noun_phrase(slide.mover)), Act.INFORM, Expects.DEMONSTRATION)
 
     def _seen(self) -> list[Seen]:
         """The blocks as they stand now: where the typed moves so far put them, during a typed demonstration."""
-        at = self.typist.positions if self.typist is not None and self.typist.slides else {}
+        at = self.typist.positions if self.typist is not None and (self.typist.slides or self.typist.placed) else {}
         return [Seen(b.id, b.colour, *(at.get(b.id, b.position))) for b in self.scene.objects]
 
     def scene_now(self) -> Scene:
@@ -549,7 +559,7 @@ class Session:
         if self.state is State.VERIFYING and self.current is not None and self.pending is not None:
             return self._question()[0]
         if self.state in (State.AWAIT_DEMO, State.RECORDING) and self.pending is not None:
-            if self.typist is not None and self.typist.slides:  # in the middle of typed moves: go on
+            if self.typist is not None and (self.typist.slides or self.typist.placed):  # typed moves under way: go on
                 return replies.next_move(len(self.typist.slides))
             return replies.ask_demo(self.pending.concept)
         return "What would you like me to do?"
@@ -775,8 +785,9 @@ class Session:
                     Expects.DEMONSTRATION)
             return
         if isinstance(parsed, Command) and parsed.kind == "done" or isinstance(parsed, Move) and parsed.is_done:
-            if self.typist is not None and not self.typist.slides:  # every move taken back ('undo')
-                out.say(replies.nothing_moved(self._example_names()), Act.ASK_DEMO, Expects.DEMONSTRATION)
+            if self.typist is not None and not self.typist.slides:  # only where it begins, or every move taken back
+                out.say(replies.nothing_moved(self._example_names(), placed=bool(self.typist.placed)), Act.ASK_DEMO,
+                        Expects.DEMONSTRATION)
                 return
             try:
                 demo = self._typed_demo()
@@ -830,17 +841,23 @@ class Session:
             self.typist = Typist([Square(b.id, b.position[0], b.position[1], b.yaw, b.size) for b in self.scene.objects],
                                  self.scene.table.size, self.scene.block_size)
         typist = self.typist
-        before = (len(typist.slides), dict(typist.positions), self.last_mover, self.last_landmark, self.last_mentioned)
+        mark, before = typist.checkpoint(), (self.last_mover, self.last_landmark, self.last_mentioned)
         said: list[str] = []
+        placed: list[str] = []
         for step in (move, *move.more):
-            words = self._one_move(step, out)
+            if step.setup and typist.slides:
+                words = None
+                out.say(replies.setup_too_late(len(typist.slides)), Act.INFORM, Expects.DEMONSTRATION)
+            else:
+                words = self._one_move(step, out)
             if words is None:
-                n, positions, self.last_mover, self.last_landmark, self.last_mentioned = before
-                del typist.slides[n:], typist.paths[n:]
-                typist.positions = positions
+                typist.rollback(mark)
+                self.last_mover, self.last_landmark, self.last_mentioned = before
                 return False
-            said.append(words)
-        out.say(replies.demo_step_ok(len(typist.slides), said), Act.INFORM, Expects.DEMONSTRATION)
+            (placed if step.setup else said).append(words)
+        if placed:
+            self.n_placed += 1
+        out.say(replies.demo_step_ok(len(typist.slides), said, placed), Act.INFORM, Expects.DEMONSTRATION)
         return True
 
     def _one_move(self, move: Move, out: _Out) -> str | None:
@@ -921,7 +938,10 @@ class Session:
                 return None
         turn = {"clockwise": -1, "counterclockwise": 1}.get(move.turn or "", 0)
         try:
-            typist.add(Slide(mover, (float(target[0]), float(target[1])), around, turn))
+            if move.setup:  # where the demonstration begins: put there, not recorded (agent.typed.Typist.place)
+                typist.place(mover, (float(target[0]), float(target[1])))
+            else:
+                typist.add(Slide(mover, (float(target[0]), float(target[1])), around, turn))
         except TypedMoveError as err:
             out.say(replies.move_impossible(str(err)), Act.INFORM, Expects.DEMONSTRATION)
             return None
@@ -929,10 +949,13 @@ class Session:
         self.last_mentioned = mover
         if landmark is not None:
             self.last_landmark = landmark
+        blocks = steps if steps is not None else \
+            (None if relation not in lx.RELATION_CARDIR and relation is not None else STEP_BLOCKS)
+        if move.setup:
+            return replies.place_words(noun_phrase(mover), relation, noun_phrase(landmark) if landmark else None,
+                                       move.direction, blocks)
         return replies.move_words(noun_phrase(mover), relation, noun_phrase(landmark) if landmark else None,
-                                  move.direction, steps if steps is not None else
-                                  (None if relation not in lx.RELATION_CARDIR and relation is not None else STEP_BLOCKS),
-                                  noun_phrase(around) if around else None, move.turn)
+                                  move.direction, blocks, noun_phrase(around) if around else None, move.turn)
 
     def _typed_demo(self) -> Demonstration:
         """The typed moves as the tracker would have recorded them (agent.typed)."""
@@ -1252,6 +1275,7 @@ class Session:
             "further": self.further,
             "answers": list(self.answers),
             "typed": None if self.typist is None else [sl.to_json() for sl in self.typist.slides],
+            "typed_setup": None if self.typist is None else [sl.to_json() for sl in self.typist.placed],
             "last_mover": self.last_mover, "last_landmark": self.last_landmark, "last_mentioned": self.last_mentioned,
             "scene": self.scene.to_json(), "rng": self.rng.bit_generator.state, "may_teach": self.may_teach,
             "n_demos": self.n_demos, "n_performed": self.n_performed,
@@ -1282,6 +1306,9 @@ class Session:
         if doc["typed"] is not None:  # the typed moves again, on the table they started from (agent.typed)
             self.typist = Typist([Square(b.id, b.position[0], b.position[1], b.yaw, b.size) for b in self.scene.objects],
                                  self.scene.table.size, self.scene.block_size)
+            for sl in doc.get("typed_setup") or ():  # where the demonstration begins (absent in older snapshots)
+                placed = Slide.from_json(sl)
+                self.typist.place(placed.mover, placed.target)
             for sl in doc["typed"]:
                 self.typist.add(Slide.from_json(sl))
         self.last_mover, self.last_landmark = doc["last_mover"], doc["last_landmark"]

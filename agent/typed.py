@@ -191,6 +191,11 @@ class Typist:
         self.start = {s.id: np.array([s.x, s.y], dtype=float) for s in squares}
         self.table = Table(table[0] / 2, table[1] / 2)
         self.block = float(block_size)
+        self.origin = {k: v.copy() for k, v in self.start.items()}
+        """Where the blocks stood before anything was typed (the table as it is)."""
+        self.placed: list[Slide] = []
+        """The blocks put where the demonstration begins ('first put the red block to the north of
+        the blue block'), in order: not part of the recording, which starts with them there."""
         self.slides: list[Slide] = []
         self.paths: list[np.ndarray] = []
         self.positions = {k: v.copy() for k, v in self.start.items()}
@@ -355,6 +360,36 @@ class Typist:
         path = _join([_line(p, q, step) for p, q in zip(corners[:-1], corners[1:])])
         return None if self._blocked_by(mover, path) is not None else path
 
+    def place(self, mover: str, target: tuple[float, float]) -> None:
+        """Put `mover` at `target` before the demonstration begins (a hand lifts it there: no path,
+        nothing recorded); the recording then starts with it there. TypedMoveError when a move
+        was made already, or the place is taken or off the table."""
+        if mover not in self.squares:
+            raise TypedMoveError(f"I don't see {_name(mover)}")
+        if self.slides:
+            raise TypedMoveError(f"the demonstration has begun already, so {_name(mover)} cannot start somewhere "
+                                 "else now")
+        end = np.asarray(target, dtype=float)
+        for other in self.squares:
+            if other != mover and overlap(self.squares[mover], float(end[0]), float(end[1]),
+                                          self.square_at(other)) > GAP:
+                raise TypedMoveError(f"there is no room for {_name(mover)} there: {_name(other)} is in the way")
+        if self._off_table(mover, end[None]):
+            raise TypedMoveError(f"that would put {_name(mover)} off the table")
+        self.placed.append(Slide(mover, (float(end[0]), float(end[1]))))
+        self.start[mover] = end.copy()
+        self.positions[mover] = end.copy()
+
+    def checkpoint(self) -> tuple:
+        """What `rollback` needs to forget everything added after now."""
+        return (len(self.placed), len(self.slides), {k: v.copy() for k, v in self.start.items()},
+                {k: v.copy() for k, v in self.positions.items()})
+
+    def rollback(self, mark: tuple) -> None:
+        n_placed, n_slides, start, positions = mark
+        del self.placed[n_placed:], self.slides[n_slides:], self.paths[n_slides:]
+        self.start, self.positions = start, positions
+
     def add(self, slide: Slide) -> np.ndarray:
         """Check and record one move; its path. The blocks stand where it leaves them."""
         path = self.path(slide)
@@ -364,19 +399,30 @@ class Typist:
         return path
 
     def take_back(self) -> Slide | None:
-        """Forget the last move ('undo'): the block it moved stands where it stood before; the
-        move taken back, or None when there is none."""
+        """Forget the last move ('undo'): the block it moved stands where it stood before; with
+        no move left, the last block put where the demonstration begins goes back where it stood.
+        The move or placing taken back, or None when there is none."""
         if not self.slides:
-            return None
+            if not self.placed:
+                return None
+            slide = self.placed.pop()
+            self.start[slide.mover] = self.origin[slide.mover].copy()
+            for earlier in self.placed:
+                if earlier.mover == slide.mover:
+                    self.start[slide.mover] = np.asarray(earlier.target, dtype=float)
+            self.positions[slide.mover] = self.start[slide.mover].copy()
+            return slide
         slide = self.slides.pop()
         path = self.paths.pop()
         self.positions[slide.mover] = path[0].copy()
         return slide
 
     def undo(self) -> None:
-        """Forget every move (start the demonstration over)."""
+        """Forget every move and every placing (start the demonstration over)."""
         self.slides.clear()
         self.paths.clear()
+        self.placed.clear()
+        self.start = {k: v.copy() for k, v in self.origin.items()}
         self.positions = {k: v.copy() for k, v in self.start.items()}
 
     # --- the recording -----------------------------------------------------------------

@@ -146,17 +146,58 @@ def demo_unusable(reason: str) -> str:
 
 
 def next_move(n_moves: int) -> str:
-    """What the agent waits for in the middle of typed moves."""
+    """What the agent waits for in the middle of typed moves (none yet: after where it begins)."""
+    if not n_moves:
+        return "Tell me the first move from there, and say 'done' when you have finished."
     return (f"Go on with the next move ({n_moves} move{'s' if n_moves != 1 else ''} so far), or say 'done' when "
             "you have finished.")
 
 
-def demo_step_ok(n_moves: int, said: Sequence[str] = ()) -> str:
+def demo_step_ok(n_moves: int, said: Sequence[str] = (), placed: Sequence[str] = ()) -> str:
     """Acknowledge the typed moves of one line, saying what each did (so a default distance
-    is heard, never silent): 'OK, the red block slides 2 blocks west (1 move so far). ...'."""
+    is heard, never silent): 'OK, the red block slides 2 blocks west (1 move so far). ...'.
+    `placed`: what the line put where the demonstration begins ('I put the red block to the
+    north of the blue block, 2 blocks from it'), said first."""
+    if placed and not said:
+        return (f"OK, {_join(placed)}. That is where your demonstration begins: I watch only the moves "
+                "from there. Now tell me the moves, and say 'done' when you have finished.")
     head = "OK, " + ", then ".join(said) if said else "OK"
+    if placed:
+        head = f"OK, {_join(placed)} to begin with (that is where your demonstration starts); then " + ", then ".join(said)
     return (f"{head} ({n_moves} move{'s' if n_moves != 1 else ''} so far). What next? "
             "Say 'done' when you have finished.")
+
+
+def place_words(mover: str, relation: str | None, landmark: str | None, direction: str | None,
+                blocks: float | None) -> str:
+    """Where a setup put a block, in words: 'I put the red block to the north of the blue block,
+    2 blocks from it', 'I put the red block 3 blocks west of where it was'."""
+    text = f"I put {mover}"
+    if relation in ("toward", "away_from") and blocks is not None:
+        return f"{text} {_blocks(blocks)} {'closer to' if relation == 'toward' else 'farther from'} {landmark}"
+    if relation is not None:
+        where = lx.RELATION_WORDS.get(relation, words(relation))
+        if relation in lx.RELATION_CARDIR and blocks is not None:
+            return f"{text} {where} {landmark}, {_blocks(blocks)} from it"
+        return f"{text} {where} {landmark}"
+    if direction is not None:
+        return f"{text} {_blocks(blocks or 0)} {lx.DIRECTION_WORDS[direction]} of where it was"
+    return text
+
+
+def setup_too_late(n_moves: int) -> str:
+    """A setup ('it starts to the north of ...') after the demonstration's first move."""
+    moves = f"{n_moves} move{'s' if n_moves != 1 else ''}"
+    return (f"Your demonstration has already begun ({moves} so far), so I can't change where it starts now. "
+            "Say 'undo' to take moves back, or 'show it again' to start over and say where it begins first; "
+            "or go on with the next move.")
+
+
+def unplaced(block: str, more: bool) -> str:
+    """'undo' with only setups typed: the last block put where the demonstration begins goes back."""
+    rest = ("" if not more else " The other blocks stay where you put them.")
+    return (f"OK, {block} is back where it was, so your demonstration starts from there.{rest} Tell me where it "
+            "starts, or the first move.")
 
 
 def move_words(mover: str, relation: str | None, landmark: str | None, direction: str | None,
@@ -261,9 +302,13 @@ def move_impossible(reason: str) -> str:
     return f"I can't make that move: {reason.rstrip('.')}."
 
 
-def nothing_moved(names: Mapping[str, str]) -> str:
-    """'done' before any move of a typed demonstration: nothing to use yet, and how to move."""
+def nothing_moved(names: Mapping[str, str], placed: bool = False) -> str:
+    """'done' before any move of a typed demonstration: nothing to use yet, and how to move.
+    `placed`: blocks were put where it begins, but nothing moved from there."""
     theme, landmark = names.get("theme", "the block"), names.get("landmark", "the other block")
+    if placed:
+        return ("You have said where the demonstration begins, but not moved anything from there yet. Tell me "
+                f"each move, like 'now to the east of {landmark}' or 'now 2 blocks to the left', then say 'done'.")
     return (f"You have not moved anything yet. Tell me each move, like 'move {theme} to the east of {landmark}' "
             "or 'now 2 blocks to the left', then say 'done'.")
 
@@ -523,7 +568,9 @@ def _three_ways(names: Mapping[str, str]) -> str:
         landmark = "the green block"
     return ("You can show me in three ways. 1) Type the moves one at a time: for example "
             f"'move {theme} to the east of {landmark}', then 'now to its north', then 'now 2 blocks to the left', "
-            "and say 'done' at the end; I slide the block the way a hand would. 2) Send a recording of a "
+            "and say 'done' at the end; I slide the block the way a hand would. To say where the demonstration "
+            f"begins, say it first, like 'first put {theme} to the south of {landmark}' or 'it starts next to "
+            f"{landmark}': I put it there and watch only the moves after that. 2) Send a recording of a "
             "demonstration: in showme chat, '/demo FILE' with a trajectory file (frame,object,x,y). "
             "3) Record yourself moving a block: in showme chat, '/record', drag the block in the simulator "
             "window (showme sim --gui), then '/stop'.")

@@ -334,6 +334,19 @@ def _check_unique(kind: str, entries: Iterable[Entry]) -> dict[str, str]:
     return out
 
 
+SETUP_LEMMAS = frozenset({"start", "begin", "beginning", "outset"})
+"""Lemmas (spaCy's, so 'starts', 'started', 'began' too) that make a typed move say where the
+demonstration begins: 'it starts to the north of the blue block', 'begin with it to its west',
+'at the start it is next to the blue block'. The block is put there before the recording starts
+(nlu.parse `Move.setup`). Kept out of the speech grammar's tables (all_phrases)."""
+SETUP_ADVERBS = frozenset({"first", "firstly", "initially", "beforehand"})
+"""Adverbs with the same meaning ('first put the red block to the north of the blue block'),
+read as such only where spaCy tags them as adverbs ('the first block' is no setup)."""
+SETUP_AROUND = frozenset({"to", "at", "the", "in", "before", "you", "we", "i", "with", "off", "out", "from", "by", "of"})
+"""Words that go with a setup word and add nothing ('to start with', 'before you begin', 'at the
+start', 'start off with it ...')."""
+
+
 PATH_PHRASES = _check_unique("path", PATHS)
 """phrase -> canonical path id."""
 DIRECTION_PHRASES = _check_unique("direction", DIRECTIONS)

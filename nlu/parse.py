@@ -195,6 +195,10 @@ class Move:
     problem: str | None = None
     """Why the move cannot be read as said (two directions that contradict each other,
     a path word with no place to go), or None."""
+    setup: bool = False
+    """The words say where the demonstration begins, not a move of it ('first put the red block
+    to the north of the blue block', 'it starts to the north of the blue block', 'start with it
+    next to the blue block'): the block is put there before the recording starts."""
 
     @property
     def cardir(self) -> str | None:
@@ -529,6 +533,8 @@ class _Parts:
     problem: str | None = None
     a_bit: bool = False
     """'a bit', 'a little', 'slightly': a small move (one block) when no count is said."""
+    setup: bool = False
+    """A setup word ('first', 'it starts', 'to begin with'): where the demonstration begins."""
 
     def _main_path(self) -> tuple[str | None, RefExpr | None]:
         for path, landmark in self.paths:
@@ -600,7 +606,7 @@ class _Parts:
                     distance=self.distance if self.distance is not None or not self.a_bit else 1,
                     verb=self.verb, text=text,
                     via=via[0] if via else None, via_landmark=via[1] if via else None, turn=turn,
-                    problem=problem)
+                    problem=problem, setup=self.setup)
 
     def predicate(self, text: str) -> Predicate:
         verb_lemma = self.verb or self.verb_unknown or "move"
@@ -635,6 +641,36 @@ class _Reader:
             self.chart.setdefault(item.start, []).append(item)
         for row in self.chart.values():
             row.sort(key=lambda it: it.end - it.start, reverse=True)
+        self.setup = self._setup_words()
+        """Tokens that say where a demonstration begins, with the words that go with them."""
+
+    def _setup_words(self) -> frozenset[int]:
+        """The setup words (nlu.lexicon.SETUP_LEMMAS by spaCy's lemma, SETUP_ADVERBS where spaCy
+        tags an adverb), each with the small words around it ('to start with', 'before you begin',
+        'at the start'); never a token the chart reads as something else ('first' of a command)."""
+        found: set[int] = set()
+        doc = self.doc
+        for k, tok in enumerate(doc):
+            word, lemma = tok.lower_, tok.lemma_.lower()
+            if not (lemma in lx.SETUP_LEMMAS or word in lx.SETUP_LEMMAS
+                    or (word in lx.SETUP_ADVERBS and tok.pos_ == "ADV")):
+                continue
+            if any(it.label != "FILLER" for it in self.chart.get(k, ())):
+                continue
+            found.add(k)
+            j = k - 1
+            while j >= 0 and k - j <= 3 and doc[j].lower_ in lx.SETUP_AROUND and not self._place_word(j):
+                found.add(j)
+                j -= 1
+            j = k + 1
+            while j < len(doc) and doc[j].lower_ in ("with", "off", "out", "by") and not self._place_word(j):
+                found.add(j)
+                j += 1
+        return frozenset(found)
+
+    def _place_word(self, i: int) -> bool:
+        """Whether the chart reads a place or direction starting at token i ('to the north of')."""
+        return any(it.label in ("PATH", "DIR") and it.end - it.start > 1 for it in self.chart.get(i, ()))
 
     def item(self, i: int, label: str, value: str | None = None) -> _Item | None:
         """The longest span at token i with this label (and value)."""
@@ -789,6 +825,9 @@ class _Reader:
         unknown: list[str] = []
         n = len(self.doc)
         i = self.skip(0)
+        while i in self.setup:  # "first put ...", "to start, put ...", "begin with it ..."
+            parts.setup = True
+            i = self.skip(i + 1)
         verb = self.item(i, "VERB")
         if verb is not None:
             parts.verb = verb.value
@@ -799,6 +838,10 @@ class _Reader:
             unknown.append(self.doc[i].lower_)
             i += 1
         while i < n:
+            if i in self.setup:  # "it starts to the north of ...", "... to begin with"
+                parts.setup = True
+                i += 1
+                continue
             manner = self.item(i, "MANNER")
             path = self.item(i, "PATH")
             direction = self.item(i, "DIR")

@@ -78,6 +78,7 @@ class Pictures:
         self._demos = 0
         self._performed = 0
         self._looked = 0
+        self._placed = 0
         self.written: list[Path] = []
         self._last_seen: Any = None
         self._last_done: Any = None
@@ -109,6 +110,9 @@ class Pictures:
         if session.n_looked > self._looked:
             self._looked = session.n_looked
             self.scene(session)
+        if session.n_placed > self._placed:  # "first put the red block ...": the table the demonstration begins on
+            self._placed = session.n_placed
+            self._draw(session.scene_now(), "start", "where your demonstration begins (north, the back, is up)")
         if session.n_demos > self._demos and session.last_demo is not None:
             self._demos = session.n_demos
             pending = session.pending
