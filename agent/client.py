@@ -60,6 +60,7 @@ from agent.bus.messages import (
     Expects,
     MessageError,
     Modality,
+    DemoSetup,
     Performance,
     UnderstoodDemo,
     decode,
@@ -115,7 +116,7 @@ class Event:
     """One publication of a conversation, decoded."""
 
     kind: str
-    """turn, state, error, partial, transcript, performance or understood."""
+    """turn, state, error, partial, transcript, performance, understood or setup."""
     key: str
     """The key it came on."""
     envelope: Envelope
@@ -292,7 +293,9 @@ class Conversation:
         self.performance: Performance | None = None
         """The latest performance (dialogue/performance/<sid>): what the agent did, with its trajectory."""
         self.understood: UnderstoodDemo | None = None
-        """The latest demonstration as the agent understood it (dialogue/demo/<sid>)."""
+        """The latest demonstration as the agent understood it (dialogue/understood/<sid>)."""
+        self.setup: DemoSetup | None = None
+        """Where the typed demonstration under way begins, once the person said so (dialogue/setup/<sid>)."""
         self.teaching: bool | None = None
         """Whether the agent may learn and forget in this session (DialogueStarted.teaching), once open."""
         self.resumed = False
@@ -571,6 +574,8 @@ class _Tracker:
             self.conv.performance = data
         elif kind == "understood":
             self.conv.understood = data
+        elif kind == "setup":
+            self.conv.setup = data
         return Event(kind=kind, key=key, envelope=env)
 
 
@@ -683,6 +688,10 @@ class AsyncConversation:
         return self.sync.understood
 
     @property
+    def setup(self) -> DemoSetup | None:
+        return self.sync.setup
+
+    @property
     def resumed(self) -> bool:
         return self.sync.resumed
 
@@ -773,6 +782,7 @@ class AsyncConversation:
 _KINDS: Mapping[str, tuple[type, ...]] = {
     "turn": (DialogueTurn,), "state": (DialogueState,), "error": (Error,), "partial": (AsrTranscript,),
     "transcript": (AsrTranscript,), "performance": (Performance,), "understood": (UnderstoodDemo,),
+    "setup": (DemoSetup,),
 }
 
 
@@ -780,6 +790,7 @@ _KIND_OF_KEY: Mapping[str, str] = {
     "dialogue_input": "input",  # whose utterances they are (Conversation._saw_input), not events
     "dialogue_turn": "turn", "dialogue_state": "state", "error": "error", "asr_partial": "partial",
     "asr_transcript": "transcript", "dialogue_performance": "performance", "dialogue_understood": "understood",
+    "dialogue_setup": "setup",
 }
 """Event kind of each key a session's events come on (the others under it, speech audio, are not events)."""
 

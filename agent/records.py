@@ -1,5 +1,6 @@
 """What the agent understood and did, as bus messages for clients to draw and check (docs/api.md):
-a session's `Understood` (dialogue/understood/<sid>) and `Performed` (dialogue/performance/<sid>)."""
+a session's `Understood` (dialogue/understood/<sid>), `Placed` (dialogue/setup/<sid>) and `Performed`
+(dialogue/performance/<sid>)."""
 
 from __future__ import annotations
 
@@ -8,13 +9,20 @@ from typing import Any
 import numpy as np
 
 from agent.bus.keys import Keys
-from agent.bus.messages import Performance, Step, StepResult, UnderstoodDemo
-from agent.session import Performed, Understood
+from agent.bus.messages import DemoSetup, ObjectPose, Performance, ScenePoses, Step, StepResult, UnderstoodDemo
+from agent.session import Performed, Placed, Understood
 from sim.capture import pose_frames
 
 
-def record_message(record: Understood | Performed) -> UnderstoodDemo | Performance:
+def record_message(record: Understood | Performed | Placed) -> UnderstoodDemo | Performance | DemoSetup:
     """The message of a session's record."""
+    if isinstance(record, Placed):
+        frame = ScenePoses(t=0.0, objects=tuple(
+            ObjectPose(id=b.id, colour=b.colour, size=b.size, position=(b.position[0], b.position[1], b.size / 2),
+                       yaw=b.yaw) for b in record.scene.objects))
+        table = record.scene.table.size
+        return DemoSetup(concept=record.concept, frame=frame, table=(float(table[0]), float(table[1])),
+                         placed=tuple(record.placed))
     if isinstance(record, Understood):
         kd = record.keyframes
         return UnderstoodDemo(concept=record.concept, binding=dict(kd.binding), n_frames=record.demo.n_frames,
@@ -36,8 +44,10 @@ def record_message(record: Understood | Performed) -> UnderstoodDemo | Performan
                        steps=steps, trajectory=trajectory)
 
 
-def record_key(keys: Keys, sid: str, record: Understood | Performed) -> str:
+def record_key(keys: Keys, sid: str, record: Understood | Performed | Placed) -> str:
     """Where a record is published."""
+    if isinstance(record, Placed):
+        return keys.dialogue_setup(sid)
     return keys.dialogue_understood(sid) if isinstance(record, Understood) else keys.dialogue_performance(sid)
 
 

@@ -76,6 +76,20 @@ class Understood:
     """What mining saw: agent.core.preprocess's smoothed key frames."""
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class Placed:
+    """Where a typed demonstration begins, once the person said so ('first put the red block to the
+    north of the blue block'; published on dialogue/setup/<sid>): the table as the recording will
+    start, before any move."""
+
+    concept: str
+    """The concept being shown."""
+    scene: Scene
+    """Every block where the demonstration begins."""
+    placed: tuple[str, ...]
+    """The blocks put there by the person's words (none: the last one was taken back, 'undo')."""
+
+
 @dataclass(frozen=True, slots=True)
 class Performed:
     """What a performance did (published on dialogue/performance/<sid>)."""
@@ -118,7 +132,7 @@ class AgentAct:
     """What the agent waits for after it."""
     question: dict[str, Any] | None = None
     """For ask_confirm: the pattern asked about (template, feature, roles, op, value, binding, confidence)."""
-    record: Understood | Performed | None = None
+    record: Understood | Performed | Placed | None = None
     """What the agent understood or did, for clients to draw and check: published just before this turn."""
 
 
@@ -171,7 +185,7 @@ class _Out:
     acts: list[AgentAct] = field(default_factory=list)
     transitions: list[Transition] = field(default_factory=list)
 
-    record: Understood | Performed | None = None
+    record: Understood | Performed | Placed | None = None
     """Goes out with the next act said."""
 
     def say(self, text: str, act: Act, expects: Expects = Expects.NONE, question: dict | None = None) -> None:
@@ -490,6 +504,8 @@ class Session:
             out.say(replies.nothing_to_undo(True), Act.ASK_DEMO, Expects.DEMONSTRATION)
             return
         if not was_move:  # where the demonstration begins, taken back
+            self.n_placed += 1
+            out.record = self._placed()
             self.last_mover = self.typist.placed[-1].mover if self.typist.placed else None
             self.last_mentioned = slide.mover
             out.say(replies.unplaced(noun_phrase(slide.mover), bool(self.typist.placed)), Act.INFORM,
@@ -500,6 +516,14 @@ class Session:
         self.last_mover = slides[-1].mover if slides else (placed[-1].mover if placed else None)
         self.last_mentioned = slide.mover
         out.say(replies.undone(len(slides), noun_phrase(slide.mover)), Act.INFORM, Expects.DEMONSTRATION)
+
+    def _placed(self) -> Placed:
+        """The table where the typed demonstration begins (agent.typed.Typist.start)."""
+        start = self.typist.start
+        scene = self.scene.with_objects([b.moved(float(start[b.id][0]), float(start[b.id][1])) if b.id in start else b
+                                         for b in self.scene.objects])
+        return Placed(self.pending.concept if self.pending else "", scene,
+                      tuple(dict.fromkeys(p.mover for p in self.typist.placed)))
 
     def _seen(self) -> list[Seen]:
         """The blocks as they stand now: where the typed moves so far put them, during a typed demonstration."""
@@ -857,6 +881,7 @@ class Session:
             (placed if step.setup else said).append(words)
         if placed:
             self.n_placed += 1
+            out.record = self._placed()
         out.say(replies.demo_step_ok(len(typist.slides), said, placed), Act.INFORM, Expects.DEMONSTRATION)
         return True
 

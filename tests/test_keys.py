@@ -26,6 +26,7 @@ def test_keys_every_key_under_root_and_parses_back(root):
         "dialogue_progress": keys.dialogue_progress("alice-1"), "replica_session": keys.replica_session("s1"),
         "replica_concept": keys.replica_concept("around"), "replica_sync": keys.replica_sync(),
         "dialogue_understood": keys.dialogue_understood("s1"), "dialogue_performance": keys.dialogue_performance("s1"),
+        "dialogue_setup": keys.dialogue_setup("s1"),
     }
     assert set(built) == set(TEMPLATES), "every template has a builder and a case here"
     for name, key in built.items():

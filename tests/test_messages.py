@@ -44,6 +44,7 @@ EXAMPLES = {
                      message="'green' is in the way")), trajectory=(FRAME,)),
     "demo.understood": m.UnderstoodDemo(concept="around", binding={"theme": "red", "landmark": "green"},
                                         frames=(FRAME, FRAME), n_frames=90),
+    "demo.setup": m.DemoSetup(concept="around", frame=FRAME, table=(1.2, 0.9), placed=("red",)),
     "performance": m.Performance(concept="around", binding={"theme": "red", "landmark": "green"}, ok=True,
                                  message="checked", steps=(m.StepResult(index=0, step=MOVE, status="ok",
                                                                         final=(0.1, 0.2, 0.0)),),

@@ -68,6 +68,20 @@ def test_web_last_performance_starts_at_the_reset_that_set_up_its_scene():
     assert last_performance(history[:6], since=3.0)[0].t == 11.5  # no reset: from perform_start on
 
 
+def test_web_a_performance_that_moved_nothing_leaves_nothing_to_replay():
+    """The page enabled "Replay the last performance" after a performance that moved nothing (the
+    scene set up, then no plan): it would replay a still table, or the performance before it."""
+    from agent.web.server import moved_anything
+
+    still = [_frame(i / 30) for i in range(40)]
+    assert not moved_anything(still)
+    nudged = still[:20] + [_frame(i / 30, (0.004, -0.1)) for i in range(20, 40)]  # under a fifth of a block
+    assert not moved_anything(nudged)
+    slid = still[:20] + [_frame(i / 30, (0.002 * (i - 19), -0.1)) for i in range(20, 40)]
+    assert moved_anything(slid)
+    assert not moved_anything(still[:1])
+
+
 def test_web_what_it_knows_names_a_concept_in_words_not_by_its_id():
     """The page's "What it knows" card says 'next to', not 'next_to' (the concept's id)."""
     from agent.core.concepts import Concept
@@ -338,6 +352,44 @@ def test_web_typed_moves_are_shown_on_the_table_once_done(web_factory, chromium,
     for dx, dy in ((0, 2), (-2, 0), (0, -2), (2, 0)):  # it went to each side of the blue block, 2 blocks out
         place = np.array([blue["x"] + dx * size, blue["y"] + dy * size])
         assert np.linalg.norm(trail - place, axis=1).min() < 0.5 * size, (dx, dy)
+    assert user.block("red")["x"] == pytest.approx(start["x"])  # the table itself: the block never moved
+    assert not user.errors
+
+
+def test_web_where_a_typed_demonstration_begins_is_shown_at_once(web_factory, chromium, tmp_path):
+    """"it starts to the north of the blue block" puts the red block there before the typed moves:
+    the page shows the table so at once, with the badge saying so, until the demonstration is
+    played from there (the page showed nothing of it: the table stayed as it was)."""
+    import webpage
+
+    _, ready = web_factory("--no-voice")
+    user = webpage.PageUser(chromium().new_page(), shots=tmp_path)
+    user.open(ready["url"])
+    user.type("move the red block around the blue block")
+    user.wait("s.expects === 'demonstration'")
+    start, blue = user.block("red"), user.block("blue")
+    size = start["size"]
+    user.type("it starts to the north of the blue block")
+    user.wait("s.setup !== null", 10_000)
+    assert user.last_agent_text().startswith("OK, I put the red block to the north of the blue block, 2 blocks "
+                                             "from it. That is where your demonstration begins"), user.last_agent_text()
+    assert user.page.locator("#mode").inner_text() == "Where your demonstration begins"
+    red = user.block("red")
+    assert (red["x"], red["y"]) == (pytest.approx(blue["x"], abs=0.01 * size),
+                                    pytest.approx(blue["y"] + 2 * size, abs=0.01 * size))
+    time.sleep(1.0)  # live frames from the simulator keep coming: the table stays held
+    assert user.block("red")["y"] == pytest.approx(blue["y"] + 2 * size, abs=0.01 * size)
+    user.screenshot("typed_setup")
+    for line in ("now to its west", "now to its south", "now to its east"):
+        n = user.n_agent_turns()
+        user.type(line)
+        user.wait(f"s.turns.filter(t => t.who === 'agent').length > {n}")
+    user.type("done")
+    user.wait("s.playing === 'showing'", 20_000)
+    assert user.state("setup") is None
+    first = user.state("understood[0].objects.find(o => o.id === 'red')")
+    assert math.hypot(first["x"] - blue["x"], first["y"] - blue["y"]) / size == pytest.approx(2, abs=0.15)
+    user.wait("s.playing === null", 60_000)
     assert user.block("red")["x"] == pytest.approx(start["x"])  # the table itself: the block never moved
     assert not user.errors
 

@@ -61,6 +61,7 @@ TEMPLATES: Mapping[str, tuple[str, str]] = {
     "dialogue_teach_as": ("dialogue/teach/{owner}", "queryable"),
     "dialogue_progress": ("dialogue/progress/{sid}", "pub"),
     "dialogue_understood": ("dialogue/understood/{sid}", "pub"),
+    "dialogue_setup": ("dialogue/setup/{sid}", "pub"),
     "dialogue_performance": ("dialogue/performance/{sid}", "pub"),
     "audio": ("audio/{stream_id}", "pub"),
     "asr_transcribe": ("asr/transcribe", "queryable"),
@@ -212,6 +213,10 @@ class Keys:
     def dialogue_understood(self, sid: str | _Any) -> str:
         """The demonstration as the agent understood it (demo.understood)."""
         return self._key("dialogue_understood", sid=sid)
+
+    def dialogue_setup(self, sid: str | _Any) -> str:
+        """Where a typed demonstration begins (demo.setup)."""
+        return self._key("dialogue_setup", sid=sid)
 
     def dialogue_performance(self, sid: str | _Any) -> str:
         """What the agent did when it performed (performance)."""

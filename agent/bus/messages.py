@@ -537,6 +537,23 @@ class UnderstoodDemo:
 
 
 @dataclass(frozen=True, slots=True)
+class DemoSetup:
+    """Where a typed demonstration begins (key dialogue/setup/<sid>): published before the turn that
+    says so ("first put the red block to the north of the blue block"), and again when 'undo' takes
+    such a placing back. The recording then starts with the blocks there."""
+
+    TYPE: ClassVar[str] = "demo.setup"
+    concept: str
+    """The concept being shown."""
+    frame: ScenePoses
+    """Every block where the demonstration begins."""
+    table: tuple[float, float]
+    """The table's size (metres, x by y) the blocks stand on."""
+    placed: tuple[str, ...] = ()
+    """The blocks the person's words put there (empty: the last one was taken back)."""
+
+
+@dataclass(frozen=True, slots=True)
 class Performance:
     """What the agent did when it performed a concept (key dialogue/performance/<sid>; limit
     DEMO_MAX_BYTES): published before the perform_done turn."""
@@ -647,12 +664,12 @@ class ReplicaConcept:
 PAYLOAD_TYPES: Mapping[str, type] = {cls.TYPE: cls for cls in (
     DialogueStartRequest, DialogueStarted, DialogueInput, DialogueTurn, DialogueState,
     DialogueEnd, DialogueEnded, AudioChunk, AsrTranscript, ScenePoses, DemoMessage,
-    SimReset, SimState, SimExecute, SimProgress, SimResult, SimDrag, UnderstoodDemo, Performance, ConceptList,
-    ConceptDoc, Info, Error, ReplicaSession, ReplicaConcept,
+    SimReset, SimState, SimExecute, SimProgress, SimResult, SimDrag, UnderstoodDemo, DemoSetup, Performance,
+    ConceptList, ConceptDoc, Info, Error, ReplicaSession, ReplicaConcept,
 )}
 """Every payload type by its wire name: the whole table."""
 
-if len(PAYLOAD_TYPES) != 25:  # a duplicate TYPE would silently shadow a class
+if len(PAYLOAD_TYPES) != 26:  # a duplicate TYPE would silently shadow a class
     raise RuntimeError("duplicate TYPE in PAYLOAD_TYPES")
 
 MAX_BYTES_BY_TYPE: Mapping[str, int] = {t.TYPE: DEMO_MAX_BYTES for t in (DemoMessage, SimResult, UnderstoodDemo, Performance,

@@ -138,7 +138,7 @@ def acl(root: str, users: Mapping[str, str]) -> dict[str, Any]:
         # demo: the user's own demonstrations, so that a second client of the session tells them apart
         hears = [f"{p}/{k}/{mine}" for k in ("dialogue/turn", "dialogue/state", "dialogue/progress", "error/agent",
                                                "asr/partial", "asr/transcript", "tts/audio", "dialogue/input",
-                                               "dialogue/performance", "dialogue/understood", "error/asr",
+                                               "dialogue/performance", "dialogue/understood", "dialogue/setup", "error/asr",
                                                "demo")] + \
             [f"{p}/scene/poses"]
         asks = [f"{p}/dialogue/start/{user}", f"{p}/dialogue/end/{user}", f"{p}/concepts", f"{p}/concepts/*",

@@ -24,6 +24,7 @@ from agent.bus.keys import Keys
 from agent.bus.messages import DialogueTurn, ScenePoses
 from agent.core.concepts import Demonstration
 from agent.client import DEFAULT_ENDPOINT, AgentError, Client, Conversation, NoAgentError, client_config
+from sim.scene import SceneError
 
 HELP = "a typed conversation with the agent: teach by typed moves, /demo FILE or /record ... /stop, then ask it to act"
 
@@ -82,6 +83,7 @@ class Pictures:
         self.written: list[Path] = []
         self._last_seen: Any = None
         self._last_done: Any = None
+        self._last_setup: Any = None
         self._sent_one = False
 
     def _draw(self, what: Any, kind: str, title: str, table_size: tuple[float, float] | None = None) -> Path | None:
@@ -137,7 +139,13 @@ class Pictures:
         performance with its executed trajectory."""
         from sim.capture import DemoError, frames_to_demonstration
 
-        seen, done = client.understood, client.performance
+        seen, done, setup = client.understood, client.performance, client.setup
+        if setup is not None and setup is not self._last_setup:  # where the typed demonstration begins
+            self._last_setup = setup
+            try:
+                self._draw(_setup_scene(setup), "start", "where your demonstration begins (north, the back, is up)")
+            except (SceneError, ValueError) as err:
+                print(f"chat: no picture of where it begins: {err}", file=self.out, flush=True)
         if seen is not None and seen is not self._last_seen:
             self._last_seen = seen
             if self._sent_one:  # a recording the chat sent: drawn already, as it was sent
@@ -170,6 +178,17 @@ class Pictures:
         if self.session_of is None:
             self._draw(demo, "demonstration", f"the demonstration sent ({demo.source or 'recording'})")
             self._sent_one = True
+
+
+def _setup_scene(setup: Any) -> Any:
+    """The table of a demo.setup message (where a typed demonstration begins) as a scene to draw."""
+    from sim.scene import scene_from_json
+
+    return scene_from_json({"schema": 1, "table": {"size": list(setup.table)},
+                            "block_size": setup.frame.objects[0].size if setup.frame.objects else 0.05,
+                            "objects": [{"id": o.id, "colour": o.colour, "size": o.size,
+                                         "position": [o.position[0], o.position[1]], "yaw": o.yaw or 0.0}
+                                        for o in setup.frame.objects]})
 
 
 def open_picture(path: Path, out: IO[str]) -> bool:

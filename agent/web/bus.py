@@ -128,7 +128,7 @@ class SessionFeed:
         self._subscribers.clear()
 
 
-EVENT_KINDS = frozenset({"turn", "state", "error", "partial", "transcript", "understood"})
+EVENT_KINDS = frozenset({"turn", "state", "error", "partial", "transcript", "understood", "setup"})
 """The client library's events the page shows (agent.client.Event.kind)."""
 
 

@@ -132,6 +132,25 @@ def last_performance(history: list[tuple[float, ScenePoses]], since: float) -> l
     return out
 
 
+MOVED_BLOCKS = 0.2
+"""A performance whose blocks all stay within this many block sizes of where it set them up moved
+nothing: there is nothing to replay."""
+
+
+def moved_anything(frames: list[ScenePoses]) -> bool:
+    """Whether some block moved in these frames (more than MOVED_BLOCKS of its size from where the
+    first frame shows it)."""
+    if len(frames) < 2:
+        return False
+    first = {o.id: o for o in frames[0].objects}
+    for frame in frames[1:]:
+        for o in frame.objects:
+            start = first.get(o.id)
+            if start is not None and math.dist(o.position[:2], start.position[:2]) > MOVED_BLOCKS * o.size:
+                return True
+    return False
+
+
 class Hub:
     """One identity the server speaks to the bus as (anonymous on loopback; each user of the secure
     profile its own): its WebBus, the tabs that use it and what its bus shows. Lives on the event
@@ -280,6 +299,8 @@ class Tab:
         self.questions: list[tuple[str, dict]] = []
         """(text, question) of each question asked since that demonstration."""
         self.performing_since: float | None = None
+        self.performing_done = False
+        """A performance has ended in this conversation (one that moved nothing leaves nothing to replay)."""
         self.performance: list[dict] = []
         """The last performance's frames, as the page draws them."""
         self.audio: Any = None
@@ -402,6 +423,10 @@ class Tab:
                 self._own_demo = False
             elif ev.data.frames:
                 self.send({"type": "shown", "frames": [frame_json(f) for f in ev.data.frames]})
+        elif ev.kind == "setup":
+            # where the typed demonstration begins ("first put the red block to the north of ..."): the
+            # page holds the table so until the demonstration is shown, or the lesson moves on
+            self.send({"type": "setup", "frame": frame_json(ev.data.frame), "placed": list(ev.data.placed)})
         elif ev.kind == "speech":
             self.send(wav_bytes(ev.data))
         elif ev.kind == "error":
@@ -415,10 +440,11 @@ class Tab:
     def _performed(self) -> None:
         since = self.performing_since if self.performing_since is not None else self.hub.loop.time() - 60.0
         self.performing_since = None
+        self.performing_done = True
         frames = last_performance(list(self.hub.history), since)
-        self.performance = [frame_json(f) for f in frames]
-        if self.performance:
-            self.send({"type": "performance", "frames": self.performance, "fresh": True})
+        # a performance that moved nothing (no plan, refused) leaves nothing to replay, not the one before it
+        self.performance = [frame_json(f) for f in frames] if moved_anything(frames) else []
+        self.send({"type": "performance", "frames": self.performance, "fresh": True, "quiet": not self.performance})
 
     async def _restart(self) -> None:
         await self._end()
@@ -592,7 +618,8 @@ class Tab:
 
     async def _op_replay(self, msg: Mapping[str, Any]) -> None:
         if not self.performance:
-            self.send({"type": "notice", "text": "Nothing has been performed in this conversation yet."})
+            self.send({"type": "notice", "text": "There is no performance to replay: the last one moved nothing."
+                       if self.performing_done else "Nothing has been performed in this conversation yet."})
             return
         self.send({"type": "performance", "frames": self.performance, "fresh": False})
 

@@ -30,6 +30,7 @@ const app = {
   performance: [],        // the last performance's frames
   playing: null,          // "performing" | "replaying" | "showing" | null
   understood: null,       // the last typed (or sent) demonstration's key frames, as the agent understood them
+  setup: null,            // where the typed demonstration under way begins ("it starts to the north of ..."), held on the table
   turns: [],              // [{who, text, act, expects}]
   question: null,         // the open question's object (docs/api.md): kind pattern | group | which, parts
   picked: [],             // of a "which" question: the 0-based parts clicked as wrong
@@ -94,14 +95,17 @@ function receive(msg) {
     case "table": app.table = msg.size; break;
     case "poses":
       app.frame = msg.frame;
-      if (!app.playing) { app.shown = msg.frame; if (app.recording) extendTrail(msg.frame); }
+      if (!app.playing && !app.setup) { app.shown = msg.frame; if (app.recording) extendTrail(msg.frame); }
       break;
     case "turn": onTurn(msg); break;
-    case "state": app.state = msg.state; break;
+    case "state":
+      app.state = msg.state;
+      if (!["await_demo", "recording"].includes(msg.state)) unhold();  // the lesson moved on (or was cancelled)
+      break;
     case "input": addTurn("user", msg.text, { spoken: msg.modality === "speech" }); hideHeard(); break;
     case "partial": app.heard.push({ text: msg.text, final: false }); showHeard(msg.text, false); break;
     case "transcript": app.heard.push({ text: msg.text, final: true }); showHeard(msg.text, true); break;
-    case "recording": app.recording = msg.on; if (msg.on) app.trail = {}; break;
+    case "recording": app.recording = msg.on; if (msg.on) { app.trail = {}; unhold(); } break;
     case "demonstrated":
       addEvent(`You showed ${msg.seconds.toFixed(1)} s of motion (${msg.n_frames} frames).`); break;
     case "held": app.held = msg.obj; break;
@@ -111,7 +115,13 @@ function receive(msg) {
       break;
     case "shown":  // typed moves (or a recording sent from elsewhere), as the agent understood them
       app.understood = msg.frames;
+      app.setup = null;  // the demonstration itself begins where the setup put the blocks
       play("showing", msg.frames);
+      break;
+    case "setup":  // "first put the red block to the north of the blue block": the table as the demonstration begins
+      app.setup = msg.placed.length ? msg.frame : null;
+      app.trail = {};
+      if (!app.playing) app.shown = app.setup || app.frame || app.shown;
       break;
     case "knows": app.knows = msg; renderKnows(); break;
     case "notice": notice(msg.text); break;
@@ -527,6 +537,7 @@ let moveQueued = null;
 canvas.addEventListener("pointerdown", (e) => {
   if (app.playing || app.state === "performing" || !app.status.sim || app.status.teacher === false) return;
   const [x, y] = pointerTable(e);
+  if (app.setup) { unhold(); render(); return; }  // the blocks where they really stand, before one is grabbed
   const hit = blockAt(x, y, e.pointerType === "touch" ? 0.03 : 0.008);  // fingers are wider than blocks
   if (!hit) return;
   e.preventDefault();
@@ -589,6 +600,13 @@ function play(how, frames = app.performance) {
     else setTimeout(() => { app.playing = null; app.shown = app.frame || app.shown; render(); }, 1200);
   };
   requestAnimationFrame(step);
+}
+
+function unhold() {
+  // the table live again: the setup's picture of where a typed demonstration begins is let go
+  if (!app.setup) return;
+  app.setup = null;
+  if (!app.playing) app.shown = app.frame || app.shown;
 }
 
 function between(a, b, dt) {
@@ -726,6 +744,7 @@ function mode() {
   if (app.playing === "performing" || app.state === "performing") return ["performing", "Performing"];
   if (app.playing === "replaying") return ["replaying", "Replaying the last performance"];
   if (app.playing === "showing") return ["replaying", "Your demonstration, as I understood it"];
+  if (app.setup) return ["replaying", "Where your demonstration begins"];
   if (app.expects === "yes_no" || whichOpen()) return ["asking", "A question for you"];
   return ["waiting", STATE_WORDS[app.state] || "Waiting for you"];
 }
