@@ -240,3 +240,30 @@ def test_another_client_process_demonstrating_in_the_session_is_not_this_clients
         finally:
             other.stdin.close()
             assert other.wait(timeout=30) == 0, other.stderr.read()[-3000:]
+
+
+def test_a_client_sees_where_a_typed_demonstration_begins(agent_node):
+    """"it starts to the north of the blue block" over the bus: dialogue/setup/<sid> (demo.setup)
+    comes before the turn that says so, with every block where the demonstration will begin, and
+    again, emptied of placings, when 'undo' takes it back; the demonstration then starts there."""
+    node, session = agent_node
+    client = Client(session, KEYS, timeout_s=20)
+    with client.conversation() as chat:
+        chat.say("move the red block around the blue block")
+        said = chat.say("it starts to the north of the blue block")
+        assert said.text.startswith("OK, I put the red block to the north of the blue block, 2 blocks from it.")
+        setup = chat.setup
+        assert setup is not None and setup.concept == "around" and setup.placed == ("red",)
+        assert setup.table == (1.2, 0.9)
+        at = {o.id: o.position for o in setup.frame.objects}
+        assert set(at) == {"red", "green", "blue"}
+        assert (at["red"][0], at["red"][1]) == (pytest.approx(at["blue"][0]), pytest.approx(at["blue"][1] + 0.1))
+        chat.say("undo")
+        assert chat.setup is not setup and chat.setup.placed == ()
+        assert chat.setup.frame.objects[0].position[:2] == (0.0, -0.1)  # back where it stood
+        chat.say("first put the red block to the west of the blue block")
+        for line in ("now to its north", "now to its east", "done"):
+            reply = chat.say(line)
+        assert reply.expects.value == "yes_no"
+        red = next(o for o in chat.understood.frames[0].objects if o.id == "red")
+        assert red.position[:2] == (pytest.approx(0.2, abs=0.01), pytest.approx(0.2, abs=0.01))
