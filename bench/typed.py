@@ -115,6 +115,18 @@ LESSONS = (
     ("next", ("put the green block next to the red block", "move it next to the red block", "done"), False),
     ("past", ("move the green block past the blue block", "move it 8 blocks to the right", "done"), False),
     ("past", ("move the blue block past the green block", "move it 8 blocks to the left", "done"), True),
+    # widened once most of the above came out at 1.00 (appended, so that their seeds stay)
+    ("away", ("move the blue block away from the red block", "slide it 3 blocks to the right", "now 2 blocks up",
+              "done"), False),
+    ("toward", ("move the red block toward the blue block", "move it 3 blocks to the right", "then 3 blocks up",
+                "done"), False),
+    ("past", ("move the red block past the green block", "move it 2 blocks to the left", "now 5 blocks up", "done"),
+     False),
+    ("away", ("push the green block away from the red block", "move it 5 blocks up", "done"), True),
+    ("next", ("put the blue block next to the red block", "move it next to the red block", "done"), True),
+    ("past", ("slide the blue block past the red block", "move it 9 blocks down", "done"), True),
+    ("around", ("move the blue block around the green block", "move it to the north of the green block",
+                "now to its west", "now to its south", "now to its east", "done"), True),
 )
 
 
