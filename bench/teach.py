@@ -39,7 +39,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from agent import realdata  # noqa: E402
-from agent.core import synthetic  # noqa: E402
+from agent.core import preprocess, synthetic  # noqa: E402
 from agent.core.learner import (PREFERRED_AGREEMENT, RECOGNITION_MARGIN, RECOGNITION_TOLERANCE,  # noqa: E402
                                 fraction_ok, finish, held_fractions, more_specific, start_lesson,
                                 teach)
@@ -151,11 +151,27 @@ def _perturbed(demo, kind: str, rng: np.random.Generator):
         yaw = None
     elif kind == "half speed":
         t = 2.0 * t
+    elif kind == "slow hand":
+        # the same path at a third of the pace, still tracked at the recording's frame rate: three
+        # frames for every one, interpolated, with the recording's own jitter drawn again on each
+        n = pos.shape[0]
+        u = np.linspace(0.0, n - 1.0, 3 * n - 2)
+        i = np.minimum(np.floor(u).astype(int), n - 2)
+        w = (u - i)[:, None, None]
+        smooth = preprocess.smooth_positions(demo, preprocess.Preprocess())
+        sigma = preprocess.tracking_noise(demo)[0]
+        pos = (1 - w) * smooth[i, :, :2] + w * smooth[i + 1, :, :2] + rng.normal(0.0, sigma, (u.size,) + pos.shape[1:])
+        t = t[0] + (t[1] - t[0] if n > 1 else 1 / 30) * np.arange(u.size)
+        yaw = None if yaw is None else (1 - w[..., 0]) * yaw[i] + w[..., 0] * yaw[i + 1]
+        z = None if z is None else (1 - w[..., 0]) * z[i] + w[..., 0] * z[i + 1]
     return dataclasses.replace(demo, pos=pos, t=t, yaw=yaw, z=z)
 
 
-PERTURBATIONS = ("turned", "mirrored", "jitter 4 mm", "15 fps", "no orientations", "half speed")
-"""How --perturbed changes every recording (the real ones have about 1 mm of jitter at 30 fps)."""
+PERTURBATIONS = ("turned", "mirrored", "jitter 4 mm", "15 fps", "no orientations", "half speed", "slow hand")
+"""How --perturbed changes every recording (the real ones have about 1 mm of jitter at 30 fps).
+"half speed" doubles the timestamps (the same frames, a slow hand tracked at 15 fps); "slow
+hand" is a third of the pace at the recording's frame rate, with its own jitter on every frame
+(kept out of the choice of agent.core.preprocess.Preprocess.slow_pace)."""
 
 
 def perturbed_counts(demos, actions, group: bool, decisive: bool) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 
@@ -10,7 +11,7 @@ import pytest
 
 from agent import realdata
 from agent.commands.recognize import recognize_files
-from agent.core import synthetic
+from agent.core import preprocess, synthetic
 from agent.core.concepts import Concept, Pattern
 from agent.core.contrast import contrasts
 from agent.core.learner import contrast_signatures, finish, recognize, recognize_among, start_lesson, teach
@@ -356,3 +357,42 @@ def test_learner_a_pattern_only_one_reading_keeps_is_no_question(real, monkeypat
     assert learner.start_lesson([demo], TL).queue.firm[pattern] is False
     monkeypatch.setattr(learner, knob, () if knob in ("FIRM_KEY_STEPS", "FIRM_TURNS") else 0)
     assert learner.start_lesson([demo], TL).queue.firm[pattern] is True
+
+
+def _questions_of(demo, teacher):
+    """The questions a lesson from `demo` asks `teacher`, as pattern keys in order."""
+    lesson = start_lesson([demo], TL)
+    return [tuple(p.key for p in patterns) for patterns, _ in teach(lesson, teacher.all)]
+
+
+@pytest.mark.parametrize("selector", ["SlideAround:Session2:1", "SlideToward:Session1:0", "SlideNext:Session2:0"])
+def test_learner_a_slower_hand_is_asked_what_the_quick_one_was(real, selector):
+    """The same recording with its clock running at half speed (a hand half as quick, every
+    frame as tracked) is the same demonstration: the filters stretch with the hand's pace
+    (Preprocess.slow_pace), so the lesson asks the same questions. With windows fixed in
+    seconds, the slow copy was smoothed over half as many frames and asked otherwise."""
+    shown = next(r for r in real if r.selector == selector)
+    teacher = TruthfulTeacher.from_demos([r.demo for r in real if r.action == shown.action and r is not shown], TL)
+    slow = dataclasses.replace(shown.demo, t=2.0 * np.asarray(shown.demo.t))
+    assert preprocess.hand_pace(slow) == pytest.approx(preprocess.hand_pace(shown.demo) / 2, rel=0.1)
+    assert preprocess.stretch(slow, Preprocess()) > 1.0
+    assert _questions_of(slow, teacher) == _questions_of(shown.demo, teacher)
+
+
+def test_preprocess_stretch_leaves_quick_hands_and_key_frame_demos_alone():
+    """Only a hand slower than slow_pace gets longer windows, at most MAX_STRETCH times; a
+    key-frame demonstration (one frame a second) still passes through unchanged."""
+    pp = Preprocess()
+    quick = synthetic.around(clockwise=True, noise=0.0005, rng=np.random.default_rng(3))
+    pace = preprocess.hand_pace(quick)
+    assert pace is not None
+    for factor, expected in ((pace / (2 * pp.slow_pace), 1.0), (pace / (0.5 * pp.slow_pace), 2.0),
+                             (pace / (0.1 * pp.slow_pace), preprocess.MAX_STRETCH)):
+        timed = dataclasses.replace(quick, t=np.asarray(quick.t) * factor)
+        assert preprocess.stretch(timed, pp) == pytest.approx(expected, rel=0.1)
+    assert preprocess.stretch(quick, dataclasses.replace(pp, slow_pace=0.0)) == 1.0
+    still = dataclasses.replace(quick, pos=np.repeat(np.asarray(quick.pos)[:1], len(quick.t), axis=0))
+    assert preprocess.hand_pace(still) is None and preprocess.stretch(still, pp) == 1.0
+    keyframes = dataclasses.replace(quick, t=np.arange(len(quick.t), dtype=float))  # one frame a second
+    smoothed = preprocess.smooth_positions(keyframes, pp)
+    np.testing.assert_allclose(smoothed, preprocess.points(keyframes))

@@ -4,7 +4,9 @@ Real demonstrations are 30 fps tracker streams with jitter, tracking gaps filled
 interpolation, and jumps when tracking resumes (../shared/data/real_demos/README.md).
 The paper's own interface produces a few key frames instead (section 4). Both go
 through the same steps; every threshold is in block sizes and every window in
-seconds, so a key-frame demo (one frame a second) passes through unchanged.
+seconds, so a key-frame demo (one frame a second) passes through unchanged. A slow hand
+is filtered over longer windows (Preprocess.slow_pace): the filters span about the same
+motion, so a person who moves half as fast is read as the same demonstration.
 """
 
 from __future__ import annotations
@@ -40,6 +42,13 @@ class Preprocess:
     landmark, across the circle): their inside frames are dropped as unobserved."""
     smooth_s: float = 0.2
     """Width of the running mean that removes jitter after the median (seconds)."""
+    slow_pace: float = 2.5
+    """A demonstration whose moving block goes slower than this (blocks a second, its median
+    pace while it moves: hand_pace) has both windows stretched by slow_pace / pace, at most
+    MAX_STRETCH times: the same motion per window, so the same tracker jitter is removed
+    from a slow hand as from a quick one, and a slow demonstration asks no more questions
+    (bench/teach.py --perturbed, "half speed": mean 4.0 -> 3.3 questions). Faster hands keep
+    the windows as they are (0: never stretch)."""
     key_step: float = 0.5
     """A new key frame when some object has moved this far since the last one (blocks)."""
     min_run: int = 2
@@ -88,6 +97,44 @@ def _running(values: np.ndarray, width: int, how: str) -> np.ndarray:
     return np.median(windows, axis=-1) if how == "median" else windows.mean(axis=-1)
 
 
+MAX_STRETCH = 4.0
+"""The most the windows are stretched for a slow hand (Preprocess.slow_pace)."""
+
+PACE_LAG_S = 0.5
+"""hand_pace measures displacement over this lag (seconds): long enough that jitter does not
+count as motion, short enough that a turn does not shorten it much."""
+
+MOVING_PACE = 0.3
+"""Below this pace (blocks a second) a block is at rest, not moving slowly (hand_pace)."""
+
+
+def hand_pace(demo: Demonstration) -> float | None:
+    """The median pace (blocks a second) of the block that moved most, over the frames where
+    it moves at all; None when nothing moved or the recording is too short to tell."""
+    t = np.asarray(demo.t, dtype=float)
+    pos = np.asarray(points(demo), dtype=float)[..., :2]
+    if t.shape[0] < 3 or demo.block_size <= 0:
+        return None
+    dt = float(np.median(np.diff(t)))
+    if not dt > 0:
+        return None
+    lag = max(1, int(round(PACE_LAG_S / dt)))
+    if pos.shape[0] <= lag:
+        return None
+    mover = int(np.argmax(np.nansum(np.linalg.norm(np.diff(pos, axis=0), axis=2), axis=0)))
+    pace = np.linalg.norm(pos[lag:, mover] - pos[:-lag, mover], axis=1) / (lag * dt) / demo.block_size
+    pace = pace[np.isfinite(pace) & (pace > MOVING_PACE)]
+    return float(np.median(pace)) if pace.size else None
+
+
+def stretch(demo: Demonstration, pp: Preprocess) -> float:
+    """How many times longer the filter windows are for this demonstration (Preprocess.slow_pace)."""
+    if pp.slow_pace <= 0:
+        return 1.0
+    pace = hand_pace(demo)
+    return 1.0 if pace is None else min(MAX_STRETCH, max(1.0, pp.slow_pace / pace))
+
+
 def smooth_yaw(demo: Demonstration, pp: Preprocess, symmetry: int = 4) -> np.ndarray | None:
     """Yaw with jitter removed like the positions, shape (n_frames, n_objects), or None.
 
@@ -98,8 +145,9 @@ def smooth_yaw(demo: Demonstration, pp: Preprocess, symmetry: int = 4) -> np.nda
         return None
     k = float(symmetry)
     unwrapped = np.unwrap(demo.yaw * k, axis=0) / k
-    yaw = _running(unwrapped, _window(demo.t, pp.median_s), "median")
-    return _running(yaw, _window(demo.t, pp.smooth_s), "mean")
+    s = stretch(demo, pp)
+    yaw = _running(unwrapped, _window(demo.t, pp.median_s * s), "median")
+    return _running(yaw, _window(demo.t, pp.smooth_s * s), "mean")
 
 
 def tracking_noise(demo: Demonstration, symmetry: int = 4) -> tuple[float, float]:
@@ -137,8 +185,9 @@ def renoised(demo: Demonstration, rng: np.random.Generator, symmetry: int = 4) -
 def smooth_positions(demo: Demonstration, pp: Preprocess) -> np.ndarray:
     """Positions with tracking jumps and jitter removed, shape (n_frames, n_objects, 2), or
     (n_frames, n_objects, 3) with the heights last when the demo has them."""
-    pos = _running(points(demo), _window(demo.t, pp.median_s), "median")
-    return _running(pos, _window(demo.t, pp.smooth_s), "mean")
+    s = stretch(demo, pp)
+    pos = _running(points(demo), _window(demo.t, pp.median_s * s), "median")
+    return _running(pos, _window(demo.t, pp.smooth_s * s), "mean")
 
 
 def points(demo: Demonstration) -> np.ndarray:
