@@ -396,3 +396,22 @@ def test_preprocess_stretch_leaves_quick_hands_and_key_frame_demos_alone():
     keyframes = dataclasses.replace(quick, t=np.arange(len(quick.t), dtype=float))  # one frame a second
     smoothed = preprocess.smooth_positions(keyframes, pp)
     np.testing.assert_allclose(smoothed, preprocess.points(keyframes))
+
+
+def test_recognition_does_not_judge_what_a_recording_without_orientations_cannot_show(real):
+    """A concept confirmed to end 'straight out from a side' (align, read from orientations)
+    judges a recording with no yaw by the rest of what was confirmed: lining up is neither kept
+    nor broken by it (learner.shows), and the verdict names what it could not judge. Before, the
+    missing orientations read as 'never lined up' and every such recording was rejected."""
+    concept = _taught(real, "SlideNext", "next to")
+    others = realdata.select(real, "SlideNext")[1:]
+    align = [p for p in concept.confirmed if p.feature == "align"]
+    assert align
+    for other in others:
+        with_yaw = recognize(concept, other.demo)
+        without = recognize(concept, dataclasses.replace(other.demo, yaw=None))
+        assert without.fits == with_yaw.fits
+        assert set(without.not_shown) == set(align) and not with_yaw.not_shown
+        assert not set(align) & {p for p, _ in without.held}
+        assert without.to_json()["not_shown"] == [p.key for p in align]
+    assert sum(recognize(concept, dataclasses.replace(o.demo, yaw=None)).fits for o in others) >= 6

@@ -62,7 +62,10 @@ def recognize_files(demo_specs: Sequence[str], concept_paths: Sequence[str], the
                        + ([f"it keeps only {r.agreement:.0%} of what the teaching showed but nobody was asked about"]
                           if r.agreement < r.min_agreement - 1e-9 else [])
                        + ([f"{' and '.join(repr(b) for b in r.beaten_by)} fits it too and is more specific"]
-                          if r.fits and r.beaten_by else [])} for r in results]
+                          if r.fits and r.beaten_by else []),
+                       "not_judged": (["the recording shows no orientations, so what was confirmed about how "
+                                       "the blocks turn or line up was not judged"] if r.not_shown else [])}
+                      for r in results]
             out.write(json.dumps({"demo": demo.source,
                                   "instance_of": [r.concept for r in results if r.is_instance],
                                   "scores": scores}) + "\n")

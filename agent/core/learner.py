@@ -12,7 +12,7 @@ import numpy as np
 
 from agent.core.concepts import DYNAMIC_ROLES, Concept, Demonstration, DemoError, Pattern
 from agent.core.contrast import contrasts
-from agent.core.features import UNDEFINED
+from agent.core.features import FEATURES, UNDEFINED
 from agent.core.patterns import (STEADY_TURN, DemoSeries, Mined, compare, demo_series, holds, learn_params, mine,
                                  scaled_params, turn_dependent, turned)
 from agent.core.preprocess import Preprocess, renoised
@@ -299,6 +299,9 @@ class Recognition:
     min_agreement: float = PREFERRED_AGREEMENT
     beaten_by: tuple[str, ...] = ()
     """Other known concepts that fit the demo too and are more specific (recognize_among)."""
+    not_shown: tuple[Pattern, ...] = ()
+    """Confirmed patterns the demo cannot show (about turning or lining up, from a recording
+    without orientations: shows): neither kept nor broken, so not in `held`."""
 
     @property
     def fits(self) -> bool:
@@ -313,7 +316,8 @@ class Recognition:
     def to_json(self) -> dict[str, Any]:
         return {"concept": self.concept, "score": round(self.score, 4), "is_instance": self.is_instance,
                 "fits": self.fits, "beaten_by": list(self.beaten_by),
-                "failed": [p.key for p in self.failed], "agreement": round(self.agreement, 4),
+                "failed": [p.key for p in self.failed], "not_shown": [p.key for p in self.not_shown],
+                "agreement": round(self.agreement, 4),
                 "patterns": [{**p.to_json(), "fraction": round(f, 4)} for p, f in self.held]}
 
 
@@ -344,9 +348,17 @@ def held_fractions(concept: Concept, demo: Demonstration, margin: float = RECOGN
         def series(factor: float) -> DemoSeries:
             return demo_series(demo, roles, dynamic=dynamic, params=scaled_params(params.get("features"), factor), pp=pp)
     ds = series(1.0)
-    near = [series(1.0 + m) for m in ((-margin, margin) if margin > 0 and concept.confirmed else ())]
-    held = tuple((p, max(_held_fraction(p, d) for d in (ds, *near))) for p in concept.confirmed)
-    return held, tuple((p, _held_fraction(p, ds)) for p in concept.preferred)
+    confirmed = [p for p in concept.confirmed if shows(demo, p)]
+    near = [series(1.0 + m) for m in ((-margin, margin) if margin > 0 and confirmed else ())]
+    held = tuple((p, max(_held_fraction(p, d) for d in (ds, *near))) for p in confirmed)
+    return held, tuple((p, _held_fraction(p, ds)) for p in concept.preferred if shows(demo, p))
+
+
+def shows(demo: Demonstration, p: Pattern) -> bool:
+    """Whether `demo` can show pattern p at all: a recording without orientations (a trajectory
+    CSV with no yaw column) says nothing about how the blocks turned or lined up, so a pattern
+    about that is neither kept nor broken by it (as the learner never asks about it from one)."""
+    return not (FEATURES[p.feature].needs_yaw and demo.yaw is None)
 
 
 def recognize(concept: Concept, demo: Demonstration, min_fraction: float = RECOGNITION_TOLERANCE,
@@ -359,7 +371,8 @@ def recognize(concept: Concept, demo: Demonstration, min_fraction: float = RECOG
     failed = tuple(p for p, f in held if not fraction_ok(p, f, min_fraction))
     pref_ok = [fraction_ok(p, f, min_fraction) for p, f in pref]
     score = (len(held) - len(failed)) / len(held) if held else 0.0
-    return Recognition(concept.name, score, held, failed, float(np.mean(pref_ok)) if pref_ok else 1.0, min_agreement)
+    return Recognition(concept.name, score, held, failed, float(np.mean(pref_ok)) if pref_ok else 1.0, min_agreement,
+                       not_shown=tuple(p for p in concept.confirmed if not shows(demo, p)))
 
 
 def more_specific(fits_on_theirs: Iterable[bool], theirs_fit_mine: Iterable[bool]) -> bool:
