@@ -296,7 +296,7 @@ class VoiceNode:
     def _conversation(self, sid: str) -> _Conversation:
         conv = self.conversations.get(sid)
         if conv is None:
-            conv = self.conversations[sid] = _Conversation(gate=ConfirmGate(self.policy))
+            conv = self.conversations[sid] = _Conversation(gate=ConfirmGate(self.policy, parse=self.parse))
         return conv
 
     def _listen_for(self, sid: str) -> None:
@@ -305,7 +305,7 @@ class VoiceNode:
         also = conv.expects if conv.gate.expects else None  # behind our own "Did you say ...?"
         for stream in self.streams.values():
             if stream.sid == sid:
-                stream.listener.expect(self._expects_of(sid), conv.parts, also=also)
+                stream.listener.expect(self._expects_of(sid), conv.parts, also=also, corrects=conv.gate.corrects)
 
     def _expects_of(self, sid: str | None) -> str:
         if sid is None:

@@ -511,6 +511,7 @@ class Grammars:
         self._demos: dict[tuple[str, ...], Plan] = {}
         self._yes_no: Plan | None = None
         self._which: dict[tuple[str, ...], Plan] = {}
+        self._corrections: dict[tuple[str, ...], Plan] = {}
 
     def _checked(self, phrases: Sequence[str]) -> tuple[str, ...]:
         words = sorted({w for p in phrases for w in p.split() if w != UNK})
@@ -581,6 +582,28 @@ class Grammars:
                                 name="yes_no")
         return self._yes_no
 
+    def correction(self, colours: Iterable[str] = ()) -> Plan:
+        """A person correcting a misheard request ("no, I said around the green block", "no, the
+        red one", "I said move the red block around the green block"): the plain answers (a no that
+        corrects nothing stays a no), nlu.correct's sentences for the blocks on the table
+        (`colours`, as ``domain``), a quarter of the request sentences with "no i said" before
+        them and alone, "[unk]"; open-model fallback on "[unk]". Cached per set of colours."""
+        from nlu.correct import correction_sentences
+
+        key = tuple(sorted({str(c).lower() for c in colours}))
+        plan = self._corrections.get(key)
+        if plan is None:
+            if len(self._corrections) > 8:
+                self._corrections.clear()
+            named = scene_colours(key) if key else None
+            requests = request_sentences(self.learned, colours=named)[::4]
+            answers = ("no", "nope", "no no", "yes", "yeah", "no it doesn't", "no it isn't", "not really", "never",
+                       "no that's wrong", "yes it is", "yes it does", "correct", "that's right")
+            sentences = answers + correction_sentences(list(named or ())) + tuple(
+                f"no i said {r}" if k % 2 == 0 else r for k, r in enumerate(requests))
+            plan = self._corrections[key] = self._sentences_plan(sentences, "correction")
+        return plan
+
     def which(self, parts: Sequence[str]) -> Plan:
         """After "Which part is wrong?" with these parts: which_sentences and the commands a
         person may say in any state (ANYTIME_COMMANDS), open-model fallback on "[unk]".
@@ -624,5 +647,6 @@ class Grammars:
         self._domains.clear()
         self._demos.clear()
         self._which.clear()
+        self._corrections.clear()
         _LOGGER.info("grammar: learned word(s) %s", ", ".join(new))
         return True

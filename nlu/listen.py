@@ -151,6 +151,9 @@ class Heard:
     """The hypothesis chosen for its meaning (nlu.meaning), when decoded for meaning."""
     first: Choice | None = None
     """The first pass's choice, when a second (warped) pass was decoded too."""
+    corrects: bool = False
+    """Read as a correction of the request the agent just heard ("no, I said around the green
+    block": nlu.correct), decoded again with the correction grammar."""
 
     @property
     def text(self) -> str:
@@ -248,6 +251,15 @@ class ConfirmGate:
     """The last utterance that went through (what a "cancel" turns down)."""
     _reasked: bool = False
     """Whether the open confirmation was asked again already ("Please just say yes or no")."""
+    parse: Callable[[str, str], Any] | None = None
+    """nlu.parse's parse(text, expects), for placing a correction in the request it corrects
+    (nlu.correct.splice); None: a correction is heard as a plain no."""
+
+    @property
+    def corrects(self) -> bool:
+        """Whether the open confirmation is about a request, which the reply may correct."""
+        m = _meaning_of(self.pending) if self.pending is not None else None
+        return self.parse is not None and self.pending is not None and (m is None or m[0] == "request")
 
     @property
     def expects(self) -> str | None:
@@ -262,6 +274,12 @@ class ConfirmGate:
             pending, self.pending = self.pending, None
             reasked, self._reasked = self._reasked, False
             answer = interpret_answer(heard.text)
+            if heard.corrects and self.parse is not None:
+                fixed = self._corrected(pending, heard)
+                if fixed is not None:
+                    self._reject(pending)
+                    self._guesses = []
+                    return self._hear_fixed(fixed, heard)
             if answer.kind == "yes":
                 # The user confirmed the words: they are as certain as typed text now.
                 self._asked = []
@@ -299,6 +317,46 @@ class ConfirmGate:
             return GateResult(say=did_you_say(heard.text), expects="yes_no", assessment=verdict)
         self._asked = []
         return self._forward(heard, assessment=verdict)
+
+    def _corrected(self, pending: Heard, correction: Heard) -> str | None:
+        """The request `pending` as `correction` ("no, I said around the green block") puts it right
+        (the correction's most likely hypothesis that fits in it), or None when none fits."""
+        from nlu.correct import correction_fragment, splice
+
+        words = [w for w in pending.transcript.words if w.word != UNK]
+        said = [w.word for w in words]
+
+        def sure(i: int) -> float:
+            return words[i].conf if said == pending.text.split() and i < len(words) else 0.5
+
+        from nlu.meaning import meaning
+
+        turned_down = set(self.rejected) | {_meaning_of(pending)}
+        texts = [a.text for a in correction.transcript.alternatives] or [correction.text]
+        for text in dict.fromkeys(texts[:3]):
+            fragment = correction_fragment(text)
+            fixed = splice(pending.text, fragment, self.parse, sure) if fragment is not None else None
+            # the same meaning again ("along" heard in the correction too) corrects nothing
+            if fixed is not None and fixed != pending.text and meaning(self.parse(fixed, "utterance")) not in turned_down:
+                return fixed
+        return None
+
+    def _hear_fixed(self, text: str, correction: Heard) -> GateResult:
+        """A request put right by the person's correction: forwarded when the correction was heard
+        surely, else asked about ("Did you say: <the request put right>?"); the agent says what it
+        now takes the request to be either way."""
+        fixed = Heard(transcript=Transcript(text=text, confidence=correction.confidence), plan=correction.plan,
+                      start_sample=correction.start_sample, end_sample=correction.end_sample)
+        if text in self._asked:
+            return GateResult(say=say_otherwise(text))
+        if correction.choice is not None and correction.choice.p_correct >= self.policy.min_meaning:
+            self._asked = []
+            self.rejected = ()
+            self._last = None
+            return GateResult(forward=fixed.to_input(correction.confidence))
+        self.pending = fixed
+        self._asked.append(text)
+        return GateResult(say=did_you_say(text), expects="yes_no")
 
     def _forward(self, heard: Heard, confidence: float | None = None,
                  assessment: Assessment | None = None) -> GateResult:
@@ -550,6 +608,10 @@ class Listener:
         self.also: str | None = None
         """What the dialogue expects behind the adapter's own confirmation (see expect)."""
         self._utt_also: str | None = None
+        self.corrects = False
+        """Whether the request the agent heard last may be corrected now ("no, I said ..."): set by
+        the adapter while its "Did you say ...?" about a request is open (see expect)."""
+        self._utt_corrects = False
         self.n_samples = 0
         """Samples pushed so far."""
         self._ring = bytearray()
@@ -567,12 +629,16 @@ class Listener:
         """Whether an utterance is open."""
         return self._utt is not None
 
-    def expect(self, expects: str, parts: Sequence[str] = (), also: str | None = None) -> None:
+    def expect(self, expects: str, parts: Sequence[str] = (), also: str | None = None,
+               corrects: bool = False) -> None:
         """Set what the dialogue expects (takes effect at the next utterance); with 'which', the
         parts of the question ("Which part is wrong? 1: ..."). `also`: what the dialogue itself
         expects while the adapter waits for the yes or no to its own "Did you say ...?": a reply
         that is no yes or no is read again as that (a request said again is a request, not a
-        garbled answer); `parts` are then the dialogue's parts."""
+        garbled answer); `parts` are then the dialogue's parts. `corrects`: a reply may correct the
+        request just heard ("no, I said around the green block"): a no that says more, or a reply
+        read as nothing else, is decoded again with the correction grammar (Heard.corrects)."""
+        self.corrects = bool(corrects)
         self.expects = str(getattr(expects, "value", expects))
         self.also = None if also is None else str(getattr(also, "value", also))
         if self.also == self.expects:
@@ -626,7 +692,7 @@ class Listener:
             context = self._context()
             heard = self.decoder.decode(pcm, self.plan(context), context)
             if self.also is not None:
-                heard = self._read_also(heard, pcm, self.also)
+                heard = self._read_also(heard, pcm, self.also, self.corrects)
             return [heard] if heard.text else []
         return []
 
@@ -641,7 +707,7 @@ class Listener:
         audio = bytes(self._ring[2 * (start - self._ring_start):])
         self._utt_context = self._context()
         self._utt, self._utt_start, self._plan = bytearray(), start, self.plan(self._utt_context)
-        self._utt_also = self.also
+        self._utt_also, self._utt_corrects = self.also, self.corrects
         try:
             self.decoder.start(self._plan)
             self._streaming = True
@@ -671,32 +737,62 @@ class Listener:
         else:
             heard = self.decoder.complete(self.recognizer.finish(), pcm, plan, context)
         also, self._utt_also = self._utt_also, None
+        corrects, self._utt_corrects = self._utt_corrects, False
         if also is not None:
-            heard = self._read_also(heard, pcm, also)
+            heard = self._read_also(heard, pcm, also, corrects)
         return Heard(transcript=heard.transcript, plan=heard.plan, fell_back=heard.fell_back,
-                     start_sample=start, end_sample=sample, choice=heard.choice, first=heard.first)
+                     start_sample=start, end_sample=sample, choice=heard.choice, first=heard.first,
+                     corrects=heard.corrects)
 
-    def _read_also(self, heard: Heard, pcm: bytes, also: str) -> Heard:
+    def _read_also(self, heard: Heard, pcm: bytes, also: str, corrects: bool = False) -> Heard:
         """A reply to the adapter's "Did you say ...?" that is no yes or no, read again the way the
         dialogue itself expects (a request, a move, a which-part answer said again). The new reading
-        is taken when it is of the kind expected and understood; else the reply stays as heard."""
+        is taken when it is of the kind expected and understood; else the reply stays as heard.
+        With `corrects` (the question was about a request), a no that says more than no ("no, I
+        said around the green block") or a reply read as neither is decoded again with the
+        correction grammar, and taken (Heard.corrects) when it reads as a correction."""
         from nlu.answers import interpret_answer
 
         if self.grammars is None or self.decoder.chooser is None or heard.choice is None:
             return heard
         m = _meaning_of(heard)
-        if interpret_answer(heard.text).kind in ("yes", "no") or (m is not None and m[0] == "command"):
+        answer = interpret_answer(heard.text)
+        if m is not None and m[0] == "command":
             return heard
+        if answer.kind in ("yes", "no"):
+            if corrects and answer.kind == "no":
+                return self._read_correction(pcm) or heard
+            return heard
+        fixed = self._read_correction(pcm) if corrects else None
+        if fixed is not None:
+            return fixed
         context = self._context(also)
         other = self.decoder.decode(pcm, self.grammars.for_expects(also, self.parts, context.colours if context else ()),
                                     context)
-        if other.choice is None:
-            return heard
-        f = other.choice.best.features
-        kind = other.choice.best.meaning[0]
-        if kind in ("request", "move", "parts") and not f.get("off_kind") and not f.get("not_understood"):
-            return other
+        if other.choice is not None:
+            f = other.choice.best.features
+            kind = other.choice.best.meaning[0]
+            if kind in ("request", "move", "parts") and not f.get("off_kind") and not f.get("not_understood"):
+                return other
         return heard
+
+    def _read_correction(self, pcm: bytes) -> Heard | None:
+        """The utterance decoded with the correction grammar, when one of Vosk's hypotheses reads as
+        a correction: its transcript holds those hypotheses, most likely first (the adapter's gate
+        places each in the request it corrects, nlu.correct.splice, and takes the first that fits)."""
+        from nlu.correct import correction_fragment
+
+        context = self._context("utterance")
+        plan = self.grammars.correction(context.colours if context else ())
+        t = self.recognizer.transcribe(pcm, plan.grammar, alternatives=NBEST)
+        alts = tuple(a for a in repair_alternatives(t.alternatives, plan)
+                     if not has_unk(a.text) and correction_fragment(a.text) is not None)
+        if not alts or correction_fragment(t.alternatives[0].text if t.alternatives else t.text) is None:
+            return None
+        best = alts[0]
+        return Heard(transcript=Transcript(text=best.text, words=best.words, confidence=best.posterior,
+                                           grammar=t.grammar, alternatives=alts),
+                     plan=plan.name, end_sample=len(pcm) // 2, corrects=True)
 
     def _context(self, expects: str | None = None) -> Context | None:
         expects = expects or self.expects

@@ -745,6 +745,9 @@ def lesson_wav(out: Path, voice: Voice, condition: str, text: str, key: str | No
 
 _PARSER = None
 
+CORRECTION_FORMS = ("no i said {}", "no {}", "i said {}")
+"""How a person puts a misheard request right, in turn."""
+
 
 def request_meaning(text: str) -> tuple:
     """What the agent would do with `text` said as a request (nlu.meaning.meaning of its parse; one
@@ -756,6 +759,23 @@ def request_meaning(text: str) -> tuple:
     if _PARSER is None:
         _PARSER = Parser().__enter__()
     return meaning(_PARSER.parse(text, "utterance"))
+
+
+def correction_of(heard: str, meant: str) -> str | None:
+    """What a person restates when the agent heard `heard` for the request `meant`: the path with
+    its landmark ("around the green block") when only those are wrong, the block moved ("the red
+    block") when only it is; None when more is wrong (the person says no, and the request again)."""
+    h, m = request_meaning(heard), request_meaning(meant)
+    words = meant.split()
+    path = next(i for i, w in enumerate(words) if w == LESSON_WORD)
+    if h[0] != "request" or h[7] != m[7] or h[8] or h[6] != m[6]:
+        return None
+    wrong = {k for k in (2, 3, 4, 5) if h[k] != m[k]}  # concept, theme, landmark, path (nlu.meaning.meaning)
+    if wrong and wrong <= {4, 5, 2}:
+        return " ".join(words[path:])
+    if wrong == {3}:
+        return " ".join(words[1:path])
+    return None
 
 
 def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: int = 60, say=None) -> dict:
@@ -779,8 +799,8 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
     from nlu.grammar import CARDINALS
     from nlu.meaning import meaning, read_parts
 
-    row = dict(answers=0, which=0, which_block=0, confirms=0, repeats=0, performed=False, checked=False, why="",
-               reply_s=[])
+    row = dict(answers=0, which=0, which_block=0, confirms=0, repeats=0, corrections=0, performed=False, checked=False,
+               why="", reply_s=[])
     if performer is not None:
         performer.last = None
 
@@ -839,7 +859,12 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
             # green block" for "move the red block around the green block"), else no
             meant_it = request_meaning(heard) == request_meaning(LESSON_REQUEST) or (
                 block is not None and [w for w in heard.split() if w in SCENE_COLOURS] == [block])
-            turns = say_wav(confirm_wav(last.text, meant_it))
+            fix = correction_of(heard, LESSON_REQUEST) if say is not None else None
+            if meant_it or fix is None or "just say yes or no" in last.text.lower():
+                turns = say_wav(confirm_wav(last.text, meant_it))
+            else:  # no, and what was wrong, as a person puts it right: "no, I said around the green block"
+                turns = say_wav(say(CORRECTION_FORMS[row["corrections"] % len(CORRECTION_FORMS)].format(fix)))
+                row["corrections"] += 1
         elif last.text.lower().startswith("which") and say is not None and len(named_in(last.text)) == 1 \
                 and row["repeats"] + row["which_block"] < 4:
             # "Which block do you mean, the red one, the blue one ...?": the block the person meant, by name
