@@ -256,6 +256,9 @@ class Session:
         """What the lesson under way was told is false before it began (patterns)."""
         self.text = ""
         """The utterance being handled (the parts of a grouped question are named in it)."""
+        self.request_text = ""
+        """The words of the last request taken (what "no, I said around the green block" puts right
+        while its demonstration is awaited: nlu.correct)."""
         self.asked_block: tuple[str, str] | None = None
         """(the request, the words of its block) after "Which block do you mean, the red one or ...?":
         the next utterance may name the block alone ("the red one")."""
@@ -568,6 +571,7 @@ class Session:
 
     def _idle(self, parsed: Any, out: _Out) -> None:
         if isinstance(parsed, Request):
+            self.request_text = self.text
             self._request(parsed, out)
         elif isinstance(parsed, Command) and parsed.kind == "again":
             if self.last_done is None:
@@ -762,6 +766,8 @@ class Session:
         if isinstance(parsed, Answer) and parsed.kind == "yes":
             out.say(replies.how_to_type_moves(self._example_names()), Act.ASK_DEMO, Expects.DEMONSTRATION)
             return
+        if (isinstance(parsed, Answer) and parsed.kind == "no" or isinstance(parsed, Unknown)) and self._put_right(out):
+            return
         if self._not_a_move(parsed, out):
             return
         out.say(f"I am waiting for a demonstration. {self._prompt_text()} (Say 'help' to hear how, or 'cancel' "
@@ -799,6 +805,25 @@ class Session:
     def _example_names(self) -> dict[str, str]:
         pending = self.pending
         return names_for(pending.binding if pending is not None else {})
+
+    def _put_right(self, out: _Out) -> bool:
+        """"No, I said around the green block" while the demonstration of a request is awaited (the
+        request was misheard, or mistyped): the request as the person puts it right (nlu.correct)
+        is taken instead, from the start; False when the correction fits nowhere in it."""
+        from nlu.correct import correction_fragment, splice
+
+        fragment = correction_fragment(self.text)
+        if fragment is None or not self.request_text:
+            return False
+        fixed = splice(self.request_text, fragment, self.parse)
+        again = self.parse(fixed, expects=Expects.UTTERANCE.value) if fixed is not None else None
+        if not isinstance(again, Request) or fixed == self.request_text:
+            return False
+        self._reset()
+        self._go(out, Event.CANCEL)
+        self.text = self.request_text = fixed
+        self._request(again, out)
+        return True
 
     def _not_a_move(self, parsed: Any, out: _Out) -> bool:
         """A request or an unreadable line while a demonstration is awaited: say why it is no

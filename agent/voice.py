@@ -305,7 +305,11 @@ class VoiceNode:
         also = conv.expects if conv.gate.expects else None  # behind our own "Did you say ...?"
         for stream in self.streams.values():
             if stream.sid == sid:
-                stream.listener.expect(self._expects_of(sid), conv.parts, also=also, corrects=conv.gate.corrects)
+                # a correction may come while our "Did you say ...?" about a request is open, or once
+                # the agent, asking to be shown the request it took, has said how it heard it
+                corrects = conv.gate.corrects or (also is None and conv.expects == "demonstration"
+                                                  and conv.gate.took_request)
+                stream.listener.expect(self._expects_of(sid), conv.parts, also=also, corrects=corrects)
 
     def _expects_of(self, sid: str | None) -> str:
         if sid is None:

@@ -262,6 +262,13 @@ class ConfirmGate:
         return self.parse is not None and self.pending is not None and (m is None or m[0] == "request")
 
     @property
+    def took_request(self) -> bool:
+        """Whether the last utterance that went through was a request (which the person may put
+        right once the agent's reply shows how it was heard: "no, I said around the green block")."""
+        m = _meaning_of(self._last) if self._last is not None else None
+        return self.parse is not None and m is not None and m[0] == "request"
+
+    @property
     def expects(self) -> str | None:
         """'yes_no' while a confirmation question is open."""
         return "yes_no" if self.pending is not None else None
@@ -303,6 +310,21 @@ class ConfirmGate:
                 return GateResult(say=NOT_CAUGHT if not heard.text else SAY_AGAIN)
             # the user said something else (a request said again, a command), heard as a new utterance
             self._guesses = []
+        if heard.corrects and self.took_request:
+            # "no, I said around the green block" once the agent took the request (its reply showed how
+            # it heard it): the dialogue puts the request right itself (the same splice, on the words it
+            # was given); asked about as the request put right when heard unsurely
+            fixed = self._corrected(self._last, heard)
+            if fixed is not None:
+                verdict = assess(heard.transcript, self.policy)
+                if verdict.is_confident:
+                    return GateResult(forward=heard.to_input(), assessment=verdict)
+                if fixed in self._asked:
+                    return GateResult(say=say_otherwise(fixed), assessment=verdict)
+                self.pending = heard
+                self._asked.append(fixed)
+                self._guesses = []
+                return GateResult(say=did_you_say(fixed), expects="yes_no", assessment=verdict)
         verdict = assess(heard.transcript, self.policy, heard.choice)
         if verdict.reason == "empty":
             return GateResult(say=NOT_CAUGHT, assessment=verdict)
@@ -693,6 +715,8 @@ class Listener:
             heard = self.decoder.decode(pcm, self.plan(context), context)
             if self.also is not None:
                 heard = self._read_also(heard, pcm, self.also, self.corrects)
+            elif self.corrects:
+                heard = self._maybe_correction(heard, pcm)
             return [heard] if heard.text else []
         return []
 
@@ -740,6 +764,8 @@ class Listener:
         corrects, self._utt_corrects = self._utt_corrects, False
         if also is not None:
             heard = self._read_also(heard, pcm, also, corrects)
+        elif corrects:
+            heard = self._maybe_correction(heard, pcm)
         return Heard(transcript=heard.transcript, plan=heard.plan, fell_back=heard.fell_back,
                      start_sample=start, end_sample=sample, choice=heard.choice, first=heard.first,
                      corrects=heard.corrects)
@@ -775,6 +801,19 @@ class Listener:
             if kind in ("request", "move", "parts") and not f.get("off_kind") and not f.get("not_understood"):
                 return other
         return heard
+
+    def _maybe_correction(self, heard: Heard, pcm: bytes) -> Heard:
+        """After the agent took a request (`corrects` with no confirmation open), an utterance that
+        is no move, answer or command it understood is decoded again with the correction grammar:
+        "no, I said around the green block" said to "Can you show me what along means?"."""
+        if self.grammars is None or self.decoder.chooser is None:
+            return heard
+        if heard.choice is not None:
+            best = heard.choice.best
+            if best.meaning[0] in ("move", "command", "parts") and not best.features.get("not_understood") \
+                    and not best.features.get("off_kind"):
+                return heard
+        return self._read_correction(pcm) or heard
 
     def _read_correction(self, pcm: bytes) -> Heard | None:
         """The utterance decoded with the correction grammar, when one of Vosk's hypotheses reads as

@@ -841,7 +841,13 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
     tries, block = 1, None  # block: the colour said to "Which block do you mean?"
     while turns and not understood(turns) and row["confirms"] + tries < 8:
         last = turns[-1]
-        if "show me" in last.text.lower():  # asked to show another action: "cancel", then the request again
+        if "show me" in last.text.lower() and say is not None and row["corrections"] < 4:
+            # asked to show another action ("Can you show me what along means?"): no, and what was said
+            words = LESSON_REQUEST.split()
+            fix = " ".join(words[words.index(LESSON_WORD):])
+            turns = say_wav(say(CORRECTION_FORMS[row["corrections"] % len(CORRECTION_FORMS)].format(fix)))
+            row["corrections"] += 1
+        elif "show me" in last.text.lower():  # asked to show another action: "cancel", then the request again
             if tries >= 3:
                 break
             turns = say_wav(wavs["cancel"])

@@ -105,3 +105,20 @@ def test_correct_listener_reads_a_spoken_correction_with_the_correction_grammar(
         assert heard.corrects is corrects, heard.text
         if corrects:
             assert heard.plan == "correction" and correction_fragment(heard.text) == "around the green block"
+
+
+def test_correct_session_takes_the_request_as_the_person_puts_it_right(make_session):
+    """Asked to show what "along" means after "move the red block along the green block" was taken (misheard or
+    mistyped), "no, I said around the green block" makes the agent take the request put right, from the start:
+    it now asks what "around" means. A "no" that puts nothing right is still only a no."""
+    s = make_session()
+    r = s.handle_text("move the red block along the green block")
+    assert "along" in r.acts[-1].text and s.state.value == "await_demo", r.acts[-1].text
+    r = s.handle_text("no")
+    assert "along" in r.acts[-1].text and s.request_text == "move the red block along the green block"
+    for said in ("no, I said around the green block", "i said around the green block"):
+        s = make_session(sid=said[:2])
+        s.handle_text("move the red block along the green block")
+        r = s.handle_text(said)
+        assert "around" in r.acts[-1].text and "along" not in r.acts[-1].text, r.acts[-1].text
+        assert s.request_text == "move the red block around the green block" and s.state.value == "await_demo"

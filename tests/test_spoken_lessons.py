@@ -65,11 +65,16 @@ def test_spoken_lessons_by_eight_voices_in_noise_end_performed_and_checked(lesso
                 rows.append((voice.label, cond, row))
                 print(voice.label, cond, {k: v for k, v in row.items() if k != "reply_s"})
     failed = [(v, c, r["why"] or "check failed") for v, c, r in rows if not (r["performed"] and r["checked"])]
-    # Issue 10 asks all eight. Measured (2026-12-18 night): five of these eight; the three others fail at the
-    # request itself, said three ways, whose right meaning is in none of Vosk's hypotheses (en-029 and en-us in
-    # babble noise, en-gb-x-gbcwmd in pink noise). A "Which block do you mean?" is answered by naming the block
-    # (the session reads "the red one" as that block). What is guarded: most succeed, and a lesson whose request
-    # was understood always ends performed and checked.
+    # Issue 10 asks all eight. The teacher answers what the agent says it heard, as a person would: "Did you say:
+    # X?" yes when X means the request, else no and what was wrong ("no, I said around the green block", "no, I
+    # said the red block"), or the request again when more was wrong; "Can you show me what along means?"
+    # likewise ("no, I said around the green block"); the agent puts the request right (nlu.correct). Measured
+    # (2026-12-18 morning): five of these eight; en-gb+Demonic now needs its correction ("violet block round
+    # green block" put right by "no, I said the red block"). The three others still fail at the request: their
+    # "around" is heard "along", "below", "yellow" or "leftward" in the request and in the correction too
+    # (en-029 and en-us in babble noise, en-gb-x-gbcwmd in pink noise). A "Which block do you mean?" is answered
+    # by naming the block. What is guarded: most succeed, and a lesson whose request was understood always
+    # ends performed and checked.
     said = "\n".join(f"{v} in {c}: {why}" for v, c, why in failed)
     assert len(failed) <= 3, said
     assert all(why.startswith("request:") for _, _, why in failed), said
