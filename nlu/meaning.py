@@ -51,19 +51,21 @@ EXPECTED_KINDS: Mapping[str, tuple[str, ...]] = {
 
 FEATURES = ("off_kind", "not_understood", "absent_colour", "same_block", "too_many", "no_landmark",
             "unknown_words", "idle_words", "unexplained", "unk", "words", "verb_repaired", "rejected",
-            "count_repaired", "heard_as")
+            "count_repaired", "heard_as", "stray_answer")
 """The meaning features (see the module docstring); 'words' is the hypothesis' length in words;
 'verb_repaired': the reading supplies the request's lost or misheard verb (verb_readings);
 'rejected': the person has just turned this meaning down (Context.rejected); 'count_repaired': the
 reading puts back the "of" or the count of a goal ("a line up four blocks", count_readings);
 'heard_as': the reading replaces a stretch the recognizer is known to hear for a domain word
-(heard_as_readings)."""
+(heard_as_readings); 'stray_answer': an answer while a yes/no is awaited whose words are no phrase of
+the yes/no grammar ("not is right", "not say": the bigrams of other phrases strung together, most
+often "that's right" heard "not right ...")."""
 
 WEIGHTS: Mapping[str, float] = {
     "off_kind": -3.0, "not_understood": -4.0, "absent_colour": -3.0, "same_block": -3.0, "too_many": -2.0,
     "no_landmark": -2.0, "unknown_words": -1.5, "idle_words": -1.0, "unexplained": -2.0, "unk": -1.0,
     "words": 0.3, "verb_repaired": -2.0, "rejected": -4.0, "count_repaired": -1.0,
-    "heard_as": -1.0,
+    "heard_as": -1.0, "stray_answer": -2.0,
 }
 """Weight of each feature in a hypothesis' total (log-probability units). Fitted by
 `bench/asr.py --part tuning --second-pass 1.01 --fit` on the tuning part (641 utterances, 1250
@@ -74,13 +76,23 @@ with these. 'verb_repaired' was chosen on the tuning requests (216, re-read from
 'rejected' (-4) is chosen, not fitted: the bench decodes single utterances, nothing is turned down.
 'count_repaired' and 'heard_as' (-1) are chosen, not fitted: re-choosing among the stored n-best lists
 of a tuning dump (216 requests), heard_as readings learned from the other families only raised the
-right requests from 59.7% to 62.0% (63.0% learned from all), moves 78.5% -> 79.2%."""
+right requests from 59.7% to 62.0% (63.0% learned from all), moves 78.5% -> 79.2%. 'stray_answer'
+(-2) was chosen by re-choosing the stored tuning n-best lists (306 answers): 0 85.3%, -1 85.9%, -2
+86.6%, -3 86.3% right; a refit keeps it at -2. Replayed as the agent decides (second pass below 0.7,
+tuning part, 666 utterances): answers 85.6% -> 86.9% right, requests and moves unchanged; right
+meanings confirmed 9.3% -> 10.0% (answers 4.6% -> 6.0%), wrong ones caught 55.3% -> 56.8%."""
 
 CALIBRATION: Mapping[str, float] = {
     "bias": -1.393, "best_alt_share": 2.382, "log_meaning_posterior": 2.787, "penalty": 1.009,
     "second_pass": 0.351, "short": 1.782, "unknown_words": 0.891,
 }
-"""Logistic regression from a choice's signals to P(meaning correct), fitted with WEIGHTS."""
+"""Logistic regression from a choice's signals to P(meaning correct), fitted with WEIGHTS. Refitted
+(2026-12-18) on the whole-sentence grammar's tuning lists with 'stray_answer', WEIGHTS kept: bias
+-0.496, best_alt_share 1.932, log_meaning_posterior 2.49, penalty 0.601, second_pass 0.375, short
+1.205, unknown_words -0.021, with CONFIRM_BELOW 0.58 by the rule below. Not taken: replayed on the
+tuning part it confirms fewer right meanings (7.0% against 10.0%) but lets more wrong ones through
+(caught 47% against 57%), and a near tie of two meanings (posterior about 0.5) comes out at 0.59,
+above the threshold, so "around" or "past" at even odds would be acted on unasked."""
 
 CONFIRM_BELOW = 0.62
 """A choice whose p_correct is below this is confirmed ("Did you say ...?") before it is acted on:
@@ -424,6 +436,8 @@ def features(parsed: Any, text: str, context: Context) -> dict[str, float]:
         f["absent_colour"] = float(sum(c not in context.colours for c in _colours_named(parsed)))
     if context.rejected and meaning(parsed) in context.rejected:
         f["rejected"] = 1.0
+    if kind == "Answer" and context.expects == "yes_no":
+        f["stray_answer"] = 0.0 if " ".join(w for w in words if w != UNK) in _answer_phrases() else 1.0
     if kind == "PartsAnswer":  # a word sequence that is none of the grammar's phrases ("the all of them")
         f["idle_words"] = 0.0 if " ".join(w for w in words if w != UNK) in _which(context.parts)[0] else 1.0
     if kind in ("Request", "Move"):
@@ -443,6 +457,19 @@ def features(parsed: Any, text: str, context: Context) -> dict[str, float]:
                 and parsed.theme.colour == parsed.landmark.colour:
             f["same_block"] = 1.0
     return f
+
+
+_ANSWER_PHRASES: frozenset[str] | None = None
+
+
+def _answer_phrases() -> frozenset[str]:
+    """The phrases of the yes/no grammar (nlu.grammar), as the recognizer writes them."""
+    global _ANSWER_PHRASES
+    if _ANSWER_PHRASES is None:
+        from nlu.grammar import answer_sentences, yes_no_phrases
+
+        _ANSWER_PHRASES = frozenset(answer_sentences()) | frozenset(yes_no_phrases())
+    return _ANSWER_PHRASES
 
 
 _FILLER_PHRASES: list[tuple[str, ...]] | None = None

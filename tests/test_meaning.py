@@ -79,6 +79,18 @@ def test_meaning_features_follow_from_the_parse(parser):
                     Context("utterance", SCENE, words=("wiggle",)))["unknown_words"] == 0
 
 
+def test_meaning_an_answer_that_is_no_phrase_of_the_yes_no_grammar_is_a_stray(parser, chooser):
+    """"not is right" (the bigrams "not right" and "is right" of other phrases strung together: "that's right"
+    as some voices are heard) is marked, a phrase of the grammar is not; so "that's right" a little less likely
+    than "not is right" by the recognizer is still chosen."""
+    ctx = Context("yes_no", SCENE)
+    for text, stray in (("not is right", 1), ("not say", 1), ("that's right", 0), ("no it doesn't", 0), ("yes", 0)):
+        assert features(parser.parse(text, "yes_no"), text, ctx)["stray_answer"] == stray, text
+    assert features(parser.parse("not is right", "utterance"), "not is right", Context("utterance"))["stray_answer"] == 0
+    choice = chooser.choose(nbest(("not is right", 90.0), ("that's right", 89.0)), ctx)
+    assert choice.best.text == "that's right" and choice.best.meaning == ("answer", "yes", False)
+
+
 def test_meaning_confidence_is_lower_when_the_meanings_disagree(chooser):
     sure = chooser.choose(nbest(("yes", 90.0), ("yes yes", 80.0)), Context("yes_no"))
     unsure = chooser.choose(nbest(("yes", 90.0), ("no", 89.9)), Context("yes_no"))
