@@ -79,8 +79,13 @@ of a tuning dump (216 requests), heard_as readings learned from the other famili
 right requests from 59.7% to 62.0% (63.0% learned from all), moves 78.5% -> 79.2%. 'stray_answer'
 (-2) was chosen by re-choosing the stored tuning n-best lists (306 answers): 0 85.3%, -1 85.9%, -2
 86.6%, -3 86.3% right; a refit keeps it at -2. Replayed as the agent decides (second pass below 0.7,
-tuning part, 666 utterances): answers 85.6% -> 86.9% right, requests and moves unchanged; right
-meanings confirmed 9.3% -> 10.0% (answers 4.6% -> 6.0%), wrong ones caught 55.3% -> 56.8%."""
+tuning part, 666 utterances), with 'stray_answer' left out of p_correct's penalty (UNCALIBRATED):
+answers 85.6% -> 86.9% right, requests and moves unchanged; right meanings confirmed 9.3% -> 9.4%
+(answers 4.6% -> 4.9%), wrong ones caught 55.3% -> 54.8%. Counted in the penalty, right answers
+were confirmed 6.0% of the time on tuning (12.9% on held-out)."""
+
+UNCALIBRATED = ("stray_answer",)
+"""Features CALIBRATION was not fitted with: they weigh in the choice, not in p_correct's 'penalty'."""
 
 CALIBRATION: Mapping[str, float] = {
     "bias": -1.393, "best_alt_share": 2.382, "log_meaning_posterior": 2.787, "penalty": 1.009,
@@ -754,7 +759,8 @@ class MeaningChooser:
         best = hyps[0]
         post = sum(p for h, p in zip(hyps, share) if h.meaning == best.meaning)
         alt_share = best.alternative.posterior if best.alternative is not None else 1.0
-        penalty = sum(self.weights.get(k, 0.0) * v for k, v in best.features.items())
+        # the calibration was fitted without 'stray_answer': it steers the choice, not the confidence
+        penalty = sum(self.weights.get(k, 0.0) * v for k, v in best.features.items() if k not in UNCALIBRATED)
         signals = {
             "log_meaning_posterior": math.log(max(post, 1e-6)),
             "best_alt_share": alt_share,

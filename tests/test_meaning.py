@@ -89,6 +89,9 @@ def test_meaning_an_answer_that_is_no_phrase_of_the_yes_no_grammar_is_a_stray(pa
     assert features(parser.parse("not is right", "utterance"), "not is right", Context("utterance"))["stray_answer"] == 0
     choice = chooser.choose(nbest(("not is right", 90.0), ("that's right", 89.0)), ctx)
     assert choice.best.text == "that's right" and choice.best.meaning == ("answer", "yes", False)
+    # it steers the choice only: the calibration was fitted without it, so a lone stray is as sure as before
+    lone = chooser.choose(nbest(("not is right", 90.0)), ctx)
+    assert lone.best.features["stray_answer"] == 1 and lone.signals["penalty"] == 0
 
 
 def test_meaning_confidence_is_lower_when_the_meanings_disagree(chooser):
