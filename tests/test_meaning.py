@@ -91,7 +91,11 @@ def test_meaning_an_answer_that_is_no_phrase_of_the_yes_no_grammar_is_a_stray(pa
     assert choice.best.text == "that's right" and choice.best.meaning == ("answer", "yes", False)
     # it steers the choice only: the calibration was fitted without it, so a lone stray is as sure as before
     lone = chooser.choose(nbest(("not is right", 90.0)), ctx)
-    assert lone.best.features["stray_answer"] == 1 and lone.signals["penalty"] == 0
+    from nlu.meaning import WEIGHTS
+
+    assert lone.best.features["stray_answer"] == 1
+    assert lone.signals["penalty"] == pytest.approx(sum(WEIGHTS[k] * v for k, v in lone.best.features.items()
+                                                        if k != "stray_answer"))
 
 
 def test_meaning_confidence_is_lower_when_the_meanings_disagree(chooser):
