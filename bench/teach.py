@@ -175,19 +175,31 @@ hand" is a third of the pace at the recording's frame rate, with its own jitter 
 
 
 def perturbed_counts(demos, actions, group: bool, decisive: bool) -> None:
-    print("\nquestions per lesson on changed recordings (one demonstration, the teacher judging the changed ones)")
+    """Questions per lesson from each changed recording, answered twice: by the teacher judging
+    the other recordings changed the same way (the tracker's noise is in the evidence too), and
+    by the teacher judging them as they are (what the person means does not change with the
+    tracker: what is left is the question policy's own sensitivity)."""
+    print("\nquestions per lesson on changed recordings (one demonstration; the teacher judging the changed "
+          "recordings | the recordings as they are)")
     for kind in ("as recorded",) + PERTURBATIONS:
         rng = np.random.default_rng(11)
         changed = [d if kind == "as recorded" else dataclasses.replace(d, demo=_perturbed(d.demo, kind, rng))
                    for d in demos]
-        counts = defaultdict(list)
+        counts, steady = defaultdict(list), defaultdict(list)
         for action in actions:
             mine = [d for d in changed if d.action == action]
             for shown in mine:
                 counts[action].append(lesson([shown], [d for d in mine if d is not shown], group, decisive)[1])
+                if kind != "as recorded":
+                    witnesses = [d for d in demos if d.action == action and d.selector != shown.selector]
+                    steady[action].append(lesson([shown], witnesses, group, decisive)[1])
         every = [n for v in counts.values() for n in v]
-        print(f"  {kind:16s} median {np.median(every):g} (max {max(every)}, mean {np.mean(every):.1f}); "
-              + ", ".join(f"{a.removeprefix('Slide')} {np.median(counts[a]):g} ({max(counts[a])})" for a in actions))
+        line = (f"  {kind:16s} median {np.median(every):g} (max {max(every)}, mean {np.mean(every):.1f}); "
+                + ", ".join(f"{a.removeprefix('Slide')} {np.median(counts[a]):g} ({max(counts[a])})" for a in actions))
+        if steady:
+            same = [n for v in steady.values() for n in v]
+            line += f" | median {np.median(same):g} (max {max(same)}, mean {np.mean(same):.1f})"
+        print(line)
 
 
 def rates(m):
