@@ -124,9 +124,34 @@ def read_trajectory_csv_all(
             if obj not in in_frame:
                 raise TrajectoryError(f"{name}:{first_line[frame]}: object {obj!r} missing in frame {frame}")
             pos[t, o] = in_frame[obj]
+    if "yaw" in col and looks_like_degrees(pos[:, :, 3].T):
+        raise TrajectoryError(f"{name}: the yaw column looks like degrees (readings up to "
+                              f"{np.abs(pos[:, :, 3]).max():.0f}); {DEGREES_HINT}")
     _LOGGER.debug("read %s: %d frames, objects %s", name, len(frames), ", ".join(ids))
     return (frames, ids, pos[:, :, :2].copy(), (pos[:, :, 2].copy() if "z" in col else None),
             (pos[:, :, 3].copy() if "yaw" in col else None))
+
+
+def looks_like_degrees(per_object) -> bool:
+    """Yaw written in degrees by mistake, judged on each object's readings in frame order
+    (an iterable of 1-D arrays): a block's first reading beyond a full turn (a tracker reads
+    within one turn, and one that unwraps starts from there), or readings beyond a full turn in
+    a file where most of the frames on which a block turns at all turn by more than an eighth
+    of a turn (as radians) since the last. A block unwrapped over several turns in radians
+    turns a little between frames; a tracker flipping a square's reading by a quarter turn
+    stays within a turn."""
+    full = 2 * np.pi + 1e-6
+    series = [np.asarray(y, dtype=float) for y in per_object if len(y)]
+    if not series or max(float(np.abs(y).max()) for y in series) <= full:
+        return False
+    if any(abs(float(y[0])) > full for y in series):
+        return True
+    steps = np.concatenate([np.abs(np.diff(y)) for y in series])
+    moving = steps[steps > 1e-9]
+    return bool(moving.size and np.median(moving) > np.pi / 4)
+
+
+DEGREES_HINT = "yaw is in radians (counter-clockwise): multiply degrees by pi/180"
 
 
 def write_trajectory_csv(

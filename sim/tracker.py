@@ -43,6 +43,7 @@ from agent.bus.messages import (
 )
 from agent.bus.node import Inbox, Node
 from agent.core.concepts import Demonstration, DemoError
+from agent.trajectory_io import DEGREES_HINT, looks_like_degrees
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -215,6 +216,11 @@ def csv_frames(path: str | Path, *, fps: float = FPS, size: float = 0.05,
         raise TrackerError(f"{path}: cannot read: {err.strerror}") from None
     if not by_frame:
         raise TrackerError(f"{path}: no rows")
+    if has_yaw:
+        per_object = [[by_frame[f][o][1] for f in sorted(by_frame) if o in by_frame[f]] for o in order]
+        if looks_like_degrees(per_object):
+            top = max(abs(y) for ys in per_object for y in ys)
+            raise TrackerError(f"{path}: the yaw column looks like degrees (readings up to {top:.0f}); {DEGREES_HINT}")
     first = min(by_frame)
     out = []
     for frame in sorted(by_frame):

@@ -148,6 +148,29 @@ def test_tracker_replay_of_a_trajectory_csv_keeps_its_yaw_or_its_lack(tmp_path):
         csv_frames(bad)
 
 
+def test_a_yaw_column_in_degrees_is_a_clear_error_and_radians_over_several_turns_are_not(tmp_path):
+    """yaw is radians (docs): a file written in degrees (a block at 90, or turning 3 degrees a
+    frame) says so instead of turning the block 14 full turns; a block unwrapped over three
+    full turns in radians, turning a little each frame, and a tracker flipping a square's
+    reading by a quarter turn within one turn, read as they are."""
+    from agent.cli import main
+
+    def write(name, yaws):
+        path = tmp_path / name
+        path.write_text("frame,object,x,y,yaw\n" + "".join(
+            f"{i},red,{0.02 * i},0,{y}\n{i},green,0.3,0.1,0\n" for i, y in enumerate(yaws)))
+        return path
+
+    for name, yaws in (("still.csv", [90.0] * 30), ("turning.csv", [3.0 * i for i in range(30)])):
+        with pytest.raises(Exception, match=f"{name}: the yaw column looks like degrees.*radians"):
+            csv_frames(write(name, yaws))
+        assert main(["learn", str(tmp_path / name), "--theme", "red", "--landmark", "green"]) == 2
+    spun = write("spun.csv", [0.7 * i for i in range(30)])  # 20 radians: three turns, 40 degrees a frame
+    assert frames_to_demonstration(csv_frames(spun), {"theme": "red", "landmark": "green"}).yaw[-1, 0] == pytest.approx(20.3)
+    flips = write("flips.csv", [(i % 2) * np.pi / 2 for i in range(30)])
+    assert frames_to_demonstration(csv_frames(flips), {"theme": "red", "landmark": "green"}).yaw is not None
+
+
 @pytest.mark.slow
 def test_lesson_from_a_recording_without_rotations_asks_nothing_about_orientation(tmp_path):
     """`showme lesson --demo SlidePast:Session1:2 --seed 7 --text` (agent.commands.lesson.lesson):
