@@ -30,6 +30,7 @@ from agent.bus.messages import (
 )
 from agent.bus.node import RELIABLE
 from agent.core.concepts import Demonstration, DemoError, set_binding
+from agent.trajectory_io import DEGREES_HINT, looks_like_degrees
 from sim.scene import PALETTE
 
 _LOGGER = logging.getLogger(__name__)
@@ -184,6 +185,8 @@ def frames_to_demonstration(frames: Sequence[ScenePoses], binding: Mapping[str, 
     pos = np.array([[[objs[o].position[0], objs[o].position[1]] for o in objects] for objs in per_frame], dtype=float)
     turned = orientations_shown(per_frame, objects)
     yaw = np.array([[objs[o].yaw for o in objects] for objs in per_frame], dtype=float) if turned else None
+    if yaw is not None and looks_like_degrees(yaw.T):
+        raise DemoError(f"the blocks' yaw readings look like degrees (up to {np.abs(yaw).max():.0f}); {DEGREES_HINT}")
     z = np.array([[objs[o].position[2] for o in objects] for objs in per_frame], dtype=float)
     observed = np.array([[objs[o].observed for o in objects] for objs in per_frame], dtype=bool)
     t = np.array([f.t for f in kept], dtype=float)

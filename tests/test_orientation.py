@@ -6,6 +6,7 @@ pattern in the concept; the same demonstration with its orientations still gives
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import re
 
@@ -169,6 +170,12 @@ def test_a_yaw_column_in_degrees_is_a_clear_error_and_radians_over_several_turns
     assert frames_to_demonstration(csv_frames(spun), {"theme": "red", "landmark": "green"}).yaw[-1, 0] == pytest.approx(20.3)
     flips = write("flips.csv", [(i % 2) * np.pi / 2 for i in range(30)])
     assert frames_to_demonstration(csv_frames(flips), {"theme": "red", "landmark": "green"}).yaw is not None
+    # a client's pose frames in degrees (the demo message of docs/api.md) get the same answer
+    frames = csv_frames(flips)
+    in_degrees = [dataclasses.replace(f, objects=tuple(dataclasses.replace(o, yaw=90.0) for o in f.objects))
+                  for f in frames]
+    with pytest.raises(Exception, match="yaw readings look like degrees.*radians"):
+        frames_to_demonstration(in_degrees, {"theme": "red", "landmark": "green"})
 
 
 @pytest.mark.slow
