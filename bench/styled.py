@@ -40,7 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from agent import realdata  # noqa: E402
 from agent.core.concepts import Demonstration  # noqa: E402
-from teach import Judge, lesson, rates  # noqa: E402
+from teach import Judge, by_action, lesson, rates  # noqa: E402
 
 BLOCK = realdata.REAL_BLOCK_SIZE
 FPS = realdata.FPS
@@ -104,32 +104,36 @@ def around_square(rng):
     return np.vstack([start, corners[1:], corners[:1], start])
 
 
-def toward_straight(rng):
+def _radial(rng, r0, r1):
+    """A straight slide along a ray from the landmark, from a distance drawn in r0 to one in r1."""
     a = rng.uniform(0, 2 * math.pi)
     u = np.array([math.cos(a), math.sin(a)])
-    return np.stack([u * rng.uniform(5.0, 9.0), u * rng.uniform(1.6, 2.6)])
+    return np.stack([u * rng.uniform(*r0), u * rng.uniform(*r1)])
+
+
+def _radial_curved(rng, r0, r1):
+    """The same with the ray bending 0.3-0.6 radians either way on the way."""
+    a = rng.uniform(0, 2 * math.pi)
+    bend = rng.uniform(0.3, 0.6) * rng.choice([-1.0, 1.0])
+    t = np.linspace(0, 1, 200)
+    r = (1 - t) * rng.uniform(*r0) + t * rng.uniform(*r1)
+    return np.stack([r * np.cos(a + bend * t), r * np.sin(a + bend * t)], axis=1)
+
+
+def toward_straight(rng):
+    return _radial(rng, (5.0, 9.0), (1.6, 2.6))
 
 
 def toward_curved(rng):
-    a = rng.uniform(0, 2 * math.pi)
-    bend = rng.uniform(0.3, 0.6) * rng.choice([-1.0, 1.0])
-    t = np.linspace(0, 1, 200)
-    r = (1 - t) * rng.uniform(5.0, 8.0) + t * rng.uniform(1.6, 2.6)
-    return np.stack([r * np.cos(a + bend * t), r * np.sin(a + bend * t)], axis=1)
+    return _radial_curved(rng, (5.0, 8.0), (1.6, 2.6))
 
 
 def away_straight(rng):
-    a = rng.uniform(0, 2 * math.pi)
-    u = np.array([math.cos(a), math.sin(a)])
-    return np.stack([u * rng.uniform(1.2, 2.0), u * rng.uniform(5.0, 9.0)])
+    return _radial(rng, (1.2, 2.0), (5.0, 9.0))
 
 
 def away_curved(rng):
-    a = rng.uniform(0, 2 * math.pi)
-    bend = rng.uniform(0.3, 0.6) * rng.choice([-1.0, 1.0])
-    t = np.linspace(0, 1, 200)
-    r = (1 - t) * rng.uniform(1.2, 2.0) + t * rng.uniform(5.0, 8.0)
-    return np.stack([r * np.cos(a + bend * t), r * np.sin(a + bend * t)], axis=1)
+    return _radial_curved(rng, (1.2, 2.0), (5.0, 8.0))
 
 
 def next_straight(rng):
@@ -223,10 +227,7 @@ def main() -> int:
     args = ap.parse_args()
     t0 = time.perf_counter()
     real = realdata.load()
-    actions = sorted({d.action for d in real})
-    by = defaultdict(list)
-    for d in real:
-        by[d.action].append(d)
+    actions, by = by_action(real)
     styled = styled_demos(args.per_style, args.seed)
 
     print("== questions per lesson from one styled demonstration (teacher: the real recordings of the action)")

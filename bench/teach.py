@@ -51,6 +51,14 @@ HELD_OUT = "Session2"
 """Recordings of this session were kept out of all tuning."""
 
 
+def by_action(demos):
+    """The actions (sorted) and the demonstrations of each, in their order."""
+    by = defaultdict(list)
+    for d in demos:
+        by[d.action].append(d)
+    return sorted(by), by
+
+
 def lesson(shown, others, group: bool, decisive: bool):
     teacher = TruthfulTeacher.from_demos([d.demo for d in others], TL)
     les = start_lesson([d.demo for d in shown], TL, decisive=decisive)
@@ -244,10 +252,7 @@ def main() -> int:
     group, decisive = not args.no_group, not args.all_patterns
     t0 = time.perf_counter()
     demos = realdata.load()
-    actions = sorted({d.action for d in demos})
-    by = defaultdict(list)
-    for d in demos:
-        by[d.action].append(d)
+    actions, by = by_action(demos)
 
     paper = start_lesson([synthetic.around(clockwise=True, wobble=0.25, noise=0.0005,
                                            rng=np.random.default_rng(3))], TL, decisive=decisive)
