@@ -51,6 +51,14 @@ HELD_OUT = "Session2"
 """Recordings of this session were kept out of all tuning."""
 
 
+def by_action(demos):
+    """The actions (sorted) and the demonstrations of each, in their order."""
+    by = defaultdict(list)
+    for d in demos:
+        by[d.action].append(d)
+    return sorted(by), by
+
+
 def lesson(shown, others, group: bool, decisive: bool):
     teacher = TruthfulTeacher.from_demos([d.demo for d in others], TL)
     les = start_lesson([d.demo for d in shown], TL, decisive=decisive)
@@ -175,19 +183,31 @@ hand" is a third of the pace at the recording's frame rate, with its own jitter 
 
 
 def perturbed_counts(demos, actions, group: bool, decisive: bool) -> None:
-    print("\nquestions per lesson on changed recordings (one demonstration, the teacher judging the changed ones)")
+    """Questions per lesson from each changed recording, answered twice: by the teacher judging
+    the other recordings changed the same way (the tracker's noise is in the evidence too), and
+    by the teacher judging them as they are (what the person means does not change with the
+    tracker: what is left is the question policy's own sensitivity)."""
+    print("\nquestions per lesson on changed recordings (one demonstration; the teacher judging the changed "
+          "recordings | the recordings as they are)")
     for kind in ("as recorded",) + PERTURBATIONS:
         rng = np.random.default_rng(11)
         changed = [d if kind == "as recorded" else dataclasses.replace(d, demo=_perturbed(d.demo, kind, rng))
                    for d in demos]
-        counts = defaultdict(list)
+        counts, steady = defaultdict(list), defaultdict(list)
         for action in actions:
             mine = [d for d in changed if d.action == action]
             for shown in mine:
                 counts[action].append(lesson([shown], [d for d in mine if d is not shown], group, decisive)[1])
+                if kind != "as recorded":
+                    witnesses = [d for d in demos if d.action == action and d.selector != shown.selector]
+                    steady[action].append(lesson([shown], witnesses, group, decisive)[1])
         every = [n for v in counts.values() for n in v]
-        print(f"  {kind:16s} median {np.median(every):g} (max {max(every)}, mean {np.mean(every):.1f}); "
-              + ", ".join(f"{a.removeprefix('Slide')} {np.median(counts[a]):g} ({max(counts[a])})" for a in actions))
+        line = (f"  {kind:16s} median {np.median(every):g} (max {max(every)}, mean {np.mean(every):.1f}); "
+                + ", ".join(f"{a.removeprefix('Slide')} {np.median(counts[a]):g} ({max(counts[a])})" for a in actions))
+        if steady:
+            same = [n for v in steady.values() for n in v]
+            line += f" | median {np.median(same):g} (max {max(same)}, mean {np.mean(same):.1f})"
+        print(line)
 
 
 def rates(m):
@@ -232,10 +252,7 @@ def main() -> int:
     group, decisive = not args.no_group, not args.all_patterns
     t0 = time.perf_counter()
     demos = realdata.load()
-    actions = sorted({d.action for d in demos})
-    by = defaultdict(list)
-    for d in demos:
-        by[d.action].append(d)
+    actions, by = by_action(demos)
 
     paper = start_lesson([synthetic.around(clockwise=True, wobble=0.25, noise=0.0005,
                                            rng=np.random.default_rng(3))], TL, decisive=decisive)
