@@ -733,3 +733,26 @@ def test_a_pass_that_must_end_near_is_begun_where_the_demonstration_began(make_s
     v = mover[-1] - mover[0]
     along = float(np.dot(landmark - mover[0], v)) / float(np.dot(v, v))
     assert along < 0.8, along  # it went on past the landmark, not only up to it
+
+
+def test_an_around_that_went_most_of_the_way_round_is_not_held_to_a_signed_end(world):
+    # "around" learned from a real demo (SlideAround:Session1:4, 324 degrees round; bench/perform.py's
+    # truthful lesson, tuning scene seed 4000): reading where the plan ends on the side it went round
+    # by (Planner._end_side) is for passes that went less than half-way round; held to it, this
+    # around's plan ended as planned but its execution did not quite match "doing the same at the
+    # end as at the start", and the agent said so instead of done.
+    from agent import realdata
+    from agent.teacher import TruthfulTeacher
+    from agent.core.learner import teach
+
+    mine = realdata.select(realdata.load(), "SlideAround")
+    shown = next(d for d in mine if d.selector == "SlideAround:Session1:4")
+    lesson = start_lesson([shown.demo], ("theme", "landmark"))
+    teach(lesson, TruthfulTeacher.from_demos([d.demo for d in mine if d is not shown], ("theme", "landmark")).all)
+    concept = finish(lesson, "SlideAround")
+    planner = Planner(concept)
+    assert planner.sweep_ > math.pi and not planner._end_side()
+    _, ex, ia, ib = _performed_in_task_scene(concept, 4000, world)
+    rel = ex.pos[:, ia] - ex.pos[:, ib]
+    sweep = np.unwrap(np.arctan2(rel[:, 1], rel[:, 0]))
+    assert abs(sweep[-1] - sweep[0]) >= 1.1 * np.pi

@@ -815,10 +815,13 @@ class Planner:
     def _end_side(self) -> bool:
         """Whether where a plan ends is read on the side it went round by (_end_target): the
         demonstrations went round the landmark (extent.sweep beyond the half radian the turn cap and
-        the overshoot read as going round). Read unsigned, a pass that went on round the far side
-        ended as near the demonstrations' end as one that passed: the typed 'past' from two blocks
-        off went 190 degrees round (theirs 153)."""
-        return self.sweep_ > 0.5
+        the overshoot read as going round) and stayed short of half-way round. Read unsigned, a pass
+        that went on round the far side ended as near the demonstrations' end as one that passed:
+        the typed 'past' from two blocks off went 190 degrees round (theirs 153). A demonstration
+        that went more than half-way round needs no signed end (its end is reached going on round
+        the same way), and signing it cost an around its match at the end (bench/perform.py tuning,
+        SlideAround:Session1:4, scene seed 4000: "does not quite match ... at the end")."""
+        return 0.5 < self.sweep_ < math.pi
 
     def _usual_values(self) -> dict:
         """Where a `step f =` pattern leaves the value free, the value the demonstrations kept
