@@ -508,8 +508,8 @@ class Session:
             out.record = self._placed()
             self.last_mover = self.typist.placed[-1].mover if self.typist.placed else None
             self.last_mentioned = slide.mover
-            out.say(replies.unplaced(noun_phrase(slide.mover), bool(self.typist.placed)), Act.INFORM,
-                    Expects.DEMONSTRATION)
+            before = any(p.mover == slide.mover for p in self.typist.placed)
+            out.say(replies.unplaced(noun_phrase(slide.mover), before), Act.INFORM, Expects.DEMONSTRATION)
             return
         slides = self.typist.slides
         placed = self.typist.placed
@@ -812,6 +812,12 @@ class Session:
             if self.typist is not None and not self.typist.slides:  # only where it begins, or every move taken back
                 out.say(replies.nothing_moved(self._example_names(), placed=bool(self.typist.placed)), Act.ASK_DEMO,
                         Expects.DEMONSTRATION)
+                return
+            theme = self.pending.binding.get("theme") if self.pending is not None and not self.pending.dynamic else None
+            if self.typist is not None and theme is not None and all(sl.mover != theme for sl in self.typist.slides):
+                # every move was of another block: nothing of the request's block to learn from
+                moved = list(dict.fromkeys(noun_phrase(sl.mover) for sl in self.typist.slides))
+                out.say(replies.theme_not_moved(noun_phrase(theme), moved), Act.ASK_DEMO, Expects.DEMONSTRATION)
                 return
             try:
                 demo = self._typed_demo()

@@ -193,10 +193,13 @@ def setup_too_late(n_moves: int) -> str:
             "or go on with the next move.")
 
 
-def unplaced(block: str, more: bool) -> str:
-    """'undo' with only setups typed: the last block put where the demonstration begins goes back."""
-    rest = ("" if not more else " The other blocks stay where you put them.")
-    return (f"OK, {block} is back where it was, so your demonstration starts from there.{rest} Tell me where it "
+def unplaced(block: str, before: bool) -> str:
+    """'undo' with only setups typed: the last block put where the demonstration begins goes back
+    (`before`: to where an earlier line put it, else to where it stood on the table)."""
+    if before:
+        return (f"OK, I took that back: {block} starts where you put it before. Tell me where it starts, or the "
+                "first move.")
+    return (f"OK, {block} is back where it stood, so your demonstration starts with it there. Tell me where it "
             "starts, or the first move.")
 
 
@@ -232,7 +235,7 @@ def how_to_type_moves(names: Mapping[str, str]) -> str:
     """The answer to 'yes' when asked for a demonstration: how to type one."""
     theme, landmark = names.get("theme", "the block"), names.get("landmark", "the other block")
     return (f"Go ahead: tell me each move, like 'move {theme} to the north of {landmark}' or 'now 2 blocks "
-            "to the left', then say 'done'.")
+            f"to the left', then say 'done'. To begin somewhere else, say so first: 'it starts next to {landmark}'.")
 
 
 def _move_examples(names: Mapping[str, str]) -> str:
@@ -300,6 +303,12 @@ def too_close(mover: str, landmark: str, gap: float) -> str:
 
 def move_impossible(reason: str) -> str:
     return f"I can't make that move: {reason.rstrip('.')}."
+
+
+def theme_not_moved(theme: str, moved: Sequence[str]) -> str:
+    """'done' after typed moves that never moved the block the request is about."""
+    return (f"In what you showed me, {theme} did not move: only {_join(list(moved))} did. Show me how {theme} "
+            f"moves, like 'move {theme} to the east of it', then say 'done'; or say 'show it again' to start over.")
 
 
 def nothing_moved(names: Mapping[str, str], placed: bool = False) -> str:
@@ -640,7 +649,8 @@ def intro() -> str:
     """What `showme chat` prints on start: what the person can do, in one short paragraph."""
     return ("Talk to me in plain English. Ask me to move a block, like 'move the red block around the green "
             "block'. If I don't know how, show me: type the moves one at a time ('move the red block to the east "
-            "of the green block', 'now to its north', ... 'done'), send a recording with /demo FILE, or /record "
+            "of the green block', 'now to its north', ... 'done'; 'it starts next to the green block' first says "
+            "where it begins), send a recording with /demo FILE, or /record "
             "a drag in the simulator window and /stop. I'll ask a few yes or no questions and then do it myself. "
             "Say 'help' at any time, or /quit to leave.")
 

@@ -128,7 +128,7 @@ def test_undo_and_done_after_only_a_setup(make_session):
     said = s.handle_text("done").texts[-1]
     assert said.startswith("You have said where the demonstration begins, but not moved anything from there yet")
     said = s.handle_text("undo").texts[-1]
-    assert said.startswith("OK, the red block is back where it was"), said
+    assert said.startswith("OK, the red block is back where it stood"), said
     assert np.allclose(s.typist.positions["red"], start[:2]) and np.allclose(s.typist.start["red"], start[:2])
     assert s.typist.placed == []
 
@@ -171,3 +171,45 @@ def test_the_chat_draws_where_the_demonstration_begins(tmp_path):
     pictures = [line.split(": ", 2)[2] for line in text.splitlines() if line.startswith("chat: picture of")]
     assert [Path(p).name for p in pictures] == ["01-start.png"], text
     assert Path(pictures[0]).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_undo_of_a_second_setup_goes_back_to_the_first(make_session):
+    s = make_session()
+    _type(s, ["move the red block around the blue block", "it starts to the north of the blue block",
+              "no, it starts to the west of the blue block"])
+    blue = s.scene.get("blue").position
+    said = s.handle_text("undo").texts[-1]
+    assert said.startswith("OK, I took that back: the red block starts where you put it before."), said
+    assert np.allclose(s.typist.start["red"], (blue[0], blue[1] + 0.1))
+
+
+def test_done_when_only_another_block_moved_says_so(make_session):
+    """The request is about the red block but every typed move moved the green one: the lesson had
+    nothing to learn from ('Now I know the word, but nothing about how ...') and then failed."""
+    s = make_session()
+    said = _type(s, ["move the red block next to the blue block", "the green block starts to the east of the blue block",
+                     "now next to the blue block", "done"]).texts[-1]
+    assert said.startswith("In what you showed me, the red block did not move: only the green block did."), said
+    assert s.state is State.RECORDING and s.store.names() == []
+    said = _type(s, ["move the red block next to the blue block", "done"]).texts[-1]
+    assert said.startswith("So next to means"), said  # its own move: learned as usual
+
+
+def test_the_remote_chat_draws_where_the_demonstration_begins(agent_node, tmp_path):
+    """`showme chat --remote` has no session at hand: it draws the table of dialogue/setup/<sid>."""
+    from agent.bus.keys import Keys
+    from agent.client import Client
+    from agent.commands.chat import Pictures
+
+    _, session = agent_node
+    out = io.StringIO()
+    pictures = Pictures(tmp_path / "pics", out)
+    with Client(session, Keys(), timeout_s=20).conversation() as chat:
+        chat.say("move the red block around the blue block")
+        pictures.after(chat)
+        assert not pictures.written
+        chat.say("it starts to the north of the blue block")
+        pictures.after(chat)
+        pictures.after(chat)  # drawn once
+    assert [p.name for p in pictures.written] == ["01-start.png"], out.getvalue()
+    assert pictures.written[0].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
