@@ -846,6 +846,13 @@ class Session:
         move and what would be (True), or leave it to the caller (False)."""
         pending = self.pending
         if isinstance(parsed, Request) and parsed.predicate.unknown_words:
+            from nlu.slips import looks_like
+
+            first = parsed.predicate.unknown_words[0]  # 'begni with it to ...' reads as a new verb
+            meant = looks_like(first, lx.SETUP_FORMS)
+            if meant is not None and parsed.predicate.verb == first:
+                out.say(replies.setup_slip(first, meant), Act.INFORM, Expects.DEMONSTRATION)
+                return True
             out.say(replies.unknown_words_in_move(parsed.predicate.unknown_words, self._example_names()),
                     Act.INFORM, Expects.DEMONSTRATION)
             return True
@@ -899,6 +906,12 @@ class Session:
         if move.problem:
             out.say(replies.move_not_readable(move.problem, names), Act.INFORM, Expects.DEMONSTRATION)
             return None
+        if move.slip is not None and move.slip[1] in lx.SETUP_FORMS and not move.setup:
+            out.say(replies.setup_slip(*move.slip), Act.INFORM, Expects.DEMONSTRATION)  # 'frist put it ...': asked
+            return None
+        if move.slip is not None and move.landmark is None and not (move.relation is None and move.direction is not None):
+            out.say(replies.unknown_words_in_move([move.slip[0]], names), Act.INFORM, Expects.DEMONSTRATION)
+            return None  # 'now to its nroth': the word it cannot read, and the one it looks like
         theme = pending.binding.get("theme") if pending else None
         # 'it' on the first move is the block the request moves, not the last block named
         # (the request named the landmark last: "push the blue one toward the green one")

@@ -185,6 +185,13 @@ def place_words(mover: str, relation: str | None, landmark: str | None, directio
     return text
 
 
+def setup_slip(word: str, meant: str) -> str:
+    """A typed move with a word that looks like a setup word ('frist put it north of ...')."""
+    return (f"I don't know the word \"{word}\". Did you mean \"{meant}\"? If so, say it again with \"{meant}\": it "
+            "says where the demonstration begins, and I put the block there without watching. Without it, the "
+            "block slides there as one of the moves.")
+
+
 def setup_too_late(n_moves: int) -> str:
     """A setup ('it starts to the north of ...') after the demonstration's first move."""
     moves = f"{n_moves} move{'s' if n_moves != 1 else ''}"
@@ -280,7 +287,9 @@ def _quoted(found: Sequence[str]) -> str:
 def unknown_words_in_move(found: Sequence[str], names: Mapping[str, str]) -> str:
     found = list(dict.fromkeys(found))
     quoted = _quoted(found)
-    return (f"I don't know the word{'s' if len(found) > 1 else ''} {quoted}, so I can't make that move. "
+    slips = {w: m for w in found if (m := looks_like(w))}  # a suggestion only when every word has one
+    meant = f" Did you mean {_quoted([slips[w] for w in found])}?" if len(slips) == len(found) else ""
+    return (f"I don't know the word{'s' if len(found) > 1 else ''} {quoted}, so I can't make that move.{meant} "
             f"Tell me where the block goes, for example {_move_examples(names)}.")
 
 

@@ -342,6 +342,9 @@ demonstration begins: 'it starts to the north of the blue block', 'begin with it
 SETUP_ADVERBS = frozenset({"first", "firstly", "initially", "beforehand"})
 """Adverbs with the same meaning ('first put the red block to the north of the blue block'),
 read as such only where spaCy tags them as adverbs ('the first block' is no setup)."""
+SETUP_FORMS = frozenset({"first", "firstly", "initially", "start", "starts", "started", "starting", "begin", "begins",
+                         "began", "begun", "beginning"})
+"""The setup words as typed, for telling a slip of one ('frist', 'strats') from a word the lexicon lacks."""
 SETUP_AROUND = frozenset({"to", "at", "the", "in", "before", "you", "we", "i", "with", "off", "out", "from", "by", "of"})
 """Words that go with a setup word and add nothing ('to start with', 'before you begin', 'at the
 start', 'start off with it ...')."""

@@ -199,6 +199,10 @@ class Move:
     """The words say where the demonstration begins, not a move of it ('first put the red block
     to the north of the blue block', 'it starts to the north of the blue block', 'start with it
     next to the blue block'): the block is put there before the recording starts."""
+    slip: tuple[str, str] | None = None
+    """(a typed word the lexicon lacks, the known word it looks like: 'frist', 'first'; 'nroth',
+    'north'), when the move has one. A setup word would change what the move means, so it is asked,
+    not guessed; another is said when the move cannot be read without it."""
 
     @property
     def cardir(self) -> str | None:
@@ -584,6 +588,21 @@ class _Parts:
             return path in _COMPASS
         return self.direction is not None
 
+    def _setup_slip(self) -> tuple[str, str] | None:
+        """An unknown word that is a typing slip of a known word, and that word: a setup word first
+        ('frist put it ...': 'first'), else any word of the lexicon ('to its nroth': 'north')."""
+        from nlu.slips import looks_like
+
+        for word in self.unknown:
+            meant = looks_like(word, lx.SETUP_FORMS)
+            if meant is not None and looks_like(word) in (None, meant, meant.rstrip("s")):
+                return word, meant
+        for word in self.unknown:
+            meant = looks_like(word)
+            if meant is not None:
+                return word, meant
+        return None
+
     def _by_count(self) -> tuple[str, RefExpr | None] | None:
         """'closer to the blue block' with a count of blocks ('2 blocks closer to ...'), or None."""
         if self.distance is None:
@@ -606,7 +625,7 @@ class _Parts:
                     distance=self.distance if self.distance is not None or not self.a_bit else 1,
                     verb=self.verb, text=text,
                     via=via[0] if via else None, via_landmark=via[1] if via else None, turn=turn,
-                    problem=problem, setup=self.setup)
+                    problem=problem, setup=self.setup, slip=self._setup_slip())
 
     def predicate(self, text: str) -> Predicate:
         verb_lemma = self.verb or self.verb_unknown or "move"

@@ -213,3 +213,31 @@ def test_the_remote_chat_draws_where_the_demonstration_begins(agent_node, tmp_pa
         pictures.after(chat)  # drawn once
     assert [p.name for p in pictures.written] == ["01-start.png"], out.getvalue()
     assert pictures.written[0].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("line, word, meant", [
+    ("frist put it to the north of the blue block", "frist", "first"),
+    ("it strats to the north of the blue block", "strats", "starts"),
+    ("begni with it to the north of the blue block", "begni", "begin"),
+])
+def test_a_slip_of_a_setup_word_is_asked_not_taken_for_a_move(make_session, line, word, meant):
+    """'frist put it ...' used to slide the block there as a move: the one word that says where the
+    demonstration begins was dropped, so the approach was recorded as the person had said it not be."""
+    s = make_session()
+    _type(s, ["move the red block around the blue block"])
+    said = s.handle_text(line).texts[-1]
+    assert said.startswith(f'I don\'t know the word "{word}". Did you mean "{meant}"?'), said
+    assert s.typist is None or (s.typist.slides == [] and s.typist.placed == [])
+    said = s.handle_text(line.replace(word, meant)).texts[-1]
+    assert said.startswith("OK, I put the red block to the north of the blue block"), said
+
+
+def test_a_slip_in_a_move_that_cannot_be_read_is_named(make_session):
+    s = make_session()
+    _type(s, ["move the red block around the blue block", "it starts to the north of the blue block"])
+    for line, word, meant in (("now to its nroth", "nroth", "north"),
+                              ("move it to the west of the bleu block", "bleu", "blue")):
+        said = s.handle_text(line).texts[-1]
+        assert said.startswith(f'I don\'t know the word "{word}", so I can\'t make that move. Did you mean '
+                               f'"{meant}"?'), said
+    assert s.typist.slides == []
