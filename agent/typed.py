@@ -219,6 +219,15 @@ class Typist:
                     return other
         return None
 
+    def _check_room(self, mover: str, end: np.ndarray) -> None:
+        """A TypedMoveError when `mover` put at `end` would overlap another block or leave the table."""
+        for other in self.squares:
+            if other != mover and overlap(self.squares[mover], float(end[0]), float(end[1]),
+                                          self.square_at(other)) > GAP:
+                raise TypedMoveError(f"there is no room for {_name(mover)} there: {_name(other)} is in the way")
+        if self._off_table(mover, end[None]):
+            raise TypedMoveError(f"that would put {_name(mover)} off the table")
+
     def _off_table(self, mover: str, path: np.ndarray) -> bool:
         reach = self.squares[mover].size * math.sqrt(0.5)
         return bool(np.any(np.abs(path[:, 0]) > self.table.half_x - reach * 0.5)
@@ -245,12 +254,7 @@ class Typist:
         step = self.block / 10
         if float(np.linalg.norm(end - start)) < 0.05 * self.block:
             raise TypedMoveError(f"{_name(mover)} is there already")
-        for other in self.squares:
-            if other != mover and overlap(self.squares[mover], float(end[0]), float(end[1]),
-                                          self.square_at(other)) > GAP:
-                raise TypedMoveError(f"there is no room for {_name(mover)} there: {_name(other)} is in the way")
-        if self._off_table(mover, end[None]):
-            raise TypedMoveError(f"that would put {_name(mover)} off the table")
+        self._check_room(mover, end)
         if slide.around is not None:
             centre = self.positions[slide.around]
             a0, a1 = _angle(start - centre), _angle(end - centre)
@@ -370,12 +374,7 @@ class Typist:
             raise TypedMoveError(f"the demonstration has begun already, so {_name(mover)} cannot start somewhere "
                                  "else now")
         end = np.asarray(target, dtype=float)
-        for other in self.squares:
-            if other != mover and overlap(self.squares[mover], float(end[0]), float(end[1]),
-                                          self.square_at(other)) > GAP:
-                raise TypedMoveError(f"there is no room for {_name(mover)} there: {_name(other)} is in the way")
-        if self._off_table(mover, end[None]):
-            raise TypedMoveError(f"that would put {_name(mover)} off the table")
+        self._check_room(mover, end)
         self.placed.append(Slide(mover, (float(end[0]), float(end[1]))))
         self.start[mover] = end.copy()
         self.positions[mover] = end.copy()

@@ -172,17 +172,7 @@ def place_words(mover: str, relation: str | None, landmark: str | None, directio
                 blocks: float | None) -> str:
     """Where a setup put a block, in words: 'I put the red block to the north of the blue block,
     2 blocks from it', 'I put the red block 3 blocks west of where it was'."""
-    text = f"I put {mover}"
-    if relation in ("toward", "away_from") and blocks is not None:
-        return f"{text} {_blocks(blocks)} {'closer to' if relation == 'toward' else 'farther from'} {landmark}"
-    if relation is not None:
-        where = lx.RELATION_WORDS.get(relation, words(relation))
-        if relation in lx.RELATION_CARDIR and blocks is not None:
-            return f"{text} {where} {landmark}, {_blocks(blocks)} from it"
-        return f"{text} {where} {landmark}"
-    if direction is not None:
-        return f"{text} {_blocks(blocks or 0)} {lx.DIRECTION_WORDS[direction]} of where it was"
-    return text
+    return _to_where(f"I put {mover}", relation, landmark, direction, blocks, " of where it was")
 
 
 def setup_slip(word: str, meant: str) -> str:
@@ -221,7 +211,14 @@ def move_words(mover: str, relation: str | None, landmark: str | None, direction
             text += f" {words(turn)}"
     elif turn:
         text += f" {words(turn)}"
-    if relation in ("toward", "away_from") and blocks is not None:  # '2 blocks closer to the blue block'
+    return _to_where(text, relation, landmark, direction, blocks)
+
+
+def _to_where(text: str, relation: str | None, landmark: str | None, direction: str | None,
+              blocks: float | None, of_where: str = "") -> str:
+    """`text` and where the block went: '2 blocks closer to the blue block', 'to the north of the
+    blue block, 2 blocks from it', '3 blocks west' (and `of_where`, ' of where it was')."""
+    if relation in ("toward", "away_from") and blocks is not None:
         return f"{text} {_blocks(blocks)} {'closer to' if relation == 'toward' else 'farther from'} {landmark}"
     if relation is not None:
         where = lx.RELATION_WORDS.get(relation, words(relation))
@@ -229,7 +226,7 @@ def move_words(mover: str, relation: str | None, landmark: str | None, direction
             return f"{text} {where} {landmark}, {_blocks(blocks)} from it"
         return f"{text} {where} {landmark}"
     if direction is not None:
-        return f"{text} {_blocks(blocks or 0)} {lx.DIRECTION_WORDS[direction]}"
+        return f"{text} {_blocks(blocks or 0)} {lx.DIRECTION_WORDS[direction]}{of_where}"
     return text
 
 
