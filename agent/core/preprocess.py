@@ -135,6 +135,21 @@ def stretch(demo: Demonstration, pp: Preprocess) -> float:
     return 1.0 if pace is None else min(MAX_STRETCH, max(1.0, pp.slow_pace / pace))
 
 
+def _at_pace(demo: Demonstration, pp: Preprocess) -> Preprocess:
+    """pp with both filter windows stretched for this demonstration's hand (stretch), and no
+    stretching left to do (slow_pace 0): what smooth_positions and smooth_yaw filter with, the
+    pace measured once when both are given it."""
+    if pp.slow_pace <= 0:
+        return pp
+    s = stretch(demo, pp)
+    return replace(pp, median_s=pp.median_s * s, smooth_s=pp.smooth_s * s, slow_pace=0.0)
+
+
+def _filtered(values: np.ndarray, t: np.ndarray, pp: Preprocess) -> np.ndarray:
+    """The running median (tracking jumps) and then the running mean (jitter) of pp's windows."""
+    return _running(_running(values, _window(t, pp.median_s), "median"), _window(t, pp.smooth_s), "mean")
+
+
 def smooth_yaw(demo: Demonstration, pp: Preprocess, symmetry: int = 4) -> np.ndarray | None:
     """Yaw with jitter removed like the positions, shape (n_frames, n_objects), or None.
 
@@ -145,9 +160,7 @@ def smooth_yaw(demo: Demonstration, pp: Preprocess, symmetry: int = 4) -> np.nda
         return None
     k = float(symmetry)
     unwrapped = np.unwrap(demo.yaw * k, axis=0) / k
-    s = stretch(demo, pp)
-    yaw = _running(unwrapped, _window(demo.t, pp.median_s * s), "median")
-    return _running(yaw, _window(demo.t, pp.smooth_s * s), "mean")
+    return _filtered(unwrapped, demo.t, _at_pace(demo, pp))
 
 
 def tracking_noise(demo: Demonstration, symmetry: int = 4) -> tuple[float, float]:
@@ -185,9 +198,7 @@ def renoised(demo: Demonstration, rng: np.random.Generator, symmetry: int = 4) -
 def smooth_positions(demo: Demonstration, pp: Preprocess) -> np.ndarray:
     """Positions with tracking jumps and jitter removed, shape (n_frames, n_objects, 2), or
     (n_frames, n_objects, 3) with the heights last when the demo has them."""
-    s = stretch(demo, pp)
-    pos = _running(points(demo), _window(demo.t, pp.median_s * s), "median")
-    return _running(pos, _window(demo.t, pp.smooth_s * s), "mean")
+    return _filtered(points(demo), demo.t, _at_pace(demo, pp))
 
 
 def points(demo: Demonstration) -> np.ndarray:
@@ -311,7 +322,8 @@ def preprocess_with_gaps(demo: Demonstration, pp: Preprocess | None = None) -> t
     seen = demo.with_frames(observed)
     seen = seen.with_frames(np.arange(seen.n_frames), pos=repaired[:, :, :2],
                             z=None if demo.z is None else repaired[:, :, 2])
-    smoothed = smooth_positions(seen, pp)
+    filters = _at_pace(seen, pp)  # the hand's pace read once for positions and yaw
+    smoothed = smooth_positions(seen, filters)
     keep = key_frames(smoothed, pp.key_step * demo.block_size)
     pos = smoothed[:, :, :2]
     z = None if demo.z is None else smoothed[:, :, 2]
@@ -324,7 +336,7 @@ def preprocess_with_gaps(demo: Demonstration, pp: Preprocess | None = None) -> t
     skipped = np.diff(observed) > 1
     before = np.concatenate([[False], np.cumsum(skipped)])
     gaps = np.concatenate([[False], np.diff(before[keep]) > 0])
-    return seen.with_frames(keep, pos=pos, yaw=smooth_yaw(seen, pp), z=z), gaps
+    return seen.with_frames(keep, pos=pos, yaw=smooth_yaw(seen, filters), z=z), gaps
 
 
 def preprocess(demo: Demonstration, pp: Preprocess | None = None) -> Demonstration:
