@@ -1023,12 +1023,20 @@ class Planner:
             if p.template != "final" or not feature.ordered or "bounds" not in feature.defaults \
                     or {ctx.index.get(r) for r in p.roles} != pair:
                 continue
-            bounds = F.resolve_params(feature, self.params_.get(p.feature), 1.0)["bounds"]
-            edges = [0.0, *bounds, float("inf")]
-            dom = sorted(domain_of(feature, p.op, p.value))
-            if not edges[dom[0]] <= d <= edges[dom[-1] + 1]:
+            lo, hi = self._admitted(p)
+            if not lo <= d <= hi:
                 return True
         return False
+
+    def _admitted(self, p: Pattern, far: float = math.inf) -> tuple[float, float]:
+        """The distances (blocks) a value pattern on an ordered distance relation admits: from the
+        lower edge of its first class to the upper edge of its last, the farthest class ending at
+        `far` times the last bound (unbounded by default)."""
+        feature = F.FEATURES[p.feature]
+        bounds = F.resolve_params(feature, self.params_.get(p.feature), 1.0)["bounds"]
+        edges = [0.0, *bounds, bounds[-1] * far]
+        dom = sorted(domain_of(feature, p.op, p.value))
+        return edges[dom[0]], edges[dom[-1] + 1]
 
     def _goal_distance(self, world: World2D, near_pos: np.ndarray, d0, touch=None, room: bool = True) -> np.ndarray:
         """Where to end, as a distance from the landmark, for starts at distance d0 (metres);
@@ -1248,10 +1256,7 @@ class Planner:
         for p in self.hard_:
             if p.template != "final" or not F.FEATURES[p.feature].ordered or "bounds" not in F.FEATURES[p.feature].defaults:
                 continue
-            bounds = F.resolve_params(F.FEATURES[p.feature], self.params_.get(p.feature), 1.0)["bounds"]
-            edges = [0.0, *bounds, float("inf")]
-            dom = sorted(domain_of(F.FEATURES[p.feature], p.op, p.value))
-            lo, hi = edges[dom[0]], edges[dom[-1] + 1]
+            lo, hi = self._admitted(p)
             a, c = (ctx.index[r] for r in p.roles)
             pa = b.pos if a == ctx.mover else ctx.start[a][None]
             pc = b.pos if c == ctx.mover else ctx.start[c][None]
@@ -1420,10 +1425,8 @@ class Planner:
             other = idx[1] if idx[0] == ctx.mover else idx[0]
             if other == ctx.mover:
                 continue
-            bounds = F.resolve_params(feature, self.params_.get(p.feature), 1.0)["bounds"]
-            edges = [0.0, *bounds, bounds[-1] * 4]
-            dom = sorted(domain_of(feature, p.op, p.value))
-            lo, hi = max(edges[dom[0]], 1.0 + self.clearance), edges[dom[-1] + 1]
+            lo, hi = self._admitted(p, far=4.0)
+            lo = max(lo, 1.0 + self.clearance)
             if hi <= lo:
                 continue
             targets = sorted({min(max(hi - 0.04, lo + 0.02), hi), min(max(hi - 0.12, lo + 0.02), hi),
