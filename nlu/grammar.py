@@ -549,30 +549,23 @@ class Grammars:
         loose words: Vosk makes a bigram model of the phrases, and a word given alone adds the
         pairs "start, word" and "word, end", which make a request heard without its verb or cut
         after any word likely (measured in docs/speech.md). Cached per set of colours."""
-        key = tuple(sorted({str(c).lower() for c in colours}))
-        plan = self._domains.get(key)
-        if plan is None:
-            if len(self._domains) > 8:
-                self._domains.clear()
+        def build(key: tuple[str, ...]) -> Plan:
             sentences = request_sentences(self.learned, colours=scene_colours(key) if key else None)
-            plan = self._domains[key] = self._sentences_plan(
-                sentences + control_sentences(self.learned) + move_sentences()[::4], "domain")
-        return plan
+            return self._sentences_plan(sentences + control_sentences(self.learned) + move_sentences()[::4], "domain")
+
+        return self._per_colours(self._domains, colours, build)
 
     def demonstration(self, colours: Iterable[str] = ()) -> Plan:
         """While a demonstration is awaited: the demonstration steps first ("now to its east",
         "now two blocks up", "done"), the commands, and the request sentences; the steps and the
         requests name the blocks on the table (`colours`, as ``domain``), and the lexicon's words
         and phrases are all in alone. Cached per set of colours."""
-        key = tuple(sorted({str(c).lower() for c in colours}))
-        plan = self._demos.get(key)
-        if plan is None:
-            if len(self._demos) > 8:
-                self._demos.clear()
+        def build(key: tuple[str, ...]) -> Plan:
             named = scene_colours(key) if key else None
-            plan = self._demos[key] = self._plan(move_sentences(named) + control_sentences(self.learned)
-                                                 + request_sentences(self.learned, colours=named), "demonstration")
-        return plan
+            return self._plan(move_sentences(named) + control_sentences(self.learned)
+                              + request_sentences(self.learned, colours=named), "demonstration")
+
+        return self._per_colours(self._demos, colours, build)
 
     def yes_no(self) -> Plan:
         """The yes/no grammar (answers as said, restatements, corrections, asides), open-model fallback on "[unk]"."""
@@ -590,18 +583,28 @@ class Grammars:
         them and alone, "[unk]"; open-model fallback on "[unk]". Cached per set of colours."""
         from nlu.correct import correction_sentences
 
-        key = tuple(sorted({str(c).lower() for c in colours}))
-        plan = self._corrections.get(key)
-        if plan is None:
-            if len(self._corrections) > 8:
-                self._corrections.clear()
+        def build(key: tuple[str, ...]) -> Plan:
             named = scene_colours(key) if key else None
             requests = request_sentences(self.learned, colours=named)[::4]
             answers = ("no", "nope", "no no", "yes", "yeah", "no it doesn't", "no it isn't", "not really", "never",
                        "no that's wrong", "yes it is", "yes it does", "correct", "that's right")
             sentences = answers + correction_sentences(list(named or ())) + tuple(
                 f"no i said {r}" if k % 2 == 0 else r for k, r in enumerate(requests))
-            plan = self._corrections[key] = self._sentences_plan(sentences, "correction")
+            return self._sentences_plan(sentences, "correction")
+
+        return self._per_colours(self._corrections, colours, build)
+
+    @staticmethod
+    def _per_colours(cache: dict[tuple[str, ...], Plan], colours: Iterable[str],
+                     build: Callable[[tuple[str, ...]], Plan]) -> Plan:
+        """The plan `build` makes for a set of the table's colours (canonical ids, lower case,
+        sorted), kept in `cache` (emptied past 8 sets: a long session meets few tables)."""
+        key = tuple(sorted({str(c).lower() for c in colours}))
+        plan = cache.get(key)
+        if plan is None:
+            if len(cache) > 8:
+                cache.clear()
+            plan = cache[key] = build(key)
         return plan
 
     def which(self, parts: Sequence[str]) -> Plan:

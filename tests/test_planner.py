@@ -601,26 +601,34 @@ def test_a_start_where_the_table_leaves_no_room_to_go_as_far_is_set_up_anew(make
     that one block and said done (the goal was capped to the room the table leaves). Such a plan
     is short of the demonstration; from where the demonstration began it goes as far."""
     from agent.dialogue import State
-    from sim.scene import task_scene
 
     s = make_session()
     _typed_lesson(s, ("nudge the blue block away from the green block", "move it 2 blocks up",
                       "then 4 blocks to the right", "done"))
     concept = store.get("away_from")
     assert concept is not None and s.state is State.IDLE
-    rng = np.random.default_rng(7001)
+    # as far as the table lets it from here is not as far as shown
+    result, scene, a, b = _short_here_so_set_up(concept, 7001, 16, world)
+    d, _, _, _ = _track(result, a, b, scene.block_size)
+    assert d[-1] - d[0] >= 2.0 and d[-1] / d[0] > 1.3, (d[0], d[-1])
+
+
+def _short_here_so_set_up(concept, seed, farther_than, world):
+    """In bench/perform.py's task scene of `seed`, whose mover stands more than `farther_than`
+    blocks off the landmark: the plan from the scene as it is is complete but short, and perform
+    sets the mover up first and is done. (result, scene, theme id, landmark id)."""
+    from sim.scene import task_scene
+
+    rng = np.random.default_rng(seed)
     scene, a, b = task_scene(rng)
     d0 = np.linalg.norm(np.subtract(scene.get(a).position, scene.get(b).position)) / scene.block_size
-    assert d0 > 16
+    assert d0 > farther_than
     binding = {"theme": a, "landmark": b}
     plan = Planner(concept).plan(world2d(scene), binding, np.random.default_rng(0))
-    assert plan.ok and plan.short  # as far as the table lets it from here is not as far as shown
+    assert plan.ok and plan.short, (plan.ok, plan.reason)
     result = perform(concept, scene, binding, world, rng, time_budget_s=5.0, wait_cap_s=120.0)
     assert result.ok and result.setup is not None, result.message
-    ex = result.execution
-    ia, ib = ex.objects.index(a), ex.objects.index(b)
-    d = np.linalg.norm(ex.pos[:, ia] - ex.pos[:, ib], axis=1) / scene.block_size
-    assert d[-1] - d[0] >= 2.0 and d[-1] / d[0] > 1.3, (d[0], d[-1])
+    return result, scene, a, b
 
 
 def _typed_concept(make_session, store, lines):
@@ -714,20 +722,10 @@ def test_a_pass_that_must_end_near_is_begun_where_the_demonstration_began(make_s
     as far must go round farther than the demonstration did, which the turn cap rules out): such a
     start cannot keep the demonstration's shape (a plan from it is short), and the mover is put where
     it began."""
-    from sim.scene import task_scene
-
     concept = _typed_concept(make_session, store, ("move the green block past the blue block",
                                                    "move it 8 blocks to the right", "done"))
     concept = replace(concept, confirmed=concept.confirmed + (Pattern("final", "qdc", TL, "<=", "far"),))
-    rng = np.random.default_rng(19013)
-    scene, a, b = task_scene(rng)
-    d0 = np.linalg.norm(np.subtract(scene.get(a).position, scene.get(b).position)) / scene.block_size
-    assert d0 > 19
-    binding = {"theme": a, "landmark": b}
-    plan = Planner(concept).plan(world2d(scene), binding, np.random.default_rng(0))
-    assert plan.ok and plan.short, (plan.ok, plan.reason)
-    result = perform(concept, scene, binding, world, rng, time_budget_s=5.0, wait_cap_s=120.0)
-    assert result.ok and result.setup is not None, result.message
+    result, scene, a, b = _short_here_so_set_up(concept, 19013, 19, world)
     d, ang, mover, landmark = _track(result, a, b, scene.block_size)
     assert d[0] < 10 and d[-1] <= 6.0, (d[0], d[-1])
     v = mover[-1] - mover[0]
