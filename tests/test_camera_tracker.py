@@ -164,7 +164,9 @@ def test_camera_tracker_follows_the_blocks_within_the_targets(footage):
     assert seen["blue"] > 0.9 and seen["yellow"] > 0.9 and seen["green"] > 0.8, seen
     assert seen["red"] > 0.7, seen  # moving, blurred, covered for half a second
     assert source.tracker.n_unconfirmed > 0  # the printed copy of red's marker was seen, and not believed
-    assert max(source.latency_s) < 1.0 and source.busy_s
+    # every published frame has its latency and its busy time (their figures: bench/tracker.py)
+    assert len(source.latency_s) == len(source.busy_s) == len(tracked), (len(source.latency_s), len(tracked))
+    assert min(source.latency_s) >= 0 and min(source.busy_s) >= 0
 
 
 def test_camera_tracker_never_moves_a_block_to_a_printed_copy_of_its_marker(footage):

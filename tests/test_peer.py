@@ -162,7 +162,12 @@ def test_peer_in_a_separate_process(zenoh_endpoint):
             assert result.trajectory[0].objects[0].id == "red"
     finally:
         proc.send_signal(signal.SIGTERM)
-        out, err = proc.communicate(timeout=30)
+        try:
+            out, err = proc.communicate(timeout=30)
+        except subprocess.TimeoutExpired:  # never leave the child behind
+            proc.kill()
+            out, err = proc.communicate()
+            pytest.fail(f"the sim child did not stop within 30 s of SIGTERM: {err}")
     assert proc.returncode == 0, err
     assert json.loads(out.splitlines()[0])["ready"] == "sim/child"
 
