@@ -658,7 +658,7 @@ def intro() -> str:
             "of the green block', 'now to its north', ... 'done'; 'it starts next to the green block' first says "
             "where it begins), send a recording with /demo FILE, or /record "
             "a drag in the simulator window and /stop. I'll ask a few yes or no questions and then do it myself. "
-            "Say 'help' at any time, or /quit to leave.")
+            "Say 'help' at any time, or 'quit' to leave.")
 
 
 def nothing_done_yet(state: str = "idle", concept: str | None = None) -> str:

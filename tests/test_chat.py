@@ -52,11 +52,13 @@ def test_chat_installed_script_with_demo_file(tmp_path):
     demo.write_text(json.dumps(synthetic.around(clockwise=True, wobble=0.25).to_json()))
     script = tmp_path / "script.txt"
     script.write_text(f"Can you move the red block around the green block?\n/demo {demo}\n/demo missing.json\n"
-                      "/frobnicate\n/record\n/stop\ncancel\n")
+                      "/frobnicate\n/record\n/stop\ncancel\nExit.\nWhat do you know?\n")
     out = subprocess.run([SHOWME, "chat", "--store", str(tmp_path / "c.db"),
                           "--script", str(script)], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr[-2000:]
+    # a line that is just "exit" leaves, as /quit does: the question after it is never said
     assert agent_lines(out.stdout) == ["Can you show me what around means?", paper_group(), "OK, never mind."]
+    assert "What do you know?" not in out.stdout
     assert "chat: missing.json: no such file" in out.stdout  # the file named once
     # a line starting with '/' the chat has no command for is not said to the agent as words
     assert "chat: there is no command /frobnicate; the commands are /demo, /record, /stop, /help, /quit, /exit" \

@@ -4,7 +4,7 @@ Teach by typed moves, the paper's step-by-step interface: "move the red block to
 of the green block", "now to its east", ..., "done"; or send a recording with `/demo FILE`
 (trajectory CSV, real-demos CSV#selector, or Demonstration JSON: agent.demo_files); or
 `/record`, move a block (drag it in `showme sim --gui`, reached with --connect), `/stop`:
-what scene/poses showed in between is sent as the demonstration. `/quit` ends. Agent turns go to stdout as 'agent: ...'; logs to stderr.
+what scene/poses showed in between is sent as the demonstration. `/quit` (or a line that is just "quit", "exit" or "bye") ends. Agent turns go to stdout as 'agent: ...'; logs to stderr.
 """
 
 from __future__ import annotations
@@ -210,6 +210,14 @@ def open_picture(path: Path, out: IO[str]) -> bool:
 CHAT_COMMANDS = ("/demo", "/record", "/stop", "/help", "/quit", "/exit")
 """What the chat itself reads from a line starting with '/' (/help goes to the agent, which explains)."""
 
+LEAVING = ("quit", "exit", "bye", "goodbye", "good bye")
+"""A line that is only one of these (any case, end punctuation) ends the chat as /quit does: a person
+typing "exit" at a prompt means the program (to stop a lesson there are "stop" and "cancel")."""
+
+
+def _leaving(line: str) -> bool:
+    return line.lower().strip(" .!") in LEAVING
+
 
 def converse(client: Conversation, lines: Iterable[str], out: IO[str], *, echo: bool = True,
              player: Any = None, pictures: Pictures | None = None) -> int:
@@ -226,7 +234,7 @@ def converse(client: Conversation, lines: Iterable[str], out: IO[str], *, echo: 
                 continue
             if echo:
                 print(f"you: {line}", file=out, flush=True)
-            if line in ("/quit", "/exit"):
+            if line in ("/quit", "/exit") or _leaving(line):
                 break
             if line.startswith("/") and line.split()[0] not in CHAT_COMMANDS:
                 print(f"chat: there is no command {line.split()[0]}; the commands are {', '.join(CHAT_COMMANDS)} "
