@@ -58,8 +58,11 @@ def load_demos(spec: str, binding: dict[str, str] | None = None, block_size: flo
     except TrajectoryError as err:
         raise DemoError(str(err)) from None
     t = (np.asarray(frames, dtype=float) - float(frames[0])) / fps
-    demo = Demonstration(t=t, pos=pos, objects=tuple(objects), binding={},
-                         block_size=block_size or 0.05, source=str(path), z=z, yaw=yaw)
+    try:
+        demo = Demonstration(t=t, pos=pos, objects=tuple(objects), binding={},
+                             block_size=block_size or 0.05, source=str(path), z=z, yaw=yaw)
+    except DemoError as err:
+        raise DemoError(f"{path}: {err}") from None
     return [_rebind(demo, binding or {})]
 
 

@@ -115,6 +115,25 @@ def test_client_async_flavour_and_errors(agent_node):
     assert sid not in node.sessions  # the async with ended it
 
 
+def test_client_demo_in_millimetres_is_a_clear_error_and_the_lesson_goes_on(agent_node):
+    """A client's tracker that gives millimetres where the docs say metres: the agent says what
+    looks wrong and asks again (instead of a lesson about blocks thousands of block sizes apart),
+    and the same demonstration in metres is then taught."""
+    import dataclasses
+
+    _, session = agent_node
+    demo = demo_message(synthetic.around(clockwise=True, wobble=0.25))
+    in_mm = DemoMessage(frames=tuple(dataclasses.replace(f, objects=tuple(
+        dataclasses.replace(o, position=tuple(1000 * v for v in o.position)) for o in f.objects)) for f in demo.frames),
+        binding=demo.binding)
+    with Client(session, KEYS, timeout_s=20).conversation() as chat:
+        chat.say("Can you move the red block around the green block?")
+        reply = chat.show(in_mm)
+        assert [e.code for e in reply.errors] == ["bad_demo"]
+        assert reply.expects.value == "demonstration" and "millimetres" in reply.text, reply.text
+        assert chat.show(demo).text == paper_group()
+
+
 def test_client_unusable_demo_is_an_error_and_a_turn(agent_node):
     node, session = agent_node
     with Client(session, KEYS, timeout_s=20).conversation() as chat:

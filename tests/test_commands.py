@@ -13,6 +13,7 @@ import pytest
 
 from agent import realdata
 from agent.cli import UsageError, main
+from agent.core import synthetic
 from agent.commands.learn import learn
 from agent.commands.recognize import recognize_files
 from agent.core.concepts import Concept
@@ -82,3 +83,20 @@ def test_commands_installed_script_runs_the_readme_lesson(tmp_path):
     bad = subprocess.run([SHOWME, "learn", str(tmp_path / "missing.csv"), "--theme", "a"],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "missing.csv" in bad.stderr
+
+
+def test_learn_from_a_trajectory_file_in_millimetres_says_so(tmp_path, capfd):
+    """A tracker's CSV in millimetres read as metres would put the blocks thousands of block
+    sizes apart: `showme learn` names the file and the units; with the block size in the file's
+    units (--block-size 50) it is read."""
+    from agent.trajectory_io import write_trajectory_csv
+
+    demo = synthetic.around(clockwise=True, wobble=0.25)
+    path = tmp_path / "mm.csv"
+    write_trajectory_csv(path, range(demo.n_frames), demo.objects, 1000 * demo.pos)
+    assert main(["learn", str(path), "--theme", "red", "--landmark", "green"]) == 2
+    err = capfd.readouterr().err
+    assert "mm.csv: the blocks are spread over 4529 block sizes" in err and "millimetres" in err, err
+    queue = io.StringIO()
+    assert learn([str(path)], "red", "green", block_size=50, out=queue) == 0  # what --block-size 50 gives
+    assert '"question": "Is the green block always stationary?"' in queue.getvalue()

@@ -57,6 +57,13 @@ def _readonly(a: np.ndarray, dtype=float) -> np.ndarray:
     return arr
 
 
+MAX_SPREAD_BLOCKS = 60.0
+"""A demonstration whose blocks spread over more block sizes than this (3 m of 5 cm blocks; the
+default table is 24 by 18) is in other units than its block size: a tracker's file in millimetres
+read as metres has its blocks thousands of block sizes apart, and every lesson from it would be
+about blocks "very far" from each other."""
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class Demonstration:
     """One demonstration, as frames on the table plane."""
@@ -97,6 +104,13 @@ class Demonstration:
             raise DemoError("positions must be finite numbers")
         if self.block_size <= 0:
             raise DemoError(f"block_size must be > 0, got {self.block_size}")
+        spread = float(np.ptp(pos.reshape(-1, 2), axis=0).max()) if pos.size else 0.0
+        if spread > MAX_SPREAD_BLOCKS * self.block_size:
+            raise DemoError(
+                f"the blocks are spread over {spread / self.block_size:.0f} block sizes ({spread:g} in the positions' "
+                f"units, a block being {self.block_size:g}); a table holds a few dozen. Positions are in metres and "
+                "the block size in the same units: a file in centimetres or millimetres needs its positions divided "
+                "by 100 or 1000, or a block size in its own units (5 cm blocks: 5 or 50)")
         for role, obj in self.binding.items():
             if obj not in self.objects:
                 raise DemoError(f"role {role!r} is bound to {obj!r}, which is not in the demo {self.objects}")
