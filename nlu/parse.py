@@ -373,18 +373,38 @@ class Parser:
         return Unknown("not understood", parts.unknown, text=text)
 
     def _moves(self, text: str) -> Move | None:
-        """Several steps said in one breath ('to its north and then to its west'): the first
-        with the others in `more`; None unless every piece reads as a step."""
+        """Several steps said in one breath ('to its north and then to its west'; '2 blocks east
+        and 1 block north', each direction with its own count): the first with the others in
+        `more`; None unless every piece reads as a step."""
         pieces = [p for p in _THEN.split(text) if p and p.strip(" ,.;!")]
-        if len(pieces) < 2:
-            return None
         moves = []
         for piece in pieces:
+            legs = self._counted_legs(piece)
+            if legs:
+                moves.extend(legs)
+                continue
             parts = self._reader(piece).read()
             if not parts.is_step(True):
                 return None
             moves.append(parts.move(piece))
+        if len(moves) < 2:
+            return None
         return replace(moves[0], more=tuple(moves[1:]), text=text)
+
+    def _counted_legs(self, piece: str) -> list[Move] | None:
+        """'2 blocks east and 1 block north': directions joined by 'and' that each have their own
+        count are moves one after the other (read as one diagonal, the counts were lost: "1 block
+        northeast"); 'up and to the left', with one count or none, stays one diagonal move."""
+        legs = [p for p in _AND.split(piece) if p and p.strip(" ,.;!")]
+        if len(legs) < 2:
+            return None
+        moves = []
+        for leg in legs:
+            parts = self._reader(leg).read()
+            if not parts.is_step(True) or parts.direction is None or parts.distance is None or parts.paths:
+                return None
+            moves.append(parts.move(leg))
+        return moves
 
     def reference(self, text: str) -> RefExpr | None:
         """Read `text` as a bare referring expression ('the red one', in reply to 'which block?')."""
@@ -468,6 +488,9 @@ _DO = re.compile(r"\b(?:do|try)\b")
 _THEN = re.compile(r"\s*(?:[,;]\s*)?\b(?:and then|and now|and after that|after that|then)\b\s*|\s*;\s*",
                    re.IGNORECASE)
 """Where one typed step ends and the next begins."""
+
+_AND = re.compile(r"\s*(?:,\s*)?\band\b\s*|\s*,\s*", re.IGNORECASE)
+"""Where, within a step, a second counted direction begins ('2 blocks east and 1 block north')."""
 
 _A_BIT = frozenset({"a bit", "a little", "a little bit", "slightly"})
 """Fillers that make a typed move a small one (one block) when it says no count."""

@@ -267,6 +267,10 @@ def test_parse_where_is_names_the_block(parser, text, colours):
     ("move it clockwise to its west", None, None, "west_of", None, "clockwise", 0),
     ("then to its north, then to its west", None, None, "north_of", None, None, 1),
     ("move the red block to the left of the green block and then up", None, None, "left_of", None, None, 1),
+    # each direction with its own count: one move after the other, not one diagonal that lost a count
+    ("now 2 blocks east and 1 block north", "e", 2, None, None, None, 1),
+    ("3 blocks left, 2 blocks up", "w", 3, None, None, None, 1),
+    ("move it 2 blocks up and to the left", "nw", 2, None, None, None, 0),
 ])
 def test_parse_typed_moves_as_newcomers_type_them(parser, text, direction, distance, relation, via, turn, n_more):
     utt = parser.parse(text, expects="demonstration")

@@ -253,6 +253,18 @@ def test_several_moves_in_one_line_all_or_none(make_session):
     assert np.allclose(s.typist.positions["red"], [-0.1, 0.0])
 
 
+def test_two_counted_directions_in_one_line_are_two_moves(make_session):
+    """'now 2 blocks west and 1 block north' goes 2 west and then 1 north (it was read as one
+    diagonal with the last count: "1 block northwest", and the next move ran into a block)."""
+    s = make_session()
+    _, r = say(s, "move the red block around the green block", "move it to the north of the green block")
+    assert r.texts[0].startswith("OK, the red block slides"), r.texts
+    start = np.array(s.typist.positions["red"])
+    (r,) = say(s, "now 2 blocks west and 1 block north")
+    assert "(3 moves so far)" in r.texts[0], r.texts  # the one to the north, then these two
+    assert np.allclose(np.array(s.typist.positions["red"]) - start, [-2 * B, 1 * B])
+
+
 @pytest.mark.parametrize("line, reason", [
     ("move it around the green block", "That is what I am asking you to show me"),
     ("push it toward the blue block", "I can't follow \"toward\" in a typed move"),
