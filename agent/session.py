@@ -884,7 +884,7 @@ class Session:
         if isinstance(parsed, Request):
             path = parsed.predicate.path
             concept = pending.concept if pending is not None else None
-            out.say(replies.move_not_readable_path(path, concept, self._example_names()), Act.INFORM,
+            out.say(replies.move_not_readable_path(path, concept, self._example_names(), self.text), Act.INFORM,
                     Expects.DEMONSTRATION)
             return True
         if isinstance(parsed, Unknown) and parsed.unknown_words:

@@ -7,6 +7,7 @@ Wording follows the paper's dialogue (section 4): "Can you show me what around m
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping, Sequence
 
 from agent.core.concepts import DYNAMIC_ROLES, Concept
@@ -258,8 +259,17 @@ def move_not_readable(problem: str | None, names: Mapping[str, str]) -> str:
     return f"I can't make that move{why}. Tell me where the block goes, for example {_move_examples(names)}."
 
 
-def move_not_readable_path(path: str | None, concept: str | None, names: Mapping[str, str]) -> str:
-    """A request ('move it around the green block') where a typed move was expected."""
+def _path_as_said(path: str, text: str | None) -> str:
+    """The words the person used for `path` ('closer to' for toward), else its usual word."""
+    said = (text or "").lower()
+    phrases = next((e.phrases for e in lx.PATHS if e.id == path), ())
+    found = [ph for ph in phrases if re.search(rf"\b{re.escape(ph)}\b", said)]
+    return max(found, key=len) if found else lx.RELATION_WORDS.get(path, words(path))
+
+
+def move_not_readable_path(path: str | None, concept: str | None, names: Mapping[str, str],
+                           text: str | None = None) -> str:
+    """A request ('move it around the green block') where a typed move was expected (`text`: as typed)."""
     examples = _move_examples(names)
     landmark = names.get("landmark", ROLE_OTHER)
     if path in ("toward", "away_from") and landmark != ROLE_OTHER:  # with a count it is a place
@@ -271,8 +281,8 @@ def move_not_readable_path(path: str | None, concept: str | None, names: Mapping
                 f"Show me one move at a time, saying where the block goes, for example {examples}; "
                 "then say 'done'.")
     if path is not None:
-        return (f"I can't follow \"{lx.RELATION_WORDS.get(path, words(path))}\" in a typed move: it says how the "
-                f"block moves, not where it ends up. Tell me the place it goes to, for example {_move_examples(names)}.")
+        return (f"I can't follow \"{_path_as_said(path, text)}\" in a typed move: it says how the "
+                f"block moves, not where it ends up. Tell me the place it goes to, for example {examples}.")
     return move_not_readable(None, names)
 
 

@@ -268,6 +268,10 @@ def test_two_counted_directions_in_one_line_are_two_moves(make_session):
 @pytest.mark.parametrize("line, reason", [
     ("move it around the green block", "That is what I am asking you to show me"),
     ("push it toward the blue block", "I can't follow \"toward\" in a typed move"),
+    # the words the person used, and the example that says the same as a place
+    ("slide it closer to the blue block", "I can't follow \"closer to\" in a typed move: it says how the block "
+     "moves, not where it ends up. Tell me the place it goes to, for example 'move the red block to the north of "
+     "the green block', 'now 2 blocks to the left' or 'now 2 blocks closer to the green block'"),
     ("put it on the blue block", "typed moves slide blocks on the table"),
     ("move it left and right", "it cannot go both west and east"),
     ("wiggle it a bit", "I don't know the word \"wiggle\""),
