@@ -200,3 +200,23 @@ def test_perform_cli_out_has_the_setup_moves_and_marks_where_the_action_starts(t
     setup_end = result["setup_steps"][-1]
     assert np.allclose(pos[start, red], (setup_end["x"], setup_end["y"]), atol=0.005)
     assert d[-1] < d[start] - 1.0 and np.all(np.diff(d[start:]) <= 0.005)
+
+
+def test_perform_cli_out_keeps_each_blocks_turn(tmp_path):
+    """In a scene of turned blocks the trajectory file has each block's yaw (it had x, y and z
+    only, so `showme render` drew the performance squared up and a lesson from it had no turns)."""
+    from agent.trajectory_io import read_trajectory_csv_all
+
+    toward = {Pattern("always", "mos", ("landmark",), "=", "s"), Pattern("always", "mos", ("theme",), "=", "m"),
+              Pattern("step", "qtc_c1", TL, "="), Pattern("start_end", "qdc", TL, ">")}
+    concept = _learn_file(tmp_path, synthetic.straight(start=(0.35, 0.0), end=(0.07, 0.0)), toward, "toward")
+    scene = Scene(table=Table(size=(1.2, 0.9)), block_size=0.05,
+                  objects=(Block("red", "red", 0.05, (-0.3, -0.1), yaw=0.6), Block("green", "green", 0.05, (0.1, 0.05), yaw=0.3)))
+    traj = tmp_path / "turned.csv"
+    assert perform_files(str(concept), str(_scene_file(tmp_path, scene)), parse_bind("theme=red,landmark=green"),
+                         str(traj), stdout=io.StringIO()) == 0
+    _, objects, _, _, yaw = read_trajectory_csv_all(traj)
+    assert yaw is not None
+    assert yaw[0, objects.index("green")] == pytest.approx(0.3, abs=1e-3)
+    assert yaw[0, objects.index("red")] == pytest.approx(0.6, abs=1e-3)
+

@@ -59,11 +59,12 @@ def _failed(result) -> list[str]:
 
 
 def _whole(setup, action):
-    """The setup moves' trajectory followed by the action's: (pos, z, frame where the action starts)."""
+    """The setup moves' trajectory followed by the action's: (pos, z, yaw, frame where the action starts)."""
     if setup is None:
-        return action.pos, action.z, 0
+        return action.pos, action.z, action.yaw, 0
     z = None if setup.z is None or action.z is None else np.concatenate([setup.z, action.z])
-    return np.concatenate([setup.pos, action.pos]), z, setup.n_frames
+    yaw = None if setup.yaw is None or action.yaw is None else np.concatenate([setup.yaw, action.yaw])
+    return np.concatenate([setup.pos, action.pos]), z, yaw, setup.n_frames
 
 
 def perform_files(concept_path: str, scene_path: str, bind: Mapping[str, str], out_csv: str,
@@ -122,8 +123,9 @@ def perform_files(concept_path: str, scene_path: str, bind: Mapping[str, str], o
         ex = result.execution
         if ex is not None:
             setup = getattr(result, "setup", None)
-            pos, z, start = _whole(setup, ex)
-            write_trajectory_csv(out_csv, np.arange(pos.shape[0]), ex.objects, pos, z)
+            pos, z, yaw, start = _whole(setup, ex)
+            # with each block's yaw: a rotated scene read back (showme render, learn, recognize) stays rotated
+            write_trajectory_csv(out_csv, np.arange(pos.shape[0]), ex.objects, pos, z, yaw)
             duration = float(ex.t[-1] - ex.t[0]) if ex.n_frames else 0.0
             if setup is not None and setup.n_frames:
                 duration += float(setup.t[-1] - setup.t[0])
