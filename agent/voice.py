@@ -120,7 +120,7 @@ def agent_context(agent: Any, scene: Any) -> Callable[[str | None, str], Context
 
 def _bus_expects(expects: str) -> Expects:
     """What a turn expects on the bus (the grammar's 'which' is an utterance there)."""
-    return Expects.UTTERANCE if expects == "which" else Expects(expects)
+    return Expects.UTTERANCE if expects in ("which", "slot") else Expects(expects)
 
 
 def bus_transcript(heard: Heard, *, is_final: bool = True) -> AsrTranscript:
@@ -309,7 +309,8 @@ class VoiceNode:
                 # the agent, asking to be shown the request it took, has said how it heard it
                 corrects = conv.gate.corrects or (also is None and conv.expects == "demonstration"
                                                   and conv.gate.took_request)
-                stream.listener.expect(self._expects_of(sid), conv.parts, also=also, corrects=corrects)
+                parts = conv.gate.slot_words if conv.gate.expects == "slot" else conv.parts
+                stream.listener.expect(self._expects_of(sid), parts, also=also, corrects=corrects)
 
     def _expects_of(self, sid: str | None) -> str:
         if sid is None:
@@ -426,7 +427,7 @@ class VoiceNode:
         if result.forward is not None:
             self.asr.publish(self.keys.dialogue_input(sid), result.forward, session_id=sid)
         elif result.say is not None:
-            asking = result.expects == "yes_no"
+            asking = result.expects in ("yes_no", "slot")  # "Did you say ...?", "Did you say around or past?"
             self.asr.publish(self.keys.dialogue_turn(sid),
                              DialogueTurn(text=result.say, act=Act.ASK_CONFIRM if asking else Act.INFORM,
                                           expects=_bus_expects(result.expects or conv.expects)), session_id=sid)

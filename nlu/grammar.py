@@ -42,10 +42,11 @@ from nlu.lexicon import all_phrases, all_words
 
 _LOGGER = logging.getLogger(__name__)
 
-EXPECTS = ("utterance", "yes_no", "demonstration", "none", "which")
+EXPECTS = ("utterance", "yes_no", "demonstration", "none", "which", "slot")
 """What a dialogue turn may expect (agent.bus.messages.Expects values), and ``which``: the
 agent asked which part of a grouped question is wrong (a turn whose question has kind
-'which'; on the bus it expects an utterance)."""
+'which'; on the bus it expects an utterance); ``slot``: the speech adapter asked which of a
+few words was said (nlu.slot; `parts` are the words; on the bus an utterance)."""
 
 YES_NO_EXTRA: tuple[str, ...] = (
     "no more questions", "cancel", "never mind", "show it again", "again", "repeat that",
@@ -594,6 +595,15 @@ class Grammars:
 
         return self._per_colours(self._corrections, colours, build)
 
+    def slot(self, candidates: Sequence[str]) -> Plan:
+        """The answer to "Did you say around, along or past?" (nlu.slot): the candidates alone and
+        after "i said", the ways of saying none of them, "[unk]"; no open-model fallback (a word
+        outside these is no answer to the question). Not cached: a few phrases, built per question."""
+        from nlu.slot import NONE_PHRASES
+
+        out = [c for c in candidates if c] + [f"i said {c}" for c in candidates if c] + list(NONE_PHRASES)
+        return Plan(grammar=self._checked(tuple(dict.fromkeys(out))) + (UNK,), fallback_open=False, name="slot")
+
     @staticmethod
     def _per_colours(cache: dict[tuple[str, ...], Plan], colours: Iterable[str],
                      build: Callable[[tuple[str, ...]], Plan]) -> Plan:
@@ -627,6 +637,8 @@ class Grammars:
         value = getattr(expects, "value", expects)
         if value == "which":
             return self.which(parts)
+        if value == "slot":
+            return self.slot(parts)
         if value == "yes_no":
             return self.yes_no()
         if value == "demonstration":

@@ -204,6 +204,11 @@ class GateResult:
     """The policy's verdict on the utterance, when it was assessed."""
 
 
+SLOT_PRIOR = 0.0
+"""How much the hearings' weights of the candidates weigh in reading the answer to a question
+about one word (nlu.slot.read_answer's prior; 0: the answer's audio alone)."""
+
+
 def did_you_say(text: str) -> str:
     """The confirmation question."""
     return f"Did you say: {text}?"
@@ -254,6 +259,20 @@ class ConfirmGate:
     parse: Callable[[str, str], Any] | None = None
     """nlu.parse's parse(text, expects), for placing a correction in the request it corrects
     (nlu.correct.splice); None: a correction is heard as a plain no."""
+    slot_q: Any = None
+    """The open question about one misheard word (nlu.slot.SlotQuestion: "Did you say around,
+    along or past?"), or None."""
+    _slot_reasked: bool = False
+    _slot_fill: tuple | None = None
+    """(question, word): the request asked about ("Did you say: X?") is the frame of that
+    question with that word in it; a no turns the word down and asks about the others."""
+    hearings: list = field(default_factory=list)
+    """How the request in doubt was heard (nlu.slot.Hearing: the readings of each hearing, those
+    turned down marked), since the last request that went through."""
+    settled: tuple = ()
+    """The slots asked about and answered since the last request that went through."""
+    n_slot_questions: int = 0
+    """Questions about one word asked (for benchmarks)."""
 
     @property
     def corrects(self) -> bool:
@@ -270,13 +289,26 @@ class ConfirmGate:
 
     @property
     def expects(self) -> str | None:
-        """'yes_no' while a confirmation question is open."""
-        return "yes_no" if self.pending is not None else None
+        """'yes_no' while a confirmation question is open, 'slot' while a question about one word is."""
+        if self.pending is not None:
+            return "yes_no"
+        return "slot" if self.slot_q is not None else None
+
+    @property
+    def slot_words(self) -> tuple[str, ...]:
+        """The words the open question about one word offers (the slot grammar's candidates)."""
+        return tuple(self.slot_q.candidates) if self.slot_q is not None else ()
 
     def hear(self, heard: Heard) -> GateResult:
         """One utterance in; what to forward or say."""
         from nlu.answers import interpret_answer
 
+        if self.slot_q is not None:
+            q, self.slot_q = self.slot_q, None
+            reasked, self._slot_reasked = self._slot_reasked, False
+            result = self._hear_slot(q, heard, reasked)
+            if result is not None:
+                return result
         if self.pending is not None:
             pending, self.pending = self.pending, None
             reasked, self._reasked = self._reasked, False
@@ -285,14 +317,19 @@ class ConfirmGate:
                 fixed = self._corrected(pending, heard)
                 if fixed is not None:
                     self._reject(pending)
+                    self._turn_down(pending.text)
                     self._guesses = []
                     return self._hear_fixed(fixed, heard)
             if answer.kind == "yes":
                 # The user confirmed the words: they are as certain as typed text now.
                 self._asked = []
+                self._slot_fill, self.hearings, self.settled = None, [], ()
                 return self._forward(pending, confidence=1.0)
             if answer.kind == "no":
                 self._reject(pending)
+                slot = self._ask_slot(pending)
+                if slot is not None:
+                    return slot
                 if self._guesses:
                     self.pending = pending.again(self._guesses.pop(0))
                     self._guesses = []
@@ -331,8 +368,14 @@ class ConfirmGate:
         if not verdict.is_confident:
             if heard.text in self._asked:
                 # Asked already and not settled ("no", or heard the same again): asking the same
-                # question again would go round in circles.
+                # question again would go round in circles; the one word in doubt is asked about
+                # alone when the hearings disagree on one, else the person is asked for other words.
+                self._note(heard)
+                slot = self._ask_slot(None)
+                if slot is not None:
+                    return slot
                 return GateResult(say=say_otherwise(heard.text), assessment=verdict)
+            self._note(heard)
             self.pending = heard
             self._asked.append(heard.text)
             self._guesses = self._worth_asking(heard)
@@ -375,8 +418,107 @@ class ConfirmGate:
             self._asked = []
             self.rejected = ()
             self._last = None
+            self.hearings, self._slot_fill, self.settled = [], None, ()
             return GateResult(forward=fixed.to_input(correction.confidence))
         self.pending = fixed
+        self._asked.append(text)
+        self._note(fixed)
+        return GateResult(say=did_you_say(text), expects="yes_no")
+
+    # --- one word asked about alone (nlu.slot) ---------------------------------------------------
+
+    def _note(self, heard: Heard) -> None:
+        """Keep how a request in doubt was heard: each reading of its n-best with its share (a
+        reading with no choice, such as a request put right, with half a share)."""
+        import math
+
+        from nlu.slot import Hearing
+
+        m = _meaning_of(heard)
+        if m is not None and m[0] != "request":
+            return
+        if heard.choice is not None:
+            hyps = heard.choice.hypotheses
+            top = max(h.total for h in hyps)
+            e = [math.exp(h.total - top) for h in hyps]
+            new = [Hearing(spoken_text((), h.text), x / sum(e)) for h, x in zip(hyps, e) if x / sum(e) >= 0.01]
+        else:
+            new = [Hearing(heard.text, 0.5)]
+        self.hearings = (self.hearings + new)[-40:]
+
+    def _turn_down(self, said: str) -> None:
+        """Mark the hearing `said` as turned down by the person (kept, with half a share, when it was
+        not among the hearings)."""
+        from dataclasses import replace as _replace
+
+        from nlu.slot import Hearing
+
+        self.hearings = [_replace(h, rejected=True) if h.text == said else h for h in self.hearings]
+        if not any(h.text == said for h in self.hearings):
+            self.hearings.append(Hearing(said, 0.5, rejected=True))
+
+    def _ask_slot(self, turned_down: Heard | None) -> GateResult | None:
+        """After a no (to "Did you say: X?" about a request, `turned_down`): the one word the
+        hearings disagree on asked about alone ("Sorry, I keep mishearing one word: ... Did you
+        say around, along or past?"), or, when one other word is left, "Did you say: X with that
+        word?"; None when there is nothing to ask."""
+        from nlu.slot import ask
+
+        if self.parse is None:
+            return None
+        fill, self._slot_fill = self._slot_fill, None
+        if turned_down is not None:
+            self._turn_down(turned_down.text)
+        if fill is not None and turned_down is not None and turned_down.text == fill[0].filled(fill[1]):
+            q = fill[0].without(fill[1])  # the word just offered was not it: the others
+        else:
+            q = ask(self.hearings)
+        if q is None:
+            return None
+        if len(q.candidates) == 1:
+            text = q.filled(q.candidates[0])
+            if text in self._asked:
+                return None
+            self._slot_fill = (q, q.candidates[0])
+            self.pending = Heard(transcript=Transcript(text=text, confidence=0.5), plan="slot")
+            self._asked.append(text)
+            return GateResult(say=did_you_say(text), expects="yes_no")
+        from nlu.slot import question_text
+
+        self.slot_q = q
+        self.n_slot_questions += 1
+        return GateResult(say=question_text(q), expects="slot")
+
+    def _hear_slot(self, q, heard: Heard, reasked: bool) -> GateResult | None:
+        """The reply to a question about one word: the request with the word said, asked about
+        ("Did you say: move the red block around the green block?"); none of those: the request
+        again, please; nothing heard: the question once more. None: the reply says something else
+        (a request said again, a command), heard as a new utterance."""
+        from nlu.slot import question_text, read_answer
+
+        if heard.plan != "slot":
+            return None
+        alts = [(a.text, a.posterior) for a in heard.transcript.alternatives] or [(heard.text, 1.0)]
+        word, _share = read_answer(alts, q, prior=SLOT_PRIOR)
+        if word == "none":
+            return GateResult(say=SAY_AGAIN)
+        if word is None:
+            if not reasked:
+                self.slot_q, self._slot_reasked = q, True
+                return GateResult(say=question_text(q, again=True), expects="slot")
+            return GateResult(say=NOT_CAUGHT)
+        text = q.filled(word)
+        from nlu.slot import Hearing, ask
+
+        # another word of the request the recognizer is known to mishear, or heard otherwise: asked too
+        self.settled = tuple(dict.fromkeys(self.settled + (q.slot,)))
+        nxt = ask([Hearing(text, 1.0)] + [h for h in self.hearings if h.rejected], skip=self.settled)
+        if nxt is not None and len(nxt.candidates) >= 2 and nxt.frame == text:
+            self.slot_q = nxt
+            self.n_slot_questions += 1
+            return GateResult(say=question_text(nxt), expects="slot")
+        self._slot_fill = (q, word)
+        self.pending = Heard(transcript=Transcript(text=text, confidence=_share), plan="slot")
         self._asked.append(text)
         return GateResult(say=did_you_say(text), expects="yes_no")
 
@@ -389,6 +531,7 @@ class ConfirmGate:
             self._last = None
         elif kind is not None and kind[0] != "command":
             self.rejected, self._last = (), heard
+            self.hearings, self._slot_fill, self.settled = [], None, ()
         return GateResult(forward=heard.to_input(confidence), assessment=assessment)
 
     def _reject(self, heard: Heard) -> None:
@@ -440,6 +583,8 @@ accuracy 69.4% with one pass, 73.9% with a second pass below 0.7 (28% of the utt
 twice), 75.4% with two passes always."""
 
 WARP = 1.25
+SLOT_WARPS: tuple[float, ...] = ()
+"""Warps of the extra passes an answer to a question about one word is decoded with (nlu.slot)."""
 """Resampling factor of the second pass: the same audio played 25% slower and lower (a longer
 vocal tract, slower speech), as if another speaker said it. Measured on the tuning requests of
 the test audio (108 utterances, 9 voice families): the first pass alone chose the right meaning
@@ -665,7 +810,7 @@ class Listener:
         self.also = None if also is None else str(getattr(also, "value", also))
         if self.also == self.expects:
             self.also = None
-        self.parts = tuple(parts) if "which" in (self.expects, self.also) else ()
+        self.parts = tuple(parts) if {"which", "slot"} & {self.expects, self.also} else ()
 
     def plan(self, context: Context | None = None) -> Plan:
         """The plan the next utterance gets (the request grammar names the blocks of `context`'s scene)."""
@@ -712,8 +857,14 @@ class Listener:
             pcm, self._unheard = bytes(self._unheard), bytearray()
             self._n_heard += 1
             context = self._context()
-            heard = self.decoder.decode(pcm, self.plan(context), context)
-            if self.also is not None:
+            plan = self.plan(context)
+            if plan.name == "slot":
+                heard = self._slot_answer(None, pcm, plan, self.also)
+            else:
+                heard = self.decoder.decode(pcm, plan, context)
+            if plan.name == "slot":
+                pass
+            elif self.also is not None:
                 heard = self._read_also(heard, pcm, self.also, self.corrects)
             elif self.corrects:
                 heard = self._maybe_correction(heard, pcm)
@@ -756,13 +907,17 @@ class Listener:
         if streaming and self.decoder.chooser is not None and quiet_gain(pcm) > 1.0:
             self.recognizer.finish()  # quiet speech: decoded again, raised, once its loudest sample is known
             streaming = False
-        if not streaming:
+        also, self._utt_also = self._utt_also, None
+        corrects, self._utt_corrects = self._utt_corrects, False
+        if plan.name == "slot":
+            heard = self._slot_answer(self.recognizer.finish() if streaming else None, pcm, plan, also)
+        elif not streaming:
             heard = self.decoder.decode(pcm, plan, context)
         else:
             heard = self.decoder.complete(self.recognizer.finish(), pcm, plan, context)
-        also, self._utt_also = self._utt_also, None
-        corrects, self._utt_corrects = self._utt_corrects, False
-        if also is not None:
+        if plan.name == "slot":
+            pass
+        elif also is not None:
             heard = self._read_also(heard, pcm, also, corrects)
         elif corrects:
             heard = self._maybe_correction(heard, pcm)
@@ -801,6 +956,41 @@ class Listener:
             if kind in ("request", "move", "parts") and not f.get("off_kind") and not f.get("not_understood"):
                 return other
         return heard
+
+    def _slot_answer(self, t: Transcript | None, pcm: bytes, plan: Plan, also: str | None) -> Heard:
+        """The reply to "Did you say around, along or past?" decoded with the grammar of those words
+        (`t`: the streamed transcript, None: decoded here), and again from the audio slowed by each
+        of SLOT_WARPS, Vosk's posteriors of each text summed over the passes (its alternatives, most
+        likely first). A reply that holds neither a word offered nor a "none of those" is read again
+        as the dialogue expects behind the question (`also`: a request said again)."""
+        from nlu.audio import apply_gain, quiet_gain
+
+        pcm = apply_gain(pcm, quiet_gain(pcm))
+        if t is None or not t.alternatives:
+            t = self.recognizer.transcribe(pcm, plan.grammar, alternatives=NBEST)
+        passes = [t] + [self.recognizer.transcribe(warp(pcm, f), plan.grammar, alternatives=NBEST) for f in SLOT_WARPS]
+        share: dict[str, float] = {}
+        alt_of: dict[str, Alternative] = {}
+        for tr in passes:
+            for a in tr.alternatives or (Alternative(tr.text, 0.0, 1.0, tr.words),):
+                text = spoken_text((), a.text)
+                if text:
+                    share[text] = share.get(text, 0.0) + a.posterior / len(passes)
+                    alt_of.setdefault(text, a)
+        alts = tuple(Alternative(x, alt_of[x].score, p, alt_of[x].words)
+                     for x, p in sorted(share.items(), key=lambda kv: -kv[1]))
+        said = {w.removeprefix("i said ") for w in plan.grammar or () if w != UNK}
+        if also is not None and not any(a.text.removeprefix("i said ") in said for a in alts) and self.grammars:
+            context = self._context(also)
+            other = self.decoder.decode(pcm, self.grammars.for_expects(also, (), context.colours if context else ()),
+                                        context)
+            if other.choice is not None and other.choice.best.meaning[0] in ("request", "command") \
+                    and not other.choice.best.features.get("not_understood"):
+                return other
+        best = alts[0] if alts else None
+        return Heard(transcript=Transcript(text=best.text if best else "", words=best.words if best else (),
+                                           confidence=best.posterior if best else 0.0, grammar=t.grammar,
+                                           alternatives=alts), plan="slot", end_sample=len(pcm) // 2)
 
     def _maybe_correction(self, heard: Heard, pcm: bytes) -> Heard:
         """After the agent took a request (`corrects` with no confirmation open), an utterance that

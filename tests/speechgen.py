@@ -778,6 +778,26 @@ def correction_of(heard: str, meant: str) -> str | None:
     return None
 
 
+def slot_answer(question: str, frame: str | None, meant: str = LESSON_REQUEST) -> str:
+    """What a person answers to "Sorry, I keep mishearing one word: move the red block ... the green
+    block. Did you say along, below or around?" (or "Please say just one word: along, below or
+    around."; `frame`: the "move the red block ... the green block" of the question before): the
+    word offered that, put in the blank, says what they meant in that place; "none of those" when
+    none does."""
+    m = re.search(r"Did you say (.*?)\?$", question.strip()) or re.search(r"one word: (.*?)\.$", question.strip())
+    if m is None or frame is None:
+        return "none of those"
+    words = [w.strip() for w in re.split(r", | or ", m.group(1)) if w.strip()]
+    want = request_meaning(meant)
+    fills = {w: request_meaning(frame.replace("...", w)) for w in words}
+    # the place asked about: the part of the meaning (theme, landmark, path) the offered words change
+    fields = [k for k in (3, 4, 5) if len({f[k] if f[0] == "request" else None for f in fills.values()}) > 1] or [5]
+    for w, f in fills.items():
+        if f[0] == "request" and all(f[k] == want[k] for k in fields):
+            return w
+    return "none of those"
+
+
 def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: int = 60, say=None) -> dict:
     """One whole lesson by voice through the running agent (agent.commands.talk.SpokenDialogue):
     the spoken request (its "Did you say ...?" answered by whether the words are the request's; said
@@ -799,8 +819,8 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
     from nlu.grammar import CARDINALS
     from nlu.meaning import meaning, read_parts
 
-    row = dict(answers=0, which=0, which_block=0, confirms=0, repeats=0, corrections=0, performed=False, checked=False,
-               why="", reply_s=[])
+    row = dict(answers=0, which=0, which_block=0, confirms=0, repeats=0, corrections=0, slots=0, performed=False,
+               checked=False, why="", reply_s=[])
     if performer is not None:
         performer.last = None
 
@@ -839,9 +859,17 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
 
     turns = say_wav(wavs["request"])
     tries, block = 1, None  # block: the colour said to "Which block do you mean?"
+    frame = None  # the request with the blank of the agent's last "I keep mishearing one word: ..."
     while turns and not understood(turns) and row["confirms"] + tries < 8:
         last = turns[-1]
-        if "show me" in last.text.lower() and say is not None and row["corrections"] < 4:
+        m = re.search(r"mishearing one word: (.*?)\. Did you say", last.text)
+        if m is not None:
+            frame = m.group(1)
+        if say is not None and row["slots"] < 6 and (m is not None or "say just one word" in last.text.lower()):
+            # "Did you say along, below or around?": the one word, as a person answers it
+            row["slots"] += 1
+            turns = say_wav(say(slot_answer(last.text, frame)))
+        elif "show me" in last.text.lower() and say is not None and row["corrections"] < 4:
             # asked to show another action ("Can you show me what along means?"): no, and what was said
             words = LESSON_REQUEST.split()
             fix = " ".join(words[words.index(LESSON_WORD):])

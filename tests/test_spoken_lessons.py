@@ -1,6 +1,6 @@
 """Whole spoken lessons by eight held-out voices in noise, through the running agent: request, demonstration,
 truthful spoken answers (a "Which block do you mean?" answered by naming the block), then a performance in
-pybullet that an independent check accepts (issue 10; not yet met for every voice: see the test).
+pybullet that an independent check accepts (issue 10; seven of eight: see the test).
 
 The audio is made once per test session (tests/speechgen.py, held-out voice settings the decoder was
 not tuned on: one per espeak-ng accent and piper, each in its own noise) and kept in a temp dir.
@@ -68,14 +68,17 @@ def test_spoken_lessons_by_eight_voices_in_noise_end_performed_and_checked(lesso
     # Issue 10 asks all eight. The teacher answers what the agent says it heard, as a person would: "Did you say:
     # X?" yes when X means the request, else no and what was wrong ("no, I said around the green block", "no, I
     # said the red block"), or the request again when more was wrong; "Can you show me what along means?"
-    # likewise ("no, I said around the green block"); the agent puts the request right (nlu.correct). Measured
-    # (2026-12-18 morning): five of these eight; en-gb+Demonic now needs its correction ("violet block round
-    # green block" put right by "no, I said the red block"). The three others still fail at the request: their
-    # "around" is heard "along", "below", "yellow" or "leftward" in the request and in the correction too
-    # (en-029 and en-us in babble noise, en-gb-x-gbcwmd in pink noise). A "Which block do you mean?" is answered
-    # by naming the block. What is guarded: most succeed, and a lesson whose request was understood always
-    # ends performed and checked.
+    # likewise ("no, I said around the green block"); the agent puts the request right (nlu.correct). When one
+    # word keeps being misheard the agent asks about it alone ("Sorry, I keep mishearing one word: move the red
+    # block ... the green block. Did you say around or below?", nlu.slot) and the teacher says the word, in the
+    # same voice and noise. Measured (2026-12-18 midday): seven of these eight; en-029 in babble needs two such
+    # questions (the path, then "violet or red?"), en-gb-x-gbcwmd in pink noise is put right by "Did you say: ...
+    # around ...?" (the word "along" is known to be heard for). en-us in babble noise still fails at the request:
+    # none of its hearings names both a block and a path ("move the violet block block", "move the leftward
+    # around the green one"), and its "no, I said the red block" is heard "ya". A "Which block do you mean?" is
+    # answered by naming the block. What is guarded: at most one fails, and a lesson whose request was
+    # understood always ends performed and checked.
     said = "\n".join(f"{v} in {c}: {why}" for v, c, why in failed)
-    assert len(failed) <= 3, said
+    assert len(failed) <= 1, said
     assert all(why.startswith("request:") for _, _, why in failed), said
     assert all(r["answers"] >= 1 for _, _, r in rows if not r["why"].startswith("request:"))
