@@ -53,8 +53,10 @@ sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 CHUNK = 3200  # 100 ms of 16 kHz s16, as on the bus
 TARGETS = {"request_meaning": 0.95, "answer_meaning": 0.95, "move_meaning": 0.90, "request_wer": 0.08,
            "answer_false_alarm": 0.10, "rtf": 0.2}
-KINDS = ("request", "answer", "move", "which")
-"""'which': answers to "Which part is wrong? 1: ..., 2: ..." (no target in issue 10; reported)."""
+KINDS = ("request", "answer", "move", "which", "slot")
+"""'which': answers to "Which part is wrong? 1: ..., 2: ..." (no target in issue 10; reported);
+'slot': one-word answers to "Did you say around, along or past?" (nlu.slot; meaning: the word
+offered that was said is the one read, nlu.slot.read_answer; reported)."""
 
 
 def p90(values) -> float:
@@ -168,7 +170,8 @@ def crashed_row(it, pcm: bytes, parse, why: str) -> dict:
         item=it, kind=it.kind, part=it.part, family=it.family, condition=it.condition, text=it.text, hyp="",
         err=word_errors(it.text, ""), ok=False, top_ok=False, audio_s=len(pcm) / 2 / 16000, proc_s=0.0,
         cpu_s=0.0, plain_s=None, n_heard=0, fell_back=False, p=0.0,
-        ref_meaning=meaning(read_as(parse, it.text, Context(expects=it.expects, parts=it.parts))),
+        ref_meaning=("slot", it.text) if it.kind == "slot" else
+        meaning(read_as(parse, it.text, Context(expects=it.expects, parts=it.parts))),
         before_ok=None, second=False, hyps1=None, hyps=[], crashed=why)
 
 
@@ -209,6 +212,19 @@ def decode_one(it, pcm: bytes, n: int, rec, grammars, chooser, parse, second_pas
             meaning(read_as(parse, it.text, ctx0))
     heard = [e for e in events if isinstance(e, Heard)]
     hyp = " ".join(h.text for h in heard)
+    if it.kind == "slot":  # the word offered that the answer is read as (what the gate goes on with)
+        from nlu.slot import SlotQuestion, read_answer
+
+        q = SlotQuestion("path", it.text, (0, 1), tuple(it.parts), tuple(1.0 for _ in it.parts))
+        alts = [(a.text, a.posterior) for h in heard for a in h.transcript.alternatives]
+        word, share = read_answer(alts, q)
+        top_word = read_answer(alts[:1], q)[0]
+        return dict(
+            item=it, kind=it.kind, part=it.part, family=it.family, condition=it.condition, text=it.text, hyp=hyp,
+            err=word_errors(it.text, hyp), ok=word == it.text, top_ok=top_word == it.text,
+            audio_s=len(pcm) / 2 / 16000, proc_s=proc, cpu_s=cpu, plain_s=plain_s, n_heard=len(heard),
+            fell_back=False, p=share, ref_meaning=("slot", it.text), before_ok=None, second=False, hyps1=None,
+            hyps=[])
     ctx = Context(expects=it.expects, parts=it.parts)
     ref_m = meaning(read_as(parse, it.text, ctx))
     got_m = meaning(read_as(parse, hyp, ctx)) if hyp else ("nothing",)
@@ -243,6 +259,7 @@ def confirms(rows, threshold: float | None = None):
     def least(r) -> float:
         return threshold if threshold is not None else policy.least_meaning(r["hyps"][0][3] if r["hyps"] else None)
 
+    rows = [r for r in rows if r["kind"] != "slot"]  # the gate asks about every request put right by one
     right = [r for r in rows if r["ok"]]
     wrong = [r for r in rows if not r["ok"]]
     fa = sum(r["p"] < least(r) for r in right) / len(right) if right else float("nan")
@@ -291,7 +308,8 @@ def report(rows, part: str) -> dict:
     figures["false_alarm"] = fa
     figures["answer_false_alarm"] = fa_ans
     figures["missed"] = miss
-    per_fam = {fam: {k: rate([r for r in sub if r["family"] == fam and r["kind"] == k], "ok") for k in KINDS}
+    per_fam = {fam: {k: rate([r for r in sub if r["family"] == fam and r["kind"] == k], "ok") for k in KINDS
+                     if k != "slot"}
                for fam in fams}
     hardest = min(fams, key=lambda f: sum(v for v in per_fam[f].values() if v == v))
     short = [(f, k, v) for f in fams if f != hardest for k, v in per_fam[f].items()

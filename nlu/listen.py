@@ -204,11 +204,6 @@ class GateResult:
     """The policy's verdict on the utterance, when it was assessed."""
 
 
-SLOT_PRIOR = 0.0
-"""How much the hearings' weights of the candidates weigh in reading the answer to a question
-about one word (nlu.slot.read_answer's prior; 0: the answer's audio alone)."""
-
-
 def did_you_say(text: str) -> str:
     """The confirmation question."""
     return f"Did you say: {text}?"
@@ -499,7 +494,7 @@ class ConfirmGate:
         if heard.plan != "slot":
             return None
         alts = [(a.text, a.posterior) for a in heard.transcript.alternatives] or [(heard.text, 1.0)]
-        word, _share = read_answer(alts, q, prior=SLOT_PRIOR)
+        word, _share = read_answer(alts, q)
         if word == "none":
             return GateResult(say=SAY_AGAIN)
         if word is None:
@@ -583,8 +578,13 @@ accuracy 69.4% with one pass, 73.9% with a second pass below 0.7 (28% of the utt
 twice), 75.4% with two passes always."""
 
 WARP = 1.25
+SLOT_FORCED = True
+"""Whether an answer to a question about one word that holds none of the words offered (only "[unk]")
+is decoded again with the words offered alone (no "[unk]")."""
 SLOT_WARPS: tuple[float, ...] = ()
-"""Warps of the extra passes an answer to a question about one word is decoded with (nlu.slot)."""
+"""Warps of the extra passes an answer to a question about one word is decoded with (nlu.slot).
+Measured on one-word answers by the tuning voices (162, 2-4 words offered; see
+docs/speech.md): none 84.0% right, (1.25,) 82.7%: none."""
 """Resampling factor of the second pass: the same audio played 25% slower and lower (a longer
 vocal tract, slower speech), as if another speaker said it. Measured on the tuning requests of
 the test audio (108 utterances, 9 voice families): the first pass alone chose the right meaning
@@ -987,6 +987,12 @@ class Listener:
             if other.choice is not None and other.choice.best.meaning[0] in ("request", "command") \
                     and not other.choice.best.features.get("not_understood"):
                 return other
+        if not any(a.text.removeprefix("i said ") in said for a in alts) and SLOT_FORCED:
+            # nothing but "[unk]" (a short word in noise, over the phone): the words offered without
+            # "[unk]", so that the closest is heard; the gate asks about the request put right anyway
+            forced = self.recognizer.transcribe(pcm, tuple(w for w in plan.grammar or () if w != UNK),
+                                                alternatives=NBEST)
+            alts = tuple(a for a in forced.alternatives if spoken_text((), a.text))
         best = alts[0] if alts else None
         return Heard(transcript=Transcript(text=best.text if best else "", words=best.words if best else (),
                                            confidence=best.posterior if best else 0.0, grammar=t.grammar,

@@ -195,14 +195,12 @@ def ask(hearings: Iterable[Hearing], heard_as: Mapping | None = None, colours: S
                         tuple(weights[c] for c in ranked))
 
 
-def read_answer(alternatives: Sequence[tuple[str, float]], q: SlotQuestion,
-                prior: float = 0.0) -> tuple[str | None, float]:
+def read_answer(alternatives: Sequence[tuple[str, float]], q: SlotQuestion) -> tuple[str | None, float]:
     """The answer in Vosk's n-best (text, posterior) of a reply to `q`: (the candidate said, its
-    share) or ("none", share) for none of those, (None, 0) when no reading holds either. With
-    `prior` > 0 each candidate's share is weighed by its weight in the hearings to that power."""
+    share) or ("none", share) for none of those, (None, 0) when no reading holds either."""
     share: dict[str, float] = {}
     for text, p in alternatives:
-        t = " ".join(x for x in _words(text) if x not in ("unk",))
+        t = " ".join(x for x in _words(text) if x != "unk")
         t = re.sub(r"^i said ", "", t).strip()
         key = "none" if t in NONE_PHRASES else next((c for c in q.candidates if t == c), None)
         if key is None:
@@ -211,9 +209,6 @@ def read_answer(alternatives: Sequence[tuple[str, float]], q: SlotQuestion,
             share[key] = share.get(key, 0.0) + p
     if not share:
         return None, 0.0
-    if prior > 0:
-        w = dict(zip(q.candidates, q.weights))
-        share = {k: v * (max(w.get(k, 1.0), 1e-3) ** prior if k != "none" else 1.0) for k, v in share.items()}
     s = sum(share.values())
     key = max(share, key=share.get)
     return key, share[key] / s if s > 0 else 0.0

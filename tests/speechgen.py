@@ -412,7 +412,8 @@ class Text:
     expects: str
     """What the dialogue expects when it is said: utterance, yes_no, demonstration or which."""
     parts: tuple[str, ...] = ()
-    """Of a 'which' answer: the parts of the question it answers ("Which part is wrong? 1: ...")."""
+    """Of a 'which' answer: the parts of the question it answers ("Which part is wrong? 1: ...");
+    of a 'slot' answer: the words offered ("Did you say around, along or past?")."""
 
 
 VERBS = ("move", "slide", "push", "put", "shove", "nudge", "drag", "bring", "take", "pull")
@@ -556,6 +557,32 @@ WHICH_HELDOUT = ("the second one", "number two", "one and three", "the first and
 """What a person says to "Which part is wrong? 1: ..., 2: ...": by number, order or words."""
 
 
+SLOT_PATHS = ("around", "past", "along", "toward", "behind", "across", "through", "over", "under", "below", "beside",
+              "between")
+SLOT_COLOURS = ("red", "green", "blue", "yellow", "orange", "purple")
+
+
+def slot_texts(part: str) -> list[Text]:
+    """One-word answers to "Sorry, I keep mishearing one word: ... Did you say around, along or past?"
+    (nlu.slot): each path word and block colour, with 2-4 words offered: the word, those the
+    recognizer is known to hear for it or it for (nlu.heard_as), the rest of its class drawn
+    (seeded per part)."""
+    from nlu.heard_as import HEARD_AS
+
+    rng = random.Random(f"slot:{part}")
+    out = []
+    for word in SLOT_PATHS + SLOT_COLOURS:
+        pool = SLOT_PATHS if word in SLOT_PATHS else SLOT_COLOURS
+        near = [h[0] for h, said in HEARD_AS.items() if len(h) == 1 and h[0] in pool and (word,) in said]
+        near += [x[0] for x in HEARD_AS.get((word,), ()) if len(x) == 1 and x[0] in pool]
+        n = rng.choice((2, 3, 4))
+        others = [w for w in pool if w != word and w not in near]
+        words = ([word] + list(dict.fromkeys(near)) + rng.sample(others, n))[:n]
+        rng.shuffle(words)
+        out.append(Text("slot", word, "slot", tuple(words)))
+    return out
+
+
 def which_texts(part: str) -> list[Text]:
     """The which-part answers of one part, each with a list of parts it names something in."""
     from nlu.meaning import meaning, read_parts
@@ -660,7 +687,11 @@ def plan(parts: Iterable[str] = ("tuning", "heldout"), *, quick: bool = False,
             rng_which = random.Random(f"assign-which:{part}:{fam}")
             which_order = list(range(len(which)))
             rng_which.shuffle(which_order)
-            for k, (ti, t) in enumerate([(ti, texts[ti]) for ti in order] + [(wi, which[wi]) for wi in which_order]):
+            slots = slot_texts(part)[:4 if quick else None]  # likewise, after them
+            slot_order = list(range(len(slots)))
+            random.Random(f"assign-slot:{part}:{fam}").shuffle(slot_order)
+            for k, (ti, t) in enumerate([(ti, texts[ti]) for ti in order] + [(wi, which[wi]) for wi in which_order]
+                                        + [(si, slots[si]) for si in slot_order]):
                 v = vs[k % len(vs)]
                 cond = conds[(k + 3 * fi) % len(conds)]
                 slug = re.sub(r"[^a-z0-9]+", "_", t.text)[:40].strip("_")

@@ -1,6 +1,6 @@
-"""Whole spoken lessons by eight held-out voices in noise, through the running agent: request, demonstration,
+"""Whole spoken lessons by nine held-out voices in noise, through the running agent: request, demonstration,
 truthful spoken answers (a "Which block do you mean?" answered by naming the block), then a performance in
-pybullet that an independent check accepts (issue 10; seven of eight: see the test).
+pybullet that an independent check accepts (issue 10: at least eight different voices; see the test).
 
 The audio is made once per test session (tests/speechgen.py, held-out voice settings the decoder was
 not tuned on: one per espeak-ng accent and piper, each in its own noise) and kept in a temp dir.
@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 import speechgen
 
-N_VOICES = 8
+N_VOICES = 9
+"""One held-out voice of each family (piper and every English espeak-ng accent), each in its own noise."""
 
 
 def goes_around(ex) -> bool:
@@ -35,7 +36,7 @@ def lesson_audio(tmp_path_factory):
 
 
 @pytest.mark.slow
-def test_spoken_lessons_by_eight_voices_in_noise_end_performed_and_checked(lesson_audio):
+def test_spoken_lessons_by_at_least_eight_of_nine_voices_in_noise_end_performed_and_checked(lesson_audio):
     import zenoh
 
     from agent.app import open_agent
@@ -46,7 +47,7 @@ def test_spoken_lessons_by_eight_voices_in_noise_end_performed_and_checked(lesso
     from agent.voice import TALK_SCENE
 
     d, lesson_audio = lesson_audio
-    assert len({v.family for v, _, _ in lesson_audio}) == N_VOICES  # eight accents (families), not eight speeds
+    assert len({v.family for v, _, _ in lesson_audio}) == N_VOICES  # nine accents (families), not nine speeds
     rng = np.random.default_rng(7)
     witnesses = [synthetic.around(clockwise=True, wobble=0.25, radius=r, rng=rng) for r in (0.08, 0.1, 0.12)]
     teacher = TruthfulTeacher.from_demos(witnesses, ("theme", "landmark"))
@@ -65,19 +66,20 @@ def test_spoken_lessons_by_eight_voices_in_noise_end_performed_and_checked(lesso
                 rows.append((voice.label, cond, row))
                 print(voice.label, cond, {k: v for k, v in row.items() if k != "reply_s"})
     failed = [(v, c, r["why"] or "check failed") for v, c, r in rows if not (r["performed"] and r["checked"])]
-    # Issue 10 asks all eight. The teacher answers what the agent says it heard, as a person would: "Did you say:
-    # X?" yes when X means the request, else no and what was wrong ("no, I said around the green block", "no, I
-    # said the red block"), or the request again when more was wrong; "Can you show me what along means?"
-    # likewise ("no, I said around the green block"); the agent puts the request right (nlu.correct). When one
-    # word keeps being misheard the agent asks about it alone ("Sorry, I keep mishearing one word: move the red
-    # block ... the green block. Did you say around or below?", nlu.slot) and the teacher says the word, in the
-    # same voice and noise. Measured (2026-12-18 midday): seven of these eight; en-029 in babble needs two such
-    # questions (the path, then "violet or red?"), en-gb-x-gbcwmd in pink noise is put right by "Did you say: ...
-    # around ...?" (the word "along" is known to be heard for). en-us in babble noise still fails at the request:
-    # none of its hearings names both a block and a path ("move the violet block block", "move the leftward
-    # around the green one"), and its "no, I said the red block" is heard "ya". A "Which block do you mean?" is
-    # answered by naming the block. What is guarded: at most one fails, and a lesson whose request was
-    # understood always ends performed and checked.
+    # Issue 10 asks for at least eight different voices. The teacher answers what the agent says it heard, as a
+    # person would: "Did you say: X?" yes when X means the request, else no and what was wrong ("no, I said around
+    # the green block", "no, I said the red block"), or the request again when more was wrong; "Can you show me
+    # what along means?" likewise; the agent puts the request right (nlu.correct). When one word keeps being
+    # misheard the agent asks about it alone ("Sorry, I keep mishearing one word: move the red block ... the green
+    # block. Did you say around or below?", nlu.slot) and the teacher says the word, in the same voice and noise.
+    # Measured (2026-12-18 midday): eight of these nine (five of the first eight before the question about one
+    # word). en-029 in babble needs two such questions (the path, then "violet or red?"); en-gb-x-gbcwmd in pink
+    # noise is put right by "Did you say: ... around ...?" ("along" is known to be heard for "around"); en-us-nyc
+    # gets there by saying the request again. en-us in babble noise still fails at the request: none of its
+    # hearings names both a block and a path ("move the violet block block", "move the leftward around the green
+    # one"), and its "no, I said the red block" is heard "ya". A "Which block do you mean?" is answered by naming
+    # the block. What is guarded: at least eight different voices end performed and checked (at most one of the
+    # nine fails), and a lesson whose request was understood always ends performed and checked.
     said = "\n".join(f"{v} in {c}: {why}" for v, c, why in failed)
     assert len(failed) <= 1, said
     assert all(why.startswith("request:") for _, _, why in failed), said
