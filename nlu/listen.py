@@ -961,8 +961,10 @@ class Listener:
         """The reply to "Did you say around, along or past?" decoded with the grammar of those words
         (`t`: the streamed transcript, None: decoded here), and again from the audio slowed by each
         of SLOT_WARPS, Vosk's posteriors of each text summed over the passes (its alternatives, most
-        likely first). A reply that holds neither a word offered nor a "none of those" is read again
-        as the dialogue expects behind the question (`also`: a request said again)."""
+        likely first). A reply that holds neither a word offered nor a "none of those", or more than
+        a word ("[unk] along"), is read again as the dialogue expects behind the question (`also`): taken
+        when that reads as a command, or as a request of three words or more that was understood (the
+        request said again); an answer heard only as "[unk]" is decoded once more without "[unk]"."""
         from nlu.audio import apply_gain, quiet_gain
 
         pcm = apply_gain(pcm, quiet_gain(pcm))
@@ -980,12 +982,16 @@ class Listener:
         alts = tuple(Alternative(x, alt_of[x].score, p, alt_of[x].words)
                      for x, p in sorted(share.items(), key=lambda kv: -kv[1]))
         said = {w.removeprefix("i said ") for w in plan.grammar or () if w != UNK}
-        if also is not None and not any(a.text.removeprefix("i said ") in said for a in alts) and self.grammars:
+        top = t.alternatives[0].text.split() if t.alternatives else t.text.split()
+        more = UNK in top and any(w != UNK for w in top)  # "[unk] along": more was said than a word
+        if also is not None and self.grammars and (more or not any(a.text.removeprefix("i said ") in said
+                                                                   for a in alts)):
             context = self._context(also)
             other = self.decoder.decode(pcm, self.grammars.for_expects(also, (), context.colours if context else ()),
                                         context)
-            if other.choice is not None and other.choice.best.meaning[0] in ("request", "command") \
-                    and not other.choice.best.features.get("not_understood"):
+            best = other.choice.best if other.choice is not None else None
+            if best is not None and not best.features.get("not_understood") and (
+                    best.meaning[0] == "command" or best.meaning[0] == "request" and len(other.text.split()) >= 3):
                 return other
         if not any(a.text.removeprefix("i said ") in said for a in alts) and SLOT_FORCED:
             # nothing but "[unk]" (a short word in noise, over the phone): the words offered without

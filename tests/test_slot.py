@@ -144,3 +144,23 @@ def test_slot_the_lessons_teacher_answers_the_word_it_said_in_that_place():
     frame = "move ... block around green block"
     assert speechgen.slot_answer(f"Sorry, I keep mishearing one word: {frame}. Did you say violet or red?",
                                  frame) == "red"
+
+
+def test_slot_listener_reads_a_request_said_again_instead_of_the_word_as_a_request(vosk_recognizer, utterance_wav,
+                                                                                  parser):
+    """Asked "Did you say along or below?", a person may say the whole request again: a reply that holds none of
+    the words offered is read again as the dialogue expects behind the question (a request), not as a word."""
+    from nlu.meaning import MeaningChooser
+
+    grammars = Grammars(vosk_recognizer.missing_words)
+    pcm = load_pcm16k(utterance_wav("move the red block around the green block"))
+    listener = Listener(vosk_recognizer, grammars, chooser=MeaningChooser(parser.parse))
+    listener.expect("slot", ("along", "below"), also="utterance")
+    events = []
+    chunk = bytes(2 * 4800) + pcm + bytes(2 * 16000)
+    for i in range(0, len(chunk), 3200):
+        events += listener.push(chunk[i:i + 3200])
+    events += listener.flush()
+    [heard] = [e for e in events if isinstance(e, Heard)]
+    assert heard.plan != "slot" and heard.choice is not None and heard.choice.best.meaning[0] == "request", heard.text
+    assert "around" in heard.text
