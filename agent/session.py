@@ -802,6 +802,8 @@ class Session:
             return
         if (isinstance(parsed, Answer) and parsed.kind == "no" or isinstance(parsed, Unknown)) and self._put_right(out):
             return
+        if self._restated(parsed, out):
+            return
         if self._not_a_move(parsed, out):
             return
         out.say(f"I am waiting for a demonstration. {self._prompt_text()} (Say 'help' to hear how, or 'cancel' "
@@ -864,6 +866,24 @@ class Session:
         self._go(out, Event.CANCEL)
         self.text = self.request_text = fixed
         self._request(again, out)
+        return True
+
+    def _restated(self, parsed: Any, out: _Out) -> bool:
+        """A whole request of another action before any move is shown ("move the red block around
+        the green block", asked to show "off": it was misheard, or the person changed their mind):
+        taken instead of the one awaiting its demonstration, from the start. A request with "it" or
+        of the action being taught is no request but a move that cannot be typed (_not_a_move)."""
+        pending = self.pending
+        if not isinstance(parsed, Request) or pending is None or parsed.predicate.unknown_words \
+                or self.further is not None:  # a second demonstration of a lesson under way: its answers stay
+            return False
+        pred = parsed.predicate
+        if pred.theme is None or pred.theme.pronoun is not None or pred.concept_name == pending.concept:
+            return False
+        self._reset()
+        self._go(out, Event.CANCEL)
+        self.request_text = self.text
+        self._request(parsed, out)
         return True
 
     def _not_a_move(self, parsed: Any, out: _Out) -> bool:

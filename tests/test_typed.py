@@ -253,6 +253,26 @@ def test_several_moves_in_one_line_all_or_none(make_session):
     assert np.allclose(s.typist.positions["red"], [-0.1, 0.0])
 
 
+def test_a_whole_request_of_another_action_before_any_move_is_taken_instead(make_session):
+    """Asked to show "past" (misheard, or the person changed their mind), "move the red block around
+    the green block" is the request now: the agent asks to be shown around, and the moves that follow
+    teach around. It used to answer 'I can't follow "around" in a typed move' and keep waiting for
+    past. With "it", or of the action being taught, it is still a move that cannot be typed."""
+    s = make_session()
+    (r,) = say(s, "move the red block past the green block")
+    assert r.texts == ["Can you show me what past means?"]
+    (r,) = say(s, "move the red block past the green block")
+    assert s.pending.concept == "past" and "That is what I am asking you to show me" in r.texts[0], r.texts
+    (r,) = say(s, "move it around the green block")
+    assert s.pending.concept == "past" and "I can't follow" in r.texts[0], r.texts
+    (r,) = say(s, "move the red block around the green block")
+    assert r.texts == ["Can you show me what around means?"] and s.pending.concept == "around"
+    assert s.state is State.AWAIT_DEMO
+    said = say(s, "move it to the east of the green block", "now to its north", "now to its west", "now to its south",
+               "done")
+    assert s.state is State.VERIFYING and said[-1].texts[-1].startswith("So around means"), said[-1].texts
+
+
 def test_two_counted_directions_in_one_line_are_two_moves(make_session):
     """'now 2 blocks west and 1 block north' goes 2 west and then 1 north (it was read as one
     diagonal with the last count: "1 block northwest", and the next move ran into a block)."""
