@@ -175,9 +175,16 @@ def _candidates(planner: Planner, scene: Scene, binding: Mapping[str, str]) -> I
             for sc, before, starts in pair:
                 if k < len(starts):
                     x, y, yaw, via = starts[k]
-                    steps = before + [{"op": "move", "obj": theme, "x": wx, "y": wy} for wx, wy in via]
+                    steps, at, turned = list(before), sc.get(theme).position[:2], sc.get(theme).yaw
+                    for w in via:  # (x, y), or (x, y, yaw): turned there before it slides on
+                        if abs(w[0] - at[0]) > 1e-9 or abs(w[1] - at[1]) > 1e-9:
+                            steps.append({"op": "move", "obj": theme, "x": w[0], "y": w[1]})
+                            at = w[:2]
+                        if len(w) > 2 and abs(w[2] - turned) > 1e-9:
+                            steps.append({"op": "rotate", "obj": theme, "angle": w[2]})
+                            turned = w[2]
                     steps.append({"op": "move", "obj": theme, "x": x, "y": y})
-                    if abs(yaw - sc.get(theme).yaw) > 1e-9:
+                    if abs(yaw - turned) > 1e-9:
                         steps.append({"op": "rotate", "obj": theme, "angle": yaw})
                     out.append((_moved(sc, theme, x, y, yaw), steps))
         return out

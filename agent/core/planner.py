@@ -1121,17 +1121,40 @@ class Planner:
 
     def _net_targets(self, first: np.ndarray) -> np.ndarray:
         """Per row of start values (n, K) and change target, the net change to reach: the
-        demonstrations' for an ordered relation, as much of it as the alphabet leaves from the
-        start value (0: none can be made); nan for counted changes."""
+        demonstrations' for an ordered relation, as much of it as the confirmed patterns on that
+        relation leave from the start value (0: none can be made); nan for counted changes. What
+        they leave is the end values a series from the start can reach keeping them (_ends): a
+        demonstration from right next to the landmark out to 'far' went two classes out, and
+        from a start one class out, with 'always no farther than far' confirmed, one class is
+        all there is (two would ask for a class the concept rules out, and no plan completes)."""
         out = np.full((first.shape[0], len(self.changes_)), np.nan)
         for c, (key, (how, n)) in enumerate(self.changes_.items()):
             if how != "net":
                 continue
-            v = first[:, self.change_keys_[c]].astype(float)
-            top = len(F.FEATURES[key[0]].alphabet) - 1
-            room = np.where(n < 0, v, top - v)
+            v = first[:, self.change_keys_[c]].astype(int)
+            room = np.zeros(len(v))
+            for j, s in enumerate(v):
+                ends = self._ends(key, int(s)) if s >= 0 else ()
+                room[j] = max([(e - s) * np.sign(n) for e in ends], default=0)
             out[:, c] = np.where(v >= 0, np.sign(n) * np.minimum(abs(n), np.maximum(room, 0)), n)
         return out
+
+    def _ends(self, key: tuple[str, tuple[str, ...]], start: int) -> tuple[int, ...]:
+        """The values a series of relation `key` begun at `start` can end in keeping the confirmed
+        patterns on it (reachable, then what their final and start_end patterns admit)."""
+        cache = self.breaks_
+        found = cache.get(("ends", key, start))
+        if found is None:
+            feature = F.FEATURES[key[0]]
+            ps = [p for p in self.hard_ if _key(p) == key]
+            ends = reachable(feature, start, ps)
+            for p in ps:
+                if p.template == "final":
+                    ends &= set(domain_of(feature, p.op, p.value))
+                elif p.template == "start_end":
+                    ends = {e for e in ends if bool(_op(p.op, start, e))}
+            found = cache[("ends", key, start)] = tuple(sorted(ends))
+        return found
 
     def _root(self, ctx: _Context) -> _Beam:
         K, Dh, Ds, C = len(self.keys_), len(self.hardc_.durative), len(self.softc_.durative), len(self.change_keys_)
@@ -1779,7 +1802,7 @@ class Planner:
             dom = domain_of(F.FEATURES[p.feature], p.op, p.value)
             unmet += ~np.isin(vals[:, k], list(dom))
         soft_bad = np.array([len(bad) for bad in self.start_failures(vals, self.soft_)]) if self.soft_ else np.zeros(len(D))
-        travel = np.array([sum(math.dist(p, q) for p, q in zip([ctx.start[ctx.mover], *w], [*w, t]))
+        travel = np.array([sum(math.dist(p[:2], q[:2]) for p, q in zip([ctx.start[ctx.mover], *w], [*w, t]))
                            for w, t in zip(via, pts)]) / block
         turn = np.abs(Y - my_yaw)
         cost = np.abs(np.log(D / base)) * 2 + soft_bad + 0.5 * unmet + 0.05 * travel + 0.2 * turn
@@ -1814,13 +1837,27 @@ class Planner:
 
     def _ways(self, ctx: _Context, targets: np.ndarray, yaw: float, target_yaw: np.ndarray) -> list:
         """For each target, the waypoints of a way there that touches nothing: () for a straight
-        slide, one waypoint round what is in the way, or None when neither is free."""
+        slide turned at the end, one waypoint round what is in the way, or None when none is free.
+        A waypoint is (x, y), or (x, y, yaw) when the block turns there before it slides on: a
+        block set right next to the landmark, squared up with it, cannot turn there (a square
+        reaches out to half its diagonal while it turns), so it turns where it stands, or at the
+        waypoint, and slides in already turned."""
         block = ctx.block
         src = ctx.start[ctx.mover]
         n = targets.shape[0]
+        turns = np.abs(target_yaw - yaw) > 1e-9
         direct = self._free(ctx, np.broadcast_to(src, targets.shape), targets, np.full(n, yaw), target_yaw)
         out: list = [() if ok else None for ok in direct]
-        todo = np.flatnonzero(~direct)
+        todo = np.flatnonzero(~direct & turns)
+        if todo.size:
+            # turned where it stands, then one slide in
+            here = np.broadcast_to(src, (todo.size, 2))
+            ty = target_yaw[todo]
+            first = self._free(ctx, here, here, np.full(todo.size, yaw), ty)
+            ok = first & self._free(ctx, here, targets[todo], ty, ty)
+            for t, y in zip(todo[ok], ty[ok]):
+                out[t] = ((float(src[0]), float(src[1]), float(y)),)
+        todo = np.flatnonzero([w is None for w in out])
         if not todo.size:
             return out
         # waypoints on rings round the mover: the first leg is the same for every target
@@ -1836,12 +1873,16 @@ class Planner:
         a1 = np.tile(tt, (ring.shape[0], 1))
         ty = np.tile(target_yaw[todo], ring.shape[0])
         leg2 = self._free(ctx, a0, a1, np.full(a0.shape[0], yaw), ty).reshape(ring.shape[0], tt.shape[0])
+        # or turned at the waypoint, then slid in turned
+        spun = (self._free(ctx, a0, a0, np.full(a0.shape[0], yaw), ty) & self._free(ctx, a0, a1, ty, ty)) \
+            .reshape(ring.shape[0], tt.shape[0]) & ~leg2 & turns[todo][None]
         length = (np.linalg.norm(ring - src, axis=1)[:, None] + np.linalg.norm(tt[None] - ring[:, None], axis=2))
-        length = np.where(leg2, length, np.inf)
+        length = np.where(leg2 | spun, length, np.inf)
         best = np.argmin(length, axis=0)
         for j, t in enumerate(todo):
             if np.isfinite(length[best[j], j]):
-                out[t] = (tuple(float(v) for v in ring[best[j]]),)
+                w = tuple(float(v) for v in ring[best[j]])
+                out[t] = ((*w, float(target_yaw[t])),) if spun[best[j], j] else (w,)
         return out
 
     def like_demos(self, world: World2D, binding: Mapping[str, str]) -> bool:
