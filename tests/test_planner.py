@@ -754,3 +754,65 @@ def test_an_around_that_went_most_of_the_way_round_is_not_held_to_a_signed_end(w
     rel = ex.pos[:, ia] - ex.pos[:, ib]
     sweep = np.unwrap(np.arctan2(rel[:, 1], rel[:, 0]))
     assert abs(sweep[-1] - sweep[0]) >= 1.1 * np.pi
+
+
+def _away_from_touching():
+    """Away shown from right next to the landmark (1.16 blocks) out to 'far' (5.2), every
+    pattern confirmed (the yes-teacher): 'always no farther than far' among them."""
+    from agent.core.learner import teach
+
+    demo = synthetic.straight(start=(0.055, 0.0), end=(0.26, 0.0), n_frames=60, noise=0.0005,
+                              rng=np.random.default_rng(1))
+    lesson = start_lesson([demo], TL)
+    teach(lesson, lambda ps: True)
+    concept = finish(lesson, "away")
+    assert Pattern("always", "qdc", TL, "<=", "far") in concept.confirmed
+    return concept
+
+
+def test_an_away_begun_a_class_out_from_where_it_was_shown_goes_as_far_as_the_concept_allows(world):
+    """The demonstration went two distance classes out (right next to -> far). From a start one
+    class out ('close', 1.3 blocks), two more would be 'very far', which the confirmed 'always
+    within 6 blocks' rules out: the plan asked for it anyway and every start was 'blocked' (the
+    lead's repro: 0 of 5 task scenes). As much of the change as the confirmed patterns leave is
+    the target, so from 'close' it ends 'far'."""
+    from sim.scene import task_scene
+
+    concept = _away_from_touching()
+    planner = Planner(concept)
+    world2 = World2D(objects=("red", "green"), pos=np.array([[0.065, 0.0], [0.0, 0.0]]))
+    plan = planner.plan(world2, {"theme": "red", "landmark": "green"}, np.random.default_rng(0))
+    assert plan.ok and plan.reason == "complete", plan.reason
+    d = np.linalg.norm(plan.frames[:, 0] - plan.frames[:, 1], axis=1) / 0.05
+    assert 3.0 < d[-1] < 6.0, d[-1]
+    for k in range(3):
+        rng = np.random.default_rng(300 + k)
+        scene, a, b = task_scene(rng)
+        result = perform(concept, scene, {"theme": a, "landmark": b}, world, rng, wait_cap_s=60.0)
+        assert result.ok, (k, result.message)
+        d, _, _, _ = _track(result, a, b, scene.block_size)
+        assert d[0] < 3.0 and 3.0 < d[-1] < 6.0 and d[-1] - d[0] >= 2.0, (k, d[0], d[-1])
+
+
+def test_a_start_right_next_to_a_turned_landmark_is_reached_turned_first(make_session, store, world):
+    """A typed away that begins 'next to the green block' confirms 'right next to it at the
+    start'. Squared up with the landmark, the mover cannot turn once it is there (a square reaches
+    out to half its diagonal while it turns), and unturned it cannot come that near: no start was
+    proposed, and the agent moved nothing in every task scene with the blocks turned (bench/
+    typed_setup.py away, 0 of 4). The mover now turns where it stands and slides in turned."""
+    from sim.scene import task_scene
+
+    concept = _typed_concept(make_session, store, ("shove the red block away from the green block",
+                                                   "it starts next to the green block", "push it 4 blocks down",
+                                                   "done"))
+    assert Pattern("initial", "qdc", TL, "=", "adjacent") in concept.confirmed
+    for seed in (204000, 205001):
+        rng = np.random.default_rng(seed)
+        scene, a, b = task_scene(rng)
+        binding = {"theme": a, "landmark": b}
+        result = perform(concept, scene, binding, world, rng, time_budget_s=5.0, wait_cap_s=120.0)
+        assert result.ok and result.setup is not None, (seed, result.message)
+        turned = [st for st in result.setup_steps if st["op"] == "rotate" and st["obj"] == a]
+        assert turned, result.setup_steps
+        d, _, _, _ = _track(result, a, b, scene.block_size)
+        assert d[0] < 1.2 and d[-1] - d[0] >= 3.0, (seed, d[0], d[-1])
