@@ -31,7 +31,10 @@ lessons marked held out (other phrasings and moves) and the scene seeds from HEL
 (`--part held-out`); `--part tuning` is what changes were decided on.
 
     .venv/bin/python bench/typed.py [--part tuning|held-out|both] [--scenes 4] [--teachers yes,real]
-        [--actions around,toward,...] [--verbose]
+        [--actions around,toward,...] [--from-lesson N] [--verbose]
+
+Lessons from FIRST_ADJACENT on begin right next to the landmark (away), end right next to it
+(toward) or pass it touching (past): `--from-lesson 28` runs those alone.
 """
 
 from __future__ import annotations
@@ -127,7 +130,31 @@ LESSONS = (
     ("past", ("slide the blue block past the red block", "move it 9 blocks down", "done"), True),
     ("around", ("move the blue block around the green block", "move it to the north of the green block",
                 "now to its west", "now to its south", "now to its east", "done"), True),
+    # widened again: ways that begin or end right next to the landmark, and passes that go by
+    # touching it (an away shown from right next to the landmark was refused in every scene)
+    ("away", ("push the red block away from the blue block", "it starts next to the blue block",
+              "now 4 blocks farther from it", "done"), False),
+    ("away", ("push the blue block away from the red block", "it starts next to the red block",
+              "push it 4 blocks to the right", "done"), False),
+    ("toward", ("move the blue block toward the red block", "it starts 6 blocks east of the red block",
+                "now next to the red block", "done"), False),
+    ("past", ("move the red block past the blue block", "it starts 4 blocks west of the blue block",
+              "now 1 block down", "now 8 blocks to the right", "done"), False),
+    ("away", ("move the blue block away from the green block", "it starts right next to the green block",
+              "move it 3 blocks up", "now 2 blocks to the right", "done"), True),
+    ("away", ("slide the green block away from the red block", "first put it next to the red block",
+              "now 5 blocks farther from it", "done"), True),
+    ("toward", ("slide the red block toward the green block", "it starts 7 blocks west of the green block",
+                "now next to the green block", "done"), True),
+    ("toward", ("move the red block toward the green block", "first put it 5 blocks west of the green block",
+                "now 3 blocks to the right", "now next to the green block", "done"), True),
+    ("past", ("move the blue block past the green block", "it starts 3 blocks south of the green block",
+              "now 1 block to the left", "now 6 blocks up", "done"), True),
+    ("past", ("slide the green block past the blue block", "it starts 4 blocks east of the blue block",
+              "now 1 block up", "now 8 blocks to the left", "done"), True),
 )
+FIRST_ADJACENT = 28
+"""The index of the first lesson that begins or ends right next to the landmark (or passes touching it)."""
 
 
 def _load() -> str:
@@ -264,6 +291,9 @@ def main() -> int:
     ap.add_argument("--teachers", default="yes,real")
     ap.add_argument("--actions", default=",".join(ACTION))
     ap.add_argument("--verbose", action="store_true", help="say why each failure failed")
+    ap.add_argument("--from-lesson", type=int, default=0,
+                    help=f"only the lessons from this index on (their seeds stay); {FIRST_ADJACENT}: the ones that "
+                         "begin or end right next to the landmark")
     args = ap.parse_args()
     from nlu.parse import Parser
 
@@ -284,7 +314,7 @@ def main() -> int:
                         [d.demo for d in realdata.select(demos, ACTION[action])], TL)
                     rows = []
                     for li, (act, lines, held_lesson) in enumerate(LESSONS):
-                        if act != action or held_lesson != held:
+                        if act != action or held_lesson != held or li < args.from_lesson:
                             continue
                         seeds = [seed0 + 1000 * li + k for k in range(args.scenes)]
                         rows += run_lesson(world, parser, action, lines, teacher_name, teacher, seeds, args.verbose)
