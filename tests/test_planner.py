@@ -816,3 +816,18 @@ def test_a_start_right_next_to_a_turned_landmark_is_reached_turned_first(make_se
         assert turned, result.setup_steps
         d, _, _, _ = _track(result, a, b, scene.block_size)
         assert d[0] < 1.2 and d[-1] - d[0] >= 3.0, (seed, d[0], d[-1])
+
+
+def test_a_pass_begun_where_it_cannot_end_as_shown_is_begun_where_it_was_shown(make_session, store, world):
+    """A typed past: 8 blocks to the right from 7.2 blocks off the blue block ('very far'), ending
+    4.5 off ('far'), with 'ends closer than it started' confirmed (the yes-teacher). Asked with the
+    mover 5.7 blocks off ('far', task scene 19103), it must end 'close' or nearer: the plan hugged
+    the landmark and ended abeam of it (along 0.85; the checker wants at most 0.8). From a start
+    where a relation can no longer end as the demonstration ended it, a plan is short, and the
+    mover is first put where it can (as far off as the demonstration began)."""
+    concept = _typed_concept(make_session, store, ("move the green block past the blue block",
+                                                   "move it 8 blocks to the right", "done"))
+    assert Pattern("start_end", "qdc", TL, ">") in concept.confirmed
+    result, scene, a, b = _short_here_so_set_up(concept, 19103, 5, world)
+    d, _, _, _ = _track(result, a, b, scene.block_size)
+    assert d[0] > 6.0 and d[-1] <= 6.0, (d[0], d[-1])

@@ -500,6 +500,7 @@ class Planner:
         self.confirmed_keys_ = {_key(p) for p in hard}
         self.usual_ = self._usual_values()
         self.end_ = self._end_target()
+        self.shown_ends_ = self._shown_ends()
         self.mover_role_ = self._mover_role()
         self.round_ = self._goes_round()
         self.turns_ = (0.3, -0.3) if self._turn_sensitive() else ()
@@ -1001,7 +1002,53 @@ class Planner:
             ctx.cramped = float(ctx.goal_d) - d0 < 0.5 * (wanted - d0)
         if near != mover and d0 > 0 and not ctx.cramped:
             ctx.cramped = self._end_out_of_reach(ctx)
+        if self.shown_ends_ and not ctx.cramped:
+            p, y = start[mover][None], ctx.start_yaw[mover][None]
+            state = [n for n in self.names_ if not F.FEATURES[n].undefined_first]
+            ctx.cramped = not self._ends_as_shown(self._values(ctx, p, y, p, y, names=state))[0]
         return ctx
+
+    def _shown_ends(self) -> dict:
+        """For each relation a confirmed start_end pattern asks to change (ends nearer, farther,
+        otherwise), the values the demonstrations ended in, when it is a state relation that does
+        not turn with the table (as _end_values reads them), and the demonstrations went round the
+        landmark (extent.sweep, as _end_out_of_reach reads it: then where it ends is the shape; a
+        way straight in or out is measured by its distance goal, and a toward asked from nearer
+        than it was shown is no reason to move the block out first)."""
+        from agent.core.concepts import Demonstration
+        from agent.core.patterns import demo_series
+
+        keys = sorted({_key(p) for p in self.hard_ if p.template == "start_end" and p.op in ("!=", "<", ">")
+                       and not F.FEATURES[p.feature].undefined_first and not turn_dependent(p.feature)})
+        if not keys or not self.concept.demos or self.sweep_ <= 0.5:
+            return {}
+        roles = tuple(r for r in self.concept.roles if r not in DYNAMIC_ROLES)
+        out: dict = {}
+        for doc in self.concept.demos:
+            try:
+                ds = demo_series(Demonstration.from_json(doc), roles, params=self.params_, pp=self.pp_)
+            except ValueError:
+                continue
+            for key in keys:
+                sv = ds.series.get(key)
+                d = [] if sv is None else sv[sv != F.UNDEFINED]
+                if len(d):
+                    out.setdefault(key, set()).add(int(d[-1]))
+        return out
+
+    def _ends_as_shown(self, values: np.ndarray) -> np.ndarray:
+        """Per row of start values (n, K), whether every relation of shown_ends_ can still end as a
+        demonstration ended it, keeping the confirmed patterns (_ends). A typed 'past' from 7.2
+        blocks off ('very far') that ended 4.5 off ('far'), with 'ends closer' confirmed, begun
+        5.8 off ('far') must end 'close' or nearer: the pass it makes hugs the landmark and ends
+        abeam of it. From there a plan is short (Plan.short): a start like theirs is tried first."""
+        ok = np.ones(values.shape[0], dtype=bool)
+        for key, shown in self.shown_ends_.items():
+            k = self.kindex_[key]
+            for j, v in enumerate(values[:, k]):
+                if v >= 0 and not set(self._ends(key, int(v))) & shown:
+                    ok[j] = False
+        return ok
 
     def _end_out_of_reach(self, ctx: _Context) -> bool:
         """Whether the way the demonstrations went round the landmark cannot be kept from this
@@ -1805,7 +1852,9 @@ class Planner:
         travel = np.array([sum(math.dist(p[:2], q[:2]) for p, q in zip([ctx.start[ctx.mover], *w], [*w, t]))
                            for w, t in zip(via, pts)]) / block
         turn = np.abs(Y - my_yaw)
-        cost = np.abs(np.log(D / base)) * 2 + soft_bad + 0.5 * unmet + 0.05 * travel + 0.2 * turn
+        # where a relation can still end as the demonstrations ended it (_ends_as_shown)
+        unlike = ~self._ends_as_shown(vals) if self.shown_ends_ else np.zeros(len(D), dtype=bool)
+        cost = np.abs(np.log(D / base)) * 2 + soft_bad + 0.5 * unmet + 0.05 * travel + 0.2 * turn + 1.0 * unlike
         # a few proposals, spread out: each next one the cheapest that lies another eighth of a
         # turn round or at another distance, and a second at the same distance costs more
         out, used = [], []
