@@ -412,7 +412,8 @@ class Text:
     expects: str
     """What the dialogue expects when it is said: utterance, yes_no, demonstration or which."""
     parts: tuple[str, ...] = ()
-    """Of a 'which' answer: the parts of the question it answers ("Which part is wrong? 1: ...")."""
+    """Of a 'which' answer: the parts of the question it answers ("Which part is wrong? 1: ...");
+    of a 'slot' answer: the words offered ("Did you say around, along or past?")."""
 
 
 VERBS = ("move", "slide", "push", "put", "shove", "nudge", "drag", "bring", "take", "pull")
@@ -556,6 +557,32 @@ WHICH_HELDOUT = ("the second one", "number two", "one and three", "the first and
 """What a person says to "Which part is wrong? 1: ..., 2: ...": by number, order or words."""
 
 
+SLOT_PATHS = ("around", "past", "along", "toward", "behind", "across", "through", "over", "under", "below", "beside",
+              "between")
+SLOT_COLOURS = ("red", "green", "blue", "yellow", "orange", "purple")
+
+
+def slot_texts(part: str) -> list[Text]:
+    """One-word answers to "Sorry, I keep mishearing one word: ... Did you say around, along or past?"
+    (nlu.slot): each path word and block colour, with 2-4 words offered: the word, those the
+    recognizer is known to hear for it or it for (nlu.heard_as), the rest of its class drawn
+    (seeded per part)."""
+    from nlu.heard_as import HEARD_AS
+
+    rng = random.Random(f"slot:{part}")
+    out = []
+    for word in SLOT_PATHS + SLOT_COLOURS:
+        pool = SLOT_PATHS if word in SLOT_PATHS else SLOT_COLOURS
+        near = [h[0] for h, said in HEARD_AS.items() if len(h) == 1 and h[0] in pool and (word,) in said]
+        near += [x[0] for x in HEARD_AS.get((word,), ()) if len(x) == 1 and x[0] in pool]
+        n = rng.choice((2, 3, 4))
+        others = [w for w in pool if w != word and w not in near]
+        words = ([word] + list(dict.fromkeys(near)) + rng.sample(others, n))[:n]
+        rng.shuffle(words)
+        out.append(Text("slot", word, "slot", tuple(words)))
+    return out
+
+
 def which_texts(part: str) -> list[Text]:
     """The which-part answers of one part, each with a list of parts it names something in."""
     from nlu.meaning import meaning, read_parts
@@ -660,7 +687,11 @@ def plan(parts: Iterable[str] = ("tuning", "heldout"), *, quick: bool = False,
             rng_which = random.Random(f"assign-which:{part}:{fam}")
             which_order = list(range(len(which)))
             rng_which.shuffle(which_order)
-            for k, (ti, t) in enumerate([(ti, texts[ti]) for ti in order] + [(wi, which[wi]) for wi in which_order]):
+            slots = slot_texts(part)[:4 if quick else None]  # likewise, after them
+            slot_order = list(range(len(slots)))
+            random.Random(f"assign-slot:{part}:{fam}").shuffle(slot_order)
+            for k, (ti, t) in enumerate([(ti, texts[ti]) for ti in order] + [(wi, which[wi]) for wi in which_order]
+                                        + [(si, slots[si]) for si in slot_order]):
                 v = vs[k % len(vs)]
                 cond = conds[(k + 3 * fi) % len(conds)]
                 slug = re.sub(r"[^a-z0-9]+", "_", t.text)[:40].strip("_")
@@ -778,6 +809,26 @@ def correction_of(heard: str, meant: str) -> str | None:
     return None
 
 
+def slot_answer(question: str, frame: str | None, meant: str = LESSON_REQUEST) -> str:
+    """What a person answers to "Sorry, I keep mishearing one word: move the red block ... the green
+    block. Did you say along, below or around?" (or "Please say just one word: along, below or
+    around."; `frame`: the "move the red block ... the green block" of the question before): the
+    word offered that, put in the blank, says what they meant in that place; "none of those" when
+    none does."""
+    m = re.search(r"Did you say (.*?)\?$", question.strip()) or re.search(r"one word: (.*?)\.$", question.strip())
+    if m is None or frame is None:
+        return "none of those"
+    words = [w.strip() for w in re.split(r", | or ", m.group(1)) if w.strip()]
+    want = request_meaning(meant)
+    fills = {w: request_meaning(frame.replace("...", w)) for w in words}
+    # the place asked about: the part of the meaning (theme, landmark, path) the offered words change
+    fields = [k for k in (3, 4, 5) if len({f[k] if f[0] == "request" else None for f in fills.values()}) > 1] or [5]
+    for w, f in fills.items():
+        if f[0] == "request" and all(f[k] == want[k] for k in fields):
+            return w
+    return "none of those"
+
+
 def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: int = 60, say=None) -> dict:
     """One whole lesson by voice through the running agent (agent.commands.talk.SpokenDialogue):
     the spoken request (its "Did you say ...?" answered by whether the words are the request's; said
@@ -799,8 +850,8 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
     from nlu.grammar import CARDINALS
     from nlu.meaning import meaning, read_parts
 
-    row = dict(answers=0, which=0, which_block=0, confirms=0, repeats=0, corrections=0, performed=False, checked=False,
-               why="", reply_s=[])
+    row = dict(answers=0, which=0, which_block=0, confirms=0, repeats=0, corrections=0, slots=0, performed=False,
+               checked=False, why="", reply_s=[])
     if performer is not None:
         performer.last = None
 
@@ -839,9 +890,17 @@ def spoken_lesson(talk, performer, wavs: dict, demo, teacher, check, max_turns: 
 
     turns = say_wav(wavs["request"])
     tries, block = 1, None  # block: the colour said to "Which block do you mean?"
+    frame = None  # the request with the blank of the agent's last "I keep mishearing one word: ..."
     while turns and not understood(turns) and row["confirms"] + tries < 8:
         last = turns[-1]
-        if "show me" in last.text.lower() and say is not None and row["corrections"] < 4:
+        m = re.search(r"mishearing one word: (.*?)\. Did you say", last.text)
+        if m is not None:
+            frame = m.group(1)
+        if say is not None and row["slots"] < 6 and (m is not None or "say just one word" in last.text.lower()):
+            # "Did you say along, below or around?": the one word, as a person answers it
+            row["slots"] += 1
+            turns = say_wav(say(slot_answer(last.text, frame)))
+        elif "show me" in last.text.lower() and say is not None and row["corrections"] < 4:
             # asked to show another action ("Can you show me what along means?"): no, and what was said
             words = LESSON_REQUEST.split()
             fix = " ".join(words[words.index(LESSON_WORD):])
