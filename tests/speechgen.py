@@ -1027,3 +1027,17 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+def heard_in(listener, pcm: bytes):
+    """The one nlu.listen.Heard a Listener gives for an utterance (16 kHz PCM) fed as a microphone
+    would: 0.15 s of silence before, 0.5 s after, in 0.1 s chunks."""
+    from nlu.listen import Heard
+
+    events = []
+    chunk = bytes(2 * 4800) + pcm + bytes(2 * 16000)
+    for i in range(0, len(chunk), 3200):
+        events += listener.push(chunk[i:i + 3200])
+    events += listener.flush()
+    [heard] = [e for e in events if isinstance(e, Heard)]
+    return heard

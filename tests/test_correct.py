@@ -1,6 +1,9 @@
 """A person's correction of a misheard request ("no, I said around the green block"): nlu.correct, the
 correction grammar, the Listener's second reading of a reply to "Did you say ...?" and the gate's splice."""
 
+import sys
+from pathlib import Path
+
 import pytest
 
 from nlu.asr import Alternative, Transcript, Word
@@ -8,6 +11,9 @@ from nlu.audio import load_pcm16k
 from nlu.correct import correction_fragment, correction_sentences, splice
 from nlu.grammar import Grammars
 from nlu.listen import ConfirmGate, Heard, Listener, did_you_say
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import speechgen  # noqa: E402
 
 
 def transcript(*pairs):
@@ -96,12 +102,7 @@ def test_correct_listener_reads_a_spoken_correction_with_the_correction_grammar(
         pcm = load_pcm16k(utterance_wav(text))
         listener = Listener(vosk_recognizer, grammars, chooser=MeaningChooser(parser.parse))
         listener.expect("yes_no", also="utterance", corrects=True)
-        events = []
-        chunk = bytes(2 * 4800) + pcm + bytes(2 * 16000)
-        for i in range(0, len(chunk), 3200):
-            events += listener.push(chunk[i:i + 3200])
-        events += listener.flush()
-        [heard] = [e for e in events if isinstance(e, Heard)]
+        heard = speechgen.heard_in(listener, pcm)
         assert heard.corrects is corrects, heard.text
         if corrects:
             assert heard.plan == "correction" and correction_fragment(heard.text) == "around the green block"

@@ -121,12 +121,7 @@ def test_slot_listener_decodes_a_spoken_one_word_answer_with_the_words_offered(v
     listener.expect("slot", ("along", "around", "below"), also="utterance")
     assert listener.plan().name == "slot" and "around" in listener.plan().grammar
     assert "move the red block around the green block" not in listener.plan().grammar
-    events = []
-    chunk = bytes(2 * 4800) + pcm + bytes(2 * 16000)
-    for i in range(0, len(chunk), 3200):
-        events += listener.push(chunk[i:i + 3200])
-    events += listener.flush()
-    [heard] = [e for e in events if isinstance(e, Heard)]
+    heard = speechgen.heard_in(listener, pcm)
     assert heard.plan == "slot" and heard.text == "around"
     q = SlotQuestion("path", "move the red block along the green block", (4, 5), ("along", "around", "below"),
                      (1.0, 1.0, 1.0))
@@ -156,11 +151,6 @@ def test_slot_listener_reads_a_request_said_again_instead_of_the_word_as_a_reque
     pcm = load_pcm16k(utterance_wav("move the red block around the green block"))
     listener = Listener(vosk_recognizer, grammars, chooser=MeaningChooser(parser.parse))
     listener.expect("slot", ("along", "below"), also="utterance")
-    events = []
-    chunk = bytes(2 * 4800) + pcm + bytes(2 * 16000)
-    for i in range(0, len(chunk), 3200):
-        events += listener.push(chunk[i:i + 3200])
-    events += listener.flush()
-    [heard] = [e for e in events if isinstance(e, Heard)]
+    heard = speechgen.heard_in(listener, pcm)
     assert heard.plan != "slot" and heard.choice is not None and heard.choice.best.meaning[0] == "request", heard.text
     assert "around" in heard.text

@@ -320,6 +320,18 @@ def start_breaks(feature: F.FeatureType, start: int, patterns: Sequence[Pattern]
     return bad
 
 
+def ends_from(feature: F.FeatureType, start: int, patterns: Sequence[Pattern]) -> set[int]:
+    """The values a series of `feature` from `start` can end in keeping the given patterns: what it
+    can reach (reachable) that every final and start_end pattern allows."""
+    ends = reachable(feature, start, patterns)
+    for p in patterns:
+        if p.template == "final":
+            ends &= set(domain_of(feature, p.op, p.value))
+        elif p.template == "start_end":
+            ends = {e for e in ends if bool(_op(p.op, start, e))}
+    return ends
+
+
 def possible(feature: F.FeatureType, patterns: Sequence[Pattern]) -> bool:
     """Whether some series of `feature` keeps all the given patterns (on one feature and
     binding) together: from some start value, an end value it can reach that every final and
@@ -328,13 +340,7 @@ def possible(feature: F.FeatureType, patterns: Sequence[Pattern]) -> bool:
     for start in range(n):
         if any(p.template == "initial" and start not in domain_of(feature, p.op, p.value) for p in patterns):
             continue
-        ends = reachable(feature, start, patterns)
-        for p in patterns:
-            if p.template == "final":
-                ends &= set(domain_of(feature, p.op, p.value))
-            elif p.template == "start_end":
-                ends = {e for e in ends if bool(_op(p.op, start, e))}
-        if ends:
+        if ends_from(feature, start, patterns):
             return True
     return False
 
@@ -824,22 +830,28 @@ class Planner:
         SlideAround:Session1:4, scene seed 4000: "does not quite match ... at the end")."""
         return 0.5 < self.sweep_ < math.pi
 
-    def _usual_values(self) -> dict:
-        """Where a `step f =` pattern leaves the value free, the value the demonstrations kept
-        (clockwise, say): performing prefers it."""
+    def _shown_series(self):
+        """The concept's demonstrations as feature series under its own parameters (one whose
+        document does not read is left out): what _usual_values and _shown_ends count on."""
         from agent.core.concepts import Demonstration
         from agent.core.patterns import demo_series
 
-        keys = {_key(p) for p in self.hard_ + self.soft_ if p.template == "step" and p.op == "="}
-        if not keys or not self.concept.demos:
-            return {}
         roles = tuple(r for r in self.concept.roles if r not in DYNAMIC_ROLES)
-        counts: dict = {}
         for doc in self.concept.demos:
             try:
                 ds = demo_series(Demonstration.from_json(doc), roles, params=self.params_, pp=self.pp_)
             except ValueError:
                 continue
+            yield ds
+
+    def _usual_values(self) -> dict:
+        """Where a `step f =` pattern leaves the value free, the value the demonstrations kept
+        (clockwise, say): performing prefers it."""
+        keys = {_key(p) for p in self.hard_ + self.soft_ if p.template == "step" and p.op == "="}
+        if not keys or not self.concept.demos:
+            return {}
+        counts: dict = {}
+        for ds in self._shown_series():
             for key in keys:
                 s = ds.series.get(key)
                 if s is not None:
@@ -1015,20 +1027,12 @@ class Planner:
         landmark (extent.sweep, as _end_out_of_reach reads it: then where it ends is the shape; a
         way straight in or out is measured by its distance goal, and a toward asked from nearer
         than it was shown is no reason to move the block out first)."""
-        from agent.core.concepts import Demonstration
-        from agent.core.patterns import demo_series
-
         keys = sorted({_key(p) for p in self.hard_ if p.template == "start_end" and p.op in ("!=", "<", ">")
                        and not F.FEATURES[p.feature].undefined_first and not turn_dependent(p.feature)})
         if not keys or not self.concept.demos or self.sweep_ <= 0.5:
             return {}
-        roles = tuple(r for r in self.concept.roles if r not in DYNAMIC_ROLES)
         out: dict = {}
-        for doc in self.concept.demos:
-            try:
-                ds = demo_series(Demonstration.from_json(doc), roles, params=self.params_, pp=self.pp_)
-            except ValueError:
-                continue
+        for ds in self._shown_series():
             for key in keys:
                 sv = ds.series.get(key)
                 d = [] if sv is None else sv[sv != F.UNDEFINED]
@@ -1194,13 +1198,7 @@ class Planner:
         if found is None:
             feature = F.FEATURES[key[0]]
             ps = [p for p in self.hard_ if _key(p) == key]
-            ends = reachable(feature, start, ps)
-            for p in ps:
-                if p.template == "final":
-                    ends &= set(domain_of(feature, p.op, p.value))
-                elif p.template == "start_end":
-                    ends = {e for e in ends if bool(_op(p.op, start, e))}
-            found = cache[("ends", key, start)] = tuple(sorted(ends))
+            found = cache[("ends", key, start)] = tuple(sorted(ends_from(feature, start, ps)))
         return found
 
     def _root(self, ctx: _Context) -> _Beam:
