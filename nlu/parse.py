@@ -383,6 +383,8 @@ class Parser:
             if legs:
                 moves.extend(legs)
                 continue
+            if len(pieces) < 2:
+                return None  # one step: parse() reads it once, as the whole utterance
             parts = self._reader(piece).read()
             if not parts.is_step(True):
                 return None
