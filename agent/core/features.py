@@ -290,6 +290,15 @@ def _moved(pos: np.ndarray, q: float) -> np.ndarray:
     return moved
 
 
+def swept(rel: np.ndarray) -> float:
+    """The signed angle (radians, counter-clockwise positive) that a vector, shape (n_frames, 2),
+    turns through from its first frame to its last: the mover seen from the landmark goes that far
+    round it (the concept's extent.sweep is its size; the planner reads its sign)."""
+    bearing = np.unwrap(np.arctan2(rel[:, 1], rel[:, 0]))
+    return float(bearing[-1] - bearing[0])
+
+
+
 # ---------------------------------------------------------------------------------------
 # Compute functions: (track, params in position units) -> int8 codes
 

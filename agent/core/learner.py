@@ -12,7 +12,7 @@ import numpy as np
 
 from agent.core.concepts import DYNAMIC_ROLES, Concept, Demonstration, DemoError, Pattern
 from agent.core.contrast import contrasts
-from agent.core.features import FEATURES, UNDEFINED
+from agent.core.features import FEATURES, UNDEFINED, swept
 from agent.core.patterns import (STEADY_TURN, DemoSeries, Mined, compare, demo_series, holds, learn_params, mine,
                                  scaled_params, turn_dependent, turned)
 from agent.core.preprocess import Preprocess, renoised
@@ -248,9 +248,7 @@ def extent(series: Sequence[DemoSeries]) -> dict[str, Any]:
             start.append(round(d0, 3))
             d_end = float(np.linalg.norm(pos[-1, mover] - pos[-1, near])) / ds.demo.block_size
             dratio.append(d_end / max(d0, 1e-9))
-            rel = pos[:, mover] - pos[:, near]
-            bearing = np.unwrap(np.arctan2(rel[:, 1], rel[:, 0]))
-            sweep.append(float(abs(bearing[-1] - bearing[0])))
+            sweep.append(abs(swept(pos[:, mover] - pos[:, near])))
     return {
         "changes": {k: float(np.mean(v)) for k, v in sorted(changes.items())},
         "net": {k: float(np.mean(v)) for k, v in sorted(net.items())},

@@ -810,10 +810,7 @@ class Planner:
             x = (l_ - s) / d0
             side = float((e - s) @ np.array([-x[1], x[0]])) / d0
             if self._end_side():
-                rel = demo.pos[:, a] - demo.pos[:, b]
-                swept = float(np.sum(np.remainder(np.diff(np.arctan2(rel[:, 1], rel[:, 0])) + math.pi,
-                                                  2 * math.pi) - math.pi))
-                side = side * (1.0 if swept >= 0 else -1.0)
+                side = side * (1.0 if F.swept(demo.pos[:, a] - demo.pos[:, b]) >= 0 else -1.0)
             else:
                 side = abs(side)
             out.append([float((e - s) @ x) / d0, side])
