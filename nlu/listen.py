@@ -318,7 +318,7 @@ class ConfirmGate:
             if answer.kind == "yes":
                 # The user confirmed the words: they are as certain as typed text now.
                 self._asked = []
-                self._slot_fill, self.hearings, self.settled = None, [], ()
+                self._settle()
                 return self._forward(pending, confidence=1.0)
             if answer.kind == "no":
                 self._reject(pending)
@@ -413,7 +413,7 @@ class ConfirmGate:
             self._asked = []
             self.rejected = ()
             self._last = None
-            self.hearings, self._slot_fill, self.settled = [], None, ()
+            self._settle()
             return GateResult(forward=fixed.to_input(correction.confidence))
         self.pending = fixed
         self._asked.append(text)
@@ -421,6 +421,11 @@ class ConfirmGate:
         return GateResult(say=did_you_say(text), expects="yes_no")
 
     # --- one word asked about alone (nlu.slot) ---------------------------------------------------
+
+    def _settle(self) -> None:
+        """A request went through (or was confirmed): its hearings, the word offered and the slots
+        asked about are done with."""
+        self.hearings, self._slot_fill, self.settled = [], None, ()
 
     def _note(self, heard: Heard) -> None:
         """Keep how a request in doubt was heard: each reading of its n-best with its share (a
@@ -526,7 +531,7 @@ class ConfirmGate:
             self._last = None
         elif kind is not None and kind[0] != "command":
             self.rejected, self._last = (), heard
-            self.hearings, self._slot_fill, self.settled = [], None, ()
+            self._settle()
         return GateResult(forward=heard.to_input(confidence), assessment=assessment)
 
     def _reject(self, heard: Heard) -> None:
@@ -578,13 +583,6 @@ accuracy 69.4% with one pass, 73.9% with a second pass below 0.7 (28% of the utt
 twice), 75.4% with two passes always."""
 
 WARP = 1.25
-SLOT_FORCED = True
-"""Whether an answer to a question about one word that holds none of the words offered (only "[unk]")
-is decoded again with the words offered alone (no "[unk]")."""
-SLOT_WARPS: tuple[float, ...] = ()
-"""Warps of the extra passes an answer to a question about one word is decoded with (nlu.slot).
-Measured on one-word answers by the tuning voices (162, 2-4 words offered; see
-docs/speech.md): none 84.0% right, (1.25,) 82.7%: none."""
 """Resampling factor of the second pass: the same audio played 25% slower and lower (a longer
 vocal tract, slower speech), as if another speaker said it. Measured on the tuning requests of
 the test audio (108 utterances, 9 voice families): the first pass alone chose the right meaning
@@ -959,9 +957,10 @@ class Listener:
 
     def _slot_answer(self, t: Transcript | None, pcm: bytes, plan: Plan, also: str | None) -> Heard:
         """The reply to "Did you say around, along or past?" decoded with the grammar of those words
-        (`t`: the streamed transcript, None: decoded here), and again from the audio slowed by each
-        of SLOT_WARPS, Vosk's posteriors of each text summed over the passes (its alternatives, most
-        likely first). A reply that holds neither a word offered nor a "none of those", or more than
+        (`t`: the streamed transcript, None: decoded here), Vosk's posteriors of each text said summed
+        (its alternatives, most likely first; a second pass on the audio slowed by WARP was measured on
+        the tuning voices' one-word answers, 162 with 2-4 words offered: 82.7% right against 84.0%
+        without, so there is none). A reply that holds neither a word offered nor a "none of those", or more than
         a word ("[unk] along"), is read again as the dialogue expects behind the question (`also`): taken
         when that reads as a command, or as a request of three words or more that was understood (the
         request said again); an answer heard only as "[unk]" is decoded once more without "[unk]"."""
@@ -970,15 +969,13 @@ class Listener:
         pcm = apply_gain(pcm, quiet_gain(pcm))
         if t is None or not t.alternatives:
             t = self.recognizer.transcribe(pcm, plan.grammar, alternatives=NBEST)
-        passes = [t] + [self.recognizer.transcribe(warp(pcm, f), plan.grammar, alternatives=NBEST) for f in SLOT_WARPS]
         share: dict[str, float] = {}
         alt_of: dict[str, Alternative] = {}
-        for tr in passes:
-            for a in tr.alternatives or (Alternative(tr.text, 0.0, 1.0, tr.words),):
-                text = spoken_text((), a.text)
-                if text:
-                    share[text] = share.get(text, 0.0) + a.posterior / len(passes)
-                    alt_of.setdefault(text, a)
+        for a in t.alternatives or (Alternative(t.text, 0.0, 1.0, t.words),):
+            text = spoken_text((), a.text)
+            if text:
+                share[text] = share.get(text, 0.0) + a.posterior
+                alt_of.setdefault(text, a)
         alts = tuple(Alternative(x, alt_of[x].score, p, alt_of[x].words)
                      for x, p in sorted(share.items(), key=lambda kv: -kv[1]))
         said = {w.removeprefix("i said ") for w in plan.grammar or () if w != UNK}
@@ -993,7 +990,7 @@ class Listener:
             if best is not None and not best.features.get("not_understood") and (
                     best.meaning[0] == "command" or best.meaning[0] == "request" and len(other.text.split()) >= 3):
                 return other
-        if not any(a.text.removeprefix("i said ") in said for a in alts) and SLOT_FORCED:
+        if not any(a.text.removeprefix("i said ") in said for a in alts):
             # nothing but "[unk]" (a short word in noise, over the phone): the words offered without
             # "[unk]", so that the closest is heard; the gate asks about the request put right anyway
             forced = self.recognizer.transcribe(pcm, tuple(w for w in plan.grammar or () if w != UNK),
