@@ -44,14 +44,16 @@ def word_class(word: str) -> str | None:
     return _CLASS.get(word)
 
 
-def _words(text: str) -> list[str]:
+def words_of(text: str) -> list[str]:
+    """The words of a transcript or a typed line, lower case (what a correction and a question about
+    one word are matched on: nlu.slot)."""
     return re.findall(r"[a-z']+", text.lower())
 
 
 def correction_fragment(text: str) -> str | None:
     """The restated part of a correction ("no, I said around the green block" -> "around the
     green block"), or None when `text` opens with no correction marker or nothing follows it."""
-    words = _words(text)
+    words = words_of(text)
     for marker in MARKERS:
         m = marker.split()
         if words[:len(m)] == m and len(words) > len(m):
@@ -97,7 +99,7 @@ def splice(heard: str, fragment: str, parse: Callable[[str, str], Any],
     the recognizer was of heard word i. Among the readings with the most of theme, path and
     landmark, the one with no word said twice in a row, then the cheapest change, then the one
     replacing the least sure words, then the longest stretch replaced."""
-    f = _words(fragment)
+    f = words_of(fragment)
     if not f:
         return None
     whole = " ".join(f)
@@ -106,7 +108,7 @@ def splice(heard: str, fragment: str, parse: Callable[[str, str], Any],
         return whole if n_whole is not None and n_whole >= 2 else None
     if not any(word_class(w) in ("colour", "path", "direction", "manner") for w in f):
         return None  # "no, the one": nothing that says which block or which way
-    x = _words(heard)
+    x = words_of(heard)
     n_heard = _filled(parse(" ".join(x), "utterance")) or 0
     spans = sorted((_cost(x[i:j], f), j - i, i, j) for i in range(len(x) + 1) for j in range(i, len(x) + 1)
                    if x[:i] + f + x[j:] != x)

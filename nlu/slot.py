@@ -25,6 +25,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 from nlu import lexicon as lx
+from nlu.correct import words_of
 
 SLOTS = ("path", "theme", "landmark")
 """The slots a question may be about."""
@@ -39,16 +40,12 @@ _PATH_BY_WORDS = sorted(((tuple(p.split()), e.id) for e in lx.PATHS for p in e.p
 _COLOUR_OF = {p: e.id for e in lx.COLOURS for p in e.phrases if " " not in p}
 
 
-def _words(text: str) -> list[str]:
-    return re.findall(r"[a-z']+", text.lower())
-
-
 def slots_of(text: str) -> dict[str, tuple[str, str, int, int]]:
     """The slots of a request as words: slot -> (canonical id, phrase as said, start, end word index).
     The path is the first lexicon path phrase (longest first); the theme the first colour, the landmark
     the second; "the red block along the green one" -> path along (3, 4), theme red (1, 2), landmark
     green (5, 6)."""
-    w = _words(text)
+    w = words_of(text)
     out: dict[str, tuple[str, str, int, int]] = {}
     colours = [(i, _COLOUR_OF[x]) for i, x in enumerate(w) if x in _COLOUR_OF]
     for name, (i, cid) in zip(("theme", "landmark"), colours):
@@ -90,7 +87,7 @@ class SlotQuestion:
 
     @property
     def before_after(self) -> tuple[str, str]:
-        w = _words(self.frame)
+        w = words_of(self.frame)
         return " ".join(w[:self.span[0]]), " ".join(w[self.span[1]:])
 
     def filled(self, phrase: str) -> str:
@@ -200,7 +197,7 @@ def read_answer(alternatives: Sequence[tuple[str, float]], q: SlotQuestion) -> t
     share) or ("none", share) for none of those, (None, 0) when no reading holds either."""
     share: dict[str, float] = {}
     for text, p in alternatives:
-        t = " ".join(x for x in _words(text) if x != "unk")
+        t = " ".join(x for x in words_of(text) if x != "unk")
         t = re.sub(r"^i said ", "", t).strip()
         key = "none" if t in NONE_PHRASES else next((c for c in q.candidates if t == c), None)
         if key is None:
