@@ -417,9 +417,7 @@ def _answer_words() -> frozenset[str]:
     ("goes" of "no it goes the other way", "doesn't")."""
     global _ANSWER_WORDS
     if _ANSWER_WORDS is None:
-        from nlu.grammar import answer_sentences, yes_no_phrases
-
-        _ANSWER_WORDS = frozenset(w for p in yes_no_phrases() + answer_sentences() for w in p.split()) - {UNK}
+        _ANSWER_WORDS = frozenset(w for p in _answer_phrases() for w in p.split()) - {UNK}
     return _ANSWER_WORDS
 
 
