@@ -112,10 +112,20 @@ def agent_context(agent: Any, scene: Any) -> Callable[[str | None, str], Context
         colours = tuple(b.colour for b in sc.objects)
         pending = getattr(session, "pending", None)
         words = concept_words([pending.concept]) if pending is not None else ()
-        return Context(expects=str(getattr(expects, "value", expects)), colours=colours, words=words,
-                       n_blocks=len(colours))
+        expects = str(getattr(expects, "value", expects))
+        return Context(expects=expects, colours=colours, words=words, n_blocks=len(colours),
+                       mover=_mover_colour(session, sc) if expects == "demonstration" else None)
 
     return context
+
+
+def _mover_colour(session: Any, scene: Any) -> str | None:
+    """The colour of the block a demonstration under way moves: the block moved last, else the
+    request's theme (as agent.session.Session._one_move takes a move with no theme or "it")."""
+    pending = getattr(session, "pending", None)
+    binding = getattr(pending, "binding", None) or {}
+    block = getattr(session, "last_mover", None) or binding.get("theme")
+    return next((b.colour for b in getattr(scene, "objects", ()) if b.id == block), None) if block else None
 
 
 def _bus_expects(expects: str) -> Expects:

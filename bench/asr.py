@@ -175,6 +175,50 @@ def crashed_row(it, pcm: bytes, parse, why: str) -> dict:
         before_ok=None, second=False, hyps1=None, hyps=[], crashed=why)
 
 
+def demo_mover(parse, text: str, colours) -> str | None:
+    """The block a demonstration move of the corpus is said of, as the agent knows it while the
+    demonstration runs (the request's theme, or the block moved last): the colour of the block the
+    reference text moves when it names one ("put the green block to the north of ..."), else the
+    first colour of the scene (`colours`) it does not name, as the request "move the red block
+    around the green block" would make it ("move it next to the red block": green)."""
+    from nlu.meaning import Context, _colours_named, read_as
+
+    parsed = read_as(parse, text, Context(expects="demonstration"))
+    if type(parsed).__name__ != "Move":
+        return None
+    if parsed.theme is not None and parsed.theme.colours:
+        return parsed.theme.colours[0]
+    named = set(_colours_named(parsed))
+    return next((c for c in colours if c not in named), None)
+
+
+def item_context(it, parse):
+    """The dialogue context an item is heard in: the talk scene's, and for a demonstration move the
+    block the demonstration moves (demo_mover)."""
+    from agent.voice import scene_context
+
+    mover = demo_mover(parse, it.text, scene_context("demonstration").colours) if it.kind == "move" else None
+
+    def context(expects: str):
+        ctx = scene_context(expects)
+        return dataclasses.replace(ctx, mover=mover) if mover and expects == "demonstration" else ctx
+
+    return context
+
+
+def acted(m: tuple, mover: str | None) -> tuple:
+    """A move's meaning as the session acts on it while `mover` is the block the demonstration moves
+    (agent.session.Session._one_move): a step with no theme, "it" and the moving block by its colour
+    all move that block. Other meanings are unchanged."""
+    if not mover or not m or m[0] != "move":
+        return m
+    theme = m[1]
+    if theme is None or (theme[1] == "it" and not theme[0]) or (tuple(theme[0]) == (mover,) and theme[1] is None
+                                                                  and not theme[4] and theme[5] is None):
+        return (m[0], ("the moving block",)) + tuple(m[2:])
+    return m
+
+
 def decode_one(it, pcm: bytes, n: int, rec, grammars, chooser, parse, second_pass: float | None) -> dict:
     """One utterance streamed through a new Listener as the voice adapter does; its row.
     Raises AsrError when the Vosk child fails on it."""
@@ -182,7 +226,7 @@ def decode_one(it, pcm: bytes, n: int, rec, grammars, chooser, parse, second_pas
     from nlu.listen import Heard, Listener
     from nlu.meaning import Context, meaning, read_as
 
-    listener = Listener(rec, grammars, chooser=chooser, context=scene_context)
+    listener = Listener(rec, grammars, chooser=chooser, context=item_context(it, parse))
     if second_pass is not None:
         listener.decoder.second_pass = second_pass
     listener.expect(it.expects, it.parts)
@@ -232,9 +276,11 @@ def decode_one(it, pcm: bytes, n: int, rec, grammars, chooser, parse, second_pas
                                          else h.transcript.text).split() if w != "[unk]") for h in heard)
     top_m = meaning(read_as(parse, top, ctx)) if top else ("nothing",)
     choice = heard[0].choice if len(heard) == 1 else None
+    mover = listener.context("demonstration").mover if it.kind == "move" else None
     return dict(
         item=it, kind=it.kind, part=it.part, family=it.family, condition=it.condition, text=it.text, hyp=hyp,
         err=word_errors(it.text, hyp), ok=got_m == ref_m, top_ok=top_m == ref_m,
+        acted_ok=acted(got_m, mover) == acted(ref_m, mover),
         audio_s=len(pcm) / 2 / 16000, proc_s=proc, cpu_s=cpu, plain_s=plain_s, n_heard=len(heard),
         fell_back=any(h.fell_back for h in heard), p=(choice.p_correct if choice else 0.0),
         ref_meaning=ref_m, before_ok=before_ok,
@@ -296,6 +342,10 @@ def report(rows, part: str) -> dict:
     top = {k: rate([r for r in sub if r["kind"] == k], "top_ok") for k in KINDS}
     print("meaning accuracy of Vosk's best hypothesis alone (no choice by meaning): "
           + ", ".join(f"{k} {100 * v:.1f}%" for k, v in top.items()))
+    moves = [r for r in sub if r["kind"] == "move" and "acted_ok" in r]
+    if moves:
+        print(f"moves as the session acts on them (no theme, 'it' and the moving block by its colour all move the "
+              f"block the demonstration moves, acted()): {100 * rate(moves, 'acted_ok'):.1f}% (n={len(moves)})")
     which = [r for r in sub if r["kind"] == "which" and r.get("before_ok") is not None]
     if which:
         print(f"which-part answers heard as before the grammar of the parts (the request grammar, then parse_parts): "

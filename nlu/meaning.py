@@ -51,7 +51,7 @@ EXPECTED_KINDS: Mapping[str, tuple[str, ...]] = {
 
 FEATURES = ("off_kind", "not_understood", "absent_colour", "same_block", "too_many", "no_landmark",
             "unknown_words", "idle_words", "unexplained", "unk", "words", "verb_repaired", "rejected",
-            "count_repaired", "heard_as", "stray_answer")
+            "count_repaired", "heard_as", "stray_answer", "other_mover", "vague_landmark", "mover_repaired")
 """The meaning features (see the module docstring); 'words' is the hypothesis' length in words;
 'verb_repaired': the reading supplies the request's lost or misheard verb (verb_readings);
 'rejected': the person has just turned this meaning down (Context.rejected); 'count_repaired': the
@@ -59,13 +59,18 @@ reading puts back the "of" or the count of a goal ("a line up four blocks", coun
 'heard_as': the reading replaces a stretch the recognizer is known to hear for a domain word
 (heard_as_readings); 'stray_answer': an answer while a yes/no is awaited whose words are no phrase of
 the yes/no grammar ("not is right", "not say": the bigrams of other phrases strung together, most
-often "that's right" heard "not right ...")."""
+often "that's right" heard "not right ..."); 'other_mover': a demonstration move whose theme names a
+block other than the one the demonstration moves (Context.mover; "the violet block behind the blue
+block" while the red block is shown moving); 'vague_landmark': a move relative to a block it names by
+no colour and no pronoun ("move it to blocks", "to the east of block") while more than two blocks
+are on the table, so that no block is meant; 'mover_repaired': the reading puts the moving block's
+colour in place of the theme's (mover_readings)."""
 
 WEIGHTS: Mapping[str, float] = {
     "off_kind": -3.0, "not_understood": -4.0, "absent_colour": -3.0, "same_block": -3.0, "too_many": -2.0,
     "no_landmark": -2.0, "unknown_words": -1.5, "idle_words": -1.0, "unexplained": -2.0, "unk": -1.0,
     "words": 0.3, "verb_repaired": -2.0, "rejected": -4.0, "count_repaired": -1.0,
-    "heard_as": -1.0, "stray_answer": -2.0,
+    "heard_as": -1.0, "stray_answer": -2.0, "other_mover": -2.0, "vague_landmark": -1.0, "mover_repaired": -1.0,
 }
 """Weight of each feature in a hypothesis' total (log-probability units). Fitted by
 `bench/asr.py --part tuning --second-pass 1.01 --fit` on the tuning part (641 utterances, 1250
@@ -130,6 +135,9 @@ class Context:
     """Meanings (meaning()) the person has just turned down in this dialogue: answered no to "Did
     you say ...?", or cancelled when the agent acted on them. Said again, the same words are
     less likely to mean that (the recognizer tends to hear a voice the same way twice)."""
+    mover: str | None = None
+    """While a demonstration is awaited: the colour of the block it moves (the block moved last, or
+    the request's theme), when known. A move is most likely about it."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -459,7 +467,37 @@ def features(parsed: Any, text: str, context: Context) -> dict[str, float]:
         if parsed.theme is not None and parsed.landmark is not None and parsed.theme.colour \
                 and parsed.theme.colour == parsed.landmark.colour:
             f["same_block"] = 1.0
+        n = context.n_blocks if context.n_blocks is not None else len(context.colours)
+        for step in (parsed,) + tuple(parsed.more):
+            if context.mover and step.theme is not None and step.theme.colours \
+                    and context.mover not in step.theme.colours:
+                f["other_mover"] += 1.0
+            lm = step.landmark
+            if lm is not None and not lm.colours and lm.pronoun is None and lm.determiner not in ("that", "this") \
+                    and n > 2:
+                f["vague_landmark"] += 1.0
     return f
+
+
+_COLOUR_OF = {p: e.id for e in lx.COLOURS for p in e.phrases}
+
+
+def mover_readings(parsed: Any, spoken: str, mover: str | None) -> list[str]:
+    """Readings of a heard demonstration move whose theme names another block than the one the
+    demonstration moves (`mover`, a colour id): that block's colour in place of the theme's
+    ("the violet block behind the blue block" -> "the red block behind the blue block" while the red
+    block is shown moving). The recognizer hears one colour for another; the block moving is known."""
+    if not mover or type(parsed).__name__ != "Move" or parsed.theme is None or not parsed.theme.colours \
+            or mover in parsed.theme.colours or mover in _colours_named(parsed):
+        return []
+    words = spoken.split()
+    theme_words = normalise(parsed.theme.text).split()
+    for i in range(len(words)):
+        if words[i:i + len(theme_words)] == theme_words:
+            span = [mover if _COLOUR_OF.get(w) in parsed.theme.colours else w for w in theme_words]
+            if span != theme_words:
+                return [" ".join(words[:i] + span + words[i + len(theme_words):])]
+    return []
 
 
 _ANSWER_PHRASES: frozenset[str] | None = None
@@ -677,6 +715,7 @@ class MeaningChooser:
         parsed_of = {} if parsed_of is None else parsed_of
         out = []
         seen: set[str] = set()
+        heard = {t for t, _, _ in cands}  # a reading never stands in for a hypothesis the recognizer gave
         for text, score, alt in cands:
             if text in seen:
                 continue
@@ -719,6 +758,14 @@ class MeaningChooser:
                         _penalty(features(got, repaired, context), self.weights) > base_penalty:
                     seen.add(repaired)
                     readings.append((repaired, got, "heard_as"))
+            for repaired in mover_readings(parsed, spoken, context.mover):
+                if repaired in seen or repaired in heard:
+                    continue
+                seen.add(repaired)
+                if repaired not in parsed_of:
+                    parsed_of[repaired] = self._parse(repaired, context)
+                if type(parsed_of[repaired]).__name__ == "Move":
+                    readings.append((repaired, parsed_of[repaired], "mover_repaired"))
             if context.expects == "yes_no" and type(parsed).__name__ == "Unknown":
                 # An answer with one word too many in front ("is it does", "so it does"): the recognizer
                 # heard a word where the person said none, or said one it could not make into a yes/no.
@@ -734,6 +781,7 @@ class MeaningChooser:
                 f["verb_repaired"] = 1.0 if repaired == "verb_repaired" else 0.0
                 f["count_repaired"] = 1.0 if repaired == "count_repaired" else 0.0
                 f["heard_as"] = 1.0 if repaired == "heard_as" else 0.0
+                f["mover_repaired"] = 1.0 if repaired == "mover_repaired" else 0.0
                 total = lp + sum(self.weights.get(k, 0.0) * v for k, v in f.items())
                 out.append(Hypothesis(said, lp, reading, meaning(reading), f, total, alt))
         out.sort(key=lambda h: -h.total)

@@ -230,3 +230,45 @@ def test_meaning_an_answer_heard_with_a_word_too_many_in_front_is_read_without_i
     assert kept.text == "not right" and all(h.features["heard_as"] == 0 for h in kept.hypotheses)
     request = chooser.choose(nbest(("are not sure", 100.0)), Context("utterance", SCENE))
     assert all(h.text != "not sure" for h in request.hypotheses)  # only while a yes/no is open
+
+
+def test_meaning_a_move_is_most_likely_about_the_block_the_demonstration_moves(chooser, parser):
+    """While a demonstration of the red block is under way (Context.mover), a move heard with another
+    colour for its theme ("the green block" for "the red block") is also read with the red block,
+    and that reading wins but is less sure than the move heard plainly; a move about another block
+    that the recognizer heard so in several hypotheses is not rewritten when no reading is needed."""
+    demo = Context("demonstration", SCENE, n_blocks=len(SCENE), mover="red")
+    heard = nbest(("the green block behind the blue block", 100.0))
+    plain = chooser.choose(heard, Context("demonstration", SCENE, n_blocks=len(SCENE)))
+    assert describe(plain.best.parsed)["theme"]["colours"] == ["green"]  # no mover known: as heard
+    got = chooser.choose(heard, demo)
+    assert got.text == "the red block behind the blue block"
+    assert got.best.features["mover_repaired"] == 1 and describe(got.best.parsed)["relation"] == "behind"
+    sure = chooser.choose(nbest(("the red block behind the blue block", 100.0)), demo)
+    assert sure.best.features["mover_repaired"] == 0 and got.p_correct < sure.p_correct
+    # the reading never stands in for a hypothesis the recognizer gave: that one keeps no penalty
+    both = chooser.choose(nbest(("move the purple block in front of the yellow block", 100.0),
+                                ("move the red block in front of the yellow block", 99.8)), demo)
+    assert both.text == "move the red block in front of the yellow block" and both.best.features["mover_repaired"] == 0
+    # the moving block named as the landmark: no reading that would name it twice
+    assert all(h.features["mover_repaired"] == 0 for h in chooser.choose(
+        nbest(("move the blue block next to the red block", 100.0)), demo).hypotheses)
+    f = features(parser.parse("put the green block to the north of the yellow block", "demonstration"),
+                 "put the green block to the north of the yellow block", demo)
+    assert f["other_mover"] == 1
+    assert features(parser.parse("now to its east", "demonstration"), "now to its east", demo)["other_mover"] == 0
+
+
+def test_meaning_a_move_relative_to_no_block_in_particular_is_unlikely(chooser, parser):
+    """"move it to blocks" (heard for "move it two blocks east") is a move relative to "blocks": no
+    block of the six on the table; the reading with the count wins over it."""
+    ctx = Context("demonstration", SCENE, n_blocks=len(SCENE))
+    f = features(parser.parse("move it to blocks", "demonstration"), "move it to blocks", ctx)
+    assert f["vague_landmark"] == 1
+    for said in ("now to its east", "move it next to the blue one", "now two blocks north"):
+        assert features(parser.parse(said, "demonstration"), said, ctx)["vague_landmark"] == 0, said
+    two = Context("demonstration", ("red", "green"), n_blocks=2)  # two blocks: "the block" is the other one
+    assert features(parser.parse("move it to the block", "demonstration"), "move it to the block", two)[
+        "vague_landmark"] == 0
+    t = nbest(("move it to blocks", 100.0), ("move it two blocks east", 99.6))
+    assert chooser.choose(t, ctx).text == "move it two blocks east"

@@ -336,3 +336,21 @@ def test_what_is_mined_is_what_was_shown(make_session):
         p = pattern(key)
         assert holds(p, series.series[(p.feature, p.roles)])[0] == pytest.approx(fraction), key
     assert not any(m.pattern.feature == "turn" for m in start_lesson([demo], TL).mined)
+
+
+def test_the_voice_context_of_a_demonstration_names_the_block_it_moves(make_session, chat_scene):
+    """What the recognizer's choice is told while a demonstration is awaited (agent.voice.agent_context):
+    the request's theme before any move, the block moved last after one; nothing outside a
+    demonstration. A spoken move heard with another colour is then read as about that block."""
+    from types import SimpleNamespace
+
+    from agent.voice import agent_context
+
+    s = make_session()
+    context = agent_context(SimpleNamespace(sessions={"a": s}), chat_scene)
+    assert context("a", "utterance").mover is None
+    say(s, "push the blue one toward the green one")
+    assert context("a", "demonstration").mover == "blue" and context("a", "yes_no").mover is None
+    say(s, "move the green block 1 block to the left")
+    assert context("a", "demonstration").mover == "green"
+    assert context("b", "demonstration").mover is None  # no such session: the scene alone
