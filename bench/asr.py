@@ -206,17 +206,26 @@ def item_context(it, parse):
     return context
 
 
+SAME_PLACE = {"to": "next_to", "against": "next_to"}
+"""Relations a typed or spoken move puts the block in the same place for (agent.session: beside)."""
+
+
 def acted(m: tuple, mover: str | None) -> tuple:
     """A move's meaning as the session acts on it while `mover` is the block the demonstration moves
     (agent.session.Session._one_move): a step with no theme, "it" and the moving block by its colour
-    all move that block. Other meanings are unchanged."""
-    if not mover or not m or m[0] != "move":
+    all move that block; a relation named by a direction is that direction ("to the left of" and
+    "to the west of", "behind" and "to the north of": nlu.lexicon.RELATION_CARDIR), and "to" and
+    "against" put it beside the landmark as "next to" does. Other meanings are unchanged."""
+    from nlu.lexicon import RELATION_CARDIR
+
+    if not m or m[0] != "move":
         return m
-    theme = m[1]
-    if theme is None or (theme[1] == "it" and not theme[0]) or (tuple(theme[0]) == (mover,) and theme[1] is None
-                                                                  and not theme[4] and theme[5] is None):
-        return (m[0], ("the moving block",)) + tuple(m[2:])
-    return m
+    theme, relation = m[1], m[2]
+    if mover and (theme is None or (theme[1] == "it" and not theme[0]) or (
+            tuple(theme[0]) == (mover,) and theme[1] is None and not theme[4] and theme[5] is None)):
+        theme = ("the moving block",)
+    relation = RELATION_CARDIR.get(relation, SAME_PLACE.get(relation, relation))
+    return (m[0], theme, relation) + tuple(m[3:])
 
 
 def decode_one(it, pcm: bytes, n: int, rec, grammars, chooser, parse, second_pass: float | None) -> dict:

@@ -154,6 +154,10 @@ class Heard:
     corrects: bool = False
     """Read as a correction of the request the agent just heard ("no, I said around the green
     block": nlu.correct), decoded again with the correction grammar."""
+    displaced: str = ""
+    """The reading this one was taken over, when the same audio also read as something else the
+    dialogue expects (a correction heard over a demonstration move: the move's words). What the
+    correction puts right is then asked about before it is acted on."""
 
     @property
     def text(self) -> str:
@@ -349,7 +353,7 @@ class ConfirmGate:
             fixed = self._corrected(self._last, heard)
             if fixed is not None:
                 verdict = assess(heard.transcript, self.policy)
-                if verdict.is_confident:
+                if verdict.is_confident and not heard.displaced:
                     return GateResult(forward=heard.to_input(), assessment=verdict)
                 if fixed in self._asked:
                     return GateResult(say=say_otherwise(fixed), assessment=verdict)
@@ -549,6 +553,16 @@ class ConfirmGate:
         norm = sum(math.exp(h.total - top) for h in hyps)
         return [h for h in heard.choice.others() if math.exp(h.total - top) / norm >= self.second_guess
                 and " ".join(w for w in h.text.split() if w != UNK) and h.meaning not in self.rejected][:1]
+
+
+CORRECTION_CUES = (("i", "said"), ("i", "meant"), ("i", "mean"))
+"""Words of a correction that no demonstration move has."""
+
+
+def _cued(text: str) -> bool:
+    """Whether `text` holds a correction's cue (CORRECTION_CUES)."""
+    words = text.split()
+    return any(tuple(words[i:i + len(c)]) == c for c in CORRECTION_CUES for i in range(len(words)))
 
 
 def _says_something_else(heard: Heard) -> bool:
@@ -921,7 +935,7 @@ class Listener:
             heard = self._maybe_correction(heard, pcm)
         return Heard(transcript=heard.transcript, plan=heard.plan, fell_back=heard.fell_back,
                      start_sample=start, end_sample=sample, choice=heard.choice, first=heard.first,
-                     corrects=heard.corrects)
+                     corrects=heard.corrects, displaced=heard.displaced)
 
     def _read_also(self, heard: Heard, pcm: bytes, also: str, corrects: bool = False) -> Heard:
         """A reply to the adapter's "Did you say ...?" that is no yes or no, read again the way the
@@ -1004,14 +1018,34 @@ class Listener:
     def _maybe_correction(self, heard: Heard, pcm: bytes) -> Heard:
         """After the agent took a request (`corrects` with no confirmation open), an utterance that
         is no move, answer or command it understood is decoded again with the correction grammar:
-        "no, I said around the green block" said to "Can you show me what along means?"."""
+        "no, I said around the green block" said to "Can you show me what along means?". One read
+        as a move is decoded so too, and the correction taken instead (Heard.displaced: asked about
+        before it is acted on) when it says "I said" or "I meant", words no move has, and the
+        recognizer scores it above every hypothesis of the move's grammar: "no, I said around the
+        green block" heard "the south of the green block" (a move the demonstration grammar makes
+        of it) while the correction grammar hears it whole (scored 110.9 against 106.7). Measured on
+        the corpus's moves decoded with both grammars: the correction grammar's best says "I said"
+        or "I meant" for 1 of the 144 tuning moves and 2 of the 243 held-out ones, and scores above
+        the move's best for that tuning one ("put the red block behind the orange block" heard "i
+        meant behind the orange block") and neither held-out one."""
         if self.grammars is None or self.decoder.chooser is None:
             return heard
         if heard.choice is not None:
             best = heard.choice.best
             if best.meaning[0] in ("move", "command", "parts") and not best.features.get("not_understood") \
                     and not best.features.get("off_kind"):
-                return heard
+                if best.meaning[0] != "move" or not heard.transcript.alternatives:
+                    return heard
+                from nlu.audio import apply_gain, quiet_gain
+
+                fixed = self._read_correction(apply_gain(pcm, quiet_gain(pcm)))
+                if fixed is None or not _cued(fixed.transcript.alternatives[0].text):
+                    return heard
+                if fixed.transcript.alternatives[0].score <= max(a.score for a in heard.transcript.alternatives):
+                    return heard
+                from dataclasses import replace
+
+                return replace(fixed, displaced=heard.text)
         return self._read_correction(pcm) or heard
 
     def _read_correction(self, pcm: bytes) -> Heard | None:

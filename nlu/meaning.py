@@ -342,16 +342,56 @@ def _compass_words() -> frozenset[str]:
 def _idle_compass(parsed: Any, text: str) -> int:
     """Compass words of a move beyond the directions its meaning has (a relative direction or a
     relation named by a compass point, in each step): "east" in "move it to blocks east", heard for
-    "move it two blocks east", takes no part in its meaning."""
+    "move it two blocks east", takes no part in its meaning; and the same for the other one-word
+    directions ("up", "left", "right", "forward") outside the path and filler phrases that hold them
+    ("right next to", "to the left of", "all right"), against the directions and the relations named
+    by a direction: "up" in "move it to blocks up", "right" in "to the right on the red block"."""
     compass = _compass_words()
-    said = sum(w in compass for w in normalise(" ".join(w for w in text.split() if w != UNK)).split())
-    if not said:
-        return 0
+    words = normalise(" ".join(w for w in text.split() if w != UNK)).split()
+    said = sum(w in compass for w in words)
     used = 0
     for m in (parsed,) + tuple(parsed.more):
         used += m.direction is not None
         used += m.relation is not None and any(c in m.relation for c in ("north", "south", "east", "west"))
-    return max(0, said - used)
+    idle = max(0, said - used)
+    others = [w for w in _outside_phrases(words) if w in _other_direction_words()]
+    if others:
+        used_all = sum((m.direction is not None) + (m.relation in lx.RELATION_CARDIR)
+                       for m in (parsed,) + tuple(parsed.more))
+        idle = max(idle, len(others) + sum(w in compass for w in words) - used_all)
+    return idle
+
+
+_OTHER_DIRECTIONS: frozenset[str] | None = None
+_HOLDING: list[tuple[str, ...]] | None = None
+
+
+def _other_direction_words() -> frozenset[str]:
+    """The one-word directions of the lexicon that are no compass point ("up", "left", "forward")."""
+    global _OTHER_DIRECTIONS
+    if _OTHER_DIRECTIONS is None:
+        _OTHER_DIRECTIONS = frozenset(p for e in lx.DIRECTIONS for p in e.phrases if " " not in p) - _compass_words()
+    return _OTHER_DIRECTIONS
+
+
+def _outside_phrases(words: Sequence[str]) -> list[str]:
+    """`words` without the path and filler phrases of the lexicon that hold a direction word
+    ("right next to", "to the left of", "all right")."""
+    global _HOLDING
+    if _HOLDING is None:
+        dirs = _other_direction_words()
+        phrases = {tuple(normalise(p).split()) for e in lx.PATHS for p in e.phrases}
+        phrases |= {tuple(normalise(p).split()) for p in lx.FILLERS}
+        _HOLDING = sorted((p for p in phrases if len(p) > 1 and any(w in dirs for w in p)), key=len, reverse=True)
+    out, i = [], 0
+    while i < len(words):
+        n = next((len(p) for p in _HOLDING if tuple(words[i:i + len(p)]) == p), 0)
+        if n:
+            i += n
+        else:
+            out.append(words[i])
+            i += 1
+    return out
 
 
 def unexplained(parsed: Any, text: str) -> int:
@@ -451,7 +491,7 @@ def features(parsed: Any, text: str, context: Context) -> dict[str, float]:
         f["stray_answer"] = 0.0 if " ".join(w for w in words if w != UNK) in _answer_phrases() else 1.0
     if kind == "PartsAnswer":  # a word sequence that is none of the grammar's phrases ("the all of them")
         f["idle_words"] = 0.0 if " ".join(w for w in words if w != UNK) in _which(context.parts)[0] else 1.0
-    if kind in ("Request", "Move"):
+    if kind == "Request" or (kind == "Move" and not parsed.is_done):  # "i'm done" is a command's words
         f["idle_words"] = float(idle_words(text))
         f["unexplained"] = float(unexplained(parsed, text))
     if kind == "Request":

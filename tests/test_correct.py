@@ -123,3 +123,42 @@ def test_correct_session_takes_the_request_as_the_person_puts_it_right(make_sess
         r = s.handle_text(said)
         assert "around" in r.acts[-1].text and "along" not in r.acts[-1].text, r.acts[-1].text
         assert s.request_text == "move the red block around the green block" and s.state.value == "await_demo"
+
+
+def test_correct_a_correction_heard_as_a_move_is_read_as_the_correction_and_asked_about(
+        vosk_recognizer, parser, tmp_path):
+    """Asked to show "along" (the request taken, misheard), "no, I said around the green block" in an en-gb
+    voice in pink noise is heard by the demonstration grammar as a move, "the south of the green block",
+    and was taken as one ("the red block is there already"). The correction grammar hears it whole and
+    scores it higher, with "I said", which no move has: it is read as the correction (displaced: the
+    move's words), and the gate asks about the request put right instead of acting on it. A move said
+    in the same voice and noise stays a move."""
+    from agent.voice import scene_context
+    from nlu.meaning import MeaningChooser
+
+    voice, cond = speechgen.lesson_voices(12)[11]
+    assert (voice.family, cond) == ("en-gb", "pink10")
+    grammars = Grammars(vosk_recognizer.missing_words)
+    chooser = MeaningChooser(parser.parse)
+
+    def hear(text):
+        listener = Listener(vosk_recognizer, grammars, chooser=chooser, context=scene_context)
+        listener.expect("demonstration", corrects=True)
+        return speechgen.heard_in(listener, load_pcm16k(speechgen.lesson_wav(tmp_path, voice, cond, text)))
+
+    heard = hear("no i said around the green block")
+    assert heard.corrects and heard.displaced, (heard.text, heard.displaced)
+    assert correction_fragment(heard.text) == "around the green block"
+    move = hear("now to its east")
+    assert not move.corrects and not move.displaced and move.choice.best.meaning[0] == "move", move.text
+
+    said = "move the red block along the green block"
+    words = transcript(*[(w, 0.95) for w in said.split()]).words
+    t = Transcript(text=said, words=words, confidence=0.95, alternatives=(Alternative(said, 0.0, 1.0, words),))
+    taken = Heard(t, choice=chooser.choose(t, scene_context("utterance")))
+    gate = ConfirmGate(parse=parser.parse)
+    assert gate.hear(taken).forward is not None and gate.took_request
+    r = gate.hear(heard)
+    assert r.forward is None and r.say == did_you_say("move the red block around the green block"), r
+    # confirmed, the correction goes on as said: the session puts its request right (Session._put_right)
+    assert gate.hear(Heard(transcript(("yes", 1.0)))).forward.text == heard.text

@@ -272,3 +272,30 @@ def test_meaning_a_move_relative_to_no_block_in_particular_is_unlikely(chooser, 
         "vague_landmark"] == 0
     t = nbest(("move it to blocks", 100.0), ("move it two blocks east", 99.6))
     assert chooser.choose(t, ctx).text == "move it two blocks east"
+
+
+def test_meaning_a_direction_word_the_move_does_not_use_counts_against_it(chooser, parser):
+    """"up" in "move it to blocks up" (heard for "move it two blocks up": a move "to" some blocks) and
+    "right" in "now move it to the right on the red block" (heard for "... right of ...": a move onto
+    it) take no part in their meanings; a direction word inside a path phrase ("right next to", "to
+    the right of") or in the move's direction does."""
+    ctx = Context("demonstration", SCENE, n_blocks=len(SCENE))
+    for said in ("move it to blocks up", "now move it to the right on the red block"):
+        assert features(parser.parse(said, "demonstration"), said, ctx)["unexplained"] >= 1, said
+    for said in ("move it two blocks up", "now move it to the right of the red block", "now to its right",
+                 "move it right next to the blue block", "move it to the left", "now two blocks up and one left",
+                 "move it down"):
+        assert features(parser.parse(said, "demonstration"), said, ctx)["unexplained"] == 0, said
+    t = nbest(("move it to blocks up", 100.0), ("move it two blocks up", 100.0))
+    assert chooser.choose(t, ctx).text == "move it two blocks up"
+    t = nbest(("now move it to the right on the red block", 100.0), ("now move it to the right of the red block", 99.7))
+    assert chooser.choose(t, ctx).text == "now move it to the right of the red block"
+
+
+def test_meaning_the_end_of_a_demonstration_is_a_commands_words(chooser, parser):
+    """"i'm done" while a demonstration is under way is its end: its words are a command's, not a
+    move's words no rule covers (it lost to "i don't", read as nothing, by three idle words)."""
+    ctx = Context("demonstration", SCENE, n_blocks=len(SCENE))
+    f = features(parser.parse("i'm done", "demonstration"), "i'm done", ctx)
+    assert f["idle_words"] == 0 and f["unexplained"] == 0
+    assert chooser.choose(nbest(("i don't", 100.0), ("i'm done", 99.5)), ctx).best.meaning[-1] is True
