@@ -32,7 +32,7 @@ from agent.bus.messages import DialogueInput, Modality
 from nlu.asr import UNK, Alternative, AsrError, Transcript, Word, with_nbest
 from nlu.grammar import OPEN, Grammars, Plan, has_unk, repair, repair_alternatives
 from nlu import lexicon as lx
-from nlu.meaning import CONFIRM_ANSWER_BELOW, CONFIRM_BELOW, NBEST, Choice, Context, MeaningChooser
+from nlu.meaning import CONFIRM_ANSWER_BELOW, CONFIRM_BELOW, CONFIRM_MOVE_BELOW, NBEST, Choice, Context, MeaningChooser
 from nlu.vad import SAMPLE_RATE, Endpointer, VadConfig, VadEventKind
 
 _LOGGER = logging.getLogger(__name__)
@@ -78,16 +78,19 @@ class ConfidencePolicy:
     for confirmation (the word thresholds above then do not apply)."""
     min_answer: float = CONFIRM_ANSWER_BELOW
     """The same for a choice that means a yes, no or don't-know answer."""
+    min_move: float = CONFIRM_MOVE_BELOW
+    """The same for a choice that means a demonstration move."""
 
     def __post_init__(self) -> None:
-        for name in ("min_mean", "min_content", "min_meaning", "min_answer"):
+        for name in ("min_mean", "min_content", "min_meaning", "min_answer", "min_move"):
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
                 raise ValueError(f"ConfidencePolicy.{name} must be in [0, 1], got {value!r}")
 
     def least_meaning(self, meaning: tuple | None) -> float:
         """The p_correct below which a choice with this meaning (nlu.meaning.meaning) is confirmed."""
-        return self.min_answer if meaning is not None and meaning[:1] == ("answer",) else self.min_meaning
+        kind = meaning[:1] if meaning is not None else ()
+        return self.min_answer if kind == ("answer",) else self.min_move if kind == ("move",) else self.min_meaning
 
 
 @dataclass(frozen=True, slots=True)

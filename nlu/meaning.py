@@ -110,6 +110,13 @@ the highest threshold at which, on the tuning part, at most 6% of the right mean
 right answers) would be confirmed; there it caught 63% of the 167 wrong meanings."""
 
 
+CONFIRM_MOVE_BELOW = 0.55
+"""The same for a choice that means a demonstration move. Chosen on the tuning part's 144 moves
+(`bench/asr.py --part tuning --kinds move --dump`, with Context.mover): below 0.62 the right moves
+are confirmed 12.9% of the time, below 0.55 9.5% (the highest threshold at or under 10%), and
+either lets 42.9% of the wrong ones through (0.5: 7.8%, 46.4%)."""
+
+
 CONFIRM_ANSWER_BELOW = 0.55
 """The same for a choice whose meaning is a yes, no or don't-know answer. Chosen on the tuning part
 (`bench/asr.py --part tuning --dump`, 306 answers): below 0.62 the right answers are confirmed 6.6% of

@@ -127,6 +127,20 @@ def test_listen_policy_on_crafted_transcripts(pairs, confident, reason):
 def test_listen_policy_thresholds_are_checked():
     with pytest.raises(ValueError, match="min_mean must be in"):
         ConfidencePolicy(min_mean=1.5)
+    with pytest.raises(ValueError, match="min_move must be in"):
+        ConfidencePolicy(min_move=-0.1)
+
+
+def test_listen_policy_a_move_has_its_own_threshold():
+    """A demonstration move is confirmed below CONFIRM_MOVE_BELOW (chosen on the tuning moves: right moves
+    confirmed at most 10% of the time), an answer below CONFIRM_ANSWER_BELOW, anything else below CONFIRM_BELOW."""
+    from nlu.meaning import CONFIRM_ANSWER_BELOW, CONFIRM_BELOW, CONFIRM_MOVE_BELOW
+
+    policy = ConfidencePolicy()
+    assert CONFIRM_MOVE_BELOW < CONFIRM_BELOW
+    assert policy.least_meaning(("move", None, "east_of", None, None, None, False)) == CONFIRM_MOVE_BELOW
+    assert policy.least_meaning(("answer", "yes", False)) == CONFIRM_ANSWER_BELOW
+    assert policy.least_meaning(("request",)) == policy.least_meaning(None) == CONFIRM_BELOW
 
 
 @pytest.mark.parametrize("word, key", [("red", True), ("clockwise", True), ("yes", True), ("the", False),
