@@ -196,6 +196,19 @@ class _Out:
         return Reply(tuple(self.acts), tuple(self.transitions))
 
 
+NEW_WORD_LETTERS = 24
+"""A new word to be taught is at most this long: a longer 'word' is a key held down, not a name."""
+
+
+def _new_words(found: Sequence[str]) -> bool:
+    """Whether unknown words of a request are new words to learn ("wiggle the red block", "move
+    it in a zigzag toward the green block": the demonstration shows what they mean), not a typing
+    slip of a word the agent knows ("aroudn": it asks whether "around" was meant) or no word at all."""
+    from nlu.slips import looks_like
+
+    return bool(found) and all(w.isalpha() and len(w) <= NEW_WORD_LETTERS and looks_like(w) is None for w in found)
+
+
 def scene_objects(scene: Scene) -> tuple[SceneObject, ...]:
     """The scene as reference resolution sees it."""
     return tuple(SceneObject(id=b.id, colour=b.colour, x=b.position[0], y=b.position[1]) for b in scene.objects)
@@ -434,7 +447,7 @@ class Session:
             self._reprompt(out)
             return True
         if cmd.kind == "explain":
-            name = cmd.concept or cmd.arg or ""
+            name = self._stored_name(cmd.concept or cmd.arg or "")
             concept = self.store.get(name) if name else None
             if concept is None and name and name == learning:  # the word being taught right now
                 told = [] if self.lesson is None else [m.pattern for m in self.lesson.queue.confirmed]
@@ -449,7 +462,7 @@ class Session:
             self._reprompt(out)
             return True
         if cmd.kind == "forget":
-            name = cmd.concept or cmd.arg or ""
+            name = self._stored_name(cmd.concept or cmd.arg or "")
             if not self.may_teach:
                 out.say(replies.not_allowed_to_forget(), Act.INFORM, Expects.NONE)
             elif name and self.store.forget(name):
@@ -681,7 +694,7 @@ class Session:
 
     def _request(self, req: Request, out: _Out) -> None:
         pred = req.predicate
-        if pred.unknown_words:
+        if pred.unknown_words and not _new_words(pred.unknown_words):
             out.say(replies.unknown_words(pred.unknown_words), Act.INFORM, Expects.UTTERANCE)
             return
         if pred.goal is not None and pred.theme is None and pred.landmark is None:
@@ -718,8 +731,9 @@ class Session:
             return
         verb_word = pred.verb if verb is None or verb.concept is not None else None
         name = pred.concept_name
+        manner = " ".join(m for m in (pred.manner, *pred.new_words) if m) or None  # new words read like manners
         self._perform_or_ask(_Pending(concept=name, roles=pred.roles, binding=binding, verb=verb_word,
-                                      path=pred.path, manner=pred.manner), out)
+                                      path=pred.path, manner=manner), out)
 
     def _goal_request(self, pred: Any, out: _Out) -> None:
         """A multi-object goal ('stack the blocks', 'build a row of the red and blue blocks'):
@@ -748,6 +762,7 @@ class Session:
 
     def _perform_or_ask(self, pending: _Pending, out: _Out) -> None:
         """The request is pending: a known concept is performed, an unknown one asks for a demonstration."""
+        pending.concept = self._stored_name(pending.concept)
         self.pending = pending
         name = pending.concept
         concept = self.store.get(name)
@@ -772,6 +787,15 @@ class Session:
         self._reset_demo()
         self._go(out, Event.UNKNOWN_CONCEPT)
         out.say(replies.ask_demo(name), Act.ASK_DEMO, Expects.DEMONSTRATION)
+
+    def _stored_name(self, name: str) -> str:
+        """The stored concept's name that has the same words as `name` ("zigzag the red block toward
+        ..." and "move it in a zigzag toward ..." name one action: 'zigzag toward' and 'toward
+        zigzag'), else `name` itself."""
+        if not name or self.store.get(name) is not None:
+            return name
+        words = sorted(name.split())
+        return next((n for n in self.store.names() if sorted(n.split()) == words), name)
 
     def _parent_of(self, name: str) -> str | None:
         """The stored concept this one refines: the longest name whose words are a proper subset."""

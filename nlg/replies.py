@@ -61,6 +61,21 @@ def action_phrase(verb: str | None, theme: str | None, path: str | None, landmar
     return " ".join(parts)
 
 
+def name_parts(name: str) -> tuple[str | None, str | None, str | None]:
+    """A concept's name read back as the verb, path and manner of an action phrase: 'around
+    clockwise' -> (None, 'around', 'clockwise'), 'lean against' -> ('lean', 'against', None),
+    'wiggle next_to' -> ('wiggle', 'next_to', None) (a verb of its own, or a new word, first),
+    'toward zigzag' -> (None, 'toward', 'zigzag') (new words after the path, like manners)."""
+    items = name.split()
+    verb = None
+    if items and ((v := lx.VERB_BY_LEMMA.get(items[0])) is not None and v.concept is not None
+                  or not lx.is_known_word(items[0].replace("_", " ").split()[0])):
+        verb = items.pop(0)
+    manner = [w for w in items if w in lx.MANNER_IDS or not lx.is_known_word(w.replace("_", " ").split()[0])]
+    path = [w for w in items if w not in manner]
+    return verb, " ".join(path) or None, " ".join(manner) or None
+
+
 def set_phrase(names: Sequence[str]) -> str:
     """A set of blocks: ['the red block', 'the green block'] -> 'the red and green blocks'
     (noun phrases of another form are joined as they are)."""
@@ -123,11 +138,29 @@ def past(action: str) -> str:
         done = irregular[head]
     elif head.endswith("e"):
         done = head + "d"
-    elif head.endswith("y"):
+    elif head.endswith("y") and head[-2:-1] not in VOWELS:
         done = head[:-1] + "ied"
+    elif _doubles(head):
+        done = head + head[-1] + "ed"
     else:
         done = head + "ed"
     return f"{done} {rest}".strip()
+
+
+VOWELS = frozenset("aeiou")
+
+
+def _doubles(verb: str) -> bool:
+    """Whether a verb doubles its last consonant before -ed (a new word as well as a known one:
+    'hop' -> 'hopped', 'zigzag' -> 'zigzagged', but 'wiggle' -> 'wiggled', 'heat' -> 'heated'): it
+    ends consonant, single vowel, consonant (not w, x or y), and has one vowel group or ends in b, g or p."""
+    if len(verb) < 3 or not verb.isalpha():
+        return False
+    a, b, c = verb[-3:]
+    if a in VOWELS or b not in VOWELS or c in VOWELS or c in "wxy":
+        return False
+    groups = len(re.findall(r"[aeiou]+", verb))
+    return groups == 1 or c in "bgp"
 
 
 def cannot_perform_yet(concept: str) -> str:
@@ -411,8 +444,9 @@ def explain(concept: Concept, names: Mapping[str, str] | None = None) -> str:
     if any(r in DYNAMIC_ROLES for r in concept.roles):  # a multi-object goal, named by its shape
         head_action = f"make a {words(concept.name)}"
     else:
-        head_action = action_phrase(None, names.get("theme") if "theme" in concept.roles else None,
-                                    concept.name, names.get("landmark") if "landmark" in concept.roles else None)
+        verb, path, manner = name_parts(concept.name)
+        head_action = action_phrase(verb, names.get("theme") if "theme" in concept.roles else None,
+                                    path, names.get("landmark") if "landmark" in concept.roles else None, manner)
     if not concept.confirmed:
         return f"I know the word {words(concept.name)}, but nobody confirmed anything about it yet."
     facts = [statement(p, names) for p in concept.confirmed]

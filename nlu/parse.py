@@ -86,6 +86,9 @@ class Predicate:
     """Content words not in the lexicon, lower case, in text order ('zigzag')."""
     text: str = ""
     """The text it was read from."""
+    new_words: tuple[str, ...] = ()
+    """The unknown words other than a new verb: what the request says beyond the words the
+    lexicon knows ('in a zigzag toward ...': 'zigzag'). They end the concept's name."""
 
     @property
     def concept_name(self) -> str:
@@ -94,7 +97,8 @@ class Predicate:
         Motion verbs (move, slide, push, put...) do not change the concept: "slide X around
         Y clockwise" and "move X around Y clockwise" are both 'around clockwise'. A verb with
         meaning of its own adds it ('lean against'); a verb not in the lexicon is the name
-        ('wiggle'). Unknown words do not enter the name (see `unknown_words`).
+        ('wiggle'). Other unknown words end the name ('move X in a zigzag toward Y': 'toward
+        zigzag'): what they add is what a demonstration of the name shows.
         """
         parts: list[str] = []
         verb = lx.VERB_BY_LEMMA.get(self.verb)
@@ -106,6 +110,7 @@ class Predicate:
             parts.append(self.path)
         if self.manner is not None:
             parts.append(self.manner)
+        parts.extend(w for w in dict.fromkeys(self.new_words) if w not in parts)
         return " ".join(parts) if parts else self.verb
 
     @property
@@ -439,10 +444,11 @@ class Parser:
         if not names and not manners and verb is None:
             words_ = [t.lower_ for t in reader.doc if t.is_alpha and not t.is_stop]
             return " ".join(words_) or None
+        new = tuple(reader.doc[i].lower_ for i in range(len(reader.doc)) if reader._is_unknown(i))
         pred = Predicate(verb=verb or "move", path=names[0] if names else None,
-                         manner=_join_manners(manners))
+                         manner=_join_manners(manners), new_words=new)
         if names and names[0] in lx.SHAPE_IDS:
-            pred = Predicate(verb=verb or "make", goal=Goal(names[0]), manner=_join_manners(manners))
+            pred = Predicate(verb=verb or "make", goal=Goal(names[0]), manner=_join_manners(manners), new_words=new)
         return pred.concept_name
 
     def _command(self, text: str) -> Command | None:
@@ -672,7 +678,8 @@ class _Parts:
         if goal is not None:
             path, landmark = None, None
         return Predicate(verb=verb_lemma, theme=theme, landmark=landmark, path=path,
-                         manner=_join_manners(self.manners), goal=goal, unknown_words=self.unknown, text=text)
+                         manner=_join_manners(self.manners), goal=goal, unknown_words=self.unknown, text=text,
+                         new_words=self.unknown[1:] if self.verb_unknown is not None else self.unknown)
 
 
 class _Reader:

@@ -116,19 +116,33 @@ def test_parse_goal_predicate(parser, text, verb, shape, count, members, concept
 
 
 @pytest.mark.parametrize("text, words, concept", [
-    ("move the red block zigzag around the green block", ("zigzag",), "around"),
-    ("push the red one towards the green one slowly and carefully", ("carefully",), "toward slowly"),
+    ("move the red block zigzag around the green block", ("zigzag",), "around zigzag"),
+    ("move the red block in a zigzag toward the green block", ("zigzag",), "toward zigzag"),
+    ("push the red one towards the green one slowly and carefully", ("carefully",), "toward slowly carefully"),
 ])
 def test_parse_unknown_words_listed(parser, text, words, concept):
+    """Words the lexicon does not know are listed, and end the concept's name after its known
+    parts (like a manner): what they add is what a demonstration of that name shows."""
     pred = parser.parse(text).predicate
-    assert pred.unknown_words == words
+    assert pred.unknown_words == words and pred.new_words == words
     assert pred.concept_name == concept
 
 
-@pytest.mark.parametrize("text, verb", [("wiggle the red block", "wiggle")])
-def test_parse_unknown_verb_names_new_concept(parser, text, verb):
+@pytest.mark.parametrize("text, verb, concept", [("wiggle the red block", "wiggle", "wiggle"),
+                                                 ("wiggle the red block carefully", "wiggle", "wiggle carefully"),
+                                                 ("zigzagging the red block toward the green block", "zigzag",
+                                                  "zigzag toward")])
+def test_parse_unknown_verb_names_new_concept(parser, text, verb, concept):
     pred = parser.parse(text).predicate
-    assert pred.verb == verb and pred.concept_name == verb and verb in pred.unknown_words
+    assert pred.verb == verb and pred.concept_name == concept and pred.unknown_words[0].startswith(verb)
+    assert verb not in pred.new_words
+
+
+@pytest.mark.parametrize("text, concept", [("what does toward zigzag mean", "toward zigzag"),
+                                           ("forget wiggle carefully", "wiggle carefully"),
+                                           ("what does around clockwise mean", "around clockwise")])
+def test_parse_commands_name_concepts_with_new_words(parser, text, concept):
+    assert parser.parse(text).concept == concept
 
 
 @pytest.mark.parametrize("text", ["move the red block around the green block clockwise"])

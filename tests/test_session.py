@@ -187,8 +187,9 @@ def test_session_refinement_asks_only_what_is_new(make_session, store):
     ("forget around", "I don't know what around means."),
     ("cancel", "There is nothing to cancel."),
     ("show it again", "There is nothing to show again yet. Ask me to do something first."),
-    ("zigzag the red block", "I don't know the word \"zigzag\". Can you say it another way, for example "
-                             "'move the red block around the green block'?"),
+    ("move the red block aroudn the green block", "I don't know the word \"aroudn\". Did you mean \"around\"? Can you "
+                                                  "say it another way, for example 'move the red block around the green "
+                                                  "block'?"),
     ("move the block around the green block", "Which block do you mean, the red one or the blue one?"),
     ("move the purple block around the green block", "I don't see a purple block. I see a red, a green and a blue block."),
 ])
@@ -355,3 +356,32 @@ def test_session_a_broken_performer_is_reported_in_plain_words(make_session, sto
     assert said.startswith("I could not slide the red block around the green block. Something went wrong"), texts
     assert "Error" not in said and "process" not in said
     assert "around" in store.names() and s.state is State.IDLE
+
+
+def test_a_new_word_is_taught_by_showing_and_performed_when_said_another_way(make_session, performer, store):
+    """A word the lexicon does not know, and that is no typing slip of one it does, is a new word to
+    learn: "move the red block in a zigzag toward the green block" asks for a demonstration of
+    "toward zigzag" (it refused every such request before: "I don't know the word "zigzag". Can you
+    say it another way?"). Learned from typed moves, it is performed when asked with the new word
+    as the verb ("zigzag the red block toward the blue block": the same words, another order),
+    explained and forgotten by either order of its words, and a typing slip still asks what was meant."""
+    s = make_session(performer=performer)
+    assert s.handle_text("move the red block in a zigzag toward the green block").texts == \
+        ["Can you show me what toward zigzag means?"]
+    assert s.state is State.AWAIT_DEMO and s.pending.parent is None
+    for line in ["the red block starts 6 blocks west of the green block", "now 2 blocks east", "now 1 block north",
+                 "now 2 blocks east", "now 1 block south", "done"]:
+        said = s.handle_text(line).texts
+    assert s.state is State.VERIFYING, said
+    answer_all(s)
+    assert store.names() == ["toward zigzag"]
+    said = s.handle_text("zigzag the red block toward the blue block").texts
+    assert said[0] == "OK. Let me zigzag the red block toward the blue block.", said
+    assert said[-1].startswith("Done: I zigzagged the red block toward the blue block."), said
+    said = s.handle_text("move the red block in a zigzag toward the green block").texts
+    assert said[0] == "OK. Let me slide the red block toward the green block zigzag.", said
+    explained = s.handle_text("what does zigzag toward mean?").texts[0]
+    assert explained.startswith("To slide X toward Y zigzag: Y is always stationary"), explained
+    assert "zigzag" not in s.handle_text("move the red block aroudn the green block").texts[0].split("Did you mean")[1]
+    assert s.handle_text("forget zigzag toward").texts[0] == "OK. I have forgotten what toward zigzag means."
+    assert store.names() == []
