@@ -127,8 +127,9 @@ def plan_check(concept: Concept, plan: Plan, scene: Scene, binding: Mapping[str,
 
 def own_check(concept: Concept, demo: Demonstration) -> Recognition:
     """The agent's own check of a plan or of what it did: what was confirmed holds (what was
-    only shown guided the plan as a preference, and a new scene may ask for another way)."""
-    return recognize(concept, demo, min_agreement=0.0)
+    only shown guided the plan as a preference, and a new scene may ask for another way, also
+    in how far round the landmark it goes: the planner aims at the extent itself)."""
+    return recognize(concept, demo, min_agreement=0.0, sweep_factor=None)
 
 
 def _failed(rec: Recognition) -> tuple[Pattern, ...]:

@@ -41,8 +41,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from agent import realdata  # noqa: E402
 from agent.core import preprocess, synthetic  # noqa: E402
 from agent.core.learner import (PREFERRED_AGREEMENT, RECOGNITION_MARGIN, RECOGNITION_TOLERANCE,  # noqa: E402
-                                fraction_ok, finish, held_fractions, more_specific, start_lesson,
-                                teach)
+                                SWEEP_FACTOR, SWEEP_FLOOR, fraction_ok, finish, held_fractions, more_specific,
+                                start_lesson, sweep_agrees, sweep_of, teach)
 from agent.core.patterns import demo_series, scaled_params, turned  # noqa: E402
 from agent.teacher import TruthfulTeacher  # noqa: E402
 
@@ -76,6 +76,7 @@ class Judge:
         self.by_selector = {d.selector: d for d in demos}
         self.series_cache = {}
         self.cache = {}
+        self.sweeps = {}
 
     def series(self, selector, factor):
         key = (selector, round(factor, 6))
@@ -90,10 +91,14 @@ class Judge:
         return self.cache[key]
 
     def accepts(self, concept, d, tolerance=RECOGNITION_TOLERANCE, agreement=PREFERRED_AGREEMENT, slack=0,
-                punctual_only=True, margin=RECOGNITION_MARGIN):
+                punctual_only=True, margin=RECOGNITION_MARGIN, sweep=(SWEEP_FACTOR, SWEEP_FLOOR)):
         conf, pref = self.fractions(concept, d, margin)
         bad = [p for p, f in conf if not fraction_ok(p, f, tolerance)]
         if not conf or len(bad) > slack or (punctual_only and any(p.template in ("always", "step") for p in bad)):
+            return False
+        taught = (concept.extent or {}).get("sweep") if "landmark" in concept.roles else None
+        if sweep is not None and not sweep_agrees(taught, self.sweeps.setdefault(d.selector, sweep_of(d.demo)),
+                                                  *sweep):
             return False
         return not pref or np.mean([fraction_ok(p, f, tolerance) for p, f in pref]) >= agreement - 1e-9
 
@@ -287,6 +292,18 @@ def main() -> int:
                                                             agreement=agr, slack=slack, punctual_only=po, margin=margin))
                             row.append(f"{agr:.1f}: {own:.2f}/{other:.2f}")
                         print(f"  {tol:.1f}  " + "  ".join(row))
+        print("\n how far round the landmark (agent.core.learner.SWEEP_FACTOR, SWEEP_FLOOR), at the tolerance and "
+              "agreement above: factor, floor (degrees) -> own/other among known concepts | alone")
+        for factor in (None, 1.5, 2.0, 2.5, 3.0, 4.0):
+            row = []
+            for floor in (45, 60, 90, 120, 150):
+                kw = {"sweep": None if factor is None else (factor, float(np.radians(floor)))}
+                among = rates(judge.matrix(tuned, tune, actions, relative=True, **kw))
+                alone = rates(judge.matrix(tuned, tune, actions, **kw))
+                row.append(f"{floor}: {among[0]:.2f}/{among[1]:.2f} | {alone[0]:.2f}/{alone[1]:.2f}")
+                if factor is None:
+                    break
+            print(f"  {'none' if factor is None else factor}  " + "  ".join(row))
     report("one demonstration per concept, all 40", counts, judge, one, demos, actions)
 
     two, counts2 = [], defaultdict(list)

@@ -17,6 +17,7 @@ from agent.core.contrast import contrasts
 from agent.core.learner import contrast_signatures, finish, recognize, recognize_among, start_lesson, teach
 from agent.core.patterns import learn_params
 from agent.core.preprocess import Preprocess, debounce, interpolated, key_frames, repair_jumps
+from agent.demo_files import load_demos
 from agent.teacher import TruthfulTeacher
 from nlg.questions import group_question, names_for, question
 
@@ -415,3 +416,31 @@ def test_recognition_does_not_judge_what_a_recording_without_orientations_cannot
         assert not set(align) & {p for p, _ in without.held}
         assert without.to_json()["not_shown"] == [p.key for p in align]
     assert sum(recognize(concept, dataclasses.replace(o.demo, yaw=None)).fits for o in others) >= 6
+
+
+def test_learner_recognition_tells_past_from_around_by_how_far_round_it_goes(real, tmp_path):
+    """A "past" keeps everything a truthful teacher confirms of an "around" recording too (the
+    landmark stays put, the mover goes round it one way, ends about as far from it as it began):
+    alone, a past concept accepted 92% of the around recordings and an around concept 19% of the
+    past ones. How far round the landmark the mover went (65-110 degrees for past, 270-360 for
+    around in these recordings) is part of the verdict (learner.SWEEP_FACTOR), and the command
+    says so in words; a demonstration of the concept's own action still fits."""
+    past, around = _taught(real, "SlidePast", "past"), _taught(real, "SlideAround", "around")
+    rounds = realdata.select(real, "SlideAround")[1:]
+    passes = realdata.select(real, "SlidePast")[1:]
+    by_past = [recognize(past, d.demo) for d in rounds]
+    assert sum(r.fits for r in by_past) == 0, [r.failed for r in by_past]
+    assert any(not r.failed and not r.sweep_ok for r in by_past)  # only how far round tells them apart
+    assert sum(recognize(past, d.demo).fits for d in passes) >= 0.85 * len(passes)
+    assert sum(recognize(around, d.demo).fits for d in rounds) >= 0.85 * len(rounds)
+    assert not any(recognize(around, d.demo).fits for d in passes)
+    path = tmp_path / "past.json"
+    path.write_text(json.dumps(past.to_json()))
+    out = io.StringIO()
+    recognize_files([f"{REAL}#SlideAround:Session1:1"], [str(path)], out=out)
+    row = json.loads(out.getvalue())
+    (score,) = row["scores"]
+    assert row["instance_of"] == [] and not score["sweep_ok"]
+    names = names_for(load_demos(f"{REAL}#SlideAround:Session1:1")[0].binding)
+    assert any(w.startswith(f"{names['theme']} goes about ") and f"degrees round {names['landmark']}, and about " in w
+               and w.endswith("in the teaching") for w in score["why_not"]), score["why_not"]

@@ -8,6 +8,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import IO
 
+import numpy as np
+
 from agent.cli import UsageError
 from agent.core.concepts import Concept, DemoError, PatternError
 from agent.core.learner import recognize_among
@@ -61,6 +63,7 @@ def recognize_files(demo_specs: Sequence[str], concept_paths: Sequence[str], the
             scores = [{**r.to_json(), "why_not": [statement(p, names, negative=True) for p in r.failed]
                        + ([f"it keeps only {r.agreement:.0%} of what the teaching showed but nobody was asked about"]
                           if r.agreement < r.min_agreement - 1e-9 else [])
+                       + ([_sweep_words(r, names)] if not r.sweep_ok else [])
                        + ([f"{' and '.join(repr(b) for b in r.beaten_by)} fits it too and is more specific"]
                           if r.fits and r.beaten_by else []),
                        "not_judged": (["the recording shows no orientations, so what was confirmed about how "
@@ -70,6 +73,16 @@ def recognize_files(demo_specs: Sequence[str], concept_paths: Sequence[str], the
                                   "instance_of": [r.concept for r in results if r.is_instance],
                                   "scores": scores}) + "\n")
     return 0
+
+
+def _sweep_words(r, names) -> str:
+    """'the red block goes about 320 degrees round the green block, and about 90 in the teaching'."""
+    return (f"{names.get('theme', 'the block')} goes about {_degrees(r.sweep)} degrees round "
+            f"{names.get('landmark', 'the other block')}, and about {_degrees(r.taught_sweep)} in the teaching")
+
+
+def _degrees(radians: float) -> int:
+    return int(round(float(np.degrees(radians)) / 5.0) * 5)
 
 
 def run(args) -> int:

@@ -81,6 +81,48 @@ with Session2 kept out: the most accepted of their own action with at most 10% o
 of equals the largest agreement. The bench prints the acceptance rates on all 40 and on
 Session2 alone."""
 
+SWEEP_FACTOR = 2.0
+"""Recognition: a demonstration goes round the landmark about as far as the teaching ones went
+(the concept's extent.sweep) when neither is more than this factor of the other, each counted
+as at least SWEEP_FLOOR. A demonstration of "past" (65-110 degrees round the landmark in the
+development recordings) is no "around" (270-360), whatever patterns both keep; a "toward" that
+bends a little is still a "toward".
+
+Chosen with bench/teach.py --calibrate on the Session1 recordings (Session2 kept out): with no
+such check a concept alone accepted 16% of the other actions' recordings there ("past" took most
+of the "around" ones); a factor of 2 at every floor from 45 to 150 degrees, 2.5 up to 120 and 1.5
+from 90 gave the same best figures (own 1.00, others 0.00 among known concepts and 0.07 alone);
+this is the middle of that region. On the held-out Session2: own 0.84 -> 0.87 and others 0.08 ->
+0.04 among known concepts, 0.87 / 0.14 -> 0.87 / 0.08 alone (a "next to" there swept 142
+degrees: a floor under 75 degrees would have lost it)."""
+
+SWEEP_FLOOR = float(np.pi / 2)
+"""See SWEEP_FACTOR: going less than a quarter turn round the landmark counts as a quarter turn
+(a straight slide past a block sweeps some angle too; only a clear difference in how far round
+tells actions apart)."""
+
+
+def sweep_of(demo: Demonstration) -> float | None:
+    """How far (radians, unsigned) the theme goes round the landmark in `demo`, as the
+    concept's extent.sweep measures its teaching demonstrations; None without both roles."""
+    theme, landmark = demo.binding.get("theme"), demo.binding.get("landmark")
+    if theme not in demo.objects or landmark not in demo.objects or theme == landmark:
+        return None
+    pos = np.asarray(demo.pos, dtype=float)
+    if pos.shape[0] < 2:
+        return None
+    return abs(swept(pos[:, demo.objects.index(theme), :2] - pos[:, demo.objects.index(landmark), :2]))
+
+
+def sweep_agrees(taught: float | None, shown: float | None, factor: float | None = SWEEP_FACTOR,
+                 floor: float = SWEEP_FLOOR) -> bool:
+    """Whether a demonstration that went `shown` round the landmark went about as far as the
+    teaching ones (`taught`, the concept's extent.sweep): SWEEP_FACTOR. True when either is unknown."""
+    if factor is None or taught is None or shown is None:
+        return True
+    a, b = max(shown, floor), max(taught, floor)
+    return max(a / b, b / a) <= factor + 1e-9
+
 
 @dataclass
 class Lesson:
@@ -300,11 +342,18 @@ class Recognition:
     not_shown: tuple[Pattern, ...] = ()
     """Confirmed patterns the demo cannot show (about turning or lining up, from a recording
     without orientations: shows): neither kept nor broken, so not in `held`."""
+    sweep: float | None = None
+    """How far (radians) the demo's theme went round its landmark (sweep_of), or None."""
+    taught_sweep: float | None = None
+    """How far the concept's teaching demonstrations went round it (extent.sweep), or None."""
+    sweep_ok: bool = True
+    """Whether the two agree (sweep_agrees); always True when the check was not asked for."""
 
     @property
     def fits(self) -> bool:
-        """The concept's own verdict: every confirmed pattern holds, and enough of the preferred."""
-        return bool(self.held) and not self.failed and self.agreement >= self.min_agreement - 1e-9
+        """The concept's own verdict: every confirmed pattern holds, enough of the preferred do,
+        and it goes round the landmark about as far as the teaching did."""
+        return bool(self.held) and not self.failed and self.agreement >= self.min_agreement - 1e-9 and self.sweep_ok
 
     @property
     def is_instance(self) -> bool:
@@ -315,7 +364,10 @@ class Recognition:
         return {"concept": self.concept, "score": round(self.score, 4), "is_instance": self.is_instance,
                 "fits": self.fits, "beaten_by": list(self.beaten_by),
                 "failed": [p.key for p in self.failed], "not_shown": [p.key for p in self.not_shown],
-                "agreement": round(self.agreement, 4),
+                "agreement": round(self.agreement, 4), "sweep_ok": self.sweep_ok,
+                **({"sweep_degrees": round(float(np.degrees(self.sweep)), 1)} if self.sweep is not None else {}),
+                **({"taught_sweep_degrees": round(float(np.degrees(self.taught_sweep)), 1)}
+                   if self.taught_sweep is not None else {}),
                 "patterns": [{**p.to_json(), "fraction": round(f, 4)} for p, f in self.held]}
 
 
@@ -360,17 +412,23 @@ def shows(demo: Demonstration, p: Pattern) -> bool:
 
 
 def recognize(concept: Concept, demo: Demonstration, min_fraction: float = RECOGNITION_TOLERANCE,
-              min_agreement: float = PREFERRED_AGREEMENT, margin: float = RECOGNITION_MARGIN) -> Recognition:
+              min_agreement: float = PREFERRED_AGREEMENT, margin: float = RECOGNITION_MARGIN,
+              sweep_factor: float | None = SWEEP_FACTOR) -> Recognition:
     """Whether `demo` is an instance of the concept, under the concept's own noise handling:
     every confirmed pattern holds (durative ones on `min_fraction` of the key frames, with the
-    features' length thresholds `margin` either way), and so do at least `min_agreement` of the
-    patterns the teaching demonstrations showed but nobody was asked about."""
+    features' length thresholds `margin` either way), so do at least `min_agreement` of the
+    patterns the teaching demonstrations showed but nobody was asked about, and the theme goes
+    round the landmark about as far as in the teaching (within `sweep_factor`: SWEEP_FACTOR;
+    None leaves that out)."""
     held, pref = held_fractions(concept, demo, margin)
     failed = tuple(p for p, f in held if not fraction_ok(p, f, min_fraction))
     pref_ok = [fraction_ok(p, f, min_fraction) for p, f in pref]
     score = (len(held) - len(failed)) / len(held) if held else 0.0
+    taught = (concept.extent or {}).get("sweep") if "landmark" in concept.roles else None
+    shown = sweep_of(demo) if taught is not None else None
     return Recognition(concept.name, score, held, failed, float(np.mean(pref_ok)) if pref_ok else 1.0, min_agreement,
-                       not_shown=tuple(p for p in concept.confirmed if not shows(demo, p)))
+                       not_shown=tuple(p for p in concept.confirmed if not shows(demo, p)),
+                       sweep=shown, taught_sweep=taught, sweep_ok=sweep_agrees(taught, shown, sweep_factor))
 
 
 def more_specific(fits_on_theirs: Iterable[bool], theirs_fit_mine: Iterable[bool]) -> bool:
@@ -382,8 +440,8 @@ def more_specific(fits_on_theirs: Iterable[bool], theirs_fit_mine: Iterable[bool
 
 
 def recognize_among(concepts: Sequence[Concept], demo: Demonstration, min_fraction: float = RECOGNITION_TOLERANCE,
-                    min_agreement: float = PREFERRED_AGREEMENT, margin: float = RECOGNITION_MARGIN
-                    ) -> list[Recognition]:
+                    min_agreement: float = PREFERRED_AGREEMENT, margin: float = RECOGNITION_MARGIN,
+                    sweep_factor: float | None = SWEEP_FACTOR) -> list[Recognition]:
     """Recognition by every known concept at once (the relative verdict): each concept's own
     verdict (recognize), then, of the concepts that fit, one is not an instance when another
     concept fits too and is more specific (more_specific, judged on the concepts' teaching
@@ -392,7 +450,7 @@ def recognize_among(concepts: Sequence[Concept], demo: Demonstration, min_fracti
     that fit; a more general one that fits too keeps `fits` and names the others in
     `beaten_by` (a sub-concept, "around clockwise", takes its demonstrations from "around"
     the same way). Calibrated with bench/teach.py."""
-    kw = {"min_fraction": min_fraction, "min_agreement": min_agreement, "margin": margin}
+    kw = {"min_fraction": min_fraction, "min_agreement": min_agreement, "margin": margin, "sweep_factor": sweep_factor}
     recs = [recognize(c, demo, **kw) for c in concepts]
     taught: dict[int, list[Demonstration]] = {}
     verdicts: dict[tuple[int, int], list[bool]] = {}
