@@ -234,7 +234,7 @@ FILLERS: tuple[str, ...] = (
     "please", "can you", "could you", "would you", "will you", "can you please", "could you please",
     "would you please", "i want you to", "i would like you to", "i'd like you to", "i need you to",
     "try to", "go ahead and", "now", "then", "next", "ok", "okay", "so", "and", "and then", "let's", "let us",
-    "just", "um", "uh", "well", "hey", "alright", "all right", "also", "again", "now please",
+    "just", "um", "uh", "well", "hey", "alright", "all right", "also", "again", "now please", "kindly",
     "show me how to", "show me how you", "how about you", "why don't you", "why do not you", "you can",
     "i want to", "we will", "you should", "the way", "a bit", "a little", "a little bit", "slightly",
     "that is", "that's", "which is", "who is", "is", "of", "with", "out of", "using", "in", "into", "there", "here", "position", "location", "side", "?", ".", ",", "!",

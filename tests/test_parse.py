@@ -34,6 +34,8 @@ REQUESTS = [
     ("move the red block so that it goes around the green block", "move", ("red",), ("green",), "around", None, "around"),
     ("move the red block round and round the green block", "move", ("red",), ("green",), "around", None, "around"),
     ("could you please push red towards green", "push", ("red",), ("green",), "toward", None, "toward"),
+    # politeness is no new word to learn ("around kindly")
+    ("could you kindly move the red block around the green block", "move", ("red",), ("green",), "around", None, "around"),
     ("push the red one towards the green one slowly", "push", ("red",), ("green",), "toward", "slowly", "toward slowly"),
     ("I want you to drag the yellow cube away from the blue one slowly", "drag", ("yellow",), ("blue",), "away_from", "slowly", "away_from slowly"),
     ("can you push the red block away from the blue one, please?", "push", ("red",), ("blue",), "away_from", None, "away_from"),
