@@ -197,16 +197,20 @@ class _Out:
 
 
 NEW_WORD_LETTERS = 24
-"""A new word to be taught is at most this long: a longer 'word' is a key held down, not a name."""
+"""A new word to be taught is at most this long (and at least 3 letters): a longer 'word' is a
+key held down, a shorter one a slip ('the rd block'), not a name."""
 
 
-def _new_words(found: Sequence[str]) -> bool:
+def _new_words(found: Sequence[str], slips: bool = False) -> bool:
     """Whether unknown words of a request are new words to learn ("wiggle the red block", "move
     it in a zigzag toward the green block": the demonstration shows what they mean), not a typing
-    slip of a word the agent knows ("aroudn": it asks whether "around" was meant) or no word at all."""
+    slip of a word the agent knows ("aroudn": it asks whether "around" was meant) or no word at all.
+    With `slips`, words that look like slips count too (the person said them again after "Did you
+    mean ...?": "bounce" is no slip of "once")."""
     from nlu.slips import looks_like
 
-    return bool(found) and all(w.isalpha() and len(w) <= NEW_WORD_LETTERS and looks_like(w) is None for w in found)
+    return bool(found) and all(w.isalpha() and 3 <= len(w) <= NEW_WORD_LETTERS and (slips or looks_like(w) is None)
+                               for w in found)
 
 
 def scene_objects(scene: Scene) -> tuple[SceneObject, ...]:
@@ -289,6 +293,9 @@ class Session:
         self.asked_block: tuple[str, str] | None = None
         """(the request, the words of its block) after "Which block do you mean, the red one or ...?":
         the next utterance may name the block alone ("the red one")."""
+        self.offered_words: tuple[str, ...] | None = None
+        """Unknown words last taken for typing slips ("Did you mean "once"?"): the same words said
+        again in the next request are meant, and are learned as new words ("bounce")."""
         self.answers: list[dict[str, Any]] = []
         self.typist: Typist | None = None
         """The typed moves of the demonstration under way (agent.typed), or None."""
@@ -694,8 +701,12 @@ class Session:
 
     def _request(self, req: Request, out: _Out) -> None:
         pred = req.predicate
-        if pred.unknown_words and not _new_words(pred.unknown_words):
-            out.say(replies.unknown_words(pred.unknown_words), Act.INFORM, Expects.UTTERANCE)
+        offered, self.offered_words = self.offered_words, None
+        if pred.unknown_words and (pred.object_words or not _new_words(pred.unknown_words,
+                                                                       slips=offered == pred.unknown_words)):
+            learnable = not pred.object_words and _new_words(pred.unknown_words, slips=True)
+            self.offered_words = pred.unknown_words if learnable else None
+            out.say(replies.unknown_words(pred.unknown_words, learnable=learnable), Act.INFORM, Expects.UTTERANCE)
             return
         if pred.goal is not None and pred.theme is None and pred.landmark is None:
             self._goal_request(pred, out)

@@ -520,14 +520,19 @@ LEARN_MORE = "I can learn more: ask me to do something I don't know, and show me
 """What 'what can you do?' adds to the list: that new actions are learned by being shown."""
 
 
-def unknown_words(found: Sequence[str]) -> str:
+def unknown_words(found: Sequence[str], learnable: bool = False) -> str:
     """A clear question about words the lexicon does not have (each named once), with the
-    known words they look like a typing slip of ('teh' -> 'the', 'aroudn' -> 'around')."""
+    known words they look like a typing slip of ('teh' -> 'the', 'aroudn' -> 'around'); with
+    `learnable`, that saying the same again teaches them as new words ("bounce", not "once")."""
     found = list(dict.fromkeys(found))
     quoted = _quoted(found)
     slips = {w: m for w in found if (m := looks_like(w))}  # a suggestion only when every word has one
     meant = (f" Did you mean {_quoted([slips[w] for w in found if w in slips])}?" if len(slips) == len(found)
              else "")
+    if learnable:
+        it = "them" if len(found) > 1 else "it"
+        return (f"I don't know the word{'s' if len(found) > 1 else ''} {quoted}.{meant} If you meant {quoted}, "
+                f"say the same again and you can show me what {it} means.")
     return (f"I don't know the word{'s' if len(found) > 1 else ''} {quoted}.{meant} "
             f"Can you say it another way, for example 'move the red block around the green block'?")
 

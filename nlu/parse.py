@@ -89,6 +89,9 @@ class Predicate:
     new_words: tuple[str, ...] = ()
     """The unknown words other than a new verb: what the request says beyond the words the
     lexicon knows ('in a zigzag toward ...': 'zigzag'). They end the concept's name."""
+    object_words: tuple[str, ...] = ()
+    """The unknown words that describe or name a thing, not how to move ('turquoise' in 'move the
+    turquoise block ...', 'shell' in '... around the shell'): no action to learn."""
 
     @property
     def concept_name(self) -> str:
@@ -489,6 +492,10 @@ class Parser:
         return None
 
 
+_MANNER_PREPOSITIONS = frozenset({"in", "with", "like", "by"})
+"""Prepositions whose object says how a block moves ('in a zigzag', 'with a hop', 'like a snake'),
+not where to: an unknown word there is a new word to learn, not a thing on the table."""
+
 _DO = re.compile(r"\b(?:do|try)\b")
 """An 'again' that asks for the action ('do it again', 'try it in a new scene'), not a repeat."""
 
@@ -565,6 +572,8 @@ class _Parts:
     direction: str | None = None
     distance: int | None = None
     unknown: tuple[str, ...] = ()
+    object_words: tuple[str, ...] = ()
+    """The unknown words that describe or name a thing ('turquoise' in 'the turquoise block')."""
     problem: str | None = None
     a_bit: bool = False
     """'a bit', 'a little', 'slightly': a small move (one block) when no count is said."""
@@ -679,7 +688,8 @@ class _Parts:
             path, landmark = None, None
         return Predicate(verb=verb_lemma, theme=theme, landmark=landmark, path=path,
                          manner=_join_manners(self.manners), goal=goal, unknown_words=self.unknown, text=text,
-                         new_words=self.unknown[1:] if self.verb_unknown is not None else self.unknown)
+                         new_words=self.unknown[1:] if self.verb_unknown is not None else self.unknown,
+                         object_words=self.object_words)
 
 
 class _Reader:
@@ -871,9 +881,23 @@ class _Reader:
         return (tok.is_alpha and not tok.is_stop and not lx.is_known_word(tok.lower_)
                 and not lx.is_known_word(tok.lemma_.lower()))
 
+    def _names_object(self, i: int) -> bool:
+        """Whether the unknown word at i describes or names a thing rather than how to move: a
+        modifier of a noun ('the turquoise block', 'the wooden one'), or the object of the verb or
+        of a path word ('move the cup', 'around the shell'), but not of a preposition of manner
+        ('in a zigzag', 'with a hop')."""
+        tok = self.doc[i]
+        if tok.dep_ in ("amod", "compound", "nmod", "poss") and tok.head.pos_ in ("NOUN", "PROPN") \
+                and tok.head.i != i:
+            return True
+        if tok.dep_ in ("dobj", "nsubjpass", "appos"):
+            return True
+        return tok.dep_ == "pobj" and tok.head.lower_ not in _MANNER_PREPOSITIONS
+
     def read(self) -> _Parts:
         parts = _Parts()
         unknown: list[str] = []
+        named: list[str] = []
         n = len(self.doc)
         i = self.skip(0)
         while i in self.setup:  # "first put ...", "to start, put ...", "begin with it ..."
@@ -942,8 +966,11 @@ class _Reader:
                 continue
             if self._is_unknown(i):
                 unknown.append(self.doc[i].lower_)
+                if self._names_object(i):
+                    named.append(self.doc[i].lower_)
             i += 1
         parts.unknown = tuple(unknown)
+        parts.object_words = tuple(named)
         parts.a_bit = any(it.label == "FILLER" and self._text(it.start, it.end).lower() in _A_BIT
                           for row in self.chart.values() for it in row)
         return parts

@@ -187,9 +187,9 @@ def test_session_refinement_asks_only_what_is_new(make_session, store):
     ("forget around", "I don't know what around means."),
     ("cancel", "There is nothing to cancel."),
     ("show it again", "There is nothing to show again yet. Ask me to do something first."),
-    ("move the red block aroudn the green block", "I don't know the word \"aroudn\". Did you mean \"around\"? Can you "
-                                                  "say it another way, for example 'move the red block around the green "
-                                                  "block'?"),
+    ("move the red block aroudn the green block", "I don't know the word \"aroudn\". Did you mean \"around\"? If you "
+                                                  "meant \"aroudn\", say the same again and you can show me what it "
+                                                  "means."),
     ("move the block around the green block", "Which block do you mean, the red one or the blue one?"),
     ("move the purple block around the green block", "I don't see a purple block. I see a red, a green and a blue block."),
 ])
@@ -385,3 +385,23 @@ def test_a_new_word_is_taught_by_showing_and_performed_when_said_another_way(mak
     assert "zigzag" not in s.handle_text("move the red block aroudn the green block").texts[0].split("Did you mean")[1]
     assert s.handle_text("forget zigzag toward").texts[0] == "OK. I have forgotten what toward zigzag means."
     assert store.names() == []
+
+
+def test_a_new_word_that_looks_like_a_slip_is_learned_when_said_again(make_session, store):
+    """"bounce" is one letter from "once": taken for a slip it was refused for good. Now the agent
+    asks, and the same request said again is what was meant: it asks for a demonstration. A word
+    that describes a block rather than a way of moving ("the turquoise block") is no action word."""
+    s = make_session()
+    said = s.handle_text("bounce the red block toward the green block").texts
+    assert said == ['I don\'t know the word "bounce". Did you mean "once"? If you meant "bounce", say the same '
+                    'again and you can show me what it means.'], said
+    assert s.state is State.IDLE
+    assert s.handle_text("bounce the red block toward the green block").texts == \
+        ["Can you show me what bounce toward means?"]
+    assert s.state is State.AWAIT_DEMO
+    s.handle_text("cancel")
+    said = s.handle_text("move the turquoise block around the green block").texts[0]
+    assert said.startswith('I don\'t know the word "turquoise". Can you say it another way'), said
+    said = s.handle_text("move the red block around the shell").texts[0]
+    assert said.startswith('I don\'t know the word "shell".'), said
+    assert s.state is State.IDLE and store.names() == []
