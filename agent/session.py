@@ -702,8 +702,9 @@ class Session:
     def _request(self, req: Request, out: _Out) -> None:
         pred = req.predicate
         offered, self.offered_words = self.offered_words, None
-        if pred.unknown_words and (pred.object_words or not _new_words(pred.unknown_words,
-                                                                       slips=offered == pred.unknown_words)):
+        taught = {w for n in self.store.names() for w in n.split()}  # words learned are known words
+        if {w for w in pred.unknown_words if w not in taught} and (
+                pred.object_words or not _new_words(pred.unknown_words, slips=offered == pred.unknown_words)):
             learnable = not pred.object_words and _new_words(pred.unknown_words, slips=True)
             self.offered_words = pred.unknown_words if learnable else None
             out.say(replies.unknown_words(pred.unknown_words, learnable=learnable), Act.INFORM, Expects.UTTERANCE)

@@ -399,9 +399,14 @@ def test_a_new_word_that_looks_like_a_slip_is_learned_when_said_again(make_sessi
     assert s.handle_text("bounce the red block toward the green block").texts == \
         ["Can you show me what bounce toward means?"]
     assert s.state is State.AWAIT_DEMO
+    s.handle_demo(synthetic.straight())
+    answer_all(s)
+    assert store.names() == ["bounce toward"]
+    # a word learned is a known word: no "Did you mean" for it any more, in any request
+    assert s.handle_text("bounce the blue block past the red block").texts == ["Can you show me what bounce past means?"]
     s.handle_text("cancel")
     said = s.handle_text("move the turquoise block around the green block").texts[0]
     assert said.startswith('I don\'t know the word "turquoise". Can you say it another way'), said
     said = s.handle_text("move the red block around the shell").texts[0]
     assert said.startswith('I don\'t know the word "shell".'), said
-    assert s.state is State.IDLE and store.names() == []
+    assert s.state is State.IDLE and store.names() == ["bounce toward"]
