@@ -18,12 +18,13 @@ import numpy as np
 
 from agent.core.concepts import Concept, Demonstration, DemoError, Pattern
 from agent.core.learner import Recognition, recognize
-from agent.core.planner import Budget, Plan, Planner, PlanError, World2D, plan_points
+from agent.core.planner import Budget, Plan, Planner, PlanError, World2D, driven_points
 from agent.core.sequence import SequencePlanner, is_dynamic
 from nlg.questions import names_for, statement
-from sim.executor import ANGULAR_SPEED_RAD_S, SAMPLE_HZ, SPEED_M_S, Execution, execute
+from sim.executor import (ANGULAR_SPEED_RAD_S, REACHED_M, REACHED_RAD, SAMPLE_HZ, SETTLE_S, SPEED_M_S,
+                           Execution, execute)
 from sim.scene import Scene
-from sim.world import World
+from sim.world import TIME_STEP_S, World
 
 TIME_BUDGET_S = 2.5
 """CPU seconds the agent spends looking for a plan (all starts together) before it says it
@@ -102,21 +103,40 @@ def _english(patterns, binding: Mapping[str, str], limit: int = 2) -> str:
     return " and ".join(said)
 
 
+DRIVE_KEEP = 0.8
+"""Of how far a driven block lags behind its commanded pose, the part it keeps after one physics
+step (sim.executor's constraint at MAX_FORCE_N on a block: measured at 240 Hz on a straight
+move, the block's speed is 0.20, 0.36, 0.49 ... of the commanded one, 1 - 0.8**k, and after
+the last command it slows by 0.8 a step)."""
+
 SAMPLING_PHASES = (0.0, 0.5)
-"""Where between two commands the executor's samples may catch the sliding block (in samples):
-a plan is checked as sampled at each, so that what passes does not hang on the timing."""
+"""Where the executor's samples may fall (in samples) from the start of the action: a plan is
+checked as recorded with each, so that what passes does not hang on the timing (a relation that
+changes on the very edge of its threshold at the start or the end reads the other way once the
+key frames fall a little elsewhere)."""
+
+
+def executed_points(plan: Plan, phase: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The plan as sim.executor will slide and record it (planner.driven_points with the
+    executor's speeds, lag, settling and sampling), each of its samples `phase` of a sample
+    sooner than the executor's own fall."""
+    every = max(1, round(1.0 / (SAMPLE_HZ * TIME_STEP_S)))
+    return driven_points(plan, SPEED_M_S, SAMPLE_HZ, ANGULAR_SPEED_RAD_S, keep=DRIVE_KEEP,
+                         physics_hz=1.0 / TIME_STEP_S, reached_m=REACHED_M, reached_rad=REACHED_RAD,
+                         settle_s=SETTLE_S, at_rest_m_s=0.002, at_rest_rad_s=0.01,
+                         offset=int(round(phase * every)))
 
 
 def plan_check(concept: Concept, plan: Plan, scene: Scene, binding: Mapping[str, str],
                phases: tuple[float, ...] = SAMPLING_PHASES) -> Recognition:
-    """The concept's own check on a plan: recognise it as the executor will slide it (30 Hz, the
-    executor's speeds), under the concept's noise handling, sampled at each of `phases`: a plan
-    whose verdict changes with where the samples fall (a relation changing on the very edge of
-    its threshold at the start or the end) may fail once it is really executed. The first
+    """The concept's own check on a plan: recognise it as the executor will slide and record it
+    (executed_points: 30 Hz, the executor's speeds, the block gathering speed and settling at
+    each corner), under the concept's noise handling, sampled at each of `phases`: a plan whose
+    verdict changes with where the samples fall may fail once it is really executed. The first
     failing recognition is returned, else the last."""
     rec = None
     for phase in phases:
-        t, pos, yaw = plan_points(plan, SPEED_M_S, SAMPLE_HZ, ANGULAR_SPEED_RAD_S, phase=phase)
+        t, pos, yaw = executed_points(plan, phase)
         demo = Demonstration(t=t, pos=pos, objects=scene.ids, binding=dict(binding), yaw=yaw,
                              block_size=scene.block_size, source="plan")
         rec = own_check(concept, demo)

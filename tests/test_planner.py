@@ -253,19 +253,21 @@ def test_plan_reads_a_motion_relation_at_its_ends_as_the_learner_does():
     assert not checks.punctual_fail(np.array([[1]]), np.array([[1]]), none, none)[0, 0]
 
 
-def test_plan_points_can_lag_the_commands():
-    from agent.core.planner import Plan, plan_points
+def test_a_plan_read_as_executed_gathers_speed_settles_and_may_be_sampled_elsewhere():
+    from agent.core.planner import Plan
+    from agent.perform import executed_points
 
-    frames = np.array([[[0.0, 0.0]], [[0.1, 0.0]]])
-    plan = Plan(({"op": "move", "obj": "red", "x": 0.1, "y": 0.0},), frames, True, "complete")
-    _, on_time, _ = plan_points(plan, 0.25, 30, 1.0)
-    _, late, _ = plan_points(plan, 0.25, 30, 1.0, phase=0.5)
-    assert on_time.shape == late.shape
-    assert np.all(late[1:-1, 0, 0] < on_time[1:-1, 0, 0])
-    assert late[-1, 0, 0] == on_time[-1, 0, 0] == 0.1
-
-
-
+    frames = np.array([[[0.0, 0.0]], [[0.1, 0.0]], [[0.1, 0.1]]])
+    steps = ({"op": "move", "obj": "red", "x": 0.1, "y": 0.0}, {"op": "move", "obj": "red", "x": 0.1, "y": 0.1})
+    plan = Plan(steps, frames, True, "complete")
+    _, on_time, _ = executed_points(plan)
+    _, late, _ = executed_points(plan, 0.5)
+    pace = np.linalg.norm(np.diff(on_time[:, 0], axis=0), axis=1)
+    full = 0.25 / 30
+    assert pace[0] < 0.7 * full and abs(pace[5] - full) < 0.02 * full  # from rest, then at speed
+    assert np.any(pace[5:-5] < 0.1 * full)  # at rest on the corner before it slides on
+    assert np.max(np.abs(on_time[-1, 0] - (0.1, 0.1))) < 0.005
+    assert late[1, 0, 0] < on_time[1, 0, 0]  # sampled half a sample sooner
 
 
 @pytest.mark.parametrize("lesson", ["around_dragged_1", "around_dragged_2"])
@@ -834,3 +836,78 @@ def test_a_pass_begun_where_it_cannot_end_as_shown_is_begun_where_it_was_shown(m
     result, scene, a, b = _short_here_so_set_up(concept, 19103, 5, world)
     d, _, _, _ = _track(result, a, b, scene.block_size)
     assert d[0] > 6.0 and d[-1] <= 6.0, (d[0], d[-1])
+
+
+def _around_of_session1_4():
+    """'around' learned from SlideAround:Session1:4 with bench/perform.py's truthful lesson
+    (confirmed: the landmark stays put, keeps going round the same way, doing the same at the
+    end as at the start, moving another way at the end, ends within 3 blocks)."""
+    from agent import realdata
+    from agent.core.learner import teach
+    from agent.teacher import TruthfulTeacher
+
+    mine = realdata.select(realdata.load(), "SlideAround")
+    shown = next(d for d in mine if d.selector == "SlideAround:Session1:4")
+    lesson = start_lesson([shown.demo], TL)
+    teach(lesson, TruthfulTeacher.from_demos([d.demo for d in mine if d is not shown], TL).all)
+    return finish(lesson, "SlideAround")
+
+
+# Two plans the search found for that concept in bench/perform.py's tuning scene 4000, from the
+# start its setup puts the mover at: the mover's waypoints after (-0.28626, 0.14612).
+_CHORD_PLANS = {
+    "ends as it began only on its corners": [(-0.272718, 0.255283), (-0.430168, 0.304626), (-0.508108, 0.191349),
+                                             (-0.466603, 0.12005), (-0.358243, 0.138973)],
+    "ends as it began however it is read": [(-0.269858, 0.226973), (-0.413365, 0.308402), (-0.510848, 0.25744),
+                                            (-0.485861, 0.12223), (-0.349602, 0.140664)],
+}
+
+
+@pytest.mark.parametrize("which", sorted(_CHORD_PLANS))
+def test_a_plan_is_checked_as_the_executor_slides_and_records_it(world, which):
+    """The chord mismatch: the first plan's 6 corners read "keeping its distance" over its first
+    and its last slide (start_end qtc_c1 =, confirmed), and so did the plan read as slid at an
+    even speed from corner to corner. Executed, the block gathers speed from rest, settles at each
+    corner, and the recorder's samples fall elsewhere: the learner's key frames of what was done
+    read "coming nearer" over the last slide, and the agent said "I did it, but it does not quite
+    match ... doing the same at the end as at the start" (1 run in 6-10 of that scene at a 1 s
+    budget). The plan is now checked as the executor will slide and record it
+    (perform.executed_points): what that reading says is what the execution's reading says, for
+    this plan (refused before acting) and for the other (accepted), and sample for sample the
+    recording is the execution's within a twentieth of a block."""
+    from agent.core.planner import Plan
+    from agent.perform import executed_points, own_check, plan_check
+    from sim.executor import execute
+    from sim.scene import task_scene
+
+    concept = _around_of_session1_4()
+    rng = np.random.default_rng(4000)
+    scene, a, b = task_scene(rng)
+    # where its setup put the blocks: two out of the way, the mover where it could begin
+    for obj, x, y in (("white", -0.31034134998507323, -0.1052076339868504),
+                      ("purple", -0.40046607495483527, -0.1213141382510346), (a, -0.2862603789746412, 0.14611970122751441)):
+        scene = scene.with_objects(o.moved(x, y) if o.id == obj else o for o in scene.objects)
+    assert (a, b) == ("magenta", "blue")
+    binding = {"theme": a, "landmark": b}
+    ia = scene.ids.index(a)
+    start = np.array([o.position[:2] for o in scene.objects])
+    frames = [start]
+    for x, y in _CHORD_PLANS[which]:
+        nxt = frames[-1].copy()
+        nxt[ia] = (x, y)
+        frames.append(nxt)
+    frames = np.asarray(frames)
+    yaws = np.repeat(np.array([[o.yaw for o in scene.objects]]), len(frames), axis=0)
+    steps = tuple({"op": "move", "obj": a, "x": x, "y": y} for x, y in _CHORD_PLANS[which])
+    plan = Plan(steps, frames, True, "complete", yaws=yaws)
+    world.reset(scene)
+    ex = execute(world, list(steps))
+    assert ex.is_ok
+    executed = own_check(concept, ex.to_demonstration(binding)).is_instance
+    assert executed == (which == "ends as it began however it is read")  # real pybullet, the premise
+    assert plan_check(concept, plan, scene, binding, phases=(0.0,)).is_instance == executed
+    if not executed:
+        assert "start_end qtc_c1(theme,landmark) =" in [p.key for p in plan_check(concept, plan, scene, binding).failed]
+    _, pos, _ = executed_points(plan)
+    assert pos.shape[0] == ex.n_frames
+    assert np.max(np.linalg.norm(pos[:, ia] - ex.pos[:, ia], axis=1)) < 0.05 * scene.block_size

@@ -2016,29 +2016,60 @@ class Planner:
         return max(0.0, abs(turned) / self.sweep_ - 1.2)
 
 
-def plan_points(plan: Plan, speed: float, rate: float, angular_speed: float,
-                phase: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The plan as an executor would slide it: times, positions (n, n_objects, 2) and yaws
-    (n, n_objects) sampled at `rate` Hz, sliding at `speed` m/s and turning at `angular_speed`
-    rad/s, pausing a sample at the end of each step. `phase` (in samples, [0, 1)): how far the
-    block lags behind its commanded pose when sampled (a driven block catches up only a
-    little after each command)."""
-    frames, yaws = plan.frames, plan.yaws if plan.yaws is not None else np.zeros(plan.frames.shape[:2])
-    pos_out, yaw_out = [frames[0]], [yaws[0]]
+def driven_points(plan: Plan, speed: float, rate: float, angular_speed: float, *, keep: float,
+                  physics_hz: float, reached_m: float, reached_rad: float, settle_s: float,
+                  at_rest_m_s: float, at_rest_rad_s: float,
+                  offset: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The plan as a driven executor slides and records it: times, positions (n, n_objects, 2)
+    and yaws (n, n_objects) sampled at `rate` Hz. Each step's commanded pose advances at `speed`
+    m/s (or turns at `angular_speed` rad/s) once a physics step (`physics_hz`); the block follows
+    it with a lag of which it keeps the fraction `keep` each physics step, so it gathers speed
+    from rest and runs on after the last command; then it settles until it is within
+    `reached_m` (`reached_rad`) of the last command and at rest (`at_rest_m_s`,
+    `at_rest_rad_s`), for at most `settle_s`. A sample is taken every physics_hz / rate physics
+    steps counted from the start of the whole plan (`offset` physics steps already counted), as
+    a recorder does: the samples do not fall on the plan's corners, and how long a block settles
+    moves them for the steps after.
+
+    Read as slid at an even speed from corner to corner instead, a plan whose relation changes
+    on the edge of its threshold over the first or the last slide read as planned and was
+    executed the other way (perform.plan_check); this recording's key frames fall where the
+    executed action's will."""
+    frames = np.asarray(plan.frames, dtype=float)
+    yaws = np.asarray(plan.yaws, dtype=float) if plan.yaws is not None else np.zeros(frames.shape[:2])
+    dt = 1.0 / physics_hz
+    every = max(1, int(round(physics_hz / rate)))
+    pos, yaw = frames[0].copy(), yaws[0].copy()
+    out_pos, out_yaw = [pos.copy()], [yaw.copy()]
+    count = int(offset)
+
+    def tick(goal_p: np.ndarray, goal_y: np.ndarray) -> tuple[float, float]:
+        """One physics step towards the commanded pose: the block's speed over it."""
+        nonlocal pos, yaw, count
+        nxt_p, nxt_y = goal_p + keep * (pos - goal_p), goal_y + keep * (yaw - goal_y)
+        v_p = float(np.max(np.linalg.norm(nxt_p - pos, axis=1))) / dt
+        v_y = float(np.max(np.abs(nxt_y - yaw))) / dt
+        pos, yaw = nxt_p, nxt_y
+        count += 1
+        if count % every == 0:
+            out_pos.append(pos.copy())
+            out_yaw.append(yaw.copy())
+        return v_p, v_y
+
     for k in range(1, frames.shape[0]):
-        a, b = frames[k - 1], frames[k]
-        dist = float(np.max(np.linalg.norm(b - a, axis=1)))
-        n = max(1, int(math.ceil(dist / speed * rate)))
-        for f in (np.arange(1, n + 1) - phase) / n:
-            pos_out.append(a + f * (b - a))
-            yaw_out.append(yaws[k - 1])
-        dy = float(np.max(np.abs(yaws[k] - yaws[k - 1])))
-        if dy > 1e-9:
-            m = max(1, int(math.ceil(dy / angular_speed * rate)))
-            for f in np.arange(1, m + 1) / m:
-                pos_out.append(b)
-                yaw_out.append(yaws[k - 1] + f * (yaws[k] - yaws[k - 1]))
-        pos_out.append(b)
-        yaw_out.append(yaws[k])
-    pos_arr, yaw_arr = np.asarray(pos_out), np.asarray(yaw_out)
+        a, b, ya, yb = frames[k - 1], frames[k], yaws[k - 1], yaws[k]
+        for start_p, end_p, start_y, end_y, size, pace in ((a, b, ya, ya, float(np.max(np.linalg.norm(b - a, axis=1))), speed),
+                                                           (b, b, ya, yb, float(np.max(np.abs(yb - ya))), angular_speed)):
+            if size <= 1e-9:
+                continue
+            n = max(1, int(math.ceil(size / (pace * dt))))
+            v_p = v_y = math.inf
+            for i in range(1, n + 1):
+                v_p, v_y = tick(start_p + (end_p - start_p) * (i / n), start_y + (end_y - start_y) * (i / n))
+            for _ in range(int(round(settle_s / dt))):
+                if (float(np.max(np.linalg.norm(pos - end_p, axis=1))) < reached_m and v_p < at_rest_m_s
+                        and float(np.max(np.abs(yaw - end_y))) < reached_rad and v_y < at_rest_rad_s):
+                    break
+                v_p, v_y = tick(end_p, end_y)
+    pos_arr, yaw_arr = np.asarray(out_pos), np.asarray(out_yaw)
     return np.arange(pos_arr.shape[0]) / rate, pos_arr, yaw_arr
