@@ -224,8 +224,21 @@ def _candidates(planner: Planner, scene: Scene, binding: Mapping[str, str]) -> I
 
 
 def _no_plan_message(best: Plan | None, binding: Mapping[str, str], timed_out: bool, waited: float) -> str:
-    if best is None or (not best.failed and best.reason == "start"):
-        why = "I found no place to begin it the way you showed me"
+    """Why nothing was done, in plain English. A plan whose reason is "start" was never searched:
+    what it fails are the patterns that cannot hold from where the mover stands, which is why it
+    could not begin there, not what a search found no way to keep."""
+    theme = _block_name(binding["theme"]) if binding.get("theme") else "the block"
+    if best is None:
+        why = ("I did not find in time a place to begin it the way you showed me" if timed_out
+               else "I found no place to begin it the way you showed me")
+    elif best.reason == "start" and best.failed:
+        elsewhere = ("I did not find in time another place where it could begin" if timed_out
+                     else f"I found no other place I could put {theme} where it could begin")
+        why = (f"it cannot begin where {theme} is, because from there it could not be that "
+               f"{_english(best.failed, binding)}; and {elsewhere}")
+    elif best.reason == "start":
+        why = ("I did not find in time a place to begin it the way you showed me" if timed_out
+               else "I found no place to begin it the way you showed me")
     elif best.failed:
         why = f"I found no way to do it here so that {_english(best.failed, binding)}"
     elif best.reason == "blocked":

@@ -911,3 +911,27 @@ def test_a_plan_is_checked_as_the_executor_slides_and_records_it(world, which):
     _, pos, _ = executed_points(plan)
     assert pos.shape[0] == ex.n_frames
     assert np.max(np.linalg.norm(pos[:, ia] - ex.pos[:, ia], axis=1)) < 0.05 * scene.block_size
+
+
+def test_a_refusal_before_any_search_says_it_could_not_begin_there_not_what_no_plan_kept():
+    """A plan whose reason is "start" was never searched: its patterns are why the action cannot
+    begin where the mover stands. It used to be said as what no plan could keep ("I found no way
+    to do it here so that the red block is always within 6 blocks of the green block"), when the
+    trouble was that no other place to begin was found (or none in time); and a search that ran
+    out of time before planning anything said it "found no place to begin"."""
+    from agent.core.planner import Plan
+    from agent.perform import _no_plan_message
+
+    binding = {"theme": "red", "landmark": "green"}
+    start = Plan((), np.zeros((1, 2, 2)), False, "start", failed=(Pattern("always", "qdc", TL, "<=", "far"),))
+    for timed_out, elsewhere in ((False, "found no other place I could put the red block where it could begin"),
+                                 (True, "did not find in time another place where it could begin")):
+        said = _no_plan_message(start, binding, timed_out, 2.0)
+        assert "so that" not in said and "cannot begin where the red block is" in said, said
+        assert "the green block" in said and elsewhere in said, said
+        assert not NOTATION.search(said), said
+    said = _no_plan_message(None, binding, True, 2.0)
+    assert "did not find in time" in said and "found no place" not in said, said
+    # a search that did run and found nothing keeping a pattern still says so
+    blocked = replace(start, reason="blocked")
+    assert "I found no way to do it here so that" in _no_plan_message(blocked, binding, False, 1.0)
