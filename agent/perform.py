@@ -123,7 +123,7 @@ def executed_points(plan: Plan, phase: float = 0.0) -> tuple[np.ndarray, np.ndar
     every = max(1, round(1.0 / (SAMPLE_HZ * TIME_STEP_S)))
     return driven_points(plan, SPEED_M_S, SAMPLE_HZ, ANGULAR_SPEED_RAD_S, keep=DRIVE_KEEP,
                          physics_hz=1.0 / TIME_STEP_S, reached_m=REACHED_M, reached_rad=REACHED_RAD,
-                         settle_s=SETTLE_S, at_rest_m_s=0.002, at_rest_rad_s=0.01,
+                         settle_s=SETTLE_S, at_rest_m_s=0.002, at_rest_rad_s=0.01,  # the executor's own "at rest"
                          offset=int(round(phase * every)))
 
 
@@ -228,17 +228,14 @@ def _no_plan_message(best: Plan | None, binding: Mapping[str, str], timed_out: b
     what it fails are the patterns that cannot hold from where the mover stands, which is why it
     could not begin there, not what a search found no way to keep."""
     theme = _block_name(binding["theme"]) if binding.get("theme") else "the block"
-    if best is None:
+    if best is None or (best.reason == "start" and not best.failed):
         why = ("I did not find in time a place to begin it the way you showed me" if timed_out
                else "I found no place to begin it the way you showed me")
-    elif best.reason == "start" and best.failed:
+    elif best.reason == "start":
         elsewhere = ("I did not find in time another place where it could begin" if timed_out
                      else f"I found no other place I could put {theme} where it could begin")
         why = (f"it cannot begin where {theme} is, because from there it could not be that "
                f"{_english(best.failed, binding)}; and {elsewhere}")
-    elif best.reason == "start":
-        why = ("I did not find in time a place to begin it the way you showed me" if timed_out
-               else "I found no place to begin it the way you showed me")
     elif best.failed:
         why = f"I found no way to do it here so that {_english(best.failed, binding)}"
     elif best.reason == "blocked":
