@@ -131,7 +131,8 @@ def plan_check(concept: Concept, plan: Plan, scene: Scene, binding: Mapping[str,
                phases: tuple[float, ...] = SAMPLING_PHASES) -> Recognition:
     """The concept's own check on a plan: recognise it as the executor will slide and record it
     (executed_points: 30 Hz, the executor's speeds, the block gathering speed and settling at
-    each corner), under the concept's noise handling, sampled at each of `phases`: a plan whose
+    each corner), under the concept's noise handling with its thresholds as they are (own_check,
+    margin 0), sampled at each of `phases`: a plan whose
     verdict changes with where the samples fall may fail once it is really executed. The first
     failing recognition is returned, else the last."""
     rec = None
@@ -139,16 +140,24 @@ def plan_check(concept: Concept, plan: Plan, scene: Scene, binding: Mapping[str,
         t, pos, yaw = executed_points(plan, phase)
         demo = Demonstration(t=t, pos=pos, objects=scene.ids, binding=dict(binding), yaw=yaw,
                              block_size=scene.block_size, source="plan")
-        rec = own_check(concept, demo)
+        rec = own_check(concept, demo, margin=0.0)
         if not rec.is_instance:
             return rec
     return rec
 
 
-def own_check(concept: Concept, demo: Demonstration) -> Recognition:
+def own_check(concept: Concept, demo: Demonstration, margin: float | None = None) -> Recognition:
     """The agent's own check of a plan or of what it did: what was confirmed holds (what was
-    only shown guided the plan as a preference, and a new scene may ask for another way)."""
-    return recognize(concept, demo, min_agreement=0.0)
+    only shown guided the plan as a preference, and a new scene may ask for another way).
+    `margin`: how far the features' length thresholds may be read either way (default the
+    recogniser's, learner.RECOGNITION_MARGIN, as what it did is judged). A plan is held to the
+    thresholds as they are (plan_check, margin 0): what the recogniser's margin allows is then
+    what the executed slides may differ by from the plan (the lesson 'past' typed from 3 blocks
+    south, bench/typed.py's held-out chat: plans that kept 'moves another way relative to it at
+    the end' only with a threshold read 5% off were executed and failed it)."""
+    if margin is None:
+        return recognize(concept, demo, min_agreement=0.0)
+    return recognize(concept, demo, min_agreement=0.0, margin=margin)
 
 
 def _failed(rec: Recognition) -> tuple[Pattern, ...]:
