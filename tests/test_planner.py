@@ -935,3 +935,40 @@ def test_a_refusal_before_any_search_says_it_could_not_begin_there_not_what_no_p
     # a search that did run and found nothing keeping a pattern still says so
     blocked = replace(start, reason="blocked")
     assert "I found no way to do it here so that" in _no_plan_message(blocked, binding, False, 1.0)
+
+
+def test_a_plan_is_held_to_the_thresholds_as_they_are_and_the_margin_left_to_the_execution(world):
+    """'past' typed from 3 blocks south of the landmark (bench/typed.py lesson 36, the yes-teacher;
+    tests/data/past_typed_from_south.json) confirms 'moves another way relative to it at the end
+    than at the start' (start_end qtc_c1 !=). Asked of the red and the green block in the chat's
+    scene (held-out seed 136000), the search found this plan: read as the executor will record it,
+    the pattern held only with the features' thresholds read 5% off (the recogniser's margin, which
+    is there for a person's noisy hand). Executed, it held at none of them: "I did it, but it does
+    not quite match". A plan is now held to the thresholds as they are."""
+    from agent.core.planner import Plan
+    from agent.perform import own_check, plan_check
+    from sim.executor import execute
+
+    concept = _data_concept("past_typed_from_south")
+    binding = {"theme": "red", "landmark": "green"}
+    # the chat's scene with the red block where its setup put it
+    scene = _scene((-0.09642878928902929, 0.15236644469116556), (0.03385404421572158, 0.22690766344946983),
+                   extra=[("blue", (0.3314173025185704, 0.0664288080268352))])
+    way = [(-0.13233817439991466, 0.25634007625685695), (-0.12305550255735193, 0.4210787541787807),
+           (0.04193437167634262, 0.4229067039455052), (0.14829587950479506, 0.33576612985709314),
+           (0.1655222191842608, 0.35720215610375705), (0.17684645174584784, 0.36920264596422075)]
+    frames = [np.array([o.position[:2] for o in scene.objects])]
+    for x, y in way:
+        frames.append(frames[-1].copy())
+        frames[-1][0] = (x, y)
+    steps = tuple({"op": "move", "obj": "red", "x": x, "y": y} for x, y in way)
+    plan = Plan(steps, np.asarray(frames), True, "complete", yaws=np.zeros((len(frames), 3)))
+    world.reset(scene)
+    ex = execute(world, list(steps))
+    assert ex.is_ok
+    executed = own_check(concept, ex.to_demonstration(binding))
+    assert not executed.is_instance  # real pybullet, the premise
+    assert "start_end qtc_c1(theme,landmark) !=" in [p.key for p in executed.failed]
+    checked = plan_check(concept, plan, scene, binding, phases=(0.0,))
+    assert not checked.is_instance
+    assert "start_end qtc_c1(theme,landmark) !=" in [p.key for p in checked.failed]
