@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from agent.core import features as F
 from agent.core.concepts import Concept, Demonstration, DemoError, Pattern
 from agent.core.learner import Recognition, recognize
 from agent.core.planner import Budget, Plan, Planner, PlanError, World2D, driven_points
@@ -131,8 +132,8 @@ def plan_check(concept: Concept, plan: Plan, scene: Scene, binding: Mapping[str,
                phases: tuple[float, ...] = SAMPLING_PHASES) -> Recognition:
     """The concept's own check on a plan: recognise it as the executor will slide and record it
     (executed_points: 30 Hz, the executor's speeds, the block gathering speed and settling at
-    each corner), under the concept's noise handling with its thresholds as they are (own_check,
-    margin 0), sampled at each of `phases`: a plan whose
+    each corner), under the concept's noise handling (a pattern on motion with its thresholds as
+    they are, own_check), sampled at each of `phases`: a plan whose
     verdict changes with where the samples fall may fail once it is really executed. The first
     failing recognition is returned, else the last."""
     rec = None
@@ -140,7 +141,14 @@ def plan_check(concept: Concept, plan: Plan, scene: Scene, binding: Mapping[str,
         t, pos, yaw = executed_points(plan, phase)
         demo = Demonstration(t=t, pos=pos, objects=scene.ids, binding=dict(binding), yaw=yaw,
                              block_size=scene.block_size, source="plan")
-        rec = own_check(concept, demo, margin=0.0)
+        rec = own_check(concept, demo)
+        if rec.is_instance:
+            # what a confirmed pattern on motion reads hangs on where the key frames fall: on the
+            # plan it must hold with the thresholds as they are, the margin left for the execution
+            strict = own_check(concept, demo, margin=0.0)
+            moving = tuple(p for p in strict.failed if F.FEATURES[p.feature].undefined_first)
+            if moving:
+                rec = replace(rec, failed=moving)
         if not rec.is_instance:
             return rec
     return rec
@@ -150,11 +158,14 @@ def own_check(concept: Concept, demo: Demonstration, margin: float | None = None
     """The agent's own check of a plan or of what it did: what was confirmed holds (what was
     only shown guided the plan as a preference, and a new scene may ask for another way).
     `margin`: how far the features' length thresholds may be read either way (default the
-    recogniser's, learner.RECOGNITION_MARGIN, as what it did is judged). A plan is held to the
-    thresholds as they are (plan_check, margin 0): what the recogniser's margin allows is then
-    what the executed slides may differ by from the plan (the lesson 'past' typed from 3 blocks
-    south, bench/typed.py's held-out chat: plans that kept 'moves another way relative to it at
-    the end' only with a threshold read 5% off were executed and failed it)."""
+    recogniser's, learner.RECOGNITION_MARGIN, as what it did is judged). On a plan, a confirmed
+    pattern on motion is also held to the thresholds as they are (plan_check, margin 0): what the
+    recogniser's margin allows is then what the executed slides may differ by from the plan (the
+    lesson 'past' typed from 3 blocks south, bench/typed.py's held-out chat: plans that kept
+    'moves another way relative to it at the end' only with a threshold read 5% off were executed
+    and failed it). Patterns on state keep the margin on plans too: where a block stands is
+    executed to within 2 mm, and a start right next to the landmark is planned on the edge of
+    'right next to' (held to it, every typed 'it starts next to the ...' was refused)."""
     if margin is None:
         return recognize(concept, demo, min_agreement=0.0)
     return recognize(concept, demo, min_agreement=0.0, margin=margin)
