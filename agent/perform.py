@@ -156,7 +156,8 @@ def plan_check(concept: Concept, plan: Plan, scene: Scene, binding: Mapping[str,
 
 def own_check(concept: Concept, demo: Demonstration, margin: float | None = None) -> Recognition:
     """The agent's own check of a plan or of what it did: what was confirmed holds (what was
-    only shown guided the plan as a preference, and a new scene may ask for another way).
+    only shown guided the plan as a preference, and a new scene may ask for another way, also
+    in how far round the landmark it goes: the planner aims at the extent itself).
     `margin`: how far the features' length thresholds may be read either way (default the
     recogniser's, learner.RECOGNITION_MARGIN, as what it did is judged). On a plan, a confirmed
     pattern on motion is also held to the thresholds as they are (plan_check, margin 0): what the
@@ -167,8 +168,8 @@ def own_check(concept: Concept, demo: Demonstration, margin: float | None = None
     executed to within 2 mm, and a start right next to the landmark is planned on the edge of
     'right next to' (held to it, every typed 'it starts next to the ...' was refused)."""
     if margin is None:
-        return recognize(concept, demo, min_agreement=0.0)
-    return recognize(concept, demo, min_agreement=0.0, margin=margin)
+        return recognize(concept, demo, min_agreement=0.0, sweep_factor=None)
+    return recognize(concept, demo, min_agreement=0.0, margin=margin, sweep_factor=None)
 
 
 def _failed(rec: Recognition) -> tuple[Pattern, ...]:
