@@ -22,13 +22,17 @@ REAL = str(realdata.default_path())
 SHOWME = str(Path(sys.executable).parent / "showme")
 
 
-def test_commands_learn_prints_the_ranked_queue_as_json():
+def test_commands_learn_prints_the_ranked_queue_as_json(capsys):
     out = io.StringIO()
     assert learn([f"{REAL}#SlideAround:Session1:0"], None, None, out=out) == 0
     rows = [json.loads(line) for line in out.getvalue().splitlines()]
     assert rows[0]["question"] == "Is the shell block always stationary?"
     assert {"template", "feature", "roles", "op", "value", "q", "question"} <= set(rows[0])
     assert all(r["q"] > 0.6 for r in rows)
+    # a person reading the lines is told they are not the questions a lesson asks (a few, grouped)
+    hint = capsys.readouterr().err
+    assert hint.startswith(f"showme learn: {len(rows)} patterns a question could be about; a lesson asks a few"), hint
+    assert 'It would begin: "So: the shell block is always stationary' in hint and "--ask" in hint
 
 
 def test_commands_learn_with_a_teacher_program_writes_a_concept(tmp_path):

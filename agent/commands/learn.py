@@ -206,6 +206,7 @@ def learn(demo_specs: Sequence[str], theme: str | None, landmark: str | None, dy
     if teacher is None:
         for m in lesson.queue.open:
             out.write(json.dumps(question_record(m, names)) + "\n")
+        sys.stderr.write(_queue_hint(lesson, names, group))
         return 0
     concept_name = name or (Path(out_path).stem.replace("_", " ") if out_path else None)
     transcript = converse(lesson, teacher, names, group=group, concept=concept_name)
@@ -216,6 +217,21 @@ def learn(demo_specs: Sequence[str], theme: str | None, landmark: str | None, dy
                                                            "transcript": transcript})
         Path(out_path).write_text(json.dumps(concept.to_json(), indent=1) + "\n")
     return 0
+
+
+def _queue_hint(lesson: Lesson, names, group: bool) -> str:
+    """What the printed queue is, for a person reading it: every pattern a question could be about,
+    not the questions a lesson asks (a few at a time, several at once, and none about what the
+    answers settle), and how to be asked them."""
+    n = len(lesson.queue.open)
+    if not n:
+        return "showme learn: nothing to ask about.\n"
+    ms = (lesson.queue.group() if group else []) or [lesson.queue.peek()]
+    patterns = [m.pattern for m in ms]
+    first = group_question(patterns, names, None) if len(ms) > 1 else question(patterns[0], names)
+    return (f"showme learn: {n} pattern{'s' if n > 1 else ''} a question could be about; a lesson asks a few of them, "
+            f"several at once, and skips what the answers settle. It would begin: \"{first}\" "
+            "Add --ask to answer on the terminal, or --teacher CMD.\n")
 
 
 def run(args) -> int:
