@@ -763,6 +763,20 @@ class MeaningChooser:
         out = []
         seen: set[str] = set()
         heard = {t for t, _, _ in cands}  # a reading never stands in for a hypothesis the recognizer gave
+
+        def parse(said: str) -> Any:
+            """The parse of `said`, once per utterance."""
+            if said not in parsed_of:
+                parsed_of[said] = self._parse(said, context)
+            return parsed_of[said]
+
+        def taken(said: str, skip: set[str] | frozenset[str] = frozenset()) -> Any:
+            """A reading not read before (now marked as read) and its parse, else None."""
+            if said in seen or said in skip:
+                return None
+            seen.add(said)
+            return parse(said)
+
         for text, score, alt in cands:
             if text in seen:
                 continue
@@ -777,52 +791,34 @@ class MeaningChooser:
             readings = [(text, parsed, "")]
             if repair and type(parsed).__name__ != "Command":
                 for repaired in verb_readings(spoken, context.words):
-                    if repaired in seen:
-                        continue
-                    seen.add(repaired)
-                    if repaired not in parsed_of:
-                        parsed_of[repaired] = self._parse(repaired, context)
-                    if type(parsed_of[repaired]).__name__ == "Request":
-                        readings.append((repaired, parsed_of[repaired], "verb_repaired"))
+                    got = taken(repaired)
+                    if got is not None and type(got).__name__ == "Request":
+                        readings.append((repaired, got, "verb_repaired"))
             if context.expects in ("utterance", "none") and type(parsed).__name__ in ("Request", "Unknown"):
                 for repaired in count_readings(spoken):
-                    if repaired in seen:
-                        continue
-                    seen.add(repaired)
-                    if repaired not in parsed_of:
-                        parsed_of[repaired] = self._parse(repaired, context)
-                    got = parsed_of[repaired]
-                    if type(got).__name__ == "Request" and _counts_held(got) > _counts_held(parsed):
+                    got = taken(repaired)
+                    if got is not None and type(got).__name__ == "Request" and _counts_held(got) > _counts_held(parsed):
                         readings.append((repaired, got, "count_repaired"))
             base_penalty = _penalty(features(parsed, spoken, context), self.weights)
             for repaired in heard_as_readings(spoken):
                 if repaired in seen:
                     continue
-                if repaired not in parsed_of:
-                    parsed_of[repaired] = self._parse(repaired, context)
-                got = parsed_of[repaired]
+                got = parse(repaired)
                 if type(got).__name__ in EXPECTED_KINDS.get(context.expects, ()) and \
                         _penalty(features(got, repaired, context), self.weights) > base_penalty:
                     seen.add(repaired)
                     readings.append((repaired, got, "heard_as"))
             for repaired in mover_readings(parsed, spoken, context.mover):
-                if repaired in seen or repaired in heard:
-                    continue
-                seen.add(repaired)
-                if repaired not in parsed_of:
-                    parsed_of[repaired] = self._parse(repaired, context)
-                if type(parsed_of[repaired]).__name__ == "Move":
-                    readings.append((repaired, parsed_of[repaired], "mover_repaired"))
+                got = taken(repaired, heard)
+                if got is not None and type(got).__name__ == "Move":
+                    readings.append((repaired, got, "mover_repaired"))
             if context.expects == "yes_no" and type(parsed).__name__ == "Unknown":
                 # An answer with one word too many in front ("is it does", "so it does"): the recognizer
                 # heard a word where the person said none, or said one it could not make into a yes/no.
                 tail = " ".join(spoken.split()[1:])
-                if tail and tail not in seen:
-                    if tail not in parsed_of:
-                        parsed_of[tail] = self._parse(tail, context)
-                    if type(parsed_of[tail]).__name__ == "Answer":
-                        seen.add(tail)
-                        readings.append((tail, parsed_of[tail], "heard_as"))
+                if tail and tail not in seen and type(parse(tail)).__name__ == "Answer":
+                    seen.add(tail)
+                    readings.append((tail, parse(tail), "heard_as"))
             for said, reading, repaired in readings:
                 f = features(reading, said, context)
                 f["verb_repaired"] = 1.0 if repaired == "verb_repaired" else 0.0
