@@ -18,7 +18,7 @@ import numpy as np
 
 from agent.core import features as F
 from agent.core.concepts import Concept, Demonstration, DemoError, Pattern
-from agent.core.learner import Recognition, recognize
+from agent.core.learner import RECOGNITION_MARGIN, Recognition, recognize
 from agent.core.planner import Budget, Plan, Planner, PlanError, World2D, driven_points
 from agent.core.sequence import SequencePlanner, is_dynamic
 from nlg.questions import names_for, statement
@@ -154,7 +154,7 @@ def plan_check(concept: Concept, plan: Plan, scene: Scene, binding: Mapping[str,
     return rec
 
 
-def own_check(concept: Concept, demo: Demonstration, margin: float | None = None) -> Recognition:
+def own_check(concept: Concept, demo: Demonstration, margin: float = RECOGNITION_MARGIN) -> Recognition:
     """The agent's own check of a plan or of what it did: what was confirmed holds (what was
     only shown guided the plan as a preference, and a new scene may ask for another way, also
     in how far round the landmark it goes: the planner aims at the extent itself).
@@ -167,8 +167,6 @@ def own_check(concept: Concept, demo: Demonstration, margin: float | None = None
     and failed it). Patterns on state keep the margin on plans too: where a block stands is
     executed to within 2 mm, and a start right next to the landmark is planned on the edge of
     'right next to' (held to it, every typed 'it starts next to the ...' was refused)."""
-    if margin is None:
-        return recognize(concept, demo, min_agreement=0.0, sweep_factor=None)
     return recognize(concept, demo, min_agreement=0.0, margin=margin, sweep_factor=None)
 
 

@@ -703,12 +703,13 @@ class Session:
         pred = req.predicate
         offered, self.offered_words = self.offered_words, None
         taught = {w for n in self.store.names() for w in n.split()}  # words learned are known words
-        if {w for w in pred.unknown_words if w not in taught} and (
-                pred.object_words or not _new_words(pred.unknown_words, slips=offered == pred.unknown_words)):
+        if any(w not in taught for w in pred.unknown_words):
             learnable = not pred.object_words and _new_words(pred.unknown_words, slips=True)
-            self.offered_words = pred.unknown_words if learnable else None
-            out.say(replies.unknown_words(pred.unknown_words, learnable=learnable), Act.INFORM, Expects.UTTERANCE)
-            return
+            if not (learnable and (offered == pred.unknown_words or _new_words(pred.unknown_words))):
+                self.offered_words = pred.unknown_words if learnable else None
+                out.say(replies.unknown_words(pred.unknown_words, learnable=learnable), Act.INFORM,
+                        Expects.UTTERANCE)
+                return
         if pred.goal is not None and pred.theme is None and pred.landmark is None:
             self._goal_request(pred, out)
             return

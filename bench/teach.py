@@ -42,7 +42,7 @@ from agent import realdata  # noqa: E402
 from agent.core import preprocess, synthetic  # noqa: E402
 from agent.core.learner import (PREFERRED_AGREEMENT, RECOGNITION_MARGIN, RECOGNITION_TOLERANCE,  # noqa: E402
                                 SWEEP_FACTOR, SWEEP_FLOOR, fraction_ok, finish, held_fractions, more_specific,
-                                start_lesson, sweep_agrees, sweep_of, teach)
+                                start_lesson, sweep_agrees, sweep_of, taught_sweep, teach)
 from agent.core.patterns import demo_series, scaled_params, turned  # noqa: E402
 from agent.teacher import TruthfulTeacher  # noqa: E402
 
@@ -96,10 +96,11 @@ class Judge:
         bad = [p for p, f in conf if not fraction_ok(p, f, tolerance)]
         if not conf or len(bad) > slack or (punctual_only and any(p.template in ("always", "step") for p in bad)):
             return False
-        taught = (concept.extent or {}).get("sweep") if "landmark" in concept.roles else None
-        if sweep is not None and not sweep_agrees(taught, self.sweeps.setdefault(d.selector, sweep_of(d.demo)),
-                                                  *sweep):
-            return False
+        if sweep is not None:
+            if d.selector not in self.sweeps:
+                self.sweeps[d.selector] = sweep_of(d.demo)
+            if not sweep_agrees(taught_sweep(concept), self.sweeps[d.selector], *sweep):
+                return False
         return not pref or np.mean([fraction_ok(p, f, tolerance) for p, f in pref]) >= agreement - 1e-9
 
     def beats(self, other, concept, d, **kw):

@@ -66,12 +66,14 @@ def name_parts(name: str) -> tuple[str | None, str | None, str | None]:
     clockwise' -> (None, 'around', 'clockwise'), 'lean against' -> ('lean', 'against', None),
     'wiggle next_to' -> ('wiggle', 'next_to', None) (a verb of its own, or a new word, first),
     'toward zigzag' -> (None, 'toward', 'zigzag') (new words after the path, like manners)."""
+    def new(w: str) -> bool:  # a word of the name the lexicon does not know ('next_to' is 'next to')
+        return not lx.is_known_word(w.replace("_", " ").split()[0])
+
     items = name.split()
     verb = None
-    if items and ((v := lx.VERB_BY_LEMMA.get(items[0])) is not None and v.concept is not None
-                  or not lx.is_known_word(items[0].replace("_", " ").split()[0])):
+    if items and ((v := lx.VERB_BY_LEMMA.get(items[0])) is not None and v.concept is not None or new(items[0])):
         verb = items.pop(0)
-    manner = [w for w in items if w in lx.MANNER_IDS or not lx.is_known_word(w.replace("_", " ").split()[0])]
+    manner = [w for w in items if w in lx.MANNER_IDS or new(w)]
     path = [w for w in items if w not in manner]
     return verb, " ".join(path) or None, " ".join(manner) or None
 

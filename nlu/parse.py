@@ -884,8 +884,8 @@ class _Reader:
     def _names_object(self, i: int) -> bool:
         """Whether the unknown word at i describes or names a thing rather than how to move: a
         modifier of a noun ('the turquoise block', 'the wooden one'), or the object of the verb or
-        of a path word ('move the cup', 'around the shell'), but not of a preposition of manner
-        ('in a zigzag', 'with a hop')."""
+        of a preposition ('move the cup', 'around the shell'), but not of a preposition of manner
+        ('in a zigzag', 'with a hop': _MANNER_PREPOSITIONS)."""
         tok = self.doc[i]
         if tok.dep_ in ("amod", "compound", "nmod", "poss") and tok.head.pos_ in ("NOUN", "PROPN") \
                 and tok.head.i != i:

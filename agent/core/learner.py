@@ -114,6 +114,12 @@ def sweep_of(demo: Demonstration) -> float | None:
     return abs(swept(pos[:, demo.objects.index(theme), :2] - pos[:, demo.objects.index(landmark), :2]))
 
 
+def taught_sweep(concept: Concept) -> float | None:
+    """How far the concept's teaching demonstrations went round the landmark (extent.sweep), or
+    None for a concept without a landmark or from before extents had a sweep."""
+    return (concept.extent or {}).get("sweep") if "landmark" in concept.roles else None
+
+
 def sweep_agrees(taught: float | None, shown: float | None, factor: float | None = SWEEP_FACTOR,
                  floor: float = SWEEP_FLOOR) -> bool:
     """Whether a demonstration that went `shown` round the landmark went about as far as the
@@ -424,7 +430,7 @@ def recognize(concept: Concept, demo: Demonstration, min_fraction: float = RECOG
     failed = tuple(p for p, f in held if not fraction_ok(p, f, min_fraction))
     pref_ok = [fraction_ok(p, f, min_fraction) for p, f in pref]
     score = (len(held) - len(failed)) / len(held) if held else 0.0
-    taught = (concept.extent or {}).get("sweep") if "landmark" in concept.roles else None
+    taught = taught_sweep(concept)
     shown = sweep_of(demo) if taught is not None else None
     return Recognition(concept.name, score, held, failed, float(np.mean(pref_ok)) if pref_ok else 1.0, min_agreement,
                        not_shown=tuple(p for p in concept.confirmed if not shows(demo, p)),
