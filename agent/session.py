@@ -717,23 +717,24 @@ class Session:
             out.say("I can learn actions on one block and another, like 'move the red block around the green "
                     "block', and on a set of blocks, like 'build a row of blocks'.", Act.INFORM, Expects.UTTERANCE)
             return
-        # The landmark first when it is named outright: "move the block around the green block"
+        # The landmarks first when they are named outright: "move the block around the green block"
         # then asks only about the blocks that can be the theme.
-        landmark = None
-        if pred.landmark is not None and pred.landmark.pronoun is None:
-            landmark = self._resolve(pred.landmark, out)
-            if landmark is None:
-                return
-        theme = self._resolve(pred.theme, out, exclude=[landmark] if landmark else ())
+        grounds: list[str | None] = [None] * len(pred.landmarks)
+        for k, ref in enumerate(pred.landmarks):
+            if ref.pronoun is None:
+                grounds[k] = self._resolve(ref, out, exclude=[g for g in grounds if g])
+                if grounds[k] is None:
+                    return
+        theme = self._resolve(pred.theme, out, exclude=[g for g in grounds if g])
         if theme is None:
             return
         binding = {"theme": theme}
-        if pred.landmark is not None:
-            if landmark is None:
-                landmark = self._resolve(pred.landmark, out, exclude=[theme], last=theme)
-                if landmark is None:
+        for k, ref in enumerate(pred.landmarks):
+            if grounds[k] is None:
+                grounds[k] = self._resolve(ref, out, exclude=[theme, *(g for g in grounds if g)], last=theme)
+                if grounds[k] is None:
                     return
-            binding["landmark"] = landmark
+        binding.update(zip(lx.LANDMARK_ROLES, grounds))
         self.last_mentioned = binding.get("landmark", theme)
         verb = lx.VERB_BY_LEMMA.get(pred.verb)
         if verb is not None and verb.concept is None and verb.goal is None and pred.path is None \
@@ -1008,7 +1009,20 @@ class Session:
         size = self.scene.block_size
         here = typist.positions[mover]
         landmark = None
-        if move.landmark is not None:
+        pair: list[str] = []  # 'now between the red block and the green block': both blocks
+        if move.relation in lx.PAIR_PATHS:
+            if len(move.landmarks) != 2:
+                out.say(replies.move_not_readable(f"it does not say which two blocks it goes "
+                                                  f"{replies.words(move.relation)}", names),
+                        Act.INFORM, Expects.DEMONSTRATION)
+                return None
+            for ref in move.landmarks:
+                ground = self._resolve(ref, out, exclude=[mover, *pair])
+                if ground is None:
+                    return None
+                pair.append(ground)
+            landmark = pair[0]
+        elif move.landmark is not None:
             default = self.last_landmark or (pending.binding.get("landmark") if pending else None)
             landmark = self._resolve(move.landmark, out, exclude=[mover], last=default if default != mover else None)
             if landmark is None:
@@ -1022,7 +1036,9 @@ class Session:
         if relation is not None:
             there = typist.positions[landmark]
             cardir = lx.RELATION_CARDIR.get(relation)
-            if cardir is not None:
+            if pair:  # halfway between the two
+                target = np.mean([typist.positions[g] for g in pair], axis=0)
+            elif cardir is not None:
                 away = steps if steps is not None else STEP_BLOCKS
                 target = there + np.array(_CARDIR_VEC[cardir]) * away * size
             elif relation in ("next_to", "against", "to"):
@@ -1077,11 +1093,11 @@ class Session:
             self.last_landmark = landmark
         blocks = steps if steps is not None else \
             (None if relation not in lx.RELATION_CARDIR and relation is not None else STEP_BLOCKS)
+        ground = " and ".join(noun_phrase(g) for g in pair) if pair else noun_phrase(landmark) if landmark else None
         if move.setup:
-            return replies.place_words(noun_phrase(mover), relation, noun_phrase(landmark) if landmark else None,
-                                       move.direction, blocks)
-        return replies.move_words(noun_phrase(mover), relation, noun_phrase(landmark) if landmark else None,
-                                  move.direction, blocks, noun_phrase(around) if around else None, move.turn)
+            return replies.place_words(noun_phrase(mover), relation, ground, move.direction, blocks)
+        return replies.move_words(noun_phrase(mover), relation, ground, move.direction, blocks,
+                                  noun_phrase(around) if around else None, move.turn)
 
     def _typed_demo(self) -> Demonstration:
         """The typed moves as the tracker would have recorded them (agent.typed)."""
@@ -1331,8 +1347,8 @@ class Session:
         if pending.dynamic:
             return summary(f"make a {replies.words(pending.shape or pending.concept)}", concept.confirmed,
                            replies.EXPLAIN_NAMES)
-        action = replies.action_phrase(pending.verb, "X", pending.path, "Y" if "landmark" in pending.binding else None,
-                                       pending.manner)
+        action = replies.action_phrase(pending.verb, "X", pending.path,
+                                       replies.grounds(replies.EXPLAIN_NAMES, pending.binding), pending.manner)
         return summary(action, concept.confirmed, sweep=(concept.extent or {}).get("sweep"))
 
     # --- performing -------------------------------------------------------------------------
@@ -1343,8 +1359,7 @@ class Session:
                                        [noun_phrase(o) for o in set_members(pending.binding)])
         names = names_for(pending.binding)
         return replies.action_phrase(pending.verb, names.get("theme"), pending.path,
-                                     names.get("landmark") if "landmark" in pending.binding else None,
-                                     pending.manner)
+                                     replies.grounds(names, pending.binding), pending.manner)
 
     def _perform(self, out: _Out, concept: Concept) -> None:
         """In state performing: perform_start, perform, perform_done; back to idle."""

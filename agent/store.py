@@ -41,7 +41,7 @@ STORE_SCHEMA = 1
 VOXML_SCHEMA = 1
 """Version of the VoxML-like export document."""
 
-ROLE_TYPES: Mapping[str, str] = {"theme": "physobj", "landmark": "physobj", "set": "physobj[]",
+ROLE_TYPES: Mapping[str, str] = {"theme": "physobj", "landmark": "physobj", "landmark2": "physobj", "set": "physobj[]",
                                  "last_moved": "physobj", "next_moved": "physobj"}
 """VoxML argument type of each concept role; unknown roles export as 'physobj'."""
 

@@ -192,7 +192,7 @@ _SHORT: Mapping[tuple[str, str, str, str | None], str] = {
     ("final", "qdc", "=", "adjacent"): "ends right next to {y}",
 }
 
-SUMMARY_NAMES = {"theme": "X", "landmark": "Y"}
+SUMMARY_NAMES = {"theme": "X", "landmark": "Y", "landmark2": "Z"}
 
 
 def _predicate(p: Pattern, names: Mapping[str, str]) -> tuple[str, str]:

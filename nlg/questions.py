@@ -34,7 +34,7 @@ QDC_BOUNDS = (1.2, 3.0, 6.0)
 said in blocks, so that a person can judge them by looking."""
 
 ROLE_NAMES = {"last_moved": "the block moved last", "next_moved": "the next block moved",
-              "theme": "the moving block", "landmark": "the other block"}
+              "theme": "the moving block", "landmark": "the other block", "landmark2": "the third block"}
 
 
 def noun_phrase(obj: str) -> str:

@@ -8,7 +8,7 @@ Wording follows the paper's dialogue (section 4): "Can you show me what around m
 from __future__ import annotations
 
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 
 from agent.core.concepts import DYNAMIC_ROLES, Concept
 from nlg.questions import statement
@@ -18,7 +18,7 @@ from nlu.slips import looks_like
 MOTION_VERB = "slide"
 """The verb of a confirmation when the request's verb only says 'move' (move, push, put...)."""
 
-EXPLAIN_NAMES = {"theme": "X", "landmark": "Y", "set": "the blocks",
+EXPLAIN_NAMES = {"theme": "X", "landmark": "Y", "landmark2": "Z", "set": "the blocks",
                  "last_moved": "the block moved last", "next_moved": "the next block moved"}
 """How an explanation names the roles of a concept: 'To slide X around Y: Y is always stationary...'."""
 
@@ -59,6 +59,13 @@ def action_phrase(verb: str | None, theme: str | None, path: str | None, landmar
     if manner:
         parts.append(words(manner))
     return " ".join(parts)
+
+
+def grounds(names: Mapping[str, str], roles: Iterable[str]) -> str | None:
+    """What an action phrase relates the theme to: 'the green block', 'the red block and the
+    green block' for a path of two grounds ('between'), None without a landmark role."""
+    roles = set(roles)
+    return " and ".join(names[r] for r in lx.LANDMARK_ROLES if r in roles and r in names) or None
 
 
 def name_parts(name: str) -> tuple[str | None, str | None, str | None]:
@@ -448,7 +455,7 @@ def explain(concept: Concept, names: Mapping[str, str] | None = None) -> str:
     else:
         verb, path, manner = name_parts(concept.name)
         head_action = action_phrase(verb, names.get("theme") if "theme" in concept.roles else None,
-                                    path, names.get("landmark") if "landmark" in concept.roles else None, manner)
+                                    path, grounds(names, concept.roles), manner)
     if not concept.confirmed:
         return f"I know the word {words(concept.name)}, but nobody confirmed anything about it yet."
     facts = [statement(p, names) for p in concept.confirmed]

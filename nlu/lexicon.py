@@ -125,6 +125,13 @@ DYNAMIC_PATHS = frozenset({"around", "toward", "away_from", "past", "along", "ac
 """Paths that describe the whole motion, not only where it ends; a demonstration step
 (Move) never has one."""
 
+PAIR_PATHS = frozenset({"between"})
+"""Paths whose ground is two things ("between the red block and the green block"): the request
+binds both, as the roles landmark and landmark2."""
+
+LANDMARK_ROLES = ("landmark", "landmark2")
+"""The roles of what a path relates to: the landmark, and the second ground of a path of two."""
+
 RELATION_CARDIR: Mapping[str, str] = {
     "north_of": "n", "south_of": "s", "east_of": "e", "west_of": "w",
     "northeast_of": "ne", "northwest_of": "nw", "southeast_of": "se", "southwest_of": "sw",

@@ -117,19 +117,27 @@ class Predicate:
         return " ".join(parts) if parts else self.verb
 
     @property
+    def landmarks(self) -> tuple[RefExpr, ...]:
+        """What the path relates to, one per role (LANDMARK_ROLES): both blocks of a path of two
+        grounds when two are named ('between the red block and the green block', 'between the
+        red and green blocks'), else the landmark alone, or nothing."""
+        return grounds(self.path, self.landmark)
+
+    @property
     def roles(self) -> tuple[str, ...]:
-        """The concept's argument roles: ('theme', 'landmark'), ('theme',) or ('set',)."""
+        """The concept's argument roles: ('theme', 'landmark'), ('theme', 'landmark', 'landmark2')
+        for two grounds, ('theme',) or ('set',)."""
         if self.goal is not None:
             return ("set",)
-        return ("theme", "landmark") if self.landmark is not None else ("theme",)
+        return ("theme",) + lx.LANDMARK_ROLES[:len(self.landmarks)]
 
     def to_voxml(self) -> dict[str, Any]:
         """{"pred": "slide", "concept": ..., "args": [{"role": "theme", ...}, ...], "path": ...}."""
         args = []
         if self.theme is not None:
             args.append({"role": "theme", "type": "physobj", **self.theme.to_json()})
-        if self.landmark is not None:
-            args.append({"role": "landmark", "type": "physobj", **self.landmark.to_json()})
+        for role, landmark in zip(lx.LANDMARK_ROLES, self.landmarks):
+            args.append({"role": role, "type": "physobj", **landmark.to_json()})
         if self.goal is not None and self.goal.members is not None:
             args.append({"role": "set", "type": "physobj", **self.goal.members.to_json()})
         doc: dict[str, Any] = {"pred": self.verb, "concept": self.concept_name, "args": args}
@@ -167,6 +175,24 @@ class Command:
     """The text it was read from."""
     ref: RefExpr | None = None
     """For 'where is the red block?' (kind 'scene'), the block asked about, else None."""
+
+
+def two_grounds(path: str | None, ref: RefExpr | None) -> bool:
+    """Whether a path of two grounds (lexicon.PAIR_PATHS) names both: 'between the red block and
+    the green block', 'between the red and green blocks'."""
+    return path in lx.PAIR_PATHS and ref is not None and ref.plural and len(ref.colours) == 2 \
+        and ref.count in (None, 2) and ref.pronoun is None
+
+
+def grounds(path: str | None, ref: RefExpr | None) -> tuple[RefExpr, ...]:
+    """What a path relates to, one referring expression per landmark role: the two blocks of a
+    path of two grounds when both are named, else the landmark alone, or nothing."""
+    if ref is None:
+        return ()
+    if two_grounds(path, ref):
+        return tuple(RefExpr(text=f"the {c} block", colours=(c,), noun="block", determiner="the")
+                     for c in ref.colours)
+    return (ref,)
 
 
 @dataclass(frozen=True, slots=True)
@@ -211,6 +237,12 @@ class Move:
     """(a typed word the lexicon lacks, the known word it looks like: 'frist', 'first'; 'nroth',
     'north'), when the move has one. A setup word would change what the move means, so it is asked,
     not guessed; another is said when the move cannot be read without it."""
+
+    @property
+    def landmarks(self) -> tuple[RefExpr, ...]:
+        """The blocks the place is said by: both of 'now between the red block and the green
+        block', else the landmark alone, or nothing."""
+        return grounds(self.relation, self.landmark)
 
     @property
     def cardir(self) -> str | None:
@@ -589,8 +621,8 @@ class _Parts:
     def _destination(self) -> tuple[str | None, RefExpr | None]:
         """The place a step goes to: the last path that names a place, not a motion."""
         for path, landmark in reversed(self.paths):
-            if path != "from" and path not in lx.DYNAMIC_PATHS:
-                return path, landmark
+            if path != "from" and (path not in lx.DYNAMIC_PATHS or two_grounds(path, landmark)):
+                return path, landmark  # 'between the red and green blocks' is a place too
         return None, None
 
     def _via(self) -> tuple[str, RefExpr | None] | None:
@@ -610,7 +642,7 @@ class _Parts:
             return False
         if self.shape is not None:
             return False
-        dynamic = [p for p, _ in self.paths if p in lx.DYNAMIC_PATHS]
+        dynamic = [p for p, r in self.paths if p in lx.DYNAMIC_PATHS and not two_grounds(p, r)]
         if demo and (self._destination()[0] is not None or self.direction is not None) \
                 and set(dynamic) <= {"around"} and set(self.manners) <= _STEP_MANNERS:
             return True
@@ -1061,6 +1093,17 @@ class _Reader:
             parts.paths.append((path.value, None))
             return j
         landmark, end = found
+        if path.value in lx.PAIR_PATHS and self.word(end) == "and" and landmark.colour is not None \
+                and landmark.pronoun is None and landmark.relation is None:
+            # "between the red block and the green block": one ground of two things, as "between
+            # the red and green blocks" reads
+            second = self.ref(end + 1, relative=True)
+            if second is not None and second[0].colour is not None and second[0].pronoun is None \
+                    and second[0].relation is None:
+                other, end2 = second
+                landmark = RefExpr(text=self._text(j, end2), colours=landmark.colours + other.colours,
+                                   noun=landmark.noun or other.noun, determiner=landmark.determiner, plural=True)
+                end = end2
         parts.paths.append((path.value, landmark))
         return end
 

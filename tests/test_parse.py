@@ -392,3 +392,21 @@ def test_parse_colours_coordinate_only_with_and_or_a_comma(parser):
     assert theme.colours == ("red", "blue") and theme.plural
     theme = parser.parse("move red the blue block past the green block").predicate.theme
     assert theme.colours == ("blue",) and not theme.plural
+
+
+def test_parse_between_names_two_grounds(parser):
+    """A path of two grounds keeps both ("between the red block and the green block" kept only the
+    red block), in a request and in a typed step; one named block stays one."""
+    for text in ["move the blue block between the red block and the green block",
+                 "put the blue block between the red and green blocks", "slide the blue one between red and green"]:
+        pred = parser.parse(text).predicate
+        assert pred.roles == ("theme", "landmark", "landmark2"), text
+        assert [r.colour for r in pred.landmarks] == ["red", "green"], text
+        assert [a["role"] for a in pred.to_voxml()["args"]] == ["theme", "landmark", "landmark2"]
+    pred = parser.parse("move the blue block between the red block").predicate
+    assert pred.roles == ("theme", "landmark") and [r.colour for r in pred.landmarks] == ["red"]
+    assert parser.parse("move the red block around the green block and the blue block").predicate.roles == \
+        ("theme", "landmark")
+    move = parser.parse("now between the red block and the green block", expects="demonstration")
+    assert isinstance(move, Move) and move.relation == "between", move
+    assert [r.colour for r in move.landmarks] == ["red", "green"]

@@ -410,3 +410,38 @@ def test_a_new_word_that_looks_like_a_slip_is_learned_when_said_again(make_sessi
     said = s.handle_text("move the red block around the shell").texts[0]
     assert said.startswith('I don\'t know the word "shell".'), said
     assert s.state is State.IDLE and store.names() == ["bounce toward"]
+
+
+def test_between_two_blocks_binds_both_and_is_performed_between_them(make_session, performer, store):
+    """"between the red block and the green block" names two blocks. The request used to keep the
+    first and drop the second ("Let me slide the blue block between the red block."), and "between the
+    red and green blocks" asked "Which one of the red and green blocks do you mean?" and lost the
+    request. Now both are bound (roles landmark and landmark2), a typed step can go "between" two
+    blocks, the lesson speaks of both, and the concept is performed ending between the two."""
+    s = make_session(performer=performer)
+    assert s.handle_text("move the blue block between the red block and the green block").texts == \
+        ["Can you show me what between means?"]
+    assert s.pending.binding == {"theme": "blue", "landmark": "red", "landmark2": "green"}
+    for line in ["first put the red block 4 blocks south of the green block",
+                 "first put the blue block 3 blocks east of the green block", "now 2 blocks south"]:
+        s.handle_text(line)
+    said = s.handle_text("now between the red block and the green block").texts[0]
+    assert said.startswith("OK, the blue block slides between the red block and the green block"), said
+    s.handle_text("done")
+    assert s.state is State.VERIFYING
+    texts = answer_all(s)
+    concept = store.get("between")
+    assert concept.roles == ("theme", "landmark", "landmark2")
+    assert any(t.startswith("Now I know: to slide X between Y and Z,") for t in texts), texts
+    assert "OK. Let me slide the blue block between the red block and the green block." in texts
+    ex = performer.last.execution
+    at = {o: ex.pos[-1, ex.objects.index(o), :2] for o in ("blue", "red", "green")}
+    # the mover ends nearer the midpoint of the two than either is to it, and inside the pair's span
+    gap = np.linalg.norm(at["red"] - at["green"])
+    mid = (at["red"] + at["green"]) / 2
+    assert np.linalg.norm(at["blue"] - mid) < gap / 2, at
+    # the other form of the request is the same concept, with both blocks
+    said = s.handle_text("what does between mean?").texts[0]
+    assert said.startswith("To slide X between Y and Z:"), said
+    said = s.handle_text("put the red block between the green and blue blocks").texts
+    assert said[0] == "OK. Let me slide the red block between the green block and the blue block.", said
