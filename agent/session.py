@@ -691,9 +691,9 @@ class Session:
                       mentioned=[x for x in (self.last_mover, self.last_landmark) if x], exclude=exclude)
         if isinstance(res, Resolved):
             return res.id
+        if not isinstance(res, Missing) and self.state is State.IDLE and ref.text:
+            self.asked_block = (self.text, ref.text)  # the answer ("the red one") is read in its place
         if isinstance(res, (Ambiguous, Missing)):
-            if isinstance(res, Ambiguous) and self.state is State.IDLE and ref.text:
-                self.asked_block = (self.text, ref.text)
             out.say(res.question, Act.INFORM, self.expects)
         else:  # a set where one object is meant
             out.say(f"Which one of {ref.text} do you mean?", Act.INFORM, self.expects)

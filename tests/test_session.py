@@ -445,3 +445,14 @@ def test_between_two_blocks_binds_both_and_is_performed_between_them(make_sessio
     assert said.startswith("To slide X between Y and Z:"), said
     said = s.handle_text("put the red block between the green and blue blocks").texts
     assert said[0] == "OK. Let me slide the red block between the green block and the blue block.", said
+
+
+def test_which_one_of_a_set_is_answered_like_which_block(make_session):
+    """"around the red and green blocks" asks which one is meant; the answer ("the red one") was
+    not understood ("Sorry, I did not understand that") and the request was lost. It is read in
+    the set's place, as the answer to "Which block do you mean?" is."""
+    s = make_session()
+    assert s.handle_text("move the blue block around the red and green blocks").texts == \
+        ["Which one of the red and green blocks do you mean?"]
+    assert s.handle_text("the red one").texts == ["Can you show me what around means?"]
+    assert s.pending.binding == {"theme": "blue", "landmark": "red"}
