@@ -150,6 +150,16 @@ def request_sentences(paths: Iterable[str] = (), unknown: int = UNKNOWN_SENTENCE
         if colours is not all_colours:  # "the red one", as people say once the blocks are in view
             out.append(f"{next(lemmas)} the {next(pairs)[0]} one {path} the {next(pairs)[1]} one")
             out.append(f"{next(lemmas)} the {next(pairs)[0]} block {path} the {next(pairs)[1]} one")
+    # a path of two grounds names both ("between the red block and the green block", "... between
+    # the green and blue blocks"): without these "and" after a block is heard "in" or "on"
+    others = _cycle(colours)
+    for path in (p for e in lexicon.PATHS if e.id in lexicon.PAIR_PATHS for p in e.phrases):
+        for noun in ("block", "one", "block"):
+            a, b = next(pairs)
+            c = next(x for x in others if x not in (a, b)) if len(set(colours)) > 2 else None
+            if c is not None:
+                out.append(f"{next(lemmas)} the {a} {noun} {path} the {b} {noun} and the {c} {noun}")
+                out.append(f"{next(lemmas)} the {a} block {path} the {b} and {c} blocks")
     paths_cycle = _cycle(path_phrases)
     for verb in lexicon.VERBS:
         for form in verb.forms:

@@ -505,8 +505,8 @@ def features(parsed: Any, text: str, context: Context) -> dict[str, float]:
         p = parsed.predicate
         if p.theme is not None and p.landmark is not None and p.theme.colour and p.theme.colour == p.landmark.colour:
             f["same_block"] = 1.0
-        if p.path is not None and p.landmark is None and p.goal is None:
-            f["no_landmark"] = 1.0
+        if p.path is not None and p.goal is None and len(p.landmarks) < (2 if p.path in lx.PAIR_PATHS else 1):
+            f["no_landmark"] = 1.0  # no block named, or one where the path needs two ("between")
         n = context.n_blocks if context.n_blocks is not None else (len(context.colours) or None)
         if p.goal is not None and p.goal.count is not None and n is not None and p.goal.count > n:
             f["too_many"] = 1.0
@@ -617,6 +617,29 @@ def heard_as_readings(spoken: str, table: Mapping[tuple[str, ...], Sequence[tupl
             key = tuple(words[i:i + n])
             if len(key) == n and key in table:
                 out += [" ".join(words[:i] + list(said) + words[i + n:]) for said in table[key]]
+    return list(dict.fromkeys(out))
+
+
+_AND_SOUNDS = ("on", "in", "an")
+"""Words the recognizer hears for an unstressed "and" ("between the red block on the green block":
+espeak-ng's en-gb voices; "... in the green block": piper)."""
+
+
+def ground_readings(spoken: str) -> list[str]:
+    """Readings of a request whose path needs two blocks ("between") with the word after its first
+    block heard as something that sounds like "and" (_AND_SOUNDS): "between the red block on the
+    green block" -> "between the red block and the green block". The chooser keeps the reading
+    only when it names both blocks (with one, the path misses a block: 'no_landmark')."""
+    words = spoken.split()
+    pair = {tuple(ph.split()) for e in lx.PATHS if e.id in lx.PAIR_PATHS for ph in e.phrases}
+    out: list[str] = []
+    for i in range(len(words)):
+        for ph in pair:
+            j = i + len(ph)
+            # PATH the COLOUR (block|one) SOUND the ...
+            if tuple(words[i:j]) == ph and j + 4 < len(words) and words[j] == "the" \
+                    and words[j + 2] in ("block", "one") and words[j + 3] in _AND_SOUNDS and words[j + 4] == "the":
+                out.append(" ".join(words[:j + 3] + ["and"] + words[j + 4:]))
     return list(dict.fromkeys(out))
 
 
@@ -799,6 +822,11 @@ class MeaningChooser:
                     got = taken(repaired)
                     if got is not None and type(got).__name__ == "Request" and _counts_held(got) > _counts_held(parsed):
                         readings.append((repaired, got, "count_repaired"))
+            if context.expects in ("utterance", "none") and type(parsed).__name__ == "Request":
+                for repaired in ground_readings(spoken):
+                    got = taken(repaired, heard)
+                    if got is not None and type(got).__name__ == "Request" and len(got.predicate.landmarks) == 2:
+                        readings.append((repaired, got, "heard_as"))
             base_penalty = _penalty(features(parsed, spoken, context), self.weights)
             for repaired in heard_as_readings(spoken):
                 if repaired in seen:

@@ -201,3 +201,29 @@ def test_grammar_domain_falls_back_on_a_new_word(vosk_recognizer, grammars, utte
     heard = decode(vosk_recognizer, load_pcm16k(utterance_wav("wiggle the red block next to the green block")),
                    grammars.domain())
     assert heard.fell_back and heard.text == "wiggle the red block next to the green block"
+
+
+def test_grammar_between_two_blocks_is_heard_with_both(vosk_model_dir, utterance_wav, parser):
+    """A spoken "between the blue block and the red block" kept one block: no request sentence had
+    "block and the ...", so "and" was heard "in" (piper) or "on" (espeak-ng's en-gb), and the
+    request named one block ("between the blue block in the red block"). Decoded as the agent does
+    (`showme transcribe --as request`: the scene's colours, n-best read for meaning), both are heard."""
+    import io
+    import json
+
+    from agent.commands.transcribe import transcribe
+
+    said = {"slide the green block between the blue block and the red block": "piper",
+            "push the blue one between the red one and the green one": "espeak:en-gb"}
+    files = [str(utterance_wav(text, voice=voice)) for text, voice in said.items()]
+    out = io.StringIO()
+    assert transcribe(files, as_="request", as_json=True, vosk_model=str(vosk_model_dir), out=out) == 0
+    for row, text in zip((json.loads(line) for line in out.getvalue().splitlines()), said):
+        roles = [a["role"] for a in row["meaning"]["args"]]
+        assert roles == ["theme", "landmark", "landmark2"], row["text"]
+        assert parser.parse(row["text"]).predicate.landmarks == parser.parse(text).predicate.landmarks, row["text"]
+    from nlu.meaning import ground_readings
+
+    assert ground_readings("move it between the red block on the green block") == \
+        ["move it between the red block and the green block"]
+    assert ground_readings("move it onto the red block on the green block") == []
