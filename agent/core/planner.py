@@ -493,6 +493,8 @@ class Planner:
         self.distance_ratio_ = float(ext.get("distance_ratio") or 1.0)
         self.sweep_ = float(ext.get("sweep") or 0.0)
         self.start_blocks_ = [float(d) for d in (ext.get("start_blocks") or [])]
+        self.framed_starts_ = self._framed_starts()
+        """Where the demonstrations began in the frame of two grounds (_framed_starts), or ()."""
         self.path_blocks_ = float(ext.get("path_blocks") or 0.0)
         self.distance_goal_ = self._distance_goal()
         """Whether getting nearer to (or farther from) the landmark measures the action (_distance_goal)."""
@@ -1777,6 +1779,34 @@ class Planner:
 
     # -- where to begin -----------------------------------------------------------------------------
 
+    def _framed_starts(self) -> tuple[tuple[float, float], ...]:
+        """Where each demonstration began, for a concept with two grounds ('between the red block and
+        the green block': landmark and landmark2): the mover's first position as (u, v) in the frame
+        the two define: u along from the landmark to the second (1 = at it), v how far across the
+        line through them (|v|, in blocks: the preferred patterns hold the distances the teaching
+        began at). A start proposed there in another scene is where the teaching began as seen from
+        both blocks, whatever their distance and bearing; one on a ring round the landmark is not."""
+        from agent.core.concepts import Demonstration
+
+        if not {"theme", "landmark", "landmark2"} <= set(self.concept.roles):
+            return ()
+        out = []
+        for doc in self.concept.demos:
+            try:
+                demo = Demonstration.from_json(doc)
+                i, a, b = (demo.objects.index(demo.binding[r]) for r in ("theme", "landmark", "landmark2"))
+            except (ValueError, KeyError):
+                continue
+            p0 = np.asarray(demo.pos)[0, :, :2]
+            d = p0[b] - p0[a]
+            gap = float(d @ d)
+            if gap <= 0:
+                continue
+            rel = p0[i] - p0[a]
+            across = np.array([-d[1], d[0]]) / math.sqrt(gap)
+            out.append((float(rel @ d / gap), abs(float(rel @ across)) / math.sqrt(gap)))
+        return tuple(out)
+
     def starts(self, world: World2D, binding: Mapping[str, str], n: int = 6) -> list[tuple[float, float, float]]:
         """Poses (x, y, yaw) to put the mover at first when the action cannot begin where it is:
         from which the confirmed patterns can hold, at about the distance from the landmark the
@@ -1801,24 +1831,43 @@ class Planner:
         D, B, Y = np.meshgrid(dists, bearings, yaws, indexing="ij")
         D, B, Y = D.ravel(), B.ravel(), Y.ravel()
         pts = ctx.start[ctx.near] + (D * block)[:, None] * np.stack([np.cos(B), np.sin(B)], axis=1)
+        framed = np.zeros(len(D), dtype=bool)
+        second = ctx.index.get("landmark2")
+        if self.framed_starts_ and second is not None and second != ctx.near:
+            # and where the teaching began in the frame of the two grounds, on either side of them
+            # and a little nearer or farther across (a scene's two blocks stand otherwise apart)
+            d = ctx.start[second] - ctx.start[ctx.near]
+            across = np.array([-d[1], d[0]])
+            uv = np.array([(u, s * v * k) for u, v in self.framed_starts_ for s in (1.0, -1.0)
+                           for k in (1.0, 0.8, 1.25, 0.6)])
+            extra = ctx.start[ctx.near] + uv[:, :1] * d + uv[:, 1:] * across
+            extra = np.repeat(extra, len(yaws), axis=0)
+            rel = extra - ctx.start[ctx.near]
+            pts = np.concatenate([pts, extra])
+            D = np.concatenate([D, np.linalg.norm(rel, axis=1) / block])
+            B = np.concatenate([B, np.arctan2(rel[:, 1], rel[:, 0])])
+            Y = np.concatenate([Y, np.tile(yaws, len(uv))])
+            framed = np.concatenate([framed, np.ones(len(extra), dtype=bool)])
+            keep = D > 1.15
+            pts, D, B, Y, framed = pts[keep], D[keep], B[keep], Y[keep], framed[keep]
         via = self._ways(ctx, pts, my_yaw, Y)
         free = np.array([w is not None for w in via], dtype=bool)
         if not free.any():
             return []
-        pts, D, B, Y = pts[free], D[free], B[free], Y[free]
+        pts, D, B, Y, framed = pts[free], D[free], B[free], Y[free], framed[free]
         via = [w for w in via if w is not None]
         vals = self.start_values(world, binding, pts, Y)
         hard_bad = self.start_failures(vals)
         ok = np.array([not bad for bad in hard_bad])
         if not ok.any():
             return []
-        pts, D, B, Y, vals = pts[ok], D[ok], B[ok], Y[ok], vals[ok]
+        pts, D, B, Y, vals, framed = pts[ok], D[ok], B[ok], Y[ok], vals[ok], framed[ok]
         via = [w for w, k in zip(via, ok) if k]
         net = self._net_targets(vals)
         ok = ~np.any(net == 0, axis=1)
         if not ok.any():
             return []
-        pts, D, B, Y, vals = pts[ok], D[ok], B[ok], Y[ok], vals[ok]
+        pts, D, B, Y, vals, framed = pts[ok], D[ok], B[ok], Y[ok], vals[ok], framed[ok]
         via = [w for w, k in zip(via, ok) if k]
         # a distance the end must reach must be reachable on the way in from here: the two
         # footprints, as they stand turned, must fit within it face to face
@@ -1834,7 +1883,7 @@ class Planner:
             reach &= touch <= self._goal_distance(world, ctx.start[ctx.near], D * block, touch - self.clearance * block) + 1e-9
         if not reach.any():
             return []
-        pts, D, B, Y, vals = pts[reach], D[reach], B[reach], Y[reach], vals[reach]
+        pts, D, B, Y, vals, framed = pts[reach], D[reach], B[reach], Y[reach], vals[reach], framed[reach]
         via = [w for w, k in zip(via, reach) if k]
         # where it can, begin as the end must be (a relation the slide does not change stays)
         finals = [p for p in self.hard_ if p.template == "final"]
@@ -1849,7 +1898,12 @@ class Planner:
         turn = np.abs(Y - my_yaw)
         # where a relation can still end as the demonstrations ended it (_ends_as_shown)
         unlike = ~self._ends_as_shown(vals) if self.shown_ends_ else np.zeros(len(D), dtype=bool)
-        cost = np.abs(np.log(D / base)) * 2 + soft_bad + 0.5 * unmet + 0.05 * travel + 0.2 * turn + 1.0 * unlike
+        # a start in the frame of two grounds is where the teaching began, as seen from both; one
+        # on a ring round the landmark is like it only as seen from the landmark
+        # (the preferred patterns hold the distances of one teaching scene; a start as seen from both
+        # blocks keeps its directions, which a ring round one of them does not: framed starts first)
+        like = np.where(framed, 0.0, np.abs(np.log(D / base)) * 2 + soft_bad + (100.0 if framed.any() else 0.0))
+        cost = like + 0.5 * unmet + 0.05 * travel + 0.2 * turn + 1.0 * unlike
         # a few proposals, spread out: each next one the cheapest that lies another eighth of a
         # turn round or at another distance, and a second at the same distance costs more
         out, used = [], []
