@@ -154,7 +154,7 @@ def request_sentences(paths: Iterable[str] = (), unknown: int = UNKNOWN_SENTENCE
     # the green and blue blocks"): without these "and" after a block is heard "in" or "on"
     others = _cycle(colours)
     for path in (p for e in lexicon.PATHS if e.id in lexicon.PAIR_PATHS for p in e.phrases):
-        for noun in ("block", "one", "block"):
+        for noun in ("block", "one", "block"):  # "block" twice: the word people say most
             a, b = next(pairs)
             c = next(x for x in others if x not in (a, b)) if len(set(colours)) > 2 else None
             if c is not None:

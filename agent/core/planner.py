@@ -1783,9 +1783,9 @@ class Planner:
         """Where each demonstration began, for a concept with two grounds ('between the red block and
         the green block': landmark and landmark2): the mover's first position as (u, v) in the frame
         the two define: u along from the landmark to the second (1 = at it), v how far across the
-        line through them (|v|, in blocks: the preferred patterns hold the distances the teaching
-        began at). A start proposed there in another scene is where the teaching began as seen from
-        both blocks, whatever their distance and bearing; one on a ring round the landmark is not."""
+        line through them (|v|), both in units of the two blocks' distance. A start proposed there in
+        another scene is where the teaching began as seen from both blocks (its directions from
+        each), whatever their distance and bearing; one on a ring round the landmark is not."""
         from agent.core.concepts import Demonstration
 
         if not {"theme", "landmark", "landmark2"} <= set(self.concept.roles):
@@ -1898,10 +1898,9 @@ class Planner:
         turn = np.abs(Y - my_yaw)
         # where a relation can still end as the demonstrations ended it (_ends_as_shown)
         unlike = ~self._ends_as_shown(vals) if self.shown_ends_ else np.zeros(len(D), dtype=bool)
-        # a start in the frame of two grounds is where the teaching began, as seen from both; one
-        # on a ring round the landmark is like it only as seen from the landmark
-        # (the preferred patterns hold the distances of one teaching scene; a start as seen from both
-        # blocks keeps its directions, which a ring round one of them does not: framed starts first)
+        # a start in the frame of two grounds is where the teaching began as seen from both blocks,
+        # one on a ring round the landmark only as seen from the landmark: the framed ones first (the
+        # preferred patterns, which hold one teaching scene's distances, do not rank them)
         like = np.where(framed, 0.0, np.abs(np.log(D / base)) * 2 + soft_bad + (100.0 if framed.any() else 0.0))
         cost = like + 0.5 * unmet + 0.05 * travel + 0.2 * turn + 1.0 * unlike
         # a few proposals, spread out: each next one the cheapest that lies another eighth of a
