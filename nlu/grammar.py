@@ -54,6 +54,12 @@ YES_NO_EXTRA: tuple[str, ...] = (
 )
 """Phrases beyond YES_NO_GRAMMAR that an answer or an aside while verifying may be."""
 
+IDLE_ANSWERS: tuple[str, ...] = ("yes", "yeah", "yep", "no", "nope", "yes it does", "no it doesn't", "yes it is",
+                                 "no it isn't")
+"""The plain answers, in the request grammar too: a yes or no said when nothing was asked is heard as
+such ("I have not asked you anything just now") instead of as a request it is not ("yes" heard "move
+us", then "Sorry, I did not understand that")."""
+
 _WORD = re.compile(r"[a-z0-9']+")
 
 
@@ -432,6 +438,10 @@ def _resolved(words: Sequence[str], phrases: frozenset[str] = frozenset()) -> li
             for i, w in enumerate(words)]
 
 
+HOMOPHONE_PLANS = ("yes_no", "domain")
+"""The plans whose "know" is read as "no" (see HOMOPHONES): the yes/no grammar, and the request grammar,
+which holds the plain answers (IDLE_ANSWERS) and "know" only in "what do you know" and the like."""
+
 _KNOW_AFTER = ("don't", "not", "do", "you")
 """Words after which a "know" is the verb: "i don't know", "what do you know", and "you know": on the
 tuning answers, the n-best lists that held "you know" were twice a "yes it does" and never a plain "no"."""
@@ -453,10 +463,10 @@ def _phrases_of(plan: Plan) -> frozenset[str]:
 
 
 def repair(transcript, plan: Plan):
-    """A yes/no transcript with HOMOPHONES resolved (see there); other plans unchanged."""
+    """A transcript of a HOMOPHONE_PLANS plan with HOMOPHONES resolved (see there); other plans unchanged."""
     from nlu.asr import Transcript, Word
 
-    if plan.name != "yes_no" or not transcript.words:
+    if plan.name not in HOMOPHONE_PLANS or not transcript.words:
         return transcript
     pair = set(HOMOPHONES) | set(HOMOPHONES.values())
     fixed = _resolved([w.word for w in transcript.words], _phrases_of(plan))
@@ -467,13 +477,13 @@ def repair(transcript, plan: Plan):
 
 
 def repair_alternatives(alternatives, plan: Plan):
-    """A yes/no plan's n-best hypotheses with HOMOPHONES resolved as `repair` resolves the best
+    """The n-best hypotheses of a HOMOPHONE_PLANS plan with HOMOPHONES resolved as `repair` resolves the best
     string ("know" -> "no" unless after "don't", "not", "do" or "you"), so the choice by meaning reads
     them as answers: in noise a "no" is often heard only as "know". Texts that
     become the same stay separate hypotheses (the chooser counts each once)."""
     from nlu.asr import Alternative, Word
 
-    if plan.name != "yes_no":
+    if plan.name not in HOMOPHONE_PLANS:
         return alternatives
     out = []
     for alt in alternatives:
@@ -552,7 +562,8 @@ class Grammars:
         after any word likely (measured in docs/speech.md). Cached per set of colours."""
         def build(key: tuple[str, ...]) -> Plan:
             sentences = request_sentences(self.learned, colours=scene_colours(key) if key else None)
-            return self._sentences_plan(sentences + control_sentences(self.learned) + move_sentences()[::4], "domain")
+            return self._sentences_plan(sentences + control_sentences(self.learned) + move_sentences()[::4]
+                                        + IDLE_ANSWERS, "domain")
 
         return self._per_colours(self._domains, colours, build)
 

@@ -367,6 +367,11 @@ class ConfirmGate:
         verdict = assess(heard.transcript, self.policy, heard.choice)
         if verdict.reason == "empty":
             return GateResult(say=NOT_CAUGHT, assessment=verdict)
+        if not verdict.is_confident and _answer_to_nothing(heard):
+            # a yes or no while no question is open: the dialogue says that nothing was asked, which
+            # costs nothing when misheard; "Did you say: yes?" would ask about an answer to no question
+            self._asked = []
+            return self._forward(heard, assessment=verdict)
         if not verdict.is_confident:
             if heard.text in self._asked:
                 # Asked already and not settled ("no", or heard the same again): asking the same
@@ -578,6 +583,13 @@ def _says_something_else(heard: Heard) -> bool:
     if m is None:
         return True
     return m[0] in ("request", "move", "parts", "command")
+
+
+def _answer_to_nothing(heard: Heard) -> bool:
+    """Whether an utterance heard with the request grammar (no question open: Grammars.domain, which
+    holds the plain answers, IDLE_ANSWERS) means a plain yes or no."""
+    m = _meaning_of(heard)
+    return heard.plan == "domain" and m is not None and m[0] == "answer" and m[1] in ("yes", "no")
 
 
 def _meaning_of(heard: Heard) -> tuple | None:

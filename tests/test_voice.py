@@ -107,3 +107,20 @@ def test_voice_running_service_hears_a_zenoh_audio_stream(service_factory, speec
         publish_audio(session, keys.audio("mic1"), load_pcm16k(speech_wavs["request"]), client.sid, source="test")
         turns = client.collect()
     assert any(t.text == "Can you show me what around means?" for t in turns), [t.text for t in turns]
+
+
+@pytest.mark.parametrize("text,voice", [("yes", "piper"), ("no", "espeak:en-gb"), ("yeah", "espeak:en-us")])
+def test_voice_a_yes_or_no_said_when_nothing_was_asked_is_heard_as_one(agent_node, vosk_recognizer, utterance_wav,
+                                                                       parser, text, voice):
+    """With no question open the request grammar is in use; a plain answer said then is heard as that answer
+    and told that nothing was asked, not heard as a request it is not ("yes" heard "move us": "Sorry, I did
+    not understand that")."""
+    node, client = agent_node
+    pcm = load_pcm16k(utterance_wav(text, voice))
+    with VoiceNode(node.session, node.keys, recognizer=vosk_recognizer, instance="test", learn_from_agent=False,
+                   parse=parser.parse), SpokenDialogue(client, node.keys, timeout_s=30, speak=False) as talk:
+        log = TurnLog(text)
+        talk.say_pcm(pcm, log)
+        assert [h.text for h in log.heard] == [text]
+        (reply,) = log.agent
+        assert reply.startswith("I have not asked you anything just now."), reply
