@@ -302,6 +302,10 @@ class Session:
         self.last_mover: str | None = None
         self.last_landmark: str | None = None
         self.last_mentioned: str | None = None
+        self.last_move_relative: bool | None = None
+        """Whether the last move of the demonstration under way was said relative to a block ("to
+        the east of the blue block", "now to its north") rather than as a step ("two blocks up");
+        None before its first move. The speech adapter hears the next move in its light."""
         self.last_done: _Pending | None = None
         self.emit: Callable[[Reply], None] | None = None
         """Set by the transport: what is said before a long step (performing) is handed to it at
@@ -822,6 +826,7 @@ class Session:
         self.typist = None
         self.last_mover = None
         self.last_landmark = None
+        self.last_move_relative = None
 
     def _await_demo(self, parsed: Any, out: _Out) -> None:
         if isinstance(parsed, Move) and not parsed.is_done:
@@ -1073,6 +1078,7 @@ class Session:
             return None
         self.last_mover = mover
         self.last_mentioned = mover
+        self.last_move_relative = landmark is not None
         if landmark is not None:
             self.last_landmark = landmark
         blocks = steps if steps is not None else \

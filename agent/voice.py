@@ -114,7 +114,8 @@ def agent_context(agent: Any, scene: Any) -> Callable[[str | None, str], Context
         words = concept_words([pending.concept]) if pending is not None else ()
         expects = str(getattr(expects, "value", expects))
         return Context(expects=expects, colours=colours, words=words, n_blocks=len(colours),
-                       mover=_mover_colour(session, sc) if expects == "demonstration" else None)
+                       mover=_mover_colour(session, sc) if expects == "demonstration" else None,
+                       relative=getattr(session, "last_move_relative", None) if expects == "demonstration" else None)
 
     return context
 

@@ -51,7 +51,8 @@ EXPECTED_KINDS: Mapping[str, tuple[str, ...]] = {
 
 FEATURES = ("off_kind", "not_understood", "absent_colour", "same_block", "too_many", "no_landmark",
             "unknown_words", "idle_words", "unexplained", "unk", "words", "verb_repaired", "rejected",
-            "count_repaired", "heard_as", "stray_answer", "other_mover", "vague_landmark", "mover_repaired")
+            "count_repaired", "heard_as", "stray_answer", "other_mover", "vague_landmark", "mover_repaired",
+            "other_form", "form_repaired")
 """The meaning features (see the module docstring); 'words' is the hypothesis' length in words;
 'verb_repaired': the reading supplies the request's lost or misheard verb (verb_readings);
 'rejected': the person has just turned this meaning down (Context.rejected); 'count_repaired': the
@@ -64,13 +65,18 @@ block other than the one the demonstration moves (Context.mover; "the violet blo
 block" while the red block is shown moving); 'vague_landmark': a move relative to a block it names by
 no colour and no pronoun ("move it to blocks", "to the east of block") while more than two blocks
 are on the table, so that no block is meant; 'mover_repaired': the reading puts the moving block's
-colour in place of the theme's (mover_readings)."""
+colour in place of the theme's (mover_readings); 'other_form': a bare direction ("west", "the right": no
+count, no block) while the person's last move of this demonstration was said relative to a block
+(Context.relative: "to the east of the blue block", "now to its north"), the way "to its west" is heard
+when its first words are lost; 'form_repaired': the reading says it relative to the block again
+("to its west", form_readings)."""
 
 WEIGHTS: Mapping[str, float] = {
     "off_kind": -3.0, "not_understood": -4.0, "absent_colour": -3.0, "same_block": -3.0, "too_many": -2.0,
     "no_landmark": -2.0, "unknown_words": -1.5, "idle_words": -1.0, "unexplained": -2.0, "unk": -1.0,
     "words": 0.3, "verb_repaired": -2.0, "rejected": -4.0, "count_repaired": -1.0,
     "heard_as": -1.0, "stray_answer": -2.0, "other_mover": -2.0, "vague_landmark": -1.0, "mover_repaired": -1.0,
+    "other_form": -2.0, "form_repaired": -1.0,
 }
 """Weight of each feature in a hypothesis' total (log-probability units). Fitted by
 `bench/asr.py --part tuning --second-pass 1.01 --fit` on the tuning part (641 utterances, 1250
@@ -145,6 +151,10 @@ class Context:
     mover: str | None = None
     """While a demonstration is awaited: the colour of the block it moves (the block moved last, or
     the request's theme), when known. A move is most likely about it."""
+    relative: bool | None = None
+    """While a demonstration is awaited: whether the person said their last move of it relative to a
+    block ("to the east of the blue block", "now to its north": True) or as a step of its own ("two
+    blocks up": False); None before the first move. People keep the form they started with."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -519,6 +529,8 @@ def features(parsed: Any, text: str, context: Context) -> dict[str, float]:
             if context.mover and step.theme is not None and step.theme.colours \
                     and context.mover not in step.theme.colours:
                 f["other_mover"] += 1.0
+            if context.relative and _bare_direction(step):
+                f["other_form"] += 1.0
             lm = step.landmark
             if lm is not None and not lm.colours and lm.pronoun is None and lm.determiner not in ("that", "this") \
                     and n > 2:
@@ -545,6 +557,31 @@ def mover_readings(parsed: Any, spoken: str, mover: str | None) -> list[str]:
             if span != theme_words:
                 return [" ".join(words[:i] + span + words[i + len(theme_words):])]
     return []
+
+
+def _bare_direction(step: Any) -> bool:
+    """A move step that is a direction alone: no count, no block, no relation ("west", "the right")."""
+    return step.direction is not None and step.relation is None and step.landmark is None \
+        and step.distance is None and not step.is_done and not step.setup
+
+
+_DIRECTION_SAID = frozenset(w for e in lx.DIRECTIONS for p in e.phrases for w in p.split() if len(p.split()) == 1)
+
+
+def form_readings(parsed: Any, spoken: str, relative: bool | None) -> list[str]:
+    """Readings of a heard bare direction ("west", "and now the right") while the person's last move
+    was said relative to a block (`relative`): the same direction said of that block ("and now to its
+    west"), as "to its west" is heard when "to its" is lost."""
+    if not relative or type(parsed).__name__ != "Move" or parsed.more or not _bare_direction(parsed):
+        return []
+    words = spoken.split()
+    at = max((i for i, w in enumerate(words) if w in _DIRECTION_SAID), default=None)
+    if at is None:
+        return []
+    head = words[:at]
+    while head and head[-1] in ("the", "to", "its", "it", "of", "on"):
+        head.pop()
+    return [" ".join(head + ["to", "its", words[at]] + words[at + 1:])]
 
 
 _ANSWER_PHRASES: frozenset[str] | None = None
@@ -812,6 +849,10 @@ class MeaningChooser:
                 got = taken(repaired, heard)
                 if got is not None and type(got).__name__ == "Move":
                     readings.append((repaired, got, "mover_repaired"))
+            for repaired in form_readings(parsed, spoken, context.relative):
+                got = taken(repaired, heard)
+                if got is not None and type(got).__name__ == "Move" and got.landmark is not None:
+                    readings.append((repaired, got, "form_repaired"))
             if context.expects == "yes_no" and type(parsed).__name__ == "Unknown":
                 # An answer with one word too many in front ("is it does", "so it does"): the recognizer
                 # heard a word where the person said none, or said one it could not make into a yes/no.
@@ -825,6 +866,7 @@ class MeaningChooser:
                 f["count_repaired"] = 1.0 if repaired == "count_repaired" else 0.0
                 f["heard_as"] = 1.0 if repaired == "heard_as" else 0.0
                 f["mover_repaired"] = 1.0 if repaired == "mover_repaired" else 0.0
+                f["form_repaired"] = 1.0 if repaired == "form_repaired" else 0.0
                 total = lp + sum(self.weights.get(k, 0.0) * v for k, v in f.items())
                 out.append(Hypothesis(said, lp, reading, meaning(reading), f, total, alt))
         out.sort(key=lambda h: -h.total)

@@ -259,6 +259,30 @@ def test_meaning_a_move_is_most_likely_about_the_block_the_demonstration_moves(c
     assert features(parser.parse("now to its east", "demonstration"), "now to its east", demo)["other_mover"] == 0
 
 
+def test_meaning_a_bare_direction_after_moves_said_of_a_block_is_read_as_said_of_it(chooser, parser):
+    """"and now to its west" is often heard "west" or "the right" when its first words are lost. After the
+    person said their last move relative to a block (Context.relative), a bare direction is read as said
+    of that block too ("to its west"), less sure than the same words heard plainly; after a move said as a
+    step, or before any move, it stays a step; a step with a count is never rewritten."""
+    def ctx(relative):
+        return Context("demonstration", SCENE, n_blocks=len(SCENE), mover="red", relative=relative)
+
+    for heard, said, relation in (("west", "to its west", "west_of"), ("and now the right", "and now to its right",
+                                                                       "right_of")):
+        got = chooser.choose(nbest((heard, 100.0)), ctx(True))
+        assert got.text == said and describe(got.best.parsed)["relation"] == relation
+        assert got.best.features["form_repaired"] == 1
+        plain = chooser.choose(nbest((said, 100.0)), ctx(True))
+        assert plain.best.features["form_repaired"] == 0 and got.p_correct < plain.p_correct
+        for relative in (False, None):
+            step = chooser.choose(nbest((heard, 100.0)), ctx(relative))
+            assert step.text == heard and describe(step.best.parsed).get("relation") is None
+    counted = chooser.choose(nbest(("now five blocks west", 100.0)), ctx(True))
+    assert counted.text == "now five blocks west" and counted.best.features["other_form"] == 0
+    assert features(parser.parse("west", "demonstration"), "west", ctx(True))["other_form"] == 1
+    assert features(parser.parse("west", "demonstration"), "west", ctx(False))["other_form"] == 0
+
+
 def test_meaning_a_move_relative_to_no_block_in_particular_is_unlikely(chooser, parser):
     """"move it to blocks" (heard for "move it two blocks east") is a move relative to "blocks": no
     block of the six on the table; the reading with the count wins over it."""

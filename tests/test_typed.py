@@ -354,3 +354,26 @@ def test_the_voice_context_of_a_demonstration_names_the_block_it_moves(make_sess
     say(s, "move the green block 1 block to the left")
     assert context("a", "demonstration").mover == "green"
     assert context("b", "demonstration").mover is None  # no such session: the scene alone
+
+
+def test_the_voice_context_of_a_demonstration_says_how_the_last_move_was_said(make_session, chat_scene):
+    """Whether the person said their last move of the demonstration relative to a block (agent.voice.
+    agent_context's Context.relative, from Session.last_move_relative): unknown before the first move,
+    True after "to the east of the blue block", False after "two blocks up", unknown again once the
+    demonstration is over; nothing outside a demonstration."""
+    from types import SimpleNamespace
+
+    from agent.voice import agent_context
+
+    s = make_session()
+    context = agent_context(SimpleNamespace(sessions={"a": s}), chat_scene)
+    say(s, "push the blue one toward the green one")
+    assert context("a", "demonstration").relative is None
+    say(s, "move it to the east of the green block")
+    assert context("a", "demonstration").relative is True and context("a", "yes_no").relative is None
+    say(s, "now move it 2 blocks up")
+    assert context("a", "demonstration").relative is False
+    say(s, "now to its north")
+    assert context("a", "demonstration").relative is True
+    say(s, "cancel")
+    assert context("a", "demonstration").relative is None
