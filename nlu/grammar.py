@@ -54,11 +54,26 @@ YES_NO_EXTRA: tuple[str, ...] = (
 )
 """Phrases beyond YES_NO_GRAMMAR that an answer or an aside while verifying may be."""
 
-IDLE_ANSWERS: tuple[str, ...] = ("yes", "yeah", "yep", "no", "nope", "yes it does", "no it doesn't", "yes it is",
-                                 "no it isn't")
-"""The plain answers, in the request grammar too: a yes or no said when nothing was asked is heard as
-such ("I have not asked you anything just now") instead of as a request it is not ("yes" heard "move
-us", then "Sorry, I did not understand that")."""
+def idle_answers() -> tuple[str, ...]:
+    """The yes and no answers (nlu.answers' phrases of those kinds, as said: "that's right", "i don't
+    think so", and the restatements "yes it does", "no it doesn't"), in the request grammar too: a yes
+    or no said when nothing was asked is heard as such ("I have not asked you anything just now")
+    instead of as a request it is not ("yes" heard "move us", then "Sorry, I did not understand that")."""
+    from nlu.answers import ANSWER_PHRASES
+
+    out = [contracted(p) for kind in ("yes", "no") for p in ANSWER_PHRASES[kind]] + list(restatements())
+    return tuple(dict.fromkeys(p for p in out if all(_WORD.fullmatch(w) for w in p.split())))
+
+
+def restatements() -> tuple[str, ...]:
+    """A yes or no said again in other words: "yes it does", "yeah of course", "no it doesn't", "nope
+    that's wrong"."""
+    yes = ("yes", "yeah", "yep")
+    no = ("no", "nope")
+    echoes = ("it does", "it is", "they do", "always", "of course", "that's right", "definitely", "i think so")
+    negs = ("it doesn't", "it isn't", "it does not", "they don't", "not always", "that's wrong", "that's not right",
+            "not really", "not at all", "never", "i don't think so")
+    return tuple(f"{y} {e}" for y in yes for e in echoes) + tuple(f"{n} {e}" for n in no for e in negs)
 
 _WORD = re.compile(r"[a-z0-9']+")
 
@@ -322,13 +337,7 @@ def answer_sentences() -> tuple[str, ...]:
             out += [phrase, contracted(phrase)]
     yes = ("yes", "yeah", "yep")
     no = ("no", "nope")
-    echoes = ("it does", "it is", "they do", "always", "of course", "that's right", "definitely", "i think so")
-    negs = ("it doesn't", "it isn't", "it does not", "they don't", "not always", "that's wrong", "that's not right",
-            "not really", "not at all", "never", "i don't think so")
-    for y in yes:
-        out += [f"{y} {e}" for e in echoes]
-    for n in no:
-        out += [f"{n} {e}" for e in negs]
+    out += restatements()
     manners = [p for e in lexicon.MANNERS for p in e.phrases[:1]]
     directions = [p for e in lexicon.DIRECTIONS for p in e.phrases[:1]]
     fixes = list(CORRECTIONS) + [f"it goes {m}" for m in manners] + [f"it moves {d}" for d in directions]
@@ -440,7 +449,7 @@ def _resolved(words: Sequence[str], phrases: frozenset[str] = frozenset()) -> li
 
 HOMOPHONE_PLANS = ("yes_no", "domain")
 """The plans whose "know" is read as "no" (see HOMOPHONES): the yes/no grammar, and the request grammar,
-which holds the plain answers (IDLE_ANSWERS) and "know" only in "what do you know" and the like."""
+which holds the plain answers (idle_answers) and "know" only in "what do you know" and the like."""
 
 _KNOW_AFTER = ("don't", "not", "do", "you")
 """Words after which a "know" is the verb: "i don't know", "what do you know", and "you know": on the
@@ -563,7 +572,7 @@ class Grammars:
         def build(key: tuple[str, ...]) -> Plan:
             sentences = request_sentences(self.learned, colours=scene_colours(key) if key else None)
             return self._sentences_plan(sentences + control_sentences(self.learned) + move_sentences()[::4]
-                                        + IDLE_ANSWERS, "domain")
+                                        + idle_answers(), "domain")
 
         return self._per_colours(self._domains, colours, build)
 

@@ -587,7 +587,7 @@ def _says_something_else(heard: Heard) -> bool:
 
 def _answer_to_nothing(heard: Heard) -> bool:
     """Whether an utterance heard with the request grammar (no question open: Grammars.domain, which
-    holds the plain answers, IDLE_ANSWERS) means a plain yes or no."""
+    holds the plain answers, nlu.grammar.idle_answers) means a plain yes or no."""
     m = _meaning_of(heard)
     return heard.plan == "domain" and m is not None and m[0] == "answer" and m[1] in ("yes", "no")
 

@@ -7,7 +7,7 @@ from nlu.audio import load_pcm16k
 from nlu import lexicon
 from nlu.grammar import (
     Grammars, GrammarPolicyError, answer_sentences, concept_words, contracted, control_sentences, has_unk,
-    joined_spellings, move_sentences, request_sentences, scene_colours, spoken_spelling,
+    idle_answers, joined_spellings, move_sentences, request_sentences, scene_colours, spoken_spelling,
 )
 from nlu.lexicon import all_words
 from nlu.listen import decode
@@ -39,9 +39,11 @@ def test_grammar_domain_while_a_request_may_come(grammars, expects, name):
         assert singles | set(grammars.dropped) == set(all_words()) | {UNK}
         assert {"away from", "to the left of", "that is enough questions"} <= phrases
     else:
-        # whole sentences only: a word alone is there only as a sentence of its own (a command, "done")
+        # whole sentences only: a word alone is there only as a sentence of its own (a command, "done",
+        # a plain answer: a yes said when nothing was asked is heard as one)
         assert not {"move", "red", "block", "around", "clockwise"} & singles
-        assert singles <= set(control_sentences()) | set(move_sentences()) | {UNK}
+        assert singles <= set(control_sentences()) | set(move_sentences()) | set(idle_answers()) | {UNK}
+        assert {"yes", "no", "yeah", "yes it does", "no it doesn't", "that's right"} <= phrases
     # the generated request sentences give the domain's word orders
     assert {spoken_spelling(s, joined) for s in request_sentences()} - phrases <= {
         spoken_spelling(s, joined) for s in request_sentences() if set(s.split()) & set(grammars.dropped)}

@@ -394,7 +394,10 @@ def test_listen_homophones_are_resolved_in_every_yes_no_hypothesis():
     fixed = repair_alternatives(alts, Plan(grammar=("no",), fallback_open=True, name="yes_no"))
     assert [a.text for a in fixed] == ["you know", "no", "i don't know"]  # "you know": as often a "yes it does"
     assert [a.score for a in fixed] == [a.score for a in alts] and [w.word for w in fixed[1].words] == ["no"]
-    assert repair_alternatives(alts, Plan(grammar=("no",), fallback_open=True, name="domain")) == alts
+    # the request grammar holds the plain answers (a yes or no said when nothing was asked): read the same way
+    domain = repair_alternatives(alts, Plan(grammar=("no",), fallback_open=True, name="domain"))
+    assert [a.text for a in domain] == ["you know", "no", "i don't know"]
+    assert repair_alternatives(alts, Plan(grammar=("no",), fallback_open=True, name="demonstration")) == alts
 
 
 def test_listen_homophones_leave_a_phrase_of_the_grammar_alone():
