@@ -54,14 +54,24 @@ YES_NO_EXTRA: tuple[str, ...] = (
 )
 """Phrases beyond YES_NO_GRAMMAR that an answer or an aside while verifying may be."""
 
+IDLE_PER_KIND = 12
+"""How many of nlu.answers' yes and of its no phrases (the most common first) the request grammar holds.
+With all of them (103, and every restatement) Vosk's bigram model of the request sentences shifts: 59.8%
+of the held-out plain answers said in idle were heard as such, but near ties of requests flipped
+("the red block around the green block" heard "underneath" in tests/test_spoken_lessons.py); with 12
+and every other restatement (47 phrases) that request is heard as before."""
+
+
 def idle_answers() -> tuple[str, ...]:
-    """The yes and no answers (nlu.answers' phrases of those kinds, as said: "that's right", "i don't
-    think so", and the restatements "yes it does", "no it doesn't"), in the request grammar too: a yes
-    or no said when nothing was asked is heard as such ("I have not asked you anything just now")
-    instead of as a request it is not ("yes" heard "move us", then "Sorry, I did not understand that")."""
+    """The common yes and no answers (nlu.answers' first IDLE_PER_KIND phrases of those kinds, as said:
+    "yes", "sure", "of course", "not really", and every other restatement: "yes it does", "no it
+    doesn't"), in the request grammar too: a yes or no said when nothing was asked is heard as such
+    ("I have not asked you anything just now") instead of as a request it is not ("yes" heard "move
+    us", then "Sorry, I did not understand that")."""
     from nlu.answers import ANSWER_PHRASES
 
-    out = [contracted(p) for kind in ("yes", "no") for p in ANSWER_PHRASES[kind]] + list(restatements())
+    out = [contracted(p) for kind in ("yes", "no") for p in ANSWER_PHRASES[kind][:IDLE_PER_KIND]]
+    out += list(restatements())[::2]
     return tuple(dict.fromkeys(p for p in out if all(_WORD.fullmatch(w) for w in p.split())))
 
 

@@ -43,7 +43,7 @@ def test_grammar_domain_while_a_request_may_come(grammars, expects, name):
         # a plain answer: a yes said when nothing was asked is heard as one)
         assert not {"move", "red", "block", "around", "clockwise"} & singles
         assert singles <= set(control_sentences()) | set(move_sentences()) | set(idle_answers()) | {UNK}
-        assert {"yes", "no", "yeah", "yes it does", "no it doesn't", "that's right"} <= phrases
+        assert {"yes", "no", "yeah", "sure", "not really", "yes it does", "no it doesn't"} <= phrases
     # the generated request sentences give the domain's word orders
     assert {spoken_spelling(s, joined) for s in request_sentences()} - phrases <= {
         spoken_spelling(s, joined) for s in request_sentences() if set(s.split()) & set(grammars.dropped)}
