@@ -972,3 +972,45 @@ def test_a_plan_is_held_to_the_thresholds_as_they_are_and_the_margin_left_to_the
     checked = plan_check(concept, plan, scene, binding, phases=(0.0,))
     assert not checked.is_instance
     assert "start_end qtc_c1(theme,landmark) !=" in [p.key for p in checked.failed]
+
+
+def _truthful_concept(selector):
+    """The concept bench/perform.py's truthful lesson gives from one real demonstration."""
+    from agent import realdata
+    from agent.core.learner import teach
+    from agent.teacher import TruthfulTeacher
+
+    action = selector.split(":")[0]
+    mine = realdata.select(realdata.load(), action)
+    shown = next(d for d in mine if d.selector == selector)
+    lesson = start_lesson([shown.demo], TL)
+    teach(lesson, TruthfulTeacher.from_demos([d.demo for d in mine if d is not shown], TL).all, group=True)
+    return finish(lesson, action), shown
+
+
+def test_an_away_from_nearer_than_it_was_shown_gains_at_least_as_much_as_the_demonstration(world):
+    """'away' learned from SlideAway:Session2:1 (2.4 -> 4.6 blocks, 29 degrees round). From a start
+    1.9 blocks off the plan kept the demonstration's ratio and ended 3.8 off: a gain of 1.9 blocks,
+    less than any real away recording gained (2.1-6.1, the most from the nearest starts), and the
+    agent said done (bench/perform.py held out seed 106004, fresh2 306005). It gains at least what
+    the demonstration gained as well as the ratio."""
+    from sim.scene import task_scene
+
+    concept, shown = _truthful_concept("SlideAway:Session2:1")
+    p, block = shown.demo.pos, shown.demo.block_size
+    shown_d = np.linalg.norm(p[:, 0] - p[:, 1], axis=1) / block
+    gained = shown_d[-1] - shown_d[0]
+    assert 2.0 < gained < shown_d[0] and shown_d[-1] / shown_d[0] < 2.0  # the premise
+    planner = Planner(concept)
+    for d0 in (1.4, 1.9):
+        world2 = World2D(objects=("red", "green"), pos=np.array([[0.0, d0 * 0.05], [0.0, 0.0]]))
+        plan = planner.plan(world2, {"theme": "red", "landmark": "green"}, np.random.default_rng(0))
+        assert plan.ok and plan.reason == "complete", (d0, plan.reason)
+        d = np.linalg.norm(plan.frames[:, 0] - plan.frames[:, 1], axis=1) / 0.05
+        assert d[-1] - d[0] >= 0.95 * gained, (d0, d[-1])
+    rng = np.random.default_rng(106004)
+    scene, a, b = task_scene(rng)
+    result = perform(concept, scene, {"theme": a, "landmark": b}, world, rng, wait_cap_s=60.0)
+    assert result.ok, result.message
+    d, _, _, _ = _track(result, a, b, scene.block_size)
+    assert d[0] < 2.0 and d[-1] - d[0] >= 2.0, (d[0], d[-1])

@@ -1099,6 +1099,14 @@ class Planner:
         if self.start_blocks_ and self.distance_goal_ and self.sweep_ <= 0.5:
             ended = float(np.median(self.start_blocks_)) * ratio * block
             goal = np.minimum(goal, ended) if ratio < 1 else np.maximum(goal, ended)
+        if self.start_blocks_ and self.distance_goal_ and ratio > 1:
+            # and at least as much farther as they went: going out has no contact to stop at, and
+            # the demonstrations' gain does not shrink with their start (bench/perform.py's aways
+            # gained 2.1-6.1 blocks from starts 1.0-2.4 off, the most from the nearest); by the
+            # ratio alone an away shown 2.4 -> 4.6 blocks (29 degrees round: past the half radian
+            # that keeps the shape of a way round) went 1.9 -> 3.8 (seed 106004)
+            gained = float(np.median(self.start_blocks_)) * (ratio - 1.0) * block
+            goal = np.maximum(goal, np.asarray(d0, dtype=float) + gained)
         if ratio < 1:
             # never nearer than touching (and the clearance kept) on the way straight in
             touch = block if touch is None else touch
