@@ -117,6 +117,16 @@ changes on the very edge of its threshold at the start or the end reads the othe
 key frames fall a little elsewhere)."""
 
 
+KEY_PHASES = (0.25, 0.5, 0.75)
+"""Where the learner's chain of key frames may begin on what is executed, in key steps from the
+start (perform.plan_check): each key frame is the first sample a key step from the one before, so
+over a long action a hair's breadth of execution at each one moves all that follow. An around
+from 9.8 blocks off (bench/perform.py fresh2 seed 306001) ended with a slide of 1.1 blocks: as
+planned its last two key frames moved away, as executed the key frames fell a fifth of a step
+later, one straddled the corner and the last alone moved away, and 'doing the same at the end as
+at the start' failed. Read with the chain begun 0.75 of a step later, the plan fails it too."""
+
+
 def executed_points(plan: Plan, phase: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The plan as sim.executor will slide and record it (planner.driven_points with the
     executor's speeds, lag, settling and sampling), each of its samples `phase` of a sample
@@ -129,13 +139,16 @@ def executed_points(plan: Plan, phase: float = 0.0) -> tuple[np.ndarray, np.ndar
 
 
 def plan_check(concept: Concept, plan: Plan, scene: Scene, binding: Mapping[str, str],
-               phases: tuple[float, ...] = SAMPLING_PHASES) -> Recognition:
+               phases: tuple[float, ...] = SAMPLING_PHASES,
+               key_phases: tuple[float, ...] = KEY_PHASES) -> Recognition:
     """The concept's own check on a plan: recognise it as the executor will slide and record it
     (executed_points: 30 Hz, the executor's speeds, the block gathering speed and settling at
     each corner), under the concept's noise handling (a pattern on motion with its thresholds as
     they are, own_check), sampled at each of `phases`: a plan whose
-    verdict changes with where the samples fall may fail once it is really executed. The first
-    failing recognition is returned, else the last."""
+    verdict changes with where the samples fall may fail once it is really executed. Sampled at
+    the last of them, the confirmed patterns on motion must also hold with the learner's chain of
+    key frames begun each of `key_phases` of a key step later (KEY_PHASES). The first failing
+    recognition is returned, else the last."""
     rec = None
     for phase in phases:
         t, pos, yaw = executed_points(plan, phase)
@@ -145,13 +158,32 @@ def plan_check(concept: Concept, plan: Plan, scene: Scene, binding: Mapping[str,
         if rec.is_instance:
             # what a confirmed pattern on motion reads hangs on where the key frames fall: on the
             # plan it must hold with the thresholds as they are, the margin left for the execution
-            strict = own_check(concept, demo, margin=0.0)
-            moving = tuple(p for p in strict.failed if F.FEATURES[p.feature].undefined_first)
-            if moving:
-                rec = replace(rec, failed=moving)
+            later = [_key_phased(demo, concept, k) for k in (key_phases if phase == phases[-1] else ())]
+            for d in [demo] + [d for d in later if d is not None]:
+                strict = own_check(concept, d, margin=0.0)
+                moving = tuple(p for p in strict.failed if F.FEATURES[p.feature].undefined_first)
+                if moving:
+                    rec = replace(rec, failed=moving)
+                    break
         if not rec.is_instance:
             return rec
     return rec
+
+
+def _key_phased(demo: Demonstration, concept: Concept, phase: float) -> Demonstration | None:
+    """The recording from the first sample at which some block has moved `phase` of the concept's
+    key step on: its key frames fall `phase` of a step later than the whole recording's (None
+    when nothing moves that far)."""
+    from agent.core.preprocess import Preprocess
+
+    step = Preprocess.from_json((concept.params or {}).get("preprocess")).key_step * demo.block_size
+    moved = np.max(np.linalg.norm(demo.pos - demo.pos[:1], axis=2), axis=1)
+    k = int(np.argmax(moved >= phase * step))
+    if k == 0 or demo.n_frames - k < 2:
+        return None
+    return replace(demo, t=demo.t[k:] - demo.t[k], pos=demo.pos[k:],
+                   yaw=None if demo.yaw is None else demo.yaw[k:],
+                   z=None if demo.z is None else demo.z[k:])
 
 
 def own_check(concept: Concept, demo: Demonstration, margin: float = RECOGNITION_MARGIN) -> Recognition:
@@ -387,7 +419,7 @@ def _search(planner: Planner, concept: Concept, scene: Scene, binding: Mapping[s
         def first_check(p: Plan, sc: Scene = sc) -> Recognition:
             key = tuple(tuple(sorted(step.items())) for step in p.steps)
             if key not in first_reading:
-                first_reading[key] = plan_check(concept, p, sc, binding, phases=SAMPLING_PHASES[:1])
+                first_reading[key] = plan_check(concept, p, sc, binding, phases=SAMPLING_PHASES[:1], key_phases=())
             return first_reading[key]
 
         plan = planner.plan(w, binding, rng, budget=share, accept=lambda p: first_check(p).is_instance)
@@ -396,8 +428,8 @@ def _search(planner: Planner, concept: Concept, scene: Scene, binding: Mapping[s
             if rec.is_instance:
                 late = plan_check(concept, plan, sc, binding, phases=SAMPLING_PHASES[1:])
                 if not late.is_instance:
-                    # it passes only as sampled one way: kept in case no other start gives a plan
-                    # that passes however it is sampled
+                    # it passes only as sampled one way (or with the key frames falling one way):
+                    # kept in case no other start gives a plan that passes however it is read
                     if fragile is None:
                         fragile = (plan, sc, steps)
                     rec = late

@@ -1014,3 +1014,58 @@ def test_an_away_from_nearer_than_it_was_shown_gains_at_least_as_much_as_the_dem
     assert result.ok, result.message
     d, _, _, _ = _track(result, a, b, scene.block_size)
     assert d[0] < 2.0 and d[-1] - d[0] >= 2.0, (d[0], d[-1])
+
+
+# The plan the search found for 'around' from SlideAround:Session2:1 in bench/perform.py's fresh2
+# scene 306001 (the mover 9.8 blocks off), from where its setup put the grey block.
+_FAR_AROUND_START = (-0.07380711615955203, 0.04303698378974247)
+_FAR_AROUND_PLAN = [(-0.06105316732534849, 0.0186733471741935), (-0.050127696472981036, -0.006563215322590195),
+                    (0.05309998143103828, -0.09739435818969304), (0.14941869031799937, 0.036574691662684594),
+                    (0.2523235900475919, 0.1655536884475973), (0.1373036218536689, 0.2838558731977909),
+                    (-0.011173103265551286, 0.35582574257290883), (-0.030876232511817755, 0.3750100251475823),
+                    (-0.07807635033843213, 0.4032438502011191), (-0.10522629679069813, 0.26845093344493676),
+                    (-0.16021529819636182, 0.26955080816867416)]
+"""Full precision: rounded to a micrometre, the reading as planned at the executor's own sampling
+already reads the end otherwise (its key frames fall a sample elsewhere) - the plan is that fragile."""
+
+
+def test_a_plan_must_keep_its_ends_however_the_key_frames_fall_on_the_execution(world):
+    """The around shown in SlideAround:Session2:1 confirms 'doing the same at the end as at the
+    start' (start_end qtc_c1 =). From 9.8 blocks off, the plan it found ends with a slide of 1.1
+    blocks moving away: read as the executor records it, its last two key frames move away, as at
+    the start. Over 11 slides the learner's key frames fell a fifth of a step later on the
+    execution than on that reading: one straddled the last corner and only the final one moved
+    away, and the agent said "I did it, but it does not quite match ... doing the same at the end
+    as at the start". A plan is now also read with the key frames begun a part of a step later
+    (perform.KEY_PHASES), and this one is refused before acting."""
+    from agent.core.planner import Plan
+    from agent.perform import own_check, plan_check
+    from sim.executor import execute
+    from sim.scene import task_scene
+
+    concept, _ = _truthful_concept("SlideAround:Session2:1")
+    same = Pattern("start_end", "qtc_c1", TL, "=")
+    assert same in concept.confirmed
+    rng = np.random.default_rng(306001)
+    scene, a, b = task_scene(rng)
+    assert (a, b) == ("grey", "brown")
+    d0 = np.linalg.norm(np.subtract(scene.get(a).position, scene.get(b).position)) / scene.block_size
+    assert d0 > 9.0
+    scene = scene.with_objects(o.moved(*_FAR_AROUND_START) if o.id == a else o for o in scene.objects)
+    binding = {"theme": a, "landmark": b}
+    ia = scene.ids.index(a)
+    frames = [np.array([o.position[:2] for o in scene.objects])]
+    for x, y in _FAR_AROUND_PLAN:
+        frames.append(frames[-1].copy())
+        frames[-1][ia] = (x, y)
+    yaws = np.repeat(np.array([[o.yaw for o in scene.objects]]), len(frames), axis=0)
+    steps = tuple({"op": "move", "obj": a, "x": x, "y": y} for x, y in _FAR_AROUND_PLAN)
+    plan = Plan(steps, np.asarray(frames), True, "complete", yaws=yaws)
+    world.reset(scene)
+    ex = execute(world, list(steps))
+    assert ex.is_ok
+    executed = own_check(concept, ex.to_demonstration(binding))
+    assert [p.key for p in executed.failed] == [same.key]  # real pybullet, the premise
+    checked = plan_check(concept, plan, scene, binding)
+    assert not checked.is_instance and same.key in [p.key for p in checked.failed]
+    assert plan_check(concept, plan, scene, binding, key_phases=()).is_instance  # as it was read before
