@@ -1069,3 +1069,27 @@ def test_a_plan_must_keep_its_ends_however_the_key_frames_fall_on_the_execution(
     checked = plan_check(concept, plan, scene, binding)
     assert not checked.is_instance and same.key in [p.key for p in checked.failed]
     assert plan_check(concept, plan, scene, binding, key_phases=()).is_instance  # as it was read before
+
+
+def test_a_pass_comes_abeam_of_the_landmark_where_along_its_way_the_demonstration_did(world):
+    """'past' typed as "move it 8 blocks to the right" (bench/typed.py lesson 19, the truthful
+    teacher; tests/data/past_typed_8_right.json) comes abeam of the landmark 0.75 of the way along.
+    From the start its setup chose in tuning scene 19003 the plan ended within END_SLACK of where
+    the demonstration ended, but on a shorter, straighter way abeam at 0.83: by the landmark and
+    hardly beyond it (bench/perform.py's checker asks at most 0.8; every real recording of a pass is
+    abeam at 0.30-0.60), and the agent said done. Where along its way a pass comes abeam is now
+    held to the demonstration's too (planner.ALONG_SLACK)."""
+    from sim.scene import task_scene
+
+    concept = _data_concept("past_typed_8_right")
+    planner = Planner(concept)
+    shown = float(planner.end_[0]) / float(planner.end_ @ planner.end_)
+    assert 0.7 < shown < 0.8 and planner._end_side()
+    rng = np.random.default_rng(19003)
+    scene, a, b = task_scene(rng)
+    result = perform(concept, scene, {"theme": a, "landmark": b}, world, rng, wait_cap_s=60.0)
+    assert result.ok, result.message
+    _, _, way, landmark = _track(result, a, b, scene.block_size)
+    v = way[-1] - way[0]
+    along = float(np.dot(landmark - way[0], v)) / float(np.dot(v, v))
+    assert abs(along - shown) <= 0.05 and along <= 0.8, along

@@ -67,6 +67,13 @@ END_SLACK = 0.25
 seen from where they began, before that departs from them as a broken preference does. At 0.5 a
 pass from a start beside the landmark ended a quarter of the way short of the demonstration's
 shape and was no pass (bench/perform.py past, tuning seed 1004)."""
+ALONG_SLACK = 0.05
+"""How far (as a fraction of the way) a complete plan that goes part of the way round the landmark
+(Planner._end_side) comes abeam of it elsewhere than the demonstrations did, to depart from them as
+much as by a broken preference (less costs less). Held only to end within END_SLACK of where they
+ended, a pass shown by the typed '8 blocks to the right' (abeam at 0.75 of its way) ended abeam
+at 0.81-0.94 of a shorter, straighter way (bench/typed.py past): by the landmark but hardly beyond
+it, where every real recording of a pass is abeam at 0.30-0.60 of its way."""
 MAX_REFUSED = 4
 """Complete plans Planner.plan's `accept` may refuse before the search returns the best of them
 (and it is asked twice as many times at most: each asking costs a reading of the plan)."""
@@ -1390,10 +1397,19 @@ class Planner:
             side = side * np.where(b.turned >= 0, 1.0, -1.0) if self._end_side() else np.abs(side)
             local = np.stack([rel @ x, side], axis=1) / ctx.d0
             miss = np.minimum(np.linalg.norm(local - self.end_, axis=1), 3.0)
-            end = np.clip((progress - 0.7) / 0.3, 0.0, 1.0) * miss
             # a complete plan ending far from where they did departs from the demonstrations, as
             # one breaking a preferred pattern does
-            soft = soft + np.where(progress >= 1.0, 0.5 * np.maximum(miss - END_SLACK, 0.0), 0.0)
+            off = np.maximum(miss - END_SLACK, 0.0)
+            if self._end_side():
+                # and so does one that comes abeam of the landmark elsewhere along its way (the
+                # landmark stands at (1, 0) in these units, the start at the origin): by ALONG_SLACK
+                # as much as a preference broken
+                abeam = np.clip(local[:, 0] / np.maximum(np.sum(local ** 2, axis=1), 1e-9), -1.0, 2.0)
+                shown = float(self.end_[0]) / max(float(self.end_ @ self.end_), 1e-9)
+                miss = miss + np.abs(abeam - shown)
+                off = off + np.minimum(np.abs(abeam - shown) / ALONG_SLACK, 2.0)
+            end = np.clip((progress - 0.7) / 0.3, 0.0, 1.0) * miss
+            soft = soft + np.where(progress >= 1.0, 0.5 * off, 0.0)
         # the least advanced measure decides completion; all of them guide the search
         priority = -(0.5 * (progress + guide) - 0.25 * pending / n_p - 0.3 * end - 0.2 * gap - 0.1 * off_ratio - 0.5 * overshoot
                      - 0.1 * b.turning / depth - 0.3 * b.unusual / depth - 0.3 * b.rotations / depth
