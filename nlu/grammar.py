@@ -54,6 +54,37 @@ YES_NO_EXTRA: tuple[str, ...] = (
 )
 """Phrases beyond YES_NO_GRAMMAR that an answer or an aside while verifying may be."""
 
+IDLE_PER_KIND = 12
+"""How many of nlu.answers' yes and of its no phrases (the most common first) the request grammar holds.
+With all of them (103, and every restatement) Vosk's bigram model of the request sentences shifts: 59.8%
+of the held-out plain answers said in idle were heard as such, but near ties of requests flipped
+("the red block around the green block" heard "underneath" in tests/test_spoken_lessons.py); with 12
+and every other restatement (47 phrases) that request is heard as before."""
+
+
+def idle_answers() -> tuple[str, ...]:
+    """The common yes and no answers (nlu.answers' first IDLE_PER_KIND phrases of those kinds, as said:
+    "yes", "sure", "of course", "not really", and every other restatement: "yes it does", "no it
+    doesn't"), in the request grammar too: a yes or no said when nothing was asked is heard as such
+    ("I have not asked you anything just now") instead of as a request it is not ("yes" heard "move
+    us", then "Sorry, I did not understand that")."""
+    from nlu.answers import ANSWER_PHRASES
+
+    out = [contracted(p) for kind in ("yes", "no") for p in ANSWER_PHRASES[kind][:IDLE_PER_KIND]]
+    out += list(restatements())[::2]
+    return tuple(dict.fromkeys(p for p in out if all(_WORD.fullmatch(w) for w in p.split())))
+
+
+def restatements() -> tuple[str, ...]:
+    """A yes or no said again in other words: "yes it does", "yeah of course", "no it doesn't", "nope
+    that's wrong"."""
+    yes = ("yes", "yeah", "yep")
+    no = ("no", "nope")
+    echoes = ("it does", "it is", "they do", "always", "of course", "that's right", "definitely", "i think so")
+    negs = ("it doesn't", "it isn't", "it does not", "they don't", "not always", "that's wrong", "that's not right",
+            "not really", "not at all", "never", "i don't think so")
+    return tuple(f"{y} {e}" for y in yes for e in echoes) + tuple(f"{n} {e}" for n in no for e in negs)
+
 _WORD = re.compile(r"[a-z0-9']+")
 
 
@@ -326,13 +357,7 @@ def answer_sentences() -> tuple[str, ...]:
             out += [phrase, contracted(phrase)]
     yes = ("yes", "yeah", "yep")
     no = ("no", "nope")
-    echoes = ("it does", "it is", "they do", "always", "of course", "that's right", "definitely", "i think so")
-    negs = ("it doesn't", "it isn't", "it does not", "they don't", "not always", "that's wrong", "that's not right",
-            "not really", "not at all", "never", "i don't think so")
-    for y in yes:
-        out += [f"{y} {e}" for e in echoes]
-    for n in no:
-        out += [f"{n} {e}" for e in negs]
+    out += restatements()
     manners = [p for e in lexicon.MANNERS for p in e.phrases[:1]]
     directions = [p for e in lexicon.DIRECTIONS for p in e.phrases[:1]]
     fixes = list(CORRECTIONS) + [f"it goes {m}" for m in manners] + [f"it moves {d}" for d in directions]
@@ -442,6 +467,10 @@ def _resolved(words: Sequence[str], phrases: frozenset[str] = frozenset()) -> li
             for i, w in enumerate(words)]
 
 
+HOMOPHONE_PLANS = ("yes_no", "domain")
+"""The plans whose "know" is read as "no" (see HOMOPHONES): the yes/no grammar, and the request grammar,
+which holds the plain answers (idle_answers) and "know" only in "what do you know" and the like."""
+
 _KNOW_AFTER = ("don't", "not", "do", "you")
 """Words after which a "know" is the verb: "i don't know", "what do you know", and "you know": on the
 tuning answers, the n-best lists that held "you know" were twice a "yes it does" and never a plain "no"."""
@@ -463,10 +492,10 @@ def _phrases_of(plan: Plan) -> frozenset[str]:
 
 
 def repair(transcript, plan: Plan):
-    """A yes/no transcript with HOMOPHONES resolved (see there); other plans unchanged."""
+    """A transcript of a HOMOPHONE_PLANS plan with HOMOPHONES resolved (see there); other plans unchanged."""
     from nlu.asr import Transcript, Word
 
-    if plan.name != "yes_no" or not transcript.words:
+    if plan.name not in HOMOPHONE_PLANS or not transcript.words:
         return transcript
     pair = set(HOMOPHONES) | set(HOMOPHONES.values())
     fixed = _resolved([w.word for w in transcript.words], _phrases_of(plan))
@@ -477,13 +506,13 @@ def repair(transcript, plan: Plan):
 
 
 def repair_alternatives(alternatives, plan: Plan):
-    """A yes/no plan's n-best hypotheses with HOMOPHONES resolved as `repair` resolves the best
+    """The n-best hypotheses of a HOMOPHONE_PLANS plan with HOMOPHONES resolved as `repair` resolves the best
     string ("know" -> "no" unless after "don't", "not", "do" or "you"), so the choice by meaning reads
     them as answers: in noise a "no" is often heard only as "know". Texts that
     become the same stay separate hypotheses (the chooser counts each once)."""
     from nlu.asr import Alternative, Word
 
-    if plan.name != "yes_no":
+    if plan.name not in HOMOPHONE_PLANS:
         return alternatives
     out = []
     for alt in alternatives:
@@ -562,7 +591,8 @@ class Grammars:
         after any word likely (measured in docs/speech.md). Cached per set of colours."""
         def build(key: tuple[str, ...]) -> Plan:
             sentences = request_sentences(self.learned, colours=scene_colours(key) if key else None)
-            return self._sentences_plan(sentences + control_sentences(self.learned) + move_sentences()[::4], "domain")
+            return self._sentences_plan(sentences + control_sentences(self.learned) + move_sentences()[::4]
+                                        + idle_answers(), "domain")
 
         return self._per_colours(self._domains, colours, build)
 

@@ -428,9 +428,20 @@ def test_a_preference_no_plan_from_the_start_can_keep_costs_nothing():
     planner = Planner(concept)
     far = Pattern("final", "qdc", ("theme", "landmark"), "=", "far")
     assert far in planner.soft_
+    from agent.core.planner import ALONG_SLACK
+
     scene, a, b = task_scene(np.random.default_rng(1004))
-    plan = planner.plan(world2d(scene), {"theme": a, "landmark": b}, np.random.default_rng(0))
-    assert plan.ok and plan.soft_cost < 0.5
+    w = world2d(scene)
+    plan = planner.plan(w, {"theme": a, "landmark": b}, np.random.default_rng(0))
+    # what it costs to come abeam of the landmark elsewhere along the way than the demonstration
+    # did (planner.ALONG_SLACK) is the plan's own departure, not the preference's
+    ia, ib = w.objects.index(a), w.objects.index(b)
+    s, e, l_ = plan.frames[0, ia], plan.frames[-1, ia], plan.frames[0, ib]
+    x = (l_ - s) / np.linalg.norm(l_ - s)
+    local = np.array([(e - s) @ x, (e - s) @ np.array([-x[1], x[0]])]) / np.linalg.norm(l_ - s)
+    shown = planner.end_[0] / (planner.end_ @ planner.end_)
+    abeam = 0.5 * min(abs(local[0] / (local @ local) - shown) / ALONG_SLACK, 2.0)
+    assert plan.ok and plan.soft_cost - abeam < 0.5, (plan.soft_cost, abeam)
 
 
 def test_a_block_about_as_far_from_the_landmark_as_the_mover_is_on_the_way_round():
@@ -972,3 +983,124 @@ def test_a_plan_is_held_to_the_thresholds_as_they_are_and_the_margin_left_to_the
     checked = plan_check(concept, plan, scene, binding, phases=(0.0,))
     assert not checked.is_instance
     assert "start_end qtc_c1(theme,landmark) !=" in [p.key for p in checked.failed]
+
+
+def _truthful_concept(selector):
+    """The concept bench/perform.py's truthful lesson gives from one real demonstration."""
+    from agent import realdata
+    from agent.core.learner import teach
+    from agent.teacher import TruthfulTeacher
+
+    action = selector.split(":")[0]
+    mine = realdata.select(realdata.load(), action)
+    shown = next(d for d in mine if d.selector == selector)
+    lesson = start_lesson([shown.demo], TL)
+    teach(lesson, TruthfulTeacher.from_demos([d.demo for d in mine if d is not shown], TL).all, group=True)
+    return finish(lesson, action), shown
+
+
+def test_an_away_from_nearer_than_it_was_shown_gains_at_least_as_much_as_the_demonstration(world):
+    """'away' learned from SlideAway:Session2:1 (2.4 -> 4.6 blocks, 29 degrees round). From a start
+    1.9 blocks off the plan kept the demonstration's ratio and ended 3.8 off: a gain of 1.9 blocks,
+    less than any real away recording gained (2.1-6.1, the most from the nearest starts), and the
+    agent said done (bench/perform.py held out seed 106004, fresh2 306005). It gains at least what
+    the demonstration gained as well as the ratio."""
+    from sim.scene import task_scene
+
+    concept, shown = _truthful_concept("SlideAway:Session2:1")
+    p, block = shown.demo.pos, shown.demo.block_size
+    shown_d = np.linalg.norm(p[:, 0] - p[:, 1], axis=1) / block
+    gained = shown_d[-1] - shown_d[0]
+    assert 2.0 < gained < shown_d[0] and shown_d[-1] / shown_d[0] < 2.0  # the premise
+    planner = Planner(concept)
+    for d0 in (1.4, 1.9):
+        world2 = World2D(objects=("red", "green"), pos=np.array([[0.0, d0 * 0.05], [0.0, 0.0]]))
+        plan = planner.plan(world2, {"theme": "red", "landmark": "green"}, np.random.default_rng(0))
+        assert plan.ok and plan.reason == "complete", (d0, plan.reason)
+        d = np.linalg.norm(plan.frames[:, 0] - plan.frames[:, 1], axis=1) / 0.05
+        assert d[-1] - d[0] >= 0.95 * gained, (d0, d[-1])
+    rng = np.random.default_rng(106004)
+    scene, a, b = task_scene(rng)
+    result = perform(concept, scene, {"theme": a, "landmark": b}, world, rng, wait_cap_s=60.0)
+    assert result.ok, result.message
+    d, _, _, _ = _track(result, a, b, scene.block_size)
+    assert d[0] < 2.0 and d[-1] - d[0] >= 2.0, (d[0], d[-1])
+
+
+# The plan the search found for 'around' from SlideAround:Session2:1 in bench/perform.py's fresh2
+# scene 306001 (the mover 9.8 blocks off), from where its setup put the grey block.
+_FAR_AROUND_START = (-0.07380711615955203, 0.04303698378974247)
+_FAR_AROUND_PLAN = [(-0.06105316732534849, 0.0186733471741935), (-0.050127696472981036, -0.006563215322590195),
+                    (0.05309998143103828, -0.09739435818969304), (0.14941869031799937, 0.036574691662684594),
+                    (0.2523235900475919, 0.1655536884475973), (0.1373036218536689, 0.2838558731977909),
+                    (-0.011173103265551286, 0.35582574257290883), (-0.030876232511817755, 0.3750100251475823),
+                    (-0.07807635033843213, 0.4032438502011191), (-0.10522629679069813, 0.26845093344493676),
+                    (-0.16021529819636182, 0.26955080816867416)]
+"""Full precision: rounded to a micrometre, the reading as planned at the executor's own sampling
+already reads the end otherwise (its key frames fall a sample elsewhere) - the plan is that fragile."""
+
+
+def test_a_plan_must_keep_its_ends_however_the_key_frames_fall_on_the_execution(world):
+    """The around shown in SlideAround:Session2:1 confirms 'doing the same at the end as at the
+    start' (start_end qtc_c1 =). From 9.8 blocks off, the plan it found ends with a slide of 1.1
+    blocks moving away: read as the executor records it, its last two key frames move away, as at
+    the start. Over 11 slides the learner's key frames fell a fifth of a step later on the
+    execution than on that reading: one straddled the last corner and only the final one moved
+    away, and the agent said "I did it, but it does not quite match ... doing the same at the end
+    as at the start". A plan is now also read with the key frames begun a part of a step later
+    (perform.KEY_PHASES), and this one is refused before acting."""
+    from agent.core.planner import Plan
+    from agent.perform import own_check, plan_check
+    from sim.executor import execute
+    from sim.scene import task_scene
+
+    concept, _ = _truthful_concept("SlideAround:Session2:1")
+    same = Pattern("start_end", "qtc_c1", TL, "=")
+    assert same in concept.confirmed
+    rng = np.random.default_rng(306001)
+    scene, a, b = task_scene(rng)
+    assert (a, b) == ("grey", "brown")
+    d0 = np.linalg.norm(np.subtract(scene.get(a).position, scene.get(b).position)) / scene.block_size
+    assert d0 > 9.0
+    scene = scene.with_objects(o.moved(*_FAR_AROUND_START) if o.id == a else o for o in scene.objects)
+    binding = {"theme": a, "landmark": b}
+    ia = scene.ids.index(a)
+    frames = [np.array([o.position[:2] for o in scene.objects])]
+    for x, y in _FAR_AROUND_PLAN:
+        frames.append(frames[-1].copy())
+        frames[-1][ia] = (x, y)
+    yaws = np.repeat(np.array([[o.yaw for o in scene.objects]]), len(frames), axis=0)
+    steps = tuple({"op": "move", "obj": a, "x": x, "y": y} for x, y in _FAR_AROUND_PLAN)
+    plan = Plan(steps, np.asarray(frames), True, "complete", yaws=yaws)
+    world.reset(scene)
+    ex = execute(world, list(steps))
+    assert ex.is_ok
+    executed = own_check(concept, ex.to_demonstration(binding))
+    assert [p.key for p in executed.failed] == [same.key]  # real pybullet, the premise
+    checked = plan_check(concept, plan, scene, binding)
+    assert not checked.is_instance and same.key in [p.key for p in checked.failed]
+    assert plan_check(concept, plan, scene, binding, key_phases=()).is_instance  # as it was read before
+
+
+def test_a_pass_comes_abeam_of_the_landmark_where_along_its_way_the_demonstration_did(world):
+    """'past' typed as "move it 8 blocks to the right" (bench/typed.py lesson 19, the truthful
+    teacher; tests/data/past_typed_8_right.json) comes abeam of the landmark 0.75 of the way along.
+    From the start its setup chose in tuning scene 19003 the plan ended within END_SLACK of where
+    the demonstration ended, but on a shorter, straighter way abeam at 0.83: by the landmark and
+    hardly beyond it (bench/perform.py's checker asks at most 0.8; every real recording of a pass is
+    abeam at 0.30-0.60), and the agent said done. Where along its way a pass comes abeam is now
+    held to the demonstration's too (planner.ALONG_SLACK)."""
+    from sim.scene import task_scene
+
+    concept = _data_concept("past_typed_8_right")
+    planner = Planner(concept)
+    shown = float(planner.end_[0]) / float(planner.end_ @ planner.end_)
+    assert 0.7 < shown < 0.8 and planner._end_side()
+    rng = np.random.default_rng(19003)
+    scene, a, b = task_scene(rng)
+    result = perform(concept, scene, {"theme": a, "landmark": b}, world, rng, wait_cap_s=60.0)
+    assert result.ok, result.message
+    _, _, way, landmark = _track(result, a, b, scene.block_size)
+    v = way[-1] - way[0]
+    along = float(np.dot(landmark - way[0], v)) / float(np.dot(v, v))
+    assert abs(along - shown) <= 0.05 and along <= 0.8, along
