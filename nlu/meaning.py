@@ -95,6 +95,10 @@ answers 85.6% -> 86.9% right, requests and moves unchanged; right meanings confi
 (answers 4.6% -> 4.9%), wrong ones caught 55.3% -> 54.8%. Counted in the penalty, right answers
 were confirmed 6.0% of the time on tuning (12.9% on held-out)."""
 
+REPAIRS = ("verb_repaired", "count_repaired", "heard_as", "mover_repaired", "form_repaired")
+"""The features that say which reading of a hypothesis this is (MeaningChooser.hypotheses): 1 on the
+reading it names, 0 elsewhere."""
+
 UNCALIBRATED = ("stray_answer",)
 """Features CALIBRATION was not fitted with: they weigh in the choice, not in p_correct's 'penalty'."""
 
@@ -375,7 +379,7 @@ def _idle_compass(parsed: Any, text: str) -> int:
     if others:
         used_all = sum((m.direction is not None) + (m.relation in lx.RELATION_CARDIR)
                        for m in (parsed,) + tuple(parsed.more))
-        idle = max(idle, len(others) + sum(w in compass for w in words) - used_all)
+        idle = max(idle, len(others) + said - used_all)
     return idle
 
 
@@ -662,16 +666,19 @@ _AND_SOUNDS = ("on", "in", "an")
 espeak-ng's en-gb voices; "... in the green block": piper)."""
 
 
+_PAIR_PHRASES = frozenset(tuple(ph.split()) for e in lx.PATHS if e.id in lx.PAIR_PATHS for ph in e.phrases)
+"""The words of each phrase of a path of two grounds ("between", "in between")."""
+
+
 def ground_readings(spoken: str) -> list[str]:
     """Readings of a request whose path needs two blocks ("between") with the word after its first
     block heard as something that sounds like "and" (_AND_SOUNDS): "between the red block on the
     green block" -> "between the red block and the green block". The chooser keeps the reading
     only when it names both blocks (with one, the path misses a block: 'no_landmark')."""
     words = spoken.split()
-    pair = {tuple(ph.split()) for e in lx.PATHS if e.id in lx.PAIR_PATHS for ph in e.phrases}
     out: list[str] = []
     for i in range(len(words)):
-        for ph in pair:
+        for ph in _PAIR_PHRASES:
             j = i + len(ph)
             # PATH the COLOUR (block|one) SOUND the ...
             if tuple(words[i:j]) == ph and j + 4 < len(words) and words[j] == "the" \
@@ -890,11 +897,8 @@ class MeaningChooser:
                     readings.append((tail, parse(tail), "heard_as"))
             for said, reading, repaired in readings:
                 f = features(reading, said, context)
-                f["verb_repaired"] = 1.0 if repaired == "verb_repaired" else 0.0
-                f["count_repaired"] = 1.0 if repaired == "count_repaired" else 0.0
-                f["heard_as"] = 1.0 if repaired == "heard_as" else 0.0
-                f["mover_repaired"] = 1.0 if repaired == "mover_repaired" else 0.0
-                f["form_repaired"] = 1.0 if repaired == "form_repaired" else 0.0
+                for label in REPAIRS:
+                    f[label] = 1.0 if repaired == label else 0.0
                 total = lp + sum(self.weights.get(k, 0.0) * v for k, v in f.items())
                 out.append(Hypothesis(said, lp, reading, meaning(reading), f, total, alt))
         out.sort(key=lambda h: -h.total)

@@ -1093,13 +1093,15 @@ class _Reader:
             parts.paths.append((path.value, None))
             return j
         landmark, end = found
-        if path.value in lx.PAIR_PATHS and self.word(end) == "and" and landmark.colour is not None \
-                and landmark.pronoun is None and landmark.relation is None:
+
+        def one_block(ref: RefExpr) -> bool:  # a block named by its colour, plainly
+            return ref.colour is not None and ref.pronoun is None and ref.relation is None
+
+        if path.value in lx.PAIR_PATHS and self.word(end) == "and" and one_block(landmark):
             # "between the red block and the green block": one ground of two things, as "between
             # the red and green blocks" reads
             second = self.ref(end + 1, relative=True)
-            if second is not None and second[0].colour is not None and second[0].pronoun is None \
-                    and second[0].relation is None:
+            if second is not None and one_block(second[0]):
                 other, end2 = second
                 landmark = RefExpr(text=self._text(j, end2), colours=landmark.colours + other.colours,
                                    noun=landmark.noun or other.noun, determiner=landmark.determiner, plural=True)

@@ -1827,8 +1827,7 @@ class Planner:
             if gap <= 0:
                 continue
             rel = p0[i] - p0[a]
-            across = np.array([-d[1], d[0]]) / math.sqrt(gap)
-            out.append((float(rel @ d / gap), abs(float(rel @ across)) / math.sqrt(gap)))
+            out.append((float(rel @ d / gap), abs(float(rel @ np.array([-d[1], d[0]]))) / gap))
         return tuple(out)
 
     def starts(self, world: World2D, binding: Mapping[str, str], n: int = 6) -> list[tuple[float, float, float]]:
