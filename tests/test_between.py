@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agent.core.concepts import Demonstration
+from agent.core import synthetic
 from agent.core.learner import demo_series, finish, start_lesson, teach, truthful_answer
 from agent.core.planner import Planner, World2D
 
@@ -13,33 +13,10 @@ B = 0.05
 ROLES = ("theme", "landmark", "landmark2")
 
 
-def between(l1, l2, start, n=60):
-    """The theme slides from `start` to halfway between two still blocks (positions in blocks)."""
-    l1, l2, st = (np.asarray(p, dtype=float) * B for p in (l1, l2, start))
-    s = np.linspace(0.0, 1.0, n)
-    s = s * s * (3 - 2 * s)
-    pos = np.zeros((n, 3, 2))
-    pos[:, 0] = (1 - s)[:, None] * st + s[:, None] * (l1 + l2) / 2
-    pos[:, 1], pos[:, 2] = l1, l2
-    return Demonstration(t=np.arange(n) / 30.0, pos=pos, objects=("blue", "red", "green"),
-                         binding={"theme": "blue", "landmark": "red", "landmark2": "green"}, block_size=B,
-                         source="synthetic:between")
-
-
 @pytest.fixture(scope="module")
 def concept():
     """Taught from one demonstration; the teacher answers from ten others with blocks and starts anywhere."""
-    rng = np.random.default_rng(11)
-    others = []
-    while len(others) < 10:
-        a, b, st = rng.uniform(-6, 6, 2), rng.uniform(-6, 6, 2), rng.uniform(-9, 9, 2)
-        if np.linalg.norm(a - b) < 3.5 or min(np.linalg.norm(st - a), np.linalg.norm(st - b)) < 2.5:
-            continue
-        seg = (a + b) / 2 - st
-        clear = [np.linalg.norm(st + np.clip(np.dot(p - st, seg) / np.dot(seg, seg), 0, 1) * seg - p) > 1.5
-                 for p in (a, b)]
-        if all(clear):
-            others.append(between(a, b, st))
+    others = synthetic.betweens(np.random.default_rng(11), 10)
     shown = [demo_series(d, ROLES) for d in others]
 
     def teacher(patterns):
@@ -47,7 +24,7 @@ def concept():
             return truthful_answer(patterns[0], shown)
         return [p for p in patterns if not truthful_answer(p, shown)]
 
-    lesson = start_lesson([between((0, 0), (4, 0), (2, 4))], ROLES)
+    lesson = start_lesson([synthetic.between()], ROLES)
     log = teach(lesson, teacher)
     assert len(log) <= 4
     return finish(lesson, "between")

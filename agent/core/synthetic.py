@@ -45,6 +45,36 @@ def straight(theme: str = "red", landmark: str = "green", start=(0.3, 0.0), end=
                          source="synthetic:straight")
 
 
+def between(l1=(0.0, 0.0), l2=(4.0, 0.0), start=(2.0, 4.0), theme: str = "blue", landmark: str = "red",
+            landmark2: str = "green", n_frames: int = 60, fps: float = 30.0, block_size: float = 0.05) -> Demonstration:
+    """The theme slides from `start` to halfway between two still blocks (positions in block sizes),
+    easing in and out like a hand; roles theme, landmark and landmark2."""
+    l1, l2, st = (np.asarray(p, dtype=float) * block_size for p in (l1, l2, start))
+    s = np.concatenate([[0.0], _ease(n_frames)])[:, None]
+    pos = np.zeros((n_frames, 3, 2))
+    pos[:, 0] = (1 - s) * st + s * (l1 + l2) / 2
+    pos[:, 1], pos[:, 2] = l1, l2
+    return Demonstration(t=np.arange(n_frames) / fps, pos=pos, objects=(theme, landmark, landmark2),
+                         binding={"theme": theme, "landmark": landmark, "landmark2": landmark2},
+                         block_size=block_size, source="synthetic:between")
+
+
+def betweens(rng: np.random.Generator, n: int) -> list[Demonstration]:
+    """`n` between-demonstrations with the two blocks (at least 3.5 apart) and the start anywhere
+    within 9 blocks of the centre, each start one from which the straight way to the middle passes
+    1.5 blocks or more from either block: what a truthful teacher of "between" has seen."""
+    out: list[Demonstration] = []
+    while len(out) < n:
+        a, b, st = rng.uniform(-6, 6, 2), rng.uniform(-6, 6, 2), rng.uniform(-9, 9, 2)
+        if np.linalg.norm(a - b) < 3.5 or min(np.linalg.norm(st - a), np.linalg.norm(st - b)) < 2.5:
+            continue
+        seg = (a + b) / 2 - st
+        if all(np.linalg.norm(st + np.clip(np.dot(p - st, seg) / np.dot(seg, seg), 0, 1) * seg - p) > 1.5
+               for p in (a, b)):
+            out.append(between(a, b, st))
+    return out
+
+
 def _ease(n: int) -> np.ndarray:
     """Fractions of a hand's move, shape (n - 1,): it speeds up and slows down (smoothstep).
 
